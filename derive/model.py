@@ -1,0 +1,417 @@
+"""Model file (TOML) -> validated, constant description of the body tree.
+
+The model file is the single source of truth for the machine: named parameters
+(Table 1 of the paper), gravity, contact law constants, and a list of bodies.
+Body fields are numbers or expressions over the parameters (``"l6/2"``), kept as
+SymPy expressions so that the same description serves numeric code generation
+and the symbolic comparison with the paper.
+
+Every problem is reported as a ``ModelError`` whose one-line message names the
+file and the key.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import sympy as sp
+
+from . import inertia as inertia_lib
+from . import spatial as sv
+
+ROOT = Path(__file__).resolve().parent.parent
+BUILTIN_MODELS = ROOT / "models"
+DEFAULT_MODEL = BUILTIN_MODELS / "cat262c.toml"
+
+TOP_KEYS = {"name", "parameters", "gravity", "contact", "body", "effects", "payload"}
+CONTACT_KEYS = {"stiffness", "damping", "friction", "wheel_points", "wheel_contact"}
+BODY_KEYS = {"name", "parent", "joint", "axis", "origin", "rotation", "mass", "com",
+             "inertia", "idealised", "contact", "enabled"}
+JOINTS = {"free", "revolute"}
+AXES = {"x": 0, "y": 1, "z": 2}
+
+
+class ModelError(ValueError):
+    """A problem in a model file; the message is one line naming the key."""
+
+
+@dataclass(frozen=True)
+class Joint:
+    kind: str            # "free" or "revolute"
+    axis: int | None     # 0, 1, 2 for revolute about x, y, z
+
+    def motion_subspace(self):
+        """S: the joint's motion subspace in the child frame (eq. 3.33)."""
+        if self.kind == "free":
+            return np.eye(6)
+        s = np.zeros((6, 1))
+        s[self.axis, 0] = 1.0
+        return s
+
+    @property
+    def nv(self) -> int:
+        return 6 if self.kind == "free" else 1
+
+
+@dataclass(frozen=True)
+class Body:
+    name: str
+    parent: int                     # index into Model.bodies, -1 for the root
+    joint: Joint
+    origin: tuple                   # joint frame origin in the parent frame (exprs)
+    rotation: tuple                 # fixed rotation of the joint frame: (axis, angle expr) pairs
+    mass: sp.Expr
+    com: tuple                      # centre of mass in the body frame (exprs)
+    inertia: tuple                  # 3x3 about the com, body frame (exprs, row-major)
+    idealised: bool
+    contact_points: tuple           # contact points in the body frame (tuples of exprs)
+    contact_kind: str               # "none", "box_corners", "rim", "points"
+
+
+@dataclass(frozen=True)
+class ContactParams:
+    stiffness: float
+    damping: float
+    friction: float
+    wheel_points: int
+    wheel_contact: str
+
+
+@dataclass(frozen=True)
+class Model:
+    """Constant description of a machine (Pinocchio's 'model'): no state."""
+    name: str
+    path: Path
+    source_hash: str
+    parameters: dict = field(repr=False)     # sympy.Symbol -> float
+    gravity: tuple = (0.0, 0.0, -9.81)
+    contact: ContactParams | None = None
+    bodies: tuple = ()
+    effects: dict = field(default_factory=dict, repr=False)   # raw [effects] table
+
+    @property
+    def joints(self):
+        return [b for b in self.bodies if b.parent >= 0]
+
+    @property
+    def nq(self) -> int:
+        return 7 + len(self.joints)
+
+    @property
+    def nv(self) -> int:
+        return 6 + len(self.joints)
+
+    def symbol(self, name: str) -> sp.Symbol:
+        for s in self.parameters:
+            if s.name == name:
+                return s
+        raise KeyError(name)
+
+    def values(self) -> dict:
+        """Parameter name -> float."""
+        return {s.name: v for s, v in self.parameters.items()}
+
+
+# --- parsing helpers -------------------------------------------------------------
+class _Ctx:
+    def __init__(self, path: Path, params: dict):
+        self.path = path
+        self.params = params                    # name -> Symbol
+        self.values = {}                        # Symbol -> float
+
+    def fail(self, key: str, msg: str):
+        raise ModelError(f"{self.path}: {key}: {msg}")
+
+    def expr(self, key: str, value) -> sp.Expr:
+        """A number or an expression over the parameters."""
+        if isinstance(value, bool):
+            self.fail(key, f"expected a number or an expression, got {value!r}")
+        if isinstance(value, (int, float)):
+            if not math.isfinite(value):
+                self.fail(key, f"must be finite, got {value!r}")
+            return sp.Float(value) if isinstance(value, float) else sp.Integer(value)
+        if not isinstance(value, str):
+            self.fail(key, f"expected a number or an expression, got {type(value).__name__}")
+        try:
+            e = sp.sympify(value, locals=dict(self.params), rational=True)
+        except (sp.SympifyError, SyntaxError, TypeError) as exc:
+            self.fail(key, f"cannot parse expression {value!r} ({exc.__class__.__name__})")
+        unknown = sorted(str(s) for s in e.free_symbols if s not in self.params.values())
+        if unknown:
+            self.fail(key, f"unknown parameter {unknown[0]!r} in {value!r}")
+        num = self.number(e)
+        if not math.isfinite(num):
+            self.fail(key, f"must be finite, got {value!r} = {num}")
+        return e
+
+    def number(self, e) -> float:
+        return float(sp.sympify(e).xreplace(self.values))
+
+    def vector(self, key: str, value, n: int = 3) -> tuple:
+        if not isinstance(value, list) or len(value) != n:
+            self.fail(key, f"expected a list of {n} numbers or expressions")
+        return tuple(self.expr(f"{key}[{i}]", x) for i, x in enumerate(value))
+
+    def positive(self, key: str, value) -> sp.Expr:
+        e = self.expr(key, value)
+        if not self.number(e) > 0:
+            self.fail(key, f"must be positive, got {value!r} = {self.number(e):g}")
+        return e
+
+
+def _check_keys(ctx: _Ctx, where: str, table: dict, allowed: set, required: set = frozenset()):
+    for k in table:
+        if k not in allowed:
+            ctx.fail(f"{where}{k}", f"unknown key (allowed: {', '.join(sorted(allowed))})")
+    for k in sorted(required):
+        if k not in table:
+            ctx.fail(f"{where}{k}", "missing key")
+
+
+def _inertia(ctx: _Ctx, key: str, spec, mass) -> tuple:
+    if not isinstance(spec, dict) or len(spec) == 0:
+        ctx.fail(key, "expected a table such as { box = [sx, sy, sz] }")
+    shapes = {"box": 3, "cylinder": 2, "rod": 2}
+    if len(spec) == 1 and next(iter(spec)) in shapes:
+        kind, args = next(iter(spec.items()))
+        if not isinstance(args, list) or len(args) != shapes[kind]:
+            ctx.fail(f"{key}.{kind}", f"expected a list of {shapes[kind]} lengths")
+        dims = [ctx.positive(f"{key}.{kind}[{i}]", a) for i, a in enumerate(args)]
+        if kind == "box":
+            I = inertia_lib.box(mass, *dims)
+        elif kind == "cylinder":
+            I = inertia_lib.cylinder(mass, dims[0], dims[1], axis="y")
+        else:
+            I = inertia_lib.rod_box(mass, dims[0], dims[1])
+        return tuple(sp.sympify(x) for x in I.ravel())
+    comps = {"ixx", "iyy", "izz", "ixy", "ixz", "iyz"}
+    _check_keys(ctx, f"{key}.", spec, comps | set(shapes), {"ixx", "iyy", "izz"})
+    vals = {k: ctx.expr(f"{key}.{k}", spec.get(k, 0)) for k in comps}
+    I = inertia_lib.full_from_components(vals["ixx"], vals["iyy"], vals["izz"],
+                                         vals["ixy"], vals["ixz"], vals["iyz"])
+    return tuple(sp.sympify(x) for x in I.ravel())
+
+
+def _contact_points(ctx: _Ctx, key: str, spec, n_rim: int) -> tuple[str, tuple]:
+    if spec is None:
+        return "none", ()
+    if not isinstance(spec, dict) or len(spec) != 1:
+        ctx.fail(key, "expected one of { box_corners = [a, b, c] }, { rim = radius }, { points = [[x, y, z], ...] }")
+    kind, arg = next(iter(spec.items()))
+    if kind == "box_corners":
+        if not isinstance(arg, list) or len(arg) != 3:
+            ctx.fail(f"{key}.box_corners", "expected a list of 3 lengths")
+        a, b, c = (ctx.positive(f"{key}.box_corners[{i}]", x) for i, x in enumerate(arg))
+        pts = tuple((sx * a / 2, sy * b / 2, sz * c / 2)
+                    for sx in (1, -1) for sy in (1, -1) for sz in (1, -1))
+        return kind, pts
+    if kind == "rim":
+        radius = ctx.positive(f"{key}.rim", arg)
+        pts = tuple((radius * sp.cos(2 * sp.pi * k / n_rim), 0, -radius * sp.sin(2 * sp.pi * k / n_rim))
+                    for k in range(n_rim))
+        return kind, pts
+    if kind == "points":
+        if not isinstance(arg, list) or not arg:
+            ctx.fail(f"{key}.points", "expected a non-empty list of [x, y, z]")
+        return kind, tuple(ctx.vector(f"{key}.points[{i}]", p) for i, p in enumerate(arg))
+    ctx.fail(f"{key}.{kind}", "unknown contact set (box_corners, rim, points)")
+
+
+def load_model(path: str | Path | None = None) -> Model:
+    """Read and validate a model file; raise ModelError naming the key on any problem."""
+    path = Path(path) if path is not None else DEFAULT_MODEL
+    if not path.is_file():
+        raise ModelError(f"{path}: no such model file")
+    raw = path.read_bytes()
+    try:
+        doc = tomllib.loads(raw.decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ModelError(f"{path}: not valid TOML: {exc}") from None
+    ctx = _Ctx(path, {})
+    _check_keys(ctx, "", doc, TOP_KEYS, {"name", "parameters", "gravity", "contact", "body"})
+    name = doc["name"]
+    if not isinstance(name, str) or not name.isidentifier():
+        ctx.fail("name", f"must be an identifier (letters, digits, _), got {name!r}")
+
+    params = doc["parameters"]
+    if not isinstance(params, dict):
+        ctx.fail("parameters", "expected a table")
+    for k, v in params.items():
+        if not k.isidentifier():
+            ctx.fail(f"parameters.{k}", "parameter names must be identifiers")
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            ctx.fail(f"parameters.{k}", f"expected a number, got {v!r}")
+        if not math.isfinite(v):
+            ctx.fail(f"parameters.{k}", f"must be finite, got {v!r}")
+        s = sp.Symbol(k, real=True)
+        ctx.params[k] = s
+        ctx.values[s] = float(v)
+
+    grav = doc["gravity"]
+    if not isinstance(grav, dict):
+        ctx.fail("gravity", "expected a table with key 'vector'")
+    _check_keys(ctx, "gravity.", grav, {"vector"}, {"vector"})
+    gravity = tuple(ctx.number(ctx.expr(f"gravity.vector[{i}]", g))
+                    for i, g in enumerate(_listn(ctx, "gravity.vector", grav["vector"], 3)))
+
+    con = doc["contact"]
+    if not isinstance(con, dict):
+        ctx.fail("contact", "expected a table")
+    _check_keys(ctx, "contact.", con, CONTACT_KEYS, {"stiffness", "damping", "friction"})
+    wheel_points = con.get("wheel_points", 32)
+    if isinstance(wheel_points, bool) or not isinstance(wheel_points, int) or wheel_points < 3:
+        ctx.fail("contact.wheel_points", f"must be an integer >= 3, got {wheel_points!r}")
+    wheel_contact = con.get("wheel_contact", "points")
+    if wheel_contact not in ("points", "rim"):
+        ctx.fail("contact.wheel_contact", f"must be 'points' or 'rim', got {wheel_contact!r}")
+    contact = ContactParams(
+        stiffness=ctx.number(ctx.positive("contact.stiffness", con["stiffness"])),
+        damping=ctx.number(ctx.positive("contact.damping", con["damping"])),
+        friction=ctx.number(ctx.positive("contact.friction", con["friction"])),
+        wheel_points=wheel_points, wheel_contact=wheel_contact)
+
+    bodies_raw = doc["body"]
+    if not isinstance(bodies_raw, list) or not bodies_raw:
+        ctx.fail("body", "expected at least one [[body]]")
+    bodies: list[Body] = []
+    index: dict[str, int] = {}
+    for i, b in enumerate(bodies_raw):
+        where = f"body[{i}]"
+        if not isinstance(b, dict):
+            ctx.fail(where, "expected a table")
+        bname = b.get("name")
+        if isinstance(bname, str):
+            where = f"body[{i}] ({bname})"
+        _check_keys(ctx, f"{where}.", b, BODY_KEYS, {"name", "joint", "mass", "inertia"})
+        if not isinstance(bname, str) or not bname.isidentifier():
+            ctx.fail(f"{where}.name", f"must be an identifier, got {bname!r}")
+        enabled = b.get("enabled", True)
+        if not isinstance(enabled, bool):
+            ctx.fail(f"{where}.enabled", f"must be true or false, got {enabled!r}")
+        if bname in index or any(x.get("name") == bname for x in bodies_raw[:i] if isinstance(x, dict)):
+            ctx.fail(f"{where}.name", f"duplicate body name {bname!r}")
+        if not enabled:
+            continue
+        kind = b["joint"]
+        if kind not in JOINTS:
+            ctx.fail(f"{where}.joint", f"unknown joint type {kind!r} (free, revolute)")
+        parent_name = b.get("parent")
+        if not bodies:
+            if parent_name is not None or kind != "free":
+                ctx.fail(f"{where}.joint", "the first body is the floating base: joint = \"free\", no parent")
+            parent = -1
+        else:
+            if kind == "free":
+                ctx.fail(f"{where}.joint", "only the first body may have a free joint")
+            if parent_name is None:
+                ctx.fail(f"{where}.parent", "missing key")
+            if parent_name not in index:
+                ctx.fail(f"{where}.parent", f"unknown parent body {parent_name!r}")
+            parent = index[parent_name]
+        axis = None
+        if kind == "revolute":
+            ax = b.get("axis")
+            if ax not in AXES:
+                ctx.fail(f"{where}.axis", f"must be one of x, y, z, got {ax!r}")
+            axis = AXES[ax]
+        elif "axis" in b:
+            ctx.fail(f"{where}.axis", "only revolute joints have an axis")
+        origin = ctx.vector(f"{where}.origin", b.get("origin", [0, 0, 0]))
+        rotation = _rotation(ctx, f"{where}.rotation", b.get("rotation", []))
+        mass = ctx.positive(f"{where}.mass", b["mass"])
+        com = ctx.vector(f"{where}.com", b.get("com", [0, 0, 0]))
+        idealised = b.get("idealised", False)
+        if not isinstance(idealised, bool):
+            ctx.fail(f"{where}.idealised", f"must be true or false, got {idealised!r}")
+        I = _inertia(ctx, f"{where}.inertia", b["inertia"], mass)
+        problem = inertia_lib.physical_problem(
+            np.array([ctx.number(x) for x in I]).reshape(3, 3), idealised)
+        if problem:
+            ctx.fail(f"{where}.inertia", problem)
+        ckind, pts = _contact_points(ctx, f"{where}.contact", b.get("contact"), wheel_points)
+        index[bname] = len(bodies)
+        bodies.append(Body(bname, parent, Joint(kind, axis), origin, rotation, mass, com, I,
+                           idealised, pts, ckind))
+
+    effects = doc.get("effects", {})
+    if not isinstance(effects, dict):
+        ctx.fail("effects", "expected a table")
+    return Model(name=name, path=path, source_hash=hashlib.sha256(raw).hexdigest(),
+                 parameters=dict(ctx.values), gravity=gravity, contact=contact,
+                 bodies=tuple(bodies), effects=effects)
+
+
+def _listn(ctx, key, value, n):
+    if not isinstance(value, list) or len(value) != n:
+        ctx.fail(key, f"expected a list of {n} numbers")
+    return value
+
+
+def _rotation(ctx: _Ctx, key: str, spec) -> tuple:
+    """Optional fixed rotation of a joint frame: [["z", angle], ["y", angle], ...],
+    applied in order (each about the current frame's axis)."""
+    if not isinstance(spec, list):
+        ctx.fail(key, "expected a list of [axis, angle] pairs")
+    out = []
+    for i, pair in enumerate(spec):
+        if not (isinstance(pair, list) and len(pair) == 2 and pair[0] in AXES):
+            ctx.fail(f"{key}[{i}]", "expected [\"x\"|\"y\"|\"z\", angle]")
+        out.append((AXES[pair[0]], ctx.expr(f"{key}[{i}][1]", pair[1])))
+    return tuple(out)
+
+
+# --- the numeric or symbolic tree used by the algorithms ---------------------------
+@dataclass(frozen=True)
+class Tree:
+    """The body tree with every constant evaluated (floats) or kept symbolic."""
+    names: tuple
+    parent: tuple
+    joints: tuple
+    Xtree: tuple          # 6x6 parent -> joint frame (before the joint's own motion)
+    I: tuple              # 6x6 spatial inertias in body frames
+    contact_points: tuple  # per body: tuple of 3-vectors
+    gravity: np.ndarray
+
+    @property
+    def nb(self) -> int:
+        return len(self.names)
+
+
+def _rot_matrix(axis: int, angle):
+    return (sv.rx, sv.ry, sv.rz)[axis](angle)
+
+
+def build_tree(model: Model, symbolic: bool = False, values: dict | None = None) -> Tree:
+    """Evaluate the model into a Tree.  With ``symbolic=True`` the parameters stay
+    SymPy symbols; otherwise they take the model's values (overridden by
+    ``values``, a dict name -> float)."""
+    subs = dict(model.parameters)
+    if values:
+        for k, v in values.items():
+            subs[model.symbol(k)] = float(v)
+
+    def ev(e):
+        e = sp.sympify(e)
+        if symbolic:
+            return e
+        return float(e.xreplace(subs))
+
+    Xtree, I, pts = [], [], []
+    for b in model.bodies:
+        E = np.eye(3)
+        for axis, ang in b.rotation:
+            E = _rot_matrix(axis, ev(ang)) @ E
+        X = sv.plux(E, [ev(x) for x in b.origin])
+        Xtree.append(X)
+        Ic = sv.array([ev(x) for x in b.inertia]).reshape(3, 3)
+        I.append(sv.mcI(ev(b.mass), [ev(x) for x in b.com], Ic))
+        pts.append(tuple(sv.array([ev(x) for x in p]) for p in b.contact_points))
+    return Tree(names=tuple(b.name for b in model.bodies),
+                parent=tuple(b.parent for b in model.bodies),
+                joints=tuple(b.joint for b in model.bodies),
+                Xtree=tuple(Xtree), I=tuple(I), contact_points=tuple(pts),
+                gravity=np.array(model.gravity, dtype=float))

@@ -1,0 +1,155 @@
+"""Spatial vector algebra (Featherstone, *Rigid Body Dynamics Algorithms*, ch. 2).
+
+Written once for any scalar: float (numpy float arrays), SymPy expressions and
+CasADi SX/MX scalars (numpy object arrays).  Motion vectors are [angular; linear],
+force vectors are [moment; force].  Names follow Featherstone's spatial_v2.
+
+Coordinate transforms follow the book: ``X = plux(E, r)`` maps motion vectors
+from frame A to frame B, where B is at position r (A coordinates) and E rotates
+A coordinates into B coordinates.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+# --- scalar dispatch ---------------------------------------------------------
+def _family(x):
+    mod = type(x).__module__
+    if mod.startswith("sympy"):
+        import sympy
+        return sympy
+    if mod.startswith("casadi"):
+        import casadi
+        return casadi
+    return None
+
+
+def sin(x):
+    lib = _family(x)
+    return lib.sin(x) if lib is not None else math.sin(x) if np.isscalar(x) else np.sin(x)
+
+
+def cos(x):
+    lib = _family(x)
+    return lib.cos(x) if lib is not None else math.cos(x) if np.isscalar(x) else np.cos(x)
+
+
+def sqrt(x):
+    lib = _family(x)
+    return lib.sqrt(x) if lib is not None else math.sqrt(x) if np.isscalar(x) else np.sqrt(x)
+
+
+def array(rows) -> np.ndarray:
+    """An array of the right dtype: float when every entry is a plain number."""
+    a = np.array(rows, dtype=object)
+    try:
+        return a.astype(float)
+    except (TypeError, ValueError):
+        return a
+
+
+def _zeros_like(x, shape):
+    return np.zeros(shape) if np.asarray(x).dtype != object else np.full(shape, 0, dtype=object)
+
+
+# --- 3D helpers ----------------------------------------------------------------
+def skew(r) -> np.ndarray:
+    """The cross-product matrix: skew(r) @ x == r × x."""
+    x, y, z = r
+    return array([[0, -z, y], [z, 0, -x], [-y, x, 0]])
+
+
+def rx(t) -> np.ndarray:
+    """3x3 coordinate rotation: frame rotated by t about x (Featherstone rx)."""
+    c, s = cos(t), sin(t)
+    return array([[1, 0, 0], [0, c, s], [0, -s, c]])
+
+
+def ry(t) -> np.ndarray:
+    c, s = cos(t), sin(t)
+    return array([[c, 0, -s], [0, 1, 0], [s, 0, c]])
+
+
+def rz(t) -> np.ndarray:
+    c, s = cos(t), sin(t)
+    return array([[c, s, 0], [-s, c, 0], [0, 0, 1]])
+
+
+def quat_to_rot(qw, qx, qy, qz) -> np.ndarray:
+    """Rotation matrix R (body -> world coordinates) of the quaternion, divided by
+    |q|^2 so that a slightly non-unit quaternion still gives a rotation-like matrix."""
+    n = qw * qw + qx * qx + qy * qy + qz * qz
+    return array([
+        [(qw * qw + qx * qx - qy * qy - qz * qz) / n, 2 * (qx * qy - qw * qz) / n, 2 * (qx * qz + qw * qy) / n],
+        [2 * (qx * qy + qw * qz) / n, (qw * qw - qx * qx + qy * qy - qz * qz) / n, 2 * (qy * qz - qw * qx) / n],
+        [2 * (qx * qz - qw * qy) / n, 2 * (qy * qz + qw * qx) / n, (qw * qw - qx * qx - qy * qy + qz * qz) / n],
+    ])
+
+
+# --- spatial cross products (eqs. 2.31-2.32) -----------------------------------
+def crm(v) -> np.ndarray:
+    """Motion cross product matrix: crm(v) @ m == v ×  m."""
+    w, u = skew(v[:3]), skew(v[3:])
+    return np.block([[w, _zeros_like(w, (3, 3))], [u, w]])
+
+
+def crf(v) -> np.ndarray:
+    """Force cross product matrix: crf(v) @ f == v ×* f  (= -crm(v).T)."""
+    return -crm(v).T
+
+
+# --- Plücker transforms (eqs. 2.24-2.28) ----------------------------------------
+def plux(E, r) -> np.ndarray:
+    """Motion transform from A to B: B at r in A, E rotates A coords into B coords."""
+    E = array(E)
+    Z = _zeros_like(E, (3, 3))
+    return np.block([[E, Z], [-E @ skew(r), E]])
+
+
+def Xrot(E) -> np.ndarray:
+    return plux(E, [0, 0, 0])
+
+
+def Xtrans(r) -> np.ndarray:
+    """Pure translation by r (spatial_v2 ``xlt``)."""
+    return plux(np.eye(3), r)
+
+
+def Xroty(t) -> np.ndarray:
+    """Rotation by t about y (spatial_v2 ``roty``)."""
+    return Xrot(ry(t))
+
+
+def inv_plux(X) -> np.ndarray:
+    """Inverse of a Plücker motion transform without a general inverse."""
+    E = X[:3, :3]
+    Et = E.T
+    # X = [[E,0],[-E rx, E]] => rx = -E^T X[3:,:3]
+    rx = -Et @ X[3:, :3]
+    Z = _zeros_like(E, (3, 3))
+    return np.block([[Et, Z], [rx @ Et, Et]])
+
+
+def force_transform(X) -> np.ndarray:
+    """X* = X^{-T}: transform of force vectors matching the motion transform X."""
+    return inv_plux(X).T
+
+
+def transform_point(X, p):
+    """Coordinates in B of a point given in A (inverse of the translation part)."""
+    E = X[:3, :3]
+    r = -E.T @ X[3:, :3]  # = skew(r)
+    rvec = array([r[2, 1], r[0, 2], r[1, 0]])
+    return E @ (array(p) - rvec)
+
+
+# --- spatial inertia (eq. 2.63) ------------------------------------------------
+def mcI(m, c, Ic) -> np.ndarray:
+    """Spatial inertia of a body with mass m, centre of mass c and rotational
+    inertia Ic about the centre of mass (all in the body frame)."""
+    C = skew(c)
+    Ic = array(Ic)
+    return np.block([[Ic + m * (C @ C.T), m * C], [m * C.T, m * np.eye(3)]])
