@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,6 +34,8 @@ BODY_KEYS = {"name", "parent", "joint", "axis", "origin", "rotation", "mass", "c
              "inertia", "idealised", "contact", "enabled"}
 JOINTS = {"free", "revolute"}
 AXES = {"x": 0, "y": 1, "z": 2}
+# names an expression may use besides the parameters
+EXPR_FUNCTIONS = {"pi", "sqrt", "sin", "cos", "tan", "asin", "acos", "atan", "atan2", "exp", "log", "Abs"}
 
 
 class ModelError(ValueError):
@@ -136,14 +139,24 @@ class _Ctx:
             return sp.Float(value) if isinstance(value, float) else sp.Integer(value)
         if not isinstance(value, str):
             self.fail(key, f"expected a number or an expression, got {type(value).__name__}")
+        # sympify evaluates the string as Python: allow only parameter names and
+        # a few functions, so that a typo cannot reach builtins or SymPy objects.
+        for ident in re.findall(r"(?<![\w.])[A-Za-z_]\w*", value):
+            if ident not in self.params and ident not in EXPR_FUNCTIONS:
+                self.fail(key, f"unknown parameter {ident!r} in {value!r}")
         try:
             e = sp.sympify(value, locals=dict(self.params), rational=True)
-        except (sp.SympifyError, SyntaxError, TypeError) as exc:
+        except Exception as exc:  # anything can go wrong when evaluating
             self.fail(key, f"cannot parse expression {value!r} ({exc.__class__.__name__})")
+        if not isinstance(e, sp.Expr):
+            self.fail(key, f"not an arithmetic expression: {value!r}")
         unknown = sorted(str(s) for s in e.free_symbols if s not in self.params.values())
         if unknown:
             self.fail(key, f"unknown parameter {unknown[0]!r} in {value!r}")
-        num = self.number(e)
+        try:
+            num = self.number(e)
+        except TypeError:
+            self.fail(key, f"not a real number: {value!r}")
         if not math.isfinite(num):
             self.fail(key, f"must be finite, got {value!r} = {num}")
         return e

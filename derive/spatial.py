@@ -46,9 +46,13 @@ def array(rows) -> np.ndarray:
     """An array of the right dtype: float when every entry is a plain number."""
     a = np.array(rows, dtype=object)
     try:
-        return a.astype(float)
+        f = a.astype(float)
     except (TypeError, ValueError):
         return a
+    # CasADi SX symbols convert to float silently (as nan): keep them as objects.
+    if np.isnan(f).any() and any(type(x).__module__.startswith("casadi") for x in a.flat):
+        return a
+    return f
 
 
 def _zeros_like(x, shape):

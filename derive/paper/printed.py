@@ -29,7 +29,10 @@ _NAMES = (
     "qd1z"       # \dot q_{1z}, a_1cz
 )
 SYMBOLS = {n: sympy.Symbol(n, real=True) for n in _NAMES.split()}
-globals().update(SYMBOLS)
+(m1, m6, l6, Ix1, Iy1, Iz1, Iy6, c6, s6,
+ wx, wy, wz, vx, vy, vz, qd6, tau1, tau6,
+ n6x, n6y, n6z, f6x, f6y, f6z, n1x, n1y, n1z, f1x, f1y, f1z,
+ c1, s1, l1, w1, qd1z) = SYMBOLS.values()
 
 # --- the printed expressions -------------------------------------------------
 PRINTED = {

@@ -1,0 +1,44 @@
+# ssmm — see README.md.  Every target works on a fresh clone.
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+SSMM   := $(VENV)/bin/ssmm
+MODEL  ?= models/cat262c.toml
+
+.PHONY: all setup demo regenerate check test bench lib clean
+
+all: demo
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[dev]'
+	touch $@
+
+setup: $(VENV)/.installed
+
+## the main job: derive the model, emit the code, check against the paper
+demo: setup
+	$(SSMM) demo --model $(MODEL)
+
+regenerate: setup
+	$(SSMM) regenerate --model $(MODEL)
+
+## fails with a unified diff when generated/ is not what the derivation produces
+check: setup
+	$(SSMM) check --model $(MODEL)
+
+test: setup
+	$(PY) -m pytest
+
+bench: setup
+	$(PY) bench/run_all.py
+
+## shared library of the generated C code
+lib: build/libssmm_cat262c.so
+build/libssmm_cat262c.so: generated/c/ssmm_cat262c.c generated/c/ssmm_cat262c.h
+	mkdir -p build
+	cc -std=c99 -O2 -Wall -Wextra -Wpedantic -Werror -shared -fPIC $< -o $@ -lm
+
+clean:
+	rm -rf build .pytest_cache

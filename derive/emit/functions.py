@@ -1,0 +1,73 @@
+"""The functions every target emits, derived once as expression graphs.
+
+Signatures (identical in every target; see generated/README.md):
+    forward_dynamics(q, v, tau, fext, gravity) -> vdot
+    mass_matrix(q) -> H
+    bias_forces(q, v, fext, gravity) -> C           (H vdot + C = [0; tau])
+    inverse_dynamics(q, v, vdot, fext, gravity) -> tau_full   ([base wrench; tau])
+    forward_dynamics_split(q, v, tau, fext, gravity) -> vdot_c, vdot_ext
+        the paper's split: vdot = vdot_c + sum_b vdot_ext[b]; vdot_c holds the
+        velocity-product, joint-torque and gravity terms, vdot_ext[b] the part
+        due to the external force on body b (paper: a_1ext is b = base,
+        a_1/6ext is b = arm; q̈_6ext and q̈_6/1ext likewise).
+    contact_kinematics(q, v) -> p, pdot              (world frame, n x 3)
+"""
+from __future__ import annotations
+
+import numpy as np
+import sympy as sp
+
+from .. import dynamics as dyn
+from ..contact import contact_kinematics
+from ..model import Model, build_tree
+from .graph import Function, Tape, finish
+
+
+def symbols(name: str, n: int) -> np.ndarray:
+    return np.array([sp.Symbol(f"{name}_{i}", real=True) for i in range(n)], dtype=object)
+
+
+def derive_functions(model: Model, cse: bool = True) -> list[Function]:
+    tree = build_tree(model)
+    nq, nv, nb = model.nq, model.nv, len(model.bodies)
+    q, v, vdot = symbols("q", nq), symbols("v", nv), symbols("vdot", nv)
+    tau, fext, g = symbols("tau", nv - 6), symbols("fext", 6 * nb), symbols("gravity", 3)
+    zero = lambda n: np.full(n, sp.Integer(0), dtype=object)  # noqa: E731
+    fns = []
+
+    def make(name, doc, inputs, outputs, build):
+        tape = Tape()
+        results = build(tape)
+        outs = [(n, shape, r) for (n, shape), r in zip(outputs, results)]
+        fns.append(finish(name, doc, inputs, outs, tape, cse=cse))
+
+    make("forward_dynamics", "vdot = dv/dt (ABA; base part: spatial acceleration in F1)",
+         [("q", q), ("v", v), ("tau", tau), ("fext", fext), ("gravity", g)], [("vdot", (nv,))],
+         lambda L: [dyn.aba(tree, q, v, tau, fext, g, let=L)])
+    make("mass_matrix", "joint-space inertia H(q) (CRBA)", [("q", q)], [("H", (nv, nv))],
+         lambda L: [dyn.crba(tree, q, let=L)])
+    make("bias_forces", "C(q, v): H vdot + C = [0; tau]",
+         [("q", q), ("v", v), ("fext", fext), ("gravity", g)], [("C", (nv,))],
+         lambda L: [dyn.bias_forces(tree, q, v, fext, g, let=L)])
+    make("inverse_dynamics", "[base wrench; joint torques] for a given vdot (RNEA)",
+         [("q", q), ("v", v), ("vdot", vdot), ("fext", fext), ("gravity", g)], [("tau_full", (nv,))],
+         lambda L: [dyn.rnea(tree, q, v, vdot, fext, g, let=L)])
+
+    def split(L):
+        c = dyn.aba(tree, q, v, tau, zero(6 * nb), g, let=L)
+        parts = []
+        for b in range(nb):
+            fb = zero(6 * nb)
+            fb[6 * b:6 * b + 6] = fext[6 * b:6 * b + 6]
+            parts.append(dyn.aba(tree, q, zero(nv), zero(nv - 6), fb, zero(3), let=L))
+        return [c, np.array(parts, dtype=object)]
+    make("forward_dynamics_split", "the paper's split of vdot into velocity-product/torque/gravity "
+         "part and one part per body's external force",
+         [("q", q), ("v", v), ("tau", tau), ("fext", fext), ("gravity", g)],
+         [("vdot_c", (nv,)), ("vdot_ext", (nb, nv))], split)
+
+    npts = sum(len(p) for p in tree.contact_points)
+    make("contact_kinematics", "world positions and velocities of all contact points",
+         [("q", q), ("v", v)], [("p", (npts, 3)), ("pdot", (npts, 3))],
+         lambda L: list(contact_kinematics(tree, q, v, let=L)))
+    return fns

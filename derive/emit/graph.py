@@ -1,0 +1,125 @@
+"""Expression graphs: a straight-line program per generated function.
+
+The derivation runs the scalar-generic algorithms on SymPy symbols with a
+``Tape`` as the ``let`` hook: every non-trivial intermediate gets a name, so no
+expression swells.  ``finish`` then removes dead code, runs SymPy's common
+subexpression elimination over the whole program and orders it topologically —
+deterministically (names and order never depend on hashing).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import sympy as sp
+
+
+class Tape:
+    """Names intermediate results: ``let(x)`` returns a symbol standing for x."""
+
+    def __init__(self, prefix: str = "t"):
+        self.prefix = prefix
+        self.assignments: list[tuple[sp.Symbol, sp.Expr]] = []
+        self._seen: dict[sp.Expr, sp.Symbol] = {}
+
+    def _scalar(self, x):
+        x = sp.sympify(x)
+        # 1.0*x from products with float identity blocks: make integral floats exact
+        ints = {f: sp.Integer(int(f)) for f in x.atoms(sp.Float) if float(f).is_integer()}
+        if ints:
+            x = x.xreplace(ints)
+        if x.is_Atom or (x.is_Mul and len(x.args) == 2 and x.args[0].is_Number and x.args[1].is_Atom):
+            return x
+        s = self._seen.get(x)
+        if s is None:
+            s = sp.Symbol(f"{self.prefix}{len(self.assignments)}", real=True)
+            self.assignments.append((s, x))
+            self._seen[x] = s
+        return s
+
+    def __call__(self, x):
+        if isinstance(x, np.ndarray):
+            if x.dtype != object:
+                return x
+            out = np.empty(x.shape, dtype=object)
+            for idx in np.ndindex(x.shape):
+                out[idx] = self._scalar(x[idx])
+            return out
+        if isinstance(x, (list, tuple)):
+            return type(x)(self(e) for e in x)
+        return self._scalar(x)
+
+
+@dataclass(frozen=True)
+class Function:
+    """A generated function: named inputs and outputs, and a straight-line body."""
+    name: str
+    doc: str
+    inputs: tuple          # ((name, (Symbol, ...)), ...)
+    outputs: tuple         # ((name, shape, (Expr, ...)), ...) row-major
+    body: tuple            # ((Symbol, Expr), ...) in evaluation order
+
+    def op_count(self) -> int:
+        return int(sum(sp.count_ops(e) for _, e in self.body)
+                   + sum(sp.count_ops(e) for _, _, es in self.outputs for e in es))
+
+
+def finish(name: str, doc: str, inputs, outputs, tape: Tape, cse: bool = True) -> Function:
+    """Dead-code elimination, CSE and topological ordering of a tape."""
+    defs = dict(tape.assignments)
+    order = {s: i for i, (s, _) in enumerate(tape.assignments)}
+    out_exprs = [sp.sympify(e) for _, _, es in outputs for e in np.asarray(es, dtype=object).ravel()]
+    # dead-code elimination: keep what the outputs need
+    live, stack = set(), [s for e in out_exprs for s in e.free_symbols if s in defs]
+    while stack:
+        s = stack.pop()
+        if s in live:
+            continue
+        live.add(s)
+        stack.extend(x for x in defs[s].free_symbols if x in defs and x not in live)
+    kept = sorted(live, key=order.__getitem__)
+    body = [(s, defs[s]) for s in kept]
+    if cse:
+        exprs = [e for _, e in body] + out_exprs
+        repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("c", real=True), order="none")
+        body = _toposort(repl + [(s, e) for (s, _), e in zip(body, reduced[:len(body)])])
+        out_exprs = reduced[len(kept):]
+    # forward aliases (x = y, x = 3.0) instead of naming them
+    alias, kept_body = {}, []
+    for s, e in body:
+        e = e.xreplace(alias)
+        if e.is_Symbol or e.is_Number:
+            alias[s] = e
+        else:
+            kept_body.append((s, e))
+    out_exprs = [e.xreplace(alias) for e in out_exprs]
+    # rename in evaluation order, so names read x0, x1, ... down the function
+    names = {s: sp.Symbol(f"x{i}", real=True) for i, (s, _) in enumerate(kept_body)}
+    body = tuple((names[s], e.xreplace(names)) for s, e in kept_body)
+    it = iter(e.xreplace(names) for e in out_exprs)
+    outs = tuple((n, tuple(shape), tuple(next(it) for _ in range(int(np.prod(shape)))))
+                 for n, shape, _ in outputs)
+    ins = tuple((n, tuple(np.asarray(syms, dtype=object).ravel())) for n, syms in inputs)
+    return Function(name, doc, ins, outs, body)
+
+
+def _toposort(assignments):
+    """Order assignments so that each comes after what it uses (stable)."""
+    defs = {s: e for s, e in assignments}
+    rank = {s: i for i, (s, _) in enumerate(assignments)}
+    done, out = set(), []
+    for s0, _ in assignments:
+        stack = [(s0, False)]
+        while stack:
+            s, expanded = stack.pop()
+            if s in done:
+                continue
+            if expanded:
+                done.add(s)
+                out.append((s, defs[s]))
+                continue
+            stack.append((s, True))
+            deps = sorted((x for x in defs[s].free_symbols if x in defs and x not in done),
+                          key=rank.__getitem__, reverse=True)
+            stack.extend((d, False) for d in deps)
+    return out

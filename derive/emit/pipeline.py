@@ -1,0 +1,61 @@
+"""Regeneration: model file -> derivation -> rendered files in generated/.
+
+``regenerate`` writes only after everything rendered (a failure leaves the old
+files intact), writes each file atomically, and returns at once when the
+manifest says the inputs have not changed.  ``check`` renders into memory and
+returns a unified diff against generated/.
+"""
+from __future__ import annotations
+
+import difflib
+from pathlib import Path
+
+from ..model import ROOT, Model
+from .functions import derive_functions
+from .render import input_hash, render_all, up_to_date
+
+GENERATED = ROOT / "generated"
+
+
+def render_model(model: Model) -> dict[str, str]:
+    files = render_all(model, derive_functions(model), input_hash(model))
+    files.update(extra_files(model))
+    return files
+
+
+def extra_files(model: Model) -> dict[str, str]:
+    """Reports produced beside the code: the paper check, for the built-in model."""
+    try:
+        from ..paper.check import report_files
+    except ImportError:
+        return {}
+    return report_files(model)
+
+
+def regenerate(model: Model, out_dir: Path = GENERATED, force: bool = False) -> tuple[bool, list[str]]:
+    """(changed, written paths)."""
+    from ssmm.io import write_atomic
+    digest = input_hash(model)
+    if not force and up_to_date(out_dir, model, digest):
+        return False, []
+    files = render_model(model)
+    written = []
+    for rel, text in sorted(files.items()):
+        p = out_dir / rel
+        if p.is_file() and p.read_text(encoding="utf-8") == text:
+            continue
+        write_atomic(p, text)
+        written.append(rel)
+    return True, written
+
+
+def check(model: Model, out_dir: Path = GENERATED) -> str:
+    """Unified diff between a fresh regeneration and out_dir ('' when equal)."""
+    diff = []
+    for rel, text in sorted(render_model(model).items()):
+        p = out_dir / rel
+        old = p.read_text(encoding="utf-8") if p.is_file() else ""
+        if old != text:
+            diff.extend(difflib.unified_diff(old.splitlines(True), text.splitlines(True),
+                                             f"a/generated/{rel}", f"b/generated/{rel}", n=2))
+    return "".join(diff)

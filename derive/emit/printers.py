@@ -1,0 +1,100 @@
+"""One printer per target: SymPy expression -> source text.
+
+Each printer knows how an input symbol is read (``q[3]``, ``q[..., 3]``) and how
+the few functions the model needs are spelled in its language.
+"""
+from __future__ import annotations
+
+import sympy as sp
+from sympy.printing.c import C99CodePrinter
+from sympy.printing.pycode import PythonCodePrinter
+
+
+def _small_power(printer, expr):
+    """x**2, x**3 as products; x**-1 as a division; sqrt as sqrt."""
+    b, e = expr.base, expr.exp
+    if e.is_Integer and 2 <= int(e) <= 4:
+        s = printer.parenthesize(b, sp.printing.precedence.PRECEDENCE["Mul"])
+        return "*".join([s] * int(e))
+    if e.is_Integer and int(e) == -1:
+        return f"1.0/{printer.parenthesize(b, sp.printing.precedence.PRECEDENCE['Mul'])}"
+    return None
+
+
+class CPrinter(C99CodePrinter):
+    def __init__(self, inputs: dict):
+        super().__init__()
+        self.inputs = inputs
+
+    def _print_Symbol(self, s):
+        return self.inputs.get(s, s.name)
+
+    def _print_Pow(self, expr):
+        return _small_power(self, expr) or super()._print_Pow(expr)
+
+    def _print_Rational(self, expr):
+        return f"{float(expr.p)!r}/{float(expr.q)!r}"
+
+    def _print_Integer(self, expr):
+        return f"{float(expr)!r}" if abs(int(expr)) < 2**53 else super()._print_Integer(expr)
+
+    def _print_Float(self, expr):
+        return repr(float(expr))
+
+
+class NumPyPrinter(PythonCodePrinter):
+    """Vectorised NumPy: inputs are arrays with a leading batch axis."""
+    fn = {"sin": "np.sin", "cos": "np.cos", "sqrt": "np.sqrt", "Abs": "np.abs",
+          "exp": "np.exp", "tanh": "np.tanh", "sign": "np.sign", "atan2": "np.arctan2"}
+    max_fn, min_fn = "np.maximum", "np.minimum"
+
+    def __init__(self, inputs: dict):
+        super().__init__({"fully_qualified_modules": False})
+        self.inputs = inputs
+
+    def _print_Symbol(self, s):
+        return self.inputs.get(s, s.name)
+
+    def _print_Function(self, expr):
+        name = type(expr).__name__
+        if name in self.fn:
+            return f"{self.fn[name]}({', '.join(self._print(a) for a in expr.args)})"
+        return super()._print_Function(expr)
+
+    _print_sin = _print_cos = _print_sqrt = _print_Abs = _print_exp = _print_tanh = _print_Function
+    _print_sign = _print_atan2 = _print_Function
+
+    def _print_Pow(self, expr, rational=False):
+        if expr.exp == sp.S.Half:
+            return f"{self.fn['sqrt']}({self._print(expr.base)})"
+        return _small_power(self, expr) or super()._print_Pow(expr, rational)
+
+    def _print_Max(self, expr):
+        args = [self._print(a) for a in expr.args]
+        out = args[0]
+        for a in args[1:]:
+            out = f"{self.max_fn}({out}, {a})"
+        return out
+
+    def _print_Min(self, expr):
+        args = [self._print(a) for a in expr.args]
+        out = args[0]
+        for a in args[1:]:
+            out = f"{self.min_fn}({out}, {a})"
+        return out
+
+    def _print_Rational(self, expr):
+        return f"{float(expr.p)!r}/{float(expr.q)!r}"
+
+    def _print_Float(self, expr):
+        return repr(float(expr))
+
+    def _print_Integer(self, expr):
+        return f"{float(expr)!r}"
+
+
+class CasadiPrinter(NumPyPrinter):
+    """Python building CasADi SX expressions."""
+    fn = {"sin": "ca.sin", "cos": "ca.cos", "sqrt": "ca.sqrt", "Abs": "ca.fabs",
+          "exp": "ca.exp", "tanh": "ca.tanh", "sign": "ca.sign", "atan2": "ca.atan2"}
+    max_fn, min_fn = "ca.fmax", "ca.fmin"

@@ -1,0 +1,102 @@
+"""Render the expression graphs through the Jinja2 templates into generated/.
+
+Logic lives here; templates/<target>/*.j2 only lay out code.  Output is
+deterministic: no timestamps, no versions, only a hash of the inputs (model
+file, derive/ sources, templates).  Files are written atomically, and only
+after every file has rendered, so a failed run leaves the old files intact.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import jinja2
+import numpy as np
+
+from ..model import ROOT, Model
+from .graph import Function
+from .printers import CasadiPrinter, CPrinter, NumPyPrinter
+
+TEMPLATES = ROOT / "templates"
+GENERATOR = "ssmm derive (derive/emit/render.py)"
+
+
+def input_hash(model: Model) -> str:
+    """sha256 over the model file and every derive/ source and template."""
+    h = hashlib.sha256()
+    h.update(b"model\0" + model.path.read_bytes() + b"\0")
+    files = sorted(list((ROOT / "derive").rglob("*.py")) + list(TEMPLATES.rglob("*.j2")))
+    for f in files:
+        h.update(f.relative_to(ROOT).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def _env() -> jinja2.Environment:
+    return jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)), undefined=jinja2.StrictUndefined,
+                              keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True)
+
+
+def _describe(fn: Function, printer_for, read) -> dict:
+    """Plain data for one function, printed for one target."""
+    inputs = {}
+    for name, syms in fn.inputs:
+        for i, s in enumerate(syms):
+            inputs[s] = read(name, i)
+    pr = printer_for(inputs)
+    body = [(s.name, pr.doprint(e)) for s, e in fn.body]
+    outputs = []
+    for name, shape, exprs in fn.outputs:
+        outputs.append({"name": name, "shape": list(shape), "size": int(np.prod(shape)),
+                        "shape_py": repr(tuple(int(x) for x in shape)),
+                        "entries": [pr.doprint(e) for e in exprs]})
+    return {"name": fn.name, "doc": fn.doc, "ops": fn.op_count(),
+            "inputs": [{"name": n, "size": len(s)} for n, s in fn.inputs],
+            "outputs": outputs, "body": body}
+
+
+TARGETS = {
+    # target: (template, output path pattern, printer, how input element i of `name` is read)
+    "c_header": ("c/model.h.j2", "c/ssmm_{model}.h", CPrinter, lambda n, i: f"{n}[{i}]"),
+    "c_source": ("c/model.c.j2", "c/ssmm_{model}.c", CPrinter, lambda n, i: f"{n}[{i}]"),
+    "python": ("python/model.py.j2", "python/ssmm_{model}.py", NumPyPrinter, lambda n, i: f"{n}[..., {i}]"),
+    "casadi": ("casadi/model.py.j2", "casadi/ssmm_{model}_casadi.py", CasadiPrinter, lambda n, i: f"{n}[{i}]"),
+}
+
+
+def render_all(model: Model, functions: list[Function], digest: str) -> dict[str, str]:
+    """Relative path -> file text, for every target."""
+    env = _env()
+    meta = {"name": model.name, "nq": model.nq, "nv": model.nv, "nb": len(model.bodies),
+            "bodies": [b.name for b in model.bodies],
+            "joints": [b.name for b in model.bodies[1:]],
+            "ncontact": sum(len(b.contact_points) for b in model.bodies)}
+    files = {}
+    for key, (template, pattern, printer, read) in TARGETS.items():
+        fns = [_describe(f, printer, read) for f in functions]
+        text = env.get_template(template).render(model=meta, functions=fns, generator=GENERATOR,
+                                                 template=template, input_hash=digest)
+        files[pattern.format(model=model.name)] = text
+    files["README.md"] = env.get_template("docs/README.md.j2").render(
+        model=meta, functions=[_describe(f, NumPyPrinter, lambda n, i: "") for f in functions],
+        generator=GENERATOR, template="docs/README.md.j2", input_hash=digest)
+    manifest = {"generator": GENERATOR, "model": model.name, "input_hash": digest,
+                "files": {p: hashlib.sha256(t.encode()).hexdigest() for p, t in sorted(files.items())}}
+    files[f"manifest_{model.name}.json"] = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
+    return files
+
+
+def up_to_date(out_dir: Path, model: Model, digest: str) -> bool:
+    """True when out_dir holds exactly what these inputs produce (by the manifest)."""
+    mf = out_dir / f"manifest_{model.name}.json"
+    try:
+        manifest = json.loads(mf.read_text())
+    except (OSError, ValueError):
+        return False
+    if manifest.get("input_hash") != digest:
+        return False
+    for rel, sha in manifest.get("files", {}).items():
+        p = out_dir / rel
+        if not p.is_file() or hashlib.sha256(p.read_bytes()).hexdigest() != sha:
+            return False
+    return True

@@ -1,0 +1,48 @@
+/* generated — do not edit.
+ * Produced by ssmm derive (derive/emit/render.py) from template c/model.h.j2.
+ * Input hash (model file, derive/ sources, templates): 340e1e62dcb024c77374263bb2942bc68b5beb673ed7509098436bed2696842a
+ *
+ * Model cat262c: nq = 12, nv = 11, 6 bodies, 137 contact points.
+ * Conventions: see generated/README.md.
+ */
+#ifndef SSMM_CAT262C_H
+#define SSMM_CAT262C_H
+
+#define SSMM_CAT262C_NQ 12
+#define SSMM_CAT262C_NV 11
+#define SSMM_CAT262C_NB 6
+#define SSMM_CAT262C_NCONTACT 137
+
+/* forward_dynamics: vdot = dv/dt (ABA; base part: spatial acceleration in F1)  (1187 operations)
+ *   vdot: 11, row-major
+ */
+void ssmm_cat262c_forward_dynamics(const double *q, const double *v, const double *tau, const double *fext, const double *gravity, double *vdot);
+
+/* mass_matrix: joint-space inertia H(q) (CRBA)  (412 operations)
+ *   H: 11 x 11, row-major
+ */
+void ssmm_cat262c_mass_matrix(const double *q, double *H);
+
+/* bias_forces: C(q, v): H vdot + C = [0; tau]  (689 operations)
+ *   C: 11, row-major
+ */
+void ssmm_cat262c_bias_forces(const double *q, const double *v, const double *fext, const double *gravity, double *C);
+
+/* inverse_dynamics: [base wrench; joint torques] for a given vdot (RNEA)  (801 operations)
+ *   tau_full: 11, row-major
+ */
+void ssmm_cat262c_inverse_dynamics(const double *q, const double *v, const double *vdot, const double *fext, const double *gravity, double *tau_full);
+
+/* forward_dynamics_split: the paper's split of vdot into velocity-product/torque/gravity part and one part per body's external force  (1724 operations)
+ *   vdot_c: 11, row-major
+ *   vdot_ext: 6 x 11, row-major
+ */
+void ssmm_cat262c_forward_dynamics_split(const double *q, const double *v, const double *tau, const double *fext, const double *gravity, double *vdot_c, double *vdot_ext);
+
+/* contact_kinematics: world positions and velocities of all contact points  (3712 operations)
+ *   p: 137 x 3, row-major
+ *   pdot: 137 x 3, row-major
+ */
+void ssmm_cat262c_contact_kinematics(const double *q, const double *v, double *p, double *pdot);
+
+#endif

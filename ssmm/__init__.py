@@ -1,0 +1,10 @@
+"""ssmm runtime: load generated models, simulate, close the loop with data."""
+from __future__ import annotations
+
+__all__ = ["load_model"]
+
+
+def load_model(name: str = "cat262c", backend: str = "numpy", **kwargs):
+    """A generated model with one face for every backend ("c", "numpy", "casadi")."""
+    from .backends import load_model as _load
+    return _load(name, backend=backend, **kwargs)

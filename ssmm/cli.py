@@ -1,0 +1,107 @@
+"""The ``ssmm`` command line.  Every command takes ``--model FILE``."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from derive.model import DEFAULT_MODEL, ModelError, load_model
+
+
+class UsageError(ValueError):
+    """Bad command-line input: reported as one line, exit status 2."""
+
+
+def _model(args):
+    return load_model(args.model)
+
+
+def cmd_urdf(args) -> int:
+    from derive.urdf import to_urdf
+    from .io import write_atomic
+    text = to_urdf(_model(args))
+    if args.out:
+        write_atomic(Path(args.out), text)
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+def cmd_regenerate(args) -> int:
+    from derive.emit.pipeline import GENERATED, regenerate
+    model = _model(args)
+    out = Path(args.out) if args.out else GENERATED
+    changed, written = regenerate(model, out, force=args.force)
+    if not changed:
+        print(f"{out}: up to date for {model.name} (input hash unchanged)")
+    else:
+        print(f"{out}: regenerated {model.name}: {len(written)} file(s) changed"
+              + "".join(f"\n  {w}" for w in written))
+    return 0
+
+
+def cmd_check(args) -> int:
+    from derive.emit.pipeline import GENERATED, check
+    model = _model(args)
+    diff = check(model, Path(args.out) if args.out else GENERATED)
+    if diff:
+        sys.stdout.write(diff)
+        print(f"ssmm: error: generated/ differs from a fresh regeneration of {model.name} "
+              "(run `make regenerate` and commit)", file=sys.stderr)
+        return 1
+    print(f"generated/ matches a fresh regeneration of {model.name}")
+    return 0
+
+
+def cmd_demo(args) -> int:
+    """The main job: derive + emit (regenerate), then the paper check table."""
+    import time
+    from derive.emit.pipeline import GENERATED, regenerate
+    model = _model(args)
+    t0 = time.perf_counter()
+    changed, written = regenerate(model, GENERATED)
+    state = f"{len(written)} file(s) written" if changed else "up to date"
+    print(f"derived and emitted {model.name}: {model.nv} DOF, {len(model.bodies)} bodies, "
+          f"{sum(len(b.contact_points) for b in model.bodies)} contact points; generated/ {state} "
+          f"({time.perf_counter() - t0:.1f} s)")
+    try:
+        from derive.paper.check import print_table
+    except ImportError:
+        return 0
+    print_table()
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="ssmm", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+
+    def add(name, func, help_):
+        sp_ = sub.add_parser(name, help=help_)
+        sp_.add_argument("--model", default=str(DEFAULT_MODEL),
+                         help="model file (default: the built-in CAT 262C)")
+        sp_.set_defaults(func=func)
+        return sp_
+
+    add("demo", cmd_demo, "the main job: derive, emit, check against the paper")
+    r = add("regenerate", cmd_regenerate, "derive the model and write generated/")
+    r.add_argument("--out", help="output folder (default: generated/)")
+    r.add_argument("--force", action="store_true", help="regenerate even if the inputs are unchanged")
+    c = add("check", cmd_check, "fail with a diff if generated/ differs from a fresh regeneration")
+    c.add_argument("--out", help="folder to compare (default: generated/)")
+    u = add("urdf", cmd_urdf, "write the model as URDF")
+    u.add_argument("--out", help="output file (default: stdout)")
+    return p
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (ModelError, UsageError) as exc:
+        print(f"ssmm: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
