@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import scalar as sc
 from . import spatial as sv
 from .dynamics import _identity, _vec, link_transforms
 from .model import Tree
@@ -48,3 +49,31 @@ def contact_kinematics(tree: Tree, q, v, let=_identity):
     if not pos:
         return sv.array(np.zeros((0, 3))), sv.array(np.zeros((0, 3)))
     return sv.array(pos), sv.array(vels)
+
+
+def contact_law(p, pdot, u, K, D, mu):
+    """Compliant point contact with the ground plane z = 0 (paper section 1,
+    Featherstone's spatial_v2 ``gcontact``).
+
+    p, pdot: point position and velocity (world); u: tangential ground
+    deformation (2).  Returns the force on the machine (3, world) and du/dt (2):
+
+    * penetration δ = -z, normal force f_n = √δ (K δ + D δ̇), never pulling;
+    * sticking: f_t = -√δ (K u + D v_t), u̇ = v_t;
+    * slipping (|f_t| > μ f_n): f_t scaled onto the cone, u̇ = -(f_t + K √δ u)/(D √δ);
+    * out of contact: f = 0, u̇ = -(K/D) u.
+    """
+    delta, delta_dot = -p[2], -pdot[2]
+    vt = (pdot[0], pdot[1])
+    sd = sc.sqrt(sc.maximum(delta, 0))
+    fn = sc.maximum(sd * (K * delta + D * delta_dot), 0)
+    fx, fy = -sd * (K * u[0] + D * vt[0]), -sd * (K * u[1] + D * vt[1])
+    ft = sc.sqrt(fx * fx + fy * fy)
+    slip = sc.greater(ft, mu * fn)
+    scale = sc.where(slip, mu * fn / sc.maximum(ft, 1e-300), 1)
+    fx, fy = fx * scale, fy * scale
+    in_contact = sc.greater(delta, 0)
+    dsd = D * sc.maximum(sd, 1e-300)
+    ux = sc.where(in_contact, sc.where(slip, -(fx + K * sd * u[0]) / dsd, vt[0]), -(K / D) * u[0])
+    uy = sc.where(in_contact, sc.where(slip, -(fy + K * sd * u[1]) / dsd, vt[1]), -(K / D) * u[1])
+    return sv.array([fx, fy, fn]), sv.array([ux, uy])

@@ -178,8 +178,8 @@ def aba(tree: Tree, q, v, tau, fext=None, gravity=None, let=_identity):
         U[i] = IA[i][:, k]
         d[i] = let(U[i][k])
         u[i] = let(tau[i - 1] - pA[i][k])
-        Ia = let(IA[i] - np.outer(U[i], U[i]) / d[i])
-        pa = Ia @ c[i] + U[i] * (u[i] / d[i]) + pA[i]
+        Ia = let(IA[i] - sv.scale(1 / d[i], np.outer(U[i], U[i])))
+        pa = Ia @ c[i] + sv.scale(u[i] / d[i], U[i]) + pA[i]
         p = tree.parent[i]
         IA[p] = let(IA[p] + Xup[i].T @ Ia @ Xup[i])
         pA[p] = let(pA[p] + Xup[i].T @ pa)

@@ -10,36 +10,9 @@ A coordinates into B coordinates.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-
-# --- scalar dispatch ---------------------------------------------------------
-def _family(x):
-    mod = type(x).__module__
-    if mod.startswith("sympy"):
-        import sympy
-        return sympy
-    if mod.startswith("casadi"):
-        import casadi
-        return casadi
-    return None
-
-
-def sin(x):
-    lib = _family(x)
-    return lib.sin(x) if lib is not None else math.sin(x) if np.isscalar(x) else np.sin(x)
-
-
-def cos(x):
-    lib = _family(x)
-    return lib.cos(x) if lib is not None else math.cos(x) if np.isscalar(x) else np.cos(x)
-
-
-def sqrt(x):
-    lib = _family(x)
-    return lib.sqrt(x) if lib is not None else math.sqrt(x) if np.isscalar(x) else np.sqrt(x)
+from .scalar import cos, sin, sqrt  # noqa: F401  (re-exported for the algorithms)
 
 
 def array(rows) -> np.ndarray:
@@ -53,6 +26,18 @@ def array(rows) -> np.ndarray:
     if np.isnan(f).any() and any(type(x).__module__.startswith("casadi") for x in a.flat):
         return a
     return f
+
+
+def scale(s, A) -> np.ndarray:
+    """s * A for a scalar s.  Elementwise for a CasADi scalar, whose product with a
+    numpy array would otherwise be a CasADi matrix rather than an array."""
+    if type(s).__module__.startswith("casadi"):
+        A = np.asarray(A)
+        out = np.empty(A.shape, dtype=object)
+        for idx, x in np.ndenumerate(A):
+            out[idx] = s * x
+        return out
+    return s * A
 
 
 def _zeros_like(x, shape):
@@ -156,4 +141,4 @@ def mcI(m, c, Ic) -> np.ndarray:
     inertia Ic about the centre of mass (all in the body frame)."""
     C = skew(c)
     Ic = array(Ic)
-    return np.block([[Ic + m * (C @ C.T), m * C], [m * C.T, m * np.eye(3)]])
+    return np.block([[Ic + scale(m, C @ C.T), scale(m, C)], [scale(m, C.T), scale(m, np.eye(3))]])

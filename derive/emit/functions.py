@@ -11,6 +11,8 @@ Signatures (identical in every target; see generated/README.md):
         due to the external force on body b (paper: a_1ext is b = base,
         a_1/6ext is b = arm; q̈_6ext and q̈_6/1ext likewise).
     contact_kinematics(q, v) -> p, pdot              (world frame, n x 3)
+    contact_force(p, pdot, u) -> f, udot             (the contact law at one point:
+        force on the machine, world frame (3); tangential state rate (2))
 """
 from __future__ import annotations
 
@@ -18,7 +20,7 @@ import numpy as np
 import sympy as sp
 
 from .. import dynamics as dyn
-from ..contact import contact_kinematics
+from ..contact import contact_kinematics, contact_law
 from ..model import Model, build_tree
 from .graph import Function, Tape, finish
 
@@ -70,4 +72,11 @@ def derive_functions(model: Model, cse: bool = True) -> list[Function]:
     make("contact_kinematics", "world positions and velocities of all contact points",
          [("q", q), ("v", v)], [("p", (npts, 3)), ("pdot", (npts, 3))],
          lambda L: list(contact_kinematics(tree, q, v, let=L)))
+
+    P, Pd, U = symbols("p", 3), symbols("pdot", 3), symbols("u", 2)
+    con = model.contact
+    make("contact_force", "the compliant contact law at one point (ground plane z = 0); "
+         "batch over points with the leading axis",
+         [("p", P), ("pdot", Pd), ("u", U)], [("f", (3,)), ("udot", (2,))],
+         lambda L: list(contact_law(P, Pd, U, con.stiffness, con.damping, con.friction)))
     return fns

@@ -41,12 +41,25 @@ class CPrinter(C99CodePrinter):
     def _print_Float(self, expr):
         return repr(float(expr))
 
+    def _print_Piecewise(self, expr):
+        out = self._print(expr.args[-1].expr)
+        for e, c in reversed(expr.args[:-1]):
+            out = f"(({self._print(c)}) ? ({self._print(e)}) : ({out}))"
+        return out
+
+    def _print_Max(self, expr):
+        out = self._print(expr.args[0])
+        for a in expr.args[1:]:
+            out = f"fmax({out}, {self._print(a)})"
+        return out
+
 
 class NumPyPrinter(PythonCodePrinter):
     """Vectorised NumPy: inputs are arrays with a leading batch axis."""
     fn = {"sin": "np.sin", "cos": "np.cos", "sqrt": "np.sqrt", "Abs": "np.abs",
           "exp": "np.exp", "tanh": "np.tanh", "sign": "np.sign", "atan2": "np.arctan2"}
     max_fn, min_fn = "np.maximum", "np.minimum"
+    where_fn = "np.where"
 
     def __init__(self, inputs: dict):
         super().__init__({"fully_qualified_modules": False})
@@ -92,9 +105,19 @@ class NumPyPrinter(PythonCodePrinter):
     def _print_Integer(self, expr):
         return f"{float(expr)!r}"
 
+    def _print_Piecewise(self, expr):
+        out = self._print(expr.args[-1].expr)
+        for e, c in reversed(expr.args[:-1]):
+            out = f"{self.where_fn}({self._print(c)}, {self._print(e)}, {out})"
+        return out
+
+    def _print_Relational(self, expr):
+        return f"({self._print(expr.lhs)} {expr.rel_op} {self._print(expr.rhs)})"
+
 
 class CasadiPrinter(NumPyPrinter):
     """Python building CasADi SX expressions."""
     fn = {"sin": "ca.sin", "cos": "ca.cos", "sqrt": "ca.sqrt", "Abs": "ca.fabs",
           "exp": "ca.exp", "tanh": "ca.tanh", "sign": "ca.sign", "atan2": "ca.atan2"}
     max_fn, min_fn = "ca.fmax", "ca.fmin"
+    where_fn = "ca.if_else"

@@ -258,9 +258,12 @@ SUSPICIOUS = [
      "note": "tau_1: body 1 is the floating base and has no joint; the arm joint torque "
              "is called tau_6 in qdd_6c. Transcribed as tau1."},
     {"equation": "a_1c_x", "spot": "- 4 l6 s6 tau_1 m6^2 ; - 4 l6 s6 m1 tau_1 m6",
-     "note": "tau_1 again (tau_6 expected?). Transcribed as tau1."},
+     "note": "tau_1 again (tau_6 expected?). Its coefficient, 2 l6 m6 s6/(4 Iy6 (m1+m6) "
+             "+ m1 m6 l6^2), equals that of n6y in a_16ext_x, i.e. it acts as the arm joint "
+             "torque. Transcribed as tau1."},
     {"equation": "a_1c_z", "spot": "+ 4 m1 c6 m6 l6 tau_1 ; + 4 m6^2 c6 l6 tau_1",
-     "note": "tau_1 again (tau_6 expected?). Transcribed as tau1."},
+     "note": "tau_1 again (tau_6 expected?). Coefficient equals that of n6y in "
+             "a_16ext_z. Transcribed as tau1."},
     {"equation": "a_1c_z", "spot": "m1 m6^2 l6^3 c6^2 \\omega_1^2 s6",
      "note": "omega_1 without a component (w1). By the x<->z pattern of the other "
              "l6^3 terms, omega_1x^2 is the likely intent (it would combine with "
@@ -269,7 +272,10 @@ SUSPICIOUS = [
      "note": "\\dot q_{1z} is not a coordinate of this model (qd1z). The Iy6*m1*m6*s6*l6 "
              "group has 2*wy*qd6 and wx^2 but lacks the wy^2 and qd6^2 terms that its "
              "Iy6*m6^2 twin has (and that a_1c_x has); this term probably stands for "
-             "one of them, and the other seems dropped."},
+             "one of them, and the other seems dropped. (Check: with qd1z^2 -> qd6^2, an "
+             "added '- 4 Iy6 m1 s6 m6 l6 wy^2', w1 -> wx, and the two a_1c_x fixes noted "
+             "below, a_1c_x and a_1c_z become exact x<->z mirror images, as alpha_1c_x and "
+             "alpha_1c_z already are.)"},
     {"equation": "qdd_6c", "spot": "c_1^2, s_1, c_1 (three terms)",
      "note": "c_1, s_1 = cos/sin(q_1) but the base has no joint angle q_1; c_6, s_6 "
              "expected. Transcribed as c1, s1."},

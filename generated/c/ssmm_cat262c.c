@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.c.j2.
- * Input hash (model file, derive/ sources, templates): 340e1e62dcb024c77374263bb2942bc68b5beb673ed7509098436bed2696842a
+ * Input hash (model file, derive/ sources, templates): e5b8b527538622ee04d2d7316dc392beb0e747da4c649085431eff7afa24ef7b
  */
 #include <math.h>
 #include "ssmm_cat262c.h"
@@ -3977,4 +3977,29 @@ void ssmm_cat262c_contact_kinematics(const double *q, const double *v, double *p
     pdot[408] = x1424*x36 + x1427*x1430 + x1428*x1429;
     pdot[409] = x1424*x44 + x1427*x1432 + x1428*x1431;
     pdot[410] = x1424*x52 + x1427*x1434 + x1428*x1433;
+}
+
+/* contact_force: the compliant contact law at one point (ground plane z = 0); batch over points with the leading axis  (52 operations) */
+void ssmm_cat262c_contact_force(const double *p, const double *pdot, const double *u, double *f, double *udot)
+{
+    const double x0 = 6890000000.0*u[0];
+    const double x1 = 1000.0*pdot[0] + x0;
+    const double x2 = fmax(0.0, -p[2]);
+    const double x3 = sqrt(x2);
+    const double x4 = 6890000000.0*u[1];
+    const double x5 = 1000.0*pdot[1] + x4;
+    const double x6 = sqrt(x1*x1*x2 + x2*x5*x5);
+    const double x7 = fmax(0.0, x3*(-6890000000.0*p[2] - 1000.0*pdot[2]));
+    const double x8 = 0.8*x7;
+    const double x9 = x8 < x6;
+    const double x10 = x3*((x9) ? (x8/fmax(1e-300, x6)) : (1.0));
+    const double x11 = -x1*x10;
+    const double x12 = -x10*x5;
+    const double x13 = 0.001/fmax(1e-300, x3);
+    const double x14 = p[2] < 0.0;
+    f[0] = x11;
+    f[1] = x12;
+    f[2] = x7;
+    udot[0] = ((x14) ? (((x9) ? (x13*(-x0*x3 - x11)) : (pdot[0]))) : (-6890000.0*u[0]));
+    udot[1] = ((x14) ? (((x9) ? (x13*(-x12 - x3*x4)) : (pdot[1]))) : (-6890000.0*u[1]));
 }

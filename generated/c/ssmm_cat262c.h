@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.h.j2.
- * Input hash (model file, derive/ sources, templates): 340e1e62dcb024c77374263bb2942bc68b5beb673ed7509098436bed2696842a
+ * Input hash (model file, derive/ sources, templates): e5b8b527538622ee04d2d7316dc392beb0e747da4c649085431eff7afa24ef7b
  *
  * Model cat262c: nq = 12, nv = 11, 6 bodies, 137 contact points.
  * Conventions: see generated/README.md.
@@ -44,5 +44,11 @@ void ssmm_cat262c_forward_dynamics_split(const double *q, const double *v, const
  *   pdot: 137 x 3, row-major
  */
 void ssmm_cat262c_contact_kinematics(const double *q, const double *v, double *p, double *pdot);
+
+/* contact_force: the compliant contact law at one point (ground plane z = 0); batch over points with the leading axis  (52 operations)
+ *   f: 3, row-major
+ *   udot: 2, row-major
+ */
+void ssmm_cat262c_contact_force(const double *p, const double *pdot, const double *u, double *f, double *udot);
 
 #endif

@@ -1,6 +1,6 @@
 # generated — do not edit.
 # Produced by ssmm derive (derive/emit/render.py) from template casadi/model.py.j2.
-# Input hash (model file, derive/ sources, templates): 340e1e62dcb024c77374263bb2942bc68b5beb673ed7509098436bed2696842a
+# Input hash (model file, derive/ sources, templates): e5b8b527538622ee04d2d7316dc392beb0e747da4c649085431eff7afa24ef7b
 """Model cat262c as CasADi SX functions (differentiable, serialisable).
 
 Each builder returns a ``casadi.Function`` with named inputs and outputs.
@@ -4046,7 +4046,42 @@ def contact_kinematics():
                        ["p", "pdot"])
 
 
-BUILDERS = { "forward_dynamics": forward_dynamics, "mass_matrix": mass_matrix, "bias_forces": bias_forces, "inverse_dynamics": inverse_dynamics, "forward_dynamics_split": forward_dynamics_split, "contact_kinematics": contact_kinematics }
+def contact_force():
+    """the compliant contact law at one point (ground plane z = 0); batch over points with the leading axis (52 operations)."""
+    p = ca.SX.sym("p", 3)
+    pdot = ca.SX.sym("pdot", 3)
+    u = ca.SX.sym("u", 2)
+    x0 = 6890000000.0*u[0]
+    x1 = 1000.0*pdot[0] + x0
+    x2 = ca.fmax(0.0, -p[2])
+    x3 = ca.sqrt(x2)
+    x4 = 6890000000.0*u[1]
+    x5 = 1000.0*pdot[1] + x4
+    x6 = ca.sqrt(x1*x1*x2 + x2*x5*x5)
+    x7 = ca.fmax(0.0, x3*(-6890000000.0*p[2] - 1000.0*pdot[2]))
+    x8 = 0.8*x7
+    x9 = (x8 < x6)
+    x10 = x3*ca.if_else(x9, x8/ca.fmax(1e-300, x6), 1.0)
+    x11 = -x1*x10
+    x12 = -x10*x5
+    x13 = 0.001/ca.fmax(1e-300, x3)
+    x14 = (p[2] < 0.0)
+    f = _matrix([
+        x11,
+        x12,
+        x7,
+    ], 3, 1)
+    udot = _matrix([
+        ca.if_else(x14, ca.if_else(x9, x13*(-x0*x3 - x11), pdot[0]), -6890000.0*u[0]),
+        ca.if_else(x14, ca.if_else(x9, x13*(-x12 - x3*x4), pdot[1]), -6890000.0*u[1]),
+    ], 2, 1)
+    return ca.Function("contact_force", [p, pdot, u],
+                       [f, udot],
+                       ["p", "pdot", "u"],
+                       ["f", "udot"])
+
+
+BUILDERS = { "forward_dynamics": forward_dynamics, "mass_matrix": mass_matrix, "bias_forces": bias_forces, "inverse_dynamics": inverse_dynamics, "forward_dynamics_split": forward_dynamics_split, "contact_kinematics": contact_kinematics, "contact_force": contact_force }
 
 
 def functions():

@@ -1,6 +1,6 @@
 # generated — do not edit.
 # Produced by ssmm derive (derive/emit/render.py) from template python/model.py.j2.
-# Input hash (model file, derive/ sources, templates): 340e1e62dcb024c77374263bb2942bc68b5beb673ed7509098436bed2696842a
+# Input hash (model file, derive/ sources, templates): e5b8b527538622ee04d2d7316dc392beb0e747da4c649085431eff7afa24ef7b
 """Model cat262c in NumPy, vectorised over a leading batch axis.
 
 Every input may be one state (shape (n,)) or a batch (shape (N, n)); outputs
@@ -25,6 +25,8 @@ SIGNATURES = {
                                [("vdot_c", (11,)), ("vdot_ext", (6, 11))]),
     "contact_kinematics": ([("q", 12), ("v", 11)],
                            [("p", (137, 3)), ("pdot", (137, 3))]),
+    "contact_force": ([("p", 3), ("pdot", 3), ("u", 2)],
+                      [("f", (3,)), ("udot", (2,))]),
 }
 
 
@@ -4036,3 +4038,34 @@ def contact_kinematics(q, v):
     pdot[..., 409] = x1424*x44 + x1427*x1432 + x1428*x1431
     pdot[..., 410] = x1424*x52 + x1427*x1434 + x1428*x1433
     return p.reshape(batch + (137, 3)), pdot.reshape(batch + (137, 3))
+
+
+def contact_force(p, pdot, u):
+    """the compliant contact law at one point (ground plane z = 0); batch over points with the leading axis (52 operations)."""
+    p = np.asarray(p, dtype=float)
+    pdot = np.asarray(pdot, dtype=float)
+    u = np.asarray(u, dtype=float)
+    batch = np.broadcast_shapes(p.shape[:-1], pdot.shape[:-1], u.shape[:-1], )
+    x0 = 6890000000.0*u[..., 0]
+    x1 = 1000.0*pdot[..., 0] + x0
+    x2 = np.maximum(0.0, -p[..., 2])
+    x3 = np.sqrt(x2)
+    x4 = 6890000000.0*u[..., 1]
+    x5 = 1000.0*pdot[..., 1] + x4
+    x6 = np.sqrt(x1*x1*x2 + x2*x5*x5)
+    x7 = np.maximum(0.0, x3*(-6890000000.0*p[..., 2] - 1000.0*pdot[..., 2]))
+    x8 = 0.8*x7
+    x9 = (x8 < x6)
+    x10 = x3*np.where(x9, x8/np.maximum(1e-300, x6), 1.0)
+    x11 = -x1*x10
+    x12 = -x10*x5
+    x13 = 0.001/np.maximum(1e-300, x3)
+    x14 = (p[..., 2] < 0.0)
+    f = np.empty(batch + (3,))
+    f[..., 0] = x11
+    f[..., 1] = x12
+    f[..., 2] = x7
+    udot = np.empty(batch + (2,))
+    udot[..., 0] = np.where(x14, np.where(x9, x13*(-x0*x3 - x11), pdot[..., 0]), -6890000.0*u[..., 0])
+    udot[..., 1] = np.where(x14, np.where(x9, x13*(-x12 - x3*x4), pdot[..., 1]), -6890000.0*u[..., 1])
+    return f.reshape(batch + (3,)), udot.reshape(batch + (2,))

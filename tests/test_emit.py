@@ -1,0 +1,295 @@
+"""Issue 3: one expression graph, three targets, all agreeing with the derivation,
+with Pinocchio, and with finite differences; deterministic, drift-checked output."""
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import sympy as sp
+
+import ssmm
+from derive import dynamics as dyn
+from derive.contact import contact_kinematics, contact_law
+from derive.emit.functions import derive_functions
+from derive.model import ROOT, build_tree
+from tests.conftest import random_states
+
+BACKENDS = ("numpy", "c", "casadi")
+N = 1000
+
+
+def rel(a, b):
+    return np.linalg.norm(np.asarray(a) - np.asarray(b)) / max(np.linalg.norm(b), 1e-300)
+
+
+@pytest.fixture(scope="module")
+def models():
+    return {b: ssmm.load_model("cat262c", backend=b) for b in BACKENDS}
+
+
+@pytest.fixture(scope="module")
+def states(cat):
+    return random_states(cat, N, seed=3)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_forward_dynamics_matches_pinocchio(models, states, cat, backend):
+    from tests.pin_reference import from_pin_v, pin_fext, pin_model, to_pin_q, to_pin_v
+    import pinocchio as pin
+    pm = pin_model(cat)
+    q, v, tau, fext, g = states
+    a = models[backend].forward_dynamics(q, v, tau, fext, g)
+    worst = 0.0
+    for k in range(N):
+        ref = from_pin_v(pm, pin.aba(pm.model, pm.data, to_pin_q(pm, q[k]), to_pin_v(pm, v[k]),
+                                     to_pin_v(pm, np.concatenate([np.zeros(6), tau[k]])),
+                                     pin_fext(pm, fext[k])))
+        worst = max(worst, rel(a[k], ref))
+    assert worst <= 1e-10
+
+
+@pytest.mark.parametrize("backend", ("c", "casadi"))
+def test_targets_agree(models, states, backend):
+    q, v, tau, fext, g = states
+    ref, other = models["numpy"], models[backend]
+    assert rel(other.forward_dynamics(q, v, tau, fext, g), ref.forward_dynamics(q, v, tau, fext, g)) <= 1e-12
+    assert rel(other.mass_matrix(q), ref.mass_matrix(q)) <= 1e-12
+    assert rel(other.bias_forces(q, v, fext, g), ref.bias_forces(q, v, fext, g)) <= 1e-12
+    vd = ref.forward_dynamics(q, v, tau, fext, g)
+    assert rel(other.inverse_dynamics(q, v, vd, fext, g), ref.inverse_dynamics(q, v, vd, fext, g)) <= 1e-12
+    for a, b in zip(other.forward_dynamics_split(q[:50], v[:50], tau[:50], fext[:50], g[:50]),
+                    ref.forward_dynamics_split(q[:50], v[:50], tau[:50], fext[:50], g[:50])):
+        assert rel(a, b) <= 1e-12
+    for a, b in zip(other.contact_kinematics(q, v), ref.contact_kinematics(q, v)):
+        assert rel(a, b) <= 1e-12
+
+
+def test_generated_matches_float_derivation(models, states, cat):
+    """Each generated function against the scalar-generic derivation run on floats."""
+    t = build_tree(cat)
+    q, v, tau, fext, g = (x[:100] for x in states)
+    M = models["numpy"]
+    vd = M.forward_dynamics(q, v, tau, fext, g)
+    H, C = M.mass_matrix(q), M.bias_forces(q, v, fext, g)
+    p, pd = M.contact_kinematics(q, v)
+    c, ext = M.forward_dynamics_split(q, v, tau, fext, g)
+    for k in range(100):
+        assert rel(vd[k], dyn.aba(t, q[k], v[k], tau[k], fext[k], g[k])) <= 1e-12
+        assert rel(H[k], dyn.crba(t, q[k])) <= 1e-12
+        assert rel(C[k], dyn.bias_forces(t, q[k], v[k], fext[k], g[k])) <= 1e-12
+        P, Pd = contact_kinematics(t, q[k], v[k])
+        assert rel(p[k], P) <= 1e-12 and rel(pd[k], Pd) <= 1e-12
+        # the split: parts sum to vdot; the c part has no external force
+        assert rel(c[k] + ext[k].sum(axis=0), vd[k]) <= 1e-12
+        assert rel(c[k], dyn.aba(t, q[k], v[k], tau[k], np.zeros(36), g[k])) <= 1e-12
+    # H vdot + C = [0; tau]
+    lhs = np.einsum("nij,nj->ni", H, vd) + C
+    assert np.abs(lhs[:, :6]).max() <= 1e-8 * np.abs(C).max()
+    assert rel(lhs[:, 6:], tau) <= 1e-10
+
+
+def test_generated_matches_sympy_graph(models, states, cat):
+    """The emitted code evaluates the SymPy expression graph it was printed from."""
+    fns = {f.name: f for f in derive_functions(cat)}
+    q, v, tau, fext, g = (x[:3] for x in states)
+    for k in range(3):
+        values = {}
+        f = fns["forward_dynamics"]
+        for (name, syms), arr in zip(f.inputs, (q[k], v[k], tau[k], fext[k], g[k])):
+            values.update({s: sp.Float(float(x), 30) for s, x in zip(syms, arr)})
+        for s, e in f.body:
+            values[s] = e.xreplace(values).evalf(30)
+        out = np.array([float(e.xreplace(values).evalf(30)) for e in f.outputs[0][2]])
+        assert rel(models["c"].forward_dynamics(q[k], v[k], tau[k], fext[k], g[k]), out) <= 1e-12
+
+
+def test_contact_force_targets_agree(models, cat):
+    rng = np.random.default_rng(5)
+    n = 2000
+    p = rng.normal(scale=1e-4, size=(n, 3))
+    pd = rng.normal(scale=0.3, size=(n, 3))
+    u = rng.normal(scale=1e-5, size=(n, 2))
+    ref = [contact_law(p[k], pd[k], u[k], cat.contact.stiffness, cat.contact.damping, cat.contact.friction)
+           for k in range(n)]
+    F, U = np.array([r[0] for r in ref]), np.array([r[1] for r in ref])
+    for b in BACKENDS:
+        f, ud = models[b].contact_force(p, pd, u)
+        assert rel(f, F) <= 1e-12 and rel(ud, U) <= 1e-12, b
+    # the branches are all exercised: in/out of contact, stick and slip
+    fn = F[:, 2]
+    mu_fn = cat.contact.friction * fn
+    ft = np.hypot(F[:, 0], F[:, 1])
+    assert (p[:, 2] > 0).any() and (fn > 0).any()
+    assert np.isclose(ft[fn > 0], mu_fn[fn > 0], rtol=1e-9).any()          # slipping on the cone
+    assert (ft[fn > 0] < mu_fn[fn > 0] * (1 - 1e-6)).any()                   # sticking inside it
+    assert np.all(ft <= mu_fn * (1 + 1e-9) + 1e-12)                          # never outside
+
+
+def test_casadi_jacobian_matches_finite_differences(models, states):
+    import casadi as ca
+    f = models["casadi"].casadi_function("forward_dynamics")
+    q, v, tau, fext, g = (x[0] for x in states)
+    qs, vs = ca.SX.sym("q", 12), ca.SX.sym("v", 11)
+    J = ca.Function("J", [qs, vs], [ca.jacobian(f(qs, vs, tau, fext, g), ca.vertcat(qs, vs))])
+    Jn = np.array(J(q, v))
+    x0 = np.concatenate([q, v])
+    h = 1e-6
+    Jfd = np.zeros_like(Jn)
+    for i in range(23):
+        e = np.zeros(23)
+        e[i] = h
+        fp = np.array(f(*(np.split(x0 + e, [12])), tau, fext, g)).ravel()
+        fm = np.array(f(*(np.split(x0 - e, [12])), tau, fext, g)).ravel()
+        Jfd[:, i] = (fp - fm) / (2 * h)
+    assert rel(Jn, Jfd) <= 1e-6
+
+
+def test_casadi_function_serialises(models, states, tmp_path):
+    import casadi as ca
+    f = models["casadi"].casadi_function("forward_dynamics")
+    f.save(str(tmp_path / "fd.casadi"))
+    g = ca.Function.load(str(tmp_path / "fd.casadi"))
+    q, v, tau, fext, grav = (x[0] for x in states)
+    assert rel(np.array(g(q, v, tau, fext, grav)).ravel(), np.array(f(q, v, tau, fext, grav)).ravel()) == 0
+    assert f.name_in() == ["q", "v", "tau", "fext", "gravity"] and f.name_out() == ["vdot"]
+
+
+def test_c_compiles_strictly_and_runs_clean_under_sanitizers(tmp_path, states, models):
+    cc = shutil.which("cc") or shutil.which("gcc")
+    src = ROOT / "generated" / "c" / "ssmm_cat262c.c"
+    subprocess.run([cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-c", str(src),
+                    "-o", str(tmp_path / "x.o")], check=True)
+    q, v, tau, fext, g = (x[:200] for x in states)
+    np.savetxt(tmp_path / "in.txt", np.hstack([q, v, tau, fext, g]))
+    driver = tmp_path / "drv.c"
+    driver.write_text(r'''
+#include <stdio.h>
+#include "ssmm_cat262c.h"
+int main(void) {
+    double x[12 + 11 + 5 + 36 + 3], vd[11], H[121], P[137 * 3], Pd[137 * 3];
+    for (;;) {
+        for (int i = 0; i < 67; ++i) if (scanf("%lf", &x[i]) != 1) return 0;
+        ssmm_cat262c_forward_dynamics(x, x + 12, x + 23, x + 28, x + 64, vd);
+        ssmm_cat262c_mass_matrix(x, H);
+        ssmm_cat262c_contact_kinematics(x, x + 12, P, Pd);
+        for (int i = 0; i < 11; ++i) printf("%.17g ", vd[i]);
+        printf("%.17g %.17g\n", H[60], P[137 * 3 - 1]);
+    }
+}
+''')
+    exe = tmp_path / "drv"
+    subprocess.run([cc, "-std=c99", "-g", "-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+                    f"-I{src.parent}", str(driver), str(src), "-o", str(exe), "-lm"], check=True)
+    with open(tmp_path / "in.txt") as fh:
+        res = subprocess.run([str(exe)], stdin=fh, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert "runtime error" not in res.stderr and "AddressSanitizer" not in res.stderr
+    out = np.loadtxt(res.stdout.splitlines())
+    assert out.shape == (200, 13)
+    M = models["numpy"]
+    assert rel(out[:, :11], M.forward_dynamics(q, v, tau, fext, g)) <= 1e-12
+    assert rel(out[:, 11], M.mass_matrix(q)[:, 5, 5]) <= 1e-12
+
+
+def _regen(out, seed, model=None):
+    env = dict(os.environ, PYTHONHASHSEED=str(seed))
+    cmd = [sys.executable, "-m", "ssmm.cli", "regenerate", "--force", "--out", str(out)]
+    if model:
+        cmd += ["--model", str(model)]
+    return subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=ROOT)
+
+
+def _tree_bytes(d: Path):
+    return {p.relative_to(d).as_posix(): p.read_bytes() for p in sorted(d.rglob("*")) if p.is_file()}
+
+
+def test_output_is_deterministic_across_hash_seeds(tmp_path):
+    trees = []
+    for seed in (0, 1, 4242):
+        out = tmp_path / f"gen{seed}"
+        res = _regen(out, seed)
+        assert res.returncode == 0, res.stderr
+        trees.append(_tree_bytes(out))
+    assert trees[0] == trees[1] == trees[2]
+    # and equal to the committed generated/ (what `make check` proves in CI)
+    committed = _tree_bytes(ROOT / "generated")
+    for rel_path, data in trees[0].items():
+        assert committed.get(rel_path) == data, rel_path
+
+
+def test_check_reports_drift_with_a_diff(tmp_path):
+    copy = tmp_path / "gen"
+    shutil.copytree(ROOT / "generated", copy)
+    from ssmm.cli import main
+    assert main(["check", "--out", str(copy)]) == 0
+    src = copy / "c" / "ssmm_cat262c.c"
+    src.write_text(src.read_text().replace("x0", "x0 ", 1))
+    res = subprocess.run([sys.executable, "-m", "ssmm.cli", "check", "--out", str(copy)],
+                         capture_output=True, text=True, cwd=ROOT)
+    assert res.returncode == 1
+    assert res.stdout.startswith("--- a/generated/c/ssmm_cat262c.c")
+
+
+def test_regenerate_skips_when_inputs_unchanged_and_repairs_edits(tmp_path, capsys):
+    from ssmm.cli import main
+    out = tmp_path / "gen"
+    shutil.copytree(ROOT / "generated", out)
+    assert main(["regenerate", "--out", str(out)]) == 0
+    assert "up to date" in capsys.readouterr().out
+    (out / "python" / "ssmm_cat262c.py").write_text("# edited by hand\n")
+    assert main(["regenerate", "--out", str(out)]) == 0
+    assert "python/ssmm_cat262c.py" in capsys.readouterr().out
+    assert _tree_bytes(out) == _tree_bytes(ROOT / "generated")
+
+
+def test_failed_regeneration_leaves_old_files(tmp_path, monkeypatch):
+    from derive.emit import pipeline
+    out = tmp_path / "gen"
+    shutil.copytree(ROOT / "generated", out)
+    before = _tree_bytes(out)
+
+    def boom(*a, **k):
+        raise RuntimeError("render failed")
+    monkeypatch.setattr(pipeline, "render_all", boom)
+    from derive.model import load_model
+    with pytest.raises(RuntimeError):
+        pipeline.regenerate(load_model(), out, force=True)
+    assert _tree_bytes(out) == before
+
+
+def test_bad_model_writes_nothing(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text((ROOT / "models" / "cat262c.toml").read_text().replace('mass = "m1"', 'mass = -1'))
+    out = tmp_path / "gen"
+    res = _regen(out, 0, bad)
+    assert res.returncode == 2
+    assert "mass" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_bucket_enabled_end_to_end(tmp_path):
+    """Turning the bucket on is a model-file change only: derive, emit, load, agree with Pinocchio."""
+    from tests.pin_reference import from_pin_v, pin_fext, pin_model, to_pin_q, to_pin_v
+    import pinocchio as pin
+    from derive.model import load_model
+    path = tmp_path / "cat262c.toml"
+    path.write_text((ROOT / "models" / "cat262c.toml").read_text().replace("enabled = false", "enabled = true"))
+    model = load_model(path)
+    assert [b.name for b in model.bodies][-1] == "bucket" and model.nv == 12
+    out = tmp_path / "gen"
+    res = _regen(out, 0, path)
+    assert res.returncode == 0, res.stderr
+    pm = pin_model(model)
+    q, v, tau, fext, g = random_states(model, 50, seed=9)
+    for b in BACKENDS:
+        M = ssmm.load_model("cat262c", backend=b, generated=out)
+        assert M.nv == 12 and M.ncontact == 138
+        a = M.forward_dynamics(q, v, tau, fext, g)
+        for k in range(50):
+            ref = from_pin_v(pm, pin.aba(pm.model, pm.data, to_pin_q(pm, q[k]), to_pin_v(pm, v[k]),
+                                         to_pin_v(pm, np.concatenate([np.zeros(6), tau[k]])),
+                                         pin_fext(pm, fext[k])))
+            assert rel(a[k], ref) <= 1e-10
