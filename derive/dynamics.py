@@ -147,14 +147,40 @@ def ldl_solve(A, b, let=_identity):
     return sv.array(x)
 
 
+def invariant_leaves(tree: Tree) -> set:
+    """Leaf bodies whose spatial inertia is invariant under their own joint's
+    motion: crf(S) I - I crm(S) = 0 exactly (a wheel: axisymmetric about its axle,
+    centre of mass on it).  Seen from the parent such a body's (articulated)
+    inertia does not depend on its joint angle, so the algorithms may use the
+    constant ^iX_λ(i) at q_i = 0 for it — exact, and it removes the angle from
+    those terms of the generated code."""
+    parents = set(tree.parent)
+    out = set()
+    for i in range(1, tree.nb):
+        I = tree.I[i]
+        if i in parents or np.asarray(I).dtype == object:
+            continue
+        S = tree.joints[i].motion_subspace()[:, 0]
+        if np.array_equal(sv.crf(S) @ I, I @ sv.crm(S)):
+            out.add(i)
+    return out
+
+
 def aba(tree: Tree, q, v, tau, fext=None, gravity=None, let=_identity):
     """Forward dynamics (articulated-body algorithm, Table 7.1, floating base as in
     section 9.3): returns vdot.  The base's 6x6 articulated inertia is solved by
-    LDLᵀ, never inverted symbolically."""
+    LDLᵀ, never inverted symbolically.
+
+    An invariant leaf (see ``invariant_leaves``: a wheel) is handled in its
+    non-rotating joint frame, where its inertia is the same and the transform
+    from the parent is the constant X_tree; only its external force is rotated
+    (X_J(q)ᵀ f).  Exact, and it keeps the wheel angles out of the recursion."""
     q, v, tau = _vec(q), _vec(v), _vec(tau)
     g1 = base_gravity(q, tree.gravity if gravity is None else gravity)
     ag = np.concatenate([sv.array([0, 0, 0]), g1])
-    Xup = link_transforms(tree, q, let)
+    invariant = invariant_leaves(tree)
+    Xup = [None] + [tree.Xtree[i] if i in invariant else
+                    let(joint_transform(tree.joints[i], q[6 + i]) @ tree.Xtree[i]) for i in range(1, tree.nb)]
     nb = tree.nb
     vel, c, IA, pA = [v[:6]], [None], [], []
     for i in range(nb):
@@ -170,6 +196,8 @@ def aba(tree: Tree, q, v, tau, fext=None, gravity=None, let=_identity):
         p = sv.crf(vel[i]) @ (Ii @ vel[i])
         fe = _fext(fext, i)
         if fe is not None:
+            if i in invariant:
+                fe = joint_transform(tree.joints[i], q[6 + i]).T @ fe
             p = p - fe
         pA.append(let(p))
     U, d, u = [None] * nb, [None] * nb, [None] * nb

@@ -73,6 +73,7 @@ class Body:
     idealised: bool
     contact_points: tuple           # contact points in the body frame (tuples of exprs)
     contact_kind: str               # "none", "box_corners", "rim", "points"
+    rim_radius: sp.Expr | None = None   # for contact_kind == "rim"
 
 
 @dataclass(frozen=True)
@@ -95,6 +96,7 @@ class Model:
     contact: ContactParams | None = None
     bodies: tuple = ()
     effects: dict = field(default_factory=dict, repr=False)   # raw [effects] table
+    payload: tuple | None = None    # (body index, mass expr, position exprs in the body frame)
 
     @property
     def joints(self):
@@ -209,9 +211,10 @@ def _inertia(ctx: _Ctx, key: str, spec, mass) -> tuple:
     return tuple(sp.sympify(x) for x in I.ravel())
 
 
-def _contact_points(ctx: _Ctx, key: str, spec, n_rim: int) -> tuple[str, tuple]:
+def _contact_points(ctx: _Ctx, key: str, spec, n_rim: int) -> tuple:
+    """(kind, points in the body frame, rim radius or None)."""
     if spec is None:
-        return "none", ()
+        return "none", (), None
     if not isinstance(spec, dict) or len(spec) != 1:
         ctx.fail(key, "expected one of { box_corners = [a, b, c] }, { rim = radius }, { points = [[x, y, z], ...] }")
     kind, arg = next(iter(spec.items()))
@@ -221,16 +224,16 @@ def _contact_points(ctx: _Ctx, key: str, spec, n_rim: int) -> tuple[str, tuple]:
         a, b, c = (ctx.positive(f"{key}.box_corners[{i}]", x) for i, x in enumerate(arg))
         pts = tuple((sx * a / 2, sy * b / 2, sz * c / 2)
                     for sx in (1, -1) for sy in (1, -1) for sz in (1, -1))
-        return kind, pts
+        return kind, pts, None
     if kind == "rim":
         radius = ctx.positive(f"{key}.rim", arg)
         pts = tuple((radius * sp.cos(2 * sp.pi * k / n_rim), 0, -radius * sp.sin(2 * sp.pi * k / n_rim))
                     for k in range(n_rim))
-        return kind, pts
+        return kind, pts, radius
     if kind == "points":
         if not isinstance(arg, list) or not arg:
             ctx.fail(f"{key}.points", "expected a non-empty list of [x, y, z]")
-        return kind, tuple(ctx.vector(f"{key}.points[{i}]", p) for i, p in enumerate(arg))
+        return kind, tuple(ctx.vector(f"{key}.points[{i}]", p) for i, p in enumerate(arg)), None
     ctx.fail(f"{key}.{kind}", "unknown contact set (box_corners, rim, points)")
 
 
@@ -345,17 +348,36 @@ def load_model(path: str | Path | None = None) -> Model:
             np.array([ctx.number(x) for x in I]).reshape(3, 3), idealised)
         if problem:
             ctx.fail(f"{where}.inertia", problem)
-        ckind, pts = _contact_points(ctx, f"{where}.contact", b.get("contact"), wheel_points)
+        ckind, pts, radius = _contact_points(ctx, f"{where}.contact", b.get("contact"), wheel_points)
+        if ckind == "rim" and axis is None:
+            ctx.fail(f"{where}.contact", "a rim contact needs a revolute joint (its axis is the wheel axis)")
         index[bname] = len(bodies)
         bodies.append(Body(bname, parent, Joint(kind, axis), origin, rotation, mass, com, I,
-                           idealised, pts, ckind))
+                           idealised, pts, ckind, radius))
+
+    payload = _payload(ctx, doc.get("payload"), index)
 
     effects = doc.get("effects", {})
     if not isinstance(effects, dict):
         ctx.fail("effects", "expected a table")
     return Model(name=name, path=path, source_hash=hashlib.sha256(raw).hexdigest(),
                  parameters=dict(ctx.values), gravity=gravity, contact=contact,
-                 bodies=tuple(bodies), effects=effects)
+                 bodies=tuple(bodies), effects=effects, payload=payload)
+
+
+def _payload(ctx: _Ctx, spec, index: dict):
+    """Optional point-mass payload: [payload] mass (>= 0), body, position."""
+    if spec is None:
+        return None
+    if not isinstance(spec, dict):
+        ctx.fail("payload", "expected a table")
+    _check_keys(ctx, "payload.", spec, {"mass", "body", "position"}, {"mass", "body", "position"})
+    mass = ctx.expr("payload.mass", spec["mass"])
+    if ctx.number(mass) < 0:
+        ctx.fail("payload.mass", f"must be >= 0, got {ctx.number(mass):g}")
+    if spec["body"] not in index:
+        ctx.fail("payload.body", f"unknown body {spec['body']!r}")
+    return index[spec["body"]], mass, ctx.vector("payload.position", spec["position"])
 
 
 def _listn(ctx, key, value, n):
@@ -386,8 +408,9 @@ class Tree:
     joints: tuple
     Xtree: tuple          # 6x6 parent -> joint frame (before the joint's own motion)
     I: tuple              # 6x6 spatial inertias in body frames
-    contact_points: tuple  # per body: tuple of 3-vectors
+    contact_points: tuple  # per body: tuple of 3-vectors (empty for a continuous rim)
     gravity: np.ndarray
+    rims: tuple = ()       # per body: rim radius for a continuous rim contact, else None
 
     @property
     def nb(self) -> int:
@@ -413,7 +436,7 @@ def build_tree(model: Model, symbolic: bool = False, values: dict | None = None)
             return e
         return float(e.xreplace(subs))
 
-    Xtree, I, pts = [], [], []
+    Xtree, I, pts, rims = [], [], [], []
     for b in model.bodies:
         E = np.eye(3)
         for axis, ang in b.rotation:
@@ -421,10 +444,15 @@ def build_tree(model: Model, symbolic: bool = False, values: dict | None = None)
         X = sv.plux(E, [ev(x) for x in b.origin])
         Xtree.append(X)
         Ic = sv.array([ev(x) for x in b.inertia]).reshape(3, 3)
-        I.append(sv.mcI(ev(b.mass), [ev(x) for x in b.com], Ic))
-        pts.append(tuple(sv.array([ev(x) for x in p]) for p in b.contact_points))
+        Ib = sv.mcI(ev(b.mass), [ev(x) for x in b.com], Ic)
+        if model.payload is not None and model.payload[0] == len(I):
+            Ib = Ib + sv.mcI(ev(model.payload[1]), [ev(x) for x in model.payload[2]], np.zeros((3, 3)))
+        I.append(Ib)
+        continuous = b.contact_kind == "rim" and model.contact.wheel_contact == "rim"
+        rims.append(ev(b.rim_radius) if continuous else None)
+        pts.append(() if continuous else tuple(sv.array([ev(x) for x in p]) for p in b.contact_points))
     return Tree(names=tuple(b.name for b in model.bodies),
                 parent=tuple(b.parent for b in model.bodies),
                 joints=tuple(b.joint for b in model.bodies),
                 Xtree=tuple(Xtree), I=tuple(I), contact_points=tuple(pts),
-                gravity=np.array(model.gravity, dtype=float))
+                gravity=np.array(model.gravity, dtype=float), rims=tuple(rims))

@@ -6,15 +6,17 @@ float / numpy arrays -> numpy; SymPy -> sympy (Piecewise, Max); CasADi -> casadi
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 
 
 def family(*xs):
     """'sympy', 'casadi' or 'numpy' for the first non-plain argument."""
+    basic = sys.modules["sympy"].Basic if "sympy" in sys.modules else ()
     for x in xs:
         mod = type(x).__module__
-        if mod.startswith("sympy"):
+        if mod.startswith("sympy") or isinstance(x, basic):
             return "sympy"
         if mod.startswith("casadi"):
             return "casadi"
@@ -44,10 +46,42 @@ def sqrt(x):
     return _lib(f).sqrt(x) if f != "numpy" else (math.sqrt(x) if np.isscalar(x) else np.sqrt(x))
 
 
+def exp(x):
+    f = family(x)
+    return _lib(f).exp(x) if f != "numpy" else (math.exp(x) if np.isscalar(x) else np.exp(x))
+
+
+def _sympy_functions():
+    """Unevaluated SymPy stand-ins for max, a > b and cond ? a : b.  SymPy's own
+    Max and Piecewise re-evaluate (with costly assumption queries) whenever an
+    expression is rebuilt; these never do.  The printers spell them per target."""
+    global smax, gt, select
+    import sympy
+
+    class smax(sympy.Function):      # noqa: N801
+        nargs = 2
+
+    class gt(sympy.Function):        # noqa: N801
+        nargs = 2
+
+    class select(sympy.Function):    # noqa: N801
+        nargs = 3
+    return smax, gt, select
+
+
+smax = gt = select = None
+
+
+def sympy_function(name):
+    if smax is None:
+        _sympy_functions()
+    return {"smax": smax, "gt": gt, "select": select}[name]
+
+
 def maximum(a, b):
     f = family(a, b)
     if f == "sympy":
-        return _lib(f).Max(a, b)
+        return sympy_function("smax")(a, b)
     if f == "casadi":
         return _lib(f).fmax(a, b)
     return np.maximum(a, b)
@@ -57,8 +91,7 @@ def where(cond, a, b):
     """cond ? a : b, with cond built from `greater`."""
     f = family(cond, a, b)
     if f == "sympy":
-        import sympy
-        return sympy.Piecewise((a, cond), (b, True))
+        return sympy_function("select")(cond, a, b)
     if f == "casadi":
         return _lib(f).if_else(cond, a, b)
     return np.where(cond, a, b)
@@ -67,6 +100,5 @@ def where(cond, a, b):
 def greater(a, b):
     f = family(a, b)
     if f == "sympy":
-        import sympy
-        return sympy.StrictGreaterThan(a, b)
+        return sympy_function("gt")(a, b)
     return a > b

@@ -72,6 +72,13 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def cmd_check_paper(args) -> int:
+    """The check against the paper's closed forms (uses models/paper_closed_forms.toml)."""
+    from derive.paper.check import print_table
+    print_table()
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="ssmm", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -91,6 +98,8 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--out", help="folder to compare (default: generated/)")
     u = add("urdf", cmd_urdf, "write the model as URDF")
     u.add_argument("--out", help="output file (default: stdout)")
+    add("check-paper", cmd_check_paper, "print the check of the paper's closed forms "
+        "(independent of --model: uses models/paper_closed_forms.toml)")
     return p
 
 

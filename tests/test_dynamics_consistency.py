@@ -10,6 +10,9 @@ from derive import dynamics as dyn
 from derive import spatial as sv
 from derive.model import build_tree, load_model
 
+# CasADi >= 3.7 notes, once, that numpy ran on casadi values (legacy mode, intended here)
+pytestmark = pytest.mark.filterwarnings("ignore::FutureWarning:casadi.*")
+
 MODEL = load_model()
 TREE = build_tree(MODEL)
 NV, NJ, NB = MODEL.nv, MODEL.nv - 6, TREE.nb
@@ -233,3 +236,25 @@ def test_gravity_changes_linear_momentum_by_weight():
     for s, x in zip(t, xs):
         L = world_momentum(*split(x))[3:]
         assert np.linalg.norm(L - (L0 + MASS * g * s)) <= 1e-7 * np.linalg.norm(L0 + MASS * g)
+
+
+# --- the same algorithms on CasADi SX scalars -------------------------------------------
+def test_casadi_scalars_give_the_float_results():
+    """rnea, crba and aba traced with CasADi SX symbols evaluate to the float results."""
+    ca = pytest.importorskip("casadi")
+
+    def syms(name, n):
+        return np.array([ca.SX.sym(f"{name}{i}") for i in range(n)], dtype=object)
+
+    q, v, vd, tau, fe = syms("q", MODEL.nq), syms("v", NV), syms("a", NV), syms("t", NJ), syms("f", 6 * NB)
+    outs = {"rnea": dyn.rnea(TREE, q, v, vd, fe), "crba": dyn.crba(TREE, q), "aba": dyn.aba(TREE, q, v, tau, fe)}
+    for out in outs.values():
+        assert isinstance(out, np.ndarray) and out.dtype == object
+    args = [ca.vertcat(*x) for x in (q, v, vd, tau, fe)]
+    F = {k: ca.Function(k, args, [ca.vertcat(*[ca.SX(x) for x in out.ravel()])]) for k, out in outs.items()}
+    for qn, vn, vdn, taun, fen in STATES[:5]:
+        ref = {"rnea": dyn.rnea(TREE, qn, vn, vdn, fen), "crba": dyn.crba(TREE, qn).ravel(),
+               "aba": dyn.aba(TREE, qn, vn, taun, fen)}
+        for k in F:
+            got = np.array(F[k](qn, vn, vdn, taun, fen)).ravel()
+            assert rel(got, ref[k]) <= 1e-12, k

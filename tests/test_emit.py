@@ -14,6 +14,7 @@ import ssmm
 from derive import dynamics as dyn
 from derive.contact import contact_kinematics, contact_law
 from derive.emit.functions import derive_functions
+from derive.ground import FLAT
 from derive.model import ROOT, build_tree
 from tests.conftest import random_states
 
@@ -63,8 +64,10 @@ def test_targets_agree(models, states, backend):
     for a, b in zip(other.forward_dynamics_split(q[:50], v[:50], tau[:50], fext[:50], g[:50]),
                     ref.forward_dynamics_split(q[:50], v[:50], tau[:50], fext[:50], g[:50])):
         assert rel(a, b) <= 1e-12
-    for a, b in zip(other.contact_kinematics(q, v), ref.contact_kinematics(q, v)):
-        assert rel(a, b) <= 1e-12
+    bump = np.array([0.1, 0.02, -0.03, 0.25, 1.0, 0.5, 2.0])
+    for ground in (FLAT, bump):
+        for a, b in zip(other.contact_kinematics(q, v, ground), ref.contact_kinematics(q, v, ground)):
+            assert rel(a, b) <= 1e-12
 
 
 def test_generated_matches_float_derivation(models, states, cat):
@@ -74,7 +77,7 @@ def test_generated_matches_float_derivation(models, states, cat):
     M = models["numpy"]
     vd = M.forward_dynamics(q, v, tau, fext, g)
     H, C = M.mass_matrix(q), M.bias_forces(q, v, fext, g)
-    p, pd = M.contact_kinematics(q, v)
+    p, pd = M.contact_kinematics(q, v, FLAT)
     c, ext = M.forward_dynamics_split(q, v, tau, fext, g)
     for k in range(100):
         assert rel(vd[k], dyn.aba(t, q[k], v[k], tau[k], fext[k], g[k])) <= 1e-12
@@ -116,8 +119,9 @@ def test_contact_force_targets_agree(models, cat):
            for k in range(n)]
     F, U = np.array([r[0] for r in ref]), np.array([r[1] for r in ref])
     for b in BACKENDS:
-        f, ud = models[b].contact_force(p, pd, u)
+        f, ud, fn, lam = models[b].contact_force(p, pd, u, FLAT)
         assert rel(f, F) <= 1e-12 and rel(ud, U) <= 1e-12, b
+        assert rel(fn[:, 0], F[:, 2]) <= 1e-12   # flat ground: the normal is z
     # the branches are all exercised: in/out of contact, stick and slip
     fn = F[:, 2]
     mu_fn = cat.contact.friction * fn
@@ -170,11 +174,12 @@ def test_c_compiles_strictly_and_runs_clean_under_sanitizers(tmp_path, states, m
 #include "ssmm_cat262c.h"
 int main(void) {
     double x[12 + 11 + 5 + 36 + 3], vd[11], H[121], P[137 * 3], Pd[137 * 3];
+    const double ground[7] = {0, 0, 0, 0, 0, 0, 1};
     for (;;) {
         for (int i = 0; i < 67; ++i) if (scanf("%lf", &x[i]) != 1) return 0;
         ssmm_cat262c_forward_dynamics(x, x + 12, x + 23, x + 28, x + 64, vd);
         ssmm_cat262c_mass_matrix(x, H);
-        ssmm_cat262c_contact_kinematics(x, x + 12, P, Pd);
+        ssmm_cat262c_contact_kinematics(x, x + 12, ground, P, Pd);
         for (int i = 0; i < 11; ++i) printf("%.17g ", vd[i]);
         printf("%.17g %.17g\n", H[60], P[137 * 3 - 1]);
     }

@@ -6,7 +6,7 @@ import pytest
 
 pin = pytest.importorskip("pinocchio")
 
-import pin_reference as pr  # noqa: E402
+from tests import pin_reference as pr  # noqa: E402
 from derive import dynamics as dyn  # noqa: E402
 from derive.model import DEFAULT_MODEL, build_tree, load_model  # noqa: E402
 

@@ -10,9 +10,13 @@ Signatures (identical in every target; see generated/README.md):
         velocity-product, joint-torque and gravity terms, vdot_ext[b] the part
         due to the external force on body b (paper: a_1ext is b = base,
         a_1/6ext is b = arm; q̈_6ext and q̈_6/1ext likewise).
-    contact_kinematics(q, v) -> p, pdot              (world frame, n x 3)
-    contact_force(p, pdot, u) -> f, udot             (the contact law at one point:
-        force on the machine, world frame (3); tangential state rate (2))
+    contact_kinematics(q, v, ground) -> p, pdot      (world frame, n x 3)
+    contact_force(p, pdot, u, ground) -> f, udot, fn, lam (the contact law at one
+        point: force on the machine, world frame (3); tangential state rate (2);
+        normal force; relaxation rate of u)
+    configuration_rate(q, v) -> qdot
+    state_derivative(x, tau, fext, gravity, ground) -> xdot, fn, imu, lam
+        the simulator's whole right-hand side (derive/simulation.py)
 """
 from __future__ import annotations
 
@@ -21,12 +25,18 @@ import sympy as sp
 
 from .. import dynamics as dyn
 from ..contact import contact_kinematics, contact_law
+from ..ground import NGROUND
 from ..model import Model, build_tree
+from ..simulation import configuration_rate, state_derivative
 from .graph import Function, Tape, finish
 
 
 def symbols(name: str, n: int) -> np.ndarray:
     return np.array([sp.Symbol(f"{name}_{i}", real=True) for i in range(n)], dtype=object)
+
+
+def ncontact(tree) -> int:
+    return sum(len(p) for p in tree.contact_points) + sum(r is not None for r in tree.rims)
 
 
 def derive_functions(model: Model, cse: bool = True) -> list[Function]:
@@ -68,15 +78,25 @@ def derive_functions(model: Model, cse: bool = True) -> list[Function]:
          [("q", q), ("v", v), ("tau", tau), ("fext", fext), ("gravity", g)],
          [("vdot_c", (nv,)), ("vdot_ext", (nb, nv))], split)
 
-    npts = sum(len(p) for p in tree.contact_points)
+    ground = symbols("ground", NGROUND)
+    npts = ncontact(tree)
     make("contact_kinematics", "world positions and velocities of all contact points",
-         [("q", q), ("v", v)], [("p", (npts, 3)), ("pdot", (npts, 3))],
-         lambda L: list(contact_kinematics(tree, q, v, let=L)))
+         [("q", q), ("v", v), ("ground", ground)], [("p", (npts, 3)), ("pdot", (npts, 3))],
+         lambda L: list(contact_kinematics(tree, q, v, ground, let=L)))
 
     P, Pd, U = symbols("p", 3), symbols("pdot", 3), symbols("u", 2)
     con = model.contact
-    make("contact_force", "the compliant contact law at one point (ground plane z = 0); "
-         "batch over points with the leading axis",
-         [("p", P), ("pdot", Pd), ("u", U)], [("f", (3,)), ("udot", (2,))],
-         lambda L: list(contact_law(P, Pd, U, con.stiffness, con.damping, con.friction)))
+    make("contact_force", "the compliant contact law at one point; batch over points with the leading axis",
+         [("p", P), ("pdot", Pd), ("u", U), ("ground", ground)], [("f", (3,)), ("udot", (2,)), ("fn", (1,)), ("lam", (1,))],
+         lambda L: list(contact_law(P, Pd, U, con.stiffness, con.damping, con.friction, ground, L)))
+
+    make("configuration_rate", "dq/dt from q and v", [("q", q), ("v", v)], [("qdot", (nq,))],
+         lambda L: [configuration_rate(q, v)])
+
+    x = symbols("x", nq + nv + 2 * npts)
+    make("state_derivative", "the simulator's right-hand side: x = [q, v, u] -> dx/dt, normal force "
+         "per body, IMU specific force in F1",
+         [("x", x), ("tau", tau), ("fext", fext), ("gravity", g), ("ground", ground)],
+         [("xdot", (len(x),)), ("fn", (nb,)), ("imu", (3,)), ("lam", (npts,))],
+         lambda L: list(state_derivative(tree, con, x, tau, fext, g, ground, let=L)))
     return fns

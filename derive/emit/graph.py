@@ -60,8 +60,25 @@ class Function:
     body: tuple            # ((Symbol, Expr), ...) in evaluation order
 
     def op_count(self) -> int:
-        return int(sum(sp.count_ops(e) for _, e in self.body)
-                   + sum(sp.count_ops(e) for _, _, es in self.outputs for e in es))
+        """Arithmetic operations and function calls of the straight-line body."""
+        if "_ops" not in self.__dict__:
+            exprs = [e for _, e in self.body] + [e for _, _, es in self.outputs for e in es]
+            object.__setattr__(self, "_ops", sum(_ops(e) for e in exprs))
+        return self.__dict__["_ops"]
+
+
+def _ops(e) -> int:
+    """Operation count of one expression (n-ary Add/Mul count n-1; a negation or
+    an integer power counts as a multiplication)."""
+    n = 0
+    for node in sp.preorder_traversal(e):
+        if node.is_Atom:
+            continue
+        if node.is_Add or node.is_Mul:
+            n += len(node.args) - 1
+        else:
+            n += 1
+    return n
 
 
 def finish(name: str, doc: str, inputs, outputs, tape: Tape, cse: bool = True) -> Function:

@@ -47,11 +47,16 @@ class CPrinter(C99CodePrinter):
             out = f"(({self._print(c)}) ? ({self._print(e)}) : ({out}))"
         return out
 
-    def _print_Max(self, expr):
-        out = self._print(expr.args[0])
-        for a in expr.args[1:]:
-            out = f"fmax({out}, {self._print(a)})"
-        return out
+    def _print_Function(self, expr):
+        a = [self._print(x) for x in expr.args]
+        name = type(expr).__name__
+        if name == "smax":
+            return f"fmax({a[0]}, {a[1]})"
+        if name == "gt":
+            return f"({a[0]} > {a[1]})"
+        if name == "select":
+            return f"(({a[0]}) ? ({a[1]}) : ({a[2]}))"
+        return super()._print_Function(expr)
 
 
 class NumPyPrinter(PythonCodePrinter):
@@ -70,6 +75,11 @@ class NumPyPrinter(PythonCodePrinter):
 
     def _print_Function(self, expr):
         name = type(expr).__name__
+        if name in ("smax", "gt", "select"):
+            a = [self._print(x) for x in expr.args]
+            return {"smax": lambda: f"{self.max_fn}({a[0]}, {a[1]})",
+                    "gt": lambda: f"({a[0]} > {a[1]})",
+                    "select": lambda: f"{self.where_fn}({a[0]}, {a[1]}, {a[2]})"}[name]()
         if name in self.fn:
             return f"{self.fn[name]}({', '.join(self._print(a) for a in expr.args)})"
         return super()._print_Function(expr)
@@ -80,6 +90,8 @@ class NumPyPrinter(PythonCodePrinter):
     def _print_Pow(self, expr, rational=False):
         if expr.exp == sp.S.Half:
             return f"{self.fn['sqrt']}({self._print(expr.base)})"
+        if expr.exp == -sp.S.Half:
+            return f"1.0/{self.fn['sqrt']}({self._print(expr.base)})"
         return _small_power(self, expr) or super()._print_Pow(expr, rational)
 
     def _print_Max(self, expr):

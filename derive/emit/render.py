@@ -44,12 +44,12 @@ def _describe(fn: Function, printer_for, read) -> dict:
         for i, s in enumerate(syms):
             inputs[s] = read(name, i)
     pr = printer_for(inputs)
-    body = [(s.name, pr.doprint(e)) for s, e in fn.body]
+    body = [(s.name, pr._print(e)) for s, e in fn.body]
     outputs = []
     for name, shape, exprs in fn.outputs:
         outputs.append({"name": name, "shape": list(shape), "size": int(np.prod(shape)),
                         "shape_py": repr(tuple(int(x) for x in shape)),
-                        "entries": [pr.doprint(e) for e in exprs]})
+                        "entries": [pr._print(e) for e in exprs]})
     return {"name": fn.name, "doc": fn.doc, "ops": fn.op_count(),
             "inputs": [{"name": n, "size": len(s)} for n, s in fn.inputs],
             "outputs": outputs, "body": body}

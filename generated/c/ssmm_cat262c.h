@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.h.j2.
- * Input hash (model file, derive/ sources, templates): e5b8b527538622ee04d2d7316dc392beb0e747da4c649085431eff7afa24ef7b
+ * Input hash (model file, derive/ sources, templates): 1dfbadd506cde1a223a984b067da8666b473f6f8bf5f3e0ed2e7d1d24ab30902
  *
  * Model cat262c: nq = 12, nv = 11, 6 bodies, 137 contact points.
  * Conventions: see generated/README.md.
@@ -13,42 +13,57 @@
 #define SSMM_CAT262C_NB 6
 #define SSMM_CAT262C_NCONTACT 137
 
-/* forward_dynamics: vdot = dv/dt (ABA; base part: spatial acceleration in F1)  (1187 operations)
+/* forward_dynamics: vdot = dv/dt (ABA; base part: spatial acceleration in F1)  (825 operations)
  *   vdot: 11, row-major
  */
 void ssmm_cat262c_forward_dynamics(const double *q, const double *v, const double *tau, const double *fext, const double *gravity, double *vdot);
 
-/* mass_matrix: joint-space inertia H(q) (CRBA)  (412 operations)
+/* mass_matrix: joint-space inertia H(q) (CRBA)  (410 operations)
  *   H: 11 x 11, row-major
  */
 void ssmm_cat262c_mass_matrix(const double *q, double *H);
 
-/* bias_forces: C(q, v): H vdot + C = [0; tau]  (689 operations)
+/* bias_forces: C(q, v): H vdot + C = [0; tau]  (747 operations)
  *   C: 11, row-major
  */
 void ssmm_cat262c_bias_forces(const double *q, const double *v, const double *fext, const double *gravity, double *C);
 
-/* inverse_dynamics: [base wrench; joint torques] for a given vdot (RNEA)  (801 operations)
+/* inverse_dynamics: [base wrench; joint torques] for a given vdot (RNEA)  (871 operations)
  *   tau_full: 11, row-major
  */
 void ssmm_cat262c_inverse_dynamics(const double *q, const double *v, const double *vdot, const double *fext, const double *gravity, double *tau_full);
 
-/* forward_dynamics_split: the paper's split of vdot into velocity-product/torque/gravity part and one part per body's external force  (1724 operations)
+/* forward_dynamics_split: the paper's split of vdot into velocity-product/torque/gravity part and one part per body's external force  (1142 operations)
  *   vdot_c: 11, row-major
  *   vdot_ext: 6 x 11, row-major
  */
 void ssmm_cat262c_forward_dynamics_split(const double *q, const double *v, const double *tau, const double *fext, const double *gravity, double *vdot_c, double *vdot_ext);
 
-/* contact_kinematics: world positions and velocities of all contact points  (3712 operations)
+/* contact_kinematics: world positions and velocities of all contact points  (4050 operations)
  *   p: 137 x 3, row-major
  *   pdot: 137 x 3, row-major
  */
-void ssmm_cat262c_contact_kinematics(const double *q, const double *v, double *p, double *pdot);
+void ssmm_cat262c_contact_kinematics(const double *q, const double *v, const double *ground, double *p, double *pdot);
 
-/* contact_force: the compliant contact law at one point (ground plane z = 0); batch over points with the leading axis  (52 operations)
+/* contact_force: the compliant contact law at one point; batch over points with the leading axis  (128 operations)
  *   f: 3, row-major
  *   udot: 2, row-major
+ *   fn: 1, row-major
+ *   lam: 1, row-major
  */
-void ssmm_cat262c_contact_force(const double *p, const double *pdot, const double *u, double *f, double *udot);
+void ssmm_cat262c_contact_force(const double *p, const double *pdot, const double *u, const double *ground, double *f, double *udot, double *fn, double *lam);
+
+/* configuration_rate: dq/dt from q and v  (91 operations)
+ *   qdot: 12, row-major
+ */
+void ssmm_cat262c_configuration_rate(const double *q, const double *v, double *qdot);
+
+/* state_derivative: the simulator's right-hand side: x = [q, v, u] -> dx/dt, normal force per body, IMU specific force in F1  (25802 operations)
+ *   xdot: 297, row-major
+ *   fn: 6, row-major
+ *   imu: 3, row-major
+ *   lam: 137, row-major
+ */
+void ssmm_cat262c_state_derivative(const double *x, const double *tau, const double *fext, const double *gravity, const double *ground, double *xdot, double *fn, double *imu, double *lam);
 
 #endif

@@ -1,0 +1,293 @@
+"""The check against the paper (derive/paper/check.py).
+
+The verdicts are re-verified here independently of check.py's own derivation: the
+21 quantities are derived again with the articulated-body algorithm (check.py uses
+CRBA + RNEA and a block solve), simplified with plain sympy, and compared with the
+printed formulas by a separate zero test on the circle c6^2 + s6^2 = 1.
+"""
+from __future__ import annotations
+
+import io
+import json
+from contextlib import redirect_stdout
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from derive import dynamics as dyn
+from derive.model import build_tree, load_model
+from derive.paper import check, printed
+
+S = printed.SYMBOLS
+c6, s6 = S["c6"], S["s6"]
+KEYS = ["name", "verdict", "correction", "rel_error_as_printed", "rel_error_after_correction"]
+PARAMETERS = {"m1", "m6", "l6", "Ix1", "Iy1", "Iz1", "Iy6"}
+
+
+# --- an independent derivation and zero test --------------------------------------
+def aba_closed_forms(model):
+    """The paper's split by dynamics.aba on symbols, simplified by sympy.cancel."""
+    tree = build_tree(model, symbolic=True)
+    q6 = sp.Symbol("q6", real=True)
+    q = np.array([0, 0, 0, 1, 0, 0, 0, q6], dtype=object)
+    z = sp.Integer(0)
+    v = np.array([S[n] for n in ("wx", "wy", "wz", "vx", "vy", "vz", "qd6")], dtype=object)
+    f1 = [S[n] for n in ("n1x", "n1y", "n1z", "f1x", "f1y", "f1z")]
+    f6 = [S[n] for n in ("n6x", "n6y", "n6z", "f6x", "f6y", "f6z")]
+    v0, t0, g0 = np.array([z] * 7, dtype=object), np.array([z], dtype=object), [z] * 3
+    parts = [dyn.aba(tree, q, v, np.array([S["tau6"]], dtype=object), np.array([z] * 12, dtype=object), g0),
+             dyn.aba(tree, q, v0, t0, np.array(f1 + [z] * 6, dtype=object), g0),
+             dyn.aba(tree, q, v0, t0, np.array([z] * 6 + f6, dtype=object), g0)]
+    out = {}
+    for (pre, qdd), vec in zip((("1c", "qdd_6c"), ("1ext", "qdd_61ext"), ("16ext", "qdd_6ext")), parts):
+        for k, ax in enumerate("xyz"):
+            out[f"alpha_{pre}_{ax}"], out[f"a_{pre}_{ax}"] = vec[k], vec[3 + k]
+        out[qdd] = vec[6]
+    trig = {sp.cos(q6): c6, sp.sin(q6): s6}
+    res = {}
+    for n, e in out.items():
+        e = sp.sympify(e).xreplace(trig)
+        e = e.xreplace({f: sp.nsimplify(f) for f in e.atoms(sp.Float)})
+        res[n] = sp.cancel(sp.together(e))
+    return res
+
+
+def same_on_circle(a, b) -> bool:
+    num = sp.numer(sp.together(sp.sympify(a) - sp.sympify(b)))
+    num = sp.expand(num)
+    if num == 0:
+        return True
+    return sp.rem(sp.Poly(num, s6), sp.Poly(s6 ** 2 + c6 ** 2 - 1, s6)).is_zero
+
+
+def differs_numerically(a, b, seed=7, n=5) -> bool:
+    """a != b shown at random points (a disproof needs no symbolic work)."""
+    pts = check.random_points(n, seed)
+    syms = sorted(set(sp.sympify(a).free_symbols | sp.sympify(b).free_symbols), key=str)
+    fa, fb = sp.lambdify(syms, a, "numpy"), sp.lambdify(syms, b, "numpy")
+    args = [pts[s.name] for s in syms]
+    va, vb = np.broadcast_to(fa(*args), (n,)), np.broadcast_to(fb(*args), (n,))
+    return bool(np.max(np.abs(va - vb)) > 1e-6 * (np.max(np.abs(vb)) + 1e-3))
+
+
+@pytest.fixture(scope="module")
+def result():
+    return check.run_check()
+
+
+@pytest.fixture(scope="module")
+def model():
+    return load_model(check.PAPER_MODEL)
+
+
+@pytest.fixture(scope="module")
+def derived(model):
+    return aba_closed_forms(model)
+
+
+@pytest.fixture(scope="module")
+def verdicts(result):
+    return {e["name"]: e for e in result["equations"]}
+
+
+# --- schema and determinism ---------------------------------------------------------
+def test_schema(result):
+    assert list(result) == ["assumptions", "equations"]
+    assert result["assumptions"] == check.ASSUMPTIONS and all(isinstance(a, str) and a for a in check.ASSUMPTIONS)
+    assert [e["name"] for e in result["equations"]] == list(printed.PRINTED)
+    assert len(result["equations"]) == 21
+    for e in result["equations"]:
+        assert list(e) == KEYS
+        assert e["verdict"] in ("exact", "corrected", "not_reproduced")
+        if e["verdict"] == "exact":
+            assert e["correction"] is None and e["rel_error_after_correction"] is None
+            assert e["rel_error_as_printed"] == 0.0
+        elif e["verdict"] == "corrected":
+            assert isinstance(e["correction"], str) and e["correction"]
+            assert e["rel_error_as_printed"] > 1e-3 and e["rel_error_after_correction"] == 0.0
+        else:
+            assert e["correction"] is None and e["rel_error_after_correction"] is None
+            assert e["rel_error_as_printed"] > 1e-3
+
+
+def test_report_files_stable(result):
+    files = check.report_files(load_model())
+    assert set(files) == {"paper_check.json", "paper_check.md"}
+    assert files["paper_check.json"] == json.dumps(result, indent=2, sort_keys=False) + "\n"
+    assert check.report_files(None) == files
+    md = files["paper_check.md"]
+    for e in result["equations"]:
+        assert f"`{e['name']}`" in md
+    assert "unique best candidate." in md and "Warning" not in md
+
+
+def test_print_table(tmp_path, result):
+    buf = io.StringIO()
+    with redirect_stdout(buf):
+        check.print_table(tmp_path)           # no files there: runs the check
+    lines = buf.getvalue().splitlines()
+    assert len(lines) == 2 + 21
+    assert all(n in buf.getvalue() for n in printed.PRINTED)
+    # fresh files are read instead
+    files = check.report_files(None)
+    for k, text in files.items():
+        (tmp_path / k).write_text(text)
+    assert check._fresh_result(tmp_path) == result
+    (tmp_path / "paper_check.md").write_text(files["paper_check.md"].replace("sha256 ", "sha256 0"))
+    assert check._fresh_result(tmp_path) is None
+
+
+def test_cli_check_paper():
+    from ssmm.cli import main
+    buf = io.StringIO()
+    with redirect_stdout(buf):
+        assert main(["check-paper"]) == 0
+    assert "qdd_61ext" in buf.getvalue()
+
+
+# --- the configuration ------------------------------------------------------------------
+def test_configuration_loads(model):
+    assert [b.name for b in model.bodies] == ["base", "arm"]
+    assert {s.name for s in model.parameters} == PARAMETERS
+    assert model.gravity == (0.0, 0.0, 0.0)
+    base, arm = model.bodies
+    assert arm.joint.kind == "revolute" and arm.joint.axis == 1 and arm.idealised
+    assert all(sp.sympify(x) == 0 for x in arm.origin) and arm.rotation == ()
+    assert sp.simplify(arm.com[0] - model.symbol("l6") / 2) == 0 and arm.com[1:] == (0, 0)
+    I6 = np.array(arm.inertia, dtype=object).reshape(3, 3)
+    assert I6[1, 1] == model.symbol("Iy6") and all(I6[i, j] == 0 for i in range(3) for j in range(3) if (i, j) != (1, 1))
+    I1 = np.array(base.inertia, dtype=object).reshape(3, 3)
+    assert [I1[i, i] for i in range(3)] == [model.symbol(n) for n in ("Ix1", "Iy1", "Iz1")]
+    v = model.values()
+    assert v["Ix1"] + v["Iy1"] >= v["Iz1"] and v["Ix1"] + v["Iz1"] >= v["Iy1"]
+
+
+def test_convention_is_the_best(model):
+    literal = {n: check.parse_literal(printed.PRINTED[n]) for n in check.NAMES}
+    rows = check.convention_scores(model, literal)
+    mine = [n for _, n, m in rows if m]
+    assert len(mine) == 1 and mine[0] == max(n for _, n, _ in rows)
+    assert sorted(n for _, n, _ in rows)[-2] < mine[0]
+
+
+# --- evidence for the assumptions, from the printed formulas alone ------------------------
+def test_evidence_parameters_and_gravity():
+    P = printed.printed_expressions()
+    used = set().union(*(e.free_symbols for e in P.values()))
+    state = {"c6", "s6", "wx", "wy", "wz", "vx", "vy", "vz", "qd6", "tau6"} | \
+        {f"{k}{b}{a}" for k in "nf" for b in "16" for a in "xyz"}
+    oddities = {"tau1", "c1", "s1", "l1", "w1", "qd1z"}
+    assert {s.name for s in used} - state - oddities == PARAMETERS
+
+
+def test_evidence_denominators():
+    P = printed.printed_expressions()
+    m1, m6, l6, Ix1, Iz1, Iy6 = (S[n] for n in ("m1", "m6", "l6", "Ix1", "Iz1", "Iy6"))
+    M, D = m1 + m6, 4 * Iy6 * (m1 + m6) + m1 * m6 * l6 ** 2
+    Da = 4 * Ix1 * Iz1 * M + m1 * m6 * l6 ** 2 * (Ix1 * c6 ** 2 + Iz1 * s6 ** 2)
+    den = lambda n: sp.denom(sp.together(P[n]))  # noqa: E731
+    assert same_on_circle(den("alpha_1ext_x"), Da)
+    assert same_on_circle(den("a_1ext_x"), M * D)
+    assert same_on_circle(den("qdd_6ext"), D)
+
+
+def test_evidence_arm_forces_rotate_into_base():
+    """With n6y = 0, the arm-force formulas are the base-force ones with f1 = R f6, n1 = R n6."""
+    P = printed.printed_expressions()
+    R = sp.Matrix([[c6, 0, s6], [0, 1, 0], [-s6, 0, c6]])
+    f1 = R * sp.Matrix([S["f6x"], S["f6y"], S["f6z"]])
+    n1 = R * sp.Matrix([S["n6x"], S["n6y"], S["n6z"]])
+    sub = dict(zip((S[k] for k in ("n1x", "n1y", "n1z", "f1x", "f1y", "f1z")), list(n1) + list(f1)))
+    for q in ("alpha_{}_x", "alpha_{}_y", "alpha_{}_z", "a_{}_x", "a_{}_y", "a_{}_z"):
+        a = P[q.format("16ext")].subs(S["n6y"], 0)
+        b = P[q.format("1ext")].xreplace(sub).subs(S["n6y"], 0)
+        assert same_on_circle(a, b), q
+
+
+# --- the verdicts, re-verified ----------------------------------------------------------------
+def test_check_derivation_matches_aba(model, derived):
+    ours = check.derive_closed_forms(model)
+    for n in check.NAMES:
+        assert same_on_circle(ours[n], derived[n]), n
+
+
+def test_exact_verdicts(verdicts, derived):
+    P = printed.printed_expressions()
+    exact = [n for n, e in verdicts.items() if e["verdict"] == "exact"]
+    assert len(exact) >= 15
+    for n in exact:
+        assert same_on_circle(P[n], derived[n]), n
+
+
+def test_corrected_verdicts(verdicts, derived):
+    P = printed.printed_expressions()
+    fixes = check.corrections()
+    corrected = [n for n, e in verdicts.items() if e["verdict"] == "corrected"]
+    assert sorted(fixes) == sorted(corrected)
+    for n in corrected:
+        mapping, edits = fixes[n]
+        assert len(edits) <= check.MAX_EDITS
+        assert set(mapping) == set(check.NOTATION) & {s.name for s in P[n].free_symbols}
+        fixed = check.apply_correction(n, mapping, edits)
+        assert same_on_circle(fixed, derived[n]), n
+        # the correction is needed: the printed formula is not the derived one
+        assert differs_numerically(P[n], derived[n]), n
+        # and so are its edits: the notation fixes alone do not suffice
+        if edits:
+            notated = P[n].xreplace({S[a]: S[b] for a, b in mapping.items()})
+            assert differs_numerically(notated, derived[n]), n
+        # the text names every fix
+        for a, b in mapping.items():
+            assert f"{a} -> {b} (notation)" in verdicts[n]["correction"]
+
+
+def test_not_reproduced(verdicts, derived):
+    P = printed.printed_expressions()
+    for n, e in verdicts.items():
+        if e["verdict"] == "not_reproduced":
+            assert differs_numerically(P[n], derived[n]), n
+            mapping = next(check.notation_choices(check.parse_literal(printed.PRINTED[n])))
+            notated = P[n].xreplace({S[a]: S[b] for a, b in mapping.items()})
+            assert differs_numerically(notated, derived[n]), n
+
+
+# --- the derivation is the general one, not tuned to the paper ---------------------------------
+def _variant(tmp_path, replace):
+    text = check.PAPER_MODEL.read_text()
+    for old, new in replace:
+        assert old in text
+        text = text.replace(old, new)
+    p = tmp_path / "variant.toml"
+    p.write_text(text)
+    return load_model(p)
+
+
+def test_not_tuned_arm_roll_inertia(tmp_path):
+    """With Ix6 != 0 the derived alpha_1c_x is no longer the printed one."""
+    m = _variant(tmp_path, [("Iy6 = 940.30875", "Iy6 = 940.30875\nIx6 = 10.0"),
+                            ("inertia = { ixx = 0, iyy = \"Iy6\", izz = 0 }",
+                             "inertia = { ixx = \"Ix6\", iyy = \"Iy6\", izz = 0 }")])
+    d = check.derive_closed_forms(m)
+    Ix6 = m.symbol("Ix6")
+    assert Ix6 in d["alpha_1c_x"].free_symbols
+    P = printed.printed_expressions()
+    assert differs_numerically(P["alpha_1c_x"], d["alpha_1c_x"].xreplace({Ix6: sp.Rational(3, 10)}))
+    assert same_on_circle(d["alpha_1c_x"].xreplace({Ix6: 0}), P["alpha_1c_x"])
+
+
+def test_not_tuned_joint_offset(tmp_path):
+    """With the joint away from the base's centre of mass, alpha_1ext_y != n1y/Iy1."""
+    m = _variant(tmp_path, [("l6 = 3.3 ", "l6 = 3.3\nh = -1.2 "), ("origin = [0, 0, 0]", "origin = [\"h\", 0, 0]")])
+    d = check.derive_closed_forms(m)
+    P = printed.printed_expressions()
+    assert m.symbol("h") in d["alpha_1ext_y"].free_symbols
+    assert differs_numerically(P["alpha_1ext_y"], d["alpha_1ext_y"].xreplace({m.symbol("h"): sp.Rational(-6, 5)}))
+
+
+def test_not_reproduced_diagnosis_is_verified(verdicts):
+    md = check.report_files(None)["paper_check.md"]
+    for n in check.DIAGNOSES:
+        if verdicts[n]["verdict"] == "not_reproduced":
+            section = md[md.index(f"### `{n}`"):]
+            assert "Diagnosis (verified symbolically)" in section.split("###")[1]
