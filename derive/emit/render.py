@@ -23,10 +23,12 @@ GENERATOR = "ssmm derive (derive/emit/render.py)"
 
 
 def input_hash(model: Model) -> str:
-    """sha256 over the model file and every derive/ source and template."""
+    """sha256 over the model file, every derive/ source and template, and the
+    paper check's model configuration."""
     h = hashlib.sha256()
     h.update(b"model\0" + model.path.read_bytes() + b"\0")
-    files = sorted(list((ROOT / "derive").rglob("*.py")) + list(TEMPLATES.rglob("*.j2")))
+    files = sorted(list((ROOT / "derive").rglob("*.py")) + list(TEMPLATES.rglob("*.j2"))
+                   + [ROOT / "models" / "paper_closed_forms.toml"])   # the paper check's configuration
     for f in files:
         h.update(f.relative_to(ROOT).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
     return h.hexdigest()

@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.h.j2.
- * Input hash (model file, derive/ sources, templates): 1dfbadd506cde1a223a984b067da8666b473f6f8bf5f3e0ed2e7d1d24ab30902
+ * Input hash (model file, derive/ sources, templates): b7d93a4267d7d984724c82f3d085c4df3704d92af901af1fa521e082961fbcf8
  *
  * Model cat262c: nq = 12, nv = 11, 6 bodies, 137 contact points.
  * Conventions: see generated/README.md.
