@@ -32,6 +32,7 @@ test: setup
 	$(PY) -m pytest
 
 bench: setup
+	$(PY) bench/bench_derive.py
 	$(PY) bench/run_all.py
 
 ## shared library of the generated C code
