@@ -95,7 +95,7 @@ class Model:
     gravity: tuple = (0.0, 0.0, -9.81)
     contact: ContactParams | None = None
     bodies: tuple = ()
-    effects: dict = field(default_factory=dict, repr=False)   # raw [effects] table
+    effects: dict = field(default_factory=dict, repr=False)   # [effects]: id -> {parameter: value}
     payload: tuple | None = None    # (body index, mass expr, position exprs in the body frame)
 
     @property
@@ -360,9 +360,11 @@ def load_model(path: str | Path | None = None) -> Model:
     effects = doc.get("effects", {})
     if not isinstance(effects, dict):
         ctx.fail("effects", "expected a table")
-    return Model(name=name, path=path, source_hash=hashlib.sha256(raw).hexdigest(),
+    from . import effects as effects_lib   # [effects]: validated, parameter changes applied (derive/effects)
+    effects = effects_lib.validate(effects, ctx.fail)
+    return effects_lib.apply_to_model(Model(name=name, path=path, source_hash=hashlib.sha256(raw).hexdigest(),
                  parameters=dict(ctx.values), gravity=gravity, contact=contact,
-                 bodies=tuple(bodies), effects=effects, payload=payload)
+                 bodies=tuple(bodies), effects=effects, payload=payload))
 
 
 def _payload(ctx: _Ctx, spec, index: dict):

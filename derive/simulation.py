@@ -28,11 +28,19 @@ def quaternion_rate(qw, qx, qy, qz, w):
                      (qw * wy - qx * wz + qz * wx) / 2, (qw * wz + qx * wy - qy * wx) / 2])
 
 
-def state_derivative(tree: Tree, contact: ContactParams, x, tau, fext, gravity, ground, let=_identity):
+def state_derivative(tree: Tree, contact: ContactParams, x, tau, fext, gravity, ground, let=_identity,
+                     model=None):
     x, tau, fext = _vec(x), _vec(tau), _vec(fext)
     nv = 5 + tree.nb
     nq = nv + 1
     q, v, u = x[:nq], x[nq:nq + nv], x[nq + nv:]
+    z = []
+    if model is not None:   # the model's active effects (derive/effects): ground, state extension
+        from . import effects as fx
+        ground = fx.ground(model, ground)
+        nz = fx.n_states(model)
+        if nz:
+            u, z = u[:len(u) - nz], list(u[len(u) - nz:])
     wrench = [fext[6 * i:6 * i + 6] for i in range(tree.nb)]
     fn_body = [0] * tree.nb
     udot, lam = [], []
@@ -44,11 +52,23 @@ def state_derivative(tree: Tree, contact: ContactParams, x, tau, fext, gravity, 
         wrench[i] = wrench[i] + np.concatenate([np.cross(pb, f), f])
         fn_body[i] = fn_body[i] + fn
         udot.extend(let(ud))
+    zdot = []
+    if model is not None:   # effect terms: applied-torque states, joint forces, body forces
+        if z:
+            tau, zdot = fx.state_rate(model, tree, z, list(tau), let)
+            tau = sv.array(tau)
+        tq = fx.joint_force(model, tree, q, v, let)
+        fb = fx.body_force(model, tree, q, v, fn_body, let)
+        if tq is not None:
+            tau = sv.array([a + b for a, b in zip(tau, tq)])
+        if fb is not None:
+            wrench = [w + sv.array(fb[6 * i:6 * i + 6]) for i, w in enumerate(wrench)]
     vdot = aba(tree, q, v, tau, np.concatenate(wrench), gravity, let)
     R = sv.quat_to_rot(q[3], q[4], q[5], q[6])
     w, vl = v[:3], v[3:6]
     imu = vdot[3:6] + np.cross(w, vl) - R.T @ sv.array(list(gravity))
-    xdot = np.concatenate([configuration_rate(q, v), vdot, sv.array(udot) if udot else np.zeros(0)])
+    xdot = np.concatenate([configuration_rate(q, v), vdot, sv.array(udot) if udot else np.zeros(0)]
+                          + ([sv.array(zdot)] if zdot else []))
     return xdot, sv.array(fn_body), imu, sv.array(lam) if lam else np.zeros(0)
 
 

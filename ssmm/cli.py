@@ -6,6 +6,8 @@ import sys
 from pathlib import Path
 
 from derive.model import DEFAULT_MODEL, ModelError, load_model
+from .sim.errors import ScenarioError, SimulationDiverged
+from .data.errors import ApplyError, LogError
 
 
 class UsageError(ValueError):
@@ -64,6 +66,8 @@ def cmd_demo(args) -> int:
     print(f"derived and emitted {model.name}: {model.nv} DOF, {len(model.bodies)} bodies, "
           f"{sum(len(b.contact_points) for b in model.bodies)} contact points; generated/ {state} "
           f"({time.perf_counter() - t0:.1f} s)")
+    from .sim.simulate import demo as simulation_demo    # a few seconds of the straight scenario
+    simulation_demo(out_dir=Path("out") / "demo", model_path=args.model)
     try:
         from derive.paper.check import print_table
     except ImportError:
@@ -98,6 +102,12 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--out", help="folder to compare (default: generated/)")
     u = add("urdf", cmd_urdf, "write the model as URDF")
     u.add_argument("--out", help="output file (default: stdout)")
+    from .sim.simulate import add_parser as add_simulate
+    add_simulate(sub, add)
+    from .mpc.cli import add_parser as add_mpc
+    add_mpc(sub, add)
+    from .data.cli import add_parser as add_data   # residual, identify (issue 5)
+    add_data(sub, add)
     add("check-paper", cmd_check_paper, "print the check of the paper's closed forms "
         "(independent of --model: uses models/paper_closed_forms.toml)")
     return p
@@ -107,9 +117,12 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ModelError, UsageError) as exc:
+    except (ModelError, UsageError, ScenarioError, LogError) as exc:
         print(f"ssmm: error: {exc}", file=sys.stderr)
         return 2
+    except (SimulationDiverged, ApplyError) as exc:
+        print(f"ssmm: error: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

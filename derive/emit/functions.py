@@ -17,6 +17,9 @@ Signatures (identical in every target; see generated/README.md):
     configuration_rate(q, v) -> qdot
     state_derivative(x, tau, fext, gravity, ground) -> xdot, fn, imu, lam
         the simulator's whole right-hand side (derive/simulation.py)
+    control_dynamics(xc, tau, payload, fext, gravity, ground) -> xcdot, fn
+    wheel_loads(xc, ground) -> fn
+        the control-oriented model for the NMPC (derive/control_model.py)
 """
 from __future__ import annotations
 
@@ -46,6 +49,8 @@ def derive_functions(model: Model, cse: bool = True) -> list[Function]:
     tau, fext, g = symbols("tau", nv - 6), symbols("fext", 6 * nb), symbols("gravity", 3)
     zero = lambda n: np.full(n, sp.Integer(0), dtype=object)  # noqa: E731
     fns = []
+    from .. import effects as fx   # the model's active effects (derive/effects); none: code unchanged
+    tau_e, fext_e = fx.loaded(model, tree, q, v, tau, fext)
 
     def make(name, doc, inputs, outputs, build):
         tape = Tape()
@@ -55,18 +60,18 @@ def derive_functions(model: Model, cse: bool = True) -> list[Function]:
 
     make("forward_dynamics", "vdot = dv/dt (ABA; base part: spatial acceleration in F1)",
          [("q", q), ("v", v), ("tau", tau), ("fext", fext), ("gravity", g)], [("vdot", (nv,))],
-         lambda L: [dyn.aba(tree, q, v, tau, fext, g, let=L)])
+         lambda L: [dyn.aba(tree, q, v, tau_e, fext_e, g, let=L)])
     make("mass_matrix", "joint-space inertia H(q) (CRBA)", [("q", q)], [("H", (nv, nv))],
          lambda L: [dyn.crba(tree, q, let=L)])
     make("bias_forces", "C(q, v): H vdot + C = [0; tau]",
          [("q", q), ("v", v), ("fext", fext), ("gravity", g)], [("C", (nv,))],
-         lambda L: [dyn.bias_forces(tree, q, v, fext, g, let=L)])
+         lambda L: [fx.bias_forces(model, tree, q, v, fext, g, let=L)])
     make("inverse_dynamics", "[base wrench; joint torques] for a given vdot (RNEA)",
          [("q", q), ("v", v), ("vdot", vdot), ("fext", fext), ("gravity", g)], [("tau_full", (nv,))],
-         lambda L: [dyn.rnea(tree, q, v, vdot, fext, g, let=L)])
+         lambda L: [fx.rnea(model, tree, q, v, vdot, fext, g, let=L)])
 
     def split(L):
-        c = dyn.aba(tree, q, v, tau, zero(6 * nb), g, let=L)
+        c = dyn.aba(tree, q, v, *fx.loaded(model, tree, q, v, tau, zero(6 * nb)), g, let=L)
         parts = []
         for b in range(nb):
             fb = zero(6 * nb)
@@ -93,10 +98,23 @@ def derive_functions(model: Model, cse: bool = True) -> list[Function]:
     make("configuration_rate", "dq/dt from q and v", [("q", q), ("v", v)], [("qdot", (nq,))],
          lambda L: [configuration_rate(q, v)])
 
-    x = symbols("x", nq + nv + 2 * npts)
+    x = symbols("x", nq + nv + 2 * npts + fx.n_states(model))   # [q, v, u, effect states]
     make("state_derivative", "the simulator's right-hand side: x = [q, v, u] -> dx/dt, normal force "
          "per body, IMU specific force in F1",
          [("x", x), ("tau", tau), ("fext", fext), ("gravity", g), ("ground", ground)],
          [("xdot", (len(x),)), ("fn", (nb,)), ("imu", (3,)), ("lam", (npts,))],
-         lambda L: list(state_derivative(tree, con, x, tau, fext, g, ground, let=L)))
+         lambda L: list(state_derivative(tree, con, x, tau, fext, g, ground, let=L, model=model)))
+
+    # the control-oriented model (derive/control_model.py): NMPC prediction model
+    from .. import control_model as ctl
+    lay = ctl.layout(model)
+    xc, mp, fb = symbols("xc", lay.nx), symbols("payload", 1), symbols("fext", 6)
+    make("control_dynamics", "control model (smooth soft wheel-ground force, wheels lumped, no tangential "
+         "states): xc = [pos, quat, arm, w, v, dq_arm] -> dxc/dt, wheel normal loads",
+         [("xc", xc), ("tau", tau), ("payload", mp), ("fext", fb), ("gravity", g), ("ground", ground)],
+         [("xcdot", (lay.nx,)), ("fn", (len(lay.wheels),))],
+         lambda L: list(ctl.control_dynamics(lay, xc, tau, mp, fb, g, ground, let=L)))
+    make("wheel_loads", "control model: wheel normal loads f_n(xc) (the load-margin constraint)",
+         [("xc", xc), ("ground", ground)], [("fn", (len(lay.wheels),))],
+         lambda L: [ctl.wheel_loads(lay, xc, ground, let=L)])
     return fns

@@ -14,7 +14,8 @@ from pathlib import Path
 import jinja2
 import numpy as np
 
-from ..model import ROOT, Model
+from ..model import ROOT, Model, build_tree
+from .functions import ncontact
 from .graph import Function
 from .printers import CasadiPrinter, CPrinter, NumPyPrinter
 
@@ -72,7 +73,7 @@ def render_all(model: Model, functions: list[Function], digest: str) -> dict[str
     meta = {"name": model.name, "nq": model.nq, "nv": model.nv, "nb": len(model.bodies),
             "bodies": [b.name for b in model.bodies],
             "joints": [b.name for b in model.bodies[1:]],
-            "ncontact": sum(len(b.contact_points) for b in model.bodies)}
+            "ncontact": ncontact(build_tree(model))}
     files = {}
     for key, (template, pattern, printer, read) in TARGETS.items():
         fns = [_describe(f, printer, read) for f in functions]

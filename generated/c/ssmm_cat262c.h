@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.h.j2.
- * Input hash (model file, derive/ sources, templates): b7d93a4267d7d984724c82f3d085c4df3704d92af901af1fa521e082961fbcf8
+ * Input hash (model file, derive/ sources, templates): 130e473f52a46fb8c9e31dab329698ff4b9923c2c2765d736c9f66cd3037085f
  *
  * Model cat262c: nq = 12, nv = 11, 6 bodies, 137 contact points.
  * Conventions: see generated/README.md.
@@ -65,5 +65,16 @@ void ssmm_cat262c_configuration_rate(const double *q, const double *v, double *q
  *   lam: 137, row-major
  */
 void ssmm_cat262c_state_derivative(const double *x, const double *tau, const double *fext, const double *gravity, const double *ground, double *xdot, double *fn, double *imu, double *lam);
+
+/* control_dynamics: control model (smooth soft wheel-ground force, wheels lumped, no tangential states): xc = [pos, quat, arm, w, v, dq_arm] -> dxc/dt, wheel normal loads  (1389 operations)
+ *   xcdot: 15, row-major
+ *   fn: 4, row-major
+ */
+void ssmm_cat262c_control_dynamics(const double *xc, const double *tau, const double *payload, const double *fext, const double *gravity, const double *ground, double *xcdot, double *fn);
+
+/* wheel_loads: control model: wheel normal loads f_n(xc) (the load-margin constraint)  (691 operations)
+ *   fn: 4, row-major
+ */
+void ssmm_cat262c_wheel_loads(const double *xc, const double *ground, double *fn);
 
 #endif

@@ -9,6 +9,7 @@
  *   SSMM_STATE_DERIVATIVE                    ssmm_<model>_state_derivative
  *   SSMM_CONFIGURATION_RATE                  ssmm_<model>_configuration_rate
  *   SSMM_CONTACT_KINEMATICS                  ssmm_<model>_contact_kinematics
+ *   SSMM_FORWARD_DYNAMICS, SSMM_INVERSE_DYNAMICS, SSMM_MASS_MATRIX
  *
  * State x = [q (NQ), v (NV), u (2 NC)].  Inputs held over the call: tau (NV-6),
  * fext (6 NB), gravity (3), ground (7); optional per-DOF damping c (NV):
@@ -17,16 +18,21 @@
  *
  * Methods
  *   0  semi-implicit (symplectic) Euler: v += dt vdot(x); q += dt qdot(q, v_new);
- *      u by the exponential step u += udot (1 - exp(-lam dt)) / lam (u += dt udot
- *      where lam = 0, i.e. sticking).  One right-hand side per step.
+ *      sticking tangential states (lam = 0) u += dt v_t(q, v_new) (contact-point
+ *      velocities at the new v: one contact_kinematics call); slipping or free
+ *      ones by the exponential step u += udot (1 - exp(-lam dt)) / lam.
+ *      One right-hand side and one contact_kinematics per step.
+ *   2  as 0 but sticking u += dt udot (the old v): explicit Euler for the
+ *      tangential spring; kept for comparison (unstable beyond ~5e-5 s).
  *   1  classical RK4 on q and v; the stage values and the update of u use the
  *      same exponential step with each stage's lam (exact RK4 while sticking,
  *      a contraction onto the slip equilibrium while slipping).  Four per step.
  * Both normalise the quaternion after the step.
  *
- * Return value: number of steps completed.  info[0] = status (0 ok, 1 not
- * finite, 2 penetration beyond max_penetration), info[1] = index of the
- * offending state entry or contact point, info[2] = its value.
+ * Return value: number of steps completed.  info (4) [0] = status (0 ok, 1 not
+ * finite, 2 penetration beyond max_penetration), [1] = index of the offending
+ * state entry or contact point, [2] = its value, [3] = global step index
+ * (ssmm_sim_run).
  * fn_out (NB) and imu_out (3) receive the normal forces and IMU specific force
  * of the first right-hand side evaluation (at the state passed in).
  * stats (may be NULL) accumulates per step: [0] steps, [1 + b] steps with no
@@ -117,20 +123,59 @@ static int check_finite(const double *x, double *info)
     return 1;
 }
 
+/* tangential velocities (t1, t2 components, 2 NC) of every contact point at (q, v),
+ * in the ground frame at the point: the rate of u while sticking */
+static void tangential_velocities(const double *q, const double *v, const double *g, double *vt)
+{
+    double p[3 * SSMM_NC], pd[3 * SSMM_NC];
+    SSMM_CONTACT_KINEMATICS(q, v, g, p, pd);
+    for (int k = 0; k < SSMM_NC; ++k) {
+        const double *P = p + 3 * k, *V = pd + 3 * k;
+        double hx = g[1], hy = g[2];
+        if (g[3] != 0) {
+            double dx = P[0] - g[4], dy = P[1] - g[5], s2 = g[6] * g[6];
+            double e = g[3] * exp(-(dx * dx + dy * dy) / (2 * s2));
+            hx -= e * dx / s2;
+            hy -= e * dy / s2;
+        }
+        double n1 = sqrt(1 + hx * hx + hy * hy), m1 = sqrt(1 + hx * hx);
+        double n[3] = {-hx / n1, -hy / n1, 1 / n1}, t1[3] = {1 / m1, 0, hx / m1};
+        double t2[3] = {n[1] * t1[2] - n[2] * t1[1], n[2] * t1[0] - n[0] * t1[2], n[0] * t1[1] - n[1] * t1[0]};
+        vt[2 * k] = t1[0] * V[0] + t1[1] * V[1] + t1[2] * V[2];
+        vt[2 * k + 1] = t2[0] * V[0] + t2[1] * V[1] + t2[2] * V[2];
+    }
+}
+
+/* method 0 (symplectic = 1): v first, then q and the sticking u with the new v
+ * (u is a position-like state: updating it with the old v would make the
+ * tangential spring an explicit-Euler oscillator, unstable without damping);
+ * method 2 (symplectic = 0): sticking u with the old v (one evaluation fewer). */
 static void euler_step(double *x, double dt, const double *tau, const double *fext,
                        const double *gravity, const double *ground, const double *damping,
-                       double *fn, double *imu)
+                       double *fn, double *imu, int symplectic)
 {
-    double xdot[SSMM_NX], lam[SSMM_NC], qdot[SSMM_NQ];
+    double xdot[SSMM_NX], lam[SSMM_NC], qdot[SSMM_NQ], vt[2 * SSMM_NC];
     double *q = x, *v = x + SSMM_NQ, *u = x + SSMM_NQ + SSMM_NV;
+    const double *udot = xdot + SSMM_NQ + SSMM_NV;
     rhs(x, tau, fext, gravity, ground, damping, xdot, fn, imu, lam);
+    int sticking = 0;
+    for (int k = 0; k < SSMM_NC; ++k) sticking |= !(lam[k] > 0);
     for (int i = 0; i < SSMM_NV; ++i) v[i] += dt * xdot[SSMM_NQ + i];
+    if (symplectic && sticking) tangential_velocities(q, v, ground, vt);   /* only when needed */
     SSMM_CONFIGURATION_RATE(q, v, qdot);
     for (int i = 0; i < SSMM_NQ; ++i) q[i] += dt * qdot[i];
     for (int k = 0; k < SSMM_NC; ++k) {
-        double h = phi(lam[k], dt);
-        u[2 * k] += h * xdot[SSMM_NQ + SSMM_NV + 2 * k];
-        u[2 * k + 1] += h * xdot[SSMM_NQ + SSMM_NV + 2 * k + 1];
+        if (lam[k] > 0) {
+            double h = phi(lam[k], dt);
+            u[2 * k] += h * udot[2 * k];
+            u[2 * k + 1] += h * udot[2 * k + 1];
+        } else if (symplectic) {
+            u[2 * k] += dt * vt[2 * k];
+            u[2 * k + 1] += dt * vt[2 * k + 1];
+        } else {
+            u[2 * k] += dt * udot[2 * k];
+            u[2 * k + 1] += dt * udot[2 * k + 1];
+        }
     }
     normalise_quaternion(q);
 }
@@ -172,12 +217,12 @@ int ssmm_sim_integrate(double *x, int nsteps, double dt, int method, const doubl
                        double *imu_out, double *stats, double *info)
 {
     double fn[SSMM_NB], imu[3];
-    info[0] = 0; info[1] = -1; info[2] = 0;
+    info[0] = 0; info[1] = -1; info[2] = 0; info[3] = 0;
     for (int n = 0; n < nsteps; ++n) {
         if (method == 1)
             rk4_step(x, dt, tau, fext, gravity, ground, damping, fn, imu);
         else
-            euler_step(x, dt, tau, fext, gravity, ground, damping, fn, imu);
+            euler_step(x, dt, tau, fext, gravity, ground, damping, fn, imu, method == 0);
         if (n == 0) {
             memcpy(fn_out, fn, sizeof fn);
             memcpy(imu_out, imu, sizeof imu);
@@ -196,6 +241,106 @@ int ssmm_sim_integrate(double *x, int nsteps, double dt, int method, const doubl
     return nsteps;
 }
 
+/* ---- the control program: per joint j (NTAU joints)
+ *   tau_j = ff_j(t) + kp_j (qref_j(t) - q_j) + kd_j (vref_j(t) - dq_j) + gc_j g_j(q),
+ * clipped to +-limit_j when limit_j > 0; g(q) is the static gravity torque
+ * (inverse dynamics at v = 0, vdot = 0, no external force).  ff, qref and vref
+ * are piecewise-linear tables in t (held constant beyond their ends; repeated
+ * times make a jump; an empty table is 0).
+ *   gains[4 j + (0..3)] = kp, kd, limit, gc
+ *   tabs[6 j + 2 m], tabs[6 j + 2 m + 1] = offset and length in tt/ty of table m
+ *   (m = 0: ff, 1: qref, 2: vref)
+ */
+static double table(const double *tt, const double *ty, int off, int n, double t)
+{
+    const double *T = tt + off, *Y = ty + off;
+    int lo = 0, hi = n - 1;
+    if (n <= 0) return 0.0;
+    if (t <= T[0]) return Y[0];
+    if (t >= T[n - 1]) return Y[n - 1];
+    while (hi - lo > 1) {                  /* T[lo] <= t < T[hi] */
+        int mid = (lo + hi) / 2;
+        if (T[mid] <= t) lo = mid; else hi = mid;
+    }
+    return Y[lo] + (Y[hi] - Y[lo]) * (t - T[lo]) / (T[hi] - T[lo]);
+}
+
+int ssmm_sim_control(double t, const double *x, const double *gains, const int *tabs,
+                     const double *tt, const double *ty, const double *gravity, double *tau)
+{
+    const double *q = x, *v = x + SSMM_NQ;
+    double g[SSMM_NV];
+    int need_g = 0;
+    for (int j = 0; j < SSMM_NTAU; ++j) need_g |= gains[4 * j + 3] != 0;
+    if (need_g) {
+        double zv[SSMM_NV] = {0}, zf[SSMM_NFEXT] = {0};
+        SSMM_INVERSE_DYNAMICS(q, zv, zv, zf, gravity, g);
+    }
+    for (int j = 0; j < SSMM_NTAU; ++j) {
+        const double *k = gains + 4 * j;
+        const int *m = tabs + 6 * j;
+        double u = table(tt, ty, m[0], m[1], t);
+        if (k[0] != 0) u += k[0] * (table(tt, ty, m[2], m[3], t) - q[7 + j]);
+        if (k[1] != 0) u += k[1] * (table(tt, ty, m[4], m[5], t) - v[6 + j]);
+        if (k[3] != 0) u += k[3] * g[6 + j];
+        if (k[2] > 0) u = u > k[2] ? k[2] : (u < -k[2] ? -k[2] : u);
+        tau[j] = u;
+    }
+    return 0;
+}
+
+/* ---- a whole run under the control program, in C
+ * Periods k = k0 .. k0 + nperiods - 1 of steps_per_period steps each; period k
+ * starts at t = k * steps_per_period * dt, where the torques are evaluated and
+ * held.  When k % log_every == 0 one log row is written:
+ *   [t, x[0 .. NQ+NV-1], tau (NTAU), imu (3), fn (NB)]   (1 + NQ + NV + NTAU + 3 + NB)
+ * *nlog receives the number of rows.  Returns the number of periods completed
+ * (the state is that at the end of the last completed step); see
+ * ssmm_sim_integrate for info and stats.
+ */
+int ssmm_sim_run(double *x, long k0, int nperiods, int steps_per_period, double dt, int method,
+                 const double *gains, const int *tabs, const double *tt, const double *ty,
+                 const double *fext, const double *gravity, const double *ground,
+                 const double *damping, double max_penetration, int log_every, double *log_out,
+                 int *nlog, double *stats, double *info)
+{
+    const int row = 1 + SSMM_NQ + SSMM_NV + SSMM_NTAU + 3 + SSMM_NB;
+    double tau[SSMM_NTAU], fn[SSMM_NB], imu[3];
+    *nlog = 0;
+    for (int p = 0; p < nperiods; ++p) {
+        long k = k0 + p;
+        double t = (double)k * steps_per_period * dt;
+        double *r = NULL;
+        int done;
+        ssmm_sim_control(t, x, gains, tabs, tt, ty, gravity, tau);
+        if (log_every > 0 && k % log_every == 0) {
+            r = log_out + (long)row * *nlog;
+            r[0] = t;
+            memcpy(r + 1, x, sizeof(double) * (SSMM_NQ + SSMM_NV));
+            memcpy(r + 1 + SSMM_NQ + SSMM_NV, tau, sizeof tau);
+        }
+        done = ssmm_sim_integrate(x, steps_per_period, dt, method, tau, fext, gravity, ground,
+                                  damping, max_penetration, fn, imu, stats, info);
+        if (r) {
+            memcpy(r + 1 + SSMM_NQ + SSMM_NV + SSMM_NTAU, imu, sizeof imu);
+            memcpy(r + 1 + SSMM_NQ + SSMM_NV + SSMM_NTAU + 3, fn, sizeof fn);
+            *nlog += 1;
+        }
+        if (info[0] != 0) {
+            info[3] = (double)(k * steps_per_period + done);     /* global step index */
+            return p;
+        }
+    }
+    return nperiods;
+}
+
+/* joint-space inertia H(q) (NV x NV, row-major) */
+int ssmm_sim_mass_matrix(const double *q, double *H)
+{
+    SSMM_MASS_MATRIX(q, H);
+    return 0;
+}
+
 /* one right-hand side evaluation (for solve_ivp and checks) */
 int ssmm_sim_rhs(const double *x, const double *tau, const double *fext, const double *gravity,
                  const double *ground, const double *damping, double *xdot, double *fn, double *imu,
@@ -205,18 +350,24 @@ int ssmm_sim_rhs(const double *x, const double *tau, const double *fext, const d
     return 0;
 }
 
-/* many right-hand side evaluations of the same x (timing: the loop without stepping) */
-double ssmm_sim_time_rhs(const double *x, const double *tau, const double *fext, const double *gravity,
-                         const double *ground, int n, int which)
+/* n evaluations of state_derivative (which = 0) or forward_dynamics (1), cycling
+ * through the m states xs (m x NX, row-major), called through volatile pointers
+ * (so that nothing is inlined or hoisted out of the loop): for timing */
+double ssmm_sim_time_rhs(const double *xs, int m, const double *tau, const double *fext,
+                         const double *gravity, const double *ground, int n, int which)
 {
-    double xdot[SSMM_NX], fn[SSMM_NB], imu[3], lam[SSMM_NC], acc = 0;
+    void (*volatile sd)(const double *, const double *, const double *, const double *, const double *,
+                        double *, double *, double *, double *) = SSMM_STATE_DERIVATIVE;
+    void (*volatile fd)(const double *, const double *, const double *, const double *, const double *,
+                        double *) = SSMM_FORWARD_DYNAMICS;
+    double xdot[SSMM_NX], fn[SSMM_NB], imu[3], lam[SSMM_NC], vdot[SSMM_NV], acc = 0;
     for (int i = 0; i < n; ++i) {
+        const double *x = xs + (long)(i % m) * SSMM_NX;
         if (which == 0) {
-            SSMM_STATE_DERIVATIVE(x, tau, fext, gravity, ground, xdot, fn, imu, lam);
+            sd(x, tau, fext, gravity, ground, xdot, fn, imu, lam);
             acc += xdot[SSMM_NQ];
         } else {
-            double vdot[SSMM_NV];
-            SSMM_FORWARD_DYNAMICS(x, x + SSMM_NQ, tau, fext, gravity, vdot);
+            fd(x, x + SSMM_NQ, tau, fext, gravity, vdot);
             acc += vdot[0];
         }
     }

@@ -1,0 +1,72 @@
+#!/usr/bin/env python3
+"""Benchmark of ``ssmm identify``: a 10-minute log at 100 Hz (60 000 samples)
+analysed against every candidate of the effect library.  Target: <= 10 s.
+
+The log is simulated once (ssmm/data/synth.py: the manoeuvre of the tests
+repeated, rolling resistance undeclared, realistic noise; about 2 min) and cached
+in ~/.cache/ssmm/data/logs.  Timed: reading and validating the CSV, the residual
+channels (smoothing, the model's inverse dynamics, normal-force and slip
+estimates) and the whole decision (regressors of all ten candidates, blocked
+cross-validation, forward selection with effective sample sizes, 200 block-bootstrap
+replicates of the selection, whiteness tests) — what ``ssmm identify LOG`` does,
+without printing.  Both CPU time of this thread and wall-clock time are reported;
+the best of ``--repeats`` runs counts.
+
+Usage: python bench/bench_identify.py [--minutes M] [--repeats R] [--json FILE]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+TARGET = 10.0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--minutes", type=float, default=10.0)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--json", help="write the figures to this file")
+    a = ap.parse_args(argv)
+    from derive.model import load_model
+    from ssmm.data import synth
+    from ssmm.data.identify import Settings, identify, public
+    from ssmm.data.logs import read_log
+
+    t0 = time.perf_counter()
+    sc = synth.Scenario(duration=60.0 * a.minutes, effects={"rolling_resistance": {"f_rr": 0.03}}, seed=5)
+    path = synth.make_log(sc)
+    print(f"log: {path} ({time.perf_counter() - t0:.1f} s to simulate or find in the cache)")
+    model = load_model()
+    identify(read_log(path), model, Settings(bootstrap=5))       # warm-up: the derived kernel is cached
+    runs = []
+    for _ in range(a.repeats):
+        c0, w0 = time.thread_time(), time.perf_counter()
+        log = read_log(path)
+        c1, w1 = time.thread_time(), time.perf_counter()
+        res = identify(log, model)
+        c2, w2 = time.thread_time(), time.perf_counter()
+        runs.append({"read_cpu": c1 - c0, "read_wall": w1 - w0, "identify_cpu": c2 - c1,
+                     "identify_wall": w2 - w1, "total_cpu": c2 - c0, "total_wall": w2 - w0})
+    best = min(runs, key=lambda r: r["total_cpu"])
+    out = public(res)
+    print(f"samples: {log.n}, duration {log.duration:.0f} s, candidates: {len(res['candidates'])}")
+    print(f"decision: {out['outcome']} {[(e['id'], e['parameters']) for e in out['effects']]}")
+    print(f"read + validate: {best['read_cpu']:.2f} s CPU ({best['read_wall']:.2f} s wall)")
+    print(f"identify:        {best['identify_cpu']:.2f} s CPU ({best['identify_wall']:.2f} s wall)")
+    print(f"total:           {best['total_cpu']:.2f} s CPU ({best['total_wall']:.2f} s wall); target <= {TARGET:g} s")
+    ok = best["total_cpu"] <= TARGET
+    print("PASS" if ok else "FAIL")
+    if a.json:
+        Path(a.json).write_text(json.dumps({"samples": log.n, "best": best, "runs": runs, "target": TARGET,
+                                            "outcome": out["outcome"]}, indent=2) + "\n")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

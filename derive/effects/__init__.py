@@ -1,0 +1,170 @@
+"""The effect library: terms a model may lack, each with a stable id.
+
+A model file lists its active effects in an ``[effects]`` table::
+
+    [effects.arm_viscous_friction]
+    b = 120.0            # N m s/rad
+
+    [effects.rolling_resistance]
+    f_rr = 0.03
+    eps = 0.05           # optional constant (default shown by `describe`)
+
+``validate`` checks it (unknown effect id, unknown or missing parameter, value
+outside the physical bounds -> ModelError naming the key); ``apply_to_model``
+applies parameter changes (payload, friction); the derivation (derive/emit/
+functions.py, derive/simulation.py) adds the other terms through the hooks below,
+so that the regenerated C, NumPy and CasADi code carry them:
+
+    H vdot + C = [0; tau + Q_joint] + J^T (fext + F_body)
+
+``joint_force`` / ``body_force`` give Q_joint and F_body (summed over the active
+effects), ``ground`` the effective ground, ``state_rate`` the state extension
+(drive lag).  Measurement effects (imu_bias, time_offset) belong to the sensors,
+not the machine: identification reports them, a model file may not carry them.
+"""
+from __future__ import annotations
+
+from . import (aero_drag, arm_coulomb_friction, arm_viscous_friction, drive_lag, friction_change,
+               ground_slope, imu_bias, payload, rolling_resistance, time_offset)
+from .base import Effect, Param  # noqa: F401
+
+EFFECTS: dict[str, Effect] = {m.EFFECT.id: m.EFFECT for m in (
+    rolling_resistance, arm_viscous_friction, arm_coulomb_friction, payload, ground_slope,
+    drive_lag, friction_change, aero_drag, imu_bias, time_offset)}
+PHYSICAL = [e for e in EFFECTS.values() if not e.measurement]
+MEASUREMENT = [e for e in EFFECTS.values() if e.measurement]
+
+
+def validate(raw, fail) -> dict:
+    """The [effects] table -> {id: {name: value}} (constants filled with their defaults).
+    ``fail(key, message)`` raises the caller's error."""
+    if not isinstance(raw, dict):
+        fail("effects", "expected a table of [effects.<id>] tables")
+    out = {}
+    for eid, table in raw.items():
+        key = f"effects.{eid}"
+        if eid not in EFFECTS:
+            import difflib
+            near = difflib.get_close_matches(eid, list(EFFECTS), n=1)
+            hint = f" (did you mean {near[0]!r}?)" if near else ""
+            fail(key, f"unknown effect{hint}; known: {', '.join(e.id for e in PHYSICAL)}")
+        eff = EFFECTS[eid]
+        if eff.measurement:
+            fail(key, "a measurement effect (a sensor property), not part of the machine model")
+        if not isinstance(table, dict):
+            fail(key, "expected a table of parameter values")
+        known = {p.name: p for p in eff.params + eff.constants}
+        for name in table:
+            if name not in known:
+                fail(f"{key}.{name}", f"unknown parameter (parameters: {', '.join(known)})")
+        vals = {}
+        for p in eff.params:
+            if p.name not in table and p.default is None:
+                fail(f"{key}.{p.name}", f"missing parameter [{p.unit}]")
+            vals[p.name] = p.check(f"{key}.{p.name}", table.get(p.name, p.default), fail)
+        for p in eff.constants:
+            vals[p.name] = p.check(f"{key}.{p.name}", table.get(p.name, p.default), fail)
+        out[eid] = vals
+    return out
+
+
+def active(model):
+    """[(effect, values)] in library order."""
+    fx = getattr(model, "effects", None) or {}
+    return [(EFFECTS[eid], fx[eid]) for eid in EFFECTS if eid in fx]
+
+
+def apply_to_model(model):
+    for eff, p in active(model):
+        model = eff.modify_model(p, model)
+    return model
+
+
+def _sum(parts):
+    parts = [p for p in parts if p is not None]
+    if not parts:
+        return None
+    out = list(parts[0])
+    for p in parts[1:]:
+        out = [a + b for a, b in zip(out, p)]
+    return out
+
+
+def joint_force(model, tree, q, v, let=lambda x: x):
+    """Sum of the active effects' generalized joint forces (nv - 6) or None."""
+    return _sum(eff.joint_force(p, model, tree, q, v, let) for eff, p in active(model))
+
+
+def body_force(model, tree, q, v, fn_body=None, let=lambda x: x):
+    """Sum of the active effects' external body forces (6 nb) or None."""
+    return _sum(eff.body_force(p, model, tree, q, v, fn_body, let) for eff, p in active(model))
+
+
+def ground(model, g):
+    for eff, p in active(model):
+        g = eff.ground(p, g)
+    return g
+
+
+def n_states(model) -> int:
+    return sum(eff.n_states(model) for eff, _ in active(model) if eff.kind == "state")
+
+
+def state_rate(model, tree, z, tau, let=lambda x: x):
+    """(applied tau, dz/dt) for the state extension z (n_states entries)."""
+    zdot, k = [], 0
+    for eff, p in active(model):
+        if eff.kind != "state":
+            continue
+        n = eff.n_states(model)
+        tau, zd = eff.state_rate(p, model, tree, list(z[k:k + n]), tau, let)
+        zdot.extend(zd)
+        k += n
+    return tau, zdot
+
+
+# --- the terms in the contact-free functions (forward/inverse dynamics, bias forces) ------
+def loaded(model, tree, q, v, tau, fext):
+    """(tau + Q_joint, fext + F_body) for the active effects that need no contact
+    force; the inputs themselves when there are none (the code is then unchanged)."""
+    import numpy as np
+    tq = joint_force(model, tree, q, v)
+    fb = body_force(model, tree, q, v, None)
+    if tq is not None:
+        tau = np.array([a + b for a, b in zip(tau, tq)], dtype=object if _symbolic(tau, tq) else float)
+    if fb is not None:
+        fext = np.array([a + b for a, b in zip(fext, fb)], dtype=object if _symbolic(fext, fb) else float)
+    return tau, fext
+
+
+def rnea(model, tree, q, v, vdot, fext, gravity, let=lambda x: x):
+    """Inverse dynamics with the active effects: [base wrench; joint torques] such that
+    H vdot + C = [0; tau + Q_joint] + J^T (fext + F_body)."""
+    import numpy as np
+    from .. import dynamics as dyn
+    tq = joint_force(model, tree, q, v)
+    fb = body_force(model, tree, q, v, None)
+    if fb is not None:
+        fext = np.array([a + b for a, b in zip(fext, fb)], dtype=object if _symbolic(fext, fb) else float)
+    out = dyn.rnea(tree, q, v, vdot, fext, gravity, let)
+    if tq is not None:
+        out = np.concatenate([out[:6], np.array([a - b for a, b in zip(out[6:], tq)], dtype=out.dtype
+                                                if not _symbolic(out, tq) else object)])
+    return out
+
+
+def bias_forces(model, tree, q, v, fext, gravity, let=lambda x: x):
+    """C(q, v) with the active effects: H vdot + C = [0; tau]."""
+    import numpy as np
+    v = np.asarray(v)
+    return rnea(model, tree, q, v, np.zeros(len(v), dtype=v.dtype), fext, gravity, let)
+
+
+def _symbolic(*xs) -> bool:
+    import numpy as np
+    for x in xs:
+        a = np.asarray(x, dtype=object)
+        if any(not isinstance(e, (int, float)) and not np.isscalar(e) or
+               type(e).__module__.startswith(("sympy", "casadi")) for e in a.ravel()):
+            return True
+    return False

@@ -1,0 +1,146 @@
+"""What an effect is: a stable id, named parameters with units and physical
+bounds, a symbolic term for the derivation, and regressors for the residual
+channels of ssmm/data/residual.py.
+
+Terms (any subset; every hook is scalar-generic: float, SymPy, CasADi):
+
+* ``joint_force(p, model, tree, q, v, let)`` -> generalized force on the joints
+  (nv - 6 entries, added to tau: H vdot + C = [0; tau + Q]);
+* ``body_force(p, model, tree, q, v, fn_body, let)`` -> external spatial forces
+  (6 per body, [moment; force] in the body frame, added to fext).  ``fn_body`` is
+  the total normal contact force per body inside ``state_derivative`` and None
+  elsewhere: an effect that needs it returns None when it is missing;
+* ``modify_model(p, model)`` -> Model (a parameter change: payload, friction);
+* ``ground(p, ground)`` -> ground parameters (derive/ground.py layout);
+* ``nstates`` / ``state_rate(p, model, tree, z, tau, let)`` -> (tau applied, zdot):
+  a state extension appended to the simulator state after the contact states.
+
+Regressors: ``regressors(sig, p_const)`` -> {channel: (X (N, k), x0 (N,) or None)}
+such that the channel residual (measured minus predicted by the nominal model)
+is approximately X @ theta + x0, theta the effect's identified parameters in the
+order of ``params``.  Nonlinear effects set ``linear = False`` and provide
+``contribution(sig, theta, p_const)`` -> {channel: (N,)} instead; the engine fits
+them with scipy.optimize.least_squares.
+
+``sig`` is the Signals object of ssmm/data/residual.py (documented there): the
+smoothed log on a uniform grid plus derived quantities (inverse dynamics,
+normal-force estimates, slip velocities, tip kinematics, ...).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import scalar as sc
+
+
+@dataclass(frozen=True)
+class Param:
+    name: str
+    unit: str
+    lo: float
+    hi: float
+    doc: str
+    default: float | None = None       # value when the model file omits it (None: required)
+
+    def check(self, where: str, value, fail):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            fail(where, f"expected a number [{self.unit}], got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            fail(where, f"must be finite, got {value!r}")
+        if not (self.lo <= value <= self.hi):
+            fail(where, f"{value:g} {self.unit} is outside the physical bounds "
+                        f"[{self.lo:g}, {self.hi:g}] {self.unit}")
+        return value
+
+
+class Effect:
+    id: str = ""
+    title: str = ""
+    kind: str = ""               # generalized_force | contact_force | parameter | ground | state | measurement
+    params: tuple = ()           # identified parameters (Param)
+    constants: tuple = ()        # fixed constants with defaults (Param), may be set in the model file
+    channels: tuple = ()         # residual channels the effect shows in
+    linear: bool = True
+    measurement: bool = False    # a sensor effect: reported apart, never written into the model
+    in_inverse_dynamics: bool = False   # its term is part of the derived inverse dynamics
+    nstates: int = 0
+    excite: str = ""             # the manoeuvre that shows this effect most clearly
+    theta0: tuple = ()           # nonlinear effects: starting point
+
+    # --- model terms (defaults: none) -------------------------------------------------
+    def joint_force(self, p, model, tree, q, v, let):
+        return None
+
+    def body_force(self, p, model, tree, q, v, fn_body, let):
+        return None
+
+    def modify_model(self, p, model):
+        return model
+
+    def ground(self, p, ground):
+        return ground
+
+    def state_rate(self, p, model, tree, z, tau, let):
+        raise NotImplementedError
+
+    # --- identification ----------------------------------------------------------------
+    def regressors(self, sig, const) -> dict:
+        raise NotImplementedError
+
+    def contribution(self, sig, theta, const) -> dict:
+        """Channel contributions for parameters theta (linear effects: X theta + x0)."""
+        out = {}
+        for ch, (X, x0) in self.regressors(sig, const).items():
+            y = X @ np.asarray(theta, dtype=float)
+            out[ch] = y if x0 is None else y + x0
+        return out
+
+    def model_values(self, theta, model) -> dict:
+        """Identified theta -> the parameter values written into the model file."""
+        return {p.name: float(x) for p, x in zip(self.params, theta)}
+
+    def describe(self) -> dict:
+        return {"id": self.id, "title": self.title, "kind": self.kind,
+                "parameters": {p.name: {"unit": p.unit, "bounds": [p.lo, p.hi], "doc": p.doc}
+                               for p in self.params},
+                "constants": {p.name: {"unit": p.unit, "default": p.default, "doc": p.doc}
+                              for p in self.constants},
+                "channels": list(self.channels), "measurement": self.measurement}
+
+
+# --- helpers shared by the effects --------------------------------------------------------
+def tanh(x):
+    f = sc.family(x)
+    if f == "sympy":
+        import sympy
+        return sympy.tanh(x)
+    if f == "casadi":
+        import casadi
+        return casadi.tanh(x)
+    return np.tanh(x)
+
+
+def joint_index(model, name: str) -> int:
+    """Index of a joint (body name) in tau (0-based over the non-root bodies)."""
+    names = [b.name for b in model.bodies]
+    if name not in names or names.index(name) == 0:
+        raise KeyError(name)
+    return names.index(name) - 1
+
+
+def wheels(model) -> list:
+    """(body index, rim radius) of every wheel (a body with a rim contact)."""
+    vals = model.parameters
+    out = []
+    for i, b in enumerate(model.bodies):
+        if b.contact_kind == "rim":
+            out.append((i, float(b.rim_radius.xreplace(vals))))
+    return out
+
+
+def zeros(n):
+    return [0] * n

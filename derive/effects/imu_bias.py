@@ -1,0 +1,28 @@
+"""A constant bias of the accelerometer (measurement effect)."""
+from __future__ import annotations
+
+import numpy as np
+
+from .base import Effect, Param
+
+
+class ImuBias(Effect):
+    id = "imu_bias"
+    title = "accelerometer bias"
+    kind = "measurement"
+    measurement = True
+    params = tuple(Param(f"b{a}", "m/s^2", -3.0, 3.0, f"bias of acc_{a}") for a in "xyz")
+    channels = ("imu_x", "imu_y", "imu_z")
+    excite = "standing still at several attitudes (a bias does not turn with gravity)"
+
+    def regressors(self, sig, const):
+        n = len(sig.t)
+        out = {}
+        for k, ch in enumerate(self.channels):
+            X = np.zeros((n, 3))
+            X[:, k] = 1.0
+            out[ch] = (X, None)
+        return out
+
+
+EFFECT = ImuBias()

@@ -1,0 +1,128 @@
+"""``ssmm residual`` and ``ssmm identify`` (issue 5)."""
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+from .errors import LogError
+
+
+def add_parser(sub, add):
+    r = add("residual", cmd_residual, "residual of the model against a measured log, per channel")
+    r.add_argument("log", help="measured log (CSV, see README.md 'Measured logs')")
+    r.add_argument("--json", action="store_true", help="print the statistics as JSON")
+    r.add_argument("--window", type=float, default=None, help="smoothing/differentiation window [s] (default 0.41)")
+    i = add("identify", cmd_identify, "find the effect of the library that explains the residual")
+    i.add_argument("log", help="measured log (CSV)")
+    i.add_argument("--json", action="store_true",
+                   help='print {"outcome", "effects", "rmse_before", "rmse_after"} as JSON')
+    i.add_argument("--apply", action="store_true",
+                   help="write the found effects into the model file, regenerate the code, write the report")
+    i.add_argument("--report", help="report folder (default with --apply: LOG.report/ beside the log)")
+    i.add_argument("--holdout", type=float, default=None,
+                   help="held-out window at the end of the log [s] (default: max(5 s, 20 %% of the log))")
+    i.add_argument("--bootstrap", type=int, default=200, help="block-bootstrap replicates (default 200)")
+    i.add_argument("--window", type=float, default=None, help="smoothing/differentiation window [s] (default 0.41)")
+    i.add_argument("--seed", type=int, default=0)
+
+
+def _options(args):
+    from .residual import Options
+    o = Options()
+    if args.window is not None:
+        if not (math.isfinite(args.window) and args.window > 0):
+            raise LogError(f"--window: must be a positive number of seconds, got {args.window!r}")
+        o.window = args.window
+    return o
+
+
+def cmd_residual(args) -> int:
+    from derive.model import load_model
+
+    from .logs import read_log
+    from .residual import residual_report
+    model = load_model(args.model)
+    opts = _options(args)
+    log = read_log(args.log)
+    for n in log.notices:
+        print(f"note: {n}", file=sys.stderr)
+    rep = residual_report(log, model, opts)
+    if args.json:
+        print(json.dumps(rep, indent=2, sort_keys=True, default=float))
+        return 0
+    print(f"residual of {model.name} ({args.model}) against {args.log}: {rep['samples']} samples, "
+          f"{rep['duration']:.1f} s")
+    print(f"{'channel':15s} {'unit':6s} {'n':>6s} {'RMS':>10s} {'bias':>10s} {'norm. RMS':>9s} "
+          f"{'white p':>8s}  most correlated with")
+    for c, s in rep["channels"].items():
+        if s.get("rms") is None:
+            print(f"{c:15s} {s['unit']:6s} {s['n']:6d}   (too few samples)")
+            continue
+        corr = ", ".join(f"{k} {v:+.2f}" for k, v in list(s["correlation"].items())[:3])
+        print(f"{c:15s} {s['unit']:6s} {s['n']:6d} {s['rms']:10.4g} {s['bias']:10.3g} {s['normalised_rms']:9.3g} "
+              f"{s['whiteness_p']:8.2g}  {corr}")
+    return 0
+
+
+def cmd_identify(args) -> int:
+    from derive.model import load_model
+
+    from .identify import Settings, identify, public
+    from .logs import read_log
+    if args.holdout is not None and not (math.isfinite(args.holdout) and args.holdout > 0):
+        raise LogError(f"--holdout: must be a positive number of seconds, got {args.holdout!r}")
+    if args.bootstrap < 0:
+        raise LogError(f"--bootstrap: must be >= 0, got {args.bootstrap}")
+    model_path = Path(args.model)
+    model = load_model(model_path)
+    st = Settings(holdout=args.holdout, bootstrap=args.bootstrap, seed=args.seed, residual=_options(args))
+    log = read_log(args.log)
+    for n in log.notices:
+        print(f"note: {n}", file=sys.stderr)
+    res = identify(log, model, st)
+    applied = after = None
+    report_dir = Path(args.report) if args.report else None
+    if args.apply:
+        from .apply import apply
+        from .residual import residual_report
+        applied = apply(model_path, res, Path(args.log).name, sig=res["_design"].sig)
+        if applied["effects"]:
+            after = residual_report(log, load_model(model_path), st.residual)
+        if report_dir is None:
+            report_dir = Path(args.log).with_suffix(".report")
+    if report_dir is not None:
+        from .report import write_report
+        write_report(report_dir, res, args.log, model_path, applied, after)
+    if args.json:
+        print(json.dumps(public(res), sort_keys=True))
+        return 0
+    _print(res, applied, report_dir)
+    return 0
+
+
+def _print(res, applied, report_dir):
+    print(f"outcome: {res['outcome']}")
+    for e in res["effects"]:
+        kind = " (sensor)" if e["measurement"] else ""
+        pars = ", ".join(f"{k} = {v:.5g} ± {e['uncertainty'][k]:.2g}" for k, v in e["parameters"].items())
+        print(f"  {e['id']}{kind}: {pars}  (bootstrap inclusion {e['inclusion']:.2f})")
+    for c in res["confounded"]:
+        print(f"  confounded: {c['effects'][0]} / {c['effects'][1]} (r = {c['correlation']:.2f}); "
+              f"separate by {c['separate_by']}")
+    if res["withheld"]:
+        print("  not named (channel still structured): " + ", ".join(e["id"] for e in res["withheld"]))
+    if res["unexplained_channels"]:
+        print("  unexplained structure in: " + ", ".join(res["unexplained_channels"]))
+    print(f"held-out ({res['holdout']:.3g} s) RMSE before -> after:")
+    for c, v in res["rmse_before"].items():
+        print(f"  {c:15s} {v:10.4g} -> {res['rmse_after'][c]:10.4g}")
+    if applied is not None:
+        if applied["effects"]:
+            print(f"applied {', '.join(applied['effects'])} to {applied['model']}; regenerated "
+                  f"{applied['generated']} ({len(applied['written'])} file(s))")
+        else:
+            print(applied.get("note", "nothing applied"))
+    if report_dir is not None:
+        print(f"report: {report_dir}/README.md")

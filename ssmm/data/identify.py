@@ -1,0 +1,709 @@
+"""Identification: which effect of the library explains the residual, if any.
+
+Method (documented in README.md, "Identify"):
+
+1. Residual channels (ssmm/data/residual.py) on the log; the final ``holdout``
+   seconds are set aside and used only for the before/after error.
+2. Every candidate effect (the library minus the model's active effects; the
+   IMU effects only when the log has IMU columns) supplies regressors on the
+   channels it shows in.  Linear effects are exactly linear in their parameters;
+   a nonlinear one (drive_lag, time_offset) is fitted alone by bounded nonlinear
+   least squares and then linearized at its estimate.  Channels are weighted by a
+   robust noise scale so that one fit can span several channels.
+3. Forward selection over the candidates on the training part.  A candidate
+   enters only if all of these hold:
+   * information criterion with effective sample sizes: ΔBIC_eff =
+     Σ_c n_eff,c ln(SSE_c before / SSE_c after) − k ln(n_eff) > ``bic_min``, with
+     n_eff,c of the channel's residual after the fit (Geyer's initial positive
+     sequence: autocorrelated residuals count for fewer independent samples);
+   * the equivalent likelihood-ratio test is significant after a Bonferroni
+     correction over the candidates (p < ``alpha`` / m);
+   * blocked cross-validation: fitted on all but one of ``folds`` contiguous time
+     blocks and scored on the held-out block, the normalised error falls by more
+     than ``cv_min``;
+   * the estimate lies within the effect's physical bounds (within 2σ);
+   * practical significance: it explains more than ``min_explained`` of the
+     residual on the channels it shows in (long logs make negligible
+     imperfections statistically significant).
+   The best (largest ΔBIC_eff) eligible candidate enters; selection repeats until
+   none is eligible, then each chosen effect must survive removal (backward check).
+4. Moving-block bootstrap of the training data (blocks of ``block`` s): the
+   selection is repeated on every replicate; inclusion probability = share of
+   replicates that choose the effect; selected effects need ``inclusion_min``.
+   Parameter uncertainty = bootstrap standard deviation.
+5. Confounding: for every selected effect, the candidates whose regressors are
+   correlated with it (|r| > ``confound_r``) and which alone explain nearly as much
+   (ΔBIC_eff within ``confound_bic``) make the decision "confounded"; the report
+   names the manoeuvre that separates them (each effect's ``excite``).
+6. Whiteness of what remains: Ljung–Box on each channel's final residual
+   decimated by the smoothing window (consecutive smoothed samples are correlated
+   by construction).  A channel that stays structured — p < ``white_alpha`` /
+   (number of channels) and an AR(10) one-step predictor of the decimated residual
+   explains more than ``structure_min`` of its variance (white noise: ~10/n) — is
+   "unexplained"; effects on it are not named.
+
+Outcome: ``effect_found`` (physical effects), ``sensor_artifact`` (only
+measurement effects), ``confounded``, ``unexplained``, ``no_significant_effect``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.stats import chi2
+
+from derive import effects as fx
+from derive.model import Model
+
+from .logs import Log, check_duration
+from .residual import Options, channels, ljung_box, n_effective, prepare, _sg_window
+
+
+@dataclass
+class Settings:
+    holdout: float | None = None       # s; default max(5 s, 20 % of the log)
+    folds: int = 5
+    block: float = 2.0                 # bootstrap block length [s]
+    bootstrap: int = 200
+    bic_min: float = 10.0
+    alpha: float = 0.01
+    cv_min: float = 0.002
+    min_explained: float = 0.01        # practical significance: share of the touched channels' SSE
+    inclusion_min: float = 0.7
+    confound_r: float = 0.9
+    confound_bic: float = 10.0
+    white_alpha: float = 1e-3
+    structure_min: float = 0.25
+    min_fit: float = 10.0              # s of training data at least
+    seed: int = 0
+    candidates: tuple | None = None    # effect ids (default: the whole library)
+    residual: Options = field(default_factory=Options)
+
+    def holdout_for(self, duration: float) -> float:
+        return self.holdout if self.holdout is not None else max(5.0, 0.2 * duration)
+
+
+@dataclass
+class Column:
+    effect: str
+    param: str
+    x: dict            # channel -> (N,) regressor column (weighted later)
+
+
+@dataclass
+class Cand:
+    effect: fx.Effect
+    const: dict
+    cols: list                 # indices into the design's columns
+    theta_lin: np.ndarray | None = None   # nonlinear: linearization point
+    offset: dict = field(default_factory=dict)   # nonlinear: channel -> c(θ̂) - J θ̂
+    excited: bool = True
+    note: str = ""
+
+
+class Design:
+    """Weighted regressors and residuals per channel, with per-block sufficient statistics."""
+
+    def __init__(self, sig, chans: dict, train: np.ndarray, test: np.ndarray, st: Settings):
+        self.sig, self.chans, self.st = sig, chans, st
+        self.names = list(chans)
+        self.train, self.test = train, test
+        self.scale = {}
+        for c, ch in chans.items():
+            r = ch.values[ch.mask & train]
+            s = 1.4826 * np.median(np.abs(r - np.median(r))) if len(r) else 1.0
+            self.scale[c] = s if s > 0 else (np.std(r) if len(r) and np.std(r) > 0 else 1.0)
+        self.columns: list[Column] = []
+        self.cands: dict[str, Cand] = {}
+
+    # --- columns ----------------------------------------------------------------------------
+    def add(self, eff: fx.Effect, const: dict):
+        sig = self.sig
+        if eff.linear:
+            regs = eff.regressors(sig, const)
+            cols = []
+            for k, p in enumerate(eff.params):
+                x = {c: X[:, k] for c, (X, _) in regs.items() if c in self.chans}
+                cols.append(self._column(eff.id, p.name, x))
+            cand = Cand(eff, const, cols)
+        else:
+            theta, note = self._fit_nonlinear(eff, const)
+            base = eff.contribution(sig, theta, const)
+            cols, offset = [], {}
+            for k, p in enumerate(eff.params):
+                h = max(1e-4 * (p.hi - p.lo), 1e-6)
+                tp = np.array(theta, float)
+                tp[k] = min(tp[k] + h, p.hi) if tp[k] + h <= p.hi else tp[k] - h
+                d = tp[k] - theta[k]
+                pert = eff.contribution(sig, tp, const)
+                cols.append(self._column(eff.id, p.name, {c: (pert[c] - base[c]) / d for c in base if c in self.chans}))
+            cand = Cand(eff, const, cols, theta_lin=np.array(theta, float), note=note)
+            # contribution(θ) ≈ base + J (θ - θ̂): offset = base - J θ̂
+            for c in base:
+                if c in self.chans:
+                    J = np.column_stack([self.columns[i].x[c] for i in cols])
+                    cand.offset[c] = base[c] - J @ cand.theta_lin
+        # excited: some regressor non-zero on the training samples of its channels
+        en = 0.0
+        for i in cand.cols:
+            for c, x in self.columns[i].x.items():
+                m = self.chans[c].mask & self.train
+                en += float(np.sum((x[m] / self.scale[c]) ** 2))
+        if not np.isfinite(en) or en <= 1e-12:
+            cand.excited = False
+            cand.note = "not excited by this log"
+        self.cands[eff.id] = cand
+
+    def _column(self, eid, pname, x):
+        self.columns.append(Column(eid, pname, {c: np.nan_to_num(np.asarray(v, float)) for c, v in x.items()}))
+        return len(self.columns) - 1
+
+    def _fit_nonlinear(self, eff, const):
+        """Bounded nonlinear least squares of the effect alone on the training samples."""
+        sig = self.sig
+        lo = np.array([p.lo for p in eff.params])
+        hi = np.array([p.hi for p in eff.params])
+
+        def res(theta):
+            out = []
+            for c, y in eff.contribution(sig, theta, const).items():
+                if c not in self.chans:
+                    continue
+                m = self.chans[c].mask & self.train
+                out.append((self.chans[c].values[m] - y[m]) / self.scale[c])
+            return np.concatenate(out) if out else np.zeros(1)
+        best = None
+        # a coarse scan first (the cost can be multimodal in a delay), then refine
+        grids = [np.linspace(l, h, 41) for l, h in zip(lo, hi)]
+        if len(grids) == 1:
+            g = grids[0]
+            if g[0] < 0 < g[-1]:
+                g = np.unique(np.concatenate([g, np.linspace(-0.1 * (h := g[-1]), 0.1 * h, 21)]))
+            else:
+                g = np.unique(np.concatenate([g, g[0] + (g[-1] - g[0]) * np.geomspace(1e-4, 0.1, 20)]))
+            costs = [float(np.sum(res([t]) ** 2)) for t in g]
+            k = int(np.argmin(costs))
+            best = np.array([g[k]])
+        else:
+            best = np.array(eff.theta0, float)
+        try:
+            sol = least_squares(res, np.clip(best, lo, hi), bounds=(lo, hi), x_scale="jac", max_nfev=60)
+            theta = sol.x
+        except Exception:
+            theta = best
+        return theta, ""
+
+    # --- sufficient statistics -----------------------------------------------------------------
+    def finalize(self):
+        """Per small time block and channel: XᵀX, Xᵀy, yᵀy, n (weighted, training samples)."""
+        sig, st = self.sig, self.st
+        t = sig.t
+        P = len(self.columns)
+        nblk_len = max(int(round(st.block / sig.dt)), 1)
+        tr = np.flatnonzero(self.train)
+        # blocks over the training samples in time order
+        self.block_id = np.full(len(t), -1)
+        self.block_id[tr] = np.arange(len(tr)) // nblk_len
+        self.nblocks = int(self.block_id.max()) + 1 if len(tr) else 0
+        C = len(self.names)
+        self.XtX = np.zeros((self.nblocks, C, P, P))
+        self.Xty = np.zeros((self.nblocks, C, P))
+        self.yty = np.zeros((self.nblocks, C))
+        self.cnt = np.zeros((self.nblocks, C))
+        self.Y, self.X, self.M = {}, {}, {}
+        for ci, c in enumerate(self.names):
+            ch = self.chans[c]
+            y = ch.values / self.scale[c]
+            X = np.zeros((len(t), P))
+            for j, col in enumerate(self.columns):
+                if c in col.x:
+                    X[:, j] = col.x[c] / self.scale[c]
+            # nonlinear offsets move to the left-hand side only when that effect is in the model:
+            # handled in fit(); here plain y
+            self.Y[c], self.X[c], self.M[c] = y, X, ch.mask
+            m = ch.mask & self.train
+            b = self.block_id[m]
+            Xm, ym = X[m], y[m]
+            np.add.at(self.XtX[:, ci], b, Xm[:, :, None] * Xm[:, None, :])
+            np.add.at(self.Xty[:, ci], b, Xm * ym[:, None])
+            np.add.at(self.yty[:, ci], b, ym * ym)
+            np.add.at(self.cnt[:, ci], b, 1)
+        # offsets of nonlinear candidates (weighted), as pseudo-columns: y_eff = y - offset
+        self.off = {}
+        for eid, cand in self.cands.items():
+            if cand.offset:
+                o = {c: v / self.scale[c] for c, v in cand.offset.items()}
+                self.off[eid] = o
+        # cross terms of the offsets with X and y per block (for exact subset SSEs)
+        self.off_stats = {}
+        for eid, o in self.off.items():
+            oX = np.zeros((self.nblocks, C, P))
+            oy = np.zeros((self.nblocks, C))
+            oo = np.zeros((self.nblocks, C))
+            for ci, c in enumerate(self.names):
+                if c not in o:
+                    continue
+                m = self.M[c] & self.train
+                b = self.block_id[m]
+                om = o[c][m]
+                np.add.at(oX[:, ci], b, self.X[c][m] * om[:, None])
+                np.add.at(oy[:, ci], b, self.Y[c][m] * om)
+                np.add.at(oo[:, ci], b, om * om)
+            self.off_stats[eid] = (oX, oy, oo)
+
+    def cols_of(self, S):
+        return [j for e in S for j in self.cands[e].cols]
+
+    def stats_for(self, w):
+        """Block-weighted totals (w: (nblocks,) multiplicities) -> per channel arrays."""
+        XtX = np.einsum("b,bcij->cij", w, self.XtX)
+        Xty = np.einsum("b,bci->ci", w, self.Xty)
+        yty = w @ self.yty
+        cnt = w @ self.cnt
+        off = {e: (np.einsum("b,bci->ci", w, oX), w @ oy, w @ oo) for e, (oX, oy, oo) in self.off_stats.items()}
+        return XtX, Xty, yty, cnt, off
+
+    def solve(self, S, tot):
+        """θ (in the design's columns of S) and per-channel SSE for the effects S."""
+        XtX, Xty, yty, cnt, off = tot
+        J = self.cols_of(S)
+        if not J:
+            return np.zeros(0), yty.copy()
+        # y' = y - Σ offsets(S) (nonlinear effects; no two of the library share a channel)
+        A = XtX[:, J][:, :, J].sum(axis=0)
+        b = Xty[:, J].copy()
+        yy = yty.copy()
+        for e in S:
+            if e in off:
+                oX, oy, oo = off[e]
+                b = b - oX[:, J]
+                yy = yy - 2 * oy + oo
+        bt = b.sum(axis=0)
+        try:
+            theta = np.linalg.solve(A + 1e-12 * np.trace(A) / max(len(J), 1) * np.eye(len(J)), bt)
+        except np.linalg.LinAlgError:
+            theta = np.linalg.lstsq(A, bt, rcond=None)[0]
+        sse = yy - 2 * (b @ theta) + np.einsum("i,cij,j->c", theta, XtX[:, J][:, :, J], theta)
+        return theta, np.maximum(sse, 1e-300)
+
+    def standard_errors(self, S, tot, ratio):
+        """Least-squares standard errors, inflated for the effective sample size."""
+        XtX, Xty, yty, cnt, off = tot
+        J = self.cols_of(S)
+        if not J:
+            return np.zeros(0)
+        _, sse = self.solve(S, tot)
+        n = float(np.sum(cnt))
+        ne = float(np.sum(cnt * np.asarray(ratio)))
+        s2 = float(np.sum(sse)) / max(n - len(J), 1.0)
+        try:
+            cov = np.linalg.inv(XtX[:, J][:, :, J].sum(axis=0)) * s2 * n / max(ne, 1.0)
+            return np.sqrt(np.maximum(np.diag(cov), 0.0))
+        except np.linalg.LinAlgError:
+            return np.full(len(J), np.inf)
+
+    def residual(self, S, theta, c, mask=None):
+        """Weighted residual series of channel c for effects S with parameters theta."""
+        J = self.cols_of(S)
+        y = self.Y[c].copy()
+        for e in S:
+            if e in self.off and c in self.off[e]:
+                y = y - self.off[e][c]
+        if J:
+            y = y - self.X[c][:, J] @ theta
+        return y if mask is None else y[mask]
+
+    def params(self, S, theta):
+        """{effect: θ in the effect's own parameter order}."""
+        out, k = {}, 0
+        for e in S:
+            n = len(self.cands[e].cols)
+            out[e] = theta[k:k + n]
+            k += n
+        return out
+
+
+def _train_test(sig, st: Settings):
+    t = sig.t
+    hold = st.holdout_for(t[-1] - t[0])
+    test = t > t[-1] - hold
+    return ~test & sig.valid, test & sig.valid, hold
+
+
+def identify(log: Log, model: Model, st: Settings | None = None) -> dict:
+    st = st or Settings()
+    hold = st.holdout_for(log.duration)
+    check_duration(log, hold, st.min_fit)
+    sig = prepare(log, model, st.residual)
+    declared = float(log.meta.get("payload", 0.0) or 0.0)
+    chans = channels(sig, model, declared)
+    train, test, hold = _train_test(sig, st)
+    D = Design(sig, chans, train, test, st)
+    active_ids = set(model.effects)
+    ids = st.candidates or tuple(fx.EFFECTS)
+    for eid in ids:
+        eff = fx.EFFECTS[eid]
+        if eid in active_ids:
+            continue
+        if not any(c in chans for c in eff.channels):
+            continue
+        D.add(eff, {c.name: c.default for c in eff.constants})
+    D.finalize()
+    return _decide(D, sig, model, st, hold)
+
+
+# --- the decision ----------------------------------------------------------------------------
+def _neff_ratio(D: Design, S, theta):
+    out = {}
+    for c in D.names:
+        m = D.M[c] & D.train
+        r = D.residual(S, theta, c, m)
+        out[c] = n_effective(r) / max(len(r), 1) if len(r) > 3 else 1.0
+    return out
+
+
+def _dbic(sse0, sse1, cnt, ratio, k, touched):
+    """ΔBIC_eff of adding k parameters touching channels `touched` (indices)."""
+    ne = np.array([cnt[i] * ratio[i] for i in range(len(cnt))])
+    gain = float(np.sum([ne[i] * math.log(sse0[i] / sse1[i]) for i in touched if cnt[i] > 0]))
+    n_tot = max(float(sum(ne[i] for i in touched)), 2.0)
+    return gain - k * math.log(n_tot), gain
+
+
+def _touched(D: Design, e):
+    cs = set()
+    for j in D.cands[e].cols:
+        cs |= set(D.columns[j].x)
+    return [i for i, c in enumerate(D.names) if c in cs]
+
+
+class _Selector:
+    def __init__(self, D: Design, st: Settings):
+        self.D, self.st = D, st
+        self.pool = [e for e, c in D.cands.items() if c.excited]
+        self.m = max(len(self.pool), 1)
+
+    def evaluate(self, S, e, tot, ratio, folds=None):
+        D = self.D
+        th0, sse0 = D.solve(S, tot)
+        S1 = S + [e]
+        th1, sse1 = D.solve(S1, tot)
+        k = len(D.cands[e].cols)
+        idx = _touched(D, e)
+        cnt = tot[3]
+        dbic, lr = _dbic(sse0, sse1, cnt, [ratio[c] for c in D.names], k, idx)
+        p = float(chi2.sf(max(lr, 0.0), k))
+        se = D.standard_errors(S1, tot, [ratio[c] for c in D.names])
+        expl = float(1 - np.sum(sse1[idx]) / max(np.sum(sse0[idx]), 1e-300))
+        out = {"dbic": dbic, "p": p, "theta": th1, "sse0": sse0, "sse1": sse1, "se": se,
+               "bounds": self.in_bounds(S1, th1, se), "explained": expl}
+        if folds is not None:
+            out["cv"] = self.cv(S, S1, folds, idx)
+        return out
+
+    def cv(self, S0, S1, folds, idx):
+        """Relative reduction of the blocked-CV error (normalised, on the channels idx the
+        new effect shows in) from S0 to S1."""
+        D = self.D
+        err = {}
+        for S in (S0, S1):
+            tot_err = 0.0
+            for f in folds:
+                th, _ = D.solve(S, D.stats_for(1.0 - f))
+                _, sse_held = D.solve_fixed(S, th, D.stats_for(f))
+                tot_err += float(np.sum(sse_held[idx]))
+            err[len(S)] = tot_err
+        e0, e1 = err[len(S0)], err[len(S1)]
+        return (e0 - e1) / e0 if e0 > 0 else 0.0
+
+    def eligible(self, ev, e, check_cv=True):
+        st = self.st
+        ok = (ev["dbic"] > st.bic_min and ev["p"] < st.alpha / self.m and ev["bounds"]
+              and ev["explained"] > st.min_explained)
+        if check_cv:
+            ok = ok and ev.get("cv", 1.0) > st.cv_min
+        return ok
+
+    def forward(self, tot, ratio, folds=None):
+        S = []
+        trace = []
+        while True:
+            best = None
+            for e in self.pool:
+                if e in S:
+                    continue
+                ev = self.evaluate(S, e, tot, ratio, folds)
+                if self.eligible(ev, e, folds is not None) and (best is None or ev["dbic"] > best[1]["dbic"]):
+                    best = (e, ev)
+            if best is None:
+                break
+            S.append(best[0])
+            trace.append(best)
+            # backward check
+            for e in list(S):
+                if len(S) > 1:
+                    rest = [x for x in S if x != e]
+                    ev = self.evaluate(rest, e, tot, ratio, None)
+                    if not self.eligible(ev, e, False):
+                        S.remove(e)
+            if len(S) >= len(self.pool):
+                break
+        return S, trace
+
+    def in_bounds(self, S, theta, se=None):
+        """Every estimate within its physical bounds (to within 2 standard errors)."""
+        D = self.D
+        vals = D.params(S, theta)
+        ses = D.params(S, se) if se is not None else {}
+        for e, th in vals.items():
+            cand = D.cands[e]
+            v = _model_values(cand, th)
+            for k, p in enumerate(cand.effect.params):
+                s = float(ses[e][k]) if e in ses and np.isfinite(ses[e][k]) else 0.0
+                x = v[p.name]
+                if x + 2 * s < p.lo or x - 2 * s > p.hi:
+                    return False
+        return True
+
+
+def _model_values(cand: Cand, th):
+    """The identified column values -> the effect's parameter values."""
+    eff = cand.effect
+    if eff.id == "friction_change":
+        return {"mu": float(cand.const.get("_mu_model", 0.0)) + float(th[0])}
+    return {p.name: float(x) for p, x in zip(eff.params, th)}
+
+
+def _solve_fixed(self, S, theta, tot):
+    """Per-channel SSE of fixed parameters on other data."""
+    XtX, Xty, yty, cnt, off = tot
+    J = self.cols_of(S)
+    if not J:
+        return theta, yty.copy()
+    b = Xty[:, J].copy()
+    yy = yty.copy()
+    for e in S:
+        if e in off:
+            oX, oy, oo = off[e]
+            b = b - oX[:, J]
+            yy = yy - 2 * oy + oo
+    sse = yy - 2 * (b @ theta) + np.einsum("i,cij,j->c", theta, XtX[:, J][:, :, J], theta)
+    return theta, np.maximum(sse, 0.0)
+
+
+Design.solve_fixed = _solve_fixed
+
+
+def _folds(D: Design, k: int):
+    """Contiguous folds over the training blocks: list of (nblocks,) 0/1 weights."""
+    nb = D.nblocks
+    k = max(2, min(k, nb))
+    edges = np.linspace(0, nb, k + 1).round().astype(int)
+    out = []
+    for i in range(k):
+        w = np.zeros(nb)
+        w[edges[i]:edges[i + 1]] = 1.0
+        out.append(w)
+    return out
+
+
+def _decide(D: Design, sig, model, st: Settings, hold: float) -> dict:
+    rng = np.random.default_rng(st.seed)
+    for cand in D.cands.values():
+        if cand.effect.id == "friction_change":
+            cand.const["_mu_model"] = sig.mu
+    sel = _Selector(D, st)
+    full = D.stats_for(np.ones(D.nblocks))
+    folds = _folds(D, st.folds)
+    ratio0 = _neff_ratio(D, [], np.zeros(0))
+    # candidate table: each effect alone against the nominal model
+    table = {}
+    for e, cand in D.cands.items():
+        row = {"id": e, "measurement": cand.effect.measurement, "excited": cand.excited, "note": cand.note}
+        if cand.excited:
+            th, _ = D.solve([e], full)
+            ratio = _neff_ratio(D, [e], th)
+            ev = sel.evaluate([], e, full, ratio, folds)
+            idx = _touched(D, e)
+            row.update(dbic=ev["dbic"], p=ev["p"], cv_gain=ev["cv"],
+                       explained=float(1 - np.sum(ev["sse1"][idx]) / np.sum(ev["sse0"][idx])),
+                       values=_model_values(cand, ev["theta"]), in_bounds=ev["bounds"],
+                       se={p.name: float(x) for p, x in zip(cand.effect.params, ev["se"])})
+        table[e] = row
+    # forward selection with effective sample sizes re-estimated along the path
+    S, trace = [], []
+    ratio = dict(ratio0)
+    for _ in range(len(sel.pool)):
+        S_new, tr = sel.forward(full, ratio, folds)
+        th = D.solve(S_new, full)[0]
+        ratio_new = _neff_ratio(D, S_new, th)
+        if S_new == S:
+            break
+        S, trace, ratio = S_new, tr, ratio_new
+    theta = D.solve(S, full)[0]
+    # bootstrap: moving blocks over the training blocks
+    nb = D.nblocks
+    inc = {e: 0 for e in D.cands}
+    boot = []
+    B = st.bootstrap if nb >= 4 else 0
+    for _ in range(B):
+        w = np.bincount(rng.integers(0, nb, nb), minlength=nb).astype(float)
+        tot = D.stats_for(w)
+        Sb, _ = sel.forward(tot, ratio, None)
+        for e in Sb:
+            inc[e] += 1
+        if S:
+            boot.append(D.solve(S, tot)[0])
+    inclusion = {e: (inc[e] / B if B else float("nan")) for e in D.cands}
+    kept = [e for e in S if not B or inclusion[e] >= st.inclusion_min]
+    if kept != S:
+        S = kept
+        theta = D.solve(S, full)[0]
+        boot = [D.solve(S, D.stats_for(np.bincount(rng.integers(0, nb, nb), minlength=nb).astype(float)))[0]
+                for _ in range(100)] if S and nb >= 4 else []
+    sigma = _robust_sd(np.array(boot)) if len(boot) > 2 else np.full(len(theta), np.nan)
+    # confounding
+    confounded = []
+    Xall = {c: D.X[c][D.M[c] & D.train] for c in D.names}
+    for e in S:
+        for f in D.cands:
+            if f == e or f in S or not D.cands[f].excited:
+                continue
+            r = _column_corr(D, Xall, D.cands[e].cols, D.cands[f].cols)
+            if abs(r) > st.confound_r and e in table and f in table and table[f].get("dbic", -1e9) > st.bic_min \
+                    and table[e]["dbic"] - table[f]["dbic"] < st.confound_bic:
+                confounded.append({"effects": [e, f], "correlation": r,
+                                   "separate_by": separating_manoeuvre(e, f)})
+    # whiteness of what remains, per channel (training + held-out)
+    dec = _sg_window(sig.dt, sig.opts)
+    white, structure = {}, {}
+    for c in D.names:
+        m = D.M[c] & (D.train | D.test)
+        r = D.residual(S, theta, c, m)
+        _, p, _ = ljung_box(r, dec)
+        white[c] = p
+        structure[c] = ar_structure(r, dec)
+    a = st.white_alpha / max(len(D.names), 1)
+    structured = [c for c in D.names if white[c] < a and structure[c] > st.structure_min]
+    physics_unexplained = [c for c in structured if not c.startswith("imu")]
+    imu_unexplained = [c for c in structured if c.startswith("imu")]
+    # before/after on the held-out window
+    before, after, norm_b, norm_a = {}, {}, {}, {}
+    for c in D.names:
+        m = D.M[c] & D.test
+        if not m.any():
+            continue
+        r0 = D.residual([], np.zeros(0), c, m) * D.scale[c]
+        r1 = D.residual(S, theta, c, m) * D.scale[c]
+        ref = D.chans[c].reference[m]
+        rr = max(float(np.sqrt(np.mean(ref ** 2))), 1e-300)
+        before[c], after[c] = float(np.sqrt(np.mean(r0 ** 2))), float(np.sqrt(np.mean(r1 ** 2)))
+        norm_b[c], norm_a[c] = before[c] / rr, after[c] / rr
+    # effects reported
+    pars = D.params(S, theta)
+    sig_p = D.params(S, sigma) if len(sigma) == len(theta) else {e: np.full(len(pars[e]), np.nan) for e in S}
+    found = []
+    withheld = []
+    for e in S:
+        cand = D.cands[e]
+        chs = {D.names[i] for i in _touched(D, e)}
+        vals = _model_values(cand, pars[e])
+        entry = {"id": e, "parameters": vals,
+                 "uncertainty": {p.name: float(s) for p, s in zip(cand.effect.params, sig_p[e])},
+                 "measurement": cand.effect.measurement, "inclusion": inclusion[e], "channels": sorted(chs)}
+        if chs & set(physics_unexplained) or (cand.effect.measurement and chs & set(imu_unexplained)):
+            withheld.append(entry)
+        else:
+            found.append(entry)
+    conf_ids = {x for c in confounded for x in c["effects"]}
+    if physics_unexplained or (imu_unexplained and not any(x["measurement"] for x in found)):
+        outcome = "unexplained"
+    elif confounded:
+        outcome = "confounded"
+    elif any(not x["measurement"] for x in found):
+        outcome = "effect_found"
+    elif found:
+        outcome = "sensor_artifact"
+    else:
+        outcome = "no_significant_effect"
+    if outcome == "confounded":
+        # the data cannot tell the pair apart: report each with its own fit
+        for c in confounded:
+            f = c["effects"][1]
+            if all(x["id"] != f for x in found):
+                row = table[f]
+                found.append({"id": f, "parameters": row["values"], "uncertainty": row["se"],
+                              "measurement": D.cands[f].effect.measurement, "inclusion": inclusion[f],
+                              "channels": sorted(D.names[i] for i in _touched(D, f)), "confounded_with": c["effects"][0]})
+    return {"outcome": outcome, "effects": found, "withheld": withheld, "confounded": confounded,
+            "rmse_before": before, "rmse_after": after, "normalised_before": norm_b, "normalised_after": norm_a,
+            "candidates": table, "inclusion": inclusion, "whiteness_p": white, "structure": structure,
+            "unexplained_channels": physics_unexplained + imu_unexplained, "holdout": hold,
+            "selected_path": [e for e, _ in trace], "scales": D.scale, "_design": D, "_theta": theta, "_S": S}
+
+
+def ar_structure(r, decimate: int, p: int = 10) -> float:
+    """Share of the variance of the decimated series that an AR(p) one-step predictor
+    explains (least squares); white noise gives about p / n."""
+    y = np.asarray(r, float)[::max(decimate, 1)]
+    y = y - y.mean()
+    n = len(y)
+    p = int(min(p, n // 10))
+    if p < 1 or n < 3 * p or not np.any(y):
+        return 0.0
+    X = np.column_stack([y[p - k - 1:n - k - 1] for k in range(p)])
+    t = y[p:]
+    coef = np.linalg.lstsq(X, t, rcond=None)[0]
+    return float(max(0.0, 1.0 - np.sum((t - X @ coef) ** 2) / np.sum(t ** 2)))
+
+
+def _robust_sd(x):
+    """Half the central 68 % range of bootstrap replicates (a few ill-conditioned
+    replicates must not dominate)."""
+    lo, hi = np.percentile(x, [15.87, 84.13], axis=0)
+    return (hi - lo) / 2
+
+
+def _column_corr(D: Design, Xall, ca, cb):
+    """Correlation of the (first) regressor columns of two candidates, all channels stacked."""
+    xa = np.concatenate([Xall[c][:, ca].sum(axis=1) for c in D.names])
+    xb = np.concatenate([Xall[c][:, cb].sum(axis=1) for c in D.names])
+    if np.std(xa) == 0 or np.std(xb) == 0:
+        return 0.0
+    return float(np.dot(xa, xb) / math.sqrt(np.dot(xa, xa) * np.dot(xb, xb)))
+
+
+SEPARATE = {
+    frozenset({"arm_viscous_friction", "arm_coulomb_friction"}):
+        "move the arm at several distinctly different constant speeds in both directions (viscous torque grows "
+        "with speed, Coulomb torque does not)",
+    frozenset({"rolling_resistance", "aero_drag"}):
+        "drive at several constant speeds forward and reverse, slow and fast (drag grows with v², rolling "
+        "resistance does not)",
+    frozenset({"payload", "arm_coulomb_friction"}):
+        "hold the arm still at several angles, then move it slowly both ways (payload torque follows cos q_arm "
+        "and needs no motion)",
+    frozenset({"payload", "arm_viscous_friction"}):
+        "hold the arm still at several angles (payload torque needs no motion, friction does)",
+    frozenset({"drive_lag", "rolling_resistance"}):
+        "drive at a constant speed for several seconds, then change the torque in steps (lag shows only in "
+        "transients)",
+}
+
+
+def separating_manoeuvre(a: str, b: str) -> str:
+    s = SEPARATE.get(frozenset({a, b}))
+    if s:
+        return s
+    ea, eb = fx.EFFECTS[a], fx.EFFECTS[b]
+    return f"{a}: {ea.excite}; {b}: {eb.excite}"
+
+
+def public(result: dict) -> dict:
+    """The machine-readable decision (``ssmm identify --json``)."""
+    return {"outcome": result["outcome"],
+            "effects": [{"id": e["id"], "parameters": e["parameters"], "uncertainty": e["uncertainty"]}
+                        for e in result["effects"]],
+            "rmse_before": result["rmse_before"], "rmse_after": result["rmse_after"]}

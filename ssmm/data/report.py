@@ -1,0 +1,159 @@
+"""The identification report: a self-contained folder with README.md and PNG plots.
+
+* held-out error per channel before and after (RMSE and normalised by the RMS of
+  the measured quantity), ``heldout_error.png``;
+* the candidate table with the decision criteria;
+* parameters with uncertainty; confounded pairs with the separating manoeuvre;
+* per channel: residual time series before/after (held-out window shaded) and
+  its autocorrelation before/after, ``residual_<channel>.png``.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .residual import CHANNELS, acf
+
+
+def _fig():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def write_report(folder, result: dict, log_path, model_path, applied: dict | None = None,
+                 after_residual: dict | None = None) -> Path:
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    plt = _fig()
+    D, S, theta = result["_design"], result["_S"], result["_theta"]
+    sig = D.sig
+    pngs = []
+    # held-out error
+    chans = [c for c in D.names if c in result["rmse_before"]]
+    if chans:
+        fig, ax = plt.subplots(figsize=(7, 3.2))
+        x = np.arange(len(chans))
+        ax.bar(x - 0.2, [result["normalised_before"][c] for c in chans], 0.4, label="before")
+        ax.bar(x + 0.2, [result["normalised_after"][c] for c in chans], 0.4, label="after")
+        ax.set_xticks(x, chans, rotation=20)
+        ax.set_ylabel("held-out RMSE / RMS of the quantity")
+        ax.set_yscale("log")
+        ax.legend()
+        ax.set_title("held-out error per channel")
+        fig.tight_layout()
+        fig.savefig(folder / "heldout_error.png", dpi=90)
+        plt.close(fig)
+        pngs.append("heldout_error.png")
+    t = sig.t
+    dec = max(1, int(round(0.01 / sig.dt)))
+    for c in D.names:
+        m = D.M[c] & (D.train | D.test)
+        if m.sum() < 10:
+            continue
+        r0 = D.residual([], np.zeros(0), c) * D.scale[c]
+        r1 = D.residual(S, theta, c) * D.scale[c]
+        fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5))
+        y0, y1 = np.where(m, r0, np.nan), np.where(m, r1, np.nan)
+        a1.plot(t[::dec], y0[::dec], lw=0.6, color="0.6", label="before")
+        a1.plot(t[::dec], y1[::dec], lw=0.6, color="C0", label="after")
+        if D.test.any():
+            a1.axvspan(t[D.test][0], t[D.test][-1], color="C1", alpha=0.12, label="held out")
+        a1.set_xlabel("t [s]")
+        a1.set_ylabel(f"{c} [{CHANNELS[c][0]}]")
+        a1.legend(loc="upper right", fontsize=7)
+        nl = int(min(5.0 / sig.dt, m.sum() - 1))
+        lags = np.arange(nl + 1) * sig.dt
+        a2.plot(lags, acf(r0[m], nl), color="0.6", label="before")
+        a2.plot(lags, acf(r1[m], nl), color="C0", label="after")
+        a2.axhline(0, color="k", lw=0.5)
+        a2.set_xlabel("lag [s]")
+        a2.set_ylabel("autocorrelation")
+        a2.legend(loc="upper right", fontsize=7)
+        fig.tight_layout()
+        name = f"residual_{c}.png"
+        fig.savefig(folder / name, dpi=80)
+        plt.close(fig)
+        pngs.append(name)
+    md = _markdown(result, log_path, model_path, applied, after_residual, pngs)
+    (folder / "README.md").write_text(md, encoding="utf-8")
+    from .identify import public
+    (folder / "decision.json").write_text(json.dumps(public(result), indent=2, sort_keys=True) + "\n")
+    return folder
+
+
+def _num(x, fmt=".4g"):
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "–"
+    return format(x, fmt)
+
+
+def _markdown(result, log_path, model_path, applied, after_residual, pngs) -> str:
+    L = [f"# Identification report: `{Path(log_path).name}`", "",
+         f"- log: `{log_path}`", f"- model: `{model_path}`",
+         f"- held-out window: the last {result['holdout']:.3g} s (never used for fitting or selection)",
+         f"- **outcome: {result['outcome']}**", ""]
+    if result["effects"]:
+        L += ["## Effects found", "", "| effect | parameter | value | ± σ (block bootstrap) | inclusion |",
+              "|---|---|---|---|---|"]
+        for e in result["effects"]:
+            for k, v in e["parameters"].items():
+                L.append(f"| {e['id']}{' (sensor)' if e.get('measurement') else ''} | {k} | {_num(v)} | "
+                         f"{_num(e['uncertainty'].get(k))} | {_num(e.get('inclusion'), '.2f')} |")
+        L.append("")
+    if result["withheld"]:
+        L += ["Not named (their channel keeps an unexplained structure): "
+              + ", ".join(e["id"] for e in result["withheld"]), ""]
+    if result["confounded"]:
+        L += ["## Confounded", ""]
+        for c in result["confounded"]:
+            L.append(f"- {c['effects'][0]} vs {c['effects'][1]} (regressor correlation {c['correlation']:.2f}): "
+                     f"separate them by {c['separate_by']}")
+        L.append("")
+    if result["unexplained_channels"]:
+        L += ["Channels with structure left unexplained (Ljung–Box p < threshold): "
+              + ", ".join(result["unexplained_channels"]), ""]
+    L += ["## Held-out error per channel", "", "| channel | unit | RMSE before | RMSE after | normalised before | "
+          "normalised after |", "|---|---|---|---|---|---|"]
+    for c, v in result["rmse_before"].items():
+        L.append(f"| {c} | {CHANNELS[c][0]} | {_num(v)} | {_num(result['rmse_after'][c])} | "
+                 f"{_num(result['normalised_before'][c])} | {_num(result['normalised_after'][c])} |")
+    L += ["", "Normalised: RMSE divided by the RMS of the channel's measured quantity.", ""]
+    L += ["## Candidates (each alone against the model, training data)", "",
+          "| effect | ΔBIC_eff | p (LR) | blocked-CV gain | share explained | in bounds | inclusion | estimate |",
+          "|---|---|---|---|---|---|---|---|"]
+    for e, row in sorted(result["candidates"].items(), key=lambda kv: -kv[1].get("dbic", -1e18)):
+        est = ", ".join(f"{k} = {_num(v)}" for k, v in (row.get("values") or {}).items())
+        if not row["excited"]:
+            L.append(f"| {e} | – | – | – | – | – | – | {row['note']} |")
+            continue
+        L.append(f"| {e} | {_num(row['dbic'], '.1f')} | {_num(row['p'], '.2g')} | {_num(row['cv_gain'], '.3f')} | "
+                 f"{_num(row['explained'], '.3f')} | {'yes' if row['in_bounds'] else 'no'} | "
+                 f"{_num(result['inclusion'][e], '.2f')} | {est} |")
+    L += ["", "Rule: an effect enters (forward selection) when ΔBIC_eff > threshold, the likelihood-ratio test "
+          "is significant after Bonferroni correction, the blocked cross-validation error falls, and the "
+          "estimate is within its physical bounds; it is kept when its bootstrap inclusion probability is "
+          "high enough.  See ssmm/data/identify.py.", ""]
+    L += ["## Whiteness of the final residual (Ljung–Box on the decimated series)", "",
+          "| channel | p |", "|---|---|"]
+    for c, p in result["whiteness_p"].items():
+        L.append(f"| {c} | {_num(p, '.3g')} |")
+    L.append("")
+    if applied:
+        L += ["## Applied", "", f"- model file: `{applied['model']}`",
+              f"- effects written: {', '.join(applied['effects']) or 'none'}",
+              f"- code regenerated into: `{applied.get('generated')}` ({len(applied.get('written', []))} file(s))", ""]
+        if applied.get("note"):
+            L += [f"- {applied['note']}", ""]
+    if after_residual:
+        L += ["## Residual of the updated model (whole log)", "", "| channel | RMS | bias | whiteness p |",
+              "|---|---|---|---|"]
+        for c, s in after_residual["channels"].items():
+            L.append(f"| {c} | {_num(s.get('rms'))} | {_num(s.get('bias'))} | {_num(s.get('whiteness_p'), '.3g')} |")
+        L.append("")
+    L += ["## Figures", ""] + [f"![{p}]({p})" for p in pngs] + [""]
+    return "\n".join(L)

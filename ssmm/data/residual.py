@@ -1,0 +1,588 @@
+"""The residual of a model against a measured log, on channels that need neither
+the individual contact forces nor long horizons.
+
+Why these channels.  The wheel-ground contact is so stiff (penetrations of
+~0.1 mm) that its forces cannot be recomputed from measured positions, and
+driving is chaotic in this model (tiny differences grow to centimetres within
+seconds), so the log is never replayed open-loop.  Instead every channel is an
+exact consequence of the equations of motion H(q) v̇ + C(q, v) = [0; τ] + Jᵀ f
+evaluated on the measured q, v, v̇ (v̇ by Savitzky–Golay differentiation; the
+torques pass through the same smoothing filter, so the balances stay consistent):
+
+* ``arm``: τ_arm − ID_arm.  No contact force enters the arm's row except at the
+  bucket tip; samples with the tip near the ground are excluded.
+* ``traction``: Σ_w (τ_w − ID_w)/r − F_x.  Each wheel's row gives its
+  longitudinal contact force (τ_w − ID_w)/r (contact below the axle); the base
+  rows give the total contact force F = ID_base (all contact forces, no matter
+  how they are distributed).  Along the forward axis x1 the two must agree: the
+  individual forces cancel.  Samples with a base corner or the tip near the
+  ground are excluded.
+* ``lateral``: the yaw balance.  The lateral contact forces of the front and the
+  rear axle follow from the base rows: Fy and the yaw moment about the front
+  axle's midpoint (to which the front lateral forces contribute nothing), the
+  wheels' longitudinal forces coming from their rows.  While both wheels of an
+  axle slide, their contact forces are −μ N_w ŝ_w (ŝ the slip direction, from
+  the measured velocities and wheel rates; N_w estimated from the base rows —
+  Fz, Mx, My — whose axle sums do not depend on the indeterminate warp), so the
+  axle's lateral force must equal −μ Σ N_w ŝ_y,w.  The channel sums this over the
+  sliding axles; samples with no sliding axle are excluded.  (A skid-steer
+  machine turns about its more heavily loaded axle: that axle sticks, the other
+  slides.)
+* ``contact_height``: mean height of the four wheels' lowest rim points above
+  the model's ground, plus their static Hertz sinkage (N/K)^(2/3) (~0.1 mm).
+* ``imu_x``, ``imu_y``, ``imu_z``: the IMU specific force against v̇ + ω×v − Rᵀg
+  from the state stream (a check of the sensors, not of the physics).
+
+A residual is measured minus predicted.  The yaw balance is the only other
+redundancy of the base rows: with unknown lateral forces the yaw moment is no
+check while the wheels stick.  Short-horizon prediction (multiple shooting) is not
+used: it would need the tangential contact deformations, which are not measured.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.signal import savgol_filter
+from scipy.stats import chi2
+
+from derive import effects as fx
+from derive.ground import FLAT
+from derive.model import Model, build_tree
+
+from .logs import Log
+
+CHANNELS = {
+    "arm": ("N m", "arm torque minus inverse dynamics"),
+    "traction": ("N", "Σ wheel traction (τ − ID)/r minus the base rows' contact force along x1"),
+    "lateral": ("N", "lateral force of the sliding axles (yaw balance) minus μ Σ N ŝ_y"),
+    "contact_height": ("m", "wheel-bottom height above the model's ground"),
+    "imu_x": ("m/s^2", "IMU specific force minus v̇ + ω×v − g (x1)"),
+    "imu_y": ("m/s^2", "IMU specific force minus v̇ + ω×v − g (y1)"),
+    "imu_z": ("m/s^2", "IMU specific force minus v̇ + ω×v − g (z1)"),
+}
+PHYSICS_CHANNELS = ("arm", "traction", "lateral", "contact_height")
+
+
+@dataclass
+class Options:
+    window: float = 0.41            # Savitzky–Golay window [s]
+    polyorder: int = 3
+    tip_clearance: float = 0.05     # tip at least this far above the ground [m]
+    corner_clearance: float = 0.01  # base corners at least this far above the ground [m]
+    slide_speed: float = 0.1        # slip speed above which a wheel slides [m/s]
+    min_load: float = 0.2           # every wheel's estimated load above this share of its static load
+
+
+# --- the inverse-dynamics kernel: the model's own derivation, as vectorised NumPy -----------
+_KERNELS: dict = {}
+
+
+def kernel(model: Model):
+    """id(q, v, vdot) -> (N, nv): inverse dynamics with the model's active effects and
+    gravity, no external force; the same derivation as the generated code
+    (derive.effects.rnea), emitted through the NumPy printer and cached."""
+    from derive.emit.render import input_hash
+    key = hashlib.sha256(repr((input_hash(model), sorted((k, sorted(v.items())) for k, v in model.effects.items()),
+                               str(model.payload), model.contact, model.gravity)).encode()).hexdigest()
+    if key in _KERNELS:
+        return _KERNELS[key]
+    import sympy as sp
+    from derive.emit.functions import symbols
+    from derive.emit.graph import Tape, finish
+    from derive.emit.printers import NumPyPrinter
+    tree = build_tree(model)
+    nq, nv, nb = model.nq, model.nv, len(model.bodies)
+    q, v, vd = symbols("q", nq), symbols("v", nv), symbols("vdot", nv)
+    zero = np.full(6 * nb, sp.Integer(0), dtype=object)
+    tape = Tape()
+    out = fx.rnea(model, tree, q, v, vd, zero, np.array(model.gravity, dtype=float), let=tape)
+    fn = finish("id_kernel", "", [("q", q), ("v", v), ("vdot", vd)], [("tau_full", (nv,), out)], tape)
+    inputs = {s: f"{n}[..., {i}]" for n, syms in fn.inputs for i, s in enumerate(syms)}
+    pr = NumPyPrinter(inputs)
+    lines = ["def id_kernel(q, v, vdot):", "    out = np.empty(q.shape[:-1] + (%d,))" % nv]
+    lines += [f"    {s.name} = {pr._print(e)}" for s, e in fn.body]
+    for k, e in enumerate(fn.outputs[0][2]):
+        lines.append(f"    out[..., {k}] = {pr._print(e)}")
+    lines.append("    return out")
+    env = {"np": np}
+    exec(compile("\n".join(lines), f"<ssmm id kernel {key[:12]}>", "exec"), env)
+    _KERNELS[key] = env["id_kernel"]
+    return env["id_kernel"]
+
+
+# --- geometry of the machine from the model -------------------------------------------------
+def _origin(X):
+    S = -X[:3, :3].T @ X[3:, :3]
+    return np.array([S[2, 1], S[0, 2], S[1, 0]])
+
+
+def _rot(axis: int, t):
+    """Featherstone's coordinate rotation about an axis, batched: (N, 3, 3)."""
+    c, s = np.cos(t), np.sin(t)
+    o, z = np.ones_like(t), np.zeros_like(t)
+    if axis == 0:
+        m = [[o, z, z], [z, c, s], [z, -s, c]]
+    elif axis == 1:
+        m = [[c, z, -s], [z, o, z], [s, z, c]]
+    else:
+        m = [[c, s, z], [-s, c, z], [z, z, o]]
+    return np.moveaxis(np.array(m), (0, 1), (-2, -1))
+
+
+@dataclass
+class Geometry:
+    wheel_body: np.ndarray        # body indices of the wheels
+    wheel_centre: np.ndarray      # (4, 3) in F1
+    wheel_radius: np.ndarray      # (4,)
+    wheel_axis: np.ndarray        # (4, 3) in F1
+    contact: np.ndarray           # (4, 3) wheel contact points (below the axles) in F1
+    arm_body: int
+    arm_origin: np.ndarray        # pivot in F1
+    arm_E: np.ndarray             # fixed rotation part of the arm's joint frame
+    arm_axis_index: int
+    arm_axis: np.ndarray          # in F1
+    tip: np.ndarray               # tip point in the arm frame
+    corners: np.ndarray           # (k, 3) base contact points in F1
+    total_mass: float
+
+
+def geometry(model: Model) -> Geometry:
+    tree = build_tree(model)
+    vals = model.parameters
+    wl = fx.base.wheels(model)
+    if len(wl) != 4:
+        raise ValueError(f"{model.path}: the residual channels expect four wheels, found {len(wl)}")
+    idx = np.array([i for i, _ in wl])
+    radius = np.array([r for _, r in wl])
+    centre = np.array([_origin(tree.Xtree[i]) for i in idx])
+    axis = np.array([tree.Xtree[i][:3, :3].T[:, model.bodies[i].joint.axis] for i in idx])
+    contact = centre - radius[:, None] * np.array([0.0, 0.0, 1.0])
+    arm = [i for i, b in enumerate(model.bodies) if b.name == "arm"]
+    if not arm:
+        raise ValueError(f"{model.path}: the residual channels expect a body named 'arm'")
+    a = arm[0]
+    tip_body, tip_pos = fx.payload.tip(model)
+    tip = np.array([float(sv_expr.xreplace(vals)) if hasattr(sv_expr, "xreplace") else float(sv_expr)
+                    for sv_expr in tip_pos])
+    E = np.asarray(tree.Xtree[a][:3, :3], dtype=float)
+    k = model.bodies[a].joint.axis
+    corners = np.array(tree.contact_points[0], dtype=float).reshape(-1, 3) if tree.contact_points[0] else np.zeros((0, 3))
+    mass = sum(float(np.asarray(I)[5, 5]) for I in tree.I)
+    return Geometry(idx, centre, radius, axis, contact, a, _origin(tree.Xtree[a]), E, k, E.T[:, k], tip,
+                    corners, mass)
+
+
+def _height(ground, x, y):
+    z0, sx, sy, A, bx, by, sig = ground
+    return z0 + sx * x + sy * y + A * np.exp(-((x - bx) ** 2 + (y - by) ** 2) / (2 * sig * sig))
+
+
+def quat_rot(q):
+    """(N, 3, 3) F1 -> world from quaternions (N, 4) [w, x, y, z]."""
+    w, x, y, z = q.T
+    return np.moveaxis(np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]), (0, 1), (-2, -1))
+
+
+def first_order_lag(u, T, dt):
+    """y with T y' + y = u along axis 0, exact for u linear between samples; y(0) = u(0).
+    Continuous in T: T -> 0 gives y = u."""
+    from scipy.signal import lfilter
+    if T <= 1e-12:
+        return u.copy()
+    a = math.exp(-dt / T)
+    g = T / dt * (1 - a)
+    b = [1 - g, g - a]
+    zi = (1 - b[0]) * u[0]                   # steady state at u[0]: y = u[0]
+    y, _ = lfilter(b, [1, -a], u, axis=0, zi=np.broadcast_to(zi, (1,) + u.shape[1:]).copy())
+    return y
+
+
+# --- the smoothed log and everything derived from it -----------------------------------------
+@dataclass
+class Signals:
+    """The log on a uniform grid, smoothed, with the quantities the channels and the
+    effects' regressors use (all in F1 unless noted; N samples):
+
+    t, dt; q (N, 12); v, vdot (N, 11) (Savitzky–Golay); tau (N, 5) smoothed applied
+    torques (after an active drive lag); tau_logged (N, 5) smoothed logged torques;
+    id (N, 11) inverse dynamics of the model; v_lin (N, 3); wheel_rate (N, 4);
+    arm_rate (N,); wheel_radius (4,); R (N, 3, 3) F1 -> world; g1 (N, 3) gravity in
+    F1; N_hat (N, 4) estimated wheel loads; slip (N, 4, 2) slip velocities at the
+    wheel contacts; sliding (N,) all four wheels sliding; friction_moment (N,) the
+    sliding-friction yaw moment per unit mu; mu; tip_F1 (N, 3); tip_load (N, 3)
+    tip acceleration minus gravity; arm_pivot, arm_axis (3,); centroid_world (N, 2)
+    of the wheel contacts; acc (N, 3) smoothed IMU or None; acc_pred (N, 3) the
+    specific force from the states; valid (N,) interior samples (filter edges cut).
+    """
+    t: np.ndarray
+    dt: float
+    q: np.ndarray
+    v: np.ndarray
+    vdot: np.ndarray
+    tau: np.ndarray
+    tau_logged: np.ndarray
+    tau_raw: np.ndarray
+    id: np.ndarray
+    geom: Geometry
+    R: np.ndarray
+    g1: np.ndarray
+    ground: tuple
+    mu: float
+    opts: Options
+    valid: np.ndarray
+    acc: np.ndarray | None = None
+    extras: dict = field(default_factory=dict)
+    _lag_cache: dict = field(default_factory=dict, repr=False)
+
+    # simple views
+    @property
+    def v_lin(self):
+        return self.v[:, 3:6]
+
+    @property
+    def wheel_rate(self):
+        return self.v[:, 6:10]
+
+    @property
+    def arm_rate(self):
+        return self.v[:, 10]
+
+    @property
+    def wheel_radius(self):
+        return self.geom.wheel_radius
+
+    @property
+    def arm_pivot(self):
+        return self.geom.arm_origin
+
+    @property
+    def arm_axis(self):
+        return self.geom.arm_axis
+
+    def smooth(self, x, deriv=0):
+        return _sg(x, self.dt, self.opts, deriv)
+
+    def lagged_wheel_torque(self, T: float):
+        key = round(float(T), 9)
+        if key not in self._lag_cache:
+            if len(self._lag_cache) > 64:
+                self._lag_cache.clear()
+            self._lag_cache[key] = self.smooth(first_order_lag(self.tau_raw[:, :4], T, self.dt))
+        return self._lag_cache[key]
+
+    def loads_of(self, W):
+        """Wheel loads (N, 4) carried by a base-row wrench W (N, 6) = [moment; force] in F1:
+        sum N = Fz, sum y N = Mx + zc Fy, sum x N = zc Fx - My, warp = 0."""
+        P = self.geom.contact
+        zc = float(P[:, 2].mean())
+        A = np.array([np.ones(4), P[:, 1], P[:, 0], np.sign(P[:, 0]) * np.sign(P[:, 1])])
+        b = np.column_stack([W[:, 5], W[:, 0] + zc * W[:, 4], zc * W[:, 3] - W[:, 1], np.zeros(len(W))])
+        return np.linalg.solve(A, b.T).T
+
+    def friction_lateral_of(self, N):
+        """Sliding-friction lateral force per unit mu of the sliding axles for wheel loads N (N, 4)."""
+        fy = -N * self.slide_dir[..., 1]
+        front, ax = self.geom.front, self.axle_sliding
+        return ax[:, 0] * fy[:, front].sum(axis=1) + ax[:, 1] * fy[:, ~front].sum(axis=1)
+
+    def lateral(self, dMz, dFy, dfx):
+        """Change of the lateral channel for a change of the base rows' yaw moment and
+        lateral force (dMz, dFy, (N,)) and of the wheels' longitudinal forces (dfx, (N, 4))."""
+        g = self.geom
+        P = g.contact
+        front = g.front
+        xf, xr = P[front, 0].mean(), P[~front, 0].mean()
+        n = len(self.t)
+        dMz = np.broadcast_to(np.asarray(dMz, float), (n,))
+        dFy = np.broadcast_to(np.asarray(dFy, float), (n,))
+        dfx = np.broadcast_to(np.asarray(dfx, float), (n, 4))
+        rear = (dMz - xf * dFy + dfx @ P[:, 1]) / (xr - xf)
+        ax = self.axle_sliding
+        return ax[:, 0] * (dFy - rear) + ax[:, 1] * rear
+
+    def shift(self, x, d: float):
+        """x(t - d): a band-limited (Fourier phase) shift, which keeps the noise's
+        variance; linear interpolation would average neighbouring samples and so
+        'explain' noise by a fractional delay.  The ends are padded with edge values."""
+        n = len(x)
+        pad = min(n, int(abs(d) / self.dt) + 64)
+        y = np.pad(x, ((pad, pad), (0, 0)), mode="edge")
+        m = 1 << int(np.ceil(np.log2(len(y))))
+        F = np.fft.rfft(y, m, axis=0)
+        f = np.fft.rfftfreq(m, self.dt)
+        y = np.fft.irfft(F * np.exp(-2j * np.pi * f * d)[:, None], m, axis=0)
+        return y[pad:pad + n]
+
+
+def _sg_window(dt, opts):
+    w = int(round(opts.window / dt)) | 1
+    return max(w, opts.polyorder + 2 + ((opts.polyorder + 2) % 2 == 0))
+
+
+def _sg(x, dt, opts, deriv=0):
+    w = _sg_window(dt, opts)
+    return savgol_filter(x, w, opts.polyorder, deriv=deriv, delta=dt, axis=0, mode="interp")
+
+
+def uniform(log: Log):
+    """(t, q, v, tau, acc) on a uniform grid (linear interpolation when the log is not)."""
+    t = log.t
+    dt = np.diff(t)
+    med = float(np.median(dt))
+    if np.max(np.abs(dt - med)) <= 0.01 * med:
+        return t, log.q, log.v, log.tau, log.acc, med
+    tu = np.arange(t[0], t[-1] + 0.5 * med, med)
+    tu = tu[tu <= t[-1]]
+
+    def rs(a):
+        return None if a is None else np.column_stack([np.interp(tu, t, a[:, k]) for k in range(a.shape[1])])
+    q = rs(log.q)
+    q[:, 3:7] /= np.linalg.norm(q[:, 3:7], axis=1, keepdims=True)
+    return tu, q, rs(log.v), rs(log.tau), rs(log.acc), med
+
+
+def prepare(log: Log, model: Model, opts: Options | None = None, geom: Geometry | None = None) -> Signals:
+    opts = opts or Options()
+    joints = [b.name for b in model.bodies[1:]]
+    if joints != ["wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr", "arm"]:
+        from .errors import LogError
+        raise LogError(f"{model.path}: the measured-log format has the joints wheel_fl, wheel_fr, wheel_rl, "
+                       f"wheel_rr, arm; the model has {', '.join(joints)}")
+    t, q, v_raw, tau_raw, acc_raw, dt = uniform(log)
+    n = len(t)
+    geom = geom or geometry(model)
+    w = _sg_window(dt, opts)
+    valid = np.zeros(n, bool)
+    valid[w // 2: n - w // 2] = True
+    v = _sg(v_raw, dt, opts)
+    vdot = _sg(v_raw, dt, opts, deriv=1)
+    tau_logged = _sg(tau_raw, dt, opts)
+    tau = tau_logged.copy()
+    for eff, p in fx.active(model):
+        if eff.kind == "state":          # drive lag: the applied torques lag the logged commands
+            tau[:, :4] = _sg(first_order_lag(tau_raw[:, :4], p["T"], dt), dt, opts)
+    ID = kernel(model)(q, v, vdot)
+    R = quat_rot(q[:, 3:7])
+    g1 = np.einsum("nji,j->ni", R, np.asarray(model.gravity, dtype=float))
+    ground = tuple(log.meta.get("ground", FLAT))
+    ground = tuple(float(x) for x in fx.ground(model, list(ground)))
+    sig = Signals(t=t, dt=dt, q=q, v=v, vdot=vdot, tau=tau, tau_logged=tau_logged, tau_raw=tau_raw, id=ID,
+                  geom=geom, R=R, g1=g1, ground=ground, mu=float(model.contact.friction), opts=opts,
+                  valid=valid, acc=None if acc_raw is None else _sg(acc_raw, dt, opts))
+    _derived(sig, model)
+    return sig
+
+
+def _derived(sig: Signals, model: Model):
+    g, o = sig.geom, sig.opts
+    q, v, vd = sig.q, sig.v, sig.vdot
+    w, vl = v[:, :3], v[:, 3:6]
+    pos = q[:, :3]
+    # tip kinematics (arm joint angle q[:, 6 + arm_body])
+    th = q[:, 6 + g.arm_body]
+    thd, thdd = v[:, 5 + g.arm_body], vd[:, 5 + g.arm_body]
+    Et = np.swapaxes(_rot(g.arm_axis_index, th) @ g.arm_E, -1, -2)       # arm -> F1
+    rho = Et @ g.tip                                                      # pivot -> tip, F1
+    tip = g.arm_origin + rho
+    a = g.arm_axis
+    rho_d = thd[:, None] * np.cross(a, rho)
+    rho_dd = thdd[:, None] * np.cross(a, rho) + (thd ** 2)[:, None] * np.cross(a, np.cross(a, rho))
+    a_o = vd[:, 3:6] + np.cross(w, vl)
+    alpha = vd[:, :3]
+    a_tip = a_o + np.cross(alpha, tip) + np.cross(w, np.cross(w, tip)) + 2 * np.cross(w, rho_d) + rho_dd
+    sig.extras["tip_F1"] = tip
+    sig.extras["tip_load"] = a_tip - sig.g1
+    # clearances above the local ground: the plane of the wheel contacts (z1 = zc in F1), so
+    # that they hold whatever the (possibly undeclared) ground slope
+    zc = float(g.contact[:, 2].mean())
+    sig.extras["tip_clearance"] = tip[:, 2] - zc
+    sig.extras["corner_clearance"] = (np.full(len(q), np.inf) if not len(g.corners)
+                                      else np.full(len(q), float(g.corners[:, 2].min()) - zc))
+    bottoms, cx, cy = [], [], []
+    for k in range(4):
+        cw = pos + sig.R @ g.wheel_centre[k]
+        aw = sig.R @ g.wheel_axis[k]
+        zb = cw[:, 2] - g.wheel_radius[k] * np.sqrt(np.clip(1 - aw[:, 2] ** 2, 0, 1))
+        bottoms.append(zb - _height(sig.ground, cw[:, 0], cw[:, 1]))
+        cx.append(cw[:, 0])
+        cy.append(cw[:, 1])
+    sig.extras["wheel_height"] = np.column_stack(bottoms)
+    sig.extras["centroid_world"] = np.column_stack([np.mean(cx, axis=0), np.mean(cy, axis=0)])
+    # wheel loads from the base rows: sum N = Fz, sum y N = Mx + zc Fy, sum x N = zc Fx - My, warp = 0
+    ID = sig.id
+    Mx, My, Fx, Fy, Fz = ID[:, 0], ID[:, 1], ID[:, 3], ID[:, 4], ID[:, 5]
+    P = g.contact
+    N_hat = sig.loads_of(ID[:, :6])
+    sig.extras["N_hat"] = N_hat
+    weight = g.total_mass * float(np.linalg.norm(model.gravity))
+    loaded = (N_hat > o.min_load * weight / 4).all(axis=1)
+    # a wheel lifting and landing is smeared over the smoothing window: drop the whole window
+    nw = _sg_window(sig.dt, o)
+    loaded = ~(np.convolve((~loaded).astype(float), np.ones(2 * nw + 1), mode="same") > 0)
+    sig.extras["loaded"] = loaded
+    # slip at the wheel contacts
+    slip = np.empty((len(q), 4, 2))
+    for k in range(4):
+        vc = vl + np.cross(w, P[k]) + v[:, 6 + k][:, None] * np.cross(g.wheel_axis[k], P[k] - g.wheel_centre[k])
+        slip[:, k] = vc[:, :2]
+    speed = np.linalg.norm(slip, axis=2)
+    sdir = slip / np.maximum(speed, 1e-9)[..., None]
+    sig.extras["slip"] = slip
+    sl = speed > o.slide_speed
+    front = P[:, 0] > P[:, 0].mean()
+    axles = np.column_stack([sl[:, front].all(axis=1), sl[:, ~front].all(axis=1)])
+    sig.extras["axle_sliding"] = axles
+    sig.extras["sliding"] = axles.any(axis=1)
+    sig.geom.front = front
+    sig.extras["slide_dir"] = sdir
+    sig.extras["friction_lateral"] = sig.friction_lateral_of(N_hat)
+    # IMU prediction from the state stream
+    sig.extras["acc_pred"] = vd[:, 3:6] + np.cross(w, vl) - sig.g1
+
+
+def _extra(name):
+    return property(lambda self: self.extras[name])
+
+
+for _n in ("tip_F1", "tip_load", "N_hat", "slip", "slide_dir", "sliding", "axle_sliding", "friction_lateral", "centroid_world",
+           "acc_pred", "tip_clearance", "corner_clearance", "wheel_height", "loaded"):
+    setattr(Signals, _n, _extra(_n))
+
+
+# --- the channels -------------------------------------------------------------------------------
+@dataclass
+class Channel:
+    name: str
+    unit: str
+    values: np.ndarray      # residual, full length (N,)
+    mask: np.ndarray        # samples that belong to the channel
+    reference: np.ndarray   # the measured quantity it is a residual of (for normalising)
+
+    @property
+    def r(self):
+        return self.values[self.mask]
+
+
+def channels(sig: Signals, model: Model, declared_payload: float = 0.0) -> dict[str, Channel]:
+    g, o = sig.geom, sig.opts
+    ID, tau = sig.id, sig.tau
+    clear = sig.valid & (sig.tip_clearance > o.tip_clearance)
+    base_clear = clear & (sig.corner_clearance > o.corner_clearance) & sig.loaded
+    out = {}
+    # a wheel lifting and landing (loaded = False) is a violent event that the smoothing
+    # cannot follow consistently: dropped from every physics channel
+    out["arm"] = Channel("arm", "N m", tau[:, 4] - ID[:, 10], clear & sig.loaded, tau[:, 4])
+    trac_w = (tau[:, :4] - ID[:, 6:10]) / g.wheel_radius
+    out["traction"] = Channel("traction", "N", trac_w.sum(axis=1) - ID[:, 3], base_clear, trac_w.sum(axis=1))
+    lat = sig.lateral(ID[:, 2], ID[:, 4], trac_w)
+    out["lateral"] = Channel("lateral", "N", lat - sig.mu * sig.friction_lateral, base_clear & sig.sliding, lat)
+    # predicted: each wheel sunk by its static Hertz deflection (N / K)^(2/3) (~0.1 mm)
+    sink = (np.maximum(sig.N_hat, 0.0) / model.contact.stiffness) ** (2.0 / 3.0)
+    out["contact_height"] = Channel("contact_height", "m", (sig.wheel_height + sink).mean(axis=1), base_clear,
+                                    sig.q[:, 2])
+    if sig.acc is not None:
+        for k, ax in enumerate("xyz"):
+            out[f"imu_{ax}"] = Channel(f"imu_{ax}", "m/s^2", sig.acc[:, k] - sig.acc_pred[:, k],
+                                       sig.valid & sig.loaded, sig.acc[:, k])
+    # what the nominal prediction holds besides the inverse dynamics: a declared payload and the
+    # active effects whose terms need the contact (rolling resistance)
+    terms = []
+    if declared_payload:
+        terms.append((fx.EFFECTS["payload"], [declared_payload], {}))
+    for eff, p in fx.active(model):
+        if not eff.in_inverse_dynamics and eff.kind != "state":
+            terms.append((eff, [p[x.name] for x in eff.params], {c.name: p[c.name] for c in eff.constants}))
+    for eff, theta, const in terms:
+        for ch, y in eff.contribution(sig, theta, const).items():
+            if ch in out:
+                out[ch].values = out[ch].values - y
+    return out
+
+
+# --- statistics ----------------------------------------------------------------------------------
+def acf(x, nlags):
+    x = np.asarray(x, float) - np.mean(x)
+    n = len(x)
+    if n < 3:
+        return np.zeros(nlags + 1)
+    f = np.fft.rfft(x, 2 * n)
+    c = np.fft.irfft(f * np.conj(f))[:nlags + 1] / n
+    return c / c[0] if c[0] > 0 else np.zeros(nlags + 1)
+
+
+def n_effective(x) -> float:
+    """Effective sample size of an autocorrelated series (Geyer's initial positive
+    sequence of autocorrelation pairs)."""
+    n = len(x)
+    if n < 4:
+        return float(n)
+    rho = acf(x, min(n - 1, 2000))
+    s = 0.0
+    for k in range(1, len(rho) - 1, 2):
+        pair = rho[k] + rho[k + 1]
+        if pair <= 0:
+            break
+        s += pair
+    return float(np.clip(n / (1 + 2 * s), 1.0, n))
+
+
+def ljung_box(x, decimate: int, lags: int = 20):
+    """(Q, p-value, lags) of the Ljung–Box test on the series decimated by the filter
+    length (consecutive smoothed samples are correlated by construction)."""
+    y = np.asarray(x)[::max(decimate, 1)]
+    n = len(y)
+    h = int(min(lags, max(1, n // 5)))
+    if n < 10:
+        return 0.0, 1.0, h
+    rho = acf(y, h)[1:]
+    Q = n * (n + 2) * np.sum(rho ** 2 / (n - np.arange(1, h + 1)))
+    return float(Q), float(chi2.sf(Q, h)), h
+
+
+def stats(ch: Channel, sig: Signals) -> dict:
+    r = ch.r
+    if len(r) < 10:
+        return {"n": int(len(r)), "rms": None, "bias": None, "std": None, "whiteness_p": None}
+    dec = _sg_window(sig.dt, sig.opts)
+    Q, p, h = ljung_box(r, dec)
+    rho = acf(r, 5 * dec)
+    ref = ch.reference[ch.mask]
+    out = {"n": int(len(r)), "rms": float(np.sqrt(np.mean(r ** 2))), "bias": float(np.mean(r)),
+           "std": float(np.std(r)), "normalised_rms": float(np.sqrt(np.mean(r ** 2)) / max(np.sqrt(np.mean(ref ** 2)), 1e-300)),
+           "n_eff": n_effective(r), "ljung_box_Q": Q, "whiteness_p": p, "ljung_box_lags": h,
+           "acf": {f"{k * sig.dt:.3g}s": float(rho[k]) for k in (1, dec // 2, dec, 2 * dec, 5 * dec) if k < len(rho)}}
+    corr = {}
+    for name, x in correlates(sig).items():
+        xs = x[ch.mask]
+        if np.std(xs) > 0 and np.std(r) > 0:
+            corr[name] = float(np.corrcoef(r, xs)[0, 1])
+    out["correlation"] = dict(sorted(corr.items(), key=lambda kv: -abs(kv[1]))[:6])
+    return out
+
+
+def correlates(sig: Signals) -> dict:
+    v = sig.v
+    return {"tau_arm": sig.tau[:, 4], "tau_wheels": sig.tau[:, :4].sum(axis=1),
+            "dtau_wheels/dt": sig.smooth(sig.tau_raw[:, :4].sum(axis=1), deriv=1),
+            "tau_left-right": sig.tau[:, [0, 2]].sum(axis=1) - sig.tau[:, [1, 3]].sum(axis=1),
+            "q_arm": sig.q[:, 6 + sig.geom.arm_body], "dq_arm": sig.arm_rate,
+            "sign(dq_arm)": np.sign(sig.arm_rate), "ddq_arm": sig.vdot[:, 10],
+            "vx": v[:, 3], "|v|v_x": np.linalg.norm(v[:, 3:6], axis=1) * v[:, 3], "wz": v[:, 2],
+            "ax": sig.vdot[:, 3], "sign(wheel rate)": np.sign(sig.wheel_rate).sum(axis=1),
+            "x": sig.q[:, 0], "y": sig.q[:, 1], "t": sig.t}
+
+
+def residual_report(log: Log, model: Model, opts: Options | None = None) -> dict:
+    """Per channel: the statistics of the residual over the whole log."""
+    sig = prepare(log, model, opts)
+    chans = channels(sig, model, float(log.meta.get("payload", 0.0) or 0.0))
+    return {"log": str(log.path), "model": str(model.path), "samples": int(len(sig.t)),
+            "duration": float(sig.t[-1] - sig.t[0]),
+            "channels": {name: {"unit": ch.unit, "what": CHANNELS[name][1], **stats(ch, sig)}
+                         for name, ch in chans.items()}}

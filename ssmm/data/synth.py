@@ -1,0 +1,337 @@
+"""Synthetic measured logs: the full model simulated with effects the identified
+model does not declare, an exciting manoeuvre and realistic sensor noise.
+
+Used by the tests (tests/test_data_*.py) and the benchmark (bench/bench_identify.py).
+The plant is a model variant with the continuous-rim wheel contact (round tyres,
+as on the real machine; the paper's 32-point polygon adds a cogging torque of
+the order of N r sin(π/32) that no real tyre has) regenerated into the cache,
+stepped by the simulator's C loop (ssmm/sim/integrate.py, semi-implicit Euler,
+1e-4 s) under a Python controller evaluated every control period:
+
+* effects with a generalized-force or body-force term enter through their own
+  term functions (derive/effects) as extra joint torques / external forces — the
+  simulator's extra-force route — evaluated every control period with the normal
+  forces of the previous period;
+* ground_slope through the ground input; drive_lag by lagging the commanded
+  torque (the log records the command); payload and friction_change through a
+  model variant (parameter change, regenerated); measurement effects
+  (imu_bias, time_offset) on the logged IMU stream; ``disturbance`` adds a torque
+  outside the library (a periodic torque on the arm).
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from derive import effects as fx
+from derive.model import DEFAULT_MODEL
+
+from .logs import write_log
+
+WHEEL_R = 0.45
+
+
+@dataclass
+class Noise:
+    pos: float = 0.002          # m
+    att: float = 0.001          # rad (small rotation of the quaternion)
+    omega: float = 0.005        # rad/s
+    vel: float = 0.01           # m/s
+    joint: float = 1e-4         # rad
+    joint_rate: float = 0.005   # rad/s
+    tau_rel: float = 0.005      # relative torque noise
+    tau_abs: float = 5.0        # N m
+    acc: float = 0.05           # m/s^2
+
+    @classmethod
+    def none(cls):
+        return cls(0, 0, 0, 0, 0, 0, 0, 0, 0)
+
+
+# --- the plant ---------------------------------------------------------------------------------
+def plant_variant(sc: "Scenario"):
+    """(generated folder, name, model file) of the plant: the base model with the
+    continuous-rim contact, the plant's tyre damping and the parameter-change effects
+    (payload, friction), through the simulator's variants (rendered into the cache once)."""
+    from ..sim.variants import variant
+    contact = {"wheel_contact": "rim", **sc.plant_contact}
+    params = {}
+    if "payload" in sc.effects:
+        params["payload"] = float(sc.effects["payload"]["mass"])
+    if "friction_change" in sc.effects:
+        contact["friction"] = float(sc.effects["friction_change"]["mu"])
+    overrides = {"contact": contact}
+    if params:
+        overrides["parameters"] = params
+    return variant(sc.base_model, overrides)
+
+
+# --- the manoeuvre ------------------------------------------------------------------------------
+# (duration, left wheel speed, right wheel speed) [s, rad/s]: forward, turns both ways,
+# reverse, spot turns both ways, several speeds
+CYCLE = [(1.5, 0.0, 0.0), (3.0, 2.5, 2.5), (3.0, 1.0, 3.5), (2.5, 5.0, 5.0), (2.0, 7.0, 7.0), (1.5, 0.0, 0.0),
+         (3.0, -3.0, -3.0), (3.0, 3.5, 1.0), (2.5, -2.0, 2.0), (2.5, 2.0, -2.0), (2.0, 1.5, 1.5),
+         (2.5, -6.0, -6.0), (1.5, 0.0, 0.0)]
+
+
+def wheel_reference(t, cycle=CYCLE, ramp=4.0):
+    """(left, right) wheel-speed references, rate limited to `ramp` rad/s^2 (exactly: the
+    piecewise-constant profile convolved with a ramp)."""
+    T = sum(c[0] for c in cycle)
+    tc = t % T
+    ts = np.cumsum([0.0] + [c[0] for c in cycle])
+    out = []
+    for side in (1, 2):
+        vals = [c[side] for c in cycle]
+        prev = vals[-1]
+        y = prev
+        for k, v in enumerate(vals):
+            if tc >= ts[k]:
+                # value = prev + step clipped by ramp over elapsed time since the step
+                step = v - (vals[k - 1] if k > 0 else prev)
+                dur = abs(step) / ramp if step else 0.0
+                frac = 1.0 if dur == 0 else min(1.0, (tc - ts[k]) / dur)
+                y = (vals[k - 1] if k > 0 else prev) + step * frac
+        out.append(y)
+    return out
+
+
+def arm_reference(t, scale=1.0, profile="sines"):
+    """q_arm reference (rad) and its rate.  "sines": two sines, speeds up to ~0.55 rad/s
+    both ways (speeds vary: viscous and Coulomb friction separate); "triangle": between
+    -0.5 and 0.1 rad at a constant 0.3 rad/s (|speed| constant: they do not)."""
+    if profile == "triangle":
+        T = 4.0
+        ph = (t % T) / T
+        if ph < 0.5:
+            return -0.5 + 1.2 * ph * scale, 0.3 * scale
+        return 0.1 - 1.2 * (ph - 0.5) * scale, -0.3 * scale
+    w1, w2 = 2 * np.pi * 0.13, 2 * np.pi * 0.41
+    q = -0.2 + scale * (0.3 * np.sin(w1 * t) + 0.12 * np.sin(w2 * t + 1.0))
+    qd = scale * (0.3 * w1 * np.cos(w1 * t) + 0.12 * w2 * np.cos(w2 * t + 1.0))
+    return q, qd
+
+
+@dataclass
+class Scenario:
+    duration: float = 30.0
+    rate: float = 100.0                  # log rate [Hz]
+    effects: dict = field(default_factory=dict)   # id -> {param: value} (not declared to identification)
+    disturbance: dict | None = None      # {"amplitude": N m, "period": s}: periodic arm torque (outside the library)
+    noise: Noise = field(default_factory=Noise)
+    seed: int = 0
+    arm_scale: float = 1.0
+    arm_profile: str = "sines"           # or "triangle" (constant arm speed: friction laws confounded)
+    cycle: list = field(default_factory=lambda: list(CYCLE))
+    dt: float = 1e-4
+    control_period: float = 2e-3
+    base_model: Path = DEFAULT_MODEL
+    # the plant's tyres: the paper's contact damping (1e3 N s/m^1.5) leaves the wheel-ground
+    # modes almost undamped and a speed controller rattles the machine at 50-270 Hz; 1e6
+    # gives ~2 % damping of the bounce mode and removes it (no channel depends on K or D)
+    plant_contact: dict = field(default_factory=lambda: {"damping": 1.0e6})
+
+
+class _Driver:
+    """The controller (called by the simulator once per control period): wheel-speed PI
+    towards the manoeuvre's left/right references, arm PD with gravity feed-forward."""
+
+    def __init__(self, sc, plant):
+        self.sc = sc
+        vals = plant.values()
+        self.arm_moment = vals["m6"] * vals["l6"] / 2 + vals.get("payload", 0.0) * vals["l6"]
+        self.integ = np.zeros(4)
+        self.cmd = np.zeros(5)
+        self.t_last = None
+
+    def torque(self, t, q, v):
+        sc = self.sc
+        dt = sc.control_period if self.t_last is not None else 0.0
+        self.t_last = t
+        wl, wr = wheel_reference(t, sc.cycle) if t > 0 else (0.0, 0.0)
+        err = np.array([wl, wr, wl, wr]) - v[6:10]
+        self.integ += err * dt
+        cmd = np.zeros(5)
+        cmd[:4] = np.clip(3000.0 * err + 6000.0 * self.integ, -6000, 6000)
+        qa, qad = arm_reference(t, sc.arm_scale, sc.arm_profile)
+        cmd[4] = -self.arm_moment * 9.81 * math.cos(q[11]) + 1.5e6 * (qa - q[11]) + 1.2e5 * (qad - v[10])
+        self.cmd = cmd
+        return cmd
+
+
+class _Effects:
+    """The simulator's extra-force hook: the undeclared effects' terms as generalized
+    forces (nv), from the effects' own term functions (derive/effects)."""
+
+    def __init__(self, sc, sim, driver):
+        import dataclasses
+        from derive.model import build_tree
+        self.sc, self.sim, self.driver = sc, sim, driver
+        plant = sim.model
+        terms = {k: fx.validate({k: v}, _raise)[k] for k, v in sc.effects.items()
+                 if k in ("arm_viscous_friction", "arm_coulomb_friction", "aero_drag", "rolling_resistance")}
+        self.model = dataclasses.replace(plant, effects=terms)
+        self.tree = build_tree(plant)
+        self.needs_fn = "rolling_resistance" in terms
+        self.lag_T = sc.effects.get("drive_lag", {}).get("T", 0.0)
+        self.applied = None
+        self.t_last = None
+        self.zero_u = np.zeros(2 * sim.nc)
+
+    def __call__(self, t, q, v):
+        sim = self.sim
+        Q = np.zeros(sim.nv)
+        if self.model.effects:
+            fn = None
+            if self.needs_fn:                # the plant's normal forces (they do not depend on u)
+                x = np.concatenate([q, v, self.zero_u])
+                fn = list(sim.c.rhs(x, self.driver.cmd, np.zeros(6 * sim.nb), sim.gravity, sim.ground)[1])
+            tq = fx.joint_force(self.model, self.tree, q, v)
+            fb = fx.body_force(self.model, self.tree, q, v, fn)
+            if tq is not None:
+                Q[6:] += np.asarray(tq, dtype=float)
+            if fb is not None:
+                Q += generalized(self.tree, q, np.asarray(fb, dtype=float))
+        if self.lag_T > 0:                   # applied wheel torque lags the (logged) command
+            cmd = self.driver.cmd[:4]
+            if self.applied is None or self.t_last is None or t <= 0:
+                self.applied = cmd.copy()
+            else:
+                a = math.exp(-self.sc.control_period / self.lag_T)
+                self.applied = a * self.applied + (1 - a) * cmd
+            self.t_last = t
+            Q[6:10] += self.applied - cmd
+        if self.sc.disturbance:
+            d = self.sc.disturbance
+            Q[6 + 4] += d["amplitude"] * math.sin(2 * math.pi * t / d["period"])
+        return Q
+
+
+def generalized(tree, q, fext):
+    """Generalized force (nv) of external body forces for bodies that are the base or
+    children of the base (the CAT 262C's tree): base rows = the wrench on the base in F1."""
+    from derive.dynamics import joint_transform
+    nb = tree.nb
+    Q = np.zeros(5 + nb)
+    Q[:6] += fext[:6]
+    for i in range(1, nb):
+        f = fext[6 * i:6 * i + 6]
+        if not np.any(f):
+            continue
+        if tree.parent[i] != 0:
+            raise ValueError("generalized(): only bodies attached to the base")
+        X = joint_transform(tree.joints[i], q[6 + i]) @ tree.Xtree[i]
+        Q[:6] += X.T @ f
+        Q[5 + i] += f[tree.joints[i].axis]
+    return Q
+
+
+def simulate(sc: Scenario):
+    """(t, q, v, tau_logged, imu, fn per body) noiseless at the log rate, and the plant model."""
+    from ..sim.simulate import Simulator
+    gen, name, src = plant_variant(sc)
+    ground = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+    if "ground_slope" in sc.effects:
+        g = sc.effects["ground_slope"]
+        ground[0], ground[1], ground[2] = g.get("z0", 0.0), g["slope_x"], g["slope_y"]
+    sim = Simulator(gen, name, src, ground=ground, dt=sc.dt, control_period=sc.control_period)
+    plant = sim.model
+    driver = _Driver(sc, plant)
+    hook = _Effects(sc, sim, driver)
+    x0 = initial_state(sim.c, plant, ground, sc)
+    sim.settle(x0, driver, duration=1.0, extra_forces=hook)
+    driver.integ[:] = 0.0
+    traj = sim.run(x0, sc.duration, driver, extra_forces=hook, log_rate=sc.rate)
+    if traj.diverged is not None:
+        raise RuntimeError(f"synthetic log: the simulation diverged: {traj.diverged}")
+    return traj.t, traj.q, traj.v, traj.tau, traj.imu, traj.fn, plant
+
+
+def _raise(key, msg):
+    raise ValueError(f"{key}: {msg}")
+
+
+def initial_state(sim, plant, ground, sc):
+    """At rest on the ground plane (tilted onto it), wheels at their static sink."""
+    from derive.model import build_tree
+    x = np.zeros(sim.nx)
+    vals = plant.values()
+    d, r = vals["d"], vals["r"]
+    m = sum(float(np.asarray(I)[5, 5]) for I in build_tree(plant).I)
+    delta = (m * 9.81 / 4 / plant.contact.stiffness) ** (2 / 3)
+    sx, sy = ground[1], ground[2]
+    pitch, roll = -math.atan(sx), math.atan(sy)
+    cy, sy_, cr, sr = math.cos(pitch / 2), math.sin(pitch / 2), math.cos(roll / 2), math.sin(roll / 2)
+    quat = np.array([cr * cy, sr * cy, cr * sy_, -sr * sy_])
+    quat /= np.linalg.norm(quat)
+    n = np.array([-sx, -sy, 1.0]) / math.sqrt(1 + sx * sx + sy * sy)
+    x[:3] = np.array([0.0, 0.0, ground[0]]) + n * (d + r - delta)
+    x[3:7] = quat
+    x[11] = arm_reference(0.0, sc.arm_scale, sc.arm_profile)[0]
+    return x
+
+
+def add_noise(t, q, v, tau, imu, noise: Noise, rng):
+    n = len(t)
+    q = q.copy()
+    v = v.copy()
+    q[:, :3] += rng.normal(scale=noise.pos, size=(n, 3))
+    if noise.att:
+        dth = rng.normal(scale=noise.att / 2, size=(n, 3))
+        w, x, y, z = q[:, 3], q[:, 4], q[:, 5], q[:, 6]
+        a, b, c = dth.T
+        # q * [1, a, b, c] (small body-frame rotation)
+        q[:, 3:7] = np.column_stack([w - x * a - y * b - z * c, w * a + x + y * c - z * b,
+                                     w * b - x * c + y + z * a, w * c + x * b - y * a + z])
+        q[:, 3:7] /= np.linalg.norm(q[:, 3:7], axis=1, keepdims=True)
+    q[:, 7:] += rng.normal(scale=noise.joint, size=(n, q.shape[1] - 7))
+    v[:, :3] += rng.normal(scale=noise.omega, size=(n, 3))
+    v[:, 3:6] += rng.normal(scale=noise.vel, size=(n, 3))
+    v[:, 6:] += rng.normal(scale=noise.joint_rate, size=(n, v.shape[1] - 6))
+    tau = tau + rng.normal(size=tau.shape) * (noise.tau_abs + noise.tau_rel * np.abs(tau))
+    imu = imu + rng.normal(scale=noise.acc, size=imu.shape)
+    return q, v, tau, imu
+
+
+def make_log(sc: Scenario, path=None, imu: bool = True) -> Path:
+    """Simulate the scenario, add noise and the measurement effects, write the log (CSV +
+    JSON sidecar with the truth) into the cache (keyed by the scenario) and copy it to
+    `path` when given.  Returns the log's path."""
+    import shutil
+
+    from ..backends import cache_dir
+    key = hashlib.sha256(repr((sc.duration, sc.rate, sorted((k, sorted(v.items())) for k, v in sc.effects.items()),
+                               sc.disturbance, sc.noise, sc.seed, sc.arm_scale, sc.arm_profile, sc.cycle, sc.dt,
+                               sc.control_period, Path(sc.base_model).read_bytes(), imu,
+                               sorted(sc.plant_contact.items()),
+                               _SYNTH_VERSION)).encode()).hexdigest()[:16]
+    cached = cache_dir() / "data" / "logs" / f"log_{key}.csv"
+    if not (cached.is_file() and cached.with_suffix(".json").is_file()):
+        t, q, v, tau, acc, fn, plant = simulate(sc)
+        rng = np.random.default_rng(sc.seed)
+        q, v, tau, acc = add_noise(t, q, v, tau, acc, sc.noise, rng)
+        eff = sc.effects
+        if "time_offset" in eff:            # IMU samples late by dt: acc_logged(t) = acc(t - dt)
+            d = eff["time_offset"]["dt"]
+            acc = np.column_stack([np.interp(t - d, t, acc[:, k]) for k in range(3)])
+        if "imu_bias" in eff:
+            b = eff["imu_bias"]
+            acc = acc + np.array([b.get("bx", 0.0), b.get("by", 0.0), b.get("bz", 0.0)])
+        meta = {"source": "ssmm.data.synth",
+                "truth": {"effects": eff, "disturbance": sc.disturbance, "noise": sc.noise.__dict__,
+                          "seed": sc.seed}}
+        extra = {f"fn_{n}": fn[:, i] for i, n in enumerate(["base", "fl", "fr", "rl", "rr", "arm"])}
+        write_log(cached, t, q, v, tau, acc if imu else None, meta=meta, extra=extra)
+    if path is None:
+        return cached
+    path = Path(path)
+    shutil.copyfile(cached, path)
+    shutil.copyfile(cached.with_suffix(".json"), path.with_suffix(".json"))
+    return path
+
+
+_SYNTH_VERSION = 2

@@ -1,0 +1,96 @@
+"""``ssmm mpc``: the NMPC in closed loop against the full simulator.
+
+    ssmm mpc [--scenario NAME|FILE] [--plant rim|points|model] [--solver sqp|fatrop|ipopt]
+             [--horizon N] [--dt S] [--duration S] [--out DIR] [--json] [--no-plots]
+
+Writes <out>/<scenario>_log.csv (plant log, simulator schema), <scenario>_mpc.csv
+(one row per MPC step: status, solve time, reference, ...), <scenario>_summary.json
+and <scenario>_mpc.png.  ``--json`` prints the summary line on stdout.
+Exit status: 0 run completed (also when the controller fell back to its safe
+action: the summary says so), 1 the plant diverged, 2 bad input.
+"""
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+
+def add_parser(sub, add):
+    """Register the subcommand (``add`` is ssmm.cli's helper that adds --model)."""
+    p = add("mpc", cmd_mpc, "NMPC in closed loop against the full simulator (path + bucket raise)")
+    p.add_argument("--scenario", default=None,
+                   help="MPC task: a name in ssmm/mpc/scenarios/ or a TOML file (default: default)")
+    p.add_argument("--plant", default=None, help="rim (default: continuous rim contact), points "
+                   "(32-point polygon wheels) or model (the control model itself; a check only)")
+    p.add_argument("--solver", default=None, help="sqp (SQP + HPIPM, default), fatrop or ipopt")
+    p.add_argument("--horizon", default=None, help="shooting intervals (default: from the scenario)")
+    p.add_argument("--dt", default=None, help="MPC sample time [s] (default: from the scenario)")
+    p.add_argument("--duration", default=None, help="simulated time [s] (default: from the scenario)")
+    p.add_argument("--out", default="mpc_out", help="output folder (default: ./mpc_out)")
+    p.add_argument("--json", action="store_true", help="print the JSON summary on stdout")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG figure")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    return p
+
+
+def _number(value, name, kind=float, lo=None, hi=None):
+    from ..cli import UsageError
+    if value is None:
+        return None
+    try:
+        x = kind(value)
+    except (TypeError, ValueError):
+        raise UsageError(f"--{name}: expected {'an integer' if kind is int else 'a number'}, got {value!r}") from None
+    if kind is float and not math.isfinite(x):
+        raise UsageError(f"--{name}: must be finite, got {value!r}")
+    if (lo is not None and x < lo) or (hi is not None and x > hi):
+        raise UsageError(f"--{name}: must be in [{lo:g}, {hi:g}], got {value}")
+    return x
+
+
+def cmd_mpc(args) -> int:
+    from ..cli import UsageError
+    from derive.model import DEFAULT_MODEL
+    from .task import PLANTS, SOLVERS, TaskError, load_task
+    if Path(args.model).resolve() != DEFAULT_MODEL.resolve():
+        raise UsageError("--model: ssmm mpc runs on the built-in model (its generated control model); "
+                         f"got {args.model}")
+    try:
+        task = load_task(args.scenario)
+    except TaskError as exc:
+        raise UsageError(str(exc)) from None
+    if args.plant is not None and args.plant not in PLANTS:
+        raise UsageError(f"--plant: unknown plant {args.plant!r} (choose from {', '.join(PLANTS)})")
+    if args.solver is not None and args.solver not in SOLVERS:
+        raise UsageError(f"--solver: unknown solver {args.solver!r} (choose from {', '.join(SOLVERS)})")
+    horizon = _number(args.horizon, "horizon", int, 2, 200)
+    dt = _number(args.dt, "dt", float, 0.005, 0.2)
+    duration = _number(args.duration, "duration", float, 0.01, 3600)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out: {out} exists and is not a folder")
+    from .run import json_line, run, write_outputs
+    quiet = args.quiet
+
+    def progress(msg):
+        if not quiet:
+            print(msg, file=sys.stderr, flush=True)
+    res = run(task, solver=args.solver, plant_kind=args.plant, horizon=horizon, dt=dt, duration=duration,
+              progress=progress)
+    files = write_outputs(res, out, plots=not args.no_plots)
+    s = res.summary
+    if not quiet:
+        print(f"plant: {res.plant_description}", file=sys.stderr)
+        for e in res.events:
+            print(f"  {e}", file=sys.stderr)
+        print(f"tracking rms {s['tracking_rms_m']:.3f} m, max {s['tracking_max_m']:.3f} m; min wheel load "
+              f"{s['min_wheel_load_N']:.0f} N (mean per step), violations {s['violations']}; solve "
+              f"{s['solve_ms_median']:.1f} ms median, {s['solve_ms_p95']:.1f} ms p95 ({s['solver']}, "
+              f"N = {s['horizon']}, dt = {s['dt_s']} s)", file=sys.stderr)
+        print("wrote " + ", ".join(str(p) for p in files.values()), file=sys.stderr)
+    if s["infeasible"] and not quiet:
+        print(f"ssmm mpc: {s['infeasible']} (safe action applied; see the log)", file=sys.stderr)
+    if args.json:
+        print(json_line(s))
+    return 1 if s["diverged"] else 0

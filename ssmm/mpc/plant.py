@@ -1,0 +1,238 @@
+"""Plants the NMPC runs against.
+
+* ``SimPlant`` — the full simulator (ssmm.sim): the generated full model with its
+  stiff compliant contact, continuous rim wheels (``kind="rim"``, default) or the
+  paper's 32-point polygon wheels (``kind="points"``), payload as a model variant
+  regenerated into the cache, fixed-step C integration with the torque held over
+  each MPC sample.
+* ``ModelPlant`` — the control model itself, integrated finely (RK4, 2.5 ms);
+  only for checks and when the simulator is not available — it is not a test of
+  model mismatch.
+
+Both log rows in the simulator's schema (ssmm/sim/log.py): [t, q (12), v (11),
+tau (5), imu (3), fn per body (6)], wheel angles included, and give the
+controller its measurement ``xc`` (15, the control state).
+
+The measurement map (SimPlant): the plant's contact is ~300 times stiffer than
+the control model's, so its base sits δ_nom ≈ 3 cm higher and nearly level.
+Handing the raw pose to the control model would start each prediction with
+unloaded springs.  ``measure`` therefore replaces height, roll and pitch by the
+control model's static equilibrium for the current arm angle (a table computed
+at start), keeping the plant's position, heading and arm angle.  Velocities are
+the means over the last MPC sample (samples every 2.5 ms): the plant's contact
+rings near 55 Hz and a 25 Hz sampler would alias it.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from derive import spatial as sv
+from derive.ground import FLAT
+
+from .controller import ControlModel, pitch_roll, yaw
+from .task import Task
+
+NB = 6
+AVERAGE_EVERY = 2.5e-3     # s: velocity samples averaged over each MPC sample
+
+
+def quat_mul(a, b):
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
+
+
+def quat_from_euler(yaw_, pitch, roll):
+    cy, sy = math.cos(yaw_ / 2), math.sin(yaw_ / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    return np.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
+
+
+class EquilibriumTable:
+    """Control-model rest pose (z, pitch, roll) against the arm angle, for one payload."""
+
+    def __init__(self, cm: ControlModel, payload: float, lo: float, hi: float, n: int = 33, ground=FLAT):
+        self.q = np.linspace(lo, hi, n)
+        rows = []
+        for qa in self.q:
+            xe, _, _ = cm.equilibrium(float(qa), payload, ground)
+            p, r = pitch_roll(xe[3:7])
+            rows.append((xe[2], p, r))
+        self.z, self.pitch, self.roll = np.array(rows).T
+
+    def __call__(self, q_arm: float):
+        return (float(np.interp(q_arm, self.q, self.z)), float(np.interp(q_arm, self.q, self.pitch)),
+                float(np.interp(q_arm, self.q, self.roll)))
+
+
+def full_to_control(q, v):
+    """xc from the full model's q (12), v (11): drop wheel angles and rates."""
+    return np.concatenate([q[:7], q[11:12], v[:6], v[10:11]])
+
+
+class ModelPlant:
+    """The control model as the plant (RK4 at dt)."""
+    kind = "model"
+
+    def __init__(self, task: Task, cm: ControlModel, dt: float = 2.5e-3, ground=FLAT):
+        self.task, self.cm, self.dt = task, cm, dt if dt > 0 else 2.5e-3
+        self.ground = np.asarray(ground, dtype=float)
+        self.description = (f"control model integrated by RK4 at {self.dt * 1e3:g} ms "
+                            "(NOT the full simulator)")
+        self.wheel_angles = np.zeros(4)
+        self.wheel_rates = np.zeros(4)
+
+    def reset(self):
+        xe, _, _ = self.cm.equilibrium(self.task.arm.start, self.task.payload, self.ground)
+        self.x = xe
+        self.t = 0.0
+        return self.x.copy()
+
+    def measure(self):
+        return self.x.copy()
+
+    def _row(self, tau):
+        x = self.x
+        fn = self.cm.wheel_loads(x, self.ground)
+        q = np.concatenate([x[:7], self.wheel_angles, x[7:8]])
+        v = np.concatenate([x[8:14], self.wheel_rates, x[14:15]])
+        xd = np.asarray(self.cm.f(x, tau, self.task.payload, np.zeros(6), self.cm.gravity, self.ground)[0]).ravel()
+        R = np.array(sv.quat_to_rot(*x[3:7]), dtype=float)
+        imu = xd[11:14] + np.cross(x[8:11], x[11:14]) - R.T @ self.cm.gravity
+        fnb = np.concatenate([[0.0], fn, [0.0]])
+        return np.concatenate([[self.t], q, v, tau, imu, fnb])
+
+    def advance(self, tau, T: float, log_every: float):
+        """Hold tau for T seconds; rows logged every log_every s (the first at the start)."""
+        rows = []
+        n = max(int(round(T / self.dt)), 1)
+        k_log = max(int(round(log_every / self.dt)), 1)
+        for k in range(n):
+            if k % k_log == 0:
+                rows.append(self._row(tau))
+            self._wheels(self.dt)
+            self.x = self.cm.rk4(self.x, tau, self.task.payload, self.dt, ground=self.ground)
+            self.t += self.dt
+        self.avg_fn = np.array(rows)[:, -5:-1].mean(axis=0)
+        return np.array(rows), None
+
+    def _wheels(self, dt):
+        for i, wh in enumerate(self.cm.layout.wheels):
+            vh = self.x[11:14] + np.cross(self.x[8:11], wh.hub)
+            self.wheel_rates[i] = vh[0] / wh.radius
+        self.wheel_angles += self.wheel_rates * dt
+
+    def loads(self):
+        return self.cm.wheel_loads(self.x, self.ground)
+
+
+class SimPlant:
+    """The full simulator (ssmm.sim) with the torque held over each MPC sample."""
+
+    def __init__(self, task: Task, cm: ControlModel, kind: str = "rim", dt: float = 0.0, ground=FLAT,
+                 progress=None):
+        from ssmm.sim.simulate import Simulator
+        from ssmm.sim.variants import variant
+        overrides = {"parameters": {"payload": float(task.payload)}}
+        if kind == "rim":
+            overrides["contact"] = {"wheel_contact": "rim"}
+        gen, name, mpath = variant(None, overrides, progress=progress)
+        self.kind = kind
+        self.task, self.cm = task, cm
+        self.ground = np.asarray(ground, dtype=float)
+        self.sim = Simulator(gen, name, mpath, ground=self.ground, dt=dt if dt > 0 else 2.5e-4,
+                             control_period=dt if dt > 0 else 2.5e-4)
+        self.dt = self.sim.dt
+        wheels = "continuous rim contact" if kind == "rim" else \
+            f"{self.sim.model.contact.wheel_points}-point polygon wheels"
+        self.description = (f"full simulator ({wheels}, {self.sim.nc} contact points, "
+                            f"{self.sim.method} at {self.dt * 1e6:g} us, payload {task.payload:g} kg)")
+        L = task.limits
+        self.table = EquilibriumTable(cm, task.payload, L.arm_min, L.arm_max, ground=self.ground)
+        lay = cm.layout
+        self.z_plant_rest = float(self.ground[0] - min(w.hub[2] - w.radius for w in lay.wheels))
+        self.fext = np.zeros(6 * self.sim.nb)
+
+    def reset(self):
+        sim, task = self.sim, self.task
+        x = sim.initial_state(arm=task.arm.start)
+        prog = sim.program()
+        prog.set(4, kp=2e5, kd=5e4, gravity_compensation=1, qref=task.arm.start, limit=task.limits.arm_torque)
+        for j in range(4):
+            prog.set(j, kd=2000.0, vref=0.0, limit=task.limits.wheel_torque)
+        sim.settle(x, prog, 0.5)
+        self.x = x
+        self.t = 0.0
+        self.v_avg = None
+        return self.measure()
+
+    def full_qv(self):
+        return self.x[:self.sim.nq].copy(), self.x[self.sim.nq:self.sim.nq + self.sim.nv].copy()
+
+    def measure(self):
+        q, v = self.full_qv()
+        if getattr(self, "v_avg", None) is not None:
+            v = self.v_avg          # anti-aliasing: the plant rings near 55 Hz, the MPC samples at 25 Hz
+        xc = full_to_control(q, v)
+        z_eq, p_eq, r_eq = self.table(xc[7])
+        p, r = pitch_roll(xc[3:7])
+        # keep the plant's heading and its (tiny) tilt relative to its own rest pose,
+        # on top of the control model's rest pose for this arm angle
+        xc[3:7] = quat_from_euler(yaw(xc[3:7]), p + p_eq, r + r_eq)
+        xc[2] = xc[2] - self.z_plant_rest + z_eq
+        return xc
+
+    def advance(self, tau, T: float, log_every: float):
+        """Hold tau for T seconds; rows [t, q, v, tau, imu, fn per body] every log_every s.
+        Also the sample means of the wheel loads and of the velocities (``measure``)."""
+        from ssmm.sim.errors import SimulationDiverged
+        sim = self.sim
+        n = max(int(round(T / self.dt)), 1)
+        k_log = max(int(round(log_every / self.dt)), 1)
+        chunk = max(1, min(k_log, int(round(AVERAGE_EVERY / self.dt))))
+        rows, k = [], 0
+        tau = np.asarray(tau, dtype=float)
+        stats = np.zeros(sim.c.nstats)
+        vsum, nv_ = np.zeros(sim.nv), 0
+        nq = sim.nq
+        while k < n:
+            m = min(chunk, n - k, k_log - k % k_log)
+            before = self.x[:nq + sim.nv].copy()
+            done, fnb, imu, info = sim.c.integrate(self.x, m, self.dt, tau, self.fext, sim.gravity, sim.ground,
+                                                   sim.method, None, sim.max_penetration, stats)
+            if k % k_log == 0:
+                rows.append(np.concatenate([[self.t + k * self.dt], before, tau, imu, fnb]))
+            if info[0]:
+                err = sim._diverged(info, self.t + (k + done) * self.dt)
+                return np.array(rows), err if isinstance(err, SimulationDiverged) else None
+            vsum += self.x[nq:nq + sim.nv]
+            nv_ += 1
+            k += m
+        nb = sim.nb
+        self.avg_fn = stats[7 + nb:7 + 2 * nb][list(sim.wheel_bodies)] / max(stats[0], 1)
+        self.v_avg = vsum / max(nv_, 1)
+        self.t += n * self.dt
+        return np.array(rows), None
+
+    def loads(self):
+        _, fnb, _, _ = self.sim.c.rhs(self.x, np.zeros(self.sim.nv - 6), self.fext, self.sim.gravity, self.sim.ground)
+        return fnb[list(self.sim.wheel_bodies)]
+
+
+def make_plant(task: Task, cm: ControlModel, kind: str | None = None, progress=None):
+    """(plant, note): the requested plant; the control-model plant, with a note
+    saying so, when the simulator is not available."""
+    kind = kind or task.plant.kind
+    if kind == "model":
+        return ModelPlant(task, cm, task.plant.dt), ""
+    try:
+        return SimPlant(task, cm, kind, task.plant.dt, progress=progress), ""
+    except ImportError as exc:
+        note = (f"the full simulator is not available ({exc}); closing the loop against the control "
+                "model integrated finely instead — this is NOT a test against the full model")
+        return ModelPlant(task, cm, task.plant.dt), note

@@ -1,0 +1,75 @@
+"""PNG figures of a closed-loop run (matplotlib, Agg): reference vs actual path,
+arm angle, wheel normal loads, solve times — one file, four panels."""
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+
+
+def plot_result(res, out_dir: Path) -> dict:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from ssmm.io import write_atomic
+
+    task, rows, steps = res.task, res.rows, res.steps
+    t = rows[:, 0]
+    ref = task.reference(t)
+    fig, ax = plt.subplots(2, 2, figsize=(12, 8.5))
+    a = ax[0, 0]
+    tt = np.linspace(0, max(task.duration, t[-1] if len(t) else 0), 400)
+    rr = task.reference(tt)
+    a.plot(rr[:, 0], rr[:, 1], "k--", lw=1, label="reference")
+    a.plot(rows[:, 1], rows[:, 2], "C0", lw=1.5, label="F1 origin (plant)")
+    a.set_xlabel("x [m]")
+    a.set_ylabel("y [m]")
+    a.axis("equal")
+    a.legend(loc="best")
+    a.set_title("path")
+    a = ax[0, 1]
+    a.plot(t, ref[:, 5], "k--", lw=1, label="reference")
+    a.plot(t, rows[:, 12], "C1", label="arm angle (plant)")
+    L = task.limits
+    a.axhline(L.arm_min, color="r", lw=0.8, ls=":")
+    a.axhline(L.arm_max, color="r", lw=0.8, ls=":", label="limits")
+    a.set_xlabel("t [s]")
+    a.set_ylabel("q_arm [rad] (negative: raised)")
+    a.legend(loc="best")
+    a.set_title("arm")
+    a = ax[1, 0]
+    ts = np.array([s["t"] for s in steps])
+    fa = np.array([s["fn_avg"] for s in steps]) if steps else np.zeros((0, 4))
+    for i, w in enumerate(("fl", "fr", "rl", "rr")):
+        a.plot(t, rows[:, -5 + i], f"C{i}", lw=0.4, alpha=0.35)
+        if len(fa):
+            a.step(ts, fa[:, i], f"C{i}", where="post", lw=1.3, label=f"fn_{w} (mean over a step)")
+    a.axhline(L.load_margin, color="r", lw=1, ls="--", label="load margin")
+    a.set_xlabel("t [s]")
+    a.set_ylabel("wheel normal load [N]")
+    if len(fa):
+        a.set_ylim(-0.05 * fa.max(), 1.4 * fa.max())
+    a.legend(loc="best", fontsize=7)
+    a.set_title("wheel loads (thin: instantaneous, 100 Hz samples)")
+    a = ax[1, 1]
+    sm = np.array([s["solve_ms"] for s in steps])
+    st = np.array([s["status"] for s in steps])
+    a.plot(ts, sm, "C0.", ms=3, label="solve time (wall)")
+    a.plot(ts, [s["cpu_ms"] for s in steps], "C2.", ms=2, alpha=0.6, label="step (process CPU)")
+    bad = st > 0
+    if bad.any():
+        a.plot(ts[bad], sm[bad], "rx", label="reused plan / safe fallback")
+    a.axhline(1e3 * res.summary["dt_s"], color="k", lw=0.8, ls=":", label="sample time")
+    a.set_xlabel("t [s]")
+    a.set_ylabel("ms")
+    a.legend(loc="best", fontsize=8)
+    a.set_title(f"solver {res.summary['solver']}, N = {res.summary['horizon']}, dt = {res.summary['dt_s']} s")
+    fig.suptitle(f"ssmm mpc: {task.name} — {res.plant_description}", fontsize=10)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100, metadata={"Software": None})
+    plt.close(fig)
+    p = Path(out_dir) / f"{task.name}_mpc.png"
+    write_atomic(p, buf.getvalue())
+    return {"plot": p}

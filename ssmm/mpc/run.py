@@ -1,0 +1,234 @@
+"""The closed loop: NMPC against a plant, the log, the plots, the JSON summary.
+
+``run(task)`` returns a ``Result``: plant log rows (simulator schema), one row
+per MPC step (time, reference, status, solve time, ...), events (infeasibility,
+fallbacks, a plant divergence) and the summary:
+
+    tracking_rms_m, tracking_max_m   |F1 origin (x, y) - reference point at the same time|
+    min_wheel_load_N                 the smallest wheel normal force in the plant log
+    violations                       plant log samples outside a limit (load margin, arm angle,
+                                     arm rate, torques), counted per sample and limit
+    solve_ms_median, solve_ms_p95    wall time of the solver call per MPC step
+    solver, horizon, dt_s
+
+The load margin is judged on the plant's wheel force averaged over one MPC
+sample (the plant's stiff contact rings near 55 Hz, which no controller acting
+every 40 ms can or should follow); the instantaneous minimum, the minimum of a
+0.2 s moving mean and the share of logged samples with a wheel unloaded
+(``no_load_share``: contact chatter) are reported too.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .controller import MPC, ControlModel, Infeasible, quasi_static_check
+from .plant import make_plant
+from .task import Task
+
+STATUS_CODE = {"ok": 0, "reused_plan": 1, "safe_fallback": 2}
+STEP_COLUMNS = ["t", "status", "solve_ms", "cpu_ms", "iterations", "cost", "ref_x", "ref_y", "ref_arm",
+                "x", "y", "arm", "err_m", "pred_min_load", "plant_min_load",
+                "tau_fl", "tau_fr", "tau_rl", "tau_rr", "tau_arm"]
+
+
+@dataclass
+class Result:
+    task: Task
+    plant_description: str
+    rows: np.ndarray                 # plant log rows [t, q, v, tau, imu, fn per body]
+    steps: list                      # per MPC step: dicts (STEP_COLUMNS + solver_status, message)
+    events: list                     # strings
+    summary: dict
+    note: str = ""
+    sim: object = None
+    extra: dict = field(default_factory=dict)
+
+
+def _violations(task: Task, rows: np.ndarray, avg_fn: np.ndarray) -> dict:
+    L = task.limits
+    q_arm, dq_arm, tau = rows[:, 12], rows[:, 12 + 11], rows[:, 24:29]
+    tol = 1e-6
+    v = {"load_margin": int(np.sum(avg_fn.min(axis=1) < L.load_margin - tol)) if len(avg_fn) else 0,
+         "arm_angle": int(np.sum((q_arm < L.arm_min - 1e-3) | (q_arm > L.arm_max + 1e-3))),
+         "arm_rate": int(np.sum(np.abs(dq_arm) > L.arm_rate * 1.05 + 1e-3)),
+         "wheel_torque": int(np.sum(np.abs(tau[:, :4]) > L.wheel_torque * (1 + tol))),
+         "arm_torque": int(np.sum(np.abs(tau[:, 4]) > L.arm_torque * (1 + tol)))}
+    return v
+
+
+def run(task: Task, solver: str | None = None, plant_kind: str | None = None, horizon: int | None = None,
+        dt: float | None = None, duration: float | None = None, progress=None, log_rate: float = 100.0,
+        cm: ControlModel | None = None) -> Result:
+    cm = cm or ControlModel()
+    duration = task.duration if duration is None else duration
+    plant, note = make_plant(task, cm, plant_kind, progress=progress)
+    events = []
+    if note:
+        events.append(note)
+    mpc = MPC(task, cm, solver=solver, horizon=horizon, dt=dt, ground=plant.ground)
+    # can the task be met at all?  (reference within the limits, bucket holdable at rest)
+    problems = task.reference_problems() + quasi_static_check(cm, task)
+    infeasible = ""
+    if problems:
+        infeasible = "infeasible task: " + "; ".join(problems)
+        events.append(f"t = 0.000 s: {infeasible} -> safe action (brake, hold the arm) for the whole run")
+    x = plant.reset()
+    nsteps = int(math.floor(duration / mpc.dt + 1e-9))
+    rows, steps = [], []
+    log_every = 1.0 / log_rate
+    last_status, diverged, saturated = "ok", None, False
+    for k in range(nsteps):
+        t = k * mpc.dt
+        c0, w0 = time.process_time(), time.perf_counter()
+        tau, info = mpc.step(t, x, task.payload, force_safe=infeasible)
+        cpu_ms = (time.process_time() - c0) * 1e3
+        if info.status != last_status or (info.status != "ok" and info.message and k == 0):
+            if info.status == "ok":
+                events.append(f"t = {t:.3f} s: solver recovered ({info.solver_status})")
+            elif not infeasible:
+                events.append(f"t = {t:.3f} s: {info.status}: {info.message}")
+        last_status = info.status
+        if info.status == "safe_fallback" and abs(tau[4]) >= mpc.tau_max[4] * (1 - 1e-9) and not saturated:
+            saturated = True
+            events.append(f"t = {t:.3f} s: safe action: the arm torque is at its limit "
+                          f"({mpc.tau_max[4]:g} N m) — the arm cannot be held")
+        ref = task.reference([t])[0]
+        pred_min = float("nan")
+        if info.status == "ok":
+            Xp, _ = mpc.plan()
+            pred_min = float(np.min([cm.wheel_loads(xk, plant.ground) for xk in Xp[1:]]))
+        r, err = plant.advance(tau, mpc.dt, log_every)
+        rows.append(r)
+        fn_avg = np.asarray(getattr(plant, "avg_fn", r[:, -5:-1].mean(axis=0)), dtype=float)
+        steps.append({"t": t, "status": STATUS_CODE[info.status], "status_name": info.status,
+                      "solver_status": info.solver_status, "message": info.message,
+                      "solve_ms": info.solve_ms, "cpu_ms": cpu_ms, "solve_cpu_ms": info.cpu_ms,
+                      "breakdown": info.breakdown or {}, "iterations": info.iterations,
+                      "cost": info.cost, "ref_x": ref[0], "ref_y": ref[1], "ref_arm": ref[5],
+                      "x": x[0], "y": x[1], "arm": x[7], "err_m": math.hypot(x[0] - ref[0], x[1] - ref[1]),
+                      "pred_min_load": pred_min, "plant_min_load": float(fn_avg.min()), "fn_avg": fn_avg,
+                      "tau": tau.copy()})
+        if err is not None:
+            diverged = err
+            events.append(f"t = {plant.t:.3f} s: plant: {err}")
+            break
+        x = plant.measure()
+        if progress and k % 25 == 0:
+            progress(f"t = {t:5.2f} s  status {info.status:13s} solve {info.solve_ms:6.1f} ms  "
+                     f"err {steps[-1]['err_m']:.3f} m  arm {x[7]:+.3f} rad  min load {fn_avg.min():7.0f} N")
+    rows = np.vstack(rows) if rows else np.zeros((0, 1 + 12 + 11 + 5 + 3 + 6))
+    summary = summarize(task, mpc, rows, steps, events, infeasible, diverged, plant)
+    return Result(task, plant.description, rows, steps, events, summary, note,
+                  getattr(plant, "sim", None), {"mpc": mpc})
+
+
+def _min_moving_mean(a: np.ndarray, n: int) -> float:
+    """Smallest entry of the n-sample moving mean of each column."""
+    if len(a) < n:
+        return float(a.mean(axis=0).min()) if len(a) else float("nan")
+    c = np.cumsum(np.vstack([np.zeros((1, a.shape[1])), a]), axis=0)
+    return float(((c[n:] - c[:-n]) / n).min())
+
+
+def summarize(task, mpc, rows, steps, events, infeasible, diverged, plant) -> dict:
+    t = rows[:, 0]
+    ref = task.reference(t)
+    err = np.hypot(rows[:, 1] - ref[:, 0], rows[:, 2] - ref[:, 1])
+    fn = rows[:, -5:-1]                      # wheel bodies 1..4 of 6
+    avg_fn = np.array([s["fn_avg"] for s in steps]) if steps else np.zeros((0, 4))
+    solve = np.array([s["solve_ms"] for s in steps if s["status_name"] != "safe_fallback" or s["solve_ms"] > 0])
+    cpu = np.array([s["cpu_ms"] for s in steps])
+    solve_cpu = np.array([s["solve_cpu_ms"] for s in steps if s["solve_cpu_ms"] > 0])
+    viol = _violations(task, rows, avg_fn)
+    n_status = {k: sum(1 for s in steps if s["status_name"] == k) for k in STATUS_CODE}
+    return {
+        "tracking_rms_m": float(np.sqrt(np.mean(err ** 2))) if len(err) else float("nan"),
+        "tracking_max_m": float(err.max()) if len(err) else float("nan"),
+        "min_wheel_load_N": float(avg_fn.min()) if len(avg_fn) else float("nan"),
+        "min_wheel_load_instantaneous_N": float(fn.min()) if len(fn) else float("nan"),
+        "min_wheel_load_200ms_N": _min_moving_mean(avg_fn, max(int(round(0.2 / mpc.dt)), 1)),
+        "no_load_share": float(np.mean(fn <= 0)) if len(fn) else float("nan"),
+        "violations": int(sum(viol.values())),
+        "violations_by_limit": viol,
+        "solve_ms_median": float(np.median(solve)) if len(solve) else float("nan"),
+        "solve_ms_p95": float(np.percentile(solve, 95)) if len(solve) else float("nan"),
+        "step_cpu_ms_median": float(np.median(cpu)) if len(cpu) else float("nan"),
+        "solve_cpu_ms_median": float(np.median(solve_cpu)) if len(solve_cpu) else float("nan"),
+        "solve_cpu_ms_p95": float(np.percentile(solve_cpu, 95)) if len(solve_cpu) else float("nan"),
+        "solver": mpc.solver_name,
+        "horizon": mpc.N,
+        "dt_s": mpc.dt,
+        "plant": plant.description,
+        "scenario": task.name,
+        "duration_s": float(t[-1]) if len(t) else 0.0,
+        "steps": n_status,
+        "infeasible": infeasible,
+        "diverged": str(diverged) if diverged else "",
+        "events": events,
+        "final_arm_rad": float(rows[-1, 12]) if len(rows) else float("nan"),
+        "arm_target_rad": task.arm.target,
+        "max_pitch_rate_rad_s": float(np.abs(rows[:, 1 + 12 + 1]).max()) if len(rows) else float("nan"),
+    }
+
+
+def write_outputs(res: Result, out_dir: Path, plots: bool = True) -> dict:
+    """<name>_log.csv (plant log, simulator schema), <name>_mpc.csv (per step),
+    <name>_summary.json, plots.  Returns name -> path."""
+    from ssmm.io import write_atomic
+    from ssmm.sim import log as simlog
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    name = res.task.name
+    joints = ("wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr", "arm")
+    cols = simlog.columns(joints, joints[:4])
+    files = {}
+    files["log"] = simlog.write_log(out_dir / f"{name}_log.csv", cols,
+                                    simlog.table(res.rows, 12, 11, (1, 2, 3, 4)))
+    lines = [",".join(STEP_COLUMNS + ["solver_status", "message"])]
+    for s in res.steps:
+        vals = [repr(round(s["t"], 9)), str(s["status"])]
+        vals += [repr(float(s[c])) for c in STEP_COLUMNS[2:-5]]
+        vals += [repr(float(x)) for x in s["tau"]]
+        vals += ['"' + s["solver_status"].replace('"', "'") + '"', '"' + s["message"].replace('"', "'") + '"']
+        lines.append(",".join(vals))
+    p = out_dir / f"{name}_mpc.csv"
+    write_atomic(p, "\n".join(lines) + "\n")
+    files["mpc"] = p
+    p = out_dir / f"{name}_summary.json"
+    write_atomic(p, json.dumps(_clean(res.summary), indent=2, sort_keys=True, allow_nan=False) + "\n")
+    files["summary"] = p
+    if plots:
+        from .plots import plot_result
+        files.update(plot_result(res, out_dir))
+    return files
+
+
+def _clean(x):
+    """NaN / inf -> None (valid JSON)."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    return x
+
+
+def json_line(summary: dict) -> str:
+    keys = ["tracking_rms_m", "tracking_max_m", "min_wheel_load_N", "violations", "solve_ms_median",
+            "solve_ms_p95", "solver", "horizon", "dt_s"]
+    return json.dumps(_clean({k: summary[k] for k in keys}), allow_nan=False)
+
+
+def stderr_progress(msg):
+    print(msg, file=sys.stderr, flush=True)
+
+
+__all__ = ["run", "write_outputs", "Result", "Infeasible"]

@@ -1,0 +1,255 @@
+"""The NMPC task: a path to follow, a bucket to raise, limits to respect.
+
+A task is a TOML file (ssmm/mpc/scenarios/<name>.toml, or a path) with the
+tables below; every key has a default (the default task), every problem is a
+``TaskError`` whose one-line message names the key.
+
+    [task]      duration, payload [kg]
+    [path]      speed, accel, straight [m], radius [m] (>0 left, <0 right), arc [rad]
+    [arm]       start, target [rad], t_start, t_raise [s]
+    [limits]    wheel_torque, arm_torque [N m], arm_min, arm_max [rad], arm_rate [rad/s],
+                load_margin [N], traction [-] (|tau / r| <= traction * f_n)
+    [mpc]       horizon (steps), dt [s], solver, max_iter
+    [weights]   position, heading, speed, arm, arm_rate, pitch_rate, roll_rate, torque, torque_change
+    [plant]     kind ("rim" | "points" | "model"), dt [s] (plant step)
+
+The reference is time-parameterised: the F1 origin should be at the path point
+s(t) (speed ramp with the given acceleration), heading along the path, arm
+angle along a smooth (cosine) ramp from start to target.
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+SCENARIOS = HERE / "scenarios"
+SOLVERS = ("fatrop", "ipopt", "sqp")
+PLANTS = ("rim", "points", "model")
+
+
+class TaskError(ValueError):
+    """Bad task input: one line naming the key (exit status 2 on the CLI)."""
+
+
+@dataclass(frozen=True)
+class Path2D:
+    speed: float = 1.0
+    accel: float = 0.5
+    straight: float = 2.0
+    radius: float = 15.0
+    arc: float = 0.6
+
+
+@dataclass(frozen=True)
+class ArmRef:
+    start: float = 0.30
+    target: float = -0.50
+    t_start: float = 1.0
+    t_raise: float = 4.0
+
+
+@dataclass(frozen=True)
+class Limits:
+    wheel_torque: float = 3000.0
+    arm_torque: float = 60000.0
+    arm_min: float = -0.90
+    arm_max: float = 0.38
+    arm_rate: float = 0.5
+    load_margin: float = 800.0
+    traction: float = 0.6
+    max_speed: float = 3.0
+
+
+@dataclass(frozen=True)
+class MPCOptions:
+    horizon: int = 25
+    dt: float = 0.04
+    solver: str = "sqp"
+    max_iter: int = 2
+
+
+@dataclass(frozen=True)
+class Weights:
+    position: float = 20.0
+    heading: float = 10.0
+    speed: float = 2.0
+    arm: float = 20.0
+    arm_rate: float = 1.0
+    pitch_rate: float = 20.0
+    roll_rate: float = 5.0
+    torque: float = 0.01
+    torque_change: float = 0.5
+    terminal: float = 5.0
+
+
+@dataclass(frozen=True)
+class PlantOptions:
+    kind: str = "rim"
+    dt: float = 0.0            # plant step; 0: the plant's default
+
+
+@dataclass(frozen=True)
+class Task:
+    name: str = "default"
+    duration: float = 10.0
+    payload: float = 500.0
+    path: Path2D = field(default_factory=Path2D)
+    arm: ArmRef = field(default_factory=ArmRef)
+    limits: Limits = field(default_factory=Limits)
+    mpc: MPCOptions = field(default_factory=MPCOptions)
+    weights: Weights = field(default_factory=Weights)
+    plant: PlantOptions = field(default_factory=PlantOptions)
+
+    # --- the reference -----------------------------------------------------------
+    def arc_length(self, t):
+        """s(t): ramp up with `accel` to `speed`."""
+        t = np.asarray(t, dtype=float)
+        v, a = self.path.speed, self.path.accel
+        t1 = v / a if a > 0 else 0.0
+        return np.where(t < t1, 0.5 * a * t * t, 0.5 * a * t1 * t1 + v * (t - t1))
+
+    def speed_ref(self, t):
+        t = np.asarray(t, dtype=float)
+        v, a = self.path.speed, self.path.accel
+        return np.minimum(a * t, v) if a > 0 else np.full_like(t, v)
+
+    def path_point(self, s):
+        """(x, y, heading) of the path at arc length s (straight, then an arc;
+        beyond the arc the path goes straight on)."""
+        s = np.asarray(s, dtype=float)
+        P = self.path
+        L1 = P.straight
+        R = P.radius
+        L2 = abs(R) * P.arc
+        s1 = np.clip(s - L1, 0.0, L2)
+        phi = np.sign(R) * s1 / abs(R) if R != 0 else 0 * s1
+        xa = np.where(s < L1, s, L1 + R * np.sin(phi))
+        ya = np.where(s < L1, 0.0, R * (1 - np.cos(phi)))
+        s3 = np.maximum(s - L1 - L2, 0.0)
+        return xa + s3 * np.cos(phi), ya + s3 * np.sin(phi), phi
+
+    def arm_ref(self, t):
+        t = np.asarray(t, dtype=float)
+        A = self.arm
+        u = np.clip((t - A.t_start) / A.t_raise, 0.0, 1.0) if A.t_raise > 0 else (t >= A.t_start) * 1.0
+        return A.start + (A.target - A.start) * (1 - np.cos(np.pi * u)) / 2
+
+    def reference(self, t):
+        """Rows [x, y, cos ψ, sin ψ, v, q_arm] at the times t (n, 6)."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        x, y, psi = self.path_point(self.arc_length(t))
+        return np.stack([x, y, np.cos(psi), np.sin(psi), self.speed_ref(t), self.arm_ref(t)], axis=1)
+
+    def reference_problems(self) -> list[str]:
+        """Why the reference cannot be met within the limits (empty: it can, as far
+        as kinematics tell; the load check is in ssmm.mpc.controller)."""
+        L, out = self.limits, []
+        for key, q in (("arm.start", self.arm.start), ("arm.target", self.arm.target)):
+            if not L.arm_min <= q <= L.arm_max:
+                out.append(f"{key} = {q:g} rad is outside the arm limits [{L.arm_min:g}, {L.arm_max:g}] rad")
+        if self.path.speed > L.max_speed:
+            out.append(f"path.speed = {self.path.speed:g} m/s exceeds limits.max_speed = {L.max_speed:g} m/s")
+        if self.arm.t_raise > 0:
+            rate = abs(self.arm.target - self.arm.start) * math.pi / (2 * self.arm.t_raise)
+            if rate > L.arm_rate:
+                out.append(f"the arm reference needs {rate:.3g} rad/s > limits.arm_rate = {L.arm_rate:g} rad/s "
+                           "(raise it more slowly: arm.t_raise)")
+        return out
+
+
+def _table(doc: dict, key: str, cls, where: str):
+    raw = doc.get(key, {})
+    if not isinstance(raw, dict):
+        raise TaskError(f"{where}: {key}: expected a table")
+    names = {f.name: f for f in fields(cls)}
+    vals = {}
+    for k, v in raw.items():
+        if k not in names:
+            raise TaskError(f"{where}: {key}.{k}: unknown key (allowed: {', '.join(sorted(names))})")
+        default = getattr(cls(), k)
+        if isinstance(default, str):
+            if not isinstance(v, str):
+                raise TaskError(f"{where}: {key}.{k}: expected a string, got {v!r}")
+        elif isinstance(default, int) and not isinstance(default, bool):
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise TaskError(f"{where}: {key}.{k}: expected an integer, got {v!r}")
+        else:
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise TaskError(f"{where}: {key}.{k}: expected a finite number, got {v!r}")
+            v = float(v)
+        vals[k] = v
+    return cls(**vals)
+
+
+def validate(task: Task, where: str = "task") -> Task:
+    def need(cond, key, msg):
+        if not cond:
+            raise TaskError(f"{where}: {key}: {msg}")
+    need(task.duration > 0, "task.duration", f"must be positive, got {task.duration:g}")
+    need(task.payload >= 0, "task.payload", f"must be >= 0, got {task.payload:g}")
+    need(task.path.speed >= 0, "path.speed", f"must be >= 0, got {task.path.speed:g}")
+    need(task.path.accel >= 0, "path.accel", f"must be >= 0, got {task.path.accel:g}")
+    need(task.path.straight >= 0, "path.straight", f"must be >= 0, got {task.path.straight:g}")
+    need(task.path.radius == 0 or abs(task.path.radius) >= 1.0, "path.radius",
+         f"must be 0 (no arc) or at least 1 m in magnitude, got {task.path.radius:g}")
+    need(task.path.arc >= 0, "path.arc", f"must be >= 0, got {task.path.arc:g}")
+    need(task.arm.t_start >= 0 and task.arm.t_raise >= 0, "arm.t_raise", "times must be >= 0")
+    L = task.limits
+    for k in ("wheel_torque", "arm_torque", "arm_rate", "traction", "max_speed"):
+        need(getattr(L, k) > 0, f"limits.{k}", f"must be positive, got {getattr(L, k):g}")
+    need(L.load_margin >= 0, "limits.load_margin", f"must be >= 0, got {L.load_margin:g}")
+    need(L.arm_min < L.arm_max, "limits.arm_min", f"must be below limits.arm_max ({L.arm_min:g} >= {L.arm_max:g})")
+    M = task.mpc
+    need(2 <= M.horizon <= 200, "mpc.horizon", f"must be an integer in [2, 200], got {M.horizon}")
+    need(0.005 <= M.dt <= 0.2, "mpc.dt", f"must be in [0.005, 0.2] s, got {M.dt:g}")
+    need(M.solver in SOLVERS, "mpc.solver", f"unknown solver {M.solver!r} (choose from {', '.join(SOLVERS)})")
+    need(1 <= M.max_iter <= 1000, "mpc.max_iter", f"must be in [1, 1000], got {M.max_iter}")
+    for f in fields(Weights):
+        need(getattr(task.weights, f.name) >= 0, f"weights.{f.name}", "must be >= 0")
+    need(task.plant.kind in PLANTS, "plant.kind", f"unknown plant {task.plant.kind!r} (choose from {', '.join(PLANTS)})")
+    need(task.plant.dt >= 0, "plant.dt", f"must be >= 0, got {task.plant.dt:g}")
+    return task
+
+
+def load_task(name_or_path: str | None = None) -> Task:
+    """A task by name (ssmm/mpc/scenarios/<name>.toml), by path, or the default."""
+    if name_or_path is None:
+        name_or_path = "default"
+    p = Path(name_or_path)
+    if not p.suffix:
+        p = SCENARIOS / f"{name_or_path}.toml"
+    if not p.is_file():
+        known = ", ".join(sorted(x.stem for x in SCENARIOS.glob("*.toml")))
+        raise TaskError(f"{name_or_path}: no such MPC scenario (known: {known})")
+    try:
+        doc = tomllib.loads(p.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise TaskError(f"{p}: not valid TOML: {exc}") from None
+    allowed = {"task", "path", "arm", "limits", "mpc", "weights", "plant"}
+    for k in doc:
+        if k not in allowed:
+            raise TaskError(f"{p}: {k}: unknown table (allowed: {', '.join(sorted(allowed))})")
+    top = doc.get("task", {})
+    if not isinstance(top, dict):
+        raise TaskError(f"{p}: task: expected a table")
+    for k in top:
+        if k not in ("duration", "payload", "description"):
+            raise TaskError(f"{p}: task.{k}: unknown key (allowed: description, duration, payload)")
+    base = Task()
+    vals = {}
+    for k in ("duration", "payload"):
+        if k in top:
+            v = top[k]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise TaskError(f"{p}: task.{k}: expected a finite number, got {v!r}")
+            vals[k] = float(v)
+    task = replace(base, name=p.stem, **vals,
+                   path=_table(doc, "path", Path2D, str(p)), arm=_table(doc, "arm", ArmRef, str(p)),
+                   limits=_table(doc, "limits", Limits, str(p)), mpc=_table(doc, "mpc", MPCOptions, str(p)),
+                   weights=_table(doc, "weights", Weights, str(p)), plant=_table(doc, "plant", PlantOptions, str(p)))
+    return validate(task, str(p))

@@ -1,0 +1,17 @@
+"""The simulator: fixed-step C integration of the generated model with its ground
+contact, scenarios, logs and plots (issue 4).
+
+* ``variants``  — model variants (payload, wheel contact kind, points per wheel)
+  regenerated into the cache;
+* ``integrate`` — the C hot loop (integrator.c) and its ctypes face, and a
+  ``scipy.integrate.solve_ivp`` route for checking;
+* ``scenario``  — scenario files (scenarios/*.toml) and their validation;
+* ``simulate``  — running a scenario, the ``ssmm simulate`` command, the demo;
+* ``log``, ``plots`` — CSV log in the measured-log schema, PNG figures.
+
+Errors: ``ScenarioError`` (bad input, one line, exit 2) and
+``SimulationDiverged`` (a run stopped; the log is kept).
+"""
+from .errors import ScenarioError, SimulationDiverged
+
+__all__ = ["ScenarioError", "SimulationDiverged"]

@@ -1,0 +1,306 @@
+"""The fixed-step C hot loop (integrator.c) behind ctypes, and a solve_ivp route.
+
+``CSim(generated, name)`` compiles one shared library from the generated model
+source and ssmm/sim/integrator.c (a wrapper translation unit that #includes
+both, written into the cache; compiled once per source hash and flags) and
+offers:
+
+* ``integrate(x, nsteps, dt, tau, fext, ...)``: steps in place with inputs held
+  (the route for Python controllers and ``extra_forces``);
+* ``run(x, k0, nperiods, ...)``: a whole stretch under a ``Program`` (per-joint
+  PD / speed / torque tables), torques evaluated in C at every control period,
+  log rows written in C;
+* ``rhs``, ``control``, ``max_penetration`` (single evaluations).
+
+Methods: ``"euler"`` (semi-implicit / symplectic Euler with the exponential
+step of the tangential states, one right-hand side per step) and ``"rk4"``.
+``solve_ivp_route`` integrates the same right-hand side (C or NumPy) with
+``scipy.integrate.solve_ivp``, for checking short horizons.
+"""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import re
+from pathlib import Path
+
+import numpy as np
+
+from ..backends import GENERATED, cache_dir, compile_shared
+from ..io import write_atomic
+from .errors import ScenarioError
+
+HERE = Path(__file__).resolve().parent
+INTEGRATOR_C = HERE / "integrator.c"
+DEFAULT_FLAGS = ("-O2",)
+METHODS = {"euler": 0, "rk4": 1, "euler_explicit_u": 2}
+INFO_STATUS = {0: "ok", 1: "not finite", 2: "penetration"}
+
+_P = ctypes.POINTER(ctypes.c_double)
+_PI = ctypes.POINTER(ctypes.c_int)
+
+
+def _ptr(a):
+    return None if a is None else a.ctypes.data_as(_P)
+
+
+def _f64(a, n=None, name="array"):
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    if n is not None and a.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},), got {a.shape}")
+    return a
+
+
+def as_table(field: str, t, y) -> tuple[np.ndarray, np.ndarray]:
+    """A validated piecewise-linear table: finite, times non-decreasing, same length."""
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    y = np.atleast_1d(np.asarray(y, dtype=float))
+    if t.ndim != 1 or y.ndim != 1 or len(t) != len(y) or len(t) == 0:
+        raise ScenarioError(f"{field}: t and value must be non-empty lists of the same length "
+                            f"(got {t.size} and {y.size})")
+    for nm, a in (("t", t), ("value", y)):
+        bad = np.flatnonzero(~np.isfinite(a))
+        if bad.size:
+            raise ScenarioError(f"{field}.{nm}[{bad[0]}]: must be finite, got {float(a[bad[0]])!r}")
+    dec = np.flatnonzero(np.diff(t) < 0)
+    if dec.size:
+        i = dec[0] + 1
+        raise ScenarioError(f"{field}.t[{i}]: times must be sorted (non-decreasing), "
+                            f"got {float(t[i])!r} after {float(t[i - 1])!r}")
+    return t, y
+
+
+class Program:
+    """A control program evaluated in C: per joint j
+
+        tau_j = ff_j(t) + kp_j (qref_j(t) - q_j) + kd_j (vref_j(t) - dq_j) + gc_j g_j(q)
+
+    clipped to ±limit_j (limit 0: none); g(q) the static gravity torque.
+    ff, qref, vref: constants or (t, value) piecewise-linear tables."""
+
+    def __init__(self, ntau: int = 5):
+        self.ntau = ntau
+        self.gains = np.zeros((ntau, 4))
+        self.tables = [[None, None, None] for _ in range(ntau)]
+
+    def set(self, j: int, *, kp=0.0, kd=0.0, limit=0.0, gravity_compensation=0.0,
+            ff=None, qref=None, vref=None, field="control"):
+        self.gains[j] = (kp, kd, limit, float(gravity_compensation))
+        for m, tab in enumerate((ff, qref, vref)):
+            if tab is None:
+                continue
+            if np.isscalar(tab):
+                tab = ([0.0], [float(tab)])
+            self.tables[j][m] = as_table(f"{field}.{('ff', 'qref', 'vref')[m]}", *tab)
+        return self
+
+    def pack(self):
+        tabs = np.zeros(6 * self.ntau, dtype=np.int32)
+        tt, ty = [], []
+        off = 0
+        for j in range(self.ntau):
+            for m in range(3):
+                tab = self.tables[j][m]
+                if tab is None:
+                    continue
+                tabs[6 * j + 2 * m], tabs[6 * j + 2 * m + 1] = off, len(tab[0])
+                tt.extend(tab[0]); ty.extend(tab[1])
+                off += len(tab[0])
+        return (np.ascontiguousarray(self.gains.ravel()), tabs,
+                np.array(tt + [0.0], dtype=float), np.array(ty + [0.0], dtype=float))
+
+    def evaluate(self, t: float, q, v, gravity_torque=None) -> np.ndarray:
+        """The same law in NumPy (for checks)."""
+        def tab(x):
+            return 0.0 if x is None else float(np.interp(t, x[0], x[1]))
+        tau = np.zeros(self.ntau)
+        for j in range(self.ntau):
+            kp, kd, lim, gc = self.gains[j]
+            ff, qr, vr = self.tables[j]
+            u = tab(ff) + kp * (tab(qr) - q[7 + j]) + kd * (tab(vr) - v[6 + j])
+            if gc and gravity_torque is not None:
+                u += gc * gravity_torque[6 + j]
+            tau[j] = np.clip(u, -lim, lim) if lim > 0 else u
+        return tau
+
+
+def _header_sizes(header: Path, name: str) -> dict:
+    """NQ, NV, NB from the header's defines; the number of contact points from
+    the declared size of state_derivative's lam output (SSMM_<NAME>_NCONTACT
+    counts the polygon points even for a continuous rim)."""
+    text = header.read_text()
+    out = {}
+    for key in ("NQ", "NV", "NB"):
+        m = re.search(rf"#define SSMM_{name.upper()}_{key} (\d+)", text)
+        if not m:
+            raise RuntimeError(f"{header}: no SSMM_{name.upper()}_{key}")
+        out[key] = int(m.group(1))
+    m = re.search(r"/\* state_derivative:.*?\*   lam: (\d+)", text, re.S)
+    if not m:
+        raise RuntimeError(f"{header}: no state_derivative with a lam output")
+    out["NC"] = int(m.group(1))
+    return out
+
+
+_LIBS: dict = {}
+
+
+def wrapper_source(generated: Path, name: str) -> str:
+    src = (generated / "c" / f"ssmm_{name}.c").resolve()
+    hdr = src.with_suffix(".h")
+    nc = _header_sizes(hdr, name)["NC"]
+    h = hashlib.sha256(src.read_bytes() + hdr.read_bytes() + INTEGRATOR_C.read_bytes()).hexdigest()
+    up = name.upper()
+    return (f"/* ssmm simulator for model {name}: {src} + {INTEGRATOR_C.name}; sources sha256 {h} */\n"
+            f'#include "{src}"\n'
+            f"#define SSMM_NQ SSMM_{up}_NQ\n#define SSMM_NV SSMM_{up}_NV\n"
+            f"#define SSMM_NB SSMM_{up}_NB\n#define SSMM_NC {nc}\n"
+            + "".join(f"#define SSMM_{f.upper()} ssmm_{name}_{f}\n"
+                      for f in ("state_derivative", "configuration_rate", "contact_kinematics",
+                                "forward_dynamics", "inverse_dynamics", "mass_matrix"))
+            + f'#include "{INTEGRATOR_C}"\n')
+
+
+def build_library(generated: Path = GENERATED, name: str = "cat262c", flags=DEFAULT_FLAGS) -> Path:
+    text = wrapper_source(Path(generated), name)
+    key = hashlib.sha256(text.encode()).hexdigest()[:16]
+    wrapper = cache_dir() / "sim" / f"ssmm_sim_{name}_{key}.c"
+    if not wrapper.is_file() or wrapper.read_text() != text:
+        write_atomic(wrapper, text)
+    return compile_shared(wrapper, tuple(flags))
+
+
+class CSim:
+    """The compiled simulator of one generated model (see the module docstring)."""
+
+    def __init__(self, generated: Path | str = GENERATED, name: str = "cat262c", flags=DEFAULT_FLAGS):
+        generated = Path(generated)
+        self.generated, self.name, self.flags = generated, name, tuple(flags)
+        s = _header_sizes(generated / "c" / f"ssmm_{name}.h", name)
+        self.nq, self.nv, self.nb, self.nc = s["NQ"], s["NV"], s["NB"], s["NC"]
+        self.ntau = self.nv - 6
+        self.nx = self.nq + self.nv + 2 * self.nc
+        self.nstats = 7 + 2 * self.nb
+        self.log_width = 1 + self.nq + self.nv + self.ntau + 3 + self.nb
+        key = (str(generated.resolve()), name, self.flags)
+        if key not in _LIBS:
+            _LIBS[key] = ctypes.CDLL(str(build_library(generated, name, flags)))
+        lib = self.lib = _LIBS[key]
+        d, i, l_ = ctypes.c_double, ctypes.c_int, ctypes.c_long
+        lib.ssmm_sim_integrate.argtypes = [_P, i, d, i, _P, _P, _P, _P, _P, d, _P, _P, _P, _P]
+        lib.ssmm_sim_integrate.restype = i
+        lib.ssmm_sim_run.argtypes = [_P, l_, i, i, d, i, _P, _PI, _P, _P, _P, _P, _P, _P, d, i, _P,
+                                     _PI, _P, _P]
+        lib.ssmm_sim_run.restype = i
+        lib.ssmm_sim_control.argtypes = [d, _P, _P, _PI, _P, _P, _P, _P]
+        lib.ssmm_sim_rhs.argtypes = [_P, _P, _P, _P, _P, _P, _P, _P, _P, _P]
+        lib.ssmm_sim_mass_matrix.argtypes = [_P, _P]
+        lib.ssmm_sim_max_penetration.argtypes = [_P, _P, _PI]
+        lib.ssmm_sim_max_penetration.restype = d
+        lib.ssmm_sim_time_rhs.argtypes = [_P, i, _P, _P, _P, _P, i, i]
+        lib.ssmm_sim_time_rhs.restype = d
+        sizes = (ctypes.c_int * 6)()
+        lib.ssmm_sim_sizes(sizes)
+        assert tuple(sizes) == (self.nq, self.nv, self.nb, self.nc, self.nx, self.nstats), tuple(sizes)
+
+    # --- single evaluations ------------------------------------------------------
+    def rhs(self, x, tau, fext, gravity, ground, damping=None):
+        """(xdot, fn per body, imu, lam per point) at x."""
+        x = _f64(x, self.nx, "x")
+        xdot, fn = np.empty(self.nx), np.empty(self.nb)
+        imu, lam = np.empty(3), np.empty(self.nc)
+        self.lib.ssmm_sim_rhs(_ptr(x), _ptr(_f64(tau, self.ntau, "tau")), _ptr(_f64(fext, 6 * self.nb, "fext")),
+                              _ptr(_f64(gravity, 3, "gravity")), _ptr(_f64(ground, 7, "ground")),
+                              _ptr(None if damping is None else _f64(damping, self.nv, "damping")),
+                              _ptr(xdot), _ptr(fn), _ptr(imu), _ptr(lam))
+        return xdot, fn, imu, lam
+
+    def control(self, t: float, x, packed, gravity) -> np.ndarray:
+        gains, tabs, tt, ty = packed
+        tau = np.empty(self.ntau)
+        self.lib.ssmm_sim_control(float(t), _ptr(_f64(x, self.nx, "x")), _ptr(gains),
+                                  tabs.ctypes.data_as(_PI), _ptr(tt), _ptr(ty),
+                                  _ptr(_f64(gravity, 3, "gravity")), _ptr(tau))
+        return tau
+
+    def mass_matrix(self, q) -> np.ndarray:
+        H = np.empty((self.nv, self.nv))
+        self.lib.ssmm_sim_mass_matrix(_ptr(_f64(q, self.nq, "q")), _ptr(H))
+        return H
+
+    def max_penetration(self, x, ground) -> tuple[float, int]:
+        which = ctypes.c_int(-1)
+        d = self.lib.ssmm_sim_max_penetration(_ptr(_f64(x, self.nx, "x")), _ptr(_f64(ground, 7, "ground")),
+                                              ctypes.byref(which))
+        return d, which.value
+
+    def time_rhs(self, xs, tau, fext, gravity, ground, n: int, which: int = 0) -> float:
+        """Call state_derivative (which=0) or forward_dynamics (1) n times in C,
+        cycling through the states xs (m, nx)."""
+        xs = np.ascontiguousarray(np.atleast_2d(xs), dtype=float)
+        assert xs.shape[1] == self.nx
+        return self.lib.ssmm_sim_time_rhs(_ptr(xs), xs.shape[0], _ptr(_f64(tau, self.ntau)),
+                                          _ptr(_f64(fext, 6 * self.nb)), _ptr(_f64(gravity, 3)),
+                                          _ptr(_f64(ground, 7)), int(n), int(which))
+
+    # --- stepping ------------------------------------------------------------------
+    def integrate(self, x: np.ndarray, nsteps: int, dt: float, tau, fext, gravity, ground, method="euler",
+                  damping=None, max_penetration=0.05, stats=None):
+        """Step x (float64, contiguous, modified in place) nsteps times with the inputs
+        held.  Returns (steps done, fn, imu at the first step, info[4])."""
+        fn, imu, info = np.empty(self.nb), np.empty(3), np.zeros(4)
+        done = self.lib.ssmm_sim_integrate(
+            _ptr(x), int(nsteps), float(dt), METHODS[method], _ptr(_f64(tau, self.ntau, "tau")),
+            _ptr(_f64(fext, 6 * self.nb, "fext")), _ptr(_f64(gravity, 3, "gravity")),
+            _ptr(_f64(ground, 7, "ground")), _ptr(None if damping is None else _f64(damping, self.nv)),
+            float(max_penetration), _ptr(fn), _ptr(imu), _ptr(stats), _ptr(info))
+        return done, fn, imu, info
+
+    def run(self, x: np.ndarray, k0: int, nperiods: int, steps_per_period: int, dt: float, packed,
+            fext, gravity, ground, method="euler", damping=None, max_penetration=0.05, log_every=0,
+            stats=None):
+        """Run nperiods control periods under a packed Program.  Returns
+        (periods done, log rows (n, log_width), info[4])."""
+        gains, tabs, tt, ty = packed
+        nrows = nperiods // log_every + 1 if log_every > 0 else 0
+        log = np.empty((max(nrows, 1), self.log_width))
+        nlog, info = ctypes.c_int(0), np.zeros(4)
+        done = self.lib.ssmm_sim_run(
+            _ptr(x), int(k0), int(nperiods), int(steps_per_period), float(dt), METHODS[method],
+            _ptr(gains), tabs.ctypes.data_as(_PI), _ptr(tt), _ptr(ty), _ptr(_f64(fext, 6 * self.nb, "fext")),
+            _ptr(_f64(gravity, 3, "gravity")), _ptr(_f64(ground, 7, "ground")),
+            _ptr(None if damping is None else _f64(damping, self.nv)), float(max_penetration),
+            int(log_every), _ptr(log), ctypes.byref(nlog), _ptr(stats), _ptr(info))
+        return done, log[:nlog.value].copy(), info
+
+
+def load_sim(generated: Path | str = GENERATED, name: str = "cat262c", flags=DEFAULT_FLAGS) -> CSim:
+    return CSim(generated, name, flags)
+
+
+def solve_ivp_route(sim: CSim, x0, t_span, tau_fn, gravity, ground, fext_fn=None, rhs="c",
+                    method="LSODA", rtol=1e-9, atol=1e-12, t_eval=None, max_step=np.inf, **kw):
+    """Integrate x' = f(x) with scipy.integrate.solve_ivp (no quaternion
+    normalisation, inputs evaluated at every call: no hold).  rhs = "c" uses the
+    compiled state_derivative, "numpy" the generated NumPy module.
+    tau_fn(t, q, v) -> tau; fext_fn(t, q, v) -> fext (36) or None."""
+    from scipy.integrate import solve_ivp
+    nq, nv = sim.nq, sim.nv
+    zero_fext = np.zeros(6 * sim.nb)
+    if rhs == "numpy":
+        from ..backends import load_model
+        npm = load_model(sim.name, "numpy", sim.generated)
+
+        def f_rhs(x, tau, fext):
+            return npm.state_derivative(x, tau, fext, gravity, ground)[0]
+    else:
+        def f_rhs(x, tau, fext):
+            return sim.rhs(x, tau, fext, gravity, ground)[0]
+
+    def f(t, x):
+        q, v = x[:nq], x[nq:nq + nv]
+        fext = zero_fext if fext_fn is None else fext_fn(t, q, v)
+        return f_rhs(x, tau_fn(t, q, v), fext)
+
+    return solve_ivp(f, t_span, np.asarray(x0, dtype=float), method=method, rtol=rtol, atol=atol,
+                     t_eval=t_eval, max_step=max_step, **kw)

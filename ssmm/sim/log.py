@@ -1,0 +1,77 @@
+"""The simulation log: CSV in the schema of measured logs, plus simulation-only columns.
+
+Columns (measured-log schema, in this order)::
+
+    t, x, y, z, qw, qx, qy, qz, wx, wy, wz, vx, vy, vz,
+    q_fl, q_fr, q_rl, q_rr, q_arm, dq_fl, dq_fr, dq_rl, dq_rr, dq_arm,
+    tau_fl, tau_fr, tau_rl, tau_rr, tau_arm, acc_x, acc_y, acc_z
+
+then, for simulation only, ``fn_fl, fn_fr, fn_rl, fn_rr`` (total normal force of
+each wheel).  Units SI; x, y, z and the quaternion (F1 -> world) are the base
+pose, w and v the base angular velocity and the velocity of the F1 origin in F1,
+q_*/dq_* joint angles and rates, tau_* applied joint torques, acc_* the IMU
+specific force (acceleration minus gravity) at the F1 origin in F1.  A joint
+``wheel_xx`` gives the column suffix ``xx``; other joints keep their name.
+
+Rows are written with ``repr`` of each float (shortest round-trip form), so the
+same run gives a byte-identical file; the time column is rounded to 1e-9 s.
+The file is written atomically.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..io import write_atomic
+
+BASE_COLUMNS = ["t", "x", "y", "z", "qw", "qx", "qy", "qz", "wx", "wy", "wz", "vx", "vy", "vz"]
+
+
+def short(joint: str) -> str:
+    return joint[len("wheel_"):] if joint.startswith("wheel_") else joint
+
+
+def columns(joint_names, wheel_names) -> list[str]:
+    j = [short(n) for n in joint_names]
+    return (BASE_COLUMNS + [f"q_{n}" for n in j] + [f"dq_{n}" for n in j] + [f"tau_{n}" for n in j]
+            + ["acc_x", "acc_y", "acc_z"] + [f"fn_{short(n)}" for n in wheel_names])
+
+
+MEASURED_COLUMNS = columns(("wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr", "arm"), ())
+SIM_COLUMNS = ["fn_fl", "fn_fr", "fn_rl", "fn_rr"]
+
+
+def table(rows: np.ndarray, nq: int, nv: int, wheel_bodies) -> np.ndarray:
+    """Log rows of the C loop [t, q, v, tau, imu, fn per body] -> the columns above
+    (base pose, base velocities, joint angles, joint rates, ...)."""
+    rows = np.atleast_2d(rows)
+    ntau = nv - 6
+    iv = 1 + nq
+    i_fn = 1 + nq + nv + ntau + 3
+    idx = ([0] + list(range(1, 8)) + list(range(iv, iv + 6)) + list(range(8, 1 + nq))
+           + list(range(iv + 6, iv + nv)) + list(range(1 + nq + nv, i_fn)) + [i_fn + b for b in wheel_bodies])
+    return rows[:, idx]
+
+
+def format_csv(cols: list[str], data: np.ndarray) -> str:
+    out = [",".join(cols)]
+    for r in data:
+        vals = [repr(round(float(r[0]), 9))] + [repr(float(x)) for x in r[1:]]
+        out.append(",".join(vals))
+    return "\n".join(out) + "\n"
+
+
+def write_log(path: Path | str, cols: list[str], data: np.ndarray) -> Path:
+    path = Path(path)
+    write_atomic(path, format_csv(cols, data))
+    return path
+
+
+def read_log(path: Path | str) -> dict[str, np.ndarray]:
+    """column name -> values."""
+    path = Path(path)
+    with open(path, encoding="utf-8") as fh:
+        header = fh.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return {c: data[:, i] for i, c in enumerate(header)}

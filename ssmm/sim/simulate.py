@@ -1,0 +1,496 @@
+"""Running simulations: the ``Simulator``, scenarios, the ``ssmm simulate`` command, the demo.
+
+Python use::
+
+    from ssmm.sim.simulate import Simulator, TorqueTable
+    sim = Simulator()                                  # built-in CAT 262C, generated/
+    x0 = sim.initial_state(arm=0.0)                    # wheels at their static sink
+    ctl = sim.program()                                # or a callable tau(t, q, v), an object
+    ctl.set(4, kp=2e5, kd=5e4, gravity_compensation=1, qref=0.0)   # with .torque(t, q, v),
+    ctl.set(0, kd=2000, vref=([0, 1], [0, 4.4]), limit=3000)      # or a TorqueTable
+    sim.settle(x0, ctl)                                # damped settling into equilibrium
+    traj = sim.run(x0, 5.0, ctl, extra_forces=None)    # extra_forces(t, q, v) -> fext (36) or Q (nv)
+    traj.write("out.csv")
+
+Inputs are held over each control period (zero-order hold).  A ``Program``
+(per-joint PD / speed / torque tables, also what scenario files describe) is
+evaluated in C and the whole run stays in C; Python controllers and
+``extra_forces`` are called once per control period, with the C loop running
+the steps in between.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..backends import GENERATED
+from . import log as simlog
+from .errors import ScenarioError, SimulationDiverged
+from .integrate import DEFAULT_FLAGS, METHODS, CSim, Program, as_table
+
+FLAT = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+SETTLE_RATE = 350.0      # 1/s: settling damping c = SETTLE_RATE * diag(H(q0))
+
+
+class TorqueTable:
+    """Joint torques piecewise linear in time: t (N,) sorted, tau (N, ntau), no NaN."""
+
+    def __init__(self, t, tau):
+        t = np.asarray(t, dtype=float)
+        tau = np.asarray(tau, dtype=float)
+        if tau.ndim != 2 or tau.shape[0] != t.shape[0]:
+            raise ScenarioError(f"torque table: tau must have shape (len(t), joints), got {tau.shape} "
+                                f"for {t.shape[0]} times")
+        for j in range(tau.shape[1]):
+            as_table(f"torque table column {j}", t, tau[:, j])
+        self.t, self.tau = t, tau
+
+    def program(self, ntau: int) -> Program:
+        if self.tau.shape[1] != ntau:
+            raise ScenarioError(f"torque table: expected {ntau} joint columns, got {self.tau.shape[1]}")
+        p = Program(ntau)
+        for j in range(ntau):
+            p.set(j, ff=(self.t, self.tau[:, j]), field=f"torque table column {j}")
+        return p
+
+
+@dataclass
+class Trajectory:
+    """The logged run: rows [t, q, v, tau, imu, fn per body] at the log rate."""
+    rows: np.ndarray
+    nq: int
+    nv: int
+    joint_names: tuple
+    wheel_bodies: tuple
+    wheel_names: tuple
+    diverged: SimulationDiverged | None = None
+    stats: dict = field(default_factory=dict)
+    wall_time: float = 0.0
+    cpu_time: float = 0.0
+    final_state: np.ndarray | None = None     # full state [q, v, u] at the end of the run
+
+    @property
+    def t(self):
+        return self.rows[:, 0]
+
+    @property
+    def q(self):
+        return self.rows[:, 1:1 + self.nq]
+
+    @property
+    def v(self):
+        return self.rows[:, 1 + self.nq:1 + self.nq + self.nv]
+
+    @property
+    def tau(self):
+        i = 1 + self.nq + self.nv
+        return self.rows[:, i:i + self.nv - 6]
+
+    @property
+    def imu(self):
+        i = 1 + self.nq + 2 * self.nv - 6
+        return self.rows[:, i:i + 3]
+
+    @property
+    def fn(self):
+        """normal force per body (all bodies)."""
+        return self.rows[:, 1 + self.nq + 2 * self.nv - 3:]
+
+    @property
+    def fn_wheels(self):
+        return self.fn[:, list(self.wheel_bodies)]
+
+    def columns(self):
+        return simlog.columns(self.joint_names, self.wheel_names)
+
+    def table(self):
+        return simlog.table(self.rows, self.nq, self.nv, self.wheel_bodies)
+
+    def write(self, path) -> Path:
+        return simlog.write_log(path, self.columns(), self.table())
+
+
+_MODELS: dict = {}
+
+
+def load_tree(path) -> tuple:
+    """(Model, numeric Tree) of a model file, cached by path and modification time."""
+    from derive.model import build_tree, load_model
+    path = Path(path)
+    st = path.stat()
+    key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+    if key not in _MODELS:
+        m = load_model(path)
+        _MODELS[key] = (m, build_tree(m))
+    return _MODELS[key]
+
+
+class Simulator:
+    """The simulator of one generated model (see the module docstring)."""
+
+    def __init__(self, generated: Path | str = GENERATED, name: str = "cat262c", model_path=None, *,
+                 gravity=None, ground=FLAT, dt: float = 2.5e-4, method: str = "euler",
+                 control_period: float = 1e-3, max_penetration: float = 0.05, flags=DEFAULT_FLAGS):
+        from derive.model import DEFAULT_MODEL
+        self.model, tree = load_tree(model_path if model_path is not None else DEFAULT_MODEL)
+        self.c = CSim(generated, name, flags)
+        self.nq, self.nv, self.nb, self.nc = self.c.nq, self.c.nv, self.c.nb, self.c.nc
+        if self.model.nq != self.nq or self.model.nv != self.nv:
+            raise ScenarioError(f"model file {self.model.path} does not match the generated code in {generated}")
+        self.body_names = tree.names
+        self.joint_names = tree.names[1:]
+        self.point_body = [i for i in range(tree.nb)
+                           for _ in range(len(tree.contact_points[i]) + (tree.rims[i] is not None))]
+        if len(self.point_body) != self.nc:
+            raise ScenarioError(f"model file {self.model.path}: {len(self.point_body)} contact points, "
+                                f"generated code {self.nc}")
+        self.wheel_bodies = tuple(i for i, b in enumerate(self.model.bodies) if b.contact_kind == "rim")
+        self.wheel_names = tuple(self.body_names[i] for i in self.wheel_bodies)
+        self.gravity = np.array(self.model.gravity if gravity is None else gravity, dtype=float)
+        self.ground = np.array(ground, dtype=float)
+        if method not in METHODS:
+            raise ScenarioError(f"method: must be one of {', '.join(METHODS)}, got {method!r}")
+        self.dt, self.method, self.control_period = float(dt), method, float(control_period)
+        self.max_penetration = float(max_penetration)
+        self.spp = _steps(self.control_period, self.dt)
+        self.zero_fext = np.zeros(6 * self.nb)
+
+    # --- states and inputs ------------------------------------------------------------
+    def program(self) -> Program:
+        return Program(self.nv - 6)
+
+    def initial_state(self, x=0.0, y=0.0, yaw=0.0, z="auto", arm=0.0, joints=None) -> np.ndarray:
+        """A state at rest: base at (x, y) with heading yaw, level; joint angles
+        (arm angle ``arm``, or all of ``joints``); ``z="auto"`` puts the deepest
+        contact point at the static sink of an even load on the wheels."""
+        s = np.zeros(self.c.nx)
+        s[0], s[1] = x, y
+        s[3], s[6] = math.cos(yaw / 2), math.sin(yaw / 2)
+        if joints is not None:
+            s[7:self.nq] = joints
+        elif "arm" in self.joint_names:
+            s[7 + self.joint_names.index("arm")] = arm
+        if z == "auto":
+            s[2] = 0.0
+            d0, _ = self.c.max_penetration(s, self.ground)      # depth of the lowest point at z = 0
+            mass = self.c.mass_matrix(s[:self.nq])[3, 3]
+            n = max(len(self.wheel_bodies), 1)
+            load = mass * float(np.linalg.norm(self.gravity)) / n
+            s[2] = d0 - (load / self.model.contact.stiffness) ** (2 / 3)
+        else:
+            s[2] = float(z)
+        return s
+
+    def _route(self, controller):
+        """('program', packed) or ('python', f(t, q, v) -> tau)."""
+        ntau = self.nv - 6
+        if controller is None:
+            controller = Program(ntau)
+        if isinstance(controller, TorqueTable):
+            controller = controller.program(ntau)
+        if isinstance(controller, Program):
+            packed = controller.pack()
+            return "program", packed
+        f = getattr(controller, "torque", None) or controller
+        if not callable(f):
+            raise ScenarioError("controller: expected a Program, a TorqueTable, a callable tau(t, q, v) "
+                                "or an object with a method torque(t, q, v)")
+
+        def tau_of(t, q, v):
+            tau = np.asarray(f(t, q, v), dtype=float)
+            if tau.shape != (ntau,) or not np.all(np.isfinite(tau)):
+                raise ScenarioError(f"controller: at t = {t:g} s returned {tau!r}; expected {ntau} finite torques")
+            return tau
+        return "python", tau_of
+
+    def _extra(self, extra_forces, t, q, v, tau):
+        if extra_forces is None:
+            return self.zero_fext, tau
+        e = np.asarray(extra_forces(t, q, v), dtype=float)
+        if not np.all(np.isfinite(e)):
+            raise ScenarioError(f"extra_forces: at t = {t:g} s returned a non-finite value")
+        if e.shape == (6 * self.nb,):
+            return e, tau
+        if e.shape == (self.nv,):
+            fext = self.zero_fext.copy()
+            fext[:6] = e[:6]                 # generalized force of the free joint = wrench on the base in F1
+            return fext, tau + e[6:]
+        raise ScenarioError(f"extra_forces: expected {6 * self.nb} (fext) or {self.nv} (generalized forces) "
+                            f"values, got shape {e.shape}")
+
+    # --- settling ---------------------------------------------------------------------
+    def settle(self, x: np.ndarray, controller=None, duration: float = 0.5, rate: float = SETTLE_RATE,
+               extra_forces=None) -> np.ndarray:
+        """Damped settling in place: the controller at t = 0 (time frozen) plus a
+        generalized damping -rate diag(H(q0)) v, for `duration` seconds."""
+        if duration <= 0:
+            return x
+        damping = rate * np.diag(self.c.mass_matrix(x[:self.nq])).copy()
+        nper = max(int(round(duration / self.control_period)), 1)
+        kind, ctl = self._route(controller)
+        if kind == "program" and extra_forces is None:
+            frozen = _freeze(ctl, self.c, x, self.gravity)
+            done, _, info = self.c.run(x, 0, nper, self.spp, self.dt, frozen, self.zero_fext, self.gravity,
+                                       self.ground, self.method, damping, self.max_penetration)
+            if info[0]:
+                raise self._diverged(info, 0.0, during="settling")
+            return x
+        for _ in range(nper):
+            q, v = x[:self.nq].copy(), x[self.nq:self.nq + self.nv].copy()
+            tau = (self.c.control(0.0, x, ctl, self.gravity) if kind == "program" else ctl(0.0, q, v))
+            fext, tau = self._extra(extra_forces, 0.0, q, v, tau)
+            done, _, _, info = self.c.integrate(x, self.spp, self.dt, tau, fext, self.gravity, self.ground,
+                                                self.method, damping, self.max_penetration)
+            if info[0]:
+                raise self._diverged(info, 0.0, during="settling")
+        return x
+
+    # --- the run ----------------------------------------------------------------------
+    def run(self, x0: np.ndarray, duration: float, controller=None, extra_forces=None,
+            log_rate: float = 100.0, progress=None, stats_after: float | None = None,
+            chunk: float = 0.1) -> Trajectory:
+        """Simulate from x0 (copied) for `duration` s; log rows every 1/log_rate s,
+        t = 0 and t = duration included.  A divergence ends the run early: the
+        trajectory holds the rows up to it and ``diverged`` the exception.
+        stats_after: accumulate per-step statistics (no-load share per body,
+        vertical acceleration mean/std) from that time on."""
+        if not duration > 0 or not math.isfinite(duration):
+            raise ScenarioError(f"duration: must be positive, got {duration!r}")
+        every = _steps(1.0 / log_rate, self.control_period, "log_rate", "control period")
+        x = np.array(x0, dtype=float)
+        nper = _steps_round(duration, self.control_period)
+        kind, ctl = self._route(controller)
+        stats = np.zeros(self.c.nstats)
+        k_stats = None if stats_after is None else int(math.ceil(stats_after / self.control_period - 1e-9))
+        rows, diverged = [], None
+        per_chunk = max(int(round(chunk / self.control_period)), 1)
+        if k_stats is not None:
+            per_chunk = math.gcd(per_chunk, k_stats) if k_stats > 0 else per_chunk
+        if progress:
+            progress(0.0, 0.0, duration)
+        c0, w0 = time.thread_time(), time.perf_counter()
+        k = 0
+        while k < nper and diverged is None:
+            n = min(per_chunk, nper - k)
+            st = stats if (k_stats is not None and k >= k_stats) else None
+            if kind == "program" and extra_forces is None:
+                done, r, info = self.c.run(x, k, n, self.spp, self.dt, ctl, self.zero_fext, self.gravity,
+                                           self.ground, self.method, None, self.max_penetration, every, st)
+                rows.append(r)
+            else:
+                done, info = 0, np.zeros(4)
+                for p in range(n):
+                    kk = k + p
+                    t = kk * self.spp * self.dt
+                    q, v = x[:self.nq].copy(), x[self.nq:self.nq + self.nv].copy()
+                    tau = (self.c.control(t, x, ctl, self.gravity) if kind == "program" else ctl(t, q, v))
+                    fext, tau_all = self._extra(extra_forces, t, q, v, tau)
+                    before = x[:self.nq + self.nv].copy()
+                    nd, fnb, imu, info = self.c.integrate(x, self.spp, self.dt, tau_all, fext, self.gravity,
+                                                          self.ground, self.method, None,
+                                                          self.max_penetration, st)
+                    if kk % every == 0:
+                        rows.append(np.concatenate([[t], before, tau, imu, fnb])[None, :])
+                    if info[0]:
+                        info[3] = kk * self.spp + nd
+                        break
+                    done += 1
+            if info[0]:
+                diverged = self._diverged(info, None)
+            k += done if diverged is None else n
+            if progress:
+                progress(min(k, nper) / nper, min(k, nper) * self.control_period, duration)
+        if diverged is None and nper % every == 0:
+            t = nper * self.spp * self.dt
+            q, v = x[:self.nq].copy(), x[self.nq:self.nq + self.nv].copy()
+            tau = (self.c.control(t, x, ctl, self.gravity) if kind == "program" else ctl(t, q, v))
+            fext, tau_all = self._extra(extra_forces, t, q, v, tau)
+            _, fnb, imu, _ = self.c.rhs(x, tau_all, fext, self.gravity, self.ground)
+            rows.append(np.concatenate([[t], x[:self.nq + self.nv], tau, imu, fnb])[None, :])
+        cpu, wall = time.thread_time() - c0, time.perf_counter() - w0
+        rows = np.vstack(rows) if rows else np.zeros((0, self.c.log_width))
+        return Trajectory(rows, self.nq, self.nv, self.joint_names, self.wheel_bodies, self.wheel_names,
+                          diverged, _stats(stats, self.nb, self.body_names), wall, cpu, x)
+
+    def _diverged(self, info, t, during=None) -> SimulationDiverged:
+        status, idx, val, step = int(info[0]), int(info[1]), float(info[2]), int(info[3])
+        if t is None:
+            t = step * self.dt
+        if status == 2:
+            body = self.body_names[self.point_body[idx]] if 0 <= idx < len(self.point_body) else "?"
+            quantity = (f"penetration of contact point {idx} ({body}) {val:.4g} m exceeds the limit "
+                        f"{self.max_penetration:g} m")
+        else:
+            quantity = f"state {self.state_name(idx)} is {val!r}"
+        where = f" during settling" if during else ""
+        return SimulationDiverged(f"simulation diverged{where} at t = {t:.6g} s: {quantity}", t, quantity)
+
+    def state_name(self, i: int) -> str:
+        nq, nv = self.nq, self.nv
+        qn = ["x", "y", "z", "qw", "qx", "qy", "qz"] + [f"q_{simlog.short(j)}" for j in self.joint_names]
+        vn = ["wx", "wy", "wz", "vx", "vy", "vz"] + [f"dq_{simlog.short(j)}" for j in self.joint_names]
+        if i < nq:
+            return qn[i]
+        if i < nq + nv:
+            return vn[i - nq]
+        k = (i - nq - nv) // 2
+        body = self.body_names[self.point_body[k]] if k < len(self.point_body) else "?"
+        return f"u[{i - nq - nv}] (tangential state of contact point {k}, {body})"
+
+
+def _freeze(packed, c: CSim, x, gravity):
+    """The program with every table held at its t = 0 value."""
+    gains, tabs, tt, ty = packed
+    ty = ty.copy()
+    for j in range(len(tabs) // 6):
+        for m in range(3):
+            off, n = tabs[6 * j + 2 * m], tabs[6 * j + 2 * m + 1]
+            if n:
+                ty[off:off + n] = ty[off]
+    return gains, tabs, tt, ty
+
+
+def _steps(a: float, b: float, what_a: str = "control_period", what_b: str = "dt") -> int:
+    r = a / b
+    n = round(r)
+    if n < 1 or abs(r - n) > 1e-9 * max(1.0, r):
+        raise ScenarioError(f"{what_a}: {a!r} s is not a whole number of {what_b} steps ({b!r} s)")
+    return int(n)
+
+
+def _steps_round(duration: float, period: float) -> int:
+    return max(int(round(duration / period)), 1)
+
+
+def _stats(s: np.ndarray, nb: int, names) -> dict:
+    n = s[0]
+    if n == 0:
+        return {}
+    mean = s[1 + nb:4 + nb] / n
+    var = np.maximum(s[4 + nb:7 + nb] / n - mean ** 2, 0)
+    return {"steps": int(n), "no_load_share": {names[b]: s[1 + b] / n for b in range(nb)},
+            "imu_mean": mean, "imu_std": np.sqrt(var),
+            "fn_mean": {names[b]: s[7 + nb + b] / n for b in range(nb)}}
+
+
+# --- scenarios ----------------------------------------------------------------------------
+def simulator_for(scn, model_path=None, dt=None, progress_msg=None) -> Simulator:
+    from .variants import variant
+    gen, name, mpath = variant(model_path, scn.model, progress=progress_msg)
+    return Simulator(gen, name, mpath, gravity=scn.gravity, ground=scn.ground,
+                     dt=scn.dt if dt is None else dt, method=scn.method,
+                     control_period=scn.control_period, max_penetration=scn.max_penetration)
+
+
+def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None, progress_msg=None,
+                 stats_after=None, sim: Simulator | None = None) -> tuple[Trajectory, Simulator]:
+    """Simulate a loaded scenario (ssmm.sim.scenario.load).  Returns the trajectory
+    (check ``.diverged``) and the simulator."""
+    if duration is not None and (not duration > 0 or not math.isfinite(duration)):
+        raise ScenarioError(f"--duration: must be positive, got {duration!r}")
+    if dt is not None and (not dt > 0 or not math.isfinite(dt)):
+        raise ScenarioError(f"--dt: must be positive, got {dt!r}")
+    if dt is not None:
+        _steps(scn.control_period, dt, "--dt: control_period", "--dt")
+    sim = sim or simulator_for(scn, model_path, dt, progress_msg)
+    ini = scn.initial
+    x0 = sim.initial_state(x=ini.get("x", 0.0), y=ini.get("y", 0.0), yaw=ini.get("yaw", 0.0),
+                           z=ini.get("z", "auto"), arm=ini.get("arm", 0.0))
+    prog = scn.program(sim.nv - 6, sim.joint_names)
+    sim.settle(x0, prog, ini.get("settle", 0.5))
+    traj = sim.run(x0, scn.duration if duration is None else duration, prog, log_rate=scn.log_rate,
+                   progress=progress, stats_after=stats_after)
+    return traj, sim
+
+
+class ProgressBar:
+    """A plain-text progress bar on stderr (redrawn in place on a terminal, a line
+    every 10 % otherwise)."""
+
+    def __init__(self, label: str, stream=None, width: int = 30):
+        self.label, self.stream, self.width = label, stream or sys.stderr, width
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.last, self.t0 = -1, time.perf_counter()
+
+    def __call__(self, frac: float, t: float, total: float):
+        if frac == 0:
+            self.t0 = time.perf_counter()
+            return
+        pct = int(frac * 100)
+        if not self.tty and pct // 10 == self.last // 10 and frac < 1:
+            return
+        if self.tty and pct == self.last and frac < 1:
+            return
+        self.last = pct
+        n = int(frac * self.width)
+        el = time.perf_counter() - self.t0
+        line = (f"{self.label} [{'#' * n}{'.' * (self.width - n)}] {pct:3d}%  t = {t:.2f}/{total:g} s  "
+                f"({el:.1f} s, {t / el if el > 0 else 0:.1f}x real time)")
+        if self.tty:
+            self.stream.write("\r" + line + ("\n" if frac >= 1 else ""))
+        else:
+            self.stream.write(line + "\n")
+        self.stream.flush()
+
+
+def cmd_simulate(args) -> int:
+    from . import scenario as scenario_mod
+    scn = scenario_mod.load(args.scenario)
+    model_path = args.model if getattr(args, "model", None) else None
+    bar = None if args.no_progress else ProgressBar(scn.name)
+    traj, sim = run_scenario(scn, model_path=model_path, duration=args.duration, dt=args.dt, progress=bar,
+                             progress_msg=lambda m: print(m, file=sys.stderr))
+    out = traj.write(args.out)
+    print(f"{out}: {len(traj.rows)} rows, t = 0 .. {traj.t[-1]:g} s ({traj.wall_time:.2f} s, "
+          f"{traj.t[-1] / max(traj.wall_time, 1e-9):.1f}x real time, dt = {sim.dt:g} s, {sim.method})")
+    if args.plot:
+        from .plots import plot_log
+        for p in plot_log(out, args.plot, title=scn.name):
+            print(p)
+    if traj.diverged is not None:
+        raise SimulationDiverged(f"{traj.diverged}; log kept up to t = {traj.t[-1]:g} s in {out}",
+                                 traj.diverged.time, traj.diverged.quantity, out)
+    return 0
+
+
+def add_parser(sub, add) -> None:
+    """Register ``ssmm simulate`` (called from ssmm/cli.py's build_parser)."""
+    from .scenario import available
+    s = add("simulate", cmd_simulate, "simulate a scenario (scenarios/*.toml) and write a CSV log")
+    s.add_argument("--scenario", required=True,
+                   help=f"scenario name ({', '.join(available())}) or a .toml file")
+    s.add_argument("--out", required=True, help="CSV log to write")
+    s.add_argument("--duration", type=float, help="simulated time [s] (default: the scenario's)")
+    s.add_argument("--dt", type=float, help="integration step [s] (default: the scenario's)")
+    s.add_argument("--plot", metavar="DIR", help="write PNG figures into DIR")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def demo(out_dir: Path | str = "out/demo", duration: float = 4.0, model_path=None) -> list[Path]:
+    """The README's demo: the straight scenario for a few seconds, log + PNGs."""
+    from . import scenario as scenario_mod
+    from .plots import plot_log
+    out_dir = Path(out_dir)
+    scn = scenario_mod.load("straight")
+    traj, sim = run_scenario(scn, model_path=model_path, duration=duration,
+                             progress=ProgressBar("demo: straight"),
+                             progress_msg=lambda m: print(m, file=sys.stderr))
+    log_path = traj.write(out_dir / "straight.csv")
+    paths = [log_path] + plot_log(log_path, out_dir, title=f"straight ({_contact_label(sim)})")
+    print(f"simulated the straight scenario for {duration:g} s in {traj.wall_time:.1f} s "
+          f"({duration / max(traj.wall_time, 1e-9):.0f}x real time, dt = {sim.dt:g} s, {sim.nc} contact points):")
+    for p in paths:
+        print(f"  {p}")
+    if traj.diverged is not None:
+        raise traj.diverged
+    return paths
+
+
+def _contact_label(sim) -> str:
+    c = sim.model.contact
+    return "continuous rim" if c.wheel_contact == "rim" else f"{c.wheel_points}-point rim"

@@ -1,0 +1,156 @@
+"""Model variants: a model file with a few values overridden, regenerated into the cache.
+
+``apply_overrides(text, {"parameters": {"payload": 500.0}, "contact": {"wheel_contact": "rim"}})``
+rewrites the value of each key in its TOML section (the rest of the file,
+comments included, is kept), and checks the result parses to the requested
+values.  ``variant(model_path, overrides)`` returns the generated-code folder of
+that variant: the built-in generated/ when nothing changes, otherwise
+``$SSMM_CACHE/variants/<name>_<hash>/`` where the hash is the generator's input
+hash (the variant model text, derive/ sources, templates).  A missing or stale
+folder is rendered into a temporary folder beside it and renamed into place,
+so concurrent runs never see a half-written variant.  Rendering takes about
+30 s for the 137-point model and grows with the number of contact points.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import shutil
+import tempfile
+import tomllib
+from pathlib import Path
+
+from derive.model import CONTACT_KEYS, DEFAULT_MODEL, ModelError, load_model
+
+from ..backends import GENERATED, cache_dir
+from .errors import ScenarioError
+
+SECTIONS = ("parameters", "contact")
+
+
+def _toml_value(key: str, value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    raise ScenarioError(f"model.{key}: expected a number, true/false or a string, got {value!r}")
+
+
+def _section_span(lines: list[str], section: str) -> tuple[int, int]:
+    """(index of the header line, index one past the section's last line)."""
+    start = None
+    for i, line in enumerate(lines):
+        s = line.strip()
+        if start is None:
+            if re.fullmatch(rf"\[\s*{re.escape(section)}\s*\](\s*#.*)?", s):
+                start = i
+        elif s.startswith("["):
+            return start, i
+    if start is None:
+        raise ScenarioError(f"model.{section}: the model file has no [{section}] table")
+    return start, len(lines)
+
+
+def apply_overrides(text: str, overrides: dict) -> str:
+    """The model file text with the given keys of [parameters] / [contact] replaced."""
+    if not overrides:
+        return text
+    if not isinstance(overrides, dict):
+        raise ScenarioError("model: expected a table such as { parameters = { payload = 500.0 } }")
+    doc = tomllib.loads(text)
+    lines = text.splitlines(keepends=True)
+    for section, values in overrides.items():
+        if section not in SECTIONS:
+            raise ScenarioError(f"model.{section}: unknown table (allowed: {', '.join(SECTIONS)})")
+        if not isinstance(values, dict):
+            raise ScenarioError(f"model.{section}: expected a table of key = value")
+        for key, value in values.items():
+            where = f"model.{section}.{key}"
+            if section == "parameters":
+                if key not in doc.get("parameters", {}):
+                    raise ScenarioError(f"{where}: no such parameter in the model file")
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise ScenarioError(f"{where}: expected a number, got {value!r}")
+            elif key not in CONTACT_KEYS:
+                raise ScenarioError(f"{where}: unknown key (allowed: {', '.join(sorted(CONTACT_KEYS))})")
+            start, end = _section_span(lines, section)
+            new = f"{key} = {_toml_value(where, value)}"
+            for i in range(start + 1, end):
+                m = re.match(rf"(\s*){re.escape(key)}\s*=\s*(\"[^\"]*\"|'[^']*'|[^#\n]*?)(\s*#.*)?(\r?\n)?$",
+                             lines[i])
+                if m:
+                    lines[i] = f"{m.group(1)}{new}{m.group(3) or ''}{m.group(4) or ''}"
+                    break
+            else:
+                lines.insert(start + 1, new + "\n")
+    out = "".join(lines)
+    try:
+        got = tomllib.loads(out)
+    except tomllib.TOMLDecodeError as exc:   # pragma: no cover - guarded by the rewrite above
+        raise ScenarioError(f"model: overrides made the model file invalid TOML: {exc}") from None
+    for section, values in overrides.items():
+        for key, value in values.items():
+            if got[section].get(key) != value:
+                raise ScenarioError(f"model.{section}.{key}: could not be set in the model file")
+    return out
+
+
+def variant_key(text: str) -> str:
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def variant(model_path: Path | str | None = None, overrides: dict | None = None,
+            progress=None) -> tuple[Path, str, Path]:
+    """(generated folder, model name, model file) of the model file with overrides applied.
+
+    The built-in model without overrides is generated/ itself (kept fresh by
+    ``make check``); anything else is rendered into the cache on first use."""
+    from derive.emit.pipeline import regenerate
+    from derive.emit.render import input_hash, up_to_date
+    model_path = Path(model_path) if model_path is not None else DEFAULT_MODEL
+    if not model_path.is_file():
+        raise ScenarioError(f"--model: no such model file: {model_path}")
+    text = model_path.read_text(encoding="utf-8")
+    new = apply_overrides(text, overrides or {})
+    if new == text and model_path.resolve() == DEFAULT_MODEL.resolve():
+        from .simulate import load_tree
+        return GENERATED, load_tree(model_path)[0].name, model_path
+    root = cache_dir() / "variants"
+    src_dir = root / "models"
+    src_dir.mkdir(parents=True, exist_ok=True)
+    src = src_dir / f"{model_path.stem}_{variant_key(new)}.toml"
+    if not src.is_file() or src.read_text(encoding="utf-8") != new:
+        from ..io import write_atomic
+        write_atomic(src, new)
+    try:
+        model = load_model(src)
+    except ModelError as exc:
+        raise ScenarioError(f"model: the overridden model is invalid: {exc}") from None
+    digest = input_hash(model)
+    out = root / f"{model.name}_{digest[:16]}"
+    if up_to_date(out, model, digest):
+        return out, model.name, src
+    if progress:
+        progress(f"rendering model variant {src.name} into {out} (first use; ~30 s or more)")
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=root))
+    try:
+        regenerate(model, tmp, force=True)
+        os.chmod(tmp, 0o755)
+        if out.exists():          # stale (or a concurrent run finished first)
+            if up_to_date(out, model, digest):
+                return out, model.name, src
+            shutil.rmtree(out, ignore_errors=True)
+        try:
+            os.replace(tmp, out)
+        except OSError:           # another process renamed its copy first
+            if not up_to_date(out, model, digest):
+                raise
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return out, model.name, src

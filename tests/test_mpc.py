@@ -1,0 +1,254 @@
+"""Issue 6: the control-oriented model, the NMPC on it, closed loop against the full simulator.
+
+Stated bounds (checked below):
+* closed loop, task `straight` (0.8 m/s straight ahead, 500 kg raised from 0.3 to -0.4 rad), full
+  simulator with continuous rim wheels, 3 s: F1-origin tracking error <= 5 cm at every logged
+  sample, arm within 0.05 rad of its reference at the end of the raise; no limit violated in the
+  plant: every wheel's instantaneous normal force >= the 800 N margin, arm angle, arm rate and
+  torques inside their limits;
+* open loop, 0.6 s (wheels +300 N m, arm raising): control model vs full simulator from matched
+  states: |dx| <= 1 cm, |dvx| <= 2 cm/s, |dq_arm| <= 0.02 rad, |ddq_arm| <= 0.05 rad/s, wheel
+  loads (means over each 40 ms sample) within 1 kN.
+"""
+import json
+import os
+import subprocess
+import sys
+
+import casadi as ca
+import numpy as np
+import pytest
+
+os.environ.setdefault("SSMM_MPC_CFLAGS", "-O0")      # compiles in seconds; the same code as -O1
+
+from derive import control_model as ctl            # noqa: E402
+from derive.ground import FLAT                     # noqa: E402
+from derive.model import ROOT, load_model          # noqa: E402
+
+BOUND_TRACK_M = 0.05
+
+
+@pytest.fixture(scope="module")
+def cm():
+    from ssmm.mpc.controller import ControlModel
+    return ControlModel()
+
+
+@pytest.fixture(scope="module")
+def task():
+    from ssmm.mpc.task import load_task
+    return load_task("straight")
+
+
+@pytest.fixture(scope="module")
+def mpc(cm, task):
+    from ssmm.mpc.controller import MPC
+    return MPC(task, cm)
+
+
+# --- the control model ----------------------------------------------------------------
+def test_generated_control_model_matches_its_derivation(cm):
+    """The emitted control_dynamics / wheel_loads equal derive/control_model.py run on floats."""
+    lay = ctl.layout(load_model())
+    rng = np.random.default_rng(6)
+    for _ in range(20):
+        xc = np.zeros(15)
+        xc[:3] = rng.normal(size=3) * [2, 2, 0.02] + [0, 0, 0.62]
+        q = rng.normal(size=4) * [1, 0.02, 0.02, 0.5] + [1, 0, 0, 0]
+        xc[3:7] = q / np.linalg.norm(q)
+        xc[7] = rng.uniform(-0.9, 0.38)
+        xc[8:] = rng.normal(size=7) * 0.3
+        tau = rng.normal(size=5) * [500, 500, 500, 500, 2e4]
+        payload, fext = rng.uniform(0, 800), rng.normal(size=6) * 100
+        ground = np.array([0.01, 0.02, -0.01, 0.1, 1.0, 0.5, 2.0])
+        ref_xd, ref_fn = ctl.control_dynamics(lay, xc, tau, np.array([payload]), fext, cm.gravity, ground)
+        xd, fn = cm.f(xc, tau, payload, fext, cm.gravity, ground)
+        np.testing.assert_allclose(np.asarray(xd).ravel(), ref_xd, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(np.asarray(fn).ravel(), ref_fn, rtol=1e-9, atol=1e-6)
+        np.testing.assert_allclose(cm.wheel_loads(xc, ground), ref_fn, rtol=1e-9, atol=1e-6)
+
+
+def test_control_model_statics(cm):
+    """At rest the wheel loads carry the machine and the payload; the arm needs its hold torque."""
+    for payload, q_arm in ((0.0, 0.3), (500.0, 0.0), (500.0, -0.5)):
+        xe, tau_arm, fn = cm.equilibrium(q_arm, payload)
+        weight = (cm.layout.mass + payload) * 9.81
+        assert abs(fn.sum() - weight) < 1e-6 * weight
+        xd = np.asarray(cm.f(xe, [0, 0, 0, 0, tau_arm], payload, np.zeros(6), cm.gravity, FLAT)[0]).ravel()
+        assert np.abs(xd[8:]).max() < 1e-6
+        assert abs(tau_arm - cm.hold_torque(xe, payload)) < 0.02 * abs(tau_arm)
+        # the soft spring: about 3 cm sink at the nominal load
+        assert 0.015 < 0.65 - xe[2] < 0.05
+
+
+# --- the OCP -----------------------------------------------------------------------------
+def test_ocp_jacobians_come_from_the_generated_functions(mpc, cm, task):
+    """The shooting step is code-generated from the generated SX function and its Jacobian is
+    compiled AD (an external jac_F, so CasADi never falls back to finite differences); the NLP's
+    constraint Jacobian equals CasADi AD of the generated function."""
+    from ssmm.mpc.compiled import rk4_step
+    assert mpc.F.class_name() == "External" and mpc.F.jacobian().class_name() == "External"
+    assert mpc.F.jacobian().name() == "jac_F" and mpc.Lw.jacobian().name() == "jac_Lw"
+    F_sx = rk4_step(cm.f, mpc.dt, cm.gravity, mpc.ground)          # straight from the generated module
+    xe, tau_arm, _ = cm.equilibrium(0.2, task.payload)
+    xe[11] = 0.7
+    X, U, P = ca.MX.sym("x", 15), ca.MX.sym("u", 5), ca.MX.sym("p")
+    jac_sx = ca.Function("j", [X, U, P], [ca.jacobian(F_sx(X, U, P), ca.vertcat(X, U))])
+    jac_fg = mpc.solver.get_function("nlp_jac_fg")
+    w = mpc.initial_guess(xe, task.payload)
+    p, _, _ = mpc.params(0.0, task.payload, xe)
+    Jg = np.asarray(ca.DM(jac_fg(w, p)[3]))
+    # stage 1's gap rows follow stage 0's 15 gap + 8 traction rows: x_2 - F(x_1, u_1)
+    r0 = 15 + 8
+    x1, u1 = w[mpc.ix[1]], w[mpc.iu[1]]
+    ref = np.asarray(jac_sx(x1, u1 * mpc.tau_max, task.payload))
+    got = -np.hstack([Jg[r0:r0 + 15][:, mpc.ix[1]], Jg[r0:r0 + 15][:, mpc.iu[1]] / mpc.tau_max])
+    np.testing.assert_allclose(got, ref, rtol=1e-8, atol=1e-9)
+    assert np.abs(ref).max() > 0.5
+
+
+def test_cold_start_converges(cm, task):
+    from ssmm.mpc.controller import MPC
+    m = MPC(task, cm)
+    xe, _, _ = cm.equilibrium(task.arm.start, task.payload)
+    ok, status, w, st, ms, cost, viol = m.solve(0.0, xe, task.payload, warm=False)
+    assert ok and st["success"], status
+    assert viol < 1e-6
+    Xp, Up = m.plan()
+    assert np.all(np.abs(Up) <= m.tau_max * (1 + 1e-9))
+    assert min(cm.wheel_loads(x).min() for x in Xp[1:]) >= task.limits.load_margin - 1e-3
+
+
+@pytest.mark.parametrize("solver", ["fatrop", "ipopt"])
+def test_other_solvers_agree_on_the_first_step(cm, task, mpc, solver):
+    from ssmm.mpc.controller import MPC
+    m = MPC(task, cm, solver=solver)
+    xe, _, _ = cm.equilibrium(task.arm.start, task.payload)
+    ok, status, *_ = m.solve(0.0, xe, task.payload, warm=False)
+    ok2, *_ = mpc.solve(0.0, xe, task.payload, warm=False)
+    assert ok and ok2, status
+    np.testing.assert_allclose(m.plan()[1][0], mpc.plan()[1][0], rtol=0, atol=5.0)   # N m
+
+
+def test_runtime_infeasibility_falls_back_then_recovers(cm, task):
+    """The arm at its limit moving outwards fast cannot stop in time: no solution;
+    the controller says so, brakes and holds the arm, and recovers from a good state."""
+    from ssmm.mpc.controller import MPC
+    m = MPC(task, cm)
+    xe, _, _ = cm.equilibrium(-0.899, task.payload)
+    xe[14] = -1.0                       # twice the rate limit, 1 mrad from the arm limit
+    xe[11] = 0.5
+    tau, info = m.step(0.0, xe, task.payload)
+    assert info.status == "safe_fallback" and "solver" in info.message
+    assert np.all(np.abs(tau) <= m.tau_max + 1e-9)
+    assert tau[4] > cm.hold_torque(xe, task.payload)      # decelerates the arm (towards lowering)
+    assert np.all(tau[:4] < 0)                             # brakes
+    xg, _, _ = cm.equilibrium(task.arm.start, task.payload)
+    tau, info = m.step(0.0, xg, task.payload)
+    assert info.status == "ok"
+
+
+# --- against the full simulator ---------------------------------------------------------------
+@pytest.fixture(scope="module")
+def rim_plant(cm, task):
+    from ssmm.mpc.plant import SimPlant
+    return SimPlant(task, cm, "rim")
+
+
+def test_control_model_agrees_with_the_simulator_open_loop(cm, task, rim_plant):
+    plant = rim_plant
+    x_model = plant.reset()
+    hold = cm.hold_torque(x_model, task.payload)
+    tau = np.array([300.0, 300.0, 300.0, 300.0, hold - 8000.0])
+    for _ in range(15):                                      # 0.6 s in 40 ms samples
+        plant.advance(tau, 0.04, 0.04)
+        x_model = cm.rk4(x_model, tau, task.payload, 0.04, substeps=16)
+        x_plant = plant.measure()
+        assert abs(x_plant[0] - x_model[0]) <= 0.01
+        assert abs(x_plant[11] - x_model[11]) <= 0.02
+        assert abs(x_plant[7] - x_model[7]) <= 0.02
+        assert abs(x_plant[14] - x_model[14]) <= 0.05
+        assert np.abs(plant.avg_fn - cm.wheel_loads(x_model)).max() <= 1000.0
+    assert x_plant[0] > 0.05 and x_plant[7] < 0.2          # it did move
+
+
+def test_closed_loop_tracks_within_bound_and_respects_limits(cm, task, rim_plant):
+    from ssmm.mpc.run import run
+    res = run(task, plant_kind="rim", duration=3.0, cm=cm)
+    s = res.summary
+    assert s["steps"]["ok"] == len(res.steps), res.events
+    assert s["tracking_max_m"] <= BOUND_TRACK_M, s
+    assert s["violations"] == 0, s["violations_by_limit"]
+    rows, L = res.rows, task.limits
+    assert rows[:, -5:-1].min() >= L.load_margin                  # instantaneous, every wheel
+    assert np.abs(rows[:, 24:28]).max() <= L.wheel_torque + 1e-6
+    assert np.abs(rows[:, 28]).max() <= L.arm_torque + 1e-6
+    assert L.arm_min <= rows[:, 12].min() and rows[:, 12].max() <= L.arm_max
+    assert np.abs(rows[:, 23]).max() <= L.arm_rate * 1.05
+    t_end = task.arm.t_start + task.arm.t_raise
+    k = np.searchsorted(rows[:, 0], min(t_end, rows[-1, 0]))
+    assert abs(rows[k, 12] - task.arm_ref(rows[k, 0])) <= 0.05
+    assert rows[-1, 1] > 1.5                                       # it drove
+
+
+def test_infeasible_limits_fall_back_safely(cm):
+    """Limits the machine cannot meet (load margin above the static rear load): reported, the
+    safe action brakes and holds the arm for the whole run, the log says so."""
+    from ssmm.mpc.run import run, write_outputs
+    from ssmm.mpc.task import load_task
+    bad = load_task("infeasible_load")
+    res = run(bad, plant_kind="model", duration=0.4, cm=cm)
+    s = res.summary
+    assert "infeasible task" in s["infeasible"] and "load margin" in s["infeasible"]
+    assert s["steps"]["safe_fallback"] == len(res.steps) > 0
+    assert any("safe action" in e for e in res.events)
+    assert abs(res.rows[-1, 12] - bad.arm.start) < 0.02             # the arm held
+    assert np.abs(res.rows[:, 24:29]).max() <= bad.limits.arm_torque
+    import tempfile
+    with tempfile.TemporaryDirectory() as d:
+        files = write_outputs(res, d, plots=False)
+        text = files["mpc"].read_text()
+        assert "safe_fallback" not in text.splitlines()[0]
+        assert all(line.split(",")[1] == "2" for line in text.splitlines()[1:])   # status column
+        assert json.loads(files["summary"].read_text())["infeasible"]
+
+
+def test_infeasible_reference_is_reported():
+    from ssmm.mpc.task import load_task
+    bad = load_task("infeasible_reference")
+    assert any("outside the arm limits" in p for p in bad.reference_problems())
+
+
+# --- the command line ---------------------------------------------------------------------------
+def _ssmm(*args):
+    return subprocess.run([sys.executable, "-m", "ssmm.cli", "mpc", *args], capture_output=True, text=True,
+                          cwd=ROOT, env=dict(os.environ))
+
+
+@pytest.mark.parametrize("args, msg", [
+    (["--horizon", "x"], "--horizon: expected an integer"),
+    (["--dt", "0"], "--dt: must be in"),
+    (["--plant", "wheels"], "--plant: unknown plant"),
+    (["--solver", "snopt"], "--solver: unknown solver"),
+    (["--scenario", "no_such_task"], "no such MPC scenario"),
+])
+def test_cli_rejects_bad_options(args, msg):
+    from ssmm.cli import main
+    import contextlib
+    import io
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        assert main(["mpc", *args]) == 2
+    lines = err.getvalue().strip().splitlines()
+    assert len(lines) == 1 and msg in lines[0]
+
+
+def test_cli_json_summary(tmp_path):
+    res = _ssmm("--scenario", "straight", "--plant", "model", "--duration", "0.4", "--json", "--no-plots",
+                "--quiet", "--out", str(tmp_path))
+    assert res.returncode == 0, res.stderr
+    d = json.loads(res.stdout)
+    assert set(d) == {"tracking_rms_m", "tracking_max_m", "min_wheel_load_N", "violations", "solve_ms_median",
+                      "solve_ms_p95", "solver", "horizon", "dt_s"}
+    assert d["solver"] == "sqp" and d["horizon"] == 25 and d["dt_s"] == 0.04
+    assert (tmp_path / "straight_log.csv").is_file() and (tmp_path / "straight_mpc.csv").is_file()

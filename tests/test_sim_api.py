@@ -1,0 +1,99 @@
+"""The Python face of the simulator: controllers as a Program (run in C), a callable,
+an object with .torque, a TorqueTable; extra_forces; the zero-order hold."""
+import numpy as np
+import pytest
+
+from ssmm.sim import scenario
+from ssmm.sim.errors import ScenarioError
+from ssmm.sim.simulate import Simulator, TorqueTable, run_scenario
+
+
+@pytest.fixture(scope="module")
+def sim():
+    return Simulator()
+
+
+@pytest.fixture(scope="module")
+def start(sim):
+    scn = scenario.load("straight")
+    x0 = sim.initial_state(arm=0.0)
+    prog = scn.program()
+    sim.settle(x0, prog, 0.3)
+    return x0, prog
+
+
+def test_python_route_equals_c_route(sim, start):
+    """The same program through the C loop and through the per-period Python loop
+    (forced by a zero extra_forces) gives identical rows."""
+    x0, prog = start
+    a = sim.run(x0, 0.3, prog)
+    b = sim.run(x0, 0.3, prog, extra_forces=lambda t, q, v: np.zeros(36))
+    assert a.rows.shape == b.rows.shape == (31, a.rows.shape[1])
+    assert np.array_equal(a.rows, b.rows)
+    np.testing.assert_array_equal(a.final_state, b.final_state)
+
+
+def test_callable_object_and_table_agree(sim, start):
+    x0, _ = start
+    tab_t = [0.0, 0.1, 0.2]
+    tab = np.array([[0, 0, 0, 0, 0], [300, 300, 300, 300, -16000], [300, 300, 300, 300, -16000]], float)
+    table = TorqueTable(tab_t, tab)
+
+    def f(t, q, v):
+        return np.array([np.interp(t, tab_t, tab[:, j]) for j in range(5)])
+
+    class Ctl:
+        def torque(self, t, q, v):
+            return f(t, q, v)
+
+    r_table = sim.run(x0, 0.25, table)
+    r_call = sim.run(x0, 0.25, f)
+    r_obj = sim.run(x0, 0.25, Ctl())
+    np.testing.assert_allclose(r_call.rows, r_table.rows, rtol=1e-9, atol=1e-9)   # np.interp vs C
+    assert np.array_equal(r_call.rows, r_obj.rows)
+    # zero-order hold: the torque logged at t = 0.105 s ... is the value at the period start
+    assert np.allclose(r_table.tau[10], tab[1])
+
+
+def test_extra_forces_push(sim, start):
+    """A lateral force on the base (as fext and as generalized force) moves the
+    machine sideways; both forms give the same result."""
+    x0, prog = start
+    F = 2.0e4
+
+    def fext(t, q, v):
+        f = np.zeros(36)
+        f[4] = F                      # base body: [moment; force] in F1
+        return f
+
+    def gen(t, q, v):
+        g = np.zeros(11)
+        g[4] = F
+        return g
+
+    a = sim.run(x0, 0.3, prog, extra_forces=fext)
+    b = sim.run(x0, 0.3, prog, extra_forces=gen)
+    assert np.array_equal(a.rows, b.rows)
+    assert a.q[-1, 1] - x0[1] > 1e-4              # pushed to +y
+
+
+def test_bad_controller_and_table(sim, start):
+    x0, _ = start
+    with pytest.raises(ScenarioError, match="times must be sorted"):
+        TorqueTable([0, 1, 0.5], np.zeros((3, 5)))
+    with pytest.raises(ScenarioError, match="must be finite"):
+        TorqueTable([0, 1], [[0, 0, 0, 0, np.nan], [0, 0, 0, 0, 0]])
+    with pytest.raises(ScenarioError, match="expected 5 finite torques"):
+        sim.run(x0, 0.01, lambda t, q, v: np.zeros(4))
+    with pytest.raises(ScenarioError, match="duration: must be positive"):
+        sim.run(x0, -1.0)
+
+
+def test_rk4_route(start):
+    """The RK4 method runs the same scenario (and agrees with the symplectic Euler
+    over a short standing stretch)."""
+    scn = scenario.load("rest")
+    a, _ = run_scenario(scn, duration=0.3)
+    scn.method = "rk4"
+    b, _ = run_scenario(scn, duration=0.3)
+    np.testing.assert_allclose(a.fn_wheels, b.fn_wheels, rtol=2e-3)

@@ -1,0 +1,89 @@
+"""The simulator's right-hand side: the compiled C (as the integrator runs it) agrees
+with the generated NumPy and CasADi right-hand sides on in-contact states; the
+fixed-step integrator agrees with scipy's solve_ivp on a short horizon."""
+import numpy as np
+import pytest
+
+from ssmm.backends import load_model
+from ssmm.sim import scenario
+from ssmm.sim.integrate import solve_ivp_route
+from ssmm.sim.simulate import run_scenario
+
+GRAVITY = np.array([0.0, 0.0, -9.81])
+
+
+@pytest.fixture(scope="module")
+def states():
+    """Full states [q, v, u] from a short drive (wheels hopping: contact, slip and
+    free points all occur), with the torques applied there."""
+    scn = scenario.load("straight")
+    traj, sim = run_scenario(scn, duration=1.2)
+    x = traj.final_state.copy()
+    out = []
+    packed = scn.program(5, sim.joint_names).pack()
+    for k in range(40):
+        t = 1.2 + k * 5e-3
+        tau = sim.c.control(t, x, packed, sim.gravity)
+        out.append((x.copy(), tau))
+        sim.c.integrate(x, 20, sim.dt, tau, sim.zero_fext, sim.gravity, sim.ground)
+    return sim, out
+
+
+def _close(a, b, rtol=1e-10):
+    a, b = np.asarray(a), np.asarray(b)
+    scale = np.maximum(np.abs(b), 1e-6 * np.max(np.abs(b)) + 1e-300)
+    return np.max(np.abs(a - b) / scale) <= rtol, np.max(np.abs(a - b) / scale)
+
+
+def test_states_cover_contact_cases(states):
+    sim, xs = states
+    lam = np.array([sim.c.rhs(x, tau, sim.zero_fext, sim.gravity, sim.ground)[3] for x, tau in xs])
+    fn = np.array([sim.c.rhs(x, tau, sim.zero_fext, sim.gravity, sim.ground)[1] for x, tau in xs])
+    assert np.any(lam == 0)                       # sticking points
+    assert np.any(fn[:, 1:5] > 0) and np.any(fn[:, 1:5] == 0)   # wheels in and out of contact
+
+
+@pytest.mark.parametrize("backend", ["numpy", "casadi"])
+def test_c_rhs_matches(states, backend):
+    sim, xs = states
+    other = load_model("cat262c", backend)
+    fext = np.zeros(36)
+    # a non-zero external force too
+    fext2 = np.random.default_rng(0).normal(0, 100.0, 36)
+    for i, (x, tau) in enumerate(xs):
+        fe = fext if i % 2 else fext2
+        c = sim.c.rhs(x, tau, fe, sim.gravity, sim.ground)
+        o = other.state_derivative(x, tau, fe, sim.gravity, sim.ground)
+        for name, a, b in zip(("xdot", "fn", "imu", "lam"), c, o):
+            ok, err = _close(a, np.asarray(b).reshape(np.shape(a)))
+            assert ok, (backend, i, name, err)
+
+
+def test_c_rhs_matches_on_bump(states):
+    sim, xs = states
+    ground = np.array([0.0, 0.01, -0.02, 0.25, 1.0, 0.3, 2.0])
+    npm = load_model("cat262c", "numpy")
+    for x, tau in xs[::5]:
+        c = sim.c.rhs(x, tau, np.zeros(36), GRAVITY, ground)
+        o = npm.state_derivative(x, tau, np.zeros(36), GRAVITY, ground)
+        for a, b in zip(c, o):
+            assert _close(a, b)[0]
+
+
+def test_fixed_step_matches_solve_ivp():
+    """Free fall onto the ground and the impact (1 mm drop, 20 ms, peak wheel load
+    ~57 kN): the symplectic Euler at 2e-5 s agrees with LSODA on the same
+    right-hand side to first order in dt (~1.4e-6 m, ~1.4e-6 m/s)."""
+    from ssmm.sim.simulate import Simulator
+    sim = Simulator(dt=2e-5, control_period=1e-3)
+    x0 = sim.initial_state(z="auto")
+    x0[2] += 1e-3
+    tau = np.zeros(5)
+    traj = sim.run(x0, 0.02, lambda t, q, v: tau, log_rate=1000)
+    assert traj.fn_wheels.max() > 3e4                       # the impact is inside the horizon
+    res = solve_ivp_route(sim.c, x0, (0, traj.t[-1]), lambda t, q, v: tau, sim.gravity, sim.ground,
+                          method="LSODA", rtol=1e-7, atol=1e-10, t_eval=traj.t, max_step=1e-3)
+    assert res.success
+    assert np.max(np.abs(traj.q[:, 2] - res.y[2])) < 5e-6                  # m
+    assert np.max(np.abs(traj.v[:, 5] - res.y[sim.nq + 5])) < 5e-6         # m/s (peak 0.14)
+    assert np.max(np.abs(traj.q[:, :7] - res.y[:7].T)) < 5e-6
