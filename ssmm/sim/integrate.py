@@ -139,6 +139,11 @@ def _header_sizes(header: Path, name: str) -> dict:
     if not m:
         raise RuntimeError(f"{header}: no state_derivative with a lam output")
     out["NC"] = int(m.group(1))
+    # states added by active effects (derive/effects, e.g. drive_lag) follow u in x
+    m = re.search(r"/\* state_derivative:.*?\*   xdot: (\d+)", text, re.S)
+    if not m:
+        raise RuntimeError(f"{header}: no state_derivative with an xdot output")
+    out["NZ"] = int(m.group(1)) - out["NQ"] - out["NV"] - 2 * out["NC"]
     return out
 
 
@@ -148,13 +153,14 @@ _LIBS: dict = {}
 def wrapper_source(generated: Path, name: str) -> str:
     src = (generated / "c" / f"ssmm_{name}.c").resolve()
     hdr = src.with_suffix(".h")
-    nc = _header_sizes(hdr, name)["NC"]
+    sizes = _header_sizes(hdr, name)
+    nc = sizes["NC"]
     h = hashlib.sha256(src.read_bytes() + hdr.read_bytes() + INTEGRATOR_C.read_bytes()).hexdigest()
     up = name.upper()
     return (f"/* ssmm simulator for model {name}: {src} + {INTEGRATOR_C.name}; sources sha256 {h} */\n"
             f'#include "{src}"\n'
             f"#define SSMM_NQ SSMM_{up}_NQ\n#define SSMM_NV SSMM_{up}_NV\n"
-            f"#define SSMM_NB SSMM_{up}_NB\n#define SSMM_NC {nc}\n"
+            f"#define SSMM_NB SSMM_{up}_NB\n#define SSMM_NC {nc}\n#define SSMM_NZ {sizes['NZ']}\n"
             + "".join(f"#define SSMM_{f.upper()} ssmm_{name}_{f}\n"
                       for f in ("state_derivative", "configuration_rate", "contact_kinematics",
                                 "forward_dynamics", "inverse_dynamics", "mass_matrix"))
@@ -179,7 +185,8 @@ class CSim:
         s = _header_sizes(generated / "c" / f"ssmm_{name}.h", name)
         self.nq, self.nv, self.nb, self.nc = s["NQ"], s["NV"], s["NB"], s["NC"]
         self.ntau = self.nv - 6
-        self.nx = self.nq + self.nv + 2 * self.nc
+        self.nz = s["NZ"]                     # effect states (derive/effects), after u
+        self.nx = self.nq + self.nv + 2 * self.nc + self.nz
         self.nstats = 7 + 2 * self.nb
         self.log_width = 1 + self.nq + self.nv + self.ntau + 3 + self.nb
         key = (str(generated.resolve()), name, self.flags)

@@ -42,7 +42,11 @@
 #include <math.h>
 #include <string.h>
 
-#define SSMM_NX (SSMM_NQ + SSMM_NV + 2 * SSMM_NC)
+#ifndef SSMM_NZ
+#define SSMM_NZ 0   /* states of active effects (e.g. drive_lag), after u: explicit Euler */
+#endif
+#define SSMM_NX (SSMM_NQ + SSMM_NV + 2 * SSMM_NC + SSMM_NZ)
+#define SSMM_IZ (SSMM_NQ + SSMM_NV + 2 * SSMM_NC)
 #define SSMM_NTAU (SSMM_NV - 6)
 #define SSMM_NFEXT (6 * SSMM_NB)
 #define SSMM_NSTATS (7 + 2 * SSMM_NB)
@@ -177,6 +181,7 @@ static void euler_step(double *x, double dt, const double *tau, const double *fe
             u[2 * k + 1] += dt * udot[2 * k + 1];
         }
     }
+    for (int i = SSMM_IZ; i < SSMM_NX; ++i) x[i] += dt * xdot[i];
     normalise_quaternion(q);
 }
 
@@ -191,6 +196,7 @@ static void rk4_step(double *x, double dt, const double *tau, const double *fext
     for (int s = 0; s < 4; ++s) {
         if (s > 0) {                              /* stage value from the previous slope */
             for (int i = 0; i < SSMM_NQ + SSMM_NV; ++i) xs[i] = x[i] + a[s] * dt * k[i];
+            for (int i = SSMM_IZ; i < SSMM_NX; ++i) xs[i] = x[i] + a[s] * dt * k[i];
             for (int p = 0; p < SSMM_NC; ++p) {
                 double h = phi(lam[p], a[s] * dt);
                 int i = SSMM_NQ + SSMM_NV + 2 * p;
@@ -200,6 +206,7 @@ static void rk4_step(double *x, double dt, const double *tau, const double *fext
         }
         rhs(xs, tau, fext, gravity, ground, damping, k, s == 0 ? fn : fns, s == 0 ? imu : imus, lam);
         for (int i = 0; i < SSMM_NQ + SSMM_NV; ++i) acc[i] += b[s] * dt * k[i];
+        for (int i = SSMM_IZ; i < SSMM_NX; ++i) acc[i] += b[s] * dt * k[i];
         for (int p = 0; p < SSMM_NC; ++p) {
             double h = phi(lam[p], dt);
             int i = SSMM_NQ + SSMM_NV + 2 * p;
