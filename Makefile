@@ -34,6 +34,9 @@ test: setup
 bench: setup
 	$(PY) bench/bench_derive.py
 	$(PY) bench/run_all.py
+	$(PY) bench/bench_sim.py --quick
+	$(PY) bench/bench_identify.py
+	$(PY) bench/bench_mpc.py
 
 ## shared library of the generated C code
 lib: build/libssmm_cat262c.so
