@@ -41,12 +41,6 @@ class CPrinter(C99CodePrinter):
     def _print_Float(self, expr):
         return repr(float(expr))
 
-    def _print_Piecewise(self, expr):
-        out = self._print(expr.args[-1].expr)
-        for e, c in reversed(expr.args[:-1]):
-            out = f"(({self._print(c)}) ? ({self._print(e)}) : ({out}))"
-        return out
-
     def _print_Function(self, expr):
         a = [self._print(x) for x in expr.args]
         name = type(expr).__name__
@@ -63,7 +57,7 @@ class NumPyPrinter(PythonCodePrinter):
     """Vectorised NumPy: inputs are arrays with a leading batch axis."""
     fn = {"sin": "np.sin", "cos": "np.cos", "sqrt": "np.sqrt", "Abs": "np.abs",
           "exp": "np.exp", "tanh": "np.tanh", "sign": "np.sign", "atan2": "np.arctan2"}
-    max_fn, min_fn = "np.maximum", "np.minimum"
+    max_fn = "np.maximum"
     where_fn = "np.where"
 
     def __init__(self, inputs: dict):
@@ -94,20 +88,6 @@ class NumPyPrinter(PythonCodePrinter):
             return f"1.0/{self.fn['sqrt']}({self._print(expr.base)})"
         return _small_power(self, expr) or super()._print_Pow(expr, rational)
 
-    def _print_Max(self, expr):
-        args = [self._print(a) for a in expr.args]
-        out = args[0]
-        for a in args[1:]:
-            out = f"{self.max_fn}({out}, {a})"
-        return out
-
-    def _print_Min(self, expr):
-        args = [self._print(a) for a in expr.args]
-        out = args[0]
-        for a in args[1:]:
-            out = f"{self.min_fn}({out}, {a})"
-        return out
-
     def _print_Rational(self, expr):
         return f"{float(expr.p)!r}/{float(expr.q)!r}"
 
@@ -117,19 +97,10 @@ class NumPyPrinter(PythonCodePrinter):
     def _print_Integer(self, expr):
         return f"{float(expr)!r}"
 
-    def _print_Piecewise(self, expr):
-        out = self._print(expr.args[-1].expr)
-        for e, c in reversed(expr.args[:-1]):
-            out = f"{self.where_fn}({self._print(c)}, {self._print(e)}, {out})"
-        return out
-
-    def _print_Relational(self, expr):
-        return f"({self._print(expr.lhs)} {expr.rel_op} {self._print(expr.rhs)})"
-
 
 class CasadiPrinter(NumPyPrinter):
     """Python building CasADi SX expressions."""
     fn = {"sin": "ca.sin", "cos": "ca.cos", "sqrt": "ca.sqrt", "Abs": "ca.fabs",
           "exp": "ca.exp", "tanh": "ca.tanh", "sign": "ca.sign", "atan2": "ca.atan2"}
-    max_fn, min_fn = "ca.fmax", "ca.fmin"
+    max_fn = "ca.fmax"
     where_fn = "ca.if_else"

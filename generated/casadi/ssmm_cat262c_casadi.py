@@ -1,6 +1,6 @@
 # generated — do not edit.
 # Produced by ssmm derive (derive/emit/render.py) from template casadi/model.py.j2.
-# Input hash (model file, derive/ sources, templates): 130e473f52a46fb8c9e31dab329698ff4b9923c2c2765d736c9f66cd3037085f
+# Input hash (model file, derive/ sources, templates): 691937dfb726d84c3587dea75b47cb72ce4b8c6df3c61343ab57d724b37c7fd7
 """Model cat262c as CasADi SX functions (differentiable, serialisable).
 
 Each builder returns a ``casadi.Function`` with named inputs and outputs.
