@@ -1,11 +1,14 @@
 """Issue 6: the control-oriented model, the NMPC on it, closed loop against the full simulator.
 
 Stated bounds (checked below):
-* closed loop, task `straight` (0.8 m/s straight ahead, 500 kg raised from 0.3 to -0.4 rad), full
-  simulator with continuous rim wheels, 3 s: F1-origin tracking error <= 5 cm at every logged
-  sample, arm within 0.05 rad of its reference at the end of the raise; no limit violated in the
-  plant: every wheel's instantaneous normal force >= the 800 N margin, arm angle, arm rate and
-  torques inside their limits;
+* closed loop, the default task (2 m straight, then a 15 m-radius left curve at 1 m/s while
+  raising 500 kg from 0.3 to -0.5 rad), full simulator with continuous rim wheels and the task's
+  tyre damping, 10 s: F1-origin tracking error <= 5 cm at every MPC step, arm within 0.05 rad of
+  its reference at the end of the raise; no limit violated in the plant: every wheel's
+  instantaneous normal force >= the 800 N margin at every logged sample (100 Hz), arm angle, arm
+  rate and torques inside their limits; with the paper's contact damping the same run is
+  reported to violate the margin (the rear wheels flutter while sliding, see
+  tests/test_sim_physics.py::test_sliding_turn_flutters_with_the_papers_damping);
 * open loop, 0.6 s (wheels +300 N m, arm raising): control model vs full simulator from matched
   states: |dx| <= 1 cm, |dvx| <= 2 cm/s, |dq_arm| <= 0.02 rad, |ddq_arm| <= 0.05 rad/s, wheel
   loads (means over each 40 ms sample) within 1 kN.
@@ -172,10 +175,14 @@ def test_control_model_agrees_with_the_simulator_open_loop(cm, task, rim_plant):
     assert x_plant[0] > 0.05 and x_plant[7] < 0.2          # it did move
 
 
-def test_closed_loop_tracks_within_bound_and_respects_limits(cm, task, rim_plant):
+def test_closed_loop_tracks_within_bound_and_respects_limits(cm):
     from ssmm.mpc.run import run
-    res = run(task, plant_kind="rim", duration=3.0, cm=cm)
+    from ssmm.mpc.task import load_task
+    task = load_task("default")
+    assert task.path.radius > 0 and task.payload > 0 and task.plant.contact_damping > 0
+    res = run(task, plant_kind="rim", cm=cm)
     s = res.summary
+    assert "D = 1e+07" in res.plant_description
     assert s["steps"]["ok"] == len(res.steps), res.events
     assert s["tracking_max_m"] <= BOUND_TRACK_M, s
     assert s["violations"] == 0, s["violations_by_limit"]
@@ -188,7 +195,7 @@ def test_closed_loop_tracks_within_bound_and_respects_limits(cm, task, rim_plant
     t_end = task.arm.t_start + task.arm.t_raise
     k = np.searchsorted(rows[:, 0], min(t_end, rows[-1, 0]))
     assert abs(rows[k, 12] - task.arm_ref(rows[k, 0])) <= 0.05
-    assert rows[-1, 1] > 1.5                                       # it drove
+    assert rows[-1, 1] > 8.0 and rows[-1, 2] > 1.2                 # it drove into the curve
 
 
 def test_infeasible_limits_fall_back_safely(cm):

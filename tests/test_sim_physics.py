@@ -162,3 +162,43 @@ def test_lift_wheel():
     base_body = 0
     assert np.all(traj.fn[lifted, base_body] == 0)     # the rear box corners stay clear
     assert np.all(fn[-20:] > 0)                          # back on four wheels at the end
+
+
+def _sliding_turn(damping, dt):
+    """Loaded machine (500 kg, bucket low) on continuous rims driving at 1 m/s and
+    asked to yaw at 0.3 rad/s: every wheel slides sideways.  Returns the wheel
+    loads after the turn has set in (t > 2.5 s) and the mean yaw rate."""
+    from ssmm.sim.variants import variant
+    contact = {"wheel_contact": "rim"}
+    if damping is not None:
+        contact["damping"] = damping
+    gen, name, mpath = variant(None, {"parameters": {"payload": 500.0}, "contact": contact})
+    sim = Simulator(gen, name, mpath, dt=dt, control_period=1e-3)
+    x = sim.initial_state(arm=0.3)
+    ctl = sim.program()
+    ctl.set(4, kp=2e5, kd=5e4, gravity_compensation=1, qref=0.3, limit=6e4)
+    v, w, r, e = 1.0, 0.3, 0.45, 1.0
+    for j, side in enumerate((-1, 1, -1, 1)):              # fl, fr, rl, rr
+        ctl.set(j, kd=2000.0, vref=([0, 0.5, 1.5, 2.0], [0, v / r, v / r, (v + side * w * e) / r]), limit=3000)
+    sim.settle(x, ctl, 0.5)
+    traj = sim.run(x, 4.0, ctl, log_rate=1000)
+    assert traj.diverged is None
+    late = traj.t > 2.5
+    return traj.fn_wheels[late], traj.v[late, 2].mean()
+
+
+def test_sliding_turn_flutters_with_the_papers_damping():
+    """The paper's contact damping (D = 1e3, damping ratio ~2e-5 of the wheels' 45-80 Hz
+    vertical modes) lets friction feed those modes while the wheels slide sideways: the
+    lightly loaded rear wheels bounce off the ground.  The same at a 5x smaller step, so
+    it is the model, not the integrator.  A tyre-like damping (D = 1e7, ratio ~0.2)
+    removes it — the reason the NMPC tasks' plants set contact_damping."""
+    fn_a, wz_a = _sliding_turn(None, 2.5e-4)
+    fn_b, wz_b = _sliding_turn(None, 5e-5)
+    share_a, share_b = (fn_a[:, 2] <= 0).mean(), (fn_b[:, 2] <= 0).mean()
+    assert share_a > 0.1 and share_b > 0.1, (share_a, share_b)          # rear-left off the ground
+    assert abs(share_a - share_b) < 0.1
+    assert np.all(fn_a[:, :2] > 5e3) and wz_a > 0.1 and abs(wz_a - wz_b) < 0.01
+    fn_d, wz_d = _sliding_turn(1e7, 2.5e-4)
+    assert fn_d.min() > 2e3 and wz_d > 0.1                              # all wheels loaded
+    np.testing.assert_allclose(fn_d.mean(axis=0), fn_a.mean(axis=0), rtol=0.1)   # same mean loads

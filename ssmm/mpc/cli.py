@@ -1,6 +1,7 @@
 """``ssmm mpc``: the NMPC in closed loop against the full simulator.
 
-    ssmm mpc [--scenario NAME|FILE] [--plant rim|points|model] [--solver sqp|fatrop|ipopt]
+    ssmm mpc [--scenario NAME|FILE] [--plant rim|points|model] [--contact-damping D]
+             [--solver sqp|fatrop|ipopt]
              [--horizon N] [--dt S] [--duration S] [--out DIR] [--json] [--no-plots]
 
 Writes <out>/<scenario>_log.csv (plant log, simulator schema), <scenario>_mpc.csv
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 
@@ -23,6 +25,9 @@ def add_parser(sub, add):
                    help="MPC task: a name in ssmm/mpc/scenarios/ or a TOML file (default: default)")
     p.add_argument("--plant", default=None, help="rim (default: continuous rim contact), points "
                    "(32-point polygon wheels) or model (the control model itself; a check only)")
+    p.add_argument("--contact-damping", default=None,
+                   help="contact damping D of the plant [N s/m^1.5] (default: from the scenario; "
+                   "the paper's 1e3 leaves the wheels' vertical modes almost undamped)")
     p.add_argument("--solver", default=None, help="sqp (SQP + HPIPM, default), fatrop or ipopt")
     p.add_argument("--horizon", default=None, help="shooting intervals (default: from the scenario)")
     p.add_argument("--dt", default=None, help="MPC sample time [s] (default: from the scenario)")
@@ -67,6 +72,9 @@ def cmd_mpc(args) -> int:
     horizon = _number(args.horizon, "horizon", int, 2, 200)
     dt = _number(args.dt, "dt", float, 0.005, 0.2)
     duration = _number(args.duration, "duration", float, 0.01, 3600)
+    damping = _number(args.contact_damping, "contact-damping", float, 1.0, 1e12)
+    if damping is not None:
+        task = replace(task, plant=replace(task.plant, contact_damping=damping))
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out: {out} exists and is not a folder")

@@ -140,7 +140,9 @@ class SimPlant:
         from ssmm.sim.variants import variant
         overrides = {"parameters": {"payload": float(task.payload)}}
         if kind == "rim":
-            overrides["contact"] = {"wheel_contact": "rim"}
+            overrides.setdefault("contact", {})["wheel_contact"] = "rim"
+        if task.plant.contact_damping > 0:
+            overrides.setdefault("contact", {})["damping"] = float(task.plant.contact_damping)
         gen, name, mpath = variant(None, overrides, progress=progress)
         self.kind = kind
         self.task, self.cm = task, cm
@@ -150,8 +152,10 @@ class SimPlant:
         self.dt = self.sim.dt
         wheels = "continuous rim contact" if kind == "rim" else \
             f"{self.sim.model.contact.wheel_points}-point polygon wheels"
-        self.description = (f"full simulator ({wheels}, {self.sim.nc} contact points, "
-                            f"{self.sim.method} at {self.dt * 1e6:g} us, payload {task.payload:g} kg)")
+        self.contact_damping = float(self.sim.model.contact.damping)
+        self.description = (f"full simulator ({wheels}, {self.sim.nc} contact points, contact damping "
+                            f"D = {self.contact_damping:g} N s/m^1.5, {self.sim.method} at {self.dt * 1e6:g} us, "
+                            f"payload {task.payload:g} kg)")
         L = task.limits
         self.table = EquilibriumTable(cm, task.payload, L.arm_min, L.arm_max, ground=self.ground)
         lay = cm.layout

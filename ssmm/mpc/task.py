@@ -11,7 +11,8 @@ tables below; every key has a default (the default task), every problem is a
                 load_margin [N], traction [-] (|tau / r| <= traction * f_n)
     [mpc]       horizon (steps), dt [s], solver, max_iter
     [weights]   position, heading, speed, arm, arm_rate, pitch_rate, roll_rate, torque, torque_change
-    [plant]     kind ("rim" | "points" | "model"), dt [s] (plant step)
+    [plant]     kind ("rim" | "points" | "model"), dt [s] (plant step),
+                contact_damping [N s/m^1.5] (0: the model file's D)
 
 The reference is time-parameterised: the F1 origin should be at the path point
 s(t) (speed ramp with the given acceleration), heading along the path, arm
@@ -91,6 +92,7 @@ class Weights:
 class PlantOptions:
     kind: str = "rim"
     dt: float = 0.0            # plant step; 0: the plant's default
+    contact_damping: float = 0.0   # D of the plant's contact [N s/m^1.5]; 0: the model file's (paper: 1e3)
 
 
 @dataclass(frozen=True)
@@ -213,6 +215,8 @@ def validate(task: Task, where: str = "task") -> Task:
         need(getattr(task.weights, f.name) >= 0, f"weights.{f.name}", "must be >= 0")
     need(task.plant.kind in PLANTS, "plant.kind", f"unknown plant {task.plant.kind!r} (choose from {', '.join(PLANTS)})")
     need(task.plant.dt >= 0, "plant.dt", f"must be >= 0, got {task.plant.dt:g}")
+    need(task.plant.contact_damping >= 0, "plant.contact_damping",
+         f"must be >= 0 (0: the model file's), got {task.plant.contact_damping:g}")
     return task
 
 
