@@ -97,3 +97,30 @@ def test_rk4_route(start):
     scn.method = "rk4"
     b, _ = run_scenario(scn, duration=0.3)
     np.testing.assert_allclose(a.fn_wheels, b.fn_wheels, rtol=2e-3)
+
+
+def test_advance_equals_run_with_held_torques(sim, start):
+    """Simulator.advance (the loop for outside controllers) steps exactly like run()
+    with the same torques held: bit-identical final state; the mean normal forces
+    carry the machine; a divergence is reported, not raised; bad x is refused."""
+    x0, _ = start
+    tau = np.array([200.0, 200.0, 200.0, 200.0, -16000.0])
+    x = x0.copy()
+    res = sim.advance(x, tau, 800)
+    assert res.steps == 800 and res.diverged is None
+    ref = sim.run(x0, 800 * sim.dt, lambda t, q, v: tau)
+    np.testing.assert_array_equal(x, ref.final_state)
+    weight = sim.c.mass_matrix(x0[:sim.nq])[3, 3] * 9.81
+    assert abs(res.fn_mean.sum() - weight) < 0.05 * weight
+    fn, imu = sim.forces(x)
+    assert fn.shape == (sim.nb,) and imu.shape == (3,)
+    y = x0.copy()
+    down = np.zeros(6 * sim.nb)
+    down[5] = -1e9                                   # a giant push down on the base
+    bad = sim.advance(y, tau, 400, down, t0=2.0)
+    assert bad.diverged is not None and bad.steps < 400 and "penetration" in str(bad.diverged)
+    assert bad.diverged.time > 2.0
+    with pytest.raises(ScenarioError, match="advance: x must be"):
+        sim.advance(x0[:10].copy(), tau, 10)
+    with pytest.raises(ScenarioError, match="steps must be"):
+        sim.advance(x0.copy(), tau, 0)

@@ -194,38 +194,33 @@ class SimPlant:
     def advance(self, tau, T: float, log_every: float):
         """Hold tau for T seconds; rows [t, q, v, tau, imu, fn per body] every log_every s.
         Also the sample means of the wheel loads and of the velocities (``measure``)."""
-        from ssmm.sim.errors import SimulationDiverged
         sim = self.sim
         n = max(int(round(T / self.dt)), 1)
         k_log = max(int(round(log_every / self.dt)), 1)
         chunk = max(1, min(k_log, int(round(AVERAGE_EVERY / self.dt))))
         rows, k = [], 0
         tau = np.asarray(tau, dtype=float)
-        stats = np.zeros(sim.c.nstats)
-        vsum, nv_ = np.zeros(sim.nv), 0
+        fn_sum, vsum, nv_ = np.zeros(sim.nb), np.zeros(sim.nv), 0
         nq = sim.nq
         while k < n:
             m = min(chunk, n - k, k_log - k % k_log)
             before = self.x[:nq + sim.nv].copy()
-            done, fnb, imu, info = sim.c.integrate(self.x, m, self.dt, tau, self.fext, sim.gravity, sim.ground,
-                                                   sim.method, None, sim.max_penetration, stats)
+            step = sim.advance(self.x, tau, m, self.fext, t0=self.t + k * self.dt)
             if k % k_log == 0:
-                rows.append(np.concatenate([[self.t + k * self.dt], before, tau, imu, fnb]))
-            if info[0]:
-                err = sim._diverged(info, self.t + (k + done) * self.dt)
-                return np.array(rows), err if isinstance(err, SimulationDiverged) else None
+                rows.append(np.concatenate([[self.t + k * self.dt], before, tau, step.imu, step.fn]))
+            if step.diverged is not None:
+                return np.array(rows), step.diverged
+            fn_sum += step.fn_mean * m
             vsum += self.x[nq:nq + sim.nv]
             nv_ += 1
             k += m
-        nb = sim.nb
-        self.avg_fn = stats[7 + nb:7 + 2 * nb][list(sim.wheel_bodies)] / max(stats[0], 1)
+        self.avg_fn = fn_sum[list(sim.wheel_bodies)] / n
         self.v_avg = vsum / max(nv_, 1)
         self.t += n * self.dt
         return np.array(rows), None
 
     def loads(self):
-        _, fnb, _, _ = self.sim.c.rhs(self.x, np.zeros(self.sim.nv - 6), self.fext, self.sim.gravity, self.sim.ground)
-        return fnb[list(self.sim.wheel_bodies)]
+        return self.sim.forces(self.x, fext=self.fext)[0][list(self.sim.wheel_bodies)]
 
 
 def make_plant(task: Task, cm: ControlModel, kind: str | None = None, progress=None):

@@ -11,6 +11,8 @@ Python use::
     sim.settle(x0, ctl)                                # damped settling into equilibrium
     traj = sim.run(x0, 5.0, ctl, extra_forces=None)    # extra_forces(t, q, v) -> fext (36) or Q (nv)
     traj.write("out.csv")
+    step = sim.advance(x, tau, 160)                    # or step x in place with tau held (an
+                                                       # outside controller's loop): .fn_mean, .diverged
 
 Inputs are held over each control period (zero-order hold).  A ``Program``
 (per-joint PD / speed / torque tables, also what scenario files describe) is
@@ -116,6 +118,16 @@ class Trajectory:
 
 
 _MODELS: dict = {}
+
+
+@dataclass
+class Advance:
+    """What ``Simulator.advance`` reports."""
+    steps: int                       # steps done (fewer if it diverged)
+    fn: np.ndarray                   # normal force per body at the first step
+    imu: np.ndarray                  # IMU specific force at the first step
+    fn_mean: np.ndarray              # normal force per body, mean over the steps done
+    diverged: SimulationDiverged | None = None
 
 
 def load_tree(path) -> tuple:
@@ -316,6 +328,33 @@ class Simulator:
         rows = np.vstack(rows) if rows else np.zeros((0, self.c.log_width))
         return Trajectory(rows, self.nq, self.nv, self.joint_names, self.wheel_bodies, self.wheel_names,
                           diverged, _stats(stats, self.nb, self.body_names), wall, cpu, x)
+
+    # --- stepping for outside controllers -------------------------------------------
+    def advance(self, x: np.ndarray, tau, steps: int, fext=None, t0: float = 0.0) -> "Advance":
+        """Step x (the full state [q, v, u], float64, modified in place) `steps` times
+        with tau (and fext, a wrench per body in body coordinates, 6 nb) held: the loop
+        for a controller that runs outside the simulator (e.g. the NMPC's plant).  t0,
+        the time of x, only dates a divergence."""
+        if not isinstance(x, np.ndarray) or x.dtype != np.float64 or x.shape != (self.c.nx,) \
+                or not x.flags.c_contiguous:
+            raise ScenarioError(f"advance: x must be a contiguous float64 array of {self.c.nx} values")
+        steps = int(steps)
+        if steps < 1:
+            raise ScenarioError(f"advance: steps must be >= 1, got {steps}")
+        stats = np.zeros(self.c.nstats)
+        fext = self.zero_fext if fext is None else fext
+        done, fn, imu, info = self.c.integrate(x, steps, self.dt, tau, fext, self.gravity, self.ground,
+                                               self.method, None, self.max_penetration, stats)
+        nb = self.nb
+        fn_mean = stats[7 + nb:7 + 2 * nb] / max(stats[0], 1)
+        err = self._diverged(info, t0 + done * self.dt) if info[0] else None
+        return Advance(int(done), fn, imu, fn_mean, err)
+
+    def forces(self, x: np.ndarray, tau=None, fext=None) -> tuple[np.ndarray, np.ndarray]:
+        """(normal force per body, IMU specific force) at the state x."""
+        tau = np.zeros(self.nv - 6) if tau is None else tau
+        _, fn, imu, _ = self.c.rhs(x, tau, self.zero_fext if fext is None else fext, self.gravity, self.ground)
+        return fn, imu
 
     def _diverged(self, info, t, during=None) -> SimulationDiverged:
         status, idx, val, step = int(info[0]), int(info[1]), float(info[2]), int(info[3])
