@@ -259,3 +259,32 @@ def test_cli_json_summary(tmp_path):
                       "solve_ms_p95", "solver", "horizon", "dt_s"}
     assert d["solver"] == "sqp" and d["horizon"] == 25 and d["dt_s"] == 0.04
     assert (tmp_path / "straight_log.csv").is_file() and (tmp_path / "straight_mpc.csv").is_file()
+
+
+def test_mpc_on_another_model_file(tmp_path, cm):
+    """--model: the control model is generated from the given file (here a 311 kg heavier
+    base): its static loads carry the new weight, and the closed loop runs."""
+    from ssmm.mpc.controller import ControlModel
+    text = (ROOT / "models" / "cat262c.toml").read_text()
+    assert "\nm1 = 2389.0" in text
+    heavy = tmp_path / "heavy.toml"
+    heavy.write_text(text.replace("\nm1 = 2389.0", "\nm1 = 2700.0"))
+    cm_h = ControlModel(heavy)
+    _, _, fn = cm_h.equilibrium(0.0, 0.0)
+    _, _, fn0 = cm.equilibrium(0.0, 0.0)
+    assert abs(fn.sum() - fn0.sum() - 311.0 * 9.81) < 1.0
+    res = _ssmm("--model", str(heavy), "--plant", "model", "--duration", "0.2", "--json", "--no-plots",
+                "--quiet", "--out", str(tmp_path / "out"))
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["violations"] == 0
+
+
+def test_mpc_refuses_a_model_it_cannot_control(tmp_path):
+    text = (ROOT / "models" / "cat262c.toml").read_text()
+    bucket = tmp_path / "bucket.toml"
+    bucket.write_text(text.replace("enabled = false", "enabled = true"))
+    res = _ssmm("--model", str(bucket), "--plant", "model", "--quiet", "--out", str(tmp_path / "out"))
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "bucket.toml" in lines[0] and "4 wheels and one arm joint" in lines[0]
+    assert not (tmp_path / "out").exists()

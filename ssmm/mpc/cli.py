@@ -7,6 +7,9 @@
 Writes <out>/<scenario>_log.csv (plant log, simulator schema), <scenario>_mpc.csv
 (one row per MPC step: status, solve time, reference, ...), <scenario>_summary.json
 and <scenario>_mpc.png.  ``--json`` prints the summary line on stdout.
+``--model FILE`` runs the controller and the plant on another model file (its
+control model is regenerated into the cache on first use); the controller needs
+four wheels and one arm joint.
 Exit status: 0 run completed (also when the controller fell back to its safe
 action: the summary says so), 1 the plant diverged, 2 bad input.
 """
@@ -56,11 +59,9 @@ def _number(value, name, kind=float, lo=None, hi=None):
 
 def cmd_mpc(args) -> int:
     from ..cli import UsageError
-    from derive.model import DEFAULT_MODEL
+    from derive.model import load_model
     from .task import PLANTS, SOLVERS, TaskError, load_task
-    if Path(args.model).resolve() != DEFAULT_MODEL.resolve():
-        raise UsageError("--model: ssmm mpc runs on the built-in model (its generated control model); "
-                         f"got {args.model}")
+    load_model(args.model)               # a bad model file: one line naming the key, exit 2
     try:
         task = load_task(args.scenario)
     except TaskError as exc:
@@ -84,8 +85,10 @@ def cmd_mpc(args) -> int:
     def progress(msg):
         if not quiet:
             print(msg, file=sys.stderr, flush=True)
+    from .controller import ControlModel
+    cm = ControlModel(args.model, progress=progress)
     res = run(task, solver=args.solver, plant_kind=args.plant, horizon=horizon, dt=dt, duration=duration,
-              progress=progress)
+              progress=progress, cm=cm)
     files = write_outputs(res, out, plots=not args.no_plots)
     s = res.summary
     if not quiet:

@@ -108,14 +108,28 @@ def yaw(q):
 class ControlModel:
     """The generated control model (CasADi) and what the controller needs around it."""
 
-    def __init__(self, model_name: str = "cat262c", generated=None):
+    def __init__(self, model_path=None, progress=None):
+        """The control model of a model file (default: the built-in CAT 262C, whose
+        generated code is generated/; any other file is regenerated into the cache
+        on first use).  The NMPC's task layout needs four wheels and one arm joint:
+        anything else is a ``ModelError`` naming the file."""
         import ssmm
-        kw = {} if generated is None else {"generated": generated}
-        gm = ssmm.load_model(model_name, backend="casadi", **kw)
+        from derive.model import DEFAULT_MODEL, ModelError
+        from ssmm.sim.variants import variant
+        self.model = load_model(model_path if model_path is not None else DEFAULT_MODEL)
+        try:
+            self.layout = ctl.layout(self.model)
+        except ValueError as exc:
+            raise ModelError(f"{self.model.path}: {exc}") from None
+        nj = self.layout.tree.nb - 1
+        if len(self.layout.wheels) != 4 or nj != 1:
+            raise ModelError(f"{self.model.path}: ssmm mpc needs 4 wheels and one arm joint; the model has "
+                             f"{len(self.layout.wheels)} wheels and {nj} other joints")
+        self.model_path = self.model.path
+        gen, name, _ = variant(self.model_path, progress=progress)
+        gm = ssmm.load_model(name, backend="casadi", generated=gen)
         self.f = gm.casadi_function("control_dynamics")
         self.loads = gm.casadi_function("wheel_loads")
-        self.model = load_model()
-        self.layout = ctl.layout(self.model)
         self.radius = np.array([w.radius for w in self.layout.wheels])
         self.gravity = np.array(self.model.gravity, dtype=float)
         assert self.f.size1_in(0) == NX and self.f.size1_in(1) == NU

@@ -143,7 +143,7 @@ class SimPlant:
             overrides.setdefault("contact", {})["wheel_contact"] = "rim"
         if task.plant.contact_damping > 0:
             overrides.setdefault("contact", {})["damping"] = float(task.plant.contact_damping)
-        gen, name, mpath = variant(None, overrides, progress=progress)
+        gen, name, mpath = variant(cm.model_path, overrides, progress=progress)
         self.kind = kind
         self.task, self.cm = task, cm
         self.ground = np.asarray(ground, dtype=float)
