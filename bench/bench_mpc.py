@@ -3,9 +3,10 @@
 per solver, in closed loop against the full simulator, and what dominates it.
 
 For each configuration (solver, horizon N, sample time dt) the controller runs the
-scenario (default `straight`: 0.8 m/s ahead, 500 kg raised from 0.3 to -0.4 rad;
-`default` adds the 15 m curve) against the plant (default: the full simulator with
-continuous rim wheels) and every step's solver call is timed:
+scenario (default: the `default` task, 10 s: 2 m straight, then a 15 m-radius left
+curve at 1 m/s while raising 500 kg from 0.3 to -0.5 rad; `straight` drives straight
+ahead) against the plant (default: the full simulator with continuous rim wheels and
+the task's tyre damping) and every step's solver call is timed:
 
 * cpu  — CPU time of the calling thread (time.thread_time): what the step costs on
          this machine, not counting the time other processes hold the CPU (the
@@ -20,7 +21,7 @@ Building the controller (and compiling the shooting step into the cache on first
 is not timed.
 
 Usage: python bench/bench_mpc.py [--quick] [--solvers sqp fatrop ipopt] [--horizons 25 15 40]
-           [--scenario straight] [--plant rim|points|model] [--duration S] [--cflags=-O2]
+           [--scenario default] [--plant rim|points|model] [--duration S] [--cflags=-O2]
            [--json FILE]
 """
 from __future__ import annotations
@@ -79,17 +80,17 @@ def main(argv=None) -> int:
     ap.add_argument("--horizons", nargs="+", type=int, default=[25, 15, 40],
                     help="horizons for the first solver (the others use the first horizon)")
     ap.add_argument("--dt", type=float, default=0.04)
-    ap.add_argument("--scenario", default="straight")
+    ap.add_argument("--scenario", default="default")
     ap.add_argument("--plant", default="rim")
-    ap.add_argument("--duration", type=float, default=3.0)
+    ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--cflags", default=None, help="C flags of the compiled shooting step (default -O1)")
-    ap.add_argument("--quick", action="store_true", help="sqp only, N = 25, 1.5 s")
+    ap.add_argument("--quick", action="store_true", help="sqp only, N = 25, 3 s")
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
     if a.cflags:
         os.environ["SSMM_MPC_CFLAGS"] = a.cflags
     if a.quick:
-        a.solvers, a.horizons, a.duration = ["sqp"], [25], 1.5
+        a.solvers, a.horizons, a.duration = ["sqp"], [25], 3.0
     from ssmm.mpc.compiled import cflags
     from ssmm.mpc.controller import ControlModel
     from ssmm.mpc.task import load_task

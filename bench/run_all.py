@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import importlib.util
 import json
 import os
 import platform
@@ -64,6 +63,8 @@ BUILD = ROOT / "build" / "bench"
 GEN = ROOT / "generated"
 NAME = "cat262c"
 sys.path.insert(0, str(ROOT))
+
+from ssmm.backends import import_file  # noqa: E402
 
 NQ, NV, NTAU, NB = 12, 11, 5, 6
 NFEXT = 6 * NB
@@ -162,15 +163,6 @@ def run_driver(binary: Path, states: Path, out: Path, seconds: float, repeats: i
     if len(ns) != repeats:
         raise RuntimeError(f"{binary.name}: unexpected output {res.stdout!r}")
     return ns, np.fromfile(out, dtype="<f8").reshape(-1, NV)
-
-
-def import_path(path: Path, modname: str):
-    if not path.is_file():
-        raise RuntimeError(f"{path}: not generated (run `make regenerate`)")
-    spec = importlib.util.spec_from_file_location(modname, path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 # --------------------------------------------------------------------------- pinocchio
@@ -327,7 +319,7 @@ def main(argv=None) -> int:
 
     def build_casadi():
         import casadi as ca
-        mod = import_path(GEN / "casadi" / f"ssmm_{NAME}_casadi.py", f"ssmm_{NAME}_casadi")
+        mod = import_file(GEN / "casadi" / f"ssmm_{NAME}_casadi.py", f"ssmm_{NAME}_casadi")
         f = mod.forward_dynamics()
         casadi_fn["f"] = f
         if "casadi-codegen" in args.skip:
@@ -412,7 +404,7 @@ def main(argv=None) -> int:
                 driver_job(label, bins[f"c-{tag}"], states_file, BUILD / f"out_c_{tag}.f64", "C", True)
 
     def setup_numpy():
-        mod = import_path(GEN / "python" / f"ssmm_{NAME}.py", f"ssmm_{NAME}")
+        mod = import_file(GEN / "python" / f"ssmm_{NAME}.py", f"ssmm_{NAME}")
         big = make_states(args.batch, args.seed + 1)
         out = np.asarray(mod.forward_dynamics(*(states[k] for k in ("q", "v", "tau", "fext", "gravity"))))
         python_job(f"NumPy batched (N={args.batch}), per state", lambda: mod.forward_dynamics(**big), args.batch, out,

@@ -32,7 +32,8 @@ class BackendError(RuntimeError):
     pass
 
 
-def _import(path: Path, modname: str):
+def import_file(path: Path, modname: str):
+    """Import a generated Python module from its file."""
     if not path.is_file():
         raise BackendError(f"{path}: not generated (run `make regenerate`)")
     spec = importlib.util.spec_from_file_location(modname, path)
@@ -70,14 +71,14 @@ class GeneratedModel:
         if backend not in BACKENDS:
             raise BackendError(f"unknown backend {backend!r} (choose from {', '.join(BACKENDS)})")
         self.name, self.backend = name, backend
-        self.numpy = _import(generated / "python" / f"ssmm_{name}.py", f"ssmm_generated_{name}")
+        self.numpy = import_file(generated / "python" / f"ssmm_{name}.py", f"ssmm_generated_{name}")
         self.signatures = self.numpy.SIGNATURES
         self.nq, self.nv, self.nb = self.numpy.NQ, self.numpy.NV, self.numpy.NB
         self.ncontact = self.numpy.NCONTACT
         if backend == "c":
             self._lib = ctypes.CDLL(str(compile_shared(generated / "c" / f"ssmm_{name}.c")))
         elif backend == "casadi":
-            self._casadi = _import(generated / "casadi" / f"ssmm_{name}_casadi.py",
+            self._casadi = import_file(generated / "casadi" / f"ssmm_{name}_casadi.py",
                                    f"ssmm_generated_{name}_casadi")
             self._ca_fns = {}
         for fname in self.signatures:

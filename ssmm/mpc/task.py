@@ -96,10 +96,18 @@ class PlantOptions:
 
 
 @dataclass(frozen=True)
-class Task:
-    name: str = "default"
+class TaskTable:
+    """The [task] table of a task file."""
+    description: str = ""
     duration: float = 10.0
     payload: float = 500.0
+
+
+@dataclass(frozen=True)
+class Task:
+    name: str = "default"
+    duration: float = TaskTable.duration
+    payload: float = TaskTable.payload
     path: Path2D = field(default_factory=Path2D)
     arm: ArmRef = field(default_factory=ArmRef)
     limits: Limits = field(default_factory=Limits)
@@ -238,21 +246,9 @@ def load_task(name_or_path: str | None = None) -> Task:
     for k in doc:
         if k not in allowed:
             raise TaskError(f"{p}: {k}: unknown table (allowed: {', '.join(sorted(allowed))})")
-    top = doc.get("task", {})
-    if not isinstance(top, dict):
-        raise TaskError(f"{p}: task: expected a table")
-    for k in top:
-        if k not in ("duration", "payload", "description"):
-            raise TaskError(f"{p}: task.{k}: unknown key (allowed: description, duration, payload)")
+    top = _table(doc, "task", TaskTable, str(p))
     base = Task()
-    vals = {}
-    for k in ("duration", "payload"):
-        if k in top:
-            v = top[k]
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise TaskError(f"{p}: task.{k}: expected a finite number, got {v!r}")
-            vals[k] = float(v)
-    task = replace(base, name=p.stem, **vals,
+    task = replace(base, name=p.stem, duration=top.duration, payload=top.payload,
                    path=_table(doc, "path", Path2D, str(p)), arm=_table(doc, "arm", ArmRef, str(p)),
                    limits=_table(doc, "limits", Limits, str(p)), mpc=_table(doc, "mpc", MPCOptions, str(p)),
                    weights=_table(doc, "weights", Weights, str(p)), plant=_table(doc, "plant", PlantOptions, str(p)))
