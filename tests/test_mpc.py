@@ -198,6 +198,27 @@ def test_closed_loop_tracks_within_bound_and_respects_limits(cm):
     assert rows[-1, 1] > 8.0 and rows[-1, 2] > 1.2                 # it drove into the curve
 
 
+def test_closed_loop_on_the_32_point_plant(cm):
+    """The paper's 32-point polygon wheels as the plant (tyre damping as in the task): the
+    loop still tracks (max error <= 5 cm) with every step solved and the torque and arm
+    limits kept, but the load margin is not kept — the polygon wheels hop (2.2 mm of
+    height change per vertex against a 0.1 mm static sink), which no 25 Hz controller can
+    prevent; the summary counts it, per MPC step, from the plant's loads."""
+    from ssmm.mpc.run import run
+    from ssmm.mpc.task import load_task
+    task = load_task("default")
+    res = run(task, plant_kind="points", cm=cm)
+    s = res.summary
+    assert "32-point polygon wheels" in res.plant_description
+    assert s["steps"]["ok"] == len(res.steps), res.events
+    assert s["tracking_max_m"] <= BOUND_TRACK_M, s
+    v = s["violations_by_limit"]
+    assert v["arm_angle"] == v["arm_rate"] == v["wheel_torque"] == v["arm_torque"] == 0, v
+    hops = sum(st["plant_min_load"] < task.limits.load_margin - 1e-6 for st in res.steps)
+    assert v["load_margin"] == hops > 0
+    assert s["no_load_share"] > 0.2
+
+
 def test_infeasible_limits_fall_back_safely(cm):
     """Limits the machine cannot meet (load margin above the static rear load): reported, the
     safe action brakes and holds the arm for the whole run, the log says so."""
