@@ -124,3 +124,37 @@ def test_advance_equals_run_with_held_torques(sim, start):
         sim.advance(x0[:10].copy(), tau, 10)
     with pytest.raises(ScenarioError, match="steps must be"):
         sim.advance(x0.copy(), tau, 0)
+
+
+def test_drive_lag_states_are_integrated(tmp_path):
+    """A model with the drive_lag effect carries one lag state per wheel after u: a
+    torque step reaches the wheels as tau (1 - exp(-t/T)), and the wheels' spin-up
+    follows the applied, not the commanded, torque."""
+    from derive.model import ROOT
+    from ssmm.sim.variants import variant
+    text = (ROOT / "models" / "cat262c.toml").read_text()
+    path = tmp_path / "lag.toml"
+    path.write_text(text + "\n[effects.drive_lag]\nT = 0.1\n")
+    gen, name, mpath = variant(path, {"contact": {"wheel_contact": "rim"}})
+    sim = Simulator(gen, name, mpath)
+    assert sim.c.nz == 4
+    x0 = sim.initial_state(arm=0.0)
+    hold = sim.program()
+    hold.set(4, kp=2e5, kd=5e4, gravity_compensation=1, qref=0.0)
+    sim.settle(x0, hold, 0.3)
+    x0[-4:] = 0.0
+    x0[sim.nq:sim.nq + sim.nv] = 0.0
+    tau = np.array([400.0, 400.0, 400.0, 400.0, 0.0])     # the arm sags a little: irrelevant here
+    for T_end in (0.05, 0.1, 0.3):
+        x = x0.copy()
+        res = sim.advance(x, tau, int(round(T_end / sim.dt)))
+        assert res.diverged is None
+        np.testing.assert_allclose(x[-4:], 400.0 * (1 - np.exp(-T_end / 0.1)), rtol=2e-3)
+    # early on, the applied torque is small: the wheels barely move compared with no lag
+    x_lag = x0.copy()
+    sim.advance(x_lag, tau, int(round(0.02 / sim.dt)))
+    nolag = Simulator(*variant(None, {"contact": {"wheel_contact": "rim"}}))
+    y = nolag.initial_state(arm=0.0)
+    y[:] = x0[:nolag.c.nx]
+    nolag.advance(y, tau, int(round(0.02 / sim.dt)))
+    assert abs(x_lag[sim.nq + 6]) < 0.25 * abs(y[nolag.nq + 6])
