@@ -9,11 +9,14 @@ Stated bounds (checked below):
   rate and torques inside their limits; with the paper's contact damping the same run is
   reported to violate the margin (the rear wheels flutter while sliding, see
   tests/test_sim_physics.py::test_sliding_turn_flutters_with_the_papers_damping);
+* offset-free: an injected base wrench recovered to 1 % on the control-model plant; on the full
+  simulator the estimator cuts the rms tracking error of the curve task by at least 25 %;
 * open loop, 0.6 s (wheels +300 N m, arm raising): control model vs full simulator from matched
   states: |dx| <= 1 cm, |dvx| <= 2 cm/s, |dq_arm| <= 0.02 rad, |ddq_arm| <= 0.05 rad/s, wheel
   loads (means over each 40 ms sample) within 1 kN.
 """
 import json
+import math
 import os
 import subprocess
 import sys
@@ -96,7 +99,7 @@ def test_ocp_jacobians_come_from_the_generated_functions(mpc, cm, task):
     xe, tau_arm, _ = cm.equilibrium(0.2, task.payload)
     xe[11] = 0.7
     X, U, P = ca.MX.sym("x", 15), ca.MX.sym("u", 5), ca.MX.sym("p")
-    jac_sx = ca.Function("j", [X, U, P], [ca.jacobian(F_sx(X, U, P), ca.vertcat(X, U))])
+    jac_sx = ca.Function("j", [X, U, P], [ca.jacobian(F_sx(X, U, P, ca.DM.zeros(6)), ca.vertcat(X, U))])
     jac_fg = mpc.solver.get_function("nlp_jac_fg")
     w = mpc.initial_guess(xe, task.payload)
     p, _, _ = mpc.params(0.0, task.payload, xe)
@@ -217,6 +220,56 @@ def test_closed_loop_on_the_32_point_plant(cm):
     hops = sum(st["plant_min_load"] < task.limits.load_margin - 1e-6 for st in res.steps)
     assert v["load_margin"] == hops > 0
     assert s["no_load_share"] > 0.2
+
+
+def _closed_loop_on_model_plant(cm, task, fext, steps=75):
+    from ssmm.mpc.controller import MPC
+    from ssmm.mpc.plant import ModelPlant
+    plant = ModelPlant(task, cm)
+    plant.fext = np.asarray(fext, dtype=float)
+    m = MPC(task, cm)
+    x = plant.reset()
+    for k in range(steps):
+        tau, info = m.step(k * m.dt, x, task.payload)
+        assert info.status == "ok"
+        plant.advance(tau, m.dt, m.dt)
+        x = plant.measure()
+    ref = task.reference([steps * m.dt])[0]
+    return m.estimator.d, math.hypot(x[0] - ref[0], x[1] - ref[1])
+
+
+def test_disturbance_estimator_recovers_an_injected_wrench(cm, task):
+    """Offset-free MPC: a constant wrench on the base of the plant (here the control model
+    itself, so the truth is known) is recovered to 1 %, and the tracking error returns to
+    the undisturbed level; with the estimator off the error stays ~2.5 times larger;
+    without a disturbance the estimate stays at zero (nothing invented)."""
+    import dataclasses
+    wrench = np.array([0, 0, 1500.0, -1200.0, 300.0, 0])          # m_z, f_x, f_y
+    assert task.mpc.disturbance_gain > 0
+    d, err = _closed_loop_on_model_plant(cm, task, wrench)
+    np.testing.assert_allclose(d, wrench[2:5], rtol=0.01)
+    d0, err0 = _closed_loop_on_model_plant(cm, task, np.zeros(6))
+    assert np.abs(d0).max() < 5.0                                   # N, N m
+    off = dataclasses.replace(task, mpc=dataclasses.replace(task.mpc, disturbance_gain=0.0))
+    d_off, err_off = _closed_loop_on_model_plant(cm, off, wrench)
+    assert np.all(d_off == 0)
+    assert err < 1.5 * err0 + 1e-3 and err_off > 2 * err
+
+
+def test_disturbance_estimate_improves_tracking_on_the_full_simulator(cm):
+    """Against the full simulator (curve task) the estimator finds the turning resistance
+    the control model underestimates (a yaw moment against the turn, m_z < 0 in a left
+    turn) and the tracking error drops."""
+    import dataclasses
+    from ssmm.mpc.run import run
+    from ssmm.mpc.task import load_task
+    task = load_task("default")
+    on = run(task, plant_kind="rim", cm=cm).summary
+    off_task = dataclasses.replace(task, mpc=dataclasses.replace(task.mpc, disturbance_gain=0.0))
+    off = run(off_task, plant_kind="rim", cm=cm).summary
+    assert on["disturbance_final"]["mz_Nm"] < -1000.0
+    assert on["tracking_rms_m"] < 0.75 * off["tracking_rms_m"], (on["tracking_rms_m"], off["tracking_rms_m"])
+    assert on["violations"] == off["violations"] == 0
 
 
 def test_infeasible_limits_fall_back_safely(cm):

@@ -4,13 +4,15 @@ function (so the Jacobian is CasADi's AD of the emitted code, not finite
 differences) and compiled once into the cache ($SSMM_CACHE or ~/.cache/ssmm,
 key: the generated CasADi module's text, dt and this file).
 
-    F(x, tau, payload) -> xnext
-    jac_F(x, tau, payload, xnext) -> dF/dx, dF/dtau, 0 (no derivative for the payload: a parameter)
+    F(x, tau, payload, fext) -> xnext
+    jac_F(x, tau, payload, fext, xnext) -> dF/dx, dF/dtau, 0, 0 (payload and the base
+                                           disturbance wrench fext: parameters)
     Lw(x) -> fn (4), jac_Lw                      the wheel loads (wheel_loads)
 
-Gravity, ground and the base disturbance wrench enter as constants (so CasADi
-folds them: on flat ground the terrain terms vanish, ~30 % fewer operations in
-the Jacobian); they are part of the cache key.
+Gravity and ground enter as constants (so CasADi folds them: on flat ground the
+terrain terms vanish, ~30 % fewer operations in the Jacobian); they are part of
+the cache key.  fext (a spatial force [moment; force] on the base in F1) is the
+disturbance estimate of ssmm/mpc/estimator.py, an input.
 
 ``ca.external`` finds jac_F by name, so an NLP built on F gets its constraint
 Jacobian from the compiled code.
@@ -43,14 +45,14 @@ def _function_source(module_text: str, name: str) -> str:
     return module_text[i:j if j > 0 else len(module_text)]
 
 
-def rk4_step(f: ca.Function, dt: float, gravity, ground, fext=(0.0,) * 6, substeps: int = 1) -> ca.Function:
-    """SX Function F(x, tau, payload) -> x after dt (classical RK4, `substeps` steps)."""
+def rk4_step(f: ca.Function, dt: float, gravity, ground, substeps: int = 1) -> ca.Function:
+    """SX Function F(x, tau, payload, fext) -> x after dt (classical RK4, `substeps` steps)."""
     nx, nu = f.size1_in(0), f.size1_in(1)
-    X, T, G = ca.SX.sym("x", nx), ca.SX.sym("tau", nu), ca.SX.sym("payload", 1)
-    consts = ca.DM(list(fext)), ca.DM(list(gravity)), ca.DM(list(ground))
+    X, T, G, E = ca.SX.sym("x", nx), ca.SX.sym("tau", nu), ca.SX.sym("payload", 1), ca.SX.sym("fext", 6)
+    consts = ca.DM(list(gravity)), ca.DM(list(ground))
 
     def rhs(x):
-        return f(x, T, G, *consts)[0]
+        return f(x, T, G, E, *consts)[0]
     h = dt / substeps
     x = X
     for _ in range(substeps):
@@ -59,7 +61,7 @@ def rk4_step(f: ca.Function, dt: float, gravity, ground, fext=(0.0,) * 6, subste
         k3 = rhs(x + h / 2 * k2)
         k4 = rhs(x + h * k3)
         x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return ca.Function("F", [X, T, G], [x], ["x", "tau", "payload"], ["xnext"])
+    return ca.Function("F", [X, T, G, E], [x], ["x", "tau", "payload", "fext"], ["xnext"])
 
 
 def jacobian_of(F: ca.Function, wrt: int) -> ca.Function:
@@ -81,11 +83,11 @@ def loads_function(loads: ca.Function, ground) -> ca.Function:
     return ca.Function("Lw", [X], [loads(X, ca.DM(list(ground)))], ["x"], ["fn"])
 
 
-def compiled_step(f: ca.Function, loads: ca.Function, dt: float, gravity, ground, fext=(0.0,) * 6,
+def compiled_step(f: ca.Function, loads: ca.Function, dt: float, gravity, ground,
                   substeps: int = 1, model: str = "cat262c", generated: Path = GENERATED):
     """The compiled F and Lw (external Functions whose Jacobians are compiled too)."""
     text = (Path(generated) / "casadi" / f"ssmm_{model}_casadi.py").read_text()
-    consts = [float(v) for v in (*gravity, *ground, *fext)]
+    consts = [float(v) for v in (*gravity, *ground)]
     flags = cflags()
     # keyed on the two generated functions used (not the whole module, whose header
     # changes with every derive/ edit), this file, the constants and the flags
@@ -96,7 +98,7 @@ def compiled_step(f: ca.Function, loads: ca.Function, dt: float, gravity, ground
     c_file = out / f"mpc_step_{model}_{key}.c"
     if not c_file.is_file():
         out.mkdir(parents=True, exist_ok=True)
-        F = rk4_step(f, dt, gravity, ground, fext, substeps)
+        F = rk4_step(f, dt, gravity, ground, substeps)
         Lw = loads_function(loads, ground)
         cg = ca.CodeGenerator(c_file.name, {"with_header": False})
         for fun, wrt in ((F, 2), (Lw, 1)):

@@ -19,7 +19,9 @@ The optimal control problem over N steps of dt (one RK4 step per interval):
          |u| <= 1 (torques scaled by their limits), arm angle and rate limits (bounds)
 
 with ū the previous plan shifted by one step (ū_0: the torque applied last), h the
-heading (the F1 x axis in the world).  Variables are ordered stage by stage,
+heading (the F1 x axis in the world).  RK4 runs the control model with fext = the
+disturbance estimate (a planar wrench on the base, ssmm/mpc/estimator.py: offset-free
+MPC), updated before each solve from the last step's prediction error.  Variables are ordered stage by stage,
 [u_0, x_1, u_1, ..., x_N], constraints [x_{k+1} - F(x_k, u_k); path constraints of
 stage k]: the structure fatrop's and HPIPM's Riccati recursions need (given
 manually).  The Hessian is Gauss–Newton, 2 J_rᵀ J_r (always positive semidefinite):
@@ -127,6 +129,7 @@ class ControlModel:
                              f"{len(self.layout.wheels)} wheels and {nj} other joints")
         self.model_path = self.model.path
         gen, name, _ = variant(self.model_path, progress=progress)
+        self.generated, self.name = gen, name
         gm = ssmm.load_model(name, backend="casadi", generated=gen)
         self.f = gm.casadi_function("control_dynamics")
         self.loads = gm.casadi_function("wheel_loads")
@@ -197,6 +200,11 @@ class MPC:
         self.tau_max = np.array([L.wheel_torque] * 4 + [L.arm_torque])
         self.verbose = verbose
         self._build()
+        from .compiled import rk4_step
+        from .estimator import DisturbanceEstimator
+        weight = (self.cm.layout.mass + task.payload) * float(np.linalg.norm(self.cm.gravity))
+        self.estimator = DisturbanceEstimator(rk4_step(self.cm.f, self.dt, self.cm.gravity, self.ground),
+                                              task.mpc.disturbance_gain, weight)
         self.reset()
 
     # --- the OCP ------------------------------------------------------------------
@@ -221,7 +229,8 @@ class MPC:
         L = task.limits
         from .compiled import compiled_step
         # the shooting step and its Jacobian, compiled from the generated control model
-        self.F, self.Lw = compiled_step(cm.f, cm.loads, dt, cm.gravity, self.ground)
+        self.F, self.Lw = compiled_step(cm.f, cm.loads, dt, cm.gravity, self.ground, model=cm.name,
+                                        generated=cm.generated)
         rmu = ca.DM(L.traction * cm.radius)
         rs, rt = self._residuals()
         self.rs, self.rt = rs, rt
@@ -256,7 +265,7 @@ class MPC:
             res.append(rs(Xs[k], Us[k], Pref[:, k], Pub[:, k]))
             # no_hess: Gauss–Newton — the constraints' curvature is left out of the Hessian
             # of the Lagrangian (first derivatives exact, from the compiled Jacobian)
-            g.append(Xs[k + 1] - ca.no_hess(self.F(Xs[k], Us[k] * tau_max, Pg[0])))
+            g.append(Xs[k + 1] - ca.no_hess(self.F(Xs[k], Us[k] * tau_max, Pg[0], Pg[1:7])))
             lbg.append(np.zeros(NX))
             ubg.append(np.zeros(NX))
             ngk = 0
@@ -354,7 +363,9 @@ class MPC:
         self.plan_u = None          # (N, NU) scaled, the last good plan
         self.plan_age = 0
         self.t0_plan = 0.0
-        self.fext = np.zeros(6)
+        self.fext = np.zeros(6)     # the disturbance estimate (the control model's fext)
+        self._prev = None           # (x, tau) of the last step, for the estimator
+        self.estimator.reset()
 
     def params(self, t: float, payload: float, x0):
         ref = self.task.reference(t + self.dt * np.arange(self.N + 1)).T           # (6, N+1)
@@ -375,7 +386,7 @@ class MPC:
         x = np.asarray(x0, dtype=float)
         for k in range(self.N):
             w[self.iu[k]] = u
-            x = np.asarray(self.F(x, u * self.tau_max, payload)).ravel()
+            x = np.asarray(self.F(x, u * self.tau_max, payload, self.fext)).ravel()
             if not np.isfinite(x).all():
                 x = np.asarray(x0, dtype=float)
             w[self.ix[k + 1]] = x
@@ -446,7 +457,17 @@ class MPC:
         return np.clip(tau, -self.tau_max, self.tau_max)
 
     def step(self, t: float, x0, payload: float, force_safe: str = ""):
-        """The torque to apply now, and what happened (StepInfo)."""
+        """The torque to apply now, and what happened (StepInfo).  Steps are taken to
+        follow each other by dt: the disturbance estimate is updated from the last
+        one's prediction error first."""
+        if self._prev is not None:
+            self.estimator.update(*self._prev, payload, x0)
+            self.fext = self.estimator.fext
+        tau, info = self._step(t, x0, payload, force_safe)
+        self._prev = (np.array(x0, dtype=float), np.array(tau, dtype=float))
+        return tau, info
+
+    def _step(self, t: float, x0, payload: float, force_safe: str = ""):
         if force_safe:
             tau = self.safe_action(x0, payload, self._hold)
             self._last_status = "safe_fallback"

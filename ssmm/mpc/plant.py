@@ -86,6 +86,7 @@ class ModelPlant:
                             "(NOT the full simulator)")
         self.wheel_angles = np.zeros(4)
         self.wheel_rates = np.zeros(4)
+        self.fext = np.zeros(6)        # a wrench on the base (F1, [moment; force]): a disturbance to inject
 
     def reset(self):
         xe, _, _ = self.cm.equilibrium(self.task.arm.start, self.task.payload, self.ground)
@@ -101,7 +102,7 @@ class ModelPlant:
         fn = self.cm.wheel_loads(x, self.ground)
         q = np.concatenate([x[:7], self.wheel_angles, x[7:8]])
         v = np.concatenate([x[8:14], self.wheel_rates, x[14:15]])
-        xd = np.asarray(self.cm.f(x, tau, self.task.payload, np.zeros(6), self.cm.gravity, self.ground)[0]).ravel()
+        xd = np.asarray(self.cm.f(x, tau, self.task.payload, self.fext, self.cm.gravity, self.ground)[0]).ravel()
         R = np.array(sv.quat_to_rot(*x[3:7]), dtype=float)
         imu = xd[11:14] + np.cross(x[8:11], x[11:14]) - R.T @ self.cm.gravity
         fnb = np.concatenate([[0.0], fn, [0.0]])
@@ -116,7 +117,7 @@ class ModelPlant:
             if k % k_log == 0:
                 rows.append(self._row(tau))
             self._wheels(self.dt)
-            self.x = self.cm.rk4(self.x, tau, self.task.payload, self.dt, ground=self.ground)
+            self.x = self.cm.rk4(self.x, tau, self.task.payload, self.dt, fext=self.fext, ground=self.ground)
             self.t += self.dt
         self.avg_fn = np.array(rows)[:, -5:-1].mean(axis=0)
         return np.array(rows), None

@@ -175,6 +175,8 @@ def summarize(task, mpc, rows, steps, events, infeasible, diverged, plant) -> di
         "final_arm_rad": float(rows[-1, 12]) if len(rows) else float("nan"),
         "arm_target_rad": task.arm.target,
         "max_pitch_rate_rad_s": float(np.abs(rows[:, 1 + 12 + 1]).max()) if len(rows) else float("nan"),
+        "disturbance_gain": mpc.estimator.gain,
+        "disturbance_final": dict(zip(("mz_Nm", "fx_N", "fy_N"), (float(v) for v in mpc.estimator.d))),
     }
 
 

@@ -9,7 +9,7 @@ tables below; every key has a default (the default task), every problem is a
     [arm]       start, target [rad], t_start, t_raise [s]
     [limits]    wheel_torque, arm_torque [N m], arm_min, arm_max [rad], arm_rate [rad/s],
                 load_margin [N], traction [-] (|tau / r| <= traction * f_n)
-    [mpc]       horizon (steps), dt [s], solver, max_iter
+    [mpc]       horizon (steps), dt [s], solver, max_iter, disturbance_gain (0: no estimator)
     [weights]   position, heading, speed, arm, arm_rate, pitch_rate, roll_rate, torque, torque_change
     [plant]     kind ("rim" | "points" | "model"), dt [s] (plant step),
                 contact_damping [N s/m^1.5] (0: the model file's D)
@@ -72,6 +72,7 @@ class MPCOptions:
     dt: float = 0.04
     solver: str = "sqp"
     max_iter: int = 2
+    disturbance_gain: float = 0.1    # offset-free MPC: estimator gain in [0, 1] (0: off; ssmm/mpc/estimator.py)
 
 
 @dataclass(frozen=True)
@@ -219,6 +220,7 @@ def validate(task: Task, where: str = "task") -> Task:
     need(0.005 <= M.dt <= 0.2, "mpc.dt", f"must be in [0.005, 0.2] s, got {M.dt:g}")
     need(M.solver in SOLVERS, "mpc.solver", f"unknown solver {M.solver!r} (choose from {', '.join(SOLVERS)})")
     need(1 <= M.max_iter <= 1000, "mpc.max_iter", f"must be in [1, 1000], got {M.max_iter}")
+    need(0 <= M.disturbance_gain <= 1, "mpc.disturbance_gain", f"must be in [0, 1], got {M.disturbance_gain:g}")
     for f in fields(Weights):
         need(getattr(task.weights, f.name) >= 0, f"weights.{f.name}", "must be >= 0")
     need(task.plant.kind in PLANTS, "plant.kind", f"unknown plant {task.plant.kind!r} (choose from {', '.join(PLANTS)})")

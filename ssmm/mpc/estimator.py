@@ -1,0 +1,74 @@
+"""Offset-free NMPC: a disturbance wrench on the base, estimated from the control
+model's one-step prediction error.
+
+The control model is not the plant (softer, smoother contact; lateral friction
+viscous at small slip; no tyre creep), so a controller that trusts it lags the
+reference by a steady few centimetres.  The usual remedy (Pannocchia & Rawlings,
+offset-free MPC) augments the model with a constant disturbance d and estimates it:
+here d = (m_z, f_x, f_y), a planar wrench on the base in F1 — what the mismatch in
+traction, turning resistance and drag amounts to.  Heave, pitch and roll are not
+estimated: the plant's measurement map already replaces them (ssmm/mpc/plant.py).
+
+Each MPC step, with x̂_k the measurement, u_k the torque applied over the sample
+and F the shooting step (the compiled RK4 of the generated model):
+
+    e      = x̂_{k+1} - F(x̂_k, u_k, d)           rows ω_z, v_x, v_y
+    B      = ∂F/∂d (x̂_k, u_k, d)                  (3 x 3, CasADi AD of the same step)
+    d     <- clip(d + γ B⁻¹ e)                    γ = [mpc] disturbance_gain
+
+— a Newton step on the prediction error, damped by γ ∈ (0, 1] (γ = 0 switches
+the estimator off), the result clipped to ±limit (half the weight as a force,
+half the weight × 1 m as a moment); a prediction error that would need more than
+the limit in one step (a jump of the state, not a wrench) is skipped.  d enters the OCP as the control model's
+fext input, a parameter (no derivative).
+"""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+ROWS = (10, 11, 12)          # ω_z, v_x, v_y in the control state
+FEXT = (2, 3, 4)             # m_z, f_x, f_y in fext = [moment; force]
+
+
+class DisturbanceEstimator:
+    def __init__(self, step: ca.Function, gain: float, weight: float):
+        """step: F(x, tau, payload, fext) -> x next (SX, the shooting step);
+        weight: machine + payload weight [N] (sets the clipping limits)."""
+        self.gain = float(gain)
+        self.limit = np.array([0.5 * weight, 0.5 * weight, 0.5 * weight])
+        X, T, G = (ca.SX.sym(n, step.size1_in(i)) for i, n in enumerate(("x", "tau", "payload")))
+        D = ca.SX.sym("d", 3)
+        E = ca.SX.zeros(6)
+        for k, j in enumerate(FEXT):
+            E[j] = D[k]
+        xn = step(X, T, G, E)
+        rows = ca.vertcat(*[xn[i] for i in ROWS])
+        self._f = ca.Function("prediction", [X, T, G, D], [rows, ca.jacobian(rows, D)])
+        self.reset()
+
+    def reset(self):
+        self.d = np.zeros(3)
+
+    @property
+    def fext(self) -> np.ndarray:
+        """The estimate as the control model's fext (spatial force on the base, F1)."""
+        e = np.zeros(6)
+        e[list(FEXT)] = self.d
+        return e
+
+    def update(self, x_prev, tau_prev, payload: float, x_now) -> np.ndarray:
+        """One estimator step after a sample; returns d = (m_z, f_x, f_y)."""
+        if self.gain <= 0:
+            return self.d
+        pred, B = self._f(x_prev, tau_prev, payload, self.d)
+        err = np.asarray(x_now, dtype=float)[list(ROWS)] - np.asarray(pred).ravel()
+        try:
+            step = np.linalg.solve(np.asarray(B), err)
+        except np.linalg.LinAlgError:
+            return self.d
+        # a jump no wrench within the limits explains (a reset, a restart elsewhere)
+        # is not a disturbance: skip it
+        if np.all(np.isfinite(step)) and np.all(np.abs(step) <= self.limit):
+            self.d = np.clip(self.d + self.gain * step, -self.limit, self.limit)
+        return self.d
