@@ -56,7 +56,8 @@ def cmd_check(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    """The main job: derive + emit (regenerate), then the paper check table."""
+    """The main job: derive + emit (regenerate), a short simulation, the NMPC's
+    default task in closed loop, then the paper check table."""
     import time
     from derive.emit.pipeline import GENERATED, regenerate
     model = _model(args)
@@ -68,6 +69,8 @@ def cmd_demo(args) -> int:
           f"({time.perf_counter() - t0:.1f} s)")
     from .sim.simulate import demo as simulation_demo    # a few seconds of the straight scenario
     simulation_demo(out_dir=Path("out") / "demo", model_path=args.model)
+    from .mpc.run import demo as mpc_demo                # the default NMPC task in closed loop
+    mpc_demo(out_dir=Path("out") / "demo" / "mpc", model_path=args.model)
     try:
         from derive.paper.check import print_table
     except ImportError:
@@ -94,7 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
         sp_.set_defaults(func=func)
         return sp_
 
-    add("demo", cmd_demo, "the main job: derive, emit, check against the paper")
+    add("demo", cmd_demo, "the main job: derive, emit, simulate, NMPC, check against the paper")
     r = add("regenerate", cmd_regenerate, "derive the model and write generated/")
     r.add_argument("--out", help="output folder (default: generated/)")
     r.add_argument("--force", action="store_true", help="regenerate even if the inputs are unchanged")

@@ -229,6 +229,23 @@ def json_line(summary: dict) -> str:
     return json.dumps(_clean({k: summary[k] for k in keys}), allow_nan=False)
 
 
+def demo(out_dir: Path | str = "out/demo/mpc", model_path=None) -> dict:
+    """The README's demo: the default NMPC task against the full simulator."""
+    from .controller import ControlModel
+    from .task import load_task
+    res = run(load_task("default"), cm=ControlModel(model_path, progress=stderr_progress),
+              progress=stderr_progress)
+    files = write_outputs(res, out_dir)
+    s = res.summary
+    print(f"NMPC, default task ({res.task.mpc.solver}, N = {s['horizon']}, dt = {s['dt_s']} s) against the "
+          f"{res.plant_description}: tracking {100 * s['tracking_rms_m']:.1f} cm rms / "
+          f"{100 * s['tracking_max_m']:.1f} cm max, lowest wheel load {s['min_wheel_load_N']:.0f} N, "
+          f"{s['violations']} violations, solve {s['solve_ms_median']:.1f} ms median:")
+    for p in files.values():
+        print(f"  {p}")
+    return files
+
+
 def stderr_progress(msg):
     print(msg, file=sys.stderr, flush=True)
 
