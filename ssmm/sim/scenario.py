@@ -50,6 +50,13 @@ A scenario is data::
     type = "torque"          # tau = value(t)
     value = { t = [0, 2], value = [-500, -500] }
 
+    [[disturbance]]          # optional: a wrench on a body (ssmm/sim/disturbance.py)
+    body = "base"
+    force = [0.0, 5000.0, 0.0]   # N; moment = [...] N m; point = [...] m (body coordinates)
+    frame = "world"          # or "body"
+    start = 2.0              # s: acts for start <= t < stop
+    stop = 2.5
+
 Every problem raises ``ScenarioError`` with one line ``<file>: <field>: <problem>``.
 """
 from __future__ import annotations
@@ -69,7 +76,7 @@ GROUPS = {"left": ("wheel_fl", "wheel_rl"), "right": ("wheel_fr", "wheel_rr"),
           "wheels": ("wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr"),
           "front": ("wheel_fl", "wheel_fr"), "rear": ("wheel_rl", "wheel_rr")}
 TOP_KEYS = {"description", "duration", "dt", "method", "control_period", "log_rate", "max_penetration",
-            "gravity", "model", "ground", "initial", "control"}
+            "gravity", "model", "ground", "initial", "control", "disturbance"}
 GROUND_KEYS = {"z0", "slope_x", "slope_y", "bump"}
 BUMP_KEYS = {"height", "x", "y", "sigma"}
 INITIAL_KEYS = {"x", "y", "yaw", "z", "arm", "settle"}
@@ -111,6 +118,7 @@ class Scenario:
     ground: tuple = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
     initial: dict = field(default_factory=dict)
     controls: list = field(default_factory=list)
+    disturbances: list = field(default_factory=list)     # ssmm/sim/disturbance.py
 
     def program(self, ntau: int = 5, joint_names=JOINT_NAMES):
         """The control program (integrate.Program) of this scenario."""
@@ -313,6 +321,9 @@ def load(name_or_path: str) -> Scenario:
         else:
             ct.ff = v.table(f"{where}.value", c["value"])
         s.controls.append(ct)
+    if "disturbance" in doc:
+        from .disturbance import parse
+        s.disturbances = parse(doc["disturbance"], v)
     check_steps(s, v.fail)
     return s
 

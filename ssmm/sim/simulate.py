@@ -150,6 +150,7 @@ class Simulator:
                  control_period: float = 1e-3, max_penetration: float = 0.05, flags=DEFAULT_FLAGS):
         from derive.model import DEFAULT_MODEL
         self.model, tree = load_tree(model_path if model_path is not None else DEFAULT_MODEL)
+        self.tree = tree
         self.c = CSim(generated, name, flags)
         self.nq, self.nv, self.nb, self.nc = self.c.nq, self.c.nv, self.c.nb, self.c.nc
         if self.model.nq != self.nq or self.model.nv != self.nv:
@@ -441,9 +442,13 @@ def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None,
     x0 = sim.initial_state(x=ini.get("x", 0.0), y=ini.get("y", 0.0), yaw=ini.get("yaw", 0.0),
                            z=ini.get("z", "auto"), arm=ini.get("arm", 0.0))
     prog = scn.program(sim.nv - 6, sim.joint_names)
-    sim.settle(x0, prog, ini.get("settle", 0.5))
-    traj = sim.run(x0, scn.duration if duration is None else duration, prog, log_rate=scn.log_rate,
-                   progress=progress, stats_after=stats_after)
+    push = None
+    if scn.disturbances:
+        from .disturbance import extra_forces
+        push = extra_forces(scn.disturbances, sim.tree, where=f"{scn.path}: disturbance")
+    sim.settle(x0, prog, ini.get("settle", 0.5), extra_forces=push)
+    traj = sim.run(x0, scn.duration if duration is None else duration, prog, extra_forces=push,
+                   log_rate=scn.log_rate, progress=progress, stats_after=stats_after)
     return traj, sim
 
 

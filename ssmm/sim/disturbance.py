@@ -1,0 +1,103 @@
+"""Disturbance wrenches declared in a scenario file: a push, a pull, a tow.
+
+    [[disturbance]]
+    body = "base"              # a body of the model
+    force = [0.0, 5000.0, 0.0] # N
+    moment = [0.0, 0.0, 0.0]   # N m (optional)
+    point = [0.5, 0.0, 0.0]    # m, body coordinates: where the force acts (optional: the body origin)
+    frame = "world"            # axes of force and moment: "world" (default) or "body"
+    start = 2.0                # s: acts for start <= t < stop (constant)
+    stop = 2.5
+
+Each becomes part of ``extra_forces(t, q, v) -> fext``: one spatial force
+[moment; force] per body in the body's own coordinates at its origin (the
+generated functions' convention), n = p × f + m.  World axes are rotated into
+the body with its orientation at the current q (derive/contact.py's transforms).
+Every problem is a ``ScenarioError`` naming the field.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ScenarioError
+
+KEYS = {"body", "force", "moment", "point", "frame", "start", "stop"}
+FRAMES = ("world", "body")
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    body: str
+    force: tuple
+    moment: tuple = (0.0, 0.0, 0.0)
+    point: tuple = (0.0, 0.0, 0.0)
+    frame: str = "world"
+    start: float = 0.0
+    stop: float = float("inf")
+
+
+def parse(items, v) -> list[Disturbance]:
+    """[[disturbance]] tables -> Disturbance list (v: the scenario's field validator)."""
+    if not isinstance(items, list):
+        v.fail("disturbance", "expected an array of tables [[disturbance]]")
+    out = []
+    for i, d in enumerate(items):
+        where = f"disturbance[{i}]"
+        if not isinstance(d, dict):
+            v.fail(where, "expected a table")
+        v.keys(f"{where}.", d, KEYS, {"body", "start", "stop"})
+        if not isinstance(d["body"], str):
+            v.fail(f"{where}.body", f"expected a body name, got {d['body']!r}")
+        if "force" not in d and "moment" not in d:
+            v.fail(f"{where}.force", "missing key (give force, moment or both)")
+
+        def vec(k):
+            x = d.get(k, [0.0, 0.0, 0.0])
+            if not isinstance(x, list) or len(x) != 3:
+                v.fail(f"{where}.{k}", f"expected a list of 3 numbers, got {x!r}")
+            return tuple(v.number(f"{where}.{k}[{j}]", c) for j, c in enumerate(x))
+        frame = d.get("frame", "world")
+        if frame not in FRAMES:
+            v.fail(f"{where}.frame", f"must be one of {', '.join(FRAMES)}, got {frame!r}")
+        start = v.number(f"{where}.start", d["start"], nonneg=True)
+        stop = v.number(f"{where}.stop", d["stop"])
+        if not stop > start:
+            v.fail(f"{where}.stop", f"must be after start = {start:g} s, got {stop:g}")
+        out.append(Disturbance(d["body"], vec("force"), vec("moment"), vec("point"), frame, start, stop))
+    return out
+
+
+def extra_forces(disturbances: list[Disturbance], tree, where: str = "disturbance"):
+    """The callable extra_forces(t, q, v) -> fext (6 nb) of the disturbances on this tree;
+    a body the model does not have is a ScenarioError naming it."""
+    from derive.contact import body_poses_and_velocities
+    from derive.spatial import quat_to_rot
+    names = list(tree.names)
+    idx = []
+    for k, d in enumerate(disturbances):
+        if d.body not in names:
+            raise ScenarioError(f"{where}[{k}].body: the model has no body {d.body!r} "
+                                f"(bodies: {', '.join(names)})")
+        idx.append(names.index(d.body))
+    nb = tree.nb
+
+    def fext_of(t, q, v):
+        fext = np.zeros(6 * nb)
+        active = [(i, d) for i, d in zip(idx, disturbances) if d.start <= t < d.stop]
+        if not active:
+            return fext
+        X1 = None
+        if any(d.frame == "world" for _, d in active):
+            X1, _ = body_poses_and_velocities(tree, q, v)
+            R = np.array(quat_to_rot(*q[3:7]), dtype=float)          # base -> world
+        for i, d in active:
+            f, m = np.array(d.force), np.array(d.moment)
+            if d.frame == "world":
+                Rb = R @ np.asarray(X1[i], dtype=float)[:3, :3].T     # body -> world
+                f, m = Rb.T @ f, Rb.T @ m
+            fext[6 * i:6 * i + 3] += m + np.cross(np.array(d.point), f)
+            fext[6 * i + 3:6 * i + 6] += f
+        return fext
+    return fext_of
