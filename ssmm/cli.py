@@ -8,10 +8,7 @@ from pathlib import Path
 from derive.model import DEFAULT_MODEL, ModelError, load_model
 from .sim.errors import ScenarioError, SimulationDiverged
 from .data.errors import ApplyError, LogError
-
-
-class UsageError(ValueError):
-    """Bad command-line input: reported as one line, exit status 2."""
+from .errors import UsageError
 
 
 def _model(args):

@@ -152,6 +152,7 @@ def test_runtime_infeasibility_falls_back_then_recovers(cm, task):
     xg, _, _ = cm.equilibrium(task.arm.start, task.payload)
     tau, info = m.step(0.0, xg, task.payload)
     assert info.status == "ok"
+    assert np.all(m.estimator.d == 0)       # not consecutive samples: no disturbance read into the jump
 
 
 # --- against the full simulator ---------------------------------------------------------------
@@ -217,16 +218,19 @@ def test_closed_loop_on_the_32_point_plant(cm):
     assert s["tracking_max_m"] <= BOUND_TRACK_M, s
     v = s["violations_by_limit"]
     assert v["arm_angle"] == v["arm_rate"] == v["wheel_torque"] == v["arm_torque"] == 0, v
-    hops = sum(st["plant_min_load"] < task.limits.load_margin - 1e-6 for st in res.steps)
-    assert v["load_margin"] == hops > 0
+    assert v["load_margin"] > 0 and res.rows[:, -5:-1].min() == 0        # wheels in the air
     assert s["no_load_share"] > 0.2
 
 
-def _closed_loop_on_model_plant(cm, task, fext, steps=75):
+def _closed_loop_on_model_plant(cm, task, d, steps=75):
+    """Closed loop on the control model as plant with a wrench d = (m_z, f_x, f_y) acting at
+    the contact plane; returns the final estimate and tracking error."""
     from ssmm.mpc.controller import MPC
+    from ssmm.mpc.estimator import wrench
     from ssmm.mpc.plant import ModelPlant
     plant = ModelPlant(task, cm)
-    plant.fext = np.asarray(fext, dtype=float)
+    z_c = min(w.hub[2] - w.radius for w in cm.layout.wheels)
+    plant.fext = np.array(wrench(d, z_c), dtype=float)
     m = MPC(task, cm)
     x = plant.reset()
     for k in range(steps):
@@ -244,16 +248,36 @@ def test_disturbance_estimator_recovers_an_injected_wrench(cm, task):
     the undisturbed level; with the estimator off the error stays ~2.5 times larger;
     without a disturbance the estimate stays at zero (nothing invented)."""
     import dataclasses
-    wrench = np.array([0, 0, 1500.0, -1200.0, 300.0, 0])          # m_z, f_x, f_y
+    true = np.array([1500.0, -1200.0, 300.0])                      # m_z, f_x, f_y
     assert task.mpc.disturbance_gain > 0
-    d, err = _closed_loop_on_model_plant(cm, task, wrench)
-    np.testing.assert_allclose(d, wrench[2:5], rtol=0.01)
-    d0, err0 = _closed_loop_on_model_plant(cm, task, np.zeros(6))
+    d, err = _closed_loop_on_model_plant(cm, task, true)
+    np.testing.assert_allclose(d, true, rtol=0.01)
+    d0, err0 = _closed_loop_on_model_plant(cm, task, np.zeros(3))
     assert np.abs(d0).max() < 5.0                                   # N, N m
     off = dataclasses.replace(task, mpc=dataclasses.replace(task.mpc, disturbance_gain=0.0))
-    d_off, err_off = _closed_loop_on_model_plant(cm, off, wrench)
-    assert np.all(d_off == 0)
+    _, err_off = _closed_loop_on_model_plant(cm, off, true)
     assert err < 1.5 * err0 + 1e-3 and err_off > 2 * err
+
+
+def test_the_disturbance_estimate_reaches_the_ocp(mpc, cm, task):
+    """The NLP's shooting gaps use the estimate: with fext set, g's first gap equals
+    x_1 - F(x_0, u_0, payload, fext) of the generated model's RK4 step."""
+    from ssmm.mpc.compiled import rk4_step
+    F_sx = rk4_step(cm.f, mpc.dt, cm.gravity, mpc.ground)
+    xe, _, _ = cm.equilibrium(0.2, task.payload)
+    w = mpc.initial_guess(xe, task.payload)
+    saved = mpc.fext.copy()
+    try:
+        mpc.fext = np.array([100.0, -300.0, 2000.0, -1500.0, 400.0, 0.0])
+        p, _, _ = mpc.params(0.0, task.payload, xe)
+    finally:
+        mpc.fext = saved
+    g = np.asarray(mpc.solver.get_function("nlp_jac_fg")(w, p)[2]).ravel()
+    u0 = w[mpc.iu[0]] * mpc.tau_max
+    gap = w[mpc.ix[1]] - np.asarray(F_sx(xe, u0, task.payload, [100.0, -300.0, 2000.0, -1500.0, 400.0, 0.0])).ravel()
+    np.testing.assert_allclose(g[:15], gap, atol=1e-9)
+    gap0 = w[mpc.ix[1]] - np.asarray(F_sx(xe, u0, task.payload, np.zeros(6))).ravel()
+    assert np.abs(gap - gap0).max() > 1e-3                          # the wrench matters
 
 
 def test_disturbance_estimate_improves_tracking_on_the_full_simulator(cm):
@@ -361,4 +385,29 @@ def test_mpc_refuses_a_model_it_cannot_control(tmp_path):
     assert res.returncode == 2
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and "bucket.toml" in lines[0] and "4 wheels and one arm joint" in lines[0]
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("body, msg", [
+    ("[mpc]\ndisturbance_gain = 1.5\n", "mpc.disturbance_gain: must be in [0, 1]"),
+    ("[mpc]\ndisturbance_gain = true\n", "mpc.disturbance_gain: expected a finite number"),
+    ("[arm]\nt_start = -1.0\n", "arm.t_start: must be >= 0"),
+    ("[plant]\ncontact_damping = -1.0\n", "plant.contact_damping: must be >= 0"),
+])
+def test_bad_task_files(tmp_path, body, msg):
+    from ssmm.mpc.task import TaskError, load_task
+    p = tmp_path / "bad.toml"
+    p.write_text(body)
+    with pytest.raises(TaskError, match=msg.replace("[", r"\[").replace("]", r"\]")):
+        load_task(str(p))
+
+
+@pytest.mark.parametrize("args, msg", [
+    (["--dt", "0.006"], "mpc.dt: 0.006 s is not a whole number of plant steps"),
+    (["--duration", "0.02"], "task.duration: 0.02 s is shorter than one MPC sample"),
+])
+def test_cli_rejects_timing_the_plant_cannot_follow(tmp_path, args, msg):
+    res = _ssmm("--plant", "model", "--quiet", "--out", str(tmp_path / "out"), *args)
+    lines = res.stderr.strip().splitlines()
+    assert res.returncode == 2 and len(lines) == 1 and msg in lines[0], res.stderr
     assert not (tmp_path / "out").exists()

@@ -158,3 +158,19 @@ def test_drive_lag_states_are_integrated(tmp_path):
     y[:] = x0[:nolag.c.nx]
     nolag.advance(y, tau, int(round(0.02 / sim.dt)))
     assert abs(x_lag[sim.nq + 6]) < 0.25 * abs(y[nolag.nq + 6])
+
+
+@pytest.mark.parametrize("kw, msg", [
+    ({"steps": 2.7}, "steps must be a whole number"),
+    ({"steps": True}, "steps must be a whole number"),
+    ({"tau": [0.0, 0.0]}, "tau must be 5 finite torques"),
+    ({"tau": [0.0, 0.0, np.nan, 0.0, 0.0]}, "tau must be 5 finite torques"),
+    ({"fext": np.zeros(5)}, "fext must be 36 finite values"),
+])
+def test_advance_rejects_bad_inputs(sim, start, kw, msg):
+    x0, _ = start
+    args = {"tau": np.zeros(5), "steps": 4, "fext": None} | kw
+    x = x0.copy()
+    with pytest.raises(ScenarioError, match=msg):
+        sim.advance(x, args["tau"], args["steps"], args["fext"])
+    np.testing.assert_array_equal(x, x0)                 # untouched

@@ -43,7 +43,7 @@ def add_parser(sub, add):
 
 
 def _number(value, name, kind=float, lo=None, hi=None):
-    from ..cli import UsageError
+    from ..errors import UsageError
     if value is None:
         return None
     try:
@@ -58,7 +58,7 @@ def _number(value, name, kind=float, lo=None, hi=None):
 
 
 def cmd_mpc(args) -> int:
-    from ..cli import UsageError
+    from ..errors import UsageError
     from derive.model import load_model
     from .task import PLANTS, SOLVERS, TaskError, load_task
     load_model(args.model)               # a bad model file: one line naming the key, exit 2
@@ -87,8 +87,11 @@ def cmd_mpc(args) -> int:
             print(msg, file=sys.stderr, flush=True)
     from .controller import ControlModel
     cm = ControlModel(args.model, progress=progress)
-    res = run(task, solver=args.solver, plant_kind=args.plant, horizon=horizon, dt=dt, duration=duration,
-              progress=progress, cm=cm)
+    try:
+        res = run(task, solver=args.solver, plant_kind=args.plant, horizon=horizon, dt=dt, duration=duration,
+                  progress=progress, cm=cm)
+    except TaskError as exc:          # timing that does not fit the plant (mpc.dt / --dt, --duration)
+        raise UsageError(str(exc)) from None
     files = write_outputs(res, out, plots=not args.no_plots)
     s = res.summary
     if not quiet:

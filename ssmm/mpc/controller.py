@@ -203,8 +203,9 @@ class MPC:
         from .compiled import rk4_step
         from .estimator import DisturbanceEstimator
         weight = (self.cm.layout.mass + task.payload) * float(np.linalg.norm(self.cm.gravity))
+        z_c = min(w.hub[2] - w.radius for w in self.cm.layout.wheels)     # wheel bottoms in F1
         self.estimator = DisturbanceEstimator(rk4_step(self.cm.f, self.dt, self.cm.gravity, self.ground),
-                                              task.mpc.disturbance_gain, weight)
+                                              task.mpc.disturbance_gain, weight, z_c)
         self.reset()
 
     # --- the OCP ------------------------------------------------------------------
@@ -457,14 +458,16 @@ class MPC:
         return np.clip(tau, -self.tau_max, self.tau_max)
 
     def step(self, t: float, x0, payload: float, force_safe: str = ""):
-        """The torque to apply now, and what happened (StepInfo).  Steps are taken to
-        follow each other by dt: the disturbance estimate is updated from the last
-        one's prediction error first."""
+        """The torque to apply now, and what happened (StepInfo).  When this step
+        follows the last one by dt, the disturbance estimate is first updated from
+        the last step's prediction error (a restart or a gap skips the update)."""
         if self._prev is not None:
-            self.estimator.update(*self._prev, payload, x0)
-            self.fext = self.estimator.fext
+            t_prev, x_prev, tau_prev = self._prev
+            if abs(t - t_prev - self.dt) <= 1e-6 * self.dt:
+                self.estimator.update(x_prev, tau_prev, payload, x0)
+                self.fext = self.estimator.fext
         tau, info = self._step(t, x0, payload, force_safe)
-        self._prev = (np.array(x0, dtype=float), np.array(tau, dtype=float))
+        self._prev = (float(t), np.array(x0, dtype=float), np.array(tau, dtype=float))
         return tau, info
 
     def _step(self, t: float, x0, payload: float, force_safe: str = ""):

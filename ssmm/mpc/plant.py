@@ -16,9 +16,10 @@ controller its measurement ``xc`` (15, the control state).
 The measurement map (SimPlant): the plant's contact is ~300 times stiffer than
 the control model's, so its base sits δ_nom ≈ 3 cm higher and nearly level.
 Handing the raw pose to the control model would start each prediction with
-unloaded springs.  ``measure`` therefore replaces height, roll and pitch by the
+unloaded springs.  ``measure`` therefore puts height, roll and pitch on the
 control model's static equilibrium for the current arm angle (a table computed
-at start), keeping the plant's position, heading and arm angle.  Velocities are
+at start) plus the plant's own deviations from its rest pose (tilt, height),
+keeping the plant's position, heading and arm angle.  Velocities are
 the means over the last MPC sample (samples every 2.5 ms): the plant's contact
 rings near 55 Hz and a 25 Hz sampler would alias it.
 """
@@ -209,12 +210,13 @@ class SimPlant:
             step = sim.advance(self.x, tau, m, self.fext, t0=self.t + k * self.dt)
             if k % k_log == 0:
                 rows.append(np.concatenate([[self.t + k * self.dt], before, tau, step.imu, step.fn]))
+            fn_sum += step.fn_mean * step.steps
+            k += step.steps
             if step.diverged is not None:
+                self.avg_fn = fn_sum[list(sim.wheel_bodies)] / max(k, 1)
                 return np.array(rows), step.diverged
-            fn_sum += step.fn_mean * m
-            vsum += self.x[nq:nq + sim.nv]
-            nv_ += 1
-            k += m
+            vsum += self.x[nq:nq + sim.nv] * m          # velocity at the chunk's end, weighted by its length
+            nv_ += m
         self.avg_fn = fn_sum[list(sim.wheel_bodies)] / n
         self.v_avg = vsum / max(nv_, 1)
         self.t += n * self.dt

@@ -66,9 +66,16 @@ def _violations(task: Task, rows: np.ndarray, avg_fn: np.ndarray) -> dict:
 def run(task: Task, solver: str | None = None, plant_kind: str | None = None, horizon: int | None = None,
         dt: float | None = None, duration: float | None = None, progress=None, log_rate: float = 100.0,
         cm: ControlModel | None = None) -> Result:
+    from .task import TaskError
     cm = cm or ControlModel()
     duration = task.duration if duration is None else duration
+    mpc_dt = dt or task.mpc.dt
+    if duration < mpc_dt:
+        raise TaskError(f"task.duration: {duration:g} s is shorter than one MPC sample ({mpc_dt:g} s)")
     plant, note = make_plant(task, cm, plant_kind, progress=progress)
+    ratio = mpc_dt / plant.dt
+    if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+        raise TaskError(f"mpc.dt: {mpc_dt:g} s is not a whole number of plant steps ({plant.dt:g} s)")
     events = []
     if note:
         events.append(note)

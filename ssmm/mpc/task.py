@@ -209,7 +209,8 @@ def validate(task: Task, where: str = "task") -> Task:
     need(task.path.radius == 0 or abs(task.path.radius) >= 1.0, "path.radius",
          f"must be 0 (no arc) or at least 1 m in magnitude, got {task.path.radius:g}")
     need(task.path.arc >= 0, "path.arc", f"must be >= 0, got {task.path.arc:g}")
-    need(task.arm.t_start >= 0 and task.arm.t_raise >= 0, "arm.t_raise", "times must be >= 0")
+    need(task.arm.t_start >= 0, "arm.t_start", f"must be >= 0, got {task.arm.t_start:g}")
+    need(task.arm.t_raise >= 0, "arm.t_raise", f"must be >= 0, got {task.arm.t_raise:g}")
     L = task.limits
     for k in ("wheel_torque", "arm_torque", "arm_rate", "traction", "max_speed"):
         need(getattr(L, k) > 0, f"limits.{k}", f"must be positive, got {getattr(L, k):g}")

@@ -332,18 +332,22 @@ class Simulator:
 
     # --- stepping for outside controllers -------------------------------------------
     def advance(self, x: np.ndarray, tau, steps: int, fext=None, t0: float = 0.0) -> "Advance":
-        """Step x (the full state [q, v, u], float64, modified in place) `steps` times
+        """Step x (the full state [q, v, u, effect states], float64, modified in place) `steps` times
         with tau (and fext, a wrench per body in body coordinates, 6 nb) held: the loop
         for a controller that runs outside the simulator (e.g. the NMPC's plant).  t0,
         the time of x, only dates a divergence."""
         if not isinstance(x, np.ndarray) or x.dtype != np.float64 or x.shape != (self.c.nx,) \
                 or not x.flags.c_contiguous:
             raise ScenarioError(f"advance: x must be a contiguous float64 array of {self.c.nx} values")
-        steps = int(steps)
-        if steps < 1:
-            raise ScenarioError(f"advance: steps must be >= 1, got {steps}")
+        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
+            raise ScenarioError(f"advance: steps must be a whole number >= 1, got {steps!r}")
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self.nv - 6,) or not np.all(np.isfinite(tau)):
+            raise ScenarioError(f"advance: tau must be {self.nv - 6} finite torques, got {tau!r}")
+        fext = self.zero_fext if fext is None else np.asarray(fext, dtype=float)
+        if fext.shape != (6 * self.nb,) or not np.all(np.isfinite(fext)):
+            raise ScenarioError(f"advance: fext must be {6 * self.nb} finite values (a wrench per body)")
         stats = np.zeros(self.c.nstats)
-        fext = self.zero_fext if fext is None else fext
         done, fn, imu, info = self.c.integrate(x, steps, self.dt, tau, fext, self.gravity, self.ground,
                                                self.method, None, self.max_penetration, stats)
         nb = self.nb
