@@ -30,6 +30,7 @@ DEFAULT_MODEL = BUILTIN_MODELS / "cat262c.toml"
 
 TOP_KEYS = {"name", "parameters", "gravity", "contact", "body", "effects", "payload"}
 CONTACT_KEYS = {"stiffness", "damping", "friction", "wheel_points", "wheel_contact"}
+CONTACT_DEFAULTS = {"stiffness": 6.89e9, "damping": 1.0e3, "friction": 0.8}   # paper section 1; mu: ours
 BODY_KEYS = {"name", "parent", "joint", "axis", "origin", "rotation", "mass", "com",
              "inertia", "idealised", "contact", "enabled"}
 JOINTS = {"free", "revolute"}
@@ -248,7 +249,7 @@ def load_model(path: str | Path | None = None) -> Model:
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ModelError(f"{path}: not valid TOML: {exc}") from None
     ctx = _Ctx(path, {})
-    _check_keys(ctx, "", doc, TOP_KEYS, {"name", "parameters", "gravity", "contact", "body"})
+    _check_keys(ctx, "", doc, TOP_KEYS, {"name", "parameters", "gravity", "body"})
     name = doc["name"]
     if not isinstance(name, str) or not name.isidentifier():
         ctx.fail("name", f"must be an identifier (letters, digits, _), got {name!r}")
@@ -274,7 +275,8 @@ def load_model(path: str | Path | None = None) -> Model:
     gravity = tuple(ctx.number(ctx.expr(f"gravity.vector[{i}]", g))
                     for i, g in enumerate(_listn(ctx, "gravity.vector", grav["vector"], 3)))
 
-    con = doc["contact"]
+    # [contact] is optional: without it, the paper's contact law (K, D) with mu = CONTACT_DEFAULTS
+    con = doc.get("contact", dict(CONTACT_DEFAULTS))
     if not isinstance(con, dict):
         ctx.fail("contact", "expected a table")
     _check_keys(ctx, "contact.", con, CONTACT_KEYS, {"stiffness", "damping", "friction"})

@@ -200,3 +200,15 @@ def test_joint_frames_and_contact_points(model):
         assert np.allclose(sorted(np.arctan2(-rim[:, 2], rim[:, 0]) % (2 * math.pi)),
                            2 * math.pi * np.arange(32) / 32)
     assert pts(5) == [(P["l6"], 0.0, 0.0)]
+
+
+def test_contact_table_is_optional(tmp_path):
+    """Without [contact] a model gets the paper's law (K = 6.89e9, D = 1e3) and mu = 0.8,
+    32 points per wheel — the values of the built-in file."""
+    import re
+    m = re.search(r"\n\[contact\]\n(?:[^\[\n][^\n]*\n|\n)*", SRC)
+    assert m and "stiffness" in m.group(0)
+    path = tmp_path / "nocontact.toml"
+    path.write_text(SRC.replace(m.group(0), "\n"))
+    got, ref = load_model(path).contact, load_model(DEFAULT_MODEL).contact
+    assert got == ref

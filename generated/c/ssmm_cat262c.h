@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.h.j2.
- * Input hash (model file, derive/ sources, templates): 691937dfb726d84c3587dea75b47cb72ce4b8c6df3c61343ab57d724b37c7fd7
+ * Input hash (model file, derive/ sources, templates): 6843cc9122f8b9b724c6d48e012895eaa73f9a172f5f3cdfd45198986fab6365
  *
  * Model cat262c: nq = 12, nv = 11, 6 bodies, 137 contact points.
  * Conventions: see generated/README.md.
