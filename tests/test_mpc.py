@@ -113,8 +113,11 @@ def test_ocp_jacobians_come_from_the_generated_functions(mpc, cm, task):
     assert np.abs(ref).max() > 0.5
 
 
-def test_cold_start_converges(cm, task):
+@pytest.mark.parametrize("name", ["straight", "default"])
+def test_cold_start_converges(cm, name):
     from ssmm.mpc.controller import MPC
+    from ssmm.mpc.task import load_task
+    task = load_task(name)
     m = MPC(task, cm)
     xe, _, _ = cm.equilibrium(task.arm.start, task.payload)
     ok, status, w, st, ms, cost, viol = m.solve(0.0, xe, task.payload, warm=False)
