@@ -308,7 +308,7 @@ def make_log(sc: Scenario, path=None, imu: bool = True) -> Path:
                                sc.disturbance, sc.noise, sc.seed, sc.arm_scale, sc.arm_profile, sc.cycle, sc.dt,
                                sc.control_period, Path(sc.base_model).read_bytes(), imu,
                                sorted(sc.plant_contact.items()),
-                               _SYNTH_VERSION)).encode()).hexdigest()[:16]
+                               _SYNTH_VERSION, _code_fingerprint(sc.base_model))).encode()).hexdigest()[:16]
     cached = cache_dir() / "data" / "logs" / f"log_{key}.csv"
     if not (cached.is_file() and cached.with_suffix(".json").is_file()):
         t, q, v, tau, acc, fn, plant = simulate(sc)
@@ -335,3 +335,16 @@ def make_log(sc: Scenario, path=None, imu: bool = True) -> Path:
 
 
 _SYNTH_VERSION = 2
+
+
+def _code_fingerprint(base_model) -> str:
+    """What a cached log depends on besides the scenario: the derivation and templates
+    (the model's input hash) and the simulator's sources, so that a cached log is
+    never reused after either changes."""
+    from derive.emit.render import input_hash
+    from derive.model import load_model
+    sim_dir = Path(__file__).resolve().parents[1] / "sim"
+    h = hashlib.sha256(input_hash(load_model(base_model)).encode())
+    for f in sorted(sim_dir.glob("*.py")) + sorted(sim_dir.glob("*.c")) + [Path(__file__).resolve()]:
+        h.update(f.name.encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()
