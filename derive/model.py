@@ -275,11 +275,12 @@ def load_model(path: str | Path | None = None) -> Model:
     gravity = tuple(ctx.number(ctx.expr(f"gravity.vector[{i}]", g))
                     for i, g in enumerate(_listn(ctx, "gravity.vector", grav["vector"], 3)))
 
-    # [contact] is optional: without it, the paper's contact law (K, D) with mu = CONTACT_DEFAULTS
-    con = doc.get("contact", dict(CONTACT_DEFAULTS))
+    # [contact] and each of its keys are optional: CONTACT_DEFAULTS (the paper's K, D; our mu)
+    con = doc.get("contact", {})
     if not isinstance(con, dict):
         ctx.fail("contact", "expected a table")
-    _check_keys(ctx, "contact.", con, CONTACT_KEYS, {"stiffness", "damping", "friction"})
+    _check_keys(ctx, "contact.", con, CONTACT_KEYS)
+    con = {**CONTACT_DEFAULTS, **con}
     wheel_points = con.get("wheel_points", 32)
     if isinstance(wheel_points, bool) or not isinstance(wheel_points, int) or wheel_points < 3:
         ctx.fail("contact.wheel_points", f"must be an integer >= 3, got {wheel_points!r}")

@@ -212,3 +212,18 @@ def test_contact_table_is_optional(tmp_path):
     path.write_text(SRC.replace(m.group(0), "\n"))
     got, ref = load_model(path).contact, load_model(DEFAULT_MODEL).contact
     assert got == ref
+
+
+def test_contact_keys_default_one_by_one_and_overrides_add_the_table(tmp_path):
+    """A partial [contact] takes the defaults for the keys it leaves out; a model variant
+    with a contact override works on a file without [contact] (the table is added)."""
+    import re
+    from ssmm.sim.variants import apply_overrides
+    m = re.search(r"\n\[contact\]\n(?:[^\[\n][^\n]*\n|\n)*", SRC)
+    partial = tmp_path / "partial.toml"
+    partial.write_text(SRC.replace(m.group(0), '\n[contact]\nwheel_contact = "rim"\n\n'))
+    c = load_model(partial).contact
+    assert (c.stiffness, c.damping, c.friction, c.wheel_contact) == (6.89e9, 1e3, 0.8, "rim")
+    bare = tmp_path / "bare.toml"
+    bare.write_text(apply_overrides(SRC.replace(m.group(0), "\n"), {"contact": {"damping": 1e7}}))
+    assert load_model(bare).contact.damping == 1e7

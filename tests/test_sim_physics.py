@@ -202,3 +202,21 @@ def test_sliding_turn_flutters_with_the_papers_damping():
     fn_d, wz_d = _sliding_turn(1e7, 2.5e-4)
     assert fn_d.min() > 2e3 and wz_d > 0.1                              # all wheels loaded
     np.testing.assert_allclose(fn_d.mean(axis=0), fn_a.mean(axis=0), rtol=0.1)   # same mean loads
+
+
+def test_turn_in_place_chatter_is_the_papers_damping():
+    """turn_in_place on the continuous rim: with the paper's D the wheels are off the ground
+    a large part of the time (the README quotes 42-62 %); with D = 1e7 never, and the
+    machine turns faster (0.55 against 0.22 rad/s)."""
+    out = {}
+    for D in (None, 1e7):
+        scn = scenario.load("turn_in_place")
+        scn.model = {"contact": dict({"wheel_contact": "rim"}, **({"damping": D} if D else {}))}
+        traj, _ = run_scenario(scn, duration=4.0)
+        assert traj.diverged is None
+        late = traj.t > 1.5
+        out[D] = ((traj.fn_wheels[late] <= 0).mean(axis=0), traj.v[late, 2].mean())
+    share, wz = out[None]
+    assert share.min() > 0.3, share
+    share_d, wz_d = out[1e7]
+    assert share_d.max() == 0 and wz_d > 2 * wz > 0.2

@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.c.j2.
- * Input hash (model file, derive/ sources, templates): 6843cc9122f8b9b724c6d48e012895eaa73f9a172f5f3cdfd45198986fab6365
+ * Input hash (model file, derive/ sources, templates): ead973b469efbc7aa7be8d7e0a98a1d9976d9a12e0782517e57d58284176c49c
  */
 #include <math.h>
 #include "ssmm_cat262c.h"

@@ -9,6 +9,11 @@
     start = 2.0                # s: acts for start <= t < stop (constant)
     stop = 2.5
 
+The window is sampled once per control period (the force is held over it, like
+the torques), so it must last at least one period; settling before t = 0 runs
+without disturbances.  With ``frame = "body"`` on a wheel, force and point turn
+with the wheel.
+
 Each becomes part of ``extra_forces(t, q, v) -> fext``: one spatial force
 [moment; force] per body in the body's own coordinates at its origin (the
 generated functions' convention), n = p × f + m.  World axes are rotated into

@@ -321,10 +321,17 @@ def load(name_or_path: str) -> Scenario:
         else:
             ct.ff = v.table(f"{where}.value", c["value"])
         s.controls.append(ct)
+    check_steps(s, v.fail)
     if "disturbance" in doc:
         from .disturbance import parse
         s.disturbances = parse(doc["disturbance"], v)
-    check_steps(s, v.fail)
+        for i, d in enumerate(s.disturbances):      # it is sampled once per control period
+            if d.stop - d.start < s.control_period:
+                v.fail(f"disturbance[{i}].stop", f"the window must last at least one control period "
+                       f"({s.control_period:g} s), got {d.stop - d.start:g} s")
+            if d.start >= s.duration:
+                v.fail(f"disturbance[{i}].start", f"must be before the end of the run "
+                       f"(duration = {s.duration:g} s), got {d.start:g}")
     return s
 
 

@@ -450,7 +450,7 @@ def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None,
     if scn.disturbances:
         from .disturbance import extra_forces
         push = extra_forces(scn.disturbances, sim.tree, where=f"{scn.path}: disturbance")
-    sim.settle(x0, prog, ini.get("settle", 0.5), extra_forces=push)
+    sim.settle(x0, prog, ini.get("settle", 0.5))          # settling (before t = 0): no disturbances
     traj = sim.run(x0, scn.duration if duration is None else duration, prog, extra_forces=push,
                    log_rate=scn.log_rate, progress=progress, stats_after=stats_after)
     return traj, sim

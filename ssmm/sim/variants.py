@@ -78,6 +78,10 @@ def apply_overrides(text: str, overrides: dict) -> str:
                     raise ScenarioError(f"{where}: expected a number, got {value!r}")
             elif key not in CONTACT_KEYS:
                 raise ScenarioError(f"{where}: unknown key (allowed: {', '.join(sorted(CONTACT_KEYS))})")
+            if not any(re.fullmatch(rf"\[\s*{section}\s*\](\s*#.*)?", ln.strip()) for ln in lines):
+                if lines and not lines[-1].endswith("\n"):
+                    lines[-1] += "\n"
+                lines += ["\n", f"[{section}]\n"]              # a table the file leaves to its defaults
             start, end = _section_span(lines, section)
             new = f"{key} = {_toml_value(where, value)}"
             for i in range(start + 1, end):
