@@ -11,6 +11,8 @@ Stated bounds (checked below):
   tests/test_sim_physics.py::test_sliding_turn_flutters_with_the_papers_damping);
 * offset-free: an injected base wrench recovered to 1 % on the control-model plant; on the full
   simulator the estimator cuts the rms tracking error of the curve task by at least 25 %;
+* slope task (10 % uphill): tracking <= 5 cm with the terrain known; hidden from the controller,
+  the estimator finds the slope's pull within 3 % and tracking stays <= 5 cm;
 * open loop, 0.6 s (wheels +300 N m, arm raising): control model vs full simulator from matched
   states: |dx| <= 1 cm, |dvx| <= 2 cm/s, |dq_arm| <= 0.02 rad, |ddq_arm| <= 0.05 rad/s, wheel
   loads (means over each 40 ms sample) within 1 kN.
@@ -299,6 +301,56 @@ def test_disturbance_estimate_improves_tracking_on_the_full_simulator(cm):
     assert on["violations"] == off["violations"] == 0
 
 
+def test_equilibrium_on_a_slope(cm):
+    """On a 10 % slope the rest pose tilts with the ground and the wheels carry W cos(θ);
+    facing uphill the traction that holds the machine moves load to the rear axle; on
+    level ground nothing changes with heading or position."""
+    from ssmm.mpc.plant import rest_rotation
+    slope = np.array([0.0, 0.1, 0.0, 0.0, 0.0, 0.0, 1.0])
+    weight = (cm.layout.mass + 500.0) * 9.81
+    from derive.spatial import quat_to_rot
+    xf, _, flat = cm.equilibrium(0.3, 500.0)
+    xe, _, up = cm.equilibrium(0.3, 500.0, slope, 3.0, 2.0, 0.0)
+    assert abs(up.sum() - weight * math.cos(math.atan(0.1))) < 1e-6 * weight
+    assert up[2] > flat[2] + 1000.0 and up[0] < flat[0] - 1000.0
+    # the body's tilt against the ground normal is about its tilt on level ground (the soft
+    # front tyres sink more), not the slope's 5.7 degrees
+    tilt = lambda x, n: math.degrees(math.acos(np.array(quat_to_rot(*x[3:7]), dtype=float)[:, 2] @ n))  # noqa: E731
+    n = np.array([-0.1, 0.0, 1.0]) / math.sqrt(1.01)
+    assert abs(tilt(xe, n) - tilt(xf, np.array([0.0, 0.0, 1.0]))) < 0.5
+    Rr = rest_rotation(slope, 3.0, 2.0, 0.7)
+    np.testing.assert_allclose(Rr[:, 2], n, atol=1e-12)
+    np.testing.assert_allclose(Rr.T @ Rr, np.eye(3), atol=1e-12)
+    assert abs(Rr[:, 0] @ n) < 1e-12 and abs(math.atan2(Rr[1, 0], Rr[0, 0]) - 0.7) < 0.01
+    _, _, moved = cm.equilibrium(0.3, 500.0, np.array([0.0, 0, 0, 0, 0, 0, 1.0]), 5.0, -3.0, 1.2)
+    np.testing.assert_allclose(moved, flat, rtol=1e-6)
+
+
+def test_closed_loop_up_a_slope_known_and_unknown(cm):
+    """The slope task (10 % uphill, bucket raise) on the full simulator: with the terrain
+    known to the controller it tracks within 5 cm, loads above the margin; with the
+    controller assuming level ground the disturbance estimator finds the slope's pull
+    (m g sin θ against the motion, within 3 %) and keeps the tracking within 5 cm, while
+    the same controller without the estimator lags more than twice as much."""
+    import dataclasses
+    from ssmm.mpc.run import run
+    from ssmm.mpc.task import load_task
+    task = load_task("slope")
+    assert task.plant.slope_x == 0.1 and task.mpc.terrain == "known"
+    known = run(task, plant_kind="rim", cm=cm)
+    s = known.summary
+    assert s["violations"] == 0 and s["tracking_max_m"] <= BOUND_TRACK_M, s
+    assert known.rows[:, -5:-1].min() >= task.limits.load_margin
+    blind = dataclasses.replace(task, mpc=dataclasses.replace(task.mpc, terrain="flat"))
+    est = run(blind, plant_kind="rim", cm=cm).summary
+    pull = (cm.layout.mass + task.payload) * 9.81 * math.sin(math.atan(0.1))
+    assert abs(est["disturbance_final"]["fx_N"] + pull) < 0.03 * pull, est["disturbance_final"]
+    assert est["violations"] == 0 and est["tracking_max_m"] <= BOUND_TRACK_M, est
+    off = dataclasses.replace(blind, mpc=dataclasses.replace(blind.mpc, disturbance_gain=0.0))
+    lag = run(off, plant_kind="rim", cm=cm).summary
+    assert lag["tracking_rms_m"] > 2 * est["tracking_rms_m"], (lag["tracking_rms_m"], est["tracking_rms_m"])
+
+
 def test_infeasible_limits_fall_back_safely(cm):
     """Limits the machine cannot meet (load margin above the static rear load): reported, the
     safe action brakes and holds the arm for the whole run, the log says so."""
@@ -396,6 +448,8 @@ def test_mpc_refuses_a_model_it_cannot_control(tmp_path):
     ("[mpc]\ndisturbance_gain = true\n", "mpc.disturbance_gain: expected a finite number"),
     ("[arm]\nt_start = -1.0\n", "arm.t_start: must be >= 0"),
     ("[plant]\ncontact_damping = -1.0\n", "plant.contact_damping: must be >= 0"),
+    ("[plant]\nslope_x = 0.8\n", "plant.slope_x: must be within"),
+    ('[mpc]\nterrain = "hilly"\n', "mpc.terrain: must be one of known, flat"),
 ])
 def test_bad_task_files(tmp_path, body, msg):
     from ssmm.mpc.task import TaskError, load_task

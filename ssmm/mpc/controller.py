@@ -53,7 +53,7 @@ import numpy as np
 from derive import control_model as ctl
 from derive import dynamics as dyn
 from derive import spatial as sv
-from derive.ground import FLAT
+from derive.ground import FLAT, height_and_slope
 from derive.model import Tree, load_model
 
 from .task import Task
@@ -170,17 +170,24 @@ class ControlModel:
 
     def equilibrium(self, q_arm: float, payload: float, ground=FLAT, x=0.0, y=0.0, psi=0.0):
         """The control model at rest with the arm at q_arm: (xc, arm torque, loads).
-        Newton on (z, roll, pitch, arm torque) with the base's x, y, yaw given."""
-        z = ca.SX.sym("z", 4)
+        Newton on (z, roll, pitch, arm torque, wheel torque) with the base's x, y, yaw
+        given: the same torque on every wheel holds the machine against the slope ahead
+        (zero on level ground), so the loads include the traction's load transfer."""
+        z = ca.SX.sym("z", 5)
         cz, sz = math.cos(psi / 2), math.sin(psi / 2)
         w_, a_, b_ = ca.sqrt(1 - z[1] ** 2 - z[2] ** 2), z[1], z[2]          # roll/pitch quaternion
         quat = ca.vertcat(cz * w_, cz * a_ - sz * b_, cz * b_ + sz * a_, w_ * sz)   # yaw ⊗ roll/pitch
-        z0 = 0.65 + ground[0]
+        h, hx, hy = (float(v) for v in height_and_slope(np.asarray(ground, dtype=float), x, y))
+        z0 = 0.65 + h                                                   # the ground under F1
+        s_f = hx * math.cos(psi) + hy * math.sin(psi)                   # slope ahead and to the left
+        s_l = -hx * math.sin(psi) + hy * math.cos(psi)
         xs = ca.vertcat(x, y, z0 + z[0], quat, q_arm, ca.DM.zeros(7))
-        r = self.f(xs, ca.vertcat(0, 0, 0, 0, z[3]), payload, ca.DM.zeros(6), self.gravity, ground)[0]
-        g = ca.Function("g", [z], [ca.vertcat(r[8], r[9], r[13], r[14])])
+        r = self.f(xs, ca.vertcat(z[4], z[4], z[4], z[4], z[3]), payload, ca.DM.zeros(6), self.gravity,
+                   ground)[0]
+        g = ca.Function("g", [z], [ca.vertcat(r[8], r[9], r[11], r[13], r[14])])
         rf = ca.rootfinder("rf", "newton", g, {"abstol": 1e-9, "max_iter": 50, "error_on_fail": False})
-        zs = np.asarray(rf(ca.DM([-0.03, 0.0, 0.02, -1e4]))).ravel()
+        # start from the ground's tilt (roll atan s_l, pitch -atan s_f: half-angles in the quaternion)
+        zs = np.asarray(rf(ca.DM([-0.03, math.atan(s_l) / 2, 0.02 - math.atan(s_f) / 2, -1e4, 0.0]))).ravel()
         xe = np.asarray(ca.Function("xe", [z], [xs])(zs)).ravel()
         return xe, float(zs[3]), self.wheel_loads(xe, ground)
 
@@ -527,7 +534,7 @@ def quasi_static_check(cm: ControlModel, task: Task, samples: int = 9) -> list[s
                                                                                           task.arm.target) else []]))
     worst_load, worst_q, worst_tau, worst_tq = np.inf, None, 0.0, None
     for q in qs:
-        _, tau_arm, fn = cm.equilibrium(float(q), task.payload)
+        _, tau_arm, fn = cm.equilibrium(float(q), task.payload, task.model_ground())
         if fn.min() < worst_load:
             worst_load, worst_q = float(fn.min()), float(q)
         if abs(tau_arm) > abs(worst_tau):

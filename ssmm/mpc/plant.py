@@ -16,10 +16,14 @@ controller its measurement ``xc`` (15, the control state).
 The measurement map (SimPlant): the plant's contact is ~300 times stiffer than
 the control model's, so its base sits δ_nom ≈ 3 cm higher and nearly level.
 Handing the raw pose to the control model would start each prediction with
-unloaded springs.  ``measure`` therefore puts height, roll and pitch on the
-control model's static equilibrium for the current arm angle (a table computed
-at start) plus the plant's own deviations from its rest pose (tilt, height),
-keeping the plant's position, heading and arm angle.  Velocities are
+unloaded springs.  ``measure`` therefore puts height and tilt on the control
+model's static equilibrium (at the plant's x, y, heading and arm angle, on the
+ground the controller assumes; on level ground a table over the arm angle) plus
+the plant's own deviation from its rest pose on its ground (orientation relative
+to the ground normal and the heading, height along the normal), keeping the
+plant's position, heading and arm angle.  A controller that assumes level ground
+on a slope therefore sees a level machine pulled by a force: what the
+disturbance estimator picks up.  Velocities are
 the means over the last MPC sample (samples every 2.5 ms): the plant's contact
 rings near 55 Hz and a 25 Hz sampler would alias it.
 """
@@ -29,8 +33,10 @@ import math
 
 import numpy as np
 
+from scipy.spatial.transform import Rotation
+
 from derive import spatial as sv
-from derive.ground import FLAT
+from derive.ground import FLAT, height_and_slope
 
 from .controller import ControlModel, pitch_roll, yaw
 from .task import Task
@@ -69,6 +75,31 @@ class EquilibriumTable:
     def __call__(self, q_arm: float):
         return (float(np.interp(q_arm, self.q, self.z)), float(np.interp(q_arm, self.q, self.pitch)),
                 float(np.interp(q_arm, self.q, self.roll)))
+
+
+def rest_rotation(ground, x: float, y: float, psi: float) -> np.ndarray:
+    """Body -> world rotation of the machine at rest on the ground at (x, y) with heading
+    psi: body z along the ground normal there, body x along the heading projected onto
+    the tangent plane."""
+    _, hx, hy = height_and_slope(ground, x, y)
+    n = np.array([-hx, -hy, 1.0], dtype=float)
+    n /= np.linalg.norm(n)
+    h = np.array([math.cos(psi), math.sin(psi), 0.0])
+    xb = h - (h @ n) * n
+    xb /= np.linalg.norm(xb)
+    return np.column_stack([xb, np.cross(n, xb), n])
+
+
+def rot_to_quat(R) -> np.ndarray:
+    """[qw, qx, qy, qz] (qw >= 0) of a rotation matrix."""
+    x, y, z, w = Rotation.from_matrix(R).as_quat()
+    q = np.array([w, x, y, z])
+    return q if w >= 0 else -q
+
+
+def is_flat(ground) -> bool:
+    g = np.asarray(ground, dtype=float)
+    return g[1] == 0 and g[2] == 0 and g[3] == 0
 
 
 def full_to_control(q, v):
@@ -137,7 +168,9 @@ class SimPlant:
     """The full simulator (ssmm.sim) with the torque held over each MPC sample."""
 
     def __init__(self, task: Task, cm: ControlModel, kind: str = "rim", dt: float = 0.0, ground=FLAT,
-                 progress=None):
+                 progress=None, model_ground=None):
+        """ground: the plant's; model_ground: the ground the controller assumes (default:
+        the same — the terrain is known; FLAT for a slope the controller is not told of)."""
         from ssmm.sim.simulate import Simulator
         from ssmm.sim.variants import variant
         overrides = {"parameters": {"payload": float(task.payload)}}
@@ -157,16 +190,20 @@ class SimPlant:
         self.contact_damping = float(self.sim.model.contact.damping)
         self.description = (f"full simulator ({wheels}, {self.sim.nc} contact points, contact damping "
                             f"D = {self.contact_damping:g} N s/m^1.5, {self.sim.method} at {self.dt * 1e6:g} us, "
-                            f"payload {task.payload:g} kg)")
+                            f"payload {task.payload:g} kg"
+                            + ("" if is_flat(self.ground) else
+                               f", ground slope ({self.ground[1]:g}, {self.ground[2]:g})") + ")")
         L = task.limits
-        self.table = EquilibriumTable(cm, task.payload, L.arm_min, L.arm_max, ground=self.ground)
-        lay = cm.layout
-        self.z_plant_rest = float(self.ground[0] - min(w.hub[2] - w.radius for w in lay.wheels))
+        self.model_ground = self.ground if model_ground is None else np.asarray(model_ground, dtype=float)
+        self.table = (EquilibriumTable(cm, task.payload, L.arm_min, L.arm_max, ground=self.model_ground)
+                      if is_flat(self.model_ground) else None)
+        self.rest_height = -float(min(w.hub[2] - w.radius for w in cm.layout.wheels))   # F1 above the ground
         self.fext = np.zeros(6 * self.sim.nb)
 
     def reset(self):
         sim, task = self.sim, self.task
-        x = sim.initial_state(arm=task.arm.start)
+        x = sim.initial_state(arm=task.arm.start,
+                              orientation=rot_to_quat(rest_rotation(self.ground, 0.0, 0.0, 0.0)))
         prog = sim.program()
         prog.set(4, kp=2e5, kd=5e4, gravity_compensation=1, qref=task.arm.start, limit=task.limits.arm_torque)
         for j in range(4):
@@ -185,13 +222,25 @@ class SimPlant:
         if getattr(self, "v_avg", None) is not None:
             v = self.v_avg          # anti-aliasing: the plant rings near 55 Hz, the MPC samples at 25 Hz
         xc = full_to_control(q, v)
-        z_eq, p_eq, r_eq = self.table(xc[7])
-        p, r = pitch_roll(xc[3:7])
-        # keep the plant's heading and its (tiny) tilt relative to its own rest pose,
-        # on top of the control model's rest pose for this arm angle
-        xc[3:7] = quat_from_euler(yaw(xc[3:7]), p + p_eq, r + r_eq)
-        xc[2] = xc[2] - self.z_plant_rest + z_eq
+        x, y, psi = xc[0], xc[1], yaw(xc[3:7])
+        z_eq, R_eq = self._model_rest(xc[7], x, y, psi)
+        # the plant's (tiny) deviation from its own rest pose on its ground, on top of
+        # the control model's rest pose on the ground the controller assumes
+        R_rest = rest_rotation(self.ground, x, y, psi)
+        R_dev = R_rest.T @ np.array(sv.quat_to_rot(*q[3:7]), dtype=float)
+        xc[3:7] = rot_to_quat(R_eq @ R_dev)
+        h, hx, hy = height_and_slope(self.ground, x, y)
+        above = (q[2] - h) / math.sqrt(1 + hx * hx + hy * hy)       # F1 from the ground along the normal
+        xc[2] = z_eq + above - self.rest_height
         return xc
+
+    def _model_rest(self, q_arm, x, y, psi):
+        """(z, body -> world rotation) of the control model at rest at (x, y, psi)."""
+        if self.table is not None:                  # flat: a function of the arm angle alone
+            z, p, r = self.table(q_arm)
+            return z, np.array(sv.quat_to_rot(*quat_from_euler(psi, p, r)), dtype=float)
+        xe, _, _ = self.cm.equilibrium(float(q_arm), self.task.payload, self.model_ground, x, y, psi)
+        return xe[2], np.array(sv.quat_to_rot(*xe[3:7]), dtype=float)
 
     def advance(self, tau, T: float, log_every: float):
         """Hold tau for T seconds; rows [t, q, v, tau, imu, fn per body] every log_every s.
@@ -231,10 +280,11 @@ def make_plant(task: Task, cm: ControlModel, kind: str | None = None, progress=N
     saying so, when the simulator is not available."""
     kind = kind or task.plant.kind
     if kind == "model":
-        return ModelPlant(task, cm, task.plant.dt), ""
+        return ModelPlant(task, cm, task.plant.dt, ground=task.ground()), ""
     try:
-        return SimPlant(task, cm, kind, task.plant.dt, progress=progress), ""
+        return SimPlant(task, cm, kind, task.plant.dt, ground=task.ground(), progress=progress,
+                        model_ground=task.model_ground()), ""
     except ImportError as exc:
         note = (f"the full simulator is not available ({exc}); closing the loop against the control "
                 "model integrated finely instead — this is NOT a test against the full model")
-        return ModelPlant(task, cm, task.plant.dt), note
+        return ModelPlant(task, cm, task.plant.dt, ground=task.ground()), note

@@ -79,7 +79,7 @@ def run(task: Task, solver: str | None = None, plant_kind: str | None = None, ho
     events = []
     if note:
         events.append(note)
-    mpc = MPC(task, cm, solver=solver, horizon=horizon, dt=dt, ground=plant.ground)
+    mpc = MPC(task, cm, solver=solver, horizon=horizon, dt=dt, ground=task.model_ground())
     # can the task be met at all?  (reference within the limits, bucket holdable at rest)
     problems = task.reference_problems() + quasi_static_check(cm, task)
     infeasible = ""
@@ -110,7 +110,7 @@ def run(task: Task, solver: str | None = None, plant_kind: str | None = None, ho
         pred_min = float("nan")
         if info.status == "ok":
             Xp, _ = mpc.plan()
-            pred_min = float(np.min([cm.wheel_loads(xk, plant.ground) for xk in Xp[1:]]))
+            pred_min = float(np.min([cm.wheel_loads(xk, mpc.ground) for xk in Xp[1:]]))
         r, err = plant.advance(tau, mpc.dt, log_every)
         rows.append(r)
         fn_avg = np.asarray(getattr(plant, "avg_fn", r[:, -5:-1].mean(axis=0)), dtype=float)
@@ -182,6 +182,8 @@ def summarize(task, mpc, rows, steps, events, infeasible, diverged, plant) -> di
         "final_arm_rad": float(rows[-1, 12]) if len(rows) else float("nan"),
         "arm_target_rad": task.arm.target,
         "max_pitch_rate_rad_s": float(np.abs(rows[:, 1 + 12 + 1]).max()) if len(rows) else float("nan"),
+        "terrain": task.mpc.terrain,
+        "ground": [float(g) for g in task.ground()],
         "disturbance_gain": mpc.estimator.gain,
         "disturbance_final": dict(zip(("mz_Nm", "fx_N", "fy_N"), (float(v) for v in mpc.estimator.d))),
     }

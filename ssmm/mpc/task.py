@@ -9,10 +9,11 @@ tables below; every key has a default (the default task), every problem is a
     [arm]       start, target [rad], t_start, t_raise [s]
     [limits]    wheel_torque, arm_torque [N m], arm_min, arm_max [rad], arm_rate [rad/s],
                 load_margin [N], traction [-] (|tau / r| <= traction * f_n)
-    [mpc]       horizon (steps), dt [s], solver, max_iter, disturbance_gain (0: no estimator)
+    [mpc]       horizon (steps), dt [s], solver, max_iter, disturbance_gain (0: no estimator),
+                terrain ("known": the model has the plant's ground | "flat")
     [weights]   position, heading, speed, arm, arm_rate, pitch_rate, roll_rate, torque, torque_change
     [plant]     kind ("rim" | "points" | "model"), dt [s] (plant step),
-                contact_damping [N s/m^1.5] (0: the model file's D)
+                contact_damping [N s/m^1.5] (0: the model file's D), slope_x, slope_y [-]
 
 The reference is time-parameterised: the F1 origin should be at the path point
 s(t) (speed ramp with the given acceleration), heading along the path, arm
@@ -31,6 +32,7 @@ HERE = Path(__file__).resolve().parent
 SCENARIOS = HERE / "scenarios"
 SOLVERS = ("fatrop", "ipopt", "sqp")
 PLANTS = ("rim", "points", "model")
+TERRAINS = ("known", "flat")
 
 
 class TaskError(ValueError):
@@ -73,6 +75,7 @@ class MPCOptions:
     solver: str = "sqp"
     max_iter: int = 2
     disturbance_gain: float = 0.1    # offset-free MPC: estimator gain in [0, 1] (0: off; ssmm/mpc/estimator.py)
+    terrain: str = "known"     # "known": the controller's model has the plant's ground; "flat": it assumes flat
 
 
 @dataclass(frozen=True)
@@ -94,6 +97,8 @@ class PlantOptions:
     kind: str = "rim"
     dt: float = 0.0            # plant step; 0: the plant's default
     contact_damping: float = 0.0   # D of the plant's contact [N s/m^1.5]; 0: the model file's (paper: 1e3)
+    slope_x: float = 0.0       # the plant's ground: a plane z = slope_x x + slope_y y (derive/ground.py)
+    slope_y: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -155,6 +160,14 @@ class Task:
         t = np.atleast_1d(np.asarray(t, dtype=float))
         x, y, psi = self.path_point(self.arc_length(t))
         return np.stack([x, y, np.cos(psi), np.sin(psi), self.speed_ref(t), self.arm_ref(t)], axis=1)
+
+    def ground(self) -> np.ndarray:
+        """The plant's ground (derive/ground.py parameters)."""
+        return np.array([0.0, self.plant.slope_x, self.plant.slope_y, 0.0, 0.0, 0.0, 1.0])
+
+    def model_ground(self) -> np.ndarray:
+        """The ground the controller's model assumes."""
+        return self.ground() if self.mpc.terrain == "known" else np.array([0.0, 0, 0, 0, 0, 0, 1.0])
 
     def reference_problems(self) -> list[str]:
         """Why the reference cannot be met within the limits (empty: it can, as far
@@ -222,10 +235,13 @@ def validate(task: Task, where: str = "task") -> Task:
     need(M.solver in SOLVERS, "mpc.solver", f"unknown solver {M.solver!r} (choose from {', '.join(SOLVERS)})")
     need(1 <= M.max_iter <= 1000, "mpc.max_iter", f"must be in [1, 1000], got {M.max_iter}")
     need(0 <= M.disturbance_gain <= 1, "mpc.disturbance_gain", f"must be in [0, 1], got {M.disturbance_gain:g}")
+    need(M.terrain in TERRAINS, "mpc.terrain", f"must be one of {', '.join(TERRAINS)}, got {M.terrain!r}")
     for f in fields(Weights):
         need(getattr(task.weights, f.name) >= 0, f"weights.{f.name}", "must be >= 0")
     need(task.plant.kind in PLANTS, "plant.kind", f"unknown plant {task.plant.kind!r} (choose from {', '.join(PLANTS)})")
     need(task.plant.dt >= 0, "plant.dt", f"must be >= 0, got {task.plant.dt:g}")
+    for k in ("slope_x", "slope_y"):
+        need(abs(getattr(task.plant, k)) <= 0.5, f"plant.{k}", f"must be within ±0.5, got {getattr(task.plant, k):g}")
     need(task.plant.contact_damping >= 0, "plant.contact_damping",
          f"must be >= 0 (0: the model file's), got {task.plant.contact_damping:g}")
     return task

@@ -177,13 +177,20 @@ class Simulator:
     def program(self) -> Program:
         return Program(self.nv - 6)
 
-    def initial_state(self, x=0.0, y=0.0, yaw=0.0, z="auto", arm=0.0, joints=None) -> np.ndarray:
-        """A state at rest: base at (x, y) with heading yaw, level; joint angles
-        (arm angle ``arm``, or all of ``joints``); ``z="auto"`` puts the deepest
+    def initial_state(self, x=0.0, y=0.0, yaw=0.0, z="auto", arm=0.0, joints=None,
+                      orientation=None) -> np.ndarray:
+        """A state at rest: base at (x, y) with heading yaw, level (or with the unit
+        quaternion ``orientation`` [qw, qx, qy, qz], e.g. tilted with a slope); joint
+        angles (arm angle ``arm``, or all of ``joints``); ``z="auto"`` puts the deepest
         contact point at the static sink of an even load on the wheels."""
         s = np.zeros(self.c.nx)
         s[0], s[1] = x, y
         s[3], s[6] = math.cos(yaw / 2), math.sin(yaw / 2)
+        if orientation is not None:
+            o = np.asarray(orientation, dtype=float)
+            if o.shape != (4,) or not np.all(np.isfinite(o)) or abs(np.linalg.norm(o) - 1) > 1e-9:
+                raise ScenarioError(f"initial_state: orientation must be a unit quaternion, got {orientation!r}")
+            s[3:7] = o
         if joints is not None:
             s[7:self.nq] = joints
         elif "arm" in self.joint_names:
