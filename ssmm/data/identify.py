@@ -267,19 +267,12 @@ class Design:
 
     def solve(self, S, tot):
         """θ (in the design's columns of S) and per-channel SSE for the effects S."""
-        XtX, Xty, yty, cnt, off = tot
+        XtX, _, yty, _, _ = tot
         J = self.cols_of(S)
         if not J:
             return np.zeros(0), yty.copy()
-        # y' = y - Σ offsets(S) (nonlinear effects; no two of the library share a channel)
         A = XtX[:, J][:, :, J].sum(axis=0)
-        b = Xty[:, J].copy()
-        yy = yty.copy()
-        for e in S:
-            if e in off:
-                oX, oy, oo = off[e]
-                b = b - oX[:, J]
-                yy = yy - 2 * oy + oo
+        b, yy = _offset_corrected(tot, S, J)
         bt = b.sum(axis=0)
         try:
             theta = np.linalg.solve(A + 1e-12 * np.trace(A) / max(len(J), 1) * np.eye(len(J)), bt)
@@ -476,12 +469,10 @@ def _model_values(cand: Cand, th):
     return {p.name: float(x) for p, x in zip(eff.params, th)}
 
 
-def _solve_fixed(self, S, theta, tot):
-    """Per-channel SSE of fixed parameters on other data."""
-    XtX, Xty, yty, cnt, off = tot
-    J = self.cols_of(S)
-    if not J:
-        return theta, yty.copy()
+def _offset_corrected(tot, S, J):
+    """Per-channel Xᵀy and yᵀy for y' = y - Σ offsets(S) (the nonlinear effects' fixed
+    parts; no two effects of the library share a channel)."""
+    _, Xty, yty, _, off = tot
     b = Xty[:, J].copy()
     yy = yty.copy()
     for e in S:
@@ -489,6 +480,16 @@ def _solve_fixed(self, S, theta, tot):
             oX, oy, oo = off[e]
             b = b - oX[:, J]
             yy = yy - 2 * oy + oo
+    return b, yy
+
+
+def _solve_fixed(self, S, theta, tot):
+    """Per-channel SSE of fixed parameters on other data."""
+    XtX, _, yty, _, _ = tot
+    J = self.cols_of(S)
+    if not J:
+        return theta, yty.copy()
+    b, yy = _offset_corrected(tot, S, J)
     sse = yy - 2 * (b @ theta) + np.einsum("i,cij,j->c", theta, XtX[:, J][:, :, J], theta)
     return theta, np.maximum(sse, 0.0)
 
