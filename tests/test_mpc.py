@@ -412,6 +412,12 @@ def test_cli_json_summary(tmp_path):
                       "solve_ms_p95", "solver", "horizon", "dt_s"}
     assert d["solver"] == "sqp" and d["horizon"] == 25 and d["dt_s"] == 0.04
     assert (tmp_path / "straight_log.csv").is_file() and (tmp_path / "straight_mpc.csv").is_file()
+    steps = (tmp_path / "straight_mpc.csv").read_text().splitlines()
+    head = steps[0].split(",")
+    assert head[:3] == ["t", "status", "solve_ms"] and {"dist_mz", "dist_fx", "dist_fy", "tau_arm"} <= set(head)
+    last = dict(zip(head, steps[-1].split(",")))
+    final = json.loads((tmp_path / "straight_summary.json").read_text())["disturbance_final"]
+    assert float(last["dist_fx"]) == final["fx_N"]            # the estimate the last step used
 
 
 def test_mpc_on_another_model_file(tmp_path, cm):

@@ -1,5 +1,6 @@
 """PNG figures of a closed-loop run (matplotlib, Agg): reference vs actual path,
-arm angle, wheel normal loads, solve times — one file, four panels."""
+arm angle, wheel normal loads, solve times, tracking error, disturbance estimate —
+one file, six panels."""
 from __future__ import annotations
 
 import io
@@ -17,7 +18,7 @@ def plot_result(res, out_dir: Path) -> dict:
     task, rows, steps = res.task, res.rows, res.steps
     t = rows[:, 0]
     ref = task.reference(t)
-    fig, ax = plt.subplots(2, 2, figsize=(12, 8.5))
+    fig, ax = plt.subplots(3, 2, figsize=(12, 12))
     a = ax[0, 0]
     tt = np.linspace(0, max(task.duration, t[-1] if len(t) else 0), 400)
     rr = task.reference(tt)
@@ -65,7 +66,23 @@ def plot_result(res, out_dir: Path) -> dict:
     a.set_ylabel("ms")
     a.legend(loc="best", fontsize=8)
     a.set_title(f"solver {res.summary['solver']}, N = {res.summary['horizon']}, dt = {res.summary['dt_s']} s")
-    fig.suptitle(f"ssmm mpc: {task.name} — {res.plant_description}", fontsize=10)
+    a = ax[2, 0]
+    err = np.hypot(rows[:, 1] - ref[:, 0], rows[:, 2] - ref[:, 1])
+    a.plot(t, 100 * err, "C0")
+    a.set_xlabel("t [s]")
+    a.set_ylabel("cm")
+    a.set_title(f"tracking error |F1 origin - reference| (rms {100 * res.summary['tracking_rms_m']:.1f} cm)")
+    a = ax[2, 1]
+    if steps:
+        a.step(ts, [s["dist_fx"] for s in steps], "C0", where="post", label="f_x [N]")
+        a.step(ts, [s["dist_fy"] for s in steps], "C1", where="post", label="f_y [N]")
+        a.step(ts, [s["dist_mz"] for s in steps], "C2", where="post", label="m_z [N m]")
+    a.axhline(0, color="k", lw=0.5)
+    a.set_xlabel("t [s]")
+    a.legend(loc="best", fontsize=8)
+    a.set_title(f"disturbance estimate on the base (gain {res.summary['disturbance_gain']:g})")
+    import textwrap
+    fig.suptitle(textwrap.fill(f"ssmm mpc: {task.name} — {res.plant_description}", 130), fontsize=10)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100, metadata={"Software": None})

@@ -34,7 +34,7 @@ from .task import Task
 
 STATUS_CODE = {"ok": 0, "reused_plan": 1, "safe_fallback": 2}
 STEP_COLUMNS = ["t", "status", "solve_ms", "cpu_ms", "iterations", "cost", "ref_x", "ref_y", "ref_arm",
-                "x", "y", "arm", "err_m", "pred_min_load", "plant_min_load",
+                "x", "y", "arm", "err_m", "pred_min_load", "plant_min_load", "dist_mz", "dist_fx", "dist_fy",
                 "tau_fl", "tau_fr", "tau_rl", "tau_rr", "tau_arm"]
 
 
@@ -121,6 +121,8 @@ def run(task: Task, solver: str | None = None, plant_kind: str | None = None, ho
                       "cost": info.cost, "ref_x": ref[0], "ref_y": ref[1], "ref_arm": ref[5],
                       "x": x[0], "y": x[1], "arm": x[7], "err_m": math.hypot(x[0] - ref[0], x[1] - ref[1]),
                       "pred_min_load": pred_min, "plant_min_load": float(fn_avg.min()), "fn_avg": fn_avg,
+                      "dist_mz": float(mpc.estimator.d[0]), "dist_fx": float(mpc.estimator.d[1]),
+                      "dist_fy": float(mpc.estimator.d[2]),
                       "tau": tau.copy()})
         if err is not None:
             diverged = err
