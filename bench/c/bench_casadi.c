@@ -22,7 +22,7 @@
 
 int main(int argc, char **argv)
 {
-    long count, n;
+    long n;
     double *s, *out, acc = 0.0;
     casadi_int sz_arg, sz_res, sz_iw, sz_w;
     const casadi_real **arg;
@@ -33,12 +33,7 @@ int main(int argc, char **argv)
         fprintf(stderr, "usage: %s STATES OUT SECONDS REPEATS\n", argv[0]);
         return 2;
     }
-    s = bench_read(argv[1], &count);
-    n = count / REC;
-    if (n < 1 || n * REC != count) {
-        fprintf(stderr, "%s: %ld doubles is not a multiple of %d\n", argv[1], count, REC);
-        return 2;
-    }
+    s = bench_records(argv[1], REC, &n);
     out = (double *)malloc(sizeof(double) * (size_t)(n * NV));
     if (CAT(CASADI_FN, _n_in)() != 5 || CAT(CASADI_FN, _n_out)() != 1) {
         fprintf(stderr, "unexpected signature\n");

@@ -58,6 +58,20 @@ static double *bench_read(const char *path, long *count)
     return buf;
 }
 
+/* Read a file of N records of `rec` doubles each; *n is N (exit 2 unless N >= 1
+ * and the file holds a whole number of records). */
+static double *bench_records(const char *path, long rec, long *n)
+{
+    long count;
+    double *buf = bench_read(path, &count);
+    *n = count / rec;
+    if (*n < 1 || *n * rec != count) {
+        fprintf(stderr, "%s: %ld doubles is not a multiple of %ld\n", path, count, rec);
+        exit(2);
+    }
+    return buf;
+}
+
 static void bench_write(const char *path, const double *data, long count)
 {
     FILE *f = fopen(path, "wb");

@@ -15,18 +15,13 @@
 
 int main(int argc, char **argv)
 {
-    long count, n;
+    long n;
     double *s, *out, acc = 0.0;
     if (argc < 5) {
         fprintf(stderr, "usage: %s STATES OUT SECONDS REPEATS\n", argv[0]);
         return 2;
     }
-    s = bench_read(argv[1], &count);
-    n = count / REC;
-    if (n < 1 || n * REC != count) {
-        fprintf(stderr, "%s: %ld doubles is not a multiple of %d\n", argv[1], count, REC);
-        return 2;
-    }
+    s = bench_records(argv[1], REC, &n);
     out = (double *)malloc(sizeof(double) * (size_t)(n * NV));
 
 #define CALL(k) ssmm_cat262c_forward_dynamics(s + (k) * REC, s + (k) * REC + NQ,              \

@@ -47,13 +47,8 @@ int main(int argc, char **argv)
     pinocchio::Data data(model);
     const int nq = model.nq, nv = model.nv, nj = model.njoints;
     const long rec = nq + 2 * nv + 6 * nj;
-    long count;
-    double *s = bench_read(argv[1], &count);
-    const long n = count / rec;
-    if (n < 1 || n * rec != count) {
-        std::fprintf(stderr, "%s: %ld doubles is not a multiple of %ld\n", argv[1], count, rec);
-        return 2;
-    }
+    long n;
+    double *s = bench_records(argv[1], rec, &n);
     std::fprintf(stderr, "pinocchio %s, model nq %d nv %d njoints %d, gravity %g %g %g, %ld states\n",
                  PINOCCHIO_VERSION, nq, nv, nj, model.gravity.linear()[0],
                  model.gravity.linear()[1], model.gravity.linear()[2], n);
