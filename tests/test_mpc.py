@@ -234,8 +234,7 @@ def _closed_loop_on_model_plant(cm, task, d, steps=75):
     from ssmm.mpc.estimator import wrench
     from ssmm.mpc.plant import ModelPlant
     plant = ModelPlant(task, cm)
-    z_c = min(w.hub[2] - w.radius for w in cm.layout.wheels)
-    plant.fext = np.array(wrench(d, z_c), dtype=float)
+    plant.fext = np.array(wrench(d, cm.contact_height), dtype=float)
     m = MPC(task, cm)
     x = plant.reset()
     for k in range(steps):

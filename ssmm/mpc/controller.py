@@ -134,7 +134,9 @@ class ControlModel:
         self.f = gm.casadi_function("control_dynamics")
         self.loads = gm.casadi_function("wheel_loads")
         self.radius = np.array([w.radius for w in self.layout.wheels])
+        self.contact_height = float(min(w.hub[2] - w.radius for w in self.layout.wheels))   # wheel bottoms, F1
         self.gravity = np.array(self.model.gravity, dtype=float)
+        self._equilibrium_solvers = {}
         assert self.f.size1_in(0) == NX and self.f.size1_in(1) == NU
 
     # --- numeric helpers (floats) ------------------------------------------------
@@ -173,23 +175,34 @@ class ControlModel:
         Newton on (z, roll, pitch, arm torque, wheel torque) with the base's x, y, yaw
         given: the same torque on every wheel holds the machine against the slope ahead
         (zero on level ground), so the loads include the traction's load transfer."""
-        z = ca.SX.sym("z", 5)
-        cz, sz = math.cos(psi / 2), math.sin(psi / 2)
-        w_, a_, b_ = ca.sqrt(1 - z[1] ** 2 - z[2] ** 2), z[1], z[2]          # roll/pitch quaternion
-        quat = ca.vertcat(cz * w_, cz * a_ - sz * b_, cz * b_ + sz * a_, w_ * sz)   # yaw ⊗ roll/pitch
-        h, hx, hy = (float(v) for v in height_and_slope(np.asarray(ground, dtype=float), x, y))
-        z0 = 0.65 + h                                                   # the ground under F1
+        ground = np.asarray(ground, dtype=float)
+        rf, state = self._equilibrium_solver(float(payload), ground)
+        h, hx, hy = (float(v) for v in height_and_slope(ground, x, y))
         s_f = hx * math.cos(psi) + hy * math.sin(psi)                   # slope ahead and to the left
         s_l = -hx * math.sin(psi) + hy * math.cos(psi)
-        xs = ca.vertcat(x, y, z0 + z[0], quat, q_arm, ca.DM.zeros(7))
-        r = self.f(xs, ca.vertcat(z[4], z[4], z[4], z[4], z[3]), payload, ca.DM.zeros(6), self.gravity,
-                   ground)[0]
-        g = ca.Function("g", [z], [ca.vertcat(r[8], r[9], r[11], r[13], r[14])])
-        rf = ca.rootfinder("rf", "newton", g, {"abstol": 1e-9, "max_iter": 50, "error_on_fail": False})
+        p = ca.DM([x, y, psi, q_arm, 0.65 + h])                         # 0.65 + h: F1 over the ground
         # start from the ground's tilt (roll atan s_l, pitch -atan s_f: half-angles in the quaternion)
-        zs = np.asarray(rf(ca.DM([-0.03, math.atan(s_l) / 2, 0.02 - math.atan(s_f) / 2, -1e4, 0.0]))).ravel()
-        xe = np.asarray(ca.Function("xe", [z], [xs])(zs)).ravel()
+        zs = rf(ca.DM([-0.03, math.atan(s_l) / 2, 0.02 - math.atan(s_f) / 2, -1e4, 0.0]), p)
+        xe = np.asarray(state(zs, p)).ravel()
+        zs = np.asarray(zs).ravel()
         return xe, float(zs[3]), self.wheel_loads(xe, ground)
+
+    def _equilibrium_solver(self, payload: float, ground: np.ndarray):
+        """(Newton rootfinder rf(z0, p) -> z, state(z, p) -> xc), built once per payload and
+        ground; p = (x, y, psi, q_arm, z_ref), z = (dz, roll, pitch, arm torque, wheel torque)."""
+        key = (payload, tuple(ground))
+        if key not in self._equilibrium_solvers:
+            z, p = ca.SX.sym("z", 5), ca.SX.sym("p", 5)
+            cz, sz = ca.cos(p[2] / 2), ca.sin(p[2] / 2)
+            w_, a_, b_ = ca.sqrt(1 - z[1] ** 2 - z[2] ** 2), z[1], z[2]          # roll/pitch quaternion
+            quat = ca.vertcat(cz * w_, cz * a_ - sz * b_, cz * b_ + sz * a_, w_ * sz)   # yaw ⊗ roll/pitch
+            xs = ca.vertcat(p[0], p[1], p[4] + z[0], quat, p[3], ca.DM.zeros(7))
+            r = self.f(xs, ca.vertcat(z[4], z[4], z[4], z[4], z[3]), payload, ca.DM.zeros(6), self.gravity,
+                       ground)[0]
+            g = ca.Function("g", [z, p], [ca.vertcat(r[8], r[9], r[11], r[13], r[14])])
+            rf = ca.rootfinder("rf", "newton", g, {"abstol": 1e-9, "max_iter": 50, "error_on_fail": False})
+            self._equilibrium_solvers[key] = (rf, ca.Function("state", [z, p], [xs]))
+        return self._equilibrium_solvers[key]
 
 
 class MPC:
@@ -210,9 +223,8 @@ class MPC:
         from .compiled import rk4_step
         from .estimator import DisturbanceEstimator
         weight = (self.cm.layout.mass + task.payload) * float(np.linalg.norm(self.cm.gravity))
-        z_c = min(w.hub[2] - w.radius for w in self.cm.layout.wheels)     # wheel bottoms in F1
         self.estimator = DisturbanceEstimator(rk4_step(self.cm.f, self.dt, self.cm.gravity, self.ground),
-                                              task.mpc.disturbance_gain, weight, z_c)
+                                              task.mpc.disturbance_gain, weight, self.cm.contact_height)
         self.reset()
 
     # --- the OCP ------------------------------------------------------------------

@@ -197,7 +197,7 @@ class SimPlant:
         self.model_ground = self.ground if model_ground is None else np.asarray(model_ground, dtype=float)
         self.table = (EquilibriumTable(cm, task.payload, L.arm_min, L.arm_max, ground=self.model_ground)
                       if is_flat(self.model_ground) else None)
-        self.rest_height = -float(min(w.hub[2] - w.radius for w in cm.layout.wheels))   # F1 above the ground
+        self.rest_height = -cm.contact_height                  # F1 above the ground at rest (no sink)
         self.fext = np.zeros(6 * self.sim.nb)
 
     def reset(self):

@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from derive.ground import FLAT
+
 HERE = Path(__file__).resolve().parent
 SCENARIOS = HERE / "scenarios"
 SOLVERS = ("fatrop", "ipopt", "sqp")
@@ -167,7 +169,7 @@ class Task:
 
     def model_ground(self) -> np.ndarray:
         """The ground the controller's model assumes."""
-        return self.ground() if self.mpc.terrain == "known" else np.array([0.0, 0, 0, 0, 0, 0, 1.0])
+        return self.ground() if self.mpc.terrain == "known" else np.array(FLAT, dtype=float)
 
     def reference_problems(self) -> list[str]:
         """Why the reference cannot be met within the limits (empty: it can, as far

@@ -357,10 +357,8 @@ class Simulator:
         stats = np.zeros(self.c.nstats)
         done, fn, imu, info = self.c.integrate(x, steps, self.dt, tau, fext, self.gravity, self.ground,
                                                self.method, None, self.max_penetration, stats)
-        nb = self.nb
-        fn_mean = stats[7 + nb:7 + 2 * nb] / max(stats[0], 1)
         err = self._diverged(info, t0 + done * self.dt) if info[0] else None
-        return Advance(int(done), fn, imu, fn_mean, err)
+        return Advance(int(done), fn, imu, _fn_mean(stats, self.nb), err)
 
     def forces(self, x: np.ndarray, tau=None, fext=None) -> tuple[np.ndarray, np.ndarray]:
         """(normal force per body, IMU specific force) at the state x."""
@@ -418,6 +416,11 @@ def _steps_round(duration: float, period: float) -> int:
     return max(int(round(duration / period)), 1)
 
 
+def _fn_mean(s: np.ndarray, nb: int) -> np.ndarray:
+    """Mean normal force per body over the steps the C loop's statistics counted."""
+    return s[7 + nb:7 + 2 * nb] / max(s[0], 1)
+
+
 def _stats(s: np.ndarray, nb: int, names) -> dict:
     n = s[0]
     if n == 0:
@@ -426,7 +429,7 @@ def _stats(s: np.ndarray, nb: int, names) -> dict:
     var = np.maximum(s[4 + nb:7 + nb] / n - mean ** 2, 0)
     return {"steps": int(n), "no_load_share": {names[b]: s[1 + b] / n for b in range(nb)},
             "imu_mean": mean, "imu_std": np.sqrt(var),
-            "fn_mean": {names[b]: s[7 + nb + b] / n for b in range(nb)}}
+            "fn_mean": dict(zip(names, _fn_mean(s, nb)))}
 
 
 # --- scenarios ----------------------------------------------------------------------------

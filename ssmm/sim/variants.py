@@ -42,7 +42,8 @@ def _toml_value(key: str, value) -> str:
 
 
 def _section_span(lines: list[str], section: str) -> tuple[int, int]:
-    """(index of the header line, index one past the section's last line)."""
+    """(index of the header line, index one past the section's last line); a table the
+    file leaves out (all its keys at their defaults) is appended empty first."""
     start = None
     for i, line in enumerate(lines):
         s = line.strip()
@@ -52,7 +53,10 @@ def _section_span(lines: list[str], section: str) -> tuple[int, int]:
         elif s.startswith("["):
             return start, i
     if start is None:
-        raise ScenarioError(f"model.{section}: the model file has no [{section}] table")
+        if lines and not lines[-1].endswith("\n"):
+            lines[-1] += "\n"
+        lines += ["\n", f"[{section}]\n"]
+        start = len(lines) - 1
     return start, len(lines)
 
 
@@ -78,10 +82,6 @@ def apply_overrides(text: str, overrides: dict) -> str:
                     raise ScenarioError(f"{where}: expected a number, got {value!r}")
             elif key not in CONTACT_KEYS:
                 raise ScenarioError(f"{where}: unknown key (allowed: {', '.join(sorted(CONTACT_KEYS))})")
-            if not any(re.fullmatch(rf"\[\s*{section}\s*\](\s*#.*)?", ln.strip()) for ln in lines):
-                if lines and not lines[-1].endswith("\n"):
-                    lines[-1] += "\n"
-                lines += ["\n", f"[{section}]\n"]              # a table the file leaves to its defaults
             start, end = _section_span(lines, section)
             new = f"{key} = {_toml_value(where, value)}"
             for i in range(start + 1, end):
