@@ -1,8 +1,8 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.h.j2.
- * Input hash (model file, derive/ sources, templates): ead973b469efbc7aa7be8d7e0a98a1d9976d9a12e0782517e57d58284176c49c
+ * Input hash (model file, derive/ sources, templates): fe9fde4786cad2199d8d640e2a1791879a9e0d44965c6165b88de613c7dfab23
  *
- * Model cat262c: nq = 12, nv = 11, 6 bodies, 137 contact points.
+ * Model cat262c: nq = 12, nv = 11, 6 bodies, 13 contact points.
  * Conventions: see generated/README.md.
  */
 #ifndef SSMM_CAT262C_H
@@ -11,7 +11,7 @@
 #define SSMM_CAT262C_NQ 12
 #define SSMM_CAT262C_NV 11
 #define SSMM_CAT262C_NB 6
-#define SSMM_CAT262C_NCONTACT 137
+#define SSMM_CAT262C_NCONTACT 13
 
 /* forward_dynamics: vdot = dv/dt (ABA; base part: spatial acceleration in F1)  (825 operations)
  *   vdot: 11, row-major
@@ -39,9 +39,9 @@ void ssmm_cat262c_inverse_dynamics(const double *q, const double *v, const doubl
  */
 void ssmm_cat262c_forward_dynamics_split(const double *q, const double *v, const double *tau, const double *fext, const double *gravity, double *vdot_c, double *vdot_ext);
 
-/* contact_kinematics: world positions and velocities of all contact points  (4050 operations)
- *   p: 137 x 3, row-major
- *   pdot: 137 x 3, row-major
+/* contact_kinematics: world positions and velocities of all contact points  (1187 operations)
+ *   p: 13 x 3, row-major
+ *   pdot: 13 x 3, row-major
  */
 void ssmm_cat262c_contact_kinematics(const double *q, const double *v, const double *ground, double *p, double *pdot);
 
@@ -58,11 +58,11 @@ void ssmm_cat262c_contact_force(const double *p, const double *pdot, const doubl
  */
 void ssmm_cat262c_configuration_rate(const double *q, const double *v, double *qdot);
 
-/* state_derivative: the simulator's right-hand side: x = [q, v, u] -> dx/dt, normal force per body, IMU specific force in F1  (25802 operations)
- *   xdot: 297, row-major
+/* state_derivative: the simulator's right-hand side: x = [q, v, u] -> dx/dt, normal force per body, IMU specific force in F1  (4048 operations)
+ *   xdot: 49, row-major
  *   fn: 6, row-major
  *   imu: 3, row-major
- *   lam: 137, row-major
+ *   lam: 13, row-major
  */
 void ssmm_cat262c_state_derivative(const double *x, const double *tau, const double *fext, const double *gravity, const double *ground, double *xdot, double *fn, double *imu, double *lam);
 
