@@ -26,6 +26,16 @@ def cmd_urdf(args) -> int:
     return 0
 
 
+def cmd_mjcf(args) -> int:
+    from derive.mjcf import to_mjcf
+    from .io import write_atomic
+    model = _model(args)
+    text = to_mjcf(model)              # a model MJCF cannot express raises before anything is written
+    write_atomic(Path(args.out), text)
+    print(f"{args.out}: MJCF of {model.name} (MuJoCo; contact mapping in derive/mjcf.py)")
+    return 0
+
+
 def cmd_regenerate(args) -> int:
     from derive.emit.pipeline import GENERATED, regenerate
     model = _model(args)
@@ -102,6 +112,8 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--out", help="folder to compare (default: generated/)")
     u = add("urdf", cmd_urdf, "write the model as URDF")
     u.add_argument("--out", help="output file (default: stdout)")
+    j = add("mjcf", cmd_mjcf, "write the model as MJCF (MuJoCo)")
+    j.add_argument("--out", required=True, help="output file (.xml)")
     from .sim.simulate import add_parser as add_simulate
     add_simulate(sub, add)
     from .mpc.cli import add_parser as add_mpc

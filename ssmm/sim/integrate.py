@@ -110,17 +110,23 @@ class Program:
                 np.array(tt + [0.0], dtype=float), np.array(ty + [0.0], dtype=float))
 
     def evaluate(self, t: float, q, v, gravity_torque=None) -> np.ndarray:
-        """The same law in NumPy (for checks)."""
+        """The same law in Python (for checks, and the control of the MuJoCo engine,
+        ssmm/sim/mujoco_engine.py, once per control period)."""
         def tab(x):
-            return 0.0 if x is None else float(np.interp(t, x[0], x[1]))
+            if x is None:
+                return 0.0
+            return float(x[1][0]) if len(x[0]) == 1 else float(np.interp(t, x[0], x[1]))
         tau = np.zeros(self.ntau)
-        for j in range(self.ntau):
-            kp, kd, lim, gc = self.gains[j]
+        for j, (kp, kd, lim, gc) in enumerate(self.gains.tolist()):
             ff, qr, vr = self.tables[j]
-            u = tab(ff) + kp * (tab(qr) - q[7 + j]) + kd * (tab(vr) - v[6 + j])
+            u = tab(ff)
+            if kp:
+                u += kp * (tab(qr) - float(q[7 + j]))
+            if kd:
+                u += kd * (tab(vr) - float(v[6 + j]))
             if gc and gravity_torque is not None:
-                u += gc * gravity_torque[6 + j]
-            tau[j] = np.clip(u, -lim, lim) if lim > 0 else u
+                u += gc * float(gravity_torque[6 + j])
+            tau[j] = min(max(u, -lim), lim) if lim > 0 else u
         return tau
 
 

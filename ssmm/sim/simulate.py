@@ -441,10 +441,25 @@ def simulator_for(scn, model_path=None, dt=None, progress_msg=None) -> Simulator
                      control_period=scn.control_period, max_penetration=scn.max_penetration)
 
 
+ENGINES = ("ssmm", "mujoco")
+
+
+def check_engine(engine: str) -> str:
+    if engine not in ENGINES:
+        raise ScenarioError(f"--engine: unknown engine {engine!r} (available: {', '.join(ENGINES)})")
+    return engine
+
+
 def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None, progress_msg=None,
-                 stats_after=None, sim: Simulator | None = None) -> tuple[Trajectory, Simulator]:
+                 stats_after=None, sim: Simulator | None = None, engine: str = "ssmm") -> tuple[Trajectory, Simulator]:
     """Simulate a loaded scenario (ssmm.sim.scenario.load).  Returns the trajectory
-    (check ``.diverged``) and the simulator."""
+    (check ``.diverged``) and the simulator.  ``engine="mujoco"`` runs the same
+    scenario in MuJoCo (ssmm/sim/mujoco_engine.py; the simulator returned is then a
+    ``MujocoSimulator``, the trajectory has the same layout and log schema)."""
+    if check_engine(engine) == "mujoco":
+        from .mujoco_engine import run_scenario as run_mujoco
+        return run_mujoco(scn, model_path=model_path, duration=duration, dt=dt, progress=progress,
+                          progress_msg=progress_msg, stats_after=stats_after, sim=sim)
     if duration is not None and (not duration > 0 or not math.isfinite(duration)):
         raise ScenarioError(f"--duration: must be positive, got {duration!r}")
     if dt is not None and (not dt > 0 or not math.isfinite(dt)):
@@ -498,11 +513,12 @@ class ProgressBar:
 
 def cmd_simulate(args) -> int:
     from . import scenario as scenario_mod
+    engine = check_engine(getattr(args, "engine", "ssmm"))
     scn = scenario_mod.load(args.scenario)
     model_path = args.model if getattr(args, "model", None) else None
-    bar = None if args.no_progress else ProgressBar(scn.name)
+    bar = None if args.no_progress else ProgressBar(scn.name if engine == "ssmm" else f"{scn.name} (mujoco)")
     traj, sim = run_scenario(scn, model_path=model_path, duration=args.duration, dt=args.dt, progress=bar,
-                             progress_msg=lambda m: print(m, file=sys.stderr))
+                             progress_msg=lambda m: print(m, file=sys.stderr), engine=engine)
     out = traj.write(args.out)
     print(f"{out}: {len(traj.rows)} rows, t = 0 .. {traj.t[-1]:g} s ({traj.wall_time:.2f} s, "
           f"{traj.t[-1] / max(traj.wall_time, 1e-9):.1f}x real time, dt = {sim.dt:g} s, {sim.method})")
@@ -524,7 +540,11 @@ def add_parser(sub, add) -> None:
                    help=f"scenario name ({', '.join(available())}) or a .toml file")
     s.add_argument("--out", required=True, help="CSV log to write")
     s.add_argument("--duration", type=float, help="simulated time [s] (default: the scenario's)")
-    s.add_argument("--dt", type=float, help="integration step [s] (default: the scenario's)")
+    s.add_argument("--dt", type=float, help="integration step [s] (default: the scenario's; "
+                   "MuJoCo: the control period, at most 2 ms)")
+    s.add_argument("--engine", default="ssmm", metavar="{ssmm,mujoco}",
+                   help="ssmm (the generated model in the C loop, default) or mujoco (the model's MJCF, "
+                        "ssmm/sim/mujoco_engine.py)")
     s.add_argument("--plot", metavar="DIR", help="write PNG figures into DIR")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
 
