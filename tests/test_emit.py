@@ -173,7 +173,7 @@ def test_c_compiles_strictly_and_runs_clean_under_sanitizers(tmp_path, states, m
 #include <stdio.h>
 #include "ssmm_cat262c.h"
 int main(void) {
-    double x[12 + 11 + 5 + 36 + 3], vd[11], H[121], P[137 * 3], Pd[137 * 3];
+    double x[12 + 11 + 5 + 36 + 3], vd[11], H[121], P[SSMM_CAT262C_NCONTACT * 3], Pd[SSMM_CAT262C_NCONTACT * 3];
     const double ground[7] = {0, 0, 0, 0, 0, 0, 1};
     for (;;) {
         for (int i = 0; i < 67; ++i) if (scanf("%lf", &x[i]) != 1) return 0;
@@ -181,7 +181,7 @@ int main(void) {
         ssmm_cat262c_mass_matrix(x, H);
         ssmm_cat262c_contact_kinematics(x, x + 12, ground, P, Pd);
         for (int i = 0; i < 11; ++i) printf("%.17g ", vd[i]);
-        printf("%.17g %.17g\n", H[60], P[137 * 3 - 1]);
+        printf("%.17g %.17g\n", H[60], P[SSMM_CAT262C_NCONTACT * 3 - 1]);
     }
 }
 ''')

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from derive.model import DEFAULT_MODEL, ModelError, build_tree, load_model
+from derive.model import BUILTIN_MODELS, DEFAULT_MODEL, ModelError, build_tree, load_model
 from ssmm.cli import main
 
 SRC = DEFAULT_MODEL.read_text()
@@ -127,6 +127,21 @@ def test_explicit_inertia_with_products(tmp_path):
     assert np.array_equal(I, [[800, -30, 0], [-30, 2000, 5], [0, 5, 2100]])
 
 
+def test_paper_model_is_the_builtin_machine_with_the_papers_contact():
+    """models/cat262c_paper.toml: the same machine (every parameter, body and gravity),
+    only the contact is the paper's: 32 points on each rim, K = 6.89e9, D = 1e3."""
+    paper, user = load_model(BUILTIN_MODELS / "cat262c_paper.toml"), load_model()
+    assert paper.name == "cat262c_paper"
+    assert paper.values() == user.values() and paper.gravity == user.gravity
+    assert [(b.name, b.parent, b.mass, b.inertia, b.com) for b in paper.bodies] == \
+        [(b.name, b.parent, b.mass, b.inertia, b.com) for b in user.bodies]
+    c = paper.contact
+    assert (c.stiffness, c.damping, c.friction, c.wheel_points, c.wheel_contact) == \
+        (6.89e9, 1.0e3, 0.8, 32, "points")
+    tree = build_tree(paper)
+    assert sum(len(p) for p in tree.contact_points) == 8 + 32 * 4 + 1 == 137 and not any(tree.rims)
+
+
 # --- the valid built-in file ------------------------------------------------------
 P = tomllib.loads(SRC)["parameters"]
 
@@ -143,7 +158,10 @@ def test_builtin_model_shape(model):
     assert [b.parent for b in model.bodies] == [-1, 0, 0, 0, 0, 0]
     assert [b.joint.kind for b in model.bodies] == ["free"] + ["revolute"] * 5
     assert all(b.joint.axis == 1 for b in model.bodies[1:])
-    assert sum(len(b.contact_points) for b in model.bodies) == 8 + 32 * 4 + 1 == 137
+    # round tyres: one moving point per wheel; 8 base corners, the bucket tip
+    assert model.contact.wheel_contact == "rim" and model.contact.damping == 1.0e7
+    tree = build_tree(model)
+    assert sum(len(p) for p in tree.contact_points) + sum(r is not None for r in tree.rims) == 8 + 4 + 1
     assert model.gravity == (0.0, 0.0, -9.81)
     assert model.values() == {k: float(v) for k, v in P.items()}
 
@@ -204,13 +222,13 @@ def test_joint_frames_and_contact_points(model):
 
 def test_contact_table_is_optional(tmp_path):
     """Without [contact] a model gets the paper's law (K = 6.89e9, D = 1e3) and mu = 0.8,
-    32 points per wheel — the values of the built-in file."""
+    32 points per wheel — the contact of models/cat262c_paper.toml."""
     import re
     m = re.search(r"\n\[contact\]\n(?:[^\[\n][^\n]*\n|\n)*", SRC)
     assert m and "stiffness" in m.group(0)
     path = tmp_path / "nocontact.toml"
     path.write_text(SRC.replace(m.group(0), "\n"))
-    got, ref = load_model(path).contact, load_model(DEFAULT_MODEL).contact
+    got, ref = load_model(path).contact, load_model(BUILTIN_MODELS / "cat262c_paper.toml").contact
     assert got == ref
 
 

@@ -188,10 +188,10 @@ def test_closed_loop_tracks_within_bound_and_respects_limits(cm):
     from ssmm.mpc.run import run
     from ssmm.mpc.task import load_task
     task = load_task("default")
-    assert task.path.radius > 0 and task.payload > 0 and task.plant.contact_damping > 0
-    res = run(task, plant_kind="rim", cm=cm)
+    assert task.path.radius > 0 and task.payload > 0 and task.plant.kind == "file"
+    res = run(task, cm=cm)                  # the plant takes its contact from the model file
     s = res.summary
-    assert "D = 1e+07" in res.plant_description
+    assert "D = 1e+07" in res.plant_description and "continuous rim" in res.plant_description
     assert s["steps"]["ok"] == len(res.steps), res.events
     assert s["tracking_max_m"] <= BOUND_TRACK_M, s
     assert s["violations"] == 0, s["violations_by_limit"]
@@ -208,7 +208,7 @@ def test_closed_loop_tracks_within_bound_and_respects_limits(cm):
 
 
 def test_closed_loop_on_the_32_point_plant(cm):
-    """The paper's 32-point polygon wheels as the plant (tyre damping as in the task): the
+    """The paper's 32-point polygon wheels as the plant (the model file's tyre damping): the
     loop still tracks (max error <= 5 cm) with every step solved and the torque and arm
     limits kept, but the load margin is not kept — the polygon wheels hop (2.2 mm of
     height change per vertex against a 0.1 mm static sink), which no 25 Hz controller can

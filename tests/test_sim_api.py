@@ -118,7 +118,10 @@ def test_advance_equals_run_with_held_torques(sim, start):
     down = np.zeros(6 * sim.nb)
     down[5] = -1e9                                   # a giant push down on the base
     bad = sim.advance(y, tau, 400, down, t0=2.0)
-    assert bad.diverged is not None and bad.steps < 400 and "penetration" in str(bad.diverged)
+    # reported, not raised, naming the quantity (with tyre damping the damping force of the
+    # giant push turns the state non-finite before a point sinks 5 cm)
+    assert bad.diverged is not None and bad.steps < 400
+    assert "penetration" in str(bad.diverged) or "is nan" in str(bad.diverged), bad.diverged
     assert bad.diverged.time > 2.0
     with pytest.raises(ScenarioError, match="advance: x must be"):
         sim.advance(x0[:10].copy(), tau, 10)

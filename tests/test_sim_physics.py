@@ -62,16 +62,25 @@ def test_rest_load_shares(rest, npm):
     assert np.all(np.abs(traj.fn_wheels - expected) < 2e-3 * expected)
 
 
-def test_rest_penetration_point_contact(rest, npm):
-    """With the 32-point rim one point per wheel carries the load: K δ^1.5 = fn
-    at the deepest point, and the next point is clear of the ground."""
-    traj, sim = rest
+PAPER_MODEL = scenario.ROOT / "models" / "cat262c_paper.toml"
+
+
+@pytest.mark.parametrize("model_file", [None, PAPER_MODEL], ids=["round_tyres", "paper_32_points"])
+def test_rest_penetration_point_contact(model_file):
+    """One point per wheel carries the load, K δ^1.5 = fn at the deepest point: the
+    moving lowest rim point of the built-in round tyre, or — on the paper's 32-point rim —
+    one vertex, with the next point clear of the ground."""
+    traj, sim = run_scenario(scenario.load("rest"), duration=0.5, model_path=model_file)
+    assert traj.diverged is None
+    gm = load_model(sim.name, "numpy", generated=sim.generated)
     q, v = traj.q[-1], traj.v[-1]
-    p, _ = npm.contact_kinematics(q, v, sim.ground)
+    p, _ = gm.contact_kinematics(q, v, sim.ground)
     for j, b in enumerate(sim.wheel_bodies):
         idx = [k for k, pb in enumerate(sim.point_body) if pb == b]
         depth = np.sort(-p[idx, 2])[::-1]              # flat ground at z = 0
-        assert depth[0] > 0 and depth[1] < 0
+        assert depth[0] > 0 and (len(depth) == 1) == (model_file is None)
+        if len(depth) > 1:
+            assert depth[1] < 0
         fn = traj.fn_wheels[-1, j]
         assert abs(K * depth[0] ** 1.5 - fn) / fn < 1e-3
         assert 0.9e-4 < depth[0] < 1.5e-4            # ~0.1 mm static sink
@@ -192,9 +201,9 @@ def test_sliding_turn_flutters_with_the_papers_damping():
     vertical modes) lets friction feed those modes while the wheels slide sideways: the
     lightly loaded rear wheels bounce off the ground.  The same at a 5x smaller step, so
     it is the model, not the integrator.  A tyre-like damping (D = 1e7, ratio ~0.2)
-    removes it — the reason the NMPC tasks' plants set contact_damping."""
-    fn_a, wz_a = _sliding_turn(None, 2.5e-4)
-    fn_b, wz_b = _sliding_turn(None, 5e-5)
+    removes it — the reason the built-in model file carries tyre damping."""
+    fn_a, wz_a = _sliding_turn(1e3, 2.5e-4)
+    fn_b, wz_b = _sliding_turn(1e3, 5e-5)
     share_a, share_b = (fn_a[:, 2] <= 0).mean(), (fn_b[:, 2] <= 0).mean()
     assert share_a > 0.1 and share_b > 0.1, (share_a, share_b)          # rear-left off the ground
     assert abs(share_a - share_b) < 0.1
@@ -209,14 +218,14 @@ def test_turn_in_place_chatter_is_the_papers_damping():
     a large part of the time (the README quotes 42-62 %); with D = 1e7 never, and the
     machine turns faster (0.55 against 0.22 rad/s)."""
     out = {}
-    for D in (None, 1e7):
+    for D in (1e3, 1e7):
         scn = scenario.load("turn_in_place")
-        scn.model = {"contact": dict({"wheel_contact": "rim"}, **({"damping": D} if D else {}))}
+        scn.model = {"contact": {"wheel_contact": "rim", "damping": D}}
         traj, _ = run_scenario(scn, duration=4.0)
         assert traj.diverged is None
         late = traj.t > 1.5
         out[D] = ((traj.fn_wheels[late] <= 0).mean(axis=0), traj.v[late, 2].mean())
-    share, wz = out[None]
+    share, wz = out[1e3]
     assert share.min() > 0.3, share
     share_d, wz_d = out[1e7]
     assert share_d.max() == 0 and wz_d > 2 * wz > 0.2

@@ -63,6 +63,8 @@ def cmd_residual(args) -> int:
         corr = ", ".join(f"{k} {v:+.2f}" for k, v in list(s["correlation"].items())[:3])
         print(f"{c:15s} {s['unit']:6s} {s['n']:6d} {s['rms']:10.4g} {s['bias']:10.3g} {s['normalised_rms']:9.3g} "
               f"{s['whiteness_p']:8.2g}  {corr}")
+    for c, why in rep["left_out"].items():
+        print(f"{c:15s} left out: {why}")
     return 0
 
 
@@ -115,6 +117,8 @@ def _print(res, applied, report_dir):
         print("  not named (channel still structured): " + ", ".join(e["id"] for e in res["withheld"]))
     if res["unexplained_channels"]:
         print("  unexplained structure in: " + ", ".join(res["unexplained_channels"]))
+    for c, why in res["left_out"].items():
+        print(f"  channel {c} left out: {why}")
     print(f"held-out ({res['holdout']:.3g} s) RMSE before -> after:")
     for c, v in res["rmse_before"].items():
         print(f"  {c:15s} {v:10.4g} -> {res['rmse_after'][c]:10.4g}")

@@ -57,8 +57,9 @@ from scipy.stats import chi2
 from derive import effects as fx
 from derive.model import Model
 
+from .floor import noise_floor
 from .logs import Log, check_duration
-from .residual import Options, channels, ljung_box, n_effective, prepare, _sg_window
+from .residual import Options, channels, ljung_box, n_effective, prepare, unusable, _sg_window
 
 
 @dataclass
@@ -76,6 +77,7 @@ class Settings:
     confound_bic: float = 10.0
     white_alpha: float = 1e-3
     structure_min: float = 0.25
+    noise_floor: bool = True           # a channel's residual is never below the sensors' floor (floor.py)
     min_fit: float = 10.0              # s of training data at least
     seed: int = 0
     candidates: tuple | None = None    # effect ids (default: the whole library)
@@ -106,15 +108,21 @@ class Cand:
 class Design:
     """Weighted regressors and residuals per channel, with per-block sufficient statistics."""
 
-    def __init__(self, sig, chans: dict, train: np.ndarray, test: np.ndarray, st: Settings):
+    def __init__(self, sig, chans: dict, train: np.ndarray, test: np.ndarray, st: Settings,
+                 floor: dict | None = None):
         self.sig, self.chans, self.st = sig, chans, st
         self.names = list(chans)
         self.train, self.test = train, test
         self.scale = {}
+        self.floor = {c: float((floor or {}).get(c, 0.0)) for c in chans}     # channel units
         for c, ch in chans.items():
             r = ch.values[ch.mask & train]
             s = 1.4826 * np.median(np.abs(r - np.median(r))) if len(r) else 1.0
-            self.scale[c] = s if s > 0 else (np.std(r) if len(r) and np.std(r) > 0 else 1.0)
+            s = s if s > 0 else (np.std(r) if len(r) and np.std(r) > 0 else 1.0)
+            # weights never finer than the sensors resolve (a round-off residual is no signal)
+            self.scale[c] = max(s, self.floor[c])
+        # floor per sample in the weighted units of the design
+        self.floor_w2 = np.array([(self.floor[c] / self.scale[c]) ** 2 for c in self.names])
         self.columns: list[Column] = []
         self.cands: dict[str, Cand] = {}
 
@@ -270,7 +278,7 @@ class Design:
         XtX, _, yty, _, _ = tot
         J = self.cols_of(S)
         if not J:
-            return np.zeros(0), yty.copy()
+            return np.zeros(0), self.floored(yty.copy(), tot[3])
         A = XtX[:, J][:, :, J].sum(axis=0)
         b, yy = _offset_corrected(tot, S, J)
         bt = b.sum(axis=0)
@@ -279,7 +287,11 @@ class Design:
         except np.linalg.LinAlgError:
             theta = np.linalg.lstsq(A, bt, rcond=None)[0]
         sse = yy - 2 * (b @ theta) + np.einsum("i,cij,j->c", theta, XtX[:, J][:, :, J], theta)
-        return theta, np.maximum(sse, 1e-300)
+        return theta, self.floored(sse, tot[3])
+
+    def floored(self, sse, cnt):
+        """SSE per channel, never below what the sensors' noise floor gives for cnt samples."""
+        return np.maximum(sse, np.maximum(self.floor_w2 * cnt, 1e-300))
 
     def standard_errors(self, S, tot, ratio):
         """Least-squares standard errors, inflated for the effective sample size."""
@@ -333,7 +345,8 @@ def identify(log: Log, model: Model, st: Settings | None = None) -> dict:
     declared = float(log.meta.get("payload", 0.0) or 0.0)
     chans = channels(sig, model, declared)
     train, test, hold = _train_test(sig, st)
-    D = Design(sig, chans, train, test, st)
+    floor = noise_floor(log, model, st.residual, declared, chans) if st.noise_floor else {}
+    D = Design(sig, chans, train, test, st, floor)
     active_ids = set(model.effects)
     ids = st.candidates or tuple(fx.EFFECTS)
     for eid in ids:
@@ -488,10 +501,10 @@ def _solve_fixed(self, S, theta, tot):
     XtX, _, yty, _, _ = tot
     J = self.cols_of(S)
     if not J:
-        return theta, yty.copy()
+        return theta, self.floored(yty.copy(), tot[3])
     b, yy = _offset_corrected(tot, S, J)
     sse = yy - 2 * (b @ theta) + np.einsum("i,cij,j->c", theta, XtX[:, J][:, :, J], theta)
-    return theta, np.maximum(sse, 0.0)
+    return theta, self.floored(sse, tot[3])
 
 
 Design.solve_fixed = _solve_fixed
@@ -579,15 +592,18 @@ def _decide(D: Design, sig, model, st: Settings, hold: float) -> dict:
                                    "separate_by": separating_manoeuvre(e, f)})
     # whiteness of what remains, per channel (training + held-out)
     dec = _sg_window(sig.dt, sig.opts)
-    white, structure = {}, {}
+    white, structure, rms_of = {}, {}, {}
     for c in D.names:
         m = D.M[c] & (D.train | D.test)
         r = D.residual(S, theta, c, m)
         _, p, _ = ljung_box(r, dec)
         white[c] = p
         structure[c] = ar_structure(r, dec)
+        rms_of[c] = float(np.sqrt(np.mean(r ** 2))) * D.scale[c] if len(r) else 0.0
     a = st.white_alpha / max(len(D.names), 1)
-    structured = [c for c in D.names if white[c] < a and structure[c] > st.structure_min]
+    # structured: not white, predictable, and the predictable part above the sensors' floor
+    structured = [c for c in D.names if white[c] < a and structure[c] > st.structure_min
+                  and math.sqrt(structure[c]) * rms_of[c] > D.floor[c]]
     physics_unexplained = [c for c in structured if not c.startswith("imu")]
     imu_unexplained = [c for c in structured if c.startswith("imu")]
     # before/after on the held-out window
@@ -642,13 +658,16 @@ def _decide(D: Design, sig, model, st: Settings, hold: float) -> dict:
             "rmse_before": before, "rmse_after": after, "normalised_before": norm_b, "normalised_after": norm_a,
             "candidates": table, "inclusion": inclusion, "whiteness_p": white, "structure": structure,
             "unexplained_channels": physics_unexplained + imu_unexplained, "holdout": hold,
-            "selected_path": [e for e, _ in trace], "scales": D.scale, "_design": D, "_theta": theta, "_S": S}
+            "selected_path": [e for e, _ in trace], "scales": D.scale, "noise_floor": D.floor,
+            "left_out": unusable(model, sig.geom), "_design": D, "_theta": theta, "_S": S}
 
 
 def ar_structure(r, decimate: int, p: int = 10) -> float:
     """Share of the variance of the decimated series that an AR(p) one-step predictor
     explains (least squares); white noise gives about p / n."""
     y = np.asarray(r, float)[::max(decimate, 1)]
+    if len(y) == 0:
+        return 0.0
     y = y - y.mean()
     n = len(y)
     p = int(min(p, n // 10))
@@ -707,4 +726,5 @@ def public(result: dict) -> dict:
     return {"outcome": result["outcome"],
             "effects": [{"id": e["id"], "parameters": e["parameters"], "uncertainty": e["uncertainty"]}
                         for e in result["effects"]],
-            "rmse_before": result["rmse_before"], "rmse_after": result["rmse_after"]}
+            "rmse_before": result["rmse_before"], "rmse_after": result["rmse_after"],
+            "left_out": result["left_out"]}

@@ -117,6 +117,8 @@ def _markdown(result, log_path, model_path, applied, after_residual, pngs) -> st
     if result["unexplained_channels"]:
         L += ["Channels with structure left unexplained (Ljung–Box p < threshold): "
               + ", ".join(result["unexplained_channels"]), ""]
+    for c, why in result.get("left_out", {}).items():
+        L += [f"Channel {c} left out: {why}", ""]
     L += ["## Held-out error per channel", "", "| channel | unit | RMSE before | RMSE after | normalised before | "
           "normalised after |", "|---|---|---|---|---|---|"]
     for c, v in result["rmse_before"].items():

@@ -502,7 +502,37 @@ def channels(sig: Signals, model: Model, declared_payload: float = 0.0) -> dict[
         for ch, y in eff.contribution(sig, theta, const).items():
             if ch in out:
                 out[ch].values = out[ch].values - y
+    for c in unusable(model, sig.geom):
+        out.pop(c, None)
     return out
+
+
+CONTACT_CHANNELS = ("traction", "lateral", "contact_height")
+
+
+def unusable(model: Model, geom: Geometry | None = None) -> dict[str, str]:
+    """Channels this model's own wheel geometry makes unusable, with the reason.
+
+    The channels above assume a round wheel in continuous contact below its axle.  A
+    polygon rim of n points (the paper's 32-gon, ``wheel_contact = "points"``) drops by
+    r (1 - cos(π/n)) between two vertices; where that exceeds the static sink
+    (N/K)^(2/3), the wheels leave the ground at every vertex while rolling (the model
+    hops: its own behaviour, not a missing effect), the contact force is a train of
+    impacts no 100 Hz log resolves, and every channel built on the wheel contact —
+    and the IMU check, whose smoothed states and specific force then disagree by the
+    impacts — is left out rather than read as evidence."""
+    if model.contact.wheel_contact != "points":
+        return {}
+    geom = geom or geometry(model)
+    n = model.contact.wheel_points
+    drop = float(np.max(geom.wheel_radius)) * (1 - math.cos(math.pi / n))
+    load = geom.total_mass * float(np.linalg.norm(model.gravity)) / len(geom.wheel_radius)
+    sink = (load / model.contact.stiffness) ** (2.0 / 3.0)
+    if drop <= sink:
+        return {}
+    why = (f"{n}-point polygon rims: {drop * 1e3:.2f} mm drop between rim points against a "
+           f"{sink * 1e3:.2f} mm static sink, the wheels hop while rolling (the model's own behaviour)")
+    return {c: why for c in CONTACT_CHANNELS + ("imu_x", "imu_y", "imu_z")}
 
 
 # --- statistics ----------------------------------------------------------------------------------
@@ -583,6 +613,6 @@ def residual_report(log: Log, model: Model, opts: Options | None = None) -> dict
     sig = prepare(log, model, opts)
     chans = channels(sig, model, float(log.meta.get("payload", 0.0) or 0.0))
     return {"log": str(log.path), "model": str(model.path), "samples": int(len(sig.t)),
-            "duration": float(sig.t[-1] - sig.t[0]),
+            "duration": float(sig.t[-1] - sig.t[0]), "left_out": unusable(model, sig.geom),
             "channels": {name: {"unit": ch.unit, "what": CHANNELS[name][1], **stats(ch, sig)}
                          for name, ch in chans.items()}}

@@ -2,10 +2,10 @@
 model does not declare, an exciting manoeuvre and realistic sensor noise.
 
 Used by the tests (tests/test_data_*.py) and the benchmark (bench/bench_identify.py).
-The plant is a model variant with the continuous-rim wheel contact (round tyres,
-as on the real machine; the paper's 32-point polygon adds a cogging torque of
-the order of N r sin(π/32) that no real tyre has) regenerated into the cache,
-stepped by the simulator's C loop (ssmm/sim/integrate.py, semi-implicit Euler,
+The plant is the model file it is given (``Scenario.base_model``, default the
+built-in machine: round tyres with tyre damping) with the parameter-change effects
+as a model variant regenerated into the cache (``Scenario.plant_contact`` may
+override the contact, visibly), stepped by the simulator's C loop (ssmm/sim/integrate.py, semi-implicit Euler,
 1e-4 s) under a Python controller evaluated every control period:
 
 * effects with a generalized-force or body-force term enter through their own
@@ -30,41 +30,25 @@ import numpy as np
 from derive import effects as fx
 from derive.model import DEFAULT_MODEL
 
+from ..sim.sensors import Noise, add_noise  # noqa: F401  (the sensor model; re-exported)
 from .logs import write_log
 
 WHEEL_R = 0.45
 
 
-@dataclass
-class Noise:
-    pos: float = 0.002          # m
-    att: float = 0.001          # rad (small rotation of the quaternion)
-    omega: float = 0.005        # rad/s
-    vel: float = 0.01           # m/s
-    joint: float = 1e-4         # rad
-    joint_rate: float = 0.005   # rad/s
-    tau_rel: float = 0.005      # relative torque noise
-    tau_abs: float = 5.0        # N m
-    acc: float = 0.05           # m/s^2
-
-    @classmethod
-    def none(cls):
-        return cls(0, 0, 0, 0, 0, 0, 0, 0, 0)
-
-
 # --- the plant ---------------------------------------------------------------------------------
 def plant_variant(sc: "Scenario"):
-    """(generated folder, name, model file) of the plant: the base model with the
-    continuous-rim contact, the plant's tyre damping and the parameter-change effects
-    (payload, friction), through the simulator's variants (rendered into the cache once)."""
+    """(generated folder, name, model file) of the plant: the base model file with its own
+    contact (``plant_contact`` overrides it) and the parameter-change effects (payload,
+    friction), through the simulator's variants (rendered into the cache once)."""
     from ..sim.variants import variant
-    contact = {"wheel_contact": "rim", **sc.plant_contact}
+    contact = dict(sc.plant_contact)
     params = {}
     if "payload" in sc.effects:
         params["payload"] = float(sc.effects["payload"]["mass"])
     if "friction_change" in sc.effects:
         contact["friction"] = float(sc.effects["friction_change"]["mu"])
-    overrides = {"contact": contact}
+    overrides = {"contact": contact} if contact else {}
     if params:
         overrides["parameters"] = params
     return variant(sc.base_model, overrides)
@@ -130,10 +114,8 @@ class Scenario:
     dt: float = 1e-4
     control_period: float = 2e-3
     base_model: Path = DEFAULT_MODEL
-    # the plant's tyres: the paper's contact damping (1e3 N s/m^1.5) leaves the wheel-ground
-    # modes almost undamped and a speed controller rattles the machine at 50-270 Hz; 1e6
-    # gives ~2 % damping of the bounce mode and removes it (no channel depends on K or D)
-    plant_contact: dict = field(default_factory=lambda: {"damping": 1.0e6})
+    # overrides of the model file's [contact] for the plant (default none: the file's own)
+    plant_contact: dict = field(default_factory=dict)
 
 
 class _Driver:
@@ -273,28 +255,6 @@ def initial_state(sim, plant, ground, sc):
     x[3:7] = quat
     x[11] = arm_reference(0.0, sc.arm_scale, sc.arm_profile)[0]
     return x
-
-
-def add_noise(t, q, v, tau, imu, noise: Noise, rng):
-    n = len(t)
-    q = q.copy()
-    v = v.copy()
-    q[:, :3] += rng.normal(scale=noise.pos, size=(n, 3))
-    if noise.att:
-        dth = rng.normal(scale=noise.att / 2, size=(n, 3))
-        w, x, y, z = q[:, 3], q[:, 4], q[:, 5], q[:, 6]
-        a, b, c = dth.T
-        # q * [1, a, b, c] (small body-frame rotation)
-        q[:, 3:7] = np.column_stack([w - x * a - y * b - z * c, w * a + x + y * c - z * b,
-                                     w * b - x * c + y + z * a, w * c + x * b - y * a + z])
-        q[:, 3:7] /= np.linalg.norm(q[:, 3:7], axis=1, keepdims=True)
-    q[:, 7:] += rng.normal(scale=noise.joint, size=(n, q.shape[1] - 7))
-    v[:, :3] += rng.normal(scale=noise.omega, size=(n, 3))
-    v[:, 3:6] += rng.normal(scale=noise.vel, size=(n, 3))
-    v[:, 6:] += rng.normal(scale=noise.joint_rate, size=(n, v.shape[1] - 6))
-    tau = tau + rng.normal(size=tau.shape) * (noise.tau_abs + noise.tau_rel * np.abs(tau))
-    imu = imu + rng.normal(scale=noise.acc, size=imu.shape)
-    return q, v, tau, imu
 
 
 def make_log(sc: Scenario, path=None, imu: bool = True) -> Path:

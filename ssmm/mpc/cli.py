@@ -26,11 +26,13 @@ def add_parser(sub, add):
     p = add("mpc", cmd_mpc, "NMPC in closed loop against the full simulator (path + bucket raise)")
     p.add_argument("--scenario", default=None,
                    help="MPC task: a name in ssmm/mpc/scenarios/ or a TOML file (default: default)")
-    p.add_argument("--plant", default=None, help="rim (default: continuous rim contact), points "
-                   "(32-point polygon wheels) or model (the control model itself; a check only)")
+    p.add_argument("--plant", default=None, help="file (default: the model file's own contact), rim "
+                   "(continuous rim contact), points (polygon wheels: the model's wheel_points) or "
+                   "model (the control model itself; a check only)")
     p.add_argument("--contact-damping", default=None,
-                   help="contact damping D of the plant [N s/m^1.5] (default: from the scenario; "
-                   "the paper's 1e3 leaves the wheels' vertical modes almost undamped)")
+                   help="contact damping D of the plant [N s/m^1.5] (default: the model file's, "
+                   "unless the task sets it; the paper's 1e3 leaves the wheels' vertical modes "
+                   "almost undamped)")
     p.add_argument("--solver", default=None, help="sqp (SQP + HPIPM, default), fatrop or ipopt")
     p.add_argument("--horizon", default=None, help="shooting intervals (default: from the scenario)")
     p.add_argument("--dt", default=None, help="MPC sample time [s] (default: from the scenario)")

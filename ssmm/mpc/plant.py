@@ -1,8 +1,10 @@
 """Plants the NMPC runs against.
 
 * ``SimPlant`` — the full simulator (ssmm.sim): the generated full model with its
-  stiff compliant contact, continuous rim wheels (``kind="rim"``, default) or the
-  paper's 32-point polygon wheels (``kind="points"``), payload as a model variant
+  stiff compliant contact as the model file gives it (``kind="file"``, default; the
+  built-in machine: round tyres with tyre damping), or with that file's wheel contact
+  replaced by the continuous rim (``kind="rim"``) or by its polygon of rim points
+  (``kind="points"``, the paper's 32-gon), payload as a model variant
   regenerated into the cache, fixed-step C integration with the torque held over
   each MPC sample.
 * ``ModelPlant`` — the control model itself, integrated finely (RK4, 2.5 ms);
@@ -167,15 +169,15 @@ class ModelPlant:
 class SimPlant:
     """The full simulator (ssmm.sim) with the torque held over each MPC sample."""
 
-    def __init__(self, task: Task, cm: ControlModel, kind: str = "rim", dt: float = 0.0, ground=FLAT,
+    def __init__(self, task: Task, cm: ControlModel, kind: str = "file", dt: float = 0.0, ground=FLAT,
                  progress=None, model_ground=None):
         """ground: the plant's; model_ground: the ground the controller assumes (default:
         the same — the terrain is known; FLAT for a slope the controller is not told of)."""
         from ssmm.sim.simulate import Simulator
         from ssmm.sim.variants import variant
         overrides = {"parameters": {"payload": float(task.payload)}}
-        if kind == "rim":
-            overrides.setdefault("contact", {})["wheel_contact"] = "rim"
+        if kind in ("rim", "points"):        # else ("file") the model file's own wheel contact
+            overrides.setdefault("contact", {})["wheel_contact"] = kind
         if task.plant.contact_damping > 0:
             overrides.setdefault("contact", {})["damping"] = float(task.plant.contact_damping)
         gen, name, mpath = variant(cm.model_path, overrides, progress=progress)
@@ -185,8 +187,8 @@ class SimPlant:
         self.sim = Simulator(gen, name, mpath, ground=self.ground, dt=dt if dt > 0 else 2.5e-4,
                              control_period=dt if dt > 0 else 2.5e-4)
         self.dt = self.sim.dt
-        wheels = "continuous rim contact" if kind == "rim" else \
-            f"{self.sim.model.contact.wheel_points}-point polygon wheels"
+        wheels = ("continuous rim contact" if self.sim.model.contact.wheel_contact == "rim" else
+                  f"{self.sim.model.contact.wheel_points}-point polygon wheels")
         self.contact_damping = float(self.sim.model.contact.damping)
         self.description = (f"full simulator ({wheels}, {self.sim.nc} contact points, contact damping "
                             f"D = {self.contact_damping:g} N s/m^1.5, {self.sim.method} at {self.dt * 1e6:g} us, "

@@ -12,7 +12,8 @@ tables below; every key has a default (the default task), every problem is a
     [mpc]       horizon (steps), dt [s], solver, max_iter, disturbance_gain (0: no estimator),
                 terrain ("known": the model has the plant's ground | "flat")
     [weights]   position, heading, speed, arm, arm_rate, pitch_rate, roll_rate, torque, torque_change
-    [plant]     kind ("rim" | "points" | "model"), dt [s] (plant step),
+    [plant]     kind ("file": the model file's own contact, default | "rim" | "points": that
+                wheel contact instead | "model": the control model itself, a check), dt [s] (plant step),
                 contact_damping [N s/m^1.5] (0: the model file's D), slope_x, slope_y [-]
 
 The reference is time-parameterised: the F1 origin should be at the path point
@@ -33,7 +34,7 @@ from derive.ground import FLAT
 HERE = Path(__file__).resolve().parent
 SCENARIOS = HERE / "scenarios"
 SOLVERS = ("fatrop", "ipopt", "sqp")
-PLANTS = ("rim", "points", "model")
+PLANTS = ("file", "rim", "points", "model")
 TERRAINS = ("known", "flat")
 
 
@@ -96,7 +97,7 @@ class Weights:
 
 @dataclass(frozen=True)
 class PlantOptions:
-    kind: str = "rim"
+    kind: str = "file"
     dt: float = 0.0            # plant step; 0: the plant's default
     contact_damping: float = 0.0   # D of the plant's contact [N s/m^1.5]; 0: the model file's (paper: 1e3)
     slope_x: float = 0.0       # the plant's ground: a plane z = slope_x x + slope_y y (derive/ground.py)

@@ -151,6 +151,7 @@ class Simulator:
         from derive.model import DEFAULT_MODEL
         self.model, tree = load_tree(model_path if model_path is not None else DEFAULT_MODEL)
         self.tree = tree
+        self.generated, self.name = Path(generated), name     # the generated code it runs
         self.c = CSim(generated, name, flags)
         self.nq, self.nv, self.nb, self.nc = self.c.nq, self.c.nv, self.c.nb, self.c.nc
         if self.model.nq != self.nq or self.model.nv != self.nv:
@@ -519,7 +520,12 @@ def cmd_simulate(args) -> int:
     bar = None if args.no_progress else ProgressBar(scn.name if engine == "ssmm" else f"{scn.name} (mujoco)")
     traj, sim = run_scenario(scn, model_path=model_path, duration=args.duration, dt=args.dt, progress=bar,
                              progress_msg=lambda m: print(m, file=sys.stderr), engine=engine)
-    out = traj.write(args.out)
+    if args.sensor_noise:
+        from .sensors import Noise, noisy_log_table
+        out = simlog.write_log(args.out, traj.columns(),
+                               noisy_log_table(traj.table(), sim.nv - 6, Noise(), seed=args.seed))
+    else:
+        out = traj.write(args.out)
     print(f"{out}: {len(traj.rows)} rows, t = 0 .. {traj.t[-1]:g} s ({traj.wall_time:.2f} s, "
           f"{traj.t[-1] / max(traj.wall_time, 1e-9):.1f}x real time, dt = {sim.dt:g} s, {sim.method})")
     if args.plot:
@@ -547,6 +553,9 @@ def add_parser(sub, add) -> None:
                         "ssmm/sim/mujoco_engine.py)")
     s.add_argument("--plot", metavar="DIR", help="write PNG figures into DIR")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.add_argument("--sensor-noise", action="store_true",
+                   help="add the default sensor noise (ssmm/sim/sensors.py) to the logged streams")
+    s.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
 
 
 def demo(out_dir: Path | str = "out/demo", duration: float = 4.0, model_path=None) -> list[Path]:

@@ -1,0 +1,43 @@
+"""The sensors' noise floor of each residual channel.
+
+A residual at round-off level (a noise-free log of the very model, 1e-12 m/s²) is
+no evidence of anything, however structured it looks: statistics on it would
+"find" effects of 1e-11.  The floor of a channel is what the default sensors
+(ssmm/sim/sensors.py) would put into it: the log with that noise added, pushed
+through the same residual computation, minus the residual of the log as given —
+the noise propagated through the smoothing, the inverse dynamics and the channel
+balances, with no analytic shortcut.  Identification treats a channel's residual
+as never smaller than its floor (ssmm/data/identify.py): an effect must explain
+more than the sensors could resolve, and structure below the floor is not
+reported as unexplained.  On a log whose own noise is at least the sensors', the
+floor changes nothing.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..sim.sensors import Noise, add_noise
+from .logs import Log
+from .residual import channels, prepare
+
+
+def noise_floor(log: Log, model, opts, declared_payload: float, clean: dict,
+                noise: Noise | None = None, seed: int = 12345) -> dict[str, float]:
+    """channel -> RMS of the residual change that the sensors' noise causes (units of
+    the channel); ``clean`` is the channels of ``log`` as given."""
+    noise = noise or Noise()
+    rng = np.random.default_rng(seed)
+    q, v, tau, acc = add_noise(log.t, log.q, log.v, log.tau, log.acc, noise, rng)
+    noisy = channels(prepare(dataclasses.replace(log, q=q, v=v, tau=tau, acc=acc), model, opts),
+                     model, declared_payload)
+    out = {}
+    for c, ch in clean.items():
+        if c not in noisy:
+            continue
+        m = ch.mask & noisy[c].mask
+        d = noisy[c].values[m] - ch.values[m]
+        d = d[np.isfinite(d)]
+        out[c] = float(np.sqrt(np.mean(d * d))) if len(d) else 0.0
+    return out

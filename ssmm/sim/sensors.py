@@ -1,0 +1,73 @@
+"""The sensors of a logged machine: their noise, applied to a simulated log.
+
+One home for the sensor model: the simulator's log writer (``ssmm simulate
+--sensor-noise``), the synthetic test logs (ssmm/data/synth.py) and the
+identification's noise floor (ssmm/data/floor.py) all use ``Noise`` and
+``add_noise``.  Every stream gets independent white Gaussian noise with the
+standard deviation below (SI units); the torque noise is relative plus absolute.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Noise:
+    pos: float = 0.002          # m, F1 origin in the world
+    att: float = 0.001          # rad, small rotation of the attitude quaternion (body frame)
+    omega: float = 0.005        # rad/s, gyro
+    vel: float = 0.01           # m/s, base velocity in F1
+    joint: float = 1e-4         # rad, joint encoders
+    joint_rate: float = 0.005   # rad/s
+    tau_rel: float = 0.005      # relative torque noise [-]
+    tau_abs: float = 5.0        # N m
+    acc: float = 0.05           # m/s^2, IMU specific force
+
+    @classmethod
+    def none(cls) -> "Noise":
+        return cls(**{f.name: 0.0 for f in fields(cls)})
+
+
+def add_noise(t, q, v, tau, imu, noise: Noise, rng):
+    """(q, v, tau, imu) with the sensors' noise added (inputs are not changed);
+    imu may be None.  q: (N, 7 + joints) base pose and joint angles, v: (N, 6 + joints)."""
+    n = len(t)
+    q = np.array(q, dtype=float)
+    v = np.array(v, dtype=float)
+    q[:, :3] += rng.normal(scale=noise.pos, size=(n, 3))
+    if noise.att:
+        dth = rng.normal(scale=noise.att / 2, size=(n, 3))
+        w, x, y, z = q[:, 3], q[:, 4], q[:, 5], q[:, 6]
+        a, b, c = dth.T
+        # q * [1, a, b, c] (small body-frame rotation)
+        q[:, 3:7] = np.column_stack([w - x * a - y * b - z * c, w * a + x + y * c - z * b,
+                                     w * b - x * c + y + z * a, w * c + x * b - y * a + z])
+        q[:, 3:7] /= np.linalg.norm(q[:, 3:7], axis=1, keepdims=True)
+    q[:, 7:] += rng.normal(scale=noise.joint, size=(n, q.shape[1] - 7))
+    v[:, :3] += rng.normal(scale=noise.omega, size=(n, 3))
+    v[:, 3:6] += rng.normal(scale=noise.vel, size=(n, 3))
+    v[:, 6:] += rng.normal(scale=noise.joint_rate, size=(n, v.shape[1] - 6))
+    tau = np.asarray(tau, dtype=float)
+    tau = tau + rng.normal(size=tau.shape) * (noise.tau_abs + noise.tau_rel * np.abs(tau))
+    if imu is not None:
+        imu = np.asarray(imu, dtype=float) + rng.normal(scale=noise.acc, size=np.shape(imu))
+    return q, v, tau, imu
+
+
+def noisy_log_table(table: np.ndarray, nj: int, noise: Noise, seed: int = 0) -> np.ndarray:
+    """A log table in the measured-log column order (ssmm/sim/log.py: t, x y z, quaternion,
+    ω, v, joint angles, joint rates, torques, acc, then simulation-only columns) with the
+    sensors' noise on the measured columns (the simulation-only fn_* stay exact)."""
+    rng = np.random.default_rng(seed)
+    out = np.array(table, dtype=float)
+    t = out[:, 0]
+    iq, iw, ij, ijd, itau, iacc = 1, 8, 14, 14 + nj, 14 + 2 * nj, 14 + 3 * nj
+    q = np.column_stack([out[:, iq:iw], out[:, ij:ijd]])
+    v = np.column_stack([out[:, iw:ij], out[:, ijd:itau]])
+    q, v, tau, acc = add_noise(t, q, v, out[:, itau:iacc], out[:, iacc:iacc + 3], noise, rng)
+    out[:, iq:iw], out[:, ij:ijd] = q[:, :7], q[:, 7:]
+    out[:, iw:ij], out[:, ijd:itau] = v[:, :6], v[:, 6:]
+    out[:, itau:iacc], out[:, iacc:iacc + 3] = tau, acc
+    return out
