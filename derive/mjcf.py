@@ -167,8 +167,17 @@ def check_expressible(model: Model) -> None:
                              f"moments, got {', '.join(f'{x:.6g}' for x in p)}")
 
 
-def to_mjcf(model: Model, values: dict | None = None, timestep: float = TIMESTEP) -> str:
-    """The model (parameters overridden by ``values``, name -> float) as an MJCF document."""
+def ground_plane(ground=None) -> tuple[np.ndarray, np.ndarray]:
+    """(point, unit normal) of the plane z = z0 + slope_x x + slope_y y (derive/ground.py's
+    parameters; a bump is not a plane: the caller refuses it)."""
+    z0, sx, sy = (ground[:3] if ground is not None else (0.0, 0.0, 0.0))
+    n = np.array([-sx, -sy, 1.0], dtype=float)
+    return np.array([0.0, 0.0, float(z0)]), n / np.linalg.norm(n)
+
+
+def to_mjcf(model: Model, values: dict | None = None, timestep: float = TIMESTEP, ground=None) -> str:
+    """The model (parameters overridden by ``values``, name -> float) as an MJCF document;
+    ``ground``: derive/ground.py's parameters of the plane (default flat at z = 0)."""
     check_expressible(model)
     tree = build_tree(model, values=values)
     con = model.contact
@@ -179,6 +188,7 @@ def to_mjcf(model: Model, values: dict | None = None, timestep: float = TIMESTEP
         children.setdefault(b.parent, []).append(i)
     vals = dict(model.values(), **(values or {}))
 
+    p0, normal = ground_plane(ground)
     out = ['<?xml version="1.0"?>',
            f'<!-- {model.name}: exported by ssmm (derive/mjcf.py) from {model.path.name}; '
            f'contact K = {con.stiffness:g}, D = {con.damping:g} linearised at the static sink '
@@ -198,8 +208,8 @@ def to_mjcf(model: Model, values: dict | None = None, timestep: float = TIMESTEP
            '  </default>',
            '  <worldbody>',
            '    <light name="sun" pos="0 0 20" dir="0 0 -1" directional="true"/>',
-           '    <geom name="ground" type="plane" size="0 0 1" contype="0" conaffinity="1" '
-           'rgba="0.4 0.5 0.4 1"/>']
+           f'    <geom name="ground" type="plane" size="0 0 1" pos="{_v(p0)}" zaxis="{_v(normal)}" '
+           'contype="0" conaffinity="1" rgba="0.4 0.5 0.4 1"/>']
 
     def body(i: int, indent: str):
         b = model.bodies[i]

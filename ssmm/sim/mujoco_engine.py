@@ -91,25 +91,6 @@ def model_for(model_path=None, overrides: dict | None = None):
             raise ScenarioError(f"model: the overridden model is invalid: {exc}") from None
 
 
-def _plane_frame(ground):
-    """(unit normal, point) of the plane z = z0 + sx x + sy y."""
-    z0, sx, sy = ground[:3]
-    n = np.array([-sx, -sy, 1.0])
-    return n / np.linalg.norm(n), np.array([0.0, 0.0, z0])
-
-
-def _quat_z_to(n) -> np.ndarray:
-    """Unit quaternion [w, x, y, z] rotating +z onto the unit vector n."""
-    z = np.array([0.0, 0.0, 1.0])
-    c = float(np.dot(z, n))
-    axis = np.cross(z, n)
-    s = np.linalg.norm(axis)
-    if s < 1e-15:
-        return np.array([1.0, 0.0, 0.0, 0.0])
-    ang = math.atan2(s, c)
-    return np.concatenate([[math.cos(ang / 2)], math.sin(ang / 2) * axis / s])
-
-
 class MujocoSimulator:
     """One model in MuJoCo with the ssmm simulator's interface for scenarios
     (``initial_state``, ``settle``, ``run`` -> ssmm.sim.simulate.Trajectory)."""
@@ -119,7 +100,7 @@ class MujocoSimulator:
 
     def __init__(self, model=None, model_path=None, *, gravity=None, ground=FLAT, dt: float | None = None,
                  control_period: float = 1e-3, max_penetration: float = 0.05):
-        from derive.mjcf import to_mjcf
+        from derive.mjcf import ground_plane, to_mjcf
         from derive.model import build_tree, load_model
         from derive import effects as effects_lib
         mujoco = self.mj = _mujoco()
@@ -132,22 +113,19 @@ class MujocoSimulator:
         from .simulate import _steps
         self.spp = _steps(self.control_period, float(dt), "control_period", "MuJoCo step")
         self.dt = float(dt)
-        self.xml = to_mjcf(self.model, timestep=self.dt)
-        self.m = mujoco.MjModel.from_xml_string(self.xml)
-        self.d = mujoco.MjData(self.m)
-        self._d0 = mujoco.MjData(self.m)           # scratch: gravity torque at zero velocity
         self.max_penetration = float(max_penetration)
         self.gravity = np.array(self.model.gravity if gravity is None else gravity, dtype=float)
-        self.m.opt.gravity[:] = self.gravity
         self.ground = np.array(effects_lib.ground(self.model, tuple(ground)), dtype=float)
         if self.ground[3] != 0.0:
             raise ScenarioError("ground: the MuJoCo engine runs plane ground only, not a Gaussian bump")
+        self.xml = to_mjcf(self.model, timestep=self.dt, ground=self.ground)
+        self.m = mujoco.MjModel.from_xml_string(self.xml)
+        self.d = mujoco.MjData(self.m)
+        self._d0 = mujoco.MjData(self.m)           # scratch: gravity torque at zero velocity
+        self.m.opt.gravity[:] = self.gravity
         gid = mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_GEOM, "ground")
-        n, p0 = _plane_frame(self.ground)
-        self.m.geom_pos[gid] = p0
-        self.m.geom_quat[gid] = _quat_z_to(n)
+        self.plane_point, self.normal = ground_plane(self.ground)
         self.ground_geom = gid
-        self.normal, self.plane_point = n, p0
         # layout: ssmm's q = [x, y, z, qw..qz, joints], v = [w (F1), v_O (F1), joint rates]
         self.body_names = self.tree.names
         self.joint_names = self.tree.names[1:]
