@@ -24,6 +24,8 @@ import numpy as np
 
 from derive.model import ROOT
 
+from .transaction import recover
+
 GENERATED = ROOT / "generated"
 BACKENDS = ("numpy", "c", "casadi")
 
@@ -71,6 +73,7 @@ class GeneratedModel:
         if backend not in BACKENDS:
             raise BackendError(f"unknown backend {backend!r} (choose from {', '.join(BACKENDS)})")
         self.name, self.backend = name, backend
+        recover(generated)          # a write a killed process left half-done: roll back / finish
         self.numpy = import_file(generated / "python" / f"ssmm_{name}.py", f"ssmm_generated_{name}")
         self.signatures = self.numpy.SIGNATURES
         self.nq, self.nv, self.nb = self.numpy.NQ, self.numpy.NV, self.numpy.NB

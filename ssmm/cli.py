@@ -37,7 +37,9 @@ def cmd_mjcf(args) -> int:
 
 
 def cmd_regenerate(args) -> int:
-    from derive.emit.pipeline import GENERATED, regenerate
+    from derive.emit.pipeline import GENERATED
+
+    from .io import regenerate
     model = _model(args)
     out = Path(args.out) if args.out else GENERATED
     changed, written = regenerate(model, out, force=args.force)
@@ -66,7 +68,10 @@ def cmd_demo(args) -> int:
     """The main job: derive + emit (regenerate), a short simulation, the NMPC's
     default task in closed loop, then the paper check table."""
     import time
-    from derive.emit.pipeline import GENERATED, regenerate
+
+    from derive.emit.pipeline import GENERATED
+
+    from .io import regenerate
     model = _model(args)
     t0 = time.perf_counter()
     changed, written = regenerate(model, GENERATED)
@@ -125,8 +130,39 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised like KeyboardInterrupt so that transactions roll back."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
+def _interrupted(exc: BaseException, code: int, name: str) -> int:
+    note = getattr(exc, "ssmm_note", None) or "no file half-written"
+    print(f"ssmm: interrupted ({name}); {note}", file=sys.stderr)
+    return code
+
+
 def main(argv=None) -> int:
+    import signal
     args = build_parser().parse_args(argv)
+    try:
+        old = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:              # not the main thread
+        old = None
+    try:
+        return _dispatch(args)
+    except KeyboardInterrupt as exc:
+        return _interrupted(exc, 130, "SIGINT")
+    except Terminated as exc:
+        return _interrupted(exc, 143, "SIGTERM")
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGTERM, old)
+
+
+def _dispatch(args) -> int:
     try:
         return args.func(args)
     except (ModelError, UsageError, ScenarioError, LogError) as exc:

@@ -50,7 +50,7 @@ def test_failed_regeneration_restores_the_model(case, monkeypatch, capsys):
     monkeypatch.setattr("ssmm.data.apply.regenerate_all_or_nothing", boom)
     assert main(["identify", str(log), "--model", str(model), "--apply", "--bootstrap", "20"]) == 1
     err = capsys.readouterr().err.strip()
-    assert "model file restored" in err and err.count("\n") == 0
+    assert "model file and code untouched" in err and err.count("\n") == 0
     assert digest(model) == before and not (d / "generated").exists()
 
 

@@ -3,19 +3,21 @@
 
 1. The new model text (the old text plus one ``[effects.<id>]`` table per effect)
    is validated by loading it from a temporary file before anything is written.
-2. The model file is replaced atomically (temporary file + rename).
-3. The code is rendered in memory (a failure leaves every file untouched), then
-   written file by file, each atomically; if any write fails, the files already
-   written get their old contents back.
-4. The regenerated NumPy ``inverse_dynamics`` must agree with the residual's own
+2. The code is rendered in memory from it.
+3. The rendered NumPy ``inverse_dynamics`` must agree with the residual's own
    derivation on samples of the log (the effect is really in the code).
-If step 3 or 4 fails, the model file is restored and ApplyError is raised.
+4. The model file and the generated set are written in one transaction
+   (ssmm/transaction.py: staged beside the targets, swapped in by renames
+   under a journal in the output folder): a failure or SIGINT/SIGTERM rolls all of
+   it back; a process killed outright is rolled back or finished by the next run.
+If any step fails, nothing is written and ApplyError is raised.
 
 Output folder: generated/ for the built-in model, else ``generated/`` beside the
 model file.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 from pathlib import Path
@@ -24,6 +26,7 @@ import numpy as np
 
 from derive.model import DEFAULT_MODEL, ModelError, load_model
 
+from ..io import recover
 from .errors import ApplyError
 
 
@@ -71,57 +74,48 @@ def new_model_text(model_path: Path, effects: list, log_name: str) -> str:
     return text.rstrip("\n") + "\n\n" + header + effects_toml(values, notes)
 
 
-def _validate_text(text: str, like: Path):
-    """Load the new text from a temporary file beside the model (ModelError on a problem)."""
+@contextlib.contextmanager
+def _model_from_text(text: str, like: Path):
+    """The new text loaded from a temporary file beside the model (ModelError on a
+    problem); the file lives while the block runs (the input hash reads it)."""
     fd, tmp = tempfile.mkstemp(prefix=f".{like.stem}.", suffix=".toml", dir=like.parent)
     os.close(fd)
     try:
         Path(tmp).write_text(text, encoding="utf-8")
-        return load_model(tmp)
+        try:
+            model = load_model(tmp)
+        except ModelError as exc:
+            raise ModelError(str(exc).replace(tmp, str(like))) from None
+        yield model
     finally:
         os.unlink(tmp)
 
 
-def regenerate_all_or_nothing(model, out_dir: Path):
-    """(written paths, old contents by path); nothing is written if rendering fails."""
+def regenerate_all_or_nothing(model, out_dir: Path, model_path: Path | None = None,
+                              text: str | None = None, check=None):
+    """Render the code of `model`, run `check(files)` on it, then write the model text
+    (when given) and the generated set in one transaction (ssmm/io.py): all of it or
+    nothing.  Returns the paths written, relative to out_dir (the model file by its path)."""
     from derive.emit.pipeline import render_model
 
-    from ..io import write_atomic
+    from ..io import regenerate
     files = render_model(model)            # raises before anything is written
-    old, written = {}, []
-    try:
-        for rel, text in sorted(files.items()):
-            p = out_dir / rel
-            old[rel] = p.read_bytes() if p.is_file() else None
-            if old[rel] is not None and old[rel] == text.encode("utf-8"):
-                continue
-            write_atomic(p, text)
-            written.append(rel)
-    except BaseException:
-        _restore(out_dir, old, written)
-        raise
-    return written, old
+    if check is not None:
+        check(files)
+    return regenerate(model, out_dir, also={model_path: text} if model_path is not None else None,
+                      files=files)[1]
 
 
-def _restore(out_dir, old, written):
-    from ..io import write_atomic
-    for rel in written:
-        p = out_dir / rel
-        if old.get(rel) is None:
-            try:
-                p.unlink()
-            except OSError:
-                pass
-        else:
-            write_atomic(p, old[rel])
-
-
-def check_generated(out_dir: Path, model, sig, n: int = 200) -> float:
-    """Largest relative difference between the regenerated NumPy inverse dynamics and the
-    residual's kernel on n samples of the log."""
-    from ..backends import load_model as load_generated
+def check_generated(files: dict, model, sig, n: int = 200) -> float:
+    """Largest relative difference between the rendered NumPy inverse dynamics (files:
+    relative path -> text) and the residual's kernel on n samples of the log."""
+    from ..backends import import_file
     from .residual import kernel
-    gm = load_generated(model.name, "numpy", out_dir)
+    with tempfile.TemporaryDirectory(prefix="ssmm-apply-check-") as d:
+        rel = f"python/ssmm_{model.name}.py"
+        (Path(d) / "python").mkdir()
+        (Path(d) / rel).write_text(files[rel], encoding="utf-8")
+        gm = import_file(Path(d) / rel, f"ssmm_apply_check_{model.name}")
     idx = np.linspace(0, len(sig.t) - 1, min(n, len(sig.t))).astype(int)
     q, v, vd = sig.q[idx], sig.v[idx], sig.vdot[idx]
     a = gm.inverse_dynamics(q, v, vd, np.zeros((len(idx), 6 * len(model.bodies))),
@@ -138,41 +132,32 @@ def apply(model_path: Path, result: dict, log_name: str, sig=None, regenerate=No
     if not effects or result["outcome"] != "effect_found":
         return {"model": str(model_path), "generated": None, "effects": [], "written": [],
                 "note": f"nothing applied (outcome {result['outcome']})"}
-    original = model_path.read_bytes()
     text = new_model_text(model_path, effects, log_name)
+    out_dir = output_dir(model_path)
+    recover(out_dir)
+
+    def check(files):
+        if sig is None:
+            return
+        try:
+            err = check_generated(files, model, sig)
+        except Exception as exc:
+            raise ApplyError(f"{out_dir}: the regenerated code cannot be loaded ({exc}); "
+                             "model file and code untouched") from None
+        if err > 1e-6:
+            raise ApplyError(f"{out_dir}: the regenerated inverse dynamics differs from the derivation "
+                             f"by {err:.2g}; model file and code untouched")
     try:
-        _validate_text(text, model_path)
+        with _model_from_text(text, model_path) as model:
+            # (model.path is the temporary file with the new text: the input hash reads it)
+            written = (regenerate or regenerate_all_or_nothing)(model, out_dir, model_path, text, check)
     except ModelError as exc:
         raise ApplyError(f"{model_path}: the identified effects do not make a valid model ({exc}); "
                          "model file untouched") from None
-    from ..io import write_atomic
-    out_dir = output_dir(model_path)
-    write_atomic(model_path, text)
-    try:
-        model = load_model(model_path)
-        if regenerate is None:
-            written, old = regenerate_all_or_nothing(model, out_dir)
-        else:
-            written, old = regenerate(model, out_dir)
-        if sig is not None:
-            try:
-                err = check_generated(out_dir, model, sig)
-            except Exception as exc:
-                _restore(out_dir, old, written)
-                raise ApplyError(f"{out_dir}: the regenerated code cannot be loaded ({exc}); "
-                                 "model file and code restored") from None
-            if err > 1e-6:
-                _restore(out_dir, old, written)
-                raise ApplyError(f"{out_dir}: the regenerated inverse dynamics differs from the derivation "
-                                 f"by {err:.2g}; model file and code restored")
     except ApplyError:
-        write_atomic(model_path, original)
         raise
-    except BaseException as exc:
-        write_atomic(model_path, original)
-        if isinstance(exc, (KeyboardInterrupt, SystemExit)):
-            raise
+    except Exception as exc:
         raise ApplyError(f"{model_path}: regenerating the code failed ({exc.__class__.__name__}: "
-                         f"{str(exc).splitlines()[0] if str(exc) else ''}); model file restored") from None
+                         f"{str(exc).splitlines()[0] if str(exc) else ''}); model file and code untouched") from None
     return {"model": str(model_path), "generated": str(out_dir), "effects": [e["id"] for e in effects],
             "written": written}
