@@ -17,13 +17,14 @@ import importlib.util
 import os
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from derive.model import ROOT
 
+from . import cache
+from .cache import cache_dir  # noqa: F401  (its home is ssmm/cache.py)
 from .transaction import recover
 
 GENERATED = ROOT / "generated"
@@ -44,26 +45,20 @@ def import_file(path: Path, modname: str):
     return mod
 
 
-def cache_dir() -> Path:
-    return Path(os.environ.get("SSMM_CACHE", Path.home() / ".cache" / "ssmm"))
-
-
 def compile_shared(source: Path, flags=("-O2",), extra=()) -> Path:
-    """Compile a C file into a shared library in the cache (once per source+flags)."""
+    """Compile a C file into a shared library in the cache (once per source+flags); the
+    library is verified (size, hash) on every use and rebuilt when it is not intact
+    (ssmm/cache.py) — a truncated library is never loaded."""
     key = hashlib.sha256(source.read_bytes() + " ".join(flags + tuple(extra)).encode()).hexdigest()[:16]
     out = cache_dir() / f"{source.stem}_{key}.so"
-    if out.is_file():
-        return out
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=".so", dir=out.parent)
-    os.close(fd)
-    cmd = ["cc", "-std=c99", *flags, "-shared", "-fPIC", str(source), "-o", tmp, "-lm", *extra]
-    res = subprocess.run(cmd, capture_output=True, text=True)
-    if res.returncode != 0:
-        os.unlink(tmp)
-        raise BackendError(f"compiling {source} failed: {res.stderr.strip().splitlines()[:1]}")
-    os.replace(tmp, out)
-    return out
+
+    def build(tmp: Path):
+        cmd = ["cc", "-std=c99", *flags, "-shared", "-fPIC", str(source), "-o", str(tmp), "-lm", *extra]
+        res = subprocess.run(cmd, capture_output=True, text=True)
+        if res.returncode != 0:
+            first = (res.stderr.strip().splitlines() or ["(no message)"])[0]
+            raise BackendError(f"compiling {source.name} failed: {first}")
+    return cache.entry(out, build, f"library {out.name}")
 
 
 class GeneratedModel:

@@ -125,6 +125,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_mpc(sub, add)
     from .data.cli import add_parser as add_data   # residual, identify (issue 5)
     add_data(sub, add)
+    from .cache import add_parser as add_cache
+    add_cache(sub, add)
     add("check-paper", cmd_check_paper, "print the check of the paper's closed forms "
         "(independent of --model: uses models/paper_closed_forms.toml)")
     return p

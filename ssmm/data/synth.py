@@ -270,7 +270,8 @@ def make_log(sc: Scenario, path=None, imu: bool = True) -> Path:
                                sorted(sc.plant_contact.items()),
                                _SYNTH_VERSION, _code_fingerprint(sc.base_model))).encode()).hexdigest()[:16]
     cached = cache_dir() / "data" / "logs" / f"log_{key}.csv"
-    if not (cached.is_file() and cached.with_suffix(".json").is_file()):
+    from .. import cache
+    if not cache.usable((cached, cached.with_suffix(".json")), f"synthetic log {cached.name}"):
         t, q, v, tau, acc, fn, plant = simulate(sc)
         rng = np.random.default_rng(sc.seed)
         q, v, tau, acc = add_noise(t, q, v, tau, acc, sc.noise, rng)
@@ -286,6 +287,7 @@ def make_log(sc: Scenario, path=None, imu: bool = True) -> Path:
                           "seed": sc.seed}}
         extra = {f"fn_{n}": fn[:, i] for i, n in enumerate(["base", "fl", "fr", "rl", "rr", "arm"])}
         write_log(cached, t, q, v, tau, acc if imu else None, meta=meta, extra=extra)
+        cache.record(cached), cache.record(cached.with_suffix(".json"))      # verified on every use
     if path is None:
         return cached
     path = Path(path)

@@ -436,7 +436,13 @@ def _stats(s: np.ndarray, nb: int, names) -> dict:
 # --- scenarios ----------------------------------------------------------------------------
 def simulator_for(scn, model_path=None, dt=None, progress_msg=None) -> Simulator:
     from .variants import variant
-    gen, name, mpath = variant(model_path, scn.model, progress=progress_msg)
+    try:
+        gen, name, mpath = variant(model_path, scn.model, progress=progress_msg)
+    except ScenarioError as exc:          # [model] overrides: name the scenario file
+        where = str(getattr(scn, "path", "") or "")
+        if where and str(exc).startswith("model"):
+            raise ScenarioError(f"{where}: {exc}") from None
+        raise
     return Simulator(gen, name, mpath, gravity=scn.gravity, ground=scn.ground,
                      dt=scn.dt if dt is None else dt, method=scn.method,
                      control_period=scn.control_period, max_penetration=scn.max_penetration)

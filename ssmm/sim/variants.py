@@ -129,16 +129,31 @@ def variant(model_path: Path | str | None = None, overrides: dict | None = None,
     src_dir.mkdir(parents=True, exist_ok=True)
     src = src_dir / f"{model_path.stem}_{variant_key(new)}.toml"
     if not src.is_file() or src.read_text(encoding="utf-8") != new:
+        fd, tmp = tempfile.mkstemp(prefix=f".{src.stem}.", suffix=".toml", dir=src_dir)
+        os.close(fd)
+        try:                      # validated before it enters the cache (no invalid file left there)
+            Path(tmp).write_text(new, encoding="utf-8")
+            load_model(tmp)
+        except ModelError as exc:
+            raise ScenarioError(f"model: the overridden model is invalid: "
+                                f"{str(exc).replace(tmp, f'{model_path} with the [model] overrides')}") from None
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
         from ..io import write_atomic
         write_atomic(src, new)
     try:
         model = load_model(src)
     except ModelError as exc:
-        raise ScenarioError(f"model: the overridden model is invalid: {exc}") from None
+        raise ScenarioError(f"model: the overridden model is invalid: "
+                            f"{str(exc).replace(str(src), f'{model_path} with the [model] overrides')}") from None
     digest = input_hash(model)
     out = root / f"{model.name}_{digest[:16]}"
     if up_to_date(out, model, digest):
         return out, model.name, src
+    if out.exists():
+        from ..cache import notice
+        notice(f"model variant {out.name}", "its files differ from its manifest")
     if progress:
         progress(f"rendering model variant {src.name} into {out} (first use; ~30 s or more)")
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=root))

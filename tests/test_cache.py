@@ -1,0 +1,173 @@
+"""The cache heals (issue 12): a truncated, 0-byte, overwritten or unrecorded entry is
+rebuilt with one notice and never loaded; concurrent builders of one entry do not
+corrupt it; model variants whose files differ from their manifest are re-rendered;
+``ssmm cache --info / --clear``."""
+from __future__ import annotations
+
+import ctypes
+import json
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from derive.model import DEFAULT_MODEL, ROOT
+from ssmm import cache
+from ssmm.backends import compile_shared
+from ssmm.cli import main
+
+SOURCE = "double ssmm_test_twice(double x) { return 2.0 * x; }\n" + "".join(
+    f"double ssmm_pad_{i}(double x) {{ return x * {i}.0 + {i}; }}\n" for i in range(400))
+
+
+@pytest.fixture
+def fresh_cache(tmp_path, monkeypatch):
+    root = tmp_path / "cache"
+    monkeypatch.setenv("SSMM_CACHE", str(root))
+    src = tmp_path / "twice.c"
+    src.write_text(SOURCE)
+    return root, src
+
+
+def _twice(so):
+    lib = ctypes.CDLL(str(so))
+    lib.ssmm_test_twice.restype = ctypes.c_double
+    lib.ssmm_test_twice.argtypes = [ctypes.c_double]
+    return lib.ssmm_test_twice(21.0)
+
+
+@pytest.mark.parametrize("damage", ["truncate", "empty", "overwrite", "no_record"])
+def test_damaged_library_is_rebuilt_with_one_notice(fresh_cache, capsys, damage):
+    root, src = fresh_cache
+    so = compile_shared(src)
+    assert so.parent == root and cache.problem(so) is None
+    assert capsys.readouterr().err == ""
+    data = so.read_bytes()
+    if damage == "truncate":
+        so.write_bytes(data[:len(data) // 3])
+    elif damage == "empty":
+        so.write_bytes(b"")
+    elif damage == "overwrite":
+        mid = len(data) // 2
+        so.write_bytes(data[:mid] + bytes(b ^ 0xFF for b in data[mid:mid + 8]) + data[mid + 8:])
+    else:
+        cache.record_path(so).unlink()
+    assert cache.problem(so) is not None
+    again = compile_shared(src)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("ssmm: note: cached library") and "rebuilding" in err[0]
+    assert str(root) not in err[0]                 # named by entry, not by cache path
+    assert again == so and cache.problem(so) is None and so.read_bytes() == data
+    assert _twice(so) == 42.0
+
+
+def test_truncated_library_in_a_new_process_is_not_loaded(fresh_cache):
+    """The SIGBUS of the issue: a truncated library from an earlier run."""
+    root, src = fresh_cache
+    so = compile_shared(src)
+    so.write_bytes(so.read_bytes()[:4096])
+    code = textwrap.dedent(f"""
+        import ctypes, sys
+        from pathlib import Path
+        from ssmm.backends import compile_shared
+        lib = ctypes.CDLL(str(compile_shared(Path({str(src)!r}))))
+        lib.ssmm_test_twice.restype = ctypes.c_double
+        lib.ssmm_test_twice.argtypes = [ctypes.c_double]
+        print(lib.ssmm_test_twice(4.0))
+    """)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                       env={**__import__("os").environ, "SSMM_CACHE": str(root)}, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "8.0"
+    assert len(r.stderr.strip().splitlines()) == 1 and "rebuilding" in r.stderr
+
+
+def test_concurrent_builders_do_not_corrupt(fresh_cache):
+    root, src = fresh_cache
+    code = textwrap.dedent(f"""
+        from pathlib import Path
+        from ssmm.backends import compile_shared
+        print(compile_shared(Path({str(src)!r})))
+    """)
+    env = {**__import__("os").environ, "SSMM_CACHE": str(root)}
+    procs = [subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True, env=env, cwd=ROOT) for _ in range(4)]
+    outs = [p.communicate(timeout=180) for p in procs]
+    assert all(p.returncode == 0 for p in procs), [o[1] for o in outs]
+    paths = {o[0].strip() for o in outs}
+    assert len(paths) == 1 and all(o[1] == "" for o in outs)
+    so = Path(paths.pop())
+    assert cache.problem(so) is None and _twice(so) == 42.0
+    assert not [p for p in root.iterdir() if p.name.startswith(".")]     # no temporary files left
+
+
+def test_variant_with_damaged_files_is_rendered_again(fresh_cache, monkeypatch, capsys):
+    """A variant folder is verified by its manifest (a fake renderer keeps this fast)."""
+    import hashlib
+
+    from derive.emit import pipeline
+    from derive.emit.render import input_hash
+    from ssmm.sim import variants
+    calls = []
+
+    def fake_regenerate(model, out, force=False):
+        calls.append(out)
+        (out / "x.txt").write_text("code\n")
+        manifest = {"input_hash": input_hash(model), "files": {"x.txt": hashlib.sha256(b"code\n").hexdigest()}}
+        (out / f"manifest_{model.name}.json").write_text(json.dumps(manifest))
+        return True, ["x.txt"]
+    monkeypatch.setattr(pipeline, "regenerate", fake_regenerate)
+    over = {"parameters": {"payload": 123.0}} if "payload" in DEFAULT_MODEL.read_text() else \
+        {"contact": {"friction": 0.55}}
+    out, name, src = variants.variant(DEFAULT_MODEL, over)
+    assert len(calls) == 1 and (out / "x.txt").read_text() == "code\n"
+    assert variants.variant(DEFAULT_MODEL, over)[0] == out and len(calls) == 1     # reused
+    (out / "x.txt").write_text("")                                                  # damaged
+    capsys.readouterr()
+    variants.variant(DEFAULT_MODEL, over)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(calls) == 2 and (out / "x.txt").read_text() == "code\n"
+    assert len(err) == 1 and "model variant" in err[0] and "rebuilding" in err[0]
+    rows = cache.info()
+    assert [r["status"] for r in rows if r["kind"] == "model variant"] == ["ok"]
+
+
+def test_invalid_overrides_name_the_model_and_leave_no_cache_file(fresh_cache):
+    from ssmm.sim import variants
+    from ssmm.sim.errors import ScenarioError
+    root, _ = fresh_cache
+    with pytest.raises(ScenarioError) as e:
+        variants.variant(DEFAULT_MODEL, {"contact": {"friction": -1.0}})
+    msg = str(e.value)
+    assert "contact.friction" in msg and str(DEFAULT_MODEL) in msg and str(root) not in msg
+    assert not list((root / "variants" / "models").glob("*.toml"))
+
+
+def test_cache_info_and_clear(fresh_cache, capsys):
+    root, src = fresh_cache
+    so = compile_shared(src)
+    assert main(["cache", "--info"]) == 0
+    out = capsys.readouterr().out
+    assert "1 entry" in out and "0 unusable" in out and so.name in out
+    so.write_bytes(b"")
+    assert main(["cache"]) == 0
+    assert "1 unusable" in capsys.readouterr().out
+    assert main(["cache", "--clear"]) == 0
+    assert "removed" in capsys.readouterr().out and not list(root.iterdir())
+
+
+def test_synthetic_log_entry_is_verified(tmp_path, capsys):
+    """make_log's entry (a log and its sidecar) is used only when both match their records."""
+    log, side = tmp_path / "log_x.csv", tmp_path / "log_x.json"
+    assert not cache.usable((log, side), "synthetic log log_x.csv")
+    assert capsys.readouterr().err == ""                     # simply missing: no notice
+    log.write_text("t,x\n0,1\n")
+    side.write_text("{}\n")
+    cache.record(log), cache.record(side)
+    assert cache.usable((log, side), "synthetic log log_x.csv")
+    log.write_text("t,x\n0,")                                # a partial write of an old version
+    assert not cache.usable((log, side), "synthetic log log_x.csv")
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "synthetic log log_x.csv" in err[0] and "rebuilding" in err[0]
