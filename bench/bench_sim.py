@@ -191,12 +191,17 @@ def stage_hopping(res, args):
     logs = {}
     log(f"== polygon-rim hopping: straight at 2 m/s, {dur:g} s, statistics per step after t = 2 s")
     log(f"  {'wheel contact':22s} {'points':>6s}  no-load share fl/fr/rl/rr      std acc_z   mean vx   RTF(cpu)")
+    paper = ROOT / "models" / "cat262c_paper.toml"
     for kind in args.points:
         scn = scenario.load("straight")
-        scn.model = ({"contact": {"wheel_contact": "rim"}} if kind == "rim"
-                     else {} if kind == "32" else {"contact": {"wheel_points": int(kind)}})
+        # "paper": models/cat262c_paper.toml (32-gon, D = 1e3); "64"/"256": the same with more
+        # rim points; "32-tyre": the 32-gon with the built-in tyre damping; "rim": the built-in
+        # machine (models/cat262c.toml: round tyres, D = 1e7)
+        model_path = paper if kind in ("paper", "64", "256") else None
+        scn.model = ({"contact": {"wheel_points": int(kind)}} if kind in ("64", "256")
+                     else {"contact": {"wheel_contact": "points"}} if kind == "32-tyre" else {})
         t0 = time.perf_counter()
-        sim = simulator_for(scn, progress_msg=lambda m: log(f"  ({m})"))
+        sim = simulator_for(scn, model_path, progress_msg=lambda m: log(f"  ({m})"))
         prep = time.perf_counter() - t0
         traj, _ = run_scenario(scn, duration=dur, sim=sim, stats_after=2.0)
         if traj.diverged is not None:
@@ -205,7 +210,8 @@ def stage_hopping(res, args):
         st = traj.stats
         share = [float(st["no_load_share"][w]) for w in sim.wheel_names]
         vx = float(np.mean(traj.v[traj.t > 2.0, 3]))
-        label = "continuous rim" if kind == "rim" else f"{kind}-point polygon"
+        label = {"rim": "round tyre, D=1e7", "paper": "32-gon, D=1e3 (paper)",
+                 "32-tyre": "32-gon, D=1e7"}.get(kind, f"{kind}-gon, D=1e3")
         p = traj.write(out_dir / f"straight_{kind}.csv")
         logs[label] = p
         out[kind] = {"contact_points": sim.nc, "no_load_share": share, "acc_z_std": float(st["imu_std"][2]),
@@ -220,12 +226,32 @@ def stage_hopping(res, args):
     res["hopping"] = out
 
 
+def stage_scenarios(res, args):
+    """Every scenario on the built-in model: statistics per step after t = 2 s."""
+    log("== every scenario, built-in model (round tyres, D = 1e7), statistics per step after t = 2 s")
+    log(f"  {'scenario':18s} {'max no-load share':>17s} {'std acc_z':>10s} {'mean vx':>8s} {'RTF(cpu)':>9s}")
+    out = {}
+    for name in scenario.available():
+        scn = scenario.load(name)
+        traj, sim = run_scenario(scn, stats_after=2.0)
+        if traj.diverged is not None:
+            log(f"  {name}: diverged: {traj.diverged}")
+            continue
+        st = traj.stats
+        share = max(float(st["no_load_share"][w]) for w in sim.wheel_names)
+        vx = float(np.mean(traj.v[traj.t > 2.0, 3]))
+        out[name] = {"max_no_load_share": share, "acc_z_std": float(st["imu_std"][2]), "mean_vx": vx,
+                     "rtf_cpu": scn.duration / traj.cpu_time}
+        log(f"  {name:18s} {share:17.3f} {st['imu_std'][2]:10.3g} {vx:8.3f} {scn.duration / traj.cpu_time:9.1f}")
+    res["scenarios"] = out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="fewer steps, shorter runs")
-    ap.add_argument("--stages", nargs="+", default=["rhs", "stable", "rtf", "hopping"],
-                    choices=["rhs", "stable", "rtf", "hopping"])
-    ap.add_argument("--points", nargs="+", default=["32", "64", "256", "rim"])
+    ap.add_argument("--stages", nargs="+", default=["rhs", "stable", "rtf", "hopping", "scenarios"],
+                    choices=["rhs", "stable", "rtf", "hopping", "scenarios"])
+    ap.add_argument("--points", nargs="+", default=["paper", "64", "256", "32-tyre", "rim"])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", default=str(ROOT / "build" / "bench_sim"))
     ap.add_argument("--json", help="write the results as JSON")

@@ -293,7 +293,7 @@ def test_bucket_enabled_end_to_end(tmp_path):
     q, v, tau, fext, g = random_states(model, 50, seed=9)
     for b in BACKENDS:
         M = ssmm.load_model("cat262c", backend=b, generated=out)
-        assert M.nv == 12 and M.ncontact == 138
+        assert M.nv == 12 and M.ncontact == 8 + 4 + 1 + 1     # corners, round tyres, arm and bucket tips
         a = M.forward_dynamics(q, v, tau, fext, g)
         for k in range(50):
             ref = from_pin_v(pm, pin.aba(pm.model, pm.data, to_pin_q(pm, q[k]), to_pin_v(pm, v[k]),

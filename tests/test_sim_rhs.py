@@ -10,6 +10,8 @@ from ssmm.sim.integrate import solve_ivp_route
 from ssmm.sim.simulate import run_scenario
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
+# the paper's machine: its 32-gon wheels hop, so contact, slip and free points all occur
+PAPER = scenario.ROOT / "models" / "cat262c_paper.toml"
 
 
 @pytest.fixture(scope="module")
@@ -17,7 +19,7 @@ def states():
     """Full states [q, v, u] from a short drive (wheels hopping: contact, slip and
     free points all occur), with the torques applied there."""
     scn = scenario.load("straight")
-    traj, sim = run_scenario(scn, duration=1.2)
+    traj, sim = run_scenario(scn, duration=1.2, model_path=PAPER)
     x = traj.final_state.copy()
     out = []
     packed = scn.program(5, sim.joint_names).pack()
@@ -46,7 +48,7 @@ def test_states_cover_contact_cases(states):
 @pytest.mark.parametrize("backend", ["numpy", "casadi"])
 def test_c_rhs_matches(states, backend):
     sim, xs = states
-    other = load_model("cat262c", backend)
+    other = load_model(sim.name, backend, generated=sim.generated)
     fext = np.zeros(36)
     # a non-zero external force too
     fext2 = np.random.default_rng(0).normal(0, 100.0, 36)
@@ -62,7 +64,7 @@ def test_c_rhs_matches(states, backend):
 def test_c_rhs_matches_on_bump(states):
     sim, xs = states
     ground = np.array([0.0, 0.01, -0.02, 0.25, 1.0, 0.3, 2.0])
-    npm = load_model("cat262c", "numpy")
+    npm = load_model(sim.name, "numpy", generated=sim.generated)
     for x, tau in xs[::5]:
         c = sim.c.rhs(x, tau, np.zeros(36), GRAVITY, ground)
         o = npm.state_derivative(x, tau, np.zeros(36), GRAVITY, ground)
@@ -72,10 +74,11 @@ def test_c_rhs_matches_on_bump(states):
 
 def test_fixed_step_matches_solve_ivp():
     """Free fall onto the ground and the impact (1 mm drop, 20 ms, peak wheel load
-    ~57 kN): the symplectic Euler at 2e-5 s agrees with LSODA on the same
-    right-hand side to first order in dt (~1.4e-6 m, ~1.4e-6 m/s)."""
+    ~57 kN, the paper's machine): the symplectic Euler at 2e-5 s agrees with LSODA on the
+    same right-hand side to first order in dt (~1.4e-6 m, ~1.4e-6 m/s)."""
     from ssmm.sim.simulate import Simulator
-    sim = Simulator(dt=2e-5, control_period=1e-3)
+    from ssmm.sim.variants import variant
+    sim = Simulator(*variant(PAPER), dt=2e-5, control_period=1e-3)
     x0 = sim.initial_state(z="auto")
     x0[2] += 1e-3
     tau = np.zeros(5)

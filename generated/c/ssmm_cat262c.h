@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.h.j2.
- * Input hash (model file, derive/ sources, templates): fe9fde4786cad2199d8d640e2a1791879a9e0d44965c6165b88de613c7dfab23
+ * Input hash (model file, derive/ sources, templates): ac4f8e45d338e04df9027a1e212f4c5b5007276093e97ac4c2349721a56865a2
  *
  * Model cat262c: nq = 12, nv = 11, 6 bodies, 13 contact points.
  * Conventions: see generated/README.md.
