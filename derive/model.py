@@ -35,6 +35,10 @@ BODY_KEYS = {"name", "parent", "joint", "axis", "origin", "rotation", "mass", "c
              "inertia", "idealised", "contact", "enabled"}
 JOINTS = {"free", "revolute"}
 AXES = {"x": 0, "y": 1, "z": 2}
+# plausibility limits (SI units): a value beyond them is a typo, not a machine
+LIMITS = {"parameter": (1e13, "SI units"), "mass": (1e6, "kg"), "length": (1e3, "m"),
+          "inertia": (1e9, "kg m^2"), "stiffness": (1e13, "N/m^1.5"), "damping": (1e13, "N s/m^1.5"),
+          "friction": (10.0, "(coefficient)"), "gravity": (100.0, "m/s^2"), "wheel_points": (4096, "points per wheel")}
 # names an expression may use besides the parameters
 EXPR_FUNCTIONS = {"pi", "sqrt", "sin", "cos", "tan", "asin", "acos", "atan", "atan2", "exp", "log", "Abs"}
 
@@ -160,9 +164,24 @@ class _Ctx:
             num = self.number(e)
         except TypeError:
             self.fail(key, f"not a real number: {value!r}")
+        except (OverflowError, ValueError, ZeroDivisionError, RecursionError, MemoryError) as exc:
+            self.fail(key, f"cannot evaluate {value!r} ({exc.__class__.__name__}: too large or undefined)")
         if not math.isfinite(num):
             self.fail(key, f"must be finite, got {value!r} = {num}")
         return e
+
+    def limited(self, key: str, e, kind: str, positive: bool = False):
+        """e (already an expression), checked against LIMITS[kind] (and > 0)."""
+        hi, unit = LIMITS[kind]
+        x = self.number(e)
+        if positive and not x > 0:
+            self.fail(key, f"must be positive, got {x:g}")
+        if abs(x) > hi:
+            self.fail(key, f"{x:g} {unit} is not plausible (limit {hi:g} {unit})")
+        return e
+
+    def lengths(self, key: str, value, n: int = 3) -> tuple:
+        return tuple(self.limited(f"{key}[{i}]", x, "length") for i, x in enumerate(self.vector(key, value, n)))
 
     def number(self, e) -> float:
         return float(sp.sympify(e).xreplace(self.values))
@@ -196,7 +215,8 @@ def _inertia(ctx: _Ctx, key: str, spec, mass) -> tuple:
         kind, args = next(iter(spec.items()))
         if not isinstance(args, list) or len(args) != shapes[kind]:
             ctx.fail(f"{key}.{kind}", f"expected a list of {shapes[kind]} lengths")
-        dims = [ctx.positive(f"{key}.{kind}[{i}]", a) for i, a in enumerate(args)]
+        dims = [ctx.limited(f"{key}.{kind}[{i}]", ctx.positive(f"{key}.{kind}[{i}]", a), "length")
+                for i, a in enumerate(args)]
         if kind == "box":
             I = inertia_lib.box(mass, *dims)
         elif kind == "cylinder":
@@ -206,7 +226,7 @@ def _inertia(ctx: _Ctx, key: str, spec, mass) -> tuple:
         return tuple(sp.sympify(x) for x in I.ravel())
     comps = {"ixx", "iyy", "izz", "ixy", "ixz", "iyz"}
     _check_keys(ctx, f"{key}.", spec, comps | set(shapes), {"ixx", "iyy", "izz"})
-    vals = {k: ctx.expr(f"{key}.{k}", spec.get(k, 0)) for k in comps}
+    vals = {k: ctx.limited(f"{key}.{k}", ctx.expr(f"{key}.{k}", spec.get(k, 0)), "inertia") for k in comps}
     I = inertia_lib.full_from_components(vals["ixx"], vals["iyy"], vals["izz"],
                                          vals["ixy"], vals["ixz"], vals["iyz"])
     return tuple(sp.sympify(x) for x in I.ravel())
@@ -222,19 +242,22 @@ def _contact_points(ctx: _Ctx, key: str, spec, n_rim: int) -> tuple:
     if kind == "box_corners":
         if not isinstance(arg, list) or len(arg) != 3:
             ctx.fail(f"{key}.box_corners", "expected a list of 3 lengths")
-        a, b, c = (ctx.positive(f"{key}.box_corners[{i}]", x) for i, x in enumerate(arg))
+        a, b, c = (ctx.limited(f"{key}.box_corners[{i}]", ctx.positive(f"{key}.box_corners[{i}]", x), "length")
+                   for i, x in enumerate(arg))
         pts = tuple((sx * a / 2, sy * b / 2, sz * c / 2)
                     for sx in (1, -1) for sy in (1, -1) for sz in (1, -1))
         return kind, pts, None
     if kind == "rim":
-        radius = ctx.positive(f"{key}.rim", arg)
+        radius = ctx.limited(f"{key}.rim", ctx.positive(f"{key}.rim", arg), "length")
         pts = tuple((radius * sp.cos(2 * sp.pi * k / n_rim), 0, -radius * sp.sin(2 * sp.pi * k / n_rim))
                     for k in range(n_rim))
         return kind, pts, radius
     if kind == "points":
         if not isinstance(arg, list) or not arg:
             ctx.fail(f"{key}.points", "expected a non-empty list of [x, y, z]")
-        return kind, tuple(ctx.vector(f"{key}.points[{i}]", p) for i, p in enumerate(arg)), None
+        if len(arg) > 4 * LIMITS["wheel_points"][0]:
+            ctx.fail(f"{key}.points", f"{len(arg)} points is not plausible (limit {4 * LIMITS['wheel_points'][0]})")
+        return kind, tuple(ctx.lengths(f"{key}.points[{i}]", p) for i, p in enumerate(arg)), None
     ctx.fail(f"{key}.{kind}", "unknown contact set (box_corners, rim, points)")
 
 
@@ -264,6 +287,8 @@ def load_model(path: str | Path | None = None) -> Model:
             ctx.fail(f"parameters.{k}", f"expected a number, got {v!r}")
         if not math.isfinite(v):
             ctx.fail(f"parameters.{k}", f"must be finite, got {v!r}")
+        if abs(v) > LIMITS["parameter"][0]:
+            ctx.fail(f"parameters.{k}", f"{v:g} is not plausible (limit {LIMITS['parameter'][0]:g} in SI units)")
         s = sp.Symbol(k, real=True)
         ctx.params[k] = s
         ctx.values[s] = float(v)
@@ -272,7 +297,7 @@ def load_model(path: str | Path | None = None) -> Model:
     if not isinstance(grav, dict):
         ctx.fail("gravity", "expected a table with key 'vector'")
     _check_keys(ctx, "gravity.", grav, {"vector"}, {"vector"})
-    gravity = tuple(ctx.number(ctx.expr(f"gravity.vector[{i}]", g))
+    gravity = tuple(ctx.number(ctx.limited(f"gravity.vector[{i}]", ctx.expr(f"gravity.vector[{i}]", g), "gravity"))
                     for i, g in enumerate(_listn(ctx, "gravity.vector", grav["vector"], 3)))
 
     # [contact] and each of its keys are optional: CONTACT_DEFAULTS (the paper's K, D; our mu)
@@ -284,13 +309,18 @@ def load_model(path: str | Path | None = None) -> Model:
     wheel_points = con.get("wheel_points", 32)
     if isinstance(wheel_points, bool) or not isinstance(wheel_points, int) or wheel_points < 3:
         ctx.fail("contact.wheel_points", f"must be an integer >= 3, got {wheel_points!r}")
+    if wheel_points > LIMITS["wheel_points"][0]:
+        ctx.fail("contact.wheel_points", f"{wheel_points} is not plausible (limit {LIMITS['wheel_points'][0]} "
+                 "points per wheel; the continuous rim is wheel_contact = \"rim\")")
     wheel_contact = con.get("wheel_contact", "points")
-    if wheel_contact not in ("points", "rim"):
+    if not isinstance(wheel_contact, str) or wheel_contact not in ("points", "rim"):
         ctx.fail("contact.wheel_contact", f"must be 'points' or 'rim', got {wheel_contact!r}")
     contact = ContactParams(
-        stiffness=ctx.number(ctx.positive("contact.stiffness", con["stiffness"])),
-        damping=ctx.number(ctx.positive("contact.damping", con["damping"])),
-        friction=ctx.number(ctx.positive("contact.friction", con["friction"])),
+        stiffness=ctx.number(ctx.limited("contact.stiffness", ctx.positive("contact.stiffness", con["stiffness"]),
+                                         "stiffness")),
+        damping=ctx.number(ctx.limited("contact.damping", ctx.positive("contact.damping", con["damping"]), "damping")),
+        friction=ctx.number(ctx.limited("contact.friction", ctx.positive("contact.friction", con["friction"]),
+                                        "friction")),
         wheel_points=wheel_points, wheel_contact=wheel_contact)
 
     bodies_raw = doc["body"]
@@ -316,7 +346,7 @@ def load_model(path: str | Path | None = None) -> Model:
         if not enabled:
             continue
         kind = b["joint"]
-        if kind not in JOINTS:
+        if not isinstance(kind, str) or kind not in JOINTS:
             ctx.fail(f"{where}.joint", f"unknown joint type {kind!r} (free, revolute)")
         parent_name = b.get("parent")
         if not bodies:
@@ -328,21 +358,21 @@ def load_model(path: str | Path | None = None) -> Model:
                 ctx.fail(f"{where}.joint", "only the first body may have a free joint")
             if parent_name is None:
                 ctx.fail(f"{where}.parent", "missing key")
-            if parent_name not in index:
+            if not isinstance(parent_name, str) or parent_name not in index:
                 ctx.fail(f"{where}.parent", f"unknown parent body {parent_name!r}")
             parent = index[parent_name]
         axis = None
         if kind == "revolute":
             ax = b.get("axis")
-            if ax not in AXES:
+            if not isinstance(ax, str) or ax not in AXES:
                 ctx.fail(f"{where}.axis", f"must be one of x, y, z, got {ax!r}")
             axis = AXES[ax]
         elif "axis" in b:
             ctx.fail(f"{where}.axis", "only revolute joints have an axis")
-        origin = ctx.vector(f"{where}.origin", b.get("origin", [0, 0, 0]))
+        origin = ctx.lengths(f"{where}.origin", b.get("origin", [0, 0, 0]))
         rotation = _rotation(ctx, f"{where}.rotation", b.get("rotation", []))
-        mass = ctx.positive(f"{where}.mass", b["mass"])
-        com = ctx.vector(f"{where}.com", b.get("com", [0, 0, 0]))
+        mass = ctx.limited(f"{where}.mass", ctx.positive(f"{where}.mass", b["mass"]), "mass")
+        com = ctx.lengths(f"{where}.com", b.get("com", [0, 0, 0]))
         idealised = b.get("idealised", False)
         if not isinstance(idealised, bool):
             ctx.fail(f"{where}.idealised", f"must be true or false, got {idealised!r}")
@@ -377,12 +407,12 @@ def _payload(ctx: _Ctx, spec, index: dict):
     if not isinstance(spec, dict):
         ctx.fail("payload", "expected a table")
     _check_keys(ctx, "payload.", spec, {"mass", "body", "position"}, {"mass", "body", "position"})
-    mass = ctx.expr("payload.mass", spec["mass"])
+    mass = ctx.limited("payload.mass", ctx.expr("payload.mass", spec["mass"]), "mass")
     if ctx.number(mass) < 0:
         ctx.fail("payload.mass", f"must be >= 0, got {ctx.number(mass):g}")
-    if spec["body"] not in index:
+    if not isinstance(spec["body"], str) or spec["body"] not in index:
         ctx.fail("payload.body", f"unknown body {spec['body']!r}")
-    return index[spec["body"]], mass, ctx.vector("payload.position", spec["position"])
+    return index[spec["body"]], mass, ctx.lengths("payload.position", spec["position"])
 
 
 def _listn(ctx, key, value, n):
@@ -398,7 +428,7 @@ def _rotation(ctx: _Ctx, key: str, spec) -> tuple:
         ctx.fail(key, "expected a list of [axis, angle] pairs")
     out = []
     for i, pair in enumerate(spec):
-        if not (isinstance(pair, list) and len(pair) == 2 and pair[0] in AXES):
+        if not (isinstance(pair, list) and len(pair) == 2 and isinstance(pair[0], str) and pair[0] in AXES):
             ctx.fail(f"{key}[{i}]", "expected [\"x\"|\"y\"|\"z\", angle]")
         out.append((AXES[pair[0]], ctx.expr(f"{key}[{i}][1]", pair[1])))
     return tuple(out)
