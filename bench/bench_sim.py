@@ -143,7 +143,8 @@ def stage_stable(res, args):
                     ref = st
                 ok_drive = (abs(st["vx"] - ref["vx"]) < 0.1 * abs(ref["vx"])
                             and max(abs(a - b) for a, b in zip(st["no_load"], ref["no_load"])) < 0.1
-                            and abs(st["acc_z_std"] - ref["acc_z_std"]) < 0.25 * ref["acc_z_std"])
+                            # relative, with an absolute floor for a smooth run (std ~1e-9)
+                            and abs(st["acc_z_std"] - ref["acc_z_std"]) < 0.25 * ref["acc_z_std"] + 0.05)
                 desc = (f"x {st['x']:.2f} m, vx {st['vx']:.2f} m/s, no load {' '.join(f'{s:.2f}' for s in st['no_load'])}, "
                         f"std {st['acc_z_std']:.1f} m/s2")
             ok = ok_rest and ok_drive
@@ -167,7 +168,7 @@ def stage_rtf(res, args):
     scn = scenario.load("straight")
     largest = res.get("stable", {}).get("euler", {}).get("largest_stable") or 5e-4
     out = {}
-    log("== real-time factor, full model (137 contact points), straight scenario, 21 s simulated")
+    log("== real-time factor, built-in model, straight scenario, 21 s simulated")
     for dt in sorted({largest, scn.dt}):
         sim = simulator_for(scn, dt=dt)
         best_cpu, best_wall = np.inf, np.inf
