@@ -134,7 +134,8 @@ def test_cli_json_and_report(tmp_path, capsys):
     log.write_bytes(p.read_bytes())
     assert main(["identify", str(log), "--json", "--report", str(tmp_path / "rep")]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert set(out) == {"outcome", "effects", "rmse_before", "rmse_after"}
+    assert set(out) == {"outcome", "effects", "rmse_before", "rmse_after", "left_out"}
+    assert out["left_out"] == {}                      # round tyres: every channel is usable
     assert out["outcome"] == "effect_found"
     assert set(out["effects"][0]) == {"id", "parameters", "uncertainty"}
     rep = tmp_path / "rep"
