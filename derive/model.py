@@ -184,7 +184,10 @@ class _Ctx:
         return tuple(self.limited(f"{key}[{i}]", x, "length") for i, x in enumerate(self.vector(key, value, n)))
 
     def number(self, e) -> float:
-        return float(sp.sympify(e).xreplace(self.values))
+        e = sp.sympify(e)
+        if not e.is_Number:
+            _float_guard(e, self.values)    # OverflowError etc. at once (SymPy would compute for minutes)
+        return float(e.xreplace(self.values))
 
     def vector(self, key: str, value, n: int = 3) -> tuple:
         if not isinstance(value, list) or len(value) != n:
@@ -196,6 +199,34 @@ class _Ctx:
         if not self.number(e) > 0:
             self.fail(key, f"must be positive, got {value!r} = {self.number(e):g}")
         return e
+
+
+_MATH = {"sin": math.sin, "cos": math.cos, "tan": math.tan, "asin": math.asin, "acos": math.acos,
+         "atan": math.atan, "atan2": math.atan2, "exp": math.exp, "log": math.log, "Abs": abs}
+
+
+def _float_guard(e, values: dict) -> float:
+    """e evaluated in plain floats (raises OverflowError / ValueError / ZeroDivisionError)."""
+    if e.is_Number or e is sp.pi or e is sp.E:
+        return float(e)
+    if e.is_Symbol:
+        return float(values[e])
+    args = [_float_guard(a, values) for a in e.args]
+    if e.is_Add:
+        return math.fsum(args)
+    if e.is_Mul:
+        out = 1.0
+        for a in args:
+            out *= a
+        if not math.isfinite(out):
+            raise OverflowError("product too large")
+        return out
+    if e.is_Pow:
+        return math.pow(args[0], args[1])
+    fn = _MATH.get(type(e).__name__)
+    if fn is None:
+        raise TypeError(f"cannot evaluate {type(e).__name__}")
+    return float(fn(*args))
 
 
 def _check_keys(ctx: _Ctx, where: str, table: dict, allowed: set, required: set = frozenset()):

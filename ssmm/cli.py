@@ -164,15 +164,70 @@ def main(argv=None) -> int:
             signal.signal(signal.SIGTERM, old)
 
 
+# output options that name a file (all other --out / --report / --plot name folders)
+FILE_OUTPUTS = {("urdf", "out"), ("simulate", "out"), ("mjcf", "out")}
+
+
+def check_outputs(args):
+    """Every output path the user named, before any work: a file option must not name a
+    folder, a folder option not a file, and the first existing ancestor must be a
+    writable folder.  UsageError names the option and the path as given."""
+    import os
+    for opt in ("out", "report", "plot"):
+        value = getattr(args, opt, None)
+        if not value or not isinstance(value, str):
+            continue
+        p = Path(value)
+        is_file = (args.command, opt) in FILE_OUTPUTS
+        if is_file and p.is_dir():
+            raise UsageError(f"--{opt}: {value}: is a folder, expected a file name")
+        if not is_file and p.exists() and not p.is_dir():
+            raise UsageError(f"--{opt}: {value}: exists and is not a folder")
+        anc = p.parent if is_file else p
+        while not anc.exists() and anc != anc.parent:
+            anc = anc.parent
+        if not anc.is_dir():
+            raise UsageError(f"--{opt}: {value}: {anc} is not a folder")
+        if not os.access(anc, os.W_OK | os.X_OK):
+            raise UsageError(f"--{opt}: {value}: {anc} is not writable")
+
+
+def clean_message(msg: str) -> str:
+    """One line, numbers as numbers (nan, not np.float64(nan)), no cache paths."""
+    import re
+    from .cache import cache_dir
+    msg = re.sub(r"np\.(?:float|int)\d*\(([^()]*)\)", r"\1", str(msg))
+    root = str(cache_dir())
+    msg = re.sub(re.escape(root) + r"/\S*?([^/\s]+?)(?=[\s:,;)]|$)", r"(cached \1)", msg)
+    return " ".join(msg.split()) if "\n" in msg else msg
+
+
+def _os_error(exc: OSError) -> str:
+    import os
+    name = exc.filename
+    if exc.filename2 is not None and (name is None or os.path.basename(str(name)).startswith(".")):
+        name = exc.filename2                  # a temporary file's rename: name the target
+    what = exc.strerror or exc.__class__.__name__
+    return f"{name}: {what}" if name is not None else what
+
+
 def _dispatch(args) -> int:
+    from .backends import BackendError
     try:
+        check_outputs(args)
         return args.func(args)
     except (ModelError, UsageError, ScenarioError, LogError) as exc:
-        print(f"ssmm: error: {exc}", file=sys.stderr)
+        print(f"ssmm: error: {clean_message(exc)}", file=sys.stderr)
         return 2
     except (SimulationDiverged, ApplyError) as exc:
-        print(f"ssmm: error: {exc}", file=sys.stderr)
+        print(f"ssmm: error: {clean_message(exc)}", file=sys.stderr)
         return 1
+    except OSError as exc:            # unreadable input, unwritable output, a full disk
+        print(f"ssmm: error: {clean_message(_os_error(exc))}", file=sys.stderr)
+        return 2
+    except BackendError as exc:
+        print(f"ssmm: error: {clean_message(exc)}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

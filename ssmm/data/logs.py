@@ -37,6 +37,14 @@ COLUMNS = STATE_COLUMNS + IMU_COLUMNS
 KNOWN_EXTRA = ["fn_base", "fn_fl", "fn_fr", "fn_rl", "fn_rr", "fn_arm"]
 
 MIN_SAMPLES = 50
+# plausibility limits per column group (SI units): beyond them a value is a logging fault
+COLUMN_LIMITS = [(("x", "y", "z"), 1e6, "m"), (("wx", "wy", "wz"), 1e3, "rad/s"), (("vx", "vy", "vz"), 1e3, "m/s"),
+                 (("q_fl", "q_fr", "q_rl", "q_rr", "q_arm"), 1e6, "rad"),
+                 (("dq_fl", "dq_fr", "dq_rl", "dq_rr", "dq_arm"), 1e4, "rad/s"),
+                 (("tau_fl", "tau_fr", "tau_rl", "tau_rr", "tau_arm"), 1e7, "N m"),
+                 (("acc_x", "acc_y", "acc_z"), 1e4, "m/s^2"), (("t",), 1e9, "s")]
+# a sample interval this many times the median (and above GAP_MIN s) is a gap in the recording
+GAP_FACTOR, GAP_MIN = 10.0, 0.1
 QUAT_TOL = 1e-3
 # sidecar keys we understand; others are kept and noted
 META_KEYS = {"payload", "surface", "ground", "notes", "noise", "source", "model", "scenario",
@@ -170,12 +178,24 @@ def read_log(path, min_samples: int = MIN_SAMPLES) -> Log:
         bad = ~np.isfinite(cols[c])
         if bad.any():
             k = int(np.argmax(bad))
-            _fail(path, f"line {k + 2}, column {c!r}: not a finite number ({cols[c][k]!r})")
+            _fail(path, f"line {k + 2}, column {c!r}: not a finite number ({float(cols[c][k])!r})")
+    for names, limit, unit in COLUMN_LIMITS:
+        for c in names:
+            if c in cols:
+                bad = np.abs(cols[c]) > limit
+                if bad.any():
+                    k = int(np.argmax(bad))
+                    _fail(path, f"line {k + 2}, column {c!r}: {float(cols[c][k]):g} {unit} is not plausible "
+                                f"(limit {limit:g} {unit})")
     t = cols["t"]
     dt = np.diff(t)
     if (dt <= 0).any():
         k = int(np.argmax(dt <= 0)) + 1
-        _fail(path, f"line {k + 2}, column 't': time {t[k]!r} does not increase (previous {t[k - 1]!r})")
+        _fail(path, f"line {k + 2}, column 't': time {float(t[k])!r} does not increase (previous {float(t[k - 1])!r})")
+    keep = _without_gaps(path, t, dt, min_samples, notices)
+    if keep is not None:
+        cols = {c: x[keep] for c, x in cols.items()}
+        t = cols["t"]
     quat = np.stack([cols[c] for c in ("qw", "qx", "qy", "qz")], axis=1)
     norm = np.linalg.norm(quat, axis=1)
     bad = np.abs(norm - 1) > QUAT_TOL
@@ -194,6 +214,27 @@ def read_log(path, min_samples: int = MIN_SAMPLES) -> Log:
         notices.append(f"{path.name}: sidecar keys not used: {', '.join(odd)}")
     extra = {c: cols[c] for c in KNOWN_EXTRA if c in seen}
     return Log(path, t.copy(), q, v, tau, acc, meta, notices, extra)
+
+
+def _without_gaps(path, t, dt, min_samples, notices):
+    """None when the log has no gap; else the slice of its longest gap-free stretch (the
+    rest is left out of every fit rather than interpolated across the gap), with a notice."""
+    med = float(np.median(dt))
+    gaps = np.flatnonzero((dt > GAP_FACTOR * med) & (dt > GAP_MIN))
+    if gaps.size == 0:
+        return None
+    bounds = np.concatenate([[0], gaps + 1, [len(t)]])
+    k = int(np.argmax(np.diff(bounds)))
+    lo, hi = int(bounds[k]), int(bounds[k + 1])
+    first = int(gaps[0])
+    notices.append(f"{path.name}: {gaps.size} gap(s) in the recording (the first {float(dt[first]):.3g} s "
+                   f"after line {first + 2}, t = {float(t[first]):.6g} s; median interval {med:.3g} s): "
+                   f"using lines {lo + 2}..{hi + 1} (t = {float(t[lo]):.6g} .. {float(t[hi - 1]):.6g} s), "
+                   "the longest stretch without a gap; the rest is left out, not interpolated")
+    if hi - lo < min_samples:
+        _fail(path, f"column 't': no stretch between gaps has {min_samples} samples "
+                    f"(longest: {hi - lo}, lines {lo + 2}..{hi + 1})")
+    return slice(lo, hi)
 
 
 def _locate_parse_error(path, body, header):

@@ -358,6 +358,10 @@ def prepare(log: Log, model: Model, opts: Options | None = None, geom: Geometry 
     n = len(t)
     geom = geom or geometry(model)
     w = _sg_window(dt, opts)
+    if n < 3 * w:
+        from .errors import LogError
+        raise LogError(f"{log.path}: too few samples for the smoothing window: {n} rows, at least {3 * w} "
+                       f"needed (window {opts.window:g} s = {w} samples; see --window)")
     valid = np.zeros(n, bool)
     valid[w // 2: n - w // 2] = True
     v = _sg(v_raw, dt, opts)

@@ -263,8 +263,11 @@ def load_task(name_or_path: str | None = None) -> Task:
     try:
         doc = tomllib.loads(p.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise TaskError(f"{p}: not valid TOML: {exc}") from None
+        raise TaskError(f"{p}: not valid TOML: {str(exc).splitlines()[0]}") from None
     allowed = {"task", "path", "arm", "limits", "mpc", "weights", "plant"}
+    if not doc:
+        raise TaskError(f"{p}: empty task file (expected tables such as [task], [path], [mpc]; "
+                        f"see {SCENARIOS.name}/default.toml)")
     for k in doc:
         if k not in allowed:
             raise TaskError(f"{p}: {k}: unknown table (allowed: {', '.join(sorted(allowed))})")

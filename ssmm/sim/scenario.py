@@ -231,7 +231,7 @@ def load(name_or_path: str) -> Scenario:
         if k in doc:
             setattr(s, k, v.number(k, doc[k], positive=True))
     if "method" in doc:
-        if doc["method"] not in METHODS:
+        if not isinstance(doc["method"], str) or doc["method"] not in METHODS:
             v.fail("method", f"must be one of {', '.join(METHODS)}, got {doc['method']!r}")
         s.method = doc["method"]
     if "gravity" in doc:
@@ -280,7 +280,7 @@ def load(name_or_path: str) -> Scenario:
         if not isinstance(c, dict):
             v.fail(where, "expected a table")
         typ = c.get("type")
-        if typ not in CONTROL_KEYS:
+        if not isinstance(typ, str) or typ not in CONTROL_KEYS:
             v.fail(f"{where}.type", f"must be one of {', '.join(CONTROL_KEYS)}, got {typ!r}")
         allowed, required = CONTROL_KEYS[typ]
         v.keys(f"{where}.", c, allowed, required | {"joints"})
@@ -291,7 +291,7 @@ def load(name_or_path: str) -> Scenario:
             v.fail(f"{where}.joints", "expected a non-empty list of joint names or groups")
         joints = []
         for j in js:
-            names = GROUPS.get(j, (j,) if j in JOINT_NAMES else None)
+            names = None if not isinstance(j, str) else GROUPS.get(j, (j,) if j in JOINT_NAMES else None)
             if names is None:
                 v.fail(f"{where}.joints", f"unknown joint or group {j!r} "
                        f"(joints: {', '.join(JOINT_NAMES)}; groups: {', '.join(GROUPS)})")
