@@ -1,6 +1,6 @@
 # generated — do not edit.
 # Produced by ssmm derive (derive/emit/render.py) from template casadi/model.py.j2.
-# Input hash (model file, derive/ sources, templates): ac4f8e45d338e04df9027a1e212f4c5b5007276093e97ac4c2349721a56865a2
+# Input hash (model file, derive/ sources, templates): 4217808ac983688de73762a3f4b86b3868d378ff421cbb5408dea615120bee8c
 """Model cat262c as CasADi SX functions (differentiable, serialisable).
 
 Each builder returns a ``casadi.Function`` with named inputs and outputs.
