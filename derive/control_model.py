@@ -127,6 +127,24 @@ class ControlLayout:
     def ntau(self) -> int:
         return len(self.wheels) + self.nj
 
+    @property
+    def state_names(self) -> tuple:
+        """Names of the entries of xc, in order (the module docstring's layout): base
+        position and quaternion, joint angles, base ω and v in F1, joint rates ('d' + name)."""
+        joints = tuple(self.tree.names[1:])
+        return (("x", "y", "z", "qw", "qx", "qy", "qz") + joints + ("wx", "wy", "wz", "vx", "vy", "vz")
+                + tuple("d" + n for n in joints))
+
+
+def with_payload(lay: ControlLayout, m) -> Tree:
+    """The reduced tree with a point mass m (kg, a number or a symbol) at the tip: added
+    to the inertia of the body that carries it (the payload is a run-time input)."""
+    I = list(lay.tree.I)
+    I[lay.payload_body] = sv.array(np.asarray(I[lay.payload_body], dtype=object)
+                                   + sv.mcI(m, lay.payload_point, np.zeros((3, 3))))
+    return Tree(lay.tree.names, lay.tree.parent, lay.tree.joints, lay.tree.Xtree, tuple(I),
+                lay.tree.contact_points, lay.tree.gravity, lay.tree.rims)
+
 
 def layout(model: Model, params: ControlParams | None = None) -> ControlLayout:
     """Reduce the model's tree: wheels (rim-contact leaves on the base) lumped into
@@ -259,12 +277,7 @@ def control_dynamics(lay: ControlLayout, xc, tau, payload, fext, gravity, ground
     fext = [np.zeros(6, dtype=object) for _ in range(lay.tree.nb)]
     fext[0] = let(wrench)
     # the payload: a point mass at the tip, added to the tree's inertia at run time
-    m = payload[0] if hasattr(payload, "__len__") else payload
-    I = list(lay.tree.I)
-    I[lay.payload_body] = sv.array(np.asarray(I[lay.payload_body], dtype=object)
-                                   + sv.mcI(m, lay.payload_point, np.zeros((3, 3))))
-    tree = Tree(lay.tree.names, lay.tree.parent, lay.tree.joints, lay.tree.Xtree, tuple(I),
-                lay.tree.contact_points, lay.tree.gravity, lay.tree.rims)
+    tree = with_payload(lay, payload[0] if hasattr(payload, "__len__") else payload)
     tau_j = sv.array([tau[i] for i in lay.joint_tau])
     vdot = aba(tree, q, v, tau_j, np.concatenate(fext), gravity, let)
     R = sv.quat_to_rot(*q[3:7])

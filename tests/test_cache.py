@@ -107,7 +107,7 @@ def test_variant_with_damaged_files_is_rendered_again(fresh_cache, monkeypatch, 
     """A variant folder is verified by its manifest (a fake renderer keeps this fast)."""
     import hashlib
 
-    from derive.emit import pipeline
+    import ssmm.io as writer
     from derive.emit.render import input_hash
     from ssmm.sim import variants
     calls = []
@@ -118,7 +118,7 @@ def test_variant_with_damaged_files_is_rendered_again(fresh_cache, monkeypatch, 
         manifest = {"input_hash": input_hash(model), "files": {"x.txt": hashlib.sha256(b"code\n").hexdigest()}}
         (out / f"manifest_{model.name}.json").write_text(json.dumps(manifest))
         return True, ["x.txt"]
-    monkeypatch.setattr(pipeline, "regenerate", fake_regenerate)
+    monkeypatch.setattr(writer, "regenerate", fake_regenerate)
     over = {"parameters": {"payload": 123.0}} if "payload" in DEFAULT_MODEL.read_text() else \
         {"contact": {"friction": 0.55}}
     out, name, src = variants.variant(DEFAULT_MODEL, over)

@@ -262,8 +262,9 @@ def test_failed_regeneration_leaves_old_files(tmp_path, monkeypatch):
         raise RuntimeError("render failed")
     monkeypatch.setattr(pipeline, "render_all", boom)
     from derive.model import load_model
+    from ssmm.io import regenerate
     with pytest.raises(RuntimeError):
-        pipeline.regenerate(load_model(), out, force=True)
+        regenerate(load_model(), out, force=True)
     assert _tree_bytes(out) == before
 
 

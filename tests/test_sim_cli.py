@@ -164,7 +164,7 @@ def test_apply_overrides():
 def test_variant_is_cached_and_atomic(tmp_path, monkeypatch):
     """A variant renders once into the cache (here: a stub renderer), atomically."""
     from ssmm.sim import variants
-    import derive.emit.pipeline as pipeline
+    import ssmm.io as writer
     calls = []
 
     def fake_regenerate(model, out_dir, force=False):
@@ -180,7 +180,7 @@ def test_variant_is_cached_and_atomic(tmp_path, monkeypatch):
         return True, ["c/x.c"]
 
     monkeypatch.setenv("SSMM_CACHE", str(tmp_path))
-    monkeypatch.setattr(pipeline, "regenerate", fake_regenerate)
+    monkeypatch.setattr(writer, "regenerate", fake_regenerate)
     out1, name, src = variants.variant(None, {"parameters": {"payload": 250.0}})
     out2, _, _ = variants.variant(None, {"parameters": {"payload": 250.0}})
     assert out1 == out2 and len(calls) == 1 and calls[0] != out1

@@ -1,9 +1,9 @@
-"""Regeneration: model file -> derivation -> rendered files in generated/.
+"""Regeneration: model file -> derivation -> rendered files (in memory).
 
-``regenerate`` writes only after everything rendered (a failure leaves the old
-files intact), writes each file atomically, and returns at once when the
-manifest says the inputs have not changed.  ``check`` renders into memory and
-returns a unified diff against generated/.
+``render_model`` returns every file of the generated set (relative path -> text);
+writing them is the runtime's job (``ssmm.io.regenerate``: one transaction, so
+derive/ never imports the runtime).  ``check`` renders into memory and returns a
+unified diff against generated/.
 """
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from pathlib import Path
 
 from ..model import ROOT, Model
 from .functions import derive_functions
-from .render import input_hash, render_all, up_to_date
+from .render import input_hash, render_all
 
 GENERATED = ROOT / "generated"
 
@@ -30,23 +30,6 @@ def extra_files(model: Model) -> dict[str, str]:
     except ImportError:
         return {}
     return report_files(model)
-
-
-def regenerate(model: Model, out_dir: Path = GENERATED, force: bool = False) -> tuple[bool, list[str]]:
-    """(changed, written paths)."""
-    from ssmm.io import write_atomic
-    digest = input_hash(model)
-    if not force and up_to_date(out_dir, model, digest):
-        return False, []
-    files = render_model(model)
-    written = []
-    for rel, text in sorted(files.items()):
-        p = out_dir / rel
-        if p.is_file() and p.read_text(encoding="utf-8") == text:
-            continue
-        write_atomic(p, text)
-        written.append(rel)
-    return True, written
 
 
 def check(model: Model, out_dir: Path = GENERATED) -> str:

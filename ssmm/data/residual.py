@@ -49,7 +49,8 @@ from scipy.signal import savgol_filter
 from scipy.stats import chi2
 
 from derive import effects as fx
-from derive.ground import FLAT
+from derive import spatial as sv
+from derive.ground import FLAT, height_and_slope
 from derive.model import Model, build_tree
 
 from .logs import Log
@@ -175,18 +176,9 @@ def geometry(model: Model) -> Geometry:
                     corners, mass)
 
 
-def _height(ground, x, y):
-    z0, sx, sy, A, bx, by, sig = ground
-    return z0 + sx * x + sy * y + A * np.exp(-((x - bx) ** 2 + (y - by) ** 2) / (2 * sig * sig))
-
-
 def quat_rot(q):
-    """(N, 3, 3) F1 -> world from quaternions (N, 4) [w, x, y, z]."""
-    w, x, y, z = q.T
-    return np.moveaxis(np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]), (0, 1), (-2, -1))
+    """(N, 3, 3) F1 -> world from quaternions (N, 4) [w, x, y, z] (derive/spatial.py)."""
+    return np.moveaxis(sv.quat_to_rot(*np.asarray(q, dtype=float).T).astype(float), (0, 1), (-2, -1))
 
 
 def first_order_lag(u, T, dt):
@@ -413,7 +405,7 @@ def _derived(sig: Signals, model: Model):
         cw = pos + sig.R @ g.wheel_centre[k]
         aw = sig.R @ g.wheel_axis[k]
         zb = cw[:, 2] - g.wheel_radius[k] * np.sqrt(np.clip(1 - aw[:, 2] ** 2, 0, 1))
-        bottoms.append(zb - _height(sig.ground, cw[:, 0], cw[:, 1]))
+        bottoms.append(zb - height_and_slope(sig.ground, cw[:, 0], cw[:, 1])[0])
         cx.append(cw[:, 0])
         cy.append(cw[:, 1])
     sig.extras["wheel_height"] = np.column_stack(bottoms)

@@ -58,9 +58,7 @@ from derive.model import Tree, load_model
 
 from .task import Task
 
-NX, NU, NR = 15, 5, 6
-IX = {"x": 0, "y": 1, "z": 2, "qw": 3, "qx": 4, "qy": 5, "qz": 6, "arm": 7,
-      "wx": 8, "wy": 9, "wz": 10, "vx": 11, "vy": 12, "vz": 13, "darm": 14}
+NR = 6                     # reference: path x, y, heading (cos, sin), speed, arm angle
 REUSE_STEPS = 3
 IP_MAX_ITER = 40
 COLD_MAX_ITER = 20
@@ -137,7 +135,11 @@ class ControlModel:
         self.contact_height = float(min(w.hub[2] - w.radius for w in self.layout.wheels))   # wheel bottoms, F1
         self.gravity = np.array(self.model.gravity, dtype=float)
         self._equilibrium_solvers = {}
-        assert self.f.size1_in(0) == NX and self.f.size1_in(1) == NU
+        # the state and input layout, from the derivation (derive/control_model.py)
+        self.nx, self.nu = self.layout.nx, self.layout.ntau
+        self.ix = {n: i for i, n in enumerate(self.layout.state_names)}
+        self.arm = self.layout.joint_tau[0]            # the arm's index in tau
+        assert self.f.size1_in(0) == self.nx and self.f.size1_in(1) == self.nu
 
     # --- numeric helpers (floats) ------------------------------------------------
     def rk4(self, x, tau, payload, dt, fext=np.zeros(6), ground=FLAT, substeps=1):
@@ -158,17 +160,14 @@ class ControlModel:
         return np.asarray(self.loads(x, ground)).ravel()
 
     def tree_with_payload(self, payload: float) -> Tree:
-        lay = self.layout
-        I = list(lay.tree.I)
-        I[lay.payload_body] = I[lay.payload_body] + sv.mcI(payload, lay.payload_point, np.zeros((3, 3)))
-        t = lay.tree
-        return Tree(t.names, t.parent, t.joints, t.Xtree, tuple(I), t.contact_points, t.gravity, t.rims)
+        return ctl.with_payload(self.layout, float(payload))
 
     def hold_torque(self, x, payload: float) -> float:
         """Arm torque that holds the arm still relative to a base at rest (RNEA)."""
         tree = self.tree_with_payload(payload)
-        q = np.concatenate([x[:7], x[7:8]])
-        return float(dyn.rnea(tree, q, np.zeros(7), np.zeros(7), None, self.gravity)[6])
+        nv = 6 + self.layout.nj
+        q = np.asarray(x, dtype=float)[:nv + 1]
+        return float(dyn.rnea(tree, q, np.zeros(nv), np.zeros(nv), None, self.gravity)[6])
 
     def equilibrium(self, q_arm: float, payload: float, ground=FLAT, x=0.0, y=0.0, psi=0.0):
         """The control model at rest with the arm at q_arm: (xc, arm torque, loads).
@@ -232,13 +231,13 @@ class MPC:
         """SX residual functions r(x, u, ref, ubar) (stage) and r_N(x, ref) (terminal):
         the cost is Σ |r|², so that J_rᵀ J_r is its Gauss–Newton Hessian."""
         W, dt = self.task.weights, self.dt
-        X, U, R, UB = ca.SX.sym("x", NX), ca.SX.sym("u", NU), ca.SX.sym("ref", NR), ca.SX.sym("ubar", NU)
+        X, U, R, UB = ca.SX.sym("x", self.cm.nx), ca.SX.sym("u", self.cm.nu), ca.SX.sym("ref", NR), ca.SX.sym("ubar", self.cm.nu)
         hx, hy = quaternion_heading(X[3:7])
         track = ca.vertcat(math.sqrt(W.position) * (X[0] - R[0]), math.sqrt(W.position) * (X[1] - R[1]),
                            math.sqrt(W.heading) * (R[2] * hy - R[3] * hx),          # ≈ sin(ψ - ψ_ref)
-                           math.sqrt(W.speed) * (X[IX["vx"]] - R[4]), math.sqrt(W.arm) * (X[IX["arm"]] - R[5]),
-                           math.sqrt(W.arm_rate) * X[IX["darm"]], math.sqrt(W.pitch_rate) * X[IX["wy"]],
-                           math.sqrt(W.roll_rate) * X[IX["wx"]])
+                           math.sqrt(W.speed) * (X[self.cm.ix["vx"]] - R[4]), math.sqrt(W.arm) * (X[self.cm.ix["arm"]] - R[5]),
+                           math.sqrt(W.arm_rate) * X[self.cm.ix["darm"]], math.sqrt(W.pitch_rate) * X[self.cm.ix["wy"]],
+                           math.sqrt(W.roll_rate) * X[self.cm.ix["wx"]])
         effort = ca.vertcat(math.sqrt(W.torque) * U, math.sqrt(W.torque_change) * (U - UB))
         rs = ca.Function("r", [X, U, R, UB], [math.sqrt(dt) * ca.vertcat(track, effort)])
         rt = ca.Function("rN", [X, R], [math.sqrt(W.terminal) * track])
@@ -257,16 +256,16 @@ class MPC:
 
         # decision variables and constraints, stage by stage (fatrop / HPIPM structure)
         Pg = ca.MX.sym("glob", 17)
-        Px0 = ca.MX.sym("x0", NX)          # the measured state: a parameter, not a variable
+        Px0 = ca.MX.sym("x0", self.cm.nx)          # the measured state: a parameter, not a variable
         Pref = ca.MX.sym("ref", NR, N + 1)
-        Pub = ca.MX.sym("ubar", NU, N)
-        Xs = [Px0] + [ca.MX.sym(f"x{k}", NX) for k in range(1, N + 1)]
-        Us = [ca.MX.sym(f"u{k}", NU) for k in range(N)]
+        Pub = ca.MX.sym("ubar", self.cm.nu, N)
+        Xs = [Px0] + [ca.MX.sym(f"x{k}", self.cm.nx) for k in range(1, N + 1)]
+        Us = [ca.MX.sym(f"u{k}", self.cm.nu) for k in range(N)]
         tau_max = ca.DM(self.tau_max)
         inf = np.inf
-        xlo, xhi = np.full(NX, -inf), np.full(NX, inf)
-        xlo[IX["arm"]], xhi[IX["arm"]] = L.arm_min, L.arm_max
-        xlo[IX["darm"]], xhi[IX["darm"]] = -L.arm_rate, L.arm_rate
+        xlo, xhi = np.full(self.cm.nx, -inf), np.full(self.cm.nx, inf)
+        xlo[self.cm.ix["arm"]], xhi[self.cm.ix["arm"]] = L.arm_min, L.arm_max
+        xlo[self.cm.ix["darm"]], xhi[self.cm.ix["darm"]] = -L.arm_rate, L.arm_rate
         w, lbw, ubw, g, lbg, ubg, res = [], [], [], [], [], [], []
         self.nx_, self.nu_, self.ng_ = [], [], []
         self.ix, self.iu, off = [None], [], 0
@@ -275,19 +274,19 @@ class MPC:
                 w.append(Xs[k])
                 lbw.append(xlo)
                 ubw.append(xhi)
-                self.ix.append(off + np.arange(NX))
-                off += NX
+                self.ix.append(off + np.arange(self.cm.nx))
+                off += self.cm.nx
             w.append(Us[k])
-            lbw.append(-np.ones(NU))
-            ubw.append(np.ones(NU))
-            self.iu.append(off + np.arange(NU))
-            off += NU
+            lbw.append(-np.ones(self.cm.nu))
+            ubw.append(np.ones(self.cm.nu))
+            self.iu.append(off + np.arange(self.cm.nu))
+            off += self.cm.nu
             res.append(rs(Xs[k], Us[k], Pref[:, k], Pub[:, k]))
             # no_hess: Gauss–Newton — the constraints' curvature is left out of the Hessian
             # of the Lagrangian (first derivatives exact, from the compiled Jacobian)
             g.append(Xs[k + 1] - ca.no_hess(self.F(Xs[k], Us[k] * tau_max, Pg[0], Pg[1:7])))
-            lbg.append(np.zeros(NX))
-            ubg.append(np.zeros(NX))
+            lbg.append(np.zeros(self.cm.nx))
+            ubg.append(np.zeros(self.cm.nx))
             ngk = 0
             fn = ca.no_hess(self.Lw(Xs[k]))
             if k >= FIRST_LOAD_STAGE:
@@ -300,18 +299,18 @@ class MPC:
             lbg += [np.full(4, -inf), np.zeros(4)]
             ubg += [np.zeros(4), np.full(4, inf)]
             ngk += 8
-            self.nx_.append(NX if k > 0 else 0)
-            self.nu_.append(NU)
+            self.nx_.append(self.cm.nx if k > 0 else 0)
+            self.nu_.append(self.cm.nu)
             self.ng_.append(ngk)
         w.append(Xs[N])
-        self.ix.append(off + np.arange(NX))
+        self.ix.append(off + np.arange(self.cm.nx))
         lbw.append(xlo)
         ubw.append(xhi)
         res.append(rt(Xs[N], Pref[:, N]))
         g.append((ca.no_hess(self.Lw(Xs[N])) - L.load_margin) * LOAD_SCALE)
         lbg.append(np.zeros(4))
         ubg.append(np.full(4, inf))
-        self.nx_.append(NX)
+        self.nx_.append(self.cm.nx)
         self.nu_.append(0)
         self.ng_.append(4)
         self.lbw, self.ubw = np.concatenate(lbw), np.concatenate(ubw)
@@ -379,8 +378,8 @@ class MPC:
         self.w = None
         self.lam_w = None
         self.lam_g = None
-        self.u_last = np.zeros(NU)
-        self.plan_u = None          # (N, NU) scaled, the last good plan
+        self.u_last = np.zeros(self.cm.nu)
+        self.plan_u = None          # (N, self.cm.nu) scaled, the last good plan
         self.plan_age = 0
         self.t0_plan = 0.0
         self.fext = np.zeros(6)     # the disturbance estimate (the control model's fext)
@@ -401,8 +400,9 @@ class MPC:
         """Cold start: a rollout of the control model with the arm at its hold torque
         and no wheel torque (so the shooting gaps start closed)."""
         w = np.zeros(self.nw)
-        u = np.zeros(NU)
-        u[4] = np.clip(self.cm.hold_torque(x0, payload) / self.tau_max[4], -1, 1)
+        u = np.zeros(self.cm.nu)
+        a = self.cm.arm
+        u[a] = np.clip(self.cm.hold_torque(x0, payload) / self.tau_max[a], -1, 1)
         x = np.asarray(x0, dtype=float)
         for k in range(self.N):
             w[self.iu[k]] = u
@@ -457,7 +457,7 @@ class MPC:
         return ok, status, w, st, ms, float(sol["f"]), viol
 
     def plan(self, w=None):
-        """(X (N+1, NX), U torques (N, NU)) of a solution vector."""
+        """(X (N+1, self.cm.nx), U torques (N, self.cm.nu)) of a solution vector."""
         w = self.w if w is None else w
         Xp = np.array([self.x0_last] + [w[i] for i in self.ix[1:]])
         Up = np.array([w[i] for i in self.iu]) * self.tau_max
@@ -467,13 +467,14 @@ class MPC:
         """Brake (wheel torque against the rolling speed of each wheel's hub and the yaw
         rate) and hold the arm (gravity compensation + PD), within the limits."""
         L = self.task.limits
-        w, v = x[8:11], x[11:14]
-        tau = np.zeros(NU)
+        ix, a = self.cm.ix, self.cm.arm
+        w, v = x[ix["wx"]:ix["wx"] + 3], x[ix["vx"]:ix["vx"] + 3]
+        tau = np.zeros(self.cm.nu)
         for i, wh in enumerate(self.cm.layout.wheels):
             vh = v + np.cross(w, wh.hub)
             tau[i] = -4000.0 * vh[0] * wh.radius          # ≈ critically damped stop within ~1 s
-        q_hold = x[7] if hold_arm is None else hold_arm
-        tau[4] = self.cm.hold_torque(x, payload) + 4e4 * (q_hold - x[7]) - 2e4 * x[14]
+        q_hold = x[ix["arm"]] if hold_arm is None else hold_arm
+        tau[a] = self.cm.hold_torque(x, payload) + 4e4 * (q_hold - x[ix["arm"]]) - 2e4 * x[ix["darm"]]
         return np.clip(tau, -self.tau_max, self.tau_max)
 
     def step(self, t: float, x0, payload: float, force_safe: str = ""):

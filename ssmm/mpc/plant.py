@@ -37,6 +37,7 @@ import numpy as np
 
 from scipy.spatial.transform import Rotation
 
+from derive import control_model as ctl
 from derive import spatial as sv
 from derive.ground import FLAT, height_and_slope
 
@@ -104,9 +105,9 @@ def is_flat(ground) -> bool:
     return g[1] == 0 and g[2] == 0 and g[3] == 0
 
 
-def full_to_control(q, v):
-    """xc from the full model's q (12), v (11): drop wheel angles and rates."""
-    return np.concatenate([q[:7], q[11:12], v[:6], v[10:11]])
+def full_to_control(cm, q, v):
+    """xc from the full model's q, v: the derivation's map (drops wheel angles and rates)."""
+    return ctl.plant_to_control(cm.layout, len(q), np.concatenate([q, v]))
 
 
 class ModelPlant:
@@ -223,7 +224,7 @@ class SimPlant:
         q, v = self.full_qv()
         if getattr(self, "v_avg", None) is not None:
             v = self.v_avg          # anti-aliasing: the plant rings near 55 Hz, the MPC samples at 25 Hz
-        xc = full_to_control(q, v)
+        xc = full_to_control(self.cm, q, v)
         x, y, psi = xc[0], xc[1], yaw(xc[3:7])
         z_eq, R_eq = self._model_rest(xc[7], x, y, psi)
         # the plant's (tiny) deviation from its own rest pose on its ground, on top of

@@ -56,18 +56,18 @@ def add_noise(t, q, v, tau, imu, noise: Noise, rng):
     return q, v, tau, imu
 
 
-def noisy_log_table(table: np.ndarray, nj: int, noise: Noise, seed: int = 0) -> np.ndarray:
-    """A log table in the measured-log column order (ssmm/sim/log.py: t, x y z, quaternion,
-    ω, v, joint angles, joint rates, torques, acc, then simulation-only columns) with the
-    sensors' noise on the measured columns (the simulation-only fn_* stay exact)."""
+def noisy_log_table(cols: list[str], table: np.ndarray, noise: Noise, seed: int = 0) -> np.ndarray:
+    """A log table (columns ``cols``, the schema of ssmm/sim/log.py) with the sensors' noise on
+    the measured streams, found by name; simulation-only columns (fn_*) stay exact."""
+    from .log import BASE_COLUMNS
     rng = np.random.default_rng(seed)
     out = np.array(table, dtype=float)
-    t = out[:, 0]
-    iq, iw, ij, ijd, itau, iacc = 1, 8, 14, 14 + nj, 14 + 2 * nj, 14 + 3 * nj
-    q = np.column_stack([out[:, iq:iw], out[:, ij:ijd]])
-    v = np.column_stack([out[:, iw:ij], out[:, ijd:itau]])
-    q, v, tau, acc = add_noise(t, q, v, out[:, itau:iacc], out[:, iacc:iacc + 3], noise, rng)
-    out[:, iq:iw], out[:, ij:ijd] = q[:, :7], q[:, 7:]
-    out[:, iw:ij], out[:, ijd:itau] = v[:, :6], v[:, 6:]
-    out[:, itau:iacc], out[:, iacc:iacc + 3] = tau, acc
+    ix = {c: i for i, c in enumerate(cols)}
+    joints = [c[2:] for c in cols if c.startswith("q_")]
+    iq = [ix[c] for c in BASE_COLUMNS[1:8]] + [ix[f"q_{j}"] for j in joints]
+    iv = [ix[c] for c in BASE_COLUMNS[8:14]] + [ix[f"dq_{j}"] for j in joints]
+    it = [ix[f"tau_{j}"] for j in joints]
+    ia = [ix[c] for c in ("acc_x", "acc_y", "acc_z")]
+    q, v, tau, acc = add_noise(out[:, 0], out[:, iq], out[:, iv], out[:, it], out[:, ia], noise, rng)
+    out[:, iq], out[:, iv], out[:, it], out[:, ia] = q, v, tau, acc
     return out

@@ -528,8 +528,8 @@ def cmd_simulate(args) -> int:
                              progress_msg=lambda m: print(m, file=sys.stderr), engine=engine)
     if args.sensor_noise:
         from .sensors import Noise, noisy_log_table
-        out = simlog.write_log(args.out, traj.columns(),
-                               noisy_log_table(traj.table(), sim.nv - 6, Noise(), seed=args.seed))
+        cols = traj.columns()
+        out = simlog.write_log(args.out, cols, noisy_log_table(cols, traj.table(), Noise(), seed=args.seed))
     else:
         out = traj.write(args.out)
     print(f"{out}: {len(traj.rows)} rows, t = 0 .. {traj.t[-1]:g} s ({traj.wall_time:.2f} s, "

@@ -114,8 +114,9 @@ def variant(model_path: Path | str | None = None, overrides: dict | None = None,
 
     The built-in model without overrides is generated/ itself (kept fresh by
     ``make check``); anything else is rendered into the cache on first use."""
-    from derive.emit.pipeline import regenerate
     from derive.emit.render import input_hash, up_to_date
+
+    from ..io import regenerate
     model_path = Path(model_path) if model_path is not None else DEFAULT_MODEL
     if not model_path.is_file():
         raise ScenarioError(f"--model: no such model file: {model_path}")
