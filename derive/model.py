@@ -26,6 +26,7 @@ from . import spatial as sv
 
 ROOT = Path(__file__).resolve().parent.parent
 BUILTIN_MODELS = ROOT / "models"
+GENERATED = ROOT / "generated"      # the built-in model's generated code (committed)
 DEFAULT_MODEL = BUILTIN_MODELS / "cat262c.toml"
 
 TOP_KEYS = {"name", "parameters", "gravity", "contact", "body", "effects", "payload"}

@@ -21,13 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
-from derive.model import ROOT
+from derive.model import GENERATED
 
 from . import cache
 from .cache import cache_dir  # noqa: F401  (its home is ssmm/cache.py)
 from .transaction import recover
 
-GENERATED = ROOT / "generated"
 BACKENDS = ("numpy", "c", "casadi")
 
 

@@ -83,10 +83,7 @@ def cmd_demo(args) -> int:
     simulation_demo(out_dir=Path("out") / "demo", model_path=args.model)
     from .mpc.run import demo as mpc_demo                # the default NMPC task in closed loop
     mpc_demo(out_dir=Path("out") / "demo" / "mpc", model_path=args.model)
-    try:
-        from derive.paper.check import print_table
-    except ImportError:
-        return 0
+    from derive.paper.check import print_table
     print_table()
     return 0
 

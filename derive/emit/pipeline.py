@@ -10,11 +10,10 @@ from __future__ import annotations
 import difflib
 from pathlib import Path
 
-from ..model import ROOT, Model
+from ..model import GENERATED, Model
+from ..paper.check import report_files
 from .functions import derive_functions
 from .render import input_hash, render_all
-
-GENERATED = ROOT / "generated"
 
 
 def render_model(model: Model) -> dict[str, str]:
@@ -25,10 +24,6 @@ def render_model(model: Model) -> dict[str, str]:
 
 def extra_files(model: Model) -> dict[str, str]:
     """Reports produced beside the code: the paper check, for the built-in model."""
-    try:
-        from ..paper.check import report_files
-    except ImportError:
-        return {}
     return report_files(model)
 
 

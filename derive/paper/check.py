@@ -41,11 +41,10 @@ import sympy as sp
 from sympy.polys.rings import ring
 
 from .. import dynamics as dyn
-from ..model import ROOT, Model, build_tree, load_model
+from ..model import GENERATED, ROOT, Model, build_tree, load_model
 from . import printed
 
 PAPER_MODEL = ROOT / "models" / "paper_closed_forms.toml"
-GENERATED = ROOT / "generated"
 NAMES = tuple(printed.PRINTED)
 S = printed.SYMBOLS
 C6, S6 = S["c6"], S["s6"]

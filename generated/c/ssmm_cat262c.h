@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.h.j2.
- * Input hash (model file, derive/ sources, templates): d4f5f9ab393eae41a59b7463c348d5295a01292051dd5915ad2da02325605c31
+ * Input hash (model file, derive/ sources, templates): 94778051bf2d38b53ecf106481d359254a9501a53a3d05656eb1e6063b6b751f
  *
  * Model cat262c: nq = 12, nv = 11, 6 bodies, 13 contact points.
  * Conventions: see generated/README.md.

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from derive import effects as fx
+from derive.ground import FLAT
 from derive.model import DEFAULT_MODEL
 
 from ..sim.sensors import Noise, add_noise  # noqa: F401  (the sensor model; re-exported)
@@ -216,7 +217,7 @@ def simulate(sc: Scenario):
     """(t, q, v, tau_logged, imu, fn per body) noiseless at the log rate, and the plant model."""
     from ..sim.simulate import Simulator
     gen, name, src = plant_variant(sc)
-    ground = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+    ground = list(FLAT)
     if "ground_slope" in sc.effects:
         g = sc.effects["ground_slope"]
         ground[0], ground[1], ground[2] = g.get("z0", 0.0), g["slope_x"], g["slope_y"]

@@ -47,12 +47,13 @@ from pathlib import Path
 
 import numpy as np
 
+from derive.ground import FLAT
+
 from .errors import ScenarioError, SimulationDiverged
 from .integrate import Program
 
 MAX_STEP = 2e-3            # s: MuJoCo's step (at most; it must divide the control period)
 SETTLE_RATE = 350.0        # 1/s: as ssmm/sim/simulate.py's settling
-FLAT = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
 
 
 def _mujoco():

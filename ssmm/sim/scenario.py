@@ -66,6 +66,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from derive.ground import FLAT
 from derive.model import ROOT
 
 from .errors import ScenarioError
@@ -115,7 +116,7 @@ class Scenario:
     max_penetration: float = 0.05
     gravity: tuple | None = None
     model: dict = field(default_factory=dict)
-    ground: tuple = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+    ground: tuple = FLAT
     initial: dict = field(default_factory=dict)
     controls: list = field(default_factory=list)
     disturbances: list = field(default_factory=list)     # ssmm/sim/disturbance.py

@@ -30,12 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
+from derive.ground import FLAT
+
 from ..backends import GENERATED
 from . import log as simlog
 from .errors import ScenarioError, SimulationDiverged
 from .integrate import DEFAULT_FLAGS, METHODS, CSim, Program, as_table
 
-FLAT = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
 SETTLE_RATE = 350.0      # 1/s: settling damping c = SETTLE_RATE * diag(H(q0))
 
 
