@@ -74,6 +74,23 @@ def contact_kinematics(tree: Tree, q, v, ground=FLAT, let=_identity):
     return sv.array([p for _, p, _, _, _ in pts]), sv.array([pd for _, _, pd, _, _ in pts])
 
 
+def contact_gaps(tree: Tree, q, v, ground=FLAT, let=_identity):
+    """Per contact point: its depth below the ground measured vertically, h(x, y) - z
+    (positive: penetrating), and its velocity along the ground tangents t1, t2 of
+    ``frame`` (the rate of a sticking point's tangential state u).  The simulator's loop
+    uses these (divergence check, symplectic update of u)."""
+    p, pd = contact_kinematics(tree, q, v, ground, let)
+    depth, vt = [], []
+    for P, V in zip(p, pd):
+        h, hx, hy = height_and_slope(ground, P[0], P[1])
+        _, t1, t2 = frame(hx, hy)
+        depth.append(h - P[2])
+        vt.append([t1 @ V, t2 @ V])
+    if not depth:
+        return sv.array(np.zeros(0)), sv.array(np.zeros((0, 2)))
+    return sv.array(depth), sv.array(vt)
+
+
 def contact_law(p, pdot, u, K, D, mu, ground=FLAT, let=_identity):
     """Force on the machine at one point (world frame), du/dt (2), the normal
     force magnitude and the relaxation rate λ of u (0 while sticking, K/D while

@@ -68,6 +68,8 @@ def test_targets_agree(models, states, backend):
     for ground in (FLAT, bump):
         for a, b in zip(other.contact_kinematics(q, v, ground), ref.contact_kinematics(q, v, ground)):
             assert rel(a, b) <= 1e-12
+        for a, b in zip(other.contact_gaps(q, v, ground), ref.contact_gaps(q, v, ground)):
+            assert rel(a, b) <= 1e-12
 
 
 def test_generated_matches_float_derivation(models, states, cat):

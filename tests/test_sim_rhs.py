@@ -61,6 +61,27 @@ def test_c_rhs_matches(states, backend):
             assert ok, (backend, i, name, err)
 
 
+def test_contact_gaps_are_the_ground_law_on_the_contact_points(states):
+    """contact_gaps (what the C loop uses for its divergence check and the sticking
+    states) = derive/ground.py's height and tangent frame at the generated contact
+    points, on flat ground and on a tilted bump; the C loop's deepest point is its max."""
+    from derive.ground import frame, height_and_slope
+    sim, xs = states
+    npm = load_model(sim.name, "numpy", generated=sim.generated)
+    for ground in (np.array(sim.ground), np.array([0.01, 0.02, -0.03, 0.25, 0.5, 0.3, 2.0])):
+        for x, _ in xs[::4]:
+            q, v = x[:sim.nq], x[sim.nq:sim.nq + sim.nv]
+            p, pd = npm.contact_kinematics(q, v, ground)
+            depth, vt = npm.contact_gaps(q, v, ground)
+            for k in range(len(p)):
+                h, hx, hy = height_and_slope(ground, p[k, 0], p[k, 1])
+                _, t1, t2 = frame(hx, hy)
+                assert abs(depth[k] - (h - p[k, 2])) <= 1e-12
+                assert np.allclose(vt[k], [float(t1 @ pd[k]), float(t2 @ pd[k])], rtol=1e-12, atol=1e-12)
+            d, which = sim.c.max_penetration(x, ground)
+            assert d == pytest.approx(depth.max(), rel=1e-12, abs=1e-15) and which == int(np.argmax(depth))
+
+
 def test_c_rhs_matches_on_bump(states):
     sim, xs = states
     ground = np.array([0.0, 0.01, -0.02, 0.25, 1.0, 0.3, 2.0])

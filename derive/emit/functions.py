@@ -11,6 +11,8 @@ Signatures (identical in every target; see generated/README.md):
         due to the external force on body b (paper: a_1ext is b = base,
         a_1/6ext is b = arm; q̈_6ext and q̈_6/1ext likewise).
     contact_kinematics(q, v, ground) -> p, pdot      (world frame, n x 3)
+    contact_gaps(q, v, ground) -> depth, vt          (per point: h(x, y) - z; velocity
+        along the ground tangents t1, t2, n x 2: the simulator loop's ground geometry)
     contact_force(p, pdot, u, ground) -> f, udot, fn, lam (the contact law at one
         point: force on the machine, world frame (3); tangential state rate (2);
         normal force; relaxation rate of u)
@@ -27,7 +29,7 @@ import numpy as np
 import sympy as sp
 
 from .. import dynamics as dyn
-from ..contact import contact_kinematics, contact_law
+from ..contact import contact_gaps, contact_kinematics, contact_law
 from ..ground import NGROUND
 from ..model import Model, build_tree
 from ..simulation import configuration_rate, state_derivative
@@ -88,6 +90,11 @@ def derive_functions(model: Model, cse: bool = True) -> list[Function]:
     make("contact_kinematics", "world positions and velocities of all contact points",
          [("q", q), ("v", v), ("ground", ground)], [("p", (npts, 3)), ("pdot", (npts, 3))],
          lambda L: list(contact_kinematics(tree, q, v, ground, let=L)))
+
+    make("contact_gaps", "per contact point: depth below the ground (vertical) and velocity along the "
+         "ground tangents t1, t2", [("q", q), ("v", v), ("ground", ground)],
+         [("depth", (npts,)), ("vt", (npts, 2))],
+         lambda L: list(contact_gaps(tree, q, v, ground, let=L)))
 
     P, Pd, U = symbols("p", 3), symbols("pdot", 3), symbols("u", 2)
     con = model.contact

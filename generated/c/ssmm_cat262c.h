@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.h.j2.
- * Input hash (model file, derive/ sources, templates): 94778051bf2d38b53ecf106481d359254a9501a53a3d05656eb1e6063b6b751f
+ * Input hash (model file, derive/ sources, templates): df2359a4736194f6f3cc99363d3a2bf31f25e848197a60754977648fc1a90b4c
  *
  * Model cat262c: nq = 12, nv = 11, 6 bodies, 13 contact points.
  * Conventions: see generated/README.md.
@@ -44,6 +44,12 @@ void ssmm_cat262c_forward_dynamics_split(const double *q, const double *v, const
  *   pdot: 13 x 3, row-major
  */
 void ssmm_cat262c_contact_kinematics(const double *q, const double *v, const double *ground, double *p, double *pdot);
+
+/* contact_gaps: per contact point: depth below the ground (vertical) and velocity along the ground tangents t1, t2  (1850 operations)
+ *   depth: 13, row-major
+ *   vt: 13 x 2, row-major
+ */
+void ssmm_cat262c_contact_gaps(const double *q, const double *v, const double *ground, double *depth, double *vt);
 
 /* contact_force: the compliant contact law at one point; batch over points with the leading axis  (128 operations)
  *   f: 3, row-major

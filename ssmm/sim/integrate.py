@@ -169,7 +169,7 @@ def wrapper_source(generated: Path, name: str) -> str:
             f"#define SSMM_NB SSMM_{up}_NB\n#define SSMM_NC {nc}\n#define SSMM_NZ {sizes['NZ']}\n"
             + "".join(f"#define SSMM_{f.upper()} ssmm_{name}_{f}\n"
                       for f in ("state_derivative", "configuration_rate", "contact_kinematics",
-                                "forward_dynamics", "inverse_dynamics", "mass_matrix"))
+                                "contact_gaps", "forward_dynamics", "inverse_dynamics", "mass_matrix"))
             + f'#include "{INTEGRATOR_C}"\n')
 
 

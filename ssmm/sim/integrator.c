@@ -86,21 +86,15 @@ static void normalise_quaternion(double *q)
     for (int i = 3; i < 7; ++i) q[i] /= n;
 }
 
-static double ground_height(const double *g, double x, double y)
-{
-    double dx = x - g[4], dy = y - g[5];
-    return g[0] + g[1] * x + g[2] * y + g[3] * exp(-(dx * dx + dy * dy) / (2 * g[6] * g[6]));
-}
-
 /* deepest penetration (vertical) of any contact point; its index in *which */
 double ssmm_sim_max_penetration(const double *x, const double *ground, int *which)
 {
-    double p[3 * SSMM_NC], pd[3 * SSMM_NC];
+    double depth[SSMM_NC], vt[2 * SSMM_NC];       /* the ground geometry: generated (derive/contact.py) */
     double worst = -INFINITY;
-    SSMM_CONTACT_KINEMATICS(x, x + SSMM_NQ, ground, p, pd);
+    SSMM_CONTACT_GAPS(x, x + SSMM_NQ, ground, depth, vt);
     *which = -1;
     for (int k = 0; k < SSMM_NC; ++k) {
-        double d = ground_height(ground, p[3 * k], p[3 * k + 1]) - p[3 * k + 2];
+        double d = depth[k];
         if (d > worst) { worst = d; *which = k; }
     }
     return worst;
@@ -128,26 +122,11 @@ static int check_finite(const double *x, double *info)
 }
 
 /* tangential velocities (t1, t2 components, 2 NC) of every contact point at (q, v),
- * in the ground frame at the point: the rate of u while sticking */
+ * in the ground frame at the point: the rate of u while sticking (generated) */
 static void tangential_velocities(const double *q, const double *v, const double *g, double *vt)
 {
-    double p[3 * SSMM_NC], pd[3 * SSMM_NC];
-    SSMM_CONTACT_KINEMATICS(q, v, g, p, pd);
-    for (int k = 0; k < SSMM_NC; ++k) {
-        const double *P = p + 3 * k, *V = pd + 3 * k;
-        double hx = g[1], hy = g[2];
-        if (g[3] != 0) {
-            double dx = P[0] - g[4], dy = P[1] - g[5], s2 = g[6] * g[6];
-            double e = g[3] * exp(-(dx * dx + dy * dy) / (2 * s2));
-            hx -= e * dx / s2;
-            hy -= e * dy / s2;
-        }
-        double n1 = sqrt(1 + hx * hx + hy * hy), m1 = sqrt(1 + hx * hx);
-        double n[3] = {-hx / n1, -hy / n1, 1 / n1}, t1[3] = {1 / m1, 0, hx / m1};
-        double t2[3] = {n[1] * t1[2] - n[2] * t1[1], n[2] * t1[0] - n[0] * t1[2], n[0] * t1[1] - n[1] * t1[0]};
-        vt[2 * k] = t1[0] * V[0] + t1[1] * V[1] + t1[2] * V[2];
-        vt[2 * k + 1] = t2[0] * V[0] + t2[1] * V[1] + t2[2] * V[2];
-    }
+    double depth[SSMM_NC];
+    SSMM_CONTACT_GAPS(q, v, g, depth, vt);
 }
 
 /* method 0 (symplectic = 1): v first, then q and the sticking u with the new v
