@@ -298,3 +298,15 @@ def plant_to_control(lay: ControlLayout, nq_full: int, x_full):
     jq = [7 + i for i in lay.joint_tau]
     jv = [6 + i for i in lay.joint_tau]
     return np.concatenate([q[:7], q[jq], v[:6], v[jv]])
+
+
+def control_to_plant(lay: ControlLayout, xc, wheel_angles, wheel_rates):
+    """(q, v) of the plant from xc and the wheels' angles and rates (plant_to_control's inverse)."""
+    xc = np.asarray(xc, dtype=float)
+    qj, vj = np.zeros(lay.ntau), np.zeros(lay.ntau)
+    for w, a, r in zip(lay.wheels, wheel_angles, wheel_rates):
+        qj[w.tau_index], vj[w.tau_index] = a, r
+    k = 7 + lay.nj
+    qj[list(lay.joint_tau)] = xc[7:k]
+    vj[list(lay.joint_tau)] = xc[k + 6:]
+    return np.concatenate([xc[:7], qj]), np.concatenate([xc[k:k + 6], vj])

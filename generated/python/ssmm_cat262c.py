@@ -1,6 +1,6 @@
 # generated — do not edit.
 # Produced by ssmm derive (derive/emit/render.py) from template python/model.py.j2.
-# Input hash (model file, derive/ sources, templates): df2359a4736194f6f3cc99363d3a2bf31f25e848197a60754977648fc1a90b4c
+# Input hash (model file, derive/ sources, templates): 33051681faefad3893e8123af5669714f6e3c5ed739755a7c881747a67c193dc
 """Model cat262c in NumPy, vectorised over a leading batch axis.
 
 Every input may be one state (shape (n,)) or a batch (shape (N, n)); outputs

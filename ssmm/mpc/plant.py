@@ -135,11 +135,11 @@ class ModelPlant:
     def _row(self, tau):
         x = self.x
         fn = self.cm.wheel_loads(x, self.ground)
-        q = np.concatenate([x[:7], self.wheel_angles, x[7:8]])
-        v = np.concatenate([x[8:14], self.wheel_rates, x[14:15]])
+        q, v = ctl.control_to_plant(self.cm.layout, x, self.wheel_angles, self.wheel_rates)
         xd = np.asarray(self.cm.f(x, tau, self.task.payload, self.fext, self.cm.gravity, self.ground)[0]).ravel()
         R = np.array(sv.quat_to_rot(*x[3:7]), dtype=float)
-        imu = xd[11:14] + np.cross(x[8:11], x[11:14]) - R.T @ self.cm.gravity
+        iw, iv = self.cm.ix["wx"], self.cm.ix["vx"]
+        imu = xd[iv:iv + 3] + np.cross(x[iw:iw + 3], x[iv:iv + 3]) - R.T @ self.cm.gravity
         fnb = np.concatenate([[0.0], fn, [0.0]])
         return np.concatenate([[self.t], q, v, tau, imu, fnb])
 
@@ -159,7 +159,8 @@ class ModelPlant:
 
     def _wheels(self, dt):
         for i, wh in enumerate(self.cm.layout.wheels):
-            vh = self.x[11:14] + np.cross(self.x[8:11], wh.hub)
+            iw, iv = self.cm.ix["wx"], self.cm.ix["vx"]
+            vh = self.x[iv:iv + 3] + np.cross(self.x[iw:iw + 3], wh.hub)
             self.wheel_rates[i] = vh[0] / wh.radius
         self.wheel_angles += self.wheel_rates * dt
 
