@@ -28,8 +28,9 @@ regenerate: setup
 check: setup
 	$(SSMM) check --model $(MODEL)
 
+## both cores: the suite is ~15 min serial, ~8 min on two workers (tests are independent)
 test: setup
-	$(PY) -m pytest
+	$(PY) -m pytest -n auto
 
 bench: setup
 	$(PY) bench/bench_derive.py
