@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import sympy as sp
 
+from . import geometry as geometry_lib
 from . import inertia as inertia_lib
 from . import spatial as sv
 
@@ -33,9 +34,9 @@ TOP_KEYS = {"name", "parameters", "gravity", "contact", "body", "effects", "payl
 CONTACT_KEYS = {"stiffness", "damping", "friction", "wheel_points", "wheel_contact"}
 CONTACT_DEFAULTS = {"stiffness": 6.89e9, "damping": 1.0e3, "friction": 0.8}   # paper section 1; mu: ours
 BODY_KEYS = {"name", "parent", "joint", "axis", "origin", "rotation", "mass", "com",
-             "inertia", "idealised", "contact", "enabled"}
+             "inertia", "idealised", "contact", "enabled", "geometry"}
 JOINTS = {"free", "revolute"}
-AXES = {"x": 0, "y": 1, "z": 2}
+AXES = geometry_lib.AXES             # axis name -> index (joint axes, shape axes)
 # plausibility limits (SI units): a value beyond them is a typo, not a machine
 LIMITS = {"parameter": (1e13, "SI units"), "mass": (1e6, "kg"), "length": (1e3, "m"),
           "inertia": (1e9, "kg m^2"), "stiffness": (1e13, "N/m^1.5"), "damping": (1e13, "N s/m^1.5"),
@@ -80,6 +81,7 @@ class Body:
     contact_points: tuple           # contact points in the body frame (tuples of exprs)
     contact_kind: str               # "none", "box_corners", "rim", "points"
     rim_radius: sp.Expr | None = None   # for contact_kind == "rim"
+    geometry: tuple = ()            # visual/collision shapes (derive/geometry.py); not in the dynamics
 
 
 @dataclass(frozen=True)
@@ -416,9 +418,13 @@ def load_model(path: str | Path | None = None) -> Model:
         ckind, pts, radius = _contact_points(ctx, f"{where}.contact", b.get("contact"), wheel_points)
         if ckind == "rim" and axis is None:
             ctx.fail(f"{where}.contact", "a rim contact needs a revolute joint (its axis is the wheel axis)")
+        if "geometry" in b:
+            shapes = geometry_lib.parse(ctx, f"{where}.geometry", b["geometry"], com, axis, _rotation)
+        else:
+            shapes = geometry_lib.from_inertia(ctx, f"{where}.inertia", b["inertia"], com, axis)
         index[bname] = len(bodies)
         bodies.append(Body(bname, parent, Joint(kind, axis), origin, rotation, mass, com, I,
-                           idealised, pts, ckind, radius))
+                           idealised, pts, ckind, radius, shapes))
 
     payload = _payload(ctx, doc.get("payload"), index)
 

@@ -2,14 +2,20 @@
 
 Root link ``base`` (the floating base: URDF has no free joint, loaders add it);
 one joint per body, named after the body (``wheel_fl`` ... ``arm``); each link
-frame is its joint frame, inertial data at the centre of mass.
+frame is its joint frame, inertial data at the centre of mass.  Every shape of a
+body (derive/geometry.py: box base, cylinder wheels, box arm, or a mesh the model
+file names) is written twice, as ``<visual>`` and as ``<collision>``, so that
+RViz, meshcat (Pinocchio's geometry models) and MuJoCo's URDF importer show it.
 """
 from __future__ import annotations
 
-import math
+import os
+from pathlib import Path
 
 import numpy as np
 
+from .geometry import numeric as numeric_geometry
+from .geometry import rpy as _rpy
 from .model import Model, build_tree
 
 
@@ -17,20 +23,55 @@ def link_name(model: Model, i: int) -> str:
     return "base" if i == 0 else f"{model.bodies[i].name}_link"
 
 
-def _rpy(R: np.ndarray) -> tuple[float, float, float]:
-    """Roll-pitch-yaw (URDF: R = Rz(y) Ry(p) Rx(r)) of a rotation matrix."""
-    pitch = math.atan2(-R[2, 0], math.hypot(R[0, 0], R[1, 0]))
-    if abs(math.cos(pitch)) < 1e-12:
-        return math.atan2(-R[1, 2], R[1, 1]), pitch, 0.0
-    return math.atan2(R[2, 1], R[2, 2]), pitch, math.atan2(R[1, 0], R[0, 0])
-
-
 def _f(x: float) -> str:
-    return repr(float(x))
+    return repr(float(x) + 0.0)      # + 0.0: no "-0.0"
 
 
-def to_urdf(model: Model, values: dict | None = None) -> str:
+def _shape_xml(shape: dict, mesh_base: Path | None) -> str:
+    k, s = shape["kind"], shape["size"]
+    if k == "box":
+        return f'<box size="{_f(s[0])} {_f(s[1])} {_f(s[2])}"/>'
+    if k == "cylinder":
+        return f'<cylinder radius="{_f(s[0])}" length="{_f(s[1])}"/>'
+    if k == "sphere":
+        return f'<sphere radius="{_f(s[0])}"/>'
+    path = Path(shape["mesh"])
+    name = os.path.relpath(path, mesh_base) if mesh_base is not None else str(path)
+    sc = shape["scale"]
+    return f'<mesh filename="{name}" scale="{_f(sc[0])} {_f(sc[1])} {_f(sc[2])}"/>'
+
+
+# drawing colours: tyres dark, the rest in the machine's yellow
+MATERIALS = {"tyre": "0.12 0.12 0.12 1.0", "body": "0.93 0.69 0.13 1.0"}
+
+
+def _material(shape: dict) -> str:
+    name = "tyre" if shape["kind"] == "cylinder" else "body"
+    return f'<material name="{name}"><color rgba="{MATERIALS[name]}"/></material>'
+
+
+def _geometry_xml(model: Model, shapes: list, i: int, mesh_base: Path | None) -> list[str]:
+    out = []
+    for k, shape in enumerate(shapes):
+        x, r = shape["xyz"], shape["rpy"]
+        origin = (f'<origin xyz="{_f(x[0])} {_f(x[1])} {_f(x[2])}" '
+                  f'rpy="{_f(r[0])} {_f(r[1])} {_f(r[2])}"/>')
+        geom = _shape_xml(shape, mesh_base)
+        name = model.bodies[i].name + (f"_{k}" if len(shapes) > 1 else "")
+        out += [f'    <visual name="{name}">', f'      {origin}', f'      <geometry>{geom}</geometry>',
+                f'      {_material(shape)}',
+                '    </visual>',
+                f'    <collision name="{name}">', f'      {origin}', f'      <geometry>{geom}</geometry>',
+                '    </collision>']
+    return out
+
+
+def to_urdf(model: Model, values: dict | None = None, mesh_base: Path | str | None = None) -> str:
+    """URDF text; mesh file names are written relative to ``mesh_base`` (the folder of
+    the URDF file) when given, else as absolute paths."""
     tree = build_tree(model, values=values)
+    shapes = numeric_geometry(model, values)
+    mesh_base = Path(mesh_base).resolve() if mesh_base is not None else None
     out = ['<?xml version="1.0"?>', f'<robot name="{model.name}">']
     for i, body in enumerate(model.bodies):
         I = tree.I[i]
@@ -42,7 +83,9 @@ def to_urdf(model: Model, values: dict | None = None) -> str:
                 f'      <mass value="{_f(m)}"/>',
                 f'      <inertia ixx="{_f(Ic[0, 0])}" ixy="{_f(Ic[0, 1])}" ixz="{_f(Ic[0, 2])}" '
                 f'iyy="{_f(Ic[1, 1])}" iyz="{_f(Ic[1, 2])}" izz="{_f(Ic[2, 2])}"/>',
-                '    </inertial>', '  </link>']
+                '    </inertial>']
+        out += _geometry_xml(model, shapes[i], i, mesh_base)
+        out.append('  </link>')
     for i, body in enumerate(model.bodies):
         if i == 0:
             continue

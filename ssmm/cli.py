@@ -18,7 +18,7 @@ def _model(args):
 def cmd_urdf(args) -> int:
     from derive.urdf import to_urdf
     from .io import write_atomic
-    text = to_urdf(_model(args))
+    text = to_urdf(_model(args), mesh_base=Path(args.out).parent if args.out else None)
     if args.out:
         write_atomic(Path(args.out), text)
     else:

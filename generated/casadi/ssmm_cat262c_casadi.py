@@ -1,6 +1,6 @@
 # generated — do not edit.
 # Produced by ssmm derive (derive/emit/render.py) from template casadi/model.py.j2.
-# Input hash (model file, derive/ sources, templates): 33051681faefad3893e8123af5669714f6e3c5ed739755a7c881747a67c193dc
+# Input hash (model file, derive/ sources, templates): ff4fac5bd4dbbac41b295fed3fe0f06a95f7a2c38cf035c9e97a05d395914562
 """Model cat262c as CasADi SX functions (differentiable, serialisable).
 
 Each builder returns a ``casadi.Function`` with named inputs and outputs.
