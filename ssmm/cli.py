@@ -122,6 +122,10 @@ def build_parser() -> argparse.ArgumentParser:
     add_mpc(sub, add)
     from .data.cli import add_parser as add_data   # residual, identify (issue 5)
     add_data(sub, add)
+    from .bag.cli import add_parser as add_bag      # bag export, bag import
+    add_bag(sub, add)
+    from .view.cli import add_parser as add_view
+    add_view(sub, add)
     from .cache import add_parser as add_cache
     add_cache(sub, add)
     add("check-paper", cmd_check_paper, "print the check of the paper's closed forms "
@@ -162,7 +166,7 @@ def main(argv=None) -> int:
 
 
 # output options that name a file (all other --out / --report / --plot name folders)
-FILE_OUTPUTS = {("urdf", "out"), ("simulate", "out"), ("mjcf", "out")}
+FILE_OUTPUTS = {("urdf", "out"), ("simulate", "out"), ("mjcf", "out"), ("bag import", "out"), ("view", "out")}
 
 
 def check_outputs(args):

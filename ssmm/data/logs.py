@@ -125,15 +125,28 @@ def read_meta(path: Path) -> dict:
     return meta
 
 
-def read_log(path, min_samples: int = MIN_SAMPLES) -> Log:
-    """Read and validate a measured log; raise LogError on the first problem."""
+def read_log(path, min_samples: int = MIN_SAMPLES, topic_map=None) -> Log:
+    """Read and validate a measured log; raise LogError on the first problem.  A ROS 2 bag
+    (or any log given with a `topic_map`) is imported in memory first (ssmm/bag/source.py)."""
+    from ..bag.read import is_bag
     path = Path(path)
+    if topic_map is not None or is_bag(path):
+        from ..bag.source import bag_log_text
+        text, meta, summary = bag_log_text(path, topic_map)
+        log = parse_log(path, text, min_samples, meta or read_meta(path))
+        log.notices[:0] = summary
+        return log
     if not path.is_file():
         _fail(path, "no such log file")
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         _fail(path, f"cannot read ({exc.__class__.__name__})")
+    return parse_log(path, text, min_samples, read_meta(path))
+
+
+def parse_log(path: Path, text: str, min_samples: int, meta: dict) -> Log:
+    """Validate the CSV text of a log read from `path` (named in every message)."""
     lines = text.splitlines()
     if not lines or not lines[0].strip():
         _fail(path, "empty file (expected a header row)")
@@ -208,7 +221,6 @@ def read_log(path, min_samples: int = MIN_SAMPLES) -> Log:
     v = np.stack([cols[c] for c in STATE_COLUMNS[8:14] + STATE_COLUMNS[19:24]], axis=1)
     tau = np.stack([cols[c] for c in STATE_COLUMNS[24:29]], axis=1)
     acc = np.stack([cols[c] for c in IMU_COLUMNS], axis=1) if have_imu else None
-    meta = read_meta(path)
     odd = sorted(set(meta) - META_KEYS)
     if odd:
         notices.append(f"{path.name}: sidecar keys not used: {', '.join(odd)}")

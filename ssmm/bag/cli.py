@@ -1,0 +1,74 @@
+"""``ssmm bag export`` and ``ssmm bag import``: logs as ROS 2 bags and back."""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from .errors import BagError
+
+
+def add_parser(sub, add=None):
+    b = sub.add_parser("bag", help="ROS 2 bags: export a log as a bag, import a bag as a log")
+    bsub = b.add_subparsers(dest="bag_command", required=True)
+    e = bsub.add_parser("export", help="write a log (CSV) as a ROS 2 bag of standard messages")
+    e.add_argument("log", help="log (CSV, the measured-log schema; README 'Measured logs')")
+    e.add_argument("--out", required=True, help="bag folder to write (replaced when it is a bag)")
+    e.add_argument("--storage", default="mcap", help="mcap (default) or sqlite3")
+    e.add_argument("--json", action="store_true", help="print the summary as JSON")
+    e.set_defaults(func=cmd_export, command="bag export")
+    i = bsub.add_parser("import", help="read a ROS 2 bag through a topic map into a log (CSV)")
+    i.add_argument("bag", help="bag: a folder with metadata.yaml, a .mcap or a .db3 file")
+    i.add_argument("--map", default=None, help="topic map (TOML; default: ssmm/bag/default_map.toml, "
+                   "the topics `ssmm bag export` writes)")
+    i.add_argument("--out", required=True, help="log to write (CSV; a sidecar LOG.json when the bag "
+                   "carries metadata)")
+    i.add_argument("--rate", type=float, default=None, help="output rate [Hz] (default: the map's "
+                   "[clock] rate, else the pose topic's median rate)")
+    i.add_argument("--json", action="store_true", help="print the import report as JSON")
+    i.set_defaults(func=cmd_import, command="bag import")
+
+
+def cmd_export(args) -> int:
+    from .export import export_bag
+    s = export_bag(Path(args.log), Path(args.out), args.storage)
+    if args.json:
+        print(json.dumps(s, sort_keys=True))
+    else:
+        print(f"{s['bag']}: {s['messages']} messages over {s['duration']:.6g} s ({s['storage']}): "
+              + ", ".join(f"{t} ({typ})" for t, typ in s["topics"].items()))
+    return 0
+
+
+def cmd_import(args) -> int:
+    from dataclasses import replace
+
+    from ..data.logs import parse_log
+    from ..io import Transaction
+    from .importer import import_bag, summary_lines
+    from .topic_map import load_map
+    tmap = load_map(args.map)
+    if args.rate is not None:
+        if not (math.isfinite(args.rate) and args.rate > 0):
+            raise BagError(f"--rate: expected a rate > 0 in Hz, got {args.rate!r}")
+        tmap = replace(tmap, rate=float(args.rate))
+    out = Path(args.out)
+    bag = import_bag(Path(args.bag), tmap)
+    text = bag.csv_text()
+    log = parse_log(Path(args.bag), text, 0, bag.meta)       # the reader's checks, before writing
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tx = Transaction(out.parent)
+    tx.stage(out, text)
+    if bag.meta:
+        tx.stage(out.with_suffix(".json"), json.dumps(bag.meta, indent=2, sort_keys=True) + "\n")
+    tx.commit()
+    report = dict(bag.report, out=str(out), notices=log.notices)
+    if args.json:
+        print(json.dumps(report, sort_keys=True))
+        return 0
+    print(f"{out}: " + summary_lines(report)[0])
+    for line in summary_lines(report)[1:]:
+        print(f"  {line}")
+    for n in log.notices:
+        print(f"  note: {n}")
+    return 0

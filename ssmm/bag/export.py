@@ -1,0 +1,130 @@
+"""``ssmm bag export``: a log (CSV, ssmm/data/logs.py) as a ROS 2 bag of standard messages.
+
+Topics and conventions are the default map's (default_map.toml):
+
+* nav_msgs/msg/Odometry: pose of F1 (the base frame, URDF link ``base``) in ``odom``; the
+  quaternion (qw, qx, qy, qz) of the log, F1 -> world, becomes ROS's (x, y, z, w) = (qx, qy,
+  qz, qw), both Hamilton (derive/spatial.py ``quat_to_rot``); twist in the child frame F1
+  (REP-105), exactly the log's body velocities (wx.., vx..).
+* sensor_msgs/msg/JointState: the URDF's joint names ``wheel_fl`` .. ``arm``, angles, rates,
+  applied torques (efforts).
+* sensor_msgs/msg/Imu (when the log has acc_*): specific force as linear_acceleration
+  (REP-145: an accelerometer at rest reads +g up), angular_velocity = the log's w,
+  orientation marked unknown (covariance[0] = -1).
+
+Every message is stamped with the log's time (header.stamp and the bag's record time).
+The simulator's fn_* columns have no standard message and are not exported.  The log's
+sidecar metadata (payload, ground, ...) travels as ``custom_data["ssmm.meta"]`` (JSON).
+The bag folder is written beside its target and renamed into place: an error leaves
+nothing behind, and a bag already at the target is replaced only when complete.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import uuid
+from pathlib import Path
+
+import numpy as np
+
+from . import messages
+from .errors import BagError
+from .topic_map import LOG_JOINTS, load_map
+
+STORAGES = ("mcap", "sqlite3")
+WORLD_FRAME, BODY_FRAME = "odom", "base"
+META_KEY = "ssmm.meta"
+
+
+def read_table(path: Path) -> tuple[dict, dict]:
+    """(columns name -> values, sidecar metadata) of a validated log, every row kept as written
+    (the reader's validation, then the raw numbers: no renormalised quaternion, gaps kept)."""
+    from ..data.logs import IMU_COLUMNS, read_log
+    from ..sim.log import read_log as raw_columns
+    log = read_log(path)
+    cols = raw_columns(path)
+    if "acc_x" not in cols:
+        for c in IMU_COLUMNS:
+            cols.pop(c, None)
+    return cols, log.meta
+
+
+def export_bag(log_path: Path | str, out: Path | str, storage: str = "mcap") -> dict:
+    """Write the bag; returns a summary (topics, message counts, storage)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    if storage not in STORAGES:
+        raise BagError(f"--storage: expected one of {', '.join(STORAGES)}, got {storage!r}")
+    log_path, out = Path(log_path), Path(out)
+    if out.exists() and not (out / "metadata.yaml").is_file():
+        raise BagError(f"--out: {out}: exists and is not a ROS 2 bag (no metadata.yaml); not replacing it")
+    cols, meta = read_table(log_path)
+    tmap = load_map()
+    ns = messages.to_ns(cols["t"], str(log_path))
+    sec, nsec = messages.split_stamp(ns)
+    store = messages.typestore()
+    streams = _streams(store, cols, tmap, sec, nsec)
+
+    # written inside a hidden folder beside the target, under its final name (the bag's
+    # metadata names its storage file after the folder)
+    tmp = out.with_name(f".{out.name}.tmp-{uuid.uuid4().hex[:8]}")
+    tmp.mkdir()
+    try:
+        writer = Writer(tmp / out.name, version=Writer.VERSION_LATEST,
+                        storage_plugin=StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3)
+        if meta:
+            writer.set_custom_data(META_KEY, json.dumps(meta, sort_keys=True))
+        with writer:
+            conns = [writer.add_connection(topic, typ, typestore=store) for topic, typ, _ in streams]
+            stamps = ns.tolist()
+            # messages in time order, the order a recorder writes them
+            for k, stamp in enumerate(stamps):
+                for conn, (_, _, rows) in zip(conns, streams):
+                    writer.write(conn, stamp, rows[k].tobytes())
+        _replace_dir(tmp / out.name, out)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return {"bag": str(out), "storage": storage, "messages": len(ns) * len(streams),
+            "topics": {topic: typ for topic, typ, _ in streams}, "duration": float(cols["t"][-1] - cols["t"][0])}
+
+
+def _streams(store, cols, tmap, sec, nsec):
+    stamp = {"sec": sec, "nanosec": nsec}
+    odo = messages.odometry_template(store, WORLD_FRAME, BODY_FRAME)
+    odo_rows = odo.fill({**stamp, "px": cols["x"], "py": cols["y"], "pz": cols["z"],
+                         "qx": cols["qx"], "qy": cols["qy"], "qz": cols["qz"], "qw": cols["qw"],
+                         "vx": cols["vx"], "vy": cols["vy"], "vz": cols["vz"],
+                         "wx": cols["wx"], "wy": cols["wy"], "wz": cols["wz"]})
+    names = [tmap.joint_names[j] for j in LOG_JOINTS]
+    js = messages.joint_state_template(store, BODY_FRAME, names)
+    js_cols = dict(stamp)
+    for i, j in enumerate(LOG_JOINTS):
+        js_cols[f"position{i}"] = cols[f"q_{j}"]
+        js_cols[f"velocity{i}"] = cols[f"dq_{j}"]
+        js_cols[f"effort{i}"] = cols[f"tau_{j}"]
+    streams = [(tmap.pose.topic, tmap.pose.type, odo_rows),
+               (tmap.joints.topic, tmap.joints.type, js.fill(js_cols))]
+    if "acc_x" in cols and tmap.imu is not None:
+        imu = messages.imu_template(store, BODY_FRAME)
+        streams.append((tmap.imu.topic, tmap.imu.type, imu.fill(
+            {**stamp, "wx": cols["wx"], "wy": cols["wy"], "wz": cols["wz"],
+             "ax": cols["acc_x"], "ay": cols["acc_y"], "az": cols["acc_z"]})))
+    return streams
+
+
+def _replace_dir(new: Path, target: Path):
+    """Rename the finished bag folder over `target` (a previous bag is moved aside first and
+    removed after; for the instant between the two renames the target is absent)."""
+    old = None
+    if target.exists():
+        old = target.with_name(f".{target.name}.old-{uuid.uuid4().hex[:8]}")
+        os.rename(target, old)
+    try:
+        os.rename(new, target)
+    except BaseException:
+        if old is not None:
+            os.rename(old, target)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)

@@ -1,0 +1,96 @@
+"""``ssmm bag import``: a ROS 2 bag, through its topic map, as a measured log.
+
+``import_bag(path, tmap)`` -> BagLog: the log's columns (ssmm/data/logs.py: STATE_COLUMNS,
+plus the IMU columns when the map has [imu]), the table on a uniform grid
+(ssmm/bag/resample.py), the faults report and the metadata the bag carries.  Frames: the
+quaternion (x, y, z, w) becomes the log's (qw, qx, qy, qz); a twist the map declares in the
+world frame is rotated into F1 with the resampled attitude (v_F1 = Rᵀ v_world,
+derive/spatial.py ``quat_to_rot``: R maps F1 coordinates to world coordinates).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..data.logs import IMU_COLUMNS, STATE_COLUMNS
+from .errors import BagError
+from .messages import to_seconds
+from .read import read_streams
+from .resample import faults, resample
+from .topic_map import LOG_JOINTS, TopicMap
+
+
+@dataclass
+class BagLog:
+    columns: list
+    table: np.ndarray                  # (M, len(columns))
+    report: dict
+    meta: dict
+
+    def csv_text(self) -> str:
+        from ..sim.log import format_csv
+        return format_csv(self.columns, self.table)
+
+
+def _to_body(quat_xyzw: np.ndarray, vec_world: np.ndarray) -> np.ndarray:
+    from derive.spatial import quat_to_rot
+    x, y, z, w = quat_xyzw.T
+    R = np.asarray(quat_to_rot(w, x, y, z), dtype=float)          # (3, 3, M): F1 -> world
+    return np.einsum("jim,mj->mi", R, vec_world)                   # Rᵀ v
+
+
+def import_bag(path: Path | str, tmap: TopicMap) -> BagLog:
+    path = Path(path)
+    streams, meta = read_streams(path, tmap)
+    g, res = resample(streams, tmap.rate, str(path))
+    if len(g) < 2:
+        raise BagError(f"{path}: fewer than 2 samples where all topics have data outside gaps")
+    quat = res["pose"]["orientation"]
+    ang, lin = res["twist"]["angular"], res["twist"]["linear"]
+    if tmap.twist_frame == "world":
+        ang, lin = _to_body(quat, ang), _to_body(quat, lin)
+    j = res["joints"]
+    cols = {"t": to_seconds(g)}
+    cols.update(zip(("x", "y", "z"), res["pose"]["position"].T))
+    cols.update(zip(("qx", "qy", "qz", "qw"), quat.T))
+    cols.update(zip(("wx", "wy", "wz"), ang.T))
+    cols.update(zip(("vx", "vy", "vz"), lin.T))
+    for k, name in enumerate(LOG_JOINTS):
+        cols[f"q_{name}"] = j["position"][:, k]
+        cols[f"dq_{name}"] = j["velocity"][:, k]
+        cols[f"tau_{name}"] = j["effort"][:, k]
+    names = list(STATE_COLUMNS)
+    if "imu" in res:
+        cols.update(zip(IMU_COLUMNS, res["imu"]["specific_force"].T))
+        names += IMU_COLUMNS
+    table = np.column_stack([cols[c] for c in names]) if len(g) else np.zeros((0, len(names)))
+    report = {"bag": str(path), "map": str(tmap.path), "samples": int(len(g)),
+              "rate": float(1e9 / np.median(np.diff(g))) if len(g) > 1 else 0.0,
+              "start": float(cols["t"][0]) if len(g) else None, "stop": float(cols["t"][-1]) if len(g) else None,
+              "streams": [faults(table_name, s) for table_name, s in streams.items()]}
+    return BagLog(names, table, report, meta)
+
+
+def summary_lines(report: dict) -> list[str]:
+    """One line each: the log written, dropped messages, gaps, clock jumps."""
+    st = report["streams"]
+    topics = {}
+    for s in st:                       # a topic serving two tables (pose and twist) counts once
+        topics.setdefault(s["topic"], s)
+    sources = ", ".join(f"{t} ({s['messages']} msgs, {s['rate']:.4g} Hz)" for t, s in topics.items())
+    lines = [f"{report['samples']} samples at {report['rate']:.6g} Hz, t = {report['start']} .. {report['stop']} s, "
+             f"from {sources}"]
+    drops = [(t, s) for t, s in topics.items() if s["dropped"]]
+    lines.append("dropped messages: " + ("; ".join(f"{t}: {s['dropped']} in {s['holes']} hole(s), interpolated"
+                                                    for t, s in drops) if drops else "none"))
+    gaps = [(t, g) for t, s in topics.items() for g in s["gaps"]]
+    lines.append("gaps: " + (f"{len(gaps)} (" + "; ".join(f"{t}: {g['length']:.3g} s at t = {g['at']:.6g} s"
+                                                           for t, g in gaps[:3])
+                             + ("; ..." if len(gaps) > 3 else "") + "), left out of the log" if gaps else "none"))
+    jumps = [(t, j) for t, s in topics.items() for j in s["clock_jumps"]]
+    lines.append("clock jumps: " + (f"{len(jumps)} (" + "; ".join(f"{t}: {j['jump']:+.3g} s at t = {j['at']:.6g} s"
+                                                                  for t, j in jumps[:3])
+                                    + ("; ..." if len(jumps) > 3 else "") + ")" if jumps else "none"))
+    return lines

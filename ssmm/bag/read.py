@@ -1,0 +1,194 @@
+"""Read the streams a topic map names from a ROS 2 bag (folder, .mcap or .db3 file).
+
+``read_streams(path, tmap)`` -> {table: Samples}: per map table (pose, twist, joints, imu)
+the stamps (integer ns, from the map's clock) and the record times of its topic's messages,
+and per field role an (N, k) array in SI units (the map's unit factors applied).  Any
+problem is a ``BagError`` naming the bag, the topic, the message and the map field: a
+missing topic, a topic of another message type, a field path the type lacks, a joint the
+messages do not name, stamps that do not increase, a bag without messages, a file that
+cannot be read (truncated or damaged).  Messages are decoded with the bag's own type
+definitions (rosbags), so a bag of any tool and distribution reads.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import BagError
+from .topic_map import LOG_JOINTS, Stream, TopicMap
+
+BAG_SUFFIXES = (".mcap", ".db3")
+VECTOR = ("x", "y", "z")
+QUATERNION = ("x", "y", "z", "w")          # ROS order (geometry_msgs/Quaternion)
+
+
+def is_bag(path: Path | str) -> bool:
+    p = Path(path)
+    return (p.is_dir() and (p / "metadata.yaml").is_file()) or p.suffix in BAG_SUFFIXES
+
+
+@dataclass
+class Samples:
+    topic: str
+    stamp: np.ndarray                      # int64 ns, the map's clock
+    receive: np.ndarray                    # int64 ns, the bag's record time
+    header: np.ndarray | None              # int64 ns, header.stamp where the type has one
+    values: dict = field(default_factory=dict)   # role -> (N, k) float
+
+
+def bag_meta(path: Path) -> dict:
+    """The log metadata ``ssmm bag export`` stored in the bag folder's custom_data, if any."""
+    from .export import META_KEY
+    meta_file = path / "metadata.yaml"
+    if not meta_file.is_file():
+        return {}
+    from ruamel.yaml import YAML
+    try:
+        doc = YAML(typ="safe").load(meta_file.read_text(encoding="utf-8"))
+        custom = (doc.get("rosbag2_bagfile_information") or {}).get("custom_data") or {}
+        return json.loads(custom[META_KEY]) if META_KEY in custom else {}
+    except Exception as exc:    # the YAML or JSON is damaged
+        raise BagError(f"{meta_file}: cannot read the bag's metadata ({exc.__class__.__name__})") from None
+
+
+def _resolve(msg, path: str):
+    obj = msg
+    for part in path.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def _fields_of(obj) -> list[str]:
+    return [f for f in getattr(obj, "__dataclass_fields__", {}) if not f.startswith("__")]
+
+
+def _check_path(tmap: TopicMap, s: Stream, role: str, msg):
+    obj = msg
+    for part in s.fields[role].split("."):
+        if not hasattr(obj, part) or part.startswith("__"):
+            have = ", ".join(_fields_of(obj)) or "none"
+            raise BagError(f"{tmap.where(s.table, role)}: {s.fields[role]!r} is not a field path of {s.type} "
+                           f"(no {part!r}; fields there: {have})")
+        obj = getattr(obj, part)
+    want = {"position": VECTOR, "linear": VECTOR, "angular": VECTOR, "specific_force": VECTOR,
+            "orientation": QUATERNION}.get(role) if s.table != "joints" else None
+    if want and not all(hasattr(obj, c) for c in want):
+        raise BagError(f"{tmap.where(s.table, role)}: {s.fields[role]!r} of {s.type} has no fields "
+                       f"{', '.join(want)}")
+
+
+def read_streams(path: Path | str, tmap: TopicMap) -> tuple[dict, dict]:
+    """({table: Samples}, log metadata stored in the bag)."""
+    from rosbags.highlevel import AnyReader
+
+    from .messages import typestore
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f"{path}: no such bag")
+    if not is_bag(path):
+        raise BagError(f"{path}: not a ROS 2 bag (a folder with metadata.yaml, a .mcap or a .db3 file)")
+    meta = bag_meta(path) if path.is_dir() else {}
+    try:
+        reader = AnyReader([path], default_typestore=typestore())
+        reader.open()
+    except Exception as exc:            # rosbags' reader and storage errors, damaged files
+        raise BagError(f"{path}: cannot read the bag ({_why(exc)}); truncated or damaged?") from None
+    try:
+        return _read(path, reader, tmap), meta
+    finally:
+        reader.close()
+
+
+def _why(exc) -> str:
+    text = " ".join(str(exc).split()) or exc.__class__.__name__
+    return text if len(text) < 200 else text[:200] + "..."
+
+
+def _read(path: Path, reader, tmap: TopicMap) -> dict:
+    by_topic = {}
+    for c in reader.connections:
+        by_topic.setdefault(c.topic, []).append(c)
+    if not by_topic or not any(c.msgcount for c in reader.connections):
+        raise BagError(f"{path}: the bag has no messages")
+    for s in tmap.streams():
+        if s.topic not in by_topic:
+            raise BagError(f"{path}: topic {s.topic!r} ({tmap.where(s.table, 'topic')}) is not in the bag "
+                           f"(topics: {', '.join(sorted(by_topic))})")
+        types = sorted({c.msgtype for c in by_topic[s.topic]})
+        if types != [s.type]:
+            raise BagError(f"{path}: topic {s.topic!r} carries {', '.join(types)}, the map "
+                           f"({tmap.where(s.table, 'type')}) expects {s.type}")
+    topics = sorted({s.topic for s in tmap.streams()})
+    conns = [c for t in topics for c in by_topic[t]]
+    raw = {t: [] for t in topics}
+    try:
+        for conn, ts, data in reader.messages(connections=conns):
+            raw[conn.topic].append((ts, reader.deserialize(data, conn.msgtype)))
+    except Exception as exc:
+        raise BagError(f"{path}: cannot read the messages ({_why(exc)}); truncated or damaged?") from None
+    out = {}
+    for s in tmap.streams():
+        msgs = raw[s.topic]
+        if not msgs:
+            raise BagError(f"{path}: topic {s.topic!r} ({tmap.where(s.table, 'topic')}) has no messages")
+        out[s.table] = _samples(path, tmap, s, msgs)
+    return out
+
+
+def _samples(path, tmap: TopicMap, s: Stream, msgs) -> Samples:
+    first = msgs[0][1]
+    for role in s.fields:
+        _check_path(tmap, s, role, first)
+    receive = np.array([ts for ts, _ in msgs], dtype=np.int64)
+    header = None
+    if hasattr(first, "header") and hasattr(first.header, "stamp"):
+        header = np.array([m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec for _, m in msgs], dtype=np.int64)
+    if tmap.stamp == "header" and header is None:
+        raise BagError(f"{tmap.where('clock', 'stamp')}: 'header', but {s.type} on {s.topic!r} has no header "
+                       "(use stamp = \"receive\")")
+    stamp = header if tmap.stamp == "header" else receive
+    bad = np.flatnonzero(np.diff(stamp) <= 0)
+    if bad.size:
+        k = int(bad[0]) + 1
+        raise BagError(f"{path}: topic {s.topic!r}: message {k}: {tmap.stamp} stamp {stamp[k] / 1e9:.9f} s is "
+                       f"not after the previous message's {stamp[k - 1] / 1e9:.9f} s (stamps must increase)")
+    values = _joint_values(path, tmap, s, msgs) if s.table == "joints" else {
+        role: np.array([[getattr(_resolve(m, p), c) for c in (QUATERNION if role == "orientation" else VECTOR)]
+                        for _, m in msgs], dtype=float) * s.scales.get(role, 1.0)
+        for role, p in s.fields.items()}
+    for role, v in values.items():
+        bad = ~np.isfinite(v).all(axis=1)
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise BagError(f"{path}: topic {s.topic!r}: message {k} (t = {stamp[k] / 1e9:.9f} s): "
+                           f"{s.fields[role]} is not finite")
+    return Samples(s.topic, stamp, receive, header, values)
+
+
+def _joint_values(path, tmap: TopicMap, s: Stream, msgs) -> dict:
+    """position/velocity/effort (N, 5) in the log's joint order, matched by name per message
+    (a message may list its joints in any order, and more joints than the map names)."""
+    wanted = [tmap.joint_names[j] for j in LOG_JOINTS]
+    index_of = {}
+    out = {r: np.empty((len(msgs), len(LOG_JOINTS))) for r in ("position", "velocity", "effort")}
+    for k, (_, m) in enumerate(msgs):
+        names = tuple(_resolve(m, s.fields["names"]))
+        idx = index_of.get(names)
+        if idx is None:
+            pos = {n: i for i, n in enumerate(names)}
+            for j, n in zip(LOG_JOINTS, wanted):
+                if n not in pos:
+                    raise BagError(f"{path}: topic {s.topic!r}: message {k}: joint {n!r} "
+                                   f"({tmap.where('joints.map', j)}) is not among its joint names "
+                                   f"({', '.join(repr(x) for x in names) or 'none'})")
+            idx = index_of[names] = np.array([pos[n] for n in wanted])
+        for role in out:
+            arr = np.asarray(_resolve(m, s.fields[role]), dtype=float)
+            if arr.shape != (len(names),):
+                raise BagError(f"{path}: topic {s.topic!r}: message {k}: {s.fields[role]} has {arr.size} "
+                               f"value(s) for {len(names)} joint name(s) ({tmap.where('joints', role)})")
+            out[role][k] = arr[idx] * s.scales[role]
+    return out

@@ -1,0 +1,167 @@
+"""Topic maps: which topics, message types, field paths, frames and units of a ROS 2 bag
+give the columns of a measured log (ssmm/data/logs.py).
+
+A map is a TOML file; ``default_map.toml`` beside this module documents every table and key
+and matches what ``ssmm bag export`` writes.  ``load_map(path)`` validates it and raises
+``BagError`` with one line naming the file, table and key.
+"""
+from __future__ import annotations
+
+import difflib
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .errors import BagError
+
+DEFAULT_MAP = Path(__file__).with_name("default_map.toml")
+
+LOG_JOINTS = ("fl", "fr", "rl", "rr", "arm")          # column suffixes of the log schema
+LENGTH_UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
+ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
+EFFORT_UNITS = {"N m": 1.0, "kN m": 1e3}
+ACCELERATION_UNITS = {"m/s^2": 1.0, "g": 9.80665}       # standard gravity (ISO 80000-3)
+STAMPS = ("header", "receive")
+FRAMES = ("body", "world")
+
+_TYPE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*/msg/[A-Z][A-Za-z0-9]*$")
+_PATH = re.compile(r"^[a-z_][a-z0-9_]*(\.[a-z_][a-z0-9_]*)*$")
+
+
+@dataclass(frozen=True)
+class Stream:
+    """One table of the map: a topic, its message type and the field paths read from it."""
+    table: str                        # "pose", "twist", "joints", "imu"
+    topic: str
+    type: str
+    fields: dict                      # role -> dotted field path
+    scales: dict = field(default_factory=dict)   # role -> factor to SI
+
+
+@dataclass(frozen=True)
+class TopicMap:
+    path: Path
+    stamp: str
+    rate: float                       # Hz, 0: the pose topic's median rate
+    pose: Stream
+    twist: Stream
+    twist_frame: str
+    joints: Stream
+    joint_names: dict                 # log suffix -> name in the message
+    imu: Stream | None
+
+    def streams(self) -> list[Stream]:
+        return [s for s in (self.pose, self.twist, self.joints, self.imu) if s is not None]
+
+    def where(self, table: str, key: str) -> str:
+        return f"{self.path}: [{table}] {key}"
+
+
+def _closest(name, candidates) -> str:
+    m = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.5)
+    return f" (did you mean {m[0]!r}?)" if m else ""
+
+
+class _Table:
+    """Reads the keys of one TOML table, each checked, and refuses keys nobody read."""
+
+    def __init__(self, path: Path, name: str, doc: dict, allowed: tuple):
+        self.path, self.name, self.doc = path, name, doc
+        for k in doc:
+            if k not in allowed:
+                self.fail(k, f"unknown key{_closest(k, allowed)}; expected one of: {', '.join(allowed)}")
+
+    def fail(self, key, msg):
+        raise BagError(f"{self.path}: [{self.name}] {key}: {msg}")
+
+    def string(self, key, default=None, pattern=None, what="") -> str:
+        v = self.doc.get(key, default)
+        if v is None:
+            self.fail(key, "missing")
+        if not isinstance(v, str) or not v:
+            self.fail(key, f"expected a non-empty string, got {v!r}")
+        if pattern is not None and not pattern.match(v):
+            self.fail(key, f"{v!r} is not {what}")
+        return v
+
+    def choice(self, key, options, default) -> str:
+        v = self.doc.get(key, default)
+        if v not in options:
+            self.fail(key, f"expected one of {', '.join(repr(o) for o in options)}, got {v!r}")
+        return v
+
+    def stream(self, roles: tuple, units: dict) -> Stream:
+        topic = self.string("topic")
+        if not topic.startswith("/"):
+            self.fail("topic", f"{topic!r} is not a ROS topic name (starts with '/')")
+        typ = self.string("type", pattern=_TYPE, what="a ROS 2 message type such as 'nav_msgs/msg/Odometry'")
+        fields = {r: self.string(r, pattern=_PATH, what="a dotted field path such as 'pose.pose.position'")
+                  for r in roles}
+        scales = {}
+        for key, (table, roles_scaled, default) in units.items():
+            unit = self.choice(key, tuple(table), default)
+            for r in roles_scaled:
+                scales[r] = table[unit]
+        return Stream(self.name, topic, typ, fields, scales)
+
+
+def load_map(path: Path | str | None = None) -> TopicMap:
+    """The topic map in `path` (default: the shipped default map), validated."""
+    path = Path(path) if path is not None else DEFAULT_MAP
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise BagError(f"{path}: no such topic map file") from None
+    except IsADirectoryError:
+        raise BagError(f"{path}: is a folder, expected a topic map file (TOML)") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise BagError(f"{path}: not valid TOML ({str(exc).splitlines()[0]})") from None
+    tables = ("clock", "pose", "twist", "joints", "imu")
+    for k, v in doc.items():
+        if k not in tables:
+            raise BagError(f"{path}: [{k}]: unknown table{_closest(k, tables)}; expected: {', '.join(tables)}")
+        if not isinstance(v, dict):
+            raise BagError(f"{path}: {k}: expected a table [{k}]")
+    for k in ("pose", "twist", "joints"):
+        if k not in doc:
+            raise BagError(f"{path}: [{k}]: missing table")
+
+    clock = _Table(path, "clock", doc.get("clock", {}), ("stamp", "rate"))
+    stamp = clock.choice("stamp", STAMPS, "header")
+    rate = clock.doc.get("rate", 0.0)
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not math.isfinite(rate) or rate < 0:
+        clock.fail("rate", f"expected a rate >= 0 in Hz (0: the pose topic's), got {rate!r}")
+
+    pose = _Table(path, "pose", doc["pose"], ("topic", "type", "position", "orientation", "length_unit"))
+    pose_s = pose.stream(("position", "orientation"), {"length_unit": (LENGTH_UNITS, ("position",), "m")})
+
+    twist = _Table(path, "twist", doc["twist"],
+                   ("topic", "type", "angular", "linear", "frame", "angle_unit", "length_unit"))
+    twist_s = twist.stream(("angular", "linear"), {"angle_unit": (ANGLE_UNITS, ("angular",), "rad"),
+                                                   "length_unit": (LENGTH_UNITS, ("linear",), "m")})
+    frame = twist.choice("frame", FRAMES, "body")
+
+    joints = _Table(path, "joints", doc["joints"], ("topic", "type", "names", "position", "velocity", "effort",
+                                                     "angle_unit", "effort_unit", "map"))
+    joints_s = joints.stream(("names", "position", "velocity", "effort"),
+                             {"angle_unit": (ANGLE_UNITS, ("position", "velocity"), "rad"),
+                              "effort_unit": (EFFORT_UNITS, ("effort",), "N m")})
+    names = joints.doc.get("map")
+    if not isinstance(names, dict):
+        joints.fail("map", "missing table [joints.map] (log joint -> joint name in the message)")
+    jm = _Table(path, "joints.map", names, LOG_JOINTS)
+    joint_names = {j: jm.string(j) for j in LOG_JOINTS}
+    seen = {}
+    for j, n in joint_names.items():
+        if n in seen:
+            jm.fail(j, f"joint name {n!r} is also given to {seen[n]!r}")
+        seen[n] = j
+
+    imu_s = None
+    if "imu" in doc:
+        imu = _Table(path, "imu", doc["imu"], ("topic", "type", "specific_force", "acceleration_unit"))
+        imu_s = imu.stream(("specific_force",),
+                           {"acceleration_unit": (ACCELERATION_UNITS, ("specific_force",), "m/s^2")})
+    return TopicMap(path, stamp, float(rate), pose_s, twist_s, frame, joints_s, joint_names, imu_s)
