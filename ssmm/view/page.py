@@ -1,0 +1,48 @@
+"""The page: page.html with three.js (vendor/three.min.js) and the scene's data inlined.
+
+Nothing is fetched when the page is viewed: the 3-D library, the model's shapes, the
+ground and every frame are in the one file.  The data is JSON in a
+``<script type="application/json">`` element, the frames inside it float32 base64
+(scene.py), so that a 10-minute 100 Hz log writes in well under the 5 s budget
+(bench/bench_view.py).
+"""
+from __future__ import annotations
+
+import html
+import json
+from functools import lru_cache
+from pathlib import Path
+
+from ..io import write_atomic
+from .scene import Scene
+
+HERE = Path(__file__).resolve().parent
+TEMPLATE = HERE / "page.html"
+THREE_JS = HERE / "vendor" / "three.min.js"
+
+
+@lru_cache(maxsize=1)
+def _parts() -> tuple[str, str]:
+    return TEMPLATE.read_text(encoding="utf-8"), THREE_JS.read_text(encoding="utf-8")
+
+
+def render_page(scene: Scene) -> str:
+    template, three = _parts()
+    # "</" cannot appear inside a <script> element; "<\/" is the same JSON string
+    data = json.dumps(scene.data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+    head, rest = template.split("@@THREE@@")
+    return (head.replace("@@TITLE@@", html.escape(scene.data["title"])) + three
+            + rest.replace("@@DATA@@", data))
+
+
+def write_page(path, scene: Scene) -> Path:
+    path = Path(path)
+    write_atomic(path, render_page(scene))
+    return path
+
+
+def write_view(path, log, model, ground=None, rate=None, title=None) -> tuple[Path, list]:
+    """Build the scene of a validated log and write the page; returns (path, notices)."""
+    from .scene import DEFAULT_RATE, build_scene
+    scene = build_scene(log, model, ground=ground, rate=DEFAULT_RATE if rate is None else rate, title=title)
+    return write_page(path, scene), scene.notices
