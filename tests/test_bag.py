@@ -1,0 +1,455 @@
+"""ROS 2 bags in and out (ssmm/bag): round trips for MCAP and sqlite3, a bag of another
+tool's conventions through its map, the recording's faults, identify on a bag, bad input."""
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rosbags")
+
+from ssmm.bag.messages import typestore  # noqa: E402
+from ssmm.cli import main  # noqa: E402
+from ssmm.data.logs import IMU_COLUMNS, STATE_COLUMNS  # noqa: E402
+from ssmm.sim.log import read_log as read_columns  # noqa: E402
+
+MEASURED = STATE_COLUMNS + IMU_COLUMNS
+
+
+def run(argv):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
+        rc = main([str(a) for a in argv])
+    return rc, out.getvalue(), err.getvalue().strip()
+
+
+@pytest.fixture(scope="module")
+def sim_log(tmp_path_factory):
+    """3 s of the mixed scenario with the default sensor noise (fn_* columns included)."""
+    d = tmp_path_factory.mktemp("bag")
+    p = d / "mixed.csv"
+    rc, _, err = run(["simulate", "--scenario", "mixed", "--duration", "3", "--sensor-noise", "--out", p])
+    assert rc == 0, err
+    return p
+
+
+def write_bag(path: Path, topics: dict, storage: str = "mcap"):
+    """topics: name -> (msgtype, [(record time ns, message)]); messages written in time order."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    store = typestore()
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    with Writer(path, version=9, storage_plugin=plugin) as w:
+        conns = {t: w.add_connection(t, typ, typestore=store) for t, (typ, _) in topics.items()}
+        events = sorted((ns, t, k) for t, (_, msgs) in topics.items() for k, (ns, _) in enumerate(msgs))
+        for ns, t, k in events:
+            typ, msgs = topics[t]
+            w.write(conns[t], ns, bytes(store.serialize_cdr(msgs[k][1], typ)))
+    return path
+
+
+def _stamp(T, ns):
+    return T["builtin_interfaces/msg/Time"](sec=int(ns // 10**9), nanosec=int(ns % 10**9))
+
+
+def _header(T, ns, frame):
+    return T["std_msgs/msg/Header"](stamp=_stamp(T, ns), frame_id=frame)
+
+
+def _vec(T, name, v):
+    return T[name](*[float(x) for x in v])
+
+
+def odometry(T, ns, pos, quat_xyzw, ang, lin):
+    P = T["geometry_msgs/msg/Pose"](position=_vec(T, "geometry_msgs/msg/Point", pos),
+                                    orientation=_vec(T, "geometry_msgs/msg/Quaternion", quat_xyzw))
+    tw = T["geometry_msgs/msg/Twist"](linear=_vec(T, "geometry_msgs/msg/Vector3", lin),
+                                      angular=_vec(T, "geometry_msgs/msg/Vector3", ang))
+    return T["nav_msgs/msg/Odometry"](
+        header=_header(T, ns, "map"), child_frame_id="base_link",
+        pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=P, covariance=np.zeros(36)),
+        twist=T["geometry_msgs/msg/TwistWithCovariance"](twist=tw, covariance=np.zeros(36)))
+
+
+def joint_state(T, ns, names, pos, vel, eff):
+    return T["sensor_msgs/msg/JointState"](header=_header(T, ns, ""), name=list(names),
+                                           position=np.asarray(pos, float), velocity=np.asarray(vel, float),
+                                           effort=np.asarray(eff, float))
+
+
+def imu(T, ns, gyro, acc):
+    return T["sensor_msgs/msg/Imu"](
+        header=_header(T, ns, "imu_link"), orientation=T["geometry_msgs/msg/Quaternion"](0.0, 0.0, 0.0, 1.0),
+        orientation_covariance=np.zeros(9), angular_velocity=_vec(T, "geometry_msgs/msg/Vector3", gyro),
+        angular_velocity_covariance=np.zeros(9), linear_acceleration=_vec(T, "geometry_msgs/msg/Vector3", acc),
+        linear_acceleration_covariance=np.zeros(9))
+
+
+def default_bag(path, cols, rows=None, stamp=None, joint_names=None, odom_type=None, storage="mcap"):
+    """A bag in the default map's conventions from log columns, optionally with rows left out
+    per topic (rows: topic -> index array) and other header stamps (stamp: topic -> ns array)."""
+    T = typestore().types
+    n = len(cols["t"])
+    ns = np.rint(np.asarray(cols["t"]) * 1e9).astype(np.int64)
+    names = joint_names or ["wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr", "arm"]
+    js = ["fl", "fr", "rl", "rr", "arm"]
+    rows = rows or {}
+    stamp = stamp or {}
+
+    def sel(topic):
+        return rows.get(topic, np.arange(n))
+
+    def hdr(topic, k):
+        return int(stamp[topic][k]) if topic in stamp else int(ns[k])
+
+    odo = [(int(ns[k]), odometry(T, hdr("/ssmm/odom", k), [cols[c][k] for c in "xyz"],
+                                 [cols[c][k] for c in ("qx", "qy", "qz", "qw")],
+                                 [cols[c][k] for c in ("wx", "wy", "wz")], [cols[c][k] for c in ("vx", "vy", "vz")]))
+           for k in sel("/ssmm/odom")]
+    if odom_type == "sensor_msgs/msg/Imu":
+        odo = [(t, imu(T, t, [0, 0, 0], [0, 0, 0])) for t, _ in odo]
+    jst = [(int(ns[k]), joint_state(T, hdr("/ssmm/joint_states", k), names, [cols[f"q_{j}"][k] for j in js],
+                                    [cols[f"dq_{j}"][k] for j in js], [cols[f"tau_{j}"][k] for j in js]))
+           for k in sel("/ssmm/joint_states")]
+    im = [(int(ns[k]), imu(T, hdr("/ssmm/imu", k), [cols[c][k] for c in ("wx", "wy", "wz")],
+                           [cols[c][k] for c in IMU_COLUMNS])) for k in sel("/ssmm/imu")]
+    return write_bag(path, {"/ssmm/odom": (odom_type or "nav_msgs/msg/Odometry", odo),
+                            "/ssmm/joint_states": ("sensor_msgs/msg/JointState", jst),
+                            "/ssmm/imu": ("sensor_msgs/msg/Imu", im)}, storage)
+
+
+# --- conventions -----------------------------------------------------------------------------
+def test_log_quaternion_is_ros_quaternion_reordered():
+    """derive/spatial.py's (qw, qx, qy, qz) F1 -> world is ROS's / scipy's (x, y, z, w), Hamilton."""
+    from scipy.spatial.transform import Rotation
+
+    from derive.spatial import quat_to_rot
+    rng = np.random.default_rng(3)
+    for q in rng.normal(size=(20, 4)):
+        q /= np.linalg.norm(q)
+        qw, qx, qy, qz = q
+        R = np.asarray(quat_to_rot(qw, qx, qy, qz), dtype=float)
+        np.testing.assert_allclose(R, Rotation.from_quat([qx, qy, qz, qw]).as_matrix(), atol=1e-14)
+
+
+# --- round trips -------------------------------------------------------------------------------
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_round_trip_csv_bag_csv_is_exact(sim_log, tmp_path, storage):
+    bag, back = tmp_path / "run", tmp_path / "back.csv"
+    rc, out, err = run(["bag", "export", sim_log, "--out", bag, "--storage", storage])
+    assert rc == 0, err
+    assert "/ssmm/odom (nav_msgs/msg/Odometry)" in out and "sensor_msgs/msg/JointState" in out
+    assert (bag / "metadata.yaml").is_file()
+    assert any(p.suffix == (".mcap" if storage == "mcap" else ".db3") for p in bag.iterdir())
+    rc, out, err = run(["bag", "import", bag, "--out", back])
+    assert rc == 0, err
+    assert "dropped messages: none" in out and "gaps: none" in out and "clock jumps: none" in out
+    a, b = read_columns(sim_log), read_columns(back)
+    assert list(b) == MEASURED                      # the simulator's fn_* have no standard message
+    for c in MEASURED:
+        assert np.array_equal(a[c], b[c]), c        # bit for bit, time included
+    # and the standard messages hold the log's numbers where ROS expects them
+    from rosbags.highlevel import AnyReader
+    with AnyReader([bag]) as r:
+        conn = next(c for c in r.connections if c.topic == "/ssmm/odom")
+        _, ts, raw = next(iter(r.messages(connections=[conn])))
+        m = r.deserialize(raw, conn.msgtype)
+    assert (m.header.frame_id, m.child_frame_id) == ("odom", "base")
+    assert m.pose.pose.orientation.w == a["qw"][0] and m.pose.pose.orientation.z == a["qz"][0]
+    assert m.twist.twist.linear.x == a["vx"][0] and ts == 0
+
+
+def test_export_carries_the_sidecar_and_replaces_a_bag(sim_log, tmp_path):
+    log = tmp_path / "m.csv"
+    shutil.copy(sim_log, log)
+    meta = {"payload": 250.0, "notes": "from the yard"}
+    log.with_suffix(".json").write_text(json.dumps(meta))
+    bag = tmp_path / "run"
+    assert run(["bag", "export", log, "--out", bag])[0] == 0
+    assert run(["bag", "export", log, "--out", bag, "--storage", "sqlite3"])[0] == 0     # replaced
+    assert sorted(p.suffix for p in bag.iterdir()) == [".db3", ".yaml"]
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+    back = tmp_path / "back.csv"
+    assert run(["bag", "import", bag, "--out", back])[0] == 0
+    assert json.loads(back.with_suffix(".json").read_text()) == meta
+
+
+# --- another tool's conventions -------------------------------------------------------------------
+OTHER_MAP = """
+[clock]
+stamp = "header"
+
+[pose]
+topic = "/robot/odometry/filtered"
+type = "nav_msgs/msg/Odometry"
+position = "pose.pose.position"
+orientation = "pose.pose.orientation"
+length_unit = "mm"
+
+[twist]
+topic = "/robot/odometry/filtered"
+type = "nav_msgs/msg/Odometry"
+angular = "twist.twist.angular"
+linear = "twist.twist.linear"
+frame = "world"
+angle_unit = "deg"
+
+[joints]
+topic = "/robot/joint_states"
+type = "sensor_msgs/msg/JointState"
+names = "name"
+position = "position"
+velocity = "velocity"
+effort = "effort"
+angle_unit = "deg"
+effort_unit = "kN m"
+
+[joints.map]
+fl = "front_left_wheel_joint"
+fr = "front_right_wheel_joint"
+rl = "rear_left_wheel_joint"
+rr = "rear_right_wheel_joint"
+arm = "boom_joint"
+
+[imu]
+topic = "/robot/imu/data"
+type = "sensor_msgs/msg/Imu"
+specific_force = "linear_acceleration"
+acceleration_unit = "g"
+"""
+
+
+def test_a_bag_of_another_tool_imports_through_its_map(sim_log, tmp_path):
+    """World-frame twist, mm, degrees, kN m, g; joints named otherwise, in other orders (one per
+    message) with an extra joint; IMU at twice the rate; record times 3 ms after the stamps."""
+    from scipy.spatial.transform import Rotation
+    T = typestore().types
+    c = read_columns(sim_log)
+    n = len(c["t"])
+    ns = np.rint(c["t"] * 1e9).astype(np.int64)
+    quat = np.column_stack([c["qx"], c["qy"], c["qz"], c["qw"]])
+    R = Rotation.from_quat(quat).as_matrix()
+    w_world = np.einsum("nij,nj->ni", R, np.column_stack([c["wx"], c["wy"], c["wz"]]))
+    v_world = np.einsum("nij,nj->ni", R, np.column_stack([c["vx"], c["vy"], c["vz"]]))
+    deg = 180 / math.pi
+    names = {"fl": "front_left_wheel_joint", "fr": "front_right_wheel_joint", "rl": "rear_left_wheel_joint",
+             "rr": "rear_right_wheel_joint", "arm": "boom_joint", "bucket": "bucket_joint"}
+    orders = [["arm", "rr", "fl", "bucket", "rl", "fr"], ["bucket", "fr", "fl", "rr", "rl", "arm"]]
+    lat = 3_000_000
+    odo, js, im = [], [], []
+    for k in range(n):
+        pos = [1000 * c[a][k] for a in "xyz"]
+        odo.append((int(ns[k]) + lat, odometry(T, int(ns[k]), pos, quat[k], w_world[k] * deg, v_world[k])))
+        order = orders[k % 2]
+        val = {j: (c[f"q_{j}"][k] * deg, c[f"dq_{j}"][k] * deg, c[f"tau_{j}"][k] / 1000) for j in order if j != "bucket"}
+        val["bucket"] = (0.1, 0.0, 0.0)
+        js.append((int(ns[k]) + lat, joint_state(T, int(ns[k]), [names[j] for j in order],
+                                                 *[[val[j][i] for j in order] for i in range(3)])))
+        acc_g = [c[a][k] / 9.80665 for a in IMU_COLUMNS]
+        im.append((int(ns[k]) + lat, imu(T, int(ns[k]), [0, 0, 0], acc_g)))
+        if k + 1 < n:                                # a sample half-way: the IMU runs at twice the rate
+            mid = [(c[a][k] + c[a][k + 1]) / 2 / 9.80665 for a in IMU_COLUMNS]
+            im.append((int(ns[k] + ns[k + 1]) // 2 + lat, imu(T, int(ns[k] + ns[k + 1]) // 2, [0, 0, 0], mid)))
+    bag = write_bag(tmp_path / "other", {"/robot/odometry/filtered": ("nav_msgs/msg/Odometry", odo),
+                                          "/robot/joint_states": ("sensor_msgs/msg/JointState", js),
+                                          "/robot/imu/data": ("sensor_msgs/msg/Imu", im),
+                                          "/tf_unused": ("sensor_msgs/msg/Imu", im[:3])}, "sqlite3")
+    tmap = tmp_path / "other.toml"
+    tmap.write_text(OTHER_MAP)
+    back = tmp_path / "back.csv"
+    rc, out, err = run(["bag", "import", bag, "--map", tmap, "--out", back, "--json"])
+    assert rc == 0, err
+    rep = json.loads(out)
+    imu_rep = next(s for s in rep["streams"] if s["table"] == "imu")
+    assert imu_rep["rate"] == pytest.approx(200.0) and rep["rate"] == pytest.approx(100.0)
+    assert all(s["dropped"] == 0 and not s["gaps"] and not s["clock_jumps"] for s in rep["streams"])
+    b = read_columns(back)
+    assert np.array_equal(b["t"], c["t"])
+    for col in ("qw", "qx", "qy", "qz"):
+        assert np.array_equal(b[col], c[col]), col
+    for col in MEASURED[1:]:
+        scale = max(1.0, float(np.max(np.abs(c[col]))))
+        np.testing.assert_allclose(b[col], c[col], rtol=0, atol=1e-12 * scale, err_msg=col)
+
+
+def test_resampling_interpolates_and_slerps_between_messages(tmp_path):
+    """Joint states at 50 Hz, shifted by 5 ms against a 100 Hz odometry: linear in between; the
+    attitude by slerp (a constant yaw rate gives the exact intermediate yaw)."""
+    from ssmm.bag.importer import import_bag
+    from ssmm.bag.topic_map import load_map
+    t = np.arange(101) * 0.01
+    yaw = 0.8 * t
+    cols = {"t": t, "x": 2 * t, "y": 0 * t, "z": 0.65 + 0 * t, "qw": np.cos(yaw / 2), "qx": 0 * t, "qy": 0 * t,
+            "qz": np.sin(yaw / 2), "wx": 0 * t, "wy": 0 * t, "wz": 0.8 + 0 * t, "vx": 2 + 0 * t, "vy": 0 * t,
+            "vz": 0 * t}
+    for j in ("fl", "fr", "rl", "rr", "arm"):
+        cols[f"q_{j}"], cols[f"dq_{j}"], cols[f"tau_{j}"] = 3 * t, 3 + 0 * t, 100 * t ** 2
+    for a in IMU_COLUMNS:
+        cols[a] = 0 * t
+    T = typestore().types
+    odo = [(int(round(tk * 1e9)), odometry(T, int(round(tk * 1e9)), [2 * tk, 0, 0.65],
+                                           [0, 0, math.sin(yk / 2), math.cos(yk / 2)], [0, 0, 0.8], [2, 0, 0]))
+           for tk, yk in zip(t, yaw) if round(tk * 100) % 2 == 0]           # odometry at 50 Hz
+    tj = np.arange(50) * 0.02 + 0.005
+    js = [(int(round(tk * 1e9)), joint_state(T, int(round(tk * 1e9)), ["wheel_fl", "wheel_fr", "wheel_rl",
+                                                                        "wheel_rr", "arm"],
+                                             [3 * tk] * 5, [3] * 5, [100 * tk ** 2] * 5)) for tk in tj]
+    im = [(ns, imu(T, ns, [0, 0, 0.8], [0, 0, 9.81])) for ns, _ in odo]
+    bag = write_bag(tmp_path / "r", {"/ssmm/odom": ("nav_msgs/msg/Odometry", odo),
+                                     "/ssmm/joint_states": ("sensor_msgs/msg/JointState", js),
+                                     "/ssmm/imu": ("sensor_msgs/msg/Imu", im)})
+    tm = load_map()
+    from dataclasses import replace
+    res = import_bag(bag, replace(tm, rate=100.0))
+    b = dict(zip(res.columns, res.table.T))
+    assert b["t"][0] == pytest.approx(0.005) and np.allclose(np.diff(b["t"]), 0.01)
+    yaw_b = 2 * np.arctan2(b["qz"], b["qw"])
+    np.testing.assert_allclose(yaw_b, 0.8 * b["t"], atol=1e-12)              # slerp: exact for constant rate
+    np.testing.assert_allclose(b["q_fl"], 3 * b["t"], atol=1e-12)            # linear: exact for linear data
+    np.testing.assert_allclose(b["x"], 2 * b["t"], atol=1e-12)
+    assert np.all(b["tau_arm"] >= 100 * b["t"] ** 2 - 1e-9)                   # chord above a convex curve
+    assert np.max(b["tau_arm"] - 100 * b["t"] ** 2) == pytest.approx(100 * 0.01 ** 2, rel=1e-6)
+
+
+def test_dropped_messages_gaps_and_clock_jumps_are_reported(sim_log, tmp_path):
+    c = read_columns(sim_log)
+    n = len(c["t"])
+    ns = np.rint(c["t"] * 1e9).astype(np.int64)
+    keep = np.flatnonzero((c["t"] < 1.0) | (c["t"] > 1.6))                # a 0.6 s gap on every topic
+    joints = np.setdiff1d(keep, [50, 51])                                 # two dropped joint states
+    imu_stamp = ns + np.where(c["t"] > 2.2, 400_000_000, 0)               # the IMU clock set 0.4 s ahead
+    bag = default_bag(tmp_path / "f", c, rows={"/ssmm/odom": keep, "/ssmm/joint_states": joints, "/ssmm/imu": keep},
+                      stamp={"/ssmm/imu": imu_stamp})
+    back = tmp_path / "f.csv"
+    rc, out, err = run(["bag", "import", bag, "--out", back])
+    assert rc == 0, err
+    lines = out.splitlines()
+    assert lines[1].strip() == "dropped messages: /ssmm/joint_states: 2 in 1 hole(s), interpolated"
+    assert lines[2].strip().startswith("gaps: 4 (") and "left out of the log" in lines[2]
+    assert lines[3].strip().startswith("clock jumps: 1 (/ssmm/imu: +0.4 s at t = 2.6")
+    rc, out, _ = run(["bag", "import", bag, "--out", back, "--json"])
+    rep = json.loads(out)
+    by = {s["table"]: s for s in rep["streams"]}
+    assert by["joints"]["dropped"] == 2 and by["pose"]["dropped"] == 0
+    assert [g["at"] for g in by["pose"]["gaps"]] == [pytest.approx(0.99, abs=1e-9)]
+    assert by["imu"]["clock_jumps"] == [{"at": pytest.approx(2.61, abs=1e-9), "jump": pytest.approx(0.4, abs=1e-9)}]
+    t = read_columns(back)["t"]
+    assert not np.any((t > 0.99 + 1e-9) & (t < 1.61 - 1e-9))             # nothing interpolated across the gap
+    assert t[-1] <= c["t"][-1] and n > len(t)
+
+
+# --- bad input -----------------------------------------------------------------------------------------
+def _bad(tmp_path, argv, *names):
+    before = set(tmp_path.rglob("*"))
+    rc, out, err = run(argv)
+    assert rc == 2, (out, err)
+    assert len(err.splitlines()) == 1 and err.startswith("ssmm: error: "), err
+    for n in names:
+        assert n in err, (n, err)
+    assert set(tmp_path.rglob("*")) == before, "something was written"
+    return err
+
+
+@pytest.fixture
+def good_bag(sim_log, tmp_path):
+    bag = tmp_path / "good"
+    assert run(["bag", "export", sim_log, "--out", bag])[0] == 0
+    return bag
+
+
+def _map(tmp_path, old, new):
+    from ssmm.bag.topic_map import DEFAULT_MAP
+    text = DEFAULT_MAP.read_text()
+    assert old in text, old
+    p = tmp_path / "bad_map.toml"
+    p.write_text(text.replace(old, new, 1))
+    return p
+
+
+def test_bad_bag_missing_topic(tmp_path, good_bag):
+    m = _map(tmp_path, 'topic = "/ssmm/imu"', 'topic = "/robot/imu"')
+    _bad(tmp_path, ["bag", "import", good_bag, "--map", m, "--out", tmp_path / "o.csv"],
+         "'/robot/imu'", "[imu] topic", "not in the bag")
+
+
+def test_bad_bag_wrong_message_type(sim_log, tmp_path):
+    bag = default_bag(tmp_path / "b", read_columns(sim_log), odom_type="sensor_msgs/msg/Imu")
+    _bad(tmp_path, ["bag", "import", bag, "--out", tmp_path / "o.csv"],
+         "'/ssmm/odom'", "sensor_msgs/msg/Imu", "nav_msgs/msg/Odometry")
+
+
+def test_bad_bag_unknown_joint_name(sim_log, tmp_path):
+    bag = default_bag(tmp_path / "b", read_columns(sim_log),
+                      joint_names=["front_left", "wheel_fr", "wheel_rl", "wheel_rr", "arm"])
+    _bad(tmp_path, ["bag", "import", bag, "--out", tmp_path / "o.csv"], "'wheel_fl'", "[joints.map] fl",
+         "'front_left'")
+
+
+def test_bad_bag_non_monotonic_stamps(sim_log, tmp_path):
+    c = read_columns(sim_log)
+    ns = np.rint(c["t"] * 1e9).astype(np.int64)
+    ns[[40, 41]] = ns[[41, 40]]
+    bag = default_bag(tmp_path / "b", c, stamp={"/ssmm/joint_states": ns})
+    _bad(tmp_path, ["bag", "import", bag, "--out", tmp_path / "o.csv"], "'/ssmm/joint_states'", "message 41",
+         "stamps must increase")
+
+
+def test_bad_bag_empty(tmp_path):
+    bag = write_bag(tmp_path / "empty", {"/ssmm/odom": ("nav_msgs/msg/Odometry", [])})
+    _bad(tmp_path, ["bag", "import", bag, "--out", tmp_path / "o.csv"], "has no messages")
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_bad_bag_truncated(sim_log, tmp_path, storage):
+    bag = tmp_path / "t"
+    assert run(["bag", "export", sim_log, "--out", bag, "--storage", storage])[0] == 0
+    f = next(p for p in bag.iterdir() if p.suffix in (".mcap", ".db3"))
+    f.write_bytes(f.read_bytes()[: f.stat().st_size // 2])
+    _bad(tmp_path, ["bag", "import", bag, "--out", tmp_path / "o.csv"], str(bag), "truncated or damaged")
+    _bad(tmp_path, ["residual", bag], "truncated or damaged")
+
+
+def test_bad_bag_not_a_bag_and_missing(tmp_path):
+    (tmp_path / "x.mcap").write_bytes(b"not an mcap file at all")
+    _bad(tmp_path, ["bag", "import", tmp_path / "x.mcap", "--out", tmp_path / "o.csv"], "x.mcap")
+    _bad(tmp_path, ["bag", "import", tmp_path / "nothere", "--out", tmp_path / "o.csv"], "no such bag")
+
+
+@pytest.mark.parametrize("old,new,names", [
+    ('position = "pose.pose.position"', 'positon = "pose.pose.position"', ["[pose] positon", "'position'"]),
+    ('position = "pose.pose.position"', 'position = "pose.pose.place"', ["[pose] position", "no 'place'"]),
+    ('angle_unit = "rad"     # "rad" or "deg" (rad/s', 'angle_unit = "grad" #', ["[twist] angle_unit", "'grad'"]),
+    ('frame = "body"', 'frame = "odom"', ["[twist] frame", "'odom'"]),
+    ('arm = "arm"', '', ["[joints.map] arm", "missing"]),
+    ('fr = "wheel_fr"', 'fr = "wheel_fl"', ["[joints.map] fr", "'wheel_fl'"]),
+    ('type = "sensor_msgs/msg/Imu"', 'type = "Imu"', ["[imu] type", "'Imu'"]),
+    ('rate = 0.0', 'rate = -5', ["[clock] rate"]),
+    ('[imu]', '[imu_data]', ["[imu_data]", "unknown table"]),
+    ('stamp = "header"', 'stamp = header', ["not valid TOML"]),
+])
+def test_bad_map_fields(tmp_path, good_bag, old, new, names):
+    m = _map(tmp_path, old, new)
+    _bad(tmp_path, ["bag", "import", good_bag, "--map", m, "--out", tmp_path / "o.csv"], str(m), *names)
+
+
+def test_bad_export_input(sim_log, tmp_path):
+    text = sim_log.read_text().replace("qw,", "qW,", 1)
+    bad = tmp_path / "bad.csv"
+    bad.write_text(text)
+    _bad(tmp_path, ["bag", "export", bad, "--out", tmp_path / "r"], "'qw'")
+    _bad(tmp_path, ["bag", "export", sim_log, "--out", tmp_path / "r", "--storage", "rosbag1"], "--storage")
+    (tmp_path / "folder").mkdir()
+    (tmp_path / "folder" / "keep.txt").write_text("mine")
+    _bad(tmp_path, ["bag", "export", sim_log, "--out", tmp_path / "folder"], "not a ROS 2 bag")
+    neg = tmp_path / "neg.csv"
+    lines = sim_log.read_text().splitlines()
+    neg.write_text("\n".join([lines[0]] + [ln.replace(ln.split(",")[0], repr(float(ln.split(",")[0]) - 1), 1)
+                                           for ln in lines[1:]]) + "\n")
+    _bad(tmp_path, ["bag", "export", neg, "--out", tmp_path / "r"], "negative")
+    rc, _, err = run(["bag", "import", tmp_path / "nothere", "--map", tmp_path / "nomap.toml", "--out", tmp_path])
+    assert rc == 2 and "--out" in err
