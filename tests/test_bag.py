@@ -65,13 +65,13 @@ def _vec(T, name, v):
     return T[name](*[float(x) for x in v])
 
 
-def odometry(T, ns, pos, quat_xyzw, ang, lin):
+def odometry(T, ns, pos, quat_xyzw, ang, lin, child="base_link"):
     P = T["geometry_msgs/msg/Pose"](position=_vec(T, "geometry_msgs/msg/Point", pos),
                                     orientation=_vec(T, "geometry_msgs/msg/Quaternion", quat_xyzw))
     tw = T["geometry_msgs/msg/Twist"](linear=_vec(T, "geometry_msgs/msg/Vector3", lin),
                                       angular=_vec(T, "geometry_msgs/msg/Vector3", ang))
     return T["nav_msgs/msg/Odometry"](
-        header=_header(T, ns, "map"), child_frame_id="base_link",
+        header=_header(T, ns, "map"), child_frame_id=child,
         pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=P, covariance=np.zeros(36)),
         twist=T["geometry_msgs/msg/TwistWithCovariance"](twist=tw, covariance=np.zeros(36)))
 
@@ -244,7 +244,8 @@ def test_a_bag_of_another_tool_imports_through_its_map(sim_log, tmp_path):
     odo, js, im = [], [], []
     for k in range(n):
         pos = [1000 * c[a][k] for a in "xyz"]
-        odo.append((int(ns[k]) + lat, odometry(T, int(ns[k]), pos, quat[k], w_world[k] * deg, v_world[k])))
+        odo.append((int(ns[k]) + lat, odometry(T, int(ns[k]), pos, quat[k], w_world[k] * deg, v_world[k],
+                                               child=["base_link", "base_footprint"][k % 3 == 0])))
         order = orders[k % 2]
         val = {j: (c[f"q_{j}"][k] * deg, c[f"dq_{j}"][k] * deg, c[f"tau_{j}"][k] / 1000) for j in order if j != "bucket"}
         val["bucket"] = (0.1, 0.0, 0.0)
@@ -275,6 +276,50 @@ def test_a_bag_of_another_tool_imports_through_its_map(sim_log, tmp_path):
     for col in MEASURED[1:]:
         scale = max(1.0, float(np.max(np.abs(c[col]))))
         np.testing.assert_allclose(b[col], c[col], rtol=0, atol=1e-12 * scale, err_msg=col)
+    # the batch decoder (two layouts here: child frames of two lengths) and the general
+    # deserialiser message by message give the same log
+    import ssmm.bag.read as read
+
+    def unsupported(*a):
+        raise read.Unsupported("forced")
+    orig = read._decode_batch
+    read._decode_batch = unsupported
+    try:
+        rc, _, err = run(["bag", "import", bag, "--map", tmap, "--out", tmp_path / "slow.csv"])
+    finally:
+        read._decode_batch = orig
+    assert rc == 0, err
+    assert (tmp_path / "slow.csv").read_text() == back.read_text()
+
+
+def test_batch_decoder_reads_nested_sequences_like_the_deserialiser():
+    """tf2_msgs/TFMessage: a sequence of messages with strings of varying length; JointState
+    with an empty sequence (aligned only when non-empty)."""
+    from ssmm.bag.cdr import Batch
+    store = typestore()
+    T = store.types
+    msgs = []
+    for k in range(6):
+        tfs = []
+        for i in range(1 + k % 3):
+            tr = T["geometry_msgs/msg/Transform"](translation=_vec(T, "geometry_msgs/msg/Vector3", [k, i, 0.5]),
+                                                  rotation=_vec(T, "geometry_msgs/msg/Quaternion", [0, 0, 0, 1]))
+            tfs.append(T["geometry_msgs/msg/TransformStamped"](header=_header(T, k * 10**7, "odom" * (1 + i)),
+                                                                child_frame_id="b" * (k + 1), transform=tr))
+        msgs.append(T["tf2_msgs/msg/TFMessage"](transforms=tfs))
+    bufs = [bytes(store.serialize_cdr(m, "tf2_msgs/msg/TFMessage")) for m in msgs]
+    path = "transforms[0].transform.translation.x"
+    b = Batch(store.fielddefs, "tf2_msgs/msg/TFMessage", bufs, store.deserialize_cdr,
+              {path: lambda m: m.transforms[0].transform.translation.x})
+    assert len(b.layouts) == 6
+    assert b.numbers(path)[:, 0].tolist() == [0, 1, 2, 3, 4, 5]
+    assert b.numbers("transforms[0].header.stamp.nanosec")[:, 0].tolist() == [k * 10**7 for k in range(6)]
+    js = [joint_state(T, 0, ["a", "bb"], [1.0, 2.0], [3.0, 4.0], []) for _ in range(3)]
+    bufs = [bytes(store.serialize_cdr(m, "sensor_msgs/msg/JointState")) for m in js]
+    b = Batch(store.fielddefs, "sensor_msgs/msg/JointState", bufs, store.deserialize_cdr,
+              {"velocity": lambda m: m.velocity, "effort": lambda m: m.effort})
+    assert b.numbers("velocity").tolist() == [[3.0, 4.0]] * 3 and b.numbers("effort").shape == (3, 0)
+    assert b.strings("name") == [("a", "bb")] * 3
 
 
 def test_resampling_interpolates_and_slerps_between_messages(tmp_path):
@@ -388,6 +433,22 @@ def test_bad_bag_unknown_joint_name(sim_log, tmp_path):
                       joint_names=["front_left", "wheel_fr", "wheel_rl", "wheel_rr", "arm"])
     _bad(tmp_path, ["bag", "import", bag, "--out", tmp_path / "o.csv"], "'wheel_fl'", "[joints.map] fl",
          "'front_left'")
+
+
+def test_bad_bag_joint_states_without_efforts(sim_log, tmp_path):
+    T = typestore().types
+    c = read_columns(sim_log)
+    js = [(int(round(t * 1e9)), joint_state(T, int(round(t * 1e9)), ["wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr",
+                                                                      "arm"], [0] * 5, [0] * 5, []))
+          for t in c["t"]]
+    other = tmp_path / "b2"
+    odo = [(ns, odometry(T, ns, [0, 0, 0], [0, 0, 0, 1], [0] * 3, [0] * 3)) for ns, _ in js]
+    write_bag(other, {"/ssmm/odom": ("nav_msgs/msg/Odometry", odo),
+        "/ssmm/joint_states": ("sensor_msgs/msg/JointState", js)})
+    m = _map(tmp_path, "[imu]", "[imu_unused]")
+    m.write_text(m.read_text().split("[imu_unused]")[0])
+    _bad(tmp_path, ["bag", "import", other, "--map", m, "--out", tmp_path / "o.csv"], "'/ssmm/joint_states'",
+         "effort has 0 value(s) for 5 joint name(s)", "[joints] effort")
 
 
 def test_bad_bag_non_monotonic_stamps(sim_log, tmp_path):

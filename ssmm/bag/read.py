@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .cdr import Batch, Unsupported
 from .errors import BagError
 from .topic_map import LOG_JOINTS, Stream, TopicMap
 
@@ -126,39 +127,48 @@ def _read(path: Path, reader, tmap: TopicMap) -> dict:
     raw = {t: [] for t in topics}
     try:
         for conn, ts, data in reader.messages(connections=conns):
-            raw[conn.topic].append((ts, reader.deserialize(data, conn.msgtype)))
+            raw[conn.topic].append((ts, data))
+        out = {}
+        for s in tmap.streams():
+            if not raw[s.topic]:
+                raise BagError(f"{path}: topic {s.topic!r} ({tmap.where(s.table, 'topic')}) has no messages")
+            out[s.table] = _samples(path, tmap, s, raw[s.topic], reader)
+    except BagError:
+        raise
     except Exception as exc:
         raise BagError(f"{path}: cannot read the messages ({_why(exc)}); truncated or damaged?") from None
-    out = {}
-    for s in tmap.streams():
-        msgs = raw[s.topic]
-        if not msgs:
-            raise BagError(f"{path}: topic {s.topic!r} ({tmap.where(s.table, 'topic')}) has no messages")
-        out[s.table] = _samples(path, tmap, s, msgs)
     return out
 
 
-def _samples(path, tmap: TopicMap, s: Stream, msgs) -> Samples:
-    first = msgs[0][1]
+def _components(role: str) -> tuple:
+    return QUATERNION if role == "orientation" else VECTOR
+
+
+def _samples(path, tmap: TopicMap, s: Stream, msgs, reader) -> Samples:
+    """The stream's stamps and values: batch-decoded where the messages share a layout
+    (ssmm/bag/cdr.py), else by the general deserialiser, message by message."""
+    first = reader.deserialize(msgs[0][1], s.type)
     for role in s.fields:
         _check_path(tmap, s, role, first)
-    receive = np.array([ts for ts, _ in msgs], dtype=np.int64)
-    header = None
-    if hasattr(first, "header") and hasattr(first.header, "stamp"):
-        header = np.array([m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec for _, m in msgs], dtype=np.int64)
-    if tmap.stamp == "header" and header is None:
+    has_header = hasattr(first, "header") and hasattr(first.header, "stamp")
+    if tmap.stamp == "header" and not has_header:
         raise BagError(f"{tmap.where('clock', 'stamp')}: 'header', but {s.type} on {s.topic!r} has no header "
                        "(use stamp = \"receive\")")
+    receive = np.array([ts for ts, _ in msgs], dtype=np.int64)
+    try:
+        header, names, values = _decode_batch(reader, s, [b for _, b in msgs], has_header)
+    except Unsupported:
+        header, names, values = _decode_each(reader, s, [b for _, b in msgs], has_header)
     stamp = header if tmap.stamp == "header" else receive
     bad = np.flatnonzero(np.diff(stamp) <= 0)
     if bad.size:
         k = int(bad[0]) + 1
         raise BagError(f"{path}: topic {s.topic!r}: message {k}: {tmap.stamp} stamp {stamp[k] / 1e9:.9f} s is "
                        f"not after the previous message's {stamp[k - 1] / 1e9:.9f} s (stamps must increase)")
-    values = _joint_values(path, tmap, s, msgs) if s.table == "joints" else {
-        role: np.array([[getattr(_resolve(m, p), c) for c in (QUATERNION if role == "orientation" else VECTOR)]
-                        for _, m in msgs], dtype=float) * s.scales.get(role, 1.0)
-        for role, p in s.fields.items()}
+    if s.table == "joints":
+        values = _joint_values(path, tmap, s, names, values)
+    else:
+        values = {role: v * s.scales.get(role, 1.0) for role, v in values.items()}
     for role, v in values.items():
         bad = ~np.isfinite(v).all(axis=1)
         if bad.any():
@@ -168,27 +178,67 @@ def _samples(path, tmap: TopicMap, s: Stream, msgs) -> Samples:
     return Samples(s.topic, stamp, receive, header, values)
 
 
-def _joint_values(path, tmap: TopicMap, s: Stream, msgs) -> dict:
+def _decode_batch(reader, s: Stream, bufs, has_header):
+    """(header ns or None, names per message or None, role -> values: (N, k) for vectors, for
+    joint arrays (N, len(names))) from the batch decoder; Unsupported where it cannot."""
+    joints = s.table == "joints"
+    checks = {}
+    if has_header:
+        checks["header.stamp.sec"] = lambda m: m.header.stamp.sec
+        checks["header.stamp.nanosec"] = lambda m: m.header.stamp.nanosec
+    for role, p in s.fields.items():
+        if joints and role != "names":
+            checks[p] = lambda m, p=p: _resolve(m, p)
+        elif not joints:
+            for c in _components(role):
+                checks[f"{p}.{c}"] = lambda m, p=p, c=c: getattr(_resolve(m, p), c)
+    batch = Batch(reader.typestore.fielddefs, s.type, bufs, reader.deserialize, checks)
+    header = None
+    if has_header:
+        header = (batch.numbers("header.stamp.sec")[:, 0].astype(np.int64) * 10 ** 9
+                  + batch.numbers("header.stamp.nanosec")[:, 0].astype(np.int64))
+    if joints:
+        names = batch.strings(s.fields["names"])
+        return header, names, {r: batch.numbers(s.fields[r]) for r in ("position", "velocity", "effort")}
+    return header, None, {role: np.column_stack([batch.numbers(f"{p}.{c}")[:, 0] for c in _components(role)])
+                          for role, p in s.fields.items()}
+
+
+def _decode_each(reader, s: Stream, bufs, has_header):
+    """The same from the general deserialiser (any encoding, arrays of varying length)."""
+    msgs = [reader.deserialize(b, s.type) for b in bufs]
+    header = (np.array([m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec for m in msgs], dtype=np.int64)
+              if has_header else None)
+    if s.table == "joints":
+        names = [tuple(_resolve(m, s.fields["names"])) for m in msgs]
+        return header, names, {r: [np.asarray(_resolve(m, s.fields[r]), dtype=float) for m in msgs]
+                               for r in ("position", "velocity", "effort")}
+    return header, None, {role: np.array([[getattr(_resolve(m, p), c) for c in _components(role)] for m in msgs],
+                                         dtype=float) for role, p in s.fields.items()}
+
+
+def _joint_values(path, tmap: TopicMap, s: Stream, names, arrays) -> dict:
     """position/velocity/effort (N, 5) in the log's joint order, matched by name per message
     (a message may list its joints in any order, and more joints than the map names)."""
     wanted = [tmap.joint_names[j] for j in LOG_JOINTS]
-    index_of = {}
-    out = {r: np.empty((len(msgs), len(LOG_JOINTS))) for r in ("position", "velocity", "effort")}
-    for k, (_, m) in enumerate(msgs):
-        names = tuple(_resolve(m, s.fields["names"]))
-        idx = index_of.get(names)
-        if idx is None:
-            pos = {n: i for i, n in enumerate(names)}
-            for j, n in zip(LOG_JOINTS, wanted):
-                if n not in pos:
-                    raise BagError(f"{path}: topic {s.topic!r}: message {k}: joint {n!r} "
-                                   f"({tmap.where('joints.map', j)}) is not among its joint names "
-                                   f"({', '.join(repr(x) for x in names) or 'none'})")
-            idx = index_of[names] = np.array([pos[n] for n in wanted])
-        for role in out:
-            arr = np.asarray(_resolve(m, s.fields[role]), dtype=float)
-            if arr.shape != (len(names),):
-                raise BagError(f"{path}: topic {s.topic!r}: message {k}: {s.fields[role]} has {arr.size} "
-                               f"value(s) for {len(names)} joint name(s) ({tmap.where('joints', role)})")
-            out[role][k] = arr[idx] * s.scales[role]
+    groups = {}
+    for k, n in enumerate(names):
+        groups.setdefault(n, []).append(k)
+    out = {r: np.empty((len(names), len(LOG_JOINTS))) for r in arrays}
+    for group_names, idx in groups.items():
+        pos = {n: i for i, n in enumerate(group_names)}
+        for j, n in zip(LOG_JOINTS, wanted):
+            if n not in pos:
+                raise BagError(f"{path}: topic {s.topic!r}: message {idx[0]}: joint {n!r} "
+                               f"({tmap.where('joints.map', j)}) is not among its joint names "
+                               f"({', '.join(repr(x) for x in group_names) or 'none'})")
+        cols = np.array([pos[n] for n in wanted])
+        for role, vals in arrays.items():
+            lengths = [vals.shape[1]] * len(idx) if isinstance(vals, np.ndarray) else [len(vals[k]) for k in idx]
+            for k, n in zip(idx, lengths):
+                if n != len(group_names):
+                    raise BagError(f"{path}: topic {s.topic!r}: message {k}: {s.fields[role]} has {n} "
+                                   f"value(s) for {len(group_names)} joint name(s) ({tmap.where('joints', role)})")
+            block = vals[idx] if isinstance(vals, np.ndarray) else np.array([vals[k] for k in idx])
+            out[role][idx] = block[:, cols] * s.scales[role]
     return out
