@@ -38,6 +38,7 @@ bench: setup
 	$(PY) bench/bench_sim.py --quick
 	$(PY) bench/bench_engines.py
 	$(PY) bench/bench_identify.py
+	$(PY) bench/bench_bag.py
 	$(PY) bench/bench_mpc.py
 
 ## shared library of the generated C code
