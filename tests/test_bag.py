@@ -290,6 +290,23 @@ def test_a_bag_of_another_tool_imports_through_its_map(sim_log, tmp_path):
         read._decode_batch = orig
     assert rc == 0, err
     assert (tmp_path / "slow.csv").read_text() == back.read_text()
+    # on the record time instead: the same log 3 ms later
+    rmap = tmp_path / "receive.toml"
+    rmap.write_text(OTHER_MAP.replace('stamp = "header"', 'stamp = "receive"'))
+    assert run(["bag", "import", bag, "--map", rmap, "--out", tmp_path / "rcv.csv"])[0] == 0
+    r = read_columns(tmp_path / "rcv.csv")
+    np.testing.assert_allclose(r["t"], c["t"] + 0.003, rtol=0, atol=1e-12)
+    assert np.array_equal(r["qz"], c["qz"])
+
+
+def test_rate_option_resamples(sim_log, tmp_path, good_bag):
+    out = tmp_path / "half.csv"
+    rc, text, err = run(["bag", "import", good_bag, "--out", out, "--rate", "50"])
+    assert rc == 0 and "at 50 Hz" in text, err
+    a, b = read_columns(sim_log), read_columns(out)
+    for col in MEASURED:
+        assert np.array_equal(b[col], a[col][::2]), col       # every other sample, unchanged
+    _bad(tmp_path, ["bag", "import", good_bag, "--out", tmp_path / "x.csv", "--rate", "0"], "--rate")
 
 
 def test_batch_decoder_reads_nested_sequences_like_the_deserialiser():

@@ -71,4 +71,6 @@ def cmd_import(args) -> int:
         print(f"  {line}")
     for n in log.notices:
         print(f"  note: {n}")
+    if not bag.meta and out.with_suffix(".json").is_file():
+        print(f"  note: {out.with_suffix('.json')}: a sidecar beside the log, not from this bag (left as it is)")
     return 0
