@@ -83,6 +83,8 @@ def write_report(folder, result: dict, log_path, model_path, applied: dict | Non
     (folder / "README.md").write_text(md, encoding="utf-8")
     from .identify import public
     (folder / "decision.json").write_text(json.dumps(public(result), indent=2, sort_keys=True) + "\n")
+    from .report_html import write_html      # the same report as one page to share (report.html)
+    write_html(folder, md, result["outcome"])
     return folder
 
 
