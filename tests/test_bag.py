@@ -468,6 +468,19 @@ def test_bad_bag_joint_states_without_efforts(sim_log, tmp_path):
          "effort has 0 value(s) for 5 joint name(s)", "[joints] effort")
 
 
+@pytest.mark.parametrize("column,value,names", [
+    ("vy", float("nan"), ["'/ssmm/odom'", "message 7", "twist.twist.linear is not finite"]),
+    ("qw", 0.5, ["'/ssmm/odom'", "message 7", "not a unit quaternion"]),
+    ("acc_z", float("inf"), ["'/ssmm/imu'", "message 7", "linear_acceleration is not finite"]),
+])
+def test_bad_bag_values(sim_log, tmp_path, column, value, names):
+    c = read_columns(sim_log)
+    c[column] = c[column].copy()
+    c[column][7] = value
+    bag = default_bag(tmp_path / "b", c)
+    _bad(tmp_path, ["bag", "import", bag, "--out", tmp_path / "o.csv"], *names)
+
+
 def test_bad_bag_non_monotonic_stamps(sim_log, tmp_path):
     c = read_columns(sim_log)
     ns = np.rint(c["t"] * 1e9).astype(np.int64)

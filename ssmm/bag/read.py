@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..data.logs import QUAT_TOL
 from .cdr import Batch, Unsupported
 from .errors import BagError
 from .topic_map import LOG_JOINTS, Stream, TopicMap
@@ -175,6 +176,14 @@ def _samples(path, tmap: TopicMap, s: Stream, msgs, reader) -> Samples:
             k = int(np.argmax(bad))
             raise BagError(f"{path}: topic {s.topic!r}: message {k} (t = {stamp[k] / 1e9:.9f} s): "
                            f"{s.fields[role]} is not finite")
+    if "orientation" in values:
+        norm = np.linalg.norm(values["orientation"], axis=1)
+        bad = np.abs(norm - 1) > QUAT_TOL
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise BagError(f"{path}: topic {s.topic!r}: message {k} (t = {stamp[k] / 1e9:.9f} s): "
+                           f"{s.fields['orientation']} has norm {norm[k]:.6g}, not a unit quaternion "
+                           f"(tolerance {QUAT_TOL:g})")
     return Samples(s.topic, stamp, receive, header, values)
 
 
