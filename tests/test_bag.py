@@ -309,6 +309,50 @@ def test_rate_option_resamples(sim_log, tmp_path, good_bag):
     _bad(tmp_path, ["bag", "import", good_bag, "--out", tmp_path / "x.csv", "--rate", "0"], "--rate")
 
 
+def test_pose_and_twist_from_stamped_messages_without_an_imu(sim_log, tmp_path):
+    T = typestore().types
+    c = read_columns(sim_log)
+    ns = np.rint(c["t"] * 1e9).astype(np.int64)
+    poses, twists = [], []
+    for k, t in enumerate(ns.tolist()):
+        pose = T["geometry_msgs/msg/Pose"](position=_vec(T, "geometry_msgs/msg/Point", [c[a][k] for a in "xyz"]),
+                                           orientation=_vec(T, "geometry_msgs/msg/Quaternion",
+                                                            [c[a][k] for a in ("qx", "qy", "qz", "qw")]))
+        poses.append((t, T["geometry_msgs/msg/PoseStamped"](header=_header(T, t, "odom"), pose=pose)))
+        tw = T["geometry_msgs/msg/Twist"](linear=_vec(T, "geometry_msgs/msg/Vector3", [c[a][k] for a in ("vx", "vy", "vz")]),
+                                          angular=_vec(T, "geometry_msgs/msg/Vector3",
+                                                       [c[a][k] for a in ("wx", "wy", "wz")]))
+        twists.append((t, T["geometry_msgs/msg/TwistStamped"](header=_header(T, t, "base"), twist=tw)))
+    full = default_bag(tmp_path / "full", c)
+    from rosbags.highlevel import AnyReader
+    with AnyReader([full]) as r:
+        conn = [x for x in r.connections if x.topic == "/ssmm/joint_states"]
+        js = [(ts, r.deserialize(raw, x.msgtype)) for x, ts, raw in r.messages(connections=conn)]
+    bag = write_bag(tmp_path / "stamped", {"/pose": ("geometry_msgs/msg/PoseStamped", poses),
+                                            "/twist": ("geometry_msgs/msg/TwistStamped", twists),
+                                            "/joint_states": ("sensor_msgs/msg/JointState", js)})
+    text = OTHER_MAP.split("[imu]")[0]
+    for old, new in [('topic = "/robot/odometry/filtered"\ntype = "nav_msgs/msg/Odometry"\nposition',
+                      'topic = "/pose"\ntype = "geometry_msgs/msg/PoseStamped"\nposition'),
+                     ('topic = "/robot/odometry/filtered"\ntype = "nav_msgs/msg/Odometry"\nangular',
+                      'topic = "/twist"\ntype = "geometry_msgs/msg/TwistStamped"\nangular'),
+                     ('"pose.pose.', '"pose.'), ('"twist.twist.', '"twist.'), ('"mm"', '"m"'), ('"world"', '"body"'),
+                     ('/robot/joint_states', '/joint_states'), ('angle_unit = "deg"', 'angle_unit = "rad"'),
+                     ('"kN m"', '"N m"'), ('front_left_wheel_joint', 'wheel_fl'), ('front_right_wheel_joint', 'wheel_fr'),
+                     ('rear_left_wheel_joint', 'wheel_rl'), ('rear_right_wheel_joint', 'wheel_rr'), ('boom_joint', 'arm')]:
+        assert old in text, old
+        text = text.replace(old, new)
+    m = tmp_path / "stamped.toml"
+    m.write_text(text)
+    out = tmp_path / "s.csv"
+    rc, _, err = run(["bag", "import", bag, "--map", m, "--out", out])
+    assert rc == 0, err
+    b = read_columns(out)
+    assert list(b) == STATE_COLUMNS
+    for col in STATE_COLUMNS:
+        assert np.array_equal(b[col], c[col]), col
+
+
 def test_batch_decoder_reads_nested_sequences_like_the_deserialiser():
     """tf2_msgs/TFMessage: a sequence of messages with strings of varying length; JointState
     with an empty sequence (aligned only when non-empty)."""
