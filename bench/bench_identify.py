@@ -13,6 +13,13 @@ without printing.  Both CPU time of this thread and wall-clock time are reported
 the best of ``--repeats`` runs counts.
 
 Usage: python bench/bench_identify.py [--minutes M] [--repeats R] [--json FILE]
+
+``--suite [--jobs N] [--duration S] [--quick] [--out FILE]``: instead, the scored benchmark
+suite of bench/identify_suite.py (>= 40 logs with a known truth: no effect, every library
+effect small and large, pairs, effects and sensor artifacts outside the library, MuJoCo logs),
+identified blind in N worker processes; prints the per-log table and the confusion table
+(detection, false-alarm and wrong-name rates, parameter errors) against the targets and
+writes the per-log results as JSON (default build/identify_suite.json).
 """
 from __future__ import annotations
 
@@ -23,6 +30,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))          # identify_suite
 
 TARGET = 10.0
 
@@ -32,7 +40,14 @@ def main(argv=None) -> int:
     ap.add_argument("--minutes", type=float, default=10.0)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--json", help="write the figures to this file")
+    ap.add_argument("--suite", action="store_true", help="the scored suite (bench/identify_suite.py)")
+    ap.add_argument("--jobs", type=int, default=2, help="--suite: worker processes (default 2)")
+    ap.add_argument("--duration", type=float, default=60.0, help="--suite: seconds per synthetic log (default 60)")
+    ap.add_argument("--quick", action="store_true", help="--suite: three 20-s logs")
+    ap.add_argument("--out", default="build/identify_suite.json", help="--suite: per-log results (JSON)")
     a = ap.parse_args(argv)
+    if a.suite:
+        return suite(a)
     from derive.model import load_model
     from ssmm.data import synth
     from ssmm.data.identify import Settings, identify, public
@@ -66,6 +81,18 @@ def main(argv=None) -> int:
         Path(a.json).write_text(json.dumps({"samples": log.n, "best": best, "runs": runs, "target": TARGET,
                                             "outcome": out["outcome"]}, indent=2) + "\n")
     return 0 if ok else 1
+
+
+def suite(a) -> int:
+    """--suite: 0 when every target is met, 1 when one is missed, 2 on a bad option."""
+    import identify_suite
+    from ssmm.errors import UsageError
+    try:
+        payload = identify_suite.run(a.jobs, a.duration, a.quick, a.out)
+    except UsageError as exc:
+        print(f"bench_identify.py: error: {exc}", file=sys.stderr)
+        return 2
+    return 0 if identify_suite.all_met(payload) else 1
 
 
 if __name__ == "__main__":
