@@ -134,17 +134,19 @@ def test_cli_json_and_report(tmp_path, capsys):
     log.write_bytes(p.read_bytes())
     assert main(["identify", str(log), "--json", "--report", str(tmp_path / "rep")]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert set(out) == {"outcome", "effects", "rmse_before", "rmse_after", "left_out"}
+    assert set(out) == {"outcome", "effects", "unexplained", "rejected", "detection_limits", "rmse_before",
+                        "rmse_after", "left_out"}
     assert out["left_out"] == {}                      # round tyres: every channel is usable
     assert out["outcome"] == "effect_found"
-    assert set(out["effects"][0]) == {"id", "parameters", "uncertainty"}
+    assert set(out["effects"][0]) == {"id", "parameters", "uncertainty", "systematic", "detection_limit", "halves",
+                                      "window_halved", "window_doubled"}
     rep = tmp_path / "rep"
     text = (rep / "README.md").read_text()
     assert "arm_coulomb_friction" in text and "Held-out error" in text and "ΔBIC_eff" in text
     assert (rep / "heldout_error.png").is_file() and (rep / "residual_arm.png").is_file()
     assert main(["residual", str(log), "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
-    assert {"arm", "traction", "lateral", "contact_height"} <= set(r["channels"])
+    assert {"arm", "traction", "lateral", "rolling", "contact_height"} <= set(r["channels"])
     assert {"rms", "bias", "whiteness_p", "correlation"} <= set(r["channels"]["arm"])
 
 

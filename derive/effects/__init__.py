@@ -19,18 +19,20 @@ so that the regenerated C, NumPy and CasADi code carry them:
 
 ``joint_force`` / ``body_force`` give Q_joint and F_body (summed over the active
 effects), ``ground`` the effective ground, ``state_rate`` the state extension
-(drive lag).  Measurement effects (imu_bias, time_offset) belong to the sensors,
+(drive lag).  Measurement effects (imu_bias, time_offset, torque_time_offset) belong to the sensors,
 not the machine: identification reports them, a model file may not carry them.
 """
 from __future__ import annotations
 
 from . import (aero_drag, arm_coulomb_friction, arm_viscous_friction, drive_lag, friction_change,
-               ground_slope, imu_bias, payload, rolling_resistance, time_offset)
+               ground_slope, imu_bias, payload, rolling_resistance, time_offset, torque_time_offset,
+               turning_resistance, wheel_radius)
 from .base import Effect, Param  # noqa: F401
 
 EFFECTS: dict[str, Effect] = {m.EFFECT.id: m.EFFECT for m in (
     rolling_resistance, arm_viscous_friction, arm_coulomb_friction, payload, ground_slope,
-    drive_lag, friction_change, aero_drag, imu_bias, time_offset)}
+    drive_lag, friction_change, aero_drag, wheel_radius, turning_resistance, imu_bias, time_offset,
+    torque_time_offset)}
 PHYSICAL = [e for e in EFFECTS.values() if not e.measurement]
 MEASUREMENT = [e for e in EFFECTS.values() if e.measurement]
 

@@ -144,3 +144,15 @@ def wheels(model) -> list:
 
 def zeros(n):
     return [0] * n
+
+
+def cross_correlation(a, b, maxlag: int):
+    """(lags, c): c[k] = Σ_t a(t) b(t - lags[k]) / (|a| |b|) for lags -maxlag … maxlag
+    (FFT, zero-padded; a peak at lag L means a follows b by L samples)."""
+    a = np.asarray(a, float)
+    b = np.asarray(b, float)
+    size = 1 << int(np.ceil(np.log2(2 * len(a))))
+    xc = np.fft.irfft(np.fft.rfft(a, size) * np.conj(np.fft.rfft(b, size)), size)
+    lags = np.arange(-maxlag, maxlag + 1)
+    norm = math.sqrt(float(np.dot(a, a)) * float(np.dot(b, b))) or 1.0
+    return lags, xc[lags % size] / norm

@@ -39,8 +39,19 @@ Method (documented in README.md, "Identify"):
    decimated by the smoothing window (consecutive smoothed samples are correlated
    by construction).  A channel that stays structured — p < ``white_alpha`` /
    (number of channels) and an AR(10) one-step predictor of the decimated residual
-   explains more than ``structure_min`` of its variance (white noise: ~10/n) — is
-   "unexplained"; effects on it are not named.
+   explains more than ``structure_min`` of its variance (white noise: ~10/n) — or
+   whose RMS stays above ``excess_max`` times the sensors' noise floor (floor.py) is
+   "unexplained"; effects on it are not named, and the report describes what remains
+   (spectrum peak, the signals it correlates with, the lag of the strongest
+   cross-correlation) and why each library effect was rejected.
+7. Channel consistency: an effect that shows in several channels must have one
+   value in all of them (χ² test of the channel-wise estimates, p > ``consistency_alpha``):
+   a payload explains the arm torque and the wheel loads with the same mass; a torque
+   sensor's gain error explains the arm alone and is not named payload.
+8. Confidence of every reported estimate: σ from the bootstrap; a systematic-bias
+   check (the estimates from the log's halves and with the smoothing window halved
+   and doubled); the detection limit of every candidate (the smallest magnitude the
+   log would have revealed, from its standard error and the selection's thresholds).
 
 Outcome: ``effect_found`` (physical effects), ``sensor_artifact`` (only
 measurement effects), ``confounded``, ``unexplained``, ``no_significant_effect``.
@@ -77,8 +88,11 @@ class Settings:
     confound_bic: float = 10.0
     white_alpha: float = 1e-3
     structure_min: float = 0.25
+    excess_max: float = 2.0            # a channel whose final RMS exceeds this × its noise floor is unexplained
     noise_floor: bool = True           # a channel's residual is never below the sensors' floor (floor.py)
     min_fit: float = 10.0              # s of training data at least
+    consistency_alpha: float = 1e-3    # channel-wise estimates of one effect must agree (χ² test)
+    bias_checks: bool = True           # refit on the log's halves and with the smoothing window ×½, ×2
     seed: int = 0
     candidates: tuple | None = None    # effect ids (default: the whole library)
     residual: Options = field(default_factory=Options)
@@ -109,8 +123,8 @@ class Design:
     """Weighted regressors and residuals per channel, with per-block sufficient statistics."""
 
     def __init__(self, sig, chans: dict, train: np.ndarray, test: np.ndarray, st: Settings,
-                 floor: dict | None = None):
-        self.sig, self.chans, self.st = sig, chans, st
+                 floor: dict | None = None, model: Model | None = None):
+        self.sig, self.chans, self.st, self.model = sig, chans, st, model
         self.names = list(chans)
         self.train, self.test = train, test
         self.scale = {}
@@ -183,9 +197,12 @@ class Design:
                 out.append((self.chans[c].values[m] - y[m]) / self.scale[c])
             return np.concatenate(out) if out else np.zeros(1)
         best = None
-        # a coarse scan first (the cost can be multimodal in a delay), then refine
+        # a coarse scan first (the cost can be multimodal in a delay), then refine; an effect
+        # with its own estimator (a cross-correlation lag) starts there instead
         grids = [np.linspace(l, h, 41) for l, h in zip(lo, hi)]
-        if len(grids) == 1:
+        if hasattr(eff, "initial"):
+            best = np.array(eff.initial(sig, self.chans), float)
+        elif len(grids) == 1:
             g = grids[0]
             if g[0] < 0 < g[-1]:
                 g = np.unique(np.concatenate([g, np.linspace(-0.1 * (h := g[-1]), 0.1 * h, 21)]))
@@ -341,23 +358,56 @@ def identify(log: Log, model: Model, st: Settings | None = None) -> dict:
     st = st or Settings()
     hold = st.holdout_for(log.duration)
     check_duration(log, hold, st.min_fit)
-    sig = prepare(log, model, st.residual)
+    D, sig = design(log, model, st, st.residual, st.candidates or tuple(fx.EFFECTS))
+    result = _decide(D, sig, model, st, hold)
+    if st.bias_checks and result["_S"]:
+        _window_checks(log, model, st, result)
+    return result
+
+
+def design(log: Log, model: Model, st: Settings, opts: Options, ids) -> tuple[Design, object]:
+    """The weighted design of the candidate effects `ids` (less the model's own) on the log."""
+    sig = prepare(log, model, opts)
     declared = float(log.meta.get("payload", 0.0) or 0.0)
     chans = channels(sig, model, declared)
-    train, test, hold = _train_test(sig, st)
-    floor = noise_floor(log, model, st.residual, declared, chans) if st.noise_floor else {}
-    D = Design(sig, chans, train, test, st, floor)
-    active_ids = set(model.effects)
-    ids = st.candidates or tuple(fx.EFFECTS)
+    train, test, _ = _train_test(sig, st)
+    floor = noise_floor(log, model, opts, declared, chans) if st.noise_floor else {}
+    D = Design(sig, chans, train, test, st, floor, model)
     for eid in ids:
         eff = fx.EFFECTS[eid]
-        if eid in active_ids:
-            continue
-        if not any(c in chans for c in eff.channels):
+        if eid in model.effects or not any(c in chans for c in eff.channels):
             continue
         D.add(eff, {c.name: c.default for c in eff.constants})
     D.finalize()
-    return _decide(D, sig, model, st, hold)
+    return D, sig
+
+
+def _window_checks(log, model, st: Settings, result: dict):
+    """Systematic-bias check of every reported estimate: the selected effects refitted with
+    the smoothing window halved and doubled (a bias of the derivative estimate shows as
+    a drift), next to the estimates from the log's two halves; ``systematic`` is the
+    largest deviation of these from the estimate, per parameter."""
+    import dataclasses
+    S = result["_S"]
+    w0 = st.residual.window
+    runs = {}
+    for name, f in (("window_halved", 0.5), ("window_doubled", 2.0)):
+        opts = dataclasses.replace(st.residual, window=w0 * f)
+        try:       # (the floor only bounds the SSE from below: not needed for the estimates)
+            D, _ = design(log, model, dataclasses.replace(st, noise_floor=False), opts, S)
+        except Exception:          # a window too long/short for this log: no check
+            continue
+        if not all(e in D.cands for e in S):
+            continue
+        th = D.solve(S, D.stats_for(np.ones(D.nblocks)))[0]
+        runs[name] = {e: _model_values(D, D.cands[e], v) for e, v in D.params(S, th).items()}
+    for x in result["effects"] + result["withheld"]:
+        for name, vals in runs.items():
+            if x["id"] in vals:
+                x[name] = vals[x["id"]]
+        alt = [x[n] for n in ("window_halved", "window_doubled") if n in x] + x.get("halves", [])
+        x["systematic"] = {k: float(max(abs(a[k] - v) for a in alt)) if alt else float("nan")
+                           for k, v in x["parameters"].items()}
 
 
 # --- the decision ----------------------------------------------------------------------------
@@ -404,7 +454,8 @@ class _Selector:
         se = D.standard_errors(S1, tot, [ratio[c] for c in D.names])
         expl = float(1 - np.sum(sse1[idx]) / max(np.sum(sse0[idx]), 1e-300))
         out = {"dbic": dbic, "p": p, "theta": th1, "sse0": sse0, "sse1": sse1, "se": se,
-               "bounds": self.in_bounds(S1, th1, se), "explained": expl}
+               "bounds": self.in_bounds(S1, th1, se), "explained": expl,
+               "consistency": channel_consistency(D, S, e, tot, ratio)}
         if folds is not None:
             out["cv"] = self.cv(S, S1, folds, idx)
         return out
@@ -427,7 +478,7 @@ class _Selector:
     def eligible(self, ev, e, check_cv=True):
         st = self.st
         ok = (ev["dbic"] > st.bic_min and ev["p"] < st.alpha / self.m and ev["bounds"]
-              and ev["explained"] > st.min_explained)
+              and ev["explained"] > st.min_explained and ev["consistency"]["p"] > st.consistency_alpha)
         if check_cv:
             ok = ok and ev.get("cv", 1.0) > st.cv_min
         return ok
@@ -465,7 +516,7 @@ class _Selector:
         ses = D.params(S, se) if se is not None else {}
         for e, th in vals.items():
             cand = D.cands[e]
-            v = _model_values(cand, th)
+            v = _model_values(D, cand, th)
             for k, p in enumerate(cand.effect.params):
                 s = float(ses[e][k]) if e in ses and np.isfinite(ses[e][k]) else 0.0
                 x = v[p.name]
@@ -474,12 +525,126 @@ class _Selector:
         return True
 
 
-def _model_values(cand: Cand, th):
-    """The identified column values -> the effect's parameter values."""
-    eff = cand.effect
-    if eff.id == "friction_change":
-        return {"mu": float(cand.const.get("_mu_model", 0.0)) + float(th[0])}
-    return {p.name: float(x) for p, x in zip(eff.params, th)}
+def channel_consistency(D: Design, S, e, tot, ratio) -> dict:
+    """Do the channels effect e shows in agree on its parameters?  A real effect has one
+    value everywhere (a payload's mass is the same in the arm torque and in the wheel
+    loads); a look-alike explains one channel with a value the others contradict.  Each
+    channel with information on e is fitted alone (the effects S and e); the estimates
+    are compared pairwise with a χ² test on their difference (covariances from the
+    channel's own residual, inflated for its effective sample size).
+    Returns {"p": smallest pairwise p-value (1 when fewer than two channels inform e),
+    "per_channel": {channel: estimate}}."""
+    XtX, _, _, cnt, _ = tot
+    S1 = S + [e]
+    J = D.cols_of(S1)
+    ke = len(D.cands[e].cols)
+    b_all, yy_all = _offset_corrected(tot, S1, J)
+    fits = {}
+    for ci in _touched(D, e):
+        c = D.names[ci]
+        A = XtX[ci][np.ix_(J, J)]
+        n = cnt[ci]
+        if n <= len(J) + 10:
+            continue
+        # only the parameters this channel determines: e's block must be well conditioned
+        Ae = A[-ke:, -ke:]
+        if not np.all(np.isfinite(Ae)) or np.linalg.matrix_rank(A, tol=1e-9 * max(np.trace(A), 1e-300)) < len(J):
+            continue
+        try:
+            th = np.linalg.solve(A, b_all[ci])
+            sse = yy_all[ci] - 2 * b_all[ci] @ th + th @ A @ th
+            sse = max(sse, float(D.floor_w2[ci] * n), 1e-300)
+            cov = np.linalg.inv(A) * sse / (n - len(J)) / max(ratio[c] if isinstance(ratio, dict) else ratio[ci], 1e-6)
+        except np.linalg.LinAlgError:
+            continue
+        fits[c] = (th[-ke:], cov[-ke:, -ke:])
+    pmin = 1.0
+    names = list(fits)
+    for i in range(len(names)):
+        for j in range(i + 1, len(names)):
+            (a, Ca), (b, Cb) = fits[names[i]], fits[names[j]]
+            d = a - b
+            try:
+                q = float(d @ np.linalg.solve(Ca + Cb, d))
+            except np.linalg.LinAlgError:
+                continue
+            pmin = min(pmin, float(chi2.sf(q, ke)))
+    return {"p": pmin, "per_channel": {c: [float(x) for x in th] for c, (th, _) in fits.items()}}
+
+
+def remaining_structure(D: Design, sig, S, theta, c) -> dict:
+    """What is left in channel c after the effects S: the spectrum's peak (Welch, of the
+    residual), the signals it correlates with most, and the lag of the strongest
+    cross-correlation (a delayed or advanced copy of a signal)."""
+    from scipy.signal import welch
+    from .residual import correlates
+    m = D.M[c] & (D.train | D.test)
+    r = D.residual(S, theta, c) * D.scale[c]
+    out = {"channel": c}
+    if m.sum() > 64:
+        f, P = welch(r[m] - r[m].mean(), fs=1.0 / sig.dt, nperseg=min(4096, int(m.sum())))
+        k = int(np.argmax(P[1:])) + 1
+        out["spectrum_peak_hz"] = float(f[k])
+        out["spectrum_peak_share"] = float(P[k] / max(P[1:].sum(), 1e-300))
+    best = {}
+    lag_best = {"signal": None, "lag_s": 0.0, "r": 0.0}
+    maxlag = int(round(2.0 / sig.dt))
+    for name, x in correlates(sig).items():
+        xs = x[m]
+        if np.std(xs) == 0 or np.std(r[m]) == 0:
+            continue
+        best[name] = float(np.corrcoef(r[m], xs)[0, 1])
+        xm = np.where(m, x - xs.mean(), 0.0)
+        lags, vals = fx.base.cross_correlation(np.where(m, r - r[m].mean(), 0.0), xm, maxlag)
+        k = int(np.argmax(np.abs(vals)))
+        if abs(vals[k]) > abs(lag_best["r"]):
+            lag_best = {"signal": name, "lag_s": float(lags[k] * sig.dt), "r": float(vals[k])}
+    out["correlates"] = dict(sorted(best.items(), key=lambda kv: -abs(kv[1]))[:4])
+    out["best_lag"] = lag_best
+    return out
+
+
+def detection_limit(D: Design, sel, cand: Cand, ev: dict, tot, ratio) -> dict:
+    """The smallest magnitude of each parameter (a change from the model's value for
+    friction and wheel radii) that this log would have revealed: the thresholds of the
+    selection turned into parameter units.  For a parameter with standard error σ the
+    likelihood-ratio statistic of an estimate θ is about (θ/σ)², the share of its
+    channels it explains about (θ/σ)² / n_eff; the limit is the θ at which both
+    pass: σ √max(ΔBIC threshold + k ln n_eff, χ²-quantile, min_explained n_eff)."""
+    st = sel.st
+    k = len(cand.cols)
+    idx = _touched(D, cand.effect.id)
+    cnt = tot[3]
+    ne = max(float(sum(cnt[i] * ratio[D.names[i]] for i in idx)), 2.0)
+    lr = max(st.bic_min + k * math.log(ne), float(chi2.isf(st.alpha / sel.m, k)), st.min_explained * ne)
+    return {p.name: float(se * math.sqrt(lr)) for p, se in zip(cand.effect.params, ev["se"])}
+
+
+def rejection_reason(row: dict, st: Settings, m: int) -> str:
+    """Why a candidate did not enter (from its row of the candidate table)."""
+    if not row.get("excited", True):
+        return row.get("note") or "not excited by this log"
+    why = []
+    if row.get("dbic", -1e9) <= st.bic_min:
+        why.append(f"ΔBIC_eff {row['dbic']:.1f} ≤ {st.bic_min:g}")
+    if row.get("p", 1.0) >= st.alpha / m:
+        why.append(f"p {row['p']:.2g} not significant")
+    if row.get("cv_gain", 1.0) <= st.cv_min:
+        why.append(f"no blocked-CV gain ({row['cv_gain']:.3g})")
+    if not row.get("in_bounds", True):
+        why.append("estimate outside its physical bounds")
+    if row.get("explained", 1.0) <= st.min_explained:
+        why.append(f"explains only {100 * row['explained']:.2g} % of its channels")
+    if row.get("consistency_p", 1.0) <= st.consistency_alpha:
+        why.append("its channels disagree on the value (" + ", ".join(
+            f"{c}: " + ", ".join(f"{k} {x:.4g}" for k, x in v.items()) for c, v in row.get("per_channel", {}).items()) + ")")
+    return "; ".join(why) or "a better candidate explained the same channels"
+
+
+def _model_values(D: Design, cand: Cand, th):
+    """The identified column values -> the effect's parameter values (an effect whose
+    columns are changes of a model value adds the model's own: friction, wheel radii)."""
+    return cand.effect.model_values(th, D.model)
 
 
 def _offset_corrected(tot, S, J):
@@ -525,9 +690,6 @@ def _folds(D: Design, k: int):
 
 def _decide(D: Design, sig, model, st: Settings, hold: float) -> dict:
     rng = np.random.default_rng(st.seed)
-    for cand in D.cands.values():
-        if cand.effect.id == "friction_change":
-            cand.const["_mu_model"] = sig.mu
     sel = _Selector(D, st)
     full = D.stats_for(np.ones(D.nblocks))
     folds = _folds(D, st.folds)
@@ -543,8 +705,12 @@ def _decide(D: Design, sig, model, st: Settings, hold: float) -> dict:
             idx = _touched(D, e)
             row.update(dbic=ev["dbic"], p=ev["p"], cv_gain=ev["cv"],
                        explained=float(1 - np.sum(ev["sse1"][idx]) / np.sum(ev["sse0"][idx])),
-                       values=_model_values(cand, ev["theta"]), in_bounds=ev["bounds"],
-                       se={p.name: float(x) for p, x in zip(cand.effect.params, ev["se"])})
+                       values=_model_values(D, cand, ev["theta"]), in_bounds=ev["bounds"],
+                       se={p.name: float(x) for p, x in zip(cand.effect.params, ev["se"])},
+                       consistency_p=ev["consistency"]["p"],
+                       per_channel={c: _model_values(D, cand, np.array(v))
+                                    for c, v in ev["consistency"]["per_channel"].items()},
+                       detection_limit=detection_limit(D, sel, cand, ev, full, ratio))
         table[e] = row
     # forward selection with effective sample sizes re-estimated along the path
     S, trace = [], []
@@ -604,6 +770,10 @@ def _decide(D: Design, sig, model, st: Settings, hold: float) -> dict:
     # structured: not white, predictable, and the predictable part above the sensors' floor
     structured = [c for c in D.names if white[c] < a and structure[c] > st.structure_min
                   and math.sqrt(structure[c]) * rms_of[c] > D.floor[c]]
+    # or far above what the sensors' noise leaves (a residual need not be predictable to be real:
+    # a sensor gain error follows the torque's own spikes)
+    structured += [c for c in D.names if c not in structured and D.floor[c] > 0
+                   and rms_of[c] > st.excess_max * D.floor[c]]
     physics_unexplained = [c for c in structured if not c.startswith("imu")]
     imu_unexplained = [c for c in structured if c.startswith("imu")]
     # before/after on the held-out window
@@ -626,7 +796,7 @@ def _decide(D: Design, sig, model, st: Settings, hold: float) -> dict:
     for e in S:
         cand = D.cands[e]
         chs = {D.names[i] for i in _touched(D, e)}
-        vals = _model_values(cand, pars[e])
+        vals = _model_values(D, cand, pars[e])
         entry = {"id": e, "parameters": vals,
                  "uncertainty": {p.name: float(s) for p, s in zip(cand.effect.params, sig_p[e])},
                  "measurement": cand.effect.measurement, "inclusion": inclusion[e], "channels": sorted(chs)}
@@ -654,12 +824,42 @@ def _decide(D: Design, sig, model, st: Settings, hold: float) -> dict:
                 found.append({"id": f, "parameters": row["values"], "uncertainty": row["se"],
                               "measurement": D.cands[f].effect.measurement, "inclusion": inclusion[f],
                               "channels": sorted(D.names[i] for i in _touched(D, f)), "confounded_with": c["effects"][0]})
+    # what was tried and not taken, and what remains where the library gives out
+    chosen = {x["id"] for x in found} | {x["id"] for x in withheld}
+    rejected = [{"id": e, "reason": rejection_reason(row, st, sel.m)} for e, row in table.items()
+                if e not in chosen]
+    for x in withheld:
+        rejected.append({"id": x["id"], "reason": "its channels stay structured after it is added: "
+                                                    + ", ".join(sorted(set(x["channels"]) & set(structured)))})
+    unexplained = [remaining_structure(D, sig, S, theta, c) for c in physics_unexplained + imu_unexplained]
+    halves = _half_estimates(D, S, nb) if S else {}
+    for x in found + withheld:
+        if x["id"] in halves:
+            x["halves"] = halves[x["id"]]
+        if x["id"] in table and "detection_limit" in table[x["id"]]:
+            x["detection_limit"] = table[x["id"]]["detection_limit"]
     return {"outcome": outcome, "effects": found, "withheld": withheld, "confounded": confounded,
+            "rejected": rejected, "unexplained": unexplained,
             "rmse_before": before, "rmse_after": after, "normalised_before": norm_b, "normalised_after": norm_a,
             "candidates": table, "inclusion": inclusion, "whiteness_p": white, "structure": structure,
             "unexplained_channels": physics_unexplained + imu_unexplained, "holdout": hold,
             "selected_path": [e for e, _ in trace], "scales": D.scale, "noise_floor": D.floor,
             "left_out": unusable(model, sig.geom), "_design": D, "_theta": theta, "_S": S}
+
+
+def _half_estimates(D: Design, S, nb) -> dict:
+    """{effect: [values from the first half of the training blocks, from the second]}:
+    a drift between them is a systematic error (a changing effect, a model error)."""
+    if nb < 8:
+        return {}
+    out = {}
+    w1 = np.zeros(nb)
+    w1[: nb // 2] = 1.0
+    for w in (w1, 1.0 - w1):
+        th = D.solve(S, D.stats_for(w))[0]
+        for e, v in D.params(S, th).items():
+            out.setdefault(e, []).append(_model_values(D, D.cands[e], v))
+    return out
 
 
 def ar_structure(r, decimate: int, p: int = 10) -> float:
@@ -723,8 +923,17 @@ def separating_manoeuvre(a: str, b: str) -> str:
 
 def public(result: dict) -> dict:
     """The machine-readable decision (``ssmm identify --json``)."""
+    def effect(e):
+        out = {"id": e["id"], "parameters": e["parameters"], "uncertainty": e["uncertainty"]}
+        for k in ("systematic", "detection_limit", "halves", "window_halved", "window_doubled"):
+            if k in e:
+                out[k] = e[k]
+        return out
     return {"outcome": result["outcome"],
-            "effects": [{"id": e["id"], "parameters": e["parameters"], "uncertainty": e["uncertainty"]}
-                        for e in result["effects"]],
+            "effects": [effect(e) for e in result["effects"]],
+            "unexplained": result["unexplained"],
+            "rejected": result["rejected"],
+            "detection_limits": {e: row["detection_limit"] for e, row in result["candidates"].items()
+                                 if "detection_limit" in row},
             "rmse_before": result["rmse_before"], "rmse_after": result["rmse_after"],
             "left_out": result["left_out"]}

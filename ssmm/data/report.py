@@ -94,19 +94,36 @@ def _num(x, fmt=".4g"):
     return format(x, fmt)
 
 
+def structure_line(u: dict) -> str:
+    """One line on what remains in an unexplained channel (identify.remaining_structure)."""
+    parts = [f"{u['channel']}:"]
+    if "spectrum_peak_hz" in u:
+        parts.append(f"spectrum peak {u['spectrum_peak_hz']:.3g} Hz ({100 * u['spectrum_peak_share']:.0f} % of the power)")
+    if u.get("correlates"):
+        parts.append("correlates with " + ", ".join(f"{k} (r = {v:+.2f})" for k, v in list(u["correlates"].items())[:3]))
+    lag = u.get("best_lag") or {}
+    if lag.get("signal"):
+        parts.append(f"strongest at a lag of {lag['lag_s']:+.3f} s against {lag['signal']} (r = {lag['r']:+.2f})")
+    return " ".join(parts[:1]) + " " + "; ".join(parts[1:])
+
+
 def _markdown(result, log_path, model_path, applied, after_residual, pngs) -> str:
     L = [f"# Identification report: `{Path(log_path).name}`", "",
          f"- log: `{log_path}`", f"- model: `{model_path}`",
          f"- held-out window: the last {result['holdout']:.3g} s (never used for fitting or selection)",
          f"- **outcome: {result['outcome']}**", ""]
     if result["effects"]:
-        L += ["## Effects found", "", "| effect | parameter | value | ± σ (block bootstrap) | inclusion |",
-              "|---|---|---|---|---|"]
+        L += ["## Effects found", "", "| effect | parameter | value | ± σ (block bootstrap) | systematic | "
+              "detection limit | inclusion |", "|---|---|---|---|---|---|---|"]
         for e in result["effects"]:
             for k, v in e["parameters"].items():
                 L.append(f"| {e['id']}{' (sensor)' if e.get('measurement') else ''} | {k} | {_num(v)} | "
-                         f"{_num(e['uncertainty'].get(k))} | {_num(e.get('inclusion'), '.2f')} |")
-        L.append("")
+                         f"{_num(e['uncertainty'].get(k))} | {_num(e.get('systematic', {}).get(k))} | "
+                         f"{_num(e.get('detection_limit', {}).get(k))} | {_num(e.get('inclusion'), '.2f')} |")
+        L += ["", "Systematic: the largest deviation from the estimate of the estimates from the log's first "
+              "and second half and with the smoothing window halved and doubled (a drift larger than σ is a "
+              "model error or a changing effect, not noise).  Detection limit: the smallest magnitude this "
+              "log would have revealed.", ""]
     if result["withheld"]:
         L += ["Not named (their channel keeps an unexplained structure): "
               + ", ".join(e["id"] for e in result["withheld"]), ""]
@@ -117,8 +134,13 @@ def _markdown(result, log_path, model_path, applied, after_residual, pngs) -> st
                      f"separate them by {c['separate_by']}")
         L.append("")
     if result["unexplained_channels"]:
-        L += ["Channels with structure left unexplained (Ljung–Box p < threshold): "
-              + ", ".join(result["unexplained_channels"]), ""]
+        L += ["## Unexplained", "", "Channels with structure left (Ljung–Box p < threshold and predictable "
+              "above the sensors' floor); no library effect explains it:", ""]
+        for u in result.get("unexplained", []):
+            L.append("- " + structure_line(u))
+        L.append("")
+    if result.get("rejected"):
+        L += ["## Tried and rejected", ""] + [f"- {x['id']}: {x['reason']}" for x in result["rejected"]] + [""]
     for c, why in result.get("left_out", {}).items():
         L += [f"Channel {c} left out: {why}", ""]
     L += ["## Held-out error per channel", "", "| channel | unit | RMSE before | RMSE after | normalised before | "

@@ -28,6 +28,12 @@ torques pass through the same smoothing filter, so the balances stay consistent)
   sliding axles; samples with no sliding axle are excluded.  (A skid-steer
   machine turns about its more heavily loaded axle: that axle sticks, the other
   slides.)
+* ``rolling``: the rolling condition of the wheels that grip: a wheel whose
+  contact slips by less than ``slide_speed`` sideways (so it is not part of a
+  skidding axle) and carries load rolls without longitudinal slip, v_x − θ̇ r = 0
+  at its contact point (the tangential contact deflects, it does not slide).  The
+  channel sums that slip velocity over the gripping wheels; an error of a tyre's
+  effective radius shows here first (θ̇ r δ per wheel).
 * ``contact_height``: mean height of the four wheels' lowest rim points above
   the model's ground, plus their static Hertz sinkage (N/K)^(2/3) (~0.1 mm).
 * ``imu_x``, ``imu_y``, ``imu_z``: the IMU specific force against v̇ + ω×v − Rᵀg
@@ -59,12 +65,13 @@ CHANNELS = {
     "arm": ("N m", "arm torque minus inverse dynamics"),
     "traction": ("N", "Σ wheel traction (τ − ID)/r minus the base rows' contact force along x1"),
     "lateral": ("N", "lateral force of the sliding axles (yaw balance) minus μ Σ N ŝ_y"),
+    "rolling": ("m/s", "longitudinal slip velocity of the gripping wheels (rolling without slip)"),
     "contact_height": ("m", "wheel-bottom height above the model's ground"),
     "imu_x": ("m/s^2", "IMU specific force minus v̇ + ω×v − g (x1)"),
     "imu_y": ("m/s^2", "IMU specific force minus v̇ + ω×v − g (y1)"),
     "imu_z": ("m/s^2", "IMU specific force minus v̇ + ω×v − g (z1)"),
 }
-PHYSICS_CHANNELS = ("arm", "traction", "lateral", "contact_height")
+PHYSICS_CHANNELS = ("arm", "traction", "lateral", "rolling", "contact_height")
 
 
 @dataclass
@@ -438,6 +445,10 @@ def _derived(sig: Signals, model: Model):
     sig.geom.front = front
     sig.extras["slide_dir"] = sdir
     sig.extras["friction_lateral"] = sig.friction_lateral_of(N_hat)
+    # gripping wheels: no sideways slip, loaded, their axle not skidding
+    grip = (np.abs(slip[..., 1]) < o.slide_speed) & (N_hat > o.min_load * weight / 4)
+    grip &= ~np.where(front[None, :], axles[:, [0]], axles[:, [1]])
+    sig.extras["gripping"] = grip
     # IMU prediction from the state stream
     sig.extras["acc_pred"] = vd[:, 3:6] + np.cross(w, vl) - sig.g1
 
@@ -447,6 +458,7 @@ def _extra(name):
 
 
 for _n in ("tip_F1", "tip_load", "N_hat", "slip", "slide_dir", "sliding", "axle_sliding", "friction_lateral", "centroid_world",
+           "gripping",
            "acc_pred", "tip_clearance", "corner_clearance", "wheel_height", "loaded"):
     setattr(Signals, _n, _extra(_n))
 
@@ -478,6 +490,9 @@ def channels(sig: Signals, model: Model, declared_payload: float = 0.0) -> dict[
     out["traction"] = Channel("traction", "N", trac_w.sum(axis=1) - ID[:, 3], base_clear, trac_w.sum(axis=1))
     lat = sig.lateral(ID[:, 2], ID[:, 4], trac_w)
     out["lateral"] = Channel("lateral", "N", lat - sig.mu * sig.friction_lateral, base_clear & sig.sliding, lat)
+    grip = sig.gripping
+    out["rolling"] = Channel("rolling", "m/s", (sig.slip[..., 0] * grip).sum(axis=1), base_clear & grip.any(axis=1),
+                             (np.abs(sig.wheel_rate) * g.wheel_radius * grip).sum(axis=1))
     # predicted: each wheel sunk by its static Hertz deflection (N / K)^(2/3) (~0.1 mm)
     sink = (np.maximum(sig.N_hat, 0.0) / model.contact.stiffness) ** (2.0 / 3.0)
     out["contact_height"] = Channel("contact_height", "m", (sig.wheel_height + sink).mean(axis=1), base_clear,
@@ -503,7 +518,7 @@ def channels(sig: Signals, model: Model, declared_payload: float = 0.0) -> dict[
     return out
 
 
-CONTACT_CHANNELS = ("traction", "lateral", "contact_height")
+CONTACT_CHANNELS = ("traction", "lateral", "rolling", "contact_height")
 
 
 def unusable(model: Model, geom: Geometry | None = None) -> dict[str, str]:

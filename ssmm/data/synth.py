@@ -13,10 +13,15 @@ override the contact, visibly), stepped by the simulator's C loop (ssmm/sim/inte
   simulator's extra-force route — evaluated every control period with the normal
   forces of the previous period;
 * ground_slope through the ground input; drive_lag by lagging the commanded
-  torque (the log records the command); payload and friction_change through a
-  model variant (parameter change, regenerated); measurement effects
-  (imu_bias, time_offset) on the logged IMU stream; ``disturbance`` adds a torque
-  outside the library (a periodic torque on the arm).
+  torque (the log records the command); payload, friction_change and wheel_radius
+  through a model variant (parameter change, regenerated); measurement effects
+  (imu_bias, time_offset on the logged IMU stream, torque_time_offset on the
+  logged torques);
+* ``outside``: effects that are in no library entry, to test that identification
+  does not name a library effect for them: ``arm_disturbance`` (a periodic torque
+  on the arm), ``arm_spring`` (a hose/gas spring on the arm joint), ``brake_drag``
+  (one wheel's brake dragging: a viscous torque on that wheel) and the sensor
+  artifact ``torque_gain`` (the arm's torque sensor reads a factor 1 + gain).
 """
 from __future__ import annotations
 
@@ -35,6 +40,7 @@ from ..sim.sensors import Noise, add_noise  # noqa: F401  (the sensor model; re-
 from .logs import write_log
 
 WHEEL_R = 0.45
+OUTSIDE = ("arm_disturbance", "arm_spring", "brake_drag", "torque_gain")
 
 
 # --- the plant ---------------------------------------------------------------------------------
@@ -45,6 +51,10 @@ def plant_variant(sc: "Scenario"):
     from ..sim.variants import variant
     contact = dict(sc.plant_contact)
     params = {}
+    if "wheel_radius" in sc.effects:
+        overrides_fx = {"wheel_radius": dict(sc.effects["wheel_radius"])}
+    else:
+        overrides_fx = {}
     if "payload" in sc.effects:
         params["payload"] = float(sc.effects["payload"]["mass"])
     if "friction_change" in sc.effects:
@@ -52,6 +62,8 @@ def plant_variant(sc: "Scenario"):
     overrides = {"contact": contact} if contact else {}
     if params:
         overrides["parameters"] = params
+    if overrides_fx:
+        overrides["effects"] = overrides_fx
     return variant(sc.base_model, overrides)
 
 
@@ -107,6 +119,7 @@ class Scenario:
     rate: float = 100.0                  # log rate [Hz]
     effects: dict = field(default_factory=dict)   # id -> {param: value} (not declared to identification)
     disturbance: dict | None = None      # {"amplitude": N m, "period": s}: periodic arm torque (outside the library)
+    outside: dict = field(default_factory=dict)   # effects in no library entry (OUTSIDE), id -> {param: value}
     noise: Noise = field(default_factory=Noise)
     seed: int = 0
     arm_scale: float = 1.0
@@ -156,7 +169,8 @@ class _Effects:
         self.sc, self.sim, self.driver = sc, sim, driver
         plant = sim.model
         terms = {k: fx.validate({k: v}, _raise)[k] for k, v in sc.effects.items()
-                 if k in ("arm_viscous_friction", "arm_coulomb_friction", "aero_drag", "rolling_resistance")}
+                 if k in ("arm_viscous_friction", "arm_coulomb_friction", "aero_drag", "rolling_resistance",
+                          "turning_resistance")}
         self.model = dataclasses.replace(plant, effects=terms)
         self.tree = build_tree(plant)
         self.needs_fn = "rolling_resistance" in terms
@@ -188,9 +202,17 @@ class _Effects:
                 self.applied = a * self.applied + (1 - a) * cmd
             self.t_last = t
             Q[6:10] += self.applied - cmd
-        if self.sc.disturbance:
-            d = self.sc.disturbance
+        out = self.sc.outside
+        d = self.sc.disturbance or out.get("arm_disturbance")
+        if d:
             Q[6 + 4] += d["amplitude"] * math.sin(2 * math.pi * t / d["period"])
+        if "arm_spring" in out:
+            a = out["arm_spring"]
+            Q[6 + 4] += -a["k"] * (q[11] - a.get("q0", 0.0))
+        if "brake_drag" in out:
+            b = out["brake_drag"]
+            k = int(b.get("wheel", 0))
+            Q[6 + k] += -b["b"] * v[6 + k]
         return Q
 
 
@@ -266,7 +288,8 @@ def make_log(sc: Scenario, path=None, imu: bool = True) -> Path:
 
     from ..backends import cache_dir
     key = hashlib.sha256(repr((sc.duration, sc.rate, sorted((k, sorted(v.items())) for k, v in sc.effects.items()),
-                               sc.disturbance, sc.noise, sc.seed, sc.arm_scale, sc.arm_profile, sc.cycle, sc.dt,
+                               sc.disturbance, sorted((k, sorted(v.items())) for k, v in sc.outside.items()),
+                               sc.noise, sc.seed, sc.arm_scale, sc.arm_profile, sc.cycle, sc.dt,
                                sc.control_period, Path(sc.base_model).read_bytes(), imu,
                                sorted(sc.plant_contact.items()),
                                _SYNTH_VERSION, _code_fingerprint(sc.base_model))).encode()).hexdigest()[:16]
@@ -280,11 +303,17 @@ def make_log(sc: Scenario, path=None, imu: bool = True) -> Path:
         if "time_offset" in eff:            # IMU samples late by dt: acc_logged(t) = acc(t - dt)
             d = eff["time_offset"]["dt"]
             acc = np.column_stack([np.interp(t - d, t, acc[:, k]) for k in range(3)])
+        if "torque_time_offset" in eff:     # torque samples late by dt: tau_logged(t) = tau(t - dt)
+            d = eff["torque_time_offset"]["dt"]
+            tau = np.column_stack([np.interp(t - d, t, tau[:, k]) for k in range(tau.shape[1])])
+        if "torque_gain" in sc.outside:     # the arm's torque sensor misreads by a factor
+            tau[:, 4] = tau[:, 4] * (1.0 + sc.outside["torque_gain"]["gain"])
         if "imu_bias" in eff:
             b = eff["imu_bias"]
             acc = acc + np.array([b.get("bx", 0.0), b.get("by", 0.0), b.get("bz", 0.0)])
         meta = {"source": "ssmm.data.synth",
-                "truth": {"effects": eff, "disturbance": sc.disturbance, "noise": sc.noise.__dict__,
+                "truth": {"effects": eff, "disturbance": sc.disturbance, "outside": sc.outside,
+                          "noise": sc.noise.__dict__,
                           "seed": sc.seed}}
         extra = {f"fn_{n}": fn[:, i] for i, n in enumerate(["base", "fl", "fr", "rl", "rr", "arm"])}
         write_log(cached, t, q, v, tau, acc if imu else None, meta=meta, extra=extra)

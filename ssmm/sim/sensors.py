@@ -15,13 +15,16 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Noise:
-    pos: float = 0.002          # m, F1 origin in the world
-    att: float = 0.001          # rad, small rotation of the attitude quaternion (body frame)
+    """Realistic sensor noise of a working machine (the default of every synthetic log):
+    RTK-GNSS/odometry position, an automotive-grade IMU and gyro, joint encoders and
+    hydraulic-pressure or motor-current torque estimates."""
+    pos: float = 0.02           # m, F1 origin in the world
+    att: float = 0.002          # rad, small rotation of the attitude quaternion (body frame)
     omega: float = 0.005        # rad/s, gyro
-    vel: float = 0.01           # m/s, base velocity in F1
-    joint: float = 1e-4         # rad, joint encoders
-    joint_rate: float = 0.005   # rad/s
-    tau_rel: float = 0.005      # relative torque noise [-]
+    vel: float = 0.02           # m/s, base velocity in F1
+    joint: float = 1e-3         # rad, joint encoders
+    joint_rate: float = 0.01    # rad/s
+    tau_rel: float = 0.01       # relative torque noise [-]
     tau_abs: float = 5.0        # N m
     acc: float = 0.05           # m/s^2, IMU specific force
 

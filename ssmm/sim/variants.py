@@ -26,7 +26,7 @@ from derive.model import CONTACT_KEYS, DEFAULT_MODEL, ModelError, load_model
 from ..backends import GENERATED, cache_dir
 from .errors import ScenarioError
 
-SECTIONS = ("parameters", "contact")
+SECTIONS = ("parameters", "contact", "effects")
 
 
 def _toml_value(key: str, value) -> str:
@@ -69,6 +69,9 @@ def apply_overrides(text: str, overrides: dict) -> str:
     doc = tomllib.loads(text)
     lines = text.splitlines(keepends=True)
     for section, values in overrides.items():
+        if section == "effects":
+            lines = _with_effects(lines, doc, values)
+            continue
         if section not in SECTIONS:
             raise ScenarioError(f"model.{section}: unknown table (allowed: {', '.join(SECTIONS)})")
         if not isinstance(values, dict):
@@ -99,9 +102,27 @@ def apply_overrides(text: str, overrides: dict) -> str:
         raise ScenarioError(f"model: overrides made the model file invalid TOML: {exc}") from None
     for section, values in overrides.items():
         for key, value in values.items():
-            if got[section].get(key) != value:
+            if got.get(section, {}).get(key) != value:
                 raise ScenarioError(f"model.{section}.{key}: could not be set in the model file")
     return out
+
+
+def _with_effects(lines: list[str], doc: dict, values) -> list[str]:
+    """The file's lines with an [effects.<id>] table appended for each effect (one the file
+    does not declare already); the values are checked when the variant is loaded."""
+    if not isinstance(values, dict):
+        raise ScenarioError("model.effects: expected a table of [effects.<id>] tables")
+    lines = list(lines)
+    if lines and not lines[-1].endswith("\n"):
+        lines[-1] += "\n"
+    for eid, table in values.items():
+        where = f"model.effects.{eid}"
+        if eid in doc.get("effects", {}):
+            raise ScenarioError(f"{where}: the model file declares this effect already")
+        if not isinstance(table, dict):
+            raise ScenarioError(f"{where}: expected a table of parameter values")
+        lines += ["\n", f"[effects.{eid}]\n"] + [f"{k} = {_toml_value(f'{where}.{k}', v)}\n" for k, v in table.items()]
+    return lines
 
 
 def variant_key(text: str) -> str:

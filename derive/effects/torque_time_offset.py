@@ -1,0 +1,55 @@
+"""A time offset of the torque stream against the state stream (measurement effect):
+tau_logged(t) = tau(t - dt); dt > 0: the torque samples are late.
+
+Every channel that reads the logged torques then sees tau_logged - tau =
+tau_logged(t) - tau_logged(t + dt) ≈ -dt dtau/dt: a phase lead of the torque,
+which on the arm alone resembles viscous friction (a torque following the arm's
+acceleration's integral).  The offset is a property of the logging, never of the
+machine: identification reports it as a sensor artifact."""
+from __future__ import annotations
+
+import numpy as np
+
+from .base import Effect, Param, cross_correlation
+
+
+class TorqueTimeOffset(Effect):
+    id = "torque_time_offset"
+    title = "torque-stream time offset"
+    kind = "measurement"
+    measurement = True
+    linear = False
+    theta0 = (0.0,)
+    params = (Param("dt", "s", -0.5, 0.5, "delay of the torque samples against the states"),)
+    channels = ("arm", "traction", "lateral")
+    excite = "quick torque changes on the arm and the drives (starts, stops, reversals)"
+
+    def contribution(self, sig, theta, const):
+        d = float(theta[0])
+        true = sig.shift(sig.tau_logged, -d)              # tau(t) = tau_logged(t + dt)
+        dtau = sig.tau_logged - true                       # measured minus true torque
+        per = dtau[:, :4] / sig.wheel_radius
+        return {"arm": dtau[:, 4], "traction": per.sum(axis=1), "lateral": sig.lateral(0.0, 0.0, per)}
+
+    def initial(self, sig, chans):
+        """The lag that maximises the cross-correlation of the logged arm torque with the
+        inverse dynamics' arm torque (tau_logged(t) = ID(t - dt)), refined by a parabola
+        through the peak; the fit starts there."""
+        m = chans["arm"].mask if "arm" in chans else sig.valid
+        a = np.where(m, sig.tau_logged[:, 4], 0.0)
+        b = np.where(m, sig.id[:, 10], 0.0)
+        a = np.where(m, a - a[m].mean(), 0.0)
+        b = np.where(m, b - b[m].mean(), 0.0)
+        maxlag = int(min(0.5 / sig.dt, len(a) // 4))
+        lags, vals = cross_correlation(a, b, maxlag)
+        k = int(np.argmax(vals))
+        lag = float(lags[k])
+        if 0 < k < len(vals) - 1:          # parabola through the peak
+            y0, y1, y2 = vals[k - 1], vals[k], vals[k + 1]
+            den = y0 - 2 * y1 + y2
+            if den < 0:
+                lag += 0.5 * (y0 - y2) / den
+        return (float(np.clip(lag * sig.dt, self.params[0].lo, self.params[0].hi)),)
+
+
+EFFECT = TorqueTimeOffset()

@@ -1,0 +1,77 @@
+"""Per-wheel effective rolling radius (tyre wear, pressure): wheel k rolls on a
+circle of radius s_k r instead of r (s_k = 1: the model's tyre).
+
+A parameter change of the model: the rim contact (and the rim points of a polygon
+rim) of each wheel is scaled about the wheel's centre; mass and inertia stay.  In the
+residual channels a radius error shows three ways (residual = measured minus true,
+to first order in δ_k = s_k - 1):
+
+* traction: the channel divides each wheel's row (τ_k - ID_k) by r, the true
+  longitudinal force is (τ_k - ID_k)/(s_k r): residual (τ_k - ID_k)/r · δ_k;
+* lateral: the same longitudinal forces enter the yaw balance, and the slip
+  velocity of a sliding wheel changes by -r θ̇_k δ_k along x1, which turns its
+  friction force: the predicted μ N ŝ_y changes by μ N ∂ŝ_y/∂s_x (-r θ̇_k) δ_k;
+* rolling: a gripping wheel's contact does not slip, v_x = θ̇ s_k r; the channel
+  computes v_x − θ̇ r = θ̇ r δ_k (the clearest sign: a smaller tyre at the same rate
+  covers less ground);
+* contact_height: the wheel's lowest point is r δ_k above where the model puts it
+  (a quarter of it in the four-wheel mean)."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import sympy as sp
+
+from .base import Effect, Param, wheels
+
+WHEELS = ("fl", "fr", "rl", "rr")
+
+
+class WheelRadius(Effect):
+    id = "wheel_radius"
+    title = "effective rolling radius per wheel"
+    kind = "parameter"
+    params = tuple(Param(f"s_{w}", "-", 0.8, 1.2, f"effective rolling radius of wheel_{w} over the model's", 1.0)
+                   for w in WHEELS)
+    channels = ("traction", "lateral", "rolling", "contact_height")
+    in_inverse_dynamics = True        # the channels read the model's (scaled) radii
+    excite = "driving straight and turning both ways at constant speeds (a smaller tyre slips against its axle)"
+
+    def modify_model(self, p, model):
+        bodies = list(model.bodies)
+        for k, (i, _) in enumerate(wheels(model)):
+            s = sp.Float(p[self.params[k].name])
+            b = bodies[i]
+            pts = tuple(tuple(s * c for c in pt) for pt in b.contact_points)   # about the wheel centre
+            bodies[i] = dataclasses.replace(b, rim_radius=s * b.rim_radius, contact_points=pts)
+        return dataclasses.replace(model, bodies=tuple(bodies))
+
+    def model_values(self, theta, model):
+        # the identified columns are δ_k = s_k - 1 (the effect is never active in the model it
+        # is identified against)
+        return {p.name: 1.0 + float(x) for p, x in zip(self.params, theta)}
+
+    def regressors(self, sig, const):
+        r = sig.wheel_radius
+        per = (sig.tau[:, :4] - sig.id[:, 6:10]) / r              # longitudinal force per wheel
+        s = sig.slip
+        sx, sy = s[..., 0], s[..., 1]
+        speed = np.maximum(np.hypot(sx, sy), 1e-9)
+        dsy = r * sig.wheel_rate * sx * sy / speed ** 3             # ∂ŝ_y/∂δ_k = ∂ŝ_y/∂s_x · (-r θ̇_k)
+        front, ax = sig.geom.front, sig.axle_sliding
+        on = np.where(front[None, :], ax[:, [0]], ax[:, [1]])       # wheel's axle slides
+        dfric = -sig.N_hat * dsy * on                               # change of the predicted -N ŝ_y per δ_k
+        height = 0.25 * r * np.ones((len(sig.t), 4))
+        X_trac, X_lat = np.zeros((len(sig.t), 4)), np.zeros((len(sig.t), 4))
+        for k in range(4):
+            e = np.zeros((len(sig.t), 4))
+            e[:, k] = per[:, k]
+            X_trac[:, k] = per[:, k]
+            X_lat[:, k] = sig.lateral(0.0, 0.0, e) + sig.mu * dfric[:, k]
+        X_roll = r * sig.wheel_rate * sig.gripping
+        return {"traction": (X_trac, None), "lateral": (X_lat, None), "rolling": (X_roll, None),
+                "contact_height": (height, None)}
+
+
+EFFECT = WheelRadius()

@@ -1,0 +1,123 @@
+"""Identification is never confidently wrong: effects outside the library, sensor
+artifacts and look-alikes are not named as library effects; the library's own
+effects (the torque stream's time offset, turning resistance, tyre radii) are named
+with their values; every estimate comes with its systematic check and the log's
+detection limit.
+
+The logs come from the simulator through ssmm/data/synth.py with the default
+(realistic) sensor noise: position 2 cm, attitude 2 mrad, joint angles 1 mrad,
+torques 1 % + 5 N m, 60 s of the exciting manoeuvre.
+"""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from derive.model import load_model
+from ssmm.cli import main
+from ssmm.data import synth
+from ssmm.data.identify import identify, public
+from ssmm.data.logs import read_log
+from ssmm.sim.sensors import Noise
+
+DURATION = 60.0
+
+
+def make(effects=None, outside=None, **kw):
+    return synth.make_log(synth.Scenario(duration=DURATION, effects=effects or {}, outside=outside or {}, **kw))
+
+
+@pytest.fixture(scope="module")
+def model():
+    return load_model()
+
+
+def test_realistic_sensor_noise_is_the_default():
+    n = Noise()
+    assert (n.pos, n.att, n.omega, n.vel, n.joint, n.joint_rate, n.tau_rel, n.tau_abs, n.acc) == \
+        (0.02, 0.002, 0.005, 0.02, 1e-3, 0.01, 0.01, 5.0, 0.05)
+    assert synth.Scenario().noise == n
+
+
+@pytest.mark.parametrize("eid, truth, outcome, tol", [
+    ("torque_time_offset", {"dt": 0.04}, "sensor_artifact", 0.005),
+    ("turning_resistance", {"M_tr": 3000.0}, "effect_found", 300.0),
+])
+def test_new_library_effects_are_named(eid, truth, outcome, tol, model):
+    res = identify(read_log(make({eid: truth})), model)
+    out = public(res)
+    assert out["outcome"] == outcome, out
+    assert [e["id"] for e in out["effects"]] == [eid], out
+    got = out["effects"][0]
+    for k, v in truth.items():
+        assert abs(got["parameters"][k] - v) <= tol, (k, got["parameters"][k], v)
+        # the confidence a user acts on: σ, the systematic check and the detection limit
+        assert got["uncertainty"][k] > 0 and got["systematic"][k] >= 0
+        assert 0 < got["detection_limit"][k] < abs(v)
+        assert abs(got["parameters"][k] - v) <= 4 * (got["uncertainty"][k] + got["systematic"][k]) + 1e-9
+    assert len(got["halves"]) == 2 and set(got["window_halved"]) == set(truth)
+
+
+def test_torque_delay_is_a_sensor_artifact_never_friction(model):
+    """A 40 ms delay of the torque stream looks like viscous arm friction on the arm alone; it
+    is named as what it is, and no physical effect is reported."""
+    res = identify(read_log(make({"torque_time_offset": {"dt": 0.04}})), model)
+    assert all(e["measurement"] for e in res["effects"]), public(res)
+    viscous = res["candidates"]["arm_viscous_friction"]
+    assert viscous["dbic"] > 10.0           # the look-alike alone would pass the information criterion ...
+    assert "arm_viscous_friction" in {x["id"] for x in res["rejected"]}   # ... and is rejected
+
+
+@pytest.mark.parametrize("outside, channel", [
+    ({"torque_gain": {"gain": 0.05}}, "arm"),        # sensor artifact outside the library
+    ({"arm_spring": {"k": 3000.0}}, "arm"),
+    ({"brake_drag": {"wheel": 0, "b": 300.0}}, "traction"),
+])
+def test_outside_the_library_is_unexplained_and_described(outside, channel, model):
+    res = identify(read_log(make(outside=outside)), model)
+    out = public(res)
+    assert out["outcome"] == "unexplained", out
+    assert not [e for e in res["effects"] if not e["measurement"]], out
+    assert channel in res["unexplained_channels"]
+    u = next(x for x in out["unexplained"] if x["channel"] == channel)
+    assert u["spectrum_peak_hz"] > 0 and u["correlates"] and u["best_lag"]["signal"]
+    assert out["rejected"] and all(x["reason"] for x in out["rejected"])
+
+
+def test_a_torque_gain_is_not_a_payload(model):
+    """5 % gain error of the arm's torque sensor: the arm channel alone would read it as a
+    payload of some 25 kg, but the wheel loads contradict that mass."""
+    res = identify(read_log(make(outside={"torque_gain": {"gain": 0.05}})), model)
+    row = res["candidates"]["payload"]
+    assert row["dbic"] > 100 and row["consistency_p"] < 1e-3, row
+    reason = next(x["reason"] for x in res["rejected"] if x["id"] == "payload")
+    assert "disagree" in reason and "arm" in reason
+
+
+def test_detection_limits_on_a_clean_log(model):
+    """On a log with nothing missing, every candidate's estimate lies below the detection limit
+    that the log reports for it (else the selection would have been entitled to name it)."""
+    res = identify(read_log(make()), model)
+    assert res["outcome"] == "no_significant_effect", public(res)
+    lim = public(res)["detection_limits"]
+    assert set(lim) >= {"payload", "turning_resistance", "torque_time_offset", "wheel_radius"}
+    for e, row in res["candidates"].items():
+        if not row["excited"]:
+            continue
+        base = {"friction_change": {"mu": 0.8}}.get(e, {})
+        for k, v in row["values"].items():
+            dev = v - base.get(k, 1.0 if e == "wheel_radius" else 0.0)
+            assert abs(dev) < lim[e][k], (e, k, v, lim[e][k])
+
+
+def test_cli_prints_what_remains(tmp_path, capsys):
+    p = make(outside={"arm_spring": {"k": 3000.0}})
+    assert main(["identify", str(p), "--report", str(tmp_path / "rep")]) == 0
+    text = capsys.readouterr().out
+    assert "outcome: unexplained" in text and "spectrum peak" in text and "tried and rejected" in text
+    rep = (tmp_path / "rep" / "README.md").read_text()
+    assert "## Unexplained" in rep and "## Tried and rejected" in rep
+    assert main(["identify", str(p), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["outcome"] == "unexplained" and out["unexplained"][0]["channel"] == "arm"
