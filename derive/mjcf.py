@@ -57,6 +57,7 @@ import math
 
 import numpy as np
 
+from . import spatial as sv
 from .model import Model, ModelError, build_tree
 
 SPHERE_RADIUS = 1e-3          # m: radius of the sphere of a point contact
@@ -76,9 +77,7 @@ def _v(xs) -> str:
 
 def _frame(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(origin of the child frame in the parent, child axes as columns in the parent)."""
-    E = X[:3, :3]
-    r = -E.T @ X[3:, :3]
-    return np.array([r[2, 1], r[0, 2], r[1, 0]]), E.T
+    return sv.origin_axes(X)
 
 
 def _mass_com_inertia(I: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:

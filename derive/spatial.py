@@ -112,6 +112,13 @@ def Xroty(t) -> np.ndarray:
     return Xrot(ry(t))
 
 
+def origin_axes(X) -> tuple[np.ndarray, np.ndarray]:
+    """(r, E^T) of X = plux(E, r): the origin of frame B in A and B's axes as columns in A."""
+    E = X[:3, :3]
+    rx = -E.T @ X[3:, :3]                      # skew(r)
+    return np.array([rx[2, 1], rx[0, 2], rx[1, 0]]), E.T
+
+
 def inv_plux(X) -> np.ndarray:
     """Inverse of a Plücker motion transform without a general inverse."""
     E = X[:3, :3]

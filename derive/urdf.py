@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import spatial as sv
 from .geometry import numeric as numeric_geometry
 from .geometry import rpy as _rpy
 from .model import Model, build_tree
@@ -89,11 +90,8 @@ def to_urdf(model: Model, values: dict | None = None, mesh_base: Path | str | No
     for i, body in enumerate(model.bodies):
         if i == 0:
             continue
-        X = tree.Xtree[i]
-        E = X[:3, :3]
-        r = -E.T @ X[3:, :3]
-        origin = np.array([r[2, 1], r[0, 2], r[1, 0]])
-        rpy = _rpy(E.T)
+        origin, axes = sv.origin_axes(np.asarray(tree.Xtree[i], dtype=float))
+        rpy = _rpy(axes)
         axis = ["0", "0", "0"]
         axis[body.joint.axis] = "1"
         out += [f'  <joint name="{body.name}" type="revolute">',

@@ -2,6 +2,7 @@
 names), written into the URDF, loaded by Pinocchio (its geometry models) and MuJoCo."""
 from __future__ import annotations
 
+import re
 import struct
 
 import numpy as np
@@ -17,12 +18,14 @@ mujoco = pytest.importorskip("mujoco")
 
 MODEL_TEXT = DEFAULT_MODEL.read_text()
 ARM_INERTIA = 'inertia = { rod = ["eps", "l6"] }\n'
+ARM_GEOMETRY = re.compile(r"^geometry = \[\n(?:    .*\n)*\]\n", re.M)     # the built-in arm's drawn shapes
 
 
 def _variant(tmp_path, arm_geometry: str, name="variant.toml"):
-    assert MODEL_TEXT.count(ARM_INERTIA) == 1
+    """The built-in model with the arm's geometry entry replaced (or removed: "")."""
+    assert MODEL_TEXT.count(ARM_INERTIA) == 1 and len(ARM_GEOMETRY.findall(MODEL_TEXT)) == 1
     p = tmp_path / name
-    p.write_text(MODEL_TEXT.replace(ARM_INERTIA, ARM_INERTIA + arm_geometry + "\n"))
+    p.write_text(ARM_GEOMETRY.sub("", MODEL_TEXT).replace(ARM_INERTIA, ARM_INERTIA + arm_geometry + "\n"))
     return p
 
 
@@ -45,8 +48,8 @@ def _urdf(tmp_path, model, name="m.urdf"):
     return p
 
 
-def test_default_shapes_are_the_solids_of_the_inertias():
-    model = load_model()
+def test_default_shapes_are_the_solids_of_the_inertias(tmp_path):
+    model = load_model(_variant(tmp_path, ""))           # the arm without its drawn shapes
     v = model.values()
     shapes = {b.name: s for b, s in zip(model.bodies, geometry.numeric(model))}
     assert shapes["base"][0]["kind"] == "box"
@@ -60,11 +63,21 @@ def test_default_shapes_are_the_solids_of_the_inertias():
     assert arm["xyz"] == [v["l6"] / 2, 0.0, 0.0]                            # centred on the arm's com
 
 
+def test_the_built_in_arm_is_drawn_as_two_lift_arms_and_a_bucket():
+    model = load_model()
+    v = model.values()
+    arm = geometry.numeric(model)[[b.name for b in model.bodies].index("arm")]
+    assert [s["kind"] for s in arm] == ["box"] * 3
+    assert [s["xyz"][1] for s in arm] == [v["b"] / 2 + 0.035, -v["b"] / 2 - 0.035, 0.0]
+    assert arm[2]["xyz"][0] + arm[2]["size"][0] / 2 == pytest.approx(v["l6"])   # the bucket's front face: the tip
+
+
 def test_pinocchio_loads_the_geometry_models(tmp_path):
     model = load_model()
     path = _urdf(tmp_path, model)
     pm, collision, visual = pin.buildModelsFromUrdf(str(path), str(tmp_path), pin.JointModelFreeFlyer())
-    assert collision.ngeoms == visual.ngeoms == len(model.bodies)
+    n_shapes = sum(len(b.geometry) for b in model.bodies)
+    assert collision.ngeoms == visual.ngeoms == n_shapes == 8         # base, four wheels, two lift arms and the bucket
     by_link = {pm.frames[g.parentFrame].name: g for g in collision.geometryObjects}
     np.testing.assert_allclose(by_link["base"].geometry.halfSide, [1.5, 0.8, 0.6])
     wheel = by_link["wheel_fl_link"].geometry
@@ -76,27 +89,31 @@ def test_pinocchio_loads_the_geometry_models(tmp_path):
     q[pm.joints[pm.getJointId("arm")].idx_q] = -0.5
     data, gdata = pm.createData(), pin.GeometryData(collision)
     pin.updateGeometryPlacements(pm, data, collision, gdata, q)
-    ids = {pm.frames[g.parentFrame].name: k for k, g in enumerate(collision.geometryObjects)}
+    ids = {pm.frames[g.parentFrame].name: k for k, g in enumerate(collision.geometryObjects)}   # the last per link
     M_wheel = gdata.oMg[ids["wheel_fl_link"]]
     np.testing.assert_allclose(abs(M_wheel.rotation[:, 2]), [1, 0, 0], atol=1e-12)   # axle along world x after the yaw
     f, e, d = (model.values()[k] for k in ("f", "e", "d"))
     np.testing.assert_allclose(M_wheel.translation, [-e, f, 1.0 - d], atol=1e-12)
-    M_arm = gdata.oMg[ids["arm_link"]]
-    h, zp, l6 = (model.values()[k] for k in ("h", "arm_pivot_z", "l6"))
-    # the beam's centre: pivot + l6/2 along the raised arm (yawed: forward is world +y)
-    np.testing.assert_allclose(M_arm.translation, [0, h + l6 / 2 * np.cos(0.5), 1.0 + zp + l6 / 2 * np.sin(0.5)],
-                               atol=1e-12)
+    h, zp = (model.values()[k] for k in ("h", "arm_pivot_z"))
+    for k, shape in enumerate(geometry.numeric(model)[[b.name for b in model.bodies].index("arm")]):
+        g = next(i for i, o in enumerate(collision.geometryObjects) if o.name == f"arm_link_{k}")
+        # the shape's centre: pivot + Ry(q) xyz in the base, then the base's pose (yawed: forward is world +y)
+        x, y, z = shape["xyz"]
+        xb, zb = h + np.cos(-0.5) * x + np.sin(-0.5) * z, zp - np.sin(-0.5) * x + np.cos(-0.5) * z
+        np.testing.assert_allclose(gdata.oMg[g].translation, [-y, xb, 1.0 + zb], atol=1e-12)
 
 
 def test_mujoco_loads_the_urdf_with_its_geometry(tmp_path):
     model = load_model()
     mj = mujoco.MjModel.from_xml_path(str(_urdf(tmp_path, model)))
     types = sorted(int(mj.geom_type[i]) for i in range(mj.ngeom))
-    assert types == sorted([int(mujoco.mjtGeom.mjGEOM_BOX)] * 2 + [int(mujoco.mjtGeom.mjGEOM_CYLINDER)] * 4)
+    assert types == sorted([int(mujoco.mjtGeom.mjGEOM_BOX)] * 4 + [int(mujoco.mjtGeom.mjGEOM_CYLINDER)] * 4)
     cyl = [i for i in range(mj.ngeom) if mj.geom_type[i] == mujoco.mjtGeom.mjGEOM_CYLINDER]
     np.testing.assert_allclose(mj.geom_size[cyl, :2], [[0.45, 0.125]] * 4)
     boxes = sorted(tuple(mj.geom_size[i]) for i in range(mj.ngeom) if mj.geom_type[i] == mujoco.mjtGeom.mjGEOM_BOX)
-    np.testing.assert_allclose(boxes, [(1.5, 0.8, 0.6), (1.65, 0.075, 0.075)])
+    v = model.values()
+    np.testing.assert_allclose(boxes, sorted([(1.5, 0.8, 0.6), (1.65, 0.035, 0.075), (1.65, 0.035, 0.075),
+                                              (v["bucket_len"] / 4, v["b"] / 2 + 0.07, v["bucket_len"] / 4)]))
     arm = mj.body("arm_link")
     assert float(arm.mass[0]) == pytest.approx(model.values()["m6"])
 

@@ -145,19 +145,25 @@ def test_the_page_plays_and_shows_the_machine_in_chromium(logs, chromium, capsys
     assert main(["view", str(logs["bump"]), "--scenario", "bump", "--out", str(out)]) == 0
     with headless.open_page(out, browser_=chromium, ready=READY) as (page, problems):
         assert page.evaluate("ssmmView.duration") == pytest.approx(6.0)
-        page.evaluate("document.getElementById('follow').checked = false")     # the machine moves on screen
         shots = {}
-        for t in (0.5, 5.0):
+        for t in (0.5, 5.0):                       # the camera follows the machine (the default)
             page.evaluate(f"ssmmView.setTime({t})")
             shots[t] = _png(page)
         for t, img in shots.items():
             share = machine_pixels(img).mean()
             assert share > 0.01, f"t = {t}: {share:.4f} of the pixels show the machine"
             assert img.std() > 10, f"t = {t}: a blank canvas"
-        # it drove ~9 m forward: the machine's pixels moved and the pictures differ
-        cols = [np.nonzero(machine_pixels(shots[t]))[1].mean() for t in (0.5, 5.0)]
-        assert abs(cols[1] - cols[0]) > 20
+        # 9 m further on the bump's slope, the ground under it moved and the wheels turned
         assert (np.abs(shots[0.5] - shots[5.0]).sum(axis=2) > 30).mean() > 0.02
+        # with the camera standing still, the machine drives across the picture
+        page.evaluate("document.getElementById('follow').checked = false; ssmmView.setTime(0.5)")
+        still = {}
+        for t in (0.5, 1.5):
+            page.evaluate(f"ssmmView.setTime({t})")
+            still[t] = machine_pixels(_png(page))
+        assert still[0.5].mean() > 0.01 and still[1.5].mean() > 0.01
+        cols = [np.nonzero(still[t])[1].mean() for t in (0.5, 1.5)]
+        assert abs(cols[1] - cols[0]) > 20, cols
         # play: time runs at the selected speed and the clock follows
         page.evaluate("ssmmView.setTime(0); ssmmView.setSpeed(2); ssmmView.play()")
         n0, t0 = page.evaluate("[ssmmView.rendered, performance.now()]")
@@ -166,8 +172,21 @@ def test_the_page_plays_and_shows_the_machine_in_chromium(logs, chromium, capsys
         fps = (n1 - n0) / ((t1 - t0) / 1000)
         assert page.evaluate("ssmmView.playing()") and now > 0.5
         assert page.inner_text("#clock").startswith("t = ")
-        page.click("#play")                                                  # the button pauses
-        assert not page.evaluate("ssmmView.playing()")
+        page.evaluate("ssmmView.setTime(1)")
+        before = page.evaluate("ssmmView.playing()")
+        page.click("#play")                                                  # the button toggles
+        assert page.evaluate("ssmmView.playing()") == (not before)
         assert problems == []
     with capsys.disabled():
         print(f"\n  headless chromium: {fps:.1f} frames per second while playing (software WebGL)")
+
+
+def test_simulate_view_writes_the_page_beside_the_plots(tmp_path, capsys):
+    log, figs = tmp_path / "run.csv", tmp_path / "figs"
+    assert main(["simulate", "--scenario", "bump", "--duration", "1", "--out", str(log), "--plot", str(figs),
+                 "--view", "--no-progress"]) == 0
+    page = figs / "run_view.html"
+    assert str(page) in capsys.readouterr().out
+    _, data = _page_data(page)
+    assert data["title"] == "bump" and data["frames"]["n"] == 51
+    assert max(_unpack(data["ground"]["heights"])) == pytest.approx(0.25, abs=0.01)   # the scenario's bump

@@ -95,6 +95,10 @@ def cmd_mpc(args) -> int:
     except TaskError as exc:          # timing that does not fit the plant (mpc.dt / --dt, --duration)
         raise UsageError(str(exc)) from None
     files = write_outputs(res, out, plots=not args.no_plots)
+    if not args.no_plots:                # the 3-D view of the plant log, beside the figure
+        from ..view.page import view_of_log
+        files["view"] = view_of_log(files["log"], out / f"{res.task.name}_view.html", args.model,
+                                    ground=res.task.ground(), title=f"mpc: {res.task.name}")
     s = res.summary
     if not quiet:
         print(f"plant: {res.plant_description}", file=sys.stderr)

@@ -539,6 +539,10 @@ def cmd_simulate(args) -> int:
         from .plots import plot_log
         for p in plot_log(out, args.plot, title=scn.name):
             print(p)
+    if args.view:                        # the 3-D view, beside the plots (or the log)
+        from ..view.page import view_of_log
+        print(view_of_log(out, Path(args.plot or out.parent) / f"{out.stem}_view.html", model_path,
+                          ground=scn.ground, title=scn.name))
     if traj.diverged is not None:
         raise SimulationDiverged(f"{traj.diverged}; log kept up to t = {traj.t[-1]:g} s in {out}",
                                  traj.diverged.time, traj.diverged.quantity, out)
@@ -559,6 +563,8 @@ def add_parser(sub, add) -> None:
                    help="ssmm (the generated model in the C loop, default) or mujoco (the model's MJCF, "
                         "ssmm/sim/mujoco_engine.py)")
     s.add_argument("--plot", metavar="DIR", help="write PNG figures into DIR")
+    s.add_argument("--view", action="store_true", help="also write the 3-D view (ssmm view) as "
+                   "LOG_view.html, in the --plot folder or beside the log")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.add_argument("--sensor-noise", action="store_true",
                    help="add the default sensor noise (ssmm/sim/sensors.py) to the logged streams")
@@ -576,6 +582,8 @@ def demo(out_dir: Path | str = "out/demo", duration: float = 4.0, model_path=Non
                              progress_msg=lambda m: print(m, file=sys.stderr))
     log_path = traj.write(out_dir / "straight.csv")
     paths = [log_path] + plot_log(log_path, out_dir, title=f"straight ({_contact_label(sim)})")
+    from ..view.page import view_of_log
+    paths.append(view_of_log(log_path, out_dir / "straight_view.html", model_path, title="demo: straight"))
     print(f"simulated the straight scenario for {duration:g} s in {traj.wall_time:.1f} s "
           f"({duration / max(traj.wall_time, 1e-9):.0f}x real time, dt = {sim.dt:g} s, {sim.nc} contact points):")
     for p in paths:

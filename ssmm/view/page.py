@@ -46,3 +46,13 @@ def write_view(path, log, model, ground=None, rate=None, title=None) -> tuple[Pa
     from .scene import DEFAULT_RATE, build_scene
     scene = build_scene(log, model, ground=ground, rate=DEFAULT_RATE if rate is None else rate, title=title)
     return write_page(path, scene), scene.notices
+
+
+def view_of_log(log_path, out_path, model_path=None, ground=None, title=None) -> Path:
+    """The view of a log file written by ssmm (``simulate --view``, ``mpc``): read, build, write."""
+    from derive.model import load_model
+
+    from ..data.logs import read_log
+    log = read_log(log_path, min_samples=2)
+    path, _ = write_view(out_path, log, load_model(model_path), ground=ground, title=title)
+    return path

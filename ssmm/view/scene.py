@@ -24,6 +24,7 @@ from derive import geometry
 from derive.ground import FLAT, NGROUND, height_and_slope
 from derive.mjcf import body_frames, standing_height, total_mass
 from derive.model import Model, build_tree
+from derive.spatial import origin_axes
 
 from ..data.errors import LogError
 from ..data.logs import Log
@@ -117,12 +118,9 @@ def build_scene(log: Log, model: Model, ground=None, rate: float = DEFAULT_RATE,
     bodies = []
     shapes = _shapes(model)
     for i, b in enumerate(model.bodies):
-        X = np.asarray(tree.Xtree[i], dtype=float)
-        E = X[:3, :3]
-        r = -E.T @ X[3:, :3]
-        bodies.append({"name": b.name, "parent": b.parent,
-                       "origin": [float(r[2, 1]), float(r[0, 2]), float(r[1, 0])],
-                       "R": E.T.ravel().tolist(),                       # joint frame axes in the parent, row-major
+        origin, axes = origin_axes(np.asarray(tree.Xtree[i], dtype=float))
+        bodies.append({"name": b.name, "parent": b.parent, "origin": origin.tolist(),
+                       "R": axes.ravel().tolist(),                      # joint frame axes in the parent, row-major
                        "axis": b.joint.axis, "column": joint_col.get(b.name),
                        "wheel": b.contact_kind == "rim",
                        "radius": float(tree.rims[i]) if tree.rims[i] is not None else
