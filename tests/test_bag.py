@@ -449,6 +449,34 @@ def test_dropped_messages_gaps_and_clock_jumps_are_reported(sim_log, tmp_path):
     assert t[-1] <= c["t"][-1] and n > len(t)
 
 
+# --- identify on a bag -------------------------------------------------------------------------------
+def test_identify_on_an_exported_bag_equals_identify_on_the_csv(tmp_path):
+    """A synthetic log with a known effect (arm viscous friction) and its sidecar: the same
+    decision, estimates and held-out errors from the CSV and from its bag; the same residual."""
+    from ssmm.bag.topic_map import DEFAULT_MAP
+    from ssmm.data import synth
+    src = synth.make_log(synth.Scenario(duration=31.0, effects={"arm_viscous_friction": {"b": 1500.0}}))
+    log = tmp_path / "id.csv"
+    shutil.copy(src, log)
+    shutil.copy(src.with_suffix(".json"), log.with_suffix(".json"))
+    bag = tmp_path / "idrun"
+    assert run(["bag", "export", log, "--out", bag])[0] == 0
+    rc, csv_json, err = run(["identify", log, "--json", "--bootstrap", "20"])
+    assert rc == 0, err
+    rc, bag_json, err = run(["identify", bag, "--map", DEFAULT_MAP, "--json", "--bootstrap", "20"])
+    assert rc == 0, err
+    res = json.loads(csv_json)
+    assert res["outcome"] == "effect_found" and [e["id"] for e in res["effects"]] == ["arm_viscous_friction"]
+    assert json.loads(bag_json) == res
+    rc, res_bag, err = run(["residual", bag, "--map", DEFAULT_MAP, "--json"])
+    assert rc == 0, err
+    rc, res_csv, err = run(["residual", log, "--json"])
+    a, b = json.loads(res_csv), json.loads(res_bag)
+    assert (a.pop("log"), b.pop("log")) == (str(log), str(bag))
+    assert a == b
+    _bad(tmp_path, ["residual", log, "--map", DEFAULT_MAP], "not a ROS 2 bag")
+
+
 # --- bad input -----------------------------------------------------------------------------------------
 def _bad(tmp_path, argv, *names):
     before = set(tmp_path.rglob("*"))

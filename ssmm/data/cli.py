@@ -8,12 +8,16 @@ from pathlib import Path
 
 from .errors import LogError
 
+MAP_HELP = ("topic map of a ROS 2 bag given as LOG (default for a bag: ssmm/bag/default_map.toml; "
+            "README 'ROS 2 bags')")
+
 
 def add_parser(sub, add):
     r = add("residual", cmd_residual, "residual of the model against a measured log, per channel")
     r.add_argument("log", help="measured log (CSV, see README.md 'Measured logs')")
     r.add_argument("--json", action="store_true", help="print the statistics as JSON")
     r.add_argument("--window", type=float, default=None, help="smoothing/differentiation window [s] (default 0.41)")
+    r.add_argument("--map", help=MAP_HELP)
     i = add("identify", cmd_identify, "find the effect of the library that explains the residual")
     i.add_argument("log", help="measured log (CSV)")
     i.add_argument("--json", action="store_true",
@@ -26,6 +30,7 @@ def add_parser(sub, add):
     i.add_argument("--bootstrap", type=int, default=200, help="block-bootstrap replicates (default 200)")
     i.add_argument("--window", type=float, default=None, help="smoothing/differentiation window [s] (default 0.41)")
     i.add_argument("--seed", type=int, default=0)
+    i.add_argument("--map", help=MAP_HELP)
 
 
 def _options(args):
@@ -45,7 +50,7 @@ def cmd_residual(args) -> int:
     from .residual import residual_report
     model = load_model(args.model)
     opts = _options(args)
-    log = read_log(args.log)
+    log = read_log(args.log, topic_map=args.map)
     for n in log.notices:
         print(f"note: {n}", file=sys.stderr)
     rep = residual_report(log, model, opts)
@@ -80,7 +85,7 @@ def cmd_identify(args) -> int:
     model_path = Path(args.model)
     model = load_model(model_path)
     st = Settings(holdout=args.holdout, bootstrap=args.bootstrap, seed=args.seed, residual=_options(args))
-    log = read_log(args.log)
+    log = read_log(args.log, topic_map=args.map)
     for n in log.notices:
         print(f"note: {n}", file=sys.stderr)
     res = identify(log, model, st)
