@@ -223,6 +223,13 @@ def _dispatch(args) -> int:
     except (SimulationDiverged, ApplyError) as exc:
         print(f"ssmm: error: {clean_message(exc)}", file=sys.stderr)
         return 1
+    except BrokenPipeError:           # `ssmm ... | head`: the reader left; no message (as cat does)
+        import os
+        try:                          # the interpreter's final flush must not fail again
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError, AttributeError):
+            pass
+        return 141
     except OSError as exc:            # unreadable input, unwritable output, a full disk
         print(f"ssmm: error: {clean_message(_os_error(exc))}", file=sys.stderr)
         return 2

@@ -212,3 +212,19 @@ def test_sigkill_during_apply_write_is_recovered(pair, tmp_path):
         assert not tx.pending(d / "generated")
         assert _state(d) == "old"
     _reset(d)
+
+
+def test_a_closed_pipe_is_no_error(capsys, monkeypatch):
+    """`ssmm urdf | head -1`: the reader leaves early; ssmm stops quietly with 141 (as cat does)."""
+    import io
+    import sys
+
+    from ssmm.cli import main
+
+    class ClosedPipe(io.TextIOBase):
+        def write(self, s):
+            raise BrokenPipeError(32, "Broken pipe")
+
+    monkeypatch.setattr(sys, "stdout", ClosedPipe())
+    assert main(["urdf"]) == 141
+    assert capsys.readouterr().err == ""
