@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.h.j2.
- * Input hash (model file, derive/ sources, templates): ff4fac5bd4dbbac41b295fed3fe0f06a95f7a2c38cf035c9e97a05d395914562
+ * Input hash (model file, derive/ sources, templates): 118d262bccc7d9dbe2ce2f321a519df89505d865487477eedcc8fe0a2201ddd8
  *
  * Model cat262c: nq = 12, nv = 11, 6 bodies, 13 contact points.
  * Conventions: see generated/README.md.
