@@ -22,6 +22,12 @@ Signatures (identical in every target; see generated/README.md):
     control_dynamics(xc, tau, payload, fext, gravity, ground) -> xcdot, fn
     wheel_loads(xc, ground) -> fn
         the control-oriented model for the NMPC (derive/control_model.py)
+    forward_dynamics_derivatives(q, v, tau, fext, gravity) -> dvdot_dq, dvdot_dv, dvdot_dtau, dvdot_dfext
+        (q in the tangent space, see generated/README.md)
+    state_derivative_jacobian(x, tau, fext, gravity, ground) -> dxdot_dx, dxdot_dtau
+    control_dynamics_jacobian(xc, tau, payload, fext, gravity, ground) -> dxcdot_dxc, dxcdot_dtau
+    wheel_loads_jacobian(xc, ground) -> dfn_dxc
+        sparse Jacobians: structural non-zeros in CSC order, the pattern in the header
 """
 from __future__ import annotations
 
@@ -124,4 +130,15 @@ def derive_functions(model: Model, cse: bool = True) -> list[Function]:
     make("wheel_loads", "control model: wheel normal loads f_n(xc) (the load-margin constraint)",
          [("xc", xc), ("ground", ground)], [("fn", (len(lay.wheels),))],
          lambda L: [ctl.wheel_loads(lay, xc, ground, let=L)])
+
+    # derivatives: reverse-mode differentiation of the programs above (derive/emit/derivatives.py)
+    from . import derivatives as dv
+    by = {f.name: f for f in fns}
+    fns.append(dv.forward_dynamics_derivatives(by["forward_dynamics"], cse=cse))
+    for name, output, wrt, what in (("state_derivative", "xdot", ["x", "tau"], "the simulator's right-hand side"),
+                                    ("control_dynamics", "xcdot", ["xc", "tau"], "the control model's dynamics"),
+                                    ("wheel_loads", "fn", ["xc"], "the control model's wheel loads")):
+        fns.append(dv.sparse_jacobian(by[name], f"{name}_jacobian", output, wrt,
+                                      f"Jacobian of {what} ({name}: {output}) with respect to "
+                                      f"{' and '.join(wrt)}, structural non-zeros in CSC order", cse=False))
     return fns

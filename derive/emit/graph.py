@@ -58,6 +58,8 @@ class Function:
     inputs: tuple          # ((name, (Symbol, ...)), ...)
     outputs: tuple         # ((name, shape, (Expr, ...)), ...) row-major
     body: tuple            # ((Symbol, Expr), ...) in evaluation order
+    patterns: tuple = ()   # ((output, nrows, ncols, colptr, rowind), ...): outputs holding the
+                           # structural non-zeros of a sparse matrix in CSC order
 
     def op_count(self) -> int:
         """Arithmetic operations and function calls of the straight-line body."""
@@ -81,8 +83,11 @@ def _ops(e) -> int:
     return n
 
 
-def finish(name: str, doc: str, inputs, outputs, tape: Tape, cse: bool = True) -> Function:
-    """Dead-code elimination, CSE and topological ordering of a tape."""
+def finish(name: str, doc: str, inputs, outputs, tape: Tape, cse: bool = True, patterns=(),
+           rename: bool = True) -> Function:
+    """Dead-code elimination, CSE and topological ordering of a tape.  rename=False
+    keeps the tape's own names (already in evaluation order): renaming rebuilds
+    every expression, which is most of the time for very long programs."""
     defs = dict(tape.assignments)
     order = {s: i for i, (s, _) in enumerate(tape.assignments)}
     out_exprs = [sp.sympify(e) for _, _, es in outputs for e in np.asarray(es, dtype=object).ravel()]
@@ -111,13 +116,16 @@ def finish(name: str, doc: str, inputs, outputs, tape: Tape, cse: bool = True) -
             kept_body.append((s, e))
     out_exprs = [e.xreplace(alias) for e in out_exprs]
     # rename in evaluation order, so names read x0, x1, ... down the function
-    names = {s: sp.Symbol(f"x{i}", real=True) for i, (s, _) in enumerate(kept_body)}
-    body = tuple((names[s], e.xreplace(names)) for s, e in kept_body)
-    it = iter(e.xreplace(names) for e in out_exprs)
+    if rename:
+        names = {s: sp.Symbol(f"x{i}", real=True) for i, (s, _) in enumerate(kept_body)}
+        body = tuple((names[s], e.xreplace(names)) for s, e in kept_body)
+        it = iter(e.xreplace(names) for e in out_exprs)
+    else:
+        body, it = tuple(kept_body), iter(out_exprs)
     outs = tuple((n, tuple(shape), tuple(next(it) for _ in range(int(np.prod(shape)))))
                  for n, shape, _ in outputs)
     ins = tuple((n, tuple(np.asarray(syms, dtype=object).ravel())) for n, syms in inputs)
-    return Function(name, doc, ins, outs, body)
+    return Function(name, doc, ins, outs, body, tuple(patterns))
 
 
 def _toposort(assignments):

@@ -11,19 +11,20 @@ from sympy.printing.pycode import PythonCodePrinter
 
 
 def _small_power(printer, expr):
-    """x**2, x**3 as products; x**-1 as a division; sqrt as sqrt."""
+    """x**2, x**3 as products (parenthesised: a power binds tighter than the Mul it
+    may stand in, e.g. a denominator a/(x*x)); x**-1 as a division; sqrt as sqrt."""
     b, e = expr.base, expr.exp
     if e.is_Integer and 2 <= int(e) <= 4:
         s = printer.parenthesize(b, sp.printing.precedence.PRECEDENCE["Mul"])
-        return "*".join([s] * int(e))
+        return "(" + "*".join([s] * int(e)) + ")"
     if e.is_Integer and int(e) == -1:
         return f"1.0/{printer.parenthesize(b, sp.printing.precedence.PRECEDENCE['Mul'])}"
     return None
 
 
 class CPrinter(C99CodePrinter):
-    def __init__(self, inputs: dict):
-        super().__init__()
+    def __init__(self, inputs: dict, settings=None):
+        super().__init__(settings or {})
         self.inputs = inputs
 
     def _print_Symbol(self, s):
@@ -60,8 +61,8 @@ class NumPyPrinter(PythonCodePrinter):
     max_fn = "np.maximum"
     where_fn = "np.where"
 
-    def __init__(self, inputs: dict):
-        super().__init__({"fully_qualified_modules": False})
+    def __init__(self, inputs: dict, settings=None):
+        super().__init__({"fully_qualified_modules": False, **(settings or {})})
         self.inputs = inputs
 
     def _print_Symbol(self, s):

@@ -40,19 +40,27 @@ def _env() -> jinja2.Environment:
                               keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True)
 
 
-def _describe(fn: Function, printer_for, read) -> dict:
-    """Plain data for one function, printed for one target."""
+def _describe(fn: Function, printer_for, read, code: bool = True) -> dict:
+    """Plain data for one function, printed for one target (code=False: the
+    signature only, for the documentation)."""
+    patterns = {p[0]: {"nrows": p[1], "ncols": p[2], "colptr": list(p[3]), "rowind": list(p[4])}
+                for p in fn.patterns}
+    if not code:
+        return {"name": fn.name, "doc": fn.doc, "ops": fn.op_count(),
+                "inputs": [{"name": n, "size": len(s)} for n, s in fn.inputs],
+                "outputs": [{"name": n, "shape": list(shape), "pattern": patterns.get(n)}
+                            for n, shape, _ in fn.outputs]}
     inputs = {}
     for name, syms in fn.inputs:
         for i, s in enumerate(syms):
             inputs[s] = read(name, i)
-    pr = printer_for(inputs)
+    pr = printer_for(inputs, {"order": "none"})   # terms in SymPy's canonical order: no re-sorting
     body = [(s.name, pr._print(e)) for s, e in fn.body]
     outputs = []
     for name, shape, exprs in fn.outputs:
         outputs.append({"name": name, "shape": list(shape), "size": int(np.prod(shape)),
                         "shape_py": repr(tuple(int(x) for x in shape)),
-                        "entries": [pr._print(e) for e in exprs]})
+                        "entries": [pr._print(e) for e in exprs], "pattern": patterns.get(name)})
     return {"name": fn.name, "doc": fn.doc, "ops": fn.op_count(),
             "inputs": [{"name": n, "size": len(s)} for n, s in fn.inputs],
             "outputs": outputs, "body": body}
@@ -81,7 +89,7 @@ def render_all(model: Model, functions: list[Function], digest: str) -> dict[str
                                                  template=template, input_hash=digest)
         files[pattern.format(model=model.name)] = text
     files["README.md"] = env.get_template("docs/README.md.j2").render(
-        model=meta, functions=[_describe(f, NumPyPrinter, lambda n, i: "") for f in functions],
+        model=meta, functions=[_describe(f, NumPyPrinter, lambda n, i: "", code=False) for f in functions],
         generator=GENERATOR, template="docs/README.md.j2", input_hash=digest)
     manifest = {"generator": GENERATOR, "model": model.name, "input_hash": digest,
                 "files": {p: hashlib.sha256(t.encode()).hexdigest() for p, t in sorted(files.items())}}

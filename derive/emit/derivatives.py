@@ -1,0 +1,251 @@
+"""Derivatives as straight-line programs: reverse-mode differentiation of a tape.
+
+A generated function is a straight-line program (``graph.Function``: a body of
+assignments s_k = e_k(inputs, s_<k) and output expressions).  Its Jacobian is
+obtained by the adjoint sweep of reverse-mode automatic differentiation
+(Griewank & Walther, *Evaluating Derivatives*, 2nd ed., ch. 3), carried out
+symbolically on that program, so the result is again a straight-line program
+in the same SymPy graph, emitted through the same printers and templates:
+
+* every output y_i gets the adjoint vector ȳ_i = e_i (one component per output);
+* walking the body backwards, each assignment s = e passes s̄ · ∂e/∂x to every
+  argument x (partials by ``partial``; contributions summed once, when x's own
+  assignment is reached);
+* the Jacobian column of input x is x̄.
+
+One sweep gives all columns at the cost of about one function evaluation per
+output row; zeros propagate symbolically, so the structural sparsity is exact.
+
+Non-smooth primitives (the contact law's max, select, comparisons) get their
+one-sided derivatives: d max(a, b) = select(a > b, da, db), d select(c, a, b) =
+select(c, da, db), d (a > b) = 0, d √u = select(u > 0, du / (2√u), 0) (0 at u = 0,
+where max(δ, 0) has made it so).  A branch that is not taken is masked, never
+multiplied by 0 (an infinite partial in the untaken branch, such as 1/max(f, 1e-300)²,
+would give 0 · inf = NaN): an adjoint of the form select(c, A, 0) stays a select
+when it is scaled.
+"""
+from __future__ import annotations
+
+import numpy as np
+import sympy as sp
+
+from .. import scalar as sc
+from .graph import Function, Tape
+
+ZERO, ONE = sp.Integer(0), sp.Integer(1)
+
+
+def _fns():
+    return sc.sympy_function("smax"), sc.sympy_function("gt"), sc.sympy_function("select")
+
+
+def partial(e, x):
+    """∂e/∂x for one symbol x (the rules above; SymPy's for the smooth functions)."""
+    if x not in e.free_symbols:
+        return ZERO
+    if e == x:
+        return ONE
+    smax, gt, select = _fns()
+    if e.is_Add:
+        return sp.Add(*[partial(a, x) for a in e.args])
+    if e.is_Mul:
+        terms = []
+        for i, a in enumerate(e.args):
+            da = partial(a, x)
+            if da != 0:
+                terms.append(sp.Mul(*(e.args[:i] + (da,) + e.args[i + 1:])))
+        return sp.Add(*terms)
+    if e.is_Pow:
+        b, n = e.args
+        if x in n.free_symbols:
+            return sp.diff(e, x)
+        db = partial(b, x)
+        if n.is_Integer:
+            return n * b ** (n - 1) * db
+        return select(gt(b, 0), n * b ** (n - 1) * db, ZERO)   # √u and kin at u = 0: one-sided
+    if isinstance(e, select):
+        return select(e.args[0], partial(e.args[1], x), partial(e.args[2], x))
+    if isinstance(e, smax):
+        a, b = e.args
+        return select(gt(a, b), partial(a, x), partial(b, x))
+    if isinstance(e, gt):
+        return ZERO
+    if isinstance(e, (sp.sin, sp.cos, sp.exp, sp.tanh)):
+        a = e.args[0]
+        outer = {sp.sin: sp.cos(a), sp.cos: -sp.sin(a), sp.exp: e, sp.tanh: 1 - e * e}[type(e)]
+        return outer * partial(a, x)
+    return sp.diff(e, x)
+
+
+class _Masks:
+    """Scaling that keeps masked (select(c, A, 0)) factors masked."""
+
+    def __init__(self, tape: Tape):
+        self.defs = {}
+        self.tape = tape
+        _, _, self.select = _fns()
+
+    def name(self, e):
+        s = self.tape(e)
+        if isinstance(s, sp.Symbol) and s not in self.defs and isinstance(e, self.select):
+            self.defs[s] = e
+        return s
+
+    def scale(self, p, a):
+        """p · a, with a masked factor's select moved outward."""
+        for u, w in ((p, a), (a, p)):
+            m = self.defs.get(u, u) if isinstance(u, sp.Symbol) else u
+            if isinstance(m, self.select):
+                c, A, B = m.args
+                if B == 0:
+                    return self.select(c, self.scale(A, w), ZERO)
+                if A == 0:
+                    return self.select(c, ZERO, self.scale(B, w))
+        if p == 1:
+            return a
+        if a == 1:
+            return p
+        if p.is_Symbol and a.is_Symbol:
+            return sp.Mul(p, a, evaluate=False)             # a product of two names: nothing to simplify
+        return p * a
+
+
+def reverse_jacobian(fn: Function, outputs: list[str], tape: Tape) -> tuple[dict, list]:
+    """Adjoint sweep over ``fn`` (see the module doc).
+
+    Returns (columns, rows): columns maps every input symbol of fn to
+    {row index: ∂y_row/∂symbol} (structural non-zeros only), rows lists the output
+    entries differentiated, in order (name, flat index).  The primal body is
+    copied into ``tape`` first; every new expression is named there."""
+    prim, known = {}, {s for s, _ in tape.assignments}
+    for s, e in fn.body:                                   # primal program, renamed into this tape
+        prim[s] = tape(e.xreplace(prim))
+    defs = dict(tape.assignments)
+    masks = _Masks(tape)
+    rows, seeds = [], []
+    for name, _, exprs in fn.outputs:
+        if name in outputs:
+            for i, e in enumerate(exprs):
+                rows.append((name, i))
+                seeds.append(sp.sympify(e).xreplace(prim))
+    # the assignments to sweep: the primal body (in tape order) and one per seeded output
+    body = [(s, defs[s]) for s, _ in tape.assignments if s not in known]
+    pending: dict = {}                                     # symbol -> row -> [contributions]
+
+    def pass_back(e, adj: dict):
+        for x in sorted(e.free_symbols, key=lambda s: s.name):
+            p = partial(e, x)
+            if p == 0:
+                continue
+            p = masks.name(p)
+            slot = pending.setdefault(x, {})
+            for r, a in adj.items():
+                slot.setdefault(r, []).append(masks.scale(p, a))
+
+    for r, e in enumerate(seeds):
+        pass_back(e, {r: ONE})
+    for s, e in reversed(body):
+        contrib = pending.pop(s, None)
+        if not contrib:
+            continue
+        adj = {r: masks.name(sp.Add(*terms)) for r, terms in sorted(contrib.items())}
+        adj = {r: a for r, a in adj.items() if a != 0}
+        if adj:
+            pass_back(e, adj)
+    columns = {}
+    for _, syms in fn.inputs:
+        for s in syms:
+            contrib = pending.get(s, {})
+            col = {r: masks.name(sp.Add(*t)) for r, t in sorted(contrib.items())}
+            columns[s] = {r: a for r, a in col.items() if a != 0}
+    return columns, rows
+
+
+def dense(columns: dict, symbols, nrows: int) -> np.ndarray:
+    """The Jacobian block of the given input symbols as a dense object matrix."""
+    J = np.full((nrows, len(symbols)), ZERO, dtype=object)
+    for k, s in enumerate(symbols):
+        for r, a in columns.get(s, {}).items():
+            J[r, k] = a
+    return J
+
+
+def csc(J: np.ndarray) -> tuple[tuple, tuple, list]:
+    """Compressed sparse column pattern (colptr, rowind) of the structural non-zeros
+    of J, and those entries in CSC order."""
+    colptr, rowind, nz = [0], [], []
+    for k in range(J.shape[1]):
+        for r in range(J.shape[0]):
+            if J[r, k] != 0:
+                rowind.append(r)
+                nz.append(J[r, k])
+        colptr.append(len(rowind))
+    return tuple(colptr), tuple(rowind), nz
+
+
+def tangent_map(q) -> np.ndarray:
+    """dq/dδ at δ = 0 for q ⊕ δ (δ = [δω; δp; δq_joints], the coordinates of v):
+    the base moves with body twist δ for unit time, q_pos' = q_pos + R δp,
+    quaternion' = quaternion ⊗ (1, δω/2); joints plainly.  (nq x nv)"""
+    from ..spatial import quat_to_rot
+    from ..simulation import quaternion_rate
+    nq = len(q)
+    T = np.full((nq, nq - 1), ZERO, dtype=object)
+    T[:3, 3:6] = quat_to_rot(q[3], q[4], q[5], q[6])
+    for k in range(3):
+        w = [ONE if j == k else ZERO for j in range(3)]
+        T[3:7, k] = quaternion_rate(q[3], q[4], q[5], q[6], w)
+    for j in range(7, nq):
+        T[j, j - 1] = ONE
+    return T
+
+
+def _entries(tape: Tape, M: np.ndarray) -> np.ndarray:
+    return np.array([[tape(sp.Add(*row_k)) if isinstance(row_k, list) else row_k for row_k in row]
+                     for row in M], dtype=object)
+
+
+def _matmul(tape: Tape, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """A B for object matrices, skipping structural zeros, each entry named."""
+    out = np.full((A.shape[0], B.shape[1]), ZERO, dtype=object)
+    for i in range(A.shape[0]):
+        for j in range(B.shape[1]):
+            terms = [A[i, k] * B[k, j] for k in range(A.shape[1]) if A[i, k] != 0 and B[k, j] != 0]
+            if terms:
+                out[i, j] = tape(sp.Add(*terms))
+    return out
+
+
+def forward_dynamics_derivatives(fd: Function, cse: bool = True) -> Function:
+    """∂vdot/∂(q, v, tau, fext) of ``forward_dynamics``; q in the tangent space
+    (``tangent_map``: the coordinates of v)."""
+    tape = Tape("d")
+    cols, rows = reverse_jacobian(fd, ["vdot"], tape)
+    ins = dict(fd.inputs)
+    n = len(rows)
+    blocks = {name: dense(cols, ins[name], n) for name in ("q", "v", "tau", "fext")}
+    dq = _matmul(tape, blocks["q"], tangent_map(np.array(ins["q"], dtype=object)))
+    outs = [("dvdot_dq", dq.shape, dq)] + [(f"dvdot_d{k}", blocks[k].shape, blocks[k]) for k in ("v", "tau", "fext")]
+    from .graph import finish
+    return finish("forward_dynamics_derivatives",
+                  "∂vdot/∂q (tangent space: q ⊕ δ, δ in the coordinates of v), ∂vdot/∂v, ∂vdot/∂tau, "
+                  "∂vdot/∂fext of forward_dynamics (reverse-mode differentiation of its program)",
+                  fd.inputs, outs, tape, cse=cse, rename=False)
+
+
+def sparse_jacobian(fn: Function, name: str, output: str, wrt: list[str], doc: str, cse: bool = True) -> Function:
+    """∂output/∂(each input of wrt) of ``fn``, plainly in the inputs' coordinates;
+    each block returned as its structural non-zeros in CSC order (the pattern is
+    part of the Function)."""
+    tape = Tape("d")
+    cols, rows = reverse_jacobian(fn, [output], tape)
+    ins = dict(fn.inputs)
+    outs, patterns = [], []
+    for w in wrt:
+        J = dense(cols, ins[w], len(rows))
+        colptr, rowind, nz = csc(J)
+        oname = f"d{output}_d{w}"
+        outs.append((oname, (len(nz),), np.array(nz, dtype=object)))
+        patterns.append((oname, J.shape[0], J.shape[1], colptr, rowind))
+    from .graph import finish
+    return finish(name, doc, fn.inputs, outs, tape, cse=cse, patterns=patterns, rename=False)
