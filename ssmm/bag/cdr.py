@@ -46,8 +46,8 @@ def _align(pos: int, n: int) -> int:
 
 
 def layout(fielddefs: dict, msgtype: str, buf: bytes) -> Layout:
-    if len(buf) < HEADER or buf[1] != 1:
-        raise Unsupported("not little-endian CDR")
+    if len(buf) < HEADER or buf[0] != 0 or buf[1] != 1:      # CDR_LE; not XCDR2 nor big-endian
+        raise Unsupported("not little-endian plain CDR")
     out = Layout(len(buf))
     data = memoryview(buf)[HEADER:]
 

@@ -41,10 +41,9 @@ def read_table(path: Path) -> tuple[dict, dict]:
     """(columns name -> values, sidecar metadata) of a validated log, every row kept as written
     (the reader's validation, then the raw numbers: no renormalised quaternion, gaps kept)."""
     from ..data.logs import IMU_COLUMNS, read_log
-    from ..sim.log import read_log as raw_columns
-    log = read_log(path)
-    cols = raw_columns(path)
-    if "acc_x" not in cols:
+    cols = {}
+    log = read_log(path, raw=cols)
+    if log.acc is None:
         for c in IMU_COLUMNS:
             cols.pop(c, None)
     return cols, log.meta

@@ -125,15 +125,16 @@ def read_meta(path: Path) -> dict:
     return meta
 
 
-def read_log(path, min_samples: int = MIN_SAMPLES, topic_map=None) -> Log:
+def read_log(path, min_samples: int = MIN_SAMPLES, topic_map=None, raw: dict | None = None) -> Log:
     """Read and validate a measured log; raise LogError on the first problem.  A ROS 2 bag
-    (or any log given with a `topic_map`) is imported in memory first (ssmm/bag/source.py)."""
+    (or any log given with a `topic_map`) is imported in memory first (ssmm/bag/source.py).
+    `raw`, when given, receives every column as written (name -> values, all rows)."""
     from ..bag.read import is_bag
     path = Path(path)
     if topic_map is not None or is_bag(path):
         from ..bag.source import bag_log_text
         text, meta, summary = bag_log_text(path, topic_map)
-        log = parse_log(path, text, min_samples, meta or read_meta(path))
+        log = parse_log(path, text, min_samples, meta or read_meta(path), raw)
         log.notices[:0] = summary
         return log
     if not path.is_file():
@@ -142,10 +143,10 @@ def read_log(path, min_samples: int = MIN_SAMPLES, topic_map=None) -> Log:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         _fail(path, f"cannot read ({exc.__class__.__name__})")
-    return parse_log(path, text, min_samples, read_meta(path))
+    return parse_log(path, text, min_samples, read_meta(path), raw)
 
 
-def parse_log(path: Path, text: str, min_samples: int, meta: dict) -> Log:
+def parse_log(path: Path, text: str, min_samples: int, meta: dict, raw: dict | None = None) -> Log:
     """Validate the CSV text of a log read from `path` (named in every message)."""
     lines = text.splitlines()
     if not lines or not lines[0].strip():
@@ -183,6 +184,8 @@ def parse_log(path: Path, text: str, min_samples: int, meta: dict) -> Log:
         _locate_parse_error(path, body, header)
         raise  # pragma: no cover  (_locate_parse_error always raises)
     n = data.shape[0]
+    if raw is not None:
+        raw.update({h: data[:, i] for i, h in enumerate(header)})
     if n < min_samples:
         _fail(path, f"too few samples: {n} rows (at least {min_samples} needed)")
     used = STATE_COLUMNS + (IMU_COLUMNS if have_imu else []) + [c for c in KNOWN_EXTRA if c in seen]
