@@ -190,3 +190,19 @@ def test_simulate_view_writes_the_page_beside_the_plots(tmp_path, capsys):
     _, data = _page_data(page)
     assert data["title"] == "bump" and data["frames"]["n"] == 51
     assert max(_unpack(data["ground"]["heights"])) == pytest.approx(0.25, abs=0.01)   # the scenario's bump
+
+
+def test_a_ros2_bag_is_viewed_like_its_csv(logs, tmp_path):
+    """The log reader imports a bag (ssmm/bag): the view of an exported bag has the CSV's frames."""
+    bag = tmp_path / "run"
+    assert main(["bag", "export", str(logs["straight"]), "--out", str(bag)]) == 0
+    for src, out in ((logs["straight"], tmp_path / "csv.html"), (bag, tmp_path / "bag.html")):
+        assert main(["view", str(src), "--out", str(out)]) == 0
+    a, b = (_page_data(tmp_path / n)[1]["frames"] for n in ("csv.html", "bag.html"))
+    cols = [c for c in a["columns"] if c in b["columns"]]
+    assert {"t", "x", "qw", "q_fl", "q_arm"} <= set(cols)
+    A = dict(zip(a["columns"], _unpack(a["data"]).reshape(len(a["columns"]), a["n"])))
+    B = dict(zip(b["columns"], _unpack(b["data"]).reshape(len(b["columns"]), b["n"])))
+    assert a["n"] == b["n"]
+    for c in ("t", "x", "y", "qw", "qz", "q_fl", "q_arm"):
+        np.testing.assert_allclose(B[c], A[c], rtol=1e-5, atol=1e-5)
