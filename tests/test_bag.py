@@ -17,6 +17,7 @@ pytest.importorskip("rosbags")
 from ssmm.bag.messages import typestore  # noqa: E402
 from ssmm.cli import main  # noqa: E402
 from ssmm.data.logs import IMU_COLUMNS, STATE_COLUMNS  # noqa: E402
+from ssmm.sim.log import format_csv  # noqa: E402
 from ssmm.sim.log import read_log as read_columns  # noqa: E402
 
 MEASURED = STATE_COLUMNS + IMU_COLUMNS
@@ -506,9 +507,26 @@ def _map(tmp_path, old, new):
 
 
 def test_bad_bag_missing_topic(tmp_path, good_bag):
-    m = _map(tmp_path, 'topic = "/ssmm/imu"', 'topic = "/robot/imu"')
+    m = _map(tmp_path, 'topic = "/ssmm/joint_states"', 'topic = "/robot/joint_states"')
+    _bad(tmp_path, ["bag", "import", good_bag, "--map", m, "--out", tmp_path / "o.csv"],
+         "'/robot/joint_states'", "[joints] topic", "not in the bag")
+    m = _map(tmp_path, 'required = false', 'required = true\ntopic = "/robot/imu"')
+    m.write_text(m.read_text().replace('topic = "/ssmm/imu"\n', ''))
     _bad(tmp_path, ["bag", "import", good_bag, "--map", m, "--out", tmp_path / "o.csv"],
          "'/robot/imu'", "[imu] topic", "not in the bag")
+
+
+def test_a_log_without_imu_columns_round_trips(sim_log, tmp_path):
+    cols = read_columns(sim_log)
+    log = tmp_path / "noimu.csv"
+    log.write_text(format_csv(STATE_COLUMNS, np.column_stack([cols[c] for c in STATE_COLUMNS])))
+    bag, back = tmp_path / "run", tmp_path / "back.csv"
+    rc, out, err = run(["bag", "export", log, "--out", bag])
+    assert rc == 0 and "/ssmm/imu" not in out, err
+    rc, out, err = run(["bag", "import", bag, "--out", back])
+    assert rc == 0, err
+    assert "optional topic /ssmm/imu not in the bag: the log has no IMU columns" in out
+    assert back.read_text() == log.read_text()
 
 
 def test_bad_bag_wrong_message_type(sim_log, tmp_path):
@@ -592,6 +610,7 @@ def test_bad_bag_not_a_bag_and_missing(tmp_path):
     ('fr = "wheel_fr"', 'fr = "wheel_fl"', ["[joints.map] fr", "'wheel_fl'"]),
     ('type = "sensor_msgs/msg/Imu"', 'type = "Imu"', ["[imu] type", "'Imu'"]),
     ('rate = 0.0', 'rate = -5', ["[clock] rate"]),
+    ('required = false', 'required = "no"', ["[imu] required"]),
     ('[imu]', '[imu_data]', ["[imu_data]", "unknown table"]),
     ('stamp = "header"', 'stamp = header', ["not valid TOML"]),
 ])

@@ -69,7 +69,8 @@ def import_bag(path: Path | str, tmap: TopicMap) -> BagLog:
     report = {"bag": str(path), "map": str(tmap.path), "samples": int(len(g)),
               "rate": float(1e9 / np.median(np.diff(g))) if len(g) > 1 else 0.0,
               "start": float(cols["t"][0]) if len(g) else None, "stop": float(cols["t"][-1]) if len(g) else None,
-              "streams": [faults(table_name, s) for table_name, s in streams.items()]}
+              "streams": [faults(table_name, s) for table_name, s in streams.items()],
+              "absent": [s.topic for s in tmap.streams() if s.table not in streams]}
     return BagLog(names, table, report, meta)
 
 
@@ -93,4 +94,6 @@ def summary_lines(report: dict) -> list[str]:
     lines.append("clock jumps: " + (f"{len(jumps)} (" + "; ".join(f"{t}: {j['jump']:+.3g} s at t = {j['at']:.6g} s"
                                                                   for t, j in jumps[:3])
                                     + ("; ..." if len(jumps) > 3 else "") + ")" if jumps else "none"))
+    for topic in report.get("absent", []):
+        lines.append(f"optional topic {topic} not in the bag: the log has no IMU columns")
     return lines

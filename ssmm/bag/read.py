@@ -115,7 +115,8 @@ def _read(path: Path, reader, tmap: TopicMap) -> dict:
         by_topic.setdefault(c.topic, []).append(c)
     if not by_topic or not any(c.msgcount for c in reader.connections):
         raise BagError(f"{path}: the bag has no messages")
-    for s in tmap.streams():
+    streams = [s for s in tmap.streams() if s.required or s.topic in by_topic]   # an optional topic may be absent
+    for s in streams:
         if s.topic not in by_topic:
             raise BagError(f"{path}: topic {s.topic!r} ({tmap.where(s.table, 'topic')}) is not in the bag "
                            f"(topics: {', '.join(sorted(by_topic))})")
@@ -123,14 +124,14 @@ def _read(path: Path, reader, tmap: TopicMap) -> dict:
         if types != [s.type]:
             raise BagError(f"{path}: topic {s.topic!r} carries {', '.join(types)}, the map "
                            f"({tmap.where(s.table, 'type')}) expects {s.type}")
-    topics = sorted({s.topic for s in tmap.streams()})
+    topics = sorted({s.topic for s in streams})
     conns = [c for t in topics for c in by_topic[t]]
     raw = {t: [] for t in topics}
     try:
         for conn, ts, data in reader.messages(connections=conns):
             raw[conn.topic].append((ts, data))
         out = {}
-        for s in tmap.streams():
+        for s in streams:
             if not raw[s.topic]:
                 raise BagError(f"{path}: topic {s.topic!r} ({tmap.where(s.table, 'topic')}) has no messages")
             out[s.table] = _samples(path, tmap, s, raw[s.topic], reader)

@@ -11,7 +11,7 @@ import difflib
 import math
 import re
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from .errors import BagError
@@ -38,6 +38,7 @@ class Stream:
     type: str
     fields: dict                      # role -> dotted field path
     scales: dict = field(default_factory=dict)   # role -> factor to SI
+    required: bool = True             # False: a bag without the topic gives a log without these columns
 
 
 @dataclass(frozen=True)
@@ -161,7 +162,11 @@ def load_map(path: Path | str | None = None) -> TopicMap:
 
     imu_s = None
     if "imu" in doc:
-        imu = _Table(path, "imu", doc["imu"], ("topic", "type", "specific_force", "acceleration_unit"))
+        imu = _Table(path, "imu", doc["imu"], ("topic", "type", "specific_force", "acceleration_unit", "required"))
         imu_s = imu.stream(("specific_force",),
                            {"acceleration_unit": (ACCELERATION_UNITS, ("specific_force",), "m/s^2")})
+        required = imu.doc.get("required", True)
+        if not isinstance(required, bool):
+            imu.fail("required", f"expected true or false, got {required!r}")
+        imu_s = replace(imu_s, required=required)
     return TopicMap(path, stamp, float(rate), pose_s, twist_s, frame, joints_s, joint_names, imu_s)
