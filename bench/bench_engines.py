@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Cross-engine benchmark (issue 10): ssmm's simulator and MuJoCo on the same scenario files.
+"""Cross-engine benchmark: ssmm's simulator and MuJoCo on the same scenario files.
 
 Both engines run the same scenario files from the same model file (ssmm: the
 generated code in its C loop at the scenario's dt; MuJoCo: derive/mjcf.py's MJCF,

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""NMPC step-time benchmark (issue 6): median and 95th-percentile time of one MPC step
+"""NMPC step-time benchmark: median and 95th-percentile time of one MPC step
 per solver, in closed loop against the full simulator, and what dominates it.
 
 For each configuration (solver, horizon N, sample time dt) the controller runs the

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Simulator benchmark (issue 4): cost of the right-hand side, stable step sizes,
+"""Simulator benchmark: cost of the right-hand side, stable step sizes,
 real-time factor, and the polygon-rim hopping against the continuous rim.
 
 Stages (each prints a table; --json collects everything):

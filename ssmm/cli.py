@@ -120,7 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_simulate(sub, add)
     from .mpc.cli import add_parser as add_mpc
     add_mpc(sub, add)
-    from .data.cli import add_parser as add_data   # residual, identify (issue 5)
+    from .data.cli import add_parser as add_data   # residual, identify
     add_data(sub, add)
     from .bag.cli import add_parser as add_bag      # bag export, bag import
     add_bag(sub, add)

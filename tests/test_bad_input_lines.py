@@ -1,4 +1,4 @@
-"""Every bad input of issue 12's list gives one line and exit 2 (in-process)."""
+"""Every bad input of the list of bad inputs gives one line and exit 2 (in-process)."""
 from __future__ import annotations
 
 import contextlib

@@ -1,4 +1,4 @@
-"""The cache heals (issue 12): a truncated, 0-byte, overwritten or unrecorded entry is
+"""The cache heals: a truncated, 0-byte, overwritten or unrecorded entry is
 rebuilt with one notice and never loaded; concurrent builders of one entry do not
 corrupt it; model variants whose files differ from their manifest are re-rendered;
 ``ssmm cache --info / --clear``."""

@@ -1,4 +1,4 @@
-"""Identification on simulated logs with an undeclared effect (issue 5).
+"""Identification on simulated logs with an undeclared effect.
 
 The logs come from the simulator (ssmm/sim: the full model with the continuous
 rim contact, stepped in C at 1e-4 s) through ssmm/data/synth.py: the nominal

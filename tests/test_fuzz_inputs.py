@@ -1,4 +1,4 @@
-"""Seeded fuzz of every input (issue 12): model files, scenario files, NMPC task files,
+"""Seeded fuzz of every input: model files, scenario files, NMPC task files,
 measured logs and CLI options, mutated by a fixed-seed mutator.  Each case either
 loads or fails with the project's own error — one line naming the file — never
 another exception (a traceback), never a file written; the run is time-bounded.

@@ -1,4 +1,4 @@
-"""The MuJoCo engine (issue 10, parts 3 and 4): ``ssmm mjcf`` output loads in MuJoCo with the
+"""The MuJoCo engine: ``ssmm mjcf`` output loads in MuJoCo with the
 model's mass, joints and contact mapping; ``ssmm simulate --engine mujoco`` runs the scenario
 files into the ssmm log schema; rest loads against the statics of the model's geometry; a
 straight run at the commanded speed; the log passes ``ssmm residual``; bad input is one line,

@@ -1,5 +1,5 @@
 """Simulator physics: static load shares at rest, free flight conservation,
-turning in place, lift-off (issue 4)."""
+turning in place, lift-off."""
 import numpy as np
 import pytest
 

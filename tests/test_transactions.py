@@ -1,4 +1,4 @@
-"""``regenerate`` and ``identify --apply`` write all or nothing (issue 12).
+"""``regenerate`` and ``identify --apply`` write all or nothing.
 
 A model file and its generated set are rendered once; then the write phase is
 interrupted at every step (a hook raising before the k-th staged write and the

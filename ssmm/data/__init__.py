@@ -1,4 +1,4 @@
-"""Closing the loop with measured data (issue 5): measured logs (``logs``), the
+"""Closing the loop with measured data: measured logs (``logs``), the
 residual of a model against a log (``residual``), identification of missing
 effects from the library in derive/effects (``identify``), writing them into the
 model file (``apply``), the report (``report``) and synthetic logs (``synth``)."""

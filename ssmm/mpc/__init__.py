@@ -1,4 +1,4 @@
-"""NMPC on the generated CasADi functions (issue 6).
+"""NMPC on the generated CasADi functions.
 
 * ``task``       — the task (path, bucket raise, limits, weights) and its TOML scenarios
                    (ssmm/mpc/scenarios/*.toml);

@@ -1,5 +1,5 @@
 """The simulator: fixed-step C integration of the generated model with its ground
-contact, scenarios, logs and plots (issue 4).
+contact, scenarios, logs and plots.
 
 * ``variants``  — model variants (payload, wheel contact kind, points per wheel)
   regenerated into the cache;
