@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.h.j2.
- * Input hash (model file, derive/ sources, templates): 118d262bccc7d9dbe2ce2f321a519df89505d865487477eedcc8fe0a2201ddd8
+ * Input hash (model file, derive/ sources, templates): b9107b896cb9594a44ee650c607952eeeba73e75b2b05dd7d334ebc7d7094076
  *
  * Model cat262c: nq = 12, nv = 11, 6 bodies, 13 contact points.
  * Conventions: see generated/README.md.
@@ -82,5 +82,60 @@ void ssmm_cat262c_control_dynamics(const double *xc, const double *tau, const do
  *   fn: 4, row-major
  */
 void ssmm_cat262c_wheel_loads(const double *xc, const double *ground, double *fn);
+
+/* forward_dynamics_derivatives: ∂vdot/∂q (tangent space: q ⊕ δ, δ in the coordinates of v), ∂vdot/∂v, ∂vdot/∂tau, ∂vdot/∂fext of forward_dynamics (reverse-mode differentiation of its program)  (5224 operations)
+ *   dvdot_dq: 11 x 11, row-major
+ *   dvdot_dv: 11 x 11, row-major
+ *   dvdot_dtau: 11 x 5, row-major
+ *   dvdot_dfext: 11 x 36, row-major
+ */
+void ssmm_cat262c_forward_dynamics_derivatives(const double *q, const double *v, const double *tau, const double *fext, const double *gravity, double *dvdot_dq, double *dvdot_dv, double *dvdot_dtau, double *dvdot_dfext);
+
+/* state_derivative_jacobian: Jacobian of the simulator's right-hand side (state_derivative: xdot) with respect to x and tau, structural non-zeros in CSC order  (83643 operations)
+ *   dxdot_dx: 999 structural non-zeros of a 49 x 49 matrix, CSC order (pattern below)
+ *   dxdot_dtau: 40 structural non-zeros of a 49 x 5 matrix, CSC order (pattern below)
+ */
+void ssmm_cat262c_state_derivative_jacobian(const double *x, const double *tau, const double *fext, const double *gravity, const double *ground, double *dxdot_dx, double *dxdot_dtau);
+/* dxdot_dx: compressed sparse column pattern (initialisers: static const int colptr[] = SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DX_COLPTR;) */
+#define SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DX_NROWS 49
+#define SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DX_NCOLS 49
+#define SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DX_NNZ 999
+#define SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DX_COLPTR {0, 37, 74, 111, 154, 197, 240, 283, 296, 309, 322, 335, 348, 389, 430, 471, 511, 551, 591, 605, 619, 633, 647, 661, 674, 687, 700, 713, 726, 739, 752, 765, 778, 791, 804, 817, 830, 843, 856, 869, 882, 895, 908, 921, 934, 947, 960, 973, 986, 999}
+#define SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DX_ROWIND {12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 48, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 48, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 48, 0, 1, 2, 4, 5, 6, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 48, 0, 1, 2, 3, 5, 6, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 48, 0, 1, 2, 3, 4, 6, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 48, 0, 1, 2, 3, 4, 5, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 48, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 39, 40, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 41, 42, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 43, 44, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 45, 46, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 47, 48, 3, 4, 5, 6, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 48, 3, 4, 5, 6, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 48, 3, 4, 5, 6, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 48, 0, 1, 2, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 48, 0, 1, 2, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 48, 0, 1, 2, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 48, 7, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 39, 40, 8, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 41, 42, 9, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 43, 44, 10, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 45, 46, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 47, 48, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 25, 26, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 25, 26, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 27, 28, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 27, 28, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 29, 30, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 29, 30, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 31, 32, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 31, 32, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 33, 34, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 33, 34, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 35, 36, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 35, 36, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 37, 38, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 37, 38, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 39, 40, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 39, 40, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 41, 42, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 41, 42, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 43, 44, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 43, 44, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 45, 46, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 45, 46, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 47, 48, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 47, 48}
+/* dxdot_dtau: compressed sparse column pattern (initialisers: static const int colptr[] = SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DTAU_COLPTR;) */
+#define SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DTAU_NROWS 49
+#define SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DTAU_NCOLS 5
+#define SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DTAU_NNZ 40
+#define SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DTAU_COLPTR {0, 8, 16, 24, 32, 40}
+#define SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DTAU_ROWIND {13, 15, 17, 18, 19, 20, 21, 22, 13, 15, 17, 18, 19, 20, 21, 22, 13, 15, 17, 18, 19, 20, 21, 22, 13, 15, 17, 18, 19, 20, 21, 22, 13, 15, 17, 18, 19, 20, 21, 22}
+
+/* control_dynamics_jacobian: Jacobian of the control model's dynamics (control_dynamics: xcdot) with respect to xc and tau, structural non-zeros in CSC order  (15730 operations)
+ *   dxcdot_dxc: 151 structural non-zeros of a 15 x 15 matrix, CSC order (pattern below)
+ *   dxcdot_dtau: 32 structural non-zeros of a 15 x 5 matrix, CSC order (pattern below)
+ */
+void ssmm_cat262c_control_dynamics_jacobian(const double *xc, const double *tau, const double *payload, const double *fext, const double *gravity, const double *ground, double *dxcdot_dxc, double *dxcdot_dtau);
+/* dxcdot_dxc: compressed sparse column pattern (initialisers: static const int colptr[] = SSMM_CAT262C_CONTROL_DYNAMICS_JACOBIAN_DXCDOT_DXC_COLPTR;) */
+#define SSMM_CAT262C_CONTROL_DYNAMICS_JACOBIAN_DXCDOT_DXC_NROWS 15
+#define SSMM_CAT262C_CONTROL_DYNAMICS_JACOBIAN_DXCDOT_DXC_NCOLS 15
+#define SSMM_CAT262C_CONTROL_DYNAMICS_JACOBIAN_DXCDOT_DXC_NNZ 151
+#define SSMM_CAT262C_CONTROL_DYNAMICS_JACOBIAN_DXCDOT_DXC_COLPTR {0, 7, 14, 21, 34, 47, 60, 73, 80, 91, 102, 113, 123, 133, 143, 151}
+#define SSMM_CAT262C_CONTROL_DYNAMICS_JACOBIAN_DXCDOT_DXC_ROWIND {8, 9, 10, 11, 12, 13, 14, 8, 9, 10, 11, 12, 13, 14, 8, 9, 10, 11, 12, 13, 14, 0, 1, 2, 4, 5, 6, 8, 9, 10, 11, 12, 13, 14, 0, 1, 2, 3, 5, 6, 8, 9, 10, 11, 12, 13, 14, 0, 1, 2, 3, 4, 6, 8, 9, 10, 11, 12, 13, 14, 0, 1, 2, 3, 4, 5, 8, 9, 10, 11, 12, 13, 14, 8, 9, 10, 11, 12, 13, 14, 3, 4, 5, 6, 8, 9, 10, 11, 12, 13, 14, 3, 4, 5, 6, 8, 9, 10, 11, 12, 13, 14, 3, 4, 5, 6, 8, 9, 10, 11, 12, 13, 14, 0, 1, 2, 8, 9, 10, 11, 12, 13, 14, 0, 1, 2, 8, 9, 10, 11, 12, 13, 14, 0, 1, 2, 8, 9, 10, 11, 12, 13, 14, 7, 8, 9, 10, 11, 12, 13, 14}
+/* dxcdot_dtau: compressed sparse column pattern (initialisers: static const int colptr[] = SSMM_CAT262C_CONTROL_DYNAMICS_JACOBIAN_DXCDOT_DTAU_COLPTR;) */
+#define SSMM_CAT262C_CONTROL_DYNAMICS_JACOBIAN_DXCDOT_DTAU_NROWS 15
+#define SSMM_CAT262C_CONTROL_DYNAMICS_JACOBIAN_DXCDOT_DTAU_NCOLS 5
+#define SSMM_CAT262C_CONTROL_DYNAMICS_JACOBIAN_DXCDOT_DTAU_NNZ 32
+#define SSMM_CAT262C_CONTROL_DYNAMICS_JACOBIAN_DXCDOT_DTAU_COLPTR {0, 7, 14, 21, 28, 32}
+#define SSMM_CAT262C_CONTROL_DYNAMICS_JACOBIAN_DXCDOT_DTAU_ROWIND {8, 9, 10, 11, 12, 13, 14, 8, 9, 10, 11, 12, 13, 14, 8, 9, 10, 11, 12, 13, 14, 8, 9, 10, 11, 12, 13, 14, 9, 11, 13, 14}
+
+/* wheel_loads_jacobian: Jacobian of the control model's wheel loads (wheel_loads: fn) with respect to xc, structural non-zeros in CSC order  (2731 operations)
+ *   dfn_dxc: 52 structural non-zeros of a 4 x 15 matrix, CSC order (pattern below)
+ */
+void ssmm_cat262c_wheel_loads_jacobian(const double *xc, const double *ground, double *dfn_dxc);
+/* dfn_dxc: compressed sparse column pattern (initialisers: static const int colptr[] = SSMM_CAT262C_WHEEL_LOADS_JACOBIAN_DFN_DXC_COLPTR;) */
+#define SSMM_CAT262C_WHEEL_LOADS_JACOBIAN_DFN_DXC_NROWS 4
+#define SSMM_CAT262C_WHEEL_LOADS_JACOBIAN_DFN_DXC_NCOLS 15
+#define SSMM_CAT262C_WHEEL_LOADS_JACOBIAN_DFN_DXC_NNZ 52
+#define SSMM_CAT262C_WHEEL_LOADS_JACOBIAN_DFN_DXC_COLPTR {0, 4, 8, 12, 16, 20, 24, 28, 28, 32, 36, 40, 44, 48, 52, 52}
+#define SSMM_CAT262C_WHEEL_LOADS_JACOBIAN_DFN_DXC_ROWIND {0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3}
 
 #endif
