@@ -75,8 +75,10 @@ def main() -> int:
             page.wait_for_timeout(5000)
             n1, c1 = page.evaluate("[ssmmView.rendered, performance.now()]")
             fps = (n1 - n0) / ((c1 - c0) / 1000)
+            scale = page.evaluate("ssmmView.scale()")
             print(f"headless chromium (1280x720, SwiftShader software WebGL): opened in {t_open:.2f} s, "
-                  f"{fps:.1f} frames per second while playing; console errors: {len(problems)}")
+                  f"{fps:.1f} frames per second while playing (resolution scale {scale:.2f}); "
+                  f"console errors: {len(problems)}")
     return 0
 
 

@@ -170,6 +170,7 @@ def test_the_page_plays_and_shows_the_machine_in_chromium(logs, chromium, capsys
         page.wait_for_timeout(2000)
         n1, t1, now = page.evaluate("[ssmmView.rendered, performance.now(), ssmmView.time()]")
         fps = (n1 - n0) / ((t1 - t0) / 1000)
+        scale = page.evaluate("ssmmView.scale()")
         assert page.evaluate("ssmmView.playing()") and now > 0.5
         assert page.inner_text("#clock").startswith("t = ")
         page.evaluate("ssmmView.setTime(1)")
@@ -178,7 +179,8 @@ def test_the_page_plays_and_shows_the_machine_in_chromium(logs, chromium, capsys
         assert page.evaluate("ssmmView.playing()") == (not before)
         assert problems == []
     with capsys.disabled():
-        print(f"\n  headless chromium: {fps:.1f} frames per second while playing (software WebGL)")
+        print(f"\n  headless chromium: {fps:.1f} frames per second while playing (software WebGL; "
+              f"resolution scale {scale:.2f})")
 
 
 def test_simulate_view_writes_the_page_beside_the_plots(tmp_path, capsys):
@@ -206,3 +208,25 @@ def test_a_ros2_bag_is_viewed_like_its_csv(logs, tmp_path):
     assert a["n"] == b["n"]
     for c in ("t", "x", "y", "qw", "qz", "q_fl", "q_arm"):
         np.testing.assert_allclose(B[c], A[c], rtol=1e-5, atol=1e-5)
+
+
+def test_a_bucket_and_a_mesh_are_drawn(logs, tmp_path, capsys):
+    """A model with the bucket enabled (no q_bucket column: drawn at 0, with a note) and an
+    STL mesh on the arm: the mesh's triangles are in the page, scaled."""
+    from derive.model import DEFAULT_MODEL
+
+    from tests.test_geometry import ARM_GEOMETRY, ARM_INERTIA, _tetra_stl
+    _tetra_stl(tmp_path / "tip.stl", size=0.5)
+    text = ARM_GEOMETRY.sub("", DEFAULT_MODEL.read_text()).replace(
+        ARM_INERTIA, ARM_INERTIA + 'geometry = { mesh = "tip.stl", scale = 2.0, origin = ["l6", 0, 0] }\n')
+    model_path = tmp_path / "bucket.toml"
+    model_path.write_text(text.replace("enabled = false", "enabled = true"))
+    out = tmp_path / "v.html"
+    assert main(["view", str(logs["straight"]), "--model", str(model_path), "--out", str(out)]) == 0
+    assert "no column 'q_bucket' for joint bucket: drawn at 0" in capsys.readouterr().err
+    _, data = _page_data(out)
+    bodies = {b["name"]: b for b in data["bodies"]}
+    assert bodies["bucket"]["column"] is None and bodies["bucket"]["shapes"][0]["kind"] == "box"
+    (mesh,) = bodies["arm"]["shapes"]
+    tri = _unpack(mesh["triangles"]).reshape(-1, 3, 3)
+    assert tri.shape[0] == 4 and np.ptp(tri.reshape(-1, 3), axis=0) == pytest.approx([1, 1, 1])
