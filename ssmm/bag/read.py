@@ -51,9 +51,12 @@ def bag_meta(path: Path) -> dict:
     try:
         doc = YAML(typ="safe").load(meta_file.read_text(encoding="utf-8"))
         custom = (doc.get("rosbag2_bagfile_information") or {}).get("custom_data") or {}
-        return json.loads(custom[META_KEY]) if META_KEY in custom else {}
+        meta = json.loads(custom[META_KEY]) if META_KEY in custom else {}
     except Exception as exc:    # the YAML or JSON is damaged
         raise BagError(f"{meta_file}: cannot read the bag's metadata ({exc.__class__.__name__})") from None
+    if not isinstance(meta, dict):
+        raise BagError(f"{meta_file}: custom_data {META_KEY}: expected a JSON object")
+    return meta
 
 
 def _resolve(msg, path: str):
