@@ -172,7 +172,9 @@ def test_export_carries_the_sidecar_and_replaces_a_bag(sim_log, tmp_path):
     log.with_suffix(".json").write_text(json.dumps(meta))
     bag = tmp_path / "run"
     assert run(["bag", "export", log, "--out", bag])[0] == 0
-    assert run(["bag", "export", log, "--out", bag, "--storage", "sqlite3"])[0] == 0     # replaced
+    rc, out, _ = run(["bag", "export", log, "--out", bag, "--storage", "sqlite3", "--json"])     # replaced
+    summary = json.loads(out)
+    assert rc == 0 and summary["storage"] == "sqlite3" and summary["messages"] == 3 * len(read_columns(log)["t"])
     assert sorted(p.suffix for p in bag.iterdir()) == [".db3", ".yaml"]
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
     back = tmp_path / "back.csv"
