@@ -386,6 +386,21 @@ def test_batch_decoder_reads_nested_sequences_like_the_deserialiser():
     assert b.strings("name") == [("a", "bb")] * 3
 
 
+def test_wrapped_joint_angles_are_unwrapped(sim_log, tmp_path):
+    c = read_columns(sim_log)
+    wrapped = {k: v.copy() for k, v in c.items()}
+    for j in ("fl", "fr", "rl", "rr", "arm"):
+        wrapped[f"q_{j}"] = np.angle(np.exp(1j * (c[f"q_{j}"] + 3.0))) - 3.0     # a turn crossed near -3 rad
+    assert np.ptp(np.diff(wrapped["q_fl"])) > 6                                    # the log turns the wheels
+    bag = default_bag(tmp_path / "w", wrapped)
+    m = _map(tmp_path, "wrapped = false", "wrapped = true")
+    out = tmp_path / "w.csv"
+    assert run(["bag", "import", bag, "--map", m, "--out", out])[0] == 0
+    b = read_columns(out)
+    for j in ("fl", "fr", "rl", "rr", "arm"):
+        np.testing.assert_allclose(b[f"q_{j}"], c[f"q_{j}"], rtol=0, atol=1e-12)
+
+
 def test_resampling_interpolates_and_slerps_between_messages(tmp_path):
     """Joint states at 50 Hz, shifted by 5 ms against a 100 Hz odometry: linear in between; the
     attitude by slerp (a constant yaw rate gives the exact intermediate yaw)."""
@@ -613,6 +628,7 @@ def test_bad_bag_not_a_bag_and_missing(tmp_path):
     ('type = "sensor_msgs/msg/Imu"', 'type = "Imu"', ["[imu] type", "'Imu'"]),
     ('rate = 0.0', 'rate = -5', ["[clock] rate"]),
     ('required = false', 'required = "no"', ["[imu] required"]),
+    ('wrapped = false', 'wrapped = 1', ["[joints] wrapped"]),
     ('[imu]', '[imu_data]', ["[imu_data]", "unknown table"]),
     ('stamp = "header"', 'stamp = header', ["not valid TOML"]),
 ])

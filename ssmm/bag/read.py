@@ -172,6 +172,8 @@ def _samples(path, tmap: TopicMap, s: Stream, msgs, reader) -> Samples:
                        f"not after the previous message's {stamp[k - 1] / 1e9:.9f} s (stamps must increase)")
     if s.table == "joints":
         values = _joint_values(path, tmap, s, names, values)
+        if tmap.joints_wrapped:      # angles modulo a turn: continuous again (steps under half a turn)
+            values["position"] = np.unwrap(values["position"], axis=0)
     else:
         values = {role: v * s.scales.get(role, 1.0) for role, v in values.items()}
     for role, v in values.items():

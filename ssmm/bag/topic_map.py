@@ -52,6 +52,7 @@ class TopicMap:
     joints: Stream
     joint_names: dict                 # log suffix -> name in the message
     imu: Stream | None
+    joints_wrapped: bool = False      # angles reported modulo a turn (unwrapped before resampling)
 
     def streams(self) -> list[Stream]:
         return [s for s in (self.pose, self.twist, self.joints, self.imu) if s is not None]
@@ -145,10 +146,13 @@ def load_map(path: Path | str | None = None) -> TopicMap:
     frame = twist.choice("frame", FRAMES, "body")
 
     joints = _Table(path, "joints", doc["joints"], ("topic", "type", "names", "position", "velocity", "effort",
-                                                     "angle_unit", "effort_unit", "map"))
+                                                     "angle_unit", "effort_unit", "wrapped", "map"))
     joints_s = joints.stream(("names", "position", "velocity", "effort"),
                              {"angle_unit": (ANGLE_UNITS, ("position", "velocity"), "rad"),
                               "effort_unit": (EFFORT_UNITS, ("effort",), "N m")})
+    wrapped = joints.doc.get("wrapped", False)
+    if not isinstance(wrapped, bool):
+        joints.fail("wrapped", f"expected true or false, got {wrapped!r}")
     names = joints.doc.get("map")
     if not isinstance(names, dict):
         joints.fail("map", "missing table [joints.map] (log joint -> joint name in the message)")
@@ -169,4 +173,4 @@ def load_map(path: Path | str | None = None) -> TopicMap:
         if not isinstance(required, bool):
             imu.fail("required", f"expected true or false, got {required!r}")
         imu_s = replace(imu_s, required=required)
-    return TopicMap(path, stamp, float(rate), pose_s, twist_s, frame, joints_s, joint_names, imu_s)
+    return TopicMap(path, stamp, float(rate), pose_s, twist_s, frame, joints_s, joint_names, imu_s, wrapped)
