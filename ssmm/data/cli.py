@@ -19,7 +19,8 @@ def add_parser(sub, add):
     r.add_argument("--window", type=float, default=None, help="smoothing/differentiation window [s] (default 0.41)")
     r.add_argument("--map", help=MAP_HELP)
     i = add("identify", cmd_identify, "find the effect of the library that explains the residual")
-    i.add_argument("log", help="measured log (CSV)")
+    i.add_argument("log", nargs="+", help="measured log (CSV); several logs or a folder: the fleet "
+                   "identification on Dask (ssmm/fleet)")
     i.add_argument("--json", action="store_true",
                    help='print {"outcome", "effects", "rmse_before", "rmse_after"} as JSON')
     i.add_argument("--apply", action="store_true",
@@ -31,6 +32,8 @@ def add_parser(sub, add):
     i.add_argument("--window", type=float, default=None, help="smoothing/differentiation window [s] (default 0.41)")
     i.add_argument("--seed", type=int, default=0)
     i.add_argument("--map", help=MAP_HELP)
+    from ..fleet.cli import add_identify_options
+    add_identify_options(i)
 
 
 def _options(args):
@@ -73,18 +76,28 @@ def cmd_residual(args) -> int:
     return 0
 
 
-def cmd_identify(args) -> int:
-    from derive.model import load_model
-
-    from .identify import Settings, identify, public
-    from .logs import read_log
+def _settings(args):
+    from .identify import Settings
     if args.holdout is not None and not (math.isfinite(args.holdout) and args.holdout > 0):
         raise LogError(f"--holdout: must be a positive number of seconds, got {args.holdout!r}")
     if args.bootstrap < 0:
         raise LogError(f"--bootstrap: must be >= 0, got {args.bootstrap}")
+    return Settings(holdout=args.holdout, bootstrap=args.bootstrap, seed=args.seed, residual=_options(args))
+
+
+def cmd_identify(args) -> int:
+    from derive.model import load_model
+
+    from ..fleet.cli import cmd_identify_many, many_logs
+    from ..bag.read import is_bag
+    from .identify import identify, public
+    from .logs import read_log
+    if many_logs(args) and not (len(args.log) == 1 and is_bag(args.log[0])):
+        return cmd_identify_many(args, _settings(args))
+    args.log = args.log[0]
+    st = _settings(args)
     model_path = Path(args.model)
     model = load_model(model_path)
-    st = Settings(holdout=args.holdout, bootstrap=args.bootstrap, seed=args.seed, residual=_options(args))
     log = read_log(args.log, topic_map=args.map)
     for n in log.notices:
         print(f"note: {n}", file=sys.stderr)

@@ -1,0 +1,107 @@
+"""``ssmm identify LOG... | DIR`` (many logs on Dask) and ``ssmm sweep``.
+
+``ssmm identify`` with one log file and none of --out/--workers/--scheduler is the
+single-log command (ssmm/data/cli.py); anything else comes here.
+"""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from ..errors import UsageError
+
+
+def add_identify_options(p) -> None:
+    """The fleet options of ``ssmm identify`` (called by ssmm/data/cli.py)."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, default=None,
+                   help="many logs: Dask workers of the embedded LocalCluster (processes; default: the cores)")
+    g.add_argument("--scheduler", metavar="ADDRESS",
+                   help="many logs: run on this Dask scheduler (tcp://host:8786) instead")
+    add_timeout(p)
+    p.add_argument("--out", help="many logs: folder for summary.json/.csv/.png, effects.csv and "
+                                 "logs/<name>.json (each the single-log --json)")
+
+
+def add_timeout(p) -> None:
+    from .cluster import CONNECT_TIMEOUT
+    p.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT, metavar="SECONDS",
+                   help=f"how long to wait for --scheduler (default {CONNECT_TIMEOUT:g} s)")
+
+
+def many_logs(args) -> bool:
+    """True when ``ssmm identify`` is the fleet command."""
+    return (len(args.log) > 1 or Path(args.log[0]).is_dir() or args.out is not None
+            or args.workers is not None or args.scheduler is not None)
+
+
+def cmd_identify_many(args, settings) -> int:
+    from derive.model import load_model
+
+    from .cluster import Progress, check_timeout, check_workers, client
+    from .identify_many import find_logs, identify_many
+    from .summary import summary
+    if args.apply or args.report:
+        raise UsageError("--apply/--report: one log at a time (ssmm identify LOG --apply); "
+                         "with many logs use --out")
+    check_workers(args.workers)
+    check_timeout(args.connect_timeout)
+    out = Path(args.out) if args.out else None
+    logs = find_logs(args.log, exclude=out)
+    load_model(args.model)                       # a bad model file: one line before any work
+    results = identify_many(logs, Path(args.model), settings,
+                            client=lambda: client(args.workers, args.scheduler, args.connect_timeout),
+                            progress=lambda total, done: Progress("identify", total, done))
+    s = summary(results)
+    if out is not None:
+        write_outputs(out, s, results)
+    if args.json:
+        print(json.dumps(s, sort_keys=True))
+    else:
+        print_summary(s, out)
+    return 1 if s["counts"]["failed"] else 0
+
+
+def per_log_names(results) -> list[str]:
+    """logs/<stem>.json, with a path hash where two logs share a stem."""
+    import hashlib
+    stems = [r.path.stem for r in results]
+    dup = {s for s in stems if stems.count(s) > 1}
+    return [f"{s}-{hashlib.sha256(str(r.path.resolve()).encode()).hexdigest()[:8]}.json" if s in dup
+            else f"{s}.json" for s, r in zip(stems, results)]
+
+
+def write_outputs(out: Path, s: dict, results) -> list[Path]:
+    """Every output file in one transaction (all or nothing)."""
+    from ..transaction import Transaction
+    from .summary import effects_csv, plot, to_csv
+    tx = Transaction(out)
+    for name, r in zip(per_log_names(results), results):
+        if r.json is not None:
+            tx.stage(out / "logs" / name, r.json + "\n")
+    tx.stage(out / "summary.json", json.dumps(s, indent=1, sort_keys=True) + "\n")
+    tx.stage(out / "summary.csv", to_csv(s))
+    tx.stage(out / "effects.csv", effects_csv(s))
+    tx.stage(out / "summary.png", plot(s))
+    return tx.commit()
+
+
+def print_summary(s: dict, out: Path | None):
+    c = s["counts"]
+    print(f"{c['logs']} logs: {c['identified']} identified ({c['from_cache']} from the cache), "
+          f"{c['failed']} failed, {c['outliers']} with outlying estimates")
+    for outcome, n in s["outcomes"].items():
+        print(f"  {outcome}: {n}")
+    for row in s["logs"]:
+        if row["outcome"] == "error":
+            print(f"  {row['machine']:16s} error: {row['error']}")
+            continue
+        est = ", ".join(f"{k} = {v['value']:.5g} ± {(v['sigma'] or 0):.2g}" + (" OUTLIER" if v.get("outlier") else "")
+                        for k, v in row["estimates"].items())
+        print(f"  {row['machine']:16s} {row['outcome']}" + (f": {est}" if est else ""))
+    for n, d in s["effects"].items():
+        print(f"  fleet {n}: found in {d['found_in']}, median {d['median']:.5g}, MAD {d['mad']:.3g}, "
+              f"5-95 % {d['q05']:.5g} .. {d['q95']:.5g}" + (f", outliers: {len(d['outliers'])}" if d["outliers"] else ""))
+    if out is not None:
+        print(f"summary: {out}/summary.json, summary.csv, effects.csv, summary.png; per log: {out}/logs/")

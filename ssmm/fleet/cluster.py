@@ -1,0 +1,132 @@
+"""The Dask cluster a fleet job runs on, and its progress bar.
+
+``client(workers=N)`` starts an embedded ``distributed.LocalCluster`` (one process
+per worker, one thread each: the identification and the simulator's C loop hold
+the GIL, so processes, not threads, use the cores); ``client(scheduler=ADDRESS)``
+connects to a running ``dask scheduler`` (README, "Running 10 000 logs on a
+cluster").  An address that does not answer within ``timeout`` seconds is a
+``UsageError`` (one line, exit 2).  ``run(client, fn, items, ...)`` maps ``fn``
+over ``items`` as one task each and yields ``(index, outcome)`` as tasks finish,
+where ``outcome`` is ``("ok", value)`` or ``("error", "Type: message")``: a task
+that raises or whose worker dies for good (``KilledWorker``, after the scheduler's
+retries) is reported, and the other tasks go on.
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import time
+
+from ..errors import UsageError
+
+CONNECT_TIMEOUT = 10.0        # s to reach a --scheduler address
+
+
+def default_workers() -> int:
+    return max(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1, 1)
+
+
+def check_workers(workers) -> int | None:
+    if workers is None:
+        return None
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise UsageError(f"--workers: must be a whole number >= 1, got {workers!r}")
+    return workers
+
+
+def check_timeout(seconds) -> float:
+    import math
+    if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and seconds > 0):
+        raise UsageError(f"--connect-timeout: must be a positive number of seconds, got {seconds!r}")
+    return float(seconds)
+
+
+@contextlib.contextmanager
+def client(workers: int | None = None, scheduler: str | None = None, timeout: float = CONNECT_TIMEOUT):
+    """A ``distributed.Client``: on a new LocalCluster, or on the scheduler at ``scheduler``."""
+    import logging
+
+    from distributed import Client, LocalCluster
+    if scheduler is not None and workers is not None:
+        raise UsageError("--workers and --scheduler exclude each other (a scheduler has its own workers)")
+    if scheduler is not None:
+        try:
+            c = Client(scheduler, timeout=timeout)
+        except (OSError, TimeoutError, ValueError) as exc:
+            why = " ".join(str(exc).split()) or type(exc).__name__
+            raise UsageError(f"--scheduler: {scheduler}: no Dask scheduler answered within "
+                             f"{timeout:g} s ({why[:160]})") from None
+        try:
+            yield c
+        finally:
+            c.close()
+        return
+    n = check_workers(workers) or default_workers()
+    for name in ("distributed", "distributed.nanny", "distributed.worker", "distributed.scheduler"):
+        logging.getLogger(name).setLevel(logging.ERROR)
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                           silence_logs=logging.CRITICAL)
+    try:
+        c = Client(cluster)
+        try:
+            yield c
+        finally:
+            c.close()
+    finally:
+        cluster.close()
+
+
+def run(client_, fn, items, *args, key_prefix: str = "ssmm"):
+    """Yield (index, ("ok", value) | ("error", message)) as the tasks fn(item, *args) finish."""
+    from distributed import as_completed
+    if not items:
+        return
+    futures = client_.map(fn, items, *[[a] * len(items) for a in args],
+                          key=[f"{key_prefix}-{i}" for i in range(len(items))], pure=False)
+    index = {f.key: i for i, f in enumerate(futures)}
+    for fut in as_completed(futures):
+        i = index[fut.key]
+        try:
+            outcome = ("ok", fut.result())
+        except Exception as exc:          # the task raised, or its worker died on every retry
+            outcome = ("error", describe_error(exc))
+        fut.release()
+        yield i, outcome
+
+
+def describe_error(exc: BaseException) -> str:
+    """One line: the exception's class and message."""
+    return f"{type(exc).__name__}: {' '.join(str(exc).split())}"
+
+
+class Progress:
+    """``label [#####.....] done/total (failed) elapsed`` on stderr: redrawn in place on
+    a terminal, one line per 10 % otherwise."""
+
+    def __init__(self, label: str, total: int, already: int = 0, stream=None, width: int = 30):
+        self.label, self.total, self.done, self.failed = label, total, already, 0
+        self.stream = stream or sys.stderr
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.width, self.t0, self.last = width, time.perf_counter(), -1
+        if total:
+            self._draw()
+
+    def __call__(self, ok: bool = True):
+        self.done += 1
+        self.failed += not ok
+        self._draw()
+
+    def _draw(self):
+        frac = self.done / self.total if self.total else 1.0
+        decile = int(frac * 10)
+        if not self.tty and decile == self.last and self.done < self.total:
+            return
+        self.last = decile
+        n = int(frac * self.width)
+        fail = f", {self.failed} failed" if self.failed else ""
+        line = (f"{self.label} [{'#' * n}{'.' * (self.width - n)}] {self.done}/{self.total}{fail}  "
+                f"({time.perf_counter() - self.t0:.1f} s)")
+        end = "\n" if (not self.tty or self.done >= self.total) else ""
+        self.stream.write(("\r" if self.tty else "") + line + end)
+        self.stream.flush()
