@@ -165,13 +165,14 @@ def test_the_page_plays_and_shows_the_machine_in_chromium(logs, chromium, capsys
         cols = [np.nonzero(still[t])[1].mean() for t in (0.5, 1.5)]
         assert abs(cols[1] - cols[0]) > 20, cols
         # play: time runs at the selected speed and the clock follows
-        page.evaluate("ssmmView.setTime(0); ssmmView.setSpeed(2); ssmmView.play()")
+        page.evaluate("ssmmView.setTime(0); ssmmView.setSpeed(1); ssmmView.play()")
         n0, t0 = page.evaluate("[ssmmView.rendered, performance.now()]")
-        page.wait_for_timeout(2000)
+        page.wait_for_timeout(1500)
         n1, t1, now = page.evaluate("[ssmmView.rendered, performance.now(), ssmmView.time()]")
         fps = (n1 - n0) / ((t1 - t0) / 1000)
         scale = page.evaluate("ssmmView.scale()")
-        assert page.evaluate("ssmmView.playing()") and now > 0.5
+        # the clock runs in real time (times the speed), however many frames the machine draws
+        assert 0.5 * (t1 - t0) / 1000 < now <= 6.0
         assert page.inner_text("#clock").startswith("t = ")
         page.evaluate("ssmmView.setTime(1)")
         before = page.evaluate("ssmmView.playing()")

@@ -18,8 +18,10 @@ from contextlib import contextmanager
 from pathlib import Path
 
 CANDIDATES = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
+# WebGL on SwiftShader; the page composited in software (on a GPU-less machine the GPU
+# compositor is SwiftShader too, and a blank page's frame rate drops from 60 to ~25 with it)
 ARGS = ["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist",
-        "--no-sandbox", "--disable-dev-shm-usage"]
+        "--disable-gpu-compositing", "--no-sandbox", "--disable-dev-shm-usage"]
 
 
 def find_chromium() -> str | None:
