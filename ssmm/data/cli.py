@@ -128,13 +128,21 @@ def _print(res, applied, report_dir):
         kind = " (sensor)" if e["measurement"] else ""
         pars = ", ".join(f"{k} = {v:.5g} ± {e['uncertainty'][k]:.2g}" for k, v in e["parameters"].items())
         print(f"  {e['id']}{kind}: {pars}  (bootstrap inclusion {e['inclusion']:.2f})")
+        if e.get("systematic"):
+            print("    systematic (halves, window ×½ ×2): " + ", ".join(
+                f"{k} ±{v:.2g}" for k, v in e["systematic"].items())
+                + "; detection limit: " + ", ".join(f"{k} {v:.2g}" for k, v in e.get("detection_limit", {}).items()))
     for c in res["confounded"]:
         print(f"  confounded: {c['effects'][0]} / {c['effects'][1]} (r = {c['correlation']:.2f}); "
               f"separate by {c['separate_by']}")
     if res["withheld"]:
         print("  not named (channel still structured): " + ", ".join(e["id"] for e in res["withheld"]))
     if res["unexplained_channels"]:
-        print("  unexplained structure in: " + ", ".join(res["unexplained_channels"]))
+        from .report import structure_line
+        for u in res["unexplained"]:
+            print("  unexplained " + structure_line(u))
+        tried = [x["id"] for x in res["rejected"] if not x["reason"].startswith("not excited")]
+        print("  tried and rejected: " + ", ".join(tried))
     for c, why in res["left_out"].items():
         print(f"  channel {c} left out: {why}")
     print(f"held-out ({res['holdout']:.3g} s) RMSE before -> after:")
