@@ -24,8 +24,7 @@ from tests.test_pinocchio import random_state, random_values  # noqa: E402
 
 TOL_PIN = 1e-9
 TOL_TARGETS = 1e-12
-DERIVATIVES = ("forward_dynamics_derivatives", "state_derivative_jacobian", "control_dynamics_jacobian",
-               "wheel_loads_jacobian")
+DERIVATIVES = ("forward_dynamics_derivatives", "control_dynamics_jacobian", "wheel_loads_jacobian")
 
 
 def rel(x, ref):
@@ -182,54 +181,6 @@ def dense(M, fname, output, nz):
     return J
 
 
-def near_rest_state(model, gen, rng, n):
-    """States around the machine standing on flat ground: contact points in and out of
-    contact, some slipping (x = [q, v, u])."""
-    M = gen["numpy"]
-    nx = M.signatures["state_derivative"][0][0][1]
-    x = np.zeros((n, nx))
-    x[:, 3] = 1.0
-    q0 = np.zeros(model.nq)
-    q0[3] = 1.0
-    depth = M.contact_gaps(q0, np.zeros(model.nv), np.array([0, 0, 0, 0, 0, 0, 1.0]))[0]
-    x[:, 2] = -depth.min() + rng.uniform(-0.02, 0.005, size=n)     # some points penetrate, some not
-    x[:, 7:model.nq] = rng.uniform(-1, 1, size=(n, model.nq - 7)) * 0.3
-    x[:, model.nq:model.nq + model.nv] = rng.normal(scale=0.3, size=(n, model.nv))
-    x[:, model.nq + model.nv:] = rng.normal(scale=1e-4, size=(n, nx - model.nq - model.nv))
-    return x
-
-
-def test_state_derivative_jacobian_matches_central_differences(model, gen):
-    M = gen["c"]
-    rng = np.random.default_rng(7)
-    X = near_rest_state(model, gen, rng, 8)
-    tau = rng.normal(scale=500, size=(len(X), model.nv - 6))
-    fext = np.zeros(6 * len(model.bodies))
-    g, ground = np.array(model.gravity, dtype=float), np.array([0, 0, 0, 0, 0, 0, 1.0])
-    f = lambda x, t: M.state_derivative(x, t, fext, g, ground)[0]  # noqa: E731
-    checked = 0
-    for x, t in zip(X, tau):
-        Jx, Jt = (dense(M, "state_derivative_jacobian", o, nz) for o, nz in
-                  zip(("dxdot_dx", "dxdot_dtau"), M.state_derivative_jacobian(x, t, fext, g, ground)))
-        assert np.isfinite(Jx).all() and np.isfinite(Jt).all()
-        for J, arg, n in ((Jx, 0, len(x)), (Jt, 1, len(t))):
-            for k in range(n):
-                h = 1e-7 * max(1.0, abs([x, t][arg][k]))
-                e = np.zeros(n)
-                e[k] = h
-                a, b = [x, t], [x, t]
-                a[arg], b[arg] = a[arg] + e, b[arg] - e
-                fp, fm = f(*a), f(*b)
-                col = (fp - fm) / (2 * h)
-                # a step that crosses a kink (contact on/off, stick/slip) is not a derivative
-                if np.array_equal(M.state_derivative(a[0], a[1], fext, g, ground)[3],
-                                  M.state_derivative(b[0], b[1], fext, g, ground)[3]):
-                    roundoff = 100 * np.finfo(float).eps * np.maximum(np.abs(fp), np.abs(fm)).max() / h
-                    assert np.all(np.abs(J[:, k] - col) <= 1e-4 * np.abs(col) + roundoff), (arg, k)
-                    checked += 1
-    assert checked >= 0.8 * len(X) * (len(X[0]) + len(tau[0]))
-
-
 @pytest.mark.parametrize("fname,base,output,wrt", [
     ("control_dynamics_jacobian", "control_dynamics", 0, ("xc", "tau")),
     ("wheel_loads_jacobian", "wheel_loads", None, ("xc",))])
@@ -314,17 +265,18 @@ def test_c_derivatives_run_clean_under_sanitizers(tmp_path, model, gen):
     driver.write_text(r'''
 #include <stdio.h>
 #include "ssmm_cat262c.h"
-static const int colptr[] = SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DX_COLPTR;
+static const int colptr[] = SSMM_CAT262C_WHEEL_LOADS_JACOBIAN_DFN_DXC_COLPTR;
 int main(void) {
     double x[12 + 11 + 5 + 36 + 3], dq[121], dv[121], dt[55], df[11 * 36];
-    double s[SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DX_NCOLS] = {0};
-    double jx[SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DX_NNZ], jt[SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DTAU_NNZ];
+    double s[SSMM_CAT262C_WHEEL_LOADS_JACOBIAN_DFN_DXC_NCOLS] = {0};
+    double jx[SSMM_CAT262C_WHEEL_LOADS_JACOBIAN_DFN_DXC_NNZ];
     const double ground[7] = {0, 0, 0, 0, 0, 0, 1};
     for (;;) {
         for (int i = 0; i < 67; ++i) if (scanf("%lf", &x[i]) != 1) return 0;
         ssmm_cat262c_forward_dynamics_derivatives(x, x + 12, x + 23, x + 28, x + 64, dq, dv, dt, df);
-        for (int i = 0; i < 23; ++i) s[i] = x[i];
-        ssmm_cat262c_state_derivative_jacobian(s, x + 23, x + 28, x + 64, ground, jx, jt);
+        for (int i = 0; i < 7; ++i) s[i] = x[i];
+        s[2] = -0.35;
+        ssmm_cat262c_wheel_loads_jacobian(s, ground, jx);
         for (int i = 0; i < 121; ++i) printf("%.17g ", dq[i]);
         printf("%.17g %.17g %d\n", df[11 * 36 - 1], jx[0], colptr[1]);
     }

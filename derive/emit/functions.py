@@ -24,7 +24,6 @@ Signatures (identical in every target; see generated/README.md):
         the control-oriented model for the NMPC (derive/control_model.py)
     forward_dynamics_derivatives(q, v, tau, fext, gravity) -> dvdot_dq, dvdot_dv, dvdot_dtau, dvdot_dfext
         (q in the tangent space, see generated/README.md)
-    state_derivative_jacobian(x, tau, fext, gravity, ground) -> dxdot_dx, dxdot_dtau
     control_dynamics_jacobian(xc, tau, payload, fext, gravity, ground) -> dxcdot_dxc, dxcdot_dtau
     wheel_loads_jacobian(xc, ground) -> dfn_dxc
         sparse Jacobians: structural non-zeros in CSC order, the pattern in the header
@@ -135,8 +134,9 @@ def derive_functions(model: Model, cse: bool = True) -> list[Function]:
     from . import derivatives as dv
     by = {f.name: f for f in fns}
     fns.append(dv.forward_dynamics_derivatives(by["forward_dynamics"], cse=cse))
-    for name, output, wrt, what in (("state_derivative", "xdot", ["x", "tau"], "the simulator's right-hand side"),
-                                    ("control_dynamics", "xcdot", ["xc", "tau"], "the control model's dynamics"),
+    # (the simulator's state_derivative is not differentiated here: through its 13 contact
+    # laws the Jacobian is ~84k operations and takes gcc -O2 over a minute to compile)
+    for name, output, wrt, what in (("control_dynamics", "xcdot", ["xc", "tau"], "the control model's dynamics"),
                                     ("wheel_loads", "fn", ["xc"], "the control model's wheel loads")):
         fns.append(dv.sparse_jacobian(by[name], f"{name}_jacobian", output, wrt,
                                       f"Jacobian of {what} ({name}: {output}) with respect to "
