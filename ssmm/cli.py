@@ -122,6 +122,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_mpc(sub, add)
     from .data.cli import add_parser as add_data   # residual, identify
     add_data(sub, add)
+    from .fleet.cli import add_parser as add_sweep     # ssmm sweep (Dask)
+    add_sweep(sub, add)
     from .bag.cli import add_parser as add_bag      # bag export, bag import
     add_bag(sub, add)
     from .view.cli import add_parser as add_view

@@ -105,3 +105,77 @@ def print_summary(s: dict, out: Path | None):
               f"5-95 % {d['q05']:.5g} .. {d['q95']:.5g}" + (f", outliers: {len(d['outliers'])}" if d["outliers"] else ""))
     if out is not None:
         print(f"summary: {out}/summary.json, summary.csv, effects.csv, summary.png; per log: {out}/logs/")
+
+
+def add_parser(sub, add) -> None:
+    """Register ``ssmm sweep`` (called from ssmm/cli.py's build_parser)."""
+    from ..sim.scenario import available
+    s = add("sweep", cmd_sweep, "simulate a scenario over a grid or a seeded Monte-Carlo sample of model "
+            "parameters and scenario settings, on Dask; key figures per run")
+    s.add_argument("scenario", help=f"scenario name ({', '.join(available())}) or a .toml file")
+    s.add_argument("--param", action="append", default=[], metavar="NAME=LO:HI:N",
+                   help="grid axis (repeatable): a model parameter (payload, m1, ...), mu, damping, stiffness, "
+                        "or slope, slope_y, speed [m/s]")
+    s.add_argument("--sample", action="append", default=[], metavar="NAME=DIST",
+                   help="Monte-Carlo axis (repeatable): uniform(LO,HI), normal(MEAN,SD) or loguniform(LO,HI)")
+    s.add_argument("--samples", type=int, help="Monte-Carlo: number of runs M")
+    s.add_argument("--seed", type=int, default=0, help="Monte-Carlo seed (default 0)")
+    s.add_argument("--duration", type=float, help="simulated time per run [s] (default: the scenario's)")
+    g = s.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, default=None,
+                   help="Dask workers of the embedded LocalCluster (processes; default: the cores)")
+    g.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler instead")
+    add_timeout(s)
+    s.add_argument("--json", action="store_true", help="print the sweep (nominal run and every run) as JSON")
+    s.add_argument("--out", required=True, help="folder for runs.csv, sweep.json and the plots")
+
+
+def cmd_sweep(args) -> int:
+    import math
+
+    from derive.model import load_model
+
+    from ..sim import scenario as scenario_mod
+    from .cluster import Progress, check_timeout, check_workers, client
+    from .sweep import check_axes, parse_param, parse_sample, runs, sweep
+    check_workers(args.workers)
+    check_timeout(args.connect_timeout)
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise UsageError(f"--duration: must be a positive number of seconds, got {args.duration!r}")
+    axes = [parse_param(p) for p in args.param] + [parse_sample(p) for p in args.sample]
+    plan = runs(axes, args.samples, args.seed)
+    scn = scenario_mod.load(args.scenario)
+    load_model(args.model)
+    check_axes(axes, Path(args.model), scn)
+    res = sweep(str(scn.path), Path(args.model), plan, duration=args.duration,
+                client=lambda: client(args.workers, args.scheduler, args.connect_timeout),
+                progress=lambda total: Progress("sweep", total))
+    names = [a.name for a in axes]
+    doc = {"scenario": scn.name, "model": str(args.model), "duration": args.duration,
+           "mode": "grid" if axes[0].kind == "grid" else "monte_carlo",
+           "seed": None if axes[0].kind == "grid" else args.seed,
+           "axes": [{"name": a.name, "kind": a.kind, "a": a.a, "b": a.b, "n": a.n} for a in axes], **res}
+    write_sweep(Path(args.out), doc, names)
+    failed = sum(1 for r in res["runs"] if r.get("error") or r.get("failed"))
+    if args.json:
+        print(json.dumps(doc, sort_keys=True, default=float))
+    else:
+        print(f"{len(plan)} runs of {scn.name} in {res['seconds']:.1f} s "
+              f"({60 * len(plan) / max(res['seconds'], 1e-9):.1f} runs/min), {failed} failed; "
+              f"table: {args.out}/runs.csv")
+    return 0
+
+
+def write_sweep(out: Path, doc: dict, names: list[str]) -> None:
+    from ..transaction import Transaction
+    from .sweep_report import failure_plot, kpi_plot, table_csv, table_parquet
+    tx = Transaction(out)
+    tx.stage(out / "runs.csv", table_csv(doc["runs"], names))
+    pq = table_parquet(doc["runs"], names)
+    if pq is not None:
+        tx.stage(out / "runs.parquet", pq)
+    tx.stage(out / "sweep.json", json.dumps(doc, indent=1, sort_keys=True, default=float) + "\n")
+    for n in names:
+        tx.stage(out / f"kpi_vs_{n}.png", kpi_plot(doc["runs"], n, f"{doc['scenario']}: key figures vs {n}"))
+    tx.stage(out / "failure.png", failure_plot(doc["runs"], names, f"{doc['scenario']}: failure region"))
+    tx.commit()
