@@ -384,6 +384,17 @@ def write_results(path: Path, payload: dict) -> None:
 MIN_DURATION, MAX_DURATION = 20.0, 3600.0      # s: identify needs 10 s of fit and 5 s held out
 
 
+def code_version() -> dict:
+    """The commit and the uncommitted files of the code identify runs (results of a dirty tree
+    are a snapshot of work in progress)."""
+    def git(*a):
+        p = subprocess.run(["git", *a], capture_output=True, text=True, cwd=ROOT)
+        return p.stdout.rstrip() if p.returncode == 0 else None
+    dirty = git("status", "--porcelain", "--", "ssmm", "derive", "templates", "generated")
+    return {"commit": git("rev-parse", "HEAD"),
+            "uncommitted": sorted(line[3:] for line in dirty.splitlines()) if dirty else []}
+
+
 def check_options(jobs, duration, out) -> None:
     """The options before any work (UsageError: one line naming the option)."""
     from ssmm.errors import UsageError
@@ -414,6 +425,7 @@ def run(jobs: int = 2, duration: float = 60.0, quick: bool = False, out: Path | 
     print(f"identification suite: {len(todo)} logs of {duration:g} s (MuJoCo: the scenario's length), "
           f"{jobs} worker(s)", file=stream, flush=True)
     rows, scored = [], []
+    code = code_version()
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="ssmm_suite_") as work, ProcessPoolExecutor(max_workers=jobs) as pool:
         futs = [pool.submit(run_case, c, duration, work) for c in todo]
@@ -427,7 +439,7 @@ def run(jobs: int = 2, duration: float = 60.0, quick: bool = False, out: Path | 
             print(f"[{len(rows):2d}/{len(todo)}] {row_line(row, s)}", file=stream, flush=True)
             if row.get("log", "").startswith(work):
                 row["log"] = None               # the temporary MuJoCo log is gone after the run
-            payload = {"complete": len(rows) == len(todo), "duration": duration, "jobs": jobs,
+            payload = {"complete": len(rows) == len(todo), "duration": duration, "jobs": jobs, "code": code,
                        "rows": sorted(rows, key=lambda r: r["case"]["name"])}
             write_results(out, payload)
     times = [r["identify_s"] for r in rows if "identify_s" in r]
@@ -446,7 +458,7 @@ def run(jobs: int = 2, duration: float = 60.0, quick: bool = False, out: Path | 
                   file=stream)
     print("\n" + confusion_table(summ, verd), file=stream)
     print(f"\nwall time: {time.perf_counter() - t0:.0f} s for {len(rows)} logs", file=stream, flush=True)
-    payload = {"complete": True, "duration": duration, "jobs": jobs, "summary": summ, "targets": verd,
+    payload = {"complete": True, "duration": duration, "jobs": jobs, "code": code, "summary": summ, "targets": verd,
                "rows": rows}
     write_results(out, payload)
     print(f"results: {out}", file=stream)
