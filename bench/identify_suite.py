@@ -54,8 +54,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 # the issue's targets for the confusion table
-TARGETS = {"wrong_name_rate": 0.0, "false_alarm_rate": 0.05, "detection_large": 0.95, "detection_small": 0.80,
-           "param_error_median": 0.05, "param_error_worst": 0.15}
+TARGETS = {"wrong_name_rate": 0.0, "false_alarm_name": 0.05, "false_alarm_outcome": 0.05, "detection_large": 0.95,
+           "detection_small": 0.80, "param_error_median": 0.05, "param_error_worst": 0.15}
 
 # --- manoeuvres: (duration, left wheel speed, right wheel speed) [s, rad/s] -------------------
 TURNING = [(1.5, 0.0, 0.0), (3.0, 1.0, 3.5), (3.0, 3.5, 1.0), (3.0, -2.5, 2.5), (3.0, 2.5, -2.5),
@@ -304,9 +304,8 @@ def summary(scored: list[dict], times: list[float] | None = None) -> dict:
 
 def verdicts(summ: dict) -> dict:
     """Target -> (value, met) for the issue's targets."""
-    fa = max((summ[k]["rate"] for k in ("false_alarm_name", "false_alarm_outcome") if summ[k]["rate"] is not None),
-             default=None)
-    vals = {"wrong_name_rate": summ["wrong_name"]["rate"], "false_alarm_rate": fa,
+    vals = {"wrong_name_rate": summ["wrong_name"]["rate"], "false_alarm_name": summ["false_alarm_name"]["rate"],
+            "false_alarm_outcome": summ["false_alarm_outcome"]["rate"],
             "detection_large": summ["detection_large"]["rate"], "detection_small": summ["detection_small"]["rate"],
             "param_error_median": summ["param_error_median"], "param_error_worst": summ["param_error_worst"]}
     out = {}
@@ -349,8 +348,9 @@ def confusion_table(summ: dict, verd: dict) -> str:
              f"| detection, large magnitudes | {_pct(summ['detection_large'])} | >= 95 % | {met('detection_large')} |",
              f"| detection, small magnitudes | {_pct(summ['detection_small'])} | >= 80 % | {met('detection_small')} |",
              f"| detection, effects of pairs | {_pct(summ['detection_pairs'])} | | |",
-             f"| false alarms, an effect named | {_pct(summ['false_alarm_name'])} | <= 5 % | {met('false_alarm_rate')} |",
-             f"| false alarms, outcome not no_significant_effect | {_pct(summ['false_alarm_outcome'])} | <= 5 % | |"]
+             f"| false alarms, an effect named | {_pct(summ['false_alarm_name'])} | <= 5 % | {met('false_alarm_name')} |",
+             f"| false alarms, outcome not no_significant_effect | {_pct(summ['false_alarm_outcome'])} | <= 5 % | "
+             f"{met('false_alarm_outcome')} |"]
     for k in sorted(x for x in summ if x.startswith("false_alarm_outcome_")):
         lines.append(f"| ... of which {k.rsplit('_', 1)[1]} logs | {_pct(summ[k])} | | |")
     lines += [f"| wrong name (logs naming an effect not in the truth) | {_pct(summ['wrong_name'])} | 0 | "

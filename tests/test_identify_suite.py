@@ -91,6 +91,7 @@ def test_summary_rates_and_targets():
     assert summ["identify_s_median"] == 2.0
     verd = suite.verdicts(summ)
     assert verd["wrong_name_rate"]["met"] is False and verd["detection_large"]["met"] is True
+    assert verd["false_alarm_name"]["met"] is False and verd["false_alarm_outcome"]["value"] == 0.5
     assert verd["detection_small"]["met"] is False and verd["param_error_worst"]["met"] is True
     table = suite.confusion_table(summ, verd)
     assert "| wrong name" in table and "20 % (1/5)" in table and "MISSED" in table
