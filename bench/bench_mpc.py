@@ -83,7 +83,11 @@ def main(argv=None) -> int:
     ap.add_argument("--scenario", default="default")
     ap.add_argument("--plant", default="rim")
     ap.add_argument("--duration", type=float, default=10.0)
-    ap.add_argument("--cflags", default=None, help="C flags of the compiled shooting step (default -O1)")
+    ap.add_argument("--cflags", default=None, help="C flags of the compiled shooting step (default: -O2 emitted, "
+                                                   "-O1 AD)")
+    ap.add_argument("--jacobians", nargs="+", default=["emitted", "ad"], choices=["emitted", "ad"],
+                    help="shooting Jacobians: the emitted derivatives (ssmm/mpc/shooting.py, -O2) and/or "
+                         "CasADi's AD (compiled.py, -O1); both: side by side, ratio printed")
     ap.add_argument("--quick", action="store_true", help="sqp only, N = 25, 3 s")
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
@@ -107,24 +111,37 @@ def main(argv=None) -> int:
     print(hdr)
     print("-" * len(hdr))
     for solver, N in configs:
-        try:
-            r = run_config(task, cm, solver, N, a.dt, a.plant, a.duration)
-        except Exception as exc:           # a solver that fails to build or run is reported, not fatal
-            print(f"{solver:8s} {N:3d}: failed: {exc.__class__.__name__}: {str(exc).splitlines()[0][:120]}")
-            results.append({"solver": solver, "horizon": N, "error": str(exc)})
-            continue
-        b = r["breakdown_cpu_ms_median"]
-        print(f"{solver:8s} {N:3d} {a.dt:5.3f} {N * a.dt:6.2f}s | {r['cpu_ms_median']:7.1f} {r['cpu_ms_p95']:6.1f} | "
-              f"{r['wall_ms_median']:8.1f} {r['wall_ms_p95']:6.1f} | {r['iterations_median']:4.0f} | "
-              f"{'':12s}{b['jacobian']:5.1f} {b['hessian']:5.1f} {b['qp']:5.1f} {b['evals']:5.1f} "
-              f"{b['solver_other']:5.1f} | {r['tracking_rms_m']:6.3f} {r['violations']:4d}", flush=True)
-        results.append(r)
+        for jac in a.jacobians:
+            os.environ["SSMM_MPC_JACOBIANS"] = jac
+            try:
+                r = run_config(task, cm, solver, N, a.dt, a.plant, a.duration)
+                r["jacobians"], r["cflags"] = jac, list(cflags())
+            except Exception as exc:           # a solver that fails to build or run is reported, not fatal
+                print(f"{solver:8s} {N:3d}: failed: {exc.__class__.__name__}: {str(exc).splitlines()[0][:120]}")
+                results.append({"solver": solver, "horizon": N, "jacobians": jac, "error": str(exc)})
+                continue
+            b = r["breakdown_cpu_ms_median"]
+            print(f"{solver:8s} {N:3d} {a.dt:5.3f} {N * a.dt:6.2f}s | {r['cpu_ms_median']:7.1f} {r['cpu_ms_p95']:6.1f} | "
+                  f"{r['wall_ms_median']:8.1f} {r['wall_ms_p95']:6.1f} | {r['iterations_median']:4.0f} | "
+                  f"{'':12s}{b['jacobian']:5.1f} {b['hessian']:5.1f} {b['qp']:5.1f} {b['evals']:5.1f} "
+                  f"{b['solver_other']:5.1f} | {r['tracking_rms_m']:6.3f} {r['violations']:4d}  "
+                  f"[{jac} {' '.join(r['cflags'])}]", flush=True)
+            results.append(r)
     ok = [r for r in results if "error" not in r]
+    by = {(r["solver"], r["horizon"], r["jacobians"]): r for r in ok}
+    for (solver, N, jac), r in by.items():
+        ad = by.get((solver, N, "ad"))
+        if jac == "emitted" and ad:
+            print(f"{solver:8s} N = {N}: emitted-derivative step / AD step = "
+                  f"{r['cpu_ms_median'] / ad['cpu_ms_median']:.2f} (median CPU {r['cpu_ms_median']:.1f} vs "
+                  f"{ad['cpu_ms_median']:.1f} ms; Jacobian part {r['breakdown_cpu_ms_median']['jacobian']:.1f} vs "
+                  f"{ad['breakdown_cpu_ms_median']['jacobian']:.1f} ms); tracking rms {r['tracking_rms_m']:.3f} vs "
+                  f"{ad['tracking_rms_m']:.3f} m; target <= 0.45")
     at_n = [r for r in ok if r["horizon"] == a.horizons[0]]
     for r in at_n:
         b = r["breakdown_cpu_ms_median"]
         dom = max(b, key=b.get)
-        print(f"{r['solver']:8s} N = {r['horizon']}, dt = {r['dt_s']} s: median {r['cpu_ms_median']:.1f} ms CPU "
+        print(f"{r['solver']:8s} [{r['jacobians']}] N = {r['horizon']}, dt = {r['dt_s']} s: median {r['cpu_ms_median']:.1f} ms CPU "
               f"({r['wall_ms_median']:.1f} ms wall), p95 {r['cpu_ms_p95']:.1f} ms; target <= 20 ms "
               f"{'met' if r['cpu_ms_median'] <= 20 else 'NOT met'}; dominated by {dom} "
               f"({b[dom]:.1f} ms)")

@@ -309,3 +309,37 @@ def test_bad_input_is_one_line(tmp_path, gen):
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and "prismatic" in lines[0], res.stderr
     assert not (tmp_path / "gen").exists()
+
+
+def test_nmpc_shooting_jacobian_from_emitted_derivatives_equals_ad(monkeypatch):
+    """The NMPC's compiled shooting step (ssmm/mpc/shooting.py: RK4 sensitivity from the
+    emitted control_dynamics_jacobian) against CasADi's AD of the same RK4 step."""
+    import casadi as ca
+    from derive.ground import FLAT
+    from ssmm.mpc import compiled
+    from ssmm.mpc.controller import ControlModel
+    monkeypatch.setenv("SSMM_MPC_JACOBIANS", "emitted")
+    monkeypatch.setenv("SSMM_MPC_CFLAGS", "-O0")
+    cm = ControlModel()
+    dt, substeps = 0.04, 2
+    F, Lw = compiled.compiled_step(cm.f, cm.loads, dt, cm.gravity, FLAT, substeps=substeps, model=cm.name,
+                                   generated=cm.generated)
+    ref = compiled.rk4_step(cm.f, dt, cm.gravity, FLAT, substeps)
+    jref = compiled.jacobian_of(ref, 2)
+    JF, JL = F.jacobian(), Lw.jacobian()
+    X = ca.SX.sym("x", cm.nx)
+    jl_ref = ca.Function("jl", [X], [ca.jacobian(cm.loads(X, ca.DM(list(FLAT))), X)])
+    rng = np.random.default_rng(4)
+    x0, _, _ = cm.equilibrium(0.3, 500.0)
+    for _ in range(5):
+        x = np.array(x0) + rng.normal(scale=0.01, size=cm.nx)
+        x[cm.ix["vx"]] += 1.0
+        tau = rng.normal(scale=2e3, size=cm.nu)
+        fe = rng.normal(scale=100.0, size=6)
+        xn = np.array(F(x, tau, 500.0, fe)).ravel()
+        assert rel(xn, np.array(ref(x, tau, 500.0, fe)).ravel()) <= 1e-12
+        ours = [np.array(ca.densify(j)) for j in JF(x, tau, 500.0, fe, xn)[:2]]
+        theirs = [np.array(ca.densify(j)) for j in jref(x, tau, 500.0, fe, xn)[:2]]
+        for a, b in zip(ours, theirs):
+            assert rel(a, b) <= 1e-10
+        assert rel(np.array(ca.densify(JL(x, Lw(x)))), np.array(jl_ref(x))) <= 1e-10

@@ -30,11 +30,22 @@ import casadi as ca
 from ..backends import GENERATED, cache_dir, compile_shared
 
 FLAGS = ("-O1",)     # -O2 halves the Jacobian time but takes minutes to compile; $SSMM_MPC_CFLAGS overrides
+JACOBIANS = ("emitted", "ad")   # $SSMM_MPC_JACOBIANS: emitted derivatives (ssmm/mpc/shooting.py) or CasADi's AD
+
+
+def jacobians() -> str:
+    j = os.environ.get("SSMM_MPC_JACOBIANS", JACOBIANS[0])
+    if j not in JACOBIANS:
+        raise ValueError(f"SSMM_MPC_JACOBIANS: {j!r} is not one of {', '.join(JACOBIANS)}")
+    return j
 
 
 def cflags() -> tuple:
     env = os.environ.get("SSMM_MPC_CFLAGS")
-    return tuple(env.split()) if env else FLAGS
+    if env:
+        return tuple(env.split())
+    from .shooting import FLAGS as EMITTED_FLAGS
+    return EMITTED_FLAGS if jacobians() == "emitted" else FLAGS
 
 
 def _function_source(module_text: str, name: str) -> str:
@@ -86,7 +97,14 @@ def loads_function(loads: ca.Function, ground) -> ca.Function:
 
 def compiled_step(f: ca.Function, loads: ca.Function, dt: float, gravity, ground,
                   substeps: int = 1, model: str = "cat262c", generated: Path = GENERATED):
-    """The compiled F and Lw (external Functions whose Jacobians are compiled too)."""
+    """The compiled F and Lw (external Functions whose Jacobians are compiled too):
+    from the emitted derivatives (default) or CasADi's AD of the emitted functions."""
+    if jacobians() == "emitted":
+        from ..backends import import_file
+        from .shooting import emitted_step
+        numpy_module = import_file(Path(generated) / "python" / f"ssmm_{model}.py", f"ssmm_generated_{model}")
+        return emitted_step(dt, gravity, ground, substeps, model, generated, numpy_module.PATTERNS,
+                            f.size1_in(0), f.size1_in(1), loads.size1_out(0), cflags())
     text = (Path(generated) / "casadi" / f"ssmm_{model}_casadi.py").read_text()
     consts = [float(v) for v in (*gravity, *ground)]
     flags = cflags()
