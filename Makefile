@@ -35,6 +35,7 @@ test: setup
 bench: setup
 	$(PY) bench/bench_derive.py
 	$(PY) bench/run_all.py
+	$(PY) bench/bench_derivatives.py
 	$(PY) bench/bench_sim.py --quick
 	$(PY) bench/bench_engines.py
 	$(PY) bench/bench_identify.py
