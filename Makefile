@@ -41,6 +41,7 @@ bench: setup
 	$(PY) bench/bench_identify.py
 	$(PY) bench/bench_bag.py
 	$(PY) bench/bench_mpc.py
+	$(PY) bench/bench_fleet.py
 
 ## shared library of the generated C code
 lib: build/libssmm_cat262c.so
