@@ -30,7 +30,11 @@ torques pass through the same smoothing filter, so the balances stay consistent)
   slides.)
 * ``rolling``: the rolling condition of the wheels that grip: a wheel whose
   contact slips by less than ``slide_speed`` sideways (so it is not part of a
-  skidding axle) and carries load rolls without longitudinal slip, v_x − θ̇ r = 0
+  skidding axle), carries at least ``grip_load`` of its static load (a lightly
+  loaded wheel may lift), slips less than 1.5 ``slide_speed`` along x1 (not
+  spinning free), pulls with less than ``grip_share`` of μN
+  while the base drives straight (yaw rate below ``straight_yaw_rate``: a
+  skid-steer turn slides every wheel a little) rolls without longitudinal slip, v_x − θ̇ r = 0
   at its contact point (the tangential contact deflects, it does not slide).  The
   channel sums that slip velocity over the gripping wheels; an error of a tyre's
   effective radius shows here first (θ̇ r δ per wheel).
@@ -82,6 +86,9 @@ class Options:
     corner_clearance: float = 0.01  # base corners at least this far above the ground [m]
     slide_speed: float = 0.1        # slip speed above which a wheel slides [m/s]
     min_load: float = 0.2           # every wheel's estimated load above this share of its static load
+    grip_share: float = 0.5         # a gripping wheel's longitudinal force below this share of mu N
+    grip_load: float = 0.5          # ... and its estimated load above this share of its static load
+    straight_yaw_rate: float = 0.1  # rad/s: below it the base drives straight (its wheels roll, none skids)
 
 
 # --- the inverse-dynamics kernel: the model's own derivation, as vectorised NumPy -----------
@@ -445,8 +452,13 @@ def _derived(sig: Signals, model: Model):
     sig.geom.front = front
     sig.extras["slide_dir"] = sdir
     sig.extras["friction_lateral"] = sig.friction_lateral_of(N_hat)
-    # gripping wheels: no sideways slip, loaded, their axle not skidding
-    grip = (np.abs(slip[..., 1]) < o.slide_speed) & (N_hat > o.min_load * weight / 4)
+    # gripping wheels: no sideways slip, loaded, their axle not skidding, and a longitudinal force
+    # (from the wheel's own row) well inside the friction cone (else the tyre spins or skids)
+    fx_w = (sig.tau[:, :4] - ID[:, 6:10]) / g.wheel_radius
+    grip = (np.abs(slip[..., 1]) < o.slide_speed) & (N_hat > o.grip_load * weight / 4)
+    grip &= np.abs(slip[..., 0]) < 1.5 * o.slide_speed          # not spinning freely (a lifted wheel)
+    grip &= np.abs(fx_w) < o.grip_share * sig.mu * np.maximum(N_hat, 0.0)
+    grip &= (np.abs(w[:, 2]) < o.straight_yaw_rate)[:, None]     # driving straight: no skid steering
     grip &= ~np.where(front[None, :], axles[:, [0]], axles[:, [1]])
     sig.extras["gripping"] = grip
     # IMU prediction from the state stream
