@@ -1,14 +1,15 @@
 #!/usr/bin/env python3
 """Benchmark of ``ssmm identify``: a 10-minute log at 100 Hz (60 000 samples)
-analysed against every candidate of the effect library.  Target: <= 10 s.
+analysed against every candidate of the effect library.  Target: <= 5 s.
 
 The log is simulated once (ssmm/data/synth.py: the manoeuvre of the tests
 repeated, rolling resistance undeclared, realistic noise; about 2 min) and cached
 in ~/.cache/ssmm/data/logs.  Timed: reading and validating the CSV, the residual
 channels (smoothing, the model's inverse dynamics, normal-force and slip
-estimates) and the whole decision (regressors of all ten candidates, blocked
+estimates) and the whole decision (regressors of all thirteen candidates, blocked
 cross-validation, forward selection with effective sample sizes, 200 block-bootstrap
-replicates of the selection, whiteness tests) — what ``ssmm identify LOG`` does,
+replicates of the selection, whiteness tests, channel consistency, the systematic
+checks with the smoothing window halved and doubled) — what ``ssmm identify LOG`` does,
 without printing.  Both CPU time of this thread and wall-clock time are reported;
 the best of ``--repeats`` runs counts.
 
@@ -32,7 +33,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))          # identify_suite
 
-TARGET = 10.0
+TARGET = 5.0
 
 
 def main(argv=None) -> int:

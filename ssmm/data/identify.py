@@ -454,8 +454,9 @@ class _Selector:
         se = D.standard_errors(S1, tot, [ratio[c] for c in D.names])
         expl = float(1 - np.sum(sse1[idx]) / max(np.sum(sse0[idx]), 1e-300))
         out = {"dbic": dbic, "p": p, "theta": th1, "sse0": sse0, "sse1": sse1, "se": se,
-               "bounds": self.in_bounds(S1, th1, se), "explained": expl,
-               "consistency": channel_consistency(D, S, e, tot, ratio)}
+               "bounds": self.in_bounds(S1, th1, se), "explained": expl}
+        if folds is not None:        # the full-data selection (the bootstrap replicates only count inclusion)
+            out["consistency"] = channel_consistency(D, S, e, tot, ratio)
         if folds is not None:
             out["cv"] = self.cv(S, S1, folds, idx)
         return out
@@ -478,7 +479,8 @@ class _Selector:
     def eligible(self, ev, e, check_cv=True):
         st = self.st
         ok = (ev["dbic"] > st.bic_min and ev["p"] < st.alpha / self.m and ev["bounds"]
-              and ev["explained"] > st.min_explained and ev["consistency"]["p"] > st.consistency_alpha)
+              and ev["explained"] > st.min_explained
+              and ev.get("consistency", {"p": 1.0})["p"] > st.consistency_alpha)
         if check_cv:
             ok = ok and ev.get("cv", 1.0) > st.cv_min
         return ok
