@@ -148,7 +148,8 @@ def info(root: Path | None = None) -> list[dict]:
             continue
         if p.suffix == ".c":
             continue
-        kind = "library" if p.suffix == ".so" else "log" if p.suffix in (".csv", ".json") else "file"
+        kind = ("library" if p.suffix == ".so" else "result" if rel.parts[0] == "fleet"
+                else "log" if p.suffix in (".csv", ".json") else "file")
         out.append({"kind": kind, "name": rel.as_posix(), "size": p.stat().st_size,
                     "status": problem(p) or "ok"})
     return out
@@ -184,7 +185,7 @@ def clear(root: Path | None = None) -> int:
 
 def add_parser(sub, add):
     c = add("cache", cmd_cache, "show (--info) or empty (--clear) the cache of compiled code, "
-            "model variants and synthetic logs")
+            "model variants, synthetic logs and fleet identification results")
     g = c.add_mutually_exclusive_group()
     g.add_argument("--info", action="store_true", help="list the entries and verify each (default)")
     g.add_argument("--clear", action="store_true", help="remove every entry")
