@@ -63,7 +63,8 @@ def _describe(fn: Function, printer_for, read, code: bool = True) -> dict:
                         "entries": [pr._print(e) for e in exprs], "pattern": patterns.get(name)})
     return {"name": fn.name, "doc": fn.doc, "ops": fn.op_count(),
             "inputs": [{"name": n, "size": len(s)} for n, s in fn.inputs],
-            "outputs": outputs, "body": body}
+            "outputs": outputs, "body": body,
+            "derivative": fn.name.endswith(("_derivatives", "_jacobian"))}   # C: behind SSMM_NO_DERIVATIVES
 
 
 TARGETS = {

@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.c.j2.
- * Input hash (model file, derive/ sources, templates): aa2e4afa57cbf87bb3999264c14720c5aa63484009d8fe5048c5e9c279dfe0ac
+ * Input hash (model file, derive/ sources, templates): 6e7403535e7a9633b80b0a30808924bd3d3af349e58c620a00534df40b228ece
  */
 #include <math.h>
 #include "ssmm_cat262c.h"
@@ -4617,6 +4617,7 @@ void ssmm_cat262c_wheel_loads(const double *xc, const double *ground, double *fn
     fn[3] = x197;
 }
 
+#ifndef SSMM_NO_DERIVATIVES   /* define it to leave the derivatives out (compile time) */
 /* forward_dynamics_derivatives: ∂vdot/∂q (tangent space: q ⊕ δ, δ in the coordinates of v), ∂vdot/∂v, ∂vdot/∂tau, ∂vdot/∂fext of forward_dynamics (reverse-mode differentiation of its program)  (5224 operations) */
 void ssmm_cat262c_forward_dynamics_derivatives(const double *q, const double *v, const double *tau, const double *fext, const double *gravity, double *dvdot_dq, double *dvdot_dv, double *dvdot_dtau, double *dvdot_dfext)
 {
@@ -6523,7 +6524,9 @@ void ssmm_cat262c_forward_dynamics_derivatives(const double *q, const double *v,
     dvdot_dfext[394] = 0.0;
     dvdot_dfext[395] = -d487;
 }
+#endif
 
+#ifndef SSMM_NO_DERIVATIVES   /* define it to leave the derivatives out (compile time) */
 /* control_dynamics_jacobian: Jacobian of the control model's dynamics (control_dynamics: xcdot) with respect to xc and tau, structural non-zeros in CSC order  (15730 operations) */
 void ssmm_cat262c_control_dynamics_jacobian(const double *xc, const double *tau, const double *payload, const double *fext, const double *gravity, const double *ground, double *dxcdot_dxc, double *dxcdot_dtau)
 {
@@ -9069,7 +9072,9 @@ void ssmm_cat262c_control_dynamics_jacobian(const double *xc, const double *tau,
     dxcdot_dtau[30] = d810;
     dxcdot_dtau[31] = d811;
 }
+#endif
 
+#ifndef SSMM_NO_DERIVATIVES   /* define it to leave the derivatives out (compile time) */
 /* wheel_loads_jacobian: Jacobian of the control model's wheel loads (wheel_loads: fn) with respect to xc, structural non-zeros in CSC order  (2731 operations) */
 void ssmm_cat262c_wheel_loads_jacobian(const double *xc, const double *ground, double *dfn_dxc)
 {
@@ -9590,3 +9595,4 @@ void ssmm_cat262c_wheel_loads_jacobian(const double *xc, const double *ground, d
     dfn_dxc[50] = d260;
     dfn_dxc[51] = d208;
 }
+#endif

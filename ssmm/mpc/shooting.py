@@ -31,8 +31,8 @@ def c_function_source(text: str, model: str, name: str) -> str:
     i = text.find(f"\n/* {name}: ")
     if i < 0 or f"void ssmm_{model}_{name}(" not in text[i:i + 4000]:
         raise RuntimeError(f"generated C has no function {name} (run `ssmm regenerate`)")
-    j = text.find("\n/* ", i + 1)
-    return text[i:j if j > 0 else len(text)]
+    j = text.find("\n}\n", i)
+    return text[i:j + 3]
 
 
 def _ints(xs) -> str:

@@ -164,6 +164,7 @@ def wrapper_source(generated: Path, name: str) -> str:
     h = hashlib.sha256(src.read_bytes() + hdr.read_bytes() + INTEGRATOR_C.read_bytes()).hexdigest()
     up = name.upper()
     return (f"/* ssmm simulator for model {name}: {src} + {INTEGRATOR_C.name}; sources sha256 {h} */\n"
+            "#define SSMM_NO_DERIVATIVES\n"          # the loop uses none: saves compile time
             f'#include "{src}"\n'
             f"#define SSMM_NQ SSMM_{up}_NQ\n#define SSMM_NV SSMM_{up}_NV\n"
             f"#define SSMM_NB SSMM_{up}_NB\n#define SSMM_NC {nc}\n#define SSMM_NZ {sizes['NZ']}\n"
