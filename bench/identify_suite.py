@@ -413,11 +413,12 @@ def check_options(jobs, duration, out) -> None:
 
 
 def run(jobs: int = 2, duration: float = 60.0, quick: bool = False, out: Path | str = "build/identify_suite.json",
-        mujoco: bool = True, stream=sys.stdout) -> dict:
+        mujoco: bool = True, stream=None) -> dict:
     """Generate, identify (in `jobs` worker processes), score; print the per-log table and the
     confusion table, write the results to `out` (after every log, atomically).  Returns the
     JSON payload."""
     check_options(jobs, duration, out)
+    stream = stream or sys.stdout
     out = Path(out)
     todo = cases(quick, mujoco)
     if quick:
