@@ -95,8 +95,10 @@ def test_serial_equals_distributed(logs, fresh_cache, tmp_path):
 
 
 def _entries(cache: Path) -> int:
+    """Verified result entries (file and record: a kill between the two leaves one that is redone)."""
+    from ssmm.cache import problem
     d = cache / "fleet" / "identify"
-    return sum(1 for p in d.rglob("*.json") if not p.name.startswith(".")) if d.is_dir() else 0
+    return sum(1 for p in d.rglob("*.json") if not p.name.startswith(".") and problem(p) is None) if d.is_dir() else 0
 
 
 def _worker_pids(pid: int) -> list[int]:
