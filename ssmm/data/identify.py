@@ -40,7 +40,9 @@ Method (documented in README.md, "Identify"):
    by construction).  A channel that stays structured — p < ``white_alpha`` /
    (number of channels) and an AR(10) one-step predictor of the decimated residual
    explains more than ``structure_min`` of its variance (white noise: ~10/n) — or
-   whose RMS stays above ``excess_max`` times the sensors' noise floor (floor.py) is
+   whose robust scale (MAD) stays above ``excess_max`` times the sensors' noise floor
+   (floor.py), or that a library effect explains significantly with a value its other
+   channels contradict (a look-alike, see 7), is
    "unexplained"; effects on it are not named, and the report describes what remains
    (spectrum peak, the signals it correlates with, the lag of the strongest
    cross-correlation) and why each library effect was rejected.
@@ -449,6 +451,11 @@ class _Selector:
         k = len(D.cands[e].cols)
         idx = _touched(D, e)
         cnt = tot[3]
+        if folds is not None:
+            # the full-data selection: effective sample sizes of the residual with e added (a large
+            # slow residual before, e.g. an undeclared slope, counts for few samples; what is left
+            # after e is what the information criterion must weigh)
+            ratio = _neff_ratio(D, S1, th1)
         dbic, lr = _dbic(sse0, sse1, cnt, [ratio[c] for c in D.names], k, idx)
         p = float(chi2.sf(max(lr, 0.0), k))
         se = D.standard_errors(S1, tot, [ratio[c] for c in D.names])
@@ -710,6 +717,7 @@ def _decide(D: Design, sig, model, st: Settings, hold: float) -> dict:
                        values=_model_values(D, cand, ev["theta"]), in_bounds=ev["bounds"],
                        se={p.name: float(x) for p, x in zip(cand.effect.params, ev["se"])},
                        consistency_p=ev["consistency"]["p"],
+                       explains=[D.names[i] for i in idx if ev["sse1"][i] < (1 - st.min_explained) * ev["sse0"][i]],
                        per_channel={c: _model_values(D, cand, np.array(v))
                                     for c, v in ev["consistency"]["per_channel"].items()},
                        detection_limit=detection_limit(D, sel, cand, ev, full, ratio))
@@ -760,7 +768,7 @@ def _decide(D: Design, sig, model, st: Settings, hold: float) -> dict:
                                    "separate_by": separating_manoeuvre(e, f)})
     # whiteness of what remains, per channel (training + held-out)
     dec = _sg_window(sig.dt, sig.opts)
-    white, structure, rms_of = {}, {}, {}
+    white, structure, rms_of, robust_of = {}, {}, {}, {}
     for c in D.names:
         m = D.M[c] & (D.train | D.test)
         r = D.residual(S, theta, c, m)
@@ -768,6 +776,9 @@ def _decide(D: Design, sig, model, st: Settings, hold: float) -> dict:
         white[c] = p
         structure[c] = ar_structure(r, dec)
         rms_of[c] = float(np.sqrt(np.mean(r ** 2))) * D.scale[c] if len(r) else 0.0
+        # robust scale (MAD): a few spikes where the smoothing cannot follow a kink of the manoeuvre
+        # are no missing effect
+        robust_of[c] = 1.4826 * float(np.median(np.abs(r - np.median(r)))) * D.scale[c] if len(r) else 0.0
     a = st.white_alpha / max(len(D.names), 1)
     # structured: not white, predictable, and the predictable part above the sensors' floor
     structured = [c for c in D.names if white[c] < a and structure[c] > st.structure_min
@@ -775,7 +786,14 @@ def _decide(D: Design, sig, model, st: Settings, hold: float) -> dict:
     # or far above what the sensors' noise leaves (a residual need not be predictable to be real:
     # a sensor gain error follows the torque's own spikes)
     structured += [c for c in D.names if c not in structured and D.floor[c] > 0
-                   and rms_of[c] > st.excess_max * D.floor[c]]
+                   and robust_of[c] > st.excess_max * D.floor[c]]
+    # a look-alike: a library effect that explains a channel significantly but with a value its other
+    # channels contradict is evidence of something the library lacks, on the channels it explains
+    for e, row in table.items():
+        if e in S or not row.get("excited") or row.get("consistency_p", 1.0) > st.consistency_alpha:
+            continue
+        if row["dbic"] > st.bic_min and row["p"] < st.alpha / sel.m and row["explained"] > st.min_explained:
+            structured += [c for c in row["explains"] if c not in structured and c in D.names]
     physics_unexplained = [c for c in structured if not c.startswith("imu")]
     imu_unexplained = [c for c in structured if c.startswith("imu")]
     # before/after on the held-out window
