@@ -147,7 +147,7 @@ def generate(case: Case, duration: float, workdir: Path) -> Path:
     """The case's log (synthetic: in the synth cache; MuJoCo: simulated into `workdir`)."""
     if case.engine == "mujoco":
         out = workdir / f"mujoco_{case.scenario}_s{case.seed}.csv"
-        cmd = [sys.executable, "-m", "ssmm", "simulate", "--engine", "mujoco", "--scenario", case.scenario,
+        cmd = [sys.executable, "-m", "ssmm.cli", "simulate", "--engine", "mujoco", "--scenario", case.scenario,
                "--sensor-noise", "--seed", str(case.seed), "--out", str(out), "--no-progress"]
         p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
         if p.returncode != 0:
