@@ -99,6 +99,10 @@ class Effect:
             out[ch] = y if x0 is None else y + x0
         return out
 
+    def negligible(self, values: dict, sig) -> bool:
+        """True when the estimate is below what the log resolves (default: never)."""
+        return False
+
     def model_values(self, theta, model) -> dict:
         """Identified theta -> the parameter values written into the model file."""
         return {p.name: float(x) for p, x in zip(self.params, theta)}

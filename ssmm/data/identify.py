@@ -94,6 +94,7 @@ class Settings:
     noise_floor: bool = True           # a channel's residual is never below the sensors' floor (floor.py)
     min_fit: float = 10.0              # s of training data at least
     consistency_alpha: float = 1e-3    # channel-wise estimates of one effect must agree (χ² test)
+    max_effects: int = 4               # a residual that needs more effects than this is unexplained, not a sum of them
     bias_checks: bool = True           # refit on the log's halves and with the smoothing window ×½, ×2
     seed: int = 0
     candidates: tuple | None = None    # effect ids (default: the whole library)
@@ -486,6 +487,7 @@ class _Selector:
     def eligible(self, ev, e, check_cv=True):
         st = self.st
         ok = (ev["dbic"] > st.bic_min and ev["p"] < st.alpha / self.m and ev["bounds"]
+              and not self.negligible(e, ev)
               and ev["explained"] > st.min_explained
               and ev.get("consistency", {"p": 1.0})["p"] > st.consistency_alpha)
         if check_cv:
@@ -514,9 +516,16 @@ class _Selector:
                     ev = self.evaluate(rest, e, tot, ratio, None)
                     if not self.eligible(ev, e, False):
                         S.remove(e)
-            if len(S) >= len(self.pool):
+            if len(S) >= min(len(self.pool), self.st.max_effects):
                 break
         return S, trace
+
+    def negligible(self, e, ev) -> bool:
+        """The estimate below what the log can resolve at all (a time offset under half a
+        sample): not an effect, however significant statistically."""
+        cand = self.D.cands[e]
+        k = len(cand.cols)
+        return cand.effect.negligible(_model_values(self.D, cand, ev["theta"][-k:]), self.D.sig)
 
     def in_bounds(self, S, theta, se=None):
         """Every estimate within its physical bounds (to within 2 standard errors)."""
