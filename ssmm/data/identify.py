@@ -254,10 +254,10 @@ class Design:
             m = ch.mask & self.train
             b = self.block_id[m]
             Xm, ym = X[m], y[m]
-            np.add.at(self.XtX[:, ci], b, Xm[:, :, None] * Xm[:, None, :])
-            np.add.at(self.Xty[:, ci], b, Xm * ym[:, None])
-            np.add.at(self.yty[:, ci], b, ym * ym)
-            np.add.at(self.cnt[:, ci], b, 1)
+            _block_sum(self.XtX[:, ci], b, np.einsum("ni,nj->nij", Xm, Xm))
+            _block_sum(self.Xty[:, ci], b, Xm * ym[:, None])
+            _block_sum(self.yty[:, ci], b, ym * ym)
+            _block_sum(self.cnt[:, ci], b, np.ones(len(b)))
         # offsets of nonlinear candidates (weighted), as pseudo-columns: y_eff = y - offset
         self.off = {}
         for eid, cand in self.cands.items():
@@ -276,9 +276,9 @@ class Design:
                 m = self.M[c] & self.train
                 b = self.block_id[m]
                 om = o[c][m]
-                np.add.at(oX[:, ci], b, self.X[c][m] * om[:, None])
-                np.add.at(oy[:, ci], b, self.Y[c][m] * om)
-                np.add.at(oo[:, ci], b, om * om)
+                _block_sum(oX[:, ci], b, self.X[c][m] * om[:, None])
+                _block_sum(oy[:, ci], b, self.Y[c][m] * om)
+                _block_sum(oo[:, ci], b, om * om)
             self.off_stats[eid] = (oX, oy, oo)
 
     def cols_of(self, S):
@@ -350,6 +350,15 @@ class Design:
         return out
 
 
+def _block_sum(out, b, x):
+    """out[k] += Σ x[i] over the samples i of block k; b (block of each sample) is sorted
+    (blocks are contiguous in time), so one reduceat replaces a scatter-add."""
+    if not len(b):
+        return
+    blocks, starts = np.unique(b, return_index=True)
+    out[blocks] += np.add.reduceat(x, starts, axis=0)
+
+
 def _train_test(sig, st: Settings):
     t = sig.t
     hold = st.holdout_for(t[-1] - t[0])
@@ -414,9 +423,11 @@ def _window_checks(log, model, st: Settings, result: dict):
 
 
 # --- the decision ----------------------------------------------------------------------------
-def _neff_ratio(D: Design, S, theta):
-    out = {}
-    for c in D.names:
+def _neff_ratio(D: Design, S, theta, only=None, base=None):
+    """channel -> n_eff / n of the residual with effects S; with ``only`` (channel names)
+    just those are recomputed and the rest taken from ``base``."""
+    out = dict(base or {})
+    for c in (only if only is not None else D.names):
         m = D.M[c] & D.train
         r = D.residual(S, theta, c, m)
         out[c] = n_effective(r) / max(len(r), 1) if len(r) > 3 else 1.0
@@ -456,7 +467,7 @@ class _Selector:
             # the full-data selection: effective sample sizes of the residual with e added (a large
             # slow residual before, e.g. an undeclared slope, counts for few samples; what is left
             # after e is what the information criterion must weigh)
-            ratio = _neff_ratio(D, S1, th1)
+            ratio = _neff_ratio(D, S1, th1, only=[D.names[i] for i in idx], base=ratio)
         dbic, lr = _dbic(sse0, sse1, cnt, [ratio[c] for c in D.names], k, idx)
         p = float(chi2.sf(max(lr, 0.0), k))
         se = D.standard_errors(S1, tot, [ratio[c] for c in D.names])
@@ -798,9 +809,17 @@ def _decide(D: Design, sig, model, st: Settings, hold: float) -> dict:
                    and robust_of[c] > st.excess_max * D.floor[c]]
     # a look-alike: a library effect that explains a channel significantly but with a value its other
     # channels contradict is evidence of something the library lacks, on the channels it explains
+    # (judged against the final model: with an effect found, the others no longer look like it)
     for e, row in table.items():
         if e in S or not row.get("excited") or row.get("consistency_p", 1.0) > st.consistency_alpha:
             continue
+        ev = sel.evaluate(S, e, full, ratio, folds) if S else None
+        if ev is not None:
+            if ev["consistency"]["p"] > st.consistency_alpha:
+                continue
+            idx = _touched(D, e)
+            row = {"dbic": ev["dbic"], "p": ev["p"], "explained": ev["explained"],
+                   "explains": [D.names[i] for i in idx if ev["sse1"][i] < (1 - st.min_explained) * ev["sse0"][i]]}
         if row["dbic"] > st.bic_min and row["p"] < st.alpha / sel.m and row["explained"] > st.min_explained:
             structured += [c for c in row["explains"] if c not in structured and c in D.names]
     physics_unexplained = [c for c in structured if not c.startswith("imu")]

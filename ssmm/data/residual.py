@@ -564,7 +564,7 @@ def acf(x, nlags):
     n = len(x)
     if n < 3:
         return np.zeros(nlags + 1)
-    f = np.fft.rfft(x, 2 * n)
+    f = np.fft.rfft(x, 1 << int(np.ceil(np.log2(2 * n))))      # zero-padded to a power of two (fast)
     c = np.fft.irfft(f * np.conj(f))[:nlags + 1] / n
     return c / c[0] if c[0] > 0 else np.zeros(nlags + 1)
 
