@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.c.j2.
- * Input hash (model file, derive/ sources, templates): 6e7403535e7a9633b80b0a30808924bd3d3af349e58c620a00534df40b228ece
+ * Input hash (model file, derive/ sources, templates): dc957f848ef6c7fb5fca14b30ce67ac4672d479acd097d213279eb2ac5ab2495
  */
 #include <math.h>
 #include "ssmm_cat262c.h"
