@@ -99,9 +99,14 @@ class Effect:
             out[ch] = y if x0 is None else y + x0
         return out
 
+    def resolution(self, sig) -> dict:
+        """{parameter: the smallest magnitude a log sampled like sig resolves at all} (default
+        none): an estimate below it is negligible, whatever its statistics."""
+        return {}
+
     def negligible(self, values: dict, sig) -> bool:
-        """True when the estimate is below what the log resolves (default: never)."""
-        return False
+        res = self.resolution(sig)
+        return any(abs(values[k]) < r for k, r in res.items())
 
     def model_values(self, theta, model) -> dict:
         """Identified theta -> the parameter values written into the model file."""

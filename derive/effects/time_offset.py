@@ -16,8 +16,8 @@ class TimeOffset(Effect):
     channels = ("imu_x", "imu_y", "imu_z")
     excite = "quick accelerations and stops (the delay shows against the velocity's derivative)"
 
-    def negligible(self, values, sig):
-        return abs(values["dt"]) < 0.5 * sig.dt          # under half a sample: no offset a log can show
+    def resolution(self, sig):
+        return {"dt": 0.5 * sig.dt}                      # under half a sample: no offset a log can show
 
     def contribution(self, sig, theta, const):
         d = float(theta[0])

@@ -24,8 +24,8 @@ class TorqueTimeOffset(Effect):
     channels = ("arm", "traction", "lateral")
     excite = "quick torque changes on the arm and the drives (starts, stops, reversals)"
 
-    def negligible(self, values, sig):
-        return abs(values["dt"]) < 0.5 * sig.dt          # under half a sample: no offset a log can show
+    def resolution(self, sig):
+        return {"dt": 0.5 * sig.dt}                      # under half a sample: no offset a log can show
 
     def contribution(self, sig, theta, const):
         d = float(theta[0])

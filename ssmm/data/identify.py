@@ -639,14 +639,17 @@ def detection_limit(D: Design, sel, cand: Cand, ev: dict, tot, ratio) -> dict:
     selection turned into parameter units.  For a parameter with standard error σ the
     likelihood-ratio statistic of an estimate θ is about (θ/σ)², the share of its
     channels it explains about (θ/σ)² / n_eff; the limit is the θ at which both
-    pass: σ √max(ΔBIC threshold + k ln n_eff, χ²-quantile, min_explained n_eff)."""
+    pass: σ √max(ΔBIC threshold + k ln n_eff, χ²-quantile, min_explained n_eff), and
+    never below the effect's resolution (half a sample for a time offset)."""
     st = sel.st
     k = len(cand.cols)
     idx = _touched(D, cand.effect.id)
     cnt = tot[3]
     ne = max(float(sum(cnt[i] * ratio[D.names[i]] for i in idx)), 2.0)
     lr = max(st.bic_min + k * math.log(ne), float(chi2.isf(st.alpha / sel.m, k)), st.min_explained * ne)
-    return {p.name: float(se * math.sqrt(lr)) for p, se in zip(cand.effect.params, ev["se"])}
+    res = cand.effect.resolution(D.sig)          # and never below what the log resolves at all
+    return {p.name: max(float(se * math.sqrt(lr)), res.get(p.name, 0.0))
+            for p, se in zip(cand.effect.params, ev["se"])}
 
 
 def rejection_reason(row: dict, st: Settings, m: int) -> str:
