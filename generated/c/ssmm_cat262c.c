@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.c.j2.
- * Input hash (model file, derive/ sources, templates): dc957f848ef6c7fb5fca14b30ce67ac4672d479acd097d213279eb2ac5ab2495
+ * Input hash (model file, derive/ sources, templates): 044944ebe19891cde6bcc6aedf225658b56509cea1e8ad9b2f0910de2de5c447
  */
 #include <math.h>
 #include "ssmm_cat262c.h"
