@@ -130,12 +130,13 @@ def test_contact_effect_terms_in_state_derivative():
 def test_library_ids_and_descriptions():
     ids = set(fx.EFFECTS)
     assert {"rolling_resistance", "arm_viscous_friction", "arm_coulomb_friction", "payload", "ground_slope",
-            "drive_lag", "friction_change", "aero_drag", "imu_bias", "time_offset"} <= ids
+            "drive_lag", "friction_change", "aero_drag", "wheel_radius", "turning_resistance", "imu_bias",
+            "time_offset", "torque_time_offset"} <= ids
     for e in fx.EFFECTS.values():
         d = e.describe()
         assert d["parameters"] and all(p["unit"] and p["bounds"][0] <= p["bounds"][1] for p in d["parameters"].values())
         assert e.excite and e.channels
-    assert {e.id for e in fx.MEASUREMENT} == {"imu_bias", "time_offset"}
+    assert {e.id for e in fx.MEASUREMENT} == {"imu_bias", "time_offset", "torque_time_offset"}
 
 
 def test_payload_regressor_is_exact():

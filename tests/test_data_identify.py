@@ -29,7 +29,8 @@ from ssmm.data.logs import read_log
 DURATION = 31.0
 
 # effect -> true parameters; aero_drag at an exaggerated CdA (a realistic 4 m^2 is far below what
-# a 31-s log can show: about 20 m^2 is the detection limit, see the report)
+# a 31-s log can show at realistic sensor noise: the reported detection limit is about 23 m^2, and
+# 40 m^2 is selected but kept in only ~60 % of the bootstrap replicates; 60 m^2 is found)
 CASES = {
     "rolling_resistance": {"f_rr": 0.03},
     "arm_viscous_friction": {"b": 1500.0},
@@ -38,7 +39,7 @@ CASES = {
     "ground_slope": {"slope_x": 0.05, "slope_y": -0.03},
     "drive_lag": {"T": 0.08},
     "friction_change": {"mu": 0.6},
-    "aero_drag": {"CdA": 40.0},
+    "aero_drag": {"CdA": 60.0},
     "imu_bias": {"bx": 0.2, "by": -0.1, "bz": 0.15},
     "time_offset": {"dt": 0.03},
 }

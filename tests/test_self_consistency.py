@@ -64,7 +64,7 @@ def test_the_paper_polygon_is_left_out_and_named(logs, capsys, monkeypatch):
     log = logs(PAPER, "mixed", None, False)
     out = _identify(log, PAPER, capsys)
     assert out["outcome"] == "no_significant_effect", out
-    assert set(out["left_out"]) == {"traction", "lateral", "contact_height", "imu_x", "imu_y", "imu_z"}
+    assert set(out["left_out"]) == {"traction", "lateral", "rolling", "contact_height", "imu_x", "imu_y", "imu_z"}
     assert all("polygon" in why and "hop" in why for why in out["left_out"].values())
     assert set(out["rmse_before"]) == {"arm"}
     capsys.readouterr()

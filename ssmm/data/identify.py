@@ -771,6 +771,7 @@ def _decide(D: Design, sig, model, st: Settings, hold: float) -> dict:
             boot.append(D.solve(S, tot)[0])
     inclusion = {e: (inc[e] / B if B else float("nan")) for e in D.cands}
     kept = [e for e in S if not B or inclusion[e] >= st.inclusion_min]
+    selected_before_bootstrap = [e for e in S if e not in kept]
     if kept != S:
         S = kept
         theta = D.solve(S, full)[0]
@@ -877,8 +878,10 @@ def _decide(D: Design, sig, model, st: Settings, hold: float) -> dict:
                               "channels": sorted(D.names[i] for i in _touched(D, f)), "confounded_with": c["effects"][0]})
     # what was tried and not taken, and what remains where the library gives out
     chosen = {x["id"] for x in found} | {x["id"] for x in withheld}
-    rejected = [{"id": e, "reason": rejection_reason(row, st, sel.m)} for e, row in table.items()
-                if e not in chosen]
+    rejected = [{"id": e, "reason": (f"selected, but only in {100 * inclusion[e]:.0f} % of the bootstrap "
+                                     f"replicates (< {100 * st.inclusion_min:.0f} %)")
+                 if e in selected_before_bootstrap else rejection_reason(row, st, sel.m)}
+                for e, row in table.items() if e not in chosen]
     for x in withheld:
         rejected.append({"id": x["id"], "reason": "its channels stay structured after it is added: "
                                                     + ", ".join(sorted(set(x["channels"]) & set(structured)))})
