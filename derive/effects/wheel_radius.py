@@ -54,14 +54,12 @@ class WheelRadius(Effect):
 
     def regressors(self, sig, const):
         r = sig.wheel_radius
-        per = (sig.tau[:, :4] - sig.id[:, 6:10]) / r              # longitudinal force per wheel
+        per = sig.wheel_force                                     # longitudinal force per wheel
         s = sig.slip
         sx, sy = s[..., 0], s[..., 1]
         speed = np.maximum(np.hypot(sx, sy), 1e-9)
         dsy = r * sig.wheel_rate * sx * sy / speed ** 3             # ∂ŝ_y/∂δ_k = ∂ŝ_y/∂s_x · (-r θ̇_k)
-        front, ax = sig.geom.front, sig.axle_sliding
-        on = np.where(front[None, :], ax[:, [0]], ax[:, [1]])       # wheel's axle slides
-        dfric = -sig.N_hat * dsy * on                               # change of the predicted -N ŝ_y per δ_k
+        dfric = -sig.N_hat * dsy * sig.wheel_axle_sliding     # change of the predicted -N ŝ_y per δ_k
         height = 0.25 * r * np.ones((len(sig.t), 4))
         X_trac, X_lat = np.zeros((len(sig.t), 4)), np.zeros((len(sig.t), 4))
         for k in range(4):

@@ -1,6 +1,6 @@
 # generated — do not edit.
 # Produced by ssmm derive (derive/emit/render.py) from template python/model.py.j2.
-# Input hash (model file, derive/ sources, templates): 044944ebe19891cde6bcc6aedf225658b56509cea1e8ad9b2f0910de2de5c447
+# Input hash (model file, derive/ sources, templates): d1c99e02d11129d3c1a3de20ccc71bbda841ff45220ff5f8190dce0de71cb7f6
 """Model cat262c in NumPy, vectorised over a leading batch axis.
 
 Every input may be one state (shape (n,)) or a batch (shape (N, n)); outputs

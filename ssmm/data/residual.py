@@ -219,7 +219,9 @@ class Signals:
     torques (after an active drive lag); tau_logged (N, 5) smoothed logged torques;
     id (N, 11) inverse dynamics of the model; v_lin (N, 3); wheel_rate (N, 4);
     arm_rate (N,); wheel_radius (4,); R (N, 3, 3) F1 -> world; g1 (N, 3) gravity in
-    F1; N_hat (N, 4) estimated wheel loads; slip (N, 4, 2) slip velocities at the
+    F1; N_hat (N, 4) estimated wheel loads; wheel_force (N, 4) each wheel's longitudinal force
+    from its row, (τ − ID)/r; wheel_axle_sliding (N, 4) its axle skids; gripping (N, 4) it rolls
+    without slip (the rolling channel); slip (N, 4, 2) slip velocities at the
     wheel contacts; sliding (N,) all four wheels sliding; friction_moment (N,) the
     sliding-friction yaw moment per unit mu; mu; tip_F1 (N, 3); tip_load (N, 3)
     tip acceleration minus gravity; arm_pivot, arm_axis (3,); centroid_world (N, 2)
@@ -454,12 +456,14 @@ def _derived(sig: Signals, model: Model):
     sig.extras["friction_lateral"] = sig.friction_lateral_of(N_hat)
     # gripping wheels: no sideways slip, loaded, their axle not skidding, and a longitudinal force
     # (from the wheel's own row) well inside the friction cone (else the tyre spins or skids)
-    fx_w = (sig.tau[:, :4] - ID[:, 6:10]) / g.wheel_radius
+    fx_w = (sig.tau[:, :4] - ID[:, 6:10]) / g.wheel_radius     # each wheel's row: its longitudinal force
+    sig.extras["wheel_force"] = fx_w
+    sig.extras["wheel_axle_sliding"] = np.where(front[None, :], axles[:, [0]], axles[:, [1]])
     grip = (np.abs(slip[..., 1]) < o.slide_speed) & (N_hat > o.grip_load * weight / 4)
     grip &= np.abs(slip[..., 0]) < 1.5 * o.slide_speed          # not spinning freely (a lifted wheel)
     grip &= np.abs(fx_w) < o.grip_share * sig.mu * np.maximum(N_hat, 0.0)
     grip &= (np.abs(w[:, 2]) < o.straight_yaw_rate)[:, None]     # driving straight: no skid steering
-    grip &= ~np.where(front[None, :], axles[:, [0]], axles[:, [1]])
+    grip &= ~sig.wheel_axle_sliding
     sig.extras["gripping"] = grip
     # IMU prediction from the state stream
     sig.extras["acc_pred"] = vd[:, 3:6] + np.cross(w, vl) - sig.g1
@@ -470,7 +474,7 @@ def _extra(name):
 
 
 for _n in ("tip_F1", "tip_load", "N_hat", "slip", "slide_dir", "sliding", "axle_sliding", "friction_lateral", "centroid_world",
-           "gripping",
+           "gripping", "wheel_force", "wheel_axle_sliding",
            "acc_pred", "tip_clearance", "corner_clearance", "wheel_height", "loaded"):
     setattr(Signals, _n, _extra(_n))
 
@@ -498,7 +502,7 @@ def channels(sig: Signals, model: Model, declared_payload: float = 0.0) -> dict[
     # a wheel lifting and landing (loaded = False) is a violent event that the smoothing
     # cannot follow consistently: dropped from every physics channel
     out["arm"] = Channel("arm", "N m", tau[:, 4] - ID[:, 10], clear & sig.loaded, tau[:, 4])
-    trac_w = (tau[:, :4] - ID[:, 6:10]) / g.wheel_radius
+    trac_w = sig.wheel_force
     out["traction"] = Channel("traction", "N", trac_w.sum(axis=1) - ID[:, 3], base_clear, trac_w.sum(axis=1))
     lat = sig.lateral(ID[:, 2], ID[:, 4], trac_w)
     out["lateral"] = Channel("lateral", "N", lat - sig.mu * sig.friction_lateral, base_clear & sig.sliding, lat)
