@@ -129,11 +129,6 @@ def kernel(model: Model):
 
 
 # --- geometry of the machine from the model -------------------------------------------------
-def _origin(X):
-    S = -X[:3, :3].T @ X[3:, :3]
-    return np.array([S[2, 1], S[0, 2], S[1, 0]])
-
-
 def _rot(axis: int, t):
     """Featherstone's coordinate rotation about an axis, batched: (N, 3, 3)."""
     c, s = np.cos(t), np.sin(t)
@@ -172,7 +167,7 @@ def geometry(model: Model) -> Geometry:
         raise ValueError(f"{model.path}: the residual channels expect four wheels, found {len(wl)}")
     idx = np.array([i for i, _ in wl])
     radius = np.array([r for _, r in wl])
-    centre = np.array([_origin(tree.Xtree[i]) for i in idx])
+    centre = np.array([sv.origin_axes(np.asarray(tree.Xtree[i], float))[0] for i in idx])
     axis = np.array([tree.Xtree[i][:3, :3].T[:, model.bodies[i].joint.axis] for i in idx])
     contact = centre - radius[:, None] * np.array([0.0, 0.0, 1.0])
     arm = [i for i, b in enumerate(model.bodies) if b.name == "arm"]
@@ -186,7 +181,7 @@ def geometry(model: Model) -> Geometry:
     k = model.bodies[a].joint.axis
     corners = np.array(tree.contact_points[0], dtype=float).reshape(-1, 3) if tree.contact_points[0] else np.zeros((0, 3))
     mass = sum(float(np.asarray(I)[5, 5]) for I in tree.I)
-    return Geometry(idx, centre, radius, axis, contact, a, _origin(tree.Xtree[a]), E, k, E.T[:, k], tip,
+    return Geometry(idx, centre, radius, axis, contact, a, sv.origin_axes(np.asarray(tree.Xtree[a], float))[0], E, k, E.T[:, k], tip,
                     corners, mass)
 
 
