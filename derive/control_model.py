@@ -146,6 +146,12 @@ def with_payload(lay: ControlLayout, m) -> Tree:
                 lay.tree.contact_points, lay.tree.gravity, lay.tree.rims)
 
 
+def applies_to(model: Model) -> bool:
+    """The control model lumps rim-contact wheels into the base: a model without any
+    (e.g. models/paper_closed_forms.toml) has no control model."""
+    return any(b.contact_kind == "rim" for b in model.bodies)
+
+
 def layout(model: Model, params: ControlParams | None = None) -> ControlLayout:
     """Reduce the model's tree: wheels (rim-contact leaves on the base) lumped into
     the base, the model's own payload removed (the payload is a runtime input)."""
@@ -157,6 +163,8 @@ def layout(model: Model, params: ControlParams | None = None) -> ControlLayout:
         return float(sp.sympify(e).subs({model.symbol(k): v for k, v in vals.items()}))
 
     is_wheel = [b.contact_kind == "rim" for b in model.bodies]
+    if not any(is_wheel):
+        raise ValueError("control model: the model has no rim-contact wheels")
     for i, b in enumerate(model.bodies):
         if is_wheel[i] and (b.parent != 0 or any(c.parent == i for c in model.bodies)):
             raise ValueError(f"control model: wheel {b.name} must be a leaf on the base")

@@ -282,8 +282,6 @@ def test_bad_model_writes_nothing(tmp_path):
 
 def test_bucket_enabled_end_to_end(tmp_path):
     """Turning the bucket on is a model-file change only: derive, emit, load, agree with Pinocchio."""
-    from tests.pin_reference import from_pin_v, pin_fext, pin_model, to_pin_q, to_pin_v
-    import pinocchio as pin
     from derive.model import load_model
     path = tmp_path / "cat262c.toml"
     path.write_text((ROOT / "models" / "cat262c.toml").read_text().replace("enabled = false", "enabled = true"))
@@ -292,14 +290,38 @@ def test_bucket_enabled_end_to_end(tmp_path):
     out = tmp_path / "gen"
     res = _regen(out, 0, path)
     assert res.returncode == 0, res.stderr
-    pm = pin_model(model)
-    q, v, tau, fext, g = random_states(model, 50, seed=9)
     for b in BACKENDS:
         M = ssmm.load_model("cat262c", backend=b, generated=out)
         assert M.nv == 12 and M.ncontact == 8 + 4 + 1 + 1     # corners, round tyres, arm and bucket tips
-        a = M.forward_dynamics(q, v, tau, fext, g)
-        for k in range(50):
-            ref = from_pin_v(pm, pin.aba(pm.model, pm.data, to_pin_q(pm, q[k]), to_pin_v(pm, v[k]),
-                                         to_pin_v(pm, np.concatenate([np.zeros(6), tau[k]])),
-                                         pin_fext(pm, fext[k])))
-            assert rel(a[k], ref) <= 1e-10
+        assert _worst_vs_pinocchio(model, M, 50, seed=9) <= 1e-10
+
+
+def _worst_vs_pinocchio(model, M, n, seed):
+    """Largest relative difference of M.forward_dynamics from Pinocchio's ABA on n random states."""
+    from tests.pin_reference import from_pin_v, pin_fext, pin_model, to_pin_q, to_pin_v
+    import pinocchio as pin
+    pm = pin_model(model)
+    q, v, tau, fext, g = random_states(model, n, seed=seed)
+    a = M.forward_dynamics(q, v, tau, fext, g)
+    return max(rel(a[k], from_pin_v(pm, pin.aba(pm.model, pm.data, to_pin_q(pm, q[k]), to_pin_v(pm, v[k]),
+                                                to_pin_v(pm, np.concatenate([np.zeros(6), tau[k]])),
+                                                pin_fext(pm, fext[k]))))
+               for k in range(n))
+
+
+def test_a_model_without_wheels_regenerates_without_a_control_model(tmp_path):
+    """models/paper_closed_forms.toml (base and arm, no wheels) has no control model: its
+    package is emitted without control_dynamics / wheel_loads (and their Jacobians) and
+    its forward dynamics agree with Pinocchio."""
+    from derive.model import load_model
+    path = ROOT / "models" / "paper_closed_forms.toml"
+    out = tmp_path / "gen"
+    res = _regen(out, 0, path)
+    assert res.returncode == 0, res.stderr
+    header = (out / "c" / "ssmm_paper_closed_forms.h").read_text()
+    assert "forward_dynamics" in header and "control_dynamics" not in header and "wheel_loads" not in header
+    model = load_model(path)
+    for b in BACKENDS:
+        M = ssmm.load_model("paper_closed_forms", backend=b, generated=out)
+        assert not hasattr(M, "control_dynamics")
+        assert _worst_vs_pinocchio(model, M, 20, seed=4) <= 1e-10

@@ -117,18 +117,20 @@ def derive_functions(model: Model, cse: bool = True) -> list[Function]:
          [("xdot", (len(x),)), ("fn", (nb,)), ("imu", (3,)), ("lam", (npts,))],
          lambda L: list(state_derivative(tree, con, x, tau, fext, g, ground, let=L, model=model)))
 
-    # the control-oriented model (derive/control_model.py): NMPC prediction model
+    # the control-oriented model (derive/control_model.py): NMPC prediction model;
+    # a model without wheels has none
     from .. import control_model as ctl
-    lay = ctl.layout(model)
-    xc, mp, fb = symbols("xc", lay.nx), symbols("payload", 1), symbols("fext", 6)
-    make("control_dynamics", "control model (smooth soft wheel-ground force, wheels lumped, no tangential "
-         "states): xc = [pos, quat, arm, w, v, dq_arm] -> dxc/dt, wheel normal loads",
-         [("xc", xc), ("tau", tau), ("payload", mp), ("fext", fb), ("gravity", g), ("ground", ground)],
-         [("xcdot", (lay.nx,)), ("fn", (len(lay.wheels),))],
-         lambda L: list(ctl.control_dynamics(lay, xc, tau, mp, fb, g, ground, let=L)))
-    make("wheel_loads", "control model: wheel normal loads f_n(xc) (the load-margin constraint)",
-         [("xc", xc), ("ground", ground)], [("fn", (len(lay.wheels),))],
-         lambda L: [ctl.wheel_loads(lay, xc, ground, let=L)])
+    if ctl.applies_to(model):
+        lay = ctl.layout(model)
+        xc, mp, fb = symbols("xc", lay.nx), symbols("payload", 1), symbols("fext", 6)
+        make("control_dynamics", "control model (smooth soft wheel-ground force, wheels lumped, no tangential "
+             "states): xc = [pos, quat, arm, w, v, dq_arm] -> dxc/dt, wheel normal loads",
+             [("xc", xc), ("tau", tau), ("payload", mp), ("fext", fb), ("gravity", g), ("ground", ground)],
+             [("xcdot", (lay.nx,)), ("fn", (len(lay.wheels),))],
+             lambda L: list(ctl.control_dynamics(lay, xc, tau, mp, fb, g, ground, let=L)))
+        make("wheel_loads", "control model: wheel normal loads f_n(xc) (the load-margin constraint)",
+             [("xc", xc), ("ground", ground)], [("fn", (len(lay.wheels),))],
+             lambda L: [ctl.wheel_loads(lay, xc, ground, let=L)])
 
     # derivatives: reverse-mode differentiation of the programs above (derive/emit/derivatives.py)
     from . import derivatives as dv
@@ -138,6 +140,8 @@ def derive_functions(model: Model, cse: bool = True) -> list[Function]:
     # laws the Jacobian is ~84k operations and takes gcc -O2 over a minute to compile)
     for name, output, wrt, what in (("control_dynamics", "xcdot", ["xc", "tau"], "the control model's dynamics"),
                                     ("wheel_loads", "fn", ["xc"], "the control model's wheel loads")):
+        if name not in by:
+            continue
         fns.append(dv.sparse_jacobian(by[name], f"{name}_jacobian", output, wrt,
                                       f"Jacobian of {what} ({name}: {output}) with respect to "
                                       f"{' and '.join(wrt)}, structural non-zeros in CSC order", cse=False))

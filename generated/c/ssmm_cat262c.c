@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.c.j2.
- * Input hash (model file, derive/ sources, templates): d1c99e02d11129d3c1a3de20ccc71bbda841ff45220ff5f8190dce0de71cb7f6
+ * Input hash (model file, derive/ sources, templates): 873de1a89d98b7e45772bca056278f64cd76f9e54cc3be51e8d5c0ce2b98963c
  */
 #include <math.h>
 #include "ssmm_cat262c.h"
