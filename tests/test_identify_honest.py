@@ -124,3 +124,30 @@ def test_cli_prints_what_remains(tmp_path, capsys):
     assert main(["identify", str(p), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["outcome"] == "unexplained" and out["unexplained"][0]["channel"] == "arm"
+
+
+def test_stepwise_selection_ends_when_forward_and_backward_tests_disagree():
+    """An effect the forward test admits but the backward test rejects (their effective
+    sample sizes differ) was added and dropped for ever: the selection of the paper's
+    polygon log read without its guard never ended.  A dropped effect is retired."""
+    from types import SimpleNamespace
+    from ssmm.data.identify import Settings, _Selector
+    calls = []
+
+    class Stub(_Selector):
+        def __init__(self):
+            self.st, self.pool, self.m = Settings(), ["a", "x"], 2
+
+        def evaluate(self, S, e, tot, ratio, folds=None):
+            calls.append((tuple(S), e, folds is not None))
+            assert len(calls) < 1000, "stepwise selection does not end"
+            return {"dbic": {"a": 50.0, "x": 40.0}[e], "forward": folds is not None}
+
+        def eligible(self, ev, e, check_cv=True):
+            # x: admitted by the full-data forward test, rejected whenever judged backward
+            return ev["forward"] or e == "a"
+
+    S, trace = Stub().forward(tot=None, ratio={}, folds=[SimpleNamespace()])
+    assert S == ["a"]
+    assert [e for e, _ in trace] == ["a", "x"]          # the path shows x tried and dropped
+    assert sum(1 for _, e, fwd in calls if e == "x" and fwd) == 2   # offered twice: before and after a

@@ -506,12 +506,16 @@ class _Selector:
         return ok
 
     def forward(self, tot, ratio, folds=None):
-        S = []
-        trace = []
-        while True:
+        """Stepwise selection: add the best eligible effect, then drop any member that is no
+        longer eligible given the others.  A dropped effect is not offered again, so every
+        step either grows S for good or retires a candidate: at most 2 x pool steps (without
+        it an effect the forward test admits and the backward test rejects, e.g. through its
+        re-estimated effective sample size, was added and removed for ever)."""
+        S, trace, dropped = [], [], set()
+        for _ in range(2 * len(self.pool) + 1):
             best = None
             for e in self.pool:
-                if e in S:
+                if e in S or e in dropped:
                     continue
                 ev = self.evaluate(S, e, tot, ratio, folds)
                 if self.eligible(ev, e, folds is not None) and (best is None or ev["dbic"] > best[1]["dbic"]):
@@ -527,6 +531,7 @@ class _Selector:
                     ev = self.evaluate(rest, e, tot, ratio, None)
                     if not self.eligible(ev, e, False):
                         S.remove(e)
+                        dropped.add(e)
             if len(S) >= min(len(self.pool), self.st.max_effects):
                 break
         return S, trace
