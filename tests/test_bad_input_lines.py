@@ -107,6 +107,49 @@ def test_empty_task_file(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
+def _without_root_reads(argv):
+    """argv run as we are, but unable to read what the file modes forbid: root reads any
+    file, so as root the command runs under setpriv without CAP_DAC_OVERRIDE and
+    CAP_DAC_READ_SEARCH (still uid 0, so the interpreter under /root stays readable)."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+    prefix = []
+    if os.geteuid() == 0:
+        if not shutil.which("setpriv"):
+            pytest.skip("root without setpriv (util-linux): cannot drop the right to read any file")
+        drop = "-dac_override,-dac_read_search"
+        prefix = ["setpriv", f"--bounding-set={drop}", f"--inh-caps={drop}"]
+    return subprocess.run(prefix + [sys.executable, "-m", "ssmm.cli", *argv], capture_output=True,
+                          text=True, timeout=300)
+
+
+@pytest.mark.parametrize("argv,kind", [
+    (["residual", "{bad}"], "log"),
+    (["identify", "{bad}"], "log"),
+    (["urdf", "--model", "{bad}", "--out", "{d}/x.urdf"], "model"),
+    (["simulate", "--scenario", "{bad}", "--out", "{d}/x.csv"], "scenario"),
+])
+def test_an_input_file_without_read_permission(tmp_path, argv, kind):
+    """A file the user may not read: one line naming it (as given) and exit 2, no traceback,
+    nothing written."""
+    import os
+    bad = tmp_path / ("log.csv" if kind == "log" else "in.toml")
+    if kind == "log":
+        _log(tmp_path)                  # writes tmp_path / "log.csv"
+    else:
+        bad.write_text(DEFAULT_MODEL.read_text())
+    os.chmod(bad, 0)
+    try:
+        r = _without_root_reads([a.format(bad=bad, d=tmp_path) for a in argv])
+    finally:
+        os.chmod(bad, 0o644)
+    err = r.stderr.strip()
+    assert r.returncode == 2 and err.count("\n") == 0 and str(bad) in err and "ermission denied" in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == [bad.name]
+
+
 def test_clean_message():
     from ssmm.cache import cache_dir
     from ssmm.cli import clean_message

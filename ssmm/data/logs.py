@@ -141,8 +141,10 @@ def read_log(path, min_samples: int = MIN_SAMPLES, topic_map=None, raw: dict | N
         _fail(path, "no such log file")
     try:
         text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        _fail(path, f"cannot read ({exc.__class__.__name__})")
+    except OSError as exc:
+        _fail(path, f"cannot read: {exc.strerror or exc.__class__.__name__}")
+    except UnicodeDecodeError as exc:
+        _fail(path, f"cannot read: not UTF-8 text (byte {exc.start})")
     return parse_log(path, text, min_samples, read_meta(path), raw)
 
 
