@@ -205,3 +205,54 @@ def test_fuzz_cli_options(tmp_path, stats):
         assert _files(tmp_path) == before, argv
         n += 1
     stats["cli"] = (0, n, time.perf_counter() - t0)
+
+
+RUN_CASES = 40
+
+
+def test_fuzz_scenario_runs(tmp_path, stats):
+    """Mutated scenario files that load are simulated for 0.3 s through ssmm.cli.main: each
+    ends with exit 0 (log written), 1 (one line 'simulation diverged … at t = …' naming the
+    quantity, the log up to it kept — none when it diverged while settling) or 2 (one line, nothing written) — never a traceback,
+    each within a time bound."""
+    rng = random.Random(SEED + 5)
+    srcs = sorted((ROOT / "scenarios").glob("*.toml"))
+    codes = {0: 0, 1: 0, 2: 0}
+    t0 = time.perf_counter()
+    k = 0
+    while sum(codes.values()) < RUN_CASES:
+        k += 1
+        path = tmp_path / f"run_{k % 5}.toml"
+        text = mutate_toml(rng.choice(srcs).read_text(), rng)
+        if rng.random() < 0.3:             # valid but harsh: a tight penetration limit
+            text = f"max_penetration = {rng.choice(['1e-07', '1e-06', '2e-05'])}\n" + text
+        path.write_text(text)
+        try:
+            scenario.load(str(path))
+        except ScenarioError:
+            continue                       # the load fuzz above covers these
+        out = tmp_path / "run.csv"
+        out.unlink(missing_ok=True)
+        err = io.StringIO()
+        tc = time.perf_counter()
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            try:
+                rc = main(["simulate", "--no-progress", "--scenario", str(path), "--duration", "0.3",
+                           "--out", str(out)])
+            except Exception as exc:       # a traceback for the user
+                raise AssertionError(f"run case {k}: {exc.__class__.__name__}: {exc}\n{path.read_text()}") from exc
+        assert time.perf_counter() - tc < 60.0, f"run case {k} took too long\n{path.read_text()}"
+        lines = [ln for ln in err.getvalue().splitlines() if ln.startswith("ssmm: error")]
+        assert rc in codes, (rc, err.getvalue())
+        if rc == 0:
+            assert out.is_file() and not lines, err.getvalue()
+        else:
+            assert len(lines) == 1 and "np.float64" not in lines[0], err.getvalue()
+        if rc == 1:                        # the log up to the divergence is kept (none while settling)
+            assert lines[0].startswith("ssmm: error: simulation diverged "), lines
+            assert out.is_file() != ("during settling" in lines[0]), lines
+        if rc == 2:
+            assert not out.exists(), lines
+        codes[rc] += 1
+    stats["run"] = (codes[0], codes[1] + codes[2], time.perf_counter() - t0)
+    assert codes[0] > 0 and codes[1] > 0   # the fuzz exercises real runs and divergences, not only refusals
