@@ -44,6 +44,15 @@ def import_file(path: Path, modname: str):
     return mod
 
 
+def _die_with_parent() -> None:
+    """In the compiler's process (Linux): end it when we are killed, so that a build killed
+    by a signal writes no file after the fact (prctl PR_SET_PDEATHSIG = SIGKILL)."""
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, 9, 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
+
+
 def compile_shared(source: Path, flags=("-O2",), extra=()) -> Path:
     """Compile a C file into a shared library in the cache (once per source+flags); the
     library is verified (size, hash) on every use and rebuilt when it is not intact
@@ -53,7 +62,7 @@ def compile_shared(source: Path, flags=("-O2",), extra=()) -> Path:
 
     def build(tmp: Path):
         cmd = ["cc", "-std=c99", *flags, "-shared", "-fPIC", str(source), "-o", str(tmp), "-lm", *extra]
-        res = subprocess.run(cmd, capture_output=True, text=True)
+        res = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=_die_with_parent)
         if res.returncode != 0:
             first = (res.stderr.strip().splitlines() or ["(no message)"])[0]
             raise BackendError(f"compiling {source.name} failed: {first}")

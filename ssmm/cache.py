@@ -7,7 +7,9 @@ entry: when the file is missing, its record missing, or size or hash disagree (a
 truncated, 0-byte or overwritten file), the entry is rebuilt — with a one-line
 notice on stderr when something was there — and never loaded as it is.  Builders
 of one entry are serialised by a lock file (``<name>.lock``, flock), so two
-processes building it at once do not corrupt it; the second finds it built.
+processes building it at once do not corrupt it; the second finds it built.  A builder
+killed by a signal leaves no entry (only the renamed, recorded file is one) and its
+temporary file is removed by the next builder.
 
 Model variants (folders) are verified by their manifest (ssmm/sim/variants.py).
 
@@ -86,6 +88,14 @@ def lock(path: Path):
         os.close(fd)
 
 
+def _remove_stale_temporaries(path: Path) -> None:
+    """A builder killed by a signal leaves its temporary file (``.<name>.<random>``); with the
+    entry's lock held no other builder is writing one, so any such file is litter."""
+    for p in path.parent.glob(f".{path.name}.*"):
+        with contextlib.suppress(OSError):
+            p.unlink()
+
+
 def entry(path: Path, build, what: str) -> Path:
     """The verified cache file at path; build(tmp_path) writes it when needed (into a
     temporary file that is renamed into place and recorded)."""
@@ -98,6 +108,7 @@ def entry(path: Path, build, what: str) -> Path:
             return path
         if why != "missing":
             notice(what, why)
+        _remove_stale_temporaries(path)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
         os.close(fd)
         try:

@@ -171,3 +171,39 @@ def test_synthetic_log_entry_is_verified(tmp_path, capsys):
     assert not cache.usable((log, side), "synthetic log log_x.csv")
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "synthetic log log_x.csv" in err[0] and "rebuilding" in err[0]
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGKILL"])
+def test_a_builder_killed_by_a_signal_leaves_no_entry(fresh_cache, sig):
+    """A real signal at several moments of a library build (compiling, then after the
+    compiler is done): the entry is either complete and verified or absent, never loaded
+    half-made; the next build succeeds, says nothing, and leaves no temporary file."""
+    import os
+    import signal
+    import time
+    root, src = fresh_cache
+    big = src.with_name("big.c")                       # ~0.5 s of compiling at -O2
+    big.write_text(SOURCE + "".join(f"double ssmm_more_{i}(double x) {{ double s = 0; for (int k = 0; k < {i % 17 + 3}; ++k) "
+                                    f"s += x * k + {i}; return s; }}\n" for i in range(1500)))
+    code = f"from pathlib import Path; from ssmm.backends import compile_shared; compile_shared(Path({str(big)!r}))"
+    env = {**os.environ, "SSMM_CACHE": str(root)}
+    t0 = time.monotonic()
+    subprocess.run([sys.executable, "-c", code], env=env, cwd=ROOT, check=True, timeout=300)
+    build_time = time.monotonic() - t0
+    for so in root.glob("big_*.so"):
+        so.unlink()
+        cache.record_path(so).unlink()
+    for frac in (0.3, 0.7):
+        p = subprocess.Popen([sys.executable, "-c", code], env=env, cwd=ROOT,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        time.sleep(frac * build_time)
+        p.send_signal(getattr(signal, sig))
+        p.communicate(timeout=120)
+        entries = list(root.glob("big_*.so"))
+        assert all(cache.problem(e) is None for e in entries), (frac, [cache.problem(e) for e in entries])
+    r = subprocess.run([sys.executable, "-c", code + "; print('ok')"], env=env, cwd=ROOT,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and r.stdout.strip() == "ok" and r.stderr == "", r.stderr
+    (so,) = root.glob("big_*.so")
+    assert cache.problem(so) is None and _twice(so) == 42.0
+    assert not [x.name for x in root.iterdir() if x.name.startswith(".")]
