@@ -148,6 +148,8 @@ def info(root: Path | None = None) -> list[dict]:
         if not p.is_file() or p.name.endswith((RECORD, ".lock")) or p.name.startswith("."):
             continue
         rel = p.relative_to(root)
+        if rel.parts[0] == "regenerate":        # which content each source hash produced (ssmm/io.py)
+            continue
         if rel.parts[0] == "variants":
             if rel.parts[1] == "models":
                 continue

@@ -44,7 +44,7 @@ def cmd_regenerate(args) -> int:
     out = Path(args.out) if args.out else GENERATED
     changed, written = regenerate(model, out, force=args.force)
     if not changed:
-        print(f"{out}: up to date for {model.name} (input hash unchanged)")
+        print(f"{out}: up to date for {model.name} (the current sources produce this set)")
     else:
         print(f"{out}: regenerated {model.name}: {len(written)} file(s) changed"
               + "".join(f"\n  {w}" for w in written))
@@ -83,15 +83,23 @@ def cmd_demo(args) -> int:
     simulation_demo(out_dir=Path("out") / "demo", model_path=args.model)
     from .mpc.run import demo as mpc_demo                # the default NMPC task in closed loop
     mpc_demo(out_dir=Path("out") / "demo" / "mpc", model_path=args.model)
-    from derive.paper.check import print_table
-    print_table()
+    _paper_table(model)
     return 0
+
+
+def _paper_table(model) -> None:
+    """The paper check's verdicts: read from generated/ when that set is current, else run."""
+    from derive.model import GENERATED
+    from derive.paper.check import print_table
+
+    from .io import fresh
+    print_table(GENERATED, saved_is_fresh=fresh(GENERATED, model))
 
 
 def cmd_check_paper(args) -> int:
     """The check against the paper's closed forms (uses models/paper_closed_forms.toml)."""
-    from derive.paper.check import print_table
-    print_table()
+    from derive.model import load_model
+    _paper_table(load_model())
     return 0
 
 

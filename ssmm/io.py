@@ -4,6 +4,9 @@
 * ``Transaction`` / ``recover`` (ssmm/transaction.py): several files together or none;
 * ``regenerate(model, out_dir)``: derive/emit's rendering written as one transaction
   (``ssmm regenerate``, ``ssmm demo``, ``identify --apply`` with the model file too);
+  skipped when ``fresh``: the cache remembers which content hash each source hash
+  (model file, derive/, templates) produced, so a set is known current without deriving;
+  a derivation whose output equals what is there writes nothing;
 * ``output_file`` / ``output_dir``: check an output path the user named before any work.
 """
 from __future__ import annotations
@@ -14,11 +17,30 @@ from pathlib import Path
 from .transaction import Transaction, recover, write_atomic  # noqa: F401
 
 
+def _produced(source: str):
+    """Where the cache remembers the content hash that the sources with this hash produced."""
+    from .cache import cache_dir
+    return cache_dir() / "regenerate" / f"{source}.content"
+
+
+def fresh(out_dir: Path, model, source: str | None = None) -> bool:
+    """True when out_dir holds, intact, the set that the current sources produce (known
+    from an earlier regeneration's record; False when unknown)."""
+    from derive.emit.render import input_hash, manifest_content
+    try:
+        known = _produced(source or input_hash(model)).read_text().strip()
+    except OSError:
+        return False
+    return manifest_content(Path(out_dir), model) == known
+
+
 def regenerate(model, out_dir: Path, force: bool = False, also: dict | None = None,
                files: dict | None = None) -> tuple[bool, list[str]]:
     """(changed, paths written relative to out_dir).  Renders the model (unless `files`,
     relative path -> text, is given) and writes the set and ``also`` ({path: text}, e.g.
     the model file) in one transaction: all of it or nothing, also when interrupted."""
+    import json
+
     from derive.emit.pipeline import render_model
     from derive.emit.render import input_hash, up_to_date
     out_dir = Path(out_dir)
@@ -26,9 +48,19 @@ def regenerate(model, out_dir: Path, force: bool = False, also: dict | None = No
         raise NotADirectoryError(f"{out_dir}: exists and is not a folder")
     recover(out_dir)
     if files is None:
-        if not force and not also and up_to_date(out_dir, model, input_hash(model)):
+        source = input_hash(model)
+        if not force and not also and fresh(out_dir, model, source):
             return False, []
         files = render_model(model)
+        content = json.loads(files[f"manifest_{model.name}.json"])["content_hash"]
+        try:
+            record = _produced(source)
+            record.parent.mkdir(parents=True, exist_ok=True)
+            write_atomic(record, content + "\n")
+        except OSError:
+            pass                      # an unwritable cache only costs a derivation next time
+        if not force and not also and up_to_date(out_dir, model, content):
+            return False, []          # the sources changed, the output did not
     tx = Transaction(out_dir)
     for rel, text in files.items():
         tx.stage(out_dir / rel, text)

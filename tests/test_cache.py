@@ -115,8 +115,10 @@ def test_variant_with_damaged_files_is_rendered_again(fresh_cache, monkeypatch, 
     def fake_regenerate(model, out, force=False):
         calls.append(out)
         (out / "x.txt").write_text("code\n")
-        manifest = {"input_hash": input_hash(model), "files": {"x.txt": hashlib.sha256(b"code\n").hexdigest()}}
+        manifest = {"content_hash": "c0de", "files": {"x.txt": hashlib.sha256(b"code\n").hexdigest()}}
         (out / f"manifest_{model.name}.json").write_text(json.dumps(manifest))
+        writer._produced(input_hash(model)).parent.mkdir(parents=True, exist_ok=True)
+        writer._produced(input_hash(model)).write_text("c0de\n")
         return True, ["x.txt"]
     monkeypatch.setattr(writer, "regenerate", fake_regenerate)
     over = {"parameters": {"payload": 123.0}} if "payload" in DEFAULT_MODEL.read_text() else \

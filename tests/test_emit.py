@@ -325,3 +325,22 @@ def test_a_model_without_wheels_regenerates_without_a_control_model(tmp_path):
         M = ssmm.load_model("paper_closed_forms", backend=b, generated=out)
         assert not hasattr(M, "control_dynamics")
         assert _worst_vs_pinocchio(model, M, 20, seed=4) <= 1e-10
+
+
+def test_a_source_change_that_emits_the_same_code_changes_nothing(tmp_path, monkeypatch, cat):
+    """The files carry the hash of the model file and the generated set, not of derive/'s
+    sources: sources that hash differently (a comment, a refactor) but emit the same code
+    are derived once, write nothing, and are remembered as producing this set."""
+    import ssmm.io as writer
+    from derive.emit import render
+    monkeypatch.setenv("SSMM_CACHE", str(tmp_path / "cache"))
+    out = tmp_path / "gen"
+    shutil.copytree(ROOT / "generated", out)
+    before = {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in out.rglob("*") if p.is_file()}
+    monkeypatch.setattr(render, "input_hash", lambda model: "5" * 64)     # "edited" sources
+    assert not writer.fresh(out, cat)                                     # unknown sources: not known fresh
+    assert writer.regenerate(cat, out) == (False, [])
+    assert {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in out.rglob("*") if p.is_file()} == before
+    assert writer.fresh(out, cat)                                         # remembered: the next run skips
+    (out / "c" / "ssmm_cat262c.c").write_text("/* edited */\n")
+    assert not writer.fresh(out, cat)                                     # a damaged set is never fresh

@@ -125,7 +125,7 @@ def test_report_files_stable(result):
 def test_print_table(tmp_path, result):
     buf = io.StringIO()
     with redirect_stdout(buf):
-        check.print_table(tmp_path)           # no files there: runs the check
+        check.print_table(tmp_path, saved_is_fresh=True)     # no files there: runs the check
     lines = buf.getvalue().splitlines()
     assert len(lines) == 2 + 21
     assert all(n in buf.getvalue() for n in printed.PRINTED)
@@ -133,9 +133,9 @@ def test_print_table(tmp_path, result):
     files = check.report_files(None)
     for k, text in files.items():
         (tmp_path / k).write_text(text)
-    assert check._fresh_result(tmp_path) == result
-    (tmp_path / "paper_check.md").write_text(files["paper_check.md"].replace("sha256 ", "sha256 0"))
-    assert check._fresh_result(tmp_path) is None
+    assert check._saved_result(tmp_path) == result
+    (tmp_path / "paper_check.json").write_text(files["paper_check.json"][:100])     # damaged
+    assert check._saved_result(tmp_path) is None
 
 
 def test_cli_check_paper():

@@ -175,8 +175,9 @@ def test_variant_is_cached_and_atomic(tmp_path, monkeypatch):
         (out_dir / "c" / "x.c").write_text("int x;\n")
         import hashlib
         (out_dir / f"manifest_{model.name}.json").write_text(json.dumps(
-            {"input_hash": input_hash(model),
-             "files": {"c/x.c": hashlib.sha256(b"int x;\n").hexdigest()}}))
+            {"content_hash": "c0de", "files": {"c/x.c": hashlib.sha256(b"int x;\n").hexdigest()}}))
+        writer._produced(input_hash(model)).parent.mkdir(parents=True, exist_ok=True)
+        writer._produced(input_hash(model)).write_text("c0de\n")
         return True, ["c/x.c"]
 
     monkeypatch.setenv("SSMM_CACHE", str(tmp_path))

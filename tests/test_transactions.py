@@ -48,14 +48,14 @@ def pair(tmp_path_factory):
     old_text = _rim_text()
     (d / "m.toml").write_text(old_text)
     regenerate(load_model(d / "m.toml"), d / "generated", force=True)
-    DIGESTS[old_text] = json.loads((d / "generated" / "manifest_cat262c.json").read_text())["input_hash"]
+    DIGESTS[old_text] = json.loads((d / "generated" / "manifest_cat262c.json").read_text())["content_hash"]
     new_text = re.sub(r"(?m)^\[contact\].*$", "[contact]\n# edited", old_text, count=1)
     new_text = re.sub(r"(?m)^friction\s*=.*$", "friction = 0.7", new_text, count=1)
     nd = d / "new"
     nd.mkdir()
     (nd / "m.toml").write_text(new_text)
     new_files = render_model(load_model(nd / "m.toml"))
-    DIGESTS[new_text] = json.loads(new_files["manifest_cat262c.json"])["input_hash"]
+    DIGESTS[new_text] = json.loads(new_files["manifest_cat262c.json"])["content_hash"]
     snap = d / "snapshot"
     shutil.copytree(d / "generated", snap / "generated")
     shutil.copy(d / "m.toml", snap / "m.toml")
@@ -75,7 +75,7 @@ def _state(d) -> str:
     for rel, sha in manifest["files"].items():
         assert hashlib.sha256((gen / rel).read_bytes()).hexdigest() == sha, f"{rel}: not from the manifest's set"
     # (the digests of the two model texts, taken once: derive/ may change while the test runs)
-    assert manifest["input_hash"] == DIGESTS[(d / "m.toml").read_text()], "model file and code out of step"
+    assert manifest["content_hash"] == DIGESTS[(d / "m.toml").read_text()], "model file and code out of step"
     leftovers = [p.name for p in [*gen.rglob(".*txn-*"), *d.glob(".*txn-*")]]
     assert not leftovers, leftovers
     assert not (gen / tx.JOURNAL).exists()

@@ -13,13 +13,11 @@ from pathlib import Path
 from ..model import GENERATED, Model
 from ..paper.check import report_files
 from .functions import derive_functions
-from .render import input_hash, render_all
+from .render import render_all
 
 
 def render_model(model: Model) -> dict[str, str]:
-    files = render_all(model, derive_functions(model), input_hash(model))
-    files.update(extra_files(model))
-    return files
+    return render_all(model, derive_functions(model), extra=extra_files(model))
 
 
 def extra_files(model: Model) -> dict[str, str]:

@@ -1,9 +1,12 @@
 """Render the expression graphs through the Jinja2 templates into generated/.
 
 Logic lives here; templates/<target>/*.j2 only lay out code.  Output is
-deterministic: no timestamps, no versions, only a hash of the inputs (model
-file, derive/ sources, templates).  Files are written atomically, and only
-after every file has rendered, so a failed run leaves the old files intact.
+deterministic: no timestamps, no versions, only a content hash: sha256 over the
+model file and the rendered files themselves, so a comment or a refactor in
+derive/ that emits the same code changes nothing in generated/.  (The hash of
+the sources, ``input_hash``, only decides whether a regeneration can be skipped:
+ssmm/io.py remembers which content it produced.)  Files are written atomically,
+and only after every file has rendered, so a failed run leaves the old files intact.
 """
 from __future__ import annotations
 
@@ -23,9 +26,13 @@ TEMPLATES = ROOT / "templates"
 GENERATOR = "ssmm derive (derive/emit/render.py)"
 
 
+# stands for the content hash while the files are rendered (the hash is of the files)
+CONTENT_PLACEHOLDER = "<content-hash>"
+
+
 def input_hash(model: Model) -> str:
     """sha256 over the model file, every derive/ source and template, and the
-    paper check's model configuration."""
+    paper check's model configuration: what the output can depend on (a cheap key)."""
     h = hashlib.sha256()
     h.update(b"model\0" + model.path.read_bytes() + b"\0")
     files = sorted(list((ROOT / "derive").rglob("*.py")) + list(TEMPLATES.rglob("*.j2"))
@@ -76,8 +83,10 @@ TARGETS = {
 }
 
 
-def render_all(model: Model, functions: list[Function], digest: str) -> dict[str, str]:
-    """Relative path -> file text, for every target."""
+def render_all(model: Model, functions: list[Function], extra: dict[str, str] | None = None) -> dict[str, str]:
+    """Relative path -> file text, for every target (and ``extra`` files, e.g. the paper
+    check's report), with the manifest; each file's banner carries the content hash."""
+    digest = CONTENT_PLACEHOLDER
     env = _env()
     meta = {"name": model.name, "nq": model.nq, "nv": model.nv, "nb": len(model.bodies),
             "bodies": [b.name for b in model.bodies],
@@ -87,28 +96,43 @@ def render_all(model: Model, functions: list[Function], digest: str) -> dict[str
     for key, (template, pattern, printer, read) in TARGETS.items():
         fns = [_describe(f, printer, read) for f in functions]
         text = env.get_template(template).render(model=meta, functions=fns, generator=GENERATOR,
-                                                 template=template, input_hash=digest)
+                                                 template=template, content_hash=digest)
         files[pattern.format(model=model.name)] = text
     files["README.md"] = env.get_template("docs/README.md.j2").render(
         model=meta, functions=[_describe(f, NumPyPrinter, lambda n, i: "", code=False) for f in functions],
-        generator=GENERATOR, template="docs/README.md.j2", input_hash=digest)
-    manifest = {"generator": GENERATOR, "model": model.name, "input_hash": digest,
+        generator=GENERATOR, template="docs/README.md.j2", content_hash=digest)
+    files.update(extra or {})
+    content = content_hash(model, files)
+    files = {p: t.replace(CONTENT_PLACEHOLDER, content) for p, t in files.items()}
+    manifest = {"generator": GENERATOR, "model": model.name, "content_hash": content,
                 "files": {p: hashlib.sha256(t.encode()).hexdigest() for p, t in sorted(files.items())}}
     files[f"manifest_{model.name}.json"] = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
     return files
 
 
-def up_to_date(out_dir: Path, model: Model, digest: str) -> bool:
-    """True when out_dir holds exactly what these inputs produce (by the manifest)."""
-    mf = out_dir / f"manifest_{model.name}.json"
+def content_hash(model: Model, files: dict[str, str]) -> str:
+    """sha256 over the model file and the rendered files (with the placeholder)."""
+    h = hashlib.sha256(b"model\0" + model.path.read_bytes() + b"\0")
+    for p, t in sorted(files.items()):
+        h.update(p.encode() + b"\0" + t.encode() + b"\0")
+    return h.hexdigest()
+
+
+def manifest_content(out_dir: Path, model: Model) -> str | None:
+    """The content hash of the set in out_dir when every file matches its manifest, else None."""
     try:
-        manifest = json.loads(mf.read_text())
-    except (OSError, ValueError):
-        return False
-    if manifest.get("input_hash") != digest:
-        return False
-    for rel, sha in manifest.get("files", {}).items():
+        manifest = json.loads((out_dir / f"manifest_{model.name}.json").read_text())
+        files = dict(manifest["files"])
+        content = str(manifest["content_hash"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    for rel, sha in files.items():
         p = out_dir / rel
         if not p.is_file() or hashlib.sha256(p.read_bytes()).hexdigest() != sha:
-            return False
-    return True
+            return None
+    return content
+
+
+def up_to_date(out_dir: Path, model: Model, content: str) -> bool:
+    """True when out_dir holds exactly the set with this content hash (by the manifest)."""
+    return manifest_content(out_dir, model) == content

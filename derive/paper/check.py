@@ -909,7 +909,7 @@ def table_lines(result: dict) -> list:
     return ["  ".join(r[i].ljust(w[i]) for i in range(4)) + "  " + r[4] for r in rows]
 
 
-def _markdown(run: dict, digest: str) -> str:
+def _markdown(run: dict) -> str:
     res, det = run["result"], run["details"]
     counts = {v: sum(e["verdict"] == v for e in res["equations"]) for v in ("exact", "corrected", "not_reproduced")}
     md = ["# Check of the paper's closed forms", "",
@@ -979,7 +979,7 @@ def _markdown(run: dict, digest: str) -> str:
            "From `derive/paper/printed.py` (SUSPICIOUS); the verdicts above decide them by derivation.", ""]
     for s in printed.SUSPICIOUS:
         md.append(f"- `{s['equation']}` — {s['spot']}: {s['note']}")
-    md += ["", f"Inputs: sha256 {digest} over derive/**/*.py and models/paper_closed_forms.toml.", ""]
+    md += [""]
     return "\n".join(md)
 
 
@@ -988,24 +988,23 @@ def report_files(model: Model | None = None) -> dict:
     model being generated; the check itself always uses models/paper_closed_forms.toml."""
     digest = _input_hash()
     run = _run(digest)
-    return {"paper_check.json": _json_text(run["result"]), "paper_check.md": _markdown(run, digest)}
+    return {"paper_check.json": _json_text(run["result"]), "paper_check.md": _markdown(run)}
 
 
-def _fresh_result(out_dir: Path = GENERATED) -> dict | None:
+def _saved_result(out_dir: Path = GENERATED) -> dict | None:
+    """The verdicts stored in out_dir/paper_check.json (None when missing or unreadable)."""
     try:
-        md = (out_dir / "paper_check.md").read_text(encoding="utf-8")
         result = json.loads((out_dir / "paper_check.json").read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
-    if f"sha256 {_input_hash()} " not in md:
-        return None
-    return result
+    return result if isinstance(result, dict) and "equations" in result else None
 
 
-def print_table(out_dir: Path = GENERATED) -> None:
-    """Print the verdict table: from generated/paper_check.json when it is fresh (same
-    inputs), else from a new run."""
-    result = _fresh_result(out_dir) or run_check()
+def print_table(out_dir: Path = GENERATED, saved_is_fresh: bool = False) -> None:
+    """Print the verdict table: from out_dir/paper_check.json when the caller knows the set
+    there is what the current sources produce (``saved_is_fresh``: ssmm.io.fresh), else
+    from a new run."""
+    result = (_saved_result(out_dir) if saved_is_fresh else None) or run_check()
     counts = {v: sum(e["verdict"] == v for e in result["equations"]) for v in ("exact", "corrected", "not_reproduced")}
     print(f"check against the paper (models/paper_closed_forms.toml): {counts['exact']} exact, "
           f"{counts['corrected']} corrected, {counts['not_reproduced']} not reproduced")

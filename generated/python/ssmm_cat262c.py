@@ -1,6 +1,6 @@
 # generated — do not edit.
 # Produced by ssmm derive (derive/emit/render.py) from template python/model.py.j2.
-# Input hash (model file, derive/ sources, templates): 873de1a89d98b7e45772bca056278f64cd76f9e54cc3be51e8d5c0ce2b98963c
+# Content hash (model file and the generated set): f005ab03082f0a2520c2c05ba1e14e864a3181d3c99ba995b25e14cde99c6dab
 """Model cat262c in NumPy, vectorised over a leading batch axis.
 
 Every input may be one state (shape (n,)) or a batch (shape (N, n)); outputs

@@ -135,9 +135,9 @@ def variant(model_path: Path | str | None = None, overrides: dict | None = None,
 
     The built-in model without overrides is generated/ itself (kept fresh by
     ``make check``); anything else is rendered into the cache on first use."""
-    from derive.emit.render import input_hash, up_to_date
+    from derive.emit.render import input_hash
 
-    from ..io import regenerate
+    from ..io import fresh, regenerate
     model_path = Path(model_path) if model_path is not None else DEFAULT_MODEL
     if not model_path.is_file():
         raise ScenarioError(f"--model: no such model file: {model_path}")
@@ -171,7 +171,7 @@ def variant(model_path: Path | str | None = None, overrides: dict | None = None,
                             f"{str(exc).replace(str(src), f'{model_path} with the [model] overrides')}") from None
     digest = input_hash(model)
     out = root / f"{model.name}_{digest[:16]}"
-    if up_to_date(out, model, digest):
+    if fresh(out, model, digest):
         return out, model.name, src
     if out.exists():
         from ..cache import notice
@@ -183,13 +183,13 @@ def variant(model_path: Path | str | None = None, overrides: dict | None = None,
         regenerate(model, tmp, force=True)
         os.chmod(tmp, 0o755)
         if out.exists():          # stale (or a concurrent run finished first)
-            if up_to_date(out, model, digest):
+            if fresh(out, model, digest):
                 return out, model.name, src
             shutil.rmtree(out, ignore_errors=True)
         try:
             os.replace(tmp, out)
         except OSError:           # another process renamed its copy first
-            if not up_to_date(out, model, digest):
+            if not fresh(out, model, digest):
                 raise
     finally:
         if tmp.exists():
