@@ -60,6 +60,12 @@ def cmd_check(args) -> int:
         print(f"ssmm: error: generated/ differs from a fresh regeneration of {model.name} "
               "(run `make regenerate` and commit)", file=sys.stderr)
         return 1
+    from derive.emit.render import manifest_content
+
+    from .io import remember
+    content = manifest_content(Path(args.out) if args.out else GENERATED, model)
+    if content:                       # the set is what these sources produce: later runs know it
+        remember(model, content)
     print(f"generated/ matches a fresh regeneration of {model.name}")
     return 0
 

@@ -34,6 +34,29 @@ def fresh(out_dir: Path, model, source: str | None = None) -> bool:
     return manifest_content(Path(out_dir), model) == known
 
 
+def remember(model, content: str, source: str | None = None) -> None:
+    """Record that the current sources produce the set with this content hash."""
+    from derive.emit.render import input_hash
+    try:
+        record = _produced(source or input_hash(model))
+        record.parent.mkdir(parents=True, exist_ok=True)
+        write_atomic(record, content + "\n")
+    except OSError:
+        pass                          # an unwritable cache only costs a derivation next time
+
+
+def code_key(model) -> str:
+    """A key for what the generated code of this model is: the content hash of generated/
+    when it is the current set of this model (a derive/ refactor that emits the same code
+    keeps the key), else the hash of the sources."""
+    from derive.emit.render import input_hash, manifest_content
+    from derive.model import GENERATED
+    source = input_hash(model)
+    if fresh(GENERATED, model, source):
+        return "content:" + str(manifest_content(GENERATED, model))
+    return "source:" + source
+
+
 def regenerate(model, out_dir: Path, force: bool = False, also: dict | None = None,
                files: dict | None = None) -> tuple[bool, list[str]]:
     """(changed, paths written relative to out_dir).  Renders the model (unless `files`,
@@ -53,12 +76,7 @@ def regenerate(model, out_dir: Path, force: bool = False, also: dict | None = No
             return False, []
         files = render_model(model)
         content = json.loads(files[f"manifest_{model.name}.json"])["content_hash"]
-        try:
-            record = _produced(source)
-            record.parent.mkdir(parents=True, exist_ok=True)
-            write_atomic(record, content + "\n")
-        except OSError:
-            pass                      # an unwritable cache only costs a derivation next time
+        remember(model, content, source)
         if not force and not also and up_to_date(out_dir, model, content):
             return False, []          # the sources changed, the output did not
     tx = Transaction(out_dir)

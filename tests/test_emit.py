@@ -344,3 +344,20 @@ def test_a_source_change_that_emits_the_same_code_changes_nothing(tmp_path, monk
     assert writer.fresh(out, cat)                                         # remembered: the next run skips
     (out / "c" / "ssmm_cat262c.c").write_text("/* edited */\n")
     assert not writer.fresh(out, cat)                                     # a damaged set is never fresh
+
+
+def test_cached_logs_are_keyed_by_the_generated_code_not_its_sources(tmp_path, monkeypatch, cat):
+    """ssmm.io.code_key (the key of cached synthetic logs): generated/'s content hash once
+    that set is known to be current (after `ssmm check` or a regeneration), the source hash
+    before; sources that emit the same code keep the key."""
+    import ssmm.io as writer
+    from derive.emit import render
+    monkeypatch.setenv("SSMM_CACHE", str(tmp_path / "cache"))
+    assert writer.code_key(cat) == "source:" + render.input_hash(cat)
+    content = render.manifest_content(ROOT / "generated", cat)
+    writer.remember(cat, content)
+    assert writer.code_key(cat) == "content:" + content
+    monkeypatch.setattr(render, "input_hash", lambda model: "5" * 64)     # "edited" sources
+    assert writer.code_key(cat) == "source:" + "5" * 64                   # not yet known to emit the same
+    writer.remember(cat, content)
+    assert writer.code_key(cat) == "content:" + content

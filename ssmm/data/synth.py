@@ -330,13 +330,15 @@ _SYNTH_VERSION = 2
 
 
 def _code_fingerprint(base_model) -> str:
-    """What a cached log depends on besides the scenario: the derivation and templates
-    (the model's input hash) and the simulator's sources, so that a cached log is
-    never reused after either changes."""
-    from derive.emit.render import input_hash
+    """What a cached log depends on besides the scenario: the model's generated code
+    (ssmm.io.code_key: its content hash when generated/ is current, else the hash of its
+    sources) and the simulator's sources, so that a cached log is never reused after
+    either changes."""
     from derive.model import load_model
+
+    from ..io import code_key
     sim_dir = Path(__file__).resolve().parents[1] / "sim"
-    h = hashlib.sha256(input_hash(load_model(base_model)).encode())
+    h = hashlib.sha256(code_key(load_model(base_model)).encode())
     for f in sorted(sim_dir.glob("*.py")) + sorted(sim_dir.glob("*.c")) + [Path(__file__).resolve()]:
         h.update(f.name.encode() + b"\0" + f.read_bytes())
     return h.hexdigest()
