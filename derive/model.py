@@ -24,6 +24,7 @@ import sympy as sp
 from . import geometry as geometry_lib
 from . import inertia as inertia_lib
 from . import spatial as sv
+from .errors import InputError
 
 ROOT = Path(__file__).resolve().parent.parent
 BUILTIN_MODELS = ROOT / "models"
@@ -45,7 +46,7 @@ LIMITS = {"parameter": (1e13, "SI units"), "mass": (1e6, "kg"), "length": (1e3, 
 EXPR_FUNCTIONS = {"pi", "sqrt", "sin", "cos", "tan", "asin", "acos", "atan", "atan2", "exp", "log", "Abs"}
 
 
-class ModelError(ValueError):
+class ModelError(InputError):
     """A problem in a model file; the message is one line naming the key."""
 
 

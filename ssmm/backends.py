@@ -106,6 +106,10 @@ class GeneratedModel:
             a = np.asarray(a, dtype=float)
             if a.shape[-1:] != (size,):
                 raise ValueError(f"{fname}: {n} must have a last axis of size {size}, got shape {a.shape}")
+            finite = np.isfinite(a)
+            if not finite.all():       # NaN in, NaN out, silently: refuse it, naming the element
+                k = tuple(int(i) for i in np.argwhere(~finite)[0])
+                raise ValueError(f"{fname}: {n}{list(k)} is {float(a[k])} (inputs must be finite)")
             arrays.append(a)
         if self.backend == "numpy":
             return getattr(self.numpy, fname)(*arrays)

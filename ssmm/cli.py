@@ -5,9 +5,10 @@ import argparse
 import sys
 from pathlib import Path
 
-from derive.model import DEFAULT_MODEL, ModelError, load_model
-from .sim.errors import ScenarioError, SimulationDiverged
-from .data.errors import ApplyError, LogError
+from derive.errors import InputError
+from derive.model import DEFAULT_MODEL, load_model
+from .sim.errors import SimulationDiverged
+from .data.errors import ApplyError
 from .errors import UsageError
 
 
@@ -233,7 +234,7 @@ def _dispatch(args) -> int:
     try:
         check_outputs(args)
         return args.func(args)
-    except (ModelError, UsageError, ScenarioError, LogError) as exc:
+    except InputError as exc:         # model, scenario, task, log, bag, option: one line
         print(f"ssmm: error: {clean_message(exc)}", file=sys.stderr)
         return 2
     except (SimulationDiverged, ApplyError) as exc:

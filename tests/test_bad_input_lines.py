@@ -155,3 +155,26 @@ def test_clean_message():
     from ssmm.cli import clean_message
     assert clean_message("x: got np.float64(nan) and np.int64(3)") == "x: got nan and 3"
     assert str(cache_dir()) not in clean_message(f"bad: {cache_dir()}/variants/models/m_1234.toml: mass")
+
+
+def test_every_input_error_shares_one_base(monkeypatch):
+    """Model, scenario, task, log, bag and option errors are all derive.errors.InputError,
+    which the CLI turns into one line and exit 2 (a new kind of input needs no CLI edit)."""
+    from derive.errors import InputError
+    from derive.model import ModelError
+    from ssmm import cli
+    from ssmm.bag.errors import BagError
+    from ssmm.data.errors import LogError
+    from ssmm.errors import UsageError
+    from ssmm.mpc.task import TaskError
+    from ssmm.sim.errors import ScenarioError
+    assert all(issubclass(c, InputError) for c in (ModelError, UsageError, ScenarioError, LogError, TaskError, BagError))
+
+    class NewInputError(InputError):
+        pass
+
+    def fail(args):
+        raise NewInputError("new.toml: field 'x': expected a number")
+    monkeypatch.setattr(cli, "cmd_check_paper", fail)
+    rc, err = run(["check-paper"])
+    assert rc == 2 and err == "ssmm: error: new.toml: field 'x': expected a number"

@@ -300,6 +300,15 @@ def test_bad_input_is_one_line(tmp_path, gen):
     with pytest.raises(ValueError, match="forward_dynamics_derivatives: q must have a last axis of size 12"):
         gen["numpy"].forward_dynamics_derivatives(np.zeros(11), np.zeros(11), np.zeros(5), np.zeros(36),
                                                   np.zeros(3))
+    q = np.zeros((4, 12))
+    q[:, 3] = 1.0
+    q[2, 5] = np.nan
+    for backend in gen:                # NaN in would be NaN out, silently: refused, the element named
+        with pytest.raises(ValueError, match=r"forward_dynamics_derivatives: q\[2, 5\] is nan \(inputs must be finite\)"):
+            gen[backend].forward_dynamics_derivatives(q, np.zeros(11), np.zeros(5), np.zeros(36), np.zeros(3))
+        with pytest.raises(ValueError, match=r"control_dynamics_jacobian: tau\[1\] is inf"):
+            gen[backend].control_dynamics_jacobian(np.zeros(gen[backend].signatures["control_dynamics_jacobian"][0][0][1]),
+                                                   [0, np.inf, 0, 0, 0], [0], np.zeros(6), np.zeros(3), np.zeros(7))
     text = (ROOT / "models" / "cat262c.toml").read_text()
     bad = tmp_path / "prismatic.toml"
     bad.write_text(text.replace('joint = "revolute"', 'joint = "prismatic"', 1))

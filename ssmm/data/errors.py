@@ -1,8 +1,10 @@
 """Exceptions of ssmm.data (free of heavy imports: ssmm/cli.py imports them)."""
 from __future__ import annotations
 
+from derive.errors import InputError
 
-class LogError(ValueError):
+
+class LogError(InputError):
     """A problem in a measured log (or a data-command option): one line naming the
     column or line; ``ssmm`` prints it and exits with status 2."""
 

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from derive.ground import FLAT
+from derive.errors import InputError
 
 HERE = Path(__file__).resolve().parent
 SCENARIOS = HERE / "scenarios"
@@ -38,7 +39,7 @@ PLANTS = ("file", "rim", "points", "model")
 TERRAINS = ("known", "flat")
 
 
-class TaskError(ValueError):
+class TaskError(InputError):
     """Bad task input: one line naming the key (exit status 2 on the CLI)."""
 
 

@@ -1,8 +1,10 @@
 """Exceptions of the simulator (kept free of heavy imports: ssmm/cli.py imports them)."""
 from __future__ import annotations
 
+from derive.errors import InputError
 
-class ScenarioError(ValueError):
+
+class ScenarioError(InputError):
     """Bad simulator input (scenario file, option, torque table): one line naming
     the field; ``ssmm`` prints it and exits with status 2."""
 
