@@ -65,6 +65,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import least_squares
+from scipy.special import chdtrc     # chi2.sf(x, k) as a plain ufunc (scipy.stats' costs ~150 µs a call)
 from scipy.stats import chi2
 
 from derive import effects as fx
@@ -313,13 +314,15 @@ class Design:
         """SSE per channel, never below what the sensors' noise floor gives for cnt samples."""
         return np.maximum(sse, np.maximum(self.floor_w2 * cnt, 1e-300))
 
-    def standard_errors(self, S, tot, ratio):
-        """Least-squares standard errors, inflated for the effective sample size."""
+    def standard_errors(self, S, tot, ratio, sse=None):
+        """Least-squares standard errors, inflated for the effective sample size (``sse``:
+        the per-channel SSE of S when the caller has it)."""
         XtX, Xty, yty, cnt, off = tot
         J = self.cols_of(S)
         if not J:
             return np.zeros(0)
-        _, sse = self.solve(S, tot)
+        if sse is None:
+            _, sse = self.solve(S, tot)
         n = float(np.sum(cnt))
         ne = float(np.sum(cnt * np.asarray(ratio)))
         s2 = float(np.sum(sse)) / max(n - len(J), 1.0)
@@ -454,10 +457,14 @@ class _Selector:
         self.D, self.st = D, st
         self.pool = [e for e, c in D.cands.items() if c.excited]
         self.m = max(len(self.pool), 1)
+        self._base = (None, None, None)     # (S, totals, fit of S): shared by a step's candidates
 
     def evaluate(self, S, e, tot, ratio, folds=None):
         D = self.D
-        th0, sse0 = D.solve(S, tot)
+        base_S, base_tot, base_fit = self._base     # the fit without e: the same for every e of a step
+        if base_tot is not tot or base_S != tuple(S):        # (holding tot: its id cannot be reused)
+            self._base = (tuple(S), tot, D.solve(S, tot))
+        th0, sse0 = self._base[2]
         S1 = S + [e]
         th1, sse1 = D.solve(S1, tot)
         k = len(D.cands[e].cols)
@@ -469,8 +476,8 @@ class _Selector:
             # after e is what the information criterion must weigh)
             ratio = _neff_ratio(D, S1, th1, only=[D.names[i] for i in idx], base=ratio)
         dbic, lr = _dbic(sse0, sse1, cnt, [ratio[c] for c in D.names], k, idx)
-        p = float(chi2.sf(max(lr, 0.0), k))
-        se = D.standard_errors(S1, tot, [ratio[c] for c in D.names])
+        p = float(chdtrc(k, max(lr, 0.0)))
+        se = D.standard_errors(S1, tot, [ratio[c] for c in D.names], sse=sse1)
         expl = float(1 - np.sum(sse1[idx]) / max(np.sum(sse0[idx]), 1e-300))
         out = {"dbic": dbic, "p": p, "theta": th1, "sse0": sse0, "sse1": sse1, "se": se,
                "bounds": self.in_bounds(S1, th1, se), "explained": expl}
@@ -602,7 +609,7 @@ def channel_consistency(D: Design, S, e, tot, ratio) -> dict:
                 q = float(d @ np.linalg.solve(Ca + Cb, d))
             except np.linalg.LinAlgError:
                 continue
-            pmin = min(pmin, float(chi2.sf(q, ke)))
+            pmin = min(pmin, float(chdtrc(ke, q)))
     return {"p": pmin, "per_channel": {c: [float(x) for x in th] for c, (th, _) in fits.items()}}
 
 
