@@ -104,6 +104,18 @@ def kernel(model: Model):
                                str(model.payload), model.contact, model.gravity)).encode()).hexdigest()
     if key in _KERNELS:
         return _KERNELS[key]
+    from ..cache import cache_dir, entry
+    # the emitted source is cached (verified, ssmm/cache.py): deriving it costs ~0.7 s a process
+    path = entry(cache_dir() / "kernels" / f"id_{key[:24]}.py",
+                 lambda tmp: tmp.write_text(_kernel_source(model), encoding="utf-8"), f"kernel id_{key[:12]}")
+    env = {"np": np}
+    exec(compile(path.read_text(encoding="utf-8"), f"<ssmm id kernel {key[:12]}>", "exec"), env)
+    _KERNELS[key] = env["id_kernel"]
+    return env["id_kernel"]
+
+
+def _kernel_source(model: Model) -> str:
+    """Python source of id_kernel(q, v, vdot) for the model (derive.effects.rnea, NumPy printer)."""
     import sympy as sp
     from derive.emit.functions import symbols
     from derive.emit.graph import Tape, finish
@@ -122,10 +134,7 @@ def kernel(model: Model):
     for k, e in enumerate(fn.outputs[0][2]):
         lines.append(f"    out[..., {k}] = {pr._print(e)}")
     lines.append("    return out")
-    env = {"np": np}
-    exec(compile("\n".join(lines), f"<ssmm id kernel {key[:12]}>", "exec"), env)
-    _KERNELS[key] = env["id_kernel"]
-    return env["id_kernel"]
+    return "\n".join(lines) + "\n"
 
 
 # --- geometry of the machine from the model -------------------------------------------------
