@@ -476,6 +476,8 @@ class _Selector:
             # after e is what the information criterion must weigh)
             ratio = _neff_ratio(D, S1, th1, only=[D.names[i] for i in idx], base=ratio)
         dbic, lr = _dbic(sse0, sse1, cnt, [ratio[c] for c in D.names], k, idx)
+        if folds is None and not dbic > self.st.bic_min:
+            return {"dbic": dbic, "theta": th1}     # ineligible on its first test (see eligible)
         p = float(chdtrc(k, max(lr, 0.0)))
         se = D.standard_errors(S1, tot, [ratio[c] for c in D.names], sse=sse1)
         expl = float(1 - np.sum(sse1[idx]) / max(np.sum(sse0[idx]), 1e-300))
@@ -504,6 +506,7 @@ class _Selector:
 
     def eligible(self, ev, e, check_cv=True):
         st = self.st
+        # (the ΔBIC test first: evaluate leaves out the other fields when it fails)
         ok = (ev["dbic"] > st.bic_min and ev["p"] < st.alpha / self.m and ev["bounds"]
               and not self.negligible(e, ev)
               and ev["explained"] > st.min_explained
