@@ -36,6 +36,8 @@ from ..backends import GENERATED
 from . import log as simlog
 from .errors import ScenarioError, SimulationDiverged
 from .integrate import DEFAULT_FLAGS, METHODS, CSim, Program, as_table
+from .models import load_tree  # noqa: F401  (also part of this module's interface)
+from .variants import variant
 
 SETTLE_RATE = 350.0      # 1/s: settling damping c = SETTLE_RATE * diag(H(q0))
 
@@ -118,9 +120,6 @@ class Trajectory:
         return simlog.write_log(path, self.columns(), self.table())
 
 
-_MODELS: dict = {}
-
-
 @dataclass
 class Advance:
     """What ``Simulator.advance`` reports."""
@@ -129,18 +128,6 @@ class Advance:
     imu: np.ndarray                  # IMU specific force at the first step
     fn_mean: np.ndarray              # normal force per body, mean over the steps done
     diverged: SimulationDiverged | None = None
-
-
-def load_tree(path) -> tuple:
-    """(Model, numeric Tree) of a model file, cached by path and modification time."""
-    from derive.model import build_tree, load_model
-    path = Path(path)
-    st = path.stat()
-    key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
-    if key not in _MODELS:
-        m = load_model(path)
-        _MODELS[key] = (m, build_tree(m))
-    return _MODELS[key]
 
 
 class Simulator:
@@ -436,7 +423,6 @@ def _stats(s: np.ndarray, nb: int, names) -> dict:
 
 # --- scenarios ----------------------------------------------------------------------------
 def simulator_for(scn, model_path=None, dt=None, progress_msg=None) -> Simulator:
-    from .variants import variant
     try:
         gen, name, mpath = variant(model_path, scn.model, progress=progress_msg)
     except ScenarioError as exc:          # [model] overrides: name the scenario file

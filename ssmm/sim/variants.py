@@ -25,6 +25,7 @@ from derive.model import CONTACT_KEYS, DEFAULT_MODEL, ModelError, load_model
 
 from ..backends import GENERATED, cache_dir
 from .errors import ScenarioError
+from .models import load_tree
 
 SECTIONS = ("parameters", "contact", "effects")
 
@@ -144,7 +145,6 @@ def variant(model_path: Path | str | None = None, overrides: dict | None = None,
     text = model_path.read_text(encoding="utf-8")
     new = apply_overrides(text, overrides or {})
     if new == text and model_path.resolve() == DEFAULT_MODEL.resolve():
-        from .simulate import load_tree
         return GENERATED, load_tree(model_path)[0].name, model_path
     root = cache_dir() / "variants"
     src_dir = root / "models"
