@@ -318,6 +318,8 @@ def test_a_model_without_wheels_regenerates_without_a_control_model(tmp_path):
     out = tmp_path / "gen"
     res = _regen(out, 0, path)
     assert res.returncode == 0, res.stderr
+    assert not (out / "paper_check.md").exists()          # the paper check: the built-in model's set only
+    assert (ROOT / "generated" / "paper_check.md").is_file()
     header = (out / "c" / "ssmm_paper_closed_forms.h").read_text()
     assert "forward_dynamics" in header and "control_dynamics" not in header and "wheel_loads" not in header
     model = load_model(path)

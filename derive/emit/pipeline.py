@@ -10,7 +10,7 @@ from __future__ import annotations
 import difflib
 from pathlib import Path
 
-from ..model import GENERATED, Model
+from ..model import DEFAULT_MODEL, GENERATED, Model
 from ..paper.check import report_files
 from .functions import derive_functions
 from .render import render_all
@@ -21,7 +21,11 @@ def render_model(model: Model) -> dict[str, str]:
 
 
 def extra_files(model: Model) -> dict[str, str]:
-    """Reports produced beside the code: the paper check, for the built-in model."""
+    """Reports produced beside the code: the paper check, for the built-in model only (it
+    checks models/paper_closed_forms.toml whatever is generated: a cached model variant or
+    another --model file does not need its own copy, nor the ~4 s it takes)."""
+    if Path(model.path).resolve() != DEFAULT_MODEL.resolve():
+        return {}
     return report_files(model)
 
 
