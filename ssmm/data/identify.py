@@ -374,7 +374,17 @@ def identify(log: Log, model: Model, st: Settings | None = None) -> dict:
     hold = st.holdout_for(log.duration)
     check_duration(log, hold, st.min_fit)
     D, sig = design(log, model, st, st.residual, st.candidates or tuple(fx.EFFECTS))
-    result = _decide(D, sig, model, st, hold)
+
+    def floor_with(S, theta):
+        """The sensors' floor of each channel for the model with the effects S at theta: what
+        is left after them is judged against the machine they describe (a 600 kg payload
+        carries the joint-acceleration noise into the arm torque through its inertia)."""
+        m = _model_with(D, model, S, theta)
+        if m is None or not st.noise_floor:
+            return {}
+        declared = float(log.meta.get("payload", 0.0) or 0.0)
+        return noise_floor(log, m, st.residual, declared, channels(prepare(log, m, st.residual), m, declared))
+    result = _decide(D, sig, model, st, hold, floor_with)
     if st.bias_checks and result["_S"]:
         _window_checks(log, model, st, result)
     return result
@@ -735,7 +745,22 @@ def _folds(D: Design, k: int):
     return out
 
 
-def _decide(D: Design, sig, model, st: Settings, hold: float) -> dict:
+def _model_with(D: Design, model: Model, S, theta) -> Model | None:
+    """The model with the machine effects of S (measurement effects are the sensors') at
+    their estimates, or None when S has none."""
+    import dataclasses
+    table = {}
+    for e, th in D.params(S, theta).items():
+        cand = D.cands[e]
+        if not cand.effect.measurement:
+            table[e] = {**_model_values(D, cand, th), **cand.const}
+    if not table:
+        return None
+    added = fx.apply_to_model(dataclasses.replace(model, effects=table))
+    return dataclasses.replace(added, effects={**model.effects, **table})
+
+
+def _decide(D: Design, sig, model, st: Settings, hold: float, floor_with=None) -> dict:
     rng = np.random.default_rng(st.seed)
     sel = _Selector(D, st)
     full = D.stats_for(np.ones(D.nblocks))
@@ -819,13 +844,16 @@ def _decide(D: Design, sig, model, st: Settings, hold: float) -> dict:
         # are no missing effect
         robust_of[c] = 1.4826 * float(np.median(np.abs(r - np.median(r)))) * D.scale[c] if len(r) else 0.0
     a = st.white_alpha / max(len(D.names), 1)
+    # the floor of the machine with the selected effects (never below the model's own)
+    extra = floor_with(S, theta) if (floor_with and S) else {}
+    floor = {c: max(D.floor.get(c, 0.0), extra.get(c, 0.0)) for c in D.names}
     # structured: not white, predictable, and the predictable part above the sensors' floor
     structured = [c for c in D.names if white[c] < a and structure[c] > st.structure_min
-                  and math.sqrt(structure[c]) * rms_of[c] > D.floor[c]]
+                  and math.sqrt(structure[c]) * rms_of[c] > floor[c]]
     # or far above what the sensors' noise leaves (a residual need not be predictable to be real:
     # a sensor gain error follows the torque's own spikes)
-    structured += [c for c in D.names if c not in structured and D.floor[c] > 0
-                   and robust_of[c] > st.excess_max * D.floor[c]]
+    structured += [c for c in D.names if c not in structured and floor[c] > 0
+                   and robust_of[c] > st.excess_max * floor[c]]
     # a look-alike: a library effect that explains a channel significantly but with a value its other
     # channels contradict is evidence of something the library lacks, on the channels it explains
     # (judged against the final model: with an effect found, the others no longer look like it)
