@@ -151,3 +151,14 @@ def test_stepwise_selection_ends_when_forward_and_backward_tests_disagree():
     assert S == ["a"]
     assert [e for e, _ in trace] == ["a", "x"]          # the path shows x tried and dropped
     assert sum(1 for _, e, fwd in calls if e == "x" and fwd) == 2   # offered twice: before and after a
+
+
+def test_a_heavy_payload_is_judged_against_the_loaded_machines_floor(model):
+    """600 kg at the bucket tip (the suite's payload/large log): the arm residual left after
+    the payload is 2.3x the *unloaded* machine's noise floor — its inertia carries the
+    joint-acceleration noise into the arm torque — and the log was called unexplained.
+    Judged against the floor of the machine with the payload, it is found."""
+    out = public(identify(read_log(make({"payload": {"mass": 600.0}}, seed=107)), model))
+    assert out["outcome"] == "effect_found", out
+    assert [e["id"] for e in out["effects"]] == ["payload"] and out["unexplained"] == []
+    assert abs(out["effects"][0]["parameters"]["mass"] - 600.0) <= 0.03 * 600.0, out["effects"]
