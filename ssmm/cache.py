@@ -169,16 +169,8 @@ def info(root: Path | None = None) -> list[dict]:
 
 
 def _variant_ok(folder: Path) -> bool:
-    try:
-        mf = next(folder.glob("manifest_*.json"))
-        manifest = json.loads(mf.read_text())
-    except (StopIteration, OSError, ValueError):
-        return False
-    for rel, sha in manifest.get("files", {}).items():
-        f = folder / rel
-        if not f.is_file() or hashlib.sha256(f.read_bytes()).hexdigest() != sha:
-            return False
-    return True
+    from derive.emit.render import verified_manifest
+    return any(verified_manifest(mf) is not None for mf in folder.glob("manifest_*.json"))
 
 
 def clear(root: Path | None = None) -> int:

@@ -65,7 +65,7 @@ def regenerate(model, out_dir: Path, force: bool = False, also: dict | None = No
     import json
 
     from derive.emit.pipeline import render_model
-    from derive.emit.render import input_hash, up_to_date
+    from derive.emit.render import input_hash, manifest_content
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise NotADirectoryError(f"{out_dir}: exists and is not a folder")
@@ -77,7 +77,7 @@ def regenerate(model, out_dir: Path, force: bool = False, also: dict | None = No
         files = render_model(model)
         content = json.loads(files[f"manifest_{model.name}.json"])["content_hash"]
         remember(model, content, source)
-        if not force and not also and up_to_date(out_dir, model, content):
+        if not force and not also and manifest_content(out_dir, model) == content:
             return False, []          # the sources changed, the output did not
     tx = Transaction(out_dir)
     for rel, text in files.items():

@@ -118,21 +118,24 @@ def content_hash(model: Model, files: dict[str, str]) -> str:
     return h.hexdigest()
 
 
-def manifest_content(out_dir: Path, model: Model) -> str | None:
-    """The content hash of the set in out_dir when every file matches its manifest, else None."""
+def verified_manifest(path: Path) -> dict | None:
+    """The manifest at path when every file it lists (relative to its folder) matches its
+    sha256, else None."""
+    path = Path(path)
     try:
-        manifest = json.loads((out_dir / f"manifest_{model.name}.json").read_text())
+        manifest = json.loads(path.read_text())
         files = dict(manifest["files"])
-        content = str(manifest["content_hash"])
-    except (OSError, ValueError, KeyError, TypeError):
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return None
     for rel, sha in files.items():
-        p = out_dir / rel
+        p = path.parent / rel
         if not p.is_file() or hashlib.sha256(p.read_bytes()).hexdigest() != sha:
             return None
-    return content
+    return manifest
 
 
-def up_to_date(out_dir: Path, model: Model, content: str) -> bool:
-    """True when out_dir holds exactly the set with this content hash (by the manifest)."""
-    return manifest_content(out_dir, model) == content
+def manifest_content(out_dir: Path, model: Model) -> str | None:
+    """The content hash of the set in out_dir when every file matches its manifest, else None."""
+    manifest = verified_manifest(Path(out_dir) / f"manifest_{model.name}.json")
+    content = manifest.get("content_hash") if manifest else None
+    return str(content) if content is not None else None

@@ -139,16 +139,13 @@ def _kernel_source(model: Model) -> str:
 
 # --- geometry of the machine from the model -------------------------------------------------
 def _rot(axis: int, t):
-    """Featherstone's coordinate rotation about an axis, batched: (N, 3, 3)."""
-    c, s = np.cos(t), np.sin(t)
-    o, z = np.ones_like(t), np.zeros_like(t)
-    if axis == 0:
-        m = [[o, z, z], [z, c, s], [z, -s, c]]
-    elif axis == 1:
-        m = [[c, z, -s], [z, o, z], [s, z, c]]
-    else:
-        m = [[c, s, z], [-s, c, z], [z, z, o]]
-    return np.moveaxis(np.array(m), (0, 1), (-2, -1))
+    """Featherstone's coordinate rotation about an axis (sv.rx/ry/rz), batched: (N, 3, 3);
+    the transpose of the rotation by the quaternion [cos t/2, sin t/2 e_axis] (derive's
+    quat_to_rot: one home for the rotation formulae)."""
+    t = np.asarray(t, dtype=float)
+    q = np.zeros(t.shape + (4,))
+    q[..., 0], q[..., 1 + axis] = np.cos(t / 2), np.sin(t / 2)
+    return np.swapaxes(quat_rot(q), -1, -2)
 
 
 @dataclass
