@@ -42,6 +42,8 @@ AXES = geometry_lib.AXES             # axis name -> index (joint axes, shape axe
 LIMITS = {"parameter": (1e13, "SI units"), "mass": (1e6, "kg"), "length": (1e3, "m"),
           "inertia": (1e9, "kg m^2"), "stiffness": (1e13, "N/m^1.5"), "damping": (1e13, "N s/m^1.5"),
           "friction": (10.0, "(coefficient)"), "gravity": (100.0, "m/s^2"), "wheel_points": (4096, "points per wheel")}
+# contact constants that [parameters] runtime may name besides the parameters
+RUNTIME_CONTACT = ("friction", "damping", "stiffness")
 # names an expression may use besides the parameters
 EXPR_FUNCTIONS = {"pi", "sqrt", "sin", "cos", "tan", "asin", "acos", "atan", "atan2", "exp", "log", "Abs"}
 
@@ -106,6 +108,7 @@ class Model:
     bodies: tuple = ()
     effects: dict = field(default_factory=dict, repr=False)   # [effects]: id -> {parameter: value}
     payload: tuple | None = None    # (body index, mass expr, position exprs in the body frame)
+    runtime: tuple = ()             # [parameters] runtime: names read at run time (``params``)
 
     @property
     def joints(self):
@@ -128,6 +131,15 @@ class Model:
     def values(self) -> dict:
         """Parameter name -> float."""
         return {s.name: v for s, v in self.parameters.items()}
+
+    def value_of(self, name: str) -> float:
+        """The value of a parameter or of a contact constant (RUNTIME_CONTACT)."""
+        vals = self.values()
+        return float(vals[name]) if name in vals else float(getattr(self.contact, name))
+
+    def runtime_defaults(self) -> list[float]:
+        """The baked-in value of each run-time parameter (the default of ``params``)."""
+        return [self.value_of(n) for n in self.runtime]
 
 
 # --- parsing helpers -------------------------------------------------------------
@@ -315,7 +327,10 @@ def load_model(path: str | Path | None = None) -> Model:
     params = doc["parameters"]
     if not isinstance(params, dict):
         ctx.fail("parameters", "expected a table")
+    runtime = params.get("runtime", [])
     for k, v in params.items():
+        if k == "runtime":
+            continue
         if not k.isidentifier():
             ctx.fail(f"parameters.{k}", "parameter names must be identifiers")
         if isinstance(v, bool) or not isinstance(v, (int, float)):
@@ -428,6 +443,7 @@ def load_model(path: str | Path | None = None) -> Model:
                            idealised, pts, ckind, radius, shapes))
 
     payload = _payload(ctx, doc.get("payload"), index)
+    runtime = _runtime(ctx, runtime)
 
     effects = doc.get("effects", {})
     if not isinstance(effects, dict):
@@ -436,7 +452,27 @@ def load_model(path: str | Path | None = None) -> Model:
     effects = effects_lib.validate(effects, ctx.fail)
     return effects_lib.apply_to_model(Model(name=name, path=path, source_hash=hashlib.sha256(raw).hexdigest(),
                  parameters=dict(ctx.values), gravity=gravity, contact=contact,
-                 bodies=tuple(bodies), effects=effects, payload=payload))
+                 bodies=tuple(bodies), effects=effects, payload=payload, runtime=runtime))
+
+
+def _runtime(ctx: _Ctx, spec) -> tuple:
+    """[parameters] runtime = ["payload", "friction", ...]: parameters (and contact constants
+    friction, damping, stiffness) that the generated functions read from their ``params``
+    input instead of baking them in (one compiled library for many values: sweeps)."""
+    key = "parameters.runtime"
+    if not isinstance(spec, list) or not all(isinstance(x, str) for x in spec):
+        ctx.fail(key, f"expected a list of parameter names, got {spec!r}")
+    out = []
+    for i, name in enumerate(spec):
+        if name in out:
+            ctx.fail(f"{key}[{i}]", f"{name!r} given twice")
+        if name in RUNTIME_CONTACT and name in ctx.params:
+            ctx.fail(f"{key}[{i}]", f"{name!r} is both a parameter and a contact constant: rename the parameter")
+        if name not in ctx.params and name not in RUNTIME_CONTACT:
+            ctx.fail(f"{key}[{i}]", f"unknown parameter {name!r} (parameters: {', '.join(ctx.params)}; "
+                     f"contact: {', '.join(RUNTIME_CONTACT)})")
+        out.append(name)
+    return tuple(out)
 
 
 def _payload(ctx: _Ctx, spec, index: dict):
@@ -491,24 +527,35 @@ class Tree:
         return len(self.names)
 
 
+def runtime_symbols(model: Model) -> dict:
+    """Run-time parameter name -> the symbol of its entry in the ``params`` input."""
+    return {n: sp.Symbol(f"params_{i}", real=True) for i, n in enumerate(model.runtime)}
+
+
 def _rot_matrix(axis: int, angle):
     return (sv.rx, sv.ry, sv.rz)[axis](angle)
 
 
-def build_tree(model: Model, symbolic: bool = False, values: dict | None = None) -> Tree:
+def build_tree(model: Model, symbolic: bool = False, values: dict | None = None,
+               runtime: dict | None = None) -> Tree:
     """Evaluate the model into a Tree.  With ``symbolic=True`` the parameters stay
     SymPy symbols; otherwise they take the model's values (overridden by
-    ``values``, a dict name -> float)."""
+    ``values``, a dict name -> float), except those in ``runtime`` (name -> symbol,
+    the run-time parameters: ``runtime_symbols``), which become that symbol."""
     subs = dict(model.parameters)
     if values:
         for k, v in values.items():
             subs[model.symbol(k)] = float(v)
+    for k, s in (runtime or {}).items():
+        if k in model.values():
+            subs[model.symbol(k)] = s
 
     def ev(e):
         e = sp.sympify(e)
         if symbolic:
             return e
-        return float(e.xreplace(subs))
+        e = sp.sympify(e.xreplace(subs))
+        return e if e.free_symbols else float(e)
 
     Xtree, I, pts, rims = [], [], [], []
     for b in model.bodies:

@@ -81,6 +81,9 @@ class GeneratedModel:
         self.signatures = self.numpy.SIGNATURES
         self.nq, self.nv, self.nb = self.numpy.NQ, self.numpy.NV, self.numpy.NB
         self.ncontact = self.numpy.NCONTACT
+        # [parameters] runtime: names and baked-in values of the trailing `params` input
+        self.parameters = tuple(getattr(self.numpy, "PARAMETERS", ()))
+        self.params_default = np.array(getattr(self.numpy, "PARAMS_DEFAULT", ()), dtype=float)
         if backend == "c":
             self._lib = ctypes.CDLL(str(compile_shared(generated / "c" / f"ssmm_{name}.c")))
         elif backend == "casadi":
@@ -99,6 +102,8 @@ class GeneratedModel:
 
     def call(self, fname: str, *args):
         ins, outs = self.signatures[fname]
+        if ins and ins[-1][0] == "params" and len(args) == len(ins) - 1:
+            args = args + (self.params_default,)          # params left out: the baked-in values
         if len(args) != len(ins):
             raise TypeError(f"{fname} takes {len(ins)} arguments ({', '.join(n for n, _ in ins)})")
         arrays = []

@@ -36,6 +36,35 @@ def test_monte_carlo_table_reproducible_serial_and_distributed(tmp_path):
         assert (out / f).stat().st_size > 0
 
 
+def test_a_model_parameter_monte_carlo_renders_one_variant(tmp_path, monkeypatch):
+    """payload, mu and m1 sampled: one model variant with them as run-time parameters serves
+    every sample (no rendering per sample); distributed = serial; a sample that is not a
+    valid machine (negative base mass) is that run's one-line error, the others run."""
+    import ssmm.io
+    out = tmp_path / "mc"
+    args = ["--sample", "payload=uniform(0,400)", "--sample", "mu=uniform(0.5,0.9)",
+            "--sample", "m1=uniform(-400,3000)", "--samples", "5", "--duration", "1.0"]
+    assert main(["sweep", "straight", *args, "--seed", "14", "--workers", "2", "--out", str(out)]) == 0
+    dist = (out / "runs.csv").read_text()
+    rendered = []
+    real = ssmm.io.regenerate
+    monkeypatch.setattr(ssmm.io, "regenerate", lambda *a, **k: rendered.append(a[0].runtime) or real(*a, **k))
+    axes = [parse_sample(a) for a in args[1:6:2]]
+    plan = runs(axes, 5, 14)
+    monkeypatch.setenv("SSMM_CACHE", str(tmp_path / "cache"))     # nothing rendered yet
+    serial = sweep(str(find("straight")), DEFAULT_MODEL, plan, duration=1.0)
+    assert rendered == [("friction", "m1", "payload")]   # one rendering for the five samples
+    assert table_csv(serial["runs"], ["payload", "mu", "m1"]) == dist
+    rows = list(csv.DictReader(io.StringIO(dist)))
+    bad = [r for r in rows if float(r["m1"]) <= 0]
+    good = [r for r in rows if float(r["m1"]) > 0]
+    assert len(bad) == 1 and len(good) == 4         # seed 14 draws one negative mass
+    assert all("body[0] (base).mass: must be positive" in r["error"] and "\n" not in r["error"] for r in bad)
+    assert all(r["error"] == "" for r in good)
+    loads = sorted((float(r["m1"]) + float(r["payload"]), float(r["min_wheel_load"])) for r in good)
+    assert len({round(w) for _, w in loads}) == len(loads)   # every sample its own machine
+
+
 def test_grid_over_payload_and_slope(tmp_path):
     """300 kg at the bucket tip unloads the rear wheels: a lower minimum wheel load."""
     out = tmp_path / "grid"

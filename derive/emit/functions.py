@@ -27,8 +27,13 @@ Signatures (identical in every target; see generated/README.md):
     control_dynamics_jacobian(xc, tau, payload, fext, gravity, ground) -> dxcdot_dxc, dxcdot_dtau
     wheel_loads_jacobian(xc, ground) -> dfn_dxc
         sparse Jacobians: structural non-zeros in CSC order, the pattern in the header
+
+A model with ``[parameters] runtime = [...]`` adds a last input ``params`` (one entry per
+run-time parameter, in that order) to every function but the control model's.
 """
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import sympy as sp
@@ -36,7 +41,7 @@ import sympy as sp
 from .. import dynamics as dyn
 from ..contact import contact_gaps, contact_kinematics, contact_law
 from ..ground import NGROUND
-from ..model import Model, build_tree
+from ..model import RUNTIME_CONTACT, Model, build_tree, runtime_symbols
 from ..simulation import configuration_rate, state_derivative
 from .graph import Function, Tape, finish
 
@@ -50,7 +55,15 @@ def ncontact(tree) -> int:
 
 
 def derive_functions(model: Model, cse: bool = True) -> list[Function]:
-    tree = build_tree(model)
+    # [parameters] runtime: those values stay symbols, read from a trailing `params` input of
+    # every function of the full model (the control model's functions are built at the
+    # baked-in values); without it, nothing changes
+    rt = runtime_symbols(model)
+    tree = build_tree(model, runtime=rt)
+    par = [("params", np.array(list(rt.values()), dtype=object))] if rt else []
+    con = model.contact
+    if rt:
+        con = dataclasses.replace(con, **{k: s for k, s in rt.items() if k in RUNTIME_CONTACT})
     nq, nv, nb = model.nq, model.nv, len(model.bodies)
     q, v, vdot = symbols("q", nq), symbols("v", nv), symbols("vdot", nv)
     tau, fext, g = symbols("tau", nv - 6), symbols("fext", 6 * nb), symbols("gravity", 3)
@@ -59,7 +72,8 @@ def derive_functions(model: Model, cse: bool = True) -> list[Function]:
     from .. import effects as fx   # the model's active effects (derive/effects); none: code unchanged
     tau_e, fext_e = fx.loaded(model, tree, q, v, tau, fext)
 
-    def make(name, doc, inputs, outputs, build):
+    def make(name, doc, inputs, outputs, build, full_model=True):
+        inputs = inputs + par if full_model else inputs
         tape = Tape()
         results = build(tape)
         outs = [(n, shape, r) for (n, shape), r in zip(outputs, results)]
@@ -102,7 +116,6 @@ def derive_functions(model: Model, cse: bool = True) -> list[Function]:
          lambda L: list(contact_gaps(tree, q, v, ground, let=L)))
 
     P, Pd, U = symbols("p", 3), symbols("pdot", 3), symbols("u", 2)
-    con = model.contact
     make("contact_force", "the compliant contact law at one point; batch over points with the leading axis",
          [("p", P), ("pdot", Pd), ("u", U), ("ground", ground)], [("f", (3,)), ("udot", (2,)), ("fn", (1,)), ("lam", (1,))],
          lambda L: list(contact_law(P, Pd, U, con.stiffness, con.damping, con.friction, ground, L)))
@@ -127,10 +140,10 @@ def derive_functions(model: Model, cse: bool = True) -> list[Function]:
              "states): xc = [pos, quat, arm, w, v, dq_arm] -> dxc/dt, wheel normal loads",
              [("xc", xc), ("tau", tau), ("payload", mp), ("fext", fb), ("gravity", g), ("ground", ground)],
              [("xcdot", (lay.nx,)), ("fn", (len(lay.wheels),))],
-             lambda L: list(ctl.control_dynamics(lay, xc, tau, mp, fb, g, ground, let=L)))
+             lambda L: list(ctl.control_dynamics(lay, xc, tau, mp, fb, g, ground, let=L)), full_model=False)
         make("wheel_loads", "control model: wheel normal loads f_n(xc) (the load-margin constraint)",
              [("xc", xc), ("ground", ground)], [("fn", (len(lay.wheels),))],
-             lambda L: [ctl.wheel_loads(lay, xc, ground, let=L)])
+             lambda L: [ctl.wheel_loads(lay, xc, ground, let=L)], full_model=False)
 
     # derivatives: reverse-mode differentiation of the programs above (derive/emit/derivatives.py)
     from . import derivatives as dv

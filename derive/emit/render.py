@@ -91,7 +91,9 @@ def render_all(model: Model, functions: list[Function], extra: dict[str, str] | 
     meta = {"name": model.name, "nq": model.nq, "nv": model.nv, "nb": len(model.bodies),
             "bodies": [b.name for b in model.bodies],
             "joints": [b.name for b in model.bodies[1:]],
-            "ncontact": ncontact(build_tree(model))}
+            "ncontact": ncontact(build_tree(model)),
+            # [parameters] runtime: name and baked-in default of each entry of `params`
+            "runtime": [{"name": n, "default": repr(v)} for n, v in zip(model.runtime, model.runtime_defaults())]}
     files = {}
     for key, (template, pattern, printer, read) in TARGETS.items():
         fns = [_describe(f, printer, read) for f in functions]

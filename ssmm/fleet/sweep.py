@@ -9,11 +9,13 @@ What a sweep may vary (``NAME``):
   ``slope_y``, ``speed`` (forward speed [m/s] of the wheel-speed controls: every
   speed target scaled so that r times its largest value is ``speed``).
 
-Model parameters are compiled in: each distinct set of values is a model variant
-(ssmm/sim/variants.py), rendered and compiled once into the cache, keyed by its
-content hash, so repeated values — a grid's rows, a rerun — reuse it; a
-Monte-Carlo sample of a model parameter costs one rendering (~30 s) per sample.
-Scenario settings cost nothing extra.
+Model parameters are run-time inputs of the generated code: the sweep renders and
+compiles one model variant with ``[parameters] runtime = [the swept names]``
+(ssmm/sim/variants.py runtime_variant; cached by content hash, so a rerun renders
+nothing) and every run passes its values as the functions' ``params`` — a
+Monte-Carlo sample costs no rendering.  Each run's values are still validated as a
+model file (a negative mass is that run's error, one line).  Scenario settings cost
+nothing extra.
 
 The run list is fixed before anything runs (grid: the Cartesian product in the
 order given; Monte-Carlo: ``numpy.random.default_rng(seed)`` draws each NAME's
@@ -189,12 +191,18 @@ def configured(scn, values: dict, params: dict):
     return dataclasses.replace(scn, model=model, ground=tuple(ground), controls=controls)
 
 
-def prepare_variant(scenario: str, model_path: str, values: dict) -> str:
-    """Render and compile the run's model variant (once; cached by content hash)."""
+def runtime_names(values: dict) -> list[str]:
+    """The model's names among a run's values (contact constants by their model-file key),
+    in a fixed order: the run-time parameters of the sweep's one model variant."""
+    return sorted({CONTACT.get(k, k) for k in values if k not in SCENARIO})
+
+
+def prepare_variant(scenario: str, model_path: str, names: list[str]) -> str:
+    """Render and compile the sweep's model variant, ``names`` read at run time (once;
+    cached by content hash)."""
     from ..sim import scenario as scenario_mod
     from ..sim.simulate import simulator_for
-    scn = scenario_mod.load(scenario)
-    simulator_for(configured(scn, values, model_parameters(Path(model_path))), model_path)
+    simulator_for(scenario_mod.load(scenario), model_path, runtime=names)
     return "ok"
 
 
@@ -207,7 +215,7 @@ def on_slope(ground) -> np.ndarray:
     return q / np.linalg.norm(q)
 
 
-def run_one(scenario: str, model_path: str, values: dict, duration, nominal_xy) -> dict:
+def run_one(scenario: str, model_path: str, values: dict, duration, nominal_xy, runtime=()) -> dict:
     """Simulate one run; its key figures (ssmm/fleet/kpi.py), or {"error": ...}.  On a
     slope the machine starts tilted onto the plane (not level, half its wheels in the air)."""
     import functools
@@ -219,7 +227,7 @@ def run_one(scenario: str, model_path: str, values: dict, duration, nominal_xy) 
     t0 = time.perf_counter()
     try:
         scn = configured(scenario_mod.load(scenario), values, model_parameters(Path(model_path)))
-        sim = simulator_for(scn, model_path)
+        sim = simulator_for(scn, model_path, runtime=runtime)
         if scn.ground[1] or scn.ground[2]:
             if scn.initial.get("yaw", 0.0):
                 raise UsageError(f"{scn.path}: initial.yaw: a slope sweep starts heading +x (yaw = 0)")
@@ -234,52 +242,45 @@ def run_one(scenario: str, model_path: str, values: dict, duration, nominal_xy) 
     return out
 
 
-def variant_key(values: dict) -> tuple:
-    """The model part of a run's values (runs with equal keys share one variant)."""
-    return tuple(sorted((k, v) for k, v in values.items() if k not in SCENARIO))
-
-
 def sweep(scenario: str, model_path: Path, plan: list[dict], duration=None, client=None, progress=None) -> dict:
     """Run the plan; {"nominal": kpis, "runs": [values + kpis per run], "seconds": ...}.
     ``client``: a callable giving a context manager with a distributed.Client, or None
-    (serially in this process)."""
+    (serially in this process).  One model variant serves every run: the swept model
+    parameters are its run-time inputs (module docstring)."""
     t0 = time.perf_counter()
-    variants = {variant_key(v): {k: x for k, x in v.items() if k not in SCENARIO} for v in plan}
-    variants.pop((), None)
+    names = runtime_names({k: None for v in plan for k in v})
     if client is None:
         from .cluster import describe_error
-        broken = {}
-        for key, v in variants.items():
+        broken = None
+        if names:
             try:
-                prepare_variant(scenario, str(model_path), v)
+                prepare_variant(scenario, str(model_path), names)
             except Exception as exc:
-                broken[key] = describe_error(exc)
+                broken = describe_error(exc)
         nominal = run_one(scenario, str(model_path), {}, duration, None)
         bar = progress(len(plan)) if progress else None
         results = []
         for v in plan:
-            results.append({"error": broken[variant_key(v)], "seconds": 0.0} if variant_key(v) in broken
-                           else run_one(scenario, str(model_path), v, duration, nominal.get("_xy")))
+            results.append({"error": broken, "seconds": 0.0} if broken
+                           else run_one(scenario, str(model_path), v, duration, nominal.get("_xy"), names))
             if bar:
                 bar("error" not in results[-1])
     else:
         from .cluster import describe_error, run
         with client() as c:
-            prep = c.map(prepare_variant, [scenario] * len(variants), [str(model_path)] * len(variants),
-                         list(variants.values()), pure=False)
+            prep = c.submit(prepare_variant, scenario, str(model_path), names, pure=False) if names else None
             nominal = c.submit(run_one, scenario, str(model_path), {}, duration, None, pure=False).result()
-            broken = {}                                 # variant -> error, reported by each of its runs
-            for f, key in zip(prep, variants):
-                try:
-                    f.result()
-                except Exception as exc:
-                    broken[key] = describe_error(exc)
+            broken = None                               # the variant's error, reported by every run
+            try:
+                if prep is not None:
+                    prep.result()
+            except Exception as exc:
+                broken = describe_error(exc)
             xy = c.scatter(nominal["_xy"], broadcast=True) if "_xy" in nominal else None
-            results = [{"error": broken[variant_key(v)], "seconds": 0.0} if variant_key(v) in broken else None
-                       for v in plan]
+            results = [{"error": broken, "seconds": 0.0} if broken else None for _ in plan]
             todo = [i for i, r in enumerate(results) if r is None]
             bar = progress(len(plan)) if progress else None
-            tasks = [(scenario, str(model_path), plan[i], duration) for i in todo]
+            tasks = [(scenario, str(model_path), plan[i], duration, names) for i in todo]
             for k, (status, value) in run(c, _run_task, tasks, xy, key_prefix="sweep"):
                 results[todo[k]] = value if status == "ok" else {"error": value, "seconds": 0.0}
                 if bar:
@@ -292,5 +293,5 @@ def sweep(scenario: str, model_path: Path, plan: list[dict], duration=None, clie
 
 
 def _run_task(args, nominal_xy):
-    scenario, model_path, values, duration = args
-    return run_one(scenario, model_path, values, duration, nominal_xy)
+    scenario, model_path, values, duration, names = args
+    return run_one(scenario, model_path, values, duration, nominal_xy, names)

@@ -156,10 +156,34 @@ def _header_sizes(header: Path, name: str) -> dict:
 _LIBS: dict = {}
 
 
+MODEL_CALLS = ("state_derivative", "configuration_rate", "contact_kinematics", "contact_gaps",
+               "forward_dynamics", "inverse_dynamics", "mass_matrix")
+
+
+def model_call_macro(header_text: str, name: str, fn: str) -> str:
+    """``#define SSMM_<FN>(P, args...)``: the generated function with the run-time
+    parameters P put where it takes ``params`` (dropped for a model without them)."""
+    m = re.search(rf"void ssmm_{name}_{fn}\(([^)]*)\);", header_text)
+    if not m:
+        raise RuntimeError(f"ssmm_{name}.h: no declaration of ssmm_{name}_{fn}")
+    args = [a.split("*")[-1].strip() for a in m.group(1).split(",")]
+    own = [f"a{i}" for i, a in enumerate(args) if a != "params"]
+    call = [("P" if a == "params" else f"a{i}") for i, a in enumerate(args)]
+    use = "" if "params" in args else "(void)(P), "     # P unused: no warning
+    return f"#define SSMM_{fn.upper()}(P, {', '.join(own)}) ({use}ssmm_{name}_{fn}({', '.join(call)}))\n"
+
+
+def header_parameters(header_text: str, name: str) -> int:
+    """The number of run-time parameters (SSMM_<NAME>_NPARAMS; 0 when the model has none)."""
+    m = re.search(rf"#define SSMM_{name.upper()}_NPARAMS (\d+)", header_text)
+    return int(m.group(1)) if m else 0
+
+
 def wrapper_source(generated: Path, name: str) -> str:
     src = (generated / "c" / f"ssmm_{name}.c").resolve()
     hdr = src.with_suffix(".h")
     sizes = _header_sizes(hdr, name)
+    htext = hdr.read_text()
     nc = sizes["NC"]
     h = hashlib.sha256(src.read_bytes() + hdr.read_bytes() + INTEGRATOR_C.read_bytes()).hexdigest()
     up = name.upper()
@@ -168,9 +192,7 @@ def wrapper_source(generated: Path, name: str) -> str:
             f'#include "{src}"\n'
             f"#define SSMM_NQ SSMM_{up}_NQ\n#define SSMM_NV SSMM_{up}_NV\n"
             f"#define SSMM_NB SSMM_{up}_NB\n#define SSMM_NC {nc}\n#define SSMM_NZ {sizes['NZ']}\n"
-            + "".join(f"#define SSMM_{f.upper()} ssmm_{name}_{f}\n"
-                      for f in ("state_derivative", "configuration_rate", "contact_kinematics",
-                                "contact_gaps", "forward_dynamics", "inverse_dynamics", "mass_matrix"))
+            + "".join(model_call_macro(htext, name, f) for f in MODEL_CALLS)
             + f'#include "{INTEGRATOR_C}"\n')
 
 
@@ -186,10 +208,19 @@ def build_library(generated: Path = GENERATED, name: str = "cat262c", flags=DEFA
 class CSim:
     """The compiled simulator of one generated model (see the module docstring)."""
 
-    def __init__(self, generated: Path | str = GENERATED, name: str = "cat262c", flags=DEFAULT_FLAGS):
+    def __init__(self, generated: Path | str = GENERATED, name: str = "cat262c", flags=DEFAULT_FLAGS,
+                 params=None):
         generated = Path(generated)
         self.generated, self.name, self.flags = generated, name, tuple(flags)
-        s = _header_sizes(generated / "c" / f"ssmm_{name}.h", name)
+        header = generated / "c" / f"ssmm_{name}.h"
+        s = _header_sizes(header, name)
+        # [parameters] runtime: the values every model call reads (None: the baked-in ones)
+        self.nparams = header_parameters(header.read_text(), name)
+        self.params = None
+        if params is not None:
+            self.params = _f64(params, self.nparams, "params")
+            if not np.all(np.isfinite(self.params)):
+                raise ScenarioError(f"params: must be finite, got {self.params.tolist()}")
         self.nq, self.nv, self.nb, self.nc = s["NQ"], s["NV"], s["NB"], s["NC"]
         self.ntau = self.nv - 6
         self.nz = s["NZ"]                     # effect states (derive/effects), after u
@@ -201,17 +232,18 @@ class CSim:
             _LIBS[key] = ctypes.CDLL(str(build_library(generated, name, flags)))
         lib = self.lib = _LIBS[key]
         d, i, l_ = ctypes.c_double, ctypes.c_int, ctypes.c_long
-        lib.ssmm_sim_integrate.argtypes = [_P, i, d, i, _P, _P, _P, _P, _P, d, _P, _P, _P, _P]
+        # every entry point takes the run-time parameters last (NULL: the baked-in values)
+        lib.ssmm_sim_integrate.argtypes = [_P, i, d, i, _P, _P, _P, _P, _P, d, _P, _P, _P, _P, _P]
         lib.ssmm_sim_integrate.restype = i
         lib.ssmm_sim_run.argtypes = [_P, l_, i, i, d, i, _P, _PI, _P, _P, _P, _P, _P, _P, d, i, _P,
-                                     _PI, _P, _P]
+                                     _PI, _P, _P, _P]
         lib.ssmm_sim_run.restype = i
-        lib.ssmm_sim_control.argtypes = [d, _P, _P, _PI, _P, _P, _P, _P]
-        lib.ssmm_sim_rhs.argtypes = [_P, _P, _P, _P, _P, _P, _P, _P, _P, _P]
-        lib.ssmm_sim_mass_matrix.argtypes = [_P, _P]
-        lib.ssmm_sim_max_penetration.argtypes = [_P, _P, _PI]
+        lib.ssmm_sim_control.argtypes = [d, _P, _P, _PI, _P, _P, _P, _P, _P]
+        lib.ssmm_sim_rhs.argtypes = [_P, _P, _P, _P, _P, _P, _P, _P, _P, _P, _P]
+        lib.ssmm_sim_mass_matrix.argtypes = [_P, _P, _P]
+        lib.ssmm_sim_max_penetration.argtypes = [_P, _P, _PI, _P]
         lib.ssmm_sim_max_penetration.restype = d
-        lib.ssmm_sim_time_rhs.argtypes = [_P, i, _P, _P, _P, _P, i, i]
+        lib.ssmm_sim_time_rhs.argtypes = [_P, i, _P, _P, _P, _P, i, i, _P]
         lib.ssmm_sim_time_rhs.restype = d
         sizes = (ctypes.c_int * 6)()
         lib.ssmm_sim_sizes(sizes)
@@ -226,7 +258,7 @@ class CSim:
         self.lib.ssmm_sim_rhs(_ptr(x), _ptr(_f64(tau, self.ntau, "tau")), _ptr(_f64(fext, 6 * self.nb, "fext")),
                               _ptr(_f64(gravity, 3, "gravity")), _ptr(_f64(ground, 7, "ground")),
                               _ptr(None if damping is None else _f64(damping, self.nv, "damping")),
-                              _ptr(xdot), _ptr(fn), _ptr(imu), _ptr(lam))
+                              _ptr(xdot), _ptr(fn), _ptr(imu), _ptr(lam), _ptr(self.params))
         return xdot, fn, imu, lam
 
     def control(self, t: float, x, packed, gravity) -> np.ndarray:
@@ -234,18 +266,18 @@ class CSim:
         tau = np.empty(self.ntau)
         self.lib.ssmm_sim_control(float(t), _ptr(_f64(x, self.nx, "x")), _ptr(gains),
                                   tabs.ctypes.data_as(_PI), _ptr(tt), _ptr(ty),
-                                  _ptr(_f64(gravity, 3, "gravity")), _ptr(tau))
+                                  _ptr(_f64(gravity, 3, "gravity")), _ptr(tau), _ptr(self.params))
         return tau
 
     def mass_matrix(self, q) -> np.ndarray:
         H = np.empty((self.nv, self.nv))
-        self.lib.ssmm_sim_mass_matrix(_ptr(_f64(q, self.nq, "q")), _ptr(H))
+        self.lib.ssmm_sim_mass_matrix(_ptr(_f64(q, self.nq, "q")), _ptr(H), _ptr(self.params))
         return H
 
     def max_penetration(self, x, ground) -> tuple[float, int]:
         which = ctypes.c_int(-1)
         d = self.lib.ssmm_sim_max_penetration(_ptr(_f64(x, self.nx, "x")), _ptr(_f64(ground, 7, "ground")),
-                                              ctypes.byref(which))
+                                              ctypes.byref(which), _ptr(self.params))
         return d, which.value
 
     def time_rhs(self, xs, tau, fext, gravity, ground, n: int, which: int = 0) -> float:
@@ -255,7 +287,7 @@ class CSim:
         assert xs.shape[1] == self.nx
         return self.lib.ssmm_sim_time_rhs(_ptr(xs), xs.shape[0], _ptr(_f64(tau, self.ntau)),
                                           _ptr(_f64(fext, 6 * self.nb)), _ptr(_f64(gravity, 3)),
-                                          _ptr(_f64(ground, 7)), int(n), int(which))
+                                          _ptr(_f64(ground, 7)), int(n), int(which), _ptr(self.params))
 
     # --- stepping ------------------------------------------------------------------
     def integrate(self, x: np.ndarray, nsteps: int, dt: float, tau, fext, gravity, ground, method="euler",
@@ -267,7 +299,7 @@ class CSim:
             _ptr(x), int(nsteps), float(dt), METHODS[method], _ptr(_f64(tau, self.ntau, "tau")),
             _ptr(_f64(fext, 6 * self.nb, "fext")), _ptr(_f64(gravity, 3, "gravity")),
             _ptr(_f64(ground, 7, "ground")), _ptr(None if damping is None else _f64(damping, self.nv)),
-            float(max_penetration), _ptr(fn), _ptr(imu), _ptr(stats), _ptr(info))
+            float(max_penetration), _ptr(fn), _ptr(imu), _ptr(stats), _ptr(info), _ptr(self.params))
         return done, fn, imu, info
 
     def run(self, x: np.ndarray, k0: int, nperiods: int, steps_per_period: int, dt: float, packed,
@@ -284,12 +316,13 @@ class CSim:
             _ptr(gains), tabs.ctypes.data_as(_PI), _ptr(tt), _ptr(ty), _ptr(_f64(fext, 6 * self.nb, "fext")),
             _ptr(_f64(gravity, 3, "gravity")), _ptr(_f64(ground, 7, "ground")),
             _ptr(None if damping is None else _f64(damping, self.nv)), float(max_penetration),
-            int(log_every), _ptr(log), ctypes.byref(nlog), _ptr(stats), _ptr(info))
+            int(log_every), _ptr(log), ctypes.byref(nlog), _ptr(stats), _ptr(info), _ptr(self.params))
         return done, log[:nlog.value].copy(), info
 
 
-def load_sim(generated: Path | str = GENERATED, name: str = "cat262c", flags=DEFAULT_FLAGS) -> CSim:
-    return CSim(generated, name, flags)
+def load_sim(generated: Path | str = GENERATED, name: str = "cat262c", flags=DEFAULT_FLAGS,
+             params=None) -> CSim:
+    return CSim(generated, name, flags, params)
 
 
 def solve_ivp_route(sim: CSim, x0, t_span, tau_fn, gravity, ground, fext_fn=None, rhs="c",
@@ -306,7 +339,8 @@ def solve_ivp_route(sim: CSim, x0, t_span, tau_fn, gravity, ground, fext_fn=None
         npm = load_model(sim.name, "numpy", sim.generated)
 
         def f_rhs(x, tau, fext):
-            return npm.state_derivative(x, tau, fext, gravity, ground)[0]
+            extra = () if sim.params is None else (sim.params,)
+            return npm.state_derivative(x, tau, fext, gravity, ground, *extra)[0]
     else:
         def f_rhs(x, tau, fext):
             return sim.rhs(x, tau, fext, gravity, ground)[0]

@@ -6,10 +6,12 @@
  * the loop (no call crosses ctypes inside the loop).
  *
  *   SSMM_NQ, SSMM_NV, SSMM_NB, SSMM_NC      sizes (generated header)
- *   SSMM_STATE_DERIVATIVE                    ssmm_<model>_state_derivative
- *   SSMM_CONFIGURATION_RATE                  ssmm_<model>_configuration_rate
- *   SSMM_CONTACT_KINEMATICS                  ssmm_<model>_contact_kinematics
- *   SSMM_FORWARD_DYNAMICS, SSMM_INVERSE_DYNAMICS, SSMM_MASS_MATRIX
+ *   SSMM_STATE_DERIVATIVE(P, ...)            ssmm_<model>_state_derivative
+ *   SSMM_CONFIGURATION_RATE(P, ...)          ssmm_<model>_configuration_rate
+ *   SSMM_CONTACT_GAPS(P, ...)                ssmm_<model>_contact_gaps
+ *   SSMM_FORWARD_DYNAMICS, SSMM_INVERSE_DYNAMICS, SSMM_MASS_MATRIX (P, ...)
+ * each called with the run-time parameters P first and then the generated
+ * function's own arguments (the wrapper puts P where the function takes it).
  *
  * State x = [q (NQ), v (NV), u (2 NC)].  Inputs held over the call: tau (NV-6),
  * fext (6 NB), gravity (3), ground (7); optional per-DOF damping c (NV):
@@ -33,6 +35,10 @@
  * finite, 2 penetration beyond max_penetration), [1] = index of the offending
  * state entry or contact point, [2] = its value, [3] = global step index
  * (ssmm_sim_run).
+ * params: the model's run-time parameters ([parameters] runtime; the generated
+ * functions' `params` input), passed through to every model call; NULL: the
+ * baked-in values (and ignored by a model without run-time parameters).  Every
+ * model macro takes it first: SSMM_STATE_DERIVATIVE(params, x, tau, ...).
  * fn_out (NB) and imu_out (3) receive the normal forces and IMU specific force
  * of the first right-hand side evaluation (at the state passed in).
  * stats (may be NULL) accumulates per step: [0] steps, [1 + b] steps with no
@@ -60,7 +66,7 @@ int ssmm_sim_sizes(int *out)
 
 static void rhs(const double *x, const double *tau, const double *fext, const double *gravity,
                 const double *ground, const double *damping, double *xdot, double *fn, double *imu,
-                double *lam)
+                double *lam, const double *P)
 {
     if (damping) {
         double t[SSMM_NTAU], f[SSMM_NFEXT];
@@ -68,9 +74,9 @@ static void rhs(const double *x, const double *tau, const double *fext, const do
         memcpy(f, fext, sizeof f);
         for (int i = 0; i < 6; ++i) f[i] -= damping[i] * v[i];
         for (int j = 0; j < SSMM_NTAU; ++j) t[j] = tau[j] - damping[6 + j] * v[6 + j];
-        SSMM_STATE_DERIVATIVE(x, t, f, gravity, ground, xdot, fn, imu, lam);
+        SSMM_STATE_DERIVATIVE(P, x, t, f, gravity, ground, xdot, fn, imu, lam);
     } else {
-        SSMM_STATE_DERIVATIVE(x, tau, fext, gravity, ground, xdot, fn, imu, lam);
+        SSMM_STATE_DERIVATIVE(P, x, tau, fext, gravity, ground, xdot, fn, imu, lam);
     }
 }
 
@@ -87,11 +93,11 @@ static void normalise_quaternion(double *q)
 }
 
 /* deepest penetration (vertical) of any contact point; its index in *which */
-double ssmm_sim_max_penetration(const double *x, const double *ground, int *which)
+double ssmm_sim_max_penetration(const double *x, const double *ground, int *which, const double *P)
 {
     double depth[SSMM_NC], vt[2 * SSMM_NC];       /* the ground geometry: generated (derive/contact.py) */
     double worst = -INFINITY;
-    SSMM_CONTACT_GAPS(x, x + SSMM_NQ, ground, depth, vt);
+    SSMM_CONTACT_GAPS(P, x, x + SSMM_NQ, ground, depth, vt);
     *which = -1;
     for (int k = 0; k < SSMM_NC; ++k) {
         double d = depth[k];
@@ -123,10 +129,11 @@ static int check_finite(const double *x, double *info)
 
 /* tangential velocities (t1, t2 components, 2 NC) of every contact point at (q, v),
  * in the ground frame at the point: the rate of u while sticking (generated) */
-static void tangential_velocities(const double *q, const double *v, const double *g, double *vt)
+static void tangential_velocities(const double *q, const double *v, const double *g, double *vt,
+                                  const double *P)
 {
     double depth[SSMM_NC];
-    SSMM_CONTACT_GAPS(q, v, g, depth, vt);
+    SSMM_CONTACT_GAPS(P, q, v, g, depth, vt);
 }
 
 /* method 0 (symplectic = 1): v first, then q and the sticking u with the new v
@@ -135,17 +142,17 @@ static void tangential_velocities(const double *q, const double *v, const double
  * method 2 (symplectic = 0): sticking u with the old v (one evaluation fewer). */
 static void euler_step(double *x, double dt, const double *tau, const double *fext,
                        const double *gravity, const double *ground, const double *damping,
-                       double *fn, double *imu, int symplectic)
+                       double *fn, double *imu, int symplectic, const double *P)
 {
     double xdot[SSMM_NX], lam[SSMM_NC], qdot[SSMM_NQ], vt[2 * SSMM_NC];
     double *q = x, *v = x + SSMM_NQ, *u = x + SSMM_NQ + SSMM_NV;
     const double *udot = xdot + SSMM_NQ + SSMM_NV;
-    rhs(x, tau, fext, gravity, ground, damping, xdot, fn, imu, lam);
+    rhs(x, tau, fext, gravity, ground, damping, xdot, fn, imu, lam, P);
     int sticking = 0;
     for (int k = 0; k < SSMM_NC; ++k) sticking |= !(lam[k] > 0);
     for (int i = 0; i < SSMM_NV; ++i) v[i] += dt * xdot[SSMM_NQ + i];
-    if (symplectic && sticking) tangential_velocities(q, v, ground, vt);   /* only when needed */
-    SSMM_CONFIGURATION_RATE(q, v, qdot);
+    if (symplectic && sticking) tangential_velocities(q, v, ground, vt, P);   /* only when needed */
+    SSMM_CONFIGURATION_RATE(P, q, v, qdot);
     for (int i = 0; i < SSMM_NQ; ++i) q[i] += dt * qdot[i];
     for (int k = 0; k < SSMM_NC; ++k) {
         if (lam[k] > 0) {
@@ -166,7 +173,7 @@ static void euler_step(double *x, double dt, const double *tau, const double *fe
 
 static void rk4_step(double *x, double dt, const double *tau, const double *fext,
                      const double *gravity, const double *ground, const double *damping,
-                     double *fn, double *imu)
+                     double *fn, double *imu, const double *P)
 {
     static const double a[4] = {0.0, 0.5, 0.5, 1.0}, b[4] = {1.0 / 6, 1.0 / 3, 1.0 / 3, 1.0 / 6};
     double xs[SSMM_NX], k[SSMM_NX], lam[SSMM_NC], acc[SSMM_NX], fns[SSMM_NB], imus[3];
@@ -183,7 +190,7 @@ static void rk4_step(double *x, double dt, const double *tau, const double *fext
                 xs[i + 1] = x[i + 1] + h * k[i + 1];
             }
         }
-        rhs(xs, tau, fext, gravity, ground, damping, k, s == 0 ? fn : fns, s == 0 ? imu : imus, lam);
+        rhs(xs, tau, fext, gravity, ground, damping, k, s == 0 ? fn : fns, s == 0 ? imu : imus, lam, P);
         for (int i = 0; i < SSMM_NQ + SSMM_NV; ++i) acc[i] += b[s] * dt * k[i];
         for (int i = SSMM_IZ; i < SSMM_NX; ++i) acc[i] += b[s] * dt * k[i];
         for (int p = 0; p < SSMM_NC; ++p) {
@@ -200,15 +207,15 @@ static void rk4_step(double *x, double dt, const double *tau, const double *fext
 int ssmm_sim_integrate(double *x, int nsteps, double dt, int method, const double *tau,
                        const double *fext, const double *gravity, const double *ground,
                        const double *damping, double max_penetration, double *fn_out,
-                       double *imu_out, double *stats, double *info)
+                       double *imu_out, double *stats, double *info, const double *params)
 {
     double fn[SSMM_NB], imu[3];
     info[0] = 0; info[1] = -1; info[2] = 0; info[3] = 0;
     for (int n = 0; n < nsteps; ++n) {
         if (method == 1)
-            rk4_step(x, dt, tau, fext, gravity, ground, damping, fn, imu);
+            rk4_step(x, dt, tau, fext, gravity, ground, damping, fn, imu, params);
         else
-            euler_step(x, dt, tau, fext, gravity, ground, damping, fn, imu, method == 0);
+            euler_step(x, dt, tau, fext, gravity, ground, damping, fn, imu, method == 0, params);
         if (n == 0) {
             memcpy(fn_out, fn, sizeof fn);
             memcpy(imu_out, imu, sizeof imu);
@@ -218,7 +225,7 @@ int ssmm_sim_integrate(double *x, int nsteps, double dt, int method, const doubl
     }
     if (max_penetration > 0 && nsteps > 0) {
         int which;
-        double d = ssmm_sim_max_penetration(x, ground, &which);
+        double d = ssmm_sim_max_penetration(x, ground, &which, params);
         if (!(d <= max_penetration)) {
             info[0] = 2; info[1] = which; info[2] = d;
             return nsteps - 1;
@@ -252,7 +259,8 @@ static double table(const double *tt, const double *ty, int off, int n, double t
 }
 
 int ssmm_sim_control(double t, const double *x, const double *gains, const int *tabs,
-                     const double *tt, const double *ty, const double *gravity, double *tau)
+                     const double *tt, const double *ty, const double *gravity, double *tau,
+                     const double *params)
 {
     const double *q = x, *v = x + SSMM_NQ;
     double g[SSMM_NV];
@@ -260,7 +268,7 @@ int ssmm_sim_control(double t, const double *x, const double *gains, const int *
     for (int j = 0; j < SSMM_NTAU; ++j) need_g |= gains[4 * j + 3] != 0;
     if (need_g) {
         double zv[SSMM_NV] = {0}, zf[SSMM_NFEXT] = {0};
-        SSMM_INVERSE_DYNAMICS(q, zv, zv, zf, gravity, g);
+        SSMM_INVERSE_DYNAMICS(params, q, zv, zv, zf, gravity, g);
     }
     for (int j = 0; j < SSMM_NTAU; ++j) {
         const double *k = gains + 4 * j;
@@ -288,7 +296,7 @@ int ssmm_sim_run(double *x, long k0, int nperiods, int steps_per_period, double 
                  const double *gains, const int *tabs, const double *tt, const double *ty,
                  const double *fext, const double *gravity, const double *ground,
                  const double *damping, double max_penetration, int log_every, double *log_out,
-                 int *nlog, double *stats, double *info)
+                 int *nlog, double *stats, double *info, const double *params)
 {
     const int row = 1 + SSMM_NQ + SSMM_NV + SSMM_NTAU + 3 + SSMM_NB;
     double tau[SSMM_NTAU], fn[SSMM_NB], imu[3];
@@ -298,7 +306,7 @@ int ssmm_sim_run(double *x, long k0, int nperiods, int steps_per_period, double 
         double t = (double)k * steps_per_period * dt;
         double *r = NULL;
         int done;
-        ssmm_sim_control(t, x, gains, tabs, tt, ty, gravity, tau);
+        ssmm_sim_control(t, x, gains, tabs, tt, ty, gravity, tau, params);
         if (log_every > 0 && k % log_every == 0) {
             r = log_out + (long)row * *nlog;
             r[0] = t;
@@ -306,7 +314,7 @@ int ssmm_sim_run(double *x, long k0, int nperiods, int steps_per_period, double 
             memcpy(r + 1 + SSMM_NQ + SSMM_NV, tau, sizeof tau);
         }
         done = ssmm_sim_integrate(x, steps_per_period, dt, method, tau, fext, gravity, ground,
-                                  damping, max_penetration, fn, imu, stats, info);
+                                  damping, max_penetration, fn, imu, stats, info, params);
         if (r) {
             memcpy(r + 1 + SSMM_NQ + SSMM_NV + SSMM_NTAU, imu, sizeof imu);
             memcpy(r + 1 + SSMM_NQ + SSMM_NV + SSMM_NTAU + 3, fn, sizeof fn);
@@ -321,39 +329,53 @@ int ssmm_sim_run(double *x, long k0, int nperiods, int steps_per_period, double 
 }
 
 /* joint-space inertia H(q) (NV x NV, row-major) */
-int ssmm_sim_mass_matrix(const double *q, double *H)
+int ssmm_sim_mass_matrix(const double *q, double *H, const double *params)
 {
-    SSMM_MASS_MATRIX(q, H);
+    SSMM_MASS_MATRIX(params, q, H);
     return 0;
 }
 
 /* one right-hand side evaluation (for solve_ivp and checks) */
 int ssmm_sim_rhs(const double *x, const double *tau, const double *fext, const double *gravity,
                  const double *ground, const double *damping, double *xdot, double *fn, double *imu,
-                 double *lam)
+                 double *lam, const double *params)
 {
-    rhs(x, tau, fext, gravity, ground, damping, xdot, fn, imu, lam);
+    rhs(x, tau, fext, gravity, ground, damping, xdot, fn, imu, lam, params);
     return 0;
 }
 
 /* n evaluations of state_derivative (which = 0) or forward_dynamics (1), cycling
  * through the m states xs (m x NX, row-major), called through volatile pointers
  * (so that nothing is inlined or hoisted out of the loop): for timing */
+static void call_sd(const double *P, const double *x, const double *tau, const double *fext,
+                    const double *gravity, const double *ground, double *xdot, double *fn, double *imu,
+                    double *lam)
+{
+    SSMM_STATE_DERIVATIVE(P, x, tau, fext, gravity, ground, xdot, fn, imu, lam);
+}
+
+static void call_fd(const double *P, const double *q, const double *v, const double *tau,
+                    const double *fext, const double *gravity, double *vdot)
+{
+    SSMM_FORWARD_DYNAMICS(P, q, v, tau, fext, gravity, vdot);
+}
+
 double ssmm_sim_time_rhs(const double *xs, int m, const double *tau, const double *fext,
-                         const double *gravity, const double *ground, int n, int which)
+                         const double *gravity, const double *ground, int n, int which,
+                         const double *params)
 {
     void (*volatile sd)(const double *, const double *, const double *, const double *, const double *,
-                        double *, double *, double *, double *) = SSMM_STATE_DERIVATIVE;
+                        const double *, double *, double *, double *, double *) = call_sd;
     void (*volatile fd)(const double *, const double *, const double *, const double *, const double *,
-                        double *) = SSMM_FORWARD_DYNAMICS;
+                        const double *, double *) = call_fd;
     double xdot[SSMM_NX], fn[SSMM_NB], imu[3], lam[SSMM_NC], vdot[SSMM_NV], acc = 0;
     for (int i = 0; i < n; ++i) {
         const double *x = xs + (long)(i % m) * SSMM_NX;
         if (which == 0) {
-            sd(x, tau, fext, gravity, ground, xdot, fn, imu, lam);
+            sd(params, x, tau, fext, gravity, ground, xdot, fn, imu, lam);
             acc += xdot[SSMM_NQ];
         } else {
-            fd(x, x + SSMM_NQ, tau, fext, gravity, vdot);
+            fd(params, x, x + SSMM_NQ, tau, fext, gravity, vdot);
             acc += vdot[0];
         }
     }

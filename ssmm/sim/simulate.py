@@ -37,7 +37,7 @@ from . import log as simlog
 from .errors import ScenarioError, SimulationDiverged
 from .integrate import DEFAULT_FLAGS, METHODS, CSim, Program, as_table
 from .models import load_tree  # noqa: F401  (also part of this module's interface)
-from .variants import variant
+from .variants import runtime_variant
 
 SETTLE_RATE = 350.0      # 1/s: settling damping c = SETTLE_RATE * diag(H(q0))
 
@@ -135,12 +135,15 @@ class Simulator:
 
     def __init__(self, generated: Path | str = GENERATED, name: str = "cat262c", model_path=None, *,
                  gravity=None, ground=FLAT, dt: float = 2.5e-4, method: str = "euler",
-                 control_period: float = 1e-3, max_penetration: float = 0.05, flags=DEFAULT_FLAGS):
+                 control_period: float = 1e-3, max_penetration: float = 0.05, flags=DEFAULT_FLAGS,
+                 params=None):
         from derive.model import DEFAULT_MODEL
         self.model, tree = load_tree(model_path if model_path is not None else DEFAULT_MODEL)
         self.tree = tree
         self.generated, self.name = Path(generated), name     # the generated code it runs
-        self.c = CSim(generated, name, flags)
+        # params: the values of the code's run-time parameters ([parameters] runtime), which
+        # the model file (model_path) holds too; None: the values baked into the code
+        self.c = CSim(generated, name, flags, params)
         self.nq, self.nv, self.nb, self.nc = self.c.nq, self.c.nv, self.c.nb, self.c.nc
         if self.model.nq != self.nq or self.model.nv != self.nv:
             raise ScenarioError(f"model file {self.model.path} does not match the generated code in {generated}")
@@ -422,9 +425,12 @@ def _stats(s: np.ndarray, nb: int, names) -> dict:
 
 
 # --- scenarios ----------------------------------------------------------------------------
-def simulator_for(scn, model_path=None, dt=None, progress_msg=None) -> Simulator:
+def simulator_for(scn, model_path=None, dt=None, progress_msg=None, runtime=()) -> Simulator:
+    """The simulator of a scenario: its model variant ([model] overrides), with the
+    parameters named in ``runtime`` read at run time (one compiled library for all their
+    values: sweeps; ssmm/sim/variants.py runtime_variant)."""
     try:
-        gen, name, mpath = variant(model_path, scn.model, progress=progress_msg)
+        gen, name, mpath, params = runtime_variant(model_path, scn.model, list(runtime), progress=progress_msg)
     except ScenarioError as exc:          # [model] overrides: name the scenario file
         where = str(getattr(scn, "path", "") or "")
         if where and str(exc).startswith("model"):
@@ -432,7 +438,8 @@ def simulator_for(scn, model_path=None, dt=None, progress_msg=None) -> Simulator
         raise
     return Simulator(gen, name, mpath, gravity=scn.gravity, ground=scn.ground,
                      dt=scn.dt if dt is None else dt, method=scn.method,
-                     control_period=scn.control_period, max_penetration=scn.max_penetration)
+                     control_period=scn.control_period, max_penetration=scn.max_penetration,
+                     params=params if runtime else None)
 
 
 ENGINES = ("ssmm", "mujoco")

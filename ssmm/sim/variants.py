@@ -39,6 +39,8 @@ def _toml_value(key: str, value) -> str:
         return repr(value)
     if isinstance(value, str):
         return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, list) and all(isinstance(x, str) for x in value):   # parameters.runtime
+        return "[" + ", ".join(_toml_value(key, x) for x in value) + "]"
     raise ScenarioError(f"model.{key}: expected a number, true/false or a string, got {value!r}")
 
 
@@ -79,7 +81,9 @@ def apply_overrides(text: str, overrides: dict) -> str:
             raise ScenarioError(f"model.{section}: expected a table of key = value")
         for key, value in values.items():
             where = f"model.{section}.{key}"
-            if section == "parameters":
+            if section == "parameters" and key == "runtime":
+                pass                          # the names are checked when the variant loads
+            elif section == "parameters":
                 if key not in doc.get("parameters", {}):
                     raise ScenarioError(f"{where}: no such parameter in the model file")
                 if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -140,35 +144,11 @@ def variant(model_path: Path | str | None = None, overrides: dict | None = None,
 
     from ..io import fresh, regenerate
     model_path = Path(model_path) if model_path is not None else DEFAULT_MODEL
-    if not model_path.is_file():
-        raise ScenarioError(f"--model: no such model file: {model_path}")
-    text = model_path.read_text(encoding="utf-8")
-    new = apply_overrides(text, overrides or {})
-    if new == text and model_path.resolve() == DEFAULT_MODEL.resolve():
+    src, changed = variant_source(model_path, overrides)
+    if not changed and model_path.resolve() == DEFAULT_MODEL.resolve():
         return GENERATED, load_tree(model_path)[0].name, model_path
     root = cache_dir() / "variants"
-    src_dir = root / "models"
-    src_dir.mkdir(parents=True, exist_ok=True)
-    src = src_dir / f"{model_path.stem}_{variant_key(new)}.toml"
-    if not src.is_file() or src.read_text(encoding="utf-8") != new:
-        fd, tmp = tempfile.mkstemp(prefix=f".{src.stem}.", suffix=".toml", dir=src_dir)
-        os.close(fd)
-        try:                      # validated before it enters the cache (no invalid file left there)
-            Path(tmp).write_text(new, encoding="utf-8")
-            load_model(tmp)
-        except ModelError as exc:
-            raise ScenarioError(f"model: the overridden model is invalid: "
-                                f"{str(exc).replace(tmp, f'{model_path} with the [model] overrides')}") from None
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-        from ..io import write_atomic
-        write_atomic(src, new)
-    try:
-        model = load_model(src)
-    except ModelError as exc:
-        raise ScenarioError(f"model: the overridden model is invalid: "
-                            f"{str(exc).replace(str(src), f'{model_path} with the [model] overrides')}") from None
+    model = load_tree(src)[0]
     digest = input_hash(model)
     out = root / f"{model.name}_{digest[:16]}"
     if fresh(out, model, digest):
@@ -195,3 +175,58 @@ def variant(model_path: Path | str | None = None, overrides: dict | None = None,
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
     return out, model.name, src
+
+
+def runtime_variant(model_path: Path | str | None, overrides: dict | None, names: list[str],
+                    progress=None) -> tuple[Path, str, Path, list[float]]:
+    """(generated folder, model name, model file, params) for the model file with overrides,
+    where the parameters ``names`` (and contact constants friction, damping, stiffness) are
+    run-time inputs: the code is the variant with ``[parameters] runtime = names`` and
+    those keys at the file's values (one rendering for every value of them: sweeps), the
+    model file holds every override (validated: simulator, plots), params their values."""
+    names = list(names)
+    if not names:
+        return (*variant(model_path, overrides, progress), [])
+    model_path = Path(model_path) if model_path is not None else DEFAULT_MODEL
+    code = {sec: {k: v for k, v in vals.items() if not (sec in ("parameters", "contact") and k in names)}
+            for sec, vals in (overrides or {}).items()}
+    code.setdefault("parameters", {})["runtime"] = names
+    gen, name, _ = variant(model_path, code, progress)
+    src, _ = variant_source(model_path, overrides)
+    model = load_tree(src)[0]
+    return gen, name, src, [model.value_of(n) for n in names]
+
+
+def variant_source(model_path: Path, overrides: dict | None) -> tuple[Path, bool]:
+    """(model file, changed): the model file with overrides applied, validated and written
+    into the cache (the file itself when nothing changes)."""
+    if not model_path.is_file():
+        raise ScenarioError(f"--model: no such model file: {model_path}")
+    text = model_path.read_text(encoding="utf-8")
+    new = apply_overrides(text, overrides or {})
+    if new == text:
+        return model_path, False
+    root = cache_dir() / "variants"
+    src_dir = root / "models"
+    src_dir.mkdir(parents=True, exist_ok=True)
+    src = src_dir / f"{model_path.stem}_{variant_key(new)}.toml"
+    if not src.is_file() or src.read_text(encoding="utf-8") != new:
+        fd, tmp = tempfile.mkstemp(prefix=f".{src.stem}.", suffix=".toml", dir=src_dir)
+        os.close(fd)
+        try:                      # validated before it enters the cache (no invalid file left there)
+            Path(tmp).write_text(new, encoding="utf-8")
+            load_model(tmp)
+        except ModelError as exc:
+            raise ScenarioError(f"model: the overridden model is invalid: "
+                                f"{str(exc).replace(tmp, f'{model_path} with the [model] overrides')}") from None
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+        from ..io import write_atomic
+        write_atomic(src, new)
+    try:
+        load_tree(src)
+    except ModelError as exc:
+        raise ScenarioError(f"model: the overridden model is invalid: "
+                            f"{str(exc).replace(str(src), f'{model_path} with the [model] overrides')}") from None
+    return src, True
