@@ -4,7 +4,7 @@ Pinocchio's C++ computeABADerivatives (with external forces) and against central
 finite differences of the emitted forward dynamics, on the same 1000 random states,
 in one run; ns per call (thread CPU time, best repeat) and ratios.
 
-Drivers: bench/c/bench_fdd.c (emitted; mode fd: 2 x 63 forward-dynamics calls per
+Drivers: bench/c/bench_fdd.c (emitted, at -O2 and at Pinocchio's -O3 -march=native; mode fd: 2 x 63 forward-dynamics calls per
 call, q perturbed by q ⊕ δ), bench/c/bench_casadi_deriv.c (CasADi's AD of the generated
 forward_dynamics Function, ca.jacobian, its CodeGenerator, -O2), bench/c/bench_pin_deriv.cpp (Pinocchio, g++ -O3
 -march=native -DNDEBUG, model from our URDF as in bench/run_all.py).  Every driver
@@ -90,13 +90,23 @@ def main(argv=None) -> int:
     np.ascontiguousarray(np.hstack([q, v, tau, fext, g])).astype("<f8").tofile(ours_in)
     gen = ROOT / "generated" / "c"
     src = ra.CSRC / "bench_fdd.c"
-    tail = ["-std=c99", "-O2", f"-I{ra.CSRC}", f"-I{gen}", str(src), str(gen / "ssmm_cat262c.c"), ["-lm"]]
-    exe, _ = ra.build("bench_fdd", tail, "cc", [src, ra.CSRC / "bench_common.h", gen / "ssmm_cat262c.c"])
+    native = [f for f in ra.PIN_FLAGS if f.startswith(("-O", "-march"))]   # Pinocchio's optimisation flags
+
+    def ours(flags, tag):
+        tail = ["-std=c99", *flags, f"-I{ra.CSRC}", f"-I{gen}", str(src), str(gen / "ssmm_cat262c.c"), ["-lm"]]
+        return ra.build(f"bench_fdd{tag}", tail, "cc", [src, ra.CSRC / "bench_common.h", gen / "ssmm_cat262c.c"])[0]
+    exe = ours(["-O2"], "")
     ns_ours, J = run(exe, ours_in, ra.BUILD / "out_fdd.f64", a.seconds, a.repeats)
+    exe_n = ours(native, "_native")
+    ns_native, Jn = run(exe_n, ours_in, ra.BUILD / "out_fdd_native.f64", a.seconds, a.repeats)
+    if float(np.max(np.abs(Jn - J))) > 1e-9 * float(np.max(np.abs(J))):
+        raise SystemExit("the emitted derivatives differ between -O2 and " + " ".join(native))
     ns_fd, Jfd = run(exe, ours_in, ra.BUILD / "out_fdd_fd.f64", a.seconds, a.repeats, ("fd",))
     err_fd = float(np.max(np.linalg.norm(Jfd - J, axis=(1, 2)) / np.linalg.norm(J, axis=(1, 2))))
     rows = [("emitted C forward_dynamics_derivatives (-O2)", ns_ours, ""),
+            (f"emitted C forward_dynamics_derivatives ({' '.join(native)})", ns_native, "Pinocchio's flags"),
             ("central differences of emitted forward_dynamics (-O2)", ns_fd, f"max rel. diff {err_fd:.1e}")]
+    ns_pin = None
     try:
         ns_ca, Jca = casadi_stage(ours_in, a)
         Jca = Jca.transpose(0, 2, 1)                      # CasADi's column-major
@@ -127,13 +137,16 @@ def main(argv=None) -> int:
         err = float(np.max(np.linalg.norm(Jp - J, axis=(1, 2)) / np.linalg.norm(J, axis=(1, 2))))
         if err > 1e-9:
             raise RuntimeError(f"Pinocchio and the emitted derivatives differ: {err:.1e}")
-        rows.append(("Pinocchio C++ computeABADerivatives (-O3 -march=native)", ns_pin, f"max rel. diff {err:.1e}"))
+        rows.append((f"Pinocchio C++ computeABADerivatives ({' '.join(native)})", ns_pin, f"max rel. diff {err:.1e}"))
     except (ra.Skip, RuntimeError) as exc:
         print(f"Pinocchio stage skipped: {exc}")
     print(f"ABA derivatives (∂vdot/∂q, ∂v, ∂tau, ∂fext), CAT 262C, 1000 states, thread CPU time, best of {a.repeats}")
     print(f"{'':58s} {'ns/call':>10s} {'x emitted':>10s}")
     for name, ns, note in rows:
         print(f"{name:58s} {ns:10.0f} {ns / ns_ours:10.2f}  {note}")
+    if ns_pin is not None:
+        print(f"Pinocchio / emitted with the same flags ({' '.join(native)}): {ns_pin / ns_native:.2f}x "
+              f"(target >= 5x); at -O2 for ours: {ns_pin / ns_ours:.2f}x")
     return 0
 
 
