@@ -159,6 +159,11 @@ def test_apply_overrides():
         apply_overrides(text, {"contact": {"spin": 1}})
     with pytest.raises(ScenarioError, match="model.parameters.m1: expected a number"):
         apply_overrides(text, {"parameters": {"m1": "heavy"}})
+    # an override with the file's own value (damping 1.0e7 written 10000000.0, payload 0 for
+    # 0.0, the default rim) changes nothing: the built-in code, no new variant to render
+    assert apply_overrides(text, {"contact": {"damping": 10000000.0, "wheel_contact": "rim"},
+                                  "parameters": {"payload": 0}}) == text
+    assert apply_overrides(text, {"contact": {"damping": 1e3}}) != text
 
 
 def test_variant_is_cached_and_atomic(tmp_path, monkeypatch):

@@ -63,6 +63,16 @@ def _section_span(lines: list[str], section: str) -> tuple[int, int]:
     return start, len(lines)
 
 
+def _same(current, value) -> bool:
+    """An override that changes nothing: the same value of the same kind (a number for a
+    number, true/false for true/false, the same string)."""
+    if isinstance(current, bool) or isinstance(value, bool):
+        return type(current) is type(value) and current == value
+    if isinstance(current, (int, float)) and isinstance(value, (int, float)):
+        return float(current) == float(value)
+    return current is not None and type(current) is type(value) and current == value
+
+
 def apply_overrides(text: str, overrides: dict) -> str:
     """The model file text with the given keys of [parameters] / [contact] replaced."""
     if not overrides:
@@ -90,6 +100,8 @@ def apply_overrides(text: str, overrides: dict) -> str:
                     raise ScenarioError(f"{where}: expected a number, got {value!r}")
             elif key not in CONTACT_KEYS:
                 raise ScenarioError(f"{where}: unknown key (allowed: {', '.join(sorted(CONTACT_KEYS))})")
+            if _same(doc.get(section, {}).get(key), value):
+                continue                      # the file's value already (1e7 = 1.0e7): no new variant
             start, end = _section_span(lines, section)
             new = f"{key} = {_toml_value(where, value)}"
             for i in range(start + 1, end):
