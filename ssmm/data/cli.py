@@ -53,14 +53,15 @@ def cmd_residual(args) -> int:
     from .residual import residual_report
     model = load_model(args.model)
     opts = _options(args)
-    log = read_log(args.log, topic_map=args.map)
+    log = read_log(args.log, topic_map=args.map, window=opts.window)
     for n in log.notices:
         print(f"note: {n}", file=sys.stderr)
     rep = residual_report(log, model, opts)
     if args.json:
         print(json.dumps(rep, indent=2, sort_keys=True, default=float))
         return 0
-    print(f"residual of {model.name} ({args.model}) against {args.log}: {rep['samples']} samples, "
+    parts = f" in {len(rep['stretches'])} stretches between gaps" if len(rep["stretches"]) > 1 else ""
+    print(f"residual of {model.name} ({args.model}) against {args.log}: {rep['samples']} samples{parts}, "
           f"{rep['duration']:.1f} s")
     print(f"{'channel':15s} {'unit':6s} {'n':>6s} {'RMS':>10s} {'bias':>10s} {'norm. RMS':>9s} "
           f"{'white p':>8s}  most correlated with")
@@ -98,7 +99,7 @@ def cmd_identify(args) -> int:
     st = _settings(args)
     model_path = Path(args.model)
     model = load_model(model_path)
-    log = read_log(args.log, topic_map=args.map)
+    log = read_log(args.log, topic_map=args.map, window=st.residual.window)
     for n in log.notices:
         print(f"note: {n}", file=sys.stderr)
     res = identify(log, model, st)

@@ -363,7 +363,9 @@ def _block_sum(out, b, x):
 
 
 def _train_test(sig, st: Settings):
-    t = sig.t
+    """(train, test, holdout): the held-out window is the last `holdout` seconds recorded (gaps
+    closed, Signals.t_recorded); filter edges (not valid) are in neither."""
+    t = sig.t_recorded
     hold = st.holdout_for(t[-1] - t[0])
     test = t > t[-1] - hold
     return ~test & sig.valid, test & sig.valid, hold
@@ -387,6 +389,7 @@ def identify(log: Log, model: Model, st: Settings | None = None) -> dict:
     result = _decide(D, sig, model, st, hold, floor_with)
     if st.bias_checks and result["_S"]:
         _window_checks(log, model, st, result)
+    result["notices"] = list(log.left_out)       # the samples left out: gaps, spikes (logs.py)
     return result
 
 
@@ -1019,7 +1022,8 @@ def separating_manoeuvre(a: str, b: str) -> str:
 
 
 def public(result: dict) -> dict:
-    """The machine-readable decision (``ssmm identify --json``)."""
+    """The machine-readable decision (``ssmm identify --json``); ``notices`` (the log's notice
+    lines of samples left out: gaps, isolated spikes) only when there are any."""
     def effect(e):
         out = {"id": e["id"], "parameters": e["parameters"], "uncertainty": e["uncertainty"]}
         for k in ("systematic", "detection_limit", "halves", "window_halved", "window_doubled"):
@@ -1033,4 +1037,4 @@ def public(result: dict) -> dict:
             "detection_limits": {e: row["detection_limit"] for e, row in result["candidates"].items()
                                  if "detection_limit" in row},
             "rmse_before": result["rmse_before"], "rmse_after": result["rmse_after"],
-            "left_out": result["left_out"]}
+            "left_out": result["left_out"], **({"notices": result["notices"]} if result.get("notices") else {})}

@@ -16,6 +16,12 @@ none); extra columns are ignored with a notice.  An optional JSON sidecar
 
 Every problem raises ``LogError`` with a one-line message naming the file and
 the column or line (the CLI turns it into exit status 2).
+
+Gaps and spikes are not errors: they are reported, one notice line each, and left
+out of every fit rather than interpolated (``split_stretches``, ``find_spikes``).  The
+log keeps every stretch between gaps (and between isolated spikes) long enough for the
+residual's smoothing; the residual processes each stretch on its own
+(ssmm/data/residual.py) and concatenates the rows.
 """
 from __future__ import annotations
 
@@ -45,6 +51,14 @@ COLUMN_LIMITS = [(("x", "y", "z"), 1e6, "m"), (("wx", "wy", "wz"), 1e3, "rad/s")
                  (("acc_x", "acc_y", "acc_z"), 1e4, "m/s^2"), (("t",), 1e9, "s")]
 # a sample interval this many times the median (and above GAP_MIN s) is a gap in the recording
 GAP_FACTOR, GAP_MIN = 10.0, 0.1
+# the residual's Savitzky-Golay window [s] and order (ssmm/data/residual.py Options): a stretch
+# between gaps is used when it holds STRETCH_WINDOWS windows (what prepare needs of a log)
+SMOOTH_WINDOW, SMOOTH_ORDER, STRETCH_WINDOWS = 0.41, 3, 3
+# isolated spikes (find_spikes): SPIKE_K neighbours each side; a deviation over SPIKE_Z robust sigma;
+# vetoed when MOVING_MIN other stream(s) deviate by MOVING_Z of their own scale within one
+# sample (a wheel slipping, an impact, the controller reacting: the machine moved, not a sensor),
+# or when the column itself deviates so much again within SPIKE_ALONE s (a train of impacts)
+SPIKE_K, SPIKE_Z, MOVING_Z, MOVING_MIN, SPIKE_ALONE = 5, 15.0, 8.0, 1, 0.25
 QUAT_TOL = 1e-3
 # sidecar keys we understand; others are kept and noted
 META_KEYS = {"payload", "surface", "ground", "notes", "noise", "source", "model", "scenario",
@@ -65,25 +79,37 @@ class Log:
     meta: dict = field(default_factory=dict)
     notices: list = field(default_factory=list)
     extra: dict = field(default_factory=dict)   # known extra columns (fn_*), name -> (N,)
+    breaks: tuple = ()            # sample indices where a new stretch begins (after a gap or a left-out spike)
+    left_out: list = field(default_factory=list)   # the notices of samples left out (gaps, spikes; also in notices)
 
     @property
     def n(self) -> int:
         return len(self.t)
 
     @property
+    def stretches(self) -> list[tuple[int, int]]:
+        """[(lo, hi)] sample ranges recorded without a gap (one for a log without gaps)."""
+        b = [0, *self.breaks, self.n]
+        return list(zip(b[:-1], b[1:]))
+
+    @property
     def duration(self) -> float:
-        return float(self.t[-1] - self.t[0])
+        """Recorded time: the stretches' spans summed (a gap is no data)."""
+        return float(sum(self.t[hi - 1] - self.t[lo] for lo, hi in self.stretches))
 
     @property
     def dt(self) -> float:
-        """Median sample interval."""
-        return float(np.median(np.diff(self.t)))
+        """Median sample interval within the stretches."""
+        return float(np.median(np.concatenate([np.diff(self.t[lo:hi]) for lo, hi in self.stretches])))
 
     def slice(self, mask_or_slice) -> "Log":
+        """The samples selected (a slice or a mask); a stretch boundary stays one."""
         s = mask_or_slice
+        sid = np.repeat(np.arange(len(self.stretches)), np.diff([0, *self.breaks, self.n]))[s]
         return Log(self.path, self.t[s], self.q[s], self.v[s], self.tau[s],
                    None if self.acc is None else self.acc[s], dict(self.meta), list(self.notices),
-                   {k: x[s] for k, x in self.extra.items()})
+                   {k: x[s] for k, x in self.extra.items()}, tuple(int(i) for i in np.flatnonzero(np.diff(sid)) + 1),
+                   list(self.left_out))
 
 
 def _fail(path, msg):
@@ -125,16 +151,19 @@ def read_meta(path: Path) -> dict:
     return meta
 
 
-def read_log(path, min_samples: int = MIN_SAMPLES, topic_map=None, raw: dict | None = None) -> Log:
+def read_log(path, min_samples: int = MIN_SAMPLES, topic_map=None, raw: dict | None = None,
+             window: float = SMOOTH_WINDOW) -> Log:
     """Read and validate a measured log; raise LogError on the first problem.  A ROS 2 bag
     (or any log given with a `topic_map`) is imported in memory first (ssmm/bag/source.py).
-    `raw`, when given, receives every column as written (name -> values, all rows)."""
+    `raw`, when given, receives every column as written (name -> values, all rows).
+    `window`: the residual's smoothing window [s], which sets how long a stretch between
+    gaps must be to be used (``samples_needed``)."""
     from ..bag.read import is_bag
     path = Path(path)
     if topic_map is not None or is_bag(path):
         from ..bag.source import bag_log_text
         text, meta, summary = bag_log_text(path, topic_map)
-        log = parse_log(path, text, min_samples, meta or read_meta(path), raw)
+        log = parse_log(path, text, min_samples, meta or read_meta(path), raw, window)
         log.notices[:0] = summary
         return log
     if not path.is_file():
@@ -145,11 +174,13 @@ def read_log(path, min_samples: int = MIN_SAMPLES, topic_map=None, raw: dict | N
         _fail(path, f"cannot read: {exc.strerror or exc.__class__.__name__}")
     except UnicodeDecodeError as exc:
         _fail(path, f"cannot read: not UTF-8 text (byte {exc.start})")
-    return parse_log(path, text, min_samples, read_meta(path), raw)
+    return parse_log(path, text, min_samples, read_meta(path), raw, window)
 
 
-def parse_log(path: Path, text: str, min_samples: int, meta: dict, raw: dict | None = None) -> Log:
-    """Validate the CSV text of a log read from `path` (named in every message)."""
+def parse_log(path: Path, text: str, min_samples: int, meta: dict, raw: dict | None = None,
+              window: float = SMOOTH_WINDOW) -> Log:
+    """Validate the CSV text of a log read from `path` (named in every message); gaps and
+    isolated spikes are reported and left out (``_usable_rows``)."""
     lines = text.splitlines()
     if not lines or not lines[0].strip():
         _fail(path, "empty file (expected a header row)")
@@ -210,17 +241,14 @@ def parse_log(path: Path, text: str, min_samples: int, meta: dict, raw: dict | N
     if (dt <= 0).any():
         k = int(np.argmax(dt <= 0)) + 1
         _fail(path, f"line {k + 2}, column 't': time {float(t[k])!r} does not increase (previous {float(t[k - 1])!r})")
-    keep = _without_gaps(path, t, dt, min_samples, notices)
-    if keep is not None:
-        cols = {c: x[keep] for c, x in cols.items()}
-        t = cols["t"]
-    quat = np.stack([cols[c] for c in ("qw", "qx", "qy", "qz")], axis=1)
-    norm = np.linalg.norm(quat, axis=1)
-    bad = np.abs(norm - 1) > QUAT_TOL
-    if bad.any():
-        k = int(np.argmax(bad))
-        _fail(path, f"line {k + 2}, columns 'qw'..'qz': quaternion norm {norm[k]:.6g} is not 1 "
-                    f"(tolerance {QUAT_TOL:g})")
+    left_out = []
+    used, need = _gap_free(path, cols["t"], dt, min_samples, window, left_out)
+    _check_quaternions(path, cols, used)
+    rows, breaks = _without_spikes(path, cols, used, need, min_samples, left_out)
+    notices += left_out
+    cols = {c: x[rows] for c, x in cols.items()}
+    t = cols["t"]
+    norm = np.linalg.norm(np.stack([cols[c] for c in ("qw", "qx", "qy", "qz")], axis=1), axis=1)
     q = np.stack([cols[c] for c in STATE_COLUMNS[1:8] + STATE_COLUMNS[14:19]], axis=1)
     q[:, 3:7] /= norm[:, None]
     v = np.stack([cols[c] for c in STATE_COLUMNS[8:14] + STATE_COLUMNS[19:24]], axis=1)
@@ -230,28 +258,207 @@ def parse_log(path: Path, text: str, min_samples: int, meta: dict, raw: dict | N
     if odd:
         notices.append(f"{path.name}: sidecar keys not used: {', '.join(odd)}")
     extra = {c: cols[c] for c in KNOWN_EXTRA if c in seen}
-    return Log(path, t.copy(), q, v, tau, acc, meta, notices, extra)
+    return Log(path, t.copy(), q, v, tau, acc, meta, notices, extra, breaks, left_out)
 
 
-def _without_gaps(path, t, dt, min_samples, notices):
-    """None when the log has no gap; else the slice of its longest gap-free stretch (the
-    rest is left out of every fit rather than interpolated across the gap), with a notice."""
+def smoothing_samples(dt: float, window: float = SMOOTH_WINDOW, polyorder: int = SMOOTH_ORDER) -> int:
+    """The Savitzky-Golay window in samples (odd, at least polyorder + 2) of the residual's
+    smoothing and differentiation (ssmm/data/residual.py)."""
+    w = int(round(window / dt)) | 1
+    return max(w, polyorder + 2 + ((polyorder + 2) % 2 == 0))
+
+
+def samples_needed(dt: float, window: float = SMOOTH_WINDOW, polyorder: int = SMOOTH_ORDER) -> int:
+    """Samples a stretch must hold to be smoothed on its own: STRETCH_WINDOWS windows (the
+    filter's edges, half a window each side, are cut; most of the stretch stays)."""
+    return STRETCH_WINDOWS * smoothing_samples(dt, window, polyorder)
+
+
+def split_stretches(t, dt) -> tuple[list[tuple[int, int]], np.ndarray]:
+    """([(lo, hi)] row ranges without a gap, the rows k after which a gap follows).  A gap: an
+    interval over GAP_FACTOR median intervals and over GAP_MIN s."""
     med = float(np.median(dt))
     gaps = np.flatnonzero((dt > GAP_FACTOR * med) & (dt > GAP_MIN))
-    if gaps.size == 0:
-        return None
-    bounds = np.concatenate([[0], gaps + 1, [len(t)]])
-    k = int(np.argmax(np.diff(bounds)))
-    lo, hi = int(bounds[k]), int(bounds[k + 1])
-    first = int(gaps[0])
-    notices.append(f"{path.name}: {gaps.size} gap(s) in the recording (the first {float(dt[first]):.3g} s "
-                   f"after line {first + 2}, t = {float(t[first]):.6g} s; median interval {med:.3g} s): "
-                   f"using lines {lo + 2}..{hi + 1} (t = {float(t[lo]):.6g} .. {float(t[hi - 1]):.6g} s), "
-                   "the longest stretch without a gap; the rest is left out, not interpolated")
-    if hi - lo < min_samples:
-        _fail(path, f"column 't': no stretch between gaps has {min_samples} samples "
-                    f"(longest: {hi - lo}, lines {lo + 2}..{hi + 1})")
-    return slice(lo, hi)
+    bounds = [0, *(int(k) + 1 for k in gaps), len(t)]
+    return list(zip(bounds[:-1], bounds[1:])), gaps
+
+
+def _neighbour_line(t, x, k: int, idx=None):
+    """The least-squares line through the 2k neighbours of interior samples i (k..n-k-1, or
+    those of `idx`, positions into that range), i itself left out: (its value at t_i, the RMS
+    of the neighbours about it with 2k - 2 degrees of freedom: the local roughness).  On a
+    uniform grid the value is the neighbours' mean (symmetric positions), a linear filter; the
+    roughness is computed where asked only (it costs a window per sample)."""
+    from numpy.lib.stride_tricks import sliding_window_view
+    n = len(x)
+    if idx is None and np.ptp(np.diff(t)) <= 1e-3 * float(np.median(np.diff(t))):
+        kern = np.r_[np.ones(k), 0.0, np.ones(k)] / (2 * k)
+        return np.correlate(x, kern, mode="valid"), None
+    nb = np.r_[0:k, k + 1:2 * k + 1]
+    idx = np.arange(n - 2 * k) if idx is None else np.asarray(idx)
+    X = sliding_window_view(x, 2 * k + 1)[idx]
+    T = sliding_window_view(t - t[0], 2 * k + 1)[idx]
+    xn, tn = X[:, nb], T[:, nb]
+    xm, tm = xn.mean(axis=1, keepdims=True), tn.mean(axis=1, keepdims=True)
+    dtn = tn - tm
+    slope = np.sum(dtn * (xn - xm), axis=1, keepdims=True) / np.sum(dtn * dtn, axis=1, keepdims=True)
+    r = np.sqrt(np.sum((xn - xm - slope * dtn) ** 2, axis=1) / (2 * k - 2))
+    return (xm + slope * (T[:, [k]] - tm))[:, 0], r
+
+
+def find_spikes(t, cols: dict, stretches, k: int = SPIKE_K) -> list[tuple[int, str, float, float]]:
+    """Isolated spikes: [(row, column, value, value its neighbours give)], by row.
+
+    A Hampel-type test, column by column, within each stretch (never across a gap): the
+    deviation e of a sample from the least-squares line through its 2k neighbours (a line, not
+    a running median: on a monotone stretch -- a wheel angle -- the median is the sample itself
+    and the deviations' scale collapses to zero), against the robust scale
+    s = max(r, 1.4826 MAD(e) / sqrt(1 + 1/(2k))): r the neighbours' own roughness about their
+    line (a burst, a step or ringing makes it large), the MAD over the stretch the column's
+    noise (never below the CSV's 9-digit resolution).  A spike is |e| > SPIKE_Z s.  A physical
+    transient (a wheel slipping, an impact, the controller answering it) moves several streams
+    at once, a sensor fault one: a candidate is dropped when MOVING_MIN other columns deviate by
+    more than MOVING_Z of their own MAD scale within one sample; and it must be alone in its
+    column: no other sample within SPIKE_ALONE s (beyond the k its own deviation reaches)
+    deviates by MOVING_Z (a train of contact impacts in an IMU is the machine's own).  Steps
+    are no spikes (the neighbours do not lie on a line).  Only isolated spikes are found (two
+    faulty samples within k of each other hide each other); the first and last k samples of a
+    stretch are not tested."""
+    out = []
+    for lo, hi in stretches:
+        if hi - lo < 2 * k + 3:
+            continue
+        tt = t[lo:hi]
+        alone = max(int(round(SPIKE_ALONE / float(np.median(np.diff(tt))))), k + 1)
+        dev, scale, fits = {}, {}, {}
+        for c, x in cols.items():
+            fit, _ = _neighbour_line(tt, x[lo:hi], k)
+            e = x[lo + k:hi - k] - fit
+            sc = 1.4826 * float(np.median(np.abs(e - np.median(e)))) / math.sqrt(1 + 1 / (2 * k))
+            dev[c], fits[c] = np.abs(e), fit
+            scale[c] = max(sc, 1e-9 * (1.0 + float(np.median(np.abs(x[lo:hi])))))
+        moving = {}
+        for c in cols:
+            g = dev[c] / scale[c]
+            moving[c] = np.maximum(g, np.maximum(np.r_[0.0, g[:-1]], np.r_[g[1:], 0.0])) > MOVING_Z
+        busy = np.sum(list(moving.values()), axis=0)
+        for c, x in cols.items():
+            cand = np.flatnonzero((dev[c] > SPIKE_Z * scale[c]) & (busy - moving[c] < MOVING_MIN))
+            if not cand.size:
+                continue
+            _, r = _neighbour_line(tt, x[lo:hi], k, cand)
+            g = dev[c] / scale[c]
+            for i in cand[dev[c][cand] > SPIKE_Z * np.maximum(r, scale[c])]:
+                if not _alone(g, int(i), k, alone):
+                    continue
+                row = lo + k + int(i)
+                out.append((row, c, float(x[row]), float(fits[c][i])))
+    return sorted(out)
+
+
+def _alone(g, i: int, k: int, w: int) -> bool:
+    """No deviation over MOVING_Z (scale units g) within w samples of i, beyond the k each side
+    that i's own deviation reaches as a neighbour."""
+    near = np.r_[g[max(i - w, 0):max(i - k, 0)], g[i + k + 1:i + w + 1]]
+    return not (near > MOVING_Z).any()
+
+
+def _gap_free(path, t, dt, min_samples, window, notices):
+    """(stretches used, samples a stretch needs): every stretch between gaps that holds
+    ``samples_needed``; shorter ones are left out and named in the gap notice (one line).
+    Nothing is interpolated: the residual smooths each stretch on its own."""
+    med = float(np.median(dt))
+    need = max(min_samples, samples_needed(med, window))
+    stretches, gaps = split_stretches(t, dt)
+    used, short = _long_enough(path, stretches, need, min_samples)
+    if gaps.size:
+        notices.append(_gap_notice(path, t, dt, gaps, used, short, need, med))
+    return used, need
+
+
+def _check_quaternions(path, cols, stretches):
+    """Every used row's quaternion has unit norm (QUAT_TOL): a format error, not a spike."""
+    rows = np.concatenate([np.arange(lo, hi) for lo, hi in stretches])
+    norm = np.linalg.norm(np.stack([cols[c][rows] for c in ("qw", "qx", "qy", "qz")], axis=1), axis=1)
+    bad = np.abs(norm - 1) > QUAT_TOL
+    if bad.any():
+        k = int(np.argmax(bad))
+        _fail(path, f"line {int(rows[k]) + 2}, columns 'qw'..'qz': quaternion norm {norm[k]:.6g} is not 1 "
+                    f"(tolerance {QUAT_TOL:g})")
+
+
+def _without_spikes(path, cols, stretches, need, min_samples, notices):
+    """(rows used, breaks): the stretches cut at their isolated spikes (``find_spikes``; the
+    spike's row left out, like a gap), the pieces shorter than `need` left out too; one
+    notice line naming them."""
+    spikes = find_spikes(cols["t"], {c: cols[c] for c in STATE_COLUMNS[1:] + IMU_COLUMNS if c in cols}, stretches)
+    if spikes:
+        stretches, short = _long_enough(path, _cut(stretches, [r for r, *_ in spikes]), need, min_samples)
+        notices.append(_spike_notice(path, spikes, short, need))
+    rows = np.concatenate([np.arange(lo, hi) for lo, hi in stretches])
+    breaks = tuple(int(b) for b in np.cumsum([hi - lo for lo, hi in stretches])[:-1])
+    return rows, breaks
+
+
+def _cut(stretches, rows):
+    """The stretches with the given rows taken out (each such row ends one and starts the next)."""
+    out = []
+    rows = sorted(set(rows))
+    for lo, hi in stretches:
+        a = lo
+        for r in rows:
+            if lo <= r < hi:
+                out.append((a, r))
+                a = r + 1
+        out.append((a, hi))
+    return [(a, b) for a, b in out if b > a]
+
+
+def _long_enough(path, stretches, need, min_samples):
+    """(used, short): the stretches with at least `need` samples, the rest.  When none has,
+    the longest is used alone if it has min_samples (the residual then names the window it
+    lacks); else the log is refused."""
+    used = [s for s in stretches if s[1] - s[0] >= need]
+    if not used:
+        lo, hi = max(stretches, key=lambda s: s[1] - s[0])
+        if hi - lo < min_samples:
+            _fail(path, f"column 't': no stretch between gaps has {min_samples} samples "
+                        f"(longest: {hi - lo}, lines {lo + 2}..{hi + 1})")
+        used = [(lo, hi)]
+    return used, [s for s in stretches if s not in used]
+
+
+def _lines(ranges, most: int = 4) -> str:
+    """'lines 2..101, 103..300' (the first `most`, then how many more)."""
+    txt = ", ".join(f"{lo + 2}..{hi + 1}" for lo, hi in ranges[:most])
+    more = f" and {len(ranges) - most} more" if len(ranges) > most else ""
+    return f"line{'s' if len(ranges) > 1 or ranges[0][1] - ranges[0][0] > 1 else ''} {txt}{more}"
+
+
+def _gap_notice(path, t, dt, gaps, used, short, need, med) -> str:
+    where = ", ".join(f"{float(dt[k]):.3g} s after line {k + 2} (t = {float(t[k]):.6g} s)" for k in gaps[:3])
+    where += f" and {gaps.size - 3} more" if gaps.size > 3 else ""
+    n_used = sum(hi - lo for lo, hi in used)
+    out = (f"{path.name}: {gaps.size} gap(s) in the recording (median interval {med:.3g} s): {where}; "
+           f"using {len(used)} stretch(es) without a gap, {_lines(used)} ({n_used} of {len(t)} samples), "
+           "each smoothed and differentiated on its own, not interpolated across a gap")
+    if short:
+        out += f"; left out, shorter than {need} samples: {_lines(short)}"
+    return out
+
+
+def _spike_notice(path, spikes, short, need) -> str:
+    per = {}
+    for _, c, _, _ in spikes:
+        per[c] = per.get(c, 0) + 1
+    row, c, x, fit = spikes[0]
+    out = (f"{path.name}: {len(spikes)} isolated spike(s) (over {SPIKE_Z:g} robust sigma off the line through "
+           f"{2 * SPIKE_K} neighbours, no other stream moving) in " + ", ".join(f"{k} ({n})" for k, n in per.items())
+           + f"; the first at line {row + 2}, column {c!r} = {x:.6g} (its neighbours give {fit:.6g}); "
+           "left out of the fit like gaps (the stretch is cut there, not interpolated)")
+    if short:
+        out += f"; left out with them, shorter than {need} samples: {_lines(short)}"
+    return out
 
 
 def _locate_parse_error(path, body, header):
@@ -269,7 +476,8 @@ def _locate_parse_error(path, body, header):
 
 
 def check_duration(log: Log, holdout: float, min_fit: float):
-    """The log must hold the held-out window plus enough data to fit on."""
+    """The log must hold the held-out window plus enough data to fit on (recorded time:
+    gaps do not count)."""
     if log.duration < holdout + min_fit:
         raise LogError(f"{log.path}: column 't': the log spans {log.duration:.3g} s, shorter than the "
                        f"held-out window ({holdout:.3g} s) plus {min_fit:.3g} s to fit on (see --holdout)")

@@ -7,7 +7,11 @@ driving is chaotic in this model (tiny differences grow to centimetres within
 seconds), so the log is never replayed open-loop.  Instead every channel is an
 exact consequence of the equations of motion H(q) v̇ + C(q, v) = [0; τ] + Jᵀ f
 evaluated on the measured q, v, v̇ (v̇ by Savitzky–Golay differentiation; the
-torques pass through the same smoothing filter, so the balances stay consistent):
+torques pass through the same smoothing filter, so the balances stay consistent).
+A log with gaps (or isolated spikes left out, ssmm/data/logs.py) is a set of
+stretches: each is resampled, smoothed, differentiated, lagged and time-shifted on
+its own and loses its own filter edges, and the rows are concatenated — nothing
+reaches across a gap:
 
 * ``arm``: τ_arm − ID_arm.  No contact force enters the arm's row except at the
   bucket tip; samples with the tip near the ground are excluded.
@@ -63,7 +67,7 @@ from derive import spatial as sv
 from derive.ground import FLAT, height_and_slope
 from derive.model import Model, build_tree
 
-from .logs import Log
+from .logs import SMOOTH_ORDER, SMOOTH_WINDOW, Log, smoothing_samples
 
 CHANNELS = {
     "arm": ("N m", "arm torque minus inverse dynamics"),
@@ -80,8 +84,8 @@ PHYSICS_CHANNELS = ("arm", "traction", "lateral", "rolling", "contact_height")
 
 @dataclass
 class Options:
-    window: float = 0.41            # Savitzky–Golay window [s]
-    polyorder: int = 3
+    window: float = SMOOTH_WINDOW   # Savitzky–Golay window [s] (0.41)
+    polyorder: int = SMOOTH_ORDER
     tip_clearance: float = 0.05     # tip at least this far above the ground [m]
     corner_clearance: float = 0.01  # base corners at least this far above the ground [m]
     slide_speed: float = 0.1        # slip speed above which a wheel slides [m/s]
@@ -227,7 +231,8 @@ class Signals:
     sliding-friction yaw moment per unit mu; mu; tip_F1 (N, 3); tip_load (N, 3)
     tip acceleration minus gravity; arm_pivot, arm_axis (3,); centroid_world (N, 2)
     of the wheel contacts; acc (N, 3) smoothed IMU or None; acc_pred (N, 3) the
-    specific force from the states; valid (N,) interior samples (filter edges cut).
+    specific force from the states; valid (N,) interior samples (filter edges cut);
+    bounds [(lo, hi)] the stretches without a gap (filters, lags and shifts run on each alone).
     """
     t: np.ndarray
     dt: float
@@ -247,7 +252,21 @@ class Signals:
     valid: np.ndarray
     acc: np.ndarray | None = None
     extras: dict = field(default_factory=dict)
+    bounds: tuple = ()
     _lag_cache: dict = field(default_factory=dict, repr=False)
+
+    def each(self, f, x):
+        """f applied to every stretch of x (axis 0) on its own, concatenated."""
+        return _each(self.bounds or ((0, len(self.t)),), f, x)
+
+    @property
+    def t_recorded(self):
+        """Time with every gap closed to one sample interval: the clock of the recorded data
+        (the held-out window is the last seconds recorded)."""
+        t = np.array(self.t, dtype=float)
+        for lo, _ in self.bounds[1:]:
+            t[lo:] -= t[lo] - t[lo - 1] - self.dt
+        return t
 
     # simple views
     @property
@@ -275,14 +294,16 @@ class Signals:
         return self.geom.arm_axis
 
     def smooth(self, x, deriv=0):
-        return _sg(x, self.dt, self.opts, deriv)
+        """Savitzky–Golay smoothing (derivative `deriv`), stretch by stretch."""
+        return self.each(lambda y: _sg(y, self.dt, self.opts, deriv), x)
 
     def lagged_wheel_torque(self, T: float):
         key = round(float(T), 9)
         if key not in self._lag_cache:
             if len(self._lag_cache) > 64:
                 self._lag_cache.clear()
-            self._lag_cache[key] = self.smooth(first_order_lag(self.tau_raw[:, :4], T, self.dt))
+            self._lag_cache[key] = self.smooth(self.each(lambda u: first_order_lag(u, T, self.dt),
+                                                         self.tau_raw[:, :4]))
         return self._lag_cache[key]
 
     def loads_of(self, W):
@@ -318,7 +339,11 @@ class Signals:
     def shift(self, x, d: float):
         """x(t - d): a band-limited (Fourier phase) shift, which keeps the noise's
         variance; linear interpolation would average neighbouring samples and so
-        'explain' noise by a fractional delay.  The ends are padded with edge values."""
+        'explain' noise by a fractional delay.  Each stretch on its own, its ends padded
+        with edge values."""
+        return self.each(lambda y: self._shift(y, d), x)
+
+    def _shift(self, x, d: float):
         n = len(x)
         pad = min(n, int(abs(d) / self.dt) + 64)
         y = np.pad(x, ((pad, pad), (0, 0)), mode="edge")
@@ -330,8 +355,15 @@ class Signals:
 
 
 def _sg_window(dt, opts):
-    w = int(round(opts.window / dt)) | 1
-    return max(w, opts.polyorder + 2 + ((opts.polyorder + 2) % 2 == 0))
+    return smoothing_samples(dt, opts.window, opts.polyorder)
+
+
+def _each(bounds, f, x):
+    """f applied to every stretch [lo, hi) of x (axis 0) on its own, concatenated: no filter,
+    lag or shift reaches across a gap."""
+    if len(bounds) == 1:
+        return f(x)
+    return np.concatenate([f(x[lo:hi]) for lo, hi in bounds], axis=0)
 
 
 def _sg(x, dt, opts, deriv=0):
@@ -339,11 +371,12 @@ def _sg(x, dt, opts, deriv=0):
     return savgol_filter(x, w, opts.polyorder, deriv=deriv, delta=dt, axis=0, mode="interp")
 
 
-def uniform(log: Log):
-    """(t, q, v, tau, acc) on a uniform grid (linear interpolation when the log is not)."""
+def uniform(log: Log, med: float | None = None):
+    """(t, q, v, tau, acc, dt) of one stretch on a uniform grid of interval `med` (default its
+    median interval; linear interpolation when its samples are not within 1 % of it)."""
     t = log.t
     dt = np.diff(t)
-    med = float(np.median(dt))
+    med = float(np.median(dt)) if med is None else med
     if np.max(np.abs(dt - med)) <= 0.01 * med:
         return t, log.q, log.v, log.tau, log.acc, med
     tu = np.arange(t[0], t[-1] + 0.5 * med, med)
@@ -363,23 +396,24 @@ def prepare(log: Log, model: Model, opts: Options | None = None, geom: Geometry 
         from .errors import LogError
         raise LogError(f"{model.path}: the measured-log format has the joints wheel_fl, wheel_fr, wheel_rl, "
                        f"wheel_rr, arm; the model has {', '.join(joints)}")
-    t, q, v_raw, tau_raw, acc_raw, dt = uniform(log)
+    t, q, v_raw, tau_raw, acc_raw, dt, bounds = stretches(log, opts)
     n = len(t)
     geom = geom or geometry(model)
     w = _sg_window(dt, opts)
-    if n < 3 * w:
-        from .errors import LogError
-        raise LogError(f"{log.path}: too few samples for the smoothing window: {n} rows, at least {3 * w} "
-                       f"needed (window {opts.window:g} s = {w} samples; see --window)")
     valid = np.zeros(n, bool)
-    valid[w // 2: n - w // 2] = True
-    v = _sg(v_raw, dt, opts)
-    vdot = _sg(v_raw, dt, opts, deriv=1)
-    tau_logged = _sg(tau_raw, dt, opts)
+    for lo, hi in bounds:
+        valid[lo + w // 2: hi - w // 2] = True
+
+    def sg(x, deriv=0):
+        return _each(bounds, lambda y: _sg(y, dt, opts, deriv), x)
+    v = sg(v_raw)
+    vdot = sg(v_raw, deriv=1)
+    tau_logged = sg(tau_raw)
     tau = tau_logged.copy()
     for eff, p in fx.active(model):
         if eff.kind == "state":          # drive lag: the applied torques lag the logged commands
-            tau[:, :4] = _sg(first_order_lag(tau_raw[:, :4], p["T"], dt), dt, opts)
+            # (restarted at each stretch's first sample: its state across a gap is unknown)
+            tau[:, :4] = sg(_each(bounds, lambda u: first_order_lag(u, p["T"], dt), tau_raw[:, :4]))
     ID = kernel(model)(q, v, vdot)
     R = quat_rot(q[:, 3:7])
     g1 = np.einsum("nji,j->ni", R, np.asarray(model.gravity, dtype=float))
@@ -387,9 +421,33 @@ def prepare(log: Log, model: Model, opts: Options | None = None, geom: Geometry 
     ground = tuple(float(x) for x in fx.ground(model, list(ground)))
     sig = Signals(t=t, dt=dt, q=q, v=v, vdot=vdot, tau=tau, tau_logged=tau_logged, tau_raw=tau_raw, id=ID,
                   geom=geom, R=R, g1=g1, ground=ground, mu=float(model.contact.friction), opts=opts,
-                  valid=valid, acc=None if acc_raw is None else _sg(acc_raw, dt, opts))
+                  valid=valid, acc=None if acc_raw is None else sg(acc_raw), bounds=tuple(bounds))
     _derived(sig, model)
     return sig
+
+
+def stretches(log: Log, opts: Options):
+    """(t, q, v, tau, acc, dt, bounds): the log's stretches without a gap, each on a uniform grid
+    of the log's median interval (``uniform``), concatenated; bounds [(lo, hi)] locate them.
+    A stretch shorter than three smoothing windows is left out (the reader already left out
+    those too short for the default window; a longer --window needs more); none long enough:
+    LogError."""
+    from .errors import LogError
+    dt = log.dt
+    w = _sg_window(dt, opts)
+    parts = [uniform(log.slice(slice(lo, hi)), dt) for lo, hi in log.stretches]
+    long = [p for p in parts if len(p[0]) >= 3 * w]
+    if not long:
+        n = max(len(p[0]) for p in parts)
+        where = " in the longest stretch between gaps" if len(parts) > 1 else ""
+        raise LogError(f"{log.path}: too few samples for the smoothing window: {n} rows{where}, at least {3 * w} "
+                       f"needed (window {opts.window:g} s = {w} samples; see --window)")
+    if len(long) == 1:
+        t, q, v, tau, acc, _ = long[0]
+        return t, q, v, tau, acc, dt, [(0, len(t))]
+    ends = np.cumsum([len(p[0]) for p in long])
+    cat = [None if long[0][k] is None else np.concatenate([p[k] for p in long]) for k in range(5)]
+    return (*cat, dt, list(zip([0, *ends[:-1]], ends)))
 
 
 def _derived(sig: Signals, model: Model):
@@ -437,7 +495,7 @@ def _derived(sig: Signals, model: Model):
     loaded = (N_hat > o.min_load * weight / 4).all(axis=1)
     # a wheel lifting and landing is smeared over the smoothing window: drop the whole window
     nw = _sg_window(sig.dt, o)
-    loaded = ~(np.convolve((~loaded).astype(float), np.ones(2 * nw + 1), mode="same") > 0)
+    loaded = ~(sig.each(lambda x: np.convolve(x, np.ones(2 * nw + 1), mode="same"), (~loaded).astype(float)) > 0)
     sig.extras["loaded"] = loaded
     # slip at the wheel contacts
     slip = np.empty((len(q), 4, 2))
@@ -640,7 +698,13 @@ def residual_report(log: Log, model: Model, opts: Options | None = None) -> dict
     """Per channel: the statistics of the residual over the whole log."""
     sig = prepare(log, model, opts)
     chans = channels(sig, model, float(log.meta.get("payload", 0.0) or 0.0))
-    return {"log": str(log.path), "model": str(model.path), "samples": int(len(sig.t)),
-            "duration": float(sig.t[-1] - sig.t[0]), "left_out": unusable(model, sig.geom),
-            "channels": {name: {"unit": ch.unit, "what": CHANNELS[name][1], **stats(ch, sig)}
-                         for name, ch in chans.items()}}
+    tr = sig.t_recorded
+    out = {"log": str(log.path), "model": str(model.path), "samples": int(len(sig.t)),
+           "duration": float(tr[-1] - tr[0]), "stretches": [[float(sig.t[lo]), float(sig.t[hi - 1])]
+                                                          for lo, hi in sig.bounds],
+           "left_out": unusable(model, sig.geom),
+           "channels": {name: {"unit": ch.unit, "what": CHANNELS[name][1], **stats(ch, sig)}
+                        for name, ch in chans.items()}}
+    if log.left_out:         # gaps, isolated spikes (ssmm/data/logs.py): one line each
+        out["notices"] = list(log.left_out)
+    return out
