@@ -79,7 +79,11 @@ def contact_gaps(tree: Tree, q, v, ground=FLAT, let=_identity):
     (positive: penetrating), and its velocity along the ground tangents t1, t2 of
     ``frame`` (the rate of a sticking point's tangential state u).  The simulator's loop
     uses these (divergence check, symplectic update of u)."""
-    p, pd = contact_kinematics(tree, q, v, ground, let)
+    return gaps_of(*contact_kinematics(tree, q, v, ground, let), ground)
+
+
+def gaps_of(p, pd, ground=FLAT):
+    """contact_gaps from the contact points' positions p and velocities pd (n x 3)."""
     depth, vt = [], []
     for P, V in zip(p, pd):
         h, hx, hy = height_and_slope(ground, P[0], P[1])

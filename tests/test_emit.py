@@ -70,6 +70,15 @@ def test_targets_agree(models, states, backend):
             assert rel(a, b) <= 1e-12
         for a, b in zip(other.contact_gaps(q, v, ground), ref.contact_gaps(q, v, ground)):
             assert rel(a, b) <= 1e-12
+        for a, b in zip(other.contact_linearization(q[:100], v[:100], ground),
+                        ref.contact_linearization(q[:100], v[:100], ground)):
+            assert rel(a, b) <= 1e-12
+        p, pd = ref.contact_kinematics(q[:100], v[:100], ground)
+        u = np.random.default_rng(5).normal(size=(100, 2)) * 1e-5
+        pt = p[:, 8] - [0.0, 0.0, 2e-4]                       # a wheel's point, pushed into the ground
+        for a, b in zip(other.contact_force_jacobian(pt, pd[:, 8], u, ground),
+                        ref.contact_force_jacobian(pt, pd[:, 8], u, ground)):
+            assert rel(a, b) <= 1e-12
 
 
 def test_generated_matches_float_derivation(models, states, cat):

@@ -22,7 +22,7 @@ from ssmm.backends import load_model as load_generated
 from ssmm.sim import scenario
 from ssmm.sim.integrate import CSim
 from ssmm.sim.simulate import Simulator, run_scenario, simulator_for
-from ssmm.sim.variants import runtime_variant
+from ssmm.sim.variants import runtime_variant, variant
 
 NAMES = ["payload", "m1", "friction", "damping"]
 G = np.array([0.0, 0.0, -9.81])
@@ -123,12 +123,16 @@ def test_forward_dynamics_derivatives_at_other_params_match_finite_differences(r
 
 
 def test_a_runtime_simulation_equals_the_baked_variant():
-    """arm_raise_loaded bakes payload = 500 kg into a model variant; the same scenario
-    with payload read at run time gives the same trajectory."""
+    """arm_raise_loaded's payload = 500 kg baked into a model variant, and read at run time
+    (what a scenario's numeric [model] overrides now are): the same trajectory."""
     scn = scenario.load("arm_raise_loaded")
-    baked, _ = run_scenario(scn, duration=1.0)
-    sim = simulator_for(scn, runtime=["payload"])
-    assert sim.c.nparams == 1 and list(sim.c.params) == [500.0]
+    gen, name, src = variant(DEFAULT_MODEL, scn.model)
+    baked_sim = Simulator(gen, name, src, gravity=scn.gravity, ground=scn.ground, dt=scn.dt, method=scn.method,
+                          control_period=scn.control_period, max_penetration=scn.max_penetration)
+    assert baked_sim.c.nparams == 0
+    baked, _ = run_scenario(scn, duration=1.0, sim=baked_sim)
+    sim = simulator_for(scn)
+    assert sim.c.parameter_names == ["payload"] and list(sim.c.params) == [500.0]
     assert sim.model.value_of("payload") == 500.0          # the model the simulator's numbers use
     rt, _ = run_scenario(scn, duration=1.0, sim=sim)
     assert baked.q.shape == rt.q.shape

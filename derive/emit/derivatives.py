@@ -113,10 +113,11 @@ class _Masks:
 def reverse_jacobian(fn: Function, outputs: list[str], tape: Tape) -> tuple[dict, list]:
     """Adjoint sweep over ``fn`` (see the module doc).
 
-    Returns (columns, rows): columns maps every input symbol of fn to
+    Returns (columns, rows, primal): columns maps every input symbol of fn to
     {row index: ∂y_row/∂symbol} (structural non-zeros only), rows lists the output
-    entries differentiated, in order (name, flat index).  The primal body is
-    copied into ``tape`` first; every new expression is named there."""
+    entries differentiated, in order (name, flat index), primal maps fn's body symbols
+    to their names in ``tape``.  The primal body is copied into ``tape`` first; every
+    new expression is named there."""
     prim, known = {}, {s for s, _ in tape.assignments}
     for s, e in fn.body:                                   # primal program, renamed into this tape
         prim[s] = tape(e.xreplace(prim))
@@ -158,7 +159,7 @@ def reverse_jacobian(fn: Function, outputs: list[str], tape: Tape) -> tuple[dict
             contrib = pending.get(s, {})
             col = {r: masks.name(sp.Add(*t)) for r, t in sorted(contrib.items())}
             columns[s] = {r: a for r, a in col.items() if a != 0}
-    return columns, rows
+    return columns, rows, prim
 
 
 def dense(columns: dict, symbols, nrows: int) -> np.ndarray:
@@ -220,7 +221,7 @@ def forward_dynamics_derivatives(fd: Function, cse: bool = True) -> Function:
     """∂vdot/∂(q, v, tau, fext) of ``forward_dynamics``; q in the tangent space
     (``tangent_map``: the coordinates of v)."""
     tape = Tape("d")
-    cols, rows = reverse_jacobian(fd, ["vdot"], tape)
+    cols, rows, _ = reverse_jacobian(fd, ["vdot"], tape)
     ins = dict(fd.inputs)
     n = len(rows)
     blocks = {name: dense(cols, ins[name], n) for name in ("q", "v", "tau", "fext")}
@@ -233,19 +234,27 @@ def forward_dynamics_derivatives(fd: Function, cse: bool = True) -> Function:
                   fd.inputs, outs, tape, cse=cse, rename=False)
 
 
-def sparse_jacobian(fn: Function, name: str, output: str, wrt: list[str], doc: str, cse: bool = True) -> Function:
-    """∂output/∂(each input of wrt) of ``fn``, plainly in the inputs' coordinates;
-    each block returned as its structural non-zeros in CSC order (the pattern is
-    part of the Function)."""
+def sparse_jacobian(fn: Function, name: str, output: str | list, wrt: list[str], doc: str, cse: bool = True,
+                    primal: tuple = ()) -> Function:
+    """∂output/∂(each input of wrt) of ``fn`` (for each output named), plainly in the
+    inputs' coordinates; each block returned as its structural non-zeros in CSC order
+    (the pattern is part of the Function), after the ``primal`` outputs of fn itself
+    (one program: what they share is computed once)."""
     tape = Tape("d")
-    cols, rows = reverse_jacobian(fn, [output], tape)
+    names = [output] if isinstance(output, str) else list(output)
+    cols, rows, prim = reverse_jacobian(fn, names, tape)
     ins = dict(fn.inputs)
-    outs, patterns = [], []
-    for w in wrt:
-        J = dense(cols, ins[w], len(rows))
-        colptr, rowind, nz = csc(J)
-        oname = f"d{output}_d{w}"
-        outs.append((oname, (len(nz),), np.array(nz, dtype=object)))
-        patterns.append((oname, J.shape[0], J.shape[1], colptr, rowind))
+    outs = [(n, shape, np.array([sp.sympify(e).xreplace(prim) for e in np.asarray(es, dtype=object).ravel()],
+                                dtype=object).reshape(shape))
+            for n, shape, es in fn.outputs if n in primal]
+    patterns = []
+    for o in names:
+        mine = [r for r, (n, _) in enumerate(rows) if n == o]
+        for w in wrt:
+            J = dense(cols, ins[w], len(rows))[mine]
+            colptr, rowind, nz = csc(J)
+            oname = f"d{o}_d{w}"
+            outs.append((oname, (len(nz),), np.array(nz, dtype=object)))
+            patterns.append((oname, J.shape[0], J.shape[1], colptr, rowind))
     from .graph import finish
     return finish(name, doc, fn.inputs, outs, tape, cse=cse, patterns=patterns, rename=False)

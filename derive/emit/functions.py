@@ -27,6 +27,9 @@ Signatures (identical in every target; see generated/README.md):
     control_dynamics_jacobian(xc, tau, payload, fext, gravity, ground) -> dxcdot_dxc, dxcdot_dtau
     wheel_loads_jacobian(xc, ground) -> dfn_dxc
         sparse Jacobians: structural non-zeros in CSC order, the pattern in the header
+    contact_force_jacobian(p, pdot, u, ground) -> df_dp, df_dpdot, df_du
+    contact_linearization(q, v, ground) -> p, pdot, depth, vt, dpdot_dv, dvt_dv
+        (the simulator's implicit step)
 
 A model with ``[parameters] runtime = [...]`` adds a last input ``params`` (one entry per
 run-time parameter, in that order) to every function but the control model's.
@@ -39,7 +42,7 @@ import numpy as np
 import sympy as sp
 
 from .. import dynamics as dyn
-from ..contact import contact_gaps, contact_kinematics, contact_law
+from ..contact import contact_gaps, contact_kinematics, contact_law, gaps_of
 from ..ground import NGROUND
 from ..model import RUNTIME_CONTACT, Model, build_tree, runtime_symbols
 from ..simulation import configuration_rate, state_derivative
@@ -72,12 +75,15 @@ def derive_functions(model: Model, cse: bool = True) -> list[Function]:
     from .. import effects as fx   # the model's active effects (derive/effects); none: code unchanged
     tau_e, fext_e = fx.loaded(model, tree, q, v, tau, fext)
 
-    def make(name, doc, inputs, outputs, build, full_model=True):
+    def make(name, doc, inputs, outputs, build, full_model=True, emit=True):
         inputs = inputs + par if full_model else inputs
         tape = Tape()
         results = build(tape)
         outs = [(n, shape, r) for (n, shape), r in zip(outputs, results)]
-        fns.append(finish(name, doc, inputs, outs, tape, cse=cse))
+        fn = finish(name, doc, inputs, outs, tape, cse=cse)
+        if emit:
+            fns.append(fn)
+        return fn
 
     make("forward_dynamics", "vdot = dv/dt (ABA; base part: spatial acceleration in F1)",
          [("q", q), ("v", v), ("tau", tau), ("fext", fext), ("gravity", g)], [("vdot", (nv,))],
@@ -114,6 +120,14 @@ def derive_functions(model: Model, cse: bool = True) -> list[Function]:
          "ground tangents t1, t2", [("q", q), ("v", v), ("ground", ground)],
          [("depth", (npts,)), ("vt", (npts, 2))],
          lambda L: list(contact_gaps(tree, q, v, ground, let=L)))
+
+    def geometry(L):
+        p, pd = contact_kinematics(tree, q, v, ground, let=L)
+        return [p, pd, *gaps_of(p, pd, ground)]
+    # not emitted itself: the base of contact_linearization (below), one program for all four
+    contact_geometry = make("contact_geometry", "", [("q", q), ("v", v), ("ground", ground)],
+                            [("p", (npts, 3)), ("pdot", (npts, 3)), ("depth", (npts,)), ("vt", (npts, 2))],
+                            geometry, emit=False)
 
     P, Pd, U = symbols("p", 3), symbols("pdot", 3), symbols("u", 2)
     make("contact_force", "the compliant contact law at one point; batch over points with the leading axis",
@@ -152,10 +166,19 @@ def derive_functions(model: Model, cse: bool = True) -> list[Function]:
     # (the simulator's state_derivative is not differentiated here: through its 13 contact
     # laws the Jacobian is ~84k operations and takes gcc -O2 over a minute to compile)
     for name, output, wrt, what in (("control_dynamics", "xcdot", ["xc", "tau"], "the control model's dynamics"),
-                                    ("wheel_loads", "fn", ["xc"], "the control model's wheel loads")):
+                                    ("wheel_loads", "fn", ["xc"], "the control model's wheel loads"),
+                                    # the simulator's implicit step (ssmm/sim/integrator.c, method 3)
+                                    ("contact_force", "f", ["p", "pdot", "u"], "the contact law's force")):
         if name not in by:
             continue
         fns.append(dv.sparse_jacobian(by[name], f"{name}_jacobian", output, wrt,
                                       f"Jacobian of {what} ({name}: {output}) with respect to "
-                                      f"{' and '.join(wrt)}, structural non-zeros in CSC order", cse=False))
+                                      f"{' and '.join(wrt)}, structural non-zeros in CSC order",
+                                      cse=name == "contact_force"))   # (the control ones: as before)
+    if npts:
+        fns.append(dv.sparse_jacobian(
+            contact_geometry, "contact_linearization", ["pdot", "vt"], ["v"],
+            "the contact points' positions, velocities, depths and tangential velocities (as contact_kinematics "
+            "and contact_gaps) and the Jacobians of the velocities with respect to v (pdot = J v, vt = J_t v), "
+            "structural non-zeros in CSC order: the simulator's implicit step", primal=("p", "pdot", "depth", "vt")))
     return fns

@@ -115,6 +115,12 @@ def finish(name: str, doc: str, inputs, outputs, tape: Tape, cse: bool = True, p
         else:
             kept_body.append((s, e))
     out_exprs = [e.xreplace(alias) for e in out_exprs]
+    # what CSE left unused (a common part of expressions it then folded away)
+    need = {x for e in out_exprs for x in e.free_symbols}
+    for s, e in reversed(kept_body):
+        if s in need:
+            need |= e.free_symbols
+    kept_body = [(s, e) for s, e in kept_body if s in need]
     # rename in evaluation order, so names read x0, x1, ... down the function
     if rename:
         names = {s: sp.Symbol(f"x{i}", real=True) for i, (s, _) in enumerate(kept_body)}

@@ -71,7 +71,8 @@ def _describe(fn: Function, printer_for, read, code: bool = True) -> dict:
     return {"name": fn.name, "doc": fn.doc, "ops": fn.op_count(),
             "inputs": [{"name": n, "size": len(s)} for n, s in fn.inputs],
             "outputs": outputs, "body": body,
-            "derivative": fn.name.endswith(("_derivatives", "_jacobian"))}   # C: behind SSMM_NO_DERIVATIVES
+            # C: behind SSMM_NO_DERIVATIVES (the contact Jacobians are small: the simulator's)
+            "derivative": fn.name.endswith(("_derivatives", "_jacobian")) and not fn.name.startswith("contact_")}
 
 
 TARGETS = {

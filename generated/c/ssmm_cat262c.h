@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.h.j2.
- * Content hash (model file and the generated set): f005ab03082f0a2520c2c05ba1e14e864a3181d3c99ba995b25e14cde99c6dab
+ * Content hash (model file and the generated set): 13f93df9a57cd92b7d2994b377cad8e091decefae9a53a8dd9fc5fe58dffdf02
  *
  * Model cat262c: nq = 12, nv = 11, 6 bodies, 13 contact points.
  * Conventions: see generated/README.md.
@@ -119,5 +119,52 @@ void ssmm_cat262c_wheel_loads_jacobian(const double *xc, const double *ground, d
 #define SSMM_CAT262C_WHEEL_LOADS_JACOBIAN_DFN_DXC_NNZ 52
 #define SSMM_CAT262C_WHEEL_LOADS_JACOBIAN_DFN_DXC_COLPTR {0, 4, 8, 12, 16, 20, 24, 28, 28, 32, 36, 40, 44, 48, 52, 52}
 #define SSMM_CAT262C_WHEEL_LOADS_JACOBIAN_DFN_DXC_ROWIND {0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3}
+
+/* contact_force_jacobian: Jacobian of the contact law's force (contact_force: f) with respect to p and pdot and u, structural non-zeros in CSC order  (547 operations)
+ *   df_dp: 9 structural non-zeros of a 3 x 3 matrix, CSC order (pattern below)
+ *   df_dpdot: 9 structural non-zeros of a 3 x 3 matrix, CSC order (pattern below)
+ *   df_du: 6 structural non-zeros of a 3 x 2 matrix, CSC order (pattern below)
+ */
+void ssmm_cat262c_contact_force_jacobian(const double *p, const double *pdot, const double *u, const double *ground, double *df_dp, double *df_dpdot, double *df_du);
+/* df_dp: compressed sparse column pattern (initialisers: static const int colptr[] = SSMM_CAT262C_CONTACT_FORCE_JACOBIAN_DF_DP_COLPTR;) */
+#define SSMM_CAT262C_CONTACT_FORCE_JACOBIAN_DF_DP_NROWS 3
+#define SSMM_CAT262C_CONTACT_FORCE_JACOBIAN_DF_DP_NCOLS 3
+#define SSMM_CAT262C_CONTACT_FORCE_JACOBIAN_DF_DP_NNZ 9
+#define SSMM_CAT262C_CONTACT_FORCE_JACOBIAN_DF_DP_COLPTR {0, 3, 6, 9}
+#define SSMM_CAT262C_CONTACT_FORCE_JACOBIAN_DF_DP_ROWIND {0, 1, 2, 0, 1, 2, 0, 1, 2}
+/* df_dpdot: compressed sparse column pattern (initialisers: static const int colptr[] = SSMM_CAT262C_CONTACT_FORCE_JACOBIAN_DF_DPDOT_COLPTR;) */
+#define SSMM_CAT262C_CONTACT_FORCE_JACOBIAN_DF_DPDOT_NROWS 3
+#define SSMM_CAT262C_CONTACT_FORCE_JACOBIAN_DF_DPDOT_NCOLS 3
+#define SSMM_CAT262C_CONTACT_FORCE_JACOBIAN_DF_DPDOT_NNZ 9
+#define SSMM_CAT262C_CONTACT_FORCE_JACOBIAN_DF_DPDOT_COLPTR {0, 3, 6, 9}
+#define SSMM_CAT262C_CONTACT_FORCE_JACOBIAN_DF_DPDOT_ROWIND {0, 1, 2, 0, 1, 2, 0, 1, 2}
+/* df_du: compressed sparse column pattern (initialisers: static const int colptr[] = SSMM_CAT262C_CONTACT_FORCE_JACOBIAN_DF_DU_COLPTR;) */
+#define SSMM_CAT262C_CONTACT_FORCE_JACOBIAN_DF_DU_NROWS 3
+#define SSMM_CAT262C_CONTACT_FORCE_JACOBIAN_DF_DU_NCOLS 2
+#define SSMM_CAT262C_CONTACT_FORCE_JACOBIAN_DF_DU_NNZ 6
+#define SSMM_CAT262C_CONTACT_FORCE_JACOBIAN_DF_DU_COLPTR {0, 3, 6}
+#define SSMM_CAT262C_CONTACT_FORCE_JACOBIAN_DF_DU_ROWIND {0, 1, 2, 0, 1, 2}
+
+/* contact_linearization: the contact points' positions, velocities, depths and tangential velocities (as contact_kinematics and contact_gaps) and the Jacobians of the velocities with respect to v (pdot = J v, vt = J_t v), structural non-zeros in CSC order: the simulator's implicit step  (3058 operations)
+ *   p: 13 x 3, row-major
+ *   pdot: 13 x 3, row-major
+ *   depth: 13, row-major
+ *   vt: 13 x 2, row-major
+ *   dpdot_dv: 249 structural non-zeros of a 39 x 11 matrix, CSC order (pattern below)
+ *   dvt_dv: 166 structural non-zeros of a 26 x 11 matrix, CSC order (pattern below)
+ */
+void ssmm_cat262c_contact_linearization(const double *q, const double *v, const double *ground, double *p, double *pdot, double *depth, double *vt, double *dpdot_dv, double *dvt_dv);
+/* dpdot_dv: compressed sparse column pattern (initialisers: static const int colptr[] = SSMM_CAT262C_CONTACT_LINEARIZATION_DPDOT_DV_COLPTR;) */
+#define SSMM_CAT262C_CONTACT_LINEARIZATION_DPDOT_DV_NROWS 39
+#define SSMM_CAT262C_CONTACT_LINEARIZATION_DPDOT_DV_NCOLS 11
+#define SSMM_CAT262C_CONTACT_LINEARIZATION_DPDOT_DV_NNZ 249
+#define SSMM_CAT262C_CONTACT_LINEARIZATION_DPDOT_DV_COLPTR {0, 39, 78, 117, 156, 195, 234, 237, 240, 243, 246, 249}
+#define SSMM_CAT262C_CONTACT_LINEARIZATION_DPDOT_DV_ROWIND {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38}
+/* dvt_dv: compressed sparse column pattern (initialisers: static const int colptr[] = SSMM_CAT262C_CONTACT_LINEARIZATION_DVT_DV_COLPTR;) */
+#define SSMM_CAT262C_CONTACT_LINEARIZATION_DVT_DV_NROWS 26
+#define SSMM_CAT262C_CONTACT_LINEARIZATION_DVT_DV_NCOLS 11
+#define SSMM_CAT262C_CONTACT_LINEARIZATION_DVT_DV_NNZ 166
+#define SSMM_CAT262C_CONTACT_LINEARIZATION_DVT_DV_COLPTR {0, 26, 52, 78, 104, 130, 156, 158, 160, 162, 164, 166}
+#define SSMM_CAT262C_CONTACT_LINEARIZATION_DVT_DV_ROWIND {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25}
 
 #endif

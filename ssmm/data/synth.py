@@ -48,7 +48,7 @@ def plant_variant(sc: "Scenario"):
     """(generated folder, name, model file) of the plant: the base model file with its own
     contact (``plant_contact`` overrides it) and the parameter-change effects (payload,
     friction), through the simulator's variants (rendered into the cache once)."""
-    from ..sim.variants import variant
+    from ..sim.variants import simulation_variant
     contact = dict(sc.plant_contact)
     params = {}
     if "wheel_radius" in sc.effects:
@@ -64,7 +64,7 @@ def plant_variant(sc: "Scenario"):
         overrides["parameters"] = params
     if overrides_fx:
         overrides["effects"] = overrides_fx
-    return variant(sc.base_model, overrides)
+    return simulation_variant(sc.base_model, overrides)
 
 
 # --- the manoeuvre ------------------------------------------------------------------------------

@@ -176,13 +176,13 @@ class SimPlant:
         """ground: the plant's; model_ground: the ground the controller assumes (default:
         the same — the terrain is known; FLAT for a slope the controller is not told of)."""
         from ssmm.sim.simulate import Simulator
-        from ssmm.sim.variants import variant
+        from ssmm.sim.variants import simulation_variant
         overrides = {"parameters": {"payload": float(task.payload)}}
         if kind in ("rim", "points"):        # else ("file") the model file's own wheel contact
             overrides.setdefault("contact", {})["wheel_contact"] = kind
         if task.plant.contact_damping > 0:
             overrides.setdefault("contact", {})["damping"] = float(task.plant.contact_damping)
-        gen, name, mpath = variant(cm.model_path, overrides, progress=progress)
+        gen, name, mpath = simulation_variant(cm.model_path, overrides, progress=progress)
         self.kind = kind
         self.task, self.cm = task, cm
         self.ground = np.asarray(ground, dtype=float)

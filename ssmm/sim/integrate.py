@@ -33,7 +33,7 @@ from .errors import ScenarioError
 HERE = Path(__file__).resolve().parent
 INTEGRATOR_C = HERE / "integrator.c"
 DEFAULT_FLAGS = ("-O2",)
-METHODS = {"euler": 0, "rk4": 1, "euler_explicit_u": 2}
+METHODS = {"euler": 0, "rk4": 1, "euler_explicit_u": 2, "implicit": 3}
 INFO_STATUS = {0: "ok", 1: "not finite", 2: "penetration"}
 
 _P = ctypes.POINTER(ctypes.c_double)
@@ -157,7 +157,12 @@ _LIBS: dict = {}
 
 
 MODEL_CALLS = ("state_derivative", "configuration_rate", "contact_kinematics", "contact_gaps",
-               "forward_dynamics", "inverse_dynamics", "mass_matrix")
+               "forward_dynamics", "inverse_dynamics", "mass_matrix",
+               "contact_linearization", "contact_force_jacobian")
+# the implicit step's sparsity patterns (header macros SSMM_<MODEL>_<FUNCTION>_<OUTPUT>_*)
+PATTERNS = {"JK": "CONTACT_LINEARIZATION_DPDOT_DV", "JT": "CONTACT_LINEARIZATION_DVT_DV",
+            "FP": "CONTACT_FORCE_JACOBIAN_DF_DP", "FD": "CONTACT_FORCE_JACOBIAN_DF_DPDOT",
+            "FU": "CONTACT_FORCE_JACOBIAN_DF_DU"}
 
 
 def model_call_macro(header_text: str, name: str, fn: str) -> str:
@@ -179,6 +184,11 @@ def header_parameters(header_text: str, name: str) -> int:
     return int(m.group(1)) if m else 0
 
 
+def header_parameter_names(header_text: str) -> list[str]:
+    """The run-time parameters' names in params order (the header's ``params[i] = name`` lines)."""
+    return [m.group(2) for m in re.finditer(r"^ \*   params\[(\d+)\] = (\w+) \(default", header_text, re.M)]
+
+
 def wrapper_source(generated: Path, name: str) -> str:
     src = (generated / "c" / f"ssmm_{name}.c").resolve()
     hdr = src.with_suffix(".h")
@@ -193,6 +203,8 @@ def wrapper_source(generated: Path, name: str) -> str:
             f"#define SSMM_NQ SSMM_{up}_NQ\n#define SSMM_NV SSMM_{up}_NV\n"
             f"#define SSMM_NB SSMM_{up}_NB\n#define SSMM_NC {nc}\n#define SSMM_NZ {sizes['NZ']}\n"
             + "".join(model_call_macro(htext, name, f) for f in MODEL_CALLS)
+            + "".join(f"#define SSMM_{k}_{part} SSMM_{up}_{v}_{part}\n" for k, v in PATTERNS.items()
+                      for part in ("NNZ", "COLPTR", "ROWIND"))
             + f'#include "{INTEGRATOR_C}"\n')
 
 
@@ -216,6 +228,9 @@ class CSim:
         s = _header_sizes(header, name)
         # [parameters] runtime: the values every model call reads (None: the baked-in ones)
         self.nparams = header_parameters(header.read_text(), name)
+        self.parameter_names = header_parameter_names(header.read_text())
+        if len(self.parameter_names) != self.nparams:
+            raise RuntimeError(f"{header}: {self.nparams} run-time parameters, {len(self.parameter_names)} named")
         self.params = None
         if params is not None:
             self.params = _f64(params, self.nparams, "params")

@@ -29,7 +29,16 @@
  *   1  classical RK4 on q and v; the stage values and the update of u use the
  *      same exponential step with each stage's lam (exact RK4 while sticking,
  *      a contraction onto the slip equilibrium while slipping).  Four per step.
- * Both normalise the quaternion after the step.
+ *   3  linearly implicit Euler in the contact forces (the "implicit" step): as 0,
+ *      but v_{n+1} solves (H - h dF/dv - h^2 dF/dq) (v_{n+1} - v_n) = h H vdot_n
+ *      + h^2 (dF/dq) v_n, with F the generalized contact force linearized at the
+ *      step's start: per point in contact, J^T (df/dpdot J + h df/dp J + h df/du J_t)
+ *      (sticking u moves with h v_t(v_{n+1}); J = d pdot/dv, J_t = d v_t/dv, the
+ *      contact law's Jacobians: all generated).  The stiff normal and tangential
+ *      springs and dampers are then stable at steps 0 cannot take (MuJoCo's
+ *      implicitfast makes the same trade), and so is the settling damping c;
+ *      everything else is as in 0.
+ * All normalise the quaternion after the step.
  *
  * Return value: number of steps completed.  info (4) [0] = status (0 ok, 1 not
  * finite, 2 penetration beyond max_penetration), [1] = index of the offending
@@ -136,22 +145,15 @@ static void tangential_velocities(const double *q, const double *v, const double
     SSMM_CONTACT_GAPS(P, q, v, g, depth, vt);
 }
 
-/* method 0 (symplectic = 1): v first, then q and the sticking u with the new v
- * (u is a position-like state: updating it with the old v would make the
- * tangential spring an explicit-Euler oscillator, unstable without damping);
- * method 2 (symplectic = 0): sticking u with the old v (one evaluation fewer). */
-static void euler_step(double *x, double dt, const double *tau, const double *fext,
-                       const double *gravity, const double *ground, const double *damping,
-                       double *fn, double *imu, int symplectic, const double *P)
+/* the end of an Euler-type step, v already at v_{n+1}: q with the new v, the tangential
+ * states (slipping or free: the exponential step; sticking: u += dt v_t(v_{n+1}) when
+ * symplectic, else dt udot), the effect states (explicit), the quaternion normalised */
+static void finish_step(double *x, double dt, const double *xdot, const double *lam, const double *vt,
+                        int symplectic, const double *P)
 {
-    double xdot[SSMM_NX], lam[SSMM_NC], qdot[SSMM_NQ], vt[2 * SSMM_NC];
+    double qdot[SSMM_NQ];
     double *q = x, *v = x + SSMM_NQ, *u = x + SSMM_NQ + SSMM_NV;
     const double *udot = xdot + SSMM_NQ + SSMM_NV;
-    rhs(x, tau, fext, gravity, ground, damping, xdot, fn, imu, lam, P);
-    int sticking = 0;
-    for (int k = 0; k < SSMM_NC; ++k) sticking |= !(lam[k] > 0);
-    for (int i = 0; i < SSMM_NV; ++i) v[i] += dt * xdot[SSMM_NQ + i];
-    if (symplectic && sticking) tangential_velocities(q, v, ground, vt, P);   /* only when needed */
     SSMM_CONFIGURATION_RATE(P, q, v, qdot);
     for (int i = 0; i < SSMM_NQ; ++i) q[i] += dt * qdot[i];
     for (int k = 0; k < SSMM_NC; ++k) {
@@ -169,6 +171,141 @@ static void euler_step(double *x, double dt, const double *tau, const double *fe
     }
     for (int i = SSMM_IZ; i < SSMM_NX; ++i) x[i] += dt * xdot[i];
     normalise_quaternion(q);
+}
+
+/* method 0 (symplectic = 1): v first, then q and the sticking u with the new v
+ * (u is a position-like state: updating it with the old v would make the
+ * tangential spring an explicit-Euler oscillator, unstable without damping);
+ * method 2 (symplectic = 0): sticking u with the old v (one evaluation fewer). */
+static void euler_step(double *x, double dt, const double *tau, const double *fext,
+                       const double *gravity, const double *ground, const double *damping,
+                       double *fn, double *imu, int symplectic, const double *P)
+{
+    double xdot[SSMM_NX], lam[SSMM_NC], vt[2 * SSMM_NC];
+    double *q = x, *v = x + SSMM_NQ;
+    rhs(x, tau, fext, gravity, ground, damping, xdot, fn, imu, lam, P);
+    int sticking = 0;
+    for (int k = 0; k < SSMM_NC; ++k) sticking |= !(lam[k] > 0);
+    for (int i = 0; i < SSMM_NV; ++i) v[i] += dt * xdot[SSMM_NQ + i];
+    if (symplectic && sticking) tangential_velocities(q, v, ground, vt, P);   /* only when needed */
+    finish_step(x, dt, xdot, lam, vt, symplectic, P);
+}
+
+/* dense (row-major, nrows x ncols, zeroed first) from CSC structural non-zeros */
+static void csc_dense(const int *colptr, const int *rowind, const double *nz, int nrows, int ncols,
+                      double *out)
+{
+    memset(out, 0, sizeof(double) * nrows * ncols);
+    for (int c = 0; c < ncols; ++c)
+        for (int k = colptr[c]; k < colptr[c + 1]; ++k) out[rowind[k] * ncols + c] = nz[k];
+}
+
+/* solve A x = b in place (A: n x n row-major, destroyed; b -> x), partial pivoting;
+ * returns 0 when A is singular */
+static int solve_dense(double *A, double *b, int n)
+{
+    for (int k = 0; k < n; ++k) {
+        int piv = k;
+        for (int i = k + 1; i < n; ++i) if (fabs(A[i * n + k]) > fabs(A[piv * n + k])) piv = i;
+        if (!(fabs(A[piv * n + k]) > 0)) return 0;
+        if (piv != k) {
+            for (int j = 0; j < n; ++j) { double t = A[k * n + j]; A[k * n + j] = A[piv * n + j]; A[piv * n + j] = t; }
+            double t = b[k]; b[k] = b[piv]; b[piv] = t;
+        }
+        for (int i = k + 1; i < n; ++i) {
+            double m = A[i * n + k] / A[k * n + k];
+            if (m == 0) continue;
+            for (int j = k; j < n; ++j) A[i * n + j] -= m * A[k * n + j];
+            b[i] -= m * b[k];
+        }
+    }
+    for (int k = n - 1; k >= 0; --k) {
+        double acc = b[k];
+        for (int j = k + 1; j < n; ++j) acc -= A[k * n + j] * b[j];
+        b[k] = acc / A[k * n + k];
+    }
+    return 1;
+}
+
+static const int JK_colptr[] = SSMM_JK_COLPTR, JK_rowind[] = SSMM_JK_ROWIND;
+static const int JT_colptr[] = SSMM_JT_COLPTR, JT_rowind[] = SSMM_JT_ROWIND;
+static const int FP_colptr[] = SSMM_FP_COLPTR, FP_rowind[] = SSMM_FP_ROWIND;
+static const int FD_colptr[] = SSMM_FD_COLPTR, FD_rowind[] = SSMM_FD_ROWIND;
+static const int FU_colptr[] = SSMM_FU_COLPTR, FU_rowind[] = SSMM_FU_ROWIND;
+
+/* method 3 (see the header comment): the velocity update implicit in the contact forces */
+static void implicit_step(double *x, double dt, const double *tau, const double *fext,
+                          const double *gravity, const double *ground, const double *damping,
+                          double *fn, double *imu, const double *P)
+{
+    enum { NV = SSMM_NV, NC = SSMM_NC };
+    double xdot[SSMM_NX], lam[NC], vt[2 * NC];
+    double *q = x, *v = x + SSMM_NQ, *u = x + SSMM_NQ + NV;
+    double J[3 * NC * NV], Jt[2 * NC * NV];
+    double A[NV * NV], b[NV], p[3 * NC], pd[3 * NC], depth[NC], vt0[2 * NC];
+    double jk[SSMM_JK_NNZ], jt[SSMM_JT_NNZ], fpz[SSMM_FP_NNZ], fdz[SSMM_FD_NNZ], fuz[SSMM_FU_NNZ];
+    double Fp[9], Fd[9], Fu[6];
+    rhs(x, tau, fext, gravity, ground, damping, xdot, fn, imu, lam, P);
+    SSMM_MASS_MATRIX(P, q, A);
+    for (int i = 0; i < NV; ++i) {                          /* b = h H vdot */
+        double acc = 0;
+        for (int j = 0; j < NV; ++j) acc += A[i * NV + j] * xdot[SSMM_NQ + j];
+        b[i] = dt * acc;
+    }
+    /* positions, velocities, depths, tangential velocities and d pdot/dv, d vt/dv: one call */
+    SSMM_CONTACT_LINEARIZATION(P, q, v, ground, p, pd, depth, vt0, jk, jt);
+    int sticking = 0;
+    for (int k = 0; k < NC; ++k) sticking |= !(lam[k] > 0);
+    csc_dense(JK_colptr, JK_rowind, jk, 3 * NC, NV, J);
+    csc_dense(JT_colptr, JT_rowind, jt, 2 * NC, NV, Jt);
+    for (int k = 0; k < NC; ++k) {
+        if (!(depth[k] > 0)) continue;                      /* no force, no Jacobian */
+        const double *Jk = J + 3 * k * NV, *Jtk = Jt + 2 * k * NV;
+        int stick = !(lam[k] > 0), cols[NV], n = 0;
+        double G[3 * NV], c[3];
+        for (int j = 0; j < NV; ++j)            /* the point moves with these velocities only */
+            if (Jk[j] != 0 || Jk[NV + j] != 0 || Jk[2 * NV + j] != 0
+                || (stick && (Jtk[j] != 0 || Jtk[NV + j] != 0))) cols[n++] = j;
+        SSMM_CONTACT_FORCE_JACOBIAN(P, p + 3 * k, pd + 3 * k, u + 2 * k, ground, fpz, fdz, fuz);
+        csc_dense(FP_colptr, FP_rowind, fpz, 3, 3, Fp);
+        csc_dense(FD_colptr, FD_rowind, fdz, 3, 3, Fd);
+        csc_dense(FU_colptr, FU_rowind, fuz, 3, 2, Fu);
+        for (int r = 0; r < 3; ++r) {
+            /* G = (df/dpdot + h df/dp) J + h df/du J_t;  c = h^2 (df/dp pdot + df/du v_t) */
+            for (int a = 0; a < n; ++a) {
+                int j = cols[a];
+                double g = 0;
+                for (int m = 0; m < 3; ++m) g += (Fd[3 * r + m] + dt * Fp[3 * r + m]) * Jk[m * NV + j];
+                if (stick) g += dt * (Fu[2 * r] * Jtk[j] + Fu[2 * r + 1] * Jtk[NV + j]);
+                G[r * NV + a] = g;
+            }
+            c[r] = 0;
+            for (int m = 0; m < 3; ++m) c[r] += Fp[3 * r + m] * pd[3 * k + m];
+            if (stick) c[r] += Fu[2 * r] * vt0[2 * k] + Fu[2 * r + 1] * vt0[2 * k + 1];
+            c[r] *= dt * dt;
+        }
+        for (int a = 0; a < n; ++a) {                 /* A -= h J^T G,  b += J^T c */
+            int i = cols[a];
+            for (int e = 0; e < n; ++e) {
+                double acc = 0;
+                for (int r = 0; r < 3; ++r) acc += Jk[r * NV + i] * G[r * NV + e];
+                A[i * NV + cols[e]] -= dt * acc;
+            }
+            for (int r = 0; r < 3; ++r) b[i] += Jk[r * NV + i] * c[r];
+        }
+    }
+    if (damping)                            /* the settling damping -c v, implicit too */
+        for (int i = 0; i < NV; ++i) A[i * NV + i] += dt * damping[i];
+    if (!solve_dense(A, b, NV))                               /* cannot happen for H > 0; */
+        for (int i = 0; i < NV; ++i) b[i] = dt * xdot[SSMM_NQ + i];   /* explicit then */
+    for (int i = 0; i < NV; ++i) v[i] += b[i];
+    if (sticking)                           /* v_t(q_n, v_{n+1}) = J_t v_{n+1} (linear in v) */
+        for (int r = 0; r < 2 * NC; ++r) {
+            double acc = 0;
+            for (int j = 0; j < NV; ++j) acc += Jt[r * NV + j] * v[j];
+            vt[r] = acc;
+        }
+    finish_step(x, dt, xdot, lam, vt, 1, P);
 }
 
 static void rk4_step(double *x, double dt, const double *tau, const double *fext,
@@ -214,6 +351,8 @@ int ssmm_sim_integrate(double *x, int nsteps, double dt, int method, const doubl
     for (int n = 0; n < nsteps; ++n) {
         if (method == 1)
             rk4_step(x, dt, tau, fext, gravity, ground, damping, fn, imu, params);
+        else if (method == 3)
+            implicit_step(x, dt, tau, fext, gravity, ground, damping, fn, imu, params);
         else
             euler_step(x, dt, tau, fext, gravity, ground, damping, fn, imu, method == 0, params);
         if (n == 0) {

@@ -5,7 +5,7 @@ A scenario is data::
     description = "Drive straight ahead at 2 m/s."
     duration = 10.0          # s (> 0)
     dt = 2.5e-4              # s (> 0), integration step; must divide control_period
-    method = "euler"         # "euler" (symplectic) or "rk4"
+    method = "euler"         # "euler" (symplectic), "rk4" or "implicit" (implicit in the contact forces)
     control_period = 1e-3    # s: torques are evaluated and held (zero-order hold)
     log_rate = 100.0         # Hz: one log row every 1/log_rate s (a multiple of control_period)
     max_penetration = 0.05   # m: deeper contact = diverged
@@ -87,7 +87,7 @@ CONTROL_KEYS = {
     "speed": ({"joints", "type", "gain", "target", "limit"}, {"gain", "target"}),
     "torque": ({"joints", "type", "value", "limit"}, {"value"}),
 }
-METHODS = ("euler", "rk4")
+METHODS = ("euler", "rk4", "implicit")
 
 
 @dataclass

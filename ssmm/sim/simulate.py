@@ -22,6 +22,7 @@ the steps in between.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import time
@@ -37,7 +38,7 @@ from . import log as simlog
 from .errors import ScenarioError, SimulationDiverged
 from .integrate import DEFAULT_FLAGS, METHODS, CSim, Program, as_table
 from .models import load_tree  # noqa: F401  (also part of this module's interface)
-from .variants import runtime_variant
+from .variants import numeric_names, runtime_variant
 
 SETTLE_RATE = 350.0      # 1/s: settling damping c = SETTLE_RATE * diag(H(q0))
 
@@ -141,9 +142,11 @@ class Simulator:
         self.model, tree = load_tree(model_path if model_path is not None else DEFAULT_MODEL)
         self.tree = tree
         self.generated, self.name = Path(generated), name     # the generated code it runs
-        # params: the values of the code's run-time parameters ([parameters] runtime), which
-        # the model file (model_path) holds too; None: the values baked into the code
+        # params: the values of the code's run-time parameters ([parameters] runtime); None:
+        # the model file's (model_path: the values this simulator's numbers use too)
         self.c = CSim(generated, name, flags, params)
+        if params is None and self.c.nparams:
+            self.c = CSim(generated, name, flags, [self.model.value_of(n) for n in self.c.parameter_names])
         self.nq, self.nv, self.nb, self.nc = self.c.nq, self.c.nv, self.c.nb, self.c.nc
         if self.model.nq != self.nq or self.model.nv != self.nv:
             raise ScenarioError(f"model file {self.model.path} does not match the generated code in {generated}")
@@ -425,10 +428,12 @@ def _stats(s: np.ndarray, nb: int, names) -> dict:
 
 
 # --- scenarios ----------------------------------------------------------------------------
-def simulator_for(scn, model_path=None, dt=None, progress_msg=None, runtime=()) -> Simulator:
+def simulator_for(scn, model_path=None, dt=None, progress_msg=None, runtime=None) -> Simulator:
     """The simulator of a scenario: its model variant ([model] overrides), with the
-    parameters named in ``runtime`` read at run time (one compiled library for all their
-    values: sweeps; ssmm/sim/variants.py runtime_variant)."""
+    parameters named in ``runtime`` read at run time (default: the numeric overrides; one
+    compiled library for all their values; ssmm/sim/variants.py runtime_variant)."""
+    if runtime is None:
+        runtime = numeric_names(scn.model)
     try:
         gen, name, mpath, params = runtime_variant(model_path, scn.model, list(runtime), progress=progress_msg)
     except ScenarioError as exc:          # [model] overrides: name the scenario file
@@ -516,6 +521,12 @@ def cmd_simulate(args) -> int:
     from . import scenario as scenario_mod
     engine = check_engine(getattr(args, "engine", "ssmm"))
     scn = scenario_mod.load(args.scenario)
+    if getattr(args, "method", None) is not None:
+        if args.method not in scenario_mod.METHODS:
+            raise ScenarioError(f"--method: must be one of {', '.join(scenario_mod.METHODS)}, got {args.method!r}")
+        if engine != "ssmm":
+            raise ScenarioError("--method: only for --engine ssmm (MuJoCo steps implicitfast)")
+        scn = dataclasses.replace(scn, method=args.method)
     model_path = args.model if getattr(args, "model", None) else None
     bar = None if args.no_progress else ProgressBar(scn.name if engine == "ssmm" else f"{scn.name} (mujoco)")
     traj, sim = run_scenario(scn, model_path=model_path, duration=args.duration, dt=args.dt, progress=bar,
@@ -552,6 +563,9 @@ def add_parser(sub, add) -> None:
     s.add_argument("--duration", type=float, help="simulated time [s] (default: the scenario's)")
     s.add_argument("--dt", type=float, help="integration step [s] (default: the scenario's; "
                    "MuJoCo: the control period, at most 2 ms)")
+    s.add_argument("--method", metavar="{euler,rk4,implicit}",
+                   help="integration method (default: the scenario's): euler = semi-implicit Euler; implicit = "
+                        "the same, linearly implicit in the contact forces (larger steps: see README)")
     s.add_argument("--engine", default="ssmm", metavar="{ssmm,mujoco}",
                    help="ssmm (the generated model in the C loop, default) or mujoco (the model's MJCF, "
                         "ssmm/sim/mujoco_engine.py)")

@@ -21,7 +21,7 @@ import tempfile
 import tomllib
 from pathlib import Path
 
-from derive.model import CONTACT_KEYS, DEFAULT_MODEL, ModelError, load_model
+from derive.model import CONTACT_KEYS, DEFAULT_MODEL, RUNTIME_CONTACT, ModelError, load_model
 
 from ..backends import GENERATED, cache_dir
 from .errors import ScenarioError
@@ -200,13 +200,32 @@ def runtime_variant(model_path: Path | str | None, overrides: dict | None, names
     if not names:
         return (*variant(model_path, overrides, progress), [])
     model_path = Path(model_path) if model_path is not None else DEFAULT_MODEL
+    src, _ = variant_source(model_path, overrides)          # the overrides checked first (one line each)
     code = {sec: {k: v for k, v in vals.items() if not (sec in ("parameters", "contact") and k in names)}
             for sec, vals in (overrides or {}).items()}
     code.setdefault("parameters", {})["runtime"] = names
     gen, name, _ = variant(model_path, code, progress)
-    src, _ = variant_source(model_path, overrides)
     model = load_tree(src)[0]
     return gen, name, src, [model.value_of(n) for n in names]
+
+
+def numeric_names(overrides: dict | None) -> list[str]:
+    """The names of the numeric model values among overrides: [parameters] keys and the
+    contact constants friction, damping, stiffness (sorted; a structural change such as
+    wheel_contact or an [effects] table is not one)."""
+    over = overrides or {}
+    names = [k for k in over.get("parameters", {}) if k != "runtime"]
+    names += [k for k in over.get("contact", {}) if k in RUNTIME_CONTACT]
+    return sorted(set(names))
+
+
+def simulation_variant(model_path: Path | str | None, overrides: dict | None,
+                       progress=None) -> tuple[Path, str, Path]:
+    """(generated folder, model name, model file) for simulating the model file with
+    overrides: the numeric overrides are run-time parameters of the code (so another
+    payload or tyre damping renders nothing new), the model file holds their values;
+    ``Simulator(generated, name, model file)`` passes them (simulate.py)."""
+    return runtime_variant(model_path, overrides, numeric_names(overrides), progress)[:3]
 
 
 def variant_source(model_path: Path, overrides: dict | None) -> tuple[Path, bool]:
