@@ -37,10 +37,12 @@ bench: setup
 	$(PY) bench/run_all.py
 	$(PY) bench/bench_derivatives.py
 	$(PY) bench/bench_sim.py --quick
+	$(PY) bench/bench_implicit.py
 	$(PY) bench/bench_engines.py
 	$(PY) bench/bench_identify.py
 	$(PY) bench/bench_bag.py
 	$(PY) bench/bench_mpc.py
+	$(PY) bench/bench_runtime_params.py
 	$(PY) bench/bench_fleet.py
 
 ## shared library of the generated C code
