@@ -138,3 +138,15 @@ def test_method_option(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--method: must be one of euler, rk4, implicit, got 'backward'" in err[0]
     assert not (tmp_path / "b.csv").exists()
+
+
+def test_the_implicit_step_is_compiled_only_when_used():
+    """The default simulator library leaves the implicit step (and its generated functions,
+    large for many contact points) out, and says so rather than stepping otherwise."""
+    from ssmm.sim.errors import ScenarioError
+    sim = Simulator()
+    assert sim.method == "euler" and not sim.c.implicit
+    x = sim.initial_state()
+    with pytest.raises(ScenarioError, match="built without the implicit step"):
+        sim.c.integrate(x, 1, 1e-3, np.zeros(5), np.zeros(36), sim.gravity, sim.ground, method="implicit")
+    assert Simulator(method="implicit").c.implicit

@@ -162,6 +162,51 @@ def reverse_jacobian(fn: Function, outputs: list[str], tape: Tape) -> tuple[dict
     return columns, rows, prim
 
 
+def forward_jacobian(fn: Function, outputs: list[str], wrt: str, tape: Tape) -> tuple[dict, list, dict]:
+    """Tangent sweep over ``fn`` with respect to its input ``wrt`` (forward mode: one
+    sweep carrying all of wrt's directions; the cheap side when wrt has few entries and the
+    outputs many, e.g. the velocities of many contact points with respect to v).
+
+    Returns (columns, rows, primal) as ``reverse_jacobian`` does, columns for wrt's symbols."""
+    prim = {}
+    for s, e in fn.body:
+        prim[s] = tape(e.xreplace(prim))
+    masks = _Masks(tape)
+    syms = list(dict(fn.inputs)[wrt])
+    index = {w: k for k, w in enumerate(syms)}
+    tangents: dict = {}                                    # tape symbol -> {direction: ∂/∂wrt_k}
+
+    def tangent(e) -> dict:
+        parts: dict = {}
+        for x in sorted(e.free_symbols, key=lambda s: s.name):
+            d = {index[x]: ONE} if x in index else tangents.get(x)
+            if not d:
+                continue
+            p = partial(e, x)
+            if p == 0:
+                continue
+            p = masks.name(p)
+            for k, a in d.items():
+                parts.setdefault(k, []).append(masks.scale(p, a))
+        out = {k: masks.name(sp.Add(*t)) for k, t in sorted(parts.items())}
+        return {k: a for k, a in out.items() if a != 0}
+
+    defs = dict(tape.assignments)
+    for s, _ in fn.body:
+        t = prim[s]
+        if isinstance(t, sp.Symbol) and t in defs and t not in tangents:
+            tangents[t] = tangent(defs[t])
+    rows, columns = [], {w: {} for w in syms}
+    for name, _, exprs in fn.outputs:
+        if name in outputs:
+            for i, e in enumerate(exprs):
+                r = len(rows)
+                rows.append((name, i))
+                for k, a in tangent(sp.sympify(e).xreplace(prim)).items():
+                    columns[syms[k]][r] = a
+    return columns, rows, prim
+
+
 def dense(columns: dict, symbols, nrows: int) -> np.ndarray:
     """The Jacobian block of the given input symbols as a dense object matrix."""
     J = np.full((nrows, len(symbols)), ZERO, dtype=object)
@@ -235,14 +280,19 @@ def forward_dynamics_derivatives(fd: Function, cse: bool = True) -> Function:
 
 
 def sparse_jacobian(fn: Function, name: str, output: str | list, wrt: list[str], doc: str, cse: bool = True,
-                    primal: tuple = ()) -> Function:
+                    primal: tuple = (), forward: bool = False) -> Function:
     """∂output/∂(each input of wrt) of ``fn`` (for each output named), plainly in the
     inputs' coordinates; each block returned as its structural non-zeros in CSC order
     (the pattern is part of the Function), after the ``primal`` outputs of fn itself
-    (one program: what they share is computed once)."""
+    (one program: what they share is computed once).  forward=True: tangent sweep (one wrt
+    input, few entries, many output rows), else the adjoint sweep."""
     tape = Tape("d")
     names = [output] if isinstance(output, str) else list(output)
-    cols, rows, prim = reverse_jacobian(fn, names, tape)
+    if forward:
+        assert len(wrt) == 1, "forward mode: one input"
+        cols, rows, prim = forward_jacobian(fn, names, wrt[0], tape)
+    else:
+        cols, rows, prim = reverse_jacobian(fn, names, tape)
     ins = dict(fn.inputs)
     outs = [(n, shape, np.array([sp.sympify(e).xreplace(prim) for e in np.asarray(es, dtype=object).ravel()],
                                 dtype=object).reshape(shape))

@@ -180,5 +180,6 @@ def derive_functions(model: Model, cse: bool = True) -> list[Function]:
             contact_geometry, "contact_linearization", ["pdot", "vt"], ["v"],
             "the contact points' positions, velocities, depths and tangential velocities (as contact_kinematics "
             "and contact_gaps) and the Jacobians of the velocities with respect to v (pdot = J v, vt = J_t v), "
-            "structural non-zeros in CSC order: the simulator's implicit step", primal=("p", "pdot", "depth", "vt")))
+            "structural non-zeros in CSC order: the simulator's implicit step", primal=("p", "pdot", "depth", "vt"),
+            forward=True, cse=cse and npts <= 32))   # CSE of a many-point program: long, little gain
     return fns

@@ -72,8 +72,12 @@ def _describe(fn: Function, printer_for, read, code: bool = True) -> dict:
             "inputs": [{"name": n, "size": len(s)} for n, s in fn.inputs],
             "outputs": outputs, "body": body,
             # C: behind SSMM_NO_DERIVATIVES (the contact Jacobians are small: the simulator's)
-            "derivative": fn.name.endswith(("_derivatives", "_jacobian")) and not fn.name.startswith("contact_")}
+            "derivative": fn.name.endswith(("_derivatives", "_jacobian")) and fn.name not in IMPLICIT,
+            "implicit": fn.name in IMPLICIT}      # C: behind SSMM_NO_IMPLICIT (large for many points)
 
+
+# the functions only the simulator's implicit step calls (ssmm/sim/integrator.c, method 3)
+IMPLICIT = ("contact_linearization", "contact_force_jacobian")
 
 TARGETS = {
     # target: (template, output path pattern, printer, how input element i of `name` is read)

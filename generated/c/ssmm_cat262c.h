@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.h.j2.
- * Content hash (model file and the generated set): 13f93df9a57cd92b7d2994b377cad8e091decefae9a53a8dd9fc5fe58dffdf02
+ * Content hash (model file and the generated set): f6aaea09454abcb8e454e63065eea42148b7c2ff42803401108e3f8b091324a3
  *
  * Model cat262c: nq = 12, nv = 11, 6 bodies, 13 contact points.
  * Conventions: see generated/README.md.
@@ -145,7 +145,7 @@ void ssmm_cat262c_contact_force_jacobian(const double *p, const double *pdot, co
 #define SSMM_CAT262C_CONTACT_FORCE_JACOBIAN_DF_DU_COLPTR {0, 3, 6}
 #define SSMM_CAT262C_CONTACT_FORCE_JACOBIAN_DF_DU_ROWIND {0, 1, 2, 0, 1, 2}
 
-/* contact_linearization: the contact points' positions, velocities, depths and tangential velocities (as contact_kinematics and contact_gaps) and the Jacobians of the velocities with respect to v (pdot = J v, vt = J_t v), structural non-zeros in CSC order: the simulator's implicit step  (3058 operations)
+/* contact_linearization: the contact points' positions, velocities, depths and tangential velocities (as contact_kinematics and contact_gaps) and the Jacobians of the velocities with respect to v (pdot = J v, vt = J_t v), structural non-zeros in CSC order: the simulator's implicit step  (2878 operations)
  *   p: 13 x 3, row-major
  *   pdot: 13 x 3, row-major
  *   depth: 13, row-major

@@ -157,8 +157,8 @@ _LIBS: dict = {}
 
 
 MODEL_CALLS = ("state_derivative", "configuration_rate", "contact_kinematics", "contact_gaps",
-               "forward_dynamics", "inverse_dynamics", "mass_matrix",
-               "contact_linearization", "contact_force_jacobian")
+               "forward_dynamics", "inverse_dynamics", "mass_matrix")
+IMPLICIT_CALLS = ("contact_linearization", "contact_force_jacobian")
 # the implicit step's sparsity patterns (header macros SSMM_<MODEL>_<FUNCTION>_<OUTPUT>_*)
 PATTERNS = {"JK": "CONTACT_LINEARIZATION_DPDOT_DV", "JT": "CONTACT_LINEARIZATION_DVT_DV",
             "FP": "CONTACT_FORCE_JACOBIAN_DF_DP", "FD": "CONTACT_FORCE_JACOBIAN_DF_DPDOT",
@@ -189,7 +189,10 @@ def header_parameter_names(header_text: str) -> list[str]:
     return [m.group(2) for m in re.finditer(r"^ \*   params\[(\d+)\] = (\w+) \(default", header_text, re.M)]
 
 
-def wrapper_source(generated: Path, name: str) -> str:
+def wrapper_source(generated: Path, name: str, implicit: bool = False) -> str:
+    """The translation unit of the simulator library: the generated model and the loop;
+    the implicit step (and the generated functions only it calls, large for many contact
+    points) only when ``implicit``."""
     src = (generated / "c" / f"ssmm_{name}.c").resolve()
     hdr = src.with_suffix(".h")
     sizes = _header_sizes(hdr, name)
@@ -199,17 +202,20 @@ def wrapper_source(generated: Path, name: str) -> str:
     up = name.upper()
     return (f"/* ssmm simulator for model {name}: {src} + {INTEGRATOR_C.name}; sources sha256 {h} */\n"
             "#define SSMM_NO_DERIVATIVES\n"          # the loop uses none: saves compile time
-            f'#include "{src}"\n'
+            + ("" if implicit else "#define SSMM_NO_IMPLICIT\n")
+            + f'#include "{src}"\n'
             f"#define SSMM_NQ SSMM_{up}_NQ\n#define SSMM_NV SSMM_{up}_NV\n"
             f"#define SSMM_NB SSMM_{up}_NB\n#define SSMM_NC {nc}\n#define SSMM_NZ {sizes['NZ']}\n"
             + "".join(model_call_macro(htext, name, f) for f in MODEL_CALLS)
-            + "".join(f"#define SSMM_{k}_{part} SSMM_{up}_{v}_{part}\n" for k, v in PATTERNS.items()
-                      for part in ("NNZ", "COLPTR", "ROWIND"))
+            + ("".join(model_call_macro(htext, name, f) for f in IMPLICIT_CALLS)
+               + "".join(f"#define SSMM_{k}_{part} SSMM_{up}_{v}_{part}\n" for k, v in PATTERNS.items()
+                         for part in ("NNZ", "COLPTR", "ROWIND")) if implicit else "")
             + f'#include "{INTEGRATOR_C}"\n')
 
 
-def build_library(generated: Path = GENERATED, name: str = "cat262c", flags=DEFAULT_FLAGS) -> Path:
-    text = wrapper_source(Path(generated), name)
+def build_library(generated: Path = GENERATED, name: str = "cat262c", flags=DEFAULT_FLAGS,
+                  implicit: bool = False) -> Path:
+    text = wrapper_source(Path(generated), name, implicit)
     key = hashlib.sha256(text.encode()).hexdigest()[:16]
     wrapper = cache_dir() / "sim" / f"ssmm_sim_{name}_{key}.c"
     if not wrapper.is_file() or wrapper.read_text() != text:
@@ -221,7 +227,7 @@ class CSim:
     """The compiled simulator of one generated model (see the module docstring)."""
 
     def __init__(self, generated: Path | str = GENERATED, name: str = "cat262c", flags=DEFAULT_FLAGS,
-                 params=None):
+                 params=None, implicit: bool = False):
         generated = Path(generated)
         self.generated, self.name, self.flags = generated, name, tuple(flags)
         header = generated / "c" / f"ssmm_{name}.h"
@@ -242,9 +248,10 @@ class CSim:
         self.nx = self.nq + self.nv + 2 * self.nc + self.nz
         self.nstats = 7 + 2 * self.nb
         self.log_width = 1 + self.nq + self.nv + self.ntau + 3 + self.nb
-        key = (str(generated.resolve()), name, self.flags)
+        self.implicit = bool(implicit)       # the library holds the implicit step (method "implicit")
+        key = (str(generated.resolve()), name, self.flags, self.implicit)
         if key not in _LIBS:
-            _LIBS[key] = ctypes.CDLL(str(build_library(generated, name, flags)))
+            _LIBS[key] = ctypes.CDLL(str(build_library(generated, name, flags, self.implicit)))
         lib = self.lib = _LIBS[key]
         d, i, l_ = ctypes.c_double, ctypes.c_int, ctypes.c_long
         # every entry point takes the run-time parameters last (NULL: the baked-in values)
@@ -260,9 +267,10 @@ class CSim:
         lib.ssmm_sim_max_penetration.restype = d
         lib.ssmm_sim_time_rhs.argtypes = [_P, i, _P, _P, _P, _P, i, i, _P]
         lib.ssmm_sim_time_rhs.restype = d
-        sizes = (ctypes.c_int * 6)()
+        sizes = (ctypes.c_int * 7)()
         lib.ssmm_sim_sizes(sizes)
-        assert tuple(sizes) == (self.nq, self.nv, self.nb, self.nc, self.nx, self.nstats), tuple(sizes)
+        assert tuple(sizes) == (self.nq, self.nv, self.nb, self.nc, self.nx, self.nstats, int(self.implicit)), \
+            tuple(sizes)
 
     # --- single evaluations ------------------------------------------------------
     def rhs(self, x, tau, fext, gravity, ground, damping=None):
@@ -305,13 +313,19 @@ class CSim:
                                           _ptr(_f64(ground, 7)), int(n), int(which), _ptr(self.params))
 
     # --- stepping ------------------------------------------------------------------
+    def _method(self, method: str) -> int:
+        if method == "implicit" and not self.implicit:
+            raise ScenarioError("method 'implicit': this simulator library was built without the implicit "
+                                "step (CSim(..., implicit=True))")
+        return METHODS[method]
+
     def integrate(self, x: np.ndarray, nsteps: int, dt: float, tau, fext, gravity, ground, method="euler",
                   damping=None, max_penetration=0.05, stats=None):
         """Step x (float64, contiguous, modified in place) nsteps times with the inputs
         held.  Returns (steps done, fn, imu at the first step, info[4])."""
         fn, imu, info = np.empty(self.nb), np.empty(3), np.zeros(4)
         done = self.lib.ssmm_sim_integrate(
-            _ptr(x), int(nsteps), float(dt), METHODS[method], _ptr(_f64(tau, self.ntau, "tau")),
+            _ptr(x), int(nsteps), float(dt), self._method(method), _ptr(_f64(tau, self.ntau, "tau")),
             _ptr(_f64(fext, 6 * self.nb, "fext")), _ptr(_f64(gravity, 3, "gravity")),
             _ptr(_f64(ground, 7, "ground")), _ptr(None if damping is None else _f64(damping, self.nv)),
             float(max_penetration), _ptr(fn), _ptr(imu), _ptr(stats), _ptr(info), _ptr(self.params))
@@ -327,7 +341,7 @@ class CSim:
         log = np.empty((max(nrows, 1), self.log_width))
         nlog, info = ctypes.c_int(0), np.zeros(4)
         done = self.lib.ssmm_sim_run(
-            _ptr(x), int(k0), int(nperiods), int(steps_per_period), float(dt), METHODS[method],
+            _ptr(x), int(k0), int(nperiods), int(steps_per_period), float(dt), self._method(method),
             _ptr(gains), tabs.ctypes.data_as(_PI), _ptr(tt), _ptr(ty), _ptr(_f64(fext, 6 * self.nb, "fext")),
             _ptr(_f64(gravity, 3, "gravity")), _ptr(_f64(ground, 7, "ground")),
             _ptr(None if damping is None else _f64(damping, self.nv)), float(max_penetration),

@@ -70,6 +70,11 @@ int ssmm_sim_sizes(int *out)
 {
     out[0] = SSMM_NQ; out[1] = SSMM_NV; out[2] = SSMM_NB; out[3] = SSMM_NC; out[4] = SSMM_NX;
     out[5] = SSMM_NSTATS;
+#ifdef SSMM_NO_IMPLICIT
+    out[6] = 0;                 /* built without the implicit step */
+#else
+    out[6] = 1;
+#endif
     return 0;
 }
 
@@ -191,6 +196,7 @@ static void euler_step(double *x, double dt, const double *tau, const double *fe
     finish_step(x, dt, xdot, lam, vt, symplectic, P);
 }
 
+#ifndef SSMM_NO_IMPLICIT   /* the implicit step (method 3) and what only it uses */
 /* dense (row-major, nrows x ncols, zeroed first) from CSC structural non-zeros */
 static void csc_dense(const int *colptr, const int *rowind, const double *nz, int nrows, int ncols,
                       double *out)
@@ -308,6 +314,8 @@ static void implicit_step(double *x, double dt, const double *tau, const double 
     finish_step(x, dt, xdot, lam, vt, 1, P);
 }
 
+#endif
+
 static void rk4_step(double *x, double dt, const double *tau, const double *fext,
                      const double *gravity, const double *ground, const double *damping,
                      double *fn, double *imu, const double *P)
@@ -351,8 +359,10 @@ int ssmm_sim_integrate(double *x, int nsteps, double dt, int method, const doubl
     for (int n = 0; n < nsteps; ++n) {
         if (method == 1)
             rk4_step(x, dt, tau, fext, gravity, ground, damping, fn, imu, params);
+#ifndef SSMM_NO_IMPLICIT
         else if (method == 3)
             implicit_step(x, dt, tau, fext, gravity, ground, damping, fn, imu, params);
+#endif
         else
             euler_step(x, dt, tau, fext, gravity, ground, damping, fn, imu, method == 0, params);
         if (n == 0) {

@@ -144,9 +144,11 @@ class Simulator:
         self.generated, self.name = Path(generated), name     # the generated code it runs
         # params: the values of the code's run-time parameters ([parameters] runtime); None:
         # the model file's (model_path: the values this simulator's numbers use too)
-        self.c = CSim(generated, name, flags, params)
+        implicit = method == "implicit"      # the library with the implicit step only when it is used
+        self.c = CSim(generated, name, flags, params, implicit)
         if params is None and self.c.nparams:
-            self.c = CSim(generated, name, flags, [self.model.value_of(n) for n in self.c.parameter_names])
+            self.c = CSim(generated, name, flags, [self.model.value_of(n) for n in self.c.parameter_names],
+                          implicit)
         self.nq, self.nv, self.nb, self.nc = self.c.nq, self.c.nv, self.c.nb, self.c.nc
         if self.model.nq != self.nq or self.model.nv != self.nv:
             raise ScenarioError(f"model file {self.model.path} does not match the generated code in {generated}")
