@@ -9,7 +9,8 @@ that variant: the built-in generated/ when nothing changes, otherwise
 hash (the variant model text, derive/ sources, templates).  A missing or stale
 folder is rendered into a temporary folder beside it and renamed into place,
 so concurrent runs never see a half-written variant.  Rendering takes about
-30 s for the 137-point model and grows with the number of contact points.
+20 s for the built-in 13-point model, 45-50 s for the 137-point one (it grows with the
+number of contact points).
 """
 from __future__ import annotations
 
