@@ -1,4 +1,4 @@
-"""Gaps and isolated spikes in measured logs (issue 12, ssmm/data/logs.py): each reported in
+"""Gaps and isolated spikes in measured logs (ssmm/data/logs.py): each reported in
 one notice line that reaches ``ssmm residual`` / ``ssmm identify`` (stderr and the JSON),
 left out of the fit and never interpolated; every stretch between gaps long enough for the
 smoothing is used and processed on its own (ssmm/data/residual.py).
