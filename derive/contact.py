@@ -95,6 +95,12 @@ def gaps_of(p, pd, ground=FLAT):
     return sv.array(depth), sv.array(vt)
 
 
+def static_sink(load, K):
+    """The penetration at which the contact law carries ``load`` at rest: f_n = K δ^1.5, so
+    δ = (f_n / K)^(2/3) (the Hertz static deflection; ~0.1 mm for the CAT 262C's wheels)."""
+    return (load / K) ** (2.0 / 3.0)
+
+
 def contact_law(p, pdot, u, K, D, mu, ground=FLAT, let=_identity):
     """Force on the machine at one point (world frame), du/dt (2), the normal
     force magnitude and the relaxation rate λ of u (0 while sticking, K/D while

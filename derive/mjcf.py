@@ -58,6 +58,7 @@ import math
 import numpy as np
 
 from . import spatial as sv
+from .contact import static_sink
 from .model import Model, ModelError, build_tree
 
 SPHERE_RADIUS = 1e-3          # m: radius of the sphere of a point contact
@@ -103,7 +104,7 @@ def contact_solref(model: Model, values: dict | None = None) -> dict:
     c = model.contact
     m_w, _ = wheel_share(model, values)
     g = float(np.linalg.norm(model.gravity)) or 9.81
-    sink = (m_w * g / c.stiffness) ** (2.0 / 3.0)
+    sink = static_sink(m_w * g, c.stiffness)
     k = 1.5 * c.stiffness * math.sqrt(sink)
     b = c.damping * math.sqrt(sink)
     return {"sink": sink, "k": k, "b": b, "solref": (-k / m_w, -b / m_w),

@@ -64,6 +64,7 @@ from scipy.stats import chi2
 
 from derive import effects as fx
 from derive import spatial as sv
+from derive.contact import static_sink
 from derive.ground import FLAT, height_and_slope
 from derive.model import Model, build_tree
 
@@ -569,7 +570,7 @@ def channels(sig: Signals, model: Model, declared_payload: float = 0.0) -> dict[
     out["rolling"] = Channel("rolling", "m/s", (sig.slip[..., 0] * grip).sum(axis=1), base_clear & grip.any(axis=1),
                              (np.abs(sig.wheel_rate) * g.wheel_radius * grip).sum(axis=1))
     # predicted: each wheel sunk by its static Hertz deflection (N / K)^(2/3) (~0.1 mm)
-    sink = (np.maximum(sig.N_hat, 0.0) / model.contact.stiffness) ** (2.0 / 3.0)
+    sink = static_sink(np.maximum(sig.N_hat, 0.0), model.contact.stiffness)
     out["contact_height"] = Channel("contact_height", "m", (sig.wheel_height + sink).mean(axis=1), base_clear,
                                     sig.q[:, 2])
     if sig.acc is not None:
@@ -613,7 +614,7 @@ def unusable(model: Model, geom: Geometry | None = None) -> dict[str, str]:
     n = model.contact.wheel_points
     drop = float(np.max(geom.wheel_radius)) * (1 - math.cos(math.pi / n))
     load = geom.total_mass * float(np.linalg.norm(model.gravity)) / len(geom.wheel_radius)
-    sink = (load / model.contact.stiffness) ** (2.0 / 3.0)
+    sink = static_sink(load, model.contact.stiffness)
     if drop <= sink:
         return {}
     why = (f"{n}-point polygon rims: {drop * 1e3:.2f} mm drop between rim points against a "

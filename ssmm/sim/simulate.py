@@ -31,12 +31,13 @@ from pathlib import Path
 
 import numpy as np
 
+from derive.contact import static_sink
 from derive.ground import FLAT
 
 from ..backends import GENERATED
 from . import log as simlog
 from .errors import ScenarioError, SimulationDiverged
-from .integrate import DEFAULT_FLAGS, METHODS, CSim, Program, as_table
+from .integrate import DEFAULT_FLAGS, METHODS, CSim, Program, as_table, header_parameter_names
 from .models import load_tree  # noqa: F401  (also part of this module's interface)
 from .variants import numeric_names, runtime_variant
 
@@ -144,11 +145,11 @@ class Simulator:
         self.generated, self.name = Path(generated), name     # the generated code it runs
         # params: the values of the code's run-time parameters ([parameters] runtime); None:
         # the model file's (model_path: the values this simulator's numbers use too)
+        if params is None:                   # the code's run-time parameters: the model file's values
+            names = header_parameter_names((Path(generated) / "c" / f"ssmm_{name}.h").read_text())
+            params = [self.model.value_of(n) for n in names] or None
         implicit = method == "implicit"      # the library with the implicit step only when it is used
         self.c = CSim(generated, name, flags, params, implicit)
-        if params is None and self.c.nparams:
-            self.c = CSim(generated, name, flags, [self.model.value_of(n) for n in self.c.parameter_names],
-                          implicit)
         self.nq, self.nv, self.nb, self.nc = self.c.nq, self.c.nv, self.c.nb, self.c.nc
         if self.model.nq != self.nq or self.model.nv != self.nv:
             raise ScenarioError(f"model file {self.model.path} does not match the generated code in {generated}")
@@ -198,7 +199,7 @@ class Simulator:
             mass = self.c.mass_matrix(s[:self.nq])[3, 3]
             n = max(len(self.wheel_bodies), 1)
             load = mass * float(np.linalg.norm(self.gravity)) / n
-            s[2] = d0 - (load / self.model.contact.stiffness) ** (2 / 3)
+            s[2] = d0 - static_sink(load, self.model.contact.stiffness)
         else:
             s[2] = float(z)
         return s
@@ -437,7 +438,7 @@ def simulator_for(scn, model_path=None, dt=None, progress_msg=None, runtime=None
     if runtime is None:
         runtime = numeric_names(scn.model)
     try:
-        gen, name, mpath, params = runtime_variant(model_path, scn.model, list(runtime), progress=progress_msg)
+        gen, name, mpath, _ = runtime_variant(model_path, scn.model, list(runtime), progress=progress_msg)
     except ScenarioError as exc:          # [model] overrides: name the scenario file
         where = str(getattr(scn, "path", "") or "")
         if where and str(exc).startswith("model"):
@@ -445,8 +446,7 @@ def simulator_for(scn, model_path=None, dt=None, progress_msg=None, runtime=None
         raise
     return Simulator(gen, name, mpath, gravity=scn.gravity, ground=scn.ground,
                      dt=scn.dt if dt is None else dt, method=scn.method,
-                     control_period=scn.control_period, max_penetration=scn.max_penetration,
-                     params=params if runtime else None)
+                     control_period=scn.control_period, max_penetration=scn.max_penetration)
 
 
 ENGINES = ("ssmm", "mujoco")
