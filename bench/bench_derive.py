@@ -1,6 +1,6 @@
 """Cold-start derivation + emission + paper check, timed in fresh processes.
 
-Issue 2 asks for at most 60 s on this 2-core machine.  Prints wall and CPU time
+The target is at most 60 s on this 2-core machine.  Prints wall and CPU time
 of (a) the whole regeneration (derive, CSE, print three targets, paper check)
 into a temporary folder, (b) the paper check alone, (c) the derivation of the
 expression graphs alone, each in a new interpreter (nothing cached).

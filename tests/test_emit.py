@@ -1,4 +1,4 @@
-"""Issue 3: one expression graph, three targets, all agreeing with the derivation,
+"""One expression graph, three targets, all agreeing with the derivation,
 with Pinocchio, and with finite differences; deterministic, drift-checked output."""
 import os
 import shutil

@@ -1,4 +1,4 @@
-"""Issue 6: the control-oriented model, the NMPC on it, closed loop against the full simulator.
+"""The control-oriented model, the NMPC on it, closed loop against the full simulator.
 
 Stated bounds (checked below):
 * closed loop, the default task (2 m straight, then a 15 m-radius left curve at 1 m/s while

@@ -22,6 +22,19 @@ def _small_power(printer, expr):
     return None
 
 
+def _half_power(printer, expr):
+    """x**(3/2), x**(-1/2), x**(-3/2) through sqrt (a sqrt and a product cost a
+    fraction of a libm pow; the Hertz law f = K d^1.5 and every normalisation 1/|x|
+    are such powers).  C only: its ternary evaluates one branch, so the guard
+    (d > 0 ? ... : 0) still keeps sqrt away from negative depths."""
+    b, e = expr.base, expr.exp
+    if not (e.is_Rational and e.q == 2 and e.p in (3, -1, -3)):
+        return None
+    s = printer.parenthesize(b, sp.printing.precedence.PRECEDENCE["Mul"])
+    root = f"sqrt({printer._print(b)})"
+    return {3: f"({s}*{root})", -1: f"(1.0/{root})", -3: f"(1.0/({s}*{root}))"}[int(e.p)]
+
+
 class CPrinter(C99CodePrinter):
     def __init__(self, inputs: dict, settings=None):
         super().__init__(settings or {})
@@ -31,7 +44,7 @@ class CPrinter(C99CodePrinter):
         return self.inputs.get(s, s.name)
 
     def _print_Pow(self, expr):
-        return _small_power(self, expr) or super()._print_Pow(expr)
+        return _small_power(self, expr) or _half_power(self, expr) or super()._print_Pow(expr)
 
     def _print_Rational(self, expr):
         return f"{float(expr.p)!r}/{float(expr.q)!r}"

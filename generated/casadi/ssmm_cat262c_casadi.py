@@ -1,6 +1,6 @@
 # generated — do not edit.
 # Produced by ssmm derive (derive/emit/render.py) from template casadi/model.py.j2.
-# Content hash (model file and the generated set): f6aaea09454abcb8e454e63065eea42148b7c2ff42803401108e3f8b091324a3
+# Content hash (model file and the generated set): 468e6622309af40af8cc88d772758eab53951916777e9c8066f57cd44b86639d
 """Model cat262c as CasADi SX functions (differentiable, serialisable).
 
 Each builder returns a ``casadi.Function`` with named inputs and outputs.

@@ -1,4 +1,4 @@
-"""``ssmm residual`` and ``ssmm identify`` (issue 5)."""
+"""``ssmm residual`` and ``ssmm identify``."""
 from __future__ import annotations
 
 import json

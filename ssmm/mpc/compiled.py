@@ -27,7 +27,8 @@ from pathlib import Path
 
 import casadi as ca
 
-from ..backends import GENERATED, cache_dir, compile_shared
+from ..backends import GENERATED, cache_dir, compile_shared, import_file
+from . import shooting
 
 FLAGS = ("-O1",)     # -O2 halves the Jacobian time but takes minutes to compile; $SSMM_MPC_CFLAGS overrides
 JACOBIANS = ("emitted", "ad")   # $SSMM_MPC_JACOBIANS: emitted derivatives (ssmm/mpc/shooting.py) or CasADi's AD
@@ -44,8 +45,7 @@ def cflags() -> tuple:
     env = os.environ.get("SSMM_MPC_CFLAGS")
     if env:
         return tuple(env.split())
-    from .shooting import FLAGS as EMITTED_FLAGS
-    return EMITTED_FLAGS if jacobians() == "emitted" else FLAGS
+    return shooting.FLAGS if jacobians() == "emitted" else FLAGS
 
 
 def _function_source(module_text: str, name: str) -> str:
@@ -95,16 +95,25 @@ def loads_function(loads: ca.Function, ground) -> ca.Function:
     return ca.Function("Lw", [X], [loads(X, ca.DM(list(ground)))], ["x"], ["fn"])
 
 
+def _emitted_args(f, loads, dt, gravity, ground, substeps, model, generated):
+    numpy_module = import_file(Path(generated) / "python" / f"ssmm_{model}.py", f"ssmm_generated_{model}")
+    return (dt, gravity, ground, substeps, model, generated, numpy_module.PATTERNS,
+            f.size1_in(0), f.size1_in(1), loads.size1_out(0), cflags())
+
+
+def emitted_library(f: ca.Function, loads: ca.Function, dt: float, gravity, ground,
+                    substeps: int = 1, model: str = "cat262c", generated: Path = GENERATED) -> Path:
+    """The compiled shooting step of the emitted derivatives (its whole-horizon entry
+    point ``ssmm_mpc_horizon`` serves ssmm/mpc/condensed.py)."""
+    return shooting.emitted_library(*_emitted_args(f, loads, dt, gravity, ground, substeps, model, generated))
+
+
 def compiled_step(f: ca.Function, loads: ca.Function, dt: float, gravity, ground,
                   substeps: int = 1, model: str = "cat262c", generated: Path = GENERATED):
     """The compiled F and Lw (external Functions whose Jacobians are compiled too):
     from the emitted derivatives (default) or CasADi's AD of the emitted functions."""
     if jacobians() == "emitted":
-        from ..backends import import_file
-        from .shooting import emitted_step
-        numpy_module = import_file(Path(generated) / "python" / f"ssmm_{model}.py", f"ssmm_generated_{model}")
-        return emitted_step(dt, gravity, ground, substeps, model, generated, numpy_module.PATTERNS,
-                            f.size1_in(0), f.size1_in(1), loads.size1_out(0), cflags())
+        return shooting.emitted_step(*_emitted_args(f, loads, dt, gravity, ground, substeps, model, generated))
     text = (Path(generated) / "casadi" / f"ssmm_{model}_casadi.py").read_text()
     consts = [float(v) for v in (*gravity, *ground)]
     flags = cflags()

@@ -1,6 +1,7 @@
 """The NMPC: multiple shooting on the generated control model, solved by an SQP
-method with HPIPM (default), fatrop or IPOPT, warm-started between steps, with a
-safe fallback.
+method (default: warm steps by the condensed Gauss–Newton SQP of ssmm/mpc/condensed.py,
+cold starts by CasADi's sqpmethod with HPIPM), fatrop or IPOPT, warm-started between
+steps, with a safe fallback.
 
 Prediction model: ``control_dynamics`` and ``wheel_loads`` from the generated
 CasADi module (generated/casadi/, emitted from derive/control_model.py).  One RK4
@@ -56,6 +57,8 @@ from derive import spatial as sv
 from derive.ground import FLAT, height_and_slope
 from derive.model import Tree, load_model
 
+from .compiled import compiled_step, emitted_library, jacobians
+from .condensed import CondensedGaussNewton
 from .task import Task
 
 NR = 6                     # reference: path x, y, heading (cos, sin), speed, arm angle
@@ -246,7 +249,6 @@ class MPC:
     def _build(self):
         task, N, dt, cm = self.task, self.N, self.dt, self.cm
         L = task.limits
-        from .compiled import compiled_step
         # the shooting step and its Jacobian, compiled from the generated control model
         self.F, self.Lw = compiled_step(cm.f, cm.loads, dt, cm.gravity, self.ground, model=cm.name,
                                         generated=cm.generated)
@@ -342,6 +344,10 @@ class MPC:
         self.solver_cold = (self._nlpsol(nlp, hess, max_iter=COLD_MAX_ITER) if self.solver_name == "sqp"
                             else self.solver)
         self.cost_fn = obj
+        self.gn = None
+        if self.solver_name == "sqp" and jacobians() == "emitted":
+            so = emitted_library(cm.f, cm.loads, dt, cm.gravity, self.ground, model=cm.name, generated=cm.generated)
+            self.gn = CondensedGaussNewton(self, so, FIRST_LOAD_STAGE, LOAD_SCALE)
 
     def _nlpsol(self, nlp, hess, max_iter=None):
         s = self.solver_name
@@ -422,9 +428,11 @@ class MPC:
 
     def solve(self, t: float, x0, payload: float, warm: bool = True):
         """One OCP solve from the measured control state x0 at time t.
-        Returns (success, solver status, w, stats, ms)."""
+        Returns (success, solver status, w, stats, ms, cost, violation).  Warm starts with
+        the emitted derivatives take the condensed Gauss–Newton SQP (ssmm/mpc/condensed.py);
+        cold starts, and a warm step it fails, CasADi's sqpmethod."""
         x0 = np.asarray(x0, dtype=float)
-        p, _, _ = self.params(t, payload, x0)
+        p, ref, ubar = self.params(t, payload, x0)
         lbw, ubw = self.lbw, self.ubw
         warm = warm and self.w is not None
         if warm:
@@ -434,16 +442,24 @@ class MPC:
             w0 = self.initial_guess(x0, payload)
             lam_w0, lam_g0 = np.zeros(self.nw), np.zeros(self.ng)
         w0 = np.clip(w0, lbw, ubw)
-        solver = self.solver if warm else self.solver_cold
         c0, t0 = time.thread_time(), time.perf_counter()
-        sol = solver(x0=w0, p=p, lbx=lbw, ubx=ubw, lbg=self.lbg, ubg=self.ubg, lam_x0=lam_w0, lam_g0=lam_g0)
+        done = False
+        if warm and self.gn is not None:
+            done, status, w, gval, cost, st = self.gn.solve(w0, x0, payload, self.fext, ref, ubar,
+                                                            self.task.mpc.max_iter)
+            success = bool(st["success"])
+            lam_x, lam_g = np.zeros(self.nw), np.zeros(self.ng)
+        if not done:
+            solver = self.solver if warm else self.solver_cold
+            sol = solver(x0=w0, p=p, lbx=lbw, ubx=ubw, lbg=self.lbg, ubg=self.ubg, lam_x0=lam_w0, lam_g0=lam_g0)
+            st = solver.stats()
+            status = str(st.get("return_status", ""))
+            success = bool(st.get("success", False))
+            w, gval = np.asarray(sol["x"]).ravel(), np.asarray(sol["g"]).ravel()
+            lam_x, lam_g = np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel()
+            cost = float(sol["f"])
         ms = (time.perf_counter() - t0) * 1e3
         self.last_cpu_ms = (time.thread_time() - c0) * 1e3
-        st = solver.stats()
-        status = str(st.get("return_status", ""))
-        success = bool(st.get("success", False))
-        w = np.asarray(sol["x"]).ravel()
-        gval = np.asarray(sol["g"]).ravel()
         viol = max(np.max(self.lbg - gval, initial=0), np.max(gval - self.ubg, initial=0))
         # converged, or (a real-time iterate) stopped at the iteration limit with every
         # constraint met to ACCEPT_VIOLATION
@@ -452,9 +468,8 @@ class MPC:
         if ok:
             self.x0_last = x0
             self.w = w
-            self.lam_w = np.asarray(sol["lam_x"]).ravel()
-            self.lam_g = np.asarray(sol["lam_g"]).ravel()
-        return ok, status, w, st, ms, float(sol["f"]), viol
+            self.lam_w, self.lam_g = lam_x, lam_g
+        return ok, status, w, st, ms, cost, viol
 
     def plan(self, w=None):
         """(X (N+1, self.cm.nx), U torques (N, self.cm.nu)) of a solution vector."""

@@ -20,6 +20,8 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
+import casadi as ca
+
 from ..backends import cache_dir, compile_shared
 
 FLAGS = ("-O2",)
@@ -53,15 +55,25 @@ static const int A_colptr[] = {{{a_colptr}}}, A_rowind[] = {{{a_rowind}}};
 static const int B_colptr[] = {{{b_colptr}}}, B_rowind[] = {{{b_rowind}}};
 static const double ZERO[64] = {{0}};
 
-/* K (NX x m, column-major) += M (CSC, nz) Z (NX x m, column-major) */
-static void csc_gemm(const int *colptr, const int *rowind, const double *nz, int ncols,
-                     const double *Z, int m, double *K) {{
-    for (int j = 0; j < m; ++j)
-        for (int c = 0; c < ncols; ++c) {{
-            const double s = Z[j * ncols + c];
-            if (s == 0.0) continue;
-            for (int k = colptr[c]; k < colptr[c + 1]; ++k) K[j * NX + rowind[k]] += nz[k] * s;
+/* M (CSC, nz) -> dense NX x ncols, column-major: A is over half full (a dense
+   product with compile-time sizes vectorises; the CSC one cannot) */
+static void csc_dense(const int *colptr, const int *rowind, const double *nz, int ncols, double *M) {{
+    memset(M, 0, (size_t)NX * ncols * sizeof(double));
+    for (int c = 0; c < ncols; ++c)
+        for (int k = colptr[c]; k < colptr[c + 1]; ++k) M[c * NX + rowind[k]] = nz[k];
+}}
+
+/* K (NX x m, column-major) = A (NX x NX dense) Z (NX x m); restrict and a local
+   accumulator let the compiler keep a column in vector registers */
+static void gemm(const double *restrict A, const double *restrict Z, int m, double *restrict K) {{
+    for (int j = 0; j < m; ++j) {{
+        double acc[NX] = {{0}};
+        for (int c = 0; c < NX; ++c) {{
+            const double s = Z[j * NX + c];
+            for (int r = 0; r < NX; ++r) acc[r] += A[c * NX + r] * s;
         }}
+        memcpy(K + j * NX, acc, sizeof acc);
+    }}
 }}
 
 /* K (NX x NU) += B (CSC, nz): the direct tau term */
@@ -76,7 +88,7 @@ static void step(const double *x0, const double *tau, const double *pl, const do
     static const double c[4] = {{0.0, 0.5, 0.5, 1.0}}, w[4] = {{1.0, 2.0, 2.0, 1.0}};
     const double h = DT / SUBSTEPS;
     double z[NX], zs[NX], k[NX], acc[NX], fn[NW];
-    double Zx[NX * NX], Zu[NX * NU], Kx[NX * NX], Ku[NX * NU], Ax[NX * NX], Au[NX * NU];
+    double Zx[NX * NX], Zu[NX * NU], Kx[NX * NX], Ku[NX * NU], Ax[NX * NX], Au[NX * NU], Ad[NX * NX];
     double a[{nnz_a} + 1], b[{nnz_b} + 1];
     memcpy(z, x0, sizeof z);
     if (Sx) {{
@@ -99,10 +111,9 @@ static void step(const double *x0, const double *tau, const double *pl, const do
             for (int r = 0; r < NX * NX; ++r) Zx[r] = Sx[r] + c[i] * h * Kx[r];
             for (int r = 0; r < NX * NU; ++r) Zu[r] = Su[r] + c[i] * h * Ku[r];
             ssmm_{model}_control_dynamics_jacobian(zs, tau, pl, fe, GRAVITY, GROUND, a, b);
-            memset(Kx, 0, sizeof Kx);
-            memset(Ku, 0, sizeof Ku);
-            csc_gemm(A_colptr, A_rowind, a, NX, Zx, NX, Kx);
-            csc_gemm(A_colptr, A_rowind, a, NX, Zu, NU, Ku);
+            csc_dense(A_colptr, A_rowind, a, NX, Ad);
+            gemm(Ad, Zx, NX, Kx);
+            gemm(Ad, Zu, NU, Ku);
             csc_add(B_colptr, B_rowind, b, NU, Ku);
             for (int r = 0; r < NX * NX; ++r) Ax[r] += w[i] * Kx[r];
             for (int r = 0; r < NX * NU; ++r) Au[r] += w[i] * Ku[r];
@@ -172,6 +183,28 @@ int Lw(const double **arg, double **res, casadi_int *iw, double *w, int mem) {{
     return 0;
 }}
 
+/* The whole horizon in one call, for the condensed Gauss–Newton SQP (ssmm/mpc/condensed.py):
+   x (n+1 states), tau (n inputs), row after row.  For k < n: xn_k = F(x_k, tau_k) and, when
+   A is given, A_k = dF/dx_k, B_k = dF/dtau_k (column-major NX x NX, NX x NU); for k <= n:
+   fn_k the wheel loads and, when dfn is given, dfn_k = dfn/dx_k (column-major NW x NX). */
+int ssmm_mpc_horizon(int n, const double *x, const double *tau, const double *pl, const double *fe,
+                     double *xn, double *A, double *B, double *fn, double *dfn) {{
+    double nz[{nnz_l} + 1];
+    static const int L_colptr[] = {{{l_colptr}}}, L_rowind[] = {{{l_rowind}}};
+    for (int k = 0; k <= n; ++k) {{
+        const double *xk = x + k * NX;
+        if (k < n) step(xk, tau + k * NU, pl, fe, xn + k * NX, A ? A + k * NX * NX : 0, A ? B + k * NX * NU : 0);
+        ssmm_{model}_wheel_loads(xk, GROUND, fn + k * NW);
+        if (!dfn) continue;
+        double *d = dfn + k * NW * NX;
+        ssmm_{model}_wheel_loads_jacobian(xk, GROUND, nz);
+        memset(d, 0, NW * NX * sizeof(double));
+        for (int c = 0; c < NX; ++c)
+            for (int i = L_colptr[c]; i < L_colptr[c + 1]; ++i) d[c * NW + L_rowind[i]] = nz[i];
+    }}
+    return 0;
+}}
+
 casadi_int jac_Lw_n_in(void) {{ return 2; }}
 casadi_int jac_Lw_n_out(void) {{ return 1; }}
 const char *jac_Lw_name_in(casadi_int i) {{ return i == 0 ? "x" : "out_fn"; }}
@@ -188,10 +221,10 @@ int jac_Lw(const double **arg, double **res, casadi_int *iw, double *w, int mem)
 """
 
 
-def emitted_step(dt: float, gravity, ground, substeps: int, model: str, generated: Path, patterns: dict,
-                 nx: int, nu: int, nw: int, flags=FLAGS):
-    """The compiled F and Lw (ca.external) with Jacobians from the emitted derivatives."""
-    import casadi as ca
+def emitted_library(dt: float, gravity, ground, substeps: int, model: str, generated: Path, patterns: dict,
+                    nx: int, nu: int, nw: int, flags=FLAGS) -> Path:
+    """The shared library of the shooting step (F, jac_F, Lw, jac_Lw, ssmm_mpc_horizon),
+    compiled once into the cache."""
     text = (Path(generated) / "c" / f"ssmm_{model}.c").read_text()
     body = "".join(c_function_source(text, model, n) for n in USED)
     (_, a_colptr, a_rowind) = patterns["control_dynamics_jacobian"]["dxcdot_dxc"]
@@ -202,7 +235,7 @@ def emitted_step(dt: float, gravity, ground, substeps: int, model: str, generate
         gravity=", ".join(repr(float(g)) for g in gravity), nground=len(ground),
         ground=", ".join(repr(float(g)) for g in ground), a_colptr=_ints(a_colptr), a_rowind=_ints(a_rowind),
         b_colptr=_ints(b_colptr), b_rowind=_ints(b_rowind), nnz_a=len(a_rowind), nnz_b=len(b_rowind),
-        l_colptr=_ints(l_colptr), l_rowind=_ints(l_rowind)))
+        l_colptr=_ints(l_colptr), l_rowind=_ints(l_rowind), nnz_l=len(l_rowind)))
     key = hashlib.sha256(src.encode() + " ".join(flags).encode()).hexdigest()[:16]
     out = cache_dir() / "mpc"
     out.mkdir(parents=True, exist_ok=True)
@@ -211,5 +244,11 @@ def emitted_step(dt: float, gravity, ground, substeps: int, model: str, generate
         tmp = c_file.with_suffix(".tmp")
         tmp.write_text(src)
         tmp.replace(c_file)
-    so = compile_shared(c_file, tuple(flags), extra=(f"-I{Path(generated) / 'c'}",))
-    return ca.external("F", str(so)), ca.external("Lw", str(so))
+    return compile_shared(c_file, tuple(flags), extra=(f"-I{Path(generated) / 'c'}",))
+
+
+def emitted_step(*args, **kwargs):
+    """The compiled F and Lw (ca.external) with Jacobians from the emitted derivatives
+    (arguments: ``emitted_library``'s)."""
+    so = str(emitted_library(*args, **kwargs))
+    return ca.external("F", so), ca.external("Lw", so)

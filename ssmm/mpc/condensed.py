@@ -1,0 +1,257 @@
+"""The NMPC's warm-started steps: a Gauss–Newton SQP on the condensed QP, built on
+the emitted derivatives (no run-time AD, no NLP graph).
+
+It solves the same problem as CasADi's ``sqpmethod`` in ssmm/mpc/controller.py — the
+same variables w = [u_0, x_1, u_1, ..., x_N] (u scaled by the torque limits), the same
+residuals r (cost Σ|r|², Gauss–Newton Hessian), the same constraints g in the same
+order — with the same full steps and the same iteration budget.  One iteration:
+
+1. the whole horizon in one C call (``ssmm_mpc_horizon``, ssmm/mpc/shooting.py):
+   F(x̄_k, ū_k) with its RK4 sensitivities A_k, B_k from the emitted
+   ``control_dynamics_jacobian``, and the wheel loads with the emitted
+   ``wheel_loads_jacobian``;
+2. the residuals and their Jacobians for every stage in one mapped CasADi call;
+3. condensing (multiple shooting, Bock & Plitt 1984): with the defects
+   d_k = F(x̄_k, ū_k) − x̄_{k+1}, the linearised dynamics Δx_0 = 0,
+   Δx_{k+1} = A_k Δx_k + B_k Δu_k + d_k give Δx_k = E_k Δu + e_k, so that the QP has
+   only the N·nu input steps as variables;
+4. the dense QP  min |r̄ + J_x Δx + J_u Δu|²  s.t. the linearised bounds, load and
+   traction constraints, solved by DAQP (Arnström, Bemporad & Axehill 2022, a dual
+   active-set method: a handful of iterations when few constraints are active);
+5. the full step: ū += Δu, x̄_k += Δx_k (the shooting gaps close to first order).
+
+A QP that DAQP reports infeasible (or a non-finite iterate) is a failed solve: the
+controller then runs CasADi's solver for that step.  The dense linear algebra runs on
+one BLAS thread (threadpoolctl), so the CPU time measured in the calling thread is
+the whole cost.
+"""
+from __future__ import annotations
+
+import ctypes
+import time
+
+import casadi as ca
+import daqp
+import numpy as np
+from threadpoolctl import ThreadpoolController
+
+INF = 1e30                  # DAQP's infinity
+TOL_PR = 1e-6               # the SQP's tolerances (ssmm/mpc/controller.py: sqpmethod's tol_pr)
+TOL_STEP = 1e-8             # a step this small (scaled inputs, state units) is converged
+
+_double_p = ctypes.POINTER(ctypes.c_double)
+
+
+def _ptr(a: np.ndarray):
+    return a.ctypes.data_as(_double_p) if a is not None else None
+
+
+class Horizon:
+    """ctypes binding of ``ssmm_mpc_horizon`` in the compiled shooting step."""
+
+    def __init__(self, so_path, nx: int, nu: int, nw: int):
+        self.lib = ctypes.CDLL(str(so_path))
+        self.fn = self.lib.ssmm_mpc_horizon
+        self.fn.restype = ctypes.c_int
+        self.fn.argtypes = [ctypes.c_int] + [_double_p] * 9
+        self.nx, self.nu, self.nw = nx, nu, nw
+
+    def __call__(self, X, T, payload, fext, derivatives: bool = True):
+        """X (N+1, nx), T (N, nu) torques -> xn (N, nx), A (N, nx, nx), B (N, nx, nu),
+        fn (N+1, nw), dfn (N+1, nw, nx) (A, B, dfn None without derivatives)."""
+        N = T.shape[0]
+        X, T = np.ascontiguousarray(X, dtype=float), np.ascontiguousarray(T, dtype=float)
+        pl, fe = np.array([float(payload)]), np.ascontiguousarray(fext, dtype=float)
+        xn, fn = np.empty((N, self.nx)), np.empty((N + 1, self.nw))
+        A = B = dfn = None
+        if derivatives:
+            A, B = np.empty((N, self.nx, self.nx)), np.empty((N, self.nu, self.nx))
+            dfn = np.empty((N + 1, self.nx, self.nw))
+        self.fn(N, _ptr(X), _ptr(T), _ptr(pl), _ptr(fe), _ptr(xn), _ptr(A), _ptr(B), _ptr(fn), _ptr(dfn))
+        if not derivatives:
+            return xn, None, None, fn, None
+        # column-major blocks from C: transpose the last two axes
+        return xn, A.transpose(0, 2, 1), B.transpose(0, 2, 1), fn, dfn.transpose(0, 2, 1)
+
+
+class _Buffered:
+    """A CasADi Function evaluated in place on NumPy arrays (Function.buffer: no
+    conversion to DM).  Inputs are read and outputs written column-major, so an
+    output of shape (n, m) in CasADi is here the C-ordered array of shape (m, n)."""
+
+    def __init__(self, f: ca.Function, out_shapes):
+        self.buf, self.eval = f.buffer()
+        self.n_in = f.n_in()
+        self.out = [np.empty(sh) for sh in out_shapes]
+        for i, o in enumerate(self.out):
+            self.buf.set_res(i, memoryview(o))
+
+    def __call__(self, *args):
+        keep = [np.ascontiguousarray(a, dtype=float) for a in args]
+        for i, a in enumerate(keep):
+            self.buf.set_arg(i, memoryview(a))
+        self.eval()
+        return [o.copy() for o in self.out]
+
+
+class CondensedGaussNewton:
+    """Warm-started SQP steps of an ``MPC`` (see the module docstring)."""
+
+    def __init__(self, mpc, so_path, first_load_stage: int, load_scale: float):
+        self.m = mpc
+        self.first_load_stage, self.load_scale = first_load_stage, load_scale
+        cm, N = mpc.cm, mpc.N
+        self.N, self.nx, self.nu, self.nw = N, cm.nx, cm.nu, 4
+        self.horizon = Horizon(so_path, self.nx, self.nu, self.nw)
+        self.blas = ThreadpoolController()          # found once: limiting it per solve costs ~20 µs
+        X, U = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu)
+        R, UB = ca.SX.sym("ref", mpc.rs.size1_in(2)), ca.SX.sym("ubar", self.nu)
+        r, rN = mpc.rs(X, U, R, UB), mpc.rt(X, R)
+        dense = ca.densify
+        stage = ca.Function("rj", [X, U, R, UB], [r, dense(ca.jacobian(r, X)), dense(ca.jacobian(r, U))])
+        self.stage = _Buffered(stage.map(N), [(N, r.shape[0]), (N, self.nx, r.shape[0]), (N, self.nu, r.shape[0])])
+        self.stage_value = _Buffered(ca.Function("r", [X, U, R, UB], [r]).map(N), [(N, r.shape[0])])
+        self.terminal = _Buffered(ca.Function("rjN", [X, R], [rN, dense(ca.jacobian(rN, X))]),
+                                  [(rN.shape[0],), (self.nx, rN.shape[0])])
+        self.nr, self.nrN = r.shape[0], rN.shape[0]
+        # rows of r that depend on the state (the tracking terms) and rows that depend
+        # on the inputs alone (the effort terms: their Hessian is block-diagonal)
+        dep = np.asarray(ca.DM(ca.jacobian(r, X).sparsity(), 1)).any(axis=1)
+        self.xrows, self.urows = np.flatnonzero(dep), np.flatnonzero(~dep)
+        L = mpc.task.limits
+        self.tau_max = mpc.tau_max
+        self.rmu = L.traction * cm.radius
+        self.margin = L.load_margin
+        lo, hi = mpc.lbw[mpc.ix[1]], mpc.ubw[mpc.ix[1]]
+        self.bounded = np.flatnonzero(np.isfinite(lo) | np.isfinite(hi))      # state components with bounds
+        self.xlo, self.xhi = np.maximum(lo[self.bounded], -INF), np.minimum(hi[self.bounded], INF)
+        # the wheel torques' rows of the traction constraint: S_wheels[k] Δu = Δτ_wheels,k
+        self.S_wheels = np.zeros((N, 4, N * self.nu))
+        for k in range(N):
+            self.S_wheels[k, :, k * self.nu:k * self.nu + 4] = np.diag(self.tau_max[:4])
+
+    # --- the NLP's layout ---------------------------------------------------------
+    def unpack(self, w, x0):
+        m = self.m
+        X = np.vstack([x0] + [w[i] for i in m.ix[1:]])
+        U = np.vstack([w[i] for i in m.iu])
+        return X, U
+
+    def pack(self, X, U):
+        w = np.empty(self.m.nw)
+        for k in range(1, self.N + 1):
+            w[self.m.ix[k]] = X[k]
+        for k in range(self.N):
+            w[self.m.iu[k]] = U[k]
+        return w
+
+    def constraints(self, X, U, xn, fn):
+        """g in the NLP's order: per stage [x_{k+1} - F; loads (k >= FIRST_LOAD_STAGE); traction]."""
+        FIRST_LOAD_STAGE, LOAD_SCALE = self.first_load_stage, self.load_scale
+        out = []
+        for k in range(self.N):
+            out.append(X[k + 1] - xn[k])
+            if k >= FIRST_LOAD_STAGE:
+                out.append((fn[k] - self.margin) * LOAD_SCALE)
+            tw = U[k, :4] * self.tau_max[:4]
+            out.append(np.concatenate([tw - self.rmu * fn[k], tw + self.rmu * fn[k]]) * LOAD_SCALE)
+        out.append((fn[self.N] - self.margin) * LOAD_SCALE)
+        return np.concatenate(out)
+
+    def residuals(self, X, U, ref, ubar, jacobians: bool = True):
+        """Stage residuals r (N, nr) and the terminal one rN, and with jacobians their
+        Jacobians Jx (N, nr, nx), Ju (N, nr, nu), JxN (nrN, nx)."""
+        args = (X[:-1], U, ref[:, :-1].T, ubar)
+        rN, JxN = self.terminal(X[-1], ref[:, -1])
+        if not jacobians:
+            return self.stage_value(*args)[0], rN
+        r, Jx, Ju = self.stage(*args)
+        return r, rN, Jx.transpose(0, 2, 1), Ju.transpose(0, 2, 1), JxN.T
+
+    # --- one SQP iteration --------------------------------------------------------
+    def qp(self, X, U, payload, fext, ref, ubar, times):
+        """The condensed QP at (X, U): (H, f, A, lower, upper, E, e) with Δx_k = E_k Δu + e_k."""
+        FIRST_LOAD_STAGE, LOAD_SCALE = self.first_load_stage, self.load_scale
+        N, nx, nu = self.N, self.nx, self.nu
+        nU = N * nu
+        c0 = time.thread_time()
+        tau = U * self.tau_max
+        xn, A, B, fn, dfn = self.horizon(X, tau, payload, fext)
+        B = B * self.tau_max                                            # d/du of the scaled inputs
+        r, rN, Jx, Ju, JxN = self.residuals(X, U, ref, ubar)
+        c1 = time.thread_time()
+        d = xn - X[1:]                                                  # shooting gaps
+        E = np.zeros((N + 1, nx, nU))
+        e = np.zeros((N + 1, nx))
+        for k in range(N):
+            c = k * nu
+            if k:
+                E[k + 1, :, :c] = A[k] @ E[k, :, :c]
+            E[k + 1, :, c:c + nu] = B[k]
+            e[k + 1] = A[k] @ e[k] + d[k]
+        ks = np.arange(N)
+        # cost rows: stage residuals (their own input columns added) and the terminal residual
+        xr, ur = self.xrows, self.urows
+        M = Jx[:, xr] @ E[:N]                                           # (N, n_xrows, nU)
+        M.reshape(N, len(xr), N, nu)[ks, :, ks, :] += Ju[:, xr]
+        M = np.concatenate([M.reshape(-1, nU), JxN @ E[N]])
+        cvec = np.concatenate([(r[:, xr] + (Jx[:, xr] @ e[:N, :, None])[..., 0]).ravel(), rN + JxN @ e[N]])
+        H = M.T @ M
+        f = M.T @ cvec
+        Juu = Ju[:, ur]                                                 # (N, n_urows, nu)
+        H.reshape(N, nu, N, nu)[ks, :, ks, :] += Juu.transpose(0, 2, 1) @ Juu
+        f += (Juu.transpose(0, 2, 1) @ r[:, ur, None])[..., 0].ravel()
+        # constraint rows: state bounds (k >= 1), loads (k >= FIRST_LOAD_STAGE), traction (k < N)
+        b = self.bounded
+        xk = X[1:, b] + e[1:, b]
+        DE = dfn @ E                                                    # dfn/dΔu per stage
+        fl = fn + (dfn @ e[..., None])[..., 0]                          # loads at Δu = 0
+        rm = self.rmu[None, :, None] * DE[:N]
+        tw = U[:, :4] * self.tau_max[:4]
+        Ac = np.concatenate([E[1:, b].reshape(-1, nU), DE[FIRST_LOAD_STAGE:].reshape(-1, nU) * LOAD_SCALE,
+                             ((self.S_wheels - rm) * LOAD_SCALE).reshape(-1, nU),
+                             ((self.S_wheels + rm) * LOAD_SCALE).reshape(-1, nU)])
+        n_load, n_tr = (N + 1 - FIRST_LOAD_STAGE) * self.nw, N * 4
+        lb = np.concatenate([(-1.0 - U).ravel(), (self.xlo - xk).ravel(),
+                             ((self.margin - fl[FIRST_LOAD_STAGE:]) * LOAD_SCALE).ravel(), np.full(n_tr, -INF),
+                             ((-tw - self.rmu * fl[:N]) * LOAD_SCALE).ravel()])
+        ub = np.concatenate([(1.0 - U).ravel(), (self.xhi - xk).ravel(), np.full(n_load, INF),
+                             ((self.rmu * fl[:N] - tw) * LOAD_SCALE).ravel(), np.full(n_tr, INF)])
+        times["jacobian"] += (c1 - c0) * 1e3
+        times["condense"] += (time.thread_time() - c1) * 1e3
+        return H, f, Ac, lb, ub, E, e
+
+    def solve(self, w0, x0, payload, fext, ref, ubar, max_iter: int):
+        """(success, status, w, g, cost, stats) from the warm start w0."""
+        times = {"jacobian": 0.0, "condense": 0.0, "QP": 0.0}
+        X, U = self.unpack(w0, x0)
+        status, it, ok = "Maximum_Iterations_Exceeded", 0, True
+        with self.blas.limit(limits=1, user_api="blas"):
+            for it in range(1, max_iter + 1):
+                H, f, Ac, lb, ub, E, e = self.qp(X, U, payload, fext, ref, ubar, times)
+                c0 = time.thread_time()
+                du, _, flag, _ = daqp.solve(H, f, Ac, ub, lb)
+                times["QP"] += (time.thread_time() - c0) * 1e3
+                if flag < 1 or not np.all(np.isfinite(du)):
+                    status, ok = f"QP_failed (DAQP exit flag {flag})", False
+                    break
+                dU = du.reshape(self.N, self.nu)
+                dX = E @ du + e
+                U, X = U + dU, X + dX
+                X[0] = x0
+                if max(np.abs(du).max(), np.abs(dX).max()) < TOL_STEP:
+                    status = "Solve_Succeeded"
+                    break
+            c0 = time.thread_time()
+            xn, _, _, fn, _ = self.horizon(X, U * self.tau_max, payload, fext, derivatives=False)
+            g = self.constraints(X, U, xn, fn)
+            r, rN = self.residuals(X, U, ref, ubar, jacobians=False)
+            times["jacobian"] += (time.thread_time() - c0) * 1e3
+        cost = float(np.sum(r * r) + np.sum(rN * rN))
+        gap = float(np.abs(X[1:] - xn).max())
+        if ok and status != "Solve_Succeeded" and gap < TOL_PR and it < max_iter:
+            status = "Solve_Succeeded"
+        stats = {"return_status": status, "success": ok and status == "Solve_Succeeded", "iter_count": it,
+                 "t_proc_nlp_jac_fg": times["jacobian"] / 1e3, "t_proc_QP": times["QP"] / 1e3,
+                 "t_proc_condense": times["condense"] / 1e3}
+        return ok, status, self.pack(X, U), g, cost, stats

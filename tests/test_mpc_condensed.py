@@ -1,0 +1,97 @@
+"""The NMPC's condensed Gauss–Newton SQP (ssmm/mpc/condensed.py) against CasADi's
+sqpmethod on the same problem, and its whole-horizon C entry point against the
+per-stage compiled functions."""
+import os
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("SSMM_MPC_CFLAGS", "-O0")      # compiles in seconds; the same code
+
+
+@pytest.fixture(scope="module")
+def mpc(monkeypatch_module):
+    from ssmm.mpc.controller import MPC, ControlModel
+    from ssmm.mpc.task import load_task
+    monkeypatch_module.setenv("SSMM_MPC_JACOBIANS", "emitted")
+    task = load_task(None)
+    m = MPC(task, ControlModel())
+    assert m.gn is not None
+    return m
+
+
+@pytest.fixture(scope="module")
+def monkeypatch_module():
+    mp = pytest.MonkeyPatch()
+    yield mp
+    mp.undo()
+
+
+def _warm(m, x0, t):
+    p, ref, ubar = m.params(t, m.task.payload, x0)
+    return p, ref, ubar, np.clip(m.shifted_guess(x0), m.lbw, m.ubw)
+
+
+def test_horizon_call_equals_the_per_stage_functions(mpc):
+    """ssmm_mpc_horizon: every stage's F, dF/dx, dF/dtau, loads and their Jacobian equal
+    the CasADi externals F, jac_F, Lw, jac_Lw of the same library."""
+    m = mpc
+    cm = m.cm
+    x0, _, _ = cm.equilibrium(0.3, m.task.payload)
+    rng = np.random.default_rng(3)
+    X = x0 + rng.normal(scale=0.01, size=(m.N + 1, cm.nx))
+    X[:, 3:7] /= np.linalg.norm(X[:, 3:7], axis=1, keepdims=True)
+    T = rng.uniform(-0.5, 0.5, size=(m.N, cm.nu)) * m.tau_max
+    fext = rng.normal(scale=100.0, size=6)
+    xn, A, B, fn, dfn = m.gn.horizon(X, T, m.task.payload, fext)
+    JF, JL = m.F.jacobian(), m.Lw.jacobian()
+    for k in (0, 7, m.N - 1):
+        out = JF(X[k], T[k], m.task.payload, fext, xn[k])
+        assert np.allclose(np.asarray(m.F(X[k], T[k], m.task.payload, fext)).ravel(), xn[k], rtol=0, atol=1e-12)
+        assert np.allclose(np.asarray(out[0]), A[k], rtol=1e-12, atol=1e-12)
+        assert np.allclose(np.asarray(out[1]), B[k], rtol=1e-12, atol=1e-12)
+    for k in (0, m.N):
+        assert np.allclose(np.asarray(m.Lw(X[k])).ravel(), fn[k], rtol=1e-13, atol=1e-9)
+        assert np.allclose(np.asarray(JL(X[k], fn[k])), dfn[k], rtol=1e-12, atol=1e-9)
+    xn2, A2, _, fn2, _ = m.gn.horizon(X, T, m.task.payload, fext, derivatives=False)
+    assert A2 is None and np.array_equal(xn2, xn) and np.array_equal(fn2, fn)
+
+
+def test_condensed_steps_equal_casadis_sqp_from_the_same_warm_start(mpc):
+    """Five consecutive warm-started steps: the condensed SQP's iterate, constraint
+    values and cost equal sqpmethod's (HPIPM's tolerance limits the agreement)."""
+    m = mpc
+    x0, _, _ = m.cm.equilibrium(0.3, m.task.payload)
+    ok = m.solve(0.0, x0, m.task.payload)                      # cold: CasADi
+    assert ok[0]
+    worst = 0.0
+    for i in range(1, 6):
+        p, ref, ubar, w0 = _warm(m, x0, 0.04 * i)
+        done, status, w, g, cost, st = m.gn.solve(w0, x0, m.task.payload, m.fext, ref, ubar, m.task.mpc.max_iter)
+        sol = m.solver(x0=w0, p=p, lbx=m.lbw, ubx=m.ubw, lbg=m.lbg, ubg=m.ubg, lam_x0=m.lam_w, lam_g0=m.lam_g)
+        wc, gc = np.asarray(sol["x"]).ravel(), np.asarray(sol["g"]).ravel()
+        assert done and st["iter_count"] == m.solver.stats()["iter_count"]
+        worst = max(worst, float(np.abs(w - wc).max()))
+        assert np.abs(g - gc).max() < 1e-4
+        assert cost == pytest.approx(float(sol["f"]), rel=1e-6)
+        m.w, m.x0_last = wc, x0
+        m.lam_w, m.lam_g = np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel()
+    assert worst < 1e-4
+
+
+def test_an_infeasible_qp_hands_the_step_to_casadi(mpc):
+    """A load margin no wheel can carry: DAQP finds the condensed QP infeasible, the
+    step is reported failed by the condensed solver and solved by sqpmethod instead."""
+    m = mpc
+    x0, _, _ = m.cm.equilibrium(0.3, m.task.payload)
+    assert m.solve(0.0, x0, m.task.payload)[0]
+    _, ref, ubar, w0 = _warm(m, x0, 0.04)
+    margin = m.gn.margin
+    try:
+        m.gn.margin = 1e6
+        done, status, *_ = m.gn.solve(w0, x0, m.task.payload, m.fext, ref, ubar, 2)
+        assert not done and status.startswith("QP_failed")
+        ok, status, w, st, *_ = m.solve(0.04, x0, m.task.payload)
+        assert "QP_failed" not in status and st["iter_count"] >= 1        # sqpmethod's own status
+    finally:
+        m.gn.margin = margin
