@@ -24,6 +24,13 @@ runs the same scenarios through ssmm/sim/mujoco_engine.py (its Python control lo
 calls mj_step once per 2 ms period) and, for its raw speed, mj_step alone in a loop
 on the straight scenario's model.
 
+A second table runs every scenario with the controllers at the log rate (a 10 ms
+control period, as a machine's controller runs): the implicit step can then take
+steps of 5 and 10 ms, the reference (euler at 25 µs) and MuJoCo (2 ms steps, five per
+period) run with the same period.  The headline compares the implicit step at the
+largest step that keeps straight's speed and rest's loads within 1 % with MuJoCo's
+raw mj_step speed.
+
 Usage: python bench/bench_implicit.py [--quick]
 """
 from __future__ import annotations
@@ -42,6 +49,8 @@ sys.path.insert(0, str(ROOT))
 SCENARIOS = ("rest", "straight", "turn_in_place", "lift_wheel")
 STEPS = (2.5e-4, 5e-4, 1e-3, 2e-3)
 PERIOD = 2e-3
+LOG_RATE_PERIOD = 1e-2                 # the second table: controllers at the 100 Hz log rate
+LOG_RATE_STEPS = (2e-3, 5e-3, 1e-2)
 
 
 def figures(name: str, traj) -> dict:
@@ -78,9 +87,9 @@ def ok(name: str, err: float) -> bool:
     return err <= (0.0101 if name == "lift_wheel" else 0.01)
 
 
-def run(scn, method: str, dt: float, engine: str = "ssmm"):
+def run(scn, method: str, dt: float, engine: str = "ssmm", period: float = PERIOD):
     from ssmm.sim.simulate import run_scenario
-    s = dataclasses.replace(scn, control_period=PERIOD, method=method if engine == "ssmm" else scn.method)
+    s = dataclasses.replace(scn, control_period=period, method=method if engine == "ssmm" else scn.method)
     traj, sim = run_scenario(s, dt=dt if engine == "ssmm" else None, engine=engine)
     return traj
 
@@ -99,6 +108,43 @@ def mujoco_raw(scn, seconds: float) -> float:
     for _ in range(n):
         mj.mj_step(m, d)
     return n * m.opt.timestep / (time.perf_counter() - w0)
+
+
+def log_rate_table(scns: dict, raw: float) -> None:
+    """Every scenario with a 10 ms control period: implicit at 2, 5 and 10 ms against the
+    fine reference at the same period, MuJoCo through the engine at the same period."""
+    P = LOG_RATE_PERIOD
+    ref = {n: figures(n, run(scn, "euler", 2.5e-5, period=P)) for n, scn in scns.items()}
+    print(f"\ncontrol period {P * 1e3:g} ms (the log rate); reference: euler at 25 us with the same period")
+    print(f"{'method':9s} {'dt [ms]':>7s} | " + " | ".join(f"{n:>22s}" for n in scns) + " | rest+straight within 1 %")
+    best = None
+    for dt in LOG_RATE_STEPS:
+        cells, rtf, target_ok = [], {}, True
+        for n, scn in scns.items():
+            traj = run(scn, "implicit", dt, period=P)
+            if traj.diverged is not None:
+                cells.append(f"{'diverged':>22s}")
+                target_ok &= n not in ("rest", "straight")
+                continue
+            e = error(n, figures(n, traj), ref[n])
+            if n in ("rest", "straight"):
+                target_ok &= ok(n, e)
+            rtf[n] = traj.t[-1] / max(traj.wall_time, 1e-9)
+            unit = " s" if n == "lift_wheel" else ""
+            cells.append(f"{e:9.1e}{unit:2s} {rtf[n]:7.0f}x RT")
+        print(f"{'implicit':9s} {dt * 1e3:7.2f} | " + " | ".join(cells) + f" | {'yes' if target_ok else 'no':>6s}",
+              flush=True)
+        if target_ok and "straight" in rtf:
+            best = (dt, rtf["straight"])
+    mj = run(scns["straight"], "euler", None, engine="mujoco", period=P)
+    mj_rtf = mj.t[-1] / max(mj.wall_time, 1e-9)
+    print(f"mujoco (implicitfast, 2 ms, 5 steps per {P * 1e3:g} ms period, through the engine): straight "
+          f"error {error('straight', figures('straight', mj), ref['straight']):.1e}, {mj_rtf:.0f}x RT; "
+          f"mj_step alone {raw:.0f}x RT")
+    if best:
+        print(f"straight at the log rate: implicit at {best[0] * 1e3:g} ms {best[1]:.0f}x real time = "
+              f"{best[1] / raw:.1f}x MuJoCo's mj_step alone ({best[1] / mj_rtf:.1f}x MuJoCo through the engine; "
+              f"target >= 3x)")
 
 
 def main(argv=None) -> int:
@@ -157,6 +203,7 @@ def main(argv=None) -> int:
               f"alone ({r_i / mj_rtf['straight']:.1f}x MuJoCo through the engine; target >= 3x)"
               + (f"; {r_i / rtf[('euler', dt_e, 'straight')]:.1f}x euler at its largest accurate step "
                  f"{dt_e * 1e3:g} ms" if dt_e else ""))
+    log_rate_table(scns, raw)
     return 0
 
 

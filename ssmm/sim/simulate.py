@@ -271,12 +271,14 @@ class Simulator:
     # --- the run ----------------------------------------------------------------------
     def run(self, x0: np.ndarray, duration: float, controller=None, extra_forces=None,
             log_rate: float = 100.0, progress=None, stats_after: float | None = None,
-            chunk: float = 0.1) -> Trajectory:
+            chunk: float | None = None) -> Trajectory:
         """Simulate from x0 (copied) for `duration` s; log rows every 1/log_rate s,
         t = 0 and t = duration included.  A divergence ends the run early: the
         trajectory holds the rows up to it and ``diverged`` the exception.
         stats_after: accumulate per-step statistics (no-load share per body,
-        vertical acceleration mean/std) from that time on."""
+        vertical acceleration mean/std) from that time on.  chunk: simulated seconds
+        per call into the C loop (default 0.1 s with a progress callback, else 1 s: each
+        call costs ~50 µs of Python, a third of a run at 10 ms implicit steps in 0.1-s calls)."""
         if not duration > 0 or not math.isfinite(duration):
             raise ScenarioError(f"duration: must be positive, got {duration!r}")
         every = _steps(1.0 / log_rate, self.control_period, "log_rate", "control period")
@@ -286,6 +288,7 @@ class Simulator:
         stats = np.zeros(self.c.nstats)
         k_stats = None if stats_after is None else int(math.ceil(stats_after / self.control_period - 1e-9))
         rows, diverged = [], None
+        chunk = (0.1 if progress else 1.0) if chunk is None else chunk
         per_chunk = max(int(round(chunk / self.control_period)), 1)
         if k_stats is not None:
             per_chunk = math.gcd(per_chunk, k_stats) if k_stats > 0 else per_chunk
