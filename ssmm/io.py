@@ -58,10 +58,12 @@ def code_key(model) -> str:
 
 
 def regenerate(model, out_dir: Path, force: bool = False, also: dict | None = None,
-               files: dict | None = None) -> tuple[bool, list[str]]:
+               files: dict | None = None, state_jacobian: bool = True) -> tuple[bool, list[str]]:
     """(changed, paths written relative to out_dir).  Renders the model (unless `files`,
     relative path -> text, is given) and writes the set and ``also`` ({path: text}, e.g.
-    the model file) in one transaction: all of it or nothing, also when interrupted."""
+    the model file) in one transaction: all of it or nothing, also when interrupted.
+    state_jacobian=False: a set without state_derivative_jacobian (simulation variants;
+    such a set is not remembered as the model's content)."""
     import json
 
     from derive.emit.pipeline import render_model
@@ -74,9 +76,10 @@ def regenerate(model, out_dir: Path, force: bool = False, also: dict | None = No
         source = input_hash(model)
         if not force and not also and fresh(out_dir, model, source):
             return False, []
-        files = render_model(model)
+        files = render_model(model, state_jacobian)
         content = json.loads(files[f"manifest_{model.name}.json"])["content_hash"]
-        remember(model, content, source)
+        if state_jacobian:
+            remember(model, content, source)
         if not force and not also and manifest_content(out_dir, model) == content:
             return False, []          # the sources changed, the output did not
     tx = Transaction(out_dir)

@@ -24,7 +24,8 @@ from tests.test_pinocchio import random_state, random_values  # noqa: E402
 
 TOL_PIN = 1e-9
 TOL_TARGETS = 1e-12
-DERIVATIVES = ("forward_dynamics_derivatives", "control_dynamics_jacobian", "wheel_loads_jacobian")
+DERIVATIVES = ("forward_dynamics_derivatives", "control_dynamics_jacobian", "wheel_loads_jacobian",
+               "state_derivative_jacobian")
 
 
 def rel(x, ref):
@@ -217,6 +218,45 @@ def test_control_model_jacobians_match_central_differences(gen, fname, base, out
                 assert np.allclose(J[:, k], col, rtol=1e-5, atol=1e-6 * (np.abs(J).max() + 1)), (w, k)
 
 
+@pytest.mark.parametrize("case", ["standing", "driving"])
+def test_state_derivative_jacobian_matches_central_differences(gen, case):
+    """∂xdot/∂x and ∂xdot/∂tau of the simulator's right-hand side against central
+    differences of the emitted state_derivative, with every wheel in contact: the machine
+    standing (tangential springs sticking) and driving with random velocities and
+    tangential states large enough to slide."""
+    from ssmm.sim.simulate import Simulator
+    M = gen["c"]
+    sim = Simulator()
+    x = sim.initial_state(arm=0.35)
+    rng = np.random.default_rng(5)
+    nq, nv = 12, 11
+    if case == "driving":                                      # 1 m/s ahead, wheels slipping, yawing
+        x[nq:nq + nv] += rng.normal(size=nv) * 0.05
+        x[nq + 3] += 1.0
+        x[nq + 6:nq + 10] += 1.0 / 0.45 * (1 + rng.normal(size=4) * 0.1)
+        x[nq + nv:] = rng.normal(size=len(x) - nq - nv) * 2e-4
+    tau = np.array([500.0, -300.0, 200.0, 100.0, 2.0e4])
+    fext, g, ground = np.zeros(36), np.array(sim.gravity), np.array(sim.ground)
+    _, fn, _, lam = M.call("state_derivative", x, tau, fext, g, ground)
+    assert (fn[1:5] > 0).all()                                  # every wheel carries load
+    # the four wheels' tangential springs stick standing (relaxation rate 0), all slide driving
+    assert (lam == 0).sum() == 4 if case == "standing" else (lam > 0).all()
+    Jx, Jt = (dense(M, "state_derivative_jacobian", o, nz) for o, nz in
+              zip(("dxdot_dx", "dxdot_dtau"), M.call("state_derivative_jacobian", x, tau, fext, g, ground)))
+    def rhs(xx, tt):
+        return M.call("state_derivative", xx, tt, fext, g, ground)[0]
+    for J, arg, step in ((Jx, x, lambda k: 1e-9 if k >= nq + nv else 1e-7), (Jt, tau, lambda k: 1e-3)):
+        for k in range(len(arg)):
+            h = step(k)
+            a, b = arg.copy(), arg.copy()
+            a[k] += h
+            b[k] -= h
+            ya, yb = (rhs(a, tau), rhs(b, tau)) if arg is x else (rhs(x, a), rhs(x, b))
+            col = (ya - yb) / (2 * h)
+            assert np.allclose(J[:, k], col, rtol=1e-4, atol=1e-5 * (np.abs(J[:, k]).max() + 1)), (case, k)
+    assert np.count_nonzero(Jx) < Jx.size / 2                  # sparse: a tangential state is local
+
+
 def test_structural_zeros_are_zero(gen):
     """Entries outside a pattern never change: random directions move only the pattern."""
     M = gen["numpy"]
@@ -270,6 +310,9 @@ int main(void) {
     double x[12 + 11 + 5 + 36 + 3], dq[121], dv[121], dt[55], df[11 * 36];
     double s[SSMM_CAT262C_WHEEL_LOADS_JACOBIAN_DFN_DXC_NCOLS] = {0};
     double jx[SSMM_CAT262C_WHEEL_LOADS_JACOBIAN_DFN_DXC_NNZ];
+    double xs[SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DX_NCOLS] = {0};
+    double jxs[SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DX_NNZ];
+    double jts[SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DTAU_NNZ];
     const double ground[7] = {0, 0, 0, 0, 0, 0, 1};
     for (;;) {
         for (int i = 0; i < 67; ++i) if (scanf("%lf", &x[i]) != 1) return 0;
@@ -277,8 +320,11 @@ int main(void) {
         for (int i = 0; i < 7; ++i) s[i] = x[i];
         s[2] = -0.35;
         ssmm_cat262c_wheel_loads_jacobian(s, ground, jx);
+        for (int i = 0; i < 23; ++i) xs[i] = x[i];
+        ssmm_cat262c_state_derivative_jacobian(xs, x + 23, x + 28, x + 64, ground, jxs, jts);
         for (int i = 0; i < 121; ++i) printf("%.17g ", dq[i]);
-        printf("%.17g %.17g %d\n", df[11 * 36 - 1], jx[0], colptr[1]);
+        printf("%.17g %.17g %d %.17g %.17g\n", df[11 * 36 - 1], jx[0], colptr[1],
+               jxs[SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DX_NNZ - 1], jts[0]);
     }
 }
 ''')
@@ -290,10 +336,13 @@ int main(void) {
     assert res.returncode == 0, res.stderr
     assert "runtime error" not in res.stderr and "AddressSanitizer" not in res.stderr
     out = np.loadtxt(res.stdout.splitlines())
-    assert out.shape == (len(S), 124)
+    assert out.shape == (len(S), 126)
     ours = gen["numpy"].forward_dynamics_derivatives(q, v, tau, fext, g)
     assert rel(out[:, :121], ours[0].reshape(len(S), -1)) <= TOL_TARGETS
     assert rel(out[:, 121], ours[3][:, -1, -1]) <= TOL_TARGETS
+    xs = np.hstack([q, v, np.zeros((len(S), gen["numpy"].signatures["state_derivative"][0][0][1] - 23))])
+    jxs, jts = gen["numpy"].state_derivative_jacobian(xs, tau, fext, g, np.array([0, 0, 0, 0, 0, 0, 1.0]))
+    assert rel(out[:, 124], jxs[:, -1]) <= TOL_TARGETS and rel(out[:, 125], jts[:, 0]) <= TOL_TARGETS
 
 
 def test_bad_input_is_one_line(tmp_path, gen):

@@ -162,17 +162,19 @@ def reverse_jacobian(fn: Function, outputs: list[str], tape: Tape) -> tuple[dict
     return columns, rows, prim
 
 
-def forward_jacobian(fn: Function, outputs: list[str], wrt: str, tape: Tape) -> tuple[dict, list, dict]:
-    """Tangent sweep over ``fn`` with respect to its input ``wrt`` (forward mode: one
+def forward_jacobian(fn: Function, outputs: list[str], wrt: str | list[str], tape: Tape) -> tuple[dict, list, dict]:
+    """Tangent sweep over ``fn`` with respect to its input(s) ``wrt`` (forward mode: one
     sweep carrying all of wrt's directions; the cheap side when wrt has few entries and the
-    outputs many, e.g. the velocities of many contact points with respect to v).
+    outputs many, e.g. the velocities of many contact points with respect to v, or when most
+    directions stay local, e.g. a contact point's tangential state).
 
     Returns (columns, rows, primal) as ``reverse_jacobian`` does, columns for wrt's symbols."""
     prim = {}
     for s, e in fn.body:
         prim[s] = tape(e.xreplace(prim))
     masks = _Masks(tape)
-    syms = list(dict(fn.inputs)[wrt])
+    ins = dict(fn.inputs)
+    syms = [w for name in ([wrt] if isinstance(wrt, str) else wrt) for w in ins[name]]
     index = {w: k for k, w in enumerate(syms)}
     tangents: dict = {}                                    # tape symbol -> {direction: ∂/∂wrt_k}
 
@@ -284,13 +286,12 @@ def sparse_jacobian(fn: Function, name: str, output: str | list, wrt: list[str],
     """∂output/∂(each input of wrt) of ``fn`` (for each output named), plainly in the
     inputs' coordinates; each block returned as its structural non-zeros in CSC order
     (the pattern is part of the Function), after the ``primal`` outputs of fn itself
-    (one program: what they share is computed once).  forward=True: tangent sweep (one wrt
-    input, few entries, many output rows), else the adjoint sweep."""
+    (one program: what they share is computed once).  forward=True: tangent sweep (few
+    input entries, or directions that stay local; many output rows), else the adjoint sweep."""
     tape = Tape("d")
     names = [output] if isinstance(output, str) else list(output)
     if forward:
-        assert len(wrt) == 1, "forward mode: one input"
-        cols, rows, prim = forward_jacobian(fn, names, wrt[0], tape)
+        cols, rows, prim = forward_jacobian(fn, names, list(wrt), tape)
     else:
         cols, rows, prim = reverse_jacobian(fn, names, tape)
     ins = dict(fn.inputs)

@@ -30,6 +30,8 @@ Signatures (identical in every target; see generated/README.md):
     contact_force_jacobian(p, pdot, u, ground) -> df_dp, df_dpdot, df_du
     contact_linearization(q, v, ground) -> p, pdot, depth, vt, dpdot_dv, dvt_dv
         (the simulator's implicit step)
+    state_derivative_jacobian(x, tau, fext, gravity, ground) -> dxdot_dx, dxdot_dtau
+        (models with at most STATE_JACOBIAN_POINTS contact points)
 
 A model with ``[parameters] runtime = [...]`` adds a last input ``params`` (one entry per
 run-time parameter, in that order) to every function but the control model's.
@@ -57,7 +59,10 @@ def ncontact(tree) -> int:
     return sum(len(p) for p in tree.contact_points) + sum(r is not None for r in tree.rims)
 
 
-def derive_functions(model: Model, cse: bool = True) -> list[Function]:
+STATE_JACOBIAN_POINTS = 32
+
+
+def derive_functions(model: Model, cse: bool = True, state_jacobian: bool = True) -> list[Function]:
     # [parameters] runtime: those values stay symbols, read from a trailing `params` input of
     # every function of the full model (the control model's functions are built at the
     # baked-in values); without it, nothing changes
@@ -163,8 +168,17 @@ def derive_functions(model: Model, cse: bool = True) -> list[Function]:
     from . import derivatives as dv
     by = {f.name: f for f in fns}
     fns.append(dv.forward_dynamics_derivatives(by["forward_dynamics"], cse=cse))
-    # (the simulator's state_derivative is not differentiated here: through its 13 contact
-    # laws the Jacobian is ~84k operations and takes gcc -O2 over a minute to compile)
+    # the simulator's right-hand side: ∂xdot/∂x, ∂xdot/∂tau (EKF/MHE, implicit integrators).
+    # A tangent sweep: a contact point's tangential-state directions stay in its own law, so
+    # the sweep costs ~12x the function (48k operations for the built-in 13 points, against
+    # 84k for the adjoint sweep); beyond STATE_JACOBIAN_POINTS contact points it is left out
+    # (the paper's 137-point polygon: the implicit step uses the per-point functions instead)
+    if state_jacobian and npts <= STATE_JACOBIAN_POINTS:
+        fns.append(dv.sparse_jacobian(
+            by["state_derivative"], "state_derivative_jacobian", "xdot", ["x", "tau"],
+            "Jacobian of the simulator's right-hand side (state_derivative: xdot) with respect to x = [q, v, u] "
+            "(plain coordinates, the quaternion's four components) and tau, structural non-zeros in CSC order",
+            forward=True, cse=cse))
     for name, output, wrt, what in (("control_dynamics", "xcdot", ["xc", "tau"], "the control model's dynamics"),
                                     ("wheel_loads", "fn", ["xc"], "the control model's wheel loads"),
                                     # the simulator's implicit step (ssmm/sim/integrator.c, method 3)

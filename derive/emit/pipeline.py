@@ -16,8 +16,10 @@ from .functions import derive_functions
 from .render import render_all
 
 
-def render_model(model: Model) -> dict[str, str]:
-    return render_all(model, derive_functions(model), extra=extra_files(model))
+def render_model(model: Model, state_jacobian: bool = True) -> dict[str, str]:
+    """Every file of the generated set; state_jacobian=False leaves out
+    state_derivative_jacobian (the simulator's cached model variants do not call it)."""
+    return render_all(model, derive_functions(model, state_jacobian=state_jacobian), extra=extra_files(model))
 
 
 def extra_files(model: Model) -> dict[str, str]:

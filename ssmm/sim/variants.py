@@ -173,7 +173,7 @@ def variant(model_path: Path | str | None = None, overrides: dict | None = None,
         progress(f"rendering model variant {src.name} into {out} (first use; ~30 s or more)")
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=root))
     try:
-        regenerate(model, tmp, force=True)
+        regenerate(model, tmp, force=True, state_jacobian=False)   # the simulator never calls it
         os.chmod(tmp, 0o755)
         if out.exists():          # stale (or a concurrent run finished first)
             if fresh(out, model, digest):
