@@ -93,7 +93,8 @@ def main(argv=None) -> int:
     native = [f for f in ra.PIN_FLAGS if f.startswith(("-O", "-march"))]   # Pinocchio's optimisation flags
 
     def ours(flags, tag):
-        tail = ["-std=c99", *flags, f"-I{ra.CSRC}", f"-I{gen}", str(src), str(gen / "ssmm_cat262c.c"), ["-lm"]]
+        tail = ["-std=c99", *flags, "-DSSMM_NO_STATE_JACOBIAN", f"-I{ra.CSRC}", f"-I{gen}", str(src),
+                str(gen / "ssmm_cat262c.c"), ["-lm"]]
         return ra.build(f"bench_fdd{tag}", tail, "cc", [src, ra.CSRC / "bench_common.h", gen / "ssmm_cat262c.c"])[0]
     exe = ours(["-O2"], "")
     ns_ours, J = run(exe, ours_in, ra.BUILD / "out_fdd.f64", a.seconds, a.repeats)

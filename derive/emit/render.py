@@ -73,11 +73,14 @@ def _describe(fn: Function, printer_for, read, code: bool = True) -> dict:
             "outputs": outputs, "body": body,
             # C: behind SSMM_NO_DERIVATIVES (the contact Jacobians are small: the simulator's)
             "derivative": fn.name.endswith(("_derivatives", "_jacobian")) and fn.name not in IMPLICIT,
-            "implicit": fn.name in IMPLICIT}      # C: behind SSMM_NO_IMPLICIT (large for many points)
+            "implicit": fn.name in IMPLICIT,      # C: behind SSMM_NO_IMPLICIT (large for many points)
+            "state_jacobian": fn.name == STATE_JACOBIAN}   # C: also behind SSMM_NO_STATE_JACOBIAN (compile time)
 
 
 # the functions only the simulator's implicit step calls (ssmm/sim/integrator.c, method 3)
 IMPLICIT = ("contact_linearization", "contact_force_jacobian")
+# the largest function by far (a build that does not call it may leave it out)
+STATE_JACOBIAN = "state_derivative_jacobian"
 
 TARGETS = {
     # target: (template, output path pattern, printer, how input element i of `name` is read)

@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.c.j2.
- * Content hash (model file and the generated set): 9bf82bcb6b74efd56dbb555963e00aa12e4a4346337ffb3826c55fc6155a8dea
+ * Content hash (model file and the generated set): 3c36c8b651e91282210d21b3fde46bb5f16c823df470d02bee468c9fc1dfe42c
  */
 #include <math.h>
 #include "ssmm_cat262c.h"
@@ -6526,7 +6526,7 @@ void ssmm_cat262c_forward_dynamics_derivatives(const double *q, const double *v,
 }
 #endif
 
-#ifndef SSMM_NO_DERIVATIVES   /* define it to leave the derivatives out (compile time) */
+#if !defined(SSMM_NO_DERIVATIVES) && !defined(SSMM_NO_STATE_JACOBIAN)   /* define either to leave it out (compile time) */
 /* state_derivative_jacobian: Jacobian of the simulator's right-hand side (state_derivative: xdot) with respect to x = [q, v, u] (plain coordinates, the quaternion's four components) and tau, structural non-zeros in CSC order  (48295 operations) */
 void ssmm_cat262c_state_derivative_jacobian(const double *x, const double *tau, const double *fext, const double *gravity, const double *ground, double *dxdot_dx, double *dxdot_dtau)
 {

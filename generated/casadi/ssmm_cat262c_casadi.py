@@ -1,6 +1,6 @@
 # generated — do not edit.
 # Produced by ssmm derive (derive/emit/render.py) from template casadi/model.py.j2.
-# Content hash (model file and the generated set): 9bf82bcb6b74efd56dbb555963e00aa12e4a4346337ffb3826c55fc6155a8dea
+# Content hash (model file and the generated set): 3c36c8b651e91282210d21b3fde46bb5f16c823df470d02bee468c9fc1dfe42c
 """Model cat262c as CasADi SX functions (differentiable, serialisable).
 
 Each builder returns a ``casadi.Function`` with named inputs and outputs.
