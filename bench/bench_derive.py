@@ -31,7 +31,7 @@ def main() -> int:
         rows = [
             ("regenerate (derive + emit + paper check)",
              f"from ssmm.cli import main; main(['regenerate', '--force', '--out', {str(Path(d) / 'g')!r}])"),
-            ("paper check alone", "from derive.paper.check import run_check; run_check()"),
+            ("paper check alone", "from derive.paper import run_check; run_check()"),
             ("derivation of the graphs alone",
              "from derive.model import load_model; from derive.emit.functions import derive_functions; "
              "derive_functions(load_model())"),

@@ -97,7 +97,7 @@ def cmd_demo(args) -> int:
 def _paper_table(model) -> None:
     """The paper check's verdicts: read from generated/ when that set is current, else run."""
     from derive.model import GENERATED
-    from derive.paper.check import print_table
+    from derive.paper import print_table
 
     from .io import fresh
     print_table(GENERATED, saved_is_fresh=fresh(GENERATED, model))

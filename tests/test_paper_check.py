@@ -1,8 +1,8 @@
-"""The check against the paper (derive/paper/check.py).
+"""The check against the paper (the package derive/paper/).
 
-The verdicts are re-verified here independently of check.py's own derivation: the
-21 quantities are derived again with the articulated-body algorithm (check.py uses
-CRBA + RNEA and a block solve), simplified with plain sympy, and compared with the
+The verdicts are re-verified here independently of the check's own derivation: the
+21 quantities are derived again with the articulated-body algorithm (closed_forms.py
+uses CRBA + RNEA and a block solve), simplified with plain sympy, and compared with the
 printed formulas by a separate zero test on the circle c6^2 + s6^2 = 1.
 """
 from __future__ import annotations
@@ -17,7 +17,8 @@ import sympy as sp
 
 from derive import dynamics as dyn
 from derive.model import build_tree, load_model
-from derive.paper import check, printed
+from derive.paper import (check, circle, closed_forms, config, conventions, diagnoses, edits, formula, numeric,
+                          printed, report, search)
 
 S = printed.SYMBOLS
 c6, s6 = S["c6"], S["s6"]
@@ -63,7 +64,7 @@ def same_on_circle(a, b) -> bool:
 
 def differs_numerically(a, b, seed=7, n=5) -> bool:
     """a != b shown at random points (a disproof needs no symbolic work)."""
-    pts = check.random_points(n, seed)
+    pts = numeric.random_points(n, seed)
     syms = sorted(set(sp.sympify(a).free_symbols | sp.sympify(b).free_symbols), key=str)
     fa, fb = sp.lambdify(syms, a, "numpy"), sp.lambdify(syms, b, "numpy")
     args = [pts[s.name] for s in syms]
@@ -78,7 +79,7 @@ def result():
 
 @pytest.fixture(scope="module")
 def model():
-    return load_model(check.PAPER_MODEL)
+    return load_model(config.PAPER_MODEL)
 
 
 @pytest.fixture(scope="module")
@@ -94,7 +95,7 @@ def verdicts(result):
 # --- schema and determinism ---------------------------------------------------------
 def test_schema(result):
     assert list(result) == ["assumptions", "equations"]
-    assert result["assumptions"] == check.ASSUMPTIONS and all(isinstance(a, str) and a for a in check.ASSUMPTIONS)
+    assert result["assumptions"] == config.ASSUMPTIONS and all(isinstance(a, str) and a for a in config.ASSUMPTIONS)
     assert [e["name"] for e in result["equations"]] == list(printed.PRINTED)
     assert len(result["equations"]) == 21
     for e in result["equations"]:
@@ -112,10 +113,10 @@ def test_schema(result):
 
 
 def test_report_files_stable(result):
-    files = check.report_files(load_model())
+    files = report.report_files(load_model())
     assert set(files) == {"paper_check.json", "paper_check.md"}
     assert files["paper_check.json"] == json.dumps(result, indent=2, sort_keys=False) + "\n"
-    assert check.report_files(None) == files
+    assert report.report_files(None) == files
     md = files["paper_check.md"]
     for e in result["equations"]:
         assert f"`{e['name']}`" in md
@@ -125,17 +126,17 @@ def test_report_files_stable(result):
 def test_print_table(tmp_path, result):
     buf = io.StringIO()
     with redirect_stdout(buf):
-        check.print_table(tmp_path, saved_is_fresh=True)     # no files there: runs the check
+        report.print_table(tmp_path, saved_is_fresh=True)     # no files there: runs the check
     lines = buf.getvalue().splitlines()
     assert len(lines) == 2 + 21
     assert all(n in buf.getvalue() for n in printed.PRINTED)
     # fresh files are read instead
-    files = check.report_files(None)
+    files = report.report_files(None)
     for k, text in files.items():
         (tmp_path / k).write_text(text)
-    assert check._saved_result(tmp_path) == result
+    assert report.saved_result(tmp_path) == result
     (tmp_path / "paper_check.json").write_text(files["paper_check.json"][:100])     # damaged
-    assert check._saved_result(tmp_path) is None
+    assert report.saved_result(tmp_path) is None
 
 
 def test_cli_check_paper():
@@ -144,6 +145,91 @@ def test_cli_check_paper():
     with redirect_stdout(buf):
         assert main(["check-paper"]) == 0
     assert "qdd_61ext" in buf.getvalue()
+
+
+# --- the package's building blocks ------------------------------------------------------
+def test_formula_parse_print_round_trip():
+    """Every printed formula parses term by term, prints back to text that parses to the
+    same tree, and evaluates to the printed expression; renaming renames every symbol."""
+    P = printed.printed_expressions()
+    for n, text in printed.PRINTED.items():
+        tree = formula.parse_literal(text)
+        assert formula.parse_literal(formula.sum_str(tree)) == tree, n
+        assert sp.simplify(formula.evaluate(tree, S, exact=True) - P[n]) == 0, n
+        names = formula.symbols_of(tree)
+        assert names == {s.name for s in P[n].free_symbols}, n
+        renamed = formula.rename(tree, {a: a + "_" for a in names})
+        assert formula.symbols_of(renamed) == {a + "_" for a in names}, n
+    with pytest.raises(ValueError, match="unknown symbol"):
+        formula.parse_literal("m1 * zz")
+
+
+def test_circle_algebra():
+    """Reduction modulo c6^2 + s6^2 = 1, the zero test, and the exact block solve."""
+    assert circle.reduce_circle(s6 ** 3) == sp.expand(s6 * (1 - c6 ** 2))
+    assert circle.equal_on_circle(s6 ** 2 / (1 + c6), 1 - c6)
+    assert not circle.equal_on_circle(s6, c6)
+    m, k = sp.symbols("m k", positive=True)
+    A = [[sp.sympify(e) for e in row] for row in ((m + s6 ** 2, m * c6, 0), (m * c6, m + k, 0), (0, 0, k))]
+    B = [[sp.sympify(e) for e in row] for row in ((1, s6), (c6, 0), (m, 1))]     # A: blocks {0, 1}, {2}
+    X = circle.solve_on_circle(A, B)
+    for i in range(3):
+        for j in range(2):
+            assert circle.equal_on_circle(sum(A[i][r] * X[r][j] for r in range(3)), B[i][j]), (i, j)
+    assert X[2][0] == m / k and X[0][1] != 0
+
+
+def test_numeric_agrees_with_exact_derivation(model):
+    """derive_numeric (ABA on floats) equals the exact closed forms at random points."""
+    exact = closed_forms.derive_closed_forms(model)
+    pts = numeric.random_points(4, 11)
+    num = numeric.derive_numeric(model, pts)
+    for n in config.NAMES:
+        e = exact[n]
+        syms = sorted(e.free_symbols, key=str)
+        vals = np.broadcast_to(sp.lambdify(syms, e, "numpy")(*(pts[s.name] for s in syms)), (4,))
+        assert numeric.rel_error(num[n], vals) < 1e-10, n
+    assert numeric.rel_error([1.0, 2.0], np.array([1.0, 2.0])) == 0.0
+    assert numeric.significant(0.123456789) == 0.123457 and numeric.significant(None) is None
+
+
+def test_check_model_refuses_another_machine():
+    with pytest.raises(ValueError, match="two bodies"):
+        closed_forms.derive_closed_forms(load_model())        # the built-in CAT 262C
+
+
+def test_search_finds_a_planted_misprint(model, derived, verdicts):
+    """An exact formula with one coefficient changed is found and corrected with one edit;
+    with no edits allowed there is no correction."""
+    name = next(n for n, e in verdicts.items() if e["verdict"] == "exact")
+    tree = formula.parse_literal(printed.PRINTED[name])
+    path = next(p for p, s in edits.sums_in(tree) if len(s.terms) > 1)     # the first sum of several terms
+    coef = edits.sum_at(tree, path).terms[0].coef
+    planted = edits.apply_edits(tree, [edits.Edit(path, 0, "coef", (3 * coef,))])
+    text = formula.sum_str(planted)
+    assert differs_numerically(formula.evaluate(planted, S, exact=True), derived[name])
+    scr = numeric.random_points(config.N_SCREEN, 5)
+    target = numeric.derive_numeric(model, scr)[name]
+    found = search.find_correction(text, derived[name], target, scr)
+    assert found is not None
+    mapping, fixes, root, fixed = found
+    assert mapping == {} and len(fixes) == 1
+    assert circle.equal_on_circle(formula.evaluate(fixed, S, exact=True), derived[name])
+    words = search.correction_text(mapping, fixes, root)
+    assert words == edits.describe(root, fixes[0]) and "term 1" in words
+    assert search.find_correction(text, derived[name], target, scr, max_edits=0) is None
+
+
+def test_candidate_edits_keep_the_printed_order():
+    """Edits refer to terms as printed; applying one changes only its term."""
+    tree = formula.parse_literal("2*m1*wx - m6*wz/Iy1 + (m1 + m6)*vx")
+    cands = edits.candidate_edits(tree, ())
+    assert {e.kind for e in cands} == {"coef", "drop", "replace", "insert"}
+    drop = next(e for e in cands if e.kind == "drop" and e.term == 1)
+    assert formula.sum_str(edits.apply_edits(tree, [drop])) == "2*m1*wx + (m1 + m6)*vx"
+    inner = [p for p, _ in edits.sums_in(tree) if p]
+    assert inner == [((2, 0),)] and formula.sum_str(edits.sum_at(tree, inner[0])) == "m1 + m6"
+    assert "dropped" in edits.describe(tree, drop)
 
 
 # --- the configuration ------------------------------------------------------------------
@@ -164,8 +250,8 @@ def test_configuration_loads(model):
 
 
 def test_convention_is_the_best(model):
-    literal = {n: check.parse_literal(printed.PRINTED[n]) for n in check.NAMES}
-    rows = check.convention_scores(model, literal)
+    literal = {n: formula.parse_literal(printed.PRINTED[n]) for n in config.NAMES}
+    rows = conventions.convention_scores(model, literal)
     mine = [n for _, n, m in rows if m]
     assert len(mine) == 1 and mine[0] == max(n for _, n, _ in rows)
     assert sorted(n for _, n, _ in rows)[-2] < mine[0]
@@ -207,8 +293,8 @@ def test_evidence_arm_forces_rotate_into_base():
 
 # --- the verdicts, re-verified ----------------------------------------------------------------
 def test_check_derivation_matches_aba(model, derived):
-    ours = check.derive_closed_forms(model)
-    for n in check.NAMES:
+    ours = closed_forms.derive_closed_forms(model)
+    for n in config.NAMES:
         assert same_on_circle(ours[n], derived[n]), n
 
 
@@ -227,8 +313,8 @@ def test_corrected_verdicts(verdicts, derived):
     assert sorted(fixes) == sorted(corrected)
     for n in corrected:
         mapping, edits = fixes[n]
-        assert len(edits) <= check.MAX_EDITS
-        assert set(mapping) == set(check.NOTATION) & {s.name for s in P[n].free_symbols}
+        assert len(edits) <= search.MAX_EDITS
+        assert set(mapping) == set(search.NOTATION) & {s.name for s in P[n].free_symbols}
         fixed = check.apply_correction(n, mapping, edits)
         assert same_on_circle(fixed, derived[n]), n
         # the correction is needed: the printed formula is not the derived one
@@ -247,14 +333,14 @@ def test_not_reproduced(verdicts, derived):
     for n, e in verdicts.items():
         if e["verdict"] == "not_reproduced":
             assert differs_numerically(P[n], derived[n]), n
-            mapping = next(check.notation_choices(check.parse_literal(printed.PRINTED[n])))
+            mapping = next(search.notation_choices(formula.parse_literal(printed.PRINTED[n])))
             notated = P[n].xreplace({S[a]: S[b] for a, b in mapping.items()})
             assert differs_numerically(notated, derived[n]), n
 
 
 # --- the derivation is the general one, not tuned to the paper ---------------------------------
 def _variant(tmp_path, replace):
-    text = check.PAPER_MODEL.read_text()
+    text = config.PAPER_MODEL.read_text()
     for old, new in replace:
         assert old in text
         text = text.replace(old, new)
@@ -268,7 +354,7 @@ def test_not_tuned_arm_roll_inertia(tmp_path):
     m = _variant(tmp_path, [("Iy6 = 940.30875", "Iy6 = 940.30875\nIx6 = 10.0"),
                             ("inertia = { ixx = 0, iyy = \"Iy6\", izz = 0 }",
                              "inertia = { ixx = \"Ix6\", iyy = \"Iy6\", izz = 0 }")])
-    d = check.derive_closed_forms(m)
+    d = closed_forms.derive_closed_forms(m)
     Ix6 = m.symbol("Ix6")
     assert Ix6 in d["alpha_1c_x"].free_symbols
     P = printed.printed_expressions()
@@ -279,15 +365,15 @@ def test_not_tuned_arm_roll_inertia(tmp_path):
 def test_not_tuned_joint_offset(tmp_path):
     """With the joint away from the base's centre of mass, alpha_1ext_y != n1y/Iy1."""
     m = _variant(tmp_path, [("l6 = 3.3 ", "l6 = 3.3\nh = -1.2 "), ("origin = [0, 0, 0]", "origin = [\"h\", 0, 0]")])
-    d = check.derive_closed_forms(m)
+    d = closed_forms.derive_closed_forms(m)
     P = printed.printed_expressions()
     assert m.symbol("h") in d["alpha_1ext_y"].free_symbols
     assert differs_numerically(P["alpha_1ext_y"], d["alpha_1ext_y"].xreplace({m.symbol("h"): sp.Rational(-6, 5)}))
 
 
 def test_not_reproduced_diagnosis_is_verified(verdicts):
-    md = check.report_files(None)["paper_check.md"]
-    for n in check.DIAGNOSES:
+    md = report.report_files(None)["paper_check.md"]
+    for n in diagnoses.DIAGNOSES:
         if verdicts[n]["verdict"] == "not_reproduced":
             section = md[md.index(f"### `{n}`"):]
             assert "Diagnosis (verified symbolically)" in section.split("###")[1]

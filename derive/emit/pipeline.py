@@ -11,7 +11,7 @@ import difflib
 from pathlib import Path
 
 from ..model import DEFAULT_MODEL, GENERATED, Model
-from ..paper.check import report_files
+from ..paper import report_files
 from .functions import derive_functions
 from .render import render_all
 
