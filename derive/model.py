@@ -122,6 +122,22 @@ class Model:
     def nv(self) -> int:
         return 6 + len(self.joints)
 
+    def joint_index(self, body: str) -> int:
+        """Index of the joint of the body named `body` among the joints (body order):
+        its entry in tau."""
+        names = [b.name for b in self.joints]
+        if body not in names:
+            raise KeyError(f"{self.path}: no joint body named {body!r}")
+        return names.index(body)
+
+    def q_index(self, body: str) -> int:
+        """Entry of the body's joint angle in q (after the base's position and quaternion)."""
+        return self.nq - len(self.joints) + self.joint_index(body)
+
+    def v_index(self, body: str) -> int:
+        """Entry of the body's joint rate in v (after the base's angular and linear velocity)."""
+        return self.nv - len(self.joints) + self.joint_index(body)
+
     def symbol(self, name: str) -> sp.Symbol:
         for s in self.parameters:
             if s.name == name:

@@ -195,16 +195,17 @@ def test_closed_loop_tracks_within_bound_and_respects_limits(cm):
     assert s["steps"]["ok"] == len(res.steps), res.events
     assert s["tracking_max_m"] <= BOUND_TRACK_M, s
     assert s["violations"] == 0, s["violations_by_limit"]
-    rows, L = res.rows, task.limits
-    assert rows[:, -5:-1].min() >= L.load_margin                  # instantaneous, every wheel
-    assert np.abs(rows[:, 24:28]).max() <= L.wheel_torque + 1e-6
-    assert np.abs(rows[:, 28]).max() <= L.arm_torque + 1e-6
-    assert L.arm_min <= rows[:, 12].min() and rows[:, 12].max() <= L.arm_max
-    assert np.abs(rows[:, 23]).max() <= L.arm_rate * 1.05
+    rows, L, c = res.rows, task.limits, res.layout
+    q_arm = rows[:, c.joint_q("arm")]
+    assert rows[:, c.wheel_fn].min() >= L.load_margin                  # instantaneous, every wheel
+    assert np.abs(rows[:, c.wheel_tau]).max() <= L.wheel_torque + 1e-6
+    assert np.abs(rows[:, c.joint_tau("arm")]).max() <= L.arm_torque + 1e-6
+    assert L.arm_min <= q_arm.min() and q_arm.max() <= L.arm_max
+    assert np.abs(rows[:, c.joint_v("arm")]).max() <= L.arm_rate * 1.05
     t_end = task.arm.t_start + task.arm.t_raise
     k = np.searchsorted(rows[:, 0], min(t_end, rows[-1, 0]))
-    assert abs(rows[k, 12] - task.arm_ref(rows[k, 0])) <= 0.05
-    assert rows[-1, 1] > 8.0 and rows[-1, 2] > 1.2                 # it drove into the curve
+    assert abs(q_arm[k] - task.arm_ref(rows[k, 0])) <= 0.05
+    assert rows[-1, c.base("x")] > 8.0 and rows[-1, c.base("y")] > 1.2     # it drove into the curve
 
 
 def test_closed_loop_on_the_32_point_plant(cm):
@@ -223,7 +224,7 @@ def test_closed_loop_on_the_32_point_plant(cm):
     assert s["tracking_max_m"] <= BOUND_TRACK_M, s
     v = s["violations_by_limit"]
     assert v["arm_angle"] == v["arm_rate"] == v["wheel_torque"] == v["arm_torque"] == 0, v
-    assert v["load_margin"] > 0 and res.rows[:, -5:-1].min() == 0        # wheels in the air
+    assert v["load_margin"] > 0 and res.rows[:, res.layout.wheel_fn].min() == 0    # wheels in the air
     assert s["no_load_share"] > 0.2
 
 
@@ -339,7 +340,7 @@ def test_closed_loop_up_a_slope_known_and_unknown(cm):
     known = run(task, plant_kind="rim", cm=cm)
     s = known.summary
     assert s["violations"] == 0 and s["tracking_max_m"] <= BOUND_TRACK_M, s
-    assert known.rows[:, -5:-1].min() >= task.limits.load_margin
+    assert known.rows[:, known.layout.wheel_fn].min() >= task.limits.load_margin
     blind = dataclasses.replace(task, mpc=dataclasses.replace(task.mpc, terrain="flat"))
     est = run(blind, plant_kind="rim", cm=cm).summary
     pull = (cm.layout.mass + task.payload) * 9.81 * math.sin(math.atan(0.1))
@@ -361,8 +362,8 @@ def test_infeasible_limits_fall_back_safely(cm):
     assert "infeasible task" in s["infeasible"] and "load margin" in s["infeasible"]
     assert s["steps"]["safe_fallback"] == len(res.steps) > 0
     assert any("safe action" in e for e in res.events)
-    assert abs(res.rows[-1, 12] - bad.arm.start) < 0.02             # the arm held
-    assert np.abs(res.rows[:, 24:29]).max() <= bad.limits.arm_torque
+    assert abs(res.rows[-1, res.layout.joint_q("arm")] - bad.arm.start) < 0.02             # the arm held
+    assert np.abs(res.rows[:, res.layout.tau]).max() <= bad.limits.arm_torque
     import tempfile
     with tempfile.TemporaryDirectory() as d:
         files = write_outputs(res, d, plots=False)

@@ -41,6 +41,7 @@ from derive import control_model as ctl
 from derive import spatial as sv
 from derive.ground import FLAT, height_and_slope
 
+from ..sim.log import RowLayout
 from .controller import ControlModel, pitch_roll, yaw
 from .task import Task
 
@@ -71,8 +72,8 @@ class EquilibriumTable:
         rows = []
         for qa in self.q:
             xe, _, _ = cm.equilibrium(float(qa), payload, ground)
-            p, r = pitch_roll(xe[3:7])
-            rows.append((xe[2], p, r))
+            p, r = pitch_roll(xe[quaternion(cm)])
+            rows.append((xe[cm.ix["z"]], p, r))
         self.z, self.pitch, self.roll = np.array(rows).T
 
     def __call__(self, q_arm: float):
@@ -105,6 +106,18 @@ def is_flat(ground) -> bool:
     return g[1] == 0 and g[2] == 0 and g[3] == 0
 
 
+def quaternion(cm) -> slice:
+    """The base quaternion [qw, qx, qy, qz] in the control state (its layout is derived
+    from the model: derive/control_model.py, ControlModel.ix)."""
+    return slice(cm.ix["qw"], cm.ix["qz"] + 1)
+
+
+def row_layout(cm) -> RowLayout:
+    """The columns of the plants' log rows for the control model's machine: the full
+    model's q, v, tau, and the normal forces of the control model's wheels."""
+    return RowLayout.of(cm.model, [w.body for w in cm.layout.wheels])
+
+
 def full_to_control(cm, q, v):
     """xc from the full model's q, v: the derivation's map (drops wheel angles and rates)."""
     return ctl.plant_to_control(cm.layout, len(q), np.concatenate([q, v]))
@@ -116,6 +129,7 @@ class ModelPlant:
 
     def __init__(self, task: Task, cm: ControlModel, dt: float = 2.5e-3, ground=FLAT):
         self.task, self.cm, self.dt = task, cm, dt if dt > 0 else 2.5e-3
+        self.log_layout = row_layout(cm)
         self.ground = np.asarray(ground, dtype=float)
         self.description = (f"control model integrated by RK4 at {self.dt * 1e3:g} ms "
                             "(NOT the full simulator)")
@@ -137,10 +151,11 @@ class ModelPlant:
         fn = self.cm.wheel_loads(x, self.ground)
         q, v = ctl.control_to_plant(self.cm.layout, x, self.wheel_angles, self.wheel_rates)
         xd = np.asarray(self.cm.f(x, tau, self.task.payload, self.fext, self.cm.gravity, self.ground)[0]).ravel()
-        R = np.array(sv.quat_to_rot(*x[3:7]), dtype=float)
+        R = np.array(sv.quat_to_rot(*x[quaternion(self.cm)]), dtype=float)
         iw, iv = self.cm.ix["wx"], self.cm.ix["vx"]
         imu = xd[iv:iv + 3] + np.cross(x[iw:iw + 3], x[iv:iv + 3]) - R.T @ self.cm.gravity
-        fnb = np.concatenate([[0.0], fn, [0.0]])
+        fnb = np.zeros(self.log_layout.nb)
+        fnb[list(self.log_layout.wheel_bodies)] = fn
         return np.concatenate([[self.t], q, v, tau, imu, fnb])
 
     def advance(self, tau, T: float, log_every: float):
@@ -154,7 +169,7 @@ class ModelPlant:
             self._wheels(self.dt)
             self.x = self.cm.rk4(self.x, tau, self.task.payload, self.dt, fext=self.fext, ground=self.ground)
             self.t += self.dt
-        self.avg_fn = np.array(rows)[:, -5:-1].mean(axis=0)
+        self.avg_fn = np.array(rows)[:, self.log_layout.wheel_fn].mean(axis=0)
         return np.array(rows), None
 
     def _wheels(self, dt):
@@ -209,9 +224,10 @@ class SimPlant:
         x = sim.initial_state(arm=task.arm.start,
                               orientation=rot_to_quat(rest_rotation(self.ground, 0.0, 0.0, 0.0)))
         prog = sim.program()
-        prog.set(4, kp=2e5, kd=5e4, gravity_compensation=1, qref=task.arm.start, limit=task.limits.arm_torque)
-        for j in range(4):
-            prog.set(j, kd=2000.0, vref=0.0, limit=task.limits.wheel_torque)
+        prog.set(self.cm.arm, kp=2e5, kd=5e4, gravity_compensation=1, qref=task.arm.start,
+                 limit=task.limits.arm_torque)
+        for w in self.cm.layout.wheels:
+            prog.set(w.tau_index, kd=2000.0, vref=0.0, limit=task.limits.wheel_torque)
         sim.settle(x, prog, 0.5)
         self.x = x
         self.t = 0.0
@@ -226,16 +242,17 @@ class SimPlant:
         if getattr(self, "v_avg", None) is not None:
             v = self.v_avg          # anti-aliasing: the plant rings near 55 Hz, the MPC samples at 25 Hz
         xc = full_to_control(self.cm, q, v)
-        x, y, psi = xc[0], xc[1], yaw(xc[3:7])
-        z_eq, R_eq = self._model_rest(xc[7], x, y, psi)
+        ix, quat = self.cm.ix, quaternion(self.cm)
+        x, y, psi = xc[ix["x"]], xc[ix["y"]], yaw(xc[quat])
+        z_eq, R_eq = self._model_rest(xc[ix["arm"]], x, y, psi)
         # the plant's (tiny) deviation from its own rest pose on its ground, on top of
         # the control model's rest pose on the ground the controller assumes
         R_rest = rest_rotation(self.ground, x, y, psi)
         R_dev = R_rest.T @ np.array(sv.quat_to_rot(*q[3:7]), dtype=float)
-        xc[3:7] = rot_to_quat(R_eq @ R_dev)
+        xc[quat] = rot_to_quat(R_eq @ R_dev)
         h, hx, hy = height_and_slope(self.ground, x, y)
         above = (q[2] - h) / math.sqrt(1 + hx * hx + hy * hy)       # F1 from the ground along the normal
-        xc[2] = z_eq + above - self.rest_height
+        xc[ix["z"]] = z_eq + above - self.rest_height
         return xc
 
     def _model_rest(self, q_arm, x, y, psi):
@@ -244,7 +261,7 @@ class SimPlant:
             z, p, r = self.table(q_arm)
             return z, np.array(sv.quat_to_rot(*quat_from_euler(psi, p, r)), dtype=float)
         xe, _, _ = self.cm.equilibrium(float(q_arm), self.task.payload, self.model_ground, x, y, psi)
-        return xe[2], np.array(sv.quat_to_rot(*xe[3:7]), dtype=float)
+        return xe[self.cm.ix["z"]], np.array(sv.quat_to_rot(*xe[quaternion(self.cm)]), dtype=float)
 
     def advance(self, tau, T: float, log_every: float):
         """Hold tau for T seconds; rows [t, q, v, tau, imu, fn per body] every log_every s.

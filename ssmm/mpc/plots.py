@@ -15,7 +15,8 @@ def plot_result(res, out_dir: Path) -> dict:
     import matplotlib.pyplot as plt
     from ssmm.io import write_atomic
 
-    task, rows, steps = res.task, res.rows, res.steps
+    task, rows, steps, cols = res.task, res.rows, res.steps, res.layout
+    px, py = rows[:, cols.base("x")], rows[:, cols.base("y")]
     t = rows[:, 0]
     ref = task.reference(t)
     fig, ax = plt.subplots(3, 2, figsize=(12, 12))
@@ -23,7 +24,7 @@ def plot_result(res, out_dir: Path) -> dict:
     tt = np.linspace(0, max(task.duration, t[-1] if len(t) else 0), 400)
     rr = task.reference(tt)
     a.plot(rr[:, 0], rr[:, 1], "k--", lw=1, label="reference")
-    a.plot(rows[:, 1], rows[:, 2], "C0", lw=1.5, label="F1 origin (plant)")
+    a.plot(px, py, "C0", lw=1.5, label="F1 origin (plant)")
     a.set_xlabel("x [m]")
     a.set_ylabel("y [m]")
     a.axis("equal")
@@ -31,7 +32,7 @@ def plot_result(res, out_dir: Path) -> dict:
     a.set_title("path")
     a = ax[0, 1]
     a.plot(t, ref[:, 5], "k--", lw=1, label="reference")
-    a.plot(t, rows[:, 12], "C1", label="arm angle (plant)")
+    a.plot(t, rows[:, cols.joint_q("arm")], "C1", label="arm angle (plant)")
     L = task.limits
     a.axhline(L.arm_min, color="r", lw=0.8, ls=":")
     a.axhline(L.arm_max, color="r", lw=0.8, ls=":", label="limits")
@@ -41,11 +42,11 @@ def plot_result(res, out_dir: Path) -> dict:
     a.set_title("arm")
     a = ax[1, 0]
     ts = np.array([s["t"] for s in steps])
-    fa = np.array([s["fn_avg"] for s in steps]) if steps else np.zeros((0, 4))
-    for i, w in enumerate(("fl", "fr", "rl", "rr")):
-        a.plot(t, rows[:, -5 + i], f"C{i}", lw=0.4, alpha=0.35)
+    fa = np.array([s["fn_avg"] for s in steps]) if steps else np.zeros((0, len(cols.wheel_bodies)))
+    for i, (w, c) in enumerate(zip(cols.columns()[-len(cols.wheel_bodies):], cols.wheel_fn)):
+        a.plot(t, rows[:, c], f"C{i}", lw=0.4, alpha=0.35)
         if len(fa):
-            a.step(ts, fa[:, i], f"C{i}", where="post", lw=1.3, label=f"fn_{w} (mean over a step)")
+            a.step(ts, fa[:, i], f"C{i}", where="post", lw=1.3, label=f"{w} (mean over a step)")
     a.axhline(L.load_margin, color="r", lw=1, ls="--", label="load margin")
     a.set_xlabel("t [s]")
     a.set_ylabel("wheel normal load [N]")
@@ -67,7 +68,7 @@ def plot_result(res, out_dir: Path) -> dict:
     a.legend(loc="best", fontsize=8)
     a.set_title(f"solver {res.summary['solver']}, N = {res.summary['horizon']}, dt = {res.summary['dt_s']} s")
     a = ax[2, 0]
-    err = np.hypot(rows[:, 1] - ref[:, 0], rows[:, 2] - ref[:, 1])
+    err = np.hypot(px - ref[:, 0], py - ref[:, 1])
     a.plot(t, 100 * err, "C0")
     a.set_xlabel("t [s]")
     a.set_ylabel("cm")

@@ -29,7 +29,8 @@ from pathlib import Path
 import numpy as np
 
 from .controller import MPC, ControlModel, Infeasible, quasi_static_check
-from .plant import make_plant
+from ..sim.log import RowLayout
+from .plant import make_plant, row_layout
 from .task import Task
 
 STATUS_CODE = {"ok": 0, "reused_plan": 1, "safe_fallback": 2}
@@ -43,6 +44,7 @@ class Result:
     task: Task
     plant_description: str
     rows: np.ndarray                 # plant log rows [t, q, v, tau, imu, fn per body]
+    layout: RowLayout                # their columns, from the model
     steps: list                      # per MPC step: dicts (STEP_COLUMNS + solver_status, message)
     events: list                     # strings
     summary: dict
@@ -51,15 +53,16 @@ class Result:
     extra: dict = field(default_factory=dict)
 
 
-def _violations(task: Task, rows: np.ndarray, avg_fn: np.ndarray) -> dict:
+def _violations(task: Task, rows: np.ndarray, avg_fn: np.ndarray, cols: RowLayout, arm: str) -> dict:
     L = task.limits
-    q_arm, dq_arm, tau = rows[:, 12], rows[:, 12 + 11], rows[:, 24:29]
+    q_arm, dq_arm = rows[:, cols.joint_q(arm)], rows[:, cols.joint_v(arm)]
+    tau_wheels, tau_arm = rows[:, cols.wheel_tau], rows[:, cols.joint_tau(arm)]
     tol = 1e-6
     v = {"load_margin": int(np.sum(avg_fn.min(axis=1) < L.load_margin - tol)) if len(avg_fn) else 0,
          "arm_angle": int(np.sum((q_arm < L.arm_min - 1e-3) | (q_arm > L.arm_max + 1e-3))),
          "arm_rate": int(np.sum(np.abs(dq_arm) > L.arm_rate * 1.05 + 1e-3)),
-         "wheel_torque": int(np.sum(np.abs(tau[:, :4]) > L.wheel_torque * (1 + tol))),
-         "arm_torque": int(np.sum(np.abs(tau[:, 4]) > L.arm_torque * (1 + tol)))}
+         "wheel_torque": int(np.sum(np.abs(tau_wheels) > L.wheel_torque * (1 + tol))),
+         "arm_torque": int(np.sum(np.abs(tau_arm) > L.arm_torque * (1 + tol)))}
     return v
 
 
@@ -87,6 +90,7 @@ def run(task: Task, solver: str | None = None, plant_kind: str | None = None, ho
         infeasible = "infeasible task: " + "; ".join(problems)
         events.append(f"t = 0.000 s: {infeasible} -> safe action (brake, hold the arm) for the whole run")
     x = plant.reset()
+    cols, ix, arm = row_layout(cm), cm.ix, cm.arm
     nsteps = int(math.floor(duration / mpc.dt + 1e-9))
     rows, steps = [], []
     log_every = 1.0 / log_rate
@@ -102,10 +106,10 @@ def run(task: Task, solver: str | None = None, plant_kind: str | None = None, ho
             elif not infeasible:
                 events.append(f"t = {t:.3f} s: {info.status}: {info.message}")
         last_status = info.status
-        if info.status == "safe_fallback" and abs(tau[4]) >= mpc.tau_max[4] * (1 - 1e-9) and not saturated:
+        if info.status == "safe_fallback" and abs(tau[arm]) >= mpc.tau_max[arm] * (1 - 1e-9) and not saturated:
             saturated = True
             events.append(f"t = {t:.3f} s: safe action: the arm torque is at its limit "
-                          f"({mpc.tau_max[4]:g} N m) — the arm cannot be held")
+                          f"({mpc.tau_max[arm]:g} N m) — the arm cannot be held")
         ref = task.reference([t])[0]
         pred_min = float("nan")
         if info.status == "ok":
@@ -113,13 +117,14 @@ def run(task: Task, solver: str | None = None, plant_kind: str | None = None, ho
             pred_min = float(np.min([cm.wheel_loads(xk, mpc.ground) for xk in Xp[1:]]))
         r, err = plant.advance(tau, mpc.dt, log_every)
         rows.append(r)
-        fn_avg = np.asarray(getattr(plant, "avg_fn", r[:, -5:-1].mean(axis=0)), dtype=float)
+        fn_avg = np.asarray(getattr(plant, "avg_fn", r[:, cols.wheel_fn].mean(axis=0)), dtype=float)
         steps.append({"t": t, "status": STATUS_CODE[info.status], "status_name": info.status,
                       "solver_status": info.solver_status, "message": info.message,
                       "solve_ms": info.solve_ms, "cpu_ms": cpu_ms, "solve_cpu_ms": info.cpu_ms,
                       "breakdown": info.breakdown or {}, "iterations": info.iterations,
                       "cost": info.cost, "ref_x": ref[0], "ref_y": ref[1], "ref_arm": ref[5],
-                      "x": x[0], "y": x[1], "arm": x[7], "err_m": math.hypot(x[0] - ref[0], x[1] - ref[1]),
+                      "x": x[ix["x"]], "y": x[ix["y"]], "arm": x[ix["arm"]],
+                      "err_m": math.hypot(x[ix["x"]] - ref[0], x[ix["y"]] - ref[1]),
                       "pred_min_load": pred_min, "plant_min_load": float(fn_avg.min()), "fn_avg": fn_avg,
                       "dist_mz": float(mpc.estimator.d[0]), "dist_fx": float(mpc.estimator.d[1]),
                       "dist_fy": float(mpc.estimator.d[2]),
@@ -131,10 +136,10 @@ def run(task: Task, solver: str | None = None, plant_kind: str | None = None, ho
         x = plant.measure()
         if progress and k % 25 == 0:
             progress(f"t = {t:5.2f} s  status {info.status:13s} solve {info.solve_ms:6.1f} ms  "
-                     f"err {steps[-1]['err_m']:.3f} m  arm {x[7]:+.3f} rad  min load {fn_avg.min():7.0f} N")
-    rows = np.vstack(rows) if rows else np.zeros((0, 1 + 12 + 11 + 5 + 3 + 6))
-    summary = summarize(task, mpc, rows, steps, events, infeasible, diverged, plant)
-    return Result(task, plant.description, rows, steps, events, summary, note,
+                     f"err {steps[-1]['err_m']:.3f} m  arm {x[ix['arm']]:+.3f} rad  min load {fn_avg.min():7.0f} N")
+    rows = np.vstack(rows) if rows else np.zeros((0, cols.width))
+    summary = summarize(task, mpc, rows, cols, steps, events, infeasible, diverged, plant)
+    return Result(task, plant.description, rows, cols, steps, events, summary, note,
                   getattr(plant, "sim", None), {"mpc": mpc})
 
 
@@ -146,16 +151,17 @@ def _min_moving_mean(a: np.ndarray, n: int) -> float:
     return float(((c[n:] - c[:-n]) / n).min())
 
 
-def summarize(task, mpc, rows, steps, events, infeasible, diverged, plant) -> dict:
+def summarize(task, mpc, rows, cols: RowLayout, steps, events, infeasible, diverged, plant) -> dict:
+    arm = cols.joint_names[mpc.cm.arm]                 # the arm's joint in the full model
     t = rows[:, 0]
     ref = task.reference(t)
-    err = np.hypot(rows[:, 1] - ref[:, 0], rows[:, 2] - ref[:, 1])
-    fn = rows[:, -5:-1]                      # wheel bodies 1..4 of 6
-    avg_fn = np.array([s["fn_avg"] for s in steps]) if steps else np.zeros((0, 4))
+    err = np.hypot(rows[:, cols.base("x")] - ref[:, 0], rows[:, cols.base("y")] - ref[:, 1])
+    fn = rows[:, cols.wheel_fn]
+    avg_fn = np.array([s["fn_avg"] for s in steps]) if steps else np.zeros((0, len(cols.wheel_bodies)))
     solve = np.array([s["solve_ms"] for s in steps if s["status_name"] != "safe_fallback" or s["solve_ms"] > 0])
     cpu = np.array([s["cpu_ms"] for s in steps])
     solve_cpu = np.array([s["solve_cpu_ms"] for s in steps if s["solve_cpu_ms"] > 0])
-    viol = _violations(task, rows, avg_fn)
+    viol = _violations(task, rows, avg_fn, cols, arm)
     n_status = {k: sum(1 for s in steps if s["status_name"] == k) for k in STATUS_CODE}
     return {
         "tracking_rms_m": float(np.sqrt(np.mean(err ** 2))) if len(err) else float("nan"),
@@ -181,9 +187,9 @@ def summarize(task, mpc, rows, steps, events, infeasible, diverged, plant) -> di
         "infeasible": infeasible,
         "diverged": str(diverged) if diverged else "",
         "events": events,
-        "final_arm_rad": float(rows[-1, 12]) if len(rows) else float("nan"),
+        "final_arm_rad": float(rows[-1, cols.joint_q(arm)]) if len(rows) else float("nan"),
         "arm_target_rad": task.arm.target,
-        "max_pitch_rate_rad_s": float(np.abs(rows[:, 1 + 12 + 1]).max()) if len(rows) else float("nan"),
+        "max_pitch_rate_rad_s": float(np.abs(rows[:, cols.base("wy")]).max()) if len(rows) else float("nan"),
         "terrain": task.mpc.terrain,
         "ground": [float(g) for g in task.ground()],
         "disturbance_gain": mpc.estimator.gain,
@@ -199,11 +205,9 @@ def write_outputs(res: Result, out_dir: Path, plots: bool = True) -> dict:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     name = res.task.name
-    joints = ("wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr", "arm")
-    cols = simlog.columns(joints, joints[:4])
     files = {}
-    files["log"] = simlog.write_log(out_dir / f"{name}_log.csv", cols,
-                                    simlog.table(res.rows, 12, 11, (1, 2, 3, 4)))
+    files["log"] = simlog.write_log(out_dir / f"{name}_log.csv", res.layout.columns(),
+                                    res.layout.table(res.rows))
     lines = [",".join(STEP_COLUMNS + ["solver_status", "message"])]
     for s in res.steps:
         vals = [repr(round(s["t"], 9)), str(s["status"])]

@@ -19,6 +19,7 @@ The file is written atomically.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -52,6 +53,66 @@ def table(rows: np.ndarray, nq: int, nv: int, wheel_bodies) -> np.ndarray:
     idx = ([0] + list(range(1, 8)) + list(range(iv, iv + 6)) + list(range(8, 1 + nq))
            + list(range(iv + 6, iv + nv)) + list(range(1 + nq + nv, i_fn)) + [i_fn + b for b in wheel_bodies])
     return rows[:, idx]
+
+
+@dataclass(frozen=True)
+class RowLayout:
+    """Where each quantity of a model sits in a log row of the C loop,
+    [t, q (nq), v (nv), tau (nv - 6), imu (3), fn per body (nb)]: the floating base's
+    pose and velocity first, then one entry per joint in body order (derive.model.Model:
+    nq = 7 + joints, nv = 6 + joints; tau has one entry per joint)."""
+    nq: int
+    nv: int
+    joint_names: tuple          # bodies 1.. (one joint each)
+    wheel_bodies: tuple         # the bodies whose normal force the log's fn_* columns carry
+
+    @classmethod
+    def of(cls, model, wheel_bodies) -> RowLayout:
+        return cls(model.nq, model.nv, tuple(b.name for b in model.bodies[1:]), tuple(wheel_bodies))
+
+    @property
+    def nb(self) -> int:
+        return 1 + len(self.joint_names)
+
+    @property
+    def width(self) -> int:
+        return 1 + self.nq + self.nv + len(self.joint_names) + 3 + self.nb
+
+    def base(self, name: str) -> int:
+        """Column of a base pose or velocity entry (BASE_COLUMNS: x ... qz, wx ... vz)."""
+        k = BASE_COLUMNS.index(name) - 1
+        nq_base = self.nq - len(self.joint_names)
+        return 1 + k if k < nq_base else 1 + self.nq + k - nq_base
+
+    def joint_q(self, joint: str) -> int:
+        return 1 + self.nq - len(self.joint_names) + self.joint_names.index(joint)
+
+    def joint_v(self, joint: str) -> int:
+        return 1 + self.nq + self.nv - len(self.joint_names) + self.joint_names.index(joint)
+
+    def joint_tau(self, joint: str) -> int:
+        return 1 + self.nq + self.nv + self.joint_names.index(joint)
+
+    @property
+    def tau(self) -> slice:
+        return slice(1 + self.nq + self.nv, 1 + self.nq + self.nv + len(self.joint_names))
+
+    @property
+    def wheel_tau(self) -> list:
+        """Columns of the wheels' joint torques."""
+        return [self.joint_tau(self.joint_names[b - 1]) for b in self.wheel_bodies]
+
+    @property
+    def wheel_fn(self) -> list:
+        """Columns of the wheels' normal forces."""
+        i_fn = self.width - self.nb
+        return [i_fn + b for b in self.wheel_bodies]
+
+    def columns(self) -> list[str]:
+        return columns(self.joint_names, [self.joint_names[b - 1] for b in self.wheel_bodies])
+
+    def table(self, rows: np.ndarray) -> np.ndarray:
+        return table(rows, self.nq, self.nv, self.wheel_bodies)
 
 
 def format_csv(cols: list[str], data: np.ndarray) -> str:
