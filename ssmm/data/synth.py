@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from derive import effects as fx
-from derive.ground import FLAT
+from derive.ground import FLAT, frame
 from derive.model import DEFAULT_MODEL
 
 from ..sim.sensors import Noise, add_noise  # noqa: F401  (the sensor model; re-exported)
@@ -140,8 +140,14 @@ class _Driver:
         self.sc = sc
         vals = plant.values()
         self.arm_moment = vals["m6"] * vals["l6"] / 2 + vals.get("payload", 0.0) * vals["l6"]
-        self.integ = np.zeros(4)
-        self.cmd = np.zeros(5)
+        # where the wheels and the arm sit in tau, q and v (from the model)
+        wheels = [plant.bodies[i].name for i, _ in fx.base.wheels(plant)]
+        self.wheel_tau = [plant.joint_index(w) for w in wheels]
+        self.wheel_v = [plant.v_index(w) for w in wheels]
+        self.arm_tau, self.arm_q, self.arm_v = plant.joint_index("arm"), plant.q_index("arm"), plant.v_index("arm")
+        self.ntau = len(plant.joints)
+        self.integ = np.zeros(len(wheels))
+        self.cmd = np.zeros(self.ntau)
         self.t_last = None
 
     def torque(self, t, q, v):
@@ -149,12 +155,14 @@ class _Driver:
         dt = sc.control_period if self.t_last is not None else 0.0
         self.t_last = t
         wl, wr = wheel_reference(t, sc.cycle) if t > 0 else (0.0, 0.0)
-        err = np.array([wl, wr, wl, wr]) - v[6:10]
+        err = np.array([wl, wr, wl, wr]) - v[self.wheel_v]
         self.integ += err * dt
-        cmd = np.zeros(5)
-        cmd[:4] = np.clip(3000.0 * err + 6000.0 * self.integ, -6000, 6000)
+        cmd = np.zeros(self.ntau)
+        cmd[self.wheel_tau] = np.clip(3000.0 * err + 6000.0 * self.integ, -6000, 6000)
         qa, qad = arm_reference(t, sc.arm_scale, sc.arm_profile)
-        cmd[4] = -self.arm_moment * 9.81 * math.cos(q[11]) + 1.5e6 * (qa - q[11]) + 1.2e5 * (qad - v[10])
+        q_arm = q[self.arm_q]
+        cmd[self.arm_tau] = (-self.arm_moment * 9.81 * math.cos(q_arm) + 1.5e6 * (qa - q_arm)
+                             + 1.2e5 * (qad - v[self.arm_v]))
         self.cmd = cmd
         return cmd
 
@@ -194,25 +202,26 @@ class _Effects:
             if fb is not None:
                 Q += generalized(self.tree, q, np.asarray(fb, dtype=float))
         if self.lag_T > 0:                   # applied wheel torque lags the (logged) command
-            cmd = self.driver.cmd[:4]
+            cmd = self.driver.cmd[self.driver.wheel_tau]
             if self.applied is None or self.t_last is None or t <= 0:
                 self.applied = cmd.copy()
             else:
                 a = math.exp(-self.sc.control_period / self.lag_T)
                 self.applied = a * self.applied + (1 - a) * cmd
             self.t_last = t
-            Q[6:10] += self.applied - cmd
+            Q[self.driver.wheel_v] += self.applied - cmd
         out = self.sc.outside
         d = self.sc.disturbance or out.get("arm_disturbance")
+        arm_v = self.driver.arm_v
         if d:
-            Q[6 + 4] += d["amplitude"] * math.sin(2 * math.pi * t / d["period"])
+            Q[arm_v] += d["amplitude"] * math.sin(2 * math.pi * t / d["period"])
         if "arm_spring" in out:
             a = out["arm_spring"]
-            Q[6 + 4] += -a["k"] * (q[11] - a.get("q0", 0.0))
+            Q[arm_v] += -a["k"] * (q[self.driver.arm_q] - a.get("q0", 0.0))
         if "brake_drag" in out:
             b = out["brake_drag"]
-            k = int(b.get("wheel", 0))
-            Q[6 + k] += -b["b"] * v[6 + k]
+            iv = self.driver.wheel_v[int(b.get("wheel", 0))]
+            Q[iv] += -b["b"] * v[iv]
         return Q
 
 
@@ -273,10 +282,10 @@ def initial_state(sim, plant, ground, sc):
     cy, sy_, cr, sr = math.cos(pitch / 2), math.sin(pitch / 2), math.cos(roll / 2), math.sin(roll / 2)
     quat = np.array([cr * cy, sr * cy, cr * sy_, -sr * sy_])
     quat /= np.linalg.norm(quat)
-    n = np.array([-sx, -sy, 1.0]) / math.sqrt(1 + sx * sx + sy * sy)
+    n = np.array(frame(sx, sy)[0], dtype=float)                 # the plane's normal
     x[:3] = np.array([0.0, 0.0, ground[0]]) + n * (d + r - delta)
     x[3:7] = quat
-    x[11] = arm_reference(0.0, sc.arm_scale, sc.arm_profile)[0]
+    x[plant.q_index("arm")] = arm_reference(0.0, sc.arm_scale, sc.arm_profile)[0]
     return x
 
 
