@@ -78,6 +78,13 @@ def quat_to_rot(qw, qx, qy, qz) -> np.ndarray:
     ])
 
 
+def rotations(q) -> np.ndarray:
+    """quat_to_rot row by row: quaternions (..., 4) [qw, qx, qy, qz] -> float rotation
+    matrices (..., 3, 3), body -> world (for logs and batches of states)."""
+    q = np.asarray(q, dtype=float)
+    return np.moveaxis(np.asarray(quat_to_rot(*np.moveaxis(q, -1, 0)), dtype=float), (0, 1), (-2, -1))
+
+
 # --- spatial cross products (eqs. 2.31-2.32) -----------------------------------
 def crm(v) -> np.ndarray:
     """Motion cross product matrix: crm(v) @ m == v ×  m."""

@@ -42,8 +42,10 @@ reaches across a gap:
   at its contact point (the tangential contact deflects, it does not slide).  The
   channel sums that slip velocity over the gripping wheels; an error of a tyre's
   effective radius shows here first (θ̇ r δ per wheel).
-* ``contact_height``: mean height of the four wheels' lowest rim points above
-  the model's ground, plus their static Hertz sinkage (N/K)^(2/3) (~0.1 mm).
+* ``contact_height``: mean height of the four wheels' contact points above the
+  model's ground, plus their static Hertz sinkage (N/K)^(2/3) (~0.1 mm); the contact
+  point (the rim point deepest below the ground's tangent plane) and the ground are
+  the contact law's own (derive/contact.py, derive/ground.py: ``wheel_depth_kernel``).
 * ``imu_x``, ``imu_y``, ``imu_z``: the IMU specific force against v̇ + ω×v − Rᵀg
   from the state stream (a check of the sensors, not of the physics).
 
@@ -65,7 +67,7 @@ from scipy.stats import chi2
 from derive import effects as fx
 from derive import spatial as sv
 from derive.contact import static_sink
-from derive.ground import FLAT, height_and_slope
+from derive.ground import FLAT, NGROUND
 from derive.model import Model, build_tree
 
 from .logs import SMOOTH_ORDER, SMOOTH_WINDOW, Log, smoothing_samples
@@ -104,42 +106,80 @@ def kernel(model: Model):
     """id(q, v, vdot) -> (N, nv): inverse dynamics with the model's active effects and
     gravity, no external force; the same derivation as the generated code
     (derive.effects.rnea), emitted through the NumPy printer and cached."""
+    return _emitted_kernel("id", model, (sorted((k, sorted(v.items())) for k, v in model.effects.items()),
+                                         str(model.payload), model.contact, model.gravity), _kernel_source)
+
+
+def wheel_depth_kernel(model: Model):
+    """depth(q, ground) -> (N, wheels): how far each wheel's contact point lies below the
+    ground, vertically, h(x, y) - z: derive.contact's contact point (the rim point deepest
+    below the ground's tangent plane) and derive.ground's height, as the generated
+    ``contact_gaps`` computes them, emitted through the NumPy printer and cached."""
+    return _emitted_kernel("wheel_depth", model, (), _wheel_depth_source)
+
+
+def _emitted_kernel(kind: str, model: Model, extra, source):
+    """The batched NumPy function `source(model)` defines, from the verified cache
+    (ssmm/cache.py: deriving it costs ~0.7 s a process)."""
     from derive.emit.render import input_hash
-    key = hashlib.sha256(repr((input_hash(model), sorted((k, sorted(v.items())) for k, v in model.effects.items()),
-                               str(model.payload), model.contact, model.gravity)).encode()).hexdigest()
+    key = hashlib.sha256(repr((kind, input_hash(model), *extra)).encode()).hexdigest()
     if key in _KERNELS:
         return _KERNELS[key]
     from ..cache import cache_dir, entry
-    # the emitted source is cached (verified, ssmm/cache.py): deriving it costs ~0.7 s a process
-    path = entry(cache_dir() / "kernels" / f"id_{key[:24]}.py",
-                 lambda tmp: tmp.write_text(_kernel_source(model), encoding="utf-8"), f"kernel id_{key[:12]}")
+    path = entry(cache_dir() / "kernels" / f"{kind}_{key[:24]}.py",
+                 lambda tmp: tmp.write_text(source(model), encoding="utf-8"), f"kernel {kind}_{key[:12]}")
     env = {"np": np}
-    exec(compile(path.read_text(encoding="utf-8"), f"<ssmm id kernel {key[:12]}>", "exec"), env)
-    _KERNELS[key] = env["id_kernel"]
-    return env["id_kernel"]
+    exec(compile(path.read_text(encoding="utf-8"), f"<ssmm {kind} kernel {key[:12]}>", "exec"), env)
+    _KERNELS[key] = env[f"{kind}_kernel"]
+    return _KERNELS[key]
+
+
+def _batched_source(name: str, inputs, out_name: str, exprs, tape) -> str:
+    """Python source of a function name(*inputs) -> (..., len(exprs)) evaluating the
+    tape's expressions on a leading batch axis (derive's emitter and NumPy printer)."""
+    from derive.emit.graph import finish
+    from derive.emit.printers import NumPyPrinter
+    fn = finish(name, "", inputs, [(out_name, (len(exprs),), exprs)], tape)
+    pr = NumPyPrinter({s: f"{n}[..., {i}]" for n, syms in fn.inputs for i, s in enumerate(syms)})
+    lines = [f"def {name}({', '.join(n for n, _ in inputs)}):",
+             "    out = np.empty(np.broadcast_shapes(%s) + (%d,))"
+             % ("".join(f"{n}.shape[:-1], " for n, _ in inputs), len(exprs))]
+    lines += [f"    {s.name} = {pr._print(e)}" for s, e in fn.body]
+    for k, e in enumerate(fn.outputs[0][2]):
+        lines.append(f"    out[..., {k}] = {pr._print(e)}")
+    lines.append("    return out")
+    return "\n".join(lines) + "\n"
 
 
 def _kernel_source(model: Model) -> str:
     """Python source of id_kernel(q, v, vdot) for the model (derive.effects.rnea, NumPy printer)."""
     import sympy as sp
     from derive.emit.functions import symbols
-    from derive.emit.graph import Tape, finish
-    from derive.emit.printers import NumPyPrinter
+    from derive.emit.graph import Tape
     tree = build_tree(model)
     nq, nv, nb = model.nq, model.nv, len(model.bodies)
     q, v, vd = symbols("q", nq), symbols("v", nv), symbols("vdot", nv)
     zero = np.full(6 * nb, sp.Integer(0), dtype=object)
     tape = Tape()
     out = fx.rnea(model, tree, q, v, vd, zero, np.array(model.gravity, dtype=float), let=tape)
-    fn = finish("id_kernel", "", [("q", q), ("v", v), ("vdot", vd)], [("tau_full", (nv,), out)], tape)
-    inputs = {s: f"{n}[..., {i}]" for n, syms in fn.inputs for i, s in enumerate(syms)}
-    pr = NumPyPrinter(inputs)
-    lines = ["def id_kernel(q, v, vdot):", "    out = np.empty(q.shape[:-1] + (%d,))" % nv]
-    lines += [f"    {s.name} = {pr._print(e)}" for s, e in fn.body]
-    for k, e in enumerate(fn.outputs[0][2]):
-        lines.append(f"    out[..., {k}] = {pr._print(e)}")
-    lines.append("    return out")
-    return "\n".join(lines) + "\n"
+    return _batched_source("id_kernel", [("q", q), ("v", v), ("vdot", vd)], "tau_full", out, tape)
+
+
+def _wheel_depth_source(model: Model) -> str:
+    """Python source of wheel_depth_kernel(q, ground): derive.contact.contact_gaps' depth
+    at the rim point of every rim-contact body (a wheel), in body order."""
+    import sympy as sp
+    from derive.contact import contact_gaps
+    from derive.emit.functions import symbols
+    from derive.emit.graph import Tape
+    tree = build_tree(model)
+    q, ground = symbols("q", model.nq), symbols("ground", NGROUND)
+    tape = Tape()
+    depth, _ = contact_gaps(tree, q, np.full(model.nv, sp.Integer(0), dtype=object), ground, let=tape)
+    ends = np.cumsum([len(tree.contact_points[i]) + (tree.rims[i] is not None) for i in range(tree.nb)])
+    rim_points = [ends[i] - 1 for i in range(tree.nb) if tree.rims[i] is not None]   # a body's rim point is its last
+    return _batched_source("wheel_depth_kernel", [("q", q), ("ground", ground)], "depth",
+                           [depth[k] for k in rim_points], tape)
 
 
 # --- geometry of the machine from the model -------------------------------------------------
@@ -150,7 +190,7 @@ def _rot(axis: int, t):
     t = np.asarray(t, dtype=float)
     q = np.zeros(t.shape + (4,))
     q[..., 0], q[..., 1 + axis] = np.cos(t / 2), np.sin(t / 2)
-    return np.swapaxes(quat_rot(q), -1, -2)
+    return np.swapaxes(sv.rotations(q), -1, -2)
 
 
 @dataclass
@@ -168,6 +208,13 @@ class Geometry:
     tip: np.ndarray               # tip point in the arm frame
     corners: np.ndarray           # (k, 3) base contact points in F1
     total_mass: float
+    # where the wheels' and the arm's joints sit in tau, q and v (derive.model.Model)
+    wheel_tau: np.ndarray         # (4,) entries in tau
+    wheel_v: np.ndarray           # (4,) entries in v
+    arm_tau: int
+    arm_q: int
+    arm_v: int
+    left: np.ndarray              # (4,) the wheels on the left (y > 0 in F1)
 
 
 def geometry(model: Model) -> Geometry:
@@ -192,13 +239,11 @@ def geometry(model: Model) -> Geometry:
     k = model.bodies[a].joint.axis
     corners = np.array(tree.contact_points[0], dtype=float).reshape(-1, 3) if tree.contact_points[0] else np.zeros((0, 3))
     mass = sum(float(np.asarray(I)[5, 5]) for I in tree.I)
+    names = [model.bodies[i].name for i in idx]
     return Geometry(idx, centre, radius, axis, contact, a, sv.origin_axes(np.asarray(tree.Xtree[a], float))[0], E, k, E.T[:, k], tip,
-                    corners, mass)
-
-
-def quat_rot(q):
-    """(N, 3, 3) F1 -> world from quaternions (N, 4) [w, x, y, z] (derive/spatial.py)."""
-    return np.moveaxis(sv.quat_to_rot(*np.asarray(q, dtype=float).T).astype(float), (0, 1), (-2, -1))
+                    corners, mass, np.array([model.joint_index(n) for n in names]),
+                    np.array([model.v_index(n) for n in names]), model.joint_index("arm"), model.q_index("arm"),
+                    model.v_index("arm"), centre[:, 1] > 0)
 
 
 def first_order_lag(u, T, dt):
@@ -276,11 +321,11 @@ class Signals:
 
     @property
     def wheel_rate(self):
-        return self.v[:, 6:10]
+        return self.v[:, self.geom.wheel_v]
 
     @property
     def arm_rate(self):
-        return self.v[:, 10]
+        return self.v[:, self.geom.arm_v]
 
     @property
     def wheel_radius(self):
@@ -414,9 +459,10 @@ def prepare(log: Log, model: Model, opts: Options | None = None, geom: Geometry 
     for eff, p in fx.active(model):
         if eff.kind == "state":          # drive lag: the applied torques lag the logged commands
             # (restarted at each stretch's first sample: its state across a gap is unknown)
-            tau[:, :4] = sg(_each(bounds, lambda u: first_order_lag(u, p["T"], dt), tau_raw[:, :4]))
+            tau[:, geom.wheel_tau] = sg(_each(bounds, lambda u: first_order_lag(u, p["T"], dt),
+                                              tau_raw[:, geom.wheel_tau]))
     ID = kernel(model)(q, v, vdot)
-    R = quat_rot(q[:, 3:7])
+    R = sv.rotations(q[:, 3:7])
     g1 = np.einsum("nji,j->ni", R, np.asarray(model.gravity, dtype=float))
     ground = tuple(log.meta.get("ground", FLAT))
     ground = tuple(float(x) for x in fx.ground(model, list(ground)))
@@ -457,8 +503,8 @@ def _derived(sig: Signals, model: Model):
     w, vl = v[:, :3], v[:, 3:6]
     pos = q[:, :3]
     # tip kinematics (arm joint angle q[:, 6 + arm_body])
-    th = q[:, 6 + g.arm_body]
-    thd, thdd = v[:, 5 + g.arm_body], vd[:, 5 + g.arm_body]
+    th = q[:, g.arm_q]
+    thd, thdd = v[:, g.arm_v], vd[:, g.arm_v]
     Et = np.swapaxes(_rot(g.arm_axis_index, th) @ g.arm_E, -1, -2)       # arm -> F1
     rho = Et @ g.tip                                                      # pivot -> tip, F1
     tip = g.arm_origin + rho
@@ -476,15 +522,14 @@ def _derived(sig: Signals, model: Model):
     sig.extras["tip_clearance"] = tip[:, 2] - zc
     sig.extras["corner_clearance"] = (np.full(len(q), np.inf) if not len(g.corners)
                                       else np.full(len(q), float(g.corners[:, 2].min()) - zc))
-    bottoms, cx, cy = [], [], []
+    cx, cy = [], []
     for k in range(4):
         cw = pos + sig.R @ g.wheel_centre[k]
-        aw = sig.R @ g.wheel_axis[k]
-        zb = cw[:, 2] - g.wheel_radius[k] * np.sqrt(np.clip(1 - aw[:, 2] ** 2, 0, 1))
-        bottoms.append(zb - height_and_slope(sig.ground, cw[:, 0], cw[:, 1])[0])
         cx.append(cw[:, 0])
         cy.append(cw[:, 1])
-    sig.extras["wheel_height"] = np.column_stack(bottoms)
+    # each wheel's contact point above the ground: the contact law's own point and ground
+    # (derive/contact.py, derive/ground.py), as the simulator sees it
+    sig.extras["wheel_height"] = -wheel_depth_kernel(model)(q, np.asarray(sig.ground, dtype=float))
     sig.extras["centroid_world"] = np.column_stack([np.mean(cx, axis=0), np.mean(cy, axis=0)])
     # wheel loads from the base rows: sum N = Fz, sum y N = Mx + zc Fy, sum x N = zc Fx - My, warp = 0
     ID = sig.id
@@ -516,7 +561,7 @@ def _derived(sig: Signals, model: Model):
     sig.extras["friction_lateral"] = sig.friction_lateral_of(N_hat)
     # gripping wheels: no sideways slip, loaded, their axle not skidding, and a longitudinal force
     # (from the wheel's own row) well inside the friction cone (else the tyre spins or skids)
-    fx_w = (sig.tau[:, :4] - ID[:, 6:10]) / g.wheel_radius     # each wheel's row: its longitudinal force
+    fx_w = (sig.tau[:, g.wheel_tau] - ID[:, g.wheel_v]) / g.wheel_radius     # each wheel's row: its longitudinal force
     sig.extras["wheel_force"] = fx_w
     sig.extras["wheel_axle_sliding"] = np.where(front[None, :], axles[:, [0]], axles[:, [1]])
     grip = (np.abs(slip[..., 1]) < o.slide_speed) & (N_hat > o.grip_load * weight / 4)
@@ -561,7 +606,7 @@ def channels(sig: Signals, model: Model, declared_payload: float = 0.0) -> dict[
     out = {}
     # a wheel lifting and landing (loaded = False) is a violent event that the smoothing
     # cannot follow consistently: dropped from every physics channel
-    out["arm"] = Channel("arm", "N m", tau[:, 4] - ID[:, 10], clear & sig.loaded, tau[:, 4])
+    out["arm"] = Channel("arm", "N m", tau[:, g.arm_tau] - ID[:, g.arm_v], clear & sig.loaded, tau[:, g.arm_tau])
     trac_w = sig.wheel_force
     out["traction"] = Channel("traction", "N", trac_w.sum(axis=1) - ID[:, 3], base_clear, trac_w.sum(axis=1))
     lat = sig.lateral(ID[:, 2], ID[:, 4], trac_w)
@@ -684,12 +729,13 @@ def stats(ch: Channel, sig: Signals) -> dict:
 
 
 def correlates(sig: Signals) -> dict:
-    v = sig.v
-    return {"tau_arm": sig.tau[:, 4], "tau_wheels": sig.tau[:, :4].sum(axis=1),
-            "dtau_wheels/dt": sig.smooth(sig.tau_raw[:, :4].sum(axis=1), deriv=1),
-            "tau_left-right": sig.tau[:, [0, 2]].sum(axis=1) - sig.tau[:, [1, 3]].sum(axis=1),
-            "q_arm": sig.q[:, 6 + sig.geom.arm_body], "dq_arm": sig.arm_rate,
-            "sign(dq_arm)": np.sign(sig.arm_rate), "ddq_arm": sig.vdot[:, 10],
+    v, g = sig.v, sig.geom
+    wheels = sig.tau[:, g.wheel_tau]
+    return {"tau_arm": sig.tau[:, g.arm_tau], "tau_wheels": wheels.sum(axis=1),
+            "dtau_wheels/dt": sig.smooth(sig.tau_raw[:, g.wheel_tau].sum(axis=1), deriv=1),
+            "tau_left-right": wheels[:, g.left].sum(axis=1) - wheels[:, ~g.left].sum(axis=1),
+            "q_arm": sig.q[:, g.arm_q], "dq_arm": sig.arm_rate,
+            "sign(dq_arm)": np.sign(sig.arm_rate), "ddq_arm": sig.vdot[:, g.arm_v],
             "vx": v[:, 3], "|v|v_x": np.linalg.norm(v[:, 3:6], axis=1) * v[:, 3], "wz": v[:, 2],
             "ax": sig.vdot[:, 3], "sign(wheel rate)": np.sign(sig.wheel_rate).sum(axis=1),
             "x": sig.q[:, 0], "y": sig.q[:, 1], "t": sig.t}
