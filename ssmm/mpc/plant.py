@@ -39,7 +39,7 @@ from scipy.spatial.transform import Rotation
 
 from derive import control_model as ctl
 from derive import spatial as sv
-from derive.ground import FLAT, height_and_slope
+from derive.ground import FLAT, frame, height_and_slope
 
 from ..sim.log import RowLayout
 from .controller import ControlModel, pitch_roll, yaw
@@ -86,8 +86,7 @@ def rest_rotation(ground, x: float, y: float, psi: float) -> np.ndarray:
     psi: body z along the ground normal there, body x along the heading projected onto
     the tangent plane."""
     _, hx, hy = height_and_slope(ground, x, y)
-    n = np.array([-hx, -hy, 1.0], dtype=float)
-    n /= np.linalg.norm(n)
+    n = np.array(frame(hx, hy)[0], dtype=float)
     h = np.array([math.cos(psi), math.sin(psi), 0.0])
     xb = h - (h @ n) * n
     xb /= np.linalg.norm(xb)
@@ -251,7 +250,7 @@ class SimPlant:
         R_dev = R_rest.T @ np.array(sv.quat_to_rot(*q[3:7]), dtype=float)
         xc[quat] = rot_to_quat(R_eq @ R_dev)
         h, hx, hy = height_and_slope(self.ground, x, y)
-        above = (q[2] - h) / math.sqrt(1 + hx * hx + hy * hy)       # F1 from the ground along the normal
+        above = (q[2] - h) * float(frame(hx, hy)[0][2])           # F1 from the ground along the normal
         xc[ix["z"]] = z_eq + above - self.rest_height
         return xc
 
