@@ -241,9 +241,11 @@ def geometry(model: Model) -> Geometry:
     mass = sum(float(np.asarray(I)[5, 5]) for I in tree.I)
     names = [model.bodies[i].name for i in idx]
     return Geometry(idx, centre, radius, axis, contact, a, sv.origin_axes(np.asarray(tree.Xtree[a], float))[0], E, k, E.T[:, k], tip,
-                    corners, mass, np.array([model.joint_index(n) for n in names]),
-                    np.array([model.v_index(n) for n in names]), model.joint_index("arm"), model.q_index("arm"),
-                    model.v_index("arm"), centre[:, 1] > 0)
+                    corners, mass,
+                    wheel_tau=np.array([model.joint_index(n) for n in names]),
+                    wheel_v=np.array([model.v_index(n) for n in names]),
+                    arm_tau=model.joint_index("arm"), arm_q=model.q_index("arm"), arm_v=model.v_index("arm"),
+                    left=centre[:, 1] > 0)
 
 
 def first_order_lag(u, T, dt):

@@ -28,8 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .controller import MPC, ControlModel, Infeasible, quasi_static_check
 from ..sim.log import RowLayout
+from .controller import MPC, ControlModel, Infeasible, quasi_static_check
 from .plant import make_plant, row_layout
 from .task import Task
 
@@ -90,7 +90,7 @@ def run(task: Task, solver: str | None = None, plant_kind: str | None = None, ho
         infeasible = "infeasible task: " + "; ".join(problems)
         events.append(f"t = 0.000 s: {infeasible} -> safe action (brake, hold the arm) for the whole run")
     x = plant.reset()
-    cols, ix, arm = row_layout(cm), cm.ix, cm.arm
+    cols, ix, arm_tau = row_layout(cm), cm.ix, cm.arm
     nsteps = int(math.floor(duration / mpc.dt + 1e-9))
     rows, steps = [], []
     log_every = 1.0 / log_rate
@@ -106,10 +106,10 @@ def run(task: Task, solver: str | None = None, plant_kind: str | None = None, ho
             elif not infeasible:
                 events.append(f"t = {t:.3f} s: {info.status}: {info.message}")
         last_status = info.status
-        if info.status == "safe_fallback" and abs(tau[arm]) >= mpc.tau_max[arm] * (1 - 1e-9) and not saturated:
+        if info.status == "safe_fallback" and abs(tau[arm_tau]) >= mpc.tau_max[arm_tau] * (1 - 1e-9) and not saturated:
             saturated = True
             events.append(f"t = {t:.3f} s: safe action: the arm torque is at its limit "
-                          f"({mpc.tau_max[arm]:g} N m) — the arm cannot be held")
+                          f"({mpc.tau_max[arm_tau]:g} N m) — the arm cannot be held")
         ref = task.reference([t])[0]
         pred_min = float("nan")
         if info.status == "ok":
