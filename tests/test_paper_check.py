@@ -232,6 +232,25 @@ def test_candidate_edits_keep_the_printed_order():
     assert "dropped" in edits.describe(tree, drop)
 
 
+def test_name_parts_table_and_diagnosis(result, derived):
+    """The 21 names map onto the split's parts as the paper names them; the table has a row
+    per formula; a diagnosis is given only where its identities hold."""
+    vc, e1, e6 = (np.arange(7) + 10 * k for k in range(3))
+    parts = closed_forms.name_parts(vc, e1, e6)
+    assert list(parts) == list(config.NAMES)
+    assert (parts["alpha_1c_x"], parts["a_1c_z"], parts["qdd_6c"]) == (0, 5, 6)
+    assert (parts["alpha_1ext_y"], parts["qdd_61ext"], parts["a_16ext_x"], parts["qdd_6ext"]) == (11, 16, 23, 26)
+    lines = report.table_lines(result)
+    assert len(lines) == 22 and lines[0].split()[:2] == ["name", "verdict"]
+    assert all(e["name"] in line and e["verdict"] in line for e, line in zip(result["equations"], lines[1:]))
+    literal = {n: formula.parse_literal(printed.PRINTED[n]) for n in diagnoses.DIAGNOSES}
+    for n in diagnoses.DIAGNOSES:
+        assert diagnoses.diagnosis(n, derived[n], literal[n])
+        other = next(m for m in config.NAMES if m != n)
+        assert diagnoses.diagnosis(n, derived[other], literal[n]) is None      # identities checked
+    assert diagnoses.diagnosis("alpha_1c_x", derived["alpha_1c_x"], formula.parse_literal("m1")) is None
+
+
 # --- the configuration ------------------------------------------------------------------
 def test_configuration_loads(model):
     assert [b.name for b in model.bodies] == ["base", "arm"]
