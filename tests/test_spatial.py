@@ -243,6 +243,18 @@ def test_quat_to_rot_matches_scipy_and_is_scale_free():
         assert np.abs(sv.quat_to_rot(*(-quat)) - R).max() <= 1e-14
 
 
+def test_rotations_are_quat_to_rot_row_by_row():
+    """sv.rotations: quaternions (..., 4) -> rotation matrices (..., 3, 3), each exactly
+    quat_to_rot of its row (the residual's and logs' batched rotation)."""
+    q = np.random.default_rng(8).normal(size=(2, 5, 4))
+    R = sv.rotations(q)
+    assert R.shape == (2, 5, 3, 3) and R.dtype == float
+    for i in range(2):
+        for k in range(5):
+            assert np.array_equal(R[i, k], np.asarray(sv.quat_to_rot(*q[i, k]), dtype=float))
+    assert sv.rotations(q[0, 0]).shape == (3, 3)
+
+
 def test_array_keeps_symbols_and_converts_numbers():
     assert sv.array([[1, 0], [0.5, 2]]).dtype == float
     assert sv.array([sp.Integer(1), sp.Rational(1, 2)]).dtype == float
