@@ -11,8 +11,27 @@ import numpy as np
 
 from . import scalar as sc
 
-NGROUND = 7
+PARAMETERS = ("z0", "slope_x", "slope_y", "bump_height", "bump_x", "bump_y", "bump_sigma")
+NGROUND = len(PARAMETERS)
 FLAT = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+
+
+def ground_vector(**values) -> tuple:
+    """The parameter vector of the ground with the named PARAMETERS set, the others FLAT's."""
+    unknown = sorted(set(values) - set(PARAMETERS))
+    if unknown:
+        raise KeyError(f"ground parameters: unknown {', '.join(unknown)} (known: {', '.join(PARAMETERS)})")
+    return tuple(float(values[n]) if n in values else FLAT[i] for i, n in enumerate(PARAMETERS))
+
+
+def parameter(ground, name: str) -> float:
+    """One named entry of a ground parameter vector."""
+    return float(ground[PARAMETERS.index(name)])
+
+
+def is_flat(ground) -> bool:
+    """No slope and no bump: level ground at the height z0."""
+    return all(parameter(ground, n) == 0 for n in ("slope_x", "slope_y", "bump_height"))
 
 
 def height_and_slope(ground, x, y):

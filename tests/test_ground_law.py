@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from derive.ground import FLAT, frame, height_and_slope
+from derive.ground import FLAT, frame, ground_vector, height_and_slope, is_flat, parameter
 from derive.model import load_model
 from ssmm.backends import load_model as load_generated
 from ssmm.mpc.plant import rest_rotation, rot_to_quat
@@ -24,6 +24,20 @@ from ssmm.sim.simulate import Simulator, run_scenario
 # under the four wheels stays coplanar (the bump is symmetric about y = 0) and the wheel
 # loads are decided by statics, not by the contact's compliance
 GROUND = np.array([0.1, 0.05, 0.0, 0.25, 3.0, 0.0, 2.0])
+
+
+def test_ground_parameters_by_name():
+    """The parameter vector is built and read by name (derive/ground.py), in the order the
+    ground law unpacks it."""
+    g = ground_vector(z0=0.1, slope_x=0.05, bump_height=0.25, bump_x=3.0, bump_sigma=2.0)
+    assert g == tuple(GROUND)
+    assert ground_vector() == FLAT and parameter(g, "bump_sigma") == 2.0
+    x, y = 0.7, -0.4
+    assert height_and_slope(g, x, y)[0] == pytest.approx(0.1 + 0.05 * x + 0.25 * math.exp(-((x - 3) ** 2 + y * y) / 8))
+    assert is_flat(FLAT) and is_flat(ground_vector(z0=2.0)) and not is_flat(g)
+    assert not is_flat(ground_vector(slope_y=0.01)) and not is_flat(ground_vector(bump_height=0.1))
+    with pytest.raises(KeyError, match="unknown slope"):
+        ground_vector(slope=0.1)
 
 
 @pytest.fixture(scope="module")

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from derive import effects as fx
-from derive.ground import FLAT, frame
+from derive.ground import FLAT, frame, ground_vector, parameter
 from derive.model import DEFAULT_MODEL
 
 from ..sim.sensors import Noise, add_noise  # noqa: F401  (the sensor model; re-exported)
@@ -251,7 +251,7 @@ def simulate(sc: Scenario):
     ground = list(FLAT)
     if "ground_slope" in sc.effects:
         g = sc.effects["ground_slope"]
-        ground[0], ground[1], ground[2] = g.get("z0", 0.0), g["slope_x"], g["slope_y"]
+        ground = list(ground_vector(z0=g.get("z0", 0.0), slope_x=g["slope_x"], slope_y=g["slope_y"]))
     sim = Simulator(gen, name, src, ground=ground, dt=sc.dt, control_period=sc.control_period)
     plant = sim.model
     driver = _Driver(sc, plant)
@@ -277,13 +277,13 @@ def initial_state(sim, plant, ground, sc):
     d, r = vals["d"], vals["r"]
     m = sum(float(np.asarray(I)[5, 5]) for I in build_tree(plant).I)
     delta = (m * 9.81 / 4 / plant.contact.stiffness) ** (2 / 3)
-    sx, sy = ground[1], ground[2]
+    sx, sy = parameter(ground, "slope_x"), parameter(ground, "slope_y")
     pitch, roll = -math.atan(sx), math.atan(sy)
     cy, sy_, cr, sr = math.cos(pitch / 2), math.sin(pitch / 2), math.cos(roll / 2), math.sin(roll / 2)
     quat = np.array([cr * cy, sr * cy, cr * sy_, -sr * sy_])
     quat /= np.linalg.norm(quat)
     n = np.array(frame(sx, sy)[0], dtype=float)                 # the plane's normal
-    x[:3] = np.array([0.0, 0.0, ground[0]]) + n * (d + r - delta)
+    x[:3] = np.array([0.0, 0.0, parameter(ground, "z0")]) + n * (d + r - delta)
     x[3:7] = quat
     x[plant.q_index("arm")] = arm_reference(0.0, sc.arm_scale, sc.arm_profile)[0]
     return x

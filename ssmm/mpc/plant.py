@@ -39,7 +39,7 @@ from scipy.spatial.transform import Rotation
 
 from derive import control_model as ctl
 from derive import spatial as sv
-from derive.ground import FLAT, frame, height_and_slope
+from derive.ground import FLAT, frame, height_and_slope, is_flat, parameter
 
 from ..sim.log import RowLayout
 from .controller import ControlModel, pitch_roll, yaw
@@ -98,11 +98,6 @@ def rot_to_quat(R) -> np.ndarray:
     x, y, z, w = Rotation.from_matrix(R).as_quat()
     q = np.array([w, x, y, z])
     return q if w >= 0 else -q
-
-
-def is_flat(ground) -> bool:
-    g = np.asarray(ground, dtype=float)
-    return g[1] == 0 and g[2] == 0 and g[3] == 0
 
 
 def quaternion(cm) -> slice:
@@ -210,7 +205,8 @@ class SimPlant:
                             f"D = {self.contact_damping:g} N s/m^1.5, {self.sim.method} at {self.dt * 1e6:g} us, "
                             f"payload {task.payload:g} kg"
                             + ("" if is_flat(self.ground) else
-                               f", ground slope ({self.ground[1]:g}, {self.ground[2]:g})") + ")")
+                               f", ground slope ({parameter(self.ground, 'slope_x'):g}, "
+                               f"{parameter(self.ground, 'slope_y'):g})") + ")")
         L = task.limits
         self.model_ground = self.ground if model_ground is None else np.asarray(model_ground, dtype=float)
         self.table = (EquilibriumTable(cm, task.payload, L.arm_min, L.arm_max, ground=self.model_ground)
