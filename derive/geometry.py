@@ -80,18 +80,14 @@ def from_inertia(ctx, key: str, spec, com: tuple, joint_axis: int | None) -> tup
 
 def parse(ctx, key: str, spec, com: tuple, joint_axis: int | None, rotation_parser) -> tuple:
     """A body's ``geometry`` entry -> shapes; ctx is derive/model.py's parsing context
-    (its ``fail`` raises the one-line ModelError naming the key)."""
+    (field checks of derive/validate.py raising the one-line ModelError naming the key)."""
     items = spec if isinstance(spec, list) else [spec]
     if not items:
         ctx.fail(key, "expected a shape table or a non-empty list of them")
     out = []
     for k, item in enumerate(items):
         where = f"{key}[{k}]" if isinstance(spec, list) else key
-        if not isinstance(item, dict):
-            ctx.fail(where, "expected a table such as { box = [sx, sy, sz] }")
-        for name in item:
-            if name not in SHAPE_KEYS:
-                ctx.fail(f"{where}.{name}", f"unknown key (allowed: {', '.join(sorted(SHAPE_KEYS))})")
+        ctx.table(where, item, SHAPE_KEYS, expected="expected a table such as { box = [sx, sy, sz] }")
         kinds = [n for n in KINDS if n in item]
         if len(kinds) != 1:
             ctx.fail(where, f"expected exactly one of {', '.join(KINDS)}")
@@ -116,9 +112,7 @@ def parse(ctx, key: str, spec, com: tuple, joint_axis: int | None, rotation_pars
         elif kind == "cylinder":
             axis = joint_axis if joint_axis is not None else 2
             if "axis" in item:
-                if item["axis"] not in AXES:
-                    ctx.fail(f"{where}.axis", f"must be one of x, y, z, got {item['axis']!r}")
-                axis = AXES[item["axis"]]
+                axis = AXES[ctx.choice(f"{where}.axis", item["axis"], AXES)]
             out.append(Shape("cylinder", lengths(2), origin, axis=axis))
         elif kind == "sphere":
             r = ctx.limited(f"{where}.sphere", ctx.positive(f"{where}.sphere", arg), "length")

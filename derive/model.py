@@ -25,6 +25,7 @@ from . import geometry as geometry_lib
 from . import inertia as inertia_lib
 from . import spatial as sv
 from .errors import InputError
+from .validate import Fields
 
 ROOT = Path(__file__).resolve().parent.parent
 BUILTIN_MODELS = ROOT / "models"
@@ -143,14 +144,14 @@ class Model:
 
 
 # --- parsing helpers -------------------------------------------------------------
-class _Ctx:
+class _Ctx(Fields):
+    """The field checks (derive/validate.py) of one model file, with its expressions."""
+
     def __init__(self, path: Path, params: dict):
+        super().__init__(ModelError, path)
         self.path = path
         self.params = params                    # name -> Symbol
         self.values = {}                        # Symbol -> float
-
-    def fail(self, key: str, msg: str):
-        raise ModelError(f"{self.path}: {key}: {msg}")
 
     def expr(self, key: str, value) -> sp.Expr:
         """A number or an expression over the parameters."""
@@ -177,7 +178,7 @@ class _Ctx:
         if unknown:
             self.fail(key, f"unknown parameter {unknown[0]!r} in {value!r}")
         try:
-            num = self.number(e)
+            num = self.evaluate(e)
         except TypeError:
             self.fail(key, f"not a real number: {value!r}")
         except (OverflowError, ValueError, ZeroDivisionError, RecursionError, MemoryError) as exc:
@@ -189,7 +190,7 @@ class _Ctx:
     def limited(self, key: str, e, kind: str, positive: bool = False):
         """e (already an expression), checked against LIMITS[kind] (and > 0)."""
         hi, unit = LIMITS[kind]
-        x = self.number(e)
+        x = self.evaluate(e)
         if positive and not x > 0:
             self.fail(key, f"must be positive, got {x:g}")
         if abs(x) > hi:
@@ -199,7 +200,8 @@ class _Ctx:
     def lengths(self, key: str, value, n: int = 3) -> tuple:
         return tuple(self.limited(f"{key}[{i}]", x, "length") for i, x in enumerate(self.vector(key, value, n)))
 
-    def number(self, e) -> float:
+    def evaluate(self, e) -> float:
+        """The value of an expression over the parameters."""
         e = sp.sympify(e)
         if not e.is_Number:
             _float_guard(e, self.values)    # OverflowError etc. at once (SymPy would compute for minutes)
@@ -212,8 +214,8 @@ class _Ctx:
 
     def positive(self, key: str, value) -> sp.Expr:
         e = self.expr(key, value)
-        if not self.number(e) > 0:
-            self.fail(key, f"must be positive, got {value!r} = {self.number(e):g}")
+        if not self.evaluate(e) > 0:
+            self.fail(key, f"must be positive, got {value!r} = {self.evaluate(e):g}")
         return e
 
 
@@ -245,15 +247,6 @@ def _float_guard(e, values: dict) -> float:
     return float(fn(*args))
 
 
-def _check_keys(ctx: _Ctx, where: str, table: dict, allowed: set, required: set = frozenset()):
-    for k in table:
-        if k not in allowed:
-            ctx.fail(f"{where}{k}", f"unknown key (allowed: {', '.join(sorted(allowed))})")
-    for k in sorted(required):
-        if k not in table:
-            ctx.fail(f"{where}{k}", "missing key")
-
-
 def _inertia(ctx: _Ctx, key: str, spec, mass) -> tuple:
     if not isinstance(spec, dict) or len(spec) == 0:
         ctx.fail(key, "expected a table such as { box = [sx, sy, sz] }")
@@ -272,7 +265,7 @@ def _inertia(ctx: _Ctx, key: str, spec, mass) -> tuple:
             I = inertia_lib.rod_box(mass, dims[0], dims[1])
         return tuple(sp.sympify(x) for x in I.ravel())
     comps = {"ixx", "iyy", "izz", "ixy", "ixz", "iyz"}
-    _check_keys(ctx, f"{key}.", spec, comps | set(shapes), {"ixx", "iyy", "izz"})
+    ctx.table(key, spec, comps | set(shapes), {"ixx", "iyy", "izz"})
     vals = {k: ctx.limited(f"{key}.{k}", ctx.expr(f"{key}.{k}", spec.get(k, 0)), "inertia") for k in comps}
     I = inertia_lib.full_from_components(vals["ixx"], vals["iyy"], vals["izz"],
                                          vals["ixy"], vals["ixz"], vals["iyz"])
@@ -319,57 +312,41 @@ def load_model(path: str | Path | None = None) -> Model:
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ModelError(f"{path}: not valid TOML: {exc}") from None
     ctx = _Ctx(path, {})
-    _check_keys(ctx, "", doc, TOP_KEYS, {"name", "parameters", "gravity", "body"})
+    ctx.table("", doc, TOP_KEYS, {"name", "parameters", "gravity", "body"})
     name = doc["name"]
     if not isinstance(name, str) or not name.isidentifier():
         ctx.fail("name", f"must be an identifier (letters, digits, _), got {name!r}")
 
-    params = doc["parameters"]
-    if not isinstance(params, dict):
-        ctx.fail("parameters", "expected a table")
+    params = ctx.table("parameters", doc["parameters"])
     runtime = params.get("runtime", [])
     for k, v in params.items():
         if k == "runtime":
             continue
         if not k.isidentifier():
             ctx.fail(f"parameters.{k}", "parameter names must be identifiers")
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            ctx.fail(f"parameters.{k}", f"expected a number, got {v!r}")
-        if not math.isfinite(v):
-            ctx.fail(f"parameters.{k}", f"must be finite, got {v!r}")
+        v = ctx.number(f"parameters.{k}", v)
         if abs(v) > LIMITS["parameter"][0]:
             ctx.fail(f"parameters.{k}", f"{v:g} is not plausible (limit {LIMITS['parameter'][0]:g} in SI units)")
         s = sp.Symbol(k, real=True)
         ctx.params[k] = s
         ctx.values[s] = float(v)
 
-    grav = doc["gravity"]
-    if not isinstance(grav, dict):
-        ctx.fail("gravity", "expected a table with key 'vector'")
-    _check_keys(ctx, "gravity.", grav, {"vector"}, {"vector"})
-    gravity = tuple(ctx.number(ctx.limited(f"gravity.vector[{i}]", ctx.expr(f"gravity.vector[{i}]", g), "gravity"))
+    grav = ctx.table("gravity", doc["gravity"], {"vector"}, {"vector"}, expected="expected a table with key 'vector'")
+    gravity = tuple(ctx.evaluate(ctx.limited(f"gravity.vector[{i}]", ctx.expr(f"gravity.vector[{i}]", g), "gravity"))
                     for i, g in enumerate(_listn(ctx, "gravity.vector", grav["vector"], 3)))
 
     # [contact] and each of its keys are optional: CONTACT_DEFAULTS (the paper's K, D; our mu)
-    con = doc.get("contact", {})
-    if not isinstance(con, dict):
-        ctx.fail("contact", "expected a table")
-    _check_keys(ctx, "contact.", con, CONTACT_KEYS)
-    con = {**CONTACT_DEFAULTS, **con}
-    wheel_points = con.get("wheel_points", 32)
-    if isinstance(wheel_points, bool) or not isinstance(wheel_points, int) or wheel_points < 3:
-        ctx.fail("contact.wheel_points", f"must be an integer >= 3, got {wheel_points!r}")
+    con = {**CONTACT_DEFAULTS, **ctx.table("contact", doc.get("contact", {}), CONTACT_KEYS)}
+    wheel_points = ctx.integer("contact.wheel_points", con.get("wheel_points", 32), lo=3)
     if wheel_points > LIMITS["wheel_points"][0]:
         ctx.fail("contact.wheel_points", f"{wheel_points} is not plausible (limit {LIMITS['wheel_points'][0]} "
                  "points per wheel; the continuous rim is wheel_contact = \"rim\")")
-    wheel_contact = con.get("wheel_contact", "points")
-    if not isinstance(wheel_contact, str) or wheel_contact not in ("points", "rim"):
-        ctx.fail("contact.wheel_contact", f"must be 'points' or 'rim', got {wheel_contact!r}")
+    wheel_contact = ctx.choice("contact.wheel_contact", con.get("wheel_contact", "points"), ("points", "rim"))
     contact = ContactParams(
-        stiffness=ctx.number(ctx.limited("contact.stiffness", ctx.positive("contact.stiffness", con["stiffness"]),
+        stiffness=ctx.evaluate(ctx.limited("contact.stiffness", ctx.positive("contact.stiffness", con["stiffness"]),
                                          "stiffness")),
-        damping=ctx.number(ctx.limited("contact.damping", ctx.positive("contact.damping", con["damping"]), "damping")),
-        friction=ctx.number(ctx.limited("contact.friction", ctx.positive("contact.friction", con["friction"]),
+        damping=ctx.evaluate(ctx.limited("contact.damping", ctx.positive("contact.damping", con["damping"]), "damping")),
+        friction=ctx.evaluate(ctx.limited("contact.friction", ctx.positive("contact.friction", con["friction"]),
                                         "friction")),
         wheel_points=wheel_points, wheel_contact=wheel_contact)
 
@@ -385,19 +362,15 @@ def load_model(path: str | Path | None = None) -> Model:
         bname = b.get("name")
         if isinstance(bname, str):
             where = f"body[{i}] ({bname})"
-        _check_keys(ctx, f"{where}.", b, BODY_KEYS, {"name", "joint", "mass", "inertia"})
+        ctx.table(where, b, BODY_KEYS, {"name", "joint", "mass", "inertia"})
         if not isinstance(bname, str) or not bname.isidentifier():
             ctx.fail(f"{where}.name", f"must be an identifier, got {bname!r}")
-        enabled = b.get("enabled", True)
-        if not isinstance(enabled, bool):
-            ctx.fail(f"{where}.enabled", f"must be true or false, got {enabled!r}")
+        enabled = ctx.boolean(f"{where}.enabled", b.get("enabled", True))
         if bname in index or any(x.get("name") == bname for x in bodies_raw[:i] if isinstance(x, dict)):
             ctx.fail(f"{where}.name", f"duplicate body name {bname!r}")
         if not enabled:
             continue
-        kind = b["joint"]
-        if not isinstance(kind, str) or kind not in JOINTS:
-            ctx.fail(f"{where}.joint", f"unknown joint type {kind!r} (free, revolute)")
+        kind = ctx.choice(f"{where}.joint", b["joint"], sorted(JOINTS))
         parent_name = b.get("parent")
         if not bodies:
             if parent_name is not None or kind != "free":
@@ -413,22 +386,17 @@ def load_model(path: str | Path | None = None) -> Model:
             parent = index[parent_name]
         axis = None
         if kind == "revolute":
-            ax = b.get("axis")
-            if not isinstance(ax, str) or ax not in AXES:
-                ctx.fail(f"{where}.axis", f"must be one of x, y, z, got {ax!r}")
-            axis = AXES[ax]
+            axis = AXES[ctx.choice(f"{where}.axis", b.get("axis"), AXES)]
         elif "axis" in b:
             ctx.fail(f"{where}.axis", "only revolute joints have an axis")
         origin = ctx.lengths(f"{where}.origin", b.get("origin", [0, 0, 0]))
         rotation = _rotation(ctx, f"{where}.rotation", b.get("rotation", []))
         mass = ctx.limited(f"{where}.mass", ctx.positive(f"{where}.mass", b["mass"]), "mass")
         com = ctx.lengths(f"{where}.com", b.get("com", [0, 0, 0]))
-        idealised = b.get("idealised", False)
-        if not isinstance(idealised, bool):
-            ctx.fail(f"{where}.idealised", f"must be true or false, got {idealised!r}")
+        idealised = ctx.boolean(f"{where}.idealised", b.get("idealised", False))
         I = _inertia(ctx, f"{where}.inertia", b["inertia"], mass)
         problem = inertia_lib.physical_problem(
-            np.array([ctx.number(x) for x in I]).reshape(3, 3), idealised)
+            np.array([ctx.evaluate(x) for x in I]).reshape(3, 3), idealised)
         if problem:
             ctx.fail(f"{where}.inertia", problem)
         ckind, pts, radius = _contact_points(ctx, f"{where}.contact", b.get("contact"), wheel_points)
@@ -445,11 +413,9 @@ def load_model(path: str | Path | None = None) -> Model:
     payload = _payload(ctx, doc.get("payload"), index)
     runtime = _runtime(ctx, runtime)
 
-    effects = doc.get("effects", {})
-    if not isinstance(effects, dict):
-        ctx.fail("effects", "expected a table")
+    effects = ctx.table("effects", doc.get("effects", {}))
     from . import effects as effects_lib   # [effects]: validated, parameter changes applied (derive/effects)
-    effects = effects_lib.validate(effects, ctx.fail)
+    effects = effects_lib.validate(effects, ctx)
     return effects_lib.apply_to_model(Model(name=name, path=path, source_hash=hashlib.sha256(raw).hexdigest(),
                  parameters=dict(ctx.values), gravity=gravity, contact=contact,
                  bodies=tuple(bodies), effects=effects, payload=payload, runtime=runtime))
@@ -479,12 +445,10 @@ def _payload(ctx: _Ctx, spec, index: dict):
     """Optional point-mass payload: [payload] mass (>= 0), body, position."""
     if spec is None:
         return None
-    if not isinstance(spec, dict):
-        ctx.fail("payload", "expected a table")
-    _check_keys(ctx, "payload.", spec, {"mass", "body", "position"}, {"mass", "body", "position"})
+    ctx.table("payload", spec, {"mass", "body", "position"}, {"mass", "body", "position"})
     mass = ctx.limited("payload.mass", ctx.expr("payload.mass", spec["mass"]), "mass")
-    if ctx.number(mass) < 0:
-        ctx.fail("payload.mass", f"must be >= 0, got {ctx.number(mass):g}")
+    if ctx.evaluate(mass) < 0:
+        ctx.fail("payload.mass", f"must be >= 0, got {ctx.evaluate(mass):g}")
     if not isinstance(spec["body"], str) or spec["body"] not in index:
         ctx.fail("payload.body", f"unknown body {spec['body']!r}")
     return index[spec["body"]], mass, ctx.lengths("payload.position", spec["position"])

@@ -21,6 +21,7 @@ import pytest
 
 from derive import effects as fx
 from derive.model import load_model
+from derive.validate import Fields
 from ssmm.cli import main
 from ssmm.data import synth
 from ssmm.data.identify import Settings, identify, public
@@ -61,12 +62,8 @@ def nominal(model):
 
 
 def true_model(model, effects):
-    vals = {k: fx.validate({k: v}, _fail)[k] for k, v in effects.items() if not fx.EFFECTS[k].measurement}
+    vals = {k: fx.validate({k: v}, Fields())[k] for k, v in effects.items() if not fx.EFFECTS[k].measurement}
     return fx.apply_to_model(dataclasses.replace(model, effects=vals))
-
-
-def _fail(key, msg):
-    raise ValueError(f"{key}: {msg}")
 
 
 def test_no_undeclared_effect(nominal):

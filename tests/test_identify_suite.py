@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from derive.validate import Fields
+
 BENCH = Path(__file__).resolve().parent.parent / "bench"
 sys.path.insert(0, str(BENCH))
 
@@ -116,7 +118,7 @@ def test_the_suite_covers_the_issue():
         params = {p.name: p for p in EFFECTS[eid].params}
         for mag in (small, large):
             for k, v in mag.items():
-                params[k].check(f"{eid}.{k}", v, pytest.fail)
+                params[k].check(f"{eid}.{k}", v, Fields())
         nominal = {k: (p.default or 0.0) for k, p in params.items()}
         if eid == "friction_change":
             nominal["mu"] = load_model().contact.friction

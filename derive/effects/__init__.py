@@ -24,48 +24,44 @@ not the machine: identification reports them, a model file may not carry them.
 """
 from __future__ import annotations
 
-from . import (aero_drag, arm_coulomb_friction, arm_viscous_friction, drive_lag, friction_change,
-               ground_slope, imu_bias, payload, rolling_resistance, time_offset, torque_time_offset,
-               turning_resistance, wheel_radius)
+import importlib
+
+from ..validate import Fields
 from .base import Effect, Param  # noqa: F401
 
-EFFECTS: dict[str, Effect] = {m.EFFECT.id: m.EFFECT for m in (
-    rolling_resistance, arm_viscous_friction, arm_coulomb_friction, payload, ground_slope,
-    drive_lag, friction_change, aero_drag, wheel_radius, turning_resistance, imu_bias, time_offset,
-    torque_time_offset)}
+# The registry: each effect is a module derive/effects/<id>.py defining EFFECT, named here
+# once, in the library's order (the order of the terms, of the state extension and of the
+# identification's candidates).  Every list of effects below derives from it.
+LIBRARY = ("rolling_resistance", "arm_viscous_friction", "arm_coulomb_friction", "payload", "ground_slope",
+           "drive_lag", "friction_change", "aero_drag", "wheel_radius", "turning_resistance", "imu_bias",
+           "time_offset", "torque_time_offset")
+EFFECTS: dict[str, Effect] = {e.id: e for e in (importlib.import_module(f"{__name__}.{m}").EFFECT for m in LIBRARY)}
 PHYSICAL = [e for e in EFFECTS.values() if not e.measurement]
 MEASUREMENT = [e for e in EFFECTS.values() if e.measurement]
+# the effects whose whole term is a force (generalized or at the contacts): a simulator adds them as one
+FORCES = [e for e in PHYSICAL if e.kind in ("generalized_force", "contact_force")]
 
 
-def validate(raw, fail) -> dict:
-    """The [effects] table -> {id: {name: value}} (constants filled with their defaults).
-    ``fail(key, message)`` raises the caller's error."""
-    if not isinstance(raw, dict):
-        fail("effects", "expected a table of [effects.<id>] tables")
+def validate(raw, fields: Fields) -> dict:
+    """The [effects] table -> {id: {name: value}} (constants filled with their defaults);
+    ``fields`` (derive/validate.py) raises the caller's error naming the key."""
+    fields.table("effects", raw, expected="expected a table of [effects.<id>] tables")
     out = {}
     for eid, table in raw.items():
         key = f"effects.{eid}"
-        if eid not in EFFECTS:
-            import difflib
-            near = difflib.get_close_matches(eid, list(EFFECTS), n=1)
-            hint = f" (did you mean {near[0]!r}?)" if near else ""
-            fail(key, f"unknown effect{hint}; known: {', '.join(e.id for e in PHYSICAL)}")
+        if eid in EFFECTS and EFFECTS[eid].measurement:
+            fields.fail(key, "a measurement effect (a sensor property), not part of the machine model")
+        fields.known(key, eid, [e.id for e in PHYSICAL], what="effect", label="known")
         eff = EFFECTS[eid]
-        if eff.measurement:
-            fail(key, "a measurement effect (a sensor property), not part of the machine model")
-        if not isinstance(table, dict):
-            fail(key, "expected a table of parameter values")
         known = {p.name: p for p in eff.params + eff.constants}
-        for name in table:
-            if name not in known:
-                fail(f"{key}.{name}", f"unknown parameter (parameters: {', '.join(known)})")
+        fields.table(key, table, known, what="parameter", expected="expected a table of parameter values")
         vals = {}
         for p in eff.params:
             if p.name not in table and p.default is None:
-                fail(f"{key}.{p.name}", f"missing parameter [{p.unit}]")
-            vals[p.name] = p.check(f"{key}.{p.name}", table.get(p.name, p.default), fail)
+                fields.fail(f"{key}.{p.name}", f"missing parameter [{p.unit}]")
+            vals[p.name] = p.check(f"{key}.{p.name}", table.get(p.name, p.default), fields)
         for p in eff.constants:
-            vals[p.name] = p.check(f"{key}.{p.name}", table.get(p.name, p.default), fail)
+            vals[p.name] = p.check(f"{key}.{p.name}", table.get(p.name, p.default), fields)
         out[eid] = vals
     return out
 

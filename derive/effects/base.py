@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import scalar as sc
+from ..validate import Fields
 
 
 @dataclass(frozen=True)
@@ -45,16 +46,9 @@ class Param:
     doc: str
     default: float | None = None       # value when the model file omits it (None: required)
 
-    def check(self, where: str, value, fail):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            fail(where, f"expected a number [{self.unit}], got {value!r}")
-        value = float(value)
-        if not math.isfinite(value):
-            fail(where, f"must be finite, got {value!r}")
-        if not (self.lo <= value <= self.hi):
-            fail(where, f"{value:g} {self.unit} is outside the physical bounds "
-                        f"[{self.lo:g}, {self.hi:g}] {self.unit}")
-        return value
+    def check(self, where: str, value, fields: Fields) -> float:
+        """value as a float within the physical bounds; else ``fields``' error naming ``where``."""
+        return fields.number(where, value, lo=self.lo, hi=self.hi, unit=self.unit, bounds="the physical bounds")
 
 
 class Effect:

@@ -35,6 +35,7 @@ import numpy as np
 from derive import effects as fx
 from derive.ground import FLAT
 from derive.model import DEFAULT_MODEL
+from derive.validate import Fields
 
 from ..sim.sensors import Noise, add_noise  # noqa: F401  (the sensor model; re-exported)
 from .logs import write_log
@@ -168,9 +169,9 @@ class _Effects:
         from derive.model import build_tree
         self.sc, self.sim, self.driver = sc, sim, driver
         plant = sim.model
-        terms = {k: fx.validate({k: v}, _raise)[k] for k, v in sc.effects.items()
-                 if k in ("arm_viscous_friction", "arm_coulomb_friction", "aero_drag", "rolling_resistance",
-                          "turning_resistance")}
+        forces = {e.id for e in fx.FORCES}
+        terms = {k: fx.validate({k: v}, Fields(source="synthetic log"))[k] for k, v in sc.effects.items()
+                 if k in forces}
         self.model = dataclasses.replace(plant, effects=terms)
         self.tree = build_tree(plant)
         self.needs_fn = "rolling_resistance" in terms
@@ -254,10 +255,6 @@ def simulate(sc: Scenario):
     if traj.diverged is not None:
         raise RuntimeError(f"synthetic log: the simulation diverged: {traj.diverged}")
     return traj.t, traj.q, traj.v, traj.tau, traj.imu, traj.fn, plant
-
-
-def _raise(key, msg):
-    raise ValueError(f"{key}: {msg}")
 
 
 def initial_state(sim, plant, ground, sc):

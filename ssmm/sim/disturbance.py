@@ -44,29 +44,22 @@ class Disturbance:
 
 
 def parse(items, v) -> list[Disturbance]:
-    """[[disturbance]] tables -> Disturbance list (v: the scenario's field validator)."""
+    """[[disturbance]] tables -> Disturbance list (v: the scenario's Fields, derive/validate.py)."""
     if not isinstance(items, list):
         v.fail("disturbance", "expected an array of tables [[disturbance]]")
     out = []
     for i, d in enumerate(items):
         where = f"disturbance[{i}]"
-        if not isinstance(d, dict):
-            v.fail(where, "expected a table")
-        v.keys(f"{where}.", d, KEYS, {"body", "start", "stop"})
+        v.table(where, d, KEYS, {"body", "start", "stop"})
         if not isinstance(d["body"], str):
             v.fail(f"{where}.body", f"expected a body name, got {d['body']!r}")
         if "force" not in d and "moment" not in d:
             v.fail(f"{where}.force", "missing key (give force, moment or both)")
 
         def vec(k):
-            x = d.get(k, [0.0, 0.0, 0.0])
-            if not isinstance(x, list) or len(x) != 3:
-                v.fail(f"{where}.{k}", f"expected a list of 3 numbers, got {x!r}")
-            return tuple(v.number(f"{where}.{k}[{j}]", c) for j, c in enumerate(x))
-        frame = d.get("frame", "world")
-        if frame not in FRAMES:
-            v.fail(f"{where}.frame", f"must be one of {', '.join(FRAMES)}, got {frame!r}")
-        start = v.number(f"{where}.start", d["start"], nonneg=True)
+            return v.numbers(f"{where}.{k}", d.get(k, [0.0, 0.0, 0.0]), 3)
+        frame = v.choice(f"{where}.frame", d.get("frame", "world"), FRAMES)
+        start = v.number(f"{where}.start", d["start"], lo=0)
         stop = v.number(f"{where}.stop", d["stop"])
         if not stop > start:
             v.fail(f"{where}.stop", f"must be after start = {start:g} s, got {stop:g}")

@@ -61,13 +61,14 @@ Every problem raises ``ScenarioError`` with one line ``<file>: <field>: <problem
 """
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from derive.ground import FLAT
 from derive.model import ROOT
+
+from derive.validate import Fields
 
 from .errors import ScenarioError
 
@@ -151,60 +152,23 @@ def find(name_or_path: str) -> Path:
     return q
 
 
-class _V:
-    """Field validation with messages naming the file and the field."""
-
-    def __init__(self, path: Path):
-        self.path = path
-
-    def fail(self, fld: str, msg: str):
-        raise ScenarioError(f"{self.path}: {fld}: {msg}")
-
-    def keys(self, where: str, table, allowed: set, required: set = frozenset()):
-        if not isinstance(table, dict):
-            self.fail(where.rstrip("."), "expected a table")
-        for k in table:
-            if k not in allowed:
-                self.fail(f"{where}{k}", f"unknown key (allowed: {', '.join(sorted(allowed))})")
-        for k in sorted(required):
-            if k not in table:
-                self.fail(f"{where}{k}", "missing key")
-
-    def number(self, fld: str, v, *, positive=False, nonneg=False) -> float:
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            self.fail(fld, f"expected a number, got {v!r}")
-        v = float(v)
-        if not math.isfinite(v):
-            self.fail(fld, f"must be finite, got {v!r}")
-        if positive and not v > 0:
-            self.fail(fld, f"must be positive, got {v!r}")
-        if nonneg and v < 0:
-            self.fail(fld, f"must be >= 0, got {v!r}")
-        return v
-
-    def table(self, fld: str, v) -> tuple:
-        """A number (constant) or { t = [...], value = [...] }."""
-        from .integrate import as_table
-        if isinstance(v, (int, float)) and not isinstance(v, bool):
-            return ([0.0], [self.number(fld, v)])
-        if not isinstance(v, dict):
-            self.fail(fld, f"expected a number or a table {{ t = [...], value = [...] }}, got {v!r}")
-        self.keys(f"{fld}.", v, {"t", "value"}, {"t", "value"})
-        for k in ("t", "value"):
-            if not isinstance(v[k], list) or not v[k]:
-                self.fail(f"{fld}.{k}", "expected a non-empty list of numbers")
-            for i, x in enumerate(v[k]):
-                if isinstance(x, bool) or not isinstance(x, (int, float)):
-                    self.fail(f"{fld}.{k}[{i}]", f"expected a number, got {x!r}")
-        if len(v["t"]) != len(v["value"]):
-            self.fail(fld, f"t and value must have the same length ({len(v['t'])} and {len(v['value'])})")
-        try:
-            t, y = as_table(fld, v["t"], v["value"])
-        except ScenarioError as exc:
-            raise ScenarioError(f"{self.path}: {exc}") from None
-        if t[0] < 0:
-            self.fail(f"{fld}.t[0]", f"times must be >= 0, got {t[0]!r}")
-        return tuple(t.tolist()), tuple(y.tolist())
+def _time_table(v: Fields, fld: str, value) -> tuple:
+    """A number (constant) or { t = [...], value = [...] }: a piecewise-linear table of time."""
+    from .integrate import as_table
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return ([0.0], [v.number(fld, value)])
+    v.table(fld, value, {"t", "value"}, {"t", "value"},
+            expected=f"expected a number or a table {{ t = [...], value = [...] }}, got {value!r}")
+    t, y = (v.numbers(f"{fld}.{k}", value[k]) for k in ("t", "value"))
+    if len(t) != len(y):
+        v.fail(fld, f"t and value must have the same length ({len(t)} and {len(y)})")
+    try:
+        t, y = as_table(fld, t, y)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{v.source}: {exc}") from None
+    if t[0] < 0:
+        v.fail(f"{fld}.t[0]", f"times must be >= 0, got {t[0]!r}")
+    return tuple(t.tolist()), tuple(y.tolist())
 
 
 def _ratio(a: float, b: float) -> int | None:
@@ -216,59 +180,48 @@ def _ratio(a: float, b: float) -> int | None:
 
 def load(name_or_path: str) -> Scenario:
     path = find(name_or_path)
-    v = _V(path)
+    v = Fields(ScenarioError, path)
     try:
         doc = tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ScenarioError(f"{path}: not valid TOML: {str(exc).splitlines()[0]}") from None
-    v.keys("", doc, TOP_KEYS, {"duration", "control"})
+    v.table("", doc, TOP_KEYS, {"duration", "control"})
     s = Scenario(name=path.stem, path=path)
     if "description" in doc:
-        if not isinstance(doc["description"], str):
-            v.fail("description", "expected a string")
-        s.description = doc["description"]
+        s.description = v.string("description", doc["description"])
     s.duration = v.number("duration", doc["duration"], positive=True)
     for k in ("dt", "control_period", "log_rate", "max_penetration"):
         if k in doc:
             setattr(s, k, v.number(k, doc[k], positive=True))
     if "method" in doc:
-        if not isinstance(doc["method"], str) or doc["method"] not in METHODS:
-            v.fail("method", f"must be one of {', '.join(METHODS)}, got {doc['method']!r}")
-        s.method = doc["method"]
+        s.method = v.choice("method", doc["method"], METHODS)
     if "gravity" in doc:
-        g = doc["gravity"]
-        if not isinstance(g, list) or len(g) != 3:
-            v.fail("gravity", "expected a list of 3 numbers")
-        s.gravity = tuple(v.number(f"gravity[{i}]", x) for i, x in enumerate(g))
+        s.gravity = v.numbers("gravity", doc["gravity"], 3)
     if "model" in doc:
-        m = doc["model"]
-        v.keys("model.", m, {"parameters", "contact"})
+        m = v.table("model", doc["model"], {"parameters", "contact"})
         for k, t in m.items():
             if not isinstance(t, dict):
                 v.fail(f"model.{k}", "expected a table of key = value")
         s.model = m
     if "ground" in doc:
-        g = doc["ground"]
-        v.keys("ground.", g, GROUND_KEYS)
+        g = v.table("ground", doc["ground"], GROUND_KEYS)
         z0, sx, sy = (v.number(f"ground.{k}", g.get(k, 0.0)) for k in ("z0", "slope_x", "slope_y"))
         A, bx, by, sig = 0.0, 0.0, 0.0, 1.0
         if "bump" in g:
-            b = g["bump"]
-            v.keys("ground.bump.", b, BUMP_KEYS, {"height", "x", "sigma"})
+            b = v.table("ground.bump", g["bump"], BUMP_KEYS, {"height", "x", "sigma"})
             A = v.number("ground.bump.height", b["height"])
             bx = v.number("ground.bump.x", b["x"])
             by = v.number("ground.bump.y", b.get("y", 0.0))
             sig = v.number("ground.bump.sigma", b["sigma"], positive=True)
         s.ground = (z0, sx, sy, A, bx, by, sig)
     if "initial" in doc:
-        ini = doc["initial"]
-        v.keys("initial.", ini, INITIAL_KEYS)
+        ini = v.table("initial", doc["initial"], INITIAL_KEYS)
         out = {}
         for k in ("x", "y", "yaw", "arm"):
             if k in ini:
                 out[k] = v.number(f"initial.{k}", ini[k])
         if "settle" in ini:
-            out["settle"] = v.number("initial.settle", ini["settle"], nonneg=True)
+            out["settle"] = v.number("initial.settle", ini["settle"], lo=0)
         if "z" in ini:
             out["z"] = "auto" if ini["z"] == "auto" else v.number("initial.z", ini["z"])
         s.initial = out
@@ -278,13 +231,9 @@ def load(name_or_path: str) -> Scenario:
     used = {}
     for i, c in enumerate(ctl):
         where = f"control[{i}]"
-        if not isinstance(c, dict):
-            v.fail(where, "expected a table")
-        typ = c.get("type")
-        if not isinstance(typ, str) or typ not in CONTROL_KEYS:
-            v.fail(f"{where}.type", f"must be one of {', '.join(CONTROL_KEYS)}, got {typ!r}")
+        typ = v.choice(f"{where}.type", v.table(where, c).get("type"), CONTROL_KEYS)
         allowed, required = CONTROL_KEYS[typ]
-        v.keys(f"{where}.", c, allowed, required | {"joints"})
+        v.table(where, c, allowed, required | {"joints"})
         js = c["joints"]
         if isinstance(js, str):
             js = [js]
@@ -305,22 +254,19 @@ def load(name_or_path: str) -> Scenario:
         if "limit" in c:
             ct.limit = v.number(f"{where}.limit", c["limit"], positive=True)
         if typ == "pd":
-            ct.kp = v.number(f"{where}.kp", c["kp"], nonneg=True)
-            ct.kd = v.number(f"{where}.kd", c.get("kd", 0.0), nonneg=True)
-            ct.qref = v.table(f"{where}.target", c["target"])
+            ct.kp = v.number(f"{where}.kp", c["kp"], lo=0)
+            ct.kd = v.number(f"{where}.kd", c.get("kd", 0.0), lo=0)
+            ct.qref = _time_table(v, f"{where}.target", c["target"])
             if "rate_target" in c:
-                ct.vref = v.table(f"{where}.rate_target", c["rate_target"])
+                ct.vref = _time_table(v, f"{where}.rate_target", c["rate_target"])
             if "feedforward" in c:
-                ct.ff = v.table(f"{where}.feedforward", c["feedforward"])
-            gc = c.get("gravity_compensation", False)
-            if not isinstance(gc, bool):
-                v.fail(f"{where}.gravity_compensation", f"expected true or false, got {gc!r}")
-            ct.gravity_compensation = gc
+                ct.ff = _time_table(v, f"{where}.feedforward", c["feedforward"])
+            ct.gravity_compensation = v.boolean(f"{where}.gravity_compensation", c.get("gravity_compensation", False))
         elif typ == "speed":
             ct.kd = v.number(f"{where}.gain", c["gain"], positive=True)
-            ct.vref = v.table(f"{where}.target", c["target"])
+            ct.vref = _time_table(v, f"{where}.target", c["target"])
         else:
-            ct.ff = v.table(f"{where}.value", c["value"])
+            ct.ff = _time_table(v, f"{where}.value", c["value"])
         s.controls.append(ct)
     check_steps(s, v.fail)
     if "disturbance" in doc:
