@@ -450,7 +450,7 @@ def test_mpc_refuses_a_model_it_cannot_control(tmp_path):
 
 @pytest.mark.parametrize("body, msg", [
     ("[mpc]\ndisturbance_gain = 1.5\n", "mpc.disturbance_gain: must be in [0, 1]"),
-    ("[mpc]\ndisturbance_gain = true\n", "mpc.disturbance_gain: expected a finite number"),
+    ("[mpc]\ndisturbance_gain = true\n", "mpc.disturbance_gain: expected a number, got True"),
     ("[arm]\nt_start = -1.0\n", "arm.t_start: must be >= 0"),
     ("[plant]\ncontact_damping = -1.0\n", "plant.contact_damping: must be >= 0"),
     ("[plant]\nslope_x = 0.8\n", "plant.slope_x: must be within"),

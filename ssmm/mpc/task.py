@@ -31,6 +31,7 @@ import numpy as np
 
 from derive.ground import FLAT
 from derive.errors import InputError
+from derive.validate import Fields
 
 HERE = Path(__file__).resolve().parent
 SCENARIOS = HERE / "scenarios"
@@ -190,64 +191,52 @@ class Task:
         return out
 
 
-def _table(doc: dict, key: str, cls, where: str):
-    raw = doc.get(key, {})
-    if not isinstance(raw, dict):
-        raise TaskError(f"{where}: {key}: expected a table")
-    names = {f.name: f for f in fields(cls)}
-    vals = {}
-    for k, v in raw.items():
-        if k not in names:
-            raise TaskError(f"{where}: {key}.{k}: unknown key (allowed: {', '.join(sorted(names))})")
-        default = getattr(cls(), k)
+def _table(v: Fields, doc: dict, key: str, cls):
+    """The table ``key`` of a task file as a ``cls``: each value of the type of its default."""
+    raw = v.table(key, doc.get(key, {}), {f.name for f in fields(cls)})
+    defaults, vals = cls(), {}
+    for k, x in raw.items():
+        default, fld = getattr(defaults, k), f"{key}.{k}"
         if isinstance(default, str):
-            if not isinstance(v, str):
-                raise TaskError(f"{where}: {key}.{k}: expected a string, got {v!r}")
+            vals[k] = v.string(fld, x)
         elif isinstance(default, int) and not isinstance(default, bool):
-            if isinstance(v, bool) or not isinstance(v, int):
-                raise TaskError(f"{where}: {key}.{k}: expected an integer, got {v!r}")
+            vals[k] = v.integer(fld, x)
         else:
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise TaskError(f"{where}: {key}.{k}: expected a finite number, got {v!r}")
-            v = float(v)
-        vals[k] = v
+            vals[k] = v.number(fld, x)
     return cls(**vals)
 
 
 def validate(task: Task, where: str = "task") -> Task:
-    def need(cond, key, msg):
-        if not cond:
-            raise TaskError(f"{where}: {key}: {msg}")
-    need(task.duration > 0, "task.duration", f"must be positive, got {task.duration:g}")
-    need(task.payload >= 0, "task.payload", f"must be >= 0, got {task.payload:g}")
-    need(task.path.speed >= 0, "path.speed", f"must be >= 0, got {task.path.speed:g}")
-    need(task.path.accel >= 0, "path.accel", f"must be >= 0, got {task.path.accel:g}")
-    need(task.path.straight >= 0, "path.straight", f"must be >= 0, got {task.path.straight:g}")
-    need(task.path.radius == 0 or abs(task.path.radius) >= 1.0, "path.radius",
-         f"must be 0 (no arc) or at least 1 m in magnitude, got {task.path.radius:g}")
-    need(task.path.arc >= 0, "path.arc", f"must be >= 0, got {task.path.arc:g}")
-    need(task.arm.t_start >= 0, "arm.t_start", f"must be >= 0, got {task.arm.t_start:g}")
-    need(task.arm.t_raise >= 0, "arm.t_raise", f"must be >= 0, got {task.arm.t_raise:g}")
+    v = Fields(TaskError, where)
+    v.number("task.duration", task.duration, positive=True)
+    v.number("task.payload", task.payload, lo=0)
+    for k in ("speed", "accel", "straight", "arc"):
+        v.number(f"path.{k}", getattr(task.path, k), lo=0)
+    if task.path.radius != 0 and abs(task.path.radius) < 1.0:
+        v.fail("path.radius", f"must be 0 (no arc) or at least 1 m in magnitude, got {task.path.radius:g}")
+    for k in ("t_start", "t_raise"):
+        v.number(f"arm.{k}", getattr(task.arm, k), lo=0)
     L = task.limits
     for k in ("wheel_torque", "arm_torque", "arm_rate", "traction", "max_speed"):
-        need(getattr(L, k) > 0, f"limits.{k}", f"must be positive, got {getattr(L, k):g}")
-    need(L.load_margin >= 0, "limits.load_margin", f"must be >= 0, got {L.load_margin:g}")
-    need(L.arm_min < L.arm_max, "limits.arm_min", f"must be below limits.arm_max ({L.arm_min:g} >= {L.arm_max:g})")
+        v.number(f"limits.{k}", getattr(L, k), positive=True)
+    v.number("limits.load_margin", L.load_margin, lo=0)
+    if not L.arm_min < L.arm_max:
+        v.fail("limits.arm_min", f"must be below limits.arm_max ({L.arm_min:g} >= {L.arm_max:g})")
     M = task.mpc
-    need(2 <= M.horizon <= 200, "mpc.horizon", f"must be an integer in [2, 200], got {M.horizon}")
-    need(0.005 <= M.dt <= 0.2, "mpc.dt", f"must be in [0.005, 0.2] s, got {M.dt:g}")
-    need(M.solver in SOLVERS, "mpc.solver", f"unknown solver {M.solver!r} (choose from {', '.join(SOLVERS)})")
-    need(1 <= M.max_iter <= 1000, "mpc.max_iter", f"must be in [1, 1000], got {M.max_iter}")
-    need(0 <= M.disturbance_gain <= 1, "mpc.disturbance_gain", f"must be in [0, 1], got {M.disturbance_gain:g}")
-    need(M.terrain in TERRAINS, "mpc.terrain", f"must be one of {', '.join(TERRAINS)}, got {M.terrain!r}")
+    v.integer("mpc.horizon", M.horizon, lo=2, hi=200)
+    v.number("mpc.dt", M.dt, lo=0.005, hi=0.2, unit="s")
+    v.choice("mpc.solver", M.solver, SOLVERS)
+    v.integer("mpc.max_iter", M.max_iter, lo=1, hi=1000)
+    v.number("mpc.disturbance_gain", M.disturbance_gain, lo=0, hi=1)
+    v.choice("mpc.terrain", M.terrain, TERRAINS)
     for f in fields(Weights):
-        need(getattr(task.weights, f.name) >= 0, f"weights.{f.name}", "must be >= 0")
-    need(task.plant.kind in PLANTS, "plant.kind", f"unknown plant {task.plant.kind!r} (choose from {', '.join(PLANTS)})")
-    need(task.plant.dt >= 0, "plant.dt", f"must be >= 0, got {task.plant.dt:g}")
+        v.number(f"weights.{f.name}", getattr(task.weights, f.name), lo=0)
+    v.choice("plant.kind", task.plant.kind, PLANTS)
+    v.number("plant.dt", task.plant.dt, lo=0)
     for k in ("slope_x", "slope_y"):
-        need(abs(getattr(task.plant, k)) <= 0.5, f"plant.{k}", f"must be within ±0.5, got {getattr(task.plant, k):g}")
-    need(task.plant.contact_damping >= 0, "plant.contact_damping",
-         f"must be >= 0 (0: the model file's), got {task.plant.contact_damping:g}")
+        if abs(getattr(task.plant, k)) > 0.5:
+            v.fail(f"plant.{k}", f"must be within ±0.5, got {getattr(task.plant, k):g}")
+    v.number("plant.contact_damping", task.plant.contact_damping, lo=0)
     return task
 
 
@@ -265,17 +254,14 @@ def load_task(name_or_path: str | None = None) -> Task:
         doc = tomllib.loads(p.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise TaskError(f"{p}: not valid TOML: {str(exc).splitlines()[0]}") from None
-    allowed = {"task", "path", "arm", "limits", "mpc", "weights", "plant"}
     if not doc:
         raise TaskError(f"{p}: empty task file (expected tables such as [task], [path], [mpc]; "
                         f"see {SCENARIOS.name}/default.toml)")
-    for k in doc:
-        if k not in allowed:
-            raise TaskError(f"{p}: {k}: unknown table (allowed: {', '.join(sorted(allowed))})")
-    top = _table(doc, "task", TaskTable, str(p))
-    base = Task()
-    task = replace(base, name=p.stem, duration=top.duration, payload=top.payload,
-                   path=_table(doc, "path", Path2D, str(p)), arm=_table(doc, "arm", ArmRef, str(p)),
-                   limits=_table(doc, "limits", Limits, str(p)), mpc=_table(doc, "mpc", MPCOptions, str(p)),
-                   weights=_table(doc, "weights", Weights, str(p)), plant=_table(doc, "plant", PlantOptions, str(p)))
+    v = Fields(TaskError, p)
+    v.table("", doc, {"task", "path", "arm", "limits", "mpc", "weights", "plant"}, what="table")
+    top = _table(v, doc, "task", TaskTable)
+    task = replace(Task(), name=p.stem, duration=top.duration, payload=top.payload,
+                   path=_table(v, doc, "path", Path2D), arm=_table(v, doc, "arm", ArmRef),
+                   limits=_table(v, doc, "limits", Limits), mpc=_table(v, doc, "mpc", MPCOptions),
+                   weights=_table(v, doc, "weights", Weights), plant=_table(v, doc, "plant", PlantOptions))
     return validate(task, str(p))

@@ -24,6 +24,8 @@ from pathlib import Path
 
 from derive.model import CONTACT_KEYS, DEFAULT_MODEL, RUNTIME_CONTACT, ModelError, load_model
 
+from derive.validate import Fields
+
 from ..backends import GENERATED, cache_dir
 from .errors import ScenarioError
 from .models import load_tree
@@ -78,29 +80,26 @@ def apply_overrides(text: str, overrides: dict) -> str:
     """The model file text with the given keys of [parameters] / [contact] replaced."""
     if not overrides:
         return text
-    if not isinstance(overrides, dict):
-        raise ScenarioError("model: expected a table such as { parameters = { payload = 500.0 } }")
+    v = Fields(ScenarioError)
+    v.table("model", overrides, expected="expected a table such as { parameters = { payload = 500.0 } }")
     doc = tomllib.loads(text)
     lines = text.splitlines(keepends=True)
     for section, values in overrides.items():
         if section == "effects":
-            lines = _with_effects(lines, doc, values)
+            lines = _with_effects(v, lines, doc, values)
             continue
-        if section not in SECTIONS:
-            raise ScenarioError(f"model.{section}: unknown table (allowed: {', '.join(SECTIONS)})")
-        if not isinstance(values, dict):
-            raise ScenarioError(f"model.{section}: expected a table of key = value")
+        v.known(f"model.{section}", section, SECTIONS, what="table")
+        v.table(f"model.{section}", values, expected="expected a table of key = value")
         for key, value in values.items():
             where = f"model.{section}.{key}"
             if section == "parameters" and key == "runtime":
                 pass                          # the names are checked when the variant loads
             elif section == "parameters":
                 if key not in doc.get("parameters", {}):
-                    raise ScenarioError(f"{where}: no such parameter in the model file")
-                if isinstance(value, bool) or not isinstance(value, (int, float)):
-                    raise ScenarioError(f"{where}: expected a number, got {value!r}")
-            elif key not in CONTACT_KEYS:
-                raise ScenarioError(f"{where}: unknown key (allowed: {', '.join(sorted(CONTACT_KEYS))})")
+                    v.fail(where, "no such parameter in the model file")
+                v.number(where, value)
+            else:
+                v.known(where, key, CONTACT_KEYS)
             if _same(doc.get(section, {}).get(key), value):
                 continue                      # the file's value already (1e7 = 1.0e7): no new variant
             start, end = _section_span(lines, section)
@@ -125,20 +124,18 @@ def apply_overrides(text: str, overrides: dict) -> str:
     return out
 
 
-def _with_effects(lines: list[str], doc: dict, values) -> list[str]:
+def _with_effects(v: Fields, lines: list[str], doc: dict, values) -> list[str]:
     """The file's lines with an [effects.<id>] table appended for each effect (one the file
     does not declare already); the values are checked when the variant is loaded."""
-    if not isinstance(values, dict):
-        raise ScenarioError("model.effects: expected a table of [effects.<id>] tables")
+    v.table("model.effects", values, expected="expected a table of [effects.<id>] tables")
     lines = list(lines)
     if lines and not lines[-1].endswith("\n"):
         lines[-1] += "\n"
     for eid, table in values.items():
         where = f"model.effects.{eid}"
         if eid in doc.get("effects", {}):
-            raise ScenarioError(f"{where}: the model file declares this effect already")
-        if not isinstance(table, dict):
-            raise ScenarioError(f"{where}: expected a table of parameter values")
+            v.fail(where, "the model file declares this effect already")
+        v.table(where, table, expected="expected a table of parameter values")
         lines += ["\n", f"[effects.{eid}]\n"] + [f"{k} = {_toml_value(f'{where}.{k}', v)}\n" for k, v in table.items()]
     return lines
 
