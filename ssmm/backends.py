@@ -8,6 +8,12 @@ single state (shape (n,)) or a batch (shape (N, n)), whatever the backend:
 * ``c``      — generated/c/ssmm_<name>.c compiled on first use into a cache
   (``$SSMM_CACHE`` or ~/.cache/ssmm, keyed by the source's hash), called by ctypes;
 * ``casadi`` — generated/casadi/ssmm_<name>_casadi.py, SX functions.
+
+Each is a ``Backend`` class (load, call, the target's own function objects) registered in
+``BACKENDS`` under the name of its target in derive/emit/targets.py, which also says the
+file it loads; a target without a class (or a class without a target) fails at import.
+A backend that cannot be built or loaded raises ``BackendError`` (``ssmm`` prints one line
+'backend failed: ...', exit 1); an unknown backend name is the user's ``UnknownBackend``.
 """
 from __future__ import annotations
 
@@ -15,23 +21,29 @@ import ctypes
 import hashlib
 import importlib.util
 import os
+import shlex
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from derive.emit.targets import TARGETS
+from derive.errors import InputError
 from derive.model import GENERATED
+from derive.validate import Fields
 
 from . import cache
 from .cache import cache_dir  # noqa: F401  (its home is ssmm/cache.py)
 from .transaction import recover
 
-BACKENDS = ("numpy", "c", "casadi")
-
-
 class BackendError(RuntimeError):
-    pass
+    """A backend could not be built or loaded (a compiler failure, a generated file missing):
+    ``ssmm`` prints it as one line 'backend failed: ...' and exits with status 1."""
+
+
+class UnknownBackend(InputError):
+    """A backend name that is not a target (derive/emit/targets.py): the user's choice."""
 
 
 def import_file(path: Path, modname: str):
@@ -57,39 +69,143 @@ def compile_shared(source: Path, flags=("-O2",), extra=()) -> Path:
     """Compile a C file into a shared library in the cache (once per source+flags); the
     library is verified (size, hash) on every use and rebuilt when it is not intact
     (ssmm/cache.py) — a truncated library is never loaded."""
-    key = hashlib.sha256(source.read_bytes() + " ".join(flags + tuple(extra)).encode()).hexdigest()[:16]
+    compiler = shlex.split(os.environ.get("CC") or "cc")      # $CC as make takes it, else cc
+    named = [] if compiler == ["cc"] else compiler             # (the default keeps the keys it had)
+    key = hashlib.sha256(source.read_bytes() + " ".join(named + list(flags + tuple(extra))).encode()
+                         ).hexdigest()[:16]
     out = cache_dir() / f"{source.stem}_{key}.so"
 
     def build(tmp: Path):
-        cmd = ["cc", "-std=c99", *flags, "-shared", "-fPIC", str(source), "-o", str(tmp), "-lm", *extra]
-        res = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=_die_with_parent)
+        cmd = [*compiler, "-std=c99", *flags, "-shared", "-fPIC", str(source), "-o", str(tmp), "-lm", *extra]
+        try:
+            res = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=_die_with_parent)
+        except OSError as exc:
+            raise BackendError(f"compiling {source.name} failed: cannot run the C compiler "
+                               f"{compiler[0]!r} ({exc.strerror or exc}; set CC)") from None
         if res.returncode != 0:
-            first = (res.stderr.strip().splitlines() or ["(no message)"])[0]
+            first = (res.stderr.strip().splitlines() or [f"{compiler[0]} exited with status {res.returncode}"])[0]
             raise BackendError(f"compiling {source.name} failed: {first}")
     return cache.entry(out, build, f"library {out.name}")
+
+
+class Backend:
+    """The generated functions of one target, loaded and called: ``call(fname, arrays)``
+    takes validated float arrays (each with its input's size on the last axis, any
+    broadcastable batch shape in front) and returns the function's outputs in that batch
+    shape.  A subclass loads its target's file in ``__init__`` and evaluates a flat batch
+    in ``evaluate``; ``function(fname)`` is the target's own callable object."""
+    name = ""
+
+    def __init__(self, model: str, path: Path):
+        self.model = model
+
+    def function(self, fname: str):
+        raise NotImplementedError
+
+    def call(self, fname: str, arrays: list, outs) -> list:
+        batch = np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+        flat = [np.ascontiguousarray(np.broadcast_to(a, batch + a.shape[-1:]).reshape(-1, a.shape[-1]))
+                for a in arrays]
+        n = flat[0].shape[0] if flat else 1
+        results = [np.empty((n,) + tuple(shape)) for _, shape in outs]
+        self.evaluate(fname, flat, results, n)
+        return [r.reshape(batch + r.shape[1:]) for r in results]
+
+    def evaluate(self, fname: str, flat: list, results: list, n: int) -> None:
+        """Fill results[j][k] with output j at the k-th of the n rows of flat."""
+        raise NotImplementedError
+
+
+class NumPyBackend(Backend):
+    """generated/python: vectorised over the batch axes by NumPy itself."""
+    name = "numpy"
+
+    def __init__(self, model: str, path: Path):
+        super().__init__(model, path)
+        self.module = import_file(path, f"ssmm_generated_{model}")
+
+    def function(self, fname: str):
+        return getattr(self.module, fname)
+
+    def call(self, fname: str, arrays: list, outs) -> list:
+        out = self.function(fname)(*arrays)
+        return list(out) if isinstance(out, tuple) else [out]
+
+
+class CBackend(Backend):
+    """generated/c compiled into a shared library in the cache, one call per row (ctypes)."""
+    name = "c"
+
+    def __init__(self, model: str, path: Path):
+        super().__init__(model, path)
+        self.lib = ctypes.CDLL(str(compile_shared(path)))
+
+    def function(self, fname: str):
+        return getattr(self.lib, f"ssmm_{self.model}_{fname}")
+
+    def evaluate(self, fname, flat, results, n):
+        fn = self.function(fname)
+        P = ctypes.POINTER(ctypes.c_double)
+        for k in range(n):
+            fn(*[a[k].ctypes.data_as(P) for a in flat], *[r[k].ctypes.data_as(P) for r in results])
+
+
+class CasadiBackend(Backend):
+    """generated/casadi: SX functions, mapped over the rows of a batch."""
+    name = "casadi"
+
+    def __init__(self, model: str, path: Path):
+        super().__init__(model, path)
+        self.module = import_file(path, f"ssmm_generated_{model}_casadi")
+        self.functions = {}
+
+    def function(self, fname: str):
+        """The casadi.Function of one generated function (built once)."""
+        if fname not in self.functions:
+            self.functions[fname] = getattr(self.module, fname)()
+        return self.functions[fname]
+
+    def evaluate(self, fname, flat, results, n):
+        f = self.function(fname)
+        res = (f.map(n) if n > 1 else f)(*[a.T for a in flat])
+        for r, val in zip(results, res if isinstance(res, (list, tuple)) else [res]):
+            val = np.asarray(val)
+            if r.ndim == 2:
+                r[...] = val.T.reshape(r.shape)
+            else:  # map stacks matrices horizontally: (rows, n*cols)
+                r[...] = val.reshape(r.shape[1], n, r.shape[2]).transpose(1, 0, 2)
+
+
+def _registry(*classes) -> dict:
+    """name -> backend class, one for every target of derive/emit/targets.py and no other."""
+    out = {c.name: c for c in classes}
+    if set(out) != set(TARGETS):
+        raise ImportError(f"backends {sorted(out)} do not match the targets {sorted(TARGETS)} "
+                          "(derive/emit/targets.py)")
+    return out
+
+
+BACKENDS: dict[str, type[Backend]] = _registry(NumPyBackend, CBackend, CasadiBackend)
 
 
 class GeneratedModel:
     """A generated model behind one interface; see the module docstring."""
 
     def __init__(self, name: str, backend: str, generated: Path = GENERATED):
-        if backend not in BACKENDS:
-            raise BackendError(f"unknown backend {backend!r} (choose from {', '.join(BACKENDS)})")
+        Fields(UnknownBackend).choice("backend", backend, BACKENDS)
         self.name, self.backend = name, backend
         recover(generated)          # a write a killed process left half-done: roll back / finish
-        self.numpy = import_file(generated / "python" / f"ssmm_{name}.py", f"ssmm_generated_{name}")
+        # the NumPy module carries the signatures and sizes for every backend
+        numpy = NumPyBackend(name, generated / TARGETS["numpy"].path(name))
+        self.numpy = numpy.module
         self.signatures = self.numpy.SIGNATURES
         self.nq, self.nv, self.nb = self.numpy.NQ, self.numpy.NV, self.numpy.NB
         self.ncontact = self.numpy.NCONTACT
         # [parameters] runtime: names and baked-in values of the trailing `params` input
         self.parameters = tuple(getattr(self.numpy, "PARAMETERS", ()))
         self.params_default = np.array(getattr(self.numpy, "PARAMS_DEFAULT", ()), dtype=float)
-        if backend == "c":
-            self._lib = ctypes.CDLL(str(compile_shared(generated / "c" / f"ssmm_{name}.c")))
-        elif backend == "casadi":
-            self._casadi = import_file(generated / "casadi" / f"ssmm_{name}_casadi.py",
-                                   f"ssmm_generated_{name}_casadi")
-            self._ca_fns = {}
+        cls = BACKENDS[backend]
+        self._backend = numpy if cls is NumPyBackend else cls(name, generated / TARGETS[backend].path(name))
         for fname in self.signatures:
             setattr(self, fname, self._method(fname))
 
@@ -116,40 +232,14 @@ class GeneratedModel:
                 k = tuple(int(i) for i in np.argwhere(~finite)[0])
                 raise ValueError(f"{fname}: {n}{list(k)} is {float(a[k])} (inputs must be finite)")
             arrays.append(a)
-        if self.backend == "numpy":
-            return getattr(self.numpy, fname)(*arrays)
-        batch = np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
-        flat = [np.ascontiguousarray(np.broadcast_to(a, batch + a.shape[-1:]).reshape(-1, a.shape[-1]))
-                for a in arrays]
-        n = flat[0].shape[0] if flat else 1
-        results = [np.empty((n,) + tuple(shape)) for _, shape in outs]
-        if self.backend == "c":
-            fn = getattr(self._lib, f"ssmm_{self.name}_{fname}")
-            P = ctypes.POINTER(ctypes.c_double)
-            for k in range(n):
-                ptrs = [a[k].ctypes.data_as(P) for a in flat] + [r[k].ctypes.data_as(P) for r in results]
-                fn(*ptrs)
-        else:
-            f = self.casadi_function(fname)
-            fm = f.map(n) if n > 1 else f
-            res = fm(*[a.T for a in flat])
-            res = res if isinstance(res, (list, tuple)) else [res]
-            for r, val, (_, shape) in zip(results, res, outs):
-                val = np.asarray(val)
-                if len(shape) == 1:
-                    r[...] = val.T.reshape(r.shape)
-                else:  # map stacks matrices horizontally: (rows, n*cols)
-                    r[...] = val.reshape(shape[0], n, shape[1]).transpose(1, 0, 2)
-        results = [r.reshape(batch + r.shape[1:]) for r in results]
+        results = self._backend.call(fname, arrays, outs)
         return results[0] if len(results) == 1 else tuple(results)
 
     def casadi_function(self, fname: str):
         """The casadi.Function of one generated function (casadi backend)."""
-        if self.backend != "casadi":
+        if not isinstance(self._backend, CasadiBackend):
             raise BackendError("casadi_function needs backend='casadi'")
-        if fname not in self._ca_fns:
-            self._ca_fns[fname] = getattr(self._casadi, fname)()
-        return self._ca_fns[fname]
+        return self._backend.function(fname)
 
 
 def load_model(name: str = "cat262c", backend: str = "numpy", generated: Path | str = GENERATED):

@@ -250,9 +250,9 @@ def _dispatch(args) -> int:
     except OSError as exc:            # unreadable input, unwritable output, a full disk
         print(f"ssmm: error: {clean_message(_os_error(exc))}", file=sys.stderr)
         return 2
-    except BackendError as exc:
-        print(f"ssmm: error: {clean_message(exc)}", file=sys.stderr)
-        return 2
+    except BackendError as exc:       # a compiler failure, a missing generated file: not the input
+        print(f"ssmm: error: backend failed: {clean_message(exc)}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

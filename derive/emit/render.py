@@ -20,7 +20,8 @@ import numpy as np
 from ..model import ROOT, Model, build_tree
 from .functions import ncontact
 from .graph import Function
-from .printers import CasadiPrinter, CPrinter, NumPyPrinter
+from .printers import NumPyPrinter
+from .targets import TARGETS
 
 TEMPLATES = ROOT / "templates"
 GENERATOR = "ssmm derive (derive/emit/render.py)"
@@ -79,14 +80,6 @@ def _describe(fn: Function, printer_for, read, code: bool = True) -> dict:
 # the functions only the simulator's implicit step calls (ssmm/sim/integrator.c, method 3)
 IMPLICIT = ("contact_linearization", "contact_force_jacobian")
 
-TARGETS = {
-    # target: (template, output path pattern, printer, how input element i of `name` is read)
-    "c_header": ("c/model.h.j2", "c/ssmm_{model}.h", CPrinter, lambda n, i: f"{n}[{i}]"),
-    "c_source": ("c/model.c.j2", "c/ssmm_{model}.c", CPrinter, lambda n, i: f"{n}[{i}]"),
-    "python": ("python/model.py.j2", "python/ssmm_{model}.py", NumPyPrinter, lambda n, i: f"{n}[..., {i}]"),
-    "casadi": ("casadi/model.py.j2", "casadi/ssmm_{model}_casadi.py", CasadiPrinter, lambda n, i: f"{n}[{i}]"),
-}
-
 
 def render_all(model: Model, functions: list[Function], extra: dict[str, str] | None = None) -> dict[str, str]:
     """Relative path -> file text, for every target (and ``extra`` files, e.g. the paper
@@ -100,11 +93,12 @@ def render_all(model: Model, functions: list[Function], extra: dict[str, str] | 
             # [parameters] runtime: name and baked-in default of each entry of `params`
             "runtime": [{"name": n, "default": repr(v)} for n, v in zip(model.runtime, model.runtime_defaults())]}
     files = {}
-    for key, (template, pattern, printer, read) in TARGETS.items():
-        fns = [_describe(f, printer, read) for f in functions]
-        text = env.get_template(template).render(model=meta, functions=fns, generator=GENERATOR,
-                                                 template=template, content_hash=digest)
-        files[pattern.format(model=model.name)] = text
+    for target in TARGETS.values():
+        fns = [_describe(f, target.printer, target.read) for f in functions]
+        for template, pattern in target.outputs:
+            text = env.get_template(template).render(model=meta, functions=fns, generator=GENERATOR,
+                                                     template=template, content_hash=digest)
+            files[target.path(model.name, pattern)] = text
     files["README.md"] = env.get_template("docs/README.md.j2").render(
         model=meta, functions=[_describe(f, NumPyPrinter, lambda n, i: "", code=False) for f in functions],
         generator=GENERATOR, template="docs/README.md.j2", content_hash=digest)

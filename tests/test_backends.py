@@ -1,0 +1,85 @@
+"""The backends: one class a target, chosen from the registry that the emit side shares
+(derive/emit/targets.py); their failures reach the user as one line."""
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ssmm
+from derive.emit.targets import TARGETS
+from derive.errors import InputError
+from ssmm import backends
+from ssmm.backends import BACKENDS, Backend, NumPyBackend, UnknownBackend
+from ssmm.cli import main
+
+GENERATED = Path(__file__).resolve().parents[1] / "generated"
+
+
+def run(argv):
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        rc = main(argv)
+    return rc, err.getvalue()
+
+
+def test_every_target_has_one_backend_and_every_output_is_rendered():
+    assert set(BACKENDS) == set(TARGETS) == {"numpy", "c", "casadi"}
+    assert all(issubclass(c, Backend) and c.name == n for n, c in BACKENDS.items())
+    with pytest.raises(ImportError, match="do not match the targets"):
+        backends._registry(NumPyBackend)                     # a target left without a backend
+    rendered = set(json.loads((GENERATED / "manifest_cat262c.json").read_text())["files"])
+    outputs = {t.path("cat262c", pattern) for t in TARGETS.values() for _, pattern in t.outputs}
+    assert outputs <= rendered and len(outputs) == 4
+    assert all(t.path("cat262c") in outputs for t in TARGETS.values())   # the loaded file is rendered
+
+
+def test_a_call_goes_through_the_registered_class(monkeypatch):
+    """GeneratedModel.call has no branch per backend: whatever class the registry holds
+    under the name is loaded with that target's file and evaluates the flat batch."""
+    seen = {}
+
+    class Recording(Backend):
+        name = "casadi"
+
+        def __init__(self, model, path):
+            super().__init__(model, path)
+            seen["path"] = path
+
+        def evaluate(self, fname, flat, results, n):
+            seen["call"] = (fname, [a.shape for a in flat], n)
+            for r in results:
+                r[...] = 7.0
+
+    monkeypatch.setitem(BACKENDS, "casadi", Recording)
+    gm = ssmm.load_model("cat262c", backend="casadi")
+    q = np.zeros((3, 2, gm.nq))
+    q[..., 3] = 1.0
+    H = gm.mass_matrix(q)
+    assert seen["path"] == GENERATED / "casadi" / "ssmm_cat262c_casadi.py"
+    assert seen["call"] == ("mass_matrix", [(6, gm.nq)], 6)
+    assert H.shape == (3, 2, gm.nv, gm.nv) and np.all(H == 7.0)
+
+
+def test_an_unknown_backend_is_an_input_error():
+    with pytest.raises(UnknownBackend) as exc:
+        ssmm.load_model("cat262c", backend="fortran")
+    assert isinstance(exc.value, InputError)
+    assert str(exc.value) == "backend: must be one of numpy, c, casadi, got 'fortran'"
+
+
+@pytest.mark.parametrize("cc, says", [("false", "false exited with status 1"),
+                                      ("/nonexistent/cc", "cannot run the C compiler '/nonexistent/cc'")])
+def test_a_failing_compiler_is_one_line_and_exit_1(tmp_path, monkeypatch, cc, says):
+    monkeypatch.setenv("SSMM_CACHE", str(tmp_path / "cache"))   # nothing compiled yet
+    monkeypatch.setenv("CC", cc)
+    out = tmp_path / "run.csv"
+    rc, err = run(["simulate", "--scenario", "straight", "--duration", "0.1", "--out", str(out)])
+    assert rc == 1
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert err.startswith("ssmm: error: backend failed: compiling ssmm_sim_cat262c") and says in err
+    assert not out.exists()
