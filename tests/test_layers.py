@@ -1,25 +1,89 @@
-"""Layers point one way (../shared/DESIGN.md): derive/ is pure derivation and never
-imports the runtime package ssmm — not at the top of a file, not inside a function."""
+"""Layers point one way (../shared/DESIGN.md): derive -> emit -> generated -> ssmm runtime
+-> cli.  derive/ is pure derivation and never imports the runtime package ssmm, the
+generated code imports neither ssmm nor derive, and nothing below the command line imports
+it (ssmm/cli.py and the per-job ``cli`` modules) — not at the top of a file, not inside a
+function, not through importlib with a module name written out."""
 import ast
 from pathlib import Path
 
-DERIVE = Path(__file__).resolve().parents[1] / "derive"
+ROOT = Path(__file__).resolve().parents[1]
+DERIVE = ROOT / "derive"
 
 
-def _imports(path: Path):
+def _module_name(root: Path, path: Path) -> str:
+    parts = list(path.relative_to(root).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _imported(path: Path, module: str):
+    """Every module a file imports, anywhere in it, relative imports resolved against
+    ``module`` (its dotted name); ``importlib.import_module("x")`` and ``__import__("x")``
+    with a written-out name count too."""
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
         if isinstance(node, ast.Import):
             yield from (a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            yield node.module
+        elif isinstance(node, ast.ImportFrom):
+            base = module.split(".") if path.name == "__init__.py" else module.split(".")[:-1]
+            base = base[:len(base) - node.level + 1] if node.level else []
+            mod = ".".join(base + ([node.module] if node.module else []))
+            yield mod
+            yield from (f"{mod}.{a.name}" for a in node.names)
+        elif (isinstance(node, ast.Call) and node.args and isinstance(node.args[0], ast.Constant)
+              and isinstance(node.args[0].value, str)
+              and ((isinstance(node.func, ast.Attribute) and node.func.attr == "import_module")
+                   or (isinstance(node.func, ast.Name) and node.func.id in ("__import__", "import_module")))):
+            yield node.args[0].value
 
 
-def test_derive_never_imports_the_runtime():
-    files = sorted(DERIVE.rglob("*.py"))
-    assert len(files) > 10
-    upward = [(str(f.relative_to(DERIVE.parent)), m) for f in files for m in _imports(f)
-              if m == "ssmm" or m.startswith("ssmm.")]
-    assert upward == []
+def _within(name: str, packages) -> bool:
+    return any(name == p or name.startswith(p + ".") for p in packages)
+
+
+def _is_cli(name: str) -> bool:
+    """ssmm.cli and the per-job command-line modules (ssmm.mpc.cli, ssmm.data.cli, ...)."""
+    parts = name.split(".")
+    return parts[0] == "ssmm" and "cli" in parts[1:]
+
+
+def upward_imports(root: Path) -> list[tuple[str, str]]:
+    """(file, imported module) for every import that points up a layer in the tree at root."""
+    found = []
+    for pkg, forbidden in (("derive", ("ssmm",)), ("generated", ("ssmm", "derive")), ("ssmm", ())):
+        for f in sorted((root / pkg).rglob("*.py")):
+            module = _module_name(root, f)
+            for name in _imported(f, module):
+                if _within(name, forbidden) or (pkg == "ssmm" and _is_cli(name) and not _is_cli(module)):
+                    found.append((f.relative_to(root).as_posix(), name))
+    return found
+
+
+def test_no_import_points_up_a_layer():
+    assert len(list(DERIVE.rglob("*.py"))) > 10 and len(list((ROOT / "generated").rglob("*.py"))) >= 2
+    assert upward_imports(ROOT) == []
+
+
+def test_the_layer_check_sees_every_kind_of_upward_import(tmp_path):
+    """The check fails on an upward import of each kind: a function-level import of the
+    runtime in derive/, the derivation in generated code, a relative import of the CLI in
+    the simulator, an importlib call naming ssmm."""
+    files = {
+        "derive/emit/writer.py": "def write(p, t):\n    from ssmm.io import write_atomic\n    write_atomic(p, t)\n",
+        "derive/effects/x.py": "import importlib\nio = importlib.import_module('ssmm.io')\n",
+        "generated/python/ssmm_m.py": "import numpy as np\nfrom derive.model import load_model\n",
+        "ssmm/sim/run.py": "from ..cli import main\n",
+        "ssmm/sim/fine.py": "from ..backends import load_model\nfrom derive.model import ROOT\n",
+        "ssmm/mpc/cli.py": "from ..cli import main\n",             # the cli layer may import itself
+        "ssmm/cli.py": "from .mpc.cli import add_parser\n",
+    }
+    for rel, text in files.items():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text(text)
+    assert upward_imports(tmp_path) == [
+        ("derive/effects/x.py", "ssmm.io"),
+        ("derive/emit/writer.py", "ssmm.io"), ("derive/emit/writer.py", "ssmm.io.write_atomic"),
+        ("generated/python/ssmm_m.py", "derive.model"), ("generated/python/ssmm_m.py", "derive.model.load_model"),
+        ("ssmm/sim/run.py", "ssmm.cli"), ("ssmm/sim/run.py", "ssmm.cli.main"),
+    ]
 
 
 def _module_imports(root: Path, top_level_only: bool) -> dict[str, set[str]]:
