@@ -7,12 +7,13 @@ and matches what ``ssmm bag export`` writes.  ``load_map(path)`` validates it an
 """
 from __future__ import annotations
 
-import difflib
 import math
 import re
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+
+from derive.validate import Fields
 
 from .errors import BagError
 
@@ -61,22 +62,24 @@ class TopicMap:
         return f"{self.path}: [{table}] {key}"
 
 
-def _closest(name, candidates) -> str:
-    m = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.5)
-    return f" (did you mean {m[0]!r}?)" if m else ""
-
-
 class _Table:
-    """Reads the keys of one TOML table, each checked, and refuses keys nobody read."""
+    """Reads the keys of one TOML table, each checked (derive/validate.py), and refuses keys
+    nobody reads; a key's field is ``[table] key``."""
 
     def __init__(self, path: Path, name: str, doc: dict, allowed: tuple):
         self.path, self.name, self.doc = path, name, doc
+        self.fields = Fields(BagError, path)
         for k in doc:
-            if k not in allowed:
-                self.fail(k, f"unknown key{_closest(k, allowed)}; expected one of: {', '.join(allowed)}")
+            self.fields.known(self.field(k), k, allowed)
+
+    def field(self, key) -> str:
+        return f"[{self.name}] {key}"
 
     def fail(self, key, msg):
-        raise BagError(f"{self.path}: [{self.name}] {key}: {msg}")
+        self.fields.fail(self.field(key), msg)
+
+    def boolean(self, key, default: bool) -> bool:
+        return self.fields.boolean(self.field(key), self.doc.get(key, default))
 
     def string(self, key, default=None, pattern=None, what="") -> str:
         v = self.doc.get(key, default)
@@ -89,10 +92,7 @@ class _Table:
         return v
 
     def choice(self, key, options, default) -> str:
-        v = self.doc.get(key, default)
-        if v not in options:
-            self.fail(key, f"expected one of {', '.join(repr(o) for o in options)}, got {v!r}")
-        return v
+        return self.fields.choice(self.field(key), self.doc.get(key, default), options)
 
     def stream(self, roles: tuple, units: dict) -> Stream:
         topic = self.string("topic")
@@ -122,8 +122,7 @@ def load_map(path: Path | str | None = None) -> TopicMap:
         raise BagError(f"{path}: not valid TOML ({str(exc).splitlines()[0]})") from None
     tables = ("clock", "pose", "twist", "joints", "imu")
     for k, v in doc.items():
-        if k not in tables:
-            raise BagError(f"{path}: [{k}]: unknown table{_closest(k, tables)}; expected: {', '.join(tables)}")
+        Fields(BagError, path).known(f"[{k}]", k, tables, what="table")
         if not isinstance(v, dict):
             raise BagError(f"{path}: {k}: expected a table [{k}]")
     for k in ("pose", "twist", "joints"):
@@ -132,9 +131,7 @@ def load_map(path: Path | str | None = None) -> TopicMap:
 
     clock = _Table(path, "clock", doc.get("clock", {}), ("stamp", "rate"))
     stamp = clock.choice("stamp", STAMPS, "header")
-    rate = clock.doc.get("rate", 0.0)
-    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not math.isfinite(rate) or rate < 0:
-        clock.fail("rate", f"expected a rate >= 0 in Hz (0: the pose topic's), got {rate!r}")
+    rate = clock.fields.number(clock.field("rate"), clock.doc.get("rate", 0.0), lo=0, unit="Hz")   # 0: the pose topic's
 
     pose = _Table(path, "pose", doc["pose"], ("topic", "type", "position", "orientation", "length_unit"))
     pose_s = pose.stream(("position", "orientation"), {"length_unit": (LENGTH_UNITS, ("position",), "m")})
@@ -150,9 +147,7 @@ def load_map(path: Path | str | None = None) -> TopicMap:
     joints_s = joints.stream(("names", "position", "velocity", "effort"),
                              {"angle_unit": (ANGLE_UNITS, ("position", "velocity"), "rad"),
                               "effort_unit": (EFFORT_UNITS, ("effort",), "N m")})
-    wrapped = joints.doc.get("wrapped", False)
-    if not isinstance(wrapped, bool):
-        joints.fail("wrapped", f"expected true or false, got {wrapped!r}")
+    wrapped = joints.boolean("wrapped", False)
     names = joints.doc.get("map")
     if not isinstance(names, dict):
         joints.fail("map", "missing table [joints.map] (log joint -> joint name in the message)")
@@ -169,8 +164,6 @@ def load_map(path: Path | str | None = None) -> TopicMap:
         imu = _Table(path, "imu", doc["imu"], ("topic", "type", "specific_force", "acceleration_unit", "required"))
         imu_s = imu.stream(("specific_force",),
                            {"acceleration_unit": (ACCELERATION_UNITS, ("specific_force",), "m/s^2")})
-        required = imu.doc.get("required", True)
-        if not isinstance(required, bool):
-            imu.fail("required", f"expected true or false, got {required!r}")
+        required = imu.boolean("required", True)
         imu_s = replace(imu_s, required=required)
     return TopicMap(path, stamp, float(rate), pose_s, twist_s, frame, joints_s, joint_names, imu_s, wrapped)
