@@ -51,6 +51,7 @@ from derive.ground import FLAT
 
 from .errors import ScenarioError, SimulationDiverged
 from .integrate import Program
+from .scenario import check_run_options
 
 MAX_STEP = 2e-3            # s: MuJoCo's step (at most; it must divide the control period)
 SETTLE_RATE = 350.0        # 1/s: as ssmm/sim/simulate.py's settling
@@ -364,10 +365,7 @@ def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None,
                  stats_after=None, sim: MujocoSimulator | None = None):
     """A loaded scenario in MuJoCo: (Trajectory, MujocoSimulator); see the module docstring."""
     from derive.model import ModelError
-    if duration is not None and (not duration > 0 or not math.isfinite(duration)):
-        raise ScenarioError(f"--duration: must be positive, got {duration!r}")
-    if dt is not None and (not dt > 0 or not math.isfinite(dt)):
-        raise ScenarioError(f"--dt: must be positive, got {dt!r}")
+    check_run_options(duration, dt)
     why = unsupported(scn)
     if why:
         raise ScenarioError(why)

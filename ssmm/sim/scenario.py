@@ -282,6 +282,13 @@ def load(name_or_path: str) -> Scenario:
     return s
 
 
+def check_run_options(duration: float | None, dt: float | None) -> None:
+    """--duration and --dt (None: the scenario's), each a positive number of seconds."""
+    for option, value in (("--duration", duration), ("--dt", dt)):
+        if value is not None:
+            Fields(ScenarioError).number(option, value, positive=True)
+
+
 def check_steps(s: Scenario, fail) -> tuple[int, int]:
     """(integration steps per control period, control periods per log row)."""
     spp = _ratio(s.control_period, s.dt)

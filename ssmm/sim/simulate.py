@@ -33,12 +33,14 @@ import numpy as np
 
 from derive.contact import static_sink
 from derive.ground import FLAT
+from derive.validate import Fields
 
 from ..backends import GENERATED
 from . import log as simlog
 from .errors import ScenarioError, SimulationDiverged
 from .integrate import DEFAULT_FLAGS, METHODS, CSim, Program, as_table, header_parameter_names
 from .models import load_tree  # noqa: F401  (also part of this module's interface)
+from .scenario import check_run_options
 from .variants import numeric_names, runtime_variant
 
 SETTLE_RATE = 350.0      # 1/s: settling damping c = SETTLE_RATE * diag(H(q0))
@@ -164,8 +166,7 @@ class Simulator:
         self.wheel_names = tuple(self.body_names[i] for i in self.wheel_bodies)
         self.gravity = np.array(self.model.gravity if gravity is None else gravity, dtype=float)
         self.ground = np.array(ground, dtype=float)
-        if method not in METHODS:
-            raise ScenarioError(f"method: must be one of {', '.join(METHODS)}, got {method!r}")
+        Fields(ScenarioError).choice("method", method, METHODS)
         self.dt, self.method, self.control_period = float(dt), method, float(control_period)
         self.max_penetration = float(max_penetration)
         self.spp = _steps(self.control_period, self.dt)
@@ -279,8 +280,7 @@ class Simulator:
         vertical acceleration mean/std) from that time on.  chunk: simulated seconds
         per call into the C loop (default 0.1 s with a progress callback, else 1 s: each
         call costs ~50 µs of Python, a third of a run at 10 ms implicit steps in 0.1-s calls)."""
-        if not duration > 0 or not math.isfinite(duration):
-            raise ScenarioError(f"duration: must be positive, got {duration!r}")
+        Fields(ScenarioError).number("duration", duration, positive=True)
         every = _steps(1.0 / log_rate, self.control_period, "log_rate", "control period")
         x = np.array(x0, dtype=float)
         nper = _steps_round(duration, self.control_period)
@@ -471,10 +471,7 @@ def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None,
         from .mujoco_engine import run_scenario as run_mujoco
         return run_mujoco(scn, model_path=model_path, duration=duration, dt=dt, progress=progress,
                           progress_msg=progress_msg, stats_after=stats_after, sim=sim)
-    if duration is not None and (not duration > 0 or not math.isfinite(duration)):
-        raise ScenarioError(f"--duration: must be positive, got {duration!r}")
-    if dt is not None and (not dt > 0 or not math.isfinite(dt)):
-        raise ScenarioError(f"--dt: must be positive, got {dt!r}")
+    check_run_options(duration, dt)
     if dt is not None:
         _steps(scn.control_period, dt, "--dt: control_period", "--dt")
     sim = sim or simulator_for(scn, model_path, dt, progress_msg)
@@ -527,8 +524,7 @@ def cmd_simulate(args) -> int:
     engine = check_engine(getattr(args, "engine", "ssmm"))
     scn = scenario_mod.load(args.scenario)
     if getattr(args, "method", None) is not None:
-        if args.method not in scenario_mod.METHODS:
-            raise ScenarioError(f"--method: must be one of {', '.join(scenario_mod.METHODS)}, got {args.method!r}")
+        Fields(ScenarioError).choice("--method", args.method, scenario_mod.METHODS)
         if engine != "ssmm":
             raise ScenarioError("--method: only for --engine ssmm (MuJoCo steps implicitfast)")
         scn = dataclasses.replace(scn, method=args.method)
