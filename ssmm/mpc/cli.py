@@ -15,10 +15,11 @@ action: the summary says so), 1 the plant diverged, 2 bad input.
 """
 from __future__ import annotations
 
-import math
 import sys
 from dataclasses import replace
 from pathlib import Path
+
+from derive.validate import Fields
 
 
 def add_parser(sub, add):
@@ -52,11 +53,8 @@ def _number(value, name, kind=float, lo=None, hi=None):
         x = kind(value)
     except (TypeError, ValueError):
         raise UsageError(f"--{name}: expected {'an integer' if kind is int else 'a number'}, got {value!r}") from None
-    if kind is float and not math.isfinite(x):
-        raise UsageError(f"--{name}: must be finite, got {value!r}")
-    if (lo is not None and x < lo) or (hi is not None and x > hi):
-        raise UsageError(f"--{name}: must be in [{lo:g}, {hi:g}], got {value}")
-    return x
+    check = Fields(UsageError)
+    return check.integer(f"--{name}", x, lo=lo, hi=hi) if kind is int else check.number(f"--{name}", x, lo=lo, hi=hi)
 
 
 def cmd_mpc(args) -> int:
