@@ -72,7 +72,10 @@ class Fields:
         u = f" {unit}" if unit else ""
         if not _is_number(value):
             self.fail(field, f"expected a number{f' [{unit}]' if unit else ''}, got {value!r}")
-        x = float(value)
+        try:
+            x = float(value)
+        except OverflowError:                  # an integer beyond every float
+            x = math.inf
         if not math.isfinite(x):
             self.fail(field, f"must be finite, got {value!r}")
         if positive and not x > 0:

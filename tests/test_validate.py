@@ -50,6 +50,7 @@ def test_numbers():
     for bad in (True, "3", None, [3]):
         assert message(F.number, "m", bad) == f"in.toml: m: expected a number, got {bad!r}"
     assert message(F.number, "m", math.inf) == "in.toml: m: must be finite, got inf"
+    assert message(F.number, "m", 10 ** 400).startswith("in.toml: m: must be finite, got 1000")
     assert message(F.number, "m", 0.0, positive=True) == "in.toml: m: must be positive, got 0"
     assert message(F.number, "m", -1.5, lo=0) == "in.toml: m: must be >= 0, got -1.5"
     assert message(F.number, "dt", 0.3, lo=0.005, hi=0.2, unit="s") == "in.toml: dt: must be in [0.005, 0.2] s, got 0.3"
