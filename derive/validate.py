@@ -22,6 +22,13 @@ def join(field: str, key) -> str:
     return f"{field}.{key}" if field else str(key)
 
 
+def did_you_mean(name, candidates, cutoff: float = 0.6) -> str:
+    """' (did you mean 'x'?)' for the closest of candidates to name, or ''."""
+    near = difflib.get_close_matches(name, [str(c) for c in candidates], n=1, cutoff=cutoff) \
+        if isinstance(name, str) else []
+    return f" (did you mean {near[0]!r}?)" if near else ""
+
+
 def _listing(names) -> str:
     return ", ".join(sorted(names) if isinstance(names, (set, frozenset)) else names)
 
@@ -45,9 +52,7 @@ class Fields:
         """name, when it is one of names; else 'unknown <what> (did you mean ...?) (<label>: ...)'."""
         if name in names:
             return name
-        near = difflib.get_close_matches(str(name), [str(n) for n in names], n=1) if isinstance(name, str) else []
-        hint = f" (did you mean {near[0]!r}?)" if near else ""
-        self.fail(field, f"unknown {what}{hint} ({label}: {_listing(names)})")
+        self.fail(field, f"unknown {what}{did_you_mean(name, names)} ({label}: {_listing(names)})")
 
     def table(self, field: str, value, allowed=None, required=(), *, what: str = "key",
               expected: str = "expected a table") -> dict:

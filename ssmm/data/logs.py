@@ -25,7 +25,6 @@ residual's smoothing; the residual processes each stretch on its own
 """
 from __future__ import annotations
 
-import difflib
 import io
 import json
 import math
@@ -33,6 +32,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from derive.validate import did_you_mean
 
 STATE_COLUMNS = ["t", "x", "y", "z", "qw", "qx", "qy", "qz", "wx", "wy", "wz", "vx", "vy", "vz",
                  "q_fl", "q_fr", "q_rl", "q_rr", "q_arm", "dq_fl", "dq_fr", "dq_rl", "dq_rr", "dq_arm",
@@ -116,11 +117,6 @@ def _fail(path, msg):
     raise LogError(f"{path}: {msg}")
 
 
-def _closest(name: str, candidates) -> str:
-    m = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.5)
-    return f" (did you mean {m[0]!r}?)" if m else ""
-
-
 def sidecar_path(path: Path) -> Path | None:
     for p in (path.with_suffix(".json"), path.with_name(path.name + ".json")):
         if p != path and p.is_file():
@@ -196,11 +192,11 @@ def parse_log(path: Path, text: str, min_samples: int, meta: dict, raw: dict | N
     unknown = [h for h in header if h not in COLUMNS and h not in KNOWN_EXTRA]
     for c in STATE_COLUMNS:
         if c not in seen:
-            _fail(path, f"missing column {c!r}{_closest(c, unknown)}")
+            _fail(path, f"missing column {c!r}{did_you_mean(c, unknown, cutoff=0.5)}")
     have_imu = [c for c in IMU_COLUMNS if c in seen]
     if have_imu and len(have_imu) < 3:
         c = next(c for c in IMU_COLUMNS if c not in seen)
-        _fail(path, f"missing column {c!r}{_closest(c, unknown)} (the IMU columns come all three or none)")
+        _fail(path, f"missing column {c!r}{did_you_mean(c, unknown, cutoff=0.5)} (the IMU columns come all three or none)")
     if unknown:
         notices.append(f"{path.name}: ignoring extra column(s): {', '.join(unknown)}")
 

@@ -37,6 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
+from derive.validate import did_you_mean
+
 from ..errors import UsageError
 
 CONTACT = {"mu": "friction", "friction": "friction", "damping": "damping", "stiffness": "stiffness"}
@@ -125,9 +127,7 @@ def check_axes(axes: list[Axis], model_path: Path, scn) -> None:
             raise UsageError(f"{opt} {ax.name}: given twice")
         seen.add(ax.name)
         if ax.name not in params and ax.name not in CONTACT and ax.name not in SCENARIO:
-            from difflib import get_close_matches
-            near = get_close_matches(ax.name, list(params) + list(CONTACT) + sorted(SCENARIO), n=1)
-            hint = f" (did you mean {near[0]!r}?)" if near else ""
+            hint = did_you_mean(ax.name, list(params) + list(CONTACT) + sorted(SCENARIO))
             raise UsageError(f"{opt} {ax.name}: unknown parameter{hint}; model parameters: "
                              f"{', '.join(params)}; contact: {', '.join(CONTACT)}; scenario: "
                              f"{', '.join(sorted(SCENARIO))}")
