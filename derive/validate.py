@@ -5,8 +5,8 @@ overrides) and to the caller's ``InputError`` subclass.  Each check returns the 
 (as a float, int, bool, str or dict) or raises that class with one line
 ``<source>: <field>: <message>``, where the field is a path such as ``parameters.m1``,
 ``control[0].kp`` or ``effects.payload.mass``.  It lives in derive/ (the lowest layer)
-so that the model file, the effects, the scenarios, the NMPC tasks and the model
-overrides all check their fields the same way.
+so that the model file, the effects, the scenarios, the NMPC tasks, the model overrides,
+the topic maps and the command-line options all check their fields the same way.
 """
 from __future__ import annotations
 
