@@ -33,7 +33,7 @@ def test_every_target_has_one_backend_and_every_output_is_rendered():
     with pytest.raises(ImportError, match="do not match the targets"):
         backends._registry(NumPyBackend)                     # a target left without a backend
     rendered = set(json.loads((GENERATED / "manifest_cat262c.json").read_text())["files"])
-    outputs = {t.path("cat262c", pattern) for t in TARGETS.values() for _, pattern in t.outputs}
+    outputs = {t.path("cat262c", role) for t in TARGETS.values() for role in t.outputs}
     assert outputs <= rendered and len(outputs) == 4
     assert all(t.path("cat262c") in outputs for t in TARGETS.values())   # the loaded file is rendered
 

@@ -95,10 +95,10 @@ def render_all(model: Model, functions: list[Function], extra: dict[str, str] | 
     files = {}
     for target in TARGETS.values():
         fns = [_describe(f, target.printer, target.read) for f in functions]
-        for template, pattern in target.outputs:
+        for role, (template, _) in target.outputs.items():
             text = env.get_template(template).render(model=meta, functions=fns, generator=GENERATOR,
                                                      template=template, content_hash=digest)
-            files[target.path(model.name, pattern)] = text
+            files[target.path(model.name, role)] = text
     files["README.md"] = env.get_template("docs/README.md.j2").render(
         model=meta, functions=[_describe(f, NumPyPrinter, lambda n, i: "", code=False) for f in functions],
         generator=GENERATOR, template="docs/README.md.j2", content_hash=digest)

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from derive.emit.targets import TARGETS
 from derive.model import DEFAULT_MODEL, ModelError, load_model
 
 from ..io import recover
@@ -112,8 +113,8 @@ def check_generated(files: dict, model, sig, n: int = 200) -> float:
     from ..backends import import_file
     from .residual import kernel
     with tempfile.TemporaryDirectory(prefix="ssmm-apply-check-") as d:
-        rel = f"python/ssmm_{model.name}.py"
-        (Path(d) / "python").mkdir()
+        rel = TARGETS["numpy"].path(model.name)
+        (Path(d) / rel).parent.mkdir()
         (Path(d) / rel).write_text(files[rel], encoding="utf-8")
         gm = import_file(Path(d) / rel, f"ssmm_apply_check_{model.name}")
     idx = np.linspace(0, len(sig.t) - 1, min(n, len(sig.t))).astype(int)

@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from derive.emit.targets import TARGETS
+
 from ..backends import GENERATED, cache_dir, compile_shared
 from ..io import write_atomic
 from .errors import ScenarioError
@@ -193,8 +195,8 @@ def wrapper_source(generated: Path, name: str, implicit: bool = False) -> str:
     """The translation unit of the simulator library: the generated model and the loop;
     the implicit step (and the generated functions only it calls, large for many contact
     points) only when ``implicit``."""
-    src = (generated / "c" / f"ssmm_{name}.c").resolve()
-    hdr = src.with_suffix(".h")
+    src = (generated / TARGETS["c"].path(name)).resolve()
+    hdr = (generated / TARGETS["c"].path(name, "header")).resolve()
     sizes = _header_sizes(hdr, name)
     htext = hdr.read_text()
     nc = sizes["NC"]
@@ -230,7 +232,7 @@ class CSim:
                  params=None, implicit: bool = False):
         generated = Path(generated)
         self.generated, self.name, self.flags = generated, name, tuple(flags)
-        header = generated / "c" / f"ssmm_{name}.h"
+        header = generated / TARGETS["c"].path(name, "header")
         s = _header_sizes(header, name)
         # [parameters] runtime: the values every model call reads (None: the baked-in ones)
         self.nparams = header_parameters(header.read_text(), name)

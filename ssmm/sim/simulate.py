@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from derive.contact import static_sink
+from derive.emit.targets import TARGETS
 from derive.ground import FLAT
 from derive.validate import Fields
 
@@ -148,7 +149,7 @@ class Simulator:
         # params: the values of the code's run-time parameters ([parameters] runtime); None:
         # the model file's (model_path: the values this simulator's numbers use too)
         if params is None:                   # the code's run-time parameters: the model file's values
-            names = header_parameter_names((Path(generated) / "c" / f"ssmm_{name}.h").read_text())
+            names = header_parameter_names((Path(generated) / TARGETS["c"].path(name, "header")).read_text())
             params = [self.model.value_of(n) for n in names] or None
         implicit = method == "implicit"      # the library with the implicit step only when it is used
         self.c = CSim(generated, name, flags, params, implicit)
