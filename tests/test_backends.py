@@ -75,7 +75,9 @@ def test_an_unknown_backend_is_an_input_error():
 @pytest.mark.parametrize("cc, says", [("false", "false exited with status 1"),
                                       ("/nonexistent/cc", "cannot run the C compiler '/nonexistent/cc'")])
 def test_a_failing_compiler_is_one_line_and_exit_1(tmp_path, monkeypatch, cc, says):
-    monkeypatch.setenv("SSMM_CACHE", str(tmp_path / "cache"))   # nothing compiled yet
+    from ssmm.sim import integrate
+    monkeypatch.setenv("SSMM_CACHE", str(tmp_path / "cache"))   # nothing compiled yet,
+    monkeypatch.setattr(integrate, "_LIBS", {})                 # nor loaded in this process
     monkeypatch.setenv("CC", cc)
     out = tmp_path / "run.csv"
     rc, err = run(["simulate", "--scenario", "straight", "--duration", "0.1", "--out", str(out)])
