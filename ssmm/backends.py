@@ -17,6 +17,7 @@ A backend that cannot be built or loaded raises ``BackendError`` (``ssmm`` print
 """
 from __future__ import annotations
 
+import abc
 import ctypes
 import hashlib
 import importlib.util
@@ -88,19 +89,29 @@ def compile_shared(source: Path, flags=("-O2",), extra=()) -> Path:
     return cache.entry(out, build, f"library {out.name}")
 
 
-class Backend:
-    """The generated functions of one target, loaded and called: ``call(fname, arrays)``
-    takes validated float arrays (each with its input's size on the last axis, any
-    broadcastable batch shape in front) and returns the function's outputs in that batch
-    shape.  A subclass loads its target's file in ``__init__`` and evaluates a flat batch
-    in ``evaluate``; ``function(fname)`` is the target's own callable object."""
+class Backend(abc.ABC):
+    """The generated functions of one target, loaded in ``__init__`` from the target's file
+    and called: ``call(fname, arrays)`` takes validated float arrays (each with its input's
+    size on the last axis, any broadcastable batch shape in front) and returns the list of
+    the function's outputs in that batch shape; ``function(fname)`` is the target's own
+    callable object."""
     name = ""
 
     def __init__(self, model: str, path: Path):
         self.model = model
 
+    @abc.abstractmethod
     def function(self, fname: str):
-        raise NotImplementedError
+        ...
+
+    @abc.abstractmethod
+    def call(self, fname: str, arrays: list, outs) -> list:
+        ...
+
+
+class FlatBatchBackend(Backend):
+    """A backend that evaluates one flat batch of rows (``evaluate``): the batch axes are
+    broadcast, flattened and restored here."""
 
     def call(self, fname: str, arrays: list, outs) -> list:
         batch = np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
@@ -111,9 +122,9 @@ class Backend:
         self.evaluate(fname, flat, results, n)
         return [r.reshape(batch + r.shape[1:]) for r in results]
 
+    @abc.abstractmethod
     def evaluate(self, fname: str, flat: list, results: list, n: int) -> None:
         """Fill results[j][k] with output j at the k-th of the n rows of flat."""
-        raise NotImplementedError
 
 
 class NumPyBackend(Backend):
@@ -132,7 +143,7 @@ class NumPyBackend(Backend):
         return list(out) if isinstance(out, tuple) else [out]
 
 
-class CBackend(Backend):
+class CBackend(FlatBatchBackend):
     """generated/c compiled into a shared library in the cache, one call per row (ctypes)."""
     name = "c"
 
@@ -150,7 +161,7 @@ class CBackend(Backend):
             fn(*[a[k].ctypes.data_as(P) for a in flat], *[r[k].ctypes.data_as(P) for r in results])
 
 
-class CasadiBackend(Backend):
+class CasadiBackend(FlatBatchBackend):
     """generated/casadi: SX functions, mapped over the rows of a batch."""
     name = "casadi"
 

@@ -14,7 +14,7 @@ import ssmm
 from derive.emit.targets import TARGETS
 from derive.errors import InputError
 from ssmm import backends
-from ssmm.backends import BACKENDS, Backend, NumPyBackend, UnknownBackend
+from ssmm.backends import BACKENDS, Backend, FlatBatchBackend, NumPyBackend, UnknownBackend
 from ssmm.cli import main
 
 GENERATED = Path(__file__).resolve().parents[1] / "generated"
@@ -43,12 +43,15 @@ def test_a_call_goes_through_the_registered_class(monkeypatch):
     under the name is loaded with that target's file and evaluates the flat batch."""
     seen = {}
 
-    class Recording(Backend):
+    class Recording(FlatBatchBackend):
         name = "casadi"
 
         def __init__(self, model, path):
             super().__init__(model, path)
             seen["path"] = path
+
+        def function(self, fname):
+            return None
 
         def evaluate(self, fname, flat, results, n):
             seen["call"] = (fname, [a.shape for a in flat], n)
