@@ -144,15 +144,25 @@ class NumPyBackend(Backend):
 
 
 class CBackend(FlatBatchBackend):
-    """generated/c compiled into a shared library in the cache, one call per row (ctypes)."""
+    """generated/c compiled into a shared library in the cache, one call per row (ctypes).
+    The library leaves out state_derivative_jacobian (most of the compile time); a second
+    library with it is built the first time it is called."""
     name = "c"
+    LEAVE_OUT = ("-O2", "-DSSMM_NO_STATE_JACOBIAN")
 
     def __init__(self, model: str, path: Path):
         super().__init__(model, path)
-        self.lib = ctypes.CDLL(str(compile_shared(path)))
+        self.path = path
+        self.lib = ctypes.CDLL(str(compile_shared(path, self.LEAVE_OUT)))
+        self.full = None
 
     def function(self, fname: str):
-        return getattr(self.lib, f"ssmm_{self.model}_{fname}")
+        symbol = f"ssmm_{self.model}_{fname}"
+        if hasattr(self.lib, symbol):
+            return getattr(self.lib, symbol)
+        if self.full is None:
+            self.full = ctypes.CDLL(str(compile_shared(self.path)))
+        return getattr(self.full, symbol)
 
     def evaluate(self, fname, flat, results, n):
         fn = self.function(fname)

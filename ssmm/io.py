@@ -34,6 +34,13 @@ def fresh(out_dir: Path, model, source: str | None = None) -> bool:
     return manifest_content(Path(out_dir), model) == known
 
 
+def simulation_source(model) -> str:
+    """The key under which the simulator's reduced set of a model (no state Jacobian) is
+    remembered: the sources' hash, marked."""
+    from derive.emit.render import input_hash
+    return input_hash(model) + "+simulation"
+
+
 def remember(model, content: str, source: str | None = None) -> None:
     """Record that the current sources produce the set with this content hash."""
     from derive.emit.render import input_hash
@@ -62,8 +69,8 @@ def regenerate(model, out_dir: Path, force: bool = False, also: dict | None = No
     """(changed, paths written relative to out_dir).  Renders the model (unless `files`,
     relative path -> text, is given) and writes the set and ``also`` ({path: text}, e.g.
     the model file) in one transaction: all of it or nothing, also when interrupted.
-    state_jacobian=False: a set without state_derivative_jacobian (simulation variants;
-    such a set is not remembered as the model's content)."""
+    state_jacobian=False: a set without state_derivative_jacobian (simulation variants),
+    remembered under ``simulation_source`` (not as the model's full set)."""
     import json
 
     from derive.emit.pipeline import render_model
@@ -73,13 +80,12 @@ def regenerate(model, out_dir: Path, force: bool = False, also: dict | None = No
         raise NotADirectoryError(f"{out_dir}: exists and is not a folder")
     recover(out_dir)
     if files is None:
-        source = input_hash(model)
+        source = input_hash(model) if state_jacobian else simulation_source(model)
         if not force and not also and fresh(out_dir, model, source):
             return False, []
         files = render_model(model, state_jacobian)
         content = json.loads(files[f"manifest_{model.name}.json"])["content_hash"]
-        if state_jacobian:
-            remember(model, content, source)
+        remember(model, content, source)
         if not force and not also and manifest_content(out_dir, model) == content:
             return False, []          # the sources changed, the output did not
     tx = Transaction(out_dir)

@@ -108,17 +108,16 @@ def test_variant_with_damaged_files_is_rendered_again(fresh_cache, monkeypatch, 
     import hashlib
 
     import ssmm.io as writer
-    from derive.emit.render import input_hash
     from ssmm.sim import variants
     calls = []
 
-    def fake_regenerate(model, out, force=False):
+    def fake_regenerate(model, out, force=False, **kw):
         calls.append(out)
         (out / "x.txt").write_text("code\n")
         manifest = {"content_hash": "c0de", "files": {"x.txt": hashlib.sha256(b"code\n").hexdigest()}}
         (out / f"manifest_{model.name}.json").write_text(json.dumps(manifest))
-        writer._produced(input_hash(model)).parent.mkdir(parents=True, exist_ok=True)
-        writer._produced(input_hash(model)).write_text("c0de\n")
+        writer._produced(writer.simulation_source(model)).parent.mkdir(parents=True, exist_ok=True)
+        writer._produced(writer.simulation_source(model)).write_text("c0de\n")
         return True, ["x.txt"]
     monkeypatch.setattr(writer, "regenerate", fake_regenerate)
     over = {"parameters": {"payload": 123.0}} if "payload" in DEFAULT_MODEL.read_text() else \

@@ -172,17 +172,16 @@ def test_variant_is_cached_and_atomic(tmp_path, monkeypatch):
     import ssmm.io as writer
     calls = []
 
-    def fake_regenerate(model, out_dir, force=False):
+    def fake_regenerate(model, out_dir, force=False, **kw):
         calls.append(out_dir)
-        from derive.emit.render import input_hash
         import json
         (out_dir / "c").mkdir(parents=True)
         (out_dir / "c" / "x.c").write_text("int x;\n")
         import hashlib
         (out_dir / f"manifest_{model.name}.json").write_text(json.dumps(
             {"content_hash": "c0de", "files": {"c/x.c": hashlib.sha256(b"int x;\n").hexdigest()}}))
-        writer._produced(input_hash(model)).parent.mkdir(parents=True, exist_ok=True)
-        writer._produced(input_hash(model)).write_text("c0de\n")
+        writer._produced(writer.simulation_source(model)).parent.mkdir(parents=True, exist_ok=True)
+        writer._produced(writer.simulation_source(model)).write_text("c0de\n")
         return True, ["c/x.c"]
 
     monkeypatch.setenv("SSMM_CACHE", str(tmp_path))

@@ -148,7 +148,7 @@ DRIVER = textwrap.dedent("""
     import ssmm.io
     import ssmm.transaction as tx
     files = json.load(open({files!r}))
-    pl.render_model = lambda model: files
+    pl.render_model = lambda model, *a, **kw: files
     kind, k, sig = sys.argv[1], int(sys.argv[2]), getattr(signal, sys.argv[3])
     def hook(kind_, i):
         if kind_ == kind and i == k:

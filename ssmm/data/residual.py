@@ -122,7 +122,9 @@ def _emitted_kernel(kind: str, model: Model, extra, source):
     """The batched NumPy function `source(model)` defines, from the verified cache
     (ssmm/cache.py: deriving it costs ~0.7 s a process)."""
     from derive.emit.render import input_hash
-    key = hashlib.sha256(repr((kind, input_hash(model), *extra)).encode()).hexdigest()
+    # keyed also on the generator's own code (it lives here, not in derive/)
+    key = hashlib.sha256(repr((kind, input_hash(model), *extra)).encode() + source.__code__.co_code
+                         + repr(source.__code__.co_consts).encode()).hexdigest()
     if key in _KERNELS:
         return _KERNELS[key]
     from ..cache import cache_dir, entry
@@ -167,19 +169,28 @@ def _kernel_source(model: Model) -> str:
 
 def _wheel_depth_source(model: Model) -> str:
     """Python source of wheel_depth_kernel(q, ground): derive.contact.contact_gaps' depth
-    at the rim point of every rim-contact body (a wheel), in body order."""
+    of every wheel (fx.base.wheels order): at its rim point (round tyres), or the deepest of
+    its points (the paper's polygon wheels)."""
+    import functools
+
     import sympy as sp
     from derive.contact import contact_gaps
     from derive.emit.functions import symbols
     from derive.emit.graph import Tape
+    from derive.scalar import maximum
     tree = build_tree(model)
     q, ground = symbols("q", model.nq), symbols("ground", NGROUND)
     tape = Tape()
     depth, _ = contact_gaps(tree, q, np.full(model.nv, sp.Integer(0), dtype=object), ground, let=tape)
-    ends = np.cumsum([len(tree.contact_points[i]) + (tree.rims[i] is not None) for i in range(tree.nb)])
-    rim_points = [ends[i] - 1 for i in range(tree.nb) if tree.rims[i] is not None]   # a body's rim point is its last
-    return _batched_source("wheel_depth_kernel", [("q", q), ("ground", ground)], "depth",
-                           [depth[k] for k in rim_points], tape)
+    counts = [len(tree.contact_points[i]) + (tree.rims[i] is not None) for i in range(tree.nb)]
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    wheel = []
+    for i, _ in fx.base.wheels(model):
+        if tree.rims[i] is not None:                 # a body's rim point is its last
+            wheel.append(depth[starts[i] + counts[i] - 1])
+        else:
+            wheel.append(functools.reduce(maximum, depth[starts[i]:starts[i] + counts[i]]))
+    return _batched_source("wheel_depth_kernel", [("q", q), ("ground", ground)], "depth", wheel, tape)
 
 
 # --- geometry of the machine from the model -------------------------------------------------

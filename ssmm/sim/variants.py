@@ -150,16 +150,15 @@ def variant(model_path: Path | str | None = None, overrides: dict | None = None,
 
     The built-in model without overrides is generated/ itself (kept fresh by
     ``make check``); anything else is rendered into the cache on first use."""
-    from derive.emit.render import input_hash
 
-    from ..io import fresh, regenerate
+    from ..io import fresh, regenerate, simulation_source
     model_path = Path(model_path) if model_path is not None else DEFAULT_MODEL
     src, changed = variant_source(model_path, overrides)
     if not changed and model_path.resolve() == DEFAULT_MODEL.resolve():
         return GENERATED, load_tree(model_path)[0].name, model_path
     root = cache_dir() / "variants"
     model = load_tree(src)[0]
-    digest = input_hash(model)
+    digest = simulation_source(model)          # the simulator's set: no state Jacobian
     out = root / f"{model.name}_{digest[:16]}"
     if fresh(out, model, digest):
         return out, model.name, src
