@@ -169,16 +169,17 @@ def derive_functions(model: Model, cse: bool = True, state_jacobian: bool = True
     by = {f.name: f for f in fns}
     fns.append(dv.forward_dynamics_derivatives(by["forward_dynamics"], cse=cse))
     # the simulator's right-hand side: ∂xdot/∂x, ∂xdot/∂tau (EKF/MHE, implicit integrators).
-    # A tangent sweep: a contact point's tangential-state directions stay in its own law, so
-    # the sweep costs ~12x the function (48k operations for the built-in 13 points, against
-    # 84k for the adjoint sweep); beyond STATE_JACOBIAN_POINTS contact points it is left out
-    # (the paper's 137-point polygon: the implicit step uses the per-point functions instead)
+    # A tangent sweep: a contact point's tangential-state directions stay in its own law
+    # (74k operations for the built-in 13 points, against 84k for the adjoint sweep).  No CSE
+    # pass: it would cut that to 48k but takes ~15 s of the regeneration's 60-s budget.
+    # Beyond STATE_JACOBIAN_POINTS contact points it is left out (the paper's 137-point
+    # polygon: the implicit step uses the per-point functions instead)
     if state_jacobian and npts <= STATE_JACOBIAN_POINTS:
         fns.append(dv.sparse_jacobian(
             by["state_derivative"], "state_derivative_jacobian", "xdot", ["x", "tau"],
             "Jacobian of the simulator's right-hand side (state_derivative: xdot) with respect to x = [q, v, u] "
             "(plain coordinates, the quaternion's four components) and tau, structural non-zeros in CSC order",
-            forward=True, cse=cse))
+            forward=True, cse=False))
     for name, output, wrt, what in (("control_dynamics", "xcdot", ["xc", "tau"], "the control model's dynamics"),
                                     ("wheel_loads", "fn", ["xc"], "the control model's wheel loads"),
                                     # the simulator's implicit step (ssmm/sim/integrator.c, method 3)

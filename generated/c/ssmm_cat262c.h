@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.h.j2.
- * Content hash (model file and the generated set): 3c36c8b651e91282210d21b3fde46bb5f16c823df470d02bee468c9fc1dfe42c
+ * Content hash (model file and the generated set): 6f4918b421a434651fecd31c31537075b1147413ea8c1d5a9cd81242962c35de
  *
  * Model cat262c: nq = 12, nv = 11, 6 bodies, 13 contact points.
  * Conventions: see generated/README.md.
@@ -91,7 +91,7 @@ void ssmm_cat262c_wheel_loads(const double *xc, const double *ground, double *fn
  */
 void ssmm_cat262c_forward_dynamics_derivatives(const double *q, const double *v, const double *tau, const double *fext, const double *gravity, double *dvdot_dq, double *dvdot_dv, double *dvdot_dtau, double *dvdot_dfext);
 
-/* state_derivative_jacobian: Jacobian of the simulator's right-hand side (state_derivative: xdot) with respect to x = [q, v, u] (plain coordinates, the quaternion's four components) and tau, structural non-zeros in CSC order  (48295 operations)
+/* state_derivative_jacobian: Jacobian of the simulator's right-hand side (state_derivative: xdot) with respect to x = [q, v, u] (plain coordinates, the quaternion's four components) and tau, structural non-zeros in CSC order  (74329 operations)
  *   dxdot_dx: 999 structural non-zeros of a 49 x 49 matrix, CSC order (pattern below)
  *   dxdot_dtau: 40 structural non-zeros of a 49 x 5 matrix, CSC order (pattern below)
  */
