@@ -20,6 +20,7 @@ Jacobian from the compiled code.
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import tempfile
@@ -95,9 +96,16 @@ def loads_function(loads: ca.Function, ground) -> ca.Function:
     return ca.Function("Lw", [X], [loads(X, ca.DM(list(ground)))], ["x"], ["fn"])
 
 
+@functools.lru_cache(maxsize=8)
+def _patterns(module: Path, mtime_ns: int) -> dict:
+    """The generated NumPy module's sparsity patterns (the 1-MB module executed once per
+    file version, not once per MPC built)."""
+    return import_file(module, f"ssmm_generated_{module.stem}").PATTERNS
+
+
 def _emitted_args(f, loads, dt, gravity, ground, substeps, model, generated):
-    numpy_module = import_file(Path(generated) / "python" / f"ssmm_{model}.py", f"ssmm_generated_{model}")
-    return (dt, gravity, ground, substeps, model, generated, numpy_module.PATTERNS,
+    module = Path(generated) / "python" / f"ssmm_{model}.py"
+    return (dt, gravity, ground, substeps, model, generated, _patterns(module, module.stat().st_mtime_ns if module.is_file() else 0),
             f.size1_in(0), f.size1_in(1), loads.size1_out(0), cflags())
 
 

@@ -36,7 +36,6 @@ import numpy as np
 from threadpoolctl import ThreadpoolController
 
 INF = 1e30                  # DAQP's infinity
-TOL_PR = 1e-6               # the SQP's tolerances (ssmm/mpc/controller.py: sqpmethod's tol_pr)
 TOL_STEP = 1e-8             # a step this small (scaled inputs, state units) is converged
 
 _double_p = ctypes.POINTER(ctypes.c_double)
@@ -248,9 +247,6 @@ class CondensedGaussNewton:
             r, rN = self.residuals(X, U, ref, ubar, jacobians=False)
             times["jacobian"] += (time.thread_time() - c0) * 1e3
         cost = float(np.sum(r * r) + np.sum(rN * rN))
-        gap = float(np.abs(X[1:] - xn).max())
-        if ok and status != "Solve_Succeeded" and gap < TOL_PR and it < max_iter:
-            status = "Solve_Succeeded"
         stats = {"return_status": status, "success": ok and status == "Solve_Succeeded", "iter_count": it,
                  "t_proc_nlp_jac_fg": times["jacobian"] / 1e3, "t_proc_QP": times["QP"] / 1e3,
                  "t_proc_condense": times["condense"] / 1e3}
