@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import effects as fx
 from . import spatial as sv
 from .contact import contact_law, contact_points
 from .dynamics import _identity, _vec, aba
@@ -36,7 +37,6 @@ def state_derivative(tree: Tree, contact: ContactParams, x, tau, fext, gravity, 
     q, v, u = x[:nq], x[nq:nq + nv], x[nq + nv:]
     z = []
     if model is not None:   # the model's active effects (derive/effects): ground, state extension
-        from . import effects as fx
         ground = fx.ground(model, ground)
         nz = fx.n_states(model)
         if nz:
@@ -52,18 +52,13 @@ def state_derivative(tree: Tree, contact: ContactParams, x, tau, fext, gravity, 
         wrench[i] = wrench[i] + np.concatenate([np.cross(pb, f), f])
         fn_body[i] = fn_body[i] + fn
         udot.extend(let(ud))
-    zdot = []
-    if model is not None:   # effect terms: applied-torque states, joint forces, body forces
+    zdot, fext = [], np.concatenate(wrench)
+    if model is not None:   # effect terms (derive/effects): applied-torque states, joint and body forces
         if z:
             tau, zdot = fx.state_rate(model, tree, z, list(tau), let)
             tau = sv.array(tau)
-        tq = fx.joint_force(model, tree, q, v, let)
-        fb = fx.body_force(model, tree, q, v, fn_body, let)
-        if tq is not None:
-            tau = sv.array([a + b for a, b in zip(tau, tq)])
-        if fb is not None:
-            wrench = [w + sv.array(fb[6 * i:6 * i + 6]) for i, w in enumerate(wrench)]
-    vdot = aba(tree, q, v, tau, np.concatenate(wrench), gravity, let)
+        tau, fext = fx.applied(model, tree, q, v, tau, fext, fn_body, let)
+    vdot = aba(tree, q, v, tau, fext, gravity, let)
     R = sv.quat_to_rot(q[3], q[4], q[5], q[6])
     w, vl = v[:3], v[3:6]
     imu = vdot[3:6] + np.cross(w, vl) - R.T @ sv.array(list(gravity))

@@ -26,6 +26,9 @@ from __future__ import annotations
 
 import importlib
 
+import numpy as np
+
+from .. import dynamics as dyn
 from ..validate import Fields
 from .base import Effect, Param  # noqa: F401
 
@@ -121,45 +124,54 @@ def state_rate(model, tree, z, tau, let=lambda x: x):
     return tau, zdot
 
 
-# --- the terms in the contact-free functions (forward/inverse dynamics, bias forces) ------
-def loaded(model, tree, q, v, tau, fext):
-    """(tau + Q_joint, fext + F_body) for the active effects that need no contact
-    force; the inputs themselves when there are none (the code is then unchanged)."""
-    import numpy as np
-    tq = joint_force(model, tree, q, v)
-    fb = body_force(model, tree, q, v, None)
+# --- the one place the effect terms enter the equations of motion ---------------------------
+#     H vdot + C = [0; tau + Q_joint] + J^T (fext + F_body)
+def applied(model, tree, q, v, tau, fext, fn_body=None, let=lambda x: x):
+    """(tau + Q_joint, fext + F_body): the joint torques and body wrenches the model's active
+    effects add.  ``fn_body`` (the total normal contact force per body) is given inside the
+    simulator's right-hand side and None in the contact-free functions, where the effects that
+    need it (rolling resistance) add nothing.  The inputs themselves come back when no active
+    effect has a term, so that the code of a model without effects is unchanged."""
+    tq = joint_force(model, tree, q, v, let)
+    fb = body_force(model, tree, q, v, fn_body, let)
     if tq is not None:
-        tau = np.array([a + b for a, b in zip(tau, tq)], dtype=object if _symbolic(tau, tq) else float)
+        tau = _add(tau, tq)
     if fb is not None:
-        fext = np.array([a + b for a, b in zip(fext, fb)], dtype=object if _symbolic(fext, fb) else float)
+        fext = _add(fext, fb)
     return tau, fext
 
 
+def loaded(model, tree, q, v, tau, fext):
+    """``applied`` in the contact-free functions (forward dynamics and its split)."""
+    return applied(model, tree, q, v, tau, fext)
+
+
 def rnea(model, tree, q, v, vdot, fext, gravity, let=lambda x: x):
-    """Inverse dynamics with the active effects: [base wrench; joint torques] such that
-    H vdot + C = [0; tau + Q_joint] + J^T (fext + F_body)."""
-    import numpy as np
-    from .. import dynamics as dyn
-    tq = joint_force(model, tree, q, v)
-    fb = body_force(model, tree, q, v, None)
-    if fb is not None:
-        fext = np.array([a + b for a, b in zip(fext, fb)], dtype=object if _symbolic(fext, fb) else float)
+    """Inverse dynamics with the active effects: [base wrench; joint torques] tau such that
+    H vdot + C = [0; tau + Q_joint] + J^T (fext + F_body), i.e. RNEA with F_body minus Q_joint."""
+    q_joint, fext = applied(model, tree, q, v, np.zeros(len(v) - 6, dtype=int), fext, None, let)
     out = dyn.rnea(tree, q, v, vdot, fext, gravity, let)
-    if tq is not None:
-        out = np.concatenate([out[:6], np.array([a - b for a, b in zip(out[6:], tq)], dtype=out.dtype
-                                                if not _symbolic(out, tq) else object)])
-    return out
+    if not any(_nonzero(e) for e in q_joint):
+        return out
+    return np.concatenate([out[:6], _add(out[6:], [-e for e in q_joint])])
 
 
 def bias_forces(model, tree, q, v, fext, gravity, let=lambda x: x):
     """C(q, v) with the active effects: H vdot + C = [0; tau]."""
-    import numpy as np
     v = np.asarray(v)
     return rnea(model, tree, q, v, np.zeros(len(v), dtype=v.dtype), fext, gravity, let)
 
 
+def _add(a, b):
+    """a + b elementwise, as an object array when either holds symbols, else as floats."""
+    return np.array([x + y for x, y in zip(a, b)], dtype=object if _symbolic(a, b) else float)
+
+
+def _nonzero(e) -> bool:
+    return not (isinstance(e, (int, float, np.integer, np.floating)) and e == 0)
+
+
 def _symbolic(*xs) -> bool:
-    import numpy as np
     for x in xs:
         a = np.asarray(x, dtype=object)
         if any(not isinstance(e, (int, float)) and not np.isscalar(e) or
