@@ -64,6 +64,7 @@ GEN = ROOT / "generated"
 NAME = "cat262c"
 sys.path.insert(0, str(ROOT))
 
+from derive.emit.targets import TARGETS  # noqa: E402
 from ssmm.backends import import_file  # noqa: E402
 
 NQ, NV, NTAU, NB = 12, 11, 5, 6
@@ -310,16 +311,16 @@ def main(argv=None) -> int:
     def build_c():
         tool_version("cc")
         for tag, flags in C_FLAGS.items():
-            src = [CSRC / "bench_fd.c", GEN / "c" / f"ssmm_{NAME}.c"]
-            tail = ["-std=c99", *flags, f"-I{GEN / 'c'}", f"-I{CSRC}", *map(str, src), ["-lm"]]
+            src = [CSRC / "bench_fd.c", GEN / TARGETS["c"].path(NAME, "source")]
+            tail = ["-std=c99", *flags, f"-I{(GEN / TARGETS['c'].path(NAME, 'header')).parent}", f"-I{CSRC}", *map(str, src), ["-lm"]]
             bins[f"c-{tag}"], build_times[f"c-{tag}"] = build(
-                f"bench_fd_{tag}", tail, "cc", src + [CSRC / "bench_common.h", GEN / "c" / f"ssmm_{NAME}.h"])
+                f"bench_fd_{tag}", tail, "cc", src + [CSRC / "bench_common.h", GEN / TARGETS["c"].path(NAME, "header")])
 
     casadi_fn = {}
 
     def build_casadi():
         import casadi as ca
-        mod = import_file(GEN / "casadi" / f"ssmm_{NAME}_casadi.py", f"ssmm_{NAME}_casadi")
+        mod = import_file(GEN / TARGETS["casadi"].path(NAME), f"ssmm_{NAME}_casadi")
         f = mod.forward_dynamics()
         casadi_fn["f"] = f
         if "casadi-codegen" in args.skip:
@@ -404,7 +405,7 @@ def main(argv=None) -> int:
                 driver_job(label, bins[f"c-{tag}"], states_file, BUILD / f"out_c_{tag}.f64", "C", True)
 
     def setup_numpy():
-        mod = import_file(GEN / "python" / f"ssmm_{NAME}.py", f"ssmm_{NAME}")
+        mod = import_file(GEN / TARGETS["numpy"].path(NAME), f"ssmm_{NAME}")
         big = make_states(args.batch, args.seed + 1)
         out = np.asarray(mod.forward_dynamics(*(states[k] for k in ("q", "v", "tau", "fext", "gravity"))))
         python_job(f"NumPy batched (N={args.batch}), per state", lambda: mod.forward_dynamics(**big), args.batch, out,

@@ -37,12 +37,13 @@ from pathlib import Path
 
 import numpy as np
 
+from derive.ground import PARAMETERS, parameter
 from derive.validate import did_you_mean
 
 from ..errors import UsageError
 
 CONTACT = {"mu": "friction", "friction": "friction", "damping": "damping", "stiffness": "stiffness"}
-GROUND = {"slope": 1, "slope_x": 1, "slope_y": 2}
+GROUND = {"slope": "slope_x", "slope_x": "slope_x", "slope_y": "slope_y"}   # sweep name -> ground parameter
 SCENARIO = set(GROUND) | {"speed"}
 DISTRIBUTIONS = {"uniform": ("LO", "HI"), "normal": ("MEAN", "SD"), "loguniform": ("LO", "HI")}
 
@@ -179,7 +180,7 @@ def configured(scn, values: dict, params: dict):
     controls = list(scn.controls)
     for name, v in values.items():
         if name in GROUND:
-            ground[GROUND[name]] = v
+            ground[PARAMETERS.index(GROUND[name])] = v
         elif name == "speed":
             k = v / nominal_speed(scn, params)
             controls = [dataclasses.replace(c, vref=(c.vref[0], tuple(k * x for x in c.vref[1])))
@@ -209,7 +210,7 @@ def prepare_variant(scenario: str, model_path: str, names: list[str]) -> str:
 def on_slope(ground) -> np.ndarray:
     """The base's quaternion [qw, qx, qy, qz] resting on the plane h = slope_x x + slope_y y
     (heading +x): pitch -atan(slope_x) about y, then roll atan(slope_y) about x."""
-    pitch, roll = -math.atan(ground[1]), math.atan(ground[2])
+    pitch, roll = -math.atan(parameter(ground, "slope_x")), math.atan(parameter(ground, "slope_y"))
     cp, sp, cr, sr = math.cos(pitch / 2), math.sin(pitch / 2), math.cos(roll / 2), math.sin(roll / 2)
     q = np.array([cr * cp, sr * cp, cr * sp, -sr * sp])
     return q / np.linalg.norm(q)
@@ -228,7 +229,7 @@ def run_one(scenario: str, model_path: str, values: dict, duration, nominal_xy, 
     try:
         scn = configured(scenario_mod.load(scenario), values, model_parameters(Path(model_path)))
         sim = simulator_for(scn, model_path, runtime=runtime)
-        if scn.ground[1] or scn.ground[2]:
+        if parameter(scn.ground, "slope_x") or parameter(scn.ground, "slope_y"):
             if scn.initial.get("yaw", 0.0):
                 raise UsageError(f"{scn.path}: initial.yaw: a slope sweep starts heading +x (yaw = 0)")
             sim.initial_state = functools.partial(sim.initial_state, orientation=on_slope(scn.ground))

@@ -28,6 +28,8 @@ from pathlib import Path
 
 import casadi as ca
 
+from derive.emit.targets import TARGETS
+
 from ..backends import GENERATED, cache_dir, compile_shared, import_file
 from . import shooting
 
@@ -104,7 +106,7 @@ def _patterns(module: Path, mtime_ns: int) -> dict:
 
 
 def _emitted_args(f, loads, dt, gravity, ground, substeps, model, generated):
-    module = Path(generated) / "python" / f"ssmm_{model}.py"
+    module = Path(generated) / TARGETS["numpy"].path(model)
     return (dt, gravity, ground, substeps, model, generated, _patterns(module, module.stat().st_mtime_ns if module.is_file() else 0),
             f.size1_in(0), f.size1_in(1), loads.size1_out(0), cflags())
 
@@ -122,7 +124,7 @@ def compiled_step(f: ca.Function, loads: ca.Function, dt: float, gravity, ground
     from the emitted derivatives (default) or CasADi's AD of the emitted functions."""
     if jacobians() == "emitted":
         return shooting.emitted_step(*_emitted_args(f, loads, dt, gravity, ground, substeps, model, generated))
-    text = (Path(generated) / "casadi" / f"ssmm_{model}_casadi.py").read_text()
+    text = (Path(generated) / TARGETS["casadi"].path(model)).read_text()
     consts = [float(v) for v in (*gravity, *ground)]
     flags = cflags()
     # keyed on the two generated functions used (not the whole module, whose header

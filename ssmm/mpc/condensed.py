@@ -100,7 +100,8 @@ class CondensedGaussNewton:
         self.m = mpc
         self.first_load_stage, self.load_scale = first_load_stage, load_scale
         cm, N = mpc.cm, mpc.N
-        self.N, self.nx, self.nu, self.nw = N, cm.nx, cm.nu, 4
+        self.N, self.nx, self.nu, self.nw = N, cm.nx, cm.nu, cm.nw
+        self.wu = cm.wheels_u                       # the wheel torques in the control input
         self.horizon = Horizon(so_path, self.nx, self.nu, self.nw)
         self.blas = ThreadpoolController()          # found once: limiting it per solve costs ~20 µs
         X, U = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu)
@@ -125,9 +126,9 @@ class CondensedGaussNewton:
         self.bounded = np.flatnonzero(np.isfinite(lo) | np.isfinite(hi))      # state components with bounds
         self.xlo, self.xhi = np.maximum(lo[self.bounded], -INF), np.minimum(hi[self.bounded], INF)
         # the wheel torques' rows of the traction constraint: S_wheels[k] Δu = Δτ_wheels,k
-        self.S_wheels = np.zeros((N, 4, N * self.nu))
+        self.S_wheels = np.zeros((N, self.nw, N * self.nu))
         for k in range(N):
-            self.S_wheels[k, :, k * self.nu:k * self.nu + 4] = np.diag(self.tau_max[:4])
+            self.S_wheels[k][:, k * self.nu:(k + 1) * self.nu][:, self.wu] = np.diag(self.tau_max[self.wu])
 
     # --- the NLP's layout ---------------------------------------------------------
     def unpack(self, w, x0):
@@ -152,7 +153,7 @@ class CondensedGaussNewton:
             out.append(X[k + 1] - xn[k])
             if k >= FIRST_LOAD_STAGE:
                 out.append((fn[k] - self.margin) * LOAD_SCALE)
-            tw = U[k, :4] * self.tau_max[:4]
+            tw = U[k, self.wu] * self.tau_max[self.wu]
             out.append(np.concatenate([tw - self.rmu * fn[k], tw + self.rmu * fn[k]]) * LOAD_SCALE)
         out.append((fn[self.N] - self.margin) * LOAD_SCALE)
         return np.concatenate(out)
@@ -206,11 +207,11 @@ class CondensedGaussNewton:
         DE = dfn @ E                                                    # dfn/dΔu per stage
         fl = fn + (dfn @ e[..., None])[..., 0]                          # loads at Δu = 0
         rm = self.rmu[None, :, None] * DE[:N]
-        tw = U[:, :4] * self.tau_max[:4]
+        tw = U[:, self.wu] * self.tau_max[self.wu]
         Ac = np.concatenate([E[1:, b].reshape(-1, nU), DE[FIRST_LOAD_STAGE:].reshape(-1, nU) * LOAD_SCALE,
                              ((self.S_wheels - rm) * LOAD_SCALE).reshape(-1, nU),
                              ((self.S_wheels + rm) * LOAD_SCALE).reshape(-1, nU)])
-        n_load, n_tr = (N + 1 - FIRST_LOAD_STAGE) * self.nw, N * 4
+        n_load, n_tr = (N + 1 - FIRST_LOAD_STAGE) * self.nw, N * self.nw
         lb = np.concatenate([(-1.0 - U).ravel(), (self.xlo - xk).ravel(),
                              ((self.margin - fl[FIRST_LOAD_STAGE:]) * LOAD_SCALE).ravel(), np.full(n_tr, -INF),
                              ((-tw - self.rmu * fl[:N]) * LOAD_SCALE).ravel()])

@@ -142,6 +142,8 @@ class ControlModel:
         self.nx, self.nu = self.layout.nx, self.layout.ntau
         self.ix = {n: i for i, n in enumerate(self.layout.state_names)}
         self.arm = self.layout.joint_tau[0]            # the arm's index in tau
+        self.nw = len(self.layout.wheels)              # the control input: the wheels' torques, then the joints'
+        self.wheels_u = slice(0, self.nw)
         assert self.f.size1_in(0) == self.nx and self.f.size1_in(1) == self.nu
 
     # --- numeric helpers (floats) ------------------------------------------------
@@ -198,10 +200,15 @@ class ControlModel:
             cz, sz = ca.cos(p[2] / 2), ca.sin(p[2] / 2)
             w_, a_, b_ = ca.sqrt(1 - z[1] ** 2 - z[2] ** 2), z[1], z[2]          # roll/pitch quaternion
             quat = ca.vertcat(cz * w_, cz * a_ - sz * b_, cz * b_ + sz * a_, w_ * sz)   # yaw ⊗ roll/pitch
-            xs = ca.vertcat(p[0], p[1], p[4] + z[0], quat, p[3], ca.DM.zeros(7))
-            r = self.f(xs, ca.vertcat(z[4], z[4], z[4], z[4], z[3]), payload, ca.DM.zeros(6), self.gravity,
-                       ground)[0]
-            g = ca.Function("g", [z, p], [ca.vertcat(r[8], r[9], r[11], r[13], r[14])])
+            ix, rest = self.ix, [ca.SX(0)] * self.nx                        # at rest: every rate zero
+            for name, value in (("x", p[0]), ("y", p[1]), ("z", p[4] + z[0]), ("arm", p[3])):
+                rest[ix[name]] = value
+            rest[ix["qw"]:ix["qz"] + 1] = ca.vertsplit(quat)
+            xs = ca.vertcat(*rest)
+            u = ca.vertcat(*([z[4]] * self.nw + [z[3]]))                     # one torque on every wheel
+            r = self.f(xs, u, payload, ca.DM.zeros(6), self.gravity, ground)[0]
+            still = [ix[n] for n in ("wx", "wy", "vx", "vz", "darm")]         # rates whose derivatives vanish
+            g = ca.Function("g", [z, p], [ca.vertcat(*[r[i] for i in still])])
             rf = ca.rootfinder("rf", "newton", g, {"abstol": 1e-9, "max_iter": 50, "error_on_fail": False})
             self._equilibrium_solvers[key] = (rf, ca.Function("state", [z, p], [xs]))
         return self._equilibrium_solvers[key]
@@ -219,14 +226,14 @@ class MPC:
         self.dt = dt or task.mpc.dt
         self.ground = np.asarray(ground, dtype=float)
         L = task.limits
-        self.tau_max = np.array([L.wheel_torque] * 4 + [L.arm_torque])
+        self.tau_max = np.array([L.wheel_torque] * self.cm.nw + [L.arm_torque])
         self.verbose = verbose
         self._build()
         from .compiled import rk4_step
         from .estimator import DisturbanceEstimator
         weight = (self.cm.layout.mass + task.payload) * float(np.linalg.norm(self.cm.gravity))
         self.estimator = DisturbanceEstimator(rk4_step(self.cm.f, self.dt, self.cm.gravity, self.ground),
-                                              task.mpc.disturbance_gain, weight, self.cm.contact_height)
+                                              task.mpc.disturbance_gain, weight, self.cm.contact_height, self.cm.ix)
         self.reset()
 
     # --- the OCP ------------------------------------------------------------------
@@ -248,7 +255,7 @@ class MPC:
 
     def _build(self):
         task, N, dt, cm = self.task, self.N, self.dt, self.cm
-        L = task.limits
+        L, nw, wu = task.limits, cm.nw, cm.wheels_u
         # the shooting step and its Jacobian, compiled from the generated control model
         self.F, self.Lw = compiled_step(cm.f, cm.loads, dt, cm.gravity, self.ground, model=cm.name,
                                         generated=cm.generated)
@@ -257,7 +264,7 @@ class MPC:
         self.rs, self.rt = rs, rt
 
         # decision variables and constraints, stage by stage (fatrop / HPIPM structure)
-        Pg = ca.MX.sym("glob", 17)
+        Pg = ca.MX.sym("glob", 1 + 6 + 3 + len(self.ground))   # payload, fext, gravity, ground (as in _parameters)
         Px0 = ca.MX.sym("x0", self.cm.nx)          # the measured state: a parameter, not a variable
         Pref = ca.MX.sym("ref", NR, N + 1)
         Pub = ca.MX.sym("ubar", self.cm.nu, N)
@@ -293,14 +300,14 @@ class MPC:
             fn = ca.no_hess(self.Lw(Xs[k]))
             if k >= FIRST_LOAD_STAGE:
                 g.append((fn - L.load_margin) * LOAD_SCALE)
-                lbg.append(np.zeros(4))
-                ubg.append(np.full(4, inf))
-                ngk += 4
-            tw = Us[k][:4] * tau_max[:4]
+                lbg.append(np.zeros(nw))
+                ubg.append(np.full(nw, inf))
+                ngk += nw
+            tw = Us[k][wu] * tau_max[wu]
             g.append(ca.vertcat(tw - rmu * fn, tw + rmu * fn) * LOAD_SCALE)
-            lbg += [np.full(4, -inf), np.zeros(4)]
-            ubg += [np.zeros(4), np.full(4, inf)]
-            ngk += 8
+            lbg += [np.full(nw, -inf), np.zeros(nw)]
+            ubg += [np.zeros(nw), np.full(nw, inf)]
+            ngk += 2 * nw
             self.nx_.append(self.cm.nx if k > 0 else 0)
             self.nu_.append(self.cm.nu)
             self.ng_.append(ngk)
@@ -310,11 +317,11 @@ class MPC:
         ubw.append(xhi)
         res.append(rt(Xs[N], Pref[:, N]))
         g.append((ca.no_hess(self.Lw(Xs[N])) - L.load_margin) * LOAD_SCALE)
-        lbg.append(np.zeros(4))
-        ubg.append(np.full(4, inf))
+        lbg.append(np.zeros(nw))
+        ubg.append(np.full(nw, inf))
         self.nx_.append(self.cm.nx)
         self.nu_.append(0)
-        self.ng_.append(4)
+        self.ng_.append(nw)
         self.lbw, self.ubw = np.concatenate(lbw), np.concatenate(ubw)
         self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
         self.ng_total = lambda: len(self.lbg)
@@ -529,7 +536,7 @@ class MPC:
             return u * self.tau_max, StepInfo("reused_plan", status, ms, iters, cost, msg, self.last_cpu_ms,
                                               _breakdown(st))
         if getattr(self, "_hold", None) is None:
-            self._hold = float(x0[7])
+            self._hold = float(x0[self.cm.ix["arm"]])
         self.plan_u = None
         self.w = None            # cold start next time
         tau = self.safe_action(x0, payload, self._hold)

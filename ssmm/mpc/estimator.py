@@ -31,7 +31,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-ROWS = (10, 11, 12)          # ω_z, v_x, v_y in the control state
+ROWS = ("wz", "vx", "vy")    # the control-state entries the disturbance d = (m_z, f_x, f_y) moves
 
 
 def wrench(d, z_c: float):
@@ -42,8 +42,9 @@ def wrench(d, z_c: float):
 
 
 class DisturbanceEstimator:
-    def __init__(self, step: ca.Function, gain: float, weight: float, contact_height: float):
+    def __init__(self, step: ca.Function, gain: float, weight: float, contact_height: float, ix: dict):
         """step: F(x, tau, payload, fext) -> x next (SX, the shooting step);
+        ix: the control state's index of each entry name (ControlModel.ix);
         weight: machine + payload weight [N] (sets the clipping limits);
         contact_height: z of the wheel bottoms in F1 [m] (where the forces act)."""
         self.gain = float(gain)
@@ -52,7 +53,8 @@ class DisturbanceEstimator:
         X, T, G = (ca.SX.sym(n, step.size1_in(i)) for i, n in enumerate(("x", "tau", "payload")))
         D = ca.SX.sym("d", 3)
         xn = step(X, T, G, ca.vertcat(*wrench(ca.vertsplit(D), self.z_c)))
-        rows = ca.vertcat(*[xn[i] for i in ROWS])
+        self.rows = [ix[n] for n in ROWS]
+        rows = ca.vertcat(*[xn[i] for i in self.rows])
         self._f = ca.Function("prediction", [X, T, G, D], [rows, ca.jacobian(rows, D)])
         self.reset()
 
@@ -69,7 +71,7 @@ class DisturbanceEstimator:
         if self.gain <= 0:
             return self.d
         pred, B = self._f(x_prev, tau_prev, payload, self.d)
-        err = np.asarray(x_now, dtype=float)[list(ROWS)] - np.asarray(pred).ravel()
+        err = np.asarray(x_now, dtype=float)[self.rows] - np.asarray(pred).ravel()
         try:
             step = np.linalg.solve(np.asarray(B), err)
         except np.linalg.LinAlgError:

@@ -22,6 +22,8 @@ from pathlib import Path
 
 import casadi as ca
 
+from derive.emit.targets import TARGETS
+
 from ..backends import cache_dir, compile_shared
 
 FLAGS = ("-O2",)
@@ -225,12 +227,12 @@ def emitted_library(dt: float, gravity, ground, substeps: int, model: str, gener
                     nx: int, nu: int, nw: int, flags=FLAGS) -> Path:
     """The shared library of the shooting step (F, jac_F, Lw, jac_Lw, ssmm_mpc_horizon),
     compiled once into the cache."""
-    text = (Path(generated) / "c" / f"ssmm_{model}.c").read_text()
+    text = (Path(generated) / TARGETS["c"].path(model, "source")).read_text()
     body = "".join(c_function_source(text, model, n) for n in USED)
     (_, a_colptr, a_rowind) = patterns["control_dynamics_jacobian"]["dxcdot_dxc"]
     (_, b_colptr, b_rowind) = patterns["control_dynamics_jacobian"]["dxcdot_dtau"]
     (_, l_colptr, l_rowind) = patterns["wheel_loads_jacobian"]["dfn_dxc"]
-    src = (f'#include "ssmm_{model}.h"\n#include <math.h>\n' + body + WRAPPER.format(
+    src = (f'#include "{Path(TARGETS["c"].path(model, "header")).name}"\n#include <math.h>\n' + body + WRAPPER.format(
         model=model, nx=nx, nu=nu, nw=nw, substeps=int(substeps), dt=float(dt),
         gravity=", ".join(repr(float(g)) for g in gravity), nground=len(ground),
         ground=", ".join(repr(float(g)) for g in ground), a_colptr=_ints(a_colptr), a_rowind=_ints(a_rowind),

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from derive.ground import FLAT
+from derive.ground import FLAT, ground_vector
 from derive.errors import InputError
 from derive.validate import Fields
 
@@ -168,7 +168,7 @@ class Task:
 
     def ground(self) -> np.ndarray:
         """The plant's ground (derive/ground.py parameters)."""
-        return np.array([0.0, self.plant.slope_x, self.plant.slope_y, 0.0, 0.0, 0.0, 1.0])
+        return np.array(ground_vector(slope_x=self.plant.slope_x, slope_y=self.plant.slope_y))
 
     def model_ground(self) -> np.ndarray:
         """The ground the controller's model assumes."""

@@ -47,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-from derive.ground import FLAT
+from derive.ground import FLAT, parameter
 
 from .errors import ScenarioError, SimulationDiverged
 from .integrate import Program
@@ -67,7 +67,7 @@ def _mujoco():
 
 def unsupported(scn) -> str | None:
     """The scenario feature the MuJoCo route cannot run, named, or None."""
-    if scn.ground[3] != 0.0:
+    if parameter(scn.ground, "bump_height") != 0.0:
         return (f"{scn.path}: ground.bump: the MuJoCo engine runs plane ground only "
                 "(z0, slope_x, slope_y), not a Gaussian bump")
     return None
@@ -118,7 +118,7 @@ class MujocoSimulator:
         self.max_penetration = float(max_penetration)
         self.gravity = np.array(self.model.gravity if gravity is None else gravity, dtype=float)
         self.ground = np.array(effects_lib.ground(self.model, tuple(ground)), dtype=float)
-        if self.ground[3] != 0.0:
+        if parameter(self.ground, "bump_height") != 0.0:
             raise ScenarioError("ground: the MuJoCo engine runs plane ground only, not a Gaussian bump")
         self.xml = to_mjcf(self.model, timestep=self.dt, ground=self.ground)
         self.m = mujoco.MjModel.from_xml_string(self.xml)
