@@ -141,6 +141,7 @@ class ControlModel:
         # the state and input layout, from the derivation (derive/control_model.py)
         self.nx, self.nu = self.layout.nx, self.layout.ntau
         self.ix = {n: i for i, n in enumerate(self.layout.state_names)}
+        self.quat = slice(self.ix["qw"], self.ix["qz"] + 1)   # the base quaternion [qw, qx, qy, qz]
         self.arm = self.layout.joint_tau[0]            # the arm's index in tau
         self.nw = len(self.layout.wheels)              # the control input: the wheels' torques, then the joints'
         self.wheels_u = slice(0, self.nw)
@@ -158,7 +159,7 @@ class ControlModel:
             k3 = fx(x + h / 2 * k2)
             k4 = fx(x + h * k3)
             x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            x[3:7] /= np.linalg.norm(x[3:7])
+            x[self.quat] /= np.linalg.norm(x[self.quat])
         return x
 
     def wheel_loads(self, x, ground=FLAT):
@@ -242,8 +243,9 @@ class MPC:
         the cost is Σ |r|², so that J_rᵀ J_r is its Gauss–Newton Hessian."""
         W, dt = self.task.weights, self.dt
         X, U, R, UB = ca.SX.sym("x", self.cm.nx), ca.SX.sym("u", self.cm.nu), ca.SX.sym("ref", NR), ca.SX.sym("ubar", self.cm.nu)
-        hx, hy = quaternion_heading(X[3:7])
-        track = ca.vertcat(math.sqrt(W.position) * (X[0] - R[0]), math.sqrt(W.position) * (X[1] - R[1]),
+        ix = self.cm.ix
+        hx, hy = quaternion_heading(X[self.cm.quat])
+        track = ca.vertcat(math.sqrt(W.position) * (X[ix["x"]] - R[0]), math.sqrt(W.position) * (X[ix["y"]] - R[1]),
                            math.sqrt(W.heading) * (R[2] * hy - R[3] * hx),          # ≈ sin(ψ - ψ_ref)
                            math.sqrt(W.speed) * (X[self.cm.ix["vx"]] - R[4]), math.sqrt(W.arm) * (X[self.cm.ix["arm"]] - R[5]),
                            math.sqrt(W.arm_rate) * X[self.cm.ix["darm"]], math.sqrt(W.pitch_rate) * X[self.cm.ix["wy"]],

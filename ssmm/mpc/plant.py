@@ -103,7 +103,7 @@ def rot_to_quat(R) -> np.ndarray:
 def quaternion(cm) -> slice:
     """The base quaternion [qw, qx, qy, qz] in the control state (its layout is derived
     from the model: derive/control_model.py, ControlModel.ix)."""
-    return slice(cm.ix["qw"], cm.ix["qz"] + 1)
+    return cm.quat
 
 
 def row_layout(cm) -> RowLayout:
