@@ -19,3 +19,48 @@ def random_states(model, n, seed=0):
 def cat():
     from derive.model import load_model
     return load_model()
+
+
+# Tests that took 45 s or more in a fresh-clone run of the whole suite on this 2-core machine
+# under load (~15 s or more on an idle one): most render or compile a model variant that
+# the shared cache then holds for the others.  They carry the `slow` mark: `make test` and
+# CI run everything, `pytest -m "not slow"` is the quick loop while editing.
+SLOW = {
+    "tests/test_cache.py::test_a_builder_killed_by_a_signal_leaves_no_entry",
+    "tests/test_data_apply.py::test_apply_regenerates_and_closes_the_loop",
+    "tests/test_data_apply.py::test_failed_regeneration_restores_the_model",
+    "tests/test_data_apply.py::test_regenerated_code_carries_every_effect",
+    "tests/test_data_identify.py::test_each_effect_is_found",
+    "tests/test_data_identify.py::test_two_effects_at_once",
+    "tests/test_derivatives.py::test_c_derivatives_run_clean_under_sanitizers",
+    "tests/test_derivatives.py::test_state_derivative_jacobian_matches_central_differences",
+    "tests/test_emit.py::test_a_source_change_that_emits_the_same_code_changes_nothing",
+    "tests/test_emit.py::test_bucket_enabled_end_to_end",
+    "tests/test_emit.py::test_c_compiles_strictly_and_runs_clean_under_sanitizers",
+    "tests/test_emit.py::test_check_reports_drift_with_a_diff",
+    "tests/test_emit.py::test_failed_regeneration_leaves_old_files",
+    "tests/test_emit.py::test_generated_matches_sympy_graph",
+    "tests/test_emit.py::test_output_is_deterministic_across_hash_seeds",
+    "tests/test_emit.py::test_regenerate_repairs_edits_then_skips",
+    "tests/test_fleet_identify.py::test_distributed_equals_single_bad_log_reported",
+    "tests/test_fleet_identify.py::test_resume_after_killed_worker_and_killed_run",
+    "tests/test_fleet_identify.py::test_serial_equals_distributed",
+    "tests/test_fleet_sweep.py::test_a_model_parameter_monte_carlo_renders_one_variant",
+    "tests/test_identify_honest.py::test_new_library_effects_are_named",
+    "tests/test_mpc.py::test_closed_loop_on_the_32_point_plant",
+    "tests/test_mpc.py::test_mpc_on_another_model_file",
+    "tests/test_runtime_params.py::test_a_runtime_simulation_equals_the_baked_variant",
+    "tests/test_runtime_params.py::test_generated_functions_follow_params_in_every_target",
+    "tests/test_self_consistency.py::test_a_models_own_log_has_no_effect",
+    "tests/test_sim_api.py::test_drive_lag_states_are_integrated",
+    "tests/test_sim_physics.py::test_rest_penetration_point_contact",
+    "tests/test_sim_physics.py::test_sliding_turn_flutters_with_the_papers_damping",
+    "tests/test_sim_physics.py::test_turn_in_place_chatter_is_the_papers_damping",
+    "tests/test_transactions.py::test_every_interruption_point_is_rolled_back",
+}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.nodeid.split("[")[0] in SLOW:
+            item.add_marker(pytest.mark.slow)

@@ -227,44 +227,51 @@ def _tree_bytes(d: Path):
 
 
 def test_output_is_deterministic_across_hash_seeds(tmp_path):
-    """Two fresh regenerations under different PYTHONHASHSEEDs and the committed
-    generated/ (made under a random seed; `make check` re-proves it in CI): three
-    hash seeds, byte-identical files."""
-    trees = []
-    for seed in (0, 4242):
-        out = tmp_path / f"gen{seed}"
-        res = _regen(out, seed)
-        assert res.returncode == 0, res.stderr
-        trees.append(_tree_bytes(out))
-    assert trees[0] == trees[1]
-    committed = _tree_bytes(ROOT / "generated")
-    for rel_path, data in trees[0].items():
-        assert committed.get(rel_path) == data, rel_path
+    """A fresh regeneration under PYTHONHASHSEED=0 equals, byte for byte, the committed
+    generated/ (made under a random seed), and CI's `make check` regenerates under yet
+    another random seed: three hash seeds, byte-identical files.  (One derivation here:
+    a second seed in this test would re-prove what `make check` does.)"""
+    out = tmp_path / "gen0"
+    res = _regen(out, 0)
+    assert res.returncode == 0, res.stderr
+    fresh, committed = _tree_bytes(out), _tree_bytes(ROOT / "generated")
+    assert "c/ssmm_cat262c.c" in fresh and sorted(fresh) == sorted(committed)
+    for rel_path, data in fresh.items():
+        assert committed[rel_path] == data, rel_path
 
 
-def test_check_reports_drift_with_a_diff(tmp_path):
+def test_check_reports_drift_with_a_diff(tmp_path, capsys):
+    """One character changed in one file of a copy of generated/: `ssmm check` exits 1 with a
+    unified diff of that file alone (the rest of the copy matches the fresh derivation)."""
     copy = tmp_path / "gen"
     shutil.copytree(ROOT / "generated", copy)
     from ssmm.cli import main
-    assert main(["check", "--out", str(copy)]) == 0
     src = copy / "c" / "ssmm_cat262c.c"
     src.write_text(src.read_text().replace("x0", "x0 ", 1))
-    res = subprocess.run([sys.executable, "-m", "ssmm.cli", "check", "--out", str(copy)],
-                         capture_output=True, text=True, cwd=ROOT)
-    assert res.returncode == 1
-    assert res.stdout.startswith("--- a/generated/c/ssmm_cat262c.c")
+    capsys.readouterr()
+    assert main(["check", "--out", str(copy)]) == 1
+    out = capsys.readouterr().out
+    assert out.startswith("--- a/generated/c/ssmm_cat262c.c\n+++ b/generated/c/ssmm_cat262c.c\n")
+    assert [line for line in out.splitlines() if line.startswith("--- ")] == ["--- a/generated/c/ssmm_cat262c.c"]
+    removed = [line[1:] for line in out.splitlines() if line.startswith("-") and not line.startswith("---")]
+    added = [line[1:] for line in out.splitlines() if line.startswith("+") and not line.startswith("+++")]
+    assert len(removed) == len(added) == 1 and removed[0] == added[0].replace("x0", "x0 ", 1)
 
 
-def test_regenerate_skips_when_inputs_unchanged_and_repairs_edits(tmp_path, capsys):
+def test_regenerate_repairs_edits_then_skips(tmp_path, capsys):
+    """A hand-edited file is put back by one derivation (only that file written), after which
+    the set is known current: the next run skips without deriving."""
     from ssmm.cli import main
     out = tmp_path / "gen"
     shutil.copytree(ROOT / "generated", out)
+    (out / "python" / "ssmm_cat262c.py").write_text("# edited by hand\n")
+    capsys.readouterr()
+    assert main(["regenerate", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "python/ssmm_cat262c.py" in text and "c/ssmm_cat262c.c" not in text
+    assert _tree_bytes(out) == _tree_bytes(ROOT / "generated")
     assert main(["regenerate", "--out", str(out)]) == 0
     assert "up to date" in capsys.readouterr().out
-    (out / "python" / "ssmm_cat262c.py").write_text("# edited by hand\n")
-    assert main(["regenerate", "--out", str(out)]) == 0
-    assert "python/ssmm_cat262c.py" in capsys.readouterr().out
-    assert _tree_bytes(out) == _tree_bytes(ROOT / "generated")
 
 
 def test_failed_regeneration_leaves_old_files(tmp_path, monkeypatch):
@@ -274,8 +281,8 @@ def test_failed_regeneration_leaves_old_files(tmp_path, monkeypatch):
     before = _tree_bytes(out)
 
     def boom(*a, **k):
-        raise RuntimeError("render failed")
-    monkeypatch.setattr(pipeline, "render_all", boom)
+        raise RuntimeError("derivation failed")
+    monkeypatch.setattr(pipeline, "derive_functions", boom)
     from derive.model import load_model
     from ssmm.io import regenerate
     with pytest.raises(RuntimeError):

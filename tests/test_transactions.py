@@ -47,14 +47,16 @@ def pair(tmp_path_factory):
     d = tmp_path_factory.mktemp("txn")
     old_text = _rim_text()
     (d / "m.toml").write_text(old_text)
-    regenerate(load_model(d / "m.toml"), d / "generated", force=True)
+    # the sets without the state Jacobian: what is tested is how they are written (two ~10 s
+    # shorter derivations)
+    regenerate(load_model(d / "m.toml"), d / "generated", force=True, state_jacobian=False)
     DIGESTS[old_text] = json.loads((d / "generated" / "manifest_cat262c.json").read_text())["content_hash"]
     new_text = re.sub(r"(?m)^\[contact\].*$", "[contact]\n# edited", old_text, count=1)
     new_text = re.sub(r"(?m)^friction\s*=.*$", "friction = 0.7", new_text, count=1)
     nd = d / "new"
     nd.mkdir()
     (nd / "m.toml").write_text(new_text)
-    new_files = render_model(load_model(nd / "m.toml"))
+    new_files = render_model(load_model(nd / "m.toml"), state_jacobian=False)
     DIGESTS[new_text] = json.loads(new_files["manifest_cat262c.json"])["content_hash"]
     snap = d / "snapshot"
     shutil.copytree(d / "generated", snap / "generated")
