@@ -65,6 +65,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import sympy as sp
 
 from . import scalar as sc
 from . import spatial as sv
@@ -159,7 +160,6 @@ def layout(model: Model, params: ControlParams | None = None) -> ControlLayout:
     vals = model.values()
 
     def ev(e):
-        import sympy as sp
         return float(sp.sympify(e).subs({model.symbol(k): v for k, v in vals.items()}))
 
     is_wheel = [b.contact_kind == "rim" for b in model.bodies]

@@ -59,6 +59,7 @@ import numpy as np
 
 from . import spatial as sv
 from .contact import static_sink
+from .effects import EFFECTS
 from .model import Model, ModelError, build_tree
 
 SPHERE_RADIUS = 1e-3          # m: radius of the sphere of a point contact
@@ -149,7 +150,6 @@ def _box_of_inertia(m: float, Ic: np.ndarray):
 
 def check_expressible(model: Model) -> None:
     """Raise ModelError naming what MJCF cannot express."""
-    from .effects import EFFECTS
     for eid in model.effects:
         kind = EFFECTS[eid].kind
         if kind not in EXPRESSIBLE_EFFECT_KINDS:

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import sympy as sp
 
+from . import effects as effects_lib
 from . import geometry as geometry_lib
 from . import inertia as inertia_lib
 from . import spatial as sv
@@ -430,7 +431,6 @@ def load_model(path: str | Path | None = None) -> Model:
     runtime = _runtime(ctx, runtime)
 
     effects = ctx.table("effects", doc.get("effects", {}))
-    from . import effects as effects_lib   # [effects]: validated, parameter changes applied (derive/effects)
     effects = effects_lib.validate(effects, ctx)
     return effects_lib.apply_to_model(Model(name=name, path=path, source_hash=hashlib.sha256(raw).hexdigest(),
                  parameters=dict(ctx.values), gravity=gravity, contact=contact,

@@ -25,9 +25,9 @@ def family(*xs):
 
 def _lib(name):
     if name == "sympy":
-        import sympy
+        import sympy  # lazy: SymPy only for symbolic scalars (numeric callers stay light)
         return sympy
-    import casadi
+    import casadi  # lazy: CasADi only for CasADi scalars
     return casadi
 
 
@@ -56,7 +56,7 @@ def _sympy_functions():
     Max and Piecewise re-evaluate (with costly assumption queries) whenever an
     expression is rebuilt; these never do.  The printers spell them per target."""
     global smax, gt, select
-    import sympy
+    import sympy  # lazy: SymPy only for symbolic scalars (numeric callers stay light)
 
     class smax(sympy.Function):      # noqa: N801
         nargs = 2

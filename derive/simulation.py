@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import spatial as sv
+from . import effects as fx, spatial as sv
 from .contact import contact_law, contact_points
 from .dynamics import _identity, _vec, aba
 from .model import ContactParams, Tree
@@ -36,7 +36,6 @@ def state_derivative(tree: Tree, contact: ContactParams, x, tau, fext, gravity, 
     q, v, u = x[:nq], x[nq:nq + nv], x[nq + nv:]
     z = []
     if model is not None:   # the model's active effects (derive/effects): ground, state extension
-        from . import effects as fx
         ground = fx.ground(model, ground)
         nz = fx.n_states(model)
         if nz:

@@ -30,7 +30,9 @@ import numpy as np
 import sympy as sp
 
 from .. import scalar as sc
-from .graph import Function, Tape
+from ..simulation import quaternion_rate
+from ..spatial import quat_to_rot
+from .graph import Function, Tape, finish
 
 ZERO, ONE = sp.Integer(0), sp.Integer(1)
 
@@ -235,8 +237,6 @@ def tangent_map(q) -> np.ndarray:
     """dq/dδ at δ = 0 for q ⊕ δ (δ = [δω; δp; δq_joints], the coordinates of v):
     the base moves with body twist δ for unit time, q_pos' = q_pos + R δp,
     quaternion' = quaternion ⊗ (1, δω/2); joints plainly.  (nq x nv)"""
-    from ..spatial import quat_to_rot
-    from ..simulation import quaternion_rate
     nq = len(q)
     T = np.full((nq, nq - 1), ZERO, dtype=object)
     T[:3, 3:6] = quat_to_rot(q[3], q[4], q[5], q[6])
@@ -274,7 +274,6 @@ def forward_dynamics_derivatives(fd: Function, cse: bool = True) -> Function:
     blocks = {name: dense(cols, ins[name], n) for name in ("q", "v", "tau", "fext")}
     dq = _matmul(tape, blocks["q"], tangent_map(np.array(ins["q"], dtype=object)))
     outs = [("dvdot_dq", dq.shape, dq)] + [(f"dvdot_d{k}", blocks[k].shape, blocks[k]) for k in ("v", "tau", "fext")]
-    from .graph import finish
     return finish("forward_dynamics_derivatives",
                   "∂vdot/∂q (tangent space: q ⊕ δ, δ in the coordinates of v), ∂vdot/∂v, ∂vdot/∂tau, "
                   "∂vdot/∂fext of forward_dynamics (reverse-mode differentiation of its program)",
@@ -307,5 +306,4 @@ def sparse_jacobian(fn: Function, name: str, output: str | list, wrt: list[str],
             oname = f"d{o}_d{w}"
             outs.append((oname, (len(nz),), np.array(nz, dtype=object)))
             patterns.append((oname, J.shape[0], J.shape[1], colptr, rowind))
-    from .graph import finish
     return finish(name, doc, fn.inputs, outs, tape, cse=cse, patterns=patterns, rename=False)

@@ -43,11 +43,12 @@ import dataclasses
 import numpy as np
 import sympy as sp
 
-from .. import dynamics as dyn
+from .. import control_model as ctl, dynamics as dyn, effects as fx
 from ..contact import contact_gaps, contact_kinematics, contact_law, gaps_of
 from ..ground import NGROUND
 from ..model import RUNTIME_CONTACT, Model, build_tree, runtime_symbols
 from ..simulation import configuration_rate, state_derivative
+from . import derivatives as dv
 from .graph import Function, Tape, finish
 
 
@@ -77,7 +78,6 @@ def derive_functions(model: Model, cse: bool = True, state_jacobian: bool = True
     tau, fext, g = symbols("tau", nv - 6), symbols("fext", 6 * nb), symbols("gravity", 3)
     zero = lambda n: np.full(n, sp.Integer(0), dtype=object)  # noqa: E731
     fns = []
-    from .. import effects as fx   # the model's active effects (derive/effects); none: code unchanged
     tau_e, fext_e = fx.loaded(model, tree, q, v, tau, fext)
 
     def make(name, doc, inputs, outputs, build, full_model=True, emit=True):
@@ -151,7 +151,6 @@ def derive_functions(model: Model, cse: bool = True, state_jacobian: bool = True
 
     # the control-oriented model (derive/control_model.py): NMPC prediction model;
     # a model without wheels has none
-    from .. import control_model as ctl
     if ctl.applies_to(model):
         lay = ctl.layout(model)
         xc, mp, fb = symbols("xc", lay.nx), symbols("payload", 1), symbols("fext", 6)
@@ -165,7 +164,6 @@ def derive_functions(model: Model, cse: bool = True, state_jacobian: bool = True
              lambda L: [ctl.wheel_loads(lay, xc, ground, let=L)], full_model=False)
 
     # derivatives: reverse-mode differentiation of the programs above (derive/emit/derivatives.py)
-    from . import derivatives as dv
     by = {f.name: f for f in fns}
     fns.append(dv.forward_dynamics_derivatives(by["forward_dynamics"], cse=cse))
     # the simulator's right-hand side: ∂xdot/∂x, ∂xdot/∂tau (EKF/MHE, implicit integrators).
