@@ -26,6 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from derive.contact import body_poses_and_velocities
+from derive.spatial import quat_to_rot
+
 from .errors import ScenarioError
 
 KEYS = {"body", "force", "moment", "point", "frame", "start", "stop"}
@@ -70,8 +73,6 @@ def parse(items, v) -> list[Disturbance]:
 def extra_forces(disturbances: list[Disturbance], tree, where: str = "disturbance"):
     """The callable extra_forces(t, q, v) -> fext (6 nb) of the disturbances on this tree;
     a body the model does not have is a ScenarioError naming it."""
-    from derive.contact import body_poses_and_velocities
-    from derive.spatial import quat_to_rot
     names = list(tree.names)
     idx = []
     for k, d in enumerate(disturbances):

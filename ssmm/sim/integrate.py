@@ -28,8 +28,8 @@ import numpy as np
 
 from derive.emit.targets import TARGETS
 
-from ..backends import GENERATED, cache_dir, compile_shared
-from ..io import write_atomic
+from ..backends import GENERATED, cache_dir, compile_shared, load_model
+from ..transaction import write_atomic
 from .errors import ScenarioError
 
 HERE = Path(__file__).resolve().parent
@@ -362,11 +362,10 @@ def solve_ivp_route(sim: CSim, x0, t_span, tau_fn, gravity, ground, fext_fn=None
     normalisation, inputs evaluated at every call: no hold).  rhs = "c" uses the
     compiled state_derivative, "numpy" the generated NumPy module.
     tau_fn(t, q, v) -> tau; fext_fn(t, q, v) -> fext (36) or None."""
-    from scipy.integrate import solve_ivp
+    from scipy.integrate import solve_ivp  # lazy: SciPy only for the reference integrator
     nq, nv = sim.nq, sim.nv
     zero_fext = np.zeros(6 * sim.nb)
     if rhs == "numpy":
-        from ..backends import load_model
         npm = load_model(sim.name, "numpy", sim.generated)
 
         def f_rhs(x, tau, fext):

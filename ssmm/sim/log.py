@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io import write_atomic
+from ..transaction import write_atomic
 
 BASE_COLUMNS = ["t", "x", "y", "z", "qw", "qx", "qy", "qz", "wx", "wy", "wz", "vx", "vy", "vz"]
 

@@ -47,11 +47,17 @@ from pathlib import Path
 
 import numpy as np
 
+from derive import effects as effects_lib
 from derive.ground import FLAT
+from derive.mjcf import ground_plane, to_mjcf
+from derive.model import DEFAULT_MODEL, ModelError, build_tree, load_model
 
+from . import disturbance
 from .errors import ScenarioError, SimulationDiverged
 from .integrate import Program
 from .scenario import check_run_options
+from .trajectory import Trajectory, rounded_steps, whole_steps
+from .variants import apply_overrides
 
 MAX_STEP = 2e-3            # s: MuJoCo's step (at most; it must divide the control period)
 SETTLE_RATE = 350.0        # 1/s: as ssmm/sim/simulate.py's settling
@@ -59,7 +65,7 @@ SETTLE_RATE = 350.0        # 1/s: as ssmm/sim/simulate.py's settling
 
 def _mujoco():
     try:
-        import mujoco
+        import mujoco  # lazy: MuJoCo, an optional engine
     except ImportError as exc:          # pragma: no cover - a regular dependency
         raise ScenarioError(f"--engine mujoco: the mujoco package is not installed ({exc})") from None
     return mujoco
@@ -75,9 +81,6 @@ def unsupported(scn) -> str | None:
 
 def model_for(model_path=None, overrides: dict | None = None):
     """The Model of a model file with a scenario's [model] overrides applied (no code generated)."""
-    from derive.model import DEFAULT_MODEL, ModelError, load_model
-
-    from .variants import apply_overrides
     path = Path(model_path) if model_path is not None else DEFAULT_MODEL
     if not path.is_file():
         raise ScenarioError(f"--model: no such model file: {path}")
@@ -95,16 +98,13 @@ def model_for(model_path=None, overrides: dict | None = None):
 
 class MujocoSimulator:
     """One model in MuJoCo with the ssmm simulator's interface for scenarios
-    (``initial_state``, ``settle``, ``run`` -> ssmm.sim.simulate.Trajectory)."""
+    (``initial_state``, ``settle``, ``run`` -> ssmm.sim.trajectory.Trajectory)."""
 
     engine = "mujoco"
     method = "implicitfast"
 
     def __init__(self, model=None, model_path=None, *, gravity=None, ground=FLAT, dt: float | None = None,
                  control_period: float = 1e-3, max_penetration: float = 0.05):
-        from derive.mjcf import ground_plane, to_mjcf
-        from derive.model import build_tree, load_model
-        from derive import effects as effects_lib
         mujoco = self.mj = _mujoco()
         self.model = model if model is not None else load_model(model_path)
         self.tree = build_tree(self.model)
@@ -112,8 +112,7 @@ class MujocoSimulator:
         if dt is None:
             n = max(int(math.ceil(self.control_period / MAX_STEP - 1e-9)), 1)
             dt = self.control_period / n
-        from .simulate import _steps
-        self.spp = _steps(self.control_period, float(dt), "control_period", "MuJoCo step")
+        self.spp = whole_steps(self.control_period, float(dt), "control_period", "MuJoCo step")
         self.dt = float(dt)
         self.max_penetration = float(max_penetration)
         self.gravity = np.array(self.model.gravity if gravity is None else gravity, dtype=float)
@@ -314,11 +313,10 @@ class MujocoSimulator:
         d.time = 0.0
 
     def run(self, duration: float, prog: Program, extra_forces=None, log_rate: float = 100.0, progress=None):
-        """Simulate `duration` s from the current state; a Trajectory (ssmm.sim.simulate)."""
-        from .simulate import Trajectory, _steps, _steps_round
+        """Simulate `duration` s from the current state; a Trajectory (ssmm.sim.trajectory)."""
         mj, m, d = self.mj, self.m, self.d
-        every = _steps(1.0 / log_rate, self.control_period, "log_rate", "control period")
-        nper = _steps_round(duration, self.control_period)
+        every = whole_steps(1.0 / log_rate, self.control_period, "log_rate", "control period")
+        nper = rounded_steps(duration, self.control_period)
         rows, diverged = [], None
         if progress:
             progress(0.0, 0.0, duration)
@@ -364,7 +362,6 @@ class MujocoSimulator:
 def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None, progress_msg=None,
                  stats_after=None, sim: MujocoSimulator | None = None):
     """A loaded scenario in MuJoCo: (Trajectory, MujocoSimulator); see the module docstring."""
-    from derive.model import ModelError
     check_run_options(duration, dt)
     why = unsupported(scn)
     if why:
@@ -382,8 +379,7 @@ def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None,
     prog = scn.program(sim.ntau, sim.joint_names)
     push = None
     if scn.disturbances:
-        from .disturbance import extra_forces
-        push = extra_forces(scn.disturbances, sim.tree, where=f"{scn.path}: disturbance")
+        push = disturbance.extra_forces(scn.disturbances, sim.tree, where=f"{scn.path}: disturbance")
     sim.settle(prog, ini.get("settle", 0.5))
     traj = sim.run(scn.duration if duration is None else duration, prog, extra_forces=push,
                    log_rate=scn.log_rate, progress=progress)

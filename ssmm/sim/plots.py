@@ -7,25 +7,25 @@ overlays several logs (e.g. polygon vs continuous rim) in one figure.
 """
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
 
+from ..transaction import write_atomic
 from .log import read_log
 
 WHEELS = ("fl", "fr", "rl", "rr")
 
 
 def _plt():
-    import matplotlib
+    import matplotlib  # lazy: Matplotlib only when plotting
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: after the backend is chosen
     return plt
 
 
 def _save(fig, path: Path) -> Path:
-    from ..io import write_atomic
-    import io
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, metadata={"Software": None})
     write_atomic(path, buf.getvalue())

@@ -70,7 +70,9 @@ from derive.model import ROOT
 
 from derive.validate import Fields
 
+from .disturbance import parse
 from .errors import ScenarioError
+from .integrate import Program, as_table
 
 SCENARIOS = ROOT / "scenarios"
 JOINT_NAMES = ("wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr", "arm")
@@ -124,7 +126,6 @@ class Scenario:
 
     def program(self, ntau: int = 5, joint_names=JOINT_NAMES):
         """The control program (integrate.Program) of this scenario."""
-        from .integrate import Program
         p = Program(ntau)
         for c in self.controls:
             for jn in c.joints:
@@ -154,7 +155,6 @@ def find(name_or_path: str) -> Path:
 
 def _time_table(v: Fields, fld: str, value) -> tuple:
     """A number (constant) or { t = [...], value = [...] }: a piecewise-linear table of time."""
-    from .integrate import as_table
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         return ([0.0], [v.number(fld, value)])
     v.table(fld, value, {"t", "value"}, {"t", "value"},
@@ -270,7 +270,6 @@ def load(name_or_path: str) -> Scenario:
         s.controls.append(ct)
     check_steps(s, v.fail)
     if "disturbance" in doc:
-        from .disturbance import parse
         s.disturbances = parse(doc["disturbance"], v)
         for i, d in enumerate(s.disturbances):      # it is sampled once per control period
             if d.stop - d.start < s.control_period:

@@ -12,6 +12,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from .log import BASE_COLUMNS
+
 
 @dataclass(frozen=True)
 class Noise:
@@ -62,7 +64,6 @@ def add_noise(t, q, v, tau, imu, noise: Noise, rng):
 def noisy_log_table(cols: list[str], table: np.ndarray, noise: Noise, seed: int = 0) -> np.ndarray:
     """A log table (columns ``cols``, the schema of ssmm/sim/log.py) with the sensors' noise on
     the measured streams, found by name; simulation-only columns (fn_*) stay exact."""
-    from .log import BASE_COLUMNS
     rng = np.random.default_rng(seed)
     out = np.array(table, dtype=float)
     ix = {c: i for i, c in enumerate(cols)}

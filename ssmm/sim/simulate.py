@@ -26,7 +26,7 @@ import dataclasses
 import math
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -34,14 +34,20 @@ import numpy as np
 from derive.contact import static_sink
 from derive.emit.targets import TARGETS
 from derive.ground import FLAT
+from derive.model import DEFAULT_MODEL
 from derive.validate import Fields
 
 from ..backends import GENERATED
-from . import log as simlog
+from ..view.page import view_of_log
+from . import disturbance, log as simlog, scenario as scenario_mod
 from .errors import ScenarioError, SimulationDiverged
 from .integrate import DEFAULT_FLAGS, METHODS, CSim, Program, as_table, header_parameter_names
 from .models import load_tree  # noqa: F401  (also part of this module's interface)
-from .scenario import check_run_options
+from .mujoco_engine import run_scenario as run_mujoco
+from .plots import plot_log
+from .scenario import available, check_run_options
+from .sensors import Noise, noisy_log_table
+from .trajectory import Trajectory, rounded_steps, whole_steps
 from .variants import numeric_names, runtime_variant
 
 SETTLE_RATE = 350.0      # 1/s: settling damping c = SETTLE_RATE * diag(H(q0))
@@ -70,62 +76,6 @@ class TorqueTable:
 
 
 @dataclass
-class Trajectory:
-    """The logged run: rows [t, q, v, tau, imu, fn per body] at the log rate."""
-    rows: np.ndarray
-    nq: int
-    nv: int
-    joint_names: tuple
-    wheel_bodies: tuple
-    wheel_names: tuple
-    diverged: SimulationDiverged | None = None
-    stats: dict = field(default_factory=dict)
-    wall_time: float = 0.0
-    cpu_time: float = 0.0
-    final_state: np.ndarray | None = None     # full state [q, v, u] at the end of the run
-
-    @property
-    def t(self):
-        return self.rows[:, 0]
-
-    @property
-    def q(self):
-        return self.rows[:, 1:1 + self.nq]
-
-    @property
-    def v(self):
-        return self.rows[:, 1 + self.nq:1 + self.nq + self.nv]
-
-    @property
-    def tau(self):
-        i = 1 + self.nq + self.nv
-        return self.rows[:, i:i + self.nv - 6]
-
-    @property
-    def imu(self):
-        i = 1 + self.nq + 2 * self.nv - 6
-        return self.rows[:, i:i + 3]
-
-    @property
-    def fn(self):
-        """normal force per body (all bodies)."""
-        return self.rows[:, 1 + self.nq + 2 * self.nv - 3:]
-
-    @property
-    def fn_wheels(self):
-        return self.fn[:, list(self.wheel_bodies)]
-
-    def columns(self):
-        return simlog.columns(self.joint_names, self.wheel_names)
-
-    def table(self):
-        return simlog.table(self.rows, self.nq, self.nv, self.wheel_bodies)
-
-    def write(self, path) -> Path:
-        return simlog.write_log(path, self.columns(), self.table())
-
-
-@dataclass
 class Advance:
     """What ``Simulator.advance`` reports."""
     steps: int                       # steps done (fewer if it diverged)
@@ -142,7 +92,6 @@ class Simulator:
                  gravity=None, ground=FLAT, dt: float = 2.5e-4, method: str = "euler",
                  control_period: float = 1e-3, max_penetration: float = 0.05, flags=DEFAULT_FLAGS,
                  params=None):
-        from derive.model import DEFAULT_MODEL
         self.model, tree = load_tree(model_path if model_path is not None else DEFAULT_MODEL)
         self.tree = tree
         self.generated, self.name = Path(generated), name     # the generated code it runs
@@ -170,7 +119,7 @@ class Simulator:
         Fields(ScenarioError).choice("method", method, METHODS)
         self.dt, self.method, self.control_period = float(dt), method, float(control_period)
         self.max_penetration = float(max_penetration)
-        self.spp = _steps(self.control_period, self.dt)
+        self.spp = whole_steps(self.control_period, self.dt)
         self.zero_fext = np.zeros(6 * self.nb)
 
     # --- states and inputs ------------------------------------------------------------
@@ -282,9 +231,9 @@ class Simulator:
         per call into the C loop (default 0.1 s with a progress callback, else 1 s: each
         call costs ~50 µs of Python, a third of a run at 10 ms implicit steps in 0.1-s calls)."""
         Fields(ScenarioError).number("duration", duration, positive=True)
-        every = _steps(1.0 / log_rate, self.control_period, "log_rate", "control period")
+        every = whole_steps(1.0 / log_rate, self.control_period, "log_rate", "control period")
         x = np.array(x0, dtype=float)
-        nper = _steps_round(duration, self.control_period)
+        nper = rounded_steps(duration, self.control_period)
         kind, ctl = self._route(controller)
         stats = np.zeros(self.c.nstats)
         k_stats = None if stats_after is None else int(math.ceil(stats_after / self.control_period - 1e-9))
@@ -406,18 +355,6 @@ def _freeze(packed, c: CSim, x, gravity):
     return gains, tabs, tt, ty
 
 
-def _steps(a: float, b: float, what_a: str = "control_period", what_b: str = "dt") -> int:
-    r = a / b
-    n = round(r)
-    if n < 1 or abs(r - n) > 1e-9 * max(1.0, r):
-        raise ScenarioError(f"{what_a}: {a!r} s is not a whole number of {what_b} steps ({b!r} s)")
-    return int(n)
-
-
-def _steps_round(duration: float, period: float) -> int:
-    return max(int(round(duration / period)), 1)
-
-
 def _fn_mean(s: np.ndarray, nb: int) -> np.ndarray:
     """Mean normal force per body over the steps the C loop's statistics counted."""
     return s[7 + nb:7 + 2 * nb] / max(s[0], 1)
@@ -469,12 +406,11 @@ def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None,
     scenario in MuJoCo (ssmm/sim/mujoco_engine.py; the simulator returned is then a
     ``MujocoSimulator``, the trajectory has the same layout and log schema)."""
     if check_engine(engine) == "mujoco":
-        from .mujoco_engine import run_scenario as run_mujoco
         return run_mujoco(scn, model_path=model_path, duration=duration, dt=dt, progress=progress,
                           progress_msg=progress_msg, stats_after=stats_after, sim=sim)
     check_run_options(duration, dt)
     if dt is not None:
-        _steps(scn.control_period, dt, "--dt: control_period", "--dt")
+        whole_steps(scn.control_period, dt, "--dt: control_period", "--dt")
     sim = sim or simulator_for(scn, model_path, dt, progress_msg)
     ini = scn.initial
     x0 = sim.initial_state(x=ini.get("x", 0.0), y=ini.get("y", 0.0), yaw=ini.get("yaw", 0.0),
@@ -482,8 +418,7 @@ def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None,
     prog = scn.program(sim.nv - 6, sim.joint_names)
     push = None
     if scn.disturbances:
-        from .disturbance import extra_forces
-        push = extra_forces(scn.disturbances, sim.tree, where=f"{scn.path}: disturbance")
+        push = disturbance.extra_forces(scn.disturbances, sim.tree, where=f"{scn.path}: disturbance")
     sim.settle(x0, prog, ini.get("settle", 0.5))          # settling (before t = 0): no disturbances
     traj = sim.run(x0, scn.duration if duration is None else duration, prog, extra_forces=push,
                    log_rate=scn.log_rate, progress=progress, stats_after=stats_after)
@@ -521,7 +456,6 @@ class ProgressBar:
 
 
 def cmd_simulate(args) -> int:
-    from . import scenario as scenario_mod
     engine = check_engine(getattr(args, "engine", "ssmm"))
     scn = scenario_mod.load(args.scenario)
     if getattr(args, "method", None) is not None:
@@ -534,7 +468,6 @@ def cmd_simulate(args) -> int:
     traj, sim = run_scenario(scn, model_path=model_path, duration=args.duration, dt=args.dt, progress=bar,
                              progress_msg=lambda m: print(m, file=sys.stderr), engine=engine)
     if args.sensor_noise:
-        from .sensors import Noise, noisy_log_table
         cols = traj.columns()
         out = simlog.write_log(args.out, cols, noisy_log_table(cols, traj.table(), Noise(), seed=args.seed))
     else:
@@ -542,11 +475,9 @@ def cmd_simulate(args) -> int:
     print(f"{out}: {len(traj.rows)} rows, t = 0 .. {traj.t[-1]:g} s ({traj.wall_time:.2f} s, "
           f"{traj.t[-1] / max(traj.wall_time, 1e-9):.1f}x real time, dt = {sim.dt:g} s, {sim.method})")
     if args.plot:
-        from .plots import plot_log
         for p in plot_log(out, args.plot, title=scn.name):
             print(p)
     if args.view:                        # the 3-D view, beside the plots (or the log)
-        from ..view.page import view_of_log
         print(view_of_log(out, Path(args.plot or out.parent) / f"{out.stem}_view.html", model_path,
                           ground=scn.ground, title=scn.name))
     if traj.diverged is not None:
@@ -557,7 +488,6 @@ def cmd_simulate(args) -> int:
 
 def add_parser(sub, add) -> None:
     """Register ``ssmm simulate`` (called from ssmm/cli.py's build_parser)."""
-    from .scenario import available
     s = add("simulate", cmd_simulate, "simulate a scenario (scenarios/*.toml) and write a CSV log")
     s.add_argument("--scenario", required=True,
                    help=f"scenario name ({', '.join(available())}) or a .toml file")
@@ -582,8 +512,6 @@ def add_parser(sub, add) -> None:
 
 def demo(out_dir: Path | str = "out/demo", duration: float = 4.0, model_path=None) -> list[Path]:
     """The README's demo: the straight scenario for a few seconds, log + PNGs."""
-    from . import scenario as scenario_mod
-    from .plots import plot_log
     out_dir = Path(out_dir)
     scn = scenario_mod.load("straight")
     traj, sim = run_scenario(scn, model_path=model_path, duration=duration,
@@ -591,7 +519,6 @@ def demo(out_dir: Path | str = "out/demo", duration: float = 4.0, model_path=Non
                              progress_msg=lambda m: print(m, file=sys.stderr))
     log_path = traj.write(out_dir / "straight.csv")
     paths = [log_path] + plot_log(log_path, out_dir, title=f"straight ({_contact_label(sim)})")
-    from ..view.page import view_of_log
     paths.append(view_of_log(log_path, out_dir / "straight_view.html", model_path, title="demo: straight"))
     print(f"simulated the straight scenario for {duration:g} s in {traj.wall_time:.1f} s "
           f"({duration / max(traj.wall_time, 1e-9):.0f}x real time, dt = {sim.dt:g} s, {sim.nc} contact points):")

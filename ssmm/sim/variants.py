@@ -27,6 +27,8 @@ from derive.model import CONTACT_KEYS, DEFAULT_MODEL, RUNTIME_CONTACT, ModelErro
 from derive.validate import Fields
 
 from ..backends import GENERATED, cache_dir
+from ..cache import notice
+from ..transaction import write_atomic
 from .errors import ScenarioError
 from .models import load_tree
 
@@ -150,35 +152,33 @@ def variant(model_path: Path | str | None = None, overrides: dict | None = None,
 
     The built-in model without overrides is generated/ itself (kept fresh by
     ``make check``); anything else is rendered into the cache on first use."""
-
-    from ..io import fresh, regenerate, simulation_source
     model_path = Path(model_path) if model_path is not None else DEFAULT_MODEL
     src, changed = variant_source(model_path, overrides)
     if not changed and model_path.resolve() == DEFAULT_MODEL.resolve():
         return GENERATED, load_tree(model_path)[0].name, model_path
+    from .. import io             # lazy: the emitter (Jinja2, the paper check) only for a variant
     root = cache_dir() / "variants"
     model = load_tree(src)[0]
-    digest = simulation_source(model)          # the simulator's set: no state Jacobian
+    digest = io.simulation_source(model)          # the simulator's set: no state Jacobian
     out = root / f"{model.name}_{digest[:16]}"
-    if fresh(out, model, digest):
+    if io.fresh(out, model, digest):
         return out, model.name, src
     if out.exists():
-        from ..cache import notice
         notice(f"model variant {out.name}", "its files differ from its manifest")
     if progress:
         progress(f"rendering model variant {src.name} into {out} (first use; ~30 s or more)")
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=root))
     try:
-        regenerate(model, tmp, force=True, state_jacobian=False)   # the simulator never calls it
+        io.regenerate(model, tmp, force=True, state_jacobian=False)   # the simulator never calls it
         os.chmod(tmp, 0o755)
         if out.exists():          # stale (or a concurrent run finished first)
-            if fresh(out, model, digest):
+            if io.fresh(out, model, digest):
                 return out, model.name, src
             shutil.rmtree(out, ignore_errors=True)
         try:
             os.replace(tmp, out)
         except OSError:           # another process renamed its copy first
-            if not fresh(out, model, digest):
+            if not io.fresh(out, model, digest):
                 raise
     finally:
         if tmp.exists():
@@ -250,7 +250,6 @@ def variant_source(model_path: Path, overrides: dict | None) -> tuple[Path, bool
         finally:
             if os.path.exists(tmp):
                 os.unlink(tmp)
-        from ..io import write_atomic
         write_atomic(src, new)
     try:
         load_tree(src)
