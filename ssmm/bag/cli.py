@@ -3,8 +3,10 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
+from ..transaction import Transaction
 from .errors import BagError
 
 
@@ -30,7 +32,7 @@ def add_parser(sub, add=None):
 
 
 def cmd_export(args) -> int:
-    from .export import export_bag
+    from .export import export_bag  # lazy: loaded when the command runs
     s = export_bag(Path(args.log), Path(args.out), args.storage)
     if args.json:
         print(json.dumps(s, sort_keys=True))
@@ -41,12 +43,9 @@ def cmd_export(args) -> int:
 
 
 def cmd_import(args) -> int:
-    from dataclasses import replace
-
-    from ..data.logs import parse_log
-    from ..io import Transaction
-    from .importer import import_bag, summary_lines
-    from .topic_map import load_map
+    from ..data.logs import parse_log  # lazy: loaded when the command runs
+    from .importer import import_bag, summary_lines  # lazy: loaded when the command runs
+    from .topic_map import load_map  # lazy: loaded when the command runs
     tmap = load_map(args.map)
     if args.rate is not None:
         if not (math.isfinite(args.rate) and args.rate > 0):

@@ -28,19 +28,20 @@ from pathlib import Path
 
 import numpy as np
 
+from ..data.log_format import IMU_COLUMNS
+from ..data.logs import read_log
 from . import messages
 from .errors import BagError
+from .read import META_KEY
 from .topic_map import LOG_JOINTS, load_map
 
 STORAGES = ("mcap", "sqlite3")
 WORLD_FRAME, BODY_FRAME = "odom", "base"
-META_KEY = "ssmm.meta"
 
 
 def read_table(path: Path) -> tuple[dict, dict]:
     """(columns name -> values, sidecar metadata) of a validated log, every row kept as written
     (the reader's validation, then the raw numbers: no renormalised quaternion, gaps kept)."""
-    from ..data.logs import IMU_COLUMNS, read_log
     cols = {}
     log = read_log(path, raw=cols)
     if log.acc is None:
@@ -51,7 +52,7 @@ def read_table(path: Path) -> tuple[dict, dict]:
 
 def export_bag(log_path: Path | str, out: Path | str, storage: str = "mcap") -> dict:
     """Write the bag; returns a summary (topics, message counts, storage)."""
-    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.rosbag2 import StoragePlugin, Writer  # lazy: rosbags only when a bag is written
     if storage not in STORAGES:
         raise BagError(f"--storage: expected one of {', '.join(STORAGES)}, got {storage!r}")
     log_path, out = Path(log_path), Path(out)

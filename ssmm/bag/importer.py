@@ -14,7 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..data.logs import IMU_COLUMNS, STATE_COLUMNS
+from derive.spatial import quat_to_rot
+
+from ..data.log_format import IMU_COLUMNS, STATE_COLUMNS
+from ..sim.log import format_csv
 from .errors import BagError
 from .messages import to_seconds
 from .read import read_streams
@@ -30,12 +33,10 @@ class BagLog:
     meta: dict
 
     def csv_text(self) -> str:
-        from ..sim.log import format_csv
         return format_csv(self.columns, self.table)
 
 
 def _to_body(quat_xyzw: np.ndarray, vec_world: np.ndarray) -> np.ndarray:
-    from derive.spatial import quat_to_rot
     x, y, z, w = quat_xyzw.T
     R = np.asarray(quat_to_rot(w, x, y, z), dtype=float)          # (3, 3, M): F1 -> world
     return np.einsum("jim,mj->mi", R, vec_world)                   # Rᵀ v

@@ -22,7 +22,7 @@ INT32_MAX = 2 ** 31 - 1
 
 
 def typestore():
-    from rosbags.typesys import Stores, get_typestore
+    from rosbags.typesys import Stores, get_typestore  # lazy: rosbags only when a bag is read or written
     return get_typestore(Stores.ROS2_JAZZY)
 
 

@@ -17,12 +17,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..data.logs import QUAT_TOL
+from ..data.log_format import QUAT_TOL
 from .cdr import Batch, Unsupported
 from .errors import BagError
+from .messages import typestore
 from .topic_map import LOG_JOINTS, Stream, TopicMap
 
 BAG_SUFFIXES = (".mcap", ".db3")
+META_KEY = "ssmm.meta"          # the custom_data key under which `ssmm bag export` stores the log metadata
 VECTOR = ("x", "y", "z")
 QUATERNION = ("x", "y", "z", "w")          # ROS order (geometry_msgs/Quaternion)
 
@@ -43,11 +45,10 @@ class Samples:
 
 def bag_meta(path: Path) -> dict:
     """The log metadata ``ssmm bag export`` stored in the bag folder's custom_data, if any."""
-    from .export import META_KEY
     meta_file = path / "metadata.yaml"
     if not meta_file.is_file():
         return {}
-    from ruamel.yaml import YAML
+    from ruamel.yaml import YAML  # lazy: YAML only for a bag's metadata
     try:
         doc = YAML(typ="safe").load(meta_file.read_text(encoding="utf-8"))
         custom = (doc.get("rosbag2_bagfile_information") or {}).get("custom_data") or {}
@@ -87,9 +88,8 @@ def _check_path(tmap: TopicMap, s: Stream, role: str, msg):
 
 def read_streams(path: Path | str, tmap: TopicMap) -> tuple[dict, dict]:
     """({table: Samples}, log metadata stored in the bag)."""
-    from rosbags.highlevel import AnyReader
+    from rosbags.highlevel import AnyReader  # lazy: rosbags only when a bag is read
 
-    from .messages import typestore
     path = Path(path)
     if not path.exists():
         raise BagError(f"{path}: no such bag")

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..data.logs import GAP_FACTOR, GAP_MIN
+from ..data.log_format import GAP_FACTOR, GAP_MIN
 from .errors import BagError
 
 DROP_FACTOR = 1.5
@@ -86,7 +86,7 @@ def linear(v: np.ndarray, i: np.ndarray, w: np.ndarray) -> np.ndarray:
 def slerp(q: np.ndarray, i: np.ndarray, w: np.ndarray) -> np.ndarray:
     """Quaternions (x, y, z, w) along the shortest arc between the bracketing messages;
     at a message's stamp its own quaternion, sign included."""
-    from scipy.spatial.transform import Rotation
+    from scipy.spatial.transform import Rotation  # lazy: SciPy only when a bag is resampled
     q0, q1 = q[i], q[np.minimum(i + 1, len(q) - 1)]
     out = q0.copy()
     out[w == 1] = q1[w == 1]

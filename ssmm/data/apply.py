@@ -24,11 +24,15 @@ from pathlib import Path
 
 import numpy as np
 
+from derive import effects as fx
+from derive.emit.pipeline import render_model
 from derive.emit.targets import TARGETS
-from derive.model import DEFAULT_MODEL, ModelError, load_model
+from derive.model import DEFAULT_MODEL, GENERATED, ModelError, load_model
 
-from ..io import recover
+from .. import io
+from ..backends import import_file
 from .errors import ApplyError
+from .residual import kernel
 
 
 def _fmt(x: float) -> str:
@@ -48,7 +52,6 @@ def effects_toml(effects: dict, notes: dict | None = None) -> str:
 
 
 def output_dir(model_path: Path) -> Path:
-    from derive.emit.pipeline import GENERATED
     model_path = Path(model_path)
     if model_path.resolve() == DEFAULT_MODEL.resolve():
         return GENERATED
@@ -57,7 +60,6 @@ def output_dir(model_path: Path) -> Path:
 
 def new_model_text(model_path: Path, effects: list, log_name: str) -> str:
     """The model file's text with the effects (entries of the identify result) appended."""
-    from derive import effects as fx
     text = Path(model_path).read_text(encoding="utf-8")
     model = load_model(model_path)
     values, notes = {}, {}
@@ -97,21 +99,16 @@ def regenerate_all_or_nothing(model, out_dir: Path, model_path: Path | None = No
     """Render the code of `model`, run `check(files)` on it, then write the model text
     (when given) and the generated set in one transaction (ssmm/io.py): all of it or
     nothing.  Returns the paths written, relative to out_dir (the model file by its path)."""
-    from derive.emit.pipeline import render_model
-
-    from ..io import regenerate
     files = render_model(model)            # raises before anything is written
     if check is not None:
         check(files)
-    return regenerate(model, out_dir, also={model_path: text} if model_path is not None else None,
+    return io.regenerate(model, out_dir, also={model_path: text} if model_path is not None else None,
                       files=files)[1]
 
 
 def check_generated(files: dict, model, sig, n: int = 200) -> float:
     """Largest relative difference between the rendered NumPy inverse dynamics (files:
     relative path -> text) and the residual's kernel on n samples of the log."""
-    from ..backends import import_file
-    from .residual import kernel
     with tempfile.TemporaryDirectory(prefix="ssmm-apply-check-") as d:
         rel = TARGETS["numpy"].path(model.name)
         (Path(d) / rel).parent.mkdir()
@@ -135,7 +132,7 @@ def apply(model_path: Path, result: dict, log_name: str, sig=None, regenerate=No
                 "note": f"nothing applied (outcome {result['outcome']})"}
     text = new_model_text(model_path, effects, log_name)
     out_dir = output_dir(model_path)
-    recover(out_dir)
+    io.recover(out_dir)
 
     def check(files):
         if sig is None:

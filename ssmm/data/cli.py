@@ -6,6 +6,9 @@ import math
 import sys
 from pathlib import Path
 
+from derive.model import load_model
+
+from ..fleet.cli import add_identify_options, cmd_identify_many, many_logs
 from .errors import LogError
 
 MAP_HELP = ("topic map of a ROS 2 bag given as LOG (default for a bag: ssmm/bag/default_map.toml; "
@@ -32,12 +35,11 @@ def add_parser(sub, add):
     i.add_argument("--window", type=float, default=None, help="smoothing/differentiation window [s] (default 0.41)")
     i.add_argument("--seed", type=int, default=0)
     i.add_argument("--map", help=MAP_HELP)
-    from ..fleet.cli import add_identify_options
     add_identify_options(i)
 
 
 def _options(args):
-    from .residual import Options
+    from .residual import Options  # lazy: SciPy, when the command runs
     o = Options()
     if args.window is not None:
         if not (math.isfinite(args.window) and args.window > 0):
@@ -47,10 +49,8 @@ def _options(args):
 
 
 def cmd_residual(args) -> int:
-    from derive.model import load_model
-
-    from .logs import read_log
-    from .residual import residual_report
+    from .logs import read_log  # lazy: loaded when the command runs
+    from .residual import residual_report  # lazy: SciPy, when the command runs
     model = load_model(args.model)
     opts = _options(args)
     log = read_log(args.log, topic_map=args.map, window=opts.window)
@@ -78,7 +78,7 @@ def cmd_residual(args) -> int:
 
 
 def _settings(args):
-    from .identify import Settings
+    from .identify import Settings  # lazy: SciPy, when the command runs
     if args.holdout is not None and not (math.isfinite(args.holdout) and args.holdout > 0):
         raise LogError(f"--holdout: must be a positive number of seconds, got {args.holdout!r}")
     if args.bootstrap < 0:
@@ -87,12 +87,9 @@ def _settings(args):
 
 
 def cmd_identify(args) -> int:
-    from derive.model import load_model
-
-    from ..fleet.cli import cmd_identify_many, many_logs
-    from ..bag.read import is_bag
-    from .identify import identify, public
-    from .logs import read_log
+    from ..bag.read import is_bag  # lazy: loaded when the command runs
+    from .identify import identify, public  # lazy: SciPy, when the command runs
+    from .logs import read_log  # lazy: loaded when the command runs
     if many_logs(args) and not (len(args.log) == 1 and is_bag(args.log[0])):
         return cmd_identify_many(args, _settings(args))
     args.log = args.log[0]
@@ -106,15 +103,15 @@ def cmd_identify(args) -> int:
     applied = after = None
     report_dir = Path(args.report) if args.report else None
     if args.apply:
-        from .apply import apply
-        from .residual import residual_report
+        from .apply import apply  # lazy: loaded when the command runs
+        from .residual import residual_report  # lazy: SciPy, when the command runs
         applied = apply(model_path, res, Path(args.log).name, sig=res["_design"].sig)
         if applied["effects"]:
             after = residual_report(log, load_model(model_path), st.residual)
         if report_dir is None:
             report_dir = Path(args.log).with_suffix(".report")
     if report_dir is not None:
-        from .report import write_report
+        from .report import write_report  # lazy: loaded when the command runs
         write_report(report_dir, res, args.log, model_path, applied, after)
     if args.json:
         print(json.dumps(public(res), sort_keys=True))
@@ -139,7 +136,7 @@ def _print(res, applied, report_dir):
     if res["withheld"]:
         print("  not named (channel still structured): " + ", ".join(e["id"] for e in res["withheld"]))
     if res["unexplained_channels"]:
-        from .report import structure_line
+        from .report import structure_line  # lazy: loaded when the command runs
         for u in res["unexplained"]:
             print("  unexplained " + structure_line(u))
         tried = [x["id"] for x in res["rejected"] if not x["reason"].startswith("not excited")]

@@ -32,41 +32,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 from derive.validate import did_you_mean
 
-STATE_COLUMNS = ["t", "x", "y", "z", "qw", "qx", "qy", "qz", "wx", "wy", "wz", "vx", "vy", "vz",
-                 "q_fl", "q_fr", "q_rl", "q_rr", "q_arm", "dq_fl", "dq_fr", "dq_rl", "dq_rr", "dq_arm",
-                 "tau_fl", "tau_fr", "tau_rl", "tau_rr", "tau_arm"]
-IMU_COLUMNS = ["acc_x", "acc_y", "acc_z"]
-COLUMNS = STATE_COLUMNS + IMU_COLUMNS
-# extra columns the simulator writes (normal force per body); read when present
-KNOWN_EXTRA = ["fn_base", "fn_fl", "fn_fr", "fn_rl", "fn_rr", "fn_arm"]
-
-MIN_SAMPLES = 50
-# plausibility limits per column group (SI units): beyond them a value is a logging fault
-COLUMN_LIMITS = [(("x", "y", "z"), 1e6, "m"), (("wx", "wy", "wz"), 1e3, "rad/s"), (("vx", "vy", "vz"), 1e3, "m/s"),
-                 (("q_fl", "q_fr", "q_rl", "q_rr", "q_arm"), 1e6, "rad"),
-                 (("dq_fl", "dq_fr", "dq_rl", "dq_rr", "dq_arm"), 1e4, "rad/s"),
-                 (("tau_fl", "tau_fr", "tau_rl", "tau_rr", "tau_arm"), 1e7, "N m"),
-                 (("acc_x", "acc_y", "acc_z"), 1e4, "m/s^2"), (("t",), 1e9, "s")]
-# a sample interval this many times the median (and above GAP_MIN s) is a gap in the recording
-GAP_FACTOR, GAP_MIN = 10.0, 0.1
-# the residual's Savitzky-Golay window [s] and order (ssmm/data/residual.py Options): a stretch
-# between gaps is used when it holds STRETCH_WINDOWS windows (what prepare needs of a log)
-SMOOTH_WINDOW, SMOOTH_ORDER, STRETCH_WINDOWS = 0.41, 3, 3
-# isolated spikes (find_spikes): SPIKE_K neighbours each side; a deviation over SPIKE_Z robust sigma;
-# vetoed when MOVING_MIN other stream(s) deviate by MOVING_Z of their own scale within one
-# sample (a wheel slipping, an impact, the controller reacting: the machine moved, not a sensor),
-# or when the column itself deviates so much again within SPIKE_ALONE s (a train of impacts)
-SPIKE_K, SPIKE_Z, MOVING_Z, MOVING_MIN, SPIKE_ALONE = 5, 15.0, 8.0, 1, 0.25
-QUAT_TOL = 1e-3
-# sidecar keys we understand; others are kept and noted
-META_KEYS = {"payload", "surface", "ground", "notes", "noise", "source", "model", "scenario",
-             "truth", "sample_rate", "machine"}
-
-
-from .errors import LogError  # noqa: E402,F401  (one line naming the column or line)
+from ..bag.read import is_bag
+from ..bag.source import bag_log_text
+from ..transaction import write_atomic
+from .errors import LogError  # noqa: F401  (one line naming the column or line)
+from .log_format import (  # noqa: F401  (the format is also this module's interface)
+    COLUMNS, COLUMN_LIMITS, GAP_FACTOR, GAP_MIN, IMU_COLUMNS, KNOWN_EXTRA, META_KEYS, MIN_SAMPLES,
+    MOVING_MIN, MOVING_Z, QUAT_TOL, SMOOTH_ORDER, SMOOTH_WINDOW, SPIKE_ALONE, SPIKE_K, SPIKE_Z,
+    STATE_COLUMNS, STRETCH_WINDOWS)
 
 
 @dataclass
@@ -154,10 +131,8 @@ def read_log(path, min_samples: int = MIN_SAMPLES, topic_map=None, raw: dict | N
     `raw`, when given, receives every column as written (name -> values, all rows).
     `window`: the residual's smoothing window [s], which sets how long a stretch between
     gaps must be to be used (``samples_needed``)."""
-    from ..bag.read import is_bag
     path = Path(path)
     if topic_map is not None or is_bag(path):
-        from ..bag.source import bag_log_text
         text, meta, summary = bag_log_text(path, topic_map)
         log = parse_log(path, text, min_samples, meta or read_meta(path), raw, window)
         log.notices[:0] = summary
@@ -285,7 +260,6 @@ def _neighbour_line(t, x, k: int, idx=None):
     of the neighbours about it with 2k - 2 degrees of freedom: the local roughness).  On a
     uniform grid the value is the neighbours' mean (symmetric positions), a linear filter; the
     roughness is computed where asked only (it costs a window per sample)."""
-    from numpy.lib.stride_tricks import sliding_window_view
     n = len(x)
     if idx is None and np.ptp(np.diff(t)) <= 1e-3 * float(np.median(np.diff(t))):
         kern = np.r_[np.ones(k), 0.0, np.ones(k)] / (2 * k)
@@ -482,7 +456,6 @@ def check_duration(log: Log, holdout: float, min_fit: float):
 def write_log(path, t, q, v, tau, acc=None, meta: dict | None = None, extra: dict | None = None,
               fmt: str = "%.9g"):
     """Write a log in the measured-log format (and the sidecar when meta is given)."""
-    from ssmm.io import write_atomic
     path = Path(path)
     cols = [np.asarray(t)[:, None], np.asarray(q)[:, :7], np.asarray(v)[:, :6], np.asarray(q)[:, 7:12],
             np.asarray(v)[:, 6:11], np.asarray(tau)]

@@ -15,13 +15,15 @@ from pathlib import Path
 
 import numpy as np
 
+from .identify import public
+from .report_html import write_html
 from .residual import CHANNELS, acf
 
 
 def _fig():
-    import matplotlib
+    import matplotlib  # lazy: Matplotlib only when plotting
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: after the backend is chosen
     return plt
 
 
@@ -81,9 +83,7 @@ def write_report(folder, result: dict, log_path, model_path, applied: dict | Non
         pngs.append(name)
     md = _markdown(result, log_path, model_path, applied, after_residual, pngs)
     (folder / "README.md").write_text(md, encoding="utf-8")
-    from .identify import public
     (folder / "decision.json").write_text(json.dumps(public(result), indent=2, sort_keys=True) + "\n")
-    from .report_html import write_html      # the same report as one page to share (report.html)
     write_html(folder, md, result["outcome"])
     return folder
 

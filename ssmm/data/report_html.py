@@ -13,7 +13,7 @@ import html
 import mimetypes
 from pathlib import Path
 
-from ..io import write_atomic
+from ..transaction import write_atomic
 
 STYLE = """
 body { font: 15px/1.45 system-ui, sans-serif; color: #212121; max-width: 1100px; margin: 24px auto; padding: 0 16px; }
@@ -28,7 +28,7 @@ img { max-width: 100%; display: block; margin: 8px 0 20px; border: 1px solid #ec
 
 
 def _markdown():
-    from markdown_it import MarkdownIt
+    from markdown_it import MarkdownIt  # lazy: Markdown only for the HTML report
     return MarkdownIt("commonmark", {"html": False}).enable("table")
 
 

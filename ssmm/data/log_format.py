@@ -1,0 +1,34 @@
+"""The measured-log format: its columns, the plausibility limits, the thresholds for gaps
+and spikes, the sidecar keys (README.md, section "Measured logs").  What the reader
+(ssmm/data/logs.py) validates and the bag export and import (ssmm/bag) write and read."""
+from __future__ import annotations
+
+STATE_COLUMNS = ["t", "x", "y", "z", "qw", "qx", "qy", "qz", "wx", "wy", "wz", "vx", "vy", "vz",
+                 "q_fl", "q_fr", "q_rl", "q_rr", "q_arm", "dq_fl", "dq_fr", "dq_rl", "dq_rr", "dq_arm",
+                 "tau_fl", "tau_fr", "tau_rl", "tau_rr", "tau_arm"]
+IMU_COLUMNS = ["acc_x", "acc_y", "acc_z"]
+COLUMNS = STATE_COLUMNS + IMU_COLUMNS
+# extra columns the simulator writes (normal force per body); read when present
+KNOWN_EXTRA = ["fn_base", "fn_fl", "fn_fr", "fn_rl", "fn_rr", "fn_arm"]
+
+MIN_SAMPLES = 50
+# plausibility limits per column group (SI units): beyond them a value is a logging fault
+COLUMN_LIMITS = [(("x", "y", "z"), 1e6, "m"), (("wx", "wy", "wz"), 1e3, "rad/s"), (("vx", "vy", "vz"), 1e3, "m/s"),
+                 (("q_fl", "q_fr", "q_rl", "q_rr", "q_arm"), 1e6, "rad"),
+                 (("dq_fl", "dq_fr", "dq_rl", "dq_rr", "dq_arm"), 1e4, "rad/s"),
+                 (("tau_fl", "tau_fr", "tau_rl", "tau_rr", "tau_arm"), 1e7, "N m"),
+                 (("acc_x", "acc_y", "acc_z"), 1e4, "m/s^2"), (("t",), 1e9, "s")]
+# a sample interval this many times the median (and above GAP_MIN s) is a gap in the recording
+GAP_FACTOR, GAP_MIN = 10.0, 0.1
+# the residual's Savitzky-Golay window [s] and order (ssmm/data/residual.py Options): a stretch
+# between gaps is used when it holds STRETCH_WINDOWS windows (what prepare needs of a log)
+SMOOTH_WINDOW, SMOOTH_ORDER, STRETCH_WINDOWS = 0.41, 3, 3
+# isolated spikes (find_spikes): SPIKE_K neighbours each side; a deviation over SPIKE_Z robust sigma;
+# vetoed when MOVING_MIN other stream(s) deviate by MOVING_Z of their own scale within one
+# sample (a wheel slipping, an impact, the controller reacting: the machine moved, not a sensor),
+# or when the column itself deviates so much again within SPIKE_ALONE s (a train of impacts)
+SPIKE_K, SPIKE_Z, MOVING_Z, MOVING_MIN, SPIKE_ALONE = 5, 15.0, 8.0, 1, 0.25
+QUAT_TOL = 1e-3
+# sidecar keys we understand; others are kept and noted
+META_KEYS = {"payload", "surface", "ground", "notes", "noise", "source", "model", "scenario",
+             "truth", "sample_rate", "machine"}
