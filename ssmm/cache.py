@@ -18,6 +18,7 @@ Model variants (folders) are verified by their manifest (ssmm/sim/variants.py).
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import hashlib
 import json
 import os
@@ -25,6 +26,8 @@ import shutil
 import sys
 import tempfile
 from pathlib import Path
+
+from .transaction import write_atomic
 
 RECORD = ".sha256"
 
@@ -65,7 +68,6 @@ def problem(path: Path) -> str | None:
 
 def record(path: Path) -> None:
     """Write the record of path (its size and hash), atomically."""
-    from .transaction import write_atomic
     path = Path(path)
     write_atomic(record_path(path), json.dumps({"size": path.stat().st_size, "sha256": _digest(path)}) + "\n")
 
@@ -77,7 +79,6 @@ def notice(what: str, why: str):
 @contextlib.contextmanager
 def lock(path: Path):
     """An exclusive lock for building the entry at path."""
-    import fcntl
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd = os.open(path.with_name(path.name + ".lock"), os.O_RDWR | os.O_CREAT, 0o644)
@@ -169,7 +170,7 @@ def info(root: Path | None = None) -> list[dict]:
 
 
 def _variant_ok(folder: Path) -> bool:
-    from derive.emit.render import verified_manifest
+    from derive.emit.render import verified_manifest   # lazy: the emitter (Jinja2) only for `ssmm cache`
     return any(verified_manifest(mf) is not None for mf in folder.glob("manifest_*.json"))
 
 

@@ -2,14 +2,28 @@
 from __future__ import annotations
 
 import argparse
+import os
+import re
+import signal
 import sys
+import time
 from pathlib import Path
 
 from derive.errors import InputError
-from derive.model import DEFAULT_MODEL, load_model
-from .sim.errors import SimulationDiverged
+from derive.model import DEFAULT_MODEL, GENERATED, load_model
+
+from .backends import BackendError
+from .bag.cli import add_parser as add_bag
+from .cache import add_parser as add_cache, cache_dir
+from .data.cli import add_parser as add_data
+from .fleet.cli import add_parser as add_sweep
 from .data.errors import ApplyError
+from .mpc.cli import add_parser as add_mpc
 from .errors import UsageError
+from .sim.errors import SimulationDiverged
+from .sim.simulate import add_parser as add_simulate, demo as simulation_demo
+from .transaction import write_atomic
+from .view.cli import add_parser as add_view
 
 
 def _model(args):
@@ -17,8 +31,7 @@ def _model(args):
 
 
 def cmd_urdf(args) -> int:
-    from derive.urdf import to_urdf
-    from .io import write_atomic
+    from derive.urdf import to_urdf  # lazy: loaded when the command runs
     text = to_urdf(_model(args), mesh_base=Path(args.out).parent if args.out else None)
     if args.out:
         write_atomic(Path(args.out), text)
@@ -28,8 +41,7 @@ def cmd_urdf(args) -> int:
 
 
 def cmd_mjcf(args) -> int:
-    from derive.mjcf import to_mjcf
-    from .io import write_atomic
+    from derive.mjcf import to_mjcf  # lazy: loaded when the command runs
     model = _model(args)
     text = to_mjcf(model)              # a model MJCF cannot express raises before anything is written
     write_atomic(Path(args.out), text)
@@ -38,9 +50,7 @@ def cmd_mjcf(args) -> int:
 
 
 def cmd_regenerate(args) -> int:
-    from derive.emit.pipeline import GENERATED
-
-    from .io import regenerate
+    from .io import regenerate  # lazy: loaded when the command runs
     model = _model(args)
     out = Path(args.out) if args.out else GENERATED
     changed, written = regenerate(model, out, force=args.force)
@@ -53,7 +63,7 @@ def cmd_regenerate(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from derive.emit.pipeline import GENERATED, check
+    from derive.emit.pipeline import check  # lazy: loaded when the command runs
     model = _model(args)
     diff = check(model, Path(args.out) if args.out else GENERATED)
     if diff:
@@ -61,9 +71,9 @@ def cmd_check(args) -> int:
         print(f"ssmm: error: generated/ differs from a fresh regeneration of {model.name} "
               "(run `make regenerate` and commit)", file=sys.stderr)
         return 1
-    from derive.emit.render import manifest_content
+    from derive.emit.render import manifest_content  # lazy: loaded when the command runs
 
-    from .io import remember
+    from .io import remember  # lazy: loaded when the command runs
     content = manifest_content(Path(args.out) if args.out else GENERATED, model)
     if content:                       # the set is what these sources produce: later runs know it
         remember(model, content)
@@ -74,11 +84,7 @@ def cmd_check(args) -> int:
 def cmd_demo(args) -> int:
     """The main job: derive + emit (regenerate), a short simulation, the NMPC's
     default task in closed loop, then the paper check table."""
-    import time
-
-    from derive.emit.pipeline import GENERATED
-
-    from .io import regenerate
+    from .io import regenerate  # lazy: loaded when the command runs
     model = _model(args)
     t0 = time.perf_counter()
     changed, written = regenerate(model, GENERATED)
@@ -86,9 +92,8 @@ def cmd_demo(args) -> int:
     print(f"derived and emitted {model.name}: {model.nv} DOF, {len(model.bodies)} bodies, "
           f"{sum(len(b.contact_points) for b in model.bodies)} contact points; generated/ {state} "
           f"({time.perf_counter() - t0:.1f} s)")
-    from .sim.simulate import demo as simulation_demo    # a few seconds of the straight scenario
     simulation_demo(out_dir=Path("out") / "demo", model_path=args.model)
-    from .mpc.run import demo as mpc_demo                # the default NMPC task in closed loop
+    from .mpc.run import demo as mpc_demo  # lazy: the NMPC (CasADi, SciPy) only for the demo
     mpc_demo(out_dir=Path("out") / "demo" / "mpc", model_path=args.model)
     _paper_table(model)
     return 0
@@ -96,16 +101,14 @@ def cmd_demo(args) -> int:
 
 def _paper_table(model) -> None:
     """The paper check's verdicts: read from generated/ when that set is current, else run."""
-    from derive.model import GENERATED
-    from derive.paper import print_table
+    from derive.paper import print_table  # lazy: loaded when the command runs
 
-    from .io import fresh
+    from .io import fresh  # lazy: loaded when the command runs
     print_table(GENERATED, saved_is_fresh=fresh(GENERATED, model))
 
 
 def cmd_check_paper(args) -> int:
     """The check against the paper's closed forms (uses models/paper_closed_forms.toml)."""
-    from derive.model import load_model
     _paper_table(load_model())
     return 0
 
@@ -131,19 +134,12 @@ def build_parser() -> argparse.ArgumentParser:
     u.add_argument("--out", help="output file (default: stdout)")
     j = add("mjcf", cmd_mjcf, "write the model as MJCF (MuJoCo)")
     j.add_argument("--out", required=True, help="output file (.xml)")
-    from .sim.simulate import add_parser as add_simulate
     add_simulate(sub, add)
-    from .mpc.cli import add_parser as add_mpc
     add_mpc(sub, add)
-    from .data.cli import add_parser as add_data   # residual, identify
     add_data(sub, add)
-    from .fleet.cli import add_parser as add_sweep     # ssmm sweep (Dask)
     add_sweep(sub, add)
-    from .bag.cli import add_parser as add_bag      # bag export, bag import
     add_bag(sub, add)
-    from .view.cli import add_parser as add_view
     add_view(sub, add)
-    from .cache import add_parser as add_cache
     add_cache(sub, add)
     add("check-paper", cmd_check_paper, "print the check of the paper's closed forms "
         "(independent of --model: uses models/paper_closed_forms.toml)")
@@ -165,7 +161,6 @@ def _interrupted(exc: BaseException, code: int, name: str) -> int:
 
 
 def main(argv=None) -> int:
-    import signal
     args = build_parser().parse_args(argv)
     try:
         old = signal.signal(signal.SIGTERM, _on_sigterm)
@@ -190,7 +185,6 @@ def check_outputs(args):
     """Every output path the user named, before any work: a file option must not name a
     folder, a folder option not a file, and the first existing ancestor must be a
     writable folder.  UsageError names the option and the path as given."""
-    import os
     for opt in ("out", "report", "plot"):
         value = getattr(args, opt, None)
         if not value or not isinstance(value, str):
@@ -212,8 +206,6 @@ def check_outputs(args):
 
 def clean_message(msg: str) -> str:
     """One line, numbers as numbers (nan, not np.float64(nan)), no cache paths."""
-    import re
-    from .cache import cache_dir
     msg = re.sub(r"np\.(?:float|int)\d*\(([^()]*)\)", r"\1", str(msg))
     root = str(cache_dir())
     msg = re.sub(re.escape(root) + r"/\S*?([^/\s]+?)(?=[\s:,;)]|$)", r"(cached \1)", msg)
@@ -221,7 +213,6 @@ def clean_message(msg: str) -> str:
 
 
 def _os_error(exc: OSError) -> str:
-    import os
     name = exc.filename
     if exc.filename2 is not None and (name is None or os.path.basename(str(name)).startswith(".")):
         name = exc.filename2                  # a temporary file's rename: name the target
@@ -230,7 +221,6 @@ def _os_error(exc: OSError) -> str:
 
 
 def _dispatch(args) -> int:
-    from .backends import BackendError
     try:
         check_outputs(args)
         return args.func(args)
@@ -241,7 +231,6 @@ def _dispatch(args) -> int:
         print(f"ssmm: error: {clean_message(exc)}", file=sys.stderr)
         return 1
     except BrokenPipeError:           # `ssmm ... | head`: the reader left; no message (as cat does)
-        import os
         try:                          # the interpreter's final flush must not fail again
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         except (OSError, ValueError, AttributeError):

@@ -11,41 +11,42 @@
 """
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
+from derive.emit import pipeline, render
+from derive.model import GENERATED
+
+from .cache import cache_dir
 from .transaction import Transaction, recover, write_atomic  # noqa: F401
 
 
 def _produced(source: str):
     """Where the cache remembers the content hash that the sources with this hash produced."""
-    from .cache import cache_dir
     return cache_dir() / "regenerate" / f"{source}.content"
 
 
 def fresh(out_dir: Path, model, source: str | None = None) -> bool:
     """True when out_dir holds, intact, the set that the current sources produce (known
     from an earlier regeneration's record; False when unknown)."""
-    from derive.emit.render import input_hash, manifest_content
     try:
-        known = _produced(source or input_hash(model)).read_text().strip()
+        known = _produced(source or render.input_hash(model)).read_text().strip()
     except OSError:
         return False
-    return manifest_content(Path(out_dir), model) == known
+    return render.manifest_content(Path(out_dir), model) == known
 
 
 def simulation_source(model) -> str:
     """The key under which the simulator's reduced set of a model (no state Jacobian) is
     remembered: the sources' hash, marked."""
-    from derive.emit.render import input_hash
-    return input_hash(model) + "+simulation"
+    return render.input_hash(model) + "+simulation"
 
 
 def remember(model, content: str, source: str | None = None) -> None:
     """Record that the current sources produce the set with this content hash."""
-    from derive.emit.render import input_hash
     try:
-        record = _produced(source or input_hash(model))
+        record = _produced(source or render.input_hash(model))
         record.parent.mkdir(parents=True, exist_ok=True)
         write_atomic(record, content + "\n")
     except OSError:
@@ -56,11 +57,9 @@ def code_key(model) -> str:
     """A key for what the generated code of this model is: the content hash of generated/
     when it is the current set of this model (a derive/ refactor that emits the same code
     keeps the key), else the hash of the sources."""
-    from derive.emit.render import input_hash, manifest_content
-    from derive.model import GENERATED
-    source = input_hash(model)
+    source = render.input_hash(model)
     if fresh(GENERATED, model, source):
-        return "content:" + str(manifest_content(GENERATED, model))
+        return "content:" + str(render.manifest_content(GENERATED, model))
     return "source:" + source
 
 
@@ -71,22 +70,18 @@ def regenerate(model, out_dir: Path, force: bool = False, also: dict | None = No
     the model file) in one transaction: all of it or nothing, also when interrupted.
     state_jacobian=False: a set without state_derivative_jacobian (simulation variants),
     remembered under ``simulation_source`` (not as the model's full set)."""
-    import json
-
-    from derive.emit.pipeline import render_model
-    from derive.emit.render import input_hash, manifest_content
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise NotADirectoryError(f"{out_dir}: exists and is not a folder")
     recover(out_dir)
     if files is None:
-        source = input_hash(model) if state_jacobian else simulation_source(model)
+        source = render.input_hash(model) if state_jacobian else simulation_source(model)
         if not force and not also and fresh(out_dir, model, source):
             return False, []
-        files = render_model(model, state_jacobian)
+        files = pipeline.render_model(model, state_jacobian)
         content = json.loads(files[f"manifest_{model.name}.json"])["content_hash"]
         remember(model, content, source)
-        if not force and not also and manifest_content(out_dir, model) == content:
+        if not force and not also and render.manifest_content(out_dir, model) == content:
             return False, []          # the sources changed, the output did not
     tx = Transaction(out_dir)
     for rel, text in files.items():

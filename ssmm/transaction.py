@@ -27,6 +27,7 @@ in-process rollback (simulates a hard kill, leaving the journal for ``recover``)
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import json
 import os
 import shutil
@@ -79,7 +80,6 @@ def signals_blocked():
 def folder_lock(folder: Path):
     """An exclusive lock on folder (created if needed) for the duration: flock on the
     folder itself, so no lock file is left in it."""
-    import fcntl
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     fd = os.open(folder, os.O_RDONLY)

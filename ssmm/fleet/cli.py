@@ -5,11 +5,19 @@ single-log command (ssmm/data/cli.py); anything else comes here.
 """
 from __future__ import annotations
 
+import hashlib
 import json
+import math
 import sys
 from pathlib import Path
 
+from derive.model import load_model
+
 from ..errors import UsageError
+from ..sim import scenario as scenario_mod
+from ..sim.scenario import available
+from ..transaction import Transaction
+from .cluster import CONNECT_TIMEOUT, Progress, check_timeout, check_workers, client
 
 
 def add_identify_options(p) -> None:
@@ -25,7 +33,6 @@ def add_identify_options(p) -> None:
 
 
 def add_timeout(p) -> None:
-    from .cluster import CONNECT_TIMEOUT
     p.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT, metavar="SECONDS",
                    help=f"how long to wait for --scheduler (default {CONNECT_TIMEOUT:g} s)")
 
@@ -37,11 +44,8 @@ def many_logs(args) -> bool:
 
 
 def cmd_identify_many(args, settings) -> int:
-    from derive.model import load_model
-
-    from .cluster import Progress, check_timeout, check_workers, client
-    from .identify_many import find_logs, identify_many
-    from .summary import summary
+    from .identify_many import find_logs, identify_many  # lazy: SciPy, when the command runs
+    from .summary import summary  # lazy: loaded when the command runs
     if args.apply or args.report:
         raise UsageError("--apply/--report: one log at a time (ssmm identify LOG --apply); "
                          "with many logs use --out")
@@ -65,7 +69,6 @@ def cmd_identify_many(args, settings) -> int:
 
 def per_log_names(results) -> list[str]:
     """logs/<stem>.json, with a path hash where two logs share a stem."""
-    import hashlib
     stems = [r.path.stem for r in results]
     dup = {s for s in stems if stems.count(s) > 1}
     return [f"{s}-{hashlib.sha256(str(r.path.resolve()).encode()).hexdigest()[:8]}.json" if s in dup
@@ -74,8 +77,7 @@ def per_log_names(results) -> list[str]:
 
 def write_outputs(out: Path, s: dict, results) -> list[Path]:
     """Every output file in one transaction (all or nothing)."""
-    from ..transaction import Transaction
-    from .summary import effects_csv, plot, to_csv
+    from .summary import effects_csv, plot, to_csv  # lazy: loaded when the command runs
     tx = Transaction(out)
     for name, r in zip(per_log_names(results), results):
         if r.json is not None:
@@ -109,7 +111,6 @@ def print_summary(s: dict, out: Path | None):
 
 def add_parser(sub, add) -> None:
     """Register ``ssmm sweep`` (called from ssmm/cli.py's build_parser)."""
-    from ..sim.scenario import available
     s = add("sweep", cmd_sweep, "simulate a scenario over a grid or a seeded Monte-Carlo sample of model "
             "parameters and scenario settings, on Dask; key figures per run")
     s.add_argument("scenario", help=f"scenario name ({', '.join(available())}) or a .toml file")
@@ -131,13 +132,7 @@ def add_parser(sub, add) -> None:
 
 
 def cmd_sweep(args) -> int:
-    import math
-
-    from derive.model import load_model
-
-    from ..sim import scenario as scenario_mod
-    from .cluster import Progress, check_timeout, check_workers, client
-    from .sweep import check_axes, parse_param, parse_sample, runs, sweep
+    from .sweep import check_axes, parse_param, parse_sample, runs, sweep  # lazy: loaded when the command runs
     check_workers(args.workers)
     check_timeout(args.connect_timeout)
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
@@ -167,8 +162,7 @@ def cmd_sweep(args) -> int:
 
 
 def write_sweep(out: Path, doc: dict, names: list[str]) -> None:
-    from ..transaction import Transaction
-    from .sweep_report import failure_plot, kpi_plot, table_csv, table_parquet
+    from .sweep_report import failure_plot, kpi_plot, table_csv, table_parquet  # lazy: loaded when the command runs
     tx = Transaction(out)
     tx.stage(out / "runs.csv", table_csv(doc["runs"], names))
     pq = table_parquet(doc["runs"], names)

@@ -14,6 +14,8 @@ retries) is reported, and the other tasks go on.
 from __future__ import annotations
 
 import contextlib
+import logging
+import math
 import os
 import sys
 import time
@@ -36,7 +38,6 @@ def check_workers(workers) -> int | None:
 
 
 def check_timeout(seconds) -> float:
-    import math
     if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and seconds > 0):
         raise UsageError(f"--connect-timeout: must be a positive number of seconds, got {seconds!r}")
     return float(seconds)
@@ -45,9 +46,7 @@ def check_timeout(seconds) -> float:
 @contextlib.contextmanager
 def client(workers: int | None = None, scheduler: str | None = None, timeout: float = CONNECT_TIMEOUT):
     """A ``distributed.Client``: on a new LocalCluster, or on the scheduler at ``scheduler``."""
-    import logging
-
-    from distributed import Client, LocalCluster
+    from distributed import Client, LocalCluster  # lazy: Dask only for a parallel run
     if scheduler is not None and workers is not None:
         raise UsageError("--workers and --scheduler exclude each other (a scheduler has its own workers)")
     if scheduler is not None:
@@ -79,7 +78,7 @@ def client(workers: int | None = None, scheduler: str | None = None, timeout: fl
 
 def run(client_, fn, items, *args, key_prefix: str = "ssmm"):
     """Yield (index, ("ok", value) | ("error", message)) as the tasks fn(item, *args) finish."""
-    from distributed import as_completed
+    from distributed import as_completed  # lazy: Dask only for a parallel run
     if not items:
         return
     futures = client_.map(fn, items, *[[a] * len(items) for a in args],

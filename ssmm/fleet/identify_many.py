@@ -24,7 +24,15 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from derive.emit.render import input_hash
+from derive.model import load_model
+
+from .. import cache
+from ..cache import _digest as _file_digest, cache_dir
+from ..data.identify import identify, public
+from ..data.logs import read_log, sidecar_path
 from ..errors import UsageError
+from .cluster import describe_error, run
 
 LOG_GLOB = "*.csv"
 CODE_DIR = Path(__file__).resolve().parents[1] / "data"
@@ -77,7 +85,6 @@ def find_logs(paths, exclude: Path | None = None) -> list[Path]:
 
 def machine_id(path: Path) -> str:
     """The sidecar's "machine" (or "machine_id") when it has one, else the file name's stem."""
-    from ..data.logs import sidecar_path
     side = sidecar_path(Path(path))
     if side is not None:
         try:
@@ -94,7 +101,6 @@ def machine_id(path: Path) -> str:
 # --- the cache key -------------------------------------------------------------------------
 def fingerprint(model, settings) -> str:
     """What every log's result depends on besides the log: model, settings, code."""
-    from derive.emit.render import input_hash
     h = hashlib.sha256(b"identify\0" + input_hash(model).encode() + b"\0" + repr(settings).encode())
     for f in sorted(CODE_DIR.glob("*.py")):
         h.update(f.name.encode() + b"\0" + f.read_bytes())
@@ -102,20 +108,16 @@ def fingerprint(model, settings) -> str:
 
 
 def log_key(path: Path, fp: str) -> str:
-    from ..cache import _digest as _file_digest
-    from ..data.logs import sidecar_path
     side = sidecar_path(Path(path))
     parts = [fp, _file_digest(path), _file_digest(side) if side is not None else "-"]
     return hashlib.sha256("\0".join(parts).encode()).hexdigest()
 
 
 def cache_path(key: str) -> Path:
-    from ..cache import cache_dir
     return cache_dir() / "fleet" / "identify" / key[:2] / f"{key}.json"
 
 
 def load_cached(key: str) -> dict | None:
-    from .. import cache
     p = cache_path(key)
     if not cache.usable([p], f"identification result {p.name}"):
         return None
@@ -128,7 +130,6 @@ def load_cached(key: str) -> dict | None:
 
 def store(key: str, rec: dict) -> None:
     """The result as a verified cache entry (atomic write + record, under the entry's lock)."""
-    from .. import cache
     text = json.dumps(rec, sort_keys=True)
     cache.entry(cache_path(key), lambda tmp: tmp.write_text(text, encoding="utf-8"),
                 "identification result")
@@ -141,7 +142,6 @@ _MODELS: dict = {}
 def identify_log(path: str, model_path: str, model_digest: str, settings) -> dict:
     """One log, as ``ssmm identify LOG --json``: {"json": text, "notices": [...], "seconds"},
     or {"error": "Class: message"} when it fails (a bad log is a result, not a task failure)."""
-    from .cluster import describe_error
     t0 = time.perf_counter()
     try:
         return {**_identify(path, model_path, model_digest, settings), "seconds": time.perf_counter() - t0}
@@ -150,10 +150,6 @@ def identify_log(path: str, model_path: str, model_digest: str, settings) -> dic
 
 
 def _identify(path, model_path, model_digest, settings) -> dict:
-    from derive.model import load_model
-
-    from ..data.identify import identify, public
-    from ..data.logs import read_log
     key = (model_path, model_digest)
     if key not in _MODELS:
         _MODELS.clear()
@@ -169,7 +165,6 @@ def identify_many(logs: list[Path], model_path: Path, settings, client=None, pro
     ``client``: a callable returning a context manager that gives a distributed.Client
     (``cluster.client``; entered only when something is left to do), or None: serially
     in this process.  ``progress(total, already_done)`` returns a callable(ok) or None."""
-    from derive.model import load_model
     model = load_model(model_path)
     fp = fingerprint(model, settings)
     digest = hashlib.sha256(Path(model_path).read_bytes()).hexdigest()
@@ -190,7 +185,6 @@ def identify_many(logs: list[Path], model_path: Path, settings, client=None, pro
     if client is None:
         _collect(todo, _serial(*args), bar())
     else:
-        from .cluster import run
         with client() as c:
             _collect(todo, run(c, identify_log, *args, key_prefix=f"identify-{fp[:8]}"), bar())
     return results

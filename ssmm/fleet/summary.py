@@ -111,9 +111,9 @@ def effects_csv(s: dict) -> str:
 def plot(s: dict) -> bytes:
     """Outcome counts, and per estimated parameter every machine's estimate ± σ with the
     fleet median and the outlier band; outliers in red."""
-    import matplotlib
+    import matplotlib  # lazy: Matplotlib only when plotting
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: after the backend is chosen
     names = list(s["effects"])[:8]
     fig, axes = plt.subplots(1 + len(names), 1, figsize=(9, 2.6 * (1 + len(names))), squeeze=False)
     ax = axes[0, 0]

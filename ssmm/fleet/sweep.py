@@ -27,6 +27,7 @@ written) gives the reference path of ``path_error`` (ssmm/fleet/kpi.py).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import math
 import re
@@ -40,6 +41,10 @@ import numpy as np
 from derive.validate import did_you_mean
 
 from ..errors import UsageError
+from ..sim import scenario as scenario_mod
+from ..sim.simulate import run_scenario, simulator_for
+from .cluster import describe_error, run
+from .kpi import kpis
 
 CONTACT = {"mu": "friction", "friction": "friction", "damping": "damping", "stiffness": "stiffness"}
 GROUND = {"slope": 1, "slope_x": 1, "slope_y": 2}
@@ -200,8 +205,6 @@ def runtime_names(values: dict) -> list[str]:
 def prepare_variant(scenario: str, model_path: str, names: list[str]) -> str:
     """Render and compile the sweep's model variant, ``names`` read at run time (once;
     cached by content hash)."""
-    from ..sim import scenario as scenario_mod
-    from ..sim.simulate import simulator_for
     simulator_for(scenario_mod.load(scenario), model_path, runtime=names)
     return "ok"
 
@@ -218,12 +221,6 @@ def on_slope(ground) -> np.ndarray:
 def run_one(scenario: str, model_path: str, values: dict, duration, nominal_xy, runtime=()) -> dict:
     """Simulate one run; its key figures (ssmm/fleet/kpi.py), or {"error": ...}.  On a
     slope the machine starts tilted onto the plane (not level, half its wheels in the air)."""
-    import functools
-
-    from ..sim import scenario as scenario_mod
-    from ..sim.simulate import run_scenario, simulator_for
-    from .cluster import describe_error
-    from .kpi import kpis
     t0 = time.perf_counter()
     try:
         scn = configured(scenario_mod.load(scenario), values, model_parameters(Path(model_path)))
@@ -250,7 +247,6 @@ def sweep(scenario: str, model_path: Path, plan: list[dict], duration=None, clie
     t0 = time.perf_counter()
     names = runtime_names({k: None for v in plan for k in v})
     if client is None:
-        from .cluster import describe_error
         broken = None
         if names:
             try:
@@ -266,7 +262,6 @@ def sweep(scenario: str, model_path: Path, plan: list[dict], duration=None, clie
             if bar:
                 bar("error" not in results[-1])
     else:
-        from .cluster import describe_error, run
         with client() as c:
             prep = c.submit(prepare_variant, scenario, str(model_path), names, pure=False) if names else None
             nominal = c.submit(run_one, scenario, str(model_path), {}, duration, None, pure=False).result()

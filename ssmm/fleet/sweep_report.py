@@ -32,8 +32,8 @@ def table_csv(rows: list[dict], axes: list[str]) -> str:
 def table_parquet(rows: list[dict], axes: list[str]) -> bytes | None:
     """The table as Parquet when pyarrow is installed (not a dependency), else None."""
     try:
-        import pyarrow as pa
-        import pyarrow.parquet as pq
+        import pyarrow as pa  # lazy: Arrow only for the Parquet table
+        import pyarrow.parquet as pq  # lazy: Arrow only for the Parquet table
     except ImportError:
         return None
     cols = {"run": [r["run"] for r in rows]}
@@ -49,9 +49,9 @@ def table_parquet(rows: list[dict], axes: list[str]) -> bytes | None:
 
 
 def _plt():
-    import matplotlib
+    import matplotlib  # lazy: Matplotlib only when plotting
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: after the backend is chosen
     return plt
 
 

@@ -19,7 +19,10 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+from derive.model import load_model
 from derive.validate import Fields
+
+from ..errors import UsageError
 
 
 def add_parser(sub, add):
@@ -46,7 +49,6 @@ def add_parser(sub, add):
 
 
 def _number(value, name, kind=float, lo=None, hi=None):
-    from ..errors import UsageError
     if value is None:
         return None
     try:
@@ -58,9 +60,7 @@ def _number(value, name, kind=float, lo=None, hi=None):
 
 
 def cmd_mpc(args) -> int:
-    from ..errors import UsageError
-    from derive.model import load_model
-    from .task import PLANTS, SOLVERS, TaskError, load_task
+    from .task import PLANTS, SOLVERS, TaskError, load_task  # lazy: loaded when the command runs
     load_model(args.model)               # a bad model file: one line naming the key, exit 2
     try:
         task = load_task(args.scenario)
@@ -79,13 +79,13 @@ def cmd_mpc(args) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out: {out} exists and is not a folder")
-    from .run import json_line, run, write_outputs
+    from .run import json_line, run, write_outputs  # lazy: CasADi, when the command runs
     quiet = args.quiet
 
     def progress(msg):
         if not quiet:
             print(msg, file=sys.stderr, flush=True)
-    from .controller import ControlModel
+    from .controller import ControlModel  # lazy: CasADi, when the command runs
     cm = ControlModel(args.model, progress=progress)
     try:
         res = run(task, solver=args.solver, plant_kind=args.plant, horizon=horizon, dt=dt, duration=duration,
@@ -94,7 +94,7 @@ def cmd_mpc(args) -> int:
         raise UsageError(str(exc)) from None
     files = write_outputs(res, out, plots=not args.no_plots)
     if not args.no_plots:                # the 3-D view of the plant log, beside the figure
-        from ..view.page import view_of_log
+        from ..view.page import view_of_log  # lazy: loaded when the command runs
         files["view"] = view_of_log(files["log"], out / f"{res.task.name}_view.html", args.model,
                                     ground=res.task.ground(), title=f"mpc: {res.task.name}")
     s = res.summary

@@ -51,14 +51,17 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+import ssmm
 from derive import control_model as ctl
 from derive import dynamics as dyn
 from derive import spatial as sv
 from derive.ground import FLAT, height_and_slope
-from derive.model import Tree, load_model
+from derive.model import DEFAULT_MODEL, ModelError, Tree, load_model
+from ssmm.sim.variants import variant
 
-from .compiled import compiled_step, emitted_library, jacobians
+from .compiled import compiled_step, emitted_library, jacobians, rk4_step
 from .condensed import CondensedGaussNewton
+from .estimator import DisturbanceEstimator
 from .task import Task
 
 NR = 6                     # reference: path x, y, heading (cos, sin), speed, arm angle
@@ -116,9 +119,6 @@ class ControlModel:
         generated code is generated/; any other file is regenerated into the cache
         on first use).  The NMPC's task layout needs four wheels and one arm joint:
         anything else is a ``ModelError`` naming the file."""
-        import ssmm
-        from derive.model import DEFAULT_MODEL, ModelError
-        from ssmm.sim.variants import variant
         self.model = load_model(model_path if model_path is not None else DEFAULT_MODEL)
         try:
             self.layout = ctl.layout(self.model)
@@ -222,8 +222,6 @@ class MPC:
         self.tau_max = np.array([L.wheel_torque] * 4 + [L.arm_torque])
         self.verbose = verbose
         self._build()
-        from .compiled import rk4_step
-        from .estimator import DisturbanceEstimator
         weight = (self.cm.layout.mass + task.payload) * float(np.linalg.norm(self.cm.gravity))
         self.estimator = DisturbanceEstimator(rk4_step(self.cm.f, self.dt, self.cm.gravity, self.ground),
                                               task.mpc.disturbance_gain, weight, self.cm.contact_height)

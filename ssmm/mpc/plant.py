@@ -42,6 +42,8 @@ from derive import spatial as sv
 from derive.ground import FLAT, frame, height_and_slope, is_flat, parameter
 
 from ..sim.log import RowLayout
+from ..sim.simulate import Simulator
+from ..sim.variants import simulation_variant
 from .controller import ControlModel, pitch_roll, yaw
 from .task import Task
 
@@ -184,8 +186,6 @@ class SimPlant:
                  progress=None, model_ground=None):
         """ground: the plant's; model_ground: the ground the controller assumes (default:
         the same — the terrain is known; FLAT for a slope the controller is not told of)."""
-        from ssmm.sim.simulate import Simulator
-        from ssmm.sim.variants import simulation_variant
         overrides = {"parameters": {"payload": float(task.payload)}}
         if kind in ("rim", "points"):        # else ("file") the model file's own wheel contact
             overrides.setdefault("contact", {})["wheel_contact"] = kind

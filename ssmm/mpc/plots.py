@@ -4,17 +4,18 @@ one file, six panels."""
 from __future__ import annotations
 
 import io
+import textwrap
 from pathlib import Path
 
 import numpy as np
 
+from ..transaction import write_atomic
+
 
 def plot_result(res, out_dir: Path) -> dict:
-    import matplotlib
+    import matplotlib  # lazy: Matplotlib only when plotting
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from ssmm.io import write_atomic
-
+    import matplotlib.pyplot as plt  # lazy: after the backend is chosen
     task, rows, steps, cols = res.task, res.rows, res.steps, res.layout
     px, py = rows[:, cols.base("x")], rows[:, cols.base("y")]
     t = rows[:, 0]
@@ -82,7 +83,6 @@ def plot_result(res, out_dir: Path) -> dict:
     a.set_xlabel("t [s]")
     a.legend(loc="best", fontsize=8)
     a.set_title(f"disturbance estimate on the base (gain {res.summary['disturbance_gain']:g})")
-    import textwrap
     fig.suptitle(textwrap.fill(f"ssmm mpc: {task.name} — {res.plant_description}", 130), fontsize=10)
     fig.tight_layout()
     buf = io.BytesIO()

@@ -28,10 +28,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ..sim import log as simlog
 from ..sim.log import RowLayout
+from ..transaction import write_atomic
 from .controller import MPC, ControlModel, Infeasible, quasi_static_check
 from .plant import make_plant, row_layout
-from .task import Task
+from .plots import plot_result
+from .task import Task, TaskError, load_task
 
 STATUS_CODE = {"ok": 0, "reused_plan": 1, "safe_fallback": 2}
 STEP_COLUMNS = ["t", "status", "solve_ms", "cpu_ms", "iterations", "cost", "ref_x", "ref_y", "ref_arm",
@@ -69,7 +72,6 @@ def _violations(task: Task, rows: np.ndarray, avg_fn: np.ndarray, cols: RowLayou
 def run(task: Task, solver: str | None = None, plant_kind: str | None = None, horizon: int | None = None,
         dt: float | None = None, duration: float | None = None, progress=None, log_rate: float = 100.0,
         cm: ControlModel | None = None) -> Result:
-    from .task import TaskError
     cm = cm or ControlModel()
     duration = task.duration if duration is None else duration
     mpc_dt = dt or task.mpc.dt
@@ -200,8 +202,6 @@ def summarize(task, mpc, rows, cols: RowLayout, steps, events, infeasible, diver
 def write_outputs(res: Result, out_dir: Path, plots: bool = True) -> dict:
     """<name>_log.csv (plant log, simulator schema), <name>_mpc.csv (per step),
     <name>_summary.json, plots.  Returns name -> path."""
-    from ssmm.io import write_atomic
-    from ssmm.sim import log as simlog
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     name = res.task.name
@@ -222,7 +222,6 @@ def write_outputs(res: Result, out_dir: Path, plots: bool = True) -> dict:
     write_atomic(p, json.dumps(_clean(res.summary), indent=2, sort_keys=True, allow_nan=False) + "\n")
     files["summary"] = p
     if plots:
-        from .plots import plot_result
         files.update(plot_result(res, out_dir))
     return files
 
@@ -246,8 +245,6 @@ def json_line(summary: dict) -> str:
 
 def demo(out_dir: Path | str = "out/demo/mpc", model_path=None) -> dict:
     """The README's demo: the default NMPC task against the full simulator."""
-    from .controller import ControlModel
-    from .task import load_task
     res = run(load_task("default"), cm=ControlModel(model_path, progress=stderr_progress),
               progress=stderr_progress)
     files = write_outputs(res, out_dir)

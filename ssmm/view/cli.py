@@ -2,7 +2,12 @@
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
+
+from derive.model import load_model
+
+from ..sim.scenario import load
 
 
 def add_parser(sub, add):
@@ -21,7 +26,6 @@ def add_parser(sub, add):
 def ground_of(args, log):
     """(ground parameters, where they came from)."""
     if args.scenario:
-        from ..sim.scenario import load
         scn = load(args.scenario)
         return tuple(scn.ground), f"scenario {scn.name}"
     if "ground" in log.meta:
@@ -30,12 +34,8 @@ def ground_of(args, log):
 
 
 def cmd_view(args) -> int:
-    import time
-
-    from derive.model import load_model
-
-    from ..data.logs import read_log
-    from .page import write_view
+    from ..data.logs import read_log  # lazy: loaded when the command runs
+    from .page import write_view  # lazy: loaded when the command runs
     t0 = time.perf_counter()
     model = load_model(args.model)
     log = read_log(args.log, min_samples=2)

@@ -39,7 +39,7 @@ def find_chromium() -> str | None:
 def available() -> str | None:
     """Why a headless page cannot be opened here, or None when it can."""
     try:
-        import playwright.sync_api  # noqa: F401
+        import playwright.sync_api  # noqa: F401  # lazy: Playwright, an optional browser
     except ImportError:
         return "playwright is not installed (pip install -e '.[dev]')"
     if find_chromium() is None:
@@ -49,7 +49,7 @@ def available() -> str | None:
 
 @contextmanager
 def browser():
-    from playwright.sync_api import sync_playwright
+    from playwright.sync_api import sync_playwright  # lazy: Playwright, an optional browser
     with sync_playwright() as pw:
         b = pw.chromium.launch(executable_path=find_chromium(), headless=True, args=ARGS)
         try:

@@ -13,8 +13,11 @@ import json
 from functools import lru_cache
 from pathlib import Path
 
-from ..io import write_atomic
-from .scene import Scene
+from derive.model import load_model
+
+from ..data.logs import read_log
+from ..transaction import write_atomic
+from .scene import DEFAULT_RATE, Scene, build_scene
 
 HERE = Path(__file__).resolve().parent
 TEMPLATE = HERE / "page.html"
@@ -43,16 +46,12 @@ def write_page(path, scene: Scene) -> Path:
 
 def write_view(path, log, model, ground=None, rate=None, title=None) -> tuple[Path, list]:
     """Build the scene of a validated log and write the page; returns (path, notices)."""
-    from .scene import DEFAULT_RATE, build_scene
     scene = build_scene(log, model, ground=ground, rate=DEFAULT_RATE if rate is None else rate, title=title)
     return write_page(path, scene), scene.notices
 
 
 def view_of_log(log_path, out_path, model_path=None, ground=None, title=None) -> Path:
     """The view of a log file written by ssmm (``simulate --view``, ``mpc``): read, build, write."""
-    from derive.model import load_model
-
-    from ..data.logs import read_log
     log = read_log(log_path, min_samples=2)
     path, _ = write_view(out_path, log, load_model(model_path), ground=ground, title=title)
     return path
