@@ -19,9 +19,11 @@ from __future__ import annotations
 
 import argparse
 import shutil
+import subprocess
 import sys
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -29,10 +31,12 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
 import run_all as ra  # noqa: E402  (build cache, Pinocchio discovery, state conversion)
+from derive.model import load_model  # noqa: E402
+from tests.conftest import random_states  # noqa: E402
+import ssmm  # noqa: E402
 
 
 def run(binary, states, out, seconds, repeats, extra=()):
-    import subprocess
     cmd = [str(binary), str(states), str(out), str(seconds), str(repeats), *map(str, extra)]
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode != 0:
@@ -44,8 +48,6 @@ def run(binary, states, out, seconds, repeats, extra=()):
 def casadi_function():
     """CasADi's AD of the generated forward_dynamics: the same four blocks (q through
     the tangent map dq/dδ of q ⊕ δ, as in generated/README.md)."""
-    import casadi as ca
-    import ssmm
     fd = ssmm.load_model("cat262c", backend="casadi").casadi_function("forward_dynamics")
     q, v, tau, fe, g = (ca.SX.sym(n, fd.size1_in(i)) for i, n in enumerate(("q", "v", "tau", "fext", "gravity")))
     vdot = fd(q, v, tau, fe, g)
@@ -63,7 +65,6 @@ def casadi_function():
 
 
 def casadi_stage(states_file, a):
-    import casadi as ca
     gdir = ra.BUILD / "casadi_fdd"
     gdir.mkdir(parents=True, exist_ok=True)
     cg = ca.CodeGenerator("casadi_fdd.c", {"with_header": True})
@@ -80,8 +81,6 @@ def main(argv=None) -> int:
     ap.add_argument("--seconds", type=float, default=0.5)
     ap.add_argument("--repeats", type=int, default=3)
     a = ap.parse_args(argv)
-    from tests.conftest import random_states
-    from derive.model import load_model
     model = load_model()
     q, v, tau, fext, g = random_states(model, 1000, seed=14)
     states = {"q": q, "v": v, "tau": tau, "fext": fext}
@@ -132,7 +131,7 @@ def main(argv=None) -> int:
         pin_in = ra.BUILD / "states_pin_deriv.f64"
         packed.astype("<f8").tofile(pin_in)
         ns_pin, Jp = run(pexe, pin_in, ra.BUILD / "out_pin_deriv.f64", a.seconds, a.repeats, (binpath,))
-        from tests import pin_reference as pr
+        from tests import pin_reference as pr  # lazy: Pinocchio, optional
         P = pr.pin_model(model).P
         Jp = np.einsum("ji,njk,kl->nil", P, Jp, P)
         err = float(np.max(np.linalg.norm(Jp - J, axis=(1, 2)) / np.linalg.norm(J, axis=(1, 2))))

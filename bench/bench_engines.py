@@ -29,6 +29,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from derive.mjcf import body_frames  # noqa: E402
 from derive.model import BUILTIN_MODELS, DEFAULT_MODEL, build_tree, load_model  # noqa: E402
 from ssmm.sim import scenario  # noqa: E402
 from ssmm.sim.simulate import run_scenario  # noqa: E402
@@ -40,7 +41,6 @@ ENGINES = ["ssmm", "mujoco"]
 
 def statics(model) -> list[float]:
     """Wheel loads (fl, fr, rl, rr) of the rigid machine at rest on flat ground, arm at 0."""
-    from derive.mjcf import body_frames
     tree = build_tree(model)
     frames = body_frames(model, tree)
     mass = sum(I[3, 3] for I in tree.I)

@@ -23,25 +23,34 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import hashlib
 import json
 import os
+import resource
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+from distributed import Client, LocalCluster
+
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from derive.model import DEFAULT_MODEL  # noqa: E402
+from ssmm import cli  # noqa: E402
+from ssmm.data.identify import Settings  # noqa: E402
+from ssmm.fleet.identify_many import identify_many  # noqa: E402
+from ssmm.fleet.sweep import parse_sample, runs as plan_of, sweep  # noqa: E402
+from ssmm.sim.scenario import find  # noqa: E402
 
 SPEEDUP_TARGET = 1.8
 OVERHEAD_TARGET = 0.05
 
 
 def make_logs(folder: Path, n: int, seconds: float) -> list[Path]:
-    from ssmm.cli import main
     out = []
     for k in range(1, n + 1):
         p = folder / f"machine{k:03d}.csv"
-        if main(["simulate", "--scenario", "straight", "--duration", str(seconds), "--sensor-noise",
+        if cli.main(["simulate", "--scenario", "straight", "--duration", str(seconds), "--sensor-noise",
                  "--seed", str(k), "--out", str(p), "--no-progress"]) != 0:
             raise SystemExit(f"simulating {p} failed")
         out.append(p)
@@ -50,21 +59,17 @@ def make_logs(folder: Path, n: int, seconds: float) -> list[Path]:
 
 def _warm(model_path: str):
     """Imports and the model, once per worker (what a first task would pay)."""
-    import resource
-
-    from derive.model import load_model
-    from ssmm.data import identify  # noqa: F401
-    from ssmm.fleet import identify_many as im
-    from ssmm.sim import simulate  # noqa: F401
+    from derive.model import load_model  # lazy: what a worker's first task pays
+    from ssmm.data import identify  # noqa: F401  # lazy: what a worker's first task pays
+    from ssmm.fleet import identify_many as im  # lazy: what a worker's first task pays
+    from ssmm.sim import simulate  # noqa: F401  # lazy: what a worker's first task pays
     im._MODELS.clear()
-    import hashlib
     digest = hashlib.sha256(Path(model_path).read_bytes()).hexdigest()
     im._MODELS[(model_path, digest)] = load_model(model_path)
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
 def _rss():
-    import resource
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
@@ -84,9 +89,6 @@ def fresh_results():
 
 
 def identify_timed(logs, client=None) -> tuple[float, list]:
-    from derive.model import DEFAULT_MODEL
-    from ssmm.data.identify import Settings
-    from ssmm.fleet.identify_many import identify_many
     factory = None if client is None else (lambda: contextlib.nullcontext(client))
     with fresh_results():
         t0 = time.perf_counter()
@@ -99,9 +101,6 @@ def identify_timed(logs, client=None) -> tuple[float, list]:
 
 
 def sweep_timed(runs: int, client=None) -> float:
-    from derive.model import DEFAULT_MODEL
-    from ssmm.fleet.sweep import parse_sample, runs as plan_of, sweep
-    from ssmm.sim.scenario import find
     plan = plan_of([parse_sample("slope=uniform(0,0.15)"), parse_sample("speed=uniform(1,3)")], runs, 0)
     factory = None if client is None else (lambda: contextlib.nullcontext(client))
     t0 = time.perf_counter()
@@ -119,9 +118,6 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=12, help="sweep runs (5 s of the straight scenario each)")
     ap.add_argument("--json", help="write the figures to this file")
     a = ap.parse_args(argv)
-    from distributed import Client, LocalCluster
-
-    from derive.model import DEFAULT_MODEL
     fig = {"logs": a.logs, "log_seconds": a.seconds, "sweep_runs": a.runs}
     with tempfile.TemporaryDirectory() as d:
         logs = make_logs(Path(d), a.logs, a.seconds)

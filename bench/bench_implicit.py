@@ -45,6 +45,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+from ssmm.sim import scenario  # noqa: E402
+from ssmm.sim.mujoco_engine import MujocoSimulator, model_for  # noqa: E402
+from ssmm.sim.simulate import run_scenario  # noqa: E402
 
 SCENARIOS = ("rest", "straight", "turn_in_place", "lift_wheel")
 STEPS = (2.5e-4, 5e-4, 1e-3, 2e-3)
@@ -88,7 +91,6 @@ def ok(name: str, err: float) -> bool:
 
 
 def run(scn, method: str, dt: float, engine: str = "ssmm", period: float = PERIOD):
-    from ssmm.sim.simulate import run_scenario
     s = dataclasses.replace(scn, control_period=period, method=method if engine == "ssmm" else scn.method)
     traj, sim = run_scenario(s, dt=dt if engine == "ssmm" else None, engine=engine)
     return traj
@@ -96,7 +98,6 @@ def run(scn, method: str, dt: float, engine: str = "ssmm", period: float = PERIO
 
 def mujoco_raw(scn, seconds: float) -> float:
     """Real-time factor of mj_step alone (the straight scenario's model, torques held)."""
-    from ssmm.sim.mujoco_engine import MujocoSimulator, model_for
     sim = MujocoSimulator(model_for(None, scn.model), gravity=scn.gravity, ground=scn.ground,
                           control_period=PERIOD, max_penetration=scn.max_penetration)
     sim.initial_state()
@@ -151,7 +152,6 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="straight and rest only")
     a = ap.parse_args(argv)
-    from ssmm.sim import scenario
     names = ("rest", "straight") if a.quick else SCENARIOS
     scns = {n: scenario.load(n) for n in names}
     run(scns["rest"], "euler", 1e-3)                                   # compile once, untimed

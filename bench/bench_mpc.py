@@ -38,6 +38,10 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+from ssmm.mpc.compiled import cflags  # noqa: E402
+from ssmm.mpc.controller import ControlModel  # noqa: E402
+from ssmm.mpc.run import run  # noqa: E402
+from ssmm.mpc.task import load_task  # noqa: E402
 
 
 def parts(breakdown: dict) -> dict:
@@ -51,7 +55,6 @@ def parts(breakdown: dict) -> dict:
 
 
 def run_config(task, cm, solver, N, dt, plant, duration):
-    from ssmm.mpc.run import run
     t0 = time.perf_counter()
     res = run(task, solver=solver, plant_kind=plant, horizon=N, dt=dt, duration=duration, cm=cm)
     wall_run = time.perf_counter() - t0
@@ -95,9 +98,6 @@ def main(argv=None) -> int:
         os.environ["SSMM_MPC_CFLAGS"] = a.cflags
     if a.quick:
         a.solvers, a.horizons, a.duration = ["sqp"], [25], 3.0
-    from ssmm.mpc.compiled import cflags
-    from ssmm.mpc.controller import ControlModel
-    from ssmm.mpc.task import load_task
     task = load_task(a.scenario)
     cm = ControlModel()
     configs = [(a.solvers[0], N) for N in a.horizons] + [(s, a.horizons[0]) for s in a.solvers[1:]]

@@ -27,6 +27,11 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+from derive.model import DEFAULT_MODEL  # noqa: E402
+from ssmm.fleet.sweep import parse_sample, run_one, runs  # noqa: E402
+from ssmm.sim import scenario  # noqa: E402
+from ssmm.sim.integrate import CSim  # noqa: E402
+from ssmm.sim.simulate import Simulator, simulator_for  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -36,11 +41,6 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     os.environ["SSMM_CACHE"] = tempfile.mkdtemp(prefix="ssmm_bench_rt_")   # nothing rendered yet
 
-    from derive.model import DEFAULT_MODEL
-    from ssmm.fleet.sweep import parse_sample, run_one, runs
-    from ssmm.sim.integrate import CSim
-    from ssmm.sim.simulate import Simulator, simulator_for
-    from ssmm.sim import scenario
 
     axes = [parse_sample(s) for s in ("payload=uniform(0,400)", "mu=uniform(0.5,0.9)", "m1=uniform(2000,2800)")]
     plan = runs(axes, a.samples, 0)

@@ -46,6 +46,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from ssmm.sim import scenario  # noqa: E402
+from ssmm.sim.plots import plot_compare  # noqa: E402
 from ssmm.sim.simulate import run_scenario, simulator_for  # noqa: E402
 
 DTS = (2e-5, 5e-5, 1e-4, 2e-4, 2.5e-4, 5e-4, 1e-3)
@@ -184,7 +185,6 @@ def stage_rtf(res, args):
 
 
 def stage_hopping(res, args):
-    from ssmm.sim.plots import plot_compare
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
     dur = 5.0 if args.quick else 10.0

@@ -7,6 +7,7 @@ the page and the frames per second while it plays.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 import time
@@ -14,7 +15,11 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from derive.model import load_model  # noqa: E402
 from ssmm.cli import main as ssmm  # noqa: E402
+from ssmm.data.logs import read_log  # noqa: E402
+from ssmm.view import headless  # noqa: E402
+from ssmm.view.page import write_view  # noqa: E402
 
 
 def best_of(n, f):
@@ -33,15 +38,11 @@ def main() -> int:
     ap.add_argument("--minutes", type=float, default=10.0)
     ap.add_argument("--no-browser", action="store_true")
     a = ap.parse_args()
-    from derive.model import load_model
-    from ssmm.data.logs import read_log
-    from ssmm.view.page import write_view
     with tempfile.TemporaryDirectory() as d:
         log_path, html = Path(d) / "long.csv", Path(d) / "long.html"
         t0 = time.perf_counter()
         assert ssmm(["simulate", "--scenario", "mixed", "--duration", str(60 * a.minutes), "--out", str(log_path),
                      "--no-progress"]) == 0
-        import os
         print(f"machine load average (1 min): {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
         print(f"log: {a.minutes:g} min of the mixed scenario at 100 Hz, {log_path.stat().st_size / 1e6:.1f} MB CSV "
               f"(simulated in {time.perf_counter() - t0:.1f} s)")
@@ -61,7 +62,6 @@ def main() -> int:
         print(f"page: {html.stat().st_size / 1e6:.1f} MB")
         if a.no_browser:
             return 0
-        from ssmm.view import headless
         why = headless.available()
         if why:
             print(f"headless browser: skipped ({why})")

@@ -55,6 +55,7 @@ import time
 import traceback
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -64,6 +65,8 @@ GEN = ROOT / "generated"
 NAME = "cat262c"
 sys.path.insert(0, str(ROOT))
 
+from derive.model import load_model  # noqa: E402
+from derive.urdf import to_urdf  # noqa: E402
 from ssmm.backends import import_file  # noqa: E402
 
 NQ, NV, NTAU, NB = 12, 11, 5, 6
@@ -169,7 +172,7 @@ def run_driver(binary: Path, states: Path, out: Path, seconds: float, repeats: i
 
 def cmeel_prefix() -> Path:
     try:
-        import cmeel  # noqa: F401
+        import cmeel  # noqa: F401  # lazy: optional (Pinocchio's headers)
         cand = [Path(cmeel.__file__).resolve().parents[1] / "cmeel.prefix"]
     except ImportError:
         cand = []
@@ -197,12 +200,9 @@ def eigen_include(prefix: Path) -> Path:
 def pin_setup(states: dict, work: Path):
     """Pinocchio model from our URDF, saved binary, and the states in its conventions."""
     try:
-        import pinocchio as pin
+        import pinocchio as pin  # lazy: Pinocchio, optional
     except ImportError as exc:
         raise Skip(f"`import pinocchio` failed: {exc}")
-    from derive.model import load_model
-    from derive.urdf import to_urdf
-
     model = load_model()
     urdf = work / f"{NAME}.urdf"
     urdf.write_text(to_urdf(model))
@@ -318,7 +318,6 @@ def main(argv=None) -> int:
     casadi_fn = {}
 
     def build_casadi():
-        import casadi as ca
         mod = import_file(GEN / "casadi" / f"ssmm_{NAME}_casadi.py", f"ssmm_{NAME}_casadi")
         f = mod.forward_dynamics()
         casadi_fn["f"] = f
@@ -413,7 +412,6 @@ def main(argv=None) -> int:
     def setup_casadi_py():
         if "f" not in casadi_fn:
             raise Skip("CasADi Function not built")
-        import casadi as ca
         f = casadi_fn["f"]
         n = min(args.states, 200 if args.quick else 1000)
         ins = [[states[k][i] for k in ("q", "v", "tau", "fext", "gravity")] for i in range(n)]
