@@ -2,7 +2,8 @@
 -> cli.  derive/ is pure derivation and never imports the runtime package ssmm, the
 generated code imports neither ssmm nor derive, and nothing below the command line imports
 it (ssmm/cli.py and the per-job ``cli`` modules) — not at the top of a file, not inside a
-function, not through importlib with a module name written out."""
+function, not through importlib with a module name written out.  The module-level imports of
+derive/ and ssmm/ form no cycle, and an import inside a function says why it is there."""
 import ast
 from pathlib import Path
 
@@ -86,62 +87,171 @@ def test_the_layer_check_sees_every_kind_of_upward_import(tmp_path):
     ]
 
 
-def _module_imports(root: Path, top_level_only: bool) -> dict[str, set[str]]:
-    """module -> the project modules it imports (derive/ and ssmm/), relative imports resolved."""
+def _module_level(tree: ast.Module):
+    """The import statements that run when the module is imported: those at the top level,
+    also under a module-level ``if``, ``try`` or ``with`` and in class bodies, not those
+    inside a function."""
+    todo = list(tree.body)
+    while todo:
+        node = todo.pop(0)
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            yield node
+        elif not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+            todo.extend(c for c in ast.iter_child_nodes(node) if isinstance(c, ast.stmt)
+                        or isinstance(c, ast.excepthandler))
+
+
+def module_graph(root: Path) -> dict[str, set[str]]:
+    """module -> the modules of derive/ and ssmm/ its module-level imports load (a package
+    counts for each of its submodules' imports; a module's own packages are skipped, they
+    are loaded before it runs)."""
     files = {}
     for pkg in ("derive", "ssmm"):
-        for p in (root / pkg).rglob("*.py"):
-            parts = list(p.relative_to(root).with_suffix("").parts)
-            files[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = p
+        for p in sorted((root / pkg).rglob("*.py")):
+            files[_module_name(root, p)] = p
     graph = {}
     for m, p in files.items():
-        tree = ast.parse(p.read_text(encoding="utf-8"))
         deps = set()
-        for node in (tree.body if top_level_only else ast.walk(tree)):
+        for node in _module_level(ast.parse(p.read_text(encoding="utf-8"))):
             if isinstance(node, ast.Import):
                 names = [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom):
+            else:
                 base = m.split(".") if p.name == "__init__.py" else m.split(".")[:-1]
                 base = base[:len(base) - node.level + 1] if node.level else []
                 mod = ".".join(base + ([node.module] if node.module else []))
                 names = [mod] + [f"{mod}.{a.name}" for a in node.names]
-            else:
-                continue
-            deps |= {n for n in names if n in files and n != m}
-        graph[m] = deps
+            for n in names:
+                parts = n.split(".")
+                deps |= {".".join(parts[:k]) for k in range(1, len(parts) + 1)}
+        own = {".".join(m.split(".")[:k]) for k in range(1, m.count(".") + 2)}
+        graph[m] = {d for d in deps if d in files} - own
     return graph
 
 
-def _cycle(graph):
-    """One import cycle as a list of modules, or None."""
-    state, stack = {}, []
+def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (each sorted), i.e. the
+    import cycles, found with Tarjan's algorithm."""
+    index, low, on_stack, stack, found = {}, {}, set(), [], []
 
     def visit(v):
-        state[v] = 1
+        index[v] = low[v] = len(index)
         stack.append(v)
-        for w in sorted(graph[v]):
-            if state.get(w) == 1:
-                return stack[stack.index(w):] + [w]
-            if w not in state:
-                found = visit(w)
-                if found:
-                    return found
-        state[v] = 2
-        stack.pop()
-        return None
+        on_stack.add(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
     for v in sorted(graph):
-        if v not in state:
-            found = visit(v)
-            if found:
-                return found
-    return None
+        if v not in index:
+            visit(v)
+    return sorted(found)
 
 
 def test_no_import_cycle_at_module_level():
-    """The modules' top-level imports form no cycle (a cycle breaks at import time depending
-    on which module is imported first); the simulator and the model variants share
-    ssmm/sim/models.py instead of importing each other."""
-    graph = _module_imports(DERIVE.parent, top_level_only=True)
+    """The modules' module-level imports form no cycle (a cycle breaks at import time
+    depending on which module is imported first); the simulator and the model variants
+    share ssmm/sim/models.py instead of importing each other."""
+    graph = module_graph(ROOT)
     assert len(graph) > 50 and "ssmm.sim.models" in graph["ssmm.sim.variants"]
-    assert _cycle(graph) is None, " -> ".join(_cycle(graph))
-    assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]     # the detector works
+    assert import_cycles(graph) == []
+
+
+def test_the_cycle_check_sees_a_planted_cycle(tmp_path):
+    """A cycle through an import under a module-level ``try``, a relative import and a
+    package's ``__init__`` is found; an import inside a function is not part of the graph."""
+    files = {
+        "derive/__init__.py": "",
+        "derive/a.py": "try:\n    from derive import b\nexcept ImportError:\n    b = None\n",
+        "derive/b.py": "if True:\n    from .c import f\n",
+        "derive/c.py": "def f():\n    from . import a\n",                  # no edge c -> a
+        "ssmm/__init__.py": "from .sim import run\n",
+        "ssmm/sim/__init__.py": "",
+        "ssmm/sim/run.py": "import derive.c\nclass R:\n    from ssmm.view import page\n",
+        "ssmm/view/page.py": "from ..sim.run import R\nfrom derive import a\n",
+    }
+    for rel, text in files.items():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text(text)
+    graph = module_graph(tmp_path)
+    assert graph["derive.c"] == set() and graph["ssmm.view.page"] == {"ssmm.sim", "ssmm.sim.run", "derive", "derive.a"}
+    assert import_cycles(graph) == [["ssmm.sim.run", "ssmm.view.page"]]
+    (tmp_path / "derive/c.py").write_text("from . import a\n")
+    assert import_cycles(module_graph(tmp_path)) == [["derive.a", "derive.b", "derive.c"],
+                                                     ["ssmm.sim.run", "ssmm.view.page"]]
+
+
+LAZY = "# lazy:"          # the comment that gives a function-level import its reason
+# Files being reworked by a parallel change: their function-level imports are not yet moved to
+# the top.  Each may keep at most this many without a reason; the number only goes down.
+UNREASONED_ALLOWED = {
+    "bench/bench_identify.py": 6, "bench/identify_suite.py": 11,
+    "derive/effects/__init__.py": 5, "derive/effects/base.py": 2,
+    "ssmm/data/identify.py": 4, "ssmm/data/residual.py": 16, "ssmm/data/synth.py": 11,
+}
+
+
+def function_level_imports(root: Path):
+    """(file, line, has a reason) for every import inside a function of derive/, ssmm/ and
+    bench/; the reason is a ``# lazy: ...`` comment on the statement's lines."""
+    for pkg in ("derive", "ssmm", "bench"):
+        for f in sorted((root / pkg).rglob("*.py")):
+            text = f.read_text(encoding="utf-8")
+            lines = text.splitlines()
+            seen = set()
+            for fn in ast.walk(ast.parse(text)):
+                if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    continue
+                for node in ast.walk(fn):
+                    if isinstance(node, (ast.Import, ast.ImportFrom)) and node.lineno not in seen:
+                        seen.add(node.lineno)
+                        reason = any(LAZY in ln for ln in lines[node.lineno - 1:node.end_lineno])
+                        yield f.relative_to(root).as_posix(), node.lineno, reason
+
+
+def unreasoned_imports(root: Path, allowed: dict[str, int]) -> list[str]:
+    """``file:line`` of the function-level imports without a reason, beyond a file's allowance."""
+    found = {}
+    for rel, line, reason in function_level_imports(root):
+        if not reason:
+            found.setdefault(rel, []).append(f"{rel}:{line}")
+    return [where for rel, lines in sorted(found.items()) if len(lines) > allowed.get(rel, 0) for where in lines]
+
+
+def test_imports_sit_at_the_top_of_their_files():
+    """An import inside a function needs a reason on its line (``# lazy: ...``): a heavy
+    engine that a command not using it should not load (``ssmm --help`` stays fast), the
+    Matplotlib backend chosen before pyplot.  Everything else is imported at the top."""
+    found = list(function_level_imports(ROOT))
+    assert len(found) > 20 and any(reason for *_, reason in found)
+    assert unreasoned_imports(ROOT, UNREASONED_ALLOWED) == []
+
+
+def test_the_import_placement_check_sees_an_import_without_a_reason(tmp_path):
+    """A function-level import without a reason is reported, with or without a comment of
+    another kind; one with a reason, one at the top, one under a module-level ``try`` are not;
+    an allowlisted file is reported once it holds more than its allowance."""
+    files = {
+        "derive/a.py": "try:\n    import numpy\nexcept ImportError:\n    numpy = None\n\n\n"
+                       "def f():\n    import sympy  # lazy: SymPy only for symbols\n    return sympy\n",
+        "ssmm/b.py": "import os\n\n\ndef g():\n    from .c import h  # the helper\n    return h\n",
+        "bench/d.py": "def k():\n    def inner():\n        import json\n        from os import (\n"
+                      "            path)\n        return json, path\n    return inner\n",
+    }
+    for rel, text in files.items():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text(text)
+    assert unreasoned_imports(tmp_path, {}) == ["bench/d.py:3", "bench/d.py:4", "ssmm/b.py:5"]
+    assert unreasoned_imports(tmp_path, {"bench/d.py": 2}) == ["ssmm/b.py:5"]
+    assert unreasoned_imports(tmp_path, {"bench/d.py": 1, "ssmm/b.py": 1}) == ["bench/d.py:3", "bench/d.py:4"]
