@@ -92,9 +92,9 @@ def cmd_demo(args) -> int:
     print(f"derived and emitted {model.name}: {model.nv} DOF, {len(model.bodies)} bodies, "
           f"{sum(len(b.contact_points) for b in model.bodies)} contact points; generated/ {state} "
           f"({time.perf_counter() - t0:.1f} s)")
-    simulation_demo(out_dir=Path("out") / "demo", model_path=args.model)
+    simulation_demo(out_dir=Path("out") / "demo", model_path=args.model)        # a few seconds of the straight scenario
     from .mpc.run import demo as mpc_demo  # lazy: the NMPC (CasADi, SciPy) only for the demo
-    mpc_demo(out_dir=Path("out") / "demo" / "mpc", model_path=args.model)
+    mpc_demo(out_dir=Path("out") / "demo" / "mpc", model_path=args.model)      # the default NMPC task in closed loop
     _paper_table(model)
     return 0
 
@@ -136,9 +136,9 @@ def build_parser() -> argparse.ArgumentParser:
     j.add_argument("--out", required=True, help="output file (.xml)")
     add_simulate(sub, add)
     add_mpc(sub, add)
-    add_data(sub, add)
-    add_sweep(sub, add)
-    add_bag(sub, add)
+    add_data(sub, add)       # residual, identify
+    add_sweep(sub, add)      # ssmm sweep (Dask)
+    add_bag(sub, add)        # bag export, bag import
     add_view(sub, add)
     add_cache(sub, add)
     add("check-paper", cmd_check_paper, "print the check of the paper's closed forms "

@@ -78,7 +78,7 @@ def derive_functions(model: Model, cse: bool = True, state_jacobian: bool = True
     tau, fext, g = symbols("tau", nv - 6), symbols("fext", 6 * nb), symbols("gravity", 3)
     zero = lambda n: np.full(n, sp.Integer(0), dtype=object)  # noqa: E731
     fns = []
-    tau_e, fext_e = fx.loaded(model, tree, q, v, tau, fext)
+    tau_e, fext_e = fx.loaded(model, tree, q, v, tau, fext)   # the model's active effects; none: code unchanged
 
     def make(name, doc, inputs, outputs, build, full_model=True, emit=True):
         inputs = inputs + par if full_model else inputs

@@ -84,7 +84,7 @@ def write_report(folder, result: dict, log_path, model_path, applied: dict | Non
     md = _markdown(result, log_path, model_path, applied, after_residual, pngs)
     (folder / "README.md").write_text(md, encoding="utf-8")
     (folder / "decision.json").write_text(json.dumps(public(result), indent=2, sort_keys=True) + "\n")
-    write_html(folder, md, result["outcome"])
+    write_html(folder, md, result["outcome"])      # the same report as one page to share (report.html)
     return folder
 
 
