@@ -17,10 +17,13 @@ it is the identity.
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from . import spatial as sv
-from .model import Tree
+if TYPE_CHECKING:          # the tree is data (derive/model.py); the algorithms only read it
+    from .model import Tree
 
 
 def _identity(x):
