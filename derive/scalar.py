@@ -51,6 +51,11 @@ def exp(x):
     return _lib(f).exp(x) if f != "numpy" else (math.exp(x) if np.isscalar(x) else np.exp(x))
 
 
+def tanh(x):
+    f = family(x)
+    return _lib(f).tanh(x) if f != "numpy" else np.tanh(x)
+
+
 def _sympy_functions():
     """Unevaluated SymPy stand-ins for max, a > b and cond ? a : b.  SymPy's own
     Max and Piecewise re-evaluate (with costly assumption queries) whenever an

@@ -206,7 +206,6 @@ LAZY = "# lazy:"          # the comment that gives a function-level import its r
 # the top.  Each may keep at most this many without a reason; the number only goes down.
 UNREASONED_ALLOWED = {
     "bench/bench_identify.py": 6, "bench/identify_suite.py": 11,
-    "derive/effects/__init__.py": 5, "derive/effects/base.py": 2,
     "ssmm/data/identify.py": 4, "ssmm/data/residual.py": 16, "ssmm/data/synth.py": 11,
 }
 

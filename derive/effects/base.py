@@ -116,15 +116,7 @@ class Effect:
 
 
 # --- helpers shared by the effects --------------------------------------------------------
-def tanh(x):
-    f = sc.family(x)
-    if f == "sympy":
-        import sympy
-        return sympy.tanh(x)
-    if f == "casadi":
-        import casadi
-        return casadi.tanh(x)
-    return np.tanh(x)
+tanh = sc.tanh          # SymPy, CasADi or NumPy by the argument (derive/scalar.py)
 
 
 def joint_index(model, name: str) -> int:
