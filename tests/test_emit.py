@@ -175,11 +175,11 @@ def test_casadi_function_serialises(models, states, tmp_path):
 def test_c_compiles_strictly_and_runs_clean_under_sanitizers(tmp_path, states, models):
     cc = shutil.which("cc") or shutil.which("gcc")
     src = ROOT / "generated" / "c" / "ssmm_cat262c.c"
-    strict = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-c", str(src), "-o", str(tmp_path / "x.o")]
-    # optimised without the 48k-operation state Jacobian (minutes at -O2; it is compiled
-    # strictly unoptimised here and run under the sanitizers in test_derivatives.py)
-    subprocess.run([cc, "-O2", "-DSSMM_NO_STATE_JACOBIAN", *strict], check=True)
-    subprocess.run([cc, "-O0", *strict], check=True)
+    warnings = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
+    # every function strictly, unoptimised; the sanitizer build below is strict too, optimised
+    # (-O1: the flow analyses behind -Wmaybe-uninitialized run) without the 74k-operation state
+    # Jacobian (minutes when optimised; it runs under the sanitizers in test_derivatives.py)
+    subprocess.run([cc, "-O0", *warnings, "-c", str(src), "-o", str(tmp_path / "x.o")], check=True)
     q, v, tau, fext, g = (x[:200] for x in states)
     np.savetxt(tmp_path / "in.txt", np.hstack([q, v, tau, fext, g]))
     driver = tmp_path / "drv.c"
@@ -200,7 +200,7 @@ int main(void) {
 }
 ''')
     exe = tmp_path / "drv"
-    subprocess.run([cc, "-std=c99", "-g", "-O1", "-DSSMM_NO_STATE_JACOBIAN", "-fsanitize=address,undefined",
+    subprocess.run([cc, *warnings, "-g", "-O1", "-DSSMM_NO_STATE_JACOBIAN", "-fsanitize=address,undefined",
                     "-fno-sanitize-recover=all", f"-I{src.parent}", str(driver), str(src), "-o", str(exe), "-lm"],
                    check=True)
     with open(tmp_path / "in.txt") as fh:

@@ -44,8 +44,6 @@ def test_a_model_parameter_monte_carlo_renders_one_variant(tmp_path, monkeypatch
     out = tmp_path / "mc"
     args = ["--sample", "payload=uniform(0,400)", "--sample", "mu=uniform(0.5,0.9)",
             "--sample", "m1=uniform(-400,3000)", "--samples", "5", "--duration", "1.0"]
-    assert main(["sweep", "straight", *args, "--seed", "14", "--workers", "2", "--out", str(out)]) == 0
-    dist = (out / "runs.csv").read_text()
     rendered = []
     real = ssmm.io.regenerate
     monkeypatch.setattr(ssmm.io, "regenerate", lambda *a, **k: rendered.append(a[0].runtime) or real(*a, **k))
@@ -54,6 +52,9 @@ def test_a_model_parameter_monte_carlo_renders_one_variant(tmp_path, monkeypatch
     monkeypatch.setenv("SSMM_CACHE", str(tmp_path / "cache"))     # nothing rendered yet
     serial = sweep(str(find("straight")), DEFAULT_MODEL, plan, duration=1.0)
     assert rendered == [("friction", "m1", "payload")]   # one rendering for the five samples
+    # the workers (which inherit this cache) find the variant rendered
+    assert main(["sweep", "straight", *args, "--seed", "14", "--workers", "2", "--out", str(out)]) == 0
+    dist = (out / "runs.csv").read_text()
     assert table_csv(serial["runs"], ["payload", "mu", "m1"]) == dist
     rows = list(csv.DictReader(io.StringIO(dist)))
     bad = [r for r in rows if float(r["m1"]) <= 0]

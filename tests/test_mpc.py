@@ -213,11 +213,13 @@ def test_closed_loop_on_the_32_point_plant(cm):
     loop still tracks (max error <= 5 cm) with every step solved and the torque and arm
     limits kept, but the load margin is not kept — the polygon wheels hop (2.2 mm of
     height change per vertex against a 0.1 mm static sink), which no 25 Hz controller can
-    prevent; the summary counts it, per MPC step, from the plant's loads."""
+    prevent; the summary counts it, per MPC step, from the plant's loads.  The first 4 s of
+    the task (100 MPC steps: the start, the arm's lift, the hops from the first second on;
+    the whole task on the polygon plant is 2.5 times as long and shows nothing more)."""
     from ssmm.mpc.run import run
     from ssmm.mpc.task import load_task
     task = load_task("default")
-    res = run(task, plant_kind="points", cm=cm)
+    res = run(task, plant_kind="points", cm=cm, duration=4.0)
     s = res.summary
     assert "32-point polygon wheels" in res.plant_description
     assert s["steps"]["ok"] == len(res.steps), res.events
