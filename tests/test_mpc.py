@@ -215,7 +215,7 @@ def test_closed_loop_on_the_32_point_plant(cm):
     height change per vertex against a 0.1 mm static sink), which no 25 Hz controller can
     prevent; the summary counts it, per MPC step, from the plant's loads.  The first 4 s of
     the task (100 MPC steps: the start, the arm's lift, the hops from the first second on;
-    the whole task on the polygon plant is 2.5 times as long and shows nothing more)."""
+    the same assertions hold over the whole 10-s task, at 2.5 times the cost)."""
     from ssmm.mpc.run import run
     from ssmm.mpc.task import load_task
     task = load_task("default")
