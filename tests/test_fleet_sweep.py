@@ -51,7 +51,8 @@ def test_a_model_parameter_monte_carlo_renders_one_variant(tmp_path, monkeypatch
     plan = runs(axes, 5, 14)
     monkeypatch.setenv("SSMM_CACHE", str(tmp_path / "cache"))     # nothing rendered yet
     serial = sweep(str(find("straight")), DEFAULT_MODEL, plan, duration=1.0)
-    assert rendered == [("friction", "m1", "payload")]   # one rendering for the five samples
+    assert rendered == [("damping", "friction", "m1", "payload")]   # one rendering for the five samples
+    # (damping: run-time in every variant that has run-time values, ssmm/sim/variants.py)
     # the workers (which inherit this cache) find the variant rendered
     assert main(["sweep", "straight", *args, "--seed", "14", "--workers", "2", "--out", str(out)]) == 0
     dist = (out / "runs.csv").read_text()

@@ -132,7 +132,9 @@ def test_a_runtime_simulation_equals_the_baked_variant():
     assert baked_sim.c.nparams == 0
     baked, _ = run_scenario(scn, duration=1.0, sim=baked_sim)
     sim = simulator_for(scn)
-    assert sim.c.parameter_names == ["payload"] and list(sim.c.params) == [500.0]
+    # the payload overridden, read at run time with the shared set (tyre damping and friction
+    # at the model file's values: ssmm/sim/variants.py SHARED_RUNTIME)
+    assert sim.c.parameter_names == ["damping", "friction", "payload"] and list(sim.c.params) == [1e7, 0.8, 500.0]
     assert sim.model.value_of("payload") == 500.0          # the model the simulator's numbers use
     rt, _ = run_scenario(scn, duration=1.0, sim=sim)
     assert baked.q.shape == rt.q.shape

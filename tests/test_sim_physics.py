@@ -177,11 +177,11 @@ def _sliding_turn(damping, dt):
     """Loaded machine (500 kg, bucket low) on continuous rims driving at 1 m/s and
     asked to yaw at 0.3 rad/s: every wheel slides sideways.  Returns the wheel
     loads after the turn has set in (t > 2.5 s) and the mean yaw rate."""
-    from ssmm.sim.variants import variant
+    from ssmm.sim.variants import simulation_variant
     contact = {"wheel_contact": "rim"}
     if damping is not None:
         contact["damping"] = damping
-    gen, name, mpath = variant(None, {"parameters": {"payload": 500.0}, "contact": contact})
+    gen, name, mpath = simulation_variant(None, {"parameters": {"payload": 500.0}, "contact": contact})
     sim = Simulator(gen, name, mpath, dt=dt, control_period=1e-3)
     x = sim.initial_state(arm=0.3)
     ctl = sim.program()

@@ -48,7 +48,7 @@ from .plots import plot_log
 from .scenario import available, check_run_options
 from .sensors import Noise, noisy_log_table
 from .trajectory import Trajectory, rounded_steps, whole_steps
-from .variants import numeric_names, runtime_variant
+from .variants import numeric_names, runtime_variant, shared_runtime
 
 SETTLE_RATE = 350.0      # 1/s: settling damping c = SETTLE_RATE * diag(H(q0))
 
@@ -379,7 +379,8 @@ def simulator_for(scn, model_path=None, dt=None, progress_msg=None, runtime=None
     if runtime is None:
         runtime = numeric_names(scn.model)
     try:
-        gen, name, mpath, _ = runtime_variant(model_path, scn.model, list(runtime), progress=progress_msg)
+        runtime = shared_runtime(model_path, list(runtime))
+        gen, name, mpath, _ = runtime_variant(model_path, scn.model, runtime, progress=progress_msg)
     except ScenarioError as exc:          # [model] overrides: name the scenario file
         where = str(getattr(scn, "path", "") or "")
         if where and str(exc).startswith("model"):

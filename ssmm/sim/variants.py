@@ -33,6 +33,11 @@ from .errors import ScenarioError
 from .models import load_tree
 
 SECTIONS = ("parameters", "contact", "effects")
+# read at run time by every simulation variant that reads any value at run time
+# (simulation_variant, simulate.simulator_for): the values scenarios, sweeps, the NMPC's plant
+# and synthetic logs override most, so that overriding one, another or several of them shares
+# one rendering (the model file's values are their defaults)
+SHARED_RUNTIME = ("damping", "friction", "payload")
 
 
 def _toml_value(key: str, value) -> str:
@@ -206,6 +211,17 @@ def runtime_variant(model_path: Path | str | None, overrides: dict | None, names
     return gen, name, src, [model.value_of(n) for n in names]
 
 
+def shared_runtime(model_path: Path | str | None, names) -> list[str]:
+    """The run-time set of a simulation variant: ``names`` with SHARED_RUNTIME added (those the
+    model has), sorted, so that it depends on which values are overridden only beyond the
+    shared ones; none when ``names`` is empty (the variant then has the values baked in)."""
+    if not names:
+        return []
+    model = load_tree(Path(model_path) if model_path is not None else DEFAULT_MODEL)[0]
+    known = set(model.values()) | set(RUNTIME_CONTACT)
+    return sorted(set(names) | {n for n in SHARED_RUNTIME if n in known})
+
+
 def numeric_names(overrides: dict | None) -> list[str]:
     """The names of the numeric model values among overrides: [parameters] keys and the
     contact constants friction, damping, stiffness (sorted; a structural change such as
@@ -222,7 +238,8 @@ def simulation_variant(model_path: Path | str | None, overrides: dict | None,
     overrides: the numeric overrides are run-time parameters of the code (so another
     payload or tyre damping renders nothing new), the model file holds their values;
     ``Simulator(generated, name, model file)`` passes them (simulate.py)."""
-    return runtime_variant(model_path, overrides, numeric_names(overrides), progress)[:3]
+    return runtime_variant(model_path, overrides, shared_runtime(model_path, numeric_names(overrides)),
+                           progress)[:3]
 
 
 def variant_source(model_path: Path, overrides: dict | None) -> tuple[Path, bool]:
