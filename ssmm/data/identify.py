@@ -143,6 +143,8 @@ class Design:
         self.floor_w2 = np.array([(self.floor[c] / self.scale[c]) ** 2 for c in self.names])
         self.columns: list[Column] = []
         self.cands: dict[str, Cand] = {}
+        self.neff_cache: dict = {}       # (effects, θ, channel) -> n_eff / n of that residual
+        self.stats_cache: dict = {}      # block weights -> Totals
 
     # --- columns ----------------------------------------------------------------------------
     def add(self, eff: fx.Effect, const: dict):
@@ -253,12 +255,15 @@ class Design:
             # handled in fit(); here plain y
             self.Y[c], self.X[c], self.M[c] = y, X, ch.mask
             m = ch.mask & self.train
-            b = self.block_id[m]
-            Xm, ym = X[m], y[m]
-            _block_sum(self.XtX[:, ci], b, np.einsum("ni,nj->nij", Xm, Xm))
-            _block_sum(self.Xty[:, ci], b, Xm * ym[:, None])
-            _block_sum(self.yty[:, ci], b, ym * ym)
-            _block_sum(self.cnt[:, ci], b, np.ones(len(b)))
+            # only the columns this channel has (the others are zero in it)
+            J = np.array([j for j, col in enumerate(self.columns) if c in col.x], int)
+            Xm, ym = X[m][:, J], y[m]
+            for k, lo, hi in _blocks(self.block_id[m]):
+                Xb, yb = Xm[lo:hi], ym[lo:hi]
+                self.XtX[k, ci][np.ix_(J, J)] = Xb.T @ Xb
+                self.Xty[k, ci, J] = yb @ Xb
+                self.yty[k, ci] = yb @ yb
+                self.cnt[k, ci] = hi - lo
         # offsets of nonlinear candidates (weighted), as pseudo-columns: y_eff = y - offset
         self.off = {}
         for eid, cand in self.cands.items():
@@ -287,12 +292,26 @@ class Design:
 
     def stats_for(self, w):
         """Block-weighted totals (w: (nblocks,) multiplicities) -> per channel arrays."""
-        XtX = np.einsum("b,bcij->cij", w, self.XtX)
-        Xty = np.einsum("b,bci->ci", w, self.Xty)
-        yty = w @ self.yty
-        cnt = w @ self.cnt
-        off = {e: (np.einsum("b,bci->ci", w, oX), w @ oy, w @ oo) for e, (oX, oy, oo) in self.off_stats.items()}
-        return XtX, Xty, yty, cnt, off
+        key = np.asarray(w, float).tobytes()          # the folds' weights recur in every CV
+        if key not in self.stats_cache:
+            if len(self.stats_cache) > 64:
+                self.stats_cache.clear()
+            XtX = np.einsum("b,bcij->cij", w, self.XtX)
+            Xty = np.einsum("b,bci->ci", w, self.Xty)
+            off = {e: (np.einsum("b,bci->ci", w, oX), w @ oy, w @ oo) for e, (oX, oy, oo) in self.off_stats.items()}
+            self.stats_cache[key] = Totals((XtX, Xty, w @ self.yty, w @ self.cnt, off))
+        return self.stats_cache[key]
+
+    def stats_many(self, W):
+        """stats_for of every row of W (replicates, nblocks) in one matrix product each."""
+        nb, B = self.nblocks, len(W)
+
+        def prod(a):
+            return (W @ a.reshape(nb, -1)).reshape((B,) + a.shape[1:])
+        XtX, Xty, yty, cnt = prod(self.XtX), prod(self.Xty), W @ self.yty, W @ self.cnt
+        off = {e: (prod(oX), W @ oy, W @ oo) for e, (oX, oy, oo) in self.off_stats.items()}
+        return [Totals((XtX[r], Xty[r], yty[r], cnt[r], {e: (a[r], b[r], c[r]) for e, (a, b, c) in off.items()}))
+                for r in range(B)]
 
     def solve(self, S, tot):
         """θ (in the design's columns of S) and per-channel SSE for the effects S."""
@@ -300,14 +319,14 @@ class Design:
         J = self.cols_of(S)
         if not J:
             return np.zeros(0), self.floored(yty.copy(), tot[3])
-        A = XtX[:, J][:, :, J].sum(axis=0)
+        A = tot.summed()[np.ix_(J, J)]
         b, yy = _offset_corrected(tot, S, J)
         bt = b.sum(axis=0)
         try:
             theta = np.linalg.solve(A + 1e-12 * np.trace(A) / max(len(J), 1) * np.eye(len(J)), bt)
         except np.linalg.LinAlgError:
             theta = np.linalg.lstsq(A, bt, rcond=None)[0]
-        sse = yy - 2 * (b @ theta) + np.einsum("i,cij,j->c", theta, XtX[:, J][:, :, J], theta)
+        sse = yy - 2 * (b @ theta) + _quadratic(XtX, J, theta)
         return theta, self.floored(sse, tot[3])
 
     def floored(self, sse, cnt):
@@ -327,7 +346,7 @@ class Design:
         ne = float(np.sum(cnt * np.asarray(ratio)))
         s2 = float(np.sum(sse)) / max(n - len(J), 1.0)
         try:
-            cov = np.linalg.inv(XtX[:, J][:, :, J].sum(axis=0)) * s2 * n / max(ne, 1.0)
+            cov = np.linalg.inv(tot.summed()[np.ix_(J, J)]) * s2 * n / max(ne, 1.0)
             return np.sqrt(np.maximum(np.diag(cov), 0.0))
         except np.linalg.LinAlgError:
             return np.full(len(J), np.inf)
@@ -351,6 +370,31 @@ class Design:
             out[e] = theta[k:k + n]
             k += n
         return out
+
+
+class Totals(tuple):
+    """(XtX, Xty, yty, cnt, off) of block-weighted training data, per channel; ``summed()``:
+    XtX summed over the channels (the normal matrix of every joint fit), computed once."""
+
+    def summed(self):
+        if not hasattr(self, "_A"):
+            self._A = self[0].sum(axis=0)
+        return self._A
+
+
+def _quadratic(XtX, J, theta):
+    """Per channel θᵀ XtX_c[J, J] θ (XtX: (C, P, P))."""
+    th = np.zeros(XtX.shape[-1])
+    th[J] = theta
+    return (XtX[:, J, :] @ th) @ theta
+
+
+def _blocks(b):
+    """(block, first, end) of each run of the sorted block ids b (blocks are contiguous in time)."""
+    if not len(b):
+        return []
+    blocks, starts = np.unique(b, return_index=True)
+    return zip(blocks, starts, np.append(starts[1:], len(b)))
 
 
 def _block_sum(out, b, x):
@@ -443,10 +487,13 @@ def _neff_ratio(D: Design, S, theta, only=None, base=None):
     """channel -> n_eff / n of the residual with effects S; with ``only`` (channel names)
     just those are recomputed and the rest taken from ``base``."""
     out = dict(base or {})
+    key = (tuple(S), np.asarray(theta, float).tobytes())       # the same fit recurs along the selection
     for c in (only if only is not None else D.names):
-        m = D.M[c] & D.train
-        r = D.residual(S, theta, c, m)
-        out[c] = n_effective(r) / max(len(r), 1) if len(r) > 3 else 1.0
+        if (key, c) not in D.neff_cache:
+            m = D.M[c] & D.train
+            r = D.residual(S, theta, c, m)
+            D.neff_cache[key, c] = n_effective(r) / max(len(r), 1) if len(r) > 3 else 1.0
+        out[c] = D.neff_cache[key, c]
     return out
 
 
@@ -728,7 +775,7 @@ def _solve_fixed(self, S, theta, tot):
     if not J:
         return theta, self.floored(yty.copy(), tot[3])
     b, yy = _offset_corrected(tot, S, J)
-    sse = yy - 2 * (b @ theta) + np.einsum("i,cij,j->c", theta, XtX[:, J][:, :, J], theta)
+    sse = yy - 2 * (b @ theta) + _quadratic(XtX, J, theta)
     return theta, self.floored(sse, tot[3])
 
 
@@ -804,9 +851,8 @@ def _decide(D: Design, sig, model, st: Settings, hold: float, floor_with=None) -
     inc = {e: 0 for e in D.cands}
     boot = []
     B = st.bootstrap if nb >= 4 else 0
-    for _ in range(B):
-        w = np.bincount(rng.integers(0, nb, nb), minlength=nb).astype(float)
-        tot = D.stats_for(w)
+    W = np.array([np.bincount(rng.integers(0, nb, nb), minlength=nb) for _ in range(B)], float).reshape(B, nb)
+    for tot in D.stats_many(W):
         Sb, _ = sel.forward(tot, ratio, None)
         for e in Sb:
             inc[e] += 1
@@ -818,17 +864,20 @@ def _decide(D: Design, sig, model, st: Settings, hold: float, floor_with=None) -
     if kept != S:
         S = kept
         theta = D.solve(S, full)[0]
-        boot = [D.solve(S, D.stats_for(np.bincount(rng.integers(0, nb, nb), minlength=nb).astype(float)))[0]
-                for _ in range(100)] if S and nb >= 4 else []
+        boot = []
+        if S and nb >= 4:
+            W = np.array([np.bincount(rng.integers(0, nb, nb), minlength=nb) for _ in range(100)], float)
+            boot = [D.solve(S, tot)[0] for tot in D.stats_many(W)]
     sigma = _robust_sd(np.array(boot)) if len(boot) > 2 else np.full(len(theta), np.nan)
     # confounding
     confounded = []
-    Xall = {c: D.X[c][D.M[c] & D.train] for c in D.names}
+    Xall = {c: D.X[c][D.M[c] & D.train] for c in D.names} if S else {}
+    stacked = {}
     for e in S:
         for f in D.cands:
             if f == e or f in S or not D.cands[f].excited:
                 continue
-            r = _column_corr(D, Xall, D.cands[e].cols, D.cands[f].cols)
+            r = _column_corr(D, Xall, D.cands[e].cols, D.cands[f].cols, stacked)
             if abs(r) > st.confound_r and e in table and f in table and table[f].get("dbic", -1e9) > st.bic_min \
                     and table[e]["dbic"] - table[f]["dbic"] < st.confound_bic:
                 confounded.append({"effects": [e, f], "correlation": r,
@@ -986,10 +1035,14 @@ def _robust_sd(x):
     return (hi - lo) / 2
 
 
-def _column_corr(D: Design, Xall, ca, cb):
-    """Correlation of the (first) regressor columns of two candidates, all channels stacked."""
-    xa = np.concatenate([Xall[c][:, ca].sum(axis=1) for c in D.names])
-    xb = np.concatenate([Xall[c][:, cb].sum(axis=1) for c in D.names])
+def _column_corr(D: Design, Xall, ca, cb, stacked=None):
+    """Correlation of the (first) regressor columns of two candidates, all channels stacked
+    (``stacked``: a dict remembering each candidate's stacked column)."""
+    stacked = {} if stacked is None else stacked
+    for cols in (ca, cb):
+        if tuple(cols) not in stacked:
+            stacked[tuple(cols)] = np.concatenate([Xall[c][:, cols].sum(axis=1) for c in D.names])
+    xa, xb = stacked[tuple(ca)], stacked[tuple(cb)]
     if np.std(xa) == 0 or np.std(xb) == 0:
         return 0.0
     return float(np.dot(xa, xb) / math.sqrt(np.dot(xa, xa) * np.dot(xb, xb)))

@@ -61,6 +61,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.fft as sfft
 from scipy.signal import savgol_filter
 from scipy.stats import chi2
 
@@ -313,6 +314,7 @@ class Signals:
     extras: dict = field(default_factory=dict)
     bounds: tuple = ()
     _lag_cache: dict = field(default_factory=dict, repr=False)
+    _fft_cache: list = field(default_factory=list, repr=False)
 
     def each(self, f, x):
         """f applied to every stretch of x (axis 0) on its own, concatenated."""
@@ -405,11 +407,16 @@ class Signals:
     def _shift(self, x, d: float):
         n = len(x)
         pad = min(n, int(abs(d) / self.dt) + 64)
-        y = np.pad(x, ((pad, pad), (0, 0)), mode="edge")
-        m = 1 << int(np.ceil(np.log2(len(y))))
-        F = np.fft.rfft(y, m, axis=0)
+        m = 1 << int(np.ceil(np.log2(n + 2 * pad)))
+        # the padded signal's spectrum is the same for every shift of one size (a fit tries many)
+        hit = [F for (xx, key), F in self._fft_cache if xx is x and key == (pad, m)]
+        if hit:
+            F = hit[0]
+        else:
+            F = sfft.rfft(np.pad(x, ((pad, pad), (0, 0)), mode="edge"), m, axis=0)
+            self._fft_cache[:] = self._fft_cache[-7:] + [((x, (pad, m)), F)]
         f = np.fft.rfftfreq(m, self.dt)
-        y = np.fft.irfft(F * np.exp(-2j * np.pi * f * d)[:, None], m, axis=0)
+        y = sfft.irfft(F * np.exp(-2j * np.pi * f * d)[:, None], m, axis=0)
         return y[pad:pad + n]
 
 
@@ -686,8 +693,8 @@ def acf(x, nlags):
     n = len(x)
     if n < 3:
         return np.zeros(nlags + 1)
-    f = np.fft.rfft(x, 1 << int(np.ceil(np.log2(2 * n))))      # zero-padded to a power of two (fast)
-    c = np.fft.irfft(f * np.conj(f))[:nlags + 1] / n
+    f = sfft.rfft(x, 1 << int(np.ceil(np.log2(2 * n))))      # zero-padded to a power of two (fast)
+    c = sfft.irfft(f * np.conj(f))[:nlags + 1] / n
     return c / c[0] if c[0] > 0 else np.zeros(nlags + 1)
 
 
