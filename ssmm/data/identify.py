@@ -871,15 +871,17 @@ def _decide(D: Design, sig, model, st: Settings, hold: float, floor_with=None) -
     sigma = _robust_sd(np.array(boot)) if len(boot) > 2 else np.full(len(theta), np.nan)
     # confounding
     confounded = []
-    Xall = {c: D.X[c][D.M[c] & D.train] for c in D.names} if S else {}
     stacked = {}
     for e in S:
         for f in D.cands:
             if f == e or f in S or not D.cands[f].excited:
                 continue
-            r = _column_corr(D, Xall, D.cands[e].cols, D.cands[f].cols, stacked)
-            if abs(r) > st.confound_r and e in table and f in table and table[f].get("dbic", -1e9) > st.bic_min \
-                    and table[e]["dbic"] - table[f]["dbic"] < st.confound_bic:
+            # (the correlation only where the candidate table makes f a rival: it costs a pass over the data)
+            if not (e in table and f in table and table[f].get("dbic", -1e9) > st.bic_min
+                    and table[e]["dbic"] - table[f]["dbic"] < st.confound_bic):
+                continue
+            r = _column_corr(D, D.cands[e].cols, D.cands[f].cols, stacked)
+            if abs(r) > st.confound_r:
                 confounded.append({"effects": [e, f], "correlation": r,
                                    "separate_by": separating_manoeuvre(e, f)})
     # whiteness of what remains, per channel (training + held-out)
@@ -1035,13 +1037,13 @@ def _robust_sd(x):
     return (hi - lo) / 2
 
 
-def _column_corr(D: Design, Xall, ca, cb, stacked=None):
-    """Correlation of the (first) regressor columns of two candidates, all channels stacked
-    (``stacked``: a dict remembering each candidate's stacked column)."""
+def _column_corr(D: Design, ca, cb, stacked=None):
+    """Correlation of the regressor columns (summed) of two candidates on the training
+    samples, all channels stacked (``stacked``: a dict remembering each candidate's column)."""
     stacked = {} if stacked is None else stacked
     for cols in (ca, cb):
         if tuple(cols) not in stacked:
-            stacked[tuple(cols)] = np.concatenate([Xall[c][:, cols].sum(axis=1) for c in D.names])
+            stacked[tuple(cols)] = np.concatenate([D.X[c][:, cols].sum(axis=1)[D.M[c] & D.train] for c in D.names])
     xa, xb = stacked[tuple(ca)], stacked[tuple(cb)]
     if np.std(xa) == 0 or np.std(xb) == 0:
         return 0.0

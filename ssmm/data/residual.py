@@ -132,9 +132,36 @@ def _emitted_kernel(kind: str, model: Model, extra, source):
     path = entry(cache_dir() / "kernels" / f"{kind}_{key[:24]}.py",
                  lambda tmp: tmp.write_text(source(model), encoding="utf-8"), f"kernel {kind}_{key[:12]}")
     env = {"np": np}
-    exec(compile(path.read_text(encoding="utf-8"), f"<ssmm {kind} kernel {key[:12]}>", "exec"), env)
-    _KERNELS[key] = env[f"{kind}_kernel"]
+    text = path.read_text(encoding="utf-8")
+    exec(compile(text, f"<ssmm {kind} kernel {key[:12]}>", "exec"), env)
+    fn = env[f"{kind}_kernel"]
+    _KERNELS[key] = _remembered(fn, hashlib.sha256(text.encode()).hexdigest())
     return _KERNELS[key]
+
+
+_RESULTS: dict = {}       # (kernel source, inputs' content) -> result: the last few evaluations
+
+
+def _remembered(fn, source_key: str, keep: int = 8):
+    """fn(*arrays) remembering its last `keep` results by the kernel's source and the inputs'
+    bytes: identification evaluates one kernel on the same states several times (the smoothing
+    window halved and doubled leaves the positions as they are; the model with an effect that
+    does not enter the inverse dynamics has the same kernel; the noise floor's noisy log is
+    drawn with one seed).  Hashing the inputs costs a few per cent of an evaluation."""
+    def call(*args):
+        h = hashlib.blake2b(source_key.encode(), digest_size=16)
+        for a in args:
+            a = np.ascontiguousarray(a, dtype=float)
+            h.update(repr(a.shape).encode())
+            h.update(a.data)
+        k = h.hexdigest()
+        if k not in _RESULTS:
+            while len(_RESULTS) >= keep:
+                _RESULTS.pop(next(iter(_RESULTS)))
+            _RESULTS[k] = fn(*args)
+        return _RESULTS[k].copy()
+    call.__wrapped__ = fn
+    return call
 
 
 def _batched_source(name: str, inputs, out_name: str, exprs, tape) -> str:
@@ -420,6 +447,9 @@ class Signals:
         return y[pad:pad + n]
 
 
+_rotations = _remembered(sv.rotations, "derive.spatial.rotations")
+
+
 def _sg_window(dt, opts):
     return smoothing_samples(dt, opts.window, opts.polyorder)
 
@@ -482,7 +512,7 @@ def prepare(log: Log, model: Model, opts: Options | None = None, geom: Geometry 
             tau[:, geom.wheel_tau] = sg(_each(bounds, lambda u: first_order_lag(u, p["T"], dt),
                                               tau_raw[:, geom.wheel_tau]))
     ID = kernel(model)(q, v, vdot)
-    R = sv.rotations(q[:, 3:7])
+    R = _rotations(q[:, 3:7])
     g1 = np.einsum("nji,j->ni", R, np.asarray(model.gravity, dtype=float))
     ground = tuple(log.meta.get("ground", FLAT))
     ground = tuple(float(x) for x in fx.ground(model, list(ground)))
