@@ -322,10 +322,13 @@ class Design:
         A = tot.summed()[np.ix_(J, J)]
         b, yy = _offset_corrected(tot, S, J)
         bt = b.sum(axis=0)
-        try:
-            theta = np.linalg.solve(A + 1e-12 * np.trace(A) / max(len(J), 1) * np.eye(len(J)), bt)
-        except np.linalg.LinAlgError:
-            theta = np.linalg.lstsq(A, bt, rcond=None)[0]
+        if len(J) == 1 and A[0, 0] * (1 + 1e-12) != 0:      # (what the LU solve computes, without its overhead)
+            theta = bt / (A[0] + 1e-12 * A[0, 0])
+        else:
+            try:
+                theta = np.linalg.solve(A + 1e-12 * np.trace(A) / max(len(J), 1) * np.eye(len(J)), bt)
+            except np.linalg.LinAlgError:
+                theta = np.linalg.lstsq(A, bt, rcond=None)[0]
         sse = yy - 2 * (b @ theta) + _quadratic(XtX, J, theta)
         return theta, self.floored(sse, tot[3])
 

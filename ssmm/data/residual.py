@@ -149,7 +149,7 @@ def _remembered(fn, source_key: str, keep: int = 8):
     does not enter the inverse dynamics has the same kernel; the noise floor's noisy log is
     drawn with one seed).  Hashing the inputs costs a few per cent of an evaluation."""
     def call(*args):
-        h = hashlib.blake2b(source_key.encode(), digest_size=16)
+        h = hashlib.sha1(source_key.encode())         # (a cache key, not security: the fastest here)
         for a in args:
             a = np.ascontiguousarray(a, dtype=float)
             h.update(repr(a.shape).encode())
