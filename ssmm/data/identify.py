@@ -310,8 +310,45 @@ class Design:
             return (W @ a.reshape(nb, -1)).reshape((B,) + a.shape[1:])
         XtX, Xty, yty, cnt = prod(self.XtX), prod(self.Xty), W @ self.yty, W @ self.cnt
         off = {e: (prod(oX), W @ oy, W @ oo) for e, (oX, oy, oo) in self.off_stats.items()}
-        return [Totals((XtX[r], Xty[r], yty[r], cnt[r], {e: (a[r], b[r], c[r]) for e, (a, b, c) in off.items()}))
-                for r in range(B)]
+        batch = Batch((XtX, Xty, yty, cnt, off))
+        out = []
+        for r in range(B):
+            tot = Totals((XtX[r], Xty[r], yty[r], cnt[r], {e: (a[r], b[r], c[r]) for e, (a, b, c) in off.items()}))
+            tot.batch, tot.row = batch, r
+            out.append(tot)
+        return out
+
+    def solve_many(self, S, batch):
+        """solve(S, ·) of every replicate of a Batch at once: θ (B, k) and SSE (B, C); None when
+        a normal matrix is singular (the caller solves one by one then)."""
+        XtX, Xty, yty, cnt, off = batch
+        J = self.cols_of(S)
+        if not J:
+            return np.zeros((len(yty), 0)), self.floored(yty.copy(), cnt)
+        A = batch.summed()[:, J][:, :, J]
+        b = Xty[:, :, J].copy()
+        yy = yty.copy()
+        for e in S:
+            if e in off:
+                oX, oy, oo = off[e]
+                b = b - oX[:, :, J]
+                yy = yy - 2 * oy + oo
+        bt = b.sum(axis=1)
+        if len(J) == 1:                              # (as solve: the division the LU solve computes)
+            if not np.all(A[:, 0, 0] * (1 + 1e-12) != 0):
+                return None
+            theta = bt / (A[:, 0, 0] + 1e-12 * A[:, 0, 0])[:, None]
+        else:
+            reg = 1e-12 * np.trace(A, axis1=1, axis2=2) / len(J)
+            try:
+                theta = np.linalg.solve(A + reg[:, None, None] * np.eye(len(J)), bt[..., None])[..., 0]
+            except np.linalg.LinAlgError:
+                return None
+        th = np.zeros((len(yty), XtX.shape[-1]))
+        th[:, J] = theta
+        quad = np.einsum("bckp,bp,bk->bc", XtX[:, :, J, :], th, theta)
+        sse = yy - 2 * np.einsum("bck,bk->bc", b, theta) + quad
+        return theta, self.floored(sse, cnt)
 
     def solve(self, S, tot):
         """θ (in the design's columns of S) and per-channel SSE for the effects S."""
@@ -373,6 +410,15 @@ class Design:
             out[e] = theta[k:k + n]
             k += n
         return out
+
+
+class Batch(tuple):
+    """(XtX, Xty, yty, cnt, off) of many replicates (a leading axis), ``summed()`` as Totals'."""
+
+    def summed(self):
+        if not hasattr(self, "_A"):
+            self._A = self[0].sum(axis=1)
+        return self._A
 
 
 class Totals(tuple):
@@ -521,9 +567,41 @@ class _Selector:
         self.pool = [e for e, c in D.cands.items() if c.excited]
         self.m = max(len(self.pool), 1)
         self._base = (None, None, None)     # (S, totals, fit of S): shared by a step's candidates
+        self._quick = {}                    # bootstrap batches: (batch, ratio, S, e) -> (ΔBIC_eff, θ) per replicate
+
+    def quick(self, S, e, tot, ratio):
+        """(ΔBIC_eff, θ) of adding e to S on a bootstrap replicate, computed for the replicate's
+        whole batch at once and remembered (the replicates' selections ask the same questions)."""
+        batch = getattr(tot, "batch", None)
+        if batch is None:
+            return None
+        key = (id(batch), id(ratio), tuple(S), e)
+        if key not in self._quick:
+            if len(self._quick) > 512:
+                self._quick.clear()
+            D = self.D
+            f0, f1 = D.solve_many(S, batch), D.solve_many(S + [e], batch)
+            if f0 is None or f1 is None:
+                self._quick[key] = None
+            else:
+                idx = _touched(D, e)
+                rv = np.array([ratio[c] for c in D.names])
+                cnt = batch[3][:, idx]
+                ne = cnt * rv[idx]
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    terms = np.where(cnt > 0, ne * np.log(f0[1][:, idx] / f1[1][:, idx]), 0.0)
+                n_tot = np.maximum(ne.sum(axis=1), 2.0)
+                dbic = terms.sum(axis=1) - len(D.cands[e].cols) * np.log(n_tot)
+                self._quick[key] = (dbic, f1[0], batch, ratio)      # (holding them: their ids stay theirs)
+        q = self._quick[key]
+        return None if q is None else (float(q[0][tot.row]), q[1][tot.row])
 
     def evaluate(self, S, e, tot, ratio, folds=None):
         D = self.D
+        if folds is None:
+            q = self.quick(S, e, tot, ratio)
+            if q is not None and not q[0] > self.st.bic_min:
+                return {"dbic": q[0], "theta": q[1]}     # ineligible on its first test (see eligible)
         base_S, base_tot, base_fit = self._base     # the fit without e: the same for every e of a step
         if base_tot is not tot or base_S != tuple(S):        # (holding tot: its id cannot be reused)
             self._base = (tuple(S), tot, D.solve(S, tot))
