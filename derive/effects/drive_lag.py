@@ -31,9 +31,10 @@ class DriveLag(Effect):
 
     def contribution(self, sig, theta, const):
         T = float(theta[0])
-        lagged = sig.lagged_wheel_torque(T)          # (N, 4), smoothed like sig.tau
-        per = (sig.tau_logged[:, :4] - lagged) / sig.wheel_radius
-        return {"traction": per.sum(axis=1), "lateral": sig.lateral(0.0, 0.0, per)}
+        # the logged minus the applied torques' total longitudinal force and its yaw moment (the
+        # lateral channel reads the wheels' forces only through that moment)
+        force, moment = sig.lag_change(T)
+        return {"traction": force, "lateral": sig.lateral(moment, 0.0, 0.0)}
 
 
 EFFECT = DriveLag()

@@ -394,6 +394,23 @@ class Signals:
                                                          self.tau_raw[:, :4]))
         return self._lag_cache[key]
 
+    def lag_change(self, T: float):
+        """(Σ_w Δτ_w / r_w, Σ_w y_w Δτ_w / r_w) for Δτ = logged minus lagged wheel torques
+        (first-order lag T, smoothed like sig.tau): the change of the wheels' total longitudinal
+        force and of its yaw moment about x1.  Both are linear in the torques, so the lag and the
+        smoothing run on the two combinations instead of the four wheels."""
+        key = ("change", round(float(T), 9))
+        if key not in self._lag_cache:
+            if len(self._lag_cache) > 64:
+                self._lag_cache.clear()
+            g = self.geom
+            W = np.column_stack([1.0 / g.wheel_radius, g.contact[:, 1] / g.wheel_radius])     # (4, 2)
+            u = self.tau_raw[:, :4] @ W
+            lagged = self.smooth(self.each(lambda x: first_order_lag(x, T, self.dt), u))
+            d = self.smooth(u) - lagged
+            self._lag_cache[key] = (d[:, 0], d[:, 1])
+        return self._lag_cache[key]
+
     def loads_of(self, W):
         """Wheel loads (N, 4) carried by a base-row wrench W (N, 6) = [moment; force] in F1:
         sum N = Fz, sum y N = Mx + zc Fy, sum x N = zc Fx - My, warp = 0."""
