@@ -61,6 +61,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.fft as sfft
 from scipy.signal import savgol_filter
 from scipy.stats import chi2
 
@@ -131,9 +132,36 @@ def _emitted_kernel(kind: str, model: Model, extra, source):
     path = entry(cache_dir() / "kernels" / f"{kind}_{key[:24]}.py",
                  lambda tmp: tmp.write_text(source(model), encoding="utf-8"), f"kernel {kind}_{key[:12]}")
     env = {"np": np}
-    exec(compile(path.read_text(encoding="utf-8"), f"<ssmm {kind} kernel {key[:12]}>", "exec"), env)
-    _KERNELS[key] = env[f"{kind}_kernel"]
+    text = path.read_text(encoding="utf-8")
+    exec(compile(text, f"<ssmm {kind} kernel {key[:12]}>", "exec"), env)
+    fn = env[f"{kind}_kernel"]
+    _KERNELS[key] = _remembered(fn, hashlib.sha256(text.encode()).hexdigest())
     return _KERNELS[key]
+
+
+_RESULTS: dict = {}       # (kernel source, inputs' content) -> result: the last few evaluations
+
+
+def _remembered(fn, source_key: str, keep: int = 8):
+    """fn(*arrays) remembering its last `keep` results by the kernel's source and the inputs'
+    bytes: identification evaluates one kernel on the same states several times (the smoothing
+    window halved and doubled leaves the positions as they are; the model with an effect that
+    does not enter the inverse dynamics has the same kernel; the noise floor's noisy log is
+    drawn with one seed).  Hashing the inputs costs a few per cent of an evaluation."""
+    def call(*args):
+        h = hashlib.sha1(source_key.encode())         # (a cache key, not security: the fastest here)
+        for a in args:
+            a = np.ascontiguousarray(a, dtype=float)
+            h.update(repr(a.shape).encode())
+            h.update(a.data)
+        k = h.hexdigest()
+        if k not in _RESULTS:
+            while len(_RESULTS) >= keep:
+                _RESULTS.pop(next(iter(_RESULTS)))
+            _RESULTS[k] = fn(*args)
+        return _RESULTS[k].copy()
+    call.__wrapped__ = fn
+    return call
 
 
 def _batched_source(name: str, inputs, out_name: str, exprs, tape) -> str:
@@ -313,6 +341,7 @@ class Signals:
     extras: dict = field(default_factory=dict)
     bounds: tuple = ()
     _lag_cache: dict = field(default_factory=dict, repr=False)
+    _fft_cache: list = field(default_factory=list, repr=False)
 
     def each(self, f, x):
         """f applied to every stretch of x (axis 0) on its own, concatenated."""
@@ -365,6 +394,23 @@ class Signals:
                                                          self.tau_raw[:, :4]))
         return self._lag_cache[key]
 
+    def lag_change(self, T: float):
+        """(Σ_w Δτ_w / r_w, Σ_w y_w Δτ_w / r_w) for Δτ = logged minus lagged wheel torques
+        (first-order lag T, smoothed like sig.tau): the change of the wheels' total longitudinal
+        force and of its yaw moment about x1.  Both are linear in the torques, so the lag and the
+        smoothing run on the two combinations instead of the four wheels."""
+        key = ("change", round(float(T), 9))
+        if key not in self._lag_cache:
+            if len(self._lag_cache) > 64:
+                self._lag_cache.clear()
+            g = self.geom
+            W = np.column_stack([1.0 / g.wheel_radius, g.contact[:, 1] / g.wheel_radius])     # (4, 2)
+            u = self.tau_raw[:, :4] @ W
+            lagged = self.smooth(self.each(lambda x: first_order_lag(x, T, self.dt), u))
+            d = self.smooth(u) - lagged
+            self._lag_cache[key] = (d[:, 0], d[:, 1])
+        return self._lag_cache[key]
+
     def loads_of(self, W):
         """Wheel loads (N, 4) carried by a base-row wrench W (N, 6) = [moment; force] in F1:
         sum N = Fz, sum y N = Mx + zc Fy, sum x N = zc Fx - My, warp = 0."""
@@ -405,12 +451,20 @@ class Signals:
     def _shift(self, x, d: float):
         n = len(x)
         pad = min(n, int(abs(d) / self.dt) + 64)
-        y = np.pad(x, ((pad, pad), (0, 0)), mode="edge")
-        m = 1 << int(np.ceil(np.log2(len(y))))
-        F = np.fft.rfft(y, m, axis=0)
+        m = 1 << int(np.ceil(np.log2(n + 2 * pad)))
+        # the padded signal's spectrum is the same for every shift of one size (a fit tries many)
+        hit = [F for (xx, key), F in self._fft_cache if xx is x and key == (pad, m)]
+        if hit:
+            F = hit[0]
+        else:
+            F = sfft.rfft(np.pad(x, ((pad, pad), (0, 0)), mode="edge"), m, axis=0)
+            self._fft_cache[:] = self._fft_cache[-7:] + [((x, (pad, m)), F)]
         f = np.fft.rfftfreq(m, self.dt)
-        y = np.fft.irfft(F * np.exp(-2j * np.pi * f * d)[:, None], m, axis=0)
+        y = sfft.irfft(F * np.exp(-2j * np.pi * f * d)[:, None], m, axis=0)
         return y[pad:pad + n]
+
+
+_rotations = _remembered(sv.rotations, "derive.spatial.rotations")
 
 
 def _sg_window(dt, opts):
@@ -475,7 +529,7 @@ def prepare(log: Log, model: Model, opts: Options | None = None, geom: Geometry 
             tau[:, geom.wheel_tau] = sg(_each(bounds, lambda u: first_order_lag(u, p["T"], dt),
                                               tau_raw[:, geom.wheel_tau]))
     ID = kernel(model)(q, v, vdot)
-    R = sv.rotations(q[:, 3:7])
+    R = _rotations(q[:, 3:7])
     g1 = np.einsum("nji,j->ni", R, np.asarray(model.gravity, dtype=float))
     ground = tuple(log.meta.get("ground", FLAT))
     ground = tuple(float(x) for x in fx.ground(model, list(ground)))
@@ -686,8 +740,8 @@ def acf(x, nlags):
     n = len(x)
     if n < 3:
         return np.zeros(nlags + 1)
-    f = np.fft.rfft(x, 1 << int(np.ceil(np.log2(2 * n))))      # zero-padded to a power of two (fast)
-    c = np.fft.irfft(f * np.conj(f))[:nlags + 1] / n
+    f = sfft.rfft(x, 1 << int(np.ceil(np.log2(2 * n))))      # zero-padded to a power of two (fast)
+    c = sfft.irfft(f * np.conj(f))[:nlags + 1] / n
     return c / c[0] if c[0] > 0 else np.zeros(nlags + 1)
 
 
