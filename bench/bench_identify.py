@@ -33,6 +33,14 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))          # identify_suite
 
+import identify_suite  # noqa: E402
+
+from derive.model import load_model  # noqa: E402
+from ssmm.data import synth  # noqa: E402
+from ssmm.data.identify import Settings, identify, public  # noqa: E402
+from ssmm.data.logs import read_log  # noqa: E402
+from ssmm.errors import UsageError  # noqa: E402
+
 TARGET = 5.0
 
 
@@ -49,10 +57,6 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.suite:
         return suite(a)
-    from derive.model import load_model
-    from ssmm.data import synth
-    from ssmm.data.identify import Settings, identify, public
-    from ssmm.data.logs import read_log
 
     t0 = time.perf_counter()
     sc = synth.Scenario(duration=60.0 * a.minutes, effects={"rolling_resistance": {"f_rr": 0.03}}, seed=5)
@@ -86,8 +90,6 @@ def main(argv=None) -> int:
 
 def suite(a) -> int:
     """--suite: 0 when every target is met, 1 when one is missed, 2 on a bad option."""
-    import identify_suite
-    from ssmm.errors import UsageError
     try:
         payload = identify_suite.run(a.jobs, a.duration, a.quick, a.out)
     except UsageError as exc:

@@ -50,8 +50,19 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+
+from derive.effects import EFFECTS  # noqa: E402
+from derive.model import load_model  # noqa: E402
+from ssmm.data import synth  # noqa: E402
+import ssmm.data.identify as identification  # noqa: E402  (a module: tests patch its functions)
+from ssmm.data.logs import read_log  # noqa: E402
+from ssmm.data.synth import CYCLE  # noqa: E402
+from ssmm.errors import UsageError  # noqa: E402
+from ssmm.transaction import write_atomic  # noqa: E402
 
 # the issue's targets for the confusion table
 TARGETS = {"wrong_name_rate": 0.0, "false_alarm_name": 0.05, "false_alarm_outcome": 0.05, "detection_large": 0.95,
@@ -66,7 +77,6 @@ STRAIGHT = [(1.5, 0.0, 0.0), (4.0, 3.0, 3.0), (3.0, 6.0, 6.0), (2.0, 0.0, 0.0), 
 
 def manoeuvres() -> dict:
     """name -> Scenario fields of the manoeuvre (cycle, arm profile and scale)."""
-    from ssmm.data.synth import CYCLE
     slow = [(d, 0.4 * wl, 0.4 * wr) for d, wl, wr in CYCLE]
     return {"default": {"cycle": list(CYCLE), "arm_profile": "sines", "arm_scale": 1.0},
             "turning": {"cycle": TURNING, "arm_profile": "sines", "arm_scale": 0.8},
@@ -153,7 +163,6 @@ def generate(case: Case, duration: float, workdir: Path) -> Path:
         if p.returncode != 0:
             raise RuntimeError(f"ssmm simulate --engine mujoco: {(p.stderr or p.stdout).strip().splitlines()[-1:]}")
         return out
-    from ssmm.data import synth
     sc = synth.Scenario(duration=duration, effects=case.effects, outside=case.outside, seed=case.seed,
                         **manoeuvres()[case.manoeuvre])
     return synth.make_log(sc)
@@ -172,9 +181,6 @@ def blind(log):
 
 def run_case(case: Case, duration: float, workdir: str) -> dict:
     """Generate, read blind, identify (default Settings); the truth is not looked at here."""
-    from derive.model import load_model
-    from ssmm.data.identify import identify, public
-    from ssmm.data.logs import read_log
     row = {"case": dataclasses.asdict(case)}
     t0 = time.perf_counter()
     try:
@@ -182,10 +188,10 @@ def run_case(case: Case, duration: float, workdir: str) -> dict:
         row["log"] = str(path)
         t1 = time.perf_counter()
         log = blind(read_log(path))
-        res = identify(log, load_model())
+        res = identification.identify(log, load_model())
         t2 = time.perf_counter()
         row.update(generate_s=t1 - t0, identify_s=t2 - t1, duration_s=float(log.duration),
-                   result={**public(res), "unexplained_channels": list(res["unexplained_channels"])})
+                   result={**identification.public(res), "unexplained_channels": list(res["unexplained_channels"])})
     except Exception as exc:             # noqa: BLE001 -- a failing case is a row of the table, not the end
         row.update(error=f"{type(exc).__name__}: {exc}", generate_s=time.perf_counter() - t0)
     return row
@@ -214,7 +220,6 @@ def _outside(truth: dict) -> dict:
 
 
 def expected_class(truth: dict) -> str:
-    from derive.effects import EFFECTS
     eff, out = truth.get("effects") or {}, _outside(truth)
     if out:
         return "artifact_out" if set(out) <= {"torque_gain"} else "outside"
@@ -226,7 +231,6 @@ def expected_class(truth: dict) -> str:
 
 
 def expected_outcome(truth: dict) -> str:
-    from derive.effects import EFFECTS
     cls = expected_class(truth)
     if cls == "none":
         return "no_significant_effect"
@@ -237,7 +241,6 @@ def expected_outcome(truth: dict) -> str:
 
 def param_errors(eid: str, truth: dict, estimate: dict) -> dict:
     """Relative error of every estimated parameter of effect `eid` (see the module docstring)."""
-    from derive.effects import EFFECTS
     params = {p.name: p for p in EFFECTS[eid].params}
     nominal = {n: (p.default or 0.0) for n, p in params.items()}
     true = {n: float(truth.get(n, nominal[n])) for n in params}
@@ -366,7 +369,6 @@ def confusion_table(summ: dict, verd: dict) -> str:
 
 
 def _jsonable(x):
-    import numpy as np
     if isinstance(x, np.generic):
         return x.item()
     if isinstance(x, np.ndarray):
@@ -375,7 +377,6 @@ def _jsonable(x):
 
 
 def write_results(path: Path, payload: dict) -> None:
-    from ssmm.transaction import write_atomic
     path.parent.mkdir(parents=True, exist_ok=True)
     write_atomic(path, json.dumps(payload, indent=1, default=_jsonable, allow_nan=True) + "\n")
 
@@ -397,7 +398,6 @@ def code_version() -> dict:
 
 def check_options(jobs, duration, out) -> None:
     """The options before any work (UsageError: one line naming the option)."""
-    from ssmm.errors import UsageError
     if not 1 <= jobs <= 64:
         raise UsageError(f"--jobs: {jobs}: expected 1 .. 64 worker processes")
     if not (math.isfinite(duration) and MIN_DURATION <= duration <= MAX_DURATION):

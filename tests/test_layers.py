@@ -202,12 +202,8 @@ def test_the_cycle_check_sees_a_planted_cycle(tmp_path):
 
 
 LAZY = "# lazy:"          # the comment that gives a function-level import its reason
-# Files being reworked by a parallel change: their function-level imports are not yet moved to
-# the top.  Each may keep at most this many without a reason; the number only goes down.
-UNREASONED_ALLOWED = {
-    "bench/bench_identify.py": 6, "bench/identify_suite.py": 11,
-    "ssmm/data/identify.py": 4, "ssmm/data/residual.py": 16, "ssmm/data/synth.py": 11,
-}
+# Files allowed some function-level imports without a reason (none today; the number only goes down).
+UNREASONED_ALLOWED: dict[str, int] = {}
 
 
 def function_level_imports(root: Path):

@@ -60,11 +60,13 @@ measurement effects), ``confounded``, ``unexplained``, ``no_significant_effect``
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import least_squares
+from scipy.signal import welch
 from scipy.special import chdtrc     # chi2.sf(x, k) as a plain ufunc (scipy.stats' costs ~150 µs a call)
 from scipy.stats import chi2
 
@@ -73,7 +75,7 @@ from derive.model import Model
 
 from .floor import noise_floor
 from .logs import Log, check_duration
-from .residual import Options, channels, ljung_box, n_effective, prepare, unusable, _sg_window
+from .residual import Options, channels, correlates, ljung_box, n_effective, prepare, unusable, _sg_window
 
 
 @dataclass
@@ -508,7 +510,6 @@ def _window_checks(log, model, st: Settings, result: dict):
     the smoothing window halved and doubled (a bias of the derivative estimate shows as
     a drift), next to the estimates from the log's two halves; ``systematic`` is the
     largest deviation of these from the estimate, per parameter."""
-    import dataclasses
     S = result["_S"]
     w0 = st.residual.window
     runs = {}
@@ -761,8 +762,6 @@ def remaining_structure(D: Design, sig, S, theta, c) -> dict:
     """What is left in channel c after the effects S: the spectrum's peak (Welch, of the
     residual), the signals it correlates with most, and the lag of the strongest
     cross-correlation (a delayed or advanced copy of a signal)."""
-    from scipy.signal import welch
-    from .residual import correlates
     m = D.M[c] & (D.train | D.test)
     r = D.residual(S, theta, c) * D.scale[c]
     out = {"channel": c}
@@ -879,7 +878,6 @@ def _folds(D: Design, k: int):
 def _model_with(D: Design, model: Model, S, theta) -> Model | None:
     """The model with the machine effects of S (measurement effects are the sensors') at
     their estimates, or None when S has none."""
-    import dataclasses
     table = {}
     for e, th in D.params(S, theta).items():
         cand = D.cands[e]

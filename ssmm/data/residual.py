@@ -56,21 +56,30 @@ used: it would need the tangential contact deformations, which are not measured.
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.fft as sfft
-from scipy.signal import savgol_filter
+import sympy as sp
+from scipy.signal import lfilter, savgol_filter
 from scipy.stats import chi2
 
 from derive import effects as fx
 from derive import spatial as sv
-from derive.contact import static_sink
+from derive.contact import contact_gaps, static_sink
+from derive.emit.functions import symbols
+from derive.emit.graph import Tape, finish
+from derive.emit.printers import NumPyPrinter
+from derive.emit.render import input_hash
 from derive.ground import FLAT, NGROUND
 from derive.model import Model, build_tree
+from derive.scalar import maximum
 
+from ..cache import cache_dir, entry
+from .errors import LogError
 from .logs import SMOOTH_ORDER, SMOOTH_WINDOW, Log, smoothing_samples
 
 CHANNELS = {
@@ -122,13 +131,11 @@ def wheel_depth_kernel(model: Model):
 def _emitted_kernel(kind: str, model: Model, extra, source):
     """The batched NumPy function `source(model)` defines, from the verified cache
     (ssmm/cache.py: deriving it costs ~0.7 s a process)."""
-    from derive.emit.render import input_hash
     # keyed also on the generator's own code (it lives here, not in derive/)
     key = hashlib.sha256(repr((kind, input_hash(model), *extra)).encode() + source.__code__.co_code
                          + repr(source.__code__.co_consts).encode()).hexdigest()
     if key in _KERNELS:
         return _KERNELS[key]
-    from ..cache import cache_dir, entry
     path = entry(cache_dir() / "kernels" / f"{kind}_{key[:24]}.py",
                  lambda tmp: tmp.write_text(source(model), encoding="utf-8"), f"kernel {kind}_{key[:12]}")
     env = {"np": np}
@@ -167,8 +174,6 @@ def _remembered(fn, source_key: str, keep: int = 8):
 def _batched_source(name: str, inputs, out_name: str, exprs, tape) -> str:
     """Python source of a function name(*inputs) -> (..., len(exprs)) evaluating the
     tape's expressions on a leading batch axis (derive's emitter and NumPy printer)."""
-    from derive.emit.graph import finish
-    from derive.emit.printers import NumPyPrinter
     fn = finish(name, "", inputs, [(out_name, (len(exprs),), exprs)], tape)
     pr = NumPyPrinter({s: f"{n}[..., {i}]" for n, syms in fn.inputs for i, s in enumerate(syms)})
     lines = [f"def {name}({', '.join(n for n, _ in inputs)}):",
@@ -183,9 +188,6 @@ def _batched_source(name: str, inputs, out_name: str, exprs, tape) -> str:
 
 def _kernel_source(model: Model) -> str:
     """Python source of id_kernel(q, v, vdot) for the model (derive.effects.rnea, NumPy printer)."""
-    import sympy as sp
-    from derive.emit.functions import symbols
-    from derive.emit.graph import Tape
     tree = build_tree(model)
     nq, nv, nb = model.nq, model.nv, len(model.bodies)
     q, v, vd = symbols("q", nq), symbols("v", nv), symbols("vdot", nv)
@@ -199,13 +201,6 @@ def _wheel_depth_source(model: Model) -> str:
     """Python source of wheel_depth_kernel(q, ground): derive.contact.contact_gaps' depth
     of every wheel (fx.base.wheels order): at its rim point (round tyres), or the deepest of
     its points (the paper's polygon wheels)."""
-    import functools
-
-    import sympy as sp
-    from derive.contact import contact_gaps
-    from derive.emit.functions import symbols
-    from derive.emit.graph import Tape
-    from derive.scalar import maximum
     tree = build_tree(model)
     q, ground = symbols("q", model.nq), symbols("ground", NGROUND)
     tape = Tape()
@@ -290,7 +285,6 @@ def geometry(model: Model) -> Geometry:
 def first_order_lag(u, T, dt):
     """y with T y' + y = u along axis 0, exact for u linear between samples; y(0) = u(0).
     Continuous in T: T -> 0 gives y = u."""
-    from scipy.signal import lfilter
     if T <= 1e-12:
         return u.copy()
     a = math.exp(-dt / T)
@@ -506,7 +500,6 @@ def prepare(log: Log, model: Model, opts: Options | None = None, geom: Geometry 
     opts = opts or Options()
     joints = [b.name for b in model.bodies[1:]]
     if joints != ["wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr", "arm"]:
-        from .errors import LogError
         raise LogError(f"{model.path}: the measured-log format has the joints wheel_fl, wheel_fr, wheel_rl, "
                        f"wheel_rr, arm; the model has {', '.join(joints)}")
     t, q, v_raw, tau_raw, acc_raw, dt, bounds = stretches(log, opts)
@@ -546,7 +539,6 @@ def stretches(log: Log, opts: Options):
     A stretch shorter than three smoothing windows is left out (the reader already left out
     those too short for the default window; a longer --window needs more); none long enough:
     LogError."""
-    from .errors import LogError
     dt = log.dt
     w = _sg_window(dt, opts)
     parts = [uniform(log.slice(slice(lo, hi)), dt) for lo, hi in log.stretches]

@@ -25,19 +25,27 @@ override the contact, visibly), stepped by the simulator's C loop (ssmm/sim/inte
 """
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from derive import effects as fx
+from derive.dynamics import joint_transform
 from derive.ground import FLAT, frame, ground_vector, parameter
-from derive.model import DEFAULT_MODEL
+from derive.model import DEFAULT_MODEL, build_tree, load_model
 from derive.validate import Fields
 
+from .. import cache
+from ..backends import cache_dir
+from ..io import code_key
 from ..sim.sensors import Noise, add_noise  # noqa: F401  (the sensor model; re-exported)
+from ..sim.simulate import Simulator
+from ..sim.variants import simulation_variant
 from .logs import write_log
 
 WHEEL_R = 0.45
@@ -49,7 +57,6 @@ def plant_variant(sc: "Scenario"):
     """(generated folder, name, model file) of the plant: the base model file with its own
     contact (``plant_contact`` overrides it) and the parameter-change effects (payload,
     friction), through the simulator's variants (rendered into the cache once)."""
-    from ..sim.variants import simulation_variant
     contact = dict(sc.plant_contact)
     params = {}
     if "wheel_radius" in sc.effects:
@@ -173,8 +180,6 @@ class _Effects:
     forces (nv), from the effects' own term functions (derive/effects)."""
 
     def __init__(self, sc, sim, driver):
-        import dataclasses
-        from derive.model import build_tree
         self.sc, self.sim, self.driver = sc, sim, driver
         plant = sim.model
         forces = {e.id for e in fx.FORCES}
@@ -229,7 +234,6 @@ class _Effects:
 def generalized(tree, q, fext):
     """Generalized force (nv) of external body forces for bodies that are the base or
     children of the base (the CAT 262C's tree): base rows = the wrench on the base in F1."""
-    from derive.dynamics import joint_transform
     nb = tree.nb
     Q = np.zeros(5 + nb)
     Q[:6] += fext[:6]
@@ -247,7 +251,6 @@ def generalized(tree, q, fext):
 
 def simulate(sc: Scenario):
     """(t, q, v, tau_logged, imu, fn per body) noiseless at the log rate, and the plant model."""
-    from ..sim.simulate import Simulator
     gen, name, src = plant_variant(sc)
     ground = list(FLAT)
     if "ground_slope" in sc.effects:
@@ -268,7 +271,6 @@ def simulate(sc: Scenario):
 
 def initial_state(sim, plant, ground, sc):
     """At rest on the ground plane (tilted onto it), wheels at their static sink."""
-    from derive.model import build_tree
     x = np.zeros(sim.nx)
     vals = plant.values()
     d, r = vals["d"], vals["r"]
@@ -290,9 +292,6 @@ def make_log(sc: Scenario, path=None, imu: bool = True) -> Path:
     """Simulate the scenario, add noise and the measurement effects, write the log (CSV +
     JSON sidecar with the truth) into the cache (keyed by the scenario) and copy it to
     `path` when given.  Returns the log's path."""
-    import shutil
-
-    from ..backends import cache_dir
     key = hashlib.sha256(repr((sc.duration, sc.rate, sorted((k, sorted(v.items())) for k, v in sc.effects.items()),
                                sc.disturbance, sorted((k, sorted(v.items())) for k, v in sc.outside.items()),
                                sc.noise, sc.seed, sc.arm_scale, sc.arm_profile, sc.cycle, sc.dt,
@@ -300,7 +299,6 @@ def make_log(sc: Scenario, path=None, imu: bool = True) -> Path:
                                sorted(sc.plant_contact.items()),
                                _SYNTH_VERSION, _code_fingerprint(sc.base_model))).encode()).hexdigest()[:16]
     cached = cache_dir() / "data" / "logs" / f"log_{key}.csv"
-    from .. import cache
     if not cache.usable((cached, cached.with_suffix(".json")), f"synthetic log {cached.name}"):
         t, q, v, tau, acc, fn, plant = simulate(sc)
         rng = np.random.default_rng(sc.seed)
@@ -340,9 +338,6 @@ def _code_fingerprint(base_model) -> str:
     (ssmm.io.code_key: its content hash when generated/ is current, else the hash of its
     sources) and the simulator's sources, so that a cached log is never reused after
     either changes."""
-    from derive.model import load_model
-
-    from ..io import code_key
     sim_dir = Path(__file__).resolve().parents[1] / "sim"
     h = hashlib.sha256(code_key(load_model(base_model)).encode())
     for f in sorted(sim_dir.glob("*.py")) + sorted(sim_dir.glob("*.c")) + [Path(__file__).resolve()]:
