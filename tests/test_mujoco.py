@@ -172,3 +172,21 @@ stop = 2.5
     assert fn[(traj.t > 1.2) & (traj.t < 1.8)].mean() == pytest.approx(W, rel=0.02)   # tipped onto the slope
     assert fn[(traj.t > 2.0) & (traj.t < 2.5)].mean() == pytest.approx(W + 10000 / math.sqrt(1.01), rel=0.02)
     assert traj.q[-1, 5] == pytest.approx(-math.sin(math.atan(0.1) / 2), abs=2e-3)    # pitched with it
+
+
+def test_the_imu_is_the_mean_over_the_log_interval_around_each_row():
+    """interval_mean against a direct sum: steps of 1 ms, rows every 10 ms, the window
+    [t - 5 ms, t + 5 ms) clipped at the ends of the run; a ringing at 200 Hz (whole
+    periods in every full window) averages out, the slow part stays."""
+    from ssmm.sim.mujoco_engine import interval_mean
+    h, period = 1e-3, 1e-2
+    ts = np.arange(2001) * h
+    samples = np.stack([9.81 + 0.3 * ts + 2.0 * np.sin(2 * np.pi * 200 * ts), np.cos(ts), ts ** 2], axis=1)
+    t = np.arange(0, 2.0 + 1e-12, period)
+    got = interval_mean(samples, h, t, period, np.full((len(t), 3), np.nan))
+    for k, tk in enumerate(t):
+        sel = (ts >= tk - period / 2 - 1e-12) & (ts < tk + period / 2 - 1e-12)
+        np.testing.assert_allclose(got[k], samples[sel].mean(axis=0), rtol=1e-12, atol=1e-12)
+    inner = slice(1, -1)                                    # full windows: the 200 Hz ringing cancels
+    np.testing.assert_allclose(got[inner, 0], 9.81 + 0.3 * t[inner] - 0.3 * h / 2, atol=1e-9)
+    assert np.isnan(interval_mean(samples[:0], h, t[:1], period, np.full((1, 3), np.nan))).all()

@@ -34,9 +34,11 @@ divide the control period).  Cannot run (``ScenarioError`` naming the feature, e
 express (derive/mjcf.py).
 
 Log rows: the state at the start of each logged control period, the torques held
-over it, the IMU (accelerometer at the F1 origin: specific force in F1) and the
-normal force per body (sum over its contacts) of the first step of that period;
-the last row at t = duration from a forward evaluation.
+over it, the IMU (accelerometer at the F1 origin: specific force in F1) averaged over the
+log interval centred on the row, as a real IMU's output filter does (an instantaneous
+sample of MuJoCo's step aliases the ringing of its soft contact, which the logged states
+do not follow, into the 100 Hz log), and the normal force per body (sum over its contacts)
+of the first step of that period; the last row at t = duration from a forward evaluation.
 """
 from __future__ import annotations
 
@@ -94,6 +96,18 @@ def model_for(model_path=None, overrides: dict | None = None):
             return load_model(p)
         except ModelError as exc:
             raise ScenarioError(f"model: the overridden model is invalid: {exc}") from None
+
+
+def interval_mean(samples: np.ndarray, h: float, t: np.ndarray, period: float, fallback: np.ndarray) -> np.ndarray:
+    """The mean of ``samples`` (one per step of h s, from t = 0) over [t - period/2,
+    t + period/2) for every time in ``t``; ``fallback``'s row where the window holds none."""
+    ts = np.arange(len(samples)) * h
+    csum = np.vstack([np.zeros((1, samples.shape[1])), np.cumsum(samples, axis=0)])
+    tol = 1e-9 * h
+    lo = np.searchsorted(ts, t - period / 2 - tol)
+    hi = np.searchsorted(ts, t + period / 2 - tol)
+    n = (hi - lo)[:, None]
+    return np.where(n > 0, (csum[hi] - csum[lo]) / np.maximum(n, 1), fallback)
 
 
 class MujocoSimulator:
@@ -323,6 +337,8 @@ class MujocoSimulator:
         c0, w0 = time.thread_time(), time.perf_counter()
         d.time = 0.0
         report = max(nper // 100, 1)
+        imu = np.zeros((nper * self.spp + 1, 3))        # the accelerometer at every step
+        j = 0
         for k in range(nper):
             t = k * self.control_period
             q, v = self.q_v()
@@ -333,6 +349,8 @@ class MujocoSimulator:
                 self._apply_fext(extra_forces(t, q, v))      # held over the period, like the torques
             for s in range(self.spp):
                 mj.mj_step(m, d)
+                imu[j] = d.sensordata[self.imu_adr:self.imu_adr + 3]
+                j += 1
                 if s == 0 and k % every == 0:
                     rows.append(np.concatenate([[t], q, v, tau, d.sensordata[self.imu_adr:self.imu_adr + 3],
                                                 self.normal_forces()]))
@@ -350,10 +368,15 @@ class MujocoSimulator:
             mj.mj_forward(m, d)
             rows.append(np.concatenate([[t], q, v, tau, d.sensordata[self.imu_adr:self.imu_adr + 3],
                                         self.normal_forces()]))
+            imu[j] = d.sensordata[self.imu_adr:self.imu_adr + 3]
+            j += 1
         d.xfrc_applied[:] = 0.0
         cpu, wall = time.thread_time() - c0, time.perf_counter() - w0
         width = 1 + self.nq + self.nv + self.ntau + 3 + self.nb
         rows = np.vstack(rows) if rows else np.zeros((0, width))
+        a = 1 + self.nq + self.nv + self.ntau                # the IMU columns
+        rows[:, a:a + 3] = interval_mean(imu[:j], self.control_period / self.spp, rows[:, 0], 1.0 / log_rate,
+                                         rows[:, a:a + 3])
         q, v = self.q_v()
         return Trajectory(rows, self.nq, self.nv, self.joint_names, self.wheel_bodies, self.wheel_names,
                           diverged, {}, wall, cpu, np.concatenate([q, v]))
