@@ -33,7 +33,9 @@ RECORD = ".sha256"
 
 
 def cache_dir() -> Path:
-    return Path(os.environ.get("SSMM_CACHE", Path.home() / ".cache" / "ssmm"))
+    """$SSMM_CACHE (made absolute: a compiled library is loaded by its full path) or
+    ~/.cache/ssmm when it is unset or empty."""
+    return Path(os.environ.get("SSMM_CACHE") or Path.home() / ".cache" / "ssmm").absolute()
 
 
 def _digest(path: Path) -> str:

@@ -208,3 +208,14 @@ def test_a_builder_killed_by_a_signal_leaves_no_entry(fresh_cache, sig):
     (so,) = root.glob("big_*.so")
     assert cache.problem(so) is None and _twice(so) == 42.0
     assert not [x.name for x in root.iterdir() if x.name.startswith(".")]
+
+
+def test_the_cache_folder_is_absolute_and_an_empty_setting_is_unset(tmp_path, monkeypatch):
+    """A relative $SSMM_CACHE is taken from the working folder and made absolute (ctypes
+    would search the library path for a bare library name); an empty one means unset."""
+    from ssmm.cache import cache_dir
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("SSMM_CACHE", "rel")
+    assert cache_dir() == tmp_path / "rel" and cache_dir().is_absolute()
+    monkeypatch.setenv("SSMM_CACHE", "")
+    assert cache_dir() == Path.home() / ".cache" / "ssmm"
