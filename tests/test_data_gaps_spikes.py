@@ -4,8 +4,8 @@ left out of the fit and never interpolated; every stretch between gaps long enou
 smoothing is used and processed on its own (ssmm/data/residual.py).
 
 The spike test must flag nothing on clean logs: the synthetic logs (realistic sensor noise,
-several manoeuvres) and a MuJoCo log hold genuine one-sample transients -- a wheel slipping,
-the controller answering it, an impact in the IMU -- that move several streams at once."""
+several manoeuvres) and a MuJoCo log hold genuine transients -- a wheel slipping, the
+controller answering it, an impact -- that move several streams at once or come in trains."""
 from __future__ import annotations
 
 import contextlib
@@ -198,21 +198,44 @@ def test_clean_synthetic_logs_have_no_spikes(kw):
     assert L.find_spikes(raw["t"], cols, [(0, len(raw["t"]))]) == []
 
 
-def test_a_mujoco_log_with_impacts_has_no_spikes(tmp_path, monkeypatch):
-    """The MuJoCo engine's mixed scenario with sensor noise: its IMU sees a train of contact
-    impacts (acc_z dips by 14 m/s^2 for one sample every 90 ms around 11 s) and at 26.41 s a
-    wheel landing (all three IMU axes and the front-left wheel in one sample).  No spikes --
-    though the per-column test alone flags the landing (without the two vetoes)."""
+def test_a_mujoco_log_has_no_spikes(tmp_path):
+    """The MuJoCo engine's mixed scenario with sensor noise (wheels slipping and landing, the
+    controller answering): not one sample flagged."""
     out = tmp_path / "mj.csv"
     rc, _, err = run(["simulate", "--engine", "mujoco", "--scenario", "mixed", "--sensor-noise", "--seed", "1",
                       "--duration", "30", "--out", str(out), "--no-progress"])
     assert rc == 0, err
     assert read_log(out).notices == []
-    monkeypatch.setattr(L, "MOVING_MIN", 99)
-    monkeypatch.setattr(L, "SPIKE_ALONE", 0.0)
-    log = read_log(out)
-    [note] = log.notices
-    assert "isolated spike(s)" in note and "acc_" in note and "column 'acc_" in note
+
+
+def test_a_transient_of_several_streams_and_a_train_of_impacts_are_no_spikes(monkeypatch):
+    """What a machine does, not a sensor fault: a wheel landing moves the three IMU axes and the
+    wheel's rate in one sample; contact impacts dip acc_z for one sample every 90 ms.  Neither is
+    flagged -- though the per-column test alone flags both: without the first veto (other
+    streams moving within one sample) the landing, without the second (alone in its column for
+    0.25 s) the train."""
+    raw = {}
+    read_log(clean(), raw=raw)
+    t, n, noise = raw["t"], len(raw["t"]), synth.Noise()
+    base = {c: raw[c].copy() for c in L.STATE_COLUMNS[1:] + L.IMU_COLUMNS}
+    landing, train = dict(base), dict(base)
+    i = 1601
+    for c in ("acc_x", "acc_y", "acc_z"):
+        landing[c] = landing[c].copy()
+        landing[c][i] += 50 * noise.acc
+    landing["dq_fl"] = landing["dq_fl"].copy()
+    landing["dq_fl"][i] += 50 * noise.joint_rate
+    train["acc_z"] = train["acc_z"].copy()
+    rows = np.arange(1400, 1500, 9)                                # every 90 ms for 1 s
+    train["acc_z"][rows] -= 50 * noise.acc
+    whole = [(0, n)]
+    assert L.find_spikes(t, landing, whole) == [] and L.find_spikes(t, train, whole) == []
+    with monkeypatch.context() as m:
+        m.setattr(L, "MOVING_MIN", 99)
+        assert i in {r for r, c, *_ in L.find_spikes(t, landing, whole) if c.startswith("acc_")}
+    with monkeypatch.context() as m:
+        m.setattr(L, "SPIKE_ALONE", 0.0)
+        assert {r for r, c, *_ in L.find_spikes(t, train, whole) if c == "acc_z"} & set(rows)
 
 
 def test_identify_reports_the_spikes_in_its_output_and_json(spike_log, tmp_path):

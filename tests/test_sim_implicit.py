@@ -124,7 +124,8 @@ def test_implicit_step_with_run_time_parameters():
     scn = dataclasses.replace(scenario.load("arm_raise_loaded"), control_period=PERIOD)
     ref, _ = run_scenario(scn, dt=2.5e-4, duration=2.0)
     imp, sim = run_scenario(dataclasses.replace(scn, method="implicit"), dt=PERIOD, duration=2.0)
-    assert sim.c.parameter_names == ["payload"]
+    assert sim.c.parameter_names == ["damping", "friction", "payload"]     # the shared run-time set
+    assert list(sim.c.params) == [sim.model.value_of(n) for n in sim.c.parameter_names] and sim.c.params[2] == 500.0
     assert np.abs(imp.q[-1, 11] - ref.q[-1, 11]) < 1e-3
     assert np.max(np.abs(imp.fn_wheels[-1] / ref.fn_wheels[-1] - 1)) < 1e-2
 
