@@ -80,7 +80,7 @@ def test_generalized_force_terms_in_the_dynamics():
     drag = np.zeros(36)
     drag[3:6] = -0.5 * 1.2 * 5.0 * speed * v[3:6]
     # forward dynamics with the effects = plain ABA with the terms added by hand
-    te, fe = fx.loaded(m, tree, q, v, tau, fext)
+    te, fe = fx.applied(m, tree, q, v, tau, fext)
     want = aba(tree, q, v, tau + np.r_[0, 0, 0, 0, tq], drag, g)
     assert np.allclose(aba(tree, q, v, te, fe, g), want)
     # inverse dynamics: H vdot + C = [0; tau + Q] + J^T F  => tau = ID - Q

@@ -141,11 +141,6 @@ def applied(model, tree, q, v, tau, fext, fn_body=None, let=lambda x: x):
     return tau, fext
 
 
-def loaded(model, tree, q, v, tau, fext):
-    """``applied`` in the contact-free functions (forward dynamics and its split)."""
-    return applied(model, tree, q, v, tau, fext)
-
-
 def rnea(model, tree, q, v, vdot, fext, gravity, let=lambda x: x):
     """Inverse dynamics with the active effects: [base wrench; joint torques] tau such that
     H vdot + C = [0; tau + Q_joint] + J^T (fext + F_body), i.e. RNEA with F_body minus Q_joint."""

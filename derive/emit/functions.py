@@ -78,7 +78,7 @@ def derive_functions(model: Model, cse: bool = True, state_jacobian: bool = True
     tau, fext, g = symbols("tau", nv - 6), symbols("fext", 6 * nb), symbols("gravity", 3)
     zero = lambda n: np.full(n, sp.Integer(0), dtype=object)  # noqa: E731
     fns = []
-    tau_e, fext_e = fx.loaded(model, tree, q, v, tau, fext)   # the model's active effects; none: code unchanged
+    tau_e, fext_e = fx.applied(model, tree, q, v, tau, fext)   # the model's active effects; none: code unchanged
 
     def make(name, doc, inputs, outputs, build, full_model=True, emit=True):
         inputs = inputs + par if full_model else inputs
@@ -103,7 +103,7 @@ def derive_functions(model: Model, cse: bool = True, state_jacobian: bool = True
          lambda L: [fx.rnea(model, tree, q, v, vdot, fext, g, let=L)])
 
     def split(L):
-        c = dyn.aba(tree, q, v, *fx.loaded(model, tree, q, v, tau, zero(6 * nb)), g, let=L)
+        c = dyn.aba(tree, q, v, *fx.applied(model, tree, q, v, tau, zero(6 * nb)), g, let=L)
         parts = []
         for b in range(nb):
             fb = zero(6 * nb)

@@ -74,7 +74,7 @@ class EquilibriumTable:
         rows = []
         for qa in self.q:
             xe, _, _ = cm.equilibrium(float(qa), payload, ground)
-            p, r = pitch_roll(xe[quaternion(cm)])
+            p, r = pitch_roll(xe[cm.quat])
             rows.append((xe[cm.ix["z"]], p, r))
         self.z, self.pitch, self.roll = np.array(rows).T
 
@@ -100,12 +100,6 @@ def rot_to_quat(R) -> np.ndarray:
     x, y, z, w = Rotation.from_matrix(R).as_quat()
     q = np.array([w, x, y, z])
     return q if w >= 0 else -q
-
-
-def quaternion(cm) -> slice:
-    """The base quaternion [qw, qx, qy, qz] in the control state (its layout is derived
-    from the model: derive/control_model.py, ControlModel.ix)."""
-    return cm.quat
 
 
 def row_layout(cm) -> RowLayout:
@@ -147,7 +141,7 @@ class ModelPlant:
         fn = self.cm.wheel_loads(x, self.ground)
         q, v = ctl.control_to_plant(self.cm.layout, x, self.wheel_angles, self.wheel_rates)
         xd = np.asarray(self.cm.f(x, tau, self.task.payload, self.fext, self.cm.gravity, self.ground)[0]).ravel()
-        R = np.array(sv.quat_to_rot(*x[quaternion(self.cm)]), dtype=float)
+        R = np.array(sv.quat_to_rot(*x[self.cm.quat]), dtype=float)
         iw, iv = self.cm.ix["wx"], self.cm.ix["vx"]
         imu = xd[iv:iv + 3] + np.cross(x[iw:iw + 3], x[iv:iv + 3]) - R.T @ self.cm.gravity
         fnb = np.zeros(self.log_layout.nb)
@@ -237,7 +231,7 @@ class SimPlant:
         if getattr(self, "v_avg", None) is not None:
             v = self.v_avg          # anti-aliasing: the plant rings near 55 Hz, the MPC samples at 25 Hz
         xc = full_to_control(self.cm, q, v)
-        ix, quat = self.cm.ix, quaternion(self.cm)
+        ix, quat = self.cm.ix, self.cm.quat
         x, y, psi = xc[ix["x"]], xc[ix["y"]], yaw(xc[quat])
         z_eq, R_eq = self._model_rest(xc[ix["arm"]], x, y, psi)
         # the plant's (tiny) deviation from its own rest pose on its ground, on top of
@@ -256,7 +250,7 @@ class SimPlant:
             z, p, r = self.table(q_arm)
             return z, np.array(sv.quat_to_rot(*quat_from_euler(psi, p, r)), dtype=float)
         xe, _, _ = self.cm.equilibrium(float(q_arm), self.task.payload, self.model_ground, x, y, psi)
-        return xe[self.cm.ix["z"]], np.array(sv.quat_to_rot(*xe[quaternion(self.cm)]), dtype=float)
+        return xe[self.cm.ix["z"]], np.array(sv.quat_to_rot(*xe[self.cm.quat]), dtype=float)
 
     def advance(self, tau, T: float, log_every: float):
         """Hold tau for T seconds; rows [t, q, v, tau, imu, fn per body] every log_every s.
