@@ -43,8 +43,10 @@ def test_realistic_sensor_noise_is_the_default():
 @pytest.mark.parametrize("eid, truth, outcome, tol", [
     ("torque_time_offset", {"dt": 0.04}, "sensor_artifact", 0.005),
     ("turning_resistance", {"M_tr": 3000.0}, "effect_found", 300.0),
-    # both left tyres 6 % smaller (worn or soft): the machine stands on all four
-    ("wheel_radius", {"s_fl": 0.94, "s_rl": 0.94}, "effect_found", 0.012),
+    # both left tyres 6 % smaller (worn or soft): the machine stands on all four; every wheel's
+    # radius within 10 % of the deviation, the untouched right ones too (the lateral channel's
+    # biased regressor once split front from rear 0.011 wrong)
+    ("wheel_radius", {"s_fl": 0.94, "s_rl": 0.94}, "effect_found", 0.006),
 ])
 def test_new_library_effects_are_named(eid, truth, outcome, tol, model):
     res = identify(read_log(make({eid: truth})), model)
@@ -53,8 +55,10 @@ def test_new_library_effects_are_named(eid, truth, outcome, tol, model):
     assert [e["id"] for e in out["effects"]] == [eid], out
     got = out["effects"][0]
     nominal = 1.0 if eid == "wheel_radius" else 0.0
-    for k, v in truth.items():
+    for k in got["parameters"]:
+        v = truth.get(k, nominal)
         assert abs(got["parameters"][k] - v) <= tol, (k, got["parameters"][k], v)
+    for k, v in truth.items():
         # the confidence a user acts on: σ, the systematic check and the detection limit
         assert got["uncertainty"][k] > 0 and got["systematic"][k] >= 0
         assert 0 < got["detection_limit"][k] < abs(v - nominal)

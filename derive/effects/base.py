@@ -58,6 +58,10 @@ class Effect:
     params: tuple = ()           # identified parameters (Param)
     constants: tuple = ()        # fixed constants with defaults (Param), may be set in the model file
     channels: tuple = ()         # residual channels the effect shows in
+    # the channels whose data determine the parameters (None: all of ``channels``); the others
+    # carry the effect's prediction at those values but do not pull the estimate (a channel
+    # whose first-order regressor is biased)
+    fit_channels: tuple | None = None
     linear: bool = True
     measurement: bool = False    # a sensor effect: reported apart, never written into the model
     in_inverse_dynamics: bool = False   # its term is part of the derived inverse dynamics

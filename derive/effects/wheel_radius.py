@@ -35,6 +35,11 @@ class WheelRadius(Effect):
     params = tuple(Param(f"s_{w}", "-", 0.8, 1.2, f"effective rolling radius of wheel_{w} over the model's", 1.0)
                    for w in WHEELS)
     channels = ("traction", "lateral", "rolling", "contact_height")
+    # the lateral regressor linearises the sliding direction ŝ_y in δ_k; where a wheel slides
+    # slowly that first-order term is biased and it alone splits front from rear wrongly (a
+    # 3 % left-side tyre came out 0.7 % off on the untouched wheels, traction and rolling alone
+    # 0.15 %): the lateral channel is predicted with the radii the other channels fix
+    fit_channels = ("traction", "rolling", "contact_height")
     in_inverse_dynamics = True        # the channels read the model's (scaled) radii
     excite = "driving straight and turning both ways at constant speeds (a smaller tyre slips against its axle)"
 

@@ -266,6 +266,13 @@ class Design:
                 self.Xty[k, ci, J] = yb @ Xb
                 self.yty[k, ci] = yb @ yb
                 self.cnt[k, ci] = hi - lo
+        # R[c, j] = 1 where column j's effect is fitted on channel c (Effect.fit_channels): the
+        # normal equations keep only those rows, A θ = b with A = Σ_c diag(R_c) XᵀX_c
+        self.R = np.zeros((C, P))
+        for j, col in enumerate(self.columns):
+            fit = self.cands[col.effect].effect.fit_channels
+            for ci, c in enumerate(self.names):
+                self.R[ci, j] = float(c in col.x and (fit is None or c in fit))
         # offsets of nonlinear candidates (weighted), as pseudo-columns: y_eff = y - offset
         self.off = {}
         for eid, cand in self.cands.items():
@@ -302,6 +309,7 @@ class Design:
             Xty = np.einsum("b,bci->ci", w, self.Xty)
             off = {e: (np.einsum("b,bci->ci", w, oX), w @ oy, w @ oo) for e, (oX, oy, oo) in self.off_stats.items()}
             self.stats_cache[key] = Totals((XtX, Xty, w @ self.yty, w @ self.cnt, off))
+            self.stats_cache[key].R = self.R
         return self.stats_cache[key]
 
     def stats_many(self, W):
@@ -313,10 +321,11 @@ class Design:
         XtX, Xty, yty, cnt = prod(self.XtX), prod(self.Xty), W @ self.yty, W @ self.cnt
         off = {e: (prod(oX), W @ oy, W @ oo) for e, (oX, oy, oo) in self.off_stats.items()}
         batch = Batch((XtX, Xty, yty, cnt, off))
+        batch.R = self.R
         out = []
         for r in range(B):
             tot = Totals((XtX[r], Xty[r], yty[r], cnt[r], {e: (a[r], b[r], c[r]) for e, (a, b, c) in off.items()}))
-            tot.batch, tot.row = batch, r
+            tot.batch, tot.row, tot.R = batch, r, self.R
             out.append(tot)
         return out
 
@@ -335,7 +344,7 @@ class Design:
                 oX, oy, oo = off[e]
                 b = b - oX[:, :, J]
                 yy = yy - 2 * oy + oo
-        bt = b.sum(axis=1)
+        bt = (self.R[None, :, J] * b).sum(axis=1)
         if len(J) == 1:                              # (as solve: the division the LU solve computes)
             if not np.all(A[:, 0, 0] * (1 + 1e-12) != 0):
                 return None
@@ -360,7 +369,7 @@ class Design:
             return np.zeros(0), self.floored(yty.copy(), tot[3])
         A = tot.summed()[np.ix_(J, J)]
         b, yy = _offset_corrected(tot, S, J)
-        bt = b.sum(axis=0)
+        bt = (self.R[:, J] * b).sum(axis=0)
         if len(J) == 1 and A[0, 0] * (1 + 1e-12) != 0:      # (what the LU solve computes, without its overhead)
             theta = bt / (A[0] + 1e-12 * A[0, 0])
         else:
@@ -388,7 +397,12 @@ class Design:
         ne = float(np.sum(cnt * np.asarray(ratio)))
         s2 = float(np.sum(sse)) / max(n - len(J), 1.0)
         try:
-            cov = np.linalg.inv(tot.summed()[np.ix_(J, J)]) * s2 * n / max(ne, 1.0)
+            # the estimating equations' sandwich A⁻¹ B A⁻ᵀ, B = Σ_c R_c R_cᵀ ∘ XᵀX_c (= A when every
+            # channel is fitted)
+            Ai = np.linalg.inv(tot.summed()[np.ix_(J, J)])
+            R = self.R[:, J]
+            B = np.einsum("ci,cj,cij->ij", R, R, XtX[:, J][:, :, J])
+            cov = Ai @ B @ Ai.T * s2 * n / max(ne, 1.0)
             return np.sqrt(np.maximum(np.diag(cov), 0.0))
         except np.linalg.LinAlgError:
             return np.full(len(J), np.inf)
@@ -419,17 +433,18 @@ class Batch(tuple):
 
     def summed(self):
         if not hasattr(self, "_A"):
-            self._A = self[0].sum(axis=1)
+            self._A = np.einsum("cp,bcpq->bpq", self.R, self[0])
         return self._A
 
 
 class Totals(tuple):
     """(XtX, Xty, yty, cnt, off) of block-weighted training data, per channel; ``summed()``:
-    XtX summed over the channels (the normal matrix of every joint fit), computed once."""
+    XtX summed over the channels, each column's rows only where it is fitted (R, Design.finalize):
+    the normal matrix of every joint fit, computed once."""
 
     def summed(self):
         if not hasattr(self, "_A"):
-            self._A = self[0].sum(axis=0)
+            self._A = np.einsum("cp,cpq->pq", self.R, self[0])
         return self._A
 
 
@@ -728,6 +743,8 @@ def channel_consistency(D: Design, S, e, tot, ratio) -> dict:
     fits = {}
     for ci in _touched(D, e):
         c = D.names[ci]
+        if not D.R[ci, D.cands[e].cols].any():
+            continue                   # a channel that only carries e's prediction
         A = XtX[ci][np.ix_(J, J)]
         n = cnt[ci]
         if n <= len(J) + 10:
