@@ -172,6 +172,7 @@ def variant(model_path: Path | str | None = None, overrides: dict | None = None,
         notice(f"model variant {out.name}", "its files differ from its manifest")
     if progress:
         progress(f"rendering model variant {src.name} into {out} (first use; ~30 s or more)")
+    root.mkdir(parents=True, exist_ok=True)        # a model file of its own needs no overrides folder
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=root))
     try:
         io.regenerate(model, tmp, force=True, state_jacobian=False)   # the simulator never calls it
