@@ -103,12 +103,12 @@ def test_concurrent_builders_do_not_corrupt(fresh_cache):
     assert not [p for p in root.iterdir() if p.name.startswith(".")]     # no temporary files left
 
 
-def test_variant_with_damaged_files_is_rendered_again(fresh_cache, monkeypatch, capsys):
-    """A variant folder is verified by its manifest (a fake renderer keeps this fast)."""
+def _fake_renderer(monkeypatch):
+    """ssmm.io.regenerate replaced by a renderer of one file with its manifest (fast); returns
+    the list of the folders it was called for."""
     import hashlib
 
     import ssmm.io as writer
-    from ssmm.sim import variants
     calls = []
 
     def fake_regenerate(model, out, force=False, **kw):
@@ -120,6 +120,13 @@ def test_variant_with_damaged_files_is_rendered_again(fresh_cache, monkeypatch, 
         writer._produced(writer.simulation_source(model)).write_text("c0de\n")
         return True, ["x.txt"]
     monkeypatch.setattr(writer, "regenerate", fake_regenerate)
+    return calls
+
+
+def test_variant_with_damaged_files_is_rendered_again(fresh_cache, monkeypatch, capsys):
+    """A variant folder is verified by its manifest (a fake renderer keeps this fast)."""
+    from ssmm.sim import variants
+    calls = _fake_renderer(monkeypatch)
     over = {"parameters": {"payload": 123.0}} if "payload" in DEFAULT_MODEL.read_text() else \
         {"contact": {"friction": 0.55}}
     out, name, src = variants.variant(DEFAULT_MODEL, over)
@@ -133,6 +140,18 @@ def test_variant_with_damaged_files_is_rendered_again(fresh_cache, monkeypatch, 
     assert len(err) == 1 and "model variant" in err[0] and "rebuilding" in err[0]
     rows = cache.info()
     assert [r["status"] for r in rows if r["kind"] == "model variant"] == ["ok"]
+
+
+def test_a_model_file_of_its_own_renders_into_an_empty_cache(fresh_cache, monkeypatch):
+    """The paper's model file, no overrides, as the first use of an empty cache: its variant
+    folder is made (once the overrides' copy of a model file was what created it)."""
+    from ssmm.sim import variants
+    calls = _fake_renderer(monkeypatch)
+    root, _ = fresh_cache
+    assert not root.exists()
+    out, name, src = variants.variant(ROOT / "models" / "cat262c_paper.toml")
+    assert name == "cat262c_paper" and src == ROOT / "models" / "cat262c_paper.toml"
+    assert len(calls) == 1 and out.parent == root / "variants" and (out / "x.txt").is_file()
 
 
 def test_invalid_overrides_name_the_model_and_leave_no_cache_file(fresh_cache):
