@@ -223,9 +223,10 @@ def test_state_derivative_jacobian_matches_central_differences(gen, case):
     """∂xdot/∂x and ∂xdot/∂tau of the simulator's right-hand side against central
     differences of the emitted state_derivative, with every wheel in contact: the machine
     standing (tangential springs sticking) and driving with random velocities and
-    tangential states large enough to slide."""
+    tangential states large enough to slide.  The NumPy target (the C one equals it entry by
+    entry: test_c_derivatives_run_clean_under_sanitizers)."""
     from ssmm.sim.simulate import Simulator
-    M = gen["c"]
+    M = gen["numpy"]
     sim = Simulator()
     x = sim.initial_state(arm=0.35)
     rng = np.random.default_rng(5)
@@ -323,8 +324,10 @@ int main(void) {
         for (int i = 0; i < 23; ++i) xs[i] = x[i];
         ssmm_cat262c_state_derivative_jacobian(xs, x + 23, x + 28, x + 64, ground, jxs, jts);
         for (int i = 0; i < 121; ++i) printf("%.17g ", dq[i]);
-        printf("%.17g %.17g %d %.17g %.17g\n", df[11 * 36 - 1], jx[0], colptr[1],
-               jxs[SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DX_NNZ - 1], jts[0]);
+        printf("%.17g %.17g %d", df[11 * 36 - 1], jx[0], colptr[1]);
+        for (int i = 0; i < SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DX_NNZ; ++i) printf(" %.17g", jxs[i]);
+        for (int i = 0; i < SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DTAU_NNZ; ++i) printf(" %.17g", jts[i]);
+        printf("\n");
     }
 }
 ''')
@@ -336,13 +339,15 @@ int main(void) {
     assert res.returncode == 0, res.stderr
     assert "runtime error" not in res.stderr and "AddressSanitizer" not in res.stderr
     out = np.loadtxt(res.stdout.splitlines())
-    assert out.shape == (len(S), 126)
+    xs = np.hstack([q, v, np.zeros((len(S), gen["numpy"].signatures["state_derivative"][0][0][1] - 23))])
+    jxs, jts = gen["numpy"].state_derivative_jacobian(xs, tau, fext, g, np.array([0, 0, 0, 0, 0, 0, 1.0]))
+    assert out.shape == (len(S), 124 + jxs.shape[1] + jts.shape[1])
     ours = gen["numpy"].forward_dynamics_derivatives(q, v, tau, fext, g)
     assert rel(out[:, :121], ours[0].reshape(len(S), -1)) <= TOL_TARGETS
     assert rel(out[:, 121], ours[3][:, -1, -1]) <= TOL_TARGETS
-    xs = np.hstack([q, v, np.zeros((len(S), gen["numpy"].signatures["state_derivative"][0][0][1] - 23))])
-    jxs, jts = gen["numpy"].state_derivative_jacobian(xs, tau, fext, g, np.array([0, 0, 0, 0, 0, 0, 1.0]))
-    assert rel(out[:, 124], jxs[:, -1]) <= TOL_TARGETS and rel(out[:, 125], jts[:, 0]) <= TOL_TARGETS
+    # the whole state Jacobian, every non-zero (the central-difference test runs on NumPy's)
+    assert rel(out[:, 124:124 + jxs.shape[1]], jxs) <= TOL_TARGETS
+    assert rel(out[:, 124 + jxs.shape[1]:], jts) <= TOL_TARGETS
 
 
 def test_bad_input_is_one_line(tmp_path, gen):
