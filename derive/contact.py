@@ -79,15 +79,15 @@ def contact_gaps(tree: Tree, q, v, ground=FLAT, let=_identity):
     (positive: penetrating), and its velocity along the ground tangents t1, t2 of
     ``frame`` (the rate of a sticking point's tangential state u).  The simulator's loop
     uses these (divergence check, symplectic update of u)."""
-    return gaps_of(*contact_kinematics(tree, q, v, ground, let), ground)
+    return gaps_of(*contact_kinematics(tree, q, v, ground, let), ground, let)
 
 
-def gaps_of(p, pd, ground=FLAT):
+def gaps_of(p, pd, ground=FLAT, let=_identity):
     """contact_gaps from the contact points' positions p and velocities pd (n x 3)."""
     depth, vt = [], []
     for P, V in zip(p, pd):
-        h, hx, hy = height_and_slope(ground, P[0], P[1])
-        _, t1, t2 = frame(hx, hy)
+        h, hx, hy = let(list(height_and_slope(ground, P[0], P[1])))
+        _, t1, t2 = (let(x) for x in frame(hx, hy))
         depth.append(h - P[2])
         vt.append([t1 @ V, t2 @ V])
     if not depth:

@@ -128,7 +128,7 @@ def derive_functions(model: Model, cse: bool = True, state_jacobian: bool = True
 
     def geometry(L):
         p, pd = contact_kinematics(tree, q, v, ground, let=L)
-        return [p, pd, *gaps_of(p, pd, ground)]
+        return [p, pd, *gaps_of(p, pd, ground, let=L)]
     # not emitted itself: the base of contact_linearization (below), one program for all four
     contact_geometry = make("contact_geometry", "", [("q", q), ("v", v), ("ground", ground)],
                             [("p", (npts, 3)), ("pdot", (npts, 3)), ("depth", (npts,)), ("vt", (npts, 2))],

@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.h.j2.
- * Content hash (model file and the generated set): 6f4918b421a434651fecd31c31537075b1147413ea8c1d5a9cd81242962c35de
+ * Content hash (model file and the generated set): 382eabbd13a5323bc339a64dc62363a8b81e8f4364fb6a649b233f8cad07877a
  *
  * Model cat262c: nq = 12, nv = 11, 6 bodies, 13 contact points.
  * Conventions: see generated/README.md.
@@ -45,7 +45,7 @@ void ssmm_cat262c_forward_dynamics_split(const double *q, const double *v, const
  */
 void ssmm_cat262c_contact_kinematics(const double *q, const double *v, const double *ground, double *p, double *pdot);
 
-/* contact_gaps: per contact point: depth below the ground (vertical) and velocity along the ground tangents t1, t2  (1850 operations)
+/* contact_gaps: per contact point: depth below the ground (vertical) and velocity along the ground tangents t1, t2  (1811 operations)
  *   depth: 13, row-major
  *   vt: 13 x 2, row-major
  */
@@ -163,7 +163,7 @@ void ssmm_cat262c_contact_force_jacobian(const double *p, const double *pdot, co
 #define SSMM_CAT262C_CONTACT_FORCE_JACOBIAN_DF_DU_COLPTR {0, 3, 6}
 #define SSMM_CAT262C_CONTACT_FORCE_JACOBIAN_DF_DU_ROWIND {0, 1, 2, 0, 1, 2}
 
-/* contact_linearization: the contact points' positions, velocities, depths and tangential velocities (as contact_kinematics and contact_gaps) and the Jacobians of the velocities with respect to v (pdot = J v, vt = J_t v), structural non-zeros in CSC order: the simulator's implicit step  (2878 operations)
+/* contact_linearization: the contact points' positions, velocities, depths and tangential velocities (as contact_kinematics and contact_gaps) and the Jacobians of the velocities with respect to v (pdot = J v, vt = J_t v), structural non-zeros in CSC order: the simulator's implicit step  (2866 operations)
  *   p: 13 x 3, row-major
  *   pdot: 13 x 3, row-major
  *   depth: 13, row-major
