@@ -1,6 +1,7 @@
 """``regenerate`` and ``identify --apply`` write all or nothing.
 
-A model file and its generated set are rendered once; then the write phase is
+A model file and its generated set are rendered once (the paper check's two-body model:
+what is tested is how a set is written, not what it holds; ~3 s instead of ~15 s each); then the write phase is
 interrupted at every step (a hook raising before the k-th staged write and the
 k-th rename, with and without the in-process rollback, i.e. as if killed), and
 by real signals (SIGTERM / SIGINT through ``ssmm.cli.main``, SIGKILL followed by
@@ -24,7 +25,7 @@ from pathlib import Path
 import pytest
 
 from derive.emit.pipeline import render_model
-from derive.model import DEFAULT_MODEL, ROOT, load_model
+from derive.model import ROOT, load_model
 from ssmm import transaction as tx
 from ssmm.io import regenerate
 
@@ -33,9 +34,9 @@ def write_set(out, files, also):
     return regenerate(None, out, also=also, files=files)
 
 
-def _rim_text():
-    text = DEFAULT_MODEL.read_text()
-    return text.replace('wheel_contact = "points"', 'wheel_contact = "rim"')
+MODEL = ROOT / "models" / "paper_closed_forms.toml"
+NAME = "paper_closed_forms"
+MANIFEST = f"manifest_{NAME}.json"
 
 
 DIGESTS = {}
@@ -45,19 +46,17 @@ DIGESTS = {}
 def pair(tmp_path_factory):
     """(folder with m.toml + generated/ consistent, new model text, new rendered files)."""
     d = tmp_path_factory.mktemp("txn")
-    old_text = _rim_text()
+    old_text = MODEL.read_text()
     (d / "m.toml").write_text(old_text)
-    # the sets without the state Jacobian: what is tested is how they are written (two ~10 s
-    # shorter derivations)
     regenerate(load_model(d / "m.toml"), d / "generated", force=True, state_jacobian=False)
-    DIGESTS[old_text] = json.loads((d / "generated" / "manifest_cat262c.json").read_text())["content_hash"]
+    DIGESTS[old_text] = json.loads((d / "generated" / MANIFEST).read_text())["content_hash"]
     new_text = re.sub(r"(?m)^\[contact\].*$", "[contact]\n# edited", old_text, count=1)
     new_text = re.sub(r"(?m)^friction\s*=.*$", "friction = 0.7", new_text, count=1)
     nd = d / "new"
     nd.mkdir()
     (nd / "m.toml").write_text(new_text)
     new_files = render_model(load_model(nd / "m.toml"), state_jacobian=False)
-    DIGESTS[new_text] = json.loads(new_files["manifest_cat262c.json"])["content_hash"]
+    DIGESTS[new_text] = json.loads(new_files[MANIFEST])["content_hash"]
     snap = d / "snapshot"
     shutil.copytree(d / "generated", snap / "generated")
     shutil.copy(d / "m.toml", snap / "m.toml")
@@ -73,7 +72,7 @@ def _reset(d):
 def _state(d) -> str:
     """'old' or 'new' when the pair is consistent; else an assertion."""
     gen = d / "generated"
-    manifest = json.loads((gen / "manifest_cat262c.json").read_text())
+    manifest = json.loads((gen / MANIFEST).read_text())
     for rel, sha in manifest["files"].items():
         assert hashlib.sha256((gen / rel).read_bytes()).hexdigest() == sha, f"{rel}: not from the manifest's set"
     # (the digests of the two model texts, taken once: derive/ may change while the test runs)
@@ -132,7 +131,7 @@ def test_crash_after_commit_is_finished_by_the_next_run(pair, monkeypatch):
 def test_a_target_that_is_a_folder_changes_nothing(pair):
     d, new_text, new_files = pair
     _reset(d)
-    victim = d / "generated" / "python" / "ssmm_cat262c.py"
+    victim = d / "generated" / "python" / f"ssmm_{NAME}.py"
     victim.unlink()
     victim.mkdir()
     before = {p: p.read_bytes() for p in (d / "generated").rglob("*") if p.is_file()}
@@ -180,14 +179,14 @@ def test_real_signal_during_regenerate(pair, tmp_path, sig, code):
     for k in (0, 2, len(changed) - 1):
         _reset(d)
         (d / "m.toml").write_text(new_text)
-        old_manifest = (d / "generated" / "manifest_cat262c.json").read_bytes()
+        old_manifest = (d / "generated" / MANIFEST).read_bytes()
         r = subprocess.run([sys.executable, str(script), "rename", str(k), sig, "regenerate"],
                            capture_output=True, text=True, timeout=120)
         assert r.returncode == code, r.stderr
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and "interrupted" in lines[0] and "rolled back" in lines[0], r.stderr
         assert "Traceback" not in r.stderr
-        assert (d / "generated" / "manifest_cat262c.json").read_bytes() == old_manifest
+        assert (d / "generated" / MANIFEST).read_bytes() == old_manifest
         (d / "m.toml").write_text((d / "snapshot" / "m.toml").read_text())
         assert _state(d) == "old"
     _reset(d)
@@ -210,7 +209,7 @@ def test_sigkill_during_apply_write_is_recovered(pair, tmp_path):
         assert r.returncode == -signal.SIGKILL, r.stderr
         assert tx.pending(d / "generated")
         from ssmm.backends import load_model as load_generated
-        load_generated("cat262c", "numpy", d / "generated")      # any later loader recovers first
+        load_generated(NAME, "numpy", d / "generated")      # any later loader recovers first
         assert not tx.pending(d / "generated")
         assert _state(d) == "old"
     _reset(d)
