@@ -33,15 +33,11 @@ SLOW = {
     "tests/test_data_identify.py::test_each_effect_is_found",
     "tests/test_data_identify.py::test_two_effects_at_once",
     "tests/test_derivatives.py::test_c_derivatives_run_clean_under_sanitizers",
-    "tests/test_derivatives.py::test_state_derivative_jacobian_matches_central_differences",
-    "tests/test_emit.py::test_a_source_change_that_emits_the_same_code_changes_nothing",
     "tests/test_emit.py::test_bucket_enabled_end_to_end",
     "tests/test_emit.py::test_c_compiles_strictly_and_runs_clean_under_sanitizers",
-    "tests/test_emit.py::test_check_reports_drift_with_a_diff",
     "tests/test_emit.py::test_failed_regeneration_leaves_old_files",
     "tests/test_emit.py::test_generated_matches_sympy_graph",
     "tests/test_emit.py::test_output_is_deterministic_across_hash_seeds",
-    "tests/test_emit.py::test_regenerate_repairs_edits_then_skips",
     "tests/test_fleet_identify.py::test_distributed_equals_single_bad_log_reported",
     "tests/test_fleet_identify.py::test_resume_after_killed_worker_and_killed_run",
     "tests/test_fleet_identify.py::test_serial_equals_distributed",
@@ -56,7 +52,6 @@ SLOW = {
     "tests/test_sim_physics.py::test_rest_penetration_point_contact",
     "tests/test_sim_physics.py::test_sliding_turn_flutters_with_the_papers_damping",
     "tests/test_sim_physics.py::test_turn_in_place_chatter_is_the_papers_damping",
-    "tests/test_transactions.py::test_every_interruption_point_is_rolled_back",
 }
 
 

@@ -240,37 +240,55 @@ def test_output_is_deterministic_across_hash_seeds(tmp_path):
         assert committed[rel_path] == data, rel_path
 
 
-def test_check_reports_drift_with_a_diff(tmp_path, capsys):
-    """One character changed in one file of a copy of generated/: `ssmm check` exits 1 with a
-    unified diff of that file alone (the rest of the copy matches the fresh derivation)."""
+# The regeneration mechanics (drift, repair, skip) on the paper check's two-body model: one
+# derivation of ~3 s each instead of the machine's ~25 s; the committed generated/ of the
+# machine is compared byte for byte above and by `make check`.
+SMALL = ROOT / "models" / "paper_closed_forms.toml"
+
+
+@pytest.fixture(scope="module")
+def small_set(tmp_path_factory):
+    """The two-body model's generated set, rendered once (a folder not to be changed)."""
+    from derive.model import load_model
+    from ssmm.io import regenerate
+    out = tmp_path_factory.mktemp("small") / "gen"
+    regenerate(load_model(SMALL), out, force=True)
+    return out
+
+
+def test_check_reports_drift_with_a_diff(small_set, tmp_path, capsys):
+    """One character changed in one file of a copy of a generated set: `ssmm check` exits 1
+    with a unified diff of that file alone (the rest of the copy matches the fresh derivation)."""
     copy = tmp_path / "gen"
-    shutil.copytree(ROOT / "generated", copy)
+    shutil.copytree(small_set, copy)
     from ssmm.cli import main
-    src = copy / "c" / "ssmm_cat262c.c"
+    assert main(["check", "--model", str(SMALL), "--out", str(copy)]) == 0
+    src = copy / "c" / "ssmm_paper_closed_forms.c"
     src.write_text(src.read_text().replace("x0", "x0 ", 1))
     capsys.readouterr()
-    assert main(["check", "--out", str(copy)]) == 1
+    assert main(["check", "--model", str(SMALL), "--out", str(copy)]) == 1
     out = capsys.readouterr().out
-    assert out.startswith("--- a/generated/c/ssmm_cat262c.c\n+++ b/generated/c/ssmm_cat262c.c\n")
-    assert [line for line in out.splitlines() if line.startswith("--- ")] == ["--- a/generated/c/ssmm_cat262c.c"]
+    name = "generated/c/ssmm_paper_closed_forms.c"
+    assert out.startswith(f"--- a/{name}\n+++ b/{name}\n")
+    assert [line for line in out.splitlines() if line.startswith("--- ")] == [f"--- a/{name}"]
     removed = [line[1:] for line in out.splitlines() if line.startswith("-") and not line.startswith("---")]
     added = [line[1:] for line in out.splitlines() if line.startswith("+") and not line.startswith("+++")]
     assert len(removed) == len(added) == 1 and removed[0] == added[0].replace("x0", "x0 ", 1)
 
 
-def test_regenerate_repairs_edits_then_skips(tmp_path, capsys):
+def test_regenerate_repairs_edits_then_skips(small_set, tmp_path, capsys):
     """A hand-edited file is put back by one derivation (only that file written), after which
     the set is known current: the next run skips without deriving."""
     from ssmm.cli import main
     out = tmp_path / "gen"
-    shutil.copytree(ROOT / "generated", out)
-    (out / "python" / "ssmm_cat262c.py").write_text("# edited by hand\n")
+    shutil.copytree(small_set, out)
+    (out / "python" / "ssmm_paper_closed_forms.py").write_text("# edited by hand\n")
     capsys.readouterr()
-    assert main(["regenerate", "--out", str(out)]) == 0
+    assert main(["regenerate", "--model", str(SMALL), "--out", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "python/ssmm_cat262c.py" in text and "c/ssmm_cat262c.c" not in text
-    assert _tree_bytes(out) == _tree_bytes(ROOT / "generated")
-    assert main(["regenerate", "--out", str(out)]) == 0
+    assert "python/ssmm_paper_closed_forms.py" in text and "c/ssmm_paper_closed_forms.c" not in text
+    assert _tree_bytes(out) == _tree_bytes(small_set)
+    assert main(["regenerate", "--model", str(SMALL), "--out", str(out)]) == 0
     assert "up to date" in capsys.readouterr().out
 
 
@@ -349,22 +367,24 @@ def test_a_model_without_wheels_regenerates_without_a_control_model(tmp_path):
         assert _worst_vs_pinocchio(model, M, 20, seed=4) <= 1e-10
 
 
-def test_a_source_change_that_emits_the_same_code_changes_nothing(tmp_path, monkeypatch, cat):
+def test_a_source_change_that_emits_the_same_code_changes_nothing(small_set, tmp_path, monkeypatch):
     """The files carry the hash of the model file and the generated set, not of derive/'s
     sources: sources that hash differently (a comment, a refactor) but emit the same code
     are derived once, write nothing, and are remembered as producing this set."""
     import ssmm.io as writer
     from derive.emit import render
+    from derive.model import load_model
+    cat = load_model(SMALL)
     monkeypatch.setenv("SSMM_CACHE", str(tmp_path / "cache"))
     out = tmp_path / "gen"
-    shutil.copytree(ROOT / "generated", out)
+    shutil.copytree(small_set, out)
     before = {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in out.rglob("*") if p.is_file()}
     monkeypatch.setattr(render, "input_hash", lambda model: "5" * 64)     # "edited" sources
     assert not writer.fresh(out, cat)                                     # unknown sources: not known fresh
     assert writer.regenerate(cat, out) == (False, [])
     assert {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in out.rglob("*") if p.is_file()} == before
     assert writer.fresh(out, cat)                                         # remembered: the next run skips
-    (out / "c" / "ssmm_cat262c.c").write_text("/* edited */\n")
+    (out / "c" / "ssmm_paper_closed_forms.c").write_text("/* edited */\n")
     assert not writer.fresh(out, cat)                                     # a damaged set is never fresh
 
 
