@@ -202,9 +202,9 @@ def test_a_builder_killed_by_a_signal_leaves_no_entry(fresh_cache, sig):
     import signal
     import time
     root, src = fresh_cache
-    big = src.with_name("big.c")                       # ~0.5 s of compiling at -O2
+    big = src.with_name("big.c")                       # ~2 s of compiling at -O2 (unrolled loops)
     big.write_text(SOURCE + "".join(f"double ssmm_more_{i}(double x) {{ double s = 0; for (int k = 0; k < {i % 17 + 3}; ++k) "
-                                    f"s += x * k + {i}; return s; }}\n" for i in range(1500)))
+                                    f"s += x * k + {i}; return s; }}\n" for i in range(600)))
     code = f"from pathlib import Path; from ssmm.backends import compile_shared; compile_shared(Path({str(big)!r}))"
     env = {**os.environ, "SSMM_CACHE": str(root)}
     t0 = time.monotonic()
