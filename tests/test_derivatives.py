@@ -276,7 +276,9 @@ def test_targets_agree(gen, fname):
     with np.errstate(all="ignore"):
         ref = gen["numpy"].call(fname, *args)
     ref = ref if isinstance(ref, tuple) else (ref,)
-    for backend in ("c", "casadi"):
+    # the C state Jacobian (the 74k-operation function, ~40 s of -O2 compiling) is compared on
+    # these same inputs in the sanitizer build of test_c_derivatives_run_clean_under_sanitizers
+    for backend in ("casadi",) if fname == "state_derivative_jacobian" else ("c", "casadi"):
         out = gen[backend].call(fname, *args)
         out = out if isinstance(out, tuple) else (out,)
         for o, r in zip(out, ref):
@@ -302,6 +304,8 @@ def test_c_derivatives_run_clean_under_sanitizers(tmp_path, model, gen):
     q, v, _, tau, fext = (np.array(x) for x in zip(*S))
     g = np.tile(model.gravity, (len(S), 1))
     np.savetxt(tmp_path / "in.txt", np.hstack([q, v, tau, fext, g]))
+    sj = _inputs(gen["numpy"], "state_derivative_jacobian", 50, 3)        # test_targets_agree's inputs
+    np.savetxt(tmp_path / "sj.txt", np.hstack(sj))
     driver = tmp_path / "drv.c"
     driver.write_text(r'''
 #include <stdio.h>
@@ -311,17 +315,30 @@ int main(void) {
     double x[12 + 11 + 5 + 36 + 3], dq[121], dv[121], dt[55], df[11 * 36];
     double s[SSMM_CAT262C_WHEEL_LOADS_JACOBIAN_DFN_DXC_NCOLS] = {0};
     double jx[SSMM_CAT262C_WHEEL_LOADS_JACOBIAN_DFN_DXC_NNZ];
-    double xs[SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DX_NCOLS] = {0};
+    double xs[SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DX_NCOLS + 5 + 36 + 3 + 7];
     double jxs[SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DX_NNZ];
     double jts[SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DTAU_NNZ];
     const double ground[7] = {0, 0, 0, 0, 0, 0, 1};
+    const int nxs = SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DX_NCOLS;
+    FILE *sj = fopen("sj.txt", "r");
+    for (;;) {                        /* state Jacobian: x, tau, fext, gravity, ground per line */
+        int i = 0;
+        for (; i < nxs + 5 + 36 + 3 + 7; ++i) if (fscanf(sj, "%lf", &xs[i]) != 1) break;
+        if (i == 0) break;
+        ssmm_cat262c_state_derivative_jacobian(xs, xs + nxs, xs + nxs + 5, xs + nxs + 41, xs + nxs + 44, jxs, jts);
+        printf("J");
+        for (i = 0; i < SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DX_NNZ; ++i) printf(" %.17g", jxs[i]);
+        for (i = 0; i < SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DTAU_NNZ; ++i) printf(" %.17g", jts[i]);
+        printf("\n");
+    }
+    fclose(sj);
     for (;;) {
         for (int i = 0; i < 67; ++i) if (scanf("%lf", &x[i]) != 1) return 0;
         ssmm_cat262c_forward_dynamics_derivatives(x, x + 12, x + 23, x + 28, x + 64, dq, dv, dt, df);
         for (int i = 0; i < 7; ++i) s[i] = x[i];
         s[2] = -0.35;
         ssmm_cat262c_wheel_loads_jacobian(s, ground, jx);
-        for (int i = 0; i < 23; ++i) xs[i] = x[i];
+        for (int i = 0; i < nxs; ++i) xs[i] = i < 23 ? x[i] : 0.0;
         ssmm_cat262c_state_derivative_jacobian(xs, x + 23, x + 28, x + 64, ground, jxs, jts);
         for (int i = 0; i < 121; ++i) printf("%.17g ", dq[i]);
         printf("%.17g %.17g %d", df[11 * 36 - 1], jx[0], colptr[1]);
@@ -335,10 +352,18 @@ int main(void) {
     subprocess.run([cc, "-std=c99", "-g", "-O0", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
                     f"-I{src.parent}", str(driver), str(src), "-o", str(exe), "-lm"], check=True)
     with open(tmp_path / "in.txt") as fh:
-        res = subprocess.run([str(exe)], stdin=fh, capture_output=True, text=True)
+        res = subprocess.run([str(exe)], stdin=fh, capture_output=True, text=True, cwd=tmp_path)
     assert res.returncode == 0, res.stderr
     assert "runtime error" not in res.stderr and "AddressSanitizer" not in res.stderr
-    out = np.loadtxt(res.stdout.splitlines())
+    lines = res.stdout.splitlines()
+    out = np.loadtxt([x for x in lines if not x.startswith("J")])
+    # test_targets_agree's comparison for the C state Jacobian: random states, every output
+    c_sj = np.loadtxt([x[1:] for x in lines if x.startswith("J")])
+    with np.errstate(all="ignore"):
+        ref = np.hstack(gen["numpy"].state_derivative_jacobian(*sj))
+    assert c_sj.shape == ref.shape == (50, ref.shape[1])
+    ok = np.isfinite(ref)
+    assert np.array_equal(np.isfinite(c_sj), ok) and rel(c_sj[ok], ref[ok]) <= TOL_TARGETS
     xs = np.hstack([q, v, np.zeros((len(S), gen["numpy"].signatures["state_derivative"][0][0][1] - 23))])
     jxs, jts = gen["numpy"].state_derivative_jacobian(xs, tau, fext, g, np.array([0, 0, 0, 0, 0, 0, 1.0]))
     assert out.shape == (len(S), 124 + jxs.shape[1] + jts.shape[1])
