@@ -55,7 +55,17 @@ SLOW = {
 }
 
 
+# Tests that simulate the paper's 137-point model file (models/cat262c_paper.toml): its
+# simulation variant takes ~45 s to render and ~17 s to compile on first use.  One xdist group
+# (`--dist loadgroup`, pyproject.toml) runs them on one worker, so that the first renders it and
+# the others find it in the shared cache, instead of two workers rendering it at once.
+PAPER_VARIANT = ("tests/test_self_consistency.py::", "tests/test_sim_rhs.py::",
+                 "tests/test_sim_physics.py::test_rest_penetration_point_contact")
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.nodeid.split("[")[0] in SLOW:
             item.add_marker(pytest.mark.slow)
+        if item.nodeid.startswith(PAPER_VARIANT):
+            item.add_marker(pytest.mark.xdist_group("paper_variant"))

@@ -199,7 +199,7 @@ class Design:
         def res(theta):
             out = []
             for c, y in eff.contribution(sig, theta, const).items():
-                if c not in self.chans:
+                if c not in self.chans or (eff.fit_channels is not None and c not in eff.fit_channels):
                     continue
                 m = self.chans[c].mask & self.train
                 out.append((self.chans[c].values[m] - y[m]) / self.scale[c])
