@@ -175,10 +175,12 @@ class Design:
                 if c in self.chans:
                     J = np.column_stack([self.columns[i].x[c] for i in cols])
                     cand.offset[c] = base[c] - J @ cand.theta_lin
-        # excited: some regressor non-zero on the training samples of its channels
+        # excited: some regressor non-zero on the training samples of the channels it is fitted on
         en = 0.0
         for i in cand.cols:
             for c, x in self.columns[i].x.items():
+                if eff.fit_channels is not None and c not in eff.fit_channels:
+                    continue
                 m = self.chans[c].mask & self.train
                 en += float(np.sum((x[m] / self.scale[c]) ** 2))
         if not np.isfinite(en) or en <= 1e-12:
