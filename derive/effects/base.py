@@ -69,6 +69,10 @@ class Effect:
     excite: str = ""             # the manoeuvre that shows this effect most clearly
     theta0: tuple = ()           # nonlinear effects: starting point
 
+    def fits_on(self, channel: str) -> bool:
+        """Whether the data of this channel take part in fixing the parameters (fit_channels)."""
+        return self.fit_channels is None or channel in self.fit_channels
+
     # --- model terms (defaults: none) -------------------------------------------------
     def joint_force(self, p, model, tree, q, v, let):
         return None

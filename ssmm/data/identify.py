@@ -179,7 +179,7 @@ class Design:
         en = 0.0
         for i in cand.cols:
             for c, x in self.columns[i].x.items():
-                if eff.fit_channels is not None and c not in eff.fit_channels:
+                if not eff.fits_on(c):
                     continue
                 m = self.chans[c].mask & self.train
                 en += float(np.sum((x[m] / self.scale[c]) ** 2))
@@ -201,7 +201,7 @@ class Design:
         def res(theta):
             out = []
             for c, y in eff.contribution(sig, theta, const).items():
-                if c not in self.chans or (eff.fit_channels is not None and c not in eff.fit_channels):
+                if c not in self.chans or not eff.fits_on(c):
                     continue
                 m = self.chans[c].mask & self.train
                 out.append((self.chans[c].values[m] - y[m]) / self.scale[c])
@@ -272,9 +272,9 @@ class Design:
         # normal equations keep only those rows, A θ = b with A = Σ_c diag(R_c) XᵀX_c
         self.R = np.zeros((C, P))
         for j, col in enumerate(self.columns):
-            fit = self.cands[col.effect].effect.fit_channels
+            eff = self.cands[col.effect].effect
             for ci, c in enumerate(self.names):
-                self.R[ci, j] = float(c in col.x and (fit is None or c in fit))
+                self.R[ci, j] = float(c in col.x and eff.fits_on(c))
         # offsets of nonlinear candidates (weighted), as pseudo-columns: y_eff = y - offset
         self.off = {}
         for eid, cand in self.cands.items():
@@ -311,7 +311,6 @@ class Design:
             Xty = np.einsum("b,bci->ci", w, self.Xty)
             off = {e: (np.einsum("b,bci->ci", w, oX), w @ oy, w @ oo) for e, (oX, oy, oo) in self.off_stats.items()}
             self.stats_cache[key] = Totals((XtX, Xty, w @ self.yty, w @ self.cnt, off))
-            self.stats_cache[key].R = self.R
         return self.stats_cache[key]
 
     def stats_many(self, W):
@@ -323,11 +322,10 @@ class Design:
         XtX, Xty, yty, cnt = prod(self.XtX), prod(self.Xty), W @ self.yty, W @ self.cnt
         off = {e: (prod(oX), W @ oy, W @ oo) for e, (oX, oy, oo) in self.off_stats.items()}
         batch = Batch((XtX, Xty, yty, cnt, off))
-        batch.R = self.R
         out = []
         for r in range(B):
             tot = Totals((XtX[r], Xty[r], yty[r], cnt[r], {e: (a[r], b[r], c[r]) for e, (a, b, c) in off.items()}))
-            tot.batch, tot.row, tot.R = batch, r, self.R
+            tot.batch, tot.row = batch, r
             out.append(tot)
         return out
 
@@ -338,7 +336,7 @@ class Design:
         J = self.cols_of(S)
         if not J:
             return np.zeros((len(yty), 0)), self.floored(yty.copy(), cnt)
-        A = batch.summed()[:, J][:, :, J]
+        A = batch.summed(self.R)[:, J][:, :, J]
         b = Xty[:, :, J].copy()
         yy = yty.copy()
         for e in S:
@@ -369,7 +367,7 @@ class Design:
         J = self.cols_of(S)
         if not J:
             return np.zeros(0), self.floored(yty.copy(), tot[3])
-        A = tot.summed()[np.ix_(J, J)]
+        A = tot.summed(self.R)[np.ix_(J, J)]
         b, yy = _offset_corrected(tot, S, J)
         bt = (self.R[:, J] * b).sum(axis=0)
         if len(J) == 1 and A[0, 0] * (1 + 1e-12) != 0:      # (what the LU solve computes, without its overhead)
@@ -401,7 +399,7 @@ class Design:
         try:
             # the estimating equations' sandwich A⁻¹ B A⁻ᵀ, B = Σ_c R_c R_cᵀ ∘ XᵀX_c (= A when every
             # channel is fitted)
-            Ai = np.linalg.inv(tot.summed()[np.ix_(J, J)])
+            Ai = np.linalg.inv(tot.summed(self.R)[np.ix_(J, J)])
             R = self.R[:, J]
             B = np.einsum("ci,cj,cij->ij", R, R, XtX[:, J][:, :, J])
             cov = Ai @ B @ Ai.T * s2 * n / max(ne, 1.0)
@@ -431,22 +429,22 @@ class Design:
 
 
 class Batch(tuple):
-    """(XtX, Xty, yty, cnt, off) of many replicates (a leading axis), ``summed()`` as Totals'."""
+    """(XtX, Xty, yty, cnt, off) of many replicates (a leading axis), ``summed(R)`` as Totals'."""
 
-    def summed(self):
+    def summed(self, R):
         if not hasattr(self, "_A"):
-            self._A = np.einsum("cp,bcpq->bpq", self.R, self[0])
+            self._A = np.einsum("cp,bcpq->bpq", R, self[0])
         return self._A
 
 
 class Totals(tuple):
-    """(XtX, Xty, yty, cnt, off) of block-weighted training data, per channel; ``summed()``:
-    XtX summed over the channels, each column's rows only where it is fitted (R, Design.finalize):
-    the normal matrix of every joint fit, computed once."""
+    """(XtX, Xty, yty, cnt, off) of block-weighted training data, per channel; ``summed(R)``:
+    XtX summed over the channels, each column's rows only where it is fitted (the design's R,
+    Design.finalize): the normal matrix of every joint fit, computed once."""
 
-    def summed(self):
+    def summed(self, R):
         if not hasattr(self, "_A"):
-            self._A = np.einsum("cp,cpq->pq", self.R, self[0])
+            self._A = np.einsum("cp,cpq->pq", R, self[0])
         return self._A
 
 
@@ -745,7 +743,7 @@ def channel_consistency(D: Design, S, e, tot, ratio) -> dict:
     fits = {}
     for ci in _touched(D, e):
         c = D.names[ci]
-        if not D.R[ci, D.cands[e].cols].any():
+        if not D.cands[e].effect.fits_on(c):
             continue                   # a channel that only carries e's prediction
         A = XtX[ci][np.ix_(J, J)]
         n = cnt[ci]
