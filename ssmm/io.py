@@ -11,6 +11,7 @@
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from pathlib import Path
@@ -37,10 +38,14 @@ def fresh(out_dir: Path, model, source: str | None = None) -> bool:
     return render.manifest_content(Path(out_dir), model) == known
 
 
-def simulation_source(model) -> str:
-    """The key under which the simulator's reduced set of a model (no state Jacobian) is
-    remembered: the sources' hash, marked."""
-    return render.input_hash(model) + "+simulation"
+def simulation_source(model, only=None, targets=None) -> str:
+    """The key under which a reduced set of a model (no state Jacobian; only: just those
+    functions, targets: just those targets) is remembered: the sources' hash, marked."""
+    mark = "+simulation"
+    if only is not None or targets is not None:
+        what = f"{sorted(only) if only is not None else 'all'}|{list(targets) if targets is not None else 'all'}"
+        mark += "+" + hashlib.sha256(what.encode()).hexdigest()[:16]
+    return render.input_hash(model) + mark
 
 
 def remember(model, content: str, source: str | None = None) -> None:
@@ -64,21 +69,24 @@ def code_key(model) -> str:
 
 
 def regenerate(model, out_dir: Path, force: bool = False, also: dict | None = None,
-               files: dict | None = None, state_jacobian: bool = True) -> tuple[bool, list[str]]:
+               files: dict | None = None, state_jacobian: bool = True, only=None,
+               targets=None) -> tuple[bool, list[str]]:
     """(changed, paths written relative to out_dir).  Renders the model (unless `files`,
     relative path -> text, is given) and writes the set and ``also`` ({path: text}, e.g.
     the model file) in one transaction: all of it or nothing, also when interrupted.
     state_jacobian=False: a set without state_derivative_jacobian (simulation variants),
-    remembered under ``simulation_source`` (not as the model's full set)."""
+    remembered under ``simulation_source`` (not as the model's full set); only / targets:
+    just those functions / targets (likewise remembered under their own key)."""
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise NotADirectoryError(f"{out_dir}: exists and is not a folder")
     recover(out_dir)
     if files is None:
-        source = render.input_hash(model) if state_jacobian else simulation_source(model)
+        full = state_jacobian and only is None and targets is None
+        source = render.input_hash(model) if full else simulation_source(model, only, targets)
         if not force and not also and fresh(out_dir, model, source):
             return False, []
-        files = pipeline.render_model(model, state_jacobian)
+        files = pipeline.render_model(model, state_jacobian, only, targets)
         content = json.loads(files[f"manifest_{model.name}.json"])["content_hash"]
         remember(model, content, source)
         if not force and not also and render.manifest_content(out_dir, model) == content:

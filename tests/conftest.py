@@ -56,11 +56,16 @@ SLOW = {
 
 
 # Tests that simulate the paper's 137-point model file (models/cat262c_paper.toml): its
-# simulation variant takes ~45 s to render and ~17 s to compile on first use.  One xdist group
+# simulation variant takes ~30 s to render and ~17 s to compile on first use.  One xdist group
 # (`--dist loadgroup`, pyproject.toml) runs them on one worker, so that the first renders it and
 # the others find it in the shared cache, instead of two workers rendering it at once.
 PAPER_VARIANT = ("tests/test_self_consistency.py::", "tests/test_sim_rhs.py::",
-                 "tests/test_sim_physics.py::test_rest_penetration_point_contact")
+                 "tests/test_sim_physics.py::test_rest_penetration_point_contact",
+                 "tests/test_mpc.py::test_closed_loop_on_the_32_point_plant")
+# Modules whose module-scoped fixture is expensive (a model variant, a paper-check derivation,
+# simulated logs): one group each, so that the fixture runs on one worker, not on both.
+MODULE_GROUPS = ("tests/test_paper_check.py", "tests/test_report_html.py", "tests/test_transactions.py",
+                 "tests/test_runtime_params.py", "tests/test_fleet_identify.py")
 
 
 def pytest_collection_modifyitems(config, items):
@@ -69,3 +74,5 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.slow)
         if item.nodeid.startswith(PAPER_VARIANT):
             item.add_marker(pytest.mark.xdist_group("paper_variant"))
+        elif item.nodeid.split("::")[0] in MODULE_GROUPS:
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))

@@ -17,6 +17,7 @@ Stated bounds (checked below):
   states: |dx| <= 1 cm, |dvx| <= 2 cm/s, |dq_arm| <= 0.02 rad, |ddq_arm| <= 0.05 rad/s, wheel
   loads (means over each 40 ms sample) within 1 kN.
 """
+import dataclasses
 import json
 import math
 import os
@@ -209,7 +210,8 @@ def test_closed_loop_tracks_within_bound_and_respects_limits(cm):
 
 
 def test_closed_loop_on_the_32_point_plant(cm):
-    """The paper's 32-point polygon wheels as the plant (the model file's tyre damping): the
+    """The paper's 32-point polygon wheels as the plant (its model file, models/cat262c_paper.toml,
+    with the built-in file's tyre damping D = 1e7: [plant] model and contact_damping): the
     loop still tracks (max error <= 5 cm) with every step solved and the torque and arm
     limits kept, but the load margin is not kept — the polygon wheels hop (2.2 mm of
     height change per vertex against a 0.1 mm static sink), which no 25 Hz controller can
@@ -219,9 +221,11 @@ def test_closed_loop_on_the_32_point_plant(cm):
     from ssmm.mpc.run import run
     from ssmm.mpc.task import load_task
     task = load_task("default")
-    res = run(task, plant_kind="points", cm=cm, duration=4.0)
+    task = dataclasses.replace(task, plant=dataclasses.replace(task.plant, model="cat262c_paper", contact_damping=1e7))
+    res = run(task, cm=cm, duration=4.0)
     s = res.summary
-    assert "32-point polygon wheels" in res.plant_description
+    assert "model cat262c_paper, 32-point polygon wheels, 137 contact points, contact damping D = 1e+07" \
+        in res.plant_description
     assert s["steps"]["ok"] == len(res.steps), res.events
     assert s["tracking_max_m"] <= BOUND_TRACK_M, s
     v = s["violations_by_limit"]
@@ -254,7 +258,6 @@ def test_disturbance_estimator_recovers_an_injected_wrench(cm, task):
     itself, so the truth is known) is recovered to 1 %, and the tracking error returns to
     the undisturbed level; with the estimator off the error stays ~2.5 times larger;
     without a disturbance the estimate stays at zero (nothing invented)."""
-    import dataclasses
     true = np.array([1500.0, -1200.0, 300.0])                      # m_z, f_x, f_y
     assert task.mpc.disturbance_gain > 0
     d, err = _closed_loop_on_model_plant(cm, task, true)
@@ -291,7 +294,6 @@ def test_disturbance_estimate_improves_tracking_on_the_full_simulator(cm):
     """Against the full simulator (curve task) the estimator finds the turning resistance
     the control model underestimates (a yaw moment against the turn, m_z < 0 in a left
     turn) and the tracking error drops."""
-    import dataclasses
     from ssmm.mpc.run import run
     from ssmm.mpc.task import load_task
     task = load_task("default")
@@ -334,7 +336,6 @@ def test_closed_loop_up_a_slope_known_and_unknown(cm):
     controller assuming level ground the disturbance estimator finds the slope's pull
     (m g sin θ against the motion, within 3 %) and keeps the tracking within 5 cm, while
     the same controller without the estimator lags more than twice as much."""
-    import dataclasses
     from ssmm.mpc.run import run
     from ssmm.mpc.task import load_task
     task = load_task("slope")
@@ -440,6 +441,20 @@ def test_mpc_on_another_model_file(tmp_path, cm):
     assert json.loads(res.stdout)["violations"] == 0
 
 
+def test_a_plant_model_with_other_joints_is_refused_before_rendering(tmp_path, cm, monkeypatch):
+    from ssmm.mpc import plant
+    from ssmm.mpc.plant import SimPlant
+    from ssmm.mpc.task import TaskError, load_task
+    text = (ROOT / "models" / "cat262c.toml").read_text()
+    bucket = tmp_path / "bucket.toml"
+    bucket.write_text(text.replace("enabled = false", "enabled = true"))
+    monkeypatch.setattr(plant, "simulation_variant", lambda *a, **k: pytest.fail("rendered"))
+    task = load_task("default")
+    task = dataclasses.replace(task, plant=dataclasses.replace(task.plant, model=str(bucket)))
+    with pytest.raises(TaskError, match=r"^plant.model: bucket.toml has 6 joints, the controller's model 5$"):
+        SimPlant(task, cm)
+
+
 def test_mpc_refuses_a_model_it_cannot_control(tmp_path):
     text = (ROOT / "models" / "cat262c.toml").read_text()
     bucket = tmp_path / "bucket.toml"
@@ -458,11 +473,15 @@ def test_mpc_refuses_a_model_it_cannot_control(tmp_path):
     ("[plant]\ncontact_damping = -1.0\n", "plant.contact_damping: must be >= 0"),
     ("[plant]\nslope_x = 0.8\n", "plant.slope_x: must be within"),
     ('[mpc]\nterrain = "hilly"\n', "mpc.terrain: must be one of known, flat"),
+    ('[plant]\nmodel = "no_such_machine"\n', "plant.model: no such model file: "),
+    ('[plant]\nmodel = 3\n', "plant.model: expected a string"),
+    ('[plant]\nmodel = "{tmp}/broken.toml"\n', "plant.model: the model file is invalid: "),
 ])
 def test_bad_task_files(tmp_path, body, msg):
     from ssmm.mpc.task import TaskError, load_task
+    (tmp_path / "broken.toml").write_text("[model]\nname = 3\n")
     p = tmp_path / "bad.toml"
-    p.write_text(body)
+    p.write_text(body.replace("{tmp}", str(tmp_path)))
     with pytest.raises(TaskError, match=msg.replace("[", r"\[").replace("]", r"\]")):
         load_task(str(p))
 

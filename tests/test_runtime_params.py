@@ -126,7 +126,7 @@ def test_a_runtime_simulation_equals_the_baked_variant():
     """arm_raise_loaded's payload = 500 kg baked into a model variant, and read at run time
     (what a scenario's numeric [model] overrides now are): the same trajectory."""
     scn = scenario.load("arm_raise_loaded")
-    gen, name, src = variant(DEFAULT_MODEL, scn.model)
+    gen, name, src = variant(DEFAULT_MODEL, scn.model, simulator=True)
     baked_sim = Simulator(gen, name, src, gravity=scn.gravity, ground=scn.ground, dt=scn.dt, method=scn.method,
                           control_period=scn.control_period, max_penetration=scn.max_penetration)
     assert baked_sim.c.nparams == 0

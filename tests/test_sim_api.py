@@ -134,11 +134,11 @@ def test_drive_lag_states_are_integrated(tmp_path):
     torque step reaches the wheels as tau (1 - exp(-t/T)), and the wheels' spin-up
     follows the applied, not the commanded, torque."""
     from derive.model import ROOT
-    from ssmm.sim.variants import variant
+    from ssmm.sim.variants import simulation_variant
     text = (ROOT / "models" / "cat262c.toml").read_text()
     path = tmp_path / "lag.toml"
     path.write_text(text + "\n[effects.drive_lag]\nT = 0.1\n")
-    gen, name, mpath = variant(path, {"contact": {"wheel_contact": "rim"}})
+    gen, name, mpath = simulation_variant(path, {"contact": {"wheel_contact": "rim"}})
     sim = Simulator(gen, name, mpath)
     assert sim.c.nz == 4
     x0 = sim.initial_state(arm=0.0)
@@ -156,7 +156,7 @@ def test_drive_lag_states_are_integrated(tmp_path):
     # early on, the applied torque is small: the wheels barely move compared with no lag
     x_lag = x0.copy()
     sim.advance(x_lag, tau, int(round(0.02 / sim.dt)))
-    nolag = Simulator(*variant(None, {"contact": {"wheel_contact": "rim"}}))
+    nolag = Simulator(*simulation_variant(None, {"contact": {"wheel_contact": "rim"}}))
     y = nolag.initial_state(arm=0.0)
     y[:] = x0[:nolag.c.nx]
     nolag.advance(y, tau, int(round(0.02 / sim.dt)))

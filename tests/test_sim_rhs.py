@@ -1,5 +1,6 @@
 """The simulator's right-hand side: the compiled C (as the integrator runs it) agrees
-with the generated NumPy and CasADi right-hand sides on in-contact states; the
+with the generated NumPy right-hand side on in-contact states of the paper's machine (its
+simulation variant: C and NumPy) and with the CasADi one on the built-in machine's; the
 fixed-step integrator agrees with scipy's solve_ivp on a short horizon."""
 import numpy as np
 import pytest
@@ -45,9 +46,7 @@ def test_states_cover_contact_cases(states):
     assert np.any(fn[:, 1:5] > 0) and np.any(fn[:, 1:5] == 0)   # wheels in and out of contact
 
 
-@pytest.mark.parametrize("backend", ["numpy", "casadi"])
-def test_c_rhs_matches(states, backend):
-    sim, xs = states
+def _agree(sim, xs, backend, close=_close):
     other = load_model(sim.name, backend, generated=sim.generated)
     fext = np.zeros(36)
     # a non-zero external force too
@@ -57,8 +56,37 @@ def test_c_rhs_matches(states, backend):
         c = sim.c.rhs(x, tau, fe, sim.gravity, sim.ground)
         o = other.state_derivative(x, tau, fe, sim.gravity, sim.ground)
         for name, a, b in zip(("xdot", "fn", "imu", "lam"), c, o):
-            ok, err = _close(a, np.asarray(b).reshape(np.shape(a)))
+            ok, err = close(a, np.asarray(b).reshape(np.shape(a)))
             assert ok, (backend, i, name, err)
+
+
+def test_c_rhs_matches_numpy(states):
+    _agree(*states, "numpy")
+
+
+def test_c_rhs_matches_casadi_on_the_builtin_machine():
+    """generated/ (every target): a sliding turn in place, wheels loaded and slipping."""
+    scn = scenario.load("turn_in_place")
+    traj, sim = run_scenario(scn, duration=0.6)
+    x = traj.final_state.copy()
+    packed = scn.program(5, sim.joint_names).pack()
+    xs = []
+    for k in range(12):
+        tau = sim.c.control(0.6 + k * 5e-3, x, packed, sim.gravity)
+        xs.append((x.copy(), tau))
+        sim.c.integrate(x, 20, sim.dt, tau, sim.zero_fext, sim.gravity, sim.ground)
+    lam = np.array([sim.c.rhs(x, tau, sim.zero_fext, sim.gravity, sim.ground)[3] for x, tau in xs])
+    assert np.any(lam > 0) and np.all(np.array([sim.c.rhs(x, tau, sim.zero_fext, sim.gravity, sim.ground)[1][1:5]
+                                                for x, tau in xs]) > 0)      # loaded wheels, some sliding
+    _agree(sim, xs, "casadi", close=_close_in_norm)
+
+
+def _close_in_norm(a, b, rtol=1e-10):
+    """|a - b| <= rtol |b| over the whole output: the built-in machine's tangential-state
+    rates (~1e-6 of the largest xdot entry, the tyre damping's cancellation) agree to ~1e-9
+    each, the outputs to ~1e-11."""
+    err = np.linalg.norm(np.asarray(a) - b) / max(np.linalg.norm(b), 1e-300)
+    return err <= rtol, err
 
 
 def test_contact_gaps_are_the_ground_law_on_the_contact_points(states):
@@ -98,8 +126,8 @@ def test_fixed_step_matches_solve_ivp():
     ~57 kN, the paper's machine): the symplectic Euler at 2e-5 s agrees with LSODA on the
     same right-hand side to first order in dt (~1.4e-6 m, ~1.4e-6 m/s)."""
     from ssmm.sim.simulate import Simulator
-    from ssmm.sim.variants import variant
-    sim = Simulator(*variant(PAPER), dt=2e-5, control_period=1e-3)
+    from ssmm.sim.variants import simulation_variant
+    sim = Simulator(*simulation_variant(PAPER, None), dt=2e-5, control_period=1e-3)
     x0 = sim.initial_state(z="auto")
     x0[2] += 1e-3
     tau = np.zeros(5)

@@ -35,6 +35,10 @@ Signatures (identical in every target; see generated/README.md):
 
 A model with ``[parameters] runtime = [...]`` adds a last input ``params`` (one entry per
 run-time parameter, in that order) to every function but the control model's.
+
+``derive_functions(model, only=names)`` derives only those functions (and the programs their
+derivatives are taken of): a caller that uses a few of them (the simulator's cached model
+variants) does not pay for the rest.
 """
 from __future__ import annotations
 
@@ -63,7 +67,18 @@ def ncontact(tree) -> int:
 STATE_JACOBIAN_POINTS = 32
 
 
-def derive_functions(model: Model, cse: bool = True, state_jacobian: bool = True) -> list[Function]:
+# the program each derivative function is taken of (derived whenever the derivative is wanted)
+BASE = {"forward_dynamics_derivatives": "forward_dynamics", "state_derivative_jacobian": "state_derivative",
+        "control_dynamics_jacobian": "control_dynamics", "wheel_loads_jacobian": "wheel_loads",
+        "contact_force_jacobian": "contact_force", "contact_linearization": "contact_geometry"}
+
+
+def derive_functions(model: Model, cse: bool = True, state_jacobian: bool = True,
+                     only=None) -> list[Function]:
+    """The emitted functions, in their fixed order; only: the names to derive (None: all)."""
+    wanted = (lambda name: True) if only is None else set(only).__contains__
+    needed = (lambda name: True) if only is None else \
+        (set(only) | {BASE[n] for n in only if n in BASE}).__contains__
     # [parameters] runtime: those values stay symbols, read from a trailing `params` input of
     # every function of the full model (the control model's functions are built at the
     # baked-in values); without it, nothing changes
@@ -77,16 +92,18 @@ def derive_functions(model: Model, cse: bool = True, state_jacobian: bool = True
     q, v, vdot = symbols("q", nq), symbols("v", nv), symbols("vdot", nv)
     tau, fext, g = symbols("tau", nv - 6), symbols("fext", 6 * nb), symbols("gravity", 3)
     zero = lambda n: np.full(n, sp.Integer(0), dtype=object)  # noqa: E731
-    fns = []
+    fns, made = [], {}
     tau_e, fext_e = fx.applied(model, tree, q, v, tau, fext)   # the model's active effects; none: code unchanged
 
     def make(name, doc, inputs, outputs, build, full_model=True, emit=True):
+        if not needed(name):
+            return None
         inputs = inputs + par if full_model else inputs
         tape = Tape()
         results = build(tape)
         outs = [(n, shape, r) for (n, shape), r in zip(outputs, results)]
-        fn = finish(name, doc, inputs, outs, tape, cse=cse)
-        if emit:
+        fn = made[name] = finish(name, doc, inputs, outs, tape, cse=cse)
+        if emit and wanted(name):
             fns.append(fn)
         return fn
 
@@ -164,17 +181,17 @@ def derive_functions(model: Model, cse: bool = True, state_jacobian: bool = True
              lambda L: [ctl.wheel_loads(lay, xc, ground, let=L)], full_model=False)
 
     # derivatives: reverse-mode differentiation of the programs above (derive/emit/derivatives.py)
-    by = {f.name: f for f in fns}
-    fns.append(dv.forward_dynamics_derivatives(by["forward_dynamics"], cse=cse))
+    if wanted("forward_dynamics_derivatives"):
+        fns.append(dv.forward_dynamics_derivatives(made["forward_dynamics"], cse=cse))
     # the simulator's right-hand side: ∂xdot/∂x, ∂xdot/∂tau (EKF/MHE, implicit integrators).
     # A tangent sweep: a contact point's tangential-state directions stay in its own law
     # (74k operations for the built-in 13 points, against 84k for the adjoint sweep).  No CSE
     # pass: it would cut that to 48k but takes ~15 s of the regeneration's 60-s budget.
     # Beyond STATE_JACOBIAN_POINTS contact points it is left out (the paper's 137-point
     # polygon: the implicit step uses the per-point functions instead)
-    if state_jacobian and npts <= STATE_JACOBIAN_POINTS:
+    if state_jacobian and npts <= STATE_JACOBIAN_POINTS and wanted("state_derivative_jacobian"):
         fns.append(dv.sparse_jacobian(
-            by["state_derivative"], "state_derivative_jacobian", "xdot", ["x", "tau"],
+            made["state_derivative"], "state_derivative_jacobian", "xdot", ["x", "tau"],
             "Jacobian of the simulator's right-hand side (state_derivative: xdot) with respect to x = [q, v, u] "
             "(plain coordinates, the quaternion's four components) and tau, structural non-zeros in CSC order",
             forward=True, cse=False))
@@ -182,13 +199,13 @@ def derive_functions(model: Model, cse: bool = True, state_jacobian: bool = True
                                     ("wheel_loads", "fn", ["xc"], "the control model's wheel loads"),
                                     # the simulator's implicit step (ssmm/sim/integrator.c, method 3)
                                     ("contact_force", "f", ["p", "pdot", "u"], "the contact law's force")):
-        if name not in by:
+        if made.get(name) is None or not wanted(f"{name}_jacobian"):
             continue
-        fns.append(dv.sparse_jacobian(by[name], f"{name}_jacobian", output, wrt,
+        fns.append(dv.sparse_jacobian(made[name], f"{name}_jacobian", output, wrt,
                                       f"Jacobian of {what} ({name}: {output}) with respect to "
                                       f"{' and '.join(wrt)}, structural non-zeros in CSC order",
                                       cse=name == "contact_force"))   # (the control ones: as before)
-    if npts:
+    if npts and wanted("contact_linearization"):
         fns.append(dv.sparse_jacobian(
             contact_geometry, "contact_linearization", ["pdot", "vt"], ["v"],
             "the contact points' positions, velocities, depths and tangential velocities (as contact_kinematics "

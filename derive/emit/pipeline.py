@@ -16,10 +16,12 @@ from .functions import derive_functions
 from .render import render_all
 
 
-def render_model(model: Model, state_jacobian: bool = True) -> dict[str, str]:
+def render_model(model: Model, state_jacobian: bool = True, only=None, targets=None) -> dict[str, str]:
     """Every file of the generated set; state_jacobian=False leaves out
-    state_derivative_jacobian (the simulator's cached model variants do not call it)."""
-    return render_all(model, derive_functions(model, state_jacobian=state_jacobian), extra=extra_files(model))
+    state_derivative_jacobian; only / targets: just those functions / targets (None: all;
+    the simulator's cached model variants: the functions its loop calls, in C and NumPy)."""
+    return render_all(model, derive_functions(model, state_jacobian=state_jacobian, only=only),
+                      extra=extra_files(model), targets=targets)
 
 
 def extra_files(model: Model) -> dict[str, str]:

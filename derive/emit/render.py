@@ -84,9 +84,11 @@ IMPLICIT = ("contact_linearization", "contact_force_jacobian")
 STATE_JACOBIAN = "state_derivative_jacobian"
 
 
-def render_all(model: Model, functions: list[Function], extra: dict[str, str] | None = None) -> dict[str, str]:
-    """Relative path -> file text, for every target (and ``extra`` files, e.g. the paper
-    check's report), with the manifest; each file's banner carries the content hash."""
+def render_all(model: Model, functions: list[Function], extra: dict[str, str] | None = None,
+               targets=None) -> dict[str, str]:
+    """Relative path -> file text, for every target (or the named ``targets``) and ``extra``
+    files (e.g. the paper check's report), with the manifest; each file's banner carries the
+    content hash."""
     digest = CONTENT_PLACEHOLDER
     env = _env()
     meta = {"name": model.name, "nq": model.nq, "nv": model.nv, "nb": len(model.bodies),
@@ -96,7 +98,7 @@ def render_all(model: Model, functions: list[Function], extra: dict[str, str] | 
             # [parameters] runtime: name and baked-in default of each entry of `params`
             "runtime": [{"name": n, "default": repr(v)} for n, v in zip(model.runtime, model.runtime_defaults())]}
     files = {}
-    for target in TARGETS.values():
+    for target in (TARGETS[t] for t in (targets or TARGETS)):
         fns = [_describe(f, target.printer, target.read) for f in functions]
         for role, (template, _) in target.outputs.items():
             text = env.get_template(template).render(model=meta, functions=fns, generator=GENERATOR,

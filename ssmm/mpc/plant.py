@@ -32,6 +32,7 @@ rings near 55 Hz and a 25 Hz sampler would alias it.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -42,10 +43,11 @@ from derive import spatial as sv
 from derive.ground import FLAT, frame, height_and_slope, is_flat, parameter
 
 from ..sim.log import RowLayout
+from ..sim.models import load_tree
 from ..sim.simulate import Simulator
 from ..sim.variants import simulation_variant
 from .controller import ControlModel, pitch_roll, yaw
-from .task import Task
+from .task import Task, TaskError
 
 NB = 6
 AVERAGE_EVERY = 2.5e-3     # s: velocity samples averaged over each MPC sample
@@ -185,7 +187,12 @@ class SimPlant:
             overrides.setdefault("contact", {})["wheel_contact"] = kind
         if task.plant.contact_damping > 0:
             overrides.setdefault("contact", {})["damping"] = float(task.plant.contact_damping)
-        gen, name, mpath = simulation_variant(cm.model_path, overrides, progress=progress)
+        plant_model = task.plant.model_file() or cm.model_path
+        nv = load_tree(plant_model)[0].nv
+        if nv != cm.model.nv:                 # checked before anything is rendered
+            raise TaskError(f"plant.model: {Path(plant_model).name} has {nv - 6} joints, the "
+                            f"controller's model {cm.model.nv - 6}")
+        gen, name, mpath = simulation_variant(plant_model, overrides, progress=progress)
         self.kind = kind
         self.task, self.cm = task, cm
         self.ground = np.asarray(ground, dtype=float)
@@ -195,7 +202,8 @@ class SimPlant:
         wheels = ("continuous rim contact" if self.sim.model.contact.wheel_contact == "rim" else
                   f"{self.sim.model.contact.wheel_points}-point polygon wheels")
         self.contact_damping = float(self.sim.model.contact.damping)
-        self.description = (f"full simulator ({wheels}, {self.sim.nc} contact points, contact damping "
+        self.description = (f"full simulator ({'' if task.plant.model_file() is None else f'model {name}, '}"
+                            f"{wheels}, {self.sim.nc} contact points, contact damping "
                             f"D = {self.contact_damping:g} N s/m^1.5, {self.sim.method} at {self.dt * 1e6:g} us, "
                             f"payload {task.payload:g} kg"
                             + ("" if is_flat(self.ground) else

@@ -14,7 +14,9 @@ tables below; every key has a default (the default task), every problem is a
     [weights]   position, heading, speed, arm, arm_rate, pitch_rate, roll_rate, torque, torque_change
     [plant]     kind ("file": the model file's own contact, default | "rim" | "points": that
                 wheel contact instead | "model": the control model itself, a check), dt [s] (plant step),
-                contact_damping [N s/m^1.5] (0: the model file's D), slope_x, slope_y [-]
+                contact_damping [N s/m^1.5] (0: the model file's D), slope_x, slope_y [-],
+                model (a model file, or the name of one in models/, that the plant simulates
+                instead of the controller's: a model mismatch; "": the controller's)
 
 The reference is time-parameterised: the F1 origin should be at the path point
 s(t) (speed ramp with the given acceleration), heading along the path, arm
@@ -31,6 +33,7 @@ import numpy as np
 
 from derive.ground import FLAT, ground_vector
 from derive.errors import InputError
+from derive.model import BUILTIN_MODELS, ModelError, load_model
 from derive.validate import Fields
 
 HERE = Path(__file__).resolve().parent
@@ -104,6 +107,14 @@ class PlantOptions:
     contact_damping: float = 0.0   # D of the plant's contact [N s/m^1.5]; 0: the model file's (paper: 1e3)
     slope_x: float = 0.0       # the plant's ground: a plane z = slope_x x + slope_y y (derive/ground.py)
     slope_y: float = 0.0
+    model: str = ""            # the plant's model file (path or a name in models/); "": the controller's
+
+    def model_file(self) -> Path | None:
+        """The plant's own model file (None: the controller's); a bare name is one of models/."""
+        if not self.model:
+            return None
+        p = Path(self.model)
+        return BUILTIN_MODELS / f"{p.name}.toml" if not p.suffix and p.parent == Path(".") else p
 
 
 @dataclass(frozen=True)
@@ -237,6 +248,14 @@ def validate(task: Task, where: str = "task") -> Task:
         if abs(getattr(task.plant, k)) > 0.5:
             v.fail(f"plant.{k}", f"must be within ±0.5, got {getattr(task.plant, k):g}")
     v.number("plant.contact_damping", task.plant.contact_damping, lo=0)
+    plant_model = task.plant.model_file()
+    if plant_model is not None:
+        if not plant_model.is_file():
+            v.fail("plant.model", f"no such model file: {plant_model}")
+        try:
+            load_model(plant_model)
+        except ModelError as exc:
+            v.fail("plant.model", f"the model file is invalid: {exc}")
     return task
 
 

@@ -379,8 +379,9 @@ def simulator_for(scn, model_path=None, dt=None, progress_msg=None, runtime=None
     if runtime is None:
         runtime = numeric_names(scn.model)
     try:
-        runtime = shared_runtime(model_path, list(runtime))
-        gen, name, mpath, _ = runtime_variant(model_path, scn.model, runtime, progress=progress_msg)
+        runtime = shared_runtime(model_path, list(runtime), scn.model)
+        gen, name, mpath, _ = runtime_variant(model_path, scn.model, runtime, progress=progress_msg,
+                                             simulator=True)
     except ScenarioError as exc:          # [model] overrides: name the scenario file
         where = str(getattr(scn, "path", "") or "")
         if where and str(exc).startswith("model"):

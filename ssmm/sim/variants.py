@@ -30,13 +30,14 @@ from ..backends import GENERATED, cache_dir
 from ..cache import notice
 from ..transaction import write_atomic
 from .errors import ScenarioError
+from .integrate import SIMULATOR_FUNCTIONS, SIMULATOR_TARGETS
 from .models import load_tree
 
 SECTIONS = ("parameters", "contact", "effects")
-# read at run time by every simulation variant that reads any value at run time
-# (simulation_variant, simulate.simulator_for): the values scenarios, sweeps, the NMPC's plant
-# and synthetic logs override most, so that overriding one, another or several of them shares
-# one rendering (the model file's values are their defaults)
+# read at run time by every simulation variant (simulation_variant, simulate.simulator_for;
+# all but the built-in model file as it is, which is generated/): the values scenarios,
+# sweeps, the NMPC's plant and synthetic logs override most, so that overriding one, another,
+# several or none of them shares one rendering (the model file's values are their defaults)
 SHARED_RUNTIME = ("damping", "friction", "payload")
 
 
@@ -152,11 +153,13 @@ def variant_key(text: str) -> str:
 
 
 def variant(model_path: Path | str | None = None, overrides: dict | None = None,
-            progress=None) -> tuple[Path, str, Path]:
+            progress=None, simulator: bool = False) -> tuple[Path, str, Path]:
     """(generated folder, model name, model file) of the model file with overrides applied.
 
     The built-in model without overrides is generated/ itself (kept fresh by
-    ``make check``); anything else is rendered into the cache on first use."""
+    ``make check``); anything else is rendered into the cache on first use: every function
+    in every target, or (simulator=True) only what the simulator calls, in C and NumPy
+    (SIMULATOR_FUNCTIONS: about 60 % of the derivation, 2 of the 3 targets)."""
     model_path = Path(model_path) if model_path is not None else DEFAULT_MODEL
     src, changed = variant_source(model_path, overrides)
     if not changed and model_path.resolve() == DEFAULT_MODEL.resolve():
@@ -164,7 +167,8 @@ def variant(model_path: Path | str | None = None, overrides: dict | None = None,
     from .. import io             # lazy: the emitter (Jinja2, the paper check) only for a variant
     root = cache_dir() / "variants"
     model = load_tree(src)[0]
-    digest = io.simulation_source(model)          # the simulator's set: no state Jacobian
+    only, targets = (SIMULATOR_FUNCTIONS, SIMULATOR_TARGETS) if simulator else (None, None)
+    digest = io.simulation_source(model, only, targets)     # no state Jacobian in either set
     out = root / f"{model.name}_{digest[:16]}"
     if io.fresh(out, model, digest):
         return out, model.name, src
@@ -175,7 +179,7 @@ def variant(model_path: Path | str | None = None, overrides: dict | None = None,
     root.mkdir(parents=True, exist_ok=True)        # a model file of its own needs no overrides folder
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=root))
     try:
-        io.regenerate(model, tmp, force=True, state_jacobian=False)   # the simulator never calls it
+        io.regenerate(model, tmp, force=True, state_jacobian=False, only=only, targets=targets)
         os.chmod(tmp, 0o755)
         if out.exists():          # stale (or a concurrent run finished first)
             if io.fresh(out, model, digest):
@@ -193,32 +197,36 @@ def variant(model_path: Path | str | None = None, overrides: dict | None = None,
 
 
 def runtime_variant(model_path: Path | str | None, overrides: dict | None, names: list[str],
-                    progress=None) -> tuple[Path, str, Path, list[float]]:
+                    progress=None, simulator: bool = False) -> tuple[Path, str, Path, list[float]]:
     """(generated folder, model name, model file, params) for the model file with overrides,
     where the parameters ``names`` (and contact constants friction, damping, stiffness) are
     run-time inputs: the code is the variant with ``[parameters] runtime = names`` and
     those keys at the file's values (one rendering for every value of them: sweeps), the
-    model file holds every override (validated: simulator, plots), params their values."""
+    model file holds every override (validated: simulator, plots), params their values;
+    simulator: the simulator's set only (``variant``)."""
     names = list(names)
     if not names:
-        return (*variant(model_path, overrides, progress), [])
+        return (*variant(model_path, overrides, progress, simulator), [])
     model_path = Path(model_path) if model_path is not None else DEFAULT_MODEL
     src, _ = variant_source(model_path, overrides)          # the overrides checked first (one line each)
     code = {sec: {k: v for k, v in vals.items() if not (sec in ("parameters", "contact") and k in names)}
             for sec, vals in (overrides or {}).items()}
     code.setdefault("parameters", {})["runtime"] = names
-    gen, name, _ = variant(model_path, code, progress)
+    gen, name, _ = variant(model_path, code, progress, simulator)
     model = load_tree(src)[0]
     return gen, name, src, [model.value_of(n) for n in names]
 
 
-def shared_runtime(model_path: Path | str | None, names) -> list[str]:
+def shared_runtime(model_path: Path | str | None, names, overrides: dict | None = None) -> list[str]:
     """The run-time set of a simulation variant: ``names`` with SHARED_RUNTIME added (those the
     model has), sorted, so that it depends on which values are overridden only beyond the
-    shared ones; none when ``names`` is empty (the variant then has the values baked in)."""
-    if not names:
+    shared ones: every simulation of a model file (another payload, tyre damping or friction,
+    or none) shares one rendering.  None for the built-in model file without overrides: that
+    is generated/ itself, the values baked in."""
+    model_path = Path(model_path) if model_path is not None else DEFAULT_MODEL
+    if not names and model_path.resolve() == DEFAULT_MODEL.resolve() and not variant_source(model_path, overrides)[1]:
         return []
-    model = load_tree(Path(model_path) if model_path is not None else DEFAULT_MODEL)[0]
+    model = load_tree(model_path)[0]
     known = set(model.values()) | set(RUNTIME_CONTACT)
     return sorted(set(names) | {n for n in SHARED_RUNTIME if n in known})
 
@@ -239,8 +247,8 @@ def simulation_variant(model_path: Path | str | None, overrides: dict | None,
     overrides: the numeric overrides are run-time parameters of the code (so another
     payload or tyre damping renders nothing new), the model file holds their values;
     ``Simulator(generated, name, model file)`` passes them (simulate.py)."""
-    return runtime_variant(model_path, overrides, shared_runtime(model_path, numeric_names(overrides)),
-                           progress)[:3]
+    return runtime_variant(model_path, overrides, shared_runtime(model_path, numeric_names(overrides), overrides),
+                           progress, simulator=True)[:3]
 
 
 def variant_source(model_path: Path, overrides: dict | None) -> tuple[Path, bool]:
