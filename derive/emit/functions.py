@@ -48,7 +48,7 @@ import numpy as np
 import sympy as sp
 
 from .. import control_model as ctl, dynamics as dyn, effects as fx
-from ..contact import contact_gaps, contact_kinematics, contact_law, gaps_of
+from ..contact import contact_kinematics, contact_law, gaps_of
 from ..ground import NGROUND
 from ..model import RUNTIME_CONTACT, Model, build_tree, runtime_symbols
 from ..simulation import configuration_rate, state_derivative
@@ -95,11 +95,11 @@ def derive_functions(model: Model, cse: bool = True, state_jacobian: bool = True
     fns, made = [], {}
     tau_e, fext_e = fx.applied(model, tree, q, v, tau, fext)   # the model's active effects; none: code unchanged
 
-    def make(name, doc, inputs, outputs, build, full_model=True, emit=True):
+    def make(name, doc, inputs, outputs, build, full_model=True, emit=True, tape=None):
         if not needed(name):
             return None
         inputs = inputs + par if full_model else inputs
-        tape = Tape()
+        tape = tape if tape is not None else Tape()
         results = build(tape)
         outs = [(n, shape, r) for (n, shape), r in zip(outputs, results)]
         fn = made[name] = finish(name, doc, inputs, outs, tape, cse=cse)
@@ -134,22 +134,30 @@ def derive_functions(model: Model, cse: bool = True, state_jacobian: bool = True
 
     ground = symbols("ground", NGROUND)
     npts = ncontact(tree)
+    # one program for contact_kinematics, contact_gaps and contact_geometry (the base of
+    # contact_linearization): contact_gaps is gaps_of(contact_kinematics), so each is the
+    # same tape finished on its own outputs (dead-code elimination drops the rest)
+    geo_tape, geo = Tape(), []
+
+    def geometry(L):
+        if not geo:
+            p, pd = contact_kinematics(tree, q, v, ground, let=L)
+            geo.extend([p, pd, *gaps_of(p, pd, ground, let=L)])
+        return geo
+
     make("contact_kinematics", "world positions and velocities of all contact points",
          [("q", q), ("v", v), ("ground", ground)], [("p", (npts, 3)), ("pdot", (npts, 3))],
-         lambda L: list(contact_kinematics(tree, q, v, ground, let=L)))
+         lambda L: geometry(L)[:2], tape=geo_tape)
 
     make("contact_gaps", "per contact point: depth below the ground (vertical) and velocity along the "
          "ground tangents t1, t2", [("q", q), ("v", v), ("ground", ground)],
          [("depth", (npts,)), ("vt", (npts, 2))],
-         lambda L: list(contact_gaps(tree, q, v, ground, let=L)))
+         lambda L: geometry(L)[2:], tape=geo_tape)
 
-    def geometry(L):
-        p, pd = contact_kinematics(tree, q, v, ground, let=L)
-        return [p, pd, *gaps_of(p, pd, ground, let=L)]
-    # not emitted itself: the base of contact_linearization (below), one program for all four
+    # not emitted itself: the base of contact_linearization (below)
     contact_geometry = make("contact_geometry", "", [("q", q), ("v", v), ("ground", ground)],
                             [("p", (npts, 3)), ("pdot", (npts, 3)), ("depth", (npts,)), ("vt", (npts, 2))],
-                            geometry, emit=False)
+                            geometry, emit=False, tape=geo_tape)
 
     P, Pd, U = symbols("p", 3), symbols("pdot", 3), symbols("u", 2)
     make("contact_force", "the compliant contact law at one point; batch over points with the leading axis",
