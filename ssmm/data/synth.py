@@ -26,6 +26,7 @@ override the contact, visibly), stepped by the simulator's C loop (ssmm/sim/inte
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import math
 import shutil
@@ -86,12 +87,10 @@ CYCLE = [(1.5, 0.0, 0.0), (3.0, 2.5, 2.5), (3.0, 1.0, 3.5), (2.5, 5.0, 5.0), (2.
 def wheel_reference(t, cycle=CYCLE, ramp=4.0):
     """(left, right) wheel-speed references, rate limited to `ramp` rad/s^2 (exactly: the
     piecewise-constant profile convolved with a ramp)."""
-    T = sum(c[0] for c in cycle)
+    T, ts, sides = _cycle_table(tuple(tuple(c) for c in cycle))
     tc = t % T
-    ts = np.cumsum([0.0] + [c[0] for c in cycle])
     out = []
-    for side in (1, 2):
-        vals = [c[side] for c in cycle]
+    for vals in sides:
         prev = vals[-1]
         y = prev
         for k, v in enumerate(vals):
@@ -103,6 +102,14 @@ def wheel_reference(t, cycle=CYCLE, ramp=4.0):
                 y = (vals[k - 1] if k > 0 else prev) + step * frac
         out.append(y)
     return out
+
+
+@functools.lru_cache(maxsize=16)
+def _cycle_table(cycle: tuple) -> tuple:
+    """(period, segment start times, (left values, right values)) of a manoeuvre cycle: what
+    wheel_reference reads at every control period (computed once per cycle)."""
+    return (sum(c[0] for c in cycle), tuple(np.cumsum([0.0] + [c[0] for c in cycle]).tolist()),
+            tuple(tuple(c[side] for c in cycle) for side in (1, 2)))
 
 
 def arm_reference(t, scale=1.0, profile="sines"):

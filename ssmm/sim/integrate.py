@@ -38,12 +38,15 @@ DEFAULT_FLAGS = ("-O2",)
 METHODS = {"euler": 0, "rk4": 1, "euler_explicit_u": 2, "implicit": 3}
 INFO_STATUS = {0: "ok", 1: "not finite", 2: "penetration"}
 
-_P = ctypes.POINTER(ctypes.c_double)
+# float64 arrays go to C as their address (void *): a.ctypes.data costs ~1.5 us a call
+# against ~5 us for a.ctypes.data_as(POINTER(c_double)), and a Python-controlled run makes
+# a dozen such calls per control period (the callers make each array float64 and contiguous)
+_P = ctypes.c_void_p
 _PI = ctypes.POINTER(ctypes.c_int)
 
 
 def _ptr(a):
-    return None if a is None else a.ctypes.data_as(_P)
+    return None if a is None else a.ctypes.data
 
 
 def _f64(a, n=None, name="array"):
