@@ -107,7 +107,8 @@ def test_generated_matches_float_derivation(models, states, cat):
 
 def test_generated_matches_sympy_graph(models, states, cat):
     """The emitted code evaluates the SymPy expression graph it was printed from."""
-    fns = {f.name: f for f in derive_functions(cat)}
+    fns = {f.name: f for f in derive_functions(cat, only=["forward_dynamics"])}
+    assert list(fns) == ["forward_dynamics"]
     q, v, tau, fext, g = (x[:3] for x in states)
     for k in range(3):
         values = {}
@@ -403,3 +404,23 @@ def test_cached_logs_are_keyed_by_the_generated_code_not_its_sources(tmp_path, m
     assert writer.code_key(cat) == "source:" + "5" * 64                   # not yet known to emit the same
     writer.remember(cat, content)
     assert writer.code_key(cat) == "content:" + content
+
+
+def test_a_subset_of_the_functions_is_the_same_code():
+    """derive_functions(only=...) (the simulator's model variants) derives just those
+    functions, each the same program as in the whole set (a derivative's base is derived,
+    not emitted); render_all(targets=...) renders just those targets."""
+    from derive.emit.render import render_all
+    from derive.model import load_model
+    model = load_model(SMALL)
+    full = {f.name: f for f in derive_functions(model)}
+    only = ("contact_force_jacobian", "mass_matrix", "contact_linearization")
+    part = derive_functions(model, only=only)
+    assert [f.name for f in part] == [n for n in full if n in only]
+    for f in part:
+        assert f == full[f.name], f.name
+    files = render_all(model, part, targets=("c",))
+    assert sorted(files) == ["README.md", "c/ssmm_paper_closed_forms.c", "c/ssmm_paper_closed_forms.h",
+                             "manifest_paper_closed_forms.json"]
+    assert "contact_force_jacobian" in files["c/ssmm_paper_closed_forms.h"]
+    assert "forward_dynamics" not in files["c/ssmm_paper_closed_forms.h"]
