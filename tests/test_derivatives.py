@@ -349,7 +349,9 @@ int main(void) {
 }
 ''')
     exe = tmp_path / "drv"
-    subprocess.run([cc, "-std=c99", "-g", "-O0", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+    # the whole file, strictly (test_emit.py compiles the rest strictly at -O1 too)
+    subprocess.run([cc, "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-g", "-O0",
+                    "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
                     f"-I{src.parent}", str(driver), str(src), "-o", str(exe), "-lm"], check=True)
     with open(tmp_path / "in.txt") as fh:
         res = subprocess.run([str(exe)], stdin=fh, capture_output=True, text=True, cwd=tmp_path)

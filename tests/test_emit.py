@@ -177,10 +177,12 @@ def test_c_compiles_strictly_and_runs_clean_under_sanitizers(tmp_path, states, m
     cc = shutil.which("cc") or shutil.which("gcc")
     src = ROOT / "generated" / "c" / "ssmm_cat262c.c"
     warnings = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
-    # every function strictly, unoptimised; the sanitizer build below is strict too, optimised
-    # (-O1: the flow analyses behind -Wmaybe-uninitialized run) without the 74k-operation state
-    # Jacobian (minutes when optimised; it runs under the sanitizers in test_derivatives.py)
-    subprocess.run([cc, "-O0", *warnings, "-c", str(src), "-o", str(tmp_path / "x.o")], check=True)
+    # strictly and optimised (-O1: the flow analyses behind -Wmaybe-uninitialized run), without
+    # the 74k-operation state Jacobian (~25 s more at -O1; test_derivatives.py compiles the whole
+    # file strictly at -O0 and runs it under the sanitizers); the sanitizer build below: -O0
+    # (an -O1 sanitizer build of this file takes ~45 s)
+    subprocess.run([cc, "-O1", *warnings, "-DSSMM_NO_STATE_JACOBIAN", "-c", str(src), "-o", str(tmp_path / "x.o")],
+                   check=True)
     q, v, tau, fext, g = (x[:200] for x in states)
     np.savetxt(tmp_path / "in.txt", np.hstack([q, v, tau, fext, g]))
     driver = tmp_path / "drv.c"
@@ -201,7 +203,7 @@ int main(void) {
 }
 ''')
     exe = tmp_path / "drv"
-    subprocess.run([cc, *warnings, "-g", "-O1", "-DSSMM_NO_STATE_JACOBIAN", "-fsanitize=address,undefined",
+    subprocess.run([cc, *warnings, "-g", "-O0", "-DSSMM_NO_STATE_JACOBIAN", "-fsanitize=address,undefined",
                     "-fno-sanitize-recover=all", f"-I{src.parent}", str(driver), str(src), "-o", str(exe), "-lm"],
                    check=True)
     with open(tmp_path / "in.txt") as fh:

@@ -20,7 +20,7 @@ from derive.model import DEFAULT_MODEL, ModelError, build_tree, load_model
 from derive.simulation import state_derivative
 from ssmm.backends import load_model as load_generated
 from ssmm.sim import scenario
-from ssmm.sim.integrate import CSim
+from ssmm.sim.integrate import SIMULATOR, CSim
 from ssmm.sim.simulate import Simulator, run_scenario, simulator_for
 from ssmm.sim.variants import runtime_variant, variant
 
@@ -126,7 +126,7 @@ def test_a_runtime_simulation_equals_the_baked_variant():
     """arm_raise_loaded's payload = 500 kg baked into a model variant, and read at run time
     (what a scenario's numeric [model] overrides now are): the same trajectory."""
     scn = scenario.load("arm_raise_loaded")
-    gen, name, src = variant(DEFAULT_MODEL, scn.model, simulator=True)
+    gen, name, src = variant(DEFAULT_MODEL, scn.model, subset=SIMULATOR)
     baked_sim = Simulator(gen, name, src, gravity=scn.gravity, ground=scn.ground, dt=scn.dt, method=scn.method,
                           control_period=scn.control_period, max_penetration=scn.max_penetration)
     assert baked_sim.c.nparams == 0

@@ -111,6 +111,11 @@ def yaw(q):
     return math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
 
 
+# what the NMPC calls of a model's generated code (CasADi, the NumPy module's sparsity
+# patterns, the C shooting step): a model file of its own renders just these (~4 s, not ~20 s)
+CONTROLLER = (("control_dynamics", "wheel_loads", "control_dynamics_jacobian", "wheel_loads_jacobian"), None)
+
+
 class ControlModel:
     """The generated control model (CasADi) and what the controller needs around it."""
 
@@ -129,7 +134,7 @@ class ControlModel:
             raise ModelError(f"{self.model.path}: ssmm mpc needs 4 wheels and one arm joint; the model has "
                              f"{len(self.layout.wheels)} wheels and {nj} other joints")
         self.model_path = self.model.path
-        gen, name, _ = variant(self.model_path, progress=progress)
+        gen, name, _ = variant(self.model_path, progress=progress, subset=CONTROLLER)
         self.generated, self.name = gen, name
         gm = ssmm.load_model(name, backend="casadi", generated=gen)
         self.f = gm.casadi_function("control_dynamics")

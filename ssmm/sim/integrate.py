@@ -167,7 +167,7 @@ IMPLICIT_CALLS = ("contact_linearization", "contact_force_jacobian")
 # what the simulator calls (its library: the calls above; solve_ivp_route's NumPy right-hand
 # side; contact_force, the law its Jacobian is taken of): its cached model variants hold these only
 SIMULATOR_FUNCTIONS = MODEL_CALLS + IMPLICIT_CALLS + ("contact_force",)
-SIMULATOR_TARGETS = ("c", "numpy")
+SIMULATOR = (SIMULATOR_FUNCTIONS, ("c", "numpy"))     # (functions, targets) of its model variants
 # the implicit step's sparsity patterns (header macros SSMM_<MODEL>_<FUNCTION>_<OUTPUT>_*)
 PATTERNS = {"JK": "CONTACT_LINEARIZATION_DPDOT_DV", "JT": "CONTACT_LINEARIZATION_DVT_DV",
             "FP": "CONTACT_FORCE_JACOBIAN_DF_DP", "FD": "CONTACT_FORCE_JACOBIAN_DF_DPDOT",

@@ -30,7 +30,7 @@ from ..backends import GENERATED, cache_dir
 from ..cache import notice
 from ..transaction import write_atomic
 from .errors import ScenarioError
-from .integrate import SIMULATOR_FUNCTIONS, SIMULATOR_TARGETS
+from .integrate import SIMULATOR
 from .models import load_tree
 
 SECTIONS = ("parameters", "contact", "effects")
@@ -153,13 +153,14 @@ def variant_key(text: str) -> str:
 
 
 def variant(model_path: Path | str | None = None, overrides: dict | None = None,
-            progress=None, simulator: bool = False) -> tuple[Path, str, Path]:
+            progress=None, subset: tuple | None = None) -> tuple[Path, str, Path]:
     """(generated folder, model name, model file) of the model file with overrides applied.
 
     The built-in model without overrides is generated/ itself (kept fresh by
     ``make check``); anything else is rendered into the cache on first use: every function
-    in every target, or (simulator=True) only what the simulator calls, in C and NumPy
-    (SIMULATOR_FUNCTIONS: about 60 % of the derivation, 2 of the 3 targets)."""
+    in every target, or a subset = (functions, targets) of them (None: all): what its user
+    calls, e.g. the simulator's (integrate.SIMULATOR: about 60 % of the derivation, 2 of the 3
+    targets) or the NMPC's (controller.CONTROLLER: the control model, ~20 %)."""
     model_path = Path(model_path) if model_path is not None else DEFAULT_MODEL
     src, changed = variant_source(model_path, overrides)
     if not changed and model_path.resolve() == DEFAULT_MODEL.resolve():
@@ -167,7 +168,7 @@ def variant(model_path: Path | str | None = None, overrides: dict | None = None,
     from .. import io             # lazy: the emitter (Jinja2, the paper check) only for a variant
     root = cache_dir() / "variants"
     model = load_tree(src)[0]
-    only, targets = (SIMULATOR_FUNCTIONS, SIMULATOR_TARGETS) if simulator else (None, None)
+    only, targets = subset or (None, None)
     digest = io.simulation_source(model, only, targets)     # no state Jacobian in either set
     out = root / f"{model.name}_{digest[:16]}"
     if io.fresh(out, model, digest):
@@ -197,22 +198,22 @@ def variant(model_path: Path | str | None = None, overrides: dict | None = None,
 
 
 def runtime_variant(model_path: Path | str | None, overrides: dict | None, names: list[str],
-                    progress=None, simulator: bool = False) -> tuple[Path, str, Path, list[float]]:
+                    progress=None, subset: tuple | None = None) -> tuple[Path, str, Path, list[float]]:
     """(generated folder, model name, model file, params) for the model file with overrides,
     where the parameters ``names`` (and contact constants friction, damping, stiffness) are
     run-time inputs: the code is the variant with ``[parameters] runtime = names`` and
     those keys at the file's values (one rendering for every value of them: sweeps), the
     model file holds every override (validated: simulator, plots), params their values;
-    simulator: the simulator's set only (``variant``)."""
+    subset: (functions, targets) to render (``variant``)."""
     names = list(names)
     if not names:
-        return (*variant(model_path, overrides, progress, simulator), [])
+        return (*variant(model_path, overrides, progress, subset), [])
     model_path = Path(model_path) if model_path is not None else DEFAULT_MODEL
     src, _ = variant_source(model_path, overrides)          # the overrides checked first (one line each)
     code = {sec: {k: v for k, v in vals.items() if not (sec in ("parameters", "contact") and k in names)}
             for sec, vals in (overrides or {}).items()}
     code.setdefault("parameters", {})["runtime"] = names
-    gen, name, _ = variant(model_path, code, progress, simulator)
+    gen, name, _ = variant(model_path, code, progress, subset)
     model = load_tree(src)[0]
     return gen, name, src, [model.value_of(n) for n in names]
 
@@ -248,7 +249,7 @@ def simulation_variant(model_path: Path | str | None, overrides: dict | None,
     payload or tyre damping renders nothing new), the model file holds their values;
     ``Simulator(generated, name, model file)`` passes them (simulate.py)."""
     return runtime_variant(model_path, overrides, shared_runtime(model_path, numeric_names(overrides), overrides),
-                           progress, simulator=True)[:3]
+                           progress, subset=SIMULATOR)[:3]
 
 
 def variant_source(model_path: Path, overrides: dict | None) -> tuple[Path, bool]:
