@@ -17,6 +17,10 @@ from .scalar import cos, sin, sqrt  # noqa: F401  (re-exported for the algorithm
 
 def array(rows) -> np.ndarray:
     """An array of the right dtype: float when every entry is a plain number."""
+    if isinstance(rows, np.ndarray) and rows.dtype.kind in "fiub":
+        return rows.astype(float)                 # numbers already (the numeric callers' case)
+    if _plain_numbers(rows):
+        return np.array(rows, dtype=float)        # the same values as through dtype=object, ~5x faster
     a = np.array(rows, dtype=object)
     try:
         f = a.astype(float)
@@ -26,6 +30,19 @@ def array(rows) -> np.ndarray:
     if np.isnan(f).any() and any(type(x).__module__.startswith("casadi") for x in a.flat):
         return a
     return f
+
+
+def _plain_numbers(rows) -> bool:
+    """True for a list (of lists) of Python ints and floats only: no symbol to keep."""
+    if not isinstance(rows, (list, tuple)):
+        return False
+    for r in rows:
+        if isinstance(r, (list, tuple)):
+            if not all(isinstance(x, (int, float)) for x in r):
+                return False
+        elif not isinstance(r, (int, float)):
+            return False
+    return True
 
 
 def scale(s, A) -> np.ndarray:
@@ -85,11 +102,20 @@ def rotations(q) -> np.ndarray:
     return np.moveaxis(np.asarray(quat_to_rot(*np.moveaxis(q, -1, 0)), dtype=float), (0, 1), (-2, -1))
 
 
+def block(A, B, C, D) -> np.ndarray:
+    """The 6x6 matrix [[A, B], [C, D]] of four 3x3 blocks (np.block's result, without its
+    ~14 us of bookkeeping a call: the numeric callers build thousands a second)."""
+    blocks = [np.asarray(X) for X in (A, B, C, D)]
+    out = np.empty((6, 6), dtype=np.result_type(*blocks))
+    out[:3, :3], out[:3, 3:], out[3:, :3], out[3:, 3:] = blocks
+    return out
+
+
 # --- spatial cross products (eqs. 2.31-2.32) -----------------------------------
 def crm(v) -> np.ndarray:
     """Motion cross product matrix: crm(v) @ m == v ×  m."""
     w, u = skew(v[:3]), skew(v[3:])
-    return np.block([[w, _zeros_like(w, (3, 3))], [u, w]])
+    return block(w, _zeros_like(w, (3, 3)), u, w)
 
 
 def crf(v) -> np.ndarray:
@@ -102,7 +128,7 @@ def plux(E, r) -> np.ndarray:
     """Motion transform from A to B: B at r in A, E rotates A coords into B coords."""
     E = array(E)
     Z = _zeros_like(E, (3, 3))
-    return np.block([[E, Z], [-E @ skew(r), E]])
+    return block(E, Z, -E @ skew(r), E)
 
 
 def Xrot(E) -> np.ndarray:
@@ -133,7 +159,7 @@ def inv_plux(X) -> np.ndarray:
     # X = [[E,0],[-E rx, E]] => rx = -E^T X[3:,:3]
     rx = -Et @ X[3:, :3]
     Z = _zeros_like(E, (3, 3))
-    return np.block([[Et, Z], [rx @ Et, Et]])
+    return block(Et, Z, rx @ Et, Et)
 
 
 def force_transform(X) -> np.ndarray:
@@ -155,4 +181,4 @@ def mcI(m, c, Ic) -> np.ndarray:
     inertia Ic about the centre of mass (all in the body frame)."""
     C = skew(c)
     Ic = array(Ic)
-    return np.block([[Ic + scale(m, C @ C.T), scale(m, C)], [scale(m, C.T), scale(m, np.eye(3))]])
+    return block(Ic + scale(m, C @ C.T), scale(m, C), scale(m, C.T), scale(m, np.eye(3)))
