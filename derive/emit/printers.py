@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import sympy as sp
 from sympy.printing.c import C99CodePrinter
+from sympy.printing.precedence import precedence
 from sympy.printing.pycode import PythonCodePrinter
 
 
@@ -35,7 +36,31 @@ def _half_power(printer, expr):
     return {3: f"({s}*{root})", -1: f"(1.0/{root})", -3: f"(1.0/({s}*{root}))"}[int(e.p)]
 
 
-class CPrinter(C99CodePrinter):
+class _OncePrecedence:
+    """SymPy's parenthesize with each item's precedence computed once (SymPy's own computes it
+    up to twice a call, and a third of the printing time went there): the same text."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._precedences = {}
+
+    def parenthesize(self, item, level, strict=False):
+        try:
+            p = self._precedences.get(item)
+        except TypeError:                             # an unhashable item
+            p = None
+        if p is None:
+            p = precedence(item)
+            try:
+                self._precedences[item] = p
+            except TypeError:
+                pass
+        if p < level or (not strict and p <= level):
+            return "(%s)" % self._print(item)
+        return self._print(item)
+
+
+class CPrinter(_OncePrecedence, C99CodePrinter):
     def __init__(self, inputs: dict, settings=None):
         super().__init__(settings or {})
         self.inputs = inputs
@@ -67,7 +92,7 @@ class CPrinter(C99CodePrinter):
         return super()._print_Function(expr)
 
 
-class NumPyPrinter(PythonCodePrinter):
+class NumPyPrinter(_OncePrecedence, PythonCodePrinter):
     """Vectorised NumPy: inputs are arrays with a leading batch axis."""
     fn = {"sin": "np.sin", "cos": "np.cos", "sqrt": "np.sqrt", "Abs": "np.abs",
           "exp": "np.exp", "tanh": "np.tanh", "sign": "np.sign", "atan2": "np.arctan2"}
