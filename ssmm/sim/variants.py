@@ -8,9 +8,10 @@ that variant: the built-in generated/ when nothing changes, otherwise
 ``$SSMM_CACHE/variants/<name>_<hash>/`` where the hash is the generator's input
 hash (the variant model text, derive/ sources, templates).  A missing or stale
 folder is rendered into a temporary folder beside it and renamed into place,
-so concurrent runs never see a half-written variant.  Rendering takes about
-20 s for the built-in 13-point model, 45-50 s for the 137-point one (it grows with the
-number of contact points).
+so concurrent runs never see a half-written variant.  Rendering the simulator's set
+(``subset=integrate.SIMULATOR``) takes about 8 s for the built-in 13-point model, ~32 s for
+the 137-point one (it grows with the number of contact points); every function in every
+target about twice that.
 """
 from __future__ import annotations
 
