@@ -38,9 +38,10 @@ def fresh(out_dir: Path, model, source: str | None = None) -> bool:
     return render.manifest_content(Path(out_dir), model) == known
 
 
-def simulation_source(model, only=None, targets=None) -> str:
+def subset_source(model, only=None, targets=None) -> str:
     """The key under which a reduced set of a model (no state Jacobian; only: just those
-    functions, targets: just those targets) is remembered: the sources' hash, marked."""
+    functions, targets: just those targets; a cached model variant's) is remembered: the
+    sources' hash, marked."""
     mark = "+simulation"
     if only is not None or targets is not None:
         what = f"{sorted(only) if only is not None else 'all'}|{list(targets) if targets is not None else 'all'}"
@@ -75,7 +76,7 @@ def regenerate(model, out_dir: Path, force: bool = False, also: dict | None = No
     relative path -> text, is given) and writes the set and ``also`` ({path: text}, e.g.
     the model file) in one transaction: all of it or nothing, also when interrupted.
     state_jacobian=False: a set without state_derivative_jacobian (simulation variants),
-    remembered under ``simulation_source`` (not as the model's full set); only / targets:
+    remembered under ``subset_source`` (not as the model's full set); only / targets:
     just those functions / targets (likewise remembered under their own key)."""
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
@@ -83,7 +84,7 @@ def regenerate(model, out_dir: Path, force: bool = False, also: dict | None = No
     recover(out_dir)
     if files is None:
         full = state_jacobian and only is None and targets is None
-        source = render.input_hash(model) if full else simulation_source(model, only, targets)
+        source = render.input_hash(model) if full else subset_source(model, only, targets)
         if not force and not also and fresh(out_dir, model, source):
             return False, []
         files = pipeline.render_model(model, state_jacobian, only, targets)

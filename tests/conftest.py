@@ -76,7 +76,3 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.xdist_group("paper_variant"))
         elif item.nodeid.split("::")[0] in MODULE_GROUPS:
             item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
-    # the long work first (the groups, then the slow tests; otherwise collection order): xdist
-    # hands out work in this order, so the short tests fill in at the end instead of one worker
-    # finishing a long group alone (longest-processing-time-first scheduling)
-    items.sort(key=lambda it: 0 if it.get_closest_marker("xdist_group") else 1 if it.get_closest_marker("slow") else 2)

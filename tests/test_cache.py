@@ -116,8 +116,8 @@ def _fake_renderer(monkeypatch):
         (out / "x.txt").write_text("code\n")
         manifest = {"content_hash": "c0de", "files": {"x.txt": hashlib.sha256(b"code\n").hexdigest()}}
         (out / f"manifest_{model.name}.json").write_text(json.dumps(manifest))
-        writer._produced(writer.simulation_source(model)).parent.mkdir(parents=True, exist_ok=True)
-        writer._produced(writer.simulation_source(model)).write_text("c0de\n")
+        writer._produced(writer.subset_source(model)).parent.mkdir(parents=True, exist_ok=True)
+        writer._produced(writer.subset_source(model)).write_text("c0de\n")
         return True, ["x.txt"]
     monkeypatch.setattr(writer, "regenerate", fake_regenerate)
     return calls

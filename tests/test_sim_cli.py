@@ -180,8 +180,8 @@ def test_variant_is_cached_and_atomic(tmp_path, monkeypatch):
         import hashlib
         (out_dir / f"manifest_{model.name}.json").write_text(json.dumps(
             {"content_hash": "c0de", "files": {"c/x.c": hashlib.sha256(b"int x;\n").hexdigest()}}))
-        writer._produced(writer.simulation_source(model)).parent.mkdir(parents=True, exist_ok=True)
-        writer._produced(writer.simulation_source(model)).write_text("c0de\n")
+        writer._produced(writer.subset_source(model)).parent.mkdir(parents=True, exist_ok=True)
+        writer._produced(writer.subset_source(model)).write_text("c0de\n")
         return True, ["c/x.c"]
 
     monkeypatch.setenv("SSMM_CACHE", str(tmp_path))

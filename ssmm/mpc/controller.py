@@ -112,7 +112,8 @@ def yaw(q):
 
 
 # what the NMPC calls of a model's generated code (CasADi, the NumPy module's sparsity
-# patterns, the C shooting step): a model file of its own renders just these (~4 s, not ~20 s)
+# patterns, the C shooting step): a model file of its own renders just these (the built-in
+# model: 6.9 s of CPU against 17.2 s for every function but the state Jacobian)
 CONTROLLER = (("control_dynamics", "wheel_loads", "control_dynamics_jacobian", "wheel_loads_jacobian"), None)
 
 

@@ -202,7 +202,7 @@ class SimPlant:
         wheels = ("continuous rim contact" if self.sim.model.contact.wheel_contact == "rim" else
                   f"{self.sim.model.contact.wheel_points}-point polygon wheels")
         self.contact_damping = float(self.sim.model.contact.damping)
-        self.description = (f"full simulator ({'' if task.plant.model_file() is None else f'model {name}, '}"
+        self.description = (f"full simulator ({f'model {name}, ' if task.plant.model else ''}"
                             f"{wheels}, {self.sim.nc} contact points, contact damping "
                             f"D = {self.contact_damping:g} N s/m^1.5, {self.sim.method} at {self.dt * 1e6:g} us, "
                             f"payload {task.payload:g} kg"

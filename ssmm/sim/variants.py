@@ -160,8 +160,8 @@ def variant(model_path: Path | str | None = None, overrides: dict | None = None,
     The built-in model without overrides is generated/ itself (kept fresh by
     ``make check``); anything else is rendered into the cache on first use: every function
     in every target, or a subset = (functions, targets) of them (None: all): what its user
-    calls, e.g. the simulator's (integrate.SIMULATOR: about 60 % of the derivation, 2 of the 3
-    targets) or the NMPC's (controller.CONTROLLER: the control model, ~20 %)."""
+    calls, e.g. the simulator's (integrate.SIMULATOR: about half to two thirds of the time, 2 of the 3
+    targets) or the NMPC's (controller.CONTROLLER: the control model, ~40 %)."""
     model_path = Path(model_path) if model_path is not None else DEFAULT_MODEL
     src, changed = variant_source(model_path, overrides)
     if not changed and model_path.resolve() == DEFAULT_MODEL.resolve():
@@ -170,7 +170,7 @@ def variant(model_path: Path | str | None = None, overrides: dict | None = None,
     root = cache_dir() / "variants"
     model = load_tree(src)[0]
     only, targets = subset or (None, None)
-    digest = io.simulation_source(model, only, targets)     # no state Jacobian in either set
+    digest = io.subset_source(model, only, targets)     # no state Jacobian in either set
     out = root / f"{model.name}_{digest[:16]}"
     if io.fresh(out, model, digest):
         return out, model.name, src
@@ -226,8 +226,10 @@ def shared_runtime(model_path: Path | str | None, names, overrides: dict | None 
     or none) shares one rendering.  None for the built-in model file without overrides: that
     is generated/ itself, the values baked in."""
     model_path = Path(model_path) if model_path is not None else DEFAULT_MODEL
-    if not names and model_path.resolve() == DEFAULT_MODEL.resolve() and not variant_source(model_path, overrides)[1]:
-        return []
+    if not names and model_path.resolve() == DEFAULT_MODEL.resolve():
+        text = model_path.read_text(encoding="utf-8")
+        if apply_overrides(text, overrides or {}) == text:
+            return []
     model = load_tree(model_path)[0]
     known = set(model.values()) | set(RUNTIME_CONTACT)
     return sorted(set(names) | {n for n in SHARED_RUNTIME if n in known})
