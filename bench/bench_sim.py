@@ -25,7 +25,7 @@ Stages (each prints a table; --json collects everything):
              variants rendered into the cache on first use (the 256-point one takes
              several minutes to render and compile once).
 
-The C code is compiled with the default flags (-O2).  Timings are CPU time of
+The C code is compiled with the runtime's flags (ssmm.backends.CFLAGS, -O1).  Timings are CPU time of
 the calling thread (time.thread_time), which does not count time other processes
 hold the CPU; wall time is printed beside.
 

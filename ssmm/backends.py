@@ -66,7 +66,16 @@ def _die_with_parent() -> None:
         pass
 
 
-def compile_shared(source: Path, flags=("-O2",), extra=()) -> Path:
+# The flags of the libraries the runtime compiles from generated code (the C backend, the
+# simulator): -O1 runs the emitted straight-line code as fast as -O2 (measured: state_derivative
+# 2.27 / 2.14 us, state_derivative_jacobian 21.5 / 21.2 us, the 137-point simulator's
+# right-hand side 9.9 / 10.3 us) and compiles in 60-70 % of the time (the built-in set 25 s
+# against 39 s, the 137-point simulator 11.4 s against 16.4 s).  `make lib` and the
+# benchmarks keep their own flags.
+CFLAGS = ("-O1",)
+
+
+def compile_shared(source: Path, flags=CFLAGS, extra=()) -> Path:
     """Compile a C file into a shared library in the cache (once per source+flags); the
     library is verified (size, hash) on every use and rebuilt when it is not intact
     (ssmm/cache.py) — a truncated library is never loaded."""
@@ -148,7 +157,7 @@ class CBackend(FlatBatchBackend):
     The library leaves out state_derivative_jacobian (most of the compile time); a second
     library with it is built the first time it is called."""
     name = "c"
-    LEAVE_OUT = ("-O2", "-DSSMM_NO_STATE_JACOBIAN")
+    LEAVE_OUT = (*CFLAGS, "-DSSMM_NO_STATE_JACOBIAN")
 
     def __init__(self, model: str, path: Path):
         super().__init__(model, path)

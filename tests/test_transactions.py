@@ -151,6 +151,8 @@ DRIVER = textwrap.dedent("""
     files = json.load(open({files!r}))
     pl.render_model = lambda model, *a, **kw: files
     kind, k, sig = sys.argv[1], int(sys.argv[2]), getattr(signal, sys.argv[3])
+    # Ctrl-C's handler even when started with SIGINT ignored (a background job of a shell)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     def hook(kind_, i):
         if kind_ == kind and i == k:
             os.kill(os.getpid(), sig)

@@ -36,7 +36,6 @@ from pathlib import Path
 import numpy as np
 
 from derive import effects as fx
-from derive.dynamics import joint_transform
 from derive.ground import FLAT, frame, ground_vector, parameter
 from derive.model import DEFAULT_MODEL, build_tree, load_model
 from derive.validate import Fields
@@ -183,8 +182,8 @@ class _Driver:
 
 
 class _Effects:
-    """The simulator's extra-force hook: the undeclared effects' terms as generalized
-    forces (nv), from the effects' own term functions (derive/effects)."""
+    """The simulator's extra-force hook: the undeclared effects' terms, from the effects' own
+    term functions (derive/effects), as body wrenches (fext) and generalized forces (nv)."""
 
     def __init__(self, sc, sim, driver):
         self.sc, self.sim, self.driver = sc, sim, driver
@@ -203,17 +202,18 @@ class _Effects:
     def __call__(self, t, q, v):
         sim = self.sim
         Q = np.zeros(sim.nv)
+        fext = sim.zero_fext
         if self.model.effects:
             fn = None
             if self.needs_fn:                # the plant's normal forces (they do not depend on u)
                 x = np.concatenate([q, v, self.zero_u])
-                fn = list(sim.c.rhs(x, self.driver.cmd, np.zeros(6 * sim.nb), sim.gravity, sim.ground)[1])
+                fn = list(sim.c.rhs(x, self.driver.cmd, sim.zero_fext, sim.gravity, sim.ground)[1])
             tq = fx.joint_force(self.model, self.tree, q, v)
             fb = fx.body_force(self.model, self.tree, q, v, fn)
             if tq is not None:
                 Q[6:] += np.asarray(tq, dtype=float)
-            if fb is not None:
-                Q += generalized(self.tree, q, np.asarray(fb, dtype=float))
+            if fb is not None:               # body wrenches: the simulator applies them (fext)
+                fext = np.asarray(fb, dtype=float)
         if self.lag_T > 0:                   # applied wheel torque lags the (logged) command
             cmd = self.driver.cmd[self.driver.wheel_tau]
             if self.applied is None or self.t_last is None or t <= 0:
@@ -235,25 +235,7 @@ class _Effects:
             b = out["brake_drag"]
             iv = self.driver.wheel_v[int(b.get("wheel", 0))]
             Q[iv] += -b["b"] * v[iv]
-        return Q
-
-
-def generalized(tree, q, fext):
-    """Generalized force (nv) of external body forces for bodies that are the base or
-    children of the base (the CAT 262C's tree): base rows = the wrench on the base in F1."""
-    nb = tree.nb
-    Q = np.zeros(5 + nb)
-    Q[:6] += fext[:6]
-    for i in range(1, nb):
-        f = fext[6 * i:6 * i + 6]
-        if not np.any(f):
-            continue
-        if tree.parent[i] != 0:
-            raise ValueError("generalized(): only bodies attached to the base")
-        X = joint_transform(tree.joints[i], q[6 + i]) @ tree.Xtree[i]
-        Q[:6] += X.T @ f
-        Q[5 + i] += f[tree.joints[i].axis]
-    return Q
+        return fext, Q
 
 
 def simulate(sc: Scenario):
@@ -337,7 +319,7 @@ def make_log(sc: Scenario, path=None, imu: bool = True) -> Path:
     return path
 
 
-_SYNTH_VERSION = 2
+_SYNTH_VERSION = 3
 
 
 def _code_fingerprint(base_model) -> str:

@@ -28,13 +28,13 @@ import numpy as np
 
 from derive.emit.targets import TARGETS
 
-from ..backends import GENERATED, cache_dir, compile_shared, load_model
+from ..backends import CFLAGS, GENERATED, cache_dir, compile_shared, load_model
 from ..transaction import write_atomic
 from .errors import ScenarioError
 
 HERE = Path(__file__).resolve().parent
 INTEGRATOR_C = HERE / "integrator.c"
-DEFAULT_FLAGS = ("-O2",)
+DEFAULT_FLAGS = CFLAGS
 METHODS = {"euler": 0, "rk4": 1, "euler_explicit_u": 2, "implicit": 3}
 INFO_STATUS = {0: "ok", 1: "not finite", 2: "penetration"}
 

@@ -9,7 +9,7 @@ Python use::
     ctl.set(4, kp=2e5, kd=5e4, gravity_compensation=1, qref=0.0)   # with .torque(t, q, v),
     ctl.set(0, kd=2000, vref=([0, 1], [0, 4.4]), limit=3000)      # or a TorqueTable
     sim.settle(x0, ctl)                                # damped settling into equilibrium
-    traj = sim.run(x0, 5.0, ctl, extra_forces=None)    # extra_forces(t, q, v) -> fext (36) or Q (nv)
+    traj = sim.run(x0, 5.0, ctl, extra_forces=None)    # extra_forces(t, q, v) -> fext (36), Q (nv) or both
     traj.write("out.csv")
     step = sim.advance(x, tau, 160)                    # or step x in place with tau held (an
                                                        # outside controller's loop): .fn_mean, .diverged
@@ -178,19 +178,27 @@ class Simulator:
         return "python", tau_of
 
     def _extra(self, extra_forces, t, q, v, tau):
+        """(fext, tau) with the hook's forces added: a wrench per body in body coordinates
+        (6 nb), generalized forces (nv: the base rows are the wrench on the base in F1), or a
+        pair of the two."""
         if extra_forces is None:
             return self.zero_fext, tau
-        e = np.asarray(extra_forces(t, q, v), dtype=float)
-        if not np.all(np.isfinite(e)):
-            raise ScenarioError(f"extra_forces: at t = {t:g} s returned a non-finite value")
-        if e.shape == (6 * self.nb,):
-            return e, tau
-        if e.shape == (self.nv,):
-            fext = self.zero_fext.copy()
-            fext[:6] = e[:6]                 # generalized force of the free joint = wrench on the base in F1
-            return fext, tau + e[6:]
-        raise ScenarioError(f"extra_forces: expected {6 * self.nb} (fext) or {self.nv} (generalized forces) "
-                            f"values, got shape {e.shape}")
+        e = extra_forces(t, q, v)
+        fext = self.zero_fext
+        for part in (e if isinstance(e, tuple) and len(e) == 2 else (e,)):
+            a = np.asarray(part, dtype=float)
+            if not np.all(np.isfinite(a)):
+                raise ScenarioError(f"extra_forces: at t = {t:g} s returned a non-finite value")
+            if a.shape == (6 * self.nb,):
+                fext = fext + a
+            elif a.shape == (self.nv,):
+                fext = fext.copy()
+                fext[:6] += a[:6]
+                tau = tau + a[6:]
+            else:
+                raise ScenarioError(f"extra_forces: expected {6 * self.nb} (fext) or {self.nv} (generalized "
+                                    f"forces) values or a pair of them, got shape {a.shape}")
+        return fext, tau
 
     # --- settling ---------------------------------------------------------------------
     def settle(self, x: np.ndarray, controller=None, duration: float = 0.5, rate: float = SETTLE_RATE,
