@@ -56,8 +56,8 @@ def test_callable_object_and_table_agree(sim, start):
 
 
 def test_extra_forces_push(sim, start):
-    """A lateral force on the base (as fext and as generalized force) moves the
-    machine sideways; both forms give the same result."""
+    """A lateral force on the base (as fext, as generalized force, or half in each form)
+    moves the machine sideways; the three forms give the same result."""
     x0, prog = start
     F = 2.0e4
 
@@ -71,10 +71,16 @@ def test_extra_forces_push(sim, start):
         g[4] = F
         return g
 
+    def half_each(t, q, v):           # the pair (fext, Q): half the push in each form
+        return 0.5 * fext(t, q, v), 0.5 * gen(t, q, v)
+
     a = sim.run(x0, 0.3, prog, extra_forces=fext)
     b = sim.run(x0, 0.3, prog, extra_forces=gen)
-    assert np.array_equal(a.rows, b.rows)
+    c = sim.run(x0, 0.3, prog, extra_forces=half_each)
+    assert np.array_equal(a.rows, b.rows) and np.array_equal(a.rows, c.rows)
     assert a.q[-1, 1] - x0[1] > 1e-4              # pushed to +y
+    with pytest.raises(ScenarioError, match="or a pair of them, got shape"):
+        sim.run(x0, 0.01, prog, extra_forces=lambda t, q, v: (np.zeros(36), np.zeros(3)))
 
 
 def test_bad_controller_and_table(sim, start):
