@@ -102,11 +102,15 @@ def _entries(cache: Path) -> int:
 
 
 def _worker_pids(pid: int) -> list[int]:
+    """The Dask workers under the run `pid`: the children of its fork server (ssmm/fleet/cluster.py)."""
     import psutil
     out = []
     for c in psutil.Process(pid).children(recursive=True):
-        cmd = " ".join(c.cmdline())
-        if "multiprocessing" in cmd and "resource_tracker" not in cmd:
+        try:
+            parent = " ".join(c.parent().cmdline())
+        except (psutil.Error, AttributeError):
+            continue
+        if "forkserver" in parent:
             out.append(c.pid)
     return out
 

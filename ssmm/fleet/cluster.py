@@ -16,13 +16,23 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
+import multiprocessing
 import os
 import sys
 import time
 
+from ..cache import cache_dir
 from ..errors import UsageError
 
 CONNECT_TIMEOUT = 10.0        # s to reach a --scheduler address
+# The workers of a LocalCluster start from a fork server (multiprocessing "forkserver") that
+# has imported what the tasks run once: a worker then starts in a fraction of a second instead
+# of importing SciPy, SymPy and the identification again (Dask's default "spawn": ~3.5 s CPU
+# a worker, two per cluster; measured 7.1 s CPU of worker start-up for a 2-worker cluster).
+# Unlike "fork" it forks a single-threaded process, so no lock of this one's threads is
+# inherited.  The fork server keeps the environment of the first cluster of a process; each
+# worker is given the current one (the Nanny's env), as a spawned worker would inherit it.
+TASK_MODULES = ("ssmm.fleet.identify_many", "ssmm.fleet.sweep")
 
 
 def default_workers() -> int:
@@ -46,6 +56,7 @@ def check_timeout(seconds) -> float:
 @contextlib.contextmanager
 def client(workers: int | None = None, scheduler: str | None = None, timeout: float = CONNECT_TIMEOUT):
     """A ``distributed.Client``: on a new LocalCluster, or on the scheduler at ``scheduler``."""
+    import dask  # lazy: Dask only for a parallel run
     from distributed import Client, LocalCluster  # lazy: Dask only for a parallel run
     if scheduler is not None and workers is not None:
         raise UsageError("--workers and --scheduler exclude each other (a scheduler has its own workers)")
@@ -64,16 +75,30 @@ def client(workers: int | None = None, scheduler: str | None = None, timeout: fl
     n = check_workers(workers) or default_workers()
     for name in ("distributed", "distributed.nanny", "distributed.worker", "distributed.scheduler"):
         logging.getLogger(name).setLevel(logging.ERROR)
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=logging.CRITICAL)
-    try:
-        c = Client(cluster)
+    with dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}):
+        _preload_fork_server()
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=logging.CRITICAL, env=_environment())
         try:
-            yield c
+            c = Client(cluster)
+            try:
+                yield c
+            finally:
+                c.close()
         finally:
-            c.close()
-    finally:
-        cluster.close()
+            cluster.close()
+
+
+def _preload_fork_server() -> None:
+    """What the fork server imports when it starts (TASK_MODULES); no effect once it runs."""
+    from distributed.utils import get_mp_context  # lazy: Dask only for a parallel run
+    get_mp_context()          # Dask sets its own preload list once, here; this one replaces it
+    multiprocessing.get_context("forkserver").set_forkserver_preload(["distributed", *TASK_MODULES])
+
+
+def _environment() -> dict:
+    """This process's environment for the workers, with its cache folder made absolute."""
+    return {**os.environ, "SSMM_CACHE": str(cache_dir())}
 
 
 def run(client_, fn, items, *args, key_prefix: str = "ssmm"):
