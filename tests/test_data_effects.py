@@ -164,3 +164,30 @@ def test_payload_regressor_is_exact():
     assert np.allclose(regs["arm"][0][:, 0], d[:, 10], atol=1e-9 * np.abs(d[:, 10]).max())
     f = sig.tip_load
     assert np.allclose(np.hstack([np.cross(sig.tip_F1, f), f]), d[:, :6], atol=1e-8)
+
+
+def test_one_inverse_dynamics_kernel_serves_every_estimate(tmp_path, monkeypatch):
+    """The residual's inverse-dynamics kernel takes the generalized-force effects' parameters
+    and the payload mass as inputs: models that differ only in those values share one
+    emitted kernel (identification evaluates the model at each estimate), and each value
+    gives the derivation's inverse dynamics (derive.effects.rnea evaluated in floats)."""
+    from ssmm.data import residual as R
+    monkeypatch.setenv("SSMM_CACHE", str(tmp_path))
+    m = load_model()
+    rng = np.random.default_rng(5)
+    q = rng.normal(size=(4, m.nq))
+    q[:, 3:7] /= np.linalg.norm(q[:, 3:7], axis=1, keepdims=True)
+    v, vd = rng.normal(size=(4, m.nv)), rng.normal(size=(4, m.nv))
+    results = []
+    for c, cda, mass in ((100.0, 2.0, 50.0), (900.0, 30.0, 650.0)):
+        table = fx.validate({"arm_coulomb_friction": {"c": c}, "aero_drag": {"CdA": cda}, "payload": {"mass": mass}},
+                            fx.base.Fields(source="test"))
+        mm = fx.apply_to_model(dataclasses.replace(m, effects=table))
+        got = R.kernel(mm)(q, v, vd)
+        tree = build_tree(mm)
+        want = np.array([np.asarray(fx.rnea(mm, tree, q[k], v[k], vd[k], np.zeros(36), np.array(mm.gravity)),
+                                    dtype=float) for k in range(4)])
+        assert np.allclose(got, want, rtol=1e-12, atol=1e-9 * np.abs(want).max())
+        results.append(got)
+    assert np.abs(results[0] - results[1]).max() > 100.0            # the values do reach it
+    assert len(list((tmp_path / "kernels").glob("id_*.py"))) == 1

@@ -56,6 +56,7 @@ used: it would need the tangential contact deformations, which are not measured.
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import math
@@ -115,9 +116,38 @@ _KERNELS: dict = {}
 def kernel(model: Model):
     """id(q, v, vdot) -> (N, nv): inverse dynamics with the model's active effects and
     gravity, no external force; the same derivation as the generated code
-    (derive.effects.rnea), emitted through the NumPy printer and cached."""
-    return _emitted_kernel("id", model, (sorted((k, sorted(v.items())) for k, v in model.effects.items()),
-                                         str(model.payload), model.contact, model.gravity), _kernel_source)
+    (derive.effects.rnea), emitted through the NumPy printer and cached.  The parameters of
+    the generalized-force effects and the payload mass are inputs of the emitted function
+    (``_theta``), not constants in it: identification evaluates the model at every estimate
+    of them, and one kernel serves them all (a kernel costs ~1 s of SymPy to derive)."""
+    shape, _ = _parametrised(model)
+    fn = _emitted_kernel("id", shape, (sorted((k, sorted(v.items())) for k, v in shape.effects.items()),
+                                       str(shape.payload), model.contact.wheel_contact, model.gravity),
+                         _kernel_source)
+    values = dict(model.parameters)              # a payload mass may name a [parameters] entry
+    theta = np.array([float(sp.sympify(v).xreplace(values)) for _, v in _theta(model)])
+    return lambda q, v, vdot: fn(q, v, vdot, theta)
+
+
+def _theta(model: Model) -> list:
+    """[(name, value)] of the kernel's parameter inputs: the parameters (not the constants) of
+    the active generalized-force effects in library order, then the payload mass."""
+    out = [(f"{eff.id}.{p.name}", vals[p.name]) for eff, vals in fx.active(model)
+           if eff.kind == "generalized_force" for p in eff.params]
+    return out + ([("payload.mass", model.payload[1])] if model.payload is not None else [])
+
+
+def _parametrised(model: Model):
+    """(the model with the values of ``_theta`` replaced by the symbols theta0, theta1, ...,
+    those symbols): what the kernel is derived from (and keyed on)."""
+    theta = symbols("theta", len(_theta(model)))
+    it = iter(theta)
+    effects = {eff.id: {**vals, **{p.name: next(it) for p in eff.params if eff.kind == "generalized_force"}}
+               for eff, vals in fx.active(model)}
+    payload = model.payload and (model.payload[0], next(it), model.payload[2])
+    if "payload" in effects and payload:         # its mass is in the model's payload (modify_model)
+        effects["payload"] = {"mass": payload[1]}
+    return dataclasses.replace(model, effects=effects, payload=payload), theta
 
 
 def wheel_depth_kernel(model: Model):
@@ -186,15 +216,18 @@ def _batched_source(name: str, inputs, out_name: str, exprs, tape) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _kernel_source(model: Model) -> str:
-    """Python source of id_kernel(q, v, vdot) for the model (derive.effects.rnea, NumPy printer)."""
-    tree = build_tree(model)
-    nq, nv, nb = model.nq, model.nv, len(model.bodies)
+def _kernel_source(shape: Model) -> str:
+    """Python source of id_kernel(q, v, vdot, theta) for the parametrised model
+    (``_parametrised``; derive.effects.rnea, NumPy printer)."""
+    theta = symbols("theta", len(_theta(shape)))
+    tree = build_tree(shape)
+    nq, nv, nb = shape.nq, shape.nv, len(shape.bodies)
     q, v, vd = symbols("q", nq), symbols("v", nv), symbols("vdot", nv)
     zero = np.full(6 * nb, sp.Integer(0), dtype=object)
     tape = Tape()
-    out = fx.rnea(model, tree, q, v, vd, zero, np.array(model.gravity, dtype=float), let=tape)
-    return _batched_source("id_kernel", [("q", q), ("v", v), ("vdot", vd)], "tau_full", out, tape)
+    out = fx.rnea(shape, tree, q, v, vd, zero, np.array(shape.gravity, dtype=float), let=tape)
+    return _batched_source("id_kernel", [("q", q), ("v", v), ("vdot", vd), ("theta", theta)], "tau_full",
+                           out, tape)
 
 
 def _wheel_depth_source(model: Model) -> str:
