@@ -5,6 +5,7 @@ it (ssmm/cli.py and the per-job ``cli`` modules) — not at the top of a file, n
 function, not through importlib with a module name written out.  The module-level imports of
 derive/ and ssmm/ form no cycle, and an import inside a function says why it is there."""
 import ast
+import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -20,7 +21,7 @@ def _imported(path: Path, module: str):
     """Every module a file imports, anywhere in it, relative imports resolved against
     ``module`` (its dotted name); ``importlib.import_module("x")`` and ``__import__("x")``
     with a written-out name count too."""
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+    for node in ast.walk(_import_bearing(path.read_text(encoding="utf-8"))):
         if isinstance(node, ast.Import):
             yield from (a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom):
@@ -34,6 +35,23 @@ def _imported(path: Path, module: str):
               and ((isinstance(node.func, ast.Attribute) and node.func.attr == "import_module")
                    or (isinstance(node.func, ast.Name) and node.func.id in ("__import__", "import_module")))):
             yield node.args[0].value
+
+
+TOP_LEVEL_DEF = re.compile(r"^(def |class |@)", re.M)
+
+
+def _import_bearing(text: str) -> ast.Module:
+    """The syntax tree of the file's text up to the first top-level def/class after the last
+    occurrence of "import" (every import statement and import call contains the word, so all
+    of them lie there), or of the whole text when that part does not parse alone: the
+    generated modules (1.3 MB, ~2 s of parsing each) have their imports in the first lines."""
+    head = TOP_LEVEL_DEF.search(text, text.rfind("import") + 1)
+    if head is not None:
+        try:
+            return ast.parse(text[:head.start()])
+        except SyntaxError:               # the cut fell inside a string: parse everything
+            pass
+    return ast.parse(text)
 
 
 def _within(name: str, packages) -> bool:
@@ -65,12 +83,13 @@ def test_no_import_points_up_a_layer():
 
 def test_the_layer_check_sees_every_kind_of_upward_import(tmp_path):
     """The check fails on an upward import of each kind: a function-level import of the
-    runtime in derive/, the derivation in generated code, a relative import of the CLI in
-    the simulator, an importlib call naming ssmm."""
+    runtime in derive/, the derivation in generated code (also below a function), a relative
+    import of the CLI in the simulator, an importlib call naming ssmm."""
     files = {
         "derive/emit/writer.py": "def write(p, t):\n    from ssmm.io import write_atomic\n    write_atomic(p, t)\n",
         "derive/effects/x.py": "import importlib\nio = importlib.import_module('ssmm.io')\n",
         "generated/python/ssmm_m.py": "import numpy as np\nfrom derive.model import load_model\n",
+        "generated/c/late.py": "import numpy as np\n\n\ndef f():\n    return 1\n\n\nimport derive\n",
         "ssmm/sim/run.py": "from ..cli import main\n",
         "ssmm/sim/fine.py": "from ..backends import load_model\nfrom derive.model import ROOT\n",
         "ssmm/mpc/cli.py": "from ..cli import main\n",             # the cli layer may import itself
@@ -82,6 +101,7 @@ def test_the_layer_check_sees_every_kind_of_upward_import(tmp_path):
     assert upward_imports(tmp_path) == [
         ("derive/effects/x.py", "ssmm.io"),
         ("derive/emit/writer.py", "ssmm.io"), ("derive/emit/writer.py", "ssmm.io.write_atomic"),
+        ("generated/c/late.py", "derive"),
         ("generated/python/ssmm_m.py", "derive.model"), ("generated/python/ssmm_m.py", "derive.model.load_model"),
         ("ssmm/sim/run.py", "ssmm.cli"), ("ssmm/sim/run.py", "ssmm.cli.main"),
     ]
