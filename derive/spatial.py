@@ -47,8 +47,9 @@ def _plain_numbers(rows) -> bool:
 
 def scale(s, A) -> np.ndarray:
     """s * A for a scalar s.  Elementwise for a CasADi scalar, whose product with a
-    numpy array would otherwise be a CasADi matrix rather than an array."""
-    if type(s).__module__.startswith("casadi"):
+    numpy array would otherwise be a CasADi matrix rather than an array (and for an element
+    of SymPy's polynomial rings and fields, which do not multiply an array)."""
+    if type(s).__module__.startswith(("casadi", "sympy.polys")):
         A = np.asarray(A)
         out = np.empty(A.shape, dtype=object)
         for idx, x in np.ndenumerate(A):

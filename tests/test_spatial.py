@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import sympy as sp
+from sympy.polys.fields import field
 from scipy.spatial.transform import Rotation
 
 from derive import spatial as sv
@@ -51,6 +52,30 @@ class Sympy:
                 assert sp.simplify(e).is_zero, e         # trigonometric ones
 
 
+class Exact:
+    """Elements of the field of rational functions over the rationals (SymPy's polys): exact
+    arithmetic, so an identity comes out exactly zero — a proof, like the SymPy backend's,
+    in a fifth of the time for the transform identities, whose SymPy expressions take
+    seconds to simplify each."""
+    name = "exact"
+
+    def __init__(self):
+        self.field, *self.gens = field(",".join(f"g{i}" for i in range(20)), sp.QQ)   # (18 used at most)
+        self.used = 0
+
+    def vec(self, name, n):
+        out = np.array(self.gens[self.used:self.used + n], dtype=object)
+        self.used += n
+        return out
+
+    def eye(self, n):
+        return np.eye(n, dtype=int).astype(object)
+
+    def zero(self, x, scale=None):
+        for e in np.asarray(x, dtype=object).ravel():
+            assert e == 0, e
+
+
 class Casadi:
     """SX symbols; an identity evaluates to zero at random values of the symbols."""
     name = "casadi"
@@ -82,6 +107,12 @@ def B(request):
     return request.param()
 
 
+@pytest.fixture(params=[Float, Exact, Casadi], ids=lambda c: c.name)
+def BX(request):
+    """The backends of the transform identities: exact rational functions for the symbols."""
+    return request.param()
+
+
 # --- helpers written independently of derive.spatial ----------------------------------
 def cross(a, b):
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]],
@@ -103,7 +134,7 @@ def rotation(B, name="q", general=False):
     """A general rotation: quat_to_rot of a (not necessarily unit) quaternion.  For
     SymPy, [1, x, y, z] unless ``general`` (every rotation but the half turns, with
     smaller expressions to simplify)."""
-    if B.name == "sympy" and not general:
+    if B.name in ("sympy", "exact") and not general:
         return sv.quat_to_rot(1, *B.vec(name, 3))
     return sv.quat_to_rot(*B.vec(name, 4))
 
@@ -136,9 +167,9 @@ def test_crm_of_itself_is_zero(B):
     B.zero(sv.crm(v) @ v)
 
 
-def test_crm_transforms_by_conjugation(B):
-    v, X = B.vec("v", 6), transform(B)
-    B.zero(sv.crm(X @ v) - X @ sv.crm(v) @ sv.inv_plux(X), scale=100)
+def test_crm_transforms_by_conjugation(BX):
+    v, X = BX.vec("v", 6), transform(BX)
+    BX.zero(sv.crm(X @ v) - X @ sv.crm(v) @ sv.inv_plux(X), scale=100)
 
 
 def test_power_of_velocity_product_is_zero(B):
@@ -149,31 +180,40 @@ def test_power_of_velocity_product_is_zero(B):
 
 
 # --- Plücker transforms ----------------------------------------------------------------
-def test_inv_plux_is_the_inverse(B):
-    X = sv.plux(rotation(B, general=True), B.vec("r", 3))
+def test_inv_plux_is_the_inverse(BX):
+    X = sv.plux(rotation(BX, general=True), BX.vec("r", 3))
     Xi = sv.inv_plux(X)
-    B.zero(Xi @ X - B.eye(6), scale=10)
-    B.zero(X @ Xi - B.eye(6), scale=10)
-    if B.name == "float":
-        B.zero(Xi - np.linalg.inv(X), scale=10)
+    BX.zero(Xi @ X - BX.eye(6), scale=10)
+    BX.zero(X @ Xi - BX.eye(6), scale=10)
+    if BX.name == "float":
+        BX.zero(Xi - np.linalg.inv(X), scale=10)
 
 
-def test_force_transform_is_inverse_transpose(B):
+def test_the_exact_backend_refuses_a_wrong_identity():
+    """Exact.zero is a test: X's transpose is not its inverse (the translation part)."""
+    B = Exact()
     X = transform(B)
+    B.zero(sv.inv_plux(X) @ X - B.eye(6))
+    with pytest.raises(AssertionError):
+        B.zero(X.T @ X - B.eye(6))
+
+
+def test_force_transform_is_inverse_transpose(BX):
+    X = transform(BX)
     Xf = sv.force_transform(X)
-    B.zero(Xf @ X.T - B.eye(6), scale=10)
+    BX.zero(Xf @ X.T - BX.eye(6), scale=10)
     # power is frame-invariant: (X* f) · (X m) == f · m
-    f, m = B.vec("f", 6), B.vec("m", 6)
-    B.zero((Xf @ f) @ (X @ m) - f @ m, scale=100)
-    if B.name == "float":
-        B.zero(Xf - np.linalg.inv(X).T, scale=10)
+    f, m = BX.vec("f", 6), BX.vec("m", 6)
+    BX.zero((Xf @ f) @ (X @ m) - f @ m, scale=100)
+    if BX.name == "float":
+        BX.zero(Xf - np.linalg.inv(X).T, scale=10)
 
 
-def test_plux_composition(B):
-    """A -> B (E1 at r1 in A), B -> C (E2 at r2 in B): C is at r1 + E1ᵀ r2 in A."""
-    E1, E2 = rotation(B, "a"), rotation(B, "b")
-    r1, r2 = B.vec("r", 3), B.vec("s", 3)
-    B.zero(sv.plux(E2, r2) @ sv.plux(E1, r1) - sv.plux(E2 @ E1, r1 + E1.T @ r2), scale=10)
+def test_plux_composition(BX):
+    """A -> BX (E1 at r1 in A), BX -> C (E2 at r2 in BX): C is at r1 + E1ᵀ r2 in A."""
+    E1, E2 = rotation(BX, "a"), rotation(BX, "b")
+    r1, r2 = BX.vec("r", 3), BX.vec("s", 3)
+    BX.zero(sv.plux(E2, r2) @ sv.plux(E1, r1) - sv.plux(E2 @ E1, r1 + E1.T @ r2), scale=10)
 
 
 def test_plux_block_structure(B):
@@ -185,14 +225,14 @@ def test_plux_block_structure(B):
     B.zero(sv.skew(r) @ r)
 
 
-def test_inertia_transform_and_transform_point(B):
+def test_inertia_transform_and_transform_point(BX):
     """I_A = Xᵀ I_B X is the same body's mcI with com and inertia expressed in A."""
-    E, r = rotation(B), B.vec("r", 3)
-    X = sv.plux(E, r)                                 # A -> B
-    m, c, Ic = B.vec("m", 1)[0], B.vec("c", 3), sym_inertia(B)
+    E, r = rotation(BX), BX.vec("r", 3)
+    X = sv.plux(E, r)                                 # A -> BX
+    m, c, Ic = BX.vec("m", 1)[0], BX.vec("c", 3), sym_inertia(BX)
     c_A = r + E.T @ c
-    B.zero(X.T @ sv.mcI(m, c, Ic) @ X - sv.mcI(m, c_A, E.T @ Ic @ E), scale=1000)
-    B.zero(sv.transform_point(X, c_A) - c, scale=10)
+    BX.zero(X.T @ sv.mcI(m, c, Ic) @ X - sv.mcI(m, c_A, E.T @ Ic @ E), scale=1000)
+    BX.zero(sv.transform_point(X, c_A) - c, scale=10)
 
 
 def test_mcI_is_the_spatial_inertia(B):
