@@ -384,8 +384,21 @@ def test_infeasible_reference_is_reported():
 
 # --- the command line ---------------------------------------------------------------------------
 def _ssmm(*args):
+    """`ssmm mpc ARGS` in a new process (the command as a user runs it)."""
     return subprocess.run([sys.executable, "-m", "ssmm.cli", "mpc", *args], capture_output=True, text=True,
                           cwd=ROOT, env=dict(os.environ))
+
+
+def _main(*args):
+    """`ssmm mpc ARGS` through ssmm.cli.main in this process (exit code, stdout, stderr as
+    _ssmm's; no interpreter start-up and imports of ~2.5 s a call)."""
+    import contextlib
+    import io
+    from ssmm.cli import main
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main(["mpc", *args])
+    return subprocess.CompletedProcess(["ssmm", "mpc", *args], rc, out.getvalue(), err.getvalue())
 
 
 @pytest.mark.parametrize("args, msg", [
@@ -435,7 +448,7 @@ def test_mpc_on_another_model_file(tmp_path, cm):
     _, _, fn = cm_h.equilibrium(0.0, 0.0)
     _, _, fn0 = cm.equilibrium(0.0, 0.0)
     assert abs(fn.sum() - fn0.sum() - 311.0 * 9.81) < 1.0
-    res = _ssmm("--model", str(heavy), "--plant", "model", "--duration", "0.2", "--json", "--no-plots",
+    res = _main("--model", str(heavy), "--plant", "model", "--duration", "0.2", "--json", "--no-plots",
                 "--quiet", "--out", str(tmp_path / "out"))
     assert res.returncode == 0, res.stderr
     assert json.loads(res.stdout)["violations"] == 0
@@ -459,7 +472,7 @@ def test_mpc_refuses_a_model_it_cannot_control(tmp_path):
     text = (ROOT / "models" / "cat262c.toml").read_text()
     bucket = tmp_path / "bucket.toml"
     bucket.write_text(text.replace("enabled = false", "enabled = true"))
-    res = _ssmm("--model", str(bucket), "--plant", "model", "--quiet", "--out", str(tmp_path / "out"))
+    res = _main("--model", str(bucket), "--plant", "model", "--quiet", "--out", str(tmp_path / "out"))
     assert res.returncode == 2
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and "bucket.toml" in lines[0] and "4 wheels and one arm joint" in lines[0]
@@ -491,7 +504,7 @@ def test_bad_task_files(tmp_path, body, msg):
     (["--duration", "0.02"], "task.duration: 0.02 s is shorter than one MPC sample"),
 ])
 def test_cli_rejects_timing_the_plant_cannot_follow(tmp_path, args, msg):
-    res = _ssmm("--plant", "model", "--quiet", "--out", str(tmp_path / "out"), *args)
+    res = _main("--plant", "model", "--quiet", "--out", str(tmp_path / "out"), *args)
     lines = res.stderr.strip().splitlines()
     assert res.returncode == 2 and len(lines) == 1 and msg in lines[0], res.stderr
     assert not (tmp_path / "out").exists()
