@@ -321,16 +321,22 @@ def test_bad_model_writes_nothing(tmp_path):
     assert not out.exists()
 
 
-def test_bucket_enabled_end_to_end(tmp_path):
-    """Turning the bucket on is a model-file change only: derive, emit, load, agree with Pinocchio."""
+def test_bucket_enabled_end_to_end(tmp_path, monkeypatch):
+    """Turning the bucket on is a model-file change only: derive, emit (every function but
+    the state Jacobian, in every target: the model variant a tool renders for a model file
+    of its own), load, agree with Pinocchio.  (The whole set through `ssmm regenerate`:
+    the determinism test, test_data_apply and the model without wheels below.)"""
     from derive.model import load_model
+    from ssmm.sim.variants import variant
+    monkeypatch.setenv("SSMM_CACHE", str(tmp_path / "cache"))
     path = tmp_path / "cat262c.toml"
     path.write_text((ROOT / "models" / "cat262c.toml").read_text().replace("enabled = false", "enabled = true"))
     model = load_model(path)
     assert [b.name for b in model.bodies][-1] == "bucket" and model.nv == 12
-    out = tmp_path / "gen"
-    res = _regen(out, 0, path)
-    assert res.returncode == 0, res.stderr
+    out, name, _ = variant(path)
+    assert out.is_relative_to(tmp_path / "cache") and name == "cat262c"
+    header = (out / "c" / "ssmm_cat262c.h").read_text()
+    assert "forward_dynamics_derivatives" in header and "control_dynamics_jacobian" in header
     for b in BACKENDS:
         M = ssmm.load_model("cat262c", backend=b, generated=out)
         assert M.nv == 12 and M.ncontact == 8 + 4 + 1 + 1     # corners, round tyres, arm and bucket tips

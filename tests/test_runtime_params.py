@@ -28,9 +28,14 @@ NAMES = ["payload", "m1", "friction", "damping"]
 G = np.array([0.0, 0.0, -9.81])
 
 
+# what the tests below call: the simulator's functions (CSim), the forward dynamics'
+# derivatives and the control model, in every target (the rest of the set is the same code)
+CALLED = (SIMULATOR[0] + ("forward_dynamics_derivatives", "control_dynamics"), None)
+
+
 @pytest.fixture(scope="module")
 def runtime_code():
-    gen, name, _, defaults = runtime_variant(DEFAULT_MODEL, {}, NAMES)
+    gen, name, _, defaults = runtime_variant(DEFAULT_MODEL, {}, NAMES, subset=CALLED)
     return gen, name, defaults
 
 
