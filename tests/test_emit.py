@@ -432,3 +432,25 @@ def test_a_subset_of_the_functions_is_the_same_code():
                              "manifest_paper_closed_forms.json"]
     assert "contact_force_jacobian" in files["c/ssmm_paper_closed_forms.h"]
     assert "forward_dynamics" not in files["c/ssmm_paper_closed_forms.h"]
+
+
+def test_fast_precedence_is_sympys_precedence(cat):
+    """derive/emit/printers.py fast_precedence (the printing's shortcut for products) gives
+    SymPy's precedence for every subexpression of the built-in model's mass matrix and
+    contact law and for products SymPy treats specially (a negative, infinite or complex-
+    infinite leading factor, an applied function); SymPy's printers are restored after
+    faster_printing."""
+    import sympy.printing.codeprinter as codeprinter
+    from sympy.printing.precedence import precedence
+    from derive.emit.printers import faster_printing, fast_precedence
+    x, y = sp.symbols("x y", real=True)
+    f = derive_functions(cat, only=["mass_matrix", "contact_force"])
+    exprs = [e for fn in f for _, e in fn.body] + [e for fn in f for _, _, es in fn.outputs for e in es]
+    exprs += [-2 * x * y, sp.zoo * x, -sp.oo * x, sp.oo * x, sp.Rational(-1, 3) * x, -x * sp.Function("g")(y)]
+    items = {s for e in exprs for s in sp.preorder_traversal(e)}
+    assert sum(isinstance(s, sp.Mul) for s in items) > 100
+    assert {fast_precedence(s) for s in items if isinstance(s, sp.Mul)} >= {precedence(-x * y), precedence(x * y)}
+    assert [fast_precedence(s) for s in items] == [precedence(s) for s in items]
+    with faster_printing():
+        assert codeprinter.precedence is fast_precedence
+    assert codeprinter.precedence is precedence

@@ -20,7 +20,7 @@ import numpy as np
 from ..model import ROOT, Model, build_tree
 from .functions import ncontact
 from .graph import Function
-from .printers import NumPyPrinter
+from .printers import NumPyPrinter, faster_printing
 from .targets import TARGETS
 
 TEMPLATES = ROOT / "templates"
@@ -99,7 +99,8 @@ def render_all(model: Model, functions: list[Function], extra: dict[str, str] | 
             "runtime": [{"name": n, "default": repr(v)} for n, v in zip(model.runtime, model.runtime_defaults())]}
     files = {}
     for target in (TARGETS[t] for t in (targets or TARGETS)):
-        fns = [_describe(f, target.printer, target.read) for f in functions]
+        with faster_printing():
+            fns = [_describe(f, target.printer, target.read) for f in functions]
         for role, (template, _) in target.outputs.items():
             text = env.get_template(template).render(model=meta, functions=fns, generator=GENERATOR,
                                                      template=template, content_hash=digest)
