@@ -151,3 +151,20 @@ def test_the_implicit_step_is_compiled_only_when_used():
     with pytest.raises(ScenarioError, match="built without the implicit step"):
         sim.c.integrate(x, 1, 1e-3, np.zeros(5), np.zeros(36), sim.gravity, sim.ground, method="implicit")
     assert Simulator(method="implicit").c.implicit
+
+
+def test_a_model_variant_holds_the_implicit_step_only_for_a_simulator_that_uses_it():
+    """A simulation variant (here: another payload) renders the implicit step's functions
+    only for method implicit; a simulator asked to step implicitly on the other set says so."""
+    from ssmm.sim.errors import ScenarioError
+    from ssmm.sim.integrate import IMPLICIT_CALLS
+    from ssmm.sim.variants import simulation_variant
+    gen, name, mpath = simulation_variant(None, {"parameters": {"payload": 100.0}})
+    header = (gen / "c" / f"ssmm_{name}.h").read_text()
+    assert "state_derivative(" in header and not any(f"_{f}(" in header for f in IMPLICIT_CALLS)
+    with pytest.raises(ScenarioError, match=r"^method implicit: ssmm_cat262c\.h has no contact_linearization, "
+                                            r"contact_force_jacobian \(a model variant for the other methods"):
+        Simulator(gen, name, mpath, method="implicit")
+    gen_i, _, _ = simulation_variant(None, {"parameters": {"payload": 100.0}}, method="implicit")
+    assert gen_i != gen and all(f"_{f}(" in (gen_i / "c" / f"ssmm_{name}.h").read_text() for f in IMPLICIT_CALLS)
+    assert Simulator(gen_i, name, mpath, method="implicit").c.implicit

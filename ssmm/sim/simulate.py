@@ -41,7 +41,7 @@ from ..backends import GENERATED
 from ..view.page import view_of_log
 from . import disturbance, log as simlog, scenario as scenario_mod
 from .errors import ScenarioError, SimulationDiverged
-from .integrate import DEFAULT_FLAGS, METHODS, SIMULATOR, CSim, Program, as_table, header_parameter_names
+from .integrate import DEFAULT_FLAGS, METHODS, CSim, Program, as_table, header_parameter_names, simulator_set
 from .models import load_tree  # noqa: F401  (also part of this module's interface)
 from .mujoco_engine import run_scenario as run_mujoco
 from .plots import plot_log
@@ -389,7 +389,7 @@ def simulator_for(scn, model_path=None, dt=None, progress_msg=None, runtime=None
     try:
         runtime = shared_runtime(model_path, list(runtime), scn.model)
         gen, name, mpath, _ = runtime_variant(model_path, scn.model, runtime, progress=progress_msg,
-                                             subset=SIMULATOR)
+                                             subset=simulator_set(scn.method))
     except ScenarioError as exc:          # [model] overrides: name the scenario file
         where = str(getattr(scn, "path", "") or "")
         if where and str(exc).startswith("model"):

@@ -5,13 +5,15 @@ rewrites the value of each key in its TOML section (the rest of the file,
 comments included, is kept), and checks the result parses to the requested
 values.  ``variant(model_path, overrides)`` returns the generated-code folder of
 that variant: the built-in generated/ when nothing changes, otherwise
-``$SSMM_CACHE/variants/<name>_<hash>/`` where the hash is the generator's input
-hash (the variant model text, derive/ sources, templates).  A missing or stale
+``$SSMM_CACHE/variants/<name>_<hash>/`` where the hash is of the generator's input
+hash (the variant model text, derive/ sources, templates) and the set of functions and
+targets rendered.  A missing or stale
 folder is rendered into a temporary folder beside it and renamed into place,
 so concurrent runs never see a half-written variant.  Rendering the simulator's set
-(``subset=integrate.SIMULATOR``) takes about 8 s for the built-in 13-point model, ~32 s for
-the 137-point one (it grows with the number of contact points); every function in every
-target about twice that.
+(``subset=integrate.SIMULATOR``) takes about 5 s for the built-in 13-point model, ~19 s for
+the 137-point one (it grows with the number of contact points; with the implicit step's
+functions, ``integrate.SIMULATOR_IMPLICIT``, 6 s and 27 s); every function in every
+target about three times that.
 """
 from __future__ import annotations
 
@@ -31,7 +33,7 @@ from ..backends import GENERATED, cache_dir
 from ..cache import notice
 from ..transaction import write_atomic
 from .errors import ScenarioError
-from .integrate import SIMULATOR
+from .integrate import simulator_set
 from .models import load_tree
 
 SECTIONS = ("parameters", "contact", "effects")
@@ -171,7 +173,7 @@ def variant(model_path: Path | str | None = None, overrides: dict | None = None,
     model = load_tree(src)[0]
     only, targets = subset or (None, None)
     digest = io.subset_source(model, only, targets)     # no state Jacobian in either set
-    out = root / f"{model.name}_{digest[:16]}"
+    out = root / f"{model.name}_{variant_key(digest)}"     # one folder per set (the subset's mark included)
     if io.fresh(out, model, digest):
         return out, model.name, src
     if out.exists():
@@ -246,13 +248,13 @@ def numeric_names(overrides: dict | None) -> list[str]:
 
 
 def simulation_variant(model_path: Path | str | None, overrides: dict | None,
-                       progress=None) -> tuple[Path, str, Path]:
+                       progress=None, method: str = "euler") -> tuple[Path, str, Path]:
     """(generated folder, model name, model file) for simulating the model file with
     overrides: the numeric overrides are run-time parameters of the code (so another
     payload or tyre damping renders nothing new), the model file holds their values;
-    ``Simulator(generated, name, model file)`` passes them (simulate.py)."""
+    ``Simulator(generated, name, model file, method=method)`` passes them (simulate.py)."""
     return runtime_variant(model_path, overrides, shared_runtime(model_path, numeric_names(overrides), overrides),
-                           progress, subset=SIMULATOR)[:3]
+                           progress, subset=simulator_set(method))[:3]
 
 
 def variant_source(model_path: Path, overrides: dict | None) -> tuple[Path, bool]:
