@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -42,9 +43,29 @@ def logs(tmp_path_factory):
     return d
 
 
+@pytest.fixture(scope="module")
+def kernels(logs, tmp_path_factory):
+    """The residual's emitted kernels (ssmm/data/residual.py) these logs' identifications
+    use, made once: every fresh cache below starts with them, so that a run derives no
+    kernel in each of its workers (~6 s each; the tests are of the results' cache)."""
+    from derive.model import DEFAULT_MODEL
+    from ssmm.data.identify import Settings
+    root = tmp_path_factory.mktemp("kernel_cache")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("SSMM_CACHE", str(root))
+        assert all(r.json for r in im.identify_many([logs / "m1.csv", logs / "rr.csv"], DEFAULT_MODEL, Settings()))
+    assert list((root / "kernels").glob("id_*.py"))
+    return root / "kernels"
+
+
+def _cache_with(kernels: Path, root: Path) -> Path:
+    shutil.copytree(kernels, root / "kernels")
+    return root
+
+
 @pytest.fixture
-def fresh_cache(tmp_path, monkeypatch):
-    root = tmp_path / "cache"
+def fresh_cache(tmp_path, monkeypatch, kernels):
+    root = _cache_with(kernels, tmp_path / "cache")
     monkeypatch.setenv("SSMM_CACHE", str(root))
     return root
 
@@ -81,14 +102,14 @@ def test_distributed_equals_single_bad_log_reported(logs, fresh_cache, tmp_path,
     assert rc == 1 and s2["counts"]["from_cache"] == 4
 
 
-def test_serial_equals_distributed(logs, fresh_cache, tmp_path):
+def test_serial_equals_distributed(logs, fresh_cache, kernels, tmp_path):
     """The in-process path (the benchmark's reference) gives the same results."""
     from derive.model import DEFAULT_MODEL
     from ssmm.data.identify import Settings
     from ssmm.fleet.cluster import client
     paths = [logs / f"{n}.csv" for n in ("m1", "rr")]
     serial = im.identify_many(paths, DEFAULT_MODEL, Settings())
-    os.environ["SSMM_CACHE"] = str(tmp_path / "other")     # nothing cached for the second run
+    os.environ["SSMM_CACHE"] = str(_cache_with(kernels, tmp_path / "other"))   # no result cached for the second run
     dist = im.identify_many(paths, DEFAULT_MODEL, Settings(), client=lambda: client(2))
     assert [r.json for r in serial] == [r.json for r in dist] and all(r.json for r in dist)
     assert not any(r.cached for r in dist)
