@@ -180,7 +180,8 @@ def test_c_compiles_strictly_and_runs_clean_under_sanitizers(tmp_path, states, m
     # strictly and optimised (-O1: the flow analyses behind -Wmaybe-uninitialized run), without
     # the 74k-operation state Jacobian (~25 s more at -O1; test_derivatives.py compiles the whole
     # file strictly at -O0 and runs it under the sanitizers); the sanitizer build below: -O0
-    # (an -O1 sanitizer build of this file takes ~45 s)
+    # (an -O1 sanitizer build of this file takes ~45 s), without the derivatives (sanitized
+    # there: 2.7 s instead of 6.1 s)
     subprocess.run([cc, "-O1", *warnings, "-DSSMM_NO_STATE_JACOBIAN", "-c", str(src), "-o", str(tmp_path / "x.o")],
                    check=True)
     q, v, tau, fext, g = (x[:200] for x in states)
@@ -203,7 +204,7 @@ int main(void) {
 }
 ''')
     exe = tmp_path / "drv"
-    subprocess.run([cc, *warnings, "-g", "-O0", "-DSSMM_NO_STATE_JACOBIAN", "-fsanitize=address,undefined",
+    subprocess.run([cc, *warnings, "-g", "-O0", "-DSSMM_NO_DERIVATIVES", "-fsanitize=address,undefined",
                     "-fno-sanitize-recover=all", f"-I{src.parent}", str(driver), str(src), "-o", str(exe), "-lm"],
                    check=True)
     with open(tmp_path / "in.txt") as fh:
