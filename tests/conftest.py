@@ -65,10 +65,11 @@ PAPER_VARIANT = ("tests/test_self_consistency.py::", "tests/test_sim_rhs.py::",
 # Modules whose module-scoped fixture is expensive (a model variant, a paper-check derivation,
 # simulated logs): one group each, so that the fixture runs on one worker, not on both.
 # (test_data_apply.py also for its order: the last test reads what the --apply test wrote.)
-# (test_sim_implicit.py: its two tests of run-time parameters render one implicit-step variant.)
+# (test_sim_implicit.py: its two tests of run-time parameters render one implicit-step variant;
+# test_identify_honest.py: tests that read the same log share its identification.)
 MODULE_GROUPS = ("tests/test_paper_check.py", "tests/test_report_html.py", "tests/test_transactions.py",
                  "tests/test_runtime_params.py", "tests/test_fleet_identify.py", "tests/test_data_apply.py",
-                 "tests/test_sim_implicit.py")
+                 "tests/test_sim_implicit.py", "tests/test_identify_honest.py")
 
 
 def pytest_collection_modifyitems(config, items):

@@ -10,6 +10,8 @@ torques 1 % + 5 N m, 60 s of the exciting manoeuvre.
 """
 from __future__ import annotations
 
+import copy
+import functools
 import json
 
 import pytest
@@ -26,6 +28,17 @@ DURATION = 60.0
 
 def make(effects=None, outside=None, **kw):
     return synth.make_log(synth.Scenario(duration=DURATION, effects=effects or {}, outside=outside or {}, **kw))
+
+
+@functools.lru_cache(maxsize=None)
+def _identified(path) -> dict:
+    return identify(read_log(path), load_model())
+
+
+def identified(effects=None, outside=None, **kw) -> dict:
+    """identify() of the log make(...) with the built-in model: once per log in this module
+    (two tests read the same torque-offset log, two the same torque-gain log), a copy each."""
+    return copy.deepcopy(_identified(make(effects, outside, **kw)))
 
 
 @pytest.fixture(scope="module")
@@ -48,8 +61,8 @@ def test_realistic_sensor_noise_is_the_default():
     # biased regressor once split front from rear 0.011 wrong)
     ("wheel_radius", {"s_fl": 0.94, "s_rl": 0.94}, "effect_found", 0.006),
 ])
-def test_new_library_effects_are_named(eid, truth, outcome, tol, model):
-    res = identify(read_log(make({eid: truth})), model)
+def test_new_library_effects_are_named(eid, truth, outcome, tol):
+    res = identified({eid: truth})
     out = public(res)
     assert out["outcome"] == outcome, out
     assert [e["id"] for e in out["effects"]] == [eid], out
@@ -66,10 +79,10 @@ def test_new_library_effects_are_named(eid, truth, outcome, tol, model):
     assert len(got["halves"]) == 2 and set(truth) <= set(got["window_halved"])
 
 
-def test_torque_delay_is_a_sensor_artifact_never_friction(model):
+def test_torque_delay_is_a_sensor_artifact_never_friction():
     """A 40 ms delay of the torque stream looks like viscous arm friction on the arm alone; it
     is named as what it is, and no physical effect is reported."""
-    res = identify(read_log(make({"torque_time_offset": {"dt": 0.04}})), model)
+    res = identified({"torque_time_offset": {"dt": 0.04}})
     assert all(e["measurement"] for e in res["effects"]), public(res)
     viscous = res["candidates"]["arm_viscous_friction"]
     assert viscous["dbic"] > 10.0           # the look-alike alone would pass the information criterion ...
@@ -81,8 +94,8 @@ def test_torque_delay_is_a_sensor_artifact_never_friction(model):
     ({"arm_spring": {"k": 3000.0}}, "arm"),
     ({"brake_drag": {"wheel": 0, "b": 300.0}}, "traction"),
 ])
-def test_outside_the_library_is_unexplained_and_described(outside, channel, model):
-    res = identify(read_log(make(outside=outside)), model)
+def test_outside_the_library_is_unexplained_and_described(outside, channel):
+    res = identified(outside=outside)
     out = public(res)
     assert out["outcome"] == "unexplained", out
     assert not [e for e in res["effects"] if not e["measurement"]], out
@@ -92,10 +105,10 @@ def test_outside_the_library_is_unexplained_and_described(outside, channel, mode
     assert out["rejected"] and all(x["reason"] for x in out["rejected"])
 
 
-def test_a_torque_gain_is_not_a_payload(model):
+def test_a_torque_gain_is_not_a_payload():
     """5 % gain error of the arm's torque sensor: the arm channel alone would read it as a
     payload of some 25 kg, but the wheel loads contradict that mass."""
-    res = identify(read_log(make(outside={"torque_gain": {"gain": 0.05}})), model)
+    res = identified(outside={"torque_gain": {"gain": 0.05}})
     row = res["candidates"]["payload"]
     assert row["dbic"] > 100 and row["consistency_p"] < 1e-3, row
     reason = next(x["reason"] for x in res["rejected"] if x["id"] == "payload")
