@@ -21,6 +21,7 @@ import abc
 import ctypes
 import hashlib
 import importlib.util
+import marshal
 import os
 import shlex
 import subprocess
@@ -48,13 +49,32 @@ class UnknownBackend(InputError):
 
 
 def import_file(path: Path, modname: str):
-    """Import a generated Python module from its file."""
+    """Import a generated Python module from its file (its code object from the cache)."""
     if not path.is_file():
         raise BackendError(f"{path}: not generated (run `make regenerate`)")
     spec = importlib.util.spec_from_file_location(modname, path)
     mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    exec(bytecode(path), mod.__dict__)
     return mod
+
+
+def bytecode(path: Path):
+    """The compiled code of a generated Python module, kept in the cache (marshal data keyed
+    by the interpreter, the file's path and its content): compiling the built-in NumPy module
+    (1.3 MB) takes 0.5 s, the CasADi one 0.4 s, loading either 2 ms; and Python keeps no
+    .pyc of its own under PYTHONDONTWRITEBYTECODE (set in many containers) or in a folder
+    it cannot write, so every load_model() compiled it again."""
+    source = path.read_bytes()
+    key = hashlib.sha256(importlib.util.MAGIC_NUMBER + str(path.resolve()).encode() + b"\0" + source).hexdigest()
+
+    def build(tmp: Path):
+        tmp.write_bytes(marshal.dumps(compile(source, str(path), "exec", dont_inherit=True)))
+    try:
+        out = cache.entry(cache_dir() / "bytecode" / f"{path.stem}_{key[:24]}.marshal", build,
+                          f"bytecode of {path.name}")
+        return marshal.loads(out.read_bytes())
+    except (OSError, ValueError, EOFError):      # an unwritable cache (or a bad read): compile here
+        return compile(source, str(path), "exec", dont_inherit=True)
 
 
 def _die_with_parent() -> None:

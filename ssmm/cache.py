@@ -1,6 +1,6 @@
 """The cache (``$SSMM_CACHE`` or ~/.cache/ssmm): entries that heal.
 
-Every cached file (a compiled library, a synthetic log) is written atomically
+Every cached file (a compiled library, a generated module's bytecode, a synthetic log) is written atomically
 (temporary file + rename) and has a record beside it, ``<name>.sha256``: JSON with
 its size and sha256.  ``entry(path, build, what)`` returns the path of a verified
 entry: when the file is missing, its record missing, or size or hash disagree (a
@@ -164,8 +164,8 @@ def info(root: Path | None = None) -> list[dict]:
             continue
         if p.suffix == ".c":
             continue
-        kind = ("library" if p.suffix == ".so" else "result" if rel.parts[0] == "fleet"
-                else "log" if p.suffix in (".csv", ".json") else "file")
+        kind = ("library" if p.suffix == ".so" else "bytecode" if p.suffix == ".marshal"
+                else "result" if rel.parts[0] == "fleet" else "log" if p.suffix in (".csv", ".json") else "file")
         out.append({"kind": kind, "name": rel.as_posix(), "size": p.stat().st_size,
                     "status": problem(p) or "ok"})
     return out

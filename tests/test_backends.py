@@ -88,3 +88,34 @@ def test_a_failing_compiler_is_one_line_and_exit_1(tmp_path, monkeypatch, cc, sa
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert err.startswith("ssmm: error: backend failed: compiling ssmm_sim_cat262c") and says in err
     assert not out.exists()
+
+
+def test_a_generated_module_is_compiled_once_into_the_cache(tmp_path, monkeypatch, capsys):
+    """The NumPy module's code object is kept in the cache (Python writes no .pyc under
+    PYTHONDONTWRITEBYTECODE): a second load reads it; it is keyed by the file's content (an
+    edited module compiles anew), compiled without this module's __future__ flags, and a
+    damaged entry is rebuilt with one notice, the module loading as before."""
+    import __future__
+    import shutil
+    monkeypatch.setenv("SSMM_CACHE", str(tmp_path / "cache"))
+    src = tmp_path / "ssmm_m.py"
+    shutil.copy(GENERATED / "python" / "ssmm_cat262c.py", src)
+    first = backends.import_file(src, "m1")
+    (entry,) = (tmp_path / "cache" / "bytecode").glob("ssmm_m_*.marshal")
+    assert backends.import_file(src, "m2").NQ == first.NQ == 12
+    assert list((tmp_path / "cache" / "bytecode").glob("ssmm_m_*.marshal")) == [entry]
+    code = backends.bytecode(src)
+    assert code.co_filename == str(src) and not code.co_flags & __future__.annotations.compiler_flag
+    x = np.zeros(12)
+    x[3] = 1.0
+    args = (x, np.zeros(11), np.zeros(5), np.zeros(36), np.array([0.0, 0.0, -9.81]))
+    ref = ssmm.load_model("cat262c", backend="numpy").forward_dynamics(*args)
+    assert np.array_equal(first.forward_dynamics(*args), ref)
+    src.write_text(src.read_text() + "\nEDITED = True\n")
+    assert backends.import_file(src, "m3").EDITED and len(list(entry.parent.glob("ssmm_m_*.marshal"))) == 2
+    entry.write_bytes(entry.read_bytes()[:1000])              # truncated
+    src.write_text(src.read_text().replace("\nEDITED = True\n", ""))
+    capsys.readouterr()
+    assert np.array_equal(backends.import_file(src, "m4").forward_dynamics(*args), ref)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "bytecode of ssmm_m.py" in err[0] and "rebuilding" in err[0]
