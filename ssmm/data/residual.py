@@ -155,11 +155,7 @@ def wheel_depth_kernel(model: Model):
     ground, vertically, h(x, y) - z: derive.contact's contact point (the rim point deepest
     below the ground's tangent plane) and derive.ground's height, as the generated
     ``contact_gaps`` computes them, emitted through the NumPy printer and cached."""
-    # kinematics only: derived from (and keyed on) the model without its effects and payload
-    # (neither moves a contact point; an effect that does, e.g. wheel_radius, changes the
-    # model's bodies), so that every candidate and estimate of identification shares it
-    geometry = dataclasses.replace(model, effects={}, payload=None)
-    return _emitted_kernel("wheel_depth", geometry, (), _wheel_depth_source)
+    return _emitted_kernel("wheel_depth", model, (), _wheel_depth_source)
 
 
 def _emitted_kernel(kind: str, model: Model, extra, source):
