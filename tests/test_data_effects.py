@@ -191,30 +191,3 @@ def test_one_inverse_dynamics_kernel_serves_every_estimate(tmp_path, monkeypatch
         results.append(got)
     assert np.abs(results[0] - results[1]).max() > 100.0            # the values do reach it
     assert len(list((tmp_path / "kernels").glob("id_*.py"))) == 1
-
-
-def test_model_files_that_load_to_the_same_model_share_the_residual_kernels(tmp_path, monkeypatch):
-    """The residual's kernels are keyed by the loaded model (derive.emit.render.model_hash),
-    not by its file's text: a copy of the built-in file with a comment and a run-time list
-    (what a simulation variant's file is) reuses them; a changed mass derives new ones."""
-    from ssmm.data import residual as R
-    monkeypatch.setenv("SSMM_CACHE", str(tmp_path / "cache"))
-    text = DEFAULT_MODEL.read_text()
-    same = tmp_path / "same.toml"
-    same.write_text("# a copy of the built-in machine\n" + text.replace("[parameters]\n", "[parameters]\nruntime = [\"m1\"]\n", 1))
-    heavier = tmp_path / "heavier.toml"
-    heavier.write_text(text.replace("m1 = 2389.0", "m1 = 2489.0", 1))
-    base, copy, other = load_model(), load_model(same), load_model(heavier)
-    assert copy.runtime == ("m1",) and other.value_of("m1") == base.value_of("m1") + 100
-    q = np.zeros(base.nq)
-    q[2], q[3] = 0.5, 1.0
-    z = np.zeros(base.nv)
-    depth = R.wheel_depth_kernel(base)(q[None], np.array([[0, 0, 0, 0, 0, 0, 1.0]]))
-    tau = R.kernel(base)(q[None], z[None], z[None])
-    R._KERNELS.clear()                                  # as a new process: only the cache files
-    assert np.array_equal(R.wheel_depth_kernel(copy)(q[None], np.array([[0, 0, 0, 0, 0, 0, 1.0]])), depth)
-    assert np.array_equal(R.kernel(copy)(q[None], z[None], z[None]), tau)
-    kernels = tmp_path / "cache" / "kernels"
-    assert len(list(kernels.glob("id_*.py"))) == len(list(kernels.glob("wheel_depth_*.py"))) == 1
-    heavy = R.kernel(other)(q[None], z[None], z[None])
-    assert len(list(kernels.glob("id_*.py"))) == 2 and np.abs(heavy - tau).max() > 100 * 9.0

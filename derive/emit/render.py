@@ -36,29 +36,11 @@ def input_hash(model: Model) -> str:
     paper check's model configuration: what the output can depend on (a cheap key)."""
     h = hashlib.sha256()
     h.update(b"model\0" + model.path.read_bytes() + b"\0")
-    _hash_sources(h)
-    return h.hexdigest()
-
-
-def model_hash(model: Model) -> str:
-    """sha256 over what a derivation from the loaded model depends on — its name, bodies,
-    parameter values, contact, gravity, effects and payload, and the derive/ sources — not
-    over its file's text (``input_hash``) nor its run-time list: model files that load to
-    the same model share what is derived from it (the residual's kernels)."""
-    h = hashlib.sha256()
-    h.update(repr((model.name, model.bodies, sorted((str(k), repr(v)) for k, v in model.parameters.items()),
-                   model.contact, model.gravity, sorted((k, sorted((p, repr(x)) for p, x in v.items()))
-                                                         for k, v in model.effects.items()),
-                   model.payload)).encode() + b"\0")
-    _hash_sources(h)
-    return h.hexdigest()
-
-
-def _hash_sources(h) -> None:
     files = sorted(list((ROOT / "derive").rglob("*.py")) + list(TEMPLATES.rglob("*.j2"))
                    + [ROOT / "models" / "paper_closed_forms.toml"])   # the paper check's configuration
     for f in files:
         h.update(f.relative_to(ROOT).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
 
 
 def _env() -> jinja2.Environment:

@@ -74,7 +74,7 @@ from derive.contact import contact_gaps, static_sink
 from derive.emit.functions import symbols
 from derive.emit.graph import Tape, finish
 from derive.emit.printers import NumPyPrinter
-from derive.emit.render import model_hash
+from derive.emit.render import input_hash
 from derive.ground import FLAT, NGROUND
 from derive.model import Model, build_tree
 from derive.scalar import maximum
@@ -162,7 +162,7 @@ def _emitted_kernel(kind: str, model: Model, extra, source):
     """The batched NumPy function `source(model)` defines, from the verified cache
     (ssmm/cache.py: deriving it costs ~0.7 s a process)."""
     # keyed also on the generator's own code (it lives here, not in derive/)
-    key = hashlib.sha256(repr((kind, model_hash(model), *extra)).encode() + source.__code__.co_code
+    key = hashlib.sha256(repr((kind, input_hash(model), *extra)).encode() + source.__code__.co_code
                          + repr(source.__code__.co_consts).encode()).hexdigest()
     if key in _KERNELS:
         return _KERNELS[key]
