@@ -67,14 +67,14 @@ def bytecode(path: Path):
     source = path.read_bytes()
     key = hashlib.sha256(importlib.util.MAGIC_NUMBER + str(path.resolve()).encode() + b"\0" + source).hexdigest()
 
-    def build(tmp: Path):
-        tmp.write_bytes(marshal.dumps(compile(source, str(path), "exec", dont_inherit=True)))
+    def compiled():                   # as the import system compiles it (no __future__ of this file)
+        return compile(source, str(path), "exec", dont_inherit=True)
     try:
-        out = cache.entry(cache_dir() / "bytecode" / f"{path.stem}_{key[:24]}.marshal", build,
-                          f"bytecode of {path.name}")
+        out = cache.entry(cache_dir() / "bytecode" / f"{path.stem}_{key[:24]}.marshal",
+                          lambda tmp: tmp.write_bytes(marshal.dumps(compiled())), f"bytecode of {path.name}")
         return marshal.loads(out.read_bytes())
     except (OSError, ValueError, EOFError):      # an unwritable cache (or a bad read): compile here
-        return compile(source, str(path), "exec", dont_inherit=True)
+        return compiled()
 
 
 def _die_with_parent() -> None:

@@ -169,12 +169,14 @@ IMPLICIT_CALLS = ("contact_linearization", "contact_force_jacobian")
 # (functions, targets); the implicit step's functions only in the variants of a simulator
 # that uses it (the paper's 137-point model renders in 19 s without them, 27 s with)
 SIMULATOR = (MODEL_CALLS + ("contact_force",), ("c", "numpy"))
-SIMULATOR_IMPLICIT = (MODEL_CALLS + IMPLICIT_CALLS + ("contact_force",), ("c", "numpy"))
+SIMULATOR_IMPLICIT = (SIMULATOR[0] + IMPLICIT_CALLS, SIMULATOR[1])
 
 
 def simulator_set(method: str) -> tuple:
     """The (functions, targets) a simulator stepping with ``method`` calls."""
     return SIMULATOR_IMPLICIT if method == "implicit" else SIMULATOR
+
+
 # the implicit step's sparsity patterns (header macros SSMM_<MODEL>_<FUNCTION>_<OUTPUT>_*)
 PATTERNS = {"JK": "CONTACT_LINEARIZATION_DPDOT_DV", "JT": "CONTACT_LINEARIZATION_DVT_DV",
             "FP": "CONTACT_FORCE_JACOBIAN_DF_DP", "FD": "CONTACT_FORCE_JACOBIAN_DF_DPDOT",
@@ -213,8 +215,8 @@ def wrapper_source(generated: Path, name: str, implicit: bool = False) -> str:
     hdr = (generated / TARGETS["c"].path(name, "header")).resolve()
     sizes = _header_sizes(hdr, name)
     htext = hdr.read_text()
-    missing = [f for f in IMPLICIT_CALLS if f"ssmm_{name}_{f}(" not in htext]
-    if implicit and missing:
+    missing = [f for f in IMPLICIT_CALLS if f"ssmm_{name}_{f}(" not in htext] if implicit else []
+    if missing:
         raise ScenarioError(f"method implicit: {hdr.name} has no {', '.join(missing)} (a model variant for "
                             "the other methods: render it with integrate.simulator_set('implicit'))")
     nc = sizes["NC"]

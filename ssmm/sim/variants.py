@@ -13,7 +13,7 @@ so concurrent runs never see a half-written variant.  Rendering the simulator's 
 (``subset=integrate.SIMULATOR``) takes about 5 s for the built-in 13-point model, ~19 s for
 the 137-point one (it grows with the number of contact points; with the implicit step's
 functions, ``integrate.SIMULATOR_IMPLICIT``, 6 s and 27 s); every function in every
-target about three times that.
+target but the state Jacobian 14 s and 34 s.
 """
 from __future__ import annotations
 
