@@ -11,10 +11,15 @@ import sys
 import numpy as np
 
 
+_NUMERIC = frozenset((float, int, bool, np.float64, np.ndarray))     # plain: 'numpy' without a lookup
+
+
 def family(*xs):
     """'sympy', 'casadi' or 'numpy' for the first non-plain argument."""
     basic = sys.modules["sympy"].Basic if "sympy" in sys.modules else ()
     for x in xs:
+        if type(x) in _NUMERIC:        # (the numeric simulators call this every control period)
+            continue
         mod = type(x).__module__
         if mod.startswith("sympy") or isinstance(x, basic):
             return "sympy"

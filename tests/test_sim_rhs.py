@@ -139,3 +139,29 @@ def test_fixed_step_matches_solve_ivp():
     assert np.max(np.abs(traj.q[:, 2] - res.y[2])) < 5e-6                  # m
     assert np.max(np.abs(traj.v[:, 5] - res.y[sim.nq + 5])) < 5e-6         # m/s (peak 0.14)
     assert np.max(np.abs(traj.q[:, :7] - res.y[:7].T)) < 5e-6
+
+
+def test_held_stepper_and_evaluator_equal_the_plain_calls(states):
+    """CSim.stepper / CSim.evaluator (the per-control-period loops' calls, with gravity, ground
+    and damping held) give bit for bit what integrate / rhs give, on hopping states, with a
+    damping and the statistics; the stepper steps the caller's array in place."""
+    sim, out = states
+    damping = np.linspace(10.0, 60.0, sim.nv)
+    x_plain, x_held = out[0][0].copy(), out[0][0].copy()
+    stats_plain, stats_held = np.zeros(sim.c.nstats), np.zeros(sim.c.nstats)
+    step = sim.c.stepper(x_held, sim.gravity, sim.ground, "euler", damping, 0.05, stats_held)
+    ev = sim.c.evaluator(sim.gravity, sim.ground)
+    fext = np.linspace(-50.0, 50.0, 6 * sim.nb)
+    for x, tau in out[:20]:
+        done, fn, imu, info = sim.c.integrate(x_plain, 20, sim.dt, tau, fext, sim.gravity, sim.ground,
+                                              "euler", damping, 0.05, stats_plain)
+        assert step(20, sim.dt, tau, fext) == done == 20
+        assert np.array_equal(x_held, x_plain) and np.array_equal(step.fn, fn) and np.array_equal(step.imu, imu)
+        assert np.array_equal(step.info, info)
+        xdot, fn1, imu1, lam = sim.c.rhs(x, tau, fext, sim.gravity, sim.ground)
+        ev(x, tau, fext)
+        assert np.array_equal(ev.xdot, xdot) and np.array_equal(ev.fn, fn1) and np.array_equal(ev.lam, lam)
+        assert np.array_equal(ev.imu, imu1)
+    assert np.array_equal(stats_held, stats_plain) and stats_plain[0] > 0
+    with pytest.raises(ValueError, match="contiguous float64"):
+        sim.c.stepper(x_held[::2], sim.gravity, sim.ground)

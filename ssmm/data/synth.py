@@ -86,7 +86,12 @@ CYCLE = [(1.5, 0.0, 0.0), (3.0, 2.5, 2.5), (3.0, 1.0, 3.5), (2.5, 5.0, 5.0), (2.
 def wheel_reference(t, cycle=CYCLE, ramp=4.0):
     """(left, right) wheel-speed references, rate limited to `ramp` rad/s^2 (exactly: the
     piecewise-constant profile convolved with a ramp)."""
-    T, ts, sides = _cycle_table(tuple(tuple(c) for c in cycle))
+    return _reference(t, _cycle_table(tuple(tuple(c) for c in cycle)), ramp)
+
+
+def _reference(t, table, ramp):
+    """wheel_reference on a cycle's table (``_cycle_table``)."""
+    T, ts, sides = table
     tc = t % T
     out = []
     for vals in sides:
@@ -156,8 +161,9 @@ class _Driver:
         self.arm_moment = vals["m6"] * vals["l6"] / 2 + vals.get("payload", 0.0) * vals["l6"]
         # where the wheels and the arm sit in tau, q and v (from the model)
         wheels = [plant.bodies[i].name for i, _ in fx.base.wheels(plant)]
-        self.wheel_tau = [plant.joint_index(w) for w in wheels]
-        self.wheel_v = [plant.v_index(w) for w in wheels]
+        self.wheel_tau = np.array([plant.joint_index(w) for w in wheels])
+        self.wheel_v = np.array([plant.v_index(w) for w in wheels])
+        self.table = _cycle_table(tuple(tuple(c) for c in sc.cycle))
         self.arm_tau, self.arm_q, self.arm_v = plant.joint_index("arm"), plant.q_index("arm"), plant.v_index("arm")
         self.ntau = len(plant.joints)
         self.integ = np.zeros(len(wheels))
@@ -168,11 +174,11 @@ class _Driver:
         sc = self.sc
         dt = sc.control_period if self.t_last is not None else 0.0
         self.t_last = t
-        wl, wr = wheel_reference(t, sc.cycle) if t > 0 else (0.0, 0.0)
+        wl, wr = _reference(t, self.table, 4.0) if t > 0 else (0.0, 0.0)
         err = np.array([wl, wr, wl, wr]) - v[self.wheel_v]
         self.integ += err * dt
         cmd = np.zeros(self.ntau)
-        cmd[self.wheel_tau] = np.clip(3000.0 * err + 6000.0 * self.integ, -6000, 6000)
+        cmd[self.wheel_tau] = np.minimum(np.maximum(3000.0 * err + 6000.0 * self.integ, -6000.0), 6000.0)
         qa, qad = arm_reference(t, sc.arm_scale, sc.arm_profile)
         q_arm = q[self.arm_q]
         cmd[self.arm_tau] = (-self.arm_moment * 9.81 * math.cos(q_arm) + 1.5e6 * (qa - q_arm)
@@ -197,7 +203,7 @@ class _Effects:
         self.lag_T = sc.effects.get("drive_lag", {}).get("T", 0.0)
         self.applied = None
         self.t_last = None
-        self.zero_u = np.zeros(2 * sim.nc)
+        self.normal = sim.c.evaluator(sim.gravity, sim.ground) if self.needs_fn else None
 
     def __call__(self, t, q, v):
         sim = self.sim
@@ -206,8 +212,10 @@ class _Effects:
         if self.model.effects:
             fn = None
             if self.needs_fn:                # the plant's normal forces (they do not depend on u)
-                x = np.concatenate([q, v, self.zero_u])
-                fn = list(sim.c.rhs(x, self.driver.cmd, sim.zero_fext, sim.gravity, sim.ground)[1])
+                ev = self.normal
+                ev.x[:sim.nq], ev.x[sim.nq:sim.nq + sim.nv] = q, v          # u = 0
+                ev(ev.x, self.driver.cmd, sim.zero_fext)
+                fn = list(ev.fn)
             tq = fx.joint_force(self.model, self.tree, q, v)
             fb = fx.body_force(self.model, self.tree, q, v, fn)
             if tq is not None:
@@ -235,7 +243,7 @@ class _Effects:
             b = out["brake_drag"]
             iv = self.driver.wheel_v[int(b.get("wheel", 0))]
             Q[iv] += -b["b"] * v[iv]
-        return fext, Q
+        return Q if fext is sim.zero_fext else (fext, Q)
 
 
 def simulate(sc: Scenario):

@@ -353,6 +353,17 @@ class CSim:
             float(max_penetration), _ptr(fn), _ptr(imu), _ptr(stats), _ptr(info), _ptr(self.params))
         return done, fn, imu, info
 
+    def stepper(self, x: np.ndarray, gravity, ground, method="euler", damping=None, max_penetration=0.05,
+                stats=None) -> "Stepper":
+        """``integrate`` on one state array with gravity, ground and damping held, for a loop
+        that calls it every control period (see Stepper)."""
+        return Stepper(self, x, gravity, ground, method, damping, max_penetration, stats)
+
+    def evaluator(self, gravity, ground, damping=None) -> "Evaluator":
+        """``rhs`` with gravity, ground and damping held, for a loop that calls it every
+        control period (see Evaluator)."""
+        return Evaluator(self, gravity, ground, damping)
+
     def run(self, x: np.ndarray, k0: int, nperiods: int, steps_per_period: int, dt: float, packed,
             fext, gravity, ground, method="euler", damping=None, max_penetration=0.05, log_every=0,
             stats=None):
@@ -369,6 +380,58 @@ class CSim:
             _ptr(None if damping is None else _f64(damping, self.nv)), float(max_penetration),
             int(log_every), _ptr(log), ctypes.byref(nlog), _ptr(stats), _ptr(info), _ptr(self.params))
         return done, log[:nlog.value].copy(), info
+
+
+class Stepper:
+    """Repeated ssmm_sim_integrate calls on one state array x (float64, contiguous, stepped in
+    place) with gravity, ground, damping and the statistics array held: their addresses are
+    taken once (``a.ctypes.data`` costs ~2.5 us an array) and the torques and forces of each
+    call are copied into held buffers.  ``fn``, ``imu`` and ``info`` are the buffers the last
+    call wrote (copy them to keep them)."""
+
+    def __init__(self, c: CSim, x, gravity, ground, method, damping, max_penetration, stats):
+        if not (isinstance(x, np.ndarray) and x.dtype == np.float64 and x.shape == (c.nx,)
+                and x.flags.c_contiguous):
+            raise ValueError(f"x must be a contiguous float64 array of {c.nx} values")
+        self.c, self.x, self.stats = c, x, stats
+        self.tau, self.fext = np.zeros(c.ntau), np.zeros(6 * c.nb)
+        self.held = [_f64(gravity, 3, "gravity").copy(), _f64(ground, 7, "ground").copy(),
+                     None if damping is None else _f64(damping, c.nv, "damping").copy()]
+        self.out = np.zeros(c.nb + 3 + 4)
+        self.fn, self.imu, self.info = self.out[:c.nb], self.out[c.nb:c.nb + 3], self.out[c.nb + 3:]
+        a = self.out.ctypes.data
+        self._args = (x.ctypes.data, c._method(method), self.tau.ctypes.data, self.fext.ctypes.data,
+                      *(_ptr(h) for h in self.held), float(max_penetration), a, a + 8 * c.nb,
+                      _ptr(stats), a + 8 * (c.nb + 3), _ptr(c.params))
+
+    def __call__(self, nsteps: int, dt: float, tau, fext, with_stats: bool = True) -> int:
+        """Step nsteps times with tau and fext held; returns the steps done (info: why fewer)."""
+        self.tau[:] = tau
+        self.fext[:] = fext
+        x, method, pt, pf, pg, pgr, pd, mp, pfn, pimu, ps, pinfo, pp = self._args
+        return self.c.lib.ssmm_sim_integrate(x, nsteps, dt, method, pt, pf, pg, pgr, pd, mp, pfn, pimu,
+                                             ps if with_stats else None, pinfo, pp)
+
+
+class Evaluator:
+    """Repeated ssmm_sim_rhs calls with gravity, ground and damping held (addresses taken
+    once, like Stepper): ``ev(x, tau, fext)`` writes ``xdot``, ``fn``, ``imu`` and ``lam``,
+    buffers the next call overwrites."""
+
+    def __init__(self, c: CSim, gravity, ground, damping):
+        self.c = c
+        self.x, self.tau, self.fext = np.zeros(c.nx), np.zeros(c.ntau), np.zeros(6 * c.nb)
+        self.held = [_f64(gravity, 3, "gravity").copy(), _f64(ground, 7, "ground").copy(),
+                     None if damping is None else _f64(damping, c.nv, "damping").copy()]
+        self.xdot, self.fn, self.imu, self.lam = np.zeros(c.nx), np.zeros(c.nb), np.zeros(3), np.zeros(c.nc)
+        self._args = tuple(_ptr(a) for a in (self.x, self.tau, self.fext, *self.held, self.xdot, self.fn,
+                                              self.imu, self.lam, c.params))
+
+    def __call__(self, x, tau, fext) -> None:
+        self.x[:] = x
+        self.tau[:] = tau
+        self.fext[:] = fext
+        self.c.lib.ssmm_sim_rhs(*self._args)
 
 
 def load_sim(generated: Path | str = GENERATED, name: str = "cat262c", flags=DEFAULT_FLAGS,

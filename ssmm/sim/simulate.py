@@ -172,7 +172,7 @@ class Simulator:
 
         def tau_of(t, q, v):
             tau = np.asarray(f(t, q, v), dtype=float)
-            if tau.shape != (ntau,) or not np.all(np.isfinite(tau)):
+            if tau.shape != (ntau,) or not np.isfinite(tau).all():
                 raise ScenarioError(f"controller: at t = {t:g} s returned {tau!r}; expected {ntau} finite torques")
             return tau
         return "python", tau_of
@@ -187,7 +187,7 @@ class Simulator:
         fext = self.zero_fext
         for part in (e if isinstance(e, tuple) and len(e) == 2 else (e,)):
             a = np.asarray(part, dtype=float)
-            if not np.all(np.isfinite(a)):
+            if not np.isfinite(a).all():
                 raise ScenarioError(f"extra_forces: at t = {t:g} s returned a non-finite value")
             if a.shape == (6 * self.nb,):
                 fext = fext + a
@@ -253,6 +253,7 @@ class Simulator:
         if progress:
             progress(0.0, 0.0, duration)
         c0, w0 = time.thread_time(), time.perf_counter()
+        step = self.c.stepper(x, self.gravity, self.ground, self.method, None, self.max_penetration, stats)
         k = 0
         while k < nper and diverged is None:
             n = min(per_chunk, nper - k)
@@ -262,19 +263,19 @@ class Simulator:
                                            self.ground, self.method, None, self.max_penetration, every, st)
                 rows.append(r)
             else:
-                done, info = 0, np.zeros(4)
+                done, info = 0, step.info
                 for p in range(n):
                     kk = k + p
                     t = kk * self.spp * self.dt
                     q, v = x[:self.nq].copy(), x[self.nq:self.nq + self.nv].copy()
                     tau = (self.c.control(t, x, ctl, self.gravity) if kind == "program" else ctl(t, q, v))
                     fext, tau_all = self._extra(extra_forces, t, q, v, tau)
-                    before = x[:self.nq + self.nv].copy()
-                    nd, fnb, imu, info = self.c.integrate(x, self.spp, self.dt, tau_all, fext, self.gravity,
-                                                          self.ground, self.method, None,
-                                                          self.max_penetration, st)
-                    if kk % every == 0:
-                        rows.append(np.concatenate([[t], before, tau, imu, fnb])[None, :])
+                    logged = kk % every == 0
+                    if logged:
+                        before = x[:self.nq + self.nv].copy()
+                    nd = step(self.spp, self.dt, tau_all, fext, st is not None)
+                    if logged:
+                        rows.append(np.concatenate([[t], before, tau, step.imu, step.fn])[None, :])
                     if info[0]:
                         info[3] = kk * self.spp + nd
                         break
