@@ -191,3 +191,49 @@ def test_one_inverse_dynamics_kernel_serves_every_estimate(tmp_path, monkeypatch
         results.append(got)
     assert np.abs(results[0] - results[1]).max() > 100.0            # the values do reach it
     assert len(list((tmp_path / "kernels").glob("id_*.py"))) == 1
+
+
+def test_kernels_are_shared_where_the_derivation_reads_the_same(tmp_path, monkeypatch):
+    """The residual's kernels are cached by what their derivation reads: another file with
+    the same machine, or effects without a term in the inverse dynamics (a contact force, the
+    ground, a friction change), reuse the model's inverse-dynamics kernel; an effect with a
+    term (arm viscous friction) gets its own, whose values agree with the derivation.  The
+    wheel-depth kernel ignores inertia: a heavier payload shares it, bigger wheels do not."""
+    from derive.model import DEFAULT_MODEL
+    from ssmm.data import residual as R
+    monkeypatch.setenv("SSMM_CACHE", str(tmp_path / "cache"))
+    copy = tmp_path / "machine.toml"
+    copy.write_text("# a copy, with a comment\n" + DEFAULT_MODEL.read_text())
+    m, c = load_model(), load_model(copy)
+    kernels = tmp_path / "cache" / "kernels"
+
+    def files(kind):
+        return sorted(p.name for p in kernels.glob(f"{kind}_*.py"))
+    rng = np.random.default_rng(3)
+    q = rng.normal(size=(3, m.nq))
+    q[:, 3:7] /= np.linalg.norm(q[:, 3:7], axis=1, keepdims=True)
+    v, vd = rng.normal(size=(3, m.nv)), rng.normal(size=(3, m.nv))
+    base = R.kernel(m)(q, v, vd)
+    termless = fx.validate({"rolling_resistance": {"f_rr": 0.02}, "ground_slope": {"slope_x": 0.1, "slope_y": 0.0},
+                            "friction_change": {"mu": 0.5}}, fx.base.Fields(source="test"))
+    for other in (c, dataclasses.replace(c, effects=termless)):
+        assert np.array_equal(R.kernel(other)(q, v, vd), base)
+    assert len(files("id")) == 1
+    viscous = fx.validate({"arm_viscous_friction": {"b": 800.0}}, fx.base.Fields(source="test"))
+    mv = dataclasses.replace(c, effects=viscous)
+    got = R.kernel(mv)(q, v, vd)
+    assert len(files("id")) == 2
+    tree = build_tree(mv)
+    want = np.array([np.asarray(fx.rnea(mv, tree, q[k], v[k], vd[k], np.zeros(36), np.array(mv.gravity)), dtype=float)
+                     for k in range(3)])
+    assert np.allclose(got, want, rtol=1e-12, atol=1e-9 * np.abs(want).max())
+    assert not np.allclose(got, base)
+    ground = np.tile(np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]), (3, 1))
+    heavy = fx.apply_to_model(dataclasses.replace(
+        c, effects=fx.validate({"payload": {"mass": 900.0}}, fx.base.Fields(source="test"))))
+    depth = R.wheel_depth_kernel(m)(q, ground)
+    assert np.array_equal(R.wheel_depth_kernel(heavy)(q, ground), depth) and len(files("wheel_depth")) == 1
+    bigger = tmp_path / "bigger.toml"
+    bigger.write_text(DEFAULT_MODEL.read_text().replace("\nr = 0.45 ", "\nr = 0.5 ", 1))
+    assert not np.array_equal(R.wheel_depth_kernel(load_model(bigger))(q, ground), depth)
+    assert len(files("wheel_depth")) == 2

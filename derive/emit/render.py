@@ -34,8 +34,13 @@ CONTENT_PLACEHOLDER = "<content-hash>"
 def input_hash(model: Model) -> str:
     """sha256 over the model file, every derive/ source and template, and the
     paper check's model configuration: what the output can depend on (a cheap key)."""
+    return hashlib.sha256(b"model\0" + model.path.read_bytes() + b"\0" + sources_hash().encode()).hexdigest()
+
+
+def sources_hash() -> str:
+    """sha256 over every derive/ source and template and the paper check's model
+    configuration: the derivation's code, whatever the model."""
     h = hashlib.sha256()
-    h.update(b"model\0" + model.path.read_bytes() + b"\0")
     files = sorted(list((ROOT / "derive").rglob("*.py")) + list(TEMPLATES.rglob("*.j2"))
                    + [ROOT / "models" / "paper_closed_forms.toml"])   # the paper check's configuration
     for f in files:

@@ -74,7 +74,7 @@ from derive.contact import contact_gaps, static_sink
 from derive.emit.functions import symbols
 from derive.emit.graph import Tape, finish
 from derive.emit.printers import NumPyPrinter
-from derive.emit.render import input_hash
+from derive.emit.render import input_hash, sources_hash
 from derive.ground import FLAT, NGROUND
 from derive.model import Model, build_tree
 from derive.scalar import maximum
@@ -123,7 +123,7 @@ def kernel(model: Model):
     shape, _ = _parametrised(model)
     fn = _emitted_kernel("id", shape, (sorted((k, sorted(v.items())) for k, v in shape.effects.items()),
                                        str(shape.payload), model.contact.wheel_contact, model.gravity),
-                         _kernel_source)
+                         _id_content, _kernel_source)
     values = dict(model.parameters)              # a payload mass may name a [parameters] entry
     theta = np.array([float(sp.sympify(v).xreplace(values)) for _, v in _theta(model)])
     return lambda q, v, vdot: fn(q, v, vdot, theta)
@@ -155,22 +155,25 @@ def wheel_depth_kernel(model: Model):
     ground, vertically, h(x, y) - z: derive.contact's contact point (the rim point deepest
     below the ground's tangent plane) and derive.ground's height, as the generated
     ``contact_gaps`` computes them, emitted through the NumPy printer and cached."""
-    return _emitted_kernel("wheel_depth", model, (), _wheel_depth_source)
+    return _emitted_kernel("wheel_depth", model, (), _depth_content, _wheel_depth_source)
 
 
-def _emitted_kernel(kind: str, model: Model, extra, source):
+def _emitted_kernel(kind: str, model: Model, extra, content, source):
     """The batched NumPy function `source(model)` defines, from the verified cache
-    (ssmm/cache.py: deriving it costs ~0.7 s a process)."""
-    # keyed also on the generator's own code (it lives here, not in derive/)
-    key = hashlib.sha256(repr((kind, input_hash(model), *extra)).encode() + source.__code__.co_code
-                         + repr(source.__code__.co_consts).encode()).hexdigest()
+    (ssmm/cache.py: deriving it costs 0.5-2 s).  In a process it is found by the model
+    file and `extra` (cheap); in the cache by `content(model)`: what the derivation reads,
+    so that models that differ only where the kernel does not look (another file, an effect
+    without a term in it) share one."""
+    code = source.__code__.co_code + repr(source.__code__.co_consts).encode()   # the generator's own code
+    key = hashlib.sha256(repr((kind, input_hash(model), *extra)).encode() + code).hexdigest()
     if key in _KERNELS:
         return _KERNELS[key]
-    path = entry(cache_dir() / "kernels" / f"{kind}_{key[:24]}.py",
-                 lambda tmp: tmp.write_text(source(model), encoding="utf-8"), f"kernel {kind}_{key[:12]}")
+    digest = hashlib.sha256(repr((kind, sources_hash(), content(model))).encode() + code).hexdigest()
+    path = entry(cache_dir() / "kernels" / f"{kind}_{digest[:24]}.py",
+                 lambda tmp: tmp.write_text(source(model), encoding="utf-8"), f"kernel {kind}_{digest[:12]}")
     env = {"np": np}
     text = path.read_text(encoding="utf-8")
-    exec(compile(text, f"<ssmm {kind} kernel {key[:12]}>", "exec"), env)
+    exec(compile(text, f"<ssmm {kind} kernel {digest[:12]}>", "exec"), env)
     fn = env[f"{kind}_kernel"]
     _KERNELS[key] = _remembered(fn, hashlib.sha256(text.encode()).hexdigest())
     return _KERNELS[key]
@@ -199,6 +202,38 @@ def _remembered(fn, source_key: str, keep: int = 8):
         return _RESULTS[k].copy()
     call.__wrapped__ = fn
     return call
+
+
+def _id_content(shape: Model):
+    """What ``_kernel_source`` reads of the parametrised model: the tree's joints, transforms
+    and inertias, gravity, and the terms the active effects add to the inverse dynamics
+    (derive.effects.applied without the contact's normal forces), with the effects that add
+    them.  Effects without a term there (contact forces, the ground, sensors, a friction or
+    radius change) leave it as the model without them."""
+    tree = build_tree(shape)
+    q, v = symbols("q", shape.nq), symbols("v", shape.nv)
+    terms = [(eff.id, str(eff.joint_force(p, shape, tree, q, v, _same)),
+              str(eff.body_force(p, shape, tree, q, v, None, _same))) for eff, p in fx.active(shape)]
+    return (_tree_content(tree, inertia=True), tuple(shape.gravity), len(_theta(shape)),
+            [t for t in terms if t[1:] != ("None", "None")])
+
+
+def _depth_content(model: Model):
+    """What ``_wheel_depth_source`` reads of the model: the tree's kinematics and contact
+    geometry and which bodies are wheels (no inertia, no effect)."""
+    return _tree_content(build_tree(model), inertia=False), model.nq, model.nv, fx.base.wheels(model)
+
+
+def _tree_content(tree, inertia: bool) -> tuple:
+    def text(a):
+        return repr(np.asarray(a).tolist())
+    return (tree.parent, tuple((j.kind, j.axis) for j in tree.joints), [text(X) for X in tree.Xtree],
+            [text(I) for I in tree.I] if inertia else None, [[text(p) for p in b] for b in tree.contact_points],
+            [None if r is None else repr(r) for r in tree.rims])
+
+
+def _same(x):
+    return x
 
 
 def _batched_source(name: str, inputs, out_name: str, exprs, tape) -> str:
