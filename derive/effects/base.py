@@ -137,12 +137,24 @@ def joint_index(model, name: str) -> int:
 
 def wheels(model) -> list:
     """(body index, rim radius) of every wheel (a body with a rim contact)."""
+    hit = _WHEELS.get((id(model.bodies), id(model.parameters)))
+    if hit is not None and hit[0] is model.bodies and hit[1] is model.parameters:
+        return list(hit[2])
     vals = model.parameters
     out = []
     for i, b in enumerate(model.bodies):
         if b.contact_kind == "rim":
             out.append((i, float(b.rim_radius.xreplace(vals))))
+    if len(_WHEELS) >= 16:
+        _WHEELS.pop(next(iter(_WHEELS)))
+    _WHEELS[(id(model.bodies), id(model.parameters))] = (model.bodies, model.parameters, tuple(out))
     return out
+
+
+# the numeric effect terms ask for the wheels every control period (a simulator's hook): the
+# last few answers by the bodies and parameters they were computed from (held, so that their
+# ids stay theirs; a Model is never changed in place)
+_WHEELS: dict = {}
 
 
 def zeros(n):
