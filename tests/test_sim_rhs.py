@@ -7,6 +7,7 @@ import pytest
 
 from ssmm.backends import load_model
 from ssmm.sim import scenario
+from ssmm.sim.errors import ScenarioError
 from ssmm.sim.integrate import solve_ivp_route
 from ssmm.sim.simulate import run_scenario
 
@@ -163,5 +164,7 @@ def test_held_stepper_and_evaluator_equal_the_plain_calls(states):
         assert np.array_equal(ev.xdot, xdot) and np.array_equal(ev.fn, fn1) and np.array_equal(ev.lam, lam)
         assert np.array_equal(ev.imu, imu1)
     assert np.array_equal(stats_held, stats_plain) and stats_plain[0] > 0
-    with pytest.raises(ValueError, match="contiguous float64"):
+    with pytest.raises(ScenarioError, match=r"^x: expected a contiguous float64 array of \d+ values"):
         sim.c.stepper(x_held[::2], sim.gravity, sim.ground)
+    with pytest.raises(ScenarioError, match="^x: "):                  # a run from a state of the wrong size
+        sim.run(x_held[:-1], 0.01)

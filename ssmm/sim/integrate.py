@@ -392,7 +392,8 @@ class Stepper:
     def __init__(self, c: CSim, x, gravity, ground, method, damping, max_penetration, stats):
         if not (isinstance(x, np.ndarray) and x.dtype == np.float64 and x.shape == (c.nx,)
                 and x.flags.c_contiguous):
-            raise ValueError(f"x must be a contiguous float64 array of {c.nx} values")
+            raise ScenarioError(f"x: expected a contiguous float64 array of {c.nx} values (the full state), "
+                                f"got {getattr(x, 'shape', type(x).__name__)}")
         self.c, self.x, self.stats = c, x, stats
         self.tau, self.fext = np.zeros(c.ntau), np.zeros(6 * c.nb)
         self.held = [_f64(gravity, 3, "gravity").copy(), _f64(ground, 7, "ground").copy(),
