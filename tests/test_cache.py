@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import ctypes
 import json
+import os
 import subprocess
 import sys
 import textwrap
@@ -198,7 +199,6 @@ def test_a_builder_killed_by_a_signal_leaves_no_entry(fresh_cache, sig):
     """A real signal at several moments of a library build (compiling, then after the
     compiler is done): the entry is either complete and verified or absent, never loaded
     half-made; the next build succeeds, says nothing, and leaves no temporary file."""
-    import os
     import signal
     import time
     root, src = fresh_cache
@@ -238,3 +238,51 @@ def test_the_cache_folder_is_absolute_and_an_empty_setting_is_unset(tmp_path, mo
     assert cache_dir() == tmp_path / "rel" and cache_dir().is_absolute()
     monkeypatch.setenv("SSMM_CACHE", "")
     assert cache_dir() == Path.home() / ".cache" / "ssmm"
+
+
+_AT_ONCE = textwrap.dedent('''
+    import sys, time
+    from pathlib import Path
+    go = Path(sys.argv[1])
+    from ssmm.data import synth
+    from ssmm.sim.variants import variant
+    simulate = synth.simulate
+
+    def counted(sc):
+        print("simulated", flush=True)
+        return simulate(sc)
+    synth.simulate = counted
+    print("ready", flush=True)
+    while not go.exists():
+        time.sleep(0.01)
+    out, _, _ = variant(sys.argv[2], progress=lambda msg: print("rendered", flush=True))
+    print("variant", out.name)
+    print("log", synth.make_log(synth.Scenario(duration=0.4, seed=int(sys.argv[3]))).name)
+''')
+
+
+def test_concurrent_requests_render_a_variant_and_simulate_a_log_once(tmp_path):
+    """Two processes asking at the same moment for the same model variant (the paper check's
+    two-body model) and the same synthetic log: one renders and simulates, the other waits for
+    it and finds the finished entry (a lock per entry; both get the same folder and log)."""
+    go = tmp_path / "go"
+    model = ROOT / "models" / "paper_closed_forms.toml"
+    env = {**os.environ, "SSMM_CACHE": str(tmp_path / "cache")}    # empty: neither exists yet
+    procs = [subprocess.Popen([sys.executable, "-c", _AT_ONCE, str(go), str(model), "5"], cwd=ROOT, env=env,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for _ in range(2)]
+    try:
+        for p in procs:
+            assert p.stdout.readline().strip() == "ready"
+        go.write_text("")
+        outs = [p.communicate(timeout=300) for p in procs]
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+    assert all(p.returncode == 0 for p in procs), [err for _, err in outs]
+    lines = [out.split() for out, _ in outs]
+    assert sum(ln.count("rendered") for ln in lines) == 1
+    assert sum(ln.count("simulated") for ln in lines) == 1
+    for key in ("variant", "log"):
+        assert len({ln[ln.index(key) + 1] for ln in lines}) == 1

@@ -287,8 +287,8 @@ def initial_state(sim, plant, ground, sc):
 
 def make_log(sc: Scenario, path=None, imu: bool = True) -> Path:
     """Simulate the scenario, add noise and the measurement effects, write the log (CSV +
-    JSON sidecar with the truth) into the cache (keyed by the scenario) and copy it to
-    `path` when given.  Returns the log's path."""
+    JSON sidecar with the truth) into the cache (keyed by the scenario; concurrent runs
+    simulate it once) and copy it to `path` when given.  Returns the log's path."""
     key = hashlib.sha256(repr((sc.duration, sc.rate, sorted((k, sorted(v.items())) for k, v in sc.effects.items()),
                                sc.disturbance, sorted((k, sorted(v.items())) for k, v in sc.outside.items()),
                                sc.noise, sc.seed, sc.arm_scale, sc.arm_profile, sc.cycle, sc.dt,
@@ -296,35 +296,43 @@ def make_log(sc: Scenario, path=None, imu: bool = True) -> Path:
                                sorted(sc.plant_contact.items()),
                                _SYNTH_VERSION, _code_fingerprint(sc.base_model))).encode()).hexdigest()[:16]
     cached = cache_dir() / "data" / "logs" / f"log_{key}.csv"
-    if not cache.usable((cached, cached.with_suffix(".json")), f"synthetic log {cached.name}"):
-        t, q, v, tau, acc, fn, plant = simulate(sc)
-        rng = np.random.default_rng(sc.seed)
-        q, v, tau, acc = add_noise(t, q, v, tau, acc, sc.noise, rng)
-        eff = sc.effects
-        if "time_offset" in eff:            # IMU samples late by dt: acc_logged(t) = acc(t - dt)
-            d = eff["time_offset"]["dt"]
-            acc = np.column_stack([np.interp(t - d, t, acc[:, k]) for k in range(3)])
-        if "torque_time_offset" in eff:     # torque samples late by dt: tau_logged(t) = tau(t - dt)
-            d = eff["torque_time_offset"]["dt"]
-            tau = np.column_stack([np.interp(t - d, t, tau[:, k]) for k in range(tau.shape[1])])
-        if "torque_gain" in sc.outside:     # the arm's torque sensor misreads by a factor
-            tau[:, 4] = tau[:, 4] * (1.0 + sc.outside["torque_gain"]["gain"])
-        if "imu_bias" in eff:
-            b = eff["imu_bias"]
-            acc = acc + np.array([b.get("bx", 0.0), b.get("by", 0.0), b.get("bz", 0.0)])
-        meta = {"source": "ssmm.data.synth",
-                "truth": {"effects": eff, "disturbance": sc.disturbance, "outside": sc.outside,
-                          "noise": sc.noise.__dict__,
-                          "seed": sc.seed}}
-        extra = {f"fn_{n}": fn[:, i] for i, n in enumerate(["base", "fl", "fr", "rl", "rr", "arm"])}
-        write_log(cached, t, q, v, tau, acc if imu else None, meta=meta, extra=extra)
-        cache.record(cached), cache.record(cached.with_suffix(".json"))      # verified on every use
+    entry = (cached, cached.with_suffix(".json"))
+    if not cache.usable(entry, f"synthetic log {cached.name}"):
+        with cache.lock(cached):         # one simulation at a time: a concurrent run waits, then finds it
+            if any(cache.problem(p) for p in entry):                # (its notice given above)
+                _simulate_into(sc, cached, imu)
     if path is None:
         return cached
     path = Path(path)
     shutil.copyfile(cached, path)
     shutil.copyfile(cached.with_suffix(".json"), path.with_suffix(".json"))
     return path
+
+
+def _simulate_into(sc: Scenario, cached: Path, imu: bool) -> None:
+    """make_log's simulation, noise and measurement effects, written to the cache entry."""
+    t, q, v, tau, acc, fn, plant = simulate(sc)
+    rng = np.random.default_rng(sc.seed)
+    q, v, tau, acc = add_noise(t, q, v, tau, acc, sc.noise, rng)
+    eff = sc.effects
+    if "time_offset" in eff:            # IMU samples late by dt: acc_logged(t) = acc(t - dt)
+        d = eff["time_offset"]["dt"]
+        acc = np.column_stack([np.interp(t - d, t, acc[:, k]) for k in range(3)])
+    if "torque_time_offset" in eff:     # torque samples late by dt: tau_logged(t) = tau(t - dt)
+        d = eff["torque_time_offset"]["dt"]
+        tau = np.column_stack([np.interp(t - d, t, tau[:, k]) for k in range(tau.shape[1])])
+    if "torque_gain" in sc.outside:     # the arm's torque sensor misreads by a factor
+        tau[:, 4] = tau[:, 4] * (1.0 + sc.outside["torque_gain"]["gain"])
+    if "imu_bias" in eff:
+        b = eff["imu_bias"]
+        acc = acc + np.array([b.get("bx", 0.0), b.get("by", 0.0), b.get("bz", 0.0)])
+    meta = {"source": "ssmm.data.synth",
+            "truth": {"effects": eff, "disturbance": sc.disturbance, "outside": sc.outside,
+                      "noise": sc.noise.__dict__,
+                      "seed": sc.seed}}
+    extra = {f"fn_{n}": fn[:, i] for i, n in enumerate(["base", "fl", "fr", "rl", "rr", "arm"])}
+    write_log(cached, t, q, v, tau, acc if imu else None, meta=meta, extra=extra)
+    cache.record(cached), cache.record(cached.with_suffix(".json"))      # verified on every use
 
 
 _SYNTH_VERSION = 3

@@ -9,7 +9,8 @@ that variant: the built-in generated/ when nothing changes, otherwise
 hash (the variant model text, derive/ sources, templates) and the set of functions and
 targets rendered.  A missing or stale
 folder is rendered into a temporary folder beside it and renamed into place,
-so concurrent runs never see a half-written variant.  Rendering the simulator's set
+so concurrent runs never see a half-written variant, and under a lock per folder, so
+that they render it once (the others wait for it).  Rendering the simulator's set
 (``subset=integrate.SIMULATOR``) takes about 5 s for the built-in 13-point model, ~19 s for
 the 137-point one (it grows with the number of contact points; with the implicit step's
 functions, ``integrate.SIMULATOR_IMPLICIT``, 6 s and 27 s); every function in every
@@ -30,7 +31,7 @@ from derive.model import CONTACT_KEYS, DEFAULT_MODEL, RUNTIME_CONTACT, ModelErro
 from derive.validate import Fields
 
 from ..backends import GENERATED, cache_dir
-from ..cache import notice
+from ..cache import lock, notice
 from ..transaction import write_atomic
 from .errors import ScenarioError
 from .integrate import simulator_set
@@ -175,6 +176,16 @@ def variant(model_path: Path | str | None = None, overrides: dict | None = None,
     digest = io.subset_source(model, only, targets)     # no state Jacobian in either set
     out = root / f"{model.name}_{variant_key(digest)}"     # one folder per set (the subset's mark included)
     if io.fresh(out, model, digest):
+        return out, model.name, src
+    with lock(out):               # one renderer at a time: a concurrent run waits, then finds it
+        return _render(model, src, out, digest, only, targets, progress)
+
+
+def _render(model, src: Path, out: Path, digest: str, only, targets, progress) -> tuple[Path, str, Path]:
+    """variant's rendering of a missing or stale folder (its lock held)."""
+    from .. import io             # lazy: the emitter (Jinja2, the paper check) only for a variant
+    root = out.parent
+    if io.fresh(out, model, digest):                 # rendered by another process meanwhile
         return out, model.name, src
     if out.exists():
         notice(f"model variant {out.name}", "its files differ from its manifest")
