@@ -61,6 +61,7 @@ import functools
 import hashlib
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import scipy.fft as sfft
@@ -111,6 +112,7 @@ class Options:
 
 # --- the inverse-dynamics kernel: the model's own derivation, as vectorised NumPy -----------
 _KERNELS: dict = {}
+_THIS_SOURCE = Path(__file__).read_bytes()   # the kernels' generators and their content keys
 
 
 def kernel(model: Model):
@@ -164,7 +166,7 @@ def _emitted_kernel(kind: str, model: Model, extra, content, source):
     file and `extra` (cheap); in the cache by `content(model)`: what the derivation reads,
     so that models that differ only where the kernel does not look (another file, an effect
     without a term in it) share one."""
-    code = source.__code__.co_code + repr(source.__code__.co_consts).encode()   # the generator's own code
+    code = kind.encode() + _THIS_SOURCE        # the generator's own code (here, not in derive/)
     key = hashlib.sha256(repr((kind, input_hash(model), *extra)).encode() + code).hexdigest()
     if key in _KERNELS:
         return _KERNELS[key]
