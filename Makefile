@@ -28,7 +28,7 @@ regenerate: setup
 check: setup
 	$(SSMM) check --model $(MODEL)
 
-## both cores: 5-6 min on a fresh clone of a 2-core machine (empty cache; tests are independent)
+## both cores: 4.8-5.8 min on a fresh clone of a 2-core machine (empty cache; tests are independent)
 test: setup
 	$(PY) -m pytest -n auto
 
