@@ -31,10 +31,12 @@ GENERATOR = "ssmm derive (derive/emit/render.py)"
 CONTENT_PLACEHOLDER = "<content-hash>"
 
 
-def input_hash(model: Model) -> str:
+def input_hash(model: Model, sources: str | None = None) -> str:
     """sha256 over the model file, every derive/ source and template, and the
-    paper check's model configuration: what the output can depend on (a cheap key)."""
-    return hashlib.sha256(b"model\0" + model.path.read_bytes() + b"\0" + sources_hash().encode()).hexdigest()
+    paper check's model configuration: what the output can depend on (a cheap key);
+    ``sources``: sources_hash() when the caller has it already."""
+    sources = sources_hash() if sources is None else sources
+    return hashlib.sha256(b"model\0" + model.path.read_bytes() + b"\0" + sources.encode()).hexdigest()
 
 
 def sources_hash() -> str:

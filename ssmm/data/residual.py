@@ -167,10 +167,11 @@ def _emitted_kernel(kind: str, model: Model, extra, content, source):
     so that models that differ only where the kernel does not look (another file, an effect
     without a term in it) share one."""
     code = kind.encode() + _THIS_SOURCE        # the generator's own code (here, not in derive/)
-    key = hashlib.sha256(repr((kind, input_hash(model), *extra)).encode() + code).hexdigest()
+    sources = sources_hash()                   # (read once for both keys)
+    key = hashlib.sha256(repr((kind, input_hash(model, sources), *extra)).encode() + code).hexdigest()
     if key in _KERNELS:
         return _KERNELS[key]
-    digest = hashlib.sha256(repr((kind, sources_hash(), content(model))).encode() + code).hexdigest()
+    digest = hashlib.sha256(repr((kind, sources, content(model))).encode() + code).hexdigest()
     path = entry(cache_dir() / "kernels" / f"{kind}_{digest[:24]}.py",
                  lambda tmp: tmp.write_text(source(model), encoding="utf-8"), f"kernel {kind}_{digest[:12]}")
     env = {"np": np}
@@ -214,8 +215,9 @@ def _id_content(shape: Model):
     radius change) leave it as the model without them."""
     tree = build_tree(shape)
     q, v = symbols("q", shape.nq), symbols("v", shape.nv)
-    terms = [(eff.id, str(eff.joint_force(p, shape, tree, q, v, _same)),
-              str(eff.body_force(p, shape, tree, q, v, None, _same))) for eff, p in fx.active(shape)]
+    plain = lambda x: x                        # noqa: E731  (no tape: the terms as expressions)
+    terms = [(eff.id, str(eff.joint_force(p, shape, tree, q, v, plain)),
+              str(eff.body_force(p, shape, tree, q, v, None, plain))) for eff, p in fx.active(shape)]
     return (_tree_content(tree, inertia=True), tuple(shape.gravity), len(_theta(shape)),
             [t for t in terms if t[1:] != ("None", "None")])
 
@@ -232,10 +234,6 @@ def _tree_content(tree, inertia: bool) -> tuple:
     return (tree.parent, tuple((j.kind, j.axis) for j in tree.joints), [text(X) for X in tree.Xtree],
             [text(I) for I in tree.I] if inertia else None, [[text(p) for p in b] for b in tree.contact_points],
             [None if r is None else repr(r) for r in tree.rims])
-
-
-def _same(x):
-    return x
 
 
 def _batched_source(name: str, inputs, out_name: str, exprs, tape) -> str:

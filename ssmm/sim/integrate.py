@@ -382,6 +382,12 @@ class CSim:
         return done, log[:nlog.value].copy(), info
 
 
+def _held(c: CSim, gravity, ground, damping) -> list:
+    """Validated float64 copies of the inputs a Stepper or an Evaluator holds."""
+    return [_f64(gravity, 3, "gravity").copy(), _f64(ground, 7, "ground").copy(),
+            None if damping is None else _f64(damping, c.nv, "damping").copy()]
+
+
 class Stepper:
     """Repeated ssmm_sim_integrate calls on one state array x (float64, contiguous, stepped in
     place) with gravity, ground, damping and the statistics array held: their addresses are
@@ -396,8 +402,7 @@ class Stepper:
                                 f"got {getattr(x, 'shape', type(x).__name__)}")
         self.c, self.x, self.stats = c, x, stats
         self.tau, self.fext = np.zeros(c.ntau), np.zeros(6 * c.nb)
-        self.held = [_f64(gravity, 3, "gravity").copy(), _f64(ground, 7, "ground").copy(),
-                     None if damping is None else _f64(damping, c.nv, "damping").copy()]
+        self.held = _held(c, gravity, ground, damping)
         self.out = np.zeros(c.nb + 3 + 4)
         self.fn, self.imu, self.info = self.out[:c.nb], self.out[c.nb:c.nb + 3], self.out[c.nb + 3:]
         a = self.out.ctypes.data
@@ -417,19 +422,19 @@ class Stepper:
 class Evaluator:
     """Repeated ssmm_sim_rhs calls with gravity, ground and damping held (addresses taken
     once, like Stepper): ``ev(x, tau, fext)`` writes ``xdot``, ``fn``, ``imu`` and ``lam``,
-    buffers the next call overwrites."""
+    buffers the next call overwrites; x may be the held ``ev.x``, filled in place."""
 
     def __init__(self, c: CSim, gravity, ground, damping):
         self.c = c
         self.x, self.tau, self.fext = np.zeros(c.nx), np.zeros(c.ntau), np.zeros(6 * c.nb)
-        self.held = [_f64(gravity, 3, "gravity").copy(), _f64(ground, 7, "ground").copy(),
-                     None if damping is None else _f64(damping, c.nv, "damping").copy()]
+        self.held = _held(c, gravity, ground, damping)
         self.xdot, self.fn, self.imu, self.lam = np.zeros(c.nx), np.zeros(c.nb), np.zeros(3), np.zeros(c.nc)
         self._args = tuple(_ptr(a) for a in (self.x, self.tau, self.fext, *self.held, self.xdot, self.fn,
                                               self.imu, self.lam, c.params))
 
     def __call__(self, x, tau, fext) -> None:
-        self.x[:] = x
+        if x is not self.x:
+            self.x[:] = x
         self.tau[:] = tau
         self.fext[:] = fext
         self.c.lib.ssmm_sim_rhs(*self._args)
