@@ -14,6 +14,7 @@ import numpy as np
 from . import scalar as sc
 from . import spatial as sv
 from .dynamics import _identity, _vec, link_transforms
+from .joints import along
 from .ground import FLAT, frame, height_and_slope
 from .model import Tree
 
@@ -27,9 +28,7 @@ def body_poses_and_velocities(tree: Tree, q, v, let=_identity):
     vel = [v[:6]]
     for i in range(1, tree.nb):
         p = tree.parent[i]
-        k = tree.joints[i].axis
-        vJ = np.zeros(6, dtype=v.dtype)
-        vJ[k] = v[5 + i]
+        vJ = along(tree.joints[i], v[5 + i], v.dtype)
         X1.append(let(Xup[i] @ X1[p]))
         vel.append(let(Xup[i] @ vel[p] + vJ))
     return X1, vel
@@ -49,20 +48,24 @@ def contact_points(tree: Tree, q, v, ground=FLAT, let=_identity):
         pts = [sv.array(list(p)) for p in tree.contact_points[i]]
         rim = tree.rims[i] if tree.rims else None
         if rim is not None:
-            pts.append(let(_lowest_rim_point(Rb, o, rim, tree.joints[i].axis, ground)))
+            pts.append(let(_lowest_rim_point(Rb, o, rim, tree.joints[i].direction, ground)))
         for pb in pts:
             out.append((i, let(o + Rb @ pb), let(Rb @ (u + np.cross(w, pb))), pb, Rb))
     return out
 
 
-def _lowest_rim_point(Rb, o, radius, axis, ground):
-    """Body coordinates of the point of the wheel circle (centre o, axis `axis`)
-    deepest below the ground's tangent plane at the wheel centre."""
+def _lowest_rim_point(Rb, o, radius, axle, ground):
+    """Body coordinates of the point of the wheel circle (centre o, unit axle direction
+    `axle` in body coordinates) deepest below the ground's tangent plane at the wheel centre."""
     _, hx, hy = height_and_slope(ground, o[0], o[1])
     n, _, _ = frame(hx, hy)
     nb = Rb.T @ n                       # ground normal in body coordinates
     d = nb.copy()
-    d[axis] = 0                         # its projection onto the wheel plane
+    k = [j for j in range(3) if axle[j] != 0]
+    if len(k) == 1:
+        d[k[0]] = 0                     # its projection onto the wheel plane
+    else:
+        d = d - sv.scale(sum(axle[j] * nb[j] for j in k), sv.array(list(axle)))
     return -radius * d / sc.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
 
 

@@ -180,7 +180,7 @@ def layout(model: Model, params: ControlParams | None = None) -> ControlLayout:
         E = X[:3, :3]
         hub = -E.T @ X[3:, :3]                              # skew(r): X = plux(E, r)
         hub = np.array([hub[2, 1], hub[0, 2], hub[1, 0]])
-        axis = E.T @ np.eye(3)[model.bodies[i].joint.axis]
+        axis = E.T @ np.array(model.bodies[i].joint.direction, dtype=float)
         wheels.append(Wheel(i, joint_order.index(i), hub, axis, ev(model.bodies[i].rim_radius)))
     payload_body, payload_point = 0, np.zeros(3)
     if model.payload is not None:

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import spatial as sv
+from .joints import add_along, along, joint_transform, project, times_S
 if TYPE_CHECKING:          # the tree is data (derive/model.py); the algorithms only read it
     from .model import Tree
 
@@ -36,21 +37,12 @@ def base_gravity(q, gravity):
     return R.T @ sv.array(gravity)
 
 
-def joint_transform(joint, qi):
-    """X_J(q): the joint's own motion (jcalc, Table 4.1); revolute joints only."""
-    return sv.Xrot((sv.rx, sv.ry, sv.rz)[joint.axis](qi))
-
-
 def link_transforms(tree: Tree, q, let=_identity):
     """^iX_λ(i) for every body but the root (None at index 0)."""
     Xup = [None]
     for i in range(1, tree.nb):
         Xup.append(let(joint_transform(tree.joints[i], q[6 + i]) @ tree.Xtree[i]))
     return Xup
-
-
-def _col(joint):
-    return joint.axis  # index of the motion subspace's single non-zero entry
 
 
 def _fext(fext, i):
@@ -75,11 +67,8 @@ def rnea(tree: Tree, q, v, vdot, fext=None, gravity=None, let=_identity):
     f = []
     for i in range(tree.nb):
         if i > 0:
-            k = _col(tree.joints[i])
-            vJ = np.zeros(6, dtype=v.dtype)
-            vJ[k] = v[5 + i]
-            aJ = np.zeros(6, dtype=v.dtype)
-            aJ[k] = vdot[5 + i]
+            vJ = along(tree.joints[i], v[5 + i], v.dtype)
+            aJ = along(tree.joints[i], vdot[5 + i], v.dtype)
             vi = let(Xup[i] @ vel[tree.parent[i]] + vJ)
             ai = let(Xup[i] @ acc[tree.parent[i]] + aJ + sv.crm(vi) @ vJ)
             vel.append(vi)
@@ -92,7 +81,7 @@ def rnea(tree: Tree, q, v, vdot, fext=None, gravity=None, let=_identity):
         f.append(let(fi))
     tau = [None] * tree.nb
     for i in range(tree.nb - 1, 0, -1):
-        tau[i] = f[i][_col(tree.joints[i])]
+        tau[i] = project(tree.joints[i], f[i])
         p = tree.parent[i]
         f[p] = let(f[p] + Xup[i].T @ f[i])
     return np.concatenate([f[0], sv.array(tau[1:])]) if tree.nb > 1 else f[0]
@@ -110,14 +99,13 @@ def crba(tree: Tree, q, let=_identity):
     H = np.full((n, n), 0, dtype=object)
     H[:6, :6] = IC[0]
     for i in range(1, tree.nb):
-        k = _col(tree.joints[i])
-        F = IC[i][:, k]                       # IC_i S_i
-        H[5 + i, 5 + i] = F[k]
+        F = times_S(tree.joints[i], IC[i])    # IC_i S_i
+        H[5 + i, 5 + i] = project(tree.joints[i], F)
         j = i
         while tree.parent[j] > 0:
             F = Xup[j].T @ F
             j = tree.parent[j]
-            H[5 + i, 5 + j] = H[5 + j, 5 + i] = F[_col(tree.joints[j])]
+            H[5 + i, 5 + j] = H[5 + j, 5 + i] = project(tree.joints[j], F)
         F = Xup[j].T @ F                      # into the base frame
         H[5 + i, :6] = F
         H[:6, 5 + i] = F
@@ -188,9 +176,7 @@ def aba(tree: Tree, q, v, tau, fext=None, gravity=None, let=_identity):
     vel, c, IA, pA = [v[:6]], [None], [], []
     for i in range(nb):
         if i > 0:
-            k = _col(tree.joints[i])
-            vJ = np.zeros(6, dtype=v.dtype)
-            vJ[k] = v[5 + i]
+            vJ = along(tree.joints[i], v[5 + i], v.dtype)
             vi = let(Xup[i] @ vel[tree.parent[i]] + vJ)
             vel.append(vi)
             c.append(let(sv.crm(vi) @ vJ))
@@ -205,10 +191,9 @@ def aba(tree: Tree, q, v, tau, fext=None, gravity=None, let=_identity):
         pA.append(let(p))
     U, d, u = [None] * nb, [None] * nb, [None] * nb
     for i in range(nb - 1, 0, -1):
-        k = _col(tree.joints[i])
-        U[i] = IA[i][:, k]
-        d[i] = let(U[i][k])
-        u[i] = let(tau[i - 1] - pA[i][k])
+        U[i] = times_S(tree.joints[i], IA[i])
+        d[i] = let(project(tree.joints[i], U[i]))
+        u[i] = let(tau[i - 1] - project(tree.joints[i], pA[i]))
         Ia = let(IA[i] - sv.scale(1 / d[i], np.outer(U[i], U[i])))
         pa = Ia @ c[i] + sv.scale(u[i] / d[i], U[i]) + pA[i]
         p = tree.parent[i]
@@ -218,11 +203,9 @@ def aba(tree: Tree, q, v, tau, fext=None, gravity=None, let=_identity):
     acc = [a0]
     qdd = []
     for i in range(1, nb):
-        k = _col(tree.joints[i])
         ai = Xup[i] @ acc[tree.parent[i]] + c[i]
         qddi = let((u[i] - U[i] @ ai) / d[i])
-        ai = ai.copy()
-        ai[k] = ai[k] + qddi
+        ai = add_along(tree.joints[i], ai, qddi)
         acc.append(let(ai))
         qdd.append(qddi)
     return np.concatenate([a0 + ag, sv.array(qdd)]) if qdd else a0 + ag

@@ -53,12 +53,12 @@ class Shape:
     size: tuple                    # box: 3 edges; cylinder: (radius, length); sphere: (radius,); mesh: ()
     origin: tuple                  # shape centre in the body frame (exprs)
     rotation: tuple = ()           # (axis, angle expr) pairs, applied in order
-    axis: int | None = None        # cylinder: its axis in the body frame
+    axis: tuple | None = None      # cylinder: its axis in the body frame (a unit 3-tuple)
     mesh: Path | None = None       # absolute path of the mesh file
     scale: tuple = (1.0, 1.0, 1.0)
 
 
-def from_inertia(ctx, key: str, spec, com: tuple, joint_axis: int | None) -> tuple:
+def from_inertia(ctx, key: str, spec, com: tuple, joint_axis: tuple | None) -> tuple:
     """Shapes derived from a body's ``inertia`` entry, already validated by derive/model.py
     (see the module docstring)."""
     if not isinstance(spec, dict) or len(spec) != 1:
@@ -74,11 +74,11 @@ def from_inertia(ctx, key: str, spec, com: tuple, joint_axis: int | None) -> tup
         return (Shape("box", (length, eps, eps), com),)
     if kind == "cylinder":
         r, w = dims
-        return (Shape("cylinder", (r, w), com, axis=1 if joint_axis is None else joint_axis),)
+        return (Shape("cylinder", (r, w), com, axis=(0.0, 1.0, 0.0) if joint_axis is None else joint_axis),)
     return ()
 
 
-def parse(ctx, key: str, spec, com: tuple, joint_axis: int | None, rotation_parser) -> tuple:
+def parse(ctx, key: str, spec, com: tuple, joint_axis: tuple | None, rotation_parser) -> tuple:
     """A body's ``geometry`` entry -> shapes; ctx is derive/model.py's parsing context
     (field checks of derive/validate.py raising the one-line ModelError naming the key)."""
     items = spec if isinstance(spec, list) else [spec]
@@ -110,9 +110,9 @@ def parse(ctx, key: str, spec, com: tuple, joint_axis: int | None, rotation_pars
         if kind == "box":
             out.append(Shape("box", lengths(3), origin, rotation))
         elif kind == "cylinder":
-            axis = joint_axis if joint_axis is not None else 2
+            axis = joint_axis if joint_axis is not None else (0.0, 0.0, 1.0)
             if "axis" in item:
-                axis = AXES[ctx.choice(f"{where}.axis", item["axis"], AXES)]
+                axis = tuple(float(i == AXES[ctx.choice(f"{where}.axis", item["axis"], AXES)]) for i in range(3))
             out.append(Shape("cylinder", lengths(2), origin, axis=axis))
         elif kind == "sphere":
             r = ctx.limited(f"{where}.sphere", ctx.positive(f"{where}.sphere", arg), "length")
@@ -150,13 +150,25 @@ def _scale(ctx, key: str, value) -> tuple:
     return tuple(out)
 
 
-def _axis_rotation(axis: int) -> np.ndarray:
-    """Rotation taking the shape's local z (URDF's cylinder axis) onto body axis ``axis``."""
-    if axis == 0:
+def _axis_rotation(axis) -> np.ndarray:
+    """Rotation taking the shape's local z (URDF's cylinder axis) onto the body direction
+    ``axis`` (a unit 3-vector)."""
+    a = np.asarray(axis, dtype=float)
+    if a[0] == 1.0:
         return np.array([[0.0, 0, 1], [0, 1, 0], [-1, 0, 0]])     # Ry(+90 deg)
-    if axis == 1:
+    if a[1] == 1.0:
         return np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])     # Rx(+90 deg)
-    return np.eye(3)
+    if a[2] == 1.0:
+        return np.eye(3)
+    # any other direction: z onto a by the rotation about z x a (Rodrigues); a cylinder is
+    # symmetric about its axis, so which of the rotations that do it does not matter
+    z = np.array([0.0, 0.0, 1.0])
+    k = np.cross(z, a)
+    s, c = np.linalg.norm(k), float(a @ z)
+    if s < 1e-12:
+        return np.diag([1.0, -1.0, -1.0])                          # a = -z: half a turn about x
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]]) / s
+    return np.eye(3) + s * K + (1 - c) * K @ K
 
 
 def rpy(R: np.ndarray) -> tuple[float, float, float]:
@@ -180,15 +192,15 @@ def numeric(model, values: dict | None = None) -> list[list[dict]]:
     for body in model.bodies:
         shapes = []
         for s in body.geometry:
+            # a fixed rotation as a body's: each about the current frame's axis; E maps
+            # body -> shape coordinates (Featherstone), so the shape's axes are E^T (a
+            # cylinder has one only when derive/fixed.py moved it onto a parent body)
+            E = np.eye(3)
+            for axis, ang in s.rotation:
+                E = (sv.rx, sv.ry, sv.rz)[axis](ev(ang)) @ E
+            R = np.asarray(E, dtype=float).T
             if s.kind == "cylinder":
-                R = _axis_rotation(s.axis)
-            else:
-                # a fixed rotation as a body's: each about the current frame's axis; E maps
-                # body -> shape coordinates (Featherstone), so the shape's axes are E^T
-                E = np.eye(3)
-                for axis, ang in s.rotation:
-                    E = (sv.rx, sv.ry, sv.rz)[axis](ev(ang)) @ E
-                R = np.asarray(E, dtype=float).T
+                R = R @ _axis_rotation(s.axis)
             shapes.append({"kind": s.kind, "size": [ev(x) for x in s.size], "xyz": [ev(x) for x in s.origin],
                            "R": R, "rpy": rpy(R), "mesh": s.mesh, "scale": list(s.scale)})
         out.append(shapes)

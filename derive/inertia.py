@@ -20,9 +20,17 @@ def box(m, sx, sy, sz):
 
 
 def cylinder(m, radius, length, axis="y"):
-    """Uniform solid cylinder; `axis` is the symmetry axis."""
+    """Uniform solid cylinder; `axis` is the symmetry axis: "x", "y", "z" or a unit
+    3-vector (a wheel's joint axis): radial (I - a a^T) + axial a a^T."""
     radial = m * (3 * radius**2 + length**2) / 12
     axial = m * radius**2 / 2
+    if not isinstance(axis, str):
+        a = [float(x) for x in axis]
+        k = [i for i in range(3) if a[i] != 0]
+        if len(k) != 1:
+            return np.array([[radial * ((i == j) - a[i] * a[j]) + axial * a[i] * a[j] for j in range(3)]
+                             for i in range(3)], dtype=object)
+        axis = "xyz"[k[0]]
     d = [radial, radial, radial]
     d["xyz".index(axis)] = axial
     return np.diag(np.array(d, dtype=object))

@@ -133,7 +133,7 @@ def standing_height(model: Model, tree) -> float:
         for p in tree.contact_points[i]:
             low = min(low, float((o + R @ np.asarray(p, dtype=float))[2]))
         if tree.rims[i] is not None:
-            a = R[:, model.bodies[i].joint.axis]
+            a = R @ np.asarray(model.bodies[i].joint.direction, dtype=float)
             d = np.array([0.0, 0.0, 1.0]) - a[2] * a
             n = np.linalg.norm(d)
             low = min(low, float(o[2] - (tree.rims[i] * n if n > 0 else 0.0)))
@@ -157,9 +157,9 @@ def check_expressible(model: Model) -> None:
                              f"(a {kind.replace('_', ' ')} term of derive/effects/{eid}.py)")
     tree = build_tree(model)
     for i, b in enumerate(model.bodies):
-        if b.joint.kind not in ("free", "revolute"):         # pragma: no cover - the loader allows only these
+        if b.joint.kind not in ("free", "revolute", "prismatic"):   # pragma: no cover - fixed ones are merged
             raise ModelError(f"{model.path}: body {b.name}: joint = {b.joint.kind!r}: MJCF export knows "
-                             "free and revolute joints only")
+                             "free, revolute and prismatic joints only")
         _, _, Ic = _mass_com_inertia(np.asarray(tree.I[i], dtype=float))
         p = np.linalg.eigvalsh(Ic)
         if p.min() <= 1e-12 * max(1.0, p.max()):
@@ -221,9 +221,11 @@ def to_mjcf(model: Model, values: dict | None = None, timestep: float = TIMESTEP
         else:
             out.append(f'{indent}<body name="{b.name}" pos="{_v(origin)}" '
                        f'xyaxes="{_v(axes[:, 0])} {_v(axes[:, 1])}">')
-            axis = [0, 0, 0]
-            axis[b.joint.axis] = 1
-            out.append(f'{indent}  <joint name="{b.name}" type="hinge" axis="{_v(axis)}"/>')
+            kind = "hinge" if b.joint.kind == "revolute" else "slide"
+            lim = b.joint.limits
+            rng = (f' limited="true" range="{_f(lim.lower)} {_f(lim.upper)}"'
+                   if lim.lower is not None and lim.upper is not None else "")
+            out.append(f'{indent}  <joint name="{b.name}" type="{kind}" axis="{_v(b.joint.direction)}"{rng}/>')
         out.append(f'{indent}  <inertial pos="{_v(c)}" mass="{_f(m)}" fullinertia="'
                    f'{_v([Ic[0, 0], Ic[1, 1], Ic[2, 2], Ic[0, 1], Ic[0, 2], Ic[1, 2]])}"/>')
         out.extend(indent + "  " + g for g in _geoms(model, tree, i, m, c, Ic, vals))
@@ -238,7 +240,9 @@ def to_mjcf(model: Model, values: dict | None = None, timestep: float = TIMESTEP
     out.append('  </worldbody>')
     out.append('  <actuator>')
     for b in model.joints:
-        out.append(f'    <motor name="{b.name}" joint="{b.name}" gear="1"/>')
+        e = b.joint.limits.effort
+        limit = f' ctrllimited="true" ctrlrange="{_f(-e)} {_f(e)}"' if e is not None else ""
+        out.append(f'    <motor name="{b.name}" joint="{b.name}" gear="1"{limit}/>')
     out.append('  </actuator>')
     out.append('  <sensor>')
     out.append('    <accelerometer name="imu" site="imu"/>')
@@ -257,9 +261,10 @@ def _geoms(model: Model, tree, i: int, m: float, c: np.ndarray, Ic: np.ndarray, 
         return out
     if b.contact_kind == "rim":
         r = float(tree.rims[i]) if tree.rims[i] is not None else float(np.linalg.norm(pts[0]))
-        axis = np.zeros(3)
-        axis[b.joint.axis] = 1.0
-        radial = Ic[(b.joint.axis + 1) % 3, (b.joint.axis + 1) % 3]
+        axis = np.asarray(b.joint.direction, dtype=float)
+        ortho = np.cross(axis, [1.0, 0, 0] if abs(axis[0]) < 0.9 else [0, 1.0, 0])
+        ortho /= np.linalg.norm(ortho)
+        radial = float(ortho @ Ic @ ortho)
         w2 = 12 * radial / m - 3 * r * r
         half_w = math.sqrt(w2) / 2 if w2 > 0 else 0.05 * r
         collide = model.contact.wheel_contact == "rim"

@@ -24,10 +24,15 @@ import numpy as np
 import sympy as sp
 from sympy.parsing.sympy_parser import convert_xor, parse_expr, rationalize, standard_transformations
 
+from . import drive as drive_lib
 from . import effects as effects_lib
+from . import fixed as fixed_lib
 from . import geometry as geometry_lib
 from . import inertia as inertia_lib
+from . import joints as joints_lib
 from . import spatial as sv
+from .fixed import Frame
+from .joints import Joint, Limits  # noqa: F401  (re-exported: the model's joint types)
 from .errors import InputError
 from .validate import Fields
 
@@ -36,13 +41,14 @@ BUILTIN_MODELS = ROOT / "models"
 GENERATED = ROOT / "generated"      # the built-in model's generated code (committed)
 DEFAULT_MODEL = BUILTIN_MODELS / "cat262c.toml"
 
-TOP_KEYS = {"name", "parameters", "gravity", "contact", "body", "effects", "payload"}
+TOP_KEYS = {"name", "parameters", "gravity", "contact", "body", "effects", "payload", "drive", "frame"}
 CONTACT_KEYS = {"stiffness", "damping", "friction", "wheel_points", "wheel_contact"}
 CONTACT_DEFAULTS = {"stiffness": 6.89e9, "damping": 1.0e3, "friction": 0.8}   # paper section 1; mu: ours
-BODY_KEYS = {"name", "parent", "joint", "axis", "origin", "rotation", "mass", "com",
-             "inertia", "idealised", "contact", "enabled", "geometry"}
-JOINTS = {"free", "revolute"}
-AXES = geometry_lib.AXES             # axis name -> index (joint axes, shape axes)
+BODY_KEYS = {"name", "parent", "joint", "axis", "origin", "rotation", "rpy", "mass", "com",
+             "inertia", "idealised", "contact", "enabled", "geometry", "limit"}
+FRAME_KEYS = {"name", "body", "origin", "rotation", "rpy"}
+JOINTS = set(joints_lib.KINDS)
+AXES = geometry_lib.AXES             # axis name -> index (rotation axes, shape axes)
 # plausibility limits (SI units): a value beyond them is a typo, not a machine
 LIMITS = {"parameter": (1e13, "SI units"), "mass": (1e6, "kg"), "length": (1e3, "m"),
           "inertia": (1e9, "kg m^2"), "stiffness": (1e13, "N/m^1.5"), "damping": (1e13, "N s/m^1.5"),
@@ -55,24 +61,6 @@ EXPR_FUNCTIONS = {"pi", "sqrt", "sin", "cos", "tan", "asin", "acos", "atan", "at
 
 class ModelError(InputError):
     """A problem in a model file; the message is one line naming the key."""
-
-
-@dataclass(frozen=True)
-class Joint:
-    kind: str            # "free" or "revolute"
-    axis: int | None     # 0, 1, 2 for revolute about x, y, z
-
-    def motion_subspace(self):
-        """S: the joint's motion subspace in the child frame (eq. 3.33)."""
-        if self.kind == "free":
-            return np.eye(6)
-        s = np.zeros((6, 1))
-        s[self.axis, 0] = 1.0
-        return s
-
-    @property
-    def nv(self) -> int:
-        return 6 if self.kind == "free" else 1
 
 
 @dataclass(frozen=True)
@@ -114,6 +102,8 @@ class Model:
     effects: dict = field(default_factory=dict, repr=False)   # [effects]: id -> {parameter: value}
     payload: tuple | None = None    # (body index, mass expr, position exprs in the body frame)
     runtime: tuple = ()             # [parameters] runtime: names read at run time (``params``)
+    frames: tuple = ()              # named frames (derive/fixed.py): fixed bodies, [[frame]]
+    drive: drive_lib.Drive = drive_lib.Drive()    # wheels, sides, manipulator (derive/drive.py)
 
     @property
     def joints(self):
@@ -126,6 +116,21 @@ class Model:
     @property
     def nv(self) -> int:
         return 6 + len(self.joints)
+
+    @property
+    def joint_names(self) -> tuple:
+        """The joints' (bodies') names in model order: the order of tau, q[7:] and v[6:]."""
+        return tuple(b.name for b in self.joints)
+
+    def frame(self, name: str) -> Frame:
+        """A named frame: a body's own frame or one of ``frames``."""
+        for k, b in enumerate(self.bodies):
+            if b.name == name:
+                return Frame(name, k, (0, 0, 0), ())
+        for f in self.frames:
+            if f.name == name:
+                return f
+        raise KeyError(f"{self.path}: no body or frame named {name!r}")
 
     def joint_index(self, body: str) -> int:
         """Index of the joint of the body named `body` among the joints (body order):
@@ -277,7 +282,7 @@ def _float_guard(e, values: dict) -> float:
     return float(fn(*args))
 
 
-def _inertia(ctx: _Ctx, key: str, spec, mass) -> tuple:
+def _inertia(ctx: _Ctx, key: str, spec, mass, direction=None) -> tuple:
     if not isinstance(spec, dict) or len(spec) == 0:
         ctx.fail(key, "expected a table such as { box = [sx, sy, sz] }")
     shapes = {"box": 3, "cylinder": 2, "rod": 2}
@@ -290,7 +295,7 @@ def _inertia(ctx: _Ctx, key: str, spec, mass) -> tuple:
         if kind == "box":
             I = inertia_lib.box(mass, *dims)
         elif kind == "cylinder":
-            I = inertia_lib.cylinder(mass, dims[0], dims[1], axis="y")
+            I = inertia_lib.cylinder(mass, dims[0], dims[1], axis=direction or (0.0, 1.0, 0.0))
         else:
             I = inertia_lib.rod_box(mass, dims[0], dims[1])
         return tuple(sp.sympify(x) for x in I.ravel())
@@ -385,6 +390,7 @@ def load_model(path: str | Path | None = None) -> Model:
         ctx.fail("body", "expected at least one [[body]]")
     bodies: list[Body] = []
     index: dict[str, int] = {}
+    fixed: dict[int, bool] = {}
     for i, b in enumerate(bodies_raw):
         where = f"body[{i}]"
         if not isinstance(b, dict):
@@ -392,7 +398,7 @@ def load_model(path: str | Path | None = None) -> Model:
         bname = b.get("name")
         if isinstance(bname, str):
             where = f"body[{i}] ({bname})"
-        ctx.table(where, b, BODY_KEYS, {"name", "joint", "mass", "inertia"})
+        ctx.table(where, b, BODY_KEYS, {"name", "joint"})
         if not isinstance(bname, str) or not bname.isidentifier():
             ctx.fail(f"{where}.name", f"must be an identifier, got {bname!r}")
         enabled = ctx.boolean(f"{where}.enabled", b.get("enabled", True))
@@ -400,54 +406,126 @@ def load_model(path: str | Path | None = None) -> Model:
             ctx.fail(f"{where}.name", f"duplicate body name {bname!r}")
         if not enabled:
             continue
-        kind = ctx.choice(f"{where}.joint", b["joint"], sorted(JOINTS))
-        parent_name = b.get("parent")
-        if not bodies:
-            if parent_name is not None or kind != "free":
-                ctx.fail(f"{where}.joint", "the first body is the floating base: joint = \"free\", no parent")
-            parent = -1
-        else:
-            if kind == "free":
-                ctx.fail(f"{where}.joint", "only the first body may have a free joint")
-            if parent_name is None:
-                ctx.fail(f"{where}.parent", "missing key")
-            if not isinstance(parent_name, str) or parent_name not in index:
-                ctx.fail(f"{where}.parent", f"unknown parent body {parent_name!r}")
-            parent = index[parent_name]
-        axis = None
-        if kind == "revolute":
-            axis = AXES[ctx.choice(f"{where}.axis", b.get("axis"), AXES)]
-        elif "axis" in b:
-            ctx.fail(f"{where}.axis", "only revolute joints have an axis")
-        origin = ctx.lengths(f"{where}.origin", b.get("origin", [0, 0, 0]))
-        rotation = _rotation(ctx, f"{where}.rotation", b.get("rotation", []))
-        mass = ctx.limited(f"{where}.mass", ctx.positive(f"{where}.mass", b["mass"]), "mass")
-        com = ctx.lengths(f"{where}.com", b.get("com", [0, 0, 0]))
-        idealised = ctx.boolean(f"{where}.idealised", b.get("idealised", False))
-        I = _inertia(ctx, f"{where}.inertia", b["inertia"], mass)
-        problem = inertia_lib.physical_problem(
-            np.array([ctx.evaluate(x) for x in I]).reshape(3, 3), idealised)
-        if problem:
-            ctx.fail(f"{where}.inertia", problem)
-        ckind, pts, radius = _contact_points(ctx, f"{where}.contact", b.get("contact"), wheel_points)
-        if ckind == "rim" and axis is None:
-            ctx.fail(f"{where}.contact", "a rim contact needs a revolute joint (its axis is the wheel axis)")
-        if "geometry" in b:
-            shapes = geometry_lib.parse(ctx, f"{where}.geometry", b["geometry"], com, axis, _rotation)
-        else:
-            shapes = geometry_lib.from_inertia(ctx, f"{where}.inertia", b["inertia"], com, axis)
         index[bname] = len(bodies)
-        bodies.append(Body(bname, parent, Joint(kind, axis), origin, rotation, mass, com, I,
-                           idealised, pts, ckind, radius, shapes))
+        body, is_fixed = _body(ctx, where, b, bname, index, bool(bodies), wheel_points)
+        fixed[len(bodies)] = is_fixed
+        bodies.append(body)
+    bodies, frames = fixed_lib.merge(bodies, fixed)
+    index = {b.name: k for k, b in enumerate(bodies)}
+    frames = frames + _frames(ctx, doc.get("frame", []), index, frames)
+    drive = drive_lib.parse(ctx, doc.get("drive"), bodies, ctx.evaluate)
 
-    payload = _payload(ctx, doc.get("payload"), index)
+    payload = _payload(ctx, doc.get("payload"), index, frames)
     runtime = _runtime(ctx, runtime)
 
     effects = ctx.table("effects", doc.get("effects", {}))
     effects = effects_lib.validate(effects, ctx)
     return effects_lib.apply_to_model(Model(name=name, path=path, source_hash=hashlib.sha256(raw).hexdigest(),
                  parameters=dict(ctx.values), gravity=gravity, contact=contact,
-                 bodies=tuple(bodies), effects=effects, payload=payload, runtime=runtime))
+                 bodies=tuple(bodies), effects=effects, payload=payload, runtime=runtime,
+                 frames=tuple(frames), drive=drive))
+
+
+def _body(ctx: _Ctx, where: str, b: dict, bname: str, index: dict, has_root: bool, wheel_points: int):
+    """One [[body]] table -> (Body, on a fixed joint?); its parent is an index into ``index``."""
+    kind = ctx.choice(f"{where}.joint", b["joint"], sorted(JOINTS))
+    parent_name = b.get("parent")
+    if not has_root:
+        if parent_name is not None or kind != "free":
+            ctx.fail(f"{where}.joint", "the first body is the floating base: joint = \"free\", no parent")
+        parent = -1
+    else:
+        if kind == "free":
+            ctx.fail(f"{where}.joint", "only the first body may have a free joint")
+        if parent_name is None:
+            ctx.fail(f"{where}.parent", "missing key")
+        if not isinstance(parent_name, str) or parent_name not in index or parent_name == bname:
+            ctx.fail(f"{where}.parent", f"unknown parent body {parent_name!r} (a parent comes before its children)")
+        parent = index[parent_name]
+    direction, limits = None, Limits()
+    if kind in ("revolute", "continuous", "prismatic"):
+        if "axis" not in b:
+            ctx.fail(f"{where}.axis", f"missing key (a {kind} joint's axis: \"x\", \"-y\" or [ax, ay, az])")
+        direction = joints_lib.parse_axis(ctx, f"{where}.axis", b["axis"])
+        limits = joints_lib.parse_limits(ctx, f"{where}.limit", b.get("limit"), kind)
+    else:
+        for key in ("axis", "limit"):
+            if key in b:
+                ctx.fail(f"{where}.{key}", "only revolute, continuous and prismatic joints have one")
+    origin = ctx.lengths(f"{where}.origin", b.get("origin", [0, 0, 0]))
+    rotation = _rotation_or_rpy(ctx, where, b)
+    is_fixed = kind == "fixed"
+    if not is_fixed:
+        for key in ("mass", "inertia"):
+            if key not in b:
+                ctx.fail(f"{where}.{key}", "missing key (only a body on a fixed joint may be massless)")
+        mass = ctx.limited(f"{where}.mass", ctx.positive(f"{where}.mass", b["mass"]), "mass")
+    else:
+        mass = ctx.limited(f"{where}.mass", ctx.expr(f"{where}.mass", b.get("mass", 0)), "mass")
+        if ctx.evaluate(mass) < 0:
+            ctx.fail(f"{where}.mass", f"must be >= 0, got {ctx.evaluate(mass):g}")
+        if ctx.evaluate(mass) > 0 and "inertia" not in b:
+            ctx.fail(f"{where}.inertia", "missing key (a body with mass needs an inertia)")
+    com = ctx.lengths(f"{where}.com", b.get("com", [0, 0, 0]))
+    idealised = ctx.boolean(f"{where}.idealised", b.get("idealised", False))
+    I = (_inertia(ctx, f"{where}.inertia", b["inertia"], mass, direction) if "inertia" in b
+         else tuple(sp.Integer(0) for _ in range(9)))
+    if "inertia" in b:
+        problem = inertia_lib.physical_problem(
+            np.array([ctx.evaluate(x) for x in I]).reshape(3, 3), idealised)
+        if problem:
+            ctx.fail(f"{where}.inertia", problem)
+    ckind, pts, radius = _contact_points(ctx, f"{where}.contact", b.get("contact"), wheel_points)
+    if ckind == "rim" and kind not in ("revolute", "continuous"):
+        ctx.fail(f"{where}.contact", "a rim contact needs a revolute joint (its axis is the wheel axis)")
+    if "geometry" in b:
+        shapes = geometry_lib.parse(ctx, f"{where}.geometry", b["geometry"], com, direction, _rotation)
+    else:
+        shapes = geometry_lib.from_inertia(ctx, f"{where}.inertia", b.get("inertia"), com, direction)
+    joint = Joint("revolute" if kind == "continuous" else kind, direction or (0.0, 1.0, 0.0), limits)
+    return Body(bname, parent, joint, origin, rotation, mass, com, I, idealised, pts, ckind, radius,
+                shapes), is_fixed
+
+
+def _rotation_or_rpy(ctx: _Ctx, where: str, spec: dict) -> tuple:
+    """A frame's fixed rotation: ``rotation = [[axis, angle], ...]`` (each about the current
+    frame's axis, in order) or ``rpy = [roll, pitch, yaw]`` (URDF's fixed-axis roll, pitch,
+    yaw: the same as rotation = [["z", yaw], ["y", pitch], ["x", roll]])."""
+    if "rotation" in spec and "rpy" in spec:
+        ctx.fail(f"{where}.rpy", "give either rotation or rpy, not both")
+    if "rpy" in spec:
+        r, p, y = ctx.vector(f"{where}.rpy", spec["rpy"])
+        return tuple((axis, ang) for axis, ang in ((2, y), (1, p), (0, r)) if ang != 0)
+    return _rotation(ctx, f"{where}.rotation", spec.get("rotation", []))
+
+
+def _frames(ctx: _Ctx, spec, index: dict, known: list) -> list:
+    """[[frame]] name, body (a body or an earlier frame), origin, rotation | rpy: massless
+    named frames (an end effector, a tool, a sensor mount)."""
+    if not isinstance(spec, list):
+        ctx.fail("frame", "expected [[frame]] tables")
+    out = []
+    names = set(index) | {f.name for f in known}
+    for i, f in enumerate(spec):
+        where = f"frame[{i}]"
+        ctx.table(where, f, FRAME_KEYS, {"name", "body"})
+        if not isinstance(f["name"], str) or not f["name"].isidentifier():
+            ctx.fail(f"{where}.name", f"must be an identifier, got {f['name']!r}")
+        if f["name"] in names:
+            ctx.fail(f"{where}.name", f"duplicate body or frame name {f['name']!r}")
+        on = {fr.name: fr for fr in list(known) + out}
+        if f["body"] in index:
+            base = Frame(f["body"], index[f["body"]], (0, 0, 0), ())
+        elif f["body"] in on:
+            base = on[f["body"]]
+        else:
+            ctx.fail(f"{where}.body", f"unknown body or frame {f['body']!r}")
+        origin, rotation = fixed_lib.compose(base.origin, base.rotation,
+                                             ctx.lengths(f"{where}.origin", f.get("origin", [0, 0, 0])),
+                                             _rotation_or_rpy(ctx, where, f))
+        out.append(Frame(f["name"], base.body, origin, rotation))
+        names.add(f["name"])
+    return out
 
 
 def _runtime(ctx: _Ctx, spec) -> tuple:
@@ -470,17 +548,22 @@ def _runtime(ctx: _Ctx, spec) -> tuple:
     return tuple(out)
 
 
-def _payload(ctx: _Ctx, spec, index: dict):
-    """Optional point-mass payload: [payload] mass (>= 0), body, position."""
+def _payload(ctx: _Ctx, spec, index: dict, frames=()):
+    """Optional point-mass payload: [payload] mass (>= 0), body (or frame), position."""
     if spec is None:
         return None
     ctx.table("payload", spec, {"mass", "body", "position"}, {"mass", "body", "position"})
     mass = ctx.limited("payload.mass", ctx.expr("payload.mass", spec["mass"]), "mass")
     if ctx.evaluate(mass) < 0:
         ctx.fail("payload.mass", f"must be >= 0, got {ctx.evaluate(mass):g}")
-    if not isinstance(spec["body"], str) or spec["body"] not in index:
-        ctx.fail("payload.body", f"unknown body {spec['body']!r}")
-    return index[spec["body"]], mass, ctx.lengths("payload.position", spec["position"])
+    on = {f.name: f for f in frames}
+    if not isinstance(spec["body"], str) or (spec["body"] not in index and spec["body"] not in on):
+        ctx.fail("payload.body", f"unknown body or frame {spec['body']!r}")
+    position = ctx.lengths("payload.position", spec["position"])
+    if spec["body"] in index:
+        return index[spec["body"]], mass, position
+    f = on[spec["body"]]
+    return f.body, mass, fixed_lib.compose(f.origin, f.rotation, position, ())[0]
 
 
 def _listn(ctx, key, value, n):

@@ -13,8 +13,10 @@ import os
 from pathlib import Path
 
 import numpy as np
+import sympy as sp
 
 from . import spatial as sv
+from .fixed import rotation_matrix
 from .geometry import numeric as numeric_geometry
 from .geometry import rpy as _rpy
 from .model import Model, build_tree
@@ -67,6 +69,26 @@ def _geometry_xml(model: Model, shapes: list, i: int, mesh_base: Path | None) ->
     return out
 
 
+def _limit_xml(lim) -> str:
+    """The model's limits; where it gives none, wide ones (revolute rather than "continuous",
+    so that loaders keep one angle per joint: Pinocchio makes nq = 2 of a continuous one)."""
+    lo = -1e6 if lim.lower is None else lim.lower
+    hi = 1e6 if lim.upper is None else lim.upper
+    eff = 1e6 if lim.effort is None else lim.effort
+    vel = 1e3 if lim.velocity is None else lim.velocity
+    return f'    <limit lower="{_f(lo)}" upper="{_f(hi)}" effort="{_f(eff)}" velocity="{_f(vel)}"/>'
+
+
+def _frame_numeric(model: Model, f, values: dict | None):
+    """(origin, E) of a named frame in its body's frame, as floats."""
+    subs = dict(model.parameters)
+    for k, v in (values or {}).items():
+        subs[model.symbol(k)] = float(v)
+    o = np.array([float(sp.sympify(x).xreplace(subs)) for x in f.origin])
+    E = np.array([[float(sp.sympify(x).xreplace(subs)) for x in row] for row in rotation_matrix(f.rotation)])
+    return o, E
+
+
 def to_urdf(model: Model, values: dict | None = None, mesh_base: Path | str | None = None) -> str:
     """URDF text; mesh file names are written relative to ``mesh_base`` (the folder of
     the URDF file) when given, else as absolute paths."""
@@ -92,17 +114,23 @@ def to_urdf(model: Model, values: dict | None = None, mesh_base: Path | str | No
             continue
         origin, axes = sv.origin_axes(np.asarray(tree.Xtree[i], dtype=float))
         rpy = _rpy(axes)
-        axis = ["0", "0", "0"]
-        axis[body.joint.axis] = "1"
-        out += [f'  <joint name="{body.name}" type="revolute">',
+        axis = [_f(x) if x not in (0, 1, -1) else str(int(x)) for x in body.joint.direction]
+        out += [f'  <joint name="{body.name}" type="{body.joint.kind}">',
                 f'    <parent link="{link_name(model, body.parent)}"/>',
                 f'    <child link="{link_name(model, i)}"/>',
                 f'    <origin xyz="{_f(origin[0])} {_f(origin[1])} {_f(origin[2])}" '
                 f'rpy="{_f(rpy[0])} {_f(rpy[1])} {_f(rpy[2])}"/>',
                 f'    <axis xyz="{" ".join(axis)}"/>',
-                # revolute with wide limits rather than "continuous", so that
-                # loaders keep one angle per joint (Pinocchio makes nq = 2 of it)
-                '    <limit lower="-1000000.0" upper="1000000.0" effort="1000000.0" velocity="1000.0"/>',
+                _limit_xml(body.joint.limits),
+                '  </joint>']
+    for f in model.frames:                  # named frames as massless links on fixed joints
+        o, E = _frame_numeric(model, f, values)
+        rpy = _rpy(E.T)
+        out += [f'  <link name="{f.name}"/>',
+                f'  <joint name="{f.name}_joint" type="fixed">',
+                f'    <parent link="{link_name(model, f.body)}"/>',
+                f'    <child link="{f.name}"/>',
+                f'    <origin xyz="{_f(o[0])} {_f(o[1])} {_f(o[2])}" rpy="{_f(rpy[0])} {_f(rpy[1])} {_f(rpy[2])}"/>',
                 '  </joint>']
     out.append('</robot>')
     return "\n".join(out) + "\n"

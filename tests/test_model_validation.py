@@ -74,7 +74,7 @@ BAD = [
     ("unparsable", [('origin = ["f", "e", "-d"]', 'origin = ["f", "e", "d**"]')],
      "body[1] (wheel_fl).origin[2]:"),
     ("bad_axis", [('axis = "y"', 'axis = "w"', 1)], "body[1] (wheel_fl).axis:"),
-    ("bad_joint", [('joint = "revolute"', 'joint = "prismatic"', 1)], "body[1] (wheel_fl).joint:"),
+    ("bad_joint", [('joint = "revolute"', 'joint = "spherical"', 1)], "body[1] (wheel_fl).joint:"),
     ("second_free_joint", [('joint = "revolute"', 'joint = "free"', 1)], "body[1] (wheel_fl).joint:"),
     ("gravity_length", [("vector = [0.0, 0.0, -9.81]", "vector = [0.0, -9.81]")], "gravity.vector:"),
     ("wheel_points", [("wheel_points = 32", "wheel_points = 2")], "contact.wheel_points:"),

@@ -26,8 +26,10 @@ class RollingResistance(Effect):
             return None
         f = zeros(6 * len(model.bodies))
         for i, r in wheels(model):
-            axis = model.bodies[i].joint.axis
-            f[6 * i + axis] = -p["f_rr"] * r * fn_body[i] * tanh(v[5 + i] / p["eps"])
+            couple = -p["f_rr"] * r * fn_body[i] * tanh(v[5 + i] / p["eps"])
+            for j, a in enumerate(model.bodies[i].joint.direction):      # about the axle
+                if a != 0:
+                    f[6 * i + j] = couple if a == 1 else a * couple
         return f
 
     def regressors(self, sig, const):

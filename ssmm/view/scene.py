@@ -121,7 +121,7 @@ def build_scene(log: Log, model: Model, ground=None, rate: float = DEFAULT_RATE,
         origin, axes = origin_axes(np.asarray(tree.Xtree[i], dtype=float))
         bodies.append({"name": b.name, "parent": b.parent, "origin": origin.tolist(),
                        "R": axes.ravel().tolist(),                      # joint frame axes in the parent, row-major
-                       "axis": b.joint.axis, "column": joint_col.get(b.name),
+                       "axis": list(b.joint.direction), "kind": b.joint.kind, "column": joint_col.get(b.name),
                        "wheel": b.contact_kind == "rim",
                        "radius": float(tree.rims[i]) if tree.rims[i] is not None else
                        (float(np.max(np.linalg.norm(np.asarray(tree.contact_points[i], float), axis=1)))
