@@ -57,7 +57,8 @@ def validate(raw, fields: Fields) -> dict:
         fields.known(key, eid, [e.id for e in PHYSICAL], what="effect", label="known")
         eff = EFFECTS[eid]
         known = {p.name: p for p in eff.params + eff.constants}
-        fields.table(key, table, known, what="parameter", expected="expected a table of parameter values")
+        fields.table(key, table, {**known, **{o: o for o in eff.options}}, what="parameter",
+                     expected="expected a table of parameter values")
         vals = {}
         for p in eff.params:
             if p.name not in table and p.default is None:
@@ -65,6 +66,11 @@ def validate(raw, fields: Fields) -> dict:
             vals[p.name] = p.check(f"{key}.{p.name}", table.get(p.name, p.default), fields)
         for p in eff.constants:
             vals[p.name] = p.check(f"{key}.{p.name}", table.get(p.name, p.default), fields)
+        for o in eff.options:              # a joint's name (JointEffect), checked against the model's joints
+            if o in table:
+                if not isinstance(table[o], str):
+                    fields.fail(f"{key}.{o}", f"expected a joint name, got {table[o]!r}")
+                vals[o] = table[o]
         out[eid] = vals
     return out
 

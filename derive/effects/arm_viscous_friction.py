@@ -1,28 +1,29 @@
-"""Viscous friction in the arm joint: a generalized force -b q̇_arm."""
+"""Viscous friction in a manipulator joint: a generalized force -b q̇_j (the option ``joint``
+names the joint, default the first manipulator joint: the CAT's arm)."""
 from __future__ import annotations
 
-from .base import Effect, Param, joint_index, zeros
+from .base import JointEffect, Param, zeros
 
 
-class ArmViscousFriction(Effect):
+class ArmViscousFriction(JointEffect):
     id = "arm_viscous_friction"
     title = "arm-joint viscous friction"
     kind = "generalized_force"
-    params = (Param("b", "N m s/rad", 0.0, 1e5, "viscous coefficient of the arm joint"),)
+    params = (Param("b", "N m s/rad", 0.0, 1e5, "viscous coefficient of the joint (N s/m: prismatic)"),)
     channels = ("arm",)
     in_inverse_dynamics = True
     excite = "arm motion at several different speeds (the torque grows with the speed)"
-    joint = "arm"
 
     def joint_force(self, p, model, tree, q, v, let):
-        j = joint_index(model, self.joint)
+        j = model.joint_index(self.joint_of(p, model))
         tau = zeros(model.nv - 6)
         tau[j] = -p["b"] * v[6 + j]
         return tau
 
     def regressors(self, sig, const):
         # tau = ID + b q̇: the residual tau - ID is b q̇
-        return {"arm": (sig.arm_rate[:, None], None)}
+        j = self.joint_channel(sig, const)
+        return {j: (sig.joint_rate(j)[:, None], None)}
 
 
 EFFECT = ArmViscousFriction()

@@ -57,7 +57,8 @@ class Effect:
     kind: str = ""               # generalized_force | contact_force | parameter | ground | state | measurement
     params: tuple = ()           # identified parameters (Param)
     constants: tuple = ()        # fixed constants with defaults (Param), may be set in the model file
-    channels: tuple = ()         # residual channels the effect shows in
+    channels: tuple = ()         # residual channels the effect shows in ("arm": the manipulator joints', see channels_on)
+    options: tuple = ()          # named non-numeric options of the model file's table (JointEffect: "joint")
     # the channels whose data determine the parameters (None: all of ``channels``); the others
     # carry the effect's prediction at those values but do not pull the estimate (a channel
     # whose first-order regressor is biased)
@@ -68,6 +69,18 @@ class Effect:
     nstates: int = 0
     excite: str = ""             # the manoeuvre that shows this effect most clearly
     theta0: tuple = ()           # nonlinear effects: starting point
+
+    def applies(self, model) -> bool:
+        """Whether the effect can describe this machine (default: any)."""
+        return True
+
+    def channels_on(self, joints, const=None) -> tuple:
+        """The residual channels on a machine with the manipulator joints `joints`: ``channels``
+        with "arm" standing for every manipulator joint's channel (each named after its joint)."""
+        out = []
+        for c in self.channels:
+            out += list(joints) if c == "arm" else [c]
+        return tuple(out)
 
     def fits_on(self, channel: str) -> bool:
         """Whether the data of this channel take part in fixing the parameters (fit_channels)."""
@@ -125,6 +138,39 @@ class Effect:
 
 # --- helpers shared by the effects --------------------------------------------------------
 tanh = sc.tanh          # SymPy, CasADi or NumPy by the argument (derive/scalar.py)
+
+
+class JointEffect(Effect):
+    """An effect in one manipulator joint: the option ``joint`` names it (default the model's
+    first manipulator joint, model.drive.manipulator; the CAT's ``arm``).  Its only channel is
+    that joint's."""
+    options = ("joint",)
+
+    def joint_of(self, p, model) -> str:
+        """The joint the effect acts in: its ``joint`` option, else the first manipulator joint."""
+        j = (p or {}).get("joint")
+        if j is not None:
+            return j
+        manip = getattr(getattr(model, "drive", None), "manipulator", ()) or ("arm",)
+        return manip[0]
+
+    def channels_on(self, joints, const=None) -> tuple:
+        j = (const or {}).get("joint") or (joints[0] if joints else None)
+        return (j,) if j in joints else ()
+
+    def modify_model(self, p, model):
+        """(no change of the model: checks that ``joint`` names a manipulator joint)"""
+        j = p.get("joint")
+        manip = model.drive.manipulator
+        if j is not None and j not in manip:
+            from ..model import ModelError
+            raise ModelError(f"{model.path}: effects.{self.id}.joint: {j!r} is not a manipulator joint "
+                             f"(drive.manipulator: {', '.join(manip) or 'none'})")
+        return model
+
+    def joint_channel(self, sig, const) -> str:
+        """The channel (= joint name) of this effect on the log's machine."""
+        return (const or {}).get("joint") or sig.geom.joints[0]
 
 
 def joint_index(model, name: str) -> int:

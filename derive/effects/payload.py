@@ -1,4 +1,5 @@
-"""An undeclared payload: a point mass at the payload position (the bucket tip)."""
+"""An undeclared payload: a point mass at the payload position (the bucket tip; on any
+machine the tip of its manipulator, ``tip``)."""
 from __future__ import annotations
 
 import dataclasses
@@ -28,24 +29,44 @@ class Payload(Effect):
 
     def regressors(self, sig, const):
         f = sig.tip_load                        # a_tip - g in F1, per unit mass
-        lever = sig.tip_F1 - sig.arm_pivot
-        arm = np.cross(lever, f) @ sig.arm_axis
+        # each manipulator joint carries J_jᵀ f per kg: (a_j × (tip - o_j)) · f about a revolute
+        # axis a_j through o_j, a_j · f along a prismatic one; nothing off the tip's chain
+        g = sig.geom
+        out = {}
+        for k, j in enumerate(g.joints):
+            a = sig.joint_axis[:, k]
+            if not g.tip_chain[k]:
+                x = np.zeros(len(f))
+            elif g.prismatic[k]:
+                x = np.einsum("ni,ni->n", a, f)
+            else:
+                x = np.einsum("ni,ni->n", np.cross(sig.tip_F1 - sig.joint_origin[:, k], f), a)
+            out[j] = (x[:, None], None)
         # the base rows miss the payload's wrench W = [tip × f; f]: measured minus true = -W;
         # the wheel loads estimated from them miss its share dN, and so does mu N
         W = np.hstack([np.cross(sig.tip_F1, f), f])
         lat = sig.lateral(-W[:, 2], -W[:, 4], 0.0) + sig.mu * sig.friction_lateral_of(sig.loads_of(W))
-        return {"arm": (arm[:, None], None), "traction": (f[:, 0:1], None), "lateral": (lat[:, None], None)}
+        return {**out, "traction": (f[:, 0:1], None), "lateral": (lat[:, None], None)}
 
 
 def tip(model):
-    """(body index, position exprs) of the payload point: the model's [payload]
-    position, else the first contact point of the last body named 'arm'."""
+    """(body index, position exprs) of the payload point (the manipulator's tip): the model's
+    [payload] position; else, on the last manipulator body (model.drive.manipulator; the CAT's
+    arm), its first named frame ([[frame]], derive/fixed.py), else its first contact point."""
     if model.payload is not None:
         return model.payload[0], model.payload[2]
-    for i, b in enumerate(model.bodies):
-        if b.name == "arm" and b.contact_points:
-            return i, b.contact_points[0]
-    raise KeyError("no arm tip")
+    names = [b.name for b in model.bodies]
+    manip = getattr(getattr(model, "drive", None), "manipulator", ()) or (("arm",) if "arm" in names else ())
+    if not manip:
+        raise KeyError(f"{model.path}: no manipulator joint (drive.manipulator) to carry a payload")
+    i = names.index(manip[-1])
+    for fr in getattr(model, "frames", ()):
+        if fr.body == i:
+            return i, fr.origin
+    if model.bodies[i].contact_points:
+        return i, model.bodies[i].contact_points[0]
+    raise KeyError(f"{model.path}: body {manip[-1]!r}: no frame or contact point for the manipulator's tip "
+                   "(declare [payload] or a [[frame]] on it)")
 
 
 EFFECT = Payload()

@@ -31,16 +31,20 @@ class TorqueTimeOffset(Effect):
         d = float(theta[0])
         true = sig.shift(sig.tau_logged, -d)              # tau(t) = tau_logged(t + dt)
         dtau = sig.tau_logged - true                       # measured minus true torque
-        per = dtau[:, :4] / sig.wheel_radius
-        return {"arm": dtau[:, 4], "traction": per.sum(axis=1), "lateral": sig.lateral(0.0, 0.0, per)}
+        g = sig.geom
+        per = dtau[:, g.wheel_tau] / sig.wheel_radius
+        joints = {j: dtau[:, g.joint_tau[k]] for k, j in enumerate(g.joints)}
+        return {**joints, "traction": per.sum(axis=1), "lateral": sig.lateral(0.0, 0.0, per)}
 
     def initial(self, sig, chans):
-        """The lag that maximises the cross-correlation of the logged arm torque with the
-        inverse dynamics' arm torque (tau_logged(t) = ID(t - dt)), refined by a parabola
-        through the peak; the fit starts there."""
-        m = chans["arm"].mask if "arm" in chans else sig.valid
-        a = np.where(m, sig.tau_logged[:, 4], 0.0)
-        b = np.where(m, sig.id[:, 10], 0.0)
+        """The lag that maximises the cross-correlation of the logged torque of the first
+        manipulator joint (the CAT's arm) with its inverse dynamics (tau_logged(t) = ID(t - dt)),
+        refined by a parabola through the peak; the fit starts there."""
+        g = sig.geom
+        j = g.joints[0]
+        m = chans[j].mask if j in chans else sig.valid
+        a = np.where(m, sig.tau_logged[:, g.arm_tau], 0.0)
+        b = np.where(m, sig.id[:, g.arm_v], 0.0)
         a = np.where(m, a - a[m].mean(), 0.0)
         b = np.where(m, b - b[m].mean(), 0.0)
         maxlag = int(min(0.5 / sig.dt, len(a) // 4))

@@ -43,6 +43,10 @@ class WheelRadius(Effect):
     in_inverse_dynamics = True        # the channels read the model's (scaled) radii
     excite = "driving straight and turning both ways at constant speeds (a smaller tyre slips against its axle)"
 
+    def applies(self, model) -> bool:
+        """Its parameters name the wheels wheel_fl, wheel_fr, wheel_rl, wheel_rr: that machine only."""
+        return tuple(getattr(getattr(model, "drive", None), "wheels", ())) == tuple(f"wheel_{w}" for w in WHEELS)
+
     def modify_model(self, p, model):
         bodies = list(model.bodies)
         for k, (i, _) in enumerate(wheels(model)):

@@ -35,7 +35,9 @@ from .errors import ApplyError
 from .residual import kernel
 
 
-def _fmt(x: float) -> str:
+def _fmt(x) -> str:
+    if isinstance(x, str):                 # an option (a joint's name)
+        return '"' + x.replace("\\", "\\\\").replace('"', '\\"') + '"'
     return f"{float(x):.6g}" if abs(float(x)) >= 1e-3 or float(x) == 0 else repr(float(x))
 
 
@@ -64,15 +66,19 @@ def new_model_text(model_path: Path, effects: list, log_name: str) -> str:
     model = load_model(model_path)
     values, notes = {}, {}
     for e in effects:
-        eff = fx.EFFECTS[e["id"]]
+        eid = e.get("effect", e["id"])      # a candidate in another joint is "<id>@<joint>"
+        eff = fx.EFFECTS[eid]
         vals = dict(e["parameters"])
         for c in eff.constants:
             vals[c.name] = e.get("constants", {}).get(c.name, c.default)
-        values[e["id"]] = vals
-        notes[e["id"]] = {p.name: f"± {e['uncertainty'].get(p.name, float('nan')):.3g} {p.unit}"
-                          for p in eff.params}
-        if e["id"] in model.effects:
-            raise ApplyError(f"{model_path}: effects.{e['id']}: already in the model file")
+        vals.update(e.get("options", {}))
+        if eid in model.effects:
+            raise ApplyError(f"{model_path}: effects.{eid}: already in the model file")
+        if eid in values:
+            raise ApplyError(f"{model_path}: effects.{eid}: identified in two joints; a model file holds it in one")
+        values[eid] = vals
+        notes[eid] = {p.name: f"± {e['uncertainty'].get(p.name, float('nan')):.3g} {p.unit}"
+                      for p in eff.params}
     header = f"# identified by `ssmm identify` from {log_name}\n"
     return text.rstrip("\n") + "\n\n" + header + effects_toml(values, notes)
 

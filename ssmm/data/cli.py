@@ -53,7 +53,7 @@ def cmd_residual(args) -> int:
     from .residual import residual_report  # lazy: SciPy, when the command runs
     model = load_model(args.model)
     opts = _options(args)
-    log = read_log(args.log, topic_map=args.map, window=opts.window)
+    log = read_log(args.log, topic_map=args.map, window=opts.window, model=model)
     for n in log.notices:
         print(f"note: {n}", file=sys.stderr)
     rep = residual_report(log, model, opts)
@@ -96,7 +96,7 @@ def cmd_identify(args) -> int:
     st = _settings(args)
     model_path = Path(args.model)
     model = load_model(model_path)
-    log = read_log(args.log, topic_map=args.map, window=st.residual.window)
+    log = read_log(args.log, topic_map=args.map, window=st.residual.window, model=model)
     for n in log.notices:
         print(f"note: {n}", file=sys.stderr)
     res = identify(log, model, st)

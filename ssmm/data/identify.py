@@ -149,14 +149,17 @@ class Design:
         self.stats_cache: dict = {}      # block weights -> Totals
 
     # --- columns ----------------------------------------------------------------------------
-    def add(self, eff: fx.Effect, const: dict):
+    def add(self, eff: fx.Effect, const: dict, key: str | None = None):
+        """The candidate `eff` with its constants (and options: a joint); ``key`` names it
+        (default the effect's id; ``candidates``: one per manipulator joint)."""
         sig = self.sig
+        key = key or eff.id
         if eff.linear:
             regs = eff.regressors(sig, const)
             cols = []
             for k, p in enumerate(eff.params):
                 x = {c: X[:, k] for c, (X, _) in regs.items() if c in self.chans}
-                cols.append(self._column(eff.id, p.name, x))
+                cols.append(self._column(key, p.name, x))
             cand = Cand(eff, const, cols)
         else:
             theta, note = self._fit_nonlinear(eff, const)
@@ -168,7 +171,7 @@ class Design:
                 tp[k] = min(tp[k] + h, p.hi) if tp[k] + h <= p.hi else tp[k] - h
                 d = tp[k] - theta[k]
                 pert = eff.contribution(sig, tp, const)
-                cols.append(self._column(eff.id, p.name, {c: (pert[c] - base[c]) / d for c in base if c in self.chans}))
+                cols.append(self._column(key, p.name, {c: (pert[c] - base[c]) / d for c in base if c in self.chans}))
             cand = Cand(eff, const, cols, theta_lin=np.array(theta, float), note=note)
             # contribution(θ) ≈ base + J (θ - θ̂): offset = base - J θ̂
             for c in base:
@@ -186,7 +189,7 @@ class Design:
         if not np.isfinite(en) or en <= 1e-12:
             cand.excited = False
             cand.note = "not excited by this log"
-        self.cands[eff.id] = cand
+        self.cands[key] = cand
 
     def _column(self, eid, pname, x):
         self.columns.append(Column(eid, pname, {c: np.nan_to_num(np.asarray(v, float)) for c, v in x.items()}))
@@ -511,13 +514,39 @@ def design(log: Log, model: Model, st: Settings, opts: Options, ids) -> tuple[De
     train, test, _ = _train_test(sig, st)
     floor = noise_floor(log, model, opts, declared, chans) if st.noise_floor else {}
     D = Design(sig, chans, train, test, st, floor, model)
-    for eid in ids:
-        eff = fx.EFFECTS[eid]
-        if eid in model.effects or not any(c in chans for c in eff.channels):
+    for key, eff, const in candidates(model, sig.geom.joints, ids):
+        if eff.id in model.effects or not any(c in chans for c in eff.channels_on(sig.geom.joints, const)):
             continue
-        D.add(eff, {c.name: c.default for c in eff.constants})
+        D.add(eff, const, key)
     D.finalize()
     return D, sig
+
+
+def candidates(model: Model, joints, ids):
+    """[(key, effect, constants)] of the library effects `ids` that apply to the model: an effect in
+    one joint (derive/effects/base.py JointEffect) once per manipulator joint, keyed by its id in
+    the first (the CAT's arm) and ``<id>@<joint>`` in the others (``joint`` among its constants).
+    A key of `ids` may itself name a joint (``<id>@<joint>``: the selected effects' refits)."""
+    out = []
+    for k in ids:
+        eid, _, only = k.partition("@")
+        eff = fx.EFFECTS[eid]
+        if not eff.applies(model):
+            continue
+        const = {c.name: c.default for c in eff.constants}
+        if "joint" not in eff.options:
+            out.append((eid, eff, const))
+            continue
+        for i, j in enumerate(joints):
+            key = eid if i == 0 else f"{eid}@{j}"
+            if not only or only == j:
+                out.append((key, eff, const if i == 0 else {**const, "joint": j}))
+    return out
+
+
+def effect_id(key: str) -> str:
+    """The library id of a candidate's key (``<id>`` or ``<id>@<joint>``)."""
+    return key.partition("@")[0]
 
 
 def _window_checks(log, model, st: Settings, result: dict):
@@ -815,7 +844,7 @@ def detection_limit(D: Design, sel, cand: Cand, ev: dict, tot, ratio) -> dict:
     never below the effect's resolution (half a sample for a time offset)."""
     st = sel.st
     k = len(cand.cols)
-    idx = _touched(D, cand.effect.id)
+    idx = _touched(D, next(e for e, c in D.cands.items() if c is cand))
     cnt = tot[3]
     ne = max(float(sum(cnt[i] * ratio[D.names[i]] for i in idx)), 2.0)
     lr = max(st.bic_min + k * math.log(ne), float(chi2.isf(st.alpha / sel.m, k)), st.min_explained * ne)
@@ -899,7 +928,7 @@ def _model_with(D: Design, model: Model, S, theta) -> Model | None:
     for e, th in D.params(S, theta).items():
         cand = D.cands[e]
         if not cand.effect.measurement:
-            table[e] = {**_model_values(D, cand, th), **cand.const}
+            table[cand.effect.id] = {**_model_values(D, cand, th), **cand.const}
     if not table:
         return None
     added = fx.apply_to_model(dataclasses.replace(model, effects=table))
@@ -1044,7 +1073,8 @@ def _decide(D: Design, sig, model, st: Settings, hold: float, floor_with=None) -
         vals = _model_values(D, cand, pars[e])
         entry = {"id": e, "parameters": vals,
                  "uncertainty": {p.name: float(s) for p, s in zip(cand.effect.params, sig_p[e])},
-                 "measurement": cand.effect.measurement, "inclusion": inclusion[e], "channels": sorted(chs)}
+                 "measurement": cand.effect.measurement, "inclusion": inclusion[e], "channels": sorted(chs),
+                 **_options(cand, e)}
         if chs & set(physics_unexplained) or (cand.effect.measurement and chs & set(imu_unexplained)):
             withheld.append(entry)
         else:
@@ -1068,7 +1098,8 @@ def _decide(D: Design, sig, model, st: Settings, hold: float, floor_with=None) -
                 row = table[f]
                 found.append({"id": f, "parameters": row["values"], "uncertainty": row["se"],
                               "measurement": D.cands[f].effect.measurement, "inclusion": inclusion[f],
-                              "channels": sorted(D.names[i] for i in _touched(D, f)), "confounded_with": c["effects"][0]})
+                              "channels": sorted(D.names[i] for i in _touched(D, f)), "confounded_with": c["effects"][0],
+                              **_options(D.cands[f], f)})
     # what was tried and not taken, and what remains where the library gives out
     chosen = {x["id"] for x in found} | {x["id"] for x in withheld}
     rejected = [{"id": e, "reason": (f"selected, but only in {100 * inclusion[e]:.0f} % of the bootstrap "
@@ -1092,6 +1123,13 @@ def _decide(D: Design, sig, model, st: Settings, hold: float, floor_with=None) -
             "unexplained_channels": physics_unexplained + imu_unexplained, "holdout": hold,
             "selected_path": [e for e, _ in trace], "scales": D.scale, "noise_floor": D.floor,
             "left_out": unusable(model, sig.geom), "_design": D, "_theta": theta, "_S": S}
+
+
+def _options(cand: Cand, key: str) -> dict:
+    """A result entry's ``effect`` (library id) and ``options`` (the joint) when its key names a
+    joint other than the default one (``candidates``)."""
+    opts = {o: cand.const[o] for o in cand.effect.options if o in cand.const}
+    return {"effect": cand.effect.id, "options": opts} if key != cand.effect.id else {}
 
 
 def _half_estimates(D: Design, S, nb) -> dict:
@@ -1165,10 +1203,10 @@ SEPARATE = {
 
 
 def separating_manoeuvre(a: str, b: str) -> str:
-    s = SEPARATE.get(frozenset({a, b}))
+    s = SEPARATE.get(frozenset({effect_id(a), effect_id(b)}))
     if s:
         return s
-    ea, eb = fx.EFFECTS[a], fx.EFFECTS[b]
+    ea, eb = fx.EFFECTS[effect_id(a)], fx.EFFECTS[effect_id(b)]
     return f"{a}: {ea.excite}; {b}: {eb.excite}"
 
 
@@ -1177,7 +1215,7 @@ def public(result: dict) -> dict:
     lines of samples left out: gaps, isolated spikes) only when there are any."""
     def effect(e):
         out = {"id": e["id"], "parameters": e["parameters"], "uncertainty": e["uncertainty"]}
-        for k in ("systematic", "detection_limit", "halves", "window_halved", "window_doubled"):
+        for k in ("effect", "options", "systematic", "detection_limit", "halves", "window_halved", "window_doubled"):
             if k in e:
                 out[k] = e[k]
         return out

@@ -3,6 +3,8 @@ and spikes, the sidecar keys (README.md, section "Measured logs").  What the rea
 (ssmm/data/logs.py) validates and the bag export and import (ssmm/bag) write and read."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 STATE_COLUMNS = ["t", "x", "y", "z", "qw", "qx", "qy", "qz", "wx", "wy", "wz", "vx", "vy", "vz",
                  "q_fl", "q_fr", "q_rl", "q_rr", "q_arm", "dq_fl", "dq_fr", "dq_rl", "dq_rr", "dq_arm",
                  "tau_fl", "tau_fr", "tau_rl", "tau_rr", "tau_arm"]
@@ -32,3 +34,54 @@ QUAT_TOL = 1e-3
 # sidecar keys we understand; others are kept and noted
 META_KEYS = {"payload", "surface", "ground", "notes", "noise", "source", "model", "scenario",
              "truth", "sample_rate", "machine"}
+
+
+# --- the layout of one model's logs -------------------------------------------------------------
+@dataclass(frozen=True)
+class Layout:
+    """The columns of a log of one machine: the base columns, then q_<j>, dq_<j>, tau_<j> for
+    every joint in tau order (``wheel_`` stripped, ssmm/sim/log.py ``short``), the optional IMU
+    columns and the known extra columns fn_<body> (normal forces, simulated logs only).
+    ``model`` names the machine in errors; ``kinds`` gives each joint's units (a prismatic
+    joint's q is in m, its tau in N)."""
+    joints: tuple = ("fl", "fr", "rl", "rr", "arm")
+    kinds: tuple = ("revolute",) * 5
+    model: str = ""
+
+    @property
+    def state_columns(self) -> list:
+        j = self.joints
+        return BASE_COLUMNS + [f"q_{n}" for n in j] + [f"dq_{n}" for n in j] + [f"tau_{n}" for n in j]
+
+    @property
+    def extra_columns(self) -> list:
+        return ["fn_base"] + [f"fn_{n}" for n in self.joints]
+
+    @property
+    def limits(self) -> list:
+        """COLUMN_LIMITS for these joints (rad or m, rad/s or m/s, N m or N by the joint's kind)."""
+        out = [g for g in COLUMN_LIMITS if g[0][0] in ("x", "wx", "vx")]
+        for pre, lim, units in (("q", 1e6, ("rad", "m")), ("dq", 1e4, ("rad/s", "m/s")), ("tau", 1e7, ("N m", "N"))):
+            for k, unit in enumerate(units):
+                names = tuple(f"{pre}_{n}" for n, kd in zip(self.joints, self.kinds) if (kd == "prismatic") == bool(k))
+                if names:
+                    out.append((names, lim, unit))
+        return out + [g for g in COLUMN_LIMITS if g[0][0] in ("acc_x", "t")]
+
+    def whose(self) -> str:
+        """' (the joints of <model>: ...)': what an error about a missing joint column adds."""
+        if not self.model:
+            return ""
+        return f" (the model {self.model} has the joints {', '.join(self.joints)})"
+
+
+BASE_COLUMNS = STATE_COLUMNS[:14]
+CAT = Layout()
+
+
+def layout(model) -> Layout:
+    """The layout of a model's logs: its joints in tau order (derive.model.Model.joint_names),
+    named as the simulator's log names them (ssmm/sim/log.py ``columns``)."""
+    from ..sim.log import short      # (the one home of the column names)
+    return Layout(tuple(short(n) for n in model.joint_names), tuple(b.joint.kind for b in model.joints),
+                  f"{model.name} ({model.path})")

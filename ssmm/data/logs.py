@@ -41,24 +41,25 @@ from ..bag.source import bag_log_text
 from ..transaction import write_atomic
 from .errors import LogError  # noqa: F401  (one line naming the column or line)
 from .log_format import (  # noqa: F401  (the format is also this module's interface)
-    COLUMNS, COLUMN_LIMITS, GAP_FACTOR, GAP_MIN, IMU_COLUMNS, KNOWN_EXTRA, META_KEYS, MIN_SAMPLES,
+    CAT, COLUMNS, COLUMN_LIMITS, GAP_FACTOR, GAP_MIN, IMU_COLUMNS, KNOWN_EXTRA, META_KEYS, MIN_SAMPLES,
     MOVING_MIN, MOVING_Z, QUAT_TOL, SMOOTH_ORDER, SMOOTH_WINDOW, SPIKE_ALONE, SPIKE_K, SPIKE_Z,
-    STATE_COLUMNS, STRETCH_WINDOWS)
+    STATE_COLUMNS, STRETCH_WINDOWS, Layout, layout)
 
 
 @dataclass
 class Log:
     path: Path
     t: np.ndarray                 # (N,)
-    q: np.ndarray                 # (N, 12)
-    v: np.ndarray                 # (N, 11)
-    tau: np.ndarray               # (N, 5)
+    q: np.ndarray                 # (N, 7 + joints)
+    v: np.ndarray                 # (N, 6 + joints)
+    tau: np.ndarray               # (N, joints)
     acc: np.ndarray | None        # (N, 3) or None
     meta: dict = field(default_factory=dict)
     notices: list = field(default_factory=list)
     extra: dict = field(default_factory=dict)   # known extra columns (fn_*), name -> (N,)
     breaks: tuple = ()            # sample indices where a new stretch begins (after a gap or a left-out spike)
     left_out: list = field(default_factory=list)   # the notices of samples left out (gaps, spikes; also in notices)
+    layout: Layout = CAT          # its columns: the joints of the model it was read for (log_format.Layout)
 
     @property
     def n(self) -> int:
@@ -87,7 +88,7 @@ class Log:
         return Log(self.path, self.t[s], self.q[s], self.v[s], self.tau[s],
                    None if self.acc is None else self.acc[s], dict(self.meta), list(self.notices),
                    {k: x[s] for k, x in self.extra.items()}, tuple(int(i) for i in np.flatnonzero(np.diff(sid)) + 1),
-                   list(self.left_out))
+                   list(self.left_out), self.layout)
 
 
 def _fail(path, msg):
@@ -125,16 +126,18 @@ def read_meta(path: Path) -> dict:
 
 
 def read_log(path, min_samples: int = MIN_SAMPLES, topic_map=None, raw: dict | None = None,
-             window: float = SMOOTH_WINDOW) -> Log:
+             window: float = SMOOTH_WINDOW, model=None) -> Log:
     """Read and validate a measured log; raise LogError on the first problem.  A ROS 2 bag
     (or any log given with a `topic_map`) is imported in memory first (ssmm/bag/source.py).
     `raw`, when given, receives every column as written (name -> values, all rows).
     `window`: the residual's smoothing window [s], which sets how long a stretch between
-    gaps must be to be used (``samples_needed``)."""
+    gaps must be to be used (``samples_needed``).  `model` (derive.model.Model): the machine
+    whose joints the log's columns carry (``log_format.layout``); default the CAT 262C's."""
     path = Path(path)
+    cols = CAT if model is None else layout(model)
     if topic_map is not None or is_bag(path):
         text, meta, summary = bag_log_text(path, topic_map)
-        log = parse_log(path, text, min_samples, meta or read_meta(path), raw, window)
+        log = parse_log(path, text, min_samples, meta or read_meta(path), raw, window, cols)
         log.notices[:0] = summary
         return log
     if not path.is_file():
@@ -145,13 +148,15 @@ def read_log(path, min_samples: int = MIN_SAMPLES, topic_map=None, raw: dict | N
         _fail(path, f"cannot read: {exc.strerror or exc.__class__.__name__}")
     except UnicodeDecodeError as exc:
         _fail(path, f"cannot read: not UTF-8 text (byte {exc.start})")
-    return parse_log(path, text, min_samples, read_meta(path), raw, window)
+    return parse_log(path, text, min_samples, read_meta(path), raw, window, cols)
 
 
 def parse_log(path: Path, text: str, min_samples: int, meta: dict, raw: dict | None = None,
-              window: float = SMOOTH_WINDOW) -> Log:
-    """Validate the CSV text of a log read from `path` (named in every message); gaps and
-    isolated spikes are reported and left out (``_usable_rows``)."""
+              window: float = SMOOTH_WINDOW, layout: Layout = CAT) -> Log:
+    """Validate the CSV text of a log read from `path` (named in every message) against the
+    columns of `layout` (a model's joints); gaps and isolated spikes are reported and left out
+    (``_usable_rows``)."""
+    state, known = layout.state_columns, layout.extra_columns
     lines = text.splitlines()
     if not lines or not lines[0].strip():
         _fail(path, "empty file (expected a header row)")
@@ -164,10 +169,11 @@ def parse_log(path: Path, text: str, min_samples: int, meta: dict, raw: dict | N
         if h in seen:
             _fail(path, f"header: duplicate column {h!r}")
         seen[h] = i
-    unknown = [h for h in header if h not in COLUMNS and h not in KNOWN_EXTRA]
-    for c in STATE_COLUMNS:
+    unknown = [h for h in header if h not in state and h not in IMU_COLUMNS and h not in known]
+    for c in state:
         if c not in seen:
-            _fail(path, f"missing column {c!r}{did_you_mean(c, unknown, cutoff=0.5)}")
+            whose = layout.whose() if "_" in c and c[c.index("_") + 1:] in layout.joints else ""
+            _fail(path, f"missing column {c!r}{did_you_mean(c, unknown, cutoff=0.5)}{whose}")
     have_imu = [c for c in IMU_COLUMNS if c in seen]
     if have_imu and len(have_imu) < 3:
         c = next(c for c in IMU_COLUMNS if c not in seen)
@@ -192,14 +198,14 @@ def parse_log(path: Path, text: str, min_samples: int, meta: dict, raw: dict | N
         raw.update({h: data[:, i] for i, h in enumerate(header)})
     if n < min_samples:
         _fail(path, f"too few samples: {n} rows (at least {min_samples} needed)")
-    used = STATE_COLUMNS + (IMU_COLUMNS if have_imu else []) + [c for c in KNOWN_EXTRA if c in seen]
+    used = state + (IMU_COLUMNS if have_imu else []) + [c for c in known if c in seen]
     cols = {c: data[:, seen[c]] for c in used}
     for c in used:
         bad = ~np.isfinite(cols[c])
         if bad.any():
             k = int(np.argmax(bad))
             _fail(path, f"line {k + 2}, column {c!r}: not a finite number ({float(cols[c][k])!r})")
-    for names, limit, unit in COLUMN_LIMITS:
+    for names, limit, unit in layout.limits:
         for c in names:
             if c in cols:
                 bad = np.abs(cols[c]) > limit
@@ -215,21 +221,22 @@ def parse_log(path: Path, text: str, min_samples: int, meta: dict, raw: dict | N
     left_out = []
     used, need = _gap_free(path, cols["t"], dt, min_samples, window, left_out)
     _check_quaternions(path, cols, used)
-    rows, breaks = _without_spikes(path, cols, used, need, min_samples, left_out)
+    rows, breaks = _without_spikes(path, cols, used, need, min_samples, left_out, state)
     notices += left_out
     cols = {c: x[rows] for c, x in cols.items()}
     t = cols["t"]
     norm = np.linalg.norm(np.stack([cols[c] for c in ("qw", "qx", "qy", "qz")], axis=1), axis=1)
-    q = np.stack([cols[c] for c in STATE_COLUMNS[1:8] + STATE_COLUMNS[14:19]], axis=1)
+    nj = len(layout.joints)
+    q = np.stack([cols[c] for c in state[1:8] + state[14:14 + nj]], axis=1)
     q[:, 3:7] /= norm[:, None]
-    v = np.stack([cols[c] for c in STATE_COLUMNS[8:14] + STATE_COLUMNS[19:24]], axis=1)
-    tau = np.stack([cols[c] for c in STATE_COLUMNS[24:29]], axis=1)
+    v = np.stack([cols[c] for c in state[8:14] + state[14 + nj:14 + 2 * nj]], axis=1)
+    tau = np.stack([cols[c] for c in state[14 + 2 * nj:]], axis=1)
     acc = np.stack([cols[c] for c in IMU_COLUMNS], axis=1) if have_imu else None
     odd = sorted(set(meta) - META_KEYS)
     if odd:
         notices.append(f"{path.name}: sidecar keys not used: {', '.join(odd)}")
-    extra = {c: cols[c] for c in KNOWN_EXTRA if c in seen}
-    return Log(path, t.copy(), q, v, tau, acc, meta, notices, extra, breaks, left_out)
+    extra = {c: cols[c] for c in known if c in seen}
+    return Log(path, t.copy(), q, v, tau, acc, meta, notices, extra, breaks, left_out, layout)
 
 
 def smoothing_samples(dt: float, window: float = SMOOTH_WINDOW, polyorder: int = SMOOTH_ORDER) -> int:
@@ -357,11 +364,11 @@ def _check_quaternions(path, cols, stretches):
                     f"(tolerance {QUAT_TOL:g})")
 
 
-def _without_spikes(path, cols, stretches, need, min_samples, notices):
+def _without_spikes(path, cols, stretches, need, min_samples, notices, state=STATE_COLUMNS):
     """(rows used, breaks): the stretches cut at their isolated spikes (``find_spikes``; the
     spike's row left out, like a gap), the pieces shorter than `need` left out too; one
     notice line naming them."""
-    spikes = find_spikes(cols["t"], {c: cols[c] for c in STATE_COLUMNS[1:] + IMU_COLUMNS if c in cols}, stretches)
+    spikes = find_spikes(cols["t"], {c: cols[c] for c in state[1:] + IMU_COLUMNS if c in cols}, stretches)
     if spikes:
         stretches, short = _long_enough(path, _cut(stretches, [r for r, *_ in spikes]), need, min_samples)
         notices.append(_spike_notice(path, spikes, short, need))
@@ -454,12 +461,14 @@ def check_duration(log: Log, holdout: float, min_fit: float):
 
 
 def write_log(path, t, q, v, tau, acc=None, meta: dict | None = None, extra: dict | None = None,
-              fmt: str = "%.9g"):
-    """Write a log in the measured-log format (and the sidecar when meta is given)."""
+              fmt: str = "%.9g", layout: Layout = CAT):
+    """Write a log in the measured-log format (and the sidecar when meta is given), with the
+    joint columns of `layout` (default the CAT 262C's)."""
     path = Path(path)
-    cols = [np.asarray(t)[:, None], np.asarray(q)[:, :7], np.asarray(v)[:, :6], np.asarray(q)[:, 7:12],
-            np.asarray(v)[:, 6:11], np.asarray(tau)]
-    names = list(STATE_COLUMNS)
+    nj = len(layout.joints)
+    cols = [np.asarray(t)[:, None], np.asarray(q)[:, :7], np.asarray(v)[:, :6], np.asarray(q)[:, 7:7 + nj],
+            np.asarray(v)[:, 6:6 + nj], np.asarray(tau)]
+    names = list(layout.state_columns)
     if acc is not None:
         cols.append(np.asarray(acc))
         names += IMU_COLUMNS

@@ -77,15 +77,16 @@ from derive.emit.graph import Tape, finish
 from derive.emit.printers import NumPyPrinter
 from derive.emit.render import input_hash, sources_hash
 from derive.ground import FLAT, NGROUND
+from derive.joints import basis as joint_basis
 from derive.model import Model, build_tree
 from derive.scalar import maximum
 
 from ..cache import cache_dir, entry
 from .errors import LogError
-from .logs import SMOOTH_ORDER, SMOOTH_WINDOW, Log, smoothing_samples
+from .logs import SMOOTH_ORDER, SMOOTH_WINDOW, Log, layout, smoothing_samples
 
 CHANNELS = {
-    "arm": ("N m", "arm torque minus inverse dynamics"),
+    "arm": ("N m", "arm torque minus inverse dynamics"),      # (the CAT's manipulator joint: see describe)
     "traction": ("N", "Σ wheel traction (τ − ID)/r minus the base rows' contact force along x1"),
     "lateral": ("N", "lateral force of the sliding axles (yaw balance) minus μ Σ N ŝ_y"),
     "rolling": ("m/s", "longitudinal slip velocity of the gripping wheels (rolling without slip)"),
@@ -95,6 +96,24 @@ CHANNELS = {
     "imu_z": ("m/s^2", "IMU specific force minus v̇ + ω×v − g (z1)"),
 }
 PHYSICS_CHANNELS = ("arm", "traction", "lateral", "rolling", "contact_height")
+
+
+def describe(channel: str) -> str:
+    """What a channel is: CHANNELS' entry, or a manipulator joint's channel (named after it)."""
+    if channel in CHANNELS:
+        return CHANNELS[channel][1]
+    return f"joint {channel}: applied torque (force, prismatic) minus inverse dynamics"
+
+
+def unit_of(channel: str, geom: "Geometry | None" = None) -> str:
+    """The channel's unit (a prismatic joint's channel is in N)."""
+    if geom is not None and channel in geom.joints:
+        return joint_unit(geom, geom.joints.index(channel))
+    return CHANNELS[channel][0] if channel in CHANNELS else "N m"
+
+
+def joint_unit(g: "Geometry", k: int) -> str:
+    return "N" if g.prismatic[k] else "N m"
 
 
 @dataclass
@@ -297,57 +316,175 @@ def _rot(axis: int, t):
 
 @dataclass
 class Geometry:
+    """The machine's geometry in F1 at zero joint angles, from the model: the wheels in model
+    order (model.drive.wheels), the manipulator joints (model.drive.manipulator, model order)
+    as a chain of transforms for the tip kinematics, and where they sit in tau, q and v."""
     wheel_body: np.ndarray        # body indices of the wheels
-    wheel_centre: np.ndarray      # (4, 3) in F1
-    wheel_radius: np.ndarray      # (4,)
-    wheel_axis: np.ndarray        # (4, 3) in F1
-    contact: np.ndarray           # (4, 3) wheel contact points (below the axles) in F1
-    arm_body: int
-    arm_origin: np.ndarray        # pivot in F1
-    arm_E: np.ndarray             # fixed rotation part of the arm's joint frame
-    arm_axis_index: int
-    arm_axis: np.ndarray          # in F1
-    tip: np.ndarray               # tip point in the arm frame
+    wheel_centre: np.ndarray      # (W, 3) in F1
+    wheel_radius: np.ndarray      # (W,)
+    wheel_axis: np.ndarray        # (W, 3) in F1
+    contact: np.ndarray           # (W, 3) wheel contact points (below the axles) in F1
     corners: np.ndarray           # (k, 3) base contact points in F1
     total_mass: float
-    # where the wheels' and the arm's joints sit in tau, q and v (derive.model.Model)
-    wheel_tau: np.ndarray         # (4,) entries in tau
-    wheel_v: np.ndarray           # (4,) entries in v
-    arm_tau: int
-    arm_q: int
-    arm_v: int
-    left: np.ndarray              # (4,) the wheels on the left (y > 0 in F1)
+    wheel_tau: np.ndarray         # (W,) entries in tau
+    wheel_v: np.ndarray           # (W,) entries in v
+    left: np.ndarray              # (W,) the wheels on the left side (model.drive.left)
+    joints: tuple = ()            # the manipulator joints' names: one residual channel each
+    joint_tau: np.ndarray = None  # (M,) entries in tau
+    joint_q: np.ndarray = None    # (M,) entries in q
+    joint_v: np.ndarray = None    # (M,) entries in v
+    joint_parent: tuple = ()      # (M,) the parent's position in ``joints``, -1 for the base
+    joint_E: np.ndarray = None    # (M, 3, 3) fixed rotation of each joint frame (parent -> joint coordinates)
+    joint_r: np.ndarray = None    # (M, 3) joint frame origin in the parent's frame
+    joint_dir: np.ndarray = None  # (M, 3) unit axis in the joint frame (derive.joints.Joint.direction)
+    prismatic: np.ndarray = None  # (M,) a prismatic joint
+    tip_joint: int = 0            # position in ``joints`` of the body carrying the tip
+    tip: np.ndarray = None        # (3,) tip point in that body's frame
+    tip_chain: np.ndarray = None  # (M,) the joints that move the tip
+    front: np.ndarray = None      # (W,) wheels ahead of the wheels' mean x (set by _derived)
+
+    # the first manipulator joint: the CAT's arm (the single-joint names the effects' docs use)
+    @property
+    def arm_tau(self) -> int:
+        return int(self.joint_tau[0])
+
+    @property
+    def arm_q(self) -> int:
+        return int(self.joint_q[0])
+
+    @property
+    def arm_v(self) -> int:
+        return int(self.joint_v[0])
 
 
 def geometry(model: Model) -> Geometry:
+    """Geometry of the model's machine (wheels from model.drive, axes from Joint.direction)."""
     tree = build_tree(model)
-    vals = model.parameters
-    wl = fx.base.wheels(model)
-    if len(wl) != 4:
-        raise ValueError(f"{model.path}: the residual channels expect four wheels, found {len(wl)}")
-    idx = np.array([i for i, _ in wl])
-    radius = np.array([r for _, r in wl])
-    centre = np.array([sv.origin_axes(np.asarray(tree.Xtree[i], float))[0] for i in idx])
-    axis = np.array([tree.Xtree[i][:3, :3].T[:, model.bodies[i].joint.axis] for i in idx])
+    names = [b.name for b in model.bodies]
+    radius_of = dict(fx.base.wheels(model))
+    wheels = list(model.drive.wheels)
+    idx = np.array([names.index(n) for n in wheels])
+    if not len(idx) or any(i not in radius_of for i in idx):
+        raise ValueError(f"{model.path}: drive: the residual channels need wheels with a rim contact, "
+                         f"found {', '.join(wheels) or 'none'}")
+    radius = np.array([radius_of[i] for i in idx])
+    X = [np.asarray(tree.Xtree[i], float) for i in range(len(names))]
+    centre = np.array([sv.origin_axes(X[i])[0] for i in idx])
+    axis = np.array([X[i][:3, :3].T @ np.asarray(model.bodies[i].joint.direction, float) for i in idx])
     contact = centre - radius[:, None] * np.array([0.0, 0.0, 1.0])
-    arm = [i for i, b in enumerate(model.bodies) if b.name == "arm"]
-    if not arm:
-        raise ValueError(f"{model.path}: the residual channels expect a body named 'arm'")
-    a = arm[0]
-    tip_body, tip_pos = fx.payload.tip(model)
-    tip = np.array([float(sv_expr.xreplace(vals)) if hasattr(sv_expr, "xreplace") else float(sv_expr)
-                    for sv_expr in tip_pos])
-    E = np.asarray(tree.Xtree[a][:3, :3], dtype=float)
-    k = model.bodies[a].joint.axis
     corners = np.array(tree.contact_points[0], dtype=float).reshape(-1, 3) if tree.contact_points[0] else np.zeros((0, 3))
     mass = sum(float(np.asarray(I)[5, 5]) for I in tree.I)
-    names = [model.bodies[i].name for i in idx]
-    return Geometry(idx, centre, radius, axis, contact, a, sv.origin_axes(np.asarray(tree.Xtree[a], float))[0], E, k, E.T[:, k], tip,
-                    corners, mass,
-                    wheel_tau=np.array([model.joint_index(n) for n in names]),
-                    wheel_v=np.array([model.v_index(n) for n in names]),
-                    arm_tau=model.joint_index("arm"), arm_q=model.q_index("arm"), arm_v=model.v_index("arm"),
-                    left=centre[:, 1] > 0)
+    g = Geometry(idx, centre, radius, axis, contact, corners, mass,
+                 wheel_tau=np.array([model.joint_index(n) for n in wheels]),
+                 wheel_v=np.array([model.v_index(n) for n in wheels]),
+                 left=np.array([model.drive.side(n) > 0 for n in wheels]))
+    g.front = contact[:, 0] > contact[:, 0].mean()
+    if [i for i, _ in fx.base.wheels(model)] != list(idx):
+        raise ValueError(f"{model.path}: drive: every body with a rim contact must be a declared wheel")
+    return _with_manipulator(g, model, tree, names, X)
+
+
+def _with_manipulator(g: Geometry, model: Model, tree, names, X) -> Geometry:
+    """The manipulator's chain (model.drive.manipulator) and its tip (fx.payload.tip)."""
+    joints = tuple(model.drive.manipulator)
+    if not joints:
+        raise ValueError(f"{model.path}: drive.manipulator: the residual channels need at least one "
+                         "manipulator joint, the model has none")
+    clash = [j for j in joints if j in CHANNELS and j != "arm"]
+    if clash:
+        raise ValueError(f"{model.path}: body {clash[0]!r}: a manipulator joint may not be named like the residual "
+                         f"channel {clash[0]!r} (its own channel carries its name)")
+    body = [names.index(j) for j in joints]
+    parent = []
+    for j, i in zip(joints, body):
+        p = model.bodies[i].parent
+        if p != 0 and p not in body:
+            raise ValueError(f"{model.path}: body {j!r}: a manipulator joint must hang from the base or "
+                             f"another manipulator joint, not from {names[p]!r}")
+        parent.append(-1 if p == 0 else body.index(p))
+    tip_body, tip_pos = fx.payload.tip(model)
+    if tip_body not in body:
+        raise ValueError(f"{model.path}: payload.body: the tip must be on a manipulator body, "
+                         f"not on {names[tip_body]!r}")
+    k = body.index(tip_body)
+    chain = np.zeros(len(joints), bool)
+    while k >= 0:
+        chain[k] = True
+        k = parent[k]
+    vals = model.parameters
+    g.joints = joints
+    g.joint_tau = np.array([model.joint_index(j) for j in joints])
+    g.joint_q = np.array([model.q_index(j) for j in joints])
+    g.joint_v = np.array([model.v_index(j) for j in joints])
+    g.joint_parent = tuple(parent)
+    g.joint_E = np.array([X[i][:3, :3] for i in body])
+    g.joint_r = np.array([sv.origin_axes(X[i])[0] for i in body])
+    g.joint_dir = np.array([np.asarray(model.bodies[i].joint.direction, float) for i in body])
+    g.prismatic = np.array([model.bodies[i].joint.kind == "prismatic" for i in body])
+    g.tip_joint = body.index(tip_body)
+    g.tip = np.array([float(sp.sympify(x).xreplace(vals)) for x in tip_pos])
+    g.tip_chain = chain
+    return g
+
+
+def _joint_E(direction, t):
+    """E (parent -> child coordinates) of a rotation by t about the unit vector `direction`,
+    batched (N, 3, 3): derive.joints.axis_rotation (Rodrigues' formula transposed), through
+    ``_rot`` for the coordinate axes."""
+    b = joint_basis(tuple(float(x) for x in direction))
+    if b is not None:
+        return _rot(b[0], t if b[1] > 0 else -np.asarray(t, float))
+    A = sv.skew([float(x) for x in direction])
+    s, c = np.sin(t)[:, None, None], np.cos(t)[:, None, None]
+    return np.eye(3) - s * A + (1 - c) * (A @ A)
+
+
+def manipulator_kinematics(g: Geometry, q, v, vd) -> dict:
+    """Each manipulator joint's axis and origin in F1 and the tip's position, velocity and
+    acceleration relative to F1 (the base held still): forward kinematics with the
+    velocity and acceleration recursion along the chain (Featherstone, RBDA section 2.9,
+    for points and free vectors).  Revolute joint i with axis a_i:
+    ω_i = ω_p + q̇_i a_i, α_i = α_p + q̈_i a_i + q̇_i ω_p × a_i; prismatic: the origin moves
+    by q̇_i a_i, accelerates by q̈_i a_i + 2 q̇_i ω_p × a_i.
+    Returns axis (N, M, 3), origin (N, M, 3), tip, tip_d, tip_dd (N, 3) and each joint body's
+    frame, R (N, M, 3, 3) body -> F1 and p (N, M, 3) its origin."""
+    n, M = len(q), len(g.joints)
+    R = np.empty((n, M, 3, 3))                     # body -> F1
+    p, w, al = np.empty((n, M, 3)), np.empty((n, M, 3)), np.empty((n, M, 3))
+    pv, pa = np.empty((n, M, 3)), np.empty((n, M, 3))
+    axis, origin = np.empty((n, M, 3)), np.empty((n, M, 3))
+    zero, eye = np.zeros((n, 3)), np.broadcast_to(np.eye(3), (n, 3, 3))
+    for k in range(M):
+        par = g.joint_parent[k]
+        Rp, pp, wp, ap, vp, acp = ((eye, zero, zero, zero, zero, zero) if par < 0 else
+                                   (R[:, par], p[:, par], w[:, par], al[:, par], pv[:, par], pa[:, par]))
+        th, thd, thdd = q[:, g.joint_q[k]], v[:, g.joint_v[k]], vd[:, g.joint_v[k]]
+        R0 = Rp @ g.joint_E[k].T                  # the joint frame at zero, in F1
+        a = R0 @ g.joint_dir[k]
+        o = pp + Rp @ g.joint_r[k]
+        d = o - pp
+        ov = vp + np.cross(wp, d)
+        oa = acp + np.cross(ap, d) + np.cross(wp, np.cross(wp, d))
+        axis[:, k], origin[:, k] = a, o
+        if g.prismatic[k]:
+            R[:, k] = R0
+            p[:, k] = o + th[:, None] * a
+            w[:, k], al[:, k] = wp, ap
+            pv[:, k] = ov + np.cross(wp, th[:, None] * a) + thd[:, None] * a
+            e = th[:, None] * a
+            pa[:, k] = (oa + np.cross(ap, e) + np.cross(wp, np.cross(wp, e)) + thdd[:, None] * a
+                        + 2 * thd[:, None] * np.cross(wp, a))
+        else:
+            R[:, k] = R0 @ np.swapaxes(_joint_E(g.joint_dir[k], th), -1, -2)
+            p[:, k], pv[:, k], pa[:, k] = o, ov, oa
+            w[:, k] = wp + thd[:, None] * a
+            al[:, k] = ap + thdd[:, None] * a + thd[:, None] * np.cross(wp, a)
+    k = g.tip_joint
+    rho = R[:, k] @ g.tip
+    tip = p[:, k] + rho
+    tip_d = pv[:, k] + np.cross(w[:, k], rho)
+    tip_dd = pa[:, k] + np.cross(al[:, k], rho) + np.cross(w[:, k], np.cross(w[:, k], rho))
+    return {"axis": axis, "origin": origin, "tip": tip, "tip_d": tip_d, "tip_dd": tip_dd, "R": R, "p": p}
 
 
 def first_order_lag(u, T, dt):
@@ -429,19 +566,17 @@ class Signals:
 
     @property
     def arm_rate(self):
+        """The first manipulator joint's rate (the CAT's arm)."""
         return self.v[:, self.geom.arm_v]
+
+    def joint_rate(self, joint: str):
+        """The rate of a manipulator joint (its channel's name)."""
+        g = self.geom
+        return self.v[:, g.joint_v[g.joints.index(joint)]]
 
     @property
     def wheel_radius(self):
         return self.geom.wheel_radius
-
-    @property
-    def arm_pivot(self):
-        return self.geom.arm_origin
-
-    @property
-    def arm_axis(self):
-        return self.geom.arm_axis
 
     def smooth(self, x, deriv=0):
         """Savitzky–Golay smoothing (derivative `deriv`), stretch by stretch."""
@@ -453,7 +588,7 @@ class Signals:
             if len(self._lag_cache) > 64:
                 self._lag_cache.clear()
             self._lag_cache[key] = self.smooth(self.each(lambda u: first_order_lag(u, T, self.dt),
-                                                         self.tau_raw[:, :4]))
+                                                         self.tau_raw[:, self.geom.wheel_tau]))
         return self._lag_cache[key]
 
     def lag_change(self, T: float):
@@ -466,31 +601,35 @@ class Signals:
             if len(self._lag_cache) > 64:
                 self._lag_cache.clear()
             g = self.geom
-            W = np.column_stack([1.0 / g.wheel_radius, g.contact[:, 1] / g.wheel_radius])     # (4, 2)
-            u = self.tau_raw[:, :4] @ W
+            W = np.column_stack([1.0 / g.wheel_radius, g.contact[:, 1] / g.wheel_radius])     # (wheels, 2)
+            u = self.tau_raw[:, g.wheel_tau] @ W
             lagged = self.smooth(self.each(lambda x: first_order_lag(x, T, self.dt), u))
             d = self.smooth(u) - lagged
             self._lag_cache[key] = (d[:, 0], d[:, 1])
         return self._lag_cache[key]
 
     def loads_of(self, W):
-        """Wheel loads (N, 4) carried by a base-row wrench W (N, 6) = [moment; force] in F1:
-        sum N = Fz, sum y N = Mx + zc Fy, sum x N = zc Fx - My, warp = 0."""
+        """Wheel loads (N, wheels) carried by a base-row wrench W (N, 6) = [moment; force] in F1:
+        sum N = Fz, sum y N = Mx + zc Fy, sum x N = zc Fx - My; four wheels: warp = 0; any other
+        number: the loads of a rigid base on equal springs (linear in the wheel's x and y: the
+        least-norm solution of the three balances, which is warp = 0 on four)."""
         P = self.geom.contact
         zc = float(P[:, 2].mean())
-        A = np.array([np.ones(4), P[:, 1], P[:, 0], np.sign(P[:, 0]) * np.sign(P[:, 1])])
-        b = np.column_stack([W[:, 5], W[:, 0] + zc * W[:, 4], zc * W[:, 3] - W[:, 1], np.zeros(len(W))])
-        return np.linalg.solve(A, b.T).T
+        b = np.column_stack([W[:, 5], W[:, 0] + zc * W[:, 4], zc * W[:, 3] - W[:, 1]])
+        if len(P) == 4:
+            A = np.array([np.ones(4), P[:, 1], P[:, 0], np.sign(P[:, 0]) * np.sign(P[:, 1])])
+            return np.linalg.solve(A, np.column_stack([b, np.zeros(len(W))]).T).T
+        return b @ np.linalg.pinv(np.array([np.ones(len(P)), P[:, 1], P[:, 0]])).T
 
     def friction_lateral_of(self, N):
-        """Sliding-friction lateral force per unit mu of the sliding axles for wheel loads N (N, 4)."""
+        """Sliding-friction lateral force per unit mu of the sliding axles for wheel loads N (N, wheels)."""
         fy = -N * self.slide_dir[..., 1]
         front, ax = self.geom.front, self.axle_sliding
         return ax[:, 0] * fy[:, front].sum(axis=1) + ax[:, 1] * fy[:, ~front].sum(axis=1)
 
     def lateral(self, dMz, dFy, dfx):
         """Change of the lateral channel for a change of the base rows' yaw moment and
-        lateral force (dMz, dFy, (N,)) and of the wheels' longitudinal forces (dfx, (N, 4))."""
+        lateral force (dMz, dFy, (N,)) and of the wheels' longitudinal forces (dfx, (N, wheels))."""
         g = self.geom
         P = g.contact
         front = g.front
@@ -498,7 +637,7 @@ class Signals:
         n = len(self.t)
         dMz = np.broadcast_to(np.asarray(dMz, float), (n,))
         dFy = np.broadcast_to(np.asarray(dFy, float), (n,))
-        dfx = np.broadcast_to(np.asarray(dfx, float), (n, 4))
+        dfx = np.broadcast_to(np.asarray(dfx, float), (n, len(P)))
         rear = (dMz - xf * dFy + dfx @ P[:, 1]) / (xr - xf)
         ax = self.axle_sliding
         return ax[:, 0] * (dFy - rear) + ax[:, 1] * rear
@@ -566,10 +705,7 @@ def uniform(log: Log, med: float | None = None):
 
 def prepare(log: Log, model: Model, opts: Options | None = None, geom: Geometry | None = None) -> Signals:
     opts = opts or Options()
-    joints = [b.name for b in model.bodies[1:]]
-    if joints != ["wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr", "arm"]:
-        raise LogError(f"{model.path}: the measured-log format has the joints wheel_fl, wheel_fr, wheel_rl, "
-                       f"wheel_rr, arm; the model has {', '.join(joints)}")
+    check_layout(log, model)
     t, q, v_raw, tau_raw, acc_raw, dt, bounds = stretches(log, opts)
     n = len(t)
     geom = geom or geometry(model)
@@ -601,6 +737,16 @@ def prepare(log: Log, model: Model, opts: Options | None = None, geom: Geometry 
     return sig
 
 
+def check_layout(log: Log, model: Model) -> None:
+    """The log carries the model's joints (ssmm/data/log_format.py ``layout``), else LogError
+    naming both: a log read for another machine, or read without its model."""
+    want = layout(model).joints
+    if tuple(log.layout.joints) != want or log.q.shape[1] != model.nq or log.tau.shape[1] != len(want):
+        raise LogError(f"{log.path}: the log has the joints {', '.join(log.layout.joints)}; the model {model.name} "
+                       f"({model.path}) has {', '.join(want)} (read the log for this model: "
+                       "ssmm/data/logs.py read_log(path, model=...))")
+
+
 def stretches(log: Log, opts: Options):
     """(t, q, v, tau, acc, dt, bounds): the log's stretches without a gap, each on a uniform grid
     of the log's median interval (``uniform``), concatenated; bounds [(lo, hi)] locate them.
@@ -629,15 +775,11 @@ def _derived(sig: Signals, model: Model):
     q, v, vd = sig.q, sig.v, sig.vdot
     w, vl = v[:, :3], v[:, 3:6]
     pos = q[:, :3]
-    # tip kinematics (arm joint angle q[:, 6 + arm_body])
-    th = q[:, g.arm_q]
-    thd, thdd = v[:, g.arm_v], vd[:, g.arm_v]
-    Et = np.swapaxes(_rot(g.arm_axis_index, th) @ g.arm_E, -1, -2)       # arm -> F1
-    rho = Et @ g.tip                                                      # pivot -> tip, F1
-    tip = g.arm_origin + rho
-    a = g.arm_axis
-    rho_d = thd[:, None] * np.cross(a, rho)
-    rho_dd = thdd[:, None] * np.cross(a, rho) + (thd ** 2)[:, None] * np.cross(a, np.cross(a, rho))
+    nw = len(g.wheel_radius)
+    # tip kinematics along the manipulator's chain, relative to F1; then the base's motion added
+    kin = manipulator_kinematics(g, q, v, vd)
+    tip, rho_d, rho_dd = kin["tip"], kin["tip_d"], kin["tip_dd"]
+    sig.extras["joint_axis"], sig.extras["joint_origin"] = kin["axis"], kin["origin"]
     a_o = vd[:, 3:6] + np.cross(w, vl)
     alpha = vd[:, :3]
     a_tip = a_o + np.cross(alpha, tip) + np.cross(w, np.cross(w, tip)) + 2 * np.cross(w, rho_d) + rho_dd
@@ -650,7 +792,7 @@ def _derived(sig: Signals, model: Model):
     sig.extras["corner_clearance"] = (np.full(len(q), np.inf) if not len(g.corners)
                                       else np.full(len(q), float(g.corners[:, 2].min()) - zc))
     cx, cy = [], []
-    for k in range(4):
+    for k in range(nw):
         cw = pos + sig.R @ g.wheel_centre[k]
         cx.append(cw[:, 0])
         cy.append(cw[:, 1])
@@ -665,25 +807,24 @@ def _derived(sig: Signals, model: Model):
     N_hat = sig.loads_of(ID[:, :6])
     sig.extras["N_hat"] = N_hat
     weight = g.total_mass * float(np.linalg.norm(model.gravity))
-    loaded = (N_hat > o.min_load * weight / 4).all(axis=1)
+    loaded = (N_hat > o.min_load * weight / nw).all(axis=1)
     # a wheel lifting and landing is smeared over the smoothing window: drop the whole window
-    nw = _sg_window(sig.dt, o)
-    loaded = ~(sig.each(lambda x: np.convolve(x, np.ones(2 * nw + 1), mode="same"), (~loaded).astype(float)) > 0)
+    ns = _sg_window(sig.dt, o)
+    loaded = ~(sig.each(lambda x: np.convolve(x, np.ones(2 * ns + 1), mode="same"), (~loaded).astype(float)) > 0)
     sig.extras["loaded"] = loaded
     # slip at the wheel contacts
-    slip = np.empty((len(q), 4, 2))
-    for k in range(4):
+    slip = np.empty((len(q), nw, 2))
+    for k in range(nw):
         vc = vl + np.cross(w, P[k]) + v[:, 6 + k][:, None] * np.cross(g.wheel_axis[k], P[k] - g.wheel_centre[k])
         slip[:, k] = vc[:, :2]
     speed = np.linalg.norm(slip, axis=2)
     sdir = slip / np.maximum(speed, 1e-9)[..., None]
     sig.extras["slip"] = slip
     sl = speed > o.slide_speed
-    front = P[:, 0] > P[:, 0].mean()
+    front = g.front
     axles = np.column_stack([sl[:, front].all(axis=1), sl[:, ~front].all(axis=1)])
     sig.extras["axle_sliding"] = axles
     sig.extras["sliding"] = axles.any(axis=1)
-    sig.geom.front = front
     sig.extras["slide_dir"] = sdir
     sig.extras["friction_lateral"] = sig.friction_lateral_of(N_hat)
     # gripping wheels: no sideways slip, loaded, their axle not skidding, and a longitudinal force
@@ -691,7 +832,7 @@ def _derived(sig: Signals, model: Model):
     fx_w = (sig.tau[:, g.wheel_tau] - ID[:, g.wheel_v]) / g.wheel_radius     # each wheel's row: its longitudinal force
     sig.extras["wheel_force"] = fx_w
     sig.extras["wheel_axle_sliding"] = np.where(front[None, :], axles[:, [0]], axles[:, [1]])
-    grip = (np.abs(slip[..., 1]) < o.slide_speed) & (N_hat > o.grip_load * weight / 4)
+    grip = (np.abs(slip[..., 1]) < o.slide_speed) & (N_hat > o.grip_load * weight / nw)
     grip &= np.abs(slip[..., 0]) < 1.5 * o.slide_speed          # not spinning freely (a lifted wheel)
     grip &= np.abs(fx_w) < o.grip_share * sig.mu * np.maximum(N_hat, 0.0)
     grip &= (np.abs(w[:, 2]) < o.straight_yaw_rate)[:, None]     # driving straight: no skid steering
@@ -706,7 +847,7 @@ def _extra(name):
 
 
 for _n in ("tip_F1", "tip_load", "N_hat", "slip", "slide_dir", "sliding", "axle_sliding", "friction_lateral", "centroid_world",
-           "gripping", "wheel_force", "wheel_axle_sliding",
+           "gripping", "wheel_force", "wheel_axle_sliding", "joint_axis", "joint_origin",
            "acc_pred", "tip_clearance", "corner_clearance", "wheel_height", "loaded"):
     setattr(Signals, _n, _extra(_n))
 
@@ -733,7 +874,9 @@ def channels(sig: Signals, model: Model, declared_payload: float = 0.0) -> dict[
     out = {}
     # a wheel lifting and landing (loaded = False) is a violent event that the smoothing
     # cannot follow consistently: dropped from every physics channel
-    out["arm"] = Channel("arm", "N m", tau[:, g.arm_tau] - ID[:, g.arm_v], clear & sig.loaded, tau[:, g.arm_tau])
+    for k, j in enumerate(g.joints):             # one channel per manipulator joint, named after it
+        jt, jv = g.joint_tau[k], g.joint_v[k]
+        out[j] = Channel(j, joint_unit(g, k), tau[:, jt] - ID[:, jv], clear & sig.loaded, tau[:, jt])
     trac_w = sig.wheel_force
     out["traction"] = Channel("traction", "N", trac_w.sum(axis=1) - ID[:, 3], base_clear, trac_w.sum(axis=1))
     lat = sig.lateral(ID[:, 2], ID[:, 4], trac_w)
@@ -779,10 +922,24 @@ def unusable(model: Model, geom: Geometry | None = None) -> dict[str, str]:
     hops: its own behaviour, not a missing effect), the contact force is a train of
     impacts no 100 Hz log resolves, and every channel built on the wheel contact —
     and the IMU check, whose smoothed states and specific force then disagree by the
-    impacts — is left out rather than read as evidence."""
+    impacts — is left out rather than read as evidence.
+
+    The yaw balance (``lateral``) splits the base rows' lateral force and yaw moment between
+    two axles; with the wheels on more than two axles (distinct x in F1) the split is
+    indeterminate and the channel is left out."""
+    geom = geom or geometry(model)
+    out = {}
+    axles = len(np.unique(np.round(geom.contact[:, 0], 6)))
+    if axles != 2:
+        out["lateral"] = (f"the wheels stand on {axles} axles: the yaw balance splits the lateral force between "
+                          "two axles only (indeterminate otherwise)")
+    return {**_polygon_rims(model, geom), **out}
+
+
+def _polygon_rims(model: Model, geom: Geometry) -> dict[str, str]:
+    """``unusable``'s polygon-rim rule."""
     if model.contact.wheel_contact != "points":
         return {}
-    geom = geom or geometry(model)
     n = model.contact.wheel_points
     drop = float(np.max(geom.wheel_radius)) * (1 - math.cos(math.pi / n))
     load = geom.total_mass * float(np.linalg.norm(model.gravity)) / len(geom.wheel_radius)
@@ -856,16 +1013,21 @@ def stats(ch: Channel, sig: Signals) -> dict:
 
 
 def correlates(sig: Signals) -> dict:
+    """The signals a residual is compared with (the manipulator's per joint, named after it)."""
     v, g = sig.v, sig.geom
     wheels = sig.tau[:, g.wheel_tau]
-    return {"tau_arm": sig.tau[:, g.arm_tau], "tau_wheels": wheels.sum(axis=1),
-            "dtau_wheels/dt": sig.smooth(sig.tau_raw[:, g.wheel_tau].sum(axis=1), deriv=1),
-            "tau_left-right": wheels[:, g.left].sum(axis=1) - wheels[:, ~g.left].sum(axis=1),
-            "q_arm": sig.q[:, g.arm_q], "dq_arm": sig.arm_rate,
-            "sign(dq_arm)": np.sign(sig.arm_rate), "ddq_arm": sig.vdot[:, g.arm_v],
-            "vx": v[:, 3], "|v|v_x": np.linalg.norm(v[:, 3:6], axis=1) * v[:, 3], "wz": v[:, 2],
-            "ax": sig.vdot[:, 3], "sign(wheel rate)": np.sign(sig.wheel_rate).sum(axis=1),
-            "x": sig.q[:, 0], "y": sig.q[:, 1], "t": sig.t}
+    out = {f"tau_{j}": sig.tau[:, g.joint_tau[k]] for k, j in enumerate(g.joints)}
+    out.update({"tau_wheels": wheels.sum(axis=1),
+                "dtau_wheels/dt": sig.smooth(sig.tau_raw[:, g.wheel_tau].sum(axis=1), deriv=1),
+                "tau_left-right": wheels[:, g.left].sum(axis=1) - wheels[:, ~g.left].sum(axis=1)})
+    for k, j in enumerate(g.joints):
+        rate = v[:, g.joint_v[k]]
+        out.update({f"q_{j}": sig.q[:, g.joint_q[k]], f"dq_{j}": rate, f"sign(dq_{j})": np.sign(rate),
+                    f"ddq_{j}": sig.vdot[:, g.joint_v[k]]})
+    out.update({"vx": v[:, 3], "|v|v_x": np.linalg.norm(v[:, 3:6], axis=1) * v[:, 3], "wz": v[:, 2],
+                "ax": sig.vdot[:, 3], "sign(wheel rate)": np.sign(sig.wheel_rate).sum(axis=1),
+                "x": sig.q[:, 0], "y": sig.q[:, 1], "t": sig.t})
+    return out
 
 
 def residual_report(log: Log, model: Model, opts: Options | None = None) -> dict:
@@ -877,7 +1039,7 @@ def residual_report(log: Log, model: Model, opts: Options | None = None) -> dict
            "duration": float(tr[-1] - tr[0]), "stretches": [[float(sig.t[lo]), float(sig.t[hi - 1])]
                                                           for lo, hi in sig.bounds],
            "left_out": unusable(model, sig.geom),
-           "channels": {name: {"unit": ch.unit, "what": CHANNELS[name][1], **stats(ch, sig)}
+           "channels": {name: {"unit": ch.unit, "what": describe(name), **stats(ch, sig)}
                         for name, ch in chans.items()}}
     if log.left_out:         # gaps, isolated spikes (ssmm/data/logs.py): one line each
         out["notices"] = list(log.left_out)
