@@ -59,6 +59,14 @@ RUNTIME_CONTACT = ("friction", "damping", "stiffness")
 EXPR_FUNCTIONS = {"pi", "sqrt", "sin", "cos", "tan", "asin", "acos", "atan", "atan2", "exp", "log", "Abs"}
 
 
+def generated_dir(model) -> Path:
+    """Where a model's generated code lives: generated/ for the built-in model, else
+    generated/<name>/ beside its model file (never the built-in set)."""
+    if Path(model.path).resolve() == DEFAULT_MODEL.resolve():
+        return GENERATED
+    return Path(model.path).parent / "generated" / model.name
+
+
 class ModelError(InputError):
     """A problem in a model file; the message is one line naming the key."""
 
@@ -307,7 +315,19 @@ def _inertia(ctx: _Ctx, key: str, spec, mass, direction=None) -> tuple:
     return tuple(sp.sympify(x) for x in I.ravel())
 
 
-def _contact_points(ctx: _Ctx, key: str, spec, n_rim: int) -> tuple:
+def _rim_plane(direction) -> tuple:
+    """(u, w): orthonormal vectors of the wheel plane, w = a x u (for the axle a = +y: u = x,
+    w = -z, the paper's rim points (r cos, 0, -r sin))."""
+    a = np.asarray(direction if direction is not None else (0.0, 1.0, 0.0), dtype=float)
+    u = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
+    u = u - (u @ a) * a
+    u = u / np.linalg.norm(u)
+    w = np.cross(a, u)
+    exact = lambda x: sp.Integer(int(x)) if float(x).is_integer() else sp.Float(float(x))   # noqa: E731
+    return tuple(exact(x + 0.0) for x in u), tuple(exact(x + 0.0) for x in w)
+
+
+def _contact_points(ctx: _Ctx, key: str, spec, n_rim: int, direction=None) -> tuple:
     """(kind, points in the body frame, rim radius or None)."""
     if spec is None:
         return "none", (), None
@@ -324,8 +344,9 @@ def _contact_points(ctx: _Ctx, key: str, spec, n_rim: int) -> tuple:
         return kind, pts, None
     if kind == "rim":
         radius = ctx.limited(f"{key}.rim", ctx.positive(f"{key}.rim", arg), "length")
-        pts = tuple((radius * sp.cos(2 * sp.pi * k / n_rim), 0, -radius * sp.sin(2 * sp.pi * k / n_rim))
-                    for k in range(n_rim))
+        u, w = _rim_plane(direction)
+        pts = tuple(tuple(radius * sp.cos(2 * sp.pi * k / n_rim) * u[j] + radius * sp.sin(2 * sp.pi * k / n_rim) * w[j]
+                          for j in range(3)) for k in range(n_rim))
         return kind, pts, radius
     if kind == "points":
         if not isinstance(arg, list) or not arg:
@@ -475,7 +496,7 @@ def _body(ctx: _Ctx, where: str, b: dict, bname: str, index: dict, has_root: boo
             np.array([ctx.evaluate(x) for x in I]).reshape(3, 3), idealised)
         if problem:
             ctx.fail(f"{where}.inertia", problem)
-    ckind, pts, radius = _contact_points(ctx, f"{where}.contact", b.get("contact"), wheel_points)
+    ckind, pts, radius = _contact_points(ctx, f"{where}.contact", b.get("contact"), wheel_points, direction)
     if ckind == "rim" and kind not in ("revolute", "continuous"):
         ctx.fail(f"{where}.contact", "a rim contact needs a revolute joint (its axis is the wheel axis)")
     if "geometry" in b:

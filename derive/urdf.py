@@ -123,13 +123,19 @@ def to_urdf(model: Model, values: dict | None = None, mesh_base: Path | str | No
                 f'    <axis xyz="{" ".join(axis)}"/>',
                 _limit_xml(body.joint.limits),
                 '  </joint>']
+    links = {link_name(model, i) for i in range(len(model.bodies))}
     for f in model.frames:                  # named frames as massless links on fixed joints
         o, E = _frame_numeric(model, f, values)
+        name = f.name
+        if name in links:
+            if name == link_name(model, f.body) and np.allclose(o, 0) and np.allclose(E, np.eye(3)):
+                continue                    # the body's own link frame (an imported URDF's link)
+            name = f"{name}_frame"
         rpy = _rpy(E.T)
-        out += [f'  <link name="{f.name}"/>',
-                f'  <joint name="{f.name}_joint" type="fixed">',
+        out += [f'  <link name="{name}"/>',
+                f'  <joint name="{name}_joint" type="fixed">',
                 f'    <parent link="{link_name(model, f.body)}"/>',
-                f'    <child link="{f.name}"/>',
+                f'    <child link="{name}"/>',
                 f'    <origin xyz="{_f(o[0])} {_f(o[1])} {_f(o[2])}" rpy="{_f(rpy[0])} {_f(rpy[1])} {_f(rpy[2])}"/>',
                 '  </joint>']
     out.append('</robot>')

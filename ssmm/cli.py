@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 from derive.errors import InputError
-from derive.model import DEFAULT_MODEL, GENERATED, load_model
+from derive.model import DEFAULT_MODEL, GENERATED, generated_dir, load_model
 
 from .backends import BackendError
 from .bag.cli import add_parser as add_bag
@@ -49,10 +49,28 @@ def cmd_mjcf(args) -> int:
     return 0
 
 
+def cmd_import_urdf(args) -> int:
+    """URDF (+ overlay) -> a model file, validated by loading it before it is written."""
+    import tempfile  # lazy: loaded when the command runs
+
+    from derive.urdf_import import to_model_toml  # lazy: loaded when the command runs
+    text = to_model_toml(Path(args.urdf), Path(args.overlay) if args.overlay else None)
+    out = Path(args.out)
+    with tempfile.TemporaryDirectory() as d:          # the text must load as a model: else nothing is written
+        probe = Path(d) / out.name
+        probe.write_text(text)
+        model = load_model(probe)
+    write_atomic(out, text)
+    print(f"{out}: model {model.name} from {args.urdf}: {model.nv} DOF, {len(model.bodies)} bodies, "
+          f"{len(model.frames)} frames; wheels left {', '.join(model.drive.left) or '-'}, "
+          f"right {', '.join(model.drive.right) or '-'}; manipulator {', '.join(model.drive.manipulator) or '-'}")
+    return 0
+
+
 def cmd_regenerate(args) -> int:
     from .io import regenerate  # lazy: loaded when the command runs
     model = _model(args)
-    out = Path(args.out) if args.out else GENERATED
+    out = Path(args.out) if args.out else generated_dir(model)
     changed, written = regenerate(model, out, force=args.force)
     if not changed:
         print(f"{out}: up to date for {model.name} (the current sources produce this set)")
@@ -65,19 +83,22 @@ def cmd_regenerate(args) -> int:
 def cmd_check(args) -> int:
     from derive.emit.pipeline import check  # lazy: loaded when the command runs
     model = _model(args)
-    diff = check(model, Path(args.out) if args.out else GENERATED)
+    out = Path(args.out) if args.out else generated_dir(model)
+    diff = check(model, out)
     if diff:
         sys.stdout.write(diff)
-        print(f"ssmm: error: generated/ differs from a fresh regeneration of {model.name} "
-              "(run `make regenerate` and commit)", file=sys.stderr)
+        fix = ("make regenerate" if out == GENERATED else
+               f"ssmm regenerate --model {args.model}" + (f" --out {args.out}" if args.out else ""))
+        print(f"ssmm: error: {out} differs from a fresh regeneration of {model.name} "
+              f"(run `{fix}` and commit)", file=sys.stderr)
         return 1
     from derive.emit.render import manifest_content  # lazy: loaded when the command runs
 
     from .io import remember  # lazy: loaded when the command runs
-    content = manifest_content(Path(args.out) if args.out else GENERATED, model)
+    content = manifest_content(out, model)
     if content:                       # the set is what these sources produce: later runs know it
         remember(model, content)
-    print(f"generated/ matches a fresh regeneration of {model.name}")
+    print(f"{'generated/' if out == GENERATED else out} matches a fresh regeneration of {model.name}")
     return 0
 
 
@@ -87,7 +108,7 @@ def cmd_demo(args) -> int:
     from .io import regenerate  # lazy: loaded when the command runs
     model = _model(args)
     t0 = time.perf_counter()
-    changed, written = regenerate(model, GENERATED)
+    changed, written = regenerate(model, generated_dir(model))
     state = f"{len(written)} file(s) written" if changed else "up to date"
     print(f"derived and emitted {model.name}: {model.nv} DOF, {len(model.bodies)} bodies, "
           f"{sum(len(b.contact_points) for b in model.bodies)} contact points; generated/ {state} "
@@ -95,7 +116,8 @@ def cmd_demo(args) -> int:
     simulation_demo(out_dir=Path("out") / "demo", model_path=args.model)        # a few seconds of the straight scenario
     from .mpc.run import demo as mpc_demo  # lazy: the NMPC (CasADi, SciPy) only for the demo
     mpc_demo(out_dir=Path("out") / "demo" / "mpc", model_path=args.model)      # the default NMPC task in closed loop
-    _paper_table(model)
+    if generated_dir(model) == GENERATED:             # the paper's machine: its closed forms
+        _paper_table(model)
     return 0
 
 
@@ -126,14 +148,20 @@ def build_parser() -> argparse.ArgumentParser:
 
     add("demo", cmd_demo, "the main job: derive, emit, simulate, NMPC, check against the paper")
     r = add("regenerate", cmd_regenerate, "derive the model and write generated/")
-    r.add_argument("--out", help="output folder (default: generated/)")
+    r.add_argument("--out", help="output folder (default: generated/ for the built-in model, "
+                   "generated/<name>/ beside any other model file)")
     r.add_argument("--force", action="store_true", help="regenerate even if the inputs are unchanged")
     c = add("check", cmd_check, "fail with a diff if generated/ differs from a fresh regeneration")
-    c.add_argument("--out", help="folder to compare (default: generated/)")
+    c.add_argument("--out", help="folder to compare (default: as regenerate's)")
     u = add("urdf", cmd_urdf, "write the model as URDF")
     u.add_argument("--out", help="output file (default: stdout)")
     j = add("mjcf", cmd_mjcf, "write the model as MJCF (MuJoCo)")
     j.add_argument("--out", required=True, help="output file (.xml)")
+    i = sub.add_parser("import-urdf", help="write a model file from a URDF and an overlay (derive/urdf_import.py)")
+    i.add_argument("urdf", help="the robot's URDF")
+    i.add_argument("--overlay", help="TOML: the base link, wheels and sides, contact, attached URDFs")
+    i.add_argument("--out", required=True, help="the model file to write (.toml)")
+    i.set_defaults(func=cmd_import_urdf)
     add_simulate(sub, add)
     add_mpc(sub, add)
     add_data(sub, add)       # residual, identify
@@ -178,7 +206,7 @@ def main(argv=None) -> int:
 
 
 # output options that name a file (all other --out / --report / --plot name folders)
-FILE_OUTPUTS = {("urdf", "out"), ("simulate", "out"), ("mjcf", "out"), ("bag import", "out"), ("view", "out")}
+FILE_OUTPUTS = {("urdf", "out"), ("import-urdf", "out"), ("simulate", "out"), ("mjcf", "out"), ("bag import", "out"), ("view", "out")}
 
 
 def check_outputs(args):

@@ -17,7 +17,7 @@ import os
 from pathlib import Path
 
 from derive.emit import pipeline, render
-from derive.model import GENERATED
+from derive.model import generated_dir
 
 from .cache import cache_dir
 from .transaction import Transaction, recover, write_atomic  # noqa: F401
@@ -64,8 +64,8 @@ def code_key(model) -> str:
     when it is the current set of this model (a derive/ refactor that emits the same code
     keeps the key), else the hash of the sources."""
     source = render.input_hash(model)
-    if fresh(GENERATED, model, source):
-        return "content:" + str(render.manifest_content(GENERATED, model))
+    if fresh(generated_dir(model), model, source):
+        return "content:" + str(render.manifest_content(generated_dir(model), model))
     return "source:" + source
 
 
