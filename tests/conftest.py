@@ -44,6 +44,7 @@ SLOW = {
     "tests/test_fleet_sweep.py::test_a_model_parameter_monte_carlo_renders_one_variant",
     "tests/test_identify_honest.py::test_new_library_effects_are_named",
     "tests/test_mpc.py::test_closed_loop_on_the_32_point_plant",
+    "tests/test_regenerate_other_models.py::test_regenerate_and_check_another_model_beside_its_file",
     "tests/test_mpc.py::test_mpc_on_another_model_file",
     "tests/test_runtime_params.py::test_a_runtime_simulation_equals_the_baked_variant",
     "tests/test_runtime_params.py::test_generated_functions_follow_params_in_every_target",

@@ -174,3 +174,45 @@ def test_drive_inferred_from_geometry_without_a_table(tmp_path):
     p.write_text(ODD.replace('[drive]\nleft = ["wl"]\nright = ["wr"]\n', ""))
     m = load_model(p)
     assert m.drive.left == ("wl",) and m.drive.right == ("wr",) and m.drive.wheels == ("wl", "wr")
+
+
+@pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])
+def test_examples_in_mujoco(path):
+    """`ssmm mjcf` of each example: MuJoCo's joints, actuators (effort limits as ctrlrange),
+    total mass, and its joint-space mass matrix against ours (the joint-joint block does not
+    depend on how the free joint's velocity is parameterised)."""
+    mujoco = pytest.importorskip("mujoco")
+    from derive import dynamics as dyn
+    from derive.mjcf import to_mjcf
+    model = load_model(path)
+    m = mujoco.MjModel.from_xml_string(to_mjcf(model))
+    d = mujoco.MjData(m)
+    tree = build_tree(model)
+    assert m.body_mass.sum() == pytest.approx(sum(I[3, 3] for I in tree.I), rel=1e-12)
+    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, i) for i in range(m.njnt)]
+    assert names[1:] == list(model.joint_names) or sorted(names[1:]) == sorted(model.joint_names)
+    for b in model.joints:
+        j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, b.name)
+        want = mujoco.mjtJoint.mjJNT_SLIDE if b.joint.kind == "prismatic" else mujoco.mjtJoint.mjJNT_HINGE
+        assert m.jnt_type[j] == want, b.name
+        if b.joint.limits.effort is not None:
+            a = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, b.name)
+            assert list(m.actuator_ctrlrange[a]) == [-b.joint.limits.effort, b.joint.limits.effort]
+    rng = np.random.default_rng(11)
+    for _ in range(5):
+        qj = rng.uniform(-1, 1, model.nv - 6)
+        quat = rng.normal(size=4)
+        quat /= np.linalg.norm(quat)
+        q = np.concatenate([[0.3, -0.2, 1.0], quat, qj])
+        d.qpos[:7] = q[:7]
+        dof = []
+        for k, b in enumerate(model.joints):
+            j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, b.name)
+            d.qpos[m.jnt_qposadr[j]] = qj[k]
+            dof.append(m.jnt_dofadr[j])
+        mujoco.mj_forward(m, d)
+        M = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, M)
+        H = np.asarray(dyn.crba(tree, q), dtype=float)
+        mine, theirs = H[6:, 6:], M[np.ix_(dof, dof)]
+        assert np.max(np.abs(mine - theirs)) <= 1e-10 * np.max(np.abs(mine)), np.max(np.abs(mine - theirs))
