@@ -653,3 +653,28 @@ def test_bad_export_input(sim_log, tmp_path):
     _bad(tmp_path, ["bag", "export", neg, "--out", tmp_path / "r"], "negative")
     rc, _, err = run(["bag", "import", tmp_path / "nothere", "--map", tmp_path / "nomap.toml", "--out", tmp_path])
     assert rc == 2 and "--out" in err
+
+
+def test_a_wall_clock_recording_starts_at_zero_and_keeps_its_start(sim_log, tmp_path):
+    """A bag stamped the way robots record (epoch time): the log's t from 0, the absolute
+    start in the sidecar (ISO 8601, to the nanosecond), the values those of the source."""
+    c = read_columns(sim_log)
+    start = 1_734_000_000_123_456_789                     # 2024-12-12T10:40:00.123456789Z
+    ns = np.rint(np.asarray(c["t"]) * 1e9).astype(np.int64) + start
+    shifted = {k: v for k, v in c.items()}
+    bag = default_bag(tmp_path / "epoch", shifted, stamp={t: ns for t in ("/ssmm/odom", "/ssmm/joint_states",
+                                                                           "/ssmm/imu")})
+    # the record times too (rosbag2 records the receive time): write them at the epoch
+    from rosbags.rosbag2 import Reader
+    with Reader(bag) as r:
+        assert r.start_time == int(np.rint(c["t"][0] * 1e9))
+    rc, out, err = run(["bag", "import", bag, "--out", tmp_path / "epoch.csv", "--json"])
+    assert rc == 0, err
+    rep = json.loads(out)
+    assert rep["start_time"] == "2024-12-12T10:40:00.123456789Z"
+    b = read_columns(tmp_path / "epoch.csv")
+    assert b["t"][0] == 0.0
+    np.testing.assert_allclose(b["t"], c["t"] - c["t"][0], rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(b["x"], c["x"])
+    side = json.loads((tmp_path / "epoch.json").read_text())
+    assert side["start_time"] == rep["start_time"]

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+import datetime
+
 from derive.spatial import quat_to_rot
 
 from ..data.log_format import IMU_COLUMNS, STATE_COLUMNS
@@ -53,7 +55,9 @@ def import_bag(path: Path | str, tmap: TopicMap) -> BagLog:
     if tmap.twist_frame == "world":
         ang, lin = _to_body(quat, ang), _to_body(quat, lin)
     j = res["joints"]
-    cols = {"t": to_seconds(g)}
+    start = int(g[0])
+    epoch = start >= EPOCH_NS
+    cols = {"t": to_seconds(g - start) if epoch else to_seconds(g)}
     cols.update(zip(("x", "y", "z"), res["pose"]["position"].T))
     cols.update(zip(("qx", "qy", "qz", "qw"), quat.T))
     cols.update(zip(("wx", "wy", "wz"), ang.T))
@@ -72,7 +76,22 @@ def import_bag(path: Path | str, tmap: TopicMap) -> BagLog:
               "start": float(cols["t"][0]) if len(g) else None, "stop": float(cols["t"][-1]) if len(g) else None,
               "streams": [faults(table_name, s) for table_name, s in streams.items()],
               "absent": [s.topic for s in tmap.streams() if s.table not in streams]}
+    if epoch:                          # a recording's wall clock: t from 0, the start kept beside the log
+        meta = dict(meta, start_time=_iso(start))
+        report["start_time"] = meta["start_time"]
     return BagLog(names, table, report, meta)
+
+
+# stamps from this instant on are a wall clock (a robot's recording: ROS time is the epoch),
+# not a log's own time from 0: 1e9 s (2001-09-09), the log reader's plausibility limit for t
+EPOCH_NS = 10**18
+
+
+def _iso(ns: int) -> str:
+    """An epoch stamp in ns as ISO 8601 UTC with nanoseconds (the log sidecar's start_time)."""
+    sec, frac = divmod(int(ns), 10**9)
+    when = datetime.datetime.fromtimestamp(sec, tz=datetime.timezone.utc)
+    return when.strftime("%Y-%m-%dT%H:%M:%S") + f".{frac:09d}Z"
 
 
 def summary_lines(report: dict) -> list[str]:
@@ -82,8 +101,8 @@ def summary_lines(report: dict) -> list[str]:
     for s in st:                       # a topic serving two tables (pose and twist) counts once
         topics.setdefault(s["topic"], s)
     sources = ", ".join(f"{t} ({s['messages']} msgs, {s['rate']:.4g} Hz)" for t, s in topics.items())
-    lines = [f"{report['samples']} samples at {report['rate']:.6g} Hz, t = {report['start']} .. {report['stop']} s, "
-             f"from {sources}"]
+    lines = [f"{report['samples']} samples at {report['rate']:.6g} Hz, t = {report['start']} .. {report['stop']} s"
+             + (f" from {report['start_time']}" if report.get("start_time") else "") + f", from {sources}"]
     drops = [(t, s) for t, s in topics.items() if s["dropped"]]
     lines.append("dropped messages: " + ("; ".join(f"{t}: {s['dropped']} in {s['holes']} hole(s), interpolated"
                                                     for t, s in drops) if drops else "none"))

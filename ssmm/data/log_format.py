@@ -31,4 +31,4 @@ SPIKE_K, SPIKE_Z, MOVING_Z, MOVING_MIN, SPIKE_ALONE = 5, 15.0, 8.0, 1, 0.25
 QUAT_TOL = 1e-3
 # sidecar keys we understand; others are kept and noted
 META_KEYS = {"payload", "surface", "ground", "notes", "noise", "source", "model", "scenario",
-             "truth", "sample_rate", "machine"}
+             "truth", "sample_rate", "machine", "start_time"}
