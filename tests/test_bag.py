@@ -623,8 +623,10 @@ def test_bad_bag_not_a_bag_and_missing(tmp_path):
     ('position = "pose.pose.position"', 'position = "pose.pose.place"', ["[pose] position", "no 'place'"]),
     ('angle_unit = "rad"     # "rad" or "deg" (rad/s', 'angle_unit = "grad" #', ["[twist] angle_unit", "'grad'"]),
     ('frame = "body"', 'frame = "odom"', ["[twist] frame", "'odom'"]),
-    ('arm = "arm"', '', ["[joints.map] arm", "missing"]),
-    ('fr = "wheel_fr"', 'fr = "wheel_fl"', ["[joints.map] fr", "'wheel_fl'"]),
+    ('wrapped = false', 'wrapped = false\n[joints.map]\nboom = "arm"', ["[joints.map] boom", "unknown key", "arm"]),
+    ('wrapped = false', 'wrapped = false\n[joints.map]\nfr = "wheel_fl"', ["[joints.map] fr", "'wheel_fl'"]),
+    ('wrapped = false', 'wrapped = false\n[joints.sign]\nfr = 2', ["[joints.sign] fr", "1 or -1"]),
+    ('# [frames]', '[frames]\nbase = 3\n#', ["[frames] base"]),
     ('type = "sensor_msgs/msg/Imu"', 'type = "Imu"', ["[imu] type", "'Imu'"]),
     ('rate = 0.0', 'rate = -5', ["[clock] rate"]),
     ('required = false', 'required = "no"', ["[imu] required"]),
@@ -678,3 +680,96 @@ def test_a_wall_clock_recording_starts_at_zero_and_keeps_its_start(sim_log, tmp_
     np.testing.assert_array_equal(b["x"], c["x"])
     side = json.loads((tmp_path / "epoch.json").read_text())
     assert side["start_time"] == rep["start_time"]
+
+
+def _tf_static(T, ns, edges):
+    """A tf2_msgs/TFMessage: (parent, child, xyz, quaternion xyzw) each."""
+    ts = [T["geometry_msgs/msg/TransformStamped"](
+        header=_header(T, ns, parent), child_frame_id=child,
+        transform=T["geometry_msgs/msg/Transform"](translation=_vec(T, "geometry_msgs/msg/Vector3", xyz),
+                                                   rotation=_vec(T, "geometry_msgs/msg/Quaternion", q)))
+          for parent, child, xyz, q in edges]
+    return T["tf2_msgs/msg/TFMessage"](transforms=ts)
+
+
+def _robot_frames_bag(path, c, with_tf=True, sign=None):
+    """The log as a robot records it: odometry of base_footprint (0.65 m below the base
+    frame), the IMU in imu_link (yawed 90 degrees, 0.3 m ahead), /tf_static with both."""
+    from scipy.spatial.transform import Rotation
+    T = typestore().types
+    ns = np.rint(np.asarray(c["t"]) * 1e9).astype(np.int64)
+    quat = np.column_stack([c["qx"], c["qy"], c["qz"], c["qw"]])
+    R = Rotation.from_quat(quat).as_matrix()
+    w = np.column_stack([c["wx"], c["wy"], c["wz"]])
+    v = np.column_stack([c["vx"], c["vy"], c["vz"]])
+    p_fp = np.array([0.0, 0.0, -0.65])                          # base_footprint in the base frame
+    pos_fp = np.column_stack([c["x"], c["y"], c["z"]]) + np.einsum("nij,j->ni", R, p_fp)
+    v_fp = v + np.cross(w, p_fp)
+    p_s = np.array([0.3, 0.1, 0.2])                             # imu_link in the base frame
+    R_s = Rotation.from_euler("z", 90, degrees=True).as_matrix()
+    alpha = np.gradient(w, np.asarray(c["t"]), axis=0)
+    f_b = np.column_stack([c[a] for a in IMU_COLUMNS])
+    f_s = (f_b + np.cross(alpha, p_s) + np.cross(w, np.cross(w, p_s))) @ R_s   # R_sᵀ (...)
+    names = ["arm", "wheel_rr", "wheel_fl", "extra_joint", "wheel_rl", "wheel_fr"]   # another order, one more
+    signs = sign or {}
+    odo, js, im = [], [], []
+    for k in range(len(ns)):
+        odo.append((int(ns[k]), odometry(T, int(ns[k]), pos_fp[k], quat[k], w[k], v_fp[k], child="base_footprint")))
+        val = {n: [signs.get(n, 1) * c[f"{p}_{n.replace('wheel_', '')}"][k] for p in ("q", "dq", "tau")]
+               for n in names if n != "extra_joint"}
+        val["extra_joint"] = [0.0, 0.0, 0.0]
+        js.append((int(ns[k]), joint_state(T, int(ns[k]), names, *[[val[n][i] for n in names] for i in range(3)])))
+        im.append((int(ns[k]), imu(T, int(ns[k]), [0, 0, 0], f_s[k])))
+    topics = {"/ssmm/odom": ("nav_msgs/msg/Odometry", odo), "/ssmm/joint_states": ("sensor_msgs/msg/JointState", js),
+              "/ssmm/imu": ("sensor_msgs/msg/Imu", im)}
+    if with_tf:
+        qs = Rotation.from_matrix(R_s).as_quat()
+        topics["/tf_static"] = ("tf2_msgs/msg/TFMessage", [(int(ns[0]), _tf_static(T, int(ns[0]), [
+            ("base", "base_footprint", p_fp, [0, 0, 0, 1]), ("base", "imu_link", p_s, qs)]))])
+    return write_bag(path, topics)
+
+
+def test_sensor_frames_from_tf_static_are_moved_into_the_base_frame(sim_log, tmp_path):
+    c = read_columns(sim_log)
+    bag = _robot_frames_bag(tmp_path / "robot", c)
+    rc, out, err = run(["bag", "import", bag, "--out", tmp_path / "robot.csv", "--json"])
+    assert rc == 0, err
+    rep = json.loads(out)
+    assert rep["frames"] == {"pose": {"frame": "base_footprint", "moved": True},
+                             "imu": {"frame": "imu_link", "moved": True}}
+    b = read_columns(tmp_path / "robot.csv")
+    for col in MEASURED[1:]:
+        scale = max(1.0, float(np.max(np.abs(c[col]))))
+        np.testing.assert_allclose(b[col], c[col], rtol=0, atol=1e-9 * scale, err_msg=col)
+    # without /tf_static the frames are reported as unknown and the data left as given
+    bag2 = _robot_frames_bag(tmp_path / "robot_notf", c, with_tf=False)
+    rc, out, err = run(["bag", "import", bag2, "--out", tmp_path / "notf.csv", "--json"])
+    assert rc == 0, err
+    assert json.loads(out)["frames"]["imu"] == {"frame": "imu_link", "moved": False}
+    # ... or given in the map
+    m = _map(tmp_path, "# [extrinsics.imu_link]", "[extrinsics.imu_link]\nparent = \"base\"\nxyz = [0.3, 0.1, 0.2]\n"
+             "rpy = [0.0, 0.0, 1.5707963267948966]\n[extrinsics.base_footprint]\nparent = \"base\"\n"
+             "xyz = [0.0, 0.0, -0.65]\n#")
+    rc, out, err = run(["bag", "import", bag2, "--map", m, "--out", tmp_path / "mapped.csv", "--json"])
+    assert rc == 0, err
+    d = read_columns(tmp_path / "mapped.csv")
+    np.testing.assert_allclose(d["acc_x"], c["acc_x"], rtol=0, atol=1e-9 * max(1.0, np.max(np.abs(c["acc_x"]))))
+    np.testing.assert_allclose(d["z"], c["z"], rtol=0, atol=1e-12)
+
+
+def test_a_joint_counted_the_other_way_and_wrapped_angles(sim_log, tmp_path):
+    c = read_columns(sim_log)
+    bag = _robot_frames_bag(tmp_path / "signed", c, sign={"arm": -1})
+    m = _map(tmp_path, "wrapped = false", "wrapped = false\n[joints.sign]\narm = -1")
+    rc, out, err = run(["bag", "import", bag, "--map", m, "--out", tmp_path / "s.csv"])
+    assert rc == 0, err
+    b = read_columns(tmp_path / "s.csv")
+    np.testing.assert_allclose(b["q_arm"], c["q_arm"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b["tau_arm"], c["tau_arm"], rtol=0, atol=1e-9)
+    # wrapped wheel angles read with wrapped = false: one line naming the key
+    w = {k: v.copy() for k, v in c.items()}
+    w["q_fl"] = np.asarray(w["q_fl"]) + np.linspace(0, 40, len(w["t"]))   # several turns
+    w["q_fl"] = (w["q_fl"] + np.pi) % (2 * np.pi) - np.pi
+    bag = default_bag(tmp_path / "wrapped", w)
+    _bad(tmp_path, ["bag", "import", bag, "--out", tmp_path / "w.csv"], "[joints] wrapped", "'wheel_fl'",
+         "wrapped = true")

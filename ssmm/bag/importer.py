@@ -24,7 +24,8 @@ from .errors import BagError
 from .messages import to_seconds
 from .read import read_streams
 from .resample import faults, resample
-from .topic_map import LOG_JOINTS, TopicMap
+from .frames import FrameTree, imu_in_base, odometry_in_base, rot_xyzw, rpy_rot
+from .topic_map import TopicMap
 
 
 @dataclass
@@ -44,9 +45,57 @@ def _to_body(quat_xyzw: np.ndarray, vec_world: np.ndarray) -> np.ndarray:
     return np.einsum("jim,mj->mi", R, vec_world)                   # Rᵀ v
 
 
+def state_columns(order) -> list:
+    """The measured-log state columns of a model's joints (their log suffixes, model order)."""
+    return (list(STATE_COLUMNS[:14]) + [f"q_{j}" for j in order] + [f"dq_{j}" for j in order]
+            + [f"tau_{j}" for j in order])
+
+
+def frame_tree(tmap: TopicMap, tf: list) -> FrameTree:
+    """The fixed transforms the bag (/tf_static) and the map ([extrinsics]) give."""
+    tree = FrameTree()
+    for parent, child, xyz, quat in tf:
+        tree.add(parent, child, rot_xyzw(quat), xyz, "/tf_static")
+    for child, (parent, xyz, rpy) in tmap.extrinsics.items():
+        tree.add(parent, child, rpy_rot(rpy), xyz, f"{tmap.path}: [extrinsics.{child}]")
+    return tree
+
+
+def _to_base_frame(cols: dict, streams: dict, tmap: TopicMap, tf: list) -> dict:
+    """Odometry and IMU given in other frames than the base, moved into it (ssmm/bag/frames.py)
+    where a transform is known; the report says, per stream, its frame and what was done."""
+    tree = frame_tree(tmap, tf)
+    base = tmap.base_frame
+    out = {}
+    odo = streams.get("pose")
+    if odo is not None and odo.data_frame and odo.data_frame != base:
+        T = tree.pose(odo.data_frame, base)
+        out["pose"] = {"frame": odo.data_frame, "moved": T is not None}
+        if T is not None:
+            quat = np.column_stack([cols[c] for c in ("qx", "qy", "qz", "qw")])
+            pos = np.column_stack([cols[c] for c in ("x", "y", "z")])
+            ang = np.column_stack([cols[c] for c in ("wx", "wy", "wz")])
+            lin = np.column_stack([cols[c] for c in ("vx", "vy", "vz")])
+            quat, pos, ang, lin = odometry_in_base(quat, pos, ang, lin, *T)
+            cols.update(zip(("qx", "qy", "qz", "qw"), quat.T))
+            cols.update(zip(("x", "y", "z"), pos.T))
+            cols.update(zip(("wx", "wy", "wz"), ang.T))
+            cols.update(zip(("vx", "vy", "vz"), lin.T))
+    imu = streams.get("imu")
+    if imu is not None and imu.data_frame and imu.data_frame != base and "acc_x" in cols:
+        T = tree.pose(base, imu.data_frame)
+        out["imu"] = {"frame": imu.data_frame, "moved": T is not None}
+        if T is not None:
+            f = np.column_stack([cols[c] for c in IMU_COLUMNS])
+            omega = np.column_stack([cols[c] for c in ("wx", "wy", "wz")])
+            cols.update(zip(IMU_COLUMNS, imu_in_base(f, T[0], T[1], omega, cols["t"]).T))
+    return out
+
+
 def import_bag(path: Path | str, tmap: TopicMap) -> BagLog:
     path = Path(path)
-    streams, meta = read_streams(path, tmap)
+    tf = []
+    streams, meta = read_streams(path, tmap, tf)
     g, res = resample(streams, tmap.rate, str(path))
     if len(g) < 2:
         raise BagError(f"{path}: fewer than 2 samples where all topics have data outside gaps")
@@ -62,20 +111,21 @@ def import_bag(path: Path | str, tmap: TopicMap) -> BagLog:
     cols.update(zip(("qx", "qy", "qz", "qw"), quat.T))
     cols.update(zip(("wx", "wy", "wz"), ang.T))
     cols.update(zip(("vx", "vy", "vz"), lin.T))
-    for k, name in enumerate(LOG_JOINTS):
+    for k, name in enumerate(tmap.joint_order):
         cols[f"q_{name}"] = j["position"][:, k]
         cols[f"dq_{name}"] = j["velocity"][:, k]
         cols[f"tau_{name}"] = j["effort"][:, k]
-    names = list(STATE_COLUMNS)
+    names = state_columns(tmap.joint_order)
     if "imu" in res:
         cols.update(zip(IMU_COLUMNS, res["imu"]["specific_force"].T))
         names += IMU_COLUMNS
+    frames_report = _to_base_frame(cols, streams, tmap, tf)
     table = np.column_stack([cols[c] for c in names]) if len(g) else np.zeros((0, len(names)))
     report = {"bag": str(path), "map": str(tmap.path), "samples": int(len(g)),
               "rate": float(1e9 / np.median(np.diff(g))) if len(g) > 1 else 0.0,
               "start": float(cols["t"][0]) if len(g) else None, "stop": float(cols["t"][-1]) if len(g) else None,
               "streams": [faults(table_name, s) for table_name, s in streams.items()],
-              "absent": [s.topic for s in tmap.streams() if s.table not in streams]}
+              "absent": [s.topic for s in tmap.streams() if s.table not in streams], "frames": frames_report}
     if epoch:                          # a recording's wall clock: t from 0, the start kept beside the log
         meta = dict(meta, start_time=_iso(start))
         report["start_time"] = meta["start_time"]
@@ -116,4 +166,8 @@ def summary_lines(report: dict) -> list[str]:
                                     + ("; ..." if len(jumps) > 3 else "") + ")" if jumps else "none"))
     for topic in report.get("absent", []):
         lines.append(f"optional topic {topic} not in the bag: the log has no IMU columns")
+    for table, fr in report.get("frames", {}).items():
+        lines.append(f"{table}: in frame {fr['frame']!r}, " + ("moved into the base frame" if fr["moved"] else
+                     "no transform to the base frame known (no /tf_static, [extrinsics] or model frame): "
+                     "used as given"))
     return lines

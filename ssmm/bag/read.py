@@ -21,7 +21,7 @@ from ..data.log_format import QUAT_TOL
 from .cdr import Batch, Unsupported
 from .errors import BagError
 from .messages import typestore
-from .topic_map import LOG_JOINTS, Stream, TopicMap
+from .topic_map import Stream, TopicMap
 
 BAG_SUFFIXES = (".mcap", ".db3")
 META_KEY = "ssmm.meta"          # the custom_data key under which `ssmm bag export` stores the log metadata
@@ -41,6 +41,18 @@ class Samples:
     receive: np.ndarray                    # int64 ns, the bag's record time
     header: np.ndarray | None              # int64 ns, header.stamp where the type has one
     values: dict = field(default_factory=dict)   # role -> (N, k) float
+    frame: str = ""                        # header.frame_id of the first message ("" without a header)
+    child_frame: str = ""                  # child_frame_id (nav_msgs/Odometry), else ""
+
+    @property
+    def data_frame(self) -> str:
+        """The frame the data are given in: the child frame of an odometry (its pose and its
+        body twist, REP-105), else the header's frame."""
+        return self.child_frame or self.frame
+
+
+TF_TYPE = "tf2_msgs/msg/TFMessage"
+TF_STATIC = "/tf_static"
 
 
 def bag_meta(path: Path) -> dict:
@@ -86,8 +98,9 @@ def _check_path(tmap: TopicMap, s: Stream, role: str, msg):
                        f"{', '.join(want)}")
 
 
-def read_streams(path: Path | str, tmap: TopicMap) -> tuple[dict, dict]:
-    """({table: Samples}, log metadata stored in the bag)."""
+def read_streams(path: Path | str, tmap: TopicMap, tf: list | None = None) -> tuple[dict, dict]:
+    """({table: Samples}, log metadata stored in the bag); ``tf``, a list, receives the bag's
+    static transforms (/tf_static: (parent, child, xyz, quaternion xyzw) each)."""
     from rosbags.highlevel import AnyReader  # lazy: rosbags only when a bag is read
 
     path = Path(path)
@@ -102,9 +115,45 @@ def read_streams(path: Path | str, tmap: TopicMap) -> tuple[dict, dict]:
     except Exception as exc:            # rosbags' reader and storage errors, damaged files
         raise BagError(f"{path}: cannot read the bag ({_why(exc)}); truncated or damaged?") from None
     try:
-        return _read(path, reader, tmap), meta
+        out = _read(path, reader, tmap)
+        if tf is not None:
+            tf.extend(_static_transforms(reader))
+        return out, meta
     finally:
         reader.close()
+
+
+def _static_transforms(reader) -> list:
+    """Every transform on /tf_static: (parent, child, xyz, quaternion xyzw)."""
+    conns = [c for c in reader.connections if c.topic == TF_STATIC and c.msgtype == TF_TYPE]
+    out = []
+    if not conns:                       # (an empty list would read every connection)
+        return out
+    for conn, _, data in reader.messages(connections=conns):
+        for t in reader.deserialize(data, TF_TYPE).transforms:
+            tr, rot = t.transform.translation, t.transform.rotation
+            out.append((t.header.frame_id, t.child_frame_id, (tr.x, tr.y, tr.z), (rot.x, rot.y, rot.z, rot.w)))
+    return out
+
+
+def topics(path: Path | str) -> dict:
+    """topic -> (message type, message count, rate [Hz] from the record times) of a bag."""
+    from rosbags.highlevel import AnyReader  # lazy: rosbags only when a bag is read
+    path = Path(path)
+    if not is_bag(path):
+        raise BagError(f"{path}: not a ROS 2 bag (a folder with metadata.yaml, a .mcap or a .db3 file)")
+    try:
+        with AnyReader([path], default_typestore=typestore()) as reader:
+            out = {}
+            for c in reader.connections:
+                stamps = np.array([ts for _, ts, _ in reader.messages(connections=[c])], dtype=np.int64)
+                rate = float(1e9 / np.median(np.diff(stamps))) if len(stamps) > 1 else 0.0
+                out[c.topic] = (c.msgtype, int(len(stamps)), rate)
+            return out
+    except BagError:
+        raise
+    except Exception as exc:            # rosbags' reader and storage errors, damaged files
+        raise BagError(f"{path}: cannot read the bag ({_why(exc)}); truncated or damaged?") from None
 
 
 def _why(exc) -> str:
@@ -174,6 +223,9 @@ def _samples(path, tmap: TopicMap, s: Stream, msgs, reader) -> Samples:
         values = _joint_values(path, tmap, s, names, values)
         if tmap.joints_wrapped:      # angles modulo a turn: continuous again (steps under half a turn)
             values["position"] = np.unwrap(values["position"], axis=0)
+        else:
+            _refuse_wrapped(path, tmap, s, stamp, values)
+        values["position"] = values["position"] + np.array([tmap.joint_offset.get(j, 0.0) for j in tmap.joint_order])
     else:
         values = {role: v * s.scales.get(role, 1.0) for role, v in values.items()}
     for role, v in values.items():
@@ -190,7 +242,9 @@ def _samples(path, tmap: TopicMap, s: Stream, msgs, reader) -> Samples:
             raise BagError(f"{path}: topic {s.topic!r}: message {k} (t = {stamp[k] / 1e9:.9f} s): "
                            f"{s.fields['orientation']} has norm {norm[k]:.6g}, not a unit quaternion "
                            f"(tolerance {QUAT_TOL:g})")
-    return Samples(s.topic, stamp, receive, header, values)
+    frame = str(first.header.frame_id) if has_header else ""
+    child = str(getattr(first, "child_frame_id", "") or "")
+    return Samples(s.topic, stamp, receive, header, values, frame, child)
 
 
 def _decode_batch(reader, s: Stream, bufs, has_header):
@@ -232,17 +286,36 @@ def _decode_each(reader, s: Stream, bufs, has_header):
                                          dtype=float) for role, p in s.fields.items()}
 
 
+def _refuse_wrapped(path, tmap: TopicMap, s: Stream, stamp, values) -> None:
+    """Angles that jump by about a turn between messages while the rates stay small: wrapped
+    data read with ``wrapped = false`` (each jump would be a 6.28-rad step in the log)."""
+    q, dq = values["position"], values["velocity"]
+    if len(q) < 2:
+        return
+    dt = np.diff(stamp)[:, None] / 1e9
+    jump = np.abs(np.diff(q, axis=0))
+    moved = np.abs(dq[1:] + dq[:-1]) / 2 * dt
+    hit = (jump > 0.75 * 2 * np.pi) & (moved < 0.25 * 2 * np.pi)
+    if hit.any():
+        k, j = (int(x) for x in np.argwhere(hit)[0])
+        raise BagError(f"{tmap.where('joints', 'wrapped')}: joint {tmap.joint_names[tmap.joint_order[j]]!r} "
+                       f"on {s.topic!r} jumps by {jump[k, j]:.3g} rad at message {k + 1} while its rate moves it "
+                       f"{moved[k, j]:.2g} rad: the angles are wrapped (set wrapped = true)")
+
+
 def _joint_values(path, tmap: TopicMap, s: Stream, names, arrays) -> dict:
-    """position/velocity/effort (N, 5) in the log's joint order, matched by name per message
-    (a message may list its joints in any order, and more joints than the map names)."""
-    wanted = [tmap.joint_names[j] for j in LOG_JOINTS]
+    """position/velocity/effort (N, joints) in the log's joint order, matched by name per
+    message (a message may list its joints in any order, and more joints than the map names);
+    the map's signs applied (its offsets are added to the angles after unwrapping)."""
+    order = tmap.joint_order
+    wanted = [tmap.joint_names[j] for j in order]
     groups = {}
     for k, n in enumerate(names):
         groups.setdefault(n, []).append(k)
-    out = {r: np.empty((len(names), len(LOG_JOINTS))) for r in arrays}
+    out = {r: np.empty((len(names), len(order))) for r in arrays}
     for group_names, idx in groups.items():
         pos = {n: i for i, n in enumerate(group_names)}
-        for j, n in zip(LOG_JOINTS, wanted):
+        for j, n in zip(order, wanted):
             if n not in pos:
                 raise BagError(f"{path}: topic {s.topic!r}: message {idx[0]}: joint {n!r} "
                                f"({tmap.where('joints.map', j)}) is not among its joint names "
@@ -256,4 +329,5 @@ def _joint_values(path, tmap: TopicMap, s: Stream, names, arrays) -> dict:
                                    f"value(s) for {len(group_names)} joint name(s) ({tmap.where('joints', role)})")
             block = vals[idx] if isinstance(vals, np.ndarray) else np.array([vals[k] for k in idx])
             out[role][idx] = block[:, cols] * s.scales[role]
-    return out
+    sign = np.array([tmap.joint_sign.get(j, 1.0) for j in order])
+    return {role: v * sign for role, v in out.items()}

@@ -19,7 +19,7 @@ from .errors import BagError
 
 DEFAULT_MAP = Path(__file__).with_name("default_map.toml")
 
-LOG_JOINTS = ("fl", "fr", "rl", "rr", "arm")          # column suffixes of the log schema
+LOG_JOINTS = ("fl", "fr", "rl", "rr", "arm")          # the built-in model's column suffixes (short names)
 LENGTH_UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
 ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
 EFFORT_UNITS = {"N m": 1.0, "kN m": 1e3}
@@ -54,6 +54,11 @@ class TopicMap:
     joint_names: dict                 # log suffix -> name in the message
     imu: Stream | None
     joints_wrapped: bool = False      # angles reported modulo a turn (unwrapped before resampling)
+    joint_order: tuple = LOG_JOINTS   # the log's joint column suffixes, model order
+    joint_sign: dict = field(default_factory=dict)     # log suffix -> -1 where the robot counts the other way
+    joint_offset: dict = field(default_factory=dict)   # log suffix -> offset added to the angle [rad or m]
+    base_frame: str = ""              # the model's base frame name (a sensor frame other than it is moved)
+    extrinsics: dict = field(default_factory=dict)     # frame -> (parent, xyz, rpy): the map's fixed transforms
 
     def streams(self) -> list[Stream]:
         return [s for s in (self.pose, self.twist, self.joints, self.imu) if s is not None]
@@ -109,9 +114,16 @@ class _Table:
         return Stream(self.name, topic, typ, fields, scales)
 
 
-def load_map(path: Path | str | None = None) -> TopicMap:
-    """The topic map in `path` (default: the shipped default map), validated."""
+def load_map(path: Path | str | None = None, model=None) -> TopicMap:
+    """The topic map in `path` (default: the shipped default map), validated against the
+    model's joints (default: the built-in model)."""
     path = Path(path) if path is not None else DEFAULT_MAP
+    if model is None:
+        from derive.model import load_model  # lazy: the model only for its joint names
+        model = load_model()
+    from ..sim.log import short  # lazy: the log's column naming
+    order = tuple(short(n) for n in model.joint_names)
+    default_names = dict(zip(order, model.joint_names))
     try:
         doc = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
@@ -120,7 +132,7 @@ def load_map(path: Path | str | None = None) -> TopicMap:
         raise BagError(f"{path}: is a folder, expected a topic map file (TOML)") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise BagError(f"{path}: not valid TOML ({str(exc).splitlines()[0]})") from None
-    tables = ("clock", "pose", "twist", "joints", "imu")
+    tables = ("clock", "pose", "twist", "joints", "imu", "frames", "extrinsics")
     for k, v in doc.items():
         Fields(BagError, path).known(f"[{k}]", k, tables, what="table")
         if not isinstance(v, dict):
@@ -143,21 +155,12 @@ def load_map(path: Path | str | None = None) -> TopicMap:
     frame = twist.choice("frame", FRAMES, "body")
 
     joints = _Table(path, "joints", doc["joints"], ("topic", "type", "names", "position", "velocity", "effort",
-                                                     "angle_unit", "effort_unit", "wrapped", "map"))
+                                                     "angle_unit", "effort_unit", "wrapped", "map", "sign", "offset"))
     joints_s = joints.stream(("names", "position", "velocity", "effort"),
                              {"angle_unit": (ANGLE_UNITS, ("position", "velocity"), "rad"),
                               "effort_unit": (EFFORT_UNITS, ("effort",), "N m")})
     wrapped = joints.boolean("wrapped", False)
-    names = joints.doc.get("map")
-    if not isinstance(names, dict):
-        joints.fail("map", "missing table [joints.map] (log joint -> joint name in the message)")
-    jm = _Table(path, "joints.map", names, LOG_JOINTS)
-    joint_names = {j: jm.string(j) for j in LOG_JOINTS}
-    seen = {}
-    for j, n in joint_names.items():
-        if n in seen:
-            jm.fail(j, f"joint name {n!r} is also given to {seen[n]!r}")
-        seen[n] = j
+    joint_names, sign, offset = _joint_tables(path, joints, order, default_names)
 
     imu_s = None
     if "imu" in doc:
@@ -166,4 +169,55 @@ def load_map(path: Path | str | None = None) -> TopicMap:
                            {"acceleration_unit": (ACCELERATION_UNITS, ("specific_force",), "m/s^2")})
         required = imu.boolean("required", True)
         imu_s = replace(imu_s, required=required)
-    return TopicMap(path, stamp, float(rate), pose_s, twist_s, frame, joints_s, joint_names, imu_s, wrapped)
+    frames = _Table(path, "frames", doc.get("frames", {}), ("base",))
+    base = frames.string("base", model.bodies[0].name)
+    extrinsics = _extrinsics(path, doc.get("extrinsics", {}))
+    return TopicMap(path, stamp, float(rate), pose_s, twist_s, frame, joints_s, joint_names, imu_s, wrapped,
+                    order, sign, offset, base, extrinsics)
+
+
+def _joint_tables(path: Path, joints: _Table, order: tuple, default_names: dict):
+    """[joints.map] (log joint -> name in the message; default: the model's joint name),
+    [joints.sign] (+1 | -1) and [joints.offset] [rad or m]: keys are the model's joints
+    (their log column suffixes)."""
+    tables = {}
+    suffix = {n: j for j, n in default_names.items()}           # a key may be the joint's full name too
+    for key in ("map", "sign", "offset"):
+        t = joints.doc.get(key, {})
+        if not isinstance(t, dict):
+            joints.fail(key, f"expected a table [joints.{key}] (log joint -> value)")
+        t = {suffix.get(k, k): v for k, v in t.items()}
+        tables[key] = _Table(path, f"joints.{key}", t, order)
+    jm = tables["map"]
+    joint_names = {j: jm.string(j) if j in jm.doc else default_names[j] for j in order}
+    seen = {}
+    for j, n in joint_names.items():
+        if n in seen:
+            jm.fail(j, f"joint name {n!r} is also given to {seen[n]!r}")
+        seen[n] = j
+    sign = {}
+    for j, v in tables["sign"].doc.items():
+        if v not in (1, -1) or isinstance(v, bool):
+            tables["sign"].fail(j, f"expected 1 or -1, got {v!r}")
+        sign[j] = float(v)
+    offset = {j: tables["offset"].fields.number(tables["offset"].field(j), v) for j, v in tables["offset"].doc.items()}
+    return joint_names, sign, offset
+
+
+def _extrinsics(path: Path, doc) -> dict:
+    """[extrinsics.<frame>] parent = "base_link", xyz = [...], rpy = [...]: a sensor frame's
+    fixed pose in another frame (where the bag has no /tf_static)."""
+    out = {}
+    for frame, t in doc.items():
+        if not isinstance(t, dict):
+            raise BagError(f"{path}: [extrinsics.{frame}]: expected a table")
+        tab = _Table(path, f"extrinsics.{frame}", t, ("parent", "xyz", "rpy"))
+        parent = tab.string("parent")
+        vec = {}
+        for k in ("xyz", "rpy"):
+            v = t.get(k, [0.0, 0.0, 0.0])
+            if not (isinstance(v, list) and len(v) == 3):
+                tab.fail(k, f"expected a list of 3 numbers, got {v!r}")
+            vec[k] = tuple(tab.fields.number(tab.field(f"{k}[{i}]"), x) for i, x in enumerate(v))
+        out[frame] = (parent, vec["xyz"], vec["rpy"])
+    return out
