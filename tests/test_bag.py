@@ -692,7 +692,8 @@ def _tf_static(T, ns, edges):
     return T["tf2_msgs/msg/TFMessage"](transforms=ts)
 
 
-def _robot_frames_bag(path, c, with_tf=True, sign=None):
+def _robot_frames_bag(path, c, with_tf=True, sign=None, names_as=None,
+                      topic_names=("/ssmm/odom", "/ssmm/joint_states", "/ssmm/imu")):
     """The log as a robot records it: odometry of base_footprint (0.65 m below the base
     frame), the IMU in imu_link (yawed 90 degrees, 0.3 m ahead), /tf_static with both."""
     from scipy.spatial.transform import Rotation
@@ -720,8 +721,12 @@ def _robot_frames_bag(path, c, with_tf=True, sign=None):
         val["extra_joint"] = [0.0, 0.0, 0.0]
         js.append((int(ns[k]), joint_state(T, int(ns[k]), names, *[[val[n][i] for n in names] for i in range(3)])))
         im.append((int(ns[k]), imu(T, int(ns[k]), [0, 0, 0], f_s[k])))
-    topics = {"/ssmm/odom": ("nav_msgs/msg/Odometry", odo), "/ssmm/joint_states": ("sensor_msgs/msg/JointState", js),
-              "/ssmm/imu": ("sensor_msgs/msg/Imu", im)}
+    if names_as:
+        js = [(t, joint_state(T, t, [names_as.get(n, n) for n in m.name], m.position, m.velocity, m.effort))
+              for t, m in js]
+    to, tj, ti = topic_names
+    topics = {to: ("nav_msgs/msg/Odometry", odo), tj: ("sensor_msgs/msg/JointState", js),
+              ti: ("sensor_msgs/msg/Imu", im)}
     if with_tf:
         qs = Rotation.from_matrix(R_s).as_quat()
         topics["/tf_static"] = ("tf2_msgs/msg/TFMessage", [(int(ns[0]), _tf_static(T, int(ns[0]), [
@@ -773,3 +778,40 @@ def test_a_joint_counted_the_other_way_and_wrapped_angles(sim_log, tmp_path):
     bag = default_bag(tmp_path / "wrapped", w)
     _bad(tmp_path, ["bag", "import", bag, "--out", tmp_path / "w.csv"], "[joints] wrapped", "'wheel_fl'",
          "wrapped = true")
+
+
+def test_a_robots_bag_imports_with_no_map_at_all(sim_log, tmp_path):
+    """Standard topics of any names, one of each type: no map; `bag info` lists them and
+    prints the map it reads them with; joints named otherwise: a map of a few lines."""
+    c = read_columns(sim_log)
+    bag = _robot_frames_bag(tmp_path / "robot", c, topic_names=("/odom", "/joint_states", "/imu/data"))
+    rc, out, err = run(["bag", "info", bag])
+    assert rc == 0, err
+    assert "/joint_states" in out and "sensor_msgs/msg/JointState" in out and "[joints]" in out
+    rc, out, err = run(["bag", "import", bag, "--out", tmp_path / "robot.csv"])
+    assert rc == 0, err
+    b = read_columns(tmp_path / "robot.csv")
+    for col in MEASURED[1:]:
+        scale = max(1.0, float(np.max(np.abs(c[col]))))
+        np.testing.assert_allclose(b[col], c[col], rtol=0, atol=1e-9 * scale, err_msg=col)
+    renamed = {"arm": "boom_joint", "wheel_fl": "front_left_wheel"}
+    bag2 = _robot_frames_bag(tmp_path / "renamed", c, names_as=renamed, topic_names=("/odom", "/js", "/imu"))
+    short_map = tmp_path / "short.toml"
+    short_map.write_text('[pose]\ntopic = "/odom"\n[joints]\ntopic = "/js"\n[joints.map]\narm = "boom_joint"\n'
+                         'wheel_fl = "front_left_wheel"\n[imu]\ntopic = "/imu"\n')
+    assert len(short_map.read_text().splitlines()) <= 10
+    rc, out, err = run(["bag", "import", bag2, "--map", short_map, "--out", tmp_path / "renamed.csv"])
+    assert rc == 0, err
+    assert read_columns(tmp_path / "renamed.csv")["q_arm"].tolist() == b["q_arm"].tolist()
+    # two JointState topics: no guess, one line naming the way out
+    _bad(tmp_path, ["bag", "import", _two_joint_topics(tmp_path, c), "--out", tmp_path / "x.csv"],
+         "sensor_msgs/msg/JointState topics: 2", "[joints]")
+
+
+def _two_joint_topics(tmp_path, c):
+    T = typestore().types
+    ns = np.rint(np.asarray(c["t"]) * 1e9).astype(np.int64)[:5]
+    js = [(int(t), joint_state(T, int(t), ["arm"], [0.0], [0.0], [0.0])) for t in ns]
+    odo = [(int(t), odometry(T, int(t), [0, 0, 0], [0, 0, 0, 1], [0] * 3, [0] * 3)) for t in ns]
+    return write_bag(tmp_path / "two", {"/odom": ("nav_msgs/msg/Odometry", odo), "/a": ("sensor_msgs/msg/JointState", js),
+                                        "/b": ("sensor_msgs/msg/JointState", js)})

@@ -28,7 +28,12 @@ def add_parser(sub, add=None):
     i.add_argument("--rate", type=float, default=None, help="output rate [Hz] (default: the map's "
                    "[clock] rate, else the pose topic's median rate)")
     i.add_argument("--json", action="store_true", help="print the import report as JSON")
+    i.add_argument("--model", default=None, help="model file (its joint names and base frame; default: the built-in)")
     i.set_defaults(func=cmd_import, command="bag import")
+    n = bsub.add_parser("info", help="list a bag's topics, types and rates, and print a topic map to start from")
+    n.add_argument("bag", help="bag: a folder with metadata.yaml, a .mcap or a .db3 file")
+    n.add_argument("--json", action="store_true", help="print the topics as JSON")
+    n.set_defaults(func=cmd_info, command="bag info")
 
 
 def cmd_export(args) -> int:
@@ -42,11 +47,36 @@ def cmd_export(args) -> int:
     return 0
 
 
+def cmd_info(args) -> int:
+    """Topics, types, message counts and rates; a map from the standard messages, if any."""
+    from .read import topics  # lazy: loaded when the command runs
+    from .topic_map import auto_doc, map_text  # lazy: loaded when the command runs
+    t = topics(Path(args.bag))
+    if args.json:
+        print(json.dumps({k: {"type": typ, "messages": n, "rate": r} for k, (typ, n, r) in t.items()}, sort_keys=True))
+        return 0
+    for k, (typ, n, r) in sorted(t.items()):
+        print(f"{k:40s} {typ:36s} {n:8d} msgs {r:10.4g} Hz")
+    try:
+        doc = auto_doc({k: typ for k, (typ, _, _) in t.items()}, str(args.bag))
+    except BagError as exc:
+        print(f"# no map from the standard messages alone: {exc}")
+        return 0
+    print("\n# a topic map to start from (ssmm bag import --map FILE); without one, import reads these topics")
+    print(map_text(doc), end="")
+    return 0
+
+
 def cmd_import(args) -> int:
     from ..data.logs import parse_log  # lazy: loaded when the command runs
     from .importer import import_bag, summary_lines  # lazy: loaded when the command runs
+    from derive.model import load_model  # lazy: loaded when the command runs
+
+    from .read import topics  # lazy: loaded when the command runs
     from .topic_map import load_map  # lazy: loaded when the command runs
-    tmap = load_map(args.map)
+    model = load_model(args.model)
+    bag_topics = {t: typ for t, (typ, n, _) in topics(Path(args.bag)).items() if n} if Path(args.bag).exists() else None
+    tmap = load_map(args.map, model, bag_topics)
     if args.rate is not None:
         if not (math.isfinite(args.rate) and args.rate > 0):
             raise BagError(f"--rate: expected a rate > 0 in Hz, got {args.rate!r}")

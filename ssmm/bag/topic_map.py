@@ -99,13 +99,21 @@ class _Table:
     def choice(self, key, options, default) -> str:
         return self.fields.choice(self.field(key), self.doc.get(key, default), options)
 
-    def stream(self, roles: tuple, units: dict) -> Stream:
+    def stream(self, roles: tuple, units: dict, topics: dict | None = None) -> Stream:
+        """The table's stream; ``type`` and the field paths default to what the bag's topic
+        carries (``topics``: topic -> type) and, for the standard messages, to STANDARD."""
         topic = self.string("topic")
         if not topic.startswith("/"):
             self.fail("topic", f"{topic!r} is not a ROS topic name (starts with '/')")
-        typ = self.string("type", pattern=_TYPE, what="a ROS 2 message type such as 'nav_msgs/msg/Odometry'")
-        fields = {r: self.string(r, pattern=_PATH, what="a dotted field path such as 'pose.pose.position'")
-                  for r in roles}
+        known = (topics or {}).get(topic)
+        typ = self.string("type", known, pattern=_TYPE, what="a ROS 2 message type such as 'nav_msgs/msg/Odometry'")
+        defaults = STANDARD.get(typ, {}).get(self.name, {})
+        fields = {}
+        for r in roles:
+            if r not in self.doc and r not in defaults:
+                self.fail(r, f"missing (no default field path for {typ}: give one)")
+            fields[r] = self.string(r, defaults.get(r), pattern=_PATH,
+                                    what="a dotted field path such as 'pose.pose.position'")
         scales = {}
         for key, (table, roles_scaled, default) in units.items():
             unit = self.choice(key, tuple(table), default)
@@ -114,16 +122,68 @@ class _Table:
         return Stream(self.name, topic, typ, fields, scales)
 
 
-def load_map(path: Path | str | None = None, model=None) -> TopicMap:
-    """The topic map in `path` (default: the shipped default map), validated against the
-    model's joints (default: the built-in model)."""
+# field paths of the standard messages, per map table: a map names their topics only
+STANDARD = {
+    "nav_msgs/msg/Odometry": {"pose": {"position": "pose.pose.position", "orientation": "pose.pose.orientation"},
+                              "twist": {"angular": "twist.twist.angular", "linear": "twist.twist.linear"}},
+    "geometry_msgs/msg/PoseStamped": {"pose": {"position": "pose.position", "orientation": "pose.orientation"}},
+    "geometry_msgs/msg/TwistStamped": {"twist": {"angular": "twist.angular", "linear": "twist.linear"}},
+    "sensor_msgs/msg/JointState": {"joints": {"names": "name", "position": "position", "velocity": "velocity",
+                                              "effort": "effort"}},
+    "sensor_msgs/msg/Imu": {"imu": {"specific_force": "linear_acceleration"}},
+}
+
+
+def auto_doc(topics: dict, where: str) -> dict:
+    """A map's tables for a bag with one topic of each standard type (topics: topic -> type):
+    pose and twist from the one nav_msgs/Odometry (else one PoseStamped and one TwistStamped),
+    joints from the one JointState, the IMU from the one Imu (optional)."""
+    by_type: dict = {}
+    for t, typ in sorted(topics.items()):
+        by_type.setdefault(typ, []).append(t)
+
+    def one(typ, table, optional=False):
+        found = by_type.get(typ, [])
+        if len(found) == 1:
+            return found[0]
+        if not found and optional:
+            return None
+        why = "none" if not found else f"{len(found)}: {', '.join(found)}"
+        raise BagError(f"{where}: no topic map given and {typ} topics: {why} — name the [{table}] topic in a map "
+                       "(`ssmm bag info` prints one to start from)")
+    doc: dict = {}
+    if "nav_msgs/msg/Odometry" in by_type or "geometry_msgs/msg/PoseStamped" not in by_type:
+        odo = one("nav_msgs/msg/Odometry", "pose")
+        doc["pose"], doc["twist"] = {"topic": odo}, {"topic": odo}
+    else:
+        doc["pose"] = {"topic": one("geometry_msgs/msg/PoseStamped", "pose")}
+        doc["twist"] = {"topic": one("geometry_msgs/msg/TwistStamped", "twist")}
+    doc["joints"] = {"topic": one("sensor_msgs/msg/JointState", "joints")}
+    imu = one("sensor_msgs/msg/Imu", "imu", optional=True)
+    if imu is not None:
+        doc["imu"] = {"topic": imu, "required": False}
+    return doc
+
+
+def map_text(doc: dict) -> str:
+    """A map's tables as TOML text (topics and plain values only)."""
+    lines = []
+    for table, keys in doc.items():
+        lines.append(f"[{table}]")
+        for k, v in keys.items():
+            lines.append(f"{k} = " + ('"' + v + '"' if isinstance(v, str) else str(v).lower()
+                                      if isinstance(v, bool) else repr(v)))
+        lines.append("")
+    return "\n".join(lines)
+
+
+def load_map(path: Path | str | None = None, model=None, topics: dict | None = None) -> TopicMap:
+    """The topic map in `path` (default: the shipped default map, or — given the bag's
+    ``topics`` (topic -> type) without the default map's — one made from the bag's standard
+    messages, ``auto_doc``), validated against the model's joints (default: the built-in model)."""
+    if path is None and topics and not {"/ssmm/odom", "/ssmm/joint_states"} <= set(topics):
+        return _parse(Path("(no topic map)"), auto_doc(topics, "(no topic map)"), model, topics)
     path = Path(path) if path is not None else DEFAULT_MAP
-    if model is None:
-        from derive.model import load_model  # lazy: the model only for its joint names
-        model = load_model()
-    from ..sim.log import short  # lazy: the log's column naming
-    order = tuple(short(n) for n in model.joint_names)
-    default_names = dict(zip(order, model.joint_names))
     try:
         doc = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
@@ -132,11 +192,23 @@ def load_map(path: Path | str | None = None, model=None) -> TopicMap:
         raise BagError(f"{path}: is a folder, expected a topic map file (TOML)") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise BagError(f"{path}: not valid TOML ({str(exc).splitlines()[0]})") from None
+    return _parse(path, doc, model, topics)
+
+
+def _parse(path: Path, doc: dict, model, topics: dict | None) -> TopicMap:
+    if model is None:
+        from derive.model import load_model  # lazy: the model only for its joint names
+        model = load_model()
+    from ..sim.log import short  # lazy: the log's column naming
+    order = tuple(short(n) for n in model.joint_names)
+    default_names = dict(zip(order, model.joint_names))
     tables = ("clock", "pose", "twist", "joints", "imu", "frames", "extrinsics")
     for k, v in doc.items():
         Fields(BagError, path).known(f"[{k}]", k, tables, what="table")
         if not isinstance(v, dict):
             raise BagError(f"{path}: {k}: expected a table [{k}]")
+    if "twist" not in doc and "pose" in doc and isinstance(doc["pose"], dict):
+        doc = dict(doc, twist={"topic": doc["pose"].get("topic")})     # an Odometry's own twist
     for k in ("pose", "twist", "joints"):
         if k not in doc:
             raise BagError(f"{path}: [{k}]: missing table")
@@ -146,19 +218,19 @@ def load_map(path: Path | str | None = None, model=None) -> TopicMap:
     rate = clock.fields.number(clock.field("rate"), clock.doc.get("rate", 0.0), lo=0, unit="Hz")   # 0: the pose topic's
 
     pose = _Table(path, "pose", doc["pose"], ("topic", "type", "position", "orientation", "length_unit"))
-    pose_s = pose.stream(("position", "orientation"), {"length_unit": (LENGTH_UNITS, ("position",), "m")})
+    pose_s = pose.stream(("position", "orientation"), {"length_unit": (LENGTH_UNITS, ("position",), "m")}, topics)
 
     twist = _Table(path, "twist", doc["twist"],
                    ("topic", "type", "angular", "linear", "frame", "angle_unit", "length_unit"))
     twist_s = twist.stream(("angular", "linear"), {"angle_unit": (ANGLE_UNITS, ("angular",), "rad"),
-                                                   "length_unit": (LENGTH_UNITS, ("linear",), "m")})
+                                                   "length_unit": (LENGTH_UNITS, ("linear",), "m")}, topics)
     frame = twist.choice("frame", FRAMES, "body")
 
     joints = _Table(path, "joints", doc["joints"], ("topic", "type", "names", "position", "velocity", "effort",
                                                      "angle_unit", "effort_unit", "wrapped", "map", "sign", "offset"))
     joints_s = joints.stream(("names", "position", "velocity", "effort"),
                              {"angle_unit": (ANGLE_UNITS, ("position", "velocity"), "rad"),
-                              "effort_unit": (EFFORT_UNITS, ("effort",), "N m")})
+                              "effort_unit": (EFFORT_UNITS, ("effort",), "N m")}, topics)
     wrapped = joints.boolean("wrapped", False)
     joint_names, sign, offset = _joint_tables(path, joints, order, default_names)
 
@@ -166,7 +238,7 @@ def load_map(path: Path | str | None = None, model=None) -> TopicMap:
     if "imu" in doc:
         imu = _Table(path, "imu", doc["imu"], ("topic", "type", "specific_force", "acceleration_unit", "required"))
         imu_s = imu.stream(("specific_force",),
-                           {"acceleration_unit": (ACCELERATION_UNITS, ("specific_force",), "m/s^2")})
+                           {"acceleration_unit": (ACCELERATION_UNITS, ("specific_force",), "m/s^2")}, topics)
         required = imu.boolean("required", True)
         imu_s = replace(imu_s, required=required)
     frames = _Table(path, "frames", doc.get("frames", {}), ("base",))
