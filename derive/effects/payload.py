@@ -52,7 +52,8 @@ class Payload(Effect):
 def tip(model):
     """(body index, position exprs) of the payload point (the manipulator's tip): the model's
     [payload] position; else, on the last manipulator body (model.drive.manipulator; the CAT's
-    arm), its first named frame ([[frame]], derive/fixed.py), else its first contact point."""
+    arm), its named frame ([[frame]], a merged fixed body: derive/fixed.py) farthest from the
+    body's origin (the first of equals), else its first contact point."""
     if model.payload is not None:
         return model.payload[0], model.payload[2]
     names = [b.name for b in model.bodies]
@@ -60,9 +61,10 @@ def tip(model):
     if not manip:
         raise KeyError(f"{model.path}: no manipulator joint (drive.manipulator) to carry a payload")
     i = names.index(manip[-1])
-    for fr in getattr(model, "frames", ()):
-        if fr.body == i:
-            return i, fr.origin
+    frames = [fr for fr in getattr(model, "frames", ()) if fr.body == i]
+    if frames:                          # the one farthest from the body's origin (the distal end)
+        far = max(frames, key=lambda fr: sum(float(sp.sympify(x).xreplace(model.parameters)) ** 2 for x in fr.origin))
+        return i, far.origin
     if model.bodies[i].contact_points:
         return i, model.bodies[i].contact_points[0]
     raise KeyError(f"{model.path}: body {manip[-1]!r}: no frame or contact point for the manipulator's tip "

@@ -121,7 +121,7 @@ class Options:
     window: float = SMOOTH_WINDOW   # Savitzky–Golay window [s] (0.41)
     polyorder: int = SMOOTH_ORDER
     tip_clearance: float = 0.05     # tip at least this far above the ground [m]
-    corner_clearance: float = 0.01  # base corners at least this far above the ground [m]
+    corner_clearance: float = 0.01  # base corners at least this far above the ground [m] (at most half the machine's own)
     slide_speed: float = 0.1        # slip speed above which a wheel slides [m/s]
     min_load: float = 0.2           # every wheel's estimated load above this share of its static load
     grip_share: float = 0.5         # a gripping wheel's longitudinal force below this share of mu N
@@ -870,7 +870,10 @@ def channels(sig: Signals, model: Model, declared_payload: float = 0.0) -> dict[
     g, o = sig.geom, sig.opts
     ID, tau = sig.id, sig.tau
     clear = sig.valid & (sig.tip_clearance > o.tip_clearance)
-    base_clear = clear & (sig.corner_clearance > o.corner_clearance) & sig.loaded
+    # (a machine built lower than twice the margin, the Husky's contact box 9 mm above its wheels'
+    # contact plane, is held to half its own static clearance)
+    corner = min(o.corner_clearance, 0.5 * float(np.max(sig.corner_clearance, initial=0.0)))
+    base_clear = clear & (sig.corner_clearance > corner) & sig.loaded
     out = {}
     # a wheel lifting and landing (loaded = False) is a violent event that the smoothing
     # cannot follow consistently: dropped from every physics channel
