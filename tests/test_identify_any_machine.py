@@ -1,0 +1,151 @@
+"""Residual, identification and synthetic logs on any machine, from the model's own names
+(issue 27): the log's columns follow model.joint_names (a log of another machine is refused
+naming the model), the residual channels follow model.drive (any number of wheels, one
+channel per manipulator joint named after it, the tip kinematics along the manipulator's
+chain), and the synthetic logs (ssmm/data/synth.py) drive any machine.  Self-consistency on
+the example machines: a noise-free log without an effect gives ``no_significant_effect``;
+rolling resistance is found within 5 %; viscous friction in ONE joint of a multi-joint arm is
+found in that joint (``arm_viscous_friction@<joint>``), within 5 %.
+
+The self-consistency tests simulate a model variant and derive its residual kernels on first
+use (the cache then holds them): they carry the slow mark (tests/conftest.py SLOW)."""
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from derive import effects as fx
+from derive.model import BUILTIN_MODELS, ModelError, load_model
+from ssmm.cli import main
+from ssmm.data import residual as R
+from ssmm.data.errors import LogError
+from ssmm.data.identify import Settings, identify, public
+from ssmm.data.logs import Log, layout, read_log, write_log
+from ssmm.data.synth import Noise, Scenario, make_log
+
+EXAMPLES = BUILTIN_MODELS / "examples"
+SIX, LOADER, HUSKY = EXAMPLES / "six_wheel.toml", EXAMPLES / "loader_telescopic.toml", EXAMPLES / "husky_ur5.toml"
+
+
+def _cat_log(path: Path) -> Path:
+    """A short CAT-layout log at rest (its columns: q_fl ... q_arm)."""
+    n = 120
+    q, v = np.zeros((n, 12)), np.zeros((n, 11))
+    q[:, 3], q[:, 2] = 1.0, 0.65
+    return write_log(path, np.arange(n) * 0.01, q, v, np.zeros((n, 5)))
+
+
+def test_a_log_of_another_machine_names_the_model(tmp_path):
+    six = load_model(SIX)
+    log = _cat_log(tmp_path / "cat.csv")
+    with pytest.raises(LogError) as e:
+        read_log(log, model=six)
+    msg = str(e.value)
+    assert "missing column 'q_l1'" in msg and "the model six_wheel" in msg and "l1, l2, l3, r1, r2, r3, slew, boom" in msg
+    with pytest.raises(LogError) as e:            # read without its model: the residual names both
+        R.prepare(read_log(log), six)
+    assert "the log has the joints fl, fr, rl, rr, arm; the model six_wheel" in str(e.value)
+    assert main(["residual", str(log), "--model", str(SIX)]) == 2
+
+
+def test_the_channels_follow_the_drive_layout():
+    g = R.geometry(load_model(SIX))
+    assert g.joints == ("slew", "boom") and len(g.wheel_radius) == 6
+    assert list(g.left) == [True] * 3 + [False] * 3
+    assert np.allclose(g.wheel_axis, [0, 1, 0]) and np.allclose(g.tip, [1.2, 0, -0.05])     # the hook frame
+    assert set(R.unusable(load_model(SIX), g)) == {"lateral"}                           # three axles
+    gl = R.geometry(load_model(LOADER))
+    assert gl.joints == ("boom", "stage", "bucket") and list(gl.prismatic) == [False, True, False]
+    assert np.allclose(gl.joint_dir[2], [0, -1, 0]) and np.allclose(gl.tip, [0.6, 0, 0])  # bucket_tip
+    assert R.unusable(load_model(LOADER), gl) == {}
+    gh = R.geometry(load_model(HUSKY))
+    assert len(gh.joints) == 6 and gh.joints[0] == "ur5_shoulder_pan_joint" and gh.tip_chain.all()
+
+
+def test_payload_regressor_is_exact_along_a_chain():
+    """The payload's regressors (the tip kinematics along boom, a prismatic stage and a bucket
+    about -y) equal the change of the derived inverse dynamics per kg, in every joint's row
+    and the base's."""
+    m = load_model(LOADER)
+    g = R.geometry(m)
+    rng = np.random.default_rng(3)
+    n = 300
+    t = np.arange(n) * 0.01
+    q, v = np.zeros((n, m.nq)), np.zeros((n, m.nv))
+    q[:, 2], q[:, 3] = 0.65, 1.0
+    for k in range(len(g.joints)):
+        q[:, g.joint_q[k]] = 0.2 + 0.3 * np.sin(t + k)
+        v[:, g.joint_v[k]] = 0.3 * np.cos(t + k)
+    v[:, 0], v[:, 2], v[:, 3] = 0.1 * np.cos(3 * t), 0.2 * np.sin(2 * t), 1 + 0.5 * np.sin(t)
+    q[:, g.wheel_v + 1] = rng.normal(size=(n, 4))
+    sig = R.prepare(Log(Path("x"), t, q, v, rng.normal(size=(n, 7)), None, layout=layout(m)), m)
+    m1 = fx.apply_to_model(dataclasses.replace(m, effects={"payload": {"mass": 1.0}}))
+    d = R.kernel(m1)(sig.q, sig.v, sig.vdot) - sig.id
+    regs = fx.EFFECTS["payload"].regressors(sig, {})
+    for k, j in enumerate(g.joints):
+        assert np.allclose(regs[j][0][:, 0], d[:, g.joint_v[k]], atol=1e-9 * np.abs(d[:, g.joint_v[k]]).max()), j
+    f = sig.tip_load
+    assert np.allclose(np.hstack([np.cross(sig.tip_F1, f), f]), d[:, :6], atol=1e-8)
+
+
+def test_the_joint_option_of_the_arm_effects(tmp_path):
+    text = SIX.read_text(encoding="utf-8")
+    for value, msg in (('"jib"', "effects.arm_viscous_friction.joint: 'jib' is not a manipulator joint"),
+                       ("3", "effects.arm_viscous_friction.joint: expected a joint name, got 3"),
+                       ('"wheel_l1"', "'wheel_l1' is not a manipulator joint")):
+        p = tmp_path / "m.toml"
+        p.write_text(text + f"\n[effects.arm_viscous_friction]\nb = 50.0\njoint = {value}\n", encoding="utf-8")
+        with pytest.raises(ModelError, match=msg):
+            load_model(p)
+    p.write_text(text + '\n[effects.arm_viscous_friction]\nb = 50.0\njoint = "boom"\n', encoding="utf-8")
+    m = load_model(p)
+    v = np.zeros(m.nv)
+    v[m.v_index("boom")], v[m.v_index("slew")] = 0.5, 0.3
+    tau = fx.joint_force(m, None, np.zeros(m.nq), v)
+    assert tau[m.joint_index("boom")] == -25.0 and sum(abs(x) for x in tau) == 25.0
+    default = fx.EFFECTS["arm_viscous_friction"].joint_of({}, m)
+    assert default == "slew"                       # the first manipulator joint
+
+
+# --- self-consistency on the example machines (slow: a simulation variant and kernels each) ---------
+def _identify(model_path, effects=None, noise=None, **kw):
+    m = load_model(model_path)
+    sc = Scenario(base_model=model_path, effects=effects or {}, noise=Noise.none() if noise is None else noise,
+                  duration=30.0, **kw)
+    res = identify(read_log(make_log(sc), model=m), m, Settings(bootstrap=50))
+    return res, public(res)
+
+
+@pytest.mark.parametrize("model_path", [SIX, LOADER, HUSKY], ids=lambda p: p.stem)
+def test_a_noise_free_log_of_any_machine_has_no_effect(model_path):
+    res, out = _identify(model_path)
+    assert out["outcome"] == "no_significant_effect", out
+    joints = load_model(model_path).drive.manipulator
+    assert set(joints) | {"traction", "rolling", "contact_height", "imu_x"} <= set(out["rmse_before"])
+
+
+def test_rolling_resistance_on_six_wheels():
+    _, out = _identify(SIX, {"rolling_resistance": {"f_rr": 0.03}}, Noise())
+    assert out["outcome"] == "effect_found" and [e["id"] for e in out["effects"]] == ["rolling_resistance"]
+    assert abs(out["effects"][0]["parameters"]["f_rr"] / 0.03 - 1) < 0.05
+
+
+@pytest.mark.parametrize("model_path, joint, b", [(SIX, "boom", 200.0), (LOADER, "stage", 2000.0)],
+                         ids=["six_wheel-boom", "loader-prismatic_stage"])
+def test_viscous_friction_in_one_joint_is_found_in_that_joint(model_path, joint, b):
+    _, out = _identify(model_path, {"arm_viscous_friction": {"b": b, "joint": joint}}, Noise())
+    assert out["outcome"] == "effect_found", out
+    (e,) = out["effects"]
+    assert e["id"] == f"arm_viscous_friction@{joint}" and e["options"] == {"joint": joint}
+    assert abs(e["parameters"]["b"] / b - 1) < 0.05
+
+
+def test_identify_cli_on_another_machine(tmp_path, capsys):
+    """``ssmm identify`` reads the log for the model it is given (its joints' columns)."""
+    log = make_log(Scenario(base_model=SIX, noise=Noise.none(), duration=30.0), tmp_path / "six.csv")
+    capsys.readouterr()
+    assert main(["identify", str(log), "--model", str(SIX), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out["outcome"] == "no_significant_effect" and "slew" in out["rmse_before"]
