@@ -11,7 +11,10 @@ F1-origin position in the world frame (z up), unit quaternion F1 -> world,
 base angular velocity and F1-origin velocity in F1 coordinates, joint angles and
 rates, applied joint torques, IMU specific force (acceleration minus gravity) at
 the F1 origin in F1 coordinates.  The three IMU columns are optional (all or
-none); extra columns are ignored with a notice.  An optional JSON sidecar
+none); extra columns are ignored with a notice.  The joint columns above are the CAT
+262C's; a log of any machine has q_<j>, dq_<j>, tau_<j> for each of its joints in tau order
+(derive.model.Model.joint_names, ``wheel_`` stripped: ssmm/data/log_format.py ``layout``),
+read with ``read_log(path, model=...)``; a missing joint column names the model's joints.  An optional JSON sidecar
 (``LOG.json`` beside ``LOG.csv``, or ``LOG.csv.json``) carries metadata.
 
 Every problem raises ``LogError`` with a one-line message naming the file and

@@ -66,7 +66,7 @@ def write_report(folder, result: dict, log_path, model_path, applied: dict | Non
         if D.test.any():
             a1.axvspan(t[D.test][0], t[D.test][-1], color="C1", alpha=0.12, label="held out")
         a1.set_xlabel("t [s]")
-        a1.set_ylabel(f"{c} [{CHANNELS[c][0]}]")
+        a1.set_ylabel(f"{c} [{_unit(result, c)}]")
         a1.legend(loc="upper right", fontsize=7)
         nl = int(min(5.0 / sig.dt, m.sum() - 1))
         lags = np.arange(nl + 1) * sig.dt
@@ -86,6 +86,12 @@ def write_report(folder, result: dict, log_path, model_path, applied: dict | Non
     (folder / "decision.json").write_text(json.dumps(public(result), indent=2, sort_keys=True) + "\n")
     write_html(folder, md, result["outcome"])      # the same report as one page to share (report.html)
     return folder
+
+
+def _unit(result: dict, c: str) -> str:
+    """A channel's unit: the design's (a manipulator joint's channel: N m, or N if prismatic)."""
+    D = result.get("_design")
+    return D.chans[c].unit if D is not None and c in D.chans else CHANNELS[c][0]
 
 
 def _num(x, fmt=".4g"):
@@ -146,7 +152,7 @@ def _markdown(result, log_path, model_path, applied, after_residual, pngs) -> st
     L += ["## Held-out error per channel", "", "| channel | unit | RMSE before | RMSE after | normalised before | "
           "normalised after |", "|---|---|---|---|---|---|"]
     for c, v in result["rmse_before"].items():
-        L.append(f"| {c} | {CHANNELS[c][0]} | {_num(v)} | {_num(result['rmse_after'][c])} | "
+        L.append(f"| {c} | {_unit(result, c)} | {_num(v)} | {_num(result['rmse_after'][c])} | "
                  f"{_num(result['normalised_before'][c])} | {_num(result['normalised_after'][c])} |")
     L += ["", "Normalised: RMSE divided by the RMS of the channel's measured quantity.", ""]
     L += ["## Candidates (each alone against the model, training data)", "",

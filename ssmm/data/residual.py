@@ -13,9 +13,13 @@ stretches: each is resampled, smoothed, differentiated, lagged and time-shifted 
 its own and loses its own filter edges, and the rows are concatenated — nothing
 reaches across a gap:
 
-* ``arm``: τ_arm − ID_arm.  No contact force enters the arm's row except at the
-  bucket tip; samples with the tip near the ground are excluded.
-* ``traction``: Σ_w (τ_w − ID_w)/r − F_x.  Each wheel's row gives its
+* one channel per manipulator joint (model.drive.manipulator), named after the joint (the
+  CAT's ``arm``; a joint may not take the name of another channel): τ_j − ID_j.  No contact
+  force enters a manipulator joint's row except at the tip (the payload point, ``fx.payload.tip``:
+  the [payload] position, a frame on the last manipulator body or its contact point); samples
+  with the tip near the ground are excluded.  The tip's position, velocity and acceleration
+  follow the manipulator's chain (``manipulator_kinematics``: any joint axis, prismatic joints).
+* ``traction``: Σ_w (τ_w − ID_w)/r − F_x, over the wheels of model.drive (any number).  Each wheel's row gives its
   longitudinal contact force (τ_w − ID_w)/r (contact below the axle); the base
   rows give the total contact force F = ID_base (all contact forces, no matter
   how they are distributed).  Along the forward axis x1 the two must agree: the
@@ -29,7 +33,9 @@ reaches across a gap:
   the measured velocities and wheel rates; N_w estimated from the base rows —
   Fz, Mx, My — whose axle sums do not depend on the indeterminate warp), so the
   axle's lateral force must equal −μ Σ N_w ŝ_y,w.  The channel sums this over the
-  sliding axles; samples with no sliding axle are excluded.  (A skid-steer
+  sliding axles; samples with no sliding axle are excluded.  Wheels on more than two axles
+  make the split indeterminate: the channel is left out (``unusable``).  With other than four
+  wheels the loads are the rigid base's on equal springs (``Signals.loads_of``).  (A skid-steer
   machine turns about its more heavily loaded axle: that axle sticks, the other
   slides.)
 * ``rolling``: the rolling condition of the wheels that grip: a wheel whose
@@ -42,7 +48,7 @@ reaches across a gap:
   at its contact point (the tangential contact deflects, it does not slide).  The
   channel sums that slip velocity over the gripping wheels; an error of a tyre's
   effective radius shows here first (θ̇ r δ per wheel).
-* ``contact_height``: mean height of the four wheels' contact points above the
+* ``contact_height``: mean height of the wheels' contact points above the
   model's ground, plus their static Hertz sinkage (N/K)^(2/3) (~0.1 mm); the contact
   point (the rim point deepest below the ground's tangent plane) and the ground are
   the contact law's own (derive/contact.py, derive/ground.py: ``wheel_depth_kernel``).
@@ -506,16 +512,17 @@ class Signals:
     """The log on a uniform grid, smoothed, with the quantities the channels and the
     effects' regressors use (all in F1 unless noted; N samples):
 
-    t, dt; q (N, 12); v, vdot (N, 11) (Savitzky–Golay); tau (N, 5) smoothed applied
-    torques (after an active drive lag); tau_logged (N, 5) smoothed logged torques;
-    id (N, 11) inverse dynamics of the model; v_lin (N, 3); wheel_rate (N, 4);
-    arm_rate (N,); wheel_radius (4,); R (N, 3, 3) F1 -> world; g1 (N, 3) gravity in
-    F1; N_hat (N, 4) estimated wheel loads; wheel_force (N, 4) each wheel's longitudinal force
-    from its row, (τ − ID)/r; wheel_axle_sliding (N, 4) its axle skids; gripping (N, 4) it rolls
-    without slip (the rolling channel); slip (N, 4, 2) slip velocities at the
-    wheel contacts; sliding (N,) all four wheels sliding; friction_moment (N,) the
+    t, dt; q (N, nq); v, vdot (N, nv) (Savitzky–Golay); tau (N, J) smoothed applied
+    torques (after an active drive lag); tau_logged (N, J) smoothed logged torques;
+    id (N, nv) inverse dynamics of the model; v_lin (N, 3); wheel_rate (N, W);
+    arm_rate (N,) the first manipulator joint's, joint_rate(name); wheel_radius (W,); R (N, 3, 3)
+    F1 -> world; g1 (N, 3) gravity in F1; N_hat (N, W) estimated wheel loads; wheel_force (N, W)
+    each wheel's longitudinal force from its row, (τ − ID)/r; wheel_axle_sliding (N, W) its axle
+    skids; gripping (N, W) it rolls without slip (the rolling channel); slip (N, W, 2) slip
+    velocities at the wheel contacts; sliding (N,) an axle sliding; friction_moment (N,) the
     sliding-friction yaw moment per unit mu; mu; tip_F1 (N, 3); tip_load (N, 3)
-    tip acceleration minus gravity; arm_pivot, arm_axis (3,); centroid_world (N, 2)
+    tip acceleration minus gravity; joint_axis, joint_origin (N, M, 3) the manipulator joints'
+    axes and origins in F1; centroid_world (N, 2)
     of the wheel contacts; acc (N, 3) smoothed IMU or None; acc_pred (N, 3) the
     specific force from the states; valid (N,) interior samples (filter edges cut);
     bounds [(lo, hi)] the stretches without a gap (filters, lags and shifts run on each alone).

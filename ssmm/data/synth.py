@@ -17,6 +17,9 @@ override the contact, visibly), stepped by the simulator's C loop (ssmm/sim/inte
   through a model variant (parameter change, regenerated); measurement effects
   (imu_bias, time_offset on the logged IMU stream, torque_time_offset on the
   logged torques);
+* any machine (``Scenario.base_model``): the wheels and sides of its [drive], the
+  manoeuvre's wheel rates as rim speeds in m/s, its manipulator joints driven inside their
+  limits (``_Driver``); the CAT 262C's logs are what they were, bit for bit;
 * ``outside``: effects that are in no library entry, to test that identification
   does not name a library effect for them: ``arm_disturbance`` (a periodic torque
   on the arm), ``arm_spring`` (a hose/gas spring on the arm joint), ``brake_drag``
