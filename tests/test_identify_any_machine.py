@@ -4,8 +4,9 @@ naming the model), the residual channels follow model.drive (any number of wheel
 channel per manipulator joint named after it, the tip kinematics along the manipulator's
 chain), and the synthetic logs (ssmm/data/synth.py) drive any machine.  Self-consistency on
 the example machines: a noise-free log without an effect gives ``no_significant_effect``;
-rolling resistance is found within 5 %; viscous friction in ONE joint of a multi-joint arm is
-found in that joint (``arm_viscous_friction@<joint>``), within 5 %.
+rolling resistance is found within 5 % (six wheels; the Husky); viscous friction in ONE joint of
+a multi-joint arm is found in that joint (``arm_viscous_friction@<joint>``), within 5 % (a crane's
+boom, a telescopic loader's prismatic stage, the UR5's elbow on the Husky).
 
 The self-consistency tests simulate a model variant and derive its residual kernels on first
 use (the cache then holds them): they carry the slow mark (tests/conftest.py SLOW)."""
@@ -126,14 +127,16 @@ def test_a_noise_free_log_of_any_machine_has_no_effect(model_path):
     assert set(joints) | {"traction", "rolling", "contact_height", "imu_x"} <= set(out["rmse_before"])
 
 
-def test_rolling_resistance_on_six_wheels():
-    _, out = _identify(SIX, {"rolling_resistance": {"f_rr": 0.03}}, Noise())
+@pytest.mark.parametrize("model_path", [SIX, HUSKY], ids=lambda p: p.stem)
+def test_rolling_resistance_on_any_machine(model_path):
+    _, out = _identify(model_path, {"rolling_resistance": {"f_rr": 0.03}}, Noise())
     assert out["outcome"] == "effect_found" and [e["id"] for e in out["effects"]] == ["rolling_resistance"]
     assert abs(out["effects"][0]["parameters"]["f_rr"] / 0.03 - 1) < 0.05
 
 
-@pytest.mark.parametrize("model_path, joint, b", [(SIX, "boom", 200.0), (LOADER, "stage", 2000.0)],
-                         ids=["six_wheel-boom", "loader-prismatic_stage"])
+@pytest.mark.parametrize("model_path, joint, b", [(SIX, "boom", 200.0), (LOADER, "stage", 2000.0),
+                                                 (HUSKY, "ur5_elbow_joint", 20.0)],
+                         ids=["six_wheel-boom", "loader-prismatic_stage", "husky_ur5-elbow"])
 def test_viscous_friction_in_one_joint_is_found_in_that_joint(model_path, joint, b):
     _, out = _identify(model_path, {"arm_viscous_friction": {"b": b, "joint": joint}}, Noise())
     assert out["outcome"] == "effect_found", out

@@ -38,7 +38,7 @@ def cmd_view(args) -> int:
     from .page import write_view  # lazy: loaded when the command runs
     t0 = time.perf_counter()
     model = load_model(args.model)
-    log = read_log(args.log, min_samples=2, model=model)
+    log = read_log(args.log, min_samples=2)
     ground, source = ground_of(args, log)
     out, notices = write_view(Path(args.out), log, model, ground=ground, rate=args.rate, title=args.title)
     for n in log.notices + notices:

@@ -52,7 +52,6 @@ def write_view(path, log, model, ground=None, rate=None, title=None) -> tuple[Pa
 
 def view_of_log(log_path, out_path, model_path=None, ground=None, title=None) -> Path:
     """The view of a log file written by ssmm (``simulate --view``, ``mpc``): read, build, write."""
-    model = load_model(model_path)
-    log = read_log(log_path, min_samples=2, model=model)      # (its joints' columns)
-    path, _ = write_view(out_path, log, model, ground=ground, title=title)
+    log = read_log(log_path, min_samples=2)
+    path, _ = write_view(out_path, log, load_model(model_path), ground=ground, title=title)
     return path
