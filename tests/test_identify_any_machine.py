@@ -152,3 +152,16 @@ def test_identify_cli_on_another_machine(tmp_path, capsys):
     assert main(["identify", str(log), "--model", str(SIX), "--json"]) == 0
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert out["outcome"] == "no_significant_effect" and "slew" in out["rmse_before"]
+
+
+def test_apply_writes_the_joint_of_an_effect_found_in_another_joint(tmp_path):
+    """``--apply``'s model text: an effect found as ``<id>@<joint>`` is written as [effects.<id>]
+    with its ``joint``; the file loads with the effect in that joint."""
+    from ssmm.data.apply import new_model_text
+    p = tmp_path / "six.toml"
+    p.write_text(SIX.read_text(encoding="utf-8"), encoding="utf-8")
+    found = {"id": "arm_viscous_friction@boom", "effect": "arm_viscous_friction", "options": {"joint": "boom"},
+             "parameters": {"b": 199.2}, "uncertainty": {"b": 0.5}}
+    p.write_text(new_model_text(p, [found], "six.csv"), encoding="utf-8")
+    m = load_model(p)
+    assert m.effects["arm_viscous_friction"] == {"b": 199.2, "joint": "boom"}
