@@ -619,7 +619,7 @@ class Signals:
         """Wheel loads (N, wheels) carried by a base-row wrench W (N, 6) = [moment; force] in F1:
         sum N = Fz, sum y N = Mx + zc Fy, sum x N = zc Fx - My; four wheels: warp = 0; any other
         number: the loads of a rigid base on equal springs (linear in the wheel's x and y: the
-        least-norm solution of the three balances, which is warp = 0 on four)."""
+        least-norm solution of the three balances; on a symmetric four-wheel rectangle the same)."""
         P = self.geom.contact
         zc = float(P[:, 2].mean())
         b = np.column_stack([W[:, 5], W[:, 0] + zc * W[:, 4], zc * W[:, 3] - W[:, 1]])
