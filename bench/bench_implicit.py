@@ -101,7 +101,7 @@ def mujoco_raw(scn, seconds: float) -> float:
     sim = MujocoSimulator(model_for(None, scn.model), gravity=scn.gravity, ground=scn.ground,
                           control_period=PERIOD, max_penetration=scn.max_penetration)
     sim.initial_state()
-    prog = scn.program(sim.ntau, sim.joint_names)
+    prog = scn.program(sim)
     sim.settle(prog, 0.5)
     mj, m, d = sim.mj, sim.m, sim.d
     n = int(round(seconds / m.opt.timestep))

@@ -60,7 +60,7 @@ def log(msg=""):
 def drive_states(sim, scn, n=200):
     traj, _ = run_scenario(scn, duration=1.5, sim=sim)
     x = traj.final_state.copy()
-    packed = scn.program(5, sim.joint_names).pack()
+    packed = scn.program(sim).pack()
     xs = []
     for k in range(n):
         tau = sim.c.control(1.5 + k * 1e-3, x, packed, sim.gravity)

@@ -24,7 +24,7 @@ def states():
     traj, sim = run_scenario(scn, duration=1.2, model_path=PAPER)
     x = traj.final_state.copy()
     out = []
-    packed = scn.program(5, sim.joint_names).pack()
+    packed = scn.program(sim).pack()
     for k in range(40):
         t = 1.2 + k * 5e-3
         tau = sim.c.control(t, x, packed, sim.gravity)
@@ -70,7 +70,7 @@ def test_c_rhs_matches_casadi_on_the_builtin_machine():
     scn = scenario.load("turn_in_place")
     traj, sim = run_scenario(scn, duration=0.6)
     x = traj.final_state.copy()
-    packed = scn.program(5, sim.joint_names).pack()
+    packed = scn.program(sim).pack()
     xs = []
     for k in range(12):
         tau = sim.c.control(0.6 + k * 5e-3, x, packed, sim.gravity)

@@ -55,6 +55,7 @@ from derive.mjcf import ground_plane, to_mjcf
 from derive.model import DEFAULT_MODEL, ModelError, build_tree, load_model
 
 from . import disturbance
+from .control import joint_positions
 from .errors import ScenarioError, SimulationDiverged
 from .integrate import Program
 from .scenario import check_run_options
@@ -195,16 +196,16 @@ class MujocoSimulator:
     def program(self) -> Program:
         return Program(self.ntau)
 
-    def initial_state(self, x=0.0, y=0.0, yaw=0.0, z="auto", arm=0.0, joints=None) -> np.ndarray:
+    def initial_state(self, x=0.0, y=0.0, yaw=0.0, z="auto", joints=None, **positions) -> np.ndarray:
         """Set and return a state at rest (ssmm layout [q, v]): level base at (x, y), heading
-        yaw; z="auto": the lowest contact geometry touching the ground."""
+        yaw; joint positions all of ``joints`` or by name (``arm=0.3``); z="auto": the lowest
+        contact geometry touching the ground."""
         q = np.zeros(self.nq)
         q[0], q[1] = x, y
         q[3], q[6] = math.cos(yaw / 2), math.sin(yaw / 2)
         if joints is not None:
             q[7:] = joints
-        elif "arm" in self.joint_names:
-            q[7 + self.joint_names.index("arm")] = arm
+        q[7:] = joint_positions(self.joint_names, q[7:], positions)
         if z == "auto":
             q[2] = 0.0
             self.set_q_v(q)
@@ -398,8 +399,8 @@ def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None,
             raise ScenarioError(f"--engine mujoco: {exc}") from None
     ini = scn.initial
     sim.initial_state(x=ini.get("x", 0.0), y=ini.get("y", 0.0), yaw=ini.get("yaw", 0.0),
-                      z=ini.get("z", "auto"), arm=ini.get("arm", 0.0))
-    prog = scn.program(sim.ntau, sim.joint_names)
+                      z=ini.get("z", "auto"), **scn.initial_joints(sim.model))
+    prog = scn.program(sim)
     push = None
     if scn.disturbances:
         push = disturbance.extra_forces(scn.disturbances, sim.tree, where=f"{scn.path}: disturbance")

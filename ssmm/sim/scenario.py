@@ -26,23 +26,27 @@ A scenario is data::
     y = 0.0
     yaw = 0.0                # rad
     z = "auto"               # m (height of F1), or "auto": wheels at their static sink
-    arm = 0.0                # rad, arm angle (q6 > 0 lowers the tip)
+    joints = { arm = 0.0 }   # rad or m by joint name or group (e.g. manipulator = 0.0); others 0
     settle = 0.5             # s of damped settling before t = 0 (0: start as given)
 
     [[control]]              # one per joint or group; joints without one get no torque
-    joints = ["arm"]         # names (wheel_fl, ..., arm) or groups: left, right, wheels
+    joints = ["manipulator"] # the model's joint names or groups: left, right, wheels, manipulator,
+                             # front, rear (wheels ahead of / behind the base frame's origin)
     type = "pd"              # tau = kp (target - q) + kd (rate_target - dq) [+ gravity torque] [+ feedforward]
-    kp = 2.0e5
-    kd = 5.0e4
-    target = 0.0             # a number or a table { t = [...], value = [...] } (piecewise linear)
-    gravity_compensation = true
-    limit = 1.0e5            # |tau| <= limit (optional)
+    kp = 2.0e5               # a number for every joint of the control, or a table by joint name:
+    kd = 5.0e4               #   kp = { arm = 2.0e5 } (names the model lacks are ignored: numbers
+                             #   tuned for another machine); omitted: from the model (gains.py)
+    target = 0.0             # a number or a table { t = [...], value = [...] } (piecewise linear),
+                             # clipped to the joint's position limits when the model gives them
+    gravity_compensation = true   # default: true for model gains, false for given ones
+    limit = 1.0e5            # |tau| <= limit (number or table by joint; default: limits.effort)
 
     [[control]]
     joints = ["wheels"]
-    type = "speed"           # tau = gain (target - dq), target in rad/s
-    gain = 2000.0
-    target = { t = [0, 1, 10], value = [0, 4.4, 4.4] }
+    type = "speed"           # tau = gain (target - dq)
+    gain = 2000.0            # number or table by joint; omitted: from the model (gains.py)
+    target = { t = [0, 1, 10], value = [0, 4.4, 4.4] }     # rad/s, or
+    # target_speed = { t = [0, 1], value = [0, 2.0] }      # m/s at the rim (target / radius)
     limit = 3000.0
 
     [[control]]
@@ -57,6 +61,11 @@ A scenario is data::
     start = 2.0              # s: acts for start <= t < stop
     stop = 2.5
 
+A scenario names joints, not indices: ``load`` checks the file's form, ``Scenario.bind``
+checks its names against a model (derive/model.py ``joint_names``, ``drive.groups()``) and
+``Scenario.program`` turns it into the per-joint control program of that model, with the
+gains it omits from the model's inertia (ssmm/sim/gains.py).
+
 Every problem raises ``ScenarioError`` with one line ``<file>: <field>: <problem>``.
 """
 from __future__ import annotations
@@ -68,42 +77,48 @@ from pathlib import Path
 from derive.ground import FLAT
 from derive.model import ROOT
 
-from derive.validate import Fields
+from derive.validate import Fields, did_you_mean
 
 from .disturbance import parse
 from .errors import ScenarioError
 from .integrate import Program, as_table
 
 SCENARIOS = ROOT / "scenarios"
-JOINT_NAMES = ("wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr", "arm")
-GROUPS = {"left": ("wheel_fl", "wheel_rl"), "right": ("wheel_fr", "wheel_rr"),
-          "wheels": ("wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr"),
-          "front": ("wheel_fl", "wheel_fr"), "rear": ("wheel_rl", "wheel_rr")}
 TOP_KEYS = {"description", "duration", "dt", "method", "control_period", "log_rate", "max_penetration",
             "gravity", "model", "ground", "initial", "control", "disturbance"}
 GROUND_KEYS = {"z0", "slope_x", "slope_y", "bump"}
 BUMP_KEYS = {"height", "x", "y", "sigma"}
-INITIAL_KEYS = {"x", "y", "yaw", "z", "arm", "settle"}
+INITIAL_KEYS = {"x", "y", "yaw", "z", "joints", "settle"}
 CONTROL_KEYS = {
     "pd": ({"joints", "type", "kp", "kd", "target", "rate_target", "gravity_compensation", "limit",
-            "feedforward"}, {"kp", "target"}),
-    "speed": ({"joints", "type", "gain", "target", "limit"}, {"gain", "target"}),
+            "feedforward"}, {"target"}),
+    "speed": ({"joints", "type", "gain", "target", "target_speed", "limit"}, set()),
     "torque": ({"joints", "type", "value", "limit"}, {"value"}),
 }
+PER_JOINT = ("kp", "kd", "gain", "limit")     # a number or a table by joint name
 METHODS = ("euler", "rk4", "implicit")
 
 
 @dataclass
 class Control:
+    """One [[control]] as written: joints and groups by name, gains a number, a table
+    joint name -> number, or None (from the model: ssmm/sim/gains.py)."""
     joints: tuple
     type: str
-    kp: float = 0.0
-    kd: float = 0.0
-    limit: float = 0.0
-    gravity_compensation: bool = False
+    kp: float | dict | None = None
+    kd: float | dict | None = None
+    limit: float | dict | None = None
+    gravity_compensation: bool | None = None
     ff: tuple | None = None        # (t, value) tables or None
     qref: tuple | None = None
-    vref: tuple | None = None
+    vref: tuple | None = None      # rad/s (speed_unit "rad/s") or m/s at the rim ("m/s")
+    speed_unit: str = "rad/s"
+    where: str = "control"
+
+    def value(self, key: str, joint: str):
+        """This control's number for ``joint`` (kp, kd or limit), or None."""
+        v = getattr(self, key)
+        return v.get(joint) if isinstance(v, dict) else v
 
 
 @dataclass
@@ -124,15 +139,27 @@ class Scenario:
     controls: list = field(default_factory=list)
     disturbances: list = field(default_factory=list)     # ssmm/sim/disturbance.py
 
-    def program(self, ntau: int = 5, joint_names=JOINT_NAMES):
-        """The control program (integrate.Program) of this scenario."""
-        p = Program(ntau)
-        for c in self.controls:
-            for jn in c.joints:
-                p.set(list(joint_names).index(jn), kp=c.kp, kd=c.kd, limit=c.limit,
-                      gravity_compensation=1.0 if c.gravity_compensation else 0.0,
-                      ff=c.ff, qref=c.qref, vref=c.vref)
-        return p
+    def bind(self, model) -> list:
+        """Check the scenario's names against a model: per control the joint names it drives
+        (groups resolved, model order within a group)."""
+        self.initial_joints(model)
+        used: dict = {}
+        return [resolve(self, model, c, used) for c in self.controls]
+
+    def initial_joints(self, model) -> dict:
+        """[initial] joints resolved on a model: joint name -> position."""
+        names, groups = _names(model)
+        out = {}
+        for k, val in self.initial.get("joints", {}).items():
+            for n in _expand(self, "initial.joints", k, names, groups):
+                out[n] = val
+        return out
+
+    def program(self, sim=None) -> Program:
+        """The control program of this scenario on ``sim``'s model (a Simulator, a
+        MujocoSimulator, or None: the built-in model), gains it omits from the model."""
+        from .control import program_of
+        return program_of(self, sim)
 
 
 def available() -> list[str]:
@@ -178,6 +205,108 @@ def _ratio(a: float, b: float) -> int | None:
     return n if n >= 1 and abs(r - n) <= 1e-9 * max(1.0, r) else None
 
 
+def _per_joint(v: Fields, fld: str, value, positive: bool):
+    """A number, or a table joint name -> number (PER_JOINT)."""
+    if isinstance(value, dict):
+        return {k: v.number(f"{fld}.{k}", x, positive=positive, lo=None if positive else 0)
+                for k, x in value.items()}
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return v.number(fld, value, positive=positive, lo=None if positive else 0)
+    v.fail(fld, f"expected a number or a table {{ joint = number }}, got {value!r}")
+
+
+def _control(v: Fields, where: str, c) -> Control:
+    """One [[control]] table, checked for form (its names are checked by ``bind``)."""
+    typ = v.choice(f"{where}.type", v.table(where, c).get("type"), CONTROL_KEYS)
+    allowed, required = CONTROL_KEYS[typ]
+    v.table(where, c, allowed, required | {"joints"})
+    js = [c["joints"]] if isinstance(c["joints"], str) else c["joints"]
+    if not isinstance(js, list) or not js or not all(isinstance(j, str) for j in js):
+        v.fail(f"{where}.joints", "expected a non-empty list of joint names or groups")
+    ct = Control(joints=tuple(js), type=typ, where=where)
+    for key in PER_JOINT:
+        if key in c:
+            setattr(ct, "kd" if key == "gain" else key,
+                    _per_joint(v, f"{where}.{key}", c[key], positive=key in ("gain", "limit")))
+    if typ == "pd":
+        ct.qref = _time_table(v, f"{where}.target", c["target"])
+        if "rate_target" in c:
+            ct.vref = _time_table(v, f"{where}.rate_target", c["rate_target"])
+        if "feedforward" in c:
+            ct.ff = _time_table(v, f"{where}.feedforward", c["feedforward"])
+        if "gravity_compensation" in c:
+            ct.gravity_compensation = v.boolean(f"{where}.gravity_compensation", c["gravity_compensation"])
+    elif typ == "speed":
+        given = [k for k in ("target", "target_speed") if k in c]
+        if len(given) != 1:
+            v.fail(f"{where}.target", "missing key (target in rad/s or target_speed in m/s)" if not given
+                   else "give target (rad/s) or target_speed (m/s), not both")
+        ct.vref = _time_table(v, f"{where}.{given[0]}", c[given[0]])
+        ct.speed_unit = "m/s" if given[0] == "target_speed" else "rad/s"
+    else:
+        ct.ff = _time_table(v, f"{where}.value", c["value"])
+    return ct
+
+
+def _front_rear(model) -> dict:
+    """front / rear: the wheels mounted on the base ahead of / behind its origin (x > 0 / x < 0);
+    none when a wheel sits elsewhere (on another body, or at x = 0)."""
+    import sympy as sp
+    xs = {}
+    for b in model.bodies:
+        if b.name in model.drive.wheels:
+            x = float(sp.sympify(b.origin[0]).xreplace(model.parameters))
+            if b.parent != 0 or x == 0:
+                return {}
+            xs[b.name] = x
+    out = {"front": tuple(n for n in model.drive.wheels if xs[n] > 0),
+           "rear": tuple(n for n in model.drive.wheels if xs[n] < 0)}
+    return {k: v for k, v in out.items() if v}
+
+
+def _names(model) -> tuple:
+    """(the model's joint names, its groups: drive.groups() and front / rear)."""
+    return model.joint_names, {**model.drive.groups(), **_front_rear(model)}
+
+
+def _expand(scn, fld: str, name: str, names, groups) -> tuple:
+    """A joint or group name -> joint names, else a one-line ScenarioError naming both lists."""
+    if name in groups:
+        return tuple(groups[name])
+    if name in names:
+        return (name,)
+    raise ScenarioError(f"{scn.path}: {fld}: unknown joint or group {name!r}"
+                        f"{did_you_mean(name, list(names) + list(groups))} "
+                        f"(joints: {', '.join(names)}; groups: {', '.join(groups)})")
+
+
+def resolve(scn, model, c: Control, used: dict | None = None) -> tuple:
+    """The joint names one control drives on a model; ``used`` (joint -> control field)
+    catches a joint driven twice."""
+    names, groups = _names(model)
+    out = []
+    for j in c.joints:
+        for n in _expand(scn, f"{c.where}.joints", j, names, groups):
+            if used is not None and n in used:
+                raise ScenarioError(f"{scn.path}: {c.where}.joints: joint {n!r} is already controlled "
+                                    f"by {used[n]}")
+            if used is not None:
+                used[n] = c.where
+            out.append(n)
+    for key in PER_JOINT:
+        table = getattr(c, "kd" if key == "gain" else key)
+        for n in table if isinstance(table, dict) else ():
+            if n in names and n not in out:      # a joint of this model that the control does not drive
+                raise ScenarioError(f"{scn.path}: {c.where}.{key}.{n}: joint {n!r} is not driven by this "
+                                    f"control (joints: {', '.join(out)})")
+    if c.speed_unit == "m/s":
+        for n in out:
+            if n not in model.drive.wheels:
+                raise ScenarioError(f"{scn.path}: {c.where}.target_speed: joint {n!r} is not a wheel "
+                                    f"(m/s needs a rim radius; wheels: {', '.join(model.drive.wheels)})")
+    return tuple(out)
+
+
 def load(name_or_path: str) -> Scenario:
     path = find(name_or_path)
     v = Fields(ScenarioError, path)
@@ -217,57 +346,21 @@ def load(name_or_path: str) -> Scenario:
     if "initial" in doc:
         ini = v.table("initial", doc["initial"], INITIAL_KEYS)
         out = {}
-        for k in ("x", "y", "yaw", "arm"):
+        for k in ("x", "y", "yaw"):
             if k in ini:
                 out[k] = v.number(f"initial.{k}", ini[k])
         if "settle" in ini:
             out["settle"] = v.number("initial.settle", ini["settle"], lo=0)
         if "z" in ini:
             out["z"] = "auto" if ini["z"] == "auto" else v.number("initial.z", ini["z"])
+        if "joints" in ini:
+            js = v.table("initial.joints", ini["joints"], expected="expected a table joint = position")
+            out["joints"] = {k: v.number(f"initial.joints.{k}", x) for k, x in js.items()}
         s.initial = out
     ctl = doc["control"]
     if not isinstance(ctl, list):
         v.fail("control", "expected an array of tables [[control]]")
-    used = {}
-    for i, c in enumerate(ctl):
-        where = f"control[{i}]"
-        typ = v.choice(f"{where}.type", v.table(where, c).get("type"), CONTROL_KEYS)
-        allowed, required = CONTROL_KEYS[typ]
-        v.table(where, c, allowed, required | {"joints"})
-        js = c["joints"]
-        if isinstance(js, str):
-            js = [js]
-        if not isinstance(js, list) or not js:
-            v.fail(f"{where}.joints", "expected a non-empty list of joint names or groups")
-        joints = []
-        for j in js:
-            names = None if not isinstance(j, str) else GROUPS.get(j, (j,) if j in JOINT_NAMES else None)
-            if names is None:
-                v.fail(f"{where}.joints", f"unknown joint or group {j!r} "
-                       f"(joints: {', '.join(JOINT_NAMES)}; groups: {', '.join(GROUPS)})")
-            for n in names:
-                if n in used:
-                    v.fail(f"{where}.joints", f"joint {n!r} is already controlled by control[{used[n]}]")
-                used[n] = i
-                joints.append(n)
-        ct = Control(joints=tuple(joints), type=typ)
-        if "limit" in c:
-            ct.limit = v.number(f"{where}.limit", c["limit"], positive=True)
-        if typ == "pd":
-            ct.kp = v.number(f"{where}.kp", c["kp"], lo=0)
-            ct.kd = v.number(f"{where}.kd", c.get("kd", 0.0), lo=0)
-            ct.qref = _time_table(v, f"{where}.target", c["target"])
-            if "rate_target" in c:
-                ct.vref = _time_table(v, f"{where}.rate_target", c["rate_target"])
-            if "feedforward" in c:
-                ct.ff = _time_table(v, f"{where}.feedforward", c["feedforward"])
-            ct.gravity_compensation = v.boolean(f"{where}.gravity_compensation", c.get("gravity_compensation", False))
-        elif typ == "speed":
-            ct.kd = v.number(f"{where}.gain", c["gain"], positive=True)
-            ct.vref = _time_table(v, f"{where}.target", c["target"])
-        else:
-            ct.ff = _time_table(v, f"{where}.value", c["value"])
-        s.controls.append(ct)
+    s.controls = [_control(v, f"control[{i}]", c) for i, c in enumerate(ctl)]
     check_steps(s, v.fail)
     if "disturbance" in doc:
         s.disturbances = parse(doc["disturbance"], v)

@@ -40,6 +40,7 @@ from derive.validate import Fields
 from ..backends import GENERATED
 from ..view.page import view_of_log
 from . import disturbance, log as simlog, scenario as scenario_mod
+from .control import joint_positions
 from .errors import ScenarioError, SimulationDiverged
 from .integrate import DEFAULT_FLAGS, METHODS, CSim, Program, as_table, header_parameter_names, simulator_set
 from .models import load_tree  # noqa: F401  (also part of this module's interface)
@@ -126,12 +127,12 @@ class Simulator:
     def program(self) -> Program:
         return Program(self.nv - 6)
 
-    def initial_state(self, x=0.0, y=0.0, yaw=0.0, z="auto", arm=0.0, joints=None,
-                      orientation=None) -> np.ndarray:
+    def initial_state(self, x=0.0, y=0.0, yaw=0.0, z="auto", joints=None, orientation=None,
+                      **positions) -> np.ndarray:
         """A state at rest: base at (x, y) with heading yaw, level (or with the unit
         quaternion ``orientation`` [qw, qx, qy, qz], e.g. tilted with a slope); joint
-        angles (arm angle ``arm``, or all of ``joints``); ``z="auto"`` puts the deepest
-        contact point at the static sink of an even load on the wheels."""
+        positions all of ``joints`` (model order), or by joint name (``arm=0.3``; others 0);
+        ``z="auto"`` puts the deepest contact point at the static sink of an even load on the wheels."""
         s = np.zeros(self.c.nx)
         s[0], s[1] = x, y
         s[3], s[6] = math.cos(yaw / 2), math.sin(yaw / 2)
@@ -142,8 +143,7 @@ class Simulator:
             s[3:7] = o
         if joints is not None:
             s[7:self.nq] = joints
-        elif "arm" in self.joint_names:
-            s[7 + self.joint_names.index("arm")] = arm
+        s[7:self.nq] = joint_positions(self.joint_names, s[7:self.nq], positions)
         if z == "auto":
             s[2] = 0.0
             d0, _ = self.c.max_penetration(s, self.ground)      # depth of the lowest point at z = 0
@@ -416,7 +416,10 @@ def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None,
     (check ``.diverged``) and the simulator.  ``engine="mujoco"`` runs the same
     scenario in MuJoCo (ssmm/sim/mujoco_engine.py; the simulator returned is then a
     ``MujocoSimulator``, the trajectory has the same layout and log schema)."""
-    if check_engine(engine) == "mujoco":
+    check_engine(engine)
+    if sim is None:                       # the scenario's names, before a model variant is rendered
+        scn.bind(load_tree(model_path if model_path is not None else DEFAULT_MODEL)[0])
+    if engine == "mujoco":
         return run_mujoco(scn, model_path=model_path, duration=duration, dt=dt, progress=progress,
                           progress_msg=progress_msg, stats_after=stats_after, sim=sim)
     check_run_options(duration, dt)
@@ -425,8 +428,8 @@ def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None,
     sim = sim or simulator_for(scn, model_path, dt, progress_msg)
     ini = scn.initial
     x0 = sim.initial_state(x=ini.get("x", 0.0), y=ini.get("y", 0.0), yaw=ini.get("yaw", 0.0),
-                           z=ini.get("z", "auto"), arm=ini.get("arm", 0.0))
-    prog = scn.program(sim.nv - 6, sim.joint_names)
+                           z=ini.get("z", "auto"), **scn.initial_joints(sim.model))
+    prog = scn.program(sim)
     push = None
     if scn.disturbances:
         push = disturbance.extra_forces(scn.disturbances, sim.tree, where=f"{scn.path}: disturbance")
