@@ -54,7 +54,7 @@ from derive.ground import FLAT, parameter
 from derive.mjcf import ground_plane, to_mjcf
 from derive.model import DEFAULT_MODEL, ModelError, build_tree, load_model
 
-from . import disturbance
+from . import disturbance, tracking
 from .control import joint_positions
 from .errors import ScenarioError, SimulationDiverged
 from .integrate import Program
@@ -409,6 +409,7 @@ def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None,
                    log_rate=scn.log_rate, progress=progress)
     if stats_after is not None:
         traj.stats = statistics(traj, stats_after)
+    traj.control_check = tracking.check(prog, traj, sim.joint_names)
     return traj, sim
 
 

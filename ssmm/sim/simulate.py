@@ -39,7 +39,7 @@ from derive.validate import Fields
 
 from ..backends import GENERATED
 from ..view.page import view_of_log
-from . import disturbance, log as simlog, scenario as scenario_mod
+from . import disturbance, log as simlog, scenario as scenario_mod, tracking
 from .control import joint_positions
 from .errors import ScenarioError, SimulationDiverged
 from .integrate import DEFAULT_FLAGS, METHODS, CSim, Program, as_table, header_parameter_names, simulator_set
@@ -436,6 +436,7 @@ def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None,
     sim.settle(x0, prog, ini.get("settle", 0.5))          # settling (before t = 0): no disturbances
     traj = sim.run(x0, scn.duration if duration is None else duration, prog, extra_forces=push,
                    log_rate=scn.log_rate, progress=progress, stats_after=stats_after)
+    traj.control_check = tracking.check(prog, traj, sim.joint_names)
     return traj, sim
 
 
@@ -486,6 +487,10 @@ def cmd_simulate(args) -> int:
         out = simlog.write_log(args.out, cols, noisy_log_table(cols, traj.table(), Noise(), seed=args.seed))
     else:
         out = traj.write(args.out)
+    note = tracking.warning(traj.control_check)
+    if note:
+        print(f"ssmm: {out}: {note}", file=sys.stderr)
+    tracking.write_note(out, scn.name, note)
     print(f"{out}: {len(traj.rows)} rows, t = 0 .. {traj.t[-1]:g} s ({traj.wall_time:.2f} s, "
           f"{traj.t[-1] / max(traj.wall_time, 1e-9):.1f}x real time, dt = {sim.dt:g} s, {sim.method})")
     if args.plot:

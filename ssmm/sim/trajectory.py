@@ -25,6 +25,7 @@ class Trajectory:
     wall_time: float = 0.0
     cpu_time: float = 0.0
     final_state: np.ndarray | None = None     # full state [q, v, u] at the end of the run
+    control_check: list = field(default_factory=list)   # per joint: ssmm/sim/tracking.py JointCheck
 
     @property
     def t(self):
