@@ -1,6 +1,7 @@
 """The simulation log: CSV in the schema of measured logs, plus simulation-only columns.
 
-Columns (measured-log schema, in this order)::
+Columns of a model (``columns(model.joint_names, model.drive.wheels)``), for the built-in
+CAT 262C (the measured-log schema, in this order)::
 
     t, x, y, z, qw, qx, qy, qz, wx, wy, wz, vx, vy, vz,
     q_fl, q_fr, q_rl, q_rr, q_arm, dq_fl, dq_fr, dq_rl, dq_rr, dq_arm,
@@ -39,8 +40,12 @@ def columns(joint_names, wheel_names) -> list[str]:
             + ["acc_x", "acc_y", "acc_z"] + [f"fn_{short(n)}" for n in wheel_names])
 
 
-MEASURED_COLUMNS = columns(("wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr", "arm"), ())
-SIM_COLUMNS = ["fn_fl", "fn_fr", "fn_rl", "fn_rr"]
+# The built-in CAT 262C's columns (models/cat262c.toml), the documented default of the measured-log
+# schema: every writer in ssmm/sim names its columns from its model, columns(model.joint_names,
+# model.drive.wheels).
+CAT_WHEELS = ("wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr")
+MEASURED_COLUMNS = columns(CAT_WHEELS + ("arm",), ())
+SIM_COLUMNS = [f"fn_{short(n)}" for n in CAT_WHEELS]
 
 
 def table(rows: np.ndarray, nq: int, nv: int, wheel_bodies) -> np.ndarray:

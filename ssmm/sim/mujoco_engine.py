@@ -144,7 +144,7 @@ class MujocoSimulator:
         self.ground_geom = gid
         # layout: ssmm's q = [x, y, z, qw..qz, joints], v = [w (F1), v_O (F1), joint rates]
         self.body_names = self.tree.names
-        self.joint_names = self.tree.names[1:]
+        self.joint_names = self.model.joint_names            # the order of tau, q[7:], v[6:]
         self.nq, self.nv, self.nb = self.model.nq, self.model.nv, len(self.body_names)
         self.ntau = self.nv - 6
         jid = [mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_JOINT, n_) for n_ in self.joint_names]
@@ -158,8 +158,8 @@ class MujocoSimulator:
         mj_to_ours = {int(b): i for i, b in enumerate(self.body_id)}
         for g in range(self.m.ngeom):
             self.geom_to_body[g] = mj_to_ours.get(int(self.m.geom_bodyid[g]), -1)
-        self.wheel_bodies = tuple(i for i, b in enumerate(self.model.bodies) if b.contact_kind == "rim")
-        self.wheel_names = tuple(self.body_names[i] for i in self.wheel_bodies)
+        self.wheel_names = self.model.drive.wheels             # the log's fn_* columns (ssmm/sim/log.py)
+        self.wheel_bodies = tuple(self.body_names.index(n) for n in self.wheel_names)
         self.imu_adr = self.m.sensor_adr[mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_SENSOR, "imu")]
         self.contact_geoms = [g for g in range(self.m.ngeom)
                               if self.m.geom_contype[g] and g != gid]

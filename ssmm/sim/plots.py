@@ -1,8 +1,8 @@
 """PNG figures of simulation logs (matplotlib, Agg backend).
 
 ``plot_log(csv, out_dir)`` writes <stem>_trajectory.png (x-y path), <stem>_velocities.png
-(base velocities in F1 and yaw rate), <stem>_arm.png (arm angle and torque) and
-<stem>_normal_forces.png (fn per wheel).  ``plot_compare({label: csv}, out)``
+(base velocities in F1 and yaw rate), <stem>_arm.png (the manipulator's joint positions and
+torques: every joint whose log has no fn_* column) and <stem>_normal_forces.png (fn per wheel).  ``plot_compare({label: csv}, out)``
 overlays several logs (e.g. polygon vs continuous rim) in one figure.
 """
 from __future__ import annotations
@@ -15,7 +15,13 @@ import numpy as np
 from ..transaction import write_atomic
 from .log import read_log
 
-WHEELS = ("fl", "fr", "rl", "rr")
+
+
+def _joints(d: dict) -> tuple[list, list]:
+    """(manipulator joints, wheels) of a log by column suffix: the wheels carry fn_*."""
+    wheels = [c[3:] for c in d if c.startswith("fn_")]
+    joints = [c[2:] for c in d if c.startswith("q_")]
+    return [j for j in joints if j not in wheels], wheels
 
 
 def _plt():
@@ -63,21 +69,25 @@ def plot_log(csv: Path | str, out_dir: Path | str, title: str | None = None) -> 
     axs[0].set_title(f"{title}: base velocities")
     paths.append(_save(fig, out_dir / f"{stem}_velocities.png")); plt.close(fig)
 
+    arm, wheels = _joints(d)
     fig, axs = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
-    axs[0].plot(t, np.degrees(d["q_arm"]), lw=1)
-    axs[0].set_ylabel("arm angle q6 [deg]\n(> 0: tip lowered)")
-    axs[1].plot(t, d["tau_arm"] / 1e3, lw=1)
-    axs[1].set_ylabel("arm torque [kN m]"); axs[1].set_xlabel("t [s]")
+    for j in arm:
+        axs[0].plot(t, d[f"q_{j}"], lw=1, label=j)
+        axs[1].plot(t, d[f"tau_{j}"], lw=1, label=j)
+    axs[0].set_ylabel("joint position [rad or m]")
+    axs[1].set_ylabel("joint torque [N m or N]"); axs[1].set_xlabel("t [s]")
     for a in axs:
         a.grid(True, alpha=0.3)
-    axs[0].set_title(f"{title}: arm")
+    if arm:
+        axs[0].legend(fontsize=7, ncol=3)
+    axs[0].set_title(f"{title}: manipulator")
     paths.append(_save(fig, out_dir / f"{stem}_arm.png")); plt.close(fig)
 
-    fig, axs = plt.subplots(4, 1, figsize=(8, 8), sharex=True, sharey=True)
-    for a, w in zip(axs, WHEELS):
-        fn = d.get(f"fn_{w}")
-        if fn is None:
-            continue
+    fig, axs = plt.subplots(max(len(wheels), 1), 1, figsize=(8, 2 * max(len(wheels), 1)), sharex=True,
+                            sharey=True, squeeze=False)
+    axs = axs[:, 0]
+    for a, w in zip(axs, wheels):
+        fn = d[f"fn_{w}"]
         a.plot(t, fn / 1e3, lw=0.6)
         share = float(np.mean(fn <= 0))
         a.set_ylabel(f"fn_{w} [kN]")
@@ -91,15 +101,16 @@ def plot_log(csv: Path | str, out_dir: Path | str, title: str | None = None) -> 
 
 
 def plot_compare(logs: dict, out: Path | str, title: str = "polygon vs continuous rim") -> Path:
-    """Overlay fn_fl and acc_z of several logs {label: csv}."""
+    """Overlay the first wheel's normal force, acc_z and vx of several logs {label: csv}."""
     plt = _plt()
     fig, axs = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     for label, csv in logs.items():
         d = read_log(csv)
-        axs[0].plot(d["t"], d["fn_fl"] / 1e3, lw=0.6, label=label)
+        fn = next(c for c in d if c.startswith("fn_"))
+        axs[0].plot(d["t"], d[fn] / 1e3, lw=0.6, label=label)
         axs[1].plot(d["t"], d["acc_z"], lw=0.6, label=label)
         axs[2].plot(d["t"], d["vx"], lw=0.8, label=label)
-    axs[0].set_ylabel("fn_fl [kN]"); axs[1].set_ylabel("acc_z [m/s²]"); axs[2].set_ylabel("vx [m/s]")
+    axs[0].set_ylabel("first wheel's fn [kN]"); axs[1].set_ylabel("acc_z [m/s²]"); axs[2].set_ylabel("vx [m/s]")
     axs[2].set_xlabel("t [s]")
     for a in axs:
         a.grid(True, alpha=0.3); a.legend(fontsize=8)

@@ -107,14 +107,14 @@ class Simulator:
         if self.model.nq != self.nq or self.model.nv != self.nv:
             raise ScenarioError(f"model file {self.model.path} does not match the generated code in {generated}")
         self.body_names = tree.names
-        self.joint_names = tree.names[1:]
+        self.joint_names = self.model.joint_names            # the order of tau, q[7:], v[6:]
         self.point_body = [i for i in range(tree.nb)
                            for _ in range(len(tree.contact_points[i]) + (tree.rims[i] is not None))]
         if len(self.point_body) != self.nc:
             raise ScenarioError(f"model file {self.model.path}: {len(self.point_body)} contact points, "
                                 f"generated code {self.nc}")
-        self.wheel_bodies = tuple(i for i, b in enumerate(self.model.bodies) if b.contact_kind == "rim")
-        self.wheel_names = tuple(self.body_names[i] for i in self.wheel_bodies)
+        self.wheel_names = self.model.drive.wheels             # the log's fn_* columns (ssmm/sim/log.py)
+        self.wheel_bodies = tuple(self.body_names.index(n) for n in self.wheel_names)
         self.gravity = np.array(self.model.gravity if gravity is None else gravity, dtype=float)
         self.ground = np.array(ground, dtype=float)
         Fields(ScenarioError).choice("method", method, METHODS)
