@@ -2,12 +2,13 @@
 
 Topics and conventions are the default map's (default_map.toml):
 
-* nav_msgs/msg/Odometry: pose of F1 (the base frame, URDF link ``base``) in ``odom``; the
+* nav_msgs/msg/Odometry: pose of F1 (the base frame: the model's base link, ``base`` on the
+  CAT) in ``odom``; the
   quaternion (qw, qx, qy, qz) of the log, F1 -> world, becomes ROS's (x, y, z, w) = (qx, qy,
   qz, qw), both Hamilton (derive/spatial.py ``quat_to_rot``); twist in the child frame F1
   (REP-105), exactly the log's body velocities (wx.., vx..).
-* sensor_msgs/msg/JointState: the URDF's joint names ``wheel_fl`` .. ``arm``, angles, rates,
-  applied torques (efforts).
+* sensor_msgs/msg/JointState: the model's joint names (``model.joint_names``, in its order;
+  the map's [joints.map] where a robot's names differ), angles, rates, applied torques (efforts).
 * sensor_msgs/msg/Imu (when the log has acc_*): specific force as linear_acceleration
   (REP-145: an accelerometer at rest reads +g up), angular_velocity = the log's w,
   orientation marked unknown (covariance[0] = -1).
@@ -28,38 +29,46 @@ from pathlib import Path
 
 import numpy as np
 
-from ..data.log_format import IMU_COLUMNS
-from ..data.logs import read_log
+from ..data.log_format import IMU_COLUMNS, MIN_SAMPLES
+from ..view.logs import read_model_log
 from . import messages
 from .errors import BagError
 from .read import META_KEY
-from .topic_map import LOG_JOINTS, load_map
+from .topic_map import load_map
 
 STORAGES = ("mcap", "sqlite3")
 WORLD_FRAME, BODY_FRAME = "odom", "base"
 
 
-def read_table(path: Path) -> tuple[dict, dict]:
-    """(columns name -> values, sidecar metadata) of a validated log, every row kept as written
-    (the reader's validation, then the raw numbers: no renormalised quaternion, gaps kept)."""
+def read_table(path: Path, model=None) -> tuple[dict, dict]:
+    """(columns name -> values, sidecar metadata) of a validated log of ``model`` (default: the
+    built-in one), every row kept as written (the reader's validation, then the raw numbers:
+    no renormalised quaternion, gaps kept)."""
     cols = {}
-    log = read_log(path, raw=cols)
+    log = read_model_log(path, model or _builtin(), min_samples=MIN_SAMPLES, raw=cols, every_joint=True).log
     if log.acc is None:
         for c in IMU_COLUMNS:
             cols.pop(c, None)
     return cols, log.meta
 
 
-def export_bag(log_path: Path | str, out: Path | str, storage: str = "mcap") -> dict:
-    """Write the bag; returns a summary (topics, message counts, storage)."""
+def _builtin():
+    from derive.model import load_model  # lazy: the model only for its joint names
+    return load_model()
+
+
+def export_bag(log_path: Path | str, out: Path | str, storage: str = "mcap", model=None) -> dict:
+    """Write the bag of a log of ``model`` (default: the built-in one); returns a summary
+    (topics, message counts, storage)."""
     from rosbags.rosbag2 import StoragePlugin, Writer  # lazy: rosbags only when a bag is written
     if storage not in STORAGES:
         raise BagError(f"--storage: expected one of {', '.join(STORAGES)}, got {storage!r}")
     log_path, out = Path(log_path), Path(out)
     if out.exists() and not (out / "metadata.yaml").is_file():
         raise BagError(f"--out: {out}: exists and is not a ROS 2 bag (no metadata.yaml); not replacing it")
-    cols, meta = read_table(log_path)
-    tmap = load_map()
+    model = model or _builtin()
+    cols, meta = read_table(log_path, model)
+    tmap = load_map(model=model)
     ns = messages.to_ns(cols["t"], str(log_path))
     sec, nsec = messages.split_stamp(ns)
     store = messages.typestore()
@@ -91,22 +100,23 @@ def export_bag(log_path: Path | str, out: Path | str, storage: str = "mcap") -> 
 
 def _streams(store, cols, tmap, sec, nsec):
     stamp = {"sec": sec, "nanosec": nsec}
-    odo = messages.odometry_template(store, WORLD_FRAME, BODY_FRAME)
+    body = tmap.base_frame or BODY_FRAME                  # the model's base link
+    odo = messages.odometry_template(store, WORLD_FRAME, body)
     odo_rows = odo.fill({**stamp, "px": cols["x"], "py": cols["y"], "pz": cols["z"],
                          "qx": cols["qx"], "qy": cols["qy"], "qz": cols["qz"], "qw": cols["qw"],
                          "vx": cols["vx"], "vy": cols["vy"], "vz": cols["vz"],
                          "wx": cols["wx"], "wy": cols["wy"], "wz": cols["wz"]})
-    names = [tmap.joint_names[j] for j in LOG_JOINTS]
-    js = messages.joint_state_template(store, BODY_FRAME, names)
+    names = [tmap.joint_names[j] for j in tmap.joint_order]
+    js = messages.joint_state_template(store, body, names)
     js_cols = dict(stamp)
-    for i, j in enumerate(LOG_JOINTS):
+    for i, j in enumerate(tmap.joint_order):
         js_cols[f"position{i}"] = cols[f"q_{j}"]
         js_cols[f"velocity{i}"] = cols[f"dq_{j}"]
         js_cols[f"effort{i}"] = cols[f"tau_{j}"]
     streams = [(tmap.pose.topic, tmap.pose.type, odo_rows),
                (tmap.joints.topic, tmap.joints.type, js.fill(js_cols))]
     if "acc_x" in cols and tmap.imu is not None:
-        imu = messages.imu_template(store, BODY_FRAME)
+        imu = messages.imu_template(store, body)
         streams.append((tmap.imu.topic, tmap.imu.type, imu.fill(
             {**stamp, "wx": cols["wx"], "wy": cols["wy"], "wz": cols["wz"],
              "ax": cols["acc_x"], "ay": cols["acc_y"], "az": cols["acc_z"]})))

@@ -34,13 +34,14 @@ def ground_of(args, log):
 
 
 def cmd_view(args) -> int:
-    from ..data.logs import read_log  # lazy: loaded when the command runs
+    from .logs import read_model_log  # lazy: loaded when the command runs
     from .page import write_view  # lazy: loaded when the command runs
     t0 = time.perf_counter()
     model = load_model(args.model)
-    log = read_log(args.log, min_samples=2)
+    mlog = read_model_log(args.log, model)
+    log = mlog.log
     ground, source = ground_of(args, log)
-    out, notices = write_view(Path(args.out), log, model, ground=ground, rate=args.rate, title=args.title)
+    out, notices = write_view(Path(args.out), mlog, model, ground=ground, rate=args.rate, title=args.title)
     for n in log.notices + notices:
         print(f"note: {n}", file=sys.stderr)
     print(f"{out}: view of {args.log} ({log.n} samples, {log.duration:.1f} s; ground: {source}; "

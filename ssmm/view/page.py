@@ -15,7 +15,7 @@ from pathlib import Path
 
 from derive.model import load_model
 
-from ..data.logs import read_log
+from .logs import read_model_log
 from ..transaction import write_atomic
 from .scene import DEFAULT_RATE, Scene, build_scene
 
@@ -45,13 +45,15 @@ def write_page(path, scene: Scene) -> Path:
 
 
 def write_view(path, log, model, ground=None, rate=None, title=None) -> tuple[Path, list]:
-    """Build the scene of a validated log and write the page; returns (path, notices)."""
-    scene = build_scene(log, model, ground=ground, rate=DEFAULT_RATE if rate is None else rate, title=title)
+    """Build the scene of a log read for the model (ssmm/view/logs.py ModelLog) and write the
+    page; returns (path, notices)."""
+    scene = build_scene(log.log, model, ground=ground, rate=DEFAULT_RATE if rate is None else rate, title=title,
+                        joints=log.joints)
     return write_page(path, scene), scene.notices
 
 
 def view_of_log(log_path, out_path, model_path=None, ground=None, title=None) -> Path:
     """The view of a log file written by ssmm (``simulate --view``, ``mpc``): read, build, write."""
-    log = read_log(log_path, min_samples=2)
-    path, _ = write_view(out_path, log, load_model(model_path), ground=ground, title=title)
+    model = load_model(model_path)
+    path, _ = write_view(out_path, read_model_log(log_path, model), model, ground=ground, title=title)
     return path

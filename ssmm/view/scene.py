@@ -29,12 +29,12 @@ from derive.spatial import origin_axes
 from ..data.errors import LogError
 from ..data.logs import Log
 from ..sim.log import short
+from .logs import MEASURED_JOINTS
 from .stl import read_stl
 
 DEFAULT_RATE = 50.0          # frames per second kept in the page (it interpolates between them)
 GROUND_MARGIN = 12.0         # m around the path
 GROUND_MAX_CELLS = 160       # grid cells along the longer side (software WebGL draws it too)
-LOG_JOINTS = ("wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr", "arm")   # the log's q_* columns, in order
 
 
 @dataclass
@@ -48,8 +48,9 @@ def pack(a: np.ndarray) -> str:
     return base64.b64encode(np.ascontiguousarray(a, dtype="<f4").tobytes()).decode("ascii")
 
 
-def _frame_columns(log: Log, model: Model, rate: float, notices: list):
-    """(columns name -> values, decimated) and the joint column of every body."""
+def _frame_columns(log: Log, model: Model, rate: float, notices: list, joints=MEASURED_JOINTS):
+    """(columns name -> values, decimated) and the joint column of every body; joints: the
+    column suffix of each entry of log.q[:, 7:] (ssmm/view/logs.py)."""
     if not (math.isfinite(rate) and rate > 0):
         raise LogError(f"--rate: must be a positive number of frames per second, got {rate!r}")
     dt = log.dt
@@ -61,17 +62,17 @@ def _frame_columns(log: Log, model: Model, rate: float, notices: list):
     for k, c in enumerate(("x", "y", "z", "qw", "qx", "qy", "qz")):
         cols[c] = log.q[idx, k]
     joint_col = {}
-    for b in model.bodies[1:]:
-        name = f"q_{short(b.name)}"
-        if b.name in LOG_JOINTS:
-            cols[name] = log.q[idx, 7 + LOG_JOINTS.index(b.name)]
-            joint_col[b.name] = name
+    for name in model.joint_names:
+        col = f"q_{short(name)}"
+        if short(name) in joints:
+            cols[col] = log.q[idx, 7 + joints.index(short(name))]
+            joint_col[name] = col
         else:
-            notices.append(f"{log.path.name}: no column {name!r} for joint {b.name}: drawn at 0")
-    for b in model.bodies:
-        name = f"fn_{short(b.name)}"
-        if b.contact_kind == "rim" and name in log.extra:
-            cols[name] = log.extra[name][idx]
+            notices.append(f"{log.path.name}: no column {col!r} for joint {name}: drawn at 0")
+    for name in model.drive.wheels:
+        col = f"fn_{short(name)}"
+        if col in log.extra:
+            cols[col] = log.extra[col][idx]
     return cols, joint_col, idx
 
 
@@ -106,13 +107,15 @@ def _shapes(model: Model) -> list[list[dict]]:
     return out
 
 
-def build_scene(log: Log, model: Model, ground=None, rate: float = DEFAULT_RATE, title: str | None = None) -> Scene:
-    """The page's data for a validated log (ssmm/data/logs.read_log) and a model."""
+def build_scene(log: Log, model: Model, ground=None, rate: float = DEFAULT_RATE, title: str | None = None,
+                joints=MEASURED_JOINTS) -> Scene:
+    """The page's data for a validated log (ssmm/view/logs.py read_model_log: ``joints`` the
+    column suffixes of its joint entries) and a model."""
     notices: list = []
     ground = tuple(FLAT if ground is None else ground)
     if len(ground) != NGROUND:                      # pragma: no cover - callers pass derive/ground parameters
         raise LogError(f"ground: expected {NGROUND} numbers, got {len(ground)}")
-    cols, joint_col, idx = _frame_columns(log, model, rate, notices)
+    cols, joint_col, idx = _frame_columns(log, model, rate, notices, joints)
     tree = build_tree(model)
     frames0 = body_frames(model, tree)
     bodies = []
@@ -122,7 +125,7 @@ def build_scene(log: Log, model: Model, ground=None, rate: float = DEFAULT_RATE,
         bodies.append({"name": b.name, "parent": b.parent, "origin": origin.tolist(),
                        "R": axes.ravel().tolist(),                      # joint frame axes in the parent, row-major
                        "axis": list(b.joint.direction), "kind": b.joint.kind, "column": joint_col.get(b.name),
-                       "wheel": b.contact_kind == "rim",
+                       "wheel": b.name in model.drive.wheels,
                        "radius": float(tree.rims[i]) if tree.rims[i] is not None else
                        (float(np.max(np.linalg.norm(np.asarray(tree.contact_points[i], float), axis=1)))
                         if b.contact_kind == "rim" else None),
