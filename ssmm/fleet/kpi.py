@@ -22,8 +22,6 @@ import numpy as np
 
 LIFTOFF_SHARE = 0.01          # a wheel below 1 % of its static load is off the ground
 NAMES = ("min_wheel_load", "tipover_margin", "peak_pitch", "path_error", "liftoff_time", "first_liftoff")
-# wheel body names -> side groups (front/rear by the name's first letter after the underscore)
-SIDES = {"front": ("fl", "fr"), "rear": ("rl", "rr"), "left": ("fl", "rl"), "right": ("fr", "rr")}
 
 
 def pitch(q: np.ndarray) -> np.ndarray:
@@ -35,11 +33,11 @@ def pitch(q: np.ndarray) -> np.ndarray:
 def kpis(traj, nominal_xy: np.ndarray | None = None) -> dict:
     """The key figures of a trajectory (ssmm.sim.simulate.Trajectory)."""
     fn = np.asarray(traj.fn_wheels, dtype=float)
-    names = [n.split("_")[-1] for n in traj.wheel_names]
+    names = list(traj.wheel_names)
     t = np.asarray(traj.t, dtype=float)
     total = fn.sum(axis=1)
-    side = [fn[:, [names.index(w) for w in ws]].sum(axis=1) for ws in SIDES.values()
-            if all(w in names for w in ws)]
+    side = [fn[:, [names.index(w) for w in ws]].sum(axis=1) for ws in traj.wheel_groups.values()
+            if ws and all(w in names for w in ws)]
     margin = np.min(np.vstack(side), axis=0) / np.maximum(total / 2, 1e-9) if side else np.full(len(t), np.nan)
     static = np.mean(fn[: max(1, min(len(t), 10))], axis=0)       # the settled loads at t = 0
     off = np.any(fn < LIFTOFF_SHARE * np.maximum(static, 1e-9), axis=1)

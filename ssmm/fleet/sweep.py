@@ -170,12 +170,15 @@ def runs(axes: list[Axis], samples: int | None, seed: int) -> list[dict]:
 
 # --- one run -------------------------------------------------------------------------------
 def nominal_speed(scn, params: dict) -> float | None:
-    """r times the largest |speed target| of the scenario's wheel-speed controls."""
+    """The largest |speed target| of the scenario's wheel-speed controls at the rim: a
+    target_speed as it is (m/s), a target in rad/s times r."""
     r = params.get("r")
-    peaks = [max(abs(x) for x in c.vref[1]) for c in scn.controls if c.type == "speed" and c.vref]
-    if not peaks or not isinstance(r, (int, float)) or max(peaks) == 0:
+    peaks = [max(abs(x) for x in c.vref[1]) * (1.0 if c.speed_unit == "m/s" else r)
+             for c in scn.controls if c.type == "speed" and c.vref
+             and (c.speed_unit == "m/s" or isinstance(r, (int, float)))]
+    if not peaks or max(peaks) == 0:
         return None
-    return float(r) * max(peaks)
+    return float(max(peaks))
 
 
 def configured(scn, values: dict, params: dict):

@@ -58,7 +58,7 @@ from . import disturbance, tracking
 from .control import joint_positions
 from .errors import ScenarioError, SimulationDiverged
 from .integrate import Program
-from .scenario import check_run_options
+from .scenario import check_run_options, wheel_groups
 from .trajectory import Trajectory, rounded_steps, whole_steps
 from .variants import apply_overrides
 
@@ -380,7 +380,7 @@ class MujocoSimulator:
                                          rows[:, a:a + 3])
         q, v = self.q_v()
         return Trajectory(rows, self.nq, self.nv, self.joint_names, self.wheel_bodies, self.wheel_names,
-                          diverged, {}, wall, cpu, np.concatenate([q, v]))
+                          diverged, {}, wall, cpu, np.concatenate([q, v]), wheel_groups=wheel_groups(self.model))
 
 
 def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None, progress_msg=None,

@@ -264,6 +264,12 @@ def _front_rear(model) -> dict:
     return {k: v for k, v in out.items() if v}
 
 
+def wheel_groups(model) -> dict:
+    """The model's wheel groups: front, rear (from geometry, when defined) and left, right."""
+    g = {**_front_rear(model), "left": model.drive.left, "right": model.drive.right}
+    return {k: tuple(v) for k, v in g.items() if v}
+
+
 def _names(model) -> tuple:
     """(the model's joint names, its groups: drive.groups() and front / rear)."""
     return model.joint_names, {**model.drive.groups(), **_front_rear(model)}

@@ -46,7 +46,7 @@ from .integrate import DEFAULT_FLAGS, METHODS, CSim, Program, as_table, header_p
 from .models import load_tree  # noqa: F401  (also part of this module's interface)
 from .mujoco_engine import run_scenario as run_mujoco
 from .plots import plot_log
-from .scenario import available, check_run_options
+from .scenario import available, check_run_options, wheel_groups
 from .sensors import Noise, noisy_log_table
 from .trajectory import Trajectory, rounded_steps, whole_steps
 from .variants import numeric_names, runtime_variant, shared_runtime
@@ -295,7 +295,8 @@ class Simulator:
         cpu, wall = time.thread_time() - c0, time.perf_counter() - w0
         rows = np.vstack(rows) if rows else np.zeros((0, self.c.log_width))
         return Trajectory(rows, self.nq, self.nv, self.joint_names, self.wheel_bodies, self.wheel_names,
-                          diverged, _stats(stats, self.nb, self.body_names), wall, cpu, x)
+                          diverged, _stats(stats, self.nb, self.body_names), wall, cpu, x,
+                          wheel_groups=wheel_groups(self.model))
 
     # --- stepping for outside controllers -------------------------------------------
     def advance(self, x: np.ndarray, tau, steps: int, fext=None, t0: float = 0.0) -> "Advance":

@@ -26,6 +26,7 @@ class Trajectory:
     cpu_time: float = 0.0
     final_state: np.ndarray | None = None     # full state [q, v, u] at the end of the run
     control_check: list = field(default_factory=list)   # per joint: ssmm/sim/tracking.py JointCheck
+    wheel_groups: dict = field(default_factory=dict)    # front, rear, left, right -> wheel names
 
     @property
     def t(self):
