@@ -5,8 +5,9 @@
   ``SATURATED_SHARE`` of the run is "saturates most of the time";
 * tracking: the rms of the error to the joint's own targets -- the angle (or position)
   target when kp > 0, the rate target when kd > 0, the worse of the two -- against the
-  rms of the target itself (at least ``FLOOR`` rad, m, rad/s or m/s); an error above
-  ``MISS_RATIO`` of it "misses the commanded motion by far".
+  target's largest magnitude over the run (at least ``FLOOR`` rad, m, rad/s or m/s; a short
+  run's ramp start, where a P loop lags, stays below it); an error above ``MISS_RATIO`` of
+  it "misses the commanded motion by far".
 
 ``warning`` makes the one line ``ssmm simulate`` prints on stderr and keeps in the log's
 sidecar (LOG.json, key "notes"; ``write_note``).
@@ -34,7 +35,7 @@ class JointCheck:
     saturated: float           # share of rows at the torque limit (0 without a limit)
     kind: str                  # "position", "speed" or "" (torque only: nothing to track)
     error: float               # rms tracking error (rad, m, rad/s or m/s)
-    scale: float               # rms of the target (at least FLOOR)
+    scale: float               # the target's largest magnitude (at least FLOOR)
 
     @property
     def misses(self) -> bool:
@@ -70,7 +71,7 @@ def check(program, traj, joint_names) -> list[JointCheck]:
                 continue
             ref = _at(tab, t)
             e = float(np.sqrt(np.mean((ref - got) ** 2)))
-            sc = max(float(np.sqrt(np.mean(ref ** 2))), FLOOR[k])
+            sc = max(float(np.max(np.abs(ref))), FLOOR[k])
             if not kind or e / sc > err / scale:            # the worse of the two
                 kind, err, scale = k, e, sc
         out.append(JointCheck(name, sat, kind, err, scale))
@@ -89,7 +90,7 @@ def warning(checks: list[JointCheck], most: int = 3) -> str | None:
                      + (f" (+{len(sat) - most} more)" if len(sat) > most else "") + " of the run")
     if miss:
         parts.append("misses its target: " + ", ".join(
-            f"{c.joint} by {c.error:.3g} rms (target rms {c.scale:.3g})" for c in miss[:most])
+            f"{c.joint} by {c.error:.3g} rms (target up to {c.scale:.3g})" for c in miss[:most])
             + (f" (+{len(miss) - most} more)" if len(miss) > most else ""))
     return PREFIX + "; ".join(parts) + "; set the control's gains or limits (defaults from the " \
         "model: ssmm/sim/gains.py)"
