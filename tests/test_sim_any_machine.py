@@ -22,7 +22,10 @@ from ssmm.sim import gains, scenario, tracking
 from ssmm.sim.models import load_tree
 from ssmm.sim.simulate import run_scenario
 
-MACHINES = [DEFAULT_MODEL] + sorted((ROOT / "models" / "examples").glob("*.toml"))
+# the examples render a model variant on first use: `slow` (tests/conftest.py SLOW names whole
+# tests; these are parameters of one), the built-in machine runs generated/
+MACHINES = [DEFAULT_MODEL] + [pytest.param(p, marks=pytest.mark.slow, id=p.stem)
+                              for p in sorted((ROOT / "models" / "examples").glob("*.toml"))]
 DURATION = 2.0
 
 
@@ -38,7 +41,7 @@ def _mass(sim) -> float:
     return float(np.asarray(crba(sim.tree, q), dtype=float)[3, 3])
 
 
-@pytest.mark.parametrize("model_path", MACHINES, ids=lambda p: p.stem)
+@pytest.mark.parametrize("model_path", MACHINES, ids=lambda p: getattr(p, "stem", None))
 def test_standard_scenarios_on_every_machine(model_path):
     # rest: the base stays within a millimetre, the loads sum to m g within 1 %
     traj, sim = _run("rest", model_path, 1.0)
