@@ -35,7 +35,8 @@ A scenario is data::
     type = "pd"              # tau = kp (target - q) + kd (rate_target - dq) [+ gravity torque] [+ feedforward]
     kp = 2.0e5               # a number for every joint of the control, or a table by joint name:
     kd = 5.0e4               #   kp = { arm = 2.0e5 } (names the model lacks are ignored: numbers
-                             #   tuned for another machine); omitted: from the model (gains.py)
+                             #   tuned for another machine; a joint of the model the control does
+                             #   not drive is an error); omitted: from the model (gains.py)
     target = 0.0             # a number or a table { t = [...], value = [...] } (piecewise linear),
                              # clipped to the joint's position limits when the model gives them
     gravity_compensation = true   # default: true for model gains, false for given ones
@@ -44,7 +45,7 @@ A scenario is data::
     [[control]]
     joints = ["wheels"]
     type = "speed"           # tau = gain (target - dq)
-    gain = 2000.0            # number or table by joint; omitted: from the model (gains.py)
+    gain = 2000.0            # number or table by joint; omitted: the model's PI loop (control.py)
     target = { t = [0, 1, 10], value = [0, 4.4, 4.4] }     # rad/s, or
     # target_speed = { t = [0, 1], value = [0, 2.0] }      # m/s at the rim (target / radius)
     limit = 3000.0
@@ -64,7 +65,7 @@ A scenario is data::
 A scenario names joints, not indices: ``load`` checks the file's form, ``Scenario.bind``
 checks its names against a model (derive/model.py ``joint_names``, ``drive.groups()``) and
 ``Scenario.program`` turns it into the per-joint control program of that model, with the
-gains it omits from the model's inertia (ssmm/sim/gains.py).
+gains it omits from the model's inertia (ssmm/sim/control.py, ssmm/sim/gains.py).
 
 Every problem raises ``ScenarioError`` with one line ``<file>: <field>: <problem>``.
 """
