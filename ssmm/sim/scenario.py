@@ -75,11 +75,14 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import sympy as sp
+
 from derive.ground import FLAT
 from derive.model import ROOT
 
 from derive.validate import Fields, did_you_mean
 
+from .control import program_of
 from .disturbance import parse
 from .errors import ScenarioError
 from .integrate import Program, as_table
@@ -159,7 +162,6 @@ class Scenario:
     def program(self, sim=None) -> Program:
         """The control program of this scenario on ``sim``'s model (a Simulator, a
         MujocoSimulator, or None: the built-in model), gains it omits from the model."""
-        from .control import program_of
         return program_of(self, sim)
 
 
@@ -252,7 +254,6 @@ def _control(v: Fields, where: str, c) -> Control:
 def _front_rear(model) -> dict:
     """front / rear: the wheels mounted on the base ahead of / behind its origin (x > 0 / x < 0);
     none when a wheel sits elsewhere (on another body, or at x = 0)."""
-    import sympy as sp
     xs = {}
     for b in model.bodies:
         if b.name in model.drive.wheels:
