@@ -200,3 +200,52 @@ def test_a_saturated_run_warns_and_a_clean_one_clears_the_note(tmp_path, capsys)
                                                                  "scenario": "weak"}
     assert main(["simulate", "--no-progress", "--scenario", "straight", "--duration", "0.2", "--out", str(out)]) == 0
     assert "warning" not in capsys.readouterr().err and not out.with_suffix(".json").exists()
+
+
+# --- the view and the bag export of another machine's log (a synthetic log: no rendering) -------
+def _synthetic_log(path, model_path, n=60):
+    """A log in the columns ssmm simulate writes for the model: the base rolling forward, every
+    joint at its index times 0.01 (rad or m)."""
+    from derive.model import load_model
+    from ssmm.sim.log import columns, write_log
+    model = load_model(model_path)
+    cols = columns(model.joint_names, model.drive.wheels)
+    data = np.zeros((n, len(cols)))
+    data[:, 0] = np.arange(n) * 0.01
+    data[:, 1] = data[:, 0] * 0.5
+    data[:, 4] = 1.0
+    nj = len(model.joint_names)
+    data[:, 14:14 + nj] = 0.01 * np.arange(1, nj + 1)
+    data[:, cols.index("acc_z")] = 9.81
+    return model, write_log(path, cols, data)
+
+
+def test_the_view_of_another_machine_reads_its_joints(tmp_path):
+    from tests.test_view import _page_data, _unpack
+    path = ROOT / "models" / "examples" / "loader_telescopic.toml"
+    model, log = _synthetic_log(tmp_path / "l.csv", path)
+    out = tmp_path / "l.html"
+    assert main(["view", str(log), "--model", str(path), "--out", str(out)]) == 0
+    _, data = _page_data(out)
+    bodies = {b["name"]: b for b in data["bodies"]}
+    assert [bodies[n]["column"] for n in model.joint_names] == ["q_fl", "q_fr", "q_rl", "q_rr", "q_boom",
+                                                               "q_stage", "q_bucket"]
+    assert bodies["stage"]["kind"] == "prismatic" and bodies["wheel_fl"]["load"] == "fn_fl"
+    f = data["frames"]
+    cols = dict(zip(f["columns"], _unpack(f["data"]).reshape(len(f["columns"]), f["n"])))
+    assert cols["q_stage"][0] == pytest.approx(0.06) and cols["q_bucket"][-1] == pytest.approx(0.07)
+
+
+def test_the_bag_of_another_machine_names_its_joints(tmp_path):
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+    path = ROOT / "models" / "examples" / "husky_ur5.toml"
+    model, log = _synthetic_log(tmp_path / "h.csv", path)
+    bag = tmp_path / "h"
+    assert main(["bag", "export", str(log), "--model", str(path), "--out", str(bag)]) == 0
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    with Reader(bag) as r:
+        msg = next(store.deserialize_cdr(raw, c.msgtype) for c, _, raw in r.messages()
+                   if c.msgtype == "sensor_msgs/msg/JointState")
+    assert list(msg.name) == list(model.joint_names) and msg.header.frame_id == model.bodies[0].name
+    np.testing.assert_allclose(msg.position, 0.01 * np.arange(1, len(model.joint_names) + 1))
