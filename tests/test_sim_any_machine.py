@@ -249,3 +249,84 @@ def test_the_bag_of_another_machine_names_its_joints(tmp_path):
                    if c.msgtype == "sensor_msgs/msg/JointState")
     assert list(msg.name) == list(model.joint_names) and msg.header.frame_id == model.bodies[0].name
     np.testing.assert_allclose(msg.position, 0.01 * np.arange(1, len(model.joint_names) + 1))
+
+
+BASE_ONLY = """
+name = "base_only"
+[parameters]
+r = 0.2
+[gravity]
+vector = [0.0, 0.0, -9.81]
+[drive]
+left = ["wl"]
+right = ["wr"]
+[[body]]
+name = "base"
+joint = "free"
+mass = 80.0
+inertia = { box = [1.0, 0.6, 0.3] }
+contact = { box_corners = [1.0, 0.6, 0.3] }
+[[body]]
+name = "wl"
+parent = "base"
+joint = "continuous"
+axis = "y"
+origin = [0.0, 0.4, -0.1]
+mass = 3.0
+inertia = { cylinder = [0.2, 0.1] }
+contact = { rim = 0.2 }
+[[body]]
+name = "wr"
+parent = "base"
+joint = "continuous"
+axis = "y"
+origin = [0.0, -0.4, -0.1]
+mass = 3.0
+inertia = { cylinder = [0.2, 0.1] }
+contact = { rim = 0.2 }
+"""
+
+
+def test_a_machine_without_a_manipulator_runs_the_standard_programs(tmp_path, capsys):
+    """No manipulator: the group is empty (its controls drive nothing); no front/rear (the wheels
+    sit at x = 0); the CAT's numbers are ignored with a note; speeds through r = 0.2 m."""
+    from types import SimpleNamespace
+
+    from derive.model import build_tree, load_model
+    f = tmp_path / "m.toml"
+    f.write_text(BASE_ONLY)
+    model = load_model(f)
+    sim = SimpleNamespace(model=model, tree=build_tree(model), control_period=1e-3)
+    for name in ("rest", "straight", "turn_in_place", "arm_raise"):
+        scn = scenario.load(name)
+        assert scn.program(sim).gains.shape == (2, 4)
+        assert scenario.ignored(scn, model)[:1] == ["arm"]
+    p = scenario.load("turn_in_place").program(sim)
+    assert [p.tables[j][2][1][-1] for j in (0, 1)] == pytest.approx([-0.9 / 0.2, 0.9 / 0.2])
+    assert "front" not in scenario.load("rest").groups(model)
+
+
+def test_group_entries_in_gain_tables(tmp_path):
+    scn = _scenario(tmp_path, """
+        duration = 1.0
+        [[control]]
+        joints = ["wheels"]
+        type = "speed"
+        gain = { left = 100.0, wheel_fl = 300.0 }
+        limit = { wheels = 50.0 }
+        target = 1.0
+    """)
+    p = scn.program()
+    assert p.gains[:4, 1].tolist()[0] == 300.0 and p.gains[2, 1] == 100.0   # the joint's own entry first
+    assert p.gains[1, 1] == p.gains[3, 1] > 0 and p.gains[1, 0] > 0         # right: the model's PI loop
+    assert p.gains[:4, 2].tolist() == [50.0] * 4
+    bad = _scenario(tmp_path, """
+        duration = 1.0
+        [[control]]
+        joints = ["left"]
+        type = "speed"
+        gain = { right = 100.0 }
+        target = 1.0
+    """)
+    with pytest.raises(scenario.ScenarioError, match=r"control\[0\].gain.right: no joint of group 'right'"):
+        bad.program()

@@ -31,6 +31,7 @@ def program_of(scn, sim=None) -> Program:
     names = model.joint_names
     drives = scn.bind(model)
     start = scn.initial_joints(model)
+    groups = scn.groups(model)
     cache = []
 
     def default(n):
@@ -41,18 +42,18 @@ def program_of(scn, sim=None) -> Program:
     p = Program(len(names))
     for c, joints in zip(scn.controls, drives):
         for n in joints:
-            p.set(names.index(n), field=c.where, **law(c, n, model, default, start))
+            p.set(names.index(n), field=c.where, **law(c, n, model, default, start, groups))
     return p
 
 
-def law(c, n: str, model, default, start: dict) -> dict:
+def law(c, n: str, model, default, start: dict, groups: dict) -> dict:
     """Program.set's arguments for joint n under control c; default(n): its gains.Default,
-    start: the initial joint positions by name."""
+    start: the initial joint positions by name, groups: the model's (name -> joints)."""
     limits = model.joints[model.joint_index(n)].joint.limits
-    limit = c.value("limit", n)
+    limit = c.value("limit", n, groups)
     out = {"kp": 0.0, "kd": 0.0, "gravity_compensation": 0.0, "ff": c.ff, "qref": None, "vref": None}
     if c.type == "pd":
-        kp, kd = c.value("kp", n), c.value("kd", n)
+        kp, kd = c.value("kp", n, groups), c.value("kd", n, groups)
         gc = c.gravity_compensation
         qref, vref = _clipped(c.qref, limits), c.vref
         if kp is None:
@@ -60,7 +61,7 @@ def law(c, n: str, model, default, start: dict) -> dict:
             vref = rate_of(qref) if vref is None else vref
         out.update(kp=kp, kd=kd or 0.0, gravity_compensation=1.0 if gc else 0.0, qref=qref, vref=vref)
     elif c.type == "speed":
-        gain = c.value("kd", n)
+        gain = c.value("kd", n, groups)
         vref = c.vref
         if c.speed_unit == "m/s":
             r = gains.wheel_radius(model, n)
@@ -104,12 +105,23 @@ def integral_of(table, q0: float, pieces: int = 16):
 
 
 def _clipped(table, limits):
-    """A (t, value) table with its values inside [lower, upper] (the same table when inside)."""
+    """A (t, value) table clipped to [lower, upper]: the same table when inside, else with the
+    times where a ramp crosses a bound added (the clipped line, not a ramp to the clipped end)."""
     lo = -np.inf if limits.lower is None else limits.lower
     hi = np.inf if limits.upper is None else limits.upper
     if table is None or all(lo <= x <= hi for x in table[1]):
         return table
-    return table[0], tuple(float(min(max(x, lo), hi)) for x in table[1])
+    t, y = list(table[0]), list(table[1])
+    tt, yy = [t[0]], [y[0]]
+    for k in range(len(t) - 1):
+        for bound in (lo, hi):
+            if np.isfinite(bound) and (y[k] - bound) * (y[k + 1] - bound) < 0:
+                tt.append(t[k] + (bound - y[k]) / (y[k + 1] - y[k]) * (t[k + 1] - t[k]))
+                yy.append(bound)
+        tt.append(t[k + 1])
+        yy.append(y[k + 1])
+    order = np.argsort(tt, kind="stable")
+    return tuple(float(tt[i]) for i in order), tuple(float(min(max(yy[i], lo), hi)) for i in order)
 
 
 def joint_positions(names, q, positions: dict) -> np.ndarray:

@@ -30,13 +30,15 @@ A scenario is data::
     settle = 0.5             # s of damped settling before t = 0 (0: start as given)
 
     [[control]]              # one per joint or group; joints without one get no torque
-    joints = ["manipulator"] # the model's joint names or groups: left, right, wheels, manipulator,
+    joints = ["manipulator"] # the model's joint names or groups: left, right, wheels, manipulator
+                             # (empty on a machine without one: the control drives nothing),
                              # front, rear (wheels ahead of / behind the base frame's origin)
     type = "pd"              # tau = kp (target - q) + kd (rate_target - dq) [+ gravity torque] [+ feedforward]
-    kp = 2.0e5               # a number for every joint of the control, or a table by joint name:
-    kd = 5.0e4               #   kp = { arm = 2.0e5 } (names the model lacks are ignored: numbers
-                             #   tuned for another machine; a joint of the model the control does
-                             #   not drive is an error); omitted: from the model (gains.py)
+    kp = 2.0e5               # a number for every joint of the control, or a table by joint or
+    kd = 5.0e4               #   group name: kp = { arm = 2.0e5, manipulator = 1e3 } (a joint's own
+                             #   entry first; names the model lacks are ignored, with a note:
+                             #   numbers tuned for another machine; a joint of the model the
+                             #   control does not drive is an error); omitted: from the model
     target = 0.0             # a number or a table { t = [...], value = [...] } (piecewise linear),
                              # clipped to the joint's position limits when the model gives them
     gravity_compensation = true   # default: true for model gains, false for given ones
@@ -119,10 +121,15 @@ class Control:
     speed_unit: str = "rad/s"
     where: str = "control"
 
-    def value(self, key: str, joint: str):
-        """This control's number for ``joint`` (kp, kd or limit), or None."""
+    def value(self, key: str, joint: str, groups: dict | None = None):
+        """This control's number for ``joint`` (kp, kd or limit): a table's entry for the joint,
+        else for a group holding it (``groups``: name -> joints), else None."""
         v = getattr(self, key)
-        return v.get(joint) if isinstance(v, dict) else v
+        if not isinstance(v, dict):
+            return v
+        if joint in v:
+            return v[joint]
+        return next((x for g, x in v.items() if joint in (groups or {}).get(g, ())), None)
 
 
 @dataclass
@@ -149,6 +156,10 @@ class Scenario:
         self.initial_joints(model)
         used: dict = {}
         return [resolve(self, model, c, used) for c in self.controls]
+
+    def groups(self, model) -> dict:
+        """The model's groups (name -> joint names) that scenarios may name."""
+        return _names(model)[1]
 
     def initial_joints(self, model) -> dict:
         """[initial] joints resolved on a model: joint name -> position."""
@@ -272,9 +283,13 @@ def wheel_groups(model) -> dict:
     return {k: tuple(v) for k, v in g.items() if v}
 
 
+STANDARD_GROUPS = ("left", "right", "wheels", "manipulator")   # on every model (manipulator may be empty)
+
+
 def _names(model) -> tuple:
-    """(the model's joint names, its groups: drive.groups() and front / rear)."""
-    return model.joint_names, {**model.drive.groups(), **_front_rear(model)}
+    """(the model's joint names, its groups: drive.groups() -- a machine without a manipulator
+    has an empty one -- and front / rear)."""
+    return model.joint_names, {**dict.fromkeys(STANDARD_GROUPS, ()), **model.drive.groups(), **_front_rear(model)}
 
 
 def _expand(scn, fld: str, name: str, names, groups) -> tuple:
@@ -286,6 +301,26 @@ def _expand(scn, fld: str, name: str, names, groups) -> tuple:
     raise ScenarioError(f"{scn.path}: {fld}: unknown joint or group {name!r}"
                         f"{did_you_mean(name, list(names) + list(groups))} "
                         f"(joints: {', '.join(names)}; groups: {', '.join(groups)})")
+
+
+def _table_keys(c: Control):
+    """(field, name) for every entry of the control's per-joint tables."""
+    for attr in ("kp", "kd", "limit"):
+        table = getattr(c, attr)
+        key = "gain" if attr == "kd" and c.type == "speed" else attr
+        yield from ((key, n) for n in (table if isinstance(table, dict) else ()))
+
+
+def ignored(scn, model) -> list[str]:
+    """The names in per-joint tables that are neither a joint nor a group of the model (numbers
+    tuned for another machine, or a typo: with a did-you-mean among its joints), once each."""
+    names, groups = _names(model)
+    out = {}
+    for c in scn.controls:
+        for _, n in _table_keys(c):
+            if n not in names and n not in groups:
+                out.setdefault(n, f"{n}{did_you_mean(n, names)}")
+    return list(out.values())
 
 
 def resolve(scn, model, c: Control, used: dict | None = None) -> tuple:
@@ -301,12 +336,13 @@ def resolve(scn, model, c: Control, used: dict | None = None) -> tuple:
             if used is not None:
                 used[n] = c.where
             out.append(n)
-    for key in PER_JOINT:
-        table = getattr(c, "kd" if key == "gain" else key)
-        for n in table if isinstance(table, dict) else ():
-            if n in names and n not in out:      # a joint of this model that the control does not drive
-                raise ScenarioError(f"{scn.path}: {c.where}.{key}.{n}: joint {n!r} is not driven by this "
-                                    f"control (joints: {', '.join(out)})")
+    for key, n in _table_keys(c):
+        if n in names and n not in out:          # a joint of this model that the control does not drive
+            raise ScenarioError(f"{scn.path}: {c.where}.{key}.{n}: joint {n!r} is not driven by this "
+                                f"control (joints: {', '.join(out)})")
+        if groups.get(n) and not set(groups[n]) & set(out):
+            raise ScenarioError(f"{scn.path}: {c.where}.{key}.{n}: no joint of group {n!r} is driven by "
+                                f"this control (joints: {', '.join(out)})")
     if c.speed_unit == "m/s":
         for n in out:
             if n not in model.drive.wheels:

@@ -488,6 +488,10 @@ def cmd_simulate(args) -> int:
         out = simlog.write_log(args.out, cols, noisy_log_table(cols, traj.table(), Noise(), seed=args.seed))
     else:
         out = traj.write(args.out)
+    skipped = scenario_mod.ignored(scn, sim.model)
+    if skipped:
+        print(f"ssmm: note: {scn.path}: gains for joints model {sim.model.name} does not have, ignored "
+              f"(its joints take the model's): {', '.join(skipped)}", file=sys.stderr)
     note = tracking.warning(traj.control_check)
     if note:
         print(f"ssmm: {out}: {note}", file=sys.stderr)
