@@ -306,6 +306,18 @@ def test_a_machine_without_a_manipulator_runs_the_standard_programs(tmp_path, ca
     assert "front" not in scenario.load("rest").groups(model)
 
 
+def test_base_names_the_floating_base_of_any_model():
+    """side_push's body = "base" on the Husky, whose root body is base_link: the push lands on it."""
+    from derive.model import build_tree, load_model
+    from ssmm.sim.disturbance import extra_forces
+    tree = build_tree(load_model(ROOT / "models" / "examples" / "husky_ur5.toml"))
+    push = extra_forces(scenario.load("side_push").disturbances, tree)
+    q = np.zeros(7 + tree.nb - 1)
+    q[3] = 1.0
+    f = push(2.1, q, np.zeros(6 + tree.nb - 1)).reshape(tree.nb, 6)
+    assert tree.names[0] == "base_link" and f[0, 4] == 40000.0 and not f[1:].any()
+
+
 def test_group_entries_in_gain_tables(tmp_path):
     scn = _scenario(tmp_path, """
         duration = 1.0

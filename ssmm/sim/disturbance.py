@@ -1,7 +1,7 @@
 """Disturbance wrenches declared in a scenario file: a push, a pull, a tow.
 
     [[disturbance]]
-    body = "base"              # a body of the model
+    body = "base"              # a body of the model ("base": its floating base, whatever its name)
     force = [0.0, 5000.0, 0.0] # N
     moment = [0.0, 0.0, 0.0]   # N m (optional)
     point = [0.5, 0.0, 0.0]    # m, body coordinates: where the force acts (optional: the body origin)
@@ -32,6 +32,7 @@ from derive.spatial import quat_to_rot
 from .errors import ScenarioError
 
 KEYS = {"body", "force", "moment", "point", "frame", "start", "stop"}
+BASE = "base"                 # names the floating base of a model whose root body has another name
 FRAMES = ("world", "body")
 
 
@@ -76,6 +77,9 @@ def extra_forces(disturbances: list[Disturbance], tree, where: str = "disturbanc
     names = list(tree.names)
     idx = []
     for k, d in enumerate(disturbances):
+        if d.body == BASE and BASE not in names:          # the root body (body 0), e.g. base_link
+            idx.append(0)
+            continue
         if d.body not in names:
             raise ScenarioError(f"{where}[{k}].body: the model has no body {d.body!r} "
                                 f"(bodies: {', '.join(names)})")
