@@ -47,8 +47,9 @@ def wheel_radius(model, name: str) -> float:
     return float(sp.sympify(b.rim_radius).xreplace(model.parameters))
 
 
-def joint_inertias(tree, q_joints) -> np.ndarray:
-    """diag(H) over the joints at the level base and joint positions q_joints (CRBA)."""
+def joint_inertias(tree, q_joints) -> tuple[np.ndarray, float]:
+    """(diag(H) over the joints, the machine's mass H[3, 3]) at the level base and joint
+    positions q_joints (CRBA)."""
     q = np.zeros(7 + len(q_joints))
     q[3] = 1.0
     q[7:] = q_joints
