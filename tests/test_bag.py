@@ -142,17 +142,20 @@ def test_log_quaternion_is_ros_quaternion_reordered():
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
 def test_round_trip_csv_bag_csv_is_exact(sim_log, tmp_path, storage):
     bag, back = tmp_path / "run", tmp_path / "back.csv"
-    rc, out, err = run(["bag", "export", sim_log, "--out", bag, "--storage", storage])
+    rc, out, err = run(["bag", "export", sim_log, "--out", bag, "--storage", storage, "--json"])
     assert rc == 0, err
-    assert "/ssmm/odom (nav_msgs/msg/Odometry)" in out and "sensor_msgs/msg/JointState" in out
+    summary = json.loads(out)
+    assert summary["topics"]["/ssmm/odom"] == "nav_msgs/msg/Odometry"
+    assert summary["topics"]["/ssmm/joint_states"] == "sensor_msgs/msg/JointState"
     assert (bag / "metadata.yaml").is_file()
     assert any(p.suffix == (".mcap" if storage == "mcap" else ".db3") for p in bag.iterdir())
     rc, out, err = run(["bag", "import", bag, "--out", back])
     assert rc == 0, err
     assert "dropped messages: none" in out and "gaps: none" in out and "clock jumps: none" in out
     a, b = read_columns(sim_log), read_columns(back)
-    assert list(b) == MEASURED                      # the simulator's fn_* have no standard message
-    for c in MEASURED:
+    loads = [c for c in a if c.startswith("fn_") and c != "fn_base" and c != "fn_arm"]
+    assert list(b) == MEASURED + loads              # the wheel loads as WrenchStamped and back
+    for c in MEASURED + loads:
         assert np.array_equal(a[c], b[c]), c        # bit for bit, time included
     # and the standard messages hold the log's numbers where ROS expects them
     from rosbags.highlevel import AnyReader
@@ -162,7 +165,8 @@ def test_round_trip_csv_bag_csv_is_exact(sim_log, tmp_path, storage):
         m = r.deserialize(raw, conn.msgtype)
     assert (m.header.frame_id, m.child_frame_id) == ("odom", "base")
     assert m.pose.pose.orientation.w == a["qw"][0] and m.pose.pose.orientation.z == a["qz"][0]
-    assert m.twist.twist.linear.x == a["vx"][0] and ts == 0
+    assert m.twist.twist.linear.x == a["vx"][0] and ts == summary["start_ns"] > 1.7e18   # now, as a robot
+    assert m.pose.covariance[0] == pytest.approx(0.02 ** 2) and m.twist.covariance[35] > 0
 
 
 def test_export_carries_the_sidecar_and_replaces_a_bag(sim_log, tmp_path):
@@ -174,12 +178,19 @@ def test_export_carries_the_sidecar_and_replaces_a_bag(sim_log, tmp_path):
     assert run(["bag", "export", log, "--out", bag])[0] == 0
     rc, out, _ = run(["bag", "export", log, "--out", bag, "--storage", "sqlite3", "--json"])     # replaced
     summary = json.loads(out)
-    assert rc == 0 and summary["storage"] == "sqlite3" and summary["messages"] == 3 * len(read_columns(log)["t"])
+    # odometry, joints, IMU, /tf, four wheel loads per sample; /robot_description once
+    assert rc == 0 and summary["storage"] == "sqlite3" and summary["messages"] == 8 * len(read_columns(log)["t"]) + 1
     assert sorted(p.suffix for p in bag.iterdir()) == [".db3", ".yaml"]
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
     back = tmp_path / "back.csv"
     assert run(["bag", "import", bag, "--out", back])[0] == 0
-    assert json.loads(back.with_suffix(".json").read_text()) == meta
+    side = json.loads(back.with_suffix(".json").read_text())
+    assert side.pop("start_time").startswith("20") and side == meta      # + the recording's start
+    # stamped from a given start: the log's t back exactly, the start in the sidecar
+    assert run(["bag", "export", log, "--out", bag, "--start", "2025-06-01T12:00:00Z"])[0] == 0
+    assert run(["bag", "import", bag, "--out", back])[0] == 0
+    assert json.loads(back.with_suffix(".json").read_text())["start_time"] == "2025-06-01T12:00:00.000000000Z"
+    assert np.array_equal(read_columns(back)["t"], read_columns(log)["t"])
 
 
 # --- another tool's conventions -------------------------------------------------------------------
@@ -815,3 +826,39 @@ def _two_joint_topics(tmp_path, c):
     odo = [(int(t), odometry(T, int(t), [0, 0, 0], [0, 0, 0, 1], [0] * 3, [0] * 3)) for t in ns]
     return write_bag(tmp_path / "two", {"/odom": ("nav_msgs/msg/Odometry", odo), "/a": ("sensor_msgs/msg/JointState", js),
                                         "/b": ("sensor_msgs/msg/JointState", js)})
+
+
+def test_an_exported_mcap_is_robot_ready(sim_log, tmp_path):
+    """Read by the mcap library's own ROS 2 decoder (not rosbags): /tf every sample,
+    /tf_static with the model's frames, /robot_description a URDF Pinocchio loads, non-zero
+    covariances, the wheel loads; JointState names are the model's joints."""
+    pytest.importorskip("mcap_ros2")
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from derive.model import DEFAULT_MODEL
+    model_file = tmp_path / "cat_imu.toml"
+    model_file.write_text(DEFAULT_MODEL.read_text() + '\n[[frame]]\nname = "imu_link"\nbody = "base"\n'
+                          'origin = [0.5, 0.0, 0.6]\nrpy = [0.0, 0.0, 1.5707963267948966]\n')
+    bag = tmp_path / "robot"
+    rc, out, err = run(["bag", "export", sim_log, "--out", bag, "--model", model_file, "--json"])
+    assert rc == 0, err
+    mcap_file = next(bag.glob("*.mcap"))
+    seen = {}
+    with open(mcap_file, "rb") as f:
+        for _, channel, _, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            seen.setdefault(channel.topic, []).append(msg)
+    n = len(read_columns(sim_log)["t"])
+    assert len(seen["/tf"]) == n and seen["/tf"][0].transforms[0].child_frame_id == "base"
+    st = seen["/tf_static"][0].transforms
+    assert [(t.header.frame_id, t.child_frame_id) for t in st] == [("base", "imu_link")]
+    assert st[0].transform.translation.x == pytest.approx(0.5) and st[0].transform.rotation.z == pytest.approx(2 ** -0.5)
+    urdf = seen["/robot_description"][0].data
+    assert urdf.startswith("<?xml") and "wheel_fl" in urdf
+    import pinocchio as pin
+    assert pin.buildModelFromXML(urdf).nq == 5
+    imu = seen["/ssmm/imu"][0]
+    assert imu.linear_acceleration_covariance[0] == pytest.approx(0.05 ** 2)
+    assert imu.angular_velocity_covariance[8] == pytest.approx(0.005 ** 2)
+    assert list(seen["/ssmm/joint_states"][0].name) == ["wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr", "arm"]
+    fn = read_columns(sim_log)["fn_fl"]
+    assert [w.wrench.force.z for w in seen["/ssmm/wheel_loads/wheel_fl"]] == fn.tolist()

@@ -18,6 +18,9 @@ def add_parser(sub, add=None):
     e.add_argument("--out", required=True, help="bag folder to write (replaced when it is a bag)")
     e.add_argument("--storage", default="mcap", help="mcap (default) or sqlite3")
     e.add_argument("--json", action="store_true", help="print the summary as JSON")
+    e.add_argument("--model", default=None, help="model file (joint names, frames, URDF; default: the built-in)")
+    e.add_argument("--start", default=None, help="stamp of the log's t = 0: now (default), log (the log's own "
+                   "time), epoch seconds or an ISO 8601 time")
     e.set_defaults(func=cmd_export, command="bag export")
     i = bsub.add_parser("import", help="read a ROS 2 bag through a topic map into a log (CSV)")
     i.add_argument("bag", help="bag: a folder with metadata.yaml, a .mcap or a .db3 file")
@@ -37,8 +40,10 @@ def add_parser(sub, add=None):
 
 
 def cmd_export(args) -> int:
-    from .export import export_bag  # lazy: loaded when the command runs
-    s = export_bag(Path(args.log), Path(args.out), args.storage)
+    from derive.model import load_model  # lazy: loaded when the command runs
+
+    from .export import export_bag, parse_start  # lazy: loaded when the command runs
+    s = export_bag(Path(args.log), Path(args.out), args.storage, load_model(args.model), parse_start(args.start))
     if args.json:
         print(json.dumps(s, sort_keys=True))
     else:

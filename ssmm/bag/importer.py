@@ -22,7 +22,7 @@ from ..data.log_format import IMU_COLUMNS, STATE_COLUMNS
 from ..sim.log import format_csv
 from .errors import BagError
 from .messages import to_seconds
-from .read import read_streams
+from .read import bag_start, read_streams
 from .resample import faults, resample
 from .frames import FrameTree, imu_in_base, odometry_in_base, rot_xyzw, rpy_rot
 from .topic_map import TopicMap
@@ -94,8 +94,8 @@ def _to_base_frame(cols: dict, streams: dict, tmap: TopicMap, tf: list) -> dict:
 
 def import_bag(path: Path | str, tmap: TopicMap) -> BagLog:
     path = Path(path)
-    tf = []
-    streams, meta = read_streams(path, tmap, tf)
+    tf, loads = [], {}
+    streams, meta = read_streams(path, tmap, tf, loads)
     g, res = resample(streams, tmap.rate, str(path))
     if len(g) < 2:
         raise BagError(f"{path}: fewer than 2 samples where all topics have data outside gaps")
@@ -104,9 +104,10 @@ def import_bag(path: Path | str, tmap: TopicMap) -> BagLog:
     if tmap.twist_frame == "world":
         ang, lin = _to_body(quat, ang), _to_body(quat, lin)
     j = res["joints"]
-    start = int(g[0])
-    epoch = start >= EPOCH_NS
-    cols = {"t": to_seconds(g - start) if epoch else to_seconds(g)}
+    stored = bag_start(path) if path.is_dir() else None
+    start = stored if stored is not None else int(g[0])
+    epoch = start >= EPOCH_NS or (stored is not None and stored > 0)
+    cols = {"t": to_seconds(g - start) if epoch or stored else to_seconds(g)}
     cols.update(zip(("x", "y", "z"), res["pose"]["position"].T))
     cols.update(zip(("qx", "qy", "qz", "qw"), quat.T))
     cols.update(zip(("wx", "wy", "wz"), ang.T))
@@ -120,6 +121,12 @@ def import_bag(path: Path | str, tmap: TopicMap) -> BagLog:
         cols.update(zip(IMU_COLUMNS, res["imu"]["specific_force"].T))
         names += IMU_COLUMNS
     frames_report = _to_base_frame(cols, streams, tmap, tf)
+    from ..sim.log import short  # lazy: the log's column naming
+    for w in tmap.wheels:              # the wheel loads `ssmm bag export` wrote (fn_*), on the grid
+        if w in loads and len(loads[w][0]) > 1:
+            ts, fz = loads[w]
+            cols[f"fn_{short(w)}"] = np.interp(g.astype(float), ts.astype(float), fz)
+            names.append(f"fn_{short(w)}")
     table = np.column_stack([cols[c] for c in names]) if len(g) else np.zeros((0, len(names)))
     report = {"bag": str(path), "map": str(tmap.path), "samples": int(len(g)),
               "rate": float(1e9 / np.median(np.diff(g))) if len(g) > 1 else 0.0,

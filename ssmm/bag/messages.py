@@ -97,7 +97,7 @@ def vector(T, name, prefix, slots, k0):
     return T[name](*vals)
 
 
-def odometry_template(store, world_frame: str, body_frame: str) -> Template:
+def odometry_template(store, world_frame: str, body_frame: str, pose_cov=None, twist_cov=None) -> Template:
     T = store.types
     slots = {}
     _stamp_slots(slots)
@@ -111,9 +111,10 @@ def odometry_template(store, world_frame: str, body_frame: str) -> Template:
         header=header(T, world_frame), child_frame_id=body_frame,
         pose=T["geometry_msgs/msg/PoseWithCovariance"](
             pose=T["geometry_msgs/msg/Pose"](position=pos, orientation=T["geometry_msgs/msg/Quaternion"](*quat)),
-            covariance=np.zeros(36)),
+            covariance=np.zeros(36) if pose_cov is None else np.asarray(pose_cov, float)),
         twist=T["geometry_msgs/msg/TwistWithCovariance"](
-            twist=T["geometry_msgs/msg/Twist"](linear=lin, angular=ang), covariance=np.zeros(36)))
+            twist=T["geometry_msgs/msg/Twist"](linear=lin, angular=ang),
+            covariance=np.zeros(36) if twist_cov is None else np.asarray(twist_cov, float)))
     return Template(store, msg, slots)
 
 
@@ -134,7 +135,7 @@ def joint_state_template(store, frame: str, names: list[str]) -> Template:
     return Template(store, msg, slots)
 
 
-def imu_template(store, frame: str) -> Template:
+def imu_template(store, frame: str, gyro_cov=None, acc_cov=None) -> Template:
     T = store.types
     slots = {}
     _stamp_slots(slots)
@@ -144,6 +145,52 @@ def imu_template(store, frame: str) -> Template:
     no_orientation[0] = -1.0          # sensor_msgs/Imu: -1 in element 0 = no orientation estimate
     msg = T["sensor_msgs/msg/Imu"](
         header=header(T, frame), orientation=T["geometry_msgs/msg/Quaternion"](0.0, 0.0, 0.0, 1.0),
-        orientation_covariance=no_orientation, angular_velocity=ang, angular_velocity_covariance=np.zeros(9),
-        linear_acceleration=acc, linear_acceleration_covariance=np.zeros(9))
+        orientation_covariance=no_orientation, angular_velocity=ang,
+        angular_velocity_covariance=np.zeros(9) if gyro_cov is None else np.asarray(gyro_cov, float),
+        linear_acceleration=acc,
+        linear_acceleration_covariance=np.zeros(9) if acc_cov is None else np.asarray(acc_cov, float))
     return Template(store, msg, slots)
+
+
+def tf_template(store, parent: str, child: str) -> Template:
+    """tf2_msgs/TFMessage with one transform parent -> child (translation t*, rotation q*)."""
+    T = store.types
+    slots = {}
+    _stamp_slots(slots)
+    tr = vector(T, "geometry_msgs/msg/Vector3", "t", slots, 0)
+    quat = [_sentinel(3 + i) for i in range(4)]
+    for c, v in zip(("qx", "qy", "qz", "qw"), quat):
+        slots[c] = (v, np.float64)
+    ts = T["geometry_msgs/msg/TransformStamped"](
+        header=header(T, parent), child_frame_id=child,
+        transform=T["geometry_msgs/msg/Transform"](translation=tr, rotation=T["geometry_msgs/msg/Quaternion"](*quat)))
+    return Template(store, T["tf2_msgs/msg/TFMessage"](transforms=[ts]), slots)
+
+
+def wrench_template(store, frame: str) -> Template:
+    """geometry_msgs/WrenchStamped with force (fx, fy, fz) and zero torque."""
+    T = store.types
+    slots = {}
+    _stamp_slots(slots)
+    force = vector(T, "geometry_msgs/msg/Vector3", "f", slots, 0)
+    msg = T["geometry_msgs/msg/WrenchStamped"](
+        header=header(T, frame), wrench=T["geometry_msgs/msg/Wrench"](
+            force=force, torque=T["geometry_msgs/msg/Vector3"](0.0, 0.0, 0.0)))
+    return Template(store, msg, slots)
+
+
+def static_tf(store, stamp_ns: int, edges) -> bytes:
+    """One tf2_msgs/TFMessage of fixed transforms: (parent, child, xyz, quaternion xyzw) each."""
+    T = store.types
+    st = T["builtin_interfaces/msg/Time"](sec=int(stamp_ns // NS), nanosec=int(stamp_ns % NS))
+    ts = [T["geometry_msgs/msg/TransformStamped"](
+        header=T["std_msgs/msg/Header"](stamp=st, frame_id=parent), child_frame_id=child,
+        transform=T["geometry_msgs/msg/Transform"](
+            translation=T["geometry_msgs/msg/Vector3"](*[float(x) for x in xyz]),
+            rotation=T["geometry_msgs/msg/Quaternion"](*[float(x) for x in q])))
+          for parent, child, xyz, q in edges]
+    return bytes(store.serialize_cdr(T["tf2_msgs/msg/TFMessage"](transforms=ts), "tf2_msgs/msg/TFMessage"))
+
+
+def string_message(store, text: str) -> bytes:
+    return bytes(store.serialize_cdr(store.types["std_msgs/msg/String"](data=text), "std_msgs/msg/String"))

@@ -25,6 +25,7 @@ from .topic_map import Stream, TopicMap
 
 BAG_SUFFIXES = (".mcap", ".db3")
 META_KEY = "ssmm.meta"          # the custom_data key under which `ssmm bag export` stores the log metadata
+START_KEY = "ssmm.start"        # ... and the ns its stamps start from (the log's t = stamp - start)
 VECTOR = ("x", "y", "z")
 QUATERNION = ("x", "y", "z", "w")          # ROS order (geometry_msgs/Quaternion)
 
@@ -55,15 +56,32 @@ TF_TYPE = "tf2_msgs/msg/TFMessage"
 TF_STATIC = "/tf_static"
 
 
-def bag_meta(path: Path) -> dict:
-    """The log metadata ``ssmm bag export`` stored in the bag folder's custom_data, if any."""
+def _custom_data(path: Path) -> dict:
     meta_file = path / "metadata.yaml"
     if not meta_file.is_file():
         return {}
     from ruamel.yaml import YAML  # lazy: YAML only for a bag's metadata
     try:
         doc = YAML(typ="safe").load(meta_file.read_text(encoding="utf-8"))
-        custom = (doc.get("rosbag2_bagfile_information") or {}).get("custom_data") or {}
+        return dict((doc.get("rosbag2_bagfile_information") or {}).get("custom_data") or {})
+    except Exception as exc:    # the YAML is damaged
+        raise BagError(f"{meta_file}: cannot read the bag's metadata ({exc.__class__.__name__})") from None
+
+
+def bag_start(path: Path) -> int | None:
+    """The ns from which ``ssmm bag export`` stamped the log's time (custom_data), if known."""
+    v = _custom_data(path).get(START_KEY) if Path(path).is_dir() else None
+    try:
+        return int(v) if v is not None else None
+    except (TypeError, ValueError):
+        raise BagError(f"{path / 'metadata.yaml'}: custom_data {START_KEY}: expected an integer, got {v!r}") from None
+
+
+def bag_meta(path: Path) -> dict:
+    """The log metadata ``ssmm bag export`` stored in the bag folder's custom_data, if any."""
+    meta_file = path / "metadata.yaml"
+    custom = _custom_data(path)
+    try:
         meta = json.loads(custom[META_KEY]) if META_KEY in custom else {}
     except Exception as exc:    # the YAML or JSON is damaged
         raise BagError(f"{meta_file}: cannot read the bag's metadata ({exc.__class__.__name__})") from None
@@ -98,9 +116,15 @@ def _check_path(tmap: TopicMap, s: Stream, role: str, msg):
                        f"{', '.join(want)}")
 
 
-def read_streams(path: Path | str, tmap: TopicMap, tf: list | None = None) -> tuple[dict, dict]:
+WHEEL_LOADS = "/ssmm/wheel_loads/"      # + wheel name: geometry_msgs/WrenchStamped, force.z = normal force
+WRENCH = "geometry_msgs/msg/WrenchStamped"
+
+
+def read_streams(path: Path | str, tmap: TopicMap, tf: list | None = None,
+                 loads: dict | None = None) -> tuple[dict, dict]:
     """({table: Samples}, log metadata stored in the bag); ``tf``, a list, receives the bag's
-    static transforms (/tf_static: (parent, child, xyz, quaternion xyzw) each)."""
+    static transforms (/tf_static: (parent, child, xyz, quaternion xyzw) each); ``loads``, a
+    dict, the wheel loads ``ssmm bag export`` writes (wheel -> (stamps ns, normal force))."""
     from rosbags.highlevel import AnyReader  # lazy: rosbags only when a bag is read
 
     path = Path(path)
@@ -118,6 +142,8 @@ def read_streams(path: Path | str, tmap: TopicMap, tf: list | None = None) -> tu
         out = _read(path, reader, tmap)
         if tf is not None:
             tf.extend(_static_transforms(reader))
+        if loads is not None:
+            loads.update(_wheel_loads(reader, tmap))
         return out, meta
     finally:
         reader.close()
@@ -133,6 +159,22 @@ def _static_transforms(reader) -> list:
         for t in reader.deserialize(data, TF_TYPE).transforms:
             tr, rot = t.transform.translation, t.transform.rotation
             out.append((t.header.frame_id, t.child_frame_id, (tr.x, tr.y, tr.z), (rot.x, rot.y, rot.z, rot.w)))
+    return out
+
+
+def _wheel_loads(reader, tmap: TopicMap) -> dict:
+    """wheel -> (header stamps ns, force.z) of the /ssmm/wheel_loads/<wheel> topics present."""
+    out = {}
+    for c in reader.connections:
+        w = c.topic[len(WHEEL_LOADS):] if c.topic.startswith(WHEEL_LOADS) else None
+        if w not in tmap.wheels or c.msgtype != WRENCH:
+            continue
+        ts, fz = [], []
+        for _, _, data in reader.messages(connections=[c]):
+            m = reader.deserialize(data, WRENCH)
+            ts.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)
+            fz.append(m.wrench.force.z)
+        out[w] = (np.array(ts, dtype=np.int64), np.array(fz, dtype=float))
     return out
 
 

@@ -59,6 +59,7 @@ class TopicMap:
     joint_offset: dict = field(default_factory=dict)   # log suffix -> offset added to the angle [rad or m]
     base_frame: str = ""              # the model's base frame name (a sensor frame other than it is moved)
     extrinsics: dict = field(default_factory=dict)     # frame -> (parent, xyz, rpy): the map's fixed transforms
+    wheels: tuple = ()                # the model's wheels (their loads: /ssmm/wheel_loads/<wheel>, when present)
 
     def streams(self) -> list[Stream]:
         return [s for s in (self.pose, self.twist, self.joints, self.imu) if s is not None]
@@ -245,7 +246,7 @@ def _parse(path: Path, doc: dict, model, topics: dict | None) -> TopicMap:
     base = frames.string("base", model.bodies[0].name)
     extrinsics = _extrinsics(path, doc.get("extrinsics", {}))
     return TopicMap(path, stamp, float(rate), pose_s, twist_s, frame, joints_s, joint_names, imu_s, wrapped,
-                    order, sign, offset, base, extrinsics)
+                    order, sign, offset, base, extrinsics, tuple(model.drive.wheels))
 
 
 def _joint_tables(path: Path, joints: _Table, order: tuple, default_names: dict):
