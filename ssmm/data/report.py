@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from derive.effects import EFFECTS
+
 from .identify import public
 from .report_html import write_html
 from .residual import CHANNELS, acf
@@ -45,7 +47,7 @@ def write_report(folder, result: dict, log_path, model_path, applied: dict | Non
         ax.set_xticks(x, chans, rotation=20)
         ax.set_ylabel("held-out RMSE / RMS of the quantity")
         ax.set_yscale("log")
-        ax.legend()
+        ax.legend(fontsize=LEGEND)
         ax.set_title("held-out error per channel")
         fig.tight_layout()
         fig.savefig(folder / "heldout_error.png", dpi=90)
@@ -65,9 +67,12 @@ def write_report(folder, result: dict, log_path, model_path, applied: dict | Non
         a1.plot(t[::dec], y1[::dec], lw=0.6, color="C0", label="after")
         if D.test.any():
             a1.axvspan(t[D.test][0], t[D.test][-1], color="C1", alpha=0.12, label="held out")
+        floor = D.floor.get(c, 0.0)
+        if floor > 0:                   # the sensors' noise floor of the channel (floor.py): ±1 sigma
+            a1.axhspan(-floor, floor, color="C2", alpha=0.15, label=f"noise floor ±{floor:.3g}")
         a1.set_xlabel("t [s]")
-        a1.set_ylabel(f"{c} [{CHANNELS[c][0]}]")
-        a1.legend(loc="upper right", fontsize=7)
+        a1.set_ylabel(f"{c} [{_unit(c)}]")
+        a1.legend(loc="upper right", fontsize=LEGEND)
         nl = int(min(5.0 / sig.dt, m.sum() - 1))
         lags = np.arange(nl + 1) * sig.dt
         a2.plot(lags, acf(r0[m], nl), color="0.6", label="before")
@@ -75,17 +80,68 @@ def write_report(folder, result: dict, log_path, model_path, applied: dict | Non
         a2.axhline(0, color="k", lw=0.5)
         a2.set_xlabel("lag [s]")
         a2.set_ylabel("autocorrelation")
-        a2.legend(loc="upper right", fontsize=7)
+        a2.legend(loc="upper right", fontsize=LEGEND)
         fig.tight_layout()
         name = f"residual_{c}.png"
         fig.savefig(folder / name, dpi=80)
         plt.close(fig)
         pngs.append(name)
-    md = _markdown(result, log_path, model_path, applied, after_residual, pngs)
+    md = _markdown(result, log_path, model_path, applied, after_residual, pngs, sizes(result))
     (folder / "README.md").write_text(md, encoding="utf-8")
     (folder / "decision.json").write_text(json.dumps(public(result), indent=2, sort_keys=True) + "\n")
     write_html(folder, md, result["outcome"])      # the same report as one page to share (report.html)
     return folder
+
+
+LEGEND = 9          # legend font size [pt] of the figures
+
+
+def _unit(c: str) -> str:
+    return CHANNELS[c][0] if c in CHANNELS else ""
+
+
+def sizes(result: dict) -> dict:
+    """Physical size of each effect found: per channel it acts on, the RMS (and the largest
+    magnitude) over the log of the force, moment or rate it adds, in the channel's unit —
+    what f_rr = 0.04 means on this machine and manoeuvre (e.g. ~1.4 kN of traction)."""
+    D, S, theta = result.get("_design"), result.get("_S") or [], result.get("_theta")
+    if D is None or not S:
+        return {}
+    out = {}
+    per = D.params(S, theta)
+    for e in S:
+        J = D.cols_of([e])
+        for c in D.names:
+            m = D.M[c] & (D.train | D.test)
+            part = np.zeros(len(m))
+            if J:
+                part = part + D.X[c][:, J] @ per[e]
+            if e in D.off and c in D.off[e]:
+                part = part + D.off[e][c]
+            part = part[m] * D.scale[c]
+            if part.size and np.any(part):
+                out.setdefault(e, {})[c] = {"rms": float(np.sqrt(np.mean(part ** 2))),
+                                            "max": float(np.max(np.abs(part))), "unit": _unit(c)}
+    return out
+
+
+def effects_snippet(result: dict) -> str:
+    """The [effects] tables to paste into the model file (what --apply writes)."""
+    lines = []
+    for e in result["effects"]:
+        if e.get("measurement"):
+            continue
+        lines.append(f"[effects.{e['id']}]")
+        lines += [f"{k} = {float(v):.6g}" for k, v in e["parameters"].items()]
+    return "\n".join(lines)
+
+
+def _param_unit(effect_id: str, name: str) -> str:
+    eff = EFFECTS.get(effect_id)
+    for p in (eff.params if eff is not None else ()):
+        if p.name == name:
+            return p.unit
+    return ""
 
 
 def _num(x, fmt=".4g"):
@@ -107,19 +163,30 @@ def structure_line(u: dict) -> str:
     return " ".join(parts[:1]) + " " + "; ".join(parts[1:])
 
 
-def _markdown(result, log_path, model_path, applied, after_residual, pngs) -> str:
+def _markdown(result, log_path, model_path, applied, after_residual, pngs, size=None) -> str:
     L = [f"# Identification report: `{Path(log_path).name}`", "",
          f"- log: `{log_path}`", f"- model: `{model_path}`",
          f"- held-out window: the last {result['holdout']:.3g} s (never used for fitting or selection)",
          f"- **outcome: {result['outcome']}**", ""]
     if result["effects"]:
-        L += ["## Effects found", "", "| effect | parameter | value | ± σ (block bootstrap) | systematic | "
-              "detection limit | inclusion |", "|---|---|---|---|---|---|---|"]
+        L += ["## Effects found", "", "| effect | parameter | value | unit | ± σ (block bootstrap) | systematic | "
+              "detection limit | inclusion |", "|---|---|---|---|---|---|---|---|"]
         for e in result["effects"]:
             for k, v in e["parameters"].items():
                 L.append(f"| {e['id']}{' (sensor)' if e.get('measurement') else ''} | {k} | {_num(v)} | "
+                         f"{_param_unit(e['id'], k) or '–'} | "
                          f"{_num(e['uncertainty'].get(k))} | {_num(e.get('systematic', {}).get(k))} | "
                          f"{_num(e.get('detection_limit', {}).get(k))} | {_num(e.get('inclusion'), '.2f')} |")
+        if size:
+            L += ["", "Physical size (what each effect adds to the channels it acts on, over this log):", "",
+                  "| effect | channel | RMS | largest | unit |", "|---|---|---|---|---|"]
+            for eid, chans in size.items():
+                for c, v in chans.items():
+                    L.append(f"| {eid} | {c} | {_num(v['rms'], '.3g')} | {_num(v['max'], '.3g')} | {v['unit']} |")
+        snippet = effects_snippet(result)
+        if snippet and not applied:
+            L += ["", "To add them to the model, paste into the model file:", "", "```toml", snippet, "```", "",
+                  f"or let identify write them and regenerate: `ssmm identify {log_path} --model {model_path} --apply`"]
         L += ["", "Systematic: the largest deviation from the estimate of the estimates from the log's first "
               "and second half and with the smoothing window halved and doubled (a drift larger than σ is a "
               "model error or a changing effect, not noise).  Detection limit: the smallest magnitude this "

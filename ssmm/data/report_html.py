@@ -24,6 +24,12 @@ th { background: #eceff1; } tr:nth-child(even) td { background: #fafafa; }
 code { background: #eceff1; padding: 0 3px; border-radius: 3px; }
 img { max-width: 100%; display: block; margin: 8px 0 20px; border: 1px solid #eceff1; }
 .decision { background: #fff8e1; border-left: 6px solid #eeb021; padding: 10px 14px; font-size: 1.15em; margin: 12px 0; }
+.decision.effect_found { background: #e8f5e9; border-left-color: #2e7d32; }
+.decision.no_significant_effect { background: #e3f2fd; border-left-color: #1565c0; }
+.decision.sensor_artifact { background: #f3e5f5; border-left-color: #6a1b9a; }
+.decision.unexplained, .decision.confounded, .decision.inconclusive { background: #fff3e0; border-left-color: #e65100; }
+.decision.data_quality { background: #ffebee; border-left-color: #c62828; }
+pre { background: #eceff1; padding: 8px 12px; border-radius: 4px; }
 """
 
 
@@ -54,8 +60,8 @@ def render_html(markdown_text: str, folder: Path, outcome: str | None = None) ->
     _inline_images(tokens, Path(folder))
     body = md.renderer.render(tokens, md.options, {})
     title = next((ln[2:].strip() for ln in markdown_text.splitlines() if ln.startswith("# ")), "Identification report")
-    box = (f'<div class="decision" id="decision">decision: <strong>{html.escape(outcome)}</strong></div>\n'
-           if outcome else "")
+    box = (f'<div class="decision {html.escape(outcome)}" id="decision">decision: '
+           f'<strong>{html.escape(outcome)}</strong></div>\n' if outcome else "")
     return ("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
             f"<title>{html.escape(title.replace('`', ''))}</title>\n<style>{STYLE}</style>\n</head>\n<body>\n"
             f"{box}{body}</body>\n</html>\n")
