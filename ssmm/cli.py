@@ -135,8 +135,16 @@ def cmd_check_paper(args) -> int:
     return 0
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse with a one-line error naming the option and pointing to --help (no usage
+    block); the subcommands' parsers are of this class too."""
+
+    def error(self, message):
+        self.exit(2, f"ssmm: error: {message} (see `{self.prog} --help`)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="ssmm", description=__doc__)
+    p = Parser(prog="ssmm", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
 
     def add(name, func, help_):
@@ -209,14 +217,48 @@ def main(argv=None) -> int:
 FILE_OUTPUTS = {("urdf", "out"), ("import-urdf", "out"), ("simulate", "out"), ("mjcf", "out"), ("bag import", "out"), ("view", "out")}
 
 
+# the arguments that name input files or folders (a log, a bag, a model, a map, ...)
+INPUTS = ("log", "logs", "bag", "urdf", "model", "map", "overlay", "scenario", "task")
+
+
+def _inputs(args) -> list[tuple[str, Path]]:
+    out = []
+    for name in INPUTS:
+        value = getattr(args, name, None)
+        for v in (value if isinstance(value, list) else [value]):
+            if isinstance(v, str) and v and Path(v).exists():
+                out.append((name, Path(v).resolve()))
+    return out
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return a == b or os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def _refuse_output_over_input(args, opt: str, value: str) -> None:
+    """An output that is an input, or lies inside an input folder (a bag), is refused."""
+    out = Path(value).resolve()
+    for name, src in _inputs(args):
+        if _same_file(out, src) if out.exists() else out == src:
+            raise UsageError(f"--{opt}: {value}: is the {name} this command reads; choose another name")
+        if src.is_dir() and src in out.parents:
+            raise UsageError(f"--{opt}: {value}: inside the {name} folder {src} this command reads; "
+                             "choose a path outside it")
+
+
 def check_outputs(args):
     """Every output path the user named, before any work: a file option must not name a
-    folder, a folder option not a file, and the first existing ancestor must be a
-    writable folder.  UsageError names the option and the path as given."""
+    folder, a folder option not a file, the first existing ancestor must be a writable
+    folder, and no output may be (or lie inside) an input.  UsageError names the option
+    and the path as given."""
     for opt in ("out", "report", "plot"):
         value = getattr(args, opt, None)
         if not value or not isinstance(value, str):
             continue
+        _refuse_output_over_input(args, opt, value)
         p = Path(value)
         is_file = (args.command, opt) in FILE_OUTPUTS
         if is_file and p.is_dir():
