@@ -56,3 +56,22 @@ def test_option_errors_are_one_line_with_a_pointer_to_help(argv, words):
     assert rc == 2 and len(err.splitlines()) == 1 and "usage:" not in err, err
     for w in words:
         assert w in err, (w, err)
+
+
+@pytest.mark.parametrize("sig, code", [("SIGINT", 130), ("SIGTERM", 143)])
+def test_a_signal_while_starting_is_one_line_and_its_exit_code(sig, code):
+    """Ctrl-C (or SIGTERM) while the command line is still importing: no traceback."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+    script = Path(sys.executable).with_name("ssmm")
+    if not script.is_file():
+        pytest.skip("the ssmm console script is not installed beside this interpreter")
+    p = subprocess.Popen([str(script), "check-paper"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(0.3)                             # inside the imports (they take seconds)
+    p.send_signal(getattr(signal, sig))
+    out, err = p.communicate(timeout=30)
+    assert p.returncode == code, (p.returncode, err)
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1 and sig in err, err
