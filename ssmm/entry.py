@@ -21,7 +21,7 @@ def _terminated(signum, frame):
 def main() -> int:
     old = signal.signal(signal.SIGTERM, _terminated)
     try:
-        from .cli import main as cli_main
+        from .cli import main as cli_main  # lazy: after the handlers (this import takes seconds)
     except KeyboardInterrupt:
         print("ssmm: interrupted (SIGINT) while starting; nothing written", file=sys.stderr)
         return 130

@@ -59,9 +59,10 @@ def _within(name: str, packages) -> bool:
 
 
 def _is_cli(name: str) -> bool:
-    """ssmm.cli and the per-job command-line modules (ssmm.mpc.cli, ssmm.data.cli, ...)."""
+    """ssmm.cli and the per-job command-line modules (ssmm.mpc.cli, ssmm.data.cli, ...), and the
+    console script's entry above them (ssmm.entry)."""
     parts = name.split(".")
-    return parts[0] == "ssmm" and "cli" in parts[1:]
+    return parts[0] == "ssmm" and ("cli" in parts[1:] or parts[1:] == ["entry"])
 
 
 def upward_imports(root: Path) -> list[tuple[str, str]]:

@@ -18,7 +18,7 @@ import math
 import numpy as np
 from scipy.signal import savgol_filter
 
-from derive.ground import FLAT
+from derive.ground import FLAT, height_and_slope
 from derive.spatial import rotations
 
 IMU_ANGLE = math.radians(3.0)    # a rotation above this is a frame error (mounting tolerance below)
@@ -80,9 +80,8 @@ def imu_frame(log, model) -> dict | None:
 
 def odometry_frame(log, model, ground=FLAT) -> dict | None:
     """The odometry's pose a constant height away from the base frame's, or None."""
-    from derive.ground import height_and_slope
     from derive.mjcf import standing_height  # lazy: the model's geometry
-    from derive.model import build_tree
+    from derive.model import build_tree  # lazy: the model's geometry
     h0 = standing_height(model, build_tree(model))
     R = rotations(log.q[:, 3:7])
     level = R[:, 2, 2] > math.cos(math.radians(10.0))             # base within 10 deg of level
