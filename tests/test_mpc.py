@@ -171,7 +171,7 @@ def rim_plant(cm, task):
 def test_control_model_agrees_with_the_simulator_open_loop(cm, task, rim_plant):
     plant = rim_plant
     x_model = plant.reset()
-    hold = cm.hold_torque(x_model, task.payload)
+    (hold,) = cm.hold_torque(x_model, task.payload)          # the one manipulator joint: the arm
     tau = np.array([300.0, 300.0, 300.0, 300.0, hold - 8000.0])
     for _ in range(15):                                      # 0.6 s in 40 ms samples
         plant.advance(tau, 0.04, 0.04)
@@ -468,14 +468,22 @@ def test_a_plant_model_with_other_joints_is_refused_before_rendering(tmp_path, c
         SimPlant(task, cm)
 
 
-def test_mpc_refuses_a_model_it_cannot_control(tmp_path):
-    text = (ROOT / "models" / "cat262c.toml").read_text()
-    bucket = tmp_path / "bucket.toml"
-    bucket.write_text(text.replace("enabled = false", "enabled = true"))
-    res = _main("--model", str(bucket), "--plant", "model", "--quiet", "--out", str(tmp_path / "out"))
+@pytest.mark.parametrize("model, msg", [
+    ("paper_closed_forms", "paper_closed_forms.toml: control model: the model has no rim-contact wheels"),
+    ("bucket", "joints.bucket.torque: cat262c gives no effort limit for bucket: set one"),
+])
+def test_mpc_refuses_a_model_it_cannot_control(tmp_path, model, msg):
+    """A model without rim-contact wheels has no control model; the CAT with its bucket joint
+    enabled has a second manipulator joint whose torque neither the model nor the task bounds.
+    One line naming the file or the field, exit status 2, nothing written."""
+    path = ROOT / "models" / f"{model}.toml"
+    if model == "bucket":
+        path = tmp_path / "bucket.toml"
+        path.write_text((ROOT / "models" / "cat262c.toml").read_text().replace("enabled = false", "enabled = true"))
+    res = _main("--model", str(path), "--plant", "model", "--quiet", "--out", str(tmp_path / "out"))
     assert res.returncode == 2
     lines = res.stderr.strip().splitlines()
-    assert len(lines) == 1 and "bucket.toml" in lines[0] and "4 wheels and one arm joint" in lines[0]
+    assert len(lines) == 1 and msg in lines[0], lines
     assert not (tmp_path / "out").exists()
 
 

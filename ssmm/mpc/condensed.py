@@ -101,7 +101,7 @@ class CondensedGaussNewton:
         self.first_load_stage, self.load_scale = first_load_stage, load_scale
         cm, N = mpc.cm, mpc.N
         self.N, self.nx, self.nu, self.nw = N, cm.nx, cm.nu, cm.nw
-        self.wu = cm.wheels_u                       # the wheel torques in the control input
+        self.wu = cm.wheel_u                        # the wheel torques in the control input
         self.horizon = Horizon(so_path, self.nx, self.nu, self.nw)
         self.blas = ThreadpoolController()          # found once: limiting it per solve costs ~20 µs
         X, U = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu)

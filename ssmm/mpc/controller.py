@@ -12,12 +12,16 @@ every derivative the solvers use comes from there — no finite differences.
 The optimal control problem over N steps of dt (one RK4 step per interval):
 
     min  Σ_k |r_k|²,  r_k = √dt · [√w_p (p_k - p_ref), √w_h (h_k × h_ref), √w_v (v_x - v_ref),
-                                   √w_a (q_a - q_a,ref), √w_da dq_a, √w_θ ω_y, √w_φ ω_x,
+                                   √w_a (q_j - q_j,ref)..., √w_da dq_j..., √w_θ ω_y, √w_φ ω_x,
+                                   √w_e (p_ee(q) - p_ee,ref),
                                    √w_u u_k, √w_du (u_k - ū_k)]          (+ terminal r_N)
     s.t. x_0 = x̂ (the measured state, a parameter),  x_{k+1} = RK4(x_k, u_k)
          f_n,i(x_k) >= load margin                           (k >= 2, every wheel)
          |τ_i| <= traction · r · f_n,i(x_k)                    (no wheel spin)
-         |u| <= 1 (torques scaled by their limits), arm angle and rate limits (bounds)
+         |u| <= 1 (torques scaled by their limits), joint position and rate limits (bounds)
+
+for every wheel i and manipulator joint j (ssmm/mpc/layout.py: the joints' references
+and limits; the end-effector rows p_ee only when the task names a frame).
 
 with ū the previous plan shifted by one step (ū_0: the torque applied last), h the
 heading (the F1 x axis in the world).  RK4 runs the control model with fext = the
@@ -39,7 +43,7 @@ stopped at the iteration limit with no constraint violated by more than
 ACCEPT_VIOLATION); cold starts (first step, after a fallback) start from a rollout
 and get COLD_MAX_ITER iterations.  A failed solve reuses the previous plan
 (shifted) for up to REUSE_STEPS steps; after that, or with no plan, the safe
-action: brake the wheels and hold the arm (gravity compensation + PD, within the
+action: brake the wheels and hold the joints (gravity compensation + PD, within the
 torque limits).  Every step reports its status and the solver's.
 """
 from __future__ import annotations
@@ -62,9 +66,9 @@ from ssmm.sim.variants import variant
 from .compiled import compiled_step, emitted_library, jacobians, rk4_step
 from .condensed import CondensedGaussNewton
 from .estimator import DisturbanceEstimator
+from .layout import bind
 from .task import Task
 
-NR = 6                     # reference: path x, y, heading (cos, sin), speed, arm angle
 REUSE_STEPS = 3
 IP_MAX_ITER = 40
 COLD_MAX_ITER = 20
@@ -123,17 +127,16 @@ class ControlModel:
     def __init__(self, model_path=None, progress=None):
         """The control model of a model file (default: the built-in CAT 262C, whose
         generated code is generated/; any other file is regenerated into the cache
-        on first use).  The NMPC's task layout needs four wheels and one arm joint:
-        anything else is a ``ModelError`` naming the file."""
+        on first use).  Any number of wheels and at least one manipulator joint
+        (``model.drive``); anything else is a ``ModelError`` naming the file."""
         self.model = load_model(model_path if model_path is not None else DEFAULT_MODEL)
         try:
             self.layout = ctl.layout(self.model)
         except ValueError as exc:
             raise ModelError(f"{self.model.path}: {exc}") from None
-        nj = self.layout.tree.nb - 1
-        if len(self.layout.wheels) != 4 or nj != 1:
-            raise ModelError(f"{self.model.path}: ssmm mpc needs 4 wheels and one arm joint; the model has "
-                             f"{len(self.layout.wheels)} wheels and {nj} other joints")
+        self.joints = tuple(self.layout.tree.names[1:])          # the manipulator, control-model order
+        self.wheel_names = tuple(self.model.bodies[w.body].name for w in self.layout.wheels)
+        _check_layout(self.model, self.layout, self.wheel_names, self.joints)
         self.model_path = self.model.path
         gen, name, _ = variant(self.model_path, progress=progress, subset=CONTROLLER)
         self.generated, self.name = gen, name
@@ -148,9 +151,11 @@ class ControlModel:
         self.nx, self.nu = self.layout.nx, self.layout.ntau
         self.ix = {n: i for i, n in enumerate(self.layout.state_names)}
         self.quat = slice(self.ix["qw"], self.ix["qz"] + 1)   # the base quaternion [qw, qx, qy, qz]
-        self.arm = self.layout.joint_tau[0]            # the arm's index in tau
-        self.nw = len(self.layout.wheels)              # the control input: the wheels' torques, then the joints'
-        self.wheels_u = slice(0, self.nw)
+        self.nw, self.nj = len(self.layout.wheels), len(self.joints)
+        self.wheel_u = [w.tau_index for w in self.layout.wheels]   # the control input (tau): wheels' entries
+        self.joint_u = list(self.layout.joint_tau)                   # and the manipulator's
+        self.iq = [self.ix[n] for n in self.joints]                  # the joints' positions in xc
+        self.iv = [self.ix["d" + n] for n in self.joints]            # and their rates
         assert self.f.size1_in(0) == self.nx and self.f.size1_in(1) == self.nu
 
     # --- numeric helpers (floats) ------------------------------------------------
@@ -174,51 +179,82 @@ class ControlModel:
     def tree_with_payload(self, payload: float) -> Tree:
         return ctl.with_payload(self.layout, float(payload))
 
-    def hold_torque(self, x, payload: float) -> float:
-        """Arm torque that holds the arm still relative to a base at rest (RNEA)."""
+    def hold_torque(self, x, payload: float) -> np.ndarray:
+        """The joint torques (nj) that hold the manipulator still relative to a base at rest (RNEA)."""
         tree = self.tree_with_payload(payload)
         nv = 6 + self.layout.nj
         q = np.asarray(x, dtype=float)[:nv + 1]
-        return float(dyn.rnea(tree, q, np.zeros(nv), np.zeros(nv), None, self.gravity)[6])
+        return np.array(dyn.rnea(tree, q, np.zeros(nv), np.zeros(nv), None, self.gravity)[6:], dtype=float)
 
-    def equilibrium(self, q_arm: float, payload: float, ground=FLAT, x=0.0, y=0.0, psi=0.0):
-        """The control model at rest with the arm at q_arm: (xc, arm torque, loads).
-        Newton on (z, roll, pitch, arm torque, wheel torque) with the base's x, y, yaw
-        given: the same torque on every wheel holds the machine against the slope ahead
-        (zero on level ground), so the loads include the traction's load transfer."""
+    def equilibrium(self, q, payload: float, ground=FLAT, x=0.0, y=0.0, psi=0.0):
+        """The control model at rest with the joints at q (nj; a number for one joint):
+        (xc, joint torques (nj), loads).  Newton on (z, roll, pitch, joint torques, wheel
+        torque) with the base's x, y, yaw given: the same torque on every wheel holds the
+        machine against the slope ahead (zero on level ground), so the loads include the
+        traction's load transfer."""
+        q = np.atleast_1d(np.asarray(q, dtype=float))
+        if q.shape != (self.nj,):
+            raise ValueError(f"equilibrium: expected {self.nj} joint positions ({', '.join(self.joints)}), "
+                             f"got {q.size}")
         ground = np.asarray(ground, dtype=float)
         rf, state = self._equilibrium_solver(float(payload), ground)
         h, hx, hy = (float(v) for v in height_and_slope(ground, x, y))
         s_f = hx * math.cos(psi) + hy * math.sin(psi)                   # slope ahead and to the left
         s_l = -hx * math.sin(psi) + hy * math.cos(psi)
-        p = ca.DM([x, y, psi, q_arm, 0.65 + h])                         # 0.65 + h: F1 over the ground
+        p = ca.DM([x, y, psi, *q, -self.contact_height + h])            # F1 over the ground (no sink)
         # start from the ground's tilt (roll atan s_l, pitch -atan s_f: half-angles in the quaternion)
-        zs = rf(ca.DM([-0.03, math.atan(s_l) / 2, 0.02 - math.atan(s_f) / 2, -1e4, 0.0]), p)
+        zs = rf(ca.DM([-ctl.NOMINAL_DEFLECTION, math.atan(s_l) / 2, 0.02 - math.atan(s_f) / 2,
+                       *([-1e4] * self.nj), 0.0]), p)
         xe = np.asarray(state(zs, p)).ravel()
         zs = np.asarray(zs).ravel()
-        return xe, float(zs[3]), self.wheel_loads(xe, ground)
+        return xe, zs[3:3 + self.nj], self.wheel_loads(xe, ground)
 
     def _equilibrium_solver(self, payload: float, ground: np.ndarray):
         """(Newton rootfinder rf(z0, p) -> z, state(z, p) -> xc), built once per payload and
-        ground; p = (x, y, psi, q_arm, z_ref), z = (dz, roll, pitch, arm torque, wheel torque)."""
+        ground; p = (x, y, psi, q_j..., z_ref), z = (dz, roll, pitch, joint torques..., wheel torque)."""
         key = (payload, tuple(ground))
         if key not in self._equilibrium_solvers:
-            z, p = ca.SX.sym("z", 5), ca.SX.sym("p", 5)
+            nj = self.nj
+            z, p = ca.SX.sym("z", 4 + nj), ca.SX.sym("p", 4 + nj)
             cz, sz = ca.cos(p[2] / 2), ca.sin(p[2] / 2)
             w_, a_, b_ = ca.sqrt(1 - z[1] ** 2 - z[2] ** 2), z[1], z[2]          # roll/pitch quaternion
             quat = ca.vertcat(cz * w_, cz * a_ - sz * b_, cz * b_ + sz * a_, w_ * sz)   # yaw ⊗ roll/pitch
             ix, rest = self.ix, [ca.SX(0)] * self.nx                        # at rest: every rate zero
-            for name, value in (("x", p[0]), ("y", p[1]), ("z", p[4] + z[0]), ("arm", p[3])):
+            for name, value in (("x", p[0]), ("y", p[1]), ("z", p[3 + nj] + z[0])):
                 rest[ix[name]] = value
+            for i, k in enumerate(self.iq):
+                rest[k] = p[3 + i]
             rest[ix["qw"]:ix["qz"] + 1] = ca.vertsplit(quat)
             xs = ca.vertcat(*rest)
-            u = ca.vertcat(*([z[4]] * self.nw + [z[3]]))                     # one torque on every wheel
+            u = [ca.SX(0)] * self.nu
+            for k in self.wheel_u:
+                u[k] = z[3 + nj]                                             # one torque on every wheel
+            for i, k in enumerate(self.joint_u):
+                u[k] = z[3 + i]
+            u = ca.vertcat(*u)
             r = self.f(xs, u, payload, ca.DM.zeros(6), self.gravity, ground)[0]
-            still = [ix[n] for n in ("wx", "wy", "vx", "vz", "darm")]         # rates whose derivatives vanish
+            still = [ix[n] for n in ("wx", "wy", "vx", "vz")] + self.iv      # rates whose derivatives vanish
             g = ca.Function("g", [z, p], [ca.vertcat(*[r[i] for i in still])])
             rf = ca.rootfinder("rf", "newton", g, {"abstol": 1e-9, "max_iter": 50, "error_on_fail": False})
             self._equilibrium_solvers[key] = (rf, ca.Function("state", [z, p], [xs]))
         return self._equilibrium_solvers[key]
+
+
+def _check_layout(model, layout, wheels: tuple, joints: tuple):
+    """The control model's wheels and joints are the model's declared drive layout, there is
+    a manipulator, and no joint's name is one of the base's state names."""
+    d = model.drive
+    if set(d.wheels) != set(wheels) or set(d.manipulator) != set(joints):
+        raise ModelError(f"{model.path}: drive: the control model's wheels ({', '.join(wheels)}: rim-contact "
+                         f"leaves on the base) and joints ({', '.join(joints)}) are not the declared "
+                         f"wheels ({', '.join(d.wheels)}) and manipulator ({', '.join(d.manipulator)})")
+    if not joints:
+        raise ModelError(f"{model.path}: ssmm mpc needs at least one manipulator joint; the model has none")
+    names = layout.state_names
+    for n in joints:
+        if names.count(n) > 1 or names.count("d" + n) > 1:
+            raise ModelError(f"{model.path}: joint {n!r}: its name (or 'd' + it) is a control-state name "
+                             f"of the base ({', '.join(names[:7] + names[7 + len(joints):13 + len(joints)])})")
 
 
 class MPC:
@@ -232,8 +268,8 @@ class MPC:
         self.N = horizon or task.mpc.horizon
         self.dt = dt or task.mpc.dt
         self.ground = np.asarray(ground, dtype=float)
-        L = task.limits
-        self.tau_max = np.array([L.wheel_torque] * self.cm.nw + [L.arm_torque])
+        self.lay = bind(self.cm, task)          # joints' references and limits, torque limits, end effector
+        self.tau_max = self.lay.tau_max
         self.verbose = verbose
         self._build()
         weight = (self.cm.layout.mass + task.payload) * float(np.linalg.norm(self.cm.gravity))
@@ -245,15 +281,22 @@ class MPC:
     def _residuals(self):
         """SX residual functions r(x, u, ref, ubar) (stage) and r_N(x, ref) (terminal):
         the cost is Σ |r|², so that J_rᵀ J_r is its Gauss–Newton Hessian."""
-        W, dt = self.task.weights, self.dt
-        X, U, R, UB = ca.SX.sym("x", self.cm.nx), ca.SX.sym("u", self.cm.nu), ca.SX.sym("ref", NR), ca.SX.sym("ubar", self.cm.nu)
-        ix = self.cm.ix
-        hx, hy = quaternion_heading(X[self.cm.quat])
-        track = ca.vertcat(math.sqrt(W.position) * (X[ix["x"]] - R[0]), math.sqrt(W.position) * (X[ix["y"]] - R[1]),
-                           math.sqrt(W.heading) * (R[2] * hy - R[3] * hx),          # ≈ sin(ψ - ψ_ref)
-                           math.sqrt(W.speed) * (X[self.cm.ix["vx"]] - R[4]), math.sqrt(W.arm) * (X[self.cm.ix["arm"]] - R[5]),
-                           math.sqrt(W.arm_rate) * X[self.cm.ix["darm"]], math.sqrt(W.pitch_rate) * X[self.cm.ix["wy"]],
-                           math.sqrt(W.roll_rate) * X[self.cm.ix["wx"]])
+        W, dt, cm = self.task.weights, self.dt, self.cm
+        X, U, R, UB = (ca.SX.sym("x", cm.nx), ca.SX.sym("u", cm.nu), ca.SX.sym("ref", self.lay.nr),
+                       ca.SX.sym("ubar", cm.nu))
+        ix, nj = cm.ix, cm.nj
+        hx, hy = quaternion_heading(X[cm.quat])
+        rows = [math.sqrt(W.position) * (X[ix["x"]] - R[0]), math.sqrt(W.position) * (X[ix["y"]] - R[1]),
+                math.sqrt(W.heading) * (R[2] * hy - R[3] * hx),          # ≈ sin(ψ - ψ_ref)
+                math.sqrt(W.speed) * (X[ix["vx"]] - R[4])]
+        rows += [math.sqrt(W.arm) * (X[k] - R[5 + i]) for i, k in enumerate(cm.iq)]
+        rows += [math.sqrt(W.arm_rate) * X[k] for k in cm.iv]
+        rows += [math.sqrt(W.pitch_rate) * X[ix["wy"]], math.sqrt(W.roll_rate) * X[ix["wx"]]]
+        ee = self.lay.end_effector
+        if ee is not None:
+            p = ee.position(ca.vertcat(*[X[k] for k in cm.iq]))
+            rows += [math.sqrt(W.end_effector) * (p[i] - R[5 + nj + i]) for i in range(3)]
+        track = ca.vertcat(*rows)
         effort = ca.vertcat(math.sqrt(W.torque) * U, math.sqrt(W.torque_change) * (U - UB))
         rs = ca.Function("r", [X, U, R, UB], [math.sqrt(dt) * ca.vertcat(track, effort)])
         rt = ca.Function("rN", [X, R], [math.sqrt(W.terminal) * track])
@@ -261,7 +304,7 @@ class MPC:
 
     def _build(self):
         task, N, dt, cm = self.task, self.N, self.dt, self.cm
-        L, nw, wu = task.limits, cm.nw, cm.wheels_u
+        L, nw, wu = task.limits, cm.nw, cm.wheel_u
         # the shooting step and its Jacobian, compiled from the generated control model
         self.F, self.Lw = compiled_step(cm.f, cm.loads, dt, cm.gravity, self.ground, model=cm.name,
                                         generated=cm.generated)
@@ -272,15 +315,15 @@ class MPC:
         # decision variables and constraints, stage by stage (fatrop / HPIPM structure)
         Pg = ca.MX.sym("glob", 1 + 6 + 3 + len(self.ground))   # payload, fext, gravity, ground (as in _parameters)
         Px0 = ca.MX.sym("x0", self.cm.nx)          # the measured state: a parameter, not a variable
-        Pref = ca.MX.sym("ref", NR, N + 1)
+        Pref = ca.MX.sym("ref", self.lay.nr, N + 1)
         Pub = ca.MX.sym("ubar", self.cm.nu, N)
         Xs = [Px0] + [ca.MX.sym(f"x{k}", self.cm.nx) for k in range(1, N + 1)]
         Us = [ca.MX.sym(f"u{k}", self.cm.nu) for k in range(N)]
         tau_max = ca.DM(self.tau_max)
         inf = np.inf
         xlo, xhi = np.full(self.cm.nx, -inf), np.full(self.cm.nx, inf)
-        xlo[self.cm.ix["arm"]], xhi[self.cm.ix["arm"]] = L.arm_min, L.arm_max
-        xlo[self.cm.ix["darm"]], xhi[self.cm.ix["darm"]] = -L.arm_rate, L.arm_rate
+        xlo[cm.iq], xhi[cm.iq] = self.lay.joint_array("lower"), self.lay.joint_array("upper")
+        xlo[cm.iv], xhi[cm.iv] = -self.lay.joint_array("rate"), self.lay.joint_array("rate")
         w, lbw, ubw, g, lbg, ubg, res = [], [], [], [], [], [], []
         self.nx_, self.nu_, self.ng_ = [], [], []
         self.ix, self.iu, off = [None], [], 0
@@ -405,8 +448,12 @@ class MPC:
         self._prev = None           # (x, tau) of the last step, for the estimator
         self.estimator.reset()
 
+    def reference(self, t):
+        """Reference rows at the times t (n, nr): ssmm/mpc/layout.py's."""
+        return self.lay.reference(self.task, t)
+
     def params(self, t: float, payload: float, x0):
-        ref = self.task.reference(t + self.dt * np.arange(self.N + 1)).T           # (6, N+1)
+        ref = self.reference(t + self.dt * np.arange(self.N + 1)).T           # (nr, N+1)
         if self.plan_u is not None:
             ubar = np.vstack([self.u_last, self.plan_u[1 + self.plan_age:],
                               np.repeat(self.plan_u[-1:], 1 + self.plan_age, axis=0)])[:self.N]
@@ -416,11 +463,11 @@ class MPC:
         return np.concatenate([x0, glob, ref.ravel(order="F"), ubar.T.ravel(order="F")]), ref, ubar
 
     def initial_guess(self, x0, payload):
-        """Cold start: a rollout of the control model with the arm at its hold torque
+        """Cold start: a rollout of the control model with the joints at their hold torques
         and no wheel torque (so the shooting gaps start closed)."""
         w = np.zeros(self.nw)
         u = np.zeros(self.cm.nu)
-        a = self.cm.arm
+        a = self.cm.joint_u
         u[a] = np.clip(self.cm.hold_torque(x0, payload) / self.tau_max[a], -1, 1)
         x = np.asarray(x0, dtype=float)
         for k in range(self.N):
@@ -491,19 +538,24 @@ class MPC:
         Up = np.array([w[i] for i in self.iu]) * self.tau_max
         return Xp, Up
 
-    def safe_action(self, x, payload: float, hold_arm: float | None = None) -> np.ndarray:
+    def safe_action(self, x, payload: float, hold=None) -> np.ndarray:
         """Brake (wheel torque against the rolling speed of each wheel's hub and the yaw
-        rate) and hold the arm (gravity compensation + PD), within the limits."""
-        L = self.task.limits
-        ix, a = self.cm.ix, self.cm.arm
+        rate) and hold the joints at ``hold`` (default: where they are) by gravity
+        compensation + PD, within the limits.  Gains per unit of each torque limit: the
+        brake 4/3 s/m of hub speed (≈ a critically damped stop within ~1 s), the joints
+        2/3 per rad (or m) and 1/3 s."""
+        x = np.asarray(x, dtype=float)
+        cm, tmax = self.cm, self.tau_max
+        ix, a = cm.ix, cm.joint_u
         w, v = x[ix["wx"]:ix["wx"] + 3], x[ix["vx"]:ix["vx"] + 3]
-        tau = np.zeros(self.cm.nu)
-        for i, wh in enumerate(self.cm.layout.wheels):
+        tau = np.zeros(cm.nu)
+        for k, wh in zip(cm.wheel_u, cm.layout.wheels):
             vh = v + np.cross(w, wh.hub)
-            tau[i] = -4000.0 * vh[0] * wh.radius          # ≈ critically damped stop within ~1 s
-        q_hold = x[ix["arm"]] if hold_arm is None else hold_arm
-        tau[a] = self.cm.hold_torque(x, payload) + 4e4 * (q_hold - x[ix["arm"]]) - 2e4 * x[ix["darm"]]
-        return np.clip(tau, -self.tau_max, self.tau_max)
+            tau[k] = -(4 * tmax[k] / 3) * vh[0] * wh.radius
+        q, dq = x[cm.iq], x[cm.iv]
+        q_hold = q if hold is None else np.asarray(hold, dtype=float)
+        tau[a] = cm.hold_torque(x, payload) + (2 * tmax[a] / 3) * (q_hold - q) - (tmax[a] / 3) * dq
+        return np.clip(tau, -tmax, tmax)
 
     def step(self, t: float, x0, payload: float, force_safe: str = ""):
         """The torque to apply now, and what happened (StepInfo).  When this step
@@ -542,7 +594,7 @@ class MPC:
             return u * self.tau_max, StepInfo("reused_plan", status, ms, iters, cost, msg, self.last_cpu_ms,
                                               _breakdown(st))
         if getattr(self, "_hold", None) is None:
-            self._hold = float(x0[self.cm.ix["arm"]])
+            self._hold = np.asarray(x0, dtype=float)[self.cm.iq]
         self.plan_u = None
         self.w = None            # cold start next time
         tau = self.safe_action(x0, payload, self._hold)
@@ -566,25 +618,39 @@ def _acceptable(status: str) -> bool:
                                 "maximum_iter", "max_iter"))
 
 
-def quasi_static_check(cm: ControlModel, task: Task, samples: int = 9) -> list[str]:
-    """Can the machine hold the bucket along the arm reference at rest?  Static wheel
-    loads against the margin and the holding torque against the arm limit."""
-    L = task.limits
-    qs = np.unique(np.concatenate([np.linspace(task.arm.start, task.arm.target, samples),
-                                   [0.0] if min(task.arm.start, task.arm.target) < 0 < max(task.arm.start,
-                                                                                          task.arm.target) else []]))
-    worst_load, worst_q, worst_tau, worst_tq = np.inf, None, 0.0, None
-    for q in qs:
-        _, tau_arm, fn = cm.equilibrium(float(q), task.payload, task.model_ground())
+def quasi_static_check(cm: ControlModel, task: Task, samples: int = 9, lay=None) -> list[str]:
+    """Can the machine hold the manipulator along its reference at rest?  Static wheel
+    loads against the margin and the holding torques against the joints' limits, at
+    ``samples`` points of the ramp and where a joint passes 0 (an arm level: its
+    largest moment)."""
+    lay = lay or bind(cm, task)
+    L, specs = task.limits, lay.joints
+    q0, q1 = lay.joint_array("start"), lay.joint_array("target")
+    shares = [np.linspace(0.0, 1.0, samples)]
+    for a, b in zip(q0, q1):
+        if min(a, b) < 0 < max(a, b):
+            shares.append([a / (a - b)])
+    worst_load, worst_q = np.inf, None
+    worst_tau, worst_tq = np.zeros(len(specs)), [None] * len(specs)
+    for s in np.unique(np.concatenate(shares)):
+        q = q0 + (q1 - q0) * s
+        _, tau, fn = cm.equilibrium(q, task.payload, task.model_ground())
         if fn.min() < worst_load:
-            worst_load, worst_q = float(fn.min()), float(q)
-        if abs(tau_arm) > abs(worst_tau):
-            worst_tau, worst_tq = tau_arm, float(q)
+            worst_load, worst_q = float(fn.min()), q
+        for i in np.flatnonzero(np.abs(tau) > np.abs(worst_tau)):
+            worst_tau[i], worst_tq[i] = tau[i], float(q[i])
     out = []
     if worst_load < L.load_margin:
-        out.append(f"at rest with the arm at {worst_q:.2f} rad and {task.payload:g} kg the lightest wheel "
+        out.append(f"at rest with {_pose(specs, worst_q)} and {task.payload:g} kg the lightest wheel "
                    f"carries {worst_load:.0f} N < load margin {L.load_margin:g} N")
-    if abs(worst_tau) > L.arm_torque:
-        out.append(f"holding the arm at {worst_tq:.2f} rad with {task.payload:g} kg needs {abs(worst_tau):.0f} N m "
-                   f"> arm torque limit {L.arm_torque:g} N m")
+    for j, tau, q in zip(specs, worst_tau, worst_tq):
+        if abs(tau) > j.torque:
+            unit = "N m" if j.unit == "rad" else "N"
+            out.append(f"holding the {j.label} at {q:.2f} {j.unit} with {task.payload:g} kg needs "
+                       f"{abs(tau):.0f} {unit} > {j.label} torque limit {j.torque:g} {unit}")
     return out
+
+
+def _pose(specs, q) -> str:
+    """'the arm at 0.30 rad' (each joint) for the messages."""
+    return ", ".join(f"the {j.label} at {qi:.2f} {j.unit}" for j, qi in zip(specs, q))

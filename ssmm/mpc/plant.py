@@ -11,19 +11,20 @@
   only for checks and when the simulator is not available — it is not a test of
   model mismatch.
 
-Both log rows in the simulator's schema (ssmm/sim/log.py): [t, q (12), v (11),
-tau (5), imu (3), fn per body (6)], wheel angles included, and give the
-controller its measurement ``xc`` (15, the control state).
+Both log rows in the simulator's schema (ssmm/sim/log.py): [t, q, v, tau, imu (3),
+fn per body] of the full model (the CAT 262C: q 12, v 11, tau 5, 6 bodies), wheel
+angles included, and give the controller its measurement ``xc`` (the control state).
 
 The measurement map (SimPlant): the plant's contact is ~300 times stiffer than
 the control model's, so its base sits δ_nom ≈ 3 cm higher and nearly level.
 Handing the raw pose to the control model would start each prediction with
 unloaded springs.  ``measure`` therefore puts height and tilt on the control
-model's static equilibrium (at the plant's x, y, heading and arm angle, on the
-ground the controller assumes; on level ground a table over the arm angle) plus
+model's static equilibrium (at the plant's x, y, heading and joint positions, on the
+ground the controller assumes; on level ground with one manipulator joint a table
+over its position) plus
 the plant's own deviation from its rest pose on its ground (orientation relative
 to the ground normal and the heading, height along the normal), keeping the
-plant's position, heading and arm angle.  A controller that assumes level ground
+plant's position, heading and joint positions.  A controller that assumes level ground
 on a slope therefore sees a level machine pulled by a force: what the
 disturbance estimator picks up.  Velocities are
 the means over the last MPC sample (samples every 2.5 ms): the plant's contact
@@ -47,9 +48,9 @@ from ..sim.models import load_tree
 from ..sim.simulate import Simulator
 from ..sim.variants import simulation_variant
 from .controller import ControlModel, pitch_roll, yaw
+from .layout import bind
 from .task import Task, TaskError
 
-NB = 6
 AVERAGE_EVERY = 2.5e-3     # s: velocity samples averaged over each MPC sample
 
 
@@ -69,7 +70,8 @@ def quat_from_euler(yaw_, pitch, roll):
 
 
 class EquilibriumTable:
-    """Control-model rest pose (z, pitch, roll) against the arm angle, for one payload."""
+    """Control-model rest pose (z, pitch, roll) against the position of a one-joint
+    manipulator, for one payload."""
 
     def __init__(self, cm: ControlModel, payload: float, lo: float, hi: float, n: int = 33, ground=FLAT):
         self.q = np.linspace(lo, hi, n)
@@ -80,9 +82,10 @@ class EquilibriumTable:
             rows.append((xe[cm.ix["z"]], p, r))
         self.z, self.pitch, self.roll = np.array(rows).T
 
-    def __call__(self, q_arm: float):
-        return (float(np.interp(q_arm, self.q, self.z)), float(np.interp(q_arm, self.q, self.pitch)),
-                float(np.interp(q_arm, self.q, self.roll)))
+    def __call__(self, q):
+        q = float(np.asarray(q, dtype=float).reshape(-1)[0])
+        return (float(np.interp(q, self.q, self.z)), float(np.interp(q, self.q, self.pitch)),
+                float(np.interp(q, self.q, self.roll)))
 
 
 def rest_rotation(ground, x: float, y: float, psi: float) -> np.ndarray:
@@ -115,6 +118,25 @@ def full_to_control(cm, q, v):
     return ctl.plant_to_control(cm.layout, len(q), np.concatenate([q, v]))
 
 
+def start_joints(cm, lay) -> np.ndarray:
+    """The start position of every joint of the full model (tau order): wheels at 0, the
+    manipulator at its reference's start."""
+    q = np.zeros(cm.nu)
+    q[cm.joint_u] = lay.joint_array("start")
+    return q
+
+
+def payload_overrides(cm, task: Task) -> dict:
+    """The plant model's payload as a parameter override (the model's [payload] mass, when
+    it is a parameter; none for a machine without a payload)."""
+    if cm.model.payload is None:
+        return {}
+    name = str(cm.model.payload[1])
+    if name not in {str(k) for k in cm.model.parameters}:
+        raise TaskError(f"task.payload: the payload mass of {cm.model.name} is {name}, not a parameter")
+    return {"parameters": {name: float(task.payload)}}
+
+
 class ModelPlant:
     """The control model as the plant (RK4 at dt)."""
     kind = "model"
@@ -125,12 +147,13 @@ class ModelPlant:
         self.ground = np.asarray(ground, dtype=float)
         self.description = (f"control model integrated by RK4 at {self.dt * 1e3:g} ms "
                             "(NOT the full simulator)")
-        self.wheel_angles = np.zeros(4)
-        self.wheel_rates = np.zeros(4)
+        self.lay = bind(cm, task)
+        self.wheel_angles = np.zeros(cm.nw)
+        self.wheel_rates = np.zeros(cm.nw)
         self.fext = np.zeros(6)        # a wrench on the base (F1, [moment; force]): a disturbance to inject
 
     def reset(self):
-        xe, _, _ = self.cm.equilibrium(self.task.arm.start, self.task.payload, self.ground)
+        xe, _, _ = self.cm.equilibrium(self.lay.joint_array("start"), self.task.payload, self.ground)
         self.x = xe
         self.t = 0.0
         return self.x.copy()
@@ -182,7 +205,8 @@ class SimPlant:
                  progress=None, model_ground=None):
         """ground: the plant's; model_ground: the ground the controller assumes (default:
         the same — the terrain is known; FLAT for a slope the controller is not told of)."""
-        overrides = {"parameters": {"payload": float(task.payload)}}
+        self.lay = bind(cm, task)
+        overrides = payload_overrides(cm, task)
         if kind in ("rim", "points"):        # else ("file") the model file's own wheel contact
             overrides.setdefault("contact", {})["wheel_contact"] = kind
         if task.plant.contact_damping > 0:
@@ -209,27 +233,35 @@ class SimPlant:
                             + ("" if is_flat(self.ground) else
                                f", ground slope ({parameter(self.ground, 'slope_x'):g}, "
                                f"{parameter(self.ground, 'slope_y'):g})") + ")")
-        L = task.limits
         self.model_ground = self.ground if model_ground is None else np.asarray(model_ground, dtype=float)
-        self.table = (EquilibriumTable(cm, task.payload, L.arm_min, L.arm_max, ground=self.model_ground)
-                      if is_flat(self.model_ground) else None)
+        lead = self.lay.joints[0]
+        self.table = (EquilibriumTable(cm, task.payload, lead.lower, lead.upper, ground=self.model_ground)
+                      if is_flat(self.model_ground) and cm.nj == 1 else None)
         self.rest_height = -cm.contact_height                  # F1 above the ground at rest (no sink)
         self.fext = np.zeros(6 * self.sim.nb)
 
     def reset(self):
-        sim, task = self.sim, self.task
-        x = sim.initial_state(arm=task.arm.start,
+        sim = self.sim
+        x = sim.initial_state(joints=start_joints(self.cm, self.lay),
                               orientation=rot_to_quat(rest_rotation(self.ground, 0.0, 0.0, 0.0)))
-        prog = sim.program()
-        prog.set(self.cm.arm, kp=2e5, kd=5e4, gravity_compensation=1, qref=task.arm.start,
-                 limit=task.limits.arm_torque)
-        for w in self.cm.layout.wheels:
-            prog.set(w.tau_index, kd=2000.0, vref=0.0, limit=task.limits.wheel_torque)
-        sim.settle(x, prog, 0.5)
+        self.settle(x, 0.5)
         self.x = x
         self.t = 0.0
         self.v_avg = None
         return self.measure()
+
+    def settle(self, x, T: float):
+        """Let the plant come to rest over T seconds: the joints held at their start by PD with
+        gravity compensation (per unit of the torque limit: 10/3 per rad or m, 5/6 s), the
+        wheels braked (2/3 of the torque limit per rad/s)."""
+        cm, tmax = self.cm, self.lay.tau_max
+        prog = self.sim.program()
+        for k, j in zip(cm.joint_u, self.lay.joints):
+            prog.set(k, kp=10 * tmax[k] / 3, kd=5 * tmax[k] / 6, gravity_compensation=1, qref=j.start,
+                     limit=tmax[k])
+        for k in cm.wheel_u:
+            prog.set(k, kd=2 * tmax[k] / 3, vref=0.0, limit=tmax[k])
+        self.sim.settle(x, prog, T)
 
     def full_qv(self):
         return self.x[:self.sim.nq].copy(), self.x[self.sim.nq:self.sim.nq + self.sim.nv].copy()
@@ -241,7 +273,7 @@ class SimPlant:
         xc = full_to_control(self.cm, q, v)
         ix, quat = self.cm.ix, self.cm.quat
         x, y, psi = xc[ix["x"]], xc[ix["y"]], yaw(xc[quat])
-        z_eq, R_eq = self._model_rest(xc[ix["arm"]], x, y, psi)
+        z_eq, R_eq = self._model_rest(xc[self.cm.iq], x, y, psi)
         # the plant's (tiny) deviation from its own rest pose on its ground, on top of
         # the control model's rest pose on the ground the controller assumes
         R_rest = rest_rotation(self.ground, x, y, psi)
@@ -252,12 +284,13 @@ class SimPlant:
         xc[ix["z"]] = z_eq + above - self.rest_height
         return xc
 
-    def _model_rest(self, q_arm, x, y, psi):
-        """(z, body -> world rotation) of the control model at rest at (x, y, psi)."""
-        if self.table is not None:                  # flat: a function of the arm angle alone
-            z, p, r = self.table(q_arm)
+    def _model_rest(self, q, x, y, psi):
+        """(z, body -> world rotation) of the control model at rest at (x, y, psi) with the
+        joints at q."""
+        if self.table is not None:                  # flat, one joint: a function of its position alone
+            z, p, r = self.table(q)
             return z, np.array(sv.quat_to_rot(*quat_from_euler(psi, p, r)), dtype=float)
-        xe, _, _ = self.cm.equilibrium(float(q_arm), self.task.payload, self.model_ground, x, y, psi)
+        xe, _, _ = self.cm.equilibrium(q, self.task.payload, self.model_ground, x, y, psi)
         return xe[self.cm.ix["z"]], np.array(sv.quat_to_rot(*xe[self.cm.quat]), dtype=float)
 
     def advance(self, tau, T: float, log_every: float):

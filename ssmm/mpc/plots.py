@@ -1,5 +1,5 @@
 """PNG figures of a closed-loop run (matplotlib, Agg): reference vs actual path,
-arm angle, wheel normal loads, solve times, tracking error, disturbance estimate —
+manipulator joints, wheel normal loads, solve times, tracking error, disturbance estimate —
 one file, six panels."""
 from __future__ import annotations
 
@@ -12,18 +12,33 @@ import numpy as np
 from ..transaction import write_atomic
 
 
+def _joints(a, mpc, t, ref, rows, cols):
+    """Each manipulator joint against its reference (dashed), its limits dotted."""
+    for i, j in enumerate(mpc.lay.joints):
+        a.plot(t, ref[:, 5 + i], f"C{i}--", lw=1)
+        a.plot(t, rows[:, cols.joint_q(j.name)], f"C{i}", label=f"{j.name} [{j.unit}] (plant; dashed: reference)")
+        for b in (j.lower, j.upper):
+            if np.isfinite(b):
+                a.axhline(b, color=f"C{i}", lw=0.8, ls=":")
+    a.set_xlabel("t [s]")
+    a.set_ylabel("joint position (dotted: limits)")
+    a.legend(loc="best", fontsize=8)
+    a.set_title("manipulator")
+
+
 def plot_result(res, out_dir: Path) -> dict:
     import matplotlib  # lazy: Matplotlib only when plotting
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt  # lazy: after the backend is chosen
     task, rows, steps, cols = res.task, res.rows, res.steps, res.layout
+    mpc = res.extra["mpc"]
     px, py = rows[:, cols.base("x")], rows[:, cols.base("y")]
     t = rows[:, 0]
-    ref = task.reference(t)
+    ref = mpc.reference(t)
     fig, ax = plt.subplots(3, 2, figsize=(12, 12))
     a = ax[0, 0]
     tt = np.linspace(0, max(task.duration, t[-1] if len(t) else 0), 400)
-    rr = task.reference(tt)
+    rr = mpc.reference(tt)
     a.plot(rr[:, 0], rr[:, 1], "k--", lw=1, label="reference")
     a.plot(px, py, "C0", lw=1.5, label="F1 origin (plant)")
     a.set_xlabel("x [m]")
@@ -31,16 +46,8 @@ def plot_result(res, out_dir: Path) -> dict:
     a.axis("equal")
     a.legend(loc="best")
     a.set_title("path")
-    a = ax[0, 1]
-    a.plot(t, ref[:, 5], "k--", lw=1, label="reference")
-    a.plot(t, rows[:, cols.joint_q("arm")], "C1", label="arm angle (plant)")
+    _joints(ax[0, 1], mpc, t, ref, rows, cols)
     L = task.limits
-    a.axhline(L.arm_min, color="r", lw=0.8, ls=":")
-    a.axhline(L.arm_max, color="r", lw=0.8, ls=":", label="limits")
-    a.set_xlabel("t [s]")
-    a.set_ylabel("q_arm [rad] (negative: raised)")
-    a.legend(loc="best")
-    a.set_title("arm")
     a = ax[1, 0]
     ts = np.array([s["t"] for s in steps])
     fa = np.array([s["fn_avg"] for s in steps]) if steps else np.zeros((0, len(cols.wheel_bodies)))

@@ -6,8 +6,10 @@ fallbacks, a plant divergence) and the summary:
 
     tracking_rms_m, tracking_max_m   |F1 origin (x, y) - reference point at the same time|
     min_wheel_load_N                 the smallest wheel normal force in the plant log
-    violations                       plant log samples outside a limit (load margin, arm angle,
-                                     arm rate, torques), counted per sample and limit
+    violations                       plant log samples outside a limit (load margin, joint positions
+                                     (arm_angle), joint rates (arm_rate), torques), counted per
+                                     sample, limit and joint
+    end_effector_rms_m, ..._final_m  |frame position - its reference| (tasks with an end effector)
     solve_ms_median, solve_ms_p95    wall time of the solver call per MPC step
     solver, horizon, dt_s
 
@@ -37,9 +39,15 @@ from .plots import plot_result
 from .task import Task, TaskError, load_task
 
 STATUS_CODE = {"ok": 0, "reused_plan": 1, "safe_fallback": 2}
-STEP_COLUMNS = ["t", "status", "solve_ms", "cpu_ms", "iterations", "cost", "ref_x", "ref_y", "ref_arm",
-                "x", "y", "arm", "err_m", "pred_min_load", "plant_min_load", "dist_mz", "dist_fx", "dist_fy",
-                "tau_fl", "tau_fr", "tau_rl", "tau_rr", "tau_arm"]
+
+
+def step_columns(cm) -> list:
+    """The columns of <name>_mpc.csv for the control model's machine: the reference and the
+    measurement of the base and of each manipulator joint, ..., the torque of every joint."""
+    return (["t", "status", "solve_ms", "cpu_ms", "iterations", "cost", "ref_x", "ref_y"]
+            + [f"ref_{j}" for j in cm.joints] + ["x", "y"] + list(cm.joints)
+            + ["err_m", "pred_min_load", "plant_min_load", "dist_mz", "dist_fx", "dist_fy"]
+            + [f"tau_{j}" for j in cm.model.joint_names])
 
 
 @dataclass
@@ -54,18 +62,24 @@ class Result:
     note: str = ""
     sim: object = None
     extra: dict = field(default_factory=dict)
+    step_columns: list = field(default_factory=list)   # of <name>_mpc.csv
 
 
-def _violations(task: Task, rows: np.ndarray, avg_fn: np.ndarray, cols: RowLayout, arm: str) -> dict:
-    L = task.limits
-    q_arm, dq_arm = rows[:, cols.joint_q(arm)], rows[:, cols.joint_v(arm)]
-    tau_wheels, tau_arm = rows[:, cols.wheel_tau], rows[:, cols.joint_tau(arm)]
+def _violations(task: Task, rows: np.ndarray, avg_fn: np.ndarray, cols: RowLayout, mpc) -> dict:
+    """Plant log samples outside a limit, per limit (summed over the wheels and joints)."""
+    L, lay, cm = task.limits, mpc.lay, mpc.cm
+    names = list(cm.joints)
+    q = rows[:, [cols.joint_q(j) for j in names]]
+    dq = rows[:, [cols.joint_v(j) for j in names]]
+    tau_joints = rows[:, [cols.joint_tau(j) for j in names]]
+    tau_wheels = rows[:, [cols.joint_tau(w) for w in cm.wheel_names]]
     tol = 1e-6
+    lo, hi, rate = lay.joint_array("lower"), lay.joint_array("upper"), lay.joint_array("rate")
     v = {"load_margin": int(np.sum(avg_fn.min(axis=1) < L.load_margin - tol)) if len(avg_fn) else 0,
-         "arm_angle": int(np.sum((q_arm < L.arm_min - 1e-3) | (q_arm > L.arm_max + 1e-3))),
-         "arm_rate": int(np.sum(np.abs(dq_arm) > L.arm_rate * 1.05 + 1e-3)),
-         "wheel_torque": int(np.sum(np.abs(tau_wheels) > L.wheel_torque * (1 + tol))),
-         "arm_torque": int(np.sum(np.abs(tau_arm) > L.arm_torque * (1 + tol)))}
+         "arm_angle": int(np.sum((q < lo - 1e-3) | (q > hi + 1e-3))),
+         "arm_rate": int(np.sum(np.abs(dq) > rate * 1.05 + 1e-3)),
+         "wheel_torque": int(np.sum(np.abs(tau_wheels) > mpc.tau_max[cm.wheel_u] * (1 + tol))),
+         "arm_torque": int(np.sum(np.abs(tau_joints) > mpc.tau_max[cm.joint_u] * (1 + tol)))}
     return v
 
 
@@ -85,14 +99,15 @@ def run(task: Task, solver: str | None = None, plant_kind: str | None = None, ho
     if note:
         events.append(note)
     mpc = MPC(task, cm, solver=solver, horizon=horizon, dt=dt, ground=task.model_ground())
-    # can the task be met at all?  (reference within the limits, bucket holdable at rest)
-    problems = task.reference_problems() + quasi_static_check(cm, task)
+    # can the task be met at all?  (reference within the limits, manipulator holdable at rest)
+    problems = task.reference_problems(mpc.lay.joints) + quasi_static_check(cm, task, lay=mpc.lay)
     infeasible = ""
     if problems:
         infeasible = "infeasible task: " + "; ".join(problems)
-        events.append(f"t = 0.000 s: {infeasible} -> safe action (brake, hold the arm) for the whole run")
+        events.append(f"t = 0.000 s: {infeasible} -> safe action (brake, hold the joints) for the whole run")
     x = plant.reset()
-    cols, ix, arm_tau = row_layout(cm), cm.ix, cm.arm
+    cols, ix = row_layout(cm), cm.ix
+    lead = mpc.lay.joints[mpc.lay.lead]
     nsteps = int(math.floor(duration / mpc.dt + 1e-9))
     rows, steps = [], []
     log_every = 1.0 / log_rate
@@ -108,11 +123,13 @@ def run(task: Task, solver: str | None = None, plant_kind: str | None = None, ho
             elif not infeasible:
                 events.append(f"t = {t:.3f} s: {info.status}: {info.message}")
         last_status = info.status
-        if info.status == "safe_fallback" and abs(tau[arm_tau]) >= mpc.tau_max[arm_tau] * (1 - 1e-9) and not saturated:
+        held = _saturated(mpc, tau) if info.status == "safe_fallback" and not saturated else None
+        if held is not None:
             saturated = True
-            events.append(f"t = {t:.3f} s: safe action: the arm torque is at its limit "
-                          f"({mpc.tau_max[arm_tau]:g} N m) — the arm cannot be held")
-        ref = task.reference([t])[0]
+            j, k = mpc.lay.joints[held], cm.joint_u[held]
+            events.append(f"t = {t:.3f} s: safe action: the {j.label} torque is at its limit "
+                          f"({mpc.tau_max[k]:g} {'N m' if j.unit == 'rad' else 'N'}) — the {j.label} cannot be held")
+        ref = mpc.reference([t])[0]
         pred_min = float("nan")
         if info.status == "ok":
             Xp, _ = mpc.plan()
@@ -124,8 +141,9 @@ def run(task: Task, solver: str | None = None, plant_kind: str | None = None, ho
                       "solver_status": info.solver_status, "message": info.message,
                       "solve_ms": info.solve_ms, "cpu_ms": cpu_ms, "solve_cpu_ms": info.cpu_ms,
                       "breakdown": info.breakdown or {}, "iterations": info.iterations,
-                      "cost": info.cost, "ref_x": ref[0], "ref_y": ref[1], "ref_arm": ref[5],
-                      "x": x[ix["x"]], "y": x[ix["y"]], "arm": x[ix["arm"]],
+                      "cost": info.cost, "ref_x": ref[0], "ref_y": ref[1],
+                      **{f"ref_{j}": ref[5 + i] for i, j in enumerate(cm.joints)},
+                      "x": x[ix["x"]], "y": x[ix["y"]], **{j: x[k] for j, k in zip(cm.joints, cm.iq)},
                       "err_m": math.hypot(x[ix["x"]] - ref[0], x[ix["y"]] - ref[1]),
                       "pred_min_load": pred_min, "plant_min_load": float(fn_avg.min()), "fn_avg": fn_avg,
                       "dist_mz": float(mpc.estimator.d[0]), "dist_fx": float(mpc.estimator.d[1]),
@@ -138,11 +156,19 @@ def run(task: Task, solver: str | None = None, plant_kind: str | None = None, ho
         x = plant.measure()
         if progress and k % 25 == 0:
             progress(f"t = {t:5.2f} s  status {info.status:13s} solve {info.solve_ms:6.1f} ms  "
-                     f"err {steps[-1]['err_m']:.3f} m  arm {x[ix['arm']]:+.3f} rad  min load {fn_avg.min():7.0f} N")
+                     f"err {steps[-1]['err_m']:.3f} m  {lead.name} {x[ix[lead.name]]:+.3f} {lead.unit}  "
+                     f"min load {fn_avg.min():7.0f} N")
     rows = np.vstack(rows) if rows else np.zeros((0, cols.width))
     summary = summarize(task, mpc, rows, cols, steps, events, infeasible, diverged, plant)
     return Result(task, plant.description, rows, cols, steps, events, summary, note,
-                  getattr(plant, "sim", None), {"mpc": mpc})
+                  getattr(plant, "sim", None), {"mpc": mpc}, step_columns(cm))
+
+
+def _saturated(mpc, tau):
+    """The index of the first joint whose safe-action torque is at its limit (None: none)."""
+    k = mpc.cm.joint_u
+    at = np.flatnonzero(np.abs(tau[k]) >= mpc.tau_max[k] * (1 - 1e-9))
+    return int(at[0]) if len(at) else None
 
 
 def _min_moving_mean(a: np.ndarray, n: int) -> float:
@@ -154,16 +180,17 @@ def _min_moving_mean(a: np.ndarray, n: int) -> float:
 
 
 def summarize(task, mpc, rows, cols: RowLayout, steps, events, infeasible, diverged, plant) -> dict:
-    arm = cols.joint_names[mpc.cm.arm]                 # the arm's joint in the full model
+    lead = mpc.lay.joints[mpc.lay.lead]             # the [arm] joint
+    arm = lead.name
     t = rows[:, 0]
-    ref = task.reference(t)
+    ref = mpc.reference(t)
     err = np.hypot(rows[:, cols.base("x")] - ref[:, 0], rows[:, cols.base("y")] - ref[:, 1])
     fn = rows[:, cols.wheel_fn]
     avg_fn = np.array([s["fn_avg"] for s in steps]) if steps else np.zeros((0, len(cols.wheel_bodies)))
     solve = np.array([s["solve_ms"] for s in steps if s["status_name"] != "safe_fallback" or s["solve_ms"] > 0])
     cpu = np.array([s["cpu_ms"] for s in steps])
     solve_cpu = np.array([s["solve_cpu_ms"] for s in steps if s["solve_cpu_ms"] > 0])
-    viol = _violations(task, rows, avg_fn, cols, arm)
+    viol = _violations(task, rows, avg_fn, cols, mpc)
     n_status = {k: sum(1 for s in steps if s["status_name"] == k) for k in STATUS_CODE}
     return {
         "tracking_rms_m": float(np.sqrt(np.mean(err ** 2))) if len(err) else float("nan"),
@@ -190,13 +217,27 @@ def summarize(task, mpc, rows, cols: RowLayout, steps, events, infeasible, diver
         "diverged": str(diverged) if diverged else "",
         "events": events,
         "final_arm_rad": float(rows[-1, cols.joint_q(arm)]) if len(rows) else float("nan"),
-        "arm_target_rad": task.arm.target,
+        "arm_target_rad": lead.target,
         "max_pitch_rate_rad_s": float(np.abs(rows[:, cols.base("wy")]).max()) if len(rows) else float("nan"),
         "terrain": task.mpc.terrain,
         "ground": [float(g) for g in task.ground()],
         "disturbance_gain": mpc.estimator.gain,
         "disturbance_final": dict(zip(("mz_Nm", "fx_N", "fy_N"), (float(v) for v in mpc.estimator.d))),
+        **_end_effector_summary(mpc, rows, cols, ref),
     }
+
+
+def _end_effector_summary(mpc, rows, cols: RowLayout, ref) -> dict:
+    """The end-effector frame's tracking in the plant log (tasks that name one): rms, max and
+    final |p - p_ref| (F1) from the plant's joint positions."""
+    ee, nj = mpc.lay.end_effector, mpc.cm.nj
+    if ee is None or not len(rows):
+        return {}
+    q = rows[:, [cols.joint_q(j) for j in mpc.cm.joints]]
+    p = np.asarray(ee.position.map(len(q))(q.T)).T
+    err = np.linalg.norm(p - ref[:, 5 + nj:8 + nj], axis=1)
+    return {"end_effector": ee.frame, "end_effector_rms_m": float(np.sqrt(np.mean(err ** 2))),
+            "end_effector_max_m": float(err.max()), "end_effector_final_m": float(err[-1])}
 
 
 def write_outputs(res: Result, out_dir: Path, plots: bool = True) -> dict:
@@ -208,10 +249,12 @@ def write_outputs(res: Result, out_dir: Path, plots: bool = True) -> dict:
     files = {}
     files["log"] = simlog.write_log(out_dir / f"{name}_log.csv", res.layout.columns(),
                                     res.layout.table(res.rows))
-    lines = [",".join(STEP_COLUMNS + ["solver_status", "message"])]
+    cols = res.step_columns
+    ntau = len(res.layout.joint_names)
+    lines = [",".join(cols + ["solver_status", "message"])]
     for s in res.steps:
         vals = [repr(round(s["t"], 9)), str(s["status"])]
-        vals += [repr(float(s[c])) for c in STEP_COLUMNS[2:-5]]
+        vals += [repr(float(s[c])) for c in cols[2:-ntau]]
         vals += [repr(float(x)) for x in s["tau"]]
         vals += ['"' + s["solver_status"].replace('"', "'") + '"', '"' + s["message"].replace('"', "'") + '"']
         lines.append(",".join(vals))

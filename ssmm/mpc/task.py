@@ -6,12 +6,19 @@ tables below; every key has a default (the default task), every problem is a
 
     [task]      duration, payload [kg]
     [path]      speed, accel, straight [m], radius [m] (>0 left, <0 right), arc [rad]
-    [arm]       start, target [rad], t_start, t_raise [s]
-    [limits]    wheel_torque, arm_torque [N m], arm_min, arm_max [rad], arm_rate [rad/s],
-                load_margin [N], traction [-] (|tau / r| <= traction * f_n)
+    [arm]       joint (the lead manipulator joint; "": the model's first), start, target
+                [rad or m], t_start, t_raise [s] (the timing of every joint's ramp)
+    [joints.<name>]  any manipulator joint: start, target (default: start), min, max, rate,
+                torque (default: the model's joint limits; ssmm/mpc/layout.py)
+    [end_effector]   frame (a body or frame of the model), target = [x, y, z] (F1, m; default:
+                the frame where the joints' start puts it): the frame's position is tracked
+    [limits]    wheel_torque, arm_torque [N m], arm_min, arm_max [rad], arm_rate [rad/s] (the
+                lead joint's, where the model gives none), load_margin [N], traction [-]
+                (|tau / r| <= traction * f_n)
     [mpc]       horizon (steps), dt [s], solver, max_iter, disturbance_gain (0: no estimator),
                 terrain ("known": the model has the plant's ground | "flat")
-    [weights]   position, heading, speed, arm, arm_rate, pitch_rate, roll_rate, torque, torque_change
+    [weights]   position, heading, speed, arm, arm_rate (every manipulator joint), end_effector,
+                pitch_rate, roll_rate, torque, torque_change
     [plant]     kind ("file": the model file's own contact, default | "rim" | "points": that
                 wheel contact instead | "model": the control model itself, a check), dt [s] (plant step),
                 contact_damping [N s/m^1.5] (0: the model file's D), slope_x, slope_y [-],
@@ -19,8 +26,10 @@ tables below; every key has a default (the default task), every problem is a
                 instead of the controller's: a model mismatch; "": the controller's)
 
 The reference is time-parameterised: the F1 origin should be at the path point
-s(t) (speed ramp with the given acceleration), heading along the path, arm
-angle along a smooth (cosine) ramp from start to target.
+s(t) (speed ramp with the given acceleration), heading along the path, each
+manipulator joint (and the end-effector frame) along a smooth (cosine) ramp from
+start to target.  ``Task.reference`` is the part the task alone gives (the path and
+the lead joint); ssmm/mpc/layout.py binds it to a model.
 """
 from __future__ import annotations
 
@@ -58,6 +67,7 @@ class Path2D:
 
 @dataclass(frozen=True)
 class ArmRef:
+    joint: str = ""           # the lead manipulator joint ("": the model's first)
     start: float = 0.30
     target: float = -0.50
     t_start: float = 1.0
@@ -77,6 +87,25 @@ class Limits:
 
 
 @dataclass(frozen=True)
+class JointRef:
+    """[joints.<name>]: one manipulator joint's reference and limits; None: not given
+    (ssmm/mpc/layout.py resolves it from [arm] / [limits] and the model)."""
+    start: float | None = None
+    target: float | None = None
+    min: float | None = None
+    max: float | None = None
+    rate: float | None = None
+    torque: float | None = None
+
+
+@dataclass(frozen=True)
+class EndEffector:
+    """[end_effector]: the frame whose position (in F1) the reference moves to ``target``."""
+    frame: str = ""           # "": no end-effector reference
+    target: tuple = ()        # (x, y, z) in F1 [m]; (): where the joints' start puts the frame
+
+
+@dataclass(frozen=True)
 class MPCOptions:
     horizon: int = 25
     dt: float = 0.04
@@ -93,6 +122,7 @@ class Weights:
     speed: float = 2.0
     arm: float = 20.0
     arm_rate: float = 1.0
+    end_effector: float = 20.0
     pitch_rate: float = 20.0
     roll_rate: float = 5.0
     torque: float = 0.01
@@ -136,6 +166,8 @@ class Task:
     mpc: MPCOptions = field(default_factory=MPCOptions)
     weights: Weights = field(default_factory=Weights)
     plant: PlantOptions = field(default_factory=PlantOptions)
+    joints: tuple = ()        # (name, JointRef) per [joints.<name>] table
+    end_effector: EndEffector = field(default_factory=EndEffector)
 
     # --- the reference -----------------------------------------------------------
     def arc_length(self, t):
@@ -165,11 +197,17 @@ class Task:
         s3 = np.maximum(s - L1 - L2, 0.0)
         return xa + s3 * np.cos(phi), ya + s3 * np.sin(phi), phi
 
-    def arm_ref(self, t):
+    def ramp(self, t):
+        """The share of the manipulator's move done at the times t: a cosine ramp from 0 to 1
+        over [arm.t_start, arm.t_start + arm.t_raise]."""
         t = np.asarray(t, dtype=float)
         A = self.arm
         u = np.clip((t - A.t_start) / A.t_raise, 0.0, 1.0) if A.t_raise > 0 else (t >= A.t_start) * 1.0
-        return A.start + (A.target - A.start) * (1 - np.cos(np.pi * u)) / 2
+        return (1 - np.cos(np.pi * u)) / 2
+
+    def arm_ref(self, t):
+        """The lead joint's reference at the times t."""
+        return self.arm.start + (self.arm.target - self.arm.start) * self.ramp(t)
 
     def reference(self, t):
         """Rows [x, y, cos ψ, sin ψ, v, q_arm] at the times t (n, 6)."""
@@ -185,19 +223,31 @@ class Task:
         """The ground the controller's model assumes."""
         return self.ground() if self.mpc.terrain == "known" else np.array(FLAT, dtype=float)
 
-    def reference_problems(self) -> list[str]:
+    def reference_problems(self, joints=None) -> list[str]:
         """Why the reference cannot be met within the limits (empty: it can, as far
-        as kinematics tell; the load check is in ssmm.mpc.controller)."""
-        L, out = self.limits, []
-        for key, q in (("arm.start", self.arm.start), ("arm.target", self.arm.target)):
-            if not L.arm_min <= q <= L.arm_max:
-                out.append(f"{key} = {q:g} rad is outside the arm limits [{L.arm_min:g}, {L.arm_max:g}] rad")
+        as kinematics tell; the load check is in ssmm.mpc.controller).  joints: the
+        manipulator's resolved references and limits (ssmm/mpc/layout.py's JointSpec);
+        None: the lead joint as [arm] and [limits] give it."""
+        L = self.limits
+        if joints is None:
+            from .layout import JointSpec  # lazy: layout imports this module
+            joints = (JointSpec("arm", "rad", "arm", self.arm.start, self.arm.target, L.arm_min, L.arm_max,
+                                L.arm_rate, L.arm_torque),)
+        out = [p for j in joints for p in self._joint_problems(j)]
         if self.path.speed > L.max_speed:
             out.append(f"path.speed = {self.path.speed:g} m/s exceeds limits.max_speed = {L.max_speed:g} m/s")
+        return out
+
+    def _joint_problems(self, j) -> list[str]:
+        """A joint's reference outside its position limits, or faster than its rate limit."""
+        out, u = [], j.unit
+        for key, q in ((f"{j.table}.start", j.start), (f"{j.table}.target", j.target)):
+            if not j.lower <= q <= j.upper:
+                out.append(f"{key} = {q:g} {u} is outside the {j.label} limits [{j.lower:g}, {j.upper:g}] {u}")
         if self.arm.t_raise > 0:
-            rate = abs(self.arm.target - self.arm.start) * math.pi / (2 * self.arm.t_raise)
-            if rate > L.arm_rate:
-                out.append(f"the arm reference needs {rate:.3g} rad/s > limits.arm_rate = {L.arm_rate:g} rad/s "
+            rate = abs(j.target - j.start) * math.pi / (2 * self.arm.t_raise)
+            if rate > j.rate:
+                out.append(f"the {j.label} reference needs {rate:.3g} {u}/s > {j.rate_key} = {j.rate:g} {u}/s "
                            "(raise it more slowly: arm.t_raise)")
         return out
 
@@ -227,6 +277,8 @@ def validate(task: Task, where: str = "task") -> Task:
         v.fail("path.radius", f"must be 0 (no arc) or at least 1 m in magnitude, got {task.path.radius:g}")
     for k in ("t_start", "t_raise"):
         v.number(f"arm.{k}", getattr(task.arm, k), lo=0)
+    for name, j in task.joints:
+        _validate_joint(v, f"joints.{name}", j)
     L = task.limits
     for k in ("wheel_torque", "arm_torque", "arm_rate", "traction", "max_speed"):
         v.number(f"limits.{k}", getattr(L, k), positive=True)
@@ -259,6 +311,38 @@ def validate(task: Task, where: str = "task") -> Task:
     return task
 
 
+def _validate_joint(v: Fields, key: str, j: JointRef):
+    """[joints.<name>]: min below max, rate and torque positive (where given)."""
+    for k in ("rate", "torque"):
+        if getattr(j, k) is not None:
+            v.number(f"{key}.{k}", getattr(j, k), positive=True)
+    if j.min is not None and j.max is not None and not j.min < j.max:
+        v.fail(f"{key}.min", f"must be below {key}.max ({j.min:g} >= {j.max:g})")
+
+
+def _joint_tables(v: Fields, doc: dict) -> tuple:
+    """The [joints.<name>] tables: ((name, JointRef), ...) in file order."""
+    raw = v.table("joints", doc.get("joints", {}), what="joint", expected="expected tables [joints.<name>]")
+    out = []
+    for name, spec in raw.items():
+        key = f"joints.{name}"
+        spec = v.table(key, spec, {f.name for f in fields(JointRef)}, expected="expected a table")
+        out.append((name, JointRef(**{k: v.number(f"{key}.{k}", x) for k, x in spec.items()})))
+    return tuple(out)
+
+
+def _end_effector(v: Fields, doc: dict) -> EndEffector:
+    """The [end_effector] table: a frame name and an optional target [x, y, z] (F1, m)."""
+    raw = v.table("end_effector", doc.get("end_effector", {}), {"frame", "target"})
+    if "target" in raw and "frame" not in raw:
+        v.fail("end_effector.frame", "missing key (the target is the position of a frame)")
+    frame = v.string("end_effector.frame", raw["frame"]) if "frame" in raw else ""
+    if "frame" in raw and not frame:
+        v.fail("end_effector.frame", "must name a body or frame of the model")
+    target = v.numbers("end_effector.target", raw["target"], 3) if "target" in raw else ()
+    return EndEffector(frame, target)
+
+
 def load_task(name_or_path: str | None = None) -> Task:
     """A task by name (ssmm/mpc/scenarios/<name>.toml), by path, or the default."""
     if name_or_path is None:
@@ -277,10 +361,12 @@ def load_task(name_or_path: str | None = None) -> Task:
         raise TaskError(f"{p}: empty task file (expected tables such as [task], [path], [mpc]; "
                         f"see {SCENARIOS.name}/default.toml)")
     v = Fields(TaskError, p)
-    v.table("", doc, {"task", "path", "arm", "limits", "mpc", "weights", "plant"}, what="table")
+    v.table("", doc, {"task", "path", "arm", "limits", "mpc", "weights", "plant", "joints", "end_effector"},
+            what="table")
     top = _table(v, doc, "task", TaskTable)
     task = replace(Task(), name=p.stem, duration=top.duration, payload=top.payload,
                    path=_table(v, doc, "path", Path2D), arm=_table(v, doc, "arm", ArmRef),
                    limits=_table(v, doc, "limits", Limits), mpc=_table(v, doc, "mpc", MPCOptions),
-                   weights=_table(v, doc, "weights", Weights), plant=_table(v, doc, "plant", PlantOptions))
+                   weights=_table(v, doc, "weights", Weights), plant=_table(v, doc, "plant", PlantOptions),
+                   joints=_joint_tables(v, doc), end_effector=_end_effector(v, doc))
     return validate(task, str(p))
