@@ -8,8 +8,9 @@ Writes <out>/<scenario>_log.csv (plant log, simulator schema), <scenario>_mpc.cs
 (one row per MPC step: status, solve time, reference, ...), <scenario>_summary.json
 and <scenario>_mpc.png.  ``--json`` prints the summary line on stdout.
 ``--model FILE`` runs the controller and the plant on another model file (its
-control model is regenerated into the cache on first use); the controller needs
-four wheels and one arm joint.
+control model is regenerated into the cache on first use; default: the task's
+``[task] model``, else the built-in CAT 262C): any skid-steer machine with rim
+wheels and at least one manipulator joint (ssmm/mpc/layout.py).
 Exit status: 0 run completed (also when the controller fell back to its safe
 action: the summary says so), 1 the plant diverged, 2 bad input.
 """
@@ -19,7 +20,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from derive.model import load_model
+from derive.model import DEFAULT_MODEL, load_model
 from derive.validate import Fields
 
 from ..errors import UsageError
@@ -59,6 +60,18 @@ def _number(value, name, kind=float, lo=None, hi=None):
     return check.integer(f"--{name}", x, lo=lo, hi=hi) if kind is int else check.number(f"--{name}", x, lo=lo, hi=hi)
 
 
+def _view(files: dict, res, out: Path, model: str, progress):
+    """The 3-D view of the plant log (files["view"]); the log reader (ssmm/data/logs.py) reads the
+    built-in machine's columns, so another machine's log gets a note instead of a view."""
+    from ..data.errors import LogError  # lazy: loaded when the command runs
+    from ..view.page import view_of_log  # lazy: loaded when the command runs
+    try:
+        files["view"] = view_of_log(files["log"], out / f"{res.task.name}_view.html", model,
+                                    ground=res.task.ground(), title=f"mpc: {res.task.name}")
+    except LogError as exc:
+        progress(f"no 3-D view: {exc}")
+
+
 def cmd_mpc(args) -> int:
     from .task import PLANTS, SOLVERS, TaskError, load_task  # lazy: loaded when the command runs
     load_model(args.model)               # a bad model file: one line naming the key, exit 2
@@ -66,6 +79,8 @@ def cmd_mpc(args) -> int:
         task = load_task(args.scenario)
     except TaskError as exc:
         raise UsageError(str(exc)) from None
+    if task.model and args.model == str(DEFAULT_MODEL):     # no --model: the task's machine
+        args.model = str(task.model_file())
     if args.plant is not None and args.plant not in PLANTS:
         raise UsageError(f"--plant: unknown plant {args.plant!r} (choose from {', '.join(PLANTS)})")
     if args.solver is not None and args.solver not in SOLVERS:
@@ -86,17 +101,15 @@ def cmd_mpc(args) -> int:
         if not quiet:
             print(msg, file=sys.stderr, flush=True)
     from .controller import ControlModel  # lazy: CasADi, when the command runs
-    cm = ControlModel(args.model, progress=progress)
     try:
+        cm = ControlModel(args.model, progress=progress)
         res = run(task, solver=args.solver, plant_kind=args.plant, horizon=horizon, dt=dt, duration=duration,
                   progress=progress, cm=cm)
     except TaskError as exc:          # timing that does not fit the plant (mpc.dt / --dt, --duration)
         raise UsageError(str(exc)) from None
     files = write_outputs(res, out, plots=not args.no_plots)
     if not args.no_plots:                # the 3-D view of the plant log, beside the figure
-        from ..view.page import view_of_log  # lazy: loaded when the command runs
-        files["view"] = view_of_log(files["log"], out / f"{res.task.name}_view.html", args.model,
-                                    ground=res.task.ground(), title=f"mpc: {res.task.name}")
+        _view(files, res, out, args.model, progress)
     s = res.summary
     if not quiet:
         print(f"plant: {res.plant_description}", file=sys.stderr)

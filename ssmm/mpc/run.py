@@ -86,7 +86,7 @@ def _violations(task: Task, rows: np.ndarray, avg_fn: np.ndarray, cols: RowLayou
 def run(task: Task, solver: str | None = None, plant_kind: str | None = None, horizon: int | None = None,
         dt: float | None = None, duration: float | None = None, progress=None, log_rate: float = 100.0,
         cm: ControlModel | None = None) -> Result:
-    cm = cm or ControlModel()
+    cm = cm or ControlModel(task.model_file())
     duration = task.duration if duration is None else duration
     mpc_dt = dt or task.mpc.dt
     if duration < mpc_dt:

@@ -4,7 +4,9 @@ A task is a TOML file (ssmm/mpc/scenarios/<name>.toml, or a path) with the
 tables below; every key has a default (the default task), every problem is a
 ``TaskError`` whose one-line message names the key.
 
-    [task]      duration, payload [kg]
+    [task]      duration, payload [kg], model (the machine the task is written for: a model
+                file, or a name under models/ such as "examples/loader_telescopic"; used
+                unless ``--model`` names another; "": the built-in CAT 262C)
     [path]      speed, accel, straight [m], radius [m] (>0 left, <0 right), arc [rad]
     [arm]       joint (the lead manipulator joint; "": the model's first), start, target
                 [rad or m], t_start, t_raise [s] (the timing of every joint's ramp)
@@ -141,10 +143,16 @@ class PlantOptions:
 
     def model_file(self) -> Path | None:
         """The plant's own model file (None: the controller's); a bare name is one of models/."""
-        if not self.model:
-            return None
-        p = Path(self.model)
-        return BUILTIN_MODELS / f"{p.name}.toml" if not p.suffix and p.parent == Path(".") else p
+        return model_path(self.model)
+
+
+def model_path(name: str) -> Path | None:
+    """A task's model file: None for "", a name without a suffix under models/
+    ("examples/six_wheel"), else the path itself."""
+    if not name:
+        return None
+    p = Path(name)
+    return BUILTIN_MODELS / f"{name}.toml" if not p.suffix and not p.is_absolute() else p
 
 
 @dataclass(frozen=True)
@@ -153,6 +161,7 @@ class TaskTable:
     description: str = ""
     duration: float = 10.0
     payload: float = 500.0
+    model: str = ""
 
 
 @dataclass(frozen=True)
@@ -160,6 +169,7 @@ class Task:
     name: str = "default"
     duration: float = TaskTable.duration
     payload: float = TaskTable.payload
+    model: str = TaskTable.model      # the machine the task is written for ("": the built-in)
     path: Path2D = field(default_factory=Path2D)
     arm: ArmRef = field(default_factory=ArmRef)
     limits: Limits = field(default_factory=Limits)
@@ -218,6 +228,10 @@ class Task:
     def ground(self) -> np.ndarray:
         """The plant's ground (derive/ground.py parameters)."""
         return np.array(ground_vector(slope_x=self.plant.slope_x, slope_y=self.plant.slope_y))
+
+    def model_file(self) -> Path | None:
+        """The task's own model file (None: the built-in)."""
+        return model_path(self.model)
 
     def model_ground(self) -> np.ndarray:
         """The ground the controller's model assumes."""
@@ -300,15 +314,21 @@ def validate(task: Task, where: str = "task") -> Task:
         if abs(getattr(task.plant, k)) > 0.5:
             v.fail(f"plant.{k}", f"must be within ±0.5, got {getattr(task.plant, k):g}")
     v.number("plant.contact_damping", task.plant.contact_damping, lo=0)
-    plant_model = task.plant.model_file()
-    if plant_model is not None:
-        if not plant_model.is_file():
-            v.fail("plant.model", f"no such model file: {plant_model}")
-        try:
-            load_model(plant_model)
-        except ModelError as exc:
-            v.fail("plant.model", f"the model file is invalid: {exc}")
+    for key, path in (("task.model", task.model_file()), ("plant.model", task.plant.model_file())):
+        _check_model_file(v, key, path)
     return task
+
+
+def _check_model_file(v: Fields, key: str, path: Path | None):
+    """A model file a task names exists and loads."""
+    if path is None:
+        return
+    if not path.is_file():
+        v.fail(key, f"no such model file: {path}")
+    try:
+        load_model(path)
+    except ModelError as exc:
+        v.fail(key, f"the model file is invalid: {exc}")
 
 
 def _validate_joint(v: Fields, key: str, j: JointRef):
@@ -364,7 +384,7 @@ def load_task(name_or_path: str | None = None) -> Task:
     v.table("", doc, {"task", "path", "arm", "limits", "mpc", "weights", "plant", "joints", "end_effector"},
             what="table")
     top = _table(v, doc, "task", TaskTable)
-    task = replace(Task(), name=p.stem, duration=top.duration, payload=top.payload,
+    task = replace(Task(), name=p.stem, duration=top.duration, payload=top.payload, model=top.model,
                    path=_table(v, doc, "path", Path2D), arm=_table(v, doc, "arm", ArmRef),
                    limits=_table(v, doc, "limits", Limits), mpc=_table(v, doc, "mpc", MPCOptions),
                    weights=_table(v, doc, "weights", Weights), plant=_table(v, doc, "plant", PlantOptions),
