@@ -8,9 +8,10 @@ model's drive layout and the task).
 * task errors about the machine: one line naming the field;
 * the six-wheel carrier (6 wheels, slewing crane) solves its first OCP from a cold start;
 * the command line runs a task on the machine it names;
-* closed loop, telescopic loader against the full simulator (its own task: drive into a
-  curve while lifting the bucket tip 2.8 m): every step solved, 0 violations, the
-  bucket_tip frame within 2 cm rms of its reference (slow).
+* closed loop against the full simulator, each machine on its own task (slow): the
+  telescopic loader (drive into a curve while lifting the bucket tip 2.8 m) and the
+  Husky + UR5 (six arm joints; the tool reaching forward left in a curve): every step
+  solved, 0 violations, the end-effector frame within 2 cm rms of its reference.
 """
 from __future__ import annotations
 
@@ -196,3 +197,20 @@ def test_closed_loop_on_the_loader_against_the_full_simulator(loader, loader_tas
     assert s["tracking_max_m"] < 0.15 and s["min_wheel_load_N"] >= loader_task.limits.load_margin
     rows, c = res.rows, res.layout
     assert abs(rows[-1, c.joint_q("stage")] - 0.6) < 0.05                   # the stage went out
+
+
+def test_closed_loop_on_the_husky_ur5_against_the_full_simulator():
+    """The Husky-class base with a UR5 (six arm joints, imported from URDFs) on its own task
+    against the full simulator: every step solved, no limit violated, the tool0 frame within
+    2 cm rms (5 cm max, 5 mm at the end) of its reference, the path within 5 cm."""
+    from ssmm.mpc.controller import ControlModel
+    from ssmm.mpc.run import run
+    from ssmm.mpc.task import load_task
+    task = load_task("husky_ur5")
+    cm = ControlModel(task.model_file())
+    assert cm.nj == 6 and cm.nx == 25 and cm.nu == 10
+    s = run(task, cm=cm).summary
+    assert s["steps"]["ok"] == 150, s["events"]
+    assert s["violations"] == 0, s["violations_by_limit"]
+    assert s["end_effector_rms_m"] < 0.02 and s["end_effector_max_m"] < 0.05, s
+    assert s["end_effector_final_m"] < 0.005 and s["tracking_max_m"] < 0.05, s
