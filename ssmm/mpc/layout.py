@@ -11,7 +11,7 @@ joints; ``ControlModel`` checks that they agree.
 Per manipulator joint (``JointSpec``), each value from the first that gives it:
 
     reference  start, target   [joints.<name>]; the lead joint: [arm]; else start 0
-                               (clipped into the limits), target = start
+                               (clipped into the limits), target = start (held)
     limits     min, max, rate, torque
                                [joints.<name>]; the model's ``Joint.limits``; the lead
                                joint: [limits] arm_*; else no bound (torque: required)
@@ -20,9 +20,10 @@ The lead joint is ``arm.joint`` (default: the first manipulator joint).  Each wh
 torque limit is the model's effort limit of its joint, else ``limits.wheel_torque``.
 
 The end effector (``[end_effector] frame``): a body or frame of the model
-(``model.frame(name)``), not on a wheel; its position in F1 as a function of the
-joint positions (forward kinematics of the control model's tree, as CasADi SX) moves
-along the manipulator's ramp from where the joints' start puts it to ``target``.
+(``model.frame(name)``), not on a wheel; the position of its origin in F1 as a function
+of the joint positions (forward kinematics of the control model's tree, as CasADi SX;
+its orientation is not tracked) moves along the manipulator's ramp, a straight line
+from where the joints' start puts it to ``target``.
 """
 from __future__ import annotations
 
@@ -145,11 +146,10 @@ def _joint_spec(model, task: Task, name: str, ref: JointRef, lead: bool) -> Join
         raise TaskError(f"{key}.min: must be below the upper limit ({lower:g} >= {upper:g})")
     rate_key = (f"{key}.rate" if ref.rate is not None else
                 f"{model.name}'s {name} velocity limit" if ml.velocity is not None else "limits.arm_rate")
-    from_arm = lead and ref.start is None and ref.target is None
     start = _first(ref.start, task.arm.start if lead else None, min(max(0.0, lower), upper))
-    target = _first(ref.target, task.arm.target if from_arm else None, start)
-    return JointSpec(name, UNITS.get(mine.kind, "rad"), "arm" if from_arm else key, start, target,
-                     lower, upper, rate, torque, rate_key)
+    target = _first(ref.target, task.arm.target if lead else None, start)
+    table = "arm" if lead and ref.start is None and ref.target is None else key
+    return JointSpec(name, UNITS.get(mine.kind, "rad"), table, start, target, lower, upper, rate, torque, rate_key)
 
 
 def _end_effector(cm, task: Task, specs) -> EndEffectorRef:
@@ -176,8 +176,9 @@ def _end_effector(cm, task: Task, specs) -> EndEffectorRef:
 
 def frame_position(tree, body: int, point, q):
     """The position in F1 (the base frame) of ``point`` (body coordinates) on ``body`` of
-    the tree at joint positions q (numbers or CasADi SX): ^0X_i composed along the
-    parent chain from the joint transforms (derive/dynamics.py's link_transforms)."""
+    the tree at joint positions q (numbers or CasADi SX): ^iX_0 (base -> body coordinates)
+    composed along the parent chain from the joint transforms (derive/dynamics.py's
+    link_transforms), its origin and axes in F1 (Featherstone, RBDA section 2.8)."""
     Xup = dyn.link_transforms(tree, [0] * 7 + [q[i] for i in range(tree.nb - 1)])
     r, axes = sv.origin_axes(_chain(Xup, tree.parent, body))
     return ca.vertcat(*[r[k] + sum(axes[k, c] * point[c] for c in range(3)) for k in range(3)])

@@ -142,7 +142,7 @@ class PlantOptions:
     model: str = ""            # the plant's model file (path or a name in models/); "": the controller's
 
     def model_file(self) -> Path | None:
-        """The plant's own model file (None: the controller's); a bare name is one of models/."""
+        """The plant's own model file (None: the controller's); a name without a suffix is one under models/."""
         return model_path(self.model)
 
 
