@@ -48,6 +48,7 @@ SLOW = {
     "tests/test_mpc.py::test_mpc_on_another_model_file",
     "tests/test_mpc_machines.py::test_closed_loop_on_the_loader_against_the_full_simulator",
     "tests/test_mpc_machines.py::test_closed_loop_on_the_husky_ur5_against_the_full_simulator",
+    "tests/test_mpc_machines.py::test_closed_loop_on_the_six_wheel_carrier_against_the_full_simulator",
     "tests/test_runtime_params.py::test_a_runtime_simulation_equals_the_baked_variant",
     "tests/test_runtime_params.py::test_generated_functions_follow_params_in_every_target",
     "tests/test_self_consistency.py::test_a_models_own_log_has_no_effect",

@@ -9,9 +9,10 @@ model's drive layout and the task).
 * the six-wheel carrier (6 wheels, slewing crane) solves its first OCP from a cold start;
 * the command line runs a task on the machine it names;
 * closed loop against the full simulator, each machine on its own task (slow): the
-  telescopic loader (drive into a curve while lifting the bucket tip 2.8 m) and the
-  Husky + UR5 (six arm joints; the tool reaching forward left in a curve): every step
-  solved, 0 violations, the end-effector frame within 2 cm rms of its reference.
+  telescopic loader (drive into a curve while lifting the bucket tip 2.8 m), the
+  Husky + UR5 (six arm joints; the tool reaching forward left in a curve) and the
+  six-wheel carrier (slewing crane): every step solved, 0 violations, the end-effector
+  frame within 2 cm rms of its reference (the carrier's hook: at its target at the end).
 """
 from __future__ import annotations
 
@@ -214,3 +215,18 @@ def test_closed_loop_on_the_husky_ur5_against_the_full_simulator():
     assert s["violations"] == 0, s["violations_by_limit"]
     assert s["end_effector_rms_m"] < 0.02 and s["end_effector_max_m"] < 0.05, s
     assert s["end_effector_final_m"] < 0.005 and s["tracking_max_m"] < 0.05, s
+
+
+def test_closed_loop_on_the_six_wheel_carrier_against_the_full_simulator():
+    """Six wheels and a slewing crane on their own task against the full simulator: every step
+    solved, no limit violated, the path within 1 cm, the hook at its target at the end (to
+    5 mm).  On the way the hook trails its reference by up to ~26 cm: a straight line from
+    start to target that the slewing boom (a fixed radius about the column) cannot follow."""
+    from ssmm.mpc.controller import ControlModel
+    from ssmm.mpc.run import run
+    from ssmm.mpc.task import load_task
+    task = load_task("six_wheel")
+    s = run(task, cm=ControlModel(task.model_file())).summary
+    assert s["steps"]["ok"] == 150, s["events"]
+    assert s["violations"] == 0, s["violations_by_limit"]
+    assert s["tracking_max_m"] < 0.01 and s["end_effector_final_m"] < 0.005, s
