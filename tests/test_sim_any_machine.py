@@ -288,8 +288,8 @@ contact = { rim = 0.2 }
 
 
 def test_a_machine_without_a_manipulator_runs_the_standard_programs(tmp_path, capsys):
-    """No manipulator: the group is empty (its controls drive nothing); no front/rear (the wheels
-    sit at x = 0); the CAT's numbers are ignored with a note; speeds through r = 0.2 m."""
+    """No manipulator: the group is empty (its controls drive nothing); no front/rear (both wheels
+    at x = 0); the CAT's numbers are ignored with a note; speeds through r = 0.2 m."""
     from types import SimpleNamespace
 
     from derive.model import build_tree, load_model
@@ -342,3 +342,22 @@ def test_group_entries_in_gain_tables(tmp_path):
     """)
     with pytest.raises(scenario.ScenarioError, match=r"control\[0\].gain.right: no joint of group 'right'"):
         bad.program()
+
+
+def test_the_tipover_margin_takes_the_models_wheel_groups():
+    """Six wheels evenly loaded: every group (front and rear pairs, sides of three) at its even
+    share, margin 1; the front pair unloaded: 0 (ssmm/fleet/kpi.py)."""
+    from types import SimpleNamespace
+
+    from derive.model import load_model
+    from ssmm.fleet.kpi import kpis
+    model = load_model(ROOT / "models" / "examples" / "six_wheel.toml")
+    fn = np.full((5, 6), 2000.0)
+    q = np.zeros((5, 15))
+    q[:, 3] = 1.0
+    traj = SimpleNamespace(fn_wheels=fn, wheel_names=model.drive.wheels, t=np.arange(5) * 0.01, q=q,
+                           diverged=None, wheel_groups=scenario.wheel_groups(model))
+    assert traj.wheel_groups["front"] == ("wheel_l1", "wheel_r1") and len(traj.wheel_groups["left"]) == 3
+    assert kpis(traj)["tipover_margin"] == pytest.approx(1.0)
+    fn[-1, [0, 3]] = 0.0
+    assert kpis(traj)["tipover_margin"] == 0.0 and kpis(traj)["failed"]

@@ -2,10 +2,13 @@
 
 * ``min_wheel_load`` [N]: the smallest normal force on any wheel over the run;
 * ``tipover_margin`` [-]: min over time of the most unloaded side's share,
-  min(front, rear, left, right pair load) / (half the total wheel load): 1 when
-  the load is even, 0 when a pair of wheels is off the ground (the machine then
-  pivots about the opposite axle or track — the static stability criterion of a
-  four-wheeled vehicle, e.g. Papadopoulos and Rey, ICRA 1996, in its force form);
+  min over the front, rear, left and right wheel groups of the group's load over its share
+  of an even load (the total times its wheels over all wheels: half the total for a pair
+  of four): 1 when the load is even, 0 when a group of wheels is off the ground (the
+  machine then pivots about the opposite axle or track — the static stability criterion
+  of a four-wheeled vehicle, e.g. Papadopoulos and Rey, ICRA 1996, in its force form);
+  the groups are the model's (the trajectory's ``wheel_groups``: left and right from its
+  [drive], front and rear from the wheels' positions, ssmm/sim/scenario.py);
 * ``peak_pitch`` [rad]: the largest |pitch| of the base (ZYX Euler angles of q);
 * ``path_error`` [m]: the largest horizontal distance between the run and the
   sweep's nominal run (the scenario as written) at the same time;
@@ -36,9 +39,11 @@ def kpis(traj, nominal_xy: np.ndarray | None = None) -> dict:
     names = list(traj.wheel_names)
     t = np.asarray(traj.t, dtype=float)
     total = fn.sum(axis=1)
-    side = [fn[:, [names.index(w) for w in ws]].sum(axis=1) for ws in traj.wheel_groups.values()
-            if ws and all(w in names for w in ws)]
-    margin = np.min(np.vstack(side), axis=0) / np.maximum(total / 2, 1e-9) if side else np.full(len(t), np.nan)
+    groups = [ws for ws in traj.wheel_groups.values() if ws and all(w in names for w in ws)]
+    # each group's load against its share of an even load (half the total for a pair of four)
+    side = [fn[:, [names.index(w) for w in ws]].sum(axis=1) / np.maximum(total * len(ws) / len(names), 1e-9)
+            for ws in groups]
+    margin = np.min(np.vstack(side), axis=0) if side else np.full(len(t), np.nan)
     static = np.mean(fn[: max(1, min(len(t), 10))], axis=0)       # the settled loads at t = 0
     off = np.any(fn < LIFTOFF_SHARE * np.maximum(static, 1e-9), axis=1)
     dt = np.diff(t, append=t[-1] + (t[-1] - t[-2] if len(t) > 1 else 0.0))

@@ -32,7 +32,7 @@ A scenario is data::
     [[control]]              # one per joint or group; joints without one get no torque
     joints = ["manipulator"] # the model's joint names or groups: left, right, wheels, manipulator
                              # (empty on a machine without one: the control drives nothing),
-                             # front, rear (wheels ahead of / behind the base frame's origin)
+                             # front, rear (wheels on the base ahead of / behind its origin)
     type = "pd"              # tau = kp (target - q) + kd (rate_target - dq) [+ gravity torque] [+ feedforward]
     kp = 2.0e5               # a number for every joint of the control, or a table by joint or
     kd = 5.0e4               #   group name: kp = { arm = 2.0e5, manipulator = 1e3 } (a joint's own
@@ -263,13 +263,14 @@ def _control(v: Fields, where: str, c) -> Control:
 
 
 def _front_rear(model) -> dict:
-    """front / rear: the wheels mounted on the base ahead of / behind its origin (x > 0 / x < 0);
-    none when a wheel sits elsewhere (on another body, or at x = 0)."""
+    """front / rear: the wheels mounted on the base ahead of / behind its origin (x > 0 / x < 0;
+    a wheel at x = 0, a six-wheeler's middle axle, in neither); none when a wheel sits on
+    another body."""
     xs = {}
     for b in model.bodies:
         if b.name in model.drive.wheels:
             x = float(sp.sympify(b.origin[0]).xreplace(model.parameters))
-            if b.parent != 0 or x == 0:
+            if b.parent != 0:
                 return {}
             xs[b.name] = x
     out = {"front": tuple(n for n in model.drive.wheels if xs[n] > 0),
