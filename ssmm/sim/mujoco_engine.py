@@ -408,20 +408,21 @@ def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None,
     traj = sim.run(scn.duration if duration is None else duration, prog, extra_forces=push,
                    log_rate=scn.log_rate, progress=progress)
     if stats_after is not None:
-        traj.stats = statistics(traj, stats_after)
+        traj.stats = statistics(traj, stats_after, sim.body_names)
     traj.control_check = tracking.check(prog, traj, sim.joint_names)
     return traj, sim
 
 
-def statistics(traj, after: float) -> dict:
-    """Per logged sample from `after` on: no-load share per body, IMU mean and std, mean normal force."""
+def statistics(traj, after: float, body_names=None) -> dict:
+    """Per logged sample from `after` on: no-load share per body (by ``body_names``, the model's,
+    root first), IMU mean and std, mean normal force."""
     sel = traj.t >= after - 1e-12
     if not np.any(sel):
         return {}
     fn = traj.fn[sel]
     imu = traj.imu[sel]
-    names = tuple(traj.joint_names)
-    bodies = ("base",) + names if fn.shape[1] == len(names) + 1 else tuple(range(fn.shape[1]))
+    bodies = tuple(body_names) if body_names is not None and len(body_names) == fn.shape[1] \
+        else tuple(range(fn.shape[1]))
     return {"steps": int(sel.sum()),
             "no_load_share": {bodies[b]: float(np.mean(~(fn[:, b] > 0))) for b in range(fn.shape[1])},
             "imu_mean": imu.mean(axis=0), "imu_std": imu.std(axis=0),
