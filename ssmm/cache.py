@@ -27,15 +27,27 @@ import sys
 import tempfile
 from pathlib import Path
 
+from derive.errors import InputError
+
 from .transaction import write_atomic
 
 RECORD = ".sha256"
 
 
+class CacheError(InputError):
+    """The cache folder cannot be one (the environment variable that chose it is named)."""
+
+
 def cache_dir() -> Path:
     """$SSMM_CACHE (made absolute: a compiled library is loaded by its full path) or
-    ~/.cache/ssmm when it is unset or empty."""
-    return Path(os.environ.get("SSMM_CACHE") or Path.home() / ".cache" / "ssmm").absolute()
+    ~/.cache/ssmm when it is unset or empty; a path that exists and is no folder is a
+    CacheError naming the variable."""
+    env = os.environ.get("SSMM_CACHE")
+    root = Path(env or Path.home() / ".cache" / "ssmm").absolute()
+    if root.exists() and not root.is_dir():
+        where = f"SSMM_CACHE={env}" if env else str(root)
+        raise CacheError(f"{where}: exists and is not a folder (the cache needs a folder: set SSMM_CACHE to one)")
+    return root
 
 
 def _digest(path: Path) -> str:
@@ -99,6 +111,14 @@ def _remove_stale_temporaries(path: Path) -> None:
             p.unlink()
 
 
+def _remove_any(path: Path) -> None:
+    """Whatever stands at path (a file, a link, a whole folder), so that an entry can be put there."""
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path)
+    else:
+        path.unlink()
+
+
 def entry(path: Path, build, what: str) -> Path:
     """The verified cache file at path; build(tmp_path) writes it when needed (into a
     temporary file that is renamed into place and recorded)."""
@@ -111,6 +131,9 @@ def entry(path: Path, build, what: str) -> Path:
             return path
         if why != "missing":
             notice(what, why)
+        elif path.exists() or path.is_symlink():     # a folder, a dangling link ... where a file belongs
+            notice(what, "not a regular file")
+            _remove_any(path)
         _remove_stale_temporaries(path)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
         os.close(fd)

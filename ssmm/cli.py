@@ -277,7 +277,10 @@ def check_outputs(args):
 def clean_message(msg: str) -> str:
     """One line, numbers as numbers (nan, not np.float64(nan)), no cache paths."""
     msg = re.sub(r"np\.(?:float|int)\d*\(([^()]*)\)", r"\1", str(msg))
-    root = str(cache_dir())
+    try:
+        root = str(cache_dir())
+    except InputError:                # the cache setting itself is the problem: nothing to shorten
+        return " ".join(msg.split()) if "\n" in msg else msg
     msg = re.sub(re.escape(root) + r"/\S*?([^/\s]+?)(?=[\s:,;)]|$)", r"(cached \1)", msg)
     return " ".join(msg.split()) if "\n" in msg else msg
 

@@ -862,3 +862,9 @@ def test_an_exported_mcap_is_robot_ready(sim_log, tmp_path):
     assert list(seen["/ssmm/joint_states"][0].name) == ["wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr", "arm"]
     fn = read_columns(sim_log)["fn_fl"]
     assert [w.wrench.force.z for w in seen["/ssmm/wheel_loads/wheel_fl"]] == fn.tolist()
+
+
+def test_a_rate_that_would_exhaust_memory_is_refused_before_allocating(good_bag, tmp_path):
+    err = _bad(tmp_path, ["bag", "import", good_bag, "--rate", "1e9", "--out", tmp_path / "huge.csv"], "--rate",
+               "samples", "GiB", "limit")
+    assert "3e+09 samples" in err or "3.00" in err or "e+09" in err

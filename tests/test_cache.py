@@ -39,7 +39,7 @@ def _twice(so):
     return lib.ssmm_test_twice(21.0)
 
 
-@pytest.mark.parametrize("damage", ["truncate", "empty", "overwrite", "no_record"])
+@pytest.mark.parametrize("damage", ["truncate", "empty", "overwrite", "no_record", "folder", "dangling_link"])
 def test_damaged_library_is_rebuilt_with_one_notice(fresh_cache, capsys, damage):
     root, src = fresh_cache
     so = compile_shared(src)
@@ -53,6 +53,13 @@ def test_damaged_library_is_rebuilt_with_one_notice(fresh_cache, capsys, damage)
     elif damage == "overwrite":
         mid = len(data) // 2
         so.write_bytes(data[:mid] + bytes(b ^ 0xFF for b in data[mid:mid + 8]) + data[mid + 8:])
+    elif damage == "folder":                       # a folder where the library belongs
+        so.unlink()
+        (so / "inside").mkdir(parents=True)
+        (so / "inside" / "x").write_text("x")
+    elif damage == "dangling_link":
+        so.unlink()
+        so.symlink_to(root / "nowhere.so")
     else:
         cache.record_path(so).unlink()
     assert cache.problem(so) is not None
@@ -286,3 +293,12 @@ def test_concurrent_requests_render_a_variant_and_simulate_a_log_once(tmp_path):
     assert sum(ln.count("simulated") for ln in lines) == 1
     for key in ("variant", "log"):
         assert len({ln[ln.index(key) + 1] for ln in lines}) == 1
+
+
+def test_a_cache_setting_that_is_a_file_is_one_line_naming_the_variable(tmp_path, monkeypatch, capsys):
+    f = tmp_path / "not_a_folder"
+    f.write_text("x")
+    monkeypatch.setenv("SSMM_CACHE", str(f))
+    assert main(["cache", "--info"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"ssmm: error: SSMM_CACHE={f}: exists and is not a folder (the cache needs a folder: set SSMM_CACHE to one)"

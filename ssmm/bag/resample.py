@@ -52,8 +52,14 @@ def faults(table: str, s) -> dict:
             "clock_jumps": jumps}
 
 
+# samples of a resampled log above which an import is refused before it allocates (each
+# sample holds some 40 columns, interpolated per stream: ~4 kB of work memory a sample)
+MAX_SAMPLES = 10_000_000
+
+
 def grid(streams: dict, rate: float, where: str) -> np.ndarray:
-    """Uniform grid (int64 ns) over the time all streams cover."""
+    """Uniform grid (int64 ns) over the time all streams cover; refused in one line when it
+    would exceed MAX_SAMPLES."""
     start = max(int(s.stamp[0]) for s in streams.values())
     stop = min(int(s.stamp[-1]) for s in streams.values())
     period = round(1e9 / rate) if rate > 0 else _median_interval(streams["pose"].stamp)
@@ -62,7 +68,12 @@ def grid(streams: dict, rate: float, where: str) -> np.ndarray:
     if stop < start:
         raise BagError(f"{where}: the topics do not overlap in time (the latest starts at {start / 1e9:.9f} s, "
                        f"the earliest ends at {stop / 1e9:.9f} s)")
-    return start + period * np.arange((stop - start) // period + 1, dtype=np.int64)
+    n = (stop - start) // period + 1
+    if n > MAX_SAMPLES:
+        raise BagError(f"--rate: {1e9 / period:.6g} Hz over {(stop - start) / 1e9:.6g} s is {n:.3g} samples "
+                       f"(~{n * 4e3 / 2**30:.3g} GiB to resample), above the limit of {MAX_SAMPLES:.3g}: "
+                       "choose a lower rate")
+    return start + period * np.arange(n, dtype=np.int64)
 
 
 def brackets(stamp: np.ndarray, g: np.ndarray):
