@@ -54,10 +54,11 @@ from derive.ground import FLAT, parameter
 from derive.mjcf import ground_plane, to_mjcf
 from derive.model import DEFAULT_MODEL, ModelError, build_tree, load_model
 
-from . import disturbance
+from . import disturbance, tracking
+from .control import joint_positions
 from .errors import ScenarioError, SimulationDiverged
 from .integrate import Program
-from .scenario import check_run_options
+from .scenario import check_run_options, wheel_groups
 from .trajectory import Trajectory, rounded_steps, whole_steps
 from .variants import apply_overrides
 
@@ -143,7 +144,7 @@ class MujocoSimulator:
         self.ground_geom = gid
         # layout: ssmm's q = [x, y, z, qw..qz, joints], v = [w (F1), v_O (F1), joint rates]
         self.body_names = self.tree.names
-        self.joint_names = self.tree.names[1:]
+        self.joint_names = self.model.joint_names            # the order of tau, q[7:], v[6:]
         self.nq, self.nv, self.nb = self.model.nq, self.model.nv, len(self.body_names)
         self.ntau = self.nv - 6
         jid = [mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_JOINT, n_) for n_ in self.joint_names]
@@ -157,8 +158,8 @@ class MujocoSimulator:
         mj_to_ours = {int(b): i for i, b in enumerate(self.body_id)}
         for g in range(self.m.ngeom):
             self.geom_to_body[g] = mj_to_ours.get(int(self.m.geom_bodyid[g]), -1)
-        self.wheel_bodies = tuple(i for i, b in enumerate(self.model.bodies) if b.contact_kind == "rim")
-        self.wheel_names = tuple(self.body_names[i] for i in self.wheel_bodies)
+        self.wheel_names = self.model.drive.wheels             # the log's fn_* columns (ssmm/sim/log.py)
+        self.wheel_bodies = tuple(self.body_names.index(n) for n in self.wheel_names)
         self.imu_adr = self.m.sensor_adr[mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_SENSOR, "imu")]
         self.contact_geoms = [g for g in range(self.m.ngeom)
                               if self.m.geom_contype[g] and g != gid]
@@ -195,16 +196,16 @@ class MujocoSimulator:
     def program(self) -> Program:
         return Program(self.ntau)
 
-    def initial_state(self, x=0.0, y=0.0, yaw=0.0, z="auto", arm=0.0, joints=None) -> np.ndarray:
+    def initial_state(self, x=0.0, y=0.0, yaw=0.0, z="auto", joints=None, **positions) -> np.ndarray:
         """Set and return a state at rest (ssmm layout [q, v]): level base at (x, y), heading
-        yaw; z="auto": the lowest contact geometry touching the ground."""
+        yaw; joint positions all of ``joints`` or by name (``arm=0.3``); z="auto": the lowest
+        contact geometry touching the ground."""
         q = np.zeros(self.nq)
         q[0], q[1] = x, y
         q[3], q[6] = math.cos(yaw / 2), math.sin(yaw / 2)
         if joints is not None:
             q[7:] = joints
-        elif "arm" in self.joint_names:
-            q[7 + self.joint_names.index("arm")] = arm
+        q[7:] = joint_positions(self.joint_names, q[7:], positions)
         if z == "auto":
             q[2] = 0.0
             self.set_q_v(q)
@@ -379,7 +380,7 @@ class MujocoSimulator:
                                          rows[:, a:a + 3])
         q, v = self.q_v()
         return Trajectory(rows, self.nq, self.nv, self.joint_names, self.wheel_bodies, self.wheel_names,
-                          diverged, {}, wall, cpu, np.concatenate([q, v]))
+                          diverged, {}, wall, cpu, np.concatenate([q, v]), wheel_groups=wheel_groups(self.model))
 
 
 def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None, progress_msg=None,
@@ -398,8 +399,8 @@ def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None,
             raise ScenarioError(f"--engine mujoco: {exc}") from None
     ini = scn.initial
     sim.initial_state(x=ini.get("x", 0.0), y=ini.get("y", 0.0), yaw=ini.get("yaw", 0.0),
-                      z=ini.get("z", "auto"), arm=ini.get("arm", 0.0))
-    prog = scn.program(sim.ntau, sim.joint_names)
+                      z=ini.get("z", "auto"), **scn.initial_joints(sim.model))
+    prog = scn.program(sim)
     push = None
     if scn.disturbances:
         push = disturbance.extra_forces(scn.disturbances, sim.tree, where=f"{scn.path}: disturbance")
@@ -407,19 +408,21 @@ def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None,
     traj = sim.run(scn.duration if duration is None else duration, prog, extra_forces=push,
                    log_rate=scn.log_rate, progress=progress)
     if stats_after is not None:
-        traj.stats = statistics(traj, stats_after)
+        traj.stats = statistics(traj, stats_after, sim.body_names)
+    traj.control_check = tracking.check(prog, traj, sim.joint_names)
     return traj, sim
 
 
-def statistics(traj, after: float) -> dict:
-    """Per logged sample from `after` on: no-load share per body, IMU mean and std, mean normal force."""
+def statistics(traj, after: float, body_names=None) -> dict:
+    """Per logged sample from `after` on: no-load share per body (by ``body_names``, the model's,
+    root first), IMU mean and std, mean normal force."""
     sel = traj.t >= after - 1e-12
     if not np.any(sel):
         return {}
     fn = traj.fn[sel]
     imu = traj.imu[sel]
-    names = tuple(traj.joint_names)
-    bodies = ("base",) + names if fn.shape[1] == len(names) + 1 else tuple(range(fn.shape[1]))
+    bodies = tuple(body_names) if body_names is not None and len(body_names) == fn.shape[1] \
+        else tuple(range(fn.shape[1]))
     return {"steps": int(sel.sum()),
             "no_load_share": {bodies[b]: float(np.mean(~(fn[:, b] > 0))) for b in range(fn.shape[1])},
             "imu_mean": imu.mean(axis=0), "imu_std": imu.std(axis=0),

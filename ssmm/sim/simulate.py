@@ -39,13 +39,14 @@ from derive.validate import Fields
 
 from ..backends import GENERATED
 from ..view.page import view_of_log
-from . import disturbance, log as simlog, scenario as scenario_mod
+from . import disturbance, log as simlog, scenario as scenario_mod, tracking
+from .control import joint_positions
 from .errors import ScenarioError, SimulationDiverged
 from .integrate import DEFAULT_FLAGS, METHODS, CSim, Program, as_table, header_parameter_names, simulator_set
 from .models import load_tree  # noqa: F401  (also part of this module's interface)
 from .mujoco_engine import run_scenario as run_mujoco
 from .plots import plot_log
-from .scenario import available, check_run_options
+from .scenario import available, check_run_options, wheel_groups
 from .sensors import Noise, noisy_log_table
 from .trajectory import Trajectory, rounded_steps, whole_steps
 from .variants import numeric_names, runtime_variant, shared_runtime
@@ -106,14 +107,14 @@ class Simulator:
         if self.model.nq != self.nq or self.model.nv != self.nv:
             raise ScenarioError(f"model file {self.model.path} does not match the generated code in {generated}")
         self.body_names = tree.names
-        self.joint_names = tree.names[1:]
+        self.joint_names = self.model.joint_names            # the order of tau, q[7:], v[6:]
         self.point_body = [i for i in range(tree.nb)
                            for _ in range(len(tree.contact_points[i]) + (tree.rims[i] is not None))]
         if len(self.point_body) != self.nc:
             raise ScenarioError(f"model file {self.model.path}: {len(self.point_body)} contact points, "
                                 f"generated code {self.nc}")
-        self.wheel_bodies = tuple(i for i, b in enumerate(self.model.bodies) if b.contact_kind == "rim")
-        self.wheel_names = tuple(self.body_names[i] for i in self.wheel_bodies)
+        self.wheel_names = self.model.drive.wheels             # the log's fn_* columns (ssmm/sim/log.py)
+        self.wheel_bodies = tuple(self.body_names.index(n) for n in self.wheel_names)
         self.gravity = np.array(self.model.gravity if gravity is None else gravity, dtype=float)
         self.ground = np.array(ground, dtype=float)
         Fields(ScenarioError).choice("method", method, METHODS)
@@ -126,12 +127,12 @@ class Simulator:
     def program(self) -> Program:
         return Program(self.nv - 6)
 
-    def initial_state(self, x=0.0, y=0.0, yaw=0.0, z="auto", arm=0.0, joints=None,
-                      orientation=None) -> np.ndarray:
+    def initial_state(self, x=0.0, y=0.0, yaw=0.0, z="auto", joints=None, orientation=None,
+                      **positions) -> np.ndarray:
         """A state at rest: base at (x, y) with heading yaw, level (or with the unit
         quaternion ``orientation`` [qw, qx, qy, qz], e.g. tilted with a slope); joint
-        angles (arm angle ``arm``, or all of ``joints``); ``z="auto"`` puts the deepest
-        contact point at the static sink of an even load on the wheels."""
+        positions all of ``joints`` (model order), or by joint name (``arm=0.3``; others 0);
+        ``z="auto"`` puts the deepest contact point at the static sink of an even load on the wheels."""
         s = np.zeros(self.c.nx)
         s[0], s[1] = x, y
         s[3], s[6] = math.cos(yaw / 2), math.sin(yaw / 2)
@@ -142,8 +143,7 @@ class Simulator:
             s[3:7] = o
         if joints is not None:
             s[7:self.nq] = joints
-        elif "arm" in self.joint_names:
-            s[7 + self.joint_names.index("arm")] = arm
+        s[7:self.nq] = joint_positions(self.joint_names, s[7:self.nq], positions)
         if z == "auto":
             s[2] = 0.0
             d0, _ = self.c.max_penetration(s, self.ground)      # depth of the lowest point at z = 0
@@ -295,7 +295,8 @@ class Simulator:
         cpu, wall = time.thread_time() - c0, time.perf_counter() - w0
         rows = np.vstack(rows) if rows else np.zeros((0, self.c.log_width))
         return Trajectory(rows, self.nq, self.nv, self.joint_names, self.wheel_bodies, self.wheel_names,
-                          diverged, _stats(stats, self.nb, self.body_names), wall, cpu, x)
+                          diverged, _stats(stats, self.nb, self.body_names), wall, cpu, x,
+                          wheel_groups=wheel_groups(self.model))
 
     # --- stepping for outside controllers -------------------------------------------
     def advance(self, x: np.ndarray, tau, steps: int, fext=None, t0: float = 0.0) -> "Advance":
@@ -416,7 +417,10 @@ def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None,
     (check ``.diverged``) and the simulator.  ``engine="mujoco"`` runs the same
     scenario in MuJoCo (ssmm/sim/mujoco_engine.py; the simulator returned is then a
     ``MujocoSimulator``, the trajectory has the same layout and log schema)."""
-    if check_engine(engine) == "mujoco":
+    check_engine(engine)
+    if sim is None:                       # the scenario's names, before a model variant is rendered
+        scn.bind(load_tree(model_path if model_path is not None else DEFAULT_MODEL)[0])
+    if engine == "mujoco":
         return run_mujoco(scn, model_path=model_path, duration=duration, dt=dt, progress=progress,
                           progress_msg=progress_msg, stats_after=stats_after, sim=sim)
     check_run_options(duration, dt)
@@ -425,14 +429,15 @@ def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None,
     sim = sim or simulator_for(scn, model_path, dt, progress_msg)
     ini = scn.initial
     x0 = sim.initial_state(x=ini.get("x", 0.0), y=ini.get("y", 0.0), yaw=ini.get("yaw", 0.0),
-                           z=ini.get("z", "auto"), arm=ini.get("arm", 0.0))
-    prog = scn.program(sim.nv - 6, sim.joint_names)
+                           z=ini.get("z", "auto"), **scn.initial_joints(sim.model))
+    prog = scn.program(sim)
     push = None
     if scn.disturbances:
         push = disturbance.extra_forces(scn.disturbances, sim.tree, where=f"{scn.path}: disturbance")
     sim.settle(x0, prog, ini.get("settle", 0.5))          # settling (before t = 0): no disturbances
     traj = sim.run(x0, scn.duration if duration is None else duration, prog, extra_forces=push,
                    log_rate=scn.log_rate, progress=progress, stats_after=stats_after)
+    traj.control_check = tracking.check(prog, traj, sim.joint_names)
     return traj, sim
 
 
@@ -483,6 +488,14 @@ def cmd_simulate(args) -> int:
         out = simlog.write_log(args.out, cols, noisy_log_table(cols, traj.table(), Noise(), seed=args.seed))
     else:
         out = traj.write(args.out)
+    skipped = scenario_mod.ignored(scn, sim.model)
+    if skipped:
+        print(f"ssmm: note: {scn.path}: gains for joints model {sim.model.name} does not have, ignored "
+              f"(its joints take the model's): {', '.join(skipped)}", file=sys.stderr)
+    note = tracking.warning(traj.control_check)
+    if note:
+        print(f"ssmm: {out}: {note}", file=sys.stderr)
+    tracking.write_note(out, scn.name, note)
     print(f"{out}: {len(traj.rows)} rows, t = 0 .. {traj.t[-1]:g} s ({traj.wall_time:.2f} s, "
           f"{traj.t[-1] / max(traj.wall_time, 1e-9):.1f}x real time, dt = {sim.dt:g} s, {sim.method})")
     if args.plot:
