@@ -43,6 +43,7 @@ SLOW = {
     "tests/test_fleet_identify.py::test_serial_equals_distributed",
     "tests/test_fleet_sweep.py::test_a_model_parameter_monte_carlo_renders_one_variant",
     "tests/test_identify_any_machine.py::test_a_noise_free_log_of_any_machine_has_no_effect",
+    "tests/test_identify_any_machine.py::test_a_simulated_log_of_any_machine_has_no_effect",
     "tests/test_identify_any_machine.py::test_identify_cli_on_another_machine",
     "tests/test_identify_any_machine.py::test_rolling_resistance_on_any_machine",
     "tests/test_identify_any_machine.py::test_viscous_friction_in_one_joint_is_found_in_that_joint",
