@@ -1,7 +1,8 @@
 """Scalar functions for every scalar family the derivation runs on.
 
-float / numpy arrays -> numpy; SymPy -> sympy (Piecewise, Max); CasADi -> casadi
-(if_else, fmax).  The algorithms call these and never a library directly.
+float / numpy arrays -> numpy; SymEngine -> symengine (the derivation's expression engine:
+derive/emit); SymPy -> sympy (the paper check's algebra); CasADi -> casadi (if_else, fmax).
+The algorithms call these and never a library directly.
 """
 from __future__ import annotations
 
@@ -15,12 +16,14 @@ _NUMERIC = frozenset((float, int, bool, np.float64, np.ndarray))     # plain: 'n
 
 
 def family(*xs):
-    """'sympy', 'casadi' or 'numpy' for the first non-plain argument."""
+    """'symengine', 'sympy', 'casadi' or 'numpy' for the first non-plain argument."""
     basic = sys.modules["sympy"].Basic if "sympy" in sys.modules else ()
     for x in xs:
         if type(x) in _NUMERIC:        # (the numeric simulators call this every control period)
             continue
         mod = type(x).__module__
+        if mod.startswith("symengine"):
+            return "symengine"
         if mod.startswith("sympy") or isinstance(x, basic):
             return "sympy"
         if mod.startswith("casadi"):
@@ -29,6 +32,9 @@ def family(*xs):
 
 
 def _lib(name):
+    if name == "symengine":
+        import symengine  # lazy: SymEngine only for the derivation's symbols
+        return symengine
     if name == "sympy":
         import sympy  # lazy: SymPy only for symbolic scalars (numeric callers stay light)
         return sympy
@@ -88,8 +94,21 @@ def sympy_function(name):
     return {"smax": smax, "gt": gt, "select": select}[name]
 
 
+# SymEngine's stand-ins for max, a > b and cond ? a : b: applied undefined functions of these
+# names (never evaluated; the printers spell them per target, derive/emit/derivatives.py
+# differentiates them)
+SYMENGINE_FUNCTIONS = ("smax", "gt", "select")
+
+
+def symengine_function(name, *args):
+    """name(*args) as an unevaluated SymEngine function (one of SYMENGINE_FUNCTIONS)."""
+    return _lib("symengine").function_symbol(name, *args)
+
+
 def maximum(a, b):
     f = family(a, b)
+    if f == "symengine":
+        return symengine_function("smax", a, b)
     if f == "sympy":
         return sympy_function("smax")(a, b)
     if f == "casadi":
@@ -100,6 +119,8 @@ def maximum(a, b):
 def where(cond, a, b):
     """cond ? a : b, with cond built from `greater`."""
     f = family(cond, a, b)
+    if f == "symengine":
+        return symengine_function("select", cond, a, b)
     if f == "sympy":
         return sympy_function("select")(cond, a, b)
     if f == "casadi":
@@ -109,6 +130,8 @@ def where(cond, a, b):
 
 def greater(a, b):
     f = family(a, b)
+    if f == "symengine":
+        return symengine_function("gt", a, b)
     if f == "sympy":
         return sympy_function("gt")(a, b)
     return a > b

@@ -24,7 +24,7 @@ def array(rows) -> np.ndarray:
     a = np.array(rows, dtype=object)
     try:
         f = a.astype(float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, RuntimeError):    # RuntimeError: a SymEngine symbol
         return a
     # CasADi SX symbols convert to float silently (as nan): keep them as objects.
     if np.isnan(f).any() and any(type(x).__module__.startswith("casadi") for x in a.flat):

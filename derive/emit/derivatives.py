@@ -5,7 +5,7 @@ assignments s_k = e_k(inputs, s_<k) and output expressions).  Its Jacobian is
 obtained by the adjoint sweep of reverse-mode automatic differentiation
 (Griewank & Walther, *Evaluating Derivatives*, 2nd ed., ch. 3), carried out
 symbolically on that program, so the result is again a straight-line program
-in the same SymPy graph, emitted through the same printers and templates:
+in the same SymEngine graph, emitted through the same printers and templates:
 
 * every output y_i gets the adjoint vector ȳ_i = e_i (one component per output);
 * walking the body backwards, each assignment s = e passes s̄ · ∂e/∂x to every
@@ -27,56 +27,65 @@ when it is scaled.
 from __future__ import annotations
 
 import numpy as np
-import sympy as sp
+import symengine as se
 
-from .. import scalar as sc
+from ..scalar import symengine_function
 from ..simulation import quaternion_rate
 from ..spatial import quat_to_rot
-from .graph import Function, Tape, finish
+from .graph import Function, Tape, by_name, finish
 
-ZERO, ONE = sp.Integer(0), sp.Integer(1)
+ZERO, ONE = se.Integer(0), se.Integer(1)
 
 
-def _fns():
-    return sc.sympy_function("smax"), sc.sympy_function("gt"), sc.sympy_function("select")
+def undefined(e) -> str | None:
+    """The name of one of derive/scalar.py's stand-ins (smax, gt, select), else None."""
+    return e.get_name() if isinstance(e, se.AppliedUndef) else None
+
+
+def select(c, a, b):
+    return symengine_function("select", c, a, b)
+
+
+def gt(a, b):
+    return symengine_function("gt", a, b)
 
 
 def partial(e, x):
-    """∂e/∂x for one symbol x (the rules above; SymPy's for the smooth functions)."""
+    """∂e/∂x for one symbol x (the rules above; SymEngine's for the smooth functions)."""
     if x not in e.free_symbols:
         return ZERO
     if e == x:
         return ONE
-    smax, gt, select = _fns()
     if e.is_Add:
-        return sp.Add(*[partial(a, x) for a in e.args])
+        return se.Add(*[partial(a, x) for a in e.args])
     if e.is_Mul:
-        terms = []
-        for i, a in enumerate(e.args):
+        args, terms = e.args, []
+        for i, a in enumerate(args):
             da = partial(a, x)
             if da != 0:
-                terms.append(sp.Mul(*(e.args[:i] + (da,) + e.args[i + 1:])))
-        return sp.Add(*terms)
+                terms.append(se.Mul(*(args[:i] + (da,) + args[i + 1:])))
+        return se.Add(*terms)
     if e.is_Pow:
         b, n = e.args
-        if x in n.free_symbols:
-            return sp.diff(e, x)
+        if x in n.free_symbols:                               # exp(u) is E**u in SymEngine
+            return e * partial(n, x) if b == se.E else e.diff(x)
         db = partial(b, x)
         if n.is_Integer:
             return n * b ** (n - 1) * db
         return select(gt(b, 0), n * b ** (n - 1) * db, ZERO)   # √u and kin at u = 0: one-sided
-    if isinstance(e, select):
+    name = undefined(e)
+    if name == "select":
         return select(e.args[0], partial(e.args[1], x), partial(e.args[2], x))
-    if isinstance(e, smax):
+    if name == "smax":
         a, b = e.args
         return select(gt(a, b), partial(a, x), partial(b, x))
-    if isinstance(e, gt):
+    if name == "gt":
         return ZERO
-    if isinstance(e, (sp.sin, sp.cos, sp.exp, sp.tanh)):
+    if isinstance(e, (se.sin, se.cos, se.tanh)):
         a = e.args[0]
-        outer = {sp.sin: sp.cos(a), sp.cos: -sp.sin(a), sp.exp: e, sp.tanh: 1 - e * e}[type(e)]
+        outer = se.cos(a) if isinstance(e, se.sin) else -se.sin(a) if isinstance(e, se.cos) else 1 - e * e
         return outer * partial(a, x)
-    return sp.diff(e, x)
+    return e.diff(x)
 
 
 class _Masks:
@@ -85,30 +94,27 @@ class _Masks:
     def __init__(self, tape: Tape):
         self.defs = {}
         self.tape = tape
-        _, _, self.select = _fns()
 
     def name(self, e):
         s = self.tape(e)
-        if isinstance(s, sp.Symbol) and s not in self.defs and isinstance(e, self.select):
+        if s.is_Symbol and s not in self.defs and undefined(e) == "select":
             self.defs[s] = e
         return s
 
     def scale(self, p, a):
         """p · a, with a masked factor's select moved outward."""
         for u, w in ((p, a), (a, p)):
-            m = self.defs.get(u, u) if isinstance(u, sp.Symbol) else u
-            if isinstance(m, self.select):
+            m = self.defs.get(u, u) if u.is_Symbol else u
+            if undefined(m) == "select":
                 c, A, B = m.args
                 if B == 0:
-                    return self.select(c, self.scale(A, w), ZERO)
+                    return select(c, self.scale(A, w), ZERO)
                 if A == 0:
-                    return self.select(c, ZERO, self.scale(B, w))
+                    return select(c, ZERO, self.scale(B, w))
         if p == 1:
             return a
         if a == 1:
             return p
-        if p.is_Symbol and a.is_Symbol:
-            return sp.Mul(p, a, evaluate=False)             # a product of two names: nothing to simplify
         return p * a
 
 
@@ -130,13 +136,13 @@ def reverse_jacobian(fn: Function, outputs: list[str], tape: Tape) -> tuple[dict
         if name in outputs:
             for i, e in enumerate(exprs):
                 rows.append((name, i))
-                seeds.append(sp.sympify(e).xreplace(prim))
+                seeds.append(se.sympify(e).xreplace(prim))
     # the assignments to sweep: the primal body (in tape order) and one per seeded output
     body = [(s, defs[s]) for s, _ in tape.assignments if s not in known]
     pending: dict = {}                                     # symbol -> row -> [contributions]
 
     def pass_back(e, adj: dict):
-        for x in sorted(e.free_symbols, key=lambda s: s.name):
+        for x in by_name(e.free_symbols):
             p = partial(e, x)
             if p == 0:
                 continue
@@ -151,7 +157,7 @@ def reverse_jacobian(fn: Function, outputs: list[str], tape: Tape) -> tuple[dict
         contrib = pending.pop(s, None)
         if not contrib:
             continue
-        adj = {r: masks.name(sp.Add(*terms)) for r, terms in sorted(contrib.items())}
+        adj = {r: masks.name(se.Add(*terms)) for r, terms in sorted(contrib.items())}
         adj = {r: a for r, a in adj.items() if a != 0}
         if adj:
             pass_back(e, adj)
@@ -159,7 +165,7 @@ def reverse_jacobian(fn: Function, outputs: list[str], tape: Tape) -> tuple[dict
     for _, syms in fn.inputs:
         for s in syms:
             contrib = pending.get(s, {})
-            col = {r: masks.name(sp.Add(*t)) for r, t in sorted(contrib.items())}
+            col = {r: masks.name(se.Add(*t)) for r, t in sorted(contrib.items())}
             columns[s] = {r: a for r, a in col.items() if a != 0}
     return columns, rows, prim
 
@@ -182,7 +188,7 @@ def forward_jacobian(fn: Function, outputs: list[str], wrt: str | list[str], tap
 
     def tangent(e) -> dict:
         parts: dict = {}
-        for x in sorted(e.free_symbols, key=lambda s: s.name):
+        for x in by_name(e.free_symbols):
             d = {index[x]: ONE} if x in index else tangents.get(x)
             if not d:
                 continue
@@ -192,13 +198,13 @@ def forward_jacobian(fn: Function, outputs: list[str], wrt: str | list[str], tap
             p = masks.name(p)
             for k, a in d.items():
                 parts.setdefault(k, []).append(masks.scale(p, a))
-        out = {k: masks.name(sp.Add(*t)) for k, t in sorted(parts.items())}
+        out = {k: masks.name(se.Add(*t)) for k, t in sorted(parts.items())}
         return {k: a for k, a in out.items() if a != 0}
 
     defs = dict(tape.assignments)
     for s, _ in fn.body:
         t = prim[s]
-        if isinstance(t, sp.Symbol) and t in defs and t not in tangents:
+        if t.is_Symbol and t in defs and t not in tangents:
             tangents[t] = tangent(defs[t])
     rows, columns = [], {w: {} for w in syms}
     for name, _, exprs in fn.outputs:
@@ -206,7 +212,7 @@ def forward_jacobian(fn: Function, outputs: list[str], wrt: str | list[str], tap
             for i, e in enumerate(exprs):
                 r = len(rows)
                 rows.append((name, i))
-                for k, a in tangent(sp.sympify(e).xreplace(prim)).items():
+                for k, a in tangent(se.sympify(e).xreplace(prim)).items():
                     columns[syms[k]][r] = a
     return columns, rows, prim
 
@@ -249,7 +255,7 @@ def tangent_map(q) -> np.ndarray:
 
 
 def _entries(tape: Tape, M: np.ndarray) -> np.ndarray:
-    return np.array([[tape(sp.Add(*row_k)) if isinstance(row_k, list) else row_k for row_k in row]
+    return np.array([[tape(se.Add(*row_k)) if isinstance(row_k, list) else row_k for row_k in row]
                      for row in M], dtype=object)
 
 
@@ -260,7 +266,7 @@ def _matmul(tape: Tape, A: np.ndarray, B: np.ndarray) -> np.ndarray:
         for j in range(B.shape[1]):
             terms = [A[i, k] * B[k, j] for k in range(A.shape[1]) if A[i, k] != 0 and B[k, j] != 0]
             if terms:
-                out[i, j] = tape(sp.Add(*terms))
+                out[i, j] = tape(se.Add(*terms))
     return out
 
 
@@ -294,7 +300,7 @@ def sparse_jacobian(fn: Function, name: str, output: str | list, wrt: list[str],
     else:
         cols, rows, prim = reverse_jacobian(fn, names, tape)
     ins = dict(fn.inputs)
-    outs = [(n, shape, np.array([sp.sympify(e).xreplace(prim) for e in np.asarray(es, dtype=object).ravel()],
+    outs = [(n, shape, np.array([se.sympify(e).xreplace(prim) for e in np.asarray(es, dtype=object).ravel()],
                                 dtype=object).reshape(shape))
             for n, shape, es in fn.outputs if n in primal]
     patterns = []

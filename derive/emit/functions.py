@@ -45,7 +45,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-import sympy as sp
+import symengine as se
 
 from .. import control_model as ctl, dynamics as dyn, effects as fx
 from ..contact import contact_kinematics, contact_law, gaps_of
@@ -53,11 +53,31 @@ from ..ground import NGROUND
 from ..model import RUNTIME_CONTACT, Model, build_tree, runtime_symbols
 from ..simulation import configuration_rate, state_derivative
 from . import derivatives as dv
-from .graph import Function, Tape, finish
+from .graph import Function, Tape, finish, symbol
 
 
 def symbols(name: str, n: int) -> np.ndarray:
-    return np.array([sp.Symbol(f"{name}_{i}", real=True) for i in range(n)], dtype=object)
+    return np.array([symbol(f"{name}_{i}") for i in range(n)], dtype=object)
+
+
+def engine(x):
+    """x with every SymPy expression in it (the model file's, parsed by derive/model.py: a
+    run-time parameter's symbol and what it enters) converted to SymEngine, the derivation's
+    engine; floats and ints stay as they are (the algorithms skip their zeros)."""
+    if isinstance(x, np.ndarray):
+        return np.array([engine(e) for e in x.ravel()], dtype=x.dtype).reshape(x.shape) \
+            if x.dtype == object else x
+    if isinstance(x, (tuple, list)):
+        return type(x)(engine(e) for e in x)
+    if type(x).__module__.startswith("sympy"):
+        return se.sympify(x)
+    return x
+
+
+def engine_tree(tree):
+    """The model's tree (derive/model.py's build_tree) with its SymPy entries in SymEngine."""
+    return dataclasses.replace(tree, Xtree=engine(tree.Xtree), I=engine(tree.I),
+                               contact_points=engine(tree.contact_points), rims=engine(tree.rims))
 
 
 def ncontact(tree) -> int:
@@ -83,7 +103,8 @@ def derive_functions(model: Model, cse: bool = True, state_jacobian: bool = True
     # every function of the full model (the control model's functions are built at the
     # baked-in values); without it, nothing changes
     rt = runtime_symbols(model)
-    tree = build_tree(model, runtime=rt)
+    tree = engine_tree(build_tree(model, runtime=rt))
+    rt = {k: se.sympify(s) for k, s in rt.items()}
     par = [("params", np.array(list(rt.values()), dtype=object))] if rt else []
     con = model.contact
     if rt:
@@ -91,7 +112,7 @@ def derive_functions(model: Model, cse: bool = True, state_jacobian: bool = True
     nq, nv, nb = model.nq, model.nv, len(model.bodies)
     q, v, vdot = symbols("q", nq), symbols("v", nv), symbols("vdot", nv)
     tau, fext, g = symbols("tau", nv - 6), symbols("fext", 6 * nb), symbols("gravity", 3)
-    zero = lambda n: np.full(n, sp.Integer(0), dtype=object)  # noqa: E731
+    zero = lambda n: np.full(n, se.Integer(0), dtype=object)  # noqa: E731
     fns, made = [], {}
     tau_e, fext_e = fx.applied(model, tree, q, v, tau, fext)   # the model's active effects; none: code unchanged
 

@@ -1,17 +1,33 @@
 """Expression graphs: a straight-line program per generated function.
 
-The derivation runs the scalar-generic algorithms on SymPy symbols with a
+The derivation runs the scalar-generic algorithms on SymEngine symbols with a
 ``Tape`` as the ``let`` hook: every non-trivial intermediate gets a name, so no
-expression swells.  ``finish`` then removes dead code, runs SymPy's common
+expression swells.  ``finish`` then removes dead code, runs SymEngine's common
 subexpression elimination over the whole program and orders it topologically —
-deterministically (names and order never depend on hashing).
+deterministically (names and order never depend on Python's string hashing: SymEngine
+hashes and orders its terms itself, and every set walked here is sorted).
+
+SymEngine (C++, the engine SymForce uses) stands in for SymPy: the same expression trees
+(Add, Mul, Pow, functions), built and rewritten without SymPy's assumption queries.
+Anything else (a SymPy expression from the model file, a float) is converted on entry
+(``se.sympify``).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
-import sympy as sp
+import symengine as se
+
+
+def symbol(name: str) -> se.Symbol:
+    """The symbol of an input entry or an intermediate (SymEngine's: no assumptions)."""
+    return se.Symbol(name)
+
+
+def by_name(symbols) -> list:
+    """Symbols in name order (a set's order is its hashes')."""
+    return sorted(symbols, key=lambda s: s.name)
 
 
 class Tape:
@@ -19,11 +35,11 @@ class Tape:
 
     def __init__(self, prefix: str = "t"):
         self.prefix = prefix
-        self.assignments: list[tuple[sp.Symbol, sp.Expr]] = []
-        self._seen: dict[sp.Expr, sp.Symbol] = {}
+        self.assignments: list[tuple[se.Symbol, se.Basic]] = []
+        self._seen: dict[se.Basic, se.Symbol] = {}
 
     def _scalar(self, x):
-        x = sp.sympify(x)
+        x = se.sympify(x)
         # 1.0*x from products with float identity blocks: make integral floats exact
         ints = _integral_floats(x)
         if ints:
@@ -32,7 +48,7 @@ class Tape:
             return x
         s = self._seen.get(x)
         if s is None:
-            s = sp.Symbol(f"{self.prefix}{len(self.assignments)}", real=True)
+            s = symbol(f"{self.prefix}{len(self.assignments)}")
             self.assignments.append((s, x))
             self._seen[x] = s
         return s
@@ -51,18 +67,10 @@ class Tape:
 
 
 def _integral_floats(x) -> dict:
-    """{f: Integer(f)} for the Floats f of x with an integral value (x.atoms(Float), filtered:
-    a plain walk of the args: the built-in model derives in 13.2 s instead of 14.4 s with
-    SymPy's generic traversal)."""
-    found, stack = {}, [x]
-    while stack:
-        e = stack.pop()
-        if e.is_Float:
-            if float(e).is_integer():
-                found[e] = sp.Integer(int(e))
-        elif e.args:
-            stack.extend(e.args)
-    return found
+    """{f: Integer(f)} for the floats f of x with an integral value."""
+    if x.is_Atom:
+        return {x: se.Integer(int(float(x)))} if x.is_Float and float(x).is_integer() else {}
+    return {f: se.Integer(int(float(f))) for f in x.atoms(se.RealDouble) if float(f).is_integer()}
 
 
 @dataclass(frozen=True)
@@ -87,14 +95,14 @@ class Function:
 def _ops(e) -> int:
     """Operation count of one expression (n-ary Add/Mul count n-1; a negation or
     an integer power counts as a multiplication)."""
-    n = 0
-    for node in sp.preorder_traversal(e):
+    n, stack = 0, [e]
+    while stack:
+        node = stack.pop()
         if node.is_Atom:
             continue
-        if node.is_Add or node.is_Mul:
-            n += len(node.args) - 1
-        else:
-            n += 1
+        args = node.args
+        n += len(args) - 1 if node.is_Add or node.is_Mul else 1
+        stack.extend(args)
     return n
 
 
@@ -105,7 +113,7 @@ def finish(name: str, doc: str, inputs, outputs, tape: Tape, cse: bool = True, p
     every expression, which is most of the time for very long programs."""
     defs = dict(tape.assignments)
     order = {s: i for i, (s, _) in enumerate(tape.assignments)}
-    out_exprs = [sp.sympify(e) for _, _, es in outputs for e in np.asarray(es, dtype=object).ravel()]
+    out_exprs = [se.sympify(e) for _, _, es in outputs for e in np.asarray(es, dtype=object).ravel()]
     # dead-code elimination: keep what the outputs need
     live, stack = set(), [s for e in out_exprs for s in e.free_symbols if s in defs]
     while stack:
@@ -118,8 +126,8 @@ def finish(name: str, doc: str, inputs, outputs, tape: Tape, cse: bool = True, p
     body = [(s, defs[s]) for s in kept]
     if cse:
         exprs = [e for _, e in body] + out_exprs
-        repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("c", real=True), order="none")
-        body = _toposort(repl + [(s, e) for (s, _), e in zip(body, reduced[:len(body)])])
+        repl, reduced = se.cse(exprs)             # its names x0, x1, ...: no tape or input uses them
+        body = _toposort(list(repl) + [(s, e) for (s, _), e in zip(body, reduced[:len(body)])])
         out_exprs = reduced[len(kept):]
     # forward aliases (x = y, x = 3.0) instead of naming them
     alias, kept_body = {}, []
@@ -138,7 +146,7 @@ def finish(name: str, doc: str, inputs, outputs, tape: Tape, cse: bool = True, p
     kept_body = [(s, e) for s, e in kept_body if s in need]
     # rename in evaluation order, so names read x0, x1, ... down the function
     if rename:
-        names = {s: sp.Symbol(f"x{i}", real=True) for i, (s, _) in enumerate(kept_body)}
+        names = {s: symbol(f"x{i}") for i, (s, _) in enumerate(kept_body)}
         body = tuple((names[s], e.xreplace(names)) for s, e in kept_body)
         it = iter(e.xreplace(names) for e in out_exprs)
     else:

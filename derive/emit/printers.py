@@ -1,185 +1,207 @@
-"""One printer per target: SymPy expression -> source text.
+"""One printer per target: SymEngine expression -> source text.
 
 Each printer knows how an input symbol is read (``q[3]``, ``q[..., 3]``) and how
-the few functions the model needs are spelled in its language.
+the few functions the model needs are spelled in its language.  The expression
+trees are SymEngine's (derive/emit/graph.py): Add, Mul, Pow, numbers, symbols, the
+elementary functions and derive/scalar.py's unevaluated stand-ins smax, gt, select.
+One walk prints them for every target: the language differs only in powers, function
+names and the conditional.
 """
 from __future__ import annotations
 
-from contextlib import contextmanager
+import symengine as se
 
-import sympy as sp
-import sympy.printing.codeprinter
-import sympy.printing.str
-from sympy.core.function import Function as _SymPyFunction
-from sympy.printing.c import C99CodePrinter
-from sympy.printing.precedence import PRECEDENCE, precedence
-from sympy.printing.pycode import PythonCodePrinter
+# binding strength of what a printed expression is (higher binds tighter)
+ATOM, POW, NEG, MUL, ADD = 100, 60, 50, 40, 30
+
+_ONE = se.Integer(1)
 
 
-def fast_precedence(item):
-    """SymPy's precedence(item), for a product without Mul.could_extract_minus_sign's test
-    ``self == -self`` (a new product built for every query: a third of the printing time).
-    The same value: a product whose leading factor is a negative number never equals its
-    negation, and one whose leading factor is not has the precedence of a product either way."""
-    if isinstance(item, sp.Mul) and not hasattr(item, "precedence"):
-        args = item.args                              # sympy.printing.precedence.precedence_Mul
-        if any(isinstance(a, _SymPyFunction) and hasattr(a, "precedence") and a.precedence < PRECEDENCE["Mul"]
-               for a in args):
-            return PRECEDENCE["Mul"]
-        c = args[0]
-        return PRECEDENCE["Add"] if c.is_Number and c.is_extended_negative else PRECEDENCE["Mul"]
-    return precedence(item)
+def _negative(e) -> bool:
+    """A number below zero, or a product whose numeric coefficient is (printed as a subtraction)."""
+    if e.is_Number:
+        return bool(e < 0)
+    return e.is_Mul and e.args[0].is_Number and bool(e.args[0] < 0)
 
 
-# the SymPy printer modules whose precedence() calls fast_precedence while printing
-_PRECEDENCE_USERS = (sympy.printing.codeprinter, sympy.printing.str)
+class _Printer:
+    """The shared walk; subclasses spell powers, functions and the conditional."""
+    fn: dict = {}            # SymEngine function name -> this language's
+    half_powers = False      # b**(±3/2) through sqrt (see CPrinter)
 
-
-@contextmanager
-def faster_printing():
-    """Print with fast_precedence in SymPy's own _print_Add and _print_Mul (they call their
-    module's precedence()): the built-in model's full set renders in 5.3 s instead of 7.3 s,
-    the same text; restored on leaving."""
-    saved = [m.precedence for m in _PRECEDENCE_USERS]
-    for m in _PRECEDENCE_USERS:
-        m.precedence = fast_precedence
-    try:
-        yield
-    finally:
-        for m, f in zip(_PRECEDENCE_USERS, saved):
-            m.precedence = f
-
-
-def _small_power(printer, expr):
-    """x**2, x**3 as products (parenthesised: a power binds tighter than the Mul it
-    may stand in, e.g. a denominator a/(x*x)); x**-1 as a division; sqrt as sqrt."""
-    b, e = expr.base, expr.exp
-    if e.is_Integer and 2 <= int(e) <= 4:
-        s = printer.parenthesize(b, sp.printing.precedence.PRECEDENCE["Mul"])
-        return "(" + "*".join([s] * int(e)) + ")"
-    if e.is_Integer and int(e) == -1:
-        return f"1.0/{printer.parenthesize(b, sp.printing.precedence.PRECEDENCE['Mul'])}"
-    return None
-
-
-def _half_power(printer, expr):
-    """x**(3/2), x**(-1/2), x**(-3/2) through sqrt (a sqrt and a product cost a
-    fraction of a libm pow; the Hertz law f = K d^1.5 and every normalisation 1/|x|
-    are such powers).  C only: its ternary evaluates one branch, so the guard
-    (d > 0 ? ... : 0) still keeps sqrt away from negative depths."""
-    b, e = expr.base, expr.exp
-    if not (e.is_Rational and e.q == 2 and e.p in (3, -1, -3)):
-        return None
-    s = printer.parenthesize(b, sp.printing.precedence.PRECEDENCE["Mul"])
-    root = f"sqrt({printer._print(b)})"
-    return {3: f"({s}*{root})", -1: f"(1.0/{root})", -3: f"(1.0/({s}*{root}))"}[int(e.p)]
-
-
-class _OncePrecedence:
-    """SymPy's parenthesize with each item's precedence computed once (SymPy's own computes it
-    up to twice a call; precedence() was ~40 % of a profile of the printing): the same text,
-    printed ~9 % faster (the built-in model's full set, three targets: 9.0 s against 9.9 s)."""
-
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self._precedences = {}
-
-    def parenthesize(self, item, level, strict=False):
-        try:
-            p = self._precedences.get(item)
-        except TypeError:                             # an unhashable item
-            p = None
-        if p is None:
-            p = fast_precedence(item)
-            try:
-                self._precedences[item] = p
-            except TypeError:
-                pass
-        if p < level or (not strict and p <= level):
-            return "(%s)" % self._print(item)
-        return self._print(item)
-
-
-class CPrinter(_OncePrecedence, C99CodePrinter):
     def __init__(self, inputs: dict, settings=None):
-        super().__init__(settings or {})
         self.inputs = inputs
+        self._memo: dict = {}
 
-    def _print_Symbol(self, s):
-        return self.inputs.get(s, s.name)
+    def _print(self, e) -> str:
+        return self._p(se.sympify(e))[0]
 
-    def _print_Pow(self, expr):
-        return _small_power(self, expr) or _half_power(self, expr) or super()._print_Pow(expr)
+    def _p(self, e) -> tuple[str, int]:
+        """(text, binding strength) of e, memoised (a program repeats its small terms)."""
+        out = self._memo.get(e)
+        if out is None:
+            out = self._memo[e] = self._dispatch(e)
+        return out
 
-    def _print_Rational(self, expr):
-        return f"{float(expr.p)!r}/{float(expr.q)!r}"
+    def _paren(self, e, level: int, strict: bool = False) -> str:
+        """e's text, in parentheses when it binds less tightly than level (strict: or as tightly)."""
+        text, p = self._p(e)
+        return f"({text})" if p < level or (strict and p == level) else text
 
-    def _print_Integer(self, expr):
-        return f"{float(expr)!r}" if abs(int(expr)) < 2**53 else super()._print_Integer(expr)
+    def _dispatch(self, e) -> tuple[str, int]:
+        if e.is_Symbol:
+            return self.inputs.get(e, e.name), ATOM
+        if e.is_Number:
+            return self._number(e)
+        if e.is_Add:
+            return self._add(e)
+        if e.is_Mul:
+            return self._mul(e)
+        if e.is_Pow:
+            return self._pow(e)
+        if isinstance(e, se.AppliedUndef):
+            return self._undefined(e.get_name(), [self._p(a)[0] for a in e.args]), ATOM
+        if e.is_Function:
+            name = type(e).__name__.lower()
+            if name not in self.fn:
+                raise ValueError(f"no {type(self).__name__} spelling for {name}()")
+            return f"{self.fn[name]}({', '.join(self._p(a)[0] for a in e.args)})", ATOM
+        if e.is_number:                                 # a constant (pi)
+            return self._float(float(e)), ATOM
+        raise ValueError(f"{type(self).__name__} cannot print {e!r}")
 
-    def _print_Float(self, expr):
-        return repr(float(expr))
+    # --- numbers -------------------------------------------------------------------------
+    def _float(self, x: float) -> str:
+        return repr(float(x))
 
-    def _print_Function(self, expr):
-        a = [self._print(x) for x in expr.args]
-        name = type(expr).__name__
+    def _number(self, e) -> tuple[str, int]:
+        neg = bool(e < 0)
+        if e.is_Integer:
+            n = int(e)
+            text = self._float(n) if abs(n) < 2**53 else str(n)
+        elif e.is_Rational:
+            p, q = (int(x) for x in e.get_num_den())
+            return f"{self._float(p)}/{self._float(q)}", NEG if neg else MUL
+        else:
+            text = self._float(float(e))
+        return text, NEG if neg else ATOM
+
+    # --- sums and products ---------------------------------------------------------------
+    def _add(self, e) -> tuple[str, int]:
+        """a + b - c: the terms in SymEngine's order, a positive one first; a term with a
+        negative coefficient as a subtraction."""
+        terms = list(e.args)
+        first = next((k for k, t in enumerate(terms) if not _negative(t)), 0)
+        terms.insert(0, terms.pop(first))
+        out = [self._paren(terms[0], ADD)]
+        for t in terms[1:]:
+            if _negative(t):
+                out.append(f" - {self._paren(-t, ADD, strict=True)}")
+            else:
+                out.append(f" + {self._paren(t, ADD, strict=True)}")
+        return "".join(out), ADD
+
+    def _mul(self, e) -> tuple[str, int]:
+        """c*a*b/(d*f): the numeric coefficient first, factors with a negative power as the
+        denominator, a negative coefficient as a leading minus."""
+        coef, num, den = _ONE, [], []
+        for a in e.args:
+            if a.is_Number:
+                coef = a
+            elif a.is_Pow and a.args[1].is_Number and bool(a.args[1] < 0):
+                den.append(a.args[0] ** (-a.args[1]))
+            else:
+                num.append(a)
+        neg = bool(coef < 0)
+        coef = -coef if neg else coef
+        parts = [] if coef == 1 else [self._paren(coef, MUL, strict=coef.is_Rational and not coef.is_Integer)]
+        parts += [self._paren(a, MUL) for a in num]
+        text = "*".join(parts) or self._float(1)
+        if den:
+            text += "/" + (self._paren(den[0], MUL, strict=True) if len(den) == 1 else
+                           "(" + "*".join(self._paren(a, MUL) for a in den) + ")")
+        return ("-" + text, NEG) if neg else (text, MUL)
+
+    # --- powers --------------------------------------------------------------------------
+    def _pow(self, e) -> tuple[str, int]:
+        """x**2..x**4 as products (parenthesised: a power binds tighter than the product it
+        stands in), x**-n as a division, x**(±1/2) through sqrt, exp(u) (E**u in SymEngine)."""
+        b, n = e.args
+        if b == se.E:
+            return f"{self.fn['exp']}({self._p(n)[0]})", ATOM
+        if n.is_Integer and 2 <= abs(int(n)) <= 4 or n == -1:
+            k = abs(int(n))
+            s = self._paren(b, MUL) if k > 1 else self._paren(b, MUL, strict=True)
+            text = "(" + "*".join([s] * k) + ")" if k > 1 else s
+            return (f"{self._float(1)}/{text}", MUL) if int(n) < 0 else (text, ATOM)
+        if n.is_Rational and not n.is_Integer and int(n.get_num_den()[1]) == 2:
+            p = int(n.get_num_den()[0])
+            root = f"{self.fn['sqrt']}({self._p(b)[0]})"
+            if p == 1:
+                return root, ATOM
+            if p == -1:
+                return f"{self._float(1)}/{root}", MUL
+            if self.half_powers and p in (3, -3):
+                s = f"({self._paren(b, MUL)}*{root})"
+                return (s, ATOM) if p == 3 else (f"{self._float(1)}/{s}", MUL)
+        return self._power(b, n), self.power_strength
+
+    power_strength = POW
+
+    def _power(self, b, n) -> str:
+        """b**n (Python)."""
+        exponent = self._p(n)[0] if n.is_Integer else self._float(float(n))
+        if bool(n < 0):
+            exponent = f"({exponent})"
+        return f"{self._paren(b, POW, strict=True)}**{exponent}"
+
+    def _undefined(self, name: str, a: list) -> str:
+        raise NotImplementedError
+
+
+class CPrinter(_Printer):
+    """C99 (math.h)."""
+    fn = {"sin": "sin", "cos": "cos", "tan": "tan", "sqrt": "sqrt", "abs": "fabs", "exp": "exp",
+          "log": "log", "tanh": "tanh", "atan2": "atan2"}
+    # x**(3/2), x**(-3/2) through sqrt (a sqrt and a product cost a fraction of a libm pow;
+    # the Hertz law f = K d^1.5 is such a power).  C only: its ternary evaluates one branch,
+    # so the guard (d > 0 ? ... : 0) still keeps sqrt away from negative depths
+    half_powers = True
+    power_strength = ATOM
+
+    def _power(self, b, n) -> str:
+        return f"pow({self._p(b)[0]}, {self._float(float(n))})"
+
+    def _undefined(self, name: str, a: list) -> str:
         if name == "smax":
             return f"fmax({a[0]}, {a[1]})"
         if name == "gt":
             return f"({a[0]} > {a[1]})"
         if name == "select":
             return f"(({a[0]}) ? ({a[1]}) : ({a[2]}))"
-        return super()._print_Function(expr)
+        raise ValueError(f"no C spelling for {name}()")
 
 
-class NumPyPrinter(_OncePrecedence, PythonCodePrinter):
+class NumPyPrinter(_Printer):
     """Vectorised NumPy: inputs are arrays with a leading batch axis."""
-    fn = {"sin": "np.sin", "cos": "np.cos", "sqrt": "np.sqrt", "Abs": "np.abs",
-          "exp": "np.exp", "tanh": "np.tanh", "sign": "np.sign", "atan2": "np.arctan2"}
+    fn = {"sin": "np.sin", "cos": "np.cos", "tan": "np.tan", "sqrt": "np.sqrt", "abs": "np.abs",
+          "exp": "np.exp", "log": "np.log", "tanh": "np.tanh", "sign": "np.sign", "atan2": "np.arctan2"}
     max_fn = "np.maximum"
     where_fn = "np.where"
 
-    def __init__(self, inputs: dict, settings=None):
-        super().__init__({"fully_qualified_modules": False, **(settings or {})})
-        self.inputs = inputs
-
-    def _print_Symbol(self, s):
-        return self.inputs.get(s, s.name)
-
-    def _print_Function(self, expr):
-        name = type(expr).__name__
-        if name in ("smax", "gt", "select"):
-            a = [self._print(x) for x in expr.args]
-            return {"smax": lambda: f"{self.max_fn}({a[0]}, {a[1]})",
-                    "gt": lambda: f"({a[0]} > {a[1]})",
-                    "select": lambda: f"{self.where_fn}({a[0]}, {a[1]}, {a[2]})"}[name]()
-        if name in self.fn:
-            return f"{self.fn[name]}({', '.join(self._print(a) for a in expr.args)})"
-        return super()._print_Function(expr)
-
-    _print_sin = _print_cos = _print_sqrt = _print_Abs = _print_exp = _print_tanh = _print_Function
-    _print_sign = _print_atan2 = _print_Function
-
-    def _print_Pow(self, expr, rational=False):
-        if expr.exp == sp.S.Half:
-            return f"{self.fn['sqrt']}({self._print(expr.base)})"
-        if expr.exp == -sp.S.Half:
-            return f"1.0/{self.fn['sqrt']}({self._print(expr.base)})"
-        return _small_power(self, expr) or super()._print_Pow(expr, rational)
-
-    def _print_Rational(self, expr):
-        return f"{float(expr.p)!r}/{float(expr.q)!r}"
-
-    def _print_Float(self, expr):
-        return repr(float(expr))
-
-    def _print_Integer(self, expr):
-        return f"{float(expr)!r}"
+    def _undefined(self, name: str, a: list) -> str:
+        if name == "smax":
+            return f"{self.max_fn}({a[0]}, {a[1]})"
+        if name == "gt":
+            return f"({a[0]} > {a[1]})"
+        if name == "select":
+            return f"{self.where_fn}({a[0]}, {a[1]}, {a[2]})"
+        raise ValueError(f"no Python spelling for {name}()")
 
 
 class CasadiPrinter(NumPyPrinter):
     """Python building CasADi SX expressions."""
-    fn = {"sin": "ca.sin", "cos": "ca.cos", "sqrt": "ca.sqrt", "Abs": "ca.fabs",
-          "exp": "ca.exp", "tanh": "ca.tanh", "sign": "ca.sign", "atan2": "ca.atan2"}
+    fn = {"sin": "ca.sin", "cos": "ca.cos", "tan": "ca.tan", "sqrt": "ca.sqrt", "abs": "ca.fabs",
+          "exp": "ca.exp", "log": "ca.log", "tanh": "ca.tanh", "sign": "ca.sign", "atan2": "ca.atan2"}
     max_fn = "ca.fmax"
     where_fn = "ca.if_else"

@@ -20,7 +20,7 @@ import numpy as np
 from ..model import ROOT, Model, build_tree
 from .functions import ncontact
 from .graph import Function
-from .printers import NumPyPrinter, faster_printing
+from .printers import NumPyPrinter
 from .targets import TARGETS
 
 TEMPLATES = ROOT / "templates"
@@ -69,7 +69,7 @@ def _describe(fn: Function, printer_for, read, code: bool = True) -> dict:
     for name, syms in fn.inputs:
         for i, s in enumerate(syms):
             inputs[s] = read(name, i)
-    pr = printer_for(inputs, {"order": "none"})   # terms in SymPy's canonical order: no re-sorting
+    pr = printer_for(inputs)
     body = [(s.name, pr._print(e)) for s, e in fn.body]
     outputs = []
     for name, shape, exprs in fn.outputs:
@@ -106,8 +106,7 @@ def render_all(model: Model, functions: list[Function], extra: dict[str, str] | 
             "runtime": [{"name": n, "default": repr(v)} for n, v in zip(model.runtime, model.runtime_defaults())]}
     files = {}
     for target in (TARGETS[t] for t in (targets or TARGETS)):
-        with faster_printing():
-            fns = [_describe(f, target.printer, target.read) for f in functions]
+        fns = [_describe(f, target.printer, target.read) for f in functions]
         for role, (template, _) in target.outputs.items():
             text = env.get_template(template).render(model=meta, functions=fns, generator=GENERATOR,
                                                      template=template, content_hash=digest)
