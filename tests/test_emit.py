@@ -106,18 +106,20 @@ def test_generated_matches_float_derivation(models, states, cat):
 
 
 def test_generated_matches_sympy_graph(models, states, cat):
-    """The emitted code evaluates the SymPy expression graph it was printed from."""
+    """The emitted code evaluates the expression graph it was printed from (SymEngine's,
+    converted to SymPy and evaluated there to 30 digits)."""
     fns = {f.name: f for f in derive_functions(cat, only=["forward_dynamics"])}
     assert list(fns) == ["forward_dynamics"]
     q, v, tau, fext, g = (x[:3] for x in states)
+    f = fns["forward_dynamics"]
+    body = [(sp.sympify(s), sp.sympify(e)) for s, e in f.body]
     for k in range(3):
         values = {}
-        f = fns["forward_dynamics"]
         for (name, syms), arr in zip(f.inputs, (q[k], v[k], tau[k], fext[k], g[k])):
-            values.update({s: sp.Float(float(x), 30) for s, x in zip(syms, arr)})
-        for s, e in f.body:
+            values.update({sp.sympify(s): sp.Float(float(x), 30) for s, x in zip(syms, arr)})
+        for s, e in body:
             values[s] = e.xreplace(values).evalf(30)
-        out = np.array([float(e.xreplace(values).evalf(30)) for e in f.outputs[0][2]])
+        out = np.array([float(sp.sympify(e).xreplace(values).evalf(30)) for e in f.outputs[0][2]])
         assert rel(models["c"].forward_dynamics(q[k], v[k], tau[k], fext[k], g[k]), out) <= 1e-12
 
 
@@ -435,23 +437,76 @@ def test_a_subset_of_the_functions_is_the_same_code():
     assert "forward_dynamics" not in files["c/ssmm_paper_closed_forms.h"]
 
 
-def test_fast_precedence_is_sympys_precedence(cat):
-    """derive/emit/printers.py fast_precedence (the printing's shortcut for products) gives
-    SymPy's precedence for every subexpression of the built-in model's mass matrix and
-    contact law and for products SymPy treats specially (a negative, infinite or complex-
-    infinite leading factor, an applied function); SymPy's printers are restored after
-    faster_printing."""
-    import sympy.printing.codeprinter as codeprinter
-    from sympy.printing.precedence import precedence
-    from derive.emit.printers import faster_printing, fast_precedence
-    x, y = sp.symbols("x y", real=True)
-    f = derive_functions(cat, only=["mass_matrix", "contact_force"])
-    exprs = [e for fn in f for _, e in fn.body] + [e for fn in f for _, _, es in fn.outputs for e in es]
-    exprs += [-2 * x * y, sp.zoo * x, -sp.oo * x, sp.oo * x, sp.Rational(-1, 3) * x, -x * sp.Function("g")(y)]
-    items = {s for e in exprs for s in sp.preorder_traversal(e)}
-    assert sum(isinstance(s, sp.Mul) for s in items) > 100
-    assert {fast_precedence(s) for s in items if isinstance(s, sp.Mul)} >= {precedence(-x * y), precedence(x * y)}
-    assert [fast_precedence(s) for s in items] == [precedence(s) for s in items]
-    with faster_printing():
-        assert codeprinter.precedence is fast_precedence
-    assert codeprinter.precedence is precedence
+def _random_expressions(n: int, seed: int):
+    """Nested sums, differences, products, quotients, powers (integral, half-integral, other)
+    and functions of three symbols, with negative, rational and float coefficients."""
+    import symengine as se
+    from derive.scalar import greater, maximum, where
+    rng = np.random.default_rng(seed)
+    a, b, c = se.symbols("a b c")
+
+    def gen(depth):
+        if depth == 0 or rng.random() < 0.2:
+            return [a, b, c, se.Integer(int(rng.integers(-3, 4)) or 2), se.Rational(-2, 3), se.RealDouble(1.7)][
+                rng.integers(6)]
+        x, y = gen(depth - 1), gen(depth - 1)
+        k = rng.integers(12)
+        return [x + y, x - y, x * y, -x * y, x / (1.5 + y * y),      # (powers of bases in [a, a + 1]: no swell)
+                (a + se.sin(x) ** 2) ** se.Rational(int(rng.choice([-3, -1, 1, 3])), 2),
+                (b + se.cos(x) ** 2) ** int(rng.choice([-5, -4, -2, -1, 2, 3, 4, 5])), (c + se.tanh(x) ** 2) ** 1.3,
+                se.sin(x) - se.cos(y), se.exp(-x * x) * se.tanh(y), maximum(x, y) - 2 * x,
+                where(greater(x, y), x * y, -y)][k]
+    return (a, b, c), [gen(4) for _ in range(n)]
+
+
+def test_printers_read_as_the_expressions(tmp_path):
+    """Each target's text of random expressions (derive/emit/printers.py: precedence,
+    subtraction, division, powers, the stand-ins) evaluates to the value of its tree."""
+    import ctypes
+    import math
+
+    import casadi as ca
+    import symengine as se
+    from derive.emit.printers import CasadiPrinter, CPrinter, NumPyPrinter
+    syms, exprs = _random_expressions(300, 11)
+    vals = {s: x for s, x in zip(syms, (0.7, 1.3, 0.4))}
+
+    def value(e):                    # the tree's value, walked in plain floats
+        x = [value(y) for y in e.args]
+        if isinstance(e, se.AppliedUndef):
+            return {"smax": lambda: max(x[0], x[1]), "gt": lambda: float(x[0] > x[1]),
+                    "select": lambda: x[1] if x[0] else x[2]}[e.get_name()]()
+        if e.is_Symbol:
+            return vals[e]
+        if e.is_Add:
+            return math.fsum(x)
+        if e.is_Mul:
+            return math.prod(x)
+        if e.is_Pow:
+            return x[0] ** x[1]
+        if not x:
+            return float(e)
+        return {"sin": math.sin, "cos": math.cos, "tanh": math.tanh}[type(e).__name__](x[0])
+
+    ref = np.array([value(e) for e in exprs])
+    names = {s: s.name for s in syms}
+    py = NumPyPrinter(names)
+    env = {s.name: x for s, x in vals.items()}
+    got = np.array([float(eval(py._print(e), {"np": np, **env})) for e in exprs])       # noqa: S307
+    assert np.allclose(got, ref, rtol=1e-12, atol=0)
+    cs = CasadiPrinter(names)
+    got = np.array([float(eval(cs._print(e), {"ca": ca, **env})) for e in exprs])       # noqa: S307
+    assert np.allclose(got, ref, rtol=1e-12, atol=0)
+    cp = CPrinter(names)
+    src = tmp_path / "e.c"
+    src.write_text("#include <math.h>\nvoid f(double a, double b, double c, double *out)\n{\n"
+                   + "".join(f"    out[{k}] = {cp._print(e)};\n" for k, e in enumerate(exprs)) + "}\n")
+    cc = shutil.which("cc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    subprocess.run([cc, "-std=c99", "-O0", "-Wall", "-Werror", "-shared", "-fPIC", str(src), "-o",
+                    str(tmp_path / "e.so"), "-lm"], check=True)
+    out = np.zeros(len(exprs))
+    lib = ctypes.CDLL(str(tmp_path / "e.so"))
+    lib.f(*(ctypes.c_double(vals[s]) for s in syms), out.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
+    assert np.allclose(out, ref, rtol=1e-12, atol=0)
