@@ -38,6 +38,7 @@ SLOW = {
     "tests/test_emit.py::test_failed_regeneration_leaves_old_files",
     "tests/test_emit.py::test_generated_matches_sympy_graph",
     "tests/test_emit.py::test_output_is_deterministic_across_hash_seeds",
+    "tests/test_engine_reference.py::test_every_function_equals_the_sympy_engines",
     "tests/test_fleet_identify.py::test_distributed_equals_single_bad_log_reported",
     "tests/test_fleet_identify.py::test_resume_after_killed_worker_and_killed_run",
     "tests/test_fleet_identify.py::test_serial_equals_distributed",

@@ -32,7 +32,7 @@ import symengine as se
 from ..scalar import symengine_function
 from ..simulation import quaternion_rate
 from ..spatial import quat_to_rot
-from .graph import Function, Tape, by_name, finish
+from .graph import Function, Tape, by_name, finish, substitute
 
 ZERO, ONE = se.Integer(0), se.Integer(1)
 
@@ -128,7 +128,7 @@ def reverse_jacobian(fn: Function, outputs: list[str], tape: Tape) -> tuple[dict
     new expression is named there."""
     prim, known = {}, {s for s, _ in tape.assignments}
     for s, e in fn.body:                                   # primal program, renamed into this tape
-        prim[s] = tape(e.xreplace(prim))
+        prim[s] = tape(substitute(e, prim))
     defs = dict(tape.assignments)
     masks = _Masks(tape)
     rows, seeds = [], []
@@ -136,7 +136,7 @@ def reverse_jacobian(fn: Function, outputs: list[str], tape: Tape) -> tuple[dict
         if name in outputs:
             for i, e in enumerate(exprs):
                 rows.append((name, i))
-                seeds.append(se.sympify(e).xreplace(prim))
+                seeds.append(substitute(se.sympify(e), prim))
     # the assignments to sweep: the primal body (in tape order) and one per seeded output
     body = [(s, defs[s]) for s, _ in tape.assignments if s not in known]
     pending: dict = {}                                     # symbol -> row -> [contributions]
@@ -179,7 +179,7 @@ def forward_jacobian(fn: Function, outputs: list[str], wrt: str | list[str], tap
     Returns (columns, rows, primal) as ``reverse_jacobian`` does, columns for wrt's symbols."""
     prim = {}
     for s, e in fn.body:
-        prim[s] = tape(e.xreplace(prim))
+        prim[s] = tape(substitute(e, prim))
     masks = _Masks(tape)
     ins = dict(fn.inputs)
     syms = [w for name in ([wrt] if isinstance(wrt, str) else wrt) for w in ins[name]]
@@ -212,7 +212,7 @@ def forward_jacobian(fn: Function, outputs: list[str], wrt: str | list[str], tap
             for i, e in enumerate(exprs):
                 r = len(rows)
                 rows.append((name, i))
-                for k, a in tangent(se.sympify(e).xreplace(prim)).items():
+                for k, a in tangent(substitute(se.sympify(e), prim)).items():
                     columns[syms[k]][r] = a
     return columns, rows, prim
 
@@ -300,7 +300,7 @@ def sparse_jacobian(fn: Function, name: str, output: str | list, wrt: list[str],
     else:
         cols, rows, prim = reverse_jacobian(fn, names, tape)
     ins = dict(fn.inputs)
-    outs = [(n, shape, np.array([se.sympify(e).xreplace(prim) for e in np.asarray(es, dtype=object).ravel()],
+    outs = [(n, shape, np.array([substitute(se.sympify(e), prim) for e in np.asarray(es, dtype=object).ravel()],
                                 dtype=object).reshape(shape))
             for n, shape, es in fn.outputs if n in primal]
     patterns = []

@@ -214,16 +214,16 @@ def derive_functions(model: Model, cse: bool = True, state_jacobian: bool = True
         fns.append(dv.forward_dynamics_derivatives(made["forward_dynamics"], cse=cse))
     # the simulator's right-hand side: ∂xdot/∂x, ∂xdot/∂tau (EKF/MHE, implicit integrators).
     # A tangent sweep: a contact point's tangential-state directions stay in its own law
-    # (74k operations for the built-in 13 points, against 84k for the adjoint sweep).  No CSE
-    # pass: it would cut that to 48k but takes ~15 s of the regeneration's 60-s budget.
-    # Beyond STATE_JACOBIAN_POINTS contact points it is left out (the paper's 137-point
-    # polygon: the implicit step uses the per-point functions instead)
+    # (fewer operations than the adjoint sweep), then CSE over the whole program (a third fewer
+    # again: the built-in model's counts are in generated/README.md).  Beyond
+    # STATE_JACOBIAN_POINTS contact points it is left out (the paper's 137-point polygon: the
+    # implicit step uses the per-point functions instead)
     if state_jacobian and npts <= STATE_JACOBIAN_POINTS and wanted("state_derivative_jacobian"):
         fns.append(dv.sparse_jacobian(
             made["state_derivative"], "state_derivative_jacobian", "xdot", ["x", "tau"],
             "Jacobian of the simulator's right-hand side (state_derivative: xdot) with respect to x = [q, v, u] "
             "(plain coordinates, the quaternion's four components) and tau, structural non-zeros in CSC order",
-            forward=True, cse=False))
+            forward=True, cse=cse))
     for name, output, wrt, what in (("control_dynamics", "xcdot", ["xc", "tau"], "the control model's dynamics"),
                                     ("wheel_loads", "fn", ["xc"], "the control model's wheel loads"),
                                     # the simulator's implicit step (ssmm/sim/integrator.c, method 3)
@@ -233,7 +233,7 @@ def derive_functions(model: Model, cse: bool = True, state_jacobian: bool = True
         fns.append(dv.sparse_jacobian(made[name], f"{name}_jacobian", output, wrt,
                                       f"Jacobian of {what} ({name}: {output}) with respect to "
                                       f"{' and '.join(wrt)}, structural non-zeros in CSC order",
-                                      cse=name == "contact_force"))   # (the control ones: as before)
+                                      cse=cse))
     if npts and wanted("contact_linearization"):
         fns.append(dv.sparse_jacobian(
             contact_geometry, "contact_linearization", ["pdot", "vt"], ["v"],

@@ -25,6 +25,13 @@ def symbol(name: str) -> se.Symbol:
     return se.Symbol(name)
 
 
+def substitute(e, mapping: dict):
+    """e with its symbols that are keys of mapping replaced (xreplace with just those: SymEngine
+    converts the whole dict on every call, which for a program's renaming is quadratic)."""
+    sub = {x: mapping[x] for x in e.free_symbols if x in mapping}
+    return e.xreplace(sub) if sub else e
+
+
 def by_name(symbols) -> list:
     """Symbols in name order (a set's order is its hashes')."""
     return sorted(symbols, key=lambda s: s.name)
@@ -132,12 +139,12 @@ def finish(name: str, doc: str, inputs, outputs, tape: Tape, cse: bool = True, p
     # forward aliases (x = y, x = 3.0) instead of naming them
     alias, kept_body = {}, []
     for s, e in body:
-        e = e.xreplace(alias)
+        e = substitute(e, alias)
         if e.is_Symbol or e.is_Number:
             alias[s] = e
         else:
             kept_body.append((s, e))
-    out_exprs = [e.xreplace(alias) for e in out_exprs]
+    out_exprs = [substitute(e, alias) for e in out_exprs]
     # what CSE left unused (a common part of expressions it then folded away)
     need = {x for e in out_exprs for x in e.free_symbols}
     for s, e in reversed(kept_body):
@@ -147,8 +154,8 @@ def finish(name: str, doc: str, inputs, outputs, tape: Tape, cse: bool = True, p
     # rename in evaluation order, so names read x0, x1, ... down the function
     if rename:
         names = {s: symbol(f"x{i}") for i, (s, _) in enumerate(kept_body)}
-        body = tuple((names[s], e.xreplace(names)) for s, e in kept_body)
-        it = iter(e.xreplace(names) for e in out_exprs)
+        body = tuple((names[s], substitute(e, names)) for s, e in kept_body)
+        it = iter(substitute(e, names) for e in out_exprs)
     else:
         body, it = tuple(kept_body), iter(out_exprs)
     outs = tuple((n, tuple(shape), tuple(next(it) for _ in range(int(np.prod(shape)))))

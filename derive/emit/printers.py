@@ -14,15 +14,6 @@ import symengine as se
 # binding strength of what a printed expression is (higher binds tighter)
 ATOM, POW, NEG, MUL, ADD = 100, 60, 50, 40, 30
 
-_ONE = se.Integer(1)
-
-
-def _negative(e) -> bool:
-    """A number below zero, or a product whose numeric coefficient is (printed as a subtraction)."""
-    if e.is_Number:
-        return bool(e < 0)
-    return e.is_Mul and e.args[0].is_Number and bool(e.args[0] < 0)
-
 
 class _Printer:
     """The shared walk; subclasses spell powers, functions and the conditional."""
@@ -75,7 +66,7 @@ class _Printer:
         return repr(float(x))
 
     def _number(self, e) -> tuple[str, int]:
-        neg = bool(e < 0)
+        neg = float(e) < 0
         if e.is_Integer:
             n = int(e)
             text = self._float(n) if abs(n) < 2**53 else str(n)
@@ -90,37 +81,48 @@ class _Printer:
     def _add(self, e) -> tuple[str, int]:
         """a + b - c: the terms in SymEngine's order, a positive one first; a term with a
         negative coefficient as a subtraction."""
-        terms = list(e.args)
-        first = next((k for k, t in enumerate(terms) if not _negative(t)), 0)
+        terms = [self._signed(t) for t in e.args]
+        first = next((k for k, (neg, _) in enumerate(terms) if not neg), 0)
         terms.insert(0, terms.pop(first))
-        out = [self._paren(terms[0], ADD)]
-        for t in terms[1:]:
-            if _negative(t):
-                out.append(f" - {self._paren(-t, ADD, strict=True)}")
-            else:
-                out.append(f" + {self._paren(t, ADD, strict=True)}")
+        neg, text = terms[0]
+        out = ["-" + text if neg else text]
+        out += [(" - " if neg else " + ") + text for neg, text in terms[1:]]
         return "".join(out), ADD
 
+    def _signed(self, t) -> tuple[bool, str]:
+        """(t < 0 by its sign, |t|'s text as a term of a sum)."""
+        if t.is_Mul:
+            neg, text = self._product(t.args)
+            return neg, text
+        if t.is_Number and float(t) < 0:
+            return True, self._paren(-t, ADD, strict=True)
+        return False, self._paren(t, ADD, strict=True)
+
     def _mul(self, e) -> tuple[str, int]:
-        """c*a*b/(d*f): the numeric coefficient first, factors with a negative power as the
-        denominator, a negative coefficient as a leading minus."""
-        coef, num, den = _ONE, [], []
-        for a in e.args:
+        neg, text = self._product(e.args)
+        return ("-" + text, NEG) if neg else (text, MUL)
+
+    def _product(self, args) -> tuple[bool, str]:
+        """(sign, text of the product's magnitude): c*a*b/(d*f), the numeric coefficient first,
+        factors with a negative power as the denominator."""
+        coef, num, den = None, [], []
+        for a in args:
             if a.is_Number:
                 coef = a
-            elif a.is_Pow and a.args[1].is_Number and bool(a.args[1] < 0):
-                den.append(a.args[0] ** (-a.args[1]))
+            elif a.is_Pow and (n := a.args[1]).is_Number and float(n) < 0:
+                den.append(a.args[0] ** (-n))
             else:
                 num.append(a)
-        neg = bool(coef < 0)
+        neg = coef is not None and float(coef) < 0
         coef = -coef if neg else coef
-        parts = [] if coef == 1 else [self._paren(coef, MUL, strict=coef.is_Rational and not coef.is_Integer)]
+        parts = [] if coef is None or coef == 1 else \
+            [self._paren(coef, MUL, strict=coef.is_Rational and not coef.is_Integer)]
         parts += [self._paren(a, MUL) for a in num]
         text = "*".join(parts) or self._float(1)
         if den:
             text += "/" + (self._paren(den[0], MUL, strict=True) if len(den) == 1 else
                            "(" + "*".join(self._paren(a, MUL) for a in den) + ")")
-        return ("-" + text, NEG) if neg else (text, MUL)
+        return neg, text
 
     # --- powers --------------------------------------------------------------------------
     def _pow(self, e) -> tuple[str, int]:
@@ -151,7 +153,7 @@ class _Printer:
     def _power(self, b, n) -> str:
         """b**n (Python)."""
         exponent = self._p(n)[0] if n.is_Integer else self._float(float(n))
-        if bool(n < 0):
+        if float(n) < 0:
             exponent = f"({exponent})"
         return f"{self._paren(b, POW, strict=True)}**{exponent}"
 

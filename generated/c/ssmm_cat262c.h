@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.h.j2.
- * Content hash (model file and the generated set): 382eabbd13a5323bc339a64dc62363a8b81e8f4364fb6a649b233f8cad07877a
+ * Content hash (model file and the generated set): d7e251d6c8a076072c401100564474a6ba00dbf3045da338bd06a97bb6f738fa
  *
  * Model cat262c: nq = 12, nv = 11, 6 bodies, 13 contact points.
  * Conventions: see generated/README.md.
@@ -13,45 +13,45 @@
 #define SSMM_CAT262C_NB 6
 #define SSMM_CAT262C_NCONTACT 13
 
-/* forward_dynamics: vdot = dv/dt (ABA; base part: spatial acceleration in F1)  (825 operations)
+/* forward_dynamics: vdot = dv/dt (ABA; base part: spatial acceleration in F1)  (768 operations)
  *   vdot: 11, row-major
  */
 void ssmm_cat262c_forward_dynamics(const double *q, const double *v, const double *tau, const double *fext, const double *gravity, double *vdot);
 
-/* mass_matrix: joint-space inertia H(q) (CRBA)  (410 operations)
+/* mass_matrix: joint-space inertia H(q) (CRBA)  (407 operations)
  *   H: 11 x 11, row-major
  */
 void ssmm_cat262c_mass_matrix(const double *q, double *H);
 
-/* bias_forces: C(q, v): H vdot + C = [0; tau]  (747 operations)
+/* bias_forces: C(q, v): H vdot + C = [0; tau]  (734 operations)
  *   C: 11, row-major
  */
 void ssmm_cat262c_bias_forces(const double *q, const double *v, const double *fext, const double *gravity, double *C);
 
-/* inverse_dynamics: [base wrench; joint torques] for a given vdot (RNEA)  (871 operations)
+/* inverse_dynamics: [base wrench; joint torques] for a given vdot (RNEA)  (834 operations)
  *   tau_full: 11, row-major
  */
 void ssmm_cat262c_inverse_dynamics(const double *q, const double *v, const double *vdot, const double *fext, const double *gravity, double *tau_full);
 
-/* forward_dynamics_split: the paper's split of vdot into velocity-product/torque/gravity part and one part per body's external force  (1142 operations)
+/* forward_dynamics_split: the paper's split of vdot into velocity-product/torque/gravity part and one part per body's external force  (1099 operations)
  *   vdot_c: 11, row-major
  *   vdot_ext: 6 x 11, row-major
  */
 void ssmm_cat262c_forward_dynamics_split(const double *q, const double *v, const double *tau, const double *fext, const double *gravity, double *vdot_c, double *vdot_ext);
 
-/* contact_kinematics: world positions and velocities of all contact points  (1187 operations)
+/* contact_kinematics: world positions and velocities of all contact points  (1169 operations)
  *   p: 13 x 3, row-major
  *   pdot: 13 x 3, row-major
  */
 void ssmm_cat262c_contact_kinematics(const double *q, const double *v, const double *ground, double *p, double *pdot);
 
-/* contact_gaps: per contact point: depth below the ground (vertical) and velocity along the ground tangents t1, t2  (1811 operations)
+/* contact_gaps: per contact point: depth below the ground (vertical) and velocity along the ground tangents t1, t2  (1740 operations)
  *   depth: 13, row-major
  *   vt: 13 x 2, row-major
  */
 void ssmm_cat262c_contact_gaps(const double *q, const double *v, const double *ground, double *depth, double *vt);
 
-/* contact_force: the compliant contact law at one point; batch over points with the leading axis  (128 operations)
+/* contact_force: the compliant contact law at one point; batch over points with the leading axis  (121 operations)
  *   f: 3, row-major
  *   udot: 2, row-major
  *   fn: 1, row-major
@@ -59,12 +59,12 @@ void ssmm_cat262c_contact_gaps(const double *q, const double *v, const double *g
  */
 void ssmm_cat262c_contact_force(const double *p, const double *pdot, const double *u, const double *ground, double *f, double *udot, double *fn, double *lam);
 
-/* configuration_rate: dq/dt from q and v  (91 operations)
+/* configuration_rate: dq/dt from q and v  (81 operations)
  *   qdot: 12, row-major
  */
 void ssmm_cat262c_configuration_rate(const double *q, const double *v, double *qdot);
 
-/* state_derivative: the simulator's right-hand side: x = [q, v, u] -> dx/dt, normal force per body, IMU specific force in F1  (4048 operations)
+/* state_derivative: the simulator's right-hand side: x = [q, v, u] -> dx/dt, normal force per body, IMU specific force in F1  (3817 operations)
  *   xdot: 49, row-major
  *   fn: 6, row-major
  *   imu: 3, row-major
@@ -72,18 +72,18 @@ void ssmm_cat262c_configuration_rate(const double *q, const double *v, double *q
  */
 void ssmm_cat262c_state_derivative(const double *x, const double *tau, const double *fext, const double *gravity, const double *ground, double *xdot, double *fn, double *imu, double *lam);
 
-/* control_dynamics: control model (smooth soft wheel-ground force, wheels lumped, no tangential states): xc = [pos, quat, arm, w, v, dq_arm] -> dxc/dt, wheel normal loads  (1389 operations)
+/* control_dynamics: control model (smooth soft wheel-ground force, wheels lumped, no tangential states): xc = [pos, quat, arm, w, v, dq_arm] -> dxc/dt, wheel normal loads  (1304 operations)
  *   xcdot: 15, row-major
  *   fn: 4, row-major
  */
 void ssmm_cat262c_control_dynamics(const double *xc, const double *tau, const double *payload, const double *fext, const double *gravity, const double *ground, double *xcdot, double *fn);
 
-/* wheel_loads: control model: wheel normal loads f_n(xc) (the load-margin constraint)  (691 operations)
+/* wheel_loads: control model: wheel normal loads f_n(xc) (the load-margin constraint)  (629 operations)
  *   fn: 4, row-major
  */
 void ssmm_cat262c_wheel_loads(const double *xc, const double *ground, double *fn);
 
-/* forward_dynamics_derivatives: ∂vdot/∂q (tangent space: q ⊕ δ, δ in the coordinates of v), ∂vdot/∂v, ∂vdot/∂tau, ∂vdot/∂fext of forward_dynamics (reverse-mode differentiation of its program)  (5224 operations)
+/* forward_dynamics_derivatives: ∂vdot/∂q (tangent space: q ⊕ δ, δ in the coordinates of v), ∂vdot/∂v, ∂vdot/∂tau, ∂vdot/∂fext of forward_dynamics (reverse-mode differentiation of its program)  (4903 operations)
  *   dvdot_dq: 11 x 11, row-major
  *   dvdot_dv: 11 x 11, row-major
  *   dvdot_dtau: 11 x 5, row-major
@@ -91,7 +91,7 @@ void ssmm_cat262c_wheel_loads(const double *xc, const double *ground, double *fn
  */
 void ssmm_cat262c_forward_dynamics_derivatives(const double *q, const double *v, const double *tau, const double *fext, const double *gravity, double *dvdot_dq, double *dvdot_dv, double *dvdot_dtau, double *dvdot_dfext);
 
-/* state_derivative_jacobian: Jacobian of the simulator's right-hand side (state_derivative: xdot) with respect to x = [q, v, u] (plain coordinates, the quaternion's four components) and tau, structural non-zeros in CSC order  (74329 operations)
+/* state_derivative_jacobian: Jacobian of the simulator's right-hand side (state_derivative: xdot) with respect to x = [q, v, u] (plain coordinates, the quaternion's four components) and tau, structural non-zeros in CSC order  (47058 operations)
  *   dxdot_dx: 999 structural non-zeros of a 49 x 49 matrix, CSC order (pattern below)
  *   dxdot_dtau: 40 structural non-zeros of a 49 x 5 matrix, CSC order (pattern below)
  */
@@ -109,7 +109,7 @@ void ssmm_cat262c_state_derivative_jacobian(const double *x, const double *tau, 
 #define SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DTAU_COLPTR {0, 8, 16, 24, 32, 40}
 #define SSMM_CAT262C_STATE_DERIVATIVE_JACOBIAN_DXDOT_DTAU_ROWIND {13, 15, 17, 18, 19, 20, 21, 22, 13, 15, 17, 18, 19, 20, 21, 22, 13, 15, 17, 18, 19, 20, 21, 22, 13, 15, 17, 18, 19, 20, 21, 22, 13, 15, 17, 18, 19, 20, 21, 22}
 
-/* control_dynamics_jacobian: Jacobian of the control model's dynamics (control_dynamics: xcdot) with respect to xc and tau, structural non-zeros in CSC order  (15730 operations)
+/* control_dynamics_jacobian: Jacobian of the control model's dynamics (control_dynamics: xcdot) with respect to xc and tau, structural non-zeros in CSC order  (12566 operations)
  *   dxcdot_dxc: 151 structural non-zeros of a 15 x 15 matrix, CSC order (pattern below)
  *   dxcdot_dtau: 32 structural non-zeros of a 15 x 5 matrix, CSC order (pattern below)
  */
@@ -127,7 +127,7 @@ void ssmm_cat262c_control_dynamics_jacobian(const double *xc, const double *tau,
 #define SSMM_CAT262C_CONTROL_DYNAMICS_JACOBIAN_DXCDOT_DTAU_COLPTR {0, 7, 14, 21, 28, 32}
 #define SSMM_CAT262C_CONTROL_DYNAMICS_JACOBIAN_DXCDOT_DTAU_ROWIND {8, 9, 10, 11, 12, 13, 14, 8, 9, 10, 11, 12, 13, 14, 8, 9, 10, 11, 12, 13, 14, 8, 9, 10, 11, 12, 13, 14, 9, 11, 13, 14}
 
-/* wheel_loads_jacobian: Jacobian of the control model's wheel loads (wheel_loads: fn) with respect to xc, structural non-zeros in CSC order  (2731 operations)
+/* wheel_loads_jacobian: Jacobian of the control model's wheel loads (wheel_loads: fn) with respect to xc, structural non-zeros in CSC order  (1963 operations)
  *   dfn_dxc: 52 structural non-zeros of a 4 x 15 matrix, CSC order (pattern below)
  */
 void ssmm_cat262c_wheel_loads_jacobian(const double *xc, const double *ground, double *dfn_dxc);
@@ -138,7 +138,7 @@ void ssmm_cat262c_wheel_loads_jacobian(const double *xc, const double *ground, d
 #define SSMM_CAT262C_WHEEL_LOADS_JACOBIAN_DFN_DXC_COLPTR {0, 4, 8, 12, 16, 20, 24, 28, 28, 32, 36, 40, 44, 48, 52, 52}
 #define SSMM_CAT262C_WHEEL_LOADS_JACOBIAN_DFN_DXC_ROWIND {0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3}
 
-/* contact_force_jacobian: Jacobian of the contact law's force (contact_force: f) with respect to p and pdot and u, structural non-zeros in CSC order  (547 operations)
+/* contact_force_jacobian: Jacobian of the contact law's force (contact_force: f) with respect to p and pdot and u, structural non-zeros in CSC order  (538 operations)
  *   df_dp: 9 structural non-zeros of a 3 x 3 matrix, CSC order (pattern below)
  *   df_dpdot: 9 structural non-zeros of a 3 x 3 matrix, CSC order (pattern below)
  *   df_du: 6 structural non-zeros of a 3 x 2 matrix, CSC order (pattern below)
@@ -163,7 +163,7 @@ void ssmm_cat262c_contact_force_jacobian(const double *p, const double *pdot, co
 #define SSMM_CAT262C_CONTACT_FORCE_JACOBIAN_DF_DU_COLPTR {0, 3, 6}
 #define SSMM_CAT262C_CONTACT_FORCE_JACOBIAN_DF_DU_ROWIND {0, 1, 2, 0, 1, 2}
 
-/* contact_linearization: the contact points' positions, velocities, depths and tangential velocities (as contact_kinematics and contact_gaps) and the Jacobians of the velocities with respect to v (pdot = J v, vt = J_t v), structural non-zeros in CSC order: the simulator's implicit step  (2866 operations)
+/* contact_linearization: the contact points' positions, velocities, depths and tangential velocities (as contact_kinematics and contact_gaps) and the Jacobians of the velocities with respect to v (pdot = J v, vt = J_t v), structural non-zeros in CSC order: the simulator's implicit step  (2746 operations)
  *   p: 13 x 3, row-major
  *   pdot: 13 x 3, row-major
  *   depth: 13, row-major
