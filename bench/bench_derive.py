@@ -10,7 +10,7 @@ then this checkout) it prints wall and CPU time of
   (c) the derivation of the expression graphs alone,
   (d) the first use of the C target: compiling the runtime's library (ssmm/backends.py: all
       but state_derivative_jacobian) and then the full one (the first call of the state Jacobian),
-  (e) one call of state_derivative_jacobian in C (best of 5 x 2000 calls through ctypes),
+  (e) one call of state_derivative_jacobian in C (CPU, best of 5 x 2000 calls through ctypes),
 each in a new interpreter (nothing cached), and the operation counts of a few functions.
 """
 from __future__ import annotations
@@ -52,11 +52,11 @@ outs = [np.zeros(int(np.prod(s))) for _, s in m.signatures["state_derivative_jac
 P = ctypes.POINTER(ctypes.c_double)
 args = [a.ctypes.data_as(P) for a in ins + outs]
 best = float("inf")
-for _ in range(5):
-    t = time.perf_counter()
+for _ in range(5):                       # CPU time: the machine may be shared
+    t = time.process_time()
     for _ in range(2000):
         fn(*args)
-    best = min(best, (time.perf_counter() - t) / 2000)
+    best = min(best, (time.process_time() - t) / 2000)
 print(json.dumps({"lib": [w1, c1], "full": [w2, c2], "call_us": best * 1e6}))
 """
 

@@ -1,5 +1,7 @@
 """One expression graph, three targets, all agreeing with the derivation,
 with Pinocchio, and with finite differences; deterministic, drift-checked output."""
+import ctypes
+import math
 import os
 import shutil
 import subprocess
@@ -8,14 +10,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import symengine as se
 import sympy as sp
 
 import ssmm
 from derive import dynamics as dyn
 from derive.contact import contact_kinematics, contact_law
 from derive.emit.functions import derive_functions
+from derive.emit.printers import CasadiPrinter, CPrinter, NumPyPrinter
 from derive.ground import FLAT
 from derive.model import ROOT, build_tree
+from derive.scalar import greater, maximum, where
 from tests.conftest import random_states
 
 BACKENDS = ("numpy", "c", "casadi")
@@ -440,8 +445,6 @@ def test_a_subset_of_the_functions_is_the_same_code():
 def _random_expressions(n: int, seed: int):
     """Nested sums, differences, products, quotients, powers (integral, half-integral, other)
     and functions of three symbols, with negative, rational and float coefficients."""
-    import symengine as se
-    from derive.scalar import greater, maximum, where
     rng = np.random.default_rng(seed)
     a, b, c = se.symbols("a b c")
 
@@ -462,12 +465,7 @@ def _random_expressions(n: int, seed: int):
 def test_printers_read_as_the_expressions(tmp_path):
     """Each target's text of random expressions (derive/emit/printers.py: precedence,
     subtraction, division, powers, the stand-ins) evaluates to the value of its tree."""
-    import ctypes
-    import math
-
     import casadi as ca
-    import symengine as se
-    from derive.emit.printers import CasadiPrinter, CPrinter, NumPyPrinter
     syms, exprs = _random_expressions(300, 11)
     vals = {s: x for s, x in zip(syms, (0.7, 1.3, 0.4))}
 

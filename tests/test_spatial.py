@@ -1,10 +1,12 @@
 """Spatial-algebra identities, on each scalar family derive.spatial supports:
-float (numeric check), SymPy (simplified to exactly zero) and CasADi SX
-(symbols in numpy object arrays, evaluated by a casadi.Function at random points)."""
+float (numeric check), SymPy (simplified to exactly zero), SymEngine (the derivation's
+engine: evaluated at random points) and CasADi SX (symbols in numpy object arrays, evaluated
+by a casadi.Function at random points)."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
+import symengine as se
 import sympy as sp
 from sympy.polys.fields import field
 from scipy.spatial.transform import Rotation
@@ -76,6 +78,31 @@ class Exact:
             assert e == 0, e
 
 
+class Symengine:
+    """SymEngine symbols (derive/emit's engine); an identity evaluates to zero at random values
+    of the symbols."""
+    name = "symengine"
+
+    def __init__(self):
+        self.syms = []
+        self.rng = np.random.default_rng(5)
+
+    def vec(self, name, n):
+        s = [se.Symbol(f"{name}{i}") for i in range(n)]
+        self.syms += s
+        return np.array(s, dtype=object)
+
+    def eye(self, n):
+        return np.eye(n, dtype=int).astype(object)
+
+    def zero(self, x, scale=1.0):
+        entries = [se.sympify(e) for e in np.asarray(x, dtype=object).ravel()]
+        for _ in range(5):
+            at = {s: se.RealDouble(float(v)) for s, v in zip(self.syms, self.rng.normal(size=len(self.syms)))}
+            out = np.array([float(e.xreplace(at)) for e in entries])
+            assert np.all(np.isfinite(out)) and np.abs(out).max() <= 1e-11 * scale, out
+
+
 class Casadi:
     """SX symbols; an identity evaluates to zero at random values of the symbols."""
     name = "casadi"
@@ -102,7 +129,7 @@ class Casadi:
             assert np.all(np.isfinite(out)) and np.abs(out).max() <= 1e-11 * scale, out
 
 
-@pytest.fixture(params=[Float, Sympy, Casadi], ids=lambda c: c.name)
+@pytest.fixture(params=[Float, Sympy, Symengine, Casadi], ids=lambda c: c.name)
 def B(request):
     return request.param()
 
