@@ -52,7 +52,7 @@ from ..contact import contact_kinematics, contact_law, gaps_of
 from ..ground import NGROUND
 from ..model import RUNTIME_CONTACT, Model, build_tree, runtime_symbols
 from ..simulation import configuration_rate, state_derivative
-from . import derivatives as dv
+from . import derivatives as dv, registry as reg
 from .graph import Function, Tape, finish, symbol
 
 
@@ -84,161 +84,167 @@ def ncontact(tree) -> int:
     return sum(len(p) for p in tree.contact_points) + sum(r is not None for r in tree.rims)
 
 
-STATE_JACOBIAN_POINTS = 32
+# the builders of the primal programs, one per declaration of derive/emit/registry.py without
+# ``of`` (a derivative is built from its declaration): each takes the derivation's context and
+# the tape, and returns the outputs in the declared order
+def _forward_dynamics(c, L):
+    return [dyn.aba(c.tree, c.q, c.v, c.tau_e, c.fext_e, c.g, let=L)]
 
 
-# the program each derivative function is taken of (derived whenever the derivative is wanted)
-BASE = {"forward_dynamics_derivatives": "forward_dynamics", "state_derivative_jacobian": "state_derivative",
-        "control_dynamics_jacobian": "control_dynamics", "wheel_loads_jacobian": "wheel_loads",
-        "contact_force_jacobian": "contact_force", "contact_linearization": "contact_geometry"}
+def _mass_matrix(c, L):
+    return [dyn.crba(c.tree, c.q, let=L)]
+
+
+def _bias_forces(c, L):
+    return [fx.bias_forces(c.model, c.tree, c.q, c.v, c.fext, c.g, let=L)]
+
+
+def _inverse_dynamics(c, L):
+    return [fx.rnea(c.model, c.tree, c.q, c.v, c.vdot, c.fext, c.g, let=L)]
+
+
+def _forward_dynamics_split(c, L):
+    nb, nv, zero = c.nb, c.nv, _zeros
+    vc = dyn.aba(c.tree, c.q, c.v, *fx.applied(c.model, c.tree, c.q, c.v, c.tau, zero(6 * nb)), c.g, let=L)
+    parts = []
+    for b in range(nb):
+        fb = zero(6 * nb)
+        fb[6 * b:6 * b + 6] = c.fext[6 * b:6 * b + 6]
+        parts.append(dyn.aba(c.tree, c.q, zero(nv), zero(nv - 6), fb, zero(3), let=L))
+    return [vc, np.array(parts, dtype=object)]
+
+
+# one program for contact_kinematics, contact_gaps and contact_geometry (the base of
+# contact_linearization): contact_gaps is gaps_of(contact_kinematics), so each is the
+# same tape finished on its own outputs (dead-code elimination drops the rest)
+def _geometry(c, L):
+    if not c.geo:
+        p, pd = contact_kinematics(c.tree, c.q, c.v, c.ground, let=L)
+        c.geo.extend([p, pd, *gaps_of(p, pd, c.ground, let=L)])
+    return c.geo
+
+
+def _contact_force(c, L):
+    con = c.con
+    return list(contact_law(c.P, c.Pd, c.U, con.stiffness, con.damping, con.friction, c.ground, L))
+
+
+def _configuration_rate(c, L):
+    return [configuration_rate(c.q, c.v)]
+
+
+def _state_derivative(c, L):
+    return list(state_derivative(c.tree, c.con, c.x, c.tau, c.fext, c.g, c.ground, let=L, model=c.model))
+
+
+def _control_dynamics(c, L):
+    return list(ctl.control_dynamics(c.lay, c.xc, c.tau, c.payload, c.fb, c.g, c.ground, let=L))
+
+
+def _wheel_loads(c, L):
+    return [ctl.wheel_loads(c.lay, c.xc, c.ground, let=L)]
+
+
+BUILDERS = {"forward_dynamics": _forward_dynamics, "mass_matrix": _mass_matrix, "bias_forces": _bias_forces,
+            "inverse_dynamics": _inverse_dynamics, "forward_dynamics_split": _forward_dynamics_split,
+            "contact_kinematics": lambda c, L: _geometry(c, L)[:2],
+            "contact_gaps": lambda c, L: _geometry(c, L)[2:], "contact_geometry": _geometry,
+            "contact_force": _contact_force, "configuration_rate": _configuration_rate,
+            "state_derivative": _state_derivative, "control_dynamics": _control_dynamics,
+            "wheel_loads": _wheel_loads}
+SHARED_TAPE = {"contact_kinematics": "geometry", "contact_gaps": "geometry", "contact_geometry": "geometry"}
+if set(BUILDERS) != {d.builder for d in reg.FUNCTIONS if d.of is None}:     # one registry: no drift
+    raise ImportError(f"builders {sorted(BUILDERS)} do not match the primal declarations of derive/emit/registry.py")
+
+
+def _zeros(n):
+    return np.full(n, se.Integer(0), dtype=object)
+
+
+class _Context:
+    """What the builders read: the model's tree, contact law, input symbols and sizes."""
+
+    def __init__(self, model: Model):
+        # [parameters] runtime: those values stay symbols, read from a trailing `params` input of
+        # every function of the full model (the control model's functions are built at the
+        # baked-in values); without it, nothing changes
+        rt = runtime_symbols(model)
+        self.model, self.tree = model, engine_tree(build_tree(model, runtime=rt))
+        rt = {k: se.sympify(s) for k, s in rt.items()}
+        self.params = np.array(list(rt.values()), dtype=object) if rt else None
+        con = model.contact
+        if rt:
+            con = dataclasses.replace(con, **{k: s for k, s in rt.items() if k in RUNTIME_CONTACT})
+        self.con = con
+        nq, nv, nb = model.nq, model.nv, len(model.bodies)
+        self.nq, self.nv, self.nb = nq, nv, nb
+        self.q, self.v, self.vdot = symbols("q", nq), symbols("v", nv), symbols("vdot", nv)
+        self.tau, self.fext, self.g = symbols("tau", nv - 6), symbols("fext", 6 * nb), symbols("gravity", 3)
+        self.tau_e, self.fext_e = fx.applied(model, self.tree, self.q, self.v, self.tau, self.fext)  # active effects
+        self.ground = symbols("ground", NGROUND)
+        self.npts = ncontact(self.tree)
+        self.P, self.Pd, self.U = symbols("p", 3), symbols("pdot", 3), symbols("u", 2)
+        self.x = symbols("x", nq + nv + 2 * self.npts + fx.n_states(model))   # [q, v, u, effect states]
+        self.geo = []
+        self.wheels = ctl.applies_to(model)     # the control-oriented model: NMPC; none without wheels
+        if self.wheels:
+            self.lay = ctl.layout(model)
+            self.xc, self.payload, self.fb = symbols("xc", self.lay.nx), symbols("payload", 1), symbols("fext", 6)
+        self.inputs = {"q": self.q, "v": self.v, "vdot": self.vdot, "tau": self.tau, "gravity": self.g,
+                       "ground": self.ground, "p": self.P, "pdot": self.Pd, "u": self.U, "x": self.x}
+        if self.wheels:
+            self.inputs.update(xc=self.xc, payload=self.payload)
+
+    def sizes(self) -> dict:
+        """The model's sizes the registry's shapes name."""
+        out = {"nq": self.nq, "nv": self.nv, "ntau": self.nv - 6, "nfext": 6 * self.nb, "nb": self.nb,
+               "npts": self.npts, "nx": len(self.x), "nground": NGROUND,
+               "nparams": 0 if self.params is None else len(self.params)}
+        if self.wheels:
+            out.update(nxc=self.lay.nx, nwheels=len(self.lay.wheels))
+        return out
+
+    def input(self, d: reg.Declaration, name: str):
+        if name == "fext":           # the full model's per-body wrenches; the control model's one
+            return self.fext if d.full_model else self.fb
+        return self.inputs[name]
+
+    def has(self, d: reg.Declaration, state_jacobian: bool) -> bool:
+        """Whether this model has the declared function (its ``when``)."""
+        return {reg.ALWAYS: True, reg.CONTACT: self.npts > 0, reg.WHEELS: self.wheels,
+                reg.FEW_POINTS: state_jacobian and self.npts <= reg.STATE_JACOBIAN_POINTS}[d.when]
+
+
+def _shape(shape, sizes) -> tuple:
+    return tuple(s if isinstance(s, int) else sizes[s] for s in shape)
 
 
 def derive_functions(model: Model, cse: bool = True, state_jacobian: bool = True,
                      only=None) -> list[Function]:
-    """The emitted functions, in their fixed order; only: the names to derive (None: all)."""
+    """The emitted functions, in the registry's order; only: the names to derive (None: all)."""
     wanted = (lambda name: True) if only is None else set(only).__contains__
-    needed = (lambda name: True) if only is None else \
-        (set(only) | {BASE[n] for n in only if n in BASE}).__contains__
-    # [parameters] runtime: those values stay symbols, read from a trailing `params` input of
-    # every function of the full model (the control model's functions are built at the
-    # baked-in values); without it, nothing changes
-    rt = runtime_symbols(model)
-    tree = engine_tree(build_tree(model, runtime=rt))
-    rt = {k: se.sympify(s) for k, s in rt.items()}
-    par = [("params", np.array(list(rt.values()), dtype=object))] if rt else []
-    con = model.contact
-    if rt:
-        con = dataclasses.replace(con, **{k: s for k, s in rt.items() if k in RUNTIME_CONTACT})
-    nq, nv, nb = model.nq, model.nv, len(model.bodies)
-    q, v, vdot = symbols("q", nq), symbols("v", nv), symbols("vdot", nv)
-    tau, fext, g = symbols("tau", nv - 6), symbols("fext", 6 * nb), symbols("gravity", 3)
-    zero = lambda n: np.full(n, se.Integer(0), dtype=object)  # noqa: E731
-    fns, made = [], {}
-    tau_e, fext_e = fx.applied(model, tree, q, v, tau, fext)   # the model's active effects; none: code unchanged
-
-    def make(name, doc, inputs, outputs, build, full_model=True, emit=True, tape=None):
-        if not needed(name):
-            return None
-        inputs = inputs + par if full_model else inputs
-        tape = tape if tape is not None else Tape()
-        results = build(tape)
-        outs = [(n, shape, r) for (n, shape), r in zip(outputs, results)]
-        fn = made[name] = finish(name, doc, inputs, outs, tape, cse=cse)
-        if emit and wanted(name):
-            fns.append(fn)
-        return fn
-
-    make("forward_dynamics", "vdot = dv/dt (ABA; base part: spatial acceleration in F1)",
-         [("q", q), ("v", v), ("tau", tau), ("fext", fext), ("gravity", g)], [("vdot", (nv,))],
-         lambda L: [dyn.aba(tree, q, v, tau_e, fext_e, g, let=L)])
-    make("mass_matrix", "joint-space inertia H(q) (CRBA)", [("q", q)], [("H", (nv, nv))],
-         lambda L: [dyn.crba(tree, q, let=L)])
-    make("bias_forces", "C(q, v): H vdot + C = [0; tau]",
-         [("q", q), ("v", v), ("fext", fext), ("gravity", g)], [("C", (nv,))],
-         lambda L: [fx.bias_forces(model, tree, q, v, fext, g, let=L)])
-    make("inverse_dynamics", "[base wrench; joint torques] for a given vdot (RNEA)",
-         [("q", q), ("v", v), ("vdot", vdot), ("fext", fext), ("gravity", g)], [("tau_full", (nv,))],
-         lambda L: [fx.rnea(model, tree, q, v, vdot, fext, g, let=L)])
-
-    def split(L):
-        c = dyn.aba(tree, q, v, *fx.applied(model, tree, q, v, tau, zero(6 * nb)), g, let=L)
-        parts = []
-        for b in range(nb):
-            fb = zero(6 * nb)
-            fb[6 * b:6 * b + 6] = fext[6 * b:6 * b + 6]
-            parts.append(dyn.aba(tree, q, zero(nv), zero(nv - 6), fb, zero(3), let=L))
-        return [c, np.array(parts, dtype=object)]
-    make("forward_dynamics_split", "the paper's split of vdot into velocity-product/torque/gravity "
-         "part and one part per body's external force",
-         [("q", q), ("v", v), ("tau", tau), ("fext", fext), ("gravity", g)],
-         [("vdot_c", (nv,)), ("vdot_ext", (nb, nv))], split)
-
-    ground = symbols("ground", NGROUND)
-    npts = ncontact(tree)
-    # one program for contact_kinematics, contact_gaps and contact_geometry (the base of
-    # contact_linearization): contact_gaps is gaps_of(contact_kinematics), so each is the
-    # same tape finished on its own outputs (dead-code elimination drops the rest)
-    geo_tape, geo = Tape(), []
-
-    def geometry(L):
-        if not geo:
-            p, pd = contact_kinematics(tree, q, v, ground, let=L)
-            geo.extend([p, pd, *gaps_of(p, pd, ground, let=L)])
-        return geo
-
-    make("contact_kinematics", "world positions and velocities of all contact points",
-         [("q", q), ("v", v), ("ground", ground)], [("p", (npts, 3)), ("pdot", (npts, 3))],
-         lambda L: geometry(L)[:2], tape=geo_tape)
-
-    make("contact_gaps", "per contact point: depth below the ground (vertical) and velocity along the "
-         "ground tangents t1, t2", [("q", q), ("v", v), ("ground", ground)],
-         [("depth", (npts,)), ("vt", (npts, 2))],
-         lambda L: geometry(L)[2:], tape=geo_tape)
-
-    # not emitted itself: the base of contact_linearization (below)
-    contact_geometry = make("contact_geometry", "", [("q", q), ("v", v), ("ground", ground)],
-                            [("p", (npts, 3)), ("pdot", (npts, 3)), ("depth", (npts,)), ("vt", (npts, 2))],
-                            geometry, emit=False, tape=geo_tape)
-
-    P, Pd, U = symbols("p", 3), symbols("pdot", 3), symbols("u", 2)
-    make("contact_force", "the compliant contact law at one point; batch over points with the leading axis",
-         [("p", P), ("pdot", Pd), ("u", U), ("ground", ground)], [("f", (3,)), ("udot", (2,)), ("fn", (1,)), ("lam", (1,))],
-         lambda L: list(contact_law(P, Pd, U, con.stiffness, con.damping, con.friction, ground, L)))
-
-    make("configuration_rate", "dq/dt from q and v", [("q", q), ("v", v)], [("qdot", (nq,))],
-         lambda L: [configuration_rate(q, v)])
-
-    x = symbols("x", nq + nv + 2 * npts + fx.n_states(model))   # [q, v, u, effect states]
-    make("state_derivative", "the simulator's right-hand side: x = [q, v, u] -> dx/dt, normal force "
-         "per body, IMU specific force in F1",
-         [("x", x), ("tau", tau), ("fext", fext), ("gravity", g), ("ground", ground)],
-         [("xdot", (len(x),)), ("fn", (nb,)), ("imu", (3,)), ("lam", (npts,))],
-         lambda L: list(state_derivative(tree, con, x, tau, fext, g, ground, let=L, model=model)))
-
-    # the control-oriented model (derive/control_model.py): NMPC prediction model;
-    # a model without wheels has none
-    if ctl.applies_to(model):
-        lay = ctl.layout(model)
-        xc, mp, fb = symbols("xc", lay.nx), symbols("payload", 1), symbols("fext", 6)
-        make("control_dynamics", "control model (smooth soft wheel-ground force, wheels lumped, no tangential "
-             "states): xc = [pos, quat, arm, w, v, dq_arm] -> dxc/dt, wheel normal loads",
-             [("xc", xc), ("tau", tau), ("payload", mp), ("fext", fb), ("gravity", g), ("ground", ground)],
-             [("xcdot", (lay.nx,)), ("fn", (len(lay.wheels),))],
-             lambda L: list(ctl.control_dynamics(lay, xc, tau, mp, fb, g, ground, let=L)), full_model=False)
-        make("wheel_loads", "control model: wheel normal loads f_n(xc) (the load-margin constraint)",
-             [("xc", xc), ("ground", ground)], [("fn", (len(lay.wheels),))],
-             lambda L: [ctl.wheel_loads(lay, xc, ground, let=L)], full_model=False)
-
-    # derivatives: reverse-mode differentiation of the programs above (derive/emit/derivatives.py)
-    if wanted("forward_dynamics_derivatives"):
-        fns.append(dv.forward_dynamics_derivatives(made["forward_dynamics"], cse=cse))
-    # the simulator's right-hand side: ∂xdot/∂x, ∂xdot/∂tau (EKF/MHE, implicit integrators).
-    # A tangent sweep: a contact point's tangential-state directions stay in its own law
-    # (fewer operations than the adjoint sweep), then CSE over the whole program (a third fewer
-    # again: the built-in model's counts are in generated/README.md).  Beyond
-    # STATE_JACOBIAN_POINTS contact points it is left out (the paper's 137-point polygon: the
-    # implicit step uses the per-point functions instead)
-    if state_jacobian and npts <= STATE_JACOBIAN_POINTS and wanted("state_derivative_jacobian"):
-        fns.append(dv.sparse_jacobian(
-            made["state_derivative"], "state_derivative_jacobian", "xdot", ["x", "tau"],
-            "Jacobian of the simulator's right-hand side (state_derivative: xdot) with respect to x = [q, v, u] "
-            "(plain coordinates, the quaternion's four components) and tau, structural non-zeros in CSC order",
-            forward=True, cse=cse))
-    for name, output, wrt, what in (("control_dynamics", "xcdot", ["xc", "tau"], "the control model's dynamics"),
-                                    ("wheel_loads", "fn", ["xc"], "the control model's wheel loads"),
-                                    # the simulator's implicit step (ssmm/sim/integrator.c, method 3)
-                                    ("contact_force", "f", ["p", "pdot", "u"], "the contact law's force")):
-        if made.get(name) is None or not wanted(f"{name}_jacobian"):
+    needed = (lambda name: True) if only is None else reg.needed(only).__contains__
+    c = _Context(model)
+    sizes = c.sizes()
+    par = [("params", c.params)] if c.params is not None else []
+    fns, made, tapes = [], {}, {}
+    for d in reg.FUNCTIONS:
+        if not needed(d.name) or not c.has(d, state_jacobian):
             continue
-        fns.append(dv.sparse_jacobian(made[name], f"{name}_jacobian", output, wrt,
-                                      f"Jacobian of {what} ({name}: {output}) with respect to "
-                                      f"{' and '.join(wrt)}, structural non-zeros in CSC order",
-                                      cse=cse))
-    if npts and wanted("contact_linearization"):
-        fns.append(dv.sparse_jacobian(
-            contact_geometry, "contact_linearization", ["pdot", "vt"], ["v"],
-            "the contact points' positions, velocities, depths and tangential velocities (as contact_kinematics "
-            "and contact_gaps) and the Jacobians of the velocities with respect to v (pdot = J v, vt = J_t v), "
-            "structural non-zeros in CSC order: the simulator's implicit step", primal=("p", "pdot", "depth", "vt"),
-            forward=True, cse=cse and npts <= 32))   # CSE of a many-point program: long, little gain
+        policy = cse and (d.cse is True or (d.cse is not False and c.npts <= d.cse))
+        if d.of is None:
+            inputs = [(n, c.input(d, n)) for n, _ in d.inputs] + (par if d.full_model else [])
+            tape = tapes.setdefault(SHARED_TAPE[d.name], Tape()) if d.name in SHARED_TAPE else Tape()
+            results = BUILDERS[d.builder](c, tape)
+            outs = [(n, _shape(shape, sizes), r) for (n, shape), r in zip(d.outputs, results)]
+            fn = made[d.name] = finish(d.name, d.doc, inputs, outs, tape, cse=policy)
+        elif made.get(d.of) is None:
+            continue
+        elif d.name == "forward_dynamics_derivatives":     # dense blocks, q in the tangent space
+            fn = dv.forward_dynamics_derivatives(made[d.of], cse=policy)
+        else:
+            fn = dv.sparse_jacobian(made[d.of], d.name, list(d.differentiate), list(d.wrt), d.doc,
+                                    primal=d.primal, forward=d.sweep == "forward", cse=policy)
+        if d.emitted and wanted(d.name):
+            fns.append(fn)
     return fns

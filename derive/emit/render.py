@@ -21,6 +21,7 @@ from ..model import ROOT, Model, build_tree
 from .functions import ncontact
 from .graph import Function
 from .printers import NumPyPrinter
+from .registry import declaration
 from .targets import TARGETS
 
 TEMPLATES = ROOT / "templates"
@@ -76,19 +77,13 @@ def _describe(fn: Function, printer_for, read, code: bool = True) -> dict:
         outputs.append({"name": name, "shape": list(shape), "size": int(np.prod(shape)),
                         "shape_py": repr(tuple(int(x) for x in shape)),
                         "entries": [pr._print(e) for e in exprs], "pattern": patterns.get(name)})
+    guard = declaration(fn.name).guard
     return {"name": fn.name, "doc": fn.doc, "ops": fn.op_count(),
             "inputs": [{"name": n, "size": len(s)} for n, s in fn.inputs],
             "outputs": outputs, "body": body,
-            # C: behind SSMM_NO_DERIVATIVES (the contact Jacobians are small: the simulator's)
-            "derivative": fn.name.endswith(("_derivatives", "_jacobian")) and fn.name not in IMPLICIT,
-            "implicit": fn.name in IMPLICIT,      # C: behind SSMM_NO_IMPLICIT (large for many points)
-            "state_jacobian": fn.name == STATE_JACOBIAN}   # C: also behind SSMM_NO_STATE_JACOBIAN (compile time)
-
-
-# the functions only the simulator's implicit step calls (ssmm/sim/integrator.c, method 3)
-IMPLICIT = ("contact_linearization", "contact_force_jacobian")
-# the largest function by far (a build that does not call it may leave it out)
-STATE_JACOBIAN = "state_derivative_jacobian"
+            # C: the compile guard of its declaration (derive/emit/registry.py)
+            "derivative": guard in ("derivatives", "state_jacobian"), "implicit": guard == "implicit",
+            "state_jacobian": guard == "state_jacobian"}
 
 
 def render_all(model: Model, functions: list[Function], extra: dict[str, str] | None = None,
