@@ -23,6 +23,9 @@ IMPLICIT = "implicit"        # only the simulator's implicit step (method 3)
 CONTROLLER = "controller"    # the NMPC (ssmm/mpc: CasADi, the C shooting step)
 ESTIMATOR = "estimator"      # EKF / MHE and implicit integrators (the state Jacobian)
 USES = (LOOP, SIMULATOR, IMPLICIT, CONTROLLER, ESTIMATOR)
+# the targets a subset's cached model variants render (None: every target)
+TARGETS_OF = {LOOP: ("c",), SIMULATOR: ("c", "numpy"), IMPLICIT: ("c", "numpy"), CONTROLLER: None,
+              ESTIMATOR: None}
 
 # C compile guards: the macro(s) whose definition leaves a function out
 GUARDS = {"derivatives": ("SSMM_NO_DERIVATIVES",), "implicit": ("SSMM_NO_IMPLICIT",),

@@ -99,6 +99,12 @@ def render_all(model: Model, functions: list[Function], extra: dict[str, str] | 
             "ncontact": ncontact(build_tree(model)),
             # [parameters] runtime: name and baked-in default of each entry of `params`
             "runtime": [{"name": n, "default": repr(v)} for n, v in zip(model.runtime, model.runtime_defaults())]}
+    sd = next((f for f in functions if f.name == "state_derivative"), None)
+    if sd is not None:            # the simulator's state layout, as data (header #defines)
+        nx = len(dict(sd.inputs)["x"])
+        meta["state"] = {"nx": nx, "neffect": nx - model.nq - model.nv - 2 * meta["ncontact"]}
+    else:
+        meta["state"] = None
     files = {}
     for target in (TARGETS[t] for t in (targets or TARGETS)):
         fns = [_describe(f, target.printer, target.read) for f in functions]

@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.c.j2.
- * Content hash (model file and the generated set): d7e251d6c8a076072c401100564474a6ba00dbf3045da338bd06a97bb6f738fa
+ * Content hash (model file and the generated set): af8995ab0ab642e75ffa730b38c1c08181967e047ad1c1e25ad229e12038a536
  */
 #include <math.h>
 #include "ssmm_cat262c.h"

@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.h.j2.
- * Content hash (model file and the generated set): d7e251d6c8a076072c401100564474a6ba00dbf3045da338bd06a97bb6f738fa
+ * Content hash (model file and the generated set): af8995ab0ab642e75ffa730b38c1c08181967e047ad1c1e25ad229e12038a536
  *
  * Model cat262c: nq = 12, nv = 11, 6 bodies, 13 contact points.
  * Conventions: see generated/README.md.
@@ -12,6 +12,9 @@
 #define SSMM_CAT262C_NV 11
 #define SSMM_CAT262C_NB 6
 #define SSMM_CAT262C_NCONTACT 13
+/* the simulator's state x = [q, v, u (2 per contact point), effect states] (state_derivative) */
+#define SSMM_CAT262C_NX 49
+#define SSMM_CAT262C_NEFFECT_STATES 0
 
 /* forward_dynamics: vdot = dv/dt (ABA; base part: spatial acceleration in F1)  (768 operations)
  *   vdot: 11, row-major

@@ -57,6 +57,7 @@ import numpy as np
 
 import ssmm
 from derive import control_model as ctl
+from derive.emit import registry
 from derive import dynamics as dyn
 from derive import spatial as sv
 from derive.ground import FLAT, height_and_slope
@@ -118,7 +119,7 @@ def yaw(q):
 # what the NMPC calls of a model's generated code (CasADi, the NumPy module's sparsity
 # patterns, the C shooting step): a model file of its own renders just these (the built-in
 # model: 6.9 s of CPU against 17.2 s for every function but the state Jacobian)
-CONTROLLER = (("control_dynamics", "wheel_loads", "control_dynamics_jacobian", "wheel_loads_jacobian"), None)
+CONTROLLER = (registry.subset(registry.CONTROLLER), registry.TARGETS_OF[registry.CONTROLLER])
 
 
 class ControlModel:

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from derive.emit import registry
 from derive.emit.targets import TARGETS
 
 from ..backends import CFLAGS, GENERATED, cache_dir, compile_shared, load_model
@@ -136,40 +137,32 @@ class Program:
 
 
 def _header_sizes(header: Path, name: str) -> dict:
-    """NQ, NV, NB from the header's defines; the number of contact points from
-    the declared size of state_derivative's lam output (SSMM_<NAME>_NCONTACT
-    counts the polygon points even for a continuous rim)."""
+    """NQ, NV, NB, the contact points NC, the state size NX and the effect states NZ
+    (derive/effects, after u in x) from the header's defines (derive/emit/render.py emits them
+    for a set with state_derivative)."""
     text = header.read_text()
     out = {}
-    for key in ("NQ", "NV", "NB"):
-        m = re.search(rf"#define SSMM_{name.upper()}_{key} (\d+)", text)
+    for key, define in (("NQ", "NQ"), ("NV", "NV"), ("NB", "NB"), ("NC", "NCONTACT"), ("NX", "NX"),
+                        ("NZ", "NEFFECT_STATES")):
+        m = re.search(rf"^#define SSMM_{name.upper()}_{define} (\d+)$", text, re.M)
         if not m:
-            raise RuntimeError(f"{header}: no SSMM_{name.upper()}_{key}")
+            raise RuntimeError(f"{header}: no SSMM_{name.upper()}_{define} (a set without state_derivative?)")
         out[key] = int(m.group(1))
-    m = re.search(r"/\* state_derivative:.*?\*   lam: (\d+)", text, re.S)
-    if not m:
-        raise RuntimeError(f"{header}: no state_derivative with a lam output")
-    out["NC"] = int(m.group(1))
-    # states added by active effects (derive/effects, e.g. drive_lag) follow u in x
-    m = re.search(r"/\* state_derivative:.*?\*   xdot: (\d+)", text, re.S)
-    if not m:
-        raise RuntimeError(f"{header}: no state_derivative with an xdot output")
-    out["NZ"] = int(m.group(1)) - out["NQ"] - out["NV"] - 2 * out["NC"]
     return out
 
 
 _LIBS: dict = {}
 
 
-MODEL_CALLS = ("state_derivative", "configuration_rate", "contact_kinematics", "contact_gaps",
-               "forward_dynamics", "inverse_dynamics", "mass_matrix")
-IMPLICIT_CALLS = ("contact_linearization", "contact_force_jacobian")
+# the loop's calls and the implicit step's (derive/emit/registry.py, the one list of them)
+MODEL_CALLS = registry.subset(registry.LOOP)
+IMPLICIT_CALLS = registry.subset(registry.IMPLICIT)
 # what the simulator calls (its library: the calls above; solve_ivp_route's NumPy right-hand
 # side; contact_force, the law): its cached model variants hold these only, as
 # (functions, targets); the implicit step's functions only in the variants of a simulator
-# that uses it (the paper's 137-point model renders in 19 s without them, 27 s with)
-SIMULATOR = (MODEL_CALLS + ("contact_force",), ("c", "numpy"))
-SIMULATOR_IMPLICIT = (SIMULATOR[0] + IMPLICIT_CALLS, SIMULATOR[1])
+# that uses it
+SIMULATOR = (registry.subset(registry.SIMULATOR), registry.TARGETS_OF[registry.SIMULATOR])
+SIMULATOR_IMPLICIT = (registry.subset(registry.SIMULATOR, registry.IMPLICIT), SIMULATOR[1])
 
 
 def simulator_set(method: str) -> tuple:
@@ -202,9 +195,11 @@ def header_parameters(header_text: str, name: str) -> int:
     return int(m.group(1)) if m else 0
 
 
-def header_parameter_names(header_text: str) -> list[str]:
-    """The run-time parameters' names in params order (the header's ``params[i] = name`` lines)."""
-    return [m.group(2) for m in re.finditer(r"^ \*   params\[(\d+)\] = (\w+) \(default", header_text, re.M)]
+def header_parameter_names(header_text: str, name: str) -> list[str]:
+    """The run-time parameters' names in params order (SSMM_<NAME>_PARAMETER_NAMES; none when
+    the model has none)."""
+    m = re.search(rf"^#define SSMM_{name.upper()}_PARAMETER_NAMES \{{(.*)\}}$", header_text, re.M)
+    return re.findall(r'"(\w+)"', m.group(1)) if m else []
 
 
 def wrapper_source(generated: Path, name: str, implicit: bool = False) -> str:
@@ -256,7 +251,7 @@ class CSim:
         s = _header_sizes(header, name)
         # [parameters] runtime: the values every model call reads (None: the baked-in ones)
         self.nparams = header_parameters(header.read_text(), name)
-        self.parameter_names = header_parameter_names(header.read_text())
+        self.parameter_names = header_parameter_names(header.read_text(), name)
         if len(self.parameter_names) != self.nparams:
             raise RuntimeError(f"{header}: {self.nparams} run-time parameters, {len(self.parameter_names)} named")
         self.params = None

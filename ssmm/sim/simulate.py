@@ -99,7 +99,7 @@ class Simulator:
         # params: the values of the code's run-time parameters ([parameters] runtime); None:
         # the model file's (model_path: the values this simulator's numbers use too)
         if params is None:                   # the code's run-time parameters: the model file's values
-            names = header_parameter_names((Path(generated) / TARGETS["c"].path(name, "header")).read_text())
+            names = header_parameter_names((Path(generated) / TARGETS["c"].path(name, "header")).read_text(), name)
             params = [self.model.value_of(n) for n in names] or None
         implicit = method == "implicit"      # the library with the implicit step only when it is used
         self.c = CSim(generated, name, flags, params, implicit)
