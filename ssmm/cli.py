@@ -82,9 +82,15 @@ def cmd_regenerate(args) -> int:
 
 def cmd_check(args) -> int:
     from derive.emit.pipeline import check  # lazy: loaded when the command runs
+
+    from .io import fresh, store_dir  # lazy: loaded when the command runs
     model = _model(args)
     out = Path(args.out) if args.out else generated_dir(model)
-    diff = check(model, out)
+    if not args.deep and fresh(out, model):       # its manifest records the current sources' key
+        print(f"{'generated/' if out == GENERATED else out} is what the current sources produce "
+              f"for {model.name} (keys match; --deep re-derives)")
+        return 0
+    diff = check(model, out, store=None if args.deep else store_dir())
     if diff:
         sys.stdout.write(diff)
         fix = ("make regenerate" if out == GENERATED else
@@ -122,15 +128,34 @@ def cmd_demo(args) -> int:
 
 
 def _paper_table(model) -> None:
-    """The paper check's verdicts: read from generated/ when that set is current, else run."""
+    """The paper check's verdicts: read from generated/ when its reports are current, else run."""
     from derive.paper import print_table  # lazy: loaded when the command runs
-
-    from .io import fresh  # lazy: loaded when the command runs
-    print_table(GENERATED, saved_is_fresh=fresh(GENERATED, model))
+    from derive.paper.product import is_current  # lazy: loaded when the command runs
+    print_table(GENERATED, saved_is_fresh=is_current(GENERATED))
 
 
 def cmd_check_paper(args) -> int:
-    """The check against the paper's closed forms (uses models/paper_closed_forms.toml)."""
+    """The check against the paper's closed forms (uses models/paper_closed_forms.toml): its
+    reports in generated/ written when their key is not the current sources' (--check: run it
+    and fail with a diff when generated/ differs, writing nothing)."""
+    from derive.emit.pipeline import diff_files  # lazy: loaded when the command runs
+    from derive.paper.product import is_current, product_files  # lazy: loaded when the command runs
+
+    from .transaction import Transaction  # lazy: loaded when the command runs
+    if args.check:
+        diff = diff_files(product_files(), GENERATED)
+        if diff:
+            sys.stdout.write(diff)
+            print("ssmm: error: generated/paper_check.* differ from a fresh run of the paper check "
+                  "(run `ssmm check-paper` and commit)", file=sys.stderr)
+            return 1
+        print("generated/paper_check.* match a fresh run of the paper check")
+    elif not is_current(GENERATED):
+        tx = Transaction(GENERATED)
+        for rel, text in product_files().items():
+            tx.stage(GENERATED / rel, text)
+        written = tx.commit()
+        print(f"generated/: paper check run, {len(written)} file(s) changed")
     _paper_table(load_model())
     return 0
 
@@ -161,6 +186,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--force", action="store_true", help="regenerate even if the inputs are unchanged")
     c = add("check", cmd_check, "fail with a diff if generated/ differs from a fresh regeneration")
     c.add_argument("--out", help="folder to compare (default: as regenerate's)")
+    c.add_argument("--deep", action="store_true", help="re-derive every function even when the keys match")
     u = add("urdf", cmd_urdf, "write the model as URDF")
     u.add_argument("--out", help="output file (default: stdout)")
     j = add("mjcf", cmd_mjcf, "write the model as MJCF (MuJoCo)")
@@ -177,8 +203,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_bag(sub, add)        # bag export, bag import
     add_view(sub, add)
     add_cache(sub, add)
-    add("check-paper", cmd_check_paper, "print the check of the paper's closed forms "
-        "(independent of --model: uses models/paper_closed_forms.toml)")
+    cp = add("check-paper", cmd_check_paper, "run (when its inputs changed) and print the check of the paper's "
+             "closed forms (independent of --model: uses models/paper_closed_forms.toml)")
+    cp.add_argument("--check", action="store_true", help="run it and fail with a diff when generated/ differs")
     return p
 
 

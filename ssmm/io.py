@@ -28,11 +28,19 @@ def _produced(source: str):
     return cache_dir() / "regenerate" / f"{source}.content"
 
 
+def store_dir() -> Path:
+    """Where the functions' products are kept (derive/emit/build.py), by content key."""
+    return cache_dir() / "functions"
+
+
 def fresh(out_dir: Path, model, source: str | None = None) -> bool:
-    """True when out_dir holds, intact, the set that the current sources produce (known
-    from an earlier regeneration's record; False when unknown)."""
+    """True when out_dir holds, intact, the set that the current sources produce: its manifest
+    records their key (derive/emit/keys.py), or an earlier regeneration's record says so."""
+    source = source or render.input_hash(model)
+    if render.manifest_inputs(Path(out_dir), model) == source:
+        return True
     try:
-        known = _produced(source or render.input_hash(model)).read_text().strip()
+        known = _produced(source).read_text().strip()
     except OSError:
         return False
     return render.manifest_content(Path(out_dir), model) == known
@@ -87,10 +95,11 @@ def regenerate(model, out_dir: Path, force: bool = False, also: dict | None = No
         source = render.input_hash(model) if full else subset_source(model, only, targets)
         if not force and not also and fresh(out_dir, model, source):
             return False, []
-        files = pipeline.render_model(model, state_jacobian, only, targets)
+        files = pipeline.render_model(model, state_jacobian, only, targets, store=store_dir(), inputs=source)
         content = json.loads(files[f"manifest_{model.name}.json"])["content_hash"]
         remember(model, content, source)
-        if not force and not also and render.manifest_content(out_dir, model) == content:
+        if not force and not also and render.manifest_content(out_dir, model) == content \
+                and render.manifest_inputs(out_dir, model) in (source, None):
             return False, []          # the sources changed, the output did not
     tx = Transaction(out_dir)
     for rel, text in files.items():

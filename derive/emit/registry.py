@@ -60,6 +60,10 @@ class Declaration:
     sweep: str = "reverse"
     primal: tuple = ()
 
+    def key(self) -> str:
+        """The declaration as text, the same in every process (a key of its product)."""
+        return repr({**{f: getattr(self, f) for f in self.__dataclass_fields__}, "uses": sorted(self.uses)})
+
     @property
     def builder(self) -> str:
         """The builder's name in derive/emit/functions.py (BUILDERS)."""

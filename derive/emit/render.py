@@ -18,6 +18,7 @@ import jinja2
 import numpy as np
 
 from ..model import ROOT, Model, build_tree
+from . import keys
 from .functions import ncontact
 from .graph import Function
 from .printers import NumPyPrinter
@@ -33,22 +34,17 @@ CONTENT_PLACEHOLDER = "<content-hash>"
 
 
 def input_hash(model: Model, sources: str | None = None) -> str:
-    """sha256 over the model file, every derive/ source and template, and the
-    paper check's model configuration: what the output can depend on (a cheap key);
-    ``sources``: sources_hash() when the caller has it already."""
+    """The key of a model's generated set: the model file's bytes and the derivation's code
+    (derive/emit/keys.py: syntax trees without docstrings, the templates); ``sources``:
+    sources_hash() when the caller has it already."""
     sources = sources_hash() if sources is None else sources
     return hashlib.sha256(b"model\0" + model.path.read_bytes() + b"\0" + sources.encode()).hexdigest()
 
 
 def sources_hash() -> str:
-    """sha256 over every derive/ source and template and the paper check's model
-    configuration: the derivation's code, whatever the model."""
-    h = hashlib.sha256()
-    files = sorted(list((ROOT / "derive").rglob("*.py")) + list(TEMPLATES.rglob("*.j2"))
-                   + [ROOT / "models" / "paper_closed_forms.toml"])   # the paper check's configuration
-    for f in files:
-        h.update(f.relative_to(ROOT).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
-    return h.hexdigest()
+    """The key of the derivation's code, whatever the model (derive/emit/keys.py: derive/ but the
+    paper check, by syntax tree without docstrings, and the templates)."""
+    return keys.tree_hash(keys.derivation_files())
 
 
 def _env() -> jinja2.Environment:
@@ -86,11 +82,22 @@ def _describe(fn: Function, printer_for, read, code: bool = True) -> dict:
             "state_jacobian": guard == "state_jacobian"}
 
 
-def render_all(model: Model, functions: list[Function], extra: dict[str, str] | None = None,
-               targets=None) -> dict[str, str]:
+def describe(fn: Function, targets=None) -> dict:
+    """A function's product: its data printed for each target (or the named ``targets``) and
+    its signature for the documentation ("doc"): plain data, kept in the build's store."""
+    out = {"name": fn.name, "doc": _describe(fn, NumPyPrinter, lambda n, i: "", code=False)}
+    for t in (targets or TARGETS):
+        out[t] = _describe(fn, TARGETS[t].printer, TARGETS[t].read)
+    return out
+
+
+def render_all(model: Model, functions: list, extra: dict[str, str] | None = None,
+               targets=None, inputs: str | None = None) -> dict[str, str]:
     """Relative path -> file text, for every target (or the named ``targets``) and ``extra``
-    files (e.g. the paper check's report), with the manifest; each file's banner carries the
-    content hash."""
+    files, with the manifest; each file's banner carries the content hash.  functions: the
+    ``Function``s or their products (``describe``), in the registry's order; inputs: the key of
+    what the set is made from, recorded in the manifest (``ssmm check`` compares it)."""
+    products = [f if isinstance(f, dict) else describe(f, targets) for f in functions]
     digest = CONTENT_PLACEHOLDER
     env = _env()
     meta = {"name": model.name, "nq": model.nq, "nv": model.nv, "nb": len(model.bodies),
@@ -99,27 +106,29 @@ def render_all(model: Model, functions: list[Function], extra: dict[str, str] | 
             "ncontact": ncontact(build_tree(model)),
             # [parameters] runtime: name and baked-in default of each entry of `params`
             "runtime": [{"name": n, "default": repr(v)} for n, v in zip(model.runtime, model.runtime_defaults())]}
-    sd = next((f for f in functions if f.name == "state_derivative"), None)
+    sd = next((p["doc"] for p in products if p["name"] == "state_derivative"), None)
     if sd is not None:            # the simulator's state layout, as data (header #defines)
-        nx = len(dict(sd.inputs)["x"])
+        nx = next(i["size"] for i in sd["inputs"] if i["name"] == "x")
         meta["state"] = {"nx": nx, "neffect": nx - model.nq - model.nv - 2 * meta["ncontact"]}
     else:
         meta["state"] = None
     files = {}
     for target in (TARGETS[t] for t in (targets or TARGETS)):
-        fns = [_describe(f, target.printer, target.read) for f in functions]
+        fns = [p[target.name] for p in products]
         for role, (template, _) in target.outputs.items():
             text = env.get_template(template).render(model=meta, functions=fns, generator=GENERATOR,
                                                      template=template, content_hash=digest)
             files[target.path(model.name, role)] = text
     files["README.md"] = env.get_template("docs/README.md.j2").render(
-        model=meta, functions=[_describe(f, NumPyPrinter, lambda n, i: "", code=False) for f in functions],
+        model=meta, functions=[p["doc"] for p in products],
         generator=GENERATOR, template="docs/README.md.j2", content_hash=digest)
     files.update(extra or {})
     content = content_hash(model, files)
     files = {p: t.replace(CONTENT_PLACEHOLDER, content) for p, t in files.items()}
     manifest = {"generator": GENERATOR, "model": model.name, "content_hash": content,
                 "files": {p: hashlib.sha256(t.encode()).hexdigest() for p, t in sorted(files.items())}}
+    if inputs is not None:
+        manifest["inputs"] = inputs
     files[f"manifest_{model.name}.json"] = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
     return files
 
@@ -146,6 +155,13 @@ def verified_manifest(path: Path) -> dict | None:
         if not p.is_file() or hashlib.sha256(p.read_bytes()).hexdigest() != sha:
             return None
     return manifest
+
+
+def manifest_inputs(out_dir: Path, model: Model) -> str | None:
+    """The inputs key recorded in out_dir's manifest when every file matches it, else None."""
+    manifest = verified_manifest(Path(out_dir) / f"manifest_{model.name}.json")
+    inputs = manifest.get("inputs") if manifest else None
+    return str(inputs) if inputs is not None else None
 
 
 def manifest_content(out_dir: Path, model: Model) -> str | None:

@@ -1,6 +1,6 @@
 # generated — do not edit.
 # Produced by ssmm derive (derive/emit/render.py) from template casadi/model.py.j2.
-# Content hash (model file and the generated set): af8995ab0ab642e75ffa730b38c1c08181967e047ad1c1e25ad229e12038a536
+# Content hash (model file and the generated set): e6d9fc7b0434a2c3d1ec9e4faec0d8d50547d3dc4bd1159da64e8a9332158906
 """Model cat262c as CasADi SX functions (differentiable, serialisable).
 
 Each builder returns a ``casadi.Function`` with named inputs and outputs.
