@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from derive.emit import registry
 from derive.emit.targets import TARGETS
 from derive.errors import InputError
 from derive.model import GENERATED
@@ -93,6 +94,9 @@ def _die_with_parent() -> None:
 # against 39 s, the 137-point simulator 11.4 s against 16.4 s).  `make lib` and the
 # benchmarks keep their own flags.
 CFLAGS = ("-O1",)
+# the flags of the functions declared large (derive/emit/registry.py: the state and control-model
+# Jacobians), compiled alone: see LARGE_CFLAGS' measurement in bench/bench_derive.py
+LARGE_CFLAGS = CFLAGS
 
 
 def compile_shared(source: Path, flags=CFLAGS, extra=()) -> Path:
@@ -116,6 +120,81 @@ def compile_shared(source: Path, flags=CFLAGS, extra=()) -> Path:
             first = (res.stderr.strip().splitlines() or [f"{compiler[0]} exited with status {res.returncode}"])[0]
             raise BackendError(f"compiling {source.name} failed: {first}")
     return cache.entry(out, build, f"library {out.name}")
+
+
+def _compiler() -> tuple[list[str], list[str]]:
+    """($CC as make takes it, else cc; the part of it that enters a cache key)."""
+    compiler = shlex.split(os.environ.get("CC") or "cc")
+    return compiler, ([] if compiler == ["cc"] else compiler)
+
+
+def _run(cmd: list[str], what: str, compiler: str, stdin: str | None = None) -> str:
+    try:
+        res = subprocess.run(cmd, input=stdin, capture_output=True, text=True, preexec_fn=_die_with_parent)
+    except OSError as exc:
+        raise BackendError(f"{what} failed: cannot run the C compiler {compiler!r} "
+                           f"({exc.strerror or exc}; set CC)") from None
+    if res.returncode != 0:
+        first = (res.stderr.strip().splitlines() or [f"{compiler} exited with status {res.returncode}"])[0]
+        raise BackendError(f"{what} failed: {first}")
+    return res.stdout
+
+
+def function_object(source: Path, fname: str, flags=CFLAGS, defines=()) -> Path:
+    """The object file of one function of a generated C file (its ``SSMM_ONE_<FUNCTION>`` part,
+    ``"common"`` for what the functions share), in the cache under the hash of its preprocessed
+    text and the flags: an edit that leaves a function's text alone reuses its object."""
+    compiler, named = _compiler()
+    text = _run([*compiler, "-E", "-P", "-std=c99", "-DSSMM_ONE", f"-DSSMM_ONE_{fname.upper()}", *defines,
+                 str(source)], f"preprocessing {source.name} ({fname})", compiler[0])
+    key = hashlib.sha256(text.encode() + b"\0" + " ".join(named + list(flags)).encode()).hexdigest()[:20]
+    out = cache_dir() / "objects" / f"{fname}_{key}.o"
+    out.parent.mkdir(parents=True, exist_ok=True)
+
+    def build(tmp: Path):
+        _run([*compiler, "-std=c99", *flags, "-fPIC", "-c", "-x", "c", "-", "-o", str(tmp)],
+             f"compiling {source.name} ({fname})", compiler[0], stdin=text)
+    return cache.entry(out, build, f"object {out.name}")
+
+
+def compile_functions(source: Path, functions, flags=CFLAGS, large=(), large_flags=LARGE_CFLAGS,
+                      extra_sources=(), extra=(), defines=()) -> Path:
+    """A shared library of the named functions of a generated C file (and ``extra_sources``,
+    compiled with ``flags`` and ``extra``), linked from one cached object per function, compiled
+    in parallel on every core; the functions in ``large`` at ``large_flags``.  The library itself
+    is cached under the hash of everything it is made of (verified on every use, ssmm/cache.py)."""
+    compiler, named = _compiler()
+    functions = list(functions)
+    header = source.with_suffix(".h")
+    h = hashlib.sha256(source.read_bytes() + (header.read_bytes() if header.is_file() else b""))
+    for part in (functions, sorted(large), flags, large_flags, extra, defines, named):
+        h.update(repr(list(part)).encode() + b"\0")
+    for f in extra_sources:
+        h.update(Path(f).read_bytes() + b"\0")
+    out = cache_dir() / f"{source.stem}_fn_{h.hexdigest()[:16]}.so"
+
+    def build(tmp: Path):
+        from concurrent.futures import ThreadPoolExecutor  # lazy: only when a library is built
+        jobs = [(f, tuple(large_flags) if f in large else tuple(flags)) for f in ["common", *functions]]
+        jobs.sort(key=lambda j: j[0] not in large)            # the large ones first: they bound the wall time
+        with ThreadPoolExecutor(os.cpu_count() or 1) as pool:
+            objs = list(pool.map(lambda j: function_object(source, j[0], j[1], defines), jobs))
+            objs += list(pool.map(lambda f: _extra_object(Path(f), tuple(flags) + tuple(extra)), extra_sources))
+        _run([*compiler, "-shared", *map(str, objs), "-o", str(tmp), "-lm"], f"linking {out.name}", compiler[0])
+    return cache.entry(out, build, f"library {out.name}")
+
+
+def _extra_object(source: Path, flags) -> Path:
+    """The object of a hand-written C file (the simulator's loop), cached under its text and flags."""
+    compiler, named = _compiler()
+    key = hashlib.sha256(source.read_bytes() + b"\0" + " ".join(named + list(flags)).encode()).hexdigest()[:20]
+    out = cache_dir() / "objects" / f"{source.stem}_{key}.o"
+    out.parent.mkdir(parents=True, exist_ok=True)
+
+    def build(tmp: Path):
+        _run([*compiler, "-std=c99", *flags, "-fPIC", "-c", str(source), "-o", str(tmp)],
+             f"compiling {source.name}", compiler[0])
+    return cache.entry(out, build, f"object {out.name}")
 
 
 class Backend(abc.ABC):
@@ -173,16 +252,20 @@ class NumPyBackend(Backend):
 
 
 class CBackend(FlatBatchBackend):
-    """generated/c compiled into a shared library in the cache, one call per row (ctypes).
-    The library leaves out state_derivative_jacobian (most of the compile time); a second
-    library with it is built the first time it is called."""
+    """generated/c compiled into a shared library in the cache, one call per row (ctypes),
+    linked from one object per function (``compile_functions``).  The library leaves out the
+    functions the registry's subsets leave to a later build (state_derivative_jacobian: most of
+    the compile time); a second library with them is built the first time one is called."""
     name = "c"
-    LEAVE_OUT = (*CFLAGS, "-DSSMM_NO_STATE_JACOBIAN")
 
-    def __init__(self, model: str, path: Path):
+    def __init__(self, model: str, path: Path, functions=()):
         super().__init__(model, path)
         self.path = path
-        self.lib = ctypes.CDLL(str(compile_shared(path, self.LEAVE_OUT)))
+        self.functions = [f for f in registry.EMITTED if f in set(functions)] if functions else list(registry.EMITTED)
+        self.large = tuple(f for f in self.functions if registry.declaration(f).large)
+        later = set(registry.later())
+        self.lib = ctypes.CDLL(str(compile_functions(path, [f for f in self.functions if f not in later],
+                                                     large=self.large)))
         self.full = None
 
     def function(self, fname: str):
@@ -190,7 +273,7 @@ class CBackend(FlatBatchBackend):
         if hasattr(self.lib, symbol):
             return getattr(self.lib, symbol)
         if self.full is None:
-            self.full = ctypes.CDLL(str(compile_shared(self.path)))
+            self.full = ctypes.CDLL(str(compile_functions(self.path, self.functions, large=self.large)))
         return getattr(self.full, symbol)
 
     def evaluate(self, fname, flat, results, n):
@@ -255,7 +338,9 @@ class GeneratedModel:
         self.parameters = tuple(getattr(self.numpy, "PARAMETERS", ()))
         self.params_default = np.array(getattr(self.numpy, "PARAMS_DEFAULT", ()), dtype=float)
         cls = BACKENDS[backend]
-        self._backend = numpy if cls is NumPyBackend else cls(name, generated / TARGETS[backend].path(name))
+        path = generated / TARGETS[backend].path(name)
+        self._backend = numpy if cls is NumPyBackend else \
+            cls(name, path, functions=tuple(self.signatures)) if cls is CBackend else cls(name, path)
         for fname in self.signatures:
             setattr(self, fname, self._method(fname))
 

@@ -183,6 +183,12 @@ def needed(names) -> set[str]:
     return out
 
 
+def later() -> tuple[str, ...]:
+    """The functions a C library builds only when one is first called (the state Jacobian:
+    most of the compile time, called by few)."""
+    return tuple(d.name for d in FUNCTIONS if d.guard == "state_jacobian")
+
+
 def guard_macros(name: str) -> tuple[str, ...]:
     """The macros whose definition leaves function ``name`` out of the C (none: always compiled)."""
     g = BY_NAME[name].guard

@@ -1,10 +1,13 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.c.j2.
- * Content hash (model file and the generated set): e6d9fc7b0434a2c3d1ec9e4faec0d8d50547d3dc4bd1159da64e8a9332158906
+ * Content hash (model file and the generated set): 2cf1bc926c93892b0ae6682984c47d15d971b72a0706819a48226c1ed6a59ea2
  */
 #include <math.h>
 #include "ssmm_cat262c.h"
+/* SSMM_ONE with SSMM_ONE_<FUNCTION> (or SSMM_ONE_COMMON: what the functions share) defined:
+ * this file compiles to that function alone (one object per function: ssmm/backends.py) */
 
+#if !defined(SSMM_ONE) || defined(SSMM_ONE_FORWARD_DYNAMICS)
 /* forward_dynamics: vdot = dv/dt (ABA; base part: spatial acceleration in F1)  (768 operations) */
 void ssmm_cat262c_forward_dynamics(const double *q, const double *v, const double *tau, const double *fext, const double *gravity, double *vdot)
 {
@@ -294,7 +297,9 @@ void ssmm_cat262c_forward_dynamics(const double *q, const double *v, const doubl
     vdot[9] = x267;
     vdot[10] = x268;
 }
+#endif
 
+#if !defined(SSMM_ONE) || defined(SSMM_ONE_MASS_MATRIX)
 /* mass_matrix: joint-space inertia H(q) (CRBA)  (407 operations) */
 void ssmm_cat262c_mass_matrix(const double *q, double *H)
 {
@@ -618,7 +623,9 @@ void ssmm_cat262c_mass_matrix(const double *q, double *H)
     H[119] = 0.0;
     H[120] = 3755.3587499999994;
 }
+#endif
 
+#if !defined(SSMM_ONE) || defined(SSMM_ONE_BIAS_FORCES)
 /* bias_forces: C(q, v): H vdot + C = [0; tau]  (734 operations) */
 void ssmm_cat262c_bias_forces(const double *q, const double *v, const double *fext, const double *gravity, double *C)
 {
@@ -838,7 +845,9 @@ void ssmm_cat262c_bias_forces(const double *q, const double *v, const double *fe
     C[9] = x106;
     C[10] = x165;
 }
+#endif
 
+#if !defined(SSMM_ONE) || defined(SSMM_ONE_INVERSE_DYNAMICS)
 /* inverse_dynamics: [base wrench; joint torques] for a given vdot (RNEA)  (834 operations) */
 void ssmm_cat262c_inverse_dynamics(const double *q, const double *v, const double *vdot, const double *fext, const double *gravity, double *tau_full)
 {
@@ -1074,7 +1083,9 @@ void ssmm_cat262c_inverse_dynamics(const double *q, const double *v, const doubl
     tau_full[9] = x170;
     tau_full[10] = x180;
 }
+#endif
 
+#if !defined(SSMM_ONE) || defined(SSMM_ONE_FORWARD_DYNAMICS_SPLIT)
 /* forward_dynamics_split: the paper's split of vdot into velocity-product/torque/gravity part and one part per body's external force  (1099 operations) */
 void ssmm_cat262c_forward_dynamics_split(const double *q, const double *v, const double *tau, const double *fext, const double *gravity, double *vdot_c, double *vdot_ext)
 {
@@ -1543,7 +1554,9 @@ void ssmm_cat262c_forward_dynamics_split(const double *q, const double *v, const
     vdot_ext[64] = x275;
     vdot_ext[65] = x381;
 }
+#endif
 
+#if !defined(SSMM_ONE) || defined(SSMM_ONE_CONTACT_KINEMATICS)
 /* contact_kinematics: world positions and velocities of all contact points  (1169 operations) */
 void ssmm_cat262c_contact_kinematics(const double *q, const double *v, const double *ground, double *p, double *pdot)
 {
@@ -2023,7 +2036,9 @@ void ssmm_cat262c_contact_kinematics(const double *q, const double *v, const dou
     pdot[37] = x392;
     pdot[38] = x393;
 }
+#endif
 
+#if !defined(SSMM_ONE) || defined(SSMM_ONE_CONTACT_GAPS)
 /* contact_gaps: per contact point: depth below the ground (vertical) and velocity along the ground tangents t1, t2  (1740 operations) */
 void ssmm_cat262c_contact_gaps(const double *q, const double *v, const double *ground, double *depth, double *vt)
 {
@@ -2661,7 +2676,9 @@ void ssmm_cat262c_contact_gaps(const double *q, const double *v, const double *g
     vt[24] = x478*x536 + x538*x588;
     vt[25] = x536*x589 + x590*x537 + x481*x538;
 }
+#endif
 
+#if !defined(SSMM_ONE) || defined(SSMM_ONE_CONTACT_FORCE)
 /* contact_force: the compliant contact law at one point; batch over points with the leading axis  (121 operations) */
 void ssmm_cat262c_contact_force(const double *p, const double *pdot, const double *u, const double *ground, double *f, double *udot, double *fn, double *lam)
 {
@@ -2715,7 +2732,9 @@ void ssmm_cat262c_contact_force(const double *p, const double *pdot, const doubl
     fn[0] = x20;
     lam[0] = ((x37) ? (((x33) ? (689.0) : (0.0))) : (689.0));
 }
+#endif
 
+#if !defined(SSMM_ONE) || defined(SSMM_ONE_CONFIGURATION_RATE)
 /* configuration_rate: dq/dt from q and v  (81 operations) */
 void ssmm_cat262c_configuration_rate(const double *q, const double *v, double *qdot)
 {
@@ -2755,7 +2774,9 @@ void ssmm_cat262c_configuration_rate(const double *q, const double *v, double *q
     qdot[10] = v[9];
     qdot[11] = v[10];
 }
+#endif
 
+#if !defined(SSMM_ONE) || defined(SSMM_ONE_STATE_DERIVATIVE)
 /* state_derivative: the simulator's right-hand side: x = [q, v, u] -> dx/dt, normal force per body, IMU specific force in F1  (3817 operations) */
 void ssmm_cat262c_state_derivative(const double *x, const double *tau, const double *fext, const double *gravity, const double *ground, double *xdot, double *fn, double *imu, double *lam)
 {
@@ -4075,7 +4096,9 @@ void ssmm_cat262c_state_derivative(const double *x, const double *tau, const dou
     lam[11] = ((x1226) ? (((x844) ? (689.0) : (0.0))) : (689.0));
     lam[12] = ((x1229) ? (((x896) ? (689.0) : (0.0))) : (689.0));
 }
+#endif
 
+#if !defined(SSMM_ONE) || defined(SSMM_ONE_CONTROL_DYNAMICS)
 /* control_dynamics: control model (smooth soft wheel-ground force, wheels lumped, no tangential states): xc = [pos, quat, arm, w, v, dq_arm] -> dxc/dt, wheel normal loads  (1304 operations) */
 void ssmm_cat262c_control_dynamics(const double *xc, const double *tau, const double *payload, const double *fext, const double *gravity, const double *ground, double *xcdot, double *fn)
 {
@@ -4456,7 +4479,9 @@ void ssmm_cat262c_control_dynamics(const double *xc, const double *tau, const do
     fn[2] = x295;
     fn[3] = x306;
 }
+#endif
 
+#if !defined(SSMM_ONE) || defined(SSMM_ONE_WHEEL_LOADS)
 /* wheel_loads: control model: wheel normal loads f_n(xc) (the load-margin constraint)  (629 operations) */
 void ssmm_cat262c_wheel_loads(const double *xc, const double *ground, double *fn)
 {
@@ -4656,7 +4681,9 @@ void ssmm_cat262c_wheel_loads(const double *xc, const double *ground, double *fn
     fn[2] = x187;
     fn[3] = x188;
 }
+#endif
 
+#if !defined(SSMM_ONE) || defined(SSMM_ONE_FORWARD_DYNAMICS_DERIVATIVES)
 #ifndef SSMM_NO_DERIVATIVES   /* define it to leave the derivatives out (compile time) */
 /* forward_dynamics_derivatives: ∂vdot/∂q (tangent space: q ⊕ δ, δ in the coordinates of v), ∂vdot/∂v, ∂vdot/∂tau, ∂vdot/∂fext of forward_dynamics (reverse-mode differentiation of its program)  (4903 operations) */
 void ssmm_cat262c_forward_dynamics_derivatives(const double *q, const double *v, const double *tau, const double *fext, const double *gravity, double *dvdot_dq, double *dvdot_dv, double *dvdot_dtau, double *dvdot_dfext)
@@ -6654,7 +6681,9 @@ void ssmm_cat262c_forward_dynamics_derivatives(const double *q, const double *v,
     dvdot_dfext[395] = -d486;
 }
 #endif
+#endif
 
+#if !defined(SSMM_ONE) || defined(SSMM_ONE_STATE_DERIVATIVE_JACOBIAN)
 #if !defined(SSMM_NO_DERIVATIVES) && !defined(SSMM_NO_STATE_JACOBIAN)   /* define either to leave it out (compile time) */
 /* state_derivative_jacobian: Jacobian of the simulator's right-hand side (state_derivative: xdot) with respect to x = [q, v, u] (plain coordinates, the quaternion's four components) and tau, structural non-zeros in CSC order  (47058 operations) */
 void ssmm_cat262c_state_derivative_jacobian(const double *x, const double *tau, const double *fext, const double *gravity, const double *ground, double *dxdot_dx, double *dxdot_dtau)
@@ -18165,7 +18194,9 @@ void ssmm_cat262c_state_derivative_jacobian(const double *x, const double *tau, 
     dxdot_dtau[39] = d9892;
 }
 #endif
+#endif
 
+#if !defined(SSMM_ONE) || defined(SSMM_ONE_CONTROL_DYNAMICS_JACOBIAN)
 #ifndef SSMM_NO_DERIVATIVES   /* define it to leave the derivatives out (compile time) */
 /* control_dynamics_jacobian: Jacobian of the control model's dynamics (control_dynamics: xcdot) with respect to xc and tau, structural non-zeros in CSC order  (12566 operations) */
 void ssmm_cat262c_control_dynamics_jacobian(const double *xc, const double *tau, const double *payload, const double *fext, const double *gravity, const double *ground, double *dxcdot_dxc, double *dxcdot_dtau)
@@ -21023,7 +21054,9 @@ void ssmm_cat262c_control_dynamics_jacobian(const double *xc, const double *tau,
     dxcdot_dtau[31] = d815;
 }
 #endif
+#endif
 
+#if !defined(SSMM_ONE) || defined(SSMM_ONE_WHEEL_LOADS_JACOBIAN)
 #ifndef SSMM_NO_DERIVATIVES   /* define it to leave the derivatives out (compile time) */
 /* wheel_loads_jacobian: Jacobian of the control model's wheel loads (wheel_loads: fn) with respect to xc, structural non-zeros in CSC order  (1963 operations) */
 void ssmm_cat262c_wheel_loads_jacobian(const double *xc, const double *ground, double *dfn_dxc)
@@ -21700,7 +21733,9 @@ void ssmm_cat262c_wheel_loads_jacobian(const double *xc, const double *ground, d
     dfn_dxc[51] = d202;
 }
 #endif
+#endif
 
+#if !defined(SSMM_ONE) || defined(SSMM_ONE_CONTACT_FORCE_JACOBIAN)
 #ifndef SSMM_NO_IMPLICIT   /* define it to leave the implicit step's functions out (compile time) */
 /* contact_force_jacobian: Jacobian of the contact law's force (contact_force: f) with respect to p and pdot and u, structural non-zeros in CSC order  (538 operations) */
 void ssmm_cat262c_contact_force_jacobian(const double *p, const double *pdot, const double *u, const double *ground, double *df_dp, double *df_dpdot, double *df_du)
@@ -21913,7 +21948,9 @@ void ssmm_cat262c_contact_force_jacobian(const double *p, const double *pdot, co
     df_du[5] = d165;
 }
 #endif
+#endif
 
+#if !defined(SSMM_ONE) || defined(SSMM_ONE_CONTACT_LINEARIZATION)
 #ifndef SSMM_NO_IMPLICIT   /* define it to leave the implicit step's functions out (compile time) */
 /* contact_linearization: the contact points' positions, velocities, depths and tangential velocities (as contact_kinematics and contact_gaps) and the Jacobians of the velocities with respect to v (pdot = J v, vt = J_t v), structural non-zeros in CSC order: the simulator's implicit step  (2746 operations) */
 void ssmm_cat262c_contact_linearization(const double *q, const double *v, const double *ground, double *p, double *pdot, double *depth, double *vt, double *dpdot_dv, double *dvt_dv)
@@ -23430,4 +23467,5 @@ void ssmm_cat262c_contact_linearization(const double *q, const double *v, const 
     dvt_dv[164] = d846;
     dvt_dv[165] = d853;
 }
+#endif
 #endif

@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.h.j2.
- * Content hash (model file and the generated set): e6d9fc7b0434a2c3d1ec9e4faec0d8d50547d3dc4bd1159da64e8a9332158906
+ * Content hash (model file and the generated set): 2cf1bc926c93892b0ae6682984c47d15d971b72a0706819a48226c1ed6a59ea2
  *
  * Model cat262c: nq = 12, nv = 11, 6 bodies, 13 contact points.
  * Conventions: see generated/README.md.
