@@ -29,7 +29,7 @@ import numpy as np
 from derive.emit import registry
 from derive.emit.targets import TARGETS
 
-from ..backends import CFLAGS, GENERATED, cache_dir, compile_shared, load_model
+from ..backends import CFLAGS, GENERATED, cache_dir, compile_functions, load_model
 from ..transaction import write_atomic
 from .errors import ScenarioError
 
@@ -203,10 +203,9 @@ def header_parameter_names(header_text: str, name: str) -> list[str]:
 
 
 def wrapper_source(generated: Path, name: str, implicit: bool = False) -> str:
-    """The translation unit of the simulator library: the generated model and the loop;
-    the implicit step (and the generated functions only it calls, large for many contact
-    points) only when ``implicit``."""
-    src = (generated / TARGETS["c"].path(name)).resolve()
+    """The loop's translation unit of the simulator library: the generated model's header and
+    the loop (the model's functions are objects of their own, ``build_library``); the implicit
+    step only when ``implicit``.  Its text names the hashes of what it includes (its object's key)."""
     hdr = (generated / TARGETS["c"].path(name, "header")).resolve()
     sizes = _header_sizes(hdr, name)
     htext = hdr.read_text()
@@ -215,12 +214,11 @@ def wrapper_source(generated: Path, name: str, implicit: bool = False) -> str:
         raise ScenarioError(f"method implicit: {hdr.name} has no {', '.join(missing)} (a model variant for "
                             "the other methods: render it with integrate.simulator_set('implicit'))")
     nc = sizes["NC"]
-    h = hashlib.sha256(src.read_bytes() + hdr.read_bytes() + INTEGRATOR_C.read_bytes()).hexdigest()
+    h = hashlib.sha256(hdr.read_bytes() + INTEGRATOR_C.read_bytes()).hexdigest()
     up = name.upper()
-    return (f"/* ssmm simulator for model {name}: {src} + {INTEGRATOR_C.name}; sources sha256 {h} */\n"
-            "#define SSMM_NO_DERIVATIVES\n"          # the loop uses none: saves compile time
+    return (f"/* ssmm simulator for model {name}: {hdr.name} + {INTEGRATOR_C.name}; sources sha256 {h} */\n"
             + ("" if implicit else "#define SSMM_NO_IMPLICIT\n")
-            + f'#include "{src}"\n'
+            + f'#include "{hdr}"\n'
             f"#define SSMM_NQ SSMM_{up}_NQ\n#define SSMM_NV SSMM_{up}_NV\n"
             f"#define SSMM_NB SSMM_{up}_NB\n#define SSMM_NC {nc}\n#define SSMM_NZ {sizes['NZ']}\n"
             + "".join(model_call_macro(htext, name, f) for f in MODEL_CALLS)
@@ -237,7 +235,9 @@ def build_library(generated: Path = GENERATED, name: str = "cat262c", flags=DEFA
     wrapper = cache_dir() / "sim" / f"ssmm_sim_{name}_{key}.c"
     if not wrapper.is_file() or wrapper.read_text() != text:
         write_atomic(wrapper, text)
-    return compile_shared(wrapper, tuple(flags))
+    calls = MODEL_CALLS + (IMPLICIT_CALLS if implicit else ())
+    source = (Path(generated) / TARGETS["c"].path(name)).resolve()
+    return compile_functions(source, calls, tuple(flags), large=(), extra_sources=[wrapper])
 
 
 class CSim:

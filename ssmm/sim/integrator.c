@@ -1,9 +1,10 @@
 /* Fixed-step hot loop of the ssmm simulator (ssmm/sim/integrate.py).
  *
  * Not compiled on its own: integrate.py writes a small wrapper translation unit
- * that #includes the generated model source, defines the model macros below
- * and then #includes this file, so that one shared library holds the model and
- * the loop (no call crosses ctypes inside the loop).
+ * that #includes the generated model header, defines the model macros below
+ * and then #includes this file; its object and one object per generated function
+ * the loop calls are linked into one shared library (no call crosses ctypes
+ * inside the loop).
  *
  *   SSMM_NQ, SSMM_NV, SSMM_NB, SSMM_NC      sizes (generated header)
  *   SSMM_STATE_DERIVATIVE(P, ...)            ssmm_<model>_state_derivative
