@@ -140,29 +140,31 @@ def _run(cmd: list[str], what: str, compiler: str, stdin: str | None = None) -> 
     return res.stdout
 
 
-def function_object(source: Path, fname: str, flags=CFLAGS, defines=()) -> Path:
+def function_object(source: Path, fname: str, flags=CFLAGS, defines=(), label: str | None = None) -> Path:
     """The object file of one function of a generated C file (its ``SSMM_ONE_<FUNCTION>`` part,
     ``"common"`` for what the functions share), in the cache under the hash of its preprocessed
     text and the flags: an edit that leaves a function's text alone reuses its object."""
     compiler, named = _compiler()
+    what = f"compiling {label or source.stem} ({fname})"
     text = _run([*compiler, "-E", "-P", "-std=c99", "-DSSMM_ONE", f"-DSSMM_ONE_{fname.upper()}", *defines,
-                 str(source)], f"preprocessing {source.name} ({fname})", compiler[0])
+                 str(source)], what, compiler[0])
     key = hashlib.sha256(text.encode() + b"\0" + " ".join(named + list(flags)).encode()).hexdigest()[:20]
     out = cache_dir() / "objects" / f"{fname}_{key}.o"
     out.parent.mkdir(parents=True, exist_ok=True)
 
     def build(tmp: Path):
         _run([*compiler, "-std=c99", *flags, "-fPIC", "-c", "-x", "c", "-", "-o", str(tmp)],
-             f"compiling {source.name} ({fname})", compiler[0], stdin=text)
+             what, compiler[0], stdin=text)
     return cache.entry(out, build, f"object {out.name}")
 
 
 def compile_functions(source: Path, functions, flags=CFLAGS, large=(), large_flags=LARGE_CFLAGS,
-                      extra_sources=(), extra=(), defines=()) -> Path:
+                      extra_sources=(), extra=(), defines=(), stem: str | None = None) -> Path:
     """A shared library of the named functions of a generated C file (and ``extra_sources``,
     compiled with ``flags`` and ``extra``), linked from one cached object per function, compiled
     in parallel on every core; the functions in ``large`` at ``large_flags``.  The library itself
-    is cached under the hash of everything it is made of (verified on every use, ssmm/cache.py)."""
+    is cached under the hash of everything it is made of (verified on every use, ssmm/cache.py),
+    named ``stem`` (default: the source's) and that hash."""
     compiler, named = _compiler()
     functions = list(functions)
     header = source.with_suffix(".h")
@@ -171,20 +173,22 @@ def compile_functions(source: Path, functions, flags=CFLAGS, large=(), large_fla
         h.update(repr(list(part)).encode() + b"\0")
     for f in extra_sources:
         h.update(Path(f).read_bytes() + b"\0")
-    out = cache_dir() / f"{source.stem}_fn_{h.hexdigest()[:16]}.so"
+    stem = stem or source.stem
+    out = cache_dir() / f"{stem}_{h.hexdigest()[:16]}.so"
 
     def build(tmp: Path):
         from concurrent.futures import ThreadPoolExecutor  # lazy: only when a library is built
         jobs = [(f, tuple(large_flags) if f in large else tuple(flags)) for f in ["common", *functions]]
         jobs.sort(key=lambda j: j[0] not in large)            # the large ones first: they bound the wall time
         with ThreadPoolExecutor(os.cpu_count() or 1) as pool:
-            objs = list(pool.map(lambda j: function_object(source, j[0], j[1], defines), jobs))
-            objs += list(pool.map(lambda f: _extra_object(Path(f), tuple(flags) + tuple(extra)), extra_sources))
-        _run([*compiler, "-shared", *map(str, objs), "-o", str(tmp), "-lm"], f"linking {out.name}", compiler[0])
+            objs = list(pool.map(lambda j: function_object(source, j[0], j[1], defines, stem), jobs))
+            objs += list(pool.map(lambda f: _extra_object(Path(f), tuple(flags) + tuple(extra), stem), extra_sources))
+        _run([*compiler, "-shared", *map(str, objs), "-o", str(tmp), "-lm"], f"compiling {stem} (linking)",
+             compiler[0])
     return cache.entry(out, build, f"library {out.name}")
 
 
-def _extra_object(source: Path, flags) -> Path:
+def _extra_object(source: Path, flags, label: str) -> Path:
     """The object of a hand-written C file (the simulator's loop), cached under its text and flags."""
     compiler, named = _compiler()
     key = hashlib.sha256(source.read_bytes() + b"\0" + " ".join(named + list(flags)).encode()).hexdigest()[:20]
@@ -193,7 +197,7 @@ def _extra_object(source: Path, flags) -> Path:
 
     def build(tmp: Path):
         _run([*compiler, "-std=c99", *flags, "-fPIC", "-c", str(source), "-o", str(tmp)],
-             f"compiling {source.name}", compiler[0])
+             f"compiling {label} ({source.name})", compiler[0])
     return cache.entry(out, build, f"object {out.name}")
 
 

@@ -98,9 +98,9 @@ def regenerate(model, out_dir: Path, force: bool = False, also: dict | None = No
         files = pipeline.render_model(model, state_jacobian, only, targets, store=store_dir(), inputs=source)
         content = json.loads(files[f"manifest_{model.name}.json"])["content_hash"]
         remember(model, content, source)
-        if not force and not also and render.manifest_content(out_dir, model) == content \
-                and render.manifest_inputs(out_dir, model) in (source, None):
-            return False, []          # the sources changed, the output did not
+        if not force and not also and render.manifest_content(out_dir, model) == content:
+            return False, []          # the sources changed, the output did not (the manifest keeps
+                                      # the key of the sources that first produced it: still true)
     tx = Transaction(out_dir)
     for rel, text in files.items():
         tx.stage(out_dir / rel, text)

@@ -246,6 +246,8 @@ def test_output_is_deterministic_across_hash_seeds(tmp_path):
     res = _regen(out, 0)
     assert res.returncode == 0, res.stderr
     fresh, committed = _tree_bytes(out), _tree_bytes(ROOT / "generated")
+    paper = {"paper_check.json", "paper_check.md", "manifest_paper_check.json"}   # ssmm check-paper's product
+    committed = {p: b for p, b in committed.items() if p not in paper}
     assert "c/ssmm_cat262c.c" in fresh and sorted(fresh) == sorted(committed)
     for rel_path, data in fresh.items():
         assert committed[rel_path] == data, rel_path
@@ -311,7 +313,7 @@ def test_failed_regeneration_leaves_old_files(tmp_path, monkeypatch):
 
     def boom(*a, **k):
         raise RuntimeError("derivation failed")
-    monkeypatch.setattr(pipeline, "derive_functions", boom)
+    monkeypatch.setattr(pipeline, "products", boom)
     from derive.model import load_model
     from ssmm.io import regenerate
     with pytest.raises(RuntimeError):
@@ -412,10 +414,9 @@ def test_cached_logs_are_keyed_by_the_generated_code_not_its_sources(tmp_path, m
     import ssmm.io as writer
     from derive.emit import render
     monkeypatch.setenv("SSMM_CACHE", str(tmp_path / "cache"))
-    assert writer.code_key(cat) == "source:" + render.input_hash(cat)
     content = render.manifest_content(ROOT / "generated", cat)
-    writer.remember(cat, content)
-    assert writer.code_key(cat) == "content:" + content
+    assert render.manifest_inputs(ROOT / "generated", cat) == render.input_hash(cat)
+    assert writer.code_key(cat) == "content:" + content                   # the manifest records these sources
     monkeypatch.setattr(render, "input_hash", lambda model: "5" * 64)     # "edited" sources
     assert writer.code_key(cat) == "source:" + "5" * 64                   # not yet known to emit the same
     writer.remember(cat, content)

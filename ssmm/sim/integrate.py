@@ -237,7 +237,7 @@ def build_library(generated: Path = GENERATED, name: str = "cat262c", flags=DEFA
         write_atomic(wrapper, text)
     calls = MODEL_CALLS + (IMPLICIT_CALLS if implicit else ())
     source = (Path(generated) / TARGETS["c"].path(name)).resolve()
-    return compile_functions(source, calls, tuple(flags), large=(), extra_sources=[wrapper])
+    return compile_functions(source, calls, tuple(flags), large=(), extra_sources=[wrapper], stem=f"ssmm_sim_{name}")
 
 
 class CSim:
