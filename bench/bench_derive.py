@@ -1,24 +1,28 @@
-"""Cold-start derivation + emission + paper check, and the generated C's first use, timed in
-fresh processes for this checkout and for a reference commit, in one run.
+"""Regeneration at the speed of an edit: the built-in model and a 16-DOF machine, before and
+after, timed in fresh processes in one run.
 
-The target is at most 60 s on this 2-core machine.  For each version (``--before``, default
-57a4e16: the last commit whose derivation ran on SymPy, before derive/emit moved to SymEngine;
-then this checkout) it prints wall and CPU time of
-  (a) the whole regeneration (derive, CSE, print three targets, paper check) into a temporary
-      folder, with an empty cache,
-  (b) the paper check alone,
-  (c) the derivation of the expression graphs alone,
-  (d) the first use of the C target: compiling the runtime's library (ssmm/backends.py: all
-      but state_derivative_jacobian) and then the full one (the first call of the state Jacobian),
-  (e) one call of state_derivative_jacobian in C (CPU, best of 5 x 2000 calls through ctypes),
-each in a new interpreter (nothing cached), and the operation counts of a few functions.
+For each version (``--before``, default 57a4e16: the last commit whose derivation ran on SymPy,
+in a ``git worktree``; then this checkout, copied) and each model (the built-in CAT 262C at its
+own path, so the paper check runs where that version runs it; models/examples/husky_ur5.toml,
+a skid-steer base with a UR5, 16 DOF) it prints wall and CPU time (the process and its
+children) of
+  (a) ``ssmm regenerate --force`` with an empty cache,
+  (b) ``ssmm regenerate`` after a one-parameter edit of the model file (a mass, +1 %),
+  (c) ``ssmm regenerate`` after a comment edit in derive/dynamics.py,
+  (d) the first use of the C target with an empty cache: the runtime's library (all but
+      state_derivative_jacobian) and then the state Jacobian's,
+and, once, the paper check alone, the call time of the C state_derivative_jacobian (CPU, best
+of 5 x 2000 calls through ctypes), and for this checkout the large Jacobian at three flag
+levels (compile CPU, call time): the measurement behind ssmm/backends.py's LARGE_CFLAGS.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
+import re
 import resource
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -27,10 +31,12 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 BEFORE = "57a4e16"
-OPS = ("forward_dynamics", "mass_matrix", "state_derivative", "forward_dynamics_derivatives",
-       "state_derivative_jacobian", "control_dynamics_jacobian")
+MODELS = {"built-in": "models/cat262c.toml", "husky_ur5 (16 DOF)": "models/examples/husky_ur5.toml"}
+TREE = ("derive", "ssmm", "templates", "models", "scenarios", "pyproject.toml")
+TARGETS = {"built-in": ("cold regenerate <= 5 s CPU, after a mass edit <= 3 s, a comment edit derives nothing"),
+           "husky_ur5 (16 DOF)": "regenerate <= 10 s CPU, first-use compile <= 15 s wall"}
 
-# (d) and (e), run in the version's own tree on the set (a) wrote; prints one JSON line
+# (d): the first use of the C backend on a generated set; prints one JSON line
 FIRST_USE = r"""
 import ctypes, json, resource, sys, time
 import numpy as np
@@ -42,87 +48,196 @@ def timed(f):
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     return out, time.perf_counter() - t0, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
 
-out = sys.argv[1]
-m, w1, c1 = timed(lambda: ssmm.load_model("cat262c", "c", generated=out))
-fn, w2, c2 = timed(lambda: m._backend.function("state_derivative_jacobian"))
+out, name = sys.argv[1], sys.argv[2]
+m, w1, c1 = timed(lambda: ssmm.load_model(name, "c", generated=out))
+res = {"lib": [w1, c1]}
+if "state_derivative_jacobian" in m.signatures:
+    fn, w2, c2 = timed(lambda: m._backend.function("state_derivative_jacobian"))
+    res["full"] = [w2, c2]
+    rng = np.random.default_rng(0)
+    ins = [rng.normal(size=n) for _, n in m.signatures["state_derivative_jacobian"][0]]
+    ins[0][3:7] /= np.linalg.norm(ins[0][3:7])
+    outs = [np.zeros(int(np.prod(s))) for _, s in m.signatures["state_derivative_jacobian"][1]]
+    P = ctypes.POINTER(ctypes.c_double)
+    args = [a.ctypes.data_as(P) for a in ins + outs]
+    best = float("inf")
+    for _ in range(5):                       # CPU time: the machine may be shared
+        t = time.process_time()
+        for _ in range(2000):
+            fn(*args)
+        best = min(best, (time.process_time() - t) / 2000)
+    res["call_us"] = best * 1e6
+print(json.dumps(res))
+"""
+
+# the large Jacobian alone at a flag level: compile CPU and call time (this checkout's per-function objects)
+FLAGS = r"""
+import ctypes, json, resource, subprocess, sys, time
+from pathlib import Path
+import numpy as np
+import ssmm
+from ssmm.backends import function_object
+
+out, name, flags = sys.argv[1], sys.argv[2], tuple(sys.argv[3].split())
+src = Path(out) / "c" / f"ssmm_{name}.c"
+r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+obj = function_object(src, "state_derivative_jacobian", flags)
+r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+so = obj.with_suffix(".so")
+subprocess.run(["cc", "-shared", str(obj), "-o", str(so), "-lm"], check=True)
+lib = ctypes.CDLL(str(so))
+fn = getattr(lib, f"ssmm_{name}_state_derivative_jacobian")
+sig = ssmm.load_model(name, "numpy", generated=out).signatures["state_derivative_jacobian"]
 rng = np.random.default_rng(0)
-ins = [rng.normal(size=n) for _, n in m.signatures["state_derivative_jacobian"][0]]
+ins = [rng.normal(size=n) for _, n in sig[0]]
 ins[0][3:7] /= np.linalg.norm(ins[0][3:7])
-outs = [np.zeros(int(np.prod(s))) for _, s in m.signatures["state_derivative_jacobian"][1]]
+outs = [np.zeros(int(np.prod(s))) for _, s in sig[1]]
 P = ctypes.POINTER(ctypes.c_double)
 args = [a.ctypes.data_as(P) for a in ins + outs]
 best = float("inf")
-for _ in range(5):                       # CPU time: the machine may be shared
+for _ in range(5):
     t = time.process_time()
     for _ in range(2000):
         fn(*args)
     best = min(best, (time.process_time() - t) / 2000)
-print(json.dumps({"lib": [w1, c1], "full": [w2, c2], "call_us": best * 1e6}))
-"""
-
-OP_COUNTS = r"""
-import json, re, sys
-text = open(sys.argv[1] + "/README.md", encoding="utf-8").read()
-print(json.dumps({m[0]: int(m[1]) for m in re.findall(r"^\| `(\w+)` \|.*\| (\d+) \|$", text, re.M)}))
+print(json.dumps({"compile": (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime), "call_us": best * 1e6}))
 """
 
 
-def timed(code: str, cwd: Path, cache: Path, *args: str) -> tuple[float, float, str]:
-    """(wall s, CPU s of the process and its children, stdout) of python -c code in cwd,
-    importing that tree's derive/ and ssmm/, with its own empty cache."""
+def timed(argv: list[str], cwd: Path, cache: Path) -> tuple[float, float, str]:
+    """(wall s, CPU s of the process and its children, stdout) of python argv in cwd,
+    importing that tree's derive/ and ssmm/, with the cache folder given."""
     env = {**os.environ, "PYTHONPATH": str(cwd), "SSMM_CACHE": str(cache)}
+    env.pop("PYTHONHASHSEED", None)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    res = subprocess.run([sys.executable, "-c", code, *args], check=True, cwd=cwd, env=env,
-                         stdout=subprocess.PIPE, text=True)
+    res = subprocess.run([sys.executable, *argv], check=True, cwd=cwd, env=env, stdout=subprocess.PIPE, text=True)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime), res.stdout
 
 
-def checkout(ref: str, into: Path) -> Path:
-    """The tree of commit ref (git archive) in a folder."""
+def ssmm_cli(tree: Path, cache: Path, *args: str):
+    return timed(["-c", f"import sys; from ssmm.cli import main; sys.exit(main({list(args)!r}))"], tree, cache)
+
+
+def copy_tree(src: Path, into: Path) -> Path:
+    """The parts of a checkout the commands run from, and the example machines of this checkout."""
     into.mkdir(parents=True)
-    archive = subprocess.run(["git", "-C", str(ROOT), "archive", ref], check=True, capture_output=True).stdout
-    subprocess.run(["tar", "-x", "-C", str(into)], input=archive, check=True)
+    for name in TREE:
+        p = src / name
+        if p.is_dir():
+            shutil.copytree(p, into / name)
+        elif p.is_file():
+            shutil.copy2(p, into / name)
+    examples = ROOT / "models" / "examples"
+    (into / "models" / "examples").mkdir(parents=True, exist_ok=True)
+    for p in examples.glob("husky_ur5*"):
+        dst = into / "models" / "examples" / p.name
+        if not dst.exists():
+            (shutil.copytree if p.is_dir() else shutil.copy2)(p, dst)
     return into
 
 
-def measure(tree: Path, tmp: Path) -> dict:
-    out = tmp / "generated"
-    rows = {}
-    rows["regenerate (derive + emit + paper check)"] = timed(
-        f"from ssmm.cli import main; main(['regenerate', '--force', '--out', {str(out)!r}])", tree, tmp / "c1")[:2]
-    rows["paper check alone"] = timed("from derive.paper import run_check; run_check()", tree, tmp / "c2")[:2]
-    rows["derivation of the graphs alone"] = timed(
-        "from derive.model import load_model; from derive.emit.functions import derive_functions; "
-        "derive_functions(load_model())", tree, tmp / "c3")[:2]
-    first = json.loads(timed(FIRST_USE, tree, tmp / "c4", str(out))[2].strip().splitlines()[-1])
-    rows["C first use: library without the state Jacobian"] = tuple(first["lib"])
-    rows["C first use: + state_derivative_jacobian"] = tuple(first["full"])
-    ops = json.loads(timed(OP_COUNTS, tree, tmp / "c5", str(out))[2])
-    return {"rows": rows, "call_us": first["call_us"], "ops": ops}
+def worktree(ref: str, into: Path) -> Path:
+    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(into), ref], check=True)
+    return into
+
+
+def edit_mass(path: Path) -> None:
+    """One parameter of the model file +1 %: the first `mass = <number>` (or the built-in's m6)."""
+    text = path.read_text()
+    pat = re.compile(r"^(m6 = )([0-9.]+)", re.M) if re.search(r"^m6 = ", text, re.M) else \
+        re.compile(r"^(mass = )([0-9.]+)", re.M)
+    path.write_text(pat.sub(lambda m: m.group(1) + repr(float(m.group(2)) * 1.01), text, count=1))
+
+
+def measure(tree: Path, tmp: Path, model: str, flags: bool) -> dict:
+    rows, notes = {}, {}
+    gen, cache = tmp / "gen", tmp / "cache"
+    mfile = tree / model
+    wall, cpu, out = ssmm_cli(tree, cache, "regenerate", "--force", "--model", str(mfile), "--out", str(gen))
+    rows["(a) cold regenerate"] = (wall, cpu)
+    edit_mass(mfile)
+    wall, cpu, out = ssmm_cli(tree, cache, "regenerate", "--model", str(mfile), "--out", str(gen))
+    rows["(b) after a mass edit"] = (wall, cpu)
+    dyn = tree / "derive" / "dynamics.py"
+    dyn.write_text(dyn.read_text() + "# a comment (bench/bench_derive.py)\n")
+    wall, cpu, out = ssmm_cli(tree, cache, "regenerate", "--model", str(mfile), "--out", str(gen))
+    rows["(c) after a comment edit in derive/"] = (wall, cpu)
+    notes["(c) after a comment edit in derive/"] = out.strip().splitlines()[0].split(": ", 1)[-1][:40] if out else ""
+    name = json.loads(next(gen.glob("manifest_*.json")).read_text())["model"]
+    first = json.loads(timed(["-c", FIRST_USE, str(gen), name], tree, tmp / "cache_c")[2].strip().splitlines()[-1])
+    rows["(d) first use of C: the library"] = tuple(first["lib"])
+    if "full" in first:
+        rows["(d) first use of C: + state_derivative_jacobian"] = tuple(first["full"])
+    out = {"rows": rows, "notes": notes, "call_us": first.get("call_us")}
+    if flags and "full" in first:
+        out["flags"] = {}
+        for level in ("-O0", "-O1", "-O2"):
+            out["flags"][level] = json.loads(timed(["-c", FLAGS, str(gen), name, level], tree,
+                                                   tmp / f"cache_{level}")[2].strip().splitlines()[-1])
+    return out
+
+
+def paper_check(tree: Path, tmp: Path) -> tuple[float, float]:
+    return timed(["-c", "from derive.paper import run_check; run_check()"], tree, tmp / "cache_paper")[:2]
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--before", default=BEFORE, help=f"the reference commit (default {BEFORE}; '' for none)")
+    ap.add_argument("--models", default=",".join(MODELS), help="which of: " + ", ".join(MODELS))
+    ap.add_argument("--no-flags", action="store_true", help="leave out the flag levels of the large Jacobian")
     args = ap.parse_args()
+    models = [m.strip() for m in args.models.split(",") if m.strip()]
+    unknown = [m for m in models if m not in MODELS]
+    if unknown:
+        ap.error(f"--models: unknown {unknown} (known: {', '.join(MODELS)})")
     with tempfile.TemporaryDirectory() as d:
+        d = Path(d)
         versions = []
         if args.before:
-            versions.append((f"before ({args.before})", checkout(args.before, Path(d) / "before" / "tree"),
-                             Path(d) / "before"))
-        versions.append(("this checkout", ROOT, Path(d) / "now"))
-        results = [(name, measure(tree, tmp)) for name, tree, tmp in versions]
-    names = [n for n, _ in results]
-    print(f"{'stage (wall s / cpu s)':50s}" + "".join(f"{n:>22s}" for n in names))
-    for row in results[0][1]["rows"]:
-        print(f"{row:50s}" + "".join(f"{r['rows'][row][0]:>12.1f}{r['rows'][row][1]:>10.1f}" for _, r in results))
-    print(f"{'C state_derivative_jacobian call (us)':50s}" + "".join(f"{r['call_us']:>22.1f}" for _, r in results))
-    for f in OPS:
-        print(f"{'operations: ' + f:50s}" + "".join(f"{r['ops'].get(f, '-'):>22}" for _, r in results))
-    print("target: cold-start derivation plus check <= 60 s")
+            versions.append((f"before ({args.before})", worktree(args.before, d / "before")))
+        versions.append(("this checkout", None))
+        results = {}
+        try:
+            for vname, wt in versions:
+                for model in models:
+                    tmp = d / f"{len(results)}"
+                    tree = copy_tree(wt if wt is not None else ROOT, tmp / "tree")
+                    results[(vname, model)] = measure(tree, tmp, MODELS[model], flags=wt is None and not args.no_flags)
+                    shutil.rmtree(tree, ignore_errors=True)
+                results[(vname, "paper")] = paper_check(wt if wt is not None else ROOT, d)
+        finally:
+            if args.before:
+                subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(d / "before")])
+    names = [v for v, _ in versions]
+    print(f"{'(wall s / CPU s)':52s}" + "".join(f"{n:>24s}" for n in names))
+    for model in models:
+        print(f"{model}: target {TARGETS[model]}")
+        rows = list(results[(names[-1], model)]["rows"])
+        for r in results[(names[0], model)]["rows"]:
+            if r not in rows:
+                rows.append(r)
+        for row in rows:
+            cells = []
+            for n in names:
+                v = results[(n, model)]["rows"].get(row)
+                cells.append(f"{v[0]:>12.1f}{v[1]:>10.1f}  " if v else f"{'-':>24s}")
+            print(f"  {row:50s}" + "".join(cells))
+        for row, note in results[(names[-1], model)]["notes"].items():
+            print(f"  {row} (this checkout): {note}")
+        call = [results[(n, model)].get("call_us") for n in names]
+        if any(c is not None for c in call):
+            print(f"  {'C state_derivative_jacobian call (us)':50s}" +
+                  "".join(f"{c:>22.1f}  " if c is not None else f"{'-':>24s}" for c in call))
+        fl = results[(names[-1], model)].get("flags")
+        if fl:
+            print("  state_derivative_jacobian alone (this checkout): " +
+                  "; ".join(f"{k}: compile {v['compile']:.1f} s CPU, call {v['call_us']:.1f} us" for k, v in fl.items()))
+    print(f"  {'paper check alone (derive.paper.run_check)':50s}" +
+          "".join(f"{results[(n, 'paper')][0]:>12.1f}{results[(n, 'paper')][1]:>10.1f}  " for n in names))
     return 0
 
 

@@ -16,11 +16,13 @@ import json
 import os
 from pathlib import Path
 
-from derive.emit import pipeline, render
+from derive.emit import keys as _keys, pipeline, render
 from derive.model import generated_dir
 
 from .cache import cache_dir
 from .transaction import Transaction, recover, write_atomic  # noqa: F401
+
+_keys.MEMO = lambda: cache_dir() / "keys"     # derive/'s syntax-tree keys remembered in the cache
 
 
 def _produced(source: str):

@@ -11,6 +11,8 @@ from __future__ import annotations
 import ast
 import functools
 import hashlib
+import os
+import sys
 from pathlib import Path
 
 import jinja2
@@ -20,7 +22,12 @@ from ..model import ROOT
 
 DERIVE = ROOT / "derive"
 TEMPLATES = ROOT / "templates"
-VERSIONS = f"symengine {symengine.__version__}; jinja2 {jinja2.__version__}"
+VERSIONS = (f"python {sys.version_info[0]}.{sys.version_info[1]}; symengine {symengine.__version__}; "
+            f"jinja2 {jinja2.__version__}")
+# where a file's syntax-tree key is remembered under the hash of its bytes (parsing derive/ costs
+# more than the rest of an up-to-date check): a callable giving a folder, installed by the
+# runtime (ssmm/io.py: its cache); None: nothing remembered
+MEMO = None
 
 
 def _strip_docstrings(tree: ast.AST) -> ast.AST:
@@ -35,7 +42,29 @@ def _strip_docstrings(tree: ast.AST) -> ast.AST:
 
 @functools.lru_cache(maxsize=None)
 def _code(path: Path, mtime_ns: int, size: int) -> str:
-    text = path.read_text(encoding="utf-8")
+    data = path.read_bytes()
+    memo = None
+    if MEMO is not None:
+        memo = Path(MEMO()) / f"{hashlib.sha256(VERSIONS.encode() + data).hexdigest()}.ast"
+        try:
+            key = memo.read_text().strip()
+            if len(key) == 64:
+                return key
+        except OSError:
+            pass
+    key = _syntax_key(path, data.decode("utf-8"))
+    if memo is not None:
+        try:
+            memo.parent.mkdir(parents=True, exist_ok=True)
+            tmp = memo.with_name(f".{memo.name}.{os.getpid()}")
+            tmp.write_text(key + "\n")
+            os.replace(tmp, memo)
+        except OSError:
+            pass                               # an unwritable memo only costs a parse next time
+    return key
+
+
+def _syntax_key(path: Path, text: str) -> str:
     try:
         tree = _strip_docstrings(ast.parse(text, str(path)))
     except SyntaxError:                        # not ours to judge here: the text itself is the key
