@@ -6,7 +6,8 @@ single state (shape (n,)) or a batch (shape (N, n)), whatever the backend:
 
 * ``numpy``  — generated/python/ssmm_<name>.py, vectorised;
 * ``c``      — generated/c/ssmm_<name>.c compiled on first use into a cache
-  (``$SSMM_CACHE`` or ~/.cache/ssmm, keyed by the source's hash), called by ctypes;
+  (``$SSMM_CACHE`` or ~/.cache/ssmm): one object per function, keyed by its own preprocessed
+  text, compiled in parallel and linked (``compile_functions``), called by ctypes;
 * ``casadi`` — generated/casadi/ssmm_<name>_casadi.py, SX functions.
 
 Each is a ``Backend`` class (load, call, the target's own function objects) registered in

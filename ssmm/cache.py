@@ -174,7 +174,12 @@ def info(root: Path | None = None) -> list[dict]:
         if not p.is_file() or p.name.endswith((RECORD, ".lock")) or p.name.startswith("."):
             continue
         rel = p.relative_to(root)
-        if rel.parts[0] == "regenerate":        # which content each source hash produced (ssmm/io.py)
+        if rel.parts[0] in ("regenerate", "keys"):   # which content each source hash produced (ssmm/io.py),
+            continue                                 # the sources' syntax-tree keys (derive/emit/keys.py)
+        if rel.parts[0] == "functions":         # a generated function's product (derive/emit/build.py)
+            ok = _json_ok(p)
+            out.append({"kind": "function", "name": rel.as_posix(), "size": p.stat().st_size,
+                        "status": "ok" if ok else "unreadable (derived again on next use)"})
             continue
         if rel.parts[0] == "variants":
             if rel.parts[1] == "models":
@@ -187,11 +192,18 @@ def info(root: Path | None = None) -> list[dict]:
             continue
         if p.suffix == ".c":
             continue
-        kind = ("library" if p.suffix == ".so" else "bytecode" if p.suffix == ".marshal"
+        kind = ("library" if p.suffix == ".so" else "object" if p.suffix == ".o" else "bytecode" if p.suffix == ".marshal"
                 else "result" if rel.parts[0] == "fleet" else "log" if p.suffix in (".csv", ".json") else "file")
         out.append({"kind": kind, "name": rel.as_posix(), "size": p.stat().st_size,
                     "status": problem(p) or "ok"})
     return out
+
+
+def _json_ok(path: Path) -> bool:
+    try:
+        return isinstance(json.loads(path.read_text(encoding="utf-8")), dict)
+    except (OSError, ValueError):
+        return False
 
 
 def _variant_ok(folder: Path) -> bool:

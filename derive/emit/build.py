@@ -18,6 +18,7 @@ import json
 import multiprocessing
 import os
 import tempfile
+import threading
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -148,8 +149,11 @@ def products(model, targets=None, store: Path | None = None, state_jacobian: boo
     todo.sort(key=lambda b: -len(programs[b]["tape"].assignments) * (1 + 4 * any(
         d.of for d, _, _ in tasks[b]["decls"])))
     jobs = jobs if jobs is not None else (os.cpu_count() or 1)
+    # fork only from a single-threaded process (a thread holding a lock at the fork would hold
+    # it in the child forever: e.g. inside a Dask worker)
+    forkable = "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1
     try:
-        if jobs > 1 and len(todo) > 1 and "fork" in multiprocessing.get_all_start_methods():
+        if jobs > 1 and len(todo) > 1 and forkable:
             with ProcessPoolExecutor(min(jobs, len(todo)), mp_context=multiprocessing.get_context("fork")) as pool:
                 made = dict(zip(todo, pool.map(_make, todo)))
         else:

@@ -1,37 +1,11 @@
-"""The functions every target emits, derived once as expression graphs.
+"""The builders of the generated functions: the derivation run on SymEngine symbols with a tape.
 
-Signatures (identical in every target; see generated/README.md):
-    forward_dynamics(q, v, tau, fext, gravity) -> vdot
-    mass_matrix(q) -> H
-    bias_forces(q, v, fext, gravity) -> C           (H vdot + C = [0; tau])
-    inverse_dynamics(q, v, vdot, fext, gravity) -> tau_full   ([base wrench; tau])
-    forward_dynamics_split(q, v, tau, fext, gravity) -> vdot_c, vdot_ext
-        the paper's split: vdot = vdot_c + sum_b vdot_ext[b]; vdot_c holds the
-        velocity-product, joint-torque and gravity terms, vdot_ext[b] the part
-        due to the external force on body b (paper: a_1ext is b = base,
-        a_1/6ext is b = arm; q̈_6ext and q̈_6/1ext likewise).
-    contact_kinematics(q, v, ground) -> p, pdot      (world frame, n x 3)
-    contact_gaps(q, v, ground) -> depth, vt          (per point: h(x, y) - z; velocity
-        along the ground tangents t1, t2, n x 2: the simulator loop's ground geometry)
-    contact_force(p, pdot, u, ground) -> f, udot, fn, lam (the contact law at one
-        point: force on the machine, world frame (3); tangential state rate (2);
-        normal force; relaxation rate of u)
-    configuration_rate(q, v) -> qdot
-    state_derivative(x, tau, fext, gravity, ground) -> xdot, fn, imu, lam
-        the simulator's whole right-hand side (derive/simulation.py)
-    control_dynamics(xc, tau, payload, fext, gravity, ground) -> xcdot, fn
-    wheel_loads(xc, ground) -> fn
-        the control-oriented model for the NMPC (derive/control_model.py)
-    forward_dynamics_derivatives(q, v, tau, fext, gravity) -> dvdot_dq, dvdot_dv, dvdot_dtau, dvdot_dfext
-        (q in the tangent space, see generated/README.md)
-    control_dynamics_jacobian(xc, tau, payload, fext, gravity, ground) -> dxcdot_dxc, dxcdot_dtau
-    wheel_loads_jacobian(xc, ground) -> dfn_dxc
-        sparse Jacobians: structural non-zeros in CSC order, the pattern in the header
-    contact_force_jacobian(p, pdot, u, ground) -> df_dp, df_dpdot, df_du
-    contact_linearization(q, v, ground) -> p, pdot, depth, vt, dpdot_dv, dvt_dv
-        (the simulator's implicit step)
-    state_derivative_jacobian(x, tau, fext, gravity, ground) -> dxdot_dx, dxdot_dtau
-        (models with at most STATE_JACOBIAN_POINTS contact points)
+What each function is (inputs, outputs and shapes, the program a derivative is taken of, CSE,
+guard, who calls it) is declared once in derive/emit/registry.py; the signatures are listed in
+generated/README.md.  Here: one builder per primal program (``BUILDERS``), the context they read
+(the model's tree, contact law, input symbols, sizes), and ``derive_functions``, which builds,
+finishes and differentiates them in the registry's order (derive/emit/build.py does the same
+with a store of finished products, in parallel).
 
 A model with ``[parameters] runtime = [...]`` adds a last input ``params`` (one entry per
 run-time parameter, in that order) to every function but the control model's.
