@@ -2,7 +2,8 @@
 after, timed in fresh processes in one run.
 
 For each version (``--before``, default 57a4e16: the last commit whose derivation ran on SymPy,
-in a ``git worktree``; then this checkout, copied) and each model (the built-in CAT 262C at its
+in a ``git worktree`` — for a model file it cannot read, ``--fallback``, default 492934d: main
+before the SymEngine merge, also SymPy; then this checkout, copied) and each model (the built-in CAT 262C at its
 own path, so the paper check runs where that version runs it; models/examples/husky_ur5.toml,
 a skid-steer base with a UR5, 16 DOF) it prints wall and CPU time (the process and its
 children) of
@@ -31,6 +32,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 BEFORE = "57a4e16"
+FALLBACK = "492934d"     # main before the SymEngine merge (SymPy engine too): reads the 16-DOF model file
 MODELS = {"built-in": "models/cat262c.toml", "husky_ur5 (16 DOF)": "models/examples/husky_ur5.toml"}
 TREE = ("derive", "ssmm", "templates", "models", "scenarios", "pyproject.toml")
 TARGETS = {"built-in": ("cold regenerate <= 5 s CPU, after a mass edit <= 3 s, a comment edit derives nothing"),
@@ -187,6 +189,8 @@ def paper_check(tree: Path, tmp: Path) -> tuple[float, float]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--before", default=BEFORE, help=f"the reference commit (default {BEFORE}; '' for none)")
+    ap.add_argument("--fallback", default=FALLBACK, help=f"the reference for a model file --before cannot read "
+                    f"(default {FALLBACK})")
     ap.add_argument("--models", default=",".join(MODELS), help="which of: " + ", ".join(MODELS))
     ap.add_argument("--no-flags", action="store_true", help="leave out the flag levels of the large Jacobian")
     args = ap.parse_args()
@@ -196,26 +200,45 @@ def main() -> int:
         ap.error(f"--models: unknown {unknown} (known: {', '.join(MODELS)})")
     with tempfile.TemporaryDirectory() as d:
         d = Path(d)
-        versions = []
+        versions, trees = [], []
         if args.before:
-            versions.append((f"before ({args.before})", worktree(args.before, d / "before")))
+            versions.append(("before", worktree(args.before, d / "before")))
+            trees.append(d / "before")
         versions.append(("this checkout", None))
-        results = {}
+        results, refs = {}, {}
         try:
             for vname, wt in versions:
                 for model in models:
-                    tmp = d / f"{len(results)}"
-                    tree = copy_tree(wt if wt is not None else ROOT, tmp / "tree")
-                    results[(vname, model)] = measure(tree, tmp, MODELS[model], flags=wt is None and not args.no_flags)
-                    shutil.rmtree(tree, ignore_errors=True)
+                    for ref, src in ((args.before, wt), (args.fallback, None)):
+                        if wt is not None and src is None:        # --before cannot read this model file
+                            if not args.fallback:
+                                break
+                            if d / "fallback" not in trees:
+                                trees.append(worktree(args.fallback, d / "fallback"))
+                            src = d / "fallback"
+                        tmp = d / f"{len(results)}_{len(refs)}"
+                        tree = copy_tree(src if src is not None else ROOT, tmp / "tree")
+                        try:
+                            results[(vname, model)] = measure(tree, tmp, MODELS[model],
+                                                              flags=wt is None and not args.no_flags)
+                            refs[(vname, model)] = ref if wt is not None else "HEAD"
+                            break
+                        except subprocess.CalledProcessError:
+                            if wt is None:
+                                raise
+                        finally:
+                            shutil.rmtree(tree, ignore_errors=True)
                 results[(vname, "paper")] = paper_check(wt if wt is not None else ROOT, d)
         finally:
-            if args.before:
-                subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(d / "before")])
+            for t in trees:
+                subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(t)])
     names = [v for v, _ in versions]
     print(f"{'(wall s / CPU s)':52s}" + "".join(f"{n:>24s}" for n in names))
     for model in models:
-        print(f"{model}: target {TARGETS[model]}")
+        if any((n, model) not in results for n in names):
+            print(f"{model}: not measured ({', '.join(n for n in names if (n, model) not in results)} cannot read it)")
+            continue
+        print(f"{model}: target {TARGETS[model]}; before = {refs.get((names[0], model))}")
         rows = list(results[(names[-1], model)]["rows"])
         for r in results[(names[0], model)]["rows"]:
             if r not in rows:
@@ -236,7 +259,7 @@ def main() -> int:
         if fl:
             print("  state_derivative_jacobian alone (this checkout): " +
                   "; ".join(f"{k}: compile {v['compile']:.1f} s CPU, call {v['call_us']:.1f} us" for k, v in fl.items()))
-    print(f"  {'paper check alone (derive.paper.run_check)':50s}" +
+    print(f"{'paper check alone (derive.paper.run_check)':52s}" +
           "".join(f"{results[(n, 'paper')][0]:>12.1f}{results[(n, 'paper')][1]:>10.1f}  " for n in names))
     return 0
 
