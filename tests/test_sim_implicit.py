@@ -162,8 +162,8 @@ def test_a_model_variant_holds_the_implicit_step_only_for_a_simulator_that_uses_
     gen, name, mpath = simulation_variant(None, {"parameters": {"payload": 100.0}})
     header = (gen / "c" / f"ssmm_{name}.h").read_text()
     assert "state_derivative(" in header and not any(f"_{f}(" in header for f in IMPLICIT_CALLS)
-    with pytest.raises(ScenarioError, match=r"^method implicit: ssmm_cat262c\.h has no contact_linearization, "
-                                            r"contact_force_jacobian \(a model variant for the other methods"):
+    with pytest.raises(ScenarioError, match=r"^method implicit: ssmm_cat262c\.h has no contact_force_jacobian, "
+                                            r"contact_linearization \(a model variant for the other methods"):
         Simulator(gen, name, mpath, method="implicit")
     gen_i, _, _ = simulation_variant(None, {"parameters": {"payload": 100.0}}, method="implicit")
     assert gen_i != gen and all(f"_{f}(" in (gen_i / "c" / f"ssmm_{name}.h").read_text() for f in IMPLICIT_CALLS)
