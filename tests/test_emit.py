@@ -17,6 +17,7 @@ import ssmm
 from derive import dynamics as dyn
 from derive.contact import contact_kinematics, contact_law
 from derive.emit.functions import derive_functions
+from derive.emit.pipeline import without_inputs   # a manifest's key of the sources that produced it: advisory
 from derive.emit.printers import CasadiPrinter, CPrinter, NumPyPrinter
 from derive.ground import FLAT
 from derive.model import ROOT, build_tree
@@ -250,7 +251,8 @@ def test_output_is_deterministic_across_hash_seeds(tmp_path):
     committed = {p: b for p, b in committed.items() if p not in paper}
     assert "c/ssmm_cat262c.c" in fresh and sorted(fresh) == sorted(committed)
     for rel_path, data in fresh.items():
-        assert committed[rel_path] == data, rel_path
+        assert without_inputs(rel_path, committed[rel_path].decode()) == without_inputs(rel_path, data.decode()), \
+            rel_path
 
 
 # The regeneration mechanics (drift, repair, skip) on the paper check's two-body model: one

@@ -31,7 +31,7 @@ def render_model(model: Model, state_jacobian: bool = True, only=None, targets=N
     return render_all(model, made, targets=targets, inputs=inputs)
 
 
-def _without_inputs(rel: str, text: str) -> str:
+def without_inputs(rel: str, text: str) -> str:
     """A manifest's text without its inputs key (what the set was made from, not what it is)."""
     if not (rel.startswith("manifest_") and rel.endswith(".json")):
         return text
@@ -50,7 +50,7 @@ def diff_files(files: dict[str, str], out_dir: Path) -> str:
     for rel, text in sorted(files.items()):
         p = out_dir / rel
         old = p.read_text(encoding="utf-8") if p.is_file() else ""
-        if _without_inputs(rel, old) != _without_inputs(rel, text):
+        if without_inputs(rel, old) != without_inputs(rel, text):
             diff.extend(difflib.unified_diff(old.splitlines(True), text.splitlines(True),
                                              f"a/generated/{rel}", f"b/generated/{rel}", n=2))
     return "".join(diff)
