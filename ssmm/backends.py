@@ -259,27 +259,25 @@ class NumPyBackend(Backend):
 class CBackend(FlatBatchBackend):
     """generated/c compiled into a shared library in the cache, one call per row (ctypes),
     linked from one object per function (``compile_functions``).  The library leaves out the
-    functions the registry's subsets leave to a later build (state_derivative_jacobian: most of
-    the compile time); a second library with them is built the first time one is called."""
+    functions the registry declares large (the derivatives' Jacobians: most of the compile time,
+    called by few); each of them is compiled into a library of its own on its first call."""
     name = "c"
 
     def __init__(self, model: str, path: Path, functions=()):
         super().__init__(model, path)
         self.path = path
         self.functions = [f for f in registry.EMITTED if f in set(functions)] if functions else list(registry.EMITTED)
-        self.large = tuple(f for f in self.functions if registry.declaration(f).large)
         later = set(registry.later())
-        self.lib = ctypes.CDLL(str(compile_functions(path, [f for f in self.functions if f not in later],
-                                                     large=self.large)))
-        self.full = None
+        self.lib = ctypes.CDLL(str(compile_functions(path, [f for f in self.functions if f not in later])))
+        self.alone = {}
 
     def function(self, fname: str):
         symbol = f"ssmm_{self.model}_{fname}"
         if hasattr(self.lib, symbol):
             return getattr(self.lib, symbol)
-        if self.full is None:
-            self.full = ctypes.CDLL(str(compile_functions(self.path, self.functions, large=self.large)))
-        return getattr(self.full, symbol)
+        if fname not in self.alone:
+            self.alone[fname] = ctypes.CDLL(str(compile_functions(self.path, [fname], large=(fname,))))
+        return getattr(self.alone[fname], symbol)
 
     def evaluate(self, fname, flat, results, n):
         fn = self.function(fname)

@@ -51,7 +51,8 @@ class Declaration:
     full_model: bool = True       # takes the run-time parameters (`params`) last
     emitted: bool = True          # False: a program only derivatives are taken of
     when: str = ALWAYS
-    large: bool = False           # compiled at the large functions' flags (ssmm/backends.py)
+    large: bool = False           # large for many DOF: the C backend compiles it on its first call, at
+                                  # the large functions' flags (ssmm/backends.py)
     # a derivative: the program's outputs differentiated, with respect to which inputs, the sweep
     # (forward: tangent, few input directions or ones that stay local; reverse: adjoint), and the
     # program's own outputs it returns first (one program: what they share is computed once)
@@ -134,7 +135,7 @@ FUNCTIONS: tuple[Declaration, ...] = (
        "∂vdot/∂fext of forward_dynamics (reverse-mode differentiation of its program)",
        [], [("dvdot_dq", ("nv", "nv")), ("dvdot_dv", ("nv", "nv")), ("dvdot_dtau", ("nv", "ntau")),
             ("dvdot_dfext", ("nv", "nfext"))], of="forward_dynamics", differentiate=["vdot"],
-       wrt=["q", "v", "tau", "fext"], guard="derivatives"),
+       wrt=["q", "v", "tau", "fext"], guard="derivatives", large=True),
     _jacobian("state_derivative_jacobian",
        "Jacobian of the simulator's right-hand side (state_derivative: xdot) with respect to x = [q, v, u] "
        "(plain coordinates, the quaternion's four components) and tau, structural non-zeros in CSC order",
@@ -184,9 +185,9 @@ def needed(names) -> set[str]:
 
 
 def later() -> tuple[str, ...]:
-    """The functions a C library builds only when one is first called (the state Jacobian:
-    most of the compile time, called by few)."""
-    return tuple(d.name for d in FUNCTIONS if d.guard == "state_jacobian")
+    """The functions the C backend compiles only when one is first called, each on its own: the
+    large ones (most of the compile time, called by few)."""
+    return tuple(d.name for d in FUNCTIONS if d.large)
 
 
 def guard_macros(name: str) -> tuple[str, ...]:
