@@ -22,21 +22,13 @@ from pathlib import Path
 
 import casadi as ca
 
+from derive.emit import registry
 from derive.emit.targets import TARGETS
 
-from ..backends import cache_dir, compile_shared
+from ..backends import cache_dir, compile_functions
 
 FLAGS = ("-O2",)
-USED = ("control_dynamics", "control_dynamics_jacobian", "wheel_loads", "wheel_loads_jacobian")
-
-
-def c_function_source(text: str, model: str, name: str) -> str:
-    """One function (its banner comment and body) of the generated C source."""
-    i = text.find(f"\n/* {name}: ")
-    if i < 0 or f"void ssmm_{model}_{name}(" not in text[i:i + 4000]:
-        raise RuntimeError(f"generated C has no function {name} (run `ssmm regenerate`)")
-    j = text.find("\n}\n", i)
-    return text[i:j + 3]
+USED = registry.subset(registry.CONTROLLER)      # the generated functions the step calls
 
 
 def _ints(xs) -> str:
@@ -226,19 +218,22 @@ int jac_Lw(const double **arg, double **res, casadi_int *iw, double *w, int mem)
 def emitted_library(dt: float, gravity, ground, substeps: int, model: str, generated: Path, patterns: dict,
                     nx: int, nu: int, nw: int, flags=FLAGS) -> Path:
     """The shared library of the shooting step (F, jac_F, Lw, jac_Lw, ssmm_mpc_horizon),
-    compiled once into the cache."""
-    text = (Path(generated) / TARGETS["c"].path(model, "source")).read_text()
-    body = "".join(c_function_source(text, model, n) for n in USED)
+    compiled once into the cache: its wrapper and the generated functions it calls, one cached
+    object each (ssmm/backends.py, compile_functions; the registry's large ones at their flags)."""
+    source = (Path(generated) / TARGETS["c"].path(model, "source")).resolve()
+    if not source.is_file():
+        raise RuntimeError(f"{source}: not generated (run `ssmm regenerate`)")
     (_, a_colptr, a_rowind) = patterns["control_dynamics_jacobian"]["dxcdot_dxc"]
     (_, b_colptr, b_rowind) = patterns["control_dynamics_jacobian"]["dxcdot_dtau"]
     (_, l_colptr, l_rowind) = patterns["wheel_loads_jacobian"]["dfn_dxc"]
-    src = (f'#include "{Path(TARGETS["c"].path(model, "header")).name}"\n#include <math.h>\n' + body + WRAPPER.format(
+    src = (f'#include "{Path(TARGETS["c"].path(model, "header")).name}"\n#include <math.h>\n' + WRAPPER.format(
         model=model, nx=nx, nu=nu, nw=nw, substeps=int(substeps), dt=float(dt),
         gravity=", ".join(repr(float(g)) for g in gravity), nground=len(ground),
         ground=", ".join(repr(float(g)) for g in ground), a_colptr=_ints(a_colptr), a_rowind=_ints(a_rowind),
         b_colptr=_ints(b_colptr), b_rowind=_ints(b_rowind), nnz_a=len(a_rowind), nnz_b=len(b_rowind),
         l_colptr=_ints(l_colptr), l_rowind=_ints(l_rowind), nnz_l=len(l_rowind)))
-    key = hashlib.sha256(src.encode() + " ".join(flags).encode()).hexdigest()[:16]
+    header = source.with_suffix(".h").read_bytes()        # included by name: part of the wrapper's key
+    key = hashlib.sha256(src.encode() + header + " ".join(flags).encode()).hexdigest()[:16]
     out = cache_dir() / "mpc"
     out.mkdir(parents=True, exist_ok=True)
     c_file = out / f"mpc_emitted_{model}_{key}.c"
@@ -246,7 +241,9 @@ def emitted_library(dt: float, gravity, ground, substeps: int, model: str, gener
         tmp = c_file.with_suffix(".tmp")
         tmp.write_text(src)
         tmp.replace(c_file)
-    return compile_shared(c_file, tuple(flags), extra=(f"-I{Path(generated) / 'c'}",))
+    large = tuple(f for f in USED if registry.declaration(f).large)
+    return compile_functions(source, USED, tuple(flags), large=large, extra_sources=[c_file],
+                             extra=(f"-I{Path(generated) / 'c'}",), stem=f"mpc_emitted_{model}")
 
 
 def emitted_step(*args, **kwargs):
