@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.c.j2.
- * Content hash (model file and the generated set): 2cf1bc926c93892b0ae6682984c47d15d971b72a0706819a48226c1ed6a59ea2
+ * Content hash (model file and the generated set): 8e4ec6d0407c060e9962444de4dcb89c61498f6e42f879c7d72593f1c96efa46
  */
 #include <math.h>
 #include "ssmm_cat262c.h"
