@@ -24,9 +24,10 @@ demo: setup
 regenerate: setup
 	$(SSMM) regenerate --model $(MODEL)
 
-## fails with a unified diff when generated/ is not what the derivation produces (and the paper check)
+## fails with a unified diff when generated/ is not what the derivation produces (re-derived: CI's
+## proof; `ssmm check` alone trusts matching keys), and likewise the paper check's reports
 check: setup
-	$(SSMM) check --model $(MODEL)
+	$(SSMM) check --deep --model $(MODEL)
 	$(SSMM) check-paper --check
 
 ## both cores: 4.8-5.8 min on a fresh clone of a 2-core machine (empty cache; tests are independent)
