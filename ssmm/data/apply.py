@@ -105,7 +105,7 @@ def regenerate_all_or_nothing(model, out_dir: Path, model_path: Path | None = No
     """Render the code of `model`, run `check(files)` on it, then write the model text
     (when given) and the generated set in one transaction (ssmm/io.py): all of it or
     nothing.  Returns the paths written, relative to out_dir (the model file by its path)."""
-    files = render_model(model)            # raises before anything is written
+    files = render_model(model, store=io.store_dir())      # raises before anything is written
     if check is not None:
         check(files)
     return io.regenerate(model, out_dir, also={model_path: text} if model_path is not None else None,
