@@ -23,6 +23,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
+import symengine as se
 
 from . import derivatives as dv, keys, registry as reg
 from .functions import BUILDERS, SHARED_TAPE, _Context, _shape
@@ -33,12 +34,22 @@ from .render import describe
 _JOBS: dict = {}
 
 
+def _form(e) -> str:
+    """e as text in SymEngine's own order of its arguments (its str() sorts them: two equal
+    expressions built in different orders print alike, yet CSE and the sweeps walk them in their
+    own order, so the key must see it)."""
+    if e.is_Atom:
+        return str(e)
+    name = e.get_name() if hasattr(e, "get_name") else type(e).__name__
+    return f"{name}({','.join(_form(a) for a in e.args)})"
+
+
 def _program_text(inputs, outs, tape) -> str:
     lines = [f"in {n}: {' '.join(str(s) for s in syms)}" for n, syms in inputs]
-    lines += [f"{s} = {e}" for s, e in tape.assignments]
+    lines += [f"{s} = {_form(e)}" for s, e in tape.assignments]
     for n, shape, r in outs:
         flat = np.asarray(r, dtype=object).ravel()
-        lines.append(f"out {n} {shape}: " + " ; ".join(str(e) for e in flat))
+        lines.append(f"out {n} {shape}: " + " ; ".join(_form(se.sympify(e)) for e in flat))
     return "\n".join(lines)
 
 
