@@ -126,9 +126,10 @@ def chromium():
         yield b
 
 
-def _png(page) -> np.ndarray:
+def _png(page, selector="#view") -> np.ndarray:
+    """The picture of the 3-D scene (the page beside it holds the panels)."""
     from PIL import Image
-    return np.asarray(Image.open(io.BytesIO(page.screenshot())).convert("RGB")).astype(int)
+    return np.asarray(Image.open(io.BytesIO(page.locator(selector).screenshot())).convert("RGB")).astype(int)
 
 
 def machine_pixels(img: np.ndarray) -> np.ndarray:

@@ -1,4 +1,5 @@
-"""The page: page.html with three.js (vendor/three.min.js) and the scene's data inlined.
+"""The page: page.html with three.js (vendor/three.min.js), uPlot (vendor/uplot.min.js and
+its stylesheet) and the scene's data inlined.
 
 Nothing is fetched when the page is viewed: the 3-D library, the model's shapes, the
 ground and every frame are in the one file.  The data is JSON in a
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import html
 import json
+import re
 from functools import lru_cache
 from pathlib import Path
 
@@ -21,21 +23,23 @@ from .scene import DEFAULT_RATE, Scene, build_scene
 
 HERE = Path(__file__).resolve().parent
 TEMPLATE = HERE / "page.html"
-THREE_JS = HERE / "vendor" / "three.min.js"
+VENDOR = {"@@THREE@@": HERE / "vendor" / "three.min.js", "@@UPLOT@@": HERE / "vendor" / "uplot.min.js",
+          "@@UPLOT_CSS@@": HERE / "vendor" / "uplot.min.css"}
 
 
 @lru_cache(maxsize=1)
-def _parts() -> tuple[str, str]:
-    return TEMPLATE.read_text(encoding="utf-8"), THREE_JS.read_text(encoding="utf-8")
+def _parts() -> tuple[str, dict]:
+    return TEMPLATE.read_text(encoding="utf-8"), {k: p.read_text(encoding="utf-8") for k, p in VENDOR.items()}
 
 
 def render_page(scene: Scene) -> str:
-    template, three = _parts()
+    template, vendor = _parts()
     # "</" cannot appear inside a <script> element; "<\/" is the same JSON string
     data = json.dumps(scene.data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
-    head, rest = template.split("@@THREE@@")
-    return (head.replace("@@TITLE@@", html.escape(scene.data["title"])) + three
-            + rest.replace("@@DATA@@", data))
+    fill = {"@@TITLE@@": html.escape(scene.data["title"]), "@@DATA@@": data, **vendor}
+    # each placeholder of the template filled once, never inside what was filled in
+    parts = re.split("(" + "|".join(map(re.escape, fill)) + ")", template)
+    return "".join(fill.get(p, p) for p in parts)
 
 
 def write_page(path, scene: Scene) -> Path:

@@ -29,6 +29,8 @@ from derive.spatial import origin_axes
 from ..data.errors import LogError
 from ..data.logs import Log
 from ..sim.log import short
+from .frames import named_frames
+from .panels import build_panels
 from .stl import read_stl
 
 DEFAULT_RATE = 50.0          # frames per second kept in the page (it interpolates between them)
@@ -76,18 +78,23 @@ def _frame_columns(log: Log, model: Model, rate: float, notices: list):
 
 
 def _ground(ground, x: np.ndarray, y: np.ndarray) -> dict:
-    """Heights on a grid covering the path plus a margin (derive/ground.py's h(x, y))."""
+    """Heights on a grid covering the path plus a margin (derive/ground.py's h(x, y)); a
+    plane (flat, a slope) is one cell: its four corners are the whole ground."""
     x0, x1 = float(x.min()) - GROUND_MARGIN, float(x.max()) + GROUND_MARGIN
     y0, y1 = float(y.min()) - GROUND_MARGIN, float(y.max()) + GROUND_MARGIN
     side = max(x1 - x0, y1 - y0)
-    cell = max(side / GROUND_MAX_CELLS, 0.5)
-    nx, ny = int(math.ceil((x1 - x0) / cell)), int(math.ceil((y1 - y0) / cell))
-    gx = x0 + cell * np.arange(nx + 1)
-    gy = y0 + cell * np.arange(ny + 1)
-    X, Y = np.meshgrid(gx, gy)                       # row = y, column = x
-    h, _, _ = height_and_slope(tuple(float(g) for g in ground), X, Y)
+    for cell in (max(side / GROUND_MAX_CELLS, 0.5), side):
+        nx, ny = int(math.ceil((x1 - x0) / cell)), int(math.ceil((y1 - y0) / cell))
+        gx = x0 + cell * np.arange(nx + 1)
+        gy = y0 + cell * np.arange(ny + 1)
+        X, Y = np.meshgrid(gx, gy)                       # row = y, column = x
+        h, _, _ = height_and_slope(tuple(float(g) for g in ground), X, Y)
+        h = np.broadcast_to(h, X.shape).ravel()
+        A = np.column_stack([np.ones(X.size), X.ravel(), Y.ravel()])
+        if np.abs(A @ np.linalg.lstsq(A, h, rcond=None)[0] - h).max() > 1e-9:
+            break                                        # not a plane: the fine grid
     return {"x0": x0, "y0": y0, "cell": cell, "nx": nx, "ny": ny,
-            "heights": pack(np.broadcast_to(h, X.shape).ravel()), "params": [float(g) for g in ground]}
+            "heights": pack(h), "params": [float(g) for g in ground]}
 
 
 def _shapes(model: Model) -> list[list[dict]]:
@@ -144,5 +151,7 @@ def build_scene(log: Log, model: Model, ground=None, rate: float = DEFAULT_RATE,
         "static_load": total_mass(model) * g / n_wheels,          # N per wheel, the arrows' scale
         "standing_height": float(standing_height(model, tree)),
         "extent": float(max(np.linalg.norm(o) for o, _ in frames0) + 1.0),
+        "plots": build_panels(log),                               # the time-series panels (panels.py)
+        "named_frames": named_frames(model),                      # the triads (frames.py)
     }
     return Scene(data, notices)
