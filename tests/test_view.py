@@ -232,3 +232,167 @@ def test_a_bucket_and_a_mesh_are_drawn(logs, tmp_path, capsys):
     (mesh,) = bodies["arm"]["shapes"]
     tri = _unpack(mesh["triangles"]).reshape(-1, 3, 3)
     assert tri.shape[0] == 4 and np.ptp(tri.reshape(-1, 3), axis=0) == pytest.approx([1, 1, 1])
+
+
+# --- the panels, the camera, the address, the phone, the frame rate ---------------------------
+@pytest.fixture(scope="module")
+def log40(tmp_path_factory):
+    """40 s of the mixed scenario (turns, the arm moving): the page-size budget's log."""
+    path = tmp_path_factory.mktemp("view40") / "mixed40.csv"
+    assert main(["simulate", "--scenario", "mixed", "--duration", "40", "--out", str(path), "--no-progress"]) == 0
+    out = path.with_suffix(".html")
+    assert main(["view", str(path), "--out", str(out)]) == 0
+    return path, out
+
+
+PAGE_BUDGET = 1.5e6          # bytes: the page of a 40-s log
+
+
+def _csv(path):
+    raw = np.genfromtxt(path, delimiter=",", names=True)
+    return {n: raw[n] for n in raw.dtype.names}
+
+
+def test_the_panels_plot_the_logs_samples_and_the_page_fits_its_budget(log40):
+    path, out = log40
+    assert out.stat().st_size <= PAGE_BUDGET, f"{out.stat().st_size / 1e6:.2f} MB for a 40-s log"
+    _, data = _page_data(out)
+    P, csv = data["plots"], _csv(path)
+    cols = dict(zip(P["columns"], _unpack(P["data"]).reshape(len(P["columns"]), P["n"])))
+    assert P["n"] <= 2500 and P["stride"] == 2                       # 4001 samples -> every second one
+    idx = np.r_[np.arange(0, len(csv["t"]), 2)]
+    np.testing.assert_allclose(cols["t"], csv["t"][idx] - csv["t"][0], atol=1e-5)
+    plotted = [s["column"] for p in P["panels"] for s in p["series"]]
+    assert {"vx", "wz", "dq_fl", "q_arm", "tau_arm", "fn_rr", "acc_z"} <= set(plotted)
+    for c in plotted:
+        np.testing.assert_allclose(cols[c], csv[c][idx], rtol=1e-6, atol=1e-6 * max(1, np.abs(csv[c]).max()))
+    assert [f["name"] for f in data["named_frames"]] == ["base"]
+
+
+def test_named_frames_are_drawn_as_triads(logs, tmp_path):
+    from derive.model import DEFAULT_MODEL
+    model = tmp_path / "imu.toml"
+    model.write_text(DEFAULT_MODEL.read_text() + '\n[[frame]]\nname = "imu_link"\nbody = "base"\n'
+                     'origin = [0.5, 0.0, 0.6]\nrpy = [0.0, 0.0, 1.5707963267948966]\n')
+    out = tmp_path / "v.html"
+    assert main(["view", str(logs["straight"]), "--model", str(model), "--out", str(out)]) == 0
+    _, data = _page_data(out)
+    base, imu = data["named_frames"]
+    assert imu["name"] == "imu_link" and imu["body"] == 0 and imu["origin"] == pytest.approx([0.5, 0, 0.6])
+    R = np.array(imu["R"]).reshape(3, 3)                 # the frame's axes in the base: x along the base's y
+    np.testing.assert_allclose(R[:, 0], [0, 1, 0], atol=1e-12)
+
+
+def test_a_bag_through_a_topic_map(logs, tmp_path, capsys):
+    bag = tmp_path / "run"
+    assert main(["bag", "export", str(logs["straight"]), "--out", str(bag)]) == 0
+    topic_map = tmp_path / "map.toml"
+    topic_map.write_text('[pose]\ntopic = "/ssmm/odom"\n\n[twist]\ntopic = "/ssmm/odom"\n\n'
+                         '[joints]\ntopic = "/ssmm/joint_states"\n')          # no IMU
+    out = tmp_path / "bag.html"
+    assert main(["view", str(bag), "--map", str(topic_map), "--out", str(out)]) == 0
+    _, data = _page_data(out)
+    titles = [p["title"] for p in data["plots"]["panels"]]
+    assert "IMU specific force" not in titles and "wheel speeds" in titles
+    capsys.readouterr()
+    assert main(["view", str(logs["straight"]), "--map", str(topic_map), "--out", str(tmp_path / "x.html")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("ssmm: error:") and "not a ROS 2 bag" in err and err.count("\n") == 0
+
+
+def _rects(page, selectors):
+    return page.evaluate("sel => sel.map(s => { const r = document.querySelector(s).getBoundingClientRect(); "
+                         "return [r.left, r.top, r.right, r.bottom]; })", selectors)
+
+
+def _overlap(a, b):
+    return min(a[2], b[2]) - max(a[0], b[0]) > 0.5 and min(a[3], b[3]) - max(a[1], b[1]) > 0.5
+
+
+def test_the_panels_and_the_scene_in_chromium(log40, chromium, capsys):
+    """Plays (the panels' marker follows), pauses (nothing drawn, the address holds the time),
+    a drag across a panel moves the scene, the plotted arrays are the log's, >= 20 frames per
+    second at 1280x720 in software WebGL, no console error."""
+    path, out = log40
+    csv = _csv(path)
+    with headless.open_page(out, width=1280, height=720, browser_=chromium, ready=READY) as (page, problems):
+        # the uPlot data arrays, as the page holds them, against the log
+        got = page.evaluate("ssmmView.charts.map(u => u.data.map(a => Array.from(a)))")
+        panels = page.evaluate("ssmmView.panels")
+        assert len(got) == len(panels) >= 5
+        idx = np.arange(0, len(csv["t"]), 2)
+        for arrays, p in zip(got, panels):
+            np.testing.assert_allclose(arrays[0], csv["t"][idx] - csv["t"][0], atol=1e-5)
+            for s, a in zip(p["series"], arrays[1:]):
+                ref = csv[s["column"]][idx]
+                np.testing.assert_allclose(a, ref, rtol=1e-6, atol=1e-6 * max(1, np.abs(ref).max()))
+        # the layout: scene, panels, bar side by side, none over another
+        stage, charts, bar = _rects(page, ["#stage", "#charts", "#bar"])
+        assert not _overlap(stage, charts) and not _overlap(stage, bar) and not _overlap(charts, bar)
+        # play: the frame rate, the time and the panels' marker
+        page.evaluate("ssmmView.setTime(0); ssmmView.setSpeed(1); ssmmView.play()")
+        page.wait_for_timeout(800)
+        n0, c0 = page.evaluate("[ssmmView.rendered, performance.now()]")
+        page.wait_for_timeout(4000)
+        n1, c1, t1, marks = page.evaluate("[ssmmView.rendered, performance.now(), ssmmView.time(), ssmmView.marks()]")
+        fps = (n1 - n0) / ((c1 - c0) / 1000)
+        assert fps >= 20, f"{fps:.1f} frames per second at 1280x720 (load average {os.getloadavg()[0]:.1f})"
+        assert 3.0 < t1 < 8.0
+        want = page.evaluate("ssmmView.charts.map(u => Math.round(u.valToPos(ssmmView.time(), 'x')))")
+        assert all(abs(m - w) <= 8 for m, w in zip(marks, want)), (marks, want)     # drawn at the last frame
+        # pause: no frame drawn while paused and the camera still; the address holds the time
+        page.click("#play")
+        assert not page.evaluate("ssmmView.playing()")
+        page.wait_for_timeout(400)
+        n2 = page.evaluate("ssmmView.rendered")
+        page.wait_for_timeout(1000)
+        assert page.evaluate("ssmmView.rendered") == n2
+        t2 = page.evaluate("ssmmView.time()")
+        assert page.evaluate("location.hash") == f"#t={t2:.2f}"
+        # scrub: a drag across the first panel from a quarter to three quarters of its width
+        box = page.locator(".u-over").first.bounding_box()
+        y = box["y"] + box["height"] / 2
+        page.mouse.move(box["x"] + 0.25 * box["width"], y)
+        page.mouse.down()
+        page.mouse.move(box["x"] + 0.75 * box["width"], y, steps=5)
+        page.mouse.up()
+        want_t = page.evaluate(f"ssmmView.charts[0].posToVal({0.75 * box['width']}, 'x')")
+        t3 = page.evaluate("ssmmView.time()")
+        assert t3 == pytest.approx(want_t, abs=0.1) and 25 < t3 < 35
+        x, yb, _ = page.evaluate("ssmmView.base()")
+        assert x == pytest.approx(np.interp(t3, csv["t"] - csv["t"][0], csv["x"]), abs=0.05)
+        assert yb == pytest.approx(np.interp(t3, csv["t"] - csv["t"][0], csv["y"]), abs=0.05)
+        # the camera presets redraw once each; the orbit stays above the ground
+        for v in ("top", "side", "front", "reset"):
+            n = page.evaluate("ssmmView.rendered")
+            page.click(f"[data-view={v}]")
+            page.wait_for_timeout(150)
+            assert page.evaluate("ssmmView.rendered") > n
+        assert page.evaluate("ssmmView.controls.maxPolarAngle") < np.pi / 2
+        assert problems == []
+    with capsys.disabled():
+        print(f"\n  headless chromium, 40-s log at 1280x720: {fps:.1f} frames per second while playing "
+              f"(software WebGL); page {out.stat().st_size / 1e6:.2f} MB")
+
+
+def test_a_time_link_and_a_phone(log40, chromium):
+    """``#t=12.3`` opens the view at that time; on a phone's viewport the panels come below the
+    scene and nothing overlaps or runs off the side."""
+    _, out = log40
+    with headless.open_page(out, width=390, height=844, browser_=chromium, ready=READY, fragment="t=12.3") as (page, problems):
+        assert page.evaluate("ssmmView.time()") == pytest.approx(12.3)
+        assert page.inner_text("#clock").startswith("t = 12.30")
+        stage, bar, charts = _rects(page, ["#stage", "#bar", "#charts"])
+        assert stage[3] <= bar[1] + 0.5 and bar[3] <= charts[1] + 0.5          # scene, bar, panels, downwards
+        assert page.evaluate("document.documentElement.scrollWidth") <= 390
+        rects = _rects(page, ["#info", "#loads"]) + page.evaluate(
+            "[...document.querySelectorAll('.panel, #bar > *')].map(e => { const r = e.getBoundingClientRect(); "
+            "return [r.left, r.top, r.right, r.bottom]; })")
+        assert all(r[0] >= -0.5 and r[2] <= 390.5 for r in rects)
+        panels = rects[2:2 + len(page.evaluate("ssmmView.panels"))]
+        assert all(not _overlap(a, b) for k, a in enumerate(panels) for b in panels[k + 1:])
+        assert not _overlap(*_rects(page, ["#info", "#loads"]))
+        assert machine_pixels(_png(page)).mean() > 0.01
+        page.evaluate("location.hash = '#t=20'")                                   # an edited address
+        page.wait_for_function("Math.abs(ssmmView.time() - 20) < 1e-6")
+        assert problems == []

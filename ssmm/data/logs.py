@@ -125,15 +125,16 @@ def read_meta(path: Path) -> dict:
 
 
 def read_log(path, min_samples: int = MIN_SAMPLES, topic_map=None, raw: dict | None = None,
-             window: float = SMOOTH_WINDOW) -> Log:
+             window: float = SMOOTH_WINDOW, model=None) -> Log:
     """Read and validate a measured log; raise LogError on the first problem.  A ROS 2 bag
     (or any log given with a `topic_map`) is imported in memory first (ssmm/bag/source.py).
     `raw`, when given, receives every column as written (name -> values, all rows).
     `window`: the residual's smoothing window [s], which sets how long a stretch between
-    gaps must be to be used (``samples_needed``)."""
+    gaps must be to be used (``samples_needed``).  `model`: a bag's joints are that model's
+    (its names, ``--model``; default the built-in model)."""
     path = Path(path)
     if topic_map is not None or is_bag(path):
-        text, meta, summary = bag_log_text(path, topic_map)
+        text, meta, summary = bag_log_text(path, topic_map, model)
         log = parse_log(path, text, min_samples, meta or read_meta(path), raw, window)
         log.notices[:0] = summary
         return log

@@ -13,12 +13,14 @@ from ..sim.scenario import load
 def add_parser(sub, add):
     """Register ``ssmm view`` (``add`` is ssmm.cli's helper that adds --model)."""
     v = add("view", cmd_view, "write one self-contained HTML page animating the machine from a log")
-    v.add_argument("log", help="log (CSV, the measured-log schema; fn_* columns drawn as wheel loads)")
+    v.add_argument("log", help="log (CSV, the measured-log schema; fn_* columns drawn as wheel loads) or a ROS 2 bag")
     v.add_argument("--out", required=True, help="HTML file to write")
     v.add_argument("--scenario", help="take the ground (plane, slope, bump) from this scenario "
                    "(name or .toml; default: the log's sidecar LOG.json 'ground', else flat)")
     v.add_argument("--rate", type=float, default=None,
                    help="frames per second kept in the page (default 50; the page interpolates)")
+    v.add_argument("--map", help="topic map of a ROS 2 bag given as LOG (default for a bag: "
+                   "ssmm/bag/default_map.toml; README 'ROS 2 bags'); the joints are --model's")
     v.add_argument("--title", help="title shown in the page (default: the log's file name)")
     return v
 
@@ -38,7 +40,7 @@ def cmd_view(args) -> int:
     from .page import write_view  # lazy: loaded when the command runs
     t0 = time.perf_counter()
     model = load_model(args.model)
-    log = read_log(args.log, min_samples=2)
+    log = read_log(args.log, min_samples=2, topic_map=args.map, model=model)
     ground, source = ground_of(args, log)
     out, notices = write_view(Path(args.out), log, model, ground=ground, rate=args.rate, title=args.title)
     for n in log.notices + notices:

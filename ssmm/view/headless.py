@@ -60,9 +60,10 @@ def browser():
 
 @contextmanager
 def open_page(path, width: int = 1280, height: int = 720, browser_=None, ready: str | None = None,
-              timeout_ms: int = 60_000):
-    """(page, problems) for a local file; ``ready``: a JavaScript expression to wait for."""
-    url = Path(path).resolve().as_uri()
+              timeout_ms: int = 60_000, fragment: str = ""):
+    """(page, problems) for a local file; ``ready``: a JavaScript expression to wait for;
+    ``fragment``: the address's part after '#' (``t=12.3``: the view at that time)."""
+    url = Path(path).resolve().as_uri() + (f"#{fragment}" if fragment else "")
     problems: list[str] = []
 
     def run(b):

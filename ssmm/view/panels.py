@@ -20,7 +20,7 @@ import numpy as np
 
 from ..data.logs import Log
 
-PLOT_POINTS = 2000          # points per plotted series at most (the page's size: bench/bench_view.py)
+PLOT_POINTS = 2500          # points per plotted series at most (the page's size: bench/bench_view.py)
 LOG_JOINTS = ("fl", "fr", "rl", "rr", "arm")     # the measured log's joint columns, in log.q[:, 7:] order
 WHEELS = ("fl", "fr", "rl", "rr")
 
@@ -51,8 +51,8 @@ def build_panels(log: Log, joints=LOG_JOINTS, wheels=WHEELS, points: int = PLOT_
         cols[name] = np.asarray(values, dtype=float)[idx]
         return {"column": name, "label": label or name, "axis": axis}
 
-    panel("base speed, yaw rate", "m/s", [add("vx", log.v[:, 3], "vx forward"), add("vy", log.v[:, 4], "vy lateral"),
-                                           add("wz", log.v[:, 2], "wz yaw rate", axis=1)], unit2="rad/s")
+    panel("base: vx forward, vy lateral; wz yaw rate", "m/s", [add("vx", log.v[:, 3]), add("vy", log.v[:, 4]),
+                                                               add("wz", log.v[:, 2], axis=1)], unit2="rad/s")
     wheel_j = [j for j in joints if j in wheels]
     other_j = [j for j in joints if j not in wheels]
     panel("wheel speeds", "rad/s", [add(f"dq_{j}", log.v[:, 6 + joints.index(j)]) for j in wheel_j])
