@@ -37,7 +37,7 @@ def plot_indices(n: int, points: int = PLOT_POINTS) -> np.ndarray:
 def build_panels(log: Log, joints=LOG_JOINTS, wheels=WHEELS, points: int = PLOT_POINTS) -> dict:
     """{"n", "columns", "data" (float32 base64, column after column, "t" first), "panels"}:
     each panel {"title", "unit", "series": [{"column", "label", "axis"}]} (axis 1: the right one)."""
-    from .scene import pack  # here: scene.py imports this module
+    from .scene import pack  # lazy: scene.py imports this module (a cycle at the top)
     idx = plot_indices(log.n, points)
     cols = {"t": log.t[idx] - log.t[0]}
     panels = []
