@@ -73,7 +73,7 @@ def cmd_info(args) -> int:
 
 
 def cmd_import(args) -> int:
-    from ..data.logs import parse_log  # lazy: loaded when the command runs
+    from ..data.logs import layout, parse_log  # lazy: loaded when the command runs
     from .importer import import_bag, summary_lines  # lazy: loaded when the command runs
     from derive.model import load_model  # lazy: loaded when the command runs
 
@@ -89,7 +89,7 @@ def cmd_import(args) -> int:
     out = Path(args.out)
     bag = import_bag(Path(args.bag), tmap)
     text = bag.csv_text()
-    log = parse_log(Path(args.bag), text, 0, bag.meta)       # the reader's checks, before writing
+    log = parse_log(Path(args.bag), text, 0, bag.meta, layout=layout(model))   # the reader's checks, before writing
     out.parent.mkdir(parents=True, exist_ok=True)
     tx = Transaction(out.parent)
     tx.stage(out, text)

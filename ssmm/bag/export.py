@@ -6,8 +6,9 @@ Topics and conventions are the default map's (default_map.toml):
   quaternion (qw, qx, qy, qz) of the log, F1 -> world, becomes ROS's (x, y, z, w) = (qx, qy,
   qz, qw), both Hamilton (derive/spatial.py ``quat_to_rot``); twist in the child frame F1
   (REP-105), exactly the log's body velocities (wx.., vx..).
-* sensor_msgs/msg/JointState: the URDF's joint names ``wheel_fl`` .. ``arm``, angles, rates,
-  applied torques (efforts).
+* sensor_msgs/msg/JointState: the model's joint names (``model.joint_names``, in its order;
+  the map's [joints.map] where a robot's names differ), angles, rates, applied torques (efforts);
+  the log's joint columns are the model's (ssmm/view/logs.py).
 * sensor_msgs/msg/Imu (when the log has acc_*): specific force as linear_acceleration
   (REP-145: an accelerometer at rest reads +g up), angular_velocity = the log's w,
   orientation marked unknown (covariance[0] = -1).
@@ -42,8 +43,8 @@ import numpy as np
 import datetime
 import time
 
-from ..data.log_format import IMU_COLUMNS
-from ..data.logs import read_log
+from ..data.log_format import IMU_COLUMNS, MIN_SAMPLES
+from ..view.logs import read_model_log
 from . import messages
 from .errors import BagError
 from .read import META_KEY, START_KEY
@@ -53,11 +54,12 @@ STORAGES = ("mcap", "sqlite3")
 WORLD_FRAME = "odom"
 
 
-def read_table(path: Path) -> tuple[dict, dict]:
-    """(columns name -> values, sidecar metadata) of a validated log, every row kept as written
-    (the reader's validation, then the raw numbers: no renormalised quaternion, gaps kept)."""
+def read_table(path: Path, model) -> tuple[dict, dict]:
+    """(columns name -> values, sidecar metadata) of a validated log of ``model`` (its joints'
+    columns, ssmm/view/logs.py), every row kept as written (the reader's validation, then the
+    raw numbers: no renormalised quaternion, gaps kept)."""
     cols = {}
-    log = read_log(path, raw=cols)
+    log = read_model_log(path, model, min_samples=MIN_SAMPLES, raw=cols, every_joint=True).log
     if log.acc is None:
         for c in IMU_COLUMNS:
             cols.pop(c, None)
@@ -99,7 +101,7 @@ def export_bag(log_path: Path | str, out: Path | str, storage: str = "mcap", mod
     if model is None:
         from derive.model import load_model  # lazy: the model for its names, frames and URDF
         model = load_model()
-    cols, meta = read_table(log_path)
+    cols, meta = read_table(log_path, model)
     tmap = load_map(model=model)
     ns = messages.to_ns(cols["t"], str(log_path)) + np.int64(start)
     sec, nsec = messages.split_stamp(ns)

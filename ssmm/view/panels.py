@@ -21,8 +21,6 @@ import numpy as np
 from ..data.logs import Log
 
 PLOT_POINTS = 2500          # points per plotted series at most (the page's size: bench/bench_view.py)
-LOG_JOINTS = ("fl", "fr", "rl", "rr", "arm")     # the measured log's joint columns, in log.q[:, 7:] order
-WHEELS = ("fl", "fr", "rl", "rr")
 
 
 def plot_indices(n: int, points: int = PLOT_POINTS) -> np.ndarray:
@@ -34,9 +32,11 @@ def plot_indices(n: int, points: int = PLOT_POINTS) -> np.ndarray:
     return idx
 
 
-def build_panels(log: Log, joints=LOG_JOINTS, wheels=WHEELS, points: int = PLOT_POINTS) -> dict:
+def build_panels(log: Log, joints: tuple, wheels: tuple, points: int = PLOT_POINTS) -> dict:
     """{"n", "columns", "data" (float32 base64, column after column, "t" first), "panels"}:
-    each panel {"title", "unit", "series": [{"column", "label", "axis"}]} (axis 1: the right one)."""
+    each panel {"title", "unit", "series": [{"column", "label", "axis"}]} (axis 1: the right one).
+    ``joints``: the column suffix of each joint of log.q[:, 7:] (ssmm/view/logs.py ModelLog);
+    ``wheels``: those of the wheels (the model's drive layout)."""
     from .scene import pack  # lazy: scene.py imports this module (a cycle at the top)
     idx = plot_indices(log.n, points)
     cols = {"t": log.t[idx] - log.t[0]}
@@ -56,9 +56,9 @@ def build_panels(log: Log, joints=LOG_JOINTS, wheels=WHEELS, points: int = PLOT_
     wheel_j = [j for j in joints if j in wheels]
     other_j = [j for j in joints if j not in wheels]
     panel("wheel speeds", "rad/s", [add(f"dq_{j}", log.v[:, 6 + joints.index(j)]) for j in wheel_j])
-    if other_j:
-        panel("joint angles", "rad", [add(f"q_{j}", log.q[:, 7 + joints.index(j)]) for j in other_j])
-    panel("joint torques", "N·m", [add(f"tau_{j}", log.tau[:, k]) for k, j in enumerate(joints)])
+    if other_j:    # a prismatic joint's position is in m, its force in N (the log's own units)
+        panel("joint positions", "rad | m", [add(f"q_{j}", log.q[:, 7 + joints.index(j)]) for j in other_j])
+    panel("joint torques", "N·m | N", [add(f"tau_{j}", log.tau[:, k]) for k, j in enumerate(joints)])
     panel("wheel loads", "N", [add(f"fn_{w}", log.extra[f"fn_{w}"]) for w in wheels if f"fn_{w}" in log.extra])
     if log.acc is not None:
         panel("IMU specific force", "m/s²", [add(c, log.acc[:, k]) for k, c in enumerate(("acc_x", "acc_y", "acc_z"))])
