@@ -151,7 +151,11 @@ class JointEffect(Effect):
         j = (p or {}).get("joint")
         if j is not None:
             return j
-        manip = getattr(getattr(model, "drive", None), "manipulator", ()) or ("arm",)
+        manip = tuple(model.drive.manipulator)
+        if not manip:
+            from ..model import ModelError  # lazy: derive/model.py imports the effects (a cycle at the top)
+            raise ModelError(f"{model.path}: effects.{self.id}: the model has no manipulator joint "
+                             "(drive.manipulator) to act in")
         return manip[0]
 
     def channels_on(self, joints, const=None) -> tuple:

@@ -57,7 +57,7 @@ def tip(model):
     if model.payload is not None:
         return model.payload[0], model.payload[2]
     names = [b.name for b in model.bodies]
-    manip = getattr(getattr(model, "drive", None), "manipulator", ()) or (("arm",) if "arm" in names else ())
+    manip = tuple(model.drive.manipulator)
     if not manip:
         raise KeyError(f"{model.path}: no manipulator joint (drive.manipulator) to carry a payload")
     i = names.index(manip[-1])

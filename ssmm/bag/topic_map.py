@@ -15,11 +15,12 @@ from pathlib import Path
 
 from derive.validate import Fields
 
+from ..data.log_format import CAT
 from .errors import BagError
 
 DEFAULT_MAP = Path(__file__).with_name("default_map.toml")
 
-LOG_JOINTS = ("fl", "fr", "rl", "rr", "arm")          # the built-in model's column suffixes (short names)
+LOG_JOINTS = CAT.joints          # the built-in model's column suffixes (short names)
 LENGTH_UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
 ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
 EFFORT_UNITS = {"N m": 1.0, "kN m": 1e3}

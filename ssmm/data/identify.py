@@ -1192,7 +1192,7 @@ SEPARATE = {
         "drive at several constant speeds forward and reverse, slow and fast (drag grows with v², rolling "
         "resistance does not)",
     frozenset({"payload", "arm_coulomb_friction"}):
-        "hold the arm still at several angles, then move it slowly both ways (payload torque follows cos q_arm "
+        "hold the arm still at several angles, then move it slowly both ways (payload torque follows the cosine of the joint angle "
         "and needs no motion)",
     frozenset({"payload", "arm_viscous_friction"}):
         "hold the arm still at several angles (payload torque needs no motion, friction does)",

@@ -5,21 +5,22 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-STATE_COLUMNS = ["t", "x", "y", "z", "qw", "qx", "qy", "qz", "wx", "wy", "wz", "vx", "vy", "vz",
-                 "q_fl", "q_fr", "q_rl", "q_rr", "q_arm", "dq_fl", "dq_fr", "dq_rl", "dq_rr", "dq_arm",
-                 "tau_fl", "tau_fr", "tau_rl", "tau_rr", "tau_arm"]
+from ..sim.log import CAT_JOINTS, MEASURED_COLUMNS, short
+
+# the built-in CAT 262C's columns (ssmm/sim/log.py, the one home of the column names): the
+# default layout when no model is given (Layout, CAT below)
+STATE_COLUMNS = MEASURED_COLUMNS[:MEASURED_COLUMNS.index("acc_x")]
 IMU_COLUMNS = ["acc_x", "acc_y", "acc_z"]
 COLUMNS = STATE_COLUMNS + IMU_COLUMNS
 # extra columns the simulator writes (normal force per body); read when present
-KNOWN_EXTRA = ["fn_base", "fn_fl", "fn_fr", "fn_rl", "fn_rr", "fn_arm"]
+KNOWN_EXTRA = ["fn_base"] + [f"fn_{short(n)}" for n in CAT_JOINTS]
 
 MIN_SAMPLES = 50
-# plausibility limits per column group (SI units): beyond them a value is a logging fault
-COLUMN_LIMITS = [(("x", "y", "z"), 1e6, "m"), (("wx", "wy", "wz"), 1e3, "rad/s"), (("vx", "vy", "vz"), 1e3, "m/s"),
-                 (("q_fl", "q_fr", "q_rl", "q_rr", "q_arm"), 1e6, "rad"),
-                 (("dq_fl", "dq_fr", "dq_rl", "dq_rr", "dq_arm"), 1e4, "rad/s"),
-                 (("tau_fl", "tau_fr", "tau_rl", "tau_rr", "tau_arm"), 1e7, "N m"),
-                 (("acc_x", "acc_y", "acc_z"), 1e4, "m/s^2"), (("t",), 1e9, "s")]
+# plausibility limits per column group (SI units): beyond them a value is a logging fault; the
+# joints' groups by kind (Layout.limits)
+BASE_LIMITS = [(("x", "y", "z"), 1e6, "m"), (("wx", "wy", "wz"), 1e3, "rad/s"), (("vx", "vy", "vz"), 1e3, "m/s")]
+JOINT_LIMITS = (("q", 1e6, ("rad", "m")), ("dq", 1e4, ("rad/s", "m/s")), ("tau", 1e7, ("N m", "N")))
+SENSOR_LIMITS = [(("acc_x", "acc_y", "acc_z"), 1e4, "m/s^2"), (("t",), 1e9, "s")]
 # a sample interval this many times the median (and above GAP_MIN s) is a gap in the recording
 GAP_FACTOR, GAP_MIN = 10.0, 0.1
 # the residual's Savitzky-Golay window [s] and order (ssmm/data/residual.py Options): a stretch
@@ -44,8 +45,8 @@ class Layout:
     columns and the known extra columns fn_<body> (normal forces, simulated logs only).
     ``model`` names the machine in errors; ``kinds`` gives each joint's units (a prismatic
     joint's q is in m, its tau in N)."""
-    joints: tuple = ("fl", "fr", "rl", "rr", "arm")
-    kinds: tuple = ("revolute",) * 5
+    joints: tuple = ()
+    kinds: tuple = ()
     model: str = ""
 
     @property
@@ -59,14 +60,14 @@ class Layout:
 
     @property
     def limits(self) -> list:
-        """COLUMN_LIMITS for these joints (rad or m, rad/s or m/s, N m or N by the joint's kind)."""
-        out = [g for g in COLUMN_LIMITS if g[0][0] in ("x", "wx", "vx")]
-        for pre, lim, units in (("q", 1e6, ("rad", "m")), ("dq", 1e4, ("rad/s", "m/s")), ("tau", 1e7, ("N m", "N"))):
+        """The plausibility limits for these joints (rad or m, rad/s or m/s, N m or N by the joint's kind)."""
+        out = list(BASE_LIMITS)
+        for pre, lim, units in JOINT_LIMITS:
             for k, unit in enumerate(units):
                 names = tuple(f"{pre}_{n}" for n, kd in zip(self.joints, self.kinds) if (kd == "prismatic") == bool(k))
                 if names:
                     out.append((names, lim, unit))
-        return out + [g for g in COLUMN_LIMITS if g[0][0] in ("acc_x", "t")]
+        return out + SENSOR_LIMITS
 
     def whose(self) -> str:
         """' (the joints of <model>: ...)': what an error about a missing joint column adds."""
@@ -76,12 +77,12 @@ class Layout:
 
 
 BASE_COLUMNS = STATE_COLUMNS[:14]
-CAT = Layout()
+CAT = Layout(tuple(short(n) for n in CAT_JOINTS), ("revolute",) * len(CAT_JOINTS))
+COLUMN_LIMITS = CAT.limits
 
 
 def layout(model) -> Layout:
     """The layout of a model's logs: its joints in tau order (derive.model.Model.joint_names),
     named as the simulator's log names them (ssmm/sim/log.py ``columns``)."""
-    from ..sim.log import short  # lazy: the one home of the column names, in the simulator layer
     return Layout(tuple(short(n) for n in model.joint_names), tuple(b.joint.kind for b in model.joints),
                   f"{model.name} ({model.path})")

@@ -44,7 +44,8 @@ def columns(joint_names, wheel_names) -> list[str]:
 # schema: every writer in ssmm/sim names its columns from its model, columns(model.joint_names,
 # model.drive.wheels).
 CAT_WHEELS = ("wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr")
-MEASURED_COLUMNS = columns(CAT_WHEELS + ("arm",), ())
+CAT_JOINTS = CAT_WHEELS + ("arm",)            # in tau order
+MEASURED_COLUMNS = columns(CAT_JOINTS, ())
 SIM_COLUMNS = [f"fn_{short(n)}" for n in CAT_WHEELS]
 
 
