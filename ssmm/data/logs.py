@@ -139,7 +139,7 @@ def read_log(path, min_samples: int = MIN_SAMPLES, topic_map=None, raw: dict | N
     path = Path(path)
     cols = CAT if model is None else layout(model)
     if topic_map is not None or is_bag(path):
-        text, meta, summary = bag_log_text(path, topic_map)
+        text, meta, summary = bag_log_text(path, topic_map, model)
         log = parse_log(path, text, min_samples, meta or read_meta(path), raw, window, cols)
         log.notices[:0] = summary
         return log

@@ -40,12 +40,16 @@ def _header(path: Path) -> list[str]:
 
 
 def read_model_log(path, model, min_samples: int = 2, raw: dict | None = None,
-                   every_joint: bool = False) -> ModelLog:
+                   every_joint: bool = False, topic_map=None) -> ModelLog:
     """The log at ``path`` for ``model`` (see the module docstring); ``raw`` receives every
-    column as written; ``every_joint``: a joint of the model without its columns is an error."""
+    column as written; ``every_joint``: a joint of the model without its columns is an error;
+    ``topic_map``: a bag's topic map (ssmm/bag), its joints those of ``model``."""
     from ..bag.source import is_bag  # lazy: the bag reader only for a bag
     path = Path(path)
-    if is_bag(path) or not path.is_file() or set(STATE_COLUMNS) <= set(_header(path)):
+    if topic_map is not None or is_bag(path):
+        log = read_log(path, min_samples=min_samples, raw=raw, topic_map=topic_map, model=model)
+        return ModelLog(log, log.layout.joints)
+    if not path.is_file() or set(STATE_COLUMNS) <= set(_header(path)):
         got = ModelLog(read_log(path, min_samples=min_samples, raw=raw), MEASURED_JOINTS)
     else:
         got = _read_columns(path, model, min_samples, raw)
