@@ -82,5 +82,5 @@ def test_the_scan_sees_a_planted_name(tmp_path):
         '"""wheel_fl in a docstring"""\n'
         'def f(m, k):\n    """q_arm"""\n    return m.joint_index("wheel_rr"), f"{k}: tau_arm", "fl", "arm_spring", "flat"\n')
     (tmp_path / "derive" / "paper" / "b.py").write_text('X = "wheel_fl"\n')
-    assert {rel: [t for _, t in hits] for rel, hits in machine_literals(tmp_path).items()} == {
-        "ssmm/x/a.py": ["wheel_rr", ": tau_arm", "fl"]}
+    assert {rel: sorted(t for _, t in hits) for rel, hits in machine_literals(tmp_path).items()} == {
+        "ssmm/x/a.py": [": tau_arm", "fl", "wheel_rr"]}

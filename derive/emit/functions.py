@@ -201,7 +201,7 @@ def derive_functions(model: Model, cse: bool = True, state_jacobian: bool = True
         lay = ctl.layout(model)
         xc, mp, fb = symbols("xc", lay.nx), symbols("payload", 1), symbols("fext", 6)
         make("control_dynamics", "control model (smooth soft wheel-ground force, wheels lumped, no tangential "
-             "states): xc = [pos, quat, arm, w, v, dq_arm] -> dxc/dt, wheel normal loads",
+             "states): xc = [pos, quat, manipulator joints, w, v, their rates] -> dxc/dt, wheel normal loads",
              [("xc", xc), ("tau", tau), ("payload", mp), ("fext", fb), ("gravity", g), ("ground", ground)],
              [("xcdot", (lay.nx,)), ("fn", (len(lay.wheels),))],
              lambda L: list(ctl.control_dynamics(lay, xc, tau, mp, fb, g, ground, let=L)), full_model=False)

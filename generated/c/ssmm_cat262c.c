@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.c.j2.
- * Content hash (model file and the generated set): d7e251d6c8a076072c401100564474a6ba00dbf3045da338bd06a97bb6f738fa
+ * Content hash (model file and the generated set): 9b9523eb6ee22e397509fe06fa8c69881063b068ef69e52db4eb91367fe59674
  */
 #include <math.h>
 #include "ssmm_cat262c.h"
@@ -4076,7 +4076,7 @@ void ssmm_cat262c_state_derivative(const double *x, const double *tau, const dou
     lam[12] = ((x1229) ? (((x896) ? (689.0) : (0.0))) : (689.0));
 }
 
-/* control_dynamics: control model (smooth soft wheel-ground force, wheels lumped, no tangential states): xc = [pos, quat, arm, w, v, dq_arm] -> dxc/dt, wheel normal loads  (1304 operations) */
+/* control_dynamics: control model (smooth soft wheel-ground force, wheels lumped, no tangential states): xc = [pos, quat, manipulator joints, w, v, their rates] -> dxc/dt, wheel normal loads  (1304 operations) */
 void ssmm_cat262c_control_dynamics(const double *xc, const double *tau, const double *payload, const double *fext, const double *gravity, const double *ground, double *xcdot, double *fn)
 {
     (void)xc;

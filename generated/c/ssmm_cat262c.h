@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.h.j2.
- * Content hash (model file and the generated set): d7e251d6c8a076072c401100564474a6ba00dbf3045da338bd06a97bb6f738fa
+ * Content hash (model file and the generated set): 9b9523eb6ee22e397509fe06fa8c69881063b068ef69e52db4eb91367fe59674
  *
  * Model cat262c: nq = 12, nv = 11, 6 bodies, 13 contact points.
  * Conventions: see generated/README.md.
@@ -72,7 +72,7 @@ void ssmm_cat262c_configuration_rate(const double *q, const double *v, double *q
  */
 void ssmm_cat262c_state_derivative(const double *x, const double *tau, const double *fext, const double *gravity, const double *ground, double *xdot, double *fn, double *imu, double *lam);
 
-/* control_dynamics: control model (smooth soft wheel-ground force, wheels lumped, no tangential states): xc = [pos, quat, arm, w, v, dq_arm] -> dxc/dt, wheel normal loads  (1304 operations)
+/* control_dynamics: control model (smooth soft wheel-ground force, wheels lumped, no tangential states): xc = [pos, quat, manipulator joints, w, v, their rates] -> dxc/dt, wheel normal loads  (1304 operations)
  *   xcdot: 15, row-major
  *   fn: 4, row-major
  */

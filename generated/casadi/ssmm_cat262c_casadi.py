@@ -1,6 +1,6 @@
 # generated — do not edit.
 # Produced by ssmm derive (derive/emit/render.py) from template casadi/model.py.j2.
-# Content hash (model file and the generated set): d7e251d6c8a076072c401100564474a6ba00dbf3045da338bd06a97bb6f738fa
+# Content hash (model file and the generated set): 9b9523eb6ee22e397509fe06fa8c69881063b068ef69e52db4eb91367fe59674
 """Model cat262c as CasADi SX functions (differentiable, serialisable).
 
 Each builder returns a ``casadi.Function`` with named inputs and outputs.
@@ -4208,7 +4208,7 @@ def state_derivative():
 
 
 def control_dynamics():
-    """control model (smooth soft wheel-ground force, wheels lumped, no tangential states): xc = [pos, quat, arm, w, v, dq_arm] -> dxc/dt, wheel normal loads (1304 operations)."""
+    """control model (smooth soft wheel-ground force, wheels lumped, no tangential states): xc = [pos, quat, manipulator joints, w, v, their rates] -> dxc/dt, wheel normal loads (1304 operations)."""
     xc = ca.SX.sym("xc", 15)
     tau = ca.SX.sym("tau", 5)
     payload = ca.SX.sym("payload", 1)

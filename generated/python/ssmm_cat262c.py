@@ -1,6 +1,6 @@
 # generated — do not edit.
 # Produced by ssmm derive (derive/emit/render.py) from template python/model.py.j2.
-# Content hash (model file and the generated set): d7e251d6c8a076072c401100564474a6ba00dbf3045da338bd06a97bb6f738fa
+# Content hash (model file and the generated set): 9b9523eb6ee22e397509fe06fa8c69881063b068ef69e52db4eb91367fe59674
 """Model cat262c in NumPy, vectorised over a leading batch axis.
 
 Every input may be one state (shape (n,)) or a batch (shape (N, n)); outputs
@@ -4198,7 +4198,7 @@ def state_derivative(x, tau, fext, gravity, ground):
 
 
 def control_dynamics(xc, tau, payload, fext, gravity, ground):
-    """control model (smooth soft wheel-ground force, wheels lumped, no tangential states): xc = [pos, quat, arm, w, v, dq_arm] -> dxc/dt, wheel normal loads (1304 operations)."""
+    """control model (smooth soft wheel-ground force, wheels lumped, no tangential states): xc = [pos, quat, manipulator joints, w, v, their rates] -> dxc/dt, wheel normal loads (1304 operations)."""
     xc = np.asarray(xc, dtype=float)
     tau = np.asarray(tau, dtype=float)
     payload = np.asarray(payload, dtype=float)
