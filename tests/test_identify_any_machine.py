@@ -127,7 +127,7 @@ def test_a_noise_free_log_of_any_machine_has_no_effect(model_path):
     assert set(joints) | {"traction", "rolling", "contact_height", "imu_x"} <= set(out["rmse_before"])
 
 
-@pytest.mark.parametrize("model_path", [SIX, HUSKY], ids=lambda p: p.stem)
+@pytest.mark.parametrize("model_path", [SIX, LOADER, HUSKY], ids=lambda p: p.stem)
 def test_rolling_resistance_on_any_machine(model_path):
     _, out = _identify(model_path, {"rolling_resistance": {"f_rr": 0.03}}, Noise())
     assert out["outcome"] == "effect_found" and [e["id"] for e in out["effects"]] == ["rolling_resistance"]
@@ -165,17 +165,3 @@ def test_apply_writes_the_joint_of_an_effect_found_in_another_joint(tmp_path):
     p.write_text(new_model_text(p, [found], "six.csv"), encoding="utf-8")
     m = load_model(p)
     assert m.effects["arm_viscous_friction"] == {"b": 199.2, "joint": "boom"}
-
-
-@pytest.mark.parametrize("noisy", [False, True], ids=["noise_free", "sensor_noise"])
-@pytest.mark.parametrize("model_path", [SIX, LOADER, HUSKY], ids=lambda p: p.stem)
-def test_a_simulated_log_of_any_machine_has_no_effect(tmp_path, capsys, model_path, noisy):
-    """``ssmm simulate --model F`` then ``ssmm identify --model F`` (its columns, its channels)."""
-    log = tmp_path / "run.csv"
-    assert main(["simulate", "--model", str(model_path), "--scenario", "mixed", "--out", str(log), "--no-progress"]
-                + (["--sensor-noise", "--seed", "3"] if noisy else [])) == 0
-    capsys.readouterr()
-    assert main(["identify", str(log), "--model", str(model_path), "--json"]) == 0
-    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert out["outcome"] == "no_significant_effect", out
-    assert set(load_model(model_path).drive.manipulator) <= set(out["rmse_before"])

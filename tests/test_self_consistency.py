@@ -1,19 +1,22 @@
 """Self-consistency of the data loop: a log simulated from a model file and identified
 against the same model file gives ``no_significant_effect`` — noise-free (as ``ssmm
 simulate`` writes it) and with the default sensor noise (``--sensor-noise``) — for the
-built-in machine on straight, turn_in_place and the 40-s mixed manoeuvre, and for the
+built-in machine and every example machine (models/examples/: six wheels, a telescopic loader,
+the Husky with a UR5) on straight, turn_in_place and the 40-s mixed manoeuvre, and for the
 paper's machine (32-point polygon rims) on the mixed manoeuvre, where the channels its
 wheel geometry makes unusable are left out and named (never read as an effect)."""
 import json
 
 import pytest
 
-from derive.model import BUILTIN_MODELS, DEFAULT_MODEL
+from derive.model import BUILTIN_MODELS, DEFAULT_MODEL, load_model
 from ssmm.cli import main
 
 PAPER = BUILTIN_MODELS / "cat262c_paper.toml"
-CASES = [(DEFAULT_MODEL, "straight", 30.0), (DEFAULT_MODEL, "turn_in_place", 30.0),
-         (DEFAULT_MODEL, "mixed", None), (PAPER, "mixed", None)]
+EXAMPLES = [BUILTIN_MODELS / "examples" / f"{n}.toml" for n in ("six_wheel", "loader_telescopic", "husky_ur5")]
+# every shipped machine on three standard scenarios (the paper's machine on the mixed one)
+CASES = [(m, s, d) for m in (DEFAULT_MODEL, *EXAMPLES)
+         for s, d in (("straight", 30.0), ("turn_in_place", 30.0), ("mixed", None))] + [(PAPER, "mixed", None)]
 
 
 @pytest.fixture(scope="module")
@@ -54,6 +57,8 @@ def test_a_models_own_log_has_no_effect(logs, capsys, model, scenario, duration,
         assert {"arm", "traction", "contact_height", "imu_x", "imu_y", "imu_z"} <= set(out["rmse_before"])
         if scenario != "straight":
             assert "lateral" in out["rmse_before"]          # sliding wheels excite the yaw balance
+    elif model in EXAMPLES:               # one channel per manipulator joint, named after it
+        assert set(load_model(model).drive.manipulator) <= set(out["rmse_before"])
 
 
 def test_the_paper_polygon_is_left_out_and_named(logs, capsys, monkeypatch):

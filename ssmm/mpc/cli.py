@@ -73,8 +73,10 @@ def _view(files: dict, res, out: Path, model: str, progress):
 
 
 def cmd_mpc(args) -> int:
-    from .task import PLANTS, SOLVERS, TaskError, load_task  # lazy: loaded when the command runs
+    from .task import PLANTS, SOLVERS, TaskError, load_task, task_for_model  # lazy: loaded when the command runs
     load_model(args.model)               # a bad model file: one line naming the key, exit 2
+    if args.scenario is None and args.model != str(DEFAULT_MODEL):     # --model alone: that machine's task
+        args.scenario = task_for_model(args.model)
     try:
         task = load_task(args.scenario)
     except TaskError as exc:

@@ -36,7 +36,7 @@ from ..transaction import write_atomic
 from .controller import MPC, ControlModel, Infeasible, quasi_static_check
 from .plant import make_plant, row_layout
 from .plots import plot_result
-from .task import Task, TaskError, load_task
+from .task import Task, TaskError, load_task, task_for_model
 
 STATUS_CODE = {"ok": 0, "reused_plan": 1, "safe_fallback": 2}
 
@@ -287,12 +287,14 @@ def json_line(summary: dict) -> str:
 
 
 def demo(out_dir: Path | str = "out/demo/mpc", model_path=None) -> dict:
-    """The README's demo: the default NMPC task against the full simulator."""
-    res = run(load_task("default"), cm=ControlModel(model_path, progress=stderr_progress),
+    """The README's demo: the machine's NMPC task (task_for_model: the default task for the
+    built-in machine) against the full simulator."""
+    task = load_task(task_for_model(model_path))
+    res = run(task, cm=ControlModel(model_path, progress=stderr_progress),
               progress=stderr_progress)
     files = write_outputs(res, out_dir)
     s = res.summary
-    print(f"NMPC, default task ({res.task.mpc.solver}, N = {s['horizon']}, dt = {s['dt_s']} s) against the "
+    print(f"NMPC, {task.name} task ({res.task.mpc.solver}, N = {s['horizon']}, dt = {s['dt_s']} s) against the "
           f"{res.plant_description}: tracking {100 * s['tracking_rms_m']:.1f} cm rms / "
           f"{100 * s['tracking_max_m']:.1f} cm max, lowest wheel load {s['min_wheel_load_N']:.0f} N, "
           f"{s['violations']} violations, solve {s['solve_ms_median']:.1f} ms median:")

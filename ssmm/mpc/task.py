@@ -363,6 +363,35 @@ def _end_effector(v: Fields, doc: dict) -> EndEffector:
     return EndEffector(frame, target)
 
 
+def _model_name(path: Path) -> str | None:
+    """The ``name`` a model file gives its machine (None: unreadable, or none)."""
+    try:
+        name = tomllib.loads(path.read_text(encoding="utf-8")).get("name")
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
+        return None
+    return name if isinstance(name, str) else None
+
+
+def task_for_model(model_file) -> str:
+    """The task to run for a machine when none is named: the first task (by name) of
+    ssmm/mpc/scenarios/ written for that model file ([task] model) or for a machine of the same
+    name (a copy of the file), else ``default``."""
+    if model_file is None:
+        return "default"
+    want, want_name = Path(model_file).resolve(), _model_name(Path(model_file))
+    for p in sorted(SCENARIOS.glob("*.toml")):
+        try:
+            name = tomllib.loads(p.read_text(encoding="utf-8")).get("task", {}).get("model", "")
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError, AttributeError):
+            continue
+        if not isinstance(name, str) or not name:
+            continue
+        mine = model_path(name).resolve()
+        if mine == want or (want_name is not None and _model_name(mine) == want_name):
+            return p.stem
+    return "default"
+
+
 def load_task(name_or_path: str | None = None) -> Task:
     """A task by name (ssmm/mpc/scenarios/<name>.toml), by path, or the default."""
     if name_or_path is None:
