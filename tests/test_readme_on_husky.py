@@ -97,8 +97,8 @@ def test_every_readme_command_on_the_husky_ur5(husky, capsys, monkeypatch):
     assert main(["mpc", *m, "--duration", "1", "--json", "--out", "mpc"]) == 0     # (demo ran the whole task)
     s = _json_out(capsys)
     assert s["violations"] == 0 and list((d / "mpc").glob("husky_ur5*")), s
-    assert main(["identify", "s.csv", "mj.csv", *m, "--workers", "1", "--out", "fleet"]) == 0
+    assert main(["identify", "s.csv", "back.csv", *m, "--workers", "1", "--out", "fleet"]) == 0   # two logs on Dask
     assert list((d / "fleet").iterdir())
-    assert main(["sweep", "straight", *m, "--param", "payload=0:5:2", "--duration", "1", "--workers", "1",
+    assert main(["sweep", "straight", *m, "--param", "mu=0.5:0.8:2", "--duration", "1", "--workers", "1",
                  "--out", "sweep"]) == 0
     assert list((d / "sweep").iterdir())
