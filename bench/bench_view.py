@@ -19,6 +19,7 @@ from derive.model import load_model  # noqa: E402
 from ssmm.cli import main as ssmm  # noqa: E402
 from ssmm.data.logs import read_log  # noqa: E402
 from ssmm.view import headless  # noqa: E402
+from ssmm.view.logs import read_model_log  # noqa: E402
 from ssmm.view.page import write_view  # noqa: E402
 
 
@@ -49,7 +50,7 @@ def main() -> int:
         model = load_model()
         t_read = best_of(3, lambda: read_log(log_path, min_samples=2))
         t_cli = best_of(3, lambda: ssmm(["view", str(log_path), "--out", str(html)]))
-        log = read_log(log_path, min_samples=2)
+        log = read_model_log(log_path, model)
         t_write = best_of(3, lambda: write_view(html, log, model))
         print(f"{'':36s} {'wall':>7s} {'CPU':>7s}")
         print(f"{'read the log (reference)':36s} {t_read[0]:6.2f}s {t_read[1]:6.2f}s")
