@@ -9,6 +9,8 @@ from pathlib import Path
 from derive.model import load_model
 
 from ..fleet.cli import add_identify_options, cmd_identify_many, many_logs
+from .. import limits
+from ..options import seed
 from .errors import LogError
 
 MAP_HELP = ("topic map of a ROS 2 bag given as LOG (default for a bag: ssmm/bag/default_map.toml; "
@@ -33,7 +35,7 @@ def add_parser(sub, add):
                    help="held-out window at the end of the log [s] (default: max(5 s, 20 %% of the log))")
     i.add_argument("--bootstrap", type=int, default=200, help="block-bootstrap replicates (default 200)")
     i.add_argument("--window", type=float, default=None, help="smoothing/differentiation window [s] (default 0.41)")
-    i.add_argument("--seed", type=int, default=0)
+    i.add_argument("--seed", type=seed, default=0, help="seed of the bootstrap (a whole number >= 0; default 0)")
     i.add_argument("--map", help=MAP_HELP)
     add_identify_options(i)
 
@@ -48,12 +50,26 @@ def _options(args):
     return o
 
 
+def check_window(window: float | None, log) -> None:
+    """A --window shorter than the filter's fewest samples on this log's sample period
+    would be widened silently to another window: refused, naming the shortest."""
+    from .log_format import SMOOTH_ORDER  # lazy: loaded when the command runs
+    from .logs import smoothing_samples  # lazy: loaded when the command runs
+    if window is None:
+        return
+    fewest = smoothing_samples(log.dt, 0.0, SMOOTH_ORDER)
+    if (int(round(window / log.dt)) | 1) < fewest:
+        raise LogError(f"--window: {window:g} s is shorter than {fewest} samples of {log.path.name} "
+                       f"(one every {log.dt:g} s): give at least {(fewest - 0.5) * log.dt:g} s")
+
+
 def cmd_residual(args) -> int:
     from .logs import read_log  # lazy: loaded when the command runs
     from .residual import residual_report  # lazy: SciPy, when the command runs
     model = load_model(args.model)
     opts = _options(args)
     log = read_log(args.log, topic_map=args.map, window=opts.window, model=model)
+    check_window(args.window, log)
     for n in log.notices:
         print(f"note: {n}", file=sys.stderr)
     rep = residual_report(log, model, opts)
@@ -83,6 +99,8 @@ def _settings(args):
         raise LogError(f"--holdout: must be a positive number of seconds, got {args.holdout!r}")
     if args.bootstrap < 0:
         raise LogError(f"--bootstrap: must be >= 0, got {args.bootstrap}")
+    limits.check("bootstrap", f"--bootstrap: {args.bootstrap}", args.bootstrap,
+                 "bootstrap replicates (each a refit of the training data)")
     return Settings(holdout=args.holdout, bootstrap=args.bootstrap, seed=args.seed, residual=_options(args))
 
 
@@ -97,6 +115,7 @@ def cmd_identify(args) -> int:
     model_path = Path(args.model)
     model = load_model(model_path)
     log = read_log(args.log, topic_map=args.map, window=st.residual.window, model=model)
+    check_window(args.window, log)
     for n in log.notices:
         print(f"note: {n}", file=sys.stderr)
     res = identify(log, model, st)

@@ -14,7 +14,9 @@ from pathlib import Path
 from derive.model import load_model
 
 from ..errors import UsageError
+from ..options import seed
 from ..sim import scenario as scenario_mod
+from ..sim import size
 from ..sim.scenario import available
 from ..transaction import Transaction
 from .cluster import CONNECT_TIMEOUT, Progress, check_timeout, check_workers, client
@@ -120,7 +122,7 @@ def add_parser(sub, add) -> None:
     s.add_argument("--sample", action="append", default=[], metavar="NAME=DIST",
                    help="Monte-Carlo axis (repeatable): uniform(LO,HI), normal(MEAN,SD) or loguniform(LO,HI)")
     s.add_argument("--samples", type=int, help="Monte-Carlo: number of runs M")
-    s.add_argument("--seed", type=int, default=0, help="Monte-Carlo seed (default 0)")
+    s.add_argument("--seed", type=seed, default=0, help="Monte-Carlo seed (a whole number >= 0; default 0)")
     s.add_argument("--duration", type=float, help="simulated time per run [s] (default: the scenario's)")
     g = s.add_mutually_exclusive_group()
     g.add_argument("--workers", type=int, default=None,
@@ -140,7 +142,7 @@ def cmd_sweep(args) -> int:
     axes = [parse_param(p) for p in args.param] + [parse_sample(p) for p in args.sample]
     plan = runs(axes, args.samples, args.seed)
     scn = scenario_mod.load(args.scenario)
-    load_model(args.model)
+    size.check(scn, load_model(args.model), args.duration)      # each run's steps and log, before any
     check_axes(axes, Path(args.model), scn)
     res = sweep(str(scn.path), Path(args.model), plan, duration=args.duration,
                 client=lambda: client(args.workers, args.scheduler, args.connect_timeout),

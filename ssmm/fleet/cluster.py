@@ -22,9 +22,11 @@ import sys
 import time
 
 from ..cache import cache_dir
+from .. import limits
 from ..errors import UsageError
 
 CONNECT_TIMEOUT = 10.0        # s to reach a --scheduler address
+WORKER_BYTES = 250e6          # a worker process's resident memory, about (README "Fleet scale")
 # The workers of a LocalCluster start from a fork server (multiprocessing "forkserver") that
 # has imported what the tasks run once: a worker then starts in a fraction of a second instead
 # of importing SciPy, SymPy and the identification again (Dask's default "spawn": ~3.5 s CPU
@@ -44,6 +46,11 @@ def check_workers(workers) -> int | None:
         return None
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise UsageError(f"--workers: must be a whole number >= 1, got {workers!r}")
+    limits.check("workers", f"--workers: {workers}", workers,
+                 f"worker processes on {default_workers()} core(s) (~{limits.nbytes(workers * WORKER_BYTES)} "
+                 f"of memory at ~{limits.nbytes(WORKER_BYTES)} each)")
+    limits.check("memory", f"--workers: {workers}", workers * WORKER_BYTES,
+                 f"of memory for {workers} worker processes", shown=limits.nbytes)
     return workers
 
 

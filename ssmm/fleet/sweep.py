@@ -41,6 +41,7 @@ import numpy as np
 from derive.ground import PARAMETERS, parameter
 from derive.validate import did_you_mean
 
+from .. import limits
 from ..errors import UsageError
 from ..sim import scenario as scenario_mod
 from ..sim.simulate import run_scenario, simulator_for
@@ -152,10 +153,14 @@ def runs(axes: list[Axis], samples: int | None, seed: int) -> list[dict]:
     if grid:
         if samples is not None:
             raise UsageError("--samples: only with --sample (a grid has N points per --param)")
+        total = math.prod(a.n for a in grid)
+        limits.check("runs", " ".join(f"--param {a.name}={a.a:g}:{a.b:g}:{a.n}" for a in grid), total,
+                     "runs (the product of the axes' N)")
         values = [np.linspace(a.a, a.b, a.n).tolist() for a in grid]
         return [dict(zip([a.name for a in grid], combo)) for combo in itertools.product(*values)]
     if samples is None or samples < 1:
         raise UsageError(f"--samples: must be a whole number >= 1 with --sample, got {samples!r}")
+    limits.check("runs", f"--samples: {samples}", samples, "runs")
     rng = np.random.default_rng(seed)
     cols = {}
     for a in axes:

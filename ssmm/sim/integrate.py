@@ -37,6 +37,7 @@ INTEGRATOR_C = HERE / "integrator.c"
 DEFAULT_FLAGS = CFLAGS
 METHODS = {"euler": 0, "rk4": 1, "euler_explicit_u": 2, "implicit": 3}
 INFO_STATUS = {0: "ok", 1: "not finite", 2: "penetration"}
+WALL_BUDGET = 0.2     # s of wall time a call into the C loop may take before it returns (ssmm_sim_run)
 
 # float64 arrays go to C as their address (void *): a.ctypes.data costs ~1.5 us a call
 # against ~5 us for a.ctypes.data_as(POINTER(c_double)), and a Python-controlled run makes
@@ -223,6 +224,7 @@ def wrapper_source(generated: Path, name: str, implicit: bool = False) -> str:
     h = hashlib.sha256(src.read_bytes() + hdr.read_bytes() + INTEGRATOR_C.read_bytes()).hexdigest()
     up = name.upper()
     return (f"/* ssmm simulator for model {name}: {src} + {INTEGRATOR_C.name}; sources sha256 {h} */\n"
+            "#ifndef _POSIX_C_SOURCE\n#define _POSIX_C_SOURCE 199309L\n#endif\n"   # clock_gettime under -std=c99
             "#define SSMM_NO_DERIVATIVES\n"          # the loop uses none: saves compile time
             + ("" if implicit else "#define SSMM_NO_IMPLICIT\n")
             + f'#include "{src}"\n'
@@ -280,7 +282,7 @@ class CSim:
         lib.ssmm_sim_integrate.argtypes = [_P, i, d, i, _P, _P, _P, _P, _P, d, _P, _P, _P, _P, _P]
         lib.ssmm_sim_integrate.restype = i
         lib.ssmm_sim_run.argtypes = [_P, l_, i, i, d, i, _P, _PI, _P, _P, _P, _P, _P, _P, d, i, _P,
-                                     _PI, _P, _P, _P]
+                                     _PI, _P, _P, _P, d]
         lib.ssmm_sim_run.restype = i
         lib.ssmm_sim_control.argtypes = [d, _P, _P, _PI, _P, _P, _P, _P, _P]
         lib.ssmm_sim_rhs.argtypes = [_P, _P, _P, _P, _P, _P, _P, _P, _P, _P, _P]
@@ -366,9 +368,11 @@ class CSim:
 
     def run(self, x: np.ndarray, k0: int, nperiods: int, steps_per_period: int, dt: float, packed,
             fext, gravity, ground, method="euler", damping=None, max_penetration=0.05, log_every=0,
-            stats=None):
+            stats=None, budget=WALL_BUDGET):
         """Run nperiods control periods under a packed Program.  Returns
-        (periods done, log rows (n, log_width), info[4])."""
+        (periods done, log rows (n, log_width), info[4]).  Fewer periods than asked with
+        info[0] == 0: the call used up ``budget`` seconds of wall time (0: no budget) and
+        hands control back (signals are handled between calls); go on from k0 + done."""
         gains, tabs, tt, ty = packed
         nrows = nperiods // log_every + 1 if log_every > 0 else 0
         log = np.empty((max(nrows, 1), self.log_width))
@@ -378,7 +382,8 @@ class CSim:
             _ptr(gains), tabs.ctypes.data_as(_PI), _ptr(tt), _ptr(ty), _ptr(_f64(fext, 6 * self.nb, "fext")),
             _ptr(_f64(gravity, 3, "gravity")), _ptr(_f64(ground, 7, "ground")),
             _ptr(None if damping is None else _f64(damping, self.nv)), float(max_penetration),
-            int(log_every), _ptr(log), ctypes.byref(nlog), _ptr(stats), _ptr(info), _ptr(self.params))
+            int(log_every), _ptr(log), ctypes.byref(nlog), _ptr(stats), _ptr(info), _ptr(self.params),
+            float(budget))
         return done, log[:nlog.value].copy(), info
 
 

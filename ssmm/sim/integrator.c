@@ -56,6 +56,7 @@
  */
 #include <math.h>
 #include <string.h>
+#include <time.h>
 
 #ifndef SSMM_NZ
 #define SSMM_NZ 0   /* states of active effects (e.g. drive_lag), after u: explicit Euler */
@@ -393,6 +394,13 @@ int ssmm_sim_integrate(double *x, int nsteps, double dt, int method, const doubl
  *   tabs[6 j + 2 m], tabs[6 j + 2 m + 1] = offset and length in tt/ty of table m
  *   (m = 0: ff, 1: qref, 2: vref)
  */
+static double wall_seconds(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
 static double table(const double *tt, const double *ty, int off, int n, double t)
 {
     const double *T = tt + off, *Y = ty + off;
@@ -439,16 +447,20 @@ int ssmm_sim_control(double t, const double *x, const double *gains, const int *
  *   [t, x[0 .. NQ+NV-1], tau (NTAU), imu (3), fn (NB)]   (1 + NQ + NV + NTAU + 3 + NB)
  * *nlog receives the number of rows.  Returns the number of periods completed
  * (the state is that at the end of the last completed step); see
- * ssmm_sim_integrate for info and stats.
+ * ssmm_sim_integrate for info and stats.  budget > 0: return after the first period
+ * that ends budget seconds of wall time (CLOCK_MONOTONIC) after the call began, so that
+ * the caller (Python, where signals are handled) gets control back that often whatever
+ * the step; the caller continues with k0 + the periods done.
  */
 int ssmm_sim_run(double *x, long k0, int nperiods, int steps_per_period, double dt, int method,
                  const double *gains, const int *tabs, const double *tt, const double *ty,
                  const double *fext, const double *gravity, const double *ground,
                  const double *damping, double max_penetration, int log_every, double *log_out,
-                 int *nlog, double *stats, double *info, const double *params)
+                 int *nlog, double *stats, double *info, const double *params, double budget)
 {
     const int row = 1 + SSMM_NQ + SSMM_NV + SSMM_NTAU + 3 + SSMM_NB;
     double tau[SSMM_NTAU], fn[SSMM_NB], imu[3];
+    const double deadline = budget > 0 ? wall_seconds() + budget : 0;
     *nlog = 0;
     for (int p = 0; p < nperiods; ++p) {
         long k = k0 + p;
@@ -473,6 +485,8 @@ int ssmm_sim_run(double *x, long k0, int nperiods, int steps_per_period, double 
             info[3] = (double)(k * steps_per_period + done);     /* global step index */
             return p;
         }
+        if (deadline > 0 && p + 1 < nperiods && wall_seconds() >= deadline)
+            return p + 1;
     }
     return nperiods;
 }

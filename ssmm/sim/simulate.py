@@ -38,8 +38,9 @@ from derive.model import DEFAULT_MODEL
 from derive.validate import Fields
 
 from ..backends import GENERATED
+from ..options import seed
 from ..view.page import view_of_log
-from . import disturbance, log as simlog, scenario as scenario_mod, tracking
+from . import disturbance, log as simlog, scenario as scenario_mod, size, tracking
 from .control import joint_positions
 from .errors import ScenarioError, SimulationDiverged
 from .integrate import DEFAULT_FLAGS, METHODS, CSim, Program, as_table, header_parameter_names, simulator_set
@@ -212,10 +213,13 @@ class Simulator:
         kind, ctl = self._route(controller)
         if kind == "program" and extra_forces is None:
             frozen = _freeze(ctl, self.c, x, self.gravity)
-            done, _, info = self.c.run(x, 0, nper, self.spp, self.dt, frozen, self.zero_fext, self.gravity,
-                                       self.ground, self.method, damping, self.max_penetration)
-            if info[0]:
-                raise self._diverged(info, 0.0, during="settling")
+            k = 0
+            while k < nper:                   # the C loop hands control back every WALL_BUDGET s
+                done, _, info = self.c.run(x, k, nper - k, self.spp, self.dt, frozen, self.zero_fext,
+                                           self.gravity, self.ground, self.method, damping, self.max_penetration)
+                if info[0]:
+                    raise self._diverged(info, 0.0, during="settling")
+                k += done
             return x
         for _ in range(nper):
             q, v = x[:self.nq].copy(), x[self.nq:self.nq + self.nv].copy()
@@ -257,6 +261,8 @@ class Simulator:
         k = 0
         while k < nper and diverged is None:
             n = min(per_chunk, nper - k)
+            if k_stats is not None and k < k_stats:        # a call that returned early: realign
+                n = min(n, k_stats - k)
             st = stats if (k_stats is not None and k >= k_stats) else None
             if kind == "program" and extra_forces is None:
                 done, r, info = self.c.run(x, k, n, self.spp, self.dt, ctl, self.zero_fext, self.gravity,
@@ -418,12 +424,14 @@ def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None,
     scenario in MuJoCo (ssmm/sim/mujoco_engine.py; the simulator returned is then a
     ``MujocoSimulator``, the trajectory has the same layout and log schema)."""
     check_engine(engine)
+    check_run_options(duration, dt)
+    model = sim.model if sim is not None else load_tree(model_path if model_path is not None else DEFAULT_MODEL)[0]
     if sim is None:                       # the scenario's names, before a model variant is rendered
-        scn.bind(load_tree(model_path if model_path is not None else DEFAULT_MODEL)[0])
+        scn.bind(model)
+    size.check(scn, model, duration, dt)  # steps, rows, memory: before any work
     if engine == "mujoco":
         return run_mujoco(scn, model_path=model_path, duration=duration, dt=dt, progress=progress,
                           progress_msg=progress_msg, stats_after=stats_after, sim=sim)
-    check_run_options(duration, dt)
     if dt is not None:
         whole_steps(scn.control_period, dt, "--dt: control_period", "--dt")
     sim = sim or simulator_for(scn, model_path, dt, progress_msg)
@@ -531,7 +539,7 @@ def add_parser(sub, add) -> None:
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.add_argument("--sensor-noise", action="store_true",
                    help="add the default sensor noise (ssmm/sim/sensors.py) to the logged streams")
-    s.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
+    s.add_argument("--seed", type=seed, default=0, help="seed of the sensor noise (a whole number >= 0; default 0)")
 
 
 def demo(out_dir: Path | str = "out/demo", duration: float = 4.0, model_path=None) -> list[Path]:
