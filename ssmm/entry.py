@@ -6,6 +6,7 @@ it installs the handlers, then imports and runs ssmm.cli (which handles them fro
 """
 from __future__ import annotations
 
+import os
 import signal
 import sys
 
@@ -30,4 +31,14 @@ def main() -> int:
         return 143
     finally:
         signal.signal(signal.SIGTERM, old)
-    return cli_main()
+    code = cli_main()
+    cluster = sys.modules.get("ssmm.fleet.cluster")
+    if getattr(cluster, "ENDED", False):      # a fleet ended by Ctrl-C: its processes are gone; Dask's
+        sys.stdout.flush()                    # exit handlers would try to close them again
+        sys.stderr.flush()
+        os._exit(code)
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -18,6 +18,7 @@ import logging
 import math
 import multiprocessing
 import os
+import signal
 import sys
 import time
 
@@ -84,16 +85,88 @@ def client(workers: int | None = None, scheduler: str | None = None, timeout: fl
         logging.getLogger(name).setLevel(logging.ERROR)
     with dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}):
         _preload_fork_server()
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=logging.CRITICAL, env=_environment())
+        interrupted = False         # Ctrl-C or SIGTERM: no graceful close (it may take seconds)
         try:
-            c = Client(cluster)
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                                   silence_logs=logging.CRITICAL, env=_environment())
             try:
-                yield c
+                c = Client(cluster)
+                try:
+                    yield c
+                except BaseException as exc:
+                    interrupted = _interrupt(exc)
+                    raise
+                finally:
+                    if not interrupted:
+                        c.close()
             finally:
-                c.close()
-        finally:
-            cluster.close()
+                if not interrupted:
+                    cluster.close()
+        except BaseException as exc:  # perhaps half-way through the start or the close
+            if interrupted or _interrupt(exc):
+                end_processes()
+            raise
+
+
+def _interrupt(exc: BaseException) -> bool:
+    """Ctrl-C, or SIGTERM as ssmm/cli.py raises it (a BaseException that is no error)."""
+    return not isinstance(exc, (Exception, GeneratorExit))
+
+
+ENDED = False       # end_processes ran: the process should exit without its exit handlers (ssmm/entry.py)
+
+
+def end_processes(grace: float = 0.5) -> None:
+    """End every process this one started (the cluster's workers, the fork server) and
+    reap them, then stop multiprocessing's resource tracker (it removes what the workers
+    left), so that after a Ctrl-C no process is left behind.  Logging is switched off
+    first: the cluster's half-started tasks would each print a traceback.  This process
+    becomes a child subreaper (Linux), so that a worker whose fork server ends first is
+    reaped here, not left to init."""
+    global ENDED
+    import psutil  # lazy: Dask's dependency, only when a cluster is ended
+    from multiprocessing import resource_tracker  # lazy: only when a cluster is ended
+    ENDED = True
+    logging.disable(logging.CRITICAL)
+    _become_subreaper()
+    me = psutil.Process()
+    tracker = getattr(resource_tracker._resource_tracker, "_pid", None)
+    deadline = time.monotonic() + grace
+    while time.monotonic() < deadline:
+        try:
+            kids = [k for k in me.children(recursive=True) if k.pid != tracker]
+        except psutil.Error:
+            kids = []
+        if not kids:
+            break
+        for k in kids:
+            with contextlib.suppress(psutil.Error):
+                k.kill()
+        psutil.wait_procs(kids, timeout=0.05)
+        _reap()
+    with contextlib.suppress(Exception):
+        from multiprocessing import util  # lazy: only when a cluster is ended
+        util._run_finalizers(0)             # this process's semaphores, as at a normal exit
+    with contextlib.suppress(Exception):
+        resource_tracker._resource_tracker._stop()       # closes its pipe; it exits
+    _reap()
+
+
+def _become_subreaper() -> None:
+    with contextlib.suppress(Exception):
+        import ctypes  # lazy: only when a cluster is ended
+        ctypes.CDLL(None, use_errno=True).prctl(36, 1, 0, 0, 0)      # PR_SET_CHILD_SUBREAPER
+
+
+def _reap() -> None:
+    """Collect every child that has ended (the orphans a subreaper inherits included)."""
+    while True:
+        try:
+            pid, _ = os.waitpid(-1, os.WNOHANG)
+        except ChildProcessError:
+            return
+        if pid == 0:
+            return
 
 
 def _preload_fork_server() -> None:
@@ -101,6 +174,16 @@ def _preload_fork_server() -> None:
     from distributed.utils import get_mp_context  # lazy: Dask only for a parallel run
     get_mp_context()          # Dask sets its own preload list once, here; this one replaces it
     multiprocessing.get_context("forkserver").set_forkserver_preload(["distributed", *TASK_MODULES])
+    # started here with SIGINT blocked, a mask that its workers inherit: a Ctrl-C in a terminal
+    # reaches the whole process group, and only this process handles it (it ends the workers,
+    # end_processes) instead of each worker printing its own KeyboardInterrupt traceback
+    from multiprocessing import forkserver, resource_tracker  # lazy: Dask only for a parallel run
+    resource_tracker.ensure_running()       # first: starting it unblocks SIGINT again
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        forkserver.ensure_running()
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def _environment() -> dict:
