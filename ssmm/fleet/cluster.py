@@ -20,6 +20,7 @@ import multiprocessing
 import os
 import signal
 import sys
+import threading
 import time
 
 from ..cache import cache_dir
@@ -70,7 +71,7 @@ def client(workers: int | None = None, scheduler: str | None = None, timeout: fl
         raise UsageError("--workers and --scheduler exclude each other (a scheduler has its own workers)")
     if scheduler is not None:
         try:
-            c = Client(scheduler, timeout=timeout)
+            c = _connect(Client, scheduler, timeout)
         except (OSError, TimeoutError, ValueError) as exc:
             why = " ".join(str(exc).split()) or type(exc).__name__
             raise UsageError(f"--scheduler: {scheduler}: no Dask scheduler answered within "
@@ -106,6 +107,28 @@ def client(workers: int | None = None, scheduler: str | None = None, timeout: fl
             if interrupted or _interrupt(exc):
                 end_processes()
             raise
+
+
+def _connect(Client, address: str, timeout: float):
+    """``Client(address)`` within ``timeout`` seconds in all: Dask bounds the TCP connection
+    by it but not the handshake after it (a server that accepts and never answers), so the
+    client is made in a thread that is given up at the deadline."""
+    box: dict = {}
+
+    def connect():
+        try:
+            box["client"] = Client(address, timeout=timeout)
+        except BaseException as exc:         # handed to the caller
+            box["error"] = exc
+
+    t = threading.Thread(target=connect, name="ssmm-connect", daemon=True)
+    t.start()
+    t.join(timeout)
+    if t.is_alive():
+        raise TimeoutError(f"connected, but no answer to the handshake within {timeout:g} s")
+    if "error" in box:
+        raise box["error"]
+    return box["client"]
 
 
 def _interrupt(exc: BaseException) -> bool:
