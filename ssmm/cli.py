@@ -22,6 +22,7 @@ from .mpc.cli import add_parser as add_mpc
 from .errors import UsageError
 from .sim.errors import SimulationDiverged
 from .sim.simulate import add_parser as add_simulate, demo as simulation_demo
+from . import transaction
 from .transaction import write_atomic
 from .view.cli import add_parser as add_view
 
@@ -217,6 +218,10 @@ def main(argv=None) -> int:
 FILE_OUTPUTS = {("urdf", "out"), ("import-urdf", "out"), ("simulate", "out"), ("mjcf", "out"), ("bag import", "out"), ("view", "out")}
 
 
+# output folders replaced as a whole (not file by file)
+REPLACED_FOLDERS = {("bag export", "out")}
+
+
 # the arguments that name input files or folders (a log, a bag, a model, a map, ...)
 INPUTS = ("log", "logs", "bag", "urdf", "model", "map", "overlay", "scenario", "task")
 
@@ -247,6 +252,9 @@ def _refuse_output_over_input(args, opt: str, value: str) -> None:
         if src.is_dir() and src in out.parents:
             raise UsageError(f"--{opt}: {value}: inside the {name} folder {src} this command reads; "
                              "choose a path outside it")
+        if (args.command, opt) in REPLACED_FOLDERS and out in src.parents:
+            raise UsageError(f"--{opt}: {value}: holds the {name} {src} this command reads, and the "
+                             "folder is replaced as a whole; choose another folder")
 
 
 def check_outputs(args):
@@ -293,9 +301,27 @@ def _os_error(exc: OSError) -> str:
     return f"{name}: {what}" if name is not None else what
 
 
+def protect_inputs(args) -> None:
+    """Every input file (and a log's metadata sidecar) protected against any write of this
+    command, whatever the name it is written by (ssmm/transaction.py ``protect``); the
+    model file is written by ``identify --apply``, its job."""
+    transaction.INPUTS.clear()
+    for name, src in _inputs(args):
+        if name == "model" and getattr(args, "apply", False):
+            continue
+        if src.is_file():
+            transaction.protect(src, name)
+            if name in ("log", "logs"):
+                from .data.logs import sidecar_path  # lazy: only for a log
+                side = sidecar_path(src)
+                if side is not None:
+                    transaction.protect(side, f"sidecar of the {name} {src.name}")
+
+
 def _dispatch(args) -> int:
     try:
         check_outputs(args)
+        protect_inputs(args)
         return args.func(args)
     except InputError as exc:         # model, scenario, task, log, bag, option: one line
         print(f"ssmm: error: {clean_message(exc)}", file=sys.stderr)

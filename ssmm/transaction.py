@@ -37,14 +37,45 @@ import tempfile
 import uuid
 from pathlib import Path
 
+from .errors import UsageError
+
 JOURNAL = ".ssmm-transaction.json"
 HOOK = None
 ROLLBACK = True
 
 
+INPUTS: dict[tuple[int, int], str] = {}     # (device, inode) -> what: files this command reads
+
+
+def protect(path: Path, what: str) -> None:
+    """Refuse from now on every write over ``path`` (the same file by any name: a hard or a
+    symbolic link too): it is an input of the running command (ssmm/cli.py)."""
+    with contextlib.suppress(OSError):
+        st = os.stat(path)
+        INPUTS[(st.st_dev, st.st_ino)] = what
+
+
+def check_not_input(path: Path) -> None:
+    """OutputOverInput when ``path`` is a protected input (nothing is written then)."""
+    if not INPUTS:
+        return
+    try:
+        st = os.stat(path)
+    except OSError:
+        return
+    what = INPUTS.get((st.st_dev, st.st_ino))
+    if what is not None:
+        raise OutputOverInput(f"{path}: is the {what} this command reads; not overwritten (choose another output)")
+
+
+class OutputOverInput(UsageError):
+    """A write that would replace an input of the command: one line, exit 2."""
+
+
 def write_atomic(path: Path, data: str | bytes) -> None:
     """Write a file by a temporary file beside it and a rename (readers see old or new)."""
     path = Path(path)
+    check_not_input(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     raw = data if isinstance(data, bytes) else data.encode("utf-8")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
@@ -112,6 +143,7 @@ class Transaction:
         self.files: dict[Path, bytes] = {}
 
     def stage(self, path: Path, data: str | bytes):
+        check_not_input(Path(path))
         self.files[Path(path)] = data if isinstance(data, bytes) else data.encode("utf-8")
 
     def commit(self) -> list[Path]:

@@ -19,6 +19,7 @@ from ssmm.cli import main  # noqa: E402
 from ssmm.data.logs import IMU_COLUMNS, STATE_COLUMNS  # noqa: E402
 from ssmm.sim.log import format_csv  # noqa: E402
 from ssmm.sim.log import read_log as read_columns  # noqa: E402
+from ssmm.data.log_format import sidecar_name
 
 MEASURED = STATE_COLUMNS + IMU_COLUMNS
 
@@ -184,12 +185,12 @@ def test_export_carries_the_sidecar_and_replaces_a_bag(sim_log, tmp_path):
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
     back = tmp_path / "back.csv"
     assert run(["bag", "import", bag, "--out", back])[0] == 0
-    side = json.loads(back.with_suffix(".json").read_text())
+    side = json.loads(sidecar_name(back).read_text())
     assert side.pop("start_time").startswith("20") and side == meta      # + the recording's start
     # stamped from a given start: the log's t back exactly, the start in the sidecar
     assert run(["bag", "export", log, "--out", bag, "--start", "2025-06-01T12:00:00Z"])[0] == 0
     assert run(["bag", "import", bag, "--out", back])[0] == 0
-    assert json.loads(back.with_suffix(".json").read_text())["start_time"] == "2025-06-01T12:00:00.000000000Z"
+    assert json.loads(sidecar_name(back).read_text())["start_time"] == "2025-06-01T12:00:00.000000000Z"
     assert np.array_equal(read_columns(back)["t"], read_columns(log)["t"])
 
 
@@ -487,7 +488,7 @@ def test_identify_on_an_exported_bag_equals_identify_on_the_csv(tmp_path):
     src = synth.make_log(synth.Scenario(duration=31.0, effects={"arm_viscous_friction": {"b": 1500.0}}))
     log = tmp_path / "id.csv"
     shutil.copy(src, log)
-    shutil.copy(src.with_suffix(".json"), log.with_suffix(".json"))
+    shutil.copy(sidecar_name(src), sidecar_name(log))
     bag = tmp_path / "idrun"
     assert run(["bag", "export", log, "--out", bag])[0] == 0
     rc, csv_json, err = run(["identify", log, "--json", "--bootstrap", "20"])
@@ -689,7 +690,7 @@ def test_a_wall_clock_recording_starts_at_zero_and_keeps_its_start(sim_log, tmp_
     assert b["t"][0] == 0.0
     np.testing.assert_allclose(b["t"], c["t"] - c["t"][0], rtol=0, atol=1e-9)
     np.testing.assert_array_equal(b["x"], c["x"])
-    side = json.loads((tmp_path / "epoch.json").read_text())
+    side = json.loads(sidecar_name(tmp_path / "epoch.csv").read_text())
     assert side["start_time"] == rep["start_time"]
 
 

@@ -26,6 +26,7 @@ from ssmm.cli import main
 from ssmm.data import synth
 from ssmm.data.identify import Settings, identify, public
 from ssmm.data.logs import read_log
+from ssmm.data.log_format import sidecar_name
 
 DURATION = 31.0
 
@@ -151,9 +152,9 @@ def test_cli_json_and_report(tmp_path, capsys):
 def test_declared_payload_in_the_sidecar(tmp_path, model):
     """The sidecar's declared payload is part of the model's prediction: nothing is missing."""
     p = synth.make_log(synth.Scenario(duration=DURATION, effects={"payload": {"mass": 300.0}}), tmp_path / "p.csv")
-    meta = json.loads(p.with_suffix(".json").read_text())
+    meta = json.loads(sidecar_name(p).read_text())
     meta["payload"] = 300.0
-    p.with_suffix(".json").write_text(json.dumps(meta))
+    sidecar_name(p).write_text(json.dumps(meta))
     res = identify(read_log(p), model)
     assert res["outcome"] == "no_significant_effect", public(res)
 

@@ -13,6 +13,7 @@ import pytest
 from derive.model import DEFAULT_MODEL
 from ssmm.cli import main
 from ssmm.data.logs import COLUMNS, STATE_COLUMNS, LogError, read_log, write_log
+from ssmm.data.log_format import sidecar_name
 
 
 def synthetic(n=400, dt=0.01, seed=0):
@@ -120,12 +121,29 @@ def test_log_shorter_than_the_held_out_window(tmp_path, capsys):
 
 
 def test_bad_sidecar(good, capsys):
-    good.with_suffix(".json").write_text("{not json")
+    sidecar_name(good).write_text("{not json")
     with pytest.raises(LogError, match="not valid JSON"):
         read_log(good)
-    good.with_suffix(".json").write_text(json.dumps({"payload": -3}))
-    with pytest.raises(LogError, match="payload"):
-        read_log(good)
+    for payload in (-3, 1e308):
+        sidecar_name(good).write_text(json.dumps({"payload": payload}))
+        with pytest.raises(LogError, match="payload"):
+            read_log(good)
+
+
+@pytest.mark.parametrize("name", ["{stem}.json", "{stem}.csv.json"])
+@pytest.mark.parametrize("text, why", [("", "empty"), ("{not json", "not valid JSON"), ("[1, 2]", "not a JSON object"),
+                                       ('{"outcome": "no_significant_effect"}', "none of the sidecar's keys")])
+def test_a_file_of_an_old_sidecar_name_that_holds_no_metadata_is_ignored_with_a_notice(good, name, text, why):
+    """``ssmm identify LOG.csv --json > LOG.json`` empties LOG.json before the run: the old
+    names are still read, but what is not metadata there is someone else's file."""
+    side = good.with_name(name.format(stem=good.stem))
+    side.write_text(text)
+    log = read_log(good)
+    assert log.meta == {} and any(side.name in n and why in n and "ignored" in n for n in log.notices), log.notices
+    side.write_text(json.dumps({"payload": 120.0}))              # an old sidecar with metadata: read
+    assert read_log(good).meta == {"payload": 120.0}
+    sidecar_name(good).write_text(json.dumps({"payload": 7.0}))  # the current name first
+    assert read_log(good).meta == {"payload": 7.0}
 
 
 def test_bad_options_exit_2(good, capsys):

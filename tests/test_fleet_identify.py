@@ -24,6 +24,7 @@ from ssmm.cli import main
 from ssmm.data import synth
 from ssmm.fleet import identify_many as im
 from ssmm.fleet.summary import robust_z, summary
+from ssmm.data.log_format import sidecar_name
 
 ROOT = Path(__file__).resolve().parents[1]
 GOOD = ["m1", "m2", "m3", "rr"]
@@ -37,8 +38,8 @@ def logs(tmp_path_factory):
                      "--seed", str(k), "--out", str(d / f"m{k}.csv"), "--no-progress"]) == 0
     synth.make_log(synth.Scenario(duration=20.0, effects={"rolling_resistance": {"f_rr": 0.03}}),
                    path=d / "rr.csv")
-    meta = json.loads((d / "rr.json").read_text())
-    (d / "rr.json").write_text(json.dumps({**meta, "machine": "CAT-0042"}))
+    meta = json.loads(sidecar_name(d / "rr.csv").read_text())
+    sidecar_name(d / "rr.csv").write_text(json.dumps({**meta, "machine": "CAT-0042"}))
     (d / "bad.csv").write_text("t,q\n0,1\n")
     return d
 

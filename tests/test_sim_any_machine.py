@@ -21,6 +21,7 @@ from ssmm.cli import main
 from ssmm.sim import gains, scenario, tracking
 from ssmm.sim.models import load_tree
 from ssmm.sim.simulate import run_scenario
+from ssmm.data.log_format import sidecar_name
 
 # the examples render a model variant on first use: `slow` (tests/conftest.py SLOW names whole
 # tests; these are parameters of one), the built-in machine runs generated/
@@ -101,7 +102,7 @@ def test_the_cat_gains_on_a_husky_are_named(tmp_path, capsys):
     assert rc == 0
     (line,) = [e for e in err if "warning" in e]
     assert "saturates" in line and "front_left_wheel" in line and "misses its target" in line
-    assert json.loads(out.with_suffix(".json").read_text())["notes"] in line
+    assert json.loads(sidecar_name(out).read_text())["notes"] in line
 
 
 # --- fast: the built-in machine ----------------------------------------------------------------
@@ -196,10 +197,10 @@ def test_a_saturated_run_warns_and_a_clean_one_clears_the_note(tmp_path, capsys)
     assert main(["simulate", "--no-progress", "--scenario", str(f), "--duration", "2", "--out", str(out)]) == 0
     lines = [e for e in capsys.readouterr().err.splitlines() if "warning" in e]
     assert len(lines) == 1 and "wheel_fl 100%" in lines[0] and "misses its target: wheel_fl" in lines[0]
-    assert json.loads(out.with_suffix(".json").read_text()) == {"notes": lines[0].split(": ", 2)[2],
+    assert json.loads(sidecar_name(out).read_text()) == {"notes": lines[0].split(": ", 2)[2],
                                                                  "scenario": "weak"}
     assert main(["simulate", "--no-progress", "--scenario", "straight", "--duration", "0.2", "--out", str(out)]) == 0
-    assert "warning" not in capsys.readouterr().err and not out.with_suffix(".json").exists()
+    assert "warning" not in capsys.readouterr().err and not sidecar_name(out).exists()
 
 
 # --- the view and the bag export of another machine's log (a synthetic log: no rendering) -------

@@ -73,7 +73,7 @@ def cmd_info(args) -> int:
 
 
 def cmd_import(args) -> int:
-    from ..data.logs import layout, parse_log  # lazy: loaded when the command runs
+    from ..data.logs import layout, parse_log, sidecar_name  # lazy: loaded when the command runs
     from .importer import import_bag, summary_lines  # lazy: loaded when the command runs
     from derive.model import load_model  # lazy: loaded when the command runs
 
@@ -94,7 +94,7 @@ def cmd_import(args) -> int:
     tx = Transaction(out.parent)
     tx.stage(out, text)
     if bag.meta:
-        tx.stage(out.with_suffix(".json"), json.dumps(bag.meta, indent=2, sort_keys=True) + "\n")
+        tx.stage(sidecar_name(out), json.dumps(bag.meta, indent=2, sort_keys=True) + "\n")
     tx.commit()
     report = dict(bag.report, out=str(out), notices=log.notices)
     if args.json:
@@ -105,6 +105,6 @@ def cmd_import(args) -> int:
         print(f"  {line}")
     for n in log.notices:
         print(f"  note: {n}")
-    if not bag.meta and out.with_suffix(".json").is_file():
-        print(f"  note: {out.with_suffix('.json')}: a sidecar beside the log, not from this bag (left as it is)")
+    if not bag.meta and sidecar_name(out).is_file():
+        print(f"  note: {sidecar_name(out)}: a sidecar beside the log, not from this bag (left as it is)")
     return 0

@@ -4,6 +4,7 @@ and spikes, the sidecar keys (README.md, section "Measured logs").  What the rea
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 STATE_COLUMNS = ["t", "x", "y", "z", "qw", "qx", "qy", "qz", "wx", "wy", "wz", "vx", "vy", "vz",
                  "q_fl", "q_fr", "q_rl", "q_rr", "q_arm", "dq_fl", "dq_fr", "dq_rl", "dq_rr", "dq_arm",
@@ -32,6 +33,17 @@ SMOOTH_WINDOW, SMOOTH_ORDER, STRETCH_WINDOWS = 0.41, 3, 3
 SPIKE_K, SPIKE_Z, MOVING_Z, MOVING_MIN, SPIKE_ALONE = 5, 15.0, 8.0, 1, 0.25
 QUAT_TOL = 1e-3
 # sidecar keys we understand; others are kept and noted
+SIDECAR = ".ssmm-meta.json"          # LOG.csv -> LOG.ssmm-meta.json (logs.py reads old names too)
+
+
+def sidecar_name(path: Path) -> Path:
+    """Where a log's metadata sidecar is written: ``LOG.ssmm-meta.json`` beside ``LOG.csv``,
+    a name no one writes by accident (``LOG.json`` is where ``ssmm identify LOG.csv --json
+    > LOG.json`` puts its answer, and the shell empties it first)."""
+    path = Path(path)
+    return path.with_name(path.stem + SIDECAR)
+
+
 META_KEYS = {"payload", "surface", "ground", "notes", "noise", "source", "model", "scenario",
              "truth", "sample_rate", "machine", "start_time"}
 

@@ -15,7 +15,8 @@ none); extra columns are ignored with a notice.  The joint columns above are the
 262C's; a log of any machine has q_<j>, dq_<j>, tau_<j> for each of its joints in tau order
 (derive.model.Model.joint_names, ``wheel_`` stripped: ssmm/data/log_format.py ``layout``),
 read with ``read_log(path, model=...)``; a missing joint column names the model's joints.  An optional JSON sidecar
-(``LOG.json`` beside ``LOG.csv``, or ``LOG.csv.json``) carries metadata.
+(``LOG.ssmm-meta.json`` beside ``LOG.csv``; logs written before it also ``LOG.json`` or
+``LOG.csv.json``, ignored with a notice when they hold no metadata) carries metadata.
 
 Every problem raises ``LogError`` with a one-line message naming the file and
 the column or line (the CLI turns it into exit status 2).
@@ -43,6 +44,7 @@ from ..bag.read import is_bag
 from ..bag.source import bag_log_text
 from ..transaction import write_atomic
 from .errors import LogError  # noqa: F401  (one line naming the column or line)
+from .log_format import SIDECAR, sidecar_name  # noqa: F401  (also this module's interface)
 from .log_format import (  # noqa: F401  (the format is also this module's interface)
     CAT, COLUMNS, COLUMN_LIMITS, GAP_FACTOR, GAP_MIN, IMU_COLUMNS, KNOWN_EXTRA, META_KEYS, MIN_SAMPLES,
     MOVING_MIN, MOVING_Z, QUAT_TOL, SMOOTH_ORDER, SMOOTH_WINDOW, SPIKE_ALONE, SPIKE_K, SPIKE_Z,
@@ -98,27 +100,51 @@ def _fail(path, msg):
     raise LogError(f"{path}: {msg}")
 
 
+IGNORED = "_ignored"                 # read_meta's key for the notice of an old-name file it ignored
+MAX_PAYLOAD = 1e6                    # kg: above any machine's payload (a typo, or a hostile number)
+
+
+def old_sidecars(path: Path) -> list[Path]:
+    """The names sidecars had before (``LOG.json``, ``LOG.csv.json``): still read."""
+    path = Path(path)
+    return [p for p in (path.with_suffix(".json"), path.with_name(path.name + ".json")) if p != path]
+
+
 def sidecar_path(path: Path) -> Path | None:
-    for p in (path.with_suffix(".json"), path.with_name(path.name + ".json")):
-        if p != path and p.is_file():
+    """The sidecar a log is read with: ``LOG.ssmm-meta.json``, else an old name."""
+    for p in (sidecar_name(path), *old_sidecars(path)):
+        if p != Path(path) and p.is_file():
             return p
     return None
 
 
 def read_meta(path: Path) -> dict:
+    """The log's metadata (``{}`` without a sidecar).  A sidecar of the current name that
+    is not a JSON object is an error; a file of an old name that is empty, not JSON, not an
+    object or has none of the sidecar keys is someone else's file: ignored, with the notice
+    under ``IGNORED`` (parse_log moves it to the log's notices)."""
     side = sidecar_path(path)
     if side is None:
         return {}
+    old = side != sidecar_name(path)
     try:
         meta = json.loads(side.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError) as exc:
+        if old:
+            return _ignored(side, path, "empty" if _empty(side) else "not valid JSON")
         raise LogError(f"{side}: not valid JSON ({str(exc).splitlines()[0]})") from None
     if not isinstance(meta, dict):
+        if old:
+            return _ignored(side, path, "not a JSON object")
         raise LogError(f"{side}: expected a JSON object")
+    if old and not set(meta) & META_KEYS:
+        return _ignored(side, path, "none of the sidecar's keys")
     if "payload" in meta:
         p = meta["payload"]
         if isinstance(p, bool) or not isinstance(p, (int, float)) or not math.isfinite(p) or p < 0:
             raise LogError(f"{side}: payload: expected a mass >= 0 in kg, got {p!r}")
+        if p > MAX_PAYLOAD:
+            raise LogError(f"{side}: payload: {p!r} kg is more than any machine carries (at most {MAX_PAYLOAD:g} kg)")
     if "ground" in meta:
         g = meta["ground"]
         if (not isinstance(g, list) or len(g) != 7
@@ -126,6 +152,18 @@ def read_meta(path: Path) -> dict:
             raise LogError(f"{side}: ground: expected 7 numbers [z0, slope_x, slope_y, bump_height, "
                            "bump_x, bump_y, bump_sigma]")
     return meta
+
+
+def _empty(p: Path) -> bool:
+    try:
+        return p.stat().st_size == 0
+    except OSError:
+        return False
+
+
+def _ignored(side: Path, log: Path, why: str) -> dict:
+    return {IGNORED: f"{side.name}: not this log's metadata ({why}); ignored (a sidecar is "
+                     f"{sidecar_name(log).name})"}
 
 
 def read_log(path, min_samples: int = MIN_SAMPLES, topic_map=None, raw: dict | None = None,
@@ -235,6 +273,9 @@ def parse_log(path: Path, text: str, min_samples: int, meta: dict, raw: dict | N
     v = np.stack([cols[c] for c in state[8:14] + state[14 + nj:14 + 2 * nj]], axis=1)
     tau = np.stack([cols[c] for c in state[14 + 2 * nj:]], axis=1)
     acc = np.stack([cols[c] for c in IMU_COLUMNS], axis=1) if have_imu else None
+    if IGNORED in meta:
+        meta = dict(meta)
+        notices.append(meta.pop(IGNORED))
     odd = sorted(set(meta) - META_KEYS)
     if odd:
         notices.append(f"{path.name}: sidecar keys not used: {', '.join(odd)}")
@@ -483,5 +524,5 @@ def write_log(path, t, q, v, tau, acc=None, meta: dict | None = None, extra: dic
     np.savetxt(buf, data, delimiter=",", fmt=fmt, header=",".join(names), comments="")
     write_atomic(path, buf.getvalue())
     if meta is not None:
-        write_atomic(path.with_suffix(".json"), json.dumps(meta, indent=2, sort_keys=True) + "\n")
+        write_atomic(sidecar_name(path), json.dumps(meta, indent=2, sort_keys=True) + "\n")
     return path

@@ -51,7 +51,7 @@ from ..io import code_key
 from ..sim.sensors import Noise, add_noise  # noqa: F401  (the sensor model; re-exported)
 from ..sim.simulate import Simulator
 from ..sim.variants import simulation_variant
-from .logs import layout, write_log
+from .logs import layout, sidecar_name, write_log
 from .residual import geometry, manipulator_kinematics
 
 WHEEL_R = 0.45
@@ -478,7 +478,7 @@ def make_log(sc: Scenario, path=None, imu: bool = True) -> Path:
                                sorted(sc.plant_contact.items()),
                                _SYNTH_VERSION, _code_fingerprint(sc.base_model))).encode()).hexdigest()[:16]
     cached = cache_dir() / "data" / "logs" / f"log_{key}.csv"
-    entry = (cached, cached.with_suffix(".json"))
+    entry = (cached, sidecar_name(cached))
     if not cache.usable(entry, f"synthetic log {cached.name}"):
         with cache.lock(cached):         # one simulation at a time: a concurrent run waits, then finds it
             if any(cache.problem(p) for p in entry):                # (its notice given above)
@@ -487,7 +487,7 @@ def make_log(sc: Scenario, path=None, imu: bool = True) -> Path:
         return cached
     path = Path(path)
     shutil.copyfile(cached, path)
-    shutil.copyfile(cached.with_suffix(".json"), path.with_suffix(".json"))
+    shutil.copyfile(sidecar_name(cached), sidecar_name(path))
     return path
 
 
@@ -516,7 +516,7 @@ def _simulate_into(sc: Scenario, cached: Path, imu: bool) -> None:
     cols = layout(plant)
     extra = {f"fn_{n}": fn[:, i] for i, n in enumerate(("base",) + cols.joints)}
     write_log(cached, t, q, v, tau, acc if imu else None, meta=meta, extra=extra, layout=cols)
-    cache.record(cached), cache.record(cached.with_suffix(".json"))      # verified on every use
+    cache.record(cached), cache.record(sidecar_name(cached))      # verified on every use
 
 
 _SYNTH_VERSION = 3

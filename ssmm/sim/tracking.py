@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..data.log_format import sidecar_name
 from ..transaction import write_atomic
 
 SATURATED_SHARE = 0.5
@@ -101,9 +102,8 @@ NOTE_KEYS = {"scenario", "notes"}
 
 
 def sidecar(log: Path) -> Path:
-    """The JSON sidecar of a log (ssmm/data/logs.py reads LOG.json beside LOG.csv)."""
-    side = log.with_suffix(".json")
-    return side if side != log else log.with_name(log.name + ".json")
+    """The JSON sidecar of a log (ssmm/data/log_format.py ``sidecar_name``)."""
+    return sidecar_name(log)
 
 
 def write_note(log, scenario: str, note: str | None) -> Path | None:
