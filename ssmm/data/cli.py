@@ -63,6 +63,17 @@ def check_window(window: float | None, log) -> None:
                        f"(one every {log.dt:g} s): give at least {(fewest - 0.5) * log.dt:g} s")
 
 
+def check_finite(rep: dict, log) -> None:
+    """A residual that is not finite (a log or a sidecar at the edge of what is read) is an
+    error, not an answer: exit 2 naming the channel."""
+    for c, st in rep["channels"].items():
+        for k in ("rms", "bias"):
+            v = st.get(k)
+            if v is not None and not math.isfinite(v):
+                raise LogError(f"{log}: channel {c}: the residual's {k} is {v!r} (the model does not "
+                               "evaluate to finite values on this log and its sidecar)")
+
+
 def cmd_residual(args) -> int:
     from .logs import read_log  # lazy: loaded when the command runs
     from .residual import residual_report  # lazy: SciPy, when the command runs
@@ -73,6 +84,7 @@ def cmd_residual(args) -> int:
     for n in log.notices:
         print(f"note: {n}", file=sys.stderr)
     rep = residual_report(log, model, opts)
+    check_finite(rep, args.log)
     if args.json:
         print(json.dumps(rep, indent=2, sort_keys=True, default=float))
         return 0

@@ -7,7 +7,8 @@ tables below; every key has a default (the default task), every problem is a
     [task]      duration, payload [kg], model (the machine the task is written for: a model
                 file, or a name under models/ such as "examples/loader_telescopic"; used
                 unless ``--model`` names another; "": the built-in CAT 262C)
-    [path]      speed, accel, straight [m], radius [m] (>0 left, <0 right), arc [rad]
+    [path]      speed (at most limits.max_speed), accel, straight [m], radius [m] (>0 left,
+                <0 right; 0 only with arc = 0: straight on), arc [rad]
     [arm]       joint (the lead manipulator joint; "": the model's first), start, target
                 [rad or m], t_start, t_raise [s] (the timing of every joint's ramp)
     [joints.<name>]  any manipulator joint: start, target (default: start), min, max, rate,
@@ -289,6 +290,9 @@ def validate(task: Task, where: str = "task") -> Task:
         v.number(f"path.{k}", getattr(task.path, k), lo=0)
     if task.path.radius != 0 and abs(task.path.radius) < 1.0:
         v.fail("path.radius", f"must be 0 (no arc) or at least 1 m in magnitude, got {task.path.radius:g}")
+    if task.path.radius == 0 and task.path.arc > 0:
+        v.fail("path.radius", f"is 0 (no arc) but path.arc = {task.path.arc:g} rad: an arc needs a radius of "
+                              "at least 1 m in magnitude (or set path.arc = 0 for a straight path)")
     for k in ("t_start", "t_raise"):
         v.number(f"arm.{k}", getattr(task.arm, k), lo=0)
     for name, j in task.joints:
@@ -297,6 +301,8 @@ def validate(task: Task, where: str = "task") -> Task:
     for k in ("wheel_torque", "arm_torque", "arm_rate", "traction", "max_speed"):
         v.number(f"limits.{k}", getattr(L, k), positive=True)
     v.number("limits.load_margin", L.load_margin, lo=0)
+    if task.path.speed > L.max_speed:
+        v.fail("path.speed", f"{task.path.speed:g} m/s is above the task's own limits.max_speed = {L.max_speed:g} m/s")
     if not L.arm_min < L.arm_max:
         v.fail("limits.arm_min", f"must be below limits.arm_max ({L.arm_min:g} >= {L.arm_max:g})")
     M = task.mpc
