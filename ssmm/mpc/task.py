@@ -284,7 +284,7 @@ def _table(v: Fields, doc: dict, key: str, cls):
 
 def validate(task: Task, where: str = "task") -> Task:
     v = Fields(TaskError, where)
-    v.number("task.duration", task.duration, positive=True)
+    v.number("task.duration", task.duration, positive=True, hi=3600, unit="s")     # as --duration
     v.number("task.payload", task.payload, lo=0)
     for k in ("speed", "accel", "straight", "arc"):
         v.number(f"path.{k}", getattr(task.path, k), lo=0)
