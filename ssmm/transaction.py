@@ -18,7 +18,9 @@ by every later writer and loader of that folder) rolls a ``prepared`` journal ba
 and finishes a ``committed`` one.  ``fcntl.flock`` on the folder serialises
 transactions and recoveries on it.
 
-Used by ``ssmm regenerate`` and ``identify --apply`` (ssmm/io.py ``regenerate``).
+Used by ``ssmm regenerate`` and ``identify --apply`` (ssmm/io.py ``regenerate``), and for
+every output folder; ``write_folder`` commits what a function writes into a folder (a
+report) the same way.
 
 ``HOOK`` (tests): called as ``HOOK("rename", k)`` before the k-th rename (0-based)
 and ``HOOK("write", k)`` before the k-th staged write; ``ROLLBACK`` False skips the
@@ -27,6 +29,7 @@ in-process rollback (simulates a hard kill, leaving the journal for ``recover``)
 from __future__ import annotations
 
 import contextlib
+import errno
 import fcntl
 import json
 import os
@@ -72,6 +75,18 @@ class OutputOverInput(UsageError):
     """A write that would replace an input of the command: one line, exit 2."""
 
 
+@contextlib.contextmanager
+def named(path: Path):
+    """An OSError without a file name (a full disk during write or fsync) gets ``path``'s:
+    every message names the file it was about."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.filename is None:
+            raise type(exc)(exc.errno, exc.strerror or str(exc), str(path)) from exc
+        raise
+
+
 def write_atomic(path: Path, data: str | bytes) -> None:
     """Write a file by a temporary file beside it and a rename (readers see old or new)."""
     path = Path(path)
@@ -80,7 +95,7 @@ def write_atomic(path: Path, data: str | bytes) -> None:
     raw = data if isinstance(data, bytes) else data.encode("utf-8")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
-        with os.fdopen(fd, "wb") as fh:
+        with named(path), os.fdopen(fd, "wb") as fh:
             fh.write(raw)
             fh.flush()
             os.fsync(fh.fileno())
@@ -157,7 +172,7 @@ class Transaction:
         entries = []
         for path, data in sorted(self.files.items()):
             if path.is_dir():
-                raise IsADirectoryError(f"{path}: is a folder, expected a file")
+                raise IsADirectoryError(errno.EISDIR, "is a folder, expected a file", str(path))
             if path.is_file() and path.read_bytes() == data:
                 continue
             entries.append({"target": str(path), "new": str(path.with_name(f".{path.name}.txn-{tid}.new")),
@@ -174,7 +189,7 @@ class Transaction:
                     HOOK("write", k)
                 target = Path(e["target"])
                 target.parent.mkdir(parents=True, exist_ok=True)
-                with open(e["new"], "wb") as fh:
+                with named(target), open(e["new"], "wb") as fh:
                     fh.write(self.files[target])
                     fh.flush()
                     os.fsync(fh.fileno())
@@ -207,6 +222,30 @@ class Transaction:
             _finish(entries)
             _unlink(journal)
         return [Path(e["target"]) for e in entries]
+
+
+def write_folder(folder: Path, render) -> list[Path]:
+    """The files ``render(tmp)`` writes, committed into ``folder`` as one transaction:
+    rendered in a hidden folder beside it (removed in any case), then all or nothing.  A
+    folder that did not exist before is not left behind (empty) by a failure."""
+    folder = Path(folder)
+    existed = folder.exists()
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.tmp-", dir=folder.parent))
+    try:
+        render(tmp)
+        tx = Transaction(folder)
+        for f in sorted(tmp.rglob("*")):
+            if f.is_file():
+                tx.stage(folder / f.relative_to(tmp), f.read_bytes())
+        return tx.commit()
+    except BaseException:
+        if not existed:
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        raise
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _rollback(entries) -> int:

@@ -142,8 +142,9 @@ def cmd_identify(args) -> int:
         if report_dir is None:
             report_dir = Path(args.log).with_suffix(".report")
     if report_dir is not None:
+        from ..transaction import write_folder  # lazy: loaded when the command runs
         from .report import write_report  # lazy: loaded when the command runs
-        write_report(report_dir, res, args.log, model_path, applied, after)
+        write_folder(report_dir, lambda tmp: write_report(tmp, res, args.log, model_path, applied, after))
     if args.json:
         print(json.dumps(public(res), sort_keys=True))
         return 0

@@ -94,6 +94,7 @@ def cmd_mpc(args) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out: {out} exists and is not a folder")
+    from ..transaction import write_folder  # lazy: loaded when the command runs
     from .run import json_line, run, write_outputs  # lazy: CasADi, when the command runs
     quiet = args.quiet
 
@@ -107,9 +108,14 @@ def cmd_mpc(args) -> int:
                   progress=progress, cm=cm)
     except TaskError as exc:          # timing that does not fit the plant (mpc.dt / --dt, --duration)
         raise UsageError(str(exc)) from None
-    files = write_outputs(res, out, plots=not args.no_plots)
-    if not args.no_plots:                # the 3-D view of the plant log, beside the figure
-        _view(files, res, out, args.model, progress)
+    files = {}
+
+    def render(tmp):                     # every output file, then committed as one transaction
+        files.update(write_outputs(res, tmp, plots=not args.no_plots))
+        if not args.no_plots:            # the 3-D view of the plant log, beside the figure
+            _view(files, res, tmp, args.model, progress)
+        files.update({k: out / Path(p).relative_to(tmp) for k, p in files.items()})
+    write_folder(out, render)
     s = res.summary
     if not quiet:
         print(f"plant: {res.plant_description}", file=sys.stderr)

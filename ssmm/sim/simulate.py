@@ -39,6 +39,7 @@ from derive.validate import Fields
 
 from ..backends import GENERATED
 from ..options import seed
+from ..transaction import write_folder
 from ..view.page import view_of_log
 from . import disturbance, log as simlog, scenario as scenario_mod, size, tracking
 from .control import joint_positions
@@ -506,9 +507,11 @@ def cmd_simulate(args) -> int:
     tracking.write_note(out, scn.name, note)
     print(f"{out}: {len(traj.rows)} rows, t = 0 .. {traj.t[-1]:g} s ({traj.wall_time:.2f} s, "
           f"{traj.t[-1] / max(traj.wall_time, 1e-9):.1f}x real time, dt = {sim.dt:g} s, {sim.method})")
-    if args.plot:
-        for p in plot_log(out, args.plot, title=scn.name):
-            print(p)
+    if args.plot:                        # the figures as one transaction
+        pngs = []
+        write_folder(Path(args.plot), lambda tmp: pngs.extend(p.name for p in plot_log(out, tmp, title=scn.name)))
+        for name in pngs:
+            print(Path(args.plot) / name)
     if args.view:                        # the 3-D view, beside the plots (or the log)
         print(view_of_log(out, Path(args.plot or out.parent) / f"{out.stem}_view.html", model_path,
                           ground=scn.ground, title=scn.name))
