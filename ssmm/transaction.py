@@ -233,7 +233,13 @@ def write_folder(folder: Path, render) -> list[Path]:
     folder.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.tmp-", dir=folder.parent))
     try:
-        render(tmp)
+        try:
+            render(tmp)
+        except OSError as exc:            # named by its final path, not the hidden folder's
+            name = str(exc.filename or "")
+            if name.startswith(str(tmp)):
+                raise type(exc)(exc.errno, exc.strerror or str(exc), str(folder) + name[len(str(tmp)):]) from exc
+            raise
         tx = Transaction(folder)
         for f in sorted(tmp.rglob("*")):
             if f.is_file():

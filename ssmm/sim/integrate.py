@@ -368,11 +368,12 @@ class CSim:
 
     def run(self, x: np.ndarray, k0: int, nperiods: int, steps_per_period: int, dt: float, packed,
             fext, gravity, ground, method="euler", damping=None, max_penetration=0.05, log_every=0,
-            stats=None, budget=WALL_BUDGET):
+            stats=None, budget=None):
         """Run nperiods control periods under a packed Program.  Returns
         (periods done, log rows (n, log_width), info[4]).  Fewer periods than asked with
-        info[0] == 0: the call used up ``budget`` seconds of wall time (0: no budget) and
-        hands control back (signals are handled between calls); go on from k0 + done."""
+        info[0] == 0: the call used up ``budget`` seconds of wall time (default WALL_BUDGET;
+        0: none) and hands control back (signals are handled between calls); go on from
+        k0 + done."""
         gains, tabs, tt, ty = packed
         nrows = nperiods // log_every + 1 if log_every > 0 else 0
         log = np.empty((max(nrows, 1), self.log_width))
@@ -383,7 +384,7 @@ class CSim:
             _ptr(_f64(gravity, 3, "gravity")), _ptr(_f64(ground, 7, "ground")),
             _ptr(None if damping is None else _f64(damping, self.nv)), float(max_penetration),
             int(log_every), _ptr(log), ctypes.byref(nlog), _ptr(stats), _ptr(info), _ptr(self.params),
-            float(budget))
+            float(WALL_BUDGET if budget is None else budget))
         return done, log[:nlog.value].copy(), info
 
 
