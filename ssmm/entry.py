@@ -32,12 +32,29 @@ def main() -> int:
     finally:
         signal.signal(signal.SIGTERM, old)
     code = cli_main()
-    cluster = sys.modules.get("ssmm.fleet.cluster")
-    if getattr(cluster, "ENDED", False):      # a fleet ended by Ctrl-C: its processes are gone; Dask's
-        sys.stdout.flush()                    # exit handlers would try to close them again
-        sys.stderr.flush()
-        os._exit(code)
+    if code in (130, 143):                    # interrupted: what was half-done is rolled back
+        _exit_now(code)
     return code
+
+
+def _exit_now(code: int) -> None:
+    """Exit at once after an interrupt: the exit handlers run (temporary files), then no
+    interpreter teardown (freeing the imported libraries takes about a second).  A fleet
+    ended by the interrupt skips the handlers too: its processes are gone, and Dask's
+    handlers would try to close them again."""
+    import atexit  # lazy: only after an interrupt
+    cluster = sys.modules.get("ssmm.fleet.cluster")
+    if not getattr(cluster, "ENDED", False):
+        try:
+            atexit._run_exitfuncs()
+        except BaseException:                 # a second Ctrl-C: exit all the same
+            pass
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
 
 
 if __name__ == "__main__":
