@@ -5,6 +5,7 @@ start) and during the write.  Each returns within a second of the signal with ex
 process of its group left behind."""
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import signal
@@ -22,7 +23,9 @@ from ssmm.cli import main
 ROOT = Path(__file__).resolve().parents[1]
 WITHIN = 1.0          # s from the signal to the exit
 CODES = {"SIGINT": 130, "SIGTERM": 143}
-PRELUDE = "import sys; from ssmm.entry import main; "
+# SIGUSR1: every thread's stack on stderr (sent when the exit is late: the failure shows where)
+PRELUDE = ("import sys, faulthandler, signal; faulthandler.register(signal.SIGUSR1, all_threads=True); "
+           "from ssmm.entry import main; ")
 
 
 class Command:
@@ -54,7 +57,12 @@ class Command:
         else:
             self.p.send_signal(getattr(signal, name))
         try:
-            rc = self.p.wait(timeout=20)
+            try:
+                rc = self.p.wait(timeout=WITHIN)
+            except subprocess.TimeoutExpired:
+                with contextlib.suppress(ProcessLookupError):
+                    self.p.send_signal(signal.SIGUSR1)
+                rc = self.p.wait(timeout=20)
         finally:
             if self.p.poll() is None:
                 os.killpg(self.p.pid, signal.SIGKILL)
@@ -89,7 +97,7 @@ def _children(pid) -> list[str]:
 
 def interrupted(rc, dt, err, name):
     assert rc == CODES[name], err
-    assert dt < WITHIN, f"{dt:.2f} s from {name} to the exit"
+    assert dt < WITHIN, f"{dt:.2f} s from {name} to the exit: {err}"
     assert "Traceback" not in err and f"interrupted ({name})" in err.strip().splitlines()[-1], err
 
 
