@@ -4,7 +4,6 @@ from __future__ import annotations
 import argparse
 import os
 import re
-import signal
 import sys
 import time
 from pathlib import Path
@@ -22,7 +21,8 @@ from .mpc.cli import add_parser as add_mpc
 from .errors import UsageError
 from .sim.errors import SimulationDiverged
 from .sim.simulate import add_parser as add_simulate, demo as simulation_demo
-from . import transaction
+from . import interrupt, transaction
+from .interrupt import Terminated
 from .transaction import write_atomic
 from .view.cli import add_parser as add_view
 
@@ -183,14 +183,6 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-class Terminated(BaseException):
-    """SIGTERM, raised like KeyboardInterrupt so that transactions roll back."""
-
-
-def _on_sigterm(signum, frame):
-    raise Terminated()
-
-
 def _interrupted(exc: BaseException, code: int, name: str) -> int:
     note = getattr(exc, "ssmm_note", None) or "no file half-written"
     print(f"ssmm: interrupted ({name}); {note}", file=sys.stderr)
@@ -199,10 +191,7 @@ def _interrupted(exc: BaseException, code: int, name: str) -> int:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    try:
-        old = signal.signal(signal.SIGTERM, _on_sigterm)
-    except ValueError:              # not the main thread
-        old = None
+    old = interrupt.install()
     try:
         return _dispatch(args)
     except KeyboardInterrupt as exc:
@@ -210,8 +199,7 @@ def main(argv=None) -> int:
     except Terminated as exc:
         return _interrupted(exc, 143, "SIGTERM")
     finally:
-        if old is not None:
-            signal.signal(signal.SIGTERM, old)
+        interrupt.restore(old)
 
 
 # output options that name a file (all other --out / --report / --plot name folders)

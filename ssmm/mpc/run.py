@@ -32,6 +32,7 @@ import numpy as np
 
 from ..sim import log as simlog
 from ..sim.log import RowLayout
+from .. import interrupt
 from ..transaction import write_atomic
 from .controller import MPC, ControlModel, Infeasible, quasi_static_check
 from .plant import make_plant, row_layout
@@ -113,6 +114,7 @@ def run(task: Task, solver: str | None = None, plant_kind: str | None = None, ho
     log_every = 1.0 / log_rate
     last_status, diverged, saturated = "ok", None, False
     for k in range(nsteps):
+        interrupt.check()             # a Ctrl-C that the solver swallowed (CasADi checks for it)
         t = k * mpc.dt
         c0, w0 = time.process_time(), time.perf_counter()
         tau, info = mpc.step(t, x, task.payload, force_safe=infeasible)
