@@ -59,7 +59,7 @@ from derive.effects import EFFECTS  # noqa: E402
 from derive.model import load_model  # noqa: E402
 from ssmm.data import synth  # noqa: E402
 import ssmm.data.identify as identification  # noqa: E402  (a module: tests patch its functions)
-from ssmm.data.logs import read_log  # noqa: E402
+from ssmm.data.logs import read_log, sidecar_name  # noqa: E402
 from ssmm.data.synth import CYCLE  # noqa: E402
 from ssmm.errors import UsageError  # noqa: E402
 from ssmm.transaction import write_atomic  # noqa: E402
@@ -208,7 +208,7 @@ def truth_of(row: dict) -> dict:
         if row["case"]["engine"] != "mujoco":        # generation failed: the case's own spec
             return {"effects": row["case"]["effects"], "outside": row["case"]["outside"], "disturbance": None}
         return dict(NO_TRUTH)
-    meta = json.loads(Path(row["log"]).with_suffix(".json").read_text())
+    meta = json.loads(sidecar_name(Path(row["log"])).read_text())
     return meta["truth"]
 
 
