@@ -11,6 +11,7 @@ import errno
 import io
 import json
 import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -257,3 +258,35 @@ def test_a_run_cut_into_many_calls_by_the_wall_budget_is_the_same_run(monkeypatc
     cut, _ = run_scenario(scn, duration=0.3, sim=sim)
     assert len(calls) > 300 and all(done == 1 for _, done in calls), calls[:5]
     assert np.array_equal(whole.rows, cut.rows)
+
+
+# --- network waits -------------------------------------------------------------------------------
+def test_a_connect_timeout_beyond_an_hour_is_refused(tmp_path):
+    refused(*run(["sweep", "rest", "--param", "payload=0:600:2", "--scheduler", "tcp://127.0.0.1:9",
+                  "--connect-timeout", "1e300", "--out", tmp_path / "sw"])[::2],
+            "--connect-timeout: must be a positive number of seconds up to 3600, got 1e+300")
+
+
+def test_a_scheduler_that_accepts_and_never_answers_is_given_up_at_the_timeout(log, tmp_path):
+    """The TCP connection succeeds; the handshake never comes: --connect-timeout bounds the
+    whole wait (Dask's own timeout covers the connection only)."""
+    import socket
+    import subprocess
+    import sys
+    import threading
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(8)
+    held = []
+    threading.Thread(target=lambda: [held.append(server.accept()) for _ in range(8)], daemon=True).start()
+    t0 = time.monotonic()
+    try:
+        r = subprocess.run([sys.executable, "-m", "ssmm.cli", "identify", str(log), str(log), "--scheduler",
+                            f"tcp://127.0.0.1:{server.getsockname()[1]}", "--connect-timeout", "2",
+                            "--out", str(tmp_path / "fleet")], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    finally:
+        server.close()
+    took = time.monotonic() - t0
+    err = r.stderr.strip()
+    assert r.returncode == 2 and len(err.splitlines()) == 1 and "no Dask scheduler answered within 2 s" in err, err
+    assert held and took < 30 and not (tmp_path / "fleet").exists()

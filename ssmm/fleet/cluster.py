@@ -28,6 +28,7 @@ from .. import limits
 from ..errors import UsageError
 
 CONNECT_TIMEOUT = 10.0        # s to reach a --scheduler address
+MAX_TIMEOUT = 3600.0          # s: the longest --connect-timeout (Dask's timers overflow far beyond)
 WORKER_BYTES = 250e6          # a worker process's resident memory, about (README "Fleet scale")
 # The workers of a LocalCluster start from a fork server (multiprocessing "forkserver") that
 # has imported what the tasks run once: a worker then starts in a fraction of a second instead
@@ -57,8 +58,9 @@ def check_workers(workers) -> int | None:
 
 
 def check_timeout(seconds) -> float:
-    if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and seconds > 0):
-        raise UsageError(f"--connect-timeout: must be a positive number of seconds, got {seconds!r}")
+    if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and 0 < seconds <= MAX_TIMEOUT):
+        raise UsageError(f"--connect-timeout: must be a positive number of seconds up to {MAX_TIMEOUT:g}, "
+                         f"got {seconds!r}")
     return float(seconds)
 
 
