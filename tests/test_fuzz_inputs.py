@@ -28,7 +28,7 @@ HOSTILE = ["[]", "{}", "[1, 2]", "[[1]]", "{ a = 1 }", '"x"', '"l6**l6**l6**l6**
            '"exp(exp(m1))"', '"1/0"', '"__import__"', "1e308", "-1e308", "nan", "inf", "-inf", "-1", "0",
            "1e300", "true", '""', "100000000", "-0.0", "1", "3", "0.5", '"rim"', '"points"', '"free"',
            '"arm"', '["x", 1]', '[["z", "pi"]]', "2389.0", '"sqrt(-1)"', '"log(0)"', '"m6 * 1e300"']
-CASES = {"model": 800, "scenario": 450, "task": 450, "log": 450, "cli": 120}
+CASES = {"model": 800, "scenario": 450, "task": 450, "log": 450, "cli": 120, "size": 60}
 
 
 def mutate_toml(text: str, rng: random.Random) -> str:
@@ -256,3 +256,68 @@ def test_fuzz_scenario_runs(tmp_path, stats):
         codes[rc] += 1
     stats["run"] = (codes[0], codes[1] + codes[2], time.perf_counter() - t0)
     assert codes[0] > 0 and codes[1] > 0   # the fuzz exercises real runs and divergences, not only refusals
+
+
+def test_fuzz_run_sizes(tmp_path, stats, monkeypatch):
+    """Hostile run sizes (issue 30): steps, steps per control period, log rows, bootstrap
+    replicates, workers, sweep runs, seeds.  Each is refused in one line naming the option
+    or field (exit 2, nothing written) or, within the limits, runs to the end quickly: with
+    SSMM_MAX_STEPS at 2e5 no accepted simulation can take long."""
+    monkeypatch.setenv("SSMM_MAX_STEPS", "2e5")
+    rng = random.Random(SEED + 6)
+    src = (ROOT / "scenarios" / "rest.toml").read_text()
+    numbers = {"dt": ["1e-12", "1e-9", "1e-8", "2.5e-4", "5e-4", "1e-3"],
+               "duration": ["1e9", "1e6", "1e3", "0.2", "0.05"],
+               "log_rate": ["1e-9", "1e-3", "0.5", "100.0", "1000.0"]}
+    d = tmp_path / "w"
+    d.mkdir()
+    n = {0: 0, 1: 0, 2: 0}
+    t0 = time.perf_counter()
+    for k in range(CASES["size"]):
+        kind = rng.randrange(3)
+        out = d / "o.csv"
+        if kind == 0:
+            text = src
+            for key, vals in numbers.items():
+                if rng.random() < 0.6:         # as written: some cases run
+                    continue
+                text = text.replace(next(ln for ln in src.splitlines() if ln.startswith(f"{key} = ")),
+                                    f"{key} = {rng.choice(vals)}")
+            f = tmp_path / "s.toml"
+            f.write_text(text)
+            argv = ["simulate", "--no-progress", "--scenario", str(f), "--out", str(out)]
+            if rng.random() < 0.3:
+                argv += ["--duration", rng.choice(numbers["duration"])]
+        elif kind == 1:
+            big = str(10 ** rng.randint(5, 12))
+            argv = rng.choice([["identify", "x.csv", "--bootstrap", big],
+                               ["identify", "x.csv", "y.csv", "--workers", big, "--out", str(d / "f")],
+                               ["sweep", "rest", "--param", f"payload=0:600:{big}", "--out", str(d / "s")],
+                               ["sweep", "rest", "--sample", "mu=uniform(0.3,0.9)", "--samples", big,
+                                "--out", str(d / "s")]])
+        else:
+            argv = rng.choice([["identify", "x.csv"], ["sweep", "rest", "--sample", "mu=uniform(0.3,0.9)",
+                               "--samples", "2", "--out", str(d / "s")],
+                               ["simulate", "--scenario", "rest", "--sensor-noise", "--out", str(out)]])
+            argv += ["--seed", str(-rng.randint(1, 10 ** 6))]
+        err = io.StringIO()
+        tc = time.perf_counter()
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            try:
+                rc = main(argv)
+            except SystemExit as exc:
+                rc = exc.code
+        text = err.getvalue()
+        assert time.perf_counter() - tc < 30, (argv, text)
+        assert "Traceback" not in text and rc in n, (argv, rc, text)
+        lines = [ln for ln in text.strip().splitlines() if ln.startswith("ssmm: error")]
+        if rc == 2:
+            assert len(lines) == 1 and any(w in lines[0] for w in ("--", "dt", "duration", "log_rate")), (argv, text)
+            assert not list(d.iterdir()), (argv, text)
+        else:                              # ran: to the end, or diverged (a coarse step), the log kept
+            assert (not lines) if rc == 0 else (len(lines) == 1 and "simulation diverged" in lines[0]), (argv, text)
+            for p in d.iterdir():
+                p.unlink()
+        n[rc] += 1
+    stats["size"] = (n[0] + n[1], n[2], time.perf_counter() - t0)
+    assert n[0] > 0 and n[2] > 0
