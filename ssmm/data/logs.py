@@ -228,7 +228,8 @@ def parse_log(path: Path, text: str, min_samples: int, meta: dict, raw: dict | N
         body.pop()
     ncol = len(header)
     try:
-        data = np.loadtxt(io.StringIO("\n".join(body)), delimiter=",", ndmin=2) if body else np.zeros((0, ncol))
+        # the lines themselves: a StringIO of the joined text would hold it again at 4 bytes a character
+        data = np.loadtxt(body, delimiter=",", ndmin=2) if body else np.zeros((0, ncol))
         if data.shape[1] != ncol:
             raise ValueError
     except ValueError:
