@@ -290,3 +290,8 @@ def test_a_scheduler_that_accepts_and_never_answers_is_given_up_at_the_timeout(l
     err = r.stderr.strip()
     assert r.returncode == 2 and len(err.splitlines()) == 1 and "no Dask scheduler answered within 2 s" in err, err
     assert held and took < 30 and not (tmp_path / "fleet").exists()
+
+
+def test_a_log_too_large_for_the_memory_limit_is_refused_before_it_is_read(log, monkeypatch):
+    monkeypatch.setenv("SSMM_MAX_MEMORY", "1e6")
+    refused(*run(["residual", log])[::2], str(log), "of memory to read and analyse it", "SSMM_MAX_MEMORY")

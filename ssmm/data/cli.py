@@ -63,6 +63,19 @@ def check_window(window: float | None, log) -> None:
                        f"(one every {log.dt:g} s): give at least {(fewest - 0.5) * log.dt:g} s")
 
 
+LOG_MEMORY = 9        # peak memory of identify over the log file's size, about (README "Bounded")
+
+
+def check_log_size(path) -> None:
+    """A log file whose analysis would take more memory than SSMM_MAX_MEMORY: refused
+    before it is read."""
+    p = Path(path)
+    if p.is_file():
+        size = p.stat().st_size
+        limits.check("memory", f"{path}: {limits.nbytes(size)}", size * LOG_MEMORY,
+                     f"of memory to read and analyse it (~{LOG_MEMORY}x the file)", shown=limits.nbytes)
+
+
 def check_finite(rep: dict, log) -> None:
     """A residual that is not finite (a log or a sidecar at the edge of what is read) is an
     error, not an answer: exit 2 naming the channel."""
@@ -79,6 +92,7 @@ def cmd_residual(args) -> int:
     from .residual import residual_report  # lazy: SciPy, when the command runs
     model = load_model(args.model)
     opts = _options(args)
+    check_log_size(args.log)
     log = read_log(args.log, topic_map=args.map, window=opts.window, model=model)
     check_window(args.window, log)
     for n in log.notices:
@@ -126,6 +140,7 @@ def cmd_identify(args) -> int:
     st = _settings(args)
     model_path = Path(args.model)
     model = load_model(model_path)
+    check_log_size(args.log)
     log = read_log(args.log, topic_map=args.map, window=st.residual.window, model=model)
     check_window(args.window, log)
     for n in log.notices:
