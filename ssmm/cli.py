@@ -200,6 +200,7 @@ def main(argv=None) -> int:
         return _interrupted(exc, 143, "SIGTERM")
     finally:
         interrupt.restore(old)
+        transaction.INPUTS.clear()        # protected for this command only (main may run again in-process)
 
 
 # output options that name a file (all other --out / --report / --plot name folders)

@@ -295,3 +295,12 @@ def test_a_scheduler_that_accepts_and_never_answers_is_given_up_at_the_timeout(l
 def test_a_log_too_large_for_the_memory_limit_is_refused_before_it_is_read(log, monkeypatch):
     monkeypatch.setenv("SSMM_MAX_MEMORY", "1e6")
     refused(*run(["residual", log])[::2], str(log), "of memory to read and analyse it", "SSMM_MAX_MEMORY")
+
+
+def test_inputs_are_protected_for_the_command_only(log, tmp_path):
+    p = tmp_path / "in.csv"
+    p.write_bytes(log.read_bytes())
+    refused(*run(["view", p, "--out", p])[::2], "is the log this command reads")
+    assert transaction.INPUTS == {}
+    transaction.write_atomic(p, "after the command: anyone may write it\n")
+    assert p.read_text().startswith("after")
