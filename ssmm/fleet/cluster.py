@@ -141,7 +141,7 @@ def _interrupt(exc: BaseException) -> bool:
 ENDED = False       # end_processes ran: the process should exit without its exit handlers (ssmm/entry.py)
 
 
-def end_processes(grace: float = 0.5) -> None:
+def end_processes(grace: float = 0.3) -> None:
     """End every process this one started (the cluster's workers, the fork server) and
     reap them, then stop multiprocessing's resource tracker (it removes what the workers
     left), so that after a Ctrl-C no process is left behind.  Logging is switched off
