@@ -18,7 +18,9 @@ by every later writer and loader of that folder) rolls a ``prepared`` journal ba
 and finishes a ``committed`` one.  ``fcntl.flock`` on the folder serialises
 transactions and recoveries on it.
 
-Used by ``ssmm regenerate`` and ``identify --apply`` (ssmm/io.py ``regenerate``).
+Used by ``ssmm regenerate`` and ``identify --apply`` (ssmm/io.py ``regenerate``), and for
+every output folder; ``write_folder`` commits what a function writes into a folder (a
+report) the same way.
 
 ``HOOK`` (tests): called as ``HOOK("rename", k)`` before the k-th rename (0-based)
 and ``HOOK("write", k)`` before the k-th staged write; ``ROLLBACK`` False skips the
@@ -27,6 +29,7 @@ in-process rollback (simulates a hard kill, leaving the journal for ``recover``)
 from __future__ import annotations
 
 import contextlib
+import errno
 import fcntl
 import json
 import os
@@ -37,19 +40,62 @@ import tempfile
 import uuid
 from pathlib import Path
 
+from .errors import UsageError
+
 JOURNAL = ".ssmm-transaction.json"
 HOOK = None
 ROLLBACK = True
 
 
+INPUTS: dict[tuple[int, int], str] = {}     # (device, inode) -> what: files this command reads
+
+
+def protect(path: Path, what: str) -> None:
+    """Refuse from now on every write over ``path`` (the same file by any name: a hard or a
+    symbolic link too): it is an input of the running command (ssmm/cli.py)."""
+    with contextlib.suppress(OSError):
+        st = os.stat(path)
+        INPUTS[(st.st_dev, st.st_ino)] = what
+
+
+def check_not_input(path: Path) -> None:
+    """OutputOverInput when ``path`` is a protected input (nothing is written then)."""
+    if not INPUTS:
+        return
+    try:
+        st = os.stat(path)
+    except OSError:
+        return
+    what = INPUTS.get((st.st_dev, st.st_ino))
+    if what is not None:
+        raise OutputOverInput(f"{path}: is the {what} this command reads; not overwritten (choose another output)")
+
+
+class OutputOverInput(UsageError):
+    """A write that would replace an input of the command: one line, exit 2."""
+
+
+@contextlib.contextmanager
+def named(path: Path):
+    """An OSError without a file name (a full disk during write or fsync) gets ``path``'s:
+    every message names the file it was about."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.filename is None:
+            raise type(exc)(exc.errno, exc.strerror or str(exc), str(path)) from exc
+        raise
+
+
 def write_atomic(path: Path, data: str | bytes) -> None:
     """Write a file by a temporary file beside it and a rename (readers see old or new)."""
     path = Path(path)
+    check_not_input(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     raw = data if isinstance(data, bytes) else data.encode("utf-8")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
-        with os.fdopen(fd, "wb") as fh:
+        with named(path), os.fdopen(fd, "wb") as fh:
             fh.write(raw)
             fh.flush()
             os.fsync(fh.fileno())
@@ -112,6 +158,7 @@ class Transaction:
         self.files: dict[Path, bytes] = {}
 
     def stage(self, path: Path, data: str | bytes):
+        check_not_input(Path(path))
         self.files[Path(path)] = data if isinstance(data, bytes) else data.encode("utf-8")
 
     def commit(self) -> list[Path]:
@@ -125,7 +172,7 @@ class Transaction:
         entries = []
         for path, data in sorted(self.files.items()):
             if path.is_dir():
-                raise IsADirectoryError(f"{path}: is a folder, expected a file")
+                raise IsADirectoryError(errno.EISDIR, "is a folder, expected a file", str(path))
             if path.is_file() and path.read_bytes() == data:
                 continue
             entries.append({"target": str(path), "new": str(path.with_name(f".{path.name}.txn-{tid}.new")),
@@ -142,7 +189,7 @@ class Transaction:
                     HOOK("write", k)
                 target = Path(e["target"])
                 target.parent.mkdir(parents=True, exist_ok=True)
-                with open(e["new"], "wb") as fh:
+                with named(target), open(e["new"], "wb") as fh:
                     fh.write(self.files[target])
                     fh.flush()
                     os.fsync(fh.fileno())
@@ -175,6 +222,36 @@ class Transaction:
             _finish(entries)
             _unlink(journal)
         return [Path(e["target"]) for e in entries]
+
+
+def write_folder(folder: Path, render) -> list[Path]:
+    """The files ``render(tmp)`` writes, committed into ``folder`` as one transaction:
+    rendered in a hidden folder beside it (removed in any case), then all or nothing.  A
+    folder that did not exist before is not left behind (empty) by a failure."""
+    folder = Path(folder)
+    existed = folder.exists()
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.tmp-", dir=folder.parent))
+    try:
+        try:
+            render(tmp)
+        except OSError as exc:            # named by its final path, not the hidden folder's
+            name = str(exc.filename or "")
+            if name.startswith(str(tmp)):
+                raise type(exc)(exc.errno, exc.strerror or str(exc), str(folder) + name[len(str(tmp)):]) from exc
+            raise
+        tx = Transaction(folder)
+        for f in sorted(tmp.rglob("*")):
+            if f.is_file():
+                tx.stage(folder / f.relative_to(tmp), f.read_bytes())
+        return tx.commit()
+    except BaseException:
+        if not existed:
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        raise
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _rollback(entries) -> int:

@@ -9,6 +9,8 @@ from pathlib import Path
 from derive.model import load_model
 
 from ..fleet.cli import add_identify_options, cmd_identify_many, many_logs
+from .. import limits
+from ..options import seed
 from .errors import LogError
 
 MAP_HELP = ("topic map of a ROS 2 bag given as LOG (default for a bag: ssmm/bag/default_map.toml; "
@@ -33,7 +35,7 @@ def add_parser(sub, add):
                    help="held-out window at the end of the log [s] (default: max(5 s, 20 %% of the log))")
     i.add_argument("--bootstrap", type=int, default=200, help="block-bootstrap replicates (default 200)")
     i.add_argument("--window", type=float, default=None, help="smoothing/differentiation window [s] (default 0.41)")
-    i.add_argument("--seed", type=int, default=0)
+    i.add_argument("--seed", type=seed, default=0, help="seed of the bootstrap (a whole number >= 0; default 0)")
     i.add_argument("--map", help=MAP_HELP)
     add_identify_options(i)
 
@@ -48,15 +50,55 @@ def _options(args):
     return o
 
 
+def check_window(window: float | None, log) -> None:
+    """A --window shorter than the filter's fewest samples on this log's sample period
+    would be widened silently to another window: refused, naming the shortest."""
+    from .log_format import SMOOTH_ORDER  # lazy: loaded when the command runs
+    from .logs import smoothing_samples  # lazy: loaded when the command runs
+    if window is None:
+        return
+    fewest = smoothing_samples(log.dt, 0.0, SMOOTH_ORDER)
+    if (int(round(window / log.dt)) | 1) < fewest:
+        raise LogError(f"--window: {window:g} s is shorter than {fewest} samples of {log.path.name} "
+                       f"(one every {log.dt:g} s): give at least {(fewest - 0.5) * log.dt:g} s")
+
+
+LOG_MEMORY = 9        # peak memory of identify over the log file's size, about (README "Bounded")
+
+
+def check_log_size(path) -> None:
+    """A log file whose analysis would take more memory than SSMM_MAX_MEMORY: refused
+    before it is read."""
+    p = Path(path)
+    if p.is_file():
+        size = p.stat().st_size
+        limits.check("memory", f"{path}: {limits.nbytes(size)}", size * LOG_MEMORY,
+                     f"of memory to read and analyse it (~{LOG_MEMORY}x the file)", shown=limits.nbytes)
+
+
+def check_finite(rep: dict, log) -> None:
+    """A residual that is not finite (a log or a sidecar at the edge of what is read) is an
+    error, not an answer: exit 2 naming the channel."""
+    for c, st in rep["channels"].items():
+        for k in ("rms", "bias"):
+            v = st.get(k)
+            if v is not None and not math.isfinite(v):
+                raise LogError(f"{log}: channel {c}: the residual's {k} is {v!r} (the model does not "
+                               "evaluate to finite values on this log and its sidecar)")
+
+
 def cmd_residual(args) -> int:
     from .logs import read_log  # lazy: loaded when the command runs
     from .residual import residual_report  # lazy: SciPy, when the command runs
     model = load_model(args.model)
     opts = _options(args)
+    check_log_size(args.log)
     log = read_log(args.log, topic_map=args.map, window=opts.window, model=model)
+    check_window(args.window, log)
     for n in log.notices:
         print(f"note: {n}", file=sys.stderr)
     rep = residual_report(log, model, opts)
+    check_finite(rep, args.log)
     if args.json:
         print(json.dumps(rep, indent=2, sort_keys=True, default=float))
         return 0
@@ -83,6 +125,8 @@ def _settings(args):
         raise LogError(f"--holdout: must be a positive number of seconds, got {args.holdout!r}")
     if args.bootstrap < 0:
         raise LogError(f"--bootstrap: must be >= 0, got {args.bootstrap}")
+    limits.check("bootstrap", f"--bootstrap: {args.bootstrap}", args.bootstrap,
+                 "bootstrap replicates (each a refit of the training data)")
     return Settings(holdout=args.holdout, bootstrap=args.bootstrap, seed=args.seed, residual=_options(args))
 
 
@@ -96,7 +140,9 @@ def cmd_identify(args) -> int:
     st = _settings(args)
     model_path = Path(args.model)
     model = load_model(model_path)
+    check_log_size(args.log)
     log = read_log(args.log, topic_map=args.map, window=st.residual.window, model=model)
+    check_window(args.window, log)
     for n in log.notices:
         print(f"note: {n}", file=sys.stderr)
     res = identify(log, model, st)
@@ -111,8 +157,9 @@ def cmd_identify(args) -> int:
         if report_dir is None:
             report_dir = Path(args.log).with_suffix(".report")
     if report_dir is not None:
+        from ..transaction import write_folder  # lazy: loaded when the command runs
         from .report import write_report  # lazy: loaded when the command runs
-        write_report(report_dir, res, args.log, model_path, applied, after)
+        write_folder(report_dir, lambda tmp: write_report(tmp, res, args.log, model_path, applied, after))
     if args.json:
         print(json.dumps(public(res), sort_keys=True))
         return 0
