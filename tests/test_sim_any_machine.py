@@ -21,6 +21,7 @@ from ssmm.cli import main
 from ssmm.sim import gains, scenario, tracking
 from ssmm.sim.models import load_tree
 from ssmm.sim.simulate import run_scenario
+from ssmm.data.log_format import sidecar_name
 
 # the examples render a model variant on first use: `slow` (tests/conftest.py SLOW names whole
 # tests; these are parameters of one), the built-in machine runs generated/
@@ -101,7 +102,7 @@ def test_the_cat_gains_on_a_husky_are_named(tmp_path, capsys):
     assert rc == 0
     (line,) = [e for e in err if "warning" in e]
     assert "saturates" in line and "front_left_wheel" in line and "misses its target" in line
-    assert json.loads(out.with_suffix(".json").read_text())["notes"] in line
+    assert json.loads(sidecar_name(out).read_text())["notes"] in line
 
 
 # --- fast: the built-in machine ----------------------------------------------------------------
@@ -196,10 +197,10 @@ def test_a_saturated_run_warns_and_a_clean_one_clears_the_note(tmp_path, capsys)
     assert main(["simulate", "--no-progress", "--scenario", str(f), "--duration", "2", "--out", str(out)]) == 0
     lines = [e for e in capsys.readouterr().err.splitlines() if "warning" in e]
     assert len(lines) == 1 and "wheel_fl 100%" in lines[0] and "misses its target: wheel_fl" in lines[0]
-    assert json.loads(out.with_suffix(".json").read_text()) == {"notes": lines[0].split(": ", 2)[2],
+    assert json.loads(sidecar_name(out).read_text()) == {"notes": lines[0].split(": ", 2)[2],
                                                                  "scenario": "weak"}
     assert main(["simulate", "--no-progress", "--scenario", "straight", "--duration", "0.2", "--out", str(out)]) == 0
-    assert "warning" not in capsys.readouterr().err and not out.with_suffix(".json").exists()
+    assert "warning" not in capsys.readouterr().err and not sidecar_name(out).exists()
 
 
 # --- the view and the bag export of another machine's log (a synthetic log: no rendering) -------
@@ -234,6 +235,14 @@ def test_the_view_of_another_machine_reads_its_joints(tmp_path):
     f = data["frames"]
     cols = dict(zip(f["columns"], _unpack(f["data"]).reshape(len(f["columns"]), f["n"])))
     assert cols["q_stage"][0] == pytest.approx(0.06) and cols["q_bucket"][-1] == pytest.approx(0.07)
+    plots = data["plots"]    # the panels: the model's wheels and joints, values as logged
+    series = {p["title"]: [s["column"] for s in p["series"]] for p in plots["panels"]}
+    assert series["wheel speeds"] == ["dq_fl", "dq_fr", "dq_rl", "dq_rr"]
+    assert series["joint positions"] == ["q_boom", "q_stage", "q_bucket"]
+    assert series["joint torques"] == [f"tau_{j}" for j in ("fl", "fr", "rl", "rr", "boom", "stage", "bucket")]
+    values = dict(zip(plots["columns"], _unpack(plots["data"]).reshape(len(plots["columns"]), plots["n"])))
+    np.testing.assert_allclose(values["q_stage"], 0.06, rtol=1e-6)
+    np.testing.assert_allclose(values["q_bucket"], 0.07, rtol=1e-6)
 
 
 def test_the_bag_of_another_machine_names_its_joints(tmp_path):

@@ -124,7 +124,7 @@ FUNCTIONS: tuple[Declaration, ...] = (
        [("xdot", ("nx",)), ("fn", ("nb",)), ("imu", (3,)), ("lam", ("npts",))],
        uses=[LOOP, SIMULATOR, ESTIMATOR]),
     _d("control_dynamics", "control model (smooth soft wheel-ground force, wheels lumped, no tangential "
-       "states): xc = [pos, quat, arm, w, v, dq_arm] -> dxc/dt, wheel normal loads",
+       "states): xc = [pos, quat, manipulator joints, w, v, their rates] -> dxc/dt, wheel normal loads",
        [_XC, _TAU, _PAYLOAD, _FB, _G, _GROUND], [("xcdot", ("nxc",)), ("fn", ("nwheels",))],
        full_model=False, when=WHEELS, uses=[CONTROLLER]),
     _d("wheel_loads", "control model: wheel normal loads f_n(xc) (the load-margin constraint)",

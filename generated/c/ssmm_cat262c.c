@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.c.j2.
- * Content hash (model file and the generated set): 8e4ec6d0407c060e9962444de4dcb89c61498f6e42f879c7d72593f1c96efa46
+ * Content hash (model file and the generated set): 59d8d8fe270162fc9fbe9ef924cd8a0f532580e8afb41feb88d9e12f9f30f344
  */
 #include <math.h>
 #include "ssmm_cat262c.h"
@@ -4099,7 +4099,7 @@ void ssmm_cat262c_state_derivative(const double *x, const double *tau, const dou
 #endif
 
 #if !defined(SSMM_ONE) || defined(SSMM_ONE_CONTROL_DYNAMICS)
-/* control_dynamics: control model (smooth soft wheel-ground force, wheels lumped, no tangential states): xc = [pos, quat, arm, w, v, dq_arm] -> dxc/dt, wheel normal loads  (1304 operations) */
+/* control_dynamics: control model (smooth soft wheel-ground force, wheels lumped, no tangential states): xc = [pos, quat, manipulator joints, w, v, their rates] -> dxc/dt, wheel normal loads  (1304 operations) */
 void ssmm_cat262c_control_dynamics(const double *xc, const double *tau, const double *payload, const double *fext, const double *gravity, const double *ground, double *xcdot, double *fn)
 {
     (void)xc;

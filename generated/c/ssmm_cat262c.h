@@ -1,6 +1,6 @@
 /* generated — do not edit.
  * Produced by ssmm derive (derive/emit/render.py) from template c/model.h.j2.
- * Content hash (model file and the generated set): 8e4ec6d0407c060e9962444de4dcb89c61498f6e42f879c7d72593f1c96efa46
+ * Content hash (model file and the generated set): 59d8d8fe270162fc9fbe9ef924cd8a0f532580e8afb41feb88d9e12f9f30f344
  *
  * Model cat262c: nq = 12, nv = 11, 6 bodies, 13 contact points.
  * Conventions: see generated/README.md.
@@ -75,7 +75,7 @@ void ssmm_cat262c_configuration_rate(const double *q, const double *v, double *q
  */
 void ssmm_cat262c_state_derivative(const double *x, const double *tau, const double *fext, const double *gravity, const double *ground, double *xdot, double *fn, double *imu, double *lam);
 
-/* control_dynamics: control model (smooth soft wheel-ground force, wheels lumped, no tangential states): xc = [pos, quat, arm, w, v, dq_arm] -> dxc/dt, wheel normal loads  (1304 operations)
+/* control_dynamics: control model (smooth soft wheel-ground force, wheels lumped, no tangential states): xc = [pos, quat, manipulator joints, w, v, their rates] -> dxc/dt, wheel normal loads  (1304 operations)
  *   xcdot: 15, row-major
  *   fn: 4, row-major
  */

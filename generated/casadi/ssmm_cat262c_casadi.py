@@ -1,6 +1,6 @@
 # generated — do not edit.
 # Produced by ssmm derive (derive/emit/render.py) from template casadi/model.py.j2.
-# Content hash (model file and the generated set): 8e4ec6d0407c060e9962444de4dcb89c61498f6e42f879c7d72593f1c96efa46
+# Content hash (model file and the generated set): 59d8d8fe270162fc9fbe9ef924cd8a0f532580e8afb41feb88d9e12f9f30f344
 """Model cat262c as CasADi SX functions (differentiable, serialisable).
 
 Each builder returns a ``casadi.Function`` with named inputs and outputs.
@@ -4208,7 +4208,7 @@ def state_derivative():
 
 
 def control_dynamics():
-    """control model (smooth soft wheel-ground force, wheels lumped, no tangential states): xc = [pos, quat, arm, w, v, dq_arm] -> dxc/dt, wheel normal loads (1304 operations)."""
+    """control model (smooth soft wheel-ground force, wheels lumped, no tangential states): xc = [pos, quat, manipulator joints, w, v, their rates] -> dxc/dt, wheel normal loads (1304 operations)."""
     xc = ca.SX.sym("xc", 15)
     tau = ca.SX.sym("tau", 5)
     payload = ca.SX.sym("payload", 1)

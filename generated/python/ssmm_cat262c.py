@@ -1,6 +1,6 @@
 # generated — do not edit.
 # Produced by ssmm derive (derive/emit/render.py) from template python/model.py.j2.
-# Content hash (model file and the generated set): 8e4ec6d0407c060e9962444de4dcb89c61498f6e42f879c7d72593f1c96efa46
+# Content hash (model file and the generated set): 59d8d8fe270162fc9fbe9ef924cd8a0f532580e8afb41feb88d9e12f9f30f344
 """Model cat262c in NumPy, vectorised over a leading batch axis.
 
 Every input may be one state (shape (n,)) or a batch (shape (N, n)); outputs
@@ -4198,7 +4198,7 @@ def state_derivative(x, tau, fext, gravity, ground):
 
 
 def control_dynamics(xc, tau, payload, fext, gravity, ground):
-    """control model (smooth soft wheel-ground force, wheels lumped, no tangential states): xc = [pos, quat, arm, w, v, dq_arm] -> dxc/dt, wheel normal loads (1304 operations)."""
+    """control model (smooth soft wheel-ground force, wheels lumped, no tangential states): xc = [pos, quat, manipulator joints, w, v, their rates] -> dxc/dt, wheel normal loads (1304 operations)."""
     xc = np.asarray(xc, dtype=float)
     tau = np.asarray(tau, dtype=float)
     payload = np.asarray(payload, dtype=float)

@@ -7,7 +7,8 @@ tables below; every key has a default (the default task), every problem is a
     [task]      duration, payload [kg], model (the machine the task is written for: a model
                 file, or a name under models/ such as "examples/loader_telescopic"; used
                 unless ``--model`` names another; "": the built-in CAT 262C)
-    [path]      speed, accel, straight [m], radius [m] (>0 left, <0 right), arc [rad]
+    [path]      speed (at most limits.max_speed), accel, straight [m], radius [m] (>0 left,
+                <0 right; 0 only with arc = 0: straight on), arc [rad]
     [arm]       joint (the lead manipulator joint; "": the model's first), start, target
                 [rad or m], t_start, t_raise [s] (the timing of every joint's ramp)
     [joints.<name>]  any manipulator joint: start, target (default: start), min, max, rate,
@@ -283,12 +284,15 @@ def _table(v: Fields, doc: dict, key: str, cls):
 
 def validate(task: Task, where: str = "task") -> Task:
     v = Fields(TaskError, where)
-    v.number("task.duration", task.duration, positive=True)
+    v.number("task.duration", task.duration, positive=True, hi=3600, unit="s")     # as --duration
     v.number("task.payload", task.payload, lo=0)
     for k in ("speed", "accel", "straight", "arc"):
         v.number(f"path.{k}", getattr(task.path, k), lo=0)
     if task.path.radius != 0 and abs(task.path.radius) < 1.0:
         v.fail("path.radius", f"must be 0 (no arc) or at least 1 m in magnitude, got {task.path.radius:g}")
+    if task.path.radius == 0 and task.path.arc > 0:
+        v.fail("path.radius", f"is 0 (no arc) but path.arc = {task.path.arc:g} rad: an arc needs a radius of "
+                              "at least 1 m in magnitude (or set path.arc = 0 for a straight path)")
     for k in ("t_start", "t_raise"):
         v.number(f"arm.{k}", getattr(task.arm, k), lo=0)
     for name, j in task.joints:
@@ -297,6 +301,8 @@ def validate(task: Task, where: str = "task") -> Task:
     for k in ("wheel_torque", "arm_torque", "arm_rate", "traction", "max_speed"):
         v.number(f"limits.{k}", getattr(L, k), positive=True)
     v.number("limits.load_margin", L.load_margin, lo=0)
+    if task.path.speed > L.max_speed:
+        v.fail("path.speed", f"{task.path.speed:g} m/s is above the task's own limits.max_speed = {L.max_speed:g} m/s")
     if not L.arm_min < L.arm_max:
         v.fail("limits.arm_min", f"must be below limits.arm_max ({L.arm_min:g} >= {L.arm_max:g})")
     M = task.mpc
@@ -361,6 +367,35 @@ def _end_effector(v: Fields, doc: dict) -> EndEffector:
         v.fail("end_effector.frame", "must name a body or frame of the model")
     target = v.numbers("end_effector.target", raw["target"], 3) if "target" in raw else ()
     return EndEffector(frame, target)
+
+
+def _model_name(path: Path) -> str | None:
+    """The ``name`` a model file gives its machine (None: unreadable, or none)."""
+    try:
+        name = tomllib.loads(path.read_text(encoding="utf-8")).get("name")
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
+        return None
+    return name if isinstance(name, str) else None
+
+
+def task_for_model(model_file) -> str:
+    """The task to run for a machine when none is named: the first task (by name) of
+    ssmm/mpc/scenarios/ written for that model file ([task] model) or for a machine of the same
+    name (a copy of the file), else ``default``."""
+    if model_file is None:
+        return "default"
+    want, want_name = Path(model_file).resolve(), _model_name(Path(model_file))
+    for p in sorted(SCENARIOS.glob("*.toml")):
+        try:
+            name = tomllib.loads(p.read_text(encoding="utf-8")).get("task", {}).get("model", "")
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError, AttributeError):
+            continue
+        if not isinstance(name, str) or not name:
+            continue
+        mine = model_path(name).resolve()
+        if mine == want or (want_name is not None and _model_name(mine) == want_name):
+            return p.stem
+    return "default"
 
 
 def load_task(name_or_path: str | None = None) -> Task:
