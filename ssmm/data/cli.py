@@ -121,7 +121,10 @@ def cmd_identify(args) -> int:
 
 
 def _print(res, applied, report_dir):
+    from .evidence import lines  # lazy: loaded when the command runs
     print(f"outcome: {res['outcome']}")
+    for line in lines(res):
+        print(f"  {line}")
     for e in res["effects"]:
         kind = " (sensor)" if e["measurement"] else ""
         pars = ", ".join(f"{k} = {v:.5g} ± {e['uncertainty'][k]:.2g}" for k, v in e["parameters"].items())

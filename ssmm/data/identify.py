@@ -56,7 +56,11 @@ Method (documented in README.md, "Identify"):
    log would have revealed, from its standard error and the selection's thresholds).
 
 Outcome: ``effect_found`` (physical effects), ``sensor_artifact`` (only
-measurement effects), ``confounded``, ``unexplained``, ``no_significant_effect``.
+measurement effects, or a sensor's frame misplaced), ``confounded``, ``unexplained``,
+``data_quality`` (a clipped or saturated sensor, nothing else found), ``inconclusive``
+(nothing found, but effects of the library show only in channels left out),
+``no_significant_effect`` (every effect of the library was observable and none is
+there).  Sensor frames, limits and unobservable effects: evidence.py.
 """
 from __future__ import annotations
 
@@ -73,6 +77,7 @@ from scipy.stats import chi2
 from derive import effects as fx
 from derive.model import Model
 
+from . import evidence
 from .floor import noise_floor
 from .logs import Log, check_duration
 from .residual import Options, channels, correlates, ljung_box, n_effective, prepare, unusable, _sg_window
@@ -488,7 +493,9 @@ def identify(log: Log, model: Model, st: Settings | None = None) -> dict:
     st = st or Settings()
     hold = st.holdout_for(log.duration)
     check_duration(log, hold, st.min_fit)
-    D, sig = design(log, model, st, st.residual, st.candidates or tuple(fx.EFFECTS))
+    checks = evidence.sensor_checks(log, model)        # sensor frames and limits first (evidence.py)
+    ids = st.candidates or tuple(fx.EFFECTS)
+    D, sig = design(log, model, st, st.residual, ids, checks)
 
     def floor_with(S, theta):
         """The sensors' floor of each channel for the model with the effects S at theta: what
@@ -500,17 +507,22 @@ def identify(log: Log, model: Model, st: Settings | None = None) -> dict:
         declared = float(log.meta.get("payload", 0.0) or 0.0)
         return noise_floor(log, m, st.residual, declared, channels(prepare(log, m, st.residual), m, declared))
     result = _decide(D, sig, model, st, hold, floor_with)
+    result["_checks"] = checks
     if st.bias_checks and result["_S"]:
         _window_checks(log, model, st, result)
     result["notices"] = list(log.left_out)       # the samples left out: gaps, spikes (logs.py)
+    left = {c: why for c, why in {**result["left_out"], **checks["drop"]}.items()
+            if log.acc is not None or not c.startswith("imu_")}      # no IMU logged: no IMU to be wrong
+    evidence.conclude(result, checks, evidence.unobservable(model, sig.geom.joints, ids, set(D.chans), left))
     return result
 
 
-def design(log: Log, model: Model, st: Settings, opts: Options, ids) -> tuple[Design, object]:
-    """The weighted design of the candidate effects `ids` (less the model's own) on the log."""
+def design(log: Log, model: Model, st: Settings, opts: Options, ids, checks=None) -> tuple[Design, object]:
+    """The weighted design of the candidate effects `ids` (less the model's own) on the log;
+    ``checks`` (evidence.sensor_checks): the channels and samples they leave out."""
     sig = prepare(log, model, opts)
     declared = float(log.meta.get("payload", 0.0) or 0.0)
-    chans = channels(sig, model, declared)
+    chans = evidence.apply_checks(checks, log, sig, channels(sig, model, declared))
     train, test, _ = _train_test(sig, st)
     floor = noise_floor(log, model, opts, declared, chans) if st.noise_floor else {}
     D = Design(sig, chans, train, test, st, floor, model)
@@ -560,7 +572,7 @@ def _window_checks(log, model, st: Settings, result: dict):
     for name, f in (("window_halved", 0.5), ("window_doubled", 2.0)):
         opts = dataclasses.replace(st.residual, window=w0 * f)
         try:       # (the floor only bounds the SSE from below: not needed for the estimates)
-            D, _ = design(log, model, dataclasses.replace(st, noise_floor=False), opts, S)
+            D, _ = design(log, model, dataclasses.replace(st, noise_floor=False), opts, S, result.get("_checks"))
         except Exception:          # a window too long/short for this log: no check
             continue
         if not all(e in D.cands for e in S):
@@ -1226,4 +1238,5 @@ def public(result: dict) -> dict:
             "detection_limits": {e: row["detection_limit"] for e, row in result["candidates"].items()
                                  if "detection_limit" in row},
             "rmse_before": result["rmse_before"], "rmse_after": result["rmse_after"],
-            "left_out": result["left_out"], **({"notices": result["notices"]} if result.get("notices") else {})}
+            "left_out": result["left_out"], **({"notices": result["notices"]} if result.get("notices") else {}),
+            **{k: result[k] for k in ("sensor_frames", "data_quality", "unobservable") if result.get(k)}}

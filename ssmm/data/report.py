@@ -17,6 +17,7 @@ import numpy as np
 
 from derive.effects import EFFECTS
 
+from .evidence import lines
 from .identify import public
 from .report_html import write_html
 from .residual import CHANNELS, acf
@@ -171,6 +172,8 @@ def _markdown(result, log_path, model_path, applied, after_residual, pngs, size=
          f"- log: `{log_path}`", f"- model: `{model_path}`",
          f"- held-out window: the last {result['holdout']:.3g} s (never used for fitting or selection)",
          f"- **outcome: {result['outcome']}**", ""]
+    if lines(result):
+        L += ["## Sensor frames, data quality, what was not checked", ""] + [f"- {x}" for x in lines(result)] + [""]
     if result["effects"]:
         L += ["## Effects found", "", "| effect | parameter | value | unit | ± σ (block bootstrap) | systematic | "
               "detection limit | inclusion |", "|---|---|---|---|---|---|---|---|"]

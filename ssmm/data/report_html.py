@@ -27,7 +27,7 @@ img { max-width: 100%; display: block; margin: 8px 0 20px; border: 1px solid #ec
 .decision.effect_found { background: #e8f5e9; border-left-color: #2e7d32; }
 .decision.no_significant_effect { background: #e3f2fd; border-left-color: #1565c0; }
 .decision.sensor_artifact { background: #f3e5f5; border-left-color: #6a1b9a; }
-.decision.unexplained, .decision.confounded, .decision.inconclusive { background: #fff3e0; border-left-color: #e65100; }
+.decision.unexplained, .decision.confounded, .decision.inconclusive, .decision.data_quality { background: #fff3e0; border-left-color: #e65100; }
 .decision.data_quality { background: #ffebee; border-left-color: #c62828; }
 pre { background: #eceff1; padding: 8px 12px; border-radius: 4px; }
 """
