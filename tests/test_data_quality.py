@@ -49,3 +49,22 @@ def test_dropped_rows_are_counted(clean):
     runs = np.diff(np.flatnonzero(np.diff(np.concatenate([[1], keep.astype(int), [1]])) != 0))[::2]
     assert d is not None and d["rows"] == len(drop) and d["holes"] == len(runs)
     assert "dropped" in quality.describe(d) and quality.dropped_rows(log.t) is None
+
+
+def test_a_constant_column_is_not_clipped():
+    """A noise-free log's zero axis (round-off around one value) has no range to clip."""
+    x = 8.7e-12 + 1e-20 * np.sin(np.arange(3000))
+    assert quality.clipping("acc_y", x) is None
+    y = 2.0 + 1e-13 * np.sin(np.arange(3000))
+    assert quality.clipping("acc_y", y) is None
+    assert quality.clipping("acc_y", np.r_[np.full(3000, 2.0), 2.5]) is not None     # a range, sitting at its minimum
+    rest = np.r_[np.zeros(500), 100 + np.sin(np.arange(1000))]          # a torque off at rest, then driving
+    assert quality.clipping("tau", rest) is None and quality.clipping("tau", rest - 5.0) is not None
+
+
+def test_a_torque_at_the_effort_limit_is_told_from_a_pinned_stream():
+    t = np.linspace(0, 10, 1001)
+    at_limit = quality.saturation("tau_x", np.clip(3000 * np.sin(t), -2000, 2000), 2000.0)
+    pinned = quality.saturation("tau_x", np.minimum(3000 * np.sin(t), 1234.5), 2000.0)
+    assert at_limit["effort_limit"] and not pinned["effort_limit"] and pinned["limit"] == 1234.5
+    assert "effort limit" in quality.describe(at_limit) and "not data" in quality.describe(pinned)

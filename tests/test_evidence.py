@@ -78,15 +78,16 @@ def test_an_imu_clipping_at_one_g_is_data_quality_not_imu_bias(model, clean):
     assert "imu_z" in out["left_out"] and "imu_x" in out["rmse_before"]
 
 
-def test_a_saturated_torque_is_data_quality_and_its_samples_are_left_out(model, clean):
+def test_a_pinned_torque_stream_is_reported_and_its_samples_are_left_out(model, clean):
     log = read_log(clean)
     k = list(model.joint_names).index("arm")
     lim = float(np.quantile(log.tau[:, k], 0.9))
     log.tau[:, k] = np.minimum(log.tau[:, k], lim)          # the torque sensor pinned at a constant
     res = identify(log, model)
     out = public(res)
-    assert out["outcome"] == "data_quality", out
+    assert out["outcome"] == "no_significant_effect" and out["effects"] == [], out
     (f,) = [x for x in out["data_quality"] if x["id"] == "saturated_torque"]
+    assert not f["effort_limit"]
     assert f["column"] == "tau_arm" and f["share"] == pytest.approx(np.mean(log.tau[:, k] == lim))
     # the pinned samples are not in the arm channel (nor a smoothing window around them)
     D = res["_design"]

@@ -28,6 +28,18 @@ from ssmm.data.synth import Noise, Scenario, make_log
 
 EXAMPLES = BUILTIN_MODELS / "examples"
 SIX, LOADER, HUSKY = EXAMPLES / "six_wheel.toml", EXAMPLES / "loader_telescopic.toml", EXAMPLES / "husky_ur5.toml"
+# a log with nothing missing: no_significant_effect where every effect of the library is observable; the
+# six-wheeler's yaw balance is left out (three axles), so the effects only it shows cannot be cleared
+UNOBSERVABLE = {SIX: {"friction_change": ["lateral"], "turning_resistance": ["lateral"]}}
+
+
+def assert_nothing_missing(out, model_path):
+    """No effect named; the outcome no_significant_effect, or inconclusive naming exactly the
+    effects the left-out channels would show."""
+    unseen = UNOBSERVABLE.get(model_path, {})
+    assert out["effects"] == [] and out["unexplained"] == [], out
+    assert out["outcome"] == ("inconclusive" if unseen else "no_significant_effect"), out
+    assert out.get("unobservable", {}) == unseen, out
 
 
 def _cat_log(path: Path) -> Path:
@@ -122,7 +134,7 @@ def _identify(model_path, effects=None, noise=None, **kw):
 @pytest.mark.parametrize("model_path", [SIX, LOADER, HUSKY], ids=lambda p: p.stem)
 def test_a_noise_free_log_of_any_machine_has_no_effect(model_path):
     res, out = _identify(model_path)
-    assert out["outcome"] == "no_significant_effect", out
+    assert_nothing_missing(out, model_path)
     joints = load_model(model_path).drive.manipulator
     assert set(joints) | {"traction", "rolling", "contact_height", "imu_x"} <= set(out["rmse_before"])
 
@@ -151,7 +163,8 @@ def test_identify_cli_on_another_machine(tmp_path, capsys):
     capsys.readouterr()
     assert main(["identify", str(log), "--model", str(SIX), "--json"]) == 0
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert out["outcome"] == "no_significant_effect" and "slew" in out["rmse_before"]
+    assert_nothing_missing(out, SIX)
+    assert "slew" in out["rmse_before"]
 
 
 def test_apply_writes_the_joint_of_an_effect_found_in_another_joint(tmp_path):
@@ -177,5 +190,5 @@ def test_a_simulated_log_of_any_machine_has_no_effect(tmp_path, capsys, model_pa
     capsys.readouterr()
     assert main(["identify", str(log), "--model", str(model_path), "--json"]) == 0
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert out["outcome"] == "no_significant_effect", out
+    assert_nothing_missing(out, model_path)
     assert set(load_model(model_path).drive.manipulator) <= set(out["rmse_before"])

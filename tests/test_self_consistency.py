@@ -1,9 +1,10 @@
 """Self-consistency of the data loop: a log simulated from a model file and identified
-against the same model file gives ``no_significant_effect`` — noise-free (as ``ssmm
-simulate`` writes it) and with the default sensor noise (``--sensor-noise``) — for the
-built-in machine on straight, turn_in_place and the 40-s mixed manoeuvre, and for the
-paper's machine (32-point polygon rims) on the mixed manoeuvre, where the channels its
-wheel geometry makes unusable are left out and named (never read as an effect)."""
+against the same model file names no effect — noise-free (as ``ssmm simulate`` writes it)
+and with the default sensor noise (``--sensor-noise``): ``no_significant_effect`` for the
+built-in machine on straight, turn_in_place and the 40-s mixed manoeuvre; for the paper's
+machine (32-point polygon rims) on the mixed manoeuvre the channels its wheel geometry makes
+unusable are left out and named (never read as an effect), and the outcome is
+``inconclusive``, naming the effects only those channels would show (unchecked is not clean)."""
 import json
 
 import pytest
@@ -12,6 +13,9 @@ from derive.model import BUILTIN_MODELS, DEFAULT_MODEL
 from ssmm.cli import main
 
 PAPER = BUILTIN_MODELS / "cat262c_paper.toml"
+# the effects of the library that only the paper model's left-out channels (contact, IMU) show
+PAPER_UNSEEN = {"rolling_resistance", "aero_drag", "drive_lag", "friction_change", "ground_slope", "imu_bias",
+                "time_offset", "turning_resistance", "wheel_radius"}
 CASES = [(DEFAULT_MODEL, "straight", 30.0), (DEFAULT_MODEL, "turn_in_place", 30.0),
          (DEFAULT_MODEL, "mixed", None), (PAPER, "mixed", None)]
 
@@ -47,8 +51,11 @@ def _identify(log, model, capsys):
 def test_a_models_own_log_has_no_effect(logs, capsys, model, scenario, duration, noisy):
     log = logs(model, scenario, duration, noisy)
     out = _identify(log, model, capsys)
-    assert out["outcome"] == "no_significant_effect", out
-    assert out["effects"] == []
+    assert out["effects"] == [] and out["unexplained"] == [], out
+    if model == PAPER:
+        assert out["outcome"] == "inconclusive" and set(out["unobservable"]) == PAPER_UNSEEN, out
+    else:
+        assert out["outcome"] == "no_significant_effect" and "unobservable" not in out, out
     if model == DEFAULT_MODEL:            # round tyres: every channel is used
         assert out["left_out"] == {}
         assert {"arm", "traction", "contact_height", "imu_x", "imu_y", "imu_z"} <= set(out["rmse_before"])
@@ -63,7 +70,8 @@ def test_the_paper_polygon_is_left_out_and_named(logs, capsys, monkeypatch):
     from ssmm.data import identify as ident
     log = logs(PAPER, "mixed", None, False)
     out = _identify(log, PAPER, capsys)
-    assert out["outcome"] == "no_significant_effect", out
+    assert out["outcome"] == "inconclusive" and out["effects"] == [], out
+    assert out["unobservable"]["rolling_resistance"] == ["traction", "lateral"]
     assert set(out["left_out"]) == {"traction", "lateral", "rolling", "contact_height", "imu_x", "imu_y", "imu_z"}
     assert all("polygon" in why and "hop" in why for why in out["left_out"].values())
     assert set(out["rmse_before"]) == {"arm"}
@@ -76,4 +84,4 @@ def test_the_paper_polygon_is_left_out_and_named(logs, capsys, monkeypatch):
     monkeypatch.setattr(residual, "unusable", lambda model, geom=None: {})
     monkeypatch.setattr(ident, "unusable", lambda model, geom=None: {})
     wrong = _identify(log, PAPER, capsys)
-    assert wrong["outcome"] != "no_significant_effect", wrong
+    assert wrong["outcome"] not in ("no_significant_effect", "inconclusive"), wrong

@@ -9,8 +9,10 @@ Before the fit (``sensor_checks``):
   physical effect (not ``ground_slope`` for a 0.65 m offset, not ``unexplained imu_x``);
 * sensor limits and lost rows (quality.py): a clipped IMU axis leaves its channel out
   (its samples at the limit are censored: the rest is biased, so no sample of it is
-  evidence); a torque saturated at its limit removes those samples (and a smoothing
-  window around them) from the channels built on the torques; dropped rows are counted
+  evidence); a torque stream pinned at a constant extreme removes those samples (and a
+  smoothing window around them) from the channels built on the torques; a torque at the
+  joint's effort limit is reported (the actuator saturated: the logged torque is what it
+  delivered, the samples stay); dropped rows are counted
   and reported (the residual resamples over them by linear interpolation, never silently).
 
 After the fit (``conclude``):
@@ -20,7 +22,8 @@ After the fit (``conclude``):
   others: ``no_significant_effect`` becomes ``inconclusive`` naming the effects and the
   channels that would show them;
 * the outcome when nothing physical was found: a sensor-frame artifact →
-  ``sensor_artifact``; a clipped or saturated sensor → ``data_quality``; unobservable
+  ``sensor_artifact``; a clipped IMU axis → ``data_quality`` (a pinned torque stream is
+  reported, its samples left out: a noise-free log's steady torque repeats one value too); unobservable
   effects → ``inconclusive``.  An effect found on the channels that remain is reported as
   usual, with the findings beside it.
 """
@@ -58,7 +61,7 @@ def sensor_checks(log, model) -> dict:
     for f in found:
         if f["id"] == "clipping" and f["column"].startswith("acc_"):
             drop.setdefault("imu_" + f["column"][4:], "data quality: " + quality.describe(f))
-        elif f["id"] == "saturated_torque":
+        elif f["id"] == "saturated_torque" and not f.get("effort_limit"):
             k = names.index(f["column"][4:])
             at = quality.clipped_mask(log.tau[:, k], {"limit": f["limit"]})
             at |= quality.clipped_mask(log.tau[:, k], {"limit": -f["limit"]})
@@ -116,7 +119,7 @@ def conclude(result: dict, checks: dict | None, unseen: dict) -> dict:
     result["left_out"] = {**result.get("left_out", {}), **checks["drop"]}
     result["unobservable"] = unseen
     if result["outcome"] == "no_significant_effect":
-        limits = [f for f in checks["data_quality"] if f["id"] in ("clipping", "saturated_torque")]
+        limits = [f for f in checks["data_quality"] if f["id"] == "clipping"]
         if checks["sensor_frames"]:
             result["outcome"] = "sensor_artifact"
         elif limits:

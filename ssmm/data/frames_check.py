@@ -8,8 +8,9 @@ is a sensor-frame artifact (with its estimated rotation or offset), never a phys
   misfit is the IMU's frame, not the base's.
 * Odometry height: the base frame's height above the ground against the model's standing
   height (derive/mjcf.py ``standing_height``: the lowest contact on a flat ground); a
-  constant offset beyond ``ODOM_OFFSET`` is the pose of another frame (a base_footprint
-  below the base), not a ground offset.
+  constant offset beyond ``ODOM_OFFSET`` at the odometry's origin (a plane through the
+  heights along the path: an undeclared slope tilts them, it does not offset them there)
+  is the pose of another frame (a base_footprint below the base), not a ground offset.
 """
 from __future__ import annotations
 
@@ -24,6 +25,7 @@ from derive.spatial import rotations
 IMU_ANGLE = math.radians(3.0)    # a rotation above this is a frame error (mounting tolerance below)
 IMU_GAIN = 0.5                   # ... and it removes at least this share of the misfit
 ODOM_OFFSET = 0.1                # m: beyond tyre sink and deflection, a constant height error is a frame's
+PLANE_SPAN = 2.0                 # m: a path spanning this in x and y fixes a ground plane
 SMOOTH = 0.41                    # s: the differentiation window (ssmm/data/log_format.py SMOOTH_WINDOW)
 
 
@@ -78,6 +80,18 @@ def imu_frame(log, model) -> dict | None:
                     "extrinsics (/tf_static or the map's [extrinsics])")}
 
 
+def _offset(xy, h) -> float:
+    """The height offset at the odometry's origin: a plane h = a + b x + c y fitted through the
+    heights (an undeclared ground slope tilts them along the path; ground_slope's plane), its a;
+    the median when the path spans too little ground to fix a plane."""
+    h = np.asarray(h, dtype=float)
+    if np.min(np.ptp(xy, axis=0)) < PLANE_SPAN:
+        return float(np.median(h))
+    A = np.column_stack([np.ones(len(h)), xy])
+    a, *_ = np.linalg.lstsq(A, h, rcond=None)[0]
+    return float(a)
+
+
 def odometry_frame(log, model, ground=FLAT) -> dict | None:
     """The odometry's pose a constant height away from the base frame's, or None."""
     from derive.mjcf import standing_height  # lazy: the model's geometry
@@ -88,7 +102,7 @@ def odometry_frame(log, model, ground=FLAT) -> dict | None:
     if level.sum() < 20:
         return None
     gz = np.array([float(height_and_slope(ground, x, y)[0]) for x, y in log.q[level, :2]])
-    dz = float(np.median(log.q[level, 2] - gz - h0))
+    dz = _offset(log.q[level, :2], log.q[level, 2] - gz - h0)
     if abs(dz) < ODOM_OFFSET:
         return None
     return {"id": "sensor_frame", "sensor": "odometry", "offset_z": dz,

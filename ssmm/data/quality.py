@@ -3,9 +3,11 @@
 * clipping: a column that sits at one constant extreme for a share of its samples (an
   accelerometer at its ±1 g range, an encoder at its end): a measured signal reaches its
   maximum or minimum once, a clipped one many times; those samples are not data
-  (``clipped_mask``);
-* saturated torques: a joint's torque at its effort limit (the model's ``Joint.limits``)
-  or at a constant extreme, for a share of the log;
+  (``clipped_mask``) — an extreme at exactly zero is not a limit (a torque off at rest);
+* saturated torques: a joint's torque at its effort limit (the model's ``Joint.limits``:
+  the actuator saturated, the logged torque is still what it delivers — reported) or at
+  another constant extreme (a torque stream pinned: those samples are not data), for a
+  share of the log;
 * dropped rows: intervals of two or more sample periods that are not gaps (the reader's gap
   rule, log_format.py): counted, never silently resampled over.
 """
@@ -23,11 +25,16 @@ SATURATION_SHARE = 0.05  # a torque at its limit this share of the time is satur
 def clipping(name: str, x: np.ndarray) -> dict | None:
     """The column's clipping, or None: the extreme it sits at and the share of samples there."""
     x = np.asarray(x, dtype=float)
-    if len(x) < 50 or not np.isfinite(x).all() or np.ptp(x) == 0:
+    if len(x) < 50 or not np.isfinite(x).all():
         return None
     best = None
     for limit in (float(np.max(x)), float(np.min(x))):
-        at = np.abs(x - limit) <= 1e-9 * max(1.0, abs(limit))
+        tol = 1e-9 * max(1.0, abs(limit))
+        if np.ptp(x) <= 1e3 * tol:           # a constant column (a noise-free log's zero axis): no range to clip
+            return None
+        if abs(limit) <= 1e-6 * float(np.max(np.abs(x))):
+            continue                         # an exact zero at the extreme: a stream off or a machine at rest
+        at = np.abs(x - limit) <= tol
         n = int(at.sum())
         if n >= max(CLIP_SHARE * len(x), CLIP_MIN) and (best is None or n > best["samples"]):
             best = {"id": "clipping", "column": name, "limit": limit, "samples": n, "share": n / len(x)}
@@ -49,10 +56,11 @@ def saturation(name: str, tau: np.ndarray, effort: float | None) -> dict | None:
     if effort is not None and len(tau):
         at = np.abs(np.abs(tau) - effort) <= 1e-6 * effort
         if at.mean() >= SATURATION_SHARE:
-            return {"id": "saturated_torque", "column": name, "limit": float(effort), "share": float(at.mean())}
+            return {"id": "saturated_torque", "column": name, "limit": float(effort), "share": float(at.mean()),
+                    "effort_limit": True}
     c = clipping(name, tau)
     if c is not None and c["share"] >= SATURATION_SHARE:
-        return dict(c, id="saturated_torque")
+        return dict(c, id="saturated_torque", effort_limit=False)
     return None
 
 
@@ -98,7 +106,11 @@ def describe(f: dict) -> str:
     if f["id"] == "clipping":
         return (f"{f['column']} clipped at {f['limit']:.6g} in {100 * f['share']:.1f} % of the samples "
                 "(a sensor at its range: those samples are not data)")
+    if f["id"] == "saturated_torque" and f.get("effort_limit"):
+        return (f"{f['column']} at the joint's effort limit {f['limit']:.6g} for {100 * f['share']:.1f} % of the log "
+                "(the actuator saturated: the logged torque is what it can deliver)")
     if f["id"] == "saturated_torque":
-        return f"{f['column']} at its limit {f['limit']:.6g} for {100 * f['share']:.1f} % of the log (saturated)"
+        return (f"{f['column']} pinned at {f['limit']:.6g} for {100 * f['share']:.1f} % of the log (a torque "
+                "stream at a constant extreme: those samples are not data)")
     return (f"{f['rows']} row(s) dropped in {f['holes']} hole(s) ({100 * f['share']:.2f} %), the first at "
             f"t = {f['first_at']:.6g} s")
