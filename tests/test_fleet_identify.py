@@ -205,6 +205,30 @@ def test_robust_outliers():
     assert np.all(robust_z([1.0, 1.0, 1.0]) == 0)
 
 
+def test_unchecked_is_not_clean_in_the_fleet_summary(capsys):
+    """A log whose left-out channels hide effects is counted apart, named per log with its
+    findings, in the CSV and the printed summary."""
+    from ssmm.fleet.cli import print_summary
+    from ssmm.fleet.summary import to_csv
+    clean = {"outcome": "no_significant_effect", "effects": [], "rmse_before": {}, "rmse_after": {}, "left_out": {}}
+    paper = dict(clean, outcome="inconclusive", left_out={"traction": "polygon rims"},
+                 unobservable={"rolling_resistance": ["traction", "lateral"], "ground_slope": ["contact_height"]})
+    rows = [im.LogResult(Path("a.csv"), "a", "", json=json.dumps(clean)),
+            im.LogResult(Path("p.csv"), "p", "", json=json.dumps(paper))]
+    s = summary(rows)
+    assert s["outcomes"] == {"inconclusive": 1, "no_significant_effect": 1}
+    assert s["counts"]["with_unobservable"] == 1
+    a, p = s["logs"]
+    assert a["unobservable"] == {} and a["findings"] == []
+    assert set(p["unobservable"]) == {"rolling_resistance", "ground_slope"}
+    assert p["findings"] == ["not checked: ground_slope, rolling_resistance (they show only in contact_height, "
+                             "lateral, traction, left out)"]
+    assert to_csv(s).splitlines()[2].startswith("p.csv,p,inconclusive,,ground_slope;rolling_resistance,")
+    print_summary(s, None)
+    text = capsys.readouterr().out
+    assert "1 with effects their channels cannot see" in text and "not checked: ground_slope" in text
+
+
 @pytest.mark.parametrize("argv, message", [
     (["{empty}", "--workers", "2"], "no logs (*.csv) in this folder"),
     (["{logs}/nope.csv", "{logs}/m1.csv"], "no such log file or folder"),

@@ -92,7 +92,8 @@ def write_outputs(out: Path, s: dict, results) -> list[Path]:
 def print_summary(s: dict, out: Path | None):
     c = s["counts"]
     print(f"{c['logs']} logs: {c['identified']} identified ({c['from_cache']} from the cache), "
-          f"{c['failed']} failed, {c['outliers']} with outlying estimates")
+          f"{c['failed']} failed, {c['outliers']} with outlying estimates"
+          + (f", {c['with_unobservable']} with effects their channels cannot see" if c.get("with_unobservable") else ""))
     for outcome, n in s["outcomes"].items():
         print(f"  {outcome}: {n}")
     for row in s["logs"]:
@@ -102,6 +103,8 @@ def print_summary(s: dict, out: Path | None):
         est = ", ".join(f"{k} = {v['value']:.5g} ± {(v['sigma'] or 0):.2g}" + (" OUTLIER" if v.get("outlier") else "")
                         for k, v in row["estimates"].items())
         print(f"  {row['machine']:16s} {row['outcome']}" + (f": {est}" if est else ""))
+        for line in row.get("findings", []):
+            print(f"  {'':16s}   {line}")
     for n, d in s["effects"].items():
         print(f"  fleet {n}: found in {d['found_in']}, median {d['median']:.5g}, MAD {d['mad']:.3g}, "
               f"5-95 % {d['q05']:.5g} .. {d['q95']:.5g}" + (f", outliers: {len(d['outliers'])}" if d["outliers"] else ""))

@@ -2,7 +2,9 @@
 
 * per log: machine id, outcome (or the error), the effects found with their
   estimates and σ (the bootstrap standard deviation of ``identify``), whether it
-  came from the cache;
+  came from the cache; the effects its channels could not see (``unobservable``: an
+  ``inconclusive`` log is not a clean one) and its sensor-frame and data-quality
+  findings (``findings``, one line each: ssmm/data/evidence.py);
 * per effect parameter: in how many logs the effect was found, and the fleet
   distribution of its estimate (median, MAD, 5/25/75/95 % quantiles, range);
 * outliers: estimates whose robust z-score z = 0.6745 (x − median) / MAD exceeds
@@ -20,6 +22,8 @@ import csv
 import io
 
 import numpy as np
+
+from ..data.evidence import lines
 
 Z_LIMIT = 3.5
 MIN_FOR_OUTLIERS = 3
@@ -47,7 +51,8 @@ def _per_log(r) -> dict:
     for e in res["effects"]:
         for p, v in e["parameters"].items():
             est[f"{e['id']}.{p}"] = {"value": v, "sigma": e["uncertainty"].get(p)}
-    row.update(outcome=res["outcome"], error=None, effects=[e["id"] for e in res["effects"]], estimates=est)
+    row.update(outcome=res["outcome"], error=None, effects=[e["id"] for e in res["effects"]], estimates=est,
+               unobservable=res.get("unobservable", {}), findings=lines(res))
     return row
 
 
@@ -77,6 +82,7 @@ def summary(results) -> dict:
     return {"logs": logs, "outcomes": dict(sorted(outcomes.items())), "effects": effects,
             "counts": {"logs": len(logs), "identified": len(ok), "failed": len(logs) - len(ok),
                        "from_cache": sum(row["cached"] for row in logs),
+                       "with_unobservable": sum(bool(row.get("unobservable")) for row in ok),
                        "outliers": sum(row["outlier"] for row in logs)},
             "outlier_rule": f"|0.6745 (x - median) / MAD| > {Z_LIMIT} (Iglewicz & Hoaglin 1993)"}
 
@@ -86,7 +92,7 @@ def to_csv(s: dict) -> str:
     names = sorted(s["effects"])
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["log", "machine", "outcome", "effects", "outlier", "cached"]
+    w.writerow(["log", "machine", "outcome", "effects", "unobservable", "outlier", "cached"]
                + [c for n in names for c in (n, f"{n}.sigma", f"{n}.robust_z")] + ["error"])
     for row in s["logs"]:
         cells = []
@@ -94,6 +100,7 @@ def to_csv(s: dict) -> str:
             e = row["estimates"].get(n)
             cells += [repr(e["value"]), repr(e["sigma"]), repr(e["robust_z"])] if e else ["", "", ""]
         w.writerow([row["log"], row["machine"], row["outcome"], ";".join(row["effects"]),
+                    ";".join(sorted(row.get("unobservable") or {})),
                     int(row["outlier"]), int(row["cached"])] + cells + [row["error"] or ""])
     return buf.getvalue()
 
