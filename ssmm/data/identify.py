@@ -77,7 +77,7 @@ from scipy.stats import chi2
 from derive import effects as fx
 from derive.model import Model
 
-from . import evidence
+from . import evidence, offsets
 from .floor import noise_floor
 from .logs import Log, check_duration
 from .residual import Options, channels, correlates, ljung_box, n_effective, prepare, unusable, _sg_window
@@ -506,7 +506,21 @@ def identify(log: Log, model: Model, st: Settings | None = None) -> dict:
             return {}
         declared = float(log.meta.get("payload", 0.0) or 0.0)
         return noise_floor(log, m, st.residual, declared, channels(prepare(log, m, st.residual), m, declared))
-    result = _decide(D, sig, model, st, hold, floor_with)
+
+    def offsets_with(S, flagged, factor):
+        """{channel: the residual's mean after the effects S refitted with the smoothing window
+        × factor} for the channels `flagged` (offsets.stable: a pipeline bias moves with it)."""
+        opts = dataclasses.replace(st.residual, window=st.residual.window * factor)
+        try:
+            Dw, _ = design(log, model, dataclasses.replace(st, noise_floor=False), opts, S, checks)
+        except Exception:          # a window too long/short for this log: no check
+            return {}
+        if not all(e in Dw.cands for e in S):
+            return {}
+        th = Dw.solve(S, Dw.stats_for(np.ones(Dw.nblocks)))[0] if S else np.zeros(0)
+        return {c: float(np.mean(Dw.residual(S, th, c, Dw.M[c] & (Dw.train | Dw.test)))) * Dw.scale[c]
+                for c in flagged if c in Dw.names and (Dw.M[c] & (Dw.train | Dw.test)).any()}
+    result = _decide(D, sig, model, st, hold, floor_with, offsets_with)
     result["_checks"] = checks
     if st.bias_checks and result["_S"]:
         _window_checks(log, model, st, result)
@@ -947,7 +961,7 @@ def _model_with(D: Design, model: Model, S, theta) -> Model | None:
     return dataclasses.replace(added, effects={**model.effects, **table})
 
 
-def _decide(D: Design, sig, model, st: Settings, hold: float, floor_with=None) -> dict:
+def _decide(D: Design, sig, model, st: Settings, hold: float, floor_with=None, offsets_with=None) -> dict:
     rng = np.random.default_rng(st.seed)
     sel = _Selector(D, st)
     full = D.stats_for(np.ones(D.nblocks))
@@ -1045,6 +1059,15 @@ def _decide(D: Design, sig, model, st: Settings, hold: float, floor_with=None) -
     # a sensor gain error follows the torque's own spikes)
     structured += [c for c in D.names if c not in structured and floor[c] > 0
                    and robust_of[c] > st.excess_max * floor[c]]
+    # or with a mean its standard error and the floor say is there (a constant offset: offsets.py)
+    offset_of = {}
+    for c in D.names:
+        m = D.M[c] & (D.train | D.test)
+        offset_of[c] = offsets.offset(D.residual(S, theta, c, m) * D.scale[c], sig.t[m], floor[c],
+                                      len(D.names), st.white_alpha)
+    offsets.stable(offset_of, [c for c in D.names if c not in structured], lambda f, cs: offsets_with(S, cs, f)
+                   if offsets_with else {})
+    structured += [c for c in D.names if c not in structured and offset_of[c]["significant"]]
     # a look-alike: a library effect that explains a channel significantly but with a value its other
     # channels contradict is evidence of something the library lacks, on the channels it explains
     # (judged against the final model: with an effect found, the others no longer look like it)
@@ -1122,6 +1145,16 @@ def _decide(D: Design, sig, model, st: Settings, hold: float, floor_with=None) -
         rejected.append({"id": x["id"], "reason": "its channels stay structured after it is added: "
                                                     + ", ".join(sorted(set(x["channels"]) & set(structured)))})
     unexplained = [remaining_structure(D, sig, S, theta, c) for c in physics_unexplained + imu_unexplained]
+    for u in unexplained:
+        off = offset_of[u["channel"]]
+        if off["significant"]:
+            u["offset"] = {k: off[k] for k in ("mean", "se", "floor", "window_means") if k in off}
+        if u["channel"] in ("traction", "rolling") and "rolling" in D.names:
+            # a wheel's own offset (its slip where it grips): the wheel the per-wheel effects did not explain
+            u["by_wheel"] = offsets.by_wheel(sig, D.M["rolling"] & (D.train | D.test), list(model.drive.wheels))
+            w = offsets.wheel_pattern(u["by_wheel"], sig.geom.left, sig.geom.front)
+            if w:
+                u["wheels"] = w
     halves = _half_estimates(D, S, nb) if S else {}
     for x in found + withheld:
         if x["id"] in halves:
@@ -1132,7 +1165,7 @@ def _decide(D: Design, sig, model, st: Settings, hold: float, floor_with=None) -
             "rejected": rejected, "unexplained": unexplained,
             "rmse_before": before, "rmse_after": after, "normalised_before": norm_b, "normalised_after": norm_a,
             "candidates": table, "inclusion": inclusion, "whiteness_p": white, "structure": structure,
-            "unexplained_channels": physics_unexplained + imu_unexplained, "holdout": hold,
+            "unexplained_channels": physics_unexplained + imu_unexplained, "holdout": hold, "offsets": offset_of,
             "selected_path": [e for e, _ in trace], "scales": D.scale, "noise_floor": D.floor,
             "left_out": unusable(model, sig.geom), "_design": D, "_theta": theta, "_S": S}
 

@@ -157,6 +157,16 @@ def _num(x, fmt=".4g"):
 def structure_line(u: dict) -> str:
     """One line on what remains in an unexplained channel (identify.remaining_structure)."""
     parts = [f"{u['channel']}:"]
+    if u.get("offset"):
+        o = u["offset"]
+        parts.append(f"a constant offset {o['mean']:+.4g} ± {o['se']:.2g} ({abs(o['mean']) / o['floor']:.2f} × the "
+                     "noise floor)")
+    if u.get("wheels"):
+        w = u["wheels"]
+        slips = ", ".join(f"{x} {u['by_wheel'][x]['mean']:+.3g}" for x in w["wheels"])
+        what = "the wheel" if w["pattern"] == "wheel" else f"the {w['pattern']}"
+        parts.append(f"{what} {' / '.join(w['wheels'])} slips apart from the others (mean slip where it grips, m/s: "
+                     f"{slips}; wheel_radius tried, see rejected)")
     if "spectrum_peak_hz" in u:
         parts.append(f"spectrum peak {u['spectrum_peak_hz']:.3g} Hz ({100 * u['spectrum_peak_share']:.0f} % of the power)")
     if u.get("correlates"):

@@ -1,0 +1,117 @@
+"""A channel's constant offset as evidence (identify's excess rule judges the spread; this the mean).
+
+A residual whose mean stays away from zero is a missing effect as much as one whose spread
+exceeds the sensors' floor: one tyre 3 % smaller leaves a constant traction offset, an arm's
+joint compliance a constant torque offset, with a spread at the noise.  The mean of the final
+residual of each channel is judged against its standard error over correlated samples —
+the larger of σ/√n_eff (Geyer's effective sample size, residual.n_effective) and the
+scatter of the means of contiguous blocks of ``BLOCK`` seconds, σ never below the sensors'
+floor — and it counts when both hold:
+
+* significant: |mean| / SE above the two-sided normal quantile of ``alpha`` / (number of
+  channels) (the whiteness test's level, Bonferroni over the channels);
+* practical: |mean| above ``OFFSET_MIN`` × the channel's noise floor (a long log makes any
+  round-off offset significant).
+
+* stable: with the smoothing window halved and doubled, the effects refitted, the mean
+  keeps its sign and at least ``STABLE`` of its size (a constant of the machine does not
+  depend on the differentiation; the smoothing's own bias does — products of smoothed
+  states, kinks of a triangular arm profile: on a no-effect log with the arm at constant
+  speed the arm's mean goes −83 / −103 / −1.4 N·m with the window ×½ / ×1 / ×2, an arm
+  compliance's −21.1 / −21.3 / −21.8 N·m).  The IMU channels are not judged by their mean:
+  a constant IMU offset is imu_bias, which the selection tries.
+
+An offset in the rolling channel is split by wheel (each gripping wheel's slip): the wheel
+or the pair of wheels whose offsets stand out (``WHEEL_RATIO`` × the others; a pair named by
+side, axle or diagonal) is named, the per-wheel effects of the library (wheel_radius) having
+been tried by the selection.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.special import ndtri
+
+from .residual import n_effective
+
+BLOCK = 2.0          # s: the block of the block-means standard error (identify's bootstrap block)
+OFFSET_MIN = 0.1     # × the noise floor: a smaller mean is no practical evidence
+STABLE = 0.5        # the mean with the window ×½ and ×2 keeps this share of its size and its sign
+WHEEL_RATIO = 2.0    # a wheel's offset this many times the next largest names that wheel
+
+
+def mean_and_se(r: np.ndarray, t: np.ndarray, floor: float = 0.0) -> tuple[float, float]:
+    """(mean, its standard error over correlated samples) of a residual r sampled at t."""
+    n = len(r)
+    if n < 20:
+        return float(np.mean(r)) if n else 0.0, math.inf
+    sd = max(float(np.std(r)), floor)
+    se = sd / math.sqrt(n_effective(r))
+    b = np.floor((t - t[0]) / BLOCK).astype(int)
+    _, start, count = np.unique(b, return_index=True, return_counts=True)
+    keep = count >= max(count.max() // 2, 2)
+    if keep.sum() >= 4:
+        means = np.add.reduceat(r, start)[keep] / count[keep]
+        se = max(se, float(np.std(means, ddof=1)) / math.sqrt(keep.sum()))
+    return float(np.mean(r)), se
+
+
+def offset(r, t, floor: float, channels: int, alpha: float) -> dict:
+    """The offset test of one channel's residual (module docstring)."""
+    mean, se = mean_and_se(r, t, floor)
+    z_min = float(ndtri(1.0 - alpha / (2 * max(channels, 1))))
+    z = abs(mean) / se if se > 0 else 0.0
+    return {"mean": mean, "se": se, "z": z, "z_min": z_min, "floor": floor,
+            "significant": bool(z > z_min and floor > 0 and abs(mean) > OFFSET_MIN * floor)}
+
+
+def stable(offset_of: dict, candidates, means_with) -> None:
+    """Clear ``significant`` of the channels among `candidates` whose mean does not survive the
+    smoothing window halved and doubled (``means_with(factor, channels)`` -> {channel: mean});
+    IMU channels are never significant (module docstring)."""
+    for c, o in offset_of.items():
+        if c.startswith("imu_"):
+            o["significant"] = False
+    flagged = [c for c in candidates if offset_of[c]["significant"]]
+    if not flagged:
+        return
+    for f in (0.5, 2.0):
+        got = means_with(f, flagged)
+        for c in flagged:
+            m, o = got.get(c), offset_of[c]
+            o.setdefault("window_means", {})[f"x{f:g}"] = m
+            if m is None or m * o["mean"] <= 0 or abs(m) < STABLE * abs(o["mean"]):
+                o["significant"] = False
+
+
+def by_wheel(sig, mask, names) -> dict:
+    """The rolling channel's offset per wheel (``names``: the model's drive.wheels): each
+    wheel's mean slip where it grips."""
+    out = {}
+    for k, w in enumerate(names):
+        m = mask & sig.gripping[:, k]
+        if m.sum() >= 20:
+            mean, se = mean_and_se(sig.slip[m, k, 0], sig.t[m])
+            out[w] = {"mean": mean, "se": se}
+    return out
+
+
+def wheel_pattern(per_wheel: dict, left, front) -> dict | None:
+    """The wheels whose offsets stand out (``WHEEL_RATIO`` × the rest, each beyond 3 standard
+    errors): one wheel, or a pair named by how it lies — one side, one axle or a diagonal (a
+    rigid chassis on one smaller or softer tyre stands on the other diagonal: the load, and with
+    it the slip, moves between the diagonals); None when no wheel stands out."""
+    names = list(per_wheel)
+    if len(names) < 3:
+        return None
+    order = sorted(range(len(names)), key=lambda k: -abs(per_wheel[names[k]]["mean"]))
+    size = [abs(per_wheel[names[k]]["mean"]) for k in order]
+    real = [abs(per_wheel[names[k]]["mean"]) > 3 * per_wheel[names[k]]["se"] for k in order]
+    if real[0] and size[0] > WHEEL_RATIO * size[1]:
+        return {"pattern": "wheel", "wheels": [names[order[0]]]}
+    if real[0] and real[1] and size[1] > WHEEL_RATIO * size[2]:
+        a, b = order[0], order[1]
+        kind = "side" if left[a] == left[b] else "axle" if front[a] == front[b] else "diagonal"
+        return {"pattern": kind, "wheels": [names[a], names[b]]}
+    return None

@@ -1,0 +1,83 @@
+"""Offsets are evidence (ssmm/data/offsets.py): a channel's mean, judged against its standard
+error over correlated samples and the noise floor, and stable under the smoothing window, makes
+a channel unexplained even when its spread sits at the noise — one tyre 3 % smaller (traction),
+an arm joint compliance (the arm torque); the smoothing's own bias on a no-effect log (the arm
+at constant speed, a triangular profile) moves with the window and is no evidence."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from derive.model import load_model
+from ssmm.data import offsets, synth
+from ssmm.data.identify import identify, public
+from ssmm.data.logs import read_log
+from ssmm.data.report import structure_line
+
+
+@pytest.fixture(scope="module")
+def model():
+    return load_model()
+
+
+def _run(model, log):
+    res = identify(log, model)
+    return res, public(res)
+
+
+def test_the_standard_error_counts_correlated_samples():
+    rng = np.random.default_rng(0)
+    t = np.arange(20000) * 0.01
+    white = rng.normal(0, 1, len(t))
+    smooth = np.convolve(rng.normal(0, 1, len(t) + 99), np.ones(100) / 10, mode="valid")   # sd 1, 100-sample memory
+    _, se_w = offsets.mean_and_se(white, t)
+    _, se_s = offsets.mean_and_se(smooth, t)
+    assert se_w == pytest.approx(1 / np.sqrt(len(t)), rel=0.2)
+    assert se_s > 5 * se_w                          # ~100 samples per independent one: ~10x the white SE
+    o = offsets.offset(smooth + 0.5, t, floor=1.0, channels=8, alpha=1e-3)
+    assert o["significant"] and o["mean"] == pytest.approx(0.5, abs=0.1)
+    assert not offsets.offset(smooth, t, floor=1.0, channels=8, alpha=1e-3)["significant"]
+    assert not offsets.offset(smooth + 0.05, t, floor=1.0, channels=8, alpha=1e-3)["significant"]  # < 0.1 floor
+
+
+def test_a_smaller_tyre_leaves_a_traction_offset(model):
+    log = read_log(synth.make_log(synth.Scenario(duration=60.0, effects={"wheel_radius": {"s_fl": 0.97}})))
+    res, out = _run(model, log)
+    assert out["outcome"] == "unexplained" and out["effects"] == [], out
+    (tr,) = [u for u in out["unexplained"] if u["channel"] == "traction"]
+    assert tr["offset"]["mean"] > 3 * tr["offset"]["se"] and tr["offset"]["mean"] > tr["offset"]["floor"]
+    assert set(tr["by_wheel"]) == set(model.drive.wheels)          # the per-wheel split of the offset
+    assert "a constant offset +" in structure_line(tr)
+    assert "wheel_radius" in {x["id"] for x in out["rejected"]}     # the per-wheel effect was tried
+
+
+def test_an_arm_compliance_leaves_an_arm_offset(model):
+    """The arm's angle measured at the actuator, a 2e6 N m/rad compliance between it and the arm:
+    the logged angle leads the arm by tau / k."""
+    log = read_log(synth.make_log(synth.Scenario(duration=240.0, effects={})))
+    k = list(model.joint_names).index("arm")
+    log.q[:, 7 + k] += log.tau[:, k] / 2e6
+    res, out = _run(model, log)
+    assert out["outcome"] == "unexplained" and out["effects"] == [], out
+    (arm,) = [u for u in out["unexplained"] if u["channel"] == "arm"]
+    o = arm["offset"]
+    assert o["mean"] < -3 * o["se"]
+    assert all(m < 0 and abs(m) > 0.5 * abs(o["mean"]) for m in o["window_means"].values())
+    # the same log without the compliance: no offset, nothing missing
+    clean = read_log(synth.make_log(synth.Scenario(duration=240.0, effects={})))
+    res0, out0 = _run(model, clean)
+    assert out0["outcome"] == "no_significant_effect", out0
+    assert not res0["offsets"]["arm"]["significant"]
+
+
+def test_the_smoothings_own_bias_is_no_offset(model):
+    """The arm at constant speed between reversals: a mean arm residual that the window moves.
+    (This 240-s log's IMU carries the same kind of bias, −0.03 m/s² in z, which the selection
+    names imu_bias — on main before the offset test too; not the arm's business here.)"""
+    log = read_log(synth.make_log(synth.Scenario(duration=240.0, effects={}, arm_profile="triangle")))
+    res, out = _run(model, log)
+    assert out["outcome"] != "unexplained" and "arm" not in res["unexplained_channels"], out
+    assert all(e["id"] == "imu_bias" for e in out["effects"])
+    o = res["offsets"]["arm"]
+    assert o["z"] > o["z_min"] and abs(o["mean"]) > 0.1 * o["floor"]       # it would count at one window
+    assert not o["significant"] and min(abs(m) for m in o["window_means"].values()) < 0.5 * abs(o["mean"])
