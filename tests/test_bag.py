@@ -404,7 +404,7 @@ def test_wrapped_joint_angles_are_unwrapped(sim_log, tmp_path):
         wrapped[f"q_{j}"] = np.angle(np.exp(1j * (c[f"q_{j}"] + 3.0))) - 3.0     # a turn crossed near -3 rad
     assert np.ptp(np.diff(wrapped["q_fl"])) > 6                                    # the log turns the wheels
     bag = default_bag(tmp_path / "w", wrapped)
-    m = _map(tmp_path, "wrapped = false", "wrapped = true")
+    m = _map(tmp_path, "wrapped = \"auto\"", "wrapped = true")
     out = tmp_path / "w.csv"
     assert run(["bag", "import", bag, "--map", m, "--out", out])[0] == 0
     b = read_columns(out)
@@ -634,14 +634,15 @@ def test_bad_bag_not_a_bag_and_missing(tmp_path):
     ('position = "pose.pose.position"', 'position = "pose.pose.place"', ["[pose] position", "no 'place'"]),
     ('angle_unit = "rad"     # "rad" or "deg" (rad/s', 'angle_unit = "grad" #', ["[twist] angle_unit", "'grad'"]),
     ('frame = "body"', 'frame = "odom"', ["[twist] frame", "'odom'"]),
-    ('wrapped = false', 'wrapped = false\n[joints.map]\nboom = "arm"', ["[joints.map] boom", "unknown key", "arm"]),
-    ('wrapped = false', 'wrapped = false\n[joints.map]\nfr = "wheel_fl"', ["[joints.map] fr", "'wheel_fl'"]),
-    ('wrapped = false', 'wrapped = false\n[joints.sign]\nfr = 2', ["[joints.sign] fr", "1 or -1"]),
+    ('wrapped = "auto"', 'wrapped = false\n[joints.map]\nboom = "arm"', ["[joints.map] boom", "unknown key", "arm"]),
+    ('wrapped = "auto"', 'wrapped = false\n[joints.map]\nfr = "wheel_fl"', ["[joints.map] fr", "'wheel_fl'"]),
+    ('wrapped = "auto"', 'wrapped = false\n[joints.sign]\nfr = 2', ["[joints.sign] fr", "1 or -1"]),
     ('# [frames]', '[frames]\nbase = 3\n#', ["[frames] base"]),
     ('type = "sensor_msgs/msg/Imu"', 'type = "Imu"', ["[imu] type", "'Imu'"]),
     ('rate = 0.0', 'rate = -5', ["[clock] rate"]),
     ('required = false', 'required = "no"', ["[imu] required"]),
-    ('wrapped = false', 'wrapped = 1', ["[joints] wrapped"]),
+    ('wrapped = "auto"', 'wrapped = 1', ["[joints] wrapped"]),
+    ('wrapped = "auto"', 'wrapped = "yes"', ["[joints] wrapped"]),
     ('[imu]', '[imu_data]', ["[imu_data]", "unknown table"]),
     ('stamp = "header"', 'stamp = header', ["not valid TOML"]),
 ])
@@ -776,18 +777,25 @@ def test_sensor_frames_from_tf_static_are_moved_into_the_base_frame(sim_log, tmp
 def test_a_joint_counted_the_other_way_and_wrapped_angles(sim_log, tmp_path):
     c = read_columns(sim_log)
     bag = _robot_frames_bag(tmp_path / "signed", c, sign={"arm": -1})
-    m = _map(tmp_path, "wrapped = false", "wrapped = false\n[joints.sign]\narm = -1")
+    m = _map(tmp_path, "wrapped = \"auto\"", "wrapped = false\n[joints.sign]\narm = -1")
     rc, out, err = run(["bag", "import", bag, "--map", m, "--out", tmp_path / "s.csv"])
     assert rc == 0, err
     b = read_columns(tmp_path / "s.csv")
     np.testing.assert_allclose(b["q_arm"], c["q_arm"], rtol=0, atol=1e-12)
     np.testing.assert_allclose(b["tau_arm"], c["tau_arm"], rtol=0, atol=1e-9)
-    # wrapped wheel angles read with wrapped = false: one line naming the key
+    # wrapped wheel angles: unwrapped by default (wrapped = "auto", reported), refused with wrapped = false
     w = {k: v.copy() for k, v in c.items()}
-    w["q_fl"] = np.asarray(w["q_fl"]) + np.linspace(0, 40, len(w["t"]))   # several turns
-    w["q_fl"] = (w["q_fl"] + np.pi) % (2 * np.pi) - np.pi
+    turns = np.asarray(w["q_fl"]) + np.linspace(0, 40, len(w["t"]))     # several turns
+    w["q_fl"] = (turns + np.pi) % (2 * np.pi) - np.pi
     bag = default_bag(tmp_path / "wrapped", w)
-    _bad(tmp_path, ["bag", "import", bag, "--out", tmp_path / "w.csv"], "[joints] wrapped", "'wheel_fl'",
+    rc, out, err = run(["bag", "import", bag, "--out", tmp_path / "w.csv"])
+    assert rc == 0, err
+    assert "wrapped joint angles unwrapped: fl" in out
+    b = read_columns(tmp_path / "w.csv")
+    np.testing.assert_allclose(b["q_fl"] - b["q_fl"][0], turns - turns[0], rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(b["q_fr"], c["q_fr"])                   # the others as given
+    m = _map(tmp_path, 'wrapped = "auto"', "wrapped = false")
+    _bad(tmp_path, ["bag", "import", bag, "--map", m, "--out", tmp_path / "w.csv"], "[joints] wrapped", "'wheel_fl'",
          "wrapped = true")
 
 

@@ -132,7 +132,8 @@ def import_bag(path: Path | str, tmap: TopicMap) -> BagLog:
               "rate": float(1e9 / np.median(np.diff(g))) if len(g) > 1 else 0.0,
               "start": float(cols["t"][0]) if len(g) else None, "stop": float(cols["t"][-1]) if len(g) else None,
               "streams": [faults(table_name, s) for table_name, s in streams.items()],
-              "absent": [s.topic for s in tmap.streams() if s.table not in streams], "frames": frames_report}
+              "absent": [s.topic for s in tmap.streams() if s.table not in streams], "frames": frames_report,
+              "unwrapped": list(streams["joints"].unwrapped) if "joints" in streams else []}
     if epoch:                          # a recording's wall clock: t from 0, the start kept beside the log
         meta = dict(meta, start_time=_iso(start))
         report["start_time"] = meta["start_time"]
@@ -173,6 +174,9 @@ def summary_lines(report: dict) -> list[str]:
                                     + ("; ..." if len(jumps) > 3 else "") + ")" if jumps else "none"))
     for topic in report.get("absent", []):
         lines.append(f"optional topic {topic} not in the bag: the log has no IMU columns")
+    if report.get("unwrapped"):
+        lines.append(f"wrapped joint angles unwrapped: {', '.join(report['unwrapped'])} (angles modulo a turn; "
+                     "[joints] wrapped = \"auto\")")
     for table, fr in report.get("frames", {}).items():
         lines.append(f"{table}: in frame {fr['frame']!r}, " + ("moved into the base frame" if fr["moved"] else
                      "no transform to the base frame known (no /tf_static, [extrinsics] or model frame): "

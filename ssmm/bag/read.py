@@ -44,6 +44,7 @@ class Samples:
     values: dict = field(default_factory=dict)   # role -> (N, k) float
     frame: str = ""                        # header.frame_id of the first message ("" without a header)
     child_frame: str = ""                  # child_frame_id (nav_msgs/Odometry), else ""
+    unwrapped: tuple = ()                  # joints whose wrapped angles were unwrapped (wrapped = "auto")
 
     @property
     def data_frame(self) -> str:
@@ -263,7 +264,13 @@ def _samples(path, tmap: TopicMap, s: Stream, msgs, reader) -> Samples:
                        f"not after the previous message's {stamp[k - 1] / 1e9:.9f} s (stamps must increase)")
     if s.table == "joints":
         values = _joint_values(path, tmap, s, names, values)
-        if tmap.joints_wrapped:      # angles modulo a turn: continuous again (steps under half a turn)
+        unwrapped = ()
+        if tmap.joints_wrapped is None:     # "auto": the joints whose angles jump by a turn are unwrapped
+            hit = _wrapped_joints(stamp, values)
+            if hit.any():
+                values["position"][:, hit] = np.unwrap(values["position"][:, hit], axis=0)
+                unwrapped = tuple(tmap.joint_order[j] for j in np.flatnonzero(hit))
+        elif tmap.joints_wrapped:      # angles modulo a turn: continuous again (steps under half a turn)
             values["position"] = np.unwrap(values["position"], axis=0)
         else:
             _refuse_wrapped(path, tmap, s, stamp, values)
@@ -286,7 +293,8 @@ def _samples(path, tmap: TopicMap, s: Stream, msgs, reader) -> Samples:
                            f"(tolerance {QUAT_TOL:g})")
     frame = str(first.header.frame_id) if has_header else ""
     child = str(getattr(first, "child_frame_id", "") or "")
-    return Samples(s.topic, stamp, receive, header, values, frame, child)
+    return Samples(s.topic, stamp, receive, header, values, frame, child,
+                   unwrapped if s.table == "joints" else ())
 
 
 def _decode_batch(reader, s: Stream, bufs, has_header):
@@ -328,16 +336,29 @@ def _decode_each(reader, s: Stream, bufs, has_header):
                                          dtype=float) for role, p in s.fields.items()}
 
 
-def _refuse_wrapped(path, tmap: TopicMap, s: Stream, stamp, values) -> None:
-    """Angles that jump by about a turn between messages while the rates stay small: wrapped
-    data read with ``wrapped = false`` (each jump would be a 6.28-rad step in the log)."""
+def _wrap_jumps(stamp, values):
+    """(hit, jump, moved) per message interval and joint: the angle jumps by about a turn while
+    the rate moves it by less than a quarter turn (angles reported modulo a turn)."""
     q, dq = values["position"], values["velocity"]
-    if len(q) < 2:
-        return
     dt = np.diff(stamp)[:, None] / 1e9
     jump = np.abs(np.diff(q, axis=0))
     moved = np.abs(dq[1:] + dq[:-1]) / 2 * dt
-    hit = (jump > 0.75 * 2 * np.pi) & (moved < 0.25 * 2 * np.pi)
+    return (jump > 0.75 * 2 * np.pi) & (moved < 0.25 * 2 * np.pi), jump, moved
+
+
+def _wrapped_joints(stamp, values) -> np.ndarray:
+    """(joints,) bool: the joints whose angles are wrapped (``_wrap_jumps``)."""
+    if len(values["position"]) < 2:
+        return np.zeros(values["position"].shape[1], dtype=bool)
+    return _wrap_jumps(stamp, values)[0].any(axis=0)
+
+
+def _refuse_wrapped(path, tmap: TopicMap, s: Stream, stamp, values) -> None:
+    """Angles that jump by about a turn between messages while the rates stay small: wrapped
+    data read with ``wrapped = false`` (each jump would be a 6.28-rad step in the log)."""
+    if len(values["position"]) < 2:
+        return
+    hit, jump, moved = _wrap_jumps(stamp, values)
     if hit.any():
         k, j = (int(x) for x in np.argwhere(hit)[0])
         raise BagError(f"{tmap.where('joints', 'wrapped')}: joint {tmap.joint_names[tmap.joint_order[j]]!r} "

@@ -2,7 +2,8 @@
 faults counted.
 
 Grid: from the latest first stamp to the earliest last stamp of all streams, one sample
-every 1/rate (the map's ``[clock] rate``; 0: the median interval of the pose stream), in
+every 1/rate (the map's ``[clock] rate``; 0: the shorter median interval of the pose and joint
+streams), in
 integer nanoseconds.  Each stream is interpolated linearly between its two bracketing
 messages — the attitude by slerp (scipy.spatial.transform) — and a grid time that falls on
 a message's stamp takes that message's values unchanged (a bag written from a uniform log
@@ -62,7 +63,10 @@ def grid(streams: dict, rate: float, where: str) -> np.ndarray:
     would exceed MAX_SAMPLES."""
     start = max(int(s.stamp[0]) for s in streams.values())
     stop = min(int(s.stamp[-1]) for s in streams.values())
-    period = round(1e9 / rate) if rate > 0 else _median_interval(streams["pose"].stamp)
+    # default: the faster of the pose and the joints (the torques are what identification reads most)
+    period = round(1e9 / rate) if rate > 0 else min(
+        (p for p in (_median_interval(streams[t].stamp) for t in ("pose", "joints") if t in streams) if p > 0),
+        default=0)
     if period <= 0:
         raise BagError(f"{where}: the pose topic has a single message; nothing to resample")
     if stop < start:

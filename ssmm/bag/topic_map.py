@@ -46,14 +46,14 @@ class Stream:
 class TopicMap:
     path: Path
     stamp: str
-    rate: float                       # Hz, 0: the pose topic's median rate
+    rate: float                       # Hz, 0: the faster of the pose and joint topics' median rates
     pose: Stream
     twist: Stream
     twist_frame: str
     joints: Stream
     joint_names: dict                 # log suffix -> name in the message
     imu: Stream | None
-    joints_wrapped: bool = False      # angles reported modulo a turn (unwrapped before resampling)
+    joints_wrapped: bool | None = None   # angles modulo a turn: True unwrap, False refuse, None ("auto") where found
     joint_order: tuple = LOG_JOINTS   # the log's joint column suffixes, model order
     joint_sign: dict = field(default_factory=dict)     # log suffix -> -1 where the robot counts the other way
     joint_offset: dict = field(default_factory=dict)   # log suffix -> offset added to the angle [rad or m]
@@ -232,7 +232,7 @@ def _parse(path: Path, doc: dict, model, topics: dict | None) -> TopicMap:
     joints_s = joints.stream(("names", "position", "velocity", "effort"),
                              {"angle_unit": (ANGLE_UNITS, ("position", "velocity"), "rad"),
                               "effort_unit": (EFFORT_UNITS, ("effort",), "N m")}, topics)
-    wrapped = joints.boolean("wrapped", False)
+    wrapped = None if joints.doc.get("wrapped", "auto") == "auto" else joints.boolean("wrapped", False)
     joint_names, sign, offset = _joint_tables(path, joints, order, default_names)
 
     imu_s = None
