@@ -1065,6 +1065,11 @@ def _decide(D: Design, sig, model, st: Settings, hold: float, floor_with=None, o
         m = D.M[c] & (D.train | D.test)
         offset_of[c] = offsets.offset(D.residual(S, theta, c, m) * D.scale[c], sig.t[m], floor[c],
                                       len(D.names), st.white_alpha)
+    # (judged where no selected effect acts: an effect's own channels keep the offset its estimate
+    # leaves, which the systematic checks — halves, window — measure)
+    touched = {D.names[i] for e in S for i in _touched(D, e)}
+    for c in touched:
+        offset_of[c]["significant"] = False
     offsets.stable(offset_of, [c for c in D.names if c not in structured], lambda f, cs: offsets_with(S, cs, f)
                    if offsets_with else {})
     structured += [c for c in D.names if c not in structured and offset_of[c]["significant"]]

@@ -21,6 +21,10 @@ floor — and it counts when both hold:
   compliance's −21.1 / −21.3 / −21.8 N·m).  The IMU channels are not judged by their mean:
   a constant IMU offset is imu_bias, which the selection tries.
 
+Only the channels no selected effect acts on are judged: an effect's own channels keep what
+its estimate leaves (a payload's arm, a tyre radius's yaw balance), which its systematic
+checks measure.
+
 An offset in the rolling channel is split by wheel (each gripping wheel's slip): the wheel
 or the pair of wheels whose offsets stand out (``WHEEL_RATIO`` × the others; a pair named by
 side, axle or diagonal) is named, the per-wheel effects of the library (wheel_radius) having
