@@ -28,7 +28,7 @@ def source(tmp_path_factory):
     """A synthetic log with rolling resistance at 200 Hz (the IMU's rate) and its 100-Hz CSV
     (what the joint states carry), written as a robot's logger would (no sidecar)."""
     d = tmp_path_factory.mktemp("robot_bag")
-    log = read_log(synth.make_log(synth.Scenario(duration=40.0, rate=200.0,
+    log = read_log(synth.make_log(synth.Scenario(duration=40.0, rate=200.0, control_period=1e-3,
                                                  effects={"rolling_resistance": {"f_rr": 0.03}})))
     k = np.arange(0, log.n, 2)
     csv = write_log(d / "source.csv", log.t[k], log.q[k], log.v[k], log.tau[k], log.acc[k])
@@ -93,8 +93,11 @@ def test_a_robots_bag_imports_with_no_map_and_identifies_as_its_csv(source):
     assert got["outcome"] == ref["outcome"] and [e["id"] for e in got["effects"]] == ["rolling_resistance"], got
     f_ref, f_got = ref["effects"][0]["parameters"]["f_rr"], got["effects"][0]["parameters"]["f_rr"]
     assert abs(f_got / f_ref - 1) < 0.01, (f_got, f_ref)
-    assert "sensor_frames" not in got and got["data_quality"][0]["id"] == "dropped_rows"
-    assert _identify(bag)["effects"] == got["effects"]                   # identify reads the bag itself the same
+    assert "sensor_frames" not in got and "unexplained" not in got.get("outcome")
+    # identify reads the bag itself the same; the drops the importer interpolated are on its notices
+    rc, out, err = run(["identify", bag, "--json"])
+    assert rc == 0 and json.loads(out)["effects"] == got["effects"], err
+    assert "dropped messages: /odom:" in err and "/joint_states:" in err and "/imu/data:" in err
 
 
 def test_the_same_bag_without_tf_static_is_a_sensor_frame_artifact_never_physics(source):
