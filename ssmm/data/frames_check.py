@@ -101,8 +101,11 @@ def odometry_frame(log, model, ground=FLAT) -> dict | None:
     level = R[:, 2, 2] > math.cos(math.radians(10.0))             # base within 10 deg of level
     if level.sum() < 20:
         return None
-    gz = np.array([float(height_and_slope(ground, x, y)[0]) for x, y in log.q[level, :2]])
-    dz = _offset(log.q[level, :2], log.q[level, 2] - gz - h0)
+    xy = log.q[level, :2]
+    z0, sx, sy, bump = ground[0], ground[1], ground[2], ground[3]
+    gz = (z0 + sx * xy[:, 0] + sy * xy[:, 1] if bump == 0 else         # a plane: at once
+          np.array([float(height_and_slope(ground, x, y)[0]) for x, y in xy]))
+    dz = _offset(xy, log.q[level, 2] - gz - h0)
     if abs(dz) < ODOM_OFFSET:
         return None
     return {"id": "sensor_frame", "sensor": "odometry", "offset_z": dz,
