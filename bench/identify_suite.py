@@ -9,7 +9,7 @@ Logs (``cases``), all with the sensors' default noise (ssmm/sim/sensors.py ``Noi
   magnitude of a real machine (``MAGNITUDES``); the measurement effects (imu_bias,
   time_offset, torque_time_offset) are the sensor artifacts inside the library;
 * pairs of library effects (``PAIRS``);
-* the effects outside the library (ssmm/data/synth.py ``OUTSIDE``: arm_spring, brake_drag,
+* the effects outside the library (ssmm/data/synth.py ``OUTSIDE``: arm_spring, brake_drag, arm_compliance,
   arm_disturbance) and the sensor artifact outside it (torque_gain);
 * no-effect logs from the MuJoCo engine (``ssmm simulate --engine mujoco --sensor-noise``):
   the built-in model's MJCF in another simulator, nothing declared missing.
@@ -147,6 +147,11 @@ def cases(quick: bool = False, mujoco: bool = True) -> list[Case]:
         out.append(Case("pair/" + "+".join(pair), effects=pair, seed=200 + k))
     for k, (_, outside) in enumerate(OUTSIDE_CASES):
         out.append(Case("outside/" + next(iter(outside)), outside=outside, seed=300 + k))
+    # issue 33: one tyre 3 % smaller (a rigid chassis then stands on the other diagonal: a constant
+    # traction offset), an arm compliance of 2e6 N m/rad between its actuator (where the angle is
+    # measured) and the arm
+    out.append(Case("wheel_radius/one_tyre", "small", {"wheel_radius": {"s_fl": 0.97}}, seed=400))
+    out.append(Case("outside/arm_compliance", outside={"arm_compliance": {"k": 2e6}}, seed=401))
     if mujoco:
         out += [Case(f"mujoco/{scn}/s{s}", seed=s, engine="mujoco", scenario=scn) for scn, s in MUJOCO]
     return out

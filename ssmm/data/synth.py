@@ -24,7 +24,9 @@ override the contact, visibly), stepped by the simulator's C loop (ssmm/sim/inte
   does not name a library effect for them: ``arm_disturbance`` (a periodic torque
   on the arm), ``arm_spring`` (a hose/gas spring on the arm joint), ``brake_drag``
   (one wheel's brake dragging: a viscous torque on that wheel) and the sensor
-  artifact ``torque_gain`` (the arm's torque sensor reads a factor 1 + gain).
+  artifact ``torque_gain`` (the arm's torque sensor reads a factor 1 + gain); ``arm_compliance``
+  (``k`` N m/rad between the arm's actuator, where its angle is measured, and the arm: the
+  logged angle leads the arm's by tau / k).
 """
 from __future__ import annotations
 
@@ -55,7 +57,7 @@ from .logs import layout, write_log
 from .residual import geometry, manipulator_kinematics
 
 WHEEL_R = 0.45
-OUTSIDE = ("arm_disturbance", "arm_spring", "brake_drag", "torque_gain")
+OUTSIDE = ("arm_disturbance", "arm_spring", "brake_drag", "torque_gain", "arm_compliance")
 
 
 # --- the plant ---------------------------------------------------------------------------------
@@ -494,6 +496,12 @@ def make_log(sc: Scenario, path=None, imu: bool = True) -> Path:
 def _simulate_into(sc: Scenario, cached: Path, imu: bool) -> None:
     """make_log's simulation, noise and measurement effects, written to the cache entry."""
     t, q, v, tau, acc, fn, plant = simulate(sc)
+    if "arm_compliance" in sc.outside:  # the arm's angle measured at its actuator, a spring k to the arm:
+        k = plant.joint_index(plant.drive.manipulator[0])      # the actuator leads the arm by tau / k
+        stiff = float(sc.outside["arm_compliance"]["k"])
+        q, v = q.copy(), v.copy()
+        q[:, 7 + k] += tau[:, k] / stiff
+        v[:, 6 + k] += np.gradient(tau[:, k], t) / stiff
     rng = np.random.default_rng(sc.seed)
     q, v, tau, acc = add_noise(t, q, v, tau, acc, sc.noise, rng)
     eff = sc.effects
