@@ -30,8 +30,9 @@ def test_the_standard_error_counts_correlated_samples():
     t = np.arange(20000) * 0.01
     white = rng.normal(0, 1, len(t))
     smooth = np.convolve(rng.normal(0, 1, len(t) + 99), np.ones(100) / 10, mode="valid")   # sd 1, 100-sample memory
-    _, se_w = offsets.mean_and_se(white, t)
-    _, se_s = offsets.mean_and_se(smooth, t)
+    _, se_w, dof = offsets.mean_and_se(white, t)
+    _, se_s, _ = offsets.mean_and_se(smooth, t)
+    assert dof == 99                                 # 100 blocks of 2 s
     assert se_w == pytest.approx(1 / np.sqrt(len(t)), rel=0.2)
     assert se_s > 5 * se_w                          # ~100 samples per independent one: ~10x the white SE
     o = offsets.offset(smooth + 0.5, t, floor=1.0, channels=8, alpha=1e-3)

@@ -4,12 +4,14 @@ A residual whose mean stays away from zero is a missing effect as much as one wh
 exceeds the sensors' floor: one tyre 3 % smaller leaves a constant traction offset, an arm's
 joint compliance a constant torque offset, with a spread at the noise.  The mean of the final
 residual of each channel is judged against its standard error over correlated samples —
-the larger of σ/√n_eff (Geyer's effective sample size, residual.n_effective) and the
-scatter of the means of contiguous blocks of ``BLOCK`` seconds, σ never below the sensors'
-floor — and it counts when both hold:
+the scatter of the means of contiguous blocks of ``BLOCK`` seconds (a smoothed, differentiated
+noise has negative autocorrelation lobes that cancel in a mean; σ/√n_eff with Geyer's initial
+positive sequence stops at the first and overstates the error 2–3× on the arm torque), or
+σ/√n_eff for a log of fewer than ``MIN_BLOCKS`` blocks — and it counts when all hold:
 
-* significant: |mean| / SE above the two-sided normal quantile of ``alpha`` / (number of
-  channels) (the whiteness test's level, Bonferroni over the channels);
+* significant: |mean| / SE above the two-sided Student-t quantile (blocks − 1 degrees of
+  freedom) of ``alpha`` / (number of channels) (the whiteness test's level, Bonferroni over
+  the channels);
 * practical: |mean| above ``OFFSET_MIN`` × the channel's noise floor (a long log makes any
   round-off offset significant).
 
@@ -35,36 +37,39 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.special import ndtri
+from scipy.special import ndtri, stdtrit
 
 from .residual import n_effective
 
 BLOCK = 2.0          # s: the block of the block-means standard error (identify's bootstrap block)
+MIN_BLOCKS = 8       # fewer blocks: sigma / sqrt(n_eff) instead
 OFFSET_MIN = 0.1     # × the noise floor: a smaller mean is no practical evidence
 STABLE = 0.5        # the mean with the window ×½ and ×2 keeps this share of its size and its sign
 WHEEL_RATIO = 2.0    # a wheel's offset this many times the next largest names that wheel
 
 
-def mean_and_se(r: np.ndarray, t: np.ndarray, floor: float = 0.0) -> tuple[float, float]:
-    """(mean, its standard error over correlated samples) of a residual r sampled at t."""
+def mean_and_se(r: np.ndarray, t: np.ndarray, floor: float = 0.0) -> tuple[float, float, int]:
+    """(mean, its standard error, degrees of freedom) of a residual r sampled at t: from the
+    scatter of the means of contiguous ``BLOCK``-second blocks (their number less one), or
+    σ/√n_eff (Geyer) when the log has fewer than ``MIN_BLOCKS`` (``floor``: σ never below it)."""
     n = len(r)
     if n < 20:
-        return float(np.mean(r)) if n else 0.0, math.inf
-    sd = max(float(np.std(r)), floor)
-    se = sd / math.sqrt(n_effective(r))
+        return float(np.mean(r)) if n else 0.0, math.inf, 0
     b = np.floor((t - t[0]) / BLOCK).astype(int)
     _, start, count = np.unique(b, return_index=True, return_counts=True)
     keep = count >= max(count.max() // 2, 2)
-    if keep.sum() >= 4:
+    if keep.sum() >= MIN_BLOCKS:
         means = np.add.reduceat(r, start)[keep] / count[keep]
-        se = max(se, float(np.std(means, ddof=1)) / math.sqrt(keep.sum()))
-    return float(np.mean(r)), se
+        return float(np.mean(r)), float(np.std(means, ddof=1)) / math.sqrt(keep.sum()), int(keep.sum()) - 1
+    sd = max(float(np.std(r)), floor)
+    return float(np.mean(r)), sd / math.sqrt(n_effective(r)), 0
 
 
 def offset(r, t, floor: float, channels: int, alpha: float) -> dict:
     """The offset test of one channel's residual (module docstring)."""
-    mean, se = mean_and_se(r, t, floor)
-    z_min = float(ndtri(1.0 - alpha / (2 * max(channels, 1))))
+    mean, se, dof = mean_and_se(r, t, floor)
+    p = alpha / (2 * max(channels, 1))
+    z_min = float(stdtrit(dof, 1.0 - p)) if dof > 0 else float(ndtri(1.0 - p))
     z = abs(mean) / se if se > 0 else 0.0
     return {"mean": mean, "se": se, "z": z, "z_min": z_min, "floor": floor,
             "significant": bool(z > z_min and floor > 0 and abs(mean) > OFFSET_MIN * floor)}
@@ -96,7 +101,7 @@ def by_wheel(sig, mask, names) -> dict:
     for k, w in enumerate(names):
         m = mask & sig.gripping[:, k]
         if m.sum() >= 20:
-            mean, se = mean_and_se(sig.slip[m, k, 0], sig.t[m])
+            mean, se, _ = mean_and_se(sig.slip[m, k, 0], sig.t[m])
             out[w] = {"mean": mean, "se": se}
     return out
 
