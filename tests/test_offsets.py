@@ -53,11 +53,9 @@ def test_a_smaller_tyre_leaves_a_traction_offset(model):
 
 
 def test_an_arm_compliance_leaves_an_arm_offset(model):
-    """The arm's angle measured at the actuator, a 2e6 N m/rad compliance between it and the arm:
-    the logged angle leads the arm by tau / k."""
-    log = read_log(synth.make_log(synth.Scenario(duration=240.0, effects={})))
-    k = list(model.joint_names).index("arm")
-    log.q[:, 7 + k] += log.tau[:, k] / 2e6
+    """The arm's angle measured at the actuator, a 2e6 N m/rad compliance between it and the arm
+    (synth.py ``arm_compliance``: the logged angle leads the arm's by tau / k)."""
+    log = read_log(synth.make_log(synth.Scenario(duration=60.0, outside={"arm_compliance": {"k": 2e6}}, seed=401)))
     res, out = _run(model, log)
     assert out["outcome"] == "unexplained" and out["effects"] == [], out
     (arm,) = [u for u in out["unexplained"] if u["channel"] == "arm"]
@@ -65,7 +63,7 @@ def test_an_arm_compliance_leaves_an_arm_offset(model):
     assert o["mean"] < -3 * o["se"]
     assert all(m < 0 and abs(m) > 0.5 * abs(o["mean"]) for m in o["window_means"].values())
     # the same log without the compliance: no offset, nothing missing
-    clean = read_log(synth.make_log(synth.Scenario(duration=240.0, effects={})))
+    clean = read_log(synth.make_log(synth.Scenario(duration=60.0, seed=401)))
     res0, out0 = _run(model, clean)
     assert out0["outcome"] == "no_significant_effect", out0
     assert not res0["offsets"]["arm"]["significant"]
