@@ -84,7 +84,8 @@ def test_distributed_equals_single_bad_log_reported(logs, fresh_cache, tmp_path,
     by_name = {Path(row["log"]).stem: row for row in s["logs"]}
     assert set(by_name) == set(GOOD) | {"bad"}
     assert by_name["bad"]["outcome"] == "error" and "missing column" in by_name["bad"]["error"]
-    assert s["counts"] == {"logs": 5, "identified": 4, "failed": 1, "from_cache": 0, "outliers": 0}
+    assert s["counts"] == {"logs": 5, "identified": 4, "failed": 1, "from_cache": 0, "outliers": 0,
+                           "with_unobservable": 0}
     assert by_name["rr"]["machine"] == "CAT-0042" and by_name["m1"]["machine"] == "m1"
     assert by_name["rr"]["effects"] == ["rolling_resistance"]
     f_rr = by_name["rr"]["estimates"]["rolling_resistance.f_rr"]

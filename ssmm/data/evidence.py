@@ -29,6 +29,8 @@ After the fit (``conclude``):
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from derive import effects as fx
@@ -36,6 +38,7 @@ from derive.ground import FLAT
 
 from . import quality
 from .frames_check import frame_findings
+from .residual import _sg_window
 
 IMU_CHANNELS = ("imu_x", "imu_y", "imu_z")
 
@@ -78,8 +81,6 @@ def apply_checks(checks: dict | None, log, sig, chans: dict) -> dict:
     out = {c: ch for c, ch in chans.items() if c not in checks["drop"]}
     sat = checks.get("saturated")
     if sat is not None and sat.any():
-        from dataclasses import replace
-        from .residual import _sg_window  # the smoothing window the channels were built with
         half = _sg_window(sig.dt, sig.opts) * sig.dt
         ts = log.t[sat]
         k = np.searchsorted(ts, sig.t)
@@ -92,13 +93,13 @@ def apply_checks(checks: dict | None, log, sig, chans: dict) -> dict:
     return out
 
 
-def unobservable(model, joints, ids, present: set, left_out: dict) -> dict:
+def unobservable(model, joints, cands, present: set, left_out: dict) -> dict:
     """{effect key: the left-out channels it would show in} for every candidate of the
-    library (``ids``, less the model's own effects) none of whose fitting channels remain
-    while some were left out (a log without IMU columns has no IMU to be wrong: not counted)."""
-    from .identify import candidates  # (identify imports this module)
+    library (``cands``: identify.candidates, less the model's own effects) none of whose fitting
+    channels remain while some were left out (a log without IMU columns has no IMU to be
+    wrong: not counted)."""
     out = {}
-    for key, eff, const in candidates(model, joints, ids):
+    for key, eff, const in cands:
         if eff.id in model.effects:
             continue
         chs = [c for c in eff.channels_on(joints, const) if eff.fits_on(c)]

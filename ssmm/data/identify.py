@@ -527,7 +527,8 @@ def identify(log: Log, model: Model, st: Settings | None = None) -> dict:
     result["notices"] = list(log.left_out)       # the samples left out: gaps, spikes (logs.py)
     left = {c: why for c, why in {**result["left_out"], **checks["drop"]}.items()
             if log.acc is not None or not c.startswith("imu_")}      # no IMU logged: no IMU to be wrong
-    evidence.conclude(result, checks, evidence.unobservable(model, sig.geom.joints, ids, set(D.chans), left))
+    unseen = evidence.unobservable(model, sig.geom.joints, candidates(model, sig.geom.joints, ids), set(D.chans), left)
+    evidence.conclude(result, checks, unseen)
     return result
 
 
