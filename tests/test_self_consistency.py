@@ -1,23 +1,29 @@
 """Self-consistency of the data loop: a log simulated from a model file and identified
 against the same model file names no effect — noise-free (as ``ssmm simulate`` writes it)
-and with the default sensor noise (``--sensor-noise``): ``no_significant_effect`` for the
-built-in machine on straight, turn_in_place and the 40-s mixed manoeuvre; for the paper's
-machine (32-point polygon rims) on the mixed manoeuvre the channels its wheel geometry makes
-unusable are left out and named (never read as an effect), and the outcome is
-``inconclusive``, naming the effects only those channels would show (unchecked is not clean)."""
+and with the default sensor noise (``--sensor-noise``) — for the built-in machine and every
+example machine (models/examples/: six wheels, a telescopic loader, the Husky with a UR5) on
+straight, turn_in_place and the 40-s mixed manoeuvre, and for the paper's machine (32-point
+polygon rims) on the mixed manoeuvre, where the channels its wheel geometry makes unusable
+are left out and named (never read as an effect). ``no_significant_effect`` where every
+effect of the library was observable; ``inconclusive``, naming the effects only the left-out
+channels would show, for the paper's machine (contact and IMU channels) and the six-wheeler
+(its yaw balance: three axles) — unchecked is not clean."""
 import json
 
 import pytest
 
-from derive.model import BUILTIN_MODELS, DEFAULT_MODEL
+from derive.model import BUILTIN_MODELS, DEFAULT_MODEL, load_model
 from ssmm.cli import main
 
 PAPER = BUILTIN_MODELS / "cat262c_paper.toml"
-# the effects of the library that only the paper model's left-out channels (contact, IMU) show
-PAPER_UNSEEN = {"rolling_resistance", "aero_drag", "drive_lag", "friction_change", "ground_slope", "imu_bias",
-                "time_offset", "turning_resistance", "wheel_radius"}
-CASES = [(DEFAULT_MODEL, "straight", 30.0), (DEFAULT_MODEL, "turn_in_place", 30.0),
-         (DEFAULT_MODEL, "mixed", None), (PAPER, "mixed", None)]
+EXAMPLES = [BUILTIN_MODELS / "examples" / f"{n}.toml" for n in ("six_wheel", "loader_telescopic", "husky_ur5")]
+# every shipped machine on three standard scenarios (the paper's machine on the mixed one)
+CASES = [(m, s, d) for m in (DEFAULT_MODEL, *EXAMPLES)
+         for s, d in (("straight", 30.0), ("turn_in_place", 30.0), ("mixed", None))] + [(PAPER, "mixed", None)]
+# the effects of the library that only a machine's left-out channels show (evidence.unobservable)
+UNSEEN = {PAPER: {"rolling_resistance", "aero_drag", "drive_lag", "friction_change", "ground_slope", "imu_bias",
+                  "time_offset", "turning_resistance", "wheel_radius"},
+          EXAMPLES[0]: {"friction_change", "turning_resistance"}}        # the six-wheeler: no yaw balance
 
 
 @pytest.fixture(scope="module")
@@ -52,8 +58,8 @@ def test_a_models_own_log_has_no_effect(logs, capsys, model, scenario, duration,
     log = logs(model, scenario, duration, noisy)
     out = _identify(log, model, capsys)
     assert out["effects"] == [] and out["unexplained"] == [], out
-    if model == PAPER:
-        assert out["outcome"] == "inconclusive" and set(out["unobservable"]) == PAPER_UNSEEN, out
+    if model in UNSEEN:
+        assert out["outcome"] == "inconclusive" and set(out["unobservable"]) == UNSEEN[model], out
     else:
         assert out["outcome"] == "no_significant_effect" and "unobservable" not in out, out
     if model == DEFAULT_MODEL:            # round tyres: every channel is used
@@ -61,6 +67,8 @@ def test_a_models_own_log_has_no_effect(logs, capsys, model, scenario, duration,
         assert {"arm", "traction", "contact_height", "imu_x", "imu_y", "imu_z"} <= set(out["rmse_before"])
         if scenario != "straight":
             assert "lateral" in out["rmse_before"]          # sliding wheels excite the yaw balance
+    elif model in EXAMPLES:               # one channel per manipulator joint, named after it
+        assert set(load_model(model).drive.manipulator) <= set(out["rmse_before"])
 
 
 def test_the_paper_polygon_is_left_out_and_named(logs, capsys, monkeypatch):

@@ -234,6 +234,14 @@ def test_the_view_of_another_machine_reads_its_joints(tmp_path):
     f = data["frames"]
     cols = dict(zip(f["columns"], _unpack(f["data"]).reshape(len(f["columns"]), f["n"])))
     assert cols["q_stage"][0] == pytest.approx(0.06) and cols["q_bucket"][-1] == pytest.approx(0.07)
+    plots = data["plots"]    # the panels: the model's wheels and joints, values as logged
+    series = {p["title"]: [s["column"] for s in p["series"]] for p in plots["panels"]}
+    assert series["wheel speeds"] == ["dq_fl", "dq_fr", "dq_rl", "dq_rr"]
+    assert series["joint positions"] == ["q_boom", "q_stage", "q_bucket"]
+    assert series["joint torques"] == [f"tau_{j}" for j in ("fl", "fr", "rl", "rr", "boom", "stage", "bucket")]
+    values = dict(zip(plots["columns"], _unpack(plots["data"]).reshape(len(plots["columns"]), plots["n"])))
+    np.testing.assert_allclose(values["q_stage"], 0.06, rtol=1e-6)
+    np.testing.assert_allclose(values["q_bucket"], 0.07, rtol=1e-6)
 
 
 def test_the_bag_of_another_machine_names_its_joints(tmp_path):
