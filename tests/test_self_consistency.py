@@ -1,10 +1,13 @@
 """Self-consistency of the data loop: a log simulated from a model file and identified
-against the same model file gives ``no_significant_effect`` — noise-free (as ``ssmm
-simulate`` writes it) and with the default sensor noise (``--sensor-noise``) — for the
-built-in machine and every example machine (models/examples/: six wheels, a telescopic loader,
-the Husky with a UR5) on straight, turn_in_place and the 40-s mixed manoeuvre, and for the
-paper's machine (32-point polygon rims) on the mixed manoeuvre, where the channels its
-wheel geometry makes unusable are left out and named (never read as an effect)."""
+against the same model file names no effect — noise-free (as ``ssmm simulate`` writes it)
+and with the default sensor noise (``--sensor-noise``) — for the built-in machine and every
+example machine (models/examples/: six wheels, a telescopic loader, the Husky with a UR5) on
+straight, turn_in_place and the 40-s mixed manoeuvre, and for the paper's machine (32-point
+polygon rims) on the mixed manoeuvre, where the channels its wheel geometry makes unusable
+are left out and named (never read as an effect). ``no_significant_effect`` where every
+effect of the library was observable; ``inconclusive``, naming the effects only the left-out
+channels would show, for the paper's machine (contact and IMU channels) and the six-wheeler
+(its yaw balance: three axles) — unchecked is not clean."""
 import json
 
 import pytest
@@ -17,6 +20,10 @@ EXAMPLES = [BUILTIN_MODELS / "examples" / f"{n}.toml" for n in ("six_wheel", "lo
 # every shipped machine on three standard scenarios (the paper's machine on the mixed one)
 CASES = [(m, s, d) for m in (DEFAULT_MODEL, *EXAMPLES)
          for s, d in (("straight", 30.0), ("turn_in_place", 30.0), ("mixed", None))] + [(PAPER, "mixed", None)]
+# the effects of the library that only a machine's left-out channels show (evidence.unobservable)
+UNSEEN = {PAPER: {"rolling_resistance", "aero_drag", "drive_lag", "friction_change", "ground_slope", "imu_bias",
+                  "time_offset", "turning_resistance", "wheel_radius"},
+          EXAMPLES[0]: {"friction_change", "turning_resistance"}}        # the six-wheeler: no yaw balance
 
 
 @pytest.fixture(scope="module")
@@ -50,8 +57,11 @@ def _identify(log, model, capsys):
 def test_a_models_own_log_has_no_effect(logs, capsys, model, scenario, duration, noisy):
     log = logs(model, scenario, duration, noisy)
     out = _identify(log, model, capsys)
-    assert out["outcome"] == "no_significant_effect", out
-    assert out["effects"] == []
+    assert out["effects"] == [] and out["unexplained"] == [], out
+    if model in UNSEEN:
+        assert out["outcome"] == "inconclusive" and set(out["unobservable"]) == UNSEEN[model], out
+    else:
+        assert out["outcome"] == "no_significant_effect" and "unobservable" not in out, out
     if model == DEFAULT_MODEL:            # round tyres: every channel is used
         assert out["left_out"] == {}
         assert {"arm", "traction", "contact_height", "imu_x", "imu_y", "imu_z"} <= set(out["rmse_before"])
@@ -68,7 +78,8 @@ def test_the_paper_polygon_is_left_out_and_named(logs, capsys, monkeypatch):
     from ssmm.data import identify as ident
     log = logs(PAPER, "mixed", None, False)
     out = _identify(log, PAPER, capsys)
-    assert out["outcome"] == "no_significant_effect", out
+    assert out["outcome"] == "inconclusive" and out["effects"] == [], out
+    assert out["unobservable"]["rolling_resistance"] == ["traction", "lateral"]
     assert set(out["left_out"]) == {"traction", "lateral", "rolling", "contact_height", "imu_x", "imu_y", "imu_z"}
     assert all("polygon" in why and "hop" in why for why in out["left_out"].values())
     assert set(out["rmse_before"]) == {"arm"}
@@ -81,4 +92,4 @@ def test_the_paper_polygon_is_left_out_and_named(logs, capsys, monkeypatch):
     monkeypatch.setattr(residual, "unusable", lambda model, geom=None: {})
     monkeypatch.setattr(ident, "unusable", lambda model, geom=None: {})
     wrong = _identify(log, PAPER, capsys)
-    assert wrong["outcome"] != "no_significant_effect", wrong
+    assert wrong["outcome"] not in ("no_significant_effect", "inconclusive"), wrong

@@ -17,6 +17,7 @@ import numpy as np
 
 from derive.effects import EFFECTS
 
+from .evidence import lines
 from .identify import public
 from .report_html import write_html
 from .residual import CHANNELS, acf
@@ -156,6 +157,16 @@ def _num(x, fmt=".4g"):
 def structure_line(u: dict) -> str:
     """One line on what remains in an unexplained channel (identify.remaining_structure)."""
     parts = [f"{u['channel']}:"]
+    if u.get("offset"):
+        o = u["offset"]
+        parts.append(f"a constant offset {o['mean']:+.4g} ± {o['se']:.2g} ({abs(o['mean']) / o['floor']:.2f} × the "
+                     "noise floor)")
+    if u.get("wheels"):
+        w = u["wheels"]
+        slips = ", ".join(f"{x} {u['by_wheel'][x]['mean']:+.3g}" for x in w["wheels"])
+        what = "the wheel" if w["pattern"] == "wheel" else f"the {w['pattern']}"
+        parts.append(f"{what} {' / '.join(w['wheels'])} slips apart from the others (mean slip where it grips, m/s: "
+                     f"{slips}; wheel_radius tried, see rejected)")
     if "spectrum_peak_hz" in u:
         parts.append(f"spectrum peak {u['spectrum_peak_hz']:.3g} Hz ({100 * u['spectrum_peak_share']:.0f} % of the power)")
     if u.get("correlates"):
@@ -171,6 +182,8 @@ def _markdown(result, log_path, model_path, applied, after_residual, pngs, size=
          f"- log: `{log_path}`", f"- model: `{model_path}`",
          f"- held-out window: the last {result['holdout']:.3g} s (never used for fitting or selection)",
          f"- **outcome: {result['outcome']}**", ""]
+    if lines(result):
+        L += ["## Sensor frames, data quality, what was not checked", ""] + [f"- {x}" for x in lines(result)] + [""]
     if result["effects"]:
         L += ["## Effects found", "", "| effect | parameter | value | unit | ± σ (block bootstrap) | systematic | "
               "detection limit | inclusion |", "|---|---|---|---|---|---|---|---|"]
