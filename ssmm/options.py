@@ -5,23 +5,22 @@ from __future__ import annotations
 import argparse
 
 
-def seed(text: str) -> int:
-    """A random seed: a whole number >= 0 (NumPy's generators take no negative seed)."""
+def _whole(text: str, least: int) -> int:
+    """A whole number >= least, else argparse's error."""
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {value}")
+        raise argparse.ArgumentTypeError(f"expected a whole number >= {least}, got {text!r}") from None
+    if value < least:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= {least}, got {value}")
     return value
+
+
+def seed(text: str) -> int:
+    """A random seed: a whole number >= 0 (NumPy's generators take no negative seed)."""
+    return _whole(text, 0)
 
 
 def count(text: str) -> int:
     """A count of things (replicates, workers, samples): a whole number >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {value}")
-    return value
+    return _whole(text, 1)

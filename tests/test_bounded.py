@@ -6,9 +6,7 @@ filter, NMPC tasks that contradict themselves, a sidecar payload of 1e308, write
 input by any name, a full disk, a report folder that fails half-way."""
 from __future__ import annotations
 
-import contextlib
 import errno
-import io
 import json
 import os
 import time
@@ -18,20 +16,12 @@ import numpy as np
 import pytest
 
 from ssmm import transaction
-from ssmm.cli import main
 from ssmm.data.log_format import sidecar_name
+from tests.test_cli_outputs import run
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
-        try:
-            rc = main([str(a) for a in argv])
-        except SystemExit as exc:
-            rc = exc.code
-    return rc, out.getvalue(), err.getvalue().strip()
 
 
 def scenario(tmp_path, name="s", **fields) -> Path:
