@@ -97,14 +97,20 @@ def vector(T, name, prefix, slots, k0):
     return T[name](*vals)
 
 
+def _quaternion_slots(slots: dict, k0: int) -> list:
+    """Sentinels k0 .. k0 + 3 for a quaternion's x, y, z, w (slots qx, qy, qz, qw)."""
+    quat = [_sentinel(k0 + i) for i in range(4)]
+    for c, v in zip(("qx", "qy", "qz", "qw"), quat):
+        slots[c] = (v, np.float64)
+    return quat
+
+
 def odometry_template(store, world_frame: str, body_frame: str, pose_cov=None, twist_cov=None) -> Template:
     T = store.types
     slots = {}
     _stamp_slots(slots)
     pos = vector(T, "geometry_msgs/msg/Point", "p", slots, 0)
-    quat = [_sentinel(3 + i) for i in range(4)]
-    for c, v in zip(("qx", "qy", "qz", "qw"), quat):
-        slots[c] = (v, np.float64)
+    quat = _quaternion_slots(slots, 3)
     lin = vector(T, "geometry_msgs/msg/Vector3", "v", slots, 7)
     ang = vector(T, "geometry_msgs/msg/Vector3", "w", slots, 10)
     msg = T["nav_msgs/msg/Odometry"](
@@ -158,9 +164,7 @@ def tf_template(store, parent: str, child: str) -> Template:
     slots = {}
     _stamp_slots(slots)
     tr = vector(T, "geometry_msgs/msg/Vector3", "t", slots, 0)
-    quat = [_sentinel(3 + i) for i in range(4)]
-    for c, v in zip(("qx", "qy", "qz", "qw"), quat):
-        slots[c] = (v, np.float64)
+    quat = _quaternion_slots(slots, 3)
     ts = T["geometry_msgs/msg/TransformStamped"](
         header=header(T, parent), child_frame_id=child,
         transform=T["geometry_msgs/msg/Transform"](translation=tr, rotation=T["geometry_msgs/msg/Quaternion"](*quat)))
