@@ -246,7 +246,7 @@ def expected_outcome(truth: dict) -> str:
 
 def param_errors(eid: str, truth: dict, estimate: dict) -> dict:
     """Relative error of every estimated parameter of effect `eid` (see the module docstring)."""
-    params = {p.name: p for p in EFFECTS[eid].params}
+    params = {p.name: p for p in EFFECTS[eid].for_model(load_model()).params}    # the suite's machine
     nominal = {n: (p.default or 0.0) for n, p in params.items()}
     true = {n: float(truth.get(n, nominal[n])) for n in params}
     if eid == "friction_change":

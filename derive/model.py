@@ -36,10 +36,7 @@ from .joints import Joint, Limits  # noqa: F401  (re-exported: the model's joint
 from .errors import InputError
 from .validate import Fields
 
-ROOT = Path(__file__).resolve().parent.parent
-BUILTIN_MODELS = ROOT / "models"
-GENERATED = ROOT / "generated"      # the built-in model's generated code (committed)
-DEFAULT_MODEL = BUILTIN_MODELS / "cat262c.toml"
+from .paths import BUILTIN_MODELS, DEFAULT_MODEL, GENERATED, ROOT  # noqa: F401  (re-exported)
 
 TOP_KEYS = {"name", "parameters", "gravity", "contact", "body", "effects", "payload", "drive", "frame"}
 CONTACT_KEYS = {"stiffness", "damping", "friction", "wheel_points", "wheel_contact"}
@@ -440,7 +437,7 @@ def load_model(path: str | Path | None = None) -> Model:
     runtime = _runtime(ctx, runtime)
 
     effects = ctx.table("effects", doc.get("effects", {}))
-    effects = effects_lib.validate(effects, ctx)
+    effects = effects_lib.validate(effects, ctx, tuple(drive.wheels))
     return effects_lib.apply_to_model(Model(name=name, path=path, source_hash=hashlib.sha256(raw).hexdigest(),
                  parameters=dict(ctx.values), gravity=gravity, contact=contact,
                  bodies=tuple(bodies), effects=effects, payload=payload, runtime=runtime,

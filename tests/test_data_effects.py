@@ -132,8 +132,9 @@ def test_library_ids_and_descriptions():
     assert {"rolling_resistance", "arm_viscous_friction", "arm_coulomb_friction", "payload", "ground_slope",
             "drive_lag", "friction_change", "aero_drag", "wheel_radius", "turning_resistance", "imu_bias",
             "time_offset", "torque_time_offset"} <= ids
+    cat = load_model()
     for e in fx.EFFECTS.values():
-        d = e.describe()
+        d = e.for_model(cat).describe()         # (wheel_radius: one parameter per wheel of the machine)
         assert d["parameters"] and all(p["unit"] and p["bounds"][0] <= p["bounds"][1] for p in d["parameters"].values())
         assert e.excite and e.channels
     assert {e.id for e in fx.MEASUREMENT} == {"imu_bias", "time_offset", "torque_time_offset"}

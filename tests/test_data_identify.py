@@ -63,7 +63,8 @@ def nominal(model):
 
 
 def true_model(model, effects):
-    vals = {k: fx.validate({k: v}, Fields())[k] for k, v in effects.items() if not fx.EFFECTS[k].measurement}
+    vals = {k: fx.validate({k: v}, Fields(), tuple(model.drive.wheels))[k] for k, v in effects.items()
+            if not fx.EFFECTS[k].measurement}
     return fx.apply_to_model(dataclasses.replace(model, effects=vals))
 
 
@@ -90,7 +91,7 @@ def test_each_effect_is_found(eid, model, nominal):
         floor = nominal[1]["rmse_before"]        # the same noise and motion without the sensor effect
     else:
         floor = identify(log, true_model(model, {eid: truth}), Settings(bootstrap=0))["rmse_before"]
-    shown = [c for c in fx.EFFECTS[eid].channels if c in out["rmse_before"]]
+    shown = [c for c in fx.EFFECTS[eid].channels_on(model.drive.manipulator) if c in out["rmse_before"]]
     assert shown
     for c in shown:
         assert out["rmse_after"][c] <= 1.2 * floor[c] + 1e-12, (c, out["rmse_after"][c], floor[c])

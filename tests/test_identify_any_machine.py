@@ -28,9 +28,9 @@ from ssmm.data.synth import Noise, Scenario, make_log
 
 EXAMPLES = BUILTIN_MODELS / "examples"
 SIX, LOADER, HUSKY = EXAMPLES / "six_wheel.toml", EXAMPLES / "loader_telescopic.toml", EXAMPLES / "husky_ur5.toml"
-# a log with nothing missing: no_significant_effect where every effect of the library is observable; the
-# six-wheeler's yaw balance is left out (three axles), so the effects only it shows cannot be cleared
-UNOBSERVABLE = {SIX: {"friction_change": ["lateral"], "turning_resistance": ["lateral"]}}
+# a log with nothing missing: no_significant_effect where every effect of the library is observable
+# (every example machine: the six-wheeler's yaw balance holds over three axles, residual.yaw_balance)
+UNOBSERVABLE = {}
 
 
 def assert_nothing_missing(out, model_path):
@@ -68,7 +68,8 @@ def test_the_channels_follow_the_drive_layout():
     assert g.joints == ("slew", "boom") and len(g.wheel_radius) == 6
     assert list(g.left) == [True] * 3 + [False] * 3
     assert np.allclose(g.wheel_axis, [0, 1, 0]) and np.allclose(g.tip, [1.2, 0, -0.05])     # the hook frame
-    assert set(R.unusable(load_model(SIX), g)) == {"lateral"}                           # three axles
+    assert R.unusable(load_model(SIX), g) == {}                          # three axles: the yaw balance holds
+    assert list(g.axle) == [0, 1, 2] * 2 and np.all(np.diff(g.axle_x) < 0)     # front to back
     gl = R.geometry(load_model(LOADER))
     assert gl.joints == ("boom", "stage", "bucket") and list(gl.prismatic) == [False, True, False]
     assert np.allclose(gl.joint_dir[2], [0, -1, 0]) and np.allclose(gl.tip, [0.6, 0, 0])  # bucket_tip
@@ -178,3 +179,67 @@ def test_apply_writes_the_joint_of_an_effect_found_in_another_joint(tmp_path):
     p.write_text(new_model_text(p, [found], "six.csv"), encoding="utf-8")
     m = load_model(p)
     assert m.effects["arm_viscous_friction"] == {"b": 199.2, "joint": "boom"}
+
+
+@pytest.mark.parametrize("effect, param, value", [("friction_change", "mu", 0.6), ("turning_resistance", "M_tr", 3000.0)])
+def test_the_yaw_balance_on_three_axles_finds_what_only_it_shows(effect, param, value):
+    """The six-wheeler's lateral channel (residual.yaw_balance: the moment about its one
+    gripping axle, or its total lateral force while every axle slides) sees a changed ground
+    friction and a turning resistance, which no other channel shows."""
+    _, out = _identify(SIX, {effect: {param: value}}, Noise())
+    assert out["outcome"] == "effect_found" and [e["id"] for e in out["effects"]] == [effect], out
+    assert abs(out["effects"][0]["parameters"][param] / value - 1) < 0.05
+
+
+@pytest.mark.parametrize("axle_x", [[1.0, -0.8], [1.1, 0.05, -0.9], [1.2, 0.4, -0.3, -1.0]], ids=["2", "3", "4"])
+def test_the_yaw_balance_is_an_identity_of_the_axle_forces(axle_x):
+    """For any lateral axle forces F_a, the balances Fy = Σ F_a and Mz' = Σ x_a F_a give
+    c_M Mz' + c_F Fy = Σ_a w_a F_a, with no weight on a gripping axle's (unknown) force;
+    two axles and one gripping: the sliding axle's own force; two gripping: no check."""
+    x = np.array(axle_x)
+    A = len(x)
+    rng = np.random.default_rng(A)
+    patterns = np.array([[bool(b >> a & 1) for a in range(A)] for b in range(2 ** A)])
+    F = rng.normal(size=(len(patterns), A))
+    cM, cF, w, checked = R.yaw_balance(x, patterns)
+    assert np.allclose(cM * (F @ x) + cF * F.sum(axis=1), (w * F).sum(axis=1))
+    assert not (w * ~patterns).any()                       # a gripping axle's force never enters
+    assert list(checked) == list((~patterns).sum(axis=1) <= 1)
+    assert (np.abs(w[checked]).sum(axis=1) > 0).all() and not (w[~checked].any() or cM[~checked].any())
+    if A == 2:
+        one = (~patterns).sum(axis=1) == 1
+        assert np.allclose(w[one], patterns[one].astype(float))   # the sliding axle's force itself
+
+
+def test_wheel_radius_has_one_parameter_per_declared_wheel(tmp_path):
+    """wheel_radius on any machine: s_<wheel> for each of model.drive.wheels (a leading
+    ``wheel_`` dropped), validated against them in a model file, scaling that wheel's rim."""
+    six = load_model(SIX)
+    eff = fx.EFFECTS["wheel_radius"].for_model(six)
+    assert [p.name for p in eff.params] == ["s_l1", "s_l2", "s_l3", "s_r1", "s_r2", "s_r3"] and eff.applies(six)
+    assert [p.name for p in fx.EFFECTS["wheel_radius"].for_model(load_model(HUSKY)).params][:2] == \
+        ["s_front_left_wheel", "s_front_right_wheel"]
+    text = SIX.read_text(encoding="utf-8")
+    p = tmp_path / "m.toml"
+    p.write_text(text + "\n[effects.wheel_radius]\ns_fl = 0.97\n", encoding="utf-8")
+    with pytest.raises(ModelError, match=r"effects.wheel_radius.*s_fl"):
+        load_model(p)
+    p.write_text(text + "\n[effects.wheel_radius]\ns_l2 = 0.97\n", encoding="utf-8")
+    m = load_model(p)
+    radius = dict(fx.base.wheels(m))
+    nominal = dict(fx.base.wheels(six))
+    names = [b.name for b in m.bodies]
+    for w in six.drive.wheels:
+        i = names.index(w)
+        assert radius[i] == pytest.approx(nominal[i] * (0.97 if w == "wheel_l2" else 1.0), rel=1e-12), w
+
+
+def test_wheel_radius_on_six_wheels_is_named_with_each_sides_radius():
+    """The left tyres of the six-wheeler 5 % smaller: named wheel_radius; each side's mean
+    radius within 1 % (what a skid-steer side's common ground speed determines; the split
+    along a side is weakly determined and not asserted)."""
+    _, out = _identify(SIX, {"wheel_radius": {"s_l1": 0.95, "s_l2": 0.95, "s_l3": 0.95}}, Noise())
+    assert out["outcome"] == "effect_found" and [e["id"] for e in out["effects"]] == ["wheel_radius"], out
+    s = out["effects"][0]["parameters"]
+    assert abs(np.mean([s["s_l1"], s["s_l2"], s["s_l3"]]) - 0.95) < 0.01
+    assert abs(np.mean([s["s_r1"], s["s_r2"], s["s_r3"]]) - 1.0) < 0.01

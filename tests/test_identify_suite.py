@@ -115,7 +115,7 @@ def test_the_suite_covers_the_issue():
     assert sum(c.engine == "mujoco" for c in cs) >= 2
     assert len({c.name for c in cs}) == len(cs)
     for eid, (small, large) in suite.MAGNITUDES.items():        # inside the effects' physical bounds
-        params = {p.name: p for p in EFFECTS[eid].params}
+        params = {p.name: p for p in EFFECTS[eid].for_model(load_model()).params}
         for mag in (small, large):
             for k, v in mag.items():
                 params[k].check(f"{eid}.{k}", v, Fields())

@@ -50,3 +50,20 @@ def test_joint_entries_agree_with_the_control_state_map(model):
     assert [model.joint_index(model.bodies[w.body].name) for w in lay.wheels] == [w.tau_index for w in lay.wheels]
     with pytest.raises(KeyError, match="no joint body"):
         model.q_index("base")
+
+
+def test_the_measured_log_schema_is_the_builtin_models(model, tmp_path):
+    """The schema's default columns come from models/cat262c.toml's [[body]] tables, read
+    without the derivation: the same joints and wheels as derive.model's reading, also with a
+    body disabled, one added and a fixed one."""
+    from ssmm.sim.log import CAT_JOINTS, CAT_WHEELS, builtin_joints
+    assert CAT_JOINTS == tuple(model.joint_names) and CAT_WHEELS == tuple(model.drive.wheels)
+    from derive.model import DEFAULT_MODEL
+    text = DEFAULT_MODEL.read_text(encoding="utf-8").replace('name = "bucket"\nenabled = false', 'name = "bucket"')
+    text += ('\n[[body]]\nname = "camera"\nparent = "base"\njoint = "fixed"\norigin = [0.1, 0.0, 0.5]\n'
+             'mass = 0.0\n')
+    p = tmp_path / "m.toml"
+    p.write_text(text, encoding="utf-8")
+    m = load_model(p)
+    assert builtin_joints(p) == (tuple(m.joint_names), tuple(m.drive.wheels))
+    assert "bucket" in m.joint_names

@@ -18,20 +18,7 @@ INSIDE = re.compile(r"(?<![A-Za-z0-9_])(wheel_(fl|fr|rl|rr)|(q|dq|tau|fn)_(fl|fr
 
 # file -> (constants, why the built-in machine is meant there)
 ALLOWED = {
-    "ssmm/sim/log.py": (5, "CAT_JOINTS: the built-in machine's log columns, the measured-log schema's "
-                           "documented default (the one home of that list)"),
-    "ssmm/data/synth.py": (4, "_CatArm: the built-in machine's reference arm controller, chosen by fits() "
-                              "for that model only (its synthetic logs are the tests' references)"),
-    "derive/effects/wheel_radius.py": (4, "per-wheel parameters are class-level: applies() restricts the "
-                                          "effect to the built-in machine's four wheels"),
-    # 'arm' as a word of a file format or the generic manipulator channel, not a joint's name:
-    "ssmm/data/residual.py": (3, "the channel 'arm': the manipulator joints' channels before they are "
-                                 "named after the model's joints (Effect.channels_on)"),
-    "derive/effects/base.py": (1, "the channel 'arm' expanded to the model's manipulator joints"),
-    "derive/effects/payload.py": (1, "its channels: 'arm' = the manipulator joints' channels"),
-    "derive/effects/arm_coulomb_friction.py": (1, "its channel: 'arm' = the joint's channel"),
-    "derive/effects/arm_viscous_friction.py": (1, "its channel: 'arm' = the joint's channel"),
-    "derive/effects/torque_time_offset.py": (1, "its channels: 'arm' = the manipulator joints' channels"),
+    # 'arm' as a word of a file format, not a joint's name:
     "ssmm/mpc/task.py": (4, "the task file's [arm] table (the lead manipulator joint's reference)"),
     "ssmm/mpc/layout.py": (3, "the task file's [arm] table"),
 }

@@ -6,8 +6,8 @@ straight, turn_in_place and the 40-s mixed manoeuvre, and for the paper's machin
 polygon rims) on the mixed manoeuvre, where the channels its wheel geometry makes unusable
 are left out and named (never read as an effect). ``no_significant_effect`` where every
 effect of the library was observable; ``inconclusive``, naming the effects only the left-out
-channels would show, for the paper's machine (contact and IMU channels) and the six-wheeler
-(its yaw balance: three axles) — unchecked is not clean."""
+channels would show, for the paper's machine (contact and IMU channels) — unchecked is not
+clean."""
 import json
 
 import pytest
@@ -22,8 +22,7 @@ CASES = [(m, s, d) for m in (DEFAULT_MODEL, *EXAMPLES)
          for s, d in (("straight", 30.0), ("turn_in_place", 30.0), ("mixed", None))] + [(PAPER, "mixed", None)]
 # the effects of the library that only a machine's left-out channels show (evidence.unobservable)
 UNSEEN = {PAPER: {"rolling_resistance", "aero_drag", "drive_lag", "friction_change", "ground_slope", "imu_bias",
-                  "time_offset", "turning_resistance", "wheel_radius"},
-          EXAMPLES[0]: {"friction_change", "turning_resistance"}}        # the six-wheeler: no yaw balance
+                  "time_offset", "turning_resistance", "wheel_radius"}}
 
 
 @pytest.fixture(scope="module")
@@ -69,6 +68,8 @@ def test_a_models_own_log_has_no_effect(logs, capsys, model, scenario, duration,
             assert "lateral" in out["rmse_before"]          # sliding wheels excite the yaw balance
     elif model in EXAMPLES:               # one channel per manipulator joint, named after it
         assert set(load_model(model).drive.manipulator) <= set(out["rmse_before"])
+        if scenario == "turn_in_place":
+            assert "lateral" in out["rmse_before"]          # the yaw balance on two or three axles
 
 
 def test_the_paper_polygon_is_left_out_and_named(logs, capsys, monkeypatch):

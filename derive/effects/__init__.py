@@ -45,8 +45,9 @@ MEASUREMENT = [e for e in EFFECTS.values() if e.measurement]
 FORCES = [e for e in PHYSICAL if e.kind in ("generalized_force", "contact_force")]
 
 
-def validate(raw, fields: Fields) -> dict:
-    """The [effects] table -> {id: {name: value}} (constants filled with their defaults);
+def validate(raw, fields: Fields, wheels: tuple = ()) -> dict:
+    """The [effects] table -> {id: {name: value}} (constants filled with their defaults) on a
+    machine with the wheels `wheels` (model.drive: per-wheel parameters, Effect.for_wheels);
     ``fields`` (derive/validate.py) raises the caller's error naming the key."""
     fields.table("effects", raw, expected="expected a table of [effects.<id>] tables")
     out = {}
@@ -55,7 +56,7 @@ def validate(raw, fields: Fields) -> dict:
         if eid in EFFECTS and EFFECTS[eid].measurement:
             fields.fail(key, "a measurement effect (a sensor property), not part of the machine model")
         fields.known(key, eid, [e.id for e in PHYSICAL], what="effect", label="known")
-        eff = EFFECTS[eid]
+        eff = EFFECTS[eid].for_wheels(wheels)
         known = {p.name: p for p in eff.params + eff.constants}
         fields.table(key, table, {**known, **{o: o for o in eff.options}}, what="parameter",
                      expected="expected a table of parameter values")
@@ -78,7 +79,7 @@ def validate(raw, fields: Fields) -> dict:
 def active(model):
     """[(effect, values)] in library order."""
     fx = getattr(model, "effects", None) or {}
-    return [(EFFECTS[eid], fx[eid]) for eid in EFFECTS if eid in fx]
+    return [(EFFECTS[eid].for_model(model), fx[eid]) for eid in EFFECTS if eid in fx]
 
 
 def apply_to_model(model):

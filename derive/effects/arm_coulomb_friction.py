@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import JointEffect, Param, tanh, zeros
+from .base import JOINTS, JointEffect, Param, tanh, zeros
 
 
 class ArmCoulombFriction(JointEffect):
@@ -13,7 +13,7 @@ class ArmCoulombFriction(JointEffect):
     kind = "generalized_force"
     params = (Param("c", "N m", 0.0, 2e4, "Coulomb friction torque of the joint (N: prismatic)"),)
     constants = (Param("eps", "rad/s", 1e-4, 1.0, "smoothing speed of the sign function", 0.02),)
-    channels = ("arm",)
+    channels = (JOINTS,)
     in_inverse_dynamics = True
     excite = "slow arm motion in both directions and reversals (the torque is constant in speed, flips with direction)"
 

@@ -2,7 +2,7 @@
 names the joint, default the first manipulator joint: the CAT's arm)."""
 from __future__ import annotations
 
-from .base import JointEffect, Param, zeros
+from .base import JOINTS, JointEffect, Param, zeros
 
 
 class ArmViscousFriction(JointEffect):
@@ -10,7 +10,7 @@ class ArmViscousFriction(JointEffect):
     title = "arm-joint viscous friction"
     kind = "generalized_force"
     params = (Param("b", "N m s/rad", 0.0, 1e5, "viscous coefficient of the joint (N s/m: prismatic)"),)
-    channels = ("arm",)
+    channels = (JOINTS,)
     in_inverse_dynamics = True
     excite = "arm motion at several different speeds (the torque grows with the speed)"
 

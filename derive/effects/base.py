@@ -37,6 +37,10 @@ from .. import scalar as sc
 from ..validate import Fields
 
 
+# in an effect's ``channels``: the channel of each manipulator joint (named after the joint)
+JOINTS = "joints"
+
+
 @dataclass(frozen=True)
 class Param:
     name: str
@@ -57,7 +61,7 @@ class Effect:
     kind: str = ""               # generalized_force | contact_force | parameter | ground | state | measurement
     params: tuple = ()           # identified parameters (Param)
     constants: tuple = ()        # fixed constants with defaults (Param), may be set in the model file
-    channels: tuple = ()         # residual channels the effect shows in ("arm": the manipulator joints', see channels_on)
+    channels: tuple = ()         # residual channels the effect shows in (JOINTS: the manipulator joints', channels_on)
     options: tuple = ()          # named non-numeric options of the model file's table (JointEffect: "joint")
     # the channels whose data determine the parameters (None: all of ``channels``); the others
     # carry the effect's prediction at those values but do not pull the estimate (a channel
@@ -74,12 +78,25 @@ class Effect:
         """Whether the effect can describe this machine (default: any)."""
         return True
 
+    def for_wheels(self, wheels: tuple) -> "Effect":
+        """This effect on a machine with the wheels `wheels` (model.drive order): itself, unless
+        its parameters are per wheel (then an instance with one parameter per wheel)."""
+        return self
+
+    def for_model(self, model) -> "Effect":
+        """``for_wheels`` with the model's declared wheels (model.drive)."""
+        return self.for_wheels(tuple(getattr(getattr(model, "drive", None), "wheels", ())))
+
+    def unit_of(self, name: str) -> str:
+        """The unit of the parameter `name` ("" if it has none of that name)."""
+        return next((p.unit for p in self.params + self.constants if p.name == name), "")
+
     def channels_on(self, joints, const=None) -> tuple:
         """The residual channels on a machine with the manipulator joints `joints`: ``channels``
-        with "arm" standing for every manipulator joint's channel (each named after its joint)."""
+        with JOINTS standing for every manipulator joint's channel (each named after its joint)."""
         out = []
         for c in self.channels:
-            out += list(joints) if c == "arm" else [c]
+            out += list(joints) if c == JOINTS else [c]
         return tuple(out)
 
     def fits_on(self, channel: str) -> bool:

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import sympy as sp
 
-from .base import Effect, Param
+from .base import JOINTS, Effect, Param
 
 
 class Payload(Effect):
@@ -15,7 +15,7 @@ class Payload(Effect):
     title = "payload in the bucket"
     kind = "parameter"
     params = (Param("mass", "kg", 0.0, 3000.0, "point mass carried at the bucket tip"),)
-    channels = ("arm", "traction", "lateral")
+    channels = (JOINTS, "traction", "lateral")
     in_inverse_dynamics = True
     excite = "raising and lowering the arm slowly and holding it at several angles (gravity torque ∝ mass)"
 

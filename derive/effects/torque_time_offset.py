@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Effect, Param, cross_correlation
+from .base import JOINTS, Effect, Param, cross_correlation
 
 
 class TorqueTimeOffset(Effect):
@@ -21,7 +21,7 @@ class TorqueTimeOffset(Effect):
     linear = False
     theta0 = (0.0,)
     params = (Param("dt", "s", -0.5, 0.5, "delay of the torque samples against the states"),)
-    channels = ("arm", "traction", "lateral")
+    channels = (JOINTS, "traction", "lateral")
     excite = "quick torque changes on the arm and the drives (starts, stops, reversals)"
 
     def resolution(self, sig):

@@ -15,42 +15,50 @@ to first order in δ_k = s_k - 1):
   computes v_x − θ̇ r = θ̇ r δ_k (the clearest sign: a smaller tyre at the same rate
   covers less ground);
 * contact_height: the wheel's lowest point is r δ_k above where the model puts it
-  (a quarter of it in the four-wheel mean)."""
+  (a 1/W share of it in the mean over W wheels)."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 import sympy as sp
 
 from .base import Effect, Param, wheels
 
-WHEELS = ("fl", "fr", "rl", "rr")
+
+def parameter_name(wheel: str) -> str:
+    """s_<wheel>, a leading ``wheel_`` of the wheel's name dropped."""
+    return "s_" + (wheel[len("wheel_"):] if wheel.startswith("wheel_") else wheel)
 
 
 class WheelRadius(Effect):
     id = "wheel_radius"
     title = "effective rolling radius per wheel"
     kind = "parameter"
-    params = tuple(Param(f"s_{w}", "-", 0.8, 1.2, f"effective rolling radius of wheel_{w} over the model's", 1.0)
-                   for w in WHEELS)
+    params = ()        # one s_<wheel> per declared wheel: ``for_wheels``
     channels = ("traction", "lateral", "rolling", "contact_height")
     # the lateral regressor linearises the sliding direction ŝ_y in δ_k; where a wheel slides
-    # slowly that first-order term is biased and it alone splits front from rear wrongly (a
-    # 3 % left-side tyre came out 0.7 % off on the untouched wheels, traction and rolling alone
-    # 0.15 %): the lateral channel is predicted with the radii the other channels fix
+    # slowly that first-order term is biased and it alone splits front from rear wrongly: the
+    # lateral channel is predicted with the radii the other channels fix
     fit_channels = ("traction", "rolling", "contact_height")
     in_inverse_dynamics = True        # the channels read the model's (scaled) radii
     excite = "driving straight and turning both ways at constant speeds (a smaller tyre slips against its axle)"
 
+    def for_wheels(self, wheels: tuple) -> "WheelRadius":
+        return _per_wheel(tuple(wheels))
+
     def applies(self, model) -> bool:
-        """Its parameters name the wheels wheel_fl, wheel_fr, wheel_rl, wheel_rr: that machine only."""
-        return tuple(getattr(getattr(model, "drive", None), "wheels", ())) == tuple(f"wheel_{w}" for w in WHEELS)
+        """Any machine with declared wheels."""
+        return bool(self.for_model(model).params)
+
+    def unit_of(self, name: str) -> str:
+        return "-" if name.startswith("s_") else ""
 
     def modify_model(self, p, model):
         bodies = list(model.bodies)
-        for k, (i, _) in enumerate(wheels(model)):
-            s = sp.Float(p[self.params[k].name])
+        for i, _ in wheels(model):
+            s = sp.Float(p[parameter_name(bodies[i].name)])
             b = bodies[i]
             pts = tuple(tuple(s * c for c in pt) for pt in b.contact_points)   # about the wheel centre
             bodies[i] = dataclasses.replace(b, rim_radius=s * b.rim_radius, contact_points=pts)
@@ -68,17 +76,26 @@ class WheelRadius(Effect):
         sx, sy = s[..., 0], s[..., 1]
         speed = np.maximum(np.hypot(sx, sy), 1e-9)
         dsy = r * sig.wheel_rate * sx * sy / speed ** 3             # ∂ŝ_y/∂δ_k = ∂ŝ_y/∂s_x · (-r θ̇_k)
-        dfric = -sig.N_hat * dsy * sig.wheel_axle_sliding     # change of the predicted -N ŝ_y per δ_k
-        height = 0.25 * r * np.ones((len(sig.t), 4))
-        X_trac, X_lat = np.zeros((len(sig.t), 4)), np.zeros((len(sig.t), 4))
-        for k in range(4):
-            e = np.zeros((len(sig.t), 4))
+        dfric = -sig.N_hat * dsy * sig.lateral_weight     # change of the predicted -N ŝ_y per δ_k, as weighed
+        n, nw = len(sig.t), len(r)
+        height = r / nw * np.ones((n, nw))                   # the wheels' mean height
+        X_trac, X_lat = np.zeros((n, nw)), np.zeros((n, nw))
+        for k in range(nw):
+            e = np.zeros((n, nw))
             e[:, k] = per[:, k]
             X_trac[:, k] = per[:, k]
             X_lat[:, k] = sig.lateral(0.0, 0.0, e) + sig.mu * dfric[:, k]
         X_roll = r * sig.wheel_rate * sig.gripping
         return {"traction": (X_trac, None), "lateral": (X_lat, None), "rolling": (X_roll, None),
                 "contact_height": (height, None)}
+
+
+@functools.lru_cache(maxsize=32)
+def _per_wheel(wheels: tuple) -> WheelRadius:
+    e = WheelRadius()
+    e.params = tuple(Param(parameter_name(w), "-", 0.8, 1.2, f"effective rolling radius of {w} over the model's", 1.0)
+                     for w in wheels)
+    return e
 
 
 EFFECT = WheelRadius()

@@ -67,7 +67,7 @@ def new_model_text(model_path: Path, effects: list, log_name: str) -> str:
     values, notes = {}, {}
     for e in effects:
         eid = e.get("effect", e["id"])      # a candidate in another joint is "<id>@<joint>"
-        eff = fx.EFFECTS[eid]
+        eff = fx.EFFECTS[eid].for_model(model)
         vals = dict(e["parameters"])
         for c in eff.constants:
             vals[c.name] = e.get("constants", {}).get(c.name, c.default)

@@ -557,7 +557,7 @@ def candidates(model: Model, joints, ids):
     out = []
     for k in ids:
         eid, _, only = k.partition("@")
-        eff = fx.EFFECTS[eid]
+        eff = fx.EFFECTS[eid].for_model(model)
         if not eff.applies(model):
             continue
         const = {c.name: c.default for c in eff.constants}

@@ -142,10 +142,7 @@ def effects_snippet(result: dict) -> str:
 
 def _param_unit(effect_id: str, name: str) -> str:
     eff = EFFECTS.get(effect_id.partition("@")[0])
-    for p in (eff.params if eff is not None else ()):
-        if p.name == name:
-            return p.unit
-    return ""
+    return eff.unit_of(name) if eff is not None else ""
 
 
 def _num(x, fmt=".4g"):

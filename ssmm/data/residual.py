@@ -25,19 +25,18 @@ reaches across a gap:
   how they are distributed).  Along the forward axis x1 the two must agree: the
   individual forces cancel.  Samples with a base corner or the tip near the
   ground are excluded.
-* ``lateral``: the yaw balance.  The lateral contact forces of the front and the
-  rear axle follow from the base rows: Fy and the yaw moment about the front
-  axle's midpoint (to which the front lateral forces contribute nothing), the
-  wheels' longitudinal forces coming from their rows.  While both wheels of an
-  axle slide, their contact forces are −μ N_w ŝ_w (ŝ the slip direction, from
-  the measured velocities and wheel rates; N_w estimated from the base rows —
-  Fz, Mx, My — whose axle sums do not depend on the indeterminate warp), so the
-  axle's lateral force must equal −μ Σ N_w ŝ_y,w.  The channel sums this over the
-  sliding axles; samples with no sliding axle are excluded.  Wheels on more than two axles
-  make the split indeterminate: the channel is left out (``unusable``).  With other than four
-  wheels the loads are the rigid base's on equal springs (``Signals.loads_of``).  (A skid-steer
-  machine turns about its more heavily loaded axle: that axle sticks, the other
-  slides.)
+* ``lateral``: the yaw balance.  The base rows give the wheels' total lateral force Fy and
+  their yaw moment (the wheels' longitudinal forces, from their rows, taken out), two
+  equations for one lateral force per axle (the wheels of one x in F1).  While both wheels of
+  an axle slide, its contact forces are −μ N_w ŝ_w (ŝ the slip direction, from the measured
+  velocities and wheel rates; N_w estimated from the base rows — Fz, Mx, My — whose sums do
+  not depend on the indeterminate warp), so its lateral force is −μ Σ N_w ŝ_y,w.  With at most
+  one axle gripping (unknown force) the balances keep a check: the moment about the gripping
+  axle, over the sliding axles' summed levers (two axles: the sliding axle's own force); with
+  every axle sliding, the total lateral force.  Samples with two or more gripping axles are
+  excluded.  With other than four wheels the loads are the rigid base's on equal springs
+  (``Signals.loads_of``).  (A skid-steer machine turns about its more heavily loaded axle:
+  that axle sticks, the others slide.)
 * ``rolling``: the rolling condition of the wheels that grip: a wheel whose
   contact slips by less than ``slide_speed`` sideways (so it is not part of a
   skidding axle), carries at least ``grip_load`` of its static load (a lightly
@@ -92,7 +91,6 @@ from .errors import LogError
 from .logs import SMOOTH_ORDER, SMOOTH_WINDOW, Log, layout, smoothing_samples
 
 CHANNELS = {
-    "arm": ("N m", "arm torque minus inverse dynamics"),      # (the CAT's manipulator joint: see describe)
     "traction": ("N", "Σ wheel traction (τ − ID)/r minus the base rows' contact force along x1"),
     "lateral": ("N", "lateral force of the sliding axles (yaw balance) minus μ Σ N ŝ_y"),
     "rolling": ("m/s", "longitudinal slip velocity of the gripping wheels (rolling without slip)"),
@@ -101,7 +99,6 @@ CHANNELS = {
     "imu_y": ("m/s^2", "IMU specific force minus v̇ + ω×v − g (y1)"),
     "imu_z": ("m/s^2", "IMU specific force minus v̇ + ω×v − g (z1)"),
 }
-PHYSICS_CHANNELS = ("arm", "traction", "lateral", "rolling", "contact_height")
 
 
 def describe(channel: str) -> str:
@@ -347,7 +344,9 @@ class Geometry:
     tip_joint: int = 0            # position in ``joints`` of the body carrying the tip
     tip: np.ndarray = None        # (3,) tip point in that body's frame
     tip_chain: np.ndarray = None  # (M,) the joints that move the tip
-    front: np.ndarray = None      # (W,) wheels ahead of the wheels' mean x (set by _derived)
+    front: np.ndarray = None      # (W,) wheels ahead of the wheels' mean x (set by geometry)
+    axle_x: np.ndarray = None     # (A,) the axles' x in F1, front to back (set by geometry)
+    axle: np.ndarray = None       # (W,) each wheel's axle, an index into axle_x
 
     # the first manipulator joint: the CAT's arm (the single-joint names the effects' docs use)
     @property
@@ -385,6 +384,7 @@ def geometry(model: Model) -> Geometry:
                  wheel_v=np.array([model.v_index(n) for n in wheels]),
                  left=np.array([model.drive.side(n) > 0 for n in wheels]))
     g.front = contact[:, 0] > contact[:, 0].mean()
+    g.axle_x, g.axle = axles_of(contact)
     if [i for i, _ in fx.base.wheels(model)] != list(idx):
         raise ValueError(f"{model.path}: drive: every body with a rim contact must be a declared wheel")
     return _with_manipulator(g, model, tree, names, X)
@@ -396,7 +396,7 @@ def _with_manipulator(g: Geometry, model: Model, tree, names, X) -> Geometry:
     if not joints:
         raise ValueError(f"{model.path}: drive.manipulator: the residual channels need at least one "
                          "manipulator joint, the model has none")
-    clash = [j for j in joints if j in CHANNELS and j != "arm"]
+    clash = [j for j in joints if j in CHANNELS]
     if clash:
         raise ValueError(f"{model.path}: body {clash[0]!r}: a manipulator joint may not be named like the residual "
                          f"channel {clash[0]!r} (its own channel carries its name)")
@@ -506,6 +506,39 @@ def first_order_lag(u, T, dt):
     return y
 
 
+def axles_of(contact):
+    """The axles — the wheels' distinct x in F1 (to the µm), front to back — and each wheel's."""
+    x = np.round(contact[:, 0], 6)
+    axle_x = np.unique(x)[::-1]
+    return axle_x, np.array([int(np.flatnonzero(axle_x == xi)[0]) for xi in x])
+
+
+def yaw_balance(axle_x, sliding):
+    """The yaw balance's check per sample (the ``lateral`` channel), from which axles slide
+    (sliding (N, A)): channel = c_M (Mz + Σ y fx) + c_F Fy − Σ_a w_a F_a with F_a the sliding
+    axles' friction forces.  All sliding: the total lateral force (c_M = 0, c_F = 1, w = 1).
+    One axle s gripping: the moment about it, Σ_a (x_a − x_s) F_a = Mz − x_s Fy + Σ y fx, over
+    L = ±Σ_a |x_a − x_s| (the sign of Σ_a (x_a − x_s); two axles: the sliding axle's force).
+    Two or more gripping: no check (checked False, coefficients 0).
+    Returns (c_M, c_F, w (N, A), checked (N,))."""
+    n, A = sliding.shape
+    cM, cF, w = np.zeros(n), np.zeros(n), np.zeros((n, A))
+    gripping = ~sliding
+    all_slide = gripping.sum(axis=1) == 0
+    cF[all_slide], w[all_slide] = 1.0, 1.0
+    checked = all_slide.copy()
+    if A < 2:
+        return cM, cF, w, checked
+    for s in range(A):
+        one = gripping[:, s] & (gripping.sum(axis=1) == 1)
+        lever = axle_x - axle_x[s]
+        L = (np.sign(lever.sum()) or 1.0) * np.abs(lever).sum()
+        cM[one], cF[one] = 1.0 / L, -axle_x[s] / L
+        w[one] = lever / L
+        checked |= one
+    return cM, cF, w, checked
+
+
 # --- the smoothed log and everything derived from it -----------------------------------------
 @dataclass
 class Signals:
@@ -519,7 +552,8 @@ class Signals:
     F1 -> world; g1 (N, 3) gravity in F1; N_hat (N, W) estimated wheel loads; wheel_force (N, W)
     each wheel's longitudinal force from its row, (τ − ID)/r; wheel_axle_sliding (N, W) its axle
     skids; gripping (N, W) it rolls without slip (the rolling channel); slip (N, W, 2) slip
-    velocities at the wheel contacts; sliding (N,) an axle sliding; friction_moment (N,) the
+    velocities at the wheel contacts; sliding (N,) the yaw balance has a check (``yaw_balance``);
+    lateral_weight (N, W) each wheel's weight in it; friction_moment (N,) the
     sliding-friction yaw moment per unit mu; mu; tip_F1 (N, 3); tip_load (N, 3)
     tip acceleration minus gravity; joint_axis, joint_origin (N, M, 3) the manipulator joints'
     axes and origins in F1; centroid_world (N, 2)
@@ -629,25 +663,21 @@ class Signals:
         return b @ np.linalg.pinv(np.array([np.ones(len(P)), P[:, 1], P[:, 0]])).T
 
     def friction_lateral_of(self, N):
-        """Sliding-friction lateral force per unit mu of the sliding axles for wheel loads N (N, wheels)."""
-        fy = -N * self.slide_dir[..., 1]
-        front, ax = self.geom.front, self.axle_sliding
-        return ax[:, 0] * fy[:, front].sum(axis=1) + ax[:, 1] * fy[:, ~front].sum(axis=1)
+        """Sliding-friction lateral force per unit mu, as the lateral channel weighs it
+        (``lateral_weight``), for wheel loads N (N, wheels)."""
+        return (-N * self.slide_dir[..., 1] * self.lateral_weight).sum(axis=1)
 
     def lateral(self, dMz, dFy, dfx):
         """Change of the lateral channel for a change of the base rows' yaw moment and
-        lateral force (dMz, dFy, (N,)) and of the wheels' longitudinal forces (dfx, (N, wheels))."""
-        g = self.geom
-        P = g.contact
-        front = g.front
-        xf, xr = P[front, 0].mean(), P[~front, 0].mean()
+        lateral force (dMz, dFy, (N,)) and of the wheels' longitudinal forces (dfx, (N, wheels)):
+        c_M (Mz + Σ y_w fx_w) + c_F Fy with the per-sample coefficients of ``yaw_balance``."""
         n = len(self.t)
+        P = self.geom.contact
         dMz = np.broadcast_to(np.asarray(dMz, float), (n,))
         dFy = np.broadcast_to(np.asarray(dFy, float), (n,))
         dfx = np.broadcast_to(np.asarray(dfx, float), (n, len(P)))
-        rear = (dMz - xf * dFy + dfx @ P[:, 1]) / (xr - xf)
-        ax = self.axle_sliding
-        return ax[:, 0] * (dFy - rear) + ax[:, 1] * rear
+        cM, cF = self.extras["yaw_coefficients"]
+        return cM * (dMz + dfx @ P[:, 1]) + cF * dFy
 
     def shift(self, x, d: float):
         """x(t - d): a band-limited (Fourier phase) shift, which keeps the noise's
@@ -828,17 +858,19 @@ def _derived(sig: Signals, model: Model):
     sdir = slip / np.maximum(speed, 1e-9)[..., None]
     sig.extras["slip"] = slip
     sl = speed > o.slide_speed
-    front = g.front
-    axles = np.column_stack([sl[:, front].all(axis=1), sl[:, ~front].all(axis=1)])
+    axles = np.column_stack([sl[:, g.axle == a].all(axis=1) for a in range(len(g.axle_x))])
     sig.extras["axle_sliding"] = axles
-    sig.extras["sliding"] = axles.any(axis=1)
+    cM, cF, weight_axle, checked = yaw_balance(g.axle_x, axles)
+    sig.extras["yaw_coefficients"] = (cM, cF)
+    sig.extras["lateral_weight"] = weight_axle[:, g.axle]
+    sig.extras["sliding"] = checked
     sig.extras["slide_dir"] = sdir
     sig.extras["friction_lateral"] = sig.friction_lateral_of(N_hat)
     # gripping wheels: no sideways slip, loaded, their axle not skidding, and a longitudinal force
     # (from the wheel's own row) well inside the friction cone (else the tyre spins or skids)
     fx_w = (sig.tau[:, g.wheel_tau] - ID[:, g.wheel_v]) / g.wheel_radius     # each wheel's row: its longitudinal force
     sig.extras["wheel_force"] = fx_w
-    sig.extras["wheel_axle_sliding"] = np.where(front[None, :], axles[:, [0]], axles[:, [1]])
+    sig.extras["wheel_axle_sliding"] = axles[:, g.axle]
     grip = (np.abs(slip[..., 1]) < o.slide_speed) & (N_hat > o.grip_load * weight / nw)
     grip &= np.abs(slip[..., 0]) < 1.5 * o.slide_speed          # not spinning freely (a lifted wheel)
     grip &= np.abs(fx_w) < o.grip_share * sig.mu * np.maximum(N_hat, 0.0)
@@ -853,7 +885,8 @@ def _extra(name):
     return property(lambda self: self.extras[name])
 
 
-for _n in ("tip_F1", "tip_load", "N_hat", "slip", "slide_dir", "sliding", "axle_sliding", "friction_lateral", "centroid_world",
+for _n in ("tip_F1", "tip_load", "N_hat", "slip", "slide_dir", "sliding", "axle_sliding", "lateral_weight",
+           "friction_lateral", "centroid_world",
            "gripping", "wheel_force", "wheel_axle_sliding", "joint_axis", "joint_origin",
            "acc_pred", "tip_clearance", "corner_clearance", "wheel_height", "loaded"):
     setattr(Signals, _n, _extra(_n))
@@ -932,18 +965,8 @@ def unusable(model: Model, geom: Geometry | None = None) -> dict[str, str]:
     hops: its own behaviour, not a missing effect), the contact force is a train of
     impacts no 100 Hz log resolves, and every channel built on the wheel contact —
     and the IMU check, whose smoothed states and specific force then disagree by the
-    impacts — is left out rather than read as evidence.
-
-    The yaw balance (``lateral``) splits the base rows' lateral force and yaw moment between
-    two axles; with the wheels on more than two axles (distinct x in F1) the split is
-    indeterminate and the channel is left out."""
-    geom = geom or geometry(model)
-    out = {}
-    axles = len(np.unique(np.round(geom.contact[:, 0], 6)))
-    if axles != 2:
-        out["lateral"] = (f"the wheels stand on {axles} axles: the yaw balance splits the lateral force between "
-                          "two axles only (indeterminate otherwise)")
-    return {**_polygon_rims(model, geom), **out}
+    impacts — is left out rather than read as evidence."""
+    return _polygon_rims(model, geom or geometry(model))
 
 
 def _polygon_rims(model: Model, geom: Geometry) -> dict[str, str]:

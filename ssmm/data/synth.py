@@ -235,13 +235,14 @@ class _CatArm:
 
     @staticmethod
     def fits(plant) -> bool:
-        return tuple(plant.drive.manipulator) == ("arm",) and {"m6", "l6"} <= set(plant.values())
+        return len(plant.drive.manipulator) == 1 and {"m6", "l6"} <= set(plant.values())     # the CAT's arm beam
 
     def __init__(self, sc, plant):
         vals = plant.values()
         self.sc = sc
         self.arm_moment = vals["m6"] * vals["l6"] / 2 + vals.get("payload", 0.0) * vals["l6"]
-        self.tau, self.q, self.v = [plant.joint_index("arm")], [plant.q_index("arm")], [plant.v_index("arm")]
+        (arm,) = plant.drive.manipulator
+        self.tau, self.q, self.v = [plant.joint_index(arm)], [plant.q_index(arm)], [plant.v_index(arm)]
 
     def reference(self, t):
         qa, qad = arm_reference(t, self.sc.arm_scale, self.sc.arm_profile)

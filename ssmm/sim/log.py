@@ -20,10 +20,13 @@ The file is written atomically.
 """
 from __future__ import annotations
 
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from derive.paths import DEFAULT_MODEL
 
 from ..transaction import write_atomic
 
@@ -40,11 +43,21 @@ def columns(joint_names, wheel_names) -> list[str]:
             + ["acc_x", "acc_y", "acc_z"] + [f"fn_{short(n)}" for n in wheel_names])
 
 
-# The built-in CAT 262C's columns (models/cat262c.toml), the documented default of the measured-log
+def builtin_joints(path: Path = DEFAULT_MODEL) -> tuple[tuple, tuple]:
+    """(joints in tau order, wheels) of the built-in model file, read from its [[body]] tables
+    without the derivation: the enabled bodies after the base on a moving joint, the wheels
+    those with a rim contact (tests/test_log_layout.py holds it to derive.model's reading)."""
+    with open(path, "rb") as f:
+        bodies = tomllib.load(f)["body"][1:]
+    moving = [b for b in bodies if b.get("enabled", True) and b["joint"] != "fixed"]
+    return (tuple(b["name"] for b in moving),
+            tuple(b["name"] for b in moving if "rim" in b.get("contact", {})))
+
+
+# The built-in model's columns (models/cat262c.toml), the documented default of the measured-log
 # schema: every writer in ssmm/sim names its columns from its model, columns(model.joint_names,
 # model.drive.wheels).
-CAT_WHEELS = ("wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr")
-CAT_JOINTS = CAT_WHEELS + ("arm",)            # in tau order
+CAT_JOINTS, CAT_WHEELS = builtin_joints()
 MEASURED_COLUMNS = columns(CAT_JOINTS, ())
 SIM_COLUMNS = [f"fn_{short(n)}" for n in CAT_WHEELS]
 
