@@ -69,7 +69,9 @@ def test_a_signal_while_starting_is_one_line_and_its_exit_code(sig, code):
     script = Path(sys.executable).with_name("ssmm")
     if not script.is_file():
         pytest.skip("the ssmm console script is not installed beside this interpreter")
-    p = subprocess.Popen([str(script), "check-paper"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    from tests.test_signals import foreground_signals
+    p = subprocess.Popen([str(script), "check-paper"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=foreground_signals)
     time.sleep(0.3)                             # inside the imports (they take seconds)
     p.send_signal(getattr(signal, sig))
     out, err = p.communicate(timeout=30)

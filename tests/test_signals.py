@@ -28,6 +28,14 @@ PRELUDE = ("import sys, faulthandler, signal; faulthandler.register(signal.SIGUS
            "from ssmm.entry import main; ")
 
 
+def foreground_signals():
+    """In the child before it starts: SIGINT and SIGTERM at their defaults, as a terminal's
+    foreground command has them (a shell's background job, e.g. a benchmark started with &,
+    hands its children SIGINT ignored, and an ignored signal is rightly kept ignored)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 class Command:
     """``ssmm ARGS`` in its own process group (a terminal's Ctrl-C reaches the whole
     group), stderr read as it comes."""
@@ -37,7 +45,7 @@ class Command:
                                   cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                                   env={**os.environ, "PYTHONPATH": os.pathsep.join(
                                       [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]), **(env or {})},
-                                  start_new_session=True)
+                                  start_new_session=True, preexec_fn=foreground_signals)
         self.lines: list[str] = []
         self.reader = threading.Thread(target=lambda: self.lines.extend(self.p.stderr), daemon=True)
         self.reader.start()
