@@ -9,3 +9,8 @@ without an upward import."""
 
 class InputError(ValueError):
     """Bad user input: one line naming the file and the field; exit status 2."""
+
+
+class ModelError(InputError):
+    """A problem in a model file; the message is one line naming the key (raised by
+    derive/model.py's parser and by whatever reads a model's tables: the effects too)."""

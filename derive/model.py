@@ -33,7 +33,7 @@ from . import joints as joints_lib
 from . import spatial as sv
 from .fixed import Frame
 from .joints import Joint, Limits  # noqa: F401  (re-exported: the model's joint types)
-from .errors import InputError
+from .errors import InputError, ModelError  # noqa: F401  (ModelError re-exported: its home is derive/errors.py)
 from .validate import Fields
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -65,10 +65,6 @@ def generated_dir(model) -> Path:
     if Path(model.path).resolve() == DEFAULT_MODEL.resolve():
         return GENERATED
     return Path(model.path).parent / "generated" / model.name
-
-
-class ModelError(InputError):
-    """A problem in a model file; the message is one line naming the key."""
 
 
 @dataclass(frozen=True)
@@ -178,7 +174,7 @@ class Model:
 
 # --- parsing helpers -------------------------------------------------------------
 # sympify(value, rational=True) spelled out: its parser rebuilds this namespace (an import of
-# all of SymPy) on every call, most of the time of loading a model file (37 ms -> 16 ms)
+# all of SymPy) on every call, most of the time of loading a model file
 _PARSE_RULES = standard_transformations + (rationalize, convert_xor)
 _PARSE_GLOBALS: dict = {}
 exec("from sympy import *", _PARSE_GLOBALS)      # noqa: S102 (what sympify's parser does)

@@ -14,13 +14,13 @@ from derive.model import DEFAULT_MODEL, GENERATED, generated_dir, load_model
 from .backends import BackendError
 from .bag.cli import add_parser as add_bag
 from .cache import add_parser as add_cache, cache_dir
-from .data.cli import add_parser as add_data
-from .fleet.cli import add_parser as add_sweep
+from .data.cli import add_parser as add_data, cmd_identify as cmd_identify_one, identify_settings
+from .fleet.cli import add_identify_options, add_parser as add_sweep, cmd_identify_many, many_logs
 from .data.errors import ApplyError
 from .mpc.cli import add_parser as add_mpc
 from .errors import UsageError
 from .sim.errors import SimulationDiverged
-from .sim.simulate import add_parser as add_simulate, demo as simulation_demo
+from .sim.cli import add_parser as add_simulate, demo as simulation_demo
 from . import interrupt, transaction
 from .interrupt import Terminated
 from .transaction import write_atomic
@@ -128,6 +128,16 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def cmd_identify(args) -> int:
+    """``ssmm identify``: one log (ssmm/data/cli.py), or several logs or a folder on Dask
+    (ssmm/fleet/cli.py); a bag is one log, though a folder."""
+    from .bag.read import is_bag  # lazy: loaded when the command runs
+    if many_logs(args) and not (len(args.log) == 1 and is_bag(args.log[0])):
+        return cmd_identify_many(args, identify_settings(args))
+    args.log = args.log[0]
+    return cmd_identify_one(args)
+
+
 def _paper_table(model) -> None:
     """The paper check's verdicts: read from generated/ when its reports are current, else run."""
     from derive.paper import print_table  # lazy: loaded when the command runs
@@ -199,7 +209,9 @@ def build_parser() -> argparse.ArgumentParser:
     i.set_defaults(func=cmd_import_urdf)
     add_simulate(sub, add)
     add_mpc(sub, add)
-    add_data(sub, add)       # residual, identify
+    identify = add_data(sub, add)       # residual, identify
+    add_identify_options(identify)      # several logs: the fleet (ssmm/fleet/cli.py)
+    identify.set_defaults(func=cmd_identify)
     add_sweep(sub, add)      # ssmm sweep (Dask)
     add_bag(sub, add)        # bag export, bag import
     add_view(sub, add)

@@ -2,8 +2,13 @@
 -> cli.  derive/ is pure derivation and never imports the runtime package ssmm, the
 generated code imports neither ssmm nor derive, and nothing below the command line imports
 it (ssmm/cli.py and the per-job ``cli`` modules) — not at the top of a file, not inside a
-function, not through importlib with a module name written out.  The module-level imports of
-derive/ and ssmm/ form no cycle, and an import inside a function says why it is there."""
+function, not through importlib with a module name written out.  Inside the two packages the
+layers point one way too: derive's core below derive/emit below derive/paper; in ssmm the
+shared modules (backends, cache, io, transaction, ...) below the runtime packages, which stack
+sim -> data -> view -> bag -> mpc -> fleet (a lower one names no higher one: where data/ needs
+bags, the bag registers itself as a log source, ssmm/data/log_source.py).  The imports of
+derive/ and ssmm/ form no cycle, at module level nor through an import inside a function, and
+an import inside a function says why it is there."""
 import ast
 import re
 from pathlib import Path
@@ -108,10 +113,10 @@ def test_the_layer_check_sees_every_kind_of_upward_import(tmp_path):
     ]
 
 
-def _module_level(tree: ast.Module):
+def _module_level(tree: ast.Module, inside_functions: bool = False):
     """The import statements that run when the module is imported: those at the top level,
     also under a module-level ``if``, ``try`` or ``with`` and in class bodies, not those
-    inside a function."""
+    inside a function (``inside_functions``: those too, every import that may run)."""
     todo = list(tree.body)
     while todo:
         node = todo.pop(0)
@@ -119,7 +124,7 @@ def _module_level(tree: ast.Module):
             yield node
         elif isinstance(node, ast.If) and _type_checking(node.test):
             todo.extend(node.orelse)                  # `if TYPE_CHECKING:` never runs
-        elif not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+        elif inside_functions or not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
             todo.extend(c for c in ast.iter_child_nodes(node) if isinstance(c, ast.stmt)
                         or isinstance(c, ast.excepthandler))
 
@@ -130,10 +135,10 @@ def _type_checking(test: ast.expr) -> bool:
         (isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
 
 
-def module_graph(root: Path) -> dict[str, set[str]]:
+def module_graph(root: Path, inside_functions: bool = False) -> dict[str, set[str]]:
     """module -> the modules of derive/ and ssmm/ its module-level imports load (a package
     counts for each of its submodules' imports; a module's own packages are skipped, they
-    are loaded before it runs)."""
+    are loaded before it runs); ``inside_functions``: its imports inside functions too."""
     files = {}
     for pkg in ("derive", "ssmm"):
         for p in sorted((root / pkg).rglob("*.py")):
@@ -141,7 +146,7 @@ def module_graph(root: Path) -> dict[str, set[str]]:
     graph = {}
     for m, p in files.items():
         deps = set()
-        for node in _module_level(ast.parse(p.read_text(encoding="utf-8"))):
+        for node in _module_level(ast.parse(p.read_text(encoding="utf-8")), inside_functions):
             if isinstance(node, ast.Import):
                 names = [a.name for a in node.names]
             else:
@@ -197,6 +202,14 @@ def test_no_import_cycle_at_module_level():
     assert import_cycles(graph) == []
 
 
+def test_no_import_cycle_through_a_function_level_import():
+    """Nor with the imports inside functions: a lazy import is no way around a cycle (the
+    two modules still need each other; one of them holds what belongs to the other)."""
+    graph = module_graph(ROOT, inside_functions=True)
+    assert "ssmm.mpc.task" in graph["ssmm.mpc.layout"] and "ssmm.view.panels" in graph["ssmm.view.scene"]
+    assert import_cycles(graph) == []
+
+
 def test_the_cycle_check_sees_a_planted_cycle(tmp_path):
     """A cycle through an import under a module-level ``try``, a relative import and a
     package's ``__init__`` is found; an import inside a function is not part of the graph."""
@@ -217,9 +230,83 @@ def test_the_cycle_check_sees_a_planted_cycle(tmp_path):
     graph = module_graph(tmp_path)
     assert graph["derive.c"] == graph["derive.d"] == set() and graph["ssmm.view.page"] == {"ssmm.sim", "ssmm.sim.run", "derive", "derive.a"}
     assert import_cycles(graph) == [["ssmm.sim.run", "ssmm.view.page"]]
+    deep = module_graph(tmp_path, inside_functions=True)        # c's function-level import counts
+    assert deep["derive.c"] == {"derive.a"} and deep["derive.d"] == set()
+    assert import_cycles(deep) == [["derive.a", "derive.b", "derive.c"], ["ssmm.sim.run", "ssmm.view.page"]]
     (tmp_path / "derive/c.py").write_text("from . import a\n")
     assert import_cycles(module_graph(tmp_path)) == [["derive.a", "derive.b", "derive.c"],
                                                      ["ssmm.sim.run", "ssmm.view.page"]]
+
+
+# bottom -> top inside each package; a module not in a named subpackage is in the lowest layer
+INNER_LAYERS = {"derive": ("", "emit", "paper"),
+                "ssmm": ("", "sim", "data", "view", "bag", "mpc", "fleet")}
+
+
+def _inner_layer(name: str) -> tuple[str, int] | None:
+    parts = name.split(".")
+    layers = INNER_LAYERS.get(parts[0])
+    if layers is None:
+        return None
+    sub = parts[1] if len(parts) > 1 and parts[1] in layers else ""
+    return parts[0], layers.index(sub)
+
+
+def inner_upward_imports(root: Path) -> list[tuple[str, str]]:
+    """(file, imported module) for every import, anywhere in a file, from a lower layer of
+    derive/ or ssmm/ to a higher one of the same package.  The command-line modules sit above
+    every layer and may import any of them, but a job's command line (ssmm/data/cli.py) not
+    another job's (ssmm/fleet/cli.py): ssmm/cli.py wires the jobs together."""
+    found = []
+    for pkg in INNER_LAYERS:
+        for f in sorted((root / pkg).rglob("*.py")):
+            module = _module_name(root, f)
+            mine = _inner_layer(module)
+            for name in _imported(f, module):
+                theirs = _inner_layer(name)
+                if _is_cli(module):
+                    up = (_is_cli(name) and name.split(".")[:2] != module.split(".")[:2]
+                          and module not in ("ssmm.cli", "ssmm.entry") and not _within(name, ("ssmm.cli",)))
+                else:
+                    up = theirs is not None and theirs[0] == mine[0] and theirs[1] > mine[1]
+                if up:
+                    found.append((f.relative_to(root).as_posix(), name))
+    return found
+
+
+def test_no_import_points_up_inside_a_package():
+    """derive's core never imports derive/emit or the paper check; ssmm's shared modules no
+    runtime package; sim no data, view, bag ...; the fleet's command line is wired into
+    ssmm identify by ssmm/cli.py, not by ssmm/data/cli.py."""
+    assert _inner_layer("ssmm.data.logs") < _inner_layer("ssmm.bag.source") and _inner_layer("ssmm.io") == ("ssmm", 0)
+    assert inner_upward_imports(ROOT) == []
+
+
+def test_the_inner_layer_check_sees_an_upward_import(tmp_path):
+    """The data layer reading bags directly, the simulator writing the 3-D view inside a
+    function, the shared cache importing the simulator, derive's core the emitter, one job's
+    command line another's: each is found; a command-line module importing any layer is not,
+    nor ssmm/cli.py the jobs' command lines, nor an import downwards."""
+    files = {
+        "ssmm/data/logs.py": "from ..bag.read import is_bag\nfrom ..sim.log import short\n",
+        "ssmm/sim/simulate.py": "def demo():\n    from ..view.page import view_of_log  # lazy: x\n",
+        "ssmm/cache.py": "import ssmm.sim.models\n",
+        "derive/model.py": "from .emit import registry\nfrom . import spatial\n",
+        "ssmm/data/cli.py": "from ..fleet.cli import many_logs\n",
+        "ssmm/fleet/sweep.py": "from ..sim.simulate import run_scenario\nfrom .. import bag\n",
+        "ssmm/sim/cli.py": "from ..view.page import view_of_log\nfrom .simulate import demo\n",
+        "ssmm/cli.py": "from .fleet.cli import many_logs\nfrom .data.cli import cmd_identify\n",
+    }
+    for rel, text in files.items():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text(text)
+    assert inner_upward_imports(tmp_path) == [
+        ("derive/model.py", "derive.emit"), ("derive/model.py", "derive.emit.registry"),
+        ("ssmm/cache.py", "ssmm.sim.models"),
+        ("ssmm/data/cli.py", "ssmm.fleet.cli"), ("ssmm/data/cli.py", "ssmm.fleet.cli.many_logs"),
+        ("ssmm/data/logs.py", "ssmm.bag.read"), ("ssmm/data/logs.py", "ssmm.bag.read.is_bag"),
+        ("ssmm/sim/simulate.py", "ssmm.view.page"), ("ssmm/sim/simulate.py", "ssmm.view.page.view_of_log"),
+    ]
 
 
 LAZY = "# lazy:"          # the comment that gives a function-level import its reason

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import scalar as sc
+from ..errors import ModelError
 from ..validate import Fields
 
 
@@ -153,7 +154,6 @@ class JointEffect(Effect):
             return j
         manip = tuple(model.drive.manipulator)
         if not manip:
-            from ..model import ModelError  # lazy: derive/model.py imports the effects (a cycle at the top)
             raise ModelError(f"{model.path}: effects.{self.id}: the model has no manipulator joint "
                              "(drive.manipulator) to act in")
         return manip[0]
@@ -167,7 +167,6 @@ class JointEffect(Effect):
         j = p.get("joint")
         manip = model.drive.manipulator
         if j is not None and j not in manip:
-            from ..model import ModelError  # lazy: derive/model.py imports the effects (a cycle at the top)
             raise ModelError(f"{model.path}: effects.{self.id}.joint: {j!r} is not a manipulator joint "
                              f"(drive.manipulator: {', '.join(manip) or 'none'})")
         return model

@@ -1,4 +1,5 @@
-"""``ssmm residual`` and ``ssmm identify``."""
+"""``ssmm residual`` and ``ssmm identify`` of one log (ssmm/cli.py wires in the fleet command:
+several logs or a folder go to ssmm/fleet/cli.py)."""
 from __future__ import annotations
 
 import json
@@ -8,18 +9,18 @@ from pathlib import Path
 
 from derive.model import load_model
 
-from ..fleet.cli import add_identify_options, cmd_identify_many, many_logs
 from .. import limits
 from ..options import seed
 from .errors import LogError
 
 MAP_HELP = ("topic map of a ROS 2 bag given as LOG (default for a bag: ssmm/bag/default_map.toml; "
-            "README 'ROS 2 bags')")
+            "docs/bags.md)")
 
 
 def add_parser(sub, add):
+    """``residual`` and ``identify``; returns identify's parser."""
     r = add("residual", cmd_residual, "residual of the model against a measured log, per channel")
-    r.add_argument("log", help="measured log (CSV, see README.md 'Measured logs')")
+    r.add_argument("log", help="measured log (CSV, see docs/identification.md 'Measured logs')")
     r.add_argument("--json", action="store_true", help="print the statistics as JSON")
     r.add_argument("--window", type=float, default=None, help="smoothing/differentiation window [s] (default 0.41)")
     r.add_argument("--map", help=MAP_HELP)
@@ -37,7 +38,7 @@ def add_parser(sub, add):
     i.add_argument("--window", type=float, default=None, help="smoothing/differentiation window [s] (default 0.41)")
     i.add_argument("--seed", type=seed, default=0, help="seed of the bootstrap (a whole number >= 0; default 0)")
     i.add_argument("--map", help=MAP_HELP)
-    add_identify_options(i)
+    return i                 # ssmm/cli.py adds the fleet options and the dispatch
 
 
 def _options(args):
@@ -63,7 +64,7 @@ def check_window(window: float | None, log) -> None:
                        f"(one every {log.dt:g} s): give at least {(fewest - 0.5) * log.dt:g} s")
 
 
-LOG_MEMORY = 9        # peak memory of identify over the log file's size, about (README "Bounded")
+LOG_MEMORY = 9        # peak memory of identify over the log file's size, about (docs/limits.md)
 
 
 def check_log_size(path) -> None:
@@ -119,7 +120,7 @@ def cmd_residual(args) -> int:
     return 0
 
 
-def _settings(args):
+def identify_settings(args):
     from .identify import Settings  # lazy: SciPy, when the command runs
     if args.holdout is not None and not (math.isfinite(args.holdout) and args.holdout > 0):
         raise LogError(f"--holdout: must be a positive number of seconds, got {args.holdout!r}")
@@ -131,13 +132,10 @@ def _settings(args):
 
 
 def cmd_identify(args) -> int:
-    from ..bag.read import is_bag  # lazy: loaded when the command runs
+    """``ssmm identify LOG``: one log (``args.log`` a path; ssmm/cli.py decides)."""
     from .identify import identify, public  # lazy: SciPy, when the command runs
     from .logs import read_log  # lazy: loaded when the command runs
-    if many_logs(args) and not (len(args.log) == 1 and is_bag(args.log[0])):
-        return cmd_identify_many(args, _settings(args))
-    args.log = args.log[0]
-    st = _settings(args)
+    st = identify_settings(args)
     model_path = Path(args.model)
     model = load_model(model_path)
     check_log_size(args.log)

@@ -1,12 +1,12 @@
 """The measured-log format: its columns, the plausibility limits, the thresholds for gaps
-and spikes, the sidecar keys (README.md, section "Measured logs").  What the reader
+and spikes, the sidecar keys (docs/identification.md, "Measured logs").  What the reader
 (ssmm/data/logs.py) validates and the bag export and import (ssmm/bag) write and read."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 from ..sim.log import CAT_JOINTS, MEASURED_COLUMNS, short
+from ..sim.log import SIDECAR, sidecar_name  # noqa: F401  (the sidecar's name: its home is the log writer's module)
 
 # the built-in CAT 262C's columns (ssmm/sim/log.py, the one home of the column names): the
 # default layout when no model is given (Layout, CAT below)
@@ -34,17 +34,6 @@ SMOOTH_WINDOW, SMOOTH_ORDER, STRETCH_WINDOWS = 0.41, 3, 3
 SPIKE_K, SPIKE_Z, MOVING_Z, MOVING_MIN, SPIKE_ALONE = 5, 15.0, 8.0, 1, 0.25
 QUAT_TOL = 1e-3
 # sidecar keys we understand; others are kept and noted
-SIDECAR = ".ssmm-meta.json"          # LOG.csv -> LOG.ssmm-meta.json (logs.py reads old names too)
-
-
-def sidecar_name(path: Path) -> Path:
-    """Where a log's metadata sidecar is written: ``LOG.ssmm-meta.json`` beside ``LOG.csv``,
-    a name no one writes by accident (``LOG.json`` is where ``ssmm identify LOG.csv --json
-    > LOG.json`` puts its answer, and the shell empties it first)."""
-    path = Path(path)
-    return path.with_name(path.stem + SIDECAR)
-
-
 META_KEYS = {"payload", "surface", "ground", "notes", "noise", "source", "model", "scenario",
              "truth", "sample_rate", "machine", "start_time"}
 

@@ -1,6 +1,6 @@
 """Measured logs: read, validate, write.
 
-Format (README.md, section "Measured logs"): CSV with one header row, SI units,
+Format (docs/identification.md, "Measured logs"): CSV with one header row, SI units,
 one row per sample (uniform or not):
 
     t, x, y, z, qw, qx, qy, qz, wx, wy, wz, vx, vy, vz,
@@ -40,10 +40,9 @@ from numpy.lib.stride_tricks import sliding_window_view
 
 from derive.validate import did_you_mean
 
-from ..bag.read import is_bag
-from ..bag.source import bag_log_text
 from ..transaction import write_atomic
 from .errors import LogError  # noqa: F401  (one line naming the column or line)
+from .log_source import source_for
 from .log_format import SIDECAR, sidecar_name  # noqa: F401  (also this module's interface)
 from .log_format import (  # noqa: F401  (the format is also this module's interface)
     CAT, COLUMNS, COLUMN_LIMITS, GAP_FACTOR, GAP_MIN, IMU_COLUMNS, KNOWN_EXTRA, META_KEYS, MIN_SAMPLES,
@@ -169,15 +168,17 @@ def _ignored(side: Path, log: Path, why: str) -> dict:
 def read_log(path, min_samples: int = MIN_SAMPLES, topic_map=None, raw: dict | None = None,
              window: float = SMOOTH_WINDOW, model=None) -> Log:
     """Read and validate a measured log; raise LogError on the first problem.  A ROS 2 bag
-    (or any log given with a `topic_map`) is imported in memory first (ssmm/bag/source.py).
+    (or any log given with a `topic_map`) is imported in memory first by its registered
+    source (ssmm/data/log_source.py; the bag's: ssmm/bag/source.py).
     `raw`, when given, receives every column as written (name -> values, all rows).
     `window`: the residual's smoothing window [s], which sets how long a stretch between
     gaps must be to be used (``samples_needed``).  `model` (derive.model.Model): the machine
     whose joints the log's columns carry (``log_format.layout``); default the CAT 262C's."""
     path = Path(path)
     cols = CAT if model is None else layout(model)
-    if topic_map is not None or is_bag(path):
-        text, meta, summary = bag_log_text(path, topic_map, model)
+    source = source_for(path, topic_map)
+    if source is not None:
+        text, meta, summary = source.csv_text(path, topic_map, model)
         log = parse_log(path, text, min_samples, meta or read_meta(path), raw, window, cols)
         log.notices[:0] = summary
         return log

@@ -23,7 +23,7 @@ from .cluster import CONNECT_TIMEOUT, Progress, check_timeout, check_workers, cl
 
 
 def add_identify_options(p) -> None:
-    """The fleet options of ``ssmm identify`` (called by ssmm/data/cli.py)."""
+    """The fleet options of ``ssmm identify`` (wired in by ssmm/cli.py)."""
     g = p.add_mutually_exclusive_group()
     g.add_argument("--workers", type=int, default=None,
                    help="many logs: Dask workers of the embedded LocalCluster (processes; default: the cores)")

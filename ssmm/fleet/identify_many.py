@@ -27,7 +27,7 @@ from pathlib import Path
 from derive.emit.render import input_hash
 from derive.model import load_model
 
-from .. import cache
+from .. import bag as _bag, cache  # noqa: F401  (bag: registers the ROS 2 bag as a log source in the workers)
 from ..cache import _digest as _file_digest, cache_dir
 from ..data.identify import identify, public
 from ..data.logs import read_log, sidecar_path

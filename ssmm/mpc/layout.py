@@ -37,29 +37,9 @@ import sympy as sp
 from derive import dynamics as dyn
 from derive import spatial as sv
 
-from .task import JointRef, Task, TaskError
+from .task import JointRef, JointSpec, Task, TaskError
 
 UNITS = {"revolute": "rad", "continuous": "rad", "prismatic": "m"}
-
-
-@dataclass(frozen=True)
-class JointSpec:
-    """One manipulator joint's reference and limits (resolved, see the module docstring)."""
-    name: str
-    unit: str                  # "rad" or "m"
-    table: str                 # the task table its reference comes from: "arm" or "joints.<name>"
-    start: float
-    target: float
-    lower: float               # -inf / inf: no position bound
-    upper: float
-    rate: float                # inf: no rate bound
-    torque: float
-    rate_key: str = "limits.arm_rate"   # where the rate limit comes from (messages)
-
-    @property
-    def label(self) -> str:
-        """The joint as the task's messages name it: 'arm' for the [arm] joint."""
-        return "arm" if self.table == "arm" else self.name
 
 
 @dataclass(frozen=True)

@@ -102,6 +102,27 @@ class JointRef:
 
 
 @dataclass(frozen=True)
+class JointSpec:
+    """One manipulator joint's reference and limits, resolved (ssmm/mpc/layout.py's module docstring:
+    from the task, else the model)."""
+    name: str
+    unit: str                  # "rad" or "m"
+    table: str                 # the task table its reference comes from: "arm" or "joints.<name>"
+    start: float
+    target: float
+    lower: float               # -inf / inf: no position bound
+    upper: float
+    rate: float                # inf: no rate bound
+    torque: float
+    rate_key: str = "limits.arm_rate"   # where the rate limit comes from (messages)
+
+    @property
+    def label(self) -> str:
+        """The joint as the task's messages name it: 'arm' for the [arm] joint."""
+        return "arm" if self.table == "arm" else self.name
+
+
+@dataclass(frozen=True)
 class EndEffector:
     """[end_effector]: the frame whose position (in F1) the reference moves to ``target``."""
     frame: str = ""           # "": no end-effector reference
@@ -245,7 +266,6 @@ class Task:
         None: the lead joint as [arm] and [limits] give it."""
         L = self.limits
         if joints is None:
-            from .layout import JointSpec  # lazy: layout imports this module
             joints = (JointSpec("arm", "rad", "arm", self.arm.start, self.arm.target, L.arm_min, L.arm_max,
                                 L.arm_rate, L.arm_torque),)
         out = [p for j in joints for p in self._joint_problems(j)]

@@ -30,6 +30,17 @@ from ..transaction import write_atomic
 BASE_COLUMNS = ["t", "x", "y", "z", "qw", "qx", "qy", "qz", "wx", "wy", "wz", "vx", "vy", "vz"]
 
 
+SIDECAR = ".ssmm-meta.json"          # LOG.csv -> LOG.ssmm-meta.json (ssmm/data/logs.py reads old names too)
+
+
+def sidecar_name(path: Path) -> Path:
+    """Where a log's metadata sidecar is written: ``LOG.ssmm-meta.json`` beside ``LOG.csv``,
+    a name no one writes by accident (``LOG.json`` is where ``ssmm identify LOG.csv --json
+    > LOG.json`` puts its answer, and the shell empties it first)."""
+    path = Path(path)
+    return path.with_name(path.stem + SIDECAR)
+
+
 def short(joint: str) -> str:
     return joint[len("wheel_"):] if joint.startswith("wheel_") else joint
 

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..data.log_format import sidecar_name
+from .log import sidecar_name
 from ..transaction import write_atomic
 
 SATURATED_SHARE = 0.5
@@ -102,7 +102,7 @@ NOTE_KEYS = {"scenario", "notes"}
 
 
 def sidecar(log: Path) -> Path:
-    """The JSON sidecar of a log (ssmm/data/log_format.py ``sidecar_name``)."""
+    """The JSON sidecar of a log (ssmm/sim/log.py ``sidecar_name``)."""
     return sidecar_name(log)
 
 

@@ -19,6 +19,7 @@ from derive.validate import did_you_mean
 
 from ..data.errors import LogError
 from ..data.log_format import IMU_COLUMNS, STATE_COLUMNS
+from ..data.log_source import source_for
 from ..data.logs import Log, read_log, read_meta
 from ..sim.log import BASE_COLUMNS, short
 
@@ -44,9 +45,8 @@ def read_model_log(path, model, min_samples: int = 2, raw: dict | None = None,
     """The log at ``path`` for ``model`` (see the module docstring); ``raw`` receives every
     column as written; ``every_joint``: a joint of the model without its columns is an error;
     ``topic_map``: a bag's topic map (ssmm/bag), its joints those of ``model``."""
-    from ..bag.source import is_bag  # lazy: the bag reader only for a bag
     path = Path(path)
-    if topic_map is not None or is_bag(path):
+    if source_for(path, topic_map) is not None:      # a bag (ssmm/bag registers it): through its importer
         log = read_log(path, min_samples=min_samples, raw=raw, topic_map=topic_map, model=model)
         return ModelLog(log, log.layout.joints)
     if not path.is_file() or set(STATE_COLUMNS) <= set(_header(path)):

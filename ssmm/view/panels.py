@@ -14,6 +14,7 @@ formats the axes, it converts nothing.  Columns named as in the measured-log sch
 """
 from __future__ import annotations
 
+import base64
 import math
 
 import numpy as np
@@ -21,6 +22,11 @@ import numpy as np
 from ..data.logs import Log
 
 PLOT_POINTS = 2500          # points per plotted series at most (the page's size: bench/bench_view.py)
+
+
+def pack(a: np.ndarray) -> str:
+    """float32, little endian, base64."""
+    return base64.b64encode(np.ascontiguousarray(a, dtype="<f4").tobytes()).decode("ascii")
 
 
 def plot_indices(n: int, points: int = PLOT_POINTS) -> np.ndarray:
@@ -37,7 +43,6 @@ def build_panels(log: Log, joints: tuple, wheels: tuple, points: int = PLOT_POIN
     each panel {"title", "unit", "series": [{"column", "label", "axis"}]} (axis 1: the right one).
     ``joints``: the column suffix of each joint of log.q[:, 7:] (ssmm/view/logs.py ModelLog);
     ``wheels``: those of the wheels (the model's drive layout)."""
-    from .scene import pack  # lazy: scene.py imports this module (a cycle at the top)
     idx = plot_indices(log.n, points)
     cols = {"t": log.t[idx] - log.t[0]}
     panels = []

@@ -13,7 +13,6 @@ comes from the model's body tree (derive/model.py), nothing is restated here.
 """
 from __future__ import annotations
 
-import base64
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,7 +29,7 @@ from ..data.errors import LogError
 from ..data.logs import Log
 from ..sim.log import short
 from .frames import named_frames
-from .panels import build_panels
+from .panels import build_panels, pack
 from .logs import MEASURED_JOINTS
 from .stl import read_stl
 
@@ -43,11 +42,6 @@ GROUND_MAX_CELLS = 160       # grid cells along the longer side (software WebGL 
 class Scene:
     data: dict               # JSON-ready: bodies, frames (base64), ground, meta
     notices: list
-
-
-def pack(a: np.ndarray) -> str:
-    """float32, little endian, base64."""
-    return base64.b64encode(np.ascontiguousarray(a, dtype="<f4").tobytes()).decode("ascii")
 
 
 def _frame_columns(log: Log, model: Model, rate: float, notices: list, joints=MEASURED_JOINTS):
