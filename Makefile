@@ -34,18 +34,10 @@ check: setup
 test: setup
 	$(PY) -m pytest -n auto
 
+## every benchmark, its output recorded with commit, date and machine in bench/results.md
+## (bench/record.py; QUICK=1: the short mode of those that have one)
 bench: setup
-	$(PY) bench/bench_derive.py
-	$(PY) bench/run_all.py
-	$(PY) bench/bench_derivatives.py
-	$(PY) bench/bench_sim.py --quick
-	$(PY) bench/bench_implicit.py
-	$(PY) bench/bench_engines.py
-	$(PY) bench/bench_identify.py
-	$(PY) bench/bench_bag.py
-	$(PY) bench/bench_mpc.py
-	$(PY) bench/bench_runtime_params.py
-	$(PY) bench/bench_fleet.py
+	$(PY) bench/record.py $(if $(QUICK),--quick)
 
 ## shared library of the generated C code
 lib: build/libssmm_cat262c.so

@@ -20,7 +20,7 @@ def array(rows) -> np.ndarray:
     if isinstance(rows, np.ndarray) and rows.dtype.kind in "fiub":
         return rows.astype(float)                 # numbers already (the numeric callers' case)
     if _plain_numbers(rows):
-        return np.array(rows, dtype=float)        # the same values as through dtype=object, ~5x faster
+        return np.array(rows, dtype=float)        # the same values as through dtype=object, without its per-entry objects
     a = np.array(rows, dtype=object)
     try:
         f = a.astype(float)
@@ -105,7 +105,7 @@ def rotations(q) -> np.ndarray:
 
 def block(A, B, C, D) -> np.ndarray:
     """The 6x6 matrix [[A, B], [C, D]] of four 3x3 blocks (np.block's result, without its
-    ~14 us of bookkeeping a call: the numeric callers build thousands a second)."""
+    bookkeeping per call: the numeric callers build thousands a second)."""
     blocks = [np.asarray(X) for X in (A, B, C, D)]
     out = np.empty((6, 6), dtype=np.result_type(*blocks))
     out[:3, :3], out[:3, 3:], out[3:, :3], out[3:, 3:] = blocks

@@ -62,8 +62,8 @@ def import_file(path: Path, modname: str):
 
 def bytecode(path: Path):
     """The compiled code of a generated Python module, kept in the cache (marshal data keyed
-    by the interpreter, the file's path and its content): compiling the built-in NumPy module
-    (1.3 MB) takes 0.5 s, the CasADi one 0.4 s, loading either 2 ms; and Python keeps no
+    by the interpreter, the file's path and its content): compiling a large generated module
+    costs far more than loading its marshalled code; and Python keeps no
     .pyc of its own under PYTHONDONTWRITEBYTECODE (set in many containers) or in a folder
     it cannot write, so every load_model() compiled it again."""
     source = path.read_bytes()
@@ -89,11 +89,9 @@ def _die_with_parent() -> None:
 
 
 # The flags of the libraries the runtime compiles from generated code (the C backend, the
-# simulator): -O1 runs the emitted straight-line code as fast as -O2 (measured: state_derivative
-# 2.27 / 2.14 us, state_derivative_jacobian 21.5 / 21.2 us, the 137-point simulator's
-# right-hand side 9.9 / 10.3 us) and compiles in 60-70 % of the time (the built-in set 25 s
-# against 39 s, the 137-point simulator 11.4 s against 16.4 s).  `make lib` and the
-# benchmarks keep their own flags.
+# simulator): -O1 runs the emitted straight-line code about as fast as -O2 and compiles
+# in less time (bench/bench_derive.py compares the flags, compile time against call time).
+# `make lib` and the benchmarks keep their own flags.
 CFLAGS = ("-O1",)
 # the flags of the functions declared large (derive/emit/registry.py: the state and control-model
 # Jacobians), compiled alone: see LARGE_CFLAGS' measurement in bench/bench_derive.py

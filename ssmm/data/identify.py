@@ -1,6 +1,6 @@
 """Identification: which effect of the library explains the residual, if any.
 
-Method (documented in README.md, "Identify"):
+Method (documented in docs/identification.md, "Decision"):
 
 1. Residual channels (ssmm/data/residual.py) on the log; the final ``holdout``
    seconds are set aside and used only for the before/after error.
@@ -71,7 +71,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import least_squares
 from scipy.signal import welch
-from scipy.special import chdtrc     # chi2.sf(x, k) as a plain ufunc (scipy.stats' costs ~150 µs a call)
+from scipy.special import chdtrc     # chi2.sf(x, k) as a plain ufunc (without scipy.stats' per-call overhead)
 from scipy.stats import chi2
 
 from derive import effects as fx

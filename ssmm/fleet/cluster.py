@@ -3,7 +3,7 @@
 ``client(workers=N)`` starts an embedded ``distributed.LocalCluster`` (one process
 per worker, one thread each: the identification and the simulator's C loop hold
 the GIL, so processes, not threads, use the cores); ``client(scheduler=ADDRESS)``
-connects to a running ``dask scheduler`` (README, "Running 10 000 logs on a
+connects to a running ``dask scheduler`` (docs/fleet.md, "Running 10 000 logs on a
 cluster").  An address that does not answer within ``timeout`` seconds is a
 ``UsageError`` (one line, exit 2).  ``run(client, fn, items, ...)`` maps ``fn``
 over ``items`` as one task each and yields ``(index, outcome)`` as tasks finish,
@@ -29,11 +29,11 @@ from ..errors import UsageError
 
 CONNECT_TIMEOUT = 10.0        # s to reach a --scheduler address
 MAX_TIMEOUT = 3600.0          # s: the longest --connect-timeout (Dask's timers overflow far beyond)
-WORKER_BYTES = 250e6          # a worker process's resident memory, about (README "Fleet scale")
+WORKER_BYTES = 250e6          # a worker process's resident memory, about (docs/fleet.md)
 # The workers of a LocalCluster start from a fork server (multiprocessing "forkserver") that
 # has imported what the tasks run once: a worker then starts in a fraction of a second instead
-# of importing SciPy, SymPy and the identification again (Dask's default "spawn": ~3.5 s CPU
-# a worker, two per cluster; measured 7.1 s CPU of worker start-up for a 2-worker cluster).
+# of importing SciPy, SymPy and the identification again (Dask's default "spawn"; the
+# start-up of a cluster: bench/bench_fleet.py).
 # Unlike "fork" it forks a single-threaded process, so no lock of this one's threads is
 # inherited.  The fork server keeps the environment of the first cluster of a process; each
 # worker is given the current one (the Nanny's env), as a spawned worker would inherit it.

@@ -33,7 +33,7 @@ from derive.emit.targets import TARGETS
 from ..backends import GENERATED, cache_dir, compile_shared, import_file
 from . import shooting
 
-FLAGS = ("-O1",)     # -O2 halves the Jacobian time but takes minutes to compile; $SSMM_MPC_CFLAGS overrides
+FLAGS = ("-O1",)     # -O2 calls the Jacobian faster but compiles far longer; $SSMM_MPC_CFLAGS overrides
 JACOBIANS = ("emitted", "ad")   # $SSMM_MPC_JACOBIANS: emitted derivatives (ssmm/mpc/shooting.py) or CasADi's AD
 
 

@@ -103,7 +103,7 @@ class CondensedGaussNewton:
         self.N, self.nx, self.nu, self.nw = N, cm.nx, cm.nu, cm.nw
         self.wu = cm.wheel_u                        # the wheel torques in the control input
         self.horizon = Horizon(so_path, self.nx, self.nu, self.nw)
-        self.blas = ThreadpoolController()          # found once: limiting it per solve costs ~20 µs
+        self.blas = ThreadpoolController()          # found once: not looked up again at every solve
         X, U = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu)
         R, UB = ca.SX.sym("ref", mpc.rs.size1_in(2)), ca.SX.sym("ubar", self.nu)
         r, rN = mpc.rs(X, U, R, UB), mpc.rt(X, R)

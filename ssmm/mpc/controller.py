@@ -117,8 +117,8 @@ def yaw(q):
 
 
 # what the NMPC calls of a model's generated code (CasADi, the NumPy module's sparsity
-# patterns, the C shooting step): a model file of its own renders just these (the built-in
-# model: 6.9 s of CPU against 17.2 s for every function but the state Jacobian)
+# patterns, the C shooting step): a model file of its own renders just these, not every
+# function of the model
 CONTROLLER = (registry.subset(registry.CONTROLLER), registry.TARGETS_OF[registry.CONTROLLER])
 
 

@@ -40,8 +40,8 @@ METHODS = {"euler": 0, "rk4": 1, "euler_explicit_u": 2, "implicit": 3}
 INFO_STATUS = {0: "ok", 1: "not finite", 2: "penetration"}
 WALL_BUDGET = 0.2     # s of wall time a call into the C loop may take before it returns (ssmm_sim_run)
 
-# float64 arrays go to C as their address (void *): a.ctypes.data costs ~1.5 us a call
-# against ~5 us for a.ctypes.data_as(POINTER(c_double)), and a Python-controlled run makes
+# float64 arrays go to C as their address (void *): a.ctypes.data is cheaper than
+# a.ctypes.data_as(POINTER(c_double)), and a Python-controlled run makes
 # a dozen such calls per control period (the callers make each array float64 and contiguous)
 _P = ctypes.c_void_p
 _PI = ctypes.POINTER(ctypes.c_int)
@@ -392,7 +392,7 @@ def _held(c: CSim, gravity, ground, damping) -> list:
 class Stepper:
     """Repeated ssmm_sim_integrate calls on one state array x (float64, contiguous, stepped in
     place) with gravity, ground, damping and the statistics array held: their addresses are
-    taken once (``a.ctypes.data`` costs ~2.5 us an array) and the torques and forces of each
+    taken once (not ``a.ctypes.data`` again at every call) and the torques and forces of each
     call are copied into held buffers.  ``fn``, ``imu`` and ``info`` are the buffers the last
     call wrote (copy them to keep them)."""
 
