@@ -1,6 +1,6 @@
 # generated — do not edit.
 # Produced by ssmm derive (derive/emit/render.py) from template python/model.py.j2.
-# Content hash (model file and the generated set): 59d8d8fe270162fc9fbe9ef924cd8a0f532580e8afb41feb88d9e12f9f30f344
+# Content hash (model file and the generated set): 7bb3dad0c174bdf3acb64dc2454e3118ac3fd8e52afc8f39a1af7085ee8a7327
 """Model cat262c in NumPy, vectorised over a leading batch axis.
 
 Every input may be one state (shape (n,)) or a batch (shape (N, n)); outputs

@@ -14,7 +14,7 @@ def add_parser(sub, add=None):
     b = sub.add_parser("bag", help="ROS 2 bags: export a log as a bag, import a bag as a log")
     bsub = b.add_subparsers(dest="bag_command", required=True)
     e = bsub.add_parser("export", help="write a log (CSV) as a ROS 2 bag of standard messages")
-    e.add_argument("log", help="log (CSV, the measured-log schema; README 'Measured logs')")
+    e.add_argument("log", help="log (CSV, the measured-log schema; docs/identification.md 'Measured logs')")
     e.add_argument("--out", required=True, help="bag folder to write (replaced when it is a bag)")
     e.add_argument("--storage", default="mcap", help="mcap (default) or sqlite3")
     e.add_argument("--json", action="store_true", help="print the summary as JSON")

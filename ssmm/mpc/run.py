@@ -289,7 +289,7 @@ def json_line(summary: dict) -> str:
 
 
 def demo(out_dir: Path | str = "out/demo/mpc", model_path=None) -> dict:
-    """The README's demo: the machine's NMPC task (task_for_model: the default task for the
+    """The main job's NMPC (``ssmm demo``): the machine's NMPC task (task_for_model: the default task for the
     built-in machine) against the full simulator."""
     task = load_task(task_for_model(model_path))
     res = run(task, cm=ControlModel(model_path, progress=stderr_progress),

@@ -20,7 +20,7 @@ def add_parser(sub, add):
     v.add_argument("--rate", type=float, default=None,
                    help="frames per second kept in the page (default 50; the page interpolates)")
     v.add_argument("--map", help="topic map of a ROS 2 bag given as LOG (default for a bag: "
-                   "ssmm/bag/default_map.toml; README 'ROS 2 bags'); the joints are --model's")
+                   "ssmm/bag/default_map.toml; docs/bags.md); the joints are --model's")
     v.add_argument("--title", help="title shown in the page (default: the log's file name)")
     return v
 
