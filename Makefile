@@ -30,7 +30,7 @@ check: setup
 	$(SSMM) check --deep --model $(MODEL)
 	$(SSMM) check-paper --check
 
-## both cores: 4.8-5.8 min on a fresh clone of a 2-core machine (empty cache; tests are independent)
+## the whole suite on every core (pytest-xdist; tests are independent, share the cache)
 test: setup
 	$(PY) -m pytest -n auto
 
