@@ -6,7 +6,8 @@ contact, scenarios, logs and plots.
 * ``integrate`` — the C hot loop (integrator.c) and its ctypes face, and a
   ``scipy.integrate.solve_ivp`` route for checking;
 * ``scenario``  — scenario files (scenarios/*.toml) and their validation;
-* ``simulate``  — running a scenario, the ``ssmm simulate`` command, the demo;
+* ``simulate``  — running a scenario (``Simulator``, ``run_scenario``);
+* ``cli``       — the ``ssmm simulate`` command and the demo's simulation (log, plots, view);
 * ``log``, ``plots`` — CSV log in the measured-log schema, PNG figures.
 
 Errors: ``ScenarioError`` (bad input, one line, exit 2) and
