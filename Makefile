@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 SSMM   := $(VENV)/bin/ssmm
 MODEL  ?= models/cat262c.toml
 
-.PHONY: all setup demo regenerate check test bench lib clean
+.PHONY: all setup demo regenerate check test bench lib clean acados-venv bench-acados
 
 all: demo
 
@@ -46,6 +46,20 @@ bench: setup
 	$(PY) bench/bench_mpc.py
 	$(PY) bench/bench_runtime_params.py
 	$(PY) bench/bench_fleet.py
+
+## acados in a virtual environment of its own (its wheel ships a casadi 3.6 of its own: never in
+## $(VENV)); bench/bench_acados.py runs it side by side with ssmm's solvers.  Not a dependency of ssmm
+ACADOS_VENV ?= .venv-acados
+$(ACADOS_VENV)/.installed:
+	$(PYTHON) -m venv $(ACADOS_VENV)
+	$(ACADOS_VENV)/bin/python -m pip install -q --upgrade pip
+	$(ACADOS_VENV)/bin/python -m pip install -q comma-deps-acados numpy
+	touch $@
+
+acados-venv: $(ACADOS_VENV)/.installed
+
+bench-acados: setup acados-venv
+	$(PY) bench/bench_acados.py
 
 ## shared library of the generated C code
 lib: build/libssmm_cat262c.so

@@ -1,7 +1,7 @@
 """``ssmm mpc``: the NMPC in closed loop against the full simulator.
 
     ssmm mpc [--scenario NAME|FILE] [--plant rim|points|model] [--contact-damping D]
-             [--solver sqp|fatrop|ipopt]
+             [--solver sqp|rti|fatrop|ipopt]
              [--horizon N] [--dt S] [--duration S] [--out DIR] [--json] [--no-plots]
 
 Writes <out>/<scenario>_log.csv (plant log, simulator schema), <scenario>_mpc.csv
@@ -38,7 +38,8 @@ def add_parser(sub, add):
                    help="contact damping D of the plant [N s/m^1.5] (default: the model file's, "
                    "unless the task sets it; the paper's 1e3 leaves the wheels' vertical modes "
                    "almost undamped)")
-    p.add_argument("--solver", default=None, help="sqp (SQP + HPIPM, default), fatrop or ipopt")
+    p.add_argument("--solver", default=None, help="sqp (SQP + HPIPM, default), rti (real-time iteration: "
+                   "ssmm/mpc/rti.py), fatrop or ipopt")
     p.add_argument("--horizon", default=None, help="shooting intervals (default: from the scenario)")
     p.add_argument("--dt", default=None, help="MPC sample time [s] (default: from the scenario)")
     p.add_argument("--duration", default=None, help="simulated time [s] (default: from the scenario)")

@@ -147,16 +147,14 @@ class CondensedGaussNewton:
 
     def constraints(self, X, U, xn, fn):
         """g in the NLP's order: per stage [x_{k+1} - F; loads (k >= FIRST_LOAD_STAGE); traction]."""
-        FIRST_LOAD_STAGE, LOAD_SCALE = self.first_load_stage, self.load_scale
-        out = []
-        for k in range(self.N):
-            out.append(X[k + 1] - xn[k])
-            if k >= FIRST_LOAD_STAGE:
-                out.append((fn[k] - self.margin) * LOAD_SCALE)
-            tw = U[k, self.wu] * self.tau_max[self.wu]
-            out.append(np.concatenate([tw - self.rmu * fn[k], tw + self.rmu * fn[k]]) * LOAD_SCALE)
-        out.append((fn[self.N] - self.margin) * LOAD_SCALE)
-        return np.concatenate(out)
+        FIRST_LOAD_STAGE, LOAD_SCALE, N = self.first_load_stage, self.load_scale, self.N
+        tw = U[:, self.wu] * self.tau_max[self.wu]
+        tr = np.hstack([tw - self.rmu * fn[:N], tw + self.rmu * fn[:N]]) * LOAD_SCALE
+        loads = (fn - self.margin) * LOAD_SCALE
+        early = np.hstack([X[1:FIRST_LOAD_STAGE + 1] - xn[:FIRST_LOAD_STAGE], tr[:FIRST_LOAD_STAGE]])
+        late = np.hstack([X[FIRST_LOAD_STAGE + 1:] - xn[FIRST_LOAD_STAGE:], loads[FIRST_LOAD_STAGE:N],
+                          tr[FIRST_LOAD_STAGE:]])
+        return np.concatenate([early.ravel(), late.ravel(), loads[N]])
 
     def residuals(self, X, U, ref, ubar, jacobians: bool = True):
         """Stage residuals r (N, nr) and the terminal one rN, and with jacobians their
@@ -169,11 +167,17 @@ class CondensedGaussNewton:
         return r, rN, Jx.transpose(0, 2, 1), Ju.transpose(0, 2, 1), JxN.T
 
     # --- one SQP iteration --------------------------------------------------------
-    def qp(self, X, U, payload, fext, ref, ubar, times):
-        """The condensed QP at (X, U): (H, f, A, lower, upper, E, e) with Δx_k = E_k Δu + e_k."""
+    def qp(self, X, U, payload, fext, ref, ubar, times, free_x0: bool = False):
+        """The condensed QP at (X, U): (H, f, A, lower, upper, E, e) with Δx_k = E_k z + e_k.
+
+        z = Δu (N·nu), or with ``free_x0`` z = [Δx_0; Δu] (nx + N·nu): the initial state's
+        step is then a variable too (E_0 = [I 0]), which the real-time iteration
+        (ssmm/mpc/rti.py) fixes at x0 − x̄_0 once the state is measured.  The first N·nu
+        rows of (lower, upper) bound Δu alone; the rows of A follow."""
         FIRST_LOAD_STAGE, LOAD_SCALE = self.first_load_stage, self.load_scale
         N, nx, nu = self.N, self.nx, self.nu
-        nU = N * nu
+        o = nx if free_x0 else 0                                        # Δu's first column in z
+        nU, nZ = N * nu, (nx if free_x0 else 0) + N * nu
         c0 = time.thread_time()
         tau = U * self.tau_max
         xn, A, B, fn, dfn = self.horizon(X, tau, payload, fext)
@@ -181,36 +185,39 @@ class CondensedGaussNewton:
         r, rN, Jx, Ju, JxN = self.residuals(X, U, ref, ubar)
         c1 = time.thread_time()
         d = xn - X[1:]                                                  # shooting gaps
-        E = np.zeros((N + 1, nx, nU))
+        E = np.zeros((N + 1, nx, nZ))
         e = np.zeros((N + 1, nx))
+        if free_x0:
+            E[0, :, :nx] = np.eye(nx)
         for k in range(N):
-            c = k * nu
-            if k:
+            c = o + k * nu
+            if c:
                 E[k + 1, :, :c] = A[k] @ E[k, :, :c]
             E[k + 1, :, c:c + nu] = B[k]
             e[k + 1] = A[k] @ e[k] + d[k]
         ks = np.arange(N)
         # cost rows: stage residuals (their own input columns added) and the terminal residual
         xr, ur = self.xrows, self.urows
-        M = Jx[:, xr] @ E[:N]                                           # (N, n_xrows, nU)
-        M.reshape(N, len(xr), N, nu)[ks, :, ks, :] += Ju[:, xr]
-        M = np.concatenate([M.reshape(-1, nU), JxN @ E[N]])
+        M = Jx[:, xr] @ E[:N]                                           # (N, n_xrows, nZ)
+        M[:, :, o:].reshape(N, len(xr), N, nu)[ks, :, ks, :] += Ju[:, xr]
+        M = np.concatenate([M.reshape(-1, nZ), JxN @ E[N]])
         cvec = np.concatenate([(r[:, xr] + (Jx[:, xr] @ e[:N, :, None])[..., 0]).ravel(), rN + JxN @ e[N]])
         H = M.T @ M
         f = M.T @ cvec
         Juu = Ju[:, ur]                                                 # (N, n_urows, nu)
-        H.reshape(N, nu, N, nu)[ks, :, ks, :] += Juu.transpose(0, 2, 1) @ Juu
-        f += (Juu.transpose(0, 2, 1) @ r[:, ur, None])[..., 0].ravel()
+        H[o:, o:].reshape(N, nu, N, nu)[ks, :, ks, :] += Juu.transpose(0, 2, 1) @ Juu
+        f[o:] += (Juu.transpose(0, 2, 1) @ r[:, ur, None])[..., 0].ravel()
         # constraint rows: state bounds (k >= 1), loads (k >= FIRST_LOAD_STAGE), traction (k < N)
         b = self.bounded
         xk = X[1:, b] + e[1:, b]
-        DE = dfn @ E                                                    # dfn/dΔu per stage
-        fl = fn + (dfn @ e[..., None])[..., 0]                          # loads at Δu = 0
+        DE = dfn @ E                                                    # dfn/dz per stage
+        fl = fn + (dfn @ e[..., None])[..., 0]                          # loads at z = 0
         rm = self.rmu[None, :, None] * DE[:N]
         tw = U[:, self.wu] * self.tau_max[self.wu]
-        Ac = np.concatenate([E[1:, b].reshape(-1, nU), DE[FIRST_LOAD_STAGE:].reshape(-1, nU) * LOAD_SCALE,
-                             ((self.S_wheels - rm) * LOAD_SCALE).reshape(-1, nU),
-                             ((self.S_wheels + rm) * LOAD_SCALE).reshape(-1, nU)])
+        S = self.S_wheels if not free_x0 else np.concatenate([np.zeros((N, self.nw, o)), self.S_wheels], axis=2)
+        Ac = np.concatenate([E[1:, b].reshape(-1, nZ), DE[FIRST_LOAD_STAGE:].reshape(-1, nZ) * LOAD_SCALE,
+                             ((S - rm) * LOAD_SCALE).reshape(-1, nZ),
+                             ((S + rm) * LOAD_SCALE).reshape(-1, nZ)])
         n_load, n_tr = (N + 1 - FIRST_LOAD_STAGE) * self.nw, N * self.nw
         lb = np.concatenate([(-1.0 - U).ravel(), (self.xlo - xk).ravel(),
                              ((self.margin - fl[FIRST_LOAD_STAGE:]) * LOAD_SCALE).ravel(), np.full(n_tr, -INF),
@@ -220,6 +227,13 @@ class CondensedGaussNewton:
         times["jacobian"] += (c1 - c0) * 1e3
         times["condense"] += (time.thread_time() - c1) * 1e3
         return H, f, Ac, lb, ub, E, e
+
+    def evaluate(self, X, U, payload, fext, ref, ubar):
+        """(g in the NLP's order, cost) at (X, U): no derivatives."""
+        xn, _, _, fn, _ = self.horizon(X, U * self.tau_max, payload, fext, derivatives=False)
+        g = self.constraints(X, U, xn, fn)
+        r, rN = self.residuals(X, U, ref, ubar, jacobians=False)
+        return g, float(np.sum(r * r) + np.sum(rN * rN))
 
     def solve(self, w0, x0, payload, fext, ref, ubar, max_iter: int):
         """(success, status, w, g, cost, stats) from the warm start w0."""
@@ -243,11 +257,8 @@ class CondensedGaussNewton:
                     status = "Solve_Succeeded"
                     break
             c0 = time.thread_time()
-            xn, _, _, fn, _ = self.horizon(X, U * self.tau_max, payload, fext, derivatives=False)
-            g = self.constraints(X, U, xn, fn)
-            r, rN = self.residuals(X, U, ref, ubar, jacobians=False)
+            g, cost = self.evaluate(X, U, payload, fext, ref, ubar)
             times["jacobian"] += (time.thread_time() - c0) * 1e3
-        cost = float(np.sum(r * r) + np.sum(rN * rN))
         stats = {"return_status": status, "success": ok and status == "Solve_Succeeded", "iter_count": it,
                  "t_proc_nlp_jac_fg": times["jacobian"] / 1e3, "t_proc_QP": times["QP"] / 1e3,
                  "t_proc_condense": times["condense"] / 1e3}

@@ -66,11 +66,13 @@ from ssmm.sim.variants import variant
 
 from .compiled import compiled_step, emitted_library, jacobians, rk4_step
 from .condensed import CondensedGaussNewton
+from .rti import RealTimeIteration
 from .estimator import DisturbanceEstimator
 from .layout import bind
 from .task import Task
 
 REUSE_STEPS = 3
+SQP = ("sqp", "rti")       # solvers on CasADi's sqpmethod (cold starts) and the condensed Gauss–Newton QP
 IP_MAX_ITER = 40
 COLD_MAX_ITER = 20
 FULL_STEPS = True          # warm-started SQP steps without line search (real-time iterations); cold: line search
@@ -95,6 +97,7 @@ class StepInfo:
     message: str = ""
     cpu_ms: float = 0.0        # CPU time of this thread in the solver call
     breakdown: dict = None     # solver stats: CPU ms per part (t_proc_*)
+    latency_ms: float = 0.0    # wall time from the measurement to the torque (rti: the feedback phase)
 
 
 def quaternion_heading(q):
@@ -272,6 +275,8 @@ class MPC:
         self.lay = bind(self.cm, task)          # joints' references and limits, torque limits, end effector
         self.tau_max = self.lay.tau_max
         self.verbose = verbose
+        if self.solver_name == "rti" and jacobians() != "emitted":
+            raise ValueError("solver rti: needs the emitted derivatives (SSMM_MPC_JACOBIANS=emitted)")
         self._build()
         weight = (self.cm.layout.mass + task.payload) * float(np.linalg.norm(self.cm.gravity))
         self.estimator = DisturbanceEstimator(rk4_step(self.cm.f, self.dt, self.cm.gravity, self.ground),
@@ -398,19 +403,21 @@ class MPC:
         self.nw, self.ng = W.shape[0], nlp["g"].shape[0]
         self.solver = self._nlpsol(nlp, hess)
         # cold starts (the first step, recovery after a fallback) get more SQP iterations
-        self.solver_cold = (self._nlpsol(nlp, hess, max_iter=COLD_MAX_ITER) if self.solver_name == "sqp"
+        self.solver_cold = (self._nlpsol(nlp, hess, max_iter=COLD_MAX_ITER) if self.solver_name in SQP
                             else self.solver)
         self.cost_fn = obj
-        self.gn = None
-        if self.solver_name == "sqp" and jacobians() == "emitted":
+        self.gn = self.rti = None
+        if self.solver_name in SQP and jacobians() == "emitted":
             so = emitted_library(cm.f, cm.loads, dt, cm.gravity, self.ground, model=cm.name, generated=cm.generated)
             self.gn = CondensedGaussNewton(self, so, FIRST_LOAD_STAGE, LOAD_SCALE)
+            if self.solver_name == "rti":
+                self.rti = RealTimeIteration(self.gn)
 
     def _nlpsol(self, nlp, hess, max_iter=None):
         s = self.solver_name
         # max_iter: SQP iterations per step (a real-time budget); the interior-point
         # solvers need more iterations, each cheaper
-        it = self.task.mpc.max_iter if s == "sqp" else max(self.task.mpc.max_iter, IP_MAX_ITER)
+        it = self.task.mpc.max_iter if s in SQP else max(self.task.mpc.max_iter, IP_MAX_ITER)
         it = max_iter or it
         base = {"print_time": False, "error_on_fail": False}
         if s == "ipopt":
@@ -425,7 +432,7 @@ class MPC:
                         ng=self.ng_, fatrop={"print_level": 10 if self.verbose else 0, "max_iter": it,
                                              "tol": 1e-6, "mu_init": 1e-2})
             return ca.nlpsol("mpc", "fatrop", nlp, opts)
-        if s == "sqp":
+        if s in SQP:
             qp = {"N": self.N, "nx": self.nx_, "nu": self.nu_, "ng": self.ng_, "error_on_fail": False,
                   "inf": self.qp_inf,
                   "hpipm": dict({"iter_max": 50, "warm_start": 0, "mode": "balance"}, **self.hpipm_opts)}
@@ -447,6 +454,7 @@ class MPC:
         self.t0_plan = 0.0
         self.fext = np.zeros(6)     # the disturbance estimate (the control model's fext)
         self._prev = None           # (x, tau) of the last step, for the estimator
+        self.prepared = None        # rti: the next step's linearisation (ssmm/mpc/rti.py)
         self.estimator.reset()
 
     def reference(self, t):
@@ -576,7 +584,59 @@ class MPC:
             tau = self.safe_action(x0, payload, self._hold)
             self._last_status = "safe_fallback"
             return tau, StepInfo("safe_fallback", "not solved", 0.0, 0, float("nan"), force_safe)
-        ok, status, w, st, ms, cost, viol = self.solve(t, x0, payload)
+        if self.rti is None:
+            return self._solved(*self.solve(t, x0, payload), x0, payload)
+        prep, self.prepared = self.prepared, None
+        fed = self._feedback(prep, x0) if prep is not None else None
+        if fed is None or not fed[0]:       # a cold start, or a failed feedback: a full solve
+            fed, result = None, self.solve(t, x0, payload)
+        else:
+            result = fed
+        tau, info = self._solved(*result, x0, payload)
+        if fed:
+            info.latency_ms = result[4]
+            info.breakdown = dict(info.breakdown, check=self._check_ms)
+            info.cpu_ms += self._check_ms
+        if self.w is not None and info.status == "ok":
+            self.prepared = self.prepare(t + self.dt, payload)
+            info.breakdown = dict(info.breakdown or {}, prepare=self.prepared.prepare_ms)
+            info.cpu_ms += self.prepared.prepare_ms
+        return tau, info
+
+    def prepare(self, t: float, payload: float):
+        """rti: the linearisation for the step at time t, from the current plan shifted by one
+        step (its predicted x_1 as the initial state): ssmm/mpc/rti.py."""
+        w = np.clip(self.shifted_guess(self.w[self.ix[1]]), self.lbw, self.ubw)
+        X, U = self.gn.unpack(w, self.w[self.ix[1]])
+        _, ref, ubar = self.params(t, payload, X[0])
+        return self.rti.prepare(X, U, payload, self.fext.copy(), ref, ubar)
+
+    def _feedback(self, prep, x0):
+        """rti: the feedback phase for the measured x0, as ``solve`` returns it (None: the QP
+        failed).  Its time (ms) is the feedback alone; the constraint check after it is not."""
+        t0 = time.perf_counter()
+        ok, status, X, U, cpu = self.rti.feedback(prep, x0)
+        ms = (time.perf_counter() - t0) * 1e3
+        if not ok:
+            return None
+        c0 = time.thread_time()
+        payload, fext, ref, ubar = prep.args
+        w = self.gn.pack(X, U)
+        gval, cost = self.gn.evaluate(X, U, payload, fext, ref, ubar)
+        self._check_ms = (time.thread_time() - c0) * 1e3
+        viol = max(np.max(self.lbg - gval, initial=0), np.max(gval - self.ubg, initial=0))
+        self.last_cpu_ms = cpu
+        st = {"iter_count": 1, "t_proc_feedback": cpu / 1e3}
+        if bool(np.isfinite(w).all()) and viol < ACCEPT_VIOLATION:
+            self.x0_last = np.asarray(x0, dtype=float)
+            self.w = w
+            self.lam_w, self.lam_g = np.zeros(self.nw), np.zeros(self.ng)
+            return True, status, w, st, ms, cost, viol
+        return False, status, w, st, ms, cost, viol
+
+    def _solved(self, ok, status, w, st, ms, cost, viol, x0, payload):
+        """The torque and StepInfo of a solve's outcome: its plan's first input, else a reused
+        plan or the safe action."""
         iters = int(st.get("iter_count", -1))
         if ok:
             Xp, Up = self.plan()

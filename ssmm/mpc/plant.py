@@ -173,16 +173,19 @@ class ModelPlant:
         fnb[list(self.log_layout.wheel_bodies)] = fn
         return np.concatenate([[self.t], q, v, tau, imu, fnb])
 
-    def advance(self, tau, T: float, log_every: float):
-        """Hold tau for T seconds; rows logged every log_every s (the first at the start)."""
+    def advance(self, tau, T: float, log_every: float, delay: float = 0.0, before=None):
+        """Hold tau for T seconds (``before`` for its first ``delay`` seconds, rounded up to plant
+        steps: the controller's latency); rows logged every log_every s (the first at the start)."""
         rows = []
         n = max(int(round(T / self.dt)), 1)
         k_log = max(int(round(log_every / self.dt)), 1)
+        late = delayed_steps(delay, self.dt, n, before)
         for k in range(n):
+            tk = before if k < late else tau
             if k % k_log == 0:
-                rows.append(self._row(tau))
+                rows.append(self._row(tk))
             self._wheels(self.dt)
-            self.x = self.cm.rk4(self.x, tau, self.task.payload, self.dt, fext=self.fext, ground=self.ground)
+            self.x = self.cm.rk4(self.x, tk, self.task.payload, self.dt, fext=self.fext, ground=self.ground)
             self.t += self.dt
         self.avg_fn = np.array(rows)[:, self.log_layout.wheel_fn].mean(axis=0)
         return np.array(rows), None
@@ -293,8 +296,9 @@ class SimPlant:
         xe, _, _ = self.cm.equilibrium(q, self.task.payload, self.model_ground, x, y, psi)
         return xe[self.cm.ix["z"]], np.array(sv.quat_to_rot(*xe[self.cm.quat]), dtype=float)
 
-    def advance(self, tau, T: float, log_every: float):
-        """Hold tau for T seconds; rows [t, q, v, tau, imu, fn per body] every log_every s.
+    def advance(self, tau, T: float, log_every: float, delay: float = 0.0, before=None):
+        """Hold tau for T seconds (``before`` for its first ``delay`` seconds, rounded up to plant
+        steps: the controller's latency); rows [t, q, v, tau, imu, fn per body] every log_every s.
         Also the sample means of the wheel loads and of the velocities (``measure``)."""
         sim = self.sim
         n = max(int(round(T / self.dt)), 1)
@@ -302,14 +306,16 @@ class SimPlant:
         chunk = max(1, min(k_log, int(round(AVERAGE_EVERY / self.dt))))
         rows, k = [], 0
         tau = np.asarray(tau, dtype=float)
+        late = delayed_steps(delay, self.dt, n, before)
         fn_sum, vsum, nv_ = np.zeros(sim.nb), np.zeros(sim.nv), 0
         nq = sim.nq
         while k < n:
-            m = min(chunk, n - k, k_log - k % k_log)
-            before = self.x[:nq + sim.nv].copy()
-            step = sim.advance(self.x, tau, m, self.fext, t0=self.t + k * self.dt)
+            m = min(chunk, n - k, k_log - k % k_log, late - k if k < late else n)
+            tk = np.asarray(before, dtype=float) if k < late else tau
+            start = self.x[:nq + sim.nv].copy()
+            step = sim.advance(self.x, tk, m, self.fext, t0=self.t + k * self.dt)
             if k % k_log == 0:
-                rows.append(np.concatenate([[self.t + k * self.dt], before, tau, step.imu, step.fn]))
+                rows.append(np.concatenate([[self.t + k * self.dt], start, tk, step.imu, step.fn]))
             fn_sum += step.fn_mean * step.steps
             k += step.steps
             if step.diverged is not None:
@@ -324,6 +330,14 @@ class SimPlant:
 
     def loads(self):
         return self.sim.forces(self.x, fext=self.fext)[0][list(self.sim.wheel_bodies)]
+
+
+def delayed_steps(delay: float, dt: float, n: int, before) -> int:
+    """Plant steps (of dt, at most n) that still see the torque before the latest: the
+    controller's latency rounded up to whole steps (0 without a previous torque)."""
+    if before is None or delay <= 0:
+        return 0
+    return min(int(math.ceil(delay / dt - 1e-9)), n)
 
 
 def make_plant(task: Task, cm: ControlModel, kind: str | None = None, progress=None):

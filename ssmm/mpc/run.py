@@ -113,6 +113,7 @@ def run(task: Task, solver: str | None = None, plant_kind: str | None = None, ho
     rows, steps = [], []
     log_every = 1.0 / log_rate
     last_status, diverged, saturated = "ok", None, False
+    tau_before = None
     for k in range(nsteps):
         interrupt.check()             # a Ctrl-C that the solver swallowed (CasADi checks for it)
         t = k * mpc.dt
@@ -136,12 +137,14 @@ def run(task: Task, solver: str | None = None, plant_kind: str | None = None, ho
         if info.status == "ok":
             Xp, _ = mpc.plan()
             pred_min = float(np.min([cm.wheel_loads(xk, mpc.ground) for xk in Xp[1:]]))
-        r, err = plant.advance(tau, mpc.dt, log_every)
+        # the real-time iteration's torque reaches the plant after its feedback phase (latency_ms)
+        r, err = plant.advance(tau, mpc.dt, log_every, delay=info.latency_ms / 1e3, before=tau_before)
+        tau_before = tau
         rows.append(r)
         fn_avg = np.asarray(getattr(plant, "avg_fn", r[:, cols.wheel_fn].mean(axis=0)), dtype=float)
         steps.append({"t": t, "status": STATUS_CODE[info.status], "status_name": info.status,
                       "solver_status": info.solver_status, "message": info.message,
-                      "solve_ms": info.solve_ms, "cpu_ms": cpu_ms, "solve_cpu_ms": info.cpu_ms,
+                      "solve_ms": info.solve_ms, "cpu_ms": cpu_ms, "latency_ms": info.latency_ms, "solve_cpu_ms": info.cpu_ms,
                       "breakdown": info.breakdown or {}, "iterations": info.iterations,
                       "cost": info.cost, "ref_x": ref[0], "ref_y": ref[1],
                       **{f"ref_{j}": ref[5 + i] for i, j in enumerate(cm.joints)},

@@ -50,7 +50,7 @@ from derive.validate import Fields
 
 HERE = Path(__file__).resolve().parent
 SCENARIOS = HERE / "scenarios"
-SOLVERS = ("fatrop", "ipopt", "sqp")
+SOLVERS = ("fatrop", "ipopt", "rti", "sqp")
 PLANTS = ("file", "rim", "points", "model")
 TERRAINS = ("known", "flat")
 

@@ -1,0 +1,89 @@
+"""Real-time iteration (Diehl, Bock & Schlöder 2005; Gros et al. 2020, section 4) on the
+condensed Gauss–Newton QP of ssmm/mpc/condensed.py: one SQP iteration per step, split
+into a preparation that needs no measurement and a feedback that does.
+
+* ``prepare`` (after the last step, before x0 is measured): the last plan shifted by
+  one step, (X̄, Ū) with X̄_0 the state it predicted for now; the whole horizon
+  linearised there and condensed with the initial step Δx_0 as a variable of its own
+  (``CondensedGaussNewton.qp(free_x0=True)``), so that the QP in Δu is
+
+      min ½ Δuᵀ H_uu Δu + (f_u + H_ux Δx_0)ᵀ Δu
+      s.t. lower_u ≤ Δu ≤ upper_u,  lower − A_x Δx_0 ≤ A_u Δu ≤ upper − A_x Δx_0;
+
+* ``feedback(x0)``: Δx_0 = x0 − X̄_0 moves the linear term and the bounds, one DAQP
+  solve of the dense QP in Δu (its factorisation included: DAQP's own workspace set up
+  in the preparation instead costs more than the whole solve of this QP), and the full
+  step ū += Δu, x̄_k += E_k [Δx_0; Δu] + e_k.
+
+With x0 = X̄_0 the feedback's iterate is the first iterate of the condensed SQP from
+the same guess (the QPs are the same); otherwise it is its first-order prediction
+(the linearisation point of stage 0 is X̄_0, not x0).  The parameters the model
+carries (payload, the disturbance estimate fext) are those known at preparation.
+Both phases are timed (CPU time of the calling thread, on one BLAS thread).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import daqp
+import numpy as np
+
+from .condensed import CondensedGaussNewton
+
+
+@dataclass
+class Prepared:
+    """One step's linearisation, waiting for x0."""
+    X: np.ndarray          # (N+1, nx) the shifted guess; X[0] the predicted x0
+    U: np.ndarray          # (N, nu) scaled inputs
+    H_uu: np.ndarray       # (N·nu, N·nu)
+    A_u: np.ndarray        # (rows, N·nu)
+    f_u: np.ndarray        # (N·nu,)
+    H_ux: np.ndarray       # (N·nu, nx)
+    A_x: np.ndarray        # (rows, nx): the constraint rows' dependence on Δx_0
+    lower: np.ndarray      # bounds at Δx_0 = 0: N·nu simple bounds, then the rows of A
+    upper: np.ndarray
+    E_u: np.ndarray        # (N+1, nx, N·nu): Δx_k = E_u,k Δu + E_x,k Δx_0 + e_k
+    E_x: np.ndarray        # (N+1, nx, nx)
+    e: np.ndarray          # (N+1, nx)
+    args: tuple            # (payload, fext, ref, ubar) of the linearisation
+    prepare_ms: float      # CPU time of the preparation
+
+
+class RealTimeIteration:
+    """The preparation / feedback split of one Gauss–Newton SQP iteration (module docstring)."""
+
+    def __init__(self, gn: CondensedGaussNewton):
+        self.gn = gn
+
+    def prepare(self, X, U, payload, fext, ref, ubar) -> Prepared:
+        """Linearise and condense at the guess (X, U), X[0] the predicted initial state."""
+        gn, nx = self.gn, self.gn.nx
+        times = {"jacobian": 0.0, "condense": 0.0}
+        c0 = time.thread_time()
+        X, U = np.array(X, dtype=float), np.array(U, dtype=float)
+        with gn.blas.limit(limits=1, user_api="blas"):
+            H, f, Ac, lb, ub, E, e = gn.qp(X, U, payload, fext, ref, ubar, times, free_x0=True)
+        c = np.ascontiguousarray
+        return Prepared(X, U, c(H[nx:, nx:]), c(Ac[:, nx:]), f[nx:].copy(), c(H[nx:, :nx]), c(Ac[:, :nx]),
+                        lb, ub, c(E[:, :, nx:]), c(E[:, :, :nx]), e, (payload, fext, ref, ubar),
+                        (time.thread_time() - c0) * 1e3)
+
+    def feedback(self, prep: Prepared, x0):
+        """(ok, status, X, U, feedback CPU ms): the step for the measured state x0."""
+        c0 = time.thread_time()
+        nU = prep.U.size
+        dx0 = np.asarray(x0, dtype=float) - prep.X[0]
+        shift = prep.A_x @ dx0
+        lower, upper = prep.lower.copy(), prep.upper.copy()
+        lower[nU:] -= shift
+        upper[nU:] -= shift
+        with self.gn.blas.limit(limits=1, user_api="blas"):
+            du, _, flag, _ = daqp.solve(prep.H_uu, prep.f_u + prep.H_ux @ dx0, prep.A_u, upper, lower)
+            if flag < 1 or not np.all(np.isfinite(du)):
+                return False, f"QP_failed (DAQP exit flag {flag})", prep.X, prep.U, (time.thread_time() - c0) * 1e3
+            X = prep.X + prep.E_u @ du + prep.E_x @ dx0 + prep.e
+        X[0] = x0
+        U = prep.U + du.reshape(prep.U.shape)
+        return True, "Maximum_Iterations_Exceeded", X, U, (time.thread_time() - c0) * 1e3
