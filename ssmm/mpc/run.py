@@ -86,7 +86,9 @@ def _violations(task: Task, rows: np.ndarray, avg_fn: np.ndarray, cols: RowLayou
 
 def run(task: Task, solver: str | None = None, plant_kind: str | None = None, horizon: int | None = None,
         dt: float | None = None, duration: float | None = None, progress=None, log_rate: float = 100.0,
-        cm: ControlModel | None = None) -> Result:
+        cm: ControlModel | None = None, controller=MPC) -> Result:
+    """The closed loop of ``task``; ``controller`` builds the MPC (MPC's signature: a benchmark's
+    subclass)."""
     cm = cm or ControlModel(task.model_file())
     duration = task.duration if duration is None else duration
     mpc_dt = dt or task.mpc.dt
@@ -99,7 +101,7 @@ def run(task: Task, solver: str | None = None, plant_kind: str | None = None, ho
     events = []
     if note:
         events.append(note)
-    mpc = MPC(task, cm, solver=solver, horizon=horizon, dt=dt, ground=task.model_ground())
+    mpc = controller(task, cm, solver=solver, horizon=horizon, dt=dt, ground=task.model_ground())
     # can the task be met at all?  (reference within the limits, manipulator holdable at rest)
     problems = task.reference_problems(mpc.lay.joints) + quasi_static_check(cm, task, lay=mpc.lay)
     infeasible = ""
