@@ -21,7 +21,7 @@ Building the controller (and compiling the shooting step into the cache on first
 is not timed.
 
 Usage: python bench/bench_mpc.py [--quick] [--solvers sqp fatrop ipopt] [--horizons 25 15 40]
-           [--scenario default] [--plant rim|points|model] [--duration S] [--cflags=-O2]
+           [--scenario default] [--plant rim|points|model] [--duration S] [--cflags=-O3]
            [--json FILE]
 """
 from __future__ import annotations
@@ -64,6 +64,11 @@ def run_config(task, cm, solver, N, dt, plant, duration):
     br = [parts(s["breakdown"]) for s in steps]
     med = {k: float(np.median([b[k] for b in br])) for k in ("jacobian", "hessian", "qp", "evals")}
     other = float(np.median(cpu)) - sum(med.values())
+    # rti (ssmm/mpc/rti.py): its phases, over the steps that fed back a prepared linearisation
+    fed = [s["breakdown"] for s in steps if "feedback" in s["breakdown"]]
+    rti = {f"{k}_cpu_ms_median": float(np.median([b.get(k, 0.0) for b in fed])) for k in ("feedback", "prepare", "check")}
+    if fed:
+        rti["latency_ms_median"] = float(np.median([s["latency_ms"] for s in steps if "feedback" in s["breakdown"]]))
     s = res.summary
     return {
         "solver": solver, "horizon": N, "dt_s": dt, "steps": len(steps),
@@ -73,7 +78,7 @@ def run_config(task, cm, solver, N, dt, plant, duration):
         "breakdown_cpu_ms_median": dict(med, solver_other=max(other, 0.0)),
         "status": s["steps"], "tracking_rms_m": s["tracking_rms_m"], "tracking_max_m": s["tracking_max_m"],
         "min_wheel_load_N": s["min_wheel_load_N"], "violations": s["violations"],
-        "plant": res.plant_description, "run_wall_s": wall_run,
+        "plant": res.plant_description, "run_wall_s": wall_run, **(rti if fed else {}),
     }
 
 
@@ -86,10 +91,10 @@ def main(argv=None) -> int:
     ap.add_argument("--scenario", default="default")
     ap.add_argument("--plant", default="rim")
     ap.add_argument("--duration", type=float, default=10.0)
-    ap.add_argument("--cflags", default=None, help="C flags of the compiled shooting step (default: -O2 emitted, "
+    ap.add_argument("--cflags", default=None, help="C flags of the compiled shooting step (default: -O3 emitted, "
                                                    "-O1 AD)")
     ap.add_argument("--jacobians", nargs="+", default=["emitted", "ad"], choices=["emitted", "ad"],
-                    help="shooting Jacobians: the emitted derivatives (ssmm/mpc/shooting.py, -O2) and/or "
+                    help="shooting Jacobians: the emitted derivatives (ssmm/mpc/shooting.py, -O3) and/or "
                          "CasADi's AD (compiled.py, -O1); both: side by side, ratio printed")
     ap.add_argument("--quick", action="store_true", help="sqp only, N = 25, 3 s")
     ap.add_argument("--json", default=None)
@@ -126,6 +131,10 @@ def main(argv=None) -> int:
                   f"{'':12s}{b['jacobian']:5.1f} {b['hessian']:5.1f} {b['qp']:5.1f} {b['evals']:5.1f} "
                   f"{b['solver_other']:5.1f} | {r['tracking_rms_m']:6.3f} {r['violations']:4d}  "
                   f"[{jac} {' '.join(r['cflags'])}]", flush=True)
+            if "feedback_cpu_ms_median" in r:
+                print(f"{'':8s} rti phases, CPU median: feedback {r['feedback_cpu_ms_median']:.3f} ms (latency "
+                      f"{r['latency_ms_median']:.3f} ms wall), preparation {r['prepare_cpu_ms_median']:.2f} ms, "
+                      f"constraint check {r['check_cpu_ms_median']:.2f} ms", flush=True)
             results.append(r)
     ok = [r for r in results if "error" not in r]
     by = {(r["solver"], r["horizon"], r["jacobians"]): r for r in ok}

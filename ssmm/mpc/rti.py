@@ -65,9 +65,9 @@ class RealTimeIteration:
         X, U = np.array(X, dtype=float), np.array(U, dtype=float)
         with gn.blas.limit(limits=1, user_api="blas"):
             H, f, Ac, lb, ub, E, e = gn.qp(X, U, payload, fext, ref, ubar, times, free_x0=True)
-        c = np.ascontiguousarray
-        return Prepared(X, U, c(H[nx:, nx:]), c(Ac[:, nx:]), f[nx:].copy(), c(H[nx:, :nx]), c(Ac[:, :nx]),
-                        lb, ub, c(E[:, :, nx:]), c(E[:, :, :nx]), e, (payload, fext, ref, ubar),
+        c = np.ascontiguousarray             # DAQP's matrices, copied once here
+        return Prepared(X, U, c(H[nx:, nx:]), c(Ac[:, nx:]), f[nx:], H[nx:, :nx], Ac[:, :nx],
+                        lb, ub, E[:, :, nx:], E[:, :, :nx], e, (payload, fext, ref, ubar),
                         (time.thread_time() - c0) * 1e3)
 
     def feedback(self, prep: Prepared, x0):

@@ -13,7 +13,7 @@ for z_i = z + c_i h k_{i-1}, Z_i = S + c_i h K_{i-1}, K_i = A(z_i) Z_i (+ B(z_i)
 tau), S' = S + h/6 (K_1 + 2K_2 + 2K_3 + K_4) (Hairer, Nørsett & Wanner I, II.6: the
 variational equation integrated by the same method, so S' is the exact derivative
 of the discrete step).  Only the four generated functions used are compiled, with
-the wrapper below, at -O2.
+the wrapper below, at -O3 (the RK4 sensitivity's fixed-size loops vectorise there).
 """
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ from derive.emit.targets import TARGETS
 
 from ..backends import cache_dir, compile_functions
 
-FLAGS = ("-O2",)
+FLAGS = ("-O3",)
 USED = registry.subset(registry.CONTROLLER)      # the generated functions the step calls
 
 
