@@ -66,7 +66,8 @@ def run_config(task, cm, solver, N, dt, plant, duration):
     other = float(np.median(cpu)) - sum(med.values())
     # rti (ssmm/mpc/rti.py): its phases, over the steps that fed back a prepared linearisation
     fed = [s["breakdown"] for s in steps if "feedback" in s["breakdown"]]
-    rti = {f"{k}_cpu_ms_median": float(np.median([b.get(k, 0.0) for b in fed])) for k in ("feedback", "prepare", "check")}
+    rti = {f"{k}_cpu_ms_median": float(np.median([b.get(k, 0.0) for b in fed])) for k in ("feedback", "prepare", "check")
+           } if fed else {}
     if fed:
         rti["latency_ms_median"] = float(np.median([s["latency_ms"] for s in steps if "feedback" in s["breakdown"]]))
     s = res.summary
@@ -78,7 +79,7 @@ def run_config(task, cm, solver, N, dt, plant, duration):
         "breakdown_cpu_ms_median": dict(med, solver_other=max(other, 0.0)),
         "status": s["steps"], "tracking_rms_m": s["tracking_rms_m"], "tracking_max_m": s["tracking_max_m"],
         "min_wheel_load_N": s["min_wheel_load_N"], "violations": s["violations"],
-        "plant": res.plant_description, "run_wall_s": wall_run, **(rti if fed else {}),
+        "plant": res.plant_description, "run_wall_s": wall_run, **rti,
     }
 
 
@@ -104,7 +105,7 @@ def main(argv=None) -> int:
     if a.quick:
         a.solvers, a.horizons, a.duration = ["sqp"], [25], 3.0
     task = load_task(a.scenario)
-    cm = ControlModel()
+    cm = ControlModel(task.model_file())          # the task's machine (default: the built-in)
     configs = [(a.solvers[0], N) for N in a.horizons] + [(s, a.horizons[0]) for s in a.solvers[1:]]
     results = []
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")

@@ -133,3 +133,28 @@ def test_rti_needs_the_emitted_derivatives(cm, task, monkeypatch):
     monkeypatch.setenv("SSMM_MPC_JACOBIANS", "ad")
     with pytest.raises(ValueError, match="solver rti: needs the emitted derivatives"):
         MPC(task, cm, solver="rti")
+
+
+def test_the_stagewise_qp_gives_the_condensed_qps_step(warm):
+    """ssmm/mpc/stagewise.py (HPIPM on [Δu_0, Δx_1, ..., Δx_N]) and the condensed QP (DAQP on
+    Δu) are one QP: the same step, also with the initial state off the prediction."""
+    import daqp
+    from ssmm.mpc.stagewise import StagewiseQP
+    m, _ = warm
+    p, gn = m.prepared, m.gn
+    payload, fext, ref, ubar = p.args
+    X, U = p.X, p.U
+    sw = StagewiseQP(gn, m, tol=1e-8, iter_max=50)        # an interior point: to its tolerance
+    xn, A, B, fn, dfn = gn.horizon(X, U * gn.tau_max, payload, fext)
+    r, rN, Jx, Ju, JxN = gn.residuals(X, U, ref, ubar)
+    lin = (xn, A, B * gn.tau_max, fn, dfn, r, rN, Jx, Ju, JxN)
+    dx0 = np.zeros(m.cm.nx)
+    dx0[m.cm.ix["vx"]] = 0.02
+    for d0 in (np.zeros(m.cm.nx), dx0):
+        ok, dX, dU = sw.step(X, U, lin, d0)
+        assert ok
+        okf, _, Xr, Ur, _ = m.rti.feedback(p, X[0] + d0)
+        assert okf
+        assert np.abs(dU).max() > 1e-3
+        assert np.abs(U + dU - Ur).max() <= 1e-5, np.abs(U + dU - Ur).max()
+        assert np.abs(X + dX - Xr).max() <= 1e-5
