@@ -53,7 +53,17 @@ class Horizon:
         self.fn = self.lib.ssmm_mpc_horizon
         self.fn.restype = ctypes.c_int
         self.fn.argtypes = [ctypes.c_int] + [_double_p] * 9
+        self.condense_fn = self.lib.ssmm_mpc_condense
+        self.condense_fn.restype = ctypes.c_int
+        self.condense_fn.argtypes = [ctypes.c_int] * 3 + [_double_p] * 5
         self.nx, self.nu, self.nw = nx, nu, nw
+
+    def condense(self, o: int, A, B, d, E, e):
+        """E, e in place (ssmm_mpc_condense): E_{k+1} = A_k E_k + [.. B_k ..], e_{k+1} = A_k e_k + d_k;
+        A (N, nx, nx), B (N, nx, nu), d (N, nx); E (N+1, nx, nZ), e (N+1, nx) C-ordered, E_0 and e_0 set."""
+        A, B, d = (np.ascontiguousarray(a, dtype=float) for a in (A, B, d))
+        assert E.flags.c_contiguous and e.flags.c_contiguous
+        self.condense_fn(A.shape[0], o, E.shape[2], _ptr(A), _ptr(B), _ptr(d), _ptr(E), _ptr(e))
 
     def __call__(self, X, T, payload, fext, derivatives: bool = True):
         """X (N+1, nx), T (N, nu) torques -> xn (N, nx), A (N, nx, nx), B (N, nx, nu),
@@ -133,16 +143,12 @@ class CondensedGaussNewton:
     # --- the NLP's layout ---------------------------------------------------------
     def unpack(self, w, x0):
         m = self.m
-        X = np.vstack([x0] + [w[i] for i in m.ix[1:]])
-        U = np.vstack([w[i] for i in m.iu])
-        return X, U
+        return np.vstack([np.asarray(x0, dtype=float)[None], w[m._IX]]), w[m._IU]
 
     def pack(self, X, U):
         w = np.empty(self.m.nw)
-        for k in range(1, self.N + 1):
-            w[self.m.ix[k]] = X[k]
-        for k in range(self.N):
-            w[self.m.iu[k]] = U[k]
+        w[self.m._IX] = X[1:]
+        w[self.m._IU] = U
         return w
 
     def constraints(self, X, U, xn, fn):
@@ -189,12 +195,7 @@ class CondensedGaussNewton:
         e = np.zeros((N + 1, nx))
         if free_x0:
             E[0, :, :nx] = np.eye(nx)
-        for k in range(N):
-            c = o + k * nu
-            if c:
-                E[k + 1, :, :c] = A[k] @ E[k, :, :c]
-            E[k + 1, :, c:c + nu] = B[k]
-            e[k + 1] = A[k] @ e[k] + d[k]
+        self.horizon.condense(o, A, B, d, E, e)       # Δx_{k+1} = A_k Δx_k + B_k Δu_k + d_k, in C
         ks = np.arange(N)
         # cost rows: stage residuals (their own input columns added) and the terminal residual
         xr, ur = self.xrows, self.urows

@@ -378,6 +378,7 @@ class MPC:
         self.nu_.append(0)
         self.ng_.append(nw)
         self.lbw, self.ubw = np.concatenate(lbw), np.concatenate(ubw)
+        self._IX, self._IU = np.array(self.ix[1:]), np.array(self.iu)      # (N, nx), (N, nu) indices in w
         self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
         self.ng_total = lambda: len(self.lbg)
         P = ca.vertcat(Px0, Pg, ca.vec(Pref), ca.vec(Pub))
@@ -606,8 +607,10 @@ class MPC:
     def prepare(self, t: float, payload: float):
         """rti: the linearisation for the step at time t, from the current plan shifted by one
         step (its predicted x_1 as the initial state): ssmm/mpc/rti.py."""
-        w = np.clip(self.shifted_guess(self.w[self.ix[1]]), self.lbw, self.ubw)
-        X, U = self.gn.unpack(w, self.w[self.ix[1]])
+        Xp, Up = self.w[self._IX], self.w[self._IU]                # x_1..x_N, u_0..u_{N-1} of the plan
+        X = np.vstack([Xp, Xp[-1:]])
+        X[1:] = np.clip(X[1:], self.lbw[self._IX[0]], self.ubw[self._IX[0]])
+        U = np.clip(np.vstack([Up[1:], Up[-1:]]), -1.0, 1.0)
         _, ref, ubar = self.params(t, payload, X[0])
         return self.rti.prepare(X, U, payload, self.fext.copy(), ref, ubar)
 

@@ -199,6 +199,34 @@ int ssmm_mpc_horizon(int n, const double *x, const double *tau, const double *pl
     return 0;
 }}
 
+/* The condensing recursion of ssmm/mpc/condensed.py (Bock & Plitt 1984): for k < n,
+   E_(k+1) = A_k E_k over the first o + k NU columns, then B_k in the next NU, and
+   e_(k+1) = A_k e_k + d_k.  A (n x NX x NX), B (n x NX x NU), d (n x NX), E ((n+1) x NX x nz),
+   e ((n+1) x NX): row-major; E_0, e_0 and the zeros beyond each stage's columns given. */
+int ssmm_mpc_condense(int n, int o, int nz, const double *A, const double *B, const double *d,
+                      double *E, double *e) {{
+    for (int k = 0; k < n; ++k) {{
+        const double *Ak = A + (size_t)k * NX * NX, *Bk = B + (size_t)k * NX * NU;
+        const double *E0 = E + (size_t)k * NX * nz, *e0 = e + (size_t)k * NX;
+        double *E1 = E + (size_t)(k + 1) * NX * nz, *e1 = e + (size_t)(k + 1) * NX;
+        const int c = o + k * NU;
+        for (int r = 0; r < NX; ++r) {{
+            double *restrict row = E1 + (size_t)r * nz;
+            double acc = d[(size_t)k * NX + r];
+            for (int j = 0; j < c; ++j) row[j] = 0.0;
+            for (int m = 0; m < NX; ++m) {{
+                const double a = Ak[r * NX + m];
+                const double *restrict src = E0 + (size_t)m * nz;
+                for (int j = 0; j < c; ++j) row[j] += a * src[j];
+                acc += a * e0[m];
+            }}
+            for (int j = 0; j < NU; ++j) row[c + j] = Bk[r * NU + j];
+            e1[r] = acc;
+        }}
+    }}
+    return 0;
+}}
+
 casadi_int jac_Lw_n_in(void) {{ return 2; }}
 casadi_int jac_Lw_n_out(void) {{ return 1; }}
 const char *jac_Lw_name_in(casadi_int i) {{ return i == 0 ? "x" : "out_fn"; }}
