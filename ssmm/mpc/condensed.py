@@ -14,7 +14,9 @@ order — with the same full steps and the same iteration budget.  One iteration
 3. condensing (multiple shooting, Bock & Plitt 1984): with the defects
    d_k = F(x̄_k, ū_k) − x̄_{k+1}, the linearised dynamics Δx_0 = 0,
    Δx_{k+1} = A_k Δx_k + B_k Δu_k + d_k give Δx_k = E_k Δu + e_k, so that the QP has
-   only the N·nu input steps as variables;
+   only the N·nu input steps as variables (the recursion for E_k, e_k in the compiled
+   library: ``ssmm_mpc_condense``; the Hessian block by block, as E_k is zero beyond the
+   inputs before stage k);
 4. the dense QP  min |r̄ + J_x Δx + J_u Δu|²  s.t. the linearised bounds, load and
    traction constraints, solved by DAQP (Arnström, Bemporad & Axehill 2022, a dual
    active-set method: a handful of iterations when few constraints are active);
@@ -37,6 +39,7 @@ from threadpoolctl import ThreadpoolController
 
 INF = 1e30                  # DAQP's infinity
 TOL_STEP = 1e-8             # a step this small (scaled inputs, state units) is converged
+STAGE_GROUP = 5             # stages per block product of the condensed Hessian (fewer calls against fewer zeros)
 
 _double_p = ctypes.POINTER(ctypes.c_double)
 
@@ -201,10 +204,18 @@ class CondensedGaussNewton:
         xr, ur = self.xrows, self.urows
         M = Jx[:, xr] @ E[:N]                                           # (N, n_xrows, nZ)
         M[:, :, o:].reshape(N, len(xr), N, nu)[ks, :, ks, :] += Ju[:, xr]
-        M = np.concatenate([M.reshape(-1, nZ), JxN @ E[N]])
-        cvec = np.concatenate([(r[:, xr] + (Jx[:, xr] @ e[:N, :, None])[..., 0]).ravel(), rN + JxN @ e[N]])
-        H = M.T @ M
-        f = M.T @ cvec
+        MN = JxN @ E[N]
+        c_stage = (r[:, xr] + (Jx[:, xr] @ e[:N, :, None])[..., 0]).ravel()
+        cN = rN + JxN @ e[N]
+        H = MN.T @ MN
+        # stage k's rows reach the first o + (k+1) nu columns only (Δx_k depends on Δx_0 and
+        # Δu_0..Δu_{k-1}): H = Σ M_kᵀ M_k block by block, STAGE_GROUP stages at a time
+        for k0 in range(0, N, STAGE_GROUP):
+            k1 = min(k0 + STAGE_GROUP, N)
+            c = o + k1 * nu
+            Mg = M[k0:k1, :, :c].reshape(-1, c)
+            H[:c, :c] += Mg.T @ Mg
+        f = M.reshape(-1, nZ).T @ c_stage + MN.T @ cN
         Juu = Ju[:, ur]                                                 # (N, n_urows, nu)
         H[o:, o:].reshape(N, nu, N, nu)[ks, :, ks, :] += Juu.transpose(0, 2, 1) @ Juu
         f[o:] += (Juu.transpose(0, 2, 1) @ r[:, ur, None])[..., 0].ravel()

@@ -12,7 +12,9 @@ emitted ``control_dynamics_jacobian`` (A = ∂f/∂x, B = ∂f/∂tau, sparse, C
 for z_i = z + c_i h k_{i-1}, Z_i = S + c_i h K_{i-1}, K_i = A(z_i) Z_i (+ B(z_i) for
 tau), S' = S + h/6 (K_1 + 2K_2 + 2K_3 + K_4) (Hairer, Nørsett & Wanner I, II.6: the
 variational equation integrated by the same method, so S' is the exact derivative
-of the discrete step).  Only the four generated functions used are compiled, with
+of the discrete step).  ``ssmm_mpc_horizon`` runs the whole horizon in one call and
+``ssmm_mpc_condense`` the condensing recursion (ssmm/mpc/condensed.py).  Only the four
+generated functions used are compiled, with
 the wrapper below, at -O3 (the RK4 sensitivity's fixed-size loops vectorise there).
 """
 from __future__ import annotations
