@@ -126,6 +126,7 @@ def test_closed_loop_rti_on_the_full_simulator(cm, task):
     assert all(st["latency_ms"] > 0 and st["iterations"] == 1 for st in fed)
     assert all("prepare" in st["breakdown"] for st in fed)
     assert r_sqp.steps[5]["latency_ms"] == 0.0               # the other solvers: no delay, as before
+    assert s["latency_ms_median"] > 0 and np.isnan(q["latency_ms_median"])      # sqp: no delay
 
 
 def test_rti_needs_the_emitted_derivatives(cm, task, monkeypatch):

@@ -45,6 +45,12 @@ and get COLD_MAX_ITER iterations.  A failed solve reuses the previous plan
 (shifted) for up to REUSE_STEPS steps; after that, or with no plan, the safe
 action: brake the wheels and hold the joints (gravity compensation + PD, within the
 torque limits).  Every step reports its status and the solver's.
+
+``rti`` (real-time iteration, ssmm/mpc/rti.py): after each step the next one is prepared
+(the plan shifted, linearised and condensed before the state is measured); the step itself
+is the feedback (one QP given x0) followed by the constraint check above.  Cold starts and
+a failed feedback take the full solve.  ``StepInfo.latency_ms`` is the feedback's wall
+time, which the closed loop (ssmm/mpc/run.py) applies to the plant as the torque's delay.
 """
 from __future__ import annotations
 
@@ -66,9 +72,9 @@ from ssmm.sim.variants import variant
 
 from .compiled import compiled_step, emitted_library, jacobians, rk4_step
 from .condensed import CondensedGaussNewton
-from .rti import RealTimeIteration
 from .estimator import DisturbanceEstimator
 from .layout import bind
+from .rti import RealTimeIteration
 from .task import Task
 
 REUSE_STEPS = 3

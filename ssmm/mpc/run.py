@@ -11,6 +11,8 @@ fallbacks, a plant divergence) and the summary:
                                      sample, limit and joint
     end_effector_rms_m, ..._final_m  |frame position - its reference| (tasks with an end effector)
     solve_ms_median, solve_ms_p95    wall time of the solver call per MPC step
+    latency_ms_median                rti: the feedback phase's wall time, the torque's delay on the
+                                     plant (null for the other solvers: no delay)
     solver, horizon, dt_s
 
 The load margin is judged on the plant's wheel force averaged over one MPC
@@ -197,6 +199,7 @@ def summarize(task, mpc, rows, cols: RowLayout, steps, events, infeasible, diver
     solve = np.array([s["solve_ms"] for s in steps if s["status_name"] != "safe_fallback" or s["solve_ms"] > 0])
     cpu = np.array([s["cpu_ms"] for s in steps])
     solve_cpu = np.array([s["solve_cpu_ms"] for s in steps if s["solve_cpu_ms"] > 0])
+    latency = np.array([s["latency_ms"] for s in steps if s["latency_ms"] > 0])
     viol = _violations(task, rows, avg_fn, cols, mpc)
     n_status = {k: sum(1 for s in steps if s["status_name"] == k) for k in STATUS_CODE}
     return {
@@ -213,6 +216,7 @@ def summarize(task, mpc, rows, cols: RowLayout, steps, events, infeasible, diver
         "step_cpu_ms_median": float(np.median(cpu)) if len(cpu) else float("nan"),
         "solve_cpu_ms_median": float(np.median(solve_cpu)) if len(solve_cpu) else float("nan"),
         "solve_cpu_ms_p95": float(np.percentile(solve_cpu, 95)) if len(solve_cpu) else float("nan"),
+        "latency_ms_median": float(np.median(latency)) if len(latency) else float("nan"),
         "solver": mpc.solver_name,
         "horizon": mpc.N,
         "dt_s": mpc.dt,
