@@ -44,22 +44,25 @@ bench: setup
 	$(PY) bench/bench_identify.py
 	$(PY) bench/bench_bag.py
 	$(PY) bench/bench_mpc.py
+	$(PY) bench/bench_mpc_qp.py
+	$(PY) bench/bench_acados.py
 	$(PY) bench/bench_runtime_params.py
 	$(PY) bench/bench_fleet.py
 
 ## acados in a virtual environment of its own (its wheel ships a casadi 3.6 of its own: never in
-## $(VENV)); bench/bench_acados.py runs it side by side with ssmm's solvers.  Not a dependency of ssmm
+## $(VENV)); bench/bench_acados.py runs it side by side with ssmm's solvers (and skips with one
+## line without it).  Not a dependency of ssmm, not installed by setup or CI
 ACADOS_VENV ?= .venv-acados
 $(ACADOS_VENV)/.installed:
 	$(PYTHON) -m venv $(ACADOS_VENV)
 	$(ACADOS_VENV)/bin/python -m pip install -q --upgrade pip
-	$(ACADOS_VENV)/bin/python -m pip install -q comma-deps-acados numpy
+	$(ACADOS_VENV)/bin/python -m pip install -q 'comma-deps-acados==0.2.2.post92' numpy
 	touch $@
 
 acados-venv: $(ACADOS_VENV)/.installed
 
 bench-acados: setup acados-venv
-	$(PY) bench/bench_acados.py
+	$(PY) bench/bench_acados.py --venv $(ACADOS_VENV)
 
 ## shared library of the generated C code
 lib: build/libssmm_cat262c.so

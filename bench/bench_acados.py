@@ -24,7 +24,7 @@ Printed: per configuration CPU per step median / p95 (and feedback for RTI), the
 
 Without the acados venv: one line saying so, exit 0.
 
-Usage: python bench/bench_acados.py [--duration S] [--json FILE]
+Usage: python bench/bench_acados.py [--duration S] [--venv DIR] [--json FILE]
 """
 from __future__ import annotations
 
@@ -46,7 +46,7 @@ from ssmm.mpc.controller import ACCEPT_VIOLATION, FIRST_LOAD_STAGE, LOAD_SCALE, 
 from ssmm.mpc.run import run  # noqa: E402
 from ssmm.mpc.task import load_task  # noqa: E402
 
-VENV = ROOT / ".venv-acados"
+VENV = ROOT / ".venv-acados"          # `make acados-venv`; --venv elsewhere
 SERVER = ROOT / "bench" / "acados_server.py"
 
 
@@ -87,11 +87,11 @@ def spec(mpc: MPC, cm: ControlModel, rng) -> dict:
 class Server:
     """The acados subprocess: one JSON line per request and per reply."""
 
-    def __init__(self, spec_path: Path, log):
+    def __init__(self, spec_path: Path, log, venv: Path = VENV):
         env = dict(os.environ)              # the solver's library loads libacados' neighbours by name
-        libs = [str(p) for p in VENV.glob("lib/python*/site-packages/acados/install/lib")]
+        libs = [str(p) for p in venv.glob("lib/python*/site-packages/acados/install/lib")]
         env["LD_LIBRARY_PATH"] = os.pathsep.join(libs + [env.get("LD_LIBRARY_PATH", "")]).rstrip(os.pathsep)
-        self.p = subprocess.Popen([str(VENV / "bin" / "python"), str(SERVER), str(spec_path)], stdin=subprocess.PIPE,
+        self.p = subprocess.Popen([str(venv / "bin" / "python"), str(SERVER), str(spec_path)], stdin=subprocess.PIPE,
                                   stdout=subprocess.PIPE, stderr=log, text=True, bufsize=1, env=env)
         self.hello = self._read()
 
@@ -229,9 +229,11 @@ def main(argv=None) -> int:
     ap.add_argument("--scenario", default="default")
     ap.add_argument("--plant", default="rim")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--venv", type=Path, default=VENV, help="acados' virtual environment (default: .venv-acados)")
     a = ap.parse_args(argv)
-    if not (VENV / "bin" / "python").is_file():
-        print(f"bench_acados: skipped: no acados environment at {VENV.name} (make acados-venv)")
+    venv = a.venv if a.venv.is_absolute() else ROOT / a.venv
+    if not (venv / "bin" / "python").is_file():
+        print(f"bench_acados: skipped: no acados environment at {venv} (make acados-venv)")
         return 0
     task = load_task(a.scenario)
     cm = ControlModel()
@@ -246,9 +248,9 @@ def main(argv=None) -> int:
           f"configuration, N = {probe.N}, dt = {probe.dt} s; load average {load:.1f} on {os.cpu_count()} CPUs")
     with open(work / "server.log", "w") as log:
         t0 = time.perf_counter()
-        server = Server(spec_path, log)
+        server = Server(spec_path, log, venv)
         hello = server.hello
-        print(f"acados (casadi {hello['casadi']} in {VENV.name}): build SQP {hello['build_s']['sqp']:.1f} s, "
+        print(f"acados (casadi {hello['casadi']} in {venv.name}): build SQP {hello['build_s']['sqp']:.1f} s, "
               f"RTI {hello['build_s']['rti']:.1f} s; ssmm MPC build (warm cache) {ssmm_build_s:.1f} s")
         ck = hello["checks"]
         print(f"same model: max |xdot| diff {ck['xdot']:.2e}, residual {ck['residual']:.2e}, loads {ck['loads']:.2e} N")
