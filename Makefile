@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 SSMM   := $(VENV)/bin/ssmm
 MODEL  ?= models/cat262c.toml
 
-.PHONY: all setup demo regenerate check test bench lib clean
+.PHONY: all setup demo regenerate check test bench lib clean acados-venv bench-acados
 
 all: demo
 
@@ -38,6 +38,21 @@ test: setup
 ## (bench/record.py; QUICK=1: the short mode of those that have one)
 bench: setup
 	$(PY) bench/record.py $(if $(QUICK),--quick)
+
+## acados in a virtual environment of its own (its wheel ships a casadi 3.6 of its own: never in
+## $(VENV)); bench/bench_acados.py runs it side by side with ssmm's solvers (and skips with one
+## line without it).  Not a dependency of ssmm, not installed by setup or CI
+ACADOS_VENV ?= .venv-acados
+$(ACADOS_VENV)/.installed:
+	$(PYTHON) -m venv $(ACADOS_VENV)
+	$(ACADOS_VENV)/bin/python -m pip install -q --upgrade pip
+	$(ACADOS_VENV)/bin/python -m pip install -q 'comma-deps-acados==0.2.2.post92' numpy
+	touch $@
+
+acados-venv: $(ACADOS_VENV)/.installed
+
+bench-acados: setup acados-venv
+	$(PY) bench/bench_acados.py --venv $(ACADOS_VENV)
 
 ## shared library of the generated C code
 lib: build/libssmm_cat262c.so

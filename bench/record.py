@@ -37,6 +37,9 @@ BENCHES = (
     ("bench_identify.py", [], ["--minutes", "1", "--repeats", "1"]),
     ("bench_bag.py", [], ["--minutes", "1"]),
     ("bench_mpc.py", [], ["--quick"]),
+    ("bench_mpc_qp.py", [], None),
+    ("bench_acados.py", [], None),          # one line and exit 0 without make acados-venv
+    ("bench_hostile.py", [], None),
     ("bench_runtime_params.py", [], None),
     ("bench_fleet.py", [], None),
 )

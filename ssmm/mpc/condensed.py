@@ -14,7 +14,9 @@ order — with the same full steps and the same iteration budget.  One iteration
 3. condensing (multiple shooting, Bock & Plitt 1984): with the defects
    d_k = F(x̄_k, ū_k) − x̄_{k+1}, the linearised dynamics Δx_0 = 0,
    Δx_{k+1} = A_k Δx_k + B_k Δu_k + d_k give Δx_k = E_k Δu + e_k, so that the QP has
-   only the N·nu input steps as variables;
+   only the N·nu input steps as variables (the recursion for E_k, e_k in the compiled
+   library: ``ssmm_mpc_condense``; the Hessian block by block, as E_k is zero beyond the
+   inputs before stage k);
 4. the dense QP  min |r̄ + J_x Δx + J_u Δu|²  s.t. the linearised bounds, load and
    traction constraints, solved by DAQP (Arnström, Bemporad & Axehill 2022, a dual
    active-set method: a handful of iterations when few constraints are active);
@@ -37,6 +39,7 @@ from threadpoolctl import ThreadpoolController
 
 INF = 1e30                  # DAQP's infinity
 TOL_STEP = 1e-8             # a step this small (scaled inputs, state units) is converged
+STAGE_GROUP = 5             # stages per block product of the condensed Hessian (fewer calls against fewer zeros)
 
 _double_p = ctypes.POINTER(ctypes.c_double)
 
@@ -53,7 +56,17 @@ class Horizon:
         self.fn = self.lib.ssmm_mpc_horizon
         self.fn.restype = ctypes.c_int
         self.fn.argtypes = [ctypes.c_int] + [_double_p] * 9
+        self.condense_fn = self.lib.ssmm_mpc_condense
+        self.condense_fn.restype = ctypes.c_int
+        self.condense_fn.argtypes = [ctypes.c_int] * 3 + [_double_p] * 5
         self.nx, self.nu, self.nw = nx, nu, nw
+
+    def condense(self, o: int, A, B, d, E, e):
+        """E, e in place (ssmm_mpc_condense): E_{k+1} = A_k E_k + [.. B_k ..], e_{k+1} = A_k e_k + d_k;
+        A (N, nx, nx), B (N, nx, nu), d (N, nx); E (N+1, nx, nZ), e (N+1, nx) C-ordered, E_0 and e_0 set."""
+        A, B, d = (np.ascontiguousarray(a, dtype=float) for a in (A, B, d))
+        assert E.flags.c_contiguous and e.flags.c_contiguous
+        self.condense_fn(A.shape[0], o, E.shape[2], _ptr(A), _ptr(B), _ptr(d), _ptr(E), _ptr(e))
 
     def __call__(self, X, T, payload, fext, derivatives: bool = True):
         """X (N+1, nx), T (N, nu) torques -> xn (N, nx), A (N, nx, nx), B (N, nx, nu),
@@ -133,30 +146,24 @@ class CondensedGaussNewton:
     # --- the NLP's layout ---------------------------------------------------------
     def unpack(self, w, x0):
         m = self.m
-        X = np.vstack([x0] + [w[i] for i in m.ix[1:]])
-        U = np.vstack([w[i] for i in m.iu])
-        return X, U
+        return np.vstack([np.asarray(x0, dtype=float)[None], w[m._IX]]), w[m._IU]
 
     def pack(self, X, U):
         w = np.empty(self.m.nw)
-        for k in range(1, self.N + 1):
-            w[self.m.ix[k]] = X[k]
-        for k in range(self.N):
-            w[self.m.iu[k]] = U[k]
+        w[self.m._IX] = X[1:]
+        w[self.m._IU] = U
         return w
 
     def constraints(self, X, U, xn, fn):
         """g in the NLP's order: per stage [x_{k+1} - F; loads (k >= FIRST_LOAD_STAGE); traction]."""
-        FIRST_LOAD_STAGE, LOAD_SCALE = self.first_load_stage, self.load_scale
-        out = []
-        for k in range(self.N):
-            out.append(X[k + 1] - xn[k])
-            if k >= FIRST_LOAD_STAGE:
-                out.append((fn[k] - self.margin) * LOAD_SCALE)
-            tw = U[k, self.wu] * self.tau_max[self.wu]
-            out.append(np.concatenate([tw - self.rmu * fn[k], tw + self.rmu * fn[k]]) * LOAD_SCALE)
-        out.append((fn[self.N] - self.margin) * LOAD_SCALE)
-        return np.concatenate(out)
+        FIRST_LOAD_STAGE, LOAD_SCALE, N = self.first_load_stage, self.load_scale, self.N
+        tw = U[:, self.wu] * self.tau_max[self.wu]
+        tr = np.hstack([tw - self.rmu * fn[:N], tw + self.rmu * fn[:N]]) * LOAD_SCALE
+        loads = (fn - self.margin) * LOAD_SCALE
+        early = np.hstack([X[1:FIRST_LOAD_STAGE + 1] - xn[:FIRST_LOAD_STAGE], tr[:FIRST_LOAD_STAGE]])
+        late = np.hstack([X[FIRST_LOAD_STAGE + 1:] - xn[FIRST_LOAD_STAGE:], loads[FIRST_LOAD_STAGE:N],
+                          tr[FIRST_LOAD_STAGE:]])
+        return np.concatenate([early.ravel(), late.ravel(), loads[N]])
 
     def residuals(self, X, U, ref, ubar, jacobians: bool = True):
         """Stage residuals r (N, nr) and the terminal one rN, and with jacobians their
@@ -169,11 +176,17 @@ class CondensedGaussNewton:
         return r, rN, Jx.transpose(0, 2, 1), Ju.transpose(0, 2, 1), JxN.T
 
     # --- one SQP iteration --------------------------------------------------------
-    def qp(self, X, U, payload, fext, ref, ubar, times):
-        """The condensed QP at (X, U): (H, f, A, lower, upper, E, e) with Δx_k = E_k Δu + e_k."""
+    def qp(self, X, U, payload, fext, ref, ubar, times, free_x0: bool = False):
+        """The condensed QP at (X, U): (H, f, A, lower, upper, E, e) with Δx_k = E_k z + e_k.
+
+        z = Δu (N·nu), or with ``free_x0`` z = [Δx_0; Δu] (nx + N·nu): the initial state's
+        step is then a variable too (E_0 = [I 0]), which the real-time iteration
+        (ssmm/mpc/rti.py) fixes at x0 − x̄_0 once the state is measured.  The first N·nu
+        rows of (lower, upper) bound Δu alone; the rows of A follow."""
         FIRST_LOAD_STAGE, LOAD_SCALE = self.first_load_stage, self.load_scale
         N, nx, nu = self.N, self.nx, self.nu
-        nU = N * nu
+        o = nx if free_x0 else 0                                        # Δu's first column in z
+        nU, nZ = N * nu, (nx if free_x0 else 0) + N * nu
         c0 = time.thread_time()
         tau = U * self.tau_max
         xn, A, B, fn, dfn = self.horizon(X, tau, payload, fext)
@@ -181,36 +194,42 @@ class CondensedGaussNewton:
         r, rN, Jx, Ju, JxN = self.residuals(X, U, ref, ubar)
         c1 = time.thread_time()
         d = xn - X[1:]                                                  # shooting gaps
-        E = np.zeros((N + 1, nx, nU))
+        E = np.zeros((N + 1, nx, nZ))
         e = np.zeros((N + 1, nx))
-        for k in range(N):
-            c = k * nu
-            if k:
-                E[k + 1, :, :c] = A[k] @ E[k, :, :c]
-            E[k + 1, :, c:c + nu] = B[k]
-            e[k + 1] = A[k] @ e[k] + d[k]
+        if free_x0:
+            E[0, :, :nx] = np.eye(nx)
+        self.horizon.condense(o, A, B, d, E, e)       # Δx_{k+1} = A_k Δx_k + B_k Δu_k + d_k, in C
         ks = np.arange(N)
         # cost rows: stage residuals (their own input columns added) and the terminal residual
         xr, ur = self.xrows, self.urows
-        M = Jx[:, xr] @ E[:N]                                           # (N, n_xrows, nU)
-        M.reshape(N, len(xr), N, nu)[ks, :, ks, :] += Ju[:, xr]
-        M = np.concatenate([M.reshape(-1, nU), JxN @ E[N]])
-        cvec = np.concatenate([(r[:, xr] + (Jx[:, xr] @ e[:N, :, None])[..., 0]).ravel(), rN + JxN @ e[N]])
-        H = M.T @ M
-        f = M.T @ cvec
+        M = Jx[:, xr] @ E[:N]                                           # (N, n_xrows, nZ)
+        M[:, :, o:].reshape(N, len(xr), N, nu)[ks, :, ks, :] += Ju[:, xr]
+        MN = JxN @ E[N]
+        c_stage = (r[:, xr] + (Jx[:, xr] @ e[:N, :, None])[..., 0]).ravel()
+        cN = rN + JxN @ e[N]
+        H = MN.T @ MN
+        # stage k's rows reach the first o + (k+1) nu columns only (Δx_k depends on Δx_0 and
+        # Δu_0..Δu_{k-1}): H = Σ M_kᵀ M_k block by block, STAGE_GROUP stages at a time
+        for k0 in range(0, N, STAGE_GROUP):
+            k1 = min(k0 + STAGE_GROUP, N)
+            c = o + k1 * nu
+            Mg = M[k0:k1, :, :c].reshape(-1, c)
+            H[:c, :c] += Mg.T @ Mg
+        f = M.reshape(-1, nZ).T @ c_stage + MN.T @ cN
         Juu = Ju[:, ur]                                                 # (N, n_urows, nu)
-        H.reshape(N, nu, N, nu)[ks, :, ks, :] += Juu.transpose(0, 2, 1) @ Juu
-        f += (Juu.transpose(0, 2, 1) @ r[:, ur, None])[..., 0].ravel()
+        H[o:, o:].reshape(N, nu, N, nu)[ks, :, ks, :] += Juu.transpose(0, 2, 1) @ Juu
+        f[o:] += (Juu.transpose(0, 2, 1) @ r[:, ur, None])[..., 0].ravel()
         # constraint rows: state bounds (k >= 1), loads (k >= FIRST_LOAD_STAGE), traction (k < N)
         b = self.bounded
         xk = X[1:, b] + e[1:, b]
-        DE = dfn @ E                                                    # dfn/dΔu per stage
-        fl = fn + (dfn @ e[..., None])[..., 0]                          # loads at Δu = 0
+        DE = dfn @ E                                                    # dfn/dz per stage
+        fl = fn + (dfn @ e[..., None])[..., 0]                          # loads at z = 0
         rm = self.rmu[None, :, None] * DE[:N]
         tw = U[:, self.wu] * self.tau_max[self.wu]
-        Ac = np.concatenate([E[1:, b].reshape(-1, nU), DE[FIRST_LOAD_STAGE:].reshape(-1, nU) * LOAD_SCALE,
-                             ((self.S_wheels - rm) * LOAD_SCALE).reshape(-1, nU),
-                             ((self.S_wheels + rm) * LOAD_SCALE).reshape(-1, nU)])
+        S = self.S_wheels if not free_x0 else np.concatenate([np.zeros((N, self.nw, o)), self.S_wheels], axis=2)
+        Ac = np.concatenate([E[1:, b].reshape(-1, nZ), DE[FIRST_LOAD_STAGE:].reshape(-1, nZ) * LOAD_SCALE,
+                             ((S - rm) * LOAD_SCALE).reshape(-1, nZ),
+                             ((S + rm) * LOAD_SCALE).reshape(-1, nZ)])
         n_load, n_tr = (N + 1 - FIRST_LOAD_STAGE) * self.nw, N * self.nw
         lb = np.concatenate([(-1.0 - U).ravel(), (self.xlo - xk).ravel(),
                              ((self.margin - fl[FIRST_LOAD_STAGE:]) * LOAD_SCALE).ravel(), np.full(n_tr, -INF),
@@ -220,6 +239,13 @@ class CondensedGaussNewton:
         times["jacobian"] += (c1 - c0) * 1e3
         times["condense"] += (time.thread_time() - c1) * 1e3
         return H, f, Ac, lb, ub, E, e
+
+    def evaluate(self, X, U, payload, fext, ref, ubar):
+        """(g in the NLP's order, cost) at (X, U): no derivatives."""
+        xn, _, _, fn, _ = self.horizon(X, U * self.tau_max, payload, fext, derivatives=False)
+        g = self.constraints(X, U, xn, fn)
+        r, rN = self.residuals(X, U, ref, ubar, jacobians=False)
+        return g, float(np.sum(r * r) + np.sum(rN * rN))
 
     def solve(self, w0, x0, payload, fext, ref, ubar, max_iter: int):
         """(success, status, w, g, cost, stats) from the warm start w0."""
@@ -243,11 +269,8 @@ class CondensedGaussNewton:
                     status = "Solve_Succeeded"
                     break
             c0 = time.thread_time()
-            xn, _, _, fn, _ = self.horizon(X, U * self.tau_max, payload, fext, derivatives=False)
-            g = self.constraints(X, U, xn, fn)
-            r, rN = self.residuals(X, U, ref, ubar, jacobians=False)
+            g, cost = self.evaluate(X, U, payload, fext, ref, ubar)
             times["jacobian"] += (time.thread_time() - c0) * 1e3
-        cost = float(np.sum(r * r) + np.sum(rN * rN))
         stats = {"return_status": status, "success": ok and status == "Solve_Succeeded", "iter_count": it,
                  "t_proc_nlp_jac_fg": times["jacobian"] / 1e3, "t_proc_QP": times["QP"] / 1e3,
                  "t_proc_condense": times["condense"] / 1e3}

@@ -11,6 +11,8 @@ fallbacks, a plant divergence) and the summary:
                                      sample, limit and joint
     end_effector_rms_m, ..._final_m  |frame position - its reference| (tasks with an end effector)
     solve_ms_median, solve_ms_p95    wall time of the solver call per MPC step
+    latency_ms_median                rti: the feedback phase's wall time, the torque's delay on the
+                                     plant (null for the other solvers: no delay)
     solver, horizon, dt_s
 
 The load margin is judged on the plant's wheel force averaged over one MPC
@@ -86,7 +88,9 @@ def _violations(task: Task, rows: np.ndarray, avg_fn: np.ndarray, cols: RowLayou
 
 def run(task: Task, solver: str | None = None, plant_kind: str | None = None, horizon: int | None = None,
         dt: float | None = None, duration: float | None = None, progress=None, log_rate: float = 100.0,
-        cm: ControlModel | None = None) -> Result:
+        cm: ControlModel | None = None, controller=MPC) -> Result:
+    """The closed loop of ``task``; ``controller`` builds the MPC (MPC's signature: a benchmark's
+    subclass)."""
     cm = cm or ControlModel(task.model_file())
     duration = task.duration if duration is None else duration
     mpc_dt = dt or task.mpc.dt
@@ -99,7 +103,7 @@ def run(task: Task, solver: str | None = None, plant_kind: str | None = None, ho
     events = []
     if note:
         events.append(note)
-    mpc = MPC(task, cm, solver=solver, horizon=horizon, dt=dt, ground=task.model_ground())
+    mpc = controller(task, cm, solver=solver, horizon=horizon, dt=dt, ground=task.model_ground())
     # can the task be met at all?  (reference within the limits, manipulator holdable at rest)
     problems = task.reference_problems(mpc.lay.joints) + quasi_static_check(cm, task, lay=mpc.lay)
     infeasible = ""
@@ -113,6 +117,7 @@ def run(task: Task, solver: str | None = None, plant_kind: str | None = None, ho
     rows, steps = [], []
     log_every = 1.0 / log_rate
     last_status, diverged, saturated = "ok", None, False
+    tau_before = None
     for k in range(nsteps):
         interrupt.check()             # a Ctrl-C that the solver swallowed (CasADi checks for it)
         t = k * mpc.dt
@@ -136,12 +141,14 @@ def run(task: Task, solver: str | None = None, plant_kind: str | None = None, ho
         if info.status == "ok":
             Xp, _ = mpc.plan()
             pred_min = float(np.min([cm.wheel_loads(xk, mpc.ground) for xk in Xp[1:]]))
-        r, err = plant.advance(tau, mpc.dt, log_every)
+        # the real-time iteration's torque reaches the plant after its feedback phase (latency_ms)
+        r, err = plant.advance(tau, mpc.dt, log_every, delay=info.latency_ms / 1e3, before=tau_before)
+        tau_before = tau
         rows.append(r)
         fn_avg = np.asarray(getattr(plant, "avg_fn", r[:, cols.wheel_fn].mean(axis=0)), dtype=float)
         steps.append({"t": t, "status": STATUS_CODE[info.status], "status_name": info.status,
                       "solver_status": info.solver_status, "message": info.message,
-                      "solve_ms": info.solve_ms, "cpu_ms": cpu_ms, "solve_cpu_ms": info.cpu_ms,
+                      "solve_ms": info.solve_ms, "cpu_ms": cpu_ms, "latency_ms": info.latency_ms, "solve_cpu_ms": info.cpu_ms,
                       "breakdown": info.breakdown or {}, "iterations": info.iterations,
                       "cost": info.cost, "ref_x": ref[0], "ref_y": ref[1],
                       **{f"ref_{j}": ref[5 + i] for i, j in enumerate(cm.joints)},
@@ -192,6 +199,7 @@ def summarize(task, mpc, rows, cols: RowLayout, steps, events, infeasible, diver
     solve = np.array([s["solve_ms"] for s in steps if s["status_name"] != "safe_fallback" or s["solve_ms"] > 0])
     cpu = np.array([s["cpu_ms"] for s in steps])
     solve_cpu = np.array([s["solve_cpu_ms"] for s in steps if s["solve_cpu_ms"] > 0])
+    latency = np.array([s["latency_ms"] for s in steps if s["latency_ms"] > 0])
     viol = _violations(task, rows, avg_fn, cols, mpc)
     n_status = {k: sum(1 for s in steps if s["status_name"] == k) for k in STATUS_CODE}
     return {
@@ -208,6 +216,7 @@ def summarize(task, mpc, rows, cols: RowLayout, steps, events, infeasible, diver
         "step_cpu_ms_median": float(np.median(cpu)) if len(cpu) else float("nan"),
         "solve_cpu_ms_median": float(np.median(solve_cpu)) if len(solve_cpu) else float("nan"),
         "solve_cpu_ms_p95": float(np.percentile(solve_cpu, 95)) if len(solve_cpu) else float("nan"),
+        "latency_ms_median": float(np.median(latency)) if len(latency) else float("nan"),
         "solver": mpc.solver_name,
         "horizon": mpc.N,
         "dt_s": mpc.dt,

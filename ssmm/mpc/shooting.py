@@ -12,8 +12,10 @@ emitted ``control_dynamics_jacobian`` (A = ∂f/∂x, B = ∂f/∂tau, sparse, C
 for z_i = z + c_i h k_{i-1}, Z_i = S + c_i h K_{i-1}, K_i = A(z_i) Z_i (+ B(z_i) for
 tau), S' = S + h/6 (K_1 + 2K_2 + 2K_3 + K_4) (Hairer, Nørsett & Wanner I, II.6: the
 variational equation integrated by the same method, so S' is the exact derivative
-of the discrete step).  Only the four generated functions used are compiled, with
-the wrapper below, at -O2.
+of the discrete step).  ``ssmm_mpc_horizon`` runs the whole horizon in one call and
+``ssmm_mpc_condense`` the condensing recursion (ssmm/mpc/condensed.py).  Only the four
+generated functions used are compiled, with
+the wrapper below, at -O3 (the RK4 sensitivity's fixed-size loops vectorise there).
 """
 from __future__ import annotations
 
@@ -27,7 +29,7 @@ from derive.emit.targets import TARGETS
 
 from ..backends import cache_dir, compile_functions
 
-FLAGS = ("-O2",)
+FLAGS = ("-O3",)
 USED = registry.subset(registry.CONTROLLER)      # the generated functions the step calls
 
 
@@ -195,6 +197,34 @@ int ssmm_mpc_horizon(int n, const double *x, const double *tau, const double *pl
         memset(d, 0, NW * NX * sizeof(double));
         for (int c = 0; c < NX; ++c)
             for (int i = L_colptr[c]; i < L_colptr[c + 1]; ++i) d[c * NW + L_rowind[i]] = nz[i];
+    }}
+    return 0;
+}}
+
+/* The condensing recursion of ssmm/mpc/condensed.py (Bock & Plitt 1984): for k < n,
+   E_(k+1) = A_k E_k over the first o + k NU columns, then B_k in the next NU, and
+   e_(k+1) = A_k e_k + d_k.  A (n x NX x NX), B (n x NX x NU), d (n x NX), E ((n+1) x NX x nz),
+   e ((n+1) x NX): row-major; E_0, e_0 and the zeros beyond each stage's columns given. */
+int ssmm_mpc_condense(int n, int o, int nz, const double *A, const double *B, const double *d,
+                      double *E, double *e) {{
+    for (int k = 0; k < n; ++k) {{
+        const double *Ak = A + (size_t)k * NX * NX, *Bk = B + (size_t)k * NX * NU;
+        const double *E0 = E + (size_t)k * NX * nz, *e0 = e + (size_t)k * NX;
+        double *E1 = E + (size_t)(k + 1) * NX * nz, *e1 = e + (size_t)(k + 1) * NX;
+        const int c = o + k * NU;
+        for (int r = 0; r < NX; ++r) {{
+            double *restrict row = E1 + (size_t)r * nz;
+            double acc = d[(size_t)k * NX + r];
+            for (int j = 0; j < c; ++j) row[j] = 0.0;
+            for (int m = 0; m < NX; ++m) {{
+                const double a = Ak[r * NX + m];
+                const double *restrict src = E0 + (size_t)m * nz;
+                for (int j = 0; j < c; ++j) row[j] += a * src[j];
+                acc += a * e0[m];
+            }}
+            for (int j = 0; j < NU; ++j) row[c + j] = Bk[r * NU + j];
+            e1[r] = acc;
+        }}
     }}
     return 0;
 }}
