@@ -72,7 +72,8 @@ SLOW = {
 # the others find it in the shared cache, instead of two workers rendering it at once.
 PAPER_VARIANT = ("tests/test_self_consistency.py::", "tests/test_sim_rhs.py::",
                  "tests/test_sim_physics.py::test_rest_penetration_point_contact",
-                 "tests/test_mpc.py::test_closed_loop_on_the_32_point_plant")
+                 "tests/test_mpc.py::test_closed_loop_on_the_32_point_plant",
+                 "tests/test_sim_slip.py::test_paper_model_")
 # Modules whose module-scoped fixture is expensive (a model variant, a paper-check derivation,
 # simulated logs): one group each, so that the fixture runs on one worker, not on both.
 # (test_data_apply.py also for its order: the last test reads what the --apply test wrote.)

@@ -214,9 +214,11 @@ def test_sliding_turn_flutters_with_the_papers_damping():
 
 
 def test_turn_in_place_chatter_is_the_papers_damping():
-    """turn_in_place on the continuous rim: with the paper's D the wheels are off the ground
-    a large part of the time (the README quotes 42-62 %); with D = 1e7 never, and the
-    machine turns faster (0.55 against 0.22 rad/s)."""
+    """turn_in_place on the continuous rim: with the paper's D a wheel is off the ground part
+    of the time (rear right ~1/3 of it, the others 5-10 %); with D = 1e7 never, and the
+    machine turns faster (0.55 against 0.49 rad/s).  (With the slip direction held over a
+    step, the simulator's step before integrator.c slip_step, the paper's D gave 42-62 %
+    and 0.22 rad/s, at dt / 5 too: that step is wrong where D/K << dt, tests/test_sim_slip.py.)"""
     out = {}
     for D in (1e3, 1e7):
         scn = scenario.load("turn_in_place")
@@ -226,6 +228,6 @@ def test_turn_in_place_chatter_is_the_papers_damping():
         late = traj.t > 1.5
         out[D] = ((traj.fn_wheels[late] <= 0).mean(axis=0), traj.v[late, 2].mean())
     share, wz = out[1e3]
-    assert share.min() > 0.3, share
+    assert share.max() > 0.2, share
     share_d, wz_d = out[1e7]
-    assert share_d.max() == 0 and wz_d > 2 * wz > 0.2
+    assert share_d.max() == 0 and wz_d > 1.05 * wz and wz > 0.4, (wz_d, wz)

@@ -12,8 +12,12 @@ offers:
   log rows written in C;
 * ``rhs``, ``control``, ``max_penetration`` (single evaluations).
 
-Methods: ``"euler"`` (semi-implicit / symplectic Euler with the exponential
-step of the tangential states, one right-hand side per step) and ``"rk4"``.
+Methods: ``"euler"`` (semi-implicit / symplectic Euler; the sliding tangential
+states by the slip step, integrator.c ``slip_step``; one right-hand side per step),
+``"rk4"``, ``"implicit"``; for comparison ``"euler_explicit_u"``, ``"euler_held_slip"``
+(the slip direction held over a step, the step before ``slip_step``) and
+``"euler_resolved_slip"`` (the slip step's reference: its relaxation by RK4 in
+sub-steps of D/K; slow where D/K << dt).
 ``solve_ivp_route`` integrates the same right-hand side (C or NumPy) with
 ``scipy.integrate.solve_ivp``, for checking short horizons.
 """
@@ -36,7 +40,9 @@ from .errors import ScenarioError
 HERE = Path(__file__).resolve().parent
 INTEGRATOR_C = HERE / "integrator.c"
 DEFAULT_FLAGS = CFLAGS
-METHODS = {"euler": 0, "rk4": 1, "euler_explicit_u": 2, "implicit": 3}
+METHODS = {"euler": 0, "rk4": 1, "euler_explicit_u": 2, "implicit": 3, "euler_held_slip": 4,
+           "euler_resolved_slip": 5}
+SLIP_MODES = {"step": 0, "resolved": 1, "held": 2}   # ssmm_sim_slip_step
 INFO_STATUS = {0: "ok", 1: "not finite", 2: "penetration"}
 WALL_BUDGET = 0.2     # s of wall time a call into the C loop may take before it returns (ssmm_sim_run)
 
@@ -286,6 +292,7 @@ class CSim:
         lib.ssmm_sim_max_penetration.restype = d
         lib.ssmm_sim_time_rhs.argtypes = [_P, i, _P, _P, _P, _P, i, i, _P]
         lib.ssmm_sim_time_rhs.restype = d
+        lib.ssmm_sim_slip_step.argtypes = [_P, _P, d, _P, d, i]
         sizes = (ctypes.c_int * 7)()
         lib.ssmm_sim_sizes(sizes)
         assert tuple(sizes) == (self.nq, self.nv, self.nb, self.nc, self.nx, self.nstats, int(self.implicit)), \
@@ -330,6 +337,15 @@ class CSim:
         return self.lib.ssmm_sim_time_rhs(_ptr(xs), xs.shape[0], _ptr(_f64(tau, self.ntau)),
                                           _ptr(_f64(fext, 6 * self.nb)), _ptr(_f64(gravity, 3)),
                                           _ptr(_f64(ground, 7)), int(n), int(which), _ptr(self.params))
+
+    def slip_step(self, u, udot, lam: float, v, h: float, mode: str = "step") -> np.ndarray:
+        """One sliding point's tangential state after a step h (integrator.c slip_step; mode
+        "resolved": its RK4 reference, "held": the exponential step with udot held): u, udot
+        and lam from the contact law at the step's start, v the tangential velocity held."""
+        out = _f64(u, 2, "u").copy()
+        self.lib.ssmm_sim_slip_step(_ptr(out), _ptr(_f64(udot, 2, "udot")), float(lam), _ptr(_f64(v, 2, "v")),
+                                    float(h), SLIP_MODES[mode])
+        return out
 
     # --- stepping ------------------------------------------------------------------
     def _method(self, method: str) -> int:

@@ -22,11 +22,20 @@
  * Methods
  *   0  semi-implicit (symplectic) Euler: v += dt vdot(x); q += dt qdot(q, v_new);
  *      sticking tangential states (lam = 0) u += dt v_t(q, v_new) (contact-point
- *      velocities at the new v: one contact_kinematics call); slipping or free
- *      ones by the exponential step u += udot (1 - exp(-lam dt)) / lam.
- *      One right-hand side and one contact_kinematics per step.
- *   2  as 0 but sticking u += dt udot (the old v): explicit Euler for the
- *      tangential spring; kept for comparison (unstable beyond ~5e-5 s).
+ *      velocities at the new v: one contact_gaps call); slipping ones by the slip
+ *      step (slip_step below: the relaxation solved over the step with the sliding
+ *      direction following the point's motion v_t(q, v_new)); free ones (out of
+ *      contact) by the exact exponential step u += udot (1 - exp(-lam dt)) / lam.
+ *      One right-hand side and one contact_gaps per step.
+ *   2  as 0 but sticking u += dt udot and slipping u with v_t at the old v:
+ *      explicit Euler for the tangential spring; kept for comparison (unstable
+ *      beyond ~5e-5 s).
+ *   4  as 0 but slipping u by the exponential step with the start's udot (the
+ *      sliding direction held over the step: the step before slip_step, wrong
+ *      where D/K << dt); kept for comparison (bench/bench_slip.py).
+ *   5  as 0 with slipping u by slip_step_resolved (the same relaxation integrated
+ *      by RK4 in sub-steps of at most D/K): the reference slip_step is checked
+ *      against (bench/bench_slip.py, tests/test_sim_slip.py); slow where D/K << dt.
  *   1  classical RK4 on q and v; the stage values and the update of u use the
  *      same exponential step with each stage's lam (exact RK4 while sticking,
  *      a contraction onto the slip equilibrium while slipping).  Four per step.
@@ -102,6 +111,169 @@ static double phi(double l, double h)
     return l > 0 ? -expm1(-l * h) / l : h;
 }
 
+/* ---- the slip step: one sliding contact point's tangential state over a step
+ *
+ * The contact law (derive/contact.py contact_law) with w = K u + D v_t and the sliding
+ * limit c = mu f_n / sqrt(delta): sticking (|w| <= c) u' = v_t; slipping u' = (c w/|w| - K u) / D.
+ * In a = w / K = u + v_t / lam (lam = K / D) and rho = c / K (the spring deflection that
+ * carries the sliding force mu f_n) the two branches are one law,
+ *
+ *     a' = v - lam (|a| - rho)+ a / |a|                                          (S)
+ *
+ * with v = v_t held over the step (the tangential velocity at the step's new v, as the
+ * sticking update uses) and rho held (the normal force is explicit): a moves with the point
+ * inside the disc |a| <= rho (sticking) and outside it relaxes onto the disc at the rate lam
+ * while its direction turns toward v.  Polar coordinates about v (a = r e, theta the angle
+ * from v to e, V = |v|):
+ *
+ *     r' = V cos(theta) - lam (r - rho),      r theta' = -V sin(theta),
+ *
+ * radially an exponential relaxation toward r_eq = rho + V cos(theta) / lam, angularly
+ * (r held) tan(theta/2) = tan(theta0/2) exp(-V t / r): the direction turns toward the motion
+ * over a sliding distance of order r (~ mu delta), whatever lam.  The step solves (S)
+ * piecewise: inside the disc exactly (a + v t, up to the time it reaches the boundary);
+ * outside in chunks over which r and theta are each advanced by their exact solution with
+ * the other held at its chunk value (r at its time average over the chunk, theta at the
+ * chunk's middle, one correction; a chunk ends where r reaches rho moving inward); a chunk
+ * turns a by at most SLIP_TURN rad (V h / r <= SLIP_TURN), lengthened by lam r / V when the
+ * spring dominates the damper (r' then barely depends on theta: where D/K << dt).
+ * The exponential step of u with the start's udot (method 4) instead holds the direction
+ * w / |w| of the start: over a step it turns by D V sin(theta) / c instead of V h sin(theta) / r,
+ * (D/K) / h of the turn (wrong by orders of magnitude where D/K << h: the paper's D).
+ * Against (S) solved by RK4 in sub-steps of D/K (slip_step_resolved) and by scipy's Radau:
+ * tests/test_sim_slip.py.
+ * u, udot: the point's tangential state and its rate from the right-hand side at the step's
+ * start (slipping: u + udot / lam = -f_t / (K sqrt(delta)), so |u + udot / lam| = rho);
+ * v: the tangential velocity held over the step.
+ */
+#define SLIP_TURN 0.1
+#define SLIP_MAX_CHUNKS 32
+
+static void slip_step(double *u, const double *udot, double lam, const double *v, double h)
+{
+    const double rho = hypot(u[0] + udot[0] / lam, u[1] + udot[1] / lam);
+    const double V = hypot(v[0], v[1]);
+    double a[2] = {u[0] + v[0] / lam, u[1] + v[1] / lam};
+    double t = 0;
+    int entering = 0;                           /* the last chunk ended on the disc moving in */
+    for (int it = 0; it < SLIP_MAX_CHUNKS && t < h; ++it) {
+        const double rem = h - t, r = hypot(a[0], a[1]), av = a[0] * v[0] + a[1] * v[1];
+        const int on = fabs(r - rho) <= 1e-12 * rho;
+        if (!(r > rho && !on) && !(on && av > 0 && !entering)) {       /* inside: sticking */
+            double disc, tau;
+            entering = 0;
+            if (!(V > 0)) break;
+            disc = av * av + V * V * (rho * rho - r * r);
+            tau = (-av + sqrt(disc > 0 ? disc : 0)) / (V * V);    /* |a + v tau| = rho */
+            if (tau >= rem || it == SLIP_MAX_CHUNKS - 1) {
+                a[0] += v[0] * rem; a[1] += v[1] * rem;
+                break;
+            }
+            a[0] += v[0] * tau; a[1] += v[1] * tau;
+            {
+                double n = hypot(a[0], a[1]);
+                if (n > 0) { a[0] *= rho / n; a[1] *= rho / n; }
+            }
+            t += tau;
+            continue;
+        }
+        {
+            const double e0 = a[0] / r, e1 = a[1] / r;
+            double hc = rem, hk = rem, x, r1, c1 = 1, s1 = 0;
+            int ent = 0;
+            if (!(V > 0)) {                             /* not moving: radial relaxation only */
+                r1 = rho + (r - rho) * exp(-lam * hc);
+                a[0] = r1 * e0; a[1] = r1 * e1;
+                break;
+            }
+            {
+                const double vx = v[0] / V, vy = v[1] / V;
+                const double c = vx * e0 + vy * e1, s = vx * e1 - vy * e0;  /* e = rot(theta) v/V */
+                const double tan0 = 1 + c > 1e-300 ? s / (1 + c) : 0;      /* opposite v: stays */
+                double cm = c, req = rho;
+                if (it < SLIP_MAX_CHUNKS - 1) {
+                    double grow = lam * r / V;
+                    hc = SLIP_TURN * r / V * (grow > 1 ? grow : 1);
+                    if (hc > rem) hc = rem;
+                }
+                for (int pass = 0; pass < 2; ++pass) {      /* theta at the chunk's middle */
+                    double rbar, t1;
+                    req = rho + V * cm / lam;
+                    hk = hc; ent = 0;
+                    if (req < rho && r > req) {                  /* moving inward: r reaches rho */
+                        double ts = log((r - req) / (rho - req)) / lam;
+                        if (ts < hk) { hk = ts; ent = 1; }
+                    }
+                    x = lam * hk;
+                    rbar = req + (r - req) * (x > 0 ? -expm1(-x) / x : 1.0);
+                    t1 = tan0 * exp(-V * hk / (rbar > 0 ? rbar : r));
+                    c1 = (1 - t1 * t1) / (1 + t1 * t1);
+                    s1 = 2 * t1 / (1 + t1 * t1);
+                    if (1 + c <= 1e-300) { c1 = c; s1 = s; }
+                    {
+                        double mx = c + c1, my = s + s1, mn = hypot(mx, my);
+                        cm = mn > 0 ? mx / mn : c;
+                    }
+                }
+                r1 = ent ? rho : req + (r - req) * exp(-x);
+                a[0] = r1 * (c1 * vx - s1 * vy);
+                a[1] = r1 * (s1 * vx + c1 * vy);
+                t += hk;
+                entering = ent;
+            }
+        }
+    }
+    u[0] = a[0] - v[0] / lam;
+    u[1] = a[1] - v[1] / lam;
+}
+
+/* (S) of slip_step for a = u + v / lam: a' */
+static void slip_rate(const double *a, const double *v, double lam, double rho, double *out)
+{
+    double r = hypot(a[0], a[1]), k = r > rho ? lam * (r - rho) / r : 0;
+    out[0] = v[0] - k * a[0];
+    out[1] = v[1] - k * a[1];
+}
+
+/* the reference for slip_step: (S) integrated by classical RK4 in sub-steps of at most
+ * 1 / lam (= D/K; RK4 is stable to 2.78 / lam and keeps the relaxation's equilibrium exactly) */
+static void slip_step_resolved(double *u, const double *udot, double lam, const double *v, double h)
+{
+    const double rho = hypot(u[0] + udot[0] / lam, u[1] + udot[1] / lam);
+    double a[2] = {u[0] + v[0] / lam, u[1] + v[1] / lam};
+    double n = ceil(lam * h);
+    long m = n > 1 ? (long)n : 1;
+    double hs = h / (double)m;
+    for (long i = 0; i < m; ++i) {
+        double k1[2], k2[2], k3[2], k4[2], s[2];
+        slip_rate(a, v, lam, rho, k1);
+        s[0] = a[0] + 0.5 * hs * k1[0]; s[1] = a[1] + 0.5 * hs * k1[1];
+        slip_rate(s, v, lam, rho, k2);
+        s[0] = a[0] + 0.5 * hs * k2[0]; s[1] = a[1] + 0.5 * hs * k2[1];
+        slip_rate(s, v, lam, rho, k3);
+        s[0] = a[0] + hs * k3[0]; s[1] = a[1] + hs * k3[1];
+        slip_rate(s, v, lam, rho, k4);
+        a[0] += hs / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]);
+        a[1] += hs / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]);
+    }
+    u[0] = a[0] - v[0] / lam;
+    u[1] = a[1] - v[1] / lam;
+}
+
+/* slip_step (or, for checking, its reference or the held-direction step) on one point:
+ * u, udot, lam as in slip_step; for tests/test_sim_slip.py (mode 0 slip_step, 1 resolved,
+ * 2 the exponential step with udot held) */
+int ssmm_sim_slip_step(double *u, const double *udot, double lam, const double *v, double h, int mode)
+{
+    if (mode == 1) slip_step_resolved(u, udot, lam, v, h);
+    else if (mode == 2) {
+        double k = phi(lam, h);
+        u[0] += k * udot[0];
+        u[1] += k * udot[1];
+    } else slip_step(u, udot, lam, v, h);
+    return 0;
+}
+
 static void normalise_quaternion(double *q)
 {
     double n = sqrt(q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6]);
@@ -143,20 +315,24 @@ static int check_finite(const double *x, double *info)
     return 1;
 }
 
-/* tangential velocities (t1, t2 components, 2 NC) of every contact point at (q, v),
- * in the ground frame at the point: the rate of u while sticking (generated) */
-static void tangential_velocities(const double *q, const double *v, const double *g, double *vt,
-                                  const double *P)
+/* depths and tangential velocities (t1, t2 components, 2 NC) of every contact point at
+ * (q, v), in the ground frame at the point: the rate of u while sticking (generated) */
+static void tangential_velocities(const double *q, const double *v, const double *g, double *depth,
+                                  double *vt, const double *P)
 {
-    double depth[SSMM_NC];
     SSMM_CONTACT_GAPS(P, q, v, g, depth, vt);
 }
 
+enum { SLIP_STEP = 0, SLIP_RESOLVED = 1, SLIP_HELD = 2 };
+
 /* the end of an Euler-type step, v already at v_{n+1}: q with the new v, the tangential
- * states (slipping or free: the exponential step; sticking: u += dt v_t(v_{n+1}) when
- * symplectic, else dt udot), the effect states (explicit), the quaternion normalised */
+ * states (free: the exponential step; slipping in contact, depth > 0: slip_step with v_t
+ * held, or as `slip` says; sticking: u += dt v_t(v_{n+1}) when symplectic, else dt udot),
+ * the effect states (explicit), the quaternion normalised.  vt and depth: the points'
+ * tangential velocities and depths (contact_gaps), NULL when no point sticks or slips
+ * (or slip == SLIP_HELD and none sticks) */
 static void finish_step(double *x, double dt, const double *xdot, const double *lam, const double *vt,
-                        int symplectic, const double *P)
+                        const double *depth, int symplectic, int slip, const double *P)
 {
     double qdot[SSMM_NQ];
     double *q = x, *v = x + SSMM_NQ, *u = x + SSMM_NQ + SSMM_NV;
@@ -164,7 +340,10 @@ static void finish_step(double *x, double dt, const double *xdot, const double *
     SSMM_CONFIGURATION_RATE(P, q, v, qdot);
     for (int i = 0; i < SSMM_NQ; ++i) q[i] += dt * qdot[i];
     for (int k = 0; k < SSMM_NC; ++k) {
-        if (lam[k] > 0) {
+        if (lam[k] > 0 && slip != SLIP_HELD && depth[k] > 0) {      /* slipping */
+            if (slip == SLIP_RESOLVED) slip_step_resolved(u + 2 * k, udot + 2 * k, lam[k], vt + 2 * k, dt);
+            else slip_step(u + 2 * k, udot + 2 * k, lam[k], vt + 2 * k, dt);
+        } else if (lam[k] > 0) {                                     /* free (or held) */
             double h = phi(lam[k], dt);
             u[2 * k] += h * udot[2 * k];
             u[2 * k + 1] += h * udot[2 * k + 1];
@@ -186,16 +365,22 @@ static void finish_step(double *x, double dt, const double *xdot, const double *
  * method 2 (symplectic = 0): sticking u with the old v (one evaluation fewer). */
 static void euler_step(double *x, double dt, const double *tau, const double *fext,
                        const double *gravity, const double *ground, const double *damping,
-                       double *fn, double *imu, int symplectic, const double *P)
+                       double *fn, double *imu, int symplectic, int slip, const double *P)
 {
-    double xdot[SSMM_NX], lam[SSMM_NC], vt[2 * SSMM_NC];
+    double xdot[SSMM_NX], lam[SSMM_NC], vt[2 * SSMM_NC], depth[SSMM_NC];
     double *q = x, *v = x + SSMM_NQ;
     rhs(x, tau, fext, gravity, ground, damping, xdot, fn, imu, lam, P);
-    int sticking = 0;
-    for (int k = 0; k < SSMM_NC; ++k) sticking |= !(lam[k] > 0);
+    int sticking = 0, sliding = 0;
+    for (int k = 0; k < SSMM_NC; ++k) {
+        sticking |= !(lam[k] > 0);
+        sliding |= lam[k] > 0;
+    }
+    sliding &= slip != SLIP_HELD;
+    /* explicit: the slip step with the old v */
+    if (!symplectic && sliding) tangential_velocities(q, v, ground, depth, vt, P);
     for (int i = 0; i < SSMM_NV; ++i) v[i] += dt * xdot[SSMM_NQ + i];
-    if (symplectic && sticking) tangential_velocities(q, v, ground, vt, P);   /* only when needed */
-    finish_step(x, dt, xdot, lam, vt, symplectic, P);
+    if (symplectic && (sticking || sliding)) tangential_velocities(q, v, ground, depth, vt, P);
+    finish_step(x, dt, xdot, lam, vt, depth, symplectic, slip, P);
 }
 
 #ifndef SSMM_NO_IMPLICIT   /* the implicit step (method 3) and what only it uses */
@@ -262,8 +447,8 @@ static void implicit_step(double *x, double dt, const double *tau, const double 
     }
     /* positions, velocities, depths, tangential velocities and d pdot/dv, d vt/dv: one call */
     SSMM_CONTACT_LINEARIZATION(P, q, v, ground, p, pd, depth, vt0, jk, jt);
-    int sticking = 0;
-    for (int k = 0; k < NC; ++k) sticking |= !(lam[k] > 0);
+    int moving = 0;                         /* a point sticks or slips: v_t needed */
+    for (int k = 0; k < NC; ++k) moving |= !(lam[k] > 0) || depth[k] > 0;
     csc_dense(JK_colptr, JK_rowind, jk, 3 * NC, NV, J);
     csc_dense(JT_colptr, JT_rowind, jt, 2 * NC, NV, Jt);
     for (int k = 0; k < NC; ++k) {
@@ -307,13 +492,13 @@ static void implicit_step(double *x, double dt, const double *tau, const double 
     if (!solve_dense(A, b, NV))                               /* cannot happen for H > 0; */
         for (int i = 0; i < NV; ++i) b[i] = dt * xdot[SSMM_NQ + i];   /* explicit then */
     for (int i = 0; i < NV; ++i) v[i] += b[i];
-    if (sticking)                           /* v_t(q_n, v_{n+1}) = J_t v_{n+1} (linear in v) */
+    if (moving)                             /* v_t(q_n, v_{n+1}) = J_t v_{n+1} (linear in v) */
         for (int r = 0; r < 2 * NC; ++r) {
             double acc = 0;
             for (int j = 0; j < NV; ++j) acc += Jt[r * NV + j] * v[j];
             vt[r] = acc;
         }
-    finish_step(x, dt, xdot, lam, vt, 1, P);
+    finish_step(x, dt, xdot, lam, vt, depth, 1, SLIP_STEP, P);
 }
 
 #endif
@@ -366,7 +551,8 @@ int ssmm_sim_integrate(double *x, int nsteps, double dt, int method, const doubl
             implicit_step(x, dt, tau, fext, gravity, ground, damping, fn, imu, params);
 #endif
         else
-            euler_step(x, dt, tau, fext, gravity, ground, damping, fn, imu, method == 0, params);
+            euler_step(x, dt, tau, fext, gravity, ground, damping, fn, imu, method != 2,
+                       method == 4 ? SLIP_HELD : method == 5 ? SLIP_RESOLVED : SLIP_STEP, params);
         if (n == 0) {
             memcpy(fn_out, fn, sizeof fn);
             memcpy(imu_out, imu, sizeof imu);
