@@ -36,9 +36,10 @@
  *   5  as 0 with slipping u by slip_step_resolved (the same relaxation integrated
  *      by RK4 in sub-steps of at most D/K): the reference slip_step is checked
  *      against (bench/bench_slip.py, tests/test_sim_slip.py); slow where D/K << dt.
- *   1  classical RK4 on q and v; the stage values and the update of u use the
- *      same exponential step with each stage's lam (exact RK4 while sticking,
- *      a contraction onto the slip equilibrium while slipping).  Four per step.
+ *   1  classical RK4 on q and v; the stage values and the update of sticking or free
+ *      u use the exponential step with each stage's lam (exact RK4 while sticking);
+ *      the points slipping in contact at the start take slip_step over each stage
+ *      and the step (rk4_step).  Four right-hand sides per step.
  *   3  linearly implicit Euler in the contact forces (the "implicit" step): as 0,
  *      but v_{n+1} solves (H - h dF/dv - h^2 dF/dq) (v_{n+1} - v_n) = h H vdot_n
  *      + h^2 (dF/dq) v_n, with F the generalized contact force linearized at the
@@ -503,26 +504,54 @@ static void implicit_step(double *x, double dt, const double *tau, const double 
 
 #endif
 
+/* method 1: classical RK4 on q, v and the sticking or free tangential states (their stage
+ * values and update by the exponential step with each stage's lam); the points that slip in
+ * contact at the step's start by slip_step from u_n with the start's udot and lam, over a
+ * stage with the tangential velocity at the stage's v and over the step with v_t at the RK4
+ * mean velocity sum_s b_s v_s (all at q_n: contact_gaps is linear in v) */
 static void rk4_step(double *x, double dt, const double *tau, const double *fext,
                      const double *gravity, const double *ground, const double *damping,
                      double *fn, double *imu, const double *P)
 {
     static const double a[4] = {0.0, 0.5, 0.5, 1.0}, b[4] = {1.0 / 6, 1.0 / 3, 1.0 / 3, 1.0 / 6};
     double xs[SSMM_NX], k[SSMM_NX], lam[SSMM_NC], acc[SSMM_NX], fns[SSMM_NB], imus[3];
+    double lam0[SSMM_NC], udot0[2 * SSMM_NC], depth[SSMM_NC], vt[2 * SSMM_NC], vbar[SSMM_NV];
+    int slipping[SSMM_NC], any = 0;
+    const double *u0 = x + SSMM_NQ + SSMM_NV;
     memset(acc, 0, sizeof acc);
+    memset(vbar, 0, sizeof vbar);
     memcpy(xs, x, sizeof xs);
     for (int s = 0; s < 4; ++s) {
         if (s > 0) {                              /* stage value from the previous slope */
             for (int i = 0; i < SSMM_NQ + SSMM_NV; ++i) xs[i] = x[i] + a[s] * dt * k[i];
             for (int i = SSMM_IZ; i < SSMM_NX; ++i) xs[i] = x[i] + a[s] * dt * k[i];
+            if (any) tangential_velocities(x, xs + SSMM_NQ, ground, depth, vt, P);
             for (int p = 0; p < SSMM_NC; ++p) {
-                double h = phi(lam[p], a[s] * dt);
                 int i = SSMM_NQ + SSMM_NV + 2 * p;
+                if (slipping[p]) {
+                    xs[i] = u0[2 * p];
+                    xs[i + 1] = u0[2 * p + 1];
+                    slip_step(xs + i, udot0 + 2 * p, lam0[p], vt + 2 * p, a[s] * dt);
+                    continue;
+                }
+                double h = phi(lam[p], a[s] * dt);
                 xs[i] = x[i] + h * k[i];
                 xs[i + 1] = x[i + 1] + h * k[i + 1];
             }
         }
         rhs(xs, tau, fext, gravity, ground, damping, k, s == 0 ? fn : fns, s == 0 ? imu : imus, lam, P);
+        if (s == 0) {                             /* who slips in contact at the start */
+            memcpy(lam0, lam, sizeof lam0);
+            memcpy(udot0, k + SSMM_NQ + SSMM_NV, sizeof udot0);
+            for (int p = 0; p < SSMM_NC; ++p) any |= lam[p] > 0;
+            if (any) tangential_velocities(x, x + SSMM_NQ, ground, depth, vt, P);
+            any = 0;
+            for (int p = 0; p < SSMM_NC; ++p) {
+                slipping[p] = lam[p] > 0 && depth[p] > 0;
+                any |= slipping[p];
+            }
+        }
+        for (int i = 0; i < SSMM_NV; ++i) vbar[i] += b[s] * xs[SSMM_NQ + i];
         for (int i = 0; i < SSMM_NQ + SSMM_NV; ++i) acc[i] += b[s] * dt * k[i];
         for (int i = SSMM_IZ; i < SSMM_NX; ++i) acc[i] += b[s] * dt * k[i];
         for (int p = 0; p < SSMM_NC; ++p) {
@@ -532,6 +561,15 @@ static void rk4_step(double *x, double dt, const double *tau, const double *fext
             acc[i + 1] += b[s] * h * k[i + 1];
         }
     }
+    if (any) tangential_velocities(x, vbar, ground, depth, vt, P);
+    for (int p = 0; p < SSMM_NC; ++p)
+        if (slipping[p]) {
+            int i = SSMM_NQ + SSMM_NV + 2 * p;
+            double u[2] = {x[i], x[i + 1]};
+            slip_step(u, udot0 + 2 * p, lam0[p], vt + 2 * p, dt);
+            acc[i] = u[0] - x[i];
+            acc[i + 1] = u[1] - x[i + 1];
+        }
     for (int i = 0; i < SSMM_NX; ++i) x[i] += acc[i];
     normalise_quaternion(x);
 }
