@@ -203,7 +203,7 @@ static void slip_step(double *u, const double *udot, double lam, const double *v
                     hk = hc; ent = 0;
                     if (req < rho && r > req) {                  /* moving inward: r reaches rho */
                         double ts = log((r - req) / (rho - req)) / lam;
-                        if (ts < hk) { hk = ts; ent = 1; }
+                        if (ts < hk) { hk = ts > 0 ? ts : 0; ent = 1; }
                     }
                     x = lam * hk;
                     rbar = req + (r - req) * (x > 0 ? -expm1(-x) / x : 1.0);
