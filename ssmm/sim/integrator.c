@@ -136,8 +136,9 @@ static double phi(double l, double h)
  * outside in chunks over which r and theta are each advanced by their exact solution with
  * the other held at its chunk value (r at its time average over the chunk, theta at the
  * chunk's middle, one correction; a chunk ends where r reaches rho moving inward); a chunk
- * turns a by at most SLIP_TURN rad (V h / r <= SLIP_TURN), lengthened by lam r / V when the
- * spring dominates the damper (r' then barely depends on theta: where D/K << dt).
+ * turns a by at most SLIP_TURN rad (length V h_c / r <= SLIP_TURN), lengthened by lam r / V
+ * when the spring dominates the damper (r' then barely depends on theta: where D/K << dt);
+ * at most SLIP_MAX_CHUNKS pieces, the last one to the step's end.
  * The exponential step of u with the start's udot (method 4) instead holds the direction
  * w / |w| of the start: over a step it turns by D V sin(theta) / c instead of V h sin(theta) / r,
  * (D/K) / h of the turn (wrong by orders of magnitude where D/K << h: the paper's D).
