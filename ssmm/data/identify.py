@@ -259,17 +259,14 @@ class Design:
         for ci, c in enumerate(self.names):
             ch = self.chans[c]
             y = ch.values / self.scale[c]
-            X = np.zeros((len(t), P))
-            for j, col in enumerate(self.columns):
-                if c in col.x:
-                    X[:, j] = col.x[c] / self.scale[c]
+            # only the columns this channel has (the others are zero in it): stored alone
+            J = np.array([j for j, col in enumerate(self.columns) if c in col.x], int)
+            X = Regressors(P, J, [self.columns[j].x[c] / self.scale[c] for j in J], len(t))
             # nonlinear offsets move to the left-hand side only when that effect is in the model:
             # handled in fit(); here plain y
             self.Y[c], self.X[c], self.M[c] = y, X, ch.mask
             m = ch.mask & self.train
-            # only the columns this channel has (the others are zero in it)
-            J = np.array([j for j, col in enumerate(self.columns) if c in col.x], int)
-            Xm, ym = X[m][:, J], y[m]
+            Xm, ym = np.asfortranarray(X.data[m]), y[m]        # (the layout X[m][:, J] had: the same sums)
             for k, lo, hi in _blocks(self.block_id[m]):
                 Xb, yb = Xm[lo:hi], ym[lo:hi]
                 self.XtX[k, ci][np.ix_(J, J)] = Xb.T @ Xb
@@ -301,10 +298,19 @@ class Design:
                 m = self.M[c] & self.train
                 b = self.block_id[m]
                 om = o[c][m]
-                _block_sum(oX[:, ci], b, self.X[c][m] * om[:, None])
+                X = self.X[c]
+                part = np.zeros((self.nblocks, len(X.J)))
+                _block_sum(part, b, X.data[m] * om[:, None])
+                oX[:, ci, X.J] = part
                 _block_sum(oy[:, ci], b, self.Y[c][m] * om)
                 _block_sum(oo[:, ci], b, om * om)
             self.off_stats[eid] = (oX, oy, oo)
+        # the columns' and offsets' full-length series now live (weighted) in X and off alone:
+        # the channels each column has are kept, its series dropped (memory ~ one copy)
+        for col in self.columns:
+            col.x = dict.fromkeys(col.x)
+        for cand in self.cands.values():
+            cand.offset = dict.fromkeys(cand.offset)
 
     def cols_of(self, S):
         return [j for e in S for j in self.cands[e].cols]
@@ -436,6 +442,26 @@ class Design:
         return out
 
 
+class Regressors:
+    """One channel's weighted regressor columns (N, P), of which only the columns J are stored
+    (the others are zero in the channel); ``X[:, cols]`` is the dense (N, len(cols)) array."""
+
+    def __init__(self, P: int, J, cols: list, n: int):
+        self.shape, self.J = (n, P), np.asarray(J, int)
+        self.data = np.column_stack(cols) if cols else np.zeros((n, 0))
+        self.where = {int(j): k for k, j in enumerate(self.J)}
+
+    def __getitem__(self, key):
+        rows, cols = key
+        if not (isinstance(rows, slice) and rows == slice(None)):
+            raise IndexError("Regressors: index all rows, X[:, cols]")
+        out = np.zeros((self.shape[0], len(cols)), order="F")     # the layout of X_dense[:, cols]
+        for i, j in enumerate(cols):
+            if int(j) in self.where:
+                out[:, i] = self.data[:, self.where[int(j)]]
+        return out
+
+
 class Batch(tuple):
     """(XtX, Xty, yty, cnt, off) of many replicates (a leading axis), ``summed(R)`` as Totals'."""
 
@@ -546,6 +572,7 @@ def design(log: Log, model: Model, st: Settings, opts: Options, ids, checks=None
             continue
         D.add(eff, const, key)
     D.finalize()
+    sig.forget()                 # the fits' remembered lags and spectra: not needed again
     return D, sig
 
 

@@ -540,6 +540,11 @@ def yaw_balance(axle_x, sliding):
 
 
 # --- the smoothed log and everything derived from it -----------------------------------------
+# the lagged torques (each (N, 2) or (N, wheels)) a fit of a lag holds: the last few (a scan or
+# a finite-difference step rarely returns to an older T; one that does computes it again)
+LAG_ARRAYS = 8
+
+
 @dataclass
 class Signals:
     """The log on a uniform grid, smoothed, with the quantities the channels and the
@@ -580,8 +585,14 @@ class Signals:
     acc: np.ndarray | None = None
     extras: dict = field(default_factory=dict)
     bounds: tuple = ()
-    _lag_cache: dict = field(default_factory=dict, repr=False)
+    _lag_cache: dict = field(default_factory=dict, repr=False)     # key -> the first T asking for it
+    _lag_arrays: dict = field(default_factory=dict, repr=False)    # key -> its lag, the last LAG_ARRAYS
     _fft_cache: list = field(default_factory=list, repr=False)
+
+    def forget(self):
+        """Drop the lags and spectra held for a fit (computed again, the same, if asked again)."""
+        self._lag_arrays.clear()
+        self._fft_cache.clear()
 
     def each(self, f, x):
         """f applied to every stretch of x (axis 0) on its own, concatenated."""
@@ -623,31 +634,38 @@ class Signals:
         """Savitzky–Golay smoothing (derivative `deriv`), stretch by stretch."""
         return self.each(lambda y: _sg(y, self.dt, self.opts, deriv), x)
 
-    def lagged_wheel_torque(self, T: float):
-        key = round(float(T), 9)
+    def _lagged(self, key, T: float, compute):
+        """A fit's lag, remembered by T rounded to 1e-9 s: a key's value is the one at the first
+        T that asked for it (64 keys, then all forgotten at once).  Only the last LAG_ARRAYS
+        values are held; an older key's is computed again at its first T (the same numbers)."""
         if key not in self._lag_cache:
             if len(self._lag_cache) > 64:
                 self._lag_cache.clear()
-            self._lag_cache[key] = self.smooth(self.each(lambda u: first_order_lag(u, T, self.dt),
-                                                         self.tau_raw[:, self.geom.wheel_tau]))
-        return self._lag_cache[key]
+                self._lag_arrays.clear()
+            self._lag_cache[key] = T
+        if key not in self._lag_arrays:
+            if len(self._lag_arrays) >= LAG_ARRAYS:
+                del self._lag_arrays[next(iter(self._lag_arrays))]
+            self._lag_arrays[key] = compute(self._lag_cache[key])
+        return self._lag_arrays[key]
+
+    def lagged_wheel_torque(self, T: float):
+        return self._lagged(round(float(T), 9), T, lambda T: self.smooth(
+            self.each(lambda u: first_order_lag(u, T, self.dt), self.tau_raw[:, self.geom.wheel_tau])))
 
     def lag_change(self, T: float):
         """(Σ_w Δτ_w / r_w, Σ_w y_w Δτ_w / r_w) for Δτ = logged minus lagged wheel torques
         (first-order lag T, smoothed like sig.tau): the change of the wheels' total longitudinal
         force and of its yaw moment about x1.  Both are linear in the torques, so the lag and the
         smoothing run on the two combinations instead of the four wheels."""
-        key = ("change", round(float(T), 9))
-        if key not in self._lag_cache:
-            if len(self._lag_cache) > 64:
-                self._lag_cache.clear()
+        def compute(T):
             g = self.geom
             W = np.column_stack([1.0 / g.wheel_radius, g.contact[:, 1] / g.wheel_radius])     # (wheels, 2)
             u = self.tau_raw[:, g.wheel_tau] @ W
             lagged = self.smooth(self.each(lambda x: first_order_lag(x, T, self.dt), u))
             d = self.smooth(u) - lagged
-            self._lag_cache[key] = (d[:, 0], d[:, 1])
-        return self._lag_cache[key]
+            return d[:, 0], d[:, 1]
+        return self._lagged(("change", round(float(T), 9)), T, compute)
 
     def loads_of(self, W):
         """Wheel loads (N, wheels) carried by a base-row wrench W (N, 6) = [moment; force] in F1:

@@ -1,0 +1,115 @@
+#!/usr/bin/env python3
+"""A large log: ``ssmm identify`` and ``ssmm residual`` on a 48-minute 100 Hz log, before and
+after, in fresh processes in one run.  Target (issue 30): identify <= 60 s wall and <= 500 MB
+peak memory on the 2-core machine.
+
+The log is simulated once at the CAT's default model (ssmm/data/synth.py: the manoeuvre of the
+tests repeated, rolling resistance undeclared, realistic noise; ``--duration`` s, default 2881:
+288 101 rows, the log of issue 30) and cached in the ssmm cache (~/.cache/ssmm/data/logs).
+For each version — ``--before`` (default 96f3be3, main before this work, in a temporary
+``git worktree``) and this checkout — each command runs in its own process (the tree's
+ssmm/ and derive/ on PYTHONPATH) after one untimed warm-up on a 60-s log (the derived kernels
+compiled into the cache); printed: wall time, CPU time (user + system) and peak resident memory
+(``ru_maxrss`` of that child alone, os.wait4), the ratios after / before, and whether the two
+versions print the same JSON answer.
+
+Usage: python bench/bench_large_log.py [--duration S] [--before REF] [--only after] [--json FILE]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+BEFORE = "96f3be3"
+TARGET = {"wall": 60.0, "rss_mb": 500.0}
+COMMANDS = {"identify": ["identify", "{log}", "--json"], "residual": ["residual", "{log}", "--json"]}
+
+
+def make_log(duration: float) -> Path:
+    """The benchmark's log (simulated by this checkout once, then found in the cache)."""
+    sys.path.insert(0, str(ROOT))
+    from ssmm.data import synth
+    sc = synth.Scenario(duration=duration, effects={"rolling_resistance": {"f_rr": 0.03}}, seed=5)
+    return synth.make_log(sc)
+
+
+def run(tree: Path, argv: list[str]) -> dict:
+    """wall s, CPU s and peak RSS (MB) of ``ssmm argv`` in a fresh process importing `tree`."""
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    code = f"import sys; from ssmm.cli import main; sys.exit(main({argv!r}))"
+    with tempfile.TemporaryFile() as out:
+        t0 = time.perf_counter()
+        p = subprocess.Popen([sys.executable, "-c", code], cwd=tree, env=env, stdout=out,
+                             stderr=subprocess.DEVNULL)
+        _, status, ru = os.wait4(p.pid, 0)
+        wall = time.perf_counter() - t0
+        p.returncode = os.waitstatus_to_exitcode(status)
+        out.seek(0)
+        text = out.read().decode()
+    return {"wall": wall, "cpu": ru.ru_utime + ru.ru_stime, "rss_mb": ru.ru_maxrss / 1024.0,
+            "rc": p.returncode, "out": text}
+
+
+def measure(tree: Path, log: Path, warm: Path) -> dict:
+    res = {}
+    for name, argv in COMMANDS.items():
+        run(tree, [a.format(log=warm) for a in argv])                  # warm-up: kernels compiled
+        res[name] = run(tree, [a.format(log=log) for a in argv])
+        r = res[name]
+        print(f"  {name:9s} {r['wall']:7.1f} s wall {r['cpu']:7.1f} s CPU {r['rss_mb']:7.0f} MB peak"
+              f"  (exit {r['rc']})", flush=True)
+    return res
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=2881.0, help="seconds of log (default 2881)")
+    ap.add_argument("--before", default=BEFORE, help=f"the reference commit (default {BEFORE})")
+    ap.add_argument("--only", choices=("after",), help="measure this checkout alone")
+    ap.add_argument("--json", help="write the figures to this file")
+    a = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    log, warm = make_log(a.duration), make_log(60.0)
+    print(f"log: {log} ({log.stat().st_size / 1e6:.0f} MB, {sum(1 for _ in open(log)) - 1} rows; "
+          f"{time.perf_counter() - t0:.0f} s to simulate or find in the cache)", flush=True)
+    figures = {}
+    with tempfile.TemporaryDirectory() as d:
+        versions = [] if a.only else [("before", Path(d) / "before")]
+        if versions:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(versions[0][1]),
+                            a.before], check=True)
+        versions.append(("after", ROOT))
+        try:
+            for name, tree in versions:
+                print(f"{name} ({tree if name == 'after' else a.before}):", flush=True)
+                figures[name] = measure(tree, log, warm)
+        finally:
+            if not a.only:
+                subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(versions[0][1])])
+    after = figures["after"]
+    if "before" in figures:
+        print("after / before:")
+        for c in COMMANDS:
+            b, f = figures["before"][c], after[c]
+            same = "same answer" if b["out"] == f["out"] else "ANSWERS DIFFER"
+            print(f"  {c:9s} wall x{f['wall'] / b['wall']:.2f}  CPU x{f['cpu'] / b['cpu']:.2f}  "
+                  f"peak x{f['rss_mb'] / b['rss_mb']:.2f}  ({same})")
+    i = after["identify"]
+    ok = i["wall"] <= TARGET["wall"] and i["rss_mb"] <= TARGET["rss_mb"]
+    print(f"target: identify <= {TARGET['wall']:g} s wall, <= {TARGET['rss_mb']:g} MB peak: "
+          f"{i['wall']:.1f} s, {i['rss_mb']:.0f} MB -> {'PASS' if ok else 'FAIL'}")
+    if a.json:
+        Path(a.json).write_text(json.dumps({v: {c: {k: x for k, x in r.items() if k != "out"} for c, r in f.items()}
+                                            for v, f in figures.items()}, indent=2) + "\n")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
