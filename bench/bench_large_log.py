@@ -52,7 +52,7 @@ def run(tree: Path, argv: list[str]) -> dict:
         wall = time.perf_counter() - t0
         p.returncode = os.waitstatus_to_exitcode(status)
         out.seek(0)
-        text = out.read().decode()
+        text = out.read().decode().replace(str(tree), "<tree>")     # (a path in the answer: the tree's)
     return {"wall": wall, "cpu": ru.ru_utime + ru.ru_stime, "rss_mb": ru.ru_maxrss / 1024.0,
             "rc": p.returncode, "out": text}
 

@@ -612,9 +612,10 @@ def _window_checks(log, model, st: Settings, result: dict):
     w0 = st.residual.window
     runs = {}
     for name, f in (("window_halved", 0.5), ("window_doubled", 2.0)):
+        D = None             # (the last window's design and signals freed before the next is built)
         opts = dataclasses.replace(st.residual, window=w0 * f)
         try:       # (the floor only bounds the SSE from below: not needed for the estimates)
-            D, _ = design(log, model, dataclasses.replace(st, noise_floor=False), opts, S, result.get("_checks"))
+            D = design(log, model, dataclasses.replace(st, noise_floor=False), opts, S, result.get("_checks"))[0]
         except Exception:          # a window too long/short for this log: no check
             continue
         if not all(e in D.cands for e in S):

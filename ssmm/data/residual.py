@@ -493,6 +493,22 @@ def manipulator_kinematics(g: Geometry, q, v, vd) -> dict:
     return {"axis": axis, "origin": origin, "tip": tip, "tip_d": tip_d, "tip_dd": tip_dd, "R": R, "p": p}
 
 
+ROWS = 1 << 15      # rows of a chunk of a row-wise computation (``by_rows``)
+
+
+def by_rows(f, *arrays, rows: int | None = None):
+    """f(*arrays) for an f that computes each row from that row alone (no filter, no difference
+    across rows), `rows` rows at a time: the same numbers, with temporaries of one chunk instead
+    of the whole log.  f returns an array or a dict of arrays (N, ...)."""
+    n, rows = len(arrays[0]), rows or ROWS
+    if n <= rows:
+        return f(*arrays)
+    parts = [f(*(a[i:i + rows] for a in arrays)) for i in range(0, n, rows)]
+    if isinstance(parts[0], dict):
+        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    return np.concatenate(parts)
+
+
 def first_order_lag(u, T, dt):
     """y with T y' + y = u along axis 0, exact for u linear between samples; y(0) = u(0).
     Continuous in T: T -> 0 gives y = u."""
@@ -832,7 +848,8 @@ def _derived(sig: Signals, model: Model):
     pos = q[:, :3]
     nw = len(g.wheel_radius)
     # tip kinematics along the manipulator's chain, relative to F1; then the base's motion added
-    kin = manipulator_kinematics(g, q, v, vd)
+    kin = by_rows(lambda *a: {k: x for k, x in manipulator_kinematics(g, *a).items() if k not in ("R", "p")},
+                  q, v, vd)
     tip, rho_d, rho_dd = kin["tip"], kin["tip_d"], kin["tip_dd"]
     sig.extras["joint_axis"], sig.extras["joint_origin"] = kin["axis"], kin["origin"]
     a_o = vd[:, 3:6] + np.cross(w, vl)
