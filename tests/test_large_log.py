@@ -2,7 +2,8 @@
 channel's own regressors, once — and the pieces that make it so leave every number as it was.
 
 - ``residual.by_rows`` (a row-wise computation in chunks) gives the whole computation's numbers
-  exactly, for the manipulator kinematics and for the whole Signals of a log;
+  exactly, for the manipulator kinematics and for the whole Signals of a log (the inverse
+  dynamics, rotation and wheel-depth kernels evaluated in chunks too);
 - a fit's lags (``Signals.lag_change``) keep their cache's numbers when only the last few are held:
   a T within the key's rounding of an earlier one gets that one's values, even after many others;
 - the design stores a channel's own columns only (``Regressors``), the dense view has zeros in the
@@ -50,7 +51,10 @@ def test_row_chunks_give_the_whole_computation(model):
 def test_signals_in_row_chunks_equal_the_whole(model, log, monkeypatch):
     whole = residual.prepare(log, model)
     monkeypatch.setattr(residual, "ROWS", 257)          # a 31-s log in a dozen chunks
+    monkeypatch.setattr(residual, "_RESULTS", {})       # the kernels evaluated again, in chunks
     chunked = residual.prepare(log, model)
+    assert residual._RESULTS                            # (the kernels' results, remembered again)
+    assert np.array_equal(whole.id, chunked.id) and np.array_equal(whole.R, chunked.R)
     for k, x in whole.extras.items():
         y = chunked.extras[k]
         if isinstance(x, tuple):

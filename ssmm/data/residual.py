@@ -200,19 +200,23 @@ def _emitted_kernel(kind: str, model: Model, extra, content, source):
     text = path.read_text(encoding="utf-8")
     exec(compile(text, f"<ssmm {kind} kernel {digest[:12]}>", "exec"), env)
     fn = env[f"{kind}_kernel"]
-    _KERNELS[key] = _remembered(fn, hashlib.sha256(text.encode()).hexdigest())
+    _KERNELS[key] = _remembered(fn, hashlib.sha256(text.encode()).hexdigest(), rows=ROW_ARGS[kind])
     return _KERNELS[key]
 
 
+ROW_ARGS = {"id": 3, "wheel_depth": 1}     # a kernel's leading arguments with one row per sample
 _RESULTS: dict = {}       # (kernel source, inputs' content) -> result: the last few evaluations
+RESULTS_BYTES = 64 << 20  # ... of at most this many bytes together (a long log's: fewer of them)
 
 
-def _remembered(fn, source_key: str, keep: int = 8):
+def _remembered(fn, source_key: str, keep: int = 8, rows: int = 1):
     """fn(*arrays) remembering its last `keep` results by the kernel's source and the inputs'
     bytes: identification evaluates one kernel on the same states several times (the smoothing
     window halved and doubled leaves the positions as they are; the model with an effect that
     does not enter the inverse dynamics has the same kernel; the noise floor's noisy log is
-    drawn with one seed).  Hashing the inputs costs a few per cent of an evaluation."""
+    drawn with one seed).  Hashing the inputs costs a few per cent of an evaluation.  The first
+    `rows` arguments hold one row per sample, which fn computes from that row alone: evaluated
+    in chunks of rows (``by_rows``: its temporaries those of a chunk)."""
     def call(*args):
         h = hashlib.sha1(source_key.encode())         # (a cache key, not security: the fastest here)
         for a in args:
@@ -221,9 +225,11 @@ def _remembered(fn, source_key: str, keep: int = 8):
             h.update(a.data)
         k = h.hexdigest()
         if k not in _RESULTS:
-            while len(_RESULTS) >= keep:
+            out = by_rows(lambda *r: fn(*r, *args[rows:]), *args[:rows])
+            while _RESULTS and (len(_RESULTS) >= keep or
+                                sum(x.nbytes for x in _RESULTS.values()) + out.nbytes > RESULTS_BYTES):
                 _RESULTS.pop(next(iter(_RESULTS)))
-            _RESULTS[k] = fn(*args)
+            _RESULTS[k] = out
         return _RESULTS[k].copy()
     call.__wrapped__ = fn
     return call
