@@ -30,6 +30,7 @@ residual's smoothing; the residual processes each stretch on its own
 from __future__ import annotations
 
 import io
+import itertools
 import json
 import math
 from dataclasses import dataclass, field
@@ -198,10 +199,11 @@ def parse_log(path: Path, text: str, min_samples: int, meta: dict, raw: dict | N
     columns of `layout` (a model's joints); gaps and isolated spikes are reported and left out
     (``_usable_rows``)."""
     state, known = layout.state_columns, layout.extra_columns
-    lines = text.splitlines()
-    if not lines or not lines[0].strip():
+    lines = _text_lines(text)
+    first = next(lines, None)
+    if first is None or not first.strip():
         _fail(path, "empty file (expected a header row)")
-    header = [h.strip() for h in lines[0].split(",")]
+    header = [h.strip() for h in first.split(",")]
     notices = []
     seen = {}
     for i, h in enumerate(header):
@@ -222,17 +224,20 @@ def parse_log(path: Path, text: str, min_samples: int, meta: dict, raw: dict | N
     if unknown:
         notices.append(f"{path.name}: ignoring extra column(s): {', '.join(unknown)}")
 
-    body = [ln for ln in lines[1:]]
-    # drop trailing empty lines only
-    while body and not body[-1].strip():
-        body.pop()
+    body = _without_trailing_blanks(lines)      # (trailing empty lines dropped, only those)
+    row = next(body, None)
     ncol = len(header)
     try:
-        # the lines themselves: a StringIO of the joined text would hold it again at 4 bytes a character
-        data = np.loadtxt(body, delimiter=",", ndmin=2) if body else np.zeros((0, ncol))
+        # the lines one at a time: a StringIO of the text would hold it again at 4 bytes a character,
+        # a list of them again at 50 bytes a line more
+        data = (np.loadtxt(itertools.chain([row], body), delimiter=",", ndmin=2) if row is not None
+                else np.zeros((0, ncol)))
         if data.shape[1] != ncol:
             raise ValueError
     except ValueError:
+        body = text.splitlines()[1:]
+        while body and not body[-1].strip():
+            body.pop()
         _locate_parse_error(path, body, header)
         raise  # pragma: no cover  (_locate_parse_error always raises)
     n = data.shape[0]
@@ -282,6 +287,29 @@ def parse_log(path: Path, text: str, min_samples: int, meta: dict, raw: dict | N
         notices.append(f"{path.name}: sidecar keys not used: {', '.join(odd)}")
     extra = {c: cols[c] for c in known if c in seen}
     return Log(path, t.copy(), q, v, tau, acc, meta, notices, extra, breaks, left_out, layout)
+
+
+def _text_lines(text: str, chunk: int = 1 << 20):
+    """text.splitlines(), one line at a time: each piece of about `chunk` characters ends at a
+    newline, so that no line (nor a CR LF pair) is cut."""
+    start, n = 0, len(text)
+    while start < n:
+        end = text.find("\n", start + chunk) if start + chunk < n else -1
+        end = n if end < 0 else end + 1
+        yield from text[start:end].splitlines()
+        start = end
+
+
+def _without_trailing_blanks(lines):
+    """The lines but the empty (or blank) ones at the end."""
+    held = []
+    for ln in lines:
+        if ln.strip():
+            yield from held
+            held.clear()
+            yield ln
+        else:
+            held.append(ln)
 
 
 def smoothing_samples(dt: float, window: float = SMOOTH_WINDOW, polyorder: int = SMOOTH_ORDER) -> int:

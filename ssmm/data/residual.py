@@ -610,6 +610,7 @@ class Signals:
     _lag_cache: dict = field(default_factory=dict, repr=False)     # key -> the first T asking for it
     _lag_arrays: dict = field(default_factory=dict, repr=False)    # key -> its lag, the last LAG_ARRAYS
     _fft_cache: list = field(default_factory=list, repr=False)
+    _wheel_sums: tuple | None = field(default=None, repr=False)    # lag_change's torque sums, raw and smoothed
 
     def forget(self):
         """Drop the lags and spectra held for a fit (computed again, the same, if asked again)."""
@@ -680,12 +681,16 @@ class Signals:
         (first-order lag T, smoothed like sig.tau): the change of the wheels' total longitudinal
         force and of its yaw moment about x1.  Both are linear in the torques, so the lag and the
         smoothing run on the two combinations instead of the four wheels."""
-        def compute(T):
+        if self._wheel_sums is None:           # (the same for every T: once)
             g = self.geom
             W = np.column_stack([1.0 / g.wheel_radius, g.contact[:, 1] / g.wheel_radius])     # (wheels, 2)
             u = self.tau_raw[:, g.wheel_tau] @ W
+            self._wheel_sums = (u, self.smooth(u))
+        u, smooth_u = self._wheel_sums
+
+        def compute(T):
             lagged = self.smooth(self.each(lambda x: first_order_lag(x, T, self.dt), u))
-            d = self.smooth(u) - lagged
+            d = smooth_u - lagged
             return d[:, 0], d[:, 1]
         return self._lagged(("change", round(float(T), 9)), T, compute)
 
