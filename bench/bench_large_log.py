@@ -1,17 +1,17 @@
 #!/usr/bin/env python3
-"""A large log: ``ssmm identify`` and ``ssmm residual`` on a 48-minute 100 Hz log, before and
-after, in fresh processes in one run.  Target (issue 30): identify <= 60 s wall and <= 500 MB
+"""A large log: ``ssmm identify`` and ``ssmm residual`` on a 48-minute 100 Hz log (~200 MB), before
+and after, in fresh processes in one run.  Target (issue 30): identify <= 60 s wall and <= 500 MB
 peak memory on the 2-core machine.
 
-The log is simulated once at the CAT's default model (ssmm/data/synth.py: the manoeuvre of the
-tests repeated, rolling resistance undeclared, realistic noise; ``--duration`` s, default 2881:
-288 101 rows, the log of issue 30) and cached in the ssmm cache (~/.cache/ssmm/data/logs).
-For each version — ``--before`` (default 96f3be3, main before this work, in a temporary
-``git worktree``) and this checkout — each command runs in its own process (the tree's
-ssmm/ and derive/ on PYTHONPATH) after one untimed warm-up on a 60-s log (the derived kernels
-compiled into the cache); printed: wall time, CPU time (user + system) and peak resident memory
-(``ru_maxrss`` of that child alone, os.wait4), the ratios after / before, and whether the two
-versions print the same JSON answer.
+The log is the issue's: ``ssmm simulate --scenario mixed --duration 2881`` (288 101 rows, the
+simulator's columns), made once by this checkout and kept in the temporary folder
+(``$TMPDIR/ssmm-bench-large/``, with a 60-s one for the warm-up).  For each version —
+``--before`` (default 96f3be3, main before this work, in a temporary ``git worktree``) and this
+checkout — each command runs in its own process (the tree's ssmm/ and derive/ on PYTHONPATH)
+after one untimed warm-up on the 60-s log (the derived kernels compiled into the cache);
+printed: wall time, CPU time (user + system) and peak resident memory (``ru_maxrss`` of that
+child alone, os.wait4), the ratios after / before, and whether the two versions print the same
+JSON answer (the tree's path in it aside).
 
 Usage: python bench/bench_large_log.py [--duration S] [--before REF] [--only after] [--json FILE]
 """
@@ -33,11 +33,18 @@ COMMANDS = {"identify": ["identify", "{log}", "--json"], "residual": ["residual"
 
 
 def make_log(duration: float) -> Path:
-    """The benchmark's log (simulated by this checkout once, then found in the cache)."""
-    sys.path.insert(0, str(ROOT))
-    from ssmm.data import synth
-    sc = synth.Scenario(duration=duration, effects={"rolling_resistance": {"f_rr": 0.03}}, seed=5)
-    return synth.make_log(sc)
+    """The benchmark's log of `duration` s (simulated by this checkout once, then kept)."""
+    folder = Path(tempfile.gettempdir()) / "ssmm-bench-large"
+    path = folder / f"mixed_{duration:g}s.csv"
+    if not path.is_file():
+        folder.mkdir(parents=True, exist_ok=True)
+        tmp = folder / f".{path.stem}.{os.getpid()}.csv"
+        r = run(ROOT, ["simulate", "--scenario", "mixed", "--duration", f"{duration:g}", "--out", str(tmp),
+                       "--no-progress"])
+        if r["rc"] != 0:
+            sys.exit(f"bench_large_log.py: simulating the log failed (exit {r['rc']})")
+        os.replace(tmp, path)
+    return path
 
 
 def run(tree: Path, argv: list[str]) -> dict:
