@@ -200,19 +200,23 @@ def _emitted_kernel(kind: str, model: Model, extra, content, source):
     text = path.read_text(encoding="utf-8")
     exec(compile(text, f"<ssmm {kind} kernel {digest[:12]}>", "exec"), env)
     fn = env[f"{kind}_kernel"]
-    _KERNELS[key] = _remembered(fn, hashlib.sha256(text.encode()).hexdigest())
+    _KERNELS[key] = _remembered(fn, hashlib.sha256(text.encode()).hexdigest(), rows=ROW_ARGS[kind])
     return _KERNELS[key]
 
 
+ROW_ARGS = {"id": 3, "wheel_depth": 1}     # a kernel's leading arguments with one row per sample
 _RESULTS: dict = {}       # (kernel source, inputs' content) -> result: the last few evaluations
+RESULTS_BYTES = 64 << 20  # ... of at most this many bytes together (a long log's: fewer of them)
 
 
-def _remembered(fn, source_key: str, keep: int = 8):
+def _remembered(fn, source_key: str, keep: int = 8, rows: int = 1):
     """fn(*arrays) remembering its last `keep` results by the kernel's source and the inputs'
     bytes: identification evaluates one kernel on the same states several times (the smoothing
     window halved and doubled leaves the positions as they are; the model with an effect that
     does not enter the inverse dynamics has the same kernel; the noise floor's noisy log is
-    drawn with one seed).  Hashing the inputs costs a few per cent of an evaluation."""
+    drawn with one seed).  Hashing the inputs costs a few per cent of an evaluation.  The first
+    `rows` arguments hold one row per sample, which fn computes from that row alone: evaluated
+    in chunks of rows (``by_rows``: its temporaries those of a chunk)."""
     def call(*args):
         h = hashlib.sha1(source_key.encode())         # (a cache key, not security: the fastest here)
         for a in args:
@@ -221,9 +225,11 @@ def _remembered(fn, source_key: str, keep: int = 8):
             h.update(a.data)
         k = h.hexdigest()
         if k not in _RESULTS:
-            while len(_RESULTS) >= keep:
+            out = by_rows(lambda *r: fn(*r, *args[rows:]), *args[:rows])
+            while _RESULTS and (len(_RESULTS) >= keep or
+                                sum(x.nbytes for x in _RESULTS.values()) + out.nbytes > RESULTS_BYTES):
                 _RESULTS.pop(next(iter(_RESULTS)))
-            _RESULTS[k] = fn(*args)
+            _RESULTS[k] = out
         return _RESULTS[k].copy()
     call.__wrapped__ = fn
     return call
@@ -493,6 +499,22 @@ def manipulator_kinematics(g: Geometry, q, v, vd) -> dict:
     return {"axis": axis, "origin": origin, "tip": tip, "tip_d": tip_d, "tip_dd": tip_dd, "R": R, "p": p}
 
 
+ROWS = 1 << 15      # rows of a chunk of a row-wise computation (``by_rows``)
+
+
+def by_rows(f, *arrays, rows: int | None = None):
+    """f(*arrays) for an f that computes each row from that row alone (no filter, no difference
+    across rows), `rows` rows at a time: the same numbers, with temporaries of one chunk instead
+    of the whole log.  f returns an array or a dict of arrays (N, ...)."""
+    n, rows = len(arrays[0]), rows or ROWS
+    if n <= rows:
+        return f(*arrays)
+    parts = [f(*(a[i:i + rows] for a in arrays)) for i in range(0, n, rows)]
+    if isinstance(parts[0], dict):
+        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    return np.concatenate(parts)
+
+
 def first_order_lag(u, T, dt):
     """y with T y' + y = u along axis 0, exact for u linear between samples; y(0) = u(0).
     Continuous in T: T -> 0 gives y = u."""
@@ -540,6 +562,11 @@ def yaw_balance(axle_x, sliding):
 
 
 # --- the smoothed log and everything derived from it -----------------------------------------
+# the lagged torques (each (N, 2) or (N, wheels)) a fit of a lag holds: the last few (a scan or
+# a finite-difference step rarely returns to an older T; one that does computes it again)
+LAG_ARRAYS = 8
+
+
 @dataclass
 class Signals:
     """The log on a uniform grid, smoothed, with the quantities the channels and the
@@ -580,8 +607,15 @@ class Signals:
     acc: np.ndarray | None = None
     extras: dict = field(default_factory=dict)
     bounds: tuple = ()
-    _lag_cache: dict = field(default_factory=dict, repr=False)
+    _lag_cache: dict = field(default_factory=dict, repr=False)     # key -> the first T asking for it
+    _lag_arrays: dict = field(default_factory=dict, repr=False)    # key -> its lag, the last LAG_ARRAYS
     _fft_cache: list = field(default_factory=list, repr=False)
+    _wheel_sums: tuple | None = field(default=None, repr=False)    # lag_change's torque sums, raw and smoothed
+
+    def forget(self):
+        """Drop the lags and spectra held for a fit (computed again, the same, if asked again)."""
+        self._lag_arrays.clear()
+        self._fft_cache.clear()
 
     def each(self, f, x):
         """f applied to every stretch of x (axis 0) on its own, concatenated."""
@@ -623,31 +657,42 @@ class Signals:
         """Savitzky–Golay smoothing (derivative `deriv`), stretch by stretch."""
         return self.each(lambda y: _sg(y, self.dt, self.opts, deriv), x)
 
-    def lagged_wheel_torque(self, T: float):
-        key = round(float(T), 9)
+    def _lagged(self, key, T: float, compute):
+        """A fit's lag, remembered by T rounded to 1e-9 s: a key's value is the one at the first
+        T that asked for it (64 keys, then all forgotten at once).  Only the last LAG_ARRAYS
+        values are held; an older key's is computed again at its first T (the same numbers)."""
         if key not in self._lag_cache:
             if len(self._lag_cache) > 64:
                 self._lag_cache.clear()
-            self._lag_cache[key] = self.smooth(self.each(lambda u: first_order_lag(u, T, self.dt),
-                                                         self.tau_raw[:, self.geom.wheel_tau]))
-        return self._lag_cache[key]
+                self._lag_arrays.clear()
+            self._lag_cache[key] = T
+        if key not in self._lag_arrays:
+            if len(self._lag_arrays) >= LAG_ARRAYS:
+                del self._lag_arrays[next(iter(self._lag_arrays))]
+            self._lag_arrays[key] = compute(self._lag_cache[key])
+        return self._lag_arrays[key]
+
+    def lagged_wheel_torque(self, T: float):
+        return self._lagged(round(float(T), 9), T, lambda T: self.smooth(
+            self.each(lambda u: first_order_lag(u, T, self.dt), self.tau_raw[:, self.geom.wheel_tau])))
 
     def lag_change(self, T: float):
         """(Σ_w Δτ_w / r_w, Σ_w y_w Δτ_w / r_w) for Δτ = logged minus lagged wheel torques
         (first-order lag T, smoothed like sig.tau): the change of the wheels' total longitudinal
         force and of its yaw moment about x1.  Both are linear in the torques, so the lag and the
         smoothing run on the two combinations instead of the four wheels."""
-        key = ("change", round(float(T), 9))
-        if key not in self._lag_cache:
-            if len(self._lag_cache) > 64:
-                self._lag_cache.clear()
+        if self._wheel_sums is None:           # (the same for every T: once)
             g = self.geom
             W = np.column_stack([1.0 / g.wheel_radius, g.contact[:, 1] / g.wheel_radius])     # (wheels, 2)
             u = self.tau_raw[:, g.wheel_tau] @ W
+            self._wheel_sums = (u, self.smooth(u))
+        u, smooth_u = self._wheel_sums
+
+        def compute(T):
             lagged = self.smooth(self.each(lambda x: first_order_lag(x, T, self.dt), u))
-            d = self.smooth(u) - lagged
-            self._lag_cache[key] = (d[:, 0], d[:, 1])
-        return self._lag_cache[key]
+            d = smooth_u - lagged
+            return d[:, 0], d[:, 1]
+        return self._lagged(("change", round(float(T), 9)), T, compute)
 
     def loads_of(self, W):
         """Wheel loads (N, wheels) carried by a base-row wrench W (N, 6) = [moment; force] in F1:
@@ -814,7 +859,8 @@ def _derived(sig: Signals, model: Model):
     pos = q[:, :3]
     nw = len(g.wheel_radius)
     # tip kinematics along the manipulator's chain, relative to F1; then the base's motion added
-    kin = manipulator_kinematics(g, q, v, vd)
+    kin = by_rows(lambda *a: {k: x for k, x in manipulator_kinematics(g, *a).items() if k not in ("R", "p")},
+                  q, v, vd)
     tip, rho_d, rho_dd = kin["tip"], kin["tip_d"], kin["tip_dd"]
     sig.extras["joint_axis"], sig.extras["joint_origin"] = kin["axis"], kin["origin"]
     a_o = vd[:, 3:6] + np.cross(w, vl)
