@@ -32,8 +32,9 @@ ALLOWED = {
     "derive/effects/arm_coulomb_friction.py": (1, "its channel: 'arm' = the joint's channel"),
     "derive/effects/arm_viscous_friction.py": (1, "its channel: 'arm' = the joint's channel"),
     "derive/effects/torque_time_offset.py": (1, "its channels: 'arm' = the manipulator joints' channels"),
-    "ssmm/mpc/task.py": (4, "the task file's [arm] table (the lead manipulator joint's reference)"),
-    "ssmm/mpc/layout.py": (3, "the task file's [arm] table"),
+    "ssmm/mpc/task.py": (6, "the task file's [arm] table (the lead manipulator joint's reference; "
+                            "JointSpec.label names the [arm] table's joint so)"),
+    "ssmm/mpc/layout.py": (1, "the task file's [arm] table"),
 }
 
 
