@@ -16,7 +16,7 @@ from . import spatial as sv
 from .dynamics import _identity, _vec, link_transforms
 from .joints import along
 from .ground import FLAT, frame, height_and_slope
-from .model import Tree
+from .tree import Tree
 
 
 def body_poses_and_velocities(tree: Tree, q, v, let=_identity):

@@ -24,7 +24,7 @@ import numpy as np
 from . import spatial as sv
 from .joints import add_along, along, joint_transform, project, times_S
 if TYPE_CHECKING:          # the tree is data (derive/model.py); the algorithms only read it
-    from .model import Tree
+    from .tree import Tree
 
 
 def _identity(x):

@@ -17,7 +17,6 @@ import math
 import re
 import tomllib
 import types
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -30,13 +29,15 @@ from . import fixed as fixed_lib
 from . import geometry as geometry_lib
 from . import inertia as inertia_lib
 from . import joints as joints_lib
-from . import spatial as sv
 from .fixed import Frame
 from .joints import Joint, Limits  # noqa: F401  (re-exported: the model's joint types)
 from .errors import InputError, ModelError  # noqa: F401  (ModelError re-exported: its home is derive/errors.py)
 from .validate import Fields
 
 from .paths import BUILTIN_MODELS, DEFAULT_MODEL, GENERATED, ROOT  # noqa: F401  (re-exported)
+# the description the file is read into, and the tree it evaluates to (re-exported: their homes)
+from .machine import Body, ContactParams, Model, generated_dir  # noqa: F401
+from .tree import Tree, build_tree, runtime_symbols  # noqa: F401
 
 TOP_KEYS = {"name", "parameters", "gravity", "contact", "body", "effects", "payload", "drive", "frame"}
 CONTACT_KEYS = {"stiffness", "damping", "friction", "wheel_points", "wheel_contact"}
@@ -54,119 +55,6 @@ LIMITS = {"parameter": (1e13, "SI units"), "mass": (1e6, "kg"), "length": (1e3, 
 RUNTIME_CONTACT = ("friction", "damping", "stiffness")
 # names an expression may use besides the parameters
 EXPR_FUNCTIONS = {"pi", "sqrt", "sin", "cos", "tan", "asin", "acos", "atan", "atan2", "exp", "log", "Abs"}
-
-
-def generated_dir(model) -> Path:
-    """Where a model's generated code lives: generated/ for the built-in model, else
-    generated/<name>/ beside its model file (never the built-in set)."""
-    if Path(model.path).resolve() == DEFAULT_MODEL.resolve():
-        return GENERATED
-    return Path(model.path).parent / "generated" / model.name
-
-
-@dataclass(frozen=True)
-class Body:
-    name: str
-    parent: int                     # index into Model.bodies, -1 for the root
-    joint: Joint
-    origin: tuple                   # joint frame origin in the parent frame (exprs)
-    rotation: tuple                 # fixed rotation of the joint frame: (axis, angle expr) pairs
-    mass: sp.Expr
-    com: tuple                      # centre of mass in the body frame (exprs)
-    inertia: tuple                  # 3x3 about the com, body frame (exprs, row-major)
-    idealised: bool
-    contact_points: tuple           # contact points in the body frame (tuples of exprs)
-    contact_kind: str               # "none", "box_corners", "rim", "points"
-    rim_radius: sp.Expr | None = None   # for contact_kind == "rim"
-    geometry: tuple = ()            # visual/collision shapes (derive/geometry.py); not in the dynamics
-
-
-@dataclass(frozen=True)
-class ContactParams:
-    stiffness: float
-    damping: float
-    friction: float
-    wheel_points: int
-    wheel_contact: str
-
-
-@dataclass(frozen=True)
-class Model:
-    """Constant description of a machine (Pinocchio's 'model'): no state."""
-    name: str
-    path: Path
-    source_hash: str
-    parameters: dict = field(repr=False)     # sympy.Symbol -> float
-    gravity: tuple = (0.0, 0.0, -9.81)
-    contact: ContactParams | None = None
-    bodies: tuple = ()
-    effects: dict = field(default_factory=dict, repr=False)   # [effects]: id -> {parameter: value}
-    payload: tuple | None = None    # (body index, mass expr, position exprs in the body frame)
-    runtime: tuple = ()             # [parameters] runtime: names read at run time (``params``)
-    frames: tuple = ()              # named frames (derive/fixed.py): fixed bodies, [[frame]]
-    drive: drive_lib.Drive = drive_lib.Drive()    # wheels, sides, manipulator (derive/drive.py)
-
-    @property
-    def joints(self):
-        return [b for b in self.bodies if b.parent >= 0]
-
-    @property
-    def nq(self) -> int:
-        return 7 + len(self.joints)
-
-    @property
-    def nv(self) -> int:
-        return 6 + len(self.joints)
-
-    @property
-    def joint_names(self) -> tuple:
-        """The joints' (bodies') names in model order: the order of tau, q[7:] and v[6:]."""
-        return tuple(b.name for b in self.joints)
-
-    def frame(self, name: str) -> Frame:
-        """A named frame: a body's own frame or one of ``frames``."""
-        for k, b in enumerate(self.bodies):
-            if b.name == name:
-                return Frame(name, k, (0, 0, 0), ())
-        for f in self.frames:
-            if f.name == name:
-                return f
-        raise KeyError(f"{self.path}: no body or frame named {name!r}")
-
-    def joint_index(self, body: str) -> int:
-        """Index of the joint of the body named `body` among the joints (body order):
-        its entry in tau."""
-        names = [b.name for b in self.joints]
-        if body not in names:
-            raise KeyError(f"{self.path}: no joint body named {body!r}")
-        return names.index(body)
-
-    def q_index(self, body: str) -> int:
-        """Entry of the body's joint angle in q (after the base's position and quaternion)."""
-        return self.nq - len(self.joints) + self.joint_index(body)
-
-    def v_index(self, body: str) -> int:
-        """Entry of the body's joint rate in v (after the base's angular and linear velocity)."""
-        return self.nv - len(self.joints) + self.joint_index(body)
-
-    def symbol(self, name: str) -> sp.Symbol:
-        for s in self.parameters:
-            if s.name == name:
-                return s
-        raise KeyError(name)
-
-    def values(self) -> dict:
-        """Parameter name -> float."""
-        return {s.name: v for s, v in self.parameters.items()}
-
-    def value_of(self, name: str) -> float:
-        """The value of a parameter or of a contact constant (RUNTIME_CONTACT)."""
-        vals = self.values()
-        return float(vals[name]) if name in vals else float(getattr(self.contact, name))
-
-    def runtime_defaults(self) -> list[float]:
-        """The baked-in value of each run-time parameter (the default of ``params``)."""
-        return [self.value_of(n) for n in self.runtime]
 
 
 # --- parsing helpers -------------------------------------------------------------
@@ -600,70 +488,3 @@ def _rotation(ctx: _Ctx, key: str, spec) -> tuple:
 
 
 # --- the numeric or symbolic tree used by the algorithms ---------------------------
-@dataclass(frozen=True)
-class Tree:
-    """The body tree with every constant evaluated (floats) or kept symbolic."""
-    names: tuple
-    parent: tuple
-    joints: tuple
-    Xtree: tuple          # 6x6 parent -> joint frame (before the joint's own motion)
-    I: tuple              # 6x6 spatial inertias in body frames
-    contact_points: tuple  # per body: tuple of 3-vectors (empty for a continuous rim)
-    gravity: np.ndarray
-    rims: tuple = ()       # per body: rim radius for a continuous rim contact, else None
-
-    @property
-    def nb(self) -> int:
-        return len(self.names)
-
-
-def runtime_symbols(model: Model) -> dict:
-    """Run-time parameter name -> the symbol of its entry in the ``params`` input."""
-    return {n: sp.Symbol(f"params_{i}", real=True) for i, n in enumerate(model.runtime)}
-
-
-def _rot_matrix(axis: int, angle):
-    return (sv.rx, sv.ry, sv.rz)[axis](angle)
-
-
-def build_tree(model: Model, symbolic: bool = False, values: dict | None = None,
-               runtime: dict | None = None) -> Tree:
-    """Evaluate the model into a Tree.  With ``symbolic=True`` the parameters stay
-    SymPy symbols; otherwise they take the model's values (overridden by
-    ``values``, a dict name -> float), except those in ``runtime`` (name -> symbol,
-    the run-time parameters: ``runtime_symbols``), which become that symbol."""
-    subs = dict(model.parameters)
-    if values:
-        for k, v in values.items():
-            subs[model.symbol(k)] = float(v)
-    for k, s in (runtime or {}).items():
-        if k in model.values():
-            subs[model.symbol(k)] = s
-
-    def ev(e):
-        e = sp.sympify(e)
-        if symbolic:
-            return e
-        e = sp.sympify(e.xreplace(subs))
-        return e if e.free_symbols else float(e)
-
-    Xtree, I, pts, rims = [], [], [], []
-    for b in model.bodies:
-        E = np.eye(3)
-        for axis, ang in b.rotation:
-            E = _rot_matrix(axis, ev(ang)) @ E
-        X = sv.plux(E, [ev(x) for x in b.origin])
-        Xtree.append(X)
-        Ic = sv.array([ev(x) for x in b.inertia]).reshape(3, 3)
-        Ib = sv.mcI(ev(b.mass), [ev(x) for x in b.com], Ic)
-        if model.payload is not None and model.payload[0] == len(I):
-            Ib = Ib + sv.mcI(ev(model.payload[1]), [ev(x) for x in model.payload[2]], np.zeros((3, 3)))
-        I.append(Ib)
-        continuous = b.contact_kind == "rim" and model.contact.wheel_contact == "rim"
-        rims.append(ev(b.rim_radius) if continuous else None)
-        pts.append(() if continuous else tuple(sv.array([ev(x) for x in p]) for p in b.contact_points))
-    return Tree(names=tuple(b.name for b in model.bodies),
-                parent=tuple(b.parent for b in model.bodies),
-                joints=tuple(b.joint for b in model.bodies),
-                Xtree=tuple(Xtree), I=tuple(I), contact_points=tuple(pts),
-                gravity=np.array(model.gravity, dtype=float), rims=tuple(rims))

@@ -19,7 +19,8 @@ from . import effects as fx
 from . import spatial as sv
 from .contact import contact_law, contact_points
 from .dynamics import _identity, _vec, aba
-from .model import ContactParams, Tree
+from .machine import ContactParams
+from .tree import Tree
 
 
 def quaternion_rate(qw, qx, qy, qz, w):
