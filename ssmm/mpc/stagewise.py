@@ -9,8 +9,8 @@ linearisation of the NLP's g at (x̄, ū), with the Gauss–Newton Hessian J_k�
 stage's residuals.  It is the QP that the condensed one eliminates the states from, so at
 the optimum both give the same step.
 
-The matrices' non-zeros are laid out once (block by block, CSC order) and the solver is
-passed as DM built from NumPy arrays.
+The matrices' non-zeros are laid out once (block by block, CSC order); each call passes
+them to the solver as DM.  bench/bench_mpc_qp.py measures it against the condensed QP.
 """
 from __future__ import annotations
 
