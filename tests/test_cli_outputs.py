@@ -60,7 +60,8 @@ def test_option_errors_are_one_line_with_a_pointer_to_help(argv, words):
 
 @pytest.mark.parametrize("sig, code", [("SIGINT", 130), ("SIGTERM", 143)])
 def test_a_signal_while_starting_is_one_line_and_its_exit_code(sig, code):
-    """Ctrl-C (or SIGTERM) while the command line is still importing: no traceback."""
+    """Ctrl-C (or SIGTERM) while the command line is still importing: no traceback (a command
+    that writes nothing, should the signal come late)."""
     import signal
     import subprocess
     import sys
@@ -70,7 +71,7 @@ def test_a_signal_while_starting_is_one_line_and_its_exit_code(sig, code):
     if not script.is_file():
         pytest.skip("the ssmm console script is not installed beside this interpreter")
     from tests.test_signals import foreground_signals
-    p = subprocess.Popen([str(script), "check-paper"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    p = subprocess.Popen([str(script), "check-paper", "--check"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          preexec_fn=foreground_signals)
     time.sleep(0.3)                             # inside the imports (they take seconds)
     p.send_signal(getattr(signal, sig))
