@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -190,3 +191,54 @@ def test_ctrl_c_while_the_cluster_starts_leaves_no_process(tmp_path):
     assert c.survivors() == []
     assert not (tmp_path / "fleet").exists()
     shutil.rmtree(tmp_path / "cache", ignore_errors=True)
+
+
+def _stalled(module: str, name: str, stamp: Path) -> str:
+    """A prelude: ``module.name`` does its work, then marks `stamp` and waits (the command is
+    mid-run, its result not yet written, when the test's signal comes)."""
+    return (f"import importlib, time; _m = importlib.import_module({module!r}); _f = _m.{name}; "
+            f"_m.{name} = lambda *a, **k: (_f(*a, **k), open({str(stamp)!r}, 'w').close(), time.sleep(60))[0]; ")
+
+
+def test_a_signal_during_a_bag_import(warm, tmp_path):
+    """``ssmm bag import`` interrupted with the bag read and the log not yet written: exit 130
+    within a second, no log, no sidecar, no temporary file, no process left."""
+    log, bag, stamp = tmp_path / "l.csv", tmp_path / "bag", tmp_path / "stamp"
+    assert main(["simulate", "--scenario", "rest", "--duration", "0.5", "--out", str(log), "--no-progress"]) == 0
+    assert main(["bag", "export", str(log), "--out", str(bag)]) == 0
+    out = tmp_path / "imported" / "i.csv"
+    c = Command(["bag", "import", bag, "--out", out], tmp_path,
+                prelude=_stalled("ssmm.bag.importer", "import_bag", stamp))
+    c.wait_for(stamp.exists)
+    interrupted(*c.signal("SIGINT"), "SIGINT")
+    assert c.survivors() == []
+    assert not out.exists() and not (out.parent.exists() and list(out.parent.iterdir()))
+
+
+def test_a_signal_during_a_view(warm, tmp_path):
+    """``ssmm view`` interrupted with the page rendered and not yet written: exit 130 within a
+    second, no page and no temporary file beside it, no process left."""
+    log, stamp, out = tmp_path / "l.csv", tmp_path / "stamp", tmp_path / "page" / "v.html"
+    assert main(["simulate", "--scenario", "rest", "--duration", "0.5", "--out", str(log), "--no-progress"]) == 0
+    c = Command(["view", log, "--out", out], tmp_path, prelude=_stalled("ssmm.view.page", "render_page", stamp))
+    c.wait_for(stamp.exists)
+    interrupted(*c.signal("SIGINT"), "SIGINT")
+    assert c.survivors() == []
+    assert not out.exists() and not (out.parent.exists() and list(out.parent.iterdir()))
+
+
+def test_ctrl_c_in_the_middle_of_a_sweep_leaves_no_process(warm, tmp_path):
+    """A Ctrl-C (the whole group) once a sweep's first runs are done on its two workers: exit 130
+    within a second, no traceback, no worker left, no output folder."""
+    out = tmp_path / "sweep"
+    c = Command(["sweep", "rest", "--param", "payload=0:600:40", "--duration", "1", "--workers", "2", "--out", out],
+                tmp_path)
+    c.wait_for(lambda: any(re.search(r"sweep .*\b([1-9]\d*)/40", line) for line in c.lines), timeout=240)
+    rc, dt, err = c.signal("SIGINT")
+    assert rc == 130 and dt < WITHIN, (rc, dt, err)
+    assert "Traceback" not in err and "ssmm: interrupted (SIGINT); no file half-written" in err.splitlines(), err
+    assert c.survivors() == []
+    assert not out.exists()
+    if "leaked semaphore" in err:      # the workers' resource trackers warn after the one line (issue 30, open)
+        pytest.xfail("a resource_tracker 'leaked semaphore' warning follows the interruption's line")
+    interrupted(rc, dt, err, "SIGINT")
