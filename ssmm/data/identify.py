@@ -262,6 +262,8 @@ class Design:
             # only the columns this channel has (the others are zero in it): stored alone
             J = np.array([j for j, col in enumerate(self.columns) if c in col.x], int)
             X = Regressors(P, J, [self.columns[j].x[c] / self.scale[c] for j in J], len(t))
+            for j in J:          # (each column's series of this channel now lives in X alone)
+                self.columns[j].x[c] = None
             # nonlinear offsets move to the left-hand side only when that effect is in the model:
             # handled in fit(); here plain y
             self.Y[c], self.X[c], self.M[c] = y, X, ch.mask
@@ -286,6 +288,7 @@ class Design:
             if cand.offset:
                 o = {c: v / self.scale[c] for c, v in cand.offset.items()}
                 self.off[eid] = o
+                cand.offset = dict.fromkeys(cand.offset)       # (held weighted, in off, alone)
         # cross terms of the offsets with X and y per block (for exact subset SSEs)
         self.off_stats = {}
         for eid, o in self.off.items():
@@ -305,12 +308,8 @@ class Design:
                 _block_sum(oy[:, ci], b, self.Y[c][m] * om)
                 _block_sum(oo[:, ci], b, om * om)
             self.off_stats[eid] = (oX, oy, oo)
-        # the columns' and offsets' full-length series now live (weighted) in X and off alone:
-        # the channels each column has are kept, its series dropped (memory ~ one copy)
-        for col in self.columns:
-            col.x = dict.fromkeys(col.x)
-        for cand in self.cands.values():
-            cand.offset = dict.fromkeys(cand.offset)
+        # (the columns' and offsets' series were dropped as they went into X and off: the channels
+        # each column has are kept as keys, the series held once)
 
     def cols_of(self, S):
         return [j for e in S for j in self.cands[e].cols]
@@ -571,8 +570,8 @@ def design(log: Log, model: Model, st: Settings, opts: Options, ids, checks=None
         if eff.id in model.effects or not any(c in chans for c in eff.channels_on(sig.geom.joints, const)):
             continue
         D.add(eff, const, key)
-    D.finalize()
     sig.forget()                 # the fits' remembered lags and spectra: not needed again
+    D.finalize()
     return D, sig
 
 
