@@ -13,7 +13,7 @@ printed: wall time, CPU time (user + system) and peak resident memory (``ru_maxr
 child alone, os.wait4), the ratios after / before, and whether the two versions print the same
 JSON answer (the tree's path in it aside).
 
-Usage: python bench/bench_large_log.py [--duration S] [--before REF] [--only after] [--json FILE]
+Usage: python bench/bench_large_log.py [--duration S | --log FILE] [--before REF] [--only after] [--json FILE]
 """
 from __future__ import annotations
 
@@ -78,12 +78,13 @@ def measure(tree: Path, log: Path, warm: Path) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=2881.0, help="seconds of log (default 2881)")
+    ap.add_argument("--log", help="this log instead of the simulated one (e.g. a synthetic log with an effect)")
     ap.add_argument("--before", default=BEFORE, help=f"the reference commit (default {BEFORE})")
     ap.add_argument("--only", choices=("after",), help="measure this checkout alone")
     ap.add_argument("--json", help="write the figures to this file")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
-    log, warm = make_log(a.duration), make_log(60.0)
+    log, warm = Path(a.log) if a.log else make_log(a.duration), make_log(60.0)
     print(f"log: {log} ({log.stat().st_size / 1e6:.0f} MB, {sum(1 for _ in open(log)) - 1} rows; "
           f"{time.perf_counter() - t0:.0f} s to simulate or find in the cache)", flush=True)
     figures = {}
