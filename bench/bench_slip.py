@@ -42,7 +42,9 @@ sys.path.insert(0, str(ROOT))
 
 from derive.model import BUILTIN_MODELS, DEFAULT_MODEL  # noqa: E402
 from ssmm.sim import scenario  # noqa: E402
+from ssmm.sim.integrate import CSim  # noqa: E402
 from ssmm.sim.simulate import run_scenario  # noqa: E402
+from tests.test_sim_slip import K, MU, steady_lag, turning_lag  # noqa: E402
 
 MODELS = {"default": DEFAULT_MODEL, "paper": BUILTIN_MODELS / "cat262c_paper.toml"}
 DT = 2.5e-4
@@ -105,8 +107,6 @@ def builtin_figures(model_path) -> dict:
 def analytic() -> dict:
     """The analytic sliding case of tests/test_sim_slip.py: 1 m/s along a circle of 0.25 m
     at 0.1 mm sink, steady lag of the friction behind the motion [deg]."""
-    from ssmm.sim.integrate import CSim
-    from tests.test_sim_slip import K, MU, steady_lag, turning_lag
     c = CSim()
     out = {}
     print("\n== a point sliding at 1 m/s along a circle of 0.25 m (0.1 mm sink): lag of the friction "

@@ -19,6 +19,7 @@ from scipy.integrate import solve_ivp
 from derive.contact import contact_law
 from derive.model import BUILTIN_MODELS
 from ssmm.sim import scenario
+from ssmm.sim.integrate import CSim
 from ssmm.sim.simulate import run_scenario
 
 K, MU, H = 6.89e9, 0.8, 2.5e-4          # the model files' K and mu, the scenarios' step
@@ -27,7 +28,6 @@ PAPER = BUILTIN_MODELS / "cat262c_paper.toml"
 
 @pytest.fixture(scope="module")
 def csim():
-    from ssmm.sim.integrate import CSim
     return CSim()
 
 
