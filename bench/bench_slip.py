@@ -43,8 +43,8 @@ sys.path.insert(0, str(ROOT))
 from derive.model import BUILTIN_MODELS, DEFAULT_MODEL  # noqa: E402
 from ssmm.sim import scenario  # noqa: E402
 from ssmm.sim.integrate import CSim  # noqa: E402
-from tests.test_sim_slip import K, MU, steady_lag, turning_lag  # noqa: E402  (the analytic case's own functions)
 from ssmm.sim.simulate import run_scenario  # noqa: E402
+from tests.test_sim_slip import K, MU, steady_lag, turning_lag  # noqa: E402
 
 MODELS = {"default": DEFAULT_MODEL, "paper": BUILTIN_MODELS / "cat262c_paper.toml"}
 DT = 2.5e-4
