@@ -19,7 +19,8 @@ override the contact, visibly), stepped by the simulator's C loop (ssmm/sim/inte
   logged torques);
 * any machine (``Scenario.base_model``): the wheels and sides of its [drive], the
   manoeuvre's wheel rates as rim speeds in m/s, its manipulator joints driven inside their
-  limits (``_Driver``); the CAT 262C's logs are what they were, bit for bit;
+  limits (``_Driver``, ssmm/data/synth_control.py; the manoeuvre: ssmm/data/synth_manoeuvre.py);
+  the CAT 262C's logs are what they were, bit for bit;
 * ``outside``: effects that are in no library entry, to test that identification
   does not name a library effect for them: ``arm_disturbance`` (a periodic torque
   on the arm), ``arm_spring`` (a hose/gas spring on the arm joint), ``brake_drag``
@@ -31,7 +32,6 @@ override the contact, visibly), stepped by the simulator's C loop (ssmm/sim/inte
 from __future__ import annotations
 
 import dataclasses
-import functools
 import hashlib
 import math
 import shutil
@@ -39,11 +39,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import sympy as sp
 
 from derive import effects as fx
 from derive.ground import FLAT, frame, ground_vector, parameter
-from derive import spatial as sv
 from derive.model import DEFAULT_MODEL, build_tree, load_model
 from derive.validate import Fields
 
@@ -54,9 +52,10 @@ from ..sim.sensors import Noise, add_noise  # noqa: F401  (the sensor model; re-
 from ..sim.simulate import Simulator
 from ..sim.variants import simulation_variant
 from .logs import layout, sidecar_name, write_log
-from .residual import geometry, manipulator_kinematics
+from .residual import geometry
+from .synth_control import ARM_OMEGA, ARM_ZETA, WHEEL_R, _ArmPD, _CatArm, _Driver  # noqa: F401  (re-exported)
+from .synth_manoeuvre import CYCLE, arm_reference, joint_reference, wheel_reference  # noqa: F401  (re-exported)
 
-WHEEL_R = 0.45
 OUTSIDE = ("arm_disturbance", "arm_spring", "brake_drag", "torque_gain", "arm_compliance")
 
 
@@ -83,63 +82,6 @@ def plant_variant(sc: "Scenario"):
     return simulation_variant(sc.base_model, overrides)
 
 
-# --- the manoeuvre ------------------------------------------------------------------------------
-# (duration, left wheel speed, right wheel speed) [s, rad/s]: forward, turns both ways,
-# reverse, spot turns both ways, several speeds
-CYCLE = [(1.5, 0.0, 0.0), (3.0, 2.5, 2.5), (3.0, 1.0, 3.5), (2.5, 5.0, 5.0), (2.0, 7.0, 7.0), (1.5, 0.0, 0.0),
-         (3.0, -3.0, -3.0), (3.0, 3.5, 1.0), (2.5, -2.0, 2.0), (2.5, 2.0, -2.0), (2.0, 1.5, 1.5),
-         (2.5, -6.0, -6.0), (1.5, 0.0, 0.0)]
-
-
-def wheel_reference(t, cycle=CYCLE, ramp=4.0):
-    """(left, right) wheel-speed references, rate limited to `ramp` rad/s^2 (exactly: the
-    piecewise-constant profile convolved with a ramp)."""
-    return _reference(t, _cycle_table(tuple(tuple(c) for c in cycle)), ramp)
-
-
-def _reference(t, table, ramp):
-    """wheel_reference on a cycle's table (``_cycle_table``)."""
-    T, ts, sides = table
-    tc = t % T
-    out = []
-    for vals in sides:
-        prev = vals[-1]
-        y = prev
-        for k, v in enumerate(vals):
-            if tc >= ts[k]:
-                # value = prev + step clipped by ramp over elapsed time since the step
-                step = v - (vals[k - 1] if k > 0 else prev)
-                dur = abs(step) / ramp if step else 0.0
-                frac = 1.0 if dur == 0 else min(1.0, (tc - ts[k]) / dur)
-                y = (vals[k - 1] if k > 0 else prev) + step * frac
-        out.append(y)
-    return out
-
-
-@functools.lru_cache(maxsize=16)
-def _cycle_table(cycle: tuple) -> tuple:
-    """(period, segment start times, (left values, right values)) of a manoeuvre cycle: what
-    wheel_reference reads at every control period (computed once per cycle)."""
-    return (sum(c[0] for c in cycle), tuple(np.cumsum([0.0] + [c[0] for c in cycle]).tolist()),
-            tuple(tuple(c[side] for c in cycle) for side in (1, 2)))
-
-
-def arm_reference(t, scale=1.0, profile="sines"):
-    """q_arm reference (rad) and its rate.  "sines": two sines, speeds up to ~0.55 rad/s
-    both ways (speeds vary: viscous and Coulomb friction separate); "triangle": between
-    -0.5 and 0.1 rad at a constant 0.3 rad/s (|speed| constant: they do not)."""
-    if profile == "triangle":
-        T = 4.0
-        ph = (t % T) / T
-        if ph < 0.5:
-            return -0.5 + 1.2 * ph * scale, 0.3 * scale
-        return 0.1 - 1.2 * (ph - 0.5) * scale, -0.3 * scale
-    w1, w2 = 2 * np.pi * 0.13, 2 * np.pi * 0.41
-    q = -0.2 + scale * (0.3 * np.sin(w1 * t) + 0.12 * np.sin(w2 * t + 1.0))
-    qd = scale * (0.3 * w1 * np.cos(w1 * t) + 0.12 * w2 * np.cos(w2 * t + 1.0))
-    return q, qd
-
-
 @dataclass
 class Scenario:
     duration: float = 30.0
@@ -157,218 +99,6 @@ class Scenario:
     base_model: Path = DEFAULT_MODEL
     # overrides of the model file's [contact] for the plant (default none: the file's own)
     plant_contact: dict = field(default_factory=dict)
-
-
-class _Driver:
-    """The controller (called by the simulator once per control period): wheel-speed PI
-    towards the manoeuvre's left/right references (model.drive's sides; the references in m/s
-    at the rim of the base model's wheels, ``_WheelPI``), the manipulator joints' PD with gravity
-    feed-forward (``_ArmPD``; the CAT's arm: ``_CatArm``)."""
-
-    def __init__(self, sc, plant):
-        self.sc = sc
-        # where the wheels and the manipulator joints sit in tau, q and v (from the model)
-        wheels = list(plant.drive.wheels)
-        self.wheel_tau = np.array([plant.joint_index(w) for w in wheels])
-        self.wheel_v = np.array([plant.v_index(w) for w in wheels])
-        self.left = np.array([plant.drive.side(w) > 0 for w in wheels])
-        self.table = _cycle_table(tuple(tuple(c) for c in sc.cycle))
-        self.wheel = _WheelPI(load_model(sc.base_model))
-        self.arm = _CatArm(sc, plant) if _CatArm.fits(plant) else _ArmPD(sc, plant)
-        self.arm_tau, self.arm_q, self.arm_v = self.arm.tau[0], self.arm.q[0], self.arm.v[0]
-        self.ntau = len(plant.joints)
-        self.integ = np.zeros(len(wheels))
-        self.cmd = np.zeros(self.ntau)
-        self.t_last = None
-
-    def torque(self, t, q, v):
-        sc = self.sc
-        dt = sc.control_period if self.t_last is not None else 0.0
-        self.t_last = t
-        wl, wr = _reference(t, self.table, 4.0) if t > 0 else (0.0, 0.0)
-        w = self.wheel
-        err = np.where(self.left, wl, wr) * w.speed - v[self.wheel_v]
-        self.integ += err * dt
-        cmd = np.zeros(self.ntau)
-        cmd[self.wheel_tau] = np.minimum(np.maximum(w.kp * err + w.ki * self.integ, -w.limit), w.limit)
-        self.arm.command(cmd, t, q, v)
-        self.cmd = cmd
-        return cmd
-
-
-@functools.lru_cache(maxsize=1)
-def _cat_wheel_load() -> float:
-    """The CAT 262C's (the built-in machine's) ``_wheel_load``: the reference of the wheel gains."""
-    return _wheel_load(load_model(DEFAULT_MODEL))
-
-
-def _wheel_load(model) -> float:
-    """Mass times mean wheel radius per wheel [kg m]: what one wheel's torque drives."""
-    radius = [r for _, r in fx.base.wheels(model)]
-    mass = sum(float(np.asarray(I)[5, 5]) for I in build_tree(model).I)
-    return mass * (sum(radius) / len(radius)) / len(radius)
-
-
-class _WheelPI:
-    """Wheel-speed PI gains and torque limit, the CAT's (3000 N m s/rad, 6000 N m/rad, ±6000 N m)
-    scaled by the machine's mass times wheel radius per wheel, and the factor from the
-    manoeuvre's wheel rates (rad/s of the CAT's 0.45 m wheels: WHEEL_R) to this machine's:
-    the same rim speeds in m/s.  From the base model file (the nominal machine the operator
-    drives, not the plant's payload or worn tyres)."""
-
-    def __init__(self, nominal):
-        k = _wheel_load(nominal) / _cat_wheel_load()
-        self.kp, self.ki, self.limit = 3000.0 * k, 6000.0 * k, 6000.0 * k
-        self.speed = np.array([WHEEL_R / nominal_r for nominal_r in _drive_radii(nominal)])
-
-
-def _drive_radii(model) -> list:
-    """The rim radius of every wheel of model.drive.wheels (model order)."""
-    radius = {model.bodies[i].name: r for i, r in fx.base.wheels(model)}
-    return [radius[w] for w in model.drive.wheels]
-
-
-class _CatArm:
-    """The CAT 262C's arm: PD (1.5e6 N m/rad, 1.2e5 N m s/rad) about ``arm_reference`` with the
-    beam's and the payload's gravity torque fed forward (its logs are the tests' references:
-    kept as they were)."""
-
-    @staticmethod
-    def fits(plant) -> bool:
-        return len(plant.drive.manipulator) == 1 and {"m6", "l6"} <= set(plant.values())     # the CAT's arm beam
-
-    def __init__(self, sc, plant):
-        vals = plant.values()
-        self.sc = sc
-        self.arm_moment = vals["m6"] * vals["l6"] / 2 + vals.get("payload", 0.0) * vals["l6"]
-        (arm,) = plant.drive.manipulator
-        self.tau, self.q, self.v = [plant.joint_index(arm)], [plant.q_index(arm)], [plant.v_index(arm)]
-
-    def reference(self, t):
-        qa, qad = arm_reference(t, self.sc.arm_scale, self.sc.arm_profile)
-        return [qa], [qad]
-
-    def command(self, cmd, t, q, v):
-        qa, qad = arm_reference(t, self.sc.arm_scale, self.sc.arm_profile)
-        q_arm = q[self.q[0]]
-        cmd[self.tau[0]] = (-self.arm_moment * 9.81 * math.cos(q_arm) + 1.5e6 * (qa - q_arm)
-                            + 1.2e5 * (qad - v[self.v[0]]))
-
-
-ARM_OMEGA, ARM_ZETA = 20.0, 0.8      # rad/s, -: the CAT arm's closed loop (1.5e6, 1.2e5 on ~3750 kg m^2)
-
-
-class _ArmPD:
-    """Any machine's manipulator: each joint (model.drive.manipulator) a PD about
-    ``joint_reference`` with gains from its reflected inertia I (the bodies it carries, about
-    its axis, or their mass for a prismatic joint, at the reference's centre): kp = I ω²,
-    kd = 2 ζ ω I (ARM_OMEGA, ARM_ZETA: the CAT arm's loop), plus the gravity torque of the
-    bodies it carries and of the payload (J_jᵀ m g at each centre of mass, the base held level)
-    fed forward."""
-
-    def __init__(self, sc, plant):
-        self.sc, self.g = sc, geometry(plant)     # (the manipulator's chain: residual.py's kinematics)
-        g = self.g
-        self.tau, self.q, self.v = list(g.joint_tau), list(g.joint_q), list(g.joint_v)
-        tree = build_tree(plant)
-        names = [b.name for b in plant.bodies]
-        self.masses = []                     # (joint position, mass, com in its frame, rotational inertia about the com)
-        for k, j in enumerate(g.joints):
-            I = np.asarray(tree.I[names.index(j)], float)
-            m = I[5, 5]
-            c = np.array([I[2, 4], I[0, 5], I[1, 3]]) / m if m > 0 else np.zeros(3)
-            cx = sv.skew(list(c))
-            self.masses.append((k, m, c, I[:3, :3] - m * cx @ cx.T))
-        if plant.payload is not None and plant.payload[0] in [names.index(j) for j in g.joints]:
-            vals = plant.parameters
-            mp = float(sp.sympify(plant.payload[1]).xreplace(vals))
-            pos = np.array([float(sp.sympify(x).xreplace(vals)) for x in plant.payload[2]])
-            self.masses.append((g.joints.index(names[plant.payload[0]]), mp, pos, np.zeros((3, 3))))
-        self.gravity = np.asarray(plant.gravity, float)
-        self.lim = [plant.bodies[names.index(j)].joint.limits for j in g.joints]
-        q0 = np.zeros((1, plant.nq))
-        q0[0, g.joint_q] = [joint_reference(0.0, k, self.lim[k], g.prismatic[k], sc)[0] for k in range(len(g.joints))]
-        inertia = self.reflected_inertia(q0)
-        self.kp = inertia * ARM_OMEGA ** 2
-        self.kd = 2 * ARM_ZETA * ARM_OMEGA * inertia
-
-    def _kin(self, q):
-        g = self.g
-        v = np.zeros((len(q), 6 + len(q[0]) - 7))
-        return manipulator_kinematics(g, q, v, v)
-
-    def _carried(self, k, b) -> bool:
-        """Whether joint k carries body b (b is k or one of its descendants)."""
-        par = self.g.joint_parent
-        while b >= 0:
-            if b == k:
-                return True
-            b = par[b]
-        return False
-
-    def _jacobian(self, kin, k, x):
-        """J_k(x): the motion of point x (F1, (3,)) per unit rate of joint k."""
-        a, o = kin["axis"][0, k], kin["origin"][0, k]
-        return a if self.g.prismatic[k] else np.cross(a, x - o)
-
-    def reflected_inertia(self, q) -> np.ndarray:
-        """(M,) each joint's inertia about its axis (mass along it) of what it carries, at q."""
-        kin, out = self._kin(q), np.zeros(len(self.g.joints))
-        for k in range(len(out)):
-            for b, m, c, Ic in self.masses:
-                if not self._carried(k, b):
-                    continue
-                R = kin["R"][0, b]
-                x = kin["p"][0, b] + R @ c
-                J = self._jacobian(kin, k, x)
-                out[k] += m * J @ J
-                if not self.g.prismatic[k]:
-                    a = kin["axis"][0, k]
-                    out[k] += a @ (R @ Ic @ R.T) @ a
-        return out
-
-    def gravity_torque(self, q) -> np.ndarray:
-        """(M,) the joint torques that hold the carried masses against gravity at q: -Σ m J_jᵀ g."""
-        kin, out = self._kin(q), np.zeros(len(self.g.joints))
-        for k in range(len(out)):
-            for b, m, c, _ in self.masses:
-                if self._carried(k, b):
-                    x = kin["p"][0, b] + kin["R"][0, b] @ c
-                    out[k] -= m * self._jacobian(kin, k, x) @ self.gravity
-        return out
-
-    def reference(self, t):
-        """(q, q̇) references of the joints (``joint_reference``)."""
-        g = self.g
-        ref = [joint_reference(t, k, self.lim[k], g.prismatic[k], self.sc) for k in range(len(g.joints))]
-        return np.array([r[0] for r in ref]), np.array([r[1] for r in ref])
-
-    def command(self, cmd, t, q, v):
-        g = self.g
-        qr, qdr = self.reference(t)
-        ff = self.gravity_torque(np.asarray(q, float)[None, :])
-        cmd[g.joint_tau] = ff + self.kp * (qr - q[g.joint_q]) + self.kd * (qdr - v[g.joint_v])
-
-
-def joint_reference(t, k: int, limits, prismatic: bool, sc) -> tuple:
-    """(q, q̇) reference of manipulator joint k: the first joint follows ``arm_reference``'s
-    profile (sines or triangle) about the centre of its limits, the others sines at their own
-    frequencies (incommensurate, so that every joint's speed varies on its own); amplitudes a
-    fraction of the limits' range (0.42 rad or 0.2 m without limits)."""
-    lo, hi = limits.lower, limits.upper
-    full = 0.2 if prismatic else 0.42
-    if lo is not None and hi is not None:
-        centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-        amp = min(full, 0.6 * half)
-    else:
-        centre, amp = 0.0, full
-    if k == 0:
-        qa, qad = arm_reference(t, sc.arm_scale, sc.arm_profile)
-        return centre + amp / 0.42 * (qa + 0.2), amp / 0.42 * qad
-    w1, w2 = 2 * np.pi * 0.13 * (1 + 0.37 * k), 2 * np.pi * 0.41 * (1 + 0.23 * k)
-    a1, a2 = amp * 0.3 / 0.42, amp * 0.12 / 0.42
-    return (centre + sc.arm_scale * (a1 * np.sin(w1 * t + k) + a2 * np.sin(w2 * t + 1.0 + k)),
-            sc.arm_scale * (a1 * w1 * np.cos(w1 * t + k) + a2 * w2 * np.cos(w2 * t + 1.0 + k)))
 
 
 class _Effects:
@@ -534,10 +264,12 @@ _SYNTH_VERSION = 3
 def _code_fingerprint(base_model) -> str:
     """What a cached log depends on besides the scenario: the model's generated code
     (ssmm.io.code_key: its content hash when generated/ is current, else the hash of its
-    sources) and the simulator's sources, so that a cached log is never reused after
-    either changes."""
-    sim_dir = Path(__file__).resolve().parents[1] / "sim"
+    sources), the simulator's sources and the synthetic logs' own (this module, its
+    controllers and manoeuvre), so that a cached log is never reused after either changes."""
+    here = Path(__file__).resolve().parent
+    sim_dir = here.parent / "sim"
+    own = [here / f for f in ("synth.py", "synth_control.py", "synth_manoeuvre.py")]
     h = hashlib.sha256(code_key(load_model(base_model)).encode())
-    for f in sorted(sim_dir.glob("*.py")) + sorted(sim_dir.glob("*.c")) + [Path(__file__).resolve()]:
+    for f in sorted(sim_dir.glob("*.py")) + sorted(sim_dir.glob("*.c")) + own:
         h.update(f.name.encode() + b"\0" + f.read_bytes())
     return h.hexdigest()
