@@ -2,9 +2,11 @@
 
 * ``task``       — the task (path, bucket raise, limits, weights) and its TOML scenarios
                    (ssmm/mpc/scenarios/*.toml);
-* ``controller`` — the control model around the generated ``control_dynamics`` /
-                   ``wheel_loads`` (derive/control_model.py), the multiple-shooting OCP,
-                   solvers (SQP + HPIPM, fatrop, IPOPT), warm starts, safe fallback;
+* ``control_model`` — the control model around the generated ``control_dynamics`` /
+                   ``wheel_loads`` (derive/control_model.py);
+* ``ocp``        — the multiple-shooting OCP and its solvers (SQP + HPIPM, fatrop, IPOPT);
+* ``controller`` — the MPC that runs it: warm starts, the condensed SQP (``condensed``), the
+                   real-time iteration (``rti``), safe fallback; ``feasibility`` checks a task;
 * ``compiled``   — the shooting step and its Jacobian code-generated and compiled once;
 * ``plant``      — the full simulator (ssmm.sim) as the plant; the control model as a
                    check-only plant;
