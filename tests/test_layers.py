@@ -82,6 +82,13 @@ def upward_imports(root: Path) -> list[tuple[str, str]]:
     return found
 
 
+def plant(root, files: dict) -> None:
+    """Write a planted tree: {relative path: text}."""
+    for rel, text in files.items():
+        (root / rel).parent.mkdir(parents=True, exist_ok=True)
+        (root / rel).write_text(text)
+
+
 def test_no_import_points_up_a_layer():
     assert len(list(DERIVE.rglob("*.py"))) > 10 and len(list((ROOT / "generated").rglob("*.py"))) >= 2
     assert upward_imports(ROOT) == []
@@ -101,9 +108,7 @@ def test_the_layer_check_sees_every_kind_of_upward_import(tmp_path):
         "ssmm/mpc/cli.py": "from ..cli import main\n",             # the cli layer may import itself
         "ssmm/cli.py": "from .mpc.cli import add_parser\n",
     }
-    for rel, text in files.items():
-        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
-        (tmp_path / rel).write_text(text)
+    plant(tmp_path, files)
     assert upward_imports(tmp_path) == [
         ("derive/effects/x.py", "ssmm.io"),
         ("derive/emit/writer.py", "ssmm.io"), ("derive/emit/writer.py", "ssmm.io.write_atomic"),
@@ -224,9 +229,7 @@ def test_the_cycle_check_sees_a_planted_cycle(tmp_path):
         "ssmm/sim/run.py": "import derive.c\nclass R:\n    from ssmm.view import page\n",
         "ssmm/view/page.py": "from ..sim.run import R\nfrom derive import a\n",
     }
-    for rel, text in files.items():
-        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
-        (tmp_path / rel).write_text(text)
+    plant(tmp_path, files)
     graph = module_graph(tmp_path)
     assert graph["derive.c"] == graph["derive.d"] == set() and graph["ssmm.view.page"] == {"ssmm.sim", "ssmm.sim.run", "derive", "derive.a"}
     assert import_cycles(graph) == [["ssmm.sim.run", "ssmm.view.page"]]
@@ -297,9 +300,7 @@ def test_the_inner_layer_check_sees_an_upward_import(tmp_path):
         "ssmm/sim/cli.py": "from ..view.page import view_of_log\nfrom .simulate import demo\n",
         "ssmm/cli.py": "from .fleet.cli import many_logs\nfrom .data.cli import cmd_identify\n",
     }
-    for rel, text in files.items():
-        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
-        (tmp_path / rel).write_text(text)
+    plant(tmp_path, files)
     assert inner_upward_imports(tmp_path) == [
         ("derive/model.py", "derive.emit"), ("derive/model.py", "derive.emit.registry"),
         ("ssmm/cache.py", "ssmm.sim.models"),
@@ -361,9 +362,7 @@ def test_the_import_placement_check_sees_an_import_without_a_reason(tmp_path):
         "bench/d.py": "def k():\n    def inner():\n        import json\n        from os import (\n"
                       "            path)\n        return json, path\n    return inner\n",
     }
-    for rel, text in files.items():
-        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
-        (tmp_path / rel).write_text(text)
+    plant(tmp_path, files)
     assert unreasoned_imports(tmp_path, {}) == ["bench/d.py:3", "bench/d.py:4", "ssmm/b.py:5"]
     assert unreasoned_imports(tmp_path, {"bench/d.py": 2}) == ["ssmm/b.py:5"]
     assert unreasoned_imports(tmp_path, {"bench/d.py": 1, "ssmm/b.py": 1}) == ["bench/d.py:3", "bench/d.py:4"]
