@@ -80,9 +80,14 @@ class Command:
         return rc, dt, "".join(self.lines)
 
     def survivors(self) -> list[str]:
+        """The group's processes still alive.  A zombie has exited (only its exit status is
+        left, for whoever inherited it to reap: init, once the command is gone) and is not
+        counted."""
         out = []
         for proc in psutil.process_iter(["pid", "status", "cmdline"]):
             try:
+                if proc.info["status"] == psutil.STATUS_ZOMBIE:
+                    continue
                 if proc.pid != self.p.pid and os.getpgid(proc.pid) == self.p.pid:
                     out.append(f"{proc.pid} {proc.info['status']} {' '.join(proc.info['cmdline'] or [])[:80]}")
             except (ProcessLookupError, psutil.Error):
