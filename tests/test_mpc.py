@@ -377,9 +377,11 @@ def test_infeasible_limits_fall_back_safely(cm):
 
 
 def test_infeasible_reference_is_reported():
+    from ssmm.mpc.controller import ControlModel
+    from ssmm.mpc.layout import bind
     from ssmm.mpc.task import load_task
     bad = load_task("infeasible_reference")
-    assert any("outside the arm limits" in p for p in bad.reference_problems())
+    assert any("outside the arm limits" in p for p in bad.reference_problems(bind(ControlModel(), bad).joints))
 
 
 # --- the command line ---------------------------------------------------------------------------

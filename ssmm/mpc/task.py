@@ -259,15 +259,12 @@ class Task:
         """The ground the controller's model assumes."""
         return self.ground() if self.mpc.terrain == "known" else np.array(FLAT, dtype=float)
 
-    def reference_problems(self, joints=None) -> list[str]:
+    def reference_problems(self, joints) -> list[str]:
         """Why the reference cannot be met within the limits (empty: it can, as far
         as kinematics tell; the load check is in ssmm.mpc.controller).  joints: the
-        manipulator's resolved references and limits (ssmm/mpc/layout.py's JointSpec);
-        None: the lead joint as [arm] and [limits] give it."""
+        manipulator's resolved references and limits from the model (ssmm/mpc/layout.py
+        ``bind``: JointSpec)."""
         L = self.limits
-        if joints is None:
-            joints = (JointSpec("arm", "rad", "arm", self.arm.start, self.arm.target, L.arm_min, L.arm_max,
-                                L.arm_rate, L.arm_torque),)
         out = [p for j in joints for p in self._joint_problems(j)]
         if self.path.speed > L.max_speed:
             out.append(f"path.speed = {self.path.speed:g} m/s exceeds limits.max_speed = {L.max_speed:g} m/s")
