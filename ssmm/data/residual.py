@@ -546,13 +546,14 @@ def yaw_balance(axle_x, sliding):
     n, A = sliding.shape
     cM, cF, w = np.zeros(n), np.zeros(n), np.zeros((n, A))
     gripping = ~sliding
-    all_slide = gripping.sum(axis=1) == 0
+    n_grip = gripping.sum(axis=1)
+    all_slide = n_grip == 0
     cF[all_slide], w[all_slide] = 1.0, 1.0
     checked = all_slide.copy()
     if A < 2:
         return cM, cF, w, checked
     for s in range(A):
-        one = gripping[:, s] & (gripping.sum(axis=1) == 1)
+        one = gripping[:, s] & (n_grip == 1)
         lever = axle_x - axle_x[s]
         L = (np.sign(lever.sum()) or 1.0) * np.abs(lever).sum()
         cM[one], cF[one] = 1.0 / L, -axle_x[s] / L
