@@ -171,11 +171,13 @@ def test_a_signal_during_the_write_leaves_the_old_files(warm, tmp_path):
 def test_a_signal_during_the_identification(tmp_path):
     from ssmm.data import synth
     log = synth.make_log(synth.Scenario(duration=31.0), tmp_path / "l.csv")
-    c = Command(["identify", log, "--report", tmp_path / "rep"], tmp_path)
-    time.sleep(4.0)                   # reading, fitting, the bootstrap
+    stamp = tmp_path / "stamp"
+    # the signal once the decision is taken and the report not yet written (a fixed sleep raced
+    # the end of the run: a signal in the interpreter's shutdown kills it with SIGINT's default)
+    c = Command(["identify", log, "--report", tmp_path / "rep"], tmp_path,
+                prelude=_stalled("ssmm.data.identify", "_decide", stamp))
+    c.wait_for(stamp.exists)
     rc, dt, err = c.signal("SIGINT")
-    if rc == 0:
-        pytest.skip("the identification ended before the signal")
     interrupted(rc, dt, err, "SIGINT")
     assert not (tmp_path / "rep").exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
