@@ -254,10 +254,8 @@ def test_ctrl_c_in_the_middle_of_a_sweep_leaves_no_process(warm, tmp_path):
     assert "ssmm: interrupted (SIGINT); no file half-written" in err.splitlines(), err
     assert c.survivors() == []
     assert not out.exists()
-    if "leaked semaphore" in err:
-        # issue 30, open: the workers' resource trackers warn of a leaked semaphore, and at times
-        # a worker's finalizer then prints "Exception ignored ... sem_unlink: FileNotFoundError"
-        # (the semaphore already unlinked by the tracker): multiprocessing's own output, not ssmm's
-        pytest.xfail("a resource_tracker 'leaked semaphore' warning (at times with the finalizer's "
-                     "'Exception ignored' traceback) comes with the interruption's line")
     interrupted(rc, dt, err, "SIGINT")
+    # nothing but the progress bar and the interruption's line (multiprocessing's resource
+    # tracker, unlinking what the killed workers held, once reported it as a leak)
+    assert [line for line in err.splitlines() if line.strip() and not line.startswith("sweep [")] == [
+        "ssmm: interrupted (SIGINT); no file half-written"], err

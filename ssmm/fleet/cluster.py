@@ -14,6 +14,7 @@ retries) is reported, and the other tasks go on.
 from __future__ import annotations
 
 import contextlib
+import io
 import logging
 import math
 import multiprocessing
@@ -90,7 +91,10 @@ def client(workers: int | None = None, scheduler: str | None = None, timeout: fl
         _preload_fork_server()
         interrupted = False         # Ctrl-C or SIGTERM: no graceful close (it may take seconds)
         try:
+            # no dashboard; the scheduler's small HTTP server (health routes) on a free local
+            # port, not on 8787, which a second fleet running at the same time holds
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                                   scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                                    silence_logs=logging.CRITICAL, env=_environment())
             try:
                 c = Client(cluster)
@@ -169,12 +173,49 @@ def end_processes(grace: float = 0.3) -> None:
                 k.kill()
         psutil.wait_procs(kids, timeout=0.05)
         _reap()
-    with contextlib.suppress(Exception):
+    with contextlib.suppress(Exception), contextlib.redirect_stderr(io.StringIO()):
         from multiprocessing import util  # lazy: only when a cluster is ended
         util._run_finalizers(0)             # this process's semaphores, as at a normal exit
     with contextlib.suppress(Exception):
-        resource_tracker._resource_tracker._stop()       # closes its pipe; it exits
+        _stop_tracker(resource_tracker._resource_tracker)
     _reap()
+
+
+def _stop_tracker(tracker) -> None:
+    """Close the resource tracker's pipe (it unlinks what is left and exits) and wait for it.
+    Under its lock, the pipe is replaced by /dev/null: a thread of this dying process (Dask's,
+    restarting a worker) that makes a lock afterwards would otherwise start a new tracker,
+    one that outlives this process."""
+    with tracker._lock:
+        fd, pid = tracker._fd, tracker._pid
+        if fd is None:
+            return
+        tracker._fd, tracker._pid = os.open(os.devnull, os.O_WRONLY), None
+        os.close(fd)
+        if pid is not None:
+            os.waitpid(pid, 0)
+
+
+def _start_quiet_tracker() -> None:
+    """Start multiprocessing's resource tracker (the process that unlinks the semaphores a
+    dead process left) with its standard error on /dev/null, before the cluster's fork server
+    would start it.  After a Ctrl-C the workers are killed (``end_processes``) and the tracker
+    unlinks what they held: that is its job, but it reports each of them as a leak and, when a
+    killed worker was half-way through an unlink, with a traceback of its own bookkeeping.  No
+    effect when a tracker runs already."""
+    from multiprocessing import resource_tracker  # lazy: only for a cluster
+    tracker = resource_tracker._resource_tracker
+    if getattr(tracker, "_fd", None) is not None:
+        return
+    sys.stderr.flush()
+    saved, devnull = os.dup(2), os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        tracker.ensure_running()
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
 
 
 def _become_subreaper() -> None:
@@ -202,8 +243,8 @@ def _preload_fork_server() -> None:
     # started here with SIGINT blocked, a mask that its workers inherit: a Ctrl-C in a terminal
     # reaches the whole process group, and only this process handles it (it ends the workers,
     # end_processes) instead of each worker printing its own KeyboardInterrupt traceback
-    from multiprocessing import forkserver, resource_tracker  # lazy: Dask only for a parallel run
-    resource_tracker.ensure_running()       # first: starting it unblocks SIGINT again
+    from multiprocessing import forkserver  # lazy: Dask only for a parallel run
+    _start_quiet_tracker()                  # first: starting it unblocks SIGINT again
     old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         forkserver.ensure_running()
