@@ -144,7 +144,7 @@ def test_payload_regressor_is_exact():
     """The payload's regressors equal the change of the derived inverse dynamics per kg."""
     from pathlib import Path
 
-    from ssmm.data import residual as R
+    from ssmm.data import kernels, signals
     from ssmm.data.logs import Log
     rng = np.random.default_rng(3)
     n = 300
@@ -158,9 +158,9 @@ def test_payload_regressor_is_exact():
     q[:, 7:11] = rng.normal(size=(n, 4))
     log = Log(Path("x"), t, q, v, rng.normal(size=(n, 5)), None)
     m = load_model()
-    sig = R.prepare(log, m)
+    sig = signals.prepare(log, m)
     m1 = fx.apply_to_model(dataclasses.replace(m, effects={"payload": {"mass": 1.0}}))
-    d = R.kernel(m1)(sig.q, sig.v, sig.vdot) - sig.id
+    d = kernels.kernel(m1)(sig.q, sig.v, sig.vdot) - sig.id
     regs = fx.EFFECTS["payload"].regressors(sig, {})
     assert np.allclose(regs["arm"][0][:, 0], d[:, 10], atol=1e-9 * np.abs(d[:, 10]).max())
     f = sig.tip_load
@@ -172,7 +172,7 @@ def test_one_inverse_dynamics_kernel_serves_every_estimate(tmp_path, monkeypatch
     and the payload mass as inputs: models that differ only in those values share one
     emitted kernel (identification evaluates the model at each estimate), and each value
     gives the derivation's inverse dynamics (derive.effects.rnea evaluated in floats)."""
-    from ssmm.data import residual as R
+    from ssmm.data import kernels
     monkeypatch.setenv("SSMM_CACHE", str(tmp_path))
     m = load_model()
     rng = np.random.default_rng(5)
@@ -184,7 +184,7 @@ def test_one_inverse_dynamics_kernel_serves_every_estimate(tmp_path, monkeypatch
         table = fx.validate({"arm_coulomb_friction": {"c": c}, "aero_drag": {"CdA": cda}, "payload": {"mass": mass}},
                             fx.base.Fields(source="test"))
         mm = fx.apply_to_model(dataclasses.replace(m, effects=table))
-        got = R.kernel(mm)(q, v, vd)
+        got = kernels.kernel(mm)(q, v, vd)
         tree = build_tree(mm)
         want = np.array([np.asarray(fx.rnea(mm, tree, q[k], v[k], vd[k], np.zeros(36), np.array(mm.gravity)),
                                     dtype=float) for k in range(4)])
@@ -201,28 +201,28 @@ def test_kernels_are_shared_where_the_derivation_reads_the_same(tmp_path, monkey
     term (arm viscous friction) gets its own, whose values agree with the derivation.  The
     wheel-depth kernel ignores inertia: a heavier payload shares it, bigger wheels do not."""
     from derive.model import DEFAULT_MODEL
-    from ssmm.data import residual as R
+    from ssmm.data import kernels
     monkeypatch.setenv("SSMM_CACHE", str(tmp_path / "cache"))
     copy = tmp_path / "machine.toml"
     copy.write_text("# a copy, with a comment\n" + DEFAULT_MODEL.read_text())
     m, c = load_model(), load_model(copy)
-    kernels = tmp_path / "cache" / "kernels"
+    cached = tmp_path / "cache" / "kernels"
 
     def files(kind):
-        return sorted(p.name for p in kernels.glob(f"{kind}_*.py"))
+        return sorted(p.name for p in cached.glob(f"{kind}_*.py"))
     rng = np.random.default_rng(3)
     q = rng.normal(size=(3, m.nq))
     q[:, 3:7] /= np.linalg.norm(q[:, 3:7], axis=1, keepdims=True)
     v, vd = rng.normal(size=(3, m.nv)), rng.normal(size=(3, m.nv))
-    base = R.kernel(m)(q, v, vd)
+    base = kernels.kernel(m)(q, v, vd)
     termless = fx.validate({"rolling_resistance": {"f_rr": 0.02}, "ground_slope": {"slope_x": 0.1, "slope_y": 0.0},
                             "friction_change": {"mu": 0.5}}, fx.base.Fields(source="test"))
     for other in (c, dataclasses.replace(c, effects=termless)):
-        assert np.array_equal(R.kernel(other)(q, v, vd), base)
+        assert np.array_equal(kernels.kernel(other)(q, v, vd), base)
     assert len(files("id")) == 1
     viscous = fx.validate({"arm_viscous_friction": {"b": 800.0}}, fx.base.Fields(source="test"))
     mv = dataclasses.replace(c, effects=viscous)
-    got = R.kernel(mv)(q, v, vd)
+    got = kernels.kernel(mv)(q, v, vd)
     assert len(files("id")) == 2
     tree = build_tree(mv)
     want = np.array([np.asarray(fx.rnea(mv, tree, q[k], v[k], vd[k], np.zeros(36), np.array(mv.gravity)), dtype=float)
@@ -232,9 +232,9 @@ def test_kernels_are_shared_where_the_derivation_reads_the_same(tmp_path, monkey
     ground = np.tile(np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]), (3, 1))
     heavy = fx.apply_to_model(dataclasses.replace(
         c, effects=fx.validate({"payload": {"mass": 900.0}}, fx.base.Fields(source="test"))))
-    depth = R.wheel_depth_kernel(m)(q, ground)
-    assert np.array_equal(R.wheel_depth_kernel(heavy)(q, ground), depth) and len(files("wheel_depth")) == 1
+    depth = kernels.wheel_depth_kernel(m)(q, ground)
+    assert np.array_equal(kernels.wheel_depth_kernel(heavy)(q, ground), depth) and len(files("wheel_depth")) == 1
     bigger = tmp_path / "bigger.toml"
     bigger.write_text(DEFAULT_MODEL.read_text().replace("\nr = 0.45 ", "\nr = 0.5 ", 1))
-    assert not np.array_equal(R.wheel_depth_kernel(load_model(bigger))(q, ground), depth)
+    assert not np.array_equal(kernels.wheel_depth_kernel(load_model(bigger))(q, ground), depth)
     assert len(files("wheel_depth")) == 2

@@ -1,7 +1,7 @@
 """Gaps and isolated spikes in measured logs (ssmm/data/logs.py): each reported in
 one notice line that reaches ``ssmm residual`` / ``ssmm identify`` (stderr and the JSON),
 left out of the fit and never interpolated; every stretch between gaps long enough for the
-smoothing is used and processed on its own (ssmm/data/residual.py).
+smoothing is used and processed on its own (ssmm/data/smoothing.py).
 
 The spike test must flag nothing on clean logs: the synthetic logs (realistic sensor noise,
 several manoeuvres) and a MuJoCo log hold genuine transients -- a wheel slipping, the
@@ -21,7 +21,9 @@ from ssmm.data import logs as L
 from ssmm.data import synth
 from ssmm.data.identify import Settings, identify, public
 from ssmm.data.logs import read_log
-from ssmm.data.residual import channels, prepare, residual_report
+from ssmm.data.channels import channels
+from ssmm.data.residual import residual_report
+from ssmm.data.signals import prepare
 
 DURATION = 31.0          # the logs tests/test_data_identify.py makes (cached)
 
@@ -115,7 +117,7 @@ def test_residual_cli_prints_the_gap_notice(gap_log):
 
 def test_a_longer_window_leaves_out_the_stretches_it_cannot_smooth(gap_log, model):
     """--window 2.8 s needs 3 x 281 samples: only the first and last stretches qualify."""
-    from ssmm.data.residual import Options
+    from ssmm.data.signals import Options
     log = read_log(gap_log, window=2.8)
     assert [hi - lo for lo, hi in log.stretches] == [1000, 901]
     assert "left out, shorter than 843 samples: lines 1002..1801, 1802..1851" in log.notices[0]

@@ -8,7 +8,7 @@ import pytest
 
 from derive.effects.base import Effect, Param
 from ssmm.data.identify import Design, Settings
-from ssmm.data.residual import Channel
+from ssmm.data.channels import Channel
 
 N = 4000
 

@@ -46,7 +46,7 @@ def logs(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def kernels(logs, tmp_path_factory):
-    """The residual's emitted kernels (ssmm/data/residual.py) these logs' identifications
+    """The residual's emitted kernels (ssmm/data/kernels.py) these logs' identifications
     use, made once: every fresh cache below starts with them, so that a run derives no
     kernel in each of its workers (~6 s each; the tests are of the results' cache)."""
     from derive.model import DEFAULT_MODEL

@@ -1,6 +1,6 @@
 """One ground law for every consumer: change the ground (derive/ground.py: a slope and a
 Gaussian bump, the parameter vector [z0, slope_x, slope_y, bump_height, bump_x, bump_y,
-bump_sigma]) and the simulator's C loop, the residual (ssmm/data/residual.py) and the
+bump_sigma]) and the simulator's C loop, the residual (ssmm/data/channels.py) and the
 NMPC's control model all follow, with no code of theirs touched: each is compared with
 derive.ground evaluated directly, and each comparison is shown to fail against the flat
 ground (a consumer with a ground of its own would miss the bump)."""
@@ -108,7 +108,8 @@ def test_residual_follows_the_ground_of_the_log(tmp_path):
     structure (|r| < 0.1 mm, the order of the static sink it predicts from the
     inverse-dynamics loads; measured about 1 µm); told the ground is flat instead, the
     channel is the bump (above 0.2 m, correlated with it)."""
-    from ssmm.data import residual
+    from ssmm.data.channels import channels
+    from ssmm.data.signals import prepare
     from ssmm.data.logs import read_log
     traj, sim = run_scenario(scenario.load("bump"))
     assert traj.diverged is None and sim.ground[3] == 0.25
@@ -118,8 +119,8 @@ def test_residual_follows_the_ground_of_the_log(tmp_path):
     found = {}
     for name, ground in (("bump", [float(g) for g in sim.ground]), ("flat", list(FLAT))):
         path.with_suffix(".json").write_text(json.dumps({"ground": ground}))
-        sig = residual.prepare(read_log(path), model)
-        ch = residual.channels(sig, model)["contact_height"]
+        sig = prepare(read_log(path), model)
+        ch = channels(sig, model)["contact_height"]
         bump = height_and_slope(np.array(sim.ground), sig.q[:, 0], sig.q[:, 1])[0][ch.mask]
         assert ch.mask.sum() > 500 and bump.max() > 0.24               # the log crosses the bump
         found[name] = (ch.values[ch.mask], bump)

@@ -20,7 +20,7 @@ import pytest
 from derive import effects as fx
 from derive.model import BUILTIN_MODELS, ModelError, load_model
 from ssmm.cli import main
-from ssmm.data import residual as R
+from ssmm.data import axles, channels, geometry, kernels, signals
 from ssmm.data.errors import LogError
 from ssmm.data.identify import Settings, identify, public
 from ssmm.data.logs import Log, layout, read_log, write_log
@@ -29,7 +29,7 @@ from ssmm.data.synth import Noise, Scenario, make_log
 EXAMPLES = BUILTIN_MODELS / "examples"
 SIX, LOADER, HUSKY = EXAMPLES / "six_wheel.toml", EXAMPLES / "loader_telescopic.toml", EXAMPLES / "husky_ur5.toml"
 # a log with nothing missing: no_significant_effect where every effect of the library is observable
-# (every example machine: the six-wheeler's yaw balance holds over three axles, residual.yaw_balance)
+# (every example machine: the six-wheeler's yaw balance holds over three axles, axles.yaw_balance)
 UNOBSERVABLE = {}
 
 
@@ -58,23 +58,23 @@ def test_a_log_of_another_machine_names_the_model(tmp_path):
     msg = str(e.value)
     assert "missing column 'q_l1'" in msg and "the model six_wheel" in msg and "l1, l2, l3, r1, r2, r3, slew, boom" in msg
     with pytest.raises(LogError) as e:            # read without its model: the residual names both
-        R.prepare(read_log(log), six)
+        signals.prepare(read_log(log), six)
     assert "the log has the joints fl, fr, rl, rr, arm; the model six_wheel" in str(e.value)
     assert main(["residual", str(log), "--model", str(SIX)]) == 2
 
 
 def test_the_channels_follow_the_drive_layout():
-    g = R.geometry(load_model(SIX))
+    g = geometry.geometry(load_model(SIX))
     assert g.joints == ("slew", "boom") and len(g.wheel_radius) == 6
     assert list(g.left) == [True] * 3 + [False] * 3
     assert np.allclose(g.wheel_axis, [0, 1, 0]) and np.allclose(g.tip, [1.2, 0, -0.05])     # the hook frame
-    assert R.unusable(load_model(SIX), g) == {}                          # three axles: the yaw balance holds
+    assert channels.unusable(load_model(SIX), g) == {}                          # three axles: the yaw balance holds
     assert list(g.axle) == [0, 1, 2] * 2 and np.all(np.diff(g.axle_x) < 0)     # front to back
-    gl = R.geometry(load_model(LOADER))
+    gl = geometry.geometry(load_model(LOADER))
     assert gl.joints == ("boom", "stage", "bucket") and list(gl.prismatic) == [False, True, False]
     assert np.allclose(gl.joint_dir[2], [0, -1, 0]) and np.allclose(gl.tip, [0.6, 0, 0])  # bucket_tip
-    assert R.unusable(load_model(LOADER), gl) == {}
-    gh = R.geometry(load_model(HUSKY))
+    assert channels.unusable(load_model(LOADER), gl) == {}
+    gh = geometry.geometry(load_model(HUSKY))
     assert len(gh.joints) == 6 and gh.joints[0] == "ur5_shoulder_pan_joint" and gh.tip_chain.all()
 
 
@@ -83,7 +83,7 @@ def test_payload_regressor_is_exact_along_a_chain():
     about -y) equal the change of the derived inverse dynamics per kg, in every joint's row
     and the base's."""
     m = load_model(LOADER)
-    g = R.geometry(m)
+    g = geometry.geometry(m)
     rng = np.random.default_rng(3)
     n = 300
     t = np.arange(n) * 0.01
@@ -94,9 +94,9 @@ def test_payload_regressor_is_exact_along_a_chain():
         v[:, g.joint_v[k]] = 0.3 * np.cos(t + k)
     v[:, 0], v[:, 2], v[:, 3] = 0.1 * np.cos(3 * t), 0.2 * np.sin(2 * t), 1 + 0.5 * np.sin(t)
     q[:, g.wheel_v + 1] = rng.normal(size=(n, 4))
-    sig = R.prepare(Log(Path("x"), t, q, v, rng.normal(size=(n, 7)), None, layout=layout(m)), m)
+    sig = signals.prepare(Log(Path("x"), t, q, v, rng.normal(size=(n, 7)), None, layout=layout(m)), m)
     m1 = fx.apply_to_model(dataclasses.replace(m, effects={"payload": {"mass": 1.0}}))
-    d = R.kernel(m1)(sig.q, sig.v, sig.vdot) - sig.id
+    d = kernels.kernel(m1)(sig.q, sig.v, sig.vdot) - sig.id
     regs = fx.EFFECTS["payload"].regressors(sig, {})
     for k, j in enumerate(g.joints):
         assert np.allclose(regs[j][0][:, 0], d[:, g.joint_v[k]], atol=1e-9 * np.abs(d[:, g.joint_v[k]]).max()), j
@@ -183,7 +183,7 @@ def test_apply_writes_the_joint_of_an_effect_found_in_another_joint(tmp_path):
 
 @pytest.mark.parametrize("effect, param, value", [("friction_change", "mu", 0.6), ("turning_resistance", "M_tr", 3000.0)])
 def test_the_yaw_balance_on_three_axles_finds_what_only_it_shows(effect, param, value):
-    """The six-wheeler's lateral channel (residual.yaw_balance: the moment about its one
+    """The six-wheeler's lateral channel (axles.yaw_balance: the moment about its one
     gripping axle, or its total lateral force while every axle slides) sees a changed ground
     friction and a turning resistance, which no other channel shows."""
     _, out = _identify(SIX, {effect: {param: value}}, Noise())
@@ -201,7 +201,7 @@ def test_the_yaw_balance_is_an_identity_of_the_axle_forces(axle_x):
     rng = np.random.default_rng(A)
     patterns = np.array([[bool(b >> a & 1) for a in range(A)] for b in range(2 ** A)])
     F = rng.normal(size=(len(patterns), A))
-    cM, cF, w, checked = R.yaw_balance(x, patterns)
+    cM, cF, w, checked = axles.yaw_balance(x, patterns)
     assert np.allclose(cM * (F @ x) + cF * F.sum(axis=1), (w * F).sum(axis=1))
     assert not (w * ~patterns).any()                       # a gripping axle's force never enters
     assert list(checked) == list((~patterns).sum(axis=1) <= 1)

@@ -1,7 +1,7 @@
 """A long log's memory (issue 30): what identification holds is the log's signals and each
 channel's own regressors, once — and the pieces that make it so leave every number as it was.
 
-- ``residual.by_rows`` (a row-wise computation in chunks) gives the whole computation's numbers
+- ``kernels.by_rows`` (a row-wise computation in chunks) gives the whole computation's numbers
   exactly, for the manipulator kinematics and for the whole Signals of a log (the inverse
   dynamics, rotation and wheel-depth kernels evaluated in chunks too);
 - a fit's lags (``Signals.lag_change``) keep their cache's numbers when only the last few are held:
@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from derive.model import load_model
-from ssmm.data import evidence, residual, synth
+from ssmm.data import evidence, geometry, kernels, kinematics, signals, synth
 from ssmm.data.identify import Settings, design
 from ssmm.data.logs import read_log
 
@@ -32,28 +32,28 @@ def log():
 
 
 def test_row_chunks_give_the_whole_computation(model):
-    g = residual.geometry(model)
+    g = geometry.geometry(model)
     rng = np.random.default_rng(3)
     n = 101
     q = rng.normal(size=(n, model.nq))
     q[:, 3:7] /= np.linalg.norm(q[:, 3:7], axis=1, keepdims=True)
     v, vd = rng.normal(size=(n, model.nv)), rng.normal(size=(n, model.nv))
-    whole = residual.manipulator_kinematics(g, q, v, vd)
+    whole = kinematics.manipulator_kinematics(g, q, v, vd)
     for rows in (1, 7, 100):
-        parts = residual.by_rows(lambda *a: residual.manipulator_kinematics(g, *a), q, v, vd, rows=rows)
+        parts = kernels.by_rows(lambda *a: kinematics.manipulator_kinematics(g, *a), q, v, vd, rows=rows)
         assert set(parts) == set(whole)
         for k in whole:
             assert np.array_equal(parts[k], whole[k]), (rows, k)
     # an array result as well as a dict; fewer rows than a chunk: f itself
-    assert np.array_equal(residual.by_rows(lambda x: 2 * x, q, rows=10), 2 * q)
+    assert np.array_equal(kernels.by_rows(lambda x: 2 * x, q, rows=10), 2 * q)
 
 
 def test_signals_in_row_chunks_equal_the_whole(model, log, monkeypatch):
-    whole = residual.prepare(log, model)
-    monkeypatch.setattr(residual, "ROWS", 257)          # a 31-s log in a dozen chunks
-    monkeypatch.setattr(residual, "_RESULTS", {})       # the kernels evaluated again, in chunks
-    chunked = residual.prepare(log, model)
-    assert residual._RESULTS                            # (the kernels' results, remembered again)
+    whole = signals.prepare(log, model)
+    monkeypatch.setattr(kernels, "ROWS", 257)          # a 31-s log in a dozen chunks
+    monkeypatch.setattr(kernels, "_RESULTS", {})       # the kernels evaluated again, in chunks
+    chunked = signals.prepare(log, model)
+    assert kernels._RESULTS                            # (the kernels' results, remembered again)
     assert np.array_equal(whole.id, chunked.id) and np.array_equal(whole.R, chunked.R)
     for k, x in whole.extras.items():
         y = chunked.extras[k]
@@ -64,14 +64,14 @@ def test_signals_in_row_chunks_equal_the_whole(model, log, monkeypatch):
 
 
 def test_a_fits_lags_keep_their_numbers_when_few_are_held(model, log):
-    sig = residual.prepare(log, model)
+    sig = signals.prepare(log, model)
     first = [a.copy() for a in sig.lag_change(0.05)]
-    for T in np.linspace(0.06, 0.3, 3 * residual.LAG_ARRAYS):          # more than are held
+    for T in np.linspace(0.06, 0.3, 3 * signals.LAG_ARRAYS):          # more than are held
         sig.lag_change(float(T))
-    assert len(sig._lag_arrays) <= residual.LAG_ARRAYS
+    assert len(sig._lag_arrays) <= signals.LAG_ARRAYS
     near = sig.lag_change(0.05 + 3e-10)                 # the same key (1e-9 s): the first T's values
     assert all(np.array_equal(a, b) for a, b in zip(first, near))
-    own = residual.prepare(log, model).lag_change(0.05 + 3e-10)         # a fresh key: its own T
+    own = signals.prepare(log, model).lag_change(0.05 + 3e-10)         # a fresh key: its own T
     assert not all(np.array_equal(a, b) for a, b in zip(first, own))
 
 

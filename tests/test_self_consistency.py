@@ -89,8 +89,8 @@ def test_the_paper_polygon_is_left_out_and_named(logs, capsys, monkeypatch):
     text = capsys.readouterr().out
     assert "traction        left out: 32-point polygon rims" in text
     # without the guard: the polygon's own cogging and hopping read as effects
-    from ssmm.data import residual
-    monkeypatch.setattr(residual, "unusable", lambda model, geom=None: {})
+    from ssmm.data import channels
+    monkeypatch.setattr(channels, "unusable", lambda model, geom=None: {})
     monkeypatch.setattr(ident, "unusable", lambda model, geom=None: {})
     wrong = _identify(log, PAPER, capsys)
     assert wrong["outcome"] not in ("no_significant_effect", "inconclusive"), wrong

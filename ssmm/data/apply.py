@@ -32,7 +32,7 @@ from derive.model import DEFAULT_MODEL, GENERATED, ModelError, load_model
 from .. import io
 from ..backends import import_file
 from .errors import ApplyError
-from .residual import kernel
+from .kernels import kernel
 
 
 def _fmt(x) -> str:

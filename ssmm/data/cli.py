@@ -42,7 +42,7 @@ def add_parser(sub, add):
 
 
 def _options(args):
-    from .residual import Options  # lazy: SciPy, when the command runs
+    from .signals import Options  # lazy: SciPy, when the command runs
     o = Options()
     if args.window is not None:
         if not (math.isfinite(args.window) and args.window > 0):

@@ -18,7 +18,7 @@ Before the fit (``sensor_checks``):
 After the fit (``conclude``):
 
 * unobservable effects: a library effect whose channels are all left out (the model's
-  own geometry, ``residual.unusable``, or a check above) cannot be cleared by the
+  own geometry, ``channels.unusable``, or a check above) cannot be cleared by the
   others: ``no_significant_effect`` becomes ``inconclusive`` naming the effects and the
   channels that would show them;
 * the outcome when nothing physical was found: a sensor-frame artifact →
@@ -38,7 +38,7 @@ from derive.ground import FLAT
 
 from . import quality
 from .frames_check import frame_findings
-from .residual import _sg_window
+from .smoothing import sg_window
 
 IMU_CHANNELS = ("imu_x", "imu_y", "imu_z")
 
@@ -81,7 +81,7 @@ def apply_checks(checks: dict | None, log, sig, chans: dict) -> dict:
     out = {c: ch for c, ch in chans.items() if c not in checks["drop"]}
     sat = checks.get("saturated")
     if sat is not None and sat.any():
-        half = _sg_window(sig.dt, sig.opts) * sig.dt
+        half = sg_window(sig.dt, sig.opts) * sig.dt
         ts = log.t[sat]
         k = np.searchsorted(ts, sig.t)
         near = np.full(len(sig.t), np.inf)

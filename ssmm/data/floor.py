@@ -20,7 +20,8 @@ import numpy as np
 
 from ..sim.sensors import Noise, add_noise
 from .logs import Log
-from .residual import channels, prepare
+from .channels import channels
+from .signals import prepare
 
 
 def noise_floor(log: Log, model, opts, declared_payload: float, clean: dict,

@@ -2,7 +2,7 @@
 
 Method (documented in docs/identification.md, "Decision"):
 
-1. Residual channels (ssmm/data/residual.py) on the log; the final ``holdout``
+1. Residual channels (ssmm/data/channels.py) on the log; the final ``holdout``
    seconds are set aside and used only for the before/after error.
 2. Every candidate effect (the library minus the model's active effects; the
    IMU effects only when the log has IMU columns) supplies regressors on the
@@ -80,7 +80,10 @@ from derive.model import Model
 from . import evidence, offsets
 from .floor import noise_floor
 from .logs import Log, check_duration
-from .residual import Options, channels, correlates, ljung_box, n_effective, prepare, unusable, _sg_window
+from .channels import channels, unusable
+from .signals import Options, correlates, prepare
+from .smoothing import sg_window
+from .statistics import ar_structure, ljung_box, n_effective
 
 
 @dataclass
@@ -1064,7 +1067,7 @@ def _decide(D: Design, sig, model, st: Settings, hold: float, floor_with=None, o
                 confounded.append({"effects": [e, f], "correlation": r,
                                    "separate_by": separating_manoeuvre(e, f)})
     # whiteness of what remains, per channel (training + held-out)
-    dec = _sg_window(sig.dt, sig.opts)
+    dec = sg_window(sig.dt, sig.opts)
     white, structure, rms_of, robust_of = {}, {}, {}, {}
     for c in D.names:
         m = D.M[c] & (D.train | D.test)
@@ -1223,23 +1226,6 @@ def _half_estimates(D: Design, S, nb) -> dict:
         for e, v in D.params(S, th).items():
             out.setdefault(e, []).append(_model_values(D, D.cands[e], v))
     return out
-
-
-def ar_structure(r, decimate: int, p: int = 10) -> float:
-    """Share of the variance of the decimated series that an AR(p) one-step predictor
-    explains (least squares); white noise gives about p / n."""
-    y = np.asarray(r, float)[::max(decimate, 1)]
-    if len(y) == 0:
-        return 0.0
-    y = y - y.mean()
-    n = len(y)
-    p = int(min(p, n // 10))
-    if p < 1 or n < 3 * p or not np.any(y):
-        return 0.0
-    X = np.column_stack([y[p - k - 1:n - k - 1] for k in range(p)])
-    t = y[p:]
-    coef = np.linalg.lstsq(X, t, rcond=None)[0]
-    return float(max(0.0, 1.0 - np.sum((t - X @ coef) ** 2) / np.sum(t ** 2)))
 
 
 def _robust_sd(x):

@@ -24,7 +24,7 @@ JOINT_LIMITS = (("q", 1e6, ("rad", "m")), ("dq", 1e4, ("rad/s", "m/s")), ("tau",
 SENSOR_LIMITS = [(("acc_x", "acc_y", "acc_z"), 1e4, "m/s^2"), (("t",), 1e9, "s")]
 # a sample interval this many times the median (and above GAP_MIN s) is a gap in the recording
 GAP_FACTOR, GAP_MIN = 10.0, 0.1
-# the residual's Savitzky-Golay window [s] and order (ssmm/data/residual.py Options): a stretch
+# the residual's Savitzky-Golay window [s] and order (ssmm/data/signals.py Options): a stretch
 # between gaps is used when it holds STRETCH_WINDOWS windows (what prepare needs of a log)
 SMOOTH_WINDOW, SMOOTH_ORDER, STRETCH_WINDOWS = 0.41, 3, 3
 # isolated spikes (find_spikes): SPIKE_K neighbours each side; a deviation over SPIKE_Z robust sigma;

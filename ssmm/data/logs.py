@@ -25,7 +25,7 @@ Gaps and spikes are not errors: they are reported, one notice line each, and lef
 out of every fit rather than interpolated (``split_stretches``, ``find_spikes``).  The
 log keeps every stretch between gaps (and between isolated spikes) long enough for the
 residual's smoothing; the residual processes each stretch on its own
-(ssmm/data/residual.py) and concatenates the rows.
+(ssmm/data/smoothing.py) and concatenates the rows.
 """
 from __future__ import annotations
 
@@ -315,7 +315,7 @@ def _without_trailing_blanks(lines):
 
 def smoothing_samples(dt: float, window: float = SMOOTH_WINDOW, polyorder: int = SMOOTH_ORDER) -> int:
     """The Savitzky-Golay window in samples (odd, at least polyorder + 2) of the residual's
-    smoothing and differentiation (ssmm/data/residual.py)."""
+    smoothing and differentiation (ssmm/data/smoothing.py)."""
     w = int(round(window / dt)) | 1
     return max(w, polyorder + 2 + ((polyorder + 2) % 2 == 0))
 

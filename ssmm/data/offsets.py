@@ -39,7 +39,7 @@ import math
 import numpy as np
 from scipy.special import ndtri, stdtrit
 
-from .residual import n_effective
+from .statistics import n_effective
 
 BLOCK = 2.0          # s: the block of the block-means standard error (identify's bootstrap block)
 MIN_BLOCKS = 8       # fewer blocks: sigma / sqrt(n_eff) instead

@@ -20,7 +20,8 @@ from derive.effects import EFFECTS
 from .evidence import lines
 from .identify import public
 from .report_html import write_html
-from .residual import CHANNELS, acf
+from .channel_names import CHANNELS
+from .statistics import acf
 
 
 def _fig():

@@ -52,7 +52,7 @@ from ..sim.sensors import Noise, add_noise  # noqa: F401  (the sensor model; re-
 from ..sim.simulate import Simulator
 from ..sim.variants import simulation_variant
 from .logs import layout, sidecar_name, write_log
-from .residual import geometry
+from .geometry import geometry
 from .synth_control import ARM_OMEGA, ARM_ZETA, WHEEL_R, _ArmPD, _CatArm, _Driver  # noqa: F401  (re-exported)
 from .synth_manoeuvre import CYCLE, arm_reference, joint_reference, wheel_reference  # noqa: F401  (re-exported)
 

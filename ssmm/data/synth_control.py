@@ -13,7 +13,8 @@ from derive import effects as fx
 from derive import spatial as sv
 from derive.model import DEFAULT_MODEL, build_tree, load_model
 
-from .residual import geometry, manipulator_kinematics
+from .geometry import geometry
+from .kinematics import manipulator_kinematics
 from .synth_manoeuvre import _cycle_table, _reference, arm_reference, joint_reference
 
 WHEEL_R = 0.45
@@ -127,7 +128,7 @@ class _ArmPD:
     fed forward."""
 
     def __init__(self, sc, plant):
-        self.sc, self.g = sc, geometry(plant)     # (the manipulator's chain: residual.py's kinematics)
+        self.sc, self.g = sc, geometry(plant)     # (the manipulator's chain: kinematics.py)
         g = self.g
         self.tau, self.q, self.v = list(g.joint_tau), list(g.joint_q), list(g.joint_v)
         tree = build_tree(plant)

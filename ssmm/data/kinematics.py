@@ -1,0 +1,80 @@
+"""The manipulator's forward kinematics along its chain (geometry.py ``Geometry``): each
+joint's axis and origin in F1 and the tip's position, velocity and acceleration relative to
+the base (Featherstone, RBDA section 2.9)."""
+from __future__ import annotations
+
+import numpy as np
+
+from derive import spatial as sv
+from derive.joints import basis as joint_basis
+
+from .geometry import Geometry
+
+def _rot(axis: int, t):
+    """Featherstone's coordinate rotation about an axis (sv.rx/ry/rz), batched: (N, 3, 3);
+    the transpose of the rotation by the quaternion [cos t/2, sin t/2 e_axis] (derive's
+    quat_to_rot: one home for the rotation formulae)."""
+    t = np.asarray(t, dtype=float)
+    q = np.zeros(t.shape + (4,))
+    q[..., 0], q[..., 1 + axis] = np.cos(t / 2), np.sin(t / 2)
+    return np.swapaxes(sv.rotations(q), -1, -2)
+
+
+def _joint_E(direction, t):
+    """E (parent -> child coordinates) of a rotation by t about the unit vector `direction`,
+    batched (N, 3, 3): derive.joints.axis_rotation (Rodrigues' formula transposed), through
+    ``_rot`` for the coordinate axes."""
+    b = joint_basis(tuple(float(x) for x in direction))
+    if b is not None:
+        return _rot(b[0], t if b[1] > 0 else -np.asarray(t, float))
+    A = sv.skew([float(x) for x in direction])
+    s, c = np.sin(t)[:, None, None], np.cos(t)[:, None, None]
+    return np.eye(3) - s * A + (1 - c) * (A @ A)
+
+
+def manipulator_kinematics(g: Geometry, q, v, vd) -> dict:
+    """Each manipulator joint's axis and origin in F1 and the tip's position, velocity and
+    acceleration relative to F1 (the base held still): forward kinematics with the
+    velocity and acceleration recursion along the chain (Featherstone, RBDA section 2.9,
+    for points and free vectors).  Revolute joint i with axis a_i:
+    ω_i = ω_p + q̇_i a_i, α_i = α_p + q̈_i a_i + q̇_i ω_p × a_i; prismatic: the origin moves
+    by q̇_i a_i, accelerates by q̈_i a_i + 2 q̇_i ω_p × a_i.
+    Returns axis (N, M, 3), origin (N, M, 3), tip, tip_d, tip_dd (N, 3) and each joint body's
+    frame, R (N, M, 3, 3) body -> F1 and p (N, M, 3) its origin."""
+    n, M = len(q), len(g.joints)
+    R = np.empty((n, M, 3, 3))                     # body -> F1
+    p, w, al = np.empty((n, M, 3)), np.empty((n, M, 3)), np.empty((n, M, 3))
+    pv, pa = np.empty((n, M, 3)), np.empty((n, M, 3))
+    axis, origin = np.empty((n, M, 3)), np.empty((n, M, 3))
+    zero, eye = np.zeros((n, 3)), np.broadcast_to(np.eye(3), (n, 3, 3))
+    for k in range(M):
+        par = g.joint_parent[k]
+        Rp, pp, wp, ap, vp, acp = ((eye, zero, zero, zero, zero, zero) if par < 0 else
+                                   (R[:, par], p[:, par], w[:, par], al[:, par], pv[:, par], pa[:, par]))
+        th, thd, thdd = q[:, g.joint_q[k]], v[:, g.joint_v[k]], vd[:, g.joint_v[k]]
+        R0 = Rp @ g.joint_E[k].T                  # the joint frame at zero, in F1
+        a = R0 @ g.joint_dir[k]
+        o = pp + Rp @ g.joint_r[k]
+        d = o - pp
+        ov = vp + np.cross(wp, d)
+        oa = acp + np.cross(ap, d) + np.cross(wp, np.cross(wp, d))
+        axis[:, k], origin[:, k] = a, o
+        if g.prismatic[k]:
+            R[:, k] = R0
+            p[:, k] = o + th[:, None] * a
+            w[:, k], al[:, k] = wp, ap
+            pv[:, k] = ov + np.cross(wp, th[:, None] * a) + thd[:, None] * a
+            e = th[:, None] * a
+            pa[:, k] = (oa + np.cross(ap, e) + np.cross(wp, np.cross(wp, e)) + thdd[:, None] * a
+                        + 2 * thd[:, None] * np.cross(wp, a))
+        else:
+            R[:, k] = R0 @ np.swapaxes(_joint_E(g.joint_dir[k], th), -1, -2)
+            p[:, k], pv[:, k], pa[:, k] = o, ov, oa
+            w[:, k] = wp + thd[:, None] * a
+            al[:, k] = ap + thdd[:, None] * a + thd[:, None] * np.cross(wp, a)
+    k = g.tip_joint
+    rho = R[:, k] @ g.tip
+    tip = p[:, k] + rho
+    tip_d = pv[:, k] + np.cross(w[:, k], rho)
+    tip_dd = pa[:, k] + np.cross(al[:, k], rho) + np.cross(w[:, k], np.cross(w[:, k], rho))
+    return {"axis": axis, "origin": origin, "tip": tip, "tip_d": tip_d, "tip_dd": tip_dd, "R": R, "p": p}
