@@ -1,4 +1,4 @@
-"""Effect.fit_channels (ssmm/data/identify.py, Design): the parameters of an effect are fixed by
+"""Effect.fit_channels (ssmm/data/identify/fit.py, Design): the parameters of an effect are fixed by
 the channels it names; the others carry its prediction at those values without pulling the
 estimate (a channel whose first-order regressor is biased, as wheel_radius's lateral one)."""
 from types import SimpleNamespace

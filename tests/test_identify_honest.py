@@ -148,10 +148,11 @@ def test_stepwise_selection_ends_when_forward_and_backward_tests_disagree():
     sample sizes differ) was added and dropped for ever: the selection of the paper's
     polygon log read without its guard never ended.  A dropped effect is retired."""
     from types import SimpleNamespace
-    from ssmm.data.identify import Settings, _Selector
+    from ssmm.data.identify import Settings
+    from ssmm.data.identify.selection import Selector
     calls = []
 
-    class Stub(_Selector):
+    class Stub(Selector):
         def __init__(self):
             self.st, self.pool, self.m = Settings(), ["a", "x"], 2
 

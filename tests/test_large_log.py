@@ -100,13 +100,13 @@ def test_the_design_holds_each_channels_own_columns_once(model, log):
 def test_the_stored_columns_give_the_dense_designs_statistics(model, log, monkeypatch):
     """The block statistics from each channel's own columns are those of the dense (N, P) design,
     bit for bit (and the layouts X[m][:, J] and X[:, J] had are kept: a BLAS sum may depend on them)."""
-    from ssmm.data import identify as ident
-    finalize, seen = ident.Design.finalize, {}
+    from ssmm.data.identify import fit
+    finalize, seen = fit.Design.finalize, {}
 
     def keep(self):
         seen["x"] = [dict(col.x) for col in self.columns]
         finalize(self)
-    monkeypatch.setattr(ident.Design, "finalize", keep)
+    monkeypatch.setattr(fit.Design, "finalize", keep)
     st = Settings()
     D, sig = design(log, model, st, st.residual, ("rolling_resistance", "drive_lag", "imu_bias", "time_offset"),
                     evidence.sensor_checks(log, model))
@@ -119,12 +119,12 @@ def test_the_stored_columns_give_the_dense_designs_statistics(model, log, monkey
         J = [j for j, x in enumerate(seen["x"]) if c in x]
         m = D.M[c] & D.train
         Xm = X[m][:, J]
-        for k, lo, hi in ident._blocks(D.block_id[m]):
+        for k, lo, hi in fit._blocks(D.block_id[m]):
             assert np.array_equal(D.XtX[k, ci][np.ix_(J, J)], Xm[lo:hi].T @ Xm[lo:hi]), (c, k)
         theta = np.linspace(0.5, 1.5, len(J))
         assert np.array_equal(D.X[c][:, J] @ theta, X[:, J] @ theta), c
         for eid, (oX, _, _) in D.off_stats.items():
             if c in D.off[eid]:
                 ref = np.zeros((D.nblocks, P))
-                ident._block_sum(ref, D.block_id[m], X[m] * D.off[eid][c][m][:, None])
+                fit._block_sum(ref, D.block_id[m], X[m] * D.off[eid][c][m][:, None])
                 assert np.array_equal(oX[:, ci], ref), (eid, c)

@@ -76,7 +76,7 @@ def test_the_paper_polygon_is_left_out_and_named(logs, capsys, monkeypatch):
     """The paper's 32-gon rims hop (2.2 mm between rim points against a 0.1 mm sink): the
     contact channels and the IMU check are left out with the reason; read as if the
     wheels were round, the same log would name effects the model does not lack."""
-    from ssmm.data import identify as ident
+    from ssmm.data.identify import decision
     log = logs(PAPER, "mixed", None, False)
     out = _identify(log, PAPER, capsys)
     assert out["outcome"] == "inconclusive" and out["effects"] == [], out
@@ -91,6 +91,6 @@ def test_the_paper_polygon_is_left_out_and_named(logs, capsys, monkeypatch):
     # without the guard: the polygon's own cogging and hopping read as effects
     from ssmm.data import channels
     monkeypatch.setattr(channels, "unusable", lambda model, geom=None: {})
-    monkeypatch.setattr(ident, "unusable", lambda model, geom=None: {})
+    monkeypatch.setattr(decision, "unusable", lambda model, geom=None: {})
     wrong = _identify(log, PAPER, capsys)
     assert wrong["outcome"] not in ("no_significant_effect", "inconclusive"), wrong

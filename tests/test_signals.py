@@ -175,7 +175,7 @@ def test_a_signal_during_the_identification(tmp_path):
     # the signal once the decision is taken and the report not yet written (a fixed sleep raced
     # the end of the run: a signal in the interpreter's shutdown kills it with SIGINT's default)
     c = Command(["identify", log, "--report", tmp_path / "rep"], tmp_path,
-                prelude=_stalled("ssmm.data.identify", "_decide", stamp))
+                prelude=_stalled("ssmm.data.identify", "decide", stamp))
     c.wait_for(stamp.exists)
     rc, dt, err = c.signal("SIGINT")
     interrupted(rc, dt, err, "SIGINT")

@@ -7,7 +7,7 @@ no evidence of anything, however structured it looks: statistics on it would
 through the same residual computation, minus the residual of the log as given —
 the noise propagated through the smoothing, the inverse dynamics and the channel
 balances, with no analytic shortcut.  Identification treats a channel's residual
-as never smaller than its floor (ssmm/data/identify.py): an effect must explain
+as never smaller than its floor (ssmm/data/identify/decision.py): an effect must explain
 more than the sensors could resolve, and structure below the floor is not
 reported as unexplained.  On a log whose own noise is at least the sensors', the
 floor changes nothing.

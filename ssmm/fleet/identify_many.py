@@ -1,14 +1,14 @@
 """Identification of many logs on a Dask cluster, resumable.
 
 Every log is identified exactly as ``ssmm identify LOG --json`` does it alone
-(``read_log`` -> ``identify`` -> ``public``, ssmm/data/identify.py), one task per
+(``read_log`` -> ``identify`` -> ``public``, ssmm/data/identify/), one task per
 log on a worker; the per-log JSON text is the single-log command's output, byte
 for byte.  Results are cached in ``$SSMM_CACHE/fleet/identify/`` (verified records
 and build locks of ssmm/cache.py), keyed by
 
     sha256(log file bytes, its sidecar's bytes,
            the model's input hash (model file, derive/, templates),
-           the identification settings, the identification code ssmm/data/*.py)
+           the identification settings, the identification code ssmm/data/**/*.py)
 
 and written by the client as each task returns, so a run killed half-way (or a
 worker lost) keeps every finished log, and a rerun — or a run with new logs —
@@ -102,8 +102,8 @@ def machine_id(path: Path) -> str:
 def fingerprint(model, settings) -> str:
     """What every log's result depends on besides the log: model, settings, code."""
     h = hashlib.sha256(b"identify\0" + input_hash(model).encode() + b"\0" + repr(settings).encode())
-    for f in sorted(CODE_DIR.glob("*.py")):
-        h.update(f.name.encode() + b"\0" + f.read_bytes())
+    for f in sorted(CODE_DIR.rglob("*.py")):        # (ssmm/data/ and its packages: identify/)
+        h.update(f.relative_to(CODE_DIR).as_posix().encode() + b"\0" + f.read_bytes())
     return h.hexdigest()
 
 
