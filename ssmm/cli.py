@@ -340,7 +340,7 @@ def protect_inputs(args) -> None:
         if src.is_file():
             transaction.protect(src, name)
             if name in ("log", "logs"):
-                from .data.logs import sidecar_path  # lazy: only for a log
+                from .data.log_sidecar import sidecar_path  # lazy: only for a log
                 side = sidecar_path(src)
                 if side is not None:
                     transaction.protect(side, f"sidecar of the {name} {src.name}")

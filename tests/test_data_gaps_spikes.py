@@ -17,7 +17,7 @@ import pytest
 
 from derive.model import load_model
 from ssmm.cli import main
-from ssmm.data import logs as L
+from ssmm.data import log_gaps, logs as L
 from ssmm.data import synth
 from ssmm.data.identify import Settings, identify, public
 from ssmm.data.logs import read_log
@@ -163,7 +163,7 @@ def test_every_column_finds_a_spike_of_fifty_times_its_noise():
         cols[c] = cols[c].copy()
         i = 333 + 271 * k
         cols[c][i] += 50 * s
-        assert [(r, c2) for r, c2, *_ in L.find_spikes(t, cols, [(0, n)])] == [(i, c)], c
+        assert [(r, c2) for r, c2, *_ in log_gaps.find_spikes(t, cols, [(0, n)])] == [(i, c)], c
 
 
 def test_steps_are_not_spikes(tmp_path):
@@ -197,7 +197,7 @@ def test_clean_synthetic_logs_have_no_spikes(kw):
     log = read_log(clean(**kw), raw=raw)
     assert log.notices == [] and log.breaks == ()
     cols = {c: raw[c] for c in L.STATE_COLUMNS[1:]}
-    assert L.find_spikes(raw["t"], cols, [(0, len(raw["t"]))]) == []
+    assert log_gaps.find_spikes(raw["t"], cols, [(0, len(raw["t"]))]) == []
 
 
 def test_a_mujoco_log_has_no_spikes(tmp_path):
@@ -231,13 +231,13 @@ def test_a_transient_of_several_streams_and_a_train_of_impacts_are_no_spikes(mon
     rows = np.arange(1400, 1500, 9)                                # every 90 ms for 1 s
     train["acc_z"][rows] -= 50 * noise.acc
     whole = [(0, n)]
-    assert L.find_spikes(t, landing, whole) == [] and L.find_spikes(t, train, whole) == []
+    assert log_gaps.find_spikes(t, landing, whole) == [] and log_gaps.find_spikes(t, train, whole) == []
     with monkeypatch.context() as m:
-        m.setattr(L, "MOVING_MIN", 99)
-        assert i in {r for r, c, *_ in L.find_spikes(t, landing, whole) if c.startswith("acc_")}
+        m.setattr(log_gaps, "MOVING_MIN", 99)
+        assert i in {r for r, c, *_ in log_gaps.find_spikes(t, landing, whole) if c.startswith("acc_")}
     with monkeypatch.context() as m:
-        m.setattr(L, "SPIKE_ALONE", 0.0)
-        assert {r for r, c, *_ in L.find_spikes(t, train, whole) if c == "acc_z"} & set(rows)
+        m.setattr(log_gaps, "SPIKE_ALONE", 0.0)
+        assert {r for r, c, *_ in log_gaps.find_spikes(t, train, whole) if c == "acc_z"} & set(rows)
 
 
 def test_identify_reports_the_spikes_in_its_output_and_json(spike_log, tmp_path):

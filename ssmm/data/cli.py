@@ -55,7 +55,7 @@ def check_window(window: float | None, log) -> None:
     """A --window shorter than the filter's fewest samples on this log's sample period
     would be widened silently to another window: refused, naming the shortest."""
     from .log_format import SMOOTH_ORDER  # lazy: loaded when the command runs
-    from .logs import smoothing_samples  # lazy: loaded when the command runs
+    from .log_gaps import smoothing_samples  # lazy: loaded when the command runs
     if window is None:
         return
     fewest = smoothing_samples(log.dt, 0.0, SMOOTH_ORDER)

@@ -16,13 +16,13 @@ none); extra columns are ignored with a notice.  The joint columns above are the
 (derive.model.Model.joint_names, ``wheel_`` stripped: ssmm/data/log_format.py ``layout``),
 read with ``read_log(path, model=...)``; a missing joint column names the model's joints.  An optional JSON sidecar
 (``LOG.ssmm-meta.json`` beside ``LOG.csv``; logs written before it also ``LOG.json`` or
-``LOG.csv.json``, ignored with a notice when they hold no metadata) carries metadata.
+``LOG.csv.json``, ignored with a notice when they hold no metadata) carries metadata (log_sidecar.py).
 
 Every problem raises ``LogError`` with a one-line message naming the file and
 the column or line (the CLI turns it into exit status 2).
 
 Gaps and spikes are not errors: they are reported, one notice line each, and left
-out of every fit rather than interpolated (``split_stretches``, ``find_spikes``).  The
+out of every fit rather than interpolated (log_gaps.py: ``split_stretches``, ``find_spikes``).  The
 log keeps every stretch between gaps (and between isolated spikes) long enough for the
 residual's smoothing; the residual processes each stretch on its own
 (ssmm/data/smoothing.py) and concatenates the rows.
@@ -32,17 +32,17 @@ from __future__ import annotations
 import io
 import itertools
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 
 from derive.validate import did_you_mean
 
 from ..transaction import write_atomic
 from .errors import LogError  # noqa: F401  (one line naming the column or line)
+from .log_gaps import gap_free, without_spikes
+from .log_sidecar import IGNORED, read_meta
 from .log_source import source_for
 from .log_format import SIDECAR, sidecar_name  # noqa: F401  (also this module's interface)
 from .log_format import (  # noqa: F401  (the format is also this module's interface)
@@ -100,72 +100,6 @@ def _fail(path, msg):
     raise LogError(f"{path}: {msg}")
 
 
-IGNORED = "_ignored"                 # read_meta's key for the notice of an old-name file it ignored
-MAX_PAYLOAD = 1e6                    # kg: above any machine's payload (a typo, or a hostile number)
-
-
-def old_sidecars(path: Path) -> list[Path]:
-    """The names sidecars had before (``LOG.json``, ``LOG.csv.json``): still read."""
-    path = Path(path)
-    return [p for p in (path.with_suffix(".json"), path.with_name(path.name + ".json")) if p != path]
-
-
-def sidecar_path(path: Path) -> Path | None:
-    """The sidecar a log is read with: ``LOG.ssmm-meta.json``, else an old name."""
-    for p in (sidecar_name(path), *old_sidecars(path)):
-        if p != Path(path) and p.is_file():
-            return p
-    return None
-
-
-def read_meta(path: Path) -> dict:
-    """The log's metadata (``{}`` without a sidecar).  A sidecar of the current name that
-    is not a JSON object is an error; a file of an old name that is empty, not JSON, not an
-    object or has none of the sidecar keys is someone else's file: ignored, with the notice
-    under ``IGNORED`` (parse_log moves it to the log's notices)."""
-    side = sidecar_path(path)
-    if side is None:
-        return {}
-    old = side != sidecar_name(path)
-    try:
-        meta = json.loads(side.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        if old:
-            return _ignored(side, path, "empty" if _empty(side) else "not valid JSON")
-        raise LogError(f"{side}: not valid JSON ({str(exc).splitlines()[0]})") from None
-    if not isinstance(meta, dict):
-        if old:
-            return _ignored(side, path, "not a JSON object")
-        raise LogError(f"{side}: expected a JSON object")
-    if old and not set(meta) & META_KEYS:
-        return _ignored(side, path, "none of the sidecar's keys")
-    if "payload" in meta:
-        p = meta["payload"]
-        if isinstance(p, bool) or not isinstance(p, (int, float)) or not math.isfinite(p) or p < 0:
-            raise LogError(f"{side}: payload: expected a mass >= 0 in kg, got {p!r}")
-        if p > MAX_PAYLOAD:
-            raise LogError(f"{side}: payload: {p!r} kg is more than any machine carries (at most {MAX_PAYLOAD:g} kg)")
-    if "ground" in meta:
-        g = meta["ground"]
-        if (not isinstance(g, list) or len(g) != 7
-                or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in g)):
-            raise LogError(f"{side}: ground: expected 7 numbers [z0, slope_x, slope_y, bump_height, "
-                           "bump_x, bump_y, bump_sigma]")
-    return meta
-
-
-def _empty(p: Path) -> bool:
-    try:
-        return p.stat().st_size == 0
-    except OSError:
-        return False
-
-
-def _ignored(side: Path, log: Path, why: str) -> dict:
-    return {IGNORED: f"{side.name}: not this log's metadata ({why}); ignored (a sidecar is "
-                     f"{sidecar_name(log).name})"}
-
-
 def read_log(path, min_samples: int = MIN_SAMPLES, topic_map=None, raw: dict | None = None,
              window: float = SMOOTH_WINDOW, model=None) -> Log:
     """Read and validate a measured log; raise LogError on the first problem.  A ROS 2 bag
@@ -173,7 +107,7 @@ def read_log(path, min_samples: int = MIN_SAMPLES, topic_map=None, raw: dict | N
     source (ssmm/data/log_source.py; the bag's: ssmm/bag/source.py).
     `raw`, when given, receives every column as written (name -> values, all rows).
     `window`: the residual's smoothing window [s], which sets how long a stretch between
-    gaps must be to be used (``samples_needed``).  `model` (derive.model.Model): the machine
+    gaps must be to be used (log_gaps.py ``samples_needed``).  `model` (derive.model.Model): the machine
     whose joints the log's columns carry (``log_format.layout``); default the CAT 262C's."""
     path = Path(path)
     cols = CAT if model is None else layout(model)
@@ -267,9 +201,9 @@ def parse_log(path: Path, text: str, min_samples: int, meta: dict, raw: dict | N
         k = int(np.argmax(dt <= 0)) + 1
         _fail(path, f"line {k + 2}, column 't': time {float(t[k])!r} does not increase (previous {float(t[k - 1])!r})")
     left_out = []
-    used, need = _gap_free(path, cols["t"], dt, min_samples, window, left_out)
+    used, need = gap_free(path, cols["t"], dt, min_samples, window, left_out)
     _check_quaternions(path, cols, used)
-    rows, breaks = _without_spikes(path, cols, used, need, min_samples, left_out, state)
+    rows, breaks = without_spikes(path, cols, used, need, min_samples, left_out, state)
     notices += left_out
     cols = {c: x[rows] for c, x in cols.items()}
     t = cols["t"]
@@ -313,120 +247,6 @@ def _without_trailing_blanks(lines):
             held.append(ln)
 
 
-def smoothing_samples(dt: float, window: float = SMOOTH_WINDOW, polyorder: int = SMOOTH_ORDER) -> int:
-    """The Savitzky-Golay window in samples (odd, at least polyorder + 2) of the residual's
-    smoothing and differentiation (ssmm/data/smoothing.py)."""
-    w = int(round(window / dt)) | 1
-    return max(w, polyorder + 2 + ((polyorder + 2) % 2 == 0))
-
-
-def samples_needed(dt: float, window: float = SMOOTH_WINDOW, polyorder: int = SMOOTH_ORDER) -> int:
-    """Samples a stretch must hold to be smoothed on its own: STRETCH_WINDOWS windows (the
-    filter's edges, half a window each side, are cut; most of the stretch stays)."""
-    return STRETCH_WINDOWS * smoothing_samples(dt, window, polyorder)
-
-
-def split_stretches(t, dt) -> tuple[list[tuple[int, int]], np.ndarray]:
-    """([(lo, hi)] row ranges without a gap, the rows k after which a gap follows).  A gap: an
-    interval over GAP_FACTOR median intervals and over GAP_MIN s."""
-    med = float(np.median(dt))
-    gaps = np.flatnonzero((dt > GAP_FACTOR * med) & (dt > GAP_MIN))
-    bounds = [0, *(int(k) + 1 for k in gaps), len(t)]
-    return list(zip(bounds[:-1], bounds[1:])), gaps
-
-
-def _neighbour_line(t, x, k: int, idx=None):
-    """The least-squares line through the 2k neighbours of interior samples i (k..n-k-1, or
-    those of `idx`, positions into that range), i itself left out: (its value at t_i, the RMS
-    of the neighbours about it with 2k - 2 degrees of freedom: the local roughness).  On a
-    uniform grid the value is the neighbours' mean (symmetric positions), a linear filter; the
-    roughness is computed where asked only (it costs a window per sample)."""
-    n = len(x)
-    if idx is None and np.ptp(np.diff(t)) <= 1e-3 * float(np.median(np.diff(t))):
-        kern = np.r_[np.ones(k), 0.0, np.ones(k)] / (2 * k)
-        return np.correlate(x, kern, mode="valid"), None
-    nb = np.r_[0:k, k + 1:2 * k + 1]
-    idx = np.arange(n - 2 * k) if idx is None else np.asarray(idx)
-    X = sliding_window_view(x, 2 * k + 1)[idx]
-    T = sliding_window_view(t - t[0], 2 * k + 1)[idx]
-    xn, tn = X[:, nb], T[:, nb]
-    xm, tm = xn.mean(axis=1, keepdims=True), tn.mean(axis=1, keepdims=True)
-    dtn = tn - tm
-    slope = np.sum(dtn * (xn - xm), axis=1, keepdims=True) / np.sum(dtn * dtn, axis=1, keepdims=True)
-    r = np.sqrt(np.sum((xn - xm - slope * dtn) ** 2, axis=1) / (2 * k - 2))
-    return (xm + slope * (T[:, [k]] - tm))[:, 0], r
-
-
-def find_spikes(t, cols: dict, stretches, k: int = SPIKE_K) -> list[tuple[int, str, float, float]]:
-    """Isolated spikes: [(row, column, value, value its neighbours give)], by row.
-
-    A Hampel-type test, column by column, within each stretch (never across a gap): the
-    deviation e of a sample from the least-squares line through its 2k neighbours (a line, not
-    a running median: on a monotone stretch -- a wheel angle -- the median is the sample itself
-    and the deviations' scale collapses to zero), against the robust scale
-    s = max(r, 1.4826 MAD(e) / sqrt(1 + 1/(2k))): r the neighbours' own roughness about their
-    line (a burst, a step or ringing makes it large), the MAD over the stretch the column's
-    noise (never below the CSV's 9-digit resolution).  A spike is |e| > SPIKE_Z s.  A physical
-    transient (a wheel slipping, an impact, the controller answering it) moves several streams
-    at once, a sensor fault one: a candidate is dropped when MOVING_MIN other columns deviate by
-    more than MOVING_Z of their own MAD scale within one sample; and it must be alone in its
-    column: no other sample within SPIKE_ALONE s (beyond the k its own deviation reaches)
-    deviates by MOVING_Z (a train of contact impacts in an IMU is the machine's own).  Steps
-    are no spikes (the neighbours do not lie on a line).  Only isolated spikes are found (two
-    faulty samples within k of each other hide each other); the first and last k samples of a
-    stretch are not tested."""
-    out = []
-    for lo, hi in stretches:
-        if hi - lo < 2 * k + 3:
-            continue
-        tt = t[lo:hi]
-        alone = max(int(round(SPIKE_ALONE / float(np.median(np.diff(tt))))), k + 1)
-        dev, scale, fits = {}, {}, {}
-        for c, x in cols.items():
-            fit, _ = _neighbour_line(tt, x[lo:hi], k)
-            e = x[lo + k:hi - k] - fit
-            sc = 1.4826 * float(np.median(np.abs(e - np.median(e)))) / math.sqrt(1 + 1 / (2 * k))
-            dev[c], fits[c] = np.abs(e), fit
-            scale[c] = max(sc, 1e-9 * (1.0 + float(np.median(np.abs(x[lo:hi])))))
-        moving = {}
-        for c in cols:
-            g = dev[c] / scale[c]
-            moving[c] = np.maximum(g, np.maximum(np.r_[0.0, g[:-1]], np.r_[g[1:], 0.0])) > MOVING_Z
-        busy = np.sum(list(moving.values()), axis=0)
-        for c, x in cols.items():
-            cand = np.flatnonzero((dev[c] > SPIKE_Z * scale[c]) & (busy - moving[c] < MOVING_MIN))
-            if not cand.size:
-                continue
-            _, r = _neighbour_line(tt, x[lo:hi], k, cand)
-            g = dev[c] / scale[c]
-            for i in cand[dev[c][cand] > SPIKE_Z * np.maximum(r, scale[c])]:
-                if not _alone(g, int(i), k, alone):
-                    continue
-                row = lo + k + int(i)
-                out.append((row, c, float(x[row]), float(fits[c][i])))
-    return sorted(out)
-
-
-def _alone(g, i: int, k: int, w: int) -> bool:
-    """No deviation over MOVING_Z (scale units g) within w samples of i, beyond the k each side
-    that i's own deviation reaches as a neighbour."""
-    near = np.r_[g[max(i - w, 0):max(i - k, 0)], g[i + k + 1:i + w + 1]]
-    return not (near > MOVING_Z).any()
-
-
-def _gap_free(path, t, dt, min_samples, window, notices):
-    """(stretches used, samples a stretch needs): every stretch between gaps that holds
-    ``samples_needed``; shorter ones are left out and named in the gap notice (one line).
-    Nothing is interpolated: the residual smooths each stretch on its own."""
-    med = float(np.median(dt))
-    need = max(min_samples, samples_needed(med, window))
-    stretches, gaps = split_stretches(t, dt)
-    used, short = _long_enough(path, stretches, need, min_samples)
-    if gaps.size:
-        notices.append(_gap_notice(path, t, dt, gaps, used, short, need, med))
-    return used, need
-
-
 def _check_quaternions(path, cols, stretches):
     """Every used row's quaternion has unit norm (QUAT_TOL): a format error, not a spike."""
     rows = np.concatenate([np.arange(lo, hi) for lo, hi in stretches])
@@ -436,80 +256,6 @@ def _check_quaternions(path, cols, stretches):
         k = int(np.argmax(bad))
         _fail(path, f"line {int(rows[k]) + 2}, columns 'qw'..'qz': quaternion norm {norm[k]:.6g} is not 1 "
                     f"(tolerance {QUAT_TOL:g})")
-
-
-def _without_spikes(path, cols, stretches, need, min_samples, notices, state=STATE_COLUMNS):
-    """(rows used, breaks): the stretches cut at their isolated spikes (``find_spikes``; the
-    spike's row left out, like a gap), the pieces shorter than `need` left out too; one
-    notice line naming them."""
-    spikes = find_spikes(cols["t"], {c: cols[c] for c in state[1:] + IMU_COLUMNS if c in cols}, stretches)
-    if spikes:
-        stretches, short = _long_enough(path, _cut(stretches, [r for r, *_ in spikes]), need, min_samples)
-        notices.append(_spike_notice(path, spikes, short, need))
-    rows = np.concatenate([np.arange(lo, hi) for lo, hi in stretches])
-    breaks = tuple(int(b) for b in np.cumsum([hi - lo for lo, hi in stretches])[:-1])
-    return rows, breaks
-
-
-def _cut(stretches, rows):
-    """The stretches with the given rows taken out (each such row ends one and starts the next)."""
-    out = []
-    rows = sorted(set(rows))
-    for lo, hi in stretches:
-        a = lo
-        for r in rows:
-            if lo <= r < hi:
-                out.append((a, r))
-                a = r + 1
-        out.append((a, hi))
-    return [(a, b) for a, b in out if b > a]
-
-
-def _long_enough(path, stretches, need, min_samples):
-    """(used, short): the stretches with at least `need` samples, the rest.  When none has,
-    the longest is used alone if it has min_samples (the residual then names the window it
-    lacks); else the log is refused."""
-    used = [s for s in stretches if s[1] - s[0] >= need]
-    if not used:
-        lo, hi = max(stretches, key=lambda s: s[1] - s[0])
-        if hi - lo < min_samples:
-            _fail(path, f"column 't': no stretch between gaps has {min_samples} samples "
-                        f"(longest: {hi - lo}, lines {lo + 2}..{hi + 1})")
-        used = [(lo, hi)]
-    return used, [s for s in stretches if s not in used]
-
-
-def _lines(ranges, most: int = 4) -> str:
-    """'lines 2..101, 103..300' (the first `most`, then how many more)."""
-    txt = ", ".join(f"{lo + 2}..{hi + 1}" for lo, hi in ranges[:most])
-    more = f" and {len(ranges) - most} more" if len(ranges) > most else ""
-    return f"line{'s' if len(ranges) > 1 or ranges[0][1] - ranges[0][0] > 1 else ''} {txt}{more}"
-
-
-def _gap_notice(path, t, dt, gaps, used, short, need, med) -> str:
-    where = ", ".join(f"{float(dt[k]):.3g} s after line {k + 2} (t = {float(t[k]):.6g} s)" for k in gaps[:3])
-    where += f" and {gaps.size - 3} more" if gaps.size > 3 else ""
-    n_used = sum(hi - lo for lo, hi in used)
-    out = (f"{path.name}: {gaps.size} gap(s) in the recording (median interval {med:.3g} s): {where}; "
-           f"using {len(used)} stretch(es) without a gap, {_lines(used)} ({n_used} of {len(t)} samples), "
-           "each smoothed and differentiated on its own, not interpolated across a gap")
-    if short:
-        out += f"; left out, shorter than {need} samples: {_lines(short)}"
-    return out
-
-
-def _spike_notice(path, spikes, short, need) -> str:
-    per = {}
-    for _, c, _, _ in spikes:
-        per[c] = per.get(c, 0) + 1
-    row, c, x, fit = spikes[0]
-    out = (f"{path.name}: {len(spikes)} isolated spike(s) (over {SPIKE_Z:g} robust sigma off the line through "
-           f"{2 * SPIKE_K} neighbours, no other stream moving) in " + ", ".join(f"{k} ({n})" for k, n in per.items())
-           + f"; the first at line {row + 2}, column {c!r} = {x:.6g} (its neighbours give {fit:.6g}); "
-           "left out of the fit like gaps (the stretch is cut there, not interpolated)")
-    if short:
-        out += f"; left out with them, shorter than {need} samples: {_lines(short)}"
-    return out
 
 
 def _locate_parse_error(path, body, header):

@@ -9,7 +9,8 @@ import numpy as np
 from scipy.signal import lfilter, savgol_filter
 
 from .errors import LogError
-from .logs import Log, smoothing_samples
+from .log_gaps import smoothing_samples
+from .logs import Log
 
 if TYPE_CHECKING:                 # (the options' home is the signals built on this module)
     from .signals import Options

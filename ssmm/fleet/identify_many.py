@@ -30,7 +30,8 @@ from derive.model import load_model
 from .. import bag as _bag, cache  # noqa: F401  (bag: registers the ROS 2 bag as a log source in the workers)
 from ..cache import _digest as _file_digest, cache_dir
 from ..data.identify import identify, public
-from ..data.logs import read_log, sidecar_path
+from ..data.log_sidecar import sidecar_path
+from ..data.logs import read_log
 from ..errors import UsageError
 from .cluster import describe_error, run
 

@@ -20,7 +20,8 @@ from derive.validate import did_you_mean
 from ..data.errors import LogError
 from ..data.log_format import IMU_COLUMNS, STATE_COLUMNS
 from ..data.log_source import source_for
-from ..data.logs import Log, read_log, read_meta
+from ..data.log_sidecar import read_meta
+from ..data.logs import Log, read_log
 from ..sim.log import BASE_COLUMNS, short
 
 MEASURED_JOINTS = tuple(c[2:] for c in STATE_COLUMNS if c.startswith("q_"))   # the reader's q_* order
