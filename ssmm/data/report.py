@@ -153,7 +153,7 @@ def _num(x, fmt=".4g"):
 
 
 def structure_line(u: dict) -> str:
-    """One line on what remains in an unexplained channel (identify.remaining_structure)."""
+    """One line on what remains in an unexplained channel (identify/explain.py remaining_structure)."""
     parts = [f"{u['channel']}:"]
     if u.get("offset"):
         o = u["offset"]
