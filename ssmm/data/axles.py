@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+
 def axles_of(contact):
     """The axles — the wheels' distinct x in F1 (to the µm), front to back — and each wheel's."""
     x = np.round(contact[:, 0], 6)

@@ -74,6 +74,7 @@ from .channel_names import CONTACT_CHANNELS, joint_unit
 from .geometry import Geometry, geometry
 from .signals import Signals
 
+
 @dataclass
 class Channel:
     name: str

@@ -15,6 +15,7 @@ from derive.model import Model, build_tree
 from .axles import axles_of
 from .channel_names import CHANNELS
 
+
 @dataclass
 class Geometry:
     """The machine's geometry in F1 at zero joint angles, from the model: the wheels in model

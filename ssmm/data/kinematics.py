@@ -10,6 +10,7 @@ from derive.joints import basis as joint_basis
 
 from .geometry import Geometry
 
+
 def _rot(axis: int, t):
     """Featherstone's coordinate rotation about an axis (sv.rx/ry/rz), batched: (N, 3, 3);
     the transpose of the rotation by the quaternion [cos t/2, sin t/2 e_axis] (derive's

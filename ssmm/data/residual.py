@@ -14,6 +14,7 @@ from .signals import Options, Signals, correlates, prepare
 from .smoothing import sg_window
 from .statistics import acf, ljung_box, n_effective
 
+
 def stats(ch: Channel, sig: Signals) -> dict:
     r = ch.r
     if len(r) < 10:
