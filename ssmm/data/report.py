@@ -244,7 +244,7 @@ def _markdown(result, log_path, model_path, applied, after_residual, pngs, size=
     L += ["", "Rule: an effect enters (forward selection) when ΔBIC_eff > threshold, the likelihood-ratio test "
           "is significant after Bonferroni correction, the blocked cross-validation error falls, and the "
           "estimate is within its physical bounds; it is kept when its bootstrap inclusion probability is "
-          "high enough.  See ssmm/data/identify.py.", ""]
+          "high enough.  See ssmm/data/identify/ (selection.py, confidence.py).", ""]
     L += ["## Whiteness of the final residual (Ljung–Box on the decimated series)", "",
           "| channel | p |", "|---|---|"]
     for c, p in result["whiteness_p"].items():
