@@ -1,7 +1,7 @@
 """Gaps and isolated spikes in measured logs (ssmm/data/logs.py): each reported in
 one notice line that reaches ``ssmm residual`` / ``ssmm identify`` (stderr and the JSON),
 left out of the fit and never interpolated; every stretch between gaps long enough for the
-smoothing is used and processed on its own (ssmm/data/residual.py).
+smoothing is used and processed on its own (ssmm/data/smoothing.py).
 
 The spike test must flag nothing on clean logs: the synthetic logs (realistic sensor noise,
 several manoeuvres) and a MuJoCo log hold genuine transients -- a wheel slipping, the
@@ -17,11 +17,13 @@ import pytest
 
 from derive.model import load_model
 from ssmm.cli import main
-from ssmm.data import logs as L
+from ssmm.data import log_gaps, logs as L
 from ssmm.data import synth
 from ssmm.data.identify import Settings, identify, public
 from ssmm.data.logs import read_log
-from ssmm.data.residual import channels, prepare, residual_report
+from ssmm.data.channels import channels
+from ssmm.data.residual import residual_report
+from ssmm.data.signals import prepare
 
 DURATION = 31.0          # the logs tests/test_data_identify.py makes (cached)
 
@@ -115,7 +117,7 @@ def test_residual_cli_prints_the_gap_notice(gap_log):
 
 def test_a_longer_window_leaves_out_the_stretches_it_cannot_smooth(gap_log, model):
     """--window 2.8 s needs 3 x 281 samples: only the first and last stretches qualify."""
-    from ssmm.data.residual import Options
+    from ssmm.data.signals import Options
     log = read_log(gap_log, window=2.8)
     assert [hi - lo for lo, hi in log.stretches] == [1000, 901]
     assert "left out, shorter than 843 samples: lines 1002..1801, 1802..1851" in log.notices[0]
@@ -161,7 +163,7 @@ def test_every_column_finds_a_spike_of_fifty_times_its_noise():
         cols[c] = cols[c].copy()
         i = 333 + 271 * k
         cols[c][i] += 50 * s
-        assert [(r, c2) for r, c2, *_ in L.find_spikes(t, cols, [(0, n)])] == [(i, c)], c
+        assert [(r, c2) for r, c2, *_ in log_gaps.find_spikes(t, cols, [(0, n)])] == [(i, c)], c
 
 
 def test_steps_are_not_spikes(tmp_path):
@@ -195,7 +197,7 @@ def test_clean_synthetic_logs_have_no_spikes(kw):
     log = read_log(clean(**kw), raw=raw)
     assert log.notices == [] and log.breaks == ()
     cols = {c: raw[c] for c in L.STATE_COLUMNS[1:]}
-    assert L.find_spikes(raw["t"], cols, [(0, len(raw["t"]))]) == []
+    assert log_gaps.find_spikes(raw["t"], cols, [(0, len(raw["t"]))]) == []
 
 
 def test_a_mujoco_log_has_no_spikes(tmp_path):
@@ -229,13 +231,13 @@ def test_a_transient_of_several_streams_and_a_train_of_impacts_are_no_spikes(mon
     rows = np.arange(1400, 1500, 9)                                # every 90 ms for 1 s
     train["acc_z"][rows] -= 50 * noise.acc
     whole = [(0, n)]
-    assert L.find_spikes(t, landing, whole) == [] and L.find_spikes(t, train, whole) == []
+    assert log_gaps.find_spikes(t, landing, whole) == [] and log_gaps.find_spikes(t, train, whole) == []
     with monkeypatch.context() as m:
-        m.setattr(L, "MOVING_MIN", 99)
-        assert i in {r for r, c, *_ in L.find_spikes(t, landing, whole) if c.startswith("acc_")}
+        m.setattr(log_gaps, "MOVING_MIN", 99)
+        assert i in {r for r, c, *_ in log_gaps.find_spikes(t, landing, whole) if c.startswith("acc_")}
     with monkeypatch.context() as m:
-        m.setattr(L, "SPIKE_ALONE", 0.0)
-        assert {r for r, c, *_ in L.find_spikes(t, train, whole) if c == "acc_z"} & set(rows)
+        m.setattr(log_gaps, "SPIKE_ALONE", 0.0)
+        assert {r for r, c, *_ in log_gaps.find_spikes(t, train, whole) if c == "acc_z"} & set(rows)
 
 
 def test_identify_reports_the_spikes_in_its_output_and_json(spike_log, tmp_path):

@@ -20,7 +20,8 @@ from derive.effects import EFFECTS
 from .evidence import lines
 from .identify import public
 from .report_html import write_html
-from .residual import CHANNELS, acf
+from .channel_names import CHANNELS
+from .statistics import acf
 
 
 def _fig():
@@ -152,7 +153,7 @@ def _num(x, fmt=".4g"):
 
 
 def structure_line(u: dict) -> str:
-    """One line on what remains in an unexplained channel (identify.remaining_structure)."""
+    """One line on what remains in an unexplained channel (identify/explain.py remaining_structure)."""
     parts = [f"{u['channel']}:"]
     if u.get("offset"):
         o = u["offset"]
@@ -243,7 +244,7 @@ def _markdown(result, log_path, model_path, applied, after_residual, pngs, size=
     L += ["", "Rule: an effect enters (forward selection) when ΔBIC_eff > threshold, the likelihood-ratio test "
           "is significant after Bonferroni correction, the blocked cross-validation error falls, and the "
           "estimate is within its physical bounds; it is kept when its bootstrap inclusion probability is "
-          "high enough.  See ssmm/data/identify.py.", ""]
+          "high enough.  See ssmm/data/identify/ (selection.py, confidence.py).", ""]
     L += ["## Whiteness of the final residual (Ljung–Box on the decimated series)", "",
           "| channel | p |", "|---|---|"]
     for c, p in result["whiteness_p"].items():
