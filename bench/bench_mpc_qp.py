@@ -82,13 +82,12 @@ def main(argv=None) -> int:
             times = {"jacobian": 0.0, "condense": 0.0}
             t_qp, Q = cpu_ms(lambda: gn.qp(X, U, payload, fext, ref, ubar, times), a.repeat)
             t_cond = max(t_qp - t_lin, 0.0)          # gn.qp includes the sensitivities
-            H, f, Ac, lb, ub, E, e = Q
-            t_daqp, sol = cpu_ms(lambda: daqp.solve(H, f, Ac, ub, lb), a.repeat)
+            t_daqp, sol = cpu_ms(lambda: daqp.solve(Q.Hu, Q.fu, Q.Au, Q.upper, Q.lower), a.repeat)
             du = sol[0]
             t_sw, out = cpu_ms(lambda: sw.step(X, U, L), a.repeat)
             ok, dX, dU = out
             t_hp = float(sw.solver.stats().get("t_proc_solver", float("nan"))) * 1e3
-        diff = max(np.abs(dU.ravel() - du).max(), np.abs(dX - (E @ du + e)).max()) if ok else float("nan")
+        diff = max(np.abs(dU.ravel() - du).max(), np.abs(dX - (Q.E @ du + Q.e)).max()) if ok else float("nan")
         t_build = t_sw - t_hp if np.isfinite(t_hp) else float("nan")
         print(f"{name:10s} {cm.nx:3d} {cm.nu:3d} {m.N:3d} | {t_lin:13.2f} | {t_cond:8.2f} {t_daqp:6.2f} "
               f"{t_cond + t_daqp:6.2f} | {t_build:16.2f} {t_hp:6.2f} {t_sw:6.2f} | "

@@ -95,3 +95,86 @@ def test_an_infeasible_qp_hands_the_step_to_casadi(mpc):
         assert "QP_failed" not in status and st["iter_count"] >= 1        # sqpmethod's own status
     finally:
         m.gn.margin = margin
+
+
+def _reference_qp(gn, X, U, payload, fext, ref, ubar, free_x0):
+    """The condensed QP as plain NumPy (the textbook formulas, stage by stage)."""
+    N, nx, nu, nw = gn.N, gn.nx, gn.nu, gn.nw
+    o = nx if free_x0 else 0
+    nZ = o + N * nu
+    xn, A, B, fn, dfn = gn.horizon(X, U * gn.tau_max, payload, fext)
+    B = B * gn.tau_max
+    r, rN, Jx, Ju, JxN = gn.residuals(X, U, ref, ubar)
+    E, e = np.zeros((N + 1, nx, nZ)), np.zeros((N + 1, nx))
+    if o:
+        E[0, :, :nx] = np.eye(nx)
+    P = np.zeros((N, nu, nZ))
+    for k in range(N):
+        P[k][:, o + k * nu:o + (k + 1) * nu] = np.eye(nu)
+        E[k + 1] = A[k] @ E[k] + B[k] @ P[k]
+        e[k + 1] = A[k] @ e[k] + xn[k] - X[k + 1]
+    M = JxN @ E[N]
+    H, f = M.T @ M, M.T @ (rN + JxN @ e[N])
+    for k in range(N):
+        M = Jx[k] @ E[k] + Ju[k] @ P[k]
+        H, f = H + M.T @ M, f + M.T @ (r[k] + Jx[k] @ e[k])
+    L0, LS, b, wu = gn.first_load_stage, gn.load_scale, gn.bounded, gn.wu
+    rows, lo, hi = [], [], []
+    for k in range(1, N + 1):
+        rows.append(E[k, b])
+        xk = X[k, b] + e[k, b]
+        lo.append(gn.xlo - xk)
+        hi.append(gn.xhi - xk)
+    fl = fn + np.einsum("kwx,kx->kw", dfn, e)
+    for k in range(L0, N + 1):
+        rows.append(dfn[k] @ E[k] * LS)
+        lo.append((gn.margin - fl[k]) * LS)
+        hi.append(np.full(nw, 1e30))
+    S = [np.zeros((nw, nZ)) for _ in range(N)]
+    for k in range(N):
+        for i, u in enumerate(wu):
+            S[k][i, o + k * nu + u] = gn.tau_max[u]
+    tw = U[:, wu] * gn.tau_max[wu]
+    for sign in (-1, 1):
+        for k in range(N):
+            rows.append((S[k] + sign * gn.rmu[:, None] * (dfn[k] @ E[k])) * LS)
+            if sign < 0:
+                lo.append(np.full(nw, -1e30))
+                hi.append((gn.rmu * fl[k] - tw[k]) * LS)
+            else:
+                lo.append((-tw[k] - gn.rmu * fl[k]) * LS)
+                hi.append(np.full(nw, 1e30))
+    Ac = np.vstack(rows)
+    lb = np.concatenate([(-1.0 - U).ravel(), *lo])
+    ub = np.concatenate([(1.0 - U).ravel(), *hi])
+    return H, f, Ac, lb, ub, E, e
+
+
+@pytest.mark.parametrize("free_x0", [False, True])
+def test_the_one_call_qp_equals_the_textbook_condensing(mpc, free_x0):
+    """ssmm_mpc_qp (ssmm/mpc/qp_source.py: horizon, condensing, cost and constraint rows in
+    one C call) equals the condensed QP formed stage by stage in NumPy, at a guess with open
+    shooting gaps (so e_k, the defects' propagation, is not zero)."""
+    m = mpc
+    gn, cm = m.gn, m.cm
+    x0, _, _ = cm.equilibrium(0.3, m.task.payload)
+    rng = np.random.default_rng(5)
+    X = x0 + rng.normal(scale=0.01, size=(m.N + 1, cm.nx))
+    X[:, 3:7] /= np.linalg.norm(X[:, 3:7], axis=1, keepdims=True)
+    U = rng.uniform(-0.5, 0.5, size=(m.N, cm.nu))
+    fext = rng.normal(scale=50.0, size=6)
+    p, ref, ubar = m.params(0.2, m.task.payload, x0)
+    q = gn.qp(X, U, m.task.payload, fext, ref, ubar, {"jacobian": 0.0, "condense": 0.0}, free_x0=free_x0)
+    H, f, Ac, lb, ub, E, e = _reference_qp(gn, X, U, m.task.payload, fext, ref, ubar, free_x0)
+    o = cm.nx if free_x0 else 0
+    assert np.abs(e).max() > 1e-4 and np.abs(f).max() > 0
+    assert np.abs(q.Hu - H[o:, o:]).max() <= 1e-10 * np.abs(H).max()
+    assert np.array_equal(q.Hu, q.Hu.T)
+    assert np.abs(q.fu - f[o:]).max() <= 1e-10 * np.abs(f).max()
+    assert q.Hux.shape == (H.shape[0] - o, o)
+    assert np.abs(q.Hux - H[o:, :o]).max(initial=0) <= 1e-10 * np.abs(H).max()
+    assert np.abs(q.Au - Ac[:, o:]).max() <= 1e-10 * np.abs(Ac).max()
+    assert np.abs(q.Ax - Ac[:, :o]).max(initial=0) <= 1e-10 * np.abs(Ac).max()
+    assert np.abs(q.lower - lb).max() <= 1e-10 * np.abs(lb[np.abs(lb) < 1e29]).max()
+    assert np.abs(q.upper - ub).max() <= 1e-10 * np.abs(ub[np.abs(ub) < 1e29]).max()
+    assert np.abs(q.E - E).max() <= 1e-12 * np.abs(E).max() and np.abs(q.e - e).max() <= 1e-12

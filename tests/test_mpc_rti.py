@@ -50,17 +50,18 @@ def test_the_free_initial_step_qp_restricted_is_the_condensed_qp(warm):
     p, gn, nx = m.prepared, m.gn, m.cm.nx
     payload, fext, ref, ubar = p.args
     times = {"jacobian": 0.0, "condense": 0.0}
-    H, f, A, lb, ub, E, e = gn.qp(p.X, p.U, payload, fext, ref, ubar, times)
-    Hz, fz, Az, lbz, ubz, Ez, ez = gn.qp(p.X, p.U, payload, fext, ref, ubar, times, free_x0=True)
-    assert Hz.shape == (nx + H.shape[0],) * 2 and np.abs(H).max() > 0
+    q = gn.qp(p.X, p.U, payload, fext, ref, ubar, times)
+    qz = gn.qp(p.X, p.U, payload, fext, ref, ubar, times, free_x0=True)
+    H, A, E = q.Hu, q.Au, q.E
+    assert qz.Hu.shape == H.shape and q.Hux.shape == (H.shape[0], 0) and np.abs(H).max() > 0
     scale = np.abs(H).max()
-    assert np.abs(Hz[nx:, nx:] - H).max() <= 1e-12 * scale
-    assert np.abs(fz[nx:] - f).max() <= 1e-12 * max(np.abs(f).max(), 1.0)
-    assert np.abs(Az[:, nx:] - A).max() <= 1e-12 * np.abs(A).max()
-    assert np.array_equal(lbz, lb) and np.array_equal(ubz, ub) and np.array_equal(ez, e)
-    assert np.abs(Ez[:, :, nx:] - E).max() <= 1e-12 * np.abs(E).max()
-    assert np.abs(Hz[nx:, :nx]).max() > 0            # the initial state moves the linear term
-    assert np.allclose(Ez[0, :, :nx], np.eye(nx))
+    assert np.abs(qz.Hu - H).max() <= 1e-12 * scale
+    assert np.abs(qz.fu - q.fu).max() <= 1e-12 * max(np.abs(q.fu).max(), 1.0)
+    assert np.abs(qz.Au - A).max() <= 1e-12 * np.abs(A).max()
+    assert np.array_equal(qz.lower, q.lower) and np.array_equal(qz.upper, q.upper) and np.array_equal(qz.e, q.e)
+    assert np.abs(qz.E[:, :, nx:] - E).max() <= 1e-12 * np.abs(E).max()
+    assert np.abs(qz.Hux).max() > 0                  # the initial state moves the linear term
+    assert np.allclose(qz.E[0, :, :nx], np.eye(nx))
 
 
 def test_feedback_at_the_predicted_state_is_the_sqps_first_iterate(warm):

@@ -14,11 +14,10 @@ order — with the same full steps and the same iteration budget.  One iteration
 3. condensing (multiple shooting, Bock & Plitt 1984): with the defects
    d_k = F(x̄_k, ū_k) − x̄_{k+1}, the linearised dynamics Δx_0 = 0,
    Δx_{k+1} = A_k Δx_k + B_k Δu_k + d_k give Δx_k = E_k Δu + e_k, so that the QP has
-   only the N·nu input steps as variables (the recursion for E_k, e_k in the compiled
-   library: ``ssmm_mpc_condense``; the Hessian block by block, as E_k is zero beyond the
-   inputs before stage k);
+   only the N·nu input steps as variables;
 4. the dense QP  min |r̄ + J_x Δx + J_u Δu|²  s.t. the linearised bounds, load and
-   traction constraints, solved by DAQP (Arnström, Bemporad & Axehill 2022, a dual
+   traction constraints (steps 1, 3 and the QP's data in one C call, ``ssmm_mpc_qp``:
+   ssmm/mpc/qp_source.py), solved by DAQP (Arnström, Bemporad & Axehill 2022, a dual
    active-set method: a handful of iterations when few constraints are active);
 5. the full step: ū += Δu, x̄_k += Δx_k (the shooting gaps close to first order).
 
@@ -31,6 +30,7 @@ from __future__ import annotations
 
 import ctypes
 import time
+from typing import NamedTuple
 
 import casadi as ca
 import daqp
@@ -39,9 +39,32 @@ from threadpoolctl import ThreadpoolController
 
 INF = 1e30                  # DAQP's infinity
 TOL_STEP = 1e-8             # a step this small (scaled inputs, state units) is converged
-STAGE_GROUP = 5             # stages per block product of the condensed Hessian (fewer calls against fewer zeros)
 
 _double_p = ctypes.POINTER(ctypes.c_double)
+_int_p = ctypes.POINTER(ctypes.c_int)
+
+
+class _Layout(ctypes.Structure):
+    """ssmm_qp_layout of ssmm/mpc/qp_source.py."""
+    _fields_ = [(k, ctypes.c_int) for k in ("n", "o", "first_load", "nb", "nr", "nrN", "nxr", "nur")] + [
+        ("load_scale", ctypes.c_double), ("margin", ctypes.c_double)] + [
+        (k, _int_p) for k in ("bidx", "wu", "xrows", "urows")] + [
+        (k, _double_p) for k in ("xlo", "xhi", "rmu", "tau_max")]
+
+
+class QP(NamedTuple):
+    """The condensed QP in z = [Δx_0 (free_x0 only); Δu]: min ½ zᵀHz + fᵀz over the rows
+    lower ≤ [Δu; A z] ≤ upper; here its Δu part (Hu, fu, Au) and the Δx_0 columns
+    (Hux = H_uΔx0, Ax), and Δx_k = E_k z + e_k."""
+    Hu: np.ndarray      # (N·nu, N·nu)
+    fu: np.ndarray      # (N·nu,)
+    Au: np.ndarray      # (rows, N·nu)
+    lower: np.ndarray   # (N·nu + rows,): Δu's bounds, then the rows'
+    upper: np.ndarray
+    Hux: np.ndarray     # (N·nu, nx) or (N·nu, 0)
+    Ax: np.ndarray      # (rows, nx) or (rows, 0)
+    E: np.ndarray       # (N+1, nx, nz)
+    e: np.ndarray       # (N+1, nx)
 
 
 def _ptr(a: np.ndarray):
@@ -56,17 +79,10 @@ class Horizon:
         self.fn = self.lib.ssmm_mpc_horizon
         self.fn.restype = ctypes.c_int
         self.fn.argtypes = [ctypes.c_int] + [_double_p] * 9
-        self.condense_fn = self.lib.ssmm_mpc_condense
-        self.condense_fn.restype = ctypes.c_int
-        self.condense_fn.argtypes = [ctypes.c_int] * 3 + [_double_p] * 5
+        self.qp_fn = self.lib.ssmm_mpc_qp
+        self.qp_fn.restype = ctypes.c_int
+        self.qp_fn.argtypes = [ctypes.POINTER(_Layout)] + [_double_p] * 18
         self.nx, self.nu, self.nw = nx, nu, nw
-
-    def condense(self, o: int, A, B, d, E, e):
-        """E, e in place (ssmm_mpc_condense): E_{k+1} = A_k E_k + [.. B_k ..], e_{k+1} = A_k e_k + d_k;
-        A (N, nx, nx), B (N, nx, nu), d (N, nx); E (N+1, nx, nZ), e (N+1, nx) C-ordered, E_0 and e_0 set."""
-        A, B, d = (np.ascontiguousarray(a, dtype=float) for a in (A, B, d))
-        assert E.flags.c_contiguous and e.flags.c_contiguous
-        self.condense_fn(A.shape[0], o, E.shape[2], _ptr(A), _ptr(B), _ptr(d), _ptr(E), _ptr(e))
 
     def __call__(self, X, T, payload, fext, derivatives: bool = True):
         """X (N+1, nx), T (N, nu) torques -> xn (N, nx), A (N, nx, nx), B (N, nx, nu),
@@ -98,12 +114,13 @@ class _Buffered:
         for i, o in enumerate(self.out):
             self.buf.set_res(i, memoryview(o))
 
-    def __call__(self, *args):
+    def __call__(self, *args, copy: bool = True):
+        """The outputs (without ``copy``: the buffers themselves, overwritten by the next call)."""
         keep = [np.ascontiguousarray(a, dtype=float) for a in args]
         for i, a in enumerate(keep):
             self.buf.set_arg(i, memoryview(a))
         self.eval()
-        return [o.copy() for o in self.out]
+        return [o.copy() for o in self.out] if copy else self.out
 
 
 class CondensedGaussNewton:
@@ -138,10 +155,15 @@ class CondensedGaussNewton:
         lo, hi = mpc.lbw[mpc.ix[1]], mpc.ubw[mpc.ix[1]]
         self.bounded = np.flatnonzero(np.isfinite(lo) | np.isfinite(hi))      # state components with bounds
         self.xlo, self.xhi = np.maximum(lo[self.bounded], -INF), np.minimum(hi[self.bounded], INF)
-        # the wheel torques' rows of the traction constraint: S_wheels[k] Δu = Δτ_wheels,k
-        self.S_wheels = np.zeros((N, self.nw, N * self.nu))
-        for k in range(N):
-            self.S_wheels[k][:, k * self.nu:(k + 1) * self.nu][:, self.wu] = np.diag(self.tau_max[self.wu])
+        self.n_rows = N * len(self.bounded) + (N + 1 - first_load_stage) * self.nw + 2 * N * self.nw
+        # the C side's layout (its arrays kept alive here)
+        ints = lambda a: np.ascontiguousarray(a, dtype=np.intc)        # noqa: E731
+        self._keep = [ints(self.bounded), ints(self.wu), ints(self.xrows), ints(self.urows),
+                      *(np.ascontiguousarray(a, dtype=float) for a in (self.xlo, self.xhi, self.rmu, self.tau_max))]
+        ip = [a.ctypes.data_as(_int_p) for a in self._keep[:4]]
+        self._layouts = {o: _Layout(N, o, first_load_stage, len(self.bounded), self.nr, self.nrN, len(self.xrows),
+                                    len(self.urows), load_scale, self.margin, *ip, *map(_ptr, self._keep[4:]))
+                         for o in (0, self.nx)}
 
     # --- the NLP's layout ---------------------------------------------------------
     def unpack(self, w, x0):
@@ -176,69 +198,34 @@ class CondensedGaussNewton:
         return r, rN, Jx.transpose(0, 2, 1), Ju.transpose(0, 2, 1), JxN.T
 
     # --- one SQP iteration --------------------------------------------------------
-    def qp(self, X, U, payload, fext, ref, ubar, times, free_x0: bool = False):
-        """The condensed QP at (X, U): (H, f, A, lower, upper, E, e) with Δx_k = E_k z + e_k.
+    def qp(self, X, U, payload, fext, ref, ubar, times, free_x0: bool = False) -> QP:
+        """The condensed QP at (X, U) (``QP``), the horizon, condensing and the QP's data in
+        one C call (ssmm/mpc/qp_source.py) after the residuals' CasADi call.
 
         z = Δu (N·nu), or with ``free_x0`` z = [Δx_0; Δu] (nx + N·nu): the initial state's
         step is then a variable too (E_0 = [I 0]), which the real-time iteration
-        (ssmm/mpc/rti.py) fixes at x0 − x̄_0 once the state is measured.  The first N·nu
-        rows of (lower, upper) bound Δu alone; the rows of A follow."""
-        FIRST_LOAD_STAGE, LOAD_SCALE = self.first_load_stage, self.load_scale
+        (ssmm/mpc/rti.py) fixes at x0 − x̄_0 once the state is measured."""
         N, nx, nu = self.N, self.nx, self.nu
-        o = nx if free_x0 else 0                                        # Δu's first column in z
-        nU, nZ = N * nu, (nx if free_x0 else 0) + N * nu
+        o = nx if free_x0 else 0
+        nU, m = N * nu, self.n_rows
         c0 = time.thread_time()
-        tau = U * self.tau_max
-        xn, A, B, fn, dfn = self.horizon(X, tau, payload, fext)
-        B = B * self.tau_max                                            # d/du of the scaled inputs
-        r, rN, Jx, Ju, JxN = self.residuals(X, U, ref, ubar)
+        X, U = np.ascontiguousarray(X, dtype=float), np.ascontiguousarray(U, dtype=float)
+        args = (X[:-1], U, ref[:, :-1].T, ubar)
+        rN, JxN = self.terminal(X[-1], ref[:, -1], copy=False)
+        r, Jx, Ju = self.stage(*args, copy=False)
         c1 = time.thread_time()
-        d = xn - X[1:]                                                  # shooting gaps
-        E = np.zeros((N + 1, nx, nZ))
-        e = np.zeros((N + 1, nx))
-        if free_x0:
-            E[0, :, :nx] = np.eye(nx)
-        self.horizon.condense(o, A, B, d, E, e)       # Δx_{k+1} = A_k Δx_k + B_k Δu_k + d_k, in C
-        ks = np.arange(N)
-        # cost rows: stage residuals (their own input columns added) and the terminal residual
-        xr, ur = self.xrows, self.urows
-        M = Jx[:, xr] @ E[:N]                                           # (N, n_xrows, nZ)
-        M[:, :, o:].reshape(N, len(xr), N, nu)[ks, :, ks, :] += Ju[:, xr]
-        MN = JxN @ E[N]
-        c_stage = (r[:, xr] + (Jx[:, xr] @ e[:N, :, None])[..., 0]).ravel()
-        cN = rN + JxN @ e[N]
-        H = MN.T @ MN
-        # stage k's rows reach the first o + (k+1) nu columns only (Δx_k depends on Δx_0 and
-        # Δu_0..Δu_{k-1}): H = Σ M_kᵀ M_k block by block, STAGE_GROUP stages at a time
-        for k0 in range(0, N, STAGE_GROUP):
-            k1 = min(k0 + STAGE_GROUP, N)
-            c = o + k1 * nu
-            Mg = M[k0:k1, :, :c].reshape(-1, c)
-            H[:c, :c] += Mg.T @ Mg
-        f = M.reshape(-1, nZ).T @ c_stage + MN.T @ cN
-        Juu = Ju[:, ur]                                                 # (N, n_urows, nu)
-        H[o:, o:].reshape(N, nu, N, nu)[ks, :, ks, :] += Juu.transpose(0, 2, 1) @ Juu
-        f[o:] += (Juu.transpose(0, 2, 1) @ r[:, ur, None])[..., 0].ravel()
-        # constraint rows: state bounds (k >= 1), loads (k >= FIRST_LOAD_STAGE), traction (k < N)
-        b = self.bounded
-        xk = X[1:, b] + e[1:, b]
-        DE = dfn @ E                                                    # dfn/dz per stage
-        fl = fn + (dfn @ e[..., None])[..., 0]                          # loads at z = 0
-        rm = self.rmu[None, :, None] * DE[:N]
-        tw = U[:, self.wu] * self.tau_max[self.wu]
-        S = self.S_wheels if not free_x0 else np.concatenate([np.zeros((N, self.nw, o)), self.S_wheels], axis=2)
-        Ac = np.concatenate([E[1:, b].reshape(-1, nZ), DE[FIRST_LOAD_STAGE:].reshape(-1, nZ) * LOAD_SCALE,
-                             ((S - rm) * LOAD_SCALE).reshape(-1, nZ),
-                             ((S + rm) * LOAD_SCALE).reshape(-1, nZ)])
-        n_load, n_tr = (N + 1 - FIRST_LOAD_STAGE) * self.nw, N * self.nw
-        lb = np.concatenate([(-1.0 - U).ravel(), (self.xlo - xk).ravel(),
-                             ((self.margin - fl[FIRST_LOAD_STAGE:]) * LOAD_SCALE).ravel(), np.full(n_tr, -INF),
-                             ((-tw - self.rmu * fl[:N]) * LOAD_SCALE).ravel()])
-        ub = np.concatenate([(1.0 - U).ravel(), (self.xhi - xk).ravel(), np.full(n_load, INF),
-                             ((self.rmu * fl[:N] - tw) * LOAD_SCALE).ravel(), np.full(n_tr, INF)])
+        E, e = np.empty((N + 1, nx, o + nU)), np.empty((N + 1, nx))
+        Hu, Hux, fu = np.empty((nU, nU)), np.empty((nU, o)), np.empty(nU)
+        Au, Ax, lb, ub = np.empty((m, nU)), np.empty((m, o)), np.empty(nU + m), np.empty(nU + m)
+        pl, fe = np.array([float(payload)]), np.ascontiguousarray(fext, dtype=float)
+        lay = self._layouts[o]
+        lay.margin = self.margin
+        if self.horizon.qp_fn(ctypes.byref(lay), *map(_ptr, (X, U, pl, fe, r, Jx, Ju, rN, JxN, E, e, Hu,
+                                                                          Hux, fu, Au, Ax, lb, ub))) != 0:
+            raise MemoryError("ssmm_mpc_qp: out of memory")
         times["jacobian"] += (c1 - c0) * 1e3
         times["condense"] += (time.thread_time() - c1) * 1e3
-        return H, f, Ac, lb, ub, E, e
+        return QP(Hu, fu, Au, lb, ub, Hux, Ax, E, e)
 
     def evaluate(self, X, U, payload, fext, ref, ubar):
         """(g in the NLP's order, cost) at (X, U): no derivatives."""
@@ -254,15 +241,15 @@ class CondensedGaussNewton:
         status, it, ok = "Maximum_Iterations_Exceeded", 0, True
         with self.blas.limit(limits=1, user_api="blas"):
             for it in range(1, max_iter + 1):
-                H, f, Ac, lb, ub, E, e = self.qp(X, U, payload, fext, ref, ubar, times)
+                q = self.qp(X, U, payload, fext, ref, ubar, times)
                 c0 = time.thread_time()
-                du, _, flag, _ = daqp.solve(H, f, Ac, ub, lb)
+                du, _, flag, _ = daqp.solve(q.Hu, q.fu, q.Au, q.upper, q.lower)
                 times["QP"] += (time.thread_time() - c0) * 1e3
                 if flag < 1 or not np.all(np.isfinite(du)):
                     status, ok = f"QP_failed (DAQP exit flag {flag})", False
                     break
                 dU = du.reshape(self.N, self.nu)
-                dX = E @ du + e
+                dX = q.E @ du + q.e
                 U, X = U + dU, X + dX
                 X[0] = x0
                 if max(np.abs(du).max(), np.abs(dX).max()) < TOL_STEP:

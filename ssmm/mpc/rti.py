@@ -44,8 +44,7 @@ class Prepared:
     A_x: np.ndarray        # (rows, nx): the constraint rows' dependence on Δx_0
     lower: np.ndarray      # bounds at Δx_0 = 0: N·nu simple bounds, then the rows of A
     upper: np.ndarray
-    E_u: np.ndarray        # (N+1, nx, N·nu): Δx_k = E_u,k Δu + E_x,k Δx_0 + e_k
-    E_x: np.ndarray        # (N+1, nx, nx)
+    E: np.ndarray          # (N+1, nx, nx + N·nu): Δx_k = E_k [Δx_0; Δu] + e_k
     e: np.ndarray          # (N+1, nx)
     args: tuple            # (payload, fext, ref, ubar) of the linearisation
     prepare_ms: float      # CPU time of the preparation
@@ -59,16 +58,14 @@ class RealTimeIteration:
 
     def prepare(self, X, U, payload, fext, ref, ubar) -> Prepared:
         """Linearise and condense at the guess (X, U), X[0] the predicted initial state."""
-        gn, nx = self.gn, self.gn.nx
+        gn = self.gn
         times = {"jacobian": 0.0, "condense": 0.0}
         c0 = time.thread_time()
         X, U = np.array(X, dtype=float), np.array(U, dtype=float)
         with gn.blas.limit(limits=1, user_api="blas"):
-            H, f, Ac, lb, ub, E, e = gn.qp(X, U, payload, fext, ref, ubar, times, free_x0=True)
-        c = np.ascontiguousarray             # DAQP's matrices, copied once here
-        return Prepared(X, U, c(H[nx:, nx:]), c(Ac[:, nx:]), f[nx:], H[nx:, :nx], Ac[:, :nx],
-                        lb, ub, E[:, :, nx:], E[:, :, :nx], e, (payload, fext, ref, ubar),
-                        (time.thread_time() - c0) * 1e3)
+            q = gn.qp(X, U, payload, fext, ref, ubar, times, free_x0=True)
+        return Prepared(X, U, q.Hu, q.Au, q.fu, q.Hux, q.Ax, q.lower, q.upper, q.E, q.e,
+                        (payload, fext, ref, ubar), (time.thread_time() - c0) * 1e3)
 
     def feedback(self, prep: Prepared, x0):
         """(ok, status, X, U, feedback CPU ms): the step for the measured state x0."""
@@ -83,7 +80,7 @@ class RealTimeIteration:
             du, _, flag, _ = daqp.solve(prep.H_uu, prep.f_u + prep.H_ux @ dx0, prep.A_u, upper, lower)
             if flag < 1 or not np.all(np.isfinite(du)):
                 return False, f"QP_failed (DAQP exit flag {flag})", prep.X, prep.U, (time.thread_time() - c0) * 1e3
-            X = prep.X + prep.E_u @ du + prep.E_x @ dx0 + prep.e
+            X = prep.X + prep.E @ np.concatenate([dx0, du]) + prep.e
         X[0] = x0
         U = prep.U + du.reshape(prep.U.shape)
         return True, "Maximum_Iterations_Exceeded", X, U, (time.thread_time() - c0) * 1e3

@@ -13,7 +13,8 @@ for z_i = z + c_i h k_{i-1}, Z_i = S + c_i h K_{i-1}, K_i = A(z_i) Z_i (+ B(z_i)
 tau), S' = S + h/6 (K_1 + 2K_2 + 2K_3 + K_4) (Hairer, Nørsett & Wanner I, II.6: the
 variational equation integrated by the same method, so S' is the exact derivative
 of the discrete step).  ``ssmm_mpc_horizon`` runs the whole horizon in one call and
-``ssmm_mpc_condense`` the condensing recursion (ssmm/mpc/condensed.py).  Only the four
+``ssmm_mpc_qp`` (ssmm/mpc/qp_source.py) the whole linearisation and condensing of
+ssmm/mpc/condensed.py.  Only the four
 generated functions used are compiled, with
 the wrapper below, at -O3 (the RK4 sensitivity's fixed-size loops vectorise there).
 """
@@ -28,6 +29,7 @@ from derive.emit import registry
 from derive.emit.targets import TARGETS
 
 from ..backends import cache_dir, compile_functions
+from . import qp_source
 
 FLAGS = ("-O3",)
 USED = registry.subset(registry.CONTROLLER)      # the generated functions the step calls
@@ -179,52 +181,28 @@ int Lw(const double **arg, double **res, casadi_int *iw, double *w, int mem) {{
     return 0;
 }}
 
-/* The whole horizon in one call, for the condensed Gauss–Newton SQP (ssmm/mpc/condensed.py):
+/* the wheel loads fn (NW) at x and, when dfn is given, dfn/dx (column-major NW x NX) */
+static void loads(const double *x, double *fn, double *dfn) {{
+    double nz[{nnz_l} + 1];
+    static const int L_colptr[] = {{{l_colptr}}}, L_rowind[] = {{{l_rowind}}};
+    ssmm_{model}_wheel_loads(x, GROUND, fn);
+    if (!dfn) return;
+    ssmm_{model}_wheel_loads_jacobian(x, GROUND, nz);
+    memset(dfn, 0, NW * NX * sizeof(double));
+    for (int c = 0; c < NX; ++c)
+        for (int i = L_colptr[c]; i < L_colptr[c + 1]; ++i) dfn[c * NW + L_rowind[i]] = nz[i];
+}}
+
+/* The whole horizon in one call (ssmm/mpc/condensed.py's checks, the tests):
    x (n+1 states), tau (n inputs), row after row.  For k < n: xn_k = F(x_k, tau_k) and, when
    A is given, A_k = dF/dx_k, B_k = dF/dtau_k (column-major NX x NX, NX x NU); for k <= n:
    fn_k the wheel loads and, when dfn is given, dfn_k = dfn/dx_k (column-major NW x NX). */
 int ssmm_mpc_horizon(int n, const double *x, const double *tau, const double *pl, const double *fe,
                      double *xn, double *A, double *B, double *fn, double *dfn) {{
-    double nz[{nnz_l} + 1];
-    static const int L_colptr[] = {{{l_colptr}}}, L_rowind[] = {{{l_rowind}}};
     for (int k = 0; k <= n; ++k) {{
         const double *xk = x + k * NX;
         if (k < n) step(xk, tau + k * NU, pl, fe, xn + k * NX, A ? A + k * NX * NX : 0, A ? B + k * NX * NU : 0);
-        ssmm_{model}_wheel_loads(xk, GROUND, fn + k * NW);
-        if (!dfn) continue;
-        double *d = dfn + k * NW * NX;
-        ssmm_{model}_wheel_loads_jacobian(xk, GROUND, nz);
-        memset(d, 0, NW * NX * sizeof(double));
-        for (int c = 0; c < NX; ++c)
-            for (int i = L_colptr[c]; i < L_colptr[c + 1]; ++i) d[c * NW + L_rowind[i]] = nz[i];
-    }}
-    return 0;
-}}
-
-/* The condensing recursion of ssmm/mpc/condensed.py (Bock & Plitt 1984): for k < n,
-   E_(k+1) = A_k E_k over the first o + k NU columns, then B_k in the next NU, and
-   e_(k+1) = A_k e_k + d_k.  A (n x NX x NX), B (n x NX x NU), d (n x NX), E ((n+1) x NX x nz),
-   e ((n+1) x NX): row-major; E_0, e_0 and the zeros beyond each stage's columns given. */
-int ssmm_mpc_condense(int n, int o, int nz, const double *A, const double *B, const double *d,
-                      double *E, double *e) {{
-    for (int k = 0; k < n; ++k) {{
-        const double *Ak = A + (size_t)k * NX * NX, *Bk = B + (size_t)k * NX * NU;
-        const double *E0 = E + (size_t)k * NX * nz, *e0 = e + (size_t)k * NX;
-        double *E1 = E + (size_t)(k + 1) * NX * nz, *e1 = e + (size_t)(k + 1) * NX;
-        const int c = o + k * NU;
-        for (int r = 0; r < NX; ++r) {{
-            double *restrict row = E1 + (size_t)r * nz;
-            double acc = d[(size_t)k * NX + r];
-            for (int j = 0; j < c; ++j) row[j] = 0.0;
-            for (int m = 0; m < NX; ++m) {{
-                const double a = Ak[r * NX + m];
-                const double *restrict src = E0 + (size_t)m * nz;
-                for (int j = 0; j < c; ++j) row[j] += a * src[j];
-                acc += a * e0[m];
-            }}
-            for (int j = 0; j < NU; ++j) row[c + j] = Bk[r * NU + j];
-            e1[r] = acc;
-        }}
+        loads(xk, fn + k * NW, dfn ? dfn + k * NW * NX : 0);
     }}
     return 0;
 }}
@@ -261,7 +239,7 @@ def emitted_library(dt: float, gravity, ground, substeps: int, model: str, gener
         gravity=", ".join(repr(float(g)) for g in gravity), nground=len(ground),
         ground=", ".join(repr(float(g)) for g in ground), a_colptr=_ints(a_colptr), a_rowind=_ints(a_rowind),
         b_colptr=_ints(b_colptr), b_rowind=_ints(b_rowind), nnz_a=len(a_rowind), nnz_b=len(b_rowind),
-        l_colptr=_ints(l_colptr), l_rowind=_ints(l_rowind), nnz_l=len(l_rowind)))
+        l_colptr=_ints(l_colptr), l_rowind=_ints(l_rowind), nnz_l=len(l_rowind)) + qp_source.SOURCE)
     header = source.with_suffix(".h").read_bytes()        # included by name: part of the wrapper's key
     key = hashlib.sha256(src.encode() + header + " ".join(flags).encode()).hexdigest()[:16]
     out = cache_dir() / "mpc"

@@ -1,0 +1,221 @@
+"""C source of the condensed Gauss–Newton QP in one call (``ssmm_mpc_qp``), appended to the
+shooting step's wrapper (ssmm/mpc/shooting.py: it uses that file's NX, NU, NW, ``step`` and
+``loads``), so the whole linearisation and condensing of ssmm/mpc/condensed.py runs in
+compiled code with the sizes known at compile time.
+
+For the guess (X̄, Ū) and the stage residuals' values and Jacobians (r_k, J_x,k, J_u,k and
+the terminal r_N, J_x,N, from CasADi), one call
+
+1. runs the horizon: x̄⁺_k = F(x̄_k, τ_k) with A_k, B_k (RK4 sensitivities, B scaled by the
+   torque limits), the wheel loads f_k and ∂f_k/∂x for k ≤ N;
+2. condenses (Bock & Plitt 1984): d_k = x̄⁺_k − x̄_{k+1}, Δx_k = E_k z + e_k with
+   E_0 = [I 0] (the initial step free, o = nx) or 0, E_{k+1} = A_k E_k + B_k P_k,
+   e_{k+1} = A_k e_k + d_k, z = [Δx_0 (o of them); Δu];
+3. forms the Gauss–Newton cost Σ_k |c_k + M_k z|² with M_k = J_x,k E_k + J_u,k P_k,
+   c_k = r_k + J_x,k e_k: H = Σ M_kᵀ M_k over the state-dependent rows (E_k has columns
+   only before o + k nu: the upper triangle of the leading block, then mirrored), the
+   input-only rows' J_uᵀ J_u on the diagonal blocks, f = Σ M_kᵀ c_k;
+4. writes the constraint rows in the NLP's order — state bounds (k ≥ 1), loads
+   (k ≥ first_load), traction (−, then +) — and their bounds, split into the Δu columns
+   (Au) and the Δx_0 columns (Ax), the leading nU bounds on Δu alone.
+
+Outputs (row-major): Hu (nU×nU, symmetric), Hux (nU×o), fu (nU), Au (m×nU), Ax (m×o),
+lb, ub (nU + m), E ((N+1)×NX×nz), e ((N+1)×NX); returns 0, or −1 when out of memory.
+"""
+
+SOURCE = r"""
+#include <stdlib.h>
+#define QP_INF 1e30
+
+/* out[j] += Σ_i coef[i cs] src[i ss + j] (j < w, i < m): the non-zero coefficients four at a
+   time, so that out is loaded and stored once per four rows */
+static void axpy_rows(double *restrict out, int w, int m, const double *coef, int cs, const double *src,
+                      int ss) {
+    double c[m > 0 ? m : 1];
+    const double *p[m > 0 ? m : 1];
+    int nn = 0, i = 0;
+    for (int q = 0; q < m; ++q) {
+        const double v = coef[(size_t)q * cs];
+        if (v != 0.0) {
+            c[nn] = v;
+            p[nn++] = src + (size_t)q * ss;
+        }
+    }
+    for (; i + 4 <= nn; i += 4) {
+        const double c0 = c[i], c1 = c[i + 1], c2 = c[i + 2], c3 = c[i + 3];
+        const double *restrict p0 = p[i], *restrict p1 = p[i + 1], *restrict p2 = p[i + 2], *restrict p3 = p[i + 3];
+        for (int j = 0; j < w; ++j) out[j] += c0 * p0[j] + c1 * p1[j] + c2 * p2[j] + c3 * p3[j];
+    }
+    for (; i < nn; ++i) {
+        const double c0 = c[i];
+        const double *restrict p0 = p[i];
+        for (int j = 0; j < w; ++j) out[j] += c0 * p0[j];
+    }
+}
+
+typedef struct {
+    int n, o, first_load, nb, nr, nrN, nxr, nur;
+    double load_scale, margin;
+    const int *bidx, *wu, *xrows, *urows;   /* bounded states (nb); wheel inputs (NW); residual rows */
+    const double *xlo, *xhi, *rmu, *tau_max; /* (nb), (nb), (NW), (NU) */
+} ssmm_qp_layout;
+
+int ssmm_mpc_qp(const ssmm_qp_layout *L, const double *X, const double *U, const double *pl,
+                const double *fe, const double *r, const double *Jx, const double *Ju,
+                const double *rN, const double *JxN, double *E, double *e, double *Hu, double *Hux,
+                double *fu, double *Au, double *Ax, double *lb, double *ub) {
+    const int n = L->n, o = L->o, nU = n * NU, nz = o + nU, nr = L->nr, nrN = L->nrN;
+    const int nb = L->nb, nxr = L->nxr, nur = L->nur, fl0 = L->first_load;
+    const double LS = L->load_scale;
+    const int nmax = nxr > nrN ? nxr : nrN;
+    double *Sx = malloc(sizeof(double) * ((size_t)n * NX * NX + (size_t)n * NX * NU + (size_t)n * NX
+                                          + (size_t)(n + 1) * NW * (NX + 1) + (size_t)nz * nz
+                                          + (size_t)nmax * nz + nz + (size_t)NW * nz + nmax));
+    if (!Sx) return -1;
+    double *Su = Sx + (size_t)n * NX * NX, *xn = Su + (size_t)n * NX * NU, *fn = xn + (size_t)n * NX;
+    double *dfn = fn + (size_t)(n + 1) * NW, *H = dfn + (size_t)(n + 1) * NW * NX;
+    double *M = H + (size_t)nz * nz, *f = M + (size_t)nmax * nz, *DE = f + nz, *cs = DE + (size_t)NW * nz;
+    double tau[NU];
+
+    /* 1. the horizon: A_k[r][m] = Sx_k[m NX + r], B_k[r][j] = Su_k[j NX + r] (column-major) */
+    for (int k = 0; k < n; ++k) {
+        for (int j = 0; j < NU; ++j) tau[j] = U[k * NU + j] * L->tau_max[j];
+        double *Sk = Sx + (size_t)k * NX * NX, *Bk = Su + (size_t)k * NX * NU;
+        step(X + (size_t)k * NX, tau, pl, fe, xn + (size_t)k * NX, Sk, Bk);
+        for (int j = 0; j < NU; ++j)
+            for (int i = 0; i < NX; ++i) Bk[j * NX + i] *= L->tau_max[j];
+    }
+    for (int k = 0; k <= n; ++k) loads(X + (size_t)k * NX, fn + (size_t)k * NW, dfn + (size_t)k * NW * NX);
+
+    /* 2. condensing */
+    memset(E, 0, sizeof(double) * (size_t)(n + 1) * NX * nz);
+    memset(e, 0, sizeof(double) * (size_t)(n + 1) * NX);
+    for (int i = 0; i < o; ++i) E[(size_t)i * nz + i] = 1.0;
+    for (int k = 0; k < n; ++k) {
+        const double *Sk = Sx + (size_t)k * NX * NX, *Bk = Su + (size_t)k * NX * NU;
+        const double *E0 = E + (size_t)k * NX * nz, *e0 = e + (size_t)k * NX;
+        double *E1 = E + (size_t)(k + 1) * NX * nz, *e1 = e + (size_t)(k + 1) * NX;
+        const int ck = o + k * NU;
+        for (int i = 0; i < NX; ++i) {
+            double *restrict row = E1 + (size_t)i * nz;
+            double acc = xn[(size_t)k * NX + i] - X[(size_t)(k + 1) * NX + i];
+            axpy_rows(row, ck, NX, Sk + i, NX, E0, nz);
+            for (int m = 0; m < NX; ++m) acc += Sk[m * NX + i] * e0[m];
+            for (int j = 0; j < NU; ++j) row[ck + j] = Bk[j * NX + i];
+            e1[i] = acc;
+        }
+    }
+
+    /* 3. the cost: H (nz x nz, upper triangle first), f */
+    memset(H, 0, sizeof(double) * (size_t)nz * nz);
+    memset(f, 0, sizeof(double) * nz);
+    for (int k = 0; k <= n; ++k) {
+        const int term = k == n, ck = o + k * NU, w = term ? nz : ck + NU;   /* M_k's columns */
+        const int rows = term ? nrN : nxr, ld = term ? nrN : nr;
+        const double *J = term ? JxN : Jx + (size_t)k * NX * nr;             /* column j at J[j ld + i] */
+        const double *ek = e + (size_t)k * NX, *Ek = E + (size_t)k * NX * nz;
+        for (int q = 0; q < rows; ++q) {
+            const int i = term ? q : L->xrows[q];
+            double *restrict Mq = M + (size_t)q * nz;
+            double cq = term ? rN[i] : r[(size_t)k * nr + i];
+            memset(Mq, 0, sizeof(double) * w);
+            axpy_rows(Mq, ck, NX, J + i, ld, Ek, nz);
+            for (int a = 0; a < NX; ++a) cq += J[(size_t)a * ld + i] * ek[a];
+            if (!term)
+                for (int p = 0; p < NU; ++p) Mq[ck + p] = Ju[((size_t)k * NU + p) * nr + i];
+            cs[q] = cq;
+        }
+        /* H[:w, :w] upper += M_kᵀ M_k, f[:w] += M_kᵀ c_k */
+        for (int a = 0; a < w; ++a) {
+            axpy_rows(H + (size_t)a * nz + a, w - a, rows, M + a, nz, M + a, nz);
+            for (int q = 0; q < rows; ++q) f[a] += M[(size_t)q * nz + a] * cs[q];
+        }
+        if (term) break;
+        for (int q = 0; q < nur; ++q) {                    /* input-only rows: the diagonal block */
+            const int i = L->urows[q];
+            const double cq = r[(size_t)k * nr + i];
+            for (int p = 0; p < NU; ++p) {
+                const double jp = Ju[((size_t)k * NU + p) * nr + i];
+                if (jp == 0.0) continue;
+                double *Hp = H + (size_t)(ck + p) * nz + ck;
+                for (int s = p; s < NU; ++s) Hp[s] += jp * Ju[((size_t)k * NU + s) * nr + i];
+                f[ck + p] += jp * cq;
+            }
+        }
+    }
+    for (int i = 0; i < nU; ++i) {
+        const double *Hi = H + (size_t)(o + i) * nz + o;
+        double *out = Hu + (size_t)i * nU;
+        for (int j = i; j < nU; ++j) out[j] = Hi[j];
+        for (int j = 0; j < i; ++j) out[j] = Hu[(size_t)j * nU + i];
+        for (int j = 0; j < o; ++j) Hux[(size_t)i * o + j] = H[(size_t)j * nz + o + i];
+        fu[i] = f[o + i];
+    }
+
+    /* 4. the constraint rows */
+    const int r_load = n * nb, r_minus = r_load + (n + 1 - fl0) * NW, r_plus = r_minus + n * NW;
+    double *lbr = lb + nU, *ubr = ub + nU;
+    for (int i = 0; i < nU; ++i) {
+        lb[i] = -1.0 - U[i];
+        ub[i] = 1.0 - U[i];
+    }
+    for (int k = 1; k <= n; ++k)
+        for (int q = 0; q < nb; ++q) {
+            const int b = L->bidx[q], row = (k - 1) * nb + q;
+            const double xk = X[(size_t)k * NX + b] + e[(size_t)k * NX + b];
+            const double *v = E + ((size_t)k * NX + b) * nz;
+            memcpy(Au + (size_t)row * nU, v + o, sizeof(double) * nU);
+            if (o) memcpy(Ax + (size_t)row * o, v, sizeof(double) * o);
+            lbr[row] = L->xlo[q] - xk;
+            ubr[row] = L->xhi[q] - xk;
+        }
+    for (int k = 0; k <= n; ++k) {
+        const double *Ek = E + (size_t)k * NX * nz, *ek = e + (size_t)k * NX, *D = dfn + (size_t)k * NW * NX;
+        const int ck = o + k * NU;
+        double flk[NW];
+        for (int wi = 0; wi < NW; ++wi) {                  /* DE_k = dfn_k E_k (columns < ck), the loads at z = 0 */
+            double *restrict row = DE + (size_t)wi * nz;
+            double acc = fn[(size_t)k * NW + wi];
+            memset(row, 0, sizeof(double) * nz);
+            axpy_rows(row, ck, NX, D + wi, NW, Ek, nz);
+            for (int a = 0; a < NX; ++a) acc += D[a * NW + wi] * ek[a];
+            flk[wi] = acc;
+        }
+        if (k >= fl0)
+            for (int wi = 0; wi < NW; ++wi) {
+                const int row = r_load + (k - fl0) * NW + wi;
+                const double *v = DE + (size_t)wi * nz;
+                double *au = Au + (size_t)row * nU;
+                for (int j = o; j < nz; ++j) au[j - o] = v[j] * LS;
+                for (int j = 0; j < o; ++j) Ax[(size_t)row * o + j] = v[j] * LS;
+                lbr[row] = (L->margin - flk[wi]) * LS;
+                ubr[row] = QP_INF;
+            }
+        if (k == n) break;
+        for (int wi = 0; wi < NW; ++wi) {
+            const int u = L->wu[wi], rm = r_minus + k * NW + wi, rp = r_plus + k * NW + wi;
+            const double mu = L->rmu[wi], tm = L->tau_max[u], tw = U[(size_t)k * NU + u] * tm;
+            const double *v = DE + (size_t)wi * nz;
+            double *am = Au + (size_t)rm * nU, *ap = Au + (size_t)rp * nU;
+            memset(am, 0, sizeof(double) * nU);
+            memset(ap, 0, sizeof(double) * nU);
+            for (int j = o; j < ck; ++j) {
+                am[j - o] = -mu * v[j] * LS;
+                ap[j - o] = mu * v[j] * LS;
+            }
+            am[k * NU + u] = tm * LS;
+            ap[k * NU + u] = tm * LS;
+            for (int j = 0; j < o; ++j) {
+                Ax[(size_t)rm * o + j] = -mu * v[j] * LS;
+                Ax[(size_t)rp * o + j] = mu * v[j] * LS;
+            }
+            lbr[rm] = -QP_INF;
+            ubr[rm] = (mu * flk[wi] - tw) * LS;
+            lbr[rp] = (-tw - mu * flk[wi]) * LS;
+            ubr[rp] = QP_INF;
+        }
+    }
+    free(Sx);
+    return 0;
+}
+"""
