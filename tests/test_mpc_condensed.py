@@ -150,13 +150,16 @@ def _reference_qp(gn, X, U, payload, fext, ref, ubar, free_x0):
     return H, f, Ac, lb, ub, E, e
 
 
-@pytest.mark.parametrize("free_x0", [False, True])
-def test_the_one_call_qp_equals_the_textbook_condensing(mpc, free_x0):
+@pytest.mark.parametrize("free_x0, horizon", [(False, None), (True, None), (True, 23)])
+def test_the_one_call_qp_equals_the_textbook_condensing(mpc, free_x0, horizon):
     """ssmm_mpc_qp (ssmm/mpc/qp_source.py: horizon, condensing, cost and constraint rows in
     one C call) equals the condensed QP formed stage by stage in NumPy, at a guess with open
-    shooting gaps (so e_k, the defects' propagation, is not zero)."""
-    m = mpc
+    shooting gaps (so e_k, the defects' propagation, is not zero); also for a horizon that
+    is not a multiple of the Hessian's stage groups."""
+    from ssmm.mpc.controller import MPC
+    m = mpc if horizon is None else MPC(mpc.task, mpc.cm, horizon=horizon)
     gn, cm = m.gn, m.cm
+    assert m.N == (horizon or mpc.N)
     x0, _, _ = cm.equilibrium(0.3, m.task.payload)
     rng = np.random.default_rng(5)
     X = x0 + rng.normal(scale=0.01, size=(m.N + 1, cm.nx))
