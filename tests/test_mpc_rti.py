@@ -160,3 +160,26 @@ def test_the_stagewise_qp_gives_the_condensed_qps_step(warm):
         assert np.abs(dU).max() > 1e-3
         assert np.abs(U + dU - Ur).max() <= 1e-5, np.abs(U + dU - Ur).max()
         assert np.abs(X + dX - Xr).max() <= 1e-5
+
+
+def test_the_unconstrained_step_is_daqps_solution_or_none(warm):
+    """condensed.unconstrained_step: where no row binds, −H⁻¹f is DAQP's solution (to
+    rounding); with a row moved across it, it declines (None) and DAQP's solution has that
+    row at its bound."""
+    import daqp
+    from ssmm.mpc.condensed import factor, unconstrained_step
+    m, _ = warm
+    p = m.prepared
+    nU = p.U.size
+    z = unconstrained_step(factor(p.H_uu), p.f_u, p.A_u, p.lower, p.upper)
+    ref = daqp.solve(p.H_uu, p.f_u, p.A_u, p.upper, p.lower)[0]
+    assert z is not None and np.abs(z).max() > 1e-6
+    assert np.abs(z - ref).max() <= 1e-9 * max(np.abs(ref).max(), 1.0)
+    rows = p.A_u @ z
+    i = int(np.argmax(np.where(p.upper[nU:] < 1e29, rows, -np.inf)))      # a row with a finite upper bound
+    upper = p.upper.copy()
+    upper[nU + i] = rows[i] - 1e-3                                          # now z violates it
+    assert unconstrained_step(factor(p.H_uu), p.f_u, p.A_u, p.lower, upper) is None
+    z2, _, flag, _ = daqp.solve(p.H_uu, p.f_u, p.A_u, upper, p.lower)
+    assert flag >= 1 and abs((p.A_u @ z2)[i] - upper[nU + i]) <= 1e-8
+    assert factor(-p.H_uu) is None                                          # not positive definite

@@ -17,14 +17,16 @@ order — with the same full steps and the same iteration budget.  One iteration
    only the N·nu input steps as variables;
 4. the dense QP  min |r̄ + J_x Δx + J_u Δu|²  s.t. the linearised bounds, load and
    traction constraints (steps 1, 3 and the QP's data in one C call, ``ssmm_mpc_qp``:
-   ssmm/mpc/qp_source.py), solved by DAQP (Arnström, Bemporad & Axehill 2022, a dual
-   active-set method: a handful of iterations when few constraints are active);
+   ssmm/mpc/qp_source.py): when the unconstrained minimiser −H⁻¹f (a Cholesky factor,
+   LAPACK) meets every row strictly it is the solution; otherwise DAQP (Arnström,
+   Bemporad & Axehill 2022, a dual active-set method: a handful of iterations when few
+   constraints are active) solves it;
 5. the full step: ū += Δu, x̄_k += Δx_k (the shooting gaps close to first order).
 
 A QP that DAQP reports infeasible (or a non-finite iterate) is a failed solve: the
-controller then runs CasADi's solver for that step.  The dense linear algebra runs on
-one BLAS thread (threadpoolctl), so the CPU time measured in the calling thread is
-the whole cost.
+controller then runs CasADi's solver for that step.  The linear algebra is the C call's,
+DAQP's and CasADi's, and the full step's products run on one BLAS thread (threadpoolctl),
+so the CPU time measured in the calling thread is the whole cost.
 """
 from __future__ import annotations
 
@@ -35,6 +37,7 @@ from typing import NamedTuple
 import casadi as ca
 import daqp
 import numpy as np
+from scipy.linalg import lapack
 from threadpoolctl import ThreadpoolController
 
 INF = 1e30                  # DAQP's infinity
@@ -71,6 +74,32 @@ def _ptr(a: np.ndarray):
     return a.ctypes.data_as(_double_p) if a is not None else None
 
 
+def factor(H):
+    """The upper Cholesky factor of the QP's Hessian (LAPACK dpotrf), None if H is not
+    positive definite to working precision."""
+    R, info = lapack.dpotrf(H, lower=0, clean=0)
+    return R if info == 0 else None
+
+
+def unconstrained_step(R, f, A, lower, upper):
+    """The QP's solution when no constraint binds: z = −H⁻¹ f (R the factor of H) if it
+    satisfies lower < [z; A z] < upper strictly — then it is the QP's unique minimiser (the
+    KKT conditions hold with all multipliers zero; H positive definite), DAQP's solution to
+    rounding — else None (a constraint binds: the active-set solve is needed)."""
+    if R is None:
+        return None
+    z, info = lapack.dpotrs(R, -f)
+    if info != 0 or not np.all(np.isfinite(z)):
+        return None
+    n = z.shape[0]
+    if not (np.all(z > lower[:n]) and np.all(z < upper[:n])):
+        return None
+    Az = A @ z
+    if not (np.all(Az > lower[n:]) and np.all(Az < upper[n:])):
+        return None
+    return z
+
+
 class Horizon:
     """ctypes binding of ``ssmm_mpc_horizon`` in the compiled shooting step."""
 
@@ -81,7 +110,7 @@ class Horizon:
         self.fn.argtypes = [ctypes.c_int] + [_double_p] * 9
         self.qp_fn = self.lib.ssmm_mpc_qp
         self.qp_fn.restype = ctypes.c_int
-        self.qp_fn.argtypes = [ctypes.POINTER(_Layout)] + [_double_p] * 18
+        self.qp_fn.argtypes = [ctypes.c_void_p] * 19          # addresses (``.ctypes.data``: the cheapest to pass)
         self.nx, self.nu, self.nw = nx, nu, nw
 
     def __call__(self, X, T, payload, fext, derivatives: bool = True):
@@ -220,8 +249,8 @@ class CondensedGaussNewton:
         pl, fe = np.array([float(payload)]), np.ascontiguousarray(fext, dtype=float)
         lay = self._layouts[o]
         lay.margin = self.margin
-        if self.horizon.qp_fn(ctypes.byref(lay), *map(_ptr, (X, U, pl, fe, r, Jx, Ju, rN, JxN, E, e, Hu,
-                                                                          Hux, fu, Au, Ax, lb, ub))) != 0:
+        arrays = (X, U, pl, fe, r, Jx, Ju, rN, JxN, E, e, Hu, Hux, fu, Au, Ax, lb, ub)
+        if self.horizon.qp_fn(ctypes.addressof(lay), *(a.ctypes.data for a in arrays)) != 0:
             raise MemoryError("ssmm_mpc_qp: out of memory")
         times["jacobian"] += (c1 - c0) * 1e3
         times["condense"] += (time.thread_time() - c1) * 1e3
@@ -239,20 +268,22 @@ class CondensedGaussNewton:
         times = {"jacobian": 0.0, "condense": 0.0, "QP": 0.0}
         X, U = self.unpack(w0, x0)
         status, it, ok = "Maximum_Iterations_Exceeded", 0, True
-        with self.blas.limit(limits=1, user_api="blas"):
+        with self.blas.limit(limits=1, user_api="blas"):      # the full step's matrix-vector products
             for it in range(1, max_iter + 1):
                 q = self.qp(X, U, payload, fext, ref, ubar, times)
                 c0 = time.thread_time()
-                du, _, flag, _ = daqp.solve(q.Hu, q.fu, q.Au, q.upper, q.lower)
+                du, flag = unconstrained_step(factor(q.Hu), q.fu, q.Au, q.lower, q.upper), 1
+                if du is None:
+                    du, _, flag, _ = daqp.solve(q.Hu, q.fu, q.Au, q.upper, q.lower)
                 times["QP"] += (time.thread_time() - c0) * 1e3
                 if flag < 1 or not np.all(np.isfinite(du)):
                     status, ok = f"QP_failed (DAQP exit flag {flag})", False
                     break
-                dU = du.reshape(self.N, self.nu)
-                dX = q.E @ du + q.e
-                U, X = U + dU, X + dX
+                Xn = X + q.E @ du + q.e
+                step = max(np.abs(du).max(), np.abs(Xn - X).max())
+                U, X = U + du.reshape(self.N, self.nu), Xn
                 X[0] = x0
-                if max(np.abs(du).max(), np.abs(dX).max()) < TOL_STEP:
+                if step < TOL_STEP:
                     status = "Solve_Succeeded"
                     break
             c0 = time.thread_time()

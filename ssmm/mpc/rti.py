@@ -10,16 +10,20 @@ into a preparation that needs no measurement and a feedback that does.
       min ½ Δuᵀ H_uu Δu + (f_u + H_ux Δx_0)ᵀ Δu
       s.t. lower_u ≤ Δu ≤ upper_u,  lower − A_x Δx_0 ≤ A_u Δu ≤ upper − A_x Δx_0;
 
-* ``feedback(x0)``: Δx_0 = x0 − X̄_0 moves the linear term and the bounds, one DAQP
-  solve of the dense QP in Δu (its factorisation included: DAQP's own workspace set up
-  in the preparation instead costs more than the whole solve of this QP), and the full
-  step ū += Δu, x̄_k += E_k [Δx_0; Δu] + e_k.
+* ``feedback(x0)``: Δx_0 = x0 − X̄_0 moves the linear term and the bounds; the QP in Δu
+  is solved by the unconstrained minimiser when it meets every row strictly (H_uu's
+  Cholesky factor made in the preparation: two triangular solves and one product with
+  A_u, ``condensed.unconstrained_step``), else by one DAQP solve of the dense QP (its
+  factorisation included: DAQP's own workspace set up in the preparation instead costs
+  more than the whole solve of this QP); then the full step ū += Δu,
+  x̄_k += E_k [Δx_0; Δu] + e_k.
 
 With x0 = X̄_0 the feedback's iterate is the first iterate of the condensed SQP from
 the same guess (the QPs are the same); otherwise it is its first-order prediction
 (the linearisation point of stage 0 is X̄_0, not x0).  The parameters the model
 carries (payload, the disturbance estimate fext) are those known at preparation.
-Both phases are timed (CPU time of the calling thread, on one BLAS thread).
+Both phases are timed (CPU time of the calling thread; the preparation is one C call and
+CasADi's, the feedback's matrix-vector products run on one BLAS thread).
 """
 from __future__ import annotations
 
@@ -29,7 +33,7 @@ from dataclasses import dataclass
 import daqp
 import numpy as np
 
-from .condensed import CondensedGaussNewton
+from .condensed import CondensedGaussNewton, factor, unconstrained_step
 
 
 @dataclass
@@ -46,6 +50,7 @@ class Prepared:
     upper: np.ndarray
     E: np.ndarray          # (N+1, nx, nx + N·nu): Δx_k = E_k [Δx_0; Δu] + e_k
     e: np.ndarray          # (N+1, nx)
+    R: np.ndarray | None   # H_uu's upper Cholesky factor (None: not positive definite)
     args: tuple            # (payload, fext, ref, ubar) of the linearisation
     prepare_ms: float      # CPU time of the preparation
 
@@ -62,9 +67,10 @@ class RealTimeIteration:
         times = {"jacobian": 0.0, "condense": 0.0}
         c0 = time.thread_time()
         X, U = np.array(X, dtype=float), np.array(U, dtype=float)
+        q = gn.qp(X, U, payload, fext, ref, ubar, times, free_x0=True)
         with gn.blas.limit(limits=1, user_api="blas"):
-            q = gn.qp(X, U, payload, fext, ref, ubar, times, free_x0=True)
-        return Prepared(X, U, q.Hu, q.Au, q.fu, q.Hux, q.Ax, q.lower, q.upper, q.E, q.e,
+            R = factor(q.Hu)
+        return Prepared(X, U, q.Hu, q.Au, q.fu, q.Hux, q.Ax, q.lower, q.upper, q.E, q.e, R,
                         (payload, fext, ref, ubar), (time.thread_time() - c0) * 1e3)
 
     def feedback(self, prep: Prepared, x0):
@@ -77,7 +83,10 @@ class RealTimeIteration:
         lower[nU:] -= shift
         upper[nU:] -= shift
         with self.gn.blas.limit(limits=1, user_api="blas"):
-            du, _, flag, _ = daqp.solve(prep.H_uu, prep.f_u + prep.H_ux @ dx0, prep.A_u, upper, lower)
+            f = prep.f_u + prep.H_ux @ dx0
+            du, flag = unconstrained_step(prep.R, f, prep.A_u, lower, upper), 1
+            if du is None:
+                du, _, flag, _ = daqp.solve(prep.H_uu, f, prep.A_u, upper, lower)
             if flag < 1 or not np.all(np.isfinite(du)):
                 return False, f"QP_failed (DAQP exit flag {flag})", prep.X, prep.U, (time.thread_time() - c0) * 1e3
             X = prep.X + prep.E @ np.concatenate([dx0, du]) + prep.e

@@ -67,6 +67,7 @@ static void gemm(const double *restrict A, const double *restrict Z, int m, doub
     for (int j = 0; j < m; ++j) {{
         double acc[NX] = {{0}};
         for (int c = 0; c < NX; ++c) {{
+            if (A_colptr[c] == A_colptr[c + 1]) continue;      /* a structurally zero column of A */
             const double s = Z[j * NX + c];
             for (int r = 0; r < NX; ++r) acc[r] += A[c * NX + r] * s;
         }}
