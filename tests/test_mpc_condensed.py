@@ -151,9 +151,9 @@ def _reference_qp(gn, X, U, payload, fext, ref, ubar, free_x0):
 
 
 @pytest.mark.parametrize("free_x0, horizon", [(False, None), (True, None), (True, 23)])
-def test_the_one_call_qp_equals_the_textbook_condensing(mpc, free_x0, horizon):
-    """ssmm_mpc_qp (ssmm/mpc/qp_source.py: horizon, condensing, cost and constraint rows in
-    one C call) equals the condensed QP formed stage by stage in NumPy, at a guess with open
+def test_the_compiled_qp_equals_the_textbook_condensing(mpc, free_x0, horizon):
+    """ssmm_mpc_linearise + ssmm_mpc_condense (ssmm/mpc/qp_source.py: horizon, condensing,
+    cost and constraint rows in C) equal the condensed QP formed stage by stage in NumPy, at a guess with open
     shooting gaps (so e_k, the defects' propagation, is not zero); also for a horizon that
     is not a multiple of the Hessian's stage groups."""
     from ssmm.mpc.controller import MPC

@@ -162,24 +162,43 @@ def test_the_stagewise_qp_gives_the_condensed_qps_step(warm):
         assert np.abs(X + dX - Xr).max() <= 1e-5
 
 
-def test_the_unconstrained_step_is_daqps_solution_or_none(warm):
-    """condensed.unconstrained_step: where no row binds, −H⁻¹f is DAQP's solution (to
-    rounding); with a row moved across it, it declines (None) and DAQP's solution has that
-    row at its bound."""
+def test_the_riccati_step_is_daqps_solution_or_none(warm):
+    """CondensedGaussNewton.unconstrained (the Riccati recursion and rollout in C): where no
+    row binds, its step is DAQP's solution of the condensed QP (to rounding), also from an
+    initial step off the prediction; with a load margin that a wheel's linearised load
+    crosses, it declines (None) and DAQP's solution has that row at its bound."""
     import daqp
-    from ssmm.mpc.condensed import factor, unconstrained_step
     m, _ = warm
-    p = m.prepared
-    nU = p.U.size
-    z = unconstrained_step(factor(p.H_uu), p.f_u, p.A_u, p.lower, p.upper)
-    ref = daqp.solve(p.H_uu, p.f_u, p.A_u, p.upper, p.lower)[0]
-    assert z is not None and np.abs(z).max() > 1e-6
-    assert np.abs(z - ref).max() <= 1e-9 * max(np.abs(ref).max(), 1.0)
-    rows = p.A_u @ z
-    i = int(np.argmax(np.where(p.upper[nU:] < 1e29, rows, -np.inf)))      # a row with a finite upper bound
-    upper = p.upper.copy()
-    upper[nU + i] = rows[i] - 1e-3                                          # now z violates it
-    assert unconstrained_step(factor(p.H_uu), p.f_u, p.A_u, p.lower, upper) is None
-    z2, _, flag, _ = daqp.solve(p.H_uu, p.f_u, p.A_u, upper, p.lower)
-    assert flag >= 1 and abs((p.A_u @ z2)[i] - upper[nU + i]) <= 1e-8
-    assert factor(-p.H_uu) is None                                          # not positive definite
+    p, gn = m.prepared, m.gn
+    times = {"jacobian": 0.0, "condense": 0.0}
+    q = gn.condense(p.lin, times, free_x0=True)
+    nU, nx = p.U.size, m.cm.nx
+    dx0 = np.zeros(nx)
+    dx0[m.cm.ix["vx"]] = 0.005
+    for d0 in (np.zeros(nx), dx0):
+        fast = gn.unconstrained(p.lin, d0)
+        assert fast is not None
+        shift = q.Ax @ d0
+        lo, up = q.lower.copy(), q.upper.copy()
+        lo[nU:] -= shift
+        up[nU:] -= shift
+        du = daqp.solve(q.Hu, q.fu + q.Hux @ d0, q.Au, up, lo)[0]
+        dX = q.E @ np.concatenate([d0, du]) + q.e
+        assert np.abs(fast[1].ravel()).max() > 1e-6
+        assert np.abs(fast[1].ravel() - du).max() <= 1e-9 * max(np.abs(du).max(), 1.0)
+        assert np.abs(fast[0] - dX).max() <= 1e-9 * max(np.abs(dX).max(), 1.0)
+    fl = p.lin.fn + np.einsum("kxw,kx->kw", p.lin.dfn, fast[0])               # the loads at the step
+    margin = gn.margin
+    try:
+        gn.margin = float(fl[gn.first_load_stage:].min()) + 1.0               # one wheel's load now short
+        assert gn.unconstrained(p.lin, dx0) is None
+        q2 = gn.condense(p.lin, times, free_x0=True)
+        shift = q2.Ax @ dx0
+        lo, up = q2.lower.copy(), q2.upper.copy()
+        lo[nU:] -= shift
+        up[nU:] -= shift
+        du2, _, flag, _ = daqp.solve(q2.Hu, q2.fu + q2.Hux @ dx0, q2.Au, up, lo)
+        assert flag >= 1
+        assert np.min((q2.Au @ du2 - lo[nU:])[np.abs(lo[nU:]) < 1e29]) <= 1e-8     # a row at its bound
+    finally:
+        gn.margin = margin

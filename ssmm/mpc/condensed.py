@@ -6,21 +6,21 @@ same variables w = [u_0, x_1, u_1, ..., x_N] (u scaled by the torque limits), th
 residuals r (cost Σ|r|², Gauss–Newton Hessian), the same constraints g in the same
 order — with the same full steps and the same iteration budget.  One iteration:
 
-1. the whole horizon in one C call (``ssmm_mpc_horizon``, ssmm/mpc/shooting.py):
-   F(x̄_k, ū_k) with its RK4 sensitivities A_k, B_k from the emitted
-   ``control_dynamics_jacobian``, and the wheel loads with the emitted
+1. the whole horizon in one C call (``ssmm_mpc_linearise``, ssmm/mpc/qp_source.py, on the
+   shooting step of ssmm/mpc/shooting.py): F(x̄_k, ū_k) with its RK4 sensitivities A_k, B_k
+   from the emitted ``control_dynamics_jacobian``, and the wheel loads with the emitted
    ``wheel_loads_jacobian``;
 2. the residuals and their Jacobians for every stage in one mapped CasADi call;
 3. condensing (multiple shooting, Bock & Plitt 1984): with the defects
    d_k = F(x̄_k, ū_k) − x̄_{k+1}, the linearised dynamics Δx_0 = 0,
    Δx_{k+1} = A_k Δx_k + B_k Δu_k + d_k give Δx_k = E_k Δu + e_k, so that the QP has
    only the N·nu input steps as variables;
-4. the dense QP  min |r̄ + J_x Δx + J_u Δu|²  s.t. the linearised bounds, load and
-   traction constraints (steps 1, 3 and the QP's data in one C call, ``ssmm_mpc_qp``:
-   ssmm/mpc/qp_source.py): when the unconstrained minimiser −H⁻¹f (a Cholesky factor,
-   LAPACK) meets every row strictly it is the solution; otherwise DAQP (Arnström,
-   Bemporad & Axehill 2022, a dual active-set method: a handful of iterations when few
-   constraints are active) solves it;
+4. the QP  min |r̄ + J_x Δx + J_u Δu|²  s.t. the linearised bounds, load and traction
+   constraints: when its unconstrained step — the Riccati recursion on the stage-wise
+   form, ``ssmm_mpc_riccati`` and ``ssmm_mpc_rollout`` in C — meets every row strictly,
+   it is the solution; otherwise the dense condensed QP (step 3 and its rows in one C
+   call, ``ssmm_mpc_condense``) is solved by DAQP (Arnström, Bemporad & Axehill 2022, a
+   dual active-set method: a handful of iterations when few constraints are active);
 5. the full step: ū += Δu, x̄_k += Δx_k (the shooting gaps close to first order).
 
 A QP that DAQP reports infeasible (or a non-finite iterate) is a failed solve: the
@@ -37,7 +37,6 @@ from typing import NamedTuple
 import casadi as ca
 import daqp
 import numpy as np
-from scipy.linalg import lapack
 from threadpoolctl import ThreadpoolController
 
 INF = 1e30                  # DAQP's infinity
@@ -53,6 +52,24 @@ class _Layout(ctypes.Structure):
         ("load_scale", ctypes.c_double), ("margin", ctypes.c_double)] + [
         (k, _int_p) for k in ("bidx", "wu", "xrows", "urows")] + [
         (k, _double_p) for k in ("xlo", "xhi", "rmu", "tau_max")]
+
+
+class Linearisation(NamedTuple):
+    """One Gauss–Newton linearisation at (X, U) (ssmm_mpc_linearise, the residuals from
+    CasADi) and its Riccati factorisation (ssmm_mpc_riccati; ``riccati`` False when a stage's
+    reduced Hessian is not positive definite)."""
+    X: np.ndarray
+    U: np.ndarray
+    args: tuple         # (payload, fext, ref, ubar)
+    res: tuple          # (r, Jx, Ju, rN, JxN) as CasADi's buffers lay them out
+    A: np.ndarray       # (N, nx, nx) column-major blocks, and the rest of the horizon
+    B: np.ndarray
+    xn: np.ndarray
+    fn: np.ndarray
+    dfn: np.ndarray
+    K: np.ndarray       # (N, nu, nx) feedback gains, (N, nu) feedforward
+    kff: np.ndarray
+    riccati: bool
 
 
 class QP(NamedTuple):
@@ -74,32 +91,6 @@ def _ptr(a: np.ndarray):
     return a.ctypes.data_as(_double_p) if a is not None else None
 
 
-def factor(H):
-    """The upper Cholesky factor of the QP's Hessian (LAPACK dpotrf), None if H is not
-    positive definite to working precision."""
-    R, info = lapack.dpotrf(H, lower=0, clean=0)
-    return R if info == 0 else None
-
-
-def unconstrained_step(R, f, A, lower, upper):
-    """The QP's solution when no constraint binds: z = −H⁻¹ f (R the factor of H) if it
-    satisfies lower < [z; A z] < upper strictly — then it is the QP's unique minimiser (the
-    KKT conditions hold with all multipliers zero; H positive definite), DAQP's solution to
-    rounding — else None (a constraint binds: the active-set solve is needed)."""
-    if R is None:
-        return None
-    z, info = lapack.dpotrs(R, -f)
-    if info != 0 or not np.all(np.isfinite(z)):
-        return None
-    n = z.shape[0]
-    if not (np.all(z > lower[:n]) and np.all(z < upper[:n])):
-        return None
-    Az = A @ z
-    if not (np.all(Az > lower[n:]) and np.all(Az < upper[n:])):
-        return None
-    return z
-
-
 class Horizon:
     """ctypes binding of ``ssmm_mpc_horizon`` in the compiled shooting step."""
 
@@ -108,9 +99,11 @@ class Horizon:
         self.fn = self.lib.ssmm_mpc_horizon
         self.fn.restype = ctypes.c_int
         self.fn.argtypes = [ctypes.c_int] + [_double_p] * 9
-        self.qp_fn = self.lib.ssmm_mpc_qp
-        self.qp_fn.restype = ctypes.c_int
-        self.qp_fn.argtypes = [ctypes.c_void_p] * 19          # addresses (``.ctypes.data``: the cheapest to pass)
+        # addresses (``.ctypes.data``: the cheapest to pass)
+        for name, nargs in (("linearise", 10), ("condense", 22), ("riccati", 12), ("rollout", 13)):
+            fn = getattr(self.lib, f"ssmm_mpc_{name}")
+            fn.restype, fn.argtypes = ctypes.c_int, [ctypes.c_void_p] * nargs
+            setattr(self, f"{name}_fn", fn)
         self.nx, self.nu, self.nw = nx, nu, nw
 
     def __call__(self, X, T, payload, fext, derivatives: bool = True):
@@ -227,9 +220,47 @@ class CondensedGaussNewton:
         return r, rN, Jx.transpose(0, 2, 1), Ju.transpose(0, 2, 1), JxN.T
 
     # --- one SQP iteration --------------------------------------------------------
-    def qp(self, X, U, payload, fext, ref, ubar, times, free_x0: bool = False) -> QP:
-        """The condensed QP at (X, U) (``QP``), the horizon, condensing and the QP's data in
-        one C call (ssmm/mpc/qp_source.py) after the residuals' CasADi call.
+    def linearise(self, X, U, payload, fext, ref, ubar, times) -> Linearisation:
+        """The horizon's sensitivities and loads (one C call), the residuals' values and
+        Jacobians (one CasADi call) and the Riccati recursion of the unconstrained step."""
+        N, nx, nu, nw = self.N, self.nx, self.nu, self.nw
+        c0 = time.thread_time()
+        X, U = np.ascontiguousarray(X, dtype=float), np.ascontiguousarray(U, dtype=float)
+        rN, JxN = self.terminal(X[-1], ref[:, -1])
+        r, Jx, Ju = self.stage(X[:-1], U, ref[:, :-1].T, ubar)
+        c1 = time.thread_time()
+        A, B, xn = np.empty((N, nx, nx)), np.empty((N, nu, nx)), np.empty((N, nx))
+        fn, dfn = np.empty((N + 1, nw)), np.empty((N + 1, nx, nw))
+        K, kff = np.empty((N, nu, nx)), np.empty((N, nu))
+        pl, fe = np.array([float(payload)]), np.ascontiguousarray(fext, dtype=float)
+        lay = ctypes.addressof(self._layouts[0])
+        d = [a.ctypes.data for a in (X, U, pl, fe, A, B, xn, fn, dfn)]
+        h = self.horizon
+        h.linearise_fn(lay, *d)
+        res = (r, Jx, Ju, rN, JxN)
+        ok = h.riccati_fn(lay, d[0], *(a.ctypes.data for a in res), d[4], d[5], d[6], K.ctypes.data,
+                          kff.ctypes.data) == 0
+        times["jacobian"] += (c1 - c0) * 1e3
+        times["condense"] += (time.thread_time() - c1) * 1e3
+        return Linearisation(X, U, (payload, fext, ref, ubar), res, A, B, xn, fn, dfn, K, kff, ok)
+
+    def unconstrained(self, lin: Linearisation, dx0=None):
+        """(ΔX, ΔU) of the Riccati step from Δx_0 = dx0 (default 0) when it meets every row of the
+        condensed QP strictly — then it is that QP's unique minimiser (all multipliers zero, the
+        Hessian positive definite), the same as DAQP's to rounding — else None."""
+        if not lin.riccati:
+            return None
+        dX, dU = np.empty((self.N + 1, self.nx)), np.empty((self.N, self.nu))
+        lay = self._layouts[0]
+        lay.margin = self.margin
+        x0p = None if dx0 is None else np.ascontiguousarray(dx0, dtype=float).ctypes.data
+        ok = self.horizon.rollout_fn(ctypes.addressof(lay), lin.X.ctypes.data, lin.U.ctypes.data, x0p,
+                                     *(a.ctypes.data for a in (lin.A, lin.B, lin.xn, lin.fn, lin.dfn, lin.K, lin.kff,
+                                                               dX, dU)))
+        return (dX, dU) if ok == 1 and np.isfinite(dX).all() and np.isfinite(dU).all() else None
+
+    def condense(self, lin: Linearisation, times, free_x0: bool = False) -> QP:
+        """The condensed QP of a linearisation (``QP``, one C call: ssmm/mpc/qp_source.py).
 
         z = Δu (N·nu), or with ``free_x0`` z = [Δx_0; Δu] (nx + N·nu): the initial state's
         step is then a variable too (E_0 = [I 0]), which the real-time iteration
@@ -238,23 +269,20 @@ class CondensedGaussNewton:
         o = nx if free_x0 else 0
         nU, m = N * nu, self.n_rows
         c0 = time.thread_time()
-        X, U = np.ascontiguousarray(X, dtype=float), np.ascontiguousarray(U, dtype=float)
-        args = (X[:-1], U, ref[:, :-1].T, ubar)
-        rN, JxN = self.terminal(X[-1], ref[:, -1], copy=False)
-        r, Jx, Ju = self.stage(*args, copy=False)
-        c1 = time.thread_time()
         E, e = np.empty((N + 1, nx, o + nU)), np.empty((N + 1, nx))
         Hu, Hux, fu = np.empty((nU, nU)), np.empty((nU, o)), np.empty(nU)
         Au, Ax, lb, ub = np.empty((m, nU)), np.empty((m, o)), np.empty(nU + m), np.empty(nU + m)
-        pl, fe = np.array([float(payload)]), np.ascontiguousarray(fext, dtype=float)
         lay = self._layouts[o]
         lay.margin = self.margin
-        arrays = (X, U, pl, fe, r, Jx, Ju, rN, JxN, E, e, Hu, Hux, fu, Au, Ax, lb, ub)
-        if self.horizon.qp_fn(ctypes.addressof(lay), *(a.ctypes.data for a in arrays)) != 0:
-            raise MemoryError("ssmm_mpc_qp: out of memory")
-        times["jacobian"] += (c1 - c0) * 1e3
-        times["condense"] += (time.thread_time() - c1) * 1e3
+        arrays = (lin.X, lin.U, *lin.res, lin.A, lin.B, lin.xn, lin.fn, lin.dfn, E, e, Hu, Hux, fu, Au, Ax, lb, ub)
+        if self.horizon.condense_fn(ctypes.addressof(lay), *(a.ctypes.data for a in arrays)) != 0:
+            raise MemoryError("ssmm_mpc_condense: out of memory")
+        times["condense"] += (time.thread_time() - c0) * 1e3
         return QP(Hu, fu, Au, lb, ub, Hux, Ax, E, e)
+
+    def qp(self, X, U, payload, fext, ref, ubar, times, free_x0: bool = False) -> QP:
+        """The condensed QP at (X, U): ``condense(linearise(...))``."""
+        return self.condense(self.linearise(X, U, payload, fext, ref, ubar, times), times, free_x0)
 
     def evaluate(self, X, U, payload, fext, ref, ubar):
         """(g in the NLP's order, cost) at (X, U): no derivatives."""
@@ -270,18 +298,22 @@ class CondensedGaussNewton:
         status, it, ok = "Maximum_Iterations_Exceeded", 0, True
         with self.blas.limit(limits=1, user_api="blas"):      # the full step's matrix-vector products
             for it in range(1, max_iter + 1):
-                q = self.qp(X, U, payload, fext, ref, ubar, times)
+                lin = self.linearise(X, U, payload, fext, ref, ubar, times)
                 c0 = time.thread_time()
-                du, flag = unconstrained_step(factor(q.Hu), q.fu, q.Au, q.lower, q.upper), 1
-                if du is None:
+                fast = self.unconstrained(lin)
+                if fast is not None:
+                    dX, dU = fast
+                else:
+                    q = self.condense(lin, times)
                     du, _, flag, _ = daqp.solve(q.Hu, q.fu, q.Au, q.upper, q.lower)
+                    if flag < 1 or not np.all(np.isfinite(du)):
+                        times["QP"] += (time.thread_time() - c0) * 1e3
+                        status, ok = f"QP_failed (DAQP exit flag {flag})", False
+                        break
+                    dU, dX = du.reshape(self.N, self.nu), q.E @ du + q.e
                 times["QP"] += (time.thread_time() - c0) * 1e3
-                if flag < 1 or not np.all(np.isfinite(du)):
-                    status, ok = f"QP_failed (DAQP exit flag {flag})", False
-                    break
-                Xn = X + q.E @ du + q.e
-                step = max(np.abs(du).max(), np.abs(Xn - X).max())
-                U, X = U + du.reshape(self.N, self.nu), Xn
+                step = max(np.abs(dU).max(), np.abs(dX).max())
+                U, X = U + dU, X + dX
                 X[0] = x0
                 if step < TOL_STEP:
                     status = "Solve_Succeeded"

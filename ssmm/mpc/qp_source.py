@@ -1,26 +1,28 @@
-"""C source of the condensed Gauss–Newton QP in one call (``ssmm_mpc_qp``), appended to the
-shooting step's wrapper (ssmm/mpc/shooting.py: it uses that file's NX, NU, NW, ``step`` and
-``loads``), so the whole linearisation and condensing of ssmm/mpc/condensed.py runs in
-compiled code with the sizes known at compile time.
+"""C source of the Gauss–Newton QP of ssmm/mpc/condensed.py, appended to the shooting
+step's wrapper (ssmm/mpc/shooting.py: it uses that file's NX, NU, NW, ``step`` and
+``loads``), so the linearisation, the Riccati step and the condensing run in compiled
+code with the sizes known at compile time.
 
-For the guess (X̄, Ū) and the stage residuals' values and Jacobians (r_k, J_x,k, J_u,k and
-the terminal r_N, J_x,N, from CasADi), one call
-
-1. runs the horizon: x̄⁺_k = F(x̄_k, τ_k) with A_k, B_k (RK4 sensitivities, B scaled by the
-   torque limits), the wheel loads f_k and ∂f_k/∂x for k ≤ N;
-2. condenses (Bock & Plitt 1984): d_k = x̄⁺_k − x̄_{k+1}, Δx_k = E_k z + e_k with
-   E_0 = [I 0] (the initial step free, o = nx) or 0, E_{k+1} = A_k E_k + B_k P_k,
-   e_{k+1} = A_k e_k + d_k, z = [Δx_0 (o of them); Δu];
-3. forms the Gauss–Newton cost Σ_k |c_k + M_k z|² with M_k = J_x,k E_k + J_u,k P_k,
-   c_k = r_k + J_x,k e_k: H = Σ M_kᵀ M_k over the state-dependent rows (E_k has columns
-   only before o + k nu: the upper triangle of the leading block, then mirrored), the
-   input-only rows' J_uᵀ J_u on the diagonal blocks, f = Σ M_kᵀ c_k;
-4. writes the constraint rows in the NLP's order — state bounds (k ≥ 1), loads
-   (k ≥ first_load), traction (−, then +) — and their bounds, split into the Δu columns
-   (Au) and the Δx_0 columns (Ax), the leading nU bounds on Δu alone.
-
-Outputs (row-major): Hu (nU×nU, symmetric), Hux (nU×o), fu (nU), Au (m×nU), Ax (m×o),
-lb, ub (nU + m), E ((N+1)×NX×nz), e ((N+1)×NX); returns 0, or −1 when out of memory.
+* ``ssmm_mpc_linearise``: the horizon at the guess (X̄, Ū): x̄⁺_k = F(x̄_k, τ_k) with A_k,
+  B_k (RK4 sensitivities, B scaled by the torque limits), the wheel loads f_k and ∂f_k/∂x
+  for k ≤ N;
+* ``ssmm_mpc_riccati`` / ``ssmm_mpc_rollout``: the unconstrained step on the stage-wise
+  form (the recursion in the comment above the function) and whether it meets every row
+  of the condensed QP strictly;
+* ``ssmm_mpc_condense``: with the residuals' values and Jacobians (r_k, J_x,k, J_u,k and
+  the terminal r_N, J_x,N, from CasADi)
+  1. condenses (Bock & Plitt 1984): d_k = x̄⁺_k − x̄_{k+1}, Δx_k = E_k z + e_k with
+     E_0 = [I 0] (the initial step free, o = nx) or 0, E_{k+1} = A_k E_k + B_k P_k,
+     e_{k+1} = A_k e_k + d_k, z = [Δx_0 (o of them); Δu];
+  2. forms the Gauss–Newton cost Σ_k |c_k + M_k z|² with M_k = J_x,k E_k + J_u,k P_k,
+     c_k = r_k + J_x,k e_k: H = Σ M_kᵀ M_k over the state-dependent rows (E_k has columns
+     only before o + k nu: the upper triangle of the leading block, then mirrored), the
+     input-only rows' J_uᵀ J_u on the diagonal blocks, f = Σ M_kᵀ c_k;
+  3. writes the constraint rows in the NLP's order — state bounds (k ≥ 1), loads
+     (k ≥ first_load), traction (−, then +) — and their bounds, split into the Δu columns
+     (Au) and the Δx_0 columns (Ax), the leading nU bounds on Δu alone.
+  Outputs (row-major): Hu (nU×nU, symmetric), Hux (nU×o), fu (nU), Au (m×nU), Ax (m×o),
+  lb, ub (nU + m), E ((N+1)×NX×nz), e ((N+1)×NX); returns 0, or −1 when out of memory.
 """
 
 SOURCE = r"""
@@ -60,24 +62,12 @@ typedef struct {
     const double *xlo, *xhi, *rmu, *tau_max; /* (nb), (nb), (NW), (NU) */
 } ssmm_qp_layout;
 
-int ssmm_mpc_qp(const ssmm_qp_layout *L, const double *X, const double *U, const double *pl,
-                const double *fe, const double *r, const double *Jx, const double *Ju,
-                const double *rN, const double *JxN, double *E, double *e, double *Hu, double *Hux,
-                double *fu, double *Au, double *Ax, double *lb, double *ub) {
-    const int n = L->n, o = L->o, nU = n * NU, nz = o + nU, nr = L->nr, nrN = L->nrN;
-    const int nb = L->nb, nxr = L->nxr, nur = L->nur, fl0 = L->first_load;
-    const double LS = L->load_scale;
-    const int nmax = nxr > nrN ? nxr : nrN;
-    double *Sx = malloc(sizeof(double) * ((size_t)n * NX * NX + (size_t)n * NX * NU + (size_t)n * NX
-                                          + (size_t)(n + 1) * NW * (NX + 1) + (size_t)nz * nz
-                                          + (size_t)nmax * nz + nz + (size_t)NW * nz + nmax));
-    if (!Sx) return -1;
-    double *Su = Sx + (size_t)n * NX * NX, *xn = Su + (size_t)n * NX * NU, *fn = xn + (size_t)n * NX;
-    double *dfn = fn + (size_t)(n + 1) * NW, *H = dfn + (size_t)(n + 1) * NW * NX;
-    double *M = H + (size_t)nz * nz, *f = M + (size_t)nmax * nz, *DE = f + nz, *cs = DE + (size_t)NW * nz;
+/* The horizon at (X, U): xn_k, A_k[r][m] = Sx_k[m NX + r], B_k[r][j] = Su_k[j NX + r]
+   (column-major, B scaled by the torque limits), the loads fn_k and dfn_k (column-major NW x NX) */
+int ssmm_mpc_linearise(const ssmm_qp_layout *L, const double *X, const double *U, const double *pl,
+                       const double *fe, double *Sx, double *Su, double *xn, double *fn, double *dfn) {
+    const int n = L->n;
     double tau[NU];
-
-    /* 1. the horizon: A_k[r][m] = Sx_k[m NX + r], B_k[r][j] = Su_k[j NX + r] (column-major) */
     for (int k = 0; k < n; ++k) {
         for (int j = 0; j < NU; ++j) tau[j] = U[k * NU + j] * L->tau_max[j];
         double *Sk = Sx + (size_t)k * NX * NX, *Bk = Su + (size_t)k * NX * NU;
@@ -86,8 +76,24 @@ int ssmm_mpc_qp(const ssmm_qp_layout *L, const double *X, const double *U, const
             for (int i = 0; i < NX; ++i) Bk[j * NX + i] *= L->tau_max[j];
     }
     for (int k = 0; k <= n; ++k) loads(X + (size_t)k * NX, fn + (size_t)k * NW, dfn + (size_t)k * NW * NX);
+    return 0;
+}
 
-    /* 2. condensing */
+/* The condensed QP from a linearisation (ssmm_mpc_linearise's outputs; the module docstring) */
+int ssmm_mpc_condense(const ssmm_qp_layout *L, const double *X, const double *U, const double *r,
+                      const double *Jx, const double *Ju, const double *rN, const double *JxN,
+                      const double *Sx, const double *Su, const double *xn, const double *fn,
+                      const double *dfn, double *E, double *e, double *Hu, double *Hux, double *fu,
+                      double *Au, double *Ax, double *lb, double *ub) {
+    const int n = L->n, o = L->o, nU = n * NU, nz = o + nU, nr = L->nr, nrN = L->nrN;
+    const int nb = L->nb, nxr = L->nxr, nur = L->nur, fl0 = L->first_load;
+    const double LS = L->load_scale;
+    const int nmax = nxr > nrN ? nxr : nrN;
+    double *H = malloc(sizeof(double) * ((size_t)nz * nz + (size_t)nmax * nz + nz + (size_t)NW * nz + nmax));
+    if (!H) return -1;
+    double *M = H + (size_t)nz * nz, *f = M + (size_t)nmax * nz, *DE = f + nz, *cs = DE + (size_t)NW * nz;
+
+    /* 1. condensing */
     memset(E, 0, sizeof(double) * (size_t)(n + 1) * NX * nz);
     memset(e, 0, sizeof(double) * (size_t)(n + 1) * NX);
     for (int i = 0; i < o; ++i) E[(size_t)i * nz + i] = 1.0;
@@ -106,7 +112,7 @@ int ssmm_mpc_qp(const ssmm_qp_layout *L, const double *X, const double *U, const
         }
     }
 
-    /* 3. the cost: H (nz x nz, upper triangle first), f */
+    /* 2. the cost: H (nz x nz, upper triangle first), f */
     memset(H, 0, sizeof(double) * (size_t)nz * nz);
     memset(f, 0, sizeof(double) * nz);
     for (int k = 0; k <= n; ++k) {
@@ -152,7 +158,7 @@ int ssmm_mpc_qp(const ssmm_qp_layout *L, const double *X, const double *U, const
         fu[i] = f[o + i];
     }
 
-    /* 4. the constraint rows */
+    /* 3. the constraint rows */
     const int r_load = n * nb, r_minus = r_load + (n + 1 - fl0) * NW, r_plus = r_minus + n * NW;
     double *lbr = lb + nU, *ubr = ub + nU;
     for (int i = 0; i < nU; ++i) {
@@ -215,7 +221,182 @@ int ssmm_mpc_qp(const ssmm_qp_layout *L, const double *X, const double *U, const
             ubr[rp] = QP_INF;
         }
     }
-    free(Sx);
+    free(H);
     return 0;
+}
+
+/* The unconstrained Gauss–Newton step by the Riccati recursion (the stage-wise form of the
+   condensed QP without its rows: the same minimiser, −H⁻¹f): with the stage cost
+   ½|r_k + J_x Δx + J_u Δu|² (Q = J_xᵀJ_x, S = J_uᵀJ_x, R = J_uᵀJ_u, q = J_xᵀr, s = J_uᵀr) and
+   Δx_{k+1} = A_k Δx_k + B_k Δu_k + d_k, from P_N = Q_N, p_N = q_N backwards:
+   G = R + BᵀPB, M = S + BᵀPA, g = s + Bᵀ(Pd + p), K_k = −G⁻¹M, k_k = −G⁻¹g,
+   P ← Q + AᵀPA + MᵀK_k, p ← q + Aᵀ(Pd + p) + Mᵀk_k.  K (n x NU x NX), kff (n x NU), row-major.
+   Returns 0, or 1 when a G is not positive definite. */
+int ssmm_mpc_riccati(const ssmm_qp_layout *L, const double *X, const double *r, const double *Jx,
+                     const double *Ju, const double *rN, const double *JxN, const double *Sx,
+                     const double *Su, const double *xn, double *K, double *kff) {
+    const int n = L->n, nr = L->nr, nrN = L->nrN;
+    double P[NX * NX], p[NX], PA[NX * NX], PB[NX * NU], Pd[NX], Pn[NX * NX], pn[NX];
+    double G[NU * NU], Mm[NU * NX], g[NU];
+    for (int a = 0; a < NX; ++a) {
+        double acc = 0.0;
+        for (int i = 0; i < nrN; ++i) acc += JxN[a * nrN + i] * rN[i];
+        p[a] = acc;
+        for (int b = 0; b < NX; ++b) {
+            double q = 0.0;
+            for (int i = 0; i < nrN; ++i) q += JxN[a * nrN + i] * JxN[b * nrN + i];
+            P[a * NX + b] = q;
+        }
+    }
+    for (int k = n - 1; k >= 0; --k) {
+        const double *A = Sx + (size_t)k * NX * NX, *B = Su + (size_t)k * NX * NU;   /* column-major */
+        const double *J = Jx + (size_t)k * NX * nr, *Jv = Ju + (size_t)k * NU * nr, *rk = r + (size_t)k * nr;
+        /* PA = P A, PB = P B, Pd = P d + p */
+        for (int i = 0; i < NX; ++i) {
+            const double *Pi = P + i * NX;
+            for (int c = 0; c < NX; ++c) {
+                const double *Ac = A + c * NX;
+                double acc = 0.0;
+                for (int m = 0; m < NX; ++m) acc += Pi[m] * Ac[m];
+                PA[i * NX + c] = acc;
+            }
+            for (int j = 0; j < NU; ++j) {
+                const double *Bj = B + j * NX;
+                double acc = 0.0;
+                for (int m = 0; m < NX; ++m) acc += Pi[m] * Bj[m];
+                PB[i * NU + j] = acc;
+            }
+            double acc = p[i];
+            for (int m = 0; m < NX; ++m) acc += Pi[m] * (xn[(size_t)k * NX + m] - X[(size_t)(k + 1) * NX + m]);
+            Pd[i] = acc;
+        }
+        /* G = R + Bᵀ PB, M = S + Bᵀ PA, g = s + Bᵀ Pd */
+        for (int j = 0; j < NU; ++j) {
+            const double *Bj = B + j * NX, *Jj = Jv + j * nr;
+            for (int l = 0; l < NU; ++l) {
+                double acc = 0.0;
+                for (int i = 0; i < nr; ++i) acc += Jj[i] * Jv[l * nr + i];
+                for (int m = 0; m < NX; ++m) acc += Bj[m] * PB[m * NU + l];
+                G[j * NU + l] = acc;
+            }
+            for (int c = 0; c < NX; ++c) {
+                double acc = 0.0;
+                for (int i = 0; i < nr; ++i) acc += Jj[i] * J[c * nr + i];
+                for (int m = 0; m < NX; ++m) acc += Bj[m] * PA[m * NX + c];
+                Mm[j * NX + c] = acc;
+            }
+            double acc = 0.0;
+            for (int i = 0; i < nr; ++i) acc += Jj[i] * rk[i];
+            for (int m = 0; m < NX; ++m) acc += Bj[m] * Pd[m];
+            g[j] = acc;
+        }
+        /* G = L Lᵀ in place (lower), then K = −G⁻¹ M, kff = −G⁻¹ g */
+        for (int j = 0; j < NU; ++j) {
+            double d = G[j * NU + j];
+            for (int l = 0; l < j; ++l) d -= G[j * NU + l] * G[j * NU + l];
+            if (!(d > 0.0)) return 1;
+            d = sqrt(d);
+            G[j * NU + j] = d;
+            for (int i = j + 1; i < NU; ++i) {
+                double acc = G[i * NU + j];
+                for (int l = 0; l < j; ++l) acc -= G[i * NU + l] * G[j * NU + l];
+                G[i * NU + j] = acc / d;
+            }
+        }
+        double *Kk = K + (size_t)k * NU * NX, *kk = kff + (size_t)k * NU;
+        for (int c = 0; c <= NX; ++c) {                    /* the NX columns of M, then g */
+            double y[NU];
+            for (int j = 0; j < NU; ++j) {
+                double acc = c < NX ? Mm[j * NX + c] : g[j];
+                for (int l = 0; l < j; ++l) acc -= G[j * NU + l] * y[l];
+                y[j] = acc / G[j * NU + j];
+            }
+            for (int j = NU - 1; j >= 0; --j) {
+                double acc = y[j];
+                for (int l = j + 1; l < NU; ++l) acc -= G[l * NU + j] * y[l];
+                y[j] = acc / G[j * NU + j];
+            }
+            for (int j = 0; j < NU; ++j) {
+                if (c < NX) Kk[j * NX + c] = -y[j];
+                else kk[j] = -y[j];
+            }
+        }
+        /* P ← Q + Aᵀ PA + Mᵀ K, p ← q + Aᵀ Pd + Mᵀ kff */
+        for (int a = 0; a < NX; ++a) {
+            const double *Aa = A + a * NX, *Ja = J + a * nr;
+            for (int b = a; b < NX; ++b) {
+                const double *Jb = J + b * nr;
+                double acc = 0.0;
+                for (int i = 0; i < nr; ++i) acc += Ja[i] * Jb[i];
+                for (int m = 0; m < NX; ++m) acc += Aa[m] * PA[m * NX + b];
+                for (int j = 0; j < NU; ++j) acc += Mm[j * NX + a] * Kk[j * NX + b];
+                Pn[a * NX + b] = acc;
+            }
+            double acc = 0.0;
+            for (int i = 0; i < nr; ++i) acc += Ja[i] * rk[i];
+            for (int m = 0; m < NX; ++m) acc += Aa[m] * Pd[m];
+            for (int j = 0; j < NU; ++j) acc += Mm[j * NX + a] * kk[j];
+            pn[a] = acc;
+        }
+        for (int a = 0; a < NX; ++a) {
+            for (int b = a; b < NX; ++b) P[a * NX + b] = P[b * NX + a] = Pn[a * NX + b];
+            p[a] = pn[a];
+        }
+    }
+    return 0;
+}
+
+/* The Riccati step's rollout from Δx_0 = dx0: Δu_k = K_k Δx_k + kff_k, Δx_{k+1} = A_k Δx_k +
+   B_k Δu_k + d_k (dX (n+1) x NX, dU n x NU), and whether every row of the condensed QP holds
+   strictly at it — Δu's bounds, the state bounds (k ≥ 1), the loads (k ≥ first_load) and
+   the traction (k < n), at the linearised loads fn_k + dfn_k Δx_k: returns 1 if so, else 0. */
+int ssmm_mpc_rollout(const ssmm_qp_layout *L, const double *X, const double *U, const double *dx0,
+                     const double *Sx, const double *Su, const double *xn, const double *fn,
+                     const double *dfn, const double *K, const double *kff, double *dX, double *dU) {
+    const int n = L->n, nb = L->nb, fl0 = L->first_load;
+    int ok = 1;
+    for (int i = 0; i < NX; ++i) dX[i] = dx0 ? dx0[i] : 0.0;
+    for (int k = 0; k <= n; ++k) {
+        const double *dx = dX + (size_t)k * NX, *D = dfn + (size_t)k * NW * NX;
+        double fl[NW];
+        for (int w = 0; w < NW; ++w) {
+            double acc = fn[(size_t)k * NW + w];
+            for (int a = 0; a < NX; ++a) acc += D[a * NW + w] * dx[a];
+            fl[w] = acc;
+        }
+        if (k >= 1)
+            for (int q = 0; q < nb; ++q) {
+                const double v = X[(size_t)k * NX + L->bidx[q]] + dx[L->bidx[q]];
+                ok &= v > L->xlo[q] && v < L->xhi[q];
+            }
+        if (k >= fl0)
+            for (int w = 0; w < NW; ++w) ok &= fl[w] > L->margin;
+        if (k == n) break;
+        const double *A = Sx + (size_t)k * NX * NX, *B = Su + (size_t)k * NX * NU;
+        const double *Kk = K + (size_t)k * NU * NX;
+        double *du = dU + (size_t)k * NU, *dn = dX + (size_t)(k + 1) * NX;
+        for (int j = 0; j < NU; ++j) {
+            double acc = kff[(size_t)k * NU + j];
+            for (int a = 0; a < NX; ++a) acc += Kk[j * NX + a] * dx[a];
+            du[j] = acc;
+            const double u = U[(size_t)k * NU + j];
+            ok &= acc > -1.0 - u && acc < 1.0 - u;
+        }
+        for (int w = 0; w < NW; ++w) {
+            const int u = L->wu[w];
+            const double tw = (U[(size_t)k * NU + u] + du[u]) * L->tau_max[u], lim = L->rmu[w] * fl[w];
+            ok &= tw < lim && tw > -lim;
+        }
+        for (int i = 0; i < NX; ++i) dn[i] = xn[(size_t)k * NX + i] - X[(size_t)(k + 1) * NX + i];
+        for (int a = 0; a < NX; ++a) {
+            const double *Aa = A + a * NX, xa = dx[a];
+            for (int i = 0; i < NX; ++i) dn[i] += Aa[i] * xa;
+        }
+        for (int j = 0; j < NU; ++j) {
+            const double *Bj = B + j * NX, uj = du[j];
+            for (int i = 0; i < NX; ++i) dn[i] += Bj[i] * uj;
+        }
+    }
+    return ok;
 }
 """

@@ -13,7 +13,7 @@ for z_i = z + c_i h k_{i-1}, Z_i = S + c_i h K_{i-1}, K_i = A(z_i) Z_i (+ B(z_i)
 tau), S' = S + h/6 (K_1 + 2K_2 + 2K_3 + K_4) (Hairer, Nørsett & Wanner I, II.6: the
 variational equation integrated by the same method, so S' is the exact derivative
 of the discrete step).  ``ssmm_mpc_horizon`` runs the whole horizon in one call and
-``ssmm_mpc_qp`` (ssmm/mpc/qp_source.py) the whole linearisation and condensing of
+ssmm/mpc/qp_source.py's functions the linearisation, the Riccati step and the condensing of
 ssmm/mpc/condensed.py.  Only the four
 generated functions used are compiled, with
 the wrapper below, at -O3 (the RK4 sensitivity's fixed-size loops vectorise there).
