@@ -231,60 +231,57 @@ int ssmm_mpc_condense(const ssmm_qp_layout *L, const double *X, const double *U,
    Δx_{k+1} = A_k Δx_k + B_k Δu_k + d_k, from P_N = Q_N, p_N = q_N backwards:
    G = R + BᵀPB, M = S + BᵀPA, g = s + Bᵀ(Pd + p), K_k = −G⁻¹M, k_k = −G⁻¹g,
    P ← Q + AᵀPA + MᵀK_k, p ← q + Aᵀ(Pd + p) + Mᵀk_k.  K (n x NU x NX), kff (n x NU), row-major.
-   Returns 0, or 1 when a G is not positive definite. */
+   Returns 0, 1 when a G is not positive definite, −1 when out of memory. */
 int ssmm_mpc_riccati(const ssmm_qp_layout *L, const double *X, const double *r, const double *Jx,
                      const double *Ju, const double *rN, const double *JxN, const double *Sx,
                      const double *Su, const double *xn, double *K, double *kff) {
     const int n = L->n, nr = L->nr, nrN = L->nrN;
+    const int nj = nr > nrN ? nr : nrN;
     double P[NX * NX], p[NX], PA[NX * NX], PB[NX * NU], Pd[NX], Pn[NX * NX], pn[NX];
-    double G[NU * NU], Mm[NU * NX], g[NU];
+    double Ar[NX * NX], Br[NX * NU], G[NU * NU], Mm[NU * NX], g[NU];
+    double *Jr = malloc(sizeof(double) * (size_t)nj * (NX + NU));         /* J_x, J_u row-major */
+    if (!Jr) return -1;
+    double *Jur = Jr + (size_t)nj * NX;
+    /* the terminal cost: P = J_Nᵀ J_N, p = J_Nᵀ r_N (row-major products as row updates) */
+    for (int i = 0; i < nrN; ++i)
+        for (int a = 0; a < NX; ++a) Jr[i * NX + a] = JxN[a * nrN + i];
+    memset(P, 0, sizeof P);
     for (int a = 0; a < NX; ++a) {
+        axpy_rows(P + a * NX, NX, nrN, Jr + a, NX, Jr, NX);
         double acc = 0.0;
         for (int i = 0; i < nrN; ++i) acc += JxN[a * nrN + i] * rN[i];
         p[a] = acc;
-        for (int b = 0; b < NX; ++b) {
-            double q = 0.0;
-            for (int i = 0; i < nrN; ++i) q += JxN[a * nrN + i] * JxN[b * nrN + i];
-            P[a * NX + b] = q;
-        }
     }
     for (int k = n - 1; k >= 0; --k) {
         const double *A = Sx + (size_t)k * NX * NX, *B = Su + (size_t)k * NX * NU;   /* column-major */
         const double *J = Jx + (size_t)k * NX * nr, *Jv = Ju + (size_t)k * NU * nr, *rk = r + (size_t)k * nr;
+        for (int m = 0; m < NX; ++m) {
+            for (int c = 0; c < NX; ++c) Ar[m * NX + c] = A[c * NX + m];
+            for (int j = 0; j < NU; ++j) Br[m * NU + j] = B[j * NX + m];
+        }
+        for (int i = 0; i < nr; ++i) {
+            for (int a = 0; a < NX; ++a) Jr[i * NX + a] = J[a * nr + i];
+            for (int j = 0; j < NU; ++j) Jur[i * NU + j] = Jv[j * nr + i];
+        }
         /* PA = P A, PB = P B, Pd = P d + p */
+        memset(PA, 0, sizeof PA);
+        memset(PB, 0, sizeof PB);
         for (int i = 0; i < NX; ++i) {
-            const double *Pi = P + i * NX;
-            for (int c = 0; c < NX; ++c) {
-                const double *Ac = A + c * NX;
-                double acc = 0.0;
-                for (int m = 0; m < NX; ++m) acc += Pi[m] * Ac[m];
-                PA[i * NX + c] = acc;
-            }
-            for (int j = 0; j < NU; ++j) {
-                const double *Bj = B + j * NX;
-                double acc = 0.0;
-                for (int m = 0; m < NX; ++m) acc += Pi[m] * Bj[m];
-                PB[i * NU + j] = acc;
-            }
+            axpy_rows(PA + i * NX, NX, NX, P + i * NX, 1, Ar, NX);
+            axpy_rows(PB + i * NU, NU, NX, P + i * NX, 1, Br, NU);
             double acc = p[i];
-            for (int m = 0; m < NX; ++m) acc += Pi[m] * (xn[(size_t)k * NX + m] - X[(size_t)(k + 1) * NX + m]);
+            for (int m = 0; m < NX; ++m) acc += P[i * NX + m] * (xn[(size_t)k * NX + m] - X[(size_t)(k + 1) * NX + m]);
             Pd[i] = acc;
         }
         /* G = R + Bᵀ PB, M = S + Bᵀ PA, g = s + Bᵀ Pd */
+        memset(G, 0, sizeof G);
+        memset(Mm, 0, sizeof Mm);
         for (int j = 0; j < NU; ++j) {
             const double *Bj = B + j * NX, *Jj = Jv + j * nr;
-            for (int l = 0; l < NU; ++l) {
-                double acc = 0.0;
-                for (int i = 0; i < nr; ++i) acc += Jj[i] * Jv[l * nr + i];
-                for (int m = 0; m < NX; ++m) acc += Bj[m] * PB[m * NU + l];
-                G[j * NU + l] = acc;
-            }
-            for (int c = 0; c < NX; ++c) {
-                double acc = 0.0;
-                for (int i = 0; i < nr; ++i) acc += Jj[i] * J[c * nr + i];
-                for (int m = 0; m < NX; ++m) acc += Bj[m] * PA[m * NX + c];
-                Mm[j * NX + c] = acc;
-            }
+            axpy_rows(G + j * NU, NU, nr, Jj, 1, Jur, NU);
+            axpy_rows(G + j * NU, NU, NX, Bj, 1, PB, NU);
+            axpy_rows(Mm + j * NX, NX, nr, Jj, 1, Jr, NX);
+            axpy_rows(Mm + j * NX, NX, NX, Bj, 1, PA, NX);
             double acc = 0.0;
             for (int i = 0; i < nr; ++i) acc += Jj[i] * rk[i];
             for (int m = 0; m < NX; ++m) acc += Bj[m] * Pd[m];
@@ -294,7 +291,10 @@ int ssmm_mpc_riccati(const ssmm_qp_layout *L, const double *X, const double *r, 
         for (int j = 0; j < NU; ++j) {
             double d = G[j * NU + j];
             for (int l = 0; l < j; ++l) d -= G[j * NU + l] * G[j * NU + l];
-            if (!(d > 0.0)) return 1;
+            if (!(d > 0.0)) {
+                free(Jr);
+                return 1;
+            }
             d = sqrt(d);
             G[j * NU + j] = d;
             for (int i = j + 1; i < NU; ++i) {
@@ -321,17 +321,13 @@ int ssmm_mpc_riccati(const ssmm_qp_layout *L, const double *X, const double *r, 
                 else kk[j] = -y[j];
             }
         }
-        /* P ← Q + Aᵀ PA + Mᵀ K, p ← q + Aᵀ Pd + Mᵀ kff */
+        /* P ← Q + Aᵀ PA + Mᵀ K (symmetrised), p ← q + Aᵀ Pd + Mᵀ kff */
+        memset(Pn, 0, sizeof Pn);
         for (int a = 0; a < NX; ++a) {
+            axpy_rows(Pn + a * NX, NX, nr, Jr + a, NX, Jr, NX);
+            axpy_rows(Pn + a * NX, NX, NX, Ar + a, NX, PA, NX);
+            axpy_rows(Pn + a * NX, NX, NU, Mm + a, NX, Kk, NX);
             const double *Aa = A + a * NX, *Ja = J + a * nr;
-            for (int b = a; b < NX; ++b) {
-                const double *Jb = J + b * nr;
-                double acc = 0.0;
-                for (int i = 0; i < nr; ++i) acc += Ja[i] * Jb[i];
-                for (int m = 0; m < NX; ++m) acc += Aa[m] * PA[m * NX + b];
-                for (int j = 0; j < NU; ++j) acc += Mm[j * NX + a] * Kk[j * NX + b];
-                Pn[a * NX + b] = acc;
-            }
             double acc = 0.0;
             for (int i = 0; i < nr; ++i) acc += Ja[i] * rk[i];
             for (int m = 0; m < NX; ++m) acc += Aa[m] * Pd[m];
@@ -339,10 +335,11 @@ int ssmm_mpc_riccati(const ssmm_qp_layout *L, const double *X, const double *r, 
             pn[a] = acc;
         }
         for (int a = 0; a < NX; ++a) {
-            for (int b = a; b < NX; ++b) P[a * NX + b] = P[b * NX + a] = Pn[a * NX + b];
+            for (int b = a; b < NX; ++b) P[a * NX + b] = P[b * NX + a] = 0.5 * (Pn[a * NX + b] + Pn[b * NX + a]);
             p[a] = pn[a];
         }
     }
+    free(Jr);
     return 0;
 }
 
