@@ -15,7 +15,8 @@ the task's tyre damping) and every step's solver call is timed:
 
 The breakdown splits the solver's own CPU time (CasADi's t_proc_* statistics) into
 constraint Jacobian + gradient (nlp_jac_fg / nlp_jac_g: the compiled RK4 step and
-wheel-load Jacobians), Hessian (Gauss–Newton), QP (HPIPM) or the interior-point
+wheel-load Jacobians), Hessian (Gauss–Newton; for the condensed SQP its Riccati recursion and
+any condensing), QP (HPIPM; the condensed SQP's rollout or DAQP) or the interior-point
 linear algebra (the rest of the solver's time), and residual/constraint evaluations.
 Building the controller (and compiling the shooting step into the cache on first use)
 is not timed.
@@ -47,7 +48,7 @@ from ssmm.mpc.task import load_task  # noqa: E402
 def parts(breakdown: dict) -> dict:
     b = dict(breakdown)
     jac = b.pop("nlp_jac_fg", 0.0) + b.pop("nlp_jac_g", 0.0) + b.pop("nlp_grad_f", 0.0)
-    hess = b.pop("nlp_hess_l", 0.0)
+    hess = b.pop("nlp_hess_l", 0.0) + b.pop("condense", 0.0)
     qp = b.pop("QP", 0.0)
     evals = sum(b.pop(k, 0.0) for k in ("nlp_f", "nlp_g", "nlp_fg", "linesearch"))
     total = b.pop("total", None)

@@ -228,7 +228,6 @@ class CondensedGaussNewton:
         X, U = np.ascontiguousarray(X, dtype=float), np.ascontiguousarray(U, dtype=float)
         rN, JxN = self.terminal(X[-1], ref[:, -1])
         r, Jx, Ju = self.stage(X[:-1], U, ref[:, :-1].T, ubar)
-        c1 = time.thread_time()
         A, B, xn = np.empty((N, nx, nx)), np.empty((N, nu, nx)), np.empty((N, nx))
         fn, dfn = np.empty((N + 1, nw)), np.empty((N + 1, nx, nw))
         K, kff = np.empty((N, nu, nx)), np.empty((N, nu))
@@ -237,11 +236,12 @@ class CondensedGaussNewton:
         d = [a.ctypes.data for a in (X, U, pl, fe, A, B, xn, fn, dfn)]
         h = self.horizon
         h.linearise_fn(lay, *d)
+        c1 = time.thread_time()
         res = (r, Jx, Ju, rN, JxN)
         ok = h.riccati_fn(lay, d[0], *(a.ctypes.data for a in res), d[4], d[5], d[6], K.ctypes.data,
                           kff.ctypes.data) == 0
-        times["jacobian"] += (c1 - c0) * 1e3
-        times["condense"] += (time.thread_time() - c1) * 1e3
+        times["jacobian"] += (c1 - c0) * 1e3                # sensitivities and residual Jacobians
+        times["condense"] += (time.thread_time() - c1) * 1e3   # the Riccati recursion (condensing: ``condense``)
         return Linearisation(X, U, (payload, fext, ref, ubar), res, A, B, xn, fn, dfn, K, kff, ok)
 
     def unconstrained(self, lin: Linearisation, dx0=None):

@@ -6,7 +6,8 @@ preparation that needs no measurement and a feedback that does.
   one step, (X̄, Ū) with X̄_0 the state it predicted for now; the whole horizon
   linearised there (``CondensedGaussNewton.linearise``: the sensitivities in one C call,
   the residuals in one CasADi call) and the Riccati recursion of its unconstrained step
-  (feedback gains K_k, k_k: they do not depend on x0);
+  (feedback gains K_k, k_k: they do not depend on x0); when its step from the predicted
+  state already crosses a row, the condensed QP below is made here too, not in the feedback;
 * ``feedback(x0)``: the Riccati step's rollout from Δx_0 = x0 − X̄_0; when it meets every
   row of the QP strictly it is the QP's solution (``CondensedGaussNewton.unconstrained``).
   Otherwise the QP is condensed with the initial step Δx_0 as a variable of its own
@@ -59,7 +60,11 @@ class RealTimeIteration:
         c0 = time.thread_time()
         X, U = np.array(X, dtype=float), np.array(U, dtype=float)
         lin = self.gn.linearise(X, U, payload, fext, ref, ubar, times)
-        return Prepared(X, U, lin, (payload, fext, ref, ubar), (time.thread_time() - c0) * 1e3)
+        prep = Prepared(X, U, lin, (payload, fext, ref, ubar), 0.0)
+        if self.gn.unconstrained(lin) is None:          # a row binds at the predicted state: condense now
+            self.condensed(prep)
+        prep.prepare_ms = (time.thread_time() - c0) * 1e3
+        return prep
 
     def condensed(self, prep: Prepared) -> QP:
         """The prepared step's condensed QP with the initial step free (made once)."""
