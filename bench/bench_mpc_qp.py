@@ -1,18 +1,20 @@
 #!/usr/bin/env python3
-"""The NMPC's QP, dense condensed (DAQP) against stage-wise (HPIPM through CasADi's conic):
-CPU per Gauss–Newton step on the same linearisation, per machine.
+"""The NMPC's QP three ways — the Riccati step, dense condensed (DAQP), stage-wise (HPIPM
+through CasADi's conic): CPU per Gauss–Newton step on the same linearisation, per machine.
 
 For each task (default: the built-in loader's `default`, and `husky_ur5`: a six-joint arm,
 nx = 25, nu = 10) an rti controller runs 20 steps on its control model as plant; at the
-prepared linearisation (the shifted plan) both QPs are built and solved:
+prepared linearisation (the shifted plan) the QP is solved:
 
+* Riccati — ssmm/mpc/condensed.py's unconstrained step (the Riccati recursion and the
+  rollout with its row check, in C): what sqp and rti take when no row binds;
 * condensed — ssmm/mpc/condensed.py: condensing (Bock & Plitt 1984) into the N·nu input
-  steps, then DAQP on the dense QP (what sqp and rti use);
+  steps, then DAQP on the dense QP (what sqp and rti take when a row binds);
 * stage-wise — ssmm/mpc/stagewise.py: the QP over [Δu_0, Δx_1, ..., Δx_N] with the
   dynamics as equality rows, HPIPM (tolerance 1e-8).
 
-Both from the same horizon sensitivities (their time, shared, is printed apart).  The steps
-must agree (max |Δ| printed); CPU is the calling thread's on one BLAS thread, median of
+All from the same horizon sensitivities (their time, shared, is printed apart).  The steps
+must agree (max |Δ| from the condensed step printed); CPU is the calling thread's on one BLAS thread, median of
 --repeat calls.
 
 Usage: python bench/bench_mpc_qp.py [--tasks default husky_ur5] [--repeat 30]
@@ -61,10 +63,11 @@ def main(argv=None) -> int:
     ap.add_argument("--tasks", nargs="+", default=["default", "husky_ur5"])
     ap.add_argument("--repeat", type=int, default=30)
     a = ap.parse_args(argv)
-    print(f"NMPC QP per Gauss-Newton step, condensed (DAQP) vs stage-wise (HPIPM via CasADi conic); load average "
-          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
-    hdr = (f"{'task':10s} {'nx':>3s} {'nu':>3s} {'N':>3s} | {'sensitivities':>13s} | {'condense':>8s} {'DAQP':>6s} "
-           f"{'sum':>6s} | {'stage-wise build':>16s} {'HPIPM':>6s} {'sum':>6s} | {'ratio':>5s} | {'max |step diff|':>15s}")
+    print(f"NMPC QP per Gauss-Newton step: Riccati, condensed (DAQP), stage-wise (HPIPM via CasADi conic); "
+          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
+    hdr = (f"{'task':10s} {'nx':>3s} {'nu':>3s} {'N':>3s} | {'sensitivities':>13s} | {'Riccati':>7s} {'rollout':>7s} "
+           f"{'sum':>6s} | {'condense':>8s} {'DAQP':>6s} {'sum':>6s} | {'stage-wise build':>16s} {'HPIPM':>6s} "
+           f"{'sum':>6s} | {'max |step diff|':>15s} {'HPIPM':>8s}")
     print(hdr)
     print("-" * len(hdr))
     for name in a.tasks:
@@ -73,26 +76,32 @@ def main(argv=None) -> int:
         payload, fext, ref, ubar = p.args
         X, U = p.X, p.U
         sw = StagewiseQP(gn, m, tol=1e-8, iter_max=50)
+        times = {"jacobian": 0.0, "condense": 0.0}
         with gn.blas.limit(limits=1, user_api="blas"):
             def lin():
                 xn, A, B, fn, dfn = gn.horizon(X, U * gn.tau_max, payload, fext)
                 r, rN, Jx, Ju, JxN = gn.residuals(X, U, ref, ubar)
                 return xn, A, B * gn.tau_max, fn, dfn, r, rN, Jx, Ju, JxN
             t_lin, L = cpu_ms(lin, a.repeat)
-            times = {"jacobian": 0.0, "condense": 0.0}
-            t_qp, Q = cpu_ms(lambda: gn.qp(X, U, payload, fext, ref, ubar, times), a.repeat)
-            t_cond = max(t_qp - t_lin, 0.0)          # gn.qp includes the sensitivities
+            t_linearise, G = cpu_ms(lambda: gn.linearise(X, U, payload, fext, ref, ubar, times), a.repeat)
+            t_ric = max(t_linearise - t_lin, 0.0)   # linearise = the sensitivities + the Riccati recursion
+            t_roll, fast = cpu_ms(lambda: gn.unconstrained(G), a.repeat)
+            t_cond, Q = cpu_ms(lambda: gn.condense(G, times), a.repeat)
             t_daqp, sol = cpu_ms(lambda: daqp.solve(Q.Hu, Q.fu, Q.Au, Q.upper, Q.lower), a.repeat)
             du = sol[0]
             t_sw, out = cpu_ms(lambda: sw.step(X, U, L), a.repeat)
             ok, dX, dU = out
             t_hp = float(sw.solver.stats().get("t_proc_solver", float("nan"))) * 1e3
-        diff = max(np.abs(dU.ravel() - du).max(), np.abs(dX - (Q.E @ du + Q.e)).max()) if ok else float("nan")
+        dXc = Q.E @ du + Q.e
+        d_ric = (max(np.abs(fast[1].ravel() - du).max(), np.abs(fast[0] - dXc).max()) if fast is not None
+                 else float("nan"))
+        diff = max(np.abs(dU.ravel() - du).max(), np.abs(dX - dXc).max()) if ok else float("nan")
         t_build = t_sw - t_hp if np.isfinite(t_hp) else float("nan")
-        print(f"{name:10s} {cm.nx:3d} {cm.nu:3d} {m.N:3d} | {t_lin:13.2f} | {t_cond:8.2f} {t_daqp:6.2f} "
-              f"{t_cond + t_daqp:6.2f} | {t_build:16.2f} {t_hp:6.2f} {t_sw:6.2f} | "
-              f"{t_sw / (t_cond + t_daqp):5.2f} | {diff:15.2e}{'' if ok else '  (HPIPM failed)'}", flush=True)
-    print("ratio: stage-wise / condensed, QP part only (sensitivities excluded)")
+        print(f"{name:10s} {cm.nx:3d} {cm.nu:3d} {m.N:3d} | {t_lin:13.2f} | {t_ric:7.2f} {t_roll:7.2f} "
+              f"{t_ric + t_roll:6.2f} | {t_cond:8.2f} {t_daqp:6.2f} {t_cond + t_daqp:6.2f} | {t_build:16.2f} "
+              f"{t_hp:6.2f} {t_sw:6.2f} | {d_ric:15.2e} {diff:8.2e}{'' if ok else '  (HPIPM failed)'}"
+              f"{'' if fast is not None else '  (a row binds: no Riccati step)'}", flush=True)
+    print("step diff: the Riccati step's and HPIPM's from the condensed (DAQP) step")
     return 0
 
 
