@@ -7,7 +7,8 @@ preparation that needs no measurement and a feedback that does.
   linearised there (``CondensedGaussNewton.linearise``: the sensitivities in one C call,
   the residuals in one CasADi call) and the Riccati recursion of its unconstrained step
   (feedback gains K_k, k_k: they do not depend on x0); when its step from the predicted
-  state already crosses a row, the condensed QP below is made here too, not in the feedback;
+  state already crosses a row, or the last feedback needed the condensed QP (active sets
+  persist from step to step), the condensed QP below is made here too, not in the feedback;
 * ``feedback(x0)``: the Riccati step's rollout from Δx_0 = x0 − X̄_0; when it meets every
   row of the QP strictly it is the QP's solution (``CondensedGaussNewton.unconstrained``).
   Otherwise the QP is condensed with the initial step Δx_0 as a variable of its own
@@ -53,6 +54,7 @@ class RealTimeIteration:
 
     def __init__(self, gn: CondensedGaussNewton):
         self.gn = gn
+        self.bound = False          # the last feedback needed the condensed QP (a row bound)
 
     def prepare(self, X, U, payload, fext, ref, ubar) -> Prepared:
         """Linearise at the guess (X, U), X[0] the predicted initial state."""
@@ -61,8 +63,8 @@ class RealTimeIteration:
         X, U = np.array(X, dtype=float), np.array(U, dtype=float)
         lin = self.gn.linearise(X, U, payload, fext, ref, ubar, times)
         prep = Prepared(X, U, lin, (payload, fext, ref, ubar), 0.0)
-        if self.gn.unconstrained(lin) is None:          # a row binds at the predicted state: condense now
-            self.condensed(prep)
+        if self.bound or self.gn.unconstrained(lin) is None:      # a row binds (still, or at the predicted
+            self.condensed(prep)                                 # state): condense now, not in the feedback
         prep.prepare_ms = (time.thread_time() - c0) * 1e3
         return prep
 
@@ -77,6 +79,7 @@ class RealTimeIteration:
         c0 = time.thread_time()
         dx0 = np.asarray(x0, dtype=float) - prep.X[0]
         fast = self.gn.unconstrained(prep.lin, dx0)
+        self.bound = fast is None
         if fast is not None:
             X, U = prep.X + fast[0], prep.U + fast[1]
         else:
