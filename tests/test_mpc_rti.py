@@ -166,10 +166,8 @@ def test_the_riccati_step_is_daqps_solution_or_none(warm):
     """CondensedGaussNewton.unconstrained (the Riccati recursion and rollout in C): where no
     row binds, its step is DAQP's solution of the condensed QP (to rounding), also from an
     initial step off the prediction; with a load margin that a wheel's linearised load
-    crosses, it declines (None), DAQP's solution has that row at its bound, and
-    condensed.solve_binding (DAQP on the rows that bind) finds the same solution."""
+    crosses, it declines (None) and DAQP's solution has that row at its bound."""
     import daqp
-    from ssmm.mpc.condensed import solve_binding
     m, _ = warm
     p, gn = m.prepared, m.gn
     times = {"jacobian": 0.0, "condense": 0.0}
@@ -202,10 +200,5 @@ def test_the_riccati_step_is_daqps_solution_or_none(warm):
         du2, _, flag, _ = daqp.solve(q2.Hu, q2.fu + q2.Hux @ dx0, q2.Au, up, lo)
         assert flag >= 1
         assert np.min((q2.Au @ du2 - lo[nU:])[np.abs(lo[nU:]) < 1e29]) <= 1e-8     # a row at its bound
-        # DAQP on the binding rows only (from the Riccati step) reaches the same solution
-        ok, _, dU = gn.rollout(p.lin, dx0)
-        assert not ok and dU is not None
-        du3, flag3 = solve_binding(q2.Hu, q2.fu + q2.Hux @ dx0, q2.Au, lo, up, dU.ravel())
-        assert flag3 >= 1 and np.abs(du3 - du2).max() <= 1e-8 * max(np.abs(du2).max(), 1.0)
     finally:
         gn.margin = margin

@@ -20,8 +20,7 @@ order — with the same full steps and the same iteration budget.  One iteration
    form, ``ssmm_mpc_riccati`` and ``ssmm_mpc_rollout`` in C — meets every row strictly,
    it is the solution; otherwise the dense condensed QP (step 3 and its rows in one C
    call, ``ssmm_mpc_condense``) is solved by DAQP (Arnström, Bemporad & Axehill 2022, a
-   dual active-set method: a handful of iterations when few constraints are active), given
-   only the rows that bind (``solve_binding``);
+   dual active-set method: a handful of iterations when few constraints are active);
 5. the full step: ū += Δu, x̄_k += Δx_k (the shooting gaps close to first order).
 
 A QP that DAQP reports infeasible (or a non-finite iterate) is a failed solve: the
@@ -42,8 +41,6 @@ from threadpoolctl import ThreadpoolController
 
 INF = 1e30                  # DAQP's infinity
 TOL_STEP = 1e-8             # a step this small (scaled inputs, state units) is converged
-PRIMAL_TOL = 1e-6           # DAQP's default primal tolerance: a row violated by less is met
-MAX_ROUNDS = 6              # rounds of solve_binding before DAQP gets every row
 
 _double_p = ctypes.POINTER(ctypes.c_double)
 _int_p = ctypes.POINTER(ctypes.c_int)
@@ -92,32 +89,6 @@ class QP(NamedTuple):
 
 def _ptr(a: np.ndarray):
     return a.ctypes.data_as(_double_p) if a is not None else None
-
-
-def solve_binding(H, f, A, lower, upper, z0):
-    """(z, DAQP exit flag) of the dense QP  min ½zᵀHz + fᵀz, lower ≤ [z; A z] ≤ upper, with DAQP
-    given only the rows that bind: those z0 (the unconstrained step) violates, then any that the
-    last solution violates, until it meets every row (to PRIMAL_TOL) — then it is the whole
-    QP's solution (the rows left out have zero multipliers).  DAQP's set-up grows with the rows
-    it is given (their products with H's inverse factor); the simple bounds on z always go in.
-    After MAX_ROUNDS, DAQP on every row."""
-    n = H.shape[0]
-    lo, up = lower[n:], upper[n:]
-    W = np.zeros(A.shape[0], dtype=bool)
-    z = np.asarray(z0, dtype=float)
-    for rnd in range(MAX_ROUNDS):
-        v = A @ z
-        new = ((v > up + PRIMAL_TOL) | (v < lo - PRIMAL_TOL)) & ~W
-        if rnd > 0 and not new.any():
-            return z, 1
-        W |= new
-        idx = np.flatnonzero(W)
-        z, _f, flag, _i = daqp.solve(H, f, A[idx], np.concatenate([upper[:n], up[idx]]),
-                                     np.concatenate([lower[:n], lo[idx]]))
-        if flag < 1:
-            return z, flag
-    z, _f, flag, _i = daqp.solve(H, f, A, upper, lower)
-    return z, flag
 
 
 class Horizon:
@@ -273,13 +244,12 @@ class CondensedGaussNewton:
         times["condense"] += (time.thread_time() - c1) * 1e3   # the Riccati recursion (condensing: ``condense``)
         return Linearisation(X, U, (payload, fext, ref, ubar), res, A, B, xn, fn, dfn, K, kff, ok)
 
-    def rollout(self, lin: Linearisation, dx0=None):
-        """(ok, ΔX, ΔU): the Riccati step from Δx_0 = dx0 (default 0), and whether it meets every
-        row of the condensed QP strictly — then it is that QP's unique minimiser (all multipliers
-        zero, the Hessian positive definite), the same as DAQP's to rounding.  (False, None,
-        None) without a Riccati factorisation."""
+    def unconstrained(self, lin: Linearisation, dx0=None):
+        """(ΔX, ΔU) of the Riccati step from Δx_0 = dx0 (default 0) when it meets every row of the
+        condensed QP strictly — then it is that QP's unique minimiser (all multipliers zero, the
+        Hessian positive definite), the same as DAQP's to rounding — else None."""
         if not lin.riccati:
-            return False, None, None
+            return None
         dX, dU = np.empty((self.N + 1, self.nx)), np.empty((self.N, self.nu))
         lay = self._layouts[0]
         lay.margin = self.margin
@@ -287,13 +257,7 @@ class CondensedGaussNewton:
         ok = self.horizon.rollout_fn(ctypes.addressof(lay), lin.X.ctypes.data, lin.U.ctypes.data, x0p,
                                      *(a.ctypes.data for a in (lin.A, lin.B, lin.xn, lin.fn, lin.dfn, lin.K, lin.kff,
                                                                dX, dU)))
-        finite = bool(np.isfinite(dX).all() and np.isfinite(dU).all())
-        return ok == 1 and finite, (dX if finite else None), (dU if finite else None)
-
-    def unconstrained(self, lin: Linearisation, dx0=None):
-        """(ΔX, ΔU) of ``rollout`` when it meets every row, else None."""
-        ok, dX, dU = self.rollout(lin, dx0)
-        return (dX, dU) if ok else None
+        return (dX, dU) if ok == 1 and np.isfinite(dX).all() and np.isfinite(dU).all() else None
 
     def condense(self, lin: Linearisation, times, free_x0: bool = False) -> QP:
         """The condensed QP of a linearisation (``QP``, one C call: ssmm/mpc/qp_source.py).
@@ -336,11 +300,12 @@ class CondensedGaussNewton:
             for it in range(1, max_iter + 1):
                 lin = self.linearise(X, U, payload, fext, ref, ubar, times)
                 c0 = time.thread_time()
-                fast, dX, dU = self.rollout(lin)
-                if not fast:
+                fast = self.unconstrained(lin)
+                if fast is not None:
+                    dX, dU = fast
+                else:
                     q = self.condense(lin, times)
-                    z0 = dU.ravel() if dU is not None else np.zeros(q.Hu.shape[0])
-                    du, flag = solve_binding(q.Hu, q.fu, q.Au, q.lower, q.upper, z0)
+                    du, _, flag, _ = daqp.solve(q.Hu, q.fu, q.Au, q.upper, q.lower)
                     if flag < 1 or not np.all(np.isfinite(du)):
                         times["QP"] += (time.thread_time() - c0) * 1e3
                         status, ok = f"QP_failed (DAQP exit flag {flag})", False

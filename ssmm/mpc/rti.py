@@ -17,8 +17,7 @@ preparation that needs no measurement and a feedback that does.
       min ½ Δuᵀ H_uu Δu + (f_u + H_ux Δx_0)ᵀ Δu
       s.t. lower_u ≤ Δu ≤ upper_u,  lower − A_x Δx_0 ≤ A_u Δu ≤ upper − A_x Δx_0,
 
-  solved by DAQP on the rows that bind (``condensed.solve_binding``; its factorisation
-  included), and the full step ū += Δu,
+  solved by DAQP (its factorisation included), and the full step ū += Δu,
   x̄_k += E_k [Δx_0; Δu] + e_k.
 
 With x0 = X̄_0 the feedback's iterate is the first iterate of the condensed SQP from
@@ -33,9 +32,10 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
+import daqp
 import numpy as np
 
-from .condensed import QP, CondensedGaussNewton, Linearisation, solve_binding
+from .condensed import QP, CondensedGaussNewton, Linearisation
 
 
 @dataclass
@@ -78,10 +78,10 @@ class RealTimeIteration:
         """(ok, status, X, U, feedback CPU ms): the step for the measured state x0."""
         c0 = time.thread_time()
         dx0 = np.asarray(x0, dtype=float) - prep.X[0]
-        fast, dX, dU = self.gn.rollout(prep.lin, dx0)
-        self.bound = not fast
-        if fast:
-            X, U = prep.X + dX, prep.U + dU
+        fast = self.gn.unconstrained(prep.lin, dx0)
+        self.bound = fast is None
+        if fast is not None:
+            X, U = prep.X + fast[0], prep.U + fast[1]
         else:
             q = self.condensed(prep)
             nU = prep.U.size
@@ -90,8 +90,7 @@ class RealTimeIteration:
                 lower, upper = q.lower.copy(), q.upper.copy()
                 lower[nU:] -= shift
                 upper[nU:] -= shift
-                z0 = dU.ravel() if dU is not None else np.zeros(nU)
-                du, flag = solve_binding(q.Hu, q.fu + q.Hux @ dx0, q.Au, lower, upper, z0)
+                du, _, flag, _ = daqp.solve(q.Hu, q.fu + q.Hux @ dx0, q.Au, upper, lower)
                 if flag < 1 or not np.all(np.isfinite(du)):
                     return False, f"QP_failed (DAQP exit flag {flag})", prep.X, prep.U, (time.thread_time() - c0) * 1e3
                 X = prep.X + q.E @ np.concatenate([dx0, du]) + q.e
