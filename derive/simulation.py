@@ -10,12 +10,18 @@ right-hand side is one generated C function:
 fn: total normal contact force on each body; imu: specific force (classical
 acceleration minus gravity) of the F1 origin in F1 coordinates; lam: per contact
 point the relaxation rate of its tangential state (see contact.contact_law).
+
+The tree's force elements (derive/forces.py: the model's active effects) add their extra
+states after u, their rates (``state_rates``) and their forces (``applied``, with the
+contact's normal forces); ``model`` gives the effective ground (derive/effects ``ground``:
+a ground slope).
 """
 from __future__ import annotations
 
 import numpy as np
 
 from . import effects as fx
+from . import forces
 from . import spatial as sv
 from .contact import contact_law, contact_points
 from .dynamics import _identity, _vec, aba
@@ -36,12 +42,12 @@ def state_derivative(tree: Tree, contact: ContactParams, x, tau, fext, gravity, 
     nv = 5 + tree.nb
     nq = nv + 1
     q, v, u = x[:nq], x[nq:nq + nv], x[nq + nv:]
-    z = []
-    if model is not None:   # the model's active effects (derive/effects): ground, state extension
+    if model is not None:   # the model's active effects (derive/effects): the ground
         ground = fx.ground(model, ground)
-        nz = fx.n_states(model)
-        if nz:
-            u, z = u[:len(u) - nz], list(u[len(u) - nz:])
+    nz = forces.n_states(tree)          # the force elements' extra states, after u
+    z = []
+    if nz:
+        u, z = u[:len(u) - nz], list(u[len(u) - nz:])
     wrench = [fext[6 * i:6 * i + 6] for i in range(tree.nb)]
     fn_body = [0] * tree.nb
     udot, lam = [], []
@@ -54,11 +60,10 @@ def state_derivative(tree: Tree, contact: ContactParams, x, tau, fext, gravity, 
         fn_body[i] = fn_body[i] + fn
         udot.extend(let(ud))
     zdot, fext = [], np.concatenate(wrench)
-    if model is not None:   # effect terms (derive/effects): applied-torque states, joint and body forces
-        if z:
-            tau, zdot = fx.state_rate(model, tree, z, list(tau), let)
-            tau = sv.array(tau)
-        tau, fext = fx.applied(model, tree, q, v, tau, fext, fn_body, let)
+    if z:                   # the force elements' states: applied torques, their rates
+        tau, zdot = forces.state_rates(tree, z, list(tau), let)
+        tau = sv.array(tau)
+    tau, fext = forces.applied(tree, q, v, tau, fext, fn_body, let)   # and their forces
     vdot = aba(tree, q, v, tau, fext, gravity, let)
     R = sv.quat_to_rot(q[3], q[4], q[5], q[6])
     w, vl = v[:3], v[3:6]

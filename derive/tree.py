@@ -1,6 +1,7 @@
 """The body tree of a model (Featherstone's model arrays: parent, joint, Xtree, I), its
 constants evaluated to floats or kept symbolic: what every algorithm of derive/dynamics.py
-walks."""
+walks; and the force elements of the model's active effects (derive/forces.py), attached
+here, through which derive/forces.py's algorithms add them."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -9,6 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import sympy as sp
 
+from . import effects as fx
 from . import spatial as sv
 
 if TYPE_CHECKING:
@@ -26,6 +28,7 @@ class Tree:
     contact_points: tuple  # per body: tuple of 3-vectors (empty for a continuous rim)
     gravity: np.ndarray
     rims: tuple = ()       # per body: rim radius for a continuous rim contact, else None
+    elements: tuple = ()   # the active effects' force elements (derive/forces.py ForceElement)
 
     @property
     def nb(self) -> int:
@@ -46,7 +49,8 @@ def build_tree(model: Model, symbolic: bool = False, values: dict | None = None,
     """Evaluate the model into a Tree.  With ``symbolic=True`` the parameters stay
     SymPy symbols; otherwise they take the model's values (overridden by
     ``values``, a dict name -> float), except those in ``runtime`` (name -> symbol,
-    the run-time parameters: ``runtime_symbols``), which become that symbol."""
+    the run-time parameters: ``runtime_symbols``), which become that symbol.  The model's
+    active effects with a force or a state are attached as its force elements."""
     subs = dict(model.parameters)
     if values:
         for k, v in values.items():
@@ -81,4 +85,5 @@ def build_tree(model: Model, symbolic: bool = False, values: dict | None = None,
                 parent=tuple(b.parent for b in model.bodies),
                 joints=tuple(b.joint for b in model.bodies),
                 Xtree=tuple(Xtree), I=tuple(I), contact_points=tuple(pts),
-                gravity=np.array(model.gravity, dtype=float), rims=tuple(rims))
+                gravity=np.array(model.gravity, dtype=float), rims=tuple(rims),
+                elements=fx.elements(model))

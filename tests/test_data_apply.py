@@ -14,7 +14,7 @@ import json
 import numpy as np
 import pytest
 
-from derive import effects as fx
+from derive import forces
 from derive.model import DEFAULT_MODEL, build_tree, load_model
 from derive.simulation import state_derivative
 from ssmm.cli import main
@@ -94,9 +94,9 @@ def test_regenerated_code_carries_every_effect(case):
     ground = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
     want = state_derivative(tree, m.contact, x, tau, fext, g, ground, model=m)
     q, v, vd = x[:12], x[12:23], rng.normal(size=11)
-    want_id = fx.rnea(m, tree, q, v, vd, fext, g)
-    plain = dataclasses.replace(m, effects={})
-    assert not np.allclose(want_id, fx.rnea(plain, tree, q, v, vd, fext, g))   # the effects are in there
+    want_id = forces.inverse_dynamics(tree, q, v, vd, fext, g)
+    plain = build_tree(dataclasses.replace(m, effects={}))
+    assert not np.allclose(want_id, forces.inverse_dynamics(plain, q, v, vd, fext, g))   # the effects are in there
     for backend in ("numpy", "c", "casadi"):
         gm = load_generated("cat262c", backend, gen)
         got = gm.state_derivative(x, tau, fext, g, ground)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from derive import effects as fx
+from derive import forces
 from derive.dynamics import aba, rnea
 from derive.model import DEFAULT_MODEL, ModelError, build_tree, load_model
 from derive.simulation import state_derivative
@@ -71,7 +72,9 @@ def test_generalized_force_terms_in_the_dynamics():
     m = dataclasses.replace(base, effects={"arm_viscous_friction": {"b": 300.0},
                                            "arm_coulomb_friction": {"c": 80.0, "eps": 0.02},
                                            "aero_drag": {"CdA": 5.0, "rho": 1.2}})
-    tree, q, v = _state(base, rng)
+    plain, q, v = _state(base, rng)
+    tree = build_tree(m)                 # the effects: its force elements
+    assert [e.id for e in tree.elements] == ["arm_viscous_friction", "arm_coulomb_friction", "aero_drag"]
     tau = rng.normal(size=5) * 100
     g = np.array(base.gravity)
     fext = np.zeros(36)
@@ -80,13 +83,15 @@ def test_generalized_force_terms_in_the_dynamics():
     drag = np.zeros(36)
     drag[3:6] = -0.5 * 1.2 * 5.0 * speed * v[3:6]
     # forward dynamics with the effects = plain ABA with the terms added by hand
-    te, fe = fx.applied(m, tree, q, v, tau, fext)
-    want = aba(tree, q, v, tau + np.r_[0, 0, 0, 0, tq], drag, g)
-    assert np.allclose(aba(tree, q, v, te, fe, g), want)
+    te, fe = forces.applied(tree, q, v, tau, fext)
+    want = aba(plain, q, v, tau + np.r_[0, 0, 0, 0, tq], drag, g)
+    assert np.allclose(aba(plain, q, v, te, fe, g), want)
+    assert np.allclose(forces.forward_dynamics(tree, q, v, tau, fext, g), want)
+    assert not np.allclose(forces.forward_dynamics(plain, q, v, tau, fext, g), want)
     # inverse dynamics: H vdot + C = [0; tau + Q] + J^T F  => tau = ID - Q
     vd = rng.normal(size=11)
-    r = fx.rnea(m, tree, q, v, vd, fext, g)
-    r0 = rnea(tree, q, v, vd, drag, g)
+    r = forces.inverse_dynamics(tree, q, v, vd, fext, g)
+    r0 = rnea(plain, q, v, vd, drag, g)
     assert np.allclose(r[:10], r0[:10]) and np.isclose(r[10], r0[10] - tq)
 
 
@@ -107,7 +112,7 @@ def test_contact_effect_terms_in_state_derivative():
     xd0, fn0, _, _ = state_derivative(tree, base.contact, x, tau, fext, g, flat)
     # rolling resistance: -f_rr r N tanh(rate/eps) about each axle, N the wheel's normal force
     m = dataclasses.replace(base, effects={"rolling_resistance": {"f_rr": 0.05, "eps": 0.05}})
-    xd, fn, _, _ = state_derivative(tree, m.contact, x, tau, fext, g, flat, model=m)
+    xd, fn, _, _ = state_derivative(build_tree(m), m.contact, x, tau, fext, g, flat, model=m)
     fb = np.zeros(36)
     for i in range(1, 5):
         fb[6 * i + 1] = -0.05 * 0.45 * fn0[i] * np.tanh(2.2 / 0.05)
@@ -121,7 +126,7 @@ def test_contact_effect_terms_in_state_derivative():
     # drive lag: four states appended; the wheels get them as torques, they follow the command
     m = dataclasses.replace(base, effects={"drive_lag": {"T": 0.1}})
     z = np.array([10.0, 20.0, 30.0, 40.0])
-    xd, _, _, _ = state_derivative(tree, m.contact, np.concatenate([x, z]), tau, fext, g, flat, model=m)
+    xd, _, _, _ = state_derivative(build_tree(m), m.contact, np.concatenate([x, z]), tau, fext, g, flat, model=m)
     xd_want, _, _, _ = state_derivative(tree, base.contact, x, np.r_[z, tau[4]], fext, g, flat)
     assert len(xd) == len(x) + 4
     assert np.allclose(xd[:len(x)], xd_want) and np.allclose(xd[len(x):], (tau[:4] - z) / 0.1)
@@ -186,7 +191,7 @@ def test_one_inverse_dynamics_kernel_serves_every_estimate(tmp_path, monkeypatch
         mm = fx.apply_to_model(dataclasses.replace(m, effects=table))
         got = R.kernel(mm)(q, v, vd)
         tree = build_tree(mm)
-        want = np.array([np.asarray(fx.rnea(mm, tree, q[k], v[k], vd[k], np.zeros(36), np.array(mm.gravity)),
+        want = np.array([np.asarray(forces.inverse_dynamics(tree, q[k], v[k], vd[k], np.zeros(36), np.array(mm.gravity)),
                                     dtype=float) for k in range(4)])
         assert np.allclose(got, want, rtol=1e-12, atol=1e-9 * np.abs(want).max())
         results.append(got)
@@ -225,7 +230,7 @@ def test_kernels_are_shared_where_the_derivation_reads_the_same(tmp_path, monkey
     got = R.kernel(mv)(q, v, vd)
     assert len(files("id")) == 2
     tree = build_tree(mv)
-    want = np.array([np.asarray(fx.rnea(mv, tree, q[k], v[k], vd[k], np.zeros(36), np.array(mv.gravity)), dtype=float)
+    want = np.array([np.asarray(forces.inverse_dynamics(tree, q[k], v[k], vd[k], np.zeros(36), np.array(mv.gravity)), dtype=float)
                      for k in range(3)])
     assert np.allclose(got, want, rtol=1e-12, atol=1e-9 * np.abs(want).max())
     assert not np.allclose(got, base)

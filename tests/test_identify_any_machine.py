@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 
 from derive import effects as fx
-from derive.model import BUILTIN_MODELS, ModelError, load_model
+from derive import forces
+from derive.model import BUILTIN_MODELS, ModelError, build_tree, load_model
 from ssmm.cli import main
 from ssmm.data import residual as R
 from ssmm.data.errors import LogError
@@ -117,7 +118,7 @@ def test_the_joint_option_of_the_arm_effects(tmp_path):
     m = load_model(p)
     v = np.zeros(m.nv)
     v[m.v_index("boom")], v[m.v_index("slew")] = 0.5, 0.3
-    tau = fx.joint_force(m, None, np.zeros(m.nq), v)
+    tau, _ = forces.applied(build_tree(m), np.zeros(m.nq), v, np.zeros(m.nv - 6), np.zeros(6 * len(m.bodies)))
     assert tau[m.joint_index("boom")] == -25.0 and sum(abs(x) for x in tau) == 25.0
     default = fx.EFFECTS["arm_viscous_friction"].joint_of({}, m)
     assert default == "slew"                       # the first manipulator joint

@@ -11,24 +11,20 @@ A model file lists its active effects in an ``[effects]`` table::
 
 ``validate`` checks it (unknown effect id, unknown or missing parameter, value
 outside the physical bounds -> ModelError naming the key); ``apply_to_model``
-applies parameter changes (payload, friction); the derivation (derive/emit/
-functions.py, derive/simulation.py) adds the other terms through the hooks below,
-so that the regenerated C, NumPy and CasADi code carry them:
+applies parameter changes (payload, friction) when the model is read; ``elements``
+gives the force elements build_tree attaches to the tree (forces and extra states:
+derive/forces.py, through which every algorithm adds them, so that the regenerated
+C, NumPy and CasADi code carry them):
 
-    H vdot + C = [0; tau + Q_joint] + J^T (fext + F_body)
+    H vdot + C = [0; tau + Q] + J^T (fext + F)
 
-``joint_force`` / ``body_force`` give Q_joint and F_body (summed over the active
-effects), ``ground`` the effective ground, ``state_rate`` the state extension
-(drive lag).  Measurement effects (imu_bias, time_offset, torque_time_offset) belong to the sensors,
+``ground`` gives the effective ground (ground slope).  Measurement effects (imu_bias, time_offset, torque_time_offset) belong to the sensors,
 not the machine: identification reports them, a model file may not carry them.
 """
 from __future__ import annotations
 
 import importlib
 
-import numpy as np
-
-from .. import dynamics as dyn
 from ..validate import Fields
 from .base import Effect, Param  # noqa: F401
 
@@ -88,95 +84,13 @@ def apply_to_model(model):
     return model
 
 
-def _sum(parts):
-    parts = [p for p in parts if p is not None]
-    if not parts:
-        return None
-    out = list(parts[0])
-    for p in parts[1:]:
-        out = [a + b for a, b in zip(out, p)]
-    return out
-
-
-def joint_force(model, tree, q, v, let=lambda x: x):
-    """Sum of the active effects' generalized joint forces (nv - 6) or None."""
-    return _sum(eff.joint_force(p, model, tree, q, v, let) for eff, p in active(model))
-
-
-def body_force(model, tree, q, v, fn_body=None, let=lambda x: x):
-    """Sum of the active effects' external body forces (6 nb) or None."""
-    return _sum(eff.body_force(p, model, tree, q, v, fn_body, let) for eff, p in active(model))
+def elements(model) -> tuple:
+    """The force elements of the model's active effects (derive/forces.py), in library order:
+    one per effect with a force or an extra state; attached to the tree by build_tree."""
+    return tuple(e for e in (eff.element(p, model) for eff, p in active(model)) if e is not None)
 
 
 def ground(model, g):
     for eff, p in active(model):
         g = eff.ground(p, g)
     return g
-
-
-def n_states(model) -> int:
-    return sum(eff.n_states(model) for eff, _ in active(model) if eff.kind == "state")
-
-
-def state_rate(model, tree, z, tau, let=lambda x: x):
-    """(applied tau, dz/dt) for the state extension z (n_states entries)."""
-    zdot, k = [], 0
-    for eff, p in active(model):
-        if eff.kind != "state":
-            continue
-        n = eff.n_states(model)
-        tau, zd = eff.state_rate(p, model, tree, list(z[k:k + n]), tau, let)
-        zdot.extend(zd)
-        k += n
-    return tau, zdot
-
-
-# --- the one place the effect terms enter the equations of motion ---------------------------
-#     H vdot + C = [0; tau + Q_joint] + J^T (fext + F_body)
-def applied(model, tree, q, v, tau, fext, fn_body=None, let=lambda x: x):
-    """(tau + Q_joint, fext + F_body): the joint torques and body wrenches the model's active
-    effects add.  ``fn_body`` (the total normal contact force per body) is given inside the
-    simulator's right-hand side and None in the contact-free functions, where the effects that
-    need it (rolling resistance) add nothing.  The inputs themselves come back when no active
-    effect has a term, so that the code of a model without effects is unchanged."""
-    tq = joint_force(model, tree, q, v, let)
-    fb = body_force(model, tree, q, v, fn_body, let)
-    if tq is not None:
-        tau = _add(tau, tq)
-    if fb is not None:
-        fext = _add(fext, fb)
-    return tau, fext
-
-
-def rnea(model, tree, q, v, vdot, fext, gravity, let=lambda x: x):
-    """Inverse dynamics with the active effects: [base wrench; joint torques] tau such that
-    H vdot + C = [0; tau + Q_joint] + J^T (fext + F_body), i.e. RNEA with F_body minus Q_joint."""
-    q_joint, fext = applied(model, tree, q, v, np.zeros(len(v) - 6, dtype=int), fext, None, let)
-    out = dyn.rnea(tree, q, v, vdot, fext, gravity, let)
-    if not any(_nonzero(e) for e in q_joint):
-        return out
-    return np.concatenate([out[:6], _add(out[6:], [-e for e in q_joint])])
-
-
-def bias_forces(model, tree, q, v, fext, gravity, let=lambda x: x):
-    """C(q, v) with the active effects: H vdot + C = [0; tau]."""
-    v = np.asarray(v)
-    return rnea(model, tree, q, v, np.zeros(len(v), dtype=v.dtype), fext, gravity, let)
-
-
-def _add(a, b):
-    """a + b elementwise, as an object array when either holds symbols, else as floats."""
-    return np.array([x + y for x, y in zip(a, b)], dtype=object if _symbolic(a, b) else float)
-
-
-def _nonzero(e) -> bool:
-    return not (isinstance(e, (int, float, np.integer, np.floating)) and e == 0)
-
-
-def _symbolic(*xs) -> bool:
-    for x in xs:
-        a = np.asarray(x, dtype=object)
-        if any(not isinstance(e, (int, float)) and not np.isscalar(e) or
-               type(e).__module__.startswith(("sympy", "casadi")) for e in a.ravel()):
-            return True
-    return False

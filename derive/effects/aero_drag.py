@@ -17,7 +17,7 @@ class AeroDrag(Effect):
     in_inverse_dynamics = True
     excite = "driving at several different constant speeds, forward and reverse (the force grows with v²)"
 
-    def body_force(self, p, model, tree, q, v, fn_body, let):
+    def body_force(self, p, model, q, v, fn_body, let):
         vx, vy, vz = v[3], v[4], v[5]
         speed = sc.sqrt(vx * vx + vy * vy + vz * vz + 1e-12)
         k = -0.5 * p["rho"] * p["CdA"] * speed

@@ -17,7 +17,7 @@ class ArmCoulombFriction(JointEffect):
     in_inverse_dynamics = True
     excite = "slow arm motion in both directions and reversals (the torque is constant in speed, flips with direction)"
 
-    def joint_force(self, p, model, tree, q, v, let):
+    def joint_force(self, p, model, q, v, let):
         j = model.joint_index(self.joint_of(p, model))
         tau = zeros(model.nv - 6)
         tau[j] = -p["c"] * tanh(v[6 + j] / p["eps"])

@@ -14,7 +14,7 @@ class ArmViscousFriction(JointEffect):
     in_inverse_dynamics = True
     excite = "arm motion at several different speeds (the torque grows with the speed)"
 
-    def joint_force(self, p, model, tree, q, v, let):
+    def joint_force(self, p, model, q, v, let):
         j = model.joint_index(self.joint_of(p, model))
         tau = zeros(model.nv - 6)
         tau[j] = -p["b"] * v[6 + j]

@@ -1,30 +1,23 @@
-"""What an effect is: a stable id, named parameters with units and physical
-bounds, a symbolic term for the derivation, and regressors for the residual
-channels of ssmm/data/residual.py.
+"""What an effect is, on the model's side: a stable id, named parameters with units and
+physical bounds (checked where a model file sets them), and the term it adds to the
+derivation.  Its identification half (regressors, fit channels, what a log shows of it) is
+the runtime's, under the same id: ssmm/data/effects/.
 
-Terms (any subset; every hook is scalar-generic: float, SymPy, CasADi):
+Terms (any subset; every hook is scalar-generic: float, SymPy, SymEngine, CasADi):
 
-* ``joint_force(p, model, tree, q, v, let)`` -> generalized force on the joints
+* ``joint_force(p, model, q, v, let)`` -> generalized force on the joints
   (nv - 6 entries, added to tau: H vdot + C = [0; tau + Q]);
-* ``body_force(p, model, tree, q, v, fn_body, let)`` -> external spatial forces
+* ``body_force(p, model, q, v, fn_body, let)`` -> external spatial forces
   (6 per body, [moment; force] in the body frame, added to fext).  ``fn_body`` is
   the total normal contact force per body inside ``state_derivative`` and None
   elsewhere: an effect that needs it returns None when it is missing;
+* ``n_states(model)`` / ``state_rate(p, model, z, tau, let)`` -> (tau applied, zdot):
+  extra states appended to the simulator state after the contact states;
 * ``modify_model(p, model)`` -> Model (a parameter change: payload, friction);
-* ``ground(p, ground)`` -> ground parameters (derive/ground.py layout);
-* ``nstates`` / ``state_rate(p, model, tree, z, tau, let)`` -> (tau applied, zdot):
-  a state extension appended to the simulator state after the contact states.
+* ``ground(p, ground)`` -> ground parameters (derive/ground.py layout).
 
-Regressors: ``regressors(sig, p_const)`` -> {channel: (X (N, k), x0 (N,) or None)}
-such that the channel residual (measured minus predicted by the nominal model)
-is approximately X @ theta + x0, theta the effect's identified parameters in the
-order of ``params``.  Nonlinear effects set ``linear = False`` and provide
-``contribution(sig, theta, p_const)`` -> {channel: (N,)} instead; the engine fits
-them with scipy.optimize.least_squares.
-
-``sig`` is the Signals object of ssmm/data/residual.py (documented there): the
-smoothed log on a uniform grid plus derived quantities (inverse dynamics,
-normal-force estimates, slip velocities, tip kinematics, ...).
+An active effect with a force or a state becomes a force element of the model's tree
+(``element``; derive/forces.py), through which every algorithm adds it.
 """
 from __future__ import annotations
 
@@ -35,6 +28,7 @@ import numpy as np
 
 from .. import scalar as sc
 from ..errors import ModelError
+from ..forces import ForceElement
 from ..validate import Fields
 
 
@@ -59,7 +53,7 @@ class Param:
 class Effect:
     id: str = ""
     title: str = ""
-    kind: str = ""               # generalized_force | contact_force | parameter | ground | state | measurement
+    kind: str = ""               # generalized_force | contact_force | parameter | ground | state
     params: tuple = ()           # identified parameters (Param)
     constants: tuple = ()        # fixed constants with defaults (Param), may be set in the model file
     channels: tuple = ()         # residual channels the effect shows in (JOINTS: the manipulator joints', channels_on)
@@ -105,10 +99,10 @@ class Effect:
         return self.fit_channels is None or channel in self.fit_channels
 
     # --- model terms (defaults: none) -------------------------------------------------
-    def joint_force(self, p, model, tree, q, v, let):
+    def joint_force(self, p, model, q, v, let):
         return None
 
-    def body_force(self, p, model, tree, q, v, fn_body, let):
+    def body_force(self, p, model, q, v, fn_body, let):
         return None
 
     def modify_model(self, p, model):
@@ -117,8 +111,27 @@ class Effect:
     def ground(self, p, ground):
         return ground
 
-    def state_rate(self, p, model, tree, z, tau, let):
+    def n_states(self, model) -> int:
+        return self.nstates
+
+    def state_rate(self, p, model, z, tau, let):
         raise NotImplementedError
+
+    def has_force(self) -> bool:
+        """Whether the effect overrides a force hook (joint_force or body_force)."""
+        return any(getattr(type(self), h) is not getattr(Effect, h) for h in ("joint_force", "body_force"))
+
+    def element(self, p, model) -> ForceElement | None:
+        """The force element of this effect with the values `p` on `model` (derive/forces.py):
+        its forces and its extra states bound to them; None when it adds neither."""
+        n = self.n_states(model)
+        if not (self.has_force() or n):
+            return None
+        return ForceElement(self.id,
+                            joint_force=lambda q, v, let: self.joint_force(p, model, q, v, let),
+                            body_force=lambda q, v, fn_body, let: self.body_force(p, model, q, v, fn_body, let),
+                            nstates=n,
+                            state_rate=(lambda z, tau, let: self.state_rate(p, model, z, tau, let)) if n else None)
 
     # --- identification ----------------------------------------------------------------
     def regressors(self, sig, const) -> dict:

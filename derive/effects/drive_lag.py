@@ -19,7 +19,7 @@ class DriveLag(Effect):
     def n_states(self, model):
         return len(wheels(model))
 
-    def state_rate(self, p, model, tree, z, tau, let):
+    def state_rate(self, p, model, z, tau, let):
         """(tau with the wheels' applied torques, dz/dt)."""
         tau = list(tau)
         zdot = []

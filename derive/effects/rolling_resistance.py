@@ -21,7 +21,7 @@ class RollingResistance(Effect):
     in_inverse_dynamics = False
     excite = "driving straight at a constant low speed, forward and reverse (a force independent of speed)"
 
-    def body_force(self, p, model, tree, q, v, fn_body, let):
+    def body_force(self, p, model, q, v, fn_body, let):
         if fn_body is None:
             return None
         f = zeros(6 * len(model.bodies))

@@ -26,7 +26,7 @@ class TurningResistance(Effect):
     in_inverse_dynamics = True
     excite = "turning on the spot both ways at several yaw rates"
 
-    def body_force(self, p, model, tree, q, v, fn_body, let):
+    def body_force(self, p, model, q, v, fn_body, let):
         wz = v[2]
         f = zeros(6 * len(model.bodies))
         f[2] = -p["M_tr"] * tanh(wz / p["w_s"])

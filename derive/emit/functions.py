@@ -21,7 +21,7 @@ import dataclasses
 import numpy as np
 import symengine as se
 
-from .. import control_model as ctl, dynamics as dyn, effects as fx
+from .. import control_model as ctl, dynamics as dyn, forces
 from ..contact import contact_kinematics, contact_law, gaps_of
 from ..ground import NGROUND
 from ..model import RUNTIME_CONTACT, Model, build_tree, runtime_symbols
@@ -61,8 +61,9 @@ def ncontact(tree) -> int:
 # the builders of the primal programs, one per declaration of derive/emit/registry.py without
 # ``of`` (a derivative is built from its declaration): each takes the derivation's context and
 # the tape, and returns the outputs in the declared order
+# the model's active effects are its tree's force elements: derive/forces.py adds them
 def _forward_dynamics(c, L):
-    return [dyn.aba(c.tree, c.q, c.v, c.tau_e, c.fext_e, c.g, let=L)]
+    return [forces.forward_dynamics(c.tree, c.q, c.v, c.tau, c.fext, c.g, let=L)]
 
 
 def _mass_matrix(c, L):
@@ -70,16 +71,16 @@ def _mass_matrix(c, L):
 
 
 def _bias_forces(c, L):
-    return [fx.bias_forces(c.model, c.tree, c.q, c.v, c.fext, c.g, let=L)]
+    return [forces.bias_forces(c.tree, c.q, c.v, c.fext, c.g, let=L)]
 
 
 def _inverse_dynamics(c, L):
-    return [fx.rnea(c.model, c.tree, c.q, c.v, c.vdot, c.fext, c.g, let=L)]
+    return [forces.inverse_dynamics(c.tree, c.q, c.v, c.vdot, c.fext, c.g, let=L)]
 
 
 def _forward_dynamics_split(c, L):
     nb, nv, zero = c.nb, c.nv, _zeros
-    vc = dyn.aba(c.tree, c.q, c.v, *fx.applied(c.model, c.tree, c.q, c.v, c.tau, zero(6 * nb)), c.g, let=L)
+    vc = forces.forward_dynamics(c.tree, c.q, c.v, c.tau, zero(6 * nb), c.g, let=L)
     parts = []
     for b in range(nb):
         fb = zero(6 * nb)
@@ -154,11 +155,10 @@ class _Context:
         self.nq, self.nv, self.nb = nq, nv, nb
         self.q, self.v, self.vdot = symbols("q", nq), symbols("v", nv), symbols("vdot", nv)
         self.tau, self.fext, self.g = symbols("tau", nv - 6), symbols("fext", 6 * nb), symbols("gravity", 3)
-        self.tau_e, self.fext_e = fx.applied(model, self.tree, self.q, self.v, self.tau, self.fext)  # active effects
         self.ground = symbols("ground", NGROUND)
         self.npts = ncontact(self.tree)
         self.P, self.Pd, self.U = symbols("p", 3), symbols("pdot", 3), symbols("u", 2)
-        self.x = symbols("x", nq + nv + 2 * self.npts + fx.n_states(model))   # [q, v, u, effect states]
+        self.x = symbols("x", nq + nv + 2 * self.npts + forces.n_states(self.tree))   # [q, v, u, effect states]
         self.geo = []
         self.wheels = ctl.applies_to(model)     # the control-oriented model: NMPC; none without wheels
         if self.wheels:

@@ -75,6 +75,7 @@ from scipy.signal import lfilter, savgol_filter
 from scipy.stats import chi2
 
 from derive import effects as fx
+from derive import forces
 from derive import spatial as sv
 from derive.contact import contact_gaps, static_sink
 from derive.emit.functions import symbols
@@ -140,7 +141,7 @@ _THIS_SOURCE = Path(__file__).read_bytes()   # the kernels' generators and their
 def kernel(model: Model):
     """id(q, v, vdot) -> (N, nv): inverse dynamics with the model's active effects and
     gravity, no external force; the same derivation as the generated code
-    (derive.effects.rnea), emitted through the NumPy printer and cached.  The parameters of
+    (derive.forces.inverse_dynamics), emitted through the NumPy printer and cached.  The parameters of
     the generalized-force effects and the payload mass are inputs of the emitted function
     (``_theta``), not constants in it: identification evaluates the model at every estimate
     of them, and one kernel serves them all (a kernel costs ~1 s of SymPy to derive)."""
@@ -238,14 +239,13 @@ def _remembered(fn, source_key: str, keep: int = 8, rows: int = 1):
 def _id_content(shape: Model):
     """What ``_kernel_source`` reads of the parametrised model: the tree's joints, transforms
     and inertias, gravity, and the terms the active effects add to the inverse dynamics
-    (derive.effects.applied without the contact's normal forces), with the effects that add
+    (derive.forces.applied without the contact's normal forces), with the effects that add
     them.  Effects without a term there (contact forces, the ground, sensors, a friction or
     radius change) leave it as the model without them."""
     tree = build_tree(shape)
     q, v = symbols("q", shape.nq), symbols("v", shape.nv)
     plain = lambda x: x                        # noqa: E731  (no tape: the terms as expressions)
-    terms = [(eff.id, str(eff.joint_force(p, shape, tree, q, v, plain)),
-              str(eff.body_force(p, shape, tree, q, v, None, plain))) for eff, p in fx.active(shape)]
+    terms = [(e.id, str(e.joint_force(q, v, plain)), str(e.body_force(q, v, None, plain))) for e in tree.elements]
     return (_tree_content(tree, inertia=True), tuple(shape.gravity), len(_theta(shape)),
             [t for t in terms if t[1:] != ("None", "None")])
 
@@ -281,14 +281,14 @@ def _batched_source(name: str, inputs, out_name: str, exprs, tape) -> str:
 
 def _kernel_source(shape: Model) -> str:
     """Python source of id_kernel(q, v, vdot, theta) for the parametrised model
-    (``_parametrised``; derive.effects.rnea, NumPy printer)."""
+    (``_parametrised``; derive.forces.inverse_dynamics, NumPy printer)."""
     theta = symbols("theta", len(_theta(shape)))
     tree = build_tree(shape)
     nq, nv, nb = shape.nq, shape.nv, len(shape.bodies)
     q, v, vd = symbols("q", nq), symbols("v", nv), symbols("vdot", nv)
     zero = np.full(6 * nb, sp.Integer(0), dtype=object)
     tape = Tape()
-    out = fx.rnea(shape, tree, q, v, vd, zero, np.array(shape.gravity, dtype=float), let=tape)
+    out = forces.inverse_dynamics(tree, q, v, vd, zero, np.array(shape.gravity, dtype=float), let=tape)
     return _batched_source("id_kernel", [("q", q), ("v", v), ("vdot", vd), ("theta", theta)], "tau_full",
                            out, tape)
 

@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from derive import effects as fx
+from derive import forces
 from derive.ground import FLAT, frame, ground_vector, parameter
 from derive.model import DEFAULT_MODEL, build_tree, load_model
 from derive.validate import Fields
@@ -102,17 +103,18 @@ class Scenario:
 
 
 class _Effects:
-    """The simulator's extra-force hook: the undeclared effects' terms, from the effects' own
-    term functions (derive/effects), as body wrenches (fext) and generalized forces (nv)."""
+    """The simulator's extra-force hook: the undeclared effects' terms, as the force elements of
+    the plant's tree with them (derive/forces.py), as body wrenches (fext) and generalized
+    forces (nv)."""
 
     def __init__(self, sc, sim, driver):
         self.sc, self.sim, self.driver = sc, sim, driver
         plant = sim.model
-        forces = {e.id for e in fx.FORCES}
+        force_ids = {e.id for e in fx.FORCES}
         terms = {k: fx.validate({k: v}, Fields(source="synthetic log"))[k] for k, v in sc.effects.items()
-                 if k in forces}
+                 if k in force_ids}
         self.model = dataclasses.replace(plant, effects=terms)
-        self.tree = build_tree(plant)
+        self.tree = build_tree(self.model)           # the terms as its force elements (derive/forces.py)
         self.needs_fn = "rolling_resistance" in terms
         self.lag_T = sc.effects.get("drive_lag", {}).get("T", 0.0)
         self.applied = None
@@ -130,12 +132,8 @@ class _Effects:
                 ev.x[:sim.nq], ev.x[sim.nq:sim.nq + sim.nv] = q, v          # u = 0
                 ev(ev.x, self.driver.cmd, sim.zero_fext)
                 fn = list(ev.fn)
-            tq = fx.joint_force(self.model, self.tree, q, v)
-            fb = fx.body_force(self.model, self.tree, q, v, fn)
-            if tq is not None:
-                Q[6:] += np.asarray(tq, dtype=float)
-            if fb is not None:               # body wrenches: the simulator applies them (fext)
-                fext = np.asarray(fb, dtype=float)
+            tq, fext = forces.applied(self.tree, q, v, Q[6:], sim.zero_fext, fn)
+            Q[6:] = tq                       # body wrenches: the simulator applies them (fext)
         if self.lag_T > 0:                   # applied wheel torque lags the (logged) command
             cmd = self.driver.cmd[self.driver.wheel_tau]
             if self.applied is None or self.t_last is None or t <= 0:
