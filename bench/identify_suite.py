@@ -5,7 +5,7 @@ Logs (``cases``), all with the sensors' default noise (ssmm/sim/sensors.py ``Noi
 
 * no undeclared effect on four manoeuvres (the tests' cycle; a turning-heavy one; straight
   back and forth with the arm at constant speed; a slow one), two noise seeds each;
-* every library effect (derive/effects ``EFFECTS``) alone at a small and at a large
+* every library effect (ssmm/data/effects ``EFFECTS``) alone at a small and at a large
   magnitude of a real machine (``MAGNITUDES``); the measurement effects (imu_bias,
   time_offset, torque_time_offset) are the sensor artifacts inside the library;
 * pairs of library effects (``PAIRS``);
@@ -55,7 +55,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from derive.effects import EFFECTS  # noqa: E402
+from ssmm.data.effects import EFFECTS  # noqa: E402
 from derive.model import load_model  # noqa: E402
 from ssmm.data import synth  # noqa: E402
 import ssmm.data.identify as identification  # noqa: E402  (a module: tests patch its functions)

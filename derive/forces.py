@@ -41,7 +41,7 @@ class ForceElement:
     # normal contact force per body (the simulator's right-hand side), None elsewhere
     body_force: Callable = _none
     nstates: int = 0                 # extra states, appended to the simulator's state after u
-    state_rate: Callable | None = None   # (z, tau, let) -> (tau applied, dz/dt) of its nstates states
+    state_rate: Callable | None = None   # (q, v, z, tau, let) -> (tau applied, dz/dt) of its nstates states
 
 
 def applied(tree: Tree, q, v, tau, fext, fn_body=None, let=_identity):
@@ -86,14 +86,14 @@ def n_states(tree: Tree) -> int:
     return sum(e.nstates for e in tree.elements)
 
 
-def state_rates(tree: Tree, z, tau, let=_identity):
+def state_rates(tree: Tree, q, v, z, tau, let=_identity):
     """(tau applied, dz/dt) for the extra states z (``n_states`` entries, the elements' in their
     order) — the one place the elements' states enter the simulator's right-hand side."""
     zdot, k = [], 0
     for e in tree.elements:
         if not e.nstates:
             continue
-        tau, zd = e.state_rate(list(z[k:k + e.nstates]), tau, let)
+        tau, zd = e.state_rate(q, v, list(z[k:k + e.nstates]), tau, let)
         zdot.extend(zd)
         k += e.nstates
     return tau, zdot

@@ -61,7 +61,7 @@ def state_derivative(tree: Tree, contact: ContactParams, x, tau, fext, gravity, 
         udot.extend(let(ud))
     zdot, fext = [], np.concatenate(wrench)
     if z:                   # the force elements' states: applied torques, their rates
-        tau, zdot = forces.state_rates(tree, z, list(tau), let)
+        tau, zdot = forces.state_rates(tree, q, v, z, list(tau), let)
         tau = sv.array(tau)
     tau, fext = forces.applied(tree, q, v, tau, fext, fn_body, let)   # and their forces
     vdot = aba(tree, q, v, tau, fext, gravity, let)

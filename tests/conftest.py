@@ -32,6 +32,7 @@ SLOW = {
     "tests/test_data_apply.py::test_regenerated_code_carries_every_effect",
     "tests/test_data_identify.py::test_each_effect_is_found",
     "tests/test_data_identify.py::test_two_effects_at_once",
+    "tests/test_planted_effect.py::test_the_planted_effect_is_identified_from_a_log_simulated_with_it",
     "tests/test_derivatives.py::test_c_derivatives_run_clean_under_sanitizers",
     "tests/test_emit.py::test_bucket_enabled_end_to_end",
     "tests/test_emit.py::test_c_compiles_strictly_and_runs_clean_under_sanitizers",

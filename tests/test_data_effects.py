@@ -14,6 +14,7 @@ from derive.dynamics import aba, rnea
 from derive.model import DEFAULT_MODEL, ModelError, build_tree, load_model
 from derive.simulation import state_derivative
 from ssmm.cli import main
+from ssmm.data import effects as identified
 
 SRC = DEFAULT_MODEL.read_text()
 
@@ -133,16 +134,19 @@ def test_contact_effect_terms_in_state_derivative():
 
 
 def test_library_ids_and_descriptions():
-    ids = set(fx.EFFECTS)
-    assert {"rolling_resistance", "arm_viscous_friction", "arm_coulomb_friction", "payload", "ground_slope",
-            "drive_lag", "friction_change", "aero_drag", "wheel_radius", "turning_resistance", "imu_bias",
-            "time_offset", "torque_time_offset"} <= ids
+    """The model effects (derive/effects) and, under the same ids plus the sensors', what
+    identification knows of them (ssmm/data/effects)."""
+    model = {"rolling_resistance", "arm_viscous_friction", "arm_coulomb_friction", "payload", "ground_slope",
+             "drive_lag", "friction_change", "aero_drag", "wheel_radius", "turning_resistance"}
+    sensors = {"imu_bias", "time_offset", "torque_time_offset"}
+    assert set(fx.EFFECTS) == model and set(identified.EFFECTS) == model | sensors
     cat = load_model()
-    for e in fx.EFFECTS.values():
+    for e in identified.EFFECTS.values():
         d = e.for_model(cat).describe()         # (wheel_radius: one parameter per wheel of the machine)
         assert d["parameters"] and all(p["unit"] and p["bounds"][0] <= p["bounds"][1] for p in d["parameters"].values())
         assert e.excite and e.channels
-    assert {e.id for e in fx.MEASUREMENT} == {"imu_bias", "time_offset", "torque_time_offset"}
+        assert e.term is (fx.EFFECTS[e.id] if e.id in model else None)     # its model term, by id
+    assert {e.id for e in identified.MEASUREMENT} == sensors
 
 
 def test_payload_regressor_is_exact():
@@ -166,7 +170,7 @@ def test_payload_regressor_is_exact():
     sig = R.prepare(log, m)
     m1 = fx.apply_to_model(dataclasses.replace(m, effects={"payload": {"mass": 1.0}}))
     d = R.kernel(m1)(sig.q, sig.v, sig.vdot) - sig.id
-    regs = fx.EFFECTS["payload"].regressors(sig, {})
+    regs = identified.EFFECTS["payload"].regressors(sig, {})
     assert np.allclose(regs["arm"][0][:, 0], d[:, 10], atol=1e-9 * np.abs(d[:, 10]).max())
     f = sig.tip_load
     assert np.allclose(np.hstack([np.cross(sig.tip_F1, f), f]), d[:, :6], atol=1e-8)

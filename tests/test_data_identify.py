@@ -24,6 +24,7 @@ from derive.model import load_model
 from derive.validate import Fields
 from ssmm.cli import main
 from ssmm.data import synth
+from ssmm.data.effects import EFFECTS
 from ssmm.data.identify import Settings, identify, public
 from ssmm.data.logs import read_log
 from ssmm.data.log_format import sidecar_name
@@ -64,7 +65,7 @@ def nominal(model):
 
 def true_model(model, effects):
     vals = {k: fx.validate({k: v}, Fields(), tuple(model.drive.wheels))[k] for k, v in effects.items()
-            if not fx.EFFECTS[k].measurement}
+            if not EFFECTS[k].measurement}
     return fx.apply_to_model(dataclasses.replace(model, effects=vals))
 
 
@@ -80,18 +81,18 @@ def test_each_effect_is_found(eid, model, nominal):
     log = read_log(make({eid: truth}))
     res = identify(log, model)
     out = public(res)
-    want = "sensor_artifact" if fx.EFFECTS[eid].measurement else "effect_found"
+    want = "sensor_artifact" if EFFECTS[eid].measurement else "effect_found"
     assert out["outcome"] == want, out
     assert [e["id"] for e in out["effects"]] == [eid], out
     got = out["effects"][0]["parameters"]
     for k, v in truth.items():
         assert abs(got[k] - v) <= 0.1 * abs(v), (k, got[k], v)
     # held-out error down to the noise level: that of the true model on the same log
-    if fx.EFFECTS[eid].measurement:
+    if EFFECTS[eid].measurement:
         floor = nominal[1]["rmse_before"]        # the same noise and motion without the sensor effect
     else:
         floor = identify(log, true_model(model, {eid: truth}), Settings(bootstrap=0))["rmse_before"]
-    shown = [c for c in fx.EFFECTS[eid].channels_on(model.drive.manipulator) if c in out["rmse_before"]]
+    shown = [c for c in EFFECTS[eid].channels_on(model.drive.manipulator) if c in out["rmse_before"]]
     assert shown
     for c in shown:
         assert out["rmse_after"][c] <= 1.2 * floor[c] + 1e-12, (c, out["rmse_after"][c], floor[c])

@@ -1,4 +1,4 @@
-"""Effect.fit_channels (ssmm/data/identify.py, Design): the parameters of an effect are fixed by
+"""Identified.fit_channels (ssmm/data/identify.py, Design): the parameters of an effect are fixed by
 the channels it names; the others carry its prediction at those values without pulling the
 estimate (a channel whose first-order regressor is biased, as wheel_radius's lateral one)."""
 from types import SimpleNamespace
@@ -6,14 +6,14 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from derive.effects.base import Effect, Param
+from ssmm.data.effects.base import Identified, Param
 from ssmm.data.identify import Design, Settings
 from ssmm.data.residual import Channel
 
 N = 4000
 
 
-class Gain(Effect):
+class Gain(Identified):
     """y_c = θ x_c in two channels; the regressor handed over for channel "a" is 1.5 x_a
     (biased), the one for "b" exact."""
     id = "gain"

@@ -21,6 +21,7 @@ from derive import effects as fx
 from derive import forces
 from derive.model import BUILTIN_MODELS, ModelError, build_tree, load_model
 from ssmm.cli import main
+from ssmm.data import effects as identified
 from ssmm.data import residual as R
 from ssmm.data.errors import LogError
 from ssmm.data.identify import Settings, identify, public
@@ -98,7 +99,7 @@ def test_payload_regressor_is_exact_along_a_chain():
     sig = R.prepare(Log(Path("x"), t, q, v, rng.normal(size=(n, 7)), None, layout=layout(m)), m)
     m1 = fx.apply_to_model(dataclasses.replace(m, effects={"payload": {"mass": 1.0}}))
     d = R.kernel(m1)(sig.q, sig.v, sig.vdot) - sig.id
-    regs = fx.EFFECTS["payload"].regressors(sig, {})
+    regs = identified.EFFECTS["payload"].regressors(sig, {})
     for k, j in enumerate(g.joints):
         assert np.allclose(regs[j][0][:, 0], d[:, g.joint_v[k]], atol=1e-9 * np.abs(d[:, g.joint_v[k]]).max()), j
     f = sig.tip_load

@@ -100,7 +100,7 @@ def test_summary_rates_and_targets():
 
 
 def test_the_suite_covers_the_issue():
-    from derive.effects import EFFECTS
+    from ssmm.data.effects import EFFECTS
     from derive.model import load_model
     from ssmm.data.synth import OUTSIDE
     cs = suite.cases()

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from derive import effects as fx
+from ssmm.data import effects as identified
 from derive.errors import InputError
 from derive.validate import Fields, join
 
@@ -82,8 +83,12 @@ def test_every_effect_module_registers_once_under_its_id():
     modules = sorted(p.stem for p in here.glob("*.py") if p.stem not in ("__init__", "base"))
     assert sorted(fx.LIBRARY) == modules and len(set(fx.LIBRARY)) == len(fx.LIBRARY)
     assert list(fx.EFFECTS) == list(fx.LIBRARY)                  # id == module name, library order
-    assert fx.PHYSICAL + fx.MEASUREMENT == sorted(fx.EFFECTS.values(), key=lambda e: e.measurement)
-    assert {e.id for e in fx.FORCES} == {"rolling_resistance", "arm_viscous_friction", "arm_coulomb_friction",
+    # the identification half of each, under the same ids, then the sensor effects (runtime only)
+    runtime = Path(identified.__file__).parent
+    assert sorted(p.stem for p in runtime.glob("*.py") if p.stem not in ("__init__", "base")) == \
+        sorted(fx.LIBRARY + fx.SENSORS)
+    assert list(identified.EFFECTS) == list(fx.LIBRARY + fx.SENSORS) and not set(fx.SENSORS) & set(fx.EFFECTS)
+    assert {e.id for e in fx.EFFECTS.values() if e.has_force()} == {"rolling_resistance", "arm_viscous_friction", "arm_coulomb_friction",
                                          "aero_drag", "turning_resistance"}
 
 

@@ -18,8 +18,11 @@ C, NumPy and CasADi code carry them):
 
     H vdot + C = [0; tau + Q] + J^T (fext + F)
 
-``ground`` gives the effective ground (ground slope).  Measurement effects (imu_bias, time_offset, torque_time_offset) belong to the sensors,
-not the machine: identification reports them, a model file may not carry them.
+``ground`` gives the effective ground (ground slope).  What identification knows of an
+effect (its residual channels, regressors, fit channels) is the runtime's, under the same id:
+ssmm/data/effects/.  The sensor effects (imu_bias, time_offset, torque_time_offset) change
+the measurements, not the machine: they are not model effects, live in the runtime only, and
+a model file may not carry them.
 """
 from __future__ import annotations
 
@@ -29,16 +32,14 @@ from ..validate import Fields
 from .base import Effect, Param  # noqa: F401
 
 # The registry: each effect is a module derive/effects/<id>.py defining EFFECT, named here
-# once, in the library's order (the order of the terms, of the state extension and of the
-# identification's candidates).  Every list of effects below derives from it.
+# once, in the library's order (the order of the terms, of the force elements and their
+# states, and of identification's candidates).  Every list of effects below derives from it.
 LIBRARY = ("rolling_resistance", "arm_viscous_friction", "arm_coulomb_friction", "payload", "ground_slope",
-           "drive_lag", "friction_change", "aero_drag", "wheel_radius", "turning_resistance", "imu_bias",
-           "time_offset", "torque_time_offset")
+           "drive_lag", "friction_change", "aero_drag", "wheel_radius", "turning_resistance")
 EFFECTS: dict[str, Effect] = {e.id: e for e in (importlib.import_module(f"{__name__}.{m}").EFFECT for m in LIBRARY)}
-PHYSICAL = [e for e in EFFECTS.values() if not e.measurement]
-MEASUREMENT = [e for e in EFFECTS.values() if e.measurement]
-# the effects whose whole term is a force (generalized or at the contacts): a simulator adds them as one
-FORCES = [e for e in PHYSICAL if e.kind in ("generalized_force", "contact_force")]
+# the runtime's sensor effects (ssmm/data/effects/<id>.py), after the model effects in its
+# library: named here only so that a model file naming one is told why it may not
+SENSORS = ("imu_bias", "time_offset", "torque_time_offset")
 
 
 def validate(raw, fields: Fields, wheels: tuple = ()) -> dict:
@@ -49,9 +50,9 @@ def validate(raw, fields: Fields, wheels: tuple = ()) -> dict:
     out = {}
     for eid, table in raw.items():
         key = f"effects.{eid}"
-        if eid in EFFECTS and EFFECTS[eid].measurement:
+        if eid in SENSORS:
             fields.fail(key, "a measurement effect (a sensor property), not part of the machine model")
-        fields.known(key, eid, [e.id for e in PHYSICAL], what="effect", label="known")
+        fields.known(key, eid, list(EFFECTS), what="effect", label="known")
         eff = EFFECTS[eid].for_wheels(wheels)
         known = {p.name: p for p in eff.params + eff.constants}
         fields.table(key, table, {**known, **{o: o for o in eff.options}}, what="parameter",

@@ -2,7 +2,7 @@
 names the joint, default the first manipulator joint: the CAT's arm)."""
 from __future__ import annotations
 
-from .base import JOINTS, JointEffect, Param, zeros
+from .base import JointEffect, Param, zeros
 
 
 class ArmViscousFriction(JointEffect):
@@ -10,20 +10,12 @@ class ArmViscousFriction(JointEffect):
     title = "arm-joint viscous friction"
     kind = "generalized_force"
     params = (Param("b", "N m s/rad", 0.0, 1e5, "viscous coefficient of the joint (N s/m: prismatic)"),)
-    channels = (JOINTS,)
-    in_inverse_dynamics = True
-    excite = "arm motion at several different speeds (the torque grows with the speed)"
 
     def joint_force(self, p, model, q, v, let):
         j = model.joint_index(self.joint_of(p, model))
         tau = zeros(model.nv - 6)
         tau[j] = -p["b"] * v[6 + j]
         return tau
-
-    def regressors(self, sig, const):
-        # tau = ID + b q̇: the residual tau - ID is b q̇
-        j = self.joint_channel(sig, const)
-        return {j: (sig.joint_rate(j)[:, None], None)}
 
 
 EFFECT = ArmViscousFriction()

@@ -11,7 +11,7 @@ Terms (any subset; every hook is scalar-generic: float, SymPy, SymEngine, CasADi
   (6 per body, [moment; force] in the body frame, added to fext).  ``fn_body`` is
   the total normal contact force per body inside ``state_derivative`` and None
   elsewhere: an effect that needs it returns None when it is missing;
-* ``n_states(model)`` / ``state_rate(p, model, z, tau, let)`` -> (tau applied, zdot):
+* ``n_states(model)`` / ``state_rate(p, model, q, v, z, tau, let)`` -> (tau applied, zdot):
   extra states appended to the simulator state after the contact states;
 * ``modify_model(p, model)`` -> Model (a parameter change: payload, friction);
 * ``ground(p, ground)`` -> ground parameters (derive/ground.py layout).
@@ -21,19 +21,12 @@ An active effect with a force or a state becomes a force element of the model's 
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-
-import numpy as np
 
 from .. import scalar as sc
 from ..errors import ModelError
 from ..forces import ForceElement
 from ..validate import Fields
-
-
-# in an effect's ``channels``: the channel of each manipulator joint (named after the joint)
-JOINTS = "joints"
 
 
 @dataclass(frozen=True)
@@ -54,20 +47,10 @@ class Effect:
     id: str = ""
     title: str = ""
     kind: str = ""               # generalized_force | contact_force | parameter | ground | state
-    params: tuple = ()           # identified parameters (Param)
+    params: tuple = ()           # parameters (Param), identified or set in the model file
     constants: tuple = ()        # fixed constants with defaults (Param), may be set in the model file
-    channels: tuple = ()         # residual channels the effect shows in (JOINTS: the manipulator joints', channels_on)
     options: tuple = ()          # named non-numeric options of the model file's table (JointEffect: "joint")
-    # the channels whose data determine the parameters (None: all of ``channels``); the others
-    # carry the effect's prediction at those values but do not pull the estimate (a channel
-    # whose first-order regressor is biased)
-    fit_channels: tuple | None = None
-    linear: bool = True
-    measurement: bool = False    # a sensor effect: reported apart, never written into the model
-    in_inverse_dynamics: bool = False   # its term is part of the derived inverse dynamics
-    nstates: int = 0
-    excite: str = ""             # the manoeuvre that shows this effect most clearly
-    theta0: tuple = ()           # nonlinear effects: starting point
+    nstates: int = 0             # extra states (``n_states``)
 
     def applies(self, model) -> bool:
         """Whether the effect can describe this machine (default: any)."""
@@ -81,22 +64,6 @@ class Effect:
     def for_model(self, model) -> "Effect":
         """``for_wheels`` with the model's declared wheels (model.drive)."""
         return self.for_wheels(tuple(getattr(getattr(model, "drive", None), "wheels", ())))
-
-    def unit_of(self, name: str) -> str:
-        """The unit of the parameter `name` ("" if it has none of that name)."""
-        return next((p.unit for p in self.params + self.constants if p.name == name), "")
-
-    def channels_on(self, joints, const=None) -> tuple:
-        """The residual channels on a machine with the manipulator joints `joints`: ``channels``
-        with JOINTS standing for every manipulator joint's channel (each named after its joint)."""
-        out = []
-        for c in self.channels:
-            out += list(joints) if c == JOINTS else [c]
-        return tuple(out)
-
-    def fits_on(self, channel: str) -> bool:
-        """Whether the data of this channel take part in fixing the parameters (fit_channels)."""
-        return self.fit_channels is None or channel in self.fit_channels
 
     # --- model terms (defaults: none) -------------------------------------------------
     def joint_force(self, p, model, q, v, let):
@@ -114,7 +81,7 @@ class Effect:
     def n_states(self, model) -> int:
         return self.nstates
 
-    def state_rate(self, p, model, z, tau, let):
+    def state_rate(self, p, model, q, v, z, tau, let):
         raise NotImplementedError
 
     def has_force(self) -> bool:
@@ -131,40 +98,8 @@ class Effect:
                             joint_force=lambda q, v, let: self.joint_force(p, model, q, v, let),
                             body_force=lambda q, v, fn_body, let: self.body_force(p, model, q, v, fn_body, let),
                             nstates=n,
-                            state_rate=(lambda z, tau, let: self.state_rate(p, model, z, tau, let)) if n else None)
-
-    # --- identification ----------------------------------------------------------------
-    def regressors(self, sig, const) -> dict:
-        raise NotImplementedError
-
-    def contribution(self, sig, theta, const) -> dict:
-        """Channel contributions for parameters theta (linear effects: X theta + x0)."""
-        out = {}
-        for ch, (X, x0) in self.regressors(sig, const).items():
-            y = X @ np.asarray(theta, dtype=float)
-            out[ch] = y if x0 is None else y + x0
-        return out
-
-    def resolution(self, sig) -> dict:
-        """{parameter: the smallest magnitude a log sampled like sig resolves at all} (default
-        none): an estimate below it is negligible, whatever its statistics."""
-        return {}
-
-    def negligible(self, values: dict, sig) -> bool:
-        res = self.resolution(sig)
-        return any(abs(values[k]) < r for k, r in res.items())
-
-    def model_values(self, theta, model) -> dict:
-        """Identified theta -> the parameter values written into the model file."""
-        return {p.name: float(x) for p, x in zip(self.params, theta)}
-
-    def describe(self) -> dict:
-        return {"id": self.id, "title": self.title, "kind": self.kind,
-                "parameters": {p.name: {"unit": p.unit, "bounds": [p.lo, p.hi], "doc": p.doc}
-                               for p in self.params},
-                "constants": {p.name: {"unit": p.unit, "default": p.default, "doc": p.doc}
-                              for p in self.constants},
-                "channels": list(self.channels), "measurement": self.measurement}
+                            state_rate=(lambda q, v, z, tau, let: self.state_rate(p, model, q, v, z, tau, let))
+                            if n else None)
 
 
 # --- helpers shared by the effects --------------------------------------------------------
@@ -173,8 +108,7 @@ tanh = sc.tanh          # SymPy, CasADi or NumPy by the argument (derive/scalar.
 
 class JointEffect(Effect):
     """An effect in one manipulator joint: the option ``joint`` names it (default the model's
-    first manipulator joint, model.drive.manipulator; the CAT's ``arm``).  Its only channel is
-    that joint's."""
+    first manipulator joint, model.drive.manipulator; the CAT's ``arm``)."""
     options = ("joint",)
 
     def joint_of(self, p, model) -> str:
@@ -188,10 +122,6 @@ class JointEffect(Effect):
                              "(drive.manipulator) to act in")
         return manip[0]
 
-    def channels_on(self, joints, const=None) -> tuple:
-        j = (const or {}).get("joint") or (joints[0] if joints else None)
-        return (j,) if j in joints else ()
-
     def modify_model(self, p, model):
         """(no change of the model: checks that ``joint`` names a manipulator joint)"""
         j = p.get("joint")
@@ -200,10 +130,6 @@ class JointEffect(Effect):
             raise ModelError(f"{model.path}: effects.{self.id}.joint: {j!r} is not a manipulator joint "
                              f"(drive.manipulator: {', '.join(manip) or 'none'})")
         return model
-
-    def joint_channel(self, sig, const) -> str:
-        """The channel (= joint name) of this effect on the log's machine."""
-        return (const or {}).get("joint") or sig.geom.joints[0]
 
 
 def joint_index(model, name: str) -> int:
@@ -238,15 +164,3 @@ _WHEELS: dict = {}
 
 def zeros(n):
     return [0] * n
-
-
-def cross_correlation(a, b, maxlag: int):
-    """(lags, c): c[k] = Σ_t a(t) b(t - lags[k]) / (|a| |b|) for lags -maxlag … maxlag
-    (FFT, zero-padded; a peak at lag L means a follows b by L samples)."""
-    a = np.asarray(a, float)
-    b = np.asarray(b, float)
-    size = 1 << int(np.ceil(np.log2(2 * len(a))))
-    xc = np.fft.irfft(np.fft.rfft(a, size) * np.conj(np.fft.rfft(b, size)), size)
-    lags = np.arange(-maxlag, maxlag + 1)
-    norm = math.sqrt(float(np.dot(a, a)) * float(np.dot(b, b))) or 1.0
-    return lags, xc[lags % size] / norm

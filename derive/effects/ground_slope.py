@@ -2,8 +2,6 @@
 h(x, y) += z0 + slope_x x + slope_y y."""
 from __future__ import annotations
 
-import numpy as np
-
 from .base import Effect, Param
 
 
@@ -14,9 +12,6 @@ class GroundSlope(Effect):
     params = (Param("slope_x", "-", -0.7, 0.7, "dh/dx of the ground (world x)"),
               Param("slope_y", "-", -0.7, 0.7, "dh/dy of the ground (world y)"),
               Param("z0", "m", -10.0, 10.0, "ground height at the world origin (default 0)", 0.0))
-    channels = ("contact_height",)
-    in_inverse_dynamics = True          # the height channel reads the model's ground
-    excite = "driving over the site in different directions (x and y)"
 
     def ground(self, p, ground):
         g = list(ground)
@@ -24,10 +19,6 @@ class GroundSlope(Effect):
         g[1] = g[1] + p["slope_x"]
         g[2] = g[2] + p["slope_y"]
         return g
-
-    def regressors(self, sig, const):
-        c = sig.centroid_world
-        return {"contact_height": (np.column_stack([c[:, 0], c[:, 1], np.ones(len(c))]), None)}
 
 
 EFFECT = GroundSlope()

@@ -11,8 +11,6 @@ separate from friction_change: it acts whenever the base yaws, also when no axle
 slides, and it does not scale with the wheel loads."""
 from __future__ import annotations
 
-import numpy as np
-
 from .base import Effect, Param, tanh, zeros
 
 
@@ -22,22 +20,12 @@ class TurningResistance(Effect):
     kind = "generalized_force"
     params = (Param("M_tr", "N m", 0.0, 5.0e4, "saturated turning-resistance moment"),)
     constants = (Param("w_s", "rad/s", 1e-3, 5.0, "yaw rate over which the moment builds up", 0.5),)
-    channels = ("lateral",)
-    in_inverse_dynamics = True
-    excite = "turning on the spot both ways at several yaw rates"
 
     def body_force(self, p, model, q, v, fn_body, let):
         wz = v[2]
         f = zeros(6 * len(model.bodies))
         f[2] = -p["M_tr"] * tanh(wz / p["w_s"])
         return f
-
-    def regressors(self, sig, const):
-        wz = sig.v[:, 2]
-        # the base rows read the moment as part of the contact's yaw moment: measured minus
-        # true = M_z: the regressor is the moment per unit M_tr
-        m = -sig.smooth(np.tanh(wz / const["w_s"]))
-        return {"lateral": (sig.lateral(m, 0.0, 0.0)[:, None], None)}
 
 
 EFFECT = TurningResistance()

@@ -74,9 +74,10 @@ from scipy.signal import welch
 from scipy.special import chdtrc     # chi2.sf(x, k) as a plain ufunc (without scipy.stats' per-call overhead)
 from scipy.stats import chi2
 
-from derive import effects as fx
+from derive import effects as model_effects
 from derive.model import Model
 
+from . import effects as fx
 from . import evidence, offsets
 from .floor import noise_floor
 from .logs import Log, check_duration
@@ -121,7 +122,7 @@ class Column:
 
 @dataclass
 class Cand:
-    effect: fx.Effect
+    effect: fx.Identified
     const: dict
     cols: list                 # indices into the design's columns
     theta_lin: np.ndarray | None = None   # nonlinear: linearization point
@@ -154,7 +155,7 @@ class Design:
         self.stats_cache: dict = {}      # block weights -> Totals
 
     # --- columns ----------------------------------------------------------------------------
-    def add(self, eff: fx.Effect, const: dict, key: str | None = None):
+    def add(self, eff: fx.Identified, const: dict, key: str | None = None):
         """The candidate `eff` with its constants (and options: a joint); ``key`` names it
         (default the effect's id; ``candidates``: one per manipulator joint)."""
         sig = self.sig
@@ -985,7 +986,7 @@ def _model_with(D: Design, model: Model, S, theta) -> Model | None:
             table[cand.effect.id] = {**_model_values(D, cand, th), **cand.const}
     if not table:
         return None
-    added = fx.apply_to_model(dataclasses.replace(model, effects=table))
+    added = model_effects.apply_to_model(dataclasses.replace(model, effects=table))
     return dataclasses.replace(added, effects={**model.effects, **table})
 
 

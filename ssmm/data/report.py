@@ -15,8 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from derive.effects import EFFECTS
-
+from .effects import EFFECTS
 from .evidence import lines
 from .identify import public
 from .report_html import write_html

@@ -88,6 +88,7 @@ from derive.model import Model, build_tree
 from derive.scalar import maximum
 
 from ..cache import cache_dir, entry
+from . import effects as identified
 from .errors import LogError
 from .logs import SMOOTH_ORDER, SMOOTH_WINDOW, Log, layout, smoothing_samples
 
@@ -986,8 +987,9 @@ def channels(sig: Signals, model: Model, declared_payload: float = 0.0) -> dict[
     # active effects whose terms need the contact (rolling resistance)
     terms = []
     if declared_payload:
-        terms.append((fx.EFFECTS["payload"], [declared_payload], {}))
-    for eff, p in fx.active(model):
+        terms.append((identified.EFFECTS["payload"], [declared_payload], {}))
+    for term, p in fx.active(model):
+        eff = identified.EFFECTS[term.id].for_model(model)
         if not eff.in_inverse_dynamics and eff.kind != "state":
             terms.append((eff, [p[x.name] for x in eff.params], {c.name: p[c.name] for c in eff.constants}))
     for eff, theta, const in terms:

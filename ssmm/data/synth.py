@@ -8,8 +8,8 @@ as a model variant regenerated into the cache (``Scenario.plant_contact`` may
 override the contact, visibly), stepped by the simulator's C loop (ssmm/sim/integrate.py, semi-implicit Euler,
 1e-4 s) under a Python controller evaluated every control period:
 
-* effects with a generalized-force or body-force term enter through their own
-  term functions (derive/effects) as extra joint torques / external forces — the
+* effects with a generalized-force or body-force term enter as the force elements of
+  the plant's tree (derive/forces.py applied): extra joint torques / external forces — the
   simulator's extra-force route — evaluated every control period with the normal
   forces of the previous period;
 * ground_slope through the ground input; drive_lag by lagging the commanded
@@ -110,9 +110,8 @@ class _Effects:
     def __init__(self, sc, sim, driver):
         self.sc, self.sim, self.driver = sc, sim, driver
         plant = sim.model
-        force_ids = {e.id for e in fx.FORCES}
         terms = {k: fx.validate({k: v}, Fields(source="synthetic log"))[k] for k, v in sc.effects.items()
-                 if k in force_ids}
+                 if k in fx.EFFECTS and fx.EFFECTS[k].has_force()}
         self.model = dataclasses.replace(plant, effects=terms)
         self.tree = build_tree(self.model)           # the terms as its force elements (derive/forces.py)
         self.needs_fn = "rolling_resistance" in terms

@@ -1,4 +1,4 @@
-"""A time offset of the torque stream against the state stream (measurement effect):
+"""A time offset of the torque stream against the state stream (a sensor effect: no model term):
 tau_logged(t) = tau(t - dt); dt > 0: the torque samples are late.
 
 Every channel that reads the logged torques then sees tau_logged - tau =
@@ -10,14 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import JOINTS, Effect, Param, cross_correlation
+from .base import JOINTS, Param, Sensor, cross_correlation
 
 
-class TorqueTimeOffset(Effect):
+class TorqueTimeOffset(Sensor):
     id = "torque_time_offset"
     title = "torque-stream time offset"
-    kind = "measurement"
-    measurement = True
     linear = False
     theta0 = (0.0,)
     params = (Param("dt", "s", -0.5, 0.5, "delay of the torque samples against the states"),)

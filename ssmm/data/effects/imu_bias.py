@@ -1,16 +1,14 @@
-"""A constant bias of the accelerometer (measurement effect)."""
+"""A constant bias of the accelerometer (a sensor effect: no model term)."""
 from __future__ import annotations
 
 import numpy as np
 
-from .base import Effect, Param
+from .base import Param, Sensor
 
 
-class ImuBias(Effect):
+class ImuBias(Sensor):
     id = "imu_bias"
     title = "accelerometer bias"
-    kind = "measurement"
-    measurement = True
     params = tuple(Param(f"b{a}", "m/s^2", -3.0, 3.0, f"bias of acc_{a}") for a in "xyz")
     channels = ("imu_x", "imu_y", "imu_z")
     excite = "standing still at several attitudes (a bias does not turn with gravity)"

@@ -1,15 +1,13 @@
-"""A time offset of the IMU stream against the state stream (measurement effect):
+"""A time offset of the IMU stream against the state stream (a sensor effect: no model term):
 acc_measured(t) = acc(t - dt); dt > 0: the IMU samples are late."""
 from __future__ import annotations
 
-from .base import Effect, Param
+from .base import Param, Sensor
 
 
-class TimeOffset(Effect):
+class TimeOffset(Sensor):
     id = "time_offset"
     title = "IMU time offset"
-    kind = "measurement"
-    measurement = True
     linear = False
     theta0 = (0.0,)
     params = (Param("dt", "s", -0.5, 0.5, "delay of the IMU samples against the states"),)
