@@ -1,5 +1,5 @@
 """What identification knows of an effect: the residual channels it shows in, its regressors
-written against the signals of ssmm/data/residual.py, which channels fix its parameters, what
+written against the signals of ssmm/data/signals.py, which channels fix its parameters, what
 a log resolves of it, the manoeuvre that excites it.  Under the id of its model term
 (derive/effects/<id>.py: parameters, bounds, the force or state it adds to the dynamics),
 which ``term`` holds; a sensor effect (imu_bias, time_offset, torque_time_offset) changes the
@@ -11,7 +11,7 @@ X @ theta + x0, theta the effect's identified parameters in the order of ``param
 Nonlinear effects set ``linear = False`` and provide ``contribution(sig, theta, const)`` ->
 {channel: (N,)} instead; the engine fits them with scipy.optimize.least_squares.
 
-``sig`` is the Signals object of ssmm/data/residual.py (documented there): the smoothed log on
+``sig`` is the Signals object of ssmm/data/signals.py (documented there): the smoothed log on
 a uniform grid plus derived quantities (inverse dynamics, normal-force estimates, slip
 velocities, tip kinematics, ...).
 """
