@@ -18,9 +18,11 @@ import numpy as np
 import pytest
 
 from derive import effects as fx
-from derive.model import BUILTIN_MODELS, ModelError, load_model
+from derive import forces
+from derive.model import BUILTIN_MODELS, ModelError, build_tree, load_model
 from ssmm.cli import main
 from ssmm.data import axles, channels, geometry, kernels, signals
+from ssmm.data import effects as identified
 from ssmm.data.errors import LogError
 from ssmm.data.identify import Settings, identify, public
 from ssmm.data.logs import Log, layout, read_log, write_log
@@ -97,7 +99,7 @@ def test_payload_regressor_is_exact_along_a_chain():
     sig = signals.prepare(Log(Path("x"), t, q, v, rng.normal(size=(n, 7)), None, layout=layout(m)), m)
     m1 = fx.apply_to_model(dataclasses.replace(m, effects={"payload": {"mass": 1.0}}))
     d = kernels.kernel(m1)(sig.q, sig.v, sig.vdot) - sig.id
-    regs = fx.EFFECTS["payload"].regressors(sig, {})
+    regs = identified.EFFECTS["payload"].regressors(sig, {})
     for k, j in enumerate(g.joints):
         assert np.allclose(regs[j][0][:, 0], d[:, g.joint_v[k]], atol=1e-9 * np.abs(d[:, g.joint_v[k]]).max()), j
     f = sig.tip_load
@@ -117,7 +119,7 @@ def test_the_joint_option_of_the_arm_effects(tmp_path):
     m = load_model(p)
     v = np.zeros(m.nv)
     v[m.v_index("boom")], v[m.v_index("slew")] = 0.5, 0.3
-    tau = fx.joint_force(m, None, np.zeros(m.nq), v)
+    tau, _ = forces.applied(build_tree(m), np.zeros(m.nq), v, np.zeros(m.nv - 6), np.zeros(6 * len(m.bodies)))
     assert tau[m.joint_index("boom")] == -25.0 and sum(abs(x) for x in tau) == 25.0
     default = fx.EFFECTS["arm_viscous_friction"].joint_of({}, m)
     assert default == "slew"                       # the first manipulator joint

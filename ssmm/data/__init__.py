@@ -11,7 +11,8 @@
   ``residual`` (the per-channel report);
 - the evidence before the physics: ``evidence``, ``frames_check``, ``quality``, ``offsets``,
   ``floor``;
-- identification of missing effects from the library in derive/effects (``identify/``, one
-  module per stage), writing them into the model file (``apply``), the report (``report``,
+- identification of missing effects from the library (``identify/``, one module per stage;
+  ``effects/``: what identification knows of each effect of derive/effects under its id, and
+  the sensor effects), writing them into the model file (``apply``), the report (``report``,
   ``report_html``) and synthetic logs (``synth``, ``synth_control``, ``synth_manoeuvre``)."""
 from .errors import ApplyError, LogError  # noqa: F401

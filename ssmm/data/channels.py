@@ -70,6 +70,7 @@ from derive import effects as fx
 from derive.contact import static_sink
 from derive.model import Model
 
+from . import effects as identified
 from .channel_names import CONTACT_CHANNELS, joint_unit
 from .geometry import Geometry, geometry
 from .signals import Signals
@@ -121,8 +122,9 @@ def channels(sig: Signals, model: Model, declared_payload: float = 0.0) -> dict[
     # active effects whose terms need the contact (rolling resistance)
     terms = []
     if declared_payload:
-        terms.append((fx.EFFECTS["payload"], [declared_payload], {}))
-    for eff, p in fx.active(model):
+        terms.append((identified.EFFECTS["payload"], [declared_payload], {}))
+    for term, p in fx.active(model):
+        eff = identified.EFFECTS[term.id].for_model(model)
         if not eff.in_inverse_dynamics and eff.kind != "state":
             terms.append((eff, [p[x.name] for x in eff.params], {c.name: p[c.name] for c in eff.constants}))
     for eff, theta, const in terms:

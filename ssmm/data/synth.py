@@ -8,8 +8,8 @@ as a model variant regenerated into the cache (``Scenario.plant_contact`` may
 override the contact, visibly), stepped by the simulator's C loop (ssmm/sim/integrate.py, semi-implicit Euler,
 1e-4 s) under a Python controller evaluated every control period:
 
-* effects with a generalized-force or body-force term enter through their own
-  term functions (derive/effects) as extra joint torques / external forces — the
+* effects with a generalized-force or body-force term enter as the force elements of
+  the plant's tree (derive/forces.py applied): extra joint torques / external forces — the
   simulator's extra-force route — evaluated every control period with the normal
   forces of the previous period;
 * ground_slope through the ground input; drive_lag by lagging the commanded
@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from derive import effects as fx
+from derive import forces
 from derive.ground import FLAT, frame, ground_vector, parameter
 from derive.model import DEFAULT_MODEL, build_tree, load_model
 from derive.validate import Fields
@@ -102,17 +103,17 @@ class Scenario:
 
 
 class _Effects:
-    """The simulator's extra-force hook: the undeclared effects' terms, from the effects' own
-    term functions (derive/effects), as body wrenches (fext) and generalized forces (nv)."""
+    """The simulator's extra-force hook: the undeclared effects' terms, as the force elements of
+    the plant's tree with them (derive/forces.py), as body wrenches (fext) and generalized
+    forces (nv)."""
 
     def __init__(self, sc, sim, driver):
         self.sc, self.sim, self.driver = sc, sim, driver
         plant = sim.model
-        forces = {e.id for e in fx.FORCES}
         terms = {k: fx.validate({k: v}, Fields(source="synthetic log"))[k] for k, v in sc.effects.items()
-                 if k in forces}
+                 if k in fx.EFFECTS and fx.EFFECTS[k].has_force()}
         self.model = dataclasses.replace(plant, effects=terms)
-        self.tree = build_tree(plant)
+        self.tree = build_tree(self.model)           # the terms as its force elements (derive/forces.py)
         self.needs_fn = "rolling_resistance" in terms
         self.lag_T = sc.effects.get("drive_lag", {}).get("T", 0.0)
         self.applied = None
@@ -130,12 +131,8 @@ class _Effects:
                 ev.x[:sim.nq], ev.x[sim.nq:sim.nq + sim.nv] = q, v          # u = 0
                 ev(ev.x, self.driver.cmd, sim.zero_fext)
                 fn = list(ev.fn)
-            tq = fx.joint_force(self.model, self.tree, q, v)
-            fb = fx.body_force(self.model, self.tree, q, v, fn)
-            if tq is not None:
-                Q[6:] += np.asarray(tq, dtype=float)
-            if fb is not None:               # body wrenches: the simulator applies them (fext)
-                fext = np.asarray(fb, dtype=float)
+            tq, fext = forces.applied(self.tree, q, v, Q[6:], sim.zero_fext, fn)
+            Q[6:] = tq                       # body wrenches: the simulator applies them (fext)
         if self.lag_T > 0:                   # applied wheel torque lags the (logged) command
             cmd = self.driver.cmd[self.driver.wheel_tau]
             if self.applied is None or self.t_last is None or t <= 0:

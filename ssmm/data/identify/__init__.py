@@ -74,9 +74,9 @@ import dataclasses
 
 import numpy as np
 
-from derive import effects as fx
 from derive.model import Model
 
+from .. import effects as fx
 from .. import evidence
 from ..channels import channels
 from ..floor import noise_floor

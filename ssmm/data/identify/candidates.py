@@ -4,9 +4,9 @@ the sensor checks applied, the held-out window set aside, the sensors' noise flo
 (fit.py holds the design itself)."""
 from __future__ import annotations
 
-from derive import effects as fx
 from derive.model import Model
 
+from .. import effects as fx
 from .. import evidence
 from ..channels import channels
 from ..floor import noise_floor

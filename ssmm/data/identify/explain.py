@@ -6,8 +6,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import welch
 
-from derive import effects as fx
-
+from .. import effects as fx
 from ..signals import correlates
 from .candidates import effect_id
 from .fit import Design

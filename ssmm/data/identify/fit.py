@@ -10,9 +10,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import least_squares
 
-from derive import effects as fx
+from derive import effects as model_effects
 from derive.model import Model
 
+from .. import effects as fx
 from .settings import Settings
 
 
@@ -25,7 +26,7 @@ class Column:
 
 @dataclass
 class Cand:
-    effect: fx.Effect
+    effect: fx.Identified
     const: dict
     cols: list                 # indices into the design's columns
     theta_lin: np.ndarray | None = None   # nonlinear: linearization point
@@ -58,7 +59,7 @@ class Design:
         self.stats_cache: dict = {}      # block weights -> Totals
 
     # --- columns ----------------------------------------------------------------------------
-    def add(self, eff: fx.Effect, const: dict, key: str | None = None):
+    def add(self, eff: fx.Identified, const: dict, key: str | None = None):
         """The candidate `eff` with its constants (and options: a joint); ``key`` names it
         (default the effect's id; ``candidates``: one per manipulator joint)."""
         sig = self.sig
@@ -449,5 +450,5 @@ def model_with(D: Design, model: Model, S, theta) -> Model | None:
             table[cand.effect.id] = {**model_values(D, cand, th), **cand.const}
     if not table:
         return None
-    added = fx.apply_to_model(dataclasses.replace(model, effects=table))
+    added = model_effects.apply_to_model(dataclasses.replace(model, effects=table))
     return dataclasses.replace(added, effects={**model.effects, **table})
