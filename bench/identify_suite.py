@@ -9,8 +9,8 @@ Logs (``cases``), all with the sensors' default noise (ssmm/sim/sensors.py ``Noi
   magnitude of a real machine (``MAGNITUDES``); the measurement effects (imu_bias,
   time_offset, torque_time_offset) are the sensor artifacts inside the library;
 * pairs of library effects (``PAIRS``);
-* the effects outside the library (ssmm/data/synth.py ``OUTSIDE``: arm_spring, brake_drag, arm_compliance,
-  arm_disturbance) and the sensor artifact outside it (torque_gain);
+* the effects outside the library (ssmm/data/synth.py ``OUTSIDE``: arm_spring, brake_drag,
+  arm_disturbance; its arm_compliance is the library's, ``library_truth``) and the sensor artifact outside it (torque_gain);
 * no-effect logs from the MuJoCo engine (``ssmm simulate --engine mujoco --sensor-noise``):
   the built-in model's MJCF in another simulator, nothing declared missing.
 
@@ -151,7 +151,10 @@ def cases(quick: bool = False, mujoco: bool = True) -> list[Case]:
     # traction offset), an arm compliance of 2e6 N m/rad between its actuator (where the angle is
     # measured) and the arm
     out.append(Case("wheel_radius/one_tyre", "small", {"wheel_radius": {"s_fl": 0.97}}, seed=400))
-    out.append(Case("outside/arm_compliance", outside={"arm_compliance": {"k": 2e6}}, seed=401))
+    # (a library effect since issue 33 item 4: ssmm/data/effects/arm_compliance.py; the plant's
+    # compliance is synth.py's ``outside`` one, its truth read as c = 1/k: ``library_truth``)
+    out.append(Case("arm_compliance/small", "small", outside={"arm_compliance": {"k": 2e6}}, seed=401))
+    out.append(Case("arm_compliance/large", "large", outside={"arm_compliance": {"k": 5e5}}, seed=402))
     if mujoco:
         out += [Case(f"mujoco/{scn}/s{s}", seed=s, engine="mujoco", scenario=scn) for scn, s in MUJOCO]
     return out
@@ -211,10 +214,21 @@ def truth_of(row: dict) -> dict:
     nominal model in another engine (no effect, by construction)."""
     if row["case"]["engine"] == "mujoco" or "log" not in row:
         if row["case"]["engine"] != "mujoco":        # generation failed: the case's own spec
-            return {"effects": row["case"]["effects"], "outside": row["case"]["outside"], "disturbance": None}
+            return library_truth({"effects": row["case"]["effects"], "outside": row["case"]["outside"],
+                                  "disturbance": None})
         return dict(NO_TRUTH)
     meta = json.loads(sidecar_name(Path(row["log"])).read_text())
-    return meta["truth"]
+    return library_truth(meta["truth"])
+
+
+def library_truth(truth: dict) -> dict:
+    """The truth with synth.py's ``outside`` effects that the library now names moved into its
+    ``effects``: arm_compliance k [N m/rad] -> the effect's c = 1/k [rad/(N m)]."""
+    out = dict(truth.get("outside") or {})
+    if "arm_compliance" not in out:
+        return truth
+    k = float(out.pop("arm_compliance")["k"])
+    return {**truth, "outside": out, "effects": {**(truth.get("effects") or {}), "arm_compliance": {"c": 1.0 / k}}}
 
 
 def _outside(truth: dict) -> dict:

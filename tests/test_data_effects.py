@@ -33,6 +33,7 @@ BAD = [
     ("negative_friction", "[effects.arm_viscous_friction]\nb = -5.0\n", "effects.arm_viscous_friction.b:"),
     ("not_a_number", "[effects.aero_drag]\nCdA = \"big\"\n", "effects.aero_drag.CdA: expected a number"),
     ("measurement_effect", "[effects.imu_bias]\nbx = 0.1\nby = 0\nbz = 0\n", "effects.imu_bias: a measurement effect"),
+    ("machine_effect", "[effects.arm_compliance]\nc = 1e-6\n", "effects.arm_compliance: identified from logs only"),
     ("constant_out_of_bounds", "[effects.arm_coulomb_friction]\nc = 10.0\neps = 0.0\n", "effects.arm_coulomb_friction.eps:"),
 ]
 
@@ -139,7 +140,9 @@ def test_library_ids_and_descriptions():
     model = {"rolling_resistance", "arm_viscous_friction", "arm_coulomb_friction", "payload", "ground_slope",
              "drive_lag", "friction_change", "aero_drag", "wheel_radius", "turning_resistance"}
     sensors = {"imu_bias", "time_offset", "torque_time_offset"}
-    assert set(fx.EFFECTS) == model and set(identified.EFFECTS) == model | sensors
+    machine = {"arm_compliance"}           # the rigid tree has no term for it (derive.effects.RUNTIME)
+    assert set(fx.EFFECTS) == model and set(identified.EFFECTS) == model | machine | sensors
+    assert set(fx.RUNTIME) == machine and all(not identified.EFFECTS[m].in_model for m in machine)
     cat = load_model()
     for e in identified.EFFECTS.values():
         d = e.for_model(cat).describe()         # (wheel_radius: one parameter per wheel of the machine)

@@ -108,10 +108,13 @@ def test_the_suite_covers_the_issue():
     none = [c for c in cs if not c.effects and not c.outside and c.engine == "synth"]
     assert len({c.manoeuvre for c in none}) >= 4 and len(none) >= 8
     assert len({(c.manoeuvre, c.seed) for c in none}) == len(none)
-    single = {(next(iter(c.effects)), c.magnitude) for c in cs if len(c.effects) == 1}
+    # (a plant's compliance is synth.py's outside one, the library's arm_compliance: library_truth)
+    truths = [(suite.library_truth({"effects": c.effects, "outside": c.outside}), c) for c in cs]
+    single = {(next(iter(t["effects"])), c.magnitude) for t, c in truths if len(t["effects"]) == 1 and not t["outside"]}
     assert single == {(e, m) for e in EFFECTS for m in ("small", "large")}
     assert sum(len(c.effects) == 2 for c in cs) >= 4
     assert {k for c in cs for k in c.outside} == set(OUTSIDE)
+    assert {k for t, _ in truths for k in t["outside"]} == set(OUTSIDE) - {"arm_compliance"}
     assert sum(c.engine == "mujoco" for c in cs) >= 2
     assert len({c.name for c in cs}) == len(cs)
     for eid, (small, large) in suite.MAGNITUDES.items():        # inside the effects' physical bounds

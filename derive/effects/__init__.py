@@ -40,6 +40,9 @@ EFFECTS: dict[str, Effect] = {e.id: e for e in (importlib.import_module(f"{__nam
 # the runtime's sensor effects (ssmm/data/effects/<id>.py), after the model effects in its
 # library: named here only so that a model file naming one is told why it may not
 SENSORS = ("imu_bias", "time_offset", "torque_time_offset")
+# the runtime's machine effects that the derived (rigid) tree cannot carry (ssmm/data/effects/<id>.py,
+# base.Machine): identified and reported, never written into a model file
+RUNTIME = ("arm_compliance",)
 
 
 def validate(raw, fields: Fields, wheels: tuple = ()) -> dict:
@@ -52,6 +55,8 @@ def validate(raw, fields: Fields, wheels: tuple = ()) -> dict:
         key = f"effects.{eid}"
         if eid in SENSORS:
             fields.fail(key, "a measurement effect (a sensor property), not part of the machine model")
+        if eid in RUNTIME:
+            fields.fail(key, "identified from logs only: the derived model's joints are rigid (no term for it)")
         fields.known(key, eid, list(EFFECTS), what="effect", label="known")
         eff = EFFECTS[eid].for_wheels(wheels)
         known = {p.name: p for p in eff.params + eff.constants}

@@ -132,7 +132,9 @@ def apply(model_path: Path, result: dict, log_name: str, sig=None, regenerate=No
     """Write the physical effects of an identify result into the model file and regenerate.
     Returns {"model": path, "generated": dir, "effects": [...], "written": [...]}."""
     model_path = Path(model_path)
-    effects = [e for e in result["effects"] if not e.get("measurement")]
+    # the sensors' and the Machine effects' (no term in the model: a compliant joint) are reported only
+    effects = [e for e in result["effects"] if not e.get("measurement")
+               and e.get("effect", e["id"]) not in fx.RUNTIME]
     if not effects or result["outcome"] != "effect_found":
         return {"model": str(model_path), "generated": None, "effects": [], "written": [],
                 "note": f"nothing applied (outcome {result['outcome']})"}

@@ -977,12 +977,12 @@ def _folds(D: Design, k: int):
 
 
 def _model_with(D: Design, model: Model, S, theta) -> Model | None:
-    """The model with the machine effects of S (measurement effects are the sensors') at
-    their estimates, or None when S has none."""
+    """The model with the machine effects of S (measurement effects are the sensors'; a Machine
+    effect has no term in the model) at their estimates, or None when S has none."""
     table = {}
     for e, th in D.params(S, theta).items():
         cand = D.cands[e]
-        if not cand.effect.measurement:
+        if not cand.effect.measurement and cand.effect.in_model:
             table[cand.effect.id] = {**_model_values(D, cand, th), **cand.const}
     if not table:
         return None

@@ -817,6 +817,7 @@ def prepare(log: Log, model: Model, opts: Options | None = None, geom: Geometry 
     sig = Signals(t=t, dt=dt, q=q, v=v, vdot=vdot, tau=tau, tau_logged=tau_logged, tau_raw=tau_raw, id=ID,
                   geom=geom, R=R, g1=g1, ground=ground, mu=float(model.contact.friction), opts=opts,
                   valid=valid, acc=None if acc_raw is None else sg(acc_raw), bounds=tuple(bounds))
+    sig.extras["id_kernel"] = kernel(model)     # ID(q, v, vdot) itself: an effect's derivative of it (arm_compliance)
     _derived(sig, model)
     return sig
 
@@ -936,7 +937,7 @@ def _extra(name):
 for _n in ("tip_F1", "tip_load", "N_hat", "slip", "slide_dir", "sliding", "axle_sliding", "lateral_weight",
            "friction_lateral", "centroid_world",
            "gripping", "wheel_force", "wheel_axle_sliding", "joint_axis", "joint_origin",
-           "acc_pred", "tip_clearance", "corner_clearance", "wheel_height", "loaded"):
+           "acc_pred", "tip_clearance", "corner_clearance", "wheel_height", "loaded", "id_kernel"):
     setattr(Signals, _n, _extra(_n))
 
 

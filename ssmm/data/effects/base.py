@@ -30,7 +30,7 @@ JOINTS = "joints"
 
 class Identified:
     """The identification half of one effect (one instance per effect, ``EFFECT`` of its module)."""
-    term = None                  # the model effect (derive/effects/<id>.py); None: a sensor effect
+    term = None                  # the model effect (derive/effects/<id>.py); None: a sensor or Machine effect
     channels: tuple = ()         # residual channels the effect shows in (JOINTS: the manipulator joints', channels_on)
     # the channels whose data determine the parameters (None: all of ``channels``); the others
     # carry the effect's prediction at those values but do not pull the estimate (a channel
@@ -39,6 +39,7 @@ class Identified:
     linear: bool = True
     measurement: bool = False    # a sensor effect: reported apart, never written into the model
     in_inverse_dynamics: bool = False   # its term is part of the derived inverse dynamics (the residual's kernel)
+    in_model: bool = True        # False: identified and reported, not written into the model file (Machine)
     excite: str = ""             # the manoeuvre that shows this effect most clearly
     theta0: tuple = ()           # nonlinear effects: starting point
 
@@ -148,6 +149,16 @@ class Sensor(Identified):
     """A sensor effect: its own id, title and parameters (no model term)."""
     id = title = ""
     measurement = True
+
+
+class Machine(Identified):
+    """A property of the machine that the derived model cannot carry (no symbolic term: the
+    tree's joints are rigid): its own id, title and parameters, identified and reported as
+    an effect of the machine (``effect_found``), never written into the model file
+    (derive.effects.RUNTIME names it so that a model file naming one is told why)."""
+    id = title = ""
+    kind = "machine"
+    in_model = False
 
 
 class JointIdentified(Identified):

@@ -1,0 +1,60 @@
+"""Joint compliance of a manipulator joint (a Machine effect: the derived tree's joints are rigid,
+so there is no model term): a spring of stiffness k = 1/c between the joint's actuator, where its
+angle is measured, and the link.  The logged angle leads the link's by c tau:
+
+    q_logged = q_link + c tau_j,   q̇_logged = q̇_link + c τ̇_j,   q̈_logged = q̈_link + c τ̈_j
+
+and the rigid model's inverse dynamics, evaluated at the logged states, misses
+
+    tau - ID(x_logged) = ID(x_link) - ID(x_logged) ≈ -c (∂ID/∂x) · [tau_j, τ̇_j, τ̈_j] e_j
+
+on every manipulator joint's channel (the joint's own and the others' through the coupling).
+The regressor is that directional derivative of the residual's own inverse-dynamics kernel
+(ssmm/data/residual.py ``kernel``), by central differences at a step c0 of the order of a real
+joint's compliance.  Against a payload (∝ the gravity torque Jᵀf): compliance is ∝ the
+derivative of the torque along the joint times the torque itself, which changes sign where the
+gravity torque peaks (the arm horizontal) and a payload's does not.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .base import JOINTS, Machine, Param
+
+C0 = 1e-6          # rad/(N m): the differences' step (a 1e6 N m/rad joint: 0.04 rad at 4e4 N m)
+
+
+class ArmCompliance(Machine):
+    id = "arm_compliance"
+    title = "arm joint compliance"
+    params = (Param("c", "rad/(N m)", 0.0, 1e-4,
+                    "compliance 1/k between the joint's actuator (its measured angle) and the link"),)
+    options = ("joint",)
+    channels = (JOINTS,)
+    excite = "holding the arm at several angles under load, raising and lowering it (the lead c tau changes with the torque)"
+
+    def channels_on(self, joints, const=None) -> tuple:
+        j = (const or {}).get("joint") or (joints[0] if joints else None)
+        return tuple(joints) if j in joints else ()
+
+    def regressors(self, sig, const):
+        g = sig.geom
+        j = (const or {}).get("joint") or g.joints[0]
+        k = g.joints.index(j)
+        jt, jq, jv = g.joint_tau[k], g.joint_q[k], g.joint_v[k]
+        tau = sig.tau_logged[:, jt]
+        raw = sig.tau_raw[:, jt]
+        dq = np.zeros_like(sig.q)
+        dv = np.zeros_like(sig.v)
+        dvd = np.zeros_like(sig.vdot)
+        dq[:, jq] = tau
+        dv[:, jv] = sig.smooth(raw, deriv=1)
+        dvd[:, jv] = sig.smooth(raw, deriv=2)
+        f = sig.id_kernel
+        plus = f(sig.q + C0 * dq, sig.v + C0 * dv, sig.vdot + C0 * dvd)
+        minus = f(sig.q - C0 * dq, sig.v - C0 * dv, sig.vdot - C0 * dvd)
+        d = -(plus - minus) / (2 * C0)        # ∂(tau - ID)/∂c along the lead
+        return {jn: (d[:, g.joint_v[i]][:, None], None) for i, jn in enumerate(g.joints)}
+
+
+EFFECT = ArmCompliance()
