@@ -18,9 +18,16 @@ gravity torque peaks (the arm horizontal) and a payload's does not.
 from __future__ import annotations
 
 import numpy as np
+from scipy.signal import savgol_filter
 
+from ..logs import smoothing_samples
 from .base import JOINTS, Machine, Param
 
+# the torque's derivatives in the lead are taken from the torque pre-smoothed over PRE of the
+# residual's window: flat across the band the residual's own smoothing passes (its
+# differentiated noise would bias c low, errors in the regressor), and no second full-window
+# smoothing of the signal (which would bias c high)
+PRE = 0.5
 C0 = 1e-6          # rad/(N m): the differences' step (a 1e6 N m/rad joint: 0.04 rad at 4e4 N m)
 
 
@@ -42,14 +49,19 @@ class ArmCompliance(Machine):
         j = (const or {}).get("joint") or g.joints[0]
         k = g.joints.index(j)
         jt, jq, jv = g.joint_tau[k], g.joint_q[k], g.joint_v[k]
-        tau = sig.tau_logged[:, jt]
+        # the pipeline uses the logged q as it is and smooths the logged v (vdot: the smoothed
+        # derivative of it): the lead in q is c times the torque as logged, in v and vdot c times
+        # its rate smoothed and differentiated the same way
         raw = sig.tau_raw[:, jt]
         dq = np.zeros_like(sig.q)
         dv = np.zeros_like(sig.v)
         dvd = np.zeros_like(sig.vdot)
-        dq[:, jq] = tau
-        dv[:, jv] = sig.smooth(raw, deriv=1)
-        dvd[:, jv] = sig.smooth(raw, deriv=2)
+        dq[:, jq] = raw
+        w = smoothing_samples(sig.dt, PRE * sig.opts.window, sig.opts.polyorder)
+        pre = sig.each(lambda x: savgol_filter(x, w, sig.opts.polyorder, mode="interp"), raw)
+        rate = sig.each(lambda x: np.gradient(x, sig.dt), pre)
+        dv[:, jv] = sig.smooth(rate)
+        dvd[:, jv] = sig.smooth(rate, deriv=1)
         f = sig.id_kernel
         plus = f(sig.q + C0 * dq, sig.v + C0 * dv, sig.vdot + C0 * dvd)
         minus = f(sig.q - C0 * dq, sig.v - C0 * dv, sig.vdot - C0 * dvd)
