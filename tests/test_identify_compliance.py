@@ -31,8 +31,8 @@ def _blind(path):
 def test_the_regressor_is_the_pipelines_response_to_a_lead(model):
     """A noise-free log with the arm's logged angle and rate shifted by c tau and c dtau/dt (as a
     compliant joint measured at its actuator logs them): the change of every manipulator joint's
-    channel, through the whole pipeline (smoothing, differentiation, inverse dynamics), is c
-    times the effect's regressor on the unshifted log."""
+    channel and of the traction channel, through the whole pipeline (smoothing, differentiation,
+    inverse dynamics, the wheel forces), is c times the effect's regressor on the unshifted log."""
     log = read_log(synth.make_log(synth.Scenario(duration=20.0, seed=11, noise=synth.Noise.none())))
     c = 2e-7
     sig0 = R.prepare(log, model)
@@ -44,12 +44,12 @@ def test_the_regressor_is_the_pipelines_response_to_a_lead(model):
     v[:, jv] += c * np.gradient(log.tau[:, jt], log.t)
     ch1 = R.channels(R.prepare(dataclasses.replace(log, q=q, v=v), model), model)
     X = EFFECTS["arm_compliance"].regressors(sig0, {})
-    assert set(X) == set(g.joints)
-    for j in g.joints:
+    assert set(X) == set(g.joints) | {"traction", "lateral"}
+    for j in g.joints + ("traction",):
         m = ch0[j].mask & ch1[j].mask
         d = (ch1[j].values - ch0[j].values)[m]
         x = c * X[j][0][m, 0]
-        assert np.std(d) > 10.0                      # N m: the lead shows (the arm's torque ~4e4 N m)
+        assert np.std(d) > (10.0 if j in g.joints else 1.0)     # N m, N: the lead shows (the arm's torque ~4e4 N m)
         slope = float(d @ x / (x @ x))
         assert abs(slope - 1.0) < 0.03, (j, slope)
         assert np.corrcoef(d, x)[0, 1] > 0.99
@@ -81,3 +81,28 @@ def test_a_compliance_is_reported_not_written_into_the_model(tmp_path):
     out = apply(tmp_path / "unused.toml", res, "log.csv")
     assert out["effects"] == [] and out["generated"] is None and "nothing applied" in out["note"]
     assert not EFFECTS["arm_compliance"].in_model and EFFECTS["arm_compliance"].kind == "machine"
+
+
+def test_a_torque_gain_is_not_a_compliance(model):
+    """A torque sensor reading 5 % high looks like a compliance on the arm alone (a residual
+    ∝ the torque); the base channels, which a compliance moves too, contradict it."""
+    res = identify(_blind(synth.make_log(synth.Scenario(duration=30.0, outside={"torque_gain": {"gain": 0.05}}))),
+                   model)
+    assert "arm_compliance" not in {e["id"] for e in res["effects"]}
+    assert res["outcome"] == "unexplained"
+
+
+def test_a_joint_torque_at_its_noise_leaves_no_compliance_candidate():
+    """Where a joint's torque does not stand above its sensor's noise, the lead's regressor
+    would be that noise's own derivative (correlated with the residual's noise): not excited."""
+    m = load_model()
+    log = read_log(synth.make_log(synth.Scenario(duration=20.0, seed=11)))
+    sig = R.prepare(log, m)
+    jt = sig.geom.joint_tau[0]
+    quiet = dataclasses.replace(sig, tau_raw=sig.tau_raw.copy(), tau_logged=sig.tau_logged.copy())
+    rng = np.random.default_rng(0)
+    quiet.tau_raw[:, jt] = 5.0 * rng.standard_normal(len(sig.t))       # N m: the sensor's noise alone
+    quiet.tau_logged[:, jt] = quiet.smooth(quiet.tau_raw[:, jt])
+    X = EFFECTS["arm_compliance"].regressors(quiet, {})
+    assert all(not np.any(x) for x, _ in X.values())
+    assert any(np.any(x) for x, _ in EFFECTS["arm_compliance"].regressors(sig, {}).values())

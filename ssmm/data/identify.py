@@ -1189,6 +1189,14 @@ def _decide(D: Design, sig, model, st: Settings, hold: float, floor_with=None, o
             w = offsets.wheel_pattern(u["by_wheel"], sig.geom.left, sig.geom.front)
             if w:
                 u["wheels"] = w
+        if u["channel"] in ("traction", "lateral", "rolling", "contact_height") and "contact_height" in D.names:
+            # each wheel's contact height: a chassis leaning along a diagonal (one tyre smaller or softer)
+            u["by_wheel_height"] = offsets.by_wheel_height(
+                sig, D.M["contact_height"] & (D.train | D.test), list(model.drive.wheels), model.contact.stiffness)
+            w = offsets.wheel_pattern(u["by_wheel_height"], sig.geom.left, sig.geom.front, offsets.HEIGHT_MIN)
+            if w and "wheels" not in u:      # the lowest: its nominal point below the ground (a smaller or softer tyre)
+                low = min(w["wheels"], key=lambda x: u["by_wheel_height"][x]["mean"])
+                u["wheels"] = {**w, "evidence": "contact_height", "lowest": low}
     halves = _half_estimates(D, S, nb) if S else {}
     for x in found + withheld:
         if x["id"] in halves:

@@ -31,6 +31,17 @@ An offset in the rolling channel is split by wheel (each gripping wheel's slip):
 or the pair of wheels whose offsets stand out (``WHEEL_RATIO`` × the others; a pair named by
 side, axle or diagonal) is named, the per-wheel effects of the library (wheel_radius) having
 been tried by the selection.
+
+The contact heights are split by wheel too (``by_wheel_height``): each wheel's nominal contact
+point above the ground (the contact law's own point, less its static sink), relative to the
+mean of all the wheels (the position's noise is common to them).  The nominal contact points
+of a rigid chassis lie in one body-fixed plane, so on flat ground they can only tilt together;
+a chassis standing on one smaller (or softer) tyre, or on one larger opposite it, leans along
+a diagonal: the nominal point of one wheel of it sits below the ground, the other's above, by
+the radius difference (one tyre 3 % smaller on the CAT: −12 / +12 mm against 0.03 mm without
+it).  A wheel counts beyond 3 standard errors and ``HEIGHT_MIN``; ``wheel_pattern`` names the
+wheel or the pair (a tilt of the whole machine, a ground slope, moves every wheel alike and
+stands out nowhere).
 """
 from __future__ import annotations
 
@@ -39,6 +50,8 @@ import math
 import numpy as np
 from scipy.special import ndtri, stdtrit
 
+from derive.contact import static_sink
+
 from .residual import n_effective
 
 BLOCK = 2.0          # s: the block of the block-means standard error (identify's bootstrap block)
@@ -46,6 +59,7 @@ MIN_BLOCKS = 8       # fewer blocks: sigma / sqrt(n_eff) instead
 OFFSET_MIN = 0.1     # × the noise floor: a smaller mean is no practical evidence
 STABLE = 0.5        # the mean with the window ×½ and ×2 keeps this share of its size and its sign
 WHEEL_RATIO = 2.0    # a wheel's offset this many times the next largest names that wheel
+HEIGHT_MIN = 1e-3    # m: a wheel's contact-height offset below this is no evidence (~10 × the static sink)
 
 
 def mean_and_se(r: np.ndarray, t: np.ndarray, floor: float = 0.0) -> tuple[float, float, int]:
@@ -106,17 +120,33 @@ def by_wheel(sig, mask, names) -> dict:
     return out
 
 
-def wheel_pattern(per_wheel: dict, left, front) -> dict | None:
+def by_wheel_height(sig, mask, names, stiffness: float) -> dict:
+    """Each wheel's nominal contact point above the ground less its static sink under its
+    estimated load (the contact law's ``stiffness``), relative to the wheels' mean, where
+    ``mask``: {wheel: {"mean", "se"}} (m)."""
+    if mask.sum() < 20:
+        return {}
+    h = sig.wheel_height + static_sink(np.maximum(sig.N_hat, 0.0), stiffness)
+    rel = h - h.mean(axis=1, keepdims=True)
+    out = {}
+    for k, w in enumerate(names):
+        mean, se, _ = mean_and_se(rel[mask, k], sig.t[mask])
+        out[w] = {"mean": mean, "se": se}
+    return out
+
+
+def wheel_pattern(per_wheel: dict, left, front, least: float = 0.0) -> dict | None:
     """The wheels whose offsets stand out (``WHEEL_RATIO`` × the rest, each beyond 3 standard
     errors): one wheel, or a pair named by how it lies — one side, one axle or a diagonal (a
     rigid chassis on one smaller or softer tyre stands on the other diagonal: the load, and with
-    it the slip, moves between the diagonals); None when no wheel stands out."""
+    it the slip, moves between the diagonals); None when no wheel stands out.  A wheel's
+    offset counts only above ``least`` too (the contact heights: ``HEIGHT_MIN``)."""
     names = list(per_wheel)
     if len(names) < 3:
         return None
     order = sorted(range(len(names)), key=lambda k: -abs(per_wheel[names[k]]["mean"]))
     size = [abs(per_wheel[names[k]]["mean"]) for k in order]
-    real = [abs(per_wheel[names[k]]["mean"]) > 3 * per_wheel[names[k]]["se"] for k in order]
+    real = [abs(per_wheel[names[k]]["mean"]) > max(3 * per_wheel[names[k]]["se"], least) for k in order]
     if real[0] and size[0] > WHEEL_RATIO * size[1]:
         return {"pattern": "wheel", "wheels": [names[order[0]]]}
     if real[0] and real[1] and size[1] > WHEEL_RATIO * size[2]:

@@ -159,10 +159,16 @@ def structure_line(u: dict) -> str:
                      "noise floor)")
     if u.get("wheels"):
         w = u["wheels"]
-        slips = ", ".join(f"{x} {u['by_wheel'][x]['mean']:+.3g}" for x in w["wheels"])
         what = "the wheel" if w["pattern"] == "wheel" else f"the {w['pattern']}"
-        parts.append(f"{what} {' / '.join(w['wheels'])} slips apart from the others (mean slip where it grips, m/s: "
-                     f"{slips}; wheel_radius tried, see rejected)")
+        if w.get("evidence") == "contact_height":
+            hs = ", ".join(f"{x} {1e3 * u['by_wheel_height'][x]['mean']:+.3g}" for x in w["wheels"])
+            parts.append(f"{what} {' / '.join(w['wheels'])} stands apart from the others (nominal contact point "
+                         f"above the ground against the wheels' mean, mm: {hs}: {w['lowest']}'s tyre smaller or "
+                         "softer than the others, the machine leaning onto it; wheel_radius tried, see rejected)")
+        else:
+            slips = ", ".join(f"{x} {u['by_wheel'][x]['mean']:+.3g}" for x in w["wheels"])
+            parts.append(f"{what} {' / '.join(w['wheels'])} slips apart from the others (mean slip where it grips, "
+                         f"m/s: {slips}; wheel_radius tried, see rejected)")
     if "spectrum_peak_hz" in u:
         parts.append(f"spectrum peak {u['spectrum_peak_hz']:.3g} Hz ({100 * u['spectrum_peak_share']:.0f} % of the power)")
     if u.get("correlates"):

@@ -28,6 +28,7 @@ from .base import JOINTS, Machine, Param
 # differentiated noise would bias c low, errors in the regressor), and no second full-window
 # smoothing of the signal (which would bias c high)
 PRE = 0.5
+SIGNAL = 10.0      # the torque's spread over its noise's (logged less smoothed) below which the lead is not resolved
 C0 = 1e-6          # rad/(N m): the differences' step (a 1e6 N m/rad joint: 0.04 rad at 4e4 N m)
 
 
@@ -37,12 +38,17 @@ class ArmCompliance(Machine):
     params = (Param("c", "rad/(N m)", 0.0, 1e-4,
                     "compliance 1/k between the joint's actuator (its measured angle) and the link"),)
     options = ("joint",)
-    channels = (JOINTS,)
+    channels = (JOINTS, "traction", "lateral")
     excite = "holding the arm at several angles under load, raising and lowering it (the lead c tau changes with the torque)"
 
     def channels_on(self, joints, const=None) -> tuple:
         j = (const or {}).get("joint") or (joints[0] if joints else None)
-        return tuple(joints) if j in joints else ()
+        return tuple(joints) + ("traction", "lateral") if j in joints else ()
+
+    def fits_on(self, channel: str) -> bool:
+        """The manipulator joints' channels fix c; the base's carry its prediction (and their
+        disagreement rejects a look-alike: a torque sensor's gain)."""
+        return channel not in ("traction", "lateral")
 
     def regressors(self, sig, const):
         g = sig.geom
@@ -53,6 +59,13 @@ class ArmCompliance(Machine):
         # derivative of it): the lead in q is c times the torque as logged, in v and vdot c times
         # its rate smoothed and differentiated the same way
         raw = sig.tau_raw[:, jt]
+        m = sig.valid
+        noise = float(np.std((raw - sig.tau_logged[:, jt])[m])) if m.any() else 0.0
+        if not m.any() or float(np.std(sig.tau_logged[m, jt])) < SIGNAL * noise:
+            # a torque at its sensor's noise: the lead's regressor would be that noise's own
+            # derivative, correlated with the residual's noise (a false fit), not a lead
+            zero = np.zeros((len(raw), 1))
+            return {c: (zero, None) for c in g.joints + ("traction", "lateral")}
         dq = np.zeros_like(sig.q)
         dv = np.zeros_like(sig.v)
         dvd = np.zeros_like(sig.vdot)
@@ -65,8 +78,16 @@ class ArmCompliance(Machine):
         f = sig.id_kernel
         plus = f(sig.q + C0 * dq, sig.v + C0 * dv, sig.vdot + C0 * dvd)
         minus = f(sig.q - C0 * dq, sig.v - C0 * dv, sig.vdot - C0 * dvd)
-        d = -(plus - minus) / (2 * C0)        # ∂(tau - ID)/∂c along the lead
-        return {jn: (d[:, g.joint_v[i]][:, None], None) for i, jn in enumerate(g.joints)}
+        d = -(plus - minus) / (2 * C0)        # ∂(ID(x_link) - ID(x_logged))/∂c along the lead
+        out = {jn: (d[:, g.joint_v[i]][:, None], None) for i, jn in enumerate(g.joints)}
+        # the base rows and the wheels' rows at the logged state miss the same: the base's wrench
+        # W = d[:6] (measured minus true -W, as a payload's: payload.py), each wheel's force d_w / r
+        # (as a torque offset's: torque_time_offset.py); the wheel loads from the base rows miss
+        # their share of W, and so does mu N
+        W = d[:, :6]
+        per = d[:, g.wheel_v] / sig.wheel_radius
+        lat = sig.lateral(-W[:, 2], -W[:, 4], per) + sig.mu * sig.friction_lateral_of(sig.loads_of(W))
+        return {**out, "traction": ((W[:, 3] + per.sum(axis=1))[:, None], None), "lateral": (lat[:, None], None)}
 
 
 EFFECT = ArmCompliance()
