@@ -79,7 +79,8 @@ def test_a_compliance_is_reported_not_written_into_the_model(tmp_path):
     res = {"outcome": "effect_found", "effects": [{"id": "arm_compliance", "parameters": {"c": 2e-6},
                                                     "uncertainty": {"c": 1e-7}, "measurement": False}]}
     out = apply(tmp_path / "unused.toml", res, "log.csv")
-    assert out["effects"] == [] and out["generated"] is None and "nothing applied" in out["note"]
+    assert out["effects"] == [] and out["generated"] is None
+    assert "nothing applied" in out["note"] and "arm_compliance: identified from logs only" in out["note"]
     assert not EFFECTS["arm_compliance"].in_model and EFFECTS["arm_compliance"].kind == "machine"
 
 

@@ -136,8 +136,11 @@ def apply(model_path: Path, result: dict, log_name: str, sig=None, regenerate=No
     effects = [e for e in result["effects"] if not e.get("measurement")
                and e.get("effect", e["id"]) not in fx.RUNTIME]
     if not effects or result["outcome"] != "effect_found":
+        only = sorted({e.get("effect", e["id"]) for e in result["effects"]} & set(fx.RUNTIME))
+        why = f"outcome {result['outcome']}" + (f"; {', '.join(only)}: identified from logs only, the model's "
+                                                 "joints are rigid (no term for it)" if only else "")
         return {"model": str(model_path), "generated": None, "effects": [], "written": [],
-                "note": f"nothing applied (outcome {result['outcome']})"}
+                "note": f"nothing applied ({why})"}
     text = new_model_text(model_path, effects, log_name)
     out_dir = output_dir(model_path)
     io.recover(out_dir)
