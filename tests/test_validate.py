@@ -83,11 +83,13 @@ def test_every_effect_module_registers_once_under_its_id():
     modules = sorted(p.stem for p in here.glob("*.py") if p.stem not in ("__init__", "base"))
     assert sorted(fx.LIBRARY) == modules and len(set(fx.LIBRARY)) == len(fx.LIBRARY)
     assert list(fx.EFFECTS) == list(fx.LIBRARY)                  # id == module name, library order
-    # the identification half of each, under the same ids, then the sensor effects (runtime only)
+    # the identification half of each, under the same ids, then the machine effects the rigid tree
+    # has no term for and the sensor effects (runtime only)
     runtime = Path(identified.__file__).parent
     assert sorted(p.stem for p in runtime.glob("*.py") if p.stem not in ("__init__", "base")) == \
-        sorted(fx.LIBRARY + fx.SENSORS)
-    assert list(identified.EFFECTS) == list(fx.LIBRARY + fx.SENSORS) and not set(fx.SENSORS) & set(fx.EFFECTS)
+        sorted(fx.LIBRARY + fx.RUNTIME + fx.SENSORS)
+    assert list(identified.EFFECTS) == list(fx.LIBRARY + fx.RUNTIME + fx.SENSORS)
+    assert not (set(fx.SENSORS) | set(fx.RUNTIME)) & set(fx.EFFECTS)
     assert {e.id for e in fx.EFFECTS.values() if e.has_force()} == {"rolling_resistance", "arm_viscous_friction", "arm_coulomb_friction",
                                          "aero_drag", "turning_resistance"}
 
