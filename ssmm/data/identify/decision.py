@@ -281,7 +281,7 @@ def rejections(table: dict, found: list, withheld: list, structured: list, inclu
 def with_offset_and_wheels(D: Design, sig, model, u: dict, off: dict) -> None:
     """What remains in an unexplained channel (explain.remaining_structure, `u`), completed with
     its offset when significant and, on the wheel channels, the wheel whose own offset (its slip
-    where it grips) the per-wheel effects did not explain."""
+    where it grips) the per-wheel effects did not explain, or whose contact height stands out."""
     if off["significant"]:
         u["offset"] = {k: off[k] for k in ("mean", "se", "floor", "window_means") if k in off}
     if u["channel"] in ("traction", "rolling") and "rolling" in D.names:
@@ -289,3 +289,11 @@ def with_offset_and_wheels(D: Design, sig, model, u: dict, off: dict) -> None:
         w = offsets.wheel_pattern(u["by_wheel"], sig.geom.left, sig.geom.front)
         if w:
             u["wheels"] = w
+    if u["channel"] in ("traction", "lateral", "rolling", "contact_height") and "contact_height" in D.names:
+        # each wheel's contact height: a chassis leaning along a diagonal (one tyre smaller or softer)
+        u["by_wheel_height"] = offsets.by_wheel_height(
+            sig, D.M["contact_height"] & (D.train | D.test), list(model.drive.wheels), model.contact.stiffness)
+        w = offsets.wheel_pattern(u["by_wheel_height"], sig.geom.left, sig.geom.front, offsets.HEIGHT_MIN)
+        if w and "wheels" not in u:      # the lowest: its nominal point below the ground (a smaller or softer tyre)
+            low = min(w["wheels"], key=lambda x: u["by_wheel_height"][x]["mean"])
+            u["wheels"] = {**w, "evidence": "contact_height", "lowest": low}
