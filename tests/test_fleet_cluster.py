@@ -59,3 +59,25 @@ def test_two_fleets_at_once_say_nothing_of_each_other(tmp_path):
                            env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert r.returncode == 0, r.stderr
     assert [line for line in r.stderr.splitlines() if line.strip() and not line.startswith("sweep [")] == [], r.stderr
+
+
+FINALIZE = r"""
+import contextlib, gc, io, sys
+from multiprocessing import util
+from ssmm.fleet import cluster
+sys.unraisablehook = cluster._without_unlink_races
+class Obj: pass
+def gone(): raise FileNotFoundError(2, "No such file or directory")
+def other(): raise ValueError("a real fault")
+for callback in (gone, other):
+    o = Obj(); util.Finalize(o, callback); del o; gc.collect()
+"""
+
+
+def test_after_the_end_only_a_finalizers_unlink_race_is_dropped():
+    """A semaphore's finalizer that finds its semaphore unlinked already (by the stopped
+    tracker) prints nothing once a cluster is ended; any other fault of a finalizer still does."""
+    r = subprocess.run([sys.executable, "-c", FINALIZE], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert "FileNotFoundError" not in r.stderr
+    assert "ValueError: a real fault" in r.stderr and r.stderr.count("Exception ignored") == 1, r.stderr

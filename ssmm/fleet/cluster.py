@@ -157,6 +157,10 @@ def end_processes(grace: float = 0.3) -> None:
     from multiprocessing import resource_tracker  # lazy: only when a cluster is ended
     ENDED = True
     logging.disable(logging.CRITICAL)
+    # no process starts from here on: a thread of Dask's restarting a killed worker would start
+    # one (by Dask's default method once the run's settings are undone) that finds this
+    # process gone — a survivor, or an EOFError traceback of its own
+    multiprocessing.process.BaseProcess.start = _refuse_start
     _become_subreaper()
     me = psutil.Process()
     tracker = getattr(resource_tracker._resource_tracker, "_pid", None)
@@ -178,7 +182,22 @@ def end_processes(grace: float = 0.3) -> None:
         util._run_finalizers(0)             # this process's semaphores, as at a normal exit
     with contextlib.suppress(Exception):
         _stop_tracker(resource_tracker._resource_tracker)
+    sys.unraisablehook = _without_unlink_races
     _reap()
+
+
+def _without_unlink_races(unraisable) -> None:
+    """After ``end_processes``: a semaphore a thread of Dask's made while the cluster was being
+    ended was unlinked by the stopped tracker (a leftover, to it), so its own finalizer's unlink,
+    when the garbage collector runs it, finds nothing ("Exception ignored ... FileNotFoundError").
+    That one is dropped; anything else goes to the default hook."""
+    if isinstance(unraisable.exc_value, FileNotFoundError) and type(unraisable.object).__name__ == "Finalize":
+        return
+    sys.__unraisablehook__(unraisable)
+
+
+def _refuse_start(process) -> None:
+    raise RuntimeError("the fleet was ended: no new process")
 
 
 def _stop_tracker(tracker) -> None:
