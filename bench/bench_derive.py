@@ -14,7 +14,7 @@ children) of
       state_derivative_jacobian) and then the state Jacobian's,
 and, once, the paper check alone, the call time of the C state_derivative_jacobian (CPU, best
 of 5 x 2000 calls through ctypes), and for this checkout the large Jacobian at three flag
-levels (compile CPU, call time): the measurement behind ssmm/backends.py's LARGE_CFLAGS.
+levels (compile CPU, call time): the measurement behind ssmm/backends/compile.py's LARGE_CFLAGS.
 """
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """The backends: one class a target, chosen from the registry that the emit side shares
-(derive/emit/targets.py); their failures reach the user as one line."""
+(derive/emit/targets/); their failures reach the user as one line."""
 from __future__ import annotations
 
 import contextlib

@@ -15,7 +15,7 @@ from derive import dynamics as dyn  # noqa: E402
 from derive.emit import derivatives as dv  # noqa: E402
 from derive.emit.functions import symbols  # noqa: E402
 from derive.emit.graph import Tape, finish  # noqa: E402
-from derive.emit.printers import NumPyPrinter  # noqa: E402
+from derive.emit.targets.python.printer import NumPyPrinter  # noqa: E402
 from derive.emit.render import _describe  # noqa: E402
 from derive.model import ROOT, build_tree, load_model  # noqa: E402
 from ssmm.backends import load_model as load_generated  # noqa: E402

@@ -18,7 +18,9 @@ from derive import dynamics as dyn
 from derive.contact import contact_kinematics, contact_law
 from derive.emit.functions import derive_functions
 from derive.emit.pipeline import without_inputs   # a manifest's key of the sources that produced it: advisory
-from derive.emit.printers import CasadiPrinter, CPrinter, NumPyPrinter
+from derive.emit.targets.c.printer import CPrinter
+from derive.emit.targets.casadi.printer import CasadiPrinter
+from derive.emit.targets.python.printer import NumPyPrinter
 from derive.ground import FLAT
 from derive.model import ROOT, build_tree
 from derive.scalar import greater, maximum, where

@@ -21,7 +21,6 @@ import symengine
 from ..model import ROOT
 
 DERIVE = ROOT / "derive"
-TEMPLATES = ROOT / "templates"
 VERSIONS = (f"python {sys.version_info[0]}.{sys.version_info[1]}; symengine {symengine.__version__}; "
             f"jinja2 {jinja2.__version__}")
 # where a file's syntax-tree key is remembered under the hash of its bytes (parsing derive/ costs
@@ -88,17 +87,18 @@ def tree_hash(files, root: Path = ROOT) -> str:
 
 
 def derivation_files() -> list[Path]:
-    """The derivation's code (derive/ but the paper check, a product of its own) and the templates."""
+    """The derivation's code (derive/ but the paper check, a product of its own) and the templates
+    (derive/emit/targets/<target>/*.j2, derive/emit/docs/)."""
     paper = DERIVE / "paper"
-    return [f for f in DERIVE.rglob("*.py") if paper not in f.parents] + list(TEMPLATES.rglob("*.j2"))
+    return [f for f in DERIVE.rglob("*.py") if paper not in f.parents] + list((DERIVE / "emit").rglob("*.j2"))
 
 
 def emitter_files() -> list[Path]:
     """What turns a function's program into its printed product: the tape, CSE, the derivative
     sweeps, the printers, the targets, the registry, the scalar stand-ins."""
     emit = DERIVE / "emit"
-    return [emit / n for n in ("graph.py", "derivatives.py", "printers.py", "targets.py", "registry.py",
-                               "render.py")] + [DERIVE / "scalar.py"]
+    return [emit / n for n in ("graph.py", "derivatives.py", "printers.py", "registry.py", "render.py")] + \
+        sorted((emit / "targets").rglob("*.py")) + [DERIVE / "scalar.py"]
 
 
 def paper_files() -> list[Path]:

@@ -1,7 +1,8 @@
-"""One printer per target: SymEngine expression -> source text.
+"""The walk every target's printer shares: SymEngine expression -> source text.
 
-Each printer knows how an input symbol is read (``q[3]``, ``q[..., 3]``) and how
-the few functions the model needs are spelled in its language.  The expression
+A target's printer (derive/emit/targets/<target>/printer.py) subclasses ``_Printer``: it knows
+how the few functions the model needs are spelled in its language (how an input symbol is read,
+``q[3]`` or ``q[..., 3]``, is the target's ``read``).  The expression
 trees are SymEngine's (derive/emit/graph.py): Add, Mul, Pow, numbers, symbols, the
 elementary functions and derive/scalar.py's unevaluated stand-ins smax, gt, select.
 One walk prints them for every target: the language differs only in powers, function
@@ -159,51 +160,3 @@ class _Printer:
 
     def _undefined(self, name: str, a: list) -> str:
         raise NotImplementedError
-
-
-class CPrinter(_Printer):
-    """C99 (math.h)."""
-    fn = {"sin": "sin", "cos": "cos", "tan": "tan", "sqrt": "sqrt", "abs": "fabs", "exp": "exp",
-          "log": "log", "tanh": "tanh", "atan2": "atan2"}
-    # x**(3/2), x**(-3/2) through sqrt (a sqrt and a product cost a fraction of a libm pow;
-    # the Hertz law f = K d^1.5 is such a power).  C only: its ternary evaluates one branch,
-    # so the guard (d > 0 ? ... : 0) still keeps sqrt away from negative depths
-    half_powers = True
-    power_strength = ATOM
-
-    def _power(self, b, n) -> str:
-        return f"pow({self._p(b)[0]}, {self._float(float(n))})"
-
-    def _undefined(self, name: str, a: list) -> str:
-        if name == "smax":
-            return f"fmax({a[0]}, {a[1]})"
-        if name == "gt":
-            return f"({a[0]} > {a[1]})"
-        if name == "select":
-            return f"(({a[0]}) ? ({a[1]}) : ({a[2]}))"
-        raise ValueError(f"no C spelling for {name}()")
-
-
-class NumPyPrinter(_Printer):
-    """Vectorised NumPy: inputs are arrays with a leading batch axis."""
-    fn = {"sin": "np.sin", "cos": "np.cos", "tan": "np.tan", "sqrt": "np.sqrt", "abs": "np.abs",
-          "exp": "np.exp", "log": "np.log", "tanh": "np.tanh", "sign": "np.sign", "atan2": "np.arctan2"}
-    max_fn = "np.maximum"
-    where_fn = "np.where"
-
-    def _undefined(self, name: str, a: list) -> str:
-        if name == "smax":
-            return f"{self.max_fn}({a[0]}, {a[1]})"
-        if name == "gt":
-            return f"({a[0]} > {a[1]})"
-        if name == "select":
-            return f"{self.where_fn}({a[0]}, {a[1]}, {a[2]})"
-        raise ValueError(f"no Python spelling for {name}()")
-
-
-class CasadiPrinter(NumPyPrinter):
-    """Python building CasADi SX expressions."""
-    fn = {"sin": "ca.sin", "cos": "ca.cos", "tan": "ca.tan", "sqrt": "ca.sqrt", "abs": "ca.fabs",
-          "exp": "ca.exp", "log": "ca.log", "tanh": "ca.tanh", "sign": "ca.sign", "atan2": "ca.atan2"}
-    max_fn = "ca.fmax"
-    where_fn = "ca.if_else"

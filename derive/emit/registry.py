@@ -52,7 +52,7 @@ class Declaration:
     emitted: bool = True          # False: a program only derivatives are taken of
     when: str = ALWAYS
     large: bool = False           # large for many DOF: the C backend compiles it on its first call, at
-                                  # the large functions' flags (ssmm/backends.py)
+                                  # the large functions' flags (ssmm/backends/compile.py)
     # a derivative: the program's outputs differentiated, with respect to which inputs, the sweep
     # (forward: tangent, few input directions or ones that stay local; reverse: adjoint), and the
     # program's own outputs it returns first (one program: what they share is computed once)

@@ -1,6 +1,6 @@
 """Render the expression graphs through the Jinja2 templates into generated/.
 
-Logic lives here; templates/<target>/*.j2 only lay out code.  Output is
+Logic lives here; a target's templates (derive/emit/targets/<target>/*.j2) only lay out code.  Output is
 deterministic: no timestamps, no versions, only a content hash: sha256 over the
 model file and the rendered files themselves, so a comment or a refactor in
 derive/ that emits the same code changes nothing in generated/.  (The hash of
@@ -17,15 +17,17 @@ from pathlib import Path
 import jinja2
 import numpy as np
 
-from ..model import ROOT, Model, build_tree
+from ..model import Model, build_tree
 from . import keys
 from .functions import ncontact
 from .graph import Function
-from .printers import NumPyPrinter
 from .registry import declaration
-from .targets import TARGETS
+from .targets import FOLDER, TARGETS
+from .targets.python.printer import NumPyPrinter
 
-TEMPLATES = ROOT / "templates"
+# the targets' templates are named relative to their folder ("c/model.c.j2"); the generated set's
+# README (not a target) is derive/emit/docs/README.md.j2
+TEMPLATES = (FOLDER, Path(__file__).resolve().parent)
 GENERATOR = "ssmm derive (derive/emit/render.py)"
 
 
@@ -48,7 +50,7 @@ def sources_hash() -> str:
 
 
 def _env() -> jinja2.Environment:
-    return jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)), undefined=jinja2.StrictUndefined,
+    return jinja2.Environment(loader=jinja2.FileSystemLoader([str(t) for t in TEMPLATES]), undefined=jinja2.StrictUndefined,
                               keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True)
 
 

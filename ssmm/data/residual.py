@@ -79,7 +79,7 @@ from derive import spatial as sv
 from derive.contact import contact_gaps, static_sink
 from derive.emit.functions import symbols
 from derive.emit.graph import Tape, finish
-from derive.emit.printers import NumPyPrinter
+from derive.emit.targets.python.printer import NumPyPrinter
 from derive.emit.render import input_hash, sources_hash
 from derive.ground import FLAT, NGROUND
 from derive.joints import basis as joint_basis

@@ -249,7 +249,7 @@ def emitted_library(dt: float, gravity, ground, substeps: int, model: str, gener
                     nx: int, nu: int, nw: int, flags=FLAGS) -> Path:
     """The shared library of the shooting step (F, jac_F, Lw, jac_Lw, ssmm_mpc_horizon),
     compiled once into the cache: its wrapper and the generated functions it calls, one cached
-    object each (ssmm/backends.py, compile_functions; the registry's large ones at their flags)."""
+    object each (ssmm/backends/compile.py, compile_functions; the registry's large ones at their flags)."""
     source = (Path(generated) / TARGETS["c"].path(model, "source")).resolve()
     if not source.is_file():
         raise RuntimeError(f"{source}: not generated (run `ssmm regenerate`)")
