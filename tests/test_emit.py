@@ -467,6 +467,23 @@ def _random_expressions(n: int, seed: int):
     return (a, b, c), [gen(4) for _ in range(n)]
 
 
+def test_casadi_text_is_numpys_spelled_over():
+    """The CasADi target's code is the NumPy printer's text with CasADi's names and reads
+    (derive/emit/targets/casadi/printer.py: one walk for both): equal to CasadiPrinter's own
+    text for random expressions, inputs read as each target reads them; a NumPy name without
+    a CasADi spelling fails."""
+    from derive.emit.targets import TARGETS
+    from derive.emit.targets.casadi.printer import from_numpy
+    syms, exprs = _random_expressions(300, 5)
+    py = NumPyPrinter({s: TARGETS["numpy"].read("q", i) for i, s in enumerate(syms)})
+    cs = CasadiPrinter({s: TARGETS["casadi"].read("q", i) for i, s in enumerate(syms)})
+    spelled = [from_numpy(py._print(e)) for e in exprs]
+    assert spelled == [cs._print(e) for e in exprs]
+    assert any("ca.if_else(" in t for t in spelled) and any("q[2]" in t for t in spelled)
+    with pytest.raises(KeyError):
+        from_numpy("np.frobnicate(q[..., 0])")
+
+
 def test_printers_read_as_the_expressions(tmp_path):
     """Each target's text of random expressions (derive/emit/printers.py: precedence,
     subtraction, division, powers, the stand-ins) evaluates to the value of its tree."""

@@ -89,8 +89,17 @@ def describe(fn: Function, targets=None) -> dict:
     its signature for the documentation ("doc"): plain data, kept in the build's store."""
     out = {"name": fn.name, "doc": _describe(fn, NumPyPrinter, lambda n, i: "", code=False)}
     for t in (targets or TARGETS):
-        out[t] = _describe(fn, TARGETS[t].printer, TARGETS[t].read)
+        source = TARGETS[t].spelled_from
+        out[t] = _spelled(out[source[0]], source[1]) if source and source[0] in out else \
+            _describe(fn, TARGETS[t].printer, TARGETS[t].read)
     return out
+
+
+def _spelled(described: dict, spell) -> dict:
+    """Another target's description of a function with its code spelled over (``spell``: text ->
+    text; derive/emit/targets/base.py's ``spelled_from``)."""
+    return {**described, "body": [(s, spell(e)) for s, e in described["body"]],
+            "outputs": [{**o, "entries": [spell(e) for e in o["entries"]]} for o in described["outputs"]]}
 
 
 def render_all(model: Model, functions: list, extra: dict[str, str] | None = None,

@@ -16,6 +16,9 @@ class Target:
     read: Callable[[str, int], str]      # (input name, element index) -> the code that reads it
     outputs: dict                        # role -> (template under derive/emit/targets/, output path pattern)
     loads: str = "source"                # the role of the output the runtime loads
+    # (another target, its text -> this one's): this target's printed code is that target's
+    # spelled over, when both are rendered (one walk of the expressions for both)
+    spelled_from: tuple | None = None
 
     def path(self, model: str, role: str | None = None) -> str:
         """The path (relative to generated/) of one output (default: the loaded one) for a model."""
