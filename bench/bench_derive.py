@@ -1,12 +1,12 @@
 """Regeneration at the speed of an edit: the built-in model and a 16-DOF machine, before and
 after, timed in fresh processes in one run.
 
-For each version (``--before``, default 57a4e16: the last commit whose derivation ran on SymPy,
-in a ``git worktree`` — for a model file it cannot read, ``--fallback``, default 492934d: main
-before the SymEngine merge, also SymPy; then this checkout, copied) and each model (the built-in CAT 262C at its
-own path, so the paper check runs where that version runs it; models/examples/husky_ur5.toml,
-a skid-steer base with a UR5, 16 DOF) it prints wall and CPU time (the process and its
-children) of
+For each model (the built-in CAT 262C at its own path, so the paper check runs where that
+version runs it; models/examples/husky_ur5.toml, a skid-steer base with a UR5, 16 DOF) and each
+version, one after the other for a model (``--before``, default 4648081: main before the targets
+became folders and CasADi's text NumPy's spelled over, in a ``git worktree``; for a model file it
+cannot read, ``--fallback``; then this checkout, copied) it prints wall and CPU time (the process
+and its children) of
   (a) ``ssmm regenerate --force`` with an empty cache,
   (b) ``ssmm regenerate`` after a one-parameter edit of the model file (a mass, +1 %),
   (c) ``ssmm regenerate`` after a comment edit in derive/dynamics.py,
@@ -15,6 +15,10 @@ children) of
 and, once, the paper check alone, the call time of the C state_derivative_jacobian (CPU, best
 of 5 x 2000 calls through ctypes), and for this checkout the large Jacobian at three flag
 levels (compile CPU, call time): the measurement behind ssmm/backends/compile.py's LARGE_CFLAGS.
+The machine's load (1-minute average) before each model's measurement is printed with it: CPU
+time on a shared 2-core machine grows with the load.  ``--repeat N`` measures each model N times,
+the versions alternating, and prints each row's least CPU time (with that run's wall time): the
+run least disturbed by the machine's other work.
 """
 from __future__ import annotations
 
@@ -31,8 +35,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-BEFORE = "57a4e16"
-FALLBACK = "492934d"     # main before the SymEngine merge (SymPy engine too): reads the 16-DOF model file
+BEFORE = "4648081"
+FALLBACK = "492934d"     # main before the SymEngine merge (SymPy engine): for a model file --before cannot read
 MODELS = {"built-in": "models/cat262c.toml", "husky_ur5 (16 DOF)": "models/examples/husky_ur5.toml"}
 TREE = ("derive", "ssmm", "templates", "models", "scenarios", "pyproject.toml")
 TARGETS = {"built-in": ("cold regenerate <= 5 s CPU, after a mass edit <= 3 s, a comment edit derives nothing"),
@@ -182,6 +186,18 @@ def measure(tree: Path, tmp: Path, model: str, flags: bool) -> dict:
     return out
 
 
+def least(old: dict | None, new: dict) -> dict:
+    """Two measurements of one model and version as one: each row's run of least CPU time, the
+    least call time; the first's flag levels and notes."""
+    if old is None:
+        return new
+    rows = {k: min((v for v in (old["rows"].get(k), new["rows"].get(k)) if v), key=lambda v: v[1])
+            for k in {**old["rows"], **new["rows"]}}
+    calls = [c for c in (old.get("call_us"), new.get("call_us")) if c is not None]
+    return {**old, "rows": {k: rows[k] for k in list(old["rows"]) + [k for k in new["rows"] if k not in old["rows"]]},
+            "call_us": min(calls) if calls else None}
+
+
 def paper_check(tree: Path, tmp: Path) -> tuple[float, float]:
     return timed(["-c", "from derive.paper import run_check; run_check()"], tree, tmp / "cache_paper")[:2]
 
@@ -193,6 +209,8 @@ def main() -> int:
                     f"(default {FALLBACK})")
     ap.add_argument("--models", default=",".join(MODELS), help="which of: " + ", ".join(MODELS))
     ap.add_argument("--no-flags", action="store_true", help="leave out the flag levels of the large Jacobian")
+    ap.add_argument("--repeat", type=int, default=1, help="measurements of each model and version, alternating; "
+                    "each row's least CPU time is printed (default 1)")
     args = ap.parse_args()
     models = [m.strip() for m in args.models.split(",") if m.strip()]
     unknown = [m for m in models if m not in MODELS]
@@ -205,10 +223,11 @@ def main() -> int:
             versions.append(("before", worktree(args.before, d / "before")))
             trees.append(d / "before")
         versions.append(("this checkout", None))
-        results, refs = {}, {}
+        results, refs, loads = {}, {}, {}
         try:
-            for vname, wt in versions:
-                for model in models:
+            for model, rep in ((m, r) for m in models for r in range(max(args.repeat, 1))):
+                for vname, wt in versions:
+                    loads.setdefault((vname, model), []).append(os.getloadavg()[0])
                     for ref, src in ((args.before, wt), (args.fallback, None)):
                         if wt is not None and src is None:        # --before cannot read this model file
                             if not args.fallback:
@@ -216,11 +235,11 @@ def main() -> int:
                             if d / "fallback" not in trees:
                                 trees.append(worktree(args.fallback, d / "fallback"))
                             src = d / "fallback"
-                        tmp = d / f"{len(results)}_{len(refs)}"
+                        tmp = d / f"{model.split()[0]}_{rep}_{ref if wt is not None else 'head'}"   # a fresh cache each
                         tree = copy_tree(src if src is not None else ROOT, tmp / "tree")
                         try:
-                            results[(vname, model)] = measure(tree, tmp, MODELS[model],
-                                                              flags=wt is None and not args.no_flags)
+                            got = measure(tree, tmp, MODELS[model], flags=wt is None and not args.no_flags and rep == 0)
+                            results[(vname, model)] = least(results.get((vname, model)), got)
                             refs[(vname, model)] = ref if wt is not None else "HEAD"
                             break
                         except subprocess.CalledProcessError:
@@ -228,6 +247,7 @@ def main() -> int:
                                 raise
                         finally:
                             shutil.rmtree(tree, ignore_errors=True)
+            for vname, wt in versions:
                 results[(vname, "paper")] = paper_check(wt if wt is not None else ROOT, d)
         finally:
             for t in trees:
@@ -238,7 +258,8 @@ def main() -> int:
         if any((n, model) not in results for n in names):
             print(f"{model}: not measured ({', '.join(n for n in names if (n, model) not in results)} cannot read it)")
             continue
-        print(f"{model}: target {TARGETS[model]}; before = {refs.get((names[0], model))}")
+        print(f"{model}: target {TARGETS[model]}; before = {refs.get((names[0], model))}; load before each: "
+              + ", ".join(f"{n} " + "/".join(f"{x:.1f}" for x in loads[(n, model)]) for n in names))
         rows = list(results[(names[-1], model)]["rows"])
         for r in results[(names[0], model)]["rows"]:
             if r not in rows:

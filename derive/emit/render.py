@@ -17,7 +17,7 @@ from pathlib import Path
 import jinja2
 import numpy as np
 
-from ..model import Model, build_tree
+from ..model import ROOT, Model, build_tree
 from . import keys
 from .functions import ncontact
 from .graph import Function
@@ -127,12 +127,13 @@ def render_all(model: Model, functions: list, extra: dict[str, str] | None = Non
     for target in (TARGETS[t] for t in (targets or TARGETS)):
         fns = [p[target.name] for p in products]
         for role, (template, _) in target.outputs.items():
-            text = env.get_template(template).render(model=meta, functions=fns, generator=GENERATOR,
-                                                     template=template, content_hash=digest)
+            tpl = env.get_template(template)
+            text = tpl.render(model=meta, functions=fns, generator=GENERATOR, template=_where(tpl),
+                              content_hash=digest)
             files[target.path(model.name, role)] = text
-    files["README.md"] = env.get_template("docs/README.md.j2").render(
-        model=meta, functions=[p["doc"] for p in products],
-        generator=GENERATOR, template="docs/README.md.j2", content_hash=digest)
+    tpl = env.get_template("docs/README.md.j2")
+    files["README.md"] = tpl.render(model=meta, functions=[p["doc"] for p in products], generator=GENERATOR,
+                                    template=_where(tpl), content_hash=digest)
     files.update(extra or {})
     content = content_hash(model, files)
     files = {p: t.replace(CONTENT_PLACEHOLDER, content) for p, t in files.items()}
@@ -142,6 +143,11 @@ def render_all(model: Model, functions: list, extra: dict[str, str] | None = Non
         manifest["inputs"] = inputs
     files[f"manifest_{model.name}.json"] = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
     return files
+
+
+def _where(template: jinja2.Template) -> str:
+    """A template's file, relative to the checkout (what a generated file's banner names)."""
+    return Path(template.filename).resolve().relative_to(ROOT).as_posix()
 
 
 def content_hash(model: Model, files: dict[str, str]) -> str:

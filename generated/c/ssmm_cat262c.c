@@ -1,11 +1,11 @@
 /* generated — do not edit.
- * Produced by ssmm derive (derive/emit/render.py) from template c/model.c.j2.
- * Content hash (model file and the generated set): 7bb3dad0c174bdf3acb64dc2454e3118ac3fd8e52afc8f39a1af7085ee8a7327
+ * Produced by ssmm derive (derive/emit/render.py) from template derive/emit/targets/c/model.c.j2.
+ * Content hash (model file and the generated set): 35db27eff42eea0f72193a3697c2617f71ee302bc6207abd9660826176cc90ae
  */
 #include <math.h>
 #include "ssmm_cat262c.h"
 /* SSMM_ONE with SSMM_ONE_<FUNCTION> (or SSMM_ONE_COMMON: what the functions share) defined:
- * this file compiles to that function alone (one object per function: ssmm/backends.py) */
+ * this file compiles to that function alone (one object per function: ssmm/backends/compile.py) */
 
 #if !defined(SSMM_ONE) || defined(SSMM_ONE_FORWARD_DYNAMICS)
 /* forward_dynamics: vdot = dv/dt (ABA; base part: spatial acceleration in F1)  (768 operations) */

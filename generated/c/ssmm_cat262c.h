@@ -1,6 +1,6 @@
 /* generated — do not edit.
- * Produced by ssmm derive (derive/emit/render.py) from template c/model.h.j2.
- * Content hash (model file and the generated set): 7bb3dad0c174bdf3acb64dc2454e3118ac3fd8e52afc8f39a1af7085ee8a7327
+ * Produced by ssmm derive (derive/emit/render.py) from template derive/emit/targets/c/model.h.j2.
+ * Content hash (model file and the generated set): 35db27eff42eea0f72193a3697c2617f71ee302bc6207abd9660826176cc90ae
  *
  * Model cat262c: nq = 12, nv = 11, 6 bodies, 13 contact points.
  * Conventions: see generated/README.md.

@@ -1,6 +1,6 @@
 # generated — do not edit.
-# Produced by ssmm derive (derive/emit/render.py) from template python/model.py.j2.
-# Content hash (model file and the generated set): 7bb3dad0c174bdf3acb64dc2454e3118ac3fd8e52afc8f39a1af7085ee8a7327
+# Produced by ssmm derive (derive/emit/render.py) from template derive/emit/targets/python/model.py.j2.
+# Content hash (model file and the generated set): 35db27eff42eea0f72193a3697c2617f71ee302bc6207abd9660826176cc90ae
 """Model cat262c in NumPy, vectorised over a leading batch axis.
 
 Every input may be one state (shape (n,)) or a batch (shape (N, n)); outputs
