@@ -349,9 +349,14 @@ int main(void) {
 }
 ''')
     exe = tmp_path / "drv"
-    # the whole file, strictly (test_emit.py compiles the rest strictly at -O1 too)
+    # the functions the driver calls, strictly, under the sanitizers (the file's per-function
+    # guards, SSMM_ONE_<FUNCTION>: what the runtime compiles one by one); test_emit.py compiles
+    # every other function strictly at -O1 and the primal ones under the sanitizers
+    called = ("FORWARD_DYNAMICS_DERIVATIVES", "WHEEL_LOADS_JACOBIAN", "STATE_DERIVATIVE_JACOBIAN")
+    assert all(f"defined(SSMM_ONE_{f})" in src.read_text() for f in called)
     subprocess.run([cc, "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-g", "-O0",
-                    "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+                    "-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-DSSMM_ONE",
+                    "-DSSMM_ONE_COMMON", *(f"-DSSMM_ONE_{f}" for f in called),
                     f"-I{src.parent}", str(driver), str(src), "-o", str(exe), "-lm"], check=True)
     with open(tmp_path / "in.txt") as fh:
         res = subprocess.run([str(exe)], stdin=fh, capture_output=True, text=True, cwd=tmp_path)

@@ -188,8 +188,8 @@ def test_c_compiles_strictly_and_runs_clean_under_sanitizers(tmp_path, states, m
     src = ROOT / "generated" / "c" / "ssmm_cat262c.c"
     warnings = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
     # strictly and optimised (-O1: the flow analyses behind -Wmaybe-uninitialized run), without
-    # the 74k-operation state Jacobian (~25 s more at -O1; test_derivatives.py compiles the whole
-    # file strictly at -O0 and runs it under the sanitizers); the sanitizer build below: -O0
+    # the 74k-operation state Jacobian (~25 s more at -O1; test_derivatives.py compiles it
+    # and the derivatives it runs strictly at -O0, under the sanitizers); the sanitizer build below: -O0
     # (an -O1 sanitizer build of this file takes ~45 s), without the derivatives (sanitized
     # there: 2.7 s instead of 6.1 s)
     subprocess.run([cc, "-O1", *warnings, "-DSSMM_NO_STATE_JACOBIAN", "-c", str(src), "-o", str(tmp_path / "x.o")],

@@ -96,7 +96,7 @@ class Store:
             self.root.mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(dir=self.root, prefix=f".{key}.")
             with os.fdopen(fd, "w", encoding="utf-8") as f:
-                json.dump(product, f)
+                f.write(json.dumps(product))      # (json.dump to a file encodes in Python, dumps in C)
             os.replace(tmp, self.root / f"{key}.json")
         except OSError:
             pass                          # an unwritable store only costs a derivation next time
