@@ -74,10 +74,18 @@ class Tape:
 
 
 def _integral_floats(x) -> dict:
-    """{f: Integer(f)} for the floats f of x with an integral value."""
+    """{f: Integer(f)} for the floats f of x with an integral value (one walk of the tree:
+    SymEngine's atoms() recurses through Python wrappers of every node and builds a set at each)."""
     if x.is_Atom:
         return {x: se.Integer(int(float(x)))} if x.is_Float and float(x).is_integer() else {}
-    return {f: se.Integer(int(float(f))) for f in x.atoms(se.RealDouble) if float(f).is_integer()}
+    out, stack = {}, list(x.args)
+    while stack:
+        a = stack.pop()
+        if not a.is_Atom:
+            stack.extend(a.args)
+        elif type(a) is se.RealDouble and a not in out and float(a).is_integer():
+            out[a] = se.Integer(int(float(a)))
+    return out
 
 
 @dataclass(frozen=True)
