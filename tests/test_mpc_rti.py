@@ -50,17 +50,18 @@ def test_the_free_initial_step_qp_restricted_is_the_condensed_qp(warm):
     p, gn, nx = m.prepared, m.gn, m.cm.nx
     payload, fext, ref, ubar = p.args
     times = {"jacobian": 0.0, "condense": 0.0}
-    H, f, A, lb, ub, E, e = gn.qp(p.X, p.U, payload, fext, ref, ubar, times)
-    Hz, fz, Az, lbz, ubz, Ez, ez = gn.qp(p.X, p.U, payload, fext, ref, ubar, times, free_x0=True)
-    assert Hz.shape == (nx + H.shape[0],) * 2 and np.abs(H).max() > 0
+    q = gn.qp(p.X, p.U, payload, fext, ref, ubar, times)
+    qz = gn.qp(p.X, p.U, payload, fext, ref, ubar, times, free_x0=True)
+    H, A, E = q.Hu, q.Au, q.E
+    assert qz.Hu.shape == H.shape and q.Hux.shape == (H.shape[0], 0) and np.abs(H).max() > 0
     scale = np.abs(H).max()
-    assert np.abs(Hz[nx:, nx:] - H).max() <= 1e-12 * scale
-    assert np.abs(fz[nx:] - f).max() <= 1e-12 * max(np.abs(f).max(), 1.0)
-    assert np.abs(Az[:, nx:] - A).max() <= 1e-12 * np.abs(A).max()
-    assert np.array_equal(lbz, lb) and np.array_equal(ubz, ub) and np.array_equal(ez, e)
-    assert np.abs(Ez[:, :, nx:] - E).max() <= 1e-12 * np.abs(E).max()
-    assert np.abs(Hz[nx:, :nx]).max() > 0            # the initial state moves the linear term
-    assert np.allclose(Ez[0, :, :nx], np.eye(nx))
+    assert np.abs(qz.Hu - H).max() <= 1e-12 * scale
+    assert np.abs(qz.fu - q.fu).max() <= 1e-12 * max(np.abs(q.fu).max(), 1.0)
+    assert np.abs(qz.Au - A).max() <= 1e-12 * np.abs(A).max()
+    assert np.array_equal(qz.lower, q.lower) and np.array_equal(qz.upper, q.upper) and np.array_equal(qz.e, q.e)
+    assert np.abs(qz.E[:, :, nx:] - E).max() <= 1e-12 * np.abs(E).max()
+    assert np.abs(qz.Hux).max() > 0                  # the initial state moves the linear term
+    assert np.allclose(qz.E[0, :, :nx], np.eye(nx))
 
 
 def test_feedback_at_the_predicted_state_is_the_sqps_first_iterate(warm):
@@ -159,3 +160,45 @@ def test_the_stagewise_qp_gives_the_condensed_qps_step(warm):
         assert np.abs(dU).max() > 1e-3
         assert np.abs(U + dU - Ur).max() <= 1e-5, np.abs(U + dU - Ur).max()
         assert np.abs(X + dX - Xr).max() <= 1e-5
+
+
+def test_the_riccati_step_is_daqps_solution_or_none(warm):
+    """CondensedGaussNewton.unconstrained (the Riccati recursion and rollout in C): where no
+    row binds, its step is DAQP's solution of the condensed QP (to rounding), also from an
+    initial step off the prediction; with a load margin that a wheel's linearised load
+    crosses, it declines (None) and DAQP's solution has that row at its bound."""
+    import daqp
+    m, _ = warm
+    p, gn = m.prepared, m.gn
+    times = {"jacobian": 0.0, "condense": 0.0}
+    q = gn.condense(p.lin, times, free_x0=True)
+    nU, nx = p.U.size, m.cm.nx
+    dx0 = np.zeros(nx)
+    dx0[m.cm.ix["vx"]] = 0.005
+    for d0 in (np.zeros(nx), dx0):
+        fast = gn.unconstrained(p.lin, d0)
+        assert fast is not None
+        shift = q.Ax @ d0
+        lo, up = q.lower.copy(), q.upper.copy()
+        lo[nU:] -= shift
+        up[nU:] -= shift
+        du = daqp.solve(q.Hu, q.fu + q.Hux @ d0, q.Au, up, lo)[0]
+        dX = q.E @ np.concatenate([d0, du]) + q.e
+        assert np.abs(fast[1].ravel()).max() > 1e-6
+        assert np.abs(fast[1].ravel() - du).max() <= 1e-9 * max(np.abs(du).max(), 1.0)
+        assert np.abs(fast[0] - dX).max() <= 1e-9 * max(np.abs(dX).max(), 1.0)
+    fl = p.lin.fn + np.einsum("kxw,kx->kw", p.lin.dfn, fast[0])               # the loads at the step
+    margin = gn.margin
+    try:
+        gn.margin = float(fl[gn.first_load_stage:].min()) + 1.0               # one wheel's load now short
+        assert gn.unconstrained(p.lin, dx0) is None
+        q2 = gn.condense(p.lin, times, free_x0=True)
+        shift = q2.Ax @ dx0
+        lo, up = q2.lower.copy(), q2.upper.copy()
+        lo[nU:] -= shift
+        up[nU:] -= shift
+        du2, _, flag, _ = daqp.solve(q2.Hu, q2.fu + q2.Hux @ dx0, q2.Au, up, lo)
+        assert flag >= 1
+        assert np.min((q2.Au @ du2 - lo[nU:])[np.abs(lo[nU:]) < 1e29]) <= 1e-8     # a row at its bound
+    finally:
+        gn.margin = margin

@@ -1,35 +1,41 @@
 """Real-time iteration (Diehl, Bock & Schlöder 2005; Gros et al. 2020, section 4) on the
-condensed Gauss–Newton QP of ssmm/mpc/condensed.py: one SQP iteration per step, split
-into a preparation that needs no measurement and a feedback that does.
+Gauss–Newton QP of ssmm/mpc/condensed.py: one SQP iteration per step, split into a
+preparation that needs no measurement and a feedback that does.
 
 * ``prepare`` (after the last step, before x0 is measured): the last plan shifted by
   one step, (X̄, Ū) with X̄_0 the state it predicted for now; the whole horizon
-  linearised there and condensed with the initial step Δx_0 as a variable of its own
-  (``CondensedGaussNewton.qp(free_x0=True)``), so that the QP in Δu is
+  linearised there (``CondensedGaussNewton.linearise``: the sensitivities in one C call,
+  the residuals in one CasADi call) and the Riccati recursion of its unconstrained step
+  (feedback gains K_k, k_k: they do not depend on x0); when its step from the predicted
+  state already crosses a row, or the last feedback needed the condensed QP (active sets
+  persist from step to step), the condensed QP below is made here too, not in the feedback;
+* ``feedback(x0)``: the Riccati step's rollout from Δx_0 = x0 − X̄_0; when it meets every
+  row of the QP strictly it is the QP's solution (``CondensedGaussNewton.unconstrained``).
+  Otherwise the QP is condensed with the initial step Δx_0 as a variable of its own
+  (``condense(free_x0=True)``), so that the QP in Δu is
 
       min ½ Δuᵀ H_uu Δu + (f_u + H_ux Δx_0)ᵀ Δu
-      s.t. lower_u ≤ Δu ≤ upper_u,  lower − A_x Δx_0 ≤ A_u Δu ≤ upper − A_x Δx_0;
+      s.t. lower_u ≤ Δu ≤ upper_u,  lower − A_x Δx_0 ≤ A_u Δu ≤ upper − A_x Δx_0,
 
-* ``feedback(x0)``: Δx_0 = x0 − X̄_0 moves the linear term and the bounds, one DAQP
-  solve of the dense QP in Δu (its factorisation included: DAQP's own workspace set up
-  in the preparation instead costs more than the whole solve of this QP), and the full
-  step ū += Δu, x̄_k += E_k [Δx_0; Δu] + e_k.
+  solved by DAQP (its factorisation included), and the full step ū += Δu,
+  x̄_k += E_k [Δx_0; Δu] + e_k.
 
 With x0 = X̄_0 the feedback's iterate is the first iterate of the condensed SQP from
 the same guess (the QPs are the same); otherwise it is its first-order prediction
 (the linearisation point of stage 0 is X̄_0, not x0).  The parameters the model
 carries (payload, the disturbance estimate fext) are those known at preparation.
-Both phases are timed (CPU time of the calling thread, on one BLAS thread).
+Both phases are timed (CPU time of the calling thread; the condensed path's
+matrix-vector products on one BLAS thread).
 """
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import daqp
 import numpy as np
 
-from .condensed import CondensedGaussNewton
+from .condensed import QP, CondensedGaussNewton, Linearisation
 
 
 @dataclass
@@ -37,18 +43,10 @@ class Prepared:
     """One step's linearisation, waiting for x0."""
     X: np.ndarray          # (N+1, nx) the shifted guess; X[0] the predicted x0
     U: np.ndarray          # (N, nu) scaled inputs
-    H_uu: np.ndarray       # (N·nu, N·nu)
-    A_u: np.ndarray        # (rows, N·nu)
-    f_u: np.ndarray        # (N·nu,)
-    H_ux: np.ndarray       # (N·nu, nx)
-    A_x: np.ndarray        # (rows, nx): the constraint rows' dependence on Δx_0
-    lower: np.ndarray      # bounds at Δx_0 = 0: N·nu simple bounds, then the rows of A
-    upper: np.ndarray
-    E_u: np.ndarray        # (N+1, nx, N·nu): Δx_k = E_u,k Δu + E_x,k Δx_0 + e_k
-    E_x: np.ndarray        # (N+1, nx, nx)
-    e: np.ndarray          # (N+1, nx)
+    lin: Linearisation     # the horizon's linearisation and its Riccati gains
     args: tuple            # (payload, fext, ref, ubar) of the linearisation
     prepare_ms: float      # CPU time of the preparation
+    qp: QP | None = field(default=None)     # the condensed QP (free Δx_0), made when a row binds
 
 
 class RealTimeIteration:
@@ -56,34 +54,46 @@ class RealTimeIteration:
 
     def __init__(self, gn: CondensedGaussNewton):
         self.gn = gn
+        self.bound = False          # the last feedback needed the condensed QP (a row bound)
 
     def prepare(self, X, U, payload, fext, ref, ubar) -> Prepared:
-        """Linearise and condense at the guess (X, U), X[0] the predicted initial state."""
-        gn, nx = self.gn, self.gn.nx
+        """Linearise at the guess (X, U), X[0] the predicted initial state."""
         times = {"jacobian": 0.0, "condense": 0.0}
         c0 = time.thread_time()
         X, U = np.array(X, dtype=float), np.array(U, dtype=float)
-        with gn.blas.limit(limits=1, user_api="blas"):
-            H, f, Ac, lb, ub, E, e = gn.qp(X, U, payload, fext, ref, ubar, times, free_x0=True)
-        c = np.ascontiguousarray             # DAQP's matrices, copied once here
-        return Prepared(X, U, c(H[nx:, nx:]), c(Ac[:, nx:]), f[nx:], H[nx:, :nx], Ac[:, :nx],
-                        lb, ub, E[:, :, nx:], E[:, :, :nx], e, (payload, fext, ref, ubar),
-                        (time.thread_time() - c0) * 1e3)
+        lin = self.gn.linearise(X, U, payload, fext, ref, ubar, times)
+        prep = Prepared(X, U, lin, (payload, fext, ref, ubar), 0.0)
+        if self.bound or self.gn.unconstrained(lin) is None:      # a row binds (still, or at the predicted
+            self.condensed(prep)                                 # state): condense now, not in the feedback
+        prep.prepare_ms = (time.thread_time() - c0) * 1e3
+        return prep
+
+    def condensed(self, prep: Prepared) -> QP:
+        """The prepared step's condensed QP with the initial step free (made once)."""
+        if prep.qp is None:
+            prep.qp = self.gn.condense(prep.lin, {"condense": 0.0}, free_x0=True)
+        return prep.qp
 
     def feedback(self, prep: Prepared, x0):
         """(ok, status, X, U, feedback CPU ms): the step for the measured state x0."""
         c0 = time.thread_time()
-        nU = prep.U.size
         dx0 = np.asarray(x0, dtype=float) - prep.X[0]
-        shift = prep.A_x @ dx0
-        lower, upper = prep.lower.copy(), prep.upper.copy()
-        lower[nU:] -= shift
-        upper[nU:] -= shift
-        with self.gn.blas.limit(limits=1, user_api="blas"):
-            du, _, flag, _ = daqp.solve(prep.H_uu, prep.f_u + prep.H_ux @ dx0, prep.A_u, upper, lower)
-            if flag < 1 or not np.all(np.isfinite(du)):
-                return False, f"QP_failed (DAQP exit flag {flag})", prep.X, prep.U, (time.thread_time() - c0) * 1e3
-            X = prep.X + prep.E_u @ du + prep.E_x @ dx0 + prep.e
+        fast = self.gn.unconstrained(prep.lin, dx0)
+        self.bound = fast is None
+        if fast is not None:
+            X, U = prep.X + fast[0], prep.U + fast[1]
+        else:
+            q = self.condensed(prep)
+            nU = prep.U.size
+            with self.gn.blas.limit(limits=1, user_api="blas"):
+                shift = q.Ax @ dx0
+                lower, upper = q.lower.copy(), q.upper.copy()
+                lower[nU:] -= shift
+                upper[nU:] -= shift
+                du, _, flag, _ = daqp.solve(q.Hu, q.fu + q.Hux @ dx0, q.Au, upper, lower)
+                if flag < 1 or not np.all(np.isfinite(du)):
+                    return False, f"QP_failed (DAQP exit flag {flag})", prep.X, prep.U, (time.thread_time() - c0) * 1e3
+                X = prep.X + q.E @ np.concatenate([dx0, du]) + q.e
+            U = prep.U + du.reshape(prep.U.shape)
         X[0] = x0
-        U = prep.U + du.reshape(prep.U.shape)
         return True, "Maximum_Iterations_Exceeded", X, U, (time.thread_time() - c0) * 1e3
