@@ -18,7 +18,9 @@ from derive import dynamics as dyn
 from derive.contact import contact_kinematics, contact_law
 from derive.emit.functions import derive_functions
 from derive.emit.pipeline import without_inputs   # a manifest's key of the sources that produced it: advisory
-from derive.emit.printers import CasadiPrinter, CPrinter, NumPyPrinter
+from derive.emit.targets.c.printer import CPrinter
+from derive.emit.targets.casadi.printer import CasadiPrinter
+from derive.emit.targets.python.printer import NumPyPrinter
 from derive.ground import FLAT
 from derive.model import ROOT, build_tree
 from derive.scalar import greater, maximum, where
@@ -186,8 +188,8 @@ def test_c_compiles_strictly_and_runs_clean_under_sanitizers(tmp_path, states, m
     src = ROOT / "generated" / "c" / "ssmm_cat262c.c"
     warnings = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
     # strictly and optimised (-O1: the flow analyses behind -Wmaybe-uninitialized run), without
-    # the 74k-operation state Jacobian (~25 s more at -O1; test_derivatives.py compiles the whole
-    # file strictly at -O0 and runs it under the sanitizers); the sanitizer build below: -O0
+    # the 74k-operation state Jacobian (~25 s more at -O1; test_derivatives.py compiles it
+    # and the derivatives it runs strictly at -O0, under the sanitizers); the sanitizer build below: -O0
     # (an -O1 sanitizer build of this file takes ~45 s), without the derivatives (sanitized
     # there: 2.7 s instead of 6.1 s)
     subprocess.run([cc, "-O1", *warnings, "-DSSMM_NO_STATE_JACOBIAN", "-c", str(src), "-o", str(tmp_path / "x.o")],
@@ -463,6 +465,23 @@ def _random_expressions(n: int, seed: int):
                 se.sin(x) - se.cos(y), se.exp(-x * x) * se.tanh(y), maximum(x, y) - 2 * x,
                 where(greater(x, y), x * y, -y)][k]
     return (a, b, c), [gen(4) for _ in range(n)]
+
+
+def test_casadi_text_is_numpys_spelled_over():
+    """The CasADi target's code is the NumPy printer's text with CasADi's names and reads
+    (derive/emit/targets/casadi/printer.py: one walk for both): equal to CasadiPrinter's own
+    text for random expressions, inputs read as each target reads them; a NumPy name without
+    a CasADi spelling fails."""
+    from derive.emit.targets import TARGETS
+    from derive.emit.targets.casadi.printer import from_numpy
+    syms, exprs = _random_expressions(300, 5)
+    py = NumPyPrinter({s: TARGETS["numpy"].read("q", i) for i, s in enumerate(syms)})
+    cs = CasadiPrinter({s: TARGETS["casadi"].read("q", i) for i, s in enumerate(syms)})
+    spelled = [from_numpy(py._print(e)) for e in exprs]
+    assert spelled == [cs._print(e) for e in exprs]
+    assert any("ca.if_else(" in t for t in spelled) and any("q[2]" in t for t in spelled)
+    with pytest.raises(KeyError):
+        from_numpy("np.frobnicate(q[..., 0])")
 
 
 def test_printers_read_as_the_expressions(tmp_path):

@@ -1,6 +1,6 @@
 """Render the expression graphs through the Jinja2 templates into generated/.
 
-Logic lives here; templates/<target>/*.j2 only lay out code.  Output is
+Logic lives here; a target's templates (derive/emit/targets/<target>/*.j2) only lay out code.  Output is
 deterministic: no timestamps, no versions, only a content hash: sha256 over the
 model file and the rendered files themselves, so a comment or a refactor in
 derive/ that emits the same code changes nothing in generated/.  (The hash of
@@ -21,11 +21,13 @@ from ..model import ROOT, Model, build_tree
 from . import keys
 from .functions import ncontact
 from .graph import Function
-from .printers import NumPyPrinter
 from .registry import declaration
-from .targets import TARGETS
+from .targets import FOLDER, TARGETS
+from .targets.python.printer import NumPyPrinter
 
-TEMPLATES = ROOT / "templates"
+# the targets' templates are named relative to their folder ("c/model.c.j2"); the generated set's
+# README (not a target) is derive/emit/docs/README.md.j2
+TEMPLATES = (FOLDER, Path(__file__).resolve().parent)
 GENERATOR = "ssmm derive (derive/emit/render.py)"
 
 
@@ -48,7 +50,7 @@ def sources_hash() -> str:
 
 
 def _env() -> jinja2.Environment:
-    return jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)), undefined=jinja2.StrictUndefined,
+    return jinja2.Environment(loader=jinja2.FileSystemLoader([str(t) for t in TEMPLATES]), undefined=jinja2.StrictUndefined,
                               keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True)
 
 
@@ -87,8 +89,17 @@ def describe(fn: Function, targets=None) -> dict:
     its signature for the documentation ("doc"): plain data, kept in the build's store."""
     out = {"name": fn.name, "doc": _describe(fn, NumPyPrinter, lambda n, i: "", code=False)}
     for t in (targets or TARGETS):
-        out[t] = _describe(fn, TARGETS[t].printer, TARGETS[t].read)
+        source = TARGETS[t].spelled_from
+        out[t] = _spelled(out[source[0]], source[1]) if source and source[0] in out else \
+            _describe(fn, TARGETS[t].printer, TARGETS[t].read)
     return out
+
+
+def _spelled(described: dict, spell) -> dict:
+    """Another target's description of a function with its code spelled over (``spell``: text ->
+    text; derive/emit/targets/base.py's ``spelled_from``)."""
+    return {**described, "body": [(s, spell(e)) for s, e in described["body"]],
+            "outputs": [{**o, "entries": [spell(e) for e in o["entries"]]} for o in described["outputs"]]}
 
 
 def render_all(model: Model, functions: list, extra: dict[str, str] | None = None,
@@ -116,12 +127,13 @@ def render_all(model: Model, functions: list, extra: dict[str, str] | None = Non
     for target in (TARGETS[t] for t in (targets or TARGETS)):
         fns = [p[target.name] for p in products]
         for role, (template, _) in target.outputs.items():
-            text = env.get_template(template).render(model=meta, functions=fns, generator=GENERATOR,
-                                                     template=template, content_hash=digest)
+            tpl = env.get_template(template)
+            text = tpl.render(model=meta, functions=fns, generator=GENERATOR, template=_where(tpl),
+                              content_hash=digest)
             files[target.path(model.name, role)] = text
-    files["README.md"] = env.get_template("docs/README.md.j2").render(
-        model=meta, functions=[p["doc"] for p in products],
-        generator=GENERATOR, template="docs/README.md.j2", content_hash=digest)
+    tpl = env.get_template("docs/README.md.j2")
+    files["README.md"] = tpl.render(model=meta, functions=[p["doc"] for p in products], generator=GENERATOR,
+                                    template=_where(tpl), content_hash=digest)
     files.update(extra or {})
     content = content_hash(model, files)
     files = {p: t.replace(CONTENT_PLACEHOLDER, content) for p, t in files.items()}
@@ -131,6 +143,11 @@ def render_all(model: Model, functions: list, extra: dict[str, str] | None = Non
         manifest["inputs"] = inputs
     files[f"manifest_{model.name}.json"] = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
     return files
+
+
+def _where(template: jinja2.Template) -> str:
+    """A template's file, relative to the checkout (what a generated file's banner names)."""
+    return Path(template.filename).resolve().relative_to(ROOT).as_posix()
 
 
 def content_hash(model: Model, files: dict[str, str]) -> str:

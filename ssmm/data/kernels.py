@@ -17,7 +17,7 @@ from derive import forces
 from derive.contact import contact_gaps
 from derive.emit.functions import symbols
 from derive.emit.graph import Tape, finish
-from derive.emit.printers import NumPyPrinter
+from derive.emit.targets.python.printer import NumPyPrinter
 from derive.emit.render import input_hash, sources_hash
 from derive.ground import NGROUND
 from derive.model import Model, build_tree
