@@ -4,14 +4,17 @@ tests/data/sympy_reference_cat262c.py.xz is generated/python/ssmm_cat262c.py as 
 SymPy engine emitted it (commit 57a4e16, before derive/emit moved to SymEngine).  Every
 function of every target of today's generated/ must evaluate to the same values on random
 inputs (1e-12 relative, the tolerance the targets agree to among themselves).  The
-reference holds for the built-in model as it was then: when models/cat262c.toml changes
-(its sha256 below), the comparison is skipped — regenerate the reference from the last
-commit whose generated/ it should match, or delete this test.
+reference holds for the built-in model as it was then: when what models/cat262c.toml says
+changes (the sha256 of its parsed tables below; its comments do not count), the comparison is
+skipped — regenerate the reference from the last commit whose generated/ it should match, or
+delete this test.
 """
 from __future__ import annotations
 
 import hashlib
+import json
 import lzma
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +24,7 @@ import ssmm
 from derive.model import ROOT
 
 REFERENCE = Path(__file__).parent / "data" / "sympy_reference_cat262c.py.xz"
-MODEL_SHA256 = "e4536123033126cad711ac04cd2a7671057704fdea827ac1af40cf1c2e9993e6"
+MODEL_SHA256 = "19168f9abc92341e20c4172bd98f2a02e0522a9f448c061e01a26248e9b10136"   # parsed, at ec1be5e
 BACKENDS = ("numpy", "c", "casadi")
 TOL = 1e-12
 N = 40
@@ -33,7 +36,8 @@ def rel(a, b) -> float:
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
-    if hashlib.sha256((ROOT / "models" / "cat262c.toml").read_bytes()).hexdigest() != MODEL_SHA256:
+    said = tomllib.loads((ROOT / "models" / "cat262c.toml").read_text(encoding="utf-8"))
+    if hashlib.sha256(json.dumps(said, sort_keys=True).encode()).hexdigest() != MODEL_SHA256:
         pytest.skip("models/cat262c.toml changed since the reference was generated")
     d = tmp_path_factory.mktemp("reference")
     (d / "python").mkdir()
