@@ -2,6 +2,7 @@
 the effects' regressors (derive/effects) use: ``prepare(log, model)`` -> ``Signals``."""
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -58,7 +59,9 @@ class Signals:
     axes and origins in F1; centroid_world (N, 2)
     of the wheel contacts; acc (N, 3) smoothed IMU or None; acc_pred (N, 3) the
     specific force from the states; valid (N,) interior samples (filter edges cut);
-    bounds [(lo, hi)] the stretches without a gap (filters, lags and shifts run on each alone).
+    bounds [(lo, hi)] the stretches without a gap (filters, lags and shifts run on each alone);
+    inverse_dynamics the function ID(q, v, vdot) that gave `id` (an effect's derivative of it:
+    arm_compliance).
     """
     t: np.ndarray
     dt: float
@@ -79,6 +82,7 @@ class Signals:
     acc: np.ndarray | None = None
     extras: dict = field(default_factory=dict)
     bounds: tuple = ()
+    inverse_dynamics: Callable | None = field(default=None, repr=False, compare=False)
     _lag_cache: dict = field(default_factory=dict, repr=False)     # key -> the first T asking for it
     _lag_arrays: dict = field(default_factory=dict, repr=False)    # key -> its lag, the last LAG_ARRAYS
     _fft_cache: list = field(default_factory=list, repr=False)
@@ -251,8 +255,8 @@ def prepare(log: Log, model: Model, opts: Options | None = None, geom: Geometry 
     ground = tuple(float(x) for x in fx.ground(model, list(ground)))
     sig = Signals(t=t, dt=dt, q=q, v=v, vdot=vdot, tau=tau, tau_logged=tau_logged, tau_raw=tau_raw, id=ID,
                   geom=geom, R=R, g1=g1, ground=ground, mu=float(model.contact.friction), opts=opts,
-                  valid=valid, acc=None if acc_raw is None else sg(acc_raw), bounds=tuple(bounds))
-    sig.extras["id_kernel"] = kernel(model)     # ID(q, v, vdot) itself: an effect's derivative of it (arm_compliance)
+                  valid=valid, acc=None if acc_raw is None else sg(acc_raw), bounds=tuple(bounds),
+                  inverse_dynamics=kernel(model))
     _derived(sig, model)
     return sig
 
@@ -349,7 +353,7 @@ def _extra(name):
 for _n in ("tip_F1", "tip_load", "N_hat", "slip", "slide_dir", "sliding", "axle_sliding", "lateral_weight",
            "friction_lateral", "centroid_world",
            "gripping", "wheel_force", "wheel_axle_sliding", "joint_axis", "joint_origin",
-           "acc_pred", "tip_clearance", "corner_clearance", "wheel_height", "loaded", "id_kernel"):
+           "acc_pred", "tip_clearance", "corner_clearance", "wheel_height", "loaded"):
     setattr(Signals, _n, _extra(_n))
 
 

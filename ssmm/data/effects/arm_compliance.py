@@ -75,7 +75,7 @@ class ArmCompliance(Machine):
         rate = sig.each(lambda x: np.gradient(x, sig.dt), pre)
         dv[:, jv] = sig.smooth(rate)
         dvd[:, jv] = sig.smooth(rate, deriv=1)
-        f = sig.id_kernel
+        f = sig.inverse_dynamics
         plus = f(sig.q + C0 * dq, sig.v + C0 * dv, sig.vdot + C0 * dvd)
         minus = f(sig.q - C0 * dq, sig.v - C0 * dv, sig.vdot - C0 * dvd)
         d = -(plus - minus) / (2 * C0)        # ∂(ID(x_link) - ID(x_logged))/∂c along the lead
