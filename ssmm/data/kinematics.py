@@ -11,6 +11,18 @@ from derive.joints import basis as joint_basis
 from .geometry import Geometry
 
 
+def cross(a, b):
+    """a × b over the last axis (length 3), broadcast: numpy.cross's own products and
+    differences written out (the same numbers), without its axis handling, which costs more
+    than the arithmetic on a few rows (the synthetic logs' controllers call this per step)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    x = a1 * b2 - a2 * b1
+    out = np.empty(np.shape(x) + (3,))
+    out[..., 0], out[..., 1], out[..., 2] = x, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+    return out
+
+
 def _rot(axis: int, t):
     """Featherstone's coordinate rotation about an axis (sv.rx/ry/rz), batched: (N, 3, 3);
     the transpose of the rotation by the quaternion [cos t/2, sin t/2 e_axis] (derive's
@@ -57,25 +69,25 @@ def manipulator_kinematics(g: Geometry, q, v, vd) -> dict:
         a = R0 @ g.joint_dir[k]
         o = pp + Rp @ g.joint_r[k]
         d = o - pp
-        ov = vp + np.cross(wp, d)
-        oa = acp + np.cross(ap, d) + np.cross(wp, np.cross(wp, d))
+        ov = vp + cross(wp, d)
+        oa = acp + cross(ap, d) + cross(wp, cross(wp, d))
         axis[:, k], origin[:, k] = a, o
         if g.prismatic[k]:
             R[:, k] = R0
             p[:, k] = o + th[:, None] * a
             w[:, k], al[:, k] = wp, ap
-            pv[:, k] = ov + np.cross(wp, th[:, None] * a) + thd[:, None] * a
+            pv[:, k] = ov + cross(wp, th[:, None] * a) + thd[:, None] * a
             e = th[:, None] * a
-            pa[:, k] = (oa + np.cross(ap, e) + np.cross(wp, np.cross(wp, e)) + thdd[:, None] * a
-                        + 2 * thd[:, None] * np.cross(wp, a))
+            pa[:, k] = (oa + cross(ap, e) + cross(wp, cross(wp, e)) + thdd[:, None] * a
+                        + 2 * thd[:, None] * cross(wp, a))
         else:
             R[:, k] = R0 @ np.swapaxes(_joint_E(g.joint_dir[k], th), -1, -2)
             p[:, k], pv[:, k], pa[:, k] = o, ov, oa
             w[:, k] = wp + thd[:, None] * a
-            al[:, k] = ap + thdd[:, None] * a + thd[:, None] * np.cross(wp, a)
+            al[:, k] = ap + thdd[:, None] * a + thd[:, None] * cross(wp, a)
     k = g.tip_joint
     rho = R[:, k] @ g.tip
     tip = p[:, k] + rho
-    tip_d = pv[:, k] + np.cross(w[:, k], rho)
-    tip_dd = pa[:, k] + np.cross(al[:, k], rho) + np.cross(w[:, k], np.cross(w[:, k], rho))
+    tip_d = pv[:, k] + cross(w[:, k], rho)
+    tip_dd = pa[:, k] + cross(al[:, k], rho) + cross(w[:, k], cross(w[:, k], rho))
     return {"axis": axis, "origin": origin, "tip": tip, "tip_d": tip_d, "tip_dd": tip_dd, "R": R, "p": p}

@@ -262,10 +262,11 @@ def _code_fingerprint(base_model) -> str:
     """What a cached log depends on besides the scenario: the model's generated code
     (ssmm.io.code_key: its content hash when generated/ is current, else the hash of its
     sources), the simulator's sources and the synthetic logs' own (this module, its
-    controllers and manoeuvre), so that a cached log is never reused after either changes."""
+    controllers and manoeuvre, and the manipulator kinematics and geometry the controllers
+    use), so that a cached log is never reused after either changes."""
     here = Path(__file__).resolve().parent
     sim_dir = here.parent / "sim"
-    own = [here / f for f in ("synth.py", "synth_control.py", "synth_manoeuvre.py")]
+    own = [here / f for f in ("synth.py", "synth_control.py", "synth_manoeuvre.py", "kinematics.py", "geometry.py")]
     h = hashlib.sha256(code_key(load_model(base_model)).encode())
     for f in sorted(sim_dir.glob("*.py")) + sorted(sim_dir.glob("*.c")) + own:
         h.update(f.name.encode() + b"\0" + f.read_bytes())

@@ -14,7 +14,7 @@ from derive import spatial as sv
 from derive.model import DEFAULT_MODEL, build_tree, load_model
 
 from .geometry import geometry
-from .kinematics import manipulator_kinematics
+from .kinematics import cross, manipulator_kinematics
 from .synth_manoeuvre import _cycle_table, _reference, arm_reference, joint_reference
 
 WHEEL_R = 0.45
@@ -170,7 +170,7 @@ class _ArmPD:
     def _jacobian(self, kin, k, x):
         """J_k(x): the motion of point x (F1, (3,)) per unit rate of joint k."""
         a, o = kin["axis"][0, k], kin["origin"][0, k]
-        return a if self.g.prismatic[k] else np.cross(a, x - o)
+        return a if self.g.prismatic[k] else cross(a, x - o)
 
     def reflected_inertia(self, q) -> np.ndarray:
         """(M,) each joint's inertia about its axis (mass along it) of what it carries, at q."""
@@ -189,12 +189,13 @@ class _ArmPD:
         return out
 
     def gravity_torque(self, q) -> np.ndarray:
-        """(M,) the joint torques that hold the carried masses against gravity at q: -Σ m J_jᵀ g."""
+        """(M,) the joint torques that hold the carried masses against gravity at q: -Σ m J_jᵀ g
+        (each centre of mass placed once, then taken by every joint that carries it)."""
         kin, out = self._kin(q), np.zeros(len(self.g.joints))
+        centres = [kin["p"][0, b] + kin["R"][0, b] @ c for b, _, c, _ in self.masses]
         for k in range(len(out)):
-            for b, m, c, _ in self.masses:
+            for (b, m, _, _), x in zip(self.masses, centres):
                 if self._carried(k, b):
-                    x = kin["p"][0, b] + kin["R"][0, b] @ c
                     out[k] -= m * self._jacobian(kin, k, x) @ self.gravity
         return out
 
