@@ -38,22 +38,14 @@ def compile_shared(source: Path, flags=CFLAGS, extra=()) -> Path:
     """Compile a C file into a shared library in the cache (once per source+flags); the
     library is verified (size, hash) on every use and rebuilt when it is not intact
     (ssmm/cache.py) — a truncated library is never loaded."""
-    compiler = shlex.split(os.environ.get("CC") or "cc")      # $CC as make takes it, else cc
-    named = [] if compiler == ["cc"] else compiler             # (the default keeps the keys it had)
+    compiler, named = _compiler()                              # (the default cc keeps the keys it had)
     key = hashlib.sha256(source.read_bytes() + " ".join(named + list(flags + tuple(extra))).encode()
                          ).hexdigest()[:16]
     out = cache_dir() / f"{source.stem}_{key}.so"
 
     def build(tmp: Path):
-        cmd = [*compiler, "-std=c99", *flags, "-shared", "-fPIC", str(source), "-o", str(tmp), "-lm", *extra]
-        try:
-            res = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=_die_with_parent)
-        except OSError as exc:
-            raise BackendError(f"compiling {source.name} failed: cannot run the C compiler "
-                               f"{compiler[0]!r} ({exc.strerror or exc}; set CC)") from None
-        if res.returncode != 0:
-            first = (res.stderr.strip().splitlines() or [f"{compiler[0]} exited with status {res.returncode}"])[0]
-            raise BackendError(f"compiling {source.name} failed: {first}")
+        _run([*compiler, "-std=c99", *flags, "-shared", "-fPIC", str(source), "-o", str(tmp), "-lm", *extra],
+             f"compiling {source.name}", compiler[0])
     return cache.entry(out, build, f"library {out.name}")
 
 
