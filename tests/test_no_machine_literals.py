@@ -19,7 +19,7 @@ INSIDE = re.compile(r"(?<![A-Za-z0-9_])(wheel_(fl|fr|rl|rr)|(q|dq|tau|fn)_(fl|fr
 # file -> (constants, why the built-in machine is meant there)
 ALLOWED = {
     # 'arm' as a word of a file format, not a joint's name:
-    "ssmm/mpc/task.py": (4, "the task file's [arm] table (the lead manipulator joint's reference; "
+    "ssmm/mpc/task.py": (2, "the task file's [arm] table (the lead manipulator joint's reference; "
                             "JointSpec.label names the [arm] table's joint so)"),
     "ssmm/mpc/layout.py": (1, "the task file's [arm] table"),
 }

@@ -41,11 +41,11 @@ def quasi_static_check(cm: ControlModel, task: Task, samples: int = 9, lay=None)
     for j, tau, q in zip(specs, worst_tau, worst_tq):
         if abs(tau) > j.torque:
             unit = "N m" if j.unit == "rad" else "N"
-            out.append(f"holding the {j.label} at {q:.2f} {j.unit} with {task.payload:g} kg needs "
-                       f"{abs(tau):.0f} {unit} > {j.label} torque limit {j.torque:g} {unit}")
+            out.append(f"holding the {j.name} at {q:.2f} {j.unit} with {task.payload:g} kg needs "
+                       f"{abs(tau):.0f} {unit} > {j.name} torque limit {j.torque:g} {unit}")
     return out
 
 
 def _pose(specs, q) -> str:
     """'the arm at 0.30 rad' (each joint) for the messages."""
-    return ", ".join(f"the {j.label} at {qi:.2f} {j.unit}" for j, qi in zip(specs, q))
+    return ", ".join(f"the {j.name} at {qi:.2f} {j.unit}" for j, qi in zip(specs, q))

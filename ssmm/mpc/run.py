@@ -134,8 +134,8 @@ def run(task: Task, solver: str | None = None, plant_kind: str | None = None, ho
         if held is not None:
             saturated = True
             j, k = mpc.lay.joints[held], cm.joint_u[held]
-            events.append(f"t = {t:.3f} s: safe action: the {j.label} torque is at its limit "
-                          f"({mpc.tau_max[k]:g} {'N m' if j.unit == 'rad' else 'N'}) — the {j.label} cannot be held")
+            events.append(f"t = {t:.3f} s: safe action: the {j.name} torque is at its limit "
+                          f"({mpc.tau_max[k]:g} {'N m' if j.unit == 'rad' else 'N'}) — the {j.name} cannot be held")
         ref = mpc.reference([t])[0]
         pred_min = float("nan")
         if info.status == "ok":

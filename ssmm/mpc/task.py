@@ -116,11 +116,6 @@ class JointSpec:
     torque: float
     rate_key: str = "limits.arm_rate"   # where the rate limit comes from (messages)
 
-    @property
-    def label(self) -> str:
-        """The joint as the task's messages name it: 'arm' for the [arm] joint."""
-        return "arm" if self.table == "arm" else self.name
-
 
 @dataclass(frozen=True)
 class EndEffector:
@@ -242,7 +237,7 @@ class Task:
         return self.arm.start + (self.arm.target - self.arm.start) * self.ramp(t)
 
     def reference(self, t):
-        """Rows [x, y, cos ψ, sin ψ, v, q_arm] at the times t (n, 6)."""
+        """Rows [x, y, cos ψ, sin ψ, v, q of the lead manipulator joint] at the times t (n, 6)."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         x, y, psi = self.path_point(self.arc_length(t))
         return np.stack([x, y, np.cos(psi), np.sin(psi), self.speed_ref(t), self.arm_ref(t)], axis=1)
@@ -275,11 +270,11 @@ class Task:
         out, u = [], j.unit
         for key, q in ((f"{j.table}.start", j.start), (f"{j.table}.target", j.target)):
             if not j.lower <= q <= j.upper:
-                out.append(f"{key} = {q:g} {u} is outside the {j.label} limits [{j.lower:g}, {j.upper:g}] {u}")
+                out.append(f"{key} = {q:g} {u} is outside the {j.name} limits [{j.lower:g}, {j.upper:g}] {u}")
         if self.arm.t_raise > 0:
             rate = abs(j.target - j.start) * math.pi / (2 * self.arm.t_raise)
             if rate > j.rate:
-                out.append(f"the {j.label} reference needs {rate:.3g} {u}/s > {j.rate_key} = {j.rate:g} {u}/s "
+                out.append(f"the {j.name} reference needs {rate:.3g} {u}/s > {j.rate_key} = {j.rate:g} {u}/s "
                            "(raise it more slowly: arm.t_raise)")
         return out
 
