@@ -232,14 +232,29 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     old = interrupt.install()
     try:
-        return _dispatch(args)
+        code = _dispatch(args)
     except KeyboardInterrupt as exc:
         return _interrupted(exc, 130, "SIGINT")
     except Terminated as exc:
         return _interrupted(exc, 143, "SIGTERM")
+    except Exception as exc:
+        if not interrupt.RECEIVED:
+            raise
+        return _after_signal(exc)
     finally:
         interrupt.restore(old)
         transaction.INPUTS.clear()        # protected for this command only (main may run again in-process)
+    if interrupt.RECEIVED and code not in (0, 130, 143):
+        return _after_signal(None)        # the signal ended the work in an error: it is still an interrupt
+    return code
+
+
+def _after_signal(exc: BaseException | None) -> int:
+    """A signal raised inside a C extension's callback comes back wrapped (CasADi's DM.__array__:
+    SystemError "returned a result with an exception set"), or ends the work in an error message:
+    either way the command was interrupted."""
+    name = interrupt.RECEIVED[-1]
+    return _interrupted(exc, 130 if name == "SIGINT" else 143, name)
 
 
 # output options that name a file (all other --out / --report / --plot name folders)

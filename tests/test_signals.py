@@ -259,3 +259,37 @@ def test_ctrl_c_in_the_middle_of_a_sweep_leaves_no_process(warm, tmp_path):
     # tracker, unlinking what the killed workers held, once reported it as a leak)
     assert [line for line in err.splitlines() if line.strip() and not line.startswith("sweep [")] == [
         "ssmm: interrupted (SIGINT); no file half-written"], err
+
+
+@pytest.mark.parametrize("name", ["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("ending", ["wrapped", "error_exit"])
+def test_a_signal_that_comes_back_as_another_error_is_an_interrupt(monkeypatch, capsys, name, ending):
+    """A signal raised inside a C extension's callback comes back wrapped (CasADi's
+    DM.__array__ during the NMPC: SystemError "returned a result with an exception set"), or
+    the work ends in an error exit after it: the command still exits 130 / 143 with one line."""
+    import ssmm.cli as cli
+    from ssmm import interrupt
+
+    def work(args):
+        interrupt.RECEIVED.append(name)
+        if ending == "wrapped":
+            raise SystemError("<function DM.__array__> returned a result with an exception set")
+        print("ssmm: error: something failed", file=sys.stderr)
+        return 2
+
+    monkeypatch.setattr(cli, "_dispatch", work)
+    assert main(["urdf"]) == CODES[name]
+    err = capsys.readouterr().err
+    assert f"ssmm: interrupted ({name}); no file half-written" in err
+    assert "Traceback" not in err
+
+
+def test_an_error_without_a_signal_is_not_an_interrupt(monkeypatch):
+    import ssmm.cli as cli
+
+    def work(args):
+        raise SystemError("a real fault")
+
+    monkeypatch.setattr(cli, "_dispatch", work)
+    with pytest.raises(SystemError, match="a real fault"):
+        main(["urdf"])
