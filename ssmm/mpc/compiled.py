@@ -31,9 +31,11 @@ import casadi as ca
 from derive.emit.targets import TARGETS
 
 from ..backends import GENERATED, cache_dir, compile_shared, import_file
+from ..backends.compile import LARGE_CFLAGS
 from . import shooting
 
 FLAGS = ("-O1",)     # -O2 calls the Jacobian faster but compiles far longer; $SSMM_MPC_CFLAGS overrides
+# (all of the library: also the registry's large functions, which are otherwise at ssmm/backends' LARGE_CFLAGS)
 JACOBIANS = ("emitted", "ad")   # $SSMM_MPC_JACOBIANS: emitted derivatives (ssmm/mpc/shooting.py) or CasADi's AD
 
 
@@ -49,6 +51,13 @@ def cflags() -> tuple:
     if env:
         return tuple(env.split())
     return shooting.FLAGS if jacobians() == "emitted" else FLAGS
+
+
+def large_cflags() -> tuple:
+    """The flags of the large generated functions (the control-model Jacobian): $SSMM_MPC_CFLAGS
+    when set, else the backend's (LARGE_CFLAGS)."""
+    env = os.environ.get("SSMM_MPC_CFLAGS")
+    return tuple(env.split()) if env else LARGE_CFLAGS
 
 
 def _function_source(module_text: str, name: str) -> str:
@@ -108,7 +117,7 @@ def _patterns(module: Path, mtime_ns: int) -> dict:
 def _emitted_args(f, loads, dt, gravity, ground, substeps, model, generated):
     module = Path(generated) / TARGETS["numpy"].path(model)
     return (dt, gravity, ground, substeps, model, generated, _patterns(module, module.stat().st_mtime_ns if module.is_file() else 0),
-            f.size1_in(0), f.size1_in(1), loads.size1_out(0), cflags())
+            f.size1_in(0), f.size1_in(1), loads.size1_out(0), cflags(), large_cflags())
 
 
 def emitted_library(f: ca.Function, loads: ca.Function, dt: float, gravity, ground,

@@ -29,6 +29,7 @@ from derive.emit import registry
 from derive.emit.targets import TARGETS
 
 from ..backends import cache_dir, compile_functions
+from ..backends.compile import LARGE_CFLAGS
 from . import qp_source
 
 FLAGS = ("-O3",)
@@ -225,7 +226,7 @@ int jac_Lw(const double **arg, double **res, casadi_int *iw, double *w, int mem)
 
 
 def emitted_library(dt: float, gravity, ground, substeps: int, model: str, generated: Path, patterns: dict,
-                    nx: int, nu: int, nw: int, flags=FLAGS) -> Path:
+                    nx: int, nu: int, nw: int, flags=FLAGS, large_flags=LARGE_CFLAGS) -> Path:
     """The shared library of the shooting step (F, jac_F, Lw, jac_Lw, ssmm_mpc_horizon),
     compiled once into the cache: its wrapper and the generated functions it calls, one cached
     object each (ssmm/backends/compile.py, compile_functions; the registry's large ones at their flags)."""
@@ -251,7 +252,7 @@ def emitted_library(dt: float, gravity, ground, substeps: int, model: str, gener
         tmp.write_text(src)
         tmp.replace(c_file)
     large = tuple(f for f in USED if registry.declaration(f).large)
-    return compile_functions(source, USED, tuple(flags), large=large, extra_sources=[c_file],
+    return compile_functions(source, USED, tuple(flags), large=large, large_flags=tuple(large_flags), extra_sources=[c_file],
                              extra=(f"-I{Path(generated) / 'c'}",), stem=f"mpc_emitted_{model}")
 
 
