@@ -45,44 +45,65 @@ def _joint_E(direction, t):
     return np.eye(3) - s * A + (1 - c) * (A @ A)
 
 
-def manipulator_kinematics(g: Geometry, q, v, vd) -> dict:
-    """Each manipulator joint's axis and origin in F1 and the tip's position, velocity and
-    acceleration relative to F1 (the base held still): forward kinematics with the
-    velocity and acceleration recursion along the chain (Featherstone, RBDA section 2.9,
-    for points and free vectors).  Revolute joint i with axis a_i:
-    ω_i = ω_p + q̇_i a_i, α_i = α_p + q̈_i a_i + q̇_i ω_p × a_i; prismatic: the origin moves
-    by q̇_i a_i, accelerates by q̈_i a_i + 2 q̇_i ω_p × a_i.
-    Returns axis (N, M, 3), origin (N, M, 3), tip, tip_d, tip_dd (N, 3) and each joint body's
-    frame, R (N, M, 3, 3) body -> F1 and p (N, M, 3) its origin."""
+def manipulator_positions(g: Geometry, q) -> dict:
+    """The positions half of ``manipulator_kinematics``: each manipulator joint's axis and
+    origin in F1 and each joint body's frame, R (N, M, 3, 3) body -> F1 and p (N, M, 3) its
+    origin (the base held still), for q (N, nq).  The synthetic logs' controllers need only
+    these, once per control period."""
     n, M = len(q), len(g.joints)
     R = np.empty((n, M, 3, 3))                     # body -> F1
-    p, w, al = np.empty((n, M, 3)), np.empty((n, M, 3)), np.empty((n, M, 3))
-    pv, pa = np.empty((n, M, 3)), np.empty((n, M, 3))
+    p = np.empty((n, M, 3))
     axis, origin = np.empty((n, M, 3)), np.empty((n, M, 3))
     zero, eye = np.zeros((n, 3)), np.broadcast_to(np.eye(3), (n, 3, 3))
     for k in range(M):
         par = g.joint_parent[k]
-        Rp, pp, wp, ap, vp, acp = ((eye, zero, zero, zero, zero, zero) if par < 0 else
-                                   (R[:, par], p[:, par], w[:, par], al[:, par], pv[:, par], pa[:, par]))
-        th, thd, thdd = q[:, g.joint_q[k]], v[:, g.joint_v[k]], vd[:, g.joint_v[k]]
+        Rp, pp = (eye, zero) if par < 0 else (R[:, par], p[:, par])
+        th = q[:, g.joint_q[k]]
         R0 = Rp @ g.joint_E[k].T                  # the joint frame at zero, in F1
         a = R0 @ g.joint_dir[k]
         o = pp + Rp @ g.joint_r[k]
-        d = o - pp
-        ov = vp + cross(wp, d)
-        oa = acp + cross(ap, d) + cross(wp, cross(wp, d))
         axis[:, k], origin[:, k] = a, o
         if g.prismatic[k]:
             R[:, k] = R0
             p[:, k] = o + th[:, None] * a
+        else:
+            R[:, k] = R0 @ np.swapaxes(_joint_E(g.joint_dir[k], th), -1, -2)
+            p[:, k] = o
+    return {"axis": axis, "origin": origin, "R": R, "p": p}
+
+
+def manipulator_kinematics(g: Geometry, q, v, vd) -> dict:
+    """Each manipulator joint's axis and origin in F1 and the tip's position, velocity and
+    acceleration relative to F1 (the base held still): forward kinematics
+    (``manipulator_positions``) with the velocity and acceleration recursion along the chain
+    (Featherstone, RBDA section 2.9, for points and free vectors).  Revolute joint i with axis a_i:
+    ω_i = ω_p + q̇_i a_i, α_i = α_p + q̈_i a_i + q̇_i ω_p × a_i; prismatic: the origin moves
+    by q̇_i a_i, accelerates by q̈_i a_i + 2 q̇_i ω_p × a_i.
+    Returns axis (N, M, 3), origin (N, M, 3), tip, tip_d, tip_dd (N, 3) and each joint body's
+    frame, R (N, M, 3, 3) body -> F1 and p (N, M, 3) its origin."""
+    pos = manipulator_positions(g, q)
+    axis, origin, R, p = pos["axis"], pos["origin"], pos["R"], pos["p"]
+    n, M = len(q), len(g.joints)
+    w, al = np.empty((n, M, 3)), np.empty((n, M, 3))
+    pv, pa = np.empty((n, M, 3)), np.empty((n, M, 3))
+    zero = np.zeros((n, 3))
+    for k in range(M):
+        par = g.joint_parent[k]
+        pp, wp, ap, vp, acp = ((zero, zero, zero, zero, zero) if par < 0 else
+                               (p[:, par], w[:, par], al[:, par], pv[:, par], pa[:, par]))
+        th, thd, thdd = q[:, g.joint_q[k]], v[:, g.joint_v[k]], vd[:, g.joint_v[k]]
+        a, o = axis[:, k], origin[:, k]
+        d = o - pp
+        ov = vp + cross(wp, d)
+        oa = acp + cross(ap, d) + cross(wp, cross(wp, d))
+        if g.prismatic[k]:
             w[:, k], al[:, k] = wp, ap
             pv[:, k] = ov + cross(wp, th[:, None] * a) + thd[:, None] * a
             e = th[:, None] * a
             pa[:, k] = (oa + cross(ap, e) + cross(wp, cross(wp, e)) + thdd[:, None] * a
                         + 2 * thd[:, None] * cross(wp, a))
         else:
-            R[:, k] = R0 @ np.swapaxes(_joint_E(g.joint_dir[k], th), -1, -2)
-            p[:, k], pv[:, k], pa[:, k] = o, ov, oa
+            pv[:, k], pa[:, k] = ov, oa
             w[:, k] = wp + thd[:, None] * a
             al[:, k] = ap + thdd[:, None] * a + thd[:, None] * cross(wp, a)
     k = g.tip_joint

@@ -14,7 +14,7 @@ from derive import spatial as sv
 from derive.model import DEFAULT_MODEL, build_tree, load_model
 
 from .geometry import geometry
-from .kinematics import cross, manipulator_kinematics
+from .kinematics import cross, manipulator_positions
 from .synth_manoeuvre import _cycle_table, _reference, arm_reference, joint_reference
 
 WHEEL_R = 0.45
@@ -154,9 +154,7 @@ class _ArmPD:
         self.kd = 2 * ARM_ZETA * ARM_OMEGA * inertia
 
     def _kin(self, q):
-        g = self.g
-        v = np.zeros((len(q), 6 + len(q[0]) - 7))
-        return manipulator_kinematics(g, q, v, v)
+        return manipulator_positions(self.g, q)
 
     def _carried(self, k, b) -> bool:
         """Whether joint k carries body b (b is k or one of its descendants)."""
