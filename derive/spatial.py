@@ -85,22 +85,33 @@ def rz(t) -> np.ndarray:
     return array([[c, s, 0], [-s, c, 0], [0, 0, 1]])
 
 
-def quat_to_rot(qw, qx, qy, qz) -> np.ndarray:
-    """Rotation matrix R (body -> world coordinates) of the quaternion, divided by
-    |q|^2 so that a slightly non-unit quaternion still gives a rotation-like matrix."""
+def _quat_entries(qw, qx, qy, qz) -> list:
+    """The nine entries of the quaternion's rotation matrix (rows of lists), divided by |q|^2."""
     n = qw * qw + qx * qx + qy * qy + qz * qz
-    return array([
+    return [
         [(qw * qw + qx * qx - qy * qy - qz * qz) / n, 2 * (qx * qy - qw * qz) / n, 2 * (qx * qz + qw * qy) / n],
         [2 * (qx * qy + qw * qz) / n, (qw * qw - qx * qx + qy * qy - qz * qz) / n, 2 * (qy * qz - qw * qx) / n],
         [2 * (qx * qz - qw * qy) / n, 2 * (qy * qz + qw * qx) / n, (qw * qw - qx * qx - qy * qy + qz * qz) / n],
-    ])
+    ]
+
+
+def quat_to_rot(qw, qx, qy, qz) -> np.ndarray:
+    """Rotation matrix R (body -> world coordinates) of the quaternion, divided by
+    |q|^2 so that a slightly non-unit quaternion still gives a rotation-like matrix."""
+    return array(_quat_entries(qw, qx, qy, qz))
 
 
 def rotations(q) -> np.ndarray:
     """quat_to_rot row by row: quaternions (..., 4) [qw, qx, qy, qz] -> float rotation
-    matrices (..., 3, 3), body -> world (for logs and batches of states)."""
+    matrices (..., 3, 3), body -> world (for logs and batches of states; the entries filled
+    in place, the same numbers as through quat_to_rot's array)."""
     q = np.asarray(q, dtype=float)
-    return np.moveaxis(np.asarray(quat_to_rot(*np.moveaxis(q, -1, 0)), dtype=float), (0, 1), (-2, -1))
+    e = _quat_entries(*np.moveaxis(q, -1, 0))
+    out = np.empty(q.shape[:-1] + (3, 3))
+    for i in range(3):
+        for j in range(3):
+            out[..., i, j] = e[i][j]
+    return out
 
 
 def block(A, B, C, D) -> np.ndarray:
