@@ -12,7 +12,16 @@ Logs (``cases``), all with the sensors' default noise (ssmm/sim/sensors.py ``Noi
 * the effects outside the library (ssmm/data/synth.py ``OUTSIDE``: arm_spring, brake_drag,
   arm_disturbance; its arm_compliance is the library's, ``library_truth``) and the sensor artifact outside it (torque_gain);
 * no-effect logs from the MuJoCo engine (``ssmm simulate --engine mujoco --sensor-noise``):
-  the built-in model's MJCF in another simulator, nothing declared missing.
+  the built-in model's MJCF in another simulator, nothing declared missing;
+* issue 33: a soft tyre (MuJoCo, ``--tyre-stiffness wheel_fl=F``: one wheel's contact stiffness
+  at 1/10 and 1/3, ``SOFT_TYRES``), out of the library: ``unexplained`` naming that wheel;
+* sensor limits and frames (``SENSOR_CASES``): a synthetic log as a real sensor would have spoilt
+  it after the simulation (``spoil``): an IMU axis clipped at 1 g, the arm's torque stream pinned
+  at a constant, 1 % of the rows dropped, the IMU yawed 90 deg, the odometry of a frame 0.65 m
+  below the base; each must be reported as its finding (evidence.py), never as physics;
+* unchecked channels (``UNCHECKED``): the paper's model file, on which the contact channels are
+  left out, with an effect only they show: ``inconclusive`` naming it, never
+  ``no_significant_effect``; a log without IMU columns with an effect the other channels show.
 
 Blind identification: a worker process generates the log, reads it, removes what a real
 logger would not have written (the sidecar's ``truth`` and ``source``, the simulator's
@@ -23,7 +32,15 @@ The truth is read from the sidecar by the scorer only after identify returned
 Scoring (``score``, ``summary``; pure functions of truth and result, tested on hand-made
 results in tests/test_identify_suite.py):
 
-* expected class from the truth: none | library | pair | artifact_in | outside | artifact_out;
+* expected class from the truth: none | library | pair | artifact_in | outside | artifact_out |
+  soft_tyre | sensor (a limit or a frame: ``truth["sensor"]``) | unobservable (an effect of the
+  truth whose channels the model file leaves out: ``truth["unobservable"]``, the case's);
+* a sensor case needs its finding (``expected_findings``: the data-quality or sensor-frame entry
+  with its column, share, rows, rotation or offset) and the outcome of what is left (clipping:
+  ``data_quality``; a frame: ``sensor_artifact``; a pinned torque or dropped rows: the physics');
+  a soft tyre needs ``unexplained`` with the wheel named (an unexplained channel's ``wheels``);
+  an unobservable effect needs ``inconclusive`` with it in ``unobservable`` — its
+  ``no_significant_effect`` is counted apart (``unobservable_cleared``, target 0);
 * named = the result's ``effects`` ids; detected = true library effects named; wrong =
   library effects named that are not in the truth (every name on an outside, artifact-outside
   or no-effect log is wrong);
@@ -59,14 +76,16 @@ from ssmm.data.effects import EFFECTS  # noqa: E402
 from derive.model import load_model  # noqa: E402
 from ssmm.data import synth  # noqa: E402
 import ssmm.data.identify as identification  # noqa: E402  (a module: tests patch its functions)
-from ssmm.data.logs import read_log, sidecar_name  # noqa: E402
+from ssmm.data.log_format import layout  # noqa: E402
+from ssmm.data.logs import read_log, sidecar_name, write_log  # noqa: E402
 from ssmm.data.synth import CYCLE  # noqa: E402
 from ssmm.errors import UsageError  # noqa: E402
 from ssmm.transaction import write_atomic  # noqa: E402
 
 # the issue's targets for the confusion table
 TARGETS = {"wrong_name_rate": 0.0, "false_alarm_name": 0.05, "false_alarm_outcome": 0.05, "detection_large": 0.95,
-           "detection_small": 0.80, "param_error_median": 0.05, "param_error_worst": 0.15}
+           "detection_small": 0.80, "param_error_median": 0.05, "param_error_worst": 0.15,
+           "unobservable_cleared": 0.0}
 
 # --- manoeuvres: (duration, left wheel speed, right wheel speed) [s, rad/s] -------------------
 TURNING = [(1.5, 0.0, 0.0), (3.0, 1.0, 3.5), (3.0, 3.5, 1.0), (3.0, -2.5, 2.5), (3.0, 2.5, -2.5),
@@ -116,6 +135,24 @@ OUTSIDE_CASES = [
     ("artifact_out", {"torque_gain": {"gain": 0.05}}),                 # arm torque sensor reads 5 % high
 ]
 MUJOCO = [("mixed", 0), ("mixed", 1)]                                 # (scenario, noise seed)
+# issue 33 item 4: one tyre soft or under-inflated (MuJoCo: that wheel's contact stiffness x factor)
+SOFT_TYRES = [("small", {"wheel_fl": 1 / 3}), ("large", {"wheel_fl": 0.1})]
+G0 = 9.80665
+# issue 33 items 3 and 6: (name, effects, spoil); spoil: what the sensor did to the logged streams
+SENSOR_CASES = [
+    ("sensor/imu_clipping", {}, {"clip_acc": {"axis": "z", "limit": G0}}),            # +-1 g accelerometer
+    ("sensor/torque_pinned", {}, {"pin_torque": {"joint": "arm", "quantile": 0.9}}),  # a stream at a constant
+    ("sensor/dropped_rows", {}, {"drop_rows": {"share": 0.01}}),
+    ("sensor/dropped_rows+rolling_resistance", {"rolling_resistance": {"f_rr": 0.03}}, {"drop_rows": {"share": 0.01}}),
+    ("frame/imu_yawed", {}, {"imu_yaw": {"deg": 90.0}}),
+    ("frame/base_footprint", {}, {"odom_offset": {"dz": -0.65}}),
+]
+PAPER = "models/cat262c_paper.toml"
+# issue 33 item 2: (name, model file, effects, spoil, the effects that model's channels cannot see)
+UNCHECKED = [
+    ("unchecked/paper/rolling_resistance", PAPER, {"rolling_resistance": {"f_rr": 0.04}}, {}, ["rolling_resistance"]),
+    ("unchecked/no_imu/ground_slope", "", {"ground_slope": {"slope_x": 0.05, "slope_y": -0.03}}, {"no_imu": {}}, []),
+]
 
 
 @dataclass
@@ -128,6 +165,10 @@ class Case:
     manoeuvre: str = "default"
     engine: str = "synth"                # synth | mujoco
     scenario: str = ""                   # MuJoCo: the scenario's name
+    tyre_stiffness: dict = field(default_factory=dict)   # MuJoCo: wheel -> contact stiffness factor
+    spoil: dict = field(default_factory=dict)            # what a sensor did to the log (``spoil``)
+    model: str = ""                      # model file (relative to the checkout); "" the built-in one
+    unobservable: list = field(default_factory=list)     # effects of the truth the model's channels cannot see
 
 
 def cases(quick: bool = False, mujoco: bool = True) -> list[Case]:
@@ -155,8 +196,14 @@ def cases(quick: bool = False, mujoco: bool = True) -> list[Case]:
     # compliance is synth.py's ``outside`` one, its truth read as c = 1/k: ``library_truth``)
     out.append(Case("arm_compliance/small", "small", outside={"arm_compliance": {"k": 2e6}}, seed=401))
     out.append(Case("arm_compliance/large", "large", outside={"arm_compliance": {"k": 5e5}}, seed=402))
+    for k, (name, eff, spoil) in enumerate(SENSOR_CASES):
+        out.append(Case(name, effects=eff, spoil=spoil, seed=500 + k))
+    for k, (name, model, eff, spoil, unseen) in enumerate(UNCHECKED):
+        out.append(Case(name, effects=eff, spoil=spoil, model=model, unobservable=unseen, seed=520 + k))
     if mujoco:
         out += [Case(f"mujoco/{scn}/s{s}", seed=s, engine="mujoco", scenario=scn) for scn, s in MUJOCO]
+        out += [Case(f"soft_tyre/{mag}", mag, seed=3 + k, engine="mujoco", scenario="mixed", tyre_stiffness=ts)
+                for k, (mag, ts) in enumerate(SOFT_TYRES)]
     return out
 
 
@@ -167,13 +214,51 @@ def generate(case: Case, duration: float, workdir: Path) -> Path:
         out = workdir / f"mujoco_{case.scenario}_s{case.seed}.csv"
         cmd = [sys.executable, "-m", "ssmm.cli", "simulate", "--engine", "mujoco", "--scenario", case.scenario,
                "--sensor-noise", "--seed", str(case.seed), "--out", str(out), "--no-progress"]
+        for w, f in sorted(case.tyre_stiffness.items()):
+            cmd += ["--tyre-stiffness", f"{w}={f!r}"]
         p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
         if p.returncode != 0:
             raise RuntimeError(f"ssmm simulate --engine mujoco: {(p.stderr or p.stdout).strip().splitlines()[-1:]}")
         return out
+    extra = {"base_model": (ROOT / case.model).resolve()} if case.model else {}
     sc = synth.Scenario(duration=duration, effects=case.effects, outside=case.outside, seed=case.seed,
-                        **manoeuvres()[case.manoeuvre])
+                        **manoeuvres()[case.manoeuvre], **extra)
     return synth.make_log(sc)
+
+
+def spoil(log, how: dict, model, seed: int):
+    """The log as a sensor spoilt it (``SENSOR_CASES``; the arrays copied): ``clip_acc`` an IMU axis at
+    +-limit; ``pin_torque`` a joint's torque stream at its `quantile` (at most that value); ``drop_rows``
+    a `share` of the rows (away from the ends) lost; ``imu_yaw`` the IMU's axes yawed by `deg`;
+    ``odom_offset`` the odometry of a frame `dz` below the base (its height shifted); ``no_imu``
+    the IMU columns not logged.  Returns (t, q, v, tau, acc)."""
+    t, q, v, tau = log.t.copy(), log.q.copy(), log.v.copy(), log.tau.copy()
+    acc = None if log.acc is None else log.acc.copy()
+    for kind, p in how.items():
+        if kind == "clip_acc":
+            k = "xyz".index(p["axis"])
+            acc[:, k] = np.clip(acc[:, k], -p["limit"], p["limit"])
+        elif kind == "pin_torque":
+            k = list(model.joint_names).index(p["joint"])
+            tau[:, k] = np.minimum(tau[:, k], float(np.quantile(tau[:, k], p["quantile"])))
+        elif kind == "drop_rows":
+            n = len(t)
+            gone = np.random.default_rng(seed).choice(np.arange(10, n - 10), int(round(p["share"] * n)), replace=False)
+            keep = np.ones(n, bool)
+            keep[gone] = False
+            t, q, v, tau = t[keep], q[keep], v[keep], tau[keep]
+            acc = None if acc is None else acc[keep]
+        elif kind == "imu_yaw":
+            a = math.radians(p["deg"])
+            R = np.array([[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0], [0.0, 0.0, 1.0]])
+            acc = acc @ R
+        elif kind == "odom_offset":
+            q[:, 2] += p["dz"]
+        elif kind == "no_imu":
+            acc = None
+        else:
+            raise ValueError(f"spoil: unknown kind {kind!r}")
+    return t, q, v, tau, acc
 
 
 # what a real logger writes: the sidecar's keys that identification may read
@@ -194,9 +279,16 @@ def run_case(case: Case, duration: float, workdir: str) -> dict:
     try:
         path = generate(case, duration, Path(workdir))
         row["log"] = str(path)
+        model = load_model(ROOT / case.model) if case.model else load_model()
+        if case.spoil:
+            orig = read_log(path, model=model)
+            spoilt = Path(workdir) / f"spoilt_{case.name.replace('/', '_')}.csv"
+            meta = {k: v for k, v in orig.meta.items() if k not in BLIND_DROP}
+            write_log(spoilt, *spoil(orig, case.spoil, model, case.seed), meta=meta, layout=layout(model))
+            path = spoilt
         t1 = time.perf_counter()
-        log = blind(read_log(path))
-        res = identification.identify(log, load_model())
+        log = blind(read_log(path, model=model))
+        res = identification.identify(log, model)
         t2 = time.perf_counter()
         row.update(generate_s=t1 - t0, identify_s=t2 - t1, duration_s=float(log.duration),
                    result={**identification.public(res), "unexplained_channels": list(res["unexplained_channels"])})
@@ -211,14 +303,22 @@ NO_TRUTH = {"effects": {}, "outside": {}, "disturbance": None}
 
 def truth_of(row: dict) -> dict:
     """The truth of a finished row: the synthetic log's sidecar ``truth``; a MuJoCo log is the
-    nominal model in another engine (no effect, by construction)."""
-    if row["case"]["engine"] == "mujoco" or "log" not in row:
-        if row["case"]["engine"] != "mujoco":        # generation failed: the case's own spec
-            return library_truth({"effects": row["case"]["effects"], "outside": row["case"]["outside"],
-                                  "disturbance": None})
-        return dict(NO_TRUTH)
-    meta = json.loads(sidecar_name(Path(row["log"])).read_text())
-    return library_truth(meta["truth"])
+    nominal model in another engine (no effect, by construction) with the case's soft tyres
+    (``tyre``); what a sensor did to the log (``sensor``: the case's spoil, less ``no_imu``, which
+    a logger may simply not have) and the effects its model cannot see (``unobservable``) from
+    the case."""
+    case = row["case"]
+    if case["engine"] == "mujoco" or "log" not in row:
+        if case["engine"] != "mujoco":        # generation failed: the case's own spec
+            base = library_truth({"effects": case["effects"], "outside": case["outside"], "disturbance": None})
+        else:
+            base = dict(NO_TRUTH)
+    else:
+        base = library_truth(json.loads(sidecar_name(Path(row["log"])).read_text())["truth"])
+    extra = {"tyre": dict(case.get("tyre_stiffness") or {}),
+             "sensor": {k: v for k, v in (case.get("spoil") or {}).items() if k != "no_imu"},
+             "unobservable": list(case.get("unobservable") or [])}
+    return {**base, **{k: v for k, v in extra.items() if v}}
 
 
 def library_truth(truth: dict) -> dict:
@@ -238,8 +338,17 @@ def _outside(truth: dict) -> dict:
     return out
 
 
+SENSOR_FRAMES = ("imu_yaw", "odom_offset")        # spoils that are a sensor's frame (the rest: its limits)
+
+
 def expected_class(truth: dict) -> str:
     eff, out = truth.get("effects") or {}, _outside(truth)
+    if truth.get("tyre"):
+        return "soft_tyre"
+    if truth.get("sensor"):
+        return "sensor"
+    if truth.get("unobservable"):
+        return "unobservable"
     if out:
         return "artifact_out" if set(out) <= {"torque_gain"} else "outside"
     if not eff:
@@ -251,11 +360,57 @@ def expected_class(truth: dict) -> str:
 
 def expected_outcome(truth: dict) -> str:
     cls = expected_class(truth)
-    if cls == "none":
-        return "no_significant_effect"
-    if cls in ("outside", "artifact_out"):
+    eff = truth.get("effects") or {}
+    if cls in ("outside", "artifact_out", "soft_tyre"):
         return "unexplained"
-    return "effect_found" if any(not EFFECTS[e].measurement for e in truth["effects"]) else "sensor_artifact"
+    if cls == "unobservable" and set(eff) <= set(truth["unobservable"]):
+        return "inconclusive"
+    if any(not EFFECTS[e].measurement for e in eff):
+        return "effect_found"
+    sensor = truth.get("sensor") or {}
+    if eff or any(k in SENSOR_FRAMES for k in sensor):
+        return "sensor_artifact"
+    if "clip_acc" in sensor:
+        return "data_quality"
+    return "no_significant_effect"        # no effect; a pinned torque stream or dropped rows alone
+
+
+def missing_findings(truth: dict, result: dict | None) -> list:
+    """What the truth's sensor spoil, soft tyre and unobservable effects require of the result
+    (module docstring) and it lacks, one line each (empty: all there)."""
+    res = result or {}
+    dq, frames = res.get("data_quality") or [], res.get("sensor_frames") or []
+    out = []
+    for kind, p in (truth.get("sensor") or {}).items():
+        if kind == "clip_acc":
+            col = f"acc_{p['axis']}"
+            if not any(f["id"] == "clipping" and f["column"] == col and math.isclose(abs(f["limit"]), p["limit"],
+                                                                                     rel_tol=1e-6) for f in dq):
+                out.append(f"clipping of {col} at {p['limit']:g}")
+        elif kind == "pin_torque":
+            col = f"tau_{p['joint']}"
+            if not any(f["id"] == "saturated_torque" and f["column"] == col and not f.get("effort_limit") for f in dq):
+                out.append(f"{col} pinned")
+        elif kind == "drop_rows":
+            if not any(f["id"] == "dropped_rows" and abs(f["share"] / p["share"] - 1) <= 0.02 for f in dq):
+                out.append(f"{100 * p['share']:g} % dropped rows")
+        elif kind == "imu_yaw":
+            # frames_check's R maps the base's components onto the IMU's (measured = R expected):
+            # axes yawed by +deg read the specific force rotated by -deg
+            def yaw_ok(f):
+                d = (f["rpy_deg"][2] + p["deg"] + 180.0) % 360.0 - 180.0
+                return f["sensor"] == "imu" and abs(d) <= 2.0
+            if not any(yaw_ok(f) for f in frames):
+                out.append(f"the IMU yawed {p['deg']:g} deg")
+        elif kind == "odom_offset":
+            if not any(f["sensor"] == "odometry" and abs(f.get("offset_z", math.inf) - p["dz"]) <= 0.01
+                       for f in frames):
+                out.append(f"the odometry {p['dz']:+g} m off")
+    named = {w for u in res.get("unexplained") or [] for w in (u.get("wheels") or {}).get("wheels", [])}
+    out += [f"{w} named" for w in sorted(truth.get("tyre") or {}) if w not in named]
+    unseen = res.get("unobservable") or {}
+    out += [f"{e} unobservable" for e in truth.get("unobservable") or [] if e not in unseen]
+    return out
 
 
 def param_errors(eid: str, truth: dict, estimate: dict) -> dict:
@@ -276,7 +431,7 @@ def score(truth: dict, row: dict) -> dict:
     """The scored row: class, expected and actual outcome, names detected / missed / wrong,
     false alarms, parameter errors."""
     cls = expected_class(truth)
-    true_lib = set(truth.get("effects") or {})
+    true_lib = set(truth.get("effects") or {}) - set(truth.get("unobservable") or [])   # what the log can show
     res = row.get("result")
     outcome = res["outcome"] if res else "error"
     named = [e["id"] for e in res["effects"]] if res else []
@@ -285,12 +440,15 @@ def score(truth: dict, row: dict) -> dict:
     detected = sorted(true_lib & set(named))
     errors = {e: param_errors(e, truth["effects"][e], est[e]) for e in detected}
     want = expected_outcome(truth)
+    lacking = missing_findings(truth, res) if res else []
     return {"class": cls, "magnitude": row["case"]["magnitude"], "engine": row["case"]["engine"],
             "expected_outcome": want, "outcome": outcome, "named": named, "detected": detected,
             "missed": sorted(true_lib - set(named)), "wrong": wrong,
             "false_alarm_name": cls == "none" and bool(named),
             "false_alarm_outcome": cls == "none" and outcome != "no_significant_effect",
-            "correct": outcome == want and not wrong and detected == sorted(true_lib),
+            "missing_findings": lacking,
+            "unobservable_cleared": bool(truth.get("unobservable")) and outcome == "no_significant_effect",
+            "correct": outcome == want and not wrong and detected == sorted(true_lib) and not lacking,
             "param_errors": errors}
 
 
@@ -316,6 +474,11 @@ def summary(scored: list[dict], times: list[float] | None = None) -> dict:
            "wrong_name": _rate(sum(bool(s["wrong"]) for s in scored), len(scored)),
            "param_error_median": statistics.median(errs) if errs else None,
            "param_error_worst": max(errs) if errs else None, "param_errors": len(errs)}
+    for cls in ("sensor", "soft_tyre", "unobservable"):
+        rows = [s for s in scored if s["class"] == cls]
+        out[f"correct_{cls}"] = _rate(sum(s["correct"] for s in rows), len(rows))
+    unob = [s for s in scored if s["class"] == "unobservable"]
+    out["unobservable_cleared"] = _rate(sum(s["unobservable_cleared"] for s in unob), len(unob))
     for eng in sorted({s["engine"] for s in none}):
         rows = [s for s in none if s["engine"] == eng]
         out[f"false_alarm_outcome_{eng}"] = _rate(sum(s["false_alarm_outcome"] for s in rows), len(rows))
@@ -329,7 +492,8 @@ def verdicts(summ: dict) -> dict:
     vals = {"wrong_name_rate": summ["wrong_name"]["rate"], "false_alarm_name": summ["false_alarm_name"]["rate"],
             "false_alarm_outcome": summ["false_alarm_outcome"]["rate"],
             "detection_large": summ["detection_large"]["rate"], "detection_small": summ["detection_small"]["rate"],
-            "param_error_median": summ["param_error_median"], "param_error_worst": summ["param_error_worst"]}
+            "param_error_median": summ["param_error_median"], "param_error_worst": summ["param_error_worst"],
+            "unobservable_cleared": (summ.get("unobservable_cleared") or {}).get("rate")}
     out = {}
     for k, v in vals.items():
         t = TARGETS[k]
@@ -348,6 +512,7 @@ def row_line(row: dict, s: dict) -> str:
     t = row.get("identify_s")
     extra = f" wrong: {','.join(s['wrong'])}" if s["wrong"] else ""
     extra += f" missed: {','.join(s['missed'])}" if s["missed"] else ""
+    extra += f" lacking: {'; '.join(s['missing_findings'])}" if s.get("missing_findings") else ""
     if row.get("error"):
         extra += f" ERROR {row['error']}"
     return (f"{mark} {row['case']['name']:<44} {s['class']:<12} {s['outcome']:<22} "
@@ -381,6 +546,14 @@ def confusion_table(summ: dict, verd: dict) -> str:
               f"| <= 5 % | {met('param_error_median')} |",
               f"| parameter error, worst | {num(summ['param_error_worst'])} | <= 15 % | {met('param_error_worst')} |",
               f"| logs fully right (outcome and names) | {_pct(summ['correct'])} | | |"]
+    for cls, what in (("sensor", "sensor limits and frames right (finding and outcome)"),
+                      ("soft_tyre", "soft tyres right (unexplained, the wheel named)"),
+                      ("unobservable", "unchecked channels right (inconclusive, the effects named)")):
+        if summ.get(f"correct_{cls}", {}).get("total"):
+            lines.append(f"| {what} | {_pct(summ[f'correct_{cls}'])} | | |")
+    if summ.get("unobservable_cleared", {}).get("total"):
+        lines.append(f"| no_significant_effect with an effect unobservable | {_pct(summ['unobservable_cleared'])} "
+                     f"| 0 | {met('unobservable_cleared')} |")
     if "identify_s_median" in summ:
         lines.append(f"| identify wall time per log, median / max | {summ['identify_s_median']:.1f} / "
                      f"{summ['identify_s_max']:.1f} s | | |")

@@ -154,3 +154,58 @@ def wheel_pattern(per_wheel: dict, left, front, least: float = 0.0) -> dict | No
         kind = "side" if left[a] == left[b] else "axle" if front[a] == front[b] else "diagonal"
         return {"pattern": kind, "wheels": [names[a], names[b]]}
     return None
+
+
+SLIDE_LONGITUDINAL = 0.3   # a sliding wheel's slip direction with less longitudinal share: its torque carries little friction
+WARP_MIN = 0.1             # the diagonal contrast below this is no practical evidence (2.5 % of a wheel's load moved)
+
+
+def diagonal_loads(sig, use, names, channels: int, alpha: float) -> dict | None:
+    """The wheel loads as each sliding wheel's own friction shows them, against the model's
+    (``N_hat``: a rigid chassis on equal tyres, no warp), on a four-wheel machine.
+
+    Where a wheel slides (skid steering), its longitudinal force (its own row: torque less the
+    wheel's inertia, over the radius) is μ N times the slip direction's longitudinal part, so the
+    ratio g_k of the measured force to μ N̂_k d_x,k is the share of the model's load the wheel
+    really carries.  Equal tyres on a rigid chassis load the diagonals as the model does; a soft
+    (or smaller) tyre carries less and so does the wheel diagonal to it, the other diagonal more
+    — a warp, which the side, axle and total loads do not show (each sums one wheel of either
+    diagonal).  The contrast c = Σ s_k g_k / mean(g) (s_k = +1 on the diagonal of the first wheel,
+    −1 on the other; a common scale of g — a changed μ — cancels) with its standard error by a
+    jackknife over ``BLOCK``-second blocks; it counts when significant as ``offset``'s test is
+    (Student-t, blocks − 1 degrees of freedom, ``alpha`` / (2 channels)) and beyond ``WARP_MIN``.
+    ``names``: the model's drive.wheels; ``light``: the diagonal that carries less.  None: not
+    four wheels, or fewer than ``MIN_BLOCKS`` blocks with every wheel sliding."""
+    N, fx = sig.N_hat, sig.wheel_force
+    if N.shape[1] != 4:
+        return None
+    g = sig.geom
+    sign = np.array([1.0 if (l == g.left[0]) == (f == g.front[0]) else -1.0 for l, f in zip(g.left, g.front)])
+    sd = sig.slide_dir
+    pred = -sig.mu * N * sd[..., 0]
+    sel = ((np.linalg.norm(sig.slip, axis=2) > sig.opts.slide_speed) & (np.abs(sd[..., 0]) > SLIDE_LONGITUDINAL)
+           & (use & sig.loaded)[:, None] & np.isfinite(fx) & np.isfinite(pred))
+    b = np.floor((sig.t - sig.t[0]) / BLOCK).astype(int)
+    A, B = np.zeros((b.max() + 1, 4)), np.zeros((b.max() + 1, 4))
+    for k in range(4):
+        m = sel[:, k]
+        np.add.at(A[:, k], b[m], fx[m, k] * pred[m, k])
+        np.add.at(B[:, k], b[m], pred[m, k] ** 2)
+    keep = (B > 0).all(axis=1)
+    A, B = A[keep], B[keep]
+    n = len(A)
+    if n < MIN_BLOCKS:
+        return None
+
+    def contrast(a, bb):
+        gain = a / bb
+        return float(sign @ gain / np.mean(gain)), gain
+    c, gain = contrast(A.sum(axis=0), B.sum(axis=0))
+    jk = np.array([contrast(A.sum(axis=0) - A[i], B.sum(axis=0) - B[i])[0] for i in range(n)])
+    se = float(np.sqrt((n - 1) / n * np.sum((jk - jk.mean()) ** 2)))
+    z_min = float(stdtrit(n - 1, 1.0 - alpha / (2 * max(channels, 1))))
+    z = abs(c) / se if se > 0 else 0.0
+    light = [names[k] for k in range(4) if sign[k] * c < 0]          # the diagonal carrying less
+    return {"contrast": c, "se": se, "z": z, "z_min": z_min, "blocks": n,
+            "gains": dict(zip(names, gain.tolist())), "light": light,
+            "significant": bool(z > z_min and abs(c) > WARP_MIN)}

@@ -161,7 +161,14 @@ def structure_line(u: dict) -> str:
     if u.get("wheels"):
         w = u["wheels"]
         what = "the wheel" if w["pattern"] == "wheel" else f"the {w['pattern']}"
-        if w.get("evidence") == "contact_height":
+        if w.get("evidence") == "sliding_friction":
+            wp = u["warp"]
+            gs = ", ".join(f"{x} {g:.3g}" for x, g in wp["gains"].items())
+            parts.append(f"the diagonal {' / '.join(w['wheels'])} carries less load than a rigid chassis on equal "
+                         f"tyres puts on it (each sliding wheel's friction over the model's load: {gs}; contrast "
+                         f"{wp['contrast']:+.3g} ± {wp['se']:.2g}): one of its tyres softer or smaller than the "
+                         "others (or one of the other diagonal's larger or stiffer)")
+        elif w.get("evidence") == "contact_height":
             hs = ", ".join(f"{x} {1e3 * u['by_wheel_height'][x]['mean']:+.3g}" for x in w["wheels"])
             parts.append(f"{what} {' / '.join(w['wheels'])} stands apart from the others (nominal contact point "
                          f"above the ground against the wheels' mean, mm: {hs}: {w['lowest']}'s tyre smaller or "

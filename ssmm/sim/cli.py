@@ -60,8 +60,10 @@ def cmd_simulate(args) -> int:
         scn = dataclasses.replace(scn, method=args.method)
     model_path = args.model if getattr(args, "model", None) else None
     bar = None if args.no_progress else ProgressBar(scn.name if engine == "ssmm" else f"{scn.name} (mujoco)")
+    tyres = tyre_factors(getattr(args, "tyre_stiffness", None) or [])
     traj, sim = run_scenario(scn, model_path=model_path, duration=args.duration, dt=args.dt, progress=bar,
-                             progress_msg=lambda m: print(m, file=sys.stderr), engine=engine)
+                             progress_msg=lambda m: print(m, file=sys.stderr), engine=engine,
+                             tyre_stiffness=tyres or None)
     if args.sensor_noise:
         cols = traj.columns()
         out = simlog.write_log(args.out, cols, noisy_log_table(cols, traj.table(), Noise(), seed=args.seed))
@@ -91,6 +93,24 @@ def cmd_simulate(args) -> int:
     return 0
 
 
+def tyre_factors(items) -> dict:
+    """``--tyre-stiffness WHEEL=FACTOR`` (repeated) -> {wheel: factor}; the wheel and the range are
+    checked by the engine (mujoco_engine.check_tyre_stiffness)."""
+    out = {}
+    for item in items:
+        name, eq, val = item.partition("=")
+        try:
+            f = float(val) if eq and name else None
+        except ValueError:
+            f = None
+        if f is None:
+            raise ScenarioError(f"--tyre-stiffness: {item!r}: expected WHEEL=FACTOR (e.g. wheel_fl=0.1)")
+        if name in out:
+            raise ScenarioError(f"--tyre-stiffness: {name} given twice")
+        out[name] = f
+    return out
+
+
 def add_parser(sub, add) -> None:
     """Register ``ssmm simulate`` (called from ssmm/cli.py's build_parser)."""
     s = add("simulate", cmd_simulate, "simulate a scenario (scenarios/*.toml) and write a CSV log")
@@ -106,6 +126,9 @@ def add_parser(sub, add) -> None:
     s.add_argument("--engine", default="ssmm", metavar="{ssmm,mujoco}",
                    help="ssmm (the generated model in the C loop, default) or mujoco (the model's MJCF, "
                         "ssmm/sim/mujoco_engine.py)")
+    s.add_argument("--tyre-stiffness", action="append", metavar="WHEEL=FACTOR",
+                   help="--engine mujoco: that wheel's contact stiffness times FACTOR (a soft or under-inflated "
+                        "tyre; repeatable)")
     s.add_argument("--plot", metavar="DIR", help="write PNG figures into DIR")
     s.add_argument("--view", action="store_true", help="also write the 3-D view (ssmm view) as "
                    "LOG_view.html, in the --plot folder or beside the log")

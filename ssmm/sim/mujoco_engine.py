@@ -25,6 +25,13 @@ simulator:
   deeper than it, a non-finite state or a MuJoCo bad-acceleration warning stop the
   run as ``SimulationDiverged``, the log kept).
 
+Only here: ``tyre_stiffness`` (``--tyre-stiffness WHEEL=FACTOR``), a soft or under-inflated
+tyre: the wheel's contact stiffness k' × FACTOR with its damping ratio kept (b' × √FACTOR),
+on that wheel's contact geoms, which take priority over the ground's (MuJoCo mixes two
+direct-form solrefs by their element-wise minimum: the stiffer would win).  The ssmm
+simulator's contact stiffness is one constant of the generated contact law, not per wheel.
+On a rigid chassis a softer tyre carries less of the load: the other diagonal takes it.
+
 Not the same: the step.  MuJoCo runs its ``implicitfast`` integrator with step
 ``MAX_STEP`` (2 ms) or the control period when that is shorter (1 ms in every
 scenario), not the scenario's ``dt`` (chosen for the ssmm C loop's explicit contact,
@@ -64,6 +71,7 @@ from .variants import apply_overrides
 
 MAX_STEP = 2e-3            # s: MuJoCo's step (at most; it must divide the control period)
 SETTLE_RATE = 350.0        # 1/s: as ssmm/sim/simulate.py's settling
+TYRE_FACTOR = (1e-3, 1e3)  # the range of a tyre's stiffness factor (beyond: not a tyre of the machine)
 
 
 def _mujoco():
@@ -99,6 +107,20 @@ def model_for(model_path=None, overrides: dict | None = None):
             raise ScenarioError(f"model: the overridden model is invalid: {exc}") from None
 
 
+def check_tyre_stiffness(factors, wheels) -> dict:
+    """{wheel: factor} validated against the model's wheels (ScenarioError naming the field)."""
+    out = {}
+    for name, f in dict(factors or {}).items():
+        field = f"tyre_stiffness.{name}"
+        if name not in wheels:
+            raise ScenarioError(f"{field}: not a wheel of the model (its wheels: {', '.join(wheels)})")
+        if isinstance(f, bool) or not isinstance(f, (int, float)) or not math.isfinite(f) \
+                or not TYRE_FACTOR[0] <= f <= TYRE_FACTOR[1]:
+            raise ScenarioError(f"{field}: {f!r}: expected a stiffness factor {TYRE_FACTOR[0]:g} .. {TYRE_FACTOR[1]:g}")
+        out[name] = float(f)
+    return out
+
+
 def interval_mean(samples: np.ndarray, h: float, t: np.ndarray, period: float, fallback: np.ndarray) -> np.ndarray:
     """The mean of ``samples`` (one per step of h s, from t = 0) over [t - period/2,
     t + period/2) for every time in ``t``; ``fallback``'s row where the window holds none."""
@@ -119,9 +141,10 @@ class MujocoSimulator:
     method = "implicitfast"
 
     def __init__(self, model=None, model_path=None, *, gravity=None, ground=FLAT, dt: float | None = None,
-                 control_period: float = 1e-3, max_penetration: float = 0.05):
+                 control_period: float = 1e-3, max_penetration: float = 0.05, tyre_stiffness: dict | None = None):
         mujoco = self.mj = _mujoco()
         self.model = model if model is not None else load_model(model_path)
+        self.tyre_stiffness = check_tyre_stiffness(tyre_stiffness, self.model.drive.wheels)
         self.tree = build_tree(self.model)
         self.control_period = float(control_period)
         if dt is None:
@@ -163,9 +186,20 @@ class MujocoSimulator:
         self.imu_adr = self.m.sensor_adr[mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_SENSOR, "imu")]
         self.contact_geoms = [g for g in range(self.m.ngeom)
                               if self.m.geom_contype[g] and g != gid]
+        for name, f in self.tyre_stiffness.items():
+            self.soften(name, f)
         self._f6 = np.zeros(6)
         self._R = np.empty(9)
         self.zero_fext = np.zeros(6 * self.nb)
+
+    def soften(self, wheel: str, factor: float) -> None:
+        """The wheel's contact stiffness × factor, its damping ratio kept (module docstring)."""
+        b = self.body_names.index(wheel)
+        for g in self.contact_geoms:
+            if self.geom_to_body[g] == b:
+                self.m.geom_solref[g, 0] *= factor
+                self.m.geom_solref[g, 1] *= math.sqrt(factor)
+                self.m.geom_priority[g] = 1
 
     # --- state in ssmm's layout ---------------------------------------------------------
     def q_v(self) -> tuple[np.ndarray, np.ndarray]:
@@ -384,7 +418,7 @@ class MujocoSimulator:
 
 
 def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None, progress_msg=None,
-                 stats_after=None, sim: MujocoSimulator | None = None):
+                 stats_after=None, sim: MujocoSimulator | None = None, tyre_stiffness: dict | None = None):
     """A loaded scenario in MuJoCo: (Trajectory, MujocoSimulator); see the module docstring."""
     check_run_options(duration, dt)
     why = unsupported(scn)
@@ -394,7 +428,8 @@ def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None,
         model = model_for(model_path, scn.model)
         try:
             sim = MujocoSimulator(model, gravity=scn.gravity, ground=scn.ground, dt=dt,
-                                  control_period=scn.control_period, max_penetration=scn.max_penetration)
+                                  control_period=scn.control_period, max_penetration=scn.max_penetration,
+                                  tyre_stiffness=tyre_stiffness)
         except ModelError as exc:
             raise ScenarioError(f"--engine mujoco: {exc}") from None
     ini = scn.initial

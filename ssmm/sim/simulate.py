@@ -412,20 +412,26 @@ def check_engine(engine: str) -> str:
 
 
 def run_scenario(scn, *, model_path=None, duration=None, dt=None, progress=None, progress_msg=None,
-                 stats_after=None, sim: Simulator | None = None, engine: str = "ssmm") -> tuple[Trajectory, Simulator]:
+                 stats_after=None, sim: Simulator | None = None, engine: str = "ssmm",
+                 tyre_stiffness: dict | None = None) -> tuple[Trajectory, Simulator]:
     """Simulate a loaded scenario (ssmm.sim.scenario.load).  Returns the trajectory
     (check ``.diverged``) and the simulator.  ``engine="mujoco"`` runs the same
     scenario in MuJoCo (ssmm/sim/mujoco_engine.py; the simulator returned is then a
-    ``MujocoSimulator``, the trajectory has the same layout and log schema)."""
+    ``MujocoSimulator``, the trajectory has the same layout and log schema);
+    ``tyre_stiffness`` {wheel: factor}, MuJoCo only: a softer (or stiffer) tyre."""
     check_engine(engine)
     check_run_options(duration, dt)
+    if tyre_stiffness and engine != "mujoco":
+        raise ScenarioError("--tyre-stiffness: only for --engine mujoco (the ssmm contact stiffness is one "
+                            "constant of the generated contact law)")
     model = sim.model if sim is not None else load_tree(model_path if model_path is not None else DEFAULT_MODEL)[0]
     if sim is None:                       # the scenario's names, before a model variant is rendered
         scn.bind(model)
     size.check(scn, model, duration, dt)  # steps, rows, memory: before any work
     if engine == "mujoco":
         return run_mujoco(scn, model_path=model_path, duration=duration, dt=dt, progress=progress,
-                          progress_msg=progress_msg, stats_after=stats_after, sim=sim)
+                          progress_msg=progress_msg, stats_after=stats_after, sim=sim,
+                          tyre_stiffness=tyre_stiffness)
     if dt is not None:
         whole_steps(scn.control_period, dt, "--dt: control_period", "--dt")
     sim = sim or simulator_for(scn, model_path, dt, progress_msg)

@@ -40,15 +40,22 @@ def decide(D: Design, sig, model, st: Settings, hold: float, floor_with=None, of
                                                              floor_with, offsets_with)
     physics_unexplained = [c for c in structured if not c.startswith("imu")]
     imu_unexplained = [c for c in structured if c.startswith("imu")]
+    warp = wheel_load_warp(D, sig, model, S, st)
+    if warp is not None and warp["significant"]:
+        physics_unexplained.append("wheel_loads")
     before, after, norm_b, norm_a = held_out_errors(D, S, theta)
     found, withheld = reported_effects(D, S, theta, sigma, inclusion, physics_unexplained, imu_unexplained)
     outcome = outcome_of(found, confounded, physics_unexplained, imu_unexplained)
     if outcome == "confounded":
         found += confounded_rivals(D, found, confounded, table, inclusion)
     rejected = rejections(table, found, withheld, structured, inclusion, not_kept, st, sel.m)
-    unexplained = [remaining_structure(D, sig, S, theta, c) for c in physics_unexplained + imu_unexplained]
+    unexplained = [remaining_structure(D, sig, S, theta, c) for c in physics_unexplained + imu_unexplained
+                   if c in D.names]
     for u in unexplained:
         with_offset_and_wheels(D, sig, model, u, offset_of[u["channel"]])
+    if "wheel_loads" in physics_unexplained:
+        unexplained.append({"channel": "wheel_loads", "warp": warp,
+                            "wheels": {"pattern": "diagonal", "wheels": warp["light"], "evidence": "sliding_friction"}})
     with_halves_and_limits(D, S, table, found + withheld)
     return {"outcome": outcome, "effects": found, "withheld": withheld, "confounded": confounded,
             "rejected": rejected, "unexplained": unexplained,
@@ -156,6 +163,19 @@ def whiteness(D: Design, sig, S, theta):
         # are no missing effect
         robust_of[c] = 1.4826 * float(np.median(np.abs(r - np.median(r)))) * D.scale[c] if len(r) else 0.0
     return white, structure, rms_of, robust_of
+
+
+WHEEL_CHANNELS = ("traction", "lateral", "rolling")
+
+
+def wheel_load_warp(D: Design, sig, model, S, st: Settings) -> dict | None:
+    """offsets.diagonal_loads on the fit and test samples, when no selected effect acts on the
+    wheel channels (an effect's own channels keep what its estimate leaves, as for the offsets):
+    a soft or smaller tyre's diagonal, which no channel sums show."""
+    acted_on = {D.names[i] for e in S for i in touched(D, e)}
+    if acted_on & set(WHEEL_CHANNELS) or not set(WHEEL_CHANNELS) & set(D.names):
+        return None
+    return offsets.diagonal_loads(sig, D.train | D.test, list(model.drive.wheels), len(D.names), st.white_alpha)
 
 
 def channel_offsets(D: Design, sig, S, theta, floor: dict, structured: list, st: Settings, offsets_with=None) -> dict:
