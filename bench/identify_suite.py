@@ -661,6 +661,11 @@ def run(jobs: int = 2, duration: float = 60.0, quick: bool = False, out: Path | 
 def _describe(u: dict) -> str:
     """One line of identify's remaining structure of a channel (spectrum peak, best lag)."""
     out = []
+    w = u.get("wheels") or {}
+    if w.get("wheels"):
+        out.append(f"the {w['pattern']} {' / '.join(w['wheels'])} ({w.get('evidence', 'slip')})")
+    if u.get("warp"):
+        out.append(f"load warp {u['warp']['contrast']:+.3g} ± {u['warp']['se']:.2g}")
     if "spectrum_peak_hz" in u:
         out.append(f"spectrum peak {u['spectrum_peak_hz']:.2f} Hz ({100 * u['spectrum_peak_share']:.0f} %)")
     lag = u.get("best_lag") or {}

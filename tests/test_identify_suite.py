@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from derive.validate import Fields
@@ -110,7 +111,8 @@ def test_the_suite_covers_the_issue():
     assert len({(c.manoeuvre, c.seed) for c in none}) == len(none)
     # (a plant's compliance is synth.py's outside one, the library's arm_compliance: library_truth)
     truths = [(suite.library_truth({"effects": c.effects, "outside": c.outside}), c) for c in cs]
-    single = {(next(iter(t["effects"])), c.magnitude) for t, c in truths if len(t["effects"]) == 1 and not t["outside"]}
+    single = {(next(iter(t["effects"])), c.magnitude) for t, c in truths
+              if len(t["effects"]) == 1 and not t["outside"] and not c.spoil and not c.model}
     assert single == {(e, m) for e in EFFECTS for m in ("small", "large")}
     assert sum(len(c.effects) == 2 for c in cs) >= 4
     assert {k for c in cs for k in c.outside} == set(OUTSIDE)
@@ -127,6 +129,129 @@ def test_the_suite_covers_the_issue():
             nominal["mu"] = load_model().contact.friction
         dev = [max(abs(m[k] - nominal[k]) for k in m) for m in (small, large)]
         assert dev[0] < dev[1], eid
+
+
+def test_the_suite_has_the_soft_tyres_sensor_limits_frames_and_unchecked_channels():
+    cs = {c.name: c for c in suite.cases()}
+    soft = [c for c in cs.values() if c.tyre_stiffness]
+    assert {c.engine for c in soft} == {"mujoco"} and {c.magnitude for c in soft} == {"small", "large"}
+    assert sorted(f for c in soft for f in c.tyre_stiffness.values()) == pytest.approx([0.1, 1 / 3])
+    kinds = {k for c in cs.values() for k in c.spoil}
+    assert {"clip_acc", "pin_torque", "drop_rows", "imu_yaw", "odom_offset", "no_imu"} <= kinds
+    paper = [c for c in cs.values() if c.model]
+    assert paper and all(c.unobservable and set(c.unobservable) <= set(c.effects) for c in paper)
+    assert not [c for c in suite.cases(mujoco=False) if c.engine == "mujoco"]
+
+
+def _fake_log(n=2000):
+    from types import SimpleNamespace
+    rng = np.random.default_rng(0)
+    t = np.arange(n) * 0.01
+    return SimpleNamespace(t=t, q=rng.normal(size=(n, 9)), v=rng.normal(size=(n, 8)),
+                           tau=rng.normal(size=(n, 6)), acc=rng.normal(0, 1, (n, 3)) + [0, 0, 9.81])
+
+
+def test_spoil_does_what_a_sensor_does():
+    from derive.model import load_model
+    model, log = load_model(), _fake_log()
+    g0 = suite.G0
+    t, q, v, tau, acc = suite.spoil(log, {"clip_acc": {"axis": "z", "limit": g0}}, model, 1)
+    assert acc[:, 2].max() == g0 and np.mean(acc[:, 2] == g0) > 0.3 and log.acc[:, 2].max() > g0   # a copy
+    np.testing.assert_array_equal(acc[:, :2], log.acc[:, :2])
+    k = list(model.joint_names).index("arm")
+    _, _, _, tau, _ = suite.spoil(log, {"pin_torque": {"joint": "arm", "quantile": 0.9}}, model, 1)
+    assert np.mean(tau[:, k] == tau[:, k].max()) == pytest.approx(0.1, abs=0.002)
+    t, q, v, tau, acc = suite.spoil(log, {"drop_rows": {"share": 0.01}}, model, 1)
+    assert len(t) == len(q) == len(tau) == len(acc) == 2000 - 20 and t[0] == 0.0 and t[-1] == log.t[-1]
+    _, _, _, _, acc = suite.spoil(log, {"imu_yaw": {"deg": 90.0}}, model, 1)
+    np.testing.assert_allclose(acc[:, 0], log.acc[:, 1], atol=1e-12)     # axes yawed +90: x reads the base's y
+    np.testing.assert_allclose(acc[:, 1], -log.acc[:, 0], atol=1e-12)
+    _, q, _, _, _ = suite.spoil(log, {"odom_offset": {"dz": -0.65}}, model, 1)
+    np.testing.assert_allclose(q[:, 2], log.q[:, 2] - 0.65)
+    assert suite.spoil(log, {"no_imu": {}}, model, 1)[4] is None
+    with pytest.raises(ValueError, match="unknown kind"):
+        suite.spoil(log, {"gremlin": {}}, model, 1)
+
+
+def srow(outcome, effects=(), magnitude="", engine="synth", **result):
+    r = row(outcome, effects, magnitude, engine)
+    r["result"].update(result)
+    return r
+
+
+def test_a_sensor_case_needs_its_finding_and_the_outcome_of_what_is_left():
+    clip = {**NONE, "sensor": {"clip_acc": {"axis": "z", "limit": suite.G0}}}
+    assert suite.expected_class(clip) == "sensor" and suite.expected_outcome(clip) == "data_quality"
+    f = {"id": "clipping", "column": "acc_z", "limit": suite.G0, "samples": 100, "share": 0.6}
+    assert suite.score(clip, srow("data_quality", data_quality=[f]))["correct"]
+    s = suite.score(clip, srow("data_quality"))
+    assert not s["correct"] and s["missing_findings"] == ["clipping of acc_z at 9.80665"]
+    s = suite.score(clip, srow("sensor_artifact", [("imu_bias", {"bx": 0, "by": 0, "bz": -0.06})], data_quality=[f]))
+    assert not s["correct"] and s["wrong"] == ["imu_bias"]                  # the issue's misreading
+    drop = {"effects": {"rolling_resistance": {"f_rr": 0.03}}, "outside": {}, "sensor": {"drop_rows": {"share": 0.01}}}
+    assert suite.expected_outcome(drop) == "effect_found"
+    d = {"id": "dropped_rows", "rows": 60, "holes": 60, "share": 0.01, "first_at": 1.0}
+    ok = suite.score(drop, srow("effect_found", [("rolling_resistance", {"f_rr": 0.0301})], data_quality=[d]))
+    assert ok["correct"] and ok["param_errors"]["rolling_resistance"]["f_rr"] == pytest.approx(1 / 300)
+    half = dict(d, rows=30, share=0.005)
+    assert suite.score(drop, srow("effect_found", [("rolling_resistance", {"f_rr": 0.03})],
+                                  data_quality=[half]))["missing_findings"] == ["1 % dropped rows"]
+    pinned = {**NONE, "sensor": {"pin_torque": {"joint": "arm", "quantile": 0.9}}}
+    p = {"id": "saturated_torque", "column": "tau_arm", "limit": 5e4, "share": 0.1, "effort_limit": False}
+    assert suite.expected_outcome(pinned) == "no_significant_effect"
+    assert suite.score(pinned, srow("no_significant_effect", data_quality=[p]))["correct"]
+    assert not suite.score(pinned, srow("no_significant_effect", data_quality=[dict(p, effort_limit=True)]))["correct"]
+
+
+def test_a_frame_case_needs_the_rotation_or_the_offset():
+    yaw = {**NONE, "sensor": {"imu_yaw": {"deg": 90.0}}}
+    assert suite.expected_outcome(yaw) == "sensor_artifact"
+    imu = {"id": "sensor_frame", "sensor": "imu", "angle_deg": 90.0, "rpy_deg": [0.1, -0.2, -89.5]}
+    assert suite.score(yaw, srow("sensor_artifact", sensor_frames=[imu]))["correct"]
+    assert suite.score(yaw, srow("sensor_artifact", sensor_frames=[dict(imu, rpy_deg=[0, 0, 89.5])]))[
+        "missing_findings"] == ["the IMU yawed 90 deg"]
+    odo = {**NONE, "sensor": {"odom_offset": {"dz": -0.65}}}
+    f = {"id": "sensor_frame", "sensor": "odometry", "offset_z": -0.652}
+    assert suite.score(odo, srow("sensor_artifact", sensor_frames=[f]))["correct"]
+    assert not suite.score(odo, srow("sensor_artifact", sensor_frames=[dict(f, offset_z=-0.5)]))["correct"]
+    s = suite.score(odo, srow("effect_found", [("ground_slope", {"slope_x": 0.0, "slope_y": 0.0, "z0": -0.65})],
+                              sensor_frames=[f]))
+    assert s["wrong"] == ["ground_slope"] and not s["correct"]
+
+
+def test_a_soft_tyre_is_unexplained_with_its_wheel_named():
+    tyre = {**NONE, "tyre": {"wheel_fl": 0.1}}
+    assert suite.expected_class(tyre) == "soft_tyre" and suite.expected_outcome(tyre) == "unexplained"
+    u = {"channel": "wheel_loads", "wheels": {"pattern": "diagonal", "wheels": ["wheel_fl", "wheel_rr"]}}
+    assert suite.score(tyre, srow("unexplained", unexplained=[u]))["correct"]
+    s = suite.score(tyre, srow("unexplained", unexplained=[{"channel": "traction"}]))
+    assert not s["correct"] and s["missing_findings"] == ["wheel_fl named"]
+    other = dict(u, wheels={"pattern": "diagonal", "wheels": ["wheel_fr", "wheel_rl"]})
+    assert not suite.score(tyre, srow("unexplained", unexplained=[other]))["correct"]
+    s = suite.score(tyre, srow("effect_found", [("rolling_resistance", {"f_rr": 0.0028})], "large", "mujoco"))
+    assert s["wrong"] == ["rolling_resistance"] and not s["false_alarm_name"]          # the issue's wrong name
+    summ = suite.summary([suite.score(tyre, srow("unexplained", unexplained=[u])), s])
+    assert summ["correct_soft_tyre"] == {"hits": 1, "total": 2, "rate": 0.5}
+    assert summ["wrong_name"]["hits"] == 1
+
+
+def test_an_unobservable_effect_must_not_be_cleared():
+    t = {"effects": {"rolling_resistance": {"f_rr": 0.04}}, "outside": {}, "unobservable": ["rolling_resistance"]}
+    assert suite.expected_class(t) == "unobservable" and suite.expected_outcome(t) == "inconclusive"
+    ok = suite.score(t, srow("inconclusive", unobservable={"rolling_resistance": ["traction", "lateral"]}))
+    assert ok["correct"] and not ok["missed"] and not ok["unobservable_cleared"]
+    cleared = suite.score(t, srow("no_significant_effect"))
+    assert cleared["unobservable_cleared"] and not cleared["correct"]
+    other = suite.score(t, srow("unexplained", unobservable={"rolling_resistance": ["traction"]}))
+    assert not other["correct"] and not other["unobservable_cleared"] and not other["missing_findings"]
+    summ = suite.summary([ok, cleared, other])
+    assert summ["unobservable_cleared"] == {"hits": 1, "total": 3, "rate": pytest.approx(1 / 3)}
+    assert summ["correct_unobservable"]["hits"] == 1
+    verd = suite.verdicts(summ)
+    assert verd["unobservable_cleared"]["met"] is False
+    table = suite.confusion_table(summ, verd)
+    assert "| no_significant_effect with an effect unobservable | 33 % (1/3) | 0 | MISSED |" in table
+    assert "unchecked channels right" in table
 
 
 def test_identify_sees_a_blind_log(monkeypatch, tmp_path):

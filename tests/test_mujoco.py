@@ -190,3 +190,34 @@ def test_the_imu_is_the_mean_over_the_log_interval_around_each_row():
     inner = slice(1, -1)                                    # full windows: the 200 Hz ringing cancels
     np.testing.assert_allclose(got[inner, 0], 9.81 + 0.3 * t[inner] - 0.3 * h / 2, atol=1e-9)
     assert np.isnan(interval_mean(samples[:0], h, t[:1], period, np.full((1, 3), np.nan))).all()
+
+
+def test_a_soft_tyre_moves_the_load_onto_the_other_diagonal():
+    """--tyre-stiffness: one wheel's contact stiffness x 1/3 on a rigid chassis.  Four springs
+    under a rigid plate: the equal-spring loads f0 plus a warp ±Δ along the diagonals, with
+    Δ = f0_k (1 − κ) / (3κ + 1) off the soft wheel k and its diagonal partner (compatibility
+    Σ s_i f_i / k_i = 0): κ = 1/3 moves a third of its load."""
+    traj0, sim0 = run_scenario(scenario.load("rest"), engine="mujoco", duration=1.0)
+    traj, sim = run_scenario(scenario.load("rest"), engine="mujoco", duration=1.0,
+                             tyre_stiffness={"wheel_fl": 1 / 3})
+    assert traj.diverged is None and sim.tyre_stiffness == {"wheel_fl": 1 / 3}
+    f0 = dict(zip(sim0.wheel_names, traj0.fn_wheels[traj0.t >= 0.5].mean(axis=0)))
+    f = dict(zip(sim.wheel_names, traj.fn_wheels[traj.t >= 0.5].mean(axis=0)))
+    warp = f0["wheel_fl"] * (1 - 1 / 3) / (3 / 3 + 1)
+    for w, s in (("wheel_fl", -1), ("wheel_fr", 1), ("wheel_rl", 1), ("wheel_rr", -1)):
+        assert f[w] == pytest.approx(f0[w] + s * warp, rel=0.03), w
+    assert sum(f.values()) == pytest.approx(sum(f0.values()), rel=1e-3)
+    soft = [g for g in sim.contact_geoms if sim.geom_to_body[g] == sim.body_names.index("wheel_fl")]
+    assert soft and all(sim.m.geom_priority[g] == 1 for g in soft)
+
+
+@pytest.mark.parametrize("arg, what", [("wheel_zz=0.1", "tyre_stiffness.wheel_zz"), ("wheel_fl=0", "wheel_fl: 0.0"),
+                                       ("wheel_fl=nan", "wheel_fl: nan"), ("wheel_fl", "WHEEL=FACTOR")])
+def test_a_bad_tyre_stiffness_is_one_line_exit_2(tmp_path, capsys, arg, what):
+    out = tmp_path / "x.csv"
+    msg = _one_line_exit_2(capsys, ["simulate", "--engine", "mujoco", "--scenario", "rest", "--no-progress",
+                                    "--tyre-stiffness", arg, "--out", str(out)], out)
+    assert what in msg and "tyre" in msg.lower()
+    msg = _one_line_exit_2(capsys, ["simulate", "--scenario", "rest", "--tyre-stiffness", "wheel_fl=0.5",
+                                    "--out", str(out)], out)
+    assert "--tyre-stiffness" in msg and "--engine mujoco" in msg

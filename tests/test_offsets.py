@@ -80,3 +80,54 @@ def test_the_smoothings_own_bias_is_no_offset(model):
     o = res["offsets"]["arm"]
     assert o["z"] > o["z_min"] and abs(o["mean"]) > 0.1 * o["floor"]       # it would count at one window
     assert not o["significant"] and min(abs(m) for m in o["window_means"].values()) < 0.5 * abs(o["mean"])
+
+
+def _sliding(warp=0.0, mu_scale=1.0, wheels=4, seed=0):
+    """A hand-made signal set of a skid-steering machine: every wheel sliding in a turning
+    direction, the model's loads N_hat, each wheel's longitudinal force its friction under the
+    true loads (N_hat plus ``warp`` × the mean load on the first wheel's diagonal, minus on the
+    other) with noise."""
+    from types import SimpleNamespace
+    rng = np.random.default_rng(seed)
+    n = 4000
+    t = np.arange(n) * 0.01
+    left = np.array([True, False, True, False, True, False][:wheels])
+    front = np.array([True, True, False, False, False, False][:wheels])
+    N_hat = 8000.0 + 2000.0 * np.sin(0.3 * t)[:, None] * np.where(front, 1.0, -1.0)
+    sign = np.where(left == front, 1.0, -1.0)
+    true = N_hat + warp * 8000.0 * sign
+    ang = 0.7 * t[:, None] + np.arange(wheels)
+    sdir = np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+    fx = -0.8 * mu_scale * true * sdir[..., 0] + rng.normal(0, 300.0, (n, wheels))
+    return SimpleNamespace(t=t, N_hat=N_hat, wheel_force=fx, slide_dir=sdir, slip=0.5 * sdir, mu=0.8,
+                           loaded=np.ones(n, bool), opts=SimpleNamespace(slide_speed=0.05),
+                           geom=SimpleNamespace(left=left, front=front))
+
+
+NAMES = ["wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr"]
+
+
+def test_a_diagonal_warp_shows_in_each_sliding_wheels_friction():
+    use = np.ones(4000, bool)
+    none = offsets.diagonal_loads(_sliding(), use, NAMES, 8, 1e-3)
+    assert not none["significant"] and abs(none["contrast"]) < 3 * none["se"]
+    assert none["gains"] == pytest.approx(dict.fromkeys(NAMES, 1.0), abs=0.02)
+    # fl/rr carry 10 % of the mean load less, fr/rl more: c = -4 * 0.1 * 8000 / 8000
+    w = offsets.diagonal_loads(_sliding(-0.1), use, NAMES, 8, 1e-3)
+    assert w["significant"] and w["light"] == ["wheel_fl", "wheel_rr"]
+    assert w["contrast"] == pytest.approx(-0.4, abs=0.05) and w["blocks"] == 20
+    assert offsets.diagonal_loads(_sliding(0.1), use, NAMES, 8, 1e-3)["light"] == ["wheel_fr", "wheel_rl"]
+    # a changed friction scales every wheel alike: no warp
+    mu = offsets.diagonal_loads(_sliding(mu_scale=0.7), use, NAMES, 8, 1e-3)
+    assert not mu["significant"] and mu["gains"]["wheel_fl"] == pytest.approx(0.7, abs=0.02)
+    # too few sliding blocks, or not four wheels: no test
+    assert offsets.diagonal_loads(_sliding(-0.1), use & (np.arange(4000) < 1000), NAMES, 8, 1e-3) is None
+    assert offsets.diagonal_loads(_sliding(wheels=6), use, NAMES + ["wheel_ml", "wheel_mr"], 8, 1e-3) is None
+
+
+def test_the_report_names_the_lighter_diagonal():
+    w = offsets.diagonal_loads(_sliding(-0.1), np.ones(4000, bool), NAMES, 8, 1e-3)
+    line = structure_line({"channel": "wheel_loads", "warp": w,
+                           "wheels": {"pattern": "diagonal", "wheels": w["light"], "evidence": "sliding_friction"}})
+    assert line.startswith("wheel_loads:") and "the diagonal wheel_fl / wheel_rr carries less load" in line
+    assert "softer or smaller" in line

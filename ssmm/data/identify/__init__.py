@@ -43,7 +43,9 @@ Method (documented in docs/identification.md, "Decision"):
    whose robust scale (MAD) stays above ``excess_max`` times the sensors' noise floor
    (floor.py), or that a library effect explains significantly with a value its other
    channels contradict (a look-alike, see 7), is
-   "unexplained"; effects on it are not named, and the report describes what remains
+   "unexplained" — so are the wheel loads when each sliding wheel's own friction shows the
+   diagonals loaded otherwise than a rigid chassis on equal tyres does (a soft or smaller tyre:
+   ``wheel_loads`` naming the lighter diagonal, ssmm/data/offsets.py); effects on it are not named, and the report describes what remains
    (spectrum peak, the signals it correlates with, the lag of the strongest
    cross-correlation) and why each library effect was rejected.
 7. Channel consistency: an effect that shows in several channels must have one

@@ -1,8 +1,9 @@
 """The decision (steps 3-8 of the method, ssmm/data/identify/__init__.py): on the design of the
 candidates, the candidate table (each effect alone), the selection (selection.py) and its
 bootstrap (confidence.py), confounding, the judgement of what remains in every channel
-(white, predictable, above the sensors' floor, offset, a look-alike of a library effect), the
-held-out error before and after, and the outcome with the effects found, withheld and rejected."""
+(white, predictable, above the sensors' floor, offset, a look-alike of a library effect) and of
+the wheel loads (a diagonal warp: ``wheel_loads``, offsets.diagonal_loads), the held-out error
+before and after, and the outcome with the effects found, withheld and rejected."""
 from __future__ import annotations
 
 import math
