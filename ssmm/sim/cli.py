@@ -104,7 +104,7 @@ def tyre_factors(items) -> dict:
         except ValueError:
             f = None
         if f is None:
-            raise ScenarioError(f"--tyre-stiffness: {item!r}: expected WHEEL=FACTOR (e.g. wheel_fl=0.1)")
+            raise ScenarioError(f"--tyre-stiffness: {item!r}: expected WHEEL=FACTOR (a wheel of the model, a factor such as 0.1)")
         if name in out:
             raise ScenarioError(f"--tyre-stiffness: {name} given twice")
         out[name] = f
