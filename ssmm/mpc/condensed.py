@@ -41,6 +41,7 @@ from threadpoolctl import ThreadpoolController
 
 INF = 1e30                  # DAQP's infinity
 TOL_STEP = 1e-8             # a step this small (scaled inputs, state units) is converged
+AS_MAX_ITER = 1000          # rows added by ssmm_mpc_activeset before it hands the QP to DAQP
 
 _double_p = ctypes.POINTER(ctypes.c_double)
 _int_p = ctypes.POINTER(ctypes.c_int)
@@ -69,6 +70,7 @@ class Linearisation(NamedTuple):
     dfn: np.ndarray
     K: np.ndarray       # (N, nu, nx) feedback gains, (N, nu) feedforward
     kff: np.ndarray
+    Lg: np.ndarray      # (N, nu, nu) the Cholesky factors of the stages' reduced Hessians G_k
     riccati: bool
 
 
@@ -100,10 +102,13 @@ class Horizon:
         self.fn.restype = ctypes.c_int
         self.fn.argtypes = [ctypes.c_int] + [_double_p] * 9
         # addresses (``.ctypes.data``: the cheapest to pass)
-        for name, nargs in (("linearise", 10), ("condense", 22), ("riccati", 12), ("rollout", 13)):
+        for name, nargs in (("linearise", 10), ("condense", 22), ("riccati", 13), ("rollout", 13)):
             fn = getattr(self.lib, f"ssmm_mpc_{name}")
             fn.restype, fn.argtypes = ctypes.c_int, [ctypes.c_void_p] * nargs
             setattr(self, f"{name}_fn", fn)
+        self.activeset_fn = self.lib.ssmm_mpc_activeset
+        self.activeset_fn.restype = ctypes.c_int
+        self.activeset_fn.argtypes = [ctypes.c_void_p] * 12 + [ctypes.c_int] + [ctypes.c_void_p] * 3
         self.nx, self.nu, self.nw = nx, nu, nw
 
     def __call__(self, X, T, payload, fext, derivatives: bool = True):
@@ -230,7 +235,7 @@ class CondensedGaussNewton:
         r, Jx, Ju = self.stage(X[:-1], U, ref[:, :-1].T, ubar)
         A, B, xn = np.empty((N, nx, nx)), np.empty((N, nu, nx)), np.empty((N, nx))
         fn, dfn = np.empty((N + 1, nw)), np.empty((N + 1, nx, nw))
-        K, kff = np.empty((N, nu, nx)), np.empty((N, nu))
+        K, kff, Lg = np.empty((N, nu, nx)), np.empty((N, nu)), np.empty((N, nu, nu))
         pl, fe = np.array([float(payload)]), np.ascontiguousarray(fext, dtype=float)
         lay = ctypes.addressof(self._layouts[0])
         d = [a.ctypes.data for a in (X, U, pl, fe, A, B, xn, fn, dfn)]
@@ -239,10 +244,10 @@ class CondensedGaussNewton:
         c1 = time.thread_time()
         res = (r, Jx, Ju, rN, JxN)
         ok = h.riccati_fn(lay, d[0], *(a.ctypes.data for a in res), d[4], d[5], d[6], K.ctypes.data,
-                          kff.ctypes.data) == 0
+                          kff.ctypes.data, Lg.ctypes.data) == 0
         times["jacobian"] += (c1 - c0) * 1e3                # sensitivities and residual Jacobians
         times["condense"] += (time.thread_time() - c1) * 1e3   # the Riccati recursion (condensing: ``condense``)
-        return Linearisation(X, U, (payload, fext, ref, ubar), res, A, B, xn, fn, dfn, K, kff, ok)
+        return Linearisation(X, U, (payload, fext, ref, ubar), res, A, B, xn, fn, dfn, K, kff, Lg, ok)
 
     def unconstrained(self, lin: Linearisation, dx0=None):
         """(ΔX, ΔU) of the Riccati step from Δx_0 = dx0 (default 0) when it meets every row of the
@@ -258,6 +263,29 @@ class CondensedGaussNewton:
                                      *(a.ctypes.data for a in (lin.A, lin.B, lin.xn, lin.fn, lin.dfn, lin.K, lin.kff,
                                                                dX, dU)))
         return (dX, dU) if ok == 1 and np.isfinite(dX).all() and np.isfinite(dU).all() else None
+
+    def constrained(self, lin: Linearisation, dx0=None):
+        """(ΔX, ΔU): the QP's solution from Δx_0 = dx0 (default 0) by the dual active-set method on
+        the stage-wise form (``ssmm_mpc_activeset``: from the Riccati step, each row's H⁻¹a one
+        Riccati solve with the factorisation of ``linearise``), or None when it does not give one
+        (a stage's reduced Hessian not positive definite, the QP infeasible, the iteration limit):
+        the caller then condenses and asks DAQP.  ``self.active_rows``: |W| at the end."""
+        self.active_rows = -1
+        if not lin.riccati:
+            return None
+        dX, dU = np.empty((self.N + 1, self.nx)), np.empty((self.N, self.nu))
+        lay = self._layouts[0]
+        lay.margin = self.margin
+        x0p = None if dx0 is None else np.ascontiguousarray(dx0, dtype=float).ctypes.data
+        info = np.zeros(2, dtype=np.intc)
+        rc = self.horizon.activeset_fn(ctypes.addressof(lay), lin.X.ctypes.data, lin.U.ctypes.data, x0p,
+                                       *(a.ctypes.data for a in (lin.A, lin.B, lin.xn, lin.fn, lin.dfn, lin.K, lin.kff,
+                                                                 lin.Lg)), AS_MAX_ITER, dX.ctypes.data, dU.ctypes.data,
+                                       info.ctypes.data)
+        if rc != 0 or not (np.isfinite(dX).all() and np.isfinite(dU).all()):
+            return None
+        self.active_rows, self.as_info = int(info[1]), info
+        return dX, dU
 
     def condense(self, lin: Linearisation, times, free_x0: bool = False) -> QP:
         """The condensed QP of a linearisation (``QP``, one C call: ssmm/mpc/qp_source.py).
@@ -300,7 +328,7 @@ class CondensedGaussNewton:
             for it in range(1, max_iter + 1):
                 lin = self.linearise(X, U, payload, fext, ref, ubar, times)
                 c0 = time.thread_time()
-                fast = self.unconstrained(lin)
+                fast = self.constrained(lin)
                 if fast is not None:
                     dX, dU = fast
                 else:

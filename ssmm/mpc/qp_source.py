@@ -230,11 +230,12 @@ int ssmm_mpc_condense(const ssmm_qp_layout *L, const double *X, const double *U,
    ½|r_k + J_x Δx + J_u Δu|² (Q = J_xᵀJ_x, S = J_uᵀJ_x, R = J_uᵀJ_u, q = J_xᵀr, s = J_uᵀr) and
    Δx_{k+1} = A_k Δx_k + B_k Δu_k + d_k, from P_N = Q_N, p_N = q_N backwards:
    G = R + BᵀPB, M = S + BᵀPA, g = s + Bᵀ(Pd + p), K_k = −G⁻¹M, k_k = −G⁻¹g,
-   P ← Q + AᵀPA + MᵀK_k, p ← q + Aᵀ(Pd + p) + Mᵀk_k.  K (n x NU x NX), kff (n x NU), row-major.
+   P ← Q + AᵀPA + MᵀK_k, p ← q + Aᵀ(Pd + p) + Mᵀk_k.  K (n x NU x NX), kff (n x NU), row-major;
+   Lg (n x NU x NU, or NULL): the Cholesky factors of the G_k (lower triangles, G_k = Lg Lgᵀ).
    Returns 0, 1 when a G is not positive definite, −1 when out of memory. */
 int ssmm_mpc_riccati(const ssmm_qp_layout *L, const double *X, const double *r, const double *Jx,
                      const double *Ju, const double *rN, const double *JxN, const double *Sx,
-                     const double *Su, const double *xn, double *K, double *kff) {
+                     const double *Su, const double *xn, double *K, double *kff, double *Lg) {
     const int n = L->n, nr = L->nr, nrN = L->nrN;
     const int nj = nr > nrN ? nr : nrN;
     double P[NX * NX], p[NX], PA[NX * NX], PB[NX * NU], Pd[NX], Pn[NX * NX], pn[NX];
@@ -303,6 +304,7 @@ int ssmm_mpc_riccati(const ssmm_qp_layout *L, const double *X, const double *r, 
                 G[i * NU + j] = acc / d;
             }
         }
+        if (Lg) memcpy(Lg + (size_t)k * NU * NU, G, sizeof G);
         double *Kk = K + (size_t)k * NU * NX, *kk = kff + (size_t)k * NU;
         for (int c = 0; c <= NX; ++c) {                    /* the NX columns of M, then g */
             double y[NU];
@@ -395,5 +397,271 @@ int ssmm_mpc_rollout(const ssmm_qp_layout *L, const double *X, const double *U, 
         }
     }
     return ok;
+}
+
+/* ---- the QP with its rows: a dual active-set method on the stage-wise form ----------------------
+   The rows of ssmm_mpc_condense in its order, in the stage-wise variables (Δx_k, Δu_k):
+   lo ≤ [Δx_k]_xi + xs Σ_a xv[a st] [Δx_k]_a + us [Δu_k]_ui ≤ hi (xi, ui < 0 and xv NULL: absent). */
+typedef struct {
+    int k, xi, ui, st;
+    const double *xv;
+    double xs, us, lo, hi;
+} qp_row;
+
+static double row_dot(const qp_row *R, const double *dX, const double *dU) {
+    const double *dx = dX + (size_t)R->k * NX;
+    double v = 0.0;
+    if (R->xi >= 0) v += dx[R->xi];
+    if (R->xv) {
+        double a = 0.0;
+        for (int i = 0; i < NX; ++i) a += R->xv[i * R->st] * dx[i];
+        v += R->xs * a;
+    }
+    if (R->ui >= 0) v += R->us * dU[(size_t)R->k * NU + R->ui];
+    return v;
+}
+
+/* the rows at the linearisation (the bounds of ssmm_mpc_condense's rows with e_k in Δx_k); returns m */
+static int qp_rows(const ssmm_qp_layout *L, const double *X, const double *U, const double *fn, const double *dfn,
+                   qp_row *R) {
+    const int n = L->n, nb = L->nb, fl0 = L->first_load;
+    const double LS = L->load_scale;
+    int m = 0;
+    for (int k = 0; k < n; ++k)
+        for (int j = 0; j < NU; ++j) {
+            const double u = U[(size_t)k * NU + j];
+            R[m++] = (qp_row){k, -1, j, 0, NULL, 0.0, 1.0, -1.0 - u, 1.0 - u};
+        }
+    for (int k = 1; k <= n; ++k)
+        for (int q = 0; q < nb; ++q) {
+            const int b = L->bidx[q];
+            const double x = X[(size_t)k * NX + b];
+            R[m++] = (qp_row){k, b, -1, 0, NULL, 0.0, 0.0, L->xlo[q] - x, L->xhi[q] - x};
+        }
+    for (int k = fl0; k <= n; ++k)
+        for (int w = 0; w < NW; ++w)
+            R[m++] = (qp_row){k, -1, -1, NW, dfn + (size_t)k * NW * NX + w, LS, 0.0,
+                              (L->margin - fn[(size_t)k * NW + w]) * LS, QP_INF};
+    for (int s = -1; s <= 1; s += 2)                       /* traction: −, then + */
+        for (int k = 0; k < n; ++k)
+            for (int w = 0; w < NW; ++w) {
+                const int u = L->wu[w];
+                const double mu = L->rmu[w], tm = L->tau_max[u], tw = U[(size_t)k * NU + u] * tm;
+                const double f = fn[(size_t)k * NW + w];
+                R[m++] = (qp_row){k, -1, u, NW, dfn + (size_t)k * NW * NX + w, s * mu * LS, tm * LS,
+                                  s < 0 ? -QP_INF : (-tw - mu * f) * LS, s < 0 ? (mu * f - tw) * LS : QP_INF};
+            }
+    return m;
+}
+
+/* Y = H⁻¹ a for the row R (H the condensed Hessian): the Riccati recursion's linear part for the
+   linear term a at R's stage with K_k and G_k = Lg Lgᵀ fixed (g = s + Bᵀp, k_k = +G⁻¹g: the sign
+   of H⁻¹a, not of the minimiser −H⁻¹a; p ← q + Aᵀp + K_kᵀg), then the rollout from Δx_0 = 0
+   without defects.  Yx (n+1) x NX, Yu n x NU. */
+static void row_solve(const ssmm_qp_layout *L, const qp_row *R, const double *Sx, const double *Su,
+                      const double *K, const double *Lg, double *Yx, double *Yu) {
+    const int n = L->n, k = R->k;
+    double ax[NX], p[NX], pn[NX], g[NU];
+    memset(ax, 0, sizeof ax);
+    if (R->xi >= 0) ax[R->xi] = 1.0;
+    if (R->xv)
+        for (int i = 0; i < NX; ++i) ax[i] += R->xs * R->xv[i * R->st];
+    const int j0 = k < n ? k : n - 1;
+    if (k == n) memcpy(p, ax, sizeof p);
+    else memset(p, 0, sizeof p);
+    if (j0 + 1 < n) memset(Yu + (size_t)(j0 + 1) * NU, 0, sizeof(double) * (size_t)(n - 1 - j0) * NU);
+    for (int j = j0; j >= 0; --j) {
+        const double *A = Sx + (size_t)j * NX * NX, *B = Su + (size_t)j * NX * NU;
+        const double *Kj = K + (size_t)j * NU * NX, *G = Lg + (size_t)j * NU * NU;
+        double *y = Yu + (size_t)j * NU;
+        for (int u = 0; u < NU; ++u) {
+            const double *Bu = B + u * NX;
+            double acc = 0.0;
+            for (int i = 0; i < NX; ++i) acc += Bu[i] * p[i];
+            g[u] = acc;
+        }
+        if (j == k && R->ui >= 0) g[R->ui] += R->us;
+        for (int u = 0; u < NU; ++u) {                     /* y = G⁻¹ g */
+            double acc = g[u];
+            for (int l = 0; l < u; ++l) acc -= G[u * NU + l] * y[l];
+            y[u] = acc / G[u * NU + u];
+        }
+        for (int u = NU - 1; u >= 0; --u) {
+            double acc = y[u];
+            for (int l = u + 1; l < NU; ++l) acc -= G[l * NU + u] * y[l];
+            y[u] = acc / G[u * NU + u];
+        }
+        if (j == 0) break;                                 /* p_0 is not needed: Δx_0 is given */
+        for (int a = 0; a < NX; ++a) {
+            const double *Aa = A + a * NX;
+            double acc = j == k ? ax[a] : 0.0;
+            for (int i = 0; i < NX; ++i) acc += Aa[i] * p[i];
+            for (int u = 0; u < NU; ++u) acc += Kj[u * NX + a] * g[u];
+            pn[a] = acc;
+        }
+        memcpy(p, pn, sizeof p);
+    }
+    memset(Yx, 0, sizeof(double) * NX);
+    for (int j = 0; j < n; ++j) {
+        const double *A = Sx + (size_t)j * NX * NX, *B = Su + (size_t)j * NX * NU, *Kj = K + (size_t)j * NU * NX;
+        const double *dx = Yx + (size_t)j * NX;
+        double *du = Yu + (size_t)j * NU, *dn = Yx + (size_t)(j + 1) * NX;
+        for (int u = 0; u < NU; ++u) {
+            double acc = du[u];
+            for (int a = 0; a < NX; ++a) acc += Kj[u * NX + a] * dx[a];
+            du[u] = acc;
+        }
+        memset(dn, 0, sizeof(double) * NX);
+        for (int a = 0; a < NX; ++a) {
+            const double *Aa = A + a * NX, xa = dx[a];
+            if (xa != 0.0)
+                for (int i = 0; i < NX; ++i) dn[i] += Aa[i] * xa;
+        }
+        for (int u = 0; u < NU; ++u) {
+            const double *Bu = B + u * NX, uu = du[u];
+            for (int i = 0; i < NX; ++i) dn[i] += Bu[i] * uu;
+        }
+    }
+}
+
+/* the lower Cholesky factor C of the leading q x q block of M (leading dimension ld); 0, or 1 if
+   M is not numerically positive definite */
+static int chol(const double *M, int q, int ld, double *C) {
+    for (int j = 0; j < q; ++j) {
+        double d = M[(size_t)j * ld + j];
+        for (int l = 0; l < j; ++l) d -= C[(size_t)j * ld + l] * C[(size_t)j * ld + l];
+        if (!(d > 0.0)) return 1;
+        d = sqrt(d);
+        C[(size_t)j * ld + j] = d;
+        for (int i = j + 1; i < q; ++i) {
+            double acc = M[(size_t)i * ld + j];
+            for (int l = 0; l < j; ++l) acc -= C[(size_t)i * ld + l] * C[(size_t)j * ld + l];
+            C[(size_t)i * ld + j] = acc / d;
+        }
+    }
+    return 0;
+}
+
+#define AS_PRIMAL_TOL 1e-9     /* a row violated by more than this is added */
+#define AS_ZERO_TOL 1e-12      /* relative to n_pᵀH⁻¹n_p: a new row in the span of the active ones */
+
+/* The QP's solution (the condensed QP of ssmm_mpc_condense with Δx_0 = dx0, the same minimiser) by
+   the dual active-set method of Goldfarb & Idnani (1983) in its range-space form: from the
+   unconstrained minimiser (the Riccati step, ssmm_mpc_rollout), the most violated row p is added;
+   with W the active rows (normals n_j = ±a_j, multipliers λ_j ≥ 0), M_W = N_Wᵀ H⁻¹ N_W = C Cᵀ,
+   v = N_Wᵀ H⁻¹ n_p, r = M_W⁻¹ v, the primal direction dz = H⁻¹ n_p − Σ_j H⁻¹ n_j r_j, its
+   curvature δ = n_pᵀ dz = n_pᵀH⁻¹n_p − vᵀr; the step t = min(full step: violation / δ, the first
+   λ_j − t r_j to reach 0); z += t dz, λ_W −= t r, λ_p += t; a row whose λ reaches 0 leaves W, the
+   full step adds p (C grows by a row, [vᵀC⁻ᵀ, √δ]).  Every H⁻¹ a is one Riccati solve (row_solve)
+   with the factorisation of ssmm_mpc_riccati (K, Lg): no dense H.  When every row holds within
+   AS_PRIMAL_TOL, (dX, dU) is the solution.  info[0]: rows added, info[1]: |W| at the end.
+   Returns 0; 1 when the QP is infeasible (a violated row in the span of W with every r_j ≤ 0);
+   2 at max_iter or a numerically singular M_W; −1 when out of memory. */
+int ssmm_mpc_activeset(const ssmm_qp_layout *L, const double *X, const double *U, const double *dx0,
+                       const double *Sx, const double *Su, const double *xn, const double *fn,
+                       const double *dfn, const double *K, const double *kff, const double *Lg,
+                       int max_iter, double *dX, double *dU, int *info) {
+    info[0] = info[1] = 0;
+    if (ssmm_mpc_rollout(L, X, U, dx0, Sx, Su, xn, fn, dfn, K, kff, dX, dU) == 1) return 0;
+    const int n = L->n, nU = n * NU, nxs = (n + 1) * NX, nzs = nxs + nU;
+    const int mmax = nU + n * L->nb + (n + 1) * NW + 2 * n * NW, qmax = nU;
+    qp_row *R = malloc(sizeof(qp_row) * (size_t)mmax);
+    int *W = malloc(sizeof(int) * ((size_t)qmax + mmax));
+    double *buf = malloc(sizeof(double) * ((size_t)qmax * nzs + 2 * (size_t)qmax * qmax + 5 * (size_t)qmax + 2 * (size_t)nzs));
+    if (!R || !W || !buf) {
+        free(R); free(W); free(buf);
+        return -1;
+    }
+    int *act = W + qmax;
+    double *Y = buf, *M = Y + (size_t)qmax * nzs, *C = M + (size_t)qmax * qmax, *lam = C + (size_t)qmax * qmax;
+    double *sg = lam + qmax, *v = sg + qmax, *l = v + qmax, *rr = l + qmax, *Yp = rr + qmax, *dz = Yp + nzs;
+    const int m = qp_rows(L, X, U, fn, dfn, R);
+    memset(act, 0, sizeof(int) * (size_t)m);
+    int q = 0, status = 2, it;
+    for (it = 0; it < max_iter; ++it) {
+        int p = -1;
+        double worst = AS_PRIMAL_TOL, sp = 0.0;
+        for (int i = 0; i < m; ++i) {                      /* the most violated row */
+            if (act[i]) continue;
+            const double a = row_dot(R + i, dX, dU);
+            if (R[i].lo > -1e29 && R[i].lo - a > worst) worst = R[i].lo - a, p = i, sp = 1.0;
+            if (R[i].hi < 1e29 && a - R[i].hi > worst) worst = a - R[i].hi, p = i, sp = -1.0;
+        }
+        if (p < 0) {
+            status = 0;
+            break;
+        }
+        const qp_row *Rp = R + p;
+        row_solve(L, Rp, Sx, Su, K, Lg, Yp, Yp + nxs);
+        const double mpp = row_dot(Rp, Yp, Yp + nxs);
+        double lp = 0.0;
+        for (;;) {
+            for (int j = 0; j < q; ++j) v[j] = sg[j] * sp * row_dot(R + W[j], Yp, Yp + nxs);
+            for (int j = 0; j < q; ++j) {                  /* l = C⁻¹ v, r = C⁻ᵀ l */
+                double acc = v[j];
+                for (int i = 0; i < j; ++i) acc -= C[(size_t)j * qmax + i] * l[i];
+                l[j] = acc / C[(size_t)j * qmax + j];
+            }
+            double ll = 0.0;
+            for (int j = 0; j < q; ++j) ll += l[j] * l[j];
+            for (int j = q - 1; j >= 0; --j) {
+                double acc = l[j];
+                for (int i = j + 1; i < q; ++i) acc -= C[(size_t)i * qmax + j] * rr[i];
+                rr[j] = acc / C[(size_t)j * qmax + j];
+            }
+            const double delta = mpp - ll;
+            double t1 = HUGE_VAL;
+            int jm = -1;
+            for (int j = 0; j < q; ++j)
+                if (rr[j] > 0.0 && lam[j] / rr[j] < t1) t1 = lam[j] / rr[j], jm = j;
+            const double a = row_dot(Rp, dX, dU), viol = sp > 0 ? Rp->lo - a : a - Rp->hi;
+            const int dependent = !(delta > AS_ZERO_TOL * mpp);
+            if (dependent && jm < 0) {
+                status = 1;
+                goto done;
+            }
+            const double t2 = dependent ? HUGE_VAL : viol / delta, t = t1 < t2 ? t1 : t2;
+            if (!dependent) {                              /* z += t dz */
+                for (int i = 0; i < nzs; ++i) dz[i] = sp * Yp[i];
+                for (int j = 0; j < q; ++j) {
+                    const double c = -sg[j] * rr[j];
+                    const double *Yj = Y + (size_t)j * nzs;
+                    for (int i = 0; i < nzs; ++i) dz[i] += c * Yj[i];
+                }
+                for (int i = 0; i < nxs; ++i) dX[i] += t * dz[i];
+                for (int i = 0; i < nU; ++i) dU[i] += t * dz[nxs + i];
+            }
+            for (int j = 0; j < q; ++j) lam[j] -= t * rr[j];
+            lp += t;
+            if (t2 <= t1) {                                /* p joins W */
+                if (q == qmax) goto done;
+                for (int j = 0; j < q; ++j) {
+                    M[(size_t)q * qmax + j] = M[(size_t)j * qmax + q] = v[j];
+                    C[(size_t)q * qmax + j] = l[j];
+                }
+                M[(size_t)q * qmax + q] = mpp;
+                C[(size_t)q * qmax + q] = sqrt(delta);
+                memcpy(Y + (size_t)q * nzs, Yp, sizeof(double) * nzs);
+                W[q] = p, sg[q] = sp, lam[q] = lp, act[p] = 1;
+                ++q;
+                break;
+            }
+            /* W[jm] leaves: the last active row takes its place, C refactorised */
+            act[W[jm]] = 0;
+            --q;
+            if (jm != q) {
+                W[jm] = W[q], sg[jm] = sg[q], lam[jm] = lam[q];
+                memcpy(Y + (size_t)jm * nzs, Y + (size_t)q * nzs, sizeof(double) * nzs);
+                for (int j = 0; j <= q; ++j) M[(size_t)jm * qmax + j] = M[(size_t)q * qmax + j];
+                for (int j = 0; j <= q; ++j) M[(size_t)j * qmax + jm] = M[(size_t)jm * qmax + j];
+                M[(size_t)jm * qmax + jm] = M[(size_t)q * qmax + q];
+            }
+            if (chol(M, q, qmax, C)) goto done;
+        }
+    }
+done:
+    info[0] = it, info[1] = q;
+    free(R); free(W); free(buf);
+    return status;
 }
 """

@@ -6,12 +6,14 @@ preparation that needs no measurement and a feedback that does.
   one step, (X̄, Ū) with X̄_0 the state it predicted for now; the whole horizon
   linearised there (``CondensedGaussNewton.linearise``: the sensitivities in one C call,
   the residuals in one CasADi call) and the Riccati recursion of its unconstrained step
-  (feedback gains K_k, k_k: they do not depend on x0); when its step from the predicted
-  state already crosses a row, or the last feedback needed the condensed QP (active sets
-  persist from step to step), the condensed QP below is made here too, not in the feedback;
-* ``feedback(x0)``: the Riccati step's rollout from Δx_0 = x0 − X̄_0; when it meets every
-  row of the QP strictly it is the QP's solution (``CondensedGaussNewton.unconstrained``).
-  Otherwise the QP is condensed with the initial step Δx_0 as a variable of its own
+  (feedback gains K_k, k_k and the factors of the stages' reduced Hessians: they do not
+  depend on x0);
+* ``feedback(x0)``: the QP's solution from Δx_0 = x0 − X̄_0 by the dual active-set method on
+  the stage-wise form (``CondensedGaussNewton.constrained``): the Riccati step's rollout,
+  which is the solution when it meets every row strictly, else the violated rows added one
+  by one, each with one Riccati solve on the prepared factorisation.  Only when that gives
+  no solution (a reduced Hessian not positive definite, an infeasible QP, the iteration
+  limit) is the QP condensed with the initial step Δx_0 as a variable of its own
   (``condense(free_x0=True)``), so that the QP in Δu is
 
       min ½ Δuᵀ H_uu Δu + (f_u + H_ux Δx_0)ᵀ Δu
@@ -46,7 +48,7 @@ class Prepared:
     lin: Linearisation     # the horizon's linearisation and its Riccati gains
     args: tuple            # (payload, fext, ref, ubar) of the linearisation
     prepare_ms: float      # CPU time of the preparation
-    qp: QP | None = field(default=None)     # the condensed QP (free Δx_0), made when a row binds
+    qp: QP | None = field(default=None)     # the condensed QP (free Δx_0), made for DAQP's fallback only
 
 
 class RealTimeIteration:
@@ -54,7 +56,6 @@ class RealTimeIteration:
 
     def __init__(self, gn: CondensedGaussNewton):
         self.gn = gn
-        self.bound = False          # the last feedback needed the condensed QP (a row bound)
 
     def prepare(self, X, U, payload, fext, ref, ubar) -> Prepared:
         """Linearise at the guess (X, U), X[0] the predicted initial state."""
@@ -63,8 +64,6 @@ class RealTimeIteration:
         X, U = np.array(X, dtype=float), np.array(U, dtype=float)
         lin = self.gn.linearise(X, U, payload, fext, ref, ubar, times)
         prep = Prepared(X, U, lin, (payload, fext, ref, ubar), 0.0)
-        if self.bound or self.gn.unconstrained(lin) is None:      # a row binds (still, or at the predicted
-            self.condensed(prep)                                 # state): condense now, not in the feedback
         prep.prepare_ms = (time.thread_time() - c0) * 1e3
         return prep
 
@@ -78,8 +77,7 @@ class RealTimeIteration:
         """(ok, status, X, U, feedback CPU ms): the step for the measured state x0."""
         c0 = time.thread_time()
         dx0 = np.asarray(x0, dtype=float) - prep.X[0]
-        fast = self.gn.unconstrained(prep.lin, dx0)
-        self.bound = fast is None
+        fast = self.gn.constrained(prep.lin, dx0)
         if fast is not None:
             X, U = prep.X + fast[0], prep.U + fast[1]
         else:
