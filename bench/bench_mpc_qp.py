@@ -17,6 +17,17 @@ All from the same horizon sensitivities (their time, shared, is printed apart). 
 must agree (max |Δ| from the condensed step printed); CPU is the calling thread's on one BLAS thread, median of
 --repeat calls.
 
+Then the QPs where rows bind, per task: the prepared linearisation with one wheel's load margin
+raised above its linearised load (one row), and with random residual offsets (seeded; tens of
+rows: input bounds, loads, traction) — solved by
+
+* active set — ssmm/mpc/condensed.py's ``constrained`` (``ssmm_mpc_activeset`` in C: the dual
+  active-set method on the stage-wise form, each H⁻¹a one Riccati solve; what sqp and rti take);
+* condensed — condensing and DAQP (the fallback), at its default tolerance;
+
+with the number of rows at a bound and the largest difference of the steps from DAQP's at a
+tight primal tolerance (1e-10; DAQP's default 1e-6 leaves rows violated by up to that much).
+
 Usage: python bench/bench_mpc_qp.py [--tasks default husky_ur5] [--repeat 30]
 """
 from __future__ import annotations
@@ -70,8 +81,9 @@ def main(argv=None) -> int:
            f"{'sum':>6s} | {'max |step diff|':>15s} {'HPIPM':>8s}")
     print(hdr)
     print("-" * len(hdr))
+    warmed = {}
     for name in a.tasks:
-        task, cm, m = warm_controller(name)
+        task, cm, m = warmed[name] = warm_controller(name)
         gn, p = m.gn, m.prepared
         payload, fext, ref, ubar = p.args
         X, U = p.X, p.U
@@ -102,7 +114,58 @@ def main(argv=None) -> int:
               f"{t_hp:6.2f} {t_sw:6.2f} | {d_ric:15.2e} {diff:8.2e}{'' if ok else '  (HPIPM failed)'}"
               f"{'' if fast is not None else '  (a row binds: no Riccati step)'}", flush=True)
     print("step diff: the Riccati step's and HPIPM's from the condensed (DAQP) step")
+    print()
+    print("QPs where rows bind: the stage-wise active set (C) against condensing + DAQP, CPU ms median")
+    hdr = (f"{'task':10s} {'problem':14s} | {'rows at bound':>13s} | {'active set':>10s} | {'condense':>8s} "
+           f"{'DAQP':>6s} {'sum':>6s} | {'ratio':>5s} | {'max |step diff|':>15s} {'DAQP default':>12s}")
+    print(hdr)
+    print("-" * len(hdr))
+    for name in a.tasks:
+        task, cm, m = warmed[name]
+        gn, lin = m.gn, m.prepared.lin
+        rng = np.random.default_rng(3)
+        problems = [("load margin", lin, gn.margin + 0.0)]
+        fast = gn.unconstrained(lin)
+        if fast is not None:
+            fl = lin.fn + np.einsum("kxw,kx->kw", lin.dfn, fast[0])
+            problems = [("load margin", lin, float(fl[gn.first_load_stage:].min()) + 1.0)]
+        problems += [(f"offsets {s:g}", offset(gn, lin, rng, s), gn.margin) for s in (0.02, 0.05, 0.2)]
+        margin = gn.margin
+        for label, L, mg in problems:
+            gn.margin = mg
+            try:
+                with gn.blas.limit(limits=1, user_api="blas"):
+                    t_as, out = cpu_ms(lambda: gn.constrained(L), a.repeat)
+                    rows = gn.active_rows
+                    t_cond, Q = cpu_ms(lambda: gn.condense(L, times), a.repeat)
+                    t_daqp, sol = cpu_ms(lambda: daqp.solve(Q.Hu, Q.fu, Q.Au, Q.upper, Q.lower), a.repeat)
+                    tight = daqp.solve(Q.Hu, Q.fu, Q.Au, Q.upper, Q.lower, primal_tol=1e-10)[0]
+            finally:
+                gn.margin = margin
+            diff = np.abs(out[1].ravel() - tight).max() if out is not None else float("nan")
+            dd = np.abs(sol[0] - tight).max()
+            print(f"{name:10s} {label:14s} | {rows:13d} | {t_as:10.3f} | {t_cond:8.2f} {t_daqp:6.2f} "
+                  f"{t_cond + t_daqp:6.2f} | {t_as / (t_cond + t_daqp):5.2f} | {diff:15.2e} {dd:12.2e}"
+                  f"{'' if out is not None else '  (active set: no solution)'}", flush=True)
+    print("ratio: active set / (condense + DAQP); step diff: from DAQP's at primal tolerance 1e-10 "
+          "(DAQP default: DAQP's own at its default tolerance)")
     return 0
+
+
+def offset(gn, lin, rng, scale):
+    """The linearisation with random residual offsets of the given scale, its Riccati factors redone."""
+    import ctypes
+
+    from ssmm.mpc.condensed import Linearisation
+    r, Jx, Ju, rN, JxN = (x.copy() for x in lin.res)
+    r += rng.normal(scale=scale, size=r.shape)
+    rN += rng.normal(scale=scale, size=rN.shape)
+    res = (r, Jx, Ju, rN, JxN)
+    K, kff, Lg = np.empty_like(lin.K), np.empty_like(lin.kff), np.empty_like(lin.Lg)
+    ok = gn.horizon.riccati_fn(ctypes.addressof(gn._layouts[0]), lin.X.ctypes.data, *(x.ctypes.data for x in res),
+                               lin.A.ctypes.data, lin.B.ctypes.data, lin.xn.ctypes.data, K.ctypes.data,
+                               kff.ctypes.data, Lg.ctypes.data) == 0
+    return Linearisation(lin.X, lin.U, lin.args, res, lin.A, lin.B, lin.xn, lin.fn, lin.dfn, K, kff, Lg, ok)
 
 
 if __name__ == "__main__":

@@ -403,20 +403,27 @@ int ssmm_mpc_rollout(const ssmm_qp_layout *L, const double *X, const double *U, 
    The rows of ssmm_mpc_condense in its order, in the stage-wise variables (Δx_k, Δu_k):
    lo ≤ [Δx_k]_xi + xs Σ_a xv[a st] [Δx_k]_a + us [Δu_k]_ui ≤ hi (xi, ui < 0 and xv NULL: absent). */
 typedef struct {
-    int k, xi, ui, st;
+    int k, xi, ui, st, w;      /* w: the wheel of xv (the row's value from stage_loads) */
     const double *xv;
     double xs, us, lo, hi;
 } qp_row;
 
-static double row_dot(const qp_row *R, const double *dX, const double *dU) {
-    const double *dx = dX + (size_t)R->k * NX;
-    double v = 0.0;
-    if (R->xi >= 0) v += dx[R->xi];
-    if (R->xv) {
-        double a = 0.0;
-        for (int i = 0; i < NX; ++i) a += R->xv[i * R->st] * dx[i];
-        v += R->xs * a;
+/* FL_k = dfn_k Δx_k (NW per stage, k ≤ n): what the load and traction rows read of Δx */
+static void stage_loads(int n, const double *dfn, const double *dX, double *FL) {
+    for (int k = 0; k <= n; ++k) {
+        const double *D = dfn + (size_t)k * NW * NX, *dx = dX + (size_t)k * NX;
+        double *f = FL + (size_t)k * NW;
+        for (int w = 0; w < NW; ++w) f[w] = 0.0;
+        for (int a = 0; a < NX; ++a)
+            for (int w = 0; w < NW; ++w) f[w] += D[a * NW + w] * dx[a];
     }
+}
+
+/* the row's value at (ΔX, ΔU) with FL = stage_loads(ΔX) */
+static double row_dot(const qp_row *R, const double *dX, const double *dU, const double *FL) {
+    double v = 0.0;
+    if (R->xi >= 0) v += dX[(size_t)R->k * NX + R->xi];
+    if (R->xv) v += R->xs * FL[(size_t)R->k * NW + R->w];
     if (R->ui >= 0) v += R->us * dU[(size_t)R->k * NU + R->ui];
     return v;
 }
@@ -430,17 +437,17 @@ static int qp_rows(const ssmm_qp_layout *L, const double *X, const double *U, co
     for (int k = 0; k < n; ++k)
         for (int j = 0; j < NU; ++j) {
             const double u = U[(size_t)k * NU + j];
-            R[m++] = (qp_row){k, -1, j, 0, NULL, 0.0, 1.0, -1.0 - u, 1.0 - u};
+            R[m++] = (qp_row){k, -1, j, 0, -1, NULL, 0.0, 1.0, -1.0 - u, 1.0 - u};
         }
     for (int k = 1; k <= n; ++k)
         for (int q = 0; q < nb; ++q) {
             const int b = L->bidx[q];
             const double x = X[(size_t)k * NX + b];
-            R[m++] = (qp_row){k, b, -1, 0, NULL, 0.0, 0.0, L->xlo[q] - x, L->xhi[q] - x};
+            R[m++] = (qp_row){k, b, -1, 0, -1, NULL, 0.0, 0.0, L->xlo[q] - x, L->xhi[q] - x};
         }
     for (int k = fl0; k <= n; ++k)
         for (int w = 0; w < NW; ++w)
-            R[m++] = (qp_row){k, -1, -1, NW, dfn + (size_t)k * NW * NX + w, LS, 0.0,
+            R[m++] = (qp_row){k, -1, -1, NW, w, dfn + (size_t)k * NW * NX + w, LS, 0.0,
                               (L->margin - fn[(size_t)k * NW + w]) * LS, QP_INF};
     for (int s = -1; s <= 1; s += 2)                       /* traction: −, then + */
         for (int k = 0; k < n; ++k)
@@ -448,39 +455,42 @@ static int qp_rows(const ssmm_qp_layout *L, const double *X, const double *U, co
                 const int u = L->wu[w];
                 const double mu = L->rmu[w], tm = L->tau_max[u], tw = U[(size_t)k * NU + u] * tm;
                 const double f = fn[(size_t)k * NW + w];
-                R[m++] = (qp_row){k, -1, u, NW, dfn + (size_t)k * NW * NX + w, s * mu * LS, tm * LS,
+                R[m++] = (qp_row){k, -1, u, NW, w, dfn + (size_t)k * NW * NX + w, s * mu * LS, tm * LS,
                                   s < 0 ? -QP_INF : (-tw - mu * f) * LS, s < 0 ? (mu * f - tw) * LS : QP_INF};
             }
     return m;
 }
 
-/* Y = H⁻¹ a for the row R (H the condensed Hessian): the Riccati recursion's linear part for the
-   linear term a at R's stage with K_k and G_k = Lg Lgᵀ fixed (g = s + Bᵀp, k_k = +G⁻¹g: the sign
-   of H⁻¹a, not of the minimiser −H⁻¹a; p ← q + Aᵀp + K_kᵀg), then the rollout from Δx_0 = 0
-   without defects.  Yx (n+1) x NX, Yu n x NU. */
-static void row_solve(const ssmm_qp_layout *L, const qp_row *R, const double *Sx, const double *Su,
-                      const double *K, const double *Lg, double *Yx, double *Yu) {
-    const int n = L->n, k = R->k;
-    double ax[NX], p[NX], pn[NX], g[NU];
-    memset(ax, 0, sizeof ax);
-    if (R->xi >= 0) ax[R->xi] = 1.0;
-    if (R->xv)
-        for (int i = 0; i < NX; ++i) ax[i] += R->xs * R->xv[i * R->st];
-    const int j0 = k < n ? k : n - 1;
-    if (k == n) memcpy(p, ax, sizeof p);
+/* lin += c a for the row R: its coefficients at its stage in cx ((n+1) x NX) and cu (n x NU) */
+static void row_add(const qp_row *R, double c, double *cx, double *cu) {
+    double *x = cx + (size_t)R->k * NX;
+    if (R->xi >= 0) x[R->xi] += c;
+    if (R->xv) {
+        const double cs = c * R->xs;
+        for (int i = 0; i < NX; ++i) x[i] += cs * R->xv[i * R->st];
+    }
+    if (R->ui >= 0) cu[(size_t)R->k * NU + R->ui] += c * R->us;
+}
+
+/* Y = H⁻¹ c (H the condensed Hessian) for the linear term c = (cx, cu) on the stages ≤ top (the
+   others zero): the Riccati recursion's linear part with K_k and G_k = Lg Lgᵀ fixed (g = s + Bᵀp,
+   k_k = +G⁻¹g: the sign of H⁻¹c, not of the minimiser −H⁻¹c; p ← q + Aᵀp + K_kᵀg), then the
+   rollout from Δx_0 = 0 without defects.  Yx (n+1) x NX, Yu n x NU. */
+static void hinv_solve(const ssmm_qp_layout *L, const double *cx, const double *cu, int top, const double *Sx,
+                       const double *Su, const double *K, const double *Lg, double *Yx, double *Yu) {
+    const int n = L->n, j0 = top < n ? top : n - 1;
+    double p[NX], pn[NX], g[NU];
+    if (top == n) memcpy(p, cx + (size_t)n * NX, sizeof p);
     else memset(p, 0, sizeof p);
     if (j0 + 1 < n) memset(Yu + (size_t)(j0 + 1) * NU, 0, sizeof(double) * (size_t)(n - 1 - j0) * NU);
     for (int j = j0; j >= 0; --j) {
         const double *A = Sx + (size_t)j * NX * NX, *B = Su + (size_t)j * NX * NU;
-        const double *Kj = K + (size_t)j * NU * NX, *G = Lg + (size_t)j * NU * NU;
+        const double *Kj = K + (size_t)j * NU * NX, *G = Lg + (size_t)j * NU * NU, *qx = cx + (size_t)j * NX;
         double *y = Yu + (size_t)j * NU;
-        for (int u = 0; u < NU; ++u) {
-            const double *Bu = B + u * NX;
-            double acc = 0.0;
-            for (int i = 0; i < NX; ++i) acc += Bu[i] * p[i];
-            g[u] = acc;
-        }
-        if (j == k && R->ui >= 0) g[R->ui] += R->us;
+        /* g = cu + Bᵀp, pn = Aᵀp: the NU (NX) sums side by side, not one after another */
+        for (int u = 0; u < NU; ++u) g[u] = cu[(size_t)j * NU + u];
+        for (int i = 0; i < NX; ++i)
+            for (int u = 0; u < NU; ++u) g[u] += B[u * NX + i] * p[i];
         for (int u = 0; u < NU; ++u) {                     /* y = G⁻¹ g */
             double acc = g[u];
             for (int l = 0; l < u; ++l) acc -= G[u * NU + l] * y[l];
@@ -492,13 +502,11 @@ static void row_solve(const ssmm_qp_layout *L, const qp_row *R, const double *Sx
             y[u] = acc / G[u * NU + u];
         }
         if (j == 0) break;                                 /* p_0 is not needed: Δx_0 is given */
-        for (int a = 0; a < NX; ++a) {
-            const double *Aa = A + a * NX;
-            double acc = j == k ? ax[a] : 0.0;
-            for (int i = 0; i < NX; ++i) acc += Aa[i] * p[i];
-            for (int u = 0; u < NU; ++u) acc += Kj[u * NX + a] * g[u];
-            pn[a] = acc;
-        }
+        memcpy(pn, qx, sizeof pn);
+        for (int i = 0; i < NX; ++i)
+            for (int a = 0; a < NX; ++a) pn[a] += A[a * NX + i] * p[i];
+        for (int u = 0; u < NU; ++u)
+            for (int a = 0; a < NX; ++a) pn[a] += Kj[u * NX + a] * g[u];
         memcpy(p, pn, sizeof p);
     }
     memset(Yx, 0, sizeof(double) * NX);
@@ -506,11 +514,8 @@ static void row_solve(const ssmm_qp_layout *L, const qp_row *R, const double *Sx
         const double *A = Sx + (size_t)j * NX * NX, *B = Su + (size_t)j * NX * NU, *Kj = K + (size_t)j * NU * NX;
         const double *dx = Yx + (size_t)j * NX;
         double *du = Yu + (size_t)j * NU, *dn = Yx + (size_t)(j + 1) * NX;
-        for (int u = 0; u < NU; ++u) {
-            double acc = du[u];
-            for (int a = 0; a < NX; ++a) acc += Kj[u * NX + a] * dx[a];
-            du[u] = acc;
-        }
+        for (int a = 0; a < NX; ++a)
+            for (int u = 0; u < NU; ++u) du[u] += Kj[u * NX + a] * dx[a];
         memset(dn, 0, sizeof(double) * NX);
         for (int a = 0; a < NX; ++a) {
             const double *Aa = A + a * NX, xa = dx[a];
@@ -524,22 +529,29 @@ static void row_solve(const ssmm_qp_layout *L, const qp_row *R, const double *Sx
     }
 }
 
-/* the lower Cholesky factor C of the leading q x q block of M (leading dimension ld); 0, or 1 if
-   M is not numerically positive definite */
-static int chol(const double *M, int q, int ld, double *C) {
-    for (int j = 0; j < q; ++j) {
-        double d = M[(size_t)j * ld + j];
-        for (int l = 0; l < j; ++l) d -= C[(size_t)j * ld + l] * C[(size_t)j * ld + l];
-        if (!(d > 0.0)) return 1;
-        d = sqrt(d);
-        C[(size_t)j * ld + j] = d;
-        for (int i = j + 1; i < q; ++i) {
-            double acc = M[(size_t)i * ld + j];
-            for (int l = 0; l < j; ++l) acc -= C[(size_t)i * ld + l] * C[(size_t)j * ld + l];
-            C[(size_t)i * ld + j] = acc / d;
+/* C (lower, leading dimension ld, q x q, C Cᵀ = M) without row and column j: the rows below move
+   up and the trailing block takes the removed column's part (L₃₃' L₃₃'ᵀ = L₃₃ L₃₃ᵀ + l lᵀ, the
+   rank-one Cholesky update by plane rotations) */
+static void chol_remove(double *C, int q, int ld, int j) {
+    const int s = q - 1 - j;
+    double x[s > 0 ? s : 1];
+    for (int i = 0; i < s; ++i) x[i] = C[(size_t)(j + 1 + i) * ld + j];
+    for (int i = j + 1; i < q; ++i) {
+        double *dst = C + (size_t)(i - 1) * ld;
+        const double *src = C + (size_t)i * ld;
+        for (int c = 0; c < j; ++c) dst[c] = src[c];
+        for (int c = j + 1; c <= i; ++c) dst[c - 1] = src[c];
+    }
+    for (int k = 0; k < s; ++k) {
+        double *ckk = C + (size_t)(j + k) * ld + j + k;
+        const double r = hypot(*ckk, x[k]), c = r / *ckk, sn = x[k] / *ckk;
+        *ckk = r;
+        for (int i = k + 1; i < s; ++i) {
+            double *cik = C + (size_t)(j + i) * ld + j + k;
+            *cik = (*cik + sn * x[i]) / c;
+            x[i] = c * x[i] - sn * *cik;
         }
     }
-    return 0;
 }
 
 #define AS_PRIMAL_TOL 1e-9     /* a row violated by more than this is added */
@@ -549,14 +561,15 @@ static int chol(const double *M, int q, int ld, double *C) {
    the dual active-set method of Goldfarb & Idnani (1983) in its range-space form: from the
    unconstrained minimiser (the Riccati step, ssmm_mpc_rollout), the most violated row p is added;
    with W the active rows (normals n_j = ±a_j, multipliers λ_j ≥ 0), M_W = N_Wᵀ H⁻¹ N_W = C Cᵀ,
-   v = N_Wᵀ H⁻¹ n_p, r = M_W⁻¹ v, the primal direction dz = H⁻¹ n_p − Σ_j H⁻¹ n_j r_j, its
-   curvature δ = n_pᵀ dz = n_pᵀH⁻¹n_p − vᵀr; the step t = min(full step: violation / δ, the first
-   λ_j − t r_j to reach 0); z += t dz, λ_W −= t r, λ_p += t; a row whose λ reaches 0 leaves W, the
-   full step adds p (C grows by a row, [vᵀC⁻ᵀ, √δ]).  Every H⁻¹ a is one Riccati solve (row_solve)
-   with the factorisation of ssmm_mpc_riccati (K, Lg): no dense H.  When every row holds within
+   v = N_Wᵀ H⁻¹ n_p, r = M_W⁻¹ v, the primal direction dz = H⁻¹ (n_p − N_W r), its curvature
+   δ = n_pᵀ dz = n_pᵀH⁻¹n_p − vᵀr; the step t = min(full step: violation / δ, the first
+   λ_j − t r_j to reach 0); z += t dz, λ_W −= t r, λ_p += t; a row whose λ reaches 0 leaves W
+   (C downdated), the full step adds p (C grows by a row, [vᵀC⁻ᵀ, √δ]).  Every H⁻¹c is one
+   Riccati solve (hinv_solve) on the factorisation of ssmm_mpc_riccati (K, Lg): no dense H; dz
+   from the stored H⁻¹n_j of W.  When every row holds within
    AS_PRIMAL_TOL, (dX, dU) is the solution.  info[0]: rows added, info[1]: |W| at the end.
    Returns 0; 1 when the QP is infeasible (a violated row in the span of W with every r_j ≤ 0);
-   2 at max_iter or a numerically singular M_W; −1 when out of memory. */
+   2 at max_iter; −1 when out of memory. */
 int ssmm_mpc_activeset(const ssmm_qp_layout *L, const double *X, const double *U, const double *dx0,
                        const double *Sx, const double *Su, const double *xn, const double *fn,
                        const double *dfn, const double *K, const double *kff, const double *Lg,
@@ -567,23 +580,27 @@ int ssmm_mpc_activeset(const ssmm_qp_layout *L, const double *X, const double *U
     const int mmax = nU + n * L->nb + (n + 1) * NW + 2 * n * NW, qmax = nU;
     qp_row *R = malloc(sizeof(qp_row) * (size_t)mmax);
     int *W = malloc(sizeof(int) * ((size_t)qmax + mmax));
-    double *buf = malloc(sizeof(double) * ((size_t)qmax * nzs + 2 * (size_t)qmax * qmax + 5 * (size_t)qmax + 2 * (size_t)nzs));
+    double *buf = malloc(sizeof(double) * ((size_t)qmax * nzs + (size_t)qmax * qmax + 5 * (size_t)qmax + 4 * (size_t)nzs
+                                          + 2 * (size_t)(n + 1) * NW));
     if (!R || !W || !buf) {
         free(R); free(W); free(buf);
         return -1;
     }
     int *act = W + qmax;
-    double *Y = buf, *M = Y + (size_t)qmax * nzs, *C = M + (size_t)qmax * qmax, *lam = C + (size_t)qmax * qmax;
+    double *Y = buf, *C = Y + (size_t)qmax * nzs, *lam = C + (size_t)qmax * qmax;
     double *sg = lam + qmax, *v = sg + qmax, *l = v + qmax, *rr = l + qmax, *Yp = rr + qmax, *dz = Yp + nzs;
+    double *cx = dz + nzs, *cu = cx + nxs;                 /* a linear term (nzs) */
+    double *FL = cx + nzs, *FLp = FL + (size_t)(n + 1) * NW;   /* stage_loads of z and of Yp */
     const int m = qp_rows(L, X, U, fn, dfn, R);
     memset(act, 0, sizeof(int) * (size_t)m);
     int q = 0, status = 2, it;
     for (it = 0; it < max_iter; ++it) {
         int p = -1;
         double worst = AS_PRIMAL_TOL, sp = 0.0;
+        stage_loads(n, dfn, dX, FL);
         for (int i = 0; i < m; ++i) {                      /* the most violated row */
             if (act[i]) continue;
-            const double a = row_dot(R + i, dX, dU);
+            const double a = row_dot(R + i, dX, dU, FL);
             if (R[i].lo > -1e29 && R[i].lo - a > worst) worst = R[i].lo - a, p = i, sp = 1.0;
             if (R[i].hi < 1e29 && a - R[i].hi > worst) worst = a - R[i].hi, p = i, sp = -1.0;
         }
@@ -592,11 +609,14 @@ int ssmm_mpc_activeset(const ssmm_qp_layout *L, const double *X, const double *U
             break;
         }
         const qp_row *Rp = R + p;
-        row_solve(L, Rp, Sx, Su, K, Lg, Yp, Yp + nxs);
-        const double mpp = row_dot(Rp, Yp, Yp + nxs);
+        memset(cx, 0, sizeof(double) * nzs);
+        row_add(Rp, 1.0, cx, cu);
+        hinv_solve(L, cx, cu, Rp->k, Sx, Su, K, Lg, Yp, Yp + nxs);
+        stage_loads(n, dfn, Yp, FLp);
+        const double mpp = row_dot(Rp, Yp, Yp + nxs, FLp);
         double lp = 0.0;
         for (;;) {
-            for (int j = 0; j < q; ++j) v[j] = sg[j] * sp * row_dot(R + W[j], Yp, Yp + nxs);
+            for (int j = 0; j < q; ++j) v[j] = sg[j] * sp * row_dot(R + W[j], Yp, Yp + nxs, FLp);
             for (int j = 0; j < q; ++j) {                  /* l = C⁻¹ v, r = C⁻ᵀ l */
                 double acc = v[j];
                 for (int i = 0; i < j; ++i) acc -= C[(size_t)j * qmax + i] * l[i];
@@ -614,7 +634,8 @@ int ssmm_mpc_activeset(const ssmm_qp_layout *L, const double *X, const double *U
             int jm = -1;
             for (int j = 0; j < q; ++j)
                 if (rr[j] > 0.0 && lam[j] / rr[j] < t1) t1 = lam[j] / rr[j], jm = j;
-            const double a = row_dot(Rp, dX, dU), viol = sp > 0 ? Rp->lo - a : a - Rp->hi;
+            stage_loads(n, dfn, dX, FL);
+            const double a = row_dot(Rp, dX, dU, FL), viol = sp > 0 ? Rp->lo - a : a - Rp->hi;
             const int dependent = !(delta > AS_ZERO_TOL * mpp);
             if (dependent && jm < 0) {
                 status = 1;
@@ -635,28 +656,19 @@ int ssmm_mpc_activeset(const ssmm_qp_layout *L, const double *X, const double *U
             lp += t;
             if (t2 <= t1) {                                /* p joins W */
                 if (q == qmax) goto done;
-                for (int j = 0; j < q; ++j) {
-                    M[(size_t)q * qmax + j] = M[(size_t)j * qmax + q] = v[j];
-                    C[(size_t)q * qmax + j] = l[j];
-                }
-                M[(size_t)q * qmax + q] = mpp;
+                for (int j = 0; j < q; ++j) C[(size_t)q * qmax + j] = l[j];
                 C[(size_t)q * qmax + q] = sqrt(delta);
                 memcpy(Y + (size_t)q * nzs, Yp, sizeof(double) * nzs);
                 W[q] = p, sg[q] = sp, lam[q] = lp, act[p] = 1;
                 ++q;
                 break;
             }
-            /* W[jm] leaves: the last active row takes its place, C refactorised */
+            /* W[jm] leaves: the rows after it move up, C downdated */
             act[W[jm]] = 0;
+            chol_remove(C, q, qmax, jm);
+            for (int j = jm + 1; j < q; ++j) W[j - 1] = W[j], sg[j - 1] = sg[j], lam[j - 1] = lam[j];
+            memmove(Y + (size_t)jm * nzs, Y + (size_t)(jm + 1) * nzs, sizeof(double) * (size_t)(q - 1 - jm) * nzs);
             --q;
-            if (jm != q) {
-                W[jm] = W[q], sg[jm] = sg[q], lam[jm] = lam[q];
-                memcpy(Y + (size_t)jm * nzs, Y + (size_t)q * nzs, sizeof(double) * nzs);
-                for (int j = 0; j <= q; ++j) M[(size_t)jm * qmax + j] = M[(size_t)q * qmax + j];
-                for (int j = 0; j <= q; ++j) M[(size_t)j * qmax + jm] = M[(size_t)jm * qmax + j];
-                M[(size_t)jm * qmax + jm] = M[(size_t)q * qmax + q];
-            }
-            if (chol(M, q, qmax, C)) goto done;
         }
     }
 done:
