@@ -110,9 +110,14 @@ static void step(const double *x0, const double *tau, const double *pl, const do
             for (int r = 0; r < NX * NX; ++r) Zx[r] = Sx[r] + c[i] * h * Kx[r];
             for (int r = 0; r < NX * NU; ++r) Zu[r] = Su[r] + c[i] * h * Ku[r];
             ssmm_{model}_control_dynamics_jacobian(zs, tau, pl, fe, GRAVITY, GROUND, a, b);
-            csc_dense(A_colptr, A_rowind, a, NX, Ad);
-            gemm(Ad, Zx, NX, Kx);
-            gemm(Ad, Zu, NU, Ku);
+            if (s == 0 && i == 0) {{                      /* Z = [I 0]: K = [A B] (the same numbers) */
+                csc_dense(A_colptr, A_rowind, a, NX, Kx);
+                memset(Ku, 0, sizeof Ku);
+            }} else {{
+                csc_dense(A_colptr, A_rowind, a, NX, Ad);
+                gemm(Ad, Zx, NX, Kx);
+                gemm(Ad, Zu, NU, Ku);
+            }}
             csc_add(B_colptr, B_rowind, b, NU, Ku);
             for (int r = 0; r < NX * NX; ++r) Ax[r] += w[i] * Kx[r];
             for (int r = 0; r < NX * NU; ++r) Au[r] += w[i] * Ku[r];
