@@ -16,14 +16,17 @@ order — with the same full steps and the same iteration budget.  One iteration
    Δx_{k+1} = A_k Δx_k + B_k Δu_k + d_k give Δx_k = E_k Δu + e_k, so that the QP has
    only the N·nu input steps as variables;
 4. the QP  min |r̄ + J_x Δx + J_u Δu|²  s.t. the linearised bounds, load and traction
-   constraints: when its unconstrained step — the Riccati recursion on the stage-wise
-   form, ``ssmm_mpc_riccati`` and ``ssmm_mpc_rollout`` in C — meets every row strictly,
-   it is the solution; otherwise the dense condensed QP (step 3 and its rows in one C
-   call, ``ssmm_mpc_condense``) is solved by DAQP (Arnström, Bemporad & Axehill 2022, a
-   dual active-set method: a handful of iterations when few constraints are active);
+   constraints, on the stage-wise form in C (``ssmm_mpc_activeset``): its unconstrained
+   step — the Riccati recursion, ``ssmm_mpc_riccati``, and its rollout — is the solution
+   when it meets every row strictly; otherwise the violated rows enter one by one (the dual
+   active-set method of Goldfarb & Idnani 1983, every H⁻¹a one Riccati solve on the same
+   factorisation).  Only when that gives no solution (a stage's reduced Hessian not
+   positive definite, an infeasible QP, the iteration limit) is the dense condensed QP
+   (step 3 and its rows in one C call, ``ssmm_mpc_condense``) solved by DAQP (Arnström,
+   Bemporad & Axehill 2022, a dual active-set method on the dense QP);
 5. the full step: ū += Δu, x̄_k += Δx_k (the shooting gaps close to first order).
 
-A QP that DAQP reports infeasible (or a non-finite iterate) is a failed solve: the
+A QP that DAQP too reports infeasible (or a non-finite iterate) is a failed solve: the
 controller then runs CasADi's solver for that step.  The linear algebra is the C call's,
 DAQP's and CasADi's, and the full step's products run on one BLAS thread (threadpoolctl),
 so the CPU time measured in the calling thread is the whole cost.
