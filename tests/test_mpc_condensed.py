@@ -57,6 +57,33 @@ def test_horizon_call_equals_the_per_stage_functions(mpc):
     assert A2 is None and np.array_equal(xn2, xn) and np.array_equal(fn2, fn)
 
 
+def test_the_host_instruction_set_gives_the_same_numbers(mpc, monkeypatch):
+    """The shooting library built for the host's instruction set (ssmm/mpc/host.py: -march=native)
+    and the one built without it: another library, the same horizon, bit for bit."""
+    from ssmm.mpc import compiled
+    from ssmm.mpc.condensed import Horizon
+    from ssmm.mpc.host import host_flags
+    m, cm = mpc, mpc.cm
+    if not host_flags():
+        pytest.skip("the compiler takes no -march=native")
+    build = lambda: compiled.emitted_library(cm.f, cm.loads, m.dt, cm.gravity, m.ground, model=cm.name,   # noqa: E731
+                                             generated=cm.generated)
+    host = build()
+    monkeypatch.setenv("SSMM_MPC_NATIVE", "0")
+    plain = build()
+    assert host != plain
+    x0, _, _ = cm.equilibrium(0.3, m.task.payload)
+    rng = np.random.default_rng(5)
+    X = x0 + rng.normal(scale=0.01, size=(m.N + 1, cm.nx))
+    X[:, 3:7] /= np.linalg.norm(X[:, 3:7], axis=1, keepdims=True)
+    T = rng.uniform(-0.5, 0.5, size=(m.N, cm.nu)) * m.tau_max
+    fext = rng.normal(scale=100.0, size=6)
+    a = Horizon(host, cm.nx, cm.nu, cm.nw)(X, T, m.task.payload, fext)
+    b = Horizon(plain, cm.nx, cm.nu, cm.nw)(X, T, m.task.payload, fext)
+    assert np.abs(a[1]).max() > 0.5
+    assert all(np.array_equal(u, v) for u, v in zip(a, b))
+
+
 def test_condensed_steps_equal_casadis_sqp_from_the_same_warm_start(mpc):
     """Five consecutive warm-started steps: the condensed SQP's iterate, constraint
     values and cost equal sqpmethod's (HPIPM's tolerance limits the agreement)."""

@@ -16,7 +16,8 @@ of the discrete step).  ``ssmm_mpc_horizon`` runs the whole horizon in one call 
 ssmm/mpc/qp_source.py's functions the linearisation, the Riccati step and the condensing of
 ssmm/mpc/condensed.py.  Only the four
 generated functions used are compiled, with
-the wrapper below, at -O3 (the RK4 sensitivity's fixed-size loops vectorise there).
+the wrapper below, at -O3 (the RK4 sensitivity's fixed-size loops vectorise there), the large
+ones at their own flags, all for the host's instruction set (ssmm/mpc/host.py).
 """
 from __future__ import annotations
 
@@ -29,7 +30,9 @@ from derive.emit import registry
 from derive.emit.targets import TARGETS
 
 from ..backends import cache_dir, compile_functions
+from ..backends.compile import LARGE_CFLAGS
 from . import qp_source
+from .host import host_flags
 
 FLAGS = ("-O3",)
 USED = registry.subset(registry.CONTROLLER)      # the generated functions the step calls
@@ -233,7 +236,10 @@ def emitted_library(dt: float, gravity, ground, substeps: int, model: str, gener
                     nx: int, nu: int, nw: int, flags=FLAGS) -> Path:
     """The shared library of the shooting step (F, jac_F, Lw, jac_Lw, ssmm_mpc_horizon),
     compiled once into the cache: its wrapper and the generated functions it calls, one cached
-    object each (ssmm/backends/compile.py, compile_functions; the registry's large ones at their flags)."""
+    object each (ssmm/backends/compile.py, compile_functions; the registry's large ones at their
+    flags), all with the host's instruction set (ssmm/mpc/host.py)."""
+    host = host_flags()
+    flags = tuple(flags) + host
     source = (Path(generated) / TARGETS["c"].path(model, "source")).resolve()
     if not source.is_file():
         raise RuntimeError(f"{source}: not generated (run `ssmm regenerate`)")
@@ -256,8 +262,8 @@ def emitted_library(dt: float, gravity, ground, substeps: int, model: str, gener
         tmp.write_text(src)
         tmp.replace(c_file)
     large = tuple(f for f in USED if registry.declaration(f).large)
-    return compile_functions(source, USED, tuple(flags), large=large, extra_sources=[c_file],
-                             extra=(f"-I{Path(generated) / 'c'}",), stem=f"mpc_emitted_{model}")
+    return compile_functions(source, USED, flags, large=large, large_flags=tuple(LARGE_CFLAGS) + host,
+                             extra_sources=[c_file], extra=(f"-I{Path(generated) / 'c'}",), stem=f"mpc_emitted_{model}")
 
 
 def emitted_step(*args, **kwargs):
