@@ -287,7 +287,7 @@ class CondensedGaussNewton:
                                        info.ctypes.data)
         if rc != 0 or not (np.isfinite(dX).all() and np.isfinite(dU).all()):
             return None
-        self.active_rows, self.as_info = int(info[1]), info
+        self.active_rows = int(info[1])
         return dX, dU
 
     def condense(self, lin: Linearisation, times, free_x0: bool = False) -> QP:
