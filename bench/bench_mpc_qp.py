@@ -33,6 +33,7 @@ Usage: python bench/bench_mpc_qp.py [--tasks default husky_ur5] [--repeat 30]
 from __future__ import annotations
 
 import argparse
+import ctypes
 import os
 import sys
 import time
@@ -43,6 +44,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+from ssmm.mpc.condensed import Linearisation  # noqa: E402
 from ssmm.mpc.controller import MPC, ControlModel  # noqa: E402
 from ssmm.mpc.stagewise import StagewiseQP  # noqa: E402
 from ssmm.mpc.task import load_task  # noqa: E402
@@ -154,9 +156,6 @@ def main(argv=None) -> int:
 
 def offset(gn, lin, rng, scale):
     """The linearisation with random residual offsets of the given scale, its Riccati factors redone."""
-    import ctypes
-
-    from ssmm.mpc.condensed import Linearisation
     r, Jx, Ju, rN, JxN = (x.copy() for x in lin.res)
     r += rng.normal(scale=scale, size=r.shape)
     rN += rng.normal(scale=scale, size=rN.shape)
