@@ -14,7 +14,7 @@ tau), S' = S + h/6 (K_1 + 2K_2 + 2K_3 + K_4) (Hairer, Nørsett & Wanner I, II.6:
 variational equation integrated by the same method, so S' is the exact derivative
 of the discrete step).  ``ssmm_mpc_horizon`` runs the whole horizon in one call and
 ssmm/mpc/qp_source.py's functions the linearisation, the Riccati step and the condensing of
-ssmm/mpc/condensed.py.  Only the four
+ssmm/mpc/condensed.py, ssmm/mpc/activeset_source.py's its QP with the rows.  Only the four
 generated functions used are compiled, with
 the wrapper below, at -O3 (the RK4 sensitivity's fixed-size loops vectorise there), the large
 ones at their own flags, all for the host's instruction set (ssmm/mpc/host.py).
@@ -31,7 +31,7 @@ from derive.emit.targets import TARGETS
 
 from ..backends import cache_dir, compile_functions
 from ..backends.compile import LARGE_CFLAGS
-from . import qp_source
+from . import activeset_source, qp_source
 from .host import host_flags
 
 FLAGS = ("-O3",)
@@ -251,7 +251,8 @@ def emitted_library(dt: float, gravity, ground, substeps: int, model: str, gener
         gravity=", ".join(repr(float(g)) for g in gravity), nground=len(ground),
         ground=", ".join(repr(float(g)) for g in ground), a_colptr=_ints(a_colptr), a_rowind=_ints(a_rowind),
         b_colptr=_ints(b_colptr), b_rowind=_ints(b_rowind), nnz_a=len(a_rowind), nnz_b=len(b_rowind),
-        l_colptr=_ints(l_colptr), l_rowind=_ints(l_rowind), nnz_l=len(l_rowind)) + qp_source.SOURCE)
+        l_colptr=_ints(l_colptr), l_rowind=_ints(l_rowind), nnz_l=len(l_rowind)) + qp_source.SOURCE
+           + activeset_source.SOURCE)
     header = source.with_suffix(".h").read_bytes()        # included by name: part of the wrapper's key
     key = hashlib.sha256(src.encode() + header + " ".join(flags).encode()).hexdigest()[:16]
     out = cache_dir() / "mpc"
