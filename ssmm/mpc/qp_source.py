@@ -8,7 +8,7 @@ code with the sizes known at compile time.
   for k ≤ N;
 * ``ssmm_mpc_riccati`` / ``ssmm_mpc_rollout``: the unconstrained step on the stage-wise
   form (the recursion in the comment above the function) and whether it meets every row
-  of the condensed QP strictly;
+  of the condensed QP strictly (the QP with its rows: ssmm/mpc/activeset_source.py);
 * ``ssmm_mpc_condense``: with the residuals' values and Jacobians (r_k, J_x,k, J_u,k and
   the terminal r_N, J_x,N, from CasADi)
   1. condenses (Bock & Plitt 1984): d_k = x̄⁺_k − x̄_{k+1}, Δx_k = E_k z + e_k with
@@ -230,11 +230,12 @@ int ssmm_mpc_condense(const ssmm_qp_layout *L, const double *X, const double *U,
    ½|r_k + J_x Δx + J_u Δu|² (Q = J_xᵀJ_x, S = J_uᵀJ_x, R = J_uᵀJ_u, q = J_xᵀr, s = J_uᵀr) and
    Δx_{k+1} = A_k Δx_k + B_k Δu_k + d_k, from P_N = Q_N, p_N = q_N backwards:
    G = R + BᵀPB, M = S + BᵀPA, g = s + Bᵀ(Pd + p), K_k = −G⁻¹M, k_k = −G⁻¹g,
-   P ← Q + AᵀPA + MᵀK_k, p ← q + Aᵀ(Pd + p) + Mᵀk_k.  K (n x NU x NX), kff (n x NU), row-major.
+   P ← Q + AᵀPA + MᵀK_k, p ← q + Aᵀ(Pd + p) + Mᵀk_k.  K (n x NU x NX), kff (n x NU), row-major;
+   Lg (n x NU x NU, or NULL): the Cholesky factors of the G_k (lower triangles, G_k = Lg Lgᵀ).
    Returns 0, 1 when a G is not positive definite, −1 when out of memory. */
 int ssmm_mpc_riccati(const ssmm_qp_layout *L, const double *X, const double *r, const double *Jx,
                      const double *Ju, const double *rN, const double *JxN, const double *Sx,
-                     const double *Su, const double *xn, double *K, double *kff) {
+                     const double *Su, const double *xn, double *K, double *kff, double *Lg) {
     const int n = L->n, nr = L->nr, nrN = L->nrN;
     const int nj = nr > nrN ? nr : nrN;
     double P[NX * NX], p[NX], PA[NX * NX], PB[NX * NU], Pd[NX], Pn[NX * NX], pn[NX];
@@ -303,6 +304,7 @@ int ssmm_mpc_riccati(const ssmm_qp_layout *L, const double *X, const double *r, 
                 G[i * NU + j] = acc / d;
             }
         }
+        if (Lg) memcpy(Lg + (size_t)k * NU * NU, G, sizeof G);
         double *Kk = K + (size_t)k * NU * NX, *kk = kff + (size_t)k * NU;
         for (int c = 0; c <= NX; ++c) {                    /* the NX columns of M, then g */
             double y[NU];

@@ -14,9 +14,10 @@ tau), S' = S + h/6 (K_1 + 2K_2 + 2K_3 + K_4) (Hairer, Nørsett & Wanner I, II.6:
 variational equation integrated by the same method, so S' is the exact derivative
 of the discrete step).  ``ssmm_mpc_horizon`` runs the whole horizon in one call and
 ssmm/mpc/qp_source.py's functions the linearisation, the Riccati step and the condensing of
-ssmm/mpc/condensed.py.  Only the four
+ssmm/mpc/condensed.py, ssmm/mpc/activeset_source.py's its QP with the rows.  Only the four
 generated functions used are compiled, with
-the wrapper below, at -O3 (the RK4 sensitivity's fixed-size loops vectorise there).
+the wrapper below, at -O3 (the RK4 sensitivity's fixed-size loops vectorise there), the large
+ones at their own flags, all for the host's instruction set (ssmm/mpc/host.py).
 """
 from __future__ import annotations
 
@@ -30,7 +31,8 @@ from derive.emit.targets import TARGETS
 
 from ..backends import cache_dir, compile_functions
 from ..backends.compile import LARGE_CFLAGS
-from . import qp_source
+from . import activeset_source, qp_source
+from .host import host_flags
 
 FLAGS = ("-O3",)
 USED = registry.subset(registry.CONTROLLER)      # the generated functions the step calls
@@ -111,9 +113,14 @@ static void step(const double *x0, const double *tau, const double *pl, const do
             for (int r = 0; r < NX * NX; ++r) Zx[r] = Sx[r] + c[i] * h * Kx[r];
             for (int r = 0; r < NX * NU; ++r) Zu[r] = Su[r] + c[i] * h * Ku[r];
             ssmm_{model}_control_dynamics_jacobian(zs, tau, pl, fe, GRAVITY, GROUND, a, b);
-            csc_dense(A_colptr, A_rowind, a, NX, Ad);
-            gemm(Ad, Zx, NX, Kx);
-            gemm(Ad, Zu, NU, Ku);
+            if (s == 0 && i == 0) {{                      /* Z = [I 0]: K = [A B] (the same numbers) */
+                csc_dense(A_colptr, A_rowind, a, NX, Kx);
+                memset(Ku, 0, sizeof Ku);
+            }} else {{
+                csc_dense(A_colptr, A_rowind, a, NX, Ad);
+                gemm(Ad, Zx, NX, Kx);
+                gemm(Ad, Zu, NU, Ku);
+            }}
             csc_add(B_colptr, B_rowind, b, NU, Ku);
             for (int r = 0; r < NX * NX; ++r) Ax[r] += w[i] * Kx[r];
             for (int r = 0; r < NX * NU; ++r) Au[r] += w[i] * Ku[r];
@@ -229,7 +236,10 @@ def emitted_library(dt: float, gravity, ground, substeps: int, model: str, gener
                     nx: int, nu: int, nw: int, flags=FLAGS, large_flags=LARGE_CFLAGS) -> Path:
     """The shared library of the shooting step (F, jac_F, Lw, jac_Lw, ssmm_mpc_horizon),
     compiled once into the cache: its wrapper and the generated functions it calls, one cached
-    object each (ssmm/backends/compile.py, compile_functions; the registry's large ones at their flags)."""
+    object each (ssmm/backends/compile.py, compile_functions; the registry's large ones at their
+    flags), all with the host's instruction set (ssmm/mpc/host.py)."""
+    host = host_flags()
+    flags = tuple(flags) + host
     source = (Path(generated) / TARGETS["c"].path(model, "source")).resolve()
     if not source.is_file():
         raise RuntimeError(f"{source}: not generated (run `ssmm regenerate`)")
@@ -241,7 +251,8 @@ def emitted_library(dt: float, gravity, ground, substeps: int, model: str, gener
         gravity=", ".join(repr(float(g)) for g in gravity), nground=len(ground),
         ground=", ".join(repr(float(g)) for g in ground), a_colptr=_ints(a_colptr), a_rowind=_ints(a_rowind),
         b_colptr=_ints(b_colptr), b_rowind=_ints(b_rowind), nnz_a=len(a_rowind), nnz_b=len(b_rowind),
-        l_colptr=_ints(l_colptr), l_rowind=_ints(l_rowind), nnz_l=len(l_rowind)) + qp_source.SOURCE)
+        l_colptr=_ints(l_colptr), l_rowind=_ints(l_rowind), nnz_l=len(l_rowind)) + qp_source.SOURCE
+           + activeset_source.SOURCE)
     header = source.with_suffix(".h").read_bytes()        # included by name: part of the wrapper's key
     key = hashlib.sha256(src.encode() + header + " ".join(flags).encode()).hexdigest()[:16]
     out = cache_dir() / "mpc"
@@ -252,8 +263,8 @@ def emitted_library(dt: float, gravity, ground, substeps: int, model: str, gener
         tmp.write_text(src)
         tmp.replace(c_file)
     large = tuple(f for f in USED if registry.declaration(f).large)
-    return compile_functions(source, USED, tuple(flags), large=large, large_flags=tuple(large_flags), extra_sources=[c_file],
-                             extra=(f"-I{Path(generated) / 'c'}",), stem=f"mpc_emitted_{model}")
+    return compile_functions(source, USED, flags, large=large, large_flags=tuple(large_flags) + host,
+                             extra_sources=[c_file], extra=(f"-I{Path(generated) / 'c'}",), stem=f"mpc_emitted_{model}")
 
 
 def emitted_step(*args, **kwargs):
