@@ -7,18 +7,27 @@ channel's own regressors, once — and the pieces that make it so leave every nu
 - a fit's lags (``Signals.lag_change``) keep their cache's numbers when only the last few are held:
   a T within the key's rounding of an earlier one gets that one's values, even after many others;
 - the design stores a channel's own columns only (``Regressors``), the dense view has zeros in the
-  others, and after the design no column keeps its series and the signals hold no lag or spectrum.
+  others, and after the design no column keeps its series and the signals hold no lag or spectrum;
+- the reader parses a piece of the file at a time into one table (``logs.PIECE``): the numbers are
+  those of the whole text, a bad line or byte is named as before, and reading a long log holds
+  about its numbers, never its text (tracemalloc: fails if the text or a copy per column returns);
+- the design makes the noisy log's signals (the noise floor) and the log's own one after the
+  other, never both at once.
 The figures (peak memory and time of a 2881-s log, before and after): bench/bench_large_log.py.
 """
 from __future__ import annotations
+
+import importlib
+import tracemalloc
+import weakref
 
 import numpy as np
 import pytest
 
 from derive.model import load_model
-from ssmm.data import evidence, geometry, kernels, kinematics, signals, synth
+from ssmm.data import evidence, geometry, kernels, kinematics, logs, signals, synth
 from ssmm.data.identify import Settings, design
-from ssmm.data.logs import read_log
+from ssmm.data.logs import LogError, parse_log, read_log, write_log
 
 
 @pytest.fixture(scope="module")
@@ -128,3 +137,94 @@ def test_the_stored_columns_give_the_dense_designs_statistics(model, log, monkey
                 ref = np.zeros((D.nblocks, P))
                 fit._block_sum(ref, D.block_id[m], X[m] * D.off[eid][c][m][:, None])
                 assert np.array_equal(oX[:, ci], ref), (eid, c)
+
+
+def _long_log(path, n, seed=1):
+    """A valid (not physical) log of n rows at 100 Hz: smooth columns plus noise, the IMU's too."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * 0.01
+    a = 0.1 * np.sin(0.3 * t)
+    q = np.column_stack([np.sin(0.01 * t), np.cos(0.01 * t), np.full(n, 0.65), np.cos(a / 2), np.zeros(n),
+                         np.zeros(n), np.sin(a / 2)] + [np.sin(0.2 * t + k) for k in range(5)])
+    v = np.column_stack([np.cos(0.1 * t + k) for k in range(11)]) + 1e-3 * rng.normal(size=(n, 11))
+    tau = np.column_stack([100 * np.sin(0.5 * t + k) for k in range(5)]) + 0.1 * rng.normal(size=(n, 5))
+    acc = np.column_stack([np.sin(t), np.cos(t), 9.81 + 0.01 * np.sin(t)]) + 1e-3 * rng.normal(size=(n, 3))
+    q[:, :3] += 1e-4 * rng.normal(size=(n, 3))
+    return write_log(path, t, q, v, tau, acc)
+
+
+def _same_log(a, b):
+    for k in ("t", "q", "v", "tau", "acc"):
+        assert np.array_equal(getattr(a, k), getattr(b, k)), k
+    assert a.breaks == b.breaks and a.notices == b.notices and a.extra.keys() == b.extra.keys()
+
+
+def test_the_reader_reads_a_piece_at_a_time_the_numbers_of_the_whole_text(tmp_path, monkeypatch):
+    path = _long_log(tmp_path / "long.csv", 3000)
+    text = path.read_text()
+    whole = parse_log(path, text, logs.MIN_SAMPLES, {})            # the whole text at once
+    monkeypatch.setattr(logs, "PIECE", 4096)                        # ~70 pieces of the file
+    _same_log(read_log(path), whole)
+    # CR LF and CR line ends, cut into pieces anywhere: the lines Path.read_text gives
+    for end in ("\r\n", "\r"):
+        other = tmp_path / f"ends{len(end)}.csv"
+        other.write_bytes(text.replace("\n", end).encode())
+        for piece in (4096, 4097, 333):
+            monkeypatch.setattr(logs, "PIECE", piece)
+            _same_log(read_log(other), whole)
+    # a bad line, a bad byte, a ragged line late in the file: named as in the whole text
+    lines = text.splitlines()
+    for k, bad in ((2500, lines[2500].replace(",", ",x", 1)), (2600, lines[2600] + ",1"),
+                   (2999, lines[2999].rsplit(",", 1)[0])):
+        broken = tmp_path / f"bad{k}.csv"
+        broken.write_text("\n".join(lines[:k] + [bad] + lines[k + 1:]) + "\n")
+        with pytest.raises(LogError) as whole_err:
+            parse_log(broken, broken.read_text(), logs.MIN_SAMPLES, {})
+        with pytest.raises(LogError) as piece_err:
+            read_log(broken)
+        assert str(piece_err.value) == str(whole_err.value) and f"line {k + 1}" in str(piece_err.value)
+    raw = text.encode()
+    at = raw.index(b"\n", len(raw) - 5000) + 3
+    (tmp_path / "latin.csv").write_bytes(raw[:at] + b"\xe9" + raw[at + 1:])
+    with pytest.raises(LogError, match=f"not UTF-8 text \\(byte {at}\\)"):
+        read_log(tmp_path / "latin.csv")
+
+
+def test_reading_a_long_log_holds_its_numbers_not_its_text(tmp_path, monkeypatch):
+    """tracemalloc's peak while reading a 40000-row log: about the table of its numbers plus the
+    log's arrays (each ~ rows x columns x 8 bytes), not the text (more bytes than the numbers)
+    nor a copy of every column on top."""
+    path = _long_log(tmp_path / "long.csv", 40000)
+    n, ncol = 40000, len(path.open().readline().split(","))
+    numbers = n * ncol * 8
+    assert path.stat().st_size > 1.3 * numbers             # (the text alone: more than the numbers)
+    monkeypatch.setattr(logs, "PIECE", 1 << 16)
+    read_log(path)                                           # (imports and caches warmed)
+    tracemalloc.start()
+    try:
+        log = read_log(path)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert log.n == n
+    assert peak < 2.4 * numbers, f"reading held {peak / numbers:.2f} x the log's numbers"
+
+
+def test_the_design_holds_one_signals_at_a_time(model, log, monkeypatch):
+    """The noise floor's noisy signals are gone before the log's own are made (candidates.design):
+    at every ``prepare`` no other Signals is alive."""
+    made, seen = [], []                 # weak references to every Signals made; the alive at each call
+    for name in ("ssmm.data.identify.candidates", "ssmm.data.floor"):
+        mod = importlib.import_module(name)
+        prepare = mod.prepare
+
+        def counted(*a, _prepare=prepare, **k):
+            seen.append(sum(r() is not None for r in made))
+            sig = _prepare(*a, **k)
+            made.append(weakref.ref(sig))
+            return sig
+        monkeypatch.setattr(mod, "prepare", counted)
+    st = Settings()
+    D, sig = design(log, model, st, st.residual, ("payload", "imu_bias"), evidence.sensor_checks(log, model))
+    assert len(seen) == 2 and seen == [0, 0], seen          # the noisy log's, then the log's own
+    assert any(D.floor.values()) and made[1]() is sig and made[0]() is None

@@ -86,30 +86,39 @@ def find_spikes(t, cols: dict, stretches, k: int = SPIKE_K) -> list[tuple[int, s
             continue
         tt = t[lo:hi]
         alone = max(int(round(SPIKE_ALONE / float(np.median(np.diff(tt))))), k + 1)
-        dev, scale, fits = {}, {}, {}
+        # per column only its scale, where it moves and where it deviates: a column's deviations
+        # are computed again (the same numbers) only where a candidate survives the veto, so that
+        # a long log holds no deviation series of all its columns at once
+        scale, moving, over = {}, {}, {}
         for c, x in cols.items():
-            fit, _ = _neighbour_line(tt, x[lo:hi], k)
-            e = x[lo + k:hi - k] - fit
-            sc = 1.4826 * float(np.median(np.abs(e - np.median(e)))) / math.sqrt(1 + 1 / (2 * k))
-            dev[c], fits[c] = np.abs(e), fit
-            scale[c] = max(sc, 1e-9 * (1.0 + float(np.median(np.abs(x[lo:hi])))))
-        moving = {}
-        for c in cols:
-            g = dev[c] / scale[c]
+            dev, scale[c] = _deviation(tt, x[lo:hi], k)
+            g = dev / scale[c]
             moving[c] = np.maximum(g, np.maximum(np.r_[0.0, g[:-1]], np.r_[g[1:], 0.0])) > MOVING_Z
+            over[c] = np.flatnonzero(dev > SPIKE_Z * scale[c])
         busy = np.sum(list(moving.values()), axis=0)
         for c, x in cols.items():
-            cand = np.flatnonzero((dev[c] > SPIKE_Z * scale[c]) & (busy - moving[c] < MOVING_MIN))
+            cand = over[c][(busy - moving[c])[over[c]] < MOVING_MIN]
             if not cand.size:
                 continue
+            dev, _, fit = _deviation(tt, x[lo:hi], k, fit=True)
             _, r = _neighbour_line(tt, x[lo:hi], k, cand)
-            g = dev[c] / scale[c]
-            for i in cand[dev[c][cand] > SPIKE_Z * np.maximum(r, scale[c])]:
+            g = dev / scale[c]
+            for i in cand[dev[cand] > SPIKE_Z * np.maximum(r, scale[c])]:
                 if not _alone(g, int(i), k, alone):
                     continue
                 row = lo + k + int(i)
-                out.append((row, c, float(x[row]), float(fits[c][i])))
+                out.append((row, c, float(x[row]), float(fit[i])))
     return sorted(out)
+
+
+def _deviation(t, x, k: int, fit: bool = False):
+    """(|e|, the robust scale s) of one column in one stretch (``find_spikes``): e the deviation
+    of each interior sample from its neighbours' line; with `fit`, (|e|, s, the line's values)."""
+    line, _ = _neighbour_line(t, x, k)
+    e = x[k:len(x) - k] - line
+    sc = 1.4826 * float(np.median(np.abs(e - np.median(e)))) / math.sqrt(1 + 1 / (2 * k))
+    s = max(sc, 1e-9 * (1.0 + float(np.median(np.abs(x)))))
+    return (np.abs(e), s, line) if fit else (np.abs(e), s)
 
 
 def _alone(g, i: int, k: int, w: int) -> bool:

@@ -30,8 +30,8 @@ residual's smoothing; the residual processes each stretch on its own
 from __future__ import annotations
 
 import io
-import itertools
 import json
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -119,13 +119,8 @@ def read_log(path, min_samples: int = MIN_SAMPLES, topic_map=None, raw: dict | N
         return log
     if not path.is_file():
         _fail(path, "no such log file")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        _fail(path, f"cannot read: {exc.strerror or exc.__class__.__name__}")
-    except UnicodeDecodeError as exc:
-        _fail(path, f"cannot read: not UTF-8 text (byte {exc.start})")
-    return parse_log(path, text, min_samples, read_meta(path), raw, window, cols)
+    size = _check_text(path)              # (the whole file is UTF-8 text before a line is parsed)
+    return _parse(path, lambda: _file_lines(path), size, min_samples, read_meta(path), raw, window, cols)
 
 
 def parse_log(path: Path, text: str, min_samples: int, meta: dict, raw: dict | None = None,
@@ -133,8 +128,18 @@ def parse_log(path: Path, text: str, min_samples: int, meta: dict, raw: dict | N
     """Validate the CSV text of a log read from `path` (named in every message) against the
     columns of `layout` (a model's joints); gaps and isolated spikes are reported and left out
     (``_usable_rows``)."""
+    return _parse(path, lambda: _text_lines(text), (text.count("\n") + 1, len(text)), min_samples, meta, raw,
+                  window, layout)
+
+
+def _parse(path: Path, lines_of, size: tuple, min_samples: int, meta: dict, raw: dict | None = None,
+           window: float = SMOOTH_WINDOW, layout: Layout = CAT) -> Log:
+    """``parse_log`` of the lines ``lines_of()`` yields (a fresh iterator at each call: a parse
+    error is located by reading them again); `size`: (line ends, characters) of the text.  The
+    numbers go a piece at a time into one table (``_table``), never all the text nor a Python
+    object per value."""
     state, known = layout.state_columns, layout.extra_columns
-    lines = _text_lines(text)
+    lines = lines_of()
     first = next(lines, None)
     if first is None or not first.strip():
         _fail(path, "empty file (expected a header row)")
@@ -160,21 +165,14 @@ def parse_log(path: Path, text: str, min_samples: int, meta: dict, raw: dict | N
         notices.append(f"{path.name}: ignoring extra column(s): {', '.join(unknown)}")
 
     body = _without_trailing_blanks(lines)      # (trailing empty lines dropped, only those)
-    row = next(body, None)
     ncol = len(header)
-    try:
-        # the lines one at a time: a StringIO of the text would hold it again at 4 bytes a character,
-        # a list of them again at 50 bytes a line more
-        data = (np.loadtxt(itertools.chain([row], body), delimiter=",", ndmin=2) if row is not None
-                else np.zeros((0, ncol)))
-        if data.shape[1] != ncol:
-            raise ValueError
-    except ValueError:
-        body = text.splitlines()[1:]
-        while body and not body[-1].strip():
-            body.pop()
-        _locate_parse_error(path, body, header)
-        raise  # pragma: no cover  (_locate_parse_error always raises)
+    # rows: at most one a line, and a row of ncol numbers takes at least 2 ncol characters
+    data = _table(body, ncol, min(size[0], size[1] // (2 * ncol) + 1))
+    if data is None:
+        body = lines_of()
+        next(body)
+        _locate_parse_error(path, _without_trailing_blanks(body), header)
+        raise AssertionError  # pragma: no cover  (_locate_parse_error always raises)
     n = data.shape[0]
     if raw is not None:
         raw.update({h: data[:, i] for i, h in enumerate(header)})
@@ -205,23 +203,121 @@ def parse_log(path: Path, text: str, min_samples: int, meta: dict, raw: dict | N
     _check_quaternions(path, cols, used)
     rows, breaks = without_spikes(path, cols, used, need, min_samples, left_out, state)
     notices += left_out
-    cols = {c: x[rows] for c, x in cols.items()}
-    t = cols["t"]
-    norm = np.linalg.norm(np.stack([cols[c] for c in ("qw", "qx", "qy", "qz")], axis=1), axis=1)
+    every = len(rows) == n              # (rows are increasing: every row, in order)
+
+    def col(c):
+        """The used rows of column c (a view of the table when every row is used)."""
+        return cols[c] if every else cols[c][rows]
+    t = col("t").copy()
+    norm = np.linalg.norm(np.stack([col(c) for c in ("qw", "qx", "qy", "qz")], axis=1), axis=1)
     nj = len(layout.joints)
-    q = np.stack([cols[c] for c in state[1:8] + state[14:14 + nj]], axis=1)
+    q = np.stack([col(c) for c in state[1:8] + state[14:14 + nj]], axis=1)
     q[:, 3:7] /= norm[:, None]
-    v = np.stack([cols[c] for c in state[8:14] + state[14 + nj:14 + 2 * nj]], axis=1)
-    tau = np.stack([cols[c] for c in state[14 + 2 * nj:]], axis=1)
-    acc = np.stack([cols[c] for c in IMU_COLUMNS], axis=1) if have_imu else None
+    v = np.stack([col(c) for c in state[8:14] + state[14 + nj:14 + 2 * nj]], axis=1)
+    tau = np.stack([col(c) for c in state[14 + 2 * nj:]], axis=1)
+    acc = np.stack([col(c) for c in IMU_COLUMNS], axis=1) if have_imu else None
     if IGNORED in meta:
         meta = dict(meta)
         notices.append(meta.pop(IGNORED))
     odd = sorted(set(meta) - META_KEYS)
     if odd:
         notices.append(f"{path.name}: sidecar keys not used: {', '.join(odd)}")
-    extra = {c: cols[c] for c in known if c in seen}
-    return Log(path, t.copy(), q, v, tau, acc, meta, notices, extra, breaks, left_out, layout)
+    extra = {c: col(c).copy() for c in known if c in seen}     # (own arrays: the table is let go)
+    return Log(path, t, q, v, tau, acc, meta, notices, extra, breaks, left_out, layout)
+
+
+PIECE = 1 << 22          # bytes (or characters) of the text read and parsed at a time
+
+
+def _table(body, ncol: int, rows_hint: int):
+    """The (rows, ncol) array of the numbers on the lines of `body` (``np.loadtxt``'s parse, a
+    piece of lines at a time, into one array grown in place), or None when a line does not parse
+    into ncol numbers (the caller names it: ``_locate_parse_error``)."""
+    data = np.empty((max(rows_hint, 1), ncol))
+    n, seen = 0, False
+    for piece in _pieces(body):
+        seen = True
+        try:
+            with warnings.catch_warnings():          # (a piece of comment lines only: no rows)
+                warnings.simplefilter("ignore", UserWarning)
+                part = np.loadtxt(piece, delimiter=",", ndmin=2)
+        except ValueError:
+            return None
+        if not len(part):
+            continue
+        if part.shape[1] != ncol:
+            return None
+        if n + len(part) > len(data):
+            data.resize((max(2 * len(data), n + len(part)), ncol), refcheck=False)
+        data[n:n + len(part)] = part
+        n += len(part)
+    if seen and not n:          # lines, but no numbers on any (what loadtxt of them all refuses)
+        return None
+    data.resize((n, ncol), refcheck=False)
+    return data
+
+
+def _pieces(lines, chars: int | None = None):
+    """The lines in lists of about `chars` characters (default PIECE)."""
+    chars = chars or PIECE
+    piece, size = [], 0
+    for ln in lines:
+        piece.append(ln)
+        size += len(ln) + 1
+        if size >= chars:
+            yield piece
+            piece, size = [], 0
+    if piece:
+        yield piece
+
+
+def _check_text(path) -> tuple:
+    """Read the file once as UTF-8 (LogError naming the first byte that is not, or the OS error):
+    (its line ends + 1, its characters)."""
+    lines = chars = 0
+    for text in _blocks(path):
+        lines += text.count("\n") + text.count("\r")
+        chars += len(text)
+    return lines + 1, chars
+
+
+def _blocks(path, size: int | None = None):
+    """The file's text in pieces of about `size` bytes, each ending at a line end (LF, else CR
+    not last in the piece: no CR LF pair is cut), decoded as UTF-8 (LogError naming the first
+    byte that is not, offset from the file's start); `size` default PIECE."""
+    size = size or PIECE
+    try:
+        with open(path, "rb") as f:
+            rest, offset = b"", 0
+            while True:
+                block = f.read(size)
+                if not block:
+                    break
+                block = rest + block
+                cut = block.rfind(b"\n") + 1 or block.rfind(b"\r", 0, len(block) - 1) + 1
+                if not cut:
+                    rest = block
+                    continue
+                rest = block[cut:]
+                yield _utf8(path, block[:cut], offset)
+                offset += cut
+            if rest:
+                yield _utf8(path, rest, offset)
+    except OSError as exc:
+        _fail(path, f"cannot read: {exc.strerror or exc.__class__.__name__}")
+
+
+def _utf8(path, block: bytes, offset: int) -> str:
+    try:
+        return block.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        _fail(path, f"cannot read: not UTF-8 text (byte {offset + exc.start})")
+
+
+def _file_lines(path):
+    """The file's lines (str.splitlines of its text, as of ``Path.read_text``'s), a piece at a time."""
+    for text in _blocks(path):
+        yield from text.splitlines()
 
 
 def _text_lines(text: str, chunk: int = 1 << 20):
