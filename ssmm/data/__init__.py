@@ -11,6 +11,7 @@
   ``residual`` (the per-channel report);
 - the evidence before the physics: ``evidence``, ``frames_check``, ``quality``, ``offsets``,
   ``floor``;
+- a long log's memory: ``heap`` (freed memory handed back between the stages);
 - identification of missing effects from the library (``identify/``, one module per stage;
   ``effects/``: what identification knows of each effect of derive/effects under its id, and
   the sensor effects), writing them into the model file (``apply``), the report (``report``,

@@ -28,17 +28,33 @@ def noise_floor(log: Log, model, opts, declared_payload: float, clean: dict,
                 noise: Noise | None = None, seed: int = 12345) -> dict[str, float]:
     """channel -> RMS of the residual change that the sensors' noise causes (units of
     the channel); ``clean`` is the channels of ``log`` as given."""
+    return floor_of(clean, noisy_channels(log, model, opts, declared_payload, noise, seed))
+
+
+def noisy_channels(log: Log, model, opts, declared_payload: float, noise: Noise | None = None,
+                   seed: int = 12345) -> dict[str, tuple]:
+    """channel -> (values, mask) of the log with the sensors' noise added: what ``floor_of``
+    compares with the clean channels.  Only these are kept (not the noisy signals nor the
+    channels' references into them), so that a caller can compute the clean signals after
+    this, never holding both (a long log's memory, issue 30)."""
     noise = noise or Noise()
     rng = np.random.default_rng(seed)
     q, v, tau, acc = add_noise(log.t, log.q, log.v, log.tau, log.acc, noise, rng)
     noisy = channels(prepare(dataclasses.replace(log, q=q, v=v, tau=tau, acc=acc), model, opts),
                      model, declared_payload)
+    return {c: (ch.values, ch.mask) for c, ch in noisy.items()}
+
+
+def floor_of(clean: dict, noisy: dict) -> dict[str, float]:
+    """channel -> RMS of noisy minus clean values where both channels have samples
+    (``noisy``: ``noisy_channels``)."""
     out = {}
     for c, ch in clean.items():
         if c not in noisy:
             continue
-        m = ch.mask & noisy[c].mask
-        d = noisy[c].values[m] - ch.values[m]
+        values, mask = noisy[c]
+        m = ch.mask & mask
+        d = values[m] - ch.values[m]
         d = d[np.isfinite(d)]
         out[c] = float(np.sqrt(np.mean(d * d))) if len(d) else 0.0
     return out

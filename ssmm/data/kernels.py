@@ -98,7 +98,8 @@ def _emitted_kernel(kind: str, model: Model, extra, content, source):
 
 ROW_ARGS = {"id": 3, "wheel_depth": 1}     # a kernel's leading arguments with one row per sample
 _RESULTS: dict = {}       # (kernel source, inputs' content) -> result: the last few evaluations
-RESULTS_BYTES = 64 << 20  # ... of at most this many bytes together (a long log's: fewer of them)
+RESULTS_BYTES = 32 << 20  # ... of at most this many bytes together (a long log's: fewer of them; one
+                          # beyond the signals' own results, which share theirs with the cache)
 
 
 def remembered(fn, source_key: str, keep: int = 8, rows: int = 1):
@@ -108,7 +109,9 @@ def remembered(fn, source_key: str, keep: int = 8, rows: int = 1):
     does not enter the inverse dynamics has the same kernel; the noise floor's noisy log is
     drawn with one seed).  Hashing the inputs costs a few per cent of an evaluation.  The first
     `rows` arguments hold one row per sample, which fn computes from that row alone: evaluated
-    in chunks of rows (``by_rows``: its temporaries those of a chunk)."""
+    in chunks of rows (``by_rows``: its temporaries those of a chunk).  The result is returned
+    read-only and shared with the cache (not a copy: a long log's inverse dynamics is held
+    once, by the signals and the cache together)."""
     def call(*args):
         h = hashlib.sha1(source_key.encode())         # (a cache key, not security: the fastest here)
         for a in args:
@@ -118,11 +121,12 @@ def remembered(fn, source_key: str, keep: int = 8, rows: int = 1):
         k = h.hexdigest()
         if k not in _RESULTS:
             out = by_rows(lambda *r: fn(*r, *args[rows:]), *args[:rows])
+            out.setflags(write=False)
             while _RESULTS and (len(_RESULTS) >= keep or
                                 sum(x.nbytes for x in _RESULTS.values()) + out.nbytes > RESULTS_BYTES):
                 _RESULTS.pop(next(iter(_RESULTS)))
             _RESULTS[k] = out
-        return _RESULTS[k].copy()
+        return _RESULTS[k]
     call.__wrapped__ = fn
     return call
 

@@ -38,6 +38,9 @@ class Options:
 # the lagged torques (each (N, 2) or (N, wheels)) a fit of a lag holds: the last few (a scan or
 # a finite-difference step rarely returns to an older T; one that does computes it again)
 LAG_ARRAYS = 8
+# the padded spectra a shift holds (a fit of a time offset shifts one signal at many delays):
+# the last few
+FFT_SPECTRA = 2
 
 
 @dataclass
@@ -73,8 +76,7 @@ class Signals:
     tau_raw: np.ndarray
     id: np.ndarray
     geom: Geometry
-    R: np.ndarray
-    g1: np.ndarray
+    gravity: np.ndarray           # (3,) in the world frame (R and g1: computed when asked)
     ground: tuple
     mu: float
     opts: Options
@@ -105,6 +107,21 @@ class Signals:
         for lo, _ in self.bounds[1:]:
             t[lo:] -= t[lo] - t[lo - 1] - self.dt
         return t
+
+    @property
+    def R(self):
+        """(N, 3, 3) F1 -> world (not held: computed from q again when asked, the same numbers)."""
+        return _rotations(self.q[:, 3:7])
+
+    @property
+    def g1(self):
+        """(N, 3) gravity in F1 (not held, as R)."""
+        return np.einsum("nji,j->ni", self.R, self.gravity)
+
+    @property
+    def slide_dir(self):
+        """(N, W, 2) the slip's direction at each wheel contact (not held: from slip, the same numbers)."""
+        return self.slip / np.maximum(np.linalg.norm(self.slip, axis=2), 1e-9)[..., None]
 
     # simple views
     @property
@@ -217,7 +234,7 @@ class Signals:
             F = hit[0]
         else:
             F = sfft.rfft(np.pad(x, ((pad, pad), (0, 0)), mode="edge"), m, axis=0)
-            self._fft_cache[:] = self._fft_cache[-7:] + [((x, (pad, m)), F)]
+            self._fft_cache[:] = self._fft_cache[1 - FFT_SPECTRA:] + [((x, (pad, m)), F)]
         f = np.fft.rfftfreq(m, self.dt)
         y = sfft.irfft(F * np.exp(-2j * np.pi * f * d)[:, None], m, axis=0)
         return y[pad:pad + n]
@@ -242,22 +259,22 @@ def prepare(log: Log, model: Model, opts: Options | None = None, geom: Geometry 
     v = sg(v_raw)
     vdot = sg(v_raw, deriv=1)
     tau_logged = sg(tau_raw)
-    tau = tau_logged.copy()
+    tau = tau_logged                     # (the same array unless a drive lag makes them differ)
     for eff, p in fx.active(model):
         if eff.kind == "state":          # drive lag: the applied torques lag the logged commands
             # (restarted at each stretch's first sample: its state across a gap is unknown)
+            tau = tau.copy() if tau is tau_logged else tau
             tau[:, geom.wheel_tau] = sg(each_stretch(bounds, lambda u: first_order_lag(u, p["T"], dt),
                                               tau_raw[:, geom.wheel_tau]))
     ID = kernel(model)(q, v, vdot)
-    R = _rotations(q[:, 3:7])
-    g1 = np.einsum("nji,j->ni", R, np.asarray(model.gravity, dtype=float))
     ground = tuple(log.meta.get("ground", FLAT))
     ground = tuple(float(x) for x in fx.ground(model, list(ground)))
     sig = Signals(t=t, dt=dt, q=q, v=v, vdot=vdot, tau=tau, tau_logged=tau_logged, tau_raw=tau_raw, id=ID,
-                  geom=geom, R=R, g1=g1, ground=ground, mu=float(model.contact.friction), opts=opts,
+                  geom=geom, gravity=np.asarray(model.gravity, dtype=float), ground=ground, mu=float(model.contact.friction), opts=opts,
                   valid=valid, acc=None if acc_raw is None else sg(acc_raw), bounds=tuple(bounds),
                   inverse_dynamics=kernel(model))
-    _derived(sig, model)
+    R = sig.R
+    _derived(sig, model, R, np.einsum("nji,j->ni", R, sig.gravity))     # (R and g1 let go after)
     return sig
 
 
@@ -271,7 +288,7 @@ def check_layout(log: Log, model: Model) -> None:
                        "ssmm/data/logs.py read_log(path, model=...))")
 
 
-def _derived(sig: Signals, model: Model):
+def _derived(sig: Signals, model: Model, R, g1):
     g, o = sig.geom, sig.opts
     q, v, vd = sig.q, sig.v, sig.vdot
     w, vl = v[:, :3], v[:, 3:6]
@@ -286,7 +303,7 @@ def _derived(sig: Signals, model: Model):
     alpha = vd[:, :3]
     a_tip = a_o + np.cross(alpha, tip) + np.cross(w, np.cross(w, tip)) + 2 * np.cross(w, rho_d) + rho_dd
     sig.extras["tip_F1"] = tip
-    sig.extras["tip_load"] = a_tip - sig.g1
+    sig.extras["tip_load"] = a_tip - g1
     # clearances above the local ground: the plane of the wheel contacts (z1 = zc in F1), so
     # that they hold whatever the (possibly undeclared) ground slope
     zc = float(g.contact[:, 2].mean())
@@ -295,7 +312,7 @@ def _derived(sig: Signals, model: Model):
                                       else np.full(len(q), float(g.corners[:, 2].min()) - zc))
     cx, cy = [], []
     for k in range(nw):
-        cw = pos + sig.R @ g.wheel_centre[k]
+        cw = pos + R @ g.wheel_centre[k]
         cx.append(cw[:, 0])
         cy.append(cw[:, 1])
     # each wheel's contact point above the ground: the contact law's own point and ground
@@ -320,7 +337,6 @@ def _derived(sig: Signals, model: Model):
         vc = vl + np.cross(w, P[k]) + v[:, 6 + k][:, None] * np.cross(g.wheel_axis[k], P[k] - g.wheel_centre[k])
         slip[:, k] = vc[:, :2]
     speed = np.linalg.norm(slip, axis=2)
-    sdir = slip / np.maximum(speed, 1e-9)[..., None]
     sig.extras["slip"] = slip
     sl = speed > o.slide_speed
     axles = np.column_stack([sl[:, g.axle == a].all(axis=1) for a in range(len(g.axle_x))])
@@ -329,7 +345,6 @@ def _derived(sig: Signals, model: Model):
     sig.extras["yaw_coefficients"] = (cM, cF)
     sig.extras["lateral_weight"] = weight_axle[:, g.axle]
     sig.extras["sliding"] = checked
-    sig.extras["slide_dir"] = sdir
     sig.extras["friction_lateral"] = sig.friction_lateral_of(N_hat)
     # gripping wheels: no sideways slip, loaded, their axle not skidding, and a longitudinal force
     # (from the wheel's own row) well inside the friction cone (else the tyre spins or skids)
@@ -343,14 +358,14 @@ def _derived(sig: Signals, model: Model):
     grip &= ~sig.wheel_axle_sliding
     sig.extras["gripping"] = grip
     # IMU prediction from the state stream
-    sig.extras["acc_pred"] = vd[:, 3:6] + np.cross(w, vl) - sig.g1
+    sig.extras["acc_pred"] = vd[:, 3:6] + np.cross(w, vl) - g1
 
 
 def _extra(name):
     return property(lambda self: self.extras[name])
 
 
-for _n in ("tip_F1", "tip_load", "N_hat", "slip", "slide_dir", "sliding", "axle_sliding", "lateral_weight",
+for _n in ("tip_F1", "tip_load", "N_hat", "slip", "sliding", "axle_sliding", "lateral_weight",
            "friction_lateral", "centroid_world",
            "gripping", "wheel_force", "wheel_axle_sliding", "joint_axis", "joint_origin",
            "acc_pred", "tip_clearance", "corner_clearance", "wheel_height", "loaded"):

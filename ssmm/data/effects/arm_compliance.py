@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import savgol_filter
 
+from ..kernels import by_rows
 from ..log_gaps import smoothing_samples
 from .base import JOINTS, Machine, Param
 
@@ -66,19 +67,18 @@ class ArmCompliance(Machine):
             # derivative, correlated with the residual's noise (a false fit), not a lead
             zero = np.zeros((len(raw), 1))
             return {c: (zero, None) for c in g.joints + ("traction", "lateral")}
-        dq = np.zeros_like(sig.q)
-        dv = np.zeros_like(sig.v)
-        dvd = np.zeros_like(sig.vdot)
-        dq[:, jq] = raw
         w = smoothing_samples(sig.dt, PRE * sig.opts.window, sig.opts.polyorder)
         pre = sig.each(lambda x: savgol_filter(x, w, sig.opts.polyorder, mode="interp"), raw)
         rate = sig.each(lambda x: np.gradient(x, sig.dt), pre)
-        dv[:, jv] = sig.smooth(rate)
-        dvd[:, jv] = sig.smooth(rate, deriv=1)
         f = sig.inverse_dynamics
-        plus = f(sig.q + C0 * dq, sig.v + C0 * dv, sig.vdot + C0 * dvd)
-        minus = f(sig.q - C0 * dq, sig.v - C0 * dv, sig.vdot - C0 * dvd)
-        d = -(plus - minus) / (2 * C0)        # ∂(ID(x_link) - ID(x_logged))/∂c along the lead
+
+        def change(q, v, vd, dq, dv, dvd):   # ∂(ID(x_link) - ID(x_logged))/∂c along the lead
+            lead = ((q, jq, dq), (v, jv, dv), (vd, jv, dvd))
+            plus = f(*(_stepped(x, col, dx, +1) for x, col, dx in lead))
+            minus = f(*(_stepped(x, col, dx, -1) for x, col, dx in lead))
+            return -(plus - minus) / (2 * C0)
+        # (each row from its own states alone: in chunks of rows, the stepped states of a chunk at a time)
+        d = by_rows(change, sig.q, sig.v, sig.vdot, raw, sig.smooth(rate), sig.smooth(rate, deriv=1))
         out = {jn: (d[:, g.joint_v[i]][:, None], None) for i, jn in enumerate(g.joints)}
         # the base rows and the wheels' rows at the logged state miss the same: the base's wrench
         # W = d[:6] (measured minus true -W, as a payload's: payload.py), each wheel's force d_w / r
@@ -88,6 +88,14 @@ class ArmCompliance(Machine):
         per = d[:, g.wheel_v] / sig.wheel_radius
         lat = sig.lateral(-W[:, 2], -W[:, 4], per) + sig.mu * sig.friction_lateral_of(sig.loads_of(W))
         return {**out, "traction": ((W[:, 3] + per.sum(axis=1))[:, None], None), "lateral": (lat[:, None], None)}
+
+
+def _stepped(x, col, dx, sign: int):
+    """x ± C0 e_col dx: the state stepped along the lead in one column; elsewhere x ± 0.0 (the
+    numbers x ± C0 times a dense step, zero outside the column, gives), without that dense step."""
+    y = x + 0.0 if sign > 0 else x - 0.0
+    y[:, col] = x[:, col] + C0 * dx if sign > 0 else x[:, col] - C0 * dx
+    return y
 
 
 EFFECT = ArmCompliance()

@@ -79,7 +79,7 @@ from derive.model import Model
 from .. import effects as fx
 from .. import evidence
 from ..channels import channels
-from ..floor import noise_floor
+from ..floor import floor_of, noisy_channels
 from ..logs import Log, check_duration
 from ..signals import prepare
 from .candidates import candidates, design, effect_id
@@ -109,7 +109,8 @@ def identify(log: Log, model: Model, st: Settings | None = None) -> dict:
         if m is None or not st.noise_floor:
             return {}
         declared = float(log.meta.get("payload", 0.0) or 0.0)
-        return noise_floor(log, m, st.residual, declared, channels(prepare(log, m, st.residual), m, declared))
+        noisy = noisy_channels(log, m, st.residual, declared)       # (its signals gone before the clean ones)
+        return floor_of(channels(prepare(log, m, st.residual), m, declared), noisy)
 
     def offsets_with(S, flagged, factor):
         """{channel: the residual's mean after the effects S refitted with the smoothing window

@@ -7,9 +7,9 @@ from __future__ import annotations
 from derive.model import Model
 
 from .. import effects as fx
-from .. import evidence
+from .. import evidence, heap
 from ..channels import channels
-from ..floor import noise_floor
+from ..floor import floor_of, noisy_channels
 from ..logs import Log
 from ..signals import Options, prepare
 from .fit import Cand, Design
@@ -62,16 +62,22 @@ def train_test(sig, st: Settings):
 def design(log: Log, model: Model, st: Settings, opts: Options, ids, checks=None) -> tuple[Design, object]:
     """The weighted design of the candidate effects `ids` (less the model's own) on the log;
     ``checks`` (evidence.sensor_checks): the channels and samples they leave out."""
-    sig = prepare(log, model, opts)
     declared = float(log.meta.get("payload", 0.0) or 0.0)
+    # the noisy log's channels first: its signals are gone before the log's own are made
+    noisy = noisy_channels(log, model, opts, declared) if st.noise_floor else None
+    heap.trim()
+    sig = prepare(log, model, opts)
     chans = evidence.apply_checks(checks, log, sig, channels(sig, model, declared))
     train, test, _ = train_test(sig, st)
-    floor = noise_floor(log, model, opts, declared, chans) if st.noise_floor else {}
+    floor = floor_of(chans, noisy) if noisy is not None else {}
+    del noisy
     D = Design(sig, chans, train, test, st, floor, model)
     for key, eff, const in candidates(model, sig.geom.joints, ids):
         if eff.id in model.effects or not any(c in chans for c in eff.channels_on(sig.geom.joints, const)):
             continue
         D.add(eff, const, key)
-    sig.forget()                 # the fits' remembered lags and spectra: not needed again
+        sig.forget()             # its fit's remembered lags and spectra: not needed by the next
+        heap.trim()
     D.finalize()
+    heap.trim()
     return D, sig

@@ -166,14 +166,12 @@ class Design:
             y = ch.values / self.scale[c]
             # only the columns this channel has (the others are zero in it): stored alone
             J = np.array([j for j, col in enumerate(self.columns) if c in col.x], int)
-            X = Regressors(P, J, [self.columns[j].x[c] / self.scale[c] for j in J], len(t))
-            for j in J:          # (each column's series of this channel now lives in X alone)
-                self.columns[j].x[c] = None
+            X = Regressors(P, J, (self._take(j, c) for j in J), len(t))
             # nonlinear offsets move to the left-hand side only when that effect is in the model:
             # handled in fit(); here plain y
             self.Y[c], self.X[c], self.M[c] = y, X, ch.mask
             m = ch.mask & self.train
-            Xm, ym = np.asfortranarray(X.data[m]), y[m]        # (the layout X[m][:, J] had: the same sums)
+            Xm, ym = X.rows(m), y[m]        # (the layout X[m][:, J] had: the same sums)
             for k, lo, hi in _blocks(self.block_id[m]):
                 Xb, yb = Xm[lo:hi], ym[lo:hi]
                 self.XtX[k, ci][np.ix_(J, J)] = Xb.T @ Xb
@@ -215,6 +213,12 @@ class Design:
             self.off_stats[eid] = (oX, oy, oo)
         # (the columns' and offsets' series were dropped as they went into X and off: the channels
         # each column has are kept as keys, the series held once)
+
+    def _take(self, j, c):
+        """Column j's weighted series of channel c, which from now on lives in the channel's
+        Regressors alone (the column's own is let go as it is taken)."""
+        x, self.columns[j].x[c] = self.columns[j].x[c], None
+        return x / self.scale[c]
 
     def cols_of(self, S):
         return [j for e in S for j in self.cands[e].cols]
@@ -360,10 +364,21 @@ class Regressors:
     """One channel's weighted regressor columns (N, P), of which only the columns J are stored
     (the others are zero in the channel); ``X[:, cols]`` is the dense (N, len(cols)) array."""
 
-    def __init__(self, P: int, J, cols: list, n: int):
+    def __init__(self, P: int, J, cols, n: int):
         self.shape, self.J = (n, P), np.asarray(J, int)
-        self.data = np.column_stack(cols) if cols else np.zeros((n, 0))
+        self.data = np.empty((n, len(self.J)))        # (np.column_stack's array, filled a column at a time)
+        for k, x in enumerate(cols):
+            self.data[:, k] = x
         self.where = {int(j): k for k, j in enumerate(self.J)}
+
+    def rows(self, m):
+        """The stored columns at the rows of mask m, in Fortran order (np.asfortranarray(data[m])),
+        copied a column at a time."""
+        idx = np.flatnonzero(m)
+        out = np.empty((len(idx), self.data.shape[1]), order="F")
+        for k in range(self.data.shape[1]):
+            out[:, k] = self.data[idx, k]
+        return out
 
     def __getitem__(self, key):
         rows, cols = key
