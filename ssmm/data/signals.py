@@ -270,7 +270,8 @@ def prepare(log: Log, model: Model, opts: Options | None = None, geom: Geometry 
     ground = tuple(log.meta.get("ground", FLAT))
     ground = tuple(float(x) for x in fx.ground(model, list(ground)))
     sig = Signals(t=t, dt=dt, q=q, v=v, vdot=vdot, tau=tau, tau_logged=tau_logged, tau_raw=tau_raw, id=ID,
-                  geom=geom, gravity=np.asarray(model.gravity, dtype=float), ground=ground, mu=float(model.contact.friction), opts=opts,
+                  geom=geom, gravity=np.asarray(model.gravity, dtype=float), ground=ground,
+                  mu=float(model.contact.friction), opts=opts,
                   valid=valid, acc=None if acc_raw is None else sg(acc_raw), bounds=tuple(bounds),
                   inverse_dynamics=kernel(model))
     R = sig.R

@@ -206,7 +206,10 @@ class Design:
                 om = o[c][m]
                 X = self.X[c]
                 part = np.zeros((self.nblocks, len(X.J)))
-                _block_sum(part, b, X.data[m] * om[:, None])
+                xo = X.data[m]
+                xo *= om[:, None]            # (in place: the product X.data[m] * om gave)
+                _block_sum(part, b, xo)
+                del xo
                 oX[:, ci, X.J] = part
                 _block_sum(oy[:, ci], b, self.Y[c][m] * om)
                 _block_sum(oo[:, ci], b, om * om)
