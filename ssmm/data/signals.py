@@ -38,6 +38,10 @@ class Options:
 # the lagged torques (each (N, 2) or (N, wheels)) a fit of a lag holds: the last few (a scan or
 # a finite-difference step rarely returns to an older T; one that does computes it again)
 LAG_ARRAYS = 8
+# what the decision, its report and apply read of the signals once the design holds its columns
+# (identify/decision.py, explain.py, ssmm/data/offsets.py, report.py, apply.py): the states, the
+# torques and these derived quantities (``Signals.slim``)
+KEPT_AFTER_DESIGN = ("gripping", "slip", "wheel_height", "N_hat")
 # the padded spectra a shift holds (a fit of a time offset shifts one signal at many delays):
 # the last few
 FFT_SPECTRA = 2
@@ -94,6 +98,16 @@ class Signals:
         """Drop the lags and spectra held for a fit (computed again, the same, if asked again)."""
         self._lag_arrays.clear()
         self._fft_cache.clear()
+
+    def slim(self):
+        """Let go what only the channels and the candidates' regressors read, once the design is
+        made (identify): the other derived quantities, the inverse dynamics, the fits' lags and
+        spectra.  Asking for one of those afterwards fails (KeyError, None), never a silent change."""
+        self.extras = {k: x for k, x in self.extras.items() if k in KEPT_AFTER_DESIGN}
+        self.id = None
+        self._wheel_sums = None
+        self._lag_cache.clear()
+        self.forget()
 
     def each(self, f, x):
         """f applied to every stretch of x (axis 0) on its own, concatenated."""

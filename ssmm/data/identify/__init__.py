@@ -77,7 +77,7 @@ import numpy as np
 from derive.model import Model
 
 from .. import effects as fx
-from .. import evidence
+from .. import evidence, heap
 from ..channels import channels
 from ..floor import floor_of, noisy_channels
 from ..logs import Log, check_duration
@@ -100,6 +100,8 @@ def identify(log: Log, model: Model, st: Settings | None = None) -> dict:
     checks = evidence.sensor_checks(log, model)        # sensor frames and limits first (evidence.py)
     ids = st.candidates or tuple(fx.EFFECTS)
     D, sig = design(log, model, st, st.residual, ids, checks)
+    sig.slim()              # (the design holds its columns: the decision reads the states and a few more)
+    heap.trim()
 
     def floor_with(S, theta):
         """The sensors' floor of each channel for the model with the effects S at theta: what
