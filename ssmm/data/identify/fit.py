@@ -14,6 +14,7 @@ from derive import effects as model_effects
 from derive.model import Model
 
 from .. import effects as fx
+from .. import heap
 from .settings import Settings
 
 
@@ -178,6 +179,8 @@ class Design:
                 self.Xty[k, ci, J] = yb @ Xb
                 self.yty[k, ci] = yb @ yb
                 self.cnt[k, ci] = hi - lo
+            del Xm
+            heap.trim()          # (the columns' freed series handed back before the next channel's)
         # R[c, j] = 1 where column j's effect is fitted on channel c (Effect.fit_channels): the
         # normal equations keep only those rows, A θ = b with A = Σ_c diag(R_c) XᵀX_c
         self.R = np.zeros((C, P))
