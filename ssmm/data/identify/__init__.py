@@ -79,9 +79,9 @@ import numpy as np
 from derive.model import Model
 
 from .. import effects as fx
-from .. import evidence
+from .. import evidence, heap
 from ..channels import channels
-from ..floor import noise_floor
+from ..floor import floor_of, noisy_channels
 from ..logs import Log, check_duration
 from ..signals import prepare
 from .candidates import candidates, design, effect_id
@@ -102,6 +102,8 @@ def identify(log: Log, model: Model, st: Settings | None = None) -> dict:
     checks = evidence.sensor_checks(log, model)        # sensor frames and limits first (evidence.py)
     ids = st.candidates or tuple(fx.EFFECTS)
     D, sig = design(log, model, st, st.residual, ids, checks)
+    sig.slim()              # (the design holds its columns: the decision reads the states and a few more)
+    heap.trim()
 
     def floor_with(S, theta):
         """The sensors' floor of each channel for the model with the effects S at theta: what
@@ -111,7 +113,8 @@ def identify(log: Log, model: Model, st: Settings | None = None) -> dict:
         if m is None or not st.noise_floor:
             return {}
         declared = float(log.meta.get("payload", 0.0) or 0.0)
-        return noise_floor(log, m, st.residual, declared, channels(prepare(log, m, st.residual), m, declared))
+        noisy = noisy_channels(log, m, st.residual, declared)       # (its signals gone before the clean ones)
+        return floor_of(channels(prepare(log, m, st.residual), m, declared), noisy)
 
     def offsets_with(S, flagged, factor):
         """{channel: the residual's mean after the effects S refitted with the smoothing window
