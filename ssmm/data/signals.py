@@ -41,7 +41,7 @@ LAG_ARRAYS = 8
 # what the decision, its report and apply read of the signals once the design holds its columns
 # (identify/decision.py, explain.py, ssmm/data/offsets.py, report.py, apply.py): the states, the
 # torques and these derived quantities (``Signals.slim``)
-KEPT_AFTER_DESIGN = ("gripping", "slip", "wheel_height", "N_hat")
+KEPT_AFTER_DESIGN = ("gripping", "slip", "wheel_height", "N_hat", "wheel_force", "loaded")   # the last two: offsets.diagonal_loads
 # the padded spectra a shift holds (a fit of a time offset shifts one signal at many delays):
 # the last few
 FFT_SPECTRA = 2
