@@ -64,6 +64,7 @@ SLOW = {
     "tests/test_sim_physics.py::test_rest_penetration_point_contact",
     "tests/test_sim_physics.py::test_sliding_turn_flutters_with_the_papers_damping",
     "tests/test_sim_physics.py::test_turn_in_place_chatter_is_the_papers_damping",
+    "tests/test_sim_slip.py::test_paper_model_turn_time_average_against_a_finer_step",
 }
 
 

@@ -12,9 +12,13 @@ step, with the sliding direction following the point's motion, at any D/K.
 """
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from scipy.signal import lfilter
 
 from derive.contact import contact_law
 from derive.model import BUILTIN_MODELS
@@ -170,3 +174,51 @@ def test_paper_model_against_the_resolved_relaxation():
         speed = [t.v[t.t >= 1.0, 3].mean() for t in (step, resolved)]
         val = yaw if name == "turn_in_place" else speed
         assert abs(val[0] / val[1] - 1) < 0.01, (name, val)
+
+
+def _bench():
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+    import bench_slip_turn
+    return bench_slip_turn
+
+
+def test_time_average_of_a_correlated_series():
+    """bench/bench_slip_turn.py's statistic on an AR(1) series x_k = phi x_(k-1) + e_k (phi = 0.9,
+    2e5 samples): the integrated autocorrelation time (1 + phi) / (1 - phi) samples within 15 %
+    and the standard error of the mean sigma sqrt(tau / n) within 12 % (both estimates: batch
+    means, ~500 batches of 20 tau, and sigma / sqrt(n_eff)) — over 40 seeds the estimates
+    scatter by 3.8 % (tau), 2.8 % (batch means) and 2.1 % (n_eff), so the bounds are 4 of those;
+    with batches of 10 tau the batch-means error came out 2 % low on average.  The mean within
+    4 standard errors of 0; the naive sigma / sqrt(n) is 4.4x too small."""
+    tm = _bench()
+    phi, n, h = 0.9, 200_000, 0.01
+    e = np.random.default_rng(3).normal(size=n)
+    e[0] /= np.sqrt(1 - phi ** 2)                            # stationary from the start
+    x = lfilter([1.0], [1.0, -phi], e)
+    tau = (1 + phi) / (1 - phi) * h
+    se = np.sqrt(1 / (1 - phi ** 2) * tau / h / n)
+    got = tm.time_average(x, h)
+    assert got["tau"] == pytest.approx(tau, rel=0.15)
+    assert got["batch"] >= tm.BATCH_TAUS * got["tau"] - h and got["batches"] > 400
+    for key in ("se", "se_batch", "se_neff"):
+        assert got[key] == pytest.approx(se, rel=0.12), (key, got[key], se)
+    assert abs(got["mean"]) < 4 * got["se"]
+    assert x.std() / np.sqrt(n) < se / 4
+
+
+def test_paper_model_turn_time_average_against_a_finer_step():
+    """The paper model's `turn_in_place` (chaotic: bench/bench_slip_turn.py) as time averages of
+    the world yaw rate after 5 s: slip_step over 200 s against dt / 10 over 40 s within 1 % plus
+    three standard errors of the ratio (batch means; ~2 %), and the held-direction step over
+    100 s turning more slowly than slip_step by more than 5 standard errors (13 % measured)."""
+    tm = _bench()
+    res = {}
+    for lab, method, div, length in (("step", "euler", 1, 200), ("fine", "euler", 10, 40),
+                                     ("held", "euler_held_slip", 1, 100)):
+        traj, _ = tm.long_run("turn_in_place", method, H / div, length)
+        res[lab] = tm.time_average(*tm.series("turn_in_place", traj))
+    assert res["step"]["se"] < 0.01 * res["step"]["mean"]             # 200 s: ~0.75 %
+    r, dr = tm.ratio(res["step"], res["fine"])
+    assert abs(r - 1) < 0.01 + 3 * dr, (r, dr)
+    gap = res["step"]["mean"] - res["held"]["mean"]
+    assert gap > 5 * np.hypot(res["step"]["se"], res["held"]["se"]) and gap > 0.05 * res["step"]["mean"], res
