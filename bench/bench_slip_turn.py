@@ -26,6 +26,14 @@ mean rate exactly, so the time average is the heading's change over the averagin
 Runs log at LOG_RATE (a long run's log in memory; the straight speed's tau is ~2 s, the
 heading increments are exact whatever the rate).
 
+`straight` does not stay chaotic: after tens to hundreds of seconds (75, 205 and 455 s in
+three runs) the machine falls into a regular regime at the target speed (2.000 ± 0.004 m/s, the
+base's height scattering by 0.4 mm instead of 2.2 .. 2.7 mm) and stays there.  Its figure is the
+chaotic regime's (the scenario's 10 s are in it): the average up to the first window of WINDOW s
+in which the height scatters by less than HOP_Z (chaotic_until), printed with the time the
+regime ended (the unloaded shares are over the whole run).  `turn_in_place` stayed in its
+regime throughout 4000 s.
+
 Variants (dt = 2.5e-4 s, the scenarios' step): step (euler, slip_step), step/10 (euler at
 dt / 10), resolved (euler_resolved_slip: every sliding point's relaxation by RK4 in sub-steps
 of D/K, the exact relaxation over each step), held (euler_held_slip: the step before slip_step)
@@ -70,12 +78,15 @@ LOG_RATE = 20.0       # log samples per second of the long runs
 BATCH_TAUS = 20       # a batch spans at least this many integrated autocorrelation times (at 10 the
                       # batch-means error of an AR(1) series comes out ~3 % low: tests/test_sim_slip.py)
 MIN_BATCH = 2.0       # ... and at least this long [s]
+MIN_BATCHES = 5       # ... unless fewer than this many batches would fit (then shorter ones)
+WINDOW, HOP_Z = 10.0, 1e-3   # straight's chaotic regime: the base height's scatter over 10 s above
+                             # 1 mm (chaotic 2.2 .. 2.7 mm, the regular regime 0.4 mm)
 VARIANTS = {"step": ("euler", 1), "step/10": ("euler", 10), "resolved": ("euler_resolved_slip", 1),
             "held": ("euler_held_slip", 1), "implicit": ("implicit", 1), "implicit/10": ("implicit", 10)}
 # simulated seconds after T0 per scenario and variant (--scale multiplies them)
 LENGTHS = {"turn_in_place": {"step": 4000, "step/10": 1000, "resolved": 800, "held": 400,
                              "implicit": 400, "implicit/10": 100},
-           "straight": {"step": 1000, "step/10": 400, "resolved": 300, "held": 200,
+           "straight": {"step": 400, "step/10": 300, "resolved": 300, "held": 200,
                         "implicit": 200, "implicit/10": 50}}
 RATIOS = (("step", "step/10"), ("step", "resolved"), ("step/10", "resolved"), ("held", "resolved"),
           ("implicit", "step"), ("implicit/10", "step"))
@@ -88,11 +99,24 @@ def heading(q) -> np.ndarray:
     return np.unwrap(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
 
 
-def series(name: str, traj, t0: float = T0) -> tuple[np.ndarray, float]:
-    """The figure's series after t0 and its sampling interval: `turn_in_place`'s mean yaw rate
-    over each interval between log samples, `straight`'s forward speed at the samples."""
+def chaotic_until(traj, t0: float = T0) -> float | None:
+    """The end of `straight`'s chaotic regime: the start of the first window of WINDOW s after
+    t0 in which the base's height scatters by less than HOP_Z (the regular regime at the target
+    speed, which `straight` falls into after tens to hundreds of seconds, and stays), None when
+    the run stays chaotic throughout."""
+    t, z = traj.t, traj.q[:, 2]
+    for a in np.arange(t0, t[-1] - WINDOW + 1e-9, WINDOW):
+        sel = (t >= a - 1e-9) & (t < a + WINDOW - 1e-9)
+        if z[sel].std() < HOP_Z:
+            return float(a)
+    return None
+
+
+def series(name: str, traj, t0: float = T0, t1: float | None = None) -> tuple[np.ndarray, float]:
+    """The figure's series from t0 (up to t1) and its sampling interval: `turn_in_place`'s mean
+    yaw rate over each interval between log samples, `straight`'s forward speed at the samples."""
     t = traj.t
-    sel = t >= t0 - 1e-9
+    sel = (t >= t0 - 1e-9) & (t <= (np.inf if t1 is None else t1) + 1e-9)
     dt = float(t[1] - t[0])
     if name == "turn_in_place":
         return np.diff(heading(traj.q[sel])) / np.diff(t[sel]), dt
@@ -110,10 +134,10 @@ def time_average(x, dt: float, batch: float | None = None) -> dict:
     tau = n / neff * dt
     if batch is None:
         batch = max(MIN_BATCH, BATCH_TAUS * tau)
-    k = max(int(math.ceil(batch / dt - 1e-9)), 1)
-    nb = n // k
+    k = max(min(int(math.ceil(batch / dt - 1e-9)), n // MIN_BATCHES), 1)   # a short series: shorter
+    nb = n // k                                                             # batches (se_neff then rules)
     if nb < 2:
-        raise ValueError(f"time_average: {n * dt:g} s of series is fewer than two batches of {k * dt:g} s")
+        raise ValueError(f"time_average: {n} samples are fewer than two batches")
     means = x[n - nb * k:].reshape(nb, k).mean(axis=1)         # the last nb whole batches
     se_batch, se_neff = float(means.std(ddof=1) / math.sqrt(nb)), float(x.std() / math.sqrt(neff))
     return {"mean": float(x.mean()), "se": max(se_batch, se_neff), "se_batch": se_batch,
@@ -214,8 +238,11 @@ def main(argv=None) -> int:
             method, div = VARIANTS[lab]
             length = lengths.get(lab, LENGTHS[name][lab] * args.scale)
             traj, cpu = long_run(name, method, DT / div, length, yaw=args.yaw)
-            x, h = series(name, traj)
+            until = chaotic_until(traj) if name == "straight" else None     # (the turn's height
+            # scatters by less than HOP_Z while it hops; in 4000 s it did not change regime)
+            x, h = series(name, traj, t1=until)
             e = time_average(x, h)
+            e["regular_from"] = until
             saved[f"{name} {lab}"] = x
             share = traj.stats.get("no_load_share", {})
             e["unloaded"] = [float(share[w]) for w in traj.wheel_names]
@@ -223,7 +250,10 @@ def main(argv=None) -> int:
             r[lab] = e
             print(f"  {lab:12s} {e['mean']:8.5f} {e['se']:8.5f} {100 * e['se'] / abs(e['mean']):7.3f}% "
                   f"{e['se_batch']:9.5f} {e['se_neff']:9.5f} {e['tau']:7.3f} {e['batch']:6.1f} {e['batches']:4d} {e['seconds']:6.0f}  "
-                  f"{' / '.join(f'{s:.2f}' for s in e['unloaded'])}   {cpu:7.1f}", flush=True)
+                  f"{' / '.join(f'{s:.2f}' for s in e['unloaded'])}   {cpu:7.1f}"
+                  + ("" if until is None else f"   (regular from t = {until:g} s: averaged up to there)"), flush=True)
+            if args.json:
+                Path(args.json).write_text(json.dumps(res, indent=1))
         print_ratios(r)
     if earlier:
         names = list(dict.fromkeys([n for d in earlier for n in d] + list(res)))

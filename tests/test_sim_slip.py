@@ -8,7 +8,10 @@ step, with the sliding direction following the point's motion, at any D/K.
   ~24 degrees with the paper's D at dt = 2.5e-4, the slip step by the exact angle;
 * the machine: the paper model's `turn_in_place` and `straight` with the slip step against the
   resolved relaxation at the same step (a short horizon: the paper model hops and is chaotic
-  over seconds; bench/bench_slip.py compares ensembles, also with a 10x finer step).
+  over seconds; bench/bench_slip.py compares ensembles, also with a 10x finer step);
+* the time average of a chaotic run (bench/bench_slip_turn.py): its standard error on an AR(1)
+  series of known autocorrelation, and the paper model's turn rate at dt against dt / 10 and
+  the held step, with tolerances from the runs' own standard errors.
 """
 from __future__ import annotations
 
