@@ -33,7 +33,6 @@ Usage: python bench/bench_mpc_qp.py [--tasks default husky_ur5] [--repeat 30]
 from __future__ import annotations
 
 import argparse
-import ctypes
 import os
 import sys
 import time
@@ -44,7 +43,6 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-from ssmm.mpc.condensed import Linearisation  # noqa: E402
 from ssmm.mpc.controller import MPC, ControlModel  # noqa: E402
 from ssmm.mpc.stagewise import StagewiseQP  # noqa: E402
 from ssmm.mpc.task import load_task  # noqa: E402
@@ -159,13 +157,7 @@ def offset(gn, lin, rng, scale):
     r, Jx, Ju, rN, JxN = (x.copy() for x in lin.res)
     r += rng.normal(scale=scale, size=r.shape)
     rN += rng.normal(scale=scale, size=rN.shape)
-    res = (r, Jx, Ju, rN, JxN)
-    K, kff, Lg = np.empty_like(lin.K), np.empty_like(lin.kff), np.empty_like(lin.Lg)
-    ok = gn.horizon.riccati_fn(ctypes.addressof(gn._layouts[0]), lin.X.ctypes.data, *(x.ctypes.data for x in res),
-                               lin.A.ctypes.data, lin.B.ctypes.data, lin.xn.ctypes.data, K.ctypes.data,
-                               kff.ctypes.data, Lg.ctypes.data) == 0
-    return Linearisation(lin.X, lin.U, lin.args, res, lin.A, lin.B, lin.xn, lin.fn, lin.dfn, K, kff, Lg, ok)
-
+    return gn.with_residuals(lin, (r, Jx, Ju, rN, JxN))
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -13,7 +13,6 @@ every H⁻¹a is one Riccati solve, against DAQP on the condensed QP of the same
 """
 from __future__ import annotations
 
-import ctypes
 import os
 
 import numpy as np
@@ -42,17 +41,12 @@ def warm(request):
 
 def offset(gn, lin, rng, scale):
     """The linearisation with random residual offsets (and its Riccati factorisation)."""
-    from ssmm.mpc.condensed import Linearisation
     r, Jx, Ju, rN, JxN = (a.copy() for a in lin.res)
     r += rng.normal(scale=scale, size=r.shape)
     rN += rng.normal(scale=scale, size=rN.shape)
-    res = (r, Jx, Ju, rN, JxN)
-    K, kff, Lg = np.empty_like(lin.K), np.empty_like(lin.kff), np.empty_like(lin.Lg)
-    rc = gn.horizon.riccati_fn(ctypes.addressof(gn._layouts[0]), lin.X.ctypes.data, *(a.ctypes.data for a in res),
-                               lin.A.ctypes.data, lin.B.ctypes.data, lin.xn.ctypes.data, K.ctypes.data,
-                               kff.ctypes.data, Lg.ctypes.data)
-    assert rc == 0
-    return Linearisation(lin.X, lin.U, lin.args, res, lin.A, lin.B, lin.xn, lin.fn, lin.dfn, K, kff, Lg, True)
+    out = gn.with_residuals(lin, (r, Jx, Ju, rN, JxN))
+    assert out.riccati
+    return out
 
 
 def daqp_step(gn, lin, dx0, **settings):

@@ -238,7 +238,6 @@ class CondensedGaussNewton:
         r, Jx, Ju = self.stage(X[:-1], U, ref[:, :-1].T, ubar)
         A, B, xn = np.empty((N, nx, nx)), np.empty((N, nu, nx)), np.empty((N, nx))
         fn, dfn = np.empty((N + 1, nw)), np.empty((N + 1, nx, nw))
-        K, kff, Lg = np.empty((N, nu, nx)), np.empty((N, nu)), np.empty((N, nu, nu))
         pl, fe = np.array([float(payload)]), np.ascontiguousarray(fext, dtype=float)
         lay = ctypes.addressof(self._layouts[0])
         d = [a.ctypes.data for a in (X, U, pl, fe, A, B, xn, fn, dfn)]
@@ -246,11 +245,32 @@ class CondensedGaussNewton:
         h.linearise_fn(lay, *d)
         c1 = time.thread_time()
         res = (r, Jx, Ju, rN, JxN)
-        ok = h.riccati_fn(lay, d[0], *(a.ctypes.data for a in res), d[4], d[5], d[6], K.ctypes.data,
-                          kff.ctypes.data, Lg.ctypes.data) == 0
+        K, kff, Lg, ok = self._factorise(X, res, A, B, xn)
         times["jacobian"] += (c1 - c0) * 1e3                # sensitivities and residual Jacobians
         times["condense"] += (time.thread_time() - c1) * 1e3   # the Riccati recursion (condensing: ``condense``)
         return Linearisation(X, U, (payload, fext, ref, ubar), res, A, B, xn, fn, dfn, K, kff, Lg, ok)
+
+    def _factorise(self, X, res, A, B, xn):
+        """The Riccati recursion of the unconstrained step (``ssmm_mpc_riccati``): K, kff, Lg and
+        whether every stage's reduced Hessian was positive definite."""
+        N, nx, nu = self.N, self.nx, self.nu
+        K, kff, Lg = np.empty((N, nu, nx)), np.empty((N, nu)), np.empty((N, nu, nu))
+        ok = self.horizon.riccati_fn(ctypes.addressof(self._layouts[0]), X.ctypes.data,
+                                     *(a.ctypes.data for a in (*res, A, B, xn, K, kff, Lg))) == 0
+        return K, kff, Lg, ok
+
+    def with_residuals(self, lin: Linearisation, res) -> Linearisation:
+        """``lin`` with other residuals and Jacobians (r, Jx, Ju, rN, JxN), its Riccati
+        factorisation redone (the benchmark's and tests' QPs with rows at a bound)."""
+        K, kff, Lg, ok = self._factorise(lin.X, res, lin.A, lin.B, lin.xn)
+        return Linearisation(lin.X, lin.U, lin.args, res, lin.A, lin.B, lin.xn, lin.fn, lin.dfn, K, kff, Lg, ok)
+
+    def _step_buffers(self, dx0):
+        """ΔX, ΔU to be filled, the layout (its margin set) and Δx_0's address (0: none)."""
+        lay = self._layouts[0]
+        lay.margin = self.margin
+        x0p = None if dx0 is None else np.ascontiguousarray(dx0, dtype=float).ctypes.data
+        return np.empty((self.N + 1, self.nx)), np.empty((self.N, self.nu)), ctypes.addressof(lay), x0p
 
     def unconstrained(self, lin: Linearisation, dx0=None):
         """(ΔX, ΔU) of the Riccati step from Δx_0 = dx0 (default 0) when it meets every row of the
@@ -258,11 +278,8 @@ class CondensedGaussNewton:
         Hessian positive definite), the same as DAQP's to rounding — else None."""
         if not lin.riccati:
             return None
-        dX, dU = np.empty((self.N + 1, self.nx)), np.empty((self.N, self.nu))
-        lay = self._layouts[0]
-        lay.margin = self.margin
-        x0p = None if dx0 is None else np.ascontiguousarray(dx0, dtype=float).ctypes.data
-        ok = self.horizon.rollout_fn(ctypes.addressof(lay), lin.X.ctypes.data, lin.U.ctypes.data, x0p,
+        dX, dU, lay, x0p = self._step_buffers(dx0)
+        ok = self.horizon.rollout_fn(lay, lin.X.ctypes.data, lin.U.ctypes.data, x0p,
                                      *(a.ctypes.data for a in (lin.A, lin.B, lin.xn, lin.fn, lin.dfn, lin.K, lin.kff,
                                                                dX, dU)))
         return (dX, dU) if ok == 1 and np.isfinite(dX).all() and np.isfinite(dU).all() else None
@@ -276,12 +293,9 @@ class CondensedGaussNewton:
         self.active_rows = -1
         if not lin.riccati:
             return None
-        dX, dU = np.empty((self.N + 1, self.nx)), np.empty((self.N, self.nu))
-        lay = self._layouts[0]
-        lay.margin = self.margin
-        x0p = None if dx0 is None else np.ascontiguousarray(dx0, dtype=float).ctypes.data
+        dX, dU, lay, x0p = self._step_buffers(dx0)
         info = np.zeros(2, dtype=np.intc)
-        rc = self.horizon.activeset_fn(ctypes.addressof(lay), lin.X.ctypes.data, lin.U.ctypes.data, x0p,
+        rc = self.horizon.activeset_fn(lay, lin.X.ctypes.data, lin.U.ctypes.data, x0p,
                                        *(a.ctypes.data for a in (lin.A, lin.B, lin.xn, lin.fn, lin.dfn, lin.K, lin.kff,
                                                                  lin.Lg)), AS_MAX_ITER, dX.ctypes.data, dU.ctypes.data,
                                        info.ctypes.data)
