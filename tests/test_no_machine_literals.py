@@ -20,7 +20,7 @@ INSIDE = re.compile(r"(?<![A-Za-z0-9_])(wheel_(fl|fr|rl|rr)|(q|dq|tau|fn)_(fl|fr
 ALLOWED = {
     # 'arm' as a word of a file format, not a joint's name:
     "ssmm/mpc/task.py": (2, "the task file's [arm] table (the lead manipulator joint's reference; "
-                            "JointSpec.label names the [arm] table's joint so)"),
+                            "the joint is the table's `joint` or the model's first manipulator joint)"),
     "ssmm/mpc/layout.py": (1, "the task file's [arm] table"),
 }
 

@@ -4,15 +4,14 @@ Format (docs/identification.md, "Measured logs"): CSV with one header row, SI un
 one row per sample (uniform or not):
 
     t, x, y, z, qw, qx, qy, qz, wx, wy, wz, vx, vy, vz,
-    q_fl, q_fr, q_rl, q_rr, q_arm, dq_fl, dq_fr, dq_rl, dq_rr, dq_arm,
-    tau_fl, tau_fr, tau_rl, tau_rr, tau_arm, acc_x, acc_y, acc_z
+    q_<joint> ..., dq_<joint> ..., tau_<joint> ..., acc_x, acc_y, acc_z
 
 F1-origin position in the world frame (z up), unit quaternion F1 -> world,
 base angular velocity and F1-origin velocity in F1 coordinates, joint angles and
 rates, applied joint torques, IMU specific force (acceleration minus gravity) at
 the F1 origin in F1 coordinates.  The three IMU columns are optional (all or
-none); extra columns are ignored with a notice.  The joint columns above are the CAT
-262C's; a log of any machine has q_<j>, dq_<j>, tau_<j> for each of its joints in tau order
+none); extra columns are ignored with a notice.  A log of any machine has q_<j>, dq_<j>,
+tau_<j> for each of its joints in tau order
 (derive.model.Model.joint_names, ``wheel_`` stripped: ssmm/data/log_format.py ``layout``),
 read with ``read_log(path, model=...)``; a missing joint column names the model's joints.  An optional JSON sidecar
 (``LOG.ssmm-meta.json`` beside ``LOG.csv``; logs written before it also ``LOG.json`` or

@@ -111,8 +111,8 @@ class _CatArm:
 
     def command(self, cmd, t, q, v):
         qa, qad = arm_reference(t, self.sc.arm_scale, self.sc.arm_profile)
-        q_arm = q[self.q[0]]
-        cmd[self.tau[0]] = (-self.arm_moment * 9.81 * math.cos(q_arm) + 1.5e6 * (qa - q_arm)
+        angle = q[self.q[0]]
+        cmd[self.tau[0]] = (-self.arm_moment * 9.81 * math.cos(angle) + 1.5e6 * (qa - angle)
                             + 1.2e5 * (qad - v[self.v[0]]))
 
 

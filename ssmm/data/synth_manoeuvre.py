@@ -47,7 +47,7 @@ def _cycle_table(cycle: tuple) -> tuple:
 
 
 def arm_reference(t, scale=1.0, profile="sines"):
-    """q_arm reference (rad) and its rate.  "sines": two sines, speeds up to ~0.55 rad/s
+    """The single arm joint's angle reference (rad) and its rate.  "sines": two sines, speeds up to ~0.55 rad/s
     both ways (speeds vary: viscous and Coulomb friction separate); "triangle": between
     -0.5 and 0.1 rad at a constant 0.3 rad/s (|speed| constant: they do not)."""
     if profile == "triangle":

@@ -20,6 +20,7 @@ from pathlib import Path
 from ..backends.compile import _compiler
 
 
+@functools.lru_cache(maxsize=1)
 def cpu_identity() -> str:
     """A digest of the host CPU's model and feature flags (/proc/cpuinfo's first processor; else
     the platform's processor and machine names)."""

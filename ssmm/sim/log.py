@@ -1,14 +1,13 @@
 """The simulation log: CSV in the schema of measured logs, plus simulation-only columns.
 
-Columns of a model (``columns(model.joint_names, model.drive.wheels)``), for the built-in
-CAT 262C (the measured-log schema, in this order)::
+Columns of a model (``columns(model.joint_names, model.drive.wheels)``: one q_, dq_ and
+tau_ column for each of the model's joints, in its order; the measured-log schema)::
 
     t, x, y, z, qw, qx, qy, qz, wx, wy, wz, vx, vy, vz,
-    q_fl, q_fr, q_rl, q_rr, q_arm, dq_fl, dq_fr, dq_rl, dq_rr, dq_arm,
-    tau_fl, tau_fr, tau_rl, tau_rr, tau_arm, acc_x, acc_y, acc_z
+    q_<joint> ..., dq_<joint> ..., tau_<joint> ..., acc_x, acc_y, acc_z
 
-then, for simulation only, ``fn_fl, fn_fr, fn_rl, fn_rr`` (total normal force of
-each wheel).  Units SI; x, y, z and the quaternion (F1 -> world) are the base
+then, for simulation only, ``fn_<wheel>`` for each of the model's wheels (total normal
+force of each wheel).  Units SI; x, y, z and the quaternion (F1 -> world) are the base
 pose, w and v the base angular velocity and the velocity of the F1 origin in F1,
 q_*/dq_* joint angles and rates, tau_* applied joint torques, acc_* the IMU
 specific force (acceleration minus gravity) at the F1 origin in F1.  A joint
