@@ -106,6 +106,30 @@ def test_payload_regressor_is_exact_along_a_chain():
     assert np.allclose(np.hstack([np.cross(sig.tip_F1, f), f]), d[:, :6], atol=1e-8)
 
 
+
+@pytest.mark.parametrize("model_path", [SIX, LOADER, HUSKY], ids=["six_wheel", "loader", "husky_ur5"])
+def test_the_gravity_feed_forward_is_the_plants_inverse_dynamics_at_rest(model_path):
+    """The synthetic logs' manipulator feed-forward two ways: the chain's kinematics (-Σ m J_jᵀ g,
+    ssmm/data/kinematics.py) and the compiled plant's inverse dynamics at rest (the simulator's
+    control program with only its gravity gain).  Equal to 1e-12 of the largest torque at random
+    joint angles, with the base anywhere and tilted (both hold it level); not all zero."""
+    from ssmm.data.synth import plant_variant
+    from ssmm.data.synth_control import _ArmPD
+    from ssmm.sim.simulate import Simulator
+    sc = Scenario(duration=1.0, base_model=model_path)
+    sim = Simulator(*plant_variant(sc))
+    kinematic, compiled = _ArmPD(sc, sim.model), _ArmPD(sc, sim.model, sim.c)
+    assert kinematic.static is None and compiled.static is not None
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        q = np.zeros(sim.model.nq)
+        q[:3], q[3:7] = rng.normal(size=3), rng.normal(size=4)
+        q[3:7] /= np.linalg.norm(q[3:7])
+        q[7:] = rng.uniform(-np.pi, np.pi, size=sim.model.nq - 7)
+        a, b = kinematic.gravity_torque(q[None, :]), compiled.static(q)
+        assert np.abs(a).max() > 1.0
+        assert np.allclose(a, b, rtol=0, atol=1e-12 * np.abs(a).max()), (a, b)
+
 def test_the_joint_option_of_the_arm_effects(tmp_path):
     text = SIX.read_text(encoding="utf-8")
     for value, msg in (('"jib"', "effects.arm_viscous_friction.joint: 'jib' is not a manipulator joint"),

@@ -166,7 +166,7 @@ def simulate(sc: Scenario):
         ground = list(ground_vector(z0=g.get("z0", 0.0), slope_x=g["slope_x"], slope_y=g["slope_y"]))
     sim = Simulator(gen, name, src, ground=ground, dt=sc.dt, control_period=sc.control_period)
     plant = sim.model
-    driver = _Driver(sc, plant)
+    driver = _Driver(sc, plant, sim.c)
     hook = _Effects(sc, sim, driver)
     x0 = initial_state(sim.c, plant, ground, sc)
     sim.settle(x0, driver, duration=1.0, extra_forces=hook)

@@ -13,6 +13,7 @@ from derive import effects as fx
 from derive import spatial as sv
 from derive.model import DEFAULT_MODEL, build_tree, load_model
 
+from ..sim.integrate import _PI
 from .geometry import geometry
 from .kinematics import cross, manipulator_positions
 from .synth_manoeuvre import _cycle_table, _reference, arm_reference, joint_reference
@@ -26,7 +27,7 @@ class _Driver:
     at the rim of the base model's wheels, ``_WheelPI``), the manipulator joints' PD with gravity
     feed-forward (``_ArmPD``; the CAT's arm: ``_CatArm``)."""
 
-    def __init__(self, sc, plant):
+    def __init__(self, sc, plant, csim=None):
         self.sc = sc
         # where the wheels and the manipulator joints sit in tau, q and v (from the model)
         wheels = list(plant.drive.wheels)
@@ -35,7 +36,7 @@ class _Driver:
         self.left = np.array([plant.drive.side(w) > 0 for w in wheels])
         self.table = _cycle_table(tuple(tuple(c) for c in sc.cycle))
         self.wheel = _WheelPI(load_model(sc.base_model))
-        self.arm = _CatArm(sc, plant) if _CatArm.fits(plant) else _ArmPD(sc, plant)
+        self.arm = _CatArm(sc, plant) if _CatArm.fits(plant) else _ArmPD(sc, plant, csim)
         self.arm_tau, self.arm_q, self.arm_v = self.arm.tau[0], self.arm.q[0], self.arm.v[0]
         self.ntau = len(plant.joints)
         self.integ = np.zeros(len(wheels))
@@ -125,9 +126,11 @@ class _ArmPD:
     its axis, or their mass for a prismatic joint, at the reference's centre): kp = I ω²,
     kd = 2 ζ ω I (ARM_OMEGA, ARM_ZETA: the CAT arm's loop), plus the gravity torque of the
     bodies it carries and of the payload (J_jᵀ m g at each centre of mass, the base held level)
-    fed forward."""
+    fed forward.  Given the plant's compiled simulator (``csim``, ssmm/sim/integrate.py CSim),
+    the feed-forward is its inverse dynamics at rest (``_StaticGravity``); without it, the
+    same torque from the chain's kinematics (``gravity_torque``)."""
 
-    def __init__(self, sc, plant):
+    def __init__(self, sc, plant, csim=None):
         self.sc, self.g = sc, geometry(plant)     # (the manipulator's chain: kinematics.py)
         g = self.g
         self.tau, self.q, self.v = list(g.joint_tau), list(g.joint_q), list(g.joint_v)
@@ -150,6 +153,7 @@ class _ArmPD:
         q0 = np.zeros((1, plant.nq))
         q0[0, g.joint_q] = [joint_reference(0.0, k, self.lim[k], g.prismatic[k], sc)[0] for k in range(len(g.joints))]
         inertia = self.reflected_inertia(q0)
+        self.static = None if csim is None else _StaticGravity(csim, self.gravity, g.joint_tau)
         self.kp = inertia * ARM_OMEGA ** 2
         self.kd = 2 * ARM_ZETA * ARM_OMEGA * inertia
 
@@ -206,6 +210,32 @@ class _ArmPD:
     def command(self, cmd, t, q, v):
         g = self.g
         qr, qdr = self.reference(t)
-        ff = self.gravity_torque(np.asarray(q, float)[None, :])
+        ff = self.gravity_torque(np.asarray(q, float)[None, :]) if self.static is None else self.static(q)
         cmd[g.joint_tau] = ff + self.kp * (qr - q[g.joint_q]) + self.kd * (qdr - v[g.joint_v])
 
+
+
+class _StaticGravity:
+    """The manipulator joints' static gravity torque g(q) from the compiled plant: the control
+    program of ssmm/sim/integrator.c (ssmm_sim_control) with only its gravity gain set, i.e. the
+    inverse dynamics at v = 0, vdot = 0, no external force (RNEA, Featherstone RBDA 5.3), the
+    base at the origin and level (_ArmPD.gravity_torque's convention); the joint angles of q."""
+
+    def __init__(self, csim, gravity, joint_tau):
+        self.c, self.joint_tau = csim, np.asarray(joint_tau)
+        gains = np.zeros((csim.ntau, 4))
+        gains[self.joint_tau, 3] = 1.0
+        self.x = np.zeros(csim.nx)
+        self.x[3] = 1.0                                   # the identity quaternion [w, x, y, z]
+        self.tau = np.zeros(csim.ntau)
+        tabs = np.zeros(6 * csim.ntau, dtype=np.int32)   # every table empty: ff = qref = vref = 0
+        self._keep = (gains.ravel(), tabs, np.zeros(1), np.ascontiguousarray(gravity, dtype=float))
+        self._args = (self.x.ctypes.data, self._keep[0].ctypes.data, tabs.ctypes.data_as(_PI),
+                      self._keep[2].ctypes.data, self._keep[2].ctypes.data, self._keep[3].ctypes.data,
+                      self.tau.ctypes.data, None if csim.params is None else csim.params.ctypes.data)
+
+    def __call__(self, q) -> np.ndarray:
+        nq = self.c.nq
+        self.x[7:nq] = q[7:nq]
+        self.c.lib.ssmm_sim_control(0.0, *self._args)
+        return self.tau[self.joint_tau]
