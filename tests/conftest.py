@@ -1,5 +1,12 @@
+import os
+
 import numpy as np
 import pytest
+
+# the registry's large functions (the state Jacobian, the derivatives) at -O0 in the tests:
+# they are called for their values, a few times each; -O1 compiles them several times slower
+# (ssmm/backends/compile.py large_cflags, docs/derivation.md)
+os.environ.setdefault("SSMM_LARGE_CFLAGS", "-O0")
 
 
 def random_states(model, n, seed=0):

@@ -116,6 +116,30 @@ def test_a_function_object_is_keyed_by_its_own_text(tmp_path, monkeypatch):
     assert lib.is_file() and compile_functions(src, ["mass_matrix"]) == lib
 
 
+def test_the_large_functions_flags_follow_the_environment(tmp_path, monkeypatch):
+    """$SSMM_LARGE_CFLAGS sets the flags of the functions compiled as large (unset or blank:
+    LARGE_CFLAGS); another level is another library under another key, with the same values."""
+    import ctypes
+
+    import numpy as np
+
+    from ssmm.backends.compile import LARGE_CFLAGS, compile_functions, large_cflags
+    monkeypatch.setenv("SSMM_CACHE", str(tmp_path / "cache"))
+    src = _small_set(tmp_path) / "c" / "ssmm_paper_closed_forms.c"
+    q = np.random.default_rng(2).normal(size=load_model(SMALL).nq)
+    libs, values = [], []
+    for level in ("-O0", "-O2", " "):
+        monkeypatch.setenv("SSMM_LARGE_CFLAGS", level)
+        assert large_cflags() == (tuple(level.split()) or LARGE_CFLAGS)
+        libs.append(compile_functions(src, ["mass_matrix"], large=("mass_matrix",)))
+        H = np.empty((len(q) - 1, len(q) - 1))
+        P = ctypes.POINTER(ctypes.c_double)
+        ctypes.CDLL(str(libs[-1])).ssmm_paper_closed_forms_mass_matrix(q.ctypes.data_as(P), H.ctypes.data_as(P))
+        values.append(H)
+    assert len(set(libs)) == 3
+    assert all(np.array_equal(values[0], v) for v in values[1:])
+
+
 def _small_set(tmp_path) -> Path:
     out = tmp_path / "small"
     if not out.exists():

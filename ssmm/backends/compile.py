@@ -30,8 +30,15 @@ def _die_with_parent() -> None:
 # `make lib` and the benchmarks keep their own flags.
 CFLAGS = ("-O1",)
 # the flags of the functions declared large (derive/emit/registry.py: the state and control-model
-# Jacobians), compiled alone: see LARGE_CFLAGS' measurement in bench/bench_derive.py
+# Jacobians), compiled alone: see LARGE_CFLAGS' measurement in bench/bench_derive.py;
+# $SSMM_LARGE_CFLAGS overrides them (large_cflags: the test suite's -O0, the same code)
 LARGE_CFLAGS = CFLAGS
+
+
+def large_cflags() -> tuple:
+    """The flags of the functions declared large: $SSMM_LARGE_CFLAGS when set, else LARGE_CFLAGS."""
+    env = os.environ.get("SSMM_LARGE_CFLAGS", "").split()
+    return tuple(env) if env else LARGE_CFLAGS
 
 
 def compile_shared(source: Path, flags=CFLAGS, extra=()) -> Path:
@@ -85,15 +92,16 @@ def function_object(source: Path, fname: str, flags=CFLAGS, defines=(), label: s
     return cache.entry(out, build, f"object {out.name}")
 
 
-def compile_functions(source: Path, functions, flags=CFLAGS, large=(), large_flags=LARGE_CFLAGS,
+def compile_functions(source: Path, functions, flags=CFLAGS, large=(), large_flags=None,
                       extra_sources=(), extra=(), defines=(), stem: str | None = None) -> Path:
     """A shared library of the named functions of a generated C file (and ``extra_sources``,
     compiled with ``flags`` and ``extra``), linked from one cached object per function, compiled
-    in parallel on every core; the functions in ``large`` at ``large_flags``.  The library itself
+    in parallel on every core; the functions in ``large`` at ``large_flags`` (default: large_cflags()).  The library itself
     is cached under the hash of everything it is made of (verified on every use, ssmm/cache.py),
     named ``stem`` (default: the source's) and that hash."""
     compiler, named = _compiler()
     functions = list(functions)
+    large_flags = large_cflags() if large_flags is None else tuple(large_flags)
     header = source.with_suffix(".h")
     h = hashlib.sha256(source.read_bytes() + (header.read_bytes() if header.is_file() else b""))
     for part in (functions, sorted(large), flags, large_flags, extra, defines, named):

@@ -31,11 +31,11 @@ import casadi as ca
 from derive.emit.targets import TARGETS
 
 from ..backends import GENERATED, cache_dir, compile_shared, import_file
-from ..backends.compile import LARGE_CFLAGS
+from ..backends.compile import large_cflags as backend_large_cflags
 from . import shooting
 
 FLAGS = ("-O1",)     # -O2 calls the Jacobian faster but compiles far longer; $SSMM_MPC_CFLAGS overrides
-# (all of the library: also the registry's large functions, which are otherwise at ssmm/backends' LARGE_CFLAGS)
+# (all of the library: also the registry's large functions, which are otherwise at ssmm/backends' large_cflags())
 JACOBIANS = ("emitted", "ad")   # $SSMM_MPC_JACOBIANS: emitted derivatives (ssmm/mpc/shooting.py) or CasADi's AD
 
 
@@ -55,9 +55,9 @@ def cflags() -> tuple:
 
 def large_cflags() -> tuple:
     """The flags of the large generated functions (the control-model Jacobian): $SSMM_MPC_CFLAGS
-    when set, else the backend's (LARGE_CFLAGS)."""
+    when set, else the backend's (ssmm/backends/compile.py large_cflags)."""
     env = os.environ.get("SSMM_MPC_CFLAGS")
-    return tuple(env.split()) if env else LARGE_CFLAGS
+    return tuple(env.split()) if env else backend_large_cflags()
 
 
 def _function_source(module_text: str, name: str) -> str:

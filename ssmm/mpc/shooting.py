@@ -30,7 +30,7 @@ from derive.emit import registry
 from derive.emit.targets import TARGETS
 
 from ..backends import cache_dir, compile_functions
-from ..backends.compile import LARGE_CFLAGS
+from ..backends.compile import large_cflags as backend_large_cflags
 from . import activeset_source, qp_source
 from .host import host_flags
 
@@ -233,13 +233,14 @@ int jac_Lw(const double **arg, double **res, casadi_int *iw, double *w, int mem)
 
 
 def emitted_library(dt: float, gravity, ground, substeps: int, model: str, generated: Path, patterns: dict,
-                    nx: int, nu: int, nw: int, flags=FLAGS, large_flags=LARGE_CFLAGS) -> Path:
+                    nx: int, nu: int, nw: int, flags=FLAGS, large_flags=None) -> Path:
     """The shared library of the shooting step (F, jac_F, Lw, jac_Lw, ssmm_mpc_horizon),
     compiled once into the cache: its wrapper and the generated functions it calls, one cached
     object each (ssmm/backends/compile.py, compile_functions; the registry's large ones at their
     flags), all with the host's instruction set (ssmm/mpc/host.py)."""
     host = host_flags()
     flags = tuple(flags) + host
+    large_flags = backend_large_cflags() if large_flags is None else large_flags
     source = (Path(generated) / TARGETS["c"].path(model, "source")).resolve()
     if not source.is_file():
         raise RuntimeError(f"{source}: not generated (run `ssmm regenerate`)")
