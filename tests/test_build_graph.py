@@ -1,6 +1,7 @@
 """The registry of generated functions, the build graph keyed by content, the paper check as a
 product of its own and the C compiled per function (issue 28)."""
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -29,6 +30,10 @@ def test_the_registry_is_the_one_list_of_functions():
     assert integrate.SIMULATOR[0] == registry.subset("simulator")
     assert integrate.MODEL_CALLS == registry.subset("loop") and set(integrate.MODEL_CALLS) < set(integrate.SIMULATOR[0])
     assert integrate.IMPLICIT_CALLS == registry.subset("implicit")
+    # the loop's functions are the ones ssmm/sim/integrator.c calls (a macro each), no more
+    loop = re.sub(r"/\*.*?\*/", "", integrate.INTEGRATOR_C.read_text(), flags=re.S)
+    called = set(re.findall(r"\bSSMM_([A-Z_]+)\(", loop))
+    assert {f.upper() for f in integrate.MODEL_CALLS + integrate.IMPLICIT_CALLS} == called, called
     assert CONTROLLER[0] == registry.subset("controller")
     with pytest.raises(ValueError, match="unknown subset"):
         registry.subset("planner")

@@ -110,7 +110,7 @@ FUNCTIONS: tuple[Declaration, ...] = (
        "part and one part per body's external force", [_Q, _V, _TAU, _FEXT, _G],
        [("vdot_c", ("nv",)), ("vdot_ext", ("nb", "nv"))]),
     _d("contact_kinematics", "world positions and velocities of all contact points",
-       [_Q, _V, _GROUND], [("p", ("npts", 3)), ("pdot", ("npts", 3))], uses=[LOOP, SIMULATOR]),
+       [_Q, _V, _GROUND], [("p", ("npts", 3)), ("pdot", ("npts", 3))], uses=[SIMULATOR]),
     _d("contact_gaps", "per contact point: depth below the ground (vertical) and velocity along the "
        "ground tangents t1, t2", [_Q, _V, _GROUND], [("depth", ("npts",)), ("vt", ("npts", 2))],
        uses=[LOOP, SIMULATOR]),
