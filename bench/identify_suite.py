@@ -395,10 +395,9 @@ def missing_findings(truth: dict, result: dict | None) -> list:
             if not any(f["id"] == "dropped_rows" and abs(f["share"] / p["share"] - 1) <= 0.02 for f in dq):
                 out.append(f"{100 * p['share']:g} % dropped rows")
         elif kind == "imu_yaw":
-            # frames_check's R maps the base's components onto the IMU's (measured = R expected):
-            # axes yawed by +deg read the specific force rotated by -deg
+            # frames_check reports the IMU frame in the base frame (the extrinsics' rpy): +deg
             def yaw_ok(f):
-                d = (f["rpy_deg"][2] + p["deg"] + 180.0) % 360.0 - 180.0
+                d = (f["rpy_deg"][2] - p["deg"] + 180.0) % 360.0 - 180.0
                 return f["sensor"] == "imu" and abs(d) <= 2.0
             if not any(yaw_ok(f) for f in frames):
                 out.append(f"the IMU yawed {p['deg']:g} deg")

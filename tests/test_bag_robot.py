@@ -106,7 +106,7 @@ def test_the_same_bag_without_tf_static_is_a_sensor_frame_artifact_never_physics
     out = _identify(bag)
     frames = {f["sensor"]: f for f in out["sensor_frames"]}
     assert set(frames) == {"imu", "odometry"}, out
-    assert abs(abs(frames["imu"]["rpy_deg"][2]) - 90.0) < 2.0
+    assert abs(frames["imu"]["rpy_deg"][2] - 90.0) < 2.0        # the imu_link's yaw in /tf_static (R_IMU)
     assert frames["odometry"]["offset_z"] == pytest.approx(-0.65, abs=0.02)
     # the misplaced frames are named as such, never as physics; what the other channels show stays
     assert all(e["id"] != "ground_slope" for e in out["effects"]) and out["unexplained"] == [], out

@@ -39,7 +39,7 @@ def test_a_yawed_imu_is_a_sensor_frame_artifact_not_unexplained_imu(model, clean
     assert out["outcome"] == "sensor_artifact", out
     assert out["effects"] == [] and out["unexplained"] == []
     (f,) = out["sensor_frames"]
-    assert f["sensor"] == "imu" and abs(abs(f["rpy_deg"][2]) - 90.0) < 1.0, f
+    assert f["sensor"] == "imu" and abs(f["rpy_deg"][2] - 90.0) < 1.0, f      # the IMU frame's own yaw
     assert {"imu_x", "imu_y", "imu_z"} <= set(out["left_out"])
     assert all("sensor frame" in out["left_out"][c] for c in ("imu_x", "imu_y", "imu_z"))
     assert not any(c.startswith("imu") for c in out["rmse_before"])

@@ -34,7 +34,7 @@ def test_a_yawed_imu_is_found_with_its_rotation(model, clean_log, yaw):
     log.acc = log.acc @ R                         # the IMU reads R^T f: its axes yawed by `yaw`
     f = imu_frame(log, model)
     assert f is not None and f["sensor"] == "imu"
-    assert abs(((f["rpy_deg"][2] + yaw + 180) % 360) - 180) < 1.0, f     # the rotation back, within 1 deg
+    assert abs(((f["rpy_deg"][2] - yaw + 180) % 360) - 180) < 1.0, f     # the IMU's own yaw, within 1 deg
     assert f["misfit_after"] < 0.5 * f["misfit_before"]             # the rotation explains the misfit
 
 

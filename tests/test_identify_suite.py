@@ -206,9 +206,9 @@ def test_a_sensor_case_needs_its_finding_and_the_outcome_of_what_is_left():
 def test_a_frame_case_needs_the_rotation_or_the_offset():
     yaw = {**NONE, "sensor": {"imu_yaw": {"deg": 90.0}}}
     assert suite.expected_outcome(yaw) == "sensor_artifact"
-    imu = {"id": "sensor_frame", "sensor": "imu", "angle_deg": 90.0, "rpy_deg": [0.1, -0.2, -89.5]}
+    imu = {"id": "sensor_frame", "sensor": "imu", "angle_deg": 90.0, "rpy_deg": [0.1, -0.2, 89.5]}
     assert suite.score(yaw, srow("sensor_artifact", sensor_frames=[imu]))["correct"]
-    assert suite.score(yaw, srow("sensor_artifact", sensor_frames=[dict(imu, rpy_deg=[0, 0, 89.5])]))[
+    assert suite.score(yaw, srow("sensor_artifact", sensor_frames=[dict(imu, rpy_deg=[0, 0, -89.5])]))[
         "missing_findings"] == ["the IMU yawed 90 deg"]
     odo = {**NONE, "sensor": {"odom_offset": {"dz": -0.65}}}
     f = {"id": "sensor_frame", "sensor": "odometry", "offset_z": -0.652}

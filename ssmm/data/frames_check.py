@@ -72,10 +72,12 @@ def imu_frame(log, model) -> dict | None:
     after = float(np.sqrt(np.mean(np.sum((b - a @ R.T) ** 2, axis=1))))
     if angle < IMU_ANGLE or after > (1 - IMU_GAIN) * before:
         return None
-    return {"id": "sensor_frame", "sensor": "imu", "angle_deg": math.degrees(angle), "rpy_deg": _rpy(R),
+    rpy = _rpy(R.T)        # R maps base components onto the IMU's: the IMU frame in the base frame is R^T
+    return {"id": "sensor_frame", "sensor": "imu", "angle_deg": math.degrees(angle), "rpy_deg": rpy,
             "misfit_before": before, "misfit_after": after,
             "why": (f"the IMU's axes are rotated {math.degrees(angle):.1f} deg against the base frame "
-                    f"(roll, pitch, yaw {', '.join(f'{x:.1f}' for x in _rpy(R))} deg): its specific force misfits "
+                    f"(the IMU frame in the base frame: roll, pitch, yaw {', '.join(f'{x:.1f}' for x in rpy)} deg, "
+                    "as [extrinsics] takes them): its specific force misfits "
                     f"the odometry's by {before:.3g} m/s^2 RMS, {after:.3g} once rotated; give the IMU's "
                     "extrinsics (/tf_static or the map's [extrinsics])")}
 
