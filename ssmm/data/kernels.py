@@ -18,7 +18,7 @@ from derive.contact import contact_gaps
 from derive.emit.functions import symbols
 from derive.emit.graph import Tape, finish
 from derive.emit.targets.python.printer import NumPyPrinter
-from derive.emit.render import input_hash, sources_hash
+from derive.emit.render import sources_hash
 from derive.ground import NGROUND
 from derive.model import Model, build_tree
 from derive.scalar import maximum
@@ -81,11 +81,13 @@ def _emitted_kernel(kind: str, model: Model, extra, content, source):
     so that models that differ only where the kernel does not look (another file, an effect
     without a term in it) share one."""
     code = kind.encode() + _THIS_SOURCE        # the generator's own code (here, not in derive/)
-    sources = sources_hash()                   # (read once for both keys)
-    key = hashlib.sha256(repr((kind, input_hash(model, sources), *extra)).encode() + code).hexdigest()
+    # in a process the derivation's code is the one imported, whatever derive/ holds on disk now:
+    # the model file's bytes and `extra` find its kernel (hashing derive/ costs more than a small fit)
+    key = hashlib.sha256(repr((kind, hashlib.sha256(model.path.read_bytes()).hexdigest(), *extra)).encode()
+                         + code).hexdigest()
     if key in _KERNELS:
         return _KERNELS[key]
-    digest = hashlib.sha256(repr((kind, sources, content(model))).encode() + code).hexdigest()
+    digest = hashlib.sha256(repr((kind, sources_hash(), content(model))).encode() + code).hexdigest()
     path = entry(cache_dir() / "kernels" / f"{kind}_{digest[:24]}.py",
                  lambda tmp: tmp.write_text(source(model), encoding="utf-8"), f"kernel {kind}_{digest[:12]}")
     env = {"np": np}
