@@ -107,6 +107,28 @@ def test_payload_regressor_is_exact_along_a_chain():
 
 
 
+def test_the_wheel_reference_is_the_cycle_rate_limited():
+    """The synthetic logs' wheel-speed references (synth_manoeuvre.wheel_reference), on a 1-ms
+    grid over two cycles: in each segment, the previous segment's value (the last one's before
+    the first) moved towards the segment's own by at most 4 rad/s² times the time since the
+    segment began — so never faster than the ramp inside a segment — and periodic."""
+    from ssmm.data.synth_manoeuvre import CYCLE, wheel_reference
+    h, period = 1e-3, sum(c[0] for c in CYCLE)
+    starts = np.cumsum([0.0] + [c[0] for c in CYCLE])
+    t = np.arange(0.0, 2 * period, h)
+    y = np.array([wheel_reference(x) for x in t])
+    tc = t % period
+    k = np.searchsorted(starts, tc, side="right") - 1
+    vals = np.array([c[1:] for c in CYCLE])
+    before, target = vals[k - 1], vals[k]                  # k - 1 = -1: the last segment's
+    reach = 4.0 * (tc - starts[k])[:, None]
+    assert np.allclose(y, before + np.clip(target - before, -reach, reach), rtol=0, atol=1e-12)
+    same = k[1:] == k[:-1]
+    assert np.abs(np.diff(y, axis=0))[same].max() <= 4.0 * h * (1 + 1e-9)
+    half = len(t) // 2
+    assert np.allclose(y[:half], [wheel_reference(x + period) for x in t[:half]], rtol=0, atol=1e-12)
+
+
 @pytest.mark.parametrize("model_path", [SIX, LOADER, HUSKY], ids=["six_wheel", "loader", "husky_ur5"])
 def test_the_gravity_feed_forward_is_the_plants_inverse_dynamics_at_rest(model_path):
     """The synthetic logs' manipulator feed-forward two ways: the chain's kinematics (-Σ m J_jᵀ g,

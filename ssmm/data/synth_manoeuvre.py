@@ -2,6 +2,7 @@
 drive cycle and the manipulator joints' references (sines or a triangle)."""
 from __future__ import annotations
 
+import bisect
 import functools
 
 import numpy as np
@@ -20,21 +21,19 @@ def wheel_reference(t, cycle=CYCLE, ramp=4.0):
 
 
 def _reference(t, table, ramp):
-    """wheel_reference on a cycle's table (``_cycle_table``)."""
+    """wheel_reference on a cycle's table (``_cycle_table``): in the segment k under way, the
+    step from the previous segment's value (the last one's before the first), clipped by the
+    ramp over the time since the segment began."""
     T, ts, sides = table
     tc = t % T
+    k = bisect.bisect_right(ts, tc, 0, len(sides[0])) - 1      # ts[0] = 0 <= tc: k >= 0
     out = []
     for vals in sides:
-        prev = vals[-1]
-        y = prev
-        for k, v in enumerate(vals):
-            if tc >= ts[k]:
-                # value = prev + step clipped by ramp over elapsed time since the step
-                step = v - (vals[k - 1] if k > 0 else prev)
-                dur = abs(step) / ramp if step else 0.0
-                frac = 1.0 if dur == 0 else min(1.0, (tc - ts[k]) / dur)
-                y = (vals[k - 1] if k > 0 else prev) + step * frac
-        out.append(y)
+        before = vals[k - 1] if k > 0 else vals[-1]
+        step = vals[k] - before
+        dur = abs(step) / ramp if step else 0.0
+        frac = 1.0 if dur == 0 else min(1.0, (tc - ts[k]) / dur)
+        out.append(before + step * frac)
     return out
 
 
