@@ -121,6 +121,33 @@ def test_a_function_object_is_keyed_by_its_own_text(tmp_path, monkeypatch):
     assert lib.is_file() and compile_functions(src, ["mass_matrix"]) == lib
 
 
+def test_an_unchanged_source_is_not_preprocessed_again(tmp_path, monkeypatch):
+    """The hash of a function's preprocessed text is remembered per source: asking again for an
+    object that is there runs no compiler at all; a comment edit preprocesses once more and
+    finds the same object; a damaged memo is preprocessed again, never trusted."""
+    from ssmm.backends import compile as cc
+    monkeypatch.setenv("SSMM_CACHE", str(tmp_path / "cache"))
+    src = _small_set(tmp_path) / "c" / "ssmm_paper_closed_forms.c"
+    calls = tmp_path / "calls"
+    wrapper = tmp_path / "cc.sh"
+    wrapper.write_text(f'#!/bin/sh\necho "$@" >> {calls}\nexec cc "$@"\n')
+    wrapper.chmod(0o755)
+    monkeypatch.setenv("CC", str(wrapper))
+
+    def runs():
+        lines = calls.read_text().splitlines() if calls.exists() else []
+        calls.unlink(missing_ok=True)
+        return sum(" -E " in f" {x} " for x in lines), len(lines)
+    obj = cc.function_object(src, "mass_matrix")
+    assert runs() == (1, 2)                              # preprocessed, compiled
+    assert cc.function_object(src, "mass_matrix") == obj and runs() == (0, 0)
+    src.write_text(src.read_text() + "/* a comment */\n")
+    assert cc.function_object(src, "mass_matrix") == obj and runs() == (1, 1)
+    for memo in (tmp_path / "cache" / "keys" / "preprocessed").iterdir():
+        memo.write_text("0" * 64 + "\n")                 # a hash of no object there
+    assert cc.function_object(src, "mass_matrix") == obj and runs() == (1, 1)
+
+
 def test_the_large_functions_flags_follow_the_environment(tmp_path, monkeypatch):
     """$SSMM_LARGE_CFLAGS sets the flags of the functions compiled as large (unset or blank:
     LARGE_CFLAGS); another level is another library under another key, with the same values."""

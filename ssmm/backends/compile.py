@@ -12,6 +12,7 @@ from pathlib import Path
 
 from .. import cache
 from ..cache import cache_dir
+from ..transaction import write_atomic
 from .base import BackendError
 
 
@@ -77,19 +78,41 @@ def _run(cmd: list[str], what: str, compiler: str, stdin: str | None = None) -> 
 def function_object(source: Path, fname: str, flags=CFLAGS, defines=(), label: str | None = None) -> Path:
     """The object file of one function of a generated C file (its ``SSMM_ONE_<FUNCTION>`` part,
     ``"common"`` for what the functions share), in the cache under the hash of its preprocessed
-    text and the flags: an edit that leaves a function's text alone reuses its object."""
+    text and the flags: an edit that leaves a function's text alone reuses its object.  The text's
+    hash is remembered per source, header, function and defines (``_text_memo``): an unchanged
+    file is not preprocessed again to find an object that is there."""
     compiler, named = _compiler()
     what = f"compiling {label or source.stem} ({fname})"
-    text = _run([*compiler, "-E", "-P", "-std=c99", "-DSSMM_ONE", f"-DSSMM_ONE_{fname.upper()}", *defines,
-                 str(source)], what, compiler[0])
-    key = hashlib.sha256(text.encode() + b"\0" + " ".join(named + list(flags)).encode()).hexdigest()[:20]
-    out = cache_dir() / "objects" / f"{fname}_{key}.o"
+    command = [*compiler, "-E", "-P", "-std=c99", "-DSSMM_ONE", f"-DSSMM_ONE_{fname.upper()}", *defines, str(source)]
+    memo = _text_memo(source, command)
+    text = None
+    digest = memo.read_text().strip() if memo.is_file() else ""
+    if len(digest) != 64 or not _object_path(digest, named, flags, fname).is_file():
+        text = _run(command, what, compiler[0])
+        digest = hashlib.sha256(text.encode()).hexdigest()
+        write_atomic(memo, digest + "\n")
+    out = _object_path(digest, named, flags, fname)
     out.parent.mkdir(parents=True, exist_ok=True)
 
     def build(tmp: Path):
         _run([*compiler, "-std=c99", *flags, "-fPIC", "-c", "-x", "c", "-", "-o", str(tmp)],
-             what, compiler[0], stdin=text)
+             what, compiler[0], stdin=text if text is not None else _run(command, what, compiler[0]))
     return cache.entry(out, build, f"object {out.name}")
+
+
+def _object_path(text_digest: str, named, flags, fname: str) -> Path:
+    key = hashlib.sha256(text_digest.encode() + b"\0" + " ".join(named + list(flags)).encode()).hexdigest()[:20]
+    return cache_dir() / "objects" / f"{fname}_{key}.o"
+
+
+def _text_memo(source: Path, command: list[str]) -> Path:
+    """Where the hash of a function's preprocessed text is remembered: keyed by the bytes of the
+    source and of its header (what it includes besides the system's) and the preprocessing
+    command (function, defines, compiler)."""
+    header = source.with_suffix(".h")
+    h = hashlib.sha256(source.read_bytes() + b"\0" + (header.read_bytes() if header.is_file() else b"") + b"\0"
+                       + "\0".join(command[:-1]).encode())
+    return cache_dir() / "keys" / "preprocessed" / h.hexdigest()[:32]
 
 
 def compile_functions(source: Path, functions, flags=CFLAGS, large=(), large_flags=None,
