@@ -120,8 +120,12 @@ def _nonzero(e) -> bool:
 
 def _symbolic(*xs) -> bool:
     for x in xs:
-        a = np.asarray(x, dtype=object)
-        if any(not isinstance(e, (int, float)) and not np.isscalar(e) or
-               type(e).__module__.startswith(("sympy", "casadi")) for e in a.ravel()):
-            return True
+        if isinstance(x, np.ndarray) and x.dtype != object:      # numbers only (the simulator's hook)
+            continue
+        for e in np.asarray(x, dtype=object).ravel():
+            t = type(e)
+            if t is float or t is int or t is np.float64:
+                continue
+            if not isinstance(e, (int, float)) and not np.isscalar(e) or t.__module__.startswith(("sympy", "casadi")):
+                return True
     return False
