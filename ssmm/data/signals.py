@@ -244,14 +244,21 @@ class Signals:
         m = 1 << int(np.ceil(np.log2(n + 2 * pad)))
         # the padded signal's spectrum is the same for every shift of one size (a fit tries many)
         hit = [F for (xx, key), F in self._fft_cache if xx is x and key == (pad, m)]
+        # one column at a time (each column's transform is the one the whole array's has): the
+        # temporaries are a column's, not the signal's
         if hit:
             F = hit[0]
         else:
-            F = sfft.rfft(np.pad(x, ((pad, pad), (0, 0)), mode="edge"), m, axis=0)
+            F = np.empty((m // 2 + 1,) + x.shape[1:], complex)
+            for k in np.ndindex(x.shape[1:]):
+                F[(slice(None),) + k] = sfft.rfft(np.pad(x[(slice(None),) + k], pad, mode="edge"), m)
             self._fft_cache[:] = self._fft_cache[1 - FFT_SPECTRA:] + [((x, (pad, m)), F)]
-        f = np.fft.rfftfreq(m, self.dt)
-        y = sfft.irfft(F * np.exp(-2j * np.pi * f * d)[:, None], m, axis=0)
-        return y[pad:pad + n]
+        phase = np.exp(-2j * np.pi * np.fft.rfftfreq(m, self.dt) * d)
+        y = np.empty(x.shape)
+        for k in np.ndindex(x.shape[1:]):
+            col = (slice(None),) + k
+            y[col] = sfft.irfft(F[col] * phase, m)[pad:pad + n]
+        return y
 
 
 _rotations = remembered(sv.rotations, "derive.spatial.rotations")

@@ -171,15 +171,13 @@ class Design:
             # nonlinear offsets move to the left-hand side only when that effect is in the model:
             # handled in fit(); here plain y
             self.Y[c], self.X[c], self.M[c] = y, X, ch.mask
-            m = ch.mask & self.train
-            Xm, ym = X.rows(m), y[m]        # (the layout X[m][:, J] had: the same sums)
-            for k, lo, hi in _blocks(self.block_id[m]):
-                Xb, yb = Xm[lo:hi], ym[lo:hi]
+            rows = np.flatnonzero(ch.mask & self.train)
+            for k, lo, hi in _blocks(self.block_id[rows]):
+                Xb, yb = X.rows(rows[lo:hi]), y[rows[lo:hi]]     # (one block's rows at a time)
                 self.XtX[k, ci][np.ix_(J, J)] = Xb.T @ Xb
                 self.Xty[k, ci, J] = yb @ Xb
                 self.yty[k, ci] = yb @ yb
                 self.cnt[k, ci] = hi - lo
-            del Xm
             heap.trim()          # (the columns' freed series handed back before the next channel's)
         # R[c, j] = 1 where column j's effect is fitted on channel c (Effect.fit_channels): the
         # normal equations keep only those rows, A θ = b with A = Σ_c diag(R_c) XᵀX_c
@@ -209,10 +207,11 @@ class Design:
                 om = o[c][m]
                 X = self.X[c]
                 part = np.zeros((self.nblocks, len(X.J)))
-                xo = X.data[m]
-                xo *= om[:, None]            # (in place: the product X.data[m] * om gave)
-                _block_sum(part, b, xo)
-                del xo
+                rows = np.flatnonzero(m)
+                for lo, hi in _whole_blocks(b):      # (a few blocks' rows at a time: the same sums)
+                    xo = X.data[rows[lo:hi]]
+                    xo *= om[lo:hi, None]            # (in place: the product X.data[m] * om gave)
+                    _block_sum(part, b[lo:hi], xo)
                 oX[:, ci, X.J] = part
                 _block_sum(oy[:, ci], b, self.Y[c][m] * om)
                 _block_sum(oo[:, ci], b, om * om)
@@ -377,10 +376,9 @@ class Regressors:
             self.data[:, k] = x
         self.where = {int(j): k for k, j in enumerate(self.J)}
 
-    def rows(self, m):
-        """The stored columns at the rows of mask m, in Fortran order (np.asfortranarray(data[m])),
-        copied a column at a time."""
-        idx = np.flatnonzero(m)
+    def rows(self, idx):
+        """The stored columns at the rows idx (indices), in Fortran order
+        (np.asfortranarray(data[idx])), copied a column at a time."""
         out = np.empty((len(idx), self.data.shape[1]), order="F")
         for k in range(self.data.shape[1]):
             out[:, k] = self.data[idx, k]
@@ -430,6 +428,19 @@ def _blocks(b):
         return []
     blocks, starts = np.unique(b, return_index=True)
     return zip(blocks, starts, np.append(starts[1:], len(b)))
+
+
+def _whole_blocks(b, rows: int = 1 << 15):
+    """[lo, hi) ranges of about `rows` samples each that split the sorted block ids b only
+    between blocks (a block's sum is then computed from the same samples in one piece)."""
+    if not len(b):
+        return []
+    starts = np.flatnonzero(np.diff(b)) + 1
+    cuts = [0]
+    for s in starts:
+        if s - cuts[-1] >= rows:
+            cuts.append(int(s))
+    return list(zip(cuts, cuts[1:] + [len(b)]))
 
 
 def _block_sum(out, b, x):
