@@ -42,7 +42,8 @@ def noisy_channels(log: Log, model, opts, declared_payload: float, noise: Noise 
     q, v, tau, acc = add_noise(log.t, log.q, log.v, log.tau, log.acc, noise, rng)
     noisy = channels(prepare(dataclasses.replace(log, q=q, v=v, tau=tau, acc=acc), model, opts),
                      model, declared_payload)
-    return {c: (ch.values, ch.mask) for c, ch in noisy.items()}
+    # (a channel's values as its own array: not a view keeping a noisy signal of several columns)
+    return {c: (ch.values if ch.values.base is None else ch.values.copy(), ch.mask) for c, ch in noisy.items()}
 
 
 def floor_of(clean: dict, noisy: dict) -> dict[str, float]:

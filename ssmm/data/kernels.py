@@ -42,7 +42,12 @@ def kernel(model: Model):
                          _id_content, _kernel_source)
     values = dict(model.parameters)              # a payload mass may name a [parameters] entry
     theta = np.array([float(sp.sympify(v).xreplace(values)) for _, v in _theta(model)])
-    return lambda q, v, vdot: fn(q, v, vdot, theta)
+
+    def inverse_dynamics(q, v, vdot):
+        return fn(q, v, vdot, theta)
+    # states evaluated once (an effect's stepped states): not remembered, the same numbers
+    inverse_dynamics.once = lambda q, v, vdot: fn.__wrapped__(q, v, vdot, theta)
+    return inverse_dynamics
 
 
 def _theta(model: Model) -> list:
@@ -217,7 +222,13 @@ def by_rows(f, *arrays, rows: int | None = None):
     n, rows = len(arrays[0]), rows or ROWS
     if n <= rows:
         return f(*arrays)
-    parts = [f(*(a[i:i + rows] for a in arrays)) for i in range(0, n, rows)]
-    if isinstance(parts[0], dict):
-        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-    return np.concatenate(parts)
+    out = None                   # (filled a chunk at a time: never the chunks and their concatenation at once)
+    for i in range(0, n, rows):
+        part = f(*(a[i:i + rows] for a in arrays))
+        one = not isinstance(part, dict)
+        part = {None: part} if one else part
+        if out is None:
+            out = {k: np.empty((n,) + np.shape(x)[1:], np.result_type(x)) for k, x in part.items()}
+        for k, x in part.items():
+            out[k][i:i + rows] = x
+    return out[None] if one else out

@@ -16,7 +16,7 @@ from derive.model import Model
 from .axles import yaw_balance
 from .errors import LogError
 from .geometry import Geometry, geometry
-from .kernels import by_rows, kernel, remembered, wheel_depth_kernel
+from .kernels import by_rows, kernel, wheel_depth_kernel
 from .kinematics import manipulator_kinematics
 from .logs import SMOOTH_ORDER, SMOOTH_WINDOW, Log, layout
 from .smoothing import each_stretch, first_order_lag, savgol, sg_window, stretches
@@ -124,8 +124,9 @@ class Signals:
 
     @property
     def R(self):
-        """(N, 3, 3) F1 -> world (not held: computed from q again when asked, the same numbers)."""
-        return _rotations(self.q[:, 3:7])
+        """(N, 3, 3) F1 -> world (not held, nor remembered: computed from q again when asked, the
+        same numbers, in chunks of rows)."""
+        return by_rows(sv.rotations, self.q[:, 3:7])
 
     @property
     def g1(self):
@@ -259,9 +260,6 @@ class Signals:
             col = (slice(None),) + k
             y[col] = sfft.irfft(F[col] * phase, m)[pad:pad + n]
         return y
-
-
-_rotations = remembered(sv.rotations, "derive.spatial.rotations")
 
 
 def prepare(log: Log, model: Model, opts: Options | None = None, geom: Geometry | None = None) -> Signals:
