@@ -3,7 +3,10 @@ channel's own regressors, once — and the pieces that make it so leave every nu
 
 - ``kernels.by_rows`` (a row-wise computation in chunks) gives the whole computation's numbers
   exactly, for the manipulator kinematics and for the whole Signals of a log (the inverse
-  dynamics, rotation and wheel-depth kernels evaluated in chunks too);
+  dynamics, rotation and wheel-depth kernels evaluated in chunks too), filling one result
+  (tracemalloc: fails if the chunks and their concatenation are held together again);
+- a Fourier time shift (``Signals.shift``) is the whole array's transform bit for bit, computed a
+  column at a time (tracemalloc: fails if the whole array's product and inverse return);
 - a fit's lags (``Signals.lag_change``) keep their cache's numbers when only the last few are held:
   a T within the key's rounding of an earlier one gets that one's values, even after many others;
 - the design stores a channel's own columns only (``Regressors``), the dense view has zeros in the
@@ -228,3 +231,45 @@ def test_the_design_holds_one_signals_at_a_time(model, log, monkeypatch):
     D, sig = design(log, model, st, st.residual, ("payload", "imu_bias"), evidence.sensor_checks(log, model))
     assert len(seen) == 2 and seen == [0, 0], seen          # the noisy log's, then the log's own
     assert any(D.floor.values()) and made[1]() is sig and made[0]() is None
+
+
+def _traced_peak(f):
+    """(f(), tracemalloc's peak above what was held when f started)."""
+    tracemalloc.start()
+    try:
+        base = tracemalloc.get_traced_memory()[0]
+        out = f()
+        return out, tracemalloc.get_traced_memory()[1] - base
+    finally:
+        tracemalloc.stop()
+
+
+def test_row_chunks_hold_one_result_not_the_chunks_and_their_concatenation():
+    """by_rows fills one (N, ...) result: its peak is that result and one chunk's temporaries,
+    not the chunks and their concatenation (twice the result)."""
+    x = np.random.default_rng(4).normal(size=(200_000, 6))
+    kernels.by_rows(lambda a: np.sin(a) + a, x)                      # (warmed)
+    out, peak = _traced_peak(lambda: kernels.by_rows(lambda a: np.sin(a) + a, x))
+    assert np.array_equal(out, np.sin(x) + x)
+    assert peak < out.nbytes + 4 * kernels.ROWS * x.shape[1] * 8, peak / out.nbytes
+
+
+def test_a_shift_is_the_whole_arrays_transform_with_a_columns_temporaries(model, log):
+    """Signals.shift transforms a column at a time: the numbers of the whole (N, k) array's
+    transform, bit for bit, and a peak of the spectrum it keeps and the result plus a column's few
+    temporaries (the whole array's product and inverse transform on top: twice the columns)."""
+    import scipy.fft as sfft
+    sig = signals.prepare(log, model)
+    x = np.tile(sig.tau_logged, (20, 2))                            # ~20 x the nominal log, 10 columns
+    sig.t, sig.bounds = np.arange(len(x)) * sig.dt, ()
+    n, d = len(x), 0.0137
+    pad = int(abs(d) / sig.dt) + 64
+    m = 1 << int(np.ceil(np.log2(n + 2 * pad)))
+    F = sfft.rfft(np.pad(x, ((pad, pad), (0, 0)), mode="edge"), m, axis=0)
+    whole = sfft.irfft(F * np.exp(-2j * np.pi * np.fft.rfftfreq(m, sig.dt) * d)[:, None], m, axis=0)[pad:pad + n]
+    sig.forget()
+    y, peak = _traced_peak(lambda: sig.shift(x, d))
+    assert np.array_equal(y, whole)
+    column = m * 8                                                   # one padded column's reals
+    assert peak < F.nbytes + y.nbytes + 4 * column, (peak - F.nbytes - y.nbytes) / column
+    assert np.array_equal(sig.shift(x, -d), sig.shift(x.copy(), -d))     # (a spectrum found again: the same)
