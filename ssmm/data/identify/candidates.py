@@ -72,11 +72,19 @@ def design(log: Log, model: Model, st: Settings, opts: Options, ids, checks=None
     floor = floor_of(chans, noisy) if noisy is not None else {}
     del noisy
     D = Design(sig, chans, train, test, st, floor, model)
-    for key, eff, const in candidates(model, sig.geom.joints, ids):
-        if eff.id in model.effects or not any(c in chans for c in eff.channels_on(sig.geom.joints, const)):
-            continue
-        D.add(eff, const, key)
-        sig.forget()             # its fit's remembered lags and spectra: not needed by the next
+    todo = [(key, eff, const) for key, eff, const in candidates(model, sig.geom.joints, ids)
+            if eff.id not in model.effects and any(c in chans for c in eff.channels_on(sig.geom.joints, const))]
+    # the nonlinear fits first, before any candidate's columns are held (a fit's lags, spectra and
+    # residual vectors are the design's largest temporaries); then every candidate's columns in order
+    fitted = {}
+    for key, eff, const in todo:
+        if not eff.linear:
+            fitted[key] = D.fit_nonlinear(eff, const)
+            sig.forget()         # its fit's remembered lags and spectra (computed again, the same, if asked)
+            heap.trim()
+    for key, eff, const in todo:
+        D.add(eff, const, key, fitted.get(key))
+        sig.forget()             # its remembered lags and spectra: not needed by the next
         heap.trim()
     D.finalize()
     heap.trim()

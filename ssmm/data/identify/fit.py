@@ -60,9 +60,10 @@ class Design:
         self.stats_cache: dict = {}      # block weights -> Totals
 
     # --- columns ----------------------------------------------------------------------------
-    def add(self, eff: fx.Identified, const: dict, key: str | None = None):
+    def add(self, eff: fx.Identified, const: dict, key: str | None = None, fitted: tuple | None = None):
         """The candidate `eff` with its constants (and options: a joint); ``key`` names it
-        (default the effect's id; ``candidates``: one per manipulator joint)."""
+        (default the effect's id; ``candidates``: one per manipulator joint); ``fitted``: a
+        nonlinear one's (θ, note) of ``fit_nonlinear`` when made before (else fitted here)."""
         sig = self.sig
         key = key or eff.id
         if eff.linear:
@@ -73,7 +74,7 @@ class Design:
                 cols.append(self._column(key, p.name, x))
             cand = Cand(eff, const, cols)
         else:
-            theta, note = self._fit_nonlinear(eff, const)
+            theta, note = fitted if fitted is not None else self.fit_nonlinear(eff, const)
             base = eff.contribution(sig, theta, const)
             cols, offset = [], {}
             for k, p in enumerate(eff.params):
@@ -106,8 +107,9 @@ class Design:
         self.columns.append(Column(eid, pname, {c: np.nan_to_num(np.asarray(v, float)) for c, v in x.items()}))
         return len(self.columns) - 1
 
-    def _fit_nonlinear(self, eff, const):
-        """Bounded nonlinear least squares of the effect alone on the training samples."""
+    def fit_nonlinear(self, eff, const):
+        """Bounded nonlinear least squares of the effect alone on the training samples: (θ, note)
+        (from the signals, the channels and their scales alone, not the other candidates)."""
         sig = self.sig
         lo = np.array([p.lo for p in eff.params])
         hi = np.array([p.hi for p in eff.params])
