@@ -167,6 +167,9 @@ class Design:
         for ci, c in enumerate(self.names):
             ch = self.chans[c]
             y = ch.values / self.scale[c]
+            # the channel's own residual series from now on is Y alone (weighted): the channel keeps
+            # its mask and reference (what the decision reads), not its values
+            self.chans[c] = ch = dataclasses.replace(ch, values=None)
             # only the columns this channel has (the others are zero in it): stored alone
             J = np.array([j for j, col in enumerate(self.columns) if c in col.x], int)
             X = Regressors(P, J, (self._take(j, c) for j in J), len(t))
