@@ -217,8 +217,12 @@ class Signals:
 
     def friction_lateral_of(self, N):
         """Sliding-friction lateral force per unit mu, as the lateral channel weighs it
-        (``lateral_weight``), for wheel loads N (N, wheels)."""
-        return (-N * self.slide_dir[..., 1] * self.lateral_weight).sum(axis=1)
+        (``lateral_weight``), for wheel loads N (N, wheels).  Each row from its own loads and
+        slip: in chunks of rows (``by_rows``), the slip's lateral direction as ``slide_dir``'s."""
+        def rows(N, slip, weight):
+            side = slip[..., 1] / np.maximum(np.linalg.norm(slip, axis=2), 1e-9)
+            return (-N * side * weight).sum(axis=1)
+        return by_rows(rows, N, self.slip, self.lateral_weight)
 
     def lateral(self, dMz, dFy, dfx):
         """Change of the lateral channel for a change of the base rows' yaw moment and

@@ -27,11 +27,10 @@ class TorqueTimeOffset(Sensor):
 
     def contribution(self, sig, theta, const):
         d = float(theta[0])
-        true = sig.shift(sig.tau_logged, -d)              # tau(t) = tau_logged(t + dt)
-        dtau = sig.tau_logged - true                       # measured minus true torque
+        dtau = sig.tau_logged - sig.shift(sig.tau_logged, -d)     # measured minus true torque, tau(t) = tau_logged(t + dt)
         g = sig.geom
         per = dtau[:, g.wheel_tau] / sig.wheel_radius
-        joints = {j: dtau[:, g.joint_tau[k]] for k, j in enumerate(g.joints)}
+        joints = {j: dtau[:, g.joint_tau[k]].copy() for k, j in enumerate(g.joints)}    # (their own: dtau let go)
         return {**joints, "traction": per.sum(axis=1), "lateral": sig.lateral(0.0, 0.0, per)}
 
     def initial(self, sig, chans):
