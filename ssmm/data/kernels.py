@@ -212,7 +212,7 @@ def _wheel_depth_source(model: Model) -> str:
     return _batched_source("wheel_depth_kernel", [("q", q), ("ground", ground)], "depth", wheel, tape)
 
 
-ROWS = 1 << 15      # rows of a chunk of a row-wise computation (``by_rows``)
+ROWS = 1 << 12      # rows of a chunk of a row-wise computation (``by_rows``)
 
 
 def by_rows(f, *arrays, rows: int | None = None):
