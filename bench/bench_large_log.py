@@ -6,8 +6,9 @@ peak memory on the 2-core machine.
 The log is the issue's: ``ssmm simulate --scenario mixed --duration 2881`` (288 101 rows, the
 simulator's columns), made once by this checkout and kept in the temporary folder
 (``$TMPDIR/ssmm-bench-large/``, with a 60-s one for the warm-up).  For each version —
-``--before`` (default 0cafdf9, main before the third pass of issue 30's memory work: the shift a
-column at a time, the block sums a block at a time; 4ac21a3 before the streaming reader and the
+``--before`` (default 0cafdf9, main before the third pass of issue 30's memory work: the
+nonlinear fits first, the shift a column at a time, block sums and statistics of a channel's own
+columns, smaller row chunks; 4ac21a3 before the streaming reader and the
 second pass; 96f3be3 before the first; in a temporary ``git worktree``) and this
 checkout — each command runs in its own process (the tree's ssmm/ and derive/ on PYTHONPATH)
 after one untimed warm-up on the 60-s log (the derived kernels compiled into the cache);

@@ -132,7 +132,8 @@ def test_the_stored_columns_give_the_dense_designs_statistics(model, log, monkey
         m = D.M[c] & D.train
         Xm = X[m][:, J]
         for k, lo, hi in fit._blocks(D.block_id[m]):
-            assert np.array_equal(D.XtX[k, ci][np.ix_(J, J)], Xm[lo:hi].T @ Xm[lo:hi]), (c, k)
+            assert np.array_equal(D.XtX[ci][k], Xm[lo:hi].T @ Xm[lo:hi]), (c, k)
+        assert D.XtX[ci].shape == (D.nblocks, len(J), len(J))          # (its own columns' blocks alone)
         theta = np.linspace(0.5, 1.5, len(J))
         assert np.array_equal(D.X[c][:, J] @ theta, X[:, J] @ theta), c
         for eid, (oX, _, _) in D.off_stats.items():

@@ -148,7 +148,8 @@ class Design:
 
     # --- sufficient statistics -----------------------------------------------------------------
     def finalize(self):
-        """Per small time block and channel: XᵀX, Xᵀy, yᵀy, n (weighted, training samples)."""
+        """Per small time block and channel: XᵀX (over the channel's own columns: ``XtX[ci]``
+        (nblocks, J, J)), Xᵀy, yᵀy, n (weighted, training samples)."""
         sig, st = self.sig, self.st
         t = sig.t
         P = len(self.columns)
@@ -159,7 +160,7 @@ class Design:
         self.block_id[tr] = np.arange(len(tr)) // nblk_len
         self.nblocks = int(self.block_id.max()) + 1 if len(tr) else 0
         C = len(self.names)
-        self.XtX = np.zeros((self.nblocks, C, P, P))
+        self.XtX = []            # per channel: (nblocks, J, J) of its own columns J (the others' are zero)
         self.Xty = np.zeros((self.nblocks, C, P))
         self.yty = np.zeros((self.nblocks, C))
         self.cnt = np.zeros((self.nblocks, C))
@@ -173,13 +174,15 @@ class Design:
             # only the columns this channel has (the others are zero in it): stored alone
             J = np.array([j for j, col in enumerate(self.columns) if c in col.x], int)
             X = Regressors(P, J, (self._take(j, c) for j in J), len(t))
+            XtX = np.zeros((self.nblocks, len(J), len(J)))
+            self.XtX.append(XtX)
             # nonlinear offsets move to the left-hand side only when that effect is in the model:
             # handled in fit(); here plain y
             self.Y[c], self.X[c], self.M[c] = y, X, ch.mask
             rows = np.flatnonzero(ch.mask & self.train)
             for k, lo, hi in _blocks(self.block_id[rows]):
                 Xb, yb = X.rows(rows[lo:hi]), y[rows[lo:hi]]     # (one block's rows at a time)
-                self.XtX[k, ci][np.ix_(J, J)] = Xb.T @ Xb
+                XtX[k] = Xb.T @ Xb
                 self.Xty[k, ci, J] = yb @ Xb
                 self.yty[k, ci] = yb @ yb
                 self.cnt[k, ci] = hi - lo
@@ -239,7 +242,7 @@ class Design:
         if key not in self.stats_cache:
             if len(self.stats_cache) > 64:
                 self.stats_cache.clear()
-            XtX = np.einsum("b,bcij->cij", w, self.XtX)
+            XtX = np.einsum("b,bcij->cij", w, self.dense_XtX())     # (made for the sum alone: dense_XtX)
             Xty = np.einsum("b,bci->ci", w, self.Xty)
             off = {e: (np.einsum("b,bci->ci", w, oX), w @ oy, w @ oo) for e, (oX, oy, oo) in self.off_stats.items()}
             self.stats_cache[key] = Totals((XtX, Xty, w @ self.yty, w @ self.cnt, off))
@@ -251,7 +254,8 @@ class Design:
 
         def prod(a):
             return (W @ a.reshape(nb, -1)).reshape((B,) + a.shape[1:])
-        XtX, Xty, yty, cnt = prod(self.XtX), prod(self.Xty), W @ self.yty, W @ self.cnt
+        XtX = prod(self.dense_XtX())
+        Xty, yty, cnt = prod(self.Xty), W @ self.yty, W @ self.cnt
         off = {e: (prod(oX), W @ oy, W @ oo) for e, (oX, oy, oo) in self.off_stats.items()}
         batch = Batch((XtX, Xty, yty, cnt, off))
         out = []
@@ -259,6 +263,18 @@ class Design:
             tot = Totals((XtX[r], Xty[r], yty[r], cnt[r], {e: (a[r], b[r], c[r]) for e, (a, b, c) in off.items()}))
             tot.batch, tot.row = batch, r
             out.append(tot)
+        return out
+
+    def dense_XtX(self):
+        """(nblocks, C, P, P): every channel's block XᵀX with zeros in the columns it lacks, made
+        for a weighted sum over the blocks and let go after it (held, it is most of the design's
+        statistics; the sums are those of this dense layout: a sum's order, in einsum or a matrix
+        product, may depend on the operands' shapes)."""
+        P = len(self.columns)
+        out = np.zeros((self.nblocks, len(self.names), P, P))
+        for ci, c in enumerate(self.names):
+            J = self.X[c].J
+            out[:, ci][:, J[:, None], J[None, :]] = self.XtX[ci]
         return out
 
     def solve_many(self, S, batch):
