@@ -9,8 +9,10 @@ channel's own regressors, once — and the pieces that make it so leave every nu
   column at a time (tracemalloc: fails if the whole array's product and inverse return);
 - a fit's lags (``Signals.lag_change``) keep their cache's numbers when only the last few are held:
   a T within the key's rounding of an earlier one gets that one's values, even after many others;
-- the design stores a channel's own columns only (``Regressors``), the dense view has zeros in the
-  others, and after the design no column keeps its series and the signals hold no lag or spectrum;
+- the design stores a channel's own columns only (``Regressors``) and their block XᵀX, the dense
+  view has zeros in the others, and after the design no column or channel keeps its series and the
+  signals hold no lag or spectrum; the nonlinear candidates are fitted while no column is held,
+  with the numbers of a fit inside its own ``add``;
 - the reader parses a piece of the file at a time into one table (``logs.PIECE``): the numbers are
   those of the whole text, a bad line or byte is named as before, and reading a long log holds
   about its numbers, never its text (tracemalloc: fails if the text or a copy per column returns);
@@ -105,6 +107,7 @@ def test_the_design_holds_each_channels_own_columns_once(model, log):
     assert all(x is None for col in D.columns for x in col.x.values())
     assert all(x is None for cand in D.cands.values() for x in cand.offset.values())
     assert D.off and not sig._lag_arrays and not sig._fft_cache
+    assert all(ch.values is None for ch in D.chans.values())          # (held weighted in Y alone)
     with pytest.raises(IndexError):
         D.X[D.names[0]][:10, [0]]
 
@@ -274,3 +277,30 @@ def test_a_shift_is_the_whole_arrays_transform_with_a_columns_temporaries(model,
     column = m * 8                                                   # one padded column's reals
     assert peak < F.nbytes + y.nbytes + 4 * column, (peak - F.nbytes - y.nbytes) / column
     assert np.array_equal(sig.shift(x, -d), sig.shift(x.copy(), -d))     # (a spectrum found again: the same)
+
+
+def test_the_nonlinear_fits_come_before_any_candidates_columns(model, log, monkeypatch):
+    """A nonlinear candidate's fit (its lags, spectra and residual vectors: the design's largest
+    temporaries) runs while no candidate's columns are held, and the design is the one of fitting
+    each candidate where its columns are made (the fit reads the signals and channels alone)."""
+    from ssmm.data.identify import fit
+    ids = ("rolling_resistance", "drive_lag", "payload", "torque_time_offset")
+    st = Settings()
+    checks = evidence.sensor_checks(log, model)
+    fitted, held = fit.Design.fit_nonlinear, []
+
+    def counted(self, eff, const):
+        held.append(len(self.columns))
+        return fitted(self, eff, const)
+    monkeypatch.setattr(fit.Design, "fit_nonlinear", counted)
+    D, _ = design(log, model, st, st.residual, ids, checks)
+    assert len(held) == 2 and held == [0, 0], held
+    add = fit.Design.add
+    monkeypatch.setattr(fit.Design, "add", lambda self, eff, const, key=None, fitted=None: add(self, eff, const, key))
+    inline, _ = design(log, model, st, st.residual, ids, checks)          # each fitted again in its own add
+    assert len(held) == 6 and min(held[4:]) > 0                        # (there: other columns held)
+    for e in D.cands:
+        assert np.array_equal(D.cands[e].theta_lin, inline.cands[e].theta_lin) if D.cands[e].theta_lin is not None \
+            else inline.cands[e].theta_lin is None
+    for ci, c in enumerate(D.names):
+        assert np.array_equal(D.XtX[ci], inline.XtX[ci]) and np.array_equal(D.Xty, inline.Xty), c
