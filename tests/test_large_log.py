@@ -277,6 +277,11 @@ def test_a_shift_is_the_whole_arrays_transform_with_a_columns_temporaries(model,
     column = m * 8                                                   # one padded column's reals
     assert peak < F.nbytes + y.nbytes + 4 * column, (peak - F.nbytes - y.nbytes) / column
     assert np.array_equal(sig.shift(x, -d), sig.shift(x.copy(), -d))     # (a spectrum found again: the same)
+    sig.forget()
+    with sig.without_spectra():                                      # (a fitted delay's few shifts)
+        once, peak = _traced_peak(lambda: sig.shift(x, d))
+    assert np.array_equal(once, whole) and not sig._fft_cache
+    assert peak < y.nbytes + 6 * column, (peak - y.nbytes) / column      # (no spectrum of all 10 columns)
 
 
 def test_the_nonlinear_fits_come_before_any_candidates_columns(model, log, monkeypatch):

@@ -3,6 +3,7 @@ the effects' regressors (derive/effects) use: ``prepare(log, model)`` -> ``Signa
 from __future__ import annotations
 
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -92,6 +93,7 @@ class Signals:
     _lag_cache: dict = field(default_factory=dict, repr=False)     # key -> the first T asking for it
     _lag_arrays: dict = field(default_factory=dict, repr=False)    # key -> its lag, the last LAG_ARRAYS
     _fft_cache: list = field(default_factory=list, repr=False)
+    _keep_spectra: bool = field(default=True, repr=False)          # (``without_spectra``)
     _wheel_sums: tuple | None = field(default=None, repr=False)    # lag_change's torque sums, raw and smoothed
 
     def forget(self):
@@ -108,6 +110,16 @@ class Signals:
         self._wheel_sums = None
         self._lag_cache.clear()
         self.forget()
+
+    @contextmanager
+    def without_spectra(self):
+        """Shifts that neither keep nor reuse a spectrum (a column's made and let go: the same
+        numbers): for the few shifts of a fitted delay, not the many of its fit."""
+        self._keep_spectra = False
+        try:
+            yield self
+        finally:
+            self._keep_spectra = True
 
     def each(self, f, x):
         """f applied to every stretch of x (axis 0) on its own, concatenated."""
@@ -253,6 +265,8 @@ class Signals:
         # temporaries are a column's, not the signal's
         if hit:
             F = hit[0]
+        elif not self._keep_spectra:
+            F = None
         else:
             F = np.empty((m // 2 + 1,) + x.shape[1:], complex)
             for k in np.ndindex(x.shape[1:]):
@@ -262,7 +276,8 @@ class Signals:
         y = np.empty(x.shape)
         for k in np.ndindex(x.shape[1:]):
             col = (slice(None),) + k
-            y[col] = sfft.irfft(F[col] * phase, m)[pad:pad + n]
+            Fk = F[col] if F is not None else sfft.rfft(np.pad(x[col], pad, mode="edge"), m)
+            y[col] = sfft.irfft(Fk * phase, m)[pad:pad + n]
         return y
 
 

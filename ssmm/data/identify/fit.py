@@ -75,15 +75,17 @@ class Design:
             cand = Cand(eff, const, cols)
         else:
             theta, note = fitted if fitted is not None else self.fit_nonlinear(eff, const)
-            base = eff.contribution(sig, theta, const)
-            cols, offset = [], {}
-            for k, p in enumerate(eff.params):
-                h = max(1e-4 * (p.hi - p.lo), 1e-6)
-                tp = np.array(theta, float)
-                tp[k] = min(tp[k] + h, p.hi) if tp[k] + h <= p.hi else tp[k] - h
-                d = tp[k] - theta[k]
-                pert = eff.contribution(sig, tp, const)
-                cols.append(self._column(key, p.name, {c: (pert[c] - base[c]) / d for c in base if c in self.chans}))
+            sig.forget()
+            with sig.without_spectra():          # (a few evaluations at θ̂: no spectrum held)
+                base = eff.contribution(sig, theta, const)
+                cols, offset = [], {}
+                for k, p in enumerate(eff.params):
+                    h = max(1e-4 * (p.hi - p.lo), 1e-6)
+                    tp = np.array(theta, float)
+                    tp[k] = min(tp[k] + h, p.hi) if tp[k] + h <= p.hi else tp[k] - h
+                    d = tp[k] - theta[k]
+                    pert = eff.contribution(sig, tp, const)
+                    cols.append(self._column(key, p.name, {c: (pert[c] - base[c]) / d for c in base if c in self.chans}))
             cand = Cand(eff, const, cols, theta_lin=np.array(theta, float), note=note)
             # contribution(θ) ≈ base + J (θ - θ̂): offset = base - J θ̂
             for c in base:
