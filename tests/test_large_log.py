@@ -3,11 +3,16 @@ channel's own regressors, once — and the pieces that make it so leave every nu
 
 - ``kernels.by_rows`` (a row-wise computation in chunks) gives the whole computation's numbers
   exactly, for the manipulator kinematics and for the whole Signals of a log (the inverse
-  dynamics, rotation and wheel-depth kernels evaluated in chunks too);
+  dynamics, rotation and wheel-depth kernels evaluated in chunks too), filling one result
+  (tracemalloc: fails if the chunks and their concatenation are held together again);
+- a Fourier time shift (``Signals.shift``) is the whole array's transform bit for bit, computed a
+  column at a time (tracemalloc: fails if the whole array's product and inverse return);
 - a fit's lags (``Signals.lag_change``) keep their cache's numbers when only the last few are held:
   a T within the key's rounding of an earlier one gets that one's values, even after many others;
-- the design stores a channel's own columns only (``Regressors``), the dense view has zeros in the
-  others, and after the design no column keeps its series and the signals hold no lag or spectrum;
+- the design stores a channel's own columns only (``Regressors``) and their block XᵀX, the dense
+  view has zeros in the others, and after the design no column or channel keeps its series and the
+  signals hold no lag or spectrum; the nonlinear candidates are fitted while no column is held,
+  with the numbers of a fit inside its own ``add``;
 - the reader parses a piece of the file at a time into one table (``logs.PIECE``): the numbers are
   those of the whole text, a bad line or byte is named as before, and reading a long log holds
   about its numbers, never its text (tracemalloc: fails if the text or a copy per column returns);
@@ -102,6 +107,7 @@ def test_the_design_holds_each_channels_own_columns_once(model, log):
     assert all(x is None for col in D.columns for x in col.x.values())
     assert all(x is None for cand in D.cands.values() for x in cand.offset.values())
     assert D.off and not sig._lag_arrays and not sig._fft_cache
+    assert all(ch.values is None for ch in D.chans.values())          # (held weighted in Y alone)
     with pytest.raises(IndexError):
         D.X[D.names[0]][:10, [0]]
 
@@ -129,7 +135,8 @@ def test_the_stored_columns_give_the_dense_designs_statistics(model, log, monkey
         m = D.M[c] & D.train
         Xm = X[m][:, J]
         for k, lo, hi in fit._blocks(D.block_id[m]):
-            assert np.array_equal(D.XtX[k, ci][np.ix_(J, J)], Xm[lo:hi].T @ Xm[lo:hi]), (c, k)
+            assert np.array_equal(D.XtX[ci][k], Xm[lo:hi].T @ Xm[lo:hi]), (c, k)
+        assert D.XtX[ci].shape == (D.nblocks, len(J), len(J))          # (its own columns' blocks alone)
         theta = np.linspace(0.5, 1.5, len(J))
         assert np.array_equal(D.X[c][:, J] @ theta, X[:, J] @ theta), c
         for eid, (oX, _, _) in D.off_stats.items():
@@ -228,3 +235,77 @@ def test_the_design_holds_one_signals_at_a_time(model, log, monkeypatch):
     D, sig = design(log, model, st, st.residual, ("payload", "imu_bias"), evidence.sensor_checks(log, model))
     assert len(seen) == 2 and seen == [0, 0], seen          # the noisy log's, then the log's own
     assert any(D.floor.values()) and made[1]() is sig and made[0]() is None
+
+
+def _traced_peak(f):
+    """(f(), tracemalloc's peak above what was held when f started)."""
+    tracemalloc.start()
+    try:
+        base = tracemalloc.get_traced_memory()[0]
+        out = f()
+        return out, tracemalloc.get_traced_memory()[1] - base
+    finally:
+        tracemalloc.stop()
+
+
+def test_row_chunks_hold_one_result_not_the_chunks_and_their_concatenation():
+    """by_rows fills one (N, ...) result: its peak is that result and one chunk's temporaries,
+    not the chunks and their concatenation (twice the result)."""
+    x = np.random.default_rng(4).normal(size=(200_000, 6))
+    kernels.by_rows(lambda a: np.sin(a) + a, x)                      # (warmed)
+    out, peak = _traced_peak(lambda: kernels.by_rows(lambda a: np.sin(a) + a, x))
+    assert np.array_equal(out, np.sin(x) + x)
+    assert peak < out.nbytes + 4 * kernels.ROWS * x.shape[1] * 8, peak / out.nbytes
+
+
+def test_a_shift_is_the_whole_arrays_transform_with_a_columns_temporaries(model, log):
+    """Signals.shift transforms a column at a time: the numbers of the whole (N, k) array's
+    transform, bit for bit, and a peak of the spectrum it keeps and the result plus a column's few
+    temporaries (the whole array's product and inverse transform on top: twice the columns)."""
+    import scipy.fft as sfft
+    sig = signals.prepare(log, model)
+    x = np.tile(sig.tau_logged, (20, 2))                            # ~20 x the nominal log, 10 columns
+    sig.t, sig.bounds = np.arange(len(x)) * sig.dt, ()
+    n, d = len(x), 0.0137
+    pad = int(abs(d) / sig.dt) + 64
+    m = 1 << int(np.ceil(np.log2(n + 2 * pad)))
+    F = sfft.rfft(np.pad(x, ((pad, pad), (0, 0)), mode="edge"), m, axis=0)
+    whole = sfft.irfft(F * np.exp(-2j * np.pi * np.fft.rfftfreq(m, sig.dt) * d)[:, None], m, axis=0)[pad:pad + n]
+    sig.forget()
+    y, peak = _traced_peak(lambda: sig.shift(x, d))
+    assert np.array_equal(y, whole)
+    column = m * 8                                                   # one padded column's reals
+    assert peak < F.nbytes + y.nbytes + 4 * column, (peak - F.nbytes - y.nbytes) / column
+    assert np.array_equal(sig.shift(x, -d), sig.shift(x.copy(), -d))     # (a spectrum found again: the same)
+    sig.forget()
+    with sig.without_spectra():                                      # (a fitted delay's few shifts)
+        once, peak = _traced_peak(lambda: sig.shift(x, d))
+    assert np.array_equal(once, whole) and not sig._fft_cache
+    assert peak < y.nbytes + 6 * column, (peak - y.nbytes) / column      # (no spectrum of all 10 columns)
+
+
+def test_the_nonlinear_fits_come_before_any_candidates_columns(model, log, monkeypatch):
+    """A nonlinear candidate's fit (its lags, spectra and residual vectors: the design's largest
+    temporaries) runs while no candidate's columns are held, and the design is the one of fitting
+    each candidate where its columns are made (the fit reads the signals and channels alone)."""
+    from ssmm.data.identify import fit
+    ids = ("rolling_resistance", "drive_lag", "payload", "torque_time_offset")
+    st = Settings()
+    checks = evidence.sensor_checks(log, model)
+    fitted, held = fit.Design.fit_nonlinear, []
+
+    def counted(self, eff, const):
+        held.append(len(self.columns))
+        return fitted(self, eff, const)
+    monkeypatch.setattr(fit.Design, "fit_nonlinear", counted)
+    D, _ = design(log, model, st, st.residual, ids, checks)
+    assert len(held) == 2 and held == [0, 0], held
+    add = fit.Design.add
+    monkeypatch.setattr(fit.Design, "add", lambda self, eff, const, key=None, fitted=None: add(self, eff, const, key))
+    inline, _ = design(log, model, st, st.residual, ids, checks)          # each fitted again in its own add
+    assert len(held) == 6 and min(held[4:]) > 0                        # (there: other columns held)
+    for e in D.cands:
+        assert np.array_equal(D.cands[e].theta_lin, inline.cands[e].theta_lin) if D.cands[e].theta_lin is not None \
+            else inline.cands[e].theta_lin is None
+    for ci, c in enumerate(D.names):
+        assert np.array_equal(D.XtX[ci], inline.XtX[ci]) and np.array_equal(D.Xty, inline.Xty), c

@@ -3,6 +3,7 @@ the effects' regressors (derive/effects) use: ``prepare(log, model)`` -> ``Signa
 from __future__ import annotations
 
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -16,7 +17,7 @@ from derive.model import Model
 from .axles import yaw_balance
 from .errors import LogError
 from .geometry import Geometry, geometry
-from .kernels import by_rows, kernel, remembered, wheel_depth_kernel
+from .kernels import by_rows, kernel, wheel_depth_kernel
 from .kinematics import manipulator_kinematics
 from .logs import SMOOTH_ORDER, SMOOTH_WINDOW, Log, layout
 from .smoothing import each_stretch, first_order_lag, savgol, sg_window, stretches
@@ -92,6 +93,7 @@ class Signals:
     _lag_cache: dict = field(default_factory=dict, repr=False)     # key -> the first T asking for it
     _lag_arrays: dict = field(default_factory=dict, repr=False)    # key -> its lag, the last LAG_ARRAYS
     _fft_cache: list = field(default_factory=list, repr=False)
+    _keep_spectra: bool = field(default=True, repr=False)          # (``without_spectra``)
     _wheel_sums: tuple | None = field(default=None, repr=False)    # lag_change's torque sums, raw and smoothed
 
     def forget(self):
@@ -109,6 +111,16 @@ class Signals:
         self._lag_cache.clear()
         self.forget()
 
+    @contextmanager
+    def without_spectra(self):
+        """Shifts that neither keep nor reuse a spectrum (a column's made and let go: the same
+        numbers): for the few shifts of a fitted delay, not the many of its fit."""
+        self._keep_spectra = False
+        try:
+            yield self
+        finally:
+            self._keep_spectra = True
+
     def each(self, f, x):
         """f applied to every stretch of x (axis 0) on its own, concatenated."""
         return each_stretch(self.bounds or ((0, len(self.t)),), f, x)
@@ -124,8 +136,9 @@ class Signals:
 
     @property
     def R(self):
-        """(N, 3, 3) F1 -> world (not held: computed from q again when asked, the same numbers)."""
-        return _rotations(self.q[:, 3:7])
+        """(N, 3, 3) F1 -> world (not held, nor remembered: computed from q again when asked, the
+        same numbers, in chunks of rows)."""
+        return by_rows(sv.rotations, self.q[:, 3:7])
 
     @property
     def g1(self):
@@ -216,8 +229,12 @@ class Signals:
 
     def friction_lateral_of(self, N):
         """Sliding-friction lateral force per unit mu, as the lateral channel weighs it
-        (``lateral_weight``), for wheel loads N (N, wheels)."""
-        return (-N * self.slide_dir[..., 1] * self.lateral_weight).sum(axis=1)
+        (``lateral_weight``), for wheel loads N (N, wheels).  Each row from its own loads and
+        slip: in chunks of rows (``by_rows``), the slip's lateral direction as ``slide_dir``'s."""
+        def rows(N, slip, weight):
+            side = slip[..., 1] / np.maximum(np.linalg.norm(slip, axis=2), 1e-9)
+            return (-N * side * weight).sum(axis=1)
+        return by_rows(rows, N, self.slip, self.lateral_weight)
 
     def lateral(self, dMz, dFy, dfx):
         """Change of the lateral channel for a change of the base rows' yaw moment and
@@ -244,17 +261,24 @@ class Signals:
         m = 1 << int(np.ceil(np.log2(n + 2 * pad)))
         # the padded signal's spectrum is the same for every shift of one size (a fit tries many)
         hit = [F for (xx, key), F in self._fft_cache if xx is x and key == (pad, m)]
+        # one column at a time (each column's transform is the one the whole array's has): the
+        # temporaries are a column's, not the signal's
         if hit:
             F = hit[0]
+        elif not self._keep_spectra:
+            F = None
         else:
-            F = sfft.rfft(np.pad(x, ((pad, pad), (0, 0)), mode="edge"), m, axis=0)
+            F = np.empty((m // 2 + 1,) + x.shape[1:], complex)
+            for k in np.ndindex(x.shape[1:]):
+                F[(slice(None),) + k] = sfft.rfft(np.pad(x[(slice(None),) + k], pad, mode="edge"), m)
             self._fft_cache[:] = self._fft_cache[1 - FFT_SPECTRA:] + [((x, (pad, m)), F)]
-        f = np.fft.rfftfreq(m, self.dt)
-        y = sfft.irfft(F * np.exp(-2j * np.pi * f * d)[:, None], m, axis=0)
-        return y[pad:pad + n]
-
-
-_rotations = remembered(sv.rotations, "derive.spatial.rotations")
+        phase = np.exp(-2j * np.pi * np.fft.rfftfreq(m, self.dt) * d)
+        y = np.empty(x.shape)
+        for k in np.ndindex(x.shape[1:]):
+            col = (slice(None),) + k
+            Fk = F[col] if F is not None else sfft.rfft(np.pad(x[col], pad, mode="edge"), m)
+            y[col] = sfft.irfft(Fk * phase, m)[pad:pad + n]
+        return y
 
 
 def prepare(log: Log, model: Model, opts: Options | None = None, geom: Geometry | None = None) -> Signals:

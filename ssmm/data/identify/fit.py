@@ -60,9 +60,10 @@ class Design:
         self.stats_cache: dict = {}      # block weights -> Totals
 
     # --- columns ----------------------------------------------------------------------------
-    def add(self, eff: fx.Identified, const: dict, key: str | None = None):
+    def add(self, eff: fx.Identified, const: dict, key: str | None = None, fitted: tuple | None = None):
         """The candidate `eff` with its constants (and options: a joint); ``key`` names it
-        (default the effect's id; ``candidates``: one per manipulator joint)."""
+        (default the effect's id; ``candidates``: one per manipulator joint); ``fitted``: a
+        nonlinear one's (θ, note) of ``fit_nonlinear`` when made before (else fitted here)."""
         sig = self.sig
         key = key or eff.id
         if eff.linear:
@@ -73,16 +74,18 @@ class Design:
                 cols.append(self._column(key, p.name, x))
             cand = Cand(eff, const, cols)
         else:
-            theta, note = self._fit_nonlinear(eff, const)
-            base = eff.contribution(sig, theta, const)
-            cols, offset = [], {}
-            for k, p in enumerate(eff.params):
-                h = max(1e-4 * (p.hi - p.lo), 1e-6)
-                tp = np.array(theta, float)
-                tp[k] = min(tp[k] + h, p.hi) if tp[k] + h <= p.hi else tp[k] - h
-                d = tp[k] - theta[k]
-                pert = eff.contribution(sig, tp, const)
-                cols.append(self._column(key, p.name, {c: (pert[c] - base[c]) / d for c in base if c in self.chans}))
+            theta, note = fitted if fitted is not None else self.fit_nonlinear(eff, const)
+            sig.forget()
+            with sig.without_spectra():          # (a few evaluations at θ̂: no spectrum held)
+                base = eff.contribution(sig, theta, const)
+                cols, offset = [], {}
+                for k, p in enumerate(eff.params):
+                    h = max(1e-4 * (p.hi - p.lo), 1e-6)
+                    tp = np.array(theta, float)
+                    tp[k] = min(tp[k] + h, p.hi) if tp[k] + h <= p.hi else tp[k] - h
+                    d = tp[k] - theta[k]
+                    pert = eff.contribution(sig, tp, const)
+                    cols.append(self._column(key, p.name, {c: (pert[c] - base[c]) / d for c in base if c in self.chans}))
             cand = Cand(eff, const, cols, theta_lin=np.array(theta, float), note=note)
             # contribution(θ) ≈ base + J (θ - θ̂): offset = base - J θ̂
             for c in base:
@@ -106,8 +109,9 @@ class Design:
         self.columns.append(Column(eid, pname, {c: np.nan_to_num(np.asarray(v, float)) for c, v in x.items()}))
         return len(self.columns) - 1
 
-    def _fit_nonlinear(self, eff, const):
-        """Bounded nonlinear least squares of the effect alone on the training samples."""
+    def fit_nonlinear(self, eff, const):
+        """Bounded nonlinear least squares of the effect alone on the training samples: (θ, note)
+        (from the signals, the channels and their scales alone, not the other candidates)."""
         sig = self.sig
         lo = np.array([p.lo for p in eff.params])
         hi = np.array([p.hi for p in eff.params])
@@ -146,7 +150,8 @@ class Design:
 
     # --- sufficient statistics -----------------------------------------------------------------
     def finalize(self):
-        """Per small time block and channel: XᵀX, Xᵀy, yᵀy, n (weighted, training samples)."""
+        """Per small time block and channel: XᵀX (over the channel's own columns: ``XtX[ci]``
+        (nblocks, J, J)), Xᵀy, yᵀy, n (weighted, training samples)."""
         sig, st = self.sig, self.st
         t = sig.t
         P = len(self.columns)
@@ -157,7 +162,7 @@ class Design:
         self.block_id[tr] = np.arange(len(tr)) // nblk_len
         self.nblocks = int(self.block_id.max()) + 1 if len(tr) else 0
         C = len(self.names)
-        self.XtX = np.zeros((self.nblocks, C, P, P))
+        self.XtX = []            # per channel: (nblocks, J, J) of its own columns J (the others' are zero)
         self.Xty = np.zeros((self.nblocks, C, P))
         self.yty = np.zeros((self.nblocks, C))
         self.cnt = np.zeros((self.nblocks, C))
@@ -165,21 +170,24 @@ class Design:
         for ci, c in enumerate(self.names):
             ch = self.chans[c]
             y = ch.values / self.scale[c]
+            # the channel's own residual series from now on is Y alone (weighted): the channel keeps
+            # its mask and reference (what the decision reads), not its values
+            self.chans[c] = ch = dataclasses.replace(ch, values=None)
             # only the columns this channel has (the others are zero in it): stored alone
             J = np.array([j for j, col in enumerate(self.columns) if c in col.x], int)
             X = Regressors(P, J, (self._take(j, c) for j in J), len(t))
+            XtX = np.zeros((self.nblocks, len(J), len(J)))
+            self.XtX.append(XtX)
             # nonlinear offsets move to the left-hand side only when that effect is in the model:
             # handled in fit(); here plain y
             self.Y[c], self.X[c], self.M[c] = y, X, ch.mask
-            m = ch.mask & self.train
-            Xm, ym = X.rows(m), y[m]        # (the layout X[m][:, J] had: the same sums)
-            for k, lo, hi in _blocks(self.block_id[m]):
-                Xb, yb = Xm[lo:hi], ym[lo:hi]
-                self.XtX[k, ci][np.ix_(J, J)] = Xb.T @ Xb
+            rows = np.flatnonzero(ch.mask & self.train)
+            for k, lo, hi in _blocks(self.block_id[rows]):
+                Xb, yb = X.rows(rows[lo:hi]), y[rows[lo:hi]]     # (one block's rows at a time)
+                XtX[k] = Xb.T @ Xb
                 self.Xty[k, ci, J] = yb @ Xb
                 self.yty[k, ci] = yb @ yb
                 self.cnt[k, ci] = hi - lo
-            del Xm
             heap.trim()          # (the columns' freed series handed back before the next channel's)
         # R[c, j] = 1 where column j's effect is fitted on channel c (Effect.fit_channels): the
         # normal equations keep only those rows, A θ = b with A = Σ_c diag(R_c) XᵀX_c
@@ -209,10 +217,11 @@ class Design:
                 om = o[c][m]
                 X = self.X[c]
                 part = np.zeros((self.nblocks, len(X.J)))
-                xo = X.data[m]
-                xo *= om[:, None]            # (in place: the product X.data[m] * om gave)
-                _block_sum(part, b, xo)
-                del xo
+                rows = np.flatnonzero(m)
+                for lo, hi in _whole_blocks(b):      # (a few blocks' rows at a time: the same sums)
+                    xo = X.data[rows[lo:hi]]
+                    xo *= om[lo:hi, None]            # (in place: the product X.data[m] * om gave)
+                    _block_sum(part, b[lo:hi], xo)
                 oX[:, ci, X.J] = part
                 _block_sum(oy[:, ci], b, self.Y[c][m] * om)
                 _block_sum(oo[:, ci], b, om * om)
@@ -235,7 +244,7 @@ class Design:
         if key not in self.stats_cache:
             if len(self.stats_cache) > 64:
                 self.stats_cache.clear()
-            XtX = np.einsum("b,bcij->cij", w, self.XtX)
+            XtX = np.einsum("b,bcij->cij", w, self.dense_XtX())     # (made for the sum alone: dense_XtX)
             Xty = np.einsum("b,bci->ci", w, self.Xty)
             off = {e: (np.einsum("b,bci->ci", w, oX), w @ oy, w @ oo) for e, (oX, oy, oo) in self.off_stats.items()}
             self.stats_cache[key] = Totals((XtX, Xty, w @ self.yty, w @ self.cnt, off))
@@ -247,7 +256,8 @@ class Design:
 
         def prod(a):
             return (W @ a.reshape(nb, -1)).reshape((B,) + a.shape[1:])
-        XtX, Xty, yty, cnt = prod(self.XtX), prod(self.Xty), W @ self.yty, W @ self.cnt
+        XtX = prod(self.dense_XtX())
+        Xty, yty, cnt = prod(self.Xty), W @ self.yty, W @ self.cnt
         off = {e: (prod(oX), W @ oy, W @ oo) for e, (oX, oy, oo) in self.off_stats.items()}
         batch = Batch((XtX, Xty, yty, cnt, off))
         out = []
@@ -255,6 +265,18 @@ class Design:
             tot = Totals((XtX[r], Xty[r], yty[r], cnt[r], {e: (a[r], b[r], c[r]) for e, (a, b, c) in off.items()}))
             tot.batch, tot.row = batch, r
             out.append(tot)
+        return out
+
+    def dense_XtX(self):
+        """(nblocks, C, P, P): every channel's block XᵀX with zeros in the columns it lacks, made
+        for a weighted sum over the blocks and let go after it (held, it is most of the design's
+        statistics; the sums are those of this dense layout: a sum's order, in einsum or a matrix
+        product, may depend on the operands' shapes)."""
+        P = len(self.columns)
+        out = np.zeros((self.nblocks, len(self.names), P, P))
+        for ci, c in enumerate(self.names):
+            J = self.X[c].J
+            out[:, ci][:, J[:, None], J[None, :]] = self.XtX[ci]
         return out
 
     def solve_many(self, S, batch):
@@ -377,10 +399,9 @@ class Regressors:
             self.data[:, k] = x
         self.where = {int(j): k for k, j in enumerate(self.J)}
 
-    def rows(self, m):
-        """The stored columns at the rows of mask m, in Fortran order (np.asfortranarray(data[m])),
-        copied a column at a time."""
-        idx = np.flatnonzero(m)
+    def rows(self, idx):
+        """The stored columns at the rows idx (indices), in Fortran order
+        (np.asfortranarray(data[idx])), copied a column at a time."""
         out = np.empty((len(idx), self.data.shape[1]), order="F")
         for k in range(self.data.shape[1]):
             out[:, k] = self.data[idx, k]
@@ -430,6 +451,19 @@ def _blocks(b):
         return []
     blocks, starts = np.unique(b, return_index=True)
     return zip(blocks, starts, np.append(starts[1:], len(b)))
+
+
+def _whole_blocks(b, rows: int = 1 << 15):
+    """[lo, hi) ranges of about `rows` samples each that split the sorted block ids b only
+    between blocks (a block's sum is then computed from the same samples in one piece)."""
+    if not len(b):
+        return []
+    starts = np.flatnonzero(np.diff(b)) + 1
+    cuts = [0]
+    for s in starts:
+        if s - cuts[-1] >= rows:
+            cuts.append(int(s))
+    return list(zip(cuts, cuts[1:] + [len(b)]))
 
 
 def _block_sum(out, b, x):
