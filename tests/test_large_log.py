@@ -115,7 +115,7 @@ def test_the_design_holds_each_channels_own_columns_once(model, log):
 def test_the_stored_columns_give_the_dense_designs_statistics(model, log, monkeypatch):
     """The block statistics from each channel's own columns are those of the dense (N, P) design,
     bit for bit (and the layouts X[m][:, J] and X[:, J] had are kept: a BLAS sum may depend on them)."""
-    from ssmm.data.identify import fit
+    from ssmm.data.identify import blocks, fit
     finalize, seen = fit.Design.finalize, {}
 
     def keep(self):
@@ -134,7 +134,7 @@ def test_the_stored_columns_give_the_dense_designs_statistics(model, log, monkey
         J = [j for j, x in enumerate(seen["x"]) if c in x]
         m = D.M[c] & D.train
         Xm = X[m][:, J]
-        for k, lo, hi in fit._blocks(D.block_id[m]):
+        for k, lo, hi in blocks.blocks(D.block_id[m]):
             assert np.array_equal(D.XtX[ci][k], Xm[lo:hi].T @ Xm[lo:hi]), (c, k)
         assert D.XtX[ci].shape == (D.nblocks, len(J), len(J))          # (its own columns' blocks alone)
         theta = np.linspace(0.5, 1.5, len(J))
@@ -142,7 +142,7 @@ def test_the_stored_columns_give_the_dense_designs_statistics(model, log, monkey
         for eid, (oX, _, _) in D.off_stats.items():
             if c in D.off[eid]:
                 ref = np.zeros((D.nblocks, P))
-                fit._block_sum(ref, D.block_id[m], X[m] * D.off[eid][c][m][:, None])
+                blocks.block_sum(ref, D.block_id[m], X[m] * D.off[eid][c][m][:, None])
                 assert np.array_equal(oX[:, ci], ref), (eid, c)
 
 

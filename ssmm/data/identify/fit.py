@@ -15,6 +15,7 @@ from derive.model import Model
 
 from .. import effects as fx
 from .. import heap
+from .blocks import block_sum, blocks, whole_blocks
 from .settings import Settings
 
 
@@ -182,7 +183,7 @@ class Design:
             # handled in fit(); here plain y
             self.Y[c], self.X[c], self.M[c] = y, X, ch.mask
             rows = np.flatnonzero(ch.mask & self.train)
-            for k, lo, hi in _blocks(self.block_id[rows]):
+            for k, lo, hi in blocks(self.block_id[rows]):
                 Xb, yb = X.rows(rows[lo:hi]), y[rows[lo:hi]]     # (one block's rows at a time)
                 XtX[k] = Xb.T @ Xb
                 self.Xty[k, ci, J] = yb @ Xb
@@ -218,13 +219,13 @@ class Design:
                 X = self.X[c]
                 part = np.zeros((self.nblocks, len(X.J)))
                 rows = np.flatnonzero(m)
-                for lo, hi in _whole_blocks(b):      # (a few blocks' rows at a time: the same sums)
+                for lo, hi in whole_blocks(b):      # (a few blocks' rows at a time: the same sums)
                     xo = X.data[rows[lo:hi]]
                     xo *= om[lo:hi, None]            # (in place: the product X.data[m] * om gave)
-                    _block_sum(part, b[lo:hi], xo)
+                    block_sum(part, b[lo:hi], xo)
                 oX[:, ci, X.J] = part
-                _block_sum(oy[:, ci], b, self.Y[c][m] * om)
-                _block_sum(oo[:, ci], b, om * om)
+                block_sum(oy[:, ci], b, self.Y[c][m] * om)
+                block_sum(oo[:, ci], b, om * om)
             self.off_stats[eid] = (oX, oy, oo)
         # (the columns' and offsets' series were dropped as they went into X and off: the channels
         # each column has are kept as keys, the series held once)
@@ -443,36 +444,6 @@ def _quadratic(XtX, J, theta):
     th = np.zeros(XtX.shape[-1])
     th[J] = theta
     return (XtX[:, J, :] @ th) @ theta
-
-
-def _blocks(b):
-    """(block, first, end) of each run of the sorted block ids b (blocks are contiguous in time)."""
-    if not len(b):
-        return []
-    blocks, starts = np.unique(b, return_index=True)
-    return zip(blocks, starts, np.append(starts[1:], len(b)))
-
-
-def _whole_blocks(b, rows: int = 1 << 15):
-    """[lo, hi) ranges of about `rows` samples each that split the sorted block ids b only
-    between blocks (a block's sum is then computed from the same samples in one piece)."""
-    if not len(b):
-        return []
-    starts = np.flatnonzero(np.diff(b)) + 1
-    cuts = [0]
-    for s in starts:
-        if s - cuts[-1] >= rows:
-            cuts.append(int(s))
-    return list(zip(cuts, cuts[1:] + [len(b)]))
-
-
-def _block_sum(out, b, x):
-    """out[k] += Σ x[i] over the samples i of block k; b (block of each sample) is sorted
-    (blocks are contiguous in time), so one reduceat replaces a scatter-add."""
-    if not len(b):
-        return
-    blocks, starts = np.unique(b, return_index=True)
-    out[blocks] += np.add.reduceat(x, starts, axis=0)
 
 
 def offset_corrected(tot, S, J):
