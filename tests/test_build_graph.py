@@ -143,9 +143,12 @@ def test_an_unchanged_source_is_not_preprocessed_again(tmp_path, monkeypatch):
     assert cc.function_object(src, "mass_matrix") == obj and runs() == (0, 0)
     src.write_text(src.read_text() + "/* a comment */\n")
     assert cc.function_object(src, "mass_matrix") == obj and runs() == (1, 1)
-    for memo in (tmp_path / "cache" / "keys" / "preprocessed").iterdir():
-        memo.write_text("0" * 64 + "\n")                 # a hash of no object there
-    assert cc.function_object(src, "mass_matrix") == obj and runs() == (1, 1)
+    for damage in ("0" * 64 + "\n", b"\xff\xfe not text"):   # a hash of no object there; not a hash at all
+        for memo in (tmp_path / "cache" / "keys" / "preprocessed").iterdir():
+            memo.write_bytes(damage if isinstance(damage, bytes) else damage.encode())
+        assert cc.function_object(src, "mass_matrix") == obj and runs() == (1, 1)
+    obj.write_bytes(b"truncated")                       # an object that fails its record: made again
+    assert cc.function_object(src, "mass_matrix") == obj and runs() == (1, 2) and obj.stat().st_size > 100
 
 
 def test_the_large_functions_flags_follow_the_environment(tmp_path, monkeypatch):

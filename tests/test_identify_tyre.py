@@ -51,3 +51,21 @@ def test_one_smaller_tyre_is_named_by_its_diagonal(model):
                                "evidence": "contact_height", "lowest": "wheel_fl"} for w in named)
     h = next(u["by_wheel_height"] for u in res["unexplained"] if u.get("wheels"))
     assert h["wheel_fl"]["mean"] < -5e-3 < 5e-3 < h["wheel_rr"]["mean"]        # m: ~ -/+ 12 mm
+
+
+def test_a_wheel_radius_changed_in_memory_has_its_own_depth_kernel(model):
+    """A model whose tyres are scaled in memory (as identify's floor applies a wheel-radius
+    estimate: the same model file) gets a depth kernel of its own geometry: at rest on the
+    ground plane a 10 % larger tyre reaches 10 % of its radius deeper."""
+    from ssmm.data import kernels
+    big = dataclasses.replace(model, bodies=[
+        dataclasses.replace(b, rim_radius=1.1 * b.rim_radius,
+                            contact_points=tuple(tuple(1.1 * c for c in p) for p in b.contact_points))
+        if b.rim_radius else b for b in model.bodies])
+    q = np.zeros((1, model.nq))
+    q[0, 3], q[0, 2] = 1.0, 0.5
+    ground = np.array([[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]])
+    d0, d1 = kernels.wheel_depth_kernel(model)(q, ground), kernels.wheel_depth_kernel(big)(q, ground)
+    import sympy as sp
+    radii = np.array([float(sp.sympify(b.rim_radius).xreplace(model.parameters)) for b in model.bodies if b.rim_radius])
+    assert np.allclose(d1 - d0, 0.1 * radii, atol=1e-12), (d0, d1)

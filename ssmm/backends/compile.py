@@ -7,12 +7,12 @@ import ctypes
 import hashlib
 import os
 import shlex
+import shutil
 import subprocess
 from pathlib import Path
 
 from .. import cache
 from ..cache import cache_dir
-from ..transaction import write_atomic
 from .base import BackendError
 
 
@@ -85,12 +85,11 @@ def function_object(source: Path, fname: str, flags=CFLAGS, defines=(), label: s
     what = f"compiling {label or source.stem} ({fname})"
     command = [*compiler, "-E", "-P", "-std=c99", "-DSSMM_ONE", f"-DSSMM_ONE_{fname.upper()}", *defines, str(source)]
     memo = _text_memo(source, command)
-    text = None
-    digest = memo.read_text().strip() if memo.is_file() else ""
-    if len(digest) != 64 or not _object_path(digest, named, flags, fname).is_file():
-        text = _run(command, what, compiler[0])
+    text, digest = None, _read_memo(memo)
+    if digest is None or cache.problem(_object_path(digest, named, flags, fname)) is not None:
+        text = _run(command, what, compiler[0])        # (an object to build, or none known: the text itself)
         digest = hashlib.sha256(text.encode()).hexdigest()
-        write_atomic(memo, digest + "\n")
+        _write_memo(memo, digest)
     out = _object_path(digest, named, flags, fname)
     out.parent.mkdir(parents=True, exist_ok=True)
 
@@ -107,12 +106,37 @@ def _object_path(text_digest: str, named, flags, fname: str) -> Path:
 
 def _text_memo(source: Path, command: list[str]) -> Path:
     """Where the hash of a function's preprocessed text is remembered: keyed by the bytes of the
-    source and of its header (what it includes besides the system's) and the preprocessing
-    command (function, defines, compiler)."""
+    source and of its header (what it includes besides the system's), the preprocessing command
+    (function, defines, $CC), the compiler found on the path (its location and time) and the
+    include-path variables."""
     header = source.with_suffix(".h")
+    found = shutil.which(command[0])
+    stamp = f"{found}:{os.stat(found).st_mtime_ns}" if found else command[0]
+    paths = "\0".join(os.environ.get(v, "") for v in ("CPATH", "C_INCLUDE_PATH"))
     h = hashlib.sha256(source.read_bytes() + b"\0" + (header.read_bytes() if header.is_file() else b"") + b"\0"
-                       + "\0".join(command[:-1]).encode())
+                       + "\0".join([*command[:-1], stamp, paths]).encode())
     return cache_dir() / "keys" / "preprocessed" / h.hexdigest()[:32]
+
+
+def _read_memo(memo: Path) -> str | None:
+    """The remembered text hash, or None (missing, unreadable or not a sha256: preprocess again)."""
+    try:
+        digest = memo.read_bytes().decode("ascii").strip()
+    except (OSError, UnicodeDecodeError):
+        return None
+    return digest if len(digest) == 64 and all(c in "0123456789abcdef" for c in digest) else None
+
+
+def _write_memo(memo: Path, digest: str) -> None:
+    """Written by rename; an unwritable memo only costs a preprocessing next time (as
+    derive/emit/keys.py's syntax-tree memo)."""
+    try:
+        memo.parent.mkdir(parents=True, exist_ok=True)
+        tmp = memo.with_name(f".{memo.name}.{os.getpid()}")
+        tmp.write_text(digest + "\n")
+        os.replace(tmp, memo)
+    except OSError:
+        pass
 
 
 def compile_functions(source: Path, functions, flags=CFLAGS, large=(), large_flags=None,

@@ -76,7 +76,10 @@ def wheel_depth_kernel(model: Model):
     ground, vertically, h(x, y) - z: derive.contact's contact point (the rim point deepest
     below the ground's tangent plane) and derive.ground's height, as the generated
     ``contact_gaps`` computes them, emitted through the NumPy printer and cached."""
-    return _emitted_kernel("wheel_depth", model, (), _depth_content, _wheel_depth_source)
+    # (the wheels' geometry in the key: a model with a wheel-radius estimate applied in memory
+    # has the file of the model it came from)
+    wheels = tuple((b.name, repr(b.rim_radius), repr(b.contact_points)) for b in model.bodies)
+    return _emitted_kernel("wheel_depth", model, wheels, _depth_content, _wheel_depth_source)
 
 
 def _emitted_kernel(kind: str, model: Model, extra, content, source):
