@@ -153,7 +153,8 @@ def test_an_unchanged_source_is_not_preprocessed_again(tmp_path, monkeypatch):
 
 def test_the_large_functions_flags_follow_the_environment(tmp_path, monkeypatch):
     """$SSMM_LARGE_CFLAGS sets the flags of the functions compiled as large (unset or blank:
-    LARGE_CFLAGS); another level is another library under another key, with the same values."""
+    LARGE_CFLAGS); another level is another library under another key, with the same values (to
+    rounding: a compiler may contract floating-point operations at some levels)."""
     import ctypes
 
     import numpy as np
@@ -172,7 +173,7 @@ def test_the_large_functions_flags_follow_the_environment(tmp_path, monkeypatch)
         ctypes.CDLL(str(libs[-1])).ssmm_paper_closed_forms_mass_matrix(q.ctypes.data_as(P), H.ctypes.data_as(P))
         values.append(H)
     assert len(set(libs)) == 3
-    assert all(np.array_equal(values[0], v) for v in values[1:])
+    assert all(np.allclose(values[0], v, rtol=1e-13, atol=0) for v in values[1:])    # (equal with gcc on x86-64)
 
 
 def _small_set(tmp_path) -> Path:
