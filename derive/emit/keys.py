@@ -53,14 +53,20 @@ def _code(path: Path, mtime_ns: int, size: int) -> str:
             pass
     key = _syntax_key(path, data.decode("utf-8"))
     if memo is not None:
-        try:
-            memo.parent.mkdir(parents=True, exist_ok=True)
-            tmp = memo.with_name(f".{memo.name}.{os.getpid()}")
-            tmp.write_text(key + "\n")
-            os.replace(tmp, memo)
-        except OSError:
-            pass                               # an unwritable memo only costs a parse next time
+        remember(memo, key)
     return key
+
+
+def remember(memo: Path, key: str) -> None:
+    """A key written to its memo file by rename; an unwritable memo only costs computing the key
+    again next time (here a parse; ssmm/backends/compile.py: a preprocessing)."""
+    try:
+        memo.parent.mkdir(parents=True, exist_ok=True)
+        tmp = memo.with_name(f".{memo.name}.{os.getpid()}")
+        tmp.write_text(key + "\n")
+        os.replace(tmp, memo)
+    except OSError:
+        pass
 
 
 def _syntax_key(path: Path, text: str) -> str:

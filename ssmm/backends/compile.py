@@ -11,6 +11,8 @@ import shutil
 import subprocess
 from pathlib import Path
 
+from derive.emit import keys
+
 from .. import cache
 from ..cache import cache_dir
 from .base import BackendError
@@ -89,7 +91,7 @@ def function_object(source: Path, fname: str, flags=CFLAGS, defines=(), label: s
     if digest is None or cache.problem(_object_path(digest, named, flags, fname)) is not None:
         text = _run(command, what, compiler[0])        # (an object to build, or none known: the text itself)
         digest = hashlib.sha256(text.encode()).hexdigest()
-        _write_memo(memo, digest)
+        keys.remember(memo, digest)
     out = _object_path(digest, named, flags, fname)
     out.parent.mkdir(parents=True, exist_ok=True)
 
@@ -125,18 +127,6 @@ def _read_memo(memo: Path) -> str | None:
     except (OSError, UnicodeDecodeError):
         return None
     return digest if len(digest) == 64 and all(c in "0123456789abcdef" for c in digest) else None
-
-
-def _write_memo(memo: Path, digest: str) -> None:
-    """Written by rename; an unwritable memo only costs a preprocessing next time (as
-    derive/emit/keys.py's syntax-tree memo)."""
-    try:
-        memo.parent.mkdir(parents=True, exist_ok=True)
-        tmp = memo.with_name(f".{memo.name}.{os.getpid()}")
-        tmp.write_text(digest + "\n")
-        os.replace(tmp, memo)
-    except OSError:
-        pass
 
 
 def compile_functions(source: Path, functions, flags=CFLAGS, large=(), large_flags=None,
