@@ -4,6 +4,7 @@ as one library (``compile_shared``)."""
 from __future__ import annotations
 
 import ctypes
+import functools
 import hashlib
 import os
 import shlex
@@ -115,9 +116,23 @@ def _text_memo(source: Path, command: list[str]) -> Path:
     found = shutil.which(command[0])
     stamp = f"{found}:{os.stat(found).st_mtime_ns}" if found else command[0]
     paths = "\0".join(os.environ.get(v, "") for v in ("CPATH", "C_INCLUDE_PATH"))
-    h = hashlib.sha256(source.read_bytes() + b"\0" + (header.read_bytes() if header.is_file() else b"") + b"\0"
-                       + "\0".join([*command[:-1], stamp, paths]).encode())
+    h = hashlib.sha256("\0".join([_file_digest(source), _file_digest(header), *command[:-1], stamp, paths]).encode())
     return cache_dir() / "keys" / "preprocessed" / h.hexdigest()[:32]
+
+
+def _file_digest(path: Path) -> str:
+    """sha256 of a file's bytes ("" when there is none), read once per version of the file
+    (a library's functions share their source and header)."""
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        return ""
+    return _digest_of(path, st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=64)
+def _digest_of(path: Path, mtime_ns: int, size: int) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def _read_memo(memo: Path) -> str | None:

@@ -13,7 +13,7 @@ from derive import effects as fx
 from derive import spatial as sv
 from derive.model import DEFAULT_MODEL, build_tree, load_model
 
-from ..sim.integrate import _PI
+from ..sim.integrate import Program
 from .geometry import geometry
 from .kinematics import cross, manipulator_positions
 from .synth_manoeuvre import _cycle_table, _reference, arm_reference, joint_reference
@@ -216,26 +216,22 @@ class _ArmPD:
 
 
 class _StaticGravity:
-    """The manipulator joints' static gravity torque g(q) from the compiled plant: the control
-    program of ssmm/sim/integrator.c (ssmm_sim_control) with only its gravity gain set, i.e. the
-    inverse dynamics at v = 0, vdot = 0, no external force (RNEA, Featherstone RBDA 5.3), the
-    base at the origin and level (_ArmPD.gravity_torque's convention); the joint angles of q."""
+    """The manipulator joints' static gravity torque g(q) from the compiled plant: a control
+    program (ssmm/sim/integrate.py Program, evaluated by CSim.control) with only the joints'
+    gravity gains set, i.e. the inverse dynamics at v = 0, vdot = 0, no external force (RNEA,
+    Featherstone RBDA 5.3), the base at the origin and level (_ArmPD.gravity_torque's
+    convention); the joint angles of q."""
 
     def __init__(self, csim, gravity, joint_tau):
-        self.c, self.joint_tau = csim, np.asarray(joint_tau)
-        gains = np.zeros((csim.ntau, 4))
-        gains[self.joint_tau, 3] = 1.0
+        self.c, self.gravity, self.joint_tau = csim, gravity, np.asarray(joint_tau)
+        program = Program(csim.ntau)
+        for j in self.joint_tau:
+            program.set(int(j), gravity_compensation=1.0)
+        self.packed = program.pack()
         self.x = np.zeros(csim.nx)
         self.x[3] = 1.0                                   # the identity quaternion [w, x, y, z]
-        self.tau = np.zeros(csim.ntau)
-        tabs = np.zeros(6 * csim.ntau, dtype=np.int32)   # every table empty: ff = qref = vref = 0
-        self._keep = (gains.ravel(), tabs, np.zeros(1), np.ascontiguousarray(gravity, dtype=float))
-        self._args = (self.x.ctypes.data, self._keep[0].ctypes.data, tabs.ctypes.data_as(_PI),
-                      self._keep[2].ctypes.data, self._keep[2].ctypes.data, self._keep[3].ctypes.data,
-                      self.tau.ctypes.data, None if csim.params is None else csim.params.ctypes.data)
 
     def __call__(self, q) -> np.ndarray:
         nq = self.c.nq
         self.x[7:nq] = q[7:nq]
-        self.c.lib.ssmm_sim_control(0.0, *self._args)
-        return self.tau[self.joint_tau]
+        return self.c.control(0.0, self.x, self.packed, self.gravity)[self.joint_tau]
