@@ -68,7 +68,7 @@ def test_signals_in_row_chunks_equal_the_whole(model, log, monkeypatch):
     monkeypatch.setattr(kernels, "_RESULTS", {})       # the kernels evaluated again, in chunks
     chunked = signals.prepare(log, model)
     assert kernels._RESULTS                            # (the kernels' results, remembered again)
-    assert np.array_equal(whole.id, chunked.id) and np.array_equal(whole.R, chunked.R)
+    assert np.array_equal(whole.id, chunked.id)           # (R: a property of q, computed when read)
     for k, x in whole.extras.items():
         y = chunked.extras[k]
         if isinstance(x, tuple):

@@ -24,13 +24,6 @@ from .channels import channels
 from .signals import prepare
 
 
-def noise_floor(log: Log, model, opts, declared_payload: float, clean: dict,
-                noise: Noise | None = None, seed: int = 12345) -> dict[str, float]:
-    """channel -> RMS of the residual change that the sensors' noise causes (units of
-    the channel); ``clean`` is the channels of ``log`` as given."""
-    return floor_of(clean, noisy_channels(log, model, opts, declared_payload, noise, seed))
-
-
 def noisy_channels(log: Log, model, opts, declared_payload: float, noise: Noise | None = None,
                    seed: int = 12345) -> dict[str, tuple]:
     """channel -> (values, mask) of the log with the sensors' noise added: what ``floor_of``

@@ -57,7 +57,7 @@ class Signals:
     torques (after an active drive lag); tau_logged (N, J) smoothed logged torques;
     id (N, nv) inverse dynamics of the model; v_lin (N, 3); wheel_rate (N, W);
     arm_rate (N,) the first manipulator joint's, joint_rate(name); wheel_radius (W,); R (N, 3, 3)
-    F1 -> world; g1 (N, 3) gravity in F1; N_hat (N, W) estimated wheel loads; wheel_force (N, W)
+    F1 -> world; N_hat (N, W) estimated wheel loads; wheel_force (N, W)
     each wheel's longitudinal force from its row, (τ − ID)/r; wheel_axle_sliding (N, W) its axle
     skids; gripping (N, W) it rolls without slip (the rolling channel); slip (N, W, 2) slip
     velocities at the wheel contacts; sliding (N,) the yaw balance has a check (``yaw_balance``);
@@ -81,7 +81,7 @@ class Signals:
     tau_raw: np.ndarray
     id: np.ndarray
     geom: Geometry
-    gravity: np.ndarray           # (3,) in the world frame (R and g1: computed when asked)
+    gravity: np.ndarray           # (3,) in the world frame (R: computed when asked)
     ground: tuple
     mu: float
     opts: Options
@@ -139,11 +139,6 @@ class Signals:
         """(N, 3, 3) F1 -> world (not held, nor remembered: computed from q again when asked, the
         same numbers, in chunks of rows)."""
         return by_rows(sv.rotations, self.q[:, 3:7])
-
-    @property
-    def g1(self):
-        """(N, 3) gravity in F1 (not held, as R)."""
-        return np.einsum("nji,j->ni", self.R, self.gravity)
 
     @property
     def slide_dir(self):

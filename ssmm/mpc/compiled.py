@@ -46,18 +46,19 @@ def jacobians() -> str:
     return j
 
 
+def _env_flags() -> tuple:
+    """$SSMM_MPC_CFLAGS split into flags (empty when unset)."""
+    return tuple(os.environ.get("SSMM_MPC_CFLAGS", "").split())
+
+
 def cflags() -> tuple:
-    env = os.environ.get("SSMM_MPC_CFLAGS")
-    if env:
-        return tuple(env.split())
-    return shooting.FLAGS if jacobians() == "emitted" else FLAGS
+    return _env_flags() or (shooting.FLAGS if jacobians() == "emitted" else FLAGS)
 
 
 def large_cflags() -> tuple:
     """The flags of the large generated functions (the control-model Jacobian): $SSMM_MPC_CFLAGS
     when set, else the backend's (ssmm/backends/compile.py large_cflags)."""
-    env = os.environ.get("SSMM_MPC_CFLAGS")
-    return tuple(env.split()) if env else backend_large_cflags()
+    return _env_flags() or backend_large_cflags()
 
 
 def _function_source(module_text: str, name: str) -> str:

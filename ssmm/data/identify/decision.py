@@ -42,19 +42,20 @@ def decide(D: Design, sig, model, st: Settings, hold: float, floor_with=None, of
     physics_unexplained = [c for c in structured if not c.startswith("imu")]
     imu_unexplained = [c for c in structured if c.startswith("imu")]
     warp = wheel_load_warp(D, sig, model, S, st)
-    if warp is not None and warp["significant"]:
-        physics_unexplained.append("wheel_loads")
+    warped = warp is not None and warp["significant"]
+    # the diagonal load warp is physics unexplained, but no channel: it counts with the channels
+    # for the effects and the outcome, and is reported on its own
+    physics = physics_unexplained + ["wheel_loads"] * warped
     before, after, norm_b, norm_a = held_out_errors(D, S, theta)
-    found, withheld = reported_effects(D, S, theta, sigma, inclusion, physics_unexplained, imu_unexplained)
-    outcome = outcome_of(found, confounded, physics_unexplained, imu_unexplained)
+    found, withheld = reported_effects(D, S, theta, sigma, inclusion, physics, imu_unexplained)
+    outcome = outcome_of(found, confounded, physics, imu_unexplained)
     if outcome == "confounded":
         found += confounded_rivals(D, found, confounded, table, inclusion)
     rejected = rejections(table, found, withheld, structured, inclusion, not_kept, st, sel.m)
-    unexplained = [remaining_structure(D, sig, S, theta, c) for c in physics_unexplained + imu_unexplained
-                   if c in D.names]
+    unexplained = [remaining_structure(D, sig, S, theta, c) for c in physics_unexplained + imu_unexplained]
     for u in unexplained:
         with_offset_and_wheels(D, sig, model, u, offset_of[u["channel"]])
-    if "wheel_loads" in physics_unexplained:
+    if warped:
         unexplained.append({"channel": "wheel_loads", "warp": warp,
                             "wheels": {"pattern": "diagonal", "wheels": warp["light"], "evidence": "sliding_friction"}})
     with_halves_and_limits(D, S, table, found + withheld)
@@ -62,7 +63,7 @@ def decide(D: Design, sig, model, st: Settings, hold: float, floor_with=None, of
             "rejected": rejected, "unexplained": unexplained,
             "rmse_before": before, "rmse_after": after, "normalised_before": norm_b, "normalised_after": norm_a,
             "candidates": table, "inclusion": inclusion, "whiteness_p": white, "structure": structure,
-            "unexplained_channels": physics_unexplained + imu_unexplained, "holdout": hold, "offsets": offset_of,
+            "unexplained_channels": physics + imu_unexplained, "holdout": hold, "offsets": offset_of,
             "selected_path": [e for e, _ in trace], "scales": D.scale, "noise_floor": D.floor,
             "left_out": unusable(model, sig.geom), "_design": D, "_theta": theta, "_S": S}
 
