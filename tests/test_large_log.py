@@ -219,18 +219,17 @@ def test_reading_a_long_log_holds_its_numbers_not_its_text(tmp_path, monkeypatch
 
 def test_the_design_holds_one_signals_at_a_time(model, log, monkeypatch):
     """The noise floor's noisy signals are gone before the log's own are made (candidates.design):
-    at every ``prepare`` no other Signals is alive."""
+    at every window's Signals made (signals.py ``window``: a short log is one window) no other
+    Signals is alive."""
     made, seen = [], []                 # weak references to every Signals made; the alive at each call
-    for name in ("ssmm.data.identify.candidates", "ssmm.data.floor"):
-        mod = importlib.import_module(name)
-        prepare = mod.prepare
+    window = signals.window
 
-        def counted(*a, _prepare=prepare, **k):
-            seen.append(sum(r() is not None for r in made))
-            sig = _prepare(*a, **k)
-            made.append(weakref.ref(sig))
-            return sig
-        monkeypatch.setattr(mod, "prepare", counted)
+    def counted(*a, **k):
+        seen.append(sum(r() is not None for r in made))
+        sig = window(*a, **k)
+        made.append(weakref.ref(sig))
+        return sig
+    monkeypatch.setattr(signals, "window", counted)
     st = Settings()
     D, sig = design(log, model, st, st.residual, ("payload", "imu_bias"), evidence.sensor_checks(log, model))
     assert len(seen) == 2 and seen == [0, 0], seen          # the noisy log's, then the log's own
@@ -289,7 +288,9 @@ def test_the_nonlinear_fits_come_before_any_candidates_columns(model, log, monke
     temporaries) runs while no candidate's columns are held, and the design is the one of fitting
     each candidate where its columns are made (the fit reads the signals and channels alone)."""
     from ssmm.data.identify import fit
-    ids = ("rolling_resistance", "drive_lag", "payload", "torque_time_offset")
+    # (the nonlinear candidates whose fit reads the signals the design keeps after the fits: not
+    # the torque offset's start, which reads the inverse dynamics let go after them)
+    ids = ("rolling_resistance", "drive_lag", "payload", "time_offset")
     st = Settings()
     checks = evidence.sensor_checks(log, model)
     fitted, held = fit.Design.fit_nonlinear, []

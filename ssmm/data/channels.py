@@ -73,7 +73,9 @@ from derive.model import Model
 from . import effects as identified
 from .channel_names import CONTACT_CHANNELS, joint_unit
 from .geometry import Geometry, geometry
-from .signals import Signals
+from .logs import Log
+from .signals import Grid, Options, Signals, by_window, prepare
+from .windows import Assembled
 
 
 @dataclass
@@ -118,8 +120,18 @@ def channels(sig: Signals, model: Model, declared_payload: float = 0.0) -> dict[
         for k, ax in enumerate("xyz"):
             out[f"imu_{ax}"] = Channel(f"imu_{ax}", "m/s^2", sig.acc[:, k] - sig.acc_pred[:, k],
                                        sig.valid & sig.loaded, sig.acc[:, k])
-    # what the nominal prediction holds besides the inverse dynamics: a declared payload and the
-    # active effects whose terms need the contact (rolling resistance)
+    for eff, theta, const in predicted_terms(model, declared_payload):
+        for ch, y in eff.contribution(sig, theta, const).items():
+            if ch in out:
+                out[ch].values = out[ch].values - y
+    for c in unusable(model, sig.geom):
+        out.pop(c, None)
+    return out
+
+
+def predicted_terms(model: Model, declared_payload: float = 0.0) -> list:
+    """[(effect, θ, constants)]: what the nominal prediction holds besides the inverse dynamics —
+    a declared payload and the active effects whose terms need the contact (rolling resistance)."""
     terms = []
     if declared_payload:
         terms.append((identified.EFFECTS["payload"], [declared_payload], {}))
@@ -127,13 +139,31 @@ def channels(sig: Signals, model: Model, declared_payload: float = 0.0) -> dict[
         eff = identified.EFFECTS[term.id].for_model(model)
         if not eff.in_inverse_dynamics and eff.kind != "state":
             terms.append((eff, [p[x.name] for x in eff.params], {c.name: p[c.name] for c in eff.constants}))
-    for eff, theta, const in terms:
-        for ch, y in eff.contribution(sig, theta, const).items():
-            if ch in out:
-                out[ch].values = out[ch].values - y
-    for c in unusable(model, sig.geom):
-        out.pop(c, None)
-    return out
+    return terms
+
+
+def channels_by_window(log: Log, model: Model, opts: Options | None = None, declared_payload: float = 0.0,
+                       rows: int | None = None, fields=("values", "mask", "reference")) -> dict[str, Channel]:
+    """``channels(prepare(log, model, opts), model, declared_payload)`` with the signals never
+    whole: a window at a time (signals.py ``by_window``), each channel's `fields` assembled (the
+    others None) — the same numbers.  A prediction term that is not local (``Identified.local``:
+    an active arm compliance's whole-log noise test) has the whole signals computed."""
+    if not all(eff.local for eff, _, _ in predicted_terms(model, declared_payload)):
+        return channels(prepare(log, model, opts), model, declared_payload)
+    geom = geometry(model)
+    grid = Grid.of(log, model, opts or Options(), geom)
+    parts = by_window(grid, model, geom, rows)
+    if isinstance(parts, list):             # (one window: the whole log at once)
+        return channels(parts[0][0], model, declared_payload)
+    out, units = Assembled(grid.n), {}
+    for s, a, b, skip in parts:
+        for c, ch in channels(s, model, declared_payload).items():
+            units[c] = ch.unit
+            for part in fields:
+                out.put((c, part), getattr(ch, part), a, b, skip)
+        s = ch = None        # (a window's signals gone before the next one's are made)
+    A = out.arrays
+    return {c: Channel(c, u, *(A.get((c, f)) for f in ("values", "mask", "reference"))) for c, u in units.items()}
 
 
 def unusable(model: Model, geom: Geometry | None = None) -> dict[str, str]:

@@ -20,8 +20,7 @@ import numpy as np
 
 from ..sim.sensors import Noise, add_noise
 from .logs import Log
-from .channels import channels
-from .signals import prepare
+from .channels import channels_by_window
 
 
 def noisy_channels(log: Log, model, opts, declared_payload: float, noise: Noise | None = None,
@@ -29,12 +28,13 @@ def noisy_channels(log: Log, model, opts, declared_payload: float, noise: Noise 
     """channel -> (values, mask) of the log with the sensors' noise added: what ``floor_of``
     compares with the clean channels.  Only these are kept (not the noisy signals nor the
     channels' references into them), so that a caller can compute the clean signals after
-    this, never holding both (a long log's memory, issue 30)."""
+    this, never holding both; a long log's noisy signals are made a window at a time
+    (``channels_by_window``: never whole; issue 30)."""
     noise = noise or Noise()
     rng = np.random.default_rng(seed)
     q, v, tau, acc = add_noise(log.t, log.q, log.v, log.tau, log.acc, noise, rng)
-    noisy = channels(prepare(dataclasses.replace(log, q=q, v=v, tau=tau, acc=acc), model, opts),
-                     model, declared_payload)
+    noisy = channels_by_window(dataclasses.replace(log, q=q, v=v, tau=tau, acc=acc), model, opts, declared_payload,
+                               fields=("values", "mask"))
     # (a channel's values as its own array: not a view keeping a noisy signal of several columns)
     return {c: (ch.values if ch.values.base is None else ch.values.copy(), ch.mask) for c, ch in noisy.items()}
 

@@ -8,11 +8,29 @@ import numpy as np
 from derive.model import Model
 
 from .channel_names import describe
-from .channels import Channel, channels, unusable
+from .channels import Channel, channels_by_window, unusable
 from .logs import Log
-from .signals import Options, Signals, correlates, prepare
+from .signals import Options, Signals, prepare
 from .smoothing import sg_window
 from .statistics import acf, ljung_box, n_effective
+
+
+def correlates(sig: Signals) -> dict:
+    """The signals a residual is compared with (the manipulator's per joint, named after it)."""
+    v, g = sig.v, sig.geom
+    wheels = sig.tau[:, g.wheel_tau]
+    out = {f"tau_{j}": sig.tau[:, g.joint_tau[k]] for k, j in enumerate(g.joints)}
+    out.update({"tau_wheels": wheels.sum(axis=1),
+                "dtau_wheels/dt": sig.smooth(sig.tau_raw[:, g.wheel_tau].sum(axis=1), deriv=1),
+                "tau_left-right": wheels[:, g.left].sum(axis=1) - wheels[:, ~g.left].sum(axis=1)})
+    for k, j in enumerate(g.joints):
+        rate = v[:, g.joint_v[k]]
+        out.update({f"q_{j}": sig.q[:, g.joint_q[k]], f"dq_{j}": rate, f"sign(dq_{j})": np.sign(rate),
+                    f"ddq_{j}": sig.vdot[:, g.joint_v[k]]})
+    out.update({"vx": v[:, 3], "|v|v_x": np.linalg.norm(v[:, 3:6], axis=1) * v[:, 3], "wz": v[:, 2],
+                "ax": sig.vdot[:, 3], "sign(wheel rate)": np.sign(sig.wheel_rate).sum(axis=1),
+                "x": sig.q[:, 0], "y": sig.q[:, 1], "t": sig.t})
+    return out
 
 
 def stats(ch: Channel, sig: Signals) -> dict:
@@ -38,8 +56,8 @@ def stats(ch: Channel, sig: Signals) -> dict:
 
 def residual_report(log: Log, model: Model, opts: Options | None = None) -> dict:
     """Per channel: the statistics of the residual over the whole log."""
-    sig = prepare(log, model, opts)
-    chans = channels(sig, model, float(log.meta.get("payload", 0.0) or 0.0))
+    sig = prepare(log, model, opts, extras=())          # (the states: what the correlations read)
+    chans = channels_by_window(log, model, opts, float(log.meta.get("payload", 0.0) or 0.0))
     tr = sig.t_recorded
     out = {"log": str(log.path), "model": str(model.path), "samples": int(len(sig.t)),
            "duration": float(tr[-1] - tr[0]), "stretches": [[float(sig.t[lo]), float(sig.t[hi - 1])]

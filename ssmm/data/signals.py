@@ -20,6 +20,7 @@ from .geometry import Geometry, geometry
 from .kernels import by_rows, kernel, wheel_depth_kernel
 from .kinematics import manipulator_kinematics
 from .logs import SMOOTH_ORDER, SMOOTH_WINDOW, Log, layout
+from . import windows
 from .smoothing import each_stretch, first_order_lag, savgol, sg_window, stretches
 
 
@@ -105,11 +106,15 @@ class Signals:
         """Let go what only the channels and the candidates' regressors read, once the design is
         made (identify): the other derived quantities, the inverse dynamics, the fits' lags and
         spectra.  Asking for one of those afterwards fails (KeyError, None), never a silent change."""
-        self.extras = {k: x for k, x in self.extras.items() if k in KEPT_AFTER_DESIGN}
+        self.release(KEPT_AFTER_DESIGN)
         self.id = None
         self._wheel_sums = None
         self._lag_cache.clear()
         self.forget()
+
+    def release(self, keep):
+        """Let go the derived quantities (extras) not in `keep` (a later read fails: KeyError)."""
+        self.extras = {k: x for k, x in self.extras.items() if k in keep}
 
     @contextmanager
     def without_spectra(self):
@@ -276,37 +281,117 @@ class Signals:
         return y
 
 
-def prepare(log: Log, model: Model, opts: Options | None = None, geom: Geometry | None = None) -> Signals:
-    opts = opts or Options()
-    check_layout(log, model)
-    t, q, v_raw, tau_raw, acc_raw, dt, bounds = stretches(log, opts)
-    n = len(t)
+def prepare(log: Log, model: Model, opts: Options | None = None, geom: Geometry | None = None,
+            extras=None, rows: int | None = None) -> Signals:
+    """The signals of the log; `extras`: the names of the derived quantities kept (default all).
+    A log of more than `rows` rows (windows.py ``ROWS``) is computed a window at a time and
+    assembled (``by_window``): the same numbers, with the temporaries of one window."""
     geom = geom or geometry(model)
-    w = sg_window(dt, opts)
-    valid = np.zeros(n, bool)
-    for lo, hi in bounds:
-        valid[lo + w // 2: hi - w // 2] = True
+    grid = Grid.of(log, model, opts or Options(), geom)
+    keep = (lambda k: True) if extras is None else (lambda k: k in extras)
+    parts = by_window(grid, model, geom, rows)
+    if isinstance(parts, list):             # (one window: the whole log at once)
+        (sig, *_), = parts
+        sig.extras = {k: x for k, x in sig.extras.items() if keep(k)}
+        return sig
+    out = windows.Assembled(grid.n)
+    lagged = False
+    for s, a, b, skip in parts:
+        lagged = s.tau is not s.tau_logged
+        for name in ("v", "vdot", "tau_logged", "id") + (("tau",) if lagged else ()) + (("acc",) if s.acc is not None else ()):
+            out.put(name, getattr(s, name), a, b, skip)
+        for k, x in s.extras.items():
+            if keep(k):
+                for i, xi in (enumerate(x) if isinstance(x, tuple) else ((None, x),)):
+                    out.put((k, i), xi, a, b, skip)
+        del s                # (a window's signals gone before the next one's are made)
+    A = out.arrays
+    ex = {}
+    for key, x in A.items():
+        if isinstance(key, tuple):          # an extra (k, None), or the i-th array of a tuple (k, i)
+            k, i = key
+            ex[k] = x if i is None else ex.get(k, ()) + (x,)
+    return grid.signals(model, geom, A["v"], A["vdot"], A["tau"] if lagged else A["tau_logged"], A["tau_logged"],
+                        A["id"], A.get("acc"), ex, 0, grid.n)
+
+
+@dataclass
+class Grid:
+    """The log on its uniform grid, stretch by stretch (smoothing.py ``stretches``), with what
+    is computed on the whole grid before any window: the filter edges (`valid`) and the wheel
+    torques through an active drive lag (`applied`, restarted at each stretch: its state across
+    a gap is unknown; None without one)."""
+    t: np.ndarray
+    q: np.ndarray
+    v_raw: np.ndarray
+    tau_raw: np.ndarray
+    acc_raw: np.ndarray | None
+    dt: float
+    bounds: tuple
+    valid: np.ndarray
+    applied: np.ndarray | None
+    opts: Options
+    ground: tuple
+
+    @classmethod
+    def of(cls, log: Log, model: Model, opts: Options, geom: Geometry) -> "Grid":
+        check_layout(log, model)
+        t, q, v_raw, tau_raw, acc_raw, dt, bounds = stretches(log, opts)
+        w = sg_window(dt, opts)
+        valid = np.zeros(len(t), bool)
+        for lo, hi in bounds:
+            valid[lo + w // 2: hi - w // 2] = True
+        applied = None
+        for eff, p in fx.active(model):
+            if eff.kind == "state":          # drive lag: the applied torques lag the logged commands
+                applied = each_stretch(bounds, lambda u: first_order_lag(u, p["T"], dt), tau_raw[:, geom.wheel_tau])
+        ground = tuple(log.meta.get("ground", FLAT))
+        ground = tuple(float(x) for x in fx.ground(model, list(ground)))
+        return cls(t, q, v_raw, tau_raw, acc_raw, dt, tuple(bounds), valid, applied, opts, ground)
+
+    @property
+    def n(self) -> int:
+        return len(self.t)
+
+    def signals(self, model, geom, v, vdot, tau, tau_logged, ID, acc, extras, lo, hi) -> Signals:
+        """The Signals of rows [lo, hi) from these computed arrays."""
+        return Signals(t=self.t[lo:hi], dt=self.dt, q=self.q[lo:hi], v=v, vdot=vdot, tau=tau, tau_logged=tau_logged,
+                       tau_raw=self.tau_raw[lo:hi], id=ID, geom=geom, gravity=np.asarray(model.gravity, dtype=float),
+                       ground=self.ground, mu=float(model.contact.friction), opts=self.opts,
+                       valid=self.valid[lo:hi], acc=acc, extras=extras,
+                       bounds=self.bounds if (lo, hi) == (0, self.n) else windows.clipped(self.bounds, lo, hi),
+                       inverse_dynamics=kernel(model))
+
+
+def by_window(grid: Grid, model: Model, geom: Geometry, rows: int | None = None):
+    """[(signals of a window, a, b, skip)]: each window's signals (``window``) keeping the log's
+    rows [a, b) as its rows [skip, skip + b - a) (windows.py ``spans``), computed as it is asked
+    for (a generator past the first; one window: a list of one)."""
+    sp = windows.spans(grid.bounds, grid.n, windows.MARGIN * sg_window(grid.dt, grid.opts), rows)
+    if len(sp) == 1:
+        return [(window(grid, model, geom, 0, grid.n), 0, grid.n, 0)]
+    return ((window(grid, model, geom, lo, hi), a, b, a - lo) for lo, hi, a, b in sp)
+
+
+def window(grid: Grid, model: Model, geom: Geometry, lo: int, hi: int) -> Signals:
+    """The signals of the grid's rows [lo, hi), their stretches' pieces each on its own."""
+    bounds = grid.bounds if (lo, hi) == (0, grid.n) else windows.clipped(grid.bounds, lo, hi)
+    opts, dt = grid.opts, grid.dt
 
     def sg(x, deriv=0):
         return each_stretch(bounds, lambda y: savgol(y, dt, opts, deriv), x)
+    v_raw, tau_raw = grid.v_raw[lo:hi], grid.tau_raw[lo:hi]
     v = sg(v_raw)
     vdot = sg(v_raw, deriv=1)
     tau_logged = sg(tau_raw)
     tau = tau_logged                     # (the same array unless a drive lag makes them differ)
-    for eff, p in fx.active(model):
-        if eff.kind == "state":          # drive lag: the applied torques lag the logged commands
-            # (restarted at each stretch's first sample: its state across a gap is unknown)
-            tau = tau.copy() if tau is tau_logged else tau
-            tau[:, geom.wheel_tau] = sg(each_stretch(bounds, lambda u: first_order_lag(u, p["T"], dt),
-                                              tau_raw[:, geom.wheel_tau]))
+    if grid.applied is not None:
+        tau = tau.copy()
+        tau[:, geom.wheel_tau] = sg(grid.applied[lo:hi])
+    q = grid.q[lo:hi]
     ID = kernel(model)(q, v, vdot)
-    ground = tuple(log.meta.get("ground", FLAT))
-    ground = tuple(float(x) for x in fx.ground(model, list(ground)))
-    sig = Signals(t=t, dt=dt, q=q, v=v, vdot=vdot, tau=tau, tau_logged=tau_logged, tau_raw=tau_raw, id=ID,
-                  geom=geom, gravity=np.asarray(model.gravity, dtype=float), ground=ground,
-                  mu=float(model.contact.friction), opts=opts,
-                  valid=valid, acc=None if acc_raw is None else sg(acc_raw), bounds=tuple(bounds),
-                  inverse_dynamics=kernel(model))
+    acc = None if grid.acc_raw is None else sg(grid.acc_raw[lo:hi])
+    sig = grid.signals(model, geom, v, vdot, tau, tau_logged, ID, acc, {}, lo, hi)
     R = sig.R
     _derived(sig, model, R, np.einsum("nji,j->ni", R, sig.gravity))     # (R and g1 let go after)
     return sig
@@ -404,21 +489,3 @@ for _n in ("tip_F1", "tip_load", "N_hat", "slip", "sliding", "axle_sliding", "la
            "gripping", "wheel_force", "wheel_axle_sliding", "joint_axis", "joint_origin",
            "acc_pred", "tip_clearance", "corner_clearance", "wheel_height", "loaded"):
     setattr(Signals, _n, _extra(_n))
-
-
-def correlates(sig: Signals) -> dict:
-    """The signals a residual is compared with (the manipulator's per joint, named after it)."""
-    v, g = sig.v, sig.geom
-    wheels = sig.tau[:, g.wheel_tau]
-    out = {f"tau_{j}": sig.tau[:, g.joint_tau[k]] for k, j in enumerate(g.joints)}
-    out.update({"tau_wheels": wheels.sum(axis=1),
-                "dtau_wheels/dt": sig.smooth(sig.tau_raw[:, g.wheel_tau].sum(axis=1), deriv=1),
-                "tau_left-right": wheels[:, g.left].sum(axis=1) - wheels[:, ~g.left].sum(axis=1)})
-    for k, j in enumerate(g.joints):
-        rate = v[:, g.joint_v[k]]
-        out.update({f"q_{j}": sig.q[:, g.joint_q[k]], f"dq_{j}": rate, f"sign(dq_{j})": np.sign(rate),
-                    f"ddq_{j}": sig.vdot[:, g.joint_v[k]]})
-    out.update({"vx": v[:, 3], "|v|v_x": np.linalg.norm(v[:, 3:6], axis=1) * v[:, 3], "wz": v[:, 2],
-                "ax": sig.vdot[:, 3], "sign(wheel rate)": np.sign(sig.wheel_rate).sum(axis=1),
-                "x": sig.q[:, 0], "y": sig.q[:, 1], "t": sig.t})
-    return out

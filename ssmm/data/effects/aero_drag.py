@@ -11,6 +11,7 @@ from .base import Identified
 class AeroDrag(Identified):
     term = EFFECTS["aero_drag"]
     channels = ("traction", "lateral")
+    reads = ("yaw_coefficients", "slip", "lateral_weight")
     in_inverse_dynamics = True
     excite = "driving at several different constant speeds, forward and reverse (the force grows with v²)"
 

@@ -40,6 +40,7 @@ class ArmCompliance(Machine):
                     "compliance 1/k between the joint's actuator (its measured angle) and the link"),)
     options = ("joint",)
     channels = (JOINTS, "traction", "lateral")
+    reads = ("yaw_coefficients", "slip", "lateral_weight")
     excite = "holding the arm at several angles under load, raising and lowering it (the lead c tau changes with the torque)"
 
     def channels_on(self, joints, const=None) -> tuple:

@@ -42,6 +42,14 @@ class Identified:
     in_model: bool = True        # False: identified and reported, not written into the model file (Machine)
     excite: str = ""             # the manoeuvre that shows this effect most clearly
     theta0: tuple = ()           # nonlinear effects: starting point
+    # its regressors at a sample read the signals within a few smoothing windows of it (no
+    # statistic of the whole log, no recursion, no shift): computed a window at a time, the
+    # same numbers (ssmm/data/windows.py; tests/test_windows.py holds each that says so)
+    local: bool = False
+    # the signals' derived quantities (signals.py extras) its regressors and contribution read,
+    # directly or through a Signals method (lateral: yaw_coefficients; friction_lateral_of:
+    # slip, lateral_weight): the design lets the others go (tests/test_windows.py holds them)
+    reads: tuple = ()
 
     # --- what the model term says (a sensor effect, without one, sets these itself) -------
     @property

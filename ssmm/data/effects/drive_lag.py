@@ -9,6 +9,7 @@ from .base import Identified
 class DriveLag(Identified):
     term = EFFECTS["drive_lag"]
     channels = ("traction", "lateral")
+    reads = ("yaw_coefficients",)
     linear = False
     theta0 = (0.05,)
     in_inverse_dynamics = False

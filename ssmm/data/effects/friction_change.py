@@ -9,6 +9,7 @@ from .base import Identified
 class FrictionChange(Identified):
     term = EFFECTS["friction_change"]
     channels = ("lateral",)
+    reads = ("friction_lateral",)
     in_inverse_dynamics = True          # the lateral channel reads mu from the model
     excite = "turning on the spot and in tight turns both ways (all four wheels sliding)"
 

@@ -11,6 +11,7 @@ from .base import Identified
 class GroundSlope(Identified):
     term = EFFECTS["ground_slope"]
     channels = ("contact_height",)
+    reads = ("centroid_world",)
     in_inverse_dynamics = True          # the height channel reads the model's ground
     excite = "driving over the site in different directions (x and y)"
 

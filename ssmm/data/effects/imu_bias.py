@@ -11,6 +11,7 @@ class ImuBias(Sensor):
     title = "accelerometer bias"
     params = tuple(Param(f"b{a}", "m/s^2", -3.0, 3.0, f"bias of acc_{a}") for a in "xyz")
     channels = ("imu_x", "imu_y", "imu_z")
+    local = True
     excite = "standing still at several attitudes (a bias does not turn with gravity)"
 
     def regressors(self, sig, const):

@@ -12,7 +12,9 @@ from .base import JOINTS, Identified
 class Payload(Identified):
     term = EFFECTS["payload"]
     channels = (JOINTS, "traction", "lateral")
+    reads = ("tip_F1", "tip_load", "joint_axis", "joint_origin", "yaw_coefficients", "slip", "lateral_weight")
     in_inverse_dynamics = True
+    local = True
     excite = "raising and lowering the arm slowly and holding it at several angles (gravity torque ∝ mass)"
 
     def regressors(self, sig, const):

@@ -11,7 +11,9 @@ from .base import Identified
 class RollingResistance(Identified):
     term = EFFECTS["rolling_resistance"]
     channels = ("traction", "lateral")
+    reads = ("N_hat", "yaw_coefficients", "slip", "lateral_weight")
     in_inverse_dynamics = False
+    local = True
     excite = "driving straight at a constant low speed, forward and reverse (a force independent of speed)"
 
     def regressors(self, sig, const):

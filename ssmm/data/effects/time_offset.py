@@ -12,6 +12,7 @@ class TimeOffset(Sensor):
     theta0 = (0.0,)
     params = (Param("dt", "s", -0.5, 0.5, "delay of the IMU samples against the states"),)
     channels = ("imu_x", "imu_y", "imu_z")
+    reads = ("acc_pred",)
     excite = "quick accelerations and stops (the delay shows against the velocity's derivative)"
 
     def resolution(self, sig):

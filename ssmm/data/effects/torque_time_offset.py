@@ -20,6 +20,7 @@ class TorqueTimeOffset(Sensor):
     theta0 = (0.0,)
     params = (Param("dt", "s", -0.5, 0.5, "delay of the torque samples against the states"),)
     channels = (JOINTS, "traction", "lateral")
+    reads = ("yaw_coefficients",)
     excite = "quick torque changes on the arm and the drives (starts, stops, reversals)"
 
     def resolution(self, sig):

@@ -12,6 +12,7 @@ from .base import Identified
 class TurningResistance(Identified):
     term = EFFECTS["turning_resistance"]
     channels = ("lateral",)
+    reads = ("yaw_coefficients",)
     in_inverse_dynamics = True
     excite = "turning on the spot both ways at several yaw rates"
 

@@ -25,6 +25,7 @@ from .base import Identified
 class WheelRadius(Identified):
     term = EFFECTS["wheel_radius"]          # its parameters: one s_<wheel> per wheel (for_wheels)
     channels = ("traction", "lateral", "rolling", "contact_height")
+    reads = ("N_hat", "gripping", "wheel_force", "yaw_coefficients", "slip", "lateral_weight")
     # the lateral regressor linearises the sliding direction ŝ_y in δ_k; where a wheel slides
     # slowly that first-order term is biased and it alone splits front from rear wrongly: the
     # lateral channel is predicted with the radii the other channels fix

@@ -80,10 +80,9 @@ from derive.model import Model
 
 from .. import effects as fx
 from .. import evidence, heap
-from ..channels import channels
+from ..channels import channels_by_window
 from ..floor import floor_of, noisy_channels
 from ..logs import Log, check_duration
-from ..signals import prepare
 from .candidates import candidates, design, effect_id
 from .confidence import window_checks
 from .decision import decide
@@ -114,7 +113,7 @@ def identify(log: Log, model: Model, st: Settings | None = None) -> dict:
             return {}
         declared = float(log.meta.get("payload", 0.0) or 0.0)
         noisy = noisy_channels(log, m, st.residual, declared)       # (its signals gone before the clean ones)
-        return floor_of(channels(prepare(log, m, st.residual), m, declared), noisy)
+        return floor_of(channels_by_window(log, m, st.residual, declared, fields=("values", "mask")), noisy)
 
     def offsets_with(S, flagged, factor):
         """{channel: the residual's mean after the effects S refitted with the smoothing window

@@ -11,7 +11,7 @@ from .. import evidence, heap
 from ..channels import channels
 from ..floor import floor_of, noisy_channels
 from ..logs import Log
-from ..signals import Options, prepare
+from ..signals import KEPT_AFTER_DESIGN, Options, prepare
 from .fit import Cand, Design
 from .settings import Settings
 
@@ -75,17 +75,27 @@ def design(log: Log, model: Model, st: Settings, opts: Options, ids, checks=None
     todo = [(key, eff, const) for key, eff, const in candidates(model, sig.geom.joints, ids)
             if eff.id not in model.effects and any(c in chans for c in eff.channels_on(sig.geom.joints, const))]
     # the nonlinear fits first, before any candidate's columns are held (a fit's lags, spectra and
-    # residual vectors are the design's largest temporaries); then every candidate's columns in order
+    # residual vectors are the design's largest temporaries); then every candidate's columns in
+    # order, each derived quantity of the signals let go once no candidate left reads it
+    sig.release(_read_after(todo))
     fitted = {}
     for key, eff, const in todo:
         if not eff.linear:
             fitted[key] = D.fit_nonlinear(eff, const)
             sig.forget()         # its fit's remembered lags and spectra (computed again, the same, if asked)
             heap.trim()
-    for key, eff, const in todo:
+    sig.id = None                # (read by the channels and one fit's start, ``initial``: no regressor reads it)
+    for i, (key, eff, const) in enumerate(todo):
         D.add(eff, const, key, fitted.get(key))
         sig.forget()             # its remembered lags and spectra: not needed by the next
+        sig.release(_read_after(todo[i + 1:]))
         heap.trim()
     D.finalize()
     heap.trim()
     return D, sig
+
+
+def _read_after(todo) -> set:
+    """The signals' derived quantities still read: by the candidates `todo` (``Identified.reads``)
+    and by the decision, its report and apply (signals.py ``KEPT_AFTER_DESIGN``)."""
+    return set(KEPT_AFTER_DESIGN).union(*(eff.reads for _, eff, _ in todo))

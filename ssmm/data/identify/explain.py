@@ -7,7 +7,7 @@ import numpy as np
 from scipy.signal import welch
 
 from .. import effects as fx
-from ..signals import correlates
+from ..residual import correlates
 from .candidates import effect_id
 from .fit import Design
 from .settings import Settings
