@@ -47,6 +47,7 @@ def kernel(model: Model):
         return fn(q, v, vdot, theta)
     # states evaluated once (an effect's stepped states): not remembered, the same numbers
     inverse_dynamics.once = lambda q, v, vdot: fn.__wrapped__(q, v, vdot, theta)
+    inverse_dynamics.fresh = lambda q, v, vdot: fn.fresh(q, v, vdot, theta)
     return inverse_dynamics
 
 
@@ -138,6 +139,9 @@ def remembered(fn, source_key: str, keep: int = 8, rows: int = 1):
             _RESULTS[k] = out
         return _RESULTS[k]
     call.__wrapped__ = fn
+    # the same evaluation, in chunks of rows, not remembered: a window of a long log's signals
+    # (signals.py ``window``), whose result the assembled signals hold and none asks again
+    call.fresh = lambda *args: by_rows(lambda *r: fn(*r, *args[rows:]), *args[:rows])
     return call
 
 

@@ -52,6 +52,7 @@ from scipy.special import ndtri, stdtrit
 
 from derive.contact import static_sink
 
+from .kernels import by_rows
 from .statistics import n_effective
 
 BLOCK = 2.0          # s: the block of the block-means standard error (identify's bootstrap block)
@@ -181,16 +182,26 @@ def diagonal_loads(sig, use, names, channels: int, alpha: float) -> dict | None:
         return None
     g = sig.geom
     sign = np.array([1.0 if (l == g.left[0]) == (f == g.front[0]) else -1.0 for l, f in zip(g.left, g.front)])
-    sd = sig.slide_dir
-    pred = -sig.mu * N * sd[..., 0]
-    sel = ((np.linalg.norm(sig.slip, axis=2) > sig.opts.slide_speed) & (np.abs(sd[..., 0]) > SLIDE_LONGITUDINAL)
-           & (use & sig.loaded)[:, None] & np.isfinite(fx) & np.isfinite(pred))
+    mu, slide = sig.mu, sig.opts.slide_speed
+
+    def products(N, fx, slip, on):
+        """Per row and wheel: (f pred, pred²) where the wheel slides mostly along x1 (else 0, not
+        summed: ``sel``); pred = −μ N d_x with d the slip direction (``Signals.slide_dir``'s)."""
+        speed = np.linalg.norm(slip, axis=2)
+        dx = slip[..., 0] / np.maximum(speed, 1e-9)
+        pred = -mu * N * dx
+        sel = (speed > slide) & (np.abs(dx) > SLIDE_LONGITUDINAL) & on[:, None] & np.isfinite(fx) & np.isfinite(pred)
+        return {"a": np.where(sel, fx * pred, 0.0), "b": np.where(sel, pred ** 2, 0.0), "sel": sel}
+    # (each row from its own values: in chunks of rows, never the whole log's temporaries)
+    rows = by_rows(products, N, fx, sig.slip, use & sig.loaded)
+    sel = rows["sel"]
     b = np.floor((sig.t - sig.t[0]) / BLOCK).astype(int)
     A, B = np.zeros((b.max() + 1, 4)), np.zeros((b.max() + 1, 4))
     for k in range(4):
         m = sel[:, k]
-        np.add.at(A[:, k], b[m], fx[m, k] * pred[m, k])
-        np.add.at(B[:, k], b[m], pred[m, k] ** 2)
+        np.add.at(A[:, k], b[m], rows["a"][m, k])
+        np.add.at(B[:, k], b[m], rows["b"][m, k])
+    del rows, sel
     keep = (B > 0).all(axis=1)
     A, B = A[keep], B[keep]
     n = len(A)

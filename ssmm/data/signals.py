@@ -389,11 +389,12 @@ def window(grid: Grid, model: Model, geom: Geometry, lo: int, hi: int) -> Signal
         tau = tau.copy()
         tau[:, geom.wheel_tau] = sg(grid.applied[lo:hi])
     q = grid.q[lo:hi]
-    ID = kernel(model)(q, v, vdot)
+    whole = (lo, hi) == (0, grid.n)          # (a window's kernel results: not remembered, ``fresh``)
+    ID = kernel(model)(q, v, vdot) if whole else kernel(model).fresh(q, v, vdot)
     acc = None if grid.acc_raw is None else sg(grid.acc_raw[lo:hi])
     sig = grid.signals(model, geom, v, vdot, tau, tau_logged, ID, acc, {}, lo, hi)
     R = sig.R
-    _derived(sig, model, R, np.einsum("nji,j->ni", R, sig.gravity))     # (R and g1 let go after)
+    _derived(sig, model, R, np.einsum("nji,j->ni", R, sig.gravity), whole)     # (R and g1 let go after)
     return sig
 
 
@@ -407,7 +408,7 @@ def check_layout(log: Log, model: Model) -> None:
                        "ssmm/data/logs.py read_log(path, model=...))")
 
 
-def _derived(sig: Signals, model: Model, R, g1):
+def _derived(sig: Signals, model: Model, R, g1, remember: bool = True):
     g, o = sig.geom, sig.opts
     q, v, vd = sig.q, sig.v, sig.vdot
     w, vl = v[:, :3], v[:, 3:6]
@@ -436,7 +437,8 @@ def _derived(sig: Signals, model: Model, R, g1):
         cy.append(cw[:, 1])
     # each wheel's contact point above the ground: the contact law's own point and ground
     # (derive/contact.py, derive/ground.py), as the simulator sees it
-    sig.extras["wheel_height"] = -wheel_depth_kernel(model)(q, np.asarray(sig.ground, dtype=float))
+    depth = wheel_depth_kernel(model) if remember else wheel_depth_kernel(model).fresh
+    sig.extras["wheel_height"] = -depth(q, np.asarray(sig.ground, dtype=float))
     sig.extras["centroid_world"] = np.column_stack([np.mean(cx, axis=0), np.mean(cy, axis=0)])
     # wheel loads from the base rows: sum N = Fz, sum y N = Mx + zc Fy, sum x N = zc Fx - My, warp = 0
     ID = sig.id
