@@ -283,6 +283,20 @@ def test_a_shift_is_the_whole_arrays_transform_with_a_columns_temporaries(model,
     assert peak < y.nbytes + 6 * column, (peak - y.nbytes) / column      # (no spectrum of all 10 columns)
 
 
+@pytest.mark.parametrize("spectra", [1, 2, 3])
+def test_a_shift_keeps_at_most_its_spectra(model, log, monkeypatch, spectra):
+    """A fit's shifts keep the last ``FFT_SPECTRA`` spectra (signals of different arrays each
+    theirs), the newest among them, and give the numbers of a shift that keeps none."""
+    monkeypatch.setattr(signals, "FFT_SPECTRA", spectra)
+    sig = signals.prepare(log, model)
+    xs = [sig.tau_logged[:, :2].copy() for _ in range(5)]
+    for k, x in enumerate(xs):
+        y = sig.shift(x, 0.02)
+        assert len(sig._fft_cache) == min(k + 1, spectra) and sig._fft_cache[-1][0][0] is x
+        with sig.without_spectra():
+            assert np.array_equal(y, sig.shift(x.copy(), 0.02))
+
+
 def test_the_nonlinear_fits_come_before_any_candidates_columns(model, log, monkeypatch):
     """A nonlinear candidate's fit (its lags, spectra and residual vectors: the design's largest
     temporaries) runs while no candidate's columns are held, and the design is the one of fitting

@@ -99,7 +99,7 @@ def _sliding(warp=0.0, mu_scale=1.0, wheels=4, seed=0):
     ang = 0.7 * t[:, None] + np.arange(wheels)
     sdir = np.stack([np.cos(ang), np.sin(ang)], axis=-1)
     fx = -0.8 * mu_scale * true * sdir[..., 0] + rng.normal(0, 300.0, (n, wheels))
-    return SimpleNamespace(t=t, N_hat=N_hat, wheel_force=fx, slide_dir=sdir, slip=0.5 * sdir, mu=0.8,
+    return SimpleNamespace(t=t, N_hat=N_hat, wheel_force=fx, slip=0.5 * sdir, mu=0.8,
                            loaded=np.ones(n, bool), opts=SimpleNamespace(slide_speed=0.05),
                            geom=SimpleNamespace(left=left, front=front))
 

@@ -171,3 +171,14 @@ def test_the_design_lets_go_what_no_candidate_left_reads(model, log, monkeypatch
         assert extras == later & set(prepare(log, model).extras), key
     assert "tip_load" in held[0][1] and "tip_load" not in held[1][1] and "acc_pred" not in held[3][1]
     assert set(sig.extras) == set(KEPT_AFTER_DESIGN)
+
+
+def test_a_windows_kernel_results_are_not_remembered(model, log):
+    """The kernels' results of a window (the assembled signals hold them) do not enter the
+    kernels' cache of recent evaluations; the whole log's do (one evaluation shared)."""
+    from ssmm.data import kernels
+    kernels._RESULTS.clear()
+    prepare(log, model, rows=400)
+    assert not kernels._RESULTS
+    sig = prepare(log, model)
+    assert any(x is sig.id for x in kernels._RESULTS.values())

@@ -186,7 +186,7 @@ def diagonal_loads(sig, use, names, channels: int, alpha: float) -> dict | None:
 
     def products(N, fx, slip, on):
         """Per row and wheel: (f pred, pred²) where the wheel slides mostly along x1 (else 0, not
-        summed: ``sel``); pred = −μ N d_x with d the slip direction (``Signals.slide_dir``'s)."""
+        summed: ``sel``); pred = −μ N d_x with d = slip / |slip| the slip direction."""
         speed = np.linalg.norm(slip, axis=2)
         dx = slip[..., 0] / np.maximum(speed, 1e-9)
         pred = -mu * N * dx

@@ -145,11 +145,6 @@ class Signals:
         same numbers, in chunks of rows)."""
         return by_rows(sv.rotations, self.q[:, 3:7])
 
-    @property
-    def slide_dir(self):
-        """(N, W, 2) the slip's direction at each wheel contact (not held: from slip, the same numbers)."""
-        return self.slip / np.maximum(np.linalg.norm(self.slip, axis=2), 1e-9)[..., None]
-
     # simple views
     @property
     def v_lin(self):
@@ -230,7 +225,7 @@ class Signals:
     def friction_lateral_of(self, N):
         """Sliding-friction lateral force per unit mu, as the lateral channel weighs it
         (``lateral_weight``), for wheel loads N (N, wheels).  Each row from its own loads and
-        slip: in chunks of rows (``by_rows``), the slip's lateral direction as ``slide_dir``'s."""
+        slip: in chunks of rows (``by_rows``), the slip's lateral direction slip_y / |slip|."""
         def rows(N, slip, weight):
             side = slip[..., 1] / np.maximum(np.linalg.norm(slip, axis=2), 1e-9)
             return (-N * side * weight).sum(axis=1)
@@ -271,7 +266,9 @@ class Signals:
             F = np.empty((m // 2 + 1,) + x.shape[1:], complex)
             for k in np.ndindex(x.shape[1:]):
                 F[(slice(None),) + k] = sfft.rfft(np.pad(x[(slice(None),) + k], pad, mode="edge"), m)
-            self._fft_cache[:] = self._fft_cache[1 - FFT_SPECTRA:] + [((x, (pad, m)), F)]
+            # (the last FFT_SPECTRA - 1 and this one; FFT_SPECTRA = 1: this one alone)
+            older = self._fft_cache[max(0, len(self._fft_cache) + 1 - FFT_SPECTRA):]
+            self._fft_cache[:] = older + [((x, (pad, m)), F)]
         phase = np.exp(-2j * np.pi * np.fft.rfftfreq(m, self.dt) * d)
         y = np.empty(x.shape)
         for k in np.ndindex(x.shape[1:]):
