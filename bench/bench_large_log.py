@@ -6,10 +6,12 @@ peak memory on the 2-core machine.
 The log is the issue's: ``ssmm simulate --scenario mixed --duration 2881`` (288 101 rows, the
 simulator's columns), made once by this checkout and kept in the temporary folder
 (``$TMPDIR/ssmm-bench-large/``, with a 60-s one for the warm-up).  For each version —
-``--before`` (default 0cafdf9, main before the third pass of issue 30's memory work: the
-nonlinear fits first, the shift a column at a time, block sums and statistics of a channel's own
-columns, smaller row chunks; 4ac21a3 before the streaming reader and the
-second pass; 96f3be3 before the first; in a temporary ``git worktree``) and this
+``--before`` (default 7e7b041, main before the fourth pass of issue 30's memory work: the
+signals a window of rows at a time, the noise floor's and residual's channels from windows, the
+design letting go what no candidate left reads; 0cafdf9 before the third: the nonlinear fits
+first, the shift a column at a time, block sums and statistics of a channel's own columns,
+smaller row chunks; 4ac21a3 before the streaming reader and the second pass; 96f3be3 before the
+first; in a temporary ``git worktree``) and this
 checkout — each command runs in its own process (the tree's ssmm/ and derive/ on PYTHONPATH)
 after one untimed warm-up on the 60-s log (the derived kernels compiled into the cache);
 printed: wall time, CPU time (user + system) and peak resident memory (``ru_maxrss`` of that
@@ -30,7 +32,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-BEFORE = "0cafdf9"
+BEFORE = "7e7b041"
 TARGET = {"wall": 60.0, "rss_mb": 500.0}
 COMMANDS = {"identify": ["identify", "{log}", "--json"], "residual": ["residual", "{log}", "--json"]}
 

@@ -95,6 +95,7 @@ def cmd_residual(args) -> int:
     opts = _options(args)
     check_log_size(args.log)
     log = read_log(args.log, topic_map=args.map, window=opts.window, model=model)
+    log.extra.clear()        # (the simulator's own columns, fn_*: the view reads them, the residual not)
     check_window(args.window, log)
     for n in log.notices:
         print(f"note: {n}", file=sys.stderr)
@@ -140,6 +141,7 @@ def cmd_identify(args) -> int:
     model = load_model(model_path)
     check_log_size(args.log)
     log = read_log(args.log, topic_map=args.map, window=st.residual.window, model=model)
+    log.extra.clear()        # (the simulator's own columns, fn_*: the view reads them, identification not)
     check_window(args.window, log)
     for n in log.notices:
         print(f"note: {n}", file=sys.stderr)

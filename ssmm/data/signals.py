@@ -104,10 +104,10 @@ class Signals:
 
     def slim(self):
         """Let go what only the channels and the candidates' regressors read, once the design is
-        made (identify): the other derived quantities, the inverse dynamics, the fits' lags and
-        spectra.  Asking for one of those afterwards fails (KeyError, None), never a silent change."""
+        made (identify): the other derived quantities, the inverse dynamics, the smoothed IMU, the
+        fits' lags and spectra.  Asking for one of those afterwards fails (KeyError, None), never a silent change."""
         self.release(KEPT_AFTER_DESIGN)
-        self.id = None
+        self.id = self.acc = None      # (the IMU's channels hold what the decision reads of it)
         self._wheel_sums = None
         self._lag_cache.clear()
         self.forget()
