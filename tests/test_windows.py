@@ -101,6 +101,8 @@ def test_channels_by_window_are_the_channels(model, lag_model, gap_log, payload)
                 assert part[c].unit == whole[c].unit
                 for f in ("values", "mask", "reference"):
                     assert np.array_equal(getattr(part[c], f), getattr(whole[c], f), equal_nan=True), (rows, c, f)
+    part = channels_by_window(gap_log, m, None, payload, rows=400, fields=("values", "mask"))     # (m: the last model)
+    assert all(ch.reference is None and np.array_equal(ch.mask, whole[c].mask) for c, ch in part.items())
 
 
 def test_local_effects_regressors_by_window(model, gap_log):
