@@ -184,3 +184,17 @@ def test_a_windows_kernel_results_are_not_remembered(model, log):
     assert not kernels._RESULTS
     sig = prepare(log, model)
     assert any(x is sig.id for x in kernels._RESULTS.values())
+
+
+def test_identify_by_windows_is_identify_whole(model, monkeypatch):
+    """End to end: identification of a log with an effect (the floor of the fitted model, the
+    offsets' and the bias checks' designs all run) computed a window at a time (windows of 700
+    rows) gives the whole computation's answer, every number."""
+    from ssmm.data.identify import identify, public
+    log = read_log(synth.make_log(synth.Scenario(duration=31.0, effects={"arm_viscous_friction": {"b": 1500.0}})),
+                   model=model)
+    whole = public(identify(log, model))
+    assert whole["outcome"] == "effect_found" and [e["id"] for e in whole["effects"]] == ["arm_viscous_friction"]
+    monkeypatch.setattr(windows, "ROWS", 700)
+    assert len(windows.spans(((0, len(log.t)),), len(log.t), 160)) > 3
+    assert public(identify(log, model)) == whole
