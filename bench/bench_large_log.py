@@ -18,7 +18,12 @@ printed: wall time, CPU time (user + system) and peak resident memory (``ru_maxr
 child alone, os.wait4), the ratios after / before, and whether the two versions print the same
 JSON answer (the tree's path in it aside).
 
-Usage: python bench/bench_large_log.py [--duration S | --log FILE] [--before REF] [--only after] [--json FILE]
+``--phases``: instead, this checkout's identify once more in a fresh process with a thread
+sampling its resident memory every 5 ms, printed per phase (the noise floor, the signals, the
+nonlinear fits, the candidates' columns, the block statistics, the decision, the bias checks; the
+sampler's own few tens of MB included): where the peak is.
+
+Usage: python bench/bench_large_log.py [--duration S | --log FILE] [--before REF] [--only after] [--phases] [--json FILE]
 """
 from __future__ import annotations
 
@@ -69,6 +74,58 @@ def run(tree: Path, argv: list[str]) -> dict:
             "rc": p.returncode, "out": text}
 
 
+# (module, attribute, phase): the functions whose calls make a phase (methods as "Class.method")
+PHASES = (("ssmm.data.identify.candidates", "noisy_channels", "noise floor"),
+          ("ssmm.data.identify.candidates", "prepare", "signals"),
+          ("ssmm.data.identify.fit", "Design.fit_nonlinear", "nonlinear fits"),
+          ("ssmm.data.identify.fit", "Design.add", "candidates' columns"),
+          ("ssmm.data.identify.fit", "Design.finalize", "block statistics"),
+          ("ssmm.data.identify", "decide", "decision"),
+          ("ssmm.data.identify", "window_checks", "bias checks"))
+PHASE_CODE = """
+import importlib, json, sys, threading, time
+phase, peak, stop = ["reading, imports, rest"], {}, []
+def rss():
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * 4096 / 1e6
+def sample():
+    while not stop:
+        peak[phase[-1]] = max(peak.get(phase[-1], 0.0), rss())
+        time.sleep(0.005)
+def wrap(owner, name, label):
+    f = getattr(owner, name)
+    def g(*a, **k):
+        phase.append(label)
+        try:
+            return f(*a, **k)
+        finally:
+            phase.pop()
+    setattr(owner, name, g)
+for mod, attr, label in PHASES:
+    owner = importlib.import_module(mod)
+    *cls, name = attr.split(".")
+    wrap(getattr(owner, cls[0]) if cls else owner, name, label)
+threading.Thread(target=sample, daemon=True).start()
+from ssmm.cli import main
+try:
+    main(ARGV)
+finally:
+    stop.append(1)
+    time.sleep(0.02)
+    print(json.dumps(peak), file=sys.stderr)
+"""
+
+
+def phases(tree: Path, log: Path) -> dict:
+    """{phase: peak resident MB} of identify on the log (PHASE_CODE in a fresh process)."""
+    code = PHASE_CODE.replace("PHASES", repr(PHASES)).replace("ARGV", repr(["identify", str(log), "--json"]))
+    r = subprocess.run([sys.executable, "-c", code], cwd=tree, env={**os.environ, "PYTHONPATH": str(tree)},
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        sys.exit(f"bench_large_log.py: identify --phases failed (exit {r.returncode}): {r.stderr.strip()[-300:]}")
+    return json.loads(r.stderr.strip().splitlines()[-1])
+
+
 def measure(tree: Path, log: Path, warm: Path) -> dict:
     res = {}
     for name, argv in COMMANDS.items():
@@ -86,12 +143,21 @@ def main(argv=None) -> int:
     ap.add_argument("--log", help="this log instead of the simulated one (e.g. a synthetic log with an effect)")
     ap.add_argument("--before", default=BEFORE, help=f"the reference commit (default {BEFORE})")
     ap.add_argument("--only", choices=("after",), help="measure this checkout alone")
+    ap.add_argument("--phases", action="store_true", help="this checkout's identify: peak memory per phase")
     ap.add_argument("--json", help="write the figures to this file")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
     log, warm = Path(a.log) if a.log else make_log(a.duration), make_log(60.0)
     print(f"log: {log} ({log.stat().st_size / 1e6:.0f} MB, {sum(1 for _ in open(log)) - 1} rows; "
           f"{time.perf_counter() - t0:.0f} s to simulate or find in the cache)", flush=True)
+    if a.phases:
+        run(ROOT, ["identify", str(warm), "--json"])                   # warm-up: kernels compiled
+        peak = phases(ROOT, log)
+        for name, mb in peak.items():
+            print(f"  {name:24s} {mb:7.0f} MB peak")
+        if a.json:
+            Path(a.json).write_text(json.dumps(peak, indent=2) + "\n")
+        return 0
     figures = {}
     with tempfile.TemporaryDirectory() as d:
         versions = [] if a.only else [("before", Path(d) / "before")]
