@@ -12,7 +12,7 @@ import pytest
 from derive.model import DEFAULT_MODEL, load_model
 from ssmm.data import effects as identified
 from ssmm.data import synth, windows
-from ssmm.data.channels import channels, channels_by_window
+from ssmm.data.channels import channels, channels_by_window, signals_and_channels
 from ssmm.data.geometry import geometry
 from ssmm.data.identify import candidates
 from ssmm.data.logs import read_log
@@ -101,6 +101,11 @@ def test_channels_by_window_are_the_channels(model, lag_model, gap_log, payload)
                 assert part[c].unit == whole[c].unit
                 for f in ("values", "mask", "reference"):
                     assert np.array_equal(getattr(part[c], f), getattr(whole[c], f), equal_nan=True), (rows, c, f)
+    sig, both = signals_and_channels(gap_log, m, None, payload, extras=("N_hat",), rows=400)     # (one pass)
+    alone = prepare(gap_log, m)
+    assert set(sig.extras) == {"N_hat"} and np.array_equal(sig.extras["N_hat"], alone.extras["N_hat"])
+    assert all(np.array_equal(getattr(sig, f), getattr(alone, f)) for f in ("v", "vdot", "tau", "id", "acc"))
+    assert all(np.array_equal(both[c].values, whole[c].values, equal_nan=True) for c in whole)
     part = channels_by_window(gap_log, m, None, payload, rows=400, fields=("values", "mask"))     # (m: the last model)
     assert all(ch.reference is None and np.array_equal(ch.mask, whole[c].mask) for c, ch in part.items())
 

@@ -74,8 +74,8 @@ from . import effects as identified
 from .channel_names import CONTACT_CHANNELS, joint_unit
 from .geometry import Geometry, geometry
 from .logs import Log
-from .signals import Grid, Options, Signals, by_window, prepare
-from .windows import Assembled
+from .signals import Grid, Options, Signals, by_window, kept, prepare
+from .windows import Assembled, assembled, put_window
 
 
 @dataclass
@@ -148,22 +148,41 @@ def channels_by_window(log: Log, model: Model, opts: Options | None = None, decl
     whole: a window at a time (signals.py ``by_window``), each channel's `fields` assembled (the
     others None) — the same numbers.  A prediction term that is not local (``Identified.local``:
     an active arm compliance's whole-log noise test) has the whole signals computed."""
+    return _by_window(log, model, opts, declared_payload, rows, fields, None)[1]
+
+
+def signals_and_channels(log: Log, model: Model, opts: Options | None = None, declared_payload: float = 0.0,
+                         extras=(), rows: int | None = None) -> tuple[Signals, dict[str, Channel]]:
+    """(``prepare(log, model, opts, extras=extras)``, ``channels_by_window``) in one pass over the
+    windows: the signals with only the derived quantities `extras` whole, the channels."""
+    return _by_window(log, model, opts, declared_payload, rows, ("values", "mask", "reference"), extras)
+
+
+def _by_window(log, model, opts, declared_payload, rows, fields, extras):
+    """(signals with `extras` or None when `extras` is None, channels): ``channels_by_window``."""
     if not all(eff.local for eff, _, _ in predicted_terms(model, declared_payload)):
-        return channels(prepare(log, model, opts), model, declared_payload)
+        sig = prepare(log, model, opts)
+        chans = channels(sig, model, declared_payload)
+        return (None if extras is None else kept(sig, extras)), chans
     geom = geometry(model)
     grid = Grid.of(log, model, opts or Options(), geom)
     parts = by_window(grid, model, geom, rows)
     if isinstance(parts, list):             # (one window: the whole log at once)
-        return channels(parts[0][0], model, declared_payload)
-    out, units = Assembled(grid.n), {}
+        sig = parts[0][0]
+        chans = channels(sig, model, declared_payload)
+        return (None if extras is None else kept(sig, extras)), chans
+    out, states, units = Assembled(grid.n), Assembled(grid.n), {}
     for s, a, b, skip in parts:
         for c, ch in channels(s, model, declared_payload).items():
             units[c] = ch.unit
             for part in fields:
                 out.put((c, part), getattr(ch, part), a, b, skip)
+        if extras is not None:
+            put_window(states, s, a, b, skip, extras)
         s = ch = None        # (a window's signals gone before the next one's are made)
     A = out.arrays
-    return {c: Channel(c, u, *(A.get((c, f)) for f in ("values", "mask", "reference"))) for c, u in units.items()}
+    chans = {c: Channel(c, u, *(A.get((c, f)) for f in ("values", "mask", "reference"))) for c, u in units.items()}
+    return (None if extras is None else assembled(states, grid, model, geom)), chans
 
 
 def unusable(model: Model, geom: Geometry | None = None) -> dict[str, str]:

@@ -8,9 +8,9 @@ import numpy as np
 from derive.model import Model
 
 from .channel_names import describe
-from .channels import Channel, channels_by_window, unusable
+from .channels import Channel, signals_and_channels, unusable
 from .logs import Log
-from .signals import Options, Signals, prepare
+from .signals import Options, Signals
 from .smoothing import sg_window
 from .statistics import acf, ljung_box, n_effective
 
@@ -56,8 +56,8 @@ def stats(ch: Channel, sig: Signals) -> dict:
 
 def residual_report(log: Log, model: Model, opts: Options | None = None) -> dict:
     """Per channel: the statistics of the residual over the whole log."""
-    sig = prepare(log, model, opts, extras=())          # (the states: what the correlations read)
-    chans = channels_by_window(log, model, opts, float(log.meta.get("payload", 0.0) or 0.0))
+    # (the states, what the correlations read, and the channels: one pass over a long log's windows)
+    sig, chans = signals_and_channels(log, model, opts, float(log.meta.get("payload", 0.0) or 0.0))
     tr = sig.t_recorded
     out = {"log": str(log.path), "model": str(model.path), "samples": int(len(sig.t)),
            "duration": float(tr[-1] - tr[0]), "stretches": [[float(sig.t[lo]), float(sig.t[hi - 1])]

@@ -285,31 +285,21 @@ def prepare(log: Log, model: Model, opts: Options | None = None, geom: Geometry 
     assembled (``by_window``): the same numbers, with the temporaries of one window."""
     geom = geom or geometry(model)
     grid = Grid.of(log, model, opts or Options(), geom)
-    keep = (lambda k: True) if extras is None else (lambda k: k in extras)
     parts = by_window(grid, model, geom, rows)
     if isinstance(parts, list):             # (one window: the whole log at once)
-        (sig, *_), = parts
-        sig.extras = {k: x for k, x in sig.extras.items() if keep(k)}
-        return sig
+        return kept(parts[0][0], extras)
     out = windows.Assembled(grid.n)
-    lagged = False
     for s, a, b, skip in parts:
-        lagged = s.tau is not s.tau_logged
-        for name in ("v", "vdot", "tau_logged", "id") + (("tau",) if lagged else ()) + (("acc",) if s.acc is not None else ()):
-            out.put(name, getattr(s, name), a, b, skip)
-        for k, x in s.extras.items():
-            if keep(k):
-                for i, xi in (enumerate(x) if isinstance(x, tuple) else ((None, x),)):
-                    out.put((k, i), xi, a, b, skip)
+        windows.put_window(out, s, a, b, skip, extras)
         del s                # (a window's signals gone before the next one's are made)
-    A = out.arrays
-    ex = {}
-    for key, x in A.items():
-        if isinstance(key, tuple):          # an extra (k, None), or the i-th array of a tuple (k, i)
-            k, i = key
-            ex[k] = x if i is None else ex.get(k, ()) + (x,)
-    return grid.signals(model, geom, A["v"], A["vdot"], A["tau"] if lagged else A["tau_logged"], A["tau_logged"],
-                        A["id"], A.get("acc"), ex, 0, grid.n)
+    return windows.assembled(out, grid, model, geom)
+
+
+def kept(sig: Signals, extras) -> Signals:
+    """sig with only the derived quantities `extras` (None: all)."""
+    if extras is not None:
+        sig.release(extras)
+    return sig
 
 
 @dataclass
@@ -350,13 +340,17 @@ class Grid:
     def n(self) -> int:
         return len(self.t)
 
+    def bounds_of(self, lo: int, hi: int) -> tuple:
+        """The stretches' bounds within rows [lo, hi), relative to lo (all of them: the whole grid)."""
+        return self.bounds if (lo, hi) == (0, self.n) else windows.clipped(self.bounds, lo, hi)
+
     def signals(self, model, geom, v, vdot, tau, tau_logged, ID, acc, extras, lo, hi) -> Signals:
         """The Signals of rows [lo, hi) from these computed arrays."""
         return Signals(t=self.t[lo:hi], dt=self.dt, q=self.q[lo:hi], v=v, vdot=vdot, tau=tau, tau_logged=tau_logged,
                        tau_raw=self.tau_raw[lo:hi], id=ID, geom=geom, gravity=np.asarray(model.gravity, dtype=float),
                        ground=self.ground, mu=float(model.contact.friction), opts=self.opts,
                        valid=self.valid[lo:hi], acc=acc, extras=extras,
-                       bounds=self.bounds if (lo, hi) == (0, self.n) else windows.clipped(self.bounds, lo, hi),
+                       bounds=self.bounds_of(lo, hi),
                        inverse_dynamics=kernel(model))
 
 
@@ -372,7 +366,7 @@ def by_window(grid: Grid, model: Model, geom: Geometry, rows: int | None = None)
 
 def window(grid: Grid, model: Model, geom: Geometry, lo: int, hi: int) -> Signals:
     """The signals of the grid's rows [lo, hi), their stretches' pieces each on its own."""
-    bounds = grid.bounds if (lo, hi) == (0, grid.n) else windows.clipped(grid.bounds, lo, hi)
+    bounds = grid.bounds_of(lo, hi)
     opts, dt = grid.opts, grid.dt
 
     def sg(x, deriv=0):

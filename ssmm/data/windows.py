@@ -50,3 +50,27 @@ class Assembled:
         if key not in self.arrays:
             self.arrays[key] = np.empty((self.n,) + np.shape(x)[1:], np.result_type(x))
         self.arrays[key][a:b] = x[skip:skip + b - a]
+
+
+def put_window(out: Assembled, s, a: int, b: int, skip: int, extras=None) -> None:
+    """The computed arrays of a window's signals s (its rows [skip, skip + b - a), the log's [a, b))
+    into `out`: the states and, of the derived quantities, `extras` (None: all)."""
+    lagged = s.tau is not s.tau_logged
+    for name in ("v", "vdot", "tau_logged", "id") + (("tau",) if lagged else ()) + (("acc",) if s.acc is not None else ()):
+        out.put(name, getattr(s, name), a, b, skip)
+    for k, x in s.extras.items():
+        if extras is None or k in extras:
+            for i, xi in (enumerate(x) if isinstance(x, tuple) else ((None, x),)):
+                out.put((k, i), xi, a, b, skip)
+
+
+def assembled(out: Assembled, grid, model, geom):
+    """The whole log's Signals (signals.py) from the windows' arrays (``put_window``); `grid`: its ``Grid``."""
+    A = out.arrays
+    ex = {}
+    for key, x in A.items():
+        if isinstance(key, tuple):          # an extra (k, None), or the i-th array of a tuple (k, i)
+            k, i = key
+            ex[k] = x if i is None else ex.get(k, ()) + (x,)
+    return grid.signals(model, geom, A["v"], A["vdot"], A.get("tau", A["tau_logged"]), A["tau_logged"],
+                        A["id"], A.get("acc"), ex, 0, grid.n)
