@@ -138,7 +138,8 @@ def test_effects_read_what_they_declare(model, log):
     whole = prepare(log, model)
     geom = geometry(model)
     for key, eff, const in candidates(model, geom.joints, tuple(identified.EFFECTS)):
-        sig = dataclasses.replace(whole, extras=dict(whole.extras))
+        # (its own caches of lags and spectra: nothing computed for one reused by the other)
+        sig = dataclasses.replace(whole, extras=dict(whole.extras), _lag_cache={}, _lag_arrays={}, _fft_cache=[])
         sig.release(eff.reads)
 
         def values(s):
@@ -173,9 +174,10 @@ def test_the_design_lets_go_what_no_candidate_left_reads(model, log, monkeypatch
     D, sig = design(log, model, st, st.residual, ids, evidence.sensor_checks(log, model))
     order = [k for k, _, _ in held]
     assert order == list(ids) and all(gone for _, _, gone in held)
+    names = set(prepare(log, model).extras)
     for i, (key, extras, _) in enumerate(held):
         later = set(KEPT_AFTER_DESIGN).union(*(identified.EFFECTS[k].reads for k in ids[i:]))
-        assert extras == later & set(prepare(log, model).extras), key
+        assert extras == later & names, key
     assert "tip_load" in held[0][1] and "tip_load" not in held[1][1] and "acc_pred" not in held[3][1]
     assert set(sig.extras) == set(KEPT_AFTER_DESIGN)
 

@@ -94,11 +94,13 @@ def function_object(source: Path, fname: str, flags=CFLAGS, defines=(), label: s
         digest = hashlib.sha256(text.encode()).hexdigest()
         keys.remember(memo, digest)
     out = _object_path(digest, named, flags, fname)
+    if text is None:                  # (the remembered text's object, verified just now)
+        return out
     out.parent.mkdir(parents=True, exist_ok=True)
 
     def build(tmp: Path):
         _run([*compiler, "-std=c99", *flags, "-fPIC", "-c", "-x", "c", "-", "-o", str(tmp)],
-             what, compiler[0], stdin=text if text is not None else _run(command, what, compiler[0]))
+             what, compiler[0], stdin=text)
     return cache.entry(out, build, f"object {out.name}")
 
 

@@ -166,19 +166,18 @@ def _by_window(log, model, opts, declared_payload, rows, fields, extras):
         return (None if extras is None else kept(sig, extras)), chans
     geom = geometry(model)
     grid = Grid.of(log, model, opts or Options(), geom)
-    parts = by_window(grid, model, geom, rows)
-    if isinstance(parts, list):             # (one window: the whole log at once)
-        sig = parts[0][0]
+    if grid.one_window(rows):               # (the whole log at once)
+        sig = grid.whole(model, geom)
         chans = channels(sig, model, declared_payload)
         return (None if extras is None else kept(sig, extras)), chans
     out, states, units = Assembled(grid.n), Assembled(grid.n), {}
-    for s, a, b, skip in parts:
+    for s, a, b, skip in by_window(grid, model, geom, rows):
         for c, ch in channels(s, model, declared_payload).items():
             units[c] = ch.unit
             for part in fields:
                 out.put((c, part), getattr(ch, part), a, b, skip)
         if extras is not None:
-            put_window(states, s, a, b, skip, extras)
+            put_window(states, grid, s, a, b, skip, extras)
         s = ch = None        # (a window's signals gone before the next one's are made)
     A = out.arrays
     chans = {c: Channel(c, u, *(A.get((c, f)) for f in ("values", "mask", "reference"))) for c, u in units.items()}

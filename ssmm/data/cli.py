@@ -94,8 +94,7 @@ def cmd_residual(args) -> int:
     model = load_model(args.model)
     opts = _options(args)
     check_log_size(args.log)
-    log = read_log(args.log, topic_map=args.map, window=opts.window, model=model)
-    log.extra.clear()        # (the simulator's own columns, fn_*: the view reads them, the residual not)
+    log = read_log(args.log, topic_map=args.map, window=opts.window, model=model, extra=False)
     check_window(args.window, log)
     for n in log.notices:
         print(f"note: {n}", file=sys.stderr)
@@ -140,8 +139,7 @@ def cmd_identify(args) -> int:
     model_path = Path(args.model)
     model = load_model(model_path)
     check_log_size(args.log)
-    log = read_log(args.log, topic_map=args.map, window=st.residual.window, model=model)
-    log.extra.clear()        # (the simulator's own columns, fn_*: the view reads them, identification not)
+    log = read_log(args.log, topic_map=args.map, window=st.residual.window, model=model, extra=False)
     check_window(args.window, log)
     for n in log.notices:
         print(f"note: {n}", file=sys.stderr)

@@ -45,8 +45,8 @@ def kernel(model: Model):
 
     def inverse_dynamics(q, v, vdot):
         return fn(q, v, vdot, theta)
-    # states evaluated once (an effect's stepped states): not remembered, the same numbers
-    inverse_dynamics.once = lambda q, v, vdot: fn.__wrapped__(q, v, vdot, theta)
+    # states evaluated once (a window of a long log, an effect's stepped states): not remembered,
+    # the same numbers
     inverse_dynamics.fresh = lambda q, v, vdot: fn.fresh(q, v, vdot, theta)
     return inverse_dynamics
 
@@ -123,6 +123,9 @@ def remembered(fn, source_key: str, keep: int = 8, rows: int = 1):
     in chunks of rows (``by_rows``: its temporaries those of a chunk).  The result is returned
     read-only and shared with the cache (not a copy: a long log's inverse dynamics is held
     once, by the signals and the cache together)."""
+    def fresh(*args):
+        return by_rows(lambda *r: fn(*r, *args[rows:]), *args[:rows])
+
     def call(*args):
         h = hashlib.sha1(source_key.encode())         # (a cache key, not security: the fastest here)
         for a in args:
@@ -131,17 +134,16 @@ def remembered(fn, source_key: str, keep: int = 8, rows: int = 1):
             h.update(a.data)
         k = h.hexdigest()
         if k not in _RESULTS:
-            out = by_rows(lambda *r: fn(*r, *args[rows:]), *args[:rows])
+            out = fresh(*args)
             out.setflags(write=False)
             while _RESULTS and (len(_RESULTS) >= keep or
                                 sum(x.nbytes for x in _RESULTS.values()) + out.nbytes > RESULTS_BYTES):
                 _RESULTS.pop(next(iter(_RESULTS)))
             _RESULTS[k] = out
         return _RESULTS[k]
-    call.__wrapped__ = fn
-    # the same evaluation, in chunks of rows, not remembered: a window of a long log's signals
-    # (signals.py ``window``), whose result the assembled signals hold and none asks again
-    call.fresh = lambda *args: by_rows(lambda *r: fn(*r, *args[rows:]), *args[:rows])
+    # the same evaluation, not remembered: a window of a long log's signals (signals.py
+    # ``window``), whose result the assembled signals hold and none asks again
+    call.fresh = fresh
     return call
 
 

@@ -100,14 +100,24 @@ def _fail(path, msg):
 
 
 def read_log(path, min_samples: int = MIN_SAMPLES, topic_map=None, raw: dict | None = None,
-             window: float = SMOOTH_WINDOW, model=None) -> Log:
+             window: float = SMOOTH_WINDOW, model=None, extra: bool = True) -> Log:
     """Read and validate a measured log; raise LogError on the first problem.  A ROS 2 bag
     (or any log given with a `topic_map`) is imported in memory first by its registered
     source (ssmm/data/log_source.py; the bag's: ssmm/bag/source.py).
     `raw`, when given, receives every column as written (name -> values, all rows).
     `window`: the residual's smoothing window [s], which sets how long a stretch between
     gaps must be to be used (log_gaps.py ``samples_needed``).  `model` (derive.model.Model): the machine
-    whose joints the log's columns carry (``log_format.layout``); default the CAT 262C's."""
+    whose joints the log's columns carry (``log_format.layout``); default the CAT 262C's.
+    `extra`: keep the simulator's own columns (fn_*: the view reads them; identification and the
+    residual do not, and a long log's are tens of MB)."""
+    log = _read(path, min_samples, topic_map, raw, window, model)
+    if not extra:
+        log.extra.clear()
+    return log
+
+
+def _read(path, min_samples, topic_map, raw, window, model) -> Log:
+    """``read_log``'s reading: a registered source's text, or the file."""
     path = Path(path)
     cols = CAT if model is None else layout(model)
     source = source_for(path, topic_map)

@@ -285,12 +285,11 @@ def prepare(log: Log, model: Model, opts: Options | None = None, geom: Geometry 
     assembled (``by_window``): the same numbers, with the temporaries of one window."""
     geom = geom or geometry(model)
     grid = Grid.of(log, model, opts or Options(), geom)
-    parts = by_window(grid, model, geom, rows)
-    if isinstance(parts, list):             # (one window: the whole log at once)
-        return kept(parts[0][0], extras)
+    if grid.one_window(rows):               # (the whole log at once)
+        return kept(grid.whole(model, geom), extras)
     out = windows.Assembled(grid.n)
-    for s, a, b, skip in parts:
-        windows.put_window(out, s, a, b, skip, extras)
+    for s, a, b, skip in by_window(grid, model, geom, rows):
+        windows.put_window(out, grid, s, a, b, skip, extras)
         del s                # (a window's signals gone before the next one's are made)
     return windows.assembled(out, grid, model, geom)
 
@@ -340,33 +339,43 @@ class Grid:
     def n(self) -> int:
         return len(self.t)
 
-    def bounds_of(self, lo: int, hi: int) -> tuple:
-        """The stretches' bounds within rows [lo, hi), relative to lo (all of them: the whole grid)."""
-        return self.bounds if (lo, hi) == (0, self.n) else windows.clipped(self.bounds, lo, hi)
+    def one_window(self, rows: int | None = None) -> bool:
+        """The whole grid is one window of at most `rows` rows (windows.py ``spans``)."""
+        return self.n <= (rows or windows.ROWS)
 
-    def signals(self, model, geom, v, vdot, tau, tau_logged, ID, acc, extras, lo, hi) -> Signals:
-        """The Signals of rows [lo, hi) from these computed arrays."""
+    def whole(self, model: Model, geom: Geometry) -> Signals:
+        """The signals of the whole grid at once (``window`` of all its rows)."""
+        return window(self, model, geom, 0, self.n)
+
+    @property
+    def computed(self) -> tuple:
+        """The names of the states a window computes (the smoothed streams, the inverse dynamics;
+        ``tau`` apart from ``tau_logged`` only through an active drive lag)."""
+        return (("v", "vdot", "tau_logged", "id") + (("tau",) if self.applied is not None else ())
+                + (("acc",) if self.acc_raw is not None else ()))
+
+    def signals(self, model, geom, v, vdot, tau, tau_logged, ID, acc, extras, lo, hi, inverse_dynamics=None) -> Signals:
+        """The Signals of rows [lo, hi) from these computed arrays (`inverse_dynamics`: the model's
+        kernel, when the caller has it)."""
         return Signals(t=self.t[lo:hi], dt=self.dt, q=self.q[lo:hi], v=v, vdot=vdot, tau=tau, tau_logged=tau_logged,
                        tau_raw=self.tau_raw[lo:hi], id=ID, geom=geom, gravity=np.asarray(model.gravity, dtype=float),
                        ground=self.ground, mu=float(model.contact.friction), opts=self.opts,
                        valid=self.valid[lo:hi], acc=acc, extras=extras,
-                       bounds=self.bounds_of(lo, hi),
-                       inverse_dynamics=kernel(model))
+                       bounds=windows.clipped(self.bounds, lo, hi),
+                       inverse_dynamics=inverse_dynamics or kernel(model))
 
 
 def by_window(grid: Grid, model: Model, geom: Geometry, rows: int | None = None):
-    """[(signals of a window, a, b, skip)]: each window's signals (``window``) keeping the log's
-    rows [a, b) as its rows [skip, skip + b - a) (windows.py ``spans``), computed as it is asked
-    for (a generator past the first; one window: a list of one)."""
+    """(signals of a window, a, b, skip), each computed as it is asked for: the window's signals
+    (``window``) keeping the log's rows [a, b) as its rows [skip, skip + b - a) (windows.py
+    ``spans``; a grid of at most `rows` rows is one window, ``Grid.one_window``)."""
     sp = windows.spans(grid.bounds, grid.n, windows.MARGIN * sg_window(grid.dt, grid.opts), rows)
-    if len(sp) == 1:
-        return [(window(grid, model, geom, 0, grid.n), 0, grid.n, 0)]
     return ((window(grid, model, geom, lo, hi), a, b, a - lo) for lo, hi, a, b in sp)
 
 
 def window(grid: Grid, model: Model, geom: Geometry, lo: int, hi: int) -> Signals:
     """The signals of the grid's rows [lo, hi), their stretches' pieces each on its own."""
-    bounds = grid.bounds_of(lo, hi)
+    bounds = windows.clipped(grid.bounds, lo, hi)
     opts, dt = grid.opts, grid.dt
 
     def sg(x, deriv=0):
@@ -381,9 +390,10 @@ def window(grid: Grid, model: Model, geom: Geometry, lo: int, hi: int) -> Signal
         tau[:, geom.wheel_tau] = sg(grid.applied[lo:hi])
     q = grid.q[lo:hi]
     whole = (lo, hi) == (0, grid.n)          # (a window's kernel results: not remembered, ``fresh``)
-    ID = kernel(model)(q, v, vdot) if whole else kernel(model).fresh(q, v, vdot)
+    kern = kernel(model)
+    ID = kern(q, v, vdot) if whole else kern.fresh(q, v, vdot)
     acc = None if grid.acc_raw is None else sg(grid.acc_raw[lo:hi])
-    sig = grid.signals(model, geom, v, vdot, tau, tau_logged, ID, acc, {}, lo, hi)
+    sig = grid.signals(model, geom, v, vdot, tau, tau_logged, ID, acc, {}, lo, hi, kern)
     R = sig.R
     _derived(sig, model, R, np.einsum("nji,j->ni", R, sig.gravity), whole)     # (R and g1 let go after)
     return sig

@@ -52,11 +52,10 @@ class Assembled:
         self.arrays[key][a:b] = x[skip:skip + b - a]
 
 
-def put_window(out: Assembled, s, a: int, b: int, skip: int, extras=None) -> None:
+def put_window(out: Assembled, grid, s, a: int, b: int, skip: int, extras=None) -> None:
     """The computed arrays of a window's signals s (its rows [skip, skip + b - a), the log's [a, b))
-    into `out`: the states and, of the derived quantities, `extras` (None: all)."""
-    lagged = s.tau is not s.tau_logged
-    for name in ("v", "vdot", "tau_logged", "id") + (("tau",) if lagged else ()) + (("acc",) if s.acc is not None else ()):
+    into `out`: the states (``Grid.computed``) and, of the derived quantities, `extras` (None: all)."""
+    for name in grid.computed:
         out.put(name, getattr(s, name), a, b, skip)
     for k, x in s.extras.items():
         if extras is None or k in extras:

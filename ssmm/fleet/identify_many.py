@@ -155,7 +155,7 @@ def _identify(path, model_path, model_digest, settings) -> dict:
     if key not in _MODELS:
         _MODELS.clear()
         _MODELS[key] = load_model(model_path)
-    log = read_log(path, model=_MODELS[key])
+    log = read_log(path, model=_MODELS[key], extra=False)
     res = identify(log, _MODELS[key], settings)
     return {"json": json.dumps(public(res), sort_keys=True), "notices": list(log.notices)}
 

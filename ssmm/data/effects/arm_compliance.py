@@ -71,7 +71,7 @@ class ArmCompliance(Machine):
         w = smoothing_samples(sig.dt, PRE * sig.opts.window, sig.opts.polyorder)
         pre = sig.each(lambda x: savgol_filter(x, w, sig.opts.polyorder, mode="interp"), raw)
         rate = sig.each(lambda x: np.gradient(x, sig.dt), pre)
-        f = getattr(sig.inverse_dynamics, "once", sig.inverse_dynamics)    # (each stepped chunk is new: not remembered)
+        f = sig.inverse_dynamics.fresh          # (each stepped chunk is new: not remembered)
 
         def change(q, v, vd, dq, dv, dvd):   # ∂(ID(x_link) - ID(x_logged))/∂c along the lead
             lead = ((q, jq, dq), (v, jv, dv), (vd, jv, dvd))

@@ -75,8 +75,10 @@ class Design:
                 cols.append(self._column(key, p.name, x))
             cand = Cand(eff, const, cols)
         else:
-            theta, note = fitted if fitted is not None else self.fit_nonlinear(eff, const)
-            sig.forget()
+            if fitted is None:               # (fitted here: its fit's lags and spectra let go)
+                fitted = self.fit_nonlinear(eff, const)
+                sig.forget()
+            theta, note = fitted
             with sig.without_spectra():          # (a few evaluations at θ̂: no spectrum held)
                 base = eff.contribution(sig, theta, const)
                 cols, offset = [], {}
